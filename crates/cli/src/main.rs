@@ -1,0 +1,45 @@
+//! `ultrapose`: the command line of the ultrapose toolkit.
+//!
+//! One subcommand per user task; each lives in its own module under `commands/` and is a thin
+//! layer over the library crates. This file only declares the command tree and dispatches.
+
+use clap::{Parser, Subcommand};
+
+mod commands;
+mod output;
+
+/// Precise robot end-effector tracking with a low-cost 3-D ultrasound position sensor.
+#[derive(Debug, Parser)]
+#[command(name = "ultrapose", version, about, long_about = None, propagate_version = true)]
+#[command(after_help = "Examples:\n  \
+    ultrapose kinematics fk --robot puma600 --errors kp1 --q 0.1,-0.4,0.2\n  \
+    ultrapose kinematics ik --robot puma600 --position 0.5,0.149,0 --config left-up --json\n\n\
+    Run `ultrapose <COMMAND> --help` for the options and examples of each command.")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Forward/inverse kinematics and Jacobians of a manipulator (PUMA 600 or a DH robot file).
+    Kinematics(commands::kinematics::KinematicsArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Kinematics(args) => commands::kinematics::run(args),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(err) => {
+            // One line per cause, the outermost first: the user sees what failed and why.
+            eprintln!("error: {err}");
+            for cause in err.chain().skip(1) {
+                eprintln!("  caused by: {cause}");
+            }
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
