@@ -15,7 +15,10 @@ pub fn print_json<T: serde::Serialize>(value: &T) -> Result<()> {
 pub fn parse_vector(text: &str, n: usize, what: &str) -> Result<Vec<f64>> {
     let parts: Vec<&str> = text.split(',').map(str::trim).collect();
     if parts.len() != n {
-        bail!("{what} needs {n} comma-separated numbers, got {} in {text:?}", parts.len());
+        bail!(
+            "{what} needs {n} comma-separated numbers, got {} in {text:?}",
+            parts.len()
+        );
     }
     parts
         .iter()

@@ -1,11 +1,230 @@
-//! `ultrapose kinematics`: placeholder.
-use anyhow::Result;
+//! `ultrapose kinematics fk|ik|jacobian`: forward and inverse kinematics of a robot.
+
+use std::path::Path;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Subcommand};
+use nalgebra::Point3;
+use serde::Serialize;
+use ultrapose_kinematics::{
+    Configuration, IkBranch, KinematicErrorParams, Puma600, Robot, RobotDescription,
+    kinematic_errors_from_toml_str,
+};
+
+use crate::output::{parse_vector, print_json};
 
 /// Arguments of `ultrapose kinematics`.
-#[derive(Debug, clap::Args)]
-pub struct KinematicsArgs {}
+#[derive(Debug, Args)]
+pub struct KinematicsArgs {
+    #[command(subcommand)]
+    command: KinematicsCommand,
+}
 
-/// Runs the subcommand.
-pub fn run(_args: KinematicsArgs) -> Result<()> {
-    Ok(())
+#[derive(Debug, Subcommand)]
+enum KinematicsCommand {
+    /// Forward kinematics: joint angles (rad) -> tool (wrist-centre) position (m).
+    #[command(after_help = "Examples:\n  \
+        ultrapose kinematics fk --robot puma600 --q 0,0,0\n  \
+        ultrapose kinematics fk --robot puma600 --errors kp1 --q 0.1,-0.4,0.2 --json\n  \
+        ultrapose kinematics fk --robot my_arm.toml --q 0.3,0.1,0.2")]
+    Fk {
+        #[command(flatten)]
+        robot: RobotArgs,
+        /// Joint values, comma separated (rad; m for prismatic joints).
+        #[arg(long, allow_hyphen_values = true)]
+        q: String,
+        /// Print JSON `{"position_m": [x, y, z]}`.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Inverse kinematics: tool position (m) -> joint angles (rad) in a configuration.
+    #[command(after_help = "Examples:\n  \
+        ultrapose kinematics ik --robot puma600 --position 0.5,0.149,0 --config left-up\n  \
+        ultrapose kinematics ik --robot puma600 --errors kp2 --position 0.4,0.3,-0.1 --config right-down --json\n  \
+        ultrapose kinematics ik --robot my_arm.toml --position 0.4,0.1,0.2 --start 0,0,0\n\n\
+        An unreachable or singular position exits with status 1 and a one-line reason.")]
+    Ik {
+        #[command(flatten)]
+        robot: RobotArgs,
+        /// Tool position x,y,z in the base frame, m.
+        #[arg(long, allow_hyphen_values = true)]
+        position: String,
+        /// PUMA configuration: left-up, left-down, right-up or right-down.
+        #[arg(long, conflicts_with = "start")]
+        config: Option<Configuration>,
+        /// Start joints for the numerical solver of a DH chain (or: pick the PUMA solution nearest to them).
+        #[arg(long, allow_hyphen_values = true)]
+        start: Option<String>,
+        /// Print JSON `{"q_rad": [q1, q2, q3]}`.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Position Jacobian dT/dq (3 x n, m/rad) at a joint vector.
+    #[command(after_help = "Examples:\n  \
+        ultrapose kinematics jacobian --robot puma600 --q 0,-0.3,0.2\n  \
+        ultrapose kinematics jacobian --robot puma600 --errors kp1 --q 0,-0.3,0.2 --json")]
+    Jacobian {
+        #[command(flatten)]
+        robot: RobotArgs,
+        /// Joint values, comma separated (rad).
+        #[arg(long, allow_hyphen_values = true)]
+        q: String,
+        /// Print JSON `{"jacobian": [[...], [...], [...]]}` (rows).
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Debug, Args)]
+struct RobotArgs {
+    /// `puma600` or the path of a robot TOML file (see the kinematics crate docs for the format).
+    #[arg(long, default_value = "puma600")]
+    robot: String,
+    /// Kinematic errors of the true robot: none, kp1, kp2 (thesis Table 8.2) or an errors TOML file.
+    /// Default: the errors in the robot file, none for `puma600`.
+    #[arg(long)]
+    errors: Option<String>,
+}
+
+impl RobotArgs {
+    /// The robot whose kinematics to evaluate: the true one when errors are given.
+    fn load(&self) -> Result<Robot> {
+        let description = if self.robot == "puma600" {
+            let nominal = Robot::Puma600(Puma600::nominal());
+            RobotDescription {
+                name: Some("puma600".into()),
+                truth: nominal.clone(),
+                nominal,
+            }
+        } else {
+            let path = Path::new(&self.robot);
+            let text = std::fs::read_to_string(path).with_context(|| {
+                format!(
+                    "reading robot file {} (or use --robot puma600)",
+                    path.display()
+                )
+            })?;
+            RobotDescription::from_toml_str(&text, &path.display().to_string())?
+        };
+        let Some(errors) = &self.errors else {
+            return Ok(description.truth);
+        };
+        let params = match errors.as_str() {
+            "none" => KinematicErrorParams::NONE,
+            "kp1" => KinematicErrorParams::kp1(),
+            "kp2" => KinematicErrorParams::kp2(),
+            file => {
+                let text = std::fs::read_to_string(file).with_context(|| {
+                    format!("reading errors file {file} (or use none, kp1, kp2)")
+                })?;
+                kinematic_errors_from_toml_str(&text, file)?
+            }
+        };
+        match description.nominal {
+            Robot::Puma600(p) => Ok(Robot::Puma600(p.with_errors(&params))),
+            Robot::Chain(_) => {
+                bail!(
+                    "--errors applies to a PUMA 600; for a DH chain give error_* fields per link in the robot file"
+                )
+            }
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct FkOutput {
+    position_m: [f64; 3],
+}
+
+#[derive(Serialize)]
+struct IkOutput {
+    q_rad: Vec<f64>,
+}
+
+#[derive(Serialize)]
+struct JacobianOutput {
+    jacobian: Vec<Vec<f64>>,
+}
+
+/// Runs `ultrapose kinematics ...`.
+pub fn run(args: KinematicsArgs) -> Result<()> {
+    match args.command {
+        KinematicsCommand::Fk { robot, q, json } => {
+            let robot = robot.load()?;
+            let q = parse_vector(&q, robot.joint_count(), "--q")?;
+            let p = robot.position(&q)?;
+            if json {
+                print_json(&FkOutput {
+                    position_m: [p.x, p.y, p.z],
+                })
+            } else {
+                println!("position_m: {:.9} {:.9} {:.9}", p.x, p.y, p.z);
+                if let Robot::Puma600(puma) = &robot {
+                    let qv = nalgebra::Vector3::new(q[0], q[1], q[2]);
+                    let config = puma
+                        .configuration(&qv)
+                        .map_or("singular".to_string(), |c| c.to_string());
+                    let d = puma.singularity_distances(&p);
+                    println!("configuration: {config}");
+                    println!(
+                        "distance to shoulder singularity: {:.3} mm, to elbow singularity: {:.3} mm",
+                        d.shoulder_m * 1e3,
+                        d.elbow_m * 1e3
+                    );
+                }
+                Ok(())
+            }
+        }
+        KinematicsCommand::Ik {
+            robot,
+            position,
+            config,
+            start,
+            json,
+        } => {
+            let robot = robot.load()?;
+            let p = parse_vector(&position, 3, "--position")?;
+            let target = Point3::new(p[0], p[1], p[2]);
+            let branch = match (config, start) {
+                (Some(c), _) => IkBranch::Configuration(c),
+                (None, Some(s)) => {
+                    IkBranch::Near(parse_vector(&s, robot.joint_count(), "--start")?)
+                }
+                (None, None) => match robot {
+                    Robot::Puma600(_) => IkBranch::Configuration(Configuration::LEFT_UP),
+                    Robot::Chain(_) => {
+                        bail!("a DH chain needs --start Q1,Q2,... for the numerical solver")
+                    }
+                },
+            };
+            let q = robot.inverse(&target, &branch)?;
+            if json {
+                print_json(&IkOutput {
+                    q_rad: q.iter().copied().collect(),
+                })
+            } else {
+                let text: Vec<String> = q.iter().map(|v| format!("{v:.12}")).collect();
+                println!("q_rad: {}", text.join(" "));
+                let deg: Vec<String> = q.iter().map(|v| format!("{:.6}", v.to_degrees())).collect();
+                println!("q_deg: {}", deg.join(" "));
+                Ok(())
+            }
+        }
+        KinematicsCommand::Jacobian { robot, q, json } => {
+            let robot = robot.load()?;
+            let q = parse_vector(&q, robot.joint_count(), "--q")?;
+            let j = robot.position_jacobian(&q)?;
+            let rows: Vec<Vec<f64>> = (0..3).map(|r| j.row(r).iter().copied().collect()).collect();
+            if json {
+                print_json(&JacobianOutput { jacobian: rows })
+            } else {
+                println!("jacobian (m/rad), rows x, y, z:");
+                for row in rows {
+                    let text: Vec<String> = row.iter().map(|v| format!("{v:>14.9}")).collect();
+                    println!("{}", text.join(" "));
+                }
+                Ok(())
+            }
+        }
+    }
 }

@@ -1,0 +1,116 @@
+//! The one error type of the kinematics crate.
+
+use nalgebra::Point3;
+
+use crate::puma::Configuration;
+
+/// Everything that can go wrong in kinematics, with the values needed to say what and where.
+#[non_exhaustive]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum KinematicsError {
+    /// The position cannot be reached by the arm in the requested configuration
+    /// (outside the annulus of reach, or inside the shoulder-offset cylinder).
+    #[error(
+        "position ({:.6}, {:.6}, {:.6}) m is unreachable in configuration {configuration}: {reason}",
+        position.x, position.y, position.z
+    )]
+    Unreachable {
+        /// The requested wrist position, base frame, metres.
+        position: Point3<f64>,
+        /// The requested configuration.
+        configuration: Configuration,
+        /// Which part of the workspace boundary excludes it.
+        reason: String,
+    },
+    /// The position (or joint vector) is at, or closer than the tolerance to, a singularity,
+    /// where the configuration or the inverse Jacobian is undefined.
+    #[error(
+        "position ({:.6}, {:.6}, {:.6}) m is {distance_m:.3e} m from the {kind} singularity \
+         (tolerance {tolerance_m:.1e} m)",
+        position.x, position.y, position.z
+    )]
+    Singular {
+        /// The wrist position, base frame, metres.
+        position: Point3<f64>,
+        /// Which singularity ("shoulder" or "elbow").
+        kind: &'static str,
+        /// Distance to it, metres.
+        distance_m: f64,
+        /// The tolerance that was violated, metres.
+        tolerance_m: f64,
+    },
+    /// A joint value lies outside its limits (and no equivalent angle, modulo 2 pi, lies inside).
+    #[error("joint {joint} = {value:.6} is outside its limits [{lower:.6}, {upper:.6}] (rad or m)")]
+    JointLimit {
+        /// Joint index, 1-based as in the thesis.
+        joint: usize,
+        /// The offending value (rad for revolute, m for prismatic joints).
+        value: f64,
+        /// Lower limit.
+        lower: f64,
+        /// Upper limit.
+        upper: f64,
+    },
+    /// A joint vector of the wrong length was given.
+    #[error("expected {expected} joint values, got {got}")]
+    JointCount {
+        /// Number of joints of the chain.
+        expected: usize,
+        /// Number given.
+        got: usize,
+    },
+    /// An input value is NaN or infinite.
+    #[error("{what} must be finite, got {value}")]
+    NonFinite {
+        /// Which input.
+        what: &'static str,
+        /// The offending value.
+        value: f64,
+    },
+    /// Numerical inverse kinematics did not reach the tolerance.
+    #[error(
+        "inverse kinematics did not converge after {iterations} iterations: residual {residual_m:.3e} m \
+         (tolerance {tolerance_m:.1e} m)"
+    )]
+    NotConverged {
+        /// Iterations performed.
+        iterations: usize,
+        /// Final position residual, metres.
+        residual_m: f64,
+        /// Requested tolerance, metres.
+        tolerance_m: f64,
+    },
+    /// A robot description is malformed or has values outside their accepted range.
+    #[error("{source_name}:{line}:{column}: {field}: {message}")]
+    InvalidRobotFile {
+        /// File name (or another name for the text source).
+        source_name: String,
+        /// 1-based line of the offending value (0 when unknown).
+        line: usize,
+        /// 1-based column of the offending value (0 when unknown).
+        column: usize,
+        /// The field path, e.g. `links[2].upper_deg`.
+        field: String,
+        /// What is wrong, including the accepted range.
+        message: String,
+    },
+    /// A robot description built in code is inconsistent (e.g. lower limit above upper limit).
+    #[error("invalid robot description: {field}: {message}")]
+    InvalidParameter {
+        /// The parameter name.
+        field: String,
+        /// What is wrong, including the accepted range.
+        message: String,
+    },
+}
+
+/// Result alias of this crate.
+pub type Result<T, E = KinematicsError> = std::result::Result<T, E>;
+
+/// Returns an error unless every element is finite.
+pub(crate) fn check_finite(what: &'static str, values: &[f64]) -> Result<()> {
+    match values.iter().find(|v| !v.is_finite()) {
+        Some(&value) => Err(KinematicsError::NonFinite { what, value }),
+        None => Ok(()),
+    }
+}

@@ -1,0 +1,712 @@
+//! Robot description files (TOML) and kinematic-error files.
+//!
+//! The crate does no I/O: callers read the file and pass its text with a name used in errors.
+//! Every error names the source, line, column and field, and states the accepted range.
+//!
+//! # Robot file
+//!
+//! ```toml
+//! kind = "puma600"          # or "dh"
+//! name = "lab arm"          # optional
+//!
+//! [geometry]                # puma600 only; each key optional, App. B values by default
+//! a2_m = 0.432
+//! a3_m = 0.020
+//! d3_m = 0.149
+//! d4_m = 0.432
+//!
+//! [limits]                  # puma600 only; optional, DEFAULT_LIMITS_DEG by default
+//! lower_deg = [-160, -225, -45]
+//! upper_deg = [160, 45, 225]
+//!
+//! [errors]                  # optional: the true robot's errors p1..p6 (thesis Table 8.2)
+//! p1_m = 0.002
+//! p4_deg = 0.3
+//! ```
+//!
+//! A generic chain (`kind = "dh"`) lists its links in Craig's modified-DH convention:
+//!
+//! ```toml
+//! kind = "dh"
+//! tool_point_m = [0.0, 0.0, 0.1]   # in the last frame; origin by default
+//!
+//! [[links]]
+//! alpha_prev_deg = 0
+//! a_prev_m = 0
+//! d_m = 0
+//! theta_deg = 0
+//! joint = "revolute"               # revolute | prismatic | fixed
+//! lower_deg = -170                 # revolute limits (lower_m/upper_m for prismatic)
+//! upper_deg = 170
+//! error_theta_deg = 0.1            # optional per-link errors of the true robot:
+//!                                  # error_alpha_prev_deg, error_a_prev_m, error_d_m, error_theta_deg
+//! ```
+//!
+//! # Kinematic-error file (PUMA)
+//!
+//! The keys of the `[errors]` table at top level: `p1_m`, `p2_m`, `p3_m` (|p| <= 0.1 m) and
+//! `p4_deg`, `p5_deg`, `p6_deg` (|p| <= 10 deg); missing keys are 0.
+
+use std::ops::Range;
+
+use nalgebra::Point3;
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::dh::{DhChain, DhLink, JointKind, LinkError};
+use crate::error::{KinematicsError, Result};
+use crate::limits::JointLimits;
+use crate::puma::{DEFAULT_LIMITS_DEG, KinematicErrorParams, Puma600, PumaGeometry};
+use crate::robot::Robot;
+
+/// A parsed robot file: the nominal model a controller believes and the true robot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RobotDescription {
+    /// Optional human name.
+    pub name: Option<String>,
+    /// The nominal kinematics `T_hat`.
+    pub nominal: Robot,
+    /// The true kinematics `T` (nominal plus the file's errors; equal to nominal without them).
+    pub truth: Robot,
+}
+
+type S<T> = Spanned<T>;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileRoot {
+    kind: S<String>,
+    name: Option<String>,
+    geometry: Option<GeometryTable>,
+    limits: Option<LimitsTable>,
+    errors: Option<ErrorsTable>,
+    links: Option<Vec<LinkTable>>,
+    tool_point_m: Option<S<[f64; 3]>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GeometryTable {
+    a2_m: Option<S<f64>>,
+    a3_m: Option<S<f64>>,
+    d3_m: Option<S<f64>>,
+    d4_m: Option<S<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LimitsTable {
+    lower_deg: S<Vec<f64>>,
+    upper_deg: S<Vec<f64>>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct ErrorsTable {
+    p1_m: Option<S<f64>>,
+    p2_m: Option<S<f64>>,
+    p3_m: Option<S<f64>>,
+    p4_deg: Option<S<f64>>,
+    p5_deg: Option<S<f64>>,
+    p6_deg: Option<S<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LinkTable {
+    alpha_prev_deg: S<f64>,
+    a_prev_m: S<f64>,
+    d_m: S<f64>,
+    theta_deg: S<f64>,
+    joint: S<String>,
+    lower_deg: Option<S<f64>>,
+    upper_deg: Option<S<f64>>,
+    lower_m: Option<S<f64>>,
+    upper_m: Option<S<f64>>,
+    error_alpha_prev_deg: Option<S<f64>>,
+    error_a_prev_m: Option<S<f64>>,
+    error_d_m: Option<S<f64>>,
+    error_theta_deg: Option<S<f64>>,
+}
+
+/// Converts byte offsets to 1-based line and column for error messages.
+struct Locator<'a> {
+    text: &'a str,
+    source_name: &'a str,
+}
+
+impl Locator<'_> {
+    fn line_col(&self, offset: usize) -> (usize, usize) {
+        let offset = offset.min(self.text.len());
+        let before = &self.text[..offset];
+        let line = before.matches('\n').count() + 1;
+        let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+        (line, column)
+    }
+
+    fn error(
+        &self,
+        span: Option<Range<usize>>,
+        field: impl Into<String>,
+        message: impl Into<String>,
+    ) -> KinematicsError {
+        let (line, column) = span.map_or((0, 0), |s| self.line_col(s.start));
+        KinematicsError::InvalidRobotFile {
+            source_name: self.source_name.to_string(),
+            line,
+            column,
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T> {
+        toml::from_str(self.text).map_err(|e| {
+            let message = e.message().to_string();
+            let field = field_from_message(&message);
+            self.error(e.span(), field, message)
+        })
+    }
+
+    /// A value in `[lo, hi]`, else an error naming the field and the range.
+    fn ranged(&self, value: &S<f64>, field: &str, lo: f64, hi: f64, unit: &str) -> Result<f64> {
+        let v = *value.get_ref();
+        if v.is_finite() && (lo..=hi).contains(&v) {
+            Ok(v)
+        } else {
+            Err(self.error(
+                Some(value.span()),
+                field,
+                format!("{v} is outside the accepted range [{lo}, {hi}] {unit}"),
+            ))
+        }
+    }
+
+    fn ranged_opt(
+        &self,
+        value: &Option<S<f64>>,
+        field: &str,
+        lo: f64,
+        hi: f64,
+        unit: &str,
+    ) -> Result<Option<f64>> {
+        value
+            .as_ref()
+            .map(|v| self.ranged(v, field, lo, hi, unit))
+            .transpose()
+    }
+}
+
+fn field_from_message(message: &str) -> String {
+    // toml/serde messages name the key in backticks, e.g. "unknown field `foo`, expected ...".
+    message
+        .split('`')
+        .nth(1)
+        .map_or_else(|| "(syntax)".to_string(), str::to_string)
+}
+
+/// Largest accepted length in a robot file, m.
+const MAX_LENGTH_M: f64 = 10.0;
+/// Largest accepted |DH angle| and |joint limit|, degrees.
+const MAX_ANGLE_DEG: f64 = 720.0;
+/// Largest accepted |length error|, m.
+const MAX_LENGTH_ERROR_M: f64 = 0.1;
+/// Largest accepted |angle error|, degrees.
+const MAX_ANGLE_ERROR_DEG: f64 = 10.0;
+
+impl RobotDescription {
+    /// Parses a robot file.
+    ///
+    /// # Errors
+    /// [`KinematicsError::InvalidRobotFile`] naming `source_name`, line, column, field and the
+    /// accepted range for any syntax error, unknown field, missing field or out-of-range value.
+    pub fn from_toml_str(text: &str, source_name: &str) -> Result<Self> {
+        let loc = Locator { text, source_name };
+        let root: FileRoot = loc.parse()?;
+        match root.kind.get_ref().as_str() {
+            "puma600" => parse_puma(&loc, root),
+            "dh" => parse_dh(&loc, root),
+            other => Err(loc.error(
+                Some(root.kind.span()),
+                "kind",
+                format!("unknown robot kind {other:?}; accepted: \"puma600\", \"dh\""),
+            )),
+        }
+    }
+}
+
+fn puma_errors(loc: &Locator<'_>, e: &ErrorsTable, prefix: &str) -> Result<KinematicErrorParams> {
+    let len = |v: &Option<S<f64>>, key: &str| {
+        loc.ranged_opt(
+            v,
+            &format!("{prefix}{key}"),
+            -MAX_LENGTH_ERROR_M,
+            MAX_LENGTH_ERROR_M,
+            "m",
+        )
+        .map(|v| v.unwrap_or(0.0))
+    };
+    let ang = |v: &Option<S<f64>>, key: &str| {
+        loc.ranged_opt(
+            v,
+            &format!("{prefix}{key}"),
+            -MAX_ANGLE_ERROR_DEG,
+            MAX_ANGLE_ERROR_DEG,
+            "deg",
+        )
+        .map(|v| v.unwrap_or(0.0).to_radians())
+    };
+    Ok(KinematicErrorParams {
+        shoulder_offset_m: len(&e.p1_m, "p1_m")?,
+        upper_arm_m: len(&e.p2_m, "p2_m")?,
+        lower_arm_m: len(&e.p3_m, "p3_m")?,
+        joint_offsets_rad: [
+            ang(&e.p4_deg, "p4_deg")?,
+            ang(&e.p5_deg, "p5_deg")?,
+            ang(&e.p6_deg, "p6_deg")?,
+        ],
+    })
+}
+
+fn reject_field<T>(loc: &Locator<'_>, present: &Option<T>, field: &str, kind: &str) -> Result<()> {
+    if present.is_some() {
+        return Err(loc.error(
+            None,
+            field,
+            format!("not used by kind = \"{kind}\"; remove it"),
+        ));
+    }
+    Ok(())
+}
+
+fn parse_puma(loc: &Locator<'_>, root: FileRoot) -> Result<RobotDescription> {
+    reject_field(loc, &root.links, "links", "puma600")?;
+    reject_field(loc, &root.tool_point_m, "tool_point_m", "puma600")?;
+    let mut geometry = PumaGeometry::NOMINAL;
+    if let Some(g) = &root.geometry {
+        let get = |v: &Option<S<f64>>, key: &str, lo: f64| {
+            loc.ranged_opt(v, &format!("geometry.{key}"), lo, MAX_LENGTH_M, "m")
+        };
+        geometry.a2_m = get(&g.a2_m, "a2_m", 1e-3)?.unwrap_or(geometry.a2_m);
+        geometry.a3_m = get(&g.a3_m, "a3_m", -MAX_LENGTH_M)?.unwrap_or(geometry.a3_m);
+        geometry.d3_m = get(&g.d3_m, "d3_m", -MAX_LENGTH_M)?.unwrap_or(geometry.d3_m);
+        geometry.d4_m = get(&g.d4_m, "d4_m", -MAX_LENGTH_M)?.unwrap_or(geometry.d4_m);
+    }
+    let (lower, upper): (Vec<f64>, Vec<f64>) = match &root.limits {
+        None => DEFAULT_LIMITS_DEG
+            .iter()
+            .map(|(lo, hi)| (lo.to_radians(), hi.to_radians()))
+            .unzip(),
+        Some(l) => {
+            for (v, name) in [
+                (&l.lower_deg, "limits.lower_deg"),
+                (&l.upper_deg, "limits.upper_deg"),
+            ] {
+                if v.get_ref().len() != 3 {
+                    return Err(loc.error(
+                        Some(v.span()),
+                        name,
+                        format!("needs 3 values (q1, q2, q3), got {}", v.get_ref().len()),
+                    ));
+                }
+                if let Some(bad) = v
+                    .get_ref()
+                    .iter()
+                    .find(|x| !(x.is_finite() && x.abs() <= MAX_ANGLE_DEG))
+                {
+                    return Err(loc.error(Some(v.span()), name, format!("{bad} is outside the accepted range [-{MAX_ANGLE_DEG}, {MAX_ANGLE_DEG}] deg")));
+                }
+            }
+            for i in 0..3 {
+                if l.lower_deg.get_ref()[i] >= l.upper_deg.get_ref()[i] {
+                    return Err(loc.error(
+                        Some(l.lower_deg.span()),
+                        format!("limits.lower_deg[{i}]"),
+                        format!(
+                            "must be below limits.upper_deg[{i}] = {}",
+                            l.upper_deg.get_ref()[i]
+                        ),
+                    ));
+                }
+            }
+            (
+                l.lower_deg
+                    .get_ref()
+                    .iter()
+                    .map(|d| d.to_radians())
+                    .collect(),
+                l.upper_deg
+                    .get_ref()
+                    .iter()
+                    .map(|d| d.to_radians())
+                    .collect(),
+            )
+        }
+    };
+    let limits = JointLimits::new(lower, upper)?;
+    let nominal =
+        Puma600::new(geometry, limits).map_err(|e| loc.error(None, "geometry", e.to_string()))?;
+    let errors = root
+        .errors
+        .as_ref()
+        .map(|e| puma_errors(loc, e, "errors."))
+        .transpose()?
+        .unwrap_or_default();
+    let truth = nominal.with_errors(&errors);
+    Ok(RobotDescription {
+        name: root.name,
+        nominal: Robot::Puma600(nominal),
+        truth: Robot::Puma600(truth),
+    })
+}
+
+fn parse_dh(loc: &Locator<'_>, root: FileRoot) -> Result<RobotDescription> {
+    reject_field(loc, &root.geometry, "geometry", "dh")?;
+    reject_field(
+        loc,
+        &root.limits,
+        "limits",
+        "dh (give lower_deg/upper_deg per link)",
+    )?;
+    reject_field(
+        loc,
+        &root.errors,
+        "errors",
+        "dh (give error_* fields per link)",
+    )?;
+    let Some(tables) = &root.links else {
+        return Err(loc.error(
+            Some(root.kind.span()),
+            "links",
+            "kind = \"dh\" needs at least one [[links]] table",
+        ));
+    };
+    if tables.is_empty() {
+        return Err(loc.error(
+            Some(root.kind.span()),
+            "links",
+            "kind = \"dh\" needs at least one [[links]] table",
+        ));
+    }
+    let mut links = Vec::with_capacity(tables.len());
+    let mut errors = Vec::with_capacity(tables.len());
+    let (mut lower, mut upper) = (Vec::new(), Vec::new());
+    for (i, t) in tables.iter().enumerate() {
+        let f = |key: &str| format!("links[{}].{key}", i + 1);
+        let kind = match t.joint.get_ref().as_str() {
+            "revolute" => JointKind::Revolute,
+            "prismatic" => JointKind::Prismatic,
+            "fixed" => JointKind::Fixed,
+            other => {
+                return Err(loc.error(
+                    Some(t.joint.span()),
+                    f("joint"),
+                    format!("unknown joint {other:?}; accepted: revolute, prismatic, fixed"),
+                ));
+            }
+        };
+        let link = DhLink {
+            alpha_prev_rad: loc
+                .ranged(
+                    &t.alpha_prev_deg,
+                    &f("alpha_prev_deg"),
+                    -MAX_ANGLE_DEG,
+                    MAX_ANGLE_DEG,
+                    "deg",
+                )?
+                .to_radians(),
+            a_prev_m: loc.ranged(
+                &t.a_prev_m,
+                &f("a_prev_m"),
+                -MAX_LENGTH_M,
+                MAX_LENGTH_M,
+                "m",
+            )?,
+            d_m: loc.ranged(&t.d_m, &f("d_m"), -MAX_LENGTH_M, MAX_LENGTH_M, "m")?,
+            theta_rad: loc
+                .ranged(
+                    &t.theta_deg,
+                    &f("theta_deg"),
+                    -MAX_ANGLE_DEG,
+                    MAX_ANGLE_DEG,
+                    "deg",
+                )?
+                .to_radians(),
+            kind,
+        };
+        let limit_pair = |lo: &Option<S<f64>>,
+                          hi: &Option<S<f64>>,
+                          lo_key: &str,
+                          hi_key: &str,
+                          max: f64,
+                          unit: &str,
+                          scale: f64|
+         -> Result<(f64, f64)> {
+            let lo_v = loc
+                .ranged_opt(lo, &f(lo_key), -max, max, unit)?
+                .map_or(f64::NEG_INFINITY, |v| v * scale);
+            let hi_v = loc
+                .ranged_opt(hi, &f(hi_key), -max, max, unit)?
+                .map_or(f64::INFINITY, |v| v * scale);
+            if lo_v >= hi_v {
+                return Err(loc.error(
+                    lo.as_ref().map(Spanned::span),
+                    f(lo_key),
+                    format!("must be below {hi_key}"),
+                ));
+            }
+            Ok((lo_v, hi_v))
+        };
+        match kind {
+            JointKind::Revolute => {
+                if t.lower_m.is_some() || t.upper_m.is_some() {
+                    return Err(loc.error(
+                        None,
+                        f("lower_m"),
+                        "a revolute joint takes lower_deg/upper_deg",
+                    ));
+                }
+                let (lo, hi) = limit_pair(
+                    &t.lower_deg,
+                    &t.upper_deg,
+                    "lower_deg",
+                    "upper_deg",
+                    MAX_ANGLE_DEG,
+                    "deg",
+                    1f64.to_radians(),
+                )?;
+                lower.push(lo);
+                upper.push(hi);
+            }
+            JointKind::Prismatic => {
+                if t.lower_deg.is_some() || t.upper_deg.is_some() {
+                    return Err(loc.error(
+                        None,
+                        f("lower_deg"),
+                        "a prismatic joint takes lower_m/upper_m",
+                    ));
+                }
+                let (lo, hi) = limit_pair(
+                    &t.lower_m,
+                    &t.upper_m,
+                    "lower_m",
+                    "upper_m",
+                    MAX_LENGTH_M,
+                    "m",
+                    1.0,
+                )?;
+                lower.push(lo);
+                upper.push(hi);
+            }
+            JointKind::Fixed => {
+                if t.lower_deg.is_some()
+                    || t.upper_deg.is_some()
+                    || t.lower_m.is_some()
+                    || t.upper_m.is_some()
+                {
+                    return Err(loc.error(
+                        None,
+                        f("lower_deg"),
+                        "a fixed link has no joint limits",
+                    ));
+                }
+            }
+        }
+        links.push(link);
+        errors.push(LinkError {
+            alpha_prev_rad: loc
+                .ranged_opt(
+                    &t.error_alpha_prev_deg,
+                    &f("error_alpha_prev_deg"),
+                    -MAX_ANGLE_ERROR_DEG,
+                    MAX_ANGLE_ERROR_DEG,
+                    "deg",
+                )?
+                .unwrap_or(0.0)
+                .to_radians(),
+            a_prev_m: loc
+                .ranged_opt(
+                    &t.error_a_prev_m,
+                    &f("error_a_prev_m"),
+                    -MAX_LENGTH_ERROR_M,
+                    MAX_LENGTH_ERROR_M,
+                    "m",
+                )?
+                .unwrap_or(0.0),
+            d_m: loc
+                .ranged_opt(
+                    &t.error_d_m,
+                    &f("error_d_m"),
+                    -MAX_LENGTH_ERROR_M,
+                    MAX_LENGTH_ERROR_M,
+                    "m",
+                )?
+                .unwrap_or(0.0),
+            theta_rad: loc
+                .ranged_opt(
+                    &t.error_theta_deg,
+                    &f("error_theta_deg"),
+                    -MAX_ANGLE_ERROR_DEG,
+                    MAX_ANGLE_ERROR_DEG,
+                    "deg",
+                )?
+                .unwrap_or(0.0)
+                .to_radians(),
+        });
+    }
+    let tool = match &root.tool_point_m {
+        None => Point3::origin(),
+        Some(p) => {
+            let v = p.get_ref();
+            if let Some(bad) = v
+                .iter()
+                .find(|x| !(x.is_finite() && x.abs() <= MAX_LENGTH_M))
+            {
+                return Err(loc.error(
+                    Some(p.span()),
+                    "tool_point_m",
+                    format!(
+                        "{bad} is outside the accepted range [-{MAX_LENGTH_M}, {MAX_LENGTH_M}] m"
+                    ),
+                ));
+            }
+            Point3::new(v[0], v[1], v[2])
+        }
+    };
+    let nominal = DhChain::new(links, JointLimits::new(lower, upper)?, tool)?;
+    let truth = nominal.with_link_errors(&errors)?;
+    Ok(RobotDescription {
+        name: root.name,
+        nominal: Robot::Chain(nominal),
+        truth: Robot::Chain(truth),
+    })
+}
+
+/// Parses a PUMA kinematic-error file (the keys of the `[errors]` table at top level).
+///
+/// # Errors
+/// [`KinematicsError::InvalidRobotFile`] naming the source, line, column, field and range.
+pub fn kinematic_errors_from_toml_str(
+    text: &str,
+    source_name: &str,
+) -> Result<KinematicErrorParams> {
+    let loc = Locator { text, source_name };
+    let table: ErrorsTable = loc.parse()?;
+    puma_errors(&loc, &table, "")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn err_of(text: &str) -> KinematicsError {
+        RobotDescription::from_toml_str(text, "robot.toml").unwrap_err()
+    }
+
+    #[test]
+    fn default_puma_file_is_the_nominal_robot() {
+        let d = RobotDescription::from_toml_str("kind = \"puma600\"\n", "robot.toml").unwrap();
+        assert_eq!(d.nominal, Robot::Puma600(Puma600::nominal()));
+        assert_eq!(d.truth, d.nominal);
+    }
+
+    #[test]
+    fn puma_errors_match_the_kp1_preset() {
+        let text = "kind = \"puma600\"\n[errors]\np1_m = 0.002\np2_m = 0.002\np3_m = 0.002\np4_deg = 0.3\np5_deg = 0.2\np6_deg = 0.1\n";
+        let d = RobotDescription::from_toml_str(text, "robot.toml").unwrap();
+        assert_eq!(
+            d.truth,
+            Robot::Puma600(Puma600::nominal().with_errors(&KinematicErrorParams::kp1()))
+        );
+    }
+
+    #[test]
+    fn out_of_range_value_names_line_column_field_and_range() {
+        let e = err_of("kind = \"puma600\"\n[geometry]\na2_m = -3\n");
+        match e {
+            KinematicsError::InvalidRobotFile {
+                source_name,
+                line,
+                column,
+                field,
+                message,
+            } => {
+                assert_eq!(source_name, "robot.toml");
+                assert_eq!((line, column), (3, 8));
+                assert_eq!(field, "geometry.a2_m");
+                assert!(message.contains("[0.001, 10]"), "{message}");
+            }
+            other => panic!("unexpected {other:?}"),
+        }
+    }
+
+    #[test]
+    fn unknown_field_and_syntax_errors_are_located() {
+        let e = err_of("kind = \"puma600\"\n[geometry]\na2 = 0.4\n");
+        let KinematicsError::InvalidRobotFile { line, field, .. } = e else {
+            panic!()
+        };
+        assert_eq!((line, field.as_str()), (3, "a2"));
+        let e = err_of("kind = \"puma600\"\n[geometry\n");
+        let KinematicsError::InvalidRobotFile { line, .. } = e else {
+            panic!()
+        };
+        assert_eq!(line, 2);
+        assert!(
+            matches!(err_of("kind = \"scara\"\n"), KinematicsError::InvalidRobotFile { field, .. } if field == "kind")
+        );
+        assert!(
+            matches!(err_of("name = \"x\"\n"), KinematicsError::InvalidRobotFile { field, .. } if field == "kind")
+        );
+    }
+
+    #[test]
+    fn dh_file_builds_chain_with_errors() {
+        let text = r#"
+kind = "dh"
+tool_point_m = [0.0, 0.0, 0.1]
+[[links]]
+alpha_prev_deg = 0
+a_prev_m = 0
+d_m = 0
+theta_deg = 0
+joint = "revolute"
+lower_deg = -90
+upper_deg = 90
+error_theta_deg = 1.0
+[[links]]
+alpha_prev_deg = -90
+a_prev_m = 0.1
+d_m = 0
+theta_deg = 0
+joint = "prismatic"
+lower_m = 0
+upper_m = 0.5
+"#;
+        let d = RobotDescription::from_toml_str(text, "arm.toml").unwrap();
+        let (Robot::Chain(nominal), Robot::Chain(truth)) = (&d.nominal, &d.truth) else {
+            panic!()
+        };
+        assert_eq!(nominal.joint_count(), 2);
+        assert!((truth.links()[0].theta_rad - 1f64.to_radians()).abs() < 1e-15);
+        assert!((nominal.limits().upper()[1] - 0.5).abs() < 1e-15);
+    }
+
+    #[test]
+    fn dh_limit_mismatch_is_rejected() {
+        let text = "kind = \"dh\"\n[[links]]\nalpha_prev_deg = 0\na_prev_m = 0\nd_m = 0\ntheta_deg = 0\njoint = \"revolute\"\nlower_m = 0\n";
+        assert!(
+            matches!(err_of(text), KinematicsError::InvalidRobotFile { field, .. } if field == "links[1].lower_m")
+        );
+    }
+
+    #[test]
+    fn error_file_parses_and_validates() {
+        let p =
+            kinematic_errors_from_toml_str("p1_m = -0.0025\np5_deg = -0.4\n", "kp.toml").unwrap();
+        assert_eq!(p.shoulder_offset_m, -0.0025);
+        assert!((p.joint_offsets_rad[1] + 0.4f64.to_radians()).abs() < 1e-15);
+        let e = kinematic_errors_from_toml_str("p4_deg = 45\n", "kp.toml").unwrap_err();
+        assert!(e.to_string().contains("kp.toml:1:10: p4_deg"), "{e}");
+    }
+}

@@ -1,0 +1,326 @@
+//! Integration tests of the PUMA 600 closed form: round trips, Jacobians, agreement with the
+//! generic DH chain, the thesis's kinematic error along TC1, and errors instead of NaN.
+
+use std::f64::consts::PI;
+
+use nalgebra::{Point3, Vector3};
+use proptest::prelude::*;
+use ultrapose_kinematics::{
+    Configuration, IkBranch, KinematicErrorParams, KinematicsError, Puma600, Robot,
+};
+
+/// Joint vectors inside the default limits (rad).
+fn joints() -> impl Strategy<Value = Vector3<f64>> {
+    let l = Puma600::nominal().limits().clone();
+    (
+        l.lower()[0]..l.upper()[0],
+        l.lower()[1]..l.upper()[1],
+        l.lower()[2]..l.upper()[2],
+    )
+        .prop_map(|(a, b, c)| Vector3::new(a, b, c))
+}
+
+fn error_sets() -> impl Strategy<Value = KinematicErrorParams> {
+    prop_oneof![
+        Just(KinematicErrorParams::NONE),
+        Just(KinematicErrorParams::kp1()),
+        Just(KinematicErrorParams::kp2())
+    ]
+}
+
+/// Distance from the singular sets below which the round trip is not asserted, m. Closer
+/// than this the configuration flips under rounding of the forward position.
+const SINGULAR_MARGIN_M: f64 = 1e-3;
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+
+    /// IK(FK(q)) = q in the configuration of q, for the nominal and the true robots.
+    /// Tolerance 1e-9 rad (issue 2); away from singularities the closed form loses only a few
+    /// ulps, far below that.
+    #[test]
+    fn inverse_of_forward_returns_the_joints(q in joints(), errors in error_sets()) {
+        let robot = Puma600::nominal().with_errors(&errors);
+        let p = robot.forward(&q);
+        let d = robot.singularity_distances(&p);
+        prop_assume!(d.shoulder_m > SINGULAR_MARGIN_M && d.elbow_m > SINGULAR_MARGIN_M);
+        let config = robot.configuration(&q).unwrap();
+        let back = robot.inverse(&p, config).unwrap();
+        prop_assert!((back - q).amax() < 1e-9, "q {q:?} back {back:?} config {config}");
+    }
+
+    /// The analytic Jacobian matches central differences to 1e-7 relative (issue 2).
+    /// Step h = 1e-5 rad: truncation error ~ h^2/6 |T'''| ~ 2e-11 m/rad, rounding ~ eps/h ~ 2e-11,
+    /// both far below 1e-7 of the Jacobian's norm (~0.5 m/rad).
+    #[test]
+    fn jacobian_matches_central_differences(q in joints(), errors in error_sets()) {
+        let robot = Puma600::nominal().with_errors(&errors);
+        let j = robot.jacobian(&q);
+        let h = 1e-5;
+        for k in 0..3 {
+            let mut plus = q;
+            let mut minus = q;
+            plus[k] += h;
+            minus[k] -= h;
+            let fd = (robot.forward(&plus) - robot.forward(&minus)) / (2.0 * h);
+            let diff = (fd - j.column(k)).norm();
+            prop_assert!(diff <= 1e-7 * j.norm(), "column {k}: analytic {:?} fd {fd:?}", j.column(k));
+        }
+    }
+
+    /// The generic modified-DH chain and the closed form agree to 1e-12 m (issue 2), and so do
+    /// their Jacobians (1e-12 m/rad).
+    #[test]
+    fn dh_chain_agrees_with_closed_form(q in joints(), errors in error_sets()) {
+        let robot = Puma600::nominal().with_errors(&errors);
+        let chain = robot.to_dh_chain();
+        let p = chain.position(q.as_slice()).unwrap();
+        prop_assert!((p - robot.forward(&q)).norm() < 1e-12);
+        let jc = chain.position_jacobian(q.as_slice()).unwrap();
+        let ja = robot.jacobian(&q);
+        for r in 0..3 { for c in 0..3 { prop_assert!((jc[(r, c)] - ja[(r, c)]).abs() < 1e-12); } }
+    }
+
+    /// Every reachable position reports the same solutions through the Robot wrapper, and
+    /// no output of the inverse is ever NaN: it is a solution or an error.
+    #[test]
+    fn inverse_never_returns_nan(x in -1.2f64..1.2, y in -1.2f64..1.2, z in -1.2f64..1.2) {
+        let robot = Puma600::nominal();
+        for c in Configuration::ALL {
+            if let Ok(q) = robot.inverse(&Point3::new(x, y, z), c) {
+                prop_assert!(q.iter().all(|v| v.is_finite()));
+                prop_assert!((robot.forward(&q) - Point3::new(x, y, z)).norm() < 1e-9);
+            }
+        }
+    }
+}
+
+#[test]
+fn each_configuration_round_trips() {
+    // One well-conditioned joint vector per configuration, found on a coarse grid inside the
+    // limits; each must round-trip through its own configuration and be recognised as such.
+    let robot = Puma600::nominal();
+    let l = robot.limits();
+    let mut found = std::collections::HashMap::new();
+    for i in 0..9 {
+        for j in 0..9 {
+            for k in 0..9 {
+                let frac = |n: usize, a: usize| {
+                    l.lower()[a] + (l.upper()[a] - l.lower()[a]) * (n as f64 + 0.5) / 9.0
+                };
+                let q = Vector3::new(frac(i, 0), frac(j, 1), frac(k, 2));
+                let p = robot.forward(&q);
+                let d = robot.singularity_distances(&p);
+                if d.shoulder_m > 0.05 && d.elbow_m > 0.05 {
+                    found
+                        .entry(robot.configuration(&q).unwrap())
+                        .or_insert((q, p));
+                }
+            }
+        }
+    }
+    assert_eq!(found.len(), 4, "configurations found: {:?}", found.keys());
+    for (c, (q, p)) in found {
+        let back = robot.inverse(&p, c).unwrap();
+        assert!((back - q).amax() < 1e-12, "{c}: {q:?} -> {back:?}");
+        assert!(robot.inverse_all(&p).iter().any(|(c2, _)| *c2 == c));
+    }
+}
+
+#[test]
+fn left_up_is_the_pose_near_zero() {
+    // q = 0: upper arm horizontal, lower arm hanging down, wrist in front: left arm, elbow up.
+    let robot = Puma600::nominal();
+    assert_eq!(
+        robot.configuration(&Vector3::zeros()),
+        Some(Configuration::LEFT_UP)
+    );
+    // FK at q = 0 from the formulas of REPRODUCTION.md: (a2 + a3, d3, -d4).
+    let p = robot.forward(&Vector3::zeros());
+    assert!((p - Point3::new(0.452, 0.149, -0.432)).norm() < 1e-15);
+}
+
+/// The circle of TC1 (thesis Table 8.1): c = (500, 149, 0) mm, r = 200 mm in the x-y plane.
+fn tc1_points(n: usize) -> Vec<Point3<f64>> {
+    (0..n)
+        .map(|k| {
+            let phi = 2.0 * PI * k as f64 / n as f64;
+            Point3::new(0.5 + 0.2 * phi.cos(), 0.149 + 0.2 * phi.sin(), 0.0)
+        })
+        .collect()
+}
+
+#[test]
+fn tc1_kp1_kinematic_error_has_the_thesis_size() {
+    // Sec. 8.3.1: along TC1 with KP1 the kinematic error T(q) - T_hat(q) has a norm between
+    // about 3 and 6 mm and is a near-sinusoid of about 1.5 mm amplitude. Issue 2 accepts a norm
+    // in [3, 7] mm and a y amplitude in [1, 2] mm ("about").
+    let nominal = Puma600::nominal();
+    let truth = nominal.with_errors(&KinematicErrorParams::kp1());
+    let errors: Vec<Vector3<f64>> = tc1_points(720)
+        .iter()
+        .map(|y_d| {
+            let q = nominal.inverse(y_d, Configuration::LEFT_UP).unwrap();
+            truth.forward(&q) - y_d
+        })
+        .collect();
+    let norms: Vec<f64> = errors.iter().map(|e| e.norm() * 1e3).collect();
+    let (nmin, nmax) = norms
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), &n| (a.min(n), b.max(n)));
+    let ys: Vec<f64> = errors.iter().map(|e| e.y * 1e3).collect();
+    let (ymin, ymax) = ys
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), &v| (a.min(v), b.max(v)));
+    let zs: Vec<f64> = errors.iter().map(|e| e.z * 1e3).collect();
+    let zmean = zs.iter().sum::<f64>() / zs.len() as f64;
+    eprintln!(
+        "TC1-KP1 |e| in [{nmin:.2}, {nmax:.2}] mm, e_y in [{ymin:.2}, {ymax:.2}] mm, mean e_z {zmean:.2} mm"
+    );
+    assert!(nmin >= 3.0 && nmax <= 7.0, "norm range [{nmin}, {nmax}] mm");
+    let amplitude = 0.5 * (ymax - ymin);
+    assert!(
+        (1.0..=2.0).contains(&amplitude),
+        "y amplitude {amplitude} mm"
+    );
+}
+
+#[test]
+fn unreachable_positions_are_errors() {
+    let robot = Puma600::nominal();
+    // Inside the shoulder cylinder (closer than d3 to the joint-1 axis).
+    let e = robot
+        .inverse(&Point3::new(0.05, 0.05, 0.0), Configuration::LEFT_UP)
+        .unwrap_err();
+    assert!(matches!(e, KinematicsError::Unreachable { .. }), "{e}");
+    // Beyond full stretch.
+    let e = robot
+        .inverse(&Point3::new(1.0, 0.149, 0.3), Configuration::LEFT_UP)
+        .unwrap_err();
+    assert!(matches!(e, KinematicsError::Unreachable { .. }), "{e}");
+    assert!(e.to_string().contains("left-up"));
+    // NaN input.
+    let e = robot
+        .inverse(&Point3::new(f64::NAN, 0.0, 0.0), Configuration::LEFT_UP)
+        .unwrap_err();
+    assert!(matches!(e, KinematicsError::NonFinite { .. }));
+    assert!(
+        robot
+            .try_forward(&Vector3::new(0.0, f64::INFINITY, 0.0))
+            .is_err()
+    );
+}
+
+#[test]
+fn near_singular_positions_are_errors() {
+    let robot = Puma600::nominal();
+    let d3 = robot.geometry().d3_m;
+    // On the shoulder cylinder, 0.1 um away: inside the 1 um tolerance.
+    let on_shoulder = Point3::new((d3 + 1e-7) * 0.6, (d3 + 1e-7) * 0.8, 0.2);
+    let e = robot
+        .inverse(&on_shoulder, Configuration::LEFT_UP)
+        .unwrap_err();
+    assert!(
+        matches!(
+            e,
+            KinematicsError::Singular {
+                kind: "shoulder",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    // Arm stretched: distance a2 + L from the shoulder in the arm plane.
+    let g = robot.geometry();
+    let reach = g.a2_m + g.lower_arm_m() - 1e-8;
+    let stretched = Point3::new(reach, d3, 0.0);
+    let e = robot
+        .inverse(&stretched, Configuration::LEFT_UP)
+        .unwrap_err();
+    assert!(
+        matches!(e, KinematicsError::Singular { kind: "elbow", .. }),
+        "{e}"
+    );
+    // Velocity solve at the stretched pose.
+    let q_stretched = Vector3::new(0.0, 0.0, -g.beta_rad());
+    assert!(matches!(
+        robot.solve_velocity(&q_stretched, &Vector3::x()),
+        Err(KinematicsError::Singular { .. })
+    ));
+    // With a 0 tolerance the closed form still answers finitely right at the boundary.
+    let lax = Puma600::nominal().with_singularity_tolerance(0.0).unwrap();
+    if let Ok(q) = lax.inverse(&on_shoulder, Configuration::LEFT_UP) {
+        assert!(q.iter().all(|v| v.is_finite()));
+    }
+}
+
+#[test]
+fn tc3_passes_3_mm_from_the_shoulder_singularity() {
+    // Sec. 8.1.1: TC3 (c = (319, 149, 0) mm, r = 200 mm) passes a nominally singular point at
+    // ca. 3 mm distance. The nearest circle point to the joint-1 axis is |c| - r = 152.1 mm
+    // from it, the singular cylinder has radius d3 = 149 mm.
+    let robot = Puma600::nominal();
+    let min = (0..3600)
+        .map(|k| {
+            let phi = 2.0 * PI * k as f64 / 3600.0;
+            robot
+                .singularity_distances(&Point3::new(
+                    0.319 + 0.2 * phi.cos(),
+                    0.149 + 0.2 * phi.sin(),
+                    0.0,
+                ))
+                .shoulder_m
+        })
+        .fold(f64::MAX, f64::min);
+    // Tolerance 0.2 mm: "ca. 3 mm" in the thesis; our exact value is 3.06 mm.
+    assert!((min - 3.0e-3).abs() < 0.2e-3, "{min}");
+}
+
+#[test]
+fn limiter_confines_joints_and_robot_wrapper_inverts() {
+    let robot = Robot::Puma600(Puma600::nominal());
+    let mut q = [4.0, 0.0, -2.0];
+    assert!(robot.limits().limit_in_place(&mut q));
+    assert!(robot.limits().contains(&q));
+    let p = Point3::new(0.45, 0.30, -0.10);
+    let near = robot
+        .inverse(&p, &IkBranch::Near(vec![0.0, 0.0, 0.0]))
+        .unwrap();
+    let up = robot
+        .inverse(&p, &IkBranch::Configuration(Configuration::LEFT_UP))
+        .unwrap();
+    assert!((near - up).amax() < 1e-15);
+    // A joint vector outside the limits is reported with its joint.
+    let e = robot.limits().check(&[0.0, 1.0, 0.0]).unwrap_err();
+    assert!(matches!(e, KinematicsError::JointLimit { joint: 2, .. }));
+}
+
+#[test]
+fn numerical_ik_of_the_chain_matches_closed_form_and_reports_failure() {
+    let puma = Puma600::nominal().with_errors(&KinematicErrorParams::kp2());
+    let chain = Robot::Chain(puma.to_dh_chain());
+    let target = Point3::new(0.55, 0.20, 0.05);
+    let closed = puma.inverse(&target, Configuration::LEFT_UP).unwrap();
+    let numeric = chain
+        .inverse(&target, &IkBranch::Near(vec![0.1, -0.2, 0.3]))
+        .unwrap();
+    let closed = nalgebra::DVector::from_column_slice(closed.as_slice());
+    assert!((&numeric - &closed).amax() < 1e-8, "{numeric} vs {closed}");
+    let e = chain
+        .inverse(
+            &Point3::new(2.0, 0.0, 0.0),
+            &IkBranch::Near(vec![0.0, 0.0, 0.0]),
+        )
+        .unwrap_err();
+    match e {
+        KinematicsError::NotConverged {
+            iterations,
+            residual_m,
+            ..
+        } => {
+            assert!(iterations > 0);
+            assert!(residual_m > 1.0);
+        }
+        other => panic!("unexpected {other}"),
+    }
+}
