@@ -1,0 +1,156 @@
+//! End-to-end tests of `ultrapose kinematics`: the JSON shapes of issue 2, round trips through
+//! the binary, and clear failures on bad input.
+
+use std::process::Command;
+
+fn ultrapose(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_ultrapose"))
+        .args(args)
+        .output()
+        .expect("run ultrapose")
+}
+
+fn json(args: &[&str]) -> serde_json::Value {
+    let out = ultrapose(args);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("stdout is JSON")
+}
+
+fn floats(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+#[test]
+fn fk_then_ik_round_trips_through_the_binary() {
+    let q = "0.25,-0.6,0.4";
+    let fk = json(&[
+        "kinematics",
+        "fk",
+        "--robot",
+        "puma600",
+        "--errors",
+        "kp2",
+        "--q",
+        q,
+        "--json",
+    ]);
+    let p = floats(&fk["position_m"]);
+    let position = format!("{},{},{}", p[0], p[1], p[2]);
+    let ik = json(&[
+        "kinematics",
+        "ik",
+        "--robot",
+        "puma600",
+        "--errors",
+        "kp2",
+        "--position",
+        &position,
+        "--config",
+        "left-up",
+        "--json",
+    ]);
+    let back = floats(&ik["q_rad"]);
+    for (a, b) in back.iter().zip([0.25, -0.6, 0.4]) {
+        // JSON prints shortest round-trip decimals; the closed form loses a few ulps.
+        assert!((a - b).abs() < 1e-12, "{back:?}");
+    }
+}
+
+#[test]
+fn jacobian_json_has_three_rows_of_three() {
+    let j = json(&["kinematics", "jacobian", "--q", "0,-0.3,0.2", "--json"]);
+    let rows = j["jacobian"].as_array().unwrap();
+    assert_eq!(rows.len(), 3);
+    assert!(rows.iter().all(|r| r.as_array().unwrap().len() == 3));
+    // dx/dq1 = -y = -d3 at q1 = 0 (REPRODUCTION.md formulas).
+    assert!((rows[0][0].as_f64().unwrap() + 0.149).abs() < 1e-12);
+}
+
+#[test]
+fn unreachable_position_exits_non_zero_with_one_line_reason() {
+    let out = ultrapose(&[
+        "kinematics",
+        "ik",
+        "--position",
+        "2,0,0",
+        "--config",
+        "left-up",
+    ]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(stderr.lines().count(), 1, "{stderr}");
+    assert!(stderr.contains("unreachable"), "{stderr}");
+    assert!(out.stdout.is_empty());
+}
+
+#[test]
+fn bad_numbers_and_files_are_reported() {
+    let out = ultrapose(&["kinematics", "fk", "--q", "0,nope,0"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--q: component 2"));
+    let out = ultrapose(&["kinematics", "fk", "--q", "0,0"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("needs 3"));
+    let out = ultrapose(&[
+        "kinematics",
+        "fk",
+        "--robot",
+        "/nonexistent/robot.toml",
+        "--q",
+        "0,0,0",
+    ]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("/nonexistent/robot.toml"));
+}
+
+#[test]
+fn robot_file_errors_name_the_line_and_field() {
+    let dir = std::env::temp_dir().join(format!("ultrapose-cli-kin-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("arm.toml");
+    std::fs::write(&path, "kind = \"puma600\"\n[geometry]\nd4_m = 40\n").unwrap();
+    let out = ultrapose(&[
+        "kinematics",
+        "fk",
+        "--robot",
+        path.to_str().unwrap(),
+        "--q",
+        "0,0,0",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(stderr.contains("arm.toml:3:8: geometry.d4_m"), "{stderr}");
+    assert!(stderr.contains("accepted range"), "{stderr}");
+    // A valid file with KP1 errors gives the same position as --errors kp1.
+    std::fs::write(
+        &path,
+        "kind = \"puma600\"\n[errors]\np1_m = 0.002\np2_m = 0.002\np3_m = 0.002\np4_deg = 0.3\np5_deg = 0.2\np6_deg = 0.1\n",
+    )
+    .unwrap();
+    let a = json(&[
+        "kinematics",
+        "fk",
+        "--robot",
+        path.to_str().unwrap(),
+        "--q",
+        "0.1,0.2,0.3",
+        "--json",
+    ]);
+    let b = json(&[
+        "kinematics",
+        "fk",
+        "--errors",
+        "kp1",
+        "--q",
+        "0.1,0.2,0.3",
+        "--json",
+    ]);
+    assert_eq!(a, b);
+    std::fs::remove_dir_all(&dir).ok();
+}
