@@ -1,0 +1,625 @@
+//! Space model: covariance kernels (6.6), (6.7) and the covariance P_II (6.10) between the TOF
+//! fluctuations of two straight rays, by quadrature and by the closed forms of Ch. 6 / App. A.
+//!
+//! # The quadrature (how it stays accurate for shared endpoints and collinear rays)
+//!
+//! With ray a(s) = a0 + s e1, s in [0, d1] and ray b(t) = b0 + t e2, t in [0, d2], the squared
+//! distance |a(s) - b(t)|^2 = h^2 + |y|^2 where h is the distance between the two lines and
+//! y = (Δs - c Δt, sinθ Δt) are the coordinates, relative to the point of closest approach
+//! (s*, t*), in which the quadratic form is Euclidean (c = e1·e2 = cos θ). In polar
+//! coordinates around that point the radial integral is elementary for both kernels,
+//! G(R) = ∫_h^{sqrt(h²+R²)} k(r) r dr, so (6.10) becomes a sum over the four edges of the
+//! parallelogram (the image of the parameter rectangle) of one-dimensional integrals
+//!
+//! P_II = (1 / sinθ) Σ_edges sign(p) ∫ G(|p| cosh w) / cosh w dw,
+//!
+//! with p the signed distance from the centre to the edge line and ℓ = |p| sinh w the position
+//! along the edge. The integrand is analytic (the kink of the kernel at zero distance has been
+//! integrated analytically), edges through the centre contribute nothing (rays sharing an
+//! endpoint or intersecting), and the sinh substitution resolves the scale |p| of edges passing
+//! close to the centre (nearly collinear rays). Each edge integral uses adaptive
+//! Gauss-Kronrod (7, 15). Exactly parallel rays (sinθ < 1e-12) reduce to one integral over the
+//! difference of parameters with a trapezoidal weight; nearly parallel rays whose closest
+//! approach is far away (where the polar sum would cancel) use nested adaptive quadrature.
+//!
+//! Accuracy: the test suite checks 1e-10 relative agreement with the closed forms (6.13),
+//! corrected (6.14), the gaussian variance with erf, and an independent nested quadrature,
+//! including shared endpoints at angles from 0 to 180 degrees.
+
+use nalgebra::{DMatrix, Point3, Vector3};
+
+use crate::error::{TurbulenceError, positive};
+use crate::quad::{self, Quad};
+
+/// A straight sound ray from a sender to a microphone (positions in metres, base frame).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Ray {
+    /// Sender position, m.
+    pub sender: Point3<f64>,
+    /// Microphone position, m.
+    pub microphone: Point3<f64>,
+}
+
+impl Ray {
+    /// A ray from `sender` to `microphone`.
+    pub fn new(sender: Point3<f64>, microphone: Point3<f64>) -> Self {
+        Self { sender, microphone }
+    }
+    /// Length of the ray (sender-microphone distance), m.
+    pub fn length_m(&self) -> f64 {
+        (self.microphone - self.sender).norm()
+    }
+}
+
+/// Shape of the spatial covariance kernel P_nn(0, ζ) of the inverse sound speed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum KernelShape {
+    /// Exponential kernel exp(-|ζ|/D1), thesis eq. (6.6).
+    Exponential,
+    /// Gaussian kernel exp(-(|ζ|/D2)^2), thesis eq. (6.7).
+    Gaussian,
+}
+
+/// A spatial covariance kernel of unit amplitude (c1 = 1 or c2 = 1 in (6.6), (6.7)).
+///
+/// With unit amplitude, [`p_ii`] returns m^2; multiply by the amplitude (s^2/m^2) to get
+/// the TOF covariance in s^2 (see [`SpaceModel`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpaceKernel {
+    shape: KernelShape,
+    correlation_distance_m: f64,
+}
+
+impl SpaceKernel {
+    /// A kernel of the given shape and correlation distance D (m, > 0).
+    pub fn new(shape: KernelShape, correlation_distance_m: f64) -> Result<Self, TurbulenceError> {
+        positive("correlation_distance_m", correlation_distance_m)?;
+        Ok(Self { shape, correlation_distance_m })
+    }
+    /// Exponential kernel (6.6) with D1 in metres.
+    pub fn exponential(d1_m: f64) -> Result<Self, TurbulenceError> {
+        Self::new(KernelShape::Exponential, d1_m)
+    }
+    /// Gaussian kernel (6.7) with D2 in metres.
+    pub fn gaussian(d2_m: f64) -> Result<Self, TurbulenceError> {
+        Self::new(KernelShape::Gaussian, d2_m)
+    }
+    /// The kernel shape.
+    pub fn shape(&self) -> KernelShape {
+        self.shape
+    }
+    /// Correlation distance D, m.
+    pub fn correlation_distance_m(&self) -> f64 {
+        self.correlation_distance_m
+    }
+    /// Kernel value at distance `zeta_m` (dimensionless, 1 at 0): (6.6) or (6.7).
+    #[inline]
+    pub fn value(&self, zeta_m: f64) -> f64 {
+        let x = zeta_m.abs() / self.correlation_distance_m;
+        match self.shape {
+            KernelShape::Exponential => (-x).exp(),
+            KernelShape::Gaussian => (-x * x).exp(),
+        }
+    }
+
+    /// G(R) = ∫_h^{sqrt(h^2+R^2)} k(r) r dr, evaluated without cancellation, m^2.
+    #[inline]
+    fn radial(&self, h: f64, r_sq: f64, exp_h: f64) -> f64 {
+        let d = self.correlation_distance_m;
+        match self.shape {
+            KernelShape::Exponential => {
+                let r1 = (h * h + r_sq).sqrt();
+                let delta = r_sq / (r1 + h) / d;
+                let a = h / d;
+                d * d * exp_h * (-a * libm::expm1(-delta) + one_minus_exp_1p(delta))
+            }
+            KernelShape::Gaussian => 0.5 * d * d * exp_h * (-libm::expm1(-r_sq / (d * d))),
+        }
+    }
+    /// The factor exp(-h/D) or exp(-h^2/D^2) used by [`Self::radial`].
+    fn exp_h(&self, h: f64) -> f64 {
+        let x = h / self.correlation_distance_m;
+        match self.shape {
+            KernelShape::Exponential => (-x).exp(),
+            KernelShape::Gaussian => (-x * x).exp(),
+        }
+    }
+}
+
+/// 1 - e^{-x} (1 + x) for x >= 0, accurate for small x.
+#[inline]
+fn one_minus_exp_1p(x: f64) -> f64 {
+    if x < 0.5 {
+        // Σ_{n>=2} (-1)^n (n-1)/n! x^n
+        let mut term = x * x / 2.0; // x^n / n! for n = 2
+        let mut sum = term; // (n-1) = 1
+        let mut n = 2.0;
+        while n < 24.0 {
+            n += 1.0;
+            term *= -x / n;
+            sum += (n - 1.0) * term;
+        }
+        sum
+    } else {
+        1.0 - (-x).exp() * (1.0 + x)
+    }
+}
+
+/// Which algorithm evaluated a [`PiiEstimate`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum PiiMethod {
+    /// A ray of zero length: the covariance is zero.
+    Degenerate,
+    /// Polar decomposition around the point of closest approach (general case).
+    Polar,
+    /// Parallel or collinear rays: one integral over the parameter difference.
+    Parallel,
+    /// Nearly parallel rays with a distant closest approach: nested adaptive quadrature.
+    Nested,
+}
+
+/// A covariance (6.10) with its estimated error.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PiiEstimate {
+    /// P_II with unit kernel amplitude, m^2.
+    pub value_m2: f64,
+    /// Estimated absolute quadrature error, m^2.
+    pub error_m2: f64,
+    /// Kernel (or radial primitive) evaluations used.
+    pub evaluations: usize,
+    /// Algorithm used.
+    pub method: PiiMethod,
+}
+
+/// Default relative tolerance of [`p_ii`].
+pub const DEFAULT_REL_TOL: f64 = 1e-10;
+
+/// P_II(Γa, Γb) of thesis eq. (6.10) with unit kernel amplitude, m^2, to relative accuracy
+/// [`DEFAULT_REL_TOL`]. Symmetric in its ray arguments and in each ray's direction.
+pub fn p_ii(kernel: &SpaceKernel, a: &Ray, b: &Ray) -> f64 {
+    p_ii_with_tolerance(kernel, a, b, DEFAULT_REL_TOL).value_m2
+}
+
+/// P_II (6.10) to the requested relative tolerance (clamped to [1e-14, 1e-2]).
+pub fn p_ii_with_tolerance(kernel: &SpaceKernel, a: &Ray, b: &Ray, rel_tol: f64) -> PiiEstimate {
+    let rel_tol = if rel_tol.is_finite() { rel_tol.clamp(1e-14, 1e-2) } else { DEFAULT_REL_TOL };
+    let d1 = a.length_m();
+    let d2 = b.length_m();
+    if d1 == 0.0 || d2 == 0.0 {
+        return PiiEstimate { value_m2: 0.0, error_m2: 0.0, evaluations: 0, method: PiiMethod::Degenerate };
+    }
+    let e1 = (a.microphone - a.sender) / d1;
+    let e2 = (b.microphone - b.sender) / d2;
+    let w0 = a.sender - b.sender;
+    let cross = e1.cross(&e2);
+    // Take sin and cos so that sin^2 + cos^2 = 1 to rounding: the polar map relies on it.
+    let (sin, c) = {
+        let dot = e1.dot(&e2);
+        if dot.abs() > 0.7 {
+            let s = cross.norm().min(1.0);
+            (s, dot.signum() * (1.0 - s * s).sqrt())
+        } else {
+            let c = dot.clamp(-1.0, 1.0);
+            ((1.0 - c * c).sqrt(), c)
+        }
+    };
+    if sin < 1e-12 {
+        return parallel(kernel, e1, d1, d2, w0, c, b, rel_tol);
+    }
+    // Closest approach of the two lines.
+    let we1 = w0.dot(&e1);
+    let we2 = w0.dot(&e2);
+    let det = sin * sin;
+    let s_star = (-we1 + c * we2) / det;
+    let t_star = (we2 - c * we1) / det;
+    let scale = d1.min(d2);
+    if s_star.abs().max(t_star.abs()) * f64::EPSILON > 1e-3 * rel_tol * scale {
+        return nested(kernel, a.sender, e1, d1, b.sender, e2, d2, rel_tol);
+    }
+    // Distance of the lines from the residual at the closest approach: first-order
+    // insensitive to rounding errors in (s*, t*), unlike a projection on e1 x e2.
+    let h = (w0 + e1 * s_star - e2 * t_star).norm();
+    let exp_h = kernel.exp_h(h);
+    let map = |s: f64, t: f64| -> (f64, f64) {
+        let ds = s - s_star;
+        let dt = t - t_star;
+        (ds - c * dt, sin * dt)
+    };
+    let v = [map(0.0, 0.0), map(d1, 0.0), map(d1, d2), map(0.0, d2)];
+    let tiny = 1e-13 * (d1 + d2);
+    let mut edges = [(0.0_f64, 0.0_f64, 0.0_f64); 4]; // (|p|, wa, wb) with sign in |p| slot
+    for k in 0..4 {
+        let (vx, vy) = v[k];
+        let (wx, wy) = v[(k + 1) % 4];
+        let (ex, ey) = (wx - vx, wy - vy);
+        let len = ex.hypot(ey);
+        let (ux, uy) = (ex / len, ey / len);
+        let p = uy * vx - ux * vy;
+        if p.abs() <= tiny {
+            continue;
+        }
+        let la = ux * vx + uy * vy;
+        let lb = ux * wx + uy * wy;
+        edges[k] = (p, (la / p.abs()).asinh(), (lb / p.abs()).asinh());
+    }
+    let edge_integral = |p: f64, wa: f64, wb: f64, tol: f64| -> Quad {
+        let pa = p.abs();
+        let n = ((wb - wa).abs() / 2.5).ceil() as usize;
+        let mut q = quad::integrate(
+            |w: f64| {
+                let ch = w.cosh();
+                let r = pa * ch;
+                kernel.radial(h, r * r, exp_h) / ch
+            },
+            wa,
+            wb,
+            n.max(1),
+            0.0,
+            tol,
+        );
+        if p < 0.0 {
+            q.value = -q.value;
+        }
+        q
+    };
+    let mut tol = rel_tol * 0.5;
+    let mut evaluations = 0;
+    for _attempt in 0..3 {
+        let mut sum = 0.0;
+        let mut sum_abs = 0.0;
+        let mut err = 0.0;
+        for &(p, wa, wb) in &edges {
+            if p == 0.0 {
+                continue;
+            }
+            let q = edge_integral(p, wa, wb, tol);
+            evaluations += q.evaluations;
+            sum += q.value;
+            sum_abs += q.value.abs();
+            err += q.error;
+        }
+        let cancellation = if sum != 0.0 { sum_abs / sum.abs() } else { f64::INFINITY };
+        if err <= rel_tol * sum.abs() || tol <= 1e-15 || !cancellation.is_finite() {
+            return PiiEstimate {
+                value_m2: sum / sin,
+                error_m2: err / sin,
+                evaluations,
+                method: PiiMethod::Polar,
+            };
+        }
+        tol = (rel_tol / cancellation * 0.5).max(1e-15);
+    }
+    nested(kernel, a.sender, e1, d1, b.sender, e2, d2, rel_tol)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn parallel(
+    kernel: &SpaceKernel,
+    e: Vector3<f64>,
+    d1: f64,
+    d2: f64,
+    w0_in: Vector3<f64>,
+    c: f64,
+    b: &Ray,
+    rel_tol: f64,
+) -> PiiEstimate {
+    // Parametrize ray b along +e (reverse it if antiparallel; P_II does not depend on it).
+    let w0 = if c >= 0.0 { w0_in } else { w0_in - (b.microphone - b.sender) };
+    let along = w0.dot(&e);
+    let h = (w0 - e * along).norm();
+    let o = -along;
+    // |a(s) - b(t)|^2 = h^2 + (u - o)^2 with u = s - t; weight = overlap length.
+    let weight = |u: f64| (d1.min(u + d2) - u.max(0.0)).max(0.0);
+    let mut br = [-d2, 0.0, d1 - d2, d1, o.clamp(-d2, d1)];
+    br.sort_by(f64::total_cmp);
+    let q = quad::integrate_pieces(
+        |u: f64| {
+            let du = u - o;
+            kernel.value((h * h + du * du).sqrt()) * weight(u)
+        },
+        &br,
+        0.0,
+        rel_tol * 0.5,
+    );
+    PiiEstimate { value_m2: q.value, error_m2: q.error, evaluations: q.evaluations, method: PiiMethod::Parallel }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn nested(
+    kernel: &SpaceKernel,
+    a0: Point3<f64>,
+    e1: Vector3<f64>,
+    d1: f64,
+    b0: Point3<f64>,
+    e2: Vector3<f64>,
+    d2: f64,
+    rel_tol: f64,
+) -> PiiEstimate {
+    let w0 = a0 - b0;
+    let c = e1.dot(&e2);
+    // t0(s): projection of a(s) on line b; breaks of the outer integral where t0 hits 0 or d2.
+    let t0 = |s: f64| w0.dot(&e2) + s * c;
+    let mut br = [0.0, d1, 0.0, 0.0];
+    let mut n = 2;
+    if c.abs() > 1e-300 {
+        for target in [0.0, d2] {
+            let s = (target - w0.dot(&e2)) / c;
+            if s > 0.0 && s < d1 {
+                br[n] = s;
+                n += 1;
+            }
+        }
+    }
+    br[..n].sort_by(f64::total_cmp);
+    let mut evals = 0usize;
+    let outer = quad::integrate_pieces(
+        |s: f64| {
+            let p = w0 + e1 * s;
+            let tc = t0(s).clamp(0.0, d2);
+            let inner = quad::integrate_pieces(
+                |t: f64| kernel.value((p - e2 * t).norm()),
+                &[0.0, tc, d2],
+                0.0,
+                rel_tol * 0.1,
+            );
+            evals += inner.evaluations;
+            inner.value
+        },
+        &br[..n],
+        0.0,
+        rel_tol * 0.5,
+    );
+    PiiEstimate { value_m2: outer.value, error_m2: outer.error, evaluations: evals, method: PiiMethod::Nested }
+}
+
+/// Nested adaptive quadrature of (6.10), independent of the polar method; slow but simple.
+/// Exposed as a cross-check (used by the tests and the benches).
+pub fn p_ii_nested(kernel: &SpaceKernel, a: &Ray, b: &Ray, rel_tol: f64) -> PiiEstimate {
+    let d1 = a.length_m();
+    let d2 = b.length_m();
+    if d1 == 0.0 || d2 == 0.0 {
+        return PiiEstimate { value_m2: 0.0, error_m2: 0.0, evaluations: 0, method: PiiMethod::Degenerate };
+    }
+    let e1 = (a.microphone - a.sender) / d1;
+    let e2 = (b.microphone - b.sender) / d2;
+    nested(kernel, a.sender, e1, d1, b.sender, e2, d2, rel_tol)
+}
+
+/// Correlation coefficient C = P_II(a, b) / sqrt(P_II(a, a) P_II(b, b)) between the TOF
+/// fluctuations of two rays (Sec. 6.2.2, "Longitudinal Correlation"). Zero-length rays give 0.
+pub fn correlation(kernel: &SpaceKernel, a: &Ray, b: &Ray) -> f64 {
+    let den = (p_ii(kernel, a, a) * p_ii(kernel, b, b)).sqrt();
+    if den > 0.0 { p_ii(kernel, a, b) / den } else { 0.0 }
+}
+
+/// Matrix of P_II (m^2, unit kernel amplitude) between all pairs of `rays`.
+pub fn covariance_matrix(kernel: &SpaceKernel, rays: &[Ray]) -> DMatrix<f64> {
+    let n = rays.len();
+    let mut m = DMatrix::zeros(n, n);
+    for i in 0..n {
+        for j in i..n {
+            let v = p_ii(kernel, &rays[i], &rays[j]);
+            m[(i, j)] = v;
+            m[(j, i)] = v;
+        }
+    }
+    m
+}
+
+/// x + e^{-x} - 1 for x >= 0, accurate for small x.
+fn x_plus_expm1_neg(x: f64) -> f64 {
+    if x < 0.1 {
+        // Σ_{n>=2} (-x)^n / n!
+        let mut term = x * x / 2.0;
+        let mut sum = term;
+        for n in 3..20 {
+            term *= -x / n as f64;
+            sum += term;
+        }
+        sum
+    } else {
+        x + libm::expm1(-x)
+    }
+}
+
+/// Variance of one ray of length `d_m` under the exponential kernel with unit amplitude,
+/// thesis eq. (6.13) divided by c1: 2 D1^2 (d/D1 + exp(-d/D1) - 1), m^2.
+pub fn variance_exponential_closed(d_m: f64, d1_m: f64) -> f64 {
+    2.0 * d1_m * d1_m * x_plus_expm1_neg(d_m / d1_m)
+}
+
+/// Variance of one ray of length `d_m` under the gaussian kernel (6.7) with unit amplitude,
+/// m^2: d D2 sqrt(pi) erf(d/D2) - D2^2 (1 - exp(-(d/D2)^2)). The thesis states that no
+/// closed form exists for (6.7); with the error function one does.
+pub fn variance_gaussian_closed(d_m: f64, d2_m: f64) -> f64 {
+    let x = d_m / d2_m;
+    d_m * d2_m * std::f64::consts::PI.sqrt() * libm::erf(x) + d2_m * d2_m * libm::expm1(-x * x)
+}
+
+/// Covariance (unit amplitude, m^2) of two collinear rays that share the sender and point the
+/// same way, of lengths `d_m` and `gamma * d_m` (gamma >= 1), exponential kernel: the numerator
+/// of thesis eq. (6.14) times D1^2, with the sign of exp(-(gamma-1) d/D1) corrected as in
+/// REPRODUCTION.md: D1^2 (2 d/D1 - 1 + exp(-d/D1) + exp(-gamma d/D1) - exp(-(gamma-1) d/D1)).
+/// This is also App. A's F0(gamma) (with the same correction).
+pub fn covariance_collinear_closed(d_m: f64, gamma: f64, d1_m: f64) -> f64 {
+    let x = d_m / d1_m;
+    let a = -libm::expm1(-x); // 1 - e^{-x}
+    let b = -libm::expm1(-(gamma - 1.0) * x); // 1 - e^{-(γ-1)x}
+    // 2x - 1 + e^{-x} + e^{-γx} - e^{-(γ-1)x} = 2(x + e^{-x} - 1) + (1 - e^{-x}) b
+    d1_m * d1_m * (2.0 * x_plus_expm1_neg(x) + a * b)
+}
+
+/// Correlation of the collinear rays of [`covariance_collinear_closed`]: thesis eq. (6.14)
+/// with the sign correction of REPRODUCTION.md.
+pub fn correlation_collinear_closed(d_m: f64, gamma: f64, d1_m: f64) -> f64 {
+    let num = covariance_collinear_closed(d_m, gamma, d1_m);
+    let den = (variance_exponential_closed(d_m, d1_m) * variance_exponential_closed(gamma * d_m, d1_m)).sqrt();
+    num / den
+}
+
+/// Thesis App. A: P_II (unit amplitude, m^2, exponential kernel) of two rays sharing an
+/// endpoint, of lengths `d_i_m` and `gamma * d_i_m`, at angle `phi_rad` between them, with the
+/// 2-norm replaced by the average of the 1-norm and the ∞-norm in the plane of the rays (ray 1
+/// along the x axis). App. A evaluates this integral by a piecewise closed form; we evaluate
+/// the same integral exactly by splitting the parameter rectangle into the polygons on which
+/// the approximate norm is linear and integrating the exponential of a linear function over
+/// each triangle in closed form. The printed branches are garbled in the seed text (F0 carries
+/// the sign slip of REPRODUCTION.md); at φ = 0 this equals the corrected F0 and at φ = 180°
+/// the printed last branch, D1^2 (1 - e^{-d/D1})(1 - e^{-γd/D1}).
+pub fn app_a_approximation(d_i_m: f64, gamma: f64, phi_rad: f64, d1_m: f64) -> f64 {
+    let alpha = 1.0 / d1_m;
+    let (sn, cs) = phi_rad.sin_cos();
+    let sn = sn.abs();
+    let d1 = d_i_m;
+    let d2 = gamma * d_i_m;
+    // v = (s - t cs, t sn); approximate norm N = (|vx| + |vy| + max(|vx|, |vy|)) / 2.
+    // Linear forms whose signs select the pieces: vx, vx - vy, vx + vy (vy >= 0 on the domain).
+    let forms = [(1.0, -cs), (1.0, -cs - sn), (1.0, -cs + sn)];
+    let rect = [(0.0, 0.0), (d1, 0.0), (d1, d2), (0.0, d2)];
+    let mut total = 0.0;
+    for mask in 0..8u32 {
+        let mut poly: Vec<(f64, f64)> = rect.to_vec();
+        for (k, &(fs, ft)) in forms.iter().enumerate() {
+            let sign = if mask & (1 << k) != 0 { 1.0 } else { -1.0 };
+            poly = clip(&poly, sign * fs, sign * ft);
+            if poly.len() < 3 {
+                break;
+            }
+        }
+        if poly.len() < 3 {
+            continue;
+        }
+        // Pick the linear norm on this piece from a centroid sample.
+        let (cx, cy) = centroid(&poly);
+        let vx = cx - cy * cs;
+        let vy = cy * sn;
+        let sx = if vx >= 0.0 { 1.0 } else { -1.0 };
+        // N = (sx vx + vy + max) / 2, max = sx vx if |vx| >= vy else vy.
+        let (ns, nt) = if vx.abs() >= vy {
+            (sx, -sx * cs + 0.5 * sn) // (2 sx vx + vy)/2 in (s, t)
+        } else {
+            (0.5 * sx, -0.5 * sx * cs + sn) // (sx vx + 2 vy)/2
+        };
+        let z = |(s, t): (f64, f64)| -alpha * (ns * s + nt * t);
+        for i in 1..poly.len() - 1 {
+            let (p0, p1, p2) = (poly[0], poly[i], poly[i + 1]);
+            let area2 = ((p1.0 - p0.0) * (p2.1 - p0.1) - (p2.0 - p0.0) * (p1.1 - p0.1)).abs();
+            total += area2 * exp_divided_difference(z(p0), z(p1), z(p2));
+        }
+    }
+    total
+}
+
+/// Sutherland-Hodgman clip of a convex polygon to the half plane fs*s + ft*t >= 0.
+fn clip(poly: &[(f64, f64)], fs: f64, ft: f64) -> Vec<(f64, f64)> {
+    let mut out = Vec::with_capacity(poly.len() + 2);
+    let f = |p: (f64, f64)| fs * p.0 + ft * p.1;
+    for i in 0..poly.len() {
+        let p = poly[i];
+        let q = poly[(i + 1) % poly.len()];
+        let (fp, fq) = (f(p), f(q));
+        if fp >= 0.0 {
+            out.push(p);
+        }
+        if (fp >= 0.0) != (fq >= 0.0) {
+            let r = fp / (fp - fq);
+            out.push((p.0 + r * (q.0 - p.0), p.1 + r * (q.1 - p.1)));
+        }
+    }
+    out
+}
+
+fn centroid(poly: &[(f64, f64)]) -> (f64, f64) {
+    let n = poly.len() as f64;
+    let (sx, sy) = poly.iter().fold((0.0, 0.0), |a, p| (a.0 + p.0, a.1 + p.1));
+    (sx / n, sy / n)
+}
+
+/// exp[z0, z1, z2]: the second divided difference of exp, i.e. the integral of
+/// exp(z0 + (z1-z0) u + (z2-z0) v) over the unit simplex (area 1/2).
+fn exp_divided_difference(z0: f64, z1: f64, z2: f64) -> f64 {
+    let mut z = [z0, z1, z2];
+    z.sort_by(f64::total_cmp);
+    let [x0, x1, x2] = z;
+    if x2 - x0 < 0.5 {
+        // Taylor around x0: Σ_n h_n(0, a, b) / (n + 2)!, h_n complete homogeneous.
+        let a = x1 - x0;
+        let b = x2 - x0;
+        let mut sum = 0.0;
+        let mut fact = 2.0; // (n+2)! for n = 0
+        let mut a_pow = [1.0_f64; 32];
+        for k in 1..32 {
+            a_pow[k] = a_pow[k - 1] * a;
+        }
+        // h_n = Σ_{k=0}^n a^k b^{n-k}
+        let mut h = [0.0_f64; 30];
+        for (n, hn) in h.iter_mut().enumerate() {
+            let mut s = 0.0;
+            let mut bp = 1.0;
+            for k in (0..=n).rev() {
+                s += a_pow[k] * bp;
+                bp *= b;
+            }
+            *hn = s;
+        }
+        for (n, hn) in h.iter().enumerate() {
+            if n > 0 {
+                fact *= (n + 2) as f64;
+            }
+            sum += hn / fact;
+        }
+        return x0.exp() * sum;
+    }
+    let dd1 = |p: f64, q: f64| -> f64 {
+        // exp[p, q] = e^p (e^{q-p} - 1)/(q - p)
+        let d = q - p;
+        if d.abs() < 1e-300 { p.exp() } else { p.exp() * libm::expm1(d) / d }
+    };
+    (dd1(x1, x2) - dd1(x0, x1)) / (x2 - x0)
+}
+
+/// Turbulence space model with amplitude: the TOF covariance in s^2 between two rays is
+/// `amplitude_s2_per_m2 * P_II`, the amplitude chosen so a 1 m ray has the given STD.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpaceModel {
+    kernel: SpaceKernel,
+    std_at_1m_s: f64,
+    amplitude_s2_per_m2: f64,
+}
+
+impl SpaceModel {
+    /// A model with the given kernel and TOF standard deviation of a 1 m ray, s (> 0).
+    pub fn new(kernel: SpaceKernel, std_at_1m_s: f64) -> Result<Self, TurbulenceError> {
+        positive("std_at_1m_s", std_at_1m_s)?;
+        let one = Ray::new(Point3::origin(), Point3::new(1.0, 0.0, 0.0));
+        let p1 = p_ii(&kernel, &one, &one);
+        Ok(Self { kernel, std_at_1m_s, amplitude_s2_per_m2: std_at_1m_s * std_at_1m_s / p1 })
+    }
+    /// The kernel.
+    pub fn kernel(&self) -> &SpaceKernel {
+        &self.kernel
+    }
+    /// STD of the TOF fluctuation of a 1 m ray, s.
+    pub fn std_at_1m_s(&self) -> f64 {
+        self.std_at_1m_s
+    }
+    /// Kernel amplitude c1 (or c2), s^2/m^2.
+    pub fn amplitude_s2_per_m2(&self) -> f64 {
+        self.amplitude_s2_per_m2
+    }
+    /// TOF covariance between two rays, s^2: (6.10) times the amplitude.
+    pub fn covariance_s2(&self, a: &Ray, b: &Ray) -> f64 {
+        self.amplitude_s2_per_m2 * p_ii(&self.kernel, a, b)
+    }
+    /// TOF standard deviation of a ray of length `d_m`, s.
+    pub fn std_s(&self, d_m: f64) -> f64 {
+        let r = Ray::new(Point3::origin(), Point3::new(d_m.abs(), 0.0, 0.0));
+        self.covariance_s2(&r, &r).sqrt()
+    }
+    /// TOF covariance matrix of `rays`, s^2.
+    pub fn covariance_matrix_s2(&self, rays: &[Ray]) -> DMatrix<f64> {
+        covariance_matrix(&self.kernel, rays) * self.amplitude_s2_per_m2
+    }
+}
