@@ -1,0 +1,548 @@
+//! Real polynomials.
+//!
+//! [`Poly`] stores its coefficients in **ascending** powers internally (`c[i]` multiplies
+//! `x^i`), but its constructors and accessors name the order explicitly
+//! ([`Poly::from_descending`], [`Poly::descending`]) because control texts, the thesis and the
+//! CLI's JSON write polynomials in descending powers (`z^2 - 0.4077 z + 0.0557`).
+
+use nalgebra::{Complex, DMatrix};
+use std::ops::{Add, Mul, Neg, Sub};
+
+/// A polynomial with real coefficients.
+///
+/// The representation is kept trimmed: the highest stored coefficient is non-zero, except for
+/// the zero polynomial, which is stored as `[0.0]` and has degree 0.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Poly {
+    c: Vec<f64>,
+}
+
+impl Poly {
+    /// Builds a polynomial from coefficients in ascending powers: `c[0] + c[1] x + ...`.
+    pub fn from_ascending(c: &[f64]) -> Self {
+        let mut p = Poly { c: c.to_vec() };
+        p.trim();
+        p
+    }
+
+    /// Builds a polynomial from coefficients in descending powers:
+    /// `c[0] x^n + c[1] x^(n-1) + ... + c[n]`.
+    pub fn from_descending(c: &[f64]) -> Self {
+        let mut v = c.to_vec();
+        v.reverse();
+        Self::from_ascending(&v)
+    }
+
+    /// The zero polynomial.
+    pub fn zero() -> Self {
+        Poly { c: vec![0.0] }
+    }
+
+    /// The constant polynomial `k`.
+    pub fn constant(k: f64) -> Self {
+        Poly { c: vec![k] }
+    }
+
+    /// The monomial `x^n`.
+    pub fn monomial(n: usize) -> Self {
+        let mut c = vec![0.0; n + 1];
+        c[n] = 1.0;
+        Poly { c }
+    }
+
+    /// The monic polynomial with the given real roots: `prod (x - r_i)`.
+    pub fn from_roots(roots: &[f64]) -> Self {
+        let mut p = Poly::constant(1.0);
+        for &r in roots {
+            p = &p * &Poly { c: vec![-r, 1.0] };
+        }
+        p
+    }
+
+    /// The monic polynomial with the given (possibly complex) roots.
+    ///
+    /// Complex roots must come in conjugate pairs for the product to be real; the imaginary
+    /// parts of the product's coefficients (rounding residue of the pairs) are discarded.
+    pub fn from_complex_roots(roots: &[Complex<f64>]) -> Self {
+        let mut c = vec![Complex::new(1.0, 0.0)];
+        for &r in roots {
+            let mut next = vec![Complex::new(0.0, 0.0); c.len() + 1];
+            for (i, &ci) in c.iter().enumerate() {
+                next[i + 1] += ci;
+                next[i] -= ci * r;
+            }
+            c = next;
+        }
+        Poly::from_ascending(&c.iter().map(|z| z.re).collect::<Vec<_>>())
+    }
+
+    fn trim(&mut self) {
+        while self.c.len() > 1 && *self.c.last().unwrap() == 0.0 {
+            self.c.pop();
+        }
+        if self.c.is_empty() {
+            self.c.push(0.0);
+        }
+    }
+
+    /// Coefficients in ascending powers (`[c0, c1, ...]`).
+    pub fn ascending(&self) -> &[f64] {
+        &self.c
+    }
+
+    /// Coefficients in descending powers (`[c_n, ..., c0]`).
+    pub fn descending(&self) -> Vec<f64> {
+        self.c.iter().rev().copied().collect()
+    }
+
+    /// Coefficient of `x^i` (zero above the degree).
+    pub fn coeff(&self, i: usize) -> f64 {
+        self.c.get(i).copied().unwrap_or(0.0)
+    }
+
+    /// Degree (0 for constants, including the zero polynomial).
+    pub fn degree(&self) -> usize {
+        self.c.len() - 1
+    }
+
+    /// True for the zero polynomial.
+    pub fn is_zero(&self) -> bool {
+        self.c.len() == 1 && self.c[0] == 0.0
+    }
+
+    /// The highest-power coefficient.
+    pub fn leading(&self) -> f64 {
+        *self.c.last().unwrap()
+    }
+
+    /// True when every coefficient is finite.
+    pub fn is_finite(&self) -> bool {
+        self.c.iter().all(|v| v.is_finite())
+    }
+
+    /// The polynomial divided by its leading coefficient. The zero polynomial is returned as is.
+    pub fn monic(&self) -> Self {
+        if self.is_zero() {
+            return self.clone();
+        }
+        self.scale(1.0 / self.leading())
+    }
+
+    /// Multiplies every coefficient by `k`.
+    pub fn scale(&self, k: f64) -> Self {
+        Poly::from_ascending(&self.c.iter().map(|v| v * k).collect::<Vec<_>>())
+    }
+
+    /// Evaluates at a real point (Horner).
+    pub fn eval(&self, x: f64) -> f64 {
+        self.c.iter().rev().fold(0.0, |acc, &v| acc * x + v)
+    }
+
+    /// Evaluates at a complex point (Horner).
+    pub fn eval_complex(&self, x: Complex<f64>) -> Complex<f64> {
+        self.c
+            .iter()
+            .rev()
+            .fold(Complex::new(0.0, 0.0), |acc, &v| acc * x + v)
+    }
+
+    /// The derivative.
+    pub fn derivative(&self) -> Self {
+        if self.c.len() == 1 {
+            return Poly::zero();
+        }
+        Poly::from_ascending(
+            &self.c[1..]
+                .iter()
+                .enumerate()
+                .map(|(i, v)| v * (i + 1) as f64)
+                .collect::<Vec<_>>(),
+        )
+    }
+
+    /// `self^n`.
+    pub fn pow(&self, n: u32) -> Self {
+        let mut p = Poly::constant(1.0);
+        for _ in 0..n {
+            p = &p * self;
+        }
+        p
+    }
+
+    /// Polynomial long division: returns `(q, r)` with `self = q * d + r`, `deg r < deg d`.
+    ///
+    /// # Panics
+    /// If `d` is the zero polynomial (a programmer error).
+    pub fn div_rem(&self, d: &Poly) -> (Poly, Poly) {
+        assert!(
+            !d.is_zero(),
+            "Poly::div_rem: division by the zero polynomial"
+        );
+        let n = self.degree();
+        let m = d.degree();
+        if n < m || self.is_zero() {
+            return (Poly::zero(), self.clone());
+        }
+        let mut r = self.c.clone();
+        let mut q = vec![0.0; n - m + 1];
+        let lead = d.leading();
+        for k in (0..=n - m).rev() {
+            let coef = r[k + m] / lead;
+            q[k] = coef;
+            for j in 0..=m {
+                r[k + j] -= coef * d.c[j];
+            }
+            r[k + m] = 0.0;
+        }
+        r.truncate(m.max(1));
+        (Poly::from_ascending(&q), Poly::from_ascending(&r))
+    }
+
+    /// Divides out the factor `(x - x0)` by synthetic division, returning the quotient and
+    /// the remainder `self(x0)`.
+    pub fn deflate(&self, x0: f64) -> (Poly, f64) {
+        let n = self.degree();
+        if n == 0 {
+            return (Poly::zero(), self.c[0]);
+        }
+        let mut q = vec![0.0; n];
+        let mut acc = self.c[n];
+        for k in (0..n).rev() {
+            q[k] = acc;
+            acc = acc * x0 + self.c[k];
+        }
+        (Poly::from_ascending(&q), acc)
+    }
+
+    /// Substitutes `x -> num(y)/den(y)` and multiplies by `den(y)^n` (`n = deg self`), giving
+    /// the polynomial `sum c_i num^i den^(n-i)`. Used for bilinear (Tustin) maps.
+    pub fn compose_rational(&self, num: &Poly, den: &Poly, n: usize) -> Poly {
+        let mut acc = Poly::zero();
+        for (i, &ci) in self.c.iter().enumerate() {
+            if ci == 0.0 {
+                continue;
+            }
+            let term = &num.pow(i as u32) * &den.pow((n - i) as u32);
+            acc = &acc + &term.scale(ci);
+        }
+        acc
+    }
+
+    /// All roots, with multiplicity, as complex numbers.
+    ///
+    /// Exact zero roots (vanishing low-order coefficients) are split off exactly. The rest are
+    /// the eigenvalues of the balanced companion matrix (nalgebra's real Schur form, so complex
+    /// roots come out in exact conjugate pairs), each polished by Newton steps on the original
+    /// polynomial that are kept only while they reduce `|p(x)|`. Simple roots are then accurate
+    /// to a few ulps relative to their condition number; a root of multiplicity `m` is, as for
+    /// any floating-point method, only accurate to about `eps^(1/m)`.
+    ///
+    /// The zero polynomial and constants have no roots (an empty vector).
+    pub fn roots(&self) -> Vec<Complex<f64>> {
+        let mut roots = Vec::new();
+        let mut start = 0;
+        while start < self.c.len() - 1 && self.c[start] == 0.0 {
+            roots.push(Complex::new(0.0, 0.0));
+            start += 1;
+        }
+        let c = &self.c[start..];
+        let n = c.len() - 1;
+        if n == 0 {
+            return roots;
+        }
+        if n == 1 {
+            roots.push(Complex::new(-c[0] / c[1], 0.0));
+            return roots;
+        }
+        let lead = c[n];
+        let mut m = DMatrix::<f64>::zeros(n, n);
+        for j in 0..n {
+            m[(0, j)] = -c[n - 1 - j] / lead;
+        }
+        for i in 1..n {
+            m[(i, i - 1)] = 1.0;
+        }
+        balance(&mut m);
+        let eig = m.complex_eigenvalues();
+        let reduced = Poly::from_ascending(c);
+        let d = reduced.derivative();
+        let mut reals = Vec::new();
+        let mut uppers = Vec::new();
+        let mut lowers = 0usize;
+        for z in eig.iter() {
+            if z.im == 0.0 {
+                reals.push(polish(&reduced, &d, *z));
+            } else if z.im > 0.0 {
+                uppers.push(polish(&reduced, &d, *z));
+            } else {
+                lowers += 1;
+            }
+        }
+        if lowers == uppers.len() {
+            roots.extend(reals.iter().map(|z| Complex::new(z.re, 0.0)));
+            for z in &uppers {
+                roots.push(*z);
+                roots.push(z.conj());
+            }
+        } else {
+            // Not expected from a real Schur form; fall back to independent polishing.
+            roots.extend(eig.iter().map(|z| polish(&reduced, &d, *z)));
+        }
+        roots.sort_by(|a, b| a.re.total_cmp(&b.re).then(a.im.total_cmp(&b.im)));
+        roots
+    }
+
+    /// Real roots among [`Poly::roots`] whose imaginary part is below `tol * max(1, |root|)`.
+    pub fn real_roots(&self, tol: f64) -> Vec<f64> {
+        self.roots()
+            .into_iter()
+            .filter(|z| z.im.abs() <= tol * z.norm().max(1.0))
+            .map(|z| z.re)
+            .collect()
+    }
+
+    /// Largest absolute coefficient (infinity norm of the coefficient vector).
+    pub fn norm_inf(&self) -> f64 {
+        self.c.iter().fold(0.0, |m, v| m.max(v.abs()))
+    }
+
+    /// Coefficient-wise comparison within `tol * max(1, |a|_inf, |b|_inf)`.
+    pub fn approx_eq(&self, other: &Poly, tol: f64) -> bool {
+        let scale = 1.0f64.max(self.norm_inf()).max(other.norm_inf());
+        let n = self.c.len().max(other.c.len());
+        (0..n).all(|i| (self.coeff(i) - other.coeff(i)).abs() <= tol * scale)
+    }
+}
+
+/// Newton polishing that keeps a step only while it reduces `|p|`.
+fn polish(p: &Poly, d: &Poly, mut z: Complex<f64>) -> Complex<f64> {
+    let mut fz = p.eval_complex(z).norm();
+    for _ in 0..8 {
+        let dz = d.eval_complex(z);
+        if dz.norm() == 0.0 || fz == 0.0 {
+            break;
+        }
+        let cand = z - p.eval_complex(z) / dz;
+        let fc = p.eval_complex(cand).norm();
+        if fc < fz {
+            z = cand;
+            fz = fc;
+        } else {
+            break;
+        }
+    }
+    z
+}
+
+/// Parlett-Reinsch balancing (diagonal similarity by powers of 2), in place.
+fn balance(m: &mut DMatrix<f64>) {
+    let n = m.nrows();
+    let radix = 2.0f64;
+    let mut done = false;
+    let mut iter = 0;
+    while !done && iter < 100 {
+        done = true;
+        iter += 1;
+        for i in 0..n {
+            let mut c = 0.0;
+            let mut r = 0.0;
+            for j in 0..n {
+                if j != i {
+                    c += m[(j, i)].abs();
+                    r += m[(i, j)].abs();
+                }
+            }
+            if c == 0.0 || r == 0.0 {
+                continue;
+            }
+            let s = c + r;
+            let mut f = 1.0;
+            let mut g = r / radix;
+            while c < g {
+                f *= radix;
+                c *= radix * radix;
+            }
+            g = r * radix;
+            while c > g {
+                f /= radix;
+                c /= radix * radix;
+            }
+            if (c + r) / f < 0.95 * s {
+                done = false;
+                for j in 0..n {
+                    m[(i, j)] /= f;
+                }
+                for j in 0..n {
+                    m[(j, i)] *= f;
+                }
+            }
+        }
+    }
+}
+
+impl Add for &Poly {
+    type Output = Poly;
+    fn add(self, o: &Poly) -> Poly {
+        let n = self.c.len().max(o.c.len());
+        Poly::from_ascending(
+            &(0..n)
+                .map(|i| self.coeff(i) + o.coeff(i))
+                .collect::<Vec<_>>(),
+        )
+    }
+}
+
+impl Sub for &Poly {
+    type Output = Poly;
+    fn sub(self, o: &Poly) -> Poly {
+        let n = self.c.len().max(o.c.len());
+        Poly::from_ascending(
+            &(0..n)
+                .map(|i| self.coeff(i) - o.coeff(i))
+                .collect::<Vec<_>>(),
+        )
+    }
+}
+
+impl Mul for &Poly {
+    type Output = Poly;
+    fn mul(self, o: &Poly) -> Poly {
+        let mut c = vec![0.0; self.c.len() + o.c.len() - 1];
+        for (i, a) in self.c.iter().enumerate() {
+            for (j, b) in o.c.iter().enumerate() {
+                c[i + j] += a * b;
+            }
+        }
+        Poly::from_ascending(&c)
+    }
+}
+
+impl Neg for &Poly {
+    type Output = Poly;
+    fn neg(self) -> Poly {
+        self.scale(-1.0)
+    }
+}
+
+macro_rules! forward_owned {
+    ($tr:ident, $m:ident) => {
+        impl $tr for Poly {
+            type Output = Poly;
+            fn $m(self, o: Poly) -> Poly {
+                (&self).$m(&o)
+            }
+        }
+    };
+}
+forward_owned!(Add, add);
+forward_owned!(Sub, sub);
+forward_owned!(Mul, mul);
+
+impl std::fmt::Display for Poly {
+    /// Formats in descending powers of `x`, e.g. `1 x^2 - 0.4077 x + 0.0557`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        fmt_poly(self, "x", f)
+    }
+}
+
+/// Writes `p` in descending powers of the variable `var` (helper for `Display` impls).
+pub(crate) fn fmt_poly(p: &Poly, var: &str, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+    let prec = f.precision().unwrap_or(5);
+    let n = p.degree();
+    let mut first = true;
+    for i in (0..=n).rev() {
+        let c = p.coeff(i);
+        if c == 0.0 && !(first && i == 0) {
+            continue;
+        }
+        let mag = if first { c } else { c.abs() };
+        if !first {
+            write!(f, " {} ", if c < 0.0 { '-' } else { '+' })?;
+        }
+        let num = format!("{mag:.prec$}");
+        match i {
+            0 => write!(f, "{num}")?,
+            1 => write!(f, "{num} {var}")?,
+            _ => write!(f, "{num} {var}^{i}")?,
+        }
+        first = false;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn arithmetic_and_division() {
+        let a = Poly::from_descending(&[1.0, -3.0, 2.0]); // (x-1)(x-2)
+        let b = Poly::from_descending(&[1.0, -1.0]);
+        let (q, r) = a.div_rem(&b);
+        assert_eq!(q.descending(), vec![1.0, -2.0]);
+        assert!(r.is_zero());
+        assert_eq!((&q * &b), a);
+        assert_eq!((&a - &a), Poly::zero());
+        assert_eq!(a.eval(3.0), 2.0);
+        assert_eq!(a.derivative().descending(), vec![2.0, -3.0]);
+        let (q2, rem) = a.deflate(2.0);
+        assert_eq!(q2.descending(), vec![1.0, -1.0]);
+        assert_eq!(rem, 0.0);
+    }
+
+    #[test]
+    fn roots_of_known_polynomials() {
+        // Simple roots: polished to ~1e-14 relative (condition number O(1) here).
+        let p = Poly::from_roots(&[-3.0, 0.5, 2.0, 7.0]);
+        let r = p.roots();
+        let expect = [-3.0, 0.5, 2.0, 7.0];
+        for (z, e) in r.iter().zip(expect) {
+            assert!((z.re - e).abs() < 1e-12 && z.im == 0.0, "{z} vs {e}");
+        }
+        // Complex pair and exact zero roots.
+        let p = &Poly::from_descending(&[1.0, 2.0, 5.0]) * &Poly::monomial(2);
+        let r = p.roots();
+        assert_eq!(r.len(), 4);
+        assert!(r.iter().filter(|z| z.norm() == 0.0).count() == 2);
+        assert!(
+            r.iter()
+                .any(|z| (z - Complex::new(-1.0, 2.0)).norm() < 1e-13)
+        );
+        assert!(
+            r.iter()
+                .any(|z| (z - Complex::new(-1.0, -2.0)).norm() < 1e-13)
+        );
+        // Wilkinson-like spread: 1..10, relative accuracy ~1e-9 is what the conditioning allows.
+        let p = Poly::from_roots(&(1..=10).map(f64::from).collect::<Vec<_>>());
+        for (k, z) in p.roots().iter().enumerate() {
+            assert!((z.re - (k + 1) as f64).abs() < 1e-8, "{z}");
+        }
+    }
+
+    #[test]
+    fn double_root_is_accurate_to_sqrt_eps() {
+        // (x - 1)^2: multiplicity 2 limits accuracy to ~sqrt(eps) = 1.5e-8.
+        let p = Poly::from_descending(&[1.0, -2.0, 1.0]);
+        for z in p.roots() {
+            assert!((z - Complex::new(1.0, 0.0)).norm() < 1e-7);
+        }
+    }
+
+    #[test]
+    fn complex_roots_roundtrip() {
+        let roots = [
+            Complex::new(0.3, 0.4),
+            Complex::new(0.3, -0.4),
+            Complex::new(-0.9, 0.0),
+        ];
+        let p = Poly::from_complex_roots(&roots);
+        let back = Poly::from_complex_roots(&p.roots());
+        assert!(p.approx_eq(&back, 1e-14));
+    }
+
+    #[test]
+    fn display_descending() {
+        let p = Poly::from_descending(&[1.0, -0.4077, 0.0557]);
+        assert_eq!(format!("{p:.4}"), "1.0000 x^2 - 0.4077 x + 0.0557");
+    }
+}

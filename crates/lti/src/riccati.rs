@@ -1,0 +1,404 @@
+//! Discrete algebraic Riccati equation and the steady-state Kalman filter.
+//!
+//! The DARE (control form)
+//!
+//! `X = A^T X A - A^T X B (R + B^T X B)^-1 B^T X A + Q`
+//!
+//! is solved by the structured doubling algorithm (SDA; Chu, Fan, Lin 2005), which converges
+//! quadratically to the stabilizing solution, then polished by Newton-Kleinman steps (each a
+//! discrete Lyapunov solve with the closed-loop matrix). Existence is checked up front with
+//! PBH rank tests and afterwards by the closed-loop spectral radius and the residual.
+
+use crate::error::{LtiError, Result};
+use crate::lyapunov::{RESIDUAL_TOL, lyap_discrete};
+use crate::ss::check_dims;
+use nalgebra::{Complex, DMatrix};
+
+/// Stabilizing solution of the DARE with its feedback gain.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DareSolution {
+    /// The stabilizing solution `X` (symmetric positive semi-definite for `Q >= 0`).
+    pub x: DMatrix<f64>,
+    /// State feedback gain `K = (R + B^T X B)^-1 B^T X A`; `u = -K x` is optimal.
+    pub k: DMatrix<f64>,
+    /// Eigenvalues of `A - B K`, all strictly inside the unit circle.
+    pub closed_loop_poles: Vec<Complex<f64>>,
+    /// Achieved relative residual, see [`dare_residual`].
+    pub relative_residual: f64,
+}
+
+/// Relative DARE residual:
+/// `||A^T X A - X - A^T X B (R + B^T X B)^-1 B^T X A + Q||_F / (||A||_F^2 ||X||_F + ||X||_F + ||Q||_F)`.
+pub fn dare_residual(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    x: &DMatrix<f64>,
+) -> f64 {
+    let btx = b.transpose() * x;
+    let s = r + &btx * b;
+    let Some(sinv) = s.clone().try_inverse() else {
+        return f64::INFINITY;
+    };
+    let atxb = a.transpose() * x * b;
+    let res = a.transpose() * x * a - x - &atxb * sinv * atxb.transpose() + q;
+    let den = a.norm() * a.norm() * x.norm() + x.norm() + q.norm();
+    if den == 0.0 {
+        res.norm()
+    } else {
+        res.norm() / den
+    }
+}
+
+fn check_symmetric_psd(m: &DMatrix<f64>, what: &'static str, definite: bool) -> Result<()> {
+    let scale = m.norm().max(f64::MIN_POSITIVE);
+    if (m - m.transpose()).norm() > 1e-12 * scale {
+        return Err(LtiError::NotPositiveDefinite {
+            what,
+            kind: if definite {
+                "definite"
+            } else {
+                "semi-definite"
+            },
+        });
+    }
+    let sym = (m + m.transpose()) * 0.5;
+    if definite {
+        if sym.cholesky().is_none() {
+            return Err(LtiError::NotPositiveDefinite {
+                what,
+                kind: "definite",
+            });
+        }
+    } else if m.nrows() > 0 {
+        let ev = sym.symmetric_eigenvalues();
+        if ev.iter().any(|&l| l < -1e-12 * scale) {
+            return Err(LtiError::NotPositiveDefinite {
+                what,
+                kind: "semi-definite",
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Smallest singular value of `[l I - A, B]` relative to `||A|| + ||B||`: zero iff the mode
+/// `l` is uncontrollable through `B` (PBH test).
+fn pbh_margin(a: &DMatrix<f64>, b: &DMatrix<f64>, l: Complex<f64>) -> f64 {
+    let n = a.nrows();
+    let m = b.ncols();
+    let mut mat = DMatrix::<Complex<f64>>::zeros(n, n + m);
+    for i in 0..n {
+        for j in 0..n {
+            mat[(i, j)] = Complex::new(-a[(i, j)], 0.0);
+        }
+        mat[(i, i)] += l;
+        for j in 0..m {
+            mat[(i, n + j)] = Complex::new(b[(i, j)], 0.0);
+        }
+    }
+    let sv = mat.singular_values();
+    let smin = sv.iter().copied().fold(f64::INFINITY, f64::min);
+    smin / (a.norm() + b.norm() + l.norm()).max(f64::MIN_POSITIVE)
+}
+
+const PBH_TOL: f64 = 1e-10;
+
+/// Which existence condition failed, so the caller can name it in its own terms.
+enum Failure {
+    Stabilizable(Complex<f64>),
+    Detectable(Complex<f64>),
+}
+
+fn check_existence(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+) -> std::result::Result<(), Failure> {
+    if a.nrows() == 0 {
+        return Ok(());
+    }
+    let eig = a.complex_eigenvalues();
+    for &l in eig.iter() {
+        // Modes on or outside the unit circle (with a small band for rounding) must be
+        // controllable, and must not be unobservable through Q (PBH on (A^T, Q)).
+        if l.norm() >= 1.0 - 1e-12 {
+            if pbh_margin(a, b, l) < PBH_TOL {
+                return Err(Failure::Stabilizable(l));
+            }
+            if pbh_margin(&a.transpose(), q, l) < PBH_TOL {
+                return Err(Failure::Detectable(l));
+            }
+        }
+    }
+    Ok(())
+}
+
+fn sda(a: &DMatrix<f64>, g: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<DMatrix<f64>> {
+    let n = a.nrows();
+    let eye = DMatrix::<f64>::identity(n, n);
+    let (mut ak, mut gk, mut hk) = (a.clone(), g.clone(), q.clone());
+    const MAX_ITER: usize = 100;
+    for _ in 0..MAX_ITER {
+        let w = &eye + &gk * &hk;
+        let lu = w.lu();
+        let winv_a = lu.solve(&ak).ok_or(LtiError::Singular {
+            what: "I + G H in the doubling iteration",
+        })?;
+        let winv_g = lu.solve(&gk).ok_or(LtiError::Singular {
+            what: "I + G H in the doubling iteration",
+        })?;
+        let a_next = &ak * &winv_a;
+        let g_next = &gk + &ak * winv_g * ak.transpose();
+        let h_next = &hk + ak.transpose() * &hk * &winv_a;
+        let g_next = (&g_next + g_next.transpose()) * 0.5;
+        let h_next = (&h_next + h_next.transpose()) * 0.5;
+        let change = (&h_next - &hk).norm();
+        ak = a_next;
+        gk = g_next;
+        hk = h_next;
+        if change <= 1e-15 * hk.norm().max(f64::MIN_POSITIVE) || ak.norm() <= 1e-300 {
+            return Ok(hk);
+        }
+        if hk.iter().any(|v| !v.is_finite()) {
+            break;
+        }
+    }
+    Err(LtiError::NoConvergence {
+        algorithm: "structured doubling (DARE)",
+        iterations: MAX_ITER,
+    })
+}
+
+fn gain(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    x: &DMatrix<f64>,
+) -> Result<DMatrix<f64>> {
+    let s = r + b.transpose() * x * b;
+    s.lu()
+        .solve(&(b.transpose() * x * a))
+        .ok_or(LtiError::Singular {
+            what: "R + B^T X B",
+        })
+}
+
+fn dare_impl(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> std::result::Result<DareSolution, std::result::Result<Failure, LtiError>> {
+    let n = a.nrows();
+    let m = b.ncols();
+    check_dims("A", a, n, n).map_err(Err)?;
+    check_dims("B", b, n, m).map_err(Err)?;
+    check_dims("Q", q, n, n).map_err(Err)?;
+    check_dims("R", r, m, m).map_err(Err)?;
+    check_symmetric_psd(q, "Q", false).map_err(Err)?;
+    check_symmetric_psd(r, "R", true).map_err(Err)?;
+    check_existence(a, b, q).map_err(Ok)?;
+    let rinv_bt = r.clone().cholesky().expect("checked").solve(&b.transpose());
+    let g = b * rinv_bt;
+    let g = (&g + g.transpose()) * 0.5;
+    let mut x = sda(a, &g, q).map_err(Err)?;
+    // Newton-Kleinman polishing: X+ solves Ac^T X+ Ac - X+ + Q + K^T R K = 0.
+    for _ in 0..3 {
+        if dare_residual(a, b, q, r, &x) <= 1e-15 {
+            break;
+        }
+        let k = gain(a, b, r, &x).map_err(Err)?;
+        let ac = a - b * &k;
+        let rhs = q + k.transpose() * r * &k;
+        let Ok(xn) = lyap_discrete(&ac.transpose(), &rhs) else {
+            break;
+        };
+        let xn = (&xn + xn.transpose()) * 0.5;
+        if dare_residual(a, b, q, r, &xn) < dare_residual(a, b, q, r, &x) {
+            x = xn;
+        } else {
+            break;
+        }
+    }
+    let k = gain(a, b, r, &x).map_err(Err)?;
+    let ac = a - b * &k;
+    let poles: Vec<Complex<f64>> = if n == 0 {
+        vec![]
+    } else {
+        ac.complex_eigenvalues().iter().copied().collect()
+    };
+    let rho = poles.iter().map(|p| p.norm()).fold(0.0, f64::max);
+    if rho >= 1.0 {
+        return Err(Err(LtiError::ClosedLoopUnstable {
+            spectral_radius: rho,
+        }));
+    }
+    let res = dare_residual(a, b, q, r, &x);
+    if res.is_nan() || res > RESIDUAL_TOL {
+        return Err(Err(LtiError::ResidualTooLarge {
+            algorithm: "DARE (structured doubling)",
+            relative_residual: res,
+            tolerance: RESIDUAL_TOL,
+        }));
+    }
+    Ok(DareSolution {
+        x,
+        k,
+        closed_loop_poles: poles,
+        relative_residual: res,
+    })
+}
+
+/// Solves the control DARE `X = A^T X A - A^T X B (R + B^T X B)^-1 B^T X A + Q` for its
+/// stabilizing solution.
+///
+/// Requirements (checked, with the error named): `Q` symmetric positive semi-definite,
+/// `R` symmetric positive definite ([`LtiError::NotPositiveDefinite`]); every mode of `A`
+/// with `|l| >= 1` controllable from `B` ([`LtiError::NotStabilizable`]) and not
+/// unobservable through `Q` ([`LtiError::NotDetectable`]). The result is residual-checked
+/// to [`RESIDUAL_TOL`].
+pub fn dare(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> Result<DareSolution> {
+    dare_impl(a, b, q, r).map_err(|e| match e {
+        Ok(Failure::Stabilizable(l)) => LtiError::NotStabilizable {
+            eigenvalue_re: l.re,
+            eigenvalue_im: l.im,
+        },
+        Ok(Failure::Detectable(l)) => LtiError::NotDetectable {
+            eigenvalue_re: l.re,
+            eigenvalue_im: l.im,
+        },
+        Err(e) => e,
+    })
+}
+
+/// Steady-state discrete Kalman filter for `x[k+1] = A x[k] + w[k]`, `y[k] = C x[k] + v[k]`,
+/// `cov w = Q` (e.g. from [`crate::discretize::van_loan`]), `cov v = R`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct KalmanSteadyState {
+    /// A-priori (predicted) error covariance `P = A P A^T - A P C^T (C P C^T + R)^-1 C P A^T + Q`.
+    pub p_prior: DMatrix<f64>,
+    /// A-posteriori (filtered) covariance `(I - K C) P`.
+    pub p_posterior: DMatrix<f64>,
+    /// Measurement-update gain `K = P C^T (C P C^T + R)^-1`: `x+ = x- + K (y - C x-)`.
+    pub gain: DMatrix<f64>,
+    /// Predictor gain `L = A K` (one-step predictor `x-[k+1] = A x-[k] + L (y - C x-)`).
+    pub predictor_gain: DMatrix<f64>,
+    /// Relative residual of the underlying DARE.
+    pub relative_residual: f64,
+}
+
+/// Steady-state Kalman filter by the dual DARE (`A -> A^T`, `B -> C^T`).
+///
+/// Errors: [`LtiError::NotDetectable`] if a mode with `|l| >= 1` is unobservable from `C`;
+/// [`LtiError::NotStabilizable`] if such a mode is not excited by the process noise `Q`
+/// (then the stabilizing filter does not exist); positive-definiteness errors as in [`dare`].
+pub fn kalman_discrete(
+    a: &DMatrix<f64>,
+    c: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+) -> Result<KalmanSteadyState> {
+    let at = a.transpose();
+    let ct = c.transpose();
+    let sol = dare_impl(&at, &ct, q, r).map_err(|e| match e {
+        // Dual: (A^T, C^T) stabilizable <=> (A, C) detectable.
+        Ok(Failure::Stabilizable(l)) => LtiError::NotDetectable {
+            eigenvalue_re: l.re,
+            eigenvalue_im: l.im,
+        },
+        Ok(Failure::Detectable(l)) => LtiError::NotStabilizable {
+            eigenvalue_re: l.re,
+            eigenvalue_im: l.im,
+        },
+        Err(e) => e,
+    })?;
+    let p = sol.x;
+    let s = c * &p * &ct + r;
+    let gain = s
+        .lu()
+        .solve(&(c * &p))
+        .ok_or(LtiError::Singular {
+            what: "C P C^T + R",
+        })?
+        .transpose();
+    let n = a.nrows();
+    let pp = (DMatrix::<f64>::identity(n, n) - &gain * c) * &p;
+    let pp = (&pp + pp.transpose()) * 0.5;
+    Ok(KalmanSteadyState {
+        predictor_gain: a * &gain,
+        p_prior: p,
+        p_posterior: pp,
+        gain,
+        relative_residual: sol.relative_residual,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scalar_dare_closed_form() {
+        // a = 2, b = 1, q = 1, r = 1: x = a^2 x - a^2 x^2/(1 + x) + 1
+        // -> x^2 - 4x - 1 = 0 (after simplification), x = 2 + sqrt(5).
+        let one = DMatrix::from_element(1, 1, 1.0);
+        let a = DMatrix::from_element(1, 1, 2.0);
+        let s = dare(&a, &one, &one, &one).unwrap();
+        assert!((s.x[(0, 0)] - (2.0 + 5f64.sqrt())).abs() < 1e-13);
+        assert!(s.closed_loop_poles[0].norm() < 1.0);
+    }
+
+    #[test]
+    fn unstabilizable_and_undetectable() {
+        let a = DMatrix::from_row_slice(2, 2, &[1.2, 0.0, 0.0, 0.5]);
+        let b = DMatrix::from_row_slice(2, 1, &[0.0, 1.0]);
+        let q = DMatrix::identity(2, 2);
+        let r = DMatrix::from_element(1, 1, 1.0);
+        assert!(matches!(
+            dare(&a, &b, &q, &r),
+            Err(LtiError::NotStabilizable { .. })
+        ));
+        // Kalman: unstable mode 1.2 not seen by C = [0 1].
+        let c = DMatrix::from_row_slice(1, 2, &[0.0, 1.0]);
+        assert!(matches!(
+            kalman_discrete(&a, &c, &q, &r),
+            Err(LtiError::NotDetectable { .. })
+        ));
+        // Mode on the unit circle with no process noise: no stabilizing filter.
+        let a = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 0.5]);
+        let c = DMatrix::from_row_slice(1, 2, &[1.0, 1.0]);
+        let q = DMatrix::from_row_slice(2, 2, &[0.0, 0.0, 0.0, 1.0]);
+        assert!(matches!(
+            kalman_discrete(&a, &c, &q, &r),
+            Err(LtiError::NotStabilizable { .. })
+        ));
+        let bad_r = DMatrix::from_element(1, 1, 0.0);
+        assert!(matches!(
+            dare(&a, &b, &q, &bad_r),
+            Err(LtiError::NotPositiveDefinite { what: "R", .. })
+        ));
+    }
+
+    #[test]
+    fn kalman_random_walk_closed_form() {
+        // x+ = x + w (var q), y = x + v (var r): P^2 - q P - q r = 0.
+        let (q, r) = (0.3, 2.0);
+        let k = kalman_discrete(
+            &DMatrix::from_element(1, 1, 1.0),
+            &DMatrix::from_element(1, 1, 1.0),
+            &DMatrix::from_element(1, 1, q),
+            &DMatrix::from_element(1, 1, r),
+        )
+        .unwrap();
+        let p = (q + (q * q + 4.0 * q * r).sqrt()) / 2.0;
+        assert!((k.p_prior[(0, 0)] - p).abs() < 1e-14);
+        assert!((k.gain[(0, 0)] - p / (p + r)).abs() < 1e-14);
+    }
+}

@@ -1,0 +1,264 @@
+//! RST pole placement (Åström & Wittenmark, *Computer-Controlled Systems*, Ch. 5; the
+//! "standard transfer function synthesis method" of thesis Sec. 3.2.3).
+//!
+//! For a plant `y = B/A u` the two-degree-of-freedom controller
+//!
+//! `R u = T r - S y`
+//!
+//! gives the closed loop `y = B T / (A R + B S) r`. The design solves the Diophantine
+//! equation `A R + B S = Am Ao` for the minimal-degree solution (`deg S < deg A'`) with
+//! optional fixed factors `R = Rf R'`, `S = Sf S'` (e.g. `Rf = z - 1` for an integrator), and
+//! sets `T = t0 Ao` with `t0 = Am(1) / B(1)` (`Am(0)/B(0)` in continuous time) for unit DC
+//! gain, so the reference response is `t0 B / Am`. The plant zeros are not cancelled (the
+//! thesis's choice for the zero at `z = -1`).
+
+use crate::error::{LtiError, Result};
+use crate::poly::Poly;
+use crate::tf::{TimeBase, TransferFunction};
+use nalgebra::{DMatrix, DVector};
+
+/// Specification of an RST design.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RstSpec {
+    /// Desired (model) closed-loop denominator `Am`.
+    pub am: Poly,
+    /// Observer polynomial `Ao` (closed-loop poles not seen from the reference).
+    pub ao: Poly,
+    /// Fixed factor of `R` (e.g. `z - 1`); `1` for none.
+    pub r_fixed: Poly,
+    /// Fixed factor of `S`; `1` for none.
+    pub s_fixed: Poly,
+}
+
+impl RstSpec {
+    /// A specification without fixed factors.
+    pub fn new(am: Poly, ao: Poly) -> Self {
+        RstSpec {
+            am,
+            ao,
+            r_fixed: Poly::constant(1.0),
+            s_fixed: Poly::constant(1.0),
+        }
+    }
+
+    /// Requires `R` to contain the factor `f`.
+    pub fn with_r_factor(mut self, f: Poly) -> Self {
+        self.r_fixed = f;
+        self
+    }
+
+    /// Requires `S` to contain the factor `f`.
+    pub fn with_s_factor(mut self, f: Poly) -> Self {
+        self.s_fixed = f;
+        self
+    }
+}
+
+/// The RST controller `R u = T r - S y`, with `R` monic.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RstController {
+    /// `R` (monic), includes the fixed factor.
+    pub r: Poly,
+    /// `S`, includes the fixed factor.
+    pub s: Poly,
+    /// `T = t0 Ao`.
+    pub t: Poly,
+    /// Time base of the controller (that of the plant).
+    pub timebase: TimeBase,
+}
+
+impl RstController {
+    /// Feedback part `S/R` (from the measured output, sign: `u = -S/R y`).
+    pub fn feedback_tf(&self) -> Result<TransferFunction> {
+        TransferFunction::new(self.s.clone(), self.r.clone(), self.timebase)
+    }
+
+    /// Feedforward part `T/R` (from the reference).
+    pub fn feedforward_tf(&self) -> Result<TransferFunction> {
+        TransferFunction::new(self.t.clone(), self.r.clone(), self.timebase)
+    }
+
+    /// Closed-loop characteristic polynomial `A R + B S` for the plant `B/A`.
+    pub fn characteristic(&self, plant: &TransferFunction) -> Result<Poly> {
+        self.timebase.check_same(&plant.timebase())?;
+        Ok(&(plant.den() * &self.r) + &(plant.num() * &self.s))
+    }
+
+    /// Reference-to-output closed loop `B T / (A R + B S)`.
+    pub fn closed_loop(&self, plant: &TransferFunction) -> Result<TransferFunction> {
+        let den = self.characteristic(plant)?;
+        TransferFunction::new(plant.num() * &self.t, den, self.timebase)
+    }
+
+    /// Sensitivity `A R / (A R + B S)` (output disturbance to output).
+    pub fn sensitivity(&self, plant: &TransferFunction) -> Result<TransferFunction> {
+        let den = self.characteristic(plant)?;
+        TransferFunction::new(plant.den() * &self.r, den, self.timebase)
+    }
+
+    /// Complementary sensitivity `B S / (A R + B S)` (measurement to output).
+    pub fn complementary_sensitivity(&self, plant: &TransferFunction) -> Result<TransferFunction> {
+        let den = self.characteristic(plant)?;
+        TransferFunction::new(plant.num() * &self.s, den, self.timebase)
+    }
+
+    /// Loop transfer function `B S / (A R)`.
+    pub fn loop_tf(&self, plant: &TransferFunction) -> Result<TransferFunction> {
+        self.timebase.check_same(&plant.timebase())?;
+        TransferFunction::new(plant.num() * &self.s, plant.den() * &self.r, self.timebase)
+    }
+}
+
+/// Solves `A X + B Y = C` for the minimal-degree solution with `deg Y = deg A - 1` and
+/// `deg X = deg C - deg A`. Returns `(X, Y)`.
+///
+/// The Sylvester (resultant-like) matrix is square; its reciprocal condition number (after
+/// scaling `A`, `B`, `C` to unit coefficient norm) below `1e-12` is reported as
+/// [`LtiError::NotCoprime`] since then `A` and `B` share a root (to working precision).
+pub fn solve_diophantine(a: &Poly, b: &Poly, c: &Poly) -> Result<(Poly, Poly)> {
+    if a.is_zero() {
+        return Err(LtiError::ZeroPolynomial { what: "A" });
+    }
+    if b.is_zero() {
+        return Err(LtiError::ZeroPolynomial { what: "B" });
+    }
+    let na = a.degree();
+    let nc = c.degree();
+    if nc < na || na == 0 {
+        return Err(LtiError::ClosedLoopDegree {
+            required: na.max(1),
+            found: nc,
+        });
+    }
+    if b.degree() > na {
+        return Err(LtiError::Improper {
+            num_degree: b.degree(),
+            den_degree: na,
+        });
+    }
+    let nx = nc - na; // deg X
+    let ny = na - 1; // deg Y
+    let (sa, sb, sc) = (
+        a.norm_inf(),
+        b.norm_inf(),
+        c.norm_inf().max(f64::MIN_POSITIVE),
+    );
+    let an = a.scale(1.0 / sa);
+    let bn = b.scale(1.0 / sb);
+    let cn = c.scale(1.0 / sc);
+    let neq = nc + 1;
+    let mut m = DMatrix::<f64>::zeros(neq, neq);
+    for i in 0..=nx {
+        for k in 0..=na {
+            m[(i + k, i)] = an.coeff(k);
+        }
+    }
+    for j in 0..=ny {
+        for k in 0..=b.degree() {
+            if j + k < neq {
+                m[(j + k, nx + 1 + j)] = bn.coeff(k);
+            }
+        }
+    }
+    let sv = m.clone().singular_values();
+    let smax = sv.iter().copied().fold(0.0, f64::max);
+    let smin = sv.iter().copied().fold(f64::INFINITY, f64::min);
+    let rcond = if smax > 0.0 { smin / smax } else { 0.0 };
+    if rcond < 1e-12 {
+        return Err(LtiError::NotCoprime { rcond });
+    }
+    let rhs = DVector::from_iterator(neq, (0..neq).map(|k| cn.coeff(k)));
+    let lu = m.clone().lu();
+    let mut sol = lu.solve(&rhs).ok_or(LtiError::NotCoprime { rcond })?;
+    // One step of iterative refinement.
+    let r = &rhs - &m * &sol;
+    if let Some(d) = lu.solve(&r) {
+        sol += d;
+    }
+    let x = Poly::from_ascending(&sol.as_slice()[..=nx]).scale(sc / sa);
+    let y = Poly::from_ascending(&sol.as_slice()[nx + 1..]).scale(sc / sb);
+    Ok((x, y))
+}
+
+/// RST pole placement for the plant `B/A` (numerator/denominator of `plant`).
+///
+/// With `A' = A Rf`, `B' = B Sf` and `Acl = Am Ao`, solves `A' R' + B' S' = Acl`
+/// ([`solve_diophantine`]), forms `R = Rf R'`, `S = Sf S'`, `T = t0 Ao`, and scales all three
+/// so that `R` is monic. A causal controller (`deg S <= deg R`, `deg T <= deg R`) needs
+/// `deg Acl >= 2 deg A' - 1 + deg Sf - deg Rf`, else [`LtiError::ClosedLoopDegree`].
+/// A plant zero at the DC point gives [`LtiError::ZeroDcGain`].
+pub fn rst_place(plant: &TransferFunction, spec: &RstSpec) -> Result<RstController> {
+    let tb = plant.timebase();
+    let a1 = plant.den() * &spec.r_fixed;
+    let b1 = plant.num() * &spec.s_fixed;
+    let acl = &spec.am * &spec.ao;
+    let na = a1.degree();
+    let required = (2 * na + spec.s_fixed.degree()).saturating_sub(1 + spec.r_fixed.degree());
+    if acl.degree() < required || acl.degree() < na {
+        return Err(LtiError::ClosedLoopDegree {
+            required: required.max(na),
+            found: acl.degree(),
+        });
+    }
+    let (rp, sp) = solve_diophantine(&a1, &b1, &acl)?;
+    let r = &spec.r_fixed * &rp;
+    let s = &spec.s_fixed * &sp;
+    let x0 = tb.dc_point();
+    let bdc = plant.num().eval(x0);
+    if bdc.abs() <= 1e-14 * plant.num().norm_inf() {
+        return Err(LtiError::ZeroDcGain);
+    }
+    let t0 = spec.am.eval(x0) / bdc;
+    let t = spec.ao.scale(t0);
+    let lead = r.leading();
+    Ok(RstController {
+        r: r.scale(1.0 / lead),
+        s: s.scale(1.0 / lead),
+        t: t.scale(1.0 / lead),
+        timebase: tb,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn diophantine_simple() {
+        // (z - 0.5) X + 1 Y = (z - 0.1)(z - 0.2) with deg Y = 0, deg X = 1.
+        let a = Poly::from_roots(&[0.5]);
+        let b = Poly::constant(1.0);
+        let c = Poly::from_roots(&[0.1, 0.2]);
+        let (x, y) = solve_diophantine(&a, &b, &c).unwrap();
+        let back = &(&a * &x) + &(&b * &y);
+        assert!(back.approx_eq(&c, 1e-15));
+    }
+
+    #[test]
+    fn common_factor_rejected() {
+        let a = Poly::from_roots(&[0.5, 1.0]);
+        let b = Poly::from_roots(&[0.5]);
+        let c = Poly::from_roots(&[0.1, 0.2, 0.3]);
+        assert!(matches!(
+            solve_diophantine(&a, &b, &c),
+            Err(LtiError::NotCoprime { .. })
+        ));
+    }
+
+    #[test]
+    fn integrator_in_r() {
+        // Plant 1/(z - 0.8); R contains (z - 1).
+        let plant = TransferFunction::discrete(&[1.0], &[1.0, -0.8], 0.1).unwrap();
+        let spec = RstSpec::new(Poly::from_roots(&[0.5]), Poly::from_roots(&[0.2]))
+            .with_r_factor(Poly::from_roots(&[1.0]));
+        let c = rst_place(&plant, &spec).unwrap();
+        assert!((c.r.eval(1.0)).abs() < 1e-14);
+        let cl = c.closed_loop(&plant).unwrap();
+        assert!((cl.dc_gain().unwrap() - 1.0).abs() < 1e-13);
+        assert!(
+            c.characteristic(&plant)
+                .unwrap()
+                .approx_eq(&(&spec.am * &spec.ao), 1e-14)
+        );
+    }
+}

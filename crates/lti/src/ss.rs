@@ -1,0 +1,254 @@
+//! State-space models `x' = A x + B u, y = C x + D u` (or `x[k+1] = ...` in discrete time).
+
+use crate::error::{LtiError, Result};
+use crate::poly::Poly;
+use crate::tf::{TimeBase, TransferFunction};
+use nalgebra::{Complex, DMatrix, DVector};
+
+/// A linear time-invariant state-space model with its time base.
+///
+/// Dimensions: `A` n x n, `B` n x m, `C` p x n, `D` p x m (n = 0 is allowed: a static gain).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StateSpace {
+    /// State matrix `A`.
+    pub a: DMatrix<f64>,
+    /// Input matrix `B`.
+    pub b: DMatrix<f64>,
+    /// Output matrix `C`.
+    pub c: DMatrix<f64>,
+    /// Feedthrough matrix `D`.
+    pub d: DMatrix<f64>,
+    /// Continuous or discrete (with sample period).
+    pub timebase: TimeBase,
+}
+
+pub(crate) fn check_dims(
+    what: &'static str,
+    m: &DMatrix<f64>,
+    rows: usize,
+    cols: usize,
+) -> Result<()> {
+    if m.nrows() != rows || m.ncols() != cols {
+        return Err(LtiError::DimensionMismatch {
+            what,
+            expected_rows: rows,
+            expected_cols: cols,
+            rows: m.nrows(),
+            cols: m.ncols(),
+        });
+    }
+    if m.iter().any(|v| !v.is_finite()) {
+        return Err(LtiError::NonFinite { what });
+    }
+    Ok(())
+}
+
+impl StateSpace {
+    /// Builds a model, checking that the dimensions fit and all entries are finite.
+    pub fn new(
+        a: DMatrix<f64>,
+        b: DMatrix<f64>,
+        c: DMatrix<f64>,
+        d: DMatrix<f64>,
+        timebase: TimeBase,
+    ) -> Result<Self> {
+        let n = a.nrows();
+        check_dims("A", &a, n, n)?;
+        check_dims("B", &b, n, b.ncols())?;
+        check_dims("C", &c, c.nrows(), n)?;
+        check_dims("D", &d, c.nrows(), b.ncols())?;
+        if let TimeBase::Discrete { sample_period_s } = timebase {
+            TimeBase::discrete(sample_period_s)?;
+        }
+        Ok(StateSpace {
+            a,
+            b,
+            c,
+            d,
+            timebase,
+        })
+    }
+
+    /// Number of states.
+    pub fn nstates(&self) -> usize {
+        self.a.nrows()
+    }
+
+    /// Number of inputs.
+    pub fn ninputs(&self) -> usize {
+        self.b.ncols()
+    }
+
+    /// Number of outputs.
+    pub fn noutputs(&self) -> usize {
+        self.c.nrows()
+    }
+
+    /// Controllable canonical realization of a proper SISO transfer function.
+    ///
+    /// With the denominator made monic, `den = s^n + a1 s^(n-1) + ... + an` and
+    /// `num = D den + b1 s^(n-1) + ... + bn`:
+    /// `A = [[-a1 .. -an]; [I 0]]`, `B = e1`, `C = [b1 .. bn]`, `D = D` (the same form as
+    /// scipy's `tf2ss`). Strictly proper inputs give `D = 0`.
+    pub fn from_tf(tf: &TransferFunction) -> Result<Self> {
+        if !tf.is_proper() {
+            return Err(LtiError::Improper {
+                num_degree: tf.num().degree(),
+                den_degree: tf.den().degree(),
+            });
+        }
+        let tf = tf.normalized();
+        let n = tf.den().degree();
+        let dcoef = tf.num().coeff(n);
+        let rest = tf.num() - &tf.den().scale(dcoef);
+        let mut a = DMatrix::zeros(n, n);
+        let mut b = DMatrix::zeros(n, 1);
+        let mut c = DMatrix::zeros(1, n);
+        for j in 0..n {
+            a[(0, j)] = -tf.den().coeff(n - 1 - j);
+            c[(0, j)] = rest.coeff(n - 1 - j);
+        }
+        for i in 1..n {
+            a[(i, i - 1)] = 1.0;
+        }
+        if n > 0 {
+            b[(0, 0)] = 1.0;
+        }
+        Self::new(a, b, c, DMatrix::from_element(1, 1, dcoef), tf.timebase())
+    }
+
+    /// Transfer function of a SISO model.
+    ///
+    /// The denominator is `det(xI - A)` from the eigenvalues of `A`. The numerator
+    /// `N(x) = C adj(xI - A) B + D det(xI - A)` is recovered by interpolation: `N` is
+    /// evaluated as `G(x_k) den(x_k)` (with `G(x_k) = C (x_k I - A)^-1 B + D` from a complex LU
+    /// solve) at `n + 1` points on a circle of radius `rho = 1 + max |l_i|` (at least 1 away
+    /// from every pole) and the coefficients follow from an inverse DFT, which is perfectly
+    /// conditioned on a circle. This keeps small numerators (such as `Ts^2/2 (z + 1)`) accurate
+    /// to working precision relative to their own size, unlike `det(xI - A + BC) - det(xI - A)`.
+    /// Coefficients below `1e-13 max_k |N(x_k)| / rho^j` are rounding noise and set to zero.
+    pub fn to_tf(&self) -> Result<TransferFunction> {
+        if self.ninputs() != 1 || self.noutputs() != 1 {
+            return Err(LtiError::NotSiso {
+                inputs: self.ninputs(),
+                outputs: self.noutputs(),
+            });
+        }
+        let n = self.nstates();
+        let den = charpoly(&self.a);
+        let d = self.d[(0, 0)];
+        if n == 0 {
+            return TransferFunction::new(Poly::constant(d), den, self.timebase);
+        }
+        let rho = 1.0 + self.poles().iter().map(|p| p.norm()).fold(0.0, f64::max);
+        let npts = n + 1;
+        let ac: DMatrix<Complex<f64>> = self.a.map(|v| Complex::new(v, 0.0));
+        let bc: DMatrix<Complex<f64>> = self.b.map(|v| Complex::new(v, 0.0));
+        let mut vals = Vec::with_capacity(npts);
+        for k in 0..npts {
+            let x = Complex::from_polar(rho, 2.0 * std::f64::consts::PI * k as f64 / npts as f64);
+            let mut m = -ac.clone();
+            for i in 0..n {
+                m[(i, i)] += x;
+            }
+            let sol = m.lu().solve(&bc).ok_or(LtiError::Singular {
+                what: "xI - A at an interpolation point",
+            })?;
+            let mut g = Complex::new(d, 0.0);
+            for i in 0..n {
+                g += sol[(i, 0)] * self.c[(0, i)];
+            }
+            vals.push(g * den.eval_complex(x));
+        }
+        let vmax = vals.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        let coeffs: Vec<f64> = (0..npts)
+            .map(|j| {
+                let mut s = Complex::new(0.0, 0.0);
+                for (k, v) in vals.iter().enumerate() {
+                    let ang = -2.0 * std::f64::consts::PI * (j * k) as f64 / npts as f64;
+                    s += v * Complex::from_polar(1.0, ang);
+                }
+                let c = s.re / npts as f64 / rho.powi(j as i32);
+                if c.abs() * rho.powi(j as i32) < 1e-13 * vmax {
+                    0.0
+                } else {
+                    c
+                }
+            })
+            .collect();
+        TransferFunction::new(Poly::from_ascending(&coeffs), den, self.timebase)
+    }
+
+    /// Eigenvalues of `A`.
+    pub fn poles(&self) -> Vec<Complex<f64>> {
+        if self.nstates() == 0 {
+            return vec![];
+        }
+        self.a.complex_eigenvalues().iter().copied().collect()
+    }
+
+    /// All poles strictly inside the stability region.
+    pub fn is_stable(&self) -> bool {
+        self.poles()
+            .iter()
+            .all(|p| self.timebase.is_stable_pole(*p))
+    }
+
+    /// Discretizes this (continuous) model, see [`crate::discretize`].
+    pub fn c2d(&self, sample_period_s: f64, method: crate::discretize::Method) -> Result<Self> {
+        crate::discretize::c2d_ss(self, sample_period_s, method)
+    }
+
+    /// One step of a discrete model: returns `y[k] = C x + D u` and updates
+    /// `x <- A x + B u`. Panics on dimension mismatch (programmer error).
+    pub fn step(&self, x: &mut DVector<f64>, u: &DVector<f64>) -> DVector<f64> {
+        let y = &self.c * &*x + &self.d * u;
+        let next = &self.a * &*x + &self.b * u;
+        x.copy_from(&next);
+        y
+    }
+}
+
+/// Characteristic polynomial `det(xI - M)` from the eigenvalues of `M`.
+pub fn charpoly(m: &DMatrix<f64>) -> Poly {
+    if m.nrows() == 0 {
+        return Poly::constant(1.0);
+    }
+    let eig: Vec<Complex<f64>> = m.complex_eigenvalues().iter().copied().collect();
+    Poly::from_complex_roots(&eig)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tf_ss_roundtrip_proper_and_strictly_proper() {
+        for (num, den) in [
+            (vec![2.0, 3.0], vec![1.0, 4.0, 5.0]),
+            (vec![1.0, 0.5, 3.0], vec![2.0, 4.0, 5.0]),
+            (vec![7.0], vec![1.0]),
+            (vec![1.0, -1.0, 0.25, 0.0], vec![1.0, 0.6, 0.1, 0.02]),
+        ] {
+            let g = TransferFunction::continuous(&num, &den).unwrap();
+            let ss = StateSpace::from_tf(&g).unwrap();
+            let back = ss.to_tf().unwrap();
+            let gn = g.normalized();
+            assert!(back.den().approx_eq(gn.den(), 1e-13), "{back} vs {gn}");
+            assert!(back.num().approx_eq(gn.num(), 1e-13), "{back} vs {gn}");
+            // Frequency responses agree.
+            for w in [0.1, 1.0, 10.0] {
+                assert!((back.freq_response(w) - g.freq_response(w)).norm() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn improper_rejected() {
+        let g = TransferFunction::continuous(&[1.0, 0.0, 0.0], &[1.0, 1.0]).unwrap();
+        assert!(matches!(
+            StateSpace::from_tf(&g),
+            Err(LtiError::Improper { .. })
+        ));
+    }
+}

@@ -1,0 +1,422 @@
+//! Rational transfer functions tagged with their time base.
+
+use crate::error::{LtiError, Result};
+use crate::poly::{Poly, fmt_poly};
+use nalgebra::Complex;
+
+/// Whether a system lives in continuous time (Laplace variable `s`) or in discrete time with
+/// a sample period (variable `z`, polynomials in powers of `z`).
+///
+/// As in python-control, combining systems with different time bases is an error
+/// ([`LtiError::TimebaseMismatch`]); two discrete systems must have the same sample period
+/// (compared exactly, since they are both derived from the same configured value).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TimeBase {
+    /// Continuous time.
+    Continuous,
+    /// Discrete time.
+    Discrete {
+        /// Sample period in seconds (finite, > 0).
+        sample_period_s: f64,
+    },
+}
+
+impl TimeBase {
+    /// A discrete time base, validated.
+    pub fn discrete(sample_period_s: f64) -> Result<Self> {
+        if !(sample_period_s.is_finite() && sample_period_s > 0.0) {
+            return Err(LtiError::InvalidSamplePeriod { sample_period_s });
+        }
+        Ok(TimeBase::Discrete { sample_period_s })
+    }
+
+    /// The sample period, if discrete.
+    pub fn sample_period_s(&self) -> Option<f64> {
+        match self {
+            TimeBase::Continuous => None,
+            TimeBase::Discrete { sample_period_s } => Some(*sample_period_s),
+        }
+    }
+
+    /// True for continuous time.
+    pub fn is_continuous(&self) -> bool {
+        matches!(self, TimeBase::Continuous)
+    }
+
+    /// The point where the DC gain is evaluated: `s = 0` or `z = 1`.
+    pub fn dc_point(&self) -> f64 {
+        match self {
+            TimeBase::Continuous => 0.0,
+            TimeBase::Discrete { .. } => 1.0,
+        }
+    }
+
+    /// The complex frequency for a real angular frequency `omega_rad_s`:
+    /// `s = j omega` or `z = exp(j omega Ts)`.
+    pub fn frequency_point(&self, omega_rad_s: f64) -> Complex<f64> {
+        match self {
+            TimeBase::Continuous => Complex::new(0.0, omega_rad_s),
+            TimeBase::Discrete { sample_period_s } => {
+                Complex::from_polar(1.0, omega_rad_s * sample_period_s)
+            }
+        }
+    }
+
+    /// Is a pole at `p` asymptotically stable in this time base?
+    pub fn is_stable_pole(&self, p: Complex<f64>) -> bool {
+        match self {
+            TimeBase::Continuous => p.re < 0.0,
+            TimeBase::Discrete { .. } => p.norm() < 1.0,
+        }
+    }
+
+    /// Same time base, or the mismatch error.
+    pub fn check_same(&self, other: &TimeBase) -> Result<()> {
+        if self == other {
+            Ok(())
+        } else {
+            Err(LtiError::TimebaseMismatch {
+                left: *self,
+                right: *other,
+            })
+        }
+    }
+
+    pub(crate) fn var(&self) -> &'static str {
+        if self.is_continuous() { "s" } else { "z" }
+    }
+}
+
+impl std::fmt::Display for TimeBase {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TimeBase::Continuous => write!(f, "continuous"),
+            TimeBase::Discrete { sample_period_s } => {
+                write!(f, "discrete (Ts = {sample_period_s} s)")
+            }
+        }
+    }
+}
+
+/// A SISO rational transfer function `num(x) / den(x)`, `x = s` or `z`.
+///
+/// Improper transfer functions are allowed (the PD regulator (3.11) `Kv s + Kp` and the
+/// prefilter `s/Ki + 1` of the thesis are improper); operations that need properness (state
+/// space conversion, [`crate::filter::DiscreteFilter`]) check it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TransferFunction {
+    num: Poly,
+    den: Poly,
+    timebase: TimeBase,
+}
+
+impl TransferFunction {
+    /// Builds `num/den`. Fails on a zero denominator or non-finite coefficients.
+    pub fn new(num: Poly, den: Poly, timebase: TimeBase) -> Result<Self> {
+        if den.is_zero() {
+            return Err(LtiError::ZeroDenominator);
+        }
+        if !num.is_finite() || !den.is_finite() {
+            return Err(LtiError::NonFinite {
+                what: "transfer function coefficients",
+            });
+        }
+        if let TimeBase::Discrete { sample_period_s } = timebase {
+            TimeBase::discrete(sample_period_s)?;
+        }
+        Ok(TransferFunction { num, den, timebase })
+    }
+
+    /// Continuous `num(s)/den(s)` from coefficients in descending powers of `s`.
+    pub fn continuous(num_desc: &[f64], den_desc: &[f64]) -> Result<Self> {
+        Self::new(
+            Poly::from_descending(num_desc),
+            Poly::from_descending(den_desc),
+            TimeBase::Continuous,
+        )
+    }
+
+    /// Discrete `num(z)/den(z)` from coefficients in descending powers of `z`.
+    pub fn discrete(num_desc: &[f64], den_desc: &[f64], sample_period_s: f64) -> Result<Self> {
+        Self::new(
+            Poly::from_descending(num_desc),
+            Poly::from_descending(den_desc),
+            TimeBase::discrete(sample_period_s)?,
+        )
+    }
+
+    /// The constant gain `k` in the given time base.
+    pub fn gain(k: f64, timebase: TimeBase) -> Result<Self> {
+        Self::new(Poly::constant(k), Poly::constant(1.0), timebase)
+    }
+
+    /// The pure delay `z^-n` (discrete only).
+    pub fn delay(n: usize, sample_period_s: f64) -> Result<Self> {
+        Self::new(
+            Poly::constant(1.0),
+            Poly::monomial(n),
+            TimeBase::discrete(sample_period_s)?,
+        )
+    }
+
+    /// Numerator polynomial.
+    pub fn num(&self) -> &Poly {
+        &self.num
+    }
+
+    /// Denominator polynomial.
+    pub fn den(&self) -> &Poly {
+        &self.den
+    }
+
+    /// Time base.
+    pub fn timebase(&self) -> TimeBase {
+        self.timebase
+    }
+
+    /// `deg den - deg num` (negative for improper transfer functions; a zero numerator
+    /// counts as degree 0).
+    pub fn relative_degree(&self) -> isize {
+        self.den.degree() as isize - self.num.degree() as isize
+    }
+
+    /// `deg num <= deg den`.
+    pub fn is_proper(&self) -> bool {
+        self.relative_degree() >= 0
+    }
+
+    /// Same transfer function with a monic denominator.
+    pub fn normalized(&self) -> Self {
+        let k = 1.0 / self.den.leading();
+        TransferFunction {
+            num: self.num.scale(k),
+            den: self.den.scale(k),
+            timebase: self.timebase,
+        }
+    }
+
+    /// `self * other` (series connection).
+    pub fn series(&self, other: &Self) -> Result<Self> {
+        self.timebase.check_same(&other.timebase)?;
+        Self::new(
+            &self.num * &other.num,
+            &self.den * &other.den,
+            self.timebase,
+        )
+    }
+
+    /// `self + other` (parallel connection).
+    pub fn parallel(&self, other: &Self) -> Result<Self> {
+        self.timebase.check_same(&other.timebase)?;
+        let num = &(&self.num * &other.den) + &(&other.num * &self.den);
+        Self::new(num, &self.den * &other.den, self.timebase)
+    }
+
+    /// Negative feedback around `self` with `other` in the return path:
+    /// `G / (1 + G H)`. Use [`TransferFunction::scale`] with `-1` on `other` for positive
+    /// feedback.
+    pub fn feedback(&self, other: &Self) -> Result<Self> {
+        self.timebase.check_same(&other.timebase)?;
+        let num = &self.num * &other.den;
+        let den = &(&self.den * &other.den) + &(&self.num * &other.num);
+        Self::new(num, den, self.timebase)
+    }
+
+    /// `1 / self`. Fails if the numerator is zero.
+    pub fn inv(&self) -> Result<Self> {
+        Self::new(self.den.clone(), self.num.clone(), self.timebase)
+    }
+
+    /// `k * self`.
+    pub fn scale(&self, k: f64) -> Self {
+        TransferFunction {
+            num: self.num.scale(k),
+            den: self.den.clone(),
+            timebase: self.timebase,
+        }
+    }
+
+    /// Value at a complex point `x` (s or z).
+    pub fn eval(&self, x: Complex<f64>) -> Complex<f64> {
+        self.num.eval_complex(x) / self.den.eval_complex(x)
+    }
+
+    /// Frequency response at `omega_rad_s` (rad/s): `G(j omega)` or `G(exp(j omega Ts))`.
+    pub fn freq_response(&self, omega_rad_s: f64) -> Complex<f64> {
+        self.eval(self.timebase.frequency_point(omega_rad_s))
+    }
+
+    /// Magnitude of the frequency response at `omega_rad_s`.
+    pub fn magnitude(&self, omega_rad_s: f64) -> f64 {
+        self.freq_response(omega_rad_s).norm()
+    }
+
+    /// Static gain: value at `s = 0` or `z = 1`, after cancelling common factors at that
+    /// point (so `(z-1)/(z(z-1))` has DC gain 1). [`LtiError::InfiniteDcGain`] if a pole remains.
+    pub fn dc_gain(&self) -> Result<f64> {
+        let x0 = self.timebase.dc_point();
+        let mut num = self.num.clone();
+        let mut den = self.den.clone();
+        loop {
+            let (qn, rn) = num.deflate(x0);
+            let (qd, rd) = den.deflate(x0);
+            let tol = 1e-12;
+            if den.degree() > 0
+                && num.degree() > 0
+                && rn.abs() <= tol * num.norm_inf()
+                && rd.abs() <= tol * den.norm_inf()
+            {
+                num = qn;
+                den = qd;
+            } else {
+                break;
+            }
+        }
+        let d = den.eval(x0);
+        let n = num.eval(x0);
+        if d.abs() <= 1e-14 * den.norm_inf() {
+            if n == 0.0 {
+                return Ok(0.0);
+            }
+            return Err(LtiError::InfiniteDcGain);
+        }
+        Ok(n / d)
+    }
+
+    /// Poles (roots of the denominator), see [`Poly::roots`] for accuracy.
+    pub fn poles(&self) -> Vec<Complex<f64>> {
+        self.den.roots()
+    }
+
+    /// Zeros (roots of the numerator).
+    pub fn zeros(&self) -> Vec<Complex<f64>> {
+        self.num.roots()
+    }
+
+    /// Cancels pole/zero pairs closer than `tol * max(1, |p|)` and returns the reduced
+    /// transfer function (monic denominator, gain preserved). Root-based, so multiple roots
+    /// need a tolerance of about `sqrt(eps)`.
+    pub fn minreal(&self, tol: f64) -> Self {
+        let mut zeros = self.zeros();
+        let poles = self.poles();
+        let mut kept_poles = Vec::new();
+        for p in poles {
+            let best = zeros
+                .iter()
+                .enumerate()
+                .map(|(i, z)| (i, (z - p).norm()))
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            match best {
+                Some((i, dist)) if dist <= tol * p.norm().max(1.0) => {
+                    zeros.remove(i);
+                }
+                _ => kept_poles.push(p),
+            }
+        }
+        let k = if self.num.is_zero() {
+            0.0
+        } else {
+            self.num.leading() / self.den.leading()
+        };
+        TransferFunction {
+            num: Poly::from_complex_roots(&zeros).scale(k),
+            den: Poly::from_complex_roots(&kept_poles),
+            timebase: self.timebase,
+        }
+    }
+
+    /// Are all poles asymptotically stable?
+    pub fn is_stable(&self) -> bool {
+        self.poles()
+            .iter()
+            .all(|p| self.timebase.is_stable_pole(*p))
+    }
+
+    /// Discretizes with the given method; see [`crate::discretize`].
+    pub fn c2d(&self, sample_period_s: f64, method: crate::discretize::Method) -> Result<Self> {
+        crate::discretize::c2d_tf(self, sample_period_s, method)
+    }
+}
+
+impl std::fmt::Display for TransferFunction {
+    /// `(num) / (den)` in descending powers of `s` or `z`; precision via `{:.N}`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let v = self.timebase.var();
+        write!(f, "(")?;
+        fmt_poly(&self.num, v, f)?;
+        write!(f, ") / (")?;
+        fmt_poly(&self.den, v, f)?;
+        write!(f, ")")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mixing_timebases_is_an_error() {
+        let c = TransferFunction::continuous(&[1.0], &[1.0, 1.0]).unwrap();
+        let d = TransferFunction::discrete(&[1.0], &[1.0, -0.5], 0.1).unwrap();
+        let d2 = TransferFunction::discrete(&[1.0], &[1.0, -0.5], 0.2).unwrap();
+        assert!(matches!(
+            c.series(&d),
+            Err(LtiError::TimebaseMismatch { .. })
+        ));
+        assert!(matches!(
+            d.parallel(&d2),
+            Err(LtiError::TimebaseMismatch { .. })
+        ));
+        assert!(matches!(
+            d.feedback(&c),
+            Err(LtiError::TimebaseMismatch { .. })
+        ));
+        assert!(TransferFunction::discrete(&[1.0], &[1.0], -1.0).is_err());
+        assert!(TransferFunction::continuous(&[1.0], &[0.0]).is_err());
+    }
+
+    #[test]
+    fn feedback_of_integrator() {
+        // 1/s with unit feedback -> 1/(s+1).
+        let g = TransferFunction::continuous(&[1.0], &[1.0, 0.0]).unwrap();
+        let one = TransferFunction::gain(1.0, TimeBase::Continuous).unwrap();
+        let cl = g.feedback(&one).unwrap();
+        assert_eq!(cl.den().descending(), vec![1.0, 1.0]);
+        assert_eq!(cl.dc_gain().unwrap(), 1.0);
+        // |1/(j+1)| = 1/sqrt(2) at 1 rad/s.
+        assert!((cl.magnitude(1.0) - std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-15);
+        assert!(matches!(g.dc_gain(), Err(LtiError::InfiniteDcGain)));
+    }
+
+    #[test]
+    fn dc_gain_cancels_common_factor() {
+        let g = TransferFunction::discrete(&[2.0, -2.0], &[1.0, -1.0, 0.0], 0.01).unwrap();
+        assert!((g.dc_gain().unwrap() - 2.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn minreal_cancels() {
+        // (z - 0.5)(z + 1) / ((z - 0.5)(z - 0.2)) -> (z + 1)/(z - 0.2)
+        let num = Poly::from_roots(&[0.5, -1.0]).scale(3.0);
+        let den = Poly::from_roots(&[0.5, 0.2]);
+        let g = TransferFunction::new(num, den, TimeBase::discrete(1.0).unwrap()).unwrap();
+        let r = g.minreal(1e-9);
+        assert!(
+            r.den()
+                .approx_eq(&Poly::from_descending(&[1.0, -0.2]), 1e-14)
+        );
+        assert!(
+            r.num()
+                .approx_eq(&Poly::from_descending(&[3.0, 3.0]), 1e-14)
+        );
+    }
+
+    #[test]
+    fn discrete_frequency_response() {
+        // z^-1 has unit magnitude and phase -omega Ts.
+        let g = TransferFunction::delay(1, 0.02).unwrap();
+        let h = g.freq_response(10.0);
+        assert!((h.norm() - 1.0).abs() < 1e-15);
+        assert!((h.arg() + 0.2).abs() < 1e-14);
+    }
+}
