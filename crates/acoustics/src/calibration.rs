@@ -1,0 +1,387 @@
+//! Microphone calibration (Sec. 7.3): microphone positions from TOFs measured with the sender
+//! at known positions, by the linear equations (1.2) with the roles of `S` and `M` exchanged;
+//! with enough positions also the hardware delay HD and the speed of sound; then a joint
+//! weighted nonlinear least-squares refinement that gives the covariance of everything.
+//!
+//! Model: `tof_ij = |S_j - M_i| / c + HD + noise`, noise independent with standard deviation
+//! `sigma` (the average over the thesis's 2-3 minutes per position).
+//!
+//! Linear stage, per microphone `i` with `d = c (t - HD)`:
+//! `|S_j|^2 = 2 S_j^T M_i + c^2 t_ij^2 - 2 c^2 HD t_ij + (c^2 HD^2 - |M_i|^2)`, linear in
+//! `M_i`, `e_i = c^2 HD^2 - |M_i|^2`, `a = c^2` and `b = c^2 HD` (the last two shared by all
+//! microphones): `4 m + 2` unknowns when both are estimated, so at least 6 positions are
+//! needed (5 with one of them known, 4 with both known, as the thesis says).
+
+use nalgebra::{DMatrix, DVector, Matrix3, Point3};
+
+use crate::error::{AcousticsError, finite, positive};
+
+/// What the calibration estimates besides the microphone positions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CalibrationSetup {
+    /// Speed of sound: `Some(c)` known (m/s), `None` estimated.
+    pub sound_speed_m_per_s: Option<f64>,
+    /// Hardware delay: `Some(hd)` known (s), `None` estimated.
+    pub hardware_delay_s: Option<f64>,
+    /// Standard deviation of one (averaged) TOF, s.
+    pub tof_sigma_s: f64,
+    /// LM iteration limit.
+    pub max_iterations: usize,
+}
+
+impl Default for CalibrationSetup {
+    fn default() -> Self {
+        Self {
+            sound_speed_m_per_s: None,
+            hardware_delay_s: None,
+            tof_sigma_s: 1e-7,
+            max_iterations: 200,
+        }
+    }
+}
+
+/// The result of a calibration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Calibration {
+    /// Microphone positions, m.
+    pub mics_m: Vec<Point3<f64>>,
+    /// Covariance of each microphone position, m^2.
+    pub mic_covariances_m2: Vec<Matrix3<f64>>,
+    /// Speed of sound (estimated or the given one), m/s.
+    pub sound_speed_m_per_s: f64,
+    /// Its standard deviation (0 when given), m/s.
+    pub sound_speed_std_m_per_s: f64,
+    /// Hardware delay (estimated or the given one), s.
+    pub hardware_delay_s: f64,
+    /// Its standard deviation (0 when given), s.
+    pub hardware_delay_std_s: f64,
+    /// The linear-stage microphone positions, m (before refinement).
+    pub linear_mics_m: Vec<Point3<f64>>,
+    /// Weighted residual sum of squares.
+    pub chi_square: f64,
+    /// Degrees of freedom: readings minus unknowns.
+    pub degrees_of_freedom: usize,
+    /// RMS TOF residual, s.
+    pub residual_rms_s: f64,
+    /// Full covariance of the parameter vector `(M_1, ..., M_m, [n = 1/c], [HD])`.
+    pub covariance: DMatrix<f64>,
+}
+
+/// Calibrates microphone positions from `tofs_s[j][i]`, the TOF (s, `None` if missing) from the
+/// sender at `senders_m[j]` to microphone `i`.
+pub fn calibrate(
+    senders_m: &[Point3<f64>],
+    tofs_s: &[Vec<Option<f64>>],
+    setup: &CalibrationSetup,
+) -> Result<Calibration, AcousticsError> {
+    positive("tof_sigma_s", setup.tof_sigma_s)?;
+    if let Some(c) = setup.sound_speed_m_per_s {
+        positive("sound_speed_m_per_s", c)?;
+    }
+    if let Some(h) = setup.hardware_delay_s {
+        finite("hardware_delay_s", h)?;
+    }
+    if tofs_s.len() != senders_m.len() {
+        return Err(AcousticsError::LengthMismatch {
+            what: "TOF rows",
+            found: tofs_s.len(),
+            expected: senders_m.len(),
+        });
+    }
+    let m = tofs_s.first().map_or(0, Vec::len);
+    if m == 0 {
+        return Err(AcousticsError::TooFewChannels {
+            what: "microphones",
+            available: 0,
+            required: 1,
+        });
+    }
+    for row in tofs_s {
+        if row.len() != m {
+            return Err(AcousticsError::LengthMismatch {
+                what: "TOF row",
+                found: row.len(),
+                expected: m,
+            });
+        }
+    }
+    let est_c = setup.sound_speed_m_per_s.is_none();
+    let est_h = setup.hardware_delay_s.is_none();
+    let required = 4 + usize::from(est_c) + usize::from(est_h);
+    // Sender geometry: centre for conditioning; must not be coplanar.
+    let sh = crate::multilateration::shape(senders_m.iter());
+    let centre = sh.centroid;
+    for i in 0..m {
+        let rows: Vec<&Point3<f64>> = senders_m
+            .iter()
+            .zip(tofs_s)
+            .filter(|(_, r)| r[i].is_some_and(f64::is_finite))
+            .map(|(s, _)| s)
+            .collect();
+        if rows.len() < required {
+            return Err(AcousticsError::TooFewChannels {
+                what: "calibration positions with a reading",
+                available: rows.len(),
+                required,
+            });
+        }
+        let s = crate::multilateration::shape(rows.iter().copied());
+        if s.rms_m[0] <= crate::multilateration::DEGENERACY_TOLERANCE * s.rms_m[2] {
+            return Err(AcousticsError::CoplanarPoints {
+                count: rows.len(),
+                thickness_m: s.rms_m[0],
+                spread_m: s.rms_m[2],
+            });
+        }
+    }
+
+    // ---- linear stage (joint, shared a = c^2 and b = c^2 HD) ----
+    let n_obs: usize = tofs_s
+        .iter()
+        .map(|r| r.iter().filter(|t| t.is_some_and(f64::is_finite)).count())
+        .sum();
+    let n_lin = 4 * m + usize::from(est_c) + usize::from(est_h);
+    let mut a = DMatrix::<f64>::zeros(n_obs, n_lin);
+    let mut y = DVector::<f64>::zeros(n_obs);
+    let c_known = setup.sound_speed_m_per_s.unwrap_or(0.0);
+    let h_known = setup.hardware_delay_s.unwrap_or(0.0);
+    let mut row = 0;
+    for (s, r) in senders_m.iter().zip(tofs_s) {
+        let sc = s - centre;
+        for (i, t) in r.iter().enumerate() {
+            let Some(t) = t.filter(|x| x.is_finite()) else {
+                continue;
+            };
+            // |S|^2 = 2 S.M + e_i + [a t^2 - 2 b t]   (terms with known values moved left)
+            let mut lhs = sc.norm_squared();
+            for k in 0..3 {
+                a[(row, 4 * i + k)] = 2.0 * sc[k];
+            }
+            a[(row, 4 * i + 3)] = 1.0;
+            let col = 4 * m;
+            match (est_c, est_h) {
+                (true, true) => {
+                    a[(row, col)] = t * t;
+                    a[(row, col + 1)] = -2.0 * t;
+                }
+                (true, false) => {
+                    a[(row, col)] = (t - h_known).powi(2);
+                }
+                (false, true) => {
+                    // c known: |S|^2 - c^2 t^2 = 2 S.M + e - 2 c^2 HD t
+                    lhs -= c_known * c_known * t * t;
+                    a[(row, col)] = -2.0 * c_known * c_known * t;
+                }
+                (false, false) => {
+                    lhs -= (c_known * (t - h_known)).powi(2);
+                }
+            }
+            y[row] = lhs;
+            row += 1;
+        }
+    }
+    // Column scaling, then SVD least squares.
+    let scales: Vec<f64> = (0..n_lin)
+        .map(|j| a.column(j).norm().max(f64::MIN_POSITIVE))
+        .collect();
+    for j in 0..n_lin {
+        let sj = scales[j];
+        a.column_mut(j).scale_mut(1.0 / sj);
+    }
+    let svd = a.svd(true, true);
+    let sv = &svd.singular_values;
+    let rcond = sv.min() / sv.max();
+    if !(rcond > 1e-13) {
+        return Err(AcousticsError::Singular {
+            what: "calibration linear stage",
+            rcond: if rcond.is_finite() { rcond } else { 0.0 },
+        });
+    }
+    let mut x = svd.solve(&y, 0.0).map_err(|_| AcousticsError::Singular {
+        what: "calibration linear stage",
+        rcond,
+    })?;
+    for j in 0..n_lin {
+        x[j] /= scales[j];
+    }
+    let linear_mics: Vec<Point3<f64>> = (0..m)
+        .map(|i| centre + nalgebra::Vector3::new(x[4 * i], x[4 * i + 1], x[4 * i + 2]))
+        .collect();
+    let (c0, h0) = match (est_c, est_h) {
+        (true, true) => {
+            let aa = x[4 * m];
+            if !(aa > 0.0) {
+                return Err(AcousticsError::Singular {
+                    what: "calibration linear stage (c^2 <= 0)",
+                    rcond,
+                });
+            }
+            (aa.sqrt(), x[4 * m + 1] / aa)
+        }
+        (true, false) => {
+            let aa = x[4 * m];
+            if !(aa > 0.0) {
+                return Err(AcousticsError::Singular {
+                    what: "calibration linear stage (c^2 <= 0)",
+                    rcond,
+                });
+            }
+            (aa.sqrt(), h_known)
+        }
+        (false, true) => (c_known, x[4 * m]),
+        (false, false) => (c_known, h_known),
+    };
+
+    // ---- nonlinear refinement: theta = (M_1..M_m, [n], [HD]) ----
+    let np = 3 * m + usize::from(est_c) + usize::from(est_h);
+    let mut theta = DVector::<f64>::zeros(np);
+    for (i, p) in linear_mics.iter().enumerate() {
+        for k in 0..3 {
+            theta[3 * i + k] = p[k];
+        }
+    }
+    let idx_n = est_c.then_some(3 * m);
+    let idx_h = est_h.then_some(3 * m + usize::from(est_c));
+    if let Some(k) = idx_n {
+        theta[k] = 1.0 / c0;
+    }
+    if let Some(k) = idx_h {
+        theta[k] = h0;
+    }
+    let w = 1.0 / (setup.tof_sigma_s * setup.tof_sigma_s);
+    let normal = |theta: &DVector<f64>| {
+        let mut jtj = DMatrix::<f64>::zeros(np, np);
+        let mut jtr = DVector::<f64>::zeros(np);
+        let mut cost = 0.0;
+        let n_inv = idx_n.map_or(1.0 / c_known, |k| theta[k]);
+        let hd = idx_h.map_or(h_known, |k| theta[k]);
+        let mut g = [0.0f64; 5];
+        let mut gi = [0usize; 5];
+        for (s, r) in senders_m.iter().zip(tofs_s) {
+            for (i, t) in r.iter().enumerate() {
+                let Some(t) = t.filter(|x| x.is_finite()) else {
+                    continue;
+                };
+                let mi = Point3::new(theta[3 * i], theta[3 * i + 1], theta[3 * i + 2]);
+                let dv = mi - s;
+                let d = dv.norm();
+                let res = t - (n_inv * d + hd);
+                let mut len = 0;
+                for k in 0..3 {
+                    g[len] = if d > 0.0 { n_inv * dv[k] / d } else { 0.0 };
+                    gi[len] = 3 * i + k;
+                    len += 1;
+                }
+                if let Some(k) = idx_n {
+                    g[len] = d;
+                    gi[len] = k;
+                    len += 1;
+                }
+                if let Some(k) = idx_h {
+                    g[len] = 1.0;
+                    gi[len] = k;
+                    len += 1;
+                }
+                for a_ in 0..len {
+                    jtr[gi[a_]] += g[a_] * res * w;
+                    for b_ in 0..len {
+                        jtj[(gi[a_], gi[b_])] += g[a_] * g[b_] * w;
+                    }
+                }
+                cost += res * res * w;
+            }
+        }
+        (jtj, jtr, cost)
+    };
+    let (mut jtj, mut jtr, mut cost) = normal(&theta);
+    let mut lambda = 1e-8;
+    let mut converged = false;
+    let mut last_step = f64::INFINITY;
+    let mut iterations = 0;
+    while iterations < setup.max_iterations {
+        iterations += 1;
+        let mut damped = jtj.clone();
+        for k in 0..np {
+            damped[(k, k)] *= 1.0 + lambda;
+        }
+        let Some(chol) = damped.cholesky() else {
+            lambda *= 10.0;
+            if lambda > 1e12 {
+                break;
+            }
+            continue;
+        };
+        let step = chol.solve(&jtr);
+        let trial = &theta + &step;
+        let (j2, r2, c2) = normal(&trial);
+        // relative step: positions in m, n in s/m (x 343), HD in s (x 343 m/s)
+        let mut rel = 0.0f64;
+        for k in 0..np {
+            let scale = if Some(k) == idx_n {
+                c0
+            } else if Some(k) == idx_h {
+                c0
+            } else {
+                1.0
+            };
+            rel = rel.max((step[k] * scale).abs());
+        }
+        if c2 <= cost {
+            theta = trial;
+            jtj = j2;
+            jtr = r2;
+            let improvement = cost - c2;
+            cost = c2;
+            last_step = rel;
+            lambda = (lambda / 10.0).max(1e-14);
+            if rel < 1e-12 || improvement < 1e-12 * cost.max(1.0) && rel < 1e-9 {
+                converged = true;
+                break;
+            }
+        } else {
+            lambda *= 10.0;
+            if lambda > 1e12 {
+                converged = rel < 1e-7;
+                break;
+            }
+        }
+    }
+    if !converged {
+        return Err(AcousticsError::NoConvergence {
+            what: "calibration refinement",
+            iterations,
+            last_step,
+        });
+    }
+    let cov = jtj.clone().try_inverse().ok_or(AcousticsError::Singular {
+        what: "calibration covariance",
+        rcond: 0.0,
+    })?;
+    let mics_m: Vec<Point3<f64>> = (0..m)
+        .map(|i| Point3::new(theta[3 * i], theta[3 * i + 1], theta[3 * i + 2]))
+        .collect();
+    let mic_covariances_m2 = (0..m)
+        .map(|i| cov.fixed_view::<3, 3>(3 * i, 3 * i).into_owned())
+        .collect();
+    let (c, c_std) = match idx_n {
+        Some(k) => (1.0 / theta[k], cov[(k, k)].sqrt() / (theta[k] * theta[k])),
+        None => (c_known, 0.0),
+    };
+    let (hd, hd_std) = match idx_h {
+        Some(k) => (theta[k], cov[(k, k)].sqrt()),
+        None => (h_known, 0.0),
+    };
+    Ok(Calibration {
+        mics_m,
+        mic_covariances_m2,
+        sound_speed_m_per_s: c,
+        sound_speed_std_m_per_s: c_std,
+        hardware_delay_s: hd,
+        hardware_delay_std_s: hd_std,
+        linear_mics_m: linear_mics,
+        chi_square: cost,
+        degrees_of_freedom: n_obs.saturating_sub(np),
+        residual_rms_s: (cost / w / n_obs as f64).sqrt(),
+        covariance: cov,
+    })
+}
