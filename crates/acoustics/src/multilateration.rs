@@ -458,9 +458,11 @@ pub fn nls_fix(
     let mut converged = false;
     while iterations < options.max_iterations {
         iterations += 1;
+        // Marquardt scaling, floored so that directions the data do not see still get damped.
+        let floor = 1e-12 * nmat.trace().abs() / 3.0;
         let mut damped = nmat;
         for k in 0..3 {
-            damped[(k, k)] *= 1.0 + lambda;
+            damped[(k, k)] += lambda * nmat[(k, k)].max(floor);
         }
         let Some(chol) = damped.cholesky() else {
             lambda *= 10.0;
@@ -492,14 +494,14 @@ pub fn nls_fix(
             }
         }
     }
-    if !converged {
+    let rcond = rcond3(&nmat);
+    if !converged && rcond > 1e-12 {
         return Err(AcousticsError::NoConvergence {
             what: "NLS fix",
             iterations,
             last_step,
         });
     }
-    let rcond = rcond3(&nmat);
     if !(rcond > 1e-12) {
         return Err(AcousticsError::Singular {
             what: "NLS fix covariance (sender in the microphone plane?)",
@@ -540,6 +542,17 @@ pub fn locate(
 ) -> Result<Fix, AcousticsError> {
     check_lengths(mics_m.len(), tofs_s.len(), "tofs_s")?;
     model.validate()?;
+    let n = tofs_s
+        .iter()
+        .filter(|t| t.is_some_and(f64::is_finite))
+        .count();
+    if n < 3 {
+        return Err(AcousticsError::TooFewChannels {
+            what: "TOF readings",
+            available: n,
+            required: 3,
+        });
+    }
     // Ranges for the linear start; kept on the stack for up to 16 microphones.
     let mut buf = [None; 16];
     let start = if mics_m.len() <= buf.len() {
