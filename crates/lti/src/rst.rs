@@ -180,11 +180,25 @@ pub fn solve_diophantine(a: &Poly, b: &Poly, c: &Poly) -> Result<(Poly, Poly)> {
     Ok((x, y))
 }
 
+/// Zeroes coefficients below `1e-13` of the largest one: rounding noise of the linear solve
+/// where the exact coefficient vanishes (e.g. the constant term of `S` when `z` divides both
+/// `A` and `Am Ao`).
+fn clean(p: &Poly) -> Poly {
+    let m = p.norm_inf();
+    Poly::from_ascending(
+        &p.ascending()
+            .iter()
+            .map(|&c| if c.abs() < 1e-13 * m { 0.0 } else { c })
+            .collect::<Vec<_>>(),
+    )
+}
+
 /// RST pole placement for the plant `B/A` (numerator/denominator of `plant`).
 ///
 /// With `A' = A Rf`, `B' = B Sf` and `Acl = Am Ao`, solves `A' R' + B' S' = Acl`
 /// ([`solve_diophantine`]), forms `R = Rf R'`, `S = Sf S'`, `T = t0 Ao`, and scales all three
-/// so that `R` is monic. A causal controller (`deg S <= deg R`, `deg T <= deg R`) needs
+/// so that `R` is monic. Coefficients below `1e-13` of the largest in `R` or `S` are rounding
+/// noise and set to zero. A causal controller (`deg S <= deg R`, `deg T <= deg R`) needs
 /// `deg Acl >= 2 deg A' - 1 + deg Sf - deg Rf`, else [`LtiError::ClosedLoopDegree`].
 /// A plant zero at the DC point gives [`LtiError::ZeroDcGain`].
 pub fn rst_place(plant: &TransferFunction, spec: &RstSpec) -> Result<RstController> {
@@ -201,8 +215,8 @@ pub fn rst_place(plant: &TransferFunction, spec: &RstSpec) -> Result<RstControll
         });
     }
     let (rp, sp) = solve_diophantine(&a1, &b1, &acl)?;
-    let r = &spec.r_fixed * &rp;
-    let s = &spec.s_fixed * &sp;
+    let r = clean(&(&spec.r_fixed * &rp));
+    let s = clean(&(&spec.s_fixed * &sp));
     let x0 = tb.dc_point();
     let bdc = plant.num().eval(x0);
     if bdc.abs() <= 1e-14 * plant.num().norm_inf() {

@@ -1,0 +1,243 @@
+//! Discrete-time double-loop design of thesis Sec. 3.2.3 (RST pole placement).
+//!
+//! # The design
+//!
+//! *Inner (joint) loop.* Plant: zero-order hold, double integrator and one sample of
+//! computational delay, `H(z) = (Ts^2/2)(z + 1) / (z (z - 1)^2)` (computed here with
+//! [`ultrapose_lti::c2d_tf`], not typed in). Desired closed loop
+//! `Hm(z) = t0 B(z) / Am(z)`, `Am = z (z - zc)^2`, `zc = exp(-2 pi f_bw Ts)` (critically
+//! damped at `f_bw`; the plant zero at -1 is kept), observer `Ao = z (z - exp(-w_o1 Ts))`,
+//! `T = t0 Ao` for unit DC gain. Solving `A R1 + B S1 = Am Ao` gives
+//! `R1b = S1/R1` (feedback) and `R1f = T1/R1` (forward).
+//!
+//! *Outer (Cartesian) loop.* The inner `Hm` is both the plant and the desired closed loop;
+//! `R2` contains the integrator `(z - 1)`; `Ao2 = z^2 (z - exp(-w_o2 Ts))`, so
+//! `R2b = S2/R2`, `R2f = T2/R2`.
+//!
+//! # The thesis's normalisation (thesis Sec. 3.2.3)
+//!
+//! `R1b`, `R1f` are printed with a monic denominator, exactly as computed here
+//! (`R1 = z^2 - 0.4077 z + 0.0557`). `R2b` and `R2f` are printed with numerator and
+//! denominator multiplied by the common factor 123.47, which is the inner feedforward gain
+//! `t0 = Am(1)/B(1)` (the leading coefficient of `T1`), and `R2b`'s numerator is shown as
+//! `1000 (...)`. A common factor does not change the transfer function; this crate keeps `R`
+//! monic and the tests multiply by its own computed `t0` before comparing with the printed
+//! digits.
+//!
+//! # Compensating the inner dynamics
+//!
+//! The thesis replaces `R2f` by `R2f' = R2f Hm^-1 (z + 1)^2 / z`, so the nominal response
+//! from `y_d` becomes `(z + 1)^2 / z` instead of `Hm`. As printed that factor has DC gain 4;
+//! the thesis says the resulting dynamics "resemble unity quite closely", so we read it
+//! normalised to unit DC gain, `(z + 1)^2 / (4 z)` (a zero-phase 3-tap average). `R2f'` is
+//! improper (it needs `y_d` some samples ahead, as the thesis notes); see
+//! [`DiscreteDesign::compensated_forward`].
+
+use crate::error::{ControlError, Result, positive};
+use ultrapose_lti::{Method, Poly, RstController, RstSpec, TransferFunction, rst_place};
+
+/// Parameters of the discrete design (defaults: thesis Sec. 3.2.3).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DiscreteDesignParams {
+    /// Controller sample rate in Hz (thesis: 50 Hz, Ts = 20 ms).
+    pub sample_rate_hz: f64,
+    /// Natural frequency of the critically damped closed-loop poles in Hz (thesis: 2 Hz).
+    pub bandwidth_hz: f64,
+    /// Inner observer pole in rad/s: `Ao = z (z - exp(-w Ts))` (thesis: 8 rad/s).
+    pub inner_observer_rad_s: f64,
+    /// Outer observer pole in rad/s: `Ao2 = z^2 (z - exp(-w Ts))` (thesis: 20 rad/s).
+    pub outer_observer_rad_s: f64,
+}
+
+impl Default for DiscreteDesignParams {
+    fn default() -> Self {
+        DiscreteDesignParams {
+            sample_rate_hz: 50.0,
+            bandwidth_hz: 2.0,
+            inner_observer_rad_s: 8.0,
+            outer_observer_rad_s: 20.0,
+        }
+    }
+}
+
+impl DiscreteDesignParams {
+    /// Checks ranges: all values finite and positive, bandwidth below Nyquist.
+    pub fn validate(&self) -> Result<()> {
+        positive("sample_rate_hz", self.sample_rate_hz)?;
+        positive("bandwidth_hz", self.bandwidth_hz)?;
+        positive("inner_observer_rad_s", self.inner_observer_rad_s)?;
+        positive("outer_observer_rad_s", self.outer_observer_rad_s)?;
+        let nyquist_hz = self.sample_rate_hz / 2.0;
+        if self.bandwidth_hz >= nyquist_hz {
+            return Err(ControlError::BandwidthAboveNyquist {
+                bandwidth_hz: self.bandwidth_hz,
+                nyquist_hz,
+                sample_rate_hz: self.sample_rate_hz,
+            });
+        }
+        Ok(())
+    }
+
+    /// Sample period `Ts = 1 / sample_rate_hz` in seconds.
+    pub fn sample_period_s(&self) -> f64 {
+        1.0 / self.sample_rate_hz
+    }
+}
+
+/// The result of the Sec. 3.2.3 design (one channel; the thesis uses three identical ones).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DiscreteDesign {
+    /// The parameters used.
+    pub params: DiscreteDesignParams,
+    /// Inner plant `H(z) = (Ts^2/2)(z+1)/(z (z-1)^2)`: ZOH, `1/s^2`, one-sample delay.
+    pub inner_plant: TransferFunction,
+    /// Critically damped closed-loop pole `zc = exp(-2 pi f_bw Ts)` (double).
+    pub zc: f64,
+    /// `Am = z (z - zc)^2`.
+    pub am: Poly,
+    /// Inner RST controller (`R1b = S/R`, `R1f = T/R`).
+    pub inner: RstController,
+    /// Nominal inner closed loop `Hm = t0 B / Am` (also the outer plant and model).
+    pub hm: TransferFunction,
+    /// Outer RST controller (`R2b = S/R`, `R2f = T/R`, `R` contains `z - 1`).
+    pub outer: RstController,
+}
+
+/// Designs both loops (thesis Sec. 3.2.3).
+pub fn design(params: &DiscreteDesignParams) -> Result<DiscreteDesign> {
+    params.validate()?;
+    let ts = params.sample_period_s();
+    let double_integrator = TransferFunction::continuous(&[1.0], &[1.0, 0.0, 0.0])?;
+    let inner_plant = double_integrator
+        .c2d(ts, Method::ZeroOrderHold)?
+        .series(&TransferFunction::delay(1, ts)?)?
+        .normalized();
+    let zc = (-2.0 * std::f64::consts::PI * params.bandwidth_hz * ts).exp();
+    let z = Poly::monomial(1);
+    let am = &z * &Poly::from_roots(&[zc, zc]);
+    let ao1 = &z * &Poly::from_roots(&[(-params.inner_observer_rad_s * ts).exp()]);
+    let inner = rst_place(&inner_plant, &RstSpec::new(am.clone(), ao1.clone()))?;
+    let t0 = inner.t.leading() / ao1.leading();
+    let hm = TransferFunction::new(
+        inner_plant.num().scale(t0),
+        am.clone(),
+        inner_plant.timebase(),
+    )?;
+    let ao2 = &Poly::monomial(2) * &Poly::from_roots(&[(-params.outer_observer_rad_s * ts).exp()]);
+    let outer = rst_place(
+        &hm,
+        &RstSpec::new(am.clone(), ao2).with_r_factor(Poly::from_roots(&[1.0])),
+    )?;
+    Ok(DiscreteDesign {
+        params: *params,
+        inner_plant,
+        zc,
+        am,
+        inner,
+        hm,
+        outer,
+    })
+}
+
+impl DiscreteDesign {
+    /// Inner feedforward gain `t0 = Am(1)/B(1)`; the thesis's printed scale factor of `R2`
+    /// (123.47 for the default design).
+    pub fn inner_t0(&self) -> f64 {
+        self.inner.t.leading()
+    }
+
+    /// `R1b = S1/R1` (feedback from `q_c`).
+    pub fn r1b(&self) -> TransferFunction {
+        self.inner.feedback_tf().expect("R is monic, never zero")
+    }
+
+    /// `R1f = T1/R1` (forward from `q_d`).
+    pub fn r1f(&self) -> TransferFunction {
+        self.inner.feedforward_tf().expect("R is monic, never zero")
+    }
+
+    /// `R2b = S2/R2` (feedback from `q_hat_c`).
+    pub fn r2b(&self) -> TransferFunction {
+        self.outer.feedback_tf().expect("R is monic, never zero")
+    }
+
+    /// `R2f = T2/R2` (forward from `T^-1(y_d)`).
+    pub fn r2f(&self) -> TransferFunction {
+        self.outer.feedforward_tf().expect("R is monic, never zero")
+    }
+
+    /// The compensating factor `(z + 1)^2 / (4 z)` (unit DC gain; see the module docs).
+    pub fn compensation_factor(&self) -> TransferFunction {
+        TransferFunction::new(
+            Poly::from_descending(&[0.25, 0.5, 0.25]),
+            Poly::monomial(1),
+            self.hm.timebase(),
+        )
+        .expect("constant, valid")
+    }
+
+    /// Compensated forward filter `R2f' = R2f Hm^-1 (z + 1)^2 / (4 z)` (thesis Sec. 3.2.3,
+    /// normalised to unit DC gain), after cancelling common factors.
+    ///
+    /// It is improper by [`DiscreteDesign::compensated_forward_preview`] samples: the output
+    /// at step `k` needs `y_d` up to step `k + preview`.
+    pub fn compensated_forward(&self) -> TransferFunction {
+        let hm_inv = self.hm.inv().expect("Hm has a non-zero numerator");
+        let raw = self
+            .r2f()
+            .series(&hm_inv)
+            .and_then(|g| g.series(&self.compensation_factor()))
+            .expect("same time base");
+        cancel_exact_z(&raw)
+    }
+
+    /// Number of samples of look-ahead `R2f'` needs (`deg num - deg den`, >= 0).
+    pub fn compensated_forward_preview(&self) -> usize {
+        (-self.compensated_forward().relative_degree()).max(0) as usize
+    }
+
+    /// The causal filter `z^-p R2f'` (p = preview): fed with `y_d[k + p]` it outputs what
+    /// `R2f'` would output from `y_d[k]`.
+    pub fn compensated_forward_causal(&self) -> TransferFunction {
+        let g = self.compensated_forward();
+        let p = self.compensated_forward_preview();
+        let ts = self.params.sample_period_s();
+        g.series(&TransferFunction::delay(p, ts).expect("valid Ts"))
+            .expect("same time base")
+    }
+
+    /// Nominal outer closed loop from the reference through `R2f` (equals `Hm`).
+    pub fn outer_closed_loop(&self) -> TransferFunction {
+        self.outer.closed_loop(&self.hm).expect("same time base")
+    }
+
+    /// Nominal outer complementary sensitivity `h'(z) = Bm S2 / (Am R2 + Bm S2)`, the `H'` of
+    /// (3.1) used in the robust stability condition (3.13).
+    pub fn outer_complementary(&self) -> TransferFunction {
+        self.outer
+            .complementary_sensitivity(&self.hm)
+            .expect("same time base")
+    }
+
+    /// Nominal outer open loop `l0(z) = Bm S2 / (Am R2)` of (3.14).
+    pub fn outer_loop_gain(&self) -> TransferFunction {
+        self.outer.loop_tf(&self.hm).expect("same time base")
+    }
+}
+
+/// Cancels exact powers of `z` common to numerator and denominator.
+fn cancel_exact_z(g: &TransferFunction) -> TransferFunction {
+    let mut num = g.num().ascending().to_vec();
+    let mut den = g.den().ascending().to_vec();
+    while num.len() > 1 && den.len() > 1 && num[0] == 0.0 && den[0] == 0.0 {
+        num.remove(0);
+        den.remove(0);
+    }
+    TransferFunction::new(
+        Poly::from_ascending(&num),
+        Poly::from_ascending(&den),
+        g.timebase(),
+    )
+    .expect("denominator stays non-zero")
+    .normalized()
+}

@@ -1,0 +1,49 @@
+//! The crate's single error type.
+
+use ultrapose_lti::LtiError;
+
+/// Errors of `ultrapose-control`.
+#[non_exhaustive]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ControlError {
+    /// A design parameter is outside its accepted range.
+    #[error("{name} = {value} is invalid: must be {requirement}")]
+    InvalidParameter {
+        /// Parameter name as the user sees it (e.g. `sample_rate_hz`).
+        name: &'static str,
+        /// The rejected value.
+        value: f64,
+        /// The accepted range, in words.
+        requirement: &'static str,
+    },
+    /// The requested closed-loop bandwidth is not below the Nyquist frequency.
+    #[error(
+        "bandwidth {bandwidth_hz} Hz is not below the Nyquist frequency {nyquist_hz} Hz of the {sample_rate_hz} Hz sample rate"
+    )]
+    BandwidthAboveNyquist {
+        /// Requested bandwidth (Hz).
+        bandwidth_hz: f64,
+        /// Half the sample rate (Hz).
+        nyquist_hz: f64,
+        /// Sample rate (Hz).
+        sample_rate_hz: f64,
+    },
+    /// A linear-systems computation failed.
+    #[error(transparent)]
+    Lti(#[from] LtiError),
+}
+
+/// Short alias.
+pub type Result<T> = std::result::Result<T, ControlError>;
+
+pub(crate) fn positive(name: &'static str, value: f64) -> Result<f64> {
+    if value.is_finite() && value > 0.0 {
+        Ok(value)
+    } else {
+        Err(ControlError::InvalidParameter {
+            name,
+            value,
+            requirement: "finite and > 0",
+        })
+    }
+}
