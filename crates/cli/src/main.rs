@@ -24,12 +24,15 @@ struct Cli {
 enum Command {
     /// Forward/inverse kinematics and Jacobians of a manipulator (PUMA 600 or a DH robot file).
     Kinematics(commands::kinematics::KinematicsArgs),
+    /// Discrete double-loop RST controller design (thesis Sec. 3.2.3) with robustness margins.
+    Design(commands::design::DesignArgs),
 }
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Kinematics(args) => commands::kinematics::run(args),
+        Command::Design(args) => commands::design::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
