@@ -184,8 +184,7 @@ pub fn calibrate(
     let scales: Vec<f64> = (0..n_lin)
         .map(|j| a.column(j).norm().max(f64::MIN_POSITIVE))
         .collect();
-    for j in 0..n_lin {
-        let sj = scales[j];
+    for (j, sj) in scales.iter().enumerate() {
         a.column_mut(j).scale_mut(1.0 / sj);
     }
     let svd = a.svd(true, true);
@@ -201,8 +200,8 @@ pub fn calibrate(
         what: "calibration linear stage",
         rcond,
     })?;
-    for j in 0..n_lin {
-        x[j] /= scales[j];
+    for (xj, sj) in x.iter_mut().zip(&scales) {
+        *xj /= sj;
     }
     let linear_mics: Vec<Point3<f64>> = (0..m)
         .map(|i| centre + nalgebra::Vector3::new(x[4 * i], x[4 * i + 1], x[4 * i + 2]))
@@ -314,16 +313,11 @@ pub fn calibrate(
         let step = chol.solve(&jtr);
         let trial = &theta + &step;
         let (j2, r2, c2) = normal(&trial);
-        // relative step: positions in m, n in s/m (x 343), HD in s (x 343 m/s)
+        // step in metres: positions as they are; n (s/m) and HD (s) times c (relative n
+        // change, and HD as a range)
         let mut rel = 0.0f64;
         for k in 0..np {
-            let scale = if Some(k) == idx_n {
-                c0
-            } else if Some(k) == idx_h {
-                c0
-            } else {
-                1.0
-            };
+            let scale = if Some(k) == idx_n || Some(k) == idx_h { c0 } else { 1.0 };
             rel = rel.max((step[k] * scale).abs());
         }
         if c2 <= cost {

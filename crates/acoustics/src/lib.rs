@@ -55,6 +55,9 @@
 //! ```
 
 #![warn(missing_docs)]
+// `!(x > tol)` is used on purpose: it is true for NaN, so a NaN condition number or length is
+// rejected like a small one.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod atmosphere;
 pub mod calibration;

@@ -24,6 +24,12 @@ struct Cli {
 enum Command {
     /// Forward/inverse kinematics and Jacobians of a manipulator (PUMA 600 or a DH robot file).
     Kinematics(commands::kinematics::KinematicsArgs),
+    /// Optimal microphone directions for a sender (trace of P_ss, Table 7.1), optionally common-mode insensitive.
+    PlaceMics(commands::place_mics::PlaceMicsArgs),
+    /// Static sender position fixes with covariance from a CSV of TOFs and a microphone file.
+    Locate(commands::locate::LocateArgs),
+    /// Microphone positions (and hardware delay, speed of sound) from TOFs at known sender positions.
+    CalibrateMics(commands::calibrate_mics::CalibrateMicsArgs),
     /// Discrete double-loop RST controller design (thesis Sec. 3.2.3) with robustness margins.
     Design(commands::design::DesignArgs),
 }
@@ -32,6 +38,9 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Kinematics(args) => commands::kinematics::run(args),
+        Command::PlaceMics(args) => commands::place_mics::run(args),
+        Command::Locate(args) => commands::locate::run(args),
+        Command::CalibrateMics(args) => commands::calibrate_mics::run(args),
         Command::Design(args) => commands::design::run(args),
     };
     match result {
