@@ -99,8 +99,12 @@ pub struct DiscreteDesign {
     pub inner: RstController,
     /// Nominal inner closed loop `Hm = t0 B / Am` (also the outer plant and model).
     pub hm: TransferFunction,
+    /// Inner observer polynomial `Ao = z (z - exp(-w_o1 Ts))`.
+    pub inner_observer: Poly,
     /// Outer RST controller (`R2b = S/R`, `R2f = T/R`, `R` contains `z - 1`).
     pub outer: RstController,
+    /// Outer observer polynomial `Ao2 = z^2 (z - exp(-w_o2 Ts))`.
+    pub outer_observer: Poly,
 }
 
 /// Designs both loops (thesis Sec. 3.2.3).
@@ -126,7 +130,7 @@ pub fn design(params: &DiscreteDesignParams) -> Result<DiscreteDesign> {
     let ao2 = &Poly::monomial(2) * &Poly::from_roots(&[(-params.outer_observer_rad_s * ts).exp()]);
     let outer = rst_place(
         &hm,
-        &RstSpec::new(am.clone(), ao2).with_r_factor(Poly::from_roots(&[1.0])),
+        &RstSpec::new(am.clone(), ao2.clone()).with_r_factor(Poly::from_roots(&[1.0])),
     )?;
     Ok(DiscreteDesign {
         params: *params,
@@ -134,8 +138,10 @@ pub fn design(params: &DiscreteDesignParams) -> Result<DiscreteDesign> {
         zc,
         am,
         inner,
+        inner_observer: ao1,
         hm,
         outer,
+        outer_observer: ao2,
     })
 }
 
@@ -176,19 +182,30 @@ impl DiscreteDesign {
         .expect("constant, valid")
     }
 
-    /// Compensated forward filter `R2f' = R2f Hm^-1 (z + 1)^2 / (4 z)` (thesis Sec. 3.2.3,
-    /// normalised to unit DC gain), after cancelling common factors.
+    /// Numerator `T'` of the compensated forward filter `R2f' = T'/R2`:
+    /// `T' = T2 Am (z + 1)^2 / (4 z Bm)` with `Hm = Bm/Am`, `Bm = bm (z + 1)`. The division is
+    /// exact in exact arithmetic (`z` divides `Am`, `z + 1` divides `(z + 1)^2`); it is done by
+    /// polynomial long division and the remainder, pure rounding, is dropped.
+    pub fn compensated_forward_t(&self) -> Poly {
+        let num = &(&self.outer.t * self.hm.den()) * &Poly::from_descending(&[0.25, 0.5, 0.25]);
+        let den = &Poly::monomial(1) * self.hm.num();
+        let (q, rem) = num.div_rem(&den);
+        debug_assert!(rem.norm_inf() <= 1e-9 * num.norm_inf());
+        q
+    }
+
+    /// Compensated forward filter `R2f' = R2f Hm^-1 (z + 1)^2 / (4 z) = T'/R2` (thesis
+    /// Sec. 3.2.3, normalised to unit DC gain; see [`DiscreteDesign::compensated_forward_t`]).
     ///
     /// It is improper by [`DiscreteDesign::compensated_forward_preview`] samples: the output
     /// at step `k` needs `y_d` up to step `k + preview`.
     pub fn compensated_forward(&self) -> TransferFunction {
-        let hm_inv = self.hm.inv().expect("Hm has a non-zero numerator");
-        let raw = self
-            .r2f()
-            .series(&hm_inv)
-            .and_then(|g| g.series(&self.compensation_factor()))
-            .expect("same time base");
-        cancel_exact_z(&raw)
+        TransferFunction::new(
+            self.compensated_forward_t(),
+            self.outer.r.clone(),
+            self.hm.timebase(),
+        )
+        .expect("R2 is monic")
     }
 
     /// Number of samples of look-ahead `R2f'` needs (`deg num - deg den`, >= 0).
@@ -223,21 +240,4 @@ impl DiscreteDesign {
     pub fn outer_loop_gain(&self) -> TransferFunction {
         self.outer.loop_tf(&self.hm).expect("same time base")
     }
-}
-
-/// Cancels exact powers of `z` common to numerator and denominator.
-fn cancel_exact_z(g: &TransferFunction) -> TransferFunction {
-    let mut num = g.num().ascending().to_vec();
-    let mut den = g.den().ascending().to_vec();
-    while num.len() > 1 && den.len() > 1 && num[0] == 0.0 && den[0] == 0.0 {
-        num.remove(0);
-        den.remove(0);
-    }
-    TransferFunction::new(
-        Poly::from_ascending(&num),
-        Poly::from_ascending(&den),
-        g.timebase(),
-    )
-    .expect("denominator stays non-zero")
-    .normalized()
 }

@@ -178,6 +178,17 @@ fn compensation_gives_the_stated_dynamics() {
         let want = (z + 1.0) * (z + 1.0) / (z * 4.0);
         assert!((y - want).norm() < 1e-9, "w = {w}: {y} vs {want}");
     }
+    // R2f' = T'/R2 equals the product R2f Hm^-1 (z+1)^2/(4z) formed directly.
+    let direct = d
+        .r2f()
+        .series(&d.hm.inv().unwrap())
+        .unwrap()
+        .series(&d.compensation_factor())
+        .unwrap();
+    for w in [0.3, 3.0, 30.0, 150.0] {
+        let (a, b) = (fwd.freq_response(w), direct.freq_response(w));
+        assert!((a - b).norm() < 1e-10 * b.norm(), "w = {w}");
+    }
     // The causal version is the same filter delayed by the preview.
     let c = d.compensated_forward_causal();
     assert!(c.is_proper());

@@ -1,0 +1,152 @@
+//! Cross-checks of each algorithm against an independent method.
+
+use nalgebra::{Complex, DMatrix, DVector};
+use proptest::prelude::*;
+use ultrapose_lti::*;
+
+fn matrix(n: usize, m: usize, lim: f64) -> impl Strategy<Value = DMatrix<f64>> {
+    proptest::collection::vec(-lim..lim, n * m).prop_map(move |v| DMatrix::from_vec(n, m, v))
+}
+
+/// Root sets: real roots and conjugate pairs on a grid so that roots stay separated by at
+/// least 0.05 (well-conditioned; clustered roots are covered by the multiplicity tests).
+fn root_set() -> impl Strategy<Value = Vec<Complex<f64>>> {
+    proptest::collection::btree_set((-40i32..40, 0i32..30), 1..8).prop_map(|set| {
+        let mut v = Vec::new();
+        for (re, im) in set {
+            let (re, im) = (re as f64 * 0.05, im as f64 * 0.05);
+            if im == 0.0 {
+                v.push(Complex::new(re, 0.0));
+            } else {
+                v.push(Complex::new(re, im));
+                v.push(Complex::new(re, -im));
+            }
+        }
+        v
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(128))]
+
+    // Separation >= 0.05 and |root| <= 2.5, degree <= 14: the root condition numbers stay
+    // below ~1e5, so 1e-8 absolute is a safe bound for the polished roots.
+    #[test]
+    fn roots_roundtrip(roots in root_set()) {
+        let p = Poly::from_complex_roots(&roots);
+        let mut found = p.roots();
+        prop_assert_eq!(found.len(), roots.len());
+        for r in &roots {
+            let (i, d) = found.iter().enumerate()
+                .map(|(i, z)| (i, (z - r).norm()))
+                .min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+            prop_assert!(d < 1e-8, "root {r} off by {d}");
+            found.remove(i);
+        }
+    }
+
+    // exp(A) exp(-A) = I and exp(2A) = exp(A)^2; ||A|| up to ~20 exercises scaling and
+    // squaring. Tolerances relative to ||exp(A)|| ||exp(-A)|| (the conditioning of the product).
+    #[test]
+    fn expm_identities(a in (1usize..6).prop_flat_map(|n| matrix(n, n, 4.0))) {
+        let n = a.nrows();
+        let e = expm(&a).unwrap();
+        let em = expm(&(-&a)).unwrap();
+        let scale = e.norm() * em.norm();
+        prop_assert!((&e * &em - DMatrix::identity(n, n)).norm() < 1e-12 * scale);
+        let e2 = expm(&(&a * 2.0)).unwrap();
+        prop_assert!((&e * &e - &e2).norm() < 1e-12 * e2.norm().max(e.norm().powi(2)));
+    }
+
+    // Lyapunov against the Kronecker-product linear system (independent, O(n^6)).
+    #[test]
+    fn lyapunov_matches_kronecker((a, q) in (1usize..5).prop_flat_map(|n| (matrix(n, n, 1.0), matrix(n, n, 1.0)))) {
+        let n = a.nrows();
+        let shift = a.complex_eigenvalues().iter().map(|l| l.re).fold(f64::NEG_INFINITY, f64::max) + 0.5;
+        let a = a - DMatrix::identity(n, n) * shift;
+        let q = &q * q.transpose();
+        let x = lyap_continuous(&a, &q).unwrap();
+        let eye = DMatrix::<f64>::identity(n, n);
+        let k = eye.kronecker(&a) + a.kronecker(&eye);
+        let vecq = DVector::from_column_slice(q.as_slice());
+        let vx = k.lu().solve(&(-vecq)).unwrap();
+        let xk = DMatrix::from_column_slice(n, n, vx.as_slice());
+        prop_assert!((&x - &xk).norm() < 1e-9 * xk.norm().max(1e-300));
+    }
+
+    // ZOH is exact at the samples for a step input: compare the discretized model's step
+    // response with the continuous one computed from y(t) = C A^-1 (e^{At} - I) B + D.
+    #[test]
+    fn zoh_step_invariance(w in 0.5f64..20.0, zeta in 0.05f64..1.5, b1 in -3.0f64..3.0, ts in 0.005f64..0.2) {
+        let g = TransferFunction::continuous(&[b1, w * w], &[1.0, 2.0 * zeta * w, w * w]).unwrap();
+        let ss = StateSpace::from_tf(&g).unwrap();
+        let gd = g.c2d(ts, Method::ZeroOrderHold).unwrap();
+        let f = DiscreteFilter::from_tf(&gd).unwrap();
+        let mut st = f.new_state();
+        let ainv = ss.a.clone().try_inverse().unwrap();
+        let n = ss.nstates();
+        for k in 0..40 {
+            let y = f.step(&mut st, 1.0);
+            let t = k as f64 * ts;
+            let e = expm(&(&ss.a * t)).unwrap();
+            let yc = (&ss.c * &ainv * (e - DMatrix::identity(n, n)) * &ss.b)[(0, 0)] + ss.d[(0, 0)];
+            // Filter recursion rounding grows ~linearly; 1e-10 absolute on an O(1) response.
+            prop_assert!((y - yc).abs() < 1e-10, "k = {k}: {y} vs {yc}");
+        }
+    }
+
+    // Tustin keeps stability and the DC gain, and tf- and ss-level Tustin agree.
+    #[test]
+    fn tustin_properties(w in 0.5f64..20.0, zeta in 0.05f64..1.5, b1 in -3.0f64..3.0, ts in 0.005f64..0.2) {
+        let g = TransferFunction::continuous(&[b1, w * w], &[1.0, 2.0 * zeta * w, w * w]).unwrap();
+        let gd = g.c2d(ts, Method::Tustin).unwrap();
+        prop_assert!(gd.is_stable());
+        prop_assert!((gd.dc_gain().unwrap() - 1.0).abs() < 1e-10);
+        let gs = StateSpace::from_tf(&g).unwrap().c2d(ts, Method::Tustin).unwrap().to_tf().unwrap();
+        for om in [0.1, 1.0, 10.0] {
+            prop_assert!((gd.freq_response(om) - gs.freq_response(om)).norm() < 1e-9);
+        }
+    }
+
+    // DARE against the plain Riccati recursion run to convergence (independent, slow).
+    #[test]
+    fn dare_matches_riccati_recursion(
+        (a, b, q) in (1usize..5, 1usize..3).prop_flat_map(|(n, m)| (matrix(n, n, 1.0), matrix(n, m, 1.0), matrix(n, n, 1.0)))
+    ) {
+        let n = a.nrows();
+        let m = b.ncols();
+        let rho = a.complex_eigenvalues().iter().map(|l| l.norm()).fold(0.0, f64::max);
+        let a = &a * (0.9 / rho.max(1e-3));
+        let q = &q * q.transpose() + DMatrix::identity(n, n) * 0.1;
+        let r = DMatrix::identity(m, m);
+        let sol = dare(&a, &b, &q, &r).unwrap();
+        let mut x = q.clone();
+        for _ in 0..5000 {
+            let s = &r + b.transpose() * &x * &b;
+            let k = s.lu().solve(&(b.transpose() * &x * &a)).unwrap();
+            x = a.transpose() * &x * &a - a.transpose() * &x * &b * k + &q;
+        }
+        prop_assert!((&sol.x - &x).norm() < 1e-9 * x.norm());
+    }
+
+    // The DF2T filter and the controllable-canonical state-space model of the same discrete
+    // transfer function produce the same output sequence.
+    #[test]
+    fn filter_matches_state_space(
+        num in proptest::collection::vec(-1.0f64..1.0, 1..4),
+        poles in proptest::collection::vec(-0.9f64..0.9, 3),
+        u in proptest::collection::vec(-1.0f64..1.0, 30),
+    ) {
+        let den = Poly::from_roots(&poles);
+        let tf = TransferFunction::new(Poly::from_descending(&num), den, TimeBase::discrete(0.1).unwrap()).unwrap();
+        let f = DiscreteFilter::from_tf(&tf).unwrap();
+        let ss = StateSpace::from_tf(&tf).unwrap();
+        let mut fs = f.new_state();
+        let mut x = DVector::zeros(ss.nstates());
+        for &uk in &u {
+            let y1 = f.step(&mut fs, uk);
+            let y2 = ss.step(&mut x, &DVector::from_element(1, uk))[0];
+            prop_assert!((y1 - y2).abs() < 1e-12);
+        }
+    }
+}
