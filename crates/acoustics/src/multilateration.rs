@@ -177,9 +177,34 @@ impl Shape {
         }
         Ok(())
     }
-    fn is_coplanar(&self) -> bool {
-        self.rms_m[0] <= DEGENERACY_TOLERANCE * self.rms_m[2]
+}
+
+/// Collinearity test from the scatter's eigenvalues only (cheap; no eigenvectors).
+fn check_not_collinear<'a>(
+    points: impl Iterator<Item = &'a Point3<f64>> + Clone,
+    n: usize,
+) -> Result<(), AcousticsError> {
+    let mut sum = Vector3::zeros();
+    for p in points.clone() {
+        sum += p.coords;
     }
+    let c = sum / n.max(1) as f64;
+    let mut scatter = Matrix3::zeros();
+    for p in points {
+        let q = p.coords - c;
+        scatter += q * q.transpose();
+    }
+    let mut e = scatter.symmetric_eigenvalues();
+    e.as_mut_slice().sort_by(f64::total_cmp);
+    let rms = e.map(|v| (v.max(0.0) / n.max(1) as f64).sqrt());
+    if rms[1] <= DEGENERACY_TOLERANCE * rms[2] || rms[2] == 0.0 {
+        return Err(AcousticsError::CollinearPoints {
+            count: n,
+            thickness_m: rms[1],
+            spread_m: rms[2],
+        });
+    }
+    Ok(())
 }
 
 fn used<'a>(
@@ -222,42 +247,42 @@ pub fn linear_fix(
             required: 4,
         });
     }
-    let sh = shape(it.clone().map(|(m, _)| m));
-    sh.check_not_collinear()?;
-    if sh.is_coplanar() {
-        return Err(AcousticsError::CoplanarPoints {
-            count: n,
-            thickness_m: sh.rms_m[0],
-            spread_m: sh.rms_m[2],
-        });
+    // One pass for the centroid, one for the scatter and right-hand side; the scatter's
+    // eigenvalues serve both the degeneracy test and the conditioning (no eigenvectors).
+    let mut sum = Vector3::zeros();
+    for (m, _) in it.clone() {
+        sum += m.coords;
     }
+    let centroid = Point3::from(sum / n as f64);
     let mut a = Matrix3::zeros();
     let mut b = Vector3::zeros();
     for (m, d) in it {
-        let q = m - sh.centroid;
+        let q = m - centroid;
         a += q * q.transpose();
         b += q * (q.norm_squared() - d * d);
     }
-    let s = solve_spd(&a, &(b / 2.0), "linear solution (1.2)")?;
-    Ok(sh.centroid + s)
-}
-
-/// Solves `a x = b` for a symmetric positive definite 3x3 `a`, with a conditioning check.
-fn solve_spd(
-    a: &Matrix3<f64>,
-    b: &Vector3<f64>,
-    what: &'static str,
-) -> Result<Vector3<f64>, AcousticsError> {
-    let rcond = rcond3(a);
-    if !(rcond > 1e-15) {
-        return Err(AcousticsError::Singular {
-            what,
-            rcond: if rcond.is_finite() { rcond } else { 0.0 },
+    let mut e = a.symmetric_eigenvalues();
+    e.as_mut_slice().sort_by(f64::total_cmp);
+    let rms = e.map(|v| (v.max(0.0) / n as f64).sqrt());
+    if rms[1] <= DEGENERACY_TOLERANCE * rms[2] || rms[2] == 0.0 {
+        return Err(AcousticsError::CollinearPoints {
+            count: n,
+            thickness_m: rms[1],
+            spread_m: rms[2],
         });
     }
-    a.cholesky()
-        .map(|c| c.solve(b))
-        .ok_or(AcousticsError::Singular { what, rcond })
+    if rms[0] <= DEGENERACY_TOLERANCE * rms[2] {
+        return Err(AcousticsError::CoplanarPoints {
+            count: n,
+            thickness_m: rms[0],
+            spread_m: rms[2],
+        });
+    }
+    let chol = a.cholesky().ok_or(AcousticsError::Singular {
+        what: "linear solution (1.2)",
+        rcond: e[0] / e[2],
+    })?;
+    Ok(centroid + chol.solve(&(b / 2.0)))
 }
 
 /// Smallest over largest eigenvalue of a symmetric 3x3 matrix (0 if not positive).
@@ -429,8 +454,7 @@ pub fn nls_fix(
             required: 3,
         });
     }
-    let sh = shape(used(mics_m, tofs_s).map(|(m, _)| m));
-    sh.check_not_collinear()?;
+    check_not_collinear(used(mics_m, tofs_s).map(|(m, _)| m), n)?;
 
     // Normal equations and cost at a point; no allocation.
     let eval = |s: &Point3<f64>| {
