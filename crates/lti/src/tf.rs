@@ -145,6 +145,21 @@ impl TransferFunction {
         )
     }
 
+    /// `k prod (x - z_i) / prod (x - p_i)` from zeros, poles and the leading-coefficient gain
+    /// `k` (not the DC gain). Complex zeros/poles must come in conjugate pairs.
+    pub fn from_zpk(
+        zeros: &[Complex<f64>],
+        poles: &[Complex<f64>],
+        k: f64,
+        timebase: TimeBase,
+    ) -> Result<Self> {
+        Self::new(
+            Poly::from_complex_roots(zeros).scale(k),
+            Poly::from_complex_roots(poles),
+            timebase,
+        )
+    }
+
     /// The constant gain `k` in the given time base.
     pub fn gain(k: f64, timebase: TimeBase) -> Result<Self> {
         Self::new(Poly::constant(k), Poly::constant(1.0), timebase)
@@ -409,6 +424,23 @@ mod tests {
             r.num()
                 .approx_eq(&Poly::from_descending(&[3.0, 3.0]), 1e-14)
         );
+    }
+
+    #[test]
+    fn zpk_roundtrip() {
+        let z = [Complex::new(-2.0, 0.0)];
+        let p = [
+            Complex::new(-1.0, 3.0),
+            Complex::new(-1.0, -3.0),
+            Complex::new(-0.5, 0.0),
+        ];
+        let g = TransferFunction::from_zpk(&z, &p, 4.0, TimeBase::Continuous).unwrap();
+        // DC gain 4 * 2 / (10 * 0.5) = 1.6 (exact arithmetic up to rounding).
+        assert!((g.dc_gain().unwrap() - 1.6).abs() < 1e-14);
+        assert!(g.zeros().iter().any(|r| (r - z[0]).norm() < 1e-14));
+        for q in p {
+            assert!(g.poles().iter().any(|r| (r - q).norm() < 1e-13));
+        }
     }
 
     #[test]
