@@ -485,20 +485,8 @@ impl Puma600 {
         }
     }
 
-    /// Closed-form inverse kinematics: the measured joints that put the wrist centre at
-    /// `position` (m) in the given configuration, each wrapped by whole turns into its limits.
-    ///
-    /// # Errors
-    /// * [`KinematicsError::NonFinite`] for a NaN or infinite position;
-    /// * [`KinematicsError::Unreachable`] inside the shoulder cylinder or outside the reach annulus;
-    /// * [`KinematicsError::Singular`] within the singularity tolerance of a singularity, where
-    ///   the configuration is undefined;
-    /// * [`KinematicsError::JointLimit`] when the solution violates a joint limit.
-    pub fn inverse(
-        &self,
-        position: &Point3<f64>,
-        configuration: Configuration,
-    ) -> Result<Vector3<f64>> {
+    /// The closed-form solution without any wrapping (measured joints, rad).
+    fn solve(&self, position: &Point3<f64>, configuration: Configuration) -> Result<Vector3<f64>> {
         check_finite("position", position.coords.as_slice())?;
         let g = &self.geometry;
         let (x, y, z) = (position.x, position.y, position.z);
@@ -562,12 +550,53 @@ impl Puma600 {
         let (s, c) = q3_plus_beta.sin_cos();
         let q2 = (-z).atan2(r) - (l * s).atan2(g.a2_m + l * c);
         let q1 = y.atan2(x) - g.d3_m.atan2(r);
-        let true_q = [q1, q2, q3];
+        Ok(Vector3::new(q1, q2, q3) - Vector3::from(self.joint_offsets_rad))
+    }
+
+    /// Closed-form inverse kinematics: the measured joints that put the wrist centre at
+    /// `position` (m) in the given configuration, each wrapped by whole turns into its limits.
+    ///
+    /// # Errors
+    /// * [`KinematicsError::NonFinite`] for a NaN or infinite position;
+    /// * [`KinematicsError::Unreachable`] inside the shoulder cylinder or outside the reach annulus;
+    /// * [`KinematicsError::Singular`] within the singularity tolerance of a singularity, where
+    ///   the configuration is undefined;
+    /// * [`KinematicsError::JointLimit`] when the solution violates a joint limit.
+    pub fn inverse(
+        &self,
+        position: &Point3<f64>,
+        configuration: Configuration,
+    ) -> Result<Vector3<f64>> {
+        let raw = self.solve(position, configuration)?;
         let mut q = Vector3::zeros();
         for i in 0..3 {
-            q[i] = self
-                .limits
-                .wrap_into(i, true_q[i] - self.joint_offsets_rad[i])?;
+            q[i] = self.limits.wrap_into(i, raw[i])?;
+        }
+        Ok(q)
+    }
+
+    /// As [`Puma600::inverse`] but without the joint-limit check: each angle is the
+    /// representative (modulo 2 pi) nearest to the middle of its interval, possibly outside it.
+    /// A controller uses this to see a set point beyond the limits (and to avoid windup on it).
+    ///
+    /// # Errors
+    /// As [`Puma600::inverse`], except [`KinematicsError::JointLimit`].
+    pub fn inverse_ignoring_limits(
+        &self,
+        position: &Point3<f64>,
+        configuration: Configuration,
+    ) -> Result<Vector3<f64>> {
+        let raw = self.solve(position, configuration)?;
+        let mut q = Vector3::zeros();
+        for i in 0..3 {
+            let (lo, hi) = (self.limits.lower()[i], self.limits.upper()[i]);
+            let centre = if lo.is_finite() && hi.is_finite() {
+                0.5 * (lo + hi)
+            } else {
+                0.0
+            };
+            q[i] = raw[i]
+                + ((centre - raw[i]) / std::f64::consts::TAU).round() * std::f64::consts::TAU;
         }
         Ok(q)
     }

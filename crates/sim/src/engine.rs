@@ -1,0 +1,526 @@
+//! The closed-loop engine: one readable function that wires the blocks of thesis Fig. 3.6.
+//!
+//! Time is counted in integer controller ticks `k` (`t = k Ts`) and plant sub-steps; floats
+//! are never accumulated. At tick `k` the controller reads the joints `q_c(t_k)` and the
+//! position measurement, computes the outer and inner regulators, and the acceleration it
+//! computes is applied from `t_{k+1}` on (one sample of computational delay, ZOH), as in
+//! `H(z) = (Ts^2/2)(z+1)/(z (z-1)^2)`.
+
+use nalgebra::{Matrix3, Point3, Vector3};
+use ultrapose_control::{DiscreteDesign, design};
+use ultrapose_lti::{DiscreteFilter, Poly};
+
+use crate::error::{Result, SimError};
+use crate::metrics::{AxisStats, AxisSummary};
+use crate::plant::JointPlant;
+use crate::rst::{RstRegulator, RstState};
+use crate::scenario::{Scenario, Scheme, Structure};
+
+/// What the outer loop's position sensor sees at one controller sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeasurementInput {
+    /// Controller tick `k`.
+    pub tick: u64,
+    /// `t_k = k Ts`, s.
+    pub time_s: f64,
+    /// True sender position `y_c = T(q_c)`, m.
+    pub true_position: Point3<f64>,
+    /// Measured joints `q_c`, rad.
+    pub joints: Vector3<f64>,
+    /// Nominal position `T_hat(q_c)`, m (the EKF's `y_n`).
+    pub nominal_position: Point3<f64>,
+}
+
+/// The position measurement fed back to the outer loop. The ideal sensor returns `y_c`;
+/// the ultrasound sensor with its EKF implements the same trait.
+pub trait PositionMeasurement {
+    /// The position estimate for this sample, m; `None` when there is none (the loop holds
+    /// the last one).
+    fn measure(&mut self, input: &MeasurementInput) -> Option<Point3<f64>>;
+}
+
+/// The ideal measurement: the true sender position.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct IdealMeasurement;
+
+impl PositionMeasurement for IdealMeasurement {
+    fn measure(&mut self, input: &MeasurementInput) -> Option<Point3<f64>> {
+        Some(input.true_position)
+    }
+}
+
+/// Recorded time series, one row per recorded plant sub-step (SI units).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TimeSeries {
+    /// Time, s.
+    pub time_s: Vec<f64>,
+    /// Desired position `y_d`, m.
+    pub desired_m: Vec<[f64; 3]>,
+    /// True sender position `y_c`, m.
+    pub actual_m: Vec<[f64; 3]>,
+    /// Position fed back to the outer loop, m.
+    pub measured_m: Vec<[f64; 3]>,
+    /// Joints `q_c`, rad.
+    pub joints_rad: Vec<[f64; 3]>,
+    /// Outer regulator output (joint set point `q_ref`, rad; Cartesian for position-linearized, m).
+    pub outer_output: Vec<[f64; 3]>,
+    /// Acceleration applied to the plant input, rad/s^2.
+    pub acceleration_rad_s2: Vec<[f64; 3]>,
+}
+
+/// The summary of a run.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub scenario: String,
+    /// Simulated time, s.
+    pub duration_s: f64,
+    /// Controller samples simulated.
+    pub controller_samples: u64,
+    /// Control error `e = y_d - y_c` over the whole run, mm.
+    pub tracking_error_mm: AxisSummary,
+    /// Control error from `settle_time_s` on, mm.
+    pub tracking_error_after_settle_mm: AxisSummary,
+    /// Start of the second window (end of the acceleration phase, step time), s.
+    pub settle_time_s: f64,
+    /// Open-loop kinematic error `T(q_c) - T_hat(q_c)` along the run, mm.
+    pub kinematic_error_mm: AxisSummary,
+    /// Controller samples at which the joint set point was limited to the joint box.
+    pub limited_set_point_samples: u64,
+    /// Time the plant spent against a joint stop, s.
+    pub limiter_active_s: f64,
+    /// Controller samples whose measurement could not be mapped by `T_hat^-1` (held).
+    pub inverse_failures: u64,
+    /// Controller samples without a measurement (held).
+    pub missing_measurements: u64,
+    /// Human-readable warnings (joint limits, held measurements).
+    pub warnings: Vec<String>,
+}
+
+/// The result of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOutput {
+    /// The summary.
+    pub summary: Summary,
+    /// The recorded series.
+    pub series: TimeSeries,
+}
+
+/// A scenario turned into blocks, ready to run (any number of times).
+#[derive(Debug, Clone)]
+pub struct Simulation {
+    scenario: Scenario,
+    design: DiscreteDesign,
+    plant: JointPlant,
+    outer: RstRegulator,
+    inner: Option<RstRegulator>,
+    prefilter: Option<DiscreteFilter>,
+    /// Rate-linearized loop: `(q_d0, J_hat(q_d0)^-1, T_hat(q_d0))`.
+    linearization: Option<(Vector3<f64>, Matrix3<f64>, Point3<f64>)>,
+    ticks: u64,
+    warnings: Vec<String>,
+}
+
+fn observer(params_ts: f64, pole_rad_s: f64, z_power: usize) -> Poly {
+    &Poly::monomial(z_power) * &Poly::from_roots(&[(-pole_rad_s * params_ts).exp()])
+}
+
+/// `T' = T2 Am (z+1)^2 / (4 z B_m)`: the numerator of `R2f' = R2f Hm^-1 (z+1)^2/(4z)` over
+/// `R2` (thesis Sec. 3.2.3), an exact polynomial because `Hm = B_m / Am` with `Am = z (...)`
+/// and `B_m ~ (z + 1)`.
+fn compensated_t(d: &DiscreteDesign) -> Result<Poly> {
+    let factor = Poly::from_descending(&[0.25, 0.5, 0.25]);
+    let num = &(&d.outer.t * d.hm.den()) * &factor;
+    let den = &Poly::monomial(1) * d.hm.num();
+    let (q, rem) = num.div_rem(&den);
+    if rem.norm_inf() > 1e-9 * num.norm_inf() {
+        return Err(SimError::InvalidTrajectory {
+            message: format!(
+                "compensated forward filter is not polynomial (remainder {:.3e})",
+                rem.norm_inf()
+            ),
+        });
+    }
+    Ok(q)
+}
+
+impl Simulation {
+    /// Designs the controller, builds the plant and checks the trajectory against the
+    /// nominal workspace.
+    ///
+    /// # Errors
+    /// [`SimError::Design`] when the design fails; [`SimError::UnreachableTrajectory`] with the
+    /// first unreachable time.
+    pub fn new(scenario: Scenario) -> Result<Self> {
+        let c = &scenario.controller;
+        let design = design(&c.design)?;
+        let ts = c.design.sample_period_s();
+        let plant = JointPlant::new(
+            scenario.uncertainty.as_ref(),
+            scenario.truth.limits().clone(),
+            ts / c.substeps as f64,
+        )?;
+        let inner_ao = observer(ts, c.design.inner_observer_rad_s, 1);
+        let inner =
+            RstRegulator::new(&design.inner.r, &design.inner.s, &design.inner.t, &inner_ao)?;
+        let (outer, inner) = match c.structure {
+            // No joint loop: the inner design regulates the taskspace loop directly.
+            Structure::SingleLoop => (inner, None),
+            Structure::DoubleLoop => {
+                let ao = observer(ts, c.design.outer_observer_rad_s, 2);
+                let t = if c.compensation {
+                    compensated_t(&design)?
+                } else {
+                    design.outer.t.clone()
+                };
+                (
+                    RstRegulator::new(&design.outer.r, &design.outer.s, &t, &ao)?,
+                    Some(inner),
+                )
+            }
+        };
+        let prefilter = if c.prefilter {
+            Some(DiscreteFilter::from_tf(&design.hm)?)
+        } else {
+            None
+        };
+        let ticks = (scenario.duration_s / ts).round() as u64;
+        // Reachability of y_d at every tick (and the preview beyond the end).
+        let mut warnings = Vec::new();
+        let mut outside_limits_from = None;
+        for k in 0..=ticks + outer.preview() as u64 {
+            let t = k as f64 * ts;
+            let y = scenario.trajectory.sample(t).position;
+            scenario
+                .nominal
+                .inverse_ignoring_limits(&y, scenario.configuration)
+                .map_err(|source| SimError::UnreachableTrajectory { time_s: t, source })?;
+            if outside_limits_from.is_none()
+                && scenario
+                    .nominal
+                    .inverse(&y, scenario.configuration)
+                    .is_err()
+            {
+                outside_limits_from = Some(t);
+            }
+        }
+        if let Some(t) = outside_limits_from {
+            warnings.push(format!("the desired trajectory needs joints outside their limits from t = {t:.3} s; the set point is limited (anti-windup)"));
+        }
+        let linearization = if c.scheme == Scheme::RateLinearized {
+            let y0 = scenario.trajectory.sample(0.0).position;
+            let q0 = scenario
+                .nominal
+                .inverse_ignoring_limits(&y0, scenario.configuration)
+                .map_err(|source| SimError::UnreachableTrajectory {
+                    time_s: 0.0,
+                    source,
+                })?;
+            let j_inv =
+                scenario
+                    .nominal
+                    .jacobian(&q0)
+                    .try_inverse()
+                    .ok_or(SimError::Kinematics {
+                        time_s: 0.0,
+                        source: ultrapose_kinematics::KinematicsError::InvalidParameter {
+                            field: "trajectory".into(),
+                            message: "the Jacobian at the start is singular".into(),
+                        },
+                    })?;
+            Some((q0, j_inv, scenario.nominal.forward(&q0)))
+        } else {
+            None
+        };
+        Ok(Self {
+            scenario,
+            design,
+            plant,
+            outer,
+            inner,
+            prefilter,
+            linearization,
+            ticks,
+            warnings,
+        })
+    }
+
+    /// The scenario.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// The controller design in use.
+    pub fn design(&self) -> &DiscreteDesign {
+        &self.design
+    }
+
+    /// Maps a Cartesian reference or measurement to the outer regulator's coordinates;
+    /// `None` when `T_hat^-1` has no solution there.
+    fn to_regulator(&self, y: &Point3<f64>) -> Option<Vector3<f64>> {
+        match self.scenario.controller.scheme {
+            Scheme::ResolvedPosition => self
+                .scenario
+                .nominal
+                .inverse_ignoring_limits(y, self.scenario.configuration)
+                .ok(),
+            Scheme::RateLinearized => {
+                let (q0, j_inv, y0) = self.linearization.as_ref().expect("set for this scheme");
+                Some(q0 + j_inv * (y - y0))
+            }
+            Scheme::PositionLinearized => Some(y.coords),
+        }
+    }
+
+    /// Runs the scenario with the given position measurement.
+    ///
+    /// # Errors
+    /// [`SimError::Diverged`] if the loop blows up; [`SimError::Kinematics`] if the initial
+    /// pose cannot be computed.
+    pub fn run(&self, measurement: &mut dyn PositionMeasurement) -> Result<RunOutput> {
+        let sc = &self.scenario;
+        let c = &sc.controller;
+        let ts = c.design.sample_period_s();
+        let substeps = c.substeps;
+        let h = ts / substeps as f64;
+        let p = self.outer.preview();
+        let traj = &sc.trajectory;
+        let limits = sc.truth.limits();
+
+        // Initial pose: the true arm at rest on y_d(0), the regulators at equilibrium there.
+        let y0 = traj.sample(0.0).position;
+        let q_true0 = sc
+            .truth
+            .inverse_ignoring_limits(&y0, sc.configuration)
+            .or_else(|_| sc.nominal.inverse_ignoring_limits(&y0, sc.configuration))
+            .map_err(|source| SimError::Kinematics {
+                time_s: 0.0,
+                source,
+            })?;
+        let mut plant_state = self.plant.rest_state(&q_true0);
+        let r0 = self
+            .to_regulator(&y0)
+            .ok_or_else(|| SimError::UnreachableTrajectory {
+                time_s: 0.0,
+                source: ultrapose_kinematics::KinematicsError::InvalidParameter {
+                    field: "trajectory".into(),
+                    message: "y_d(0) has no nominal inverse".into(),
+                },
+            })?;
+        // The outer output at rest is the joint set point q_c (double loop) or 0 acceleration.
+        let outer_rest = match (c.structure, c.scheme) {
+            (Structure::SingleLoop, _) => Vector3::zeros(),
+            (_, Scheme::PositionLinearized) => sc.nominal.forward(&q_true0).coords,
+            _ => q_true0,
+        };
+        let mut outer_states: [RstState; 3] =
+            std::array::from_fn(|i| self.outer.steady_state(r0[i], r0[i], outer_rest[i]));
+        let mut inner_states: Option<[RstState; 3]> = self
+            .inner
+            .as_ref()
+            .map(|inner| std::array::from_fn(|i| inner.steady_state(q_true0[i], q_true0[i], 0.0)));
+        let mut prefilter_states = self.prefilter.as_ref().map(|f| {
+            let s: [_; 3] =
+                std::array::from_fn(|i| f.steady_state(y0[i]).expect("Hm has unit DC gain"));
+            s
+        });
+        let reference_ahead =
+            |tick: u64, states: &mut Option<[ultrapose_lti::FilterState; 3]>| -> Point3<f64> {
+                let y = traj.sample(tick as f64 * ts).position;
+                match (&self.prefilter, states) {
+                    (Some(f), Some(st)) => Point3::new(
+                        f.step(&mut st[0], y.x),
+                        f.step(&mut st[1], y.y),
+                        f.step(&mut st[2], y.z),
+                    ),
+                    _ => y,
+                }
+            };
+        let mut last_r = r0;
+        for tick in 1..p as u64 {
+            let y = reference_ahead(tick, &mut prefilter_states);
+            let r = self.to_regulator(&y).unwrap_or(last_r);
+            last_r = r;
+            for i in 0..3 {
+                self.outer.prime_reference(&mut outer_states[i], r[i]);
+            }
+        }
+
+        let delay = c.acoustic_delay_samples;
+        let mut delay_line = vec![y0; delay + 1];
+        let mut last_measurement = y0;
+        let mut last_y_reg = r0;
+        let mut q_ref = outer_rest;
+        let mut accel_applied = Vector3::zeros();
+
+        let rows = (self.ticks as usize * substeps).div_ceil(sc.record_every_substeps) + 1;
+        let mut series = TimeSeries {
+            time_s: Vec::with_capacity(rows),
+            desired_m: Vec::with_capacity(rows),
+            actual_m: Vec::with_capacity(rows),
+            measured_m: Vec::with_capacity(rows),
+            joints_rad: Vec::with_capacity(rows),
+            outer_output: Vec::with_capacity(rows),
+            acceleration_rad_s2: Vec::with_capacity(rows),
+        };
+        let mut whole = AxisStats::default();
+        let mut settled = AxisStats::default();
+        let mut kinematic = AxisStats::default();
+        let settle_time_s = traj.settle_time_s();
+        let (mut limited_samples, mut limiter_substeps, mut inverse_failures, mut missing) =
+            (0u64, 0u64, 0u64, 0u64);
+
+        for tick in 0..self.ticks {
+            let t_k = tick as f64 * ts;
+            let q_c = plant_state.joints();
+            if !q_c.iter().all(|v| v.is_finite() && v.abs() < 1e3) {
+                return Err(SimError::Diverged {
+                    time_s: t_k,
+                    what: format!("joints {q_c:?}"),
+                });
+            }
+            let y_c = sc.truth.forward(&q_c);
+            let input = MeasurementInput {
+                tick,
+                time_s: t_k,
+                true_position: y_c,
+                joints: q_c,
+                nominal_position: sc.nominal.forward(&q_c),
+            };
+            match measurement.measure(&input) {
+                Some(m) if m.coords.iter().all(|v| v.is_finite()) => last_measurement = m,
+                _ => missing += 1,
+            }
+            delay_line[tick as usize % (delay + 1)] = last_measurement;
+            let fed_back = delay_line[(tick as usize + 1) % (delay + 1)];
+
+            let y_ahead = reference_ahead(tick + p as u64, &mut prefilter_states);
+            // The trajectory was checked reachable in `new`; a prefiltered point in between
+            // that is not falls back to the last reference.
+            let r = self.to_regulator(&y_ahead).unwrap_or(last_r);
+            last_r = r;
+            let y_reg = match self.to_regulator(&fed_back) {
+                Some(v) => v,
+                None => {
+                    inverse_failures += 1;
+                    last_y_reg
+                }
+            };
+            last_y_reg = y_reg;
+
+            let mut u = Vector3::zeros();
+            for i in 0..3 {
+                u[i] = self.outer.compute(&mut outer_states[i], r[i], y_reg[i]);
+            }
+            // Limit the joint set point to the joint box; the regulator remembers the limited
+            // value (anti-windup). Single loop: u is an acceleration, not limited.
+            let mut v = u;
+            match (c.structure, c.scheme) {
+                (Structure::DoubleLoop, Scheme::PositionLinearized) => {
+                    match sc
+                        .nominal
+                        .inverse_ignoring_limits(&Point3::from(u), sc.configuration)
+                    {
+                        Ok(mut q) => {
+                            if limits.limit_in_place(q.as_mut_slice()) {
+                                limited_samples += 1;
+                            }
+                            q_ref = q;
+                        }
+                        Err(_) => inverse_failures += 1,
+                    }
+                }
+                (Structure::DoubleLoop, _) => {
+                    if limits.limit_in_place(v.as_mut_slice()) {
+                        limited_samples += 1;
+                    }
+                    q_ref = v;
+                }
+                (Structure::SingleLoop, _) => q_ref = v,
+            }
+            for i in 0..3 {
+                self.outer.commit(&mut outer_states[i], u[i], v[i]);
+            }
+            let accel = match (&self.inner, &mut inner_states) {
+                (Some(inner), Some(states)) => {
+                    let mut a = Vector3::zeros();
+                    for i in 0..3 {
+                        a[i] = inner.compute(&mut states[i], q_ref[i], q_c[i]);
+                        inner.commit(&mut states[i], a[i], a[i]);
+                    }
+                    a
+                }
+                _ => v,
+            };
+
+            for s in 0..substeps {
+                let global = tick as usize * substeps + s;
+                let t = t_k + s as f64 * h;
+                let q = plant_state.joints();
+                let actual = sc.truth.forward(&q);
+                let desired = traj.sample(t).position;
+                let e = desired - actual;
+                whole.push(&e, t);
+                if t >= settle_time_s {
+                    settled.push(&e, t);
+                }
+                kinematic.push(&(actual - sc.nominal.forward(&q)), t);
+                if global % sc.record_every_substeps == 0 {
+                    series.time_s.push(t);
+                    series.desired_m.push(desired.coords.into());
+                    series.actual_m.push(actual.coords.into());
+                    series.measured_m.push(fed_back.coords.into());
+                    series.joints_rad.push(q.into());
+                    series
+                        .outer_output
+                        .push(if c.scheme == Scheme::PositionLinearized {
+                            u.into()
+                        } else {
+                            q_ref.into()
+                        });
+                    series.acceleration_rad_s2.push(accel_applied.into());
+                }
+                self.plant.step(&mut plant_state, &accel_applied);
+                if plant_state.limited {
+                    limiter_substeps += 1;
+                }
+            }
+            // One sample of computational delay: what was computed now acts from t_{k+1}.
+            accel_applied = accel;
+        }
+
+        let mut warnings = self.warnings.clone();
+        if limited_samples > 0 {
+            warnings.push(format!(
+                "the joint set point was limited to the joint box at {limited_samples} samples"
+            ));
+        }
+        if limiter_substeps > 0 {
+            warnings.push(format!(
+                "a joint was against its stop for {:.3} s",
+                limiter_substeps as f64 * h
+            ));
+        }
+        if inverse_failures > 0 {
+            warnings.push(format!("{inverse_failures} measurements could not be mapped by the nominal inverse kinematics (held)"));
+        }
+        if missing > 0 {
+            warnings.push(format!("{missing} samples had no measurement (held)"));
+        }
+        let summary = Summary {
+            scenario: sc.name.clone(),
+            duration_s: self.ticks as f64 * ts,
+            controller_samples: self.ticks,
+            tracking_error_mm: whole.summary(1e3),
+            tracking_error_after_settle_mm: settled.summary(1e3),
+            settle_time_s,
+            kinematic_error_mm: kinematic.summary(1e3),
+            limited_set_point_samples: limited_samples,
+            limiter_active_s: limiter_substeps as f64 * h,
+            inverse_failures,
+            missing_measurements: missing,
+            warnings,
+        };
+        Ok(RunOutput { summary, series })
+    }
+}

@@ -1,0 +1,70 @@
+//! The one error type of the simulation crate.
+
+/// Everything that can go wrong building or running a simulation.
+#[non_exhaustive]
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// A scenario or data file is malformed or has a value outside its accepted range.
+    #[error("{source_name}:{line}:{column}: {field}: {message}")]
+    InvalidFile {
+        /// File name (or another name for the text source).
+        source_name: String,
+        /// 1-based line (0 when unknown).
+        line: usize,
+        /// 1-based column (0 when unknown).
+        column: usize,
+        /// Field path, e.g. `controller.sample_rate_hz`.
+        field: String,
+        /// What is wrong, including the accepted range.
+        message: String,
+    },
+    /// A trajectory description is inconsistent.
+    #[error("invalid trajectory: {message}")]
+    InvalidTrajectory {
+        /// What is wrong.
+        message: String,
+    },
+    /// The desired trajectory leaves the nominal robot's workspace.
+    #[error("the trajectory is unreachable at t = {time_s:.3} s: {source}")]
+    UnreachableTrajectory {
+        /// First time at which it is unreachable, s.
+        time_s: f64,
+        /// Why.
+        #[source]
+        source: ultrapose_kinematics::KinematicsError,
+    },
+    /// No preset of that name.
+    #[error("unknown preset {name:?}; run `ultrapose simulate --list` (known: {known})")]
+    UnknownPreset {
+        /// The name asked for.
+        name: String,
+        /// The known names, comma separated.
+        known: String,
+    },
+    /// The controller design failed.
+    #[error("controller design: {0}")]
+    Design(#[from] ultrapose_control::ControlError),
+    /// A linear-systems computation failed.
+    #[error("linear systems: {0}")]
+    Lti(#[from] ultrapose_lti::LtiError),
+    /// A kinematics computation failed during the run.
+    #[error("kinematics at t = {time_s:.3} s: {source}")]
+    Kinematics {
+        /// Simulated time, s.
+        time_s: f64,
+        /// The kinematics error.
+        #[source]
+        source: ultrapose_kinematics::KinematicsError,
+    },
+    /// The closed loop diverged (a state became non-finite or huge).
+    #[error("the closed loop diverged at t = {time_s:.3} s ({what})")]
+    Diverged {
+        /// Simulated time, s.
+        time_s: f64,
+        /// Which quantity.
+        what: String,
+    },
+}
+
+/// Result alias of this crate.
+pub type Result<T, E = SimError> = std::result::Result<T, E>;

@@ -1,0 +1,822 @@
+//! Scenario files (TOML): everything one simulation run needs, validated with messages that
+//! name the file, line, column, field and the accepted range.
+//!
+//! ```toml
+//! name = "tc1-kp1"
+//! description = "TC1 circle with KP1 kinematic errors (thesis Fig. 8.3)"
+//! duration_s = 62.0
+//!
+//! [robot]
+//! model = "puma600"            # the nominal App. B arm
+//! errors = "kp1"               # none | kp1 | kp2 (Table 8.2), or give [robot.error_params]
+//! configuration = "left-up"    # left-up | left-down | right-up | right-down
+//!
+//! [controller]
+//! scheme = "resolved-position" # | rate-linearized | position-linearized (Sec. 3.1)
+//! structure = "double-loop"    # | single-loop (Sec. 3.2.1)
+//! sample_rate_hz = 50.0
+//! bandwidth_hz = 2.0
+//! inner_observer_rad_s = 8.0
+//! outer_observer_rad_s = 20.0
+//! compensation = true          # R2f' = R2f Hm^-1 (z+1)^2/(4z) (Sec. 3.2.3)
+//! prefilter = false            # y_d' = Hm y_d
+//! acoustic_delay_samples = 0   # z^-gamma on the measurement
+//! substeps = 20                # plant sub-steps per sample (1 kHz at 50 Hz)
+//!
+//! [uncertainty]                # U1 of Sec. 8.1.2; omit or enabled = false for the nominal plant
+//! enabled = true
+//! diagonal = 1.2
+//! cross_coupling = 0.1
+//! resonance_hz = 20.0
+//! resonance_peak_db = 10.0
+//!
+//! [trajectory]
+//! kind = "circle"              # hold | step | circle | line | waypoints
+//! centre_m = [0.5, 0.149, 0.0]
+//! radius_m = 0.2
+//! frequency_hz = 0.02
+//! acceleration_time_s = 1.0
+//! initial_angle_deg = 0.0
+//!
+//! [output]
+//! record_every_substeps = 1    # time-series decimation
+//! ```
+//!
+//! Trajectory fields by kind: `hold`: `position_m`; `step`: `from_m`, `to_m`, `step_time_s`;
+//! `circle`: as above; `line`: `from_m`, `to_m`, `start_time_s`, `duration_s`; `waypoints`:
+//! `file` (a CSV `t_s,x_m,y_m,z_m`, resolved relative to the scenario by the caller).
+
+use std::ops::Range;
+
+use nalgebra::Point3;
+use serde::Deserialize;
+use toml::Spanned;
+use ultrapose_control::DiscreteDesignParams;
+use ultrapose_kinematics::{Configuration, KinematicErrorParams, Puma600};
+
+use crate::error::{Result, SimError};
+use crate::plant::InnerUncertainty;
+use crate::trajectory::{Circle, Line, Step, Trajectory, Waypoints};
+
+/// Outer-loop scheme (thesis Sec. 3.1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Scheme {
+    /// Resolved position loop (Sec. 3.1.2): regulate `T_hat^-1(y_d) - T_hat^-1(y_hat)`.
+    ResolvedPosition,
+    /// Rate linearized loop (Sec. 3.1.3): Cartesian errors through `J_hat^-1(q_d0)`.
+    RateLinearized,
+    /// Position linearized loop (Sec. 3.1.4): Cartesian regulator, output through `T_hat^-1`.
+    PositionLinearized,
+}
+
+/// Loop structure (thesis Sec. 3.2.1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Structure {
+    /// Joint loop inside the taskspace loop (sequential design).
+    DoubleLoop,
+    /// No joint feedback: the taskspace regulator drives the plant directly.
+    SingleLoop,
+}
+
+/// The controller part of a scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerSetup {
+    /// Outer scheme.
+    pub scheme: Scheme,
+    /// Loop structure.
+    pub structure: Structure,
+    /// RST design parameters (Sec. 3.2.3).
+    pub design: DiscreteDesignParams,
+    /// Inner-dynamics compensation `R2f'`.
+    pub compensation: bool,
+    /// Prefilter `y_d' = Hm y_d`.
+    pub prefilter: bool,
+    /// Acoustic delay `gamma` in samples.
+    pub acoustic_delay_samples: usize,
+    /// Plant sub-steps per controller sample.
+    pub substeps: usize,
+}
+
+/// A validated scenario.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    /// Short name (the preset name for presets).
+    pub name: String,
+    /// One line saying what it shows.
+    pub description: String,
+    /// Simulated time, s.
+    pub duration_s: f64,
+    /// Nominal kinematics `T_hat` (what the controller believes).
+    pub nominal: Puma600,
+    /// True kinematics `T`.
+    pub truth: Puma600,
+    /// Configuration of `T_hat^-1`.
+    pub configuration: Configuration,
+    /// Controller.
+    pub controller: ControllerSetup,
+    /// `U1`, or `None` for the nominal plant.
+    pub uncertainty: Option<InnerUncertainty>,
+    /// Desired trajectory `y_d(t)`.
+    pub trajectory: Trajectory,
+    /// Record every n-th plant sub-step.
+    pub record_every_substeps: usize,
+}
+
+type S<T> = Spanned<T>;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScenario {
+    name: Option<String>,
+    description: Option<String>,
+    duration_s: S<f64>,
+    robot: Option<RawRobot>,
+    controller: Option<RawController>,
+    uncertainty: Option<RawUncertainty>,
+    trajectory: RawTrajectory,
+    output: Option<RawOutput>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRobot {
+    model: Option<S<String>>,
+    errors: Option<S<String>>,
+    error_params: Option<RawErrorParams>,
+    configuration: Option<S<String>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawErrorParams {
+    p1_m: Option<S<f64>>,
+    p2_m: Option<S<f64>>,
+    p3_m: Option<S<f64>>,
+    p4_deg: Option<S<f64>>,
+    p5_deg: Option<S<f64>>,
+    p6_deg: Option<S<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawController {
+    scheme: Option<S<String>>,
+    structure: Option<S<String>>,
+    sample_rate_hz: Option<S<f64>>,
+    bandwidth_hz: Option<S<f64>>,
+    inner_observer_rad_s: Option<S<f64>>,
+    outer_observer_rad_s: Option<S<f64>>,
+    compensation: Option<bool>,
+    prefilter: Option<bool>,
+    acoustic_delay_samples: Option<S<i64>>,
+    substeps: Option<S<i64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawUncertainty {
+    enabled: Option<bool>,
+    diagonal: Option<S<f64>>,
+    cross_coupling: Option<S<f64>>,
+    resonance_hz: Option<S<f64>>,
+    resonance_peak_db: Option<S<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTrajectory {
+    kind: S<String>,
+    position_m: Option<S<[f64; 3]>>,
+    from_m: Option<S<[f64; 3]>>,
+    to_m: Option<S<[f64; 3]>>,
+    step_time_s: Option<S<f64>>,
+    centre_m: Option<S<[f64; 3]>>,
+    radius_m: Option<S<f64>>,
+    frequency_hz: Option<S<f64>>,
+    acceleration_time_s: Option<S<f64>>,
+    initial_angle_deg: Option<S<f64>>,
+    start_time_s: Option<S<f64>>,
+    duration_s: Option<S<f64>>,
+    file: Option<S<String>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawOutput {
+    record_every_substeps: Option<S<i64>>,
+}
+
+/// Byte offsets to line/column, and error construction.
+struct Ctx<'a> {
+    text: &'a str,
+    source_name: &'a str,
+}
+
+impl Ctx<'_> {
+    fn err(&self, span: Option<Range<usize>>, field: &str, message: impl Into<String>) -> SimError {
+        let (line, column) = span.map_or((0, 0), |s| {
+            let before = &self.text[..s.start.min(self.text.len())];
+            (
+                before.matches('\n').count() + 1,
+                before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1,
+            )
+        });
+        SimError::InvalidFile {
+            source_name: self.source_name.into(),
+            line,
+            column,
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    fn num(
+        &self,
+        v: &Option<S<f64>>,
+        field: &str,
+        default: f64,
+        lo: f64,
+        hi: f64,
+        unit: &str,
+    ) -> Result<f64> {
+        let Some(v) = v else { return Ok(default) };
+        let x = *v.get_ref();
+        if x.is_finite() && x >= lo && x <= hi {
+            Ok(x)
+        } else {
+            Err(self.err(
+                Some(v.span()),
+                field,
+                format!("{x} is outside the accepted range [{lo}, {hi}] {unit}"),
+            ))
+        }
+    }
+
+    fn positive(
+        &self,
+        v: &Option<S<f64>>,
+        field: &str,
+        default: f64,
+        hi: f64,
+        unit: &str,
+    ) -> Result<f64> {
+        let x = self.num(v, field, default, f64::MIN_POSITIVE, hi, unit);
+        x.map_err(|e| match (e, v) {
+            (
+                SimError::InvalidFile {
+                    source_name,
+                    line,
+                    column,
+                    field,
+                    ..
+                },
+                Some(v),
+            ) => SimError::InvalidFile {
+                source_name,
+                line,
+                column,
+                field,
+                message: format!(
+                    "{} is outside the accepted range (0, {hi}] {unit}",
+                    v.get_ref()
+                ),
+            },
+            (e, _) => e,
+        })
+    }
+
+    fn int(
+        &self,
+        v: &Option<S<i64>>,
+        field: &str,
+        default: usize,
+        lo: i64,
+        hi: i64,
+    ) -> Result<usize> {
+        let Some(v) = v else { return Ok(default) };
+        let x = *v.get_ref();
+        if (lo..=hi).contains(&x) {
+            Ok(x as usize)
+        } else {
+            Err(self.err(
+                Some(v.span()),
+                field,
+                format!("{x} is outside the accepted range [{lo}, {hi}]"),
+            ))
+        }
+    }
+
+    fn point(&self, v: &Option<S<[f64; 3]>>, field: &str, kind: &str) -> Result<Point3<f64>> {
+        let Some(v) = v else {
+            return Err(self.err(None, field, format!("required for kind = \"{kind}\"")));
+        };
+        let p = v.get_ref();
+        if let Some(bad) = p
+            .iter()
+            .find(|x| !(x.is_finite() && x.abs() <= MAX_POSITION_M))
+        {
+            return Err(self.err(
+                Some(v.span()),
+                field,
+                format!(
+                    "{bad} is outside the accepted range [-{MAX_POSITION_M}, {MAX_POSITION_M}] m"
+                ),
+            ));
+        }
+        Ok(Point3::new(p[0], p[1], p[2]))
+    }
+
+    fn required(
+        &self,
+        v: &Option<S<f64>>,
+        field: &str,
+        kind: &str,
+        lo: f64,
+        hi: f64,
+        unit: &str,
+    ) -> Result<f64> {
+        if v.is_none() {
+            return Err(self.err(None, field, format!("required for kind = \"{kind}\"")));
+        }
+        self.num(v, field, 0.0, lo, hi, unit)
+    }
+}
+
+/// Largest accepted |coordinate| in a scenario, m.
+const MAX_POSITION_M: f64 = 5.0;
+/// Longest accepted run, s.
+const MAX_DURATION_S: f64 = 3600.0;
+
+fn parse_errors(ctx: &Ctx<'_>, robot: Option<&RawRobot>) -> Result<KinematicErrorParams> {
+    let Some(robot) = robot else {
+        return Ok(KinematicErrorParams::NONE);
+    };
+    match (&robot.errors, &robot.error_params) {
+        (Some(_), Some(_)) => Err(ctx.err(None, "robot.error_params", "give either robot.errors or robot.error_params, not both")),
+        (None, None) => Ok(KinematicErrorParams::NONE),
+        (Some(name), None) => match name.get_ref().as_str() {
+            "none" => Ok(KinematicErrorParams::NONE),
+            "kp1" => Ok(KinematicErrorParams::kp1()),
+            "kp2" => Ok(KinematicErrorParams::kp2()),
+            other => Err(ctx.err(Some(name.span()), "robot.errors", format!("unknown error set {other:?}; accepted: none, kp1, kp2 (or a [robot.error_params] table)"))),
+        },
+        (None, Some(p)) => {
+            let len = |v: &Option<S<f64>>, k: &str| ctx.num(v, &format!("robot.error_params.{k}"), 0.0, -0.1, 0.1, "m");
+            let ang = |v: &Option<S<f64>>, k: &str| ctx.num(v, &format!("robot.error_params.{k}"), 0.0, -10.0, 10.0, "deg").map(f64::to_radians);
+            Ok(KinematicErrorParams {
+                shoulder_offset_m: len(&p.p1_m, "p1_m")?,
+                upper_arm_m: len(&p.p2_m, "p2_m")?,
+                lower_arm_m: len(&p.p3_m, "p3_m")?,
+                joint_offsets_rad: [ang(&p.p4_deg, "p4_deg")?, ang(&p.p5_deg, "p5_deg")?, ang(&p.p6_deg, "p6_deg")?],
+            })
+        }
+    }
+}
+
+fn parse_controller(ctx: &Ctx<'_>, c: Option<&RawController>) -> Result<ControllerSetup> {
+    let defaults = DiscreteDesignParams::default();
+    let Some(c) = c else {
+        return Ok(ControllerSetup {
+            scheme: Scheme::ResolvedPosition,
+            structure: Structure::DoubleLoop,
+            design: defaults,
+            compensation: true,
+            prefilter: false,
+            acoustic_delay_samples: 0,
+            substeps: 20,
+        });
+    };
+    let scheme = match c.scheme.as_ref().map(|s| (s.get_ref().as_str(), s.span())) {
+        None | Some(("resolved-position", _)) => Scheme::ResolvedPosition,
+        Some(("rate-linearized", _)) => Scheme::RateLinearized,
+        Some(("position-linearized", _)) => Scheme::PositionLinearized,
+        Some((other, span)) => {
+            return Err(ctx.err(Some(span), "controller.scheme", format!("unknown scheme {other:?}; accepted: resolved-position, rate-linearized, position-linearized")));
+        }
+    };
+    let structure = match c
+        .structure
+        .as_ref()
+        .map(|s| (s.get_ref().as_str(), s.span()))
+    {
+        None | Some(("double-loop", _)) => Structure::DoubleLoop,
+        Some(("single-loop", _)) => Structure::SingleLoop,
+        Some((other, span)) => {
+            return Err(ctx.err(
+                Some(span),
+                "controller.structure",
+                format!("unknown structure {other:?}; accepted: double-loop, single-loop"),
+            ));
+        }
+    };
+    let sample_rate_hz = ctx.num(
+        &c.sample_rate_hz,
+        "controller.sample_rate_hz",
+        defaults.sample_rate_hz,
+        1.0,
+        1000.0,
+        "Hz",
+    )?;
+    let bandwidth_hz = ctx.positive(
+        &c.bandwidth_hz,
+        "controller.bandwidth_hz",
+        defaults.bandwidth_hz,
+        sample_rate_hz / 2.0,
+        "Hz (below the Nyquist frequency)",
+    )?;
+    if bandwidth_hz >= sample_rate_hz / 2.0 {
+        return Err(ctx.err(
+            c.bandwidth_hz.as_ref().map(Spanned::span),
+            "controller.bandwidth_hz",
+            format!(
+                "{bandwidth_hz} Hz must be below the Nyquist frequency {} Hz",
+                sample_rate_hz / 2.0
+            ),
+        ));
+    }
+    let design = DiscreteDesignParams {
+        sample_rate_hz,
+        bandwidth_hz,
+        inner_observer_rad_s: ctx.positive(
+            &c.inner_observer_rad_s,
+            "controller.inner_observer_rad_s",
+            defaults.inner_observer_rad_s,
+            1e4,
+            "rad/s",
+        )?,
+        outer_observer_rad_s: ctx.positive(
+            &c.outer_observer_rad_s,
+            "controller.outer_observer_rad_s",
+            defaults.outer_observer_rad_s,
+            1e4,
+            "rad/s",
+        )?,
+    };
+    let compensation = c.compensation.unwrap_or(true);
+    if structure == Structure::SingleLoop && (compensation || scheme == Scheme::PositionLinearized)
+    {
+        return Err(ctx.err(
+            c.structure.as_ref().map(Spanned::span),
+            "controller.structure",
+            "single-loop works with the resolved-position or rate-linearized scheme and compensation = false (there is no inner loop to compensate)",
+        ));
+    }
+    Ok(ControllerSetup {
+        scheme,
+        structure,
+        design,
+        compensation,
+        prefilter: c.prefilter.unwrap_or(false),
+        acoustic_delay_samples: ctx.int(
+            &c.acoustic_delay_samples,
+            "controller.acoustic_delay_samples",
+            0,
+            0,
+            100,
+        )?,
+        substeps: ctx.int(&c.substeps, "controller.substeps", 20, 1, 1000)?,
+    })
+}
+
+fn parse_uncertainty(
+    ctx: &Ctx<'_>,
+    u: Option<&RawUncertainty>,
+) -> Result<Option<InnerUncertainty>> {
+    let Some(u) = u else { return Ok(None) };
+    if u.enabled == Some(false) {
+        return Ok(None);
+    }
+    let d = InnerUncertainty::thesis(0.1);
+    Ok(Some(InnerUncertainty {
+        diagonal: ctx.num(
+            &u.diagonal,
+            "uncertainty.diagonal",
+            d.diagonal,
+            0.1,
+            10.0,
+            "",
+        )?,
+        cross_coupling: ctx.num(
+            &u.cross_coupling,
+            "uncertainty.cross_coupling",
+            d.cross_coupling,
+            -1.0,
+            1.0,
+            "",
+        )?,
+        resonance_hz: ctx.positive(
+            &u.resonance_hz,
+            "uncertainty.resonance_hz",
+            d.resonance_hz,
+            1000.0,
+            "Hz",
+        )?,
+        resonance_peak_db: ctx.num(
+            &u.resonance_peak_db,
+            "uncertainty.resonance_peak_db",
+            d.resonance_peak_db,
+            -40.0,
+            40.0,
+            "dB",
+        )?,
+    }))
+}
+
+fn parse_trajectory(
+    ctx: &Ctx<'_>,
+    t: &RawTrajectory,
+    load: &dyn Fn(&str) -> std::result::Result<String, String>,
+) -> Result<Trajectory> {
+    let kind = t.kind.get_ref().as_str();
+    let f = |k: &str| format!("trajectory.{k}");
+    // Fields each kind takes; any other given field is an error.
+    let allowed: &[&str] = match kind {
+        "hold" => &["position_m"],
+        "step" => &["from_m", "to_m", "step_time_s"],
+        "circle" => &[
+            "centre_m",
+            "radius_m",
+            "frequency_hz",
+            "acceleration_time_s",
+            "initial_angle_deg",
+        ],
+        "line" => &["from_m", "to_m", "start_time_s", "duration_s"],
+        "waypoints" => &["file"],
+        other => {
+            return Err(ctx.err(
+                Some(t.kind.span()),
+                "trajectory.kind",
+                format!("unknown kind {other:?}; accepted: hold, step, circle, line, waypoints"),
+            ));
+        }
+    };
+    let present = [
+        ("position_m", t.position_m.as_ref().map(Spanned::span)),
+        ("from_m", t.from_m.as_ref().map(Spanned::span)),
+        ("to_m", t.to_m.as_ref().map(Spanned::span)),
+        ("step_time_s", t.step_time_s.as_ref().map(Spanned::span)),
+        ("centre_m", t.centre_m.as_ref().map(Spanned::span)),
+        ("radius_m", t.radius_m.as_ref().map(Spanned::span)),
+        ("frequency_hz", t.frequency_hz.as_ref().map(Spanned::span)),
+        (
+            "acceleration_time_s",
+            t.acceleration_time_s.as_ref().map(Spanned::span),
+        ),
+        (
+            "initial_angle_deg",
+            t.initial_angle_deg.as_ref().map(Spanned::span),
+        ),
+        ("start_time_s", t.start_time_s.as_ref().map(Spanned::span)),
+        ("duration_s", t.duration_s.as_ref().map(Spanned::span)),
+        ("file", t.file.as_ref().map(Spanned::span)),
+    ];
+    for (name, span) in present {
+        if let Some(span) = span {
+            if !allowed.contains(&name) {
+                return Err(ctx.err(
+                    Some(span),
+                    &f(name),
+                    format!(
+                        "not used by kind = \"{kind}\"; it takes {}",
+                        allowed.join(", ")
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(match kind {
+        "hold" => Trajectory::Hold(ctx.point(&t.position_m, &f("position_m"), kind)?),
+        "step" => Trajectory::Step(Step {
+            from: ctx.point(&t.from_m, &f("from_m"), kind)?,
+            to: ctx.point(&t.to_m, &f("to_m"), kind)?,
+            step_time_s: ctx.required(
+                &t.step_time_s,
+                &f("step_time_s"),
+                kind,
+                0.0,
+                MAX_DURATION_S,
+                "s",
+            )?,
+        }),
+        "circle" => {
+            if t.centre_m.is_none() {
+                return Err(ctx.err(
+                    Some(t.kind.span()),
+                    &f("centre_m"),
+                    "required for kind = \"circle\"",
+                ));
+            }
+            Trajectory::Circle(Circle {
+                centre: ctx.point(&t.centre_m, &f("centre_m"), kind)?,
+                radius_m: ctx.positive(&t.radius_m, &f("radius_m"), 0.2, 2.0, "m")?,
+                frequency_hz: ctx.num(
+                    &t.frequency_hz,
+                    &f("frequency_hz"),
+                    0.02,
+                    0.0,
+                    10.0,
+                    "Hz",
+                )?,
+                acceleration_time_s: ctx.num(
+                    &t.acceleration_time_s,
+                    &f("acceleration_time_s"),
+                    1.0,
+                    0.0,
+                    100.0,
+                    "s",
+                )?,
+                initial_angle_rad: ctx
+                    .num(
+                        &t.initial_angle_deg,
+                        &f("initial_angle_deg"),
+                        0.0,
+                        -360.0,
+                        360.0,
+                        "deg",
+                    )?
+                    .to_radians(),
+            })
+        }
+        "line" => Trajectory::Line(Line {
+            from: ctx.point(&t.from_m, &f("from_m"), kind)?,
+            to: ctx.point(&t.to_m, &f("to_m"), kind)?,
+            start_time_s: ctx.num(
+                &t.start_time_s,
+                &f("start_time_s"),
+                0.0,
+                0.0,
+                MAX_DURATION_S,
+                "s",
+            )?,
+            duration_s: ctx.required(
+                &t.duration_s,
+                &f("duration_s"),
+                kind,
+                1e-3,
+                MAX_DURATION_S,
+                "s",
+            )?,
+        }),
+        "waypoints" => {
+            let Some(file) = &t.file else {
+                return Err(ctx.err(
+                    Some(t.kind.span()),
+                    &f("file"),
+                    "required for kind = \"waypoints\"",
+                ));
+            };
+            let text = load(file.get_ref()).map_err(|e| {
+                ctx.err(
+                    Some(file.span()),
+                    &f("file"),
+                    format!("cannot read {:?}: {e}", file.get_ref()),
+                )
+            })?;
+            Trajectory::Waypoints(Waypoints::from_csv_str(&text, file.get_ref())?)
+        }
+        _ => unreachable!("kind checked above"),
+    })
+}
+
+impl Scenario {
+    /// Parses and validates a scenario. `load` reads files the scenario refers to (waypoint
+    /// CSVs) by the name written in the scenario; the library does no I/O itself.
+    ///
+    /// # Errors
+    /// [`SimError::InvalidFile`] naming `source_name`, line, column, field and the accepted
+    /// range for every syntax error, unknown field, missing field and out-of-range value.
+    pub fn from_toml_str(
+        text: &str,
+        source_name: &str,
+        load: &dyn Fn(&str) -> std::result::Result<String, String>,
+    ) -> Result<Self> {
+        let ctx = Ctx { text, source_name };
+        let raw: RawScenario = toml::from_str(text).map_err(|e| {
+            let message = e.message().to_string();
+            let field = message
+                .split('`')
+                .nth(1)
+                .map_or_else(|| "(syntax)".to_string(), str::to_string);
+            ctx.err(e.span(), &field, message)
+        })?;
+        let duration_s = ctx.positive(
+            &Some(raw.duration_s.clone()),
+            "duration_s",
+            0.0,
+            MAX_DURATION_S,
+            "s",
+        )?;
+        if let Some(model) = raw.robot.as_ref().and_then(|r| r.model.as_ref()) {
+            if model.get_ref() != "puma600" {
+                return Err(ctx.err(
+                    Some(model.span()),
+                    "robot.model",
+                    format!(
+                        "unknown model {:?}; the simulator supports \"puma600\"",
+                        model.get_ref()
+                    ),
+                ));
+            }
+        }
+        let configuration = match raw.robot.as_ref().and_then(|r| r.configuration.as_ref()) {
+            None => Configuration::LEFT_UP,
+            Some(c) => c
+                .get_ref()
+                .parse()
+                .map_err(|e: String| ctx.err(Some(c.span()), "robot.configuration", e))?,
+        };
+        let errors = parse_errors(&ctx, raw.robot.as_ref())?;
+        let nominal = Puma600::nominal();
+        let truth = nominal.with_errors(&errors);
+        let controller = parse_controller(&ctx, raw.controller.as_ref())?;
+        let uncertainty = parse_uncertainty(&ctx, raw.uncertainty.as_ref())?;
+        let trajectory = parse_trajectory(&ctx, &raw.trajectory, load)?;
+        let record_every_substeps = ctx.int(
+            &raw.output
+                .as_ref()
+                .and_then(|o| o.record_every_substeps.clone()),
+            "output.record_every_substeps",
+            1,
+            1,
+            100_000,
+        )?;
+        Ok(Self {
+            name: raw.name.unwrap_or_else(|| source_name.to_string()),
+            description: raw.description.unwrap_or_default(),
+            duration_s,
+            nominal,
+            truth,
+            configuration,
+            controller,
+            uncertainty,
+            trajectory,
+            record_every_substeps,
+        })
+    }
+}
+
+/// The shipped presets: `(name, TOML text)`, from the files under `scenarios/`.
+pub const PRESETS: &[(&str, &str)] = &[
+    ("ts1", include_str!("../../../scenarios/ts1.toml")),
+    (
+        "ts1-nominal",
+        include_str!("../../../scenarios/ts1-nominal.toml"),
+    ),
+    (
+        "ts1-compensated",
+        include_str!("../../../scenarios/ts1-compensated.toml"),
+    ),
+    ("tc1-kp1", include_str!("../../../scenarios/tc1-kp1.toml")),
+    (
+        "tc1-kp1-uncompensated",
+        include_str!("../../../scenarios/tc1-kp1-uncompensated.toml"),
+    ),
+    ("tc3-kp2", include_str!("../../../scenarios/tc3-kp2.toml")),
+    (
+        "tc3-kp2-uncompensated",
+        include_str!("../../../scenarios/tc3-kp2-uncompensated.toml"),
+    ),
+    ("tc4-kp2", include_str!("../../../scenarios/tc4-kp2.toml")),
+    (
+        "tc4-kp2-uncompensated",
+        include_str!("../../../scenarios/tc4-kp2-uncompensated.toml"),
+    ),
+];
+
+/// Loads a preset by name.
+///
+/// # Errors
+/// [`SimError::UnknownPreset`] listing the known names.
+pub fn preset(name: &str) -> Result<Scenario> {
+    let Some((_, text)) = PRESETS.iter().find(|(n, _)| *n == name) else {
+        let known = PRESETS
+            .iter()
+            .map(|(n, _)| *n)
+            .collect::<Vec<_>>()
+            .join(", ");
+        return Err(SimError::UnknownPreset {
+            name: name.into(),
+            known,
+        });
+    };
+    Scenario::from_toml_str(text, &format!("scenarios/{name}.toml"), &|f| {
+        Err(format!("presets do not refer to files ({f})"))
+    })
+}
+
+/// One line per preset: `(name, description)`.
+pub fn preset_list() -> Vec<(&'static str, String)> {
+    PRESETS
+        .iter()
+        .map(|(n, _)| {
+            (
+                *n,
+                preset(n)
+                    .map(|s| s.description)
+                    .unwrap_or_else(|e| format!("(invalid preset: {e})")),
+            )
+        })
+        .collect()
+}
