@@ -35,6 +35,7 @@ pub use engine::{
 };
 pub use error::{Result, SimError};
 pub use metrics::{AxisStats, AxisSummary};
-pub use plant::{InnerUncertainty, JointPlant, PlantState};
+pub use plant::{JointPlant, PlantState};
 pub use scenario::{ControllerSetup, PRESETS, Scenario, Scheme, Structure, preset, preset_list};
 pub use trajectory::{Circle, Line, Step, Trajectory, TrajectorySample, Waypoints};
+pub use ultrapose_control::robustness::U1Model;

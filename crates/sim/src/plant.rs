@@ -1,5 +1,5 @@
 //! The plant of thesis Fig. 3.6: the commanded joint accelerations pass the uncertainty `U1`
-//! (inertia-error matrix and the 20 Hz flexible mode), the double integrators and the
+//! ([`U1Model`]: inertia-error matrix and the 20 Hz flexible mode), the double integrators and the
 //! limiter `L_Q`; the true kinematics `T` maps the joints to the sender position.
 //!
 //! The computational delay and the zero-order hold are the engine's business (it applies the
@@ -14,60 +14,11 @@
 //! Without `U1` the state is the bare double integrator `q'' = u`.
 
 use nalgebra::{DMatrix, Matrix3, Matrix4, Vector3, Vector4};
+use ultrapose_control::robustness::U1Model;
 use ultrapose_kinematics::JointLimits;
 use ultrapose_lti::{Method, StateSpace, TimeBase, c2d_ss};
 
 use crate::error::Result;
-
-/// The multiplicative inner-loop uncertainty `U1(s) = M a0 / (s^2 + a1 s + a0)` of thesis
-/// Sec. 8.1.2, `M = [[f, g, g], [g, f, g], [g, g, f]]`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct InnerUncertainty {
-    /// Diagonal inertia error `f` (thesis: 1.2, a 20 % error).
-    pub diagonal: f64,
-    /// Cross coupling `g` (thesis: 0.1 for the circles, 0 for TS1).
-    pub cross_coupling: f64,
-    /// Frequency of the flexible mode's resonance peak, Hz (thesis: 20 Hz).
-    pub resonance_hz: f64,
-    /// Height of the resonance peak over the DC gain, dB (thesis: 10 dB).
-    pub resonance_peak_db: f64,
-}
-
-impl InnerUncertainty {
-    /// The thesis's values with cross coupling `g` (0.1 for circles, 0 for TS1).
-    pub fn thesis(cross_coupling: f64) -> Self {
-        Self {
-            diagonal: 1.2,
-            cross_coupling,
-            resonance_hz: 20.0,
-            resonance_peak_db: 10.0,
-        }
-    }
-
-    /// `(a0, a1)` of the second-order mode: damping `zeta` from the peak
-    /// `M_r = 1 / (2 zeta sqrt(1 - zeta^2))`, natural frequency from the peak frequency
-    /// `w_r = w_n sqrt(1 - 2 zeta^2)`; `a0 = w_n^2`, `a1 = 2 zeta w_n`.
-    ///
-    /// A peak of 0 dB or less means no resonance: the mode is critically damped at
-    /// `resonance_hz` (zeta = 1, w_n = 2 pi f).
-    pub fn mode_coefficients(&self) -> (f64, f64) {
-        let peak = 10f64.powf(self.resonance_peak_db / 20.0);
-        let w = std::f64::consts::TAU * self.resonance_hz;
-        if peak <= 1.0 {
-            return (w * w, 2.0 * w);
-        }
-        let zeta_sq = 0.5 * (1.0 - (1.0 - 1.0 / (peak * peak)).sqrt());
-        let zeta = zeta_sq.sqrt();
-        let wn = w / (1.0 - 2.0 * zeta_sq).sqrt();
-        (wn * wn, 2.0 * zeta * wn)
-    }
-
-    /// The inertia-error matrix `M`.
-    pub fn matrix(&self) -> Matrix3<f64> {
-        let (f, g) = (self.diagonal, self.cross_coupling);
-        Matrix3::new(f, g, g, g, f, g, g, g, f)
-    }
-}
 
 /// Joint-space plant: exact sub-step propagation of three identical joints.
 #[derive(Debug, Clone, PartialEq)]
@@ -106,14 +57,10 @@ impl JointPlant {
     ///
     /// # Errors
     /// From the discretization (non-finite coefficients, non-positive sub-step).
-    pub fn new(
-        uncertainty: Option<&InnerUncertainty>,
-        limits: JointLimits,
-        substep_s: f64,
-    ) -> Result<Self> {
+    pub fn new(uncertainty: Option<&U1Model>, limits: JointLimits, substep_s: f64) -> Result<Self> {
         let (a, b, inertia) = match uncertainty {
             Some(u) => {
-                let (a0, a1) = u.mode_coefficients();
+                let (a0, a1) = u.coefficients();
                 #[rustfmt::skip]
                 let a = DMatrix::from_row_slice(4, 4, &[
                     0.0, 1.0, 0.0, 0.0,
@@ -124,7 +71,7 @@ impl JointPlant {
                 (
                     a,
                     DMatrix::from_column_slice(4, 1, &[0.0, a0, 0.0, 0.0]),
-                    u.matrix(),
+                    Matrix3::new(u.f, u.g, u.g, u.g, u.f, u.g, u.g, u.g, u.f),
                 )
             }
             None => {
@@ -195,10 +142,17 @@ impl JointPlant {
 mod tests {
     use super::*;
 
+    fn thesis_u1(g: f64) -> U1Model {
+        U1Model {
+            g,
+            ..U1Model::default()
+        }
+    }
+
     #[test]
     fn mode_has_a_10_db_peak_at_20_hz() {
         // Thesis Sec. 8.1.2: resonance peak of 10 dB at 20 Hz. Check |G(jw)| on a fine grid.
-        let (a0, a1) = InnerUncertainty::thesis(0.1).mode_coefficients();
+        let (a0, a1) = thesis_u1(0.1).coefficients();
         let gain = |f: f64| {
             let w = std::f64::consts::TAU * f;
             a0 / ((a0 - w * w).powi(2) + (a1 * w).powi(2)).sqrt()
@@ -229,7 +183,7 @@ mod tests {
     #[test]
     fn flexible_mode_has_unit_dc_gain_with_inertia_error() {
         // After the mode settles, q'' = f u on the diagonal (g = 0): check the rate slope.
-        let u1 = InnerUncertainty::thesis(0.0);
+        let u1 = thesis_u1(0.0);
         let plant = JointPlant::new(Some(&u1), JointLimits::unlimited(3), 1e-3).unwrap();
         let mut s = plant.rest_state(&Vector3::zeros());
         let u = Vector3::new(1.0, 0.0, 0.0);

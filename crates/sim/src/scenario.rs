@@ -52,10 +52,10 @@ use nalgebra::Point3;
 use serde::Deserialize;
 use toml::Spanned;
 use ultrapose_control::DiscreteDesignParams;
+use ultrapose_control::robustness::U1Model;
 use ultrapose_kinematics::{Configuration, KinematicErrorParams, Puma600};
 
 use crate::error::{Result, SimError};
-use crate::plant::InnerUncertainty;
 use crate::trajectory::{Circle, Line, Step, Trajectory, Waypoints};
 
 /// Outer-loop scheme (thesis Sec. 3.1).
@@ -117,7 +117,7 @@ pub struct Scenario {
     /// Controller.
     pub controller: ControllerSetup,
     /// `U1`, or `None` for the nominal plant.
-    pub uncertainty: Option<InnerUncertainty>,
+    pub uncertainty: Option<U1Model>,
     /// Desired trajectory `y_d(t)`.
     pub trajectory: Trajectory,
     /// Record every n-th plant sub-step.
@@ -480,44 +480,33 @@ fn parse_controller(ctx: &Ctx<'_>, c: Option<&RawController>) -> Result<Controll
     })
 }
 
-fn parse_uncertainty(
-    ctx: &Ctx<'_>,
-    u: Option<&RawUncertainty>,
-) -> Result<Option<InnerUncertainty>> {
+fn parse_uncertainty(ctx: &Ctx<'_>, u: Option<&RawUncertainty>) -> Result<Option<U1Model>> {
     let Some(u) = u else { return Ok(None) };
     if u.enabled == Some(false) {
         return Ok(None);
     }
-    let d = InnerUncertainty::thesis(0.1);
-    Ok(Some(InnerUncertainty {
-        diagonal: ctx.num(
-            &u.diagonal,
-            "uncertainty.diagonal",
-            d.diagonal,
-            0.1,
-            10.0,
-            "",
-        )?,
-        cross_coupling: ctx.num(
+    let d = U1Model::default();
+    Ok(Some(U1Model {
+        f: ctx.num(&u.diagonal, "uncertainty.diagonal", d.f, 0.1, 10.0, "")?,
+        g: ctx.num(
             &u.cross_coupling,
             "uncertainty.cross_coupling",
-            d.cross_coupling,
+            d.g,
             -1.0,
             1.0,
             "",
         )?,
-        resonance_hz: ctx.positive(
+        peak_hz: ctx.positive(
             &u.resonance_hz,
             "uncertainty.resonance_hz",
-            d.resonance_hz,
+            d.peak_hz,
             1000.0,
             "Hz",
         )?,
-        resonance_peak_db: ctx.num(
+        peak_db: ctx.positive(
             &u.resonance_peak_db,
             "uncertainty.resonance_peak_db",
-            d.resonance_peak_db,
-            -40.0,
+            d.peak_db,
             40.0,
             "dB",
         )?,
