@@ -37,9 +37,16 @@ pub fn compensation(
     let var = p_ii(kernel, &main, &main);
     let nr = references.len();
     if var <= 0.0 || nr == 0 {
-        return Ok(Compensation { gain: DVector::zeros(nr), correlation: 0.0, residual_std_ratio: 1.0 });
+        return Ok(Compensation {
+            gain: DVector::zeros(nr),
+            correlation: 0.0,
+            residual_std_ratio: 1.0,
+        });
     }
-    let refs: Vec<Ray> = references.iter().map(|r| Ray::new(*r, *microphone)).collect();
+    let refs: Vec<Ray> = references
+        .iter()
+        .map(|r| Ray::new(*r, *microphone))
+        .collect();
     let cross = DVector::from_iterator(nr, refs.iter().map(|r| p_ii(kernel, &main, r)));
     let mut vv = DMatrix::zeros(nr, nr);
     for i in 0..nr {
@@ -51,11 +58,17 @@ pub fn compensation(
     }
     let svd = vv.svd(true, true);
     let eps = 1e-12 * svd.singular_values.max();
-    let inv = svd.pseudo_inverse(eps).map_err(|_| TurbulenceError::NotPositiveSemiDefinite {
-        what: "reference channels",
-        min_eigenvalue: f64::NAN,
-    })?;
+    let inv = svd
+        .pseudo_inverse(eps)
+        .map_err(|_| TurbulenceError::NotPositiveSemiDefinite {
+            what: "reference channels",
+            min_eigenvalue: f64::NAN,
+        })?;
     let gain = &inv * &cross; // K^T (symmetric E{vv^T})
     let explained = (gain.dot(&cross) / var).clamp(0.0, 1.0);
-    Ok(Compensation { gain, correlation: explained.sqrt(), residual_std_ratio: (1.0 - explained).sqrt() })
+    Ok(Compensation {
+        gain,
+        correlation: explained.sqrt(),
+        residual_std_ratio: (1.0 - explained).sqrt(),
+    })
 }

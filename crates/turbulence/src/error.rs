@@ -30,7 +30,9 @@ pub enum TurbulenceError {
         reason: &'static str,
     },
     /// The transfer function is not strictly proper (needs fewer zeros than poles).
-    #[error("a Gauss-Markov model needs fewer zeros than poles, got {zeros} zeros and {poles} poles")]
+    #[error(
+        "a Gauss-Markov model needs fewer zeros than poles, got {zeros} zeros and {poles} poles"
+    )]
     NotStrictlyProper {
         /// Number of poles.
         poles: usize,
@@ -64,7 +66,9 @@ pub enum TurbulenceError {
         channel: usize,
     },
     /// A covariance matrix that should be positive (semi)definite is not.
-    #[error("covariance matrix of {what} is not positive semi-definite (smallest eigenvalue {min_eigenvalue})")]
+    #[error(
+        "covariance matrix of {what} is not positive semi-definite (smallest eigenvalue {min_eigenvalue})"
+    )]
     NotPositiveSemiDefinite {
         /// Which matrix.
         what: &'static str,
@@ -84,7 +88,11 @@ pub(crate) fn positive(name: &'static str, value: f64) -> Result<f64, Turbulence
     if value.is_finite() && value > 0.0 {
         Ok(value)
     } else {
-        Err(TurbulenceError::OutOfRange { name, value, accepted: "(0, inf)" })
+        Err(TurbulenceError::OutOfRange {
+            name,
+            value,
+            accepted: "(0, inf)",
+        })
     }
 }
 
@@ -93,6 +101,10 @@ pub(crate) fn non_negative(name: &'static str, value: f64) -> Result<f64, Turbul
     if value.is_finite() && value >= 0.0 {
         Ok(value)
     } else {
-        Err(TurbulenceError::OutOfRange { name, value, accepted: "[0, inf)" })
+        Err(TurbulenceError::OutOfRange {
+            name,
+            value,
+            accepted: "[0, inf)",
+        })
     }
 }

@@ -21,7 +21,11 @@ pub struct SpectrumFit {
     pub n_frequencies: usize,
 }
 
-fn roots_from_params(theta: &[f64], n_poles: usize, n_zeros: usize) -> (Vec<Complex<f64>>, Vec<Complex<f64>>) {
+fn roots_from_params(
+    theta: &[f64],
+    n_poles: usize,
+    n_zeros: usize,
+) -> (Vec<Complex<f64>>, Vec<Complex<f64>>) {
     let mut poles = Vec::with_capacity(n_poles);
     let mut k = 0;
     for _ in 0..n_poles / 2 {
@@ -42,7 +46,9 @@ fn roots_from_params(theta: &[f64], n_poles: usize, n_zeros: usize) -> (Vec<Comp
         poles.push(Complex::new(-theta[k].exp(), 0.0));
         k += 1;
     }
-    let zeros = (0..n_zeros).map(|i| Complex::new(-theta[k + i].exp(), 0.0)).collect();
+    let zeros = (0..n_zeros)
+        .map(|i| Complex::new(-theta[k + i].exp(), 0.0))
+        .collect();
     (poles, zeros)
 }
 
@@ -67,18 +73,33 @@ pub fn fit_spectrum(
     sample_period_s: Option<f64>,
 ) -> Result<SpectrumFit, TurbulenceError> {
     if freqs_hz.len() != psd.len() {
-        return Err(TurbulenceError::DimensionMismatch { what: "spectrum frequencies vs values", expected: freqs_hz.len(), got: psd.len() });
+        return Err(TurbulenceError::DimensionMismatch {
+            what: "spectrum frequencies vs values",
+            expected: freqs_hz.len(),
+            got: psd.len(),
+        });
     }
     if n_poles == 0 || n_zeros >= n_poles {
-        return Err(TurbulenceError::NotStrictlyProper { poles: n_poles, zeros: n_zeros });
+        return Err(TurbulenceError::NotStrictlyProper {
+            poles: n_poles,
+            zeros: n_zeros,
+        });
     }
     let dim = n_poles + n_zeros;
     if freqs_hz.len() < dim + 2 {
-        return Err(TurbulenceError::RecordingTooShort { what: "spectrum fit (frequencies)", got: freqs_hz.len(), needed: dim + 2 });
+        return Err(TurbulenceError::RecordingTooShort {
+            what: "spectrum fit (frequencies)",
+            got: freqs_hz.len(),
+            needed: dim + 2,
+        });
     }
     for (&f, &s) in freqs_hz.iter().zip(psd) {
         if !(f.is_finite() && f > 0.0 && s.is_finite() && s > 0.0) {
-            return Err(TurbulenceError::OutOfRange { name: "spectrum frequency / value", value: if f > 0.0 { s } else { f }, accepted: "(0, inf)" });
+            return Err(TurbulenceError::OutOfRange {
+                name: "spectrum frequency / value",
+                value: if f > 0.0 { s } else { f },
+                accepted: "(0, inf)",
+            });
         }
     }
     if let Some(t) = sample_period_s {
@@ -91,14 +112,20 @@ pub fn fit_spectrum(
         }
         let (poles, zeros) = roots_from_params(theta, n_poles, n_zeros);
         let model: Vec<f64> = match sample_period_s {
-            None => freqs_hz.iter().map(|&f| log_shape(&poles, &zeros, f)).collect(),
+            None => freqs_hz
+                .iter()
+                .map(|&f| log_shape(&poles, &zeros, f))
+                .collect(),
             Some(t) => {
-                let Ok(m) = GaussMarkov::from_poles_zeros_hz(&poles, &zeros, 1.0) else { return f64::INFINITY };
+                let Ok(m) = GaussMarkov::from_poles_zeros_hz(&poles, &zeros, 1.0) else {
+                    return f64::INFINITY;
+                };
                 let ad = ultrapose_lti::expm(&(m.a() * t)).expect("finite");
                 let mut out = Vec::with_capacity(freqs_hz.len());
                 for &f in freqs_hz {
-                    let v = crate::time::sampled_psd_with(&ad, m.stationary_covariance(), m.c(), f, t);
-                    if !(v > 0.0) {
+                    let v =
+                        crate::time::sampled_psd_with(&ad, m.stationary_covariance(), m.c(), f, t);
+                    if v.is_nan() || v <= 0.0 {
                         return f64::INFINITY;
                     }
                     out.push(v.ln());
@@ -112,7 +139,8 @@ pub fn fit_spectrum(
         r.iter().map(|v| (v - g) * (v - g)).sum::<f64>() / n
     };
     // Corner frequency: where the data drop to half their low-frequency level.
-    let low = log_data[..(log_data.len() / 10).max(1)].iter().sum::<f64>() / (log_data.len() / 10).max(1) as f64;
+    let low = log_data[..(log_data.len() / 10).max(1)].iter().sum::<f64>()
+        / (log_data.len() / 10).max(1) as f64;
     let fc = freqs_hz
         .iter()
         .zip(&log_data)
@@ -120,14 +148,23 @@ pub fn fit_spectrum(
         .map(|(f, _)| *f)
         .unwrap_or(freqs_hz[freqs_hz.len() / 2]);
     let mut best: Option<(Vec<f64>, f64)> = None;
-    for &(pole_spread, zero_ratio, zeta) in &[(10.0_f64, 2.0_f64, 0.7_f64), (20.0, 1.5, 0.5), (5.0, 3.0, 1.2), (30.0, 2.5, 0.9)] {
+    for &(pole_spread, zero_ratio, zeta) in &[
+        (10.0_f64, 2.0_f64, 0.7_f64),
+        (20.0, 1.5, 0.5),
+        (5.0, 3.0, 1.2),
+        (30.0, 2.5, 0.9),
+    ] {
         let mut theta = Vec::with_capacity(dim);
         for i in 0..n_poles / 2 {
             theta.push((fc * pole_spread.powi(i as i32)).ln());
             theta.push(f64::ln(zeta));
         }
         if n_poles % 2 == 1 {
-            theta.push((fc * pole_spread.powi((n_poles / 2) as i32)).ln().max((fc * 0.5).ln()));
+            theta.push(
+                (fc * pole_spread.powi((n_poles / 2) as i32))
+                    .ln()
+                    .max((fc * 0.5).ln()),
+            );
         }
         for i in 0..n_zeros {
             theta.push((fc * zero_ratio * pole_spread.powi(i as i32)).ln());
@@ -159,11 +196,21 @@ pub fn fit_spectrum(
         / n;
     let model = unit.with_std((mean_log_ratio.exp()).sqrt())?;
     let rms_error_db = 10.0 * value.sqrt() / std::f64::consts::LN_10;
-    Ok(SpectrumFit { model, rms_error_db, n_frequencies: freqs_hz.len() })
+    Ok(SpectrumFit {
+        model,
+        rms_error_db,
+        n_frequencies: freqs_hz.len(),
+    })
 }
 
 /// Nelder-Mead simplex minimization. Returns (argmin, min).
-pub(crate) fn nelder_mead<F: Fn(&[f64]) -> f64>(f: &F, x0: &[f64], step: f64, max_evals: usize, ftol: f64) -> (Vec<f64>, f64) {
+pub(crate) fn nelder_mead<F: Fn(&[f64]) -> f64>(
+    f: &F,
+    x0: &[f64],
+    step: f64,
+    max_evals: usize,
+    ftol: f64,
+) -> (Vec<f64>, f64) {
     let n = x0.len();
     let mut pts: Vec<Vec<f64>> = vec![x0.to_vec()];
     for i in 0..n {
@@ -181,8 +228,14 @@ pub(crate) fn nelder_mead<F: Fn(&[f64]) -> f64>(f: &F, x0: &[f64], step: f64, ma
         if (vals[n] - vals[0]).abs() <= ftol * (vals[0].abs() + 1e-30) && evals > 10 * n {
             break;
         }
-        let centroid: Vec<f64> = (0..n).map(|j| pts[..n].iter().map(|p| p[j]).sum::<f64>() / n as f64).collect();
-        let along = |t: f64| -> Vec<f64> { (0..n).map(|j| centroid[j] + t * (pts[n][j] - centroid[j])).collect() };
+        let centroid: Vec<f64> = (0..n)
+            .map(|j| pts[..n].iter().map(|p| p[j]).sum::<f64>() / n as f64)
+            .collect();
+        let along = |t: f64| -> Vec<f64> {
+            (0..n)
+                .map(|j| centroid[j] + t * (pts[n][j] - centroid[j]))
+                .collect()
+        };
         let xr = along(-1.0);
         let fr = f(&xr);
         evals += 1;
@@ -190,7 +243,13 @@ pub(crate) fn nelder_mead<F: Fn(&[f64]) -> f64>(f: &F, x0: &[f64], step: f64, ma
             let xe = along(-2.0);
             let fe = f(&xe);
             evals += 1;
-            if fe < fr { pts[n] = xe; vals[n] = fe } else { pts[n] = xr; vals[n] = fr }
+            if fe < fr {
+                pts[n] = xe;
+                vals[n] = fe
+            } else {
+                pts[n] = xr;
+                vals[n] = fr
+            }
         } else if fr < vals[n - 1] {
             pts[n] = xr;
             vals[n] = fr;
@@ -209,9 +268,10 @@ pub(crate) fn nelder_mead<F: Fn(&[f64]) -> f64>(f: &F, x0: &[f64], step: f64, ma
                 pts[n] = xc;
                 vals[n] = fc;
             } else {
+                let best = pts[0].clone();
                 for i in 1..=n {
-                    for j in 0..n {
-                        pts[i][j] = pts[0][j] + 0.5 * (pts[i][j] - pts[0][j]);
+                    for (pj, bj) in pts[i].iter_mut().zip(&best) {
+                        *pj = bj + 0.5 * (*pj - bj);
                     }
                     vals[i] = f(&pts[i]);
                 }
@@ -231,11 +291,18 @@ pub(crate) fn nelder_mead<F: Fn(&[f64]) -> f64>(f: &F, x0: &[f64], step: f64, ma
 /// Welch estimate of the two-sided PSD (per Hz) of the columns of `samples` (rows = time),
 /// each normalized to unit variance and then averaged, at `freqs_hz`. Hann window, 50 %
 /// overlap, segment mean removed.
-pub fn welch_psd_normalized(samples: &DMatrix<f64>, sample_period_s: f64, segment_len: usize, freqs_hz: &[f64]) -> Vec<f64> {
+pub fn welch_psd_normalized(
+    samples: &DMatrix<f64>,
+    sample_period_s: f64,
+    segment_len: usize,
+    freqs_hz: &[f64],
+) -> Vec<f64> {
     let n = samples.nrows();
     let l = segment_len.min(n).max(2);
     let hop = (l / 2).max(1);
-    let win: Vec<f64> = (0..l).map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / l as f64).cos()).collect();
+    let win: Vec<f64> = (0..l)
+        .map(|i| 0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / l as f64).cos())
+        .collect();
     let wsum: f64 = win.iter().map(|w| w * w).sum();
     let mut out = vec![0.0; freqs_hz.len()];
     let mut count = 0usize;
@@ -250,7 +317,8 @@ pub fn welch_psd_normalized(samples: &DMatrix<f64>, sample_period_s: f64, segmen
             let seg = x.rows(start, l);
             let sm = seg.mean();
             for (k, &f) in freqs_hz.iter().enumerate() {
-                let step = Complex::from_polar(1.0, -2.0 * std::f64::consts::PI * f * sample_period_s);
+                let step =
+                    Complex::from_polar(1.0, -2.0 * std::f64::consts::PI * f * sample_period_s);
                 let mut ph = Complex::new(1.0, 0.0);
                 let mut acc = Complex::new(0.0, 0.0);
                 for i in 0..l {
@@ -294,7 +362,11 @@ pub struct IdentifyOptions {
 impl Default for IdentifyOptions {
     /// Exponential kernel, 3rd-order time model with two zeros (as the thesis's fit).
     fn default() -> Self {
-        Self { kernel: KernelShape::Exponential, n_poles: 3, n_zeros: 2 }
+        Self {
+            kernel: KernelShape::Exponential,
+            n_poles: 3,
+            n_zeros: 2,
+        }
     }
 }
 
@@ -318,7 +390,8 @@ pub struct Identification {
     pub time_model: GaussMarkov,
     /// RMS log-spectrum error of the time fit, dB.
     pub spectrum_fit_rms_db: f64,
-    /// Dominant (envelope) time constant of the fitted model, s.
+    /// Envelope time constant of the fitted model's principal pole (the one carrying most of
+    /// the variance, [`GaussMarkov::principal_time_constant_s`]), s.
     pub dominant_time_constant_s: f64,
     /// Effective number of independent samples for a variance estimate.
     pub effective_samples: f64,
@@ -329,15 +402,26 @@ pub struct Identification {
 /// Estimates the turbulence model from a recording of static senders and microphones with
 /// known geometry. Needs at least 256 samples and one channel; the correlation distance
 /// needs channels of different lengths or directions (the Fig. 6.6 / 6.11 layouts).
-pub fn identify(rec: &Recording, opts: &IdentifyOptions) -> Result<Identification, TurbulenceError> {
+pub fn identify(
+    rec: &Recording,
+    opts: &IdentifyOptions,
+) -> Result<Identification, TurbulenceError> {
     positive("sample_period_s", rec.sample_period_s)?;
     let n = rec.samples.nrows();
     let m = rec.samples.ncols();
     if m != rec.rays.len() {
-        return Err(TurbulenceError::DimensionMismatch { what: "recording columns vs rays", expected: rec.rays.len(), got: m });
+        return Err(TurbulenceError::DimensionMismatch {
+            what: "recording columns vs rays",
+            expected: rec.rays.len(),
+            got: m,
+        });
     }
     if m == 0 || n < 256 {
-        return Err(TurbulenceError::RecordingTooShort { what: "identification", got: n, needed: 256 });
+        return Err(TurbulenceError::RecordingTooShort {
+            what: "identification",
+            got: n,
+            needed: 256,
+        });
     }
     // Empirical covariance.
     let mut x = rec.samples.clone();
@@ -350,7 +434,7 @@ pub fn identify(rec: &Recording, opts: &IdentifyOptions) -> Result<Identificatio
     }
     let cov = x.transpose() * &x / n as f64;
     for j in 0..m {
-        if !(cov[(j, j)] > 0.0) || rec.rays[j].length_m() == 0.0 {
+        if cov[(j, j)].is_nan() || cov[(j, j)] <= 0.0 || rec.rays[j].length_m() == 0.0 {
             return Err(TurbulenceError::DegenerateChannel { channel: j });
         }
     }
@@ -358,7 +442,9 @@ pub fn identify(rec: &Recording, opts: &IdentifyOptions) -> Result<Identificatio
     // Space fit: for each D the amplitude is linear; minimize the normalized misfit over ln D.
     let weight = |i: usize, j: usize| 1.0 / (cov[(i, i)] * cov[(j, j)]).sqrt();
     let misfit = |d: f64| -> (f64, f64) {
-        let Ok(k) = SpaceKernel::new(opts.kernel, d) else { return (f64::INFINITY, 0.0) };
+        let Ok(k) = SpaceKernel::new(opts.kernel, d) else {
+            return (f64::INFINITY, 0.0);
+        };
         let mut p = DMatrix::zeros(m, m);
         for i in 0..m {
             for j in i..m {
@@ -387,26 +473,50 @@ pub fn identify(rec: &Recording, opts: &IdentifyOptions) -> Result<Identificatio
         ((ss / cnt).sqrt(), c)
     };
     let (lo, hi) = (0.01f64.ln(), 30f64.ln());
-    let grid: Vec<(f64, f64)> = (0..=48).map(|i| {
-        let t = lo + (hi - lo) * i as f64 / 48.0;
-        (t, misfit(t.exp()).0)
-    }).collect();
-    let ib = (0..grid.len()).min_by(|&a, &b| grid[a].1.total_cmp(&grid[b].1)).expect("nonempty");
-    let (mut a, mut b) = (grid[ib.saturating_sub(1)].0, grid[(ib + 1).min(grid.len() - 1)].0);
+    let grid: Vec<(f64, f64)> = (0..=48)
+        .map(|i| {
+            let t = lo + (hi - lo) * i as f64 / 48.0;
+            (t, misfit(t.exp()).0)
+        })
+        .collect();
+    let ib = (0..grid.len())
+        .min_by(|&a, &b| grid[a].1.total_cmp(&grid[b].1))
+        .expect("nonempty");
+    let (mut a, mut b) = (
+        grid[ib.saturating_sub(1)].0,
+        grid[(ib + 1).min(grid.len() - 1)].0,
+    );
     // Golden-section refinement.
     let g = 0.618_033_988_749_895;
     let (mut x1, mut x2) = (b - g * (b - a), a + g * (b - a));
     let (mut f1, mut f2) = (misfit(x1.exp()).0, misfit(x2.exp()).0);
     for _ in 0..40 {
-        if f1 < f2 { b = x2; x2 = x1; f2 = f1; x1 = b - g * (b - a); f1 = misfit(x1.exp()).0; }
-        else { a = x1; x1 = x2; f1 = f2; x2 = a + g * (b - a); f2 = misfit(x2.exp()).0; }
+        if f1 < f2 {
+            b = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = b - g * (b - a);
+            f1 = misfit(x1.exp()).0;
+        } else {
+            a = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = a + g * (b - a);
+            f2 = misfit(x2.exp()).0;
+        }
     }
     let d_fit = (0.5 * (a + b)).exp();
     let (rms, amp) = misfit(d_fit);
     if !(rms.is_finite() && amp > 0.0) {
-        return Err(TurbulenceError::FitFailed { what: "correlation distance" });
+        return Err(TurbulenceError::FitFailed {
+            what: "correlation distance",
+        });
     }
-    let in_range: Vec<f64> = grid.iter().filter(|(_, v)| *v <= 2.0 * rms).map(|(t, _)| t.exp()).collect();
+    let in_range: Vec<f64> = grid
+        .iter()
+        .filter(|(_, v)| *v <= 2.0 * rms)
+        .map(|(t, _)| t.exp())
+        .collect();
     let range = (
         in_range.first().copied().unwrap_or(d_fit).min(d_fit),
         in_range.last().copied().unwrap_or(d_fit).max(d_fit),
@@ -415,28 +525,53 @@ pub fn identify(rec: &Recording, opts: &IdentifyOptions) -> Result<Identificatio
     let one = Ray::new(Point3::origin(), Point3::new(1.0, 0.0, 0.0));
     let std_at_1m_s = (amp * p_ii(&kernel, &one, &one)).sqrt();
     // Time model: Welch spectrum of the normalized channels.
+    // Segments of about n/16 samples (at least 128): ~30 averaged segments keep the log
+    // periodogram's scatter near 1 dB while resolving frequencies down to 32/(n T).
     let seg = {
-        let mut l = 64usize;
-        while l * 2 <= n / 4 {
+        let mut l = 128usize;
+        while l * 2 <= (n / 16).max(128) {
             l *= 2;
         }
-        l
+        l.min(n)
     };
     let fmin = 2.0 / (seg as f64 * rec.sample_period_s);
     let fmax = 0.45 / rec.sample_period_s;
     let nf = 48;
-    let freqs: Vec<f64> = (0..nf).map(|i| fmin * (fmax / fmin).powf(i as f64 / (nf - 1) as f64)).collect();
+    let freqs: Vec<f64> = (0..nf)
+        .map(|i| fmin * (fmax / fmin).powf(i as f64 / (nf - 1) as f64))
+        .collect();
     let psd = welch_psd_normalized(&x, rec.sample_period_s, seg, &freqs);
-    let fit = fit_spectrum(&freqs, &psd, opts.n_poles, opts.n_zeros, Some(rec.sample_period_s))?;
+    let fit = fit_spectrum(
+        &freqs,
+        &psd,
+        opts.n_poles,
+        opts.n_zeros,
+        Some(rec.sample_period_s),
+    )?;
     let time_model = fit.model.with_std(1.0)?;
     let disc = time_model.discretize(rec.sample_period_s)?;
     let mut sum_rho2 = 0.0;
-    let max_lag = ((20.0 * time_model.dominant_time_constant_s().max(time_model.integral_time_scale_s().abs())) / rec.sample_period_s).ceil() as i64;
+    let max_lag = ((20.0
+        * time_model
+            .dominant_time_constant_s()
+            .max(time_model.integral_time_scale_s().abs()))
+        / rec.sample_period_s)
+        .ceil() as i64;
     for k in 1..=max_lag.min(n as i64) {
         let r = disc.autocovariance(k);
         sum_rho2 += r * r;
     }
-    let effective_samples = n as f64 / (1.0 + 2.0 * sum_rho2);
+    let mut effective_samples = n as f64 / (1.0 + 2.0 * sum_rho2);
+    if !(effective_samples.is_finite() && effective_samples > 0.0) {
+        // Ill-conditioned fitted model: fall back to the empirical autocorrelation of the
+        // first channel, summed to lag n/20.
+        let col = x.column(0);
+        let v0 = cov[(0, 0)];
+        let s: f64 = (1..(n / 20).max(2))
+            .map(|k| ((0..n - k).map(|i| col[i] * col[i + k]).sum::<f64>() / n as f64 / v0).powi(2))
+            .sum();
+        effective_samples = n as f64 / (1.0 + 2.0 * s);
+    }
     Ok(Identification {
         std_at_1m_s,
         // Channels are correlated, so they are not counted as independent (conservative).
@@ -444,10 +579,42 @@ pub fn identify(rec: &Recording, opts: &IdentifyOptions) -> Result<Identificatio
         correlation_distance_m: d_fit,
         space_fit_rms: rms,
         correlation_distance_range_m: range,
-        dominant_time_constant_s: time_model.dominant_time_constant_s(),
+        dominant_time_constant_s: time_model.principal_time_constant_s(),
         time_model,
         spectrum_fit_rms_db: fit.rms_error_db,
         effective_samples,
         channel_std_s,
+    })
+}
+
+/// A synthetic recording of static `rays` (for validating an identification pipeline):
+/// `n_samples` samples at `sample_period_s` of the turbulence model of `config` (its coarse
+/// period is replaced by the sample period) plus the white components `white`, from `seed`
+/// (streams (seed, Turbulence*, j) and (seed, SyntheticRecording, j)).
+pub fn synthetic_recording(
+    config: &crate::realize::RealizationConfig,
+    white: &crate::realize::WhiteNoise,
+    rays: &[Ray],
+    n_samples: usize,
+    sample_period_s: f64,
+    seed: u64,
+) -> Result<Recording, TurbulenceError> {
+    let cfg = crate::realize::RealizationConfig::new(
+        *config.space(),
+        config.time().clone(),
+        sample_period_s,
+    )?;
+    let mut samples = crate::realize::realize_static(&cfg, rays, n_samples, seed)?;
+    for (j, ray) in rays.iter().enumerate() {
+        let mut rng = crate::rng::stream(seed, crate::rng::Purpose::SyntheticRecording, j as u64);
+        let d = ray.length_m();
+        for k in 0..n_samples {
+            samples[(k, j)] += white.sample(&mut rng, d);
+        }
+    }
+    Ok(Recording {
+        sample_period_s,
+        rays: rays.to_vec(),
+        samples,
     })
 }

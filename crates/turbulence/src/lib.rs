@@ -6,8 +6,8 @@ mod quad;
 pub mod space;
 
 pub use error::TurbulenceError;
-pub mod identify;
-pub mod time;
 pub mod compensation;
+pub mod identify;
 pub mod realize;
 pub mod rng;
+pub mod time;

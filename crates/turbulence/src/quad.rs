@@ -180,7 +180,14 @@ mod tests {
         let exact = 2f64.exp() - (-3f64).exp();
         assert!((q.value - exact).abs() < 1e-13 * exact);
         // Endpoint singularity x^2 ln x: adaptivity converges.
-        let q = integrate(|x: f64| if x > 0.0 { x * x * x.ln() } else { 0.0 }, 0.0, 1.0, 1, 0.0, 1e-12);
+        let q = integrate(
+            |x: f64| if x > 0.0 { x * x * x.ln() } else { 0.0 },
+            0.0,
+            1.0,
+            1,
+            0.0,
+            1e-12,
+        );
         assert!((q.value + 1.0 / 9.0).abs() < 1e-11);
     }
 }

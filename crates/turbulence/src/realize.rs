@@ -49,7 +49,11 @@ impl NoiseSet {
         correlation_distance_m: 0.6,
     };
     /// NC2 of Table 8.3: as NC1 with seed 2e9.
-    pub const NC2: NoiseSet = NoiseSet { name: "NC2", seed: 2_000_000_000, ..Self::NC1 };
+    pub const NC2: NoiseSet = NoiseSet {
+        name: "NC2",
+        seed: 2_000_000_000,
+        ..Self::NC1
+    };
 
     /// The preset of the given name (case-insensitive `nc1`, `nc2`).
     pub fn by_name(name: &str) -> Option<NoiseSet> {
@@ -61,7 +65,10 @@ impl NoiseSet {
     }
     /// The space model: exponential kernel with D1 = n5, 1 m STD n4.
     pub fn space_model(&self) -> Result<SpaceModel, TurbulenceError> {
-        SpaceModel::new(SpaceKernel::exponential(self.correlation_distance_m)?, self.turbulence_std_at_1m_s)
+        SpaceModel::new(
+            SpaceKernel::exponential(self.correlation_distance_m)?,
+            self.turbulence_std_at_1m_s,
+        )
     }
     /// The white components.
     pub fn white_noise(&self) -> Result<WhiteNoise, TurbulenceError> {
@@ -70,7 +77,11 @@ impl NoiseSet {
     /// The realization configuration of the thesis: this space model, the 3rd-order time
     /// model of Sec. 6.2.1, a 5 Hz coarse grid (Sec. 8.1.3 item 6).
     pub fn realization_config(&self) -> Result<RealizationConfig, TurbulenceError> {
-        RealizationConfig::new(self.space_model()?, GaussMarkov::thesis_third_order(1.0)?, 0.2)
+        RealizationConfig::new(
+            self.space_model()?,
+            GaussMarkov::thesis_third_order(1.0)?,
+            0.2,
+        )
     }
 }
 
@@ -84,14 +95,21 @@ pub struct WhiteNoise {
 
 impl WhiteNoise {
     /// Background STD (s) and reverberation STD at 1 m (s), both >= 0.
-    pub fn new(background_std_s: f64, reverberation_std_at_1m_s: f64) -> Result<Self, TurbulenceError> {
+    pub fn new(
+        background_std_s: f64,
+        reverberation_std_at_1m_s: f64,
+    ) -> Result<Self, TurbulenceError> {
         non_negative("background_std_s", background_std_s)?;
         non_negative("reverberation_std_at_1m_s", reverberation_std_at_1m_s)?;
-        Ok(Self { background_std_s, reverberation_std_at_1m_s })
+        Ok(Self {
+            background_std_s,
+            reverberation_std_at_1m_s,
+        })
     }
     /// Total white STD at distance `distance_m`, s.
     pub fn std_s(&self, distance_m: f64) -> f64 {
-        self.background_std_s.hypot(self.reverberation_std_at_1m_s * distance_m)
+        self.background_std_s
+            .hypot(self.reverberation_std_at_1m_s * distance_m)
     }
     /// One sample (s) at distance `distance_m`, from the caller's stream (see [`crate::rng`]).
     pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R, distance_m: f64) -> f64 {
@@ -111,9 +129,17 @@ pub struct RealizationConfig {
 
 impl RealizationConfig {
     /// `time` is rescaled to unit STD (the space model sets the level); `coarse_period_s` > 0.
-    pub fn new(space: SpaceModel, time: GaussMarkov, coarse_period_s: f64) -> Result<Self, TurbulenceError> {
+    pub fn new(
+        space: SpaceModel,
+        time: GaussMarkov,
+        coarse_period_s: f64,
+    ) -> Result<Self, TurbulenceError> {
         positive("coarse_period_s", coarse_period_s)?;
-        Ok(Self { space, time: time.with_std(1.0)?, coarse_period_s })
+        Ok(Self {
+            space,
+            time: time.with_std(1.0)?,
+            coarse_period_s,
+        })
     }
     /// The space model.
     pub fn space(&self) -> &SpaceModel {
@@ -133,20 +159,33 @@ impl RealizationConfig {
 /// columns = rays, s): ν(k) = X_cor y(k), Sec. 8.1.3 items 3-4. Channel j uses the random
 /// streams (seed, Turbulence, j) and (seed, TurbulenceInitialState, j); processes start in
 /// their stationary distribution.
-pub fn realize_static(config: &RealizationConfig, rays: &[Ray], n_steps: usize, seed: u64) -> Result<DMatrix<f64>, TurbulenceError> {
+pub fn realize_static(
+    config: &RealizationConfig,
+    rays: &[Ray],
+    n_steps: usize,
+    seed: u64,
+) -> Result<DMatrix<f64>, TurbulenceError> {
     let p = config.space.covariance_matrix_s2(rays);
     let x = factor(&p)?;
     let disc = config.time.discretize(config.coarse_period_s)?;
     let n = rays.len();
-    let mut rngs: Vec<_> = (0..n).map(|j| stream(seed, Purpose::Turbulence, j as u64)).collect();
+    let mut rngs: Vec<_> = (0..n)
+        .map(|j| stream(seed, Purpose::Turbulence, j as u64))
+        .collect();
     let mut states: Vec<_> = (0..n)
-        .map(|j| disc.stationary_state(&mut stream(seed, Purpose::TurbulenceInitialState, j as u64)))
+        .map(|j| {
+            disc.stationary_state(&mut stream(seed, Purpose::TurbulenceInitialState, j as u64))
+        })
         .collect();
     let mut y = DVector::zeros(n);
     let mut out = DMatrix::zeros(n_steps, n);
     for k in 0..n_steps {
         for j in 0..n {
-            y[j] = if k == 0 { disc.output(&states[j]) } else { disc.step(&mut states[j], &mut rngs[j]) };
+            y[j] = if k == 0 {
+                disc.output(&states[j])
+            } else {
+                disc.step(&mut states[j], &mut rngs[j])
+            };
         }
         let nu = &x * &y;
         out.row_mut(k).copy_from(&nu.transpose());
@@ -161,7 +200,10 @@ fn factor(p: &DMatrix<f64>) -> Result<DMatrix<f64>, TurbulenceError> {
     }
     let min = p.clone().symmetric_eigen().eigenvalues.min();
     if min < -1e-9 * p.diagonal().max().abs() {
-        return Err(TurbulenceError::NotPositiveSemiDefinite { what: "channel covariance P_vv", min_eigenvalue: min });
+        return Err(TurbulenceError::NotPositiveSemiDefinite {
+            what: "channel covariance P_vv",
+            min_eigenvalue: min,
+        });
     }
     Ok(psd_sqrt(p))
 }
@@ -178,16 +220,29 @@ impl VirtualPath {
     /// A polyline through `points` (at least 1), closed back to the first point if `closed`.
     pub fn new(points: Vec<Point3<f64>>, closed: bool) -> Result<Self, TurbulenceError> {
         if points.is_empty() {
-            return Err(TurbulenceError::DimensionMismatch { what: "virtual senders", expected: 1, got: 0 });
+            return Err(TurbulenceError::DimensionMismatch {
+                what: "virtual senders",
+                expected: 1,
+                got: 0,
+            });
         }
         Ok(Self { points, closed })
     }
     /// `count` (>= 3) equally spaced points on the circle of `radius_m` about `centre` in the
     /// plane z = centre.z, the first at angle `phase_rad` from +x (thesis: 12, Sec. 8.1.3).
-    pub fn circle(centre: Point3<f64>, radius_m: f64, count: usize, phase_rad: f64) -> Result<Self, TurbulenceError> {
+    pub fn circle(
+        centre: Point3<f64>,
+        radius_m: f64,
+        count: usize,
+        phase_rad: f64,
+    ) -> Result<Self, TurbulenceError> {
         positive("radius_m", radius_m)?;
         if count < 3 {
-            return Err(TurbulenceError::DimensionMismatch { what: "virtual senders on a circle (at least)", expected: 3, got: count });
+            return Err(TurbulenceError::DimensionMismatch {
+                what: "virtual senders on a circle (at least)",
+                expected: 3,
+                got: count,
+            });
         }
         let points = (0..count)
             .map(|k| {
@@ -195,12 +250,19 @@ impl VirtualPath {
                 centre + nalgebra::Vector3::new(radius_m * a.cos(), radius_m * a.sin(), 0.0)
             })
             .collect();
-        Ok(Self { points, closed: true })
+        Ok(Self {
+            points,
+            closed: true,
+        })
     }
     /// Points every `spacing_m` (> 0) of arc length along `trajectory` over [0, `duration_s`]
     /// (sampled at 1 ms to measure arc length), for arbitrary open paths. Revisited places
     /// give coincident virtual senders, which the realization handles (semidefinite P_νν).
-    pub fn along_trajectory<F: Fn(f64) -> Point3<f64>>(trajectory: F, duration_s: f64, spacing_m: f64) -> Result<Self, TurbulenceError> {
+    pub fn along_trajectory<F: Fn(f64) -> Point3<f64>>(
+        trajectory: F,
+        duration_s: f64,
+        spacing_m: f64,
+    ) -> Result<Self, TurbulenceError> {
         positive("duration_s", duration_s)?;
         positive("spacing_m", spacing_m)?;
         let steps = (duration_s / 1e-3).ceil().max(1.0) as usize;
@@ -242,7 +304,11 @@ impl VirtualPath {
             let (a, b) = (self.points[i], self.points[j]);
             let ab = b - a;
             let l2 = ab.norm_squared();
-            let f = if l2 > 0.0 { ((p - a).dot(&ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
+            let f = if l2 > 0.0 {
+                ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             let d = (a + ab * f - p).norm_squared();
             if d < best.3 {
                 best = (i, j, f, d);
@@ -263,17 +329,27 @@ pub struct InterpolationFidelity {
 
 /// Covariance check of the interpolation of Sec. 8.1.3 item 5 for a sender at `position`
 /// and microphone `mic`: exact under the model (from (6.10)), no sampling involved.
-pub fn interpolation_fidelity(kernel: &SpaceKernel, path: &VirtualPath, mic: &Point3<f64>, position: &Point3<f64>) -> InterpolationFidelity {
+pub fn interpolation_fidelity(
+    kernel: &SpaceKernel,
+    path: &VirtualPath,
+    mic: &Point3<f64>,
+    position: &Point3<f64>,
+) -> InterpolationFidelity {
     use crate::space::p_ii;
     let (a, b, f) = path.locate(position);
     let ra = Ray::new(path.points[a], *mic);
     let rb = Ray::new(path.points[b], *mic);
     let rt = Ray::new(*position, *mic);
     let (wa, wb) = (1.0 - f, f);
-    let var_i = wa * wa * p_ii(kernel, &ra, &ra) + wb * wb * p_ii(kernel, &rb, &rb) + 2.0 * wa * wb * p_ii(kernel, &ra, &rb);
+    let var_i = wa * wa * p_ii(kernel, &ra, &ra)
+        + wb * wb * p_ii(kernel, &rb, &rb)
+        + 2.0 * wa * wb * p_ii(kernel, &ra, &rb);
     let var_t = p_ii(kernel, &rt, &rt);
     let cov = wa * p_ii(kernel, &ra, &rt) + wb * p_ii(kernel, &rb, &rt);
-    InterpolationFidelity { variance_ratio: var_i / var_t, correlation_with_true: cov / (var_i * var_t).sqrt() }
+    InterpolationFidelity {
+        variance_ratio: var_i / var_t,
+        correlation_with_true: cov / (var_i * var_t).sqrt(),
+    }
 }
 
 /// Half-width of the Lanczos resampling kernel, in coarse samples.
@@ -311,7 +387,11 @@ impl PathNoise {
     ) -> Result<Self, TurbulenceError> {
         positive("duration_s", duration_s)?;
         if mics.is_empty() {
-            return Err(TurbulenceError::DimensionMismatch { what: "microphones (at least)", expected: 1, got: 0 });
+            return Err(TurbulenceError::DimensionMismatch {
+                what: "microphones (at least)",
+                expected: 1,
+                got: 0,
+            });
         }
         let nm = mics.len();
         let nz = path.points.len();
@@ -343,7 +423,16 @@ impl PathNoise {
                 }
             }
         }
-        Ok(Self { n_mics: nm, n_refs: nr, coarse_period_s: t, duration_s, first_index, n_rows, moving, reference })
+        Ok(Self {
+            n_mics: nm,
+            n_refs: nr,
+            coarse_period_s: t,
+            duration_s,
+            first_index,
+            n_rows,
+            moving,
+            reference,
+        })
     }
 
     /// Number of microphones.
@@ -376,7 +465,11 @@ impl PathNoise {
     /// If the output slices have the wrong lengths (a programmer error).
     pub fn sample_into(&self, time_s: f64, moving_out: &mut [f64], reference_out: &mut [f64]) {
         assert_eq!(moving_out.len(), self.n_mics, "moving_out length");
-        assert_eq!(reference_out.len(), self.n_refs * self.n_mics, "reference_out length");
+        assert_eq!(
+            reference_out.len(),
+            self.n_refs * self.n_mics,
+            "reference_out length"
+        );
         let u = time_s.clamp(0.0, self.duration_s) / self.coarse_period_s;
         let k0 = u.floor() as i64;
         let mut w = [0.0_f64; (2 * LANCZOS_A) as usize];
@@ -396,10 +489,16 @@ impl PathNoise {
         reference_out.fill(0.0);
         let rm = self.n_refs * self.n_mics;
         for (wi, &row) in w.iter().zip(&rows) {
-            for (o, v) in moving_out.iter_mut().zip(&self.moving[row * self.n_mics..(row + 1) * self.n_mics]) {
+            for (o, v) in moving_out
+                .iter_mut()
+                .zip(&self.moving[row * self.n_mics..(row + 1) * self.n_mics])
+            {
                 *o += wi * v;
             }
-            for (o, v) in reference_out.iter_mut().zip(&self.reference[row * rm..(row + 1) * rm]) {
+            for (o, v) in reference_out
+                .iter_mut()
+                .zip(&self.reference[row * rm..(row + 1) * rm])
+            {
                 *o += wi * v;
             }
         }

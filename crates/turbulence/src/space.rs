@@ -75,7 +75,10 @@ impl SpaceKernel {
     /// A kernel of the given shape and correlation distance D (m, > 0).
     pub fn new(shape: KernelShape, correlation_distance_m: f64) -> Result<Self, TurbulenceError> {
         positive("correlation_distance_m", correlation_distance_m)?;
-        Ok(Self { shape, correlation_distance_m })
+        Ok(Self {
+            shape,
+            correlation_distance_m,
+        })
     }
     /// Exponential kernel (6.6) with D1 in metres.
     pub fn exponential(d1_m: f64) -> Result<Self, TurbulenceError> {
@@ -184,11 +187,20 @@ pub fn p_ii(kernel: &SpaceKernel, a: &Ray, b: &Ray) -> f64 {
 
 /// P_II (6.10) to the requested relative tolerance (clamped to [1e-14, 1e-2]).
 pub fn p_ii_with_tolerance(kernel: &SpaceKernel, a: &Ray, b: &Ray, rel_tol: f64) -> PiiEstimate {
-    let rel_tol = if rel_tol.is_finite() { rel_tol.clamp(1e-14, 1e-2) } else { DEFAULT_REL_TOL };
+    let rel_tol = if rel_tol.is_finite() {
+        rel_tol.clamp(1e-14, 1e-2)
+    } else {
+        DEFAULT_REL_TOL
+    };
     let d1 = a.length_m();
     let d2 = b.length_m();
     if d1 == 0.0 || d2 == 0.0 {
-        return PiiEstimate { value_m2: 0.0, error_m2: 0.0, evaluations: 0, method: PiiMethod::Degenerate };
+        return PiiEstimate {
+            value_m2: 0.0,
+            error_m2: 0.0,
+            evaluations: 0,
+            method: PiiMethod::Degenerate,
+        };
     }
     let e1 = (a.microphone - a.sender) / d1;
     let e2 = (b.microphone - b.sender) / d2;
@@ -280,7 +292,11 @@ pub fn p_ii_with_tolerance(kernel: &SpaceKernel, a: &Ray, b: &Ray, rel_tol: f64)
             sum_abs += q.value.abs();
             err += q.error;
         }
-        let cancellation = if sum != 0.0 { sum_abs / sum.abs() } else { f64::INFINITY };
+        let cancellation = if sum != 0.0 {
+            sum_abs / sum.abs()
+        } else {
+            f64::INFINITY
+        };
         if err <= rel_tol * sum.abs() || tol <= 1e-15 || !cancellation.is_finite() {
             return PiiEstimate {
                 value_m2: sum / sin,
@@ -306,7 +322,11 @@ fn parallel(
     rel_tol: f64,
 ) -> PiiEstimate {
     // Parametrize ray b along +e (reverse it if antiparallel; P_II does not depend on it).
-    let w0 = if c >= 0.0 { w0_in } else { w0_in - (b.microphone - b.sender) };
+    let w0 = if c >= 0.0 {
+        w0_in
+    } else {
+        w0_in - (b.microphone - b.sender)
+    };
     let along = w0.dot(&e);
     let h = (w0 - e * along).norm();
     let o = -along;
@@ -323,7 +343,12 @@ fn parallel(
         0.0,
         rel_tol * 0.5,
     );
-    PiiEstimate { value_m2: q.value, error_m2: q.error, evaluations: q.evaluations, method: PiiMethod::Parallel }
+    PiiEstimate {
+        value_m2: q.value,
+        error_m2: q.error,
+        evaluations: q.evaluations,
+        method: PiiMethod::Parallel,
+    }
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -371,7 +396,12 @@ fn nested(
         0.0,
         rel_tol * 0.5,
     );
-    PiiEstimate { value_m2: outer.value, error_m2: outer.error, evaluations: evals, method: PiiMethod::Nested }
+    PiiEstimate {
+        value_m2: outer.value,
+        error_m2: outer.error,
+        evaluations: evals,
+        method: PiiMethod::Nested,
+    }
 }
 
 /// Nested adaptive quadrature of (6.10), independent of the polar method; slow but simple.
@@ -380,7 +410,12 @@ pub fn p_ii_nested(kernel: &SpaceKernel, a: &Ray, b: &Ray, rel_tol: f64) -> PiiE
     let d1 = a.length_m();
     let d2 = b.length_m();
     if d1 == 0.0 || d2 == 0.0 {
-        return PiiEstimate { value_m2: 0.0, error_m2: 0.0, evaluations: 0, method: PiiMethod::Degenerate };
+        return PiiEstimate {
+            value_m2: 0.0,
+            error_m2: 0.0,
+            evaluations: 0,
+            method: PiiMethod::Degenerate,
+        };
     }
     let e1 = (a.microphone - a.sender) / d1;
     let e2 = (b.microphone - b.sender) / d2;
@@ -391,7 +426,11 @@ pub fn p_ii_nested(kernel: &SpaceKernel, a: &Ray, b: &Ray, rel_tol: f64) -> PiiE
 /// fluctuations of two rays (Sec. 6.2.2, "Longitudinal Correlation"). Zero-length rays give 0.
 pub fn correlation(kernel: &SpaceKernel, a: &Ray, b: &Ray) -> f64 {
     let den = (p_ii(kernel, a, a) * p_ii(kernel, b, b)).sqrt();
-    if den > 0.0 { p_ii(kernel, a, b) / den } else { 0.0 }
+    if den > 0.0 {
+        p_ii(kernel, a, b) / den
+    } else {
+        0.0
+    }
 }
 
 /// Matrix of P_II (m^2, unit kernel amplitude) between all pairs of `rays`.
@@ -455,7 +494,9 @@ pub fn covariance_collinear_closed(d_m: f64, gamma: f64, d1_m: f64) -> f64 {
 /// with the sign correction of REPRODUCTION.md.
 pub fn correlation_collinear_closed(d_m: f64, gamma: f64, d1_m: f64) -> f64 {
     let num = covariance_collinear_closed(d_m, gamma, d1_m);
-    let den = (variance_exponential_closed(d_m, d1_m) * variance_exponential_closed(gamma * d_m, d1_m)).sqrt();
+    let den = (variance_exponential_closed(d_m, d1_m)
+        * variance_exponential_closed(gamma * d_m, d1_m))
+    .sqrt();
     num / den
 }
 
@@ -575,7 +616,11 @@ fn exp_divided_difference(z0: f64, z1: f64, z2: f64) -> f64 {
     let dd1 = |p: f64, q: f64| -> f64 {
         // exp[p, q] = e^p (e^{q-p} - 1)/(q - p)
         let d = q - p;
-        if d.abs() < 1e-300 { p.exp() } else { p.exp() * libm::expm1(d) / d }
+        if d.abs() < 1e-300 {
+            p.exp()
+        } else {
+            p.exp() * libm::expm1(d) / d
+        }
     };
     (dd1(x1, x2) - dd1(x0, x1)) / (x2 - x0)
 }
@@ -595,7 +640,11 @@ impl SpaceModel {
         positive("std_at_1m_s", std_at_1m_s)?;
         let one = Ray::new(Point3::origin(), Point3::new(1.0, 0.0, 0.0));
         let p1 = p_ii(&kernel, &one, &one);
-        Ok(Self { kernel, std_at_1m_s, amplitude_s2_per_m2: std_at_1m_s * std_at_1m_s / p1 })
+        Ok(Self {
+            kernel,
+            std_at_1m_s,
+            amplitude_s2_per_m2: std_at_1m_s * std_at_1m_s / p1,
+        })
     }
     /// The kernel.
     pub fn kernel(&self) -> &SpaceKernel {

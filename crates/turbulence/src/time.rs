@@ -45,9 +45,19 @@ pub struct GaussMarkov {
     std: f64,
 }
 
-fn check_roots(what: &'static str, roots: &[Complex<f64>], strict: bool) -> Result<(), TurbulenceError> {
+fn check_roots(
+    what: &'static str,
+    roots: &[Complex<f64>],
+    strict: bool,
+) -> Result<(), TurbulenceError> {
     for (i, r) in roots.iter().enumerate() {
-        let bad = |reason| TurbulenceError::InvalidRoot { what, index: i, re: r.re, im: r.im, reason };
+        let bad = |reason| TurbulenceError::InvalidRoot {
+            what,
+            index: i,
+            re: r.re,
+            im: r.im,
+            reason,
+        };
         if !r.re.is_finite() || !r.im.is_finite() {
             return Err(bad("not finite"));
         }
@@ -76,7 +86,10 @@ impl GaussMarkov {
     ) -> Result<Self, TurbulenceError> {
         positive("std", std)?;
         if poles_hz.is_empty() || zeros_hz.len() >= poles_hz.len() {
-            return Err(TurbulenceError::NotStrictlyProper { poles: poles_hz.len(), zeros: zeros_hz.len() });
+            return Err(TurbulenceError::NotStrictlyProper {
+                poles: poles_hz.len(),
+                zeros: zeros_hz.len(),
+            });
         }
         check_roots("pole", poles_hz, true)?;
         check_roots("zero", zeros_hz, false)?;
@@ -102,30 +115,39 @@ impl GaussMarkov {
         for (j, v) in num.iter().enumerate() {
             c[j] = *v;
         }
-        let p = lyap_continuous(&a, &(&b * b.transpose())).map_err(|_| TurbulenceError::FitFailed {
-            what: "stationary covariance (continuous Lyapunov equation)",
-        })?;
+        let p =
+            lyap_continuous(&a, &(&b * b.transpose())).map_err(|_| TurbulenceError::FitFailed {
+                what: "stationary covariance (continuous Lyapunov equation)",
+            })?;
         let var = (&c * &p * c.transpose())[(0, 0)];
         if !(var.is_finite() && var > 0.0) {
-            return Err(TurbulenceError::FitFailed { what: "stationary variance of the Gauss-Markov model" });
+            return Err(TurbulenceError::FitFailed {
+                what: "stationary variance of the Gauss-Markov model",
+            });
         }
         let k = std / var.sqrt();
         c *= k;
         for v in &mut num {
             *v *= k;
         }
-        Ok(Self { poles_hz: poles_hz.to_vec(), zeros_hz: zeros_hz.to_vec(), a, b, c, p, num, den, std })
+        Ok(Self {
+            poles_hz: poles_hz.to_vec(),
+            zeros_hz: zeros_hz.to_vec(),
+            a,
+            b,
+            c,
+            p,
+            num,
+            den,
+            std,
+        })
     }
 
     /// The thesis's 3rd-order fit to the large-room spectrum (Sec. 6.2.1, Fig. 6.5): poles
     /// -0.03 ± j0.031 Hz and -0.73 Hz, zeros -0.081 Hz and -1.5 Hz, scaled to `std`.
     pub fn thesis_third_order(std: f64) -> Result<Self, TurbulenceError> {
         let c = |(re, im): (f64, f64)| Complex::new(re, im);
-        Self::from_poles_zeros_hz(
-            &THESIS_POLES_HZ.map(c),
-            &THESIS_ZEROS_HZ.map(c),
-            std,
-        )
+        Self::from_poles_zeros_hz(&THESIS_POLES_HZ.map(c), &THESIS_ZEROS_HZ.map(c), std)
     }
 
     /// The best 2nd-order approximation (two poles, one zero) of the 3rd-order fit, scaled to
@@ -134,17 +156,22 @@ impl GaussMarkov {
     /// log-spaced frequencies from 1 mHz to 2 Hz (see [`crate::identify::fit_spectrum`]);
     /// the result is cached.
     pub fn thesis_second_order(std: f64) -> Result<Self, TurbulenceError> {
-        static FIT: OnceLock<Option<(Vec<Complex<f64>>, Vec<Complex<f64>>)>> = OnceLock::new();
+        type Roots = (Vec<Complex<f64>>, Vec<Complex<f64>>);
+        static FIT: OnceLock<Option<Roots>> = OnceLock::new();
         let fit = FIT.get_or_init(|| {
             let third = Self::thesis_third_order(1.0).ok()?;
-            let freqs: Vec<f64> = (0..200).map(|i| 1e-3 * (2000f64).powf(i as f64 / 199.0)).collect();
+            let freqs: Vec<f64> = (0..200)
+                .map(|i| 1e-3 * (2000f64).powf(i as f64 / 199.0))
+                .collect();
             let psd: Vec<f64> = freqs.iter().map(|&f| third.psd_two_sided(f)).collect();
             let r = crate::identify::fit_spectrum(&freqs, &psd, 2, 1, None).ok()?;
             Some((r.model.poles_hz.clone(), r.model.zeros_hz.clone()))
         });
         match fit {
             Some((p, z)) => Self::from_poles_zeros_hz(p, z, std),
-            None => Err(TurbulenceError::FitFailed { what: "2nd-order approximation of the thesis model" }),
+            None => Err(TurbulenceError::FitFailed {
+                what: "2nd-order approximation of the thesis model",
+            }),
         }
     }
 
@@ -199,7 +226,11 @@ impl GaussMarkov {
     /// H(j 2π f).
     pub fn frequency_response(&self, f_hz: f64) -> Complex<f64> {
         let s = Complex::new(0.0, 2.0 * std::f64::consts::PI * f_hz);
-        let eval = |c: &[f64]| c.iter().rev().fold(Complex::new(0.0, 0.0), |acc, &v| acc * s + v);
+        let eval = |c: &[f64]| {
+            c.iter()
+                .rev()
+                .fold(Complex::new(0.0, 0.0), |acc, &v| acc * s + v)
+        };
         eval(&self.num) / eval(&self.den)
     }
     /// Two-sided power spectral density |H(j 2π f)|^2, (output unit)^2 per Hz; integrates over
@@ -217,9 +248,64 @@ impl GaussMarkov {
 
     /// Envelope time constant of the slowest pole, 1/min|Re s_i|, s.
     pub fn dominant_time_constant_s(&self) -> f64 {
-        let m = self.poles_hz.iter().map(|p| p.re.abs()).fold(f64::INFINITY, f64::min);
+        let m = self
+            .poles_hz
+            .iter()
+            .map(|p| p.re.abs())
+            .fold(f64::INFINITY, f64::min);
         1.0 / (2.0 * std::f64::consts::PI * m)
     }
+    /// Modal decomposition of the autocovariance, R(τ) = Σ_i r_i exp(s_i |τ|): for each pole
+    /// (Hz) its share |r_i| / Σ|r_j| of the variance. A pole nearly cancelled by a zero has a
+    /// small share.
+    pub fn modal_variance_shares(&self) -> Vec<(Complex<f64>, f64)> {
+        let ac = self.a.map(|v| Complex::new(v, 0.0));
+        let eig = self.a.complex_eigenvalues();
+        let n = self.order();
+        // Right eigenvectors by inverse iteration on (A - λ I) (distinct poles assumed).
+        let mut v = DMatrix::<Complex<f64>>::zeros(n, n);
+        for (i, &l) in eig.iter().enumerate() {
+            let shift = l + Complex::new(1e-9 * (1.0 + l.norm()), 1e-9 * (1.0 + l.norm()));
+            let m = &ac - DMatrix::<Complex<f64>>::identity(n, n) * shift;
+            let lu = m.lu();
+            let mut x = DVector::<Complex<f64>>::from_element(n, Complex::new(1.0, 0.0));
+            for _ in 0..3 {
+                if let Some(y) = lu.solve(&x) {
+                    let nrm = y.norm();
+                    x = y / Complex::new(nrm, 0.0);
+                }
+            }
+            v.set_column(i, &x);
+        }
+        let Some(vinv) = v.clone().try_inverse() else {
+            return eig
+                .iter()
+                .map(|l| (l / (2.0 * std::f64::consts::PI), 1.0 / n as f64))
+                .collect();
+        };
+        let cc = self.c.map(|x| Complex::new(x, 0.0));
+        let pc = (&self.p * self.c.transpose()).map(|x| Complex::new(x, 0.0));
+        let left = &cc * &v;
+        let right = &vinv * &pc;
+        let r: Vec<f64> = (0..n).map(|i| (left[i] * right[i]).norm()).collect();
+        let total: f64 = r.iter().sum();
+        eig.iter()
+            .zip(&r)
+            .map(|(l, ri)| (l / (2.0 * std::f64::consts::PI), ri / total))
+            .collect()
+    }
+
+    /// Envelope time constant 1/|Re s| of the pole carrying the largest share of the variance
+    /// (see [`Self::modal_variance_shares`]), s. Equals [`Self::dominant_time_constant_s`]
+    /// for the thesis model; robust to near pole-zero cancellations in fitted models.
+    pub fn principal_time_constant_s(&self) -> f64 {
+        let shares = self.modal_variance_shares();
+        let best = shares.iter().fold((Complex::new(-1.0, 0.0), -1.0), |a, b| {
+            if b.1 > a.1 { *b } else { a }
+        });
+        1.0 / (2.0 * std::f64::consts::PI * best.0.re.abs())
+    }
+
     /// Integral time scale ∫_0^∞ R(τ)/R(0) dτ = S(0) / (2 std^2), s.
     pub fn integral_time_scale_s(&self) -> f64 {
         self.psd_two_sided(0.0) / (2.0 * self.std * self.std)
@@ -227,18 +313,28 @@ impl GaussMarkov {
     /// Half-power frequency of the PSD relative to its maximum over f >= 0, Hz.
     pub fn half_power_frequency_hz(&self) -> f64 {
         // The maximum lies at f = 0 for the low-pass models of interest; search a grid to be safe.
-        let grid: Vec<f64> = (0..400).map(|i| 1e-5 * 1e6f64.powf(i as f64 / 399.0)).collect();
+        let grid: Vec<f64> = (0..400)
+            .map(|i| 1e-5 * 1e6f64.powf(i as f64 / 399.0))
+            .collect();
         let (fmax, smax) = grid
             .iter()
             .map(|&f| (f, self.psd_two_sided(f)))
             .chain(std::iter::once((0.0, self.psd_two_sided(0.0))))
             .fold((0.0, 0.0), |a, b| if b.1 > a.1 { b } else { a });
         let half = 0.5 * smax;
-        let hi = grid.iter().copied().find(|&f| f > fmax && self.psd_two_sided(f) < half).unwrap_or(10.0);
+        let hi = grid
+            .iter()
+            .copied()
+            .find(|&f| f > fmax && self.psd_two_sided(f) < half)
+            .unwrap_or(10.0);
         let (mut lo, mut hi) = (fmax, hi);
         for _ in 0..100 {
             let mid = 0.5 * (lo + hi);
-            if self.psd_two_sided(mid) > half { lo = mid } else { hi = mid }
+            if self.psd_two_sided(mid) > half {
+                lo = mid
+            } else {
+                hi = mid
+            }
         }
         0.5 * (lo + hi)
     }
@@ -248,8 +344,10 @@ impl GaussMarkov {
     pub fn discretize(&self, sample_period_s: f64) -> Result<DiscreteGaussMarkov, TurbulenceError> {
         positive("sample_period_s", sample_period_s)?;
         let qc = &self.b * self.b.transpose();
-        let dn = van_loan(&self.a, &qc, sample_period_s)
-            .map_err(|_| TurbulenceError::FitFailed { what: "Van Loan discretization" })?;
+        let dn =
+            van_loan(&self.a, &qc, sample_period_s).map_err(|_| TurbulenceError::FitFailed {
+                what: "Van Loan discretization",
+            })?;
         let qd_sqrt = psd_sqrt(&dn.qd);
         let p_sqrt = psd_sqrt(&self.p);
         Ok(DiscreteGaussMarkov {
@@ -276,7 +374,7 @@ pub(crate) fn sampled_psd_with(
     let mut m = DMatrix::<Complex<f64>>::identity(n, n) * z;
     m -= ad.map(|v| Complex::new(v, 0.0));
     let rhs = (ad * p * c.transpose()).map(|v| Complex::new(v, 0.0));
-    let sol = m.lu().solve(&rhs).unwrap_or_else(|| DVector::zeros(n).into());
+    let sol = m.lu().solve(&rhs).unwrap_or_else(|| DVector::zeros(n));
     let cc = c.map(|v| Complex::new(v, 0.0));
     let r0 = (c * p * c.transpose())[(0, 0)];
     t * (r0 + 2.0 * (cc * sol)[(0, 0)].re)
@@ -359,6 +457,7 @@ impl DiscreteGaussMarkov {
         sampled_psd_with(&self.ad, &self.p, &self.c, f_hz, self.sample_period_s)
     }
     /// A state drawn from the stationary distribution N(0, P).
+    #[allow(clippy::needless_range_loop)]
     pub fn stationary_state<R: Rng + ?Sized>(&self, rng: &mut R) -> GaussMarkovState {
         let n = self.ad.nrows();
         let z: Vec<f64> = (0..n).map(|_| StandardNormal.sample(rng)).collect();
@@ -368,7 +467,10 @@ impl DiscreteGaussMarkov {
                 x[i] += self.p_sqrt[(i, j)] * z[j];
             }
         }
-        GaussMarkovState { x, scratch: vec![0.0; 2 * n] }
+        GaussMarkovState {
+            x,
+            scratch: vec![0.0; 2 * n],
+        }
     }
     /// The output y = C x of a state.
     pub fn output(&self, state: &GaussMarkovState) -> f64 {
@@ -376,6 +478,7 @@ impl DiscreteGaussMarkov {
     }
     /// Advances one period with fresh white noise from `rng` and returns the new output.
     /// Does not allocate.
+    #[allow(clippy::needless_range_loop)]
     pub fn step<R: Rng + ?Sized>(&self, state: &mut GaussMarkovState, rng: &mut R) -> f64 {
         let n = state.x.len();
         let (z, nx) = state.scratch.split_at_mut(n);

@@ -80,15 +80,34 @@ fn shared_endpoint_pair(phi: f64, d1: f64, d2: f64) -> (Ray, Ray) {
 
 #[test]
 fn shared_endpoint_polar_agrees_with_nested_quadrature() {
-    for kernel in [SpaceKernel::exponential(0.24).unwrap(), SpaceKernel::gaussian(0.38).unwrap()] {
-        for &phi in &[1e-7, 1e-4, 0.01, 0.1, 0.5, 1.0, 1.5, PI / 2.0, 2.0, 2.5, 3.0, PI - 1e-5] {
+    for kernel in [
+        SpaceKernel::exponential(0.24).unwrap(),
+        SpaceKernel::gaussian(0.38).unwrap(),
+    ] {
+        for &phi in &[
+            1e-7,
+            1e-4,
+            0.01,
+            0.1,
+            0.5,
+            1.0,
+            1.5,
+            PI / 2.0,
+            2.0,
+            2.5,
+            3.0,
+            PI - 1e-5,
+        ] {
             for &(d1, d2) in &[(1.0, 1.0), (0.3, 1.4), (2.0, 0.5)] {
                 let (a, b) = shared_endpoint_pair(phi, d1, d2);
                 let p = p_ii_with_tolerance(&kernel, &a, &b, 1e-12);
                 let n = p_ii_nested(&kernel, &a, &b, 1e-12);
                 // Both target 1e-12; agreement to 1e-10 leaves room for the nested method's
                 // error estimate near the corner singularity.
-                assert!(rel(p.value_m2, n.value_m2) < 1e-10, "{kernel:?} phi={phi} d=({d1},{d2}): {p:?} vs {n:?}");
+                assert!(
+                    rel(p.value_m2, n.value_m2) < 1e-10,
+                    "{kernel:?} phi={phi} d=({d1},{d2}): {p:?} vs {n:?}"
+                );
             }
         }
     }
@@ -125,8 +144,12 @@ fn general_pairs_agree_with_nested_and_are_symmetric() {
         assert!(rel(p, n) < 1e-9, "pair {i}: {p} vs {n}");
         let sym = p_ii_with_tolerance(&kernel, &b, &a, 1e-12).value_m2;
         assert!(rel(sym, p) < 1e-10);
-        let rev = p_ii_with_tolerance(&kernel, &Ray::new(a.microphone, a.sender), &b, 1e-12).value_m2;
-        assert!(rel(rev, p) < 1e-10, "pair {i} rev: {rev} vs {p}, {a:?} {b:?}");
+        let rev =
+            p_ii_with_tolerance(&kernel, &Ray::new(a.microphone, a.sender), &b, 1e-12).value_m2;
+        assert!(
+            rel(rev, p) < 1e-10,
+            "pair {i} rev: {rev} vs {p}, {a:?} {b:?}"
+        );
     }
 }
 
@@ -181,13 +204,18 @@ fn app_a_approximation_exact_limits_and_error_over_angle() {
                     worst_at = phi.to_degrees();
                 }
             }
-            eprintln!("App. A, D1 = {d} m, d_i = 1 m, gamma = {gamma}: worst relative error {worst:.3} at {worst_at:.0} deg");
+            eprintln!(
+                "App. A, D1 = {d} m, d_i = 1 m, gamma = {gamma}: worst relative error {worst:.3} at {worst_at:.0} deg"
+            );
             overall = overall.max(worst);
         }
     }
     // Bound: the measured worst case (0.157, D1 = 0.24 m, gamma = 3) rounded up.
     assert!(overall < 0.17, "{overall}");
-    assert!(overall > 1e-3, "the approximation cannot be exact away from 0 and 180 deg");
+    assert!(
+        overall > 1e-3,
+        "the approximation cannot be exact away from 0 and 180 deg"
+    );
 }
 
 #[test]

@@ -36,16 +36,28 @@ fn hz_reading_matches_the_stated_bandwidth() {
     // thesis Sec. 6.2.1: "The bandwidth of the noise in Fig. 6.4 is ca 0.03-0.05 Hz".
     let m = GaussMarkov::thesis_third_order(1.0).unwrap();
     let f3 = m.half_power_frequency_hz();
-    eprintln!("3rd-order half-power frequency {f3:.4} Hz, dominant time constant {:.3} s, integral time scale {:.3} s",
-        m.dominant_time_constant_s(), m.integral_time_scale_s());
+    eprintln!(
+        "3rd-order half-power frequency {f3:.4} Hz, dominant time constant {:.3} s, integral time scale {:.3} s",
+        m.dominant_time_constant_s(),
+        m.integral_time_scale_s()
+    );
     assert!((0.03..=0.05).contains(&f3), "{f3}");
     // Reading the numbers as rad/s instead (poles/zeros / 2π in Hz) misses the stated band.
     let s = 1.0 / (2.0 * std::f64::consts::PI);
     let c = |(re, im): (f64, f64)| Complex::new(re * s, im * s);
-    let alt = GaussMarkov::from_poles_zeros_hz(&THESIS_POLES_HZ.map(c), &THESIS_ZEROS_HZ.map(c), 1.0).unwrap();
+    let alt =
+        GaussMarkov::from_poles_zeros_hz(&THESIS_POLES_HZ.map(c), &THESIS_ZEROS_HZ.map(c), 1.0)
+            .unwrap();
     assert!(alt.half_power_frequency_hz() < 0.01);
-    // Envelope time constant of the -0.03 Hz pair: 1/(2π 0.03) s (exact by definition).
-    assert!((m.dominant_time_constant_s() - 1.0 / (2.0 * std::f64::consts::PI * 0.03)).abs() < 1e-12);
+    // Envelope time constant of the -0.03 Hz pair: 1/(2π 0.03) s (exact by definition); the
+    // pair also carries most of the variance.
+    assert!(
+        (m.dominant_time_constant_s() - 1.0 / (2.0 * std::f64::consts::PI * 0.03)).abs() < 1e-12
+    );
+    let shares = m.modal_variance_shares();
+    eprintln!("modal variance shares: {shares:?}");
+    assert!((shares.iter().map(|s| s.1).sum::<f64>() - 1.0).abs() < 1e-12);
+    assert!((m.principal_time_constant_s() - m.dominant_time_constant_s()).abs() < 1e-9);
 }
 
 #[test]
@@ -67,7 +79,9 @@ fn discretization_is_exact_for_the_sampled_process() {
         let ny = 0.5 / t;
         let n = 20_000;
         let h = 2.0 * ny / n as f64;
-        let total: f64 = (0..n).map(|i| d.psd_two_sided(-ny + (i as f64 + 0.5) * h) * h).sum();
+        let total: f64 = (0..n)
+            .map(|i| d.psd_two_sided(-ny + (i as f64 + 0.5) * h) * h)
+            .sum();
         assert!((total - 1.0).abs() < 1e-6, "T={t}: {total}");
     }
 }
@@ -75,16 +89,34 @@ fn discretization_is_exact_for_the_sampled_process() {
 #[test]
 fn spectrum_fit_recovers_an_exact_model_and_gives_the_2nd_order_preset() {
     let m = GaussMarkov::thesis_third_order(1.0).unwrap();
-    let freqs: Vec<f64> = (0..120).map(|i| 1e-3 * 2000f64.powf(i as f64 / 119.0)).collect();
+    let freqs: Vec<f64> = (0..120)
+        .map(|i| 1e-3 * 2000f64.powf(i as f64 / 119.0))
+        .collect();
     let psd: Vec<f64> = freqs.iter().map(|&f| m.psd_two_sided(f)).collect();
     let fit = fit_spectrum(&freqs, &psd, 3, 2, None).unwrap();
-    eprintln!("3rd-order self-fit: rms {:.2e} dB, poles {:?}, zeros {:?}", fit.rms_error_db, fit.model.poles_hz(), fit.model.zeros_hz());
+    eprintln!(
+        "3rd-order self-fit: rms {:.2e} dB, poles {:?}, zeros {:?}",
+        fit.rms_error_db,
+        fit.model.poles_hz(),
+        fit.model.zeros_hz()
+    );
     assert!(fit.rms_error_db < 0.05, "{}", fit.rms_error_db);
-    assert!((fit.model.dominant_time_constant_s() / m.dominant_time_constant_s() - 1.0).abs() < 0.02);
+    assert!(
+        (fit.model.dominant_time_constant_s() / m.dominant_time_constant_s() - 1.0).abs() < 0.02
+    );
     assert!((fit.model.std() - 1.0).abs() < 0.01);
     let two = GaussMarkov::thesis_second_order(1.0).unwrap();
-    let rms2: f64 = (freqs.iter().map(|&f| (10.0 * (two.psd_two_sided(f) / m.psd_two_sided(f)).log10()).powi(2)).sum::<f64>() / freqs.len() as f64).sqrt();
-    eprintln!("2nd-order preset: poles {:?} Hz, zeros {:?} Hz, rms {rms2:.2} dB vs 3rd order", two.poles_hz(), two.zeros_hz());
+    let rms2: f64 = (freqs
+        .iter()
+        .map(|&f| (10.0 * (two.psd_two_sided(f) / m.psd_two_sided(f)).log10()).powi(2))
+        .sum::<f64>()
+        / freqs.len() as f64)
+        .sqrt();
+    eprintln!(
+        "2nd-order preset: poles {:?} Hz, zeros {:?} Hz, rms {rms2:.2} dB vs 3rd order",
+        two.poles_hz(),
+        two.zeros_hz()
+    );
     // thesis Sec. 6.2.1: the 2nd-order fit "is not as good as the 3rd order fit" but usable.
     assert!(rms2 > 0.05 && rms2 < 3.0, "{rms2}");
     assert_eq!(two.order(), 2);
@@ -93,13 +125,29 @@ fn spectrum_fit_recovers_an_exact_model_and_gives_the_2nd_order_preset() {
 #[test]
 fn invalid_models_are_rejected_with_structured_errors() {
     let p = [Complex::new(0.01, 0.0)];
-    assert!(matches!(GaussMarkov::from_poles_zeros_hz(&p, &[], 1.0), Err(TurbulenceError::InvalidRoot { what: "pole", index: 0, .. })));
+    assert!(matches!(
+        GaussMarkov::from_poles_zeros_hz(&p, &[], 1.0),
+        Err(TurbulenceError::InvalidRoot {
+            what: "pole",
+            index: 0,
+            ..
+        })
+    ));
     let p = [Complex::new(-0.1, 0.2), Complex::new(-0.1, 0.3)];
-    assert!(matches!(GaussMarkov::from_poles_zeros_hz(&p, &[], 1.0), Err(TurbulenceError::InvalidRoot { .. })));
+    assert!(matches!(
+        GaussMarkov::from_poles_zeros_hz(&p, &[], 1.0),
+        Err(TurbulenceError::InvalidRoot { .. })
+    ));
     let p = [Complex::new(-0.1, 0.0)];
     let z = [Complex::new(-0.2, 0.0)];
-    assert!(matches!(GaussMarkov::from_poles_zeros_hz(&p, &z, 1.0), Err(TurbulenceError::NotStrictlyProper { poles: 1, zeros: 1 })));
-    assert!(matches!(GaussMarkov::from_poles_zeros_hz(&p, &[], -1.0), Err(TurbulenceError::OutOfRange { name: "std", .. })));
+    assert!(matches!(
+        GaussMarkov::from_poles_zeros_hz(&p, &z, 1.0),
+        Err(TurbulenceError::NotStrictlyProper { poles: 1, zeros: 1 })
+    ));
+    assert!(matches!(
+        GaussMarkov::from_poles_zeros_hz(&p, &[], -1.0),
+        Err(TurbulenceError::OutOfRange { name: "std", .. })
+    ));
     let m = GaussMarkov::thesis_third_order(1.0).unwrap();
     assert!(m.discretize(0.0).is_err());
 }
