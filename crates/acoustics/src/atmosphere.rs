@@ -5,7 +5,7 @@ use nalgebra::{Point3, Vector3};
 
 use crate::error::{AcousticsError, finite, positive};
 
-/// Speed of sound at 0 degC, m/s (thesis eq. (1.4), after its ref. [33]).
+/// Speed of sound at 0 degC, m/s (thesis eq. (1.4), after its ref. \[33\]).
 pub const C0_M_PER_S: f64 = 331.4;
 /// The temperature scale of (1.4): 273 degC (the thesis rounds 273.15).
 pub const T0_C: f64 = 273.0;

@@ -71,3 +71,8 @@ pub mod tof;
 pub mod transducer;
 
 pub use error::AcousticsError;
+
+/// The file formats of the `ultrapose` commands built on this crate (`MICS.toml`, `TOF.csv`,
+/// `POSITIONS.csv`, `CAL.csv`); the same text as `docs/formats-acoustics.md`.
+#[doc = include_str!("../../../docs/formats-acoustics.md")]
+pub mod formats {}

@@ -66,7 +66,7 @@ struct JsonOut {
 
 /// Runs the subcommand.
 pub fn run(args: CalibrateMicsArgs) -> Result<()> {
-    if !args.tof_std.is_finite() || !(args.tof_std > 0.0 && args.tof_std < 1.0) {
+    if !(args.tof_std > 0.0 && args.tof_std < 1.0) {
         bail!(
             "--tof-std = {} is outside the accepted range (0, 1) s",
             args.tof_std
@@ -74,7 +74,7 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
     }
     let sound_speed = match (args.sound_speed, args.temperature_c) {
         (Some(c), _) => {
-            if !c.is_finite() || !(c > 0.0 && c < 1e4) {
+            if !(c > 0.0 && c < 1e4) {
                 bail!("--sound-speed = {c} is outside the accepted range (0, 10000) m/s");
             }
             Some(c)

@@ -93,6 +93,7 @@ pub struct MicrophoneEntry {
 }
 
 /// A validated `MICS.toml`.
+#[derive(Debug)]
 pub struct Mics {
     /// Names in file order.
     pub names: Vec<String>,
@@ -455,4 +456,124 @@ pub fn run(args: LocateArgs) -> Result<()> {
             .context("writing to standard output")?,
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tmp(name: &str, text: &str) -> PathBuf {
+        let dir =
+            std::env::temp_dir().join(format!("ultrapose-locate-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    }
+
+    const MICS: &str = "sound_speed_m_per_s = 343.2\n\
+        [[microphone]]\nname = \"M1\"\nposition_m = [1.5, 0.149, 0.0]\n\
+        [[microphone]]\nname = \"M2\"\nposition_m = [0.5, 1.149, 0.0]\n\
+        [[microphone]]\nname = \"M3\"\nposition_m = [0.5, 0.149, 1.0]\n\
+        [[microphone]]\nname = \"M4\"\nposition_m = [-0.3, -0.5, 0.8]\n";
+
+    #[test]
+    fn reads_mics_and_rejects_bad_values() {
+        let m = read_mics(&tmp("ok.toml", MICS)).unwrap();
+        assert_eq!(m.names, ["M1", "M2", "M3", "M4"]);
+        assert_eq!(m.sigmas_s, [1e-7; 4]);
+        let e = read_mics(&tmp("neg.toml", &MICS.replace("343.2", "-1")))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("sound_speed_m_per_s") && e.contains("accepted range"),
+            "{e}"
+        );
+        let e = read_mics(&tmp("dup.toml", &MICS.replace("\"M4\"", "\"M1\"")))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("duplicate"), "{e}");
+        let both = format!("temperature_c = 20.0\n{MICS}");
+        assert!(read_mics(&tmp("both.toml", &both)).is_err());
+        let e = format!(
+            "{:#}",
+            read_mics(&tmp(
+                "typo.toml",
+                &MICS.replace("position_m = [1.5", "positon_m = [1.5")
+            ))
+            .unwrap_err()
+        );
+        assert!(e.contains("line"), "{e}");
+    }
+
+    #[test]
+    fn tof_cells() {
+        let p = Path::new("t.csv");
+        assert_eq!(parse_tof_cell(p, 3, "M1", "").unwrap(), None);
+        assert_eq!(parse_tof_cell(p, 3, "M1", " 1e-3 ").unwrap(), Some(1e-3));
+        let e = parse_tof_cell(p, 3, "M1", "x").unwrap_err().to_string();
+        assert!(e.contains("line 3") && e.contains("M1"), "{e}");
+        assert!(parse_tof_cell(p, 3, "M1", "2").is_err());
+        assert!(parse_tof_cell(p, 3, "M1", "NaN").is_err());
+        assert!(parse_tof_cell(p, 3, "M1", "-1e-3").is_err());
+    }
+
+    #[test]
+    fn end_to_end_with_missing_readings() {
+        let mics = read_mics(&tmp("e2e.toml", MICS)).unwrap();
+        let s = Point3::new(0.6, 0.2, 0.05);
+        let mut csv_text = String::from("time_s,M4,M2,M1,M3\n");
+        let order = [3usize, 1, 0, 2];
+        for (k, drop) in [(0, None), (1, Some(0usize)), (2, Some(1))] {
+            let cells: Vec<String> = order
+                .iter()
+                .enumerate()
+                .map(|(j, &i)| {
+                    if Some(j) == drop {
+                        String::new()
+                    } else {
+                        format!("{:.12e}", mics.model.tof(&s, &mics.positions_m[i]))
+                    }
+                })
+                .collect();
+            csv_text.push_str(&format!("{k},{}\n", cells.join(",")));
+        }
+        csv_text.push_str("3,,,1e-3,\n");
+        let tof = tmp("e2e.csv", &csv_text);
+        let out = tof.with_file_name("pos.csv");
+        run(LocateArgs {
+            mics: tof.with_file_name("e2e.toml"),
+            tof: tof.clone(),
+            out: Some(out.clone()),
+            prior: Some("0.5,0.149,0".into()),
+        })
+        .unwrap();
+        let text = std::fs::read_to_string(&out).unwrap();
+        let rows: Vec<&str> = text.lines().collect();
+        assert_eq!(rows.len(), 5);
+        for r in &rows[1..4] {
+            let f: Vec<&str> = r.split(',').collect();
+            let p = Point3::new(
+                f[1].parse().unwrap(),
+                f[2].parse().unwrap(),
+                f[3].parse().unwrap(),
+            );
+            // 12 significant digits in the TOFs: ~1e-12 s, i.e. ~1e-9 m
+            assert!((p - s).norm() < 1e-8, "{r}");
+            assert!(r.ends_with(",ok"));
+        }
+        assert!(rows[4].ends_with("too_few_channels"), "{}", rows[4]);
+        // no temporary file left behind
+        let leftovers = std::fs::read_dir(out.parent().unwrap())
+            .unwrap()
+            .filter(|e| {
+                e.as_ref()
+                    .unwrap()
+                    .file_name()
+                    .to_string_lossy()
+                    .contains(".tmp-")
+            })
+            .count();
+        assert_eq!(leftovers, 0);
+    }
 }
