@@ -425,4 +425,37 @@ mod tests {
         // a genuine change of 150 ticks is kept
         assert_eq!(f.clean(base + 160), base + 160);
     }
+
+    #[test]
+    fn time_multiplexing() {
+        // Sec. 4.3.1: three senders time-multiplexed get a third of the pulse rate each.
+        let slot = TimeMultiplex::min_slot_s(2.0, 343.0, 0.2e-3).unwrap();
+        assert!((slot - (2.0 / 343.0 + 0.2e-3)).abs() < 1e-15);
+        let tm = TimeMultiplex::new(slot, 3).unwrap();
+        assert!((tm.rate_per_sender_hz() * 3.0 * slot - 1.0).abs() < 1e-12);
+        // every arrival (emission + TOF < slot) is attributed to its emitter
+        for frame in 0..4u64 {
+            for sender in 0..3 {
+                let t = tm.emission_time_s(frame, sender) + 0.99 * 2.0 / 343.0;
+                assert_eq!(tm.emitter_before(t), (frame, sender));
+            }
+        }
+        assert!(TimeMultiplex::new(slot, 0).is_err());
+        assert!(TimeMultiplex::new(-1.0, 3).is_err());
+    }
+
+    #[test]
+    fn counter_wraps_and_unwraps() {
+        let ch = RangingChannel::default();
+        let wrap = ch.counter.wrap_period_s();
+        assert!((wrap - 65536e-7).abs() < 1e-15);
+        // a 7 ms TOF (beyond the 6.55 ms wrap) reads small, and the prior unwraps it
+        let r = ch.simulate_reading(7e-3, 0);
+        assert!(r < 5000);
+        let got = ch.tof_with_prior(r, 7.001e-3).unwrap();
+        assert_eq!(got.wraps, 1);
+        assert!((got.tof_s - 7e-3).abs() <= 0.05e-6 + 1e-12);
+        assert!(Counter::new(10e6, 0).is_err());
+        assert!(Counter::new(0.0, 16).is_err());
+    }
 }

@@ -93,7 +93,27 @@ fn fig_5_8_bad_case() {
         (vertical - 2.613e-7).abs() < 0.01 * 2.613e-7,
         "vertical: {vertical:e}"
     );
-    // Independent check of the vertical case: there (5.7) is ln(c_M/c_S)/c_grad exactly.
+    // Independent check of the vertical case: there (5.7) is ln(c_M/c_S)/c_grad exactly and
+    // (5.9) with the fitted n's is a closed form too; recompute the error norm by hand.
+    {
+        let (cr, zr) = (343.0, 2.0);
+        let c = |z: f64| cr + (z - zr);
+        let truth = |z0: f64, z1: f64| (c(z1) / c(z0)).ln();
+        // fit: tof_i = d_i n_r + d_i (z_i - zr)/2 n_grad for the rays from S_r
+        let (d1, d2) = (1.5, 1.2);
+        let (t1, t2) = (truth(2.0, 3.5), truth(2.0, 3.2));
+        let (a, b, cc, dd) = (d1, d1 * 1.5 / 2.0, d2, d2 * 1.2 / 2.0);
+        let det = a * dd - b * cc;
+        let (nr, ng) = ((dd * t1 - b * t2) / det, (a * t2 - cc * t1) / det);
+        let model = |z: f64| z * (nr + 0.5 * (z + 0.0 - 2.0 * zr) * ng);
+        let e1 = truth(0.0, 3.5) - model(3.5);
+        let e2 = truth(0.0, 3.2) - model(3.2);
+        let by_hand = (e1 * e1 + e2 * e2).sqrt();
+        assert!(
+            (by_hand - vertical).abs() < 1e-3 * vertical,
+            "{by_hand:e} vs {vertical:e}"
+        );
+    }
     let el = 81.0f64.to_radians();
     let b = fig_5_8_error(
         Point3::new(3.5 * el.sin(), 0.0, 3.5 * el.cos()),
