@@ -371,6 +371,25 @@ pub fn doppler_tof_error_s(
     Ok(-(finite("periods_to_toa", periods_to_toa)? / f0) * sender_velocity_m_per_s.dot(&e) / denom)
 }
 
+/// Extrapolates a measured SNR (dB) from `reference_distance_m` to `distance_m` as Sec. 5.2.4
+/// does with Table 5.1: the noise level stays, the signal falls as `exp(-gamma d) / d`
+/// (spherical spreading and the amplitude damping `gamma`, neper/m, Sec. 4.4.1). A
+/// misalignment is a further loss read off the radiation chart (about 14 dB at 90 deg), which
+/// Table 5.1's two angle columns already contain.
+pub fn extrapolate_snr_db(
+    snr_db: f64,
+    reference_distance_m: f64,
+    distance_m: f64,
+    damping_np_per_m: f64,
+) -> Result<f64, AcousticsError> {
+    let r0 = positive("reference_distance_m", reference_distance_m)?;
+    let r = positive("distance_m", distance_m)?;
+    let db_per_np = 20.0 / std::f64::consts::LN_10;
+    Ok(finite("snr_db", snr_db)?
+        - 20.0 * (r / r0).log10()
+        - db_per_np * finite("damping_np_per_m", damping_np_per_m)? * (r - r0))
+}
+
 /// Converts an SNR in dB to an amplitude ratio: `10^(dB/20)`.
 pub fn snr_amplitude_from_db(snr_db: f64) -> f64 {
     10f64.powf(snr_db / 20.0)

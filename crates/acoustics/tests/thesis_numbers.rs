@@ -238,8 +238,19 @@ fn reverberation_bound_5_10() {
     // As a time: the same bound over c = lambda f0.
     let t = reverberation_tof_error_s(1.0, CARRIER_FREQUENCY_HZ).unwrap();
     assert!((t * WAVELENGTH_M * CARRIER_FREQUENCY_HZ - e0).abs() < 1e-12);
-    // Table 5.1: 90 deg misalignment costs ca. 14 dB: 56 dB vs 42 dB at 5 Hz, 5th crest.
-    assert!(reverberation_error_m(snr_amplitude_from_db(42.0), WAVELENGTH_M).unwrap() < e26);
+    // Where 26 dB and 6 dB come from: Table 5.1 (30 cm, 90 deg) extrapolated to 2 m with the
+    // signal falling as exp(-gamma d)/d. The 5th-crest column (42 dB at 20 Hz, 22 dB at 40 Hz)
+    // gives 25.2 dB and 5.2 dB, the thesis's 26 and 6 dB; the 8th-crest column it names ("TOA
+    // at the 8th period") would give 30.2 and 10.2 dB. So the printed numbers follow the
+    // 5th-crest column. Tolerance 1 dB (the table is read from an oscilloscope in whole dB).
+    let g = ultrapose_acoustics::transducer::DAMPING_NP_PER_M;
+    let s20 = hardware::extrapolate_snr_db(42.0, 0.3, 2.0, g).unwrap();
+    let s40 = hardware::extrapolate_snr_db(22.0, 0.3, 2.0, g).unwrap();
+    assert!(
+        (s20 - 26.0).abs() < 1.0 && (s40 - 6.0).abs() < 1.0,
+        "{s20} {s40}"
+    );
+    assert!((hardware::extrapolate_snr_db(47.0, 0.3, 2.0, g).unwrap() - 26.0).abs() > 3.0);
 }
 
 #[test]
