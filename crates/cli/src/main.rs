@@ -12,6 +12,8 @@ mod output;
 #[derive(Debug, Parser)]
 #[command(name = "ultrapose", version, about, long_about = None, propagate_version = true)]
 #[command(after_help = "Examples:\n  \
+    ultrapose simulate --preset tc1-kp1\n  \
+    ultrapose simulate --list\n  \
     ultrapose kinematics fk --robot puma600 --errors kp1 --q 0.1,-0.4,0.2\n  \
     ultrapose kinematics ik --robot puma600 --position 0.5,0.149,0 --config left-up --json\n\n\
     Run `ultrapose <COMMAND> --help` for the options and examples of each command.")]
@@ -22,6 +24,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Run a closed-loop taskspace simulation: a scenario file or a thesis preset (--list).
+    Simulate(commands::simulate::SimulateArgs),
     /// Forward/inverse kinematics and Jacobians of a manipulator (PUMA 600 or a DH robot file).
     Kinematics(commands::kinematics::KinematicsArgs),
     /// Optimal microphone directions for a sender (trace of P_ss, Table 7.1), optionally common-mode insensitive.
@@ -35,8 +39,24 @@ enum Command {
 }
 
 fn main() -> std::process::ExitCode {
+    // A closed pipe (`ultrapose ... | head`) ends the program quietly, as SIGPIPE does for C
+    // tools, instead of a panic message from `println!`.
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let message = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| info.payload().downcast_ref::<&str>().copied())
+            .unwrap_or("");
+        if message.contains("Broken pipe") {
+            std::process::exit(0);
+        }
+        default_hook(info);
+    }));
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Simulate(args) => commands::simulate::run(args),
         Command::Kinematics(args) => commands::kinematics::run(args),
         Command::PlaceMics(args) => commands::place_mics::run(args),
         Command::Locate(args) => commands::locate::run(args),

@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 pub mod kinematics;
+pub mod simulate;
 pub mod calibrate_mics;
 pub mod locate;
 pub mod place_mics;

@@ -1,0 +1,118 @@
+//! End-to-end tests of `ultrapose simulate`: presets, JSON keys, output files, bad files.
+
+use std::process::Command;
+
+fn ultrapose(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_ultrapose"))
+        .args(args)
+        .output()
+        .expect("run ultrapose")
+}
+
+fn temp_dir(tag: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("ultrapose-cli-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn list_names_every_thesis_preset() {
+    let out = ultrapose(&["simulate", "--list"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    for name in [
+        "ts1",
+        "ts1-compensated",
+        "tc1-kp1",
+        "tc3-kp2",
+        "tc4-kp2",
+        "tc1-kp1-uncompensated",
+    ] {
+        assert!(
+            text.lines()
+                .any(|l| l.split_whitespace().next() == Some(name)),
+            "{name} missing:\n{text}"
+        );
+    }
+}
+
+#[test]
+fn preset_json_has_the_tracking_error_keys_and_out_writes_files() {
+    let dir = temp_dir("sim");
+    let out = ultrapose(&[
+        "simulate",
+        "--preset",
+        "ts1-nominal",
+        "--json",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in ["max", "std", "rms"] {
+        assert_eq!(
+            v["tracking_error_mm"][key].as_array().unwrap().len(),
+            3,
+            "{key}"
+        );
+    }
+    // The x arc of TS1 (Fig. 8.1), read as about 12 mm.
+    let arc = v["tracking_error_mm"]["max"][0].as_f64().unwrap();
+    assert!((8.0..16.0).contains(&arc), "{arc}");
+    let csv = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    assert!(
+        header.starts_with("t_s,y_d_x_m") && header.ends_with("e_z_mm"),
+        "{header}"
+    );
+    assert_eq!(csv.lines().count(), 3001, "3 s at 1 kHz plus the header");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["scenario"], "ts1-nominal");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bad_scenario_file_names_file_line_and_field() {
+    let dir = temp_dir("badsim");
+    let path = dir.join("bad.toml");
+    std::fs::write(&path, "duration_s = 5\n[controller]\nsubsteps = 0\n[trajectory]\nkind = \"hold\"\nposition_m = [0.5, 0.149, 0]\n").unwrap();
+    let out = ultrapose(&["simulate", path.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains(
+            "bad.toml:3:12: controller.substeps: 0 is outside the accepted range [1, 1000]"
+        ),
+        "{stderr}"
+    );
+    let out = ultrapose(&["simulate", "--preset", "tc9"]);
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown preset"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn waypoint_scenarios_load_their_csv_beside_the_file() {
+    let dir = temp_dir("wp");
+    std::fs::write(
+        dir.join("path.csv"),
+        "t_s,x_m,y_m,z_m\n0,0.5,0.149,0\n1,0.5,0.2,0\n2,0.45,0.2,0.05\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("wp.toml"),
+        "duration_s = 3\n[trajectory]\nkind = \"waypoints\"\nfile = \"path.csv\"\n",
+    )
+    .unwrap();
+    let out = ultrapose(&["simulate", dir.join("wp.toml").to_str().unwrap(), "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
