@@ -112,6 +112,19 @@ impl DiskTransducer {
         Ok(im.atan2(re) / k)
     }
 
+    /// Field level at `angle_rad` relative to the axis at the same distance, dB (the
+    /// radiation pattern of the model; 0 on the axis).
+    pub fn relative_level_db(
+        &self,
+        distance_m: f64,
+        angle_rad: f64,
+    ) -> Result<f64, AcousticsError> {
+        positive("distance_m", distance_m)?;
+        let (r0, i0) = self.field(distance_m, 0.0);
+        let (r1, i1) = self.field(distance_m, angle_rad);
+        Ok(10.0 * ((r1 * r1 + i1 * i1) / (r0 * r0 + i0 * i0)).log10())
+    }
+
     /// Range (max - min) of `G` over angles `0..=max_angle_rad` sampled at `steps + 1`
     /// equally spaced points, m (Fig. 4.4's "G varies by ... from 0 to 90 deg").
     pub fn misalignment_variation_m(

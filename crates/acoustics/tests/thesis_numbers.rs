@@ -329,10 +329,22 @@ fn misalignment_shift_sec_4_4_2() {
         .misalignment_variation_m(2.0, 90f64.to_radians(), 18)
         .unwrap();
     assert!(v7_far < v7 / 5.0, "smaller at 2 m: {v7_far:e}");
+    // The same model's radiation pattern: at 90 deg the uniform piston is only 8.7 dB down (0.3 m)
+    // (far field 2 J1(ka)/ka, ka = 2.59), while Sec. 5.2.4 / Table 5.1 measured about 14 dB
+    // for the real transducer: it is more directive than a uniform piston of 7 mm, one
+    // plausible reason why the thesis's numerical G (whose model it does not spell out)
+    // differs from ours. Tolerance 0.3 dB on our 8.7 dB.
+    let level = seven.relative_level_db(0.3, 90f64.to_radians()).unwrap();
+    assert!((level + 8.7).abs() < 0.3, "{level}");
+    eprintln!(
+        "7 mm piston at 0.3 m, 90 deg: {level:.2} dB; G variation (7 mm, 20 cm) {:.4} mm",
+        v7 * 1e3
+    );
     let ten = DiskTransducer::with_diameter(10e-3);
     let v10 = ten
         .misalignment_variation_m(0.2, 90f64.to_radians(), 18)
         .unwrap();
     assert!((v10 - 0.163e-3).abs() < 0.003e-3, "10 mm: {v10:e}");
+    eprintln!("G variation (10 mm, 20 cm) {:.4} mm", v10 * 1e3);
     assert!(v10 > 0.2e-3 / 1.5 && v10 < 0.2e-3 * 1.5);
 }
