@@ -24,6 +24,7 @@
 pub mod engine;
 pub mod error;
 pub mod metrics;
+pub mod montecarlo;
 pub mod plant;
 pub mod rst;
 pub mod scenario;
@@ -35,6 +36,7 @@ pub use engine::{
 };
 pub use error::{Result, SimError};
 pub use metrics::{AxisStats, AxisSummary};
+pub use montecarlo::{MetricSummary, MonteCarloResult, RunRecord, Shard, run_seed, run_sweep};
 pub use plant::{JointPlant, PlantState};
 pub use scenario::{ControllerSetup, PRESETS, Scenario, Scheme, Structure, preset, preset_list};
 pub use trajectory::{Circle, Line, Step, Trajectory, TrajectorySample, Waypoints};
