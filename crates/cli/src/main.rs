@@ -36,6 +36,8 @@ enum Command {
     CalibrateMics(commands::calibrate_mics::CalibrateMicsArgs),
     /// Discrete double-loop RST controller design (thesis Sec. 3.2.3) with robustness margins.
     Design(commands::design::DesignArgs),
+    /// Turbulence noise model: ray covariance (6.10), reference-sender compensation, identification from a recording.
+    Noise(commands::noise::NoiseArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -62,6 +64,7 @@ fn main() -> std::process::ExitCode {
         Command::Locate(args) => commands::locate::run(args),
         Command::CalibrateMics(args) => commands::calibrate_mics::run(args),
         Command::Design(args) => commands::design::run(args),
+        Command::Noise(args) => commands::noise::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -8,6 +8,9 @@ use nalgebra::{Point3, Vector3};
 use crate::error::TurbulenceError;
 use crate::space::{Ray, SpaceKernel, correlation, p_ii};
 
+/// (x, y) points of a curve.
+pub type Points = Vec<(f64, f64)>;
+
 /// One named data series.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Series {
@@ -47,7 +50,7 @@ pub fn std_vs_distance(
 
 /// The limits of Sec. 6.2.2 normalized at `reference_m`: fully correlated σ ∝ d (6.11) and
 /// uncorrelated σ ∝ sqrt(d) (6.12). Returns (correlated, uncorrelated).
-pub fn std_limits(distances_m: &[f64], reference_m: f64) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+pub fn std_limits(distances_m: &[f64], reference_m: f64) -> (Points, Points) {
     (
         distances_m.iter().map(|&d| (d, d / reference_m)).collect(),
         distances_m

@@ -6,3 +6,4 @@ pub mod calibrate_mics;
 pub mod locate;
 pub mod place_mics;
 pub mod design;
+pub mod noise;
