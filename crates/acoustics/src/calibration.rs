@@ -317,7 +317,11 @@ pub fn calibrate(
         // change, and HD as a range)
         let mut rel = 0.0f64;
         for k in 0..np {
-            let scale = if Some(k) == idx_n || Some(k) == idx_h { c0 } else { 1.0 };
+            let scale = if Some(k) == idx_n || Some(k) == idx_h {
+                c0
+            } else {
+                1.0
+            };
             rel = rel.max((step[k] * scale).abs());
         }
         if c2 <= cost {

@@ -49,6 +49,9 @@ fn run_allocations_do_not_grow_with_the_number_of_steps() {
     for name in ["tc1-kp1", "ts1-compensated", "tc3-kp2"] {
         let short = allocations_of_run(name, 2.0);
         let long = allocations_of_run(name, 20.0);
-        assert_eq!(short, long, "{name}: {short} allocations for 2 s, {long} for 20 s");
+        assert_eq!(
+            short, long,
+            "{name}: {short} allocations for 2 s, {long} for 20 s"
+        );
     }
 }
