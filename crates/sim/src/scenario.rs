@@ -7,7 +7,8 @@
 //! duration_s = 62.0
 //!
 //! [robot]
-//! model = "puma600"            # the nominal App. B arm
+//! model = "puma600"            # the nominal App. B arm, or file = "arm.toml" (a puma600 robot
+//!                              # file: geometry, limits and errors; see ultrapose-kinematics)
 //! errors = "kp1"               # none | kp1 | kp2 (Table 8.2), or give [robot.error_params]
 //! configuration = "left-up"    # left-up | left-down | right-up | right-down
 //!
@@ -53,7 +54,7 @@ use serde::Deserialize;
 use toml::Spanned;
 use ultrapose_control::DiscreteDesignParams;
 use ultrapose_control::robustness::U1Model;
-use ultrapose_kinematics::{Configuration, KinematicErrorParams, Puma600};
+use ultrapose_kinematics::{Configuration, KinematicErrorParams, Puma600, Robot, RobotDescription};
 
 use crate::error::{Result, SimError};
 use crate::trajectory::{Circle, Line, Step, Trajectory, Waypoints};
@@ -143,6 +144,7 @@ struct RawScenario {
 #[serde(deny_unknown_fields)]
 struct RawRobot {
     model: Option<S<String>>,
+    file: Option<S<String>>,
     errors: Option<S<String>>,
     error_params: Option<RawErrorParams>,
     configuration: Option<S<String>>,
@@ -697,18 +699,51 @@ impl Scenario {
             MAX_DURATION_S,
             "s",
         )?;
-        if let Some(model) = raw.robot.as_ref().and_then(|r| r.model.as_ref()) {
+        let robot = raw.robot.as_ref();
+        if let Some(model) = robot.and_then(|r| r.model.as_ref()) {
             if model.get_ref() != "puma600" {
                 return Err(ctx.err(
                     Some(model.span()),
                     "robot.model",
                     format!(
-                        "unknown model {:?}; the simulator supports \"puma600\"",
+                        "unknown model {:?}; accepted: \"puma600\" (or robot.file = a puma600 robot file)",
                         model.get_ref()
                     ),
                 ));
             }
         }
+        // The nominal robot: App. B, or a robot file (its own geometry, limits and errors).
+        let (nominal, file_truth) = match robot.and_then(|r| r.file.as_ref()) {
+            None => (Puma600::nominal(), None),
+            Some(file) => {
+                if robot.is_some_and(|r| r.model.is_some()) {
+                    return Err(ctx.err(
+                        Some(file.span()),
+                        "robot.file",
+                        "give robot.model or robot.file, not both",
+                    ));
+                }
+                let text = load(file.get_ref()).map_err(|e| {
+                    ctx.err(
+                        Some(file.span()),
+                        "robot.file",
+                        format!("cannot read {:?}: {e}", file.get_ref()),
+                    )
+                })?;
+                let description = RobotDescription::from_toml_str(&text, file.get_ref())
+                    .map_err(|e| ctx.err(Some(file.span()), "robot.file", e.to_string()))?;
+                match (description.nominal, description.truth) {
+                    (Robot::Puma600(n), Robot::Puma600(t)) => (n, Some(t)),
+                    _ => {
+                        return Err(ctx.err(
+                            Some(file.span()),
+                            "robot.file",
+                            "the simulator drives PUMA-type arms (kind = \"puma600\"); generic DH chains are supported by `ultrapose kinematics` only",
+                        ));
+                    }
+                }
+            }
+        };
         let configuration = match raw.robot.as_ref().and_then(|r| r.configuration.as_ref()) {
             None => Configuration::LEFT_UP,
             Some(c) => c
@@ -716,9 +751,13 @@ impl Scenario {
                 .parse()
                 .map_err(|e: String| ctx.err(Some(c.span()), "robot.configuration", e))?,
         };
-        let errors = parse_errors(&ctx, raw.robot.as_ref())?;
-        let nominal = Puma600::nominal();
-        let truth = nominal.with_errors(&errors);
+        let truth = match (
+            file_truth,
+            robot.is_some_and(|r| r.errors.is_some() || r.error_params.is_some()),
+        ) {
+            (Some(t), false) => t,
+            (_, _) => nominal.with_errors(&parse_errors(&ctx, robot)?),
+        };
         let controller = parse_controller(&ctx, raw.controller.as_ref())?;
         let uncertainty = parse_uncertainty(&ctx, raw.uncertainty.as_ref())?;
         let trajectory = parse_trajectory(&ctx, &raw.trajectory, load)?;

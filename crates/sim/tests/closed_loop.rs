@@ -279,6 +279,23 @@ fn bad_scenarios_give_one_clear_error_each() {
         panic!("{e}")
     };
     assert!(time_s > 0.5 && time_s < 1.5, "{time_s}");
+    // A robot file is loaded through the caller's loader; its errors become the true robot.
+    let robot = "kind = \"puma600\"\n[geometry]\nd3_m = 0.150\n[errors]\np2_m = 0.001\n";
+    let s = Scenario::from_toml_str("duration_s = 1\n[robot]\nfile = \"arm.toml\"\n[trajectory]\nkind = \"hold\"\nposition_m = [0.5, 0.15, 0.0]\n", "r.toml", &|f| {
+        if f == "arm.toml" { Ok(robot.to_string()) } else { Err("no such file".into()) }
+    })
+    .unwrap();
+    assert_eq!(s.nominal.geometry().d3_m, 0.150);
+    assert!((s.truth.geometry().a2_m - 0.433).abs() < 1e-15);
+    let e = Scenario::from_toml_str("duration_s = 1\n[robot]\nfile = \"arm.toml\"\n[trajectory]\nkind = \"hold\"\nposition_m = [0.5, 0.15, 0.0]\n", "r.toml", &|_| {
+        Ok("kind = \"puma600\"\n[geometry]\nd3_m = 99\n".to_string())
+    })
+    .unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("r.toml:3:8: robot.file: arm.toml:3:8: geometry.d3_m"),
+        "{e}"
+    );
     // Missing waypoint file: named.
     let e = parse("duration_s = 2\n[trajectory]\nkind = \"waypoints\"\nfile = \"path.csv\"\n")
         .unwrap_err();
