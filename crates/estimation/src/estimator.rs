@@ -1,0 +1,303 @@
+//! The complete ultrasound position estimator of Fig. 7.2: reference Kalman filter(s), noise
+//! compensation (Sec. 7.2.4) and the main EKF, driven one controller sample at a time.
+//!
+//! Per controller tick `k` (period `Ts`):
+//!
+//! 1. if `k` is a multiple of the reference period (2 Hz by default), each reference filter
+//!    updates with its reference sender's TOFs; otherwise its turbulence estimate is
+//!    predicted one tick ahead;
+//! 2. if compensation is on, the optimal gains `K_i = E{eta_i v_i^T} E{v_i v_i^T}^-1` of
+//!    Sec. 7.2.4 and the residual ratios `1 - C_r^2` are recomputed every
+//!    `compensation_period_ticks` at the current position estimate (from (6.10); this
+//!    low-rate recomputation allocates), and the corrections `K_i v_i` are formed from the
+//!    reference filters' current `eta_r` estimates (every tick, no allocation);
+//! 3. the main EKF steps with the nominal position, the TOFs, the first reference filter's
+//!    `n_r`, `n_grad` and the compensation, and returns `y_hat = y_n + e_hat`.
+//!
+//! With several reference senders, the atmosphere (`n_r`, `n_grad`, `y_r`) comes from the
+//! first; all contribute to the compensation.
+//!
+//! # Driving it from a closed loop
+//!
+//! In a `PositionMeasurement` implementation (crate `ultrapose-sim`), call
+//! [`UltrasoundEstimator::step`] once per controller sample with `tick`, the nominal
+//! position `T_hat(q_c)` (not delayed: the EKF delays it by `T_D`), the TOFs of the moving
+//! sender and, on reference ticks ([`UltrasoundEstimator::reference_due`]), the reference
+//! TOFs; return the position of the [`EkfOutput`].
+
+use nalgebra::Point3;
+use ultrapose_turbulence::compensation::compensation;
+
+use crate::ekf::{ChannelCompensation, Ekf, EkfConfig, EkfInput, EkfOutput, EkfState, PositionFix};
+use crate::error::{EstimationError, Result, turb};
+use crate::reference::{ReferenceFilter, ReferenceFilterConfig, ReferenceState};
+
+/// Parameters of an [`UltrasoundEstimator`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct EstimatorConfig {
+    /// The main filter.
+    pub ekf: EkfConfig,
+    /// One reference filter per reference sender (at least one; all with the EKF's
+    /// microphones and controller period).
+    pub references: Vec<ReferenceFilterConfig>,
+    /// Compensate the moving sender's turbulence with the reference estimates (Sec. 7.2.4).
+    pub compensate: bool,
+    /// Period of the recomputation of the compensation gains, controller ticks.
+    pub compensation_period_ticks: u32,
+}
+
+/// Inputs of one controller sample.
+#[derive(Debug, Clone, Copy)]
+pub struct EstimatorInput<'a> {
+    /// Controller tick `k` (consecutive from 0).
+    pub tick: u64,
+    /// Nominal position `y_n = T_hat(q_c)` at this sample, m.
+    pub nominal_position: Point3<f64>,
+    /// TOFs of the moving sender, one per microphone, s.
+    pub tof_s: &'a [Option<f64>],
+    /// TOFs of the reference senders, reference-major (`[ref][mic]`), s; read only on
+    /// reference ticks (`None` there: all missing).
+    pub reference_tof_s: Option<&'a [Option<f64>]>,
+    /// Optional `q_a` override for this sample, m^2/s^3.
+    pub qa_m2_per_s3: Option<f64>,
+}
+
+/// Reference filter(s), compensation and main EKF with their states.
+#[derive(Debug, Clone)]
+pub struct UltrasoundEstimator {
+    ekf: Ekf,
+    ekf_state: EkfState,
+    refs: Vec<ReferenceFilter>,
+    ref_states: Vec<ReferenceState>,
+    ref_positions: Vec<Point3<f64>>,
+    compensate: bool,
+    compensation_period_ticks: u32,
+    period_ticks: u32,
+    /// Gains `[mic][ref]`.
+    gains: Vec<f64>,
+    /// `1 - C_r^2` per mic.
+    ratios: Vec<f64>,
+    comp: Vec<ChannelCompensation>,
+    last_position: Option<Point3<f64>>,
+    next_tick: u64,
+}
+
+impl UltrasoundEstimator {
+    /// Builds the filters.
+    ///
+    /// # Errors
+    /// Invalid parameters of any filter; no reference filter; reference filters whose
+    /// microphones or controller period differ from the EKF's, or whose periods differ.
+    pub fn new(config: EstimatorConfig) -> Result<Self> {
+        if config.references.is_empty() {
+            return Err(EstimationError::DimensionMismatch {
+                what: "reference filters (at least)",
+                expected: 1,
+                got: 0,
+            });
+        }
+        if config.compensation_period_ticks == 0 {
+            return Err(EstimationError::OutOfRange {
+                name: "compensation_period_ticks",
+                value: 0.0,
+                accepted: "[1, inf)",
+            });
+        }
+        let ekf = Ekf::new(config.ekf)?;
+        let period_ticks = config.references[0].period_ticks;
+        let mut refs = Vec::with_capacity(config.references.len());
+        for rc in config.references {
+            if rc.microphones != ekf.config().microphones {
+                return Err(EstimationError::DimensionMismatch {
+                    what: "reference filter microphones equal to the EKF's (count given)",
+                    expected: ekf.n_channels(),
+                    got: rc.microphones.len(),
+                });
+            }
+            if (rc.tick_period_s - ekf.config().sample_period_s).abs()
+                > 1e-12 * ekf.config().sample_period_s
+            {
+                return Err(EstimationError::OutOfRange {
+                    name: "reference tick_period_s (must equal the EKF sample period)",
+                    value: rc.tick_period_s,
+                    accepted: "the EKF's sample_period_s",
+                });
+            }
+            if rc.period_ticks != period_ticks {
+                return Err(EstimationError::OutOfRange {
+                    name: "reference period_ticks (must be equal for all references)",
+                    value: rc.period_ticks as f64,
+                    accepted: "the first reference's period_ticks",
+                });
+            }
+            refs.push(ReferenceFilter::new(rc)?);
+        }
+        let m = ekf.n_channels();
+        let nr = refs.len();
+        let ref_states = refs.iter().map(|r| r.initial_state()).collect();
+        let ref_positions = refs.iter().map(|r| r.config().reference_m).collect();
+        let ekf_state = ekf.initial_state();
+        Ok(Self {
+            ekf,
+            ekf_state,
+            refs,
+            ref_states,
+            ref_positions,
+            compensate: config.compensate,
+            compensation_period_ticks: config.compensation_period_ticks,
+            period_ticks,
+            gains: vec![0.0; m * nr],
+            ratios: vec![1.0; m],
+            comp: vec![ChannelCompensation::NONE; m],
+            last_position: None,
+            next_tick: 0,
+        })
+    }
+
+    /// Whether tick `tick` is a reference-filter tick.
+    pub fn reference_due(&self, tick: u64) -> bool {
+        tick.is_multiple_of(self.period_ticks as u64)
+    }
+    /// Number of microphones.
+    pub fn n_channels(&self) -> usize {
+        self.ekf.n_channels()
+    }
+    /// Number of reference senders.
+    pub fn n_references(&self) -> usize {
+        self.refs.len()
+    }
+    /// The main filter.
+    pub fn ekf(&self) -> &Ekf {
+        &self.ekf
+    }
+    /// The main filter's state (covariance, counts).
+    pub fn ekf_state(&self) -> &EkfState {
+        &self.ekf_state
+    }
+    /// Mutable access to the main filter's state (e.g. to initialize it).
+    pub fn ekf_state_mut(&mut self) -> &mut EkfState {
+        &mut self.ekf_state
+    }
+    /// The reference filters.
+    pub fn reference_filters(&self) -> &[ReferenceFilter] {
+        &self.refs
+    }
+    /// Their states.
+    pub fn reference_states(&self) -> &[ReferenceState] {
+        &self.ref_states
+    }
+    /// The compensation applied at the last sample, per microphone.
+    pub fn compensation(&self) -> &[ChannelCompensation] {
+        &self.comp
+    }
+    /// Whether compensation is on.
+    pub fn is_compensated(&self) -> bool {
+        self.compensate
+    }
+
+    /// One controller sample (see the module docs).
+    ///
+    /// # Errors
+    /// Ticks not consecutive; wrong reading counts; the compensation gains failing.
+    pub fn step(&mut self, input: &EstimatorInput<'_>) -> Result<EkfOutput> {
+        if input.tick != self.next_tick {
+            return Err(EstimationError::OutOfRange {
+                name: "tick (must be consecutive from 0)",
+                value: input.tick as f64,
+                accepted: "the next tick",
+            });
+        }
+        let m = self.n_channels();
+        let nr = self.refs.len();
+        if self.reference_due(input.tick) {
+            for (j, (f, s)) in self.refs.iter().zip(&mut self.ref_states).enumerate() {
+                match input.reference_tof_s {
+                    Some(all) => {
+                        if all.len() != nr * m {
+                            return Err(EstimationError::DimensionMismatch {
+                                what: "reference TOF readings (references x microphones)",
+                                expected: nr * m,
+                                got: all.len(),
+                            });
+                        }
+                        f.update(s, &all[j * m..(j + 1) * m])?;
+                    }
+                    None => {
+                        const NONE: [Option<f64>; 16] = [None; 16];
+                        if m <= 16 {
+                            f.update(s, &NONE[..m])?;
+                        } else {
+                            f.update(s, &vec![None; m])?;
+                        }
+                    }
+                }
+            }
+        } else {
+            for (f, s) in self.refs.iter().zip(&mut self.ref_states) {
+                f.advance_tick(s);
+            }
+        }
+        if self.compensate {
+            if input
+                .tick
+                .is_multiple_of(self.compensation_period_ticks as u64)
+            {
+                self.update_gains(&input.nominal_position)?;
+            }
+            for i in 0..m {
+                let mut corr = 0.0;
+                let mut extra = 0.0;
+                for j in 0..nr {
+                    let k = self.gains[i * nr + j];
+                    corr += k * self.refs[j].eta_now_s(&self.ref_states[j], i);
+                    extra += k * k * self.refs[j].eta_error_variance_s2(&self.ref_states[j], i);
+                }
+                self.comp[i] = ChannelCompensation {
+                    correction_s: corr,
+                    turbulence_ratio: self.ratios[i],
+                    extra_variance_s2: extra,
+                };
+            }
+        }
+        let out = self.ekf.step(
+            &mut self.ekf_state,
+            &EkfInput {
+                nominal_position: input.nominal_position,
+                tof_s: input.tof_s,
+                atmosphere: self.refs[0].atmosphere(&self.ref_states[0]),
+                compensation: self.compensate.then_some(&self.comp[..]),
+                qa_m2_per_s3: input.qa_m2_per_s3,
+            },
+        )?;
+        self.last_position = Some(out.position);
+        self.next_tick += 1;
+        Ok(out)
+    }
+
+    fn update_gains(&mut self, nominal: &Point3<f64>) -> Result<()> {
+        let sender = self.last_position.unwrap_or(*nominal);
+        let nr = self.refs.len();
+        let kernel = *self.ekf.config().noise.kernel();
+        for (i, mic) in self.ekf.config().microphones.iter().enumerate() {
+            let c = compensation(&kernel, &sender, &self.ref_positions, mic)
+                .map_err(turb("compensation gains (Sec. 7.2.4)"))?;
+            for j in 0..nr {
+                self.gains[i * nr + j] = c.gain[j];
+            }
+            self.ratios[i] = c.residual_std_ratio * c.residual_std_ratio;
+        }
+        Ok(())
+    }
+
+    /// Applies a position fix (Sec. 8.3.3) to the main filter.
+    ///
+    /// # Errors
+    /// As [`Ekf::apply_fix`].
+    pub fn apply_fix(&mut self, fix: &PositionFix) -> Result<()> {
+        self.ekf.apply_fix(&mut self.ekf_state, fix)?;
+        if fix.age_samples == 0 {
+            self.last_position = Some(fix.position_m);
+        }
+        Ok(())
+    }
+}

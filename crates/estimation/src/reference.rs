@@ -1,0 +1,451 @@
+//! The reference Kalman filter, thesis eq. (7.7), Sec. 7.2.2.
+//!
+//! A reference sender at a known fixed position `y_r` is received by the microphones `M_i`.
+//! Its TOFs are linear in the states:
+//!
+//! `tof_ri = |M_i - y_r| [n_r + (1/2)(M_i - y_r)_z n_grad] + eta_ri + w_ri`   (7.7)
+//!
+//! - `n_r` (s/m) and `n_grad` (s/m^2): random walks with very small pseudo noise;
+//! - `eta_ri = sigma_ri C xi_i`: the time-correlated turbulence of channel `i`, with `xi_i`
+//!   the state of the unit-STD Gauss-Markov time model (A, B, C) of Sec. 6.2.1 and `sigma_ri`
+//!   the turbulence STD of the ray `y_r -> M_i` ((6.13)). The state noise of the channels is
+//!   spatially correlated as the rays are ((6.10)): `Q_xi = rho (x) Qd`, `rho` the correlation
+//!   matrix of the reference rays, `Qd` from Van Loan;
+//! - `w_ri`: white background plus reverberation noise.
+//!
+//! The model is linear and time invariant, so the filter runs with the fixed steady-state
+//! gain of the DARE (computed with `ultrapose-lti`). When a channel is missing, the filter
+//! switches to the time-varying (Joseph-form, sequential) update and returns to the fixed
+//! gain once its covariance has converged back to the steady state.
+//!
+//! Internally, times are scaled to microseconds (states `n_r`, `n_grad` in us/m, us/m^2) so
+//! that the Riccati equation is well conditioned; the public API is in SI.
+//!
+//! Ports: input TOFs `tof_ri` (s, one `Option` per microphone) at the filter's own rate
+//! (default 2 Hz); outputs `n_r` (s/m), `n_grad` (s/m^2), `eta_ri` (s) and its error variance
+//! (s^2). Between updates [`ReferenceFilter::advance_tick`] predicts `eta_r` at the
+//! controller rate.
+
+use nalgebra::{DMatrix, DVector, Point3};
+use ultrapose_acoustics::atmosphere::InverseSpeedModel;
+use ultrapose_lti::{expm, kalman_discrete, van_loan};
+use ultrapose_turbulence::space::{Ray, covariance_matrix};
+use ultrapose_turbulence::time::GaussMarkov;
+
+use crate::error::{EstimationError, Result, finite_points, lti, non_negative, positive, turb};
+use crate::noise::ChannelNoise;
+
+/// Internal time unit of the reference filter, s (microseconds).
+const TIME_UNIT_S: f64 = 1e-6;
+
+/// Parameters of a [`ReferenceFilter`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReferenceFilterConfig {
+    /// Reference sender position `y_r` (also the reference point `S_r` of `n_r`), m.
+    pub reference_m: Point3<f64>,
+    /// Microphones `M_i`, m.
+    pub microphones: Vec<Point3<f64>>,
+    /// Controller period (the rate of [`ReferenceFilter::advance_tick`]), s.
+    pub tick_period_s: f64,
+    /// Reference filter period in controller ticks (25 at 20 ms: 2 Hz, Sec. 7.2.2).
+    pub period_ticks: u32,
+    /// Noise strengths of the channels.
+    pub noise: ChannelNoise,
+    /// Time model of the turbulence (any order; rescaled to unit STD).
+    pub time_model: GaussMarkov,
+    /// Random-walk spectral density of `n_r`, (s/m)^2/s.
+    pub n_r_pseudo_noise: f64,
+    /// Random-walk spectral density of `n_grad`, (s/m^2)^2/s.
+    pub n_grad_pseudo_noise: f64,
+    /// Prior atmosphere (initial `n_r`, `n_grad`; its reference point is replaced by `y_r`).
+    pub prior: InverseSpeedModel,
+    /// Model the spatial correlation of the channels' turbulence in `Q` ((6.10)); `false`
+    /// treats the channels as independent.
+    pub spatially_correlated: bool,
+}
+
+impl ReferenceFilterConfig {
+    /// Defaults of the thesis's simulations: 20 ms controller, 2 Hz reference filter, the
+    /// 3rd-order time model, pseudo noise 1e-16 (s/m)^2/s and 1e-16 (s/m^2)^2/s (a drift of
+    /// about 0.6 ns/m per hour, 0.01 K), the Sec. 8.1 atmosphere (n_r = 1/342 s/m,
+    /// n_grad = 4.4e-6 s/m^2) as prior, correlated channels.
+    pub fn thesis(
+        reference_m: Point3<f64>,
+        microphones: Vec<Point3<f64>>,
+        noise: ChannelNoise,
+    ) -> Result<Self> {
+        Ok(Self {
+            reference_m,
+            microphones,
+            tick_period_s: 0.02,
+            period_ticks: 25,
+            noise,
+            time_model: GaussMarkov::thesis_third_order(1.0).map_err(turb("time model"))?,
+            n_r_pseudo_noise: 1e-16,
+            n_grad_pseudo_noise: 1e-16,
+            prior: InverseSpeedModel {
+                reference_m,
+                n_r_s_per_m: 1.0 / 342.0,
+                n_grad_s_per_m2: 4.4e-6,
+            },
+            spatially_correlated: true,
+        })
+    }
+}
+
+/// The reference Kalman filter of (7.7): parameters only (immutable), state in
+/// [`ReferenceState`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReferenceFilter {
+    config: ReferenceFilterConfig,
+    order: usize,
+    n: usize,
+    /// Transition over one filter period (scaled units).
+    f: DMatrix<f64>,
+    /// Process noise over one filter period (scaled units).
+    q: DMatrix<f64>,
+    /// Measurement matrix (scaled: us per state unit).
+    h: DMatrix<f64>,
+    /// White measurement variances, us^2.
+    r: DVector<f64>,
+    /// Steady-state gain.
+    k: DMatrix<f64>,
+    p_prior_ss: DMatrix<f64>,
+    p_post_ss: DMatrix<f64>,
+    /// Time-model transition over one controller tick (order x order).
+    f_tick: DMatrix<f64>,
+    /// Unit-STD output row C of the time model.
+    c: DVector<f64>,
+    /// Turbulence STD of each reference ray, us.
+    sigma_us: DVector<f64>,
+}
+
+/// The state of a [`ReferenceFilter`] (with preallocated scratch space: updates do not
+/// allocate).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReferenceState {
+    x: DVector<f64>,
+    p: DMatrix<f64>,
+    /// Posterior time-model states propagated to the current controller tick.
+    xi_now: DVector<f64>,
+    steady: bool,
+    updates: u64,
+    missing_channels: u64,
+    xp: DVector<f64>,
+    innov: DVector<f64>,
+    u: DVector<f64>,
+    kv: DVector<f64>,
+    tmp: DMatrix<f64>,
+    tmp_xi: DVector<f64>,
+}
+
+impl ReferenceState {
+    /// Number of measurement updates done.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
+    /// Number of missing channel readings seen.
+    pub fn missing_channels(&self) -> u64 {
+        self.missing_channels
+    }
+    /// Whether the filter is running on its fixed steady-state gain.
+    pub fn is_steady(&self) -> bool {
+        self.steady
+    }
+}
+
+impl ReferenceFilter {
+    /// Builds the filter: discretization (Van Loan), spatial correlation ((6.10)) and the
+    /// steady-state gain (DARE).
+    ///
+    /// # Errors
+    /// Invalid parameters ([`EstimationError::OutOfRange`], [`EstimationError::NonFinitePoint`],
+    /// no microphones, a microphone at the reference), or a failing DARE.
+    pub fn new(config: ReferenceFilterConfig) -> Result<Self> {
+        positive("tick_period_s", config.tick_period_s)?;
+        if config.period_ticks == 0 {
+            return Err(EstimationError::OutOfRange {
+                name: "period_ticks",
+                value: 0.0,
+                accepted: "[1, inf)",
+            });
+        }
+        non_negative("n_r_pseudo_noise", config.n_r_pseudo_noise)?;
+        non_negative("n_grad_pseudo_noise", config.n_grad_pseudo_noise)?;
+        positive("prior.n_r_s_per_m", config.prior.n_r_s_per_m)?;
+        if !config.prior.n_grad_s_per_m2.is_finite() {
+            return Err(EstimationError::OutOfRange {
+                name: "prior.n_grad_s_per_m2",
+                value: config.prior.n_grad_s_per_m2,
+                accepted: "finite",
+            });
+        }
+        finite_points("reference sender", &[config.reference_m])?;
+        finite_points("microphone", &config.microphones)?;
+        let m = config.microphones.len();
+        if m == 0 {
+            return Err(EstimationError::DimensionMismatch {
+                what: "microphones of the reference filter (at least)",
+                expected: 1,
+                got: 0,
+            });
+        }
+        let yr = config.reference_m;
+        for (i, mic) in config.microphones.iter().enumerate() {
+            let d = (mic - yr).norm();
+            if d < 1e-6 {
+                return Err(EstimationError::DegenerateGeometry {
+                    sender: [yr.x, yr.y, yr.z],
+                    microphone: i,
+                    distance_m: d,
+                });
+            }
+        }
+        let tm = config
+            .time_model
+            .with_std(1.0)
+            .map_err(turb("time model"))?;
+        let p_ord = tm.order();
+        let n = 2 + p_ord * m;
+        let t_ref = config.tick_period_s * config.period_ticks as f64;
+
+        // Continuous model of one unit-STD channel, discretized.
+        let a = tm.a().clone();
+        let bbt = tm.b() * tm.b().transpose();
+        let dn = van_loan(&a, &bbt, t_ref).map_err(lti("reference time model (Van Loan)"))?;
+        let f_tick = expm(&(&a * config.tick_period_s)).map_err(lti("reference tick transition"))?;
+
+        // Spatial correlation of the reference rays.
+        let rays: Vec<Ray> = config
+            .microphones
+            .iter()
+            .map(|mic| Ray::new(yr, *mic))
+            .collect();
+        let mut rho = DMatrix::identity(m, m);
+        if config.spatially_correlated {
+            let cov = covariance_matrix(config.noise.kernel(), &rays);
+            for i in 0..m {
+                for j in 0..m {
+                    rho[(i, j)] = cov[(i, j)] / (cov[(i, i)] * cov[(j, j)]).sqrt();
+                }
+            }
+        }
+
+        let mut f = DMatrix::identity(n, n);
+        let mut q = DMatrix::zeros(n, n);
+        let unit2 = TIME_UNIT_S * TIME_UNIT_S;
+        q[(0, 0)] = config.n_r_pseudo_noise * t_ref / unit2;
+        q[(1, 1)] = config.n_grad_pseudo_noise * t_ref / unit2;
+        for i in 0..m {
+            let oi = 2 + p_ord * i;
+            f.view_mut((oi, oi), (p_ord, p_ord)).copy_from(&dn.ad);
+            for j in 0..m {
+                let oj = 2 + p_ord * j;
+                q.view_mut((oi, oj), (p_ord, p_ord))
+                    .copy_from(&(&dn.qd * rho[(i, j)]));
+            }
+        }
+        let c = DVector::from_iterator(p_ord, tm.c().iter().copied());
+        let mut h = DMatrix::zeros(m, n);
+        let mut r = DVector::zeros(m);
+        let mut sigma_us = DVector::zeros(m);
+        for (i, mic) in config.microphones.iter().enumerate() {
+            let d = (mic - yr).norm();
+            h[(i, 0)] = d;
+            h[(i, 1)] = 0.5 * d * (mic.z - yr.z);
+            let s = config.noise.turbulence_variance_s2(d).sqrt() / TIME_UNIT_S;
+            sigma_us[i] = s;
+            for k in 0..p_ord {
+                h[(i, 2 + p_ord * i + k)] = s * c[k];
+            }
+            r[i] = config.noise.white_variance_s2(d) / unit2;
+            if r[i] <= 0.0 {
+                // A white floor keeps the DARE regular for noise models without white parts.
+                r[i] = 1e-12;
+            }
+        }
+        let kf = kalman_discrete(&f, &h, &q, &DMatrix::from_diagonal(&r))
+            .map_err(lti("reference filter steady-state gain (DARE)"))?;
+        Ok(Self {
+            order: p_ord,
+            n,
+            f,
+            q,
+            h,
+            r,
+            k: kf.gain,
+            p_prior_ss: kf.p_prior,
+            p_post_ss: kf.p_posterior,
+            f_tick,
+            c,
+            sigma_us,
+            config,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ReferenceFilterConfig {
+        &self.config
+    }
+    /// Number of states `2 + order * microphones`.
+    pub fn n_states(&self) -> usize {
+        self.n
+    }
+    /// Number of microphones (channels).
+    pub fn n_channels(&self) -> usize {
+        self.config.microphones.len()
+    }
+    /// Filter period, s.
+    pub fn period_s(&self) -> f64 {
+        self.config.tick_period_s * self.config.period_ticks as f64
+    }
+    /// Steady-state gain (scaled units: states per us), rows = states.
+    pub fn steady_state_gain(&self) -> &DMatrix<f64> {
+        &self.k
+    }
+    /// Steady-state a-priori covariance (scaled units).
+    pub fn steady_state_prior_covariance(&self) -> &DMatrix<f64> {
+        &self.p_prior_ss
+    }
+
+    /// The initial state: the prior atmosphere, zero turbulence, steady-state covariance.
+    pub fn initial_state(&self) -> ReferenceState {
+        let n = self.n;
+        let m = self.n_channels();
+        let mut x = DVector::zeros(n);
+        x[0] = self.config.prior.n_r_s_per_m / TIME_UNIT_S;
+        x[1] = self.config.prior.n_grad_s_per_m2 / TIME_UNIT_S;
+        ReferenceState {
+            x,
+            p: self.p_post_ss.clone(),
+            xi_now: DVector::zeros(self.order * m),
+            steady: true,
+            updates: 0,
+            missing_channels: 0,
+            xp: DVector::zeros(n),
+            innov: DVector::zeros(m),
+            u: DVector::zeros(n),
+            kv: DVector::zeros(n),
+            tmp: DMatrix::zeros(n, n),
+            tmp_xi: DVector::zeros(self.order),
+        }
+    }
+
+    /// One filter period: prediction by `F` and the measurement update with the TOFs
+    /// `tof_s` (s, one per microphone; `None` = missing). Non-finite readings count as
+    /// missing. Does not allocate.
+    ///
+    /// # Errors
+    /// [`EstimationError::DimensionMismatch`] if `tof_s` has the wrong length.
+    pub fn update(&self, state: &mut ReferenceState, tof_s: &[Option<f64>]) -> Result<()> {
+        let m = self.n_channels();
+        if tof_s.len() != m {
+            return Err(EstimationError::DimensionMismatch {
+                what: "reference TOF readings per microphone",
+                expected: m,
+                got: tof_s.len(),
+            });
+        }
+        let present = |v: &Option<f64>| v.is_some_and(f64::is_finite);
+        let all = tof_s.iter().all(present);
+        state.missing_channels += tof_s.iter().filter(|v| !present(v)).count() as u64;
+        state.xp.gemv(1.0, &self.f, &state.x, 0.0);
+        if all && state.steady {
+            for i in 0..m {
+                let z = tof_s[i].unwrap_or(0.0) / TIME_UNIT_S;
+                state.innov[i] = z - self.h.row(i).dot(&state.xp.transpose());
+            }
+            state.x.copy_from(&state.xp);
+            state.x.gemv(1.0, &self.k, &state.innov, 1.0);
+        } else {
+            // Time-varying update: P- = F P F^T + Q, then sequential Joseph-form updates.
+            state.tmp.gemm(1.0, &self.f, &state.p, 0.0);
+            state.p.gemm_tr(1.0, &state.tmp, &self.f, 0.0);
+            state.p += &self.q;
+            state.x.copy_from(&state.xp);
+            for (i, v) in tof_s.iter().enumerate() {
+                let Some(z) = v.filter(|z| z.is_finite()) else {
+                    continue;
+                };
+                let z = z / TIME_UNIT_S;
+                let hrow = self.h.row(i);
+                // u = P h^T, s = h P h^T + r
+                state.u.gemv_tr(1.0, &state.p, &hrow.transpose(), 0.0);
+                let s = hrow.dot(&state.u.transpose()) + self.r[i];
+                let nu = z - hrow.dot(&state.x.transpose());
+                state.kv.copy_from(&state.u);
+                state.kv /= s;
+                state.x.axpy(nu, &state.kv, 1.0);
+                // Joseph form for a scalar update: P - K u^T - u K^T + s K K^T.
+                state.p.ger(-1.0, &state.kv, &state.u, 1.0);
+                state.p.ger(-1.0, &state.u, &state.kv, 1.0);
+                state.p.ger(s, &state.kv, &state.kv, 1.0);
+            }
+            if all {
+                let diff = (&state.p - &self.p_post_ss).norm();
+                if diff <= 1e-6 * self.p_post_ss.norm() {
+                    state.p.copy_from(&self.p_post_ss);
+                    state.steady = true;
+                }
+            } else {
+                state.steady = false;
+            }
+        }
+        let nxi = self.order * m;
+        state.xi_now.copy_from(&state.x.rows(2, nxi));
+        state.updates += 1;
+        Ok(())
+    }
+
+    /// Advances the prediction of the turbulence states by one controller tick (between
+    /// filter updates). Does not allocate.
+    pub fn advance_tick(&self, state: &mut ReferenceState) {
+        let p = self.order;
+        for i in 0..self.n_channels() {
+            let mut blk = state.xi_now.rows_mut(p * i, p);
+            state.tmp_xi.gemv(1.0, &self.f_tick, &blk, 0.0);
+            blk.copy_from(&state.tmp_xi);
+        }
+    }
+
+    /// The current atmosphere estimate (`n_r`, `n_grad` at the reference point `y_r`).
+    pub fn atmosphere(&self, state: &ReferenceState) -> InverseSpeedModel {
+        InverseSpeedModel {
+            reference_m: self.config.reference_m,
+            n_r_s_per_m: state.x[0] * TIME_UNIT_S,
+            n_grad_s_per_m2: state.x[1] * TIME_UNIT_S,
+        }
+    }
+
+    /// The turbulence estimate `eta_ri` (s) of microphone `mic` at the last update.
+    pub fn eta_s(&self, state: &ReferenceState, mic: usize) -> f64 {
+        let p = self.order;
+        let xi = state.x.rows(2 + p * mic, p);
+        self.sigma_us[mic] * xi.dot(&self.c) * TIME_UNIT_S
+    }
+
+    /// The turbulence prediction `eta_ri` (s) of microphone `mic` at the current controller
+    /// tick (the last update propagated by [`Self::advance_tick`]).
+    pub fn eta_now_s(&self, state: &ReferenceState, mic: usize) -> f64 {
+        let p = self.order;
+        let xi = state.xi_now.rows(p * mic, p);
+        self.sigma_us[mic] * xi.dot(&self.c) * TIME_UNIT_S
+    }
+
+    /// Error variance of `eta_ri` (s^2) of microphone `mic` under the current covariance.
+    pub fn eta_error_variance_s2(&self, state: &ReferenceState, mic: usize) -> f64 {
+        let p = self.order;
+        let o = 2 + p * mic;
+        let blk = state.p.view((o, o), (p, p));
+        let v = (self.c.transpose() * blk * &self.c)[(0, 0)];
+        v * self.sigma_us[mic] * self.sigma_us[mic] * TIME_UNIT_S * TIME_UNIT_S
+    }
+
+    /// Posterior STD of `n_r` (s/m) and `n_grad` (s/m^2) under the current covariance.
+    pub fn parameter_std(&self, state: &ReferenceState) -> (f64, f64) {
+        (
+            state.p[(0, 0)].max(0.0).sqrt() * TIME_UNIT_S,
+            state.p[(1, 1)].max(0.0).sqrt() * TIME_UNIT_S,
+        )
+    }
+}
