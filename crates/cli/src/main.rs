@@ -26,6 +26,8 @@ struct Cli {
 enum Command {
     /// Run a closed-loop taskspace simulation: a scenario file or a thesis preset (--list).
     Simulate(commands::simulate::SimulateArgs),
+    /// Run a scenario over many seeds (parallel, shardable) and summarize; `merge` combines shards.
+    Montecarlo(commands::montecarlo::MonteCarloArgs),
     /// Forward/inverse kinematics and Jacobians of a manipulator (PUMA 600 or a DH robot file).
     Kinematics(commands::kinematics::KinematicsArgs),
     /// Optimal microphone directions for a sender (trace of P_ss, Table 7.1), optionally common-mode insensitive.
@@ -59,6 +61,7 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Simulate(args) => commands::simulate::run(args),
+        Command::Montecarlo(args) => commands::montecarlo::run(args),
         Command::Kinematics(args) => commands::kinematics::run(args),
         Command::PlaceMics(args) => commands::place_mics::run(args),
         Command::Locate(args) => commands::locate::run(args),

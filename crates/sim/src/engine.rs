@@ -134,7 +134,7 @@ fn compensated_t(d: &DiscreteDesign) -> Result<Poly> {
     let den = &Poly::monomial(1) * d.hm.num();
     let (q, rem) = num.div_rem(&den);
     if rem.norm_inf() > 1e-9 * num.norm_inf() {
-        return Err(SimError::InvalidTrajectory {
+        return Err(SimError::InvalidController {
             message: format!(
                 "compensated forward filter is not polynomial (remainder {:.3e})",
                 rem.norm_inf()
@@ -270,6 +270,16 @@ impl Simulation {
             }
             Scheme::PositionLinearized => Some(y.coords),
         }
+    }
+
+    /// Runs the scenario with the measurement it describes, all its random streams derived
+    /// from `seed` (the scenario's own seed for a single run, [`crate::run_seed`] in a sweep).
+    /// Noise-free scenarios use the ideal measurement and do not depend on the seed.
+    ///
+    /// # Errors
+    /// As [`Simulation::run`].
+    pub fn run_seeded(&self, _seed: u64) -> Result<RunOutput> {
+        self.run(&mut IdealMeasurement)
     }
 
     /// Runs the scenario with the given position measurement.

@@ -24,6 +24,26 @@ pub enum SimError {
         /// What is wrong.
         message: String,
     },
+    /// The controller realization is inconsistent (polynomial degrees, non-monic `R`).
+    #[error("invalid controller: {message}")]
+    InvalidController {
+        /// What is wrong.
+        message: String,
+    },
+    /// Monte Carlo result files cannot be merged.
+    #[error("cannot merge Monte Carlo results: {message}")]
+    Merge {
+        /// What is wrong.
+        message: String,
+    },
+    /// Worker threads could not be started.
+    #[error("cannot start {threads} worker threads: {message}")]
+    Threads {
+        /// Threads asked for.
+        threads: usize,
+        /// The reason.
+        message: String,
+    },
     /// The desired trajectory leaves the nominal robot's workspace.
     #[error("the trajectory is unreachable at t = {time_s:.3} s: {source}")]
     UnreachableTrajectory {

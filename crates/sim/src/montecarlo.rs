@@ -171,12 +171,10 @@ impl MonteCarloResult {
     /// Combines shard results of one sweep into the result one process would have produced.
     ///
     /// # Errors
-    /// [`SimError::InvalidTrajectory`] (as a merge error) when the parts belong to different
+    /// [`SimError::Merge`] when the parts belong to different
     /// sweeps (scenario, seed, runs, metrics), overlap, or leave runs missing.
     pub fn merge(parts: Vec<Self>) -> Result<Self> {
-        let bad = |m: String| SimError::InvalidTrajectory {
-            message: format!("cannot merge: {m}"),
-        };
+        let bad = |message: String| SimError::Merge { message };
         let Some(first) = parts.first() else {
             return Err(bad("no result files".into()));
         };
@@ -265,8 +263,9 @@ where
         Some(t) => rayon::ThreadPoolBuilder::new()
             .num_threads(t.max(1))
             .build()
-            .map_err(|e| SimError::InvalidTrajectory {
-                message: format!("cannot start {t} threads: {e}"),
+            .map_err(|e| SimError::Threads {
+                threads: t,
+                message: e.to_string(),
             })?
             .install(body),
         None => body(),

@@ -54,7 +54,7 @@ fn padded(p: &Poly, n: usize, what: &str) -> Result<[f64; MAX_TERMS]> {
         return Ok(out);
     }
     if d.len() > n + 1 || n + 1 > MAX_TERMS {
-        return Err(SimError::InvalidTrajectory {
+        return Err(SimError::InvalidController {
             message: format!(
                 "regulator polynomial {what} of degree {} exceeds {n}",
                 d.len() - 1
@@ -75,7 +75,7 @@ impl RstRegulator {
     /// exceeds the supported 11.
     pub fn new(r: &Poly, s: &Poly, t: &Poly, ao: &Poly) -> Result<Self> {
         let n = r.degree();
-        let bad = |m: String| SimError::InvalidTrajectory { message: m };
+        let bad = |m: String| SimError::InvalidController { message: m };
         if (r.leading() - 1.0).abs() > 1e-12
             || (ao.leading() - 1.0).abs() > 1e-12
             || ao.degree() != n

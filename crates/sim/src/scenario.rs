@@ -5,6 +5,7 @@
 //! name = "tc1-kp1"
 //! description = "TC1 circle with KP1 kinematic errors (thesis Fig. 8.3)"
 //! duration_s = 62.0
+//! seed = 1                     # of all random streams (noise); optional
 //!
 //! [robot]
 //! model = "puma600"            # the nominal App. B arm, or file = "arm.toml" (a puma600 robot
@@ -123,6 +124,9 @@ pub struct Scenario {
     pub trajectory: Trajectory,
     /// Record every n-th plant sub-step.
     pub record_every_substeps: usize,
+    /// Seed of every random stream of the run (noise realizations); Monte Carlo run `r`
+    /// replaces it by `run_seed(seed, r)`.
+    pub seed: u64,
 }
 
 type S<T> = Spanned<T>;
@@ -133,6 +137,7 @@ struct RawScenario {
     name: Option<String>,
     description: Option<String>,
     duration_s: S<f64>,
+    seed: Option<S<i64>>,
     robot: Option<RawRobot>,
     controller: Option<RawController>,
     uncertainty: Option<RawUncertainty>,
@@ -781,6 +786,19 @@ impl Scenario {
             uncertainty,
             trajectory,
             record_every_substeps,
+            seed: raw.seed.as_ref().map_or(Ok(1), |v| {
+                u64::try_from(*v.get_ref()).map_err(|_| {
+                    ctx.err(
+                        Some(v.span()),
+                        "seed",
+                        format!(
+                            "{} is outside the accepted range [0, {}]",
+                            v.get_ref(),
+                            i64::MAX
+                        ),
+                    )
+                })
+            })?,
         })
     }
 }

@@ -4,6 +4,7 @@ pub mod calibrate_mics;
 pub mod design;
 pub mod kinematics;
 pub mod locate;
+pub mod montecarlo;
 pub mod noise;
 pub mod place_mics;
 pub mod simulate;

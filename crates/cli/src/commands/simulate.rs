@@ -80,7 +80,8 @@ pub fn run(args: SimulateArgs) -> Result<()> {
     }
 }
 
-fn load_scenario(path: &Path) -> Result<Scenario> {
+/// Reads and validates a scenario file; files it names are relative to its directory.
+pub fn load_scenario(path: &Path) -> Result<Scenario> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("reading scenario {}", path.display()))?;
     let base = path.parent().map(Path::to_path_buf).unwrap_or_default();

@@ -1,0 +1,238 @@
+//! `ultrapose montecarlo`: a scenario over many seeds, on all cores or sharded over machines,
+//! and `ultrapose montecarlo merge` to combine shard files into the single-process result.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Subcommand};
+use ultrapose_sim::{
+    MonteCarloResult, RunOutput, Scenario, Shard, Simulation, montecarlo::RESULT_FORMAT, preset,
+    run_sweep,
+};
+
+use crate::commands::locate::write_atomically;
+use crate::commands::simulate::load_scenario;
+use crate::output::print_json;
+
+/// Arguments of `ultrapose montecarlo`.
+#[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true)]
+#[command(after_help = "Examples:\n  \
+    ultrapose montecarlo --preset tc1-kp1 --runs 100\n  \
+    ultrapose montecarlo my_scenario.toml --runs 1000 --threads 2 --json\n  \
+    ultrapose montecarlo --preset tc1-kp1 --runs 1000 --shard 3/8 --out shard3.json\n  \
+    ultrapose montecarlo merge shard*.json --json\n\n\
+    Run r uses the seed run_seed(seed, r): results are identical for any --threads, and the\n\
+    merge of all shards equals the single-process run bit for bit.")]
+pub struct MonteCarloArgs {
+    #[command(subcommand)]
+    command: Option<MonteCarloCommand>,
+    #[command(flatten)]
+    run: RunArgs,
+}
+
+#[derive(Debug, Subcommand)]
+enum MonteCarloCommand {
+    /// Combine shard result files (from --shard ... --out) into the result of the whole sweep.
+    Merge {
+        /// Shard result files.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Write the merged result file here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Debug, Args)]
+struct RunArgs {
+    /// Scenario TOML file.
+    #[arg(conflicts_with = "preset")]
+    scenario: Option<PathBuf>,
+    /// A shipped preset (see `ultrapose simulate --list`).
+    #[arg(long)]
+    preset: Option<String>,
+    /// Number of runs in the whole sweep.
+    #[arg(long, default_value_t = 100)]
+    runs: u64,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Base seed (default: the scenario's seed).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Run only slice I of N of the runs (1-based), e.g. 3/8; write it with --out and merge later.
+    #[arg(long, value_parser = Shard::parse)]
+    shard: Option<Shard>,
+    /// Write the result file (per-run metrics and the sweep's identity) here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Names of the metrics recorded per run, in the order of [`metrics_of`].
+fn metric_names() -> Vec<String> {
+    let mut names = Vec::new();
+    for group in ["tracking_error_mm", "tracking_error_after_settle_mm"] {
+        for stat in ["max", "std", "rms"] {
+            for axis in ["x", "y", "z"] {
+                names.push(format!("{group}.{stat}.{axis}"));
+            }
+        }
+    }
+    names
+}
+
+fn metrics_of(out: &RunOutput) -> Vec<f64> {
+    let s = &out.summary;
+    [&s.tracking_error_mm, &s.tracking_error_after_settle_mm]
+        .iter()
+        .flat_map(|a| {
+            a.max
+                .iter()
+                .chain(&a.std)
+                .chain(&a.rms)
+                .copied()
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+/// Runs `ultrapose montecarlo ...`.
+pub fn run(args: MonteCarloArgs) -> Result<()> {
+    match args.command {
+        Some(MonteCarloCommand::Merge { files, out, json }) => merge(&files, out.as_ref(), json),
+        None => sweep(args.run),
+    }
+}
+
+fn sweep(args: RunArgs) -> Result<()> {
+    if args.runs == 0 {
+        bail!("--runs must be at least 1");
+    }
+    if args.threads == Some(0) {
+        bail!("--threads must be at least 1");
+    }
+    let scenario: Scenario = match (&args.scenario, &args.preset) {
+        (Some(path), _) => load_scenario(path)?,
+        (None, Some(name)) => preset(name)?,
+        (None, None) => bail!("give a scenario file or --preset NAME"),
+    };
+    let base_seed = args.seed.unwrap_or(scenario.seed);
+    let name = scenario.name.clone();
+    let simulation = Simulation::new(scenario)?;
+    let runs = args.shard.map_or(0..args.runs, |s| s.runs(args.runs));
+    let bar = if std::io::stderr().is_terminal() {
+        let bar = indicatif::ProgressBar::new(runs.end - runs.start);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} runs, {elapsed} elapsed, ~{eta} left",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        Some(bar)
+    } else {
+        None
+    };
+    let progress = || {
+        if let Some(b) = &bar {
+            b.inc(1);
+        }
+    };
+    let records = run_sweep(
+        runs.clone(),
+        base_seed,
+        args.threads,
+        &progress,
+        |_, seed| simulation.run_seeded(seed).map(|out| metrics_of(&out)),
+    )?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    let result = MonteCarloResult {
+        format: RESULT_FORMAT.into(),
+        scenario: name,
+        base_seed,
+        total_runs: args.runs,
+        metric_names: metric_names(),
+        records,
+    };
+    if let Some(path) = &args.out {
+        let text = serde_json::to_string(&result).context("serializing the result")?;
+        write_atomically(path, text.as_bytes())?;
+    }
+    if args.shard.is_some() && args.out.is_none() {
+        eprintln!("note: a shard's result is only useful with --out FILE, to merge later");
+    }
+    report(&result, args.json, runs.end - runs.start < args.runs)
+}
+
+fn merge(files: &[PathBuf], out: Option<&PathBuf>, json: bool) -> Result<()> {
+    let mut parts = Vec::with_capacity(files.len());
+    for f in files {
+        let text =
+            std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;
+        let part: MonteCarloResult = serde_json::from_str(&text).with_context(|| {
+            format!(
+                "{} is not a Monte Carlo result file ({RESULT_FORMAT})",
+                f.display()
+            )
+        })?;
+        parts.push(part);
+    }
+    let merged = MonteCarloResult::merge(parts)?;
+    if let Some(path) = out {
+        let text = serde_json::to_string(&merged).context("serializing the result")?;
+        write_atomically(path, text.as_bytes())?;
+    }
+    report(&merged, json, false)
+}
+
+#[derive(serde::Serialize)]
+struct Report<'a> {
+    scenario: &'a str,
+    base_seed: u64,
+    total_runs: u64,
+    runs_here: usize,
+    partial: bool,
+    metrics: Vec<ultrapose_sim::MetricSummary>,
+}
+
+fn report(result: &MonteCarloResult, json: bool, partial: bool) -> Result<()> {
+    let metrics = result.summary();
+    if json {
+        return print_json(&Report {
+            scenario: &result.scenario,
+            base_seed: result.base_seed,
+            total_runs: result.total_runs,
+            runs_here: result.records.len(),
+            partial,
+            metrics,
+        });
+    }
+    println!(
+        "{}: {} of {} runs, base seed {}{}",
+        result.scenario,
+        result.records.len(),
+        result.total_runs,
+        result.base_seed,
+        if partial { " (one shard)" } else { "" }
+    );
+    println!(
+        "  {:<40} {:>10} {:>10} {:>10} {:>10} {:>23}",
+        "metric", "mean", "std", "min", "max", "95% CI of the mean"
+    );
+    for m in &metrics {
+        println!(
+            "  {:<40} {:>10.5} {:>10.5} {:>10.5} {:>10.5}   [{:.5}, {:.5}]",
+            m.name, m.mean, m.std, m.min, m.max, m.ci95_low, m.ci95_high
+        );
+    }
+    Ok(())
+}
