@@ -85,6 +85,11 @@ pub struct Summary {
     pub settle_time_s: f64,
     /// Open-loop kinematic error `T(q_c) - T_hat(q_c)` along the run, mm.
     pub kinematic_error_mm: AxisSummary,
+    /// Estimation error of the position measurement, `y_hat - y_c` at each controller
+    /// sample, mm (zero for the ideal measurement).
+    pub estimation_error_mm: AxisSummary,
+    /// The same from `settle_time_s` on, mm.
+    pub estimation_error_after_settle_mm: AxisSummary,
     /// Controller samples at which the joint set point was limited to the joint box.
     pub limited_set_point_samples: u64,
     /// Time the plant spent against a joint stop, s.
@@ -376,6 +381,8 @@ impl Simulation {
         let mut whole = AxisStats::default();
         let mut settled = AxisStats::default();
         let mut kinematic = AxisStats::default();
+        let mut estimation = AxisStats::default();
+        let mut estimation_settled = AxisStats::default();
         let settle_time_s = traj.settle_time_s();
         let (mut limited_samples, mut limiter_substeps, mut inverse_failures, mut missing) =
             (0u64, 0u64, 0u64, 0u64);
@@ -400,6 +407,11 @@ impl Simulation {
             match measurement.measure(&input) {
                 Some(m) if m.coords.iter().all(|v| v.is_finite()) => last_measurement = m,
                 _ => missing += 1,
+            }
+            let estimation_error = last_measurement - y_c;
+            estimation.push(&estimation_error, t_k);
+            if t_k >= settle_time_s {
+                estimation_settled.push(&estimation_error, t_k);
             }
             delay_line[tick as usize % (delay + 1)] = last_measurement;
             let fed_back = delay_line[(tick as usize + 1) % (delay + 1)];
@@ -525,6 +537,8 @@ impl Simulation {
             tracking_error_after_settle_mm: settled.summary(1e3),
             settle_time_s,
             kinematic_error_mm: kinematic.summary(1e3),
+            estimation_error_mm: estimation.summary(1e3),
+            estimation_error_after_settle_mm: estimation_settled.summary(1e3),
             limited_set_point_samples: limited_samples,
             limiter_active_s: limiter_substeps as f64 * h,
             inverse_failures,
