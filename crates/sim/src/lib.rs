@@ -25,6 +25,7 @@ pub mod engine;
 pub mod error;
 pub mod metrics;
 pub mod montecarlo;
+pub mod open_loop;
 pub mod plant;
 pub mod rst;
 pub mod scenario;

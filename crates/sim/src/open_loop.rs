@@ -1,0 +1,678 @@
+//! The open-loop EKF experiment of thesis Sec. 8.3.1 (Table 8.4) and the simulated ultrasound
+//! sensor that runs the estimators of `ultrapose-estimation` behind the engine's
+//! [`PositionMeasurement`] trait.
+//!
+//! The EKF runs outside the control loop (Fig. 7.2): the joints follow the desired trajectory,
+//! `q_c = T_hat^-1(y_d(t))`, so the true sender is at `y_c = T(q_c)` and the nominal position
+//! is `y_n = T_hat(q_c) = y_d`. Three microphones are 1 m from the circle centre along +x, +y,
+//! +z, one reference sender sits at the centre (Sec. 8.1.1). The TOF noise is the NC1/NC2 set
+//! of Table 8.3 realized as in Sec. 8.1.3 (12 virtual senders on the circle, 5 Hz coarse
+//! grid, 3rd-order time model) with the `ultrapose-turbulence` crate, plus the white
+//! background and reverberation parts. The true atmosphere is the one of Sec. 8.1
+//! (n_r = 1/342 s/m, n_grad = 4.4e-6 s/m^2, reference point at the reference sender); the
+//! reference filter starts from it (a calibrated system).
+//!
+//! Each sample, the sensor forms the TOF of the pulse emitted `T_D` (5.8 ms) before the
+//! sample (sender position interpolated linearly between samples), adds the noise and runs
+//! the reference filter (2 Hz), the compensation (optional) and the EKF.
+//!
+//! The estimation error `y_hat - y_c` is reported from `warmup_s` (2 s: the EKF starts with
+//! zero kinematic error and a 10 mm / 1 mm/s prior) to the end. `q_a` follows the RMS rule of
+//! Sec. 8.3.1 by default: the mean over axes of the mean-square kinematic error acceleration
+//! (second differences of `T(q_c) - T_hat(q_c)` at the controller rate over the run), times
+//! 1 s (see `ultrapose_estimation::model`).
+//!
+//! Randomness: every stream is derived from (seed, purpose, index) (ChaCha20, see
+//! `ultrapose_turbulence::rng`): the turbulence realization uses the turbulence crate's
+//! purposes, the white noise of moving-sender channel `i` uses (seed, WhiteNoise, i), that of
+//! reference `j`, microphone `i` uses (seed, WhiteNoise, 1000 + j * n_mics + i). The regular
+//! and the compensated runs of one seed see the same noise.
+
+use nalgebra::{Point3, Vector3};
+use rand_chacha::ChaCha20Rng;
+use ultrapose_acoustics::atmosphere::InverseSpeedModel;
+use ultrapose_acoustics::tof::inverse_velocity_tof;
+use ultrapose_estimation::estimator::{EstimatorConfig, EstimatorInput, UltrasoundEstimator};
+use ultrapose_estimation::model::{QaRule, qa_from_bound, qa_from_rms};
+use ultrapose_estimation::{EstimationError, thesis_estimator_config};
+use ultrapose_kinematics::{Configuration, KinematicErrorParams, KinematicsError, Puma600};
+use ultrapose_turbulence::TurbulenceError;
+use ultrapose_turbulence::realize::{NoiseSet, PathNoise, VirtualPath, WhiteNoise};
+use ultrapose_turbulence::rng::{Purpose, stream};
+
+use crate::engine::{MeasurementInput, PositionMeasurement};
+use crate::metrics::{AxisStats, AxisSummary};
+use crate::trajectory::{Circle, Trajectory};
+
+/// Errors of the open-loop experiment and the simulated sensor.
+#[non_exhaustive]
+#[derive(Debug, thiserror::Error)]
+pub enum OpenLoopError {
+    /// No preset of that name.
+    #[error("unknown open-loop preset {name:?} (known: {known})")]
+    UnknownPreset {
+        /// The name asked for.
+        name: String,
+        /// The known names, comma separated.
+        known: String,
+    },
+    /// A parameter is outside its accepted range.
+    #[error("{name} = {value} is outside the accepted range {accepted}")]
+    OutOfRange {
+        /// Parameter name with unit.
+        name: &'static str,
+        /// Value received.
+        value: f64,
+        /// Accepted range.
+        accepted: &'static str,
+    },
+    /// The estimators failed.
+    #[error("estimation: {0}")]
+    Estimation(#[from] EstimationError),
+    /// The noise realization failed.
+    #[error("noise realization: {0}")]
+    Turbulence(#[from] TurbulenceError),
+    /// The desired trajectory has no nominal inverse.
+    #[error("kinematics at t = {time_s:.3} s: {source}")]
+    Kinematics {
+        /// Time, s.
+        time_s: f64,
+        /// The kinematics error.
+        #[source]
+        source: KinematicsError,
+    },
+}
+
+/// Result alias of this module.
+pub type OpenLoopResult<T> = std::result::Result<T, OpenLoopError>;
+
+/// A channel fault injected by the simulated sensor (robustness tests).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum ChannelFault {
+    /// Microphone `mic` of the moving sender delivers nothing during `[from_s, to_s)`.
+    Missing {
+        /// Microphone index.
+        mic: usize,
+        /// Start, s.
+        from_s: f64,
+        /// End, s.
+        to_s: f64,
+    },
+    /// Microphone `mic` reads `offset_s` too late at the sample nearest `time_s`.
+    Outlier {
+        /// Microphone index.
+        mic: usize,
+        /// Time, s.
+        time_s: f64,
+        /// Offset added to the TOF, s.
+        offset_s: f64,
+    },
+}
+
+/// Configuration of the simulated ultrasound sensor.
+#[derive(Debug, Clone)]
+pub struct SensorConfig {
+    /// The estimators (microphones, reference senders, noise strengths, `q_a`, compensation).
+    pub estimator: EstimatorConfig,
+    /// Noise set realized (its seed is *not* used; see `seed`).
+    pub noise_set: NoiseSet,
+    /// Seed of all random streams.
+    pub seed: u64,
+    /// The true atmosphere (`n_r`, `n_grad` at the reference point).
+    pub atmosphere: InverseSpeedModel,
+    /// The desired sender path along which the noise is realized (Sec. 8.1.3 item 1).
+    pub trajectory: Trajectory,
+    /// Virtual static senders along the path.
+    pub virtual_path: VirtualPath,
+    /// Duration of the realization, s.
+    pub duration_s: f64,
+    /// Injected faults.
+    pub faults: Vec<ChannelFault>,
+}
+
+impl SensorConfig {
+    /// The thesis's sensor for a circle (Sec. 8.1.1, 8.1.3, 8.3.1): microphones 1 m from the
+    /// centre along the axes, a reference sender at the centre, 12 virtual senders, the
+    /// Sec. 8.1 atmosphere.
+    ///
+    /// # Errors
+    /// Invalid parameters of the estimators or of the virtual path.
+    pub fn thesis_circle(
+        circle: &Circle,
+        noise_set: NoiseSet,
+        seed: u64,
+        qa_m2_per_s3: f64,
+        compensated: bool,
+        duration_s: f64,
+    ) -> OpenLoopResult<Self> {
+        let estimator =
+            thesis_estimator_config(circle.centre, &noise_set, qa_m2_per_s3, compensated)?;
+        let atmosphere = estimator.references[0].prior;
+        let virtual_path =
+            VirtualPath::circle(circle.centre, circle.radius_m, 12, circle.initial_angle_rad)?;
+        Ok(Self {
+            estimator,
+            noise_set,
+            seed,
+            atmosphere,
+            trajectory: Trajectory::Circle(*circle),
+            virtual_path,
+            duration_s,
+            faults: Vec::new(),
+        })
+    }
+}
+
+/// The simulated ultrasound sensor: TOF generation (true geometry, atmosphere, realized
+/// noise) and the estimators, as a [`PositionMeasurement`] for the engine.
+///
+/// Inputs per controller sample ([`MeasurementInput`]): the true position `y_c` (m), the
+/// nominal position `T_hat(q_c)` (m), the tick. Output: the EKF's `y_hat` (m), `None` if the
+/// estimator reported an error (counted in [`UltrasoundSensor::errors`]). Does not allocate
+/// per sample (except the low-rate compensation gain update, see
+/// `ultrapose_estimation::estimator`).
+#[derive(Debug)]
+pub struct UltrasoundSensor {
+    estimator: UltrasoundEstimator,
+    noise: PathNoise,
+    white: WhiteNoise,
+    white_rngs: Vec<ChaCha20Rng>,
+    atmosphere: InverseSpeedModel,
+    mics: Vec<Point3<f64>>,
+    references: Vec<Point3<f64>>,
+    faults: Vec<ChannelFault>,
+    sample_period_s: f64,
+    acoustic_delay_s: f64,
+    prev_true: Option<Point3<f64>>,
+    moving_noise: Vec<f64>,
+    reference_noise: Vec<f64>,
+    tof: Vec<Option<f64>>,
+    reference_tof: Vec<Option<f64>>,
+    last_turbulence_s: Vec<f64>,
+    errors: u64,
+    last_error: Option<EstimationError>,
+}
+
+impl UltrasoundSensor {
+    /// Realizes the noise and builds the estimators.
+    ///
+    /// # Errors
+    /// Invalid parameters; a failing realization.
+    pub fn new(config: SensorConfig) -> OpenLoopResult<Self> {
+        let mics = config.estimator.ekf.microphones.clone();
+        let references: Vec<Point3<f64>> = config
+            .estimator
+            .references
+            .iter()
+            .map(|r| r.reference_m)
+            .collect();
+        let sample_period_s = config.estimator.ekf.sample_period_s;
+        let acoustic_delay_s = config.estimator.ekf.acoustic_delay_s;
+        let traj = config.trajectory.clone();
+        let noise = PathNoise::realize(
+            &config.noise_set.realization_config()?,
+            &config.virtual_path,
+            &references,
+            &mics,
+            |t| traj.sample(t).position,
+            config.duration_s,
+            config.seed,
+        )?;
+        let white = config.noise_set.white_noise()?;
+        let m = mics.len();
+        let nr = references.len();
+        let mut white_rngs: Vec<ChaCha20Rng> = (0..m)
+            .map(|i| stream(config.seed, Purpose::WhiteNoise, i as u64))
+            .collect();
+        for j in 0..nr {
+            for i in 0..m {
+                white_rngs.push(stream(
+                    config.seed,
+                    Purpose::WhiteNoise,
+                    1000 + (j * m + i) as u64,
+                ));
+            }
+        }
+        for f in &config.faults {
+            let mic = match f {
+                ChannelFault::Missing { mic, .. } | ChannelFault::Outlier { mic, .. } => *mic,
+            };
+            if mic >= m {
+                return Err(OpenLoopError::OutOfRange {
+                    name: "fault microphone index",
+                    value: mic as f64,
+                    accepted: "[0, n_mics)",
+                });
+            }
+        }
+        Ok(Self {
+            estimator: UltrasoundEstimator::new(config.estimator)?,
+            noise,
+            white,
+            white_rngs,
+            atmosphere: config.atmosphere,
+            mics,
+            references,
+            faults: config.faults,
+            sample_period_s,
+            acoustic_delay_s,
+            prev_true: None,
+            moving_noise: vec![0.0; m],
+            reference_noise: vec![0.0; m * nr],
+            tof: vec![None; m],
+            reference_tof: vec![None; m * nr],
+            last_turbulence_s: vec![0.0; m],
+            errors: 0,
+            last_error: None,
+        })
+    }
+
+    /// The estimators (filter states, covariance, counts).
+    pub fn estimator(&self) -> &UltrasoundEstimator {
+        &self.estimator
+    }
+    /// Mutable access to the estimators (e.g. to apply a position fix).
+    pub fn estimator_mut(&mut self) -> &mut UltrasoundEstimator {
+        &mut self.estimator
+    }
+    /// Samples at which the estimator reported an error.
+    pub fn errors(&self) -> u64 {
+        self.errors
+    }
+    /// The last estimator error, if any.
+    pub fn last_error(&self) -> Option<&EstimationError> {
+        self.last_error.as_ref()
+    }
+    /// The turbulence TOF noise of the moving sender at the last sample, per microphone, s.
+    pub fn last_turbulence_s(&self) -> &[f64] {
+        &self.last_turbulence_s
+    }
+    /// The TOF readings of the last sample, per microphone, s.
+    pub fn last_tof_s(&self) -> &[Option<f64>] {
+        &self.tof
+    }
+
+    fn generate(&mut self, input: &MeasurementInput) {
+        let t = input.time_s;
+        let y = input.true_position;
+        let emitted = match self.prev_true {
+            Some(p) => y - (y - p) * (self.acoustic_delay_s / self.sample_period_s),
+            None => y,
+        };
+        self.prev_true = Some(y);
+        self.noise
+            .sample_into(t, &mut self.moving_noise, &mut self.reference_noise);
+        let m = self.mics.len();
+        for i in 0..m {
+            let mic = &self.mics[i];
+            let d = (mic - emitted).norm();
+            let w = self.white.sample(&mut self.white_rngs[i], d);
+            self.last_turbulence_s[i] = self.moving_noise[i];
+            let mut tof = Some(
+                inverse_velocity_tof(&self.atmosphere, &emitted, mic) + self.moving_noise[i] + w,
+            );
+            for f in &self.faults {
+                match *f {
+                    ChannelFault::Missing { mic, from_s, to_s }
+                        if mic == i && t >= from_s && t < to_s =>
+                    {
+                        tof = None
+                    }
+                    ChannelFault::Outlier {
+                        mic,
+                        time_s,
+                        offset_s,
+                    } if mic == i && (t - time_s).abs() < 0.5 * self.sample_period_s => {
+                        tof = tof.map(|v| v + offset_s)
+                    }
+                    _ => {}
+                }
+            }
+            self.tof[i] = tof;
+        }
+        if self.estimator.reference_due(input.tick) {
+            for (j, r) in self.references.iter().enumerate() {
+                for i in 0..m {
+                    let mic = &self.mics[i];
+                    let d = (mic - r).norm();
+                    let k = j * m + i;
+                    let w = self.white.sample(&mut self.white_rngs[m + k], d);
+                    self.reference_tof[k] = Some(
+                        inverse_velocity_tof(&self.atmosphere, r, mic)
+                            + self.reference_noise[k]
+                            + w,
+                    );
+                }
+            }
+        }
+    }
+}
+
+impl PositionMeasurement for UltrasoundSensor {
+    fn measure(&mut self, input: &MeasurementInput) -> Option<Point3<f64>> {
+        self.generate(input);
+        let due = self.estimator.reference_due(input.tick);
+        let r = self.estimator.step(&EstimatorInput {
+            tick: input.tick,
+            nominal_position: input.nominal_position,
+            tof_s: &self.tof,
+            reference_tof_s: due.then_some(&self.reference_tof[..]),
+            qa_m2_per_s3: None,
+        });
+        match r {
+            Ok(out) => Some(out.position),
+            Err(e) => {
+                self.errors += 1;
+                self.last_error = Some(e);
+                None
+            }
+        }
+    }
+}
+
+/// An open-loop experiment of Sec. 8.3.1.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OpenLoopConfig {
+    /// Preset name (`ekf-tc1-kp1-nc1`, ...).
+    pub name: String,
+    /// The circle.
+    pub circle: Circle,
+    /// Kinematic error parameters of the true robot (Table 8.2).
+    pub errors: KinematicErrorParams,
+    /// Arm configuration.
+    pub configuration: Configuration,
+    /// Noise set (Table 8.3).
+    pub noise_set: NoiseSet,
+    /// Seed of all random streams (the preset's default: the noise set's n1).
+    pub seed: u64,
+    /// Compensate with the reference sender (Sec. 7.2.4).
+    pub compensated: bool,
+    /// How `q_a` is chosen.
+    pub qa_rule: QaRule,
+    /// Simulated time, s.
+    pub duration_s: f64,
+    /// Controller period, s.
+    pub sample_period_s: f64,
+    /// Statistics start, s.
+    pub warmup_s: f64,
+}
+
+/// The open-loop presets: (name, circle, kinematic errors, noise set, duration).
+const PRESETS: [(&str, Circle, u8, u8, f64); 7] = [
+    ("ekf-tc1-kp1-nc1", Circle::TC1, 1, 1, 62.0),
+    ("ekf-tc1-kp1-nc2", Circle::TC1, 1, 2, 62.0),
+    ("ekf-tc2-kp1-nc1", Circle::TC2, 1, 1, 260.0),
+    ("ekf-tc2-kp1-nc2", Circle::TC2, 1, 2, 260.0),
+    ("ekf-tc3-kp2-nc1", Circle::TC3, 2, 1, 62.0),
+    ("ekf-tc3-kp2-nc2", Circle::TC3, 2, 2, 62.0),
+    ("ekf-tc4-kp2-nc1", Circle::TC4, 2, 1, 62.0),
+];
+
+/// Names of the open-loop presets.
+pub fn open_loop_preset_names() -> Vec<&'static str> {
+    PRESETS.iter().map(|p| p.0).collect()
+}
+
+/// The open-loop preset `name` (regular, the noise set's seed, RMS rule for `q_a`). Durations:
+/// TC1, TC3, TC4 62 s, TC2 260 s (one revolution). The thesis does not state them; the
+/// window matters because the STD is taken about the window mean and the noise is
+/// correlated over 20-30 s: on TC4 a 20 s window gives a regular STD of 0.073 mm (mean of 100
+/// seeds), 62 s gives 0.092 mm, closer to the thesis's 0.10-0.12 mm.
+///
+/// # Errors
+/// [`OpenLoopError::UnknownPreset`].
+pub fn open_loop_preset(name: &str) -> OpenLoopResult<OpenLoopConfig> {
+    let lname = name.to_ascii_lowercase();
+    let p = PRESETS
+        .iter()
+        .find(|p| p.0 == lname)
+        .ok_or_else(|| OpenLoopError::UnknownPreset {
+            name: name.to_string(),
+            known: open_loop_preset_names().join(", "),
+        })?;
+    let noise_set = if p.3 == 1 {
+        NoiseSet::NC1
+    } else {
+        NoiseSet::NC2
+    };
+    Ok(OpenLoopConfig {
+        name: p.0.to_string(),
+        circle: p.1,
+        errors: if p.2 == 1 {
+            KinematicErrorParams::kp1()
+        } else {
+            KinematicErrorParams::kp2()
+        },
+        configuration: Configuration::LEFT_UP,
+        noise_set,
+        seed: noise_set.seed,
+        compensated: false,
+        qa_rule: QaRule::KinematicErrorRms,
+        duration_s: p.4,
+        sample_period_s: 0.02,
+        warmup_s: 2.0,
+    })
+}
+
+/// Summary of one open-loop run.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct OpenLoopSummary {
+    /// Preset name.
+    pub scenario: String,
+    /// Seed.
+    pub seed: u64,
+    /// Whether compensated.
+    pub compensated: bool,
+    /// Simulated time, s.
+    pub duration_s: f64,
+    /// `q_a` used, m^2/s^3.
+    pub qa_m2_per_s3: f64,
+    /// Estimation error `y_hat - y_c` from `warmup_s` on, mm (max, std, rms per axis).
+    pub estimation_error_mm: AxisSummary,
+    /// Kinematic error `T(q_c) - T_hat(q_c)`, mm.
+    pub kinematic_error_mm: AxisSummary,
+    /// Turbulence TOF noise of the moving sender per microphone converted to mm (times
+    /// 342 m/s), over the same window (the thesis's Fig. 8.6 "about 0.1 mm").
+    pub measurement_noise_mm: AxisSummary,
+    /// Readings rejected by the EKF's gate.
+    pub rejected: u64,
+    /// Readings missing.
+    pub missing: u64,
+    /// Samples at which the estimator failed.
+    pub estimator_errors: u64,
+}
+
+/// The joints, true and nominal positions along the desired circle at the controller rate.
+struct Path {
+    time_s: Vec<f64>,
+    joints: Vec<Vector3<f64>>,
+    true_m: Vec<Point3<f64>>,
+    nominal_m: Vec<Point3<f64>>,
+}
+
+fn path(config: &OpenLoopConfig) -> OpenLoopResult<Path> {
+    let nominal = Puma600::nominal();
+    let truth = nominal.with_errors(&config.errors);
+    let traj = Trajectory::Circle(config.circle);
+    let n = (config.duration_s / config.sample_period_s).round() as usize + 1;
+    let mut p = Path {
+        time_s: Vec::with_capacity(n),
+        joints: Vec::with_capacity(n),
+        true_m: Vec::with_capacity(n),
+        nominal_m: Vec::with_capacity(n),
+    };
+    for k in 0..n {
+        let t = k as f64 * config.sample_period_s;
+        let yd = traj.sample(t).position;
+        let q = nominal
+            .inverse_ignoring_limits(&yd, config.configuration)
+            .map_err(|source| OpenLoopError::Kinematics { time_s: t, source })?;
+        p.time_s.push(t);
+        p.joints.push(q);
+        p.true_m.push(truth.forward(&q));
+        p.nominal_m.push(nominal.forward(&q));
+    }
+    Ok(p)
+}
+
+fn qa_for(config: &OpenLoopConfig, path: &Path) -> OpenLoopResult<f64> {
+    match config.qa_rule {
+        QaRule::Fixed(q) => {
+            if q.is_finite() && q >= 0.0 {
+                Ok(q)
+            } else {
+                Err(OpenLoopError::OutOfRange {
+                    name: "qa_m2_per_s3",
+                    value: q,
+                    accepted: "[0, inf)",
+                })
+            }
+        }
+        QaRule::AccelerationBound { a2, a0 } => {
+            // The bound's steady value on the circle (after the acceleration phase).
+            let s =
+                Trajectory::Circle(config.circle).sample(config.circle.acceleration_time_s + 1.0);
+            Ok(qa_from_bound(&s.acceleration, &s.velocity, a2, a0)?)
+        }
+        _ => {
+            let ts2 = config.sample_period_s * config.sample_period_s;
+            let e: Vec<Vector3<f64>> = path
+                .true_m
+                .iter()
+                .zip(&path.nominal_m)
+                .map(|(a, b)| a - b)
+                .collect();
+            let acc: Vec<Vector3<f64>> = e
+                .windows(3)
+                .map(|w| (w[2] - 2.0 * w[1] + w[0]) / ts2)
+                .collect();
+            Ok(qa_from_rms(&acc)?)
+        }
+    }
+}
+
+fn check(config: &OpenLoopConfig) -> OpenLoopResult<()> {
+    for (name, v) in [
+        ("duration_s", config.duration_s),
+        ("sample_period_s", config.sample_period_s),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(OpenLoopError::OutOfRange {
+                name,
+                value: v,
+                accepted: "(0, inf)",
+            });
+        }
+    }
+    if !(config.warmup_s.is_finite()
+        && config.warmup_s >= 0.0
+        && config.warmup_s < config.duration_s)
+    {
+        return Err(OpenLoopError::OutOfRange {
+            name: "warmup_s",
+            value: config.warmup_s,
+            accepted: "[0, duration_s)",
+        });
+    }
+    Ok(())
+}
+
+/// Runs the experiment once with the configured `compensated` flag.
+///
+/// # Errors
+/// Invalid parameters; an unreachable trajectory; failing estimators or realization.
+pub fn run_open_loop(config: &OpenLoopConfig) -> OpenLoopResult<OpenLoopSummary> {
+    let mut r = run_open_loop_with(config, &[config.compensated], &[])?;
+    Ok(r.remove(0))
+}
+
+/// Runs the experiment for each `compensated` flag in `modes` on the same noise realization,
+/// with the channel `faults` injected.
+///
+/// # Errors
+/// As [`run_open_loop`].
+pub fn run_open_loop_with(
+    config: &OpenLoopConfig,
+    modes: &[bool],
+    faults: &[ChannelFault],
+) -> OpenLoopResult<Vec<OpenLoopSummary>> {
+    check(config)?;
+    let path = path(config)?;
+    let qa = qa_for(config, &path)?;
+    let mut out = Vec::with_capacity(modes.len());
+    for &compensated in modes {
+        let mut sc = SensorConfig::thesis_circle(
+            &config.circle,
+            config.noise_set,
+            config.seed,
+            qa,
+            compensated,
+            config.duration_s,
+        )?;
+        sc.estimator.ekf.sample_period_s = config.sample_period_s;
+        for r in &mut sc.estimator.references {
+            r.tick_period_s = config.sample_period_s;
+        }
+        sc.faults = faults.to_vec();
+        let mut sensor = UltrasoundSensor::new(sc)?;
+        let mut est = AxisStats::default();
+        let mut kin = AxisStats::default();
+        let mut noise = AxisStats::default();
+        for k in 0..path.time_s.len() {
+            let t = path.time_s[k];
+            let input = MeasurementInput {
+                tick: k as u64,
+                time_s: t,
+                true_position: path.true_m[k],
+                joints: path.joints[k],
+                nominal_position: path.nominal_m[k],
+            };
+            let y = sensor.measure(&input);
+            if t + 1e-9 >= config.warmup_s {
+                if let Some(y) = y {
+                    est.push(&(y - path.true_m[k]), t);
+                }
+                kin.push(&(path.true_m[k] - path.nominal_m[k]), t);
+                let tn = sensor.last_turbulence_s();
+                noise.push(&(Vector3::new(tn[0], tn[1], tn[2]) * 342.0), t);
+            }
+        }
+        let stats = *sensor.estimator().ekf_state().stats();
+        out.push(OpenLoopSummary {
+            scenario: config.name.clone(),
+            seed: config.seed,
+            compensated,
+            duration_s: config.duration_s,
+            qa_m2_per_s3: qa,
+            estimation_error_mm: est.summary(1e3),
+            kinematic_error_mm: kin.summary(1e3),
+            measurement_noise_mm: noise.summary(1e3),
+            rejected: stats.rejected,
+            missing: stats.missing,
+            estimator_errors: sensor.errors(),
+        });
+    }
+    Ok(out)
+}
+
+/// Runs the regular and the compensated experiment for each seed in `seeds` (sequentially;
+/// the crate has no thread pool dependency). Returns `(regular, compensated)` per seed.
+///
+/// # Errors
+/// As [`run_open_loop`].
+pub fn run_open_loop_seeds(
+    config: &OpenLoopConfig,
+    seeds: impl IntoIterator<Item = u64>,
+) -> OpenLoopResult<Vec<(OpenLoopSummary, OpenLoopSummary)>> {
+    let mut out = Vec::new();
+    for seed in seeds {
+        let mut c = config.clone();
+        c.seed = seed;
+        let mut r = run_open_loop_with(&c, &[false, true], &[])?;
+        let cmp = r.pop().expect("two modes");
+        let reg = r.pop().expect("two modes");
+        out.push((reg, cmp));
+    }
+    Ok(out)
+}
