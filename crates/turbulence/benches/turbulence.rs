@@ -6,7 +6,7 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Point3, Vector3};
 use std::hint::black_box;
-use ultrapose_turbulence::realize::{NoiseSet, PathNoise, VirtualPath};
+use ultrapose_turbulence::realize::{Interpolation, NoiseSet, PathNoise, VirtualPath};
 use ultrapose_turbulence::space::*;
 
 fn pairs() -> Vec<(&'static str, Ray, Ray)> {
@@ -89,6 +89,21 @@ fn bench_realization(cr: &mut Criterion) {
     group.sample_size(10);
     group.bench_function("realize", |bn| {
         bn.iter(|| PathNoise::realize(&cfg, &path, &[c], &mics, traj, 62.0, set.seed).unwrap())
+    });
+    group.bench_function("realize_kriging_12", |bn| {
+        bn.iter(|| {
+            PathNoise::realize_with(
+                &cfg,
+                &path,
+                &[c],
+                &mics,
+                traj,
+                62.0,
+                set.seed,
+                Interpolation::Kriging { neighbours: 12 },
+            )
+            .unwrap()
+        })
     });
     let noise = PathNoise::realize(&cfg, &path, &[c], &mics, traj, 62.0, set.seed).unwrap();
     group.bench_function("sample_62s_at_50hz", |bn| {

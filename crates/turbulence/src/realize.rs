@@ -167,28 +167,31 @@ pub fn realize_static(
 ) -> Result<DMatrix<f64>, TurbulenceError> {
     let p = config.space.covariance_matrix_s2(rays);
     let x = factor(&p)?;
+    let y = unit_processes(config, rays.len(), n_steps, seed)?;
+    Ok(y * x.transpose())
+}
+
+/// `n` independent unit-STD Markov processes (columns) over `n_steps` coarse steps (rows),
+/// each from its own streams, started in the stationary distribution.
+fn unit_processes(
+    config: &RealizationConfig,
+    n: usize,
+    n_steps: usize,
+    seed: u64,
+) -> Result<DMatrix<f64>, TurbulenceError> {
     let disc = config.time.discretize(config.coarse_period_s)?;
-    let n = rays.len();
-    let mut rngs: Vec<_> = (0..n)
-        .map(|j| stream(seed, Purpose::Turbulence, j as u64))
-        .collect();
-    let mut states: Vec<_> = (0..n)
-        .map(|j| {
-            disc.stationary_state(&mut stream(seed, Purpose::TurbulenceInitialState, j as u64))
-        })
-        .collect();
-    let mut y = DVector::zeros(n);
     let mut out = DMatrix::zeros(n_steps, n);
-    for k in 0..n_steps {
-        for j in 0..n {
-            y[j] = if k == 0 {
-                disc.output(&states[j])
+    for j in 0..n {
+        let mut rng = stream(seed, Purpose::Turbulence, j as u64);
+        let mut state =
+            disc.stationary_state(&mut stream(seed, Purpose::TurbulenceInitialState, j as u64));
+        for k in 0..n_steps {
+            out[(k, j)] = if k == 0 {
+                disc.output(&state)
             } else {
-                disc.step(&mut states[j], &mut rngs[j])
+                disc.step(&mut state, &mut rng)
             };
         }
-        let nu = &x * &y;
-        out.row_mut(k).copy_from(&nu.transpose());
     }
     Ok(out)
 }
@@ -283,6 +286,35 @@ impl VirtualPath {
         }
         Self::new(pts, false)
     }
+    /// A net of virtual senders covering the places `trajectory` visits over
+    /// [0, `duration_s`]: a visited point becomes a virtual sender when it is at least
+    /// `spacing_m` (> 0) from all others (sampled at 1 ms). For [`Interpolation::Kriging`],
+    /// which needs no ordering, on paths that revisit places; the polyline order (first
+    /// visit) is not meaningful for [`Interpolation::Linear`].
+    pub fn covering<F: Fn(f64) -> Point3<f64>>(
+        trajectory: F,
+        duration_s: f64,
+        spacing_m: f64,
+    ) -> Result<Self, TurbulenceError> {
+        positive("duration_s", duration_s)?;
+        positive("spacing_m", spacing_m)?;
+        let steps = (duration_s / 1e-3).ceil().max(1.0) as usize;
+        let mut pts = vec![trajectory(0.0)];
+        let mut checked = pts[0];
+        let s2 = spacing_m * spacing_m;
+        for i in 1..=steps {
+            let p = trajectory(duration_s * i as f64 / steps as f64);
+            // Only look again once the sender has moved a quarter spacing.
+            if (p - checked).norm_squared() < s2 / 16.0 {
+                continue;
+            }
+            checked = p;
+            if pts.iter().all(|q| (q - p).norm_squared() >= s2) {
+                pts.push(p);
+            }
+        }
+        Self::new(pts, false)
+    }
     /// The virtual sender positions, m.
     pub fn points(&self) -> &[Point3<f64>] {
         &self.points
@@ -352,6 +384,99 @@ pub fn interpolation_fidelity(
     }
 }
 
+/// How the moving sender's noise is obtained from the channels of the virtual senders.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Interpolation {
+    /// Linear interpolation between the two virtual senders bracketing the sender's
+    /// position on the path (thesis Sec. 8.1.3 item 5). Loses a little variance between
+    /// virtual senders (1.6 % at worst on TC1 with 12 senders).
+    Linear,
+    /// Best linear prediction (kriging) of the sender's actual ray noise from the channels
+    /// of the `neighbours` virtual senders nearest to it and of all reference senders (all
+    /// microphones): η = p^T P_sub^-1 ν_sub, with p the model covariances (6.10) between the
+    /// actual ray and those channels. Exact at the virtual senders; elsewhere its variance
+    /// falls short of the model's by the prediction variance, reported by
+    /// [`PathNoise::min_variance_ratio`] (on TC1 with 12 senders 0.3 % against linear
+    /// interpolation's 1.6 %). Works on any path: use [`VirtualPath::covering`] for paths
+    /// that revisit places. Costs (neighbours + N_r) N_m^2 P_II evaluations per coarse step
+    /// while the sender moves; the neighbour set switches as the sender moves, which makes
+    /// small steps in the coarse series that the resampling smooths.
+    Kriging {
+        /// Number of nearest virtual senders used (>= 1).
+        neighbours: usize,
+    },
+}
+
+/// (position, channel indices, per-microphone weights, per-microphone variance ratios).
+type KrigingWeights = (Point3<f64>, Vec<usize>, Vec<DVector<f64>>, Vec<f64>);
+
+/// Kriging weights for a sender at `pos`: channels of the nearest `neighbours` virtual
+/// senders and all references (all microphones), weights per microphone, variance ratios.
+#[allow(clippy::too_many_arguments)]
+fn kriging_weights(
+    kernel: &SpaceKernel,
+    amp: f64,
+    p: &DMatrix<f64>,
+    rays: &[Ray],
+    path: &VirtualPath,
+    n_refs: usize,
+    mics: &[Point3<f64>],
+    pos: &Point3<f64>,
+    neighbours: usize,
+) -> Result<KrigingWeights, TurbulenceError> {
+    let nm = mics.len();
+    let nz = path.points.len();
+    let mut order: Vec<usize> = (0..nz).collect();
+    order.sort_by(|&a, &b| {
+        (path.points[a] - pos)
+            .norm_squared()
+            .total_cmp(&(path.points[b] - pos).norm_squared())
+    });
+    order.truncate(neighbours.clamp(1, nz));
+    order.sort_unstable();
+    let senders = order.into_iter().chain(nz..nz + n_refs);
+    let channels: Vec<usize> = senders
+        .flat_map(|s| (0..nm).map(move |l| s * nm + l))
+        .collect();
+    let n = channels.len();
+    let sub = DMatrix::from_fn(n, n, |i, j| p[(channels[i], channels[j])]);
+    let scale = sub.diagonal().max();
+    let mut load = 0.0;
+    let mut chol = None;
+    for _ in 0..6 {
+        if let Some(c) = (&sub + DMatrix::identity(n, n) * load).cholesky() {
+            chol = Some(c);
+            break;
+        }
+        load = if load == 0.0 {
+            1e-13 * scale
+        } else {
+            load * 100.0
+        };
+    }
+    let chol = chol.ok_or(TurbulenceError::NotPositiveSemiDefinite {
+        what: "kriging channel covariance",
+        min_eigenvalue: sub.clone().symmetric_eigen().eigenvalues.min(),
+    })?;
+    let mut weights = Vec::with_capacity(nm);
+    let mut ratios = Vec::with_capacity(nm);
+    for m in mics {
+        let ray = Ray::new(*pos, *m);
+        let var = amp * crate::space::p_ii(kernel, &ray, &ray);
+        let pv = DVector::from_iterator(
+            n,
+            channels
+                .iter()
+                .map(|&j| amp * crate::space::p_ii(kernel, &ray, &rays[j])),
+        );
+        let w = chol.solve(&pv);
+        ratios.push(if var > 0.0 { w.dot(&pv) / var } else { 1.0 });
+        weights.push(w);
+    }
+    Ok((*pos, channels, weights, ratios))
+}
+
 /// Half-width of the Lanczos resampling kernel, in coarse samples.
 const LANCZOS_A: i64 = 4;
 
@@ -370,6 +495,9 @@ pub struct PathNoise {
     moving: Vec<f64>,
     /// Row-major [row][ref][mic], s.
     reference: Vec<f64>,
+    /// Smallest ratio of realized to model variance of the moving sender's noise over the
+    /// coarse grid and microphones.
+    min_variance_ratio: f64,
 }
 
 impl PathNoise {
@@ -384,6 +512,30 @@ impl PathNoise {
         trajectory: F,
         duration_s: f64,
         seed: u64,
+    ) -> Result<Self, TurbulenceError> {
+        Self::realize_with(
+            config,
+            path,
+            references,
+            mics,
+            trajectory,
+            duration_s,
+            seed,
+            Interpolation::Linear,
+        )
+    }
+
+    /// As [`Self::realize`] with a choice of [`Interpolation`].
+    #[allow(clippy::too_many_arguments)]
+    pub fn realize_with<F: Fn(f64) -> Point3<f64>>(
+        config: &RealizationConfig,
+        path: &VirtualPath,
+        references: &[Point3<f64>],
+        mics: &[Point3<f64>],
+        trajectory: F,
+        duration_s: f64,
+        seed: u64,
+        interpolation: Interpolation,
     ) -> Result<Self, TurbulenceError> {
         positive("duration_s", duration_s)?;
         if mics.is_empty() {
@@ -406,16 +558,63 @@ impl PathNoise {
         let first_index = -LANCZOS_A;
         let last_index = (duration_s / t).ceil() as i64 + LANCZOS_A + 1;
         let n_rows = (last_index - first_index + 1) as usize;
-        let nu = realize_static(config, &rays, n_rows, seed)?;
+        let p = config.space.covariance_matrix_s2(&rays);
+        let x = factor(&p)?;
+        let y = unit_processes(config, rays.len(), n_rows, seed)?;
+        let nu = &y * x.transpose();
+        let amp = config.space.amplitude_s2_per_m2();
+        let kernel = *config.space.kernel();
         let mut moving = vec![0.0; n_rows * nm];
         let mut reference = vec![0.0; n_rows * nr * nm];
+        let mut min_variance_ratio = f64::INFINITY;
+        // Kriging weights of the last position (reused while the sender stands still).
+        let mut last: Option<KrigingWeights> = None;
         for row in 0..n_rows {
             let time = (first_index + row as i64) as f64 * t;
-            let (a, b, f) = path.locate(&trajectory(time.clamp(0.0, duration_s)));
-            for l in 0..nm {
-                let va = nu[(row, a * nm + l)];
-                let vb = nu[(row, b * nm + l)];
+            let pos = trajectory(time.clamp(0.0, duration_s));
+            if let Interpolation::Kriging { neighbours } = interpolation {
+                if !matches!(&last, Some((q, ..)) if *q == pos) {
+                    last = Some(kriging_weights(
+                        &kernel,
+                        amp,
+                        &p,
+                        &rays,
+                        path,
+                        references.len(),
+                        mics,
+                        &pos,
+                        neighbours,
+                    )?);
+                }
+                let (_, channels, weights, ratios) = last.as_ref().expect("set above");
+                for l in 0..nm {
+                    moving[row * nm + l] = channels
+                        .iter()
+                        .zip(weights[l].iter())
+                        .map(|(&j, w)| w * nu[(row, j)])
+                        .sum();
+                    min_variance_ratio = min_variance_ratio.min(ratios[l]);
+                }
+                for r in 0..nr {
+                    for l in 0..nm {
+                        reference[(row * nr + r) * nm + l] = nu[(row, (nz + r) * nm + l)];
+                    }
+                }
+                continue;
+            }
+            let (a, b, f) = path.locate(&pos);
+            for (l, m) in mics.iter().enumerate() {
+                let (ia, ib) = (a * nm + l, b * nm + l);
+                let va = nu[(row, ia)];
+                let vb = nu[(row, ib)];
                 moving[row * nm + l] = va + (vb - va) * f;
+                let ray = Ray::new(pos, *m);
+                let var = amp * crate::space::p_ii(&kernel, &ray, &ray);
+                let wa = 1.0 - f;
+                let vi = wa * wa * p[(ia, ia)] + f * f * p[(ib, ib)] + 2.0 * wa * f * p[(ia, ib)];
+                if var > 0.0 {
+                    min_variance_ratio = min_variance_ratio.min(vi / var);
+                }
             }
             for r in 0..nr {
                 for l in 0..nm {
@@ -432,7 +631,15 @@ impl PathNoise {
             n_rows,
             moving,
             reference,
+            min_variance_ratio,
         })
+    }
+
+    /// Smallest ratio, over the coarse grid and the microphones, of the variance of the
+    /// realized moving-sender noise to the model variance (6.10) of the sender's actual ray:
+    /// 1 means the realization reproduces the model there; below 1 it lacks variance.
+    pub fn min_variance_ratio(&self) -> f64 {
+        self.min_variance_ratio
     }
 
     /// Number of microphones.

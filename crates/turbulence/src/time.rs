@@ -392,8 +392,8 @@ pub(crate) fn psd_sqrt(m: &DMatrix<f64>) -> DMatrix<f64> {
     l
 }
 
-/// A Gauss-Markov process discretized at a fixed period: x[k+1] = Ad x[k] + w[k],
-/// cov w = Qd, y[k] = C x[k]. Parameters only; the state is a [`GaussMarkovState`].
+/// A Gauss-Markov process discretized at a fixed period: `x(k+1) = Ad x(k) + w(k)`,
+/// `cov w = Qd`, `y(k) = C x(k)`. Parameters only; the state is a [`GaussMarkovState`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct DiscreteGaussMarkov {
     ad: DMatrix<f64>,

@@ -239,3 +239,168 @@ fn white_noise_std_matches() {
     assert!((v.sqrt() / model - 1.0).abs() < 4.0 / (2.0 * n as f64).sqrt());
     assert!((w.std_s(d) - model).abs() < 1e-20);
 }
+
+#[test]
+fn kriging_interpolation_reproduces_the_model_on_arbitrary_paths() {
+    let set = NoiseSet::NC1;
+    let cfg = set.realization_config().unwrap();
+    let (c, mics) = tc1();
+    let omega = 2.0 * std::f64::consts::PI * 0.02;
+    let traj = |t: f64| c + Vector3::new(0.2 * (omega * t).cos(), 0.2 * (omega * t).sin(), 0.0);
+    let path = VirtualPath::circle(c, 0.2, 12, 0.0).unwrap();
+    let lin = PathNoise::realize_with(
+        &cfg,
+        &path,
+        &[c],
+        &mics,
+        traj,
+        100.0,
+        5,
+        Interpolation::Linear,
+    )
+    .unwrap();
+    let kri = PathNoise::realize_with(
+        &cfg,
+        &path,
+        &[c],
+        &mics,
+        traj,
+        100.0,
+        5,
+        Interpolation::Kriging { neighbours: 12 },
+    )
+    .unwrap();
+    eprintln!(
+        "TC1, 12 virtual senders + reference: min variance ratio linear {:.5}, kriging {:.7}",
+        lin.min_variance_ratio(),
+        kri.min_variance_ratio()
+    );
+    // Linear: the analytic fidelity of the interpolation test (0.9838) within grid sampling.
+    assert!((0.98..0.99).contains(&lin.min_variance_ratio()));
+    // Kriging: the best linear prediction from the same channels; it never exceeds the model
+    // and its deficit is a fraction of linear interpolation's (measured 0.18).
+    assert!(kri.min_variance_ratio() <= 1.0 + 1e-9);
+    assert!(1.0 - kri.min_variance_ratio() < 0.25 * (1.0 - lin.min_variance_ratio()));
+    // At a virtual sender both methods return that channel: same seed, same streams.
+    let at = path.points()[3];
+    let still = |_t: f64| at;
+    let a = PathNoise::realize_with(
+        &cfg,
+        &path,
+        &[c],
+        &mics,
+        still,
+        20.0,
+        9,
+        Interpolation::Linear,
+    )
+    .unwrap();
+    let b = PathNoise::realize_with(
+        &cfg,
+        &path,
+        &[c],
+        &mics,
+        still,
+        20.0,
+        9,
+        Interpolation::Kriging { neighbours: 12 },
+    )
+    .unwrap();
+    for k in 0..100 {
+        for l in 0..3 {
+            let (x, y) = (a.coarse_moving(k, l), b.coarse_moving(k, l));
+            assert!(
+                (x - y).abs() < 1e-9 * x.abs().max(1e-9),
+                "k={k} l={l}: {x} vs {y}"
+            );
+        }
+    }
+    // An open, non-periodic path (a figure eight drifting in z) with virtual senders every
+    // 5 cm (a covering net): the realized variance matches the model of the actual rays.
+    let fig8 = |t: f64| {
+        let w = 2.0 * std::f64::consts::PI * 0.01;
+        c + Vector3::new(
+            0.3 * (w * t).sin(),
+            0.15 * (2.0 * w * t).sin(),
+            0.1 * (0.3 * w * t).sin(),
+        )
+    };
+    let duration = 2000.0;
+    let vpath = VirtualPath::covering(fig8, duration, 0.05).unwrap();
+    let noise = PathNoise::realize_with(
+        &cfg,
+        &vpath,
+        &[c],
+        &mics,
+        fig8,
+        duration,
+        11,
+        Interpolation::Kriging { neighbours: 8 },
+    )
+    .unwrap();
+    eprintln!(
+        "figure eight: {} virtual senders, min variance ratio {:.6}",
+        vpath.points().len(),
+        noise.min_variance_ratio()
+    );
+    assert!(noise.min_variance_ratio() > 0.99);
+    let kernel = *cfg.space().kernel();
+    let amp = cfg.space().amplitude_s2_per_m2();
+    let n = (duration / 0.2) as usize;
+    let d = cfg.time().discretize(0.2).unwrap();
+    let s2 = sum_sq(&rho(&d, 2000));
+    for (l, mic) in mics.iter().enumerate() {
+        let (mut e, mut m) = (0.0, 0.0);
+        for k in 0..n {
+            let v = noise.coarse_moving(k, l);
+            e += v * v;
+            let r = Ray::new(fig8(k as f64 * 0.2), *mic);
+            m += amp * p_ii(&kernel, &r, &r);
+        }
+        let ratio = e / m;
+        let sd = (2.0 * s2 / n as f64).sqrt();
+        eprintln!(
+            "figure eight mic {l}: realized/model variance {ratio:.4} (4 sd {:.4})",
+            4.0 * sd
+        );
+        assert!((ratio - 1.0).abs() < 4.0 * sd + (1.0 - noise.min_variance_ratio()));
+    }
+}
+
+#[test]
+fn kriged_noise_of_a_sender_between_virtual_senders_has_the_predicted_variance() {
+    // A sender standing still half-way between two virtual senders of TC1: the kriging
+    // weights are computed once, so a long record is cheap. Its realized variance must be
+    // (min_variance_ratio x model variance) within sampling error.
+    let cfg = NoiseSet::NC1.realization_config().unwrap();
+    let (c, mics) = tc1();
+    let path = VirtualPath::circle(c, 0.2, 12, 0.0).unwrap();
+    let half = std::f64::consts::PI / 12.0;
+    let pos = c + Vector3::new(0.2 * half.cos(), 0.2 * half.sin(), 0.0);
+    let duration = 40_000.0;
+    for (seed, interp) in [
+        (21, Interpolation::Kriging { neighbours: 12 }),
+        (22, Interpolation::Linear),
+    ] {
+        let noise =
+            PathNoise::realize_with(&cfg, &path, &[c], &mics, |_| pos, duration, seed, interp)
+                .unwrap();
+        let n = (duration / 0.2) as usize;
+        let d = cfg.time().discretize(0.2).unwrap();
+        let sd = (2.0 * sum_sq(&rho(&d, 2000)) / n as f64).sqrt();
+        let model = cfg
+            .space()
+            .covariance_s2(&Ray::new(pos, mics[0]), &Ray::new(pos, mics[0]));
+        let e: f64 = (0..n)
+            .map(|k| noise.coarse_moving(k, 0).powi(2))
+            .sum::<f64>()
+            / n as f64;
+        let predicted = noise.min_variance_ratio().min(1.0);
+        eprintln!(
+            "{interp:?}: realized/model variance {:.4}, predicted {predicted:.4} (4 sd {:.4})",
+            e / model,
+            4.0 * sd
+        );
+        assert!((e / model - predicted).abs() < 4.0 * sd);
+    }
+}
