@@ -64,6 +64,16 @@ fn bench_pii(cr: &mut Criterion) {
             )
         })
     });
+    group.bench_function("closed/app_a_printed", |bn| {
+        bn.iter(|| {
+            app_a_printed(
+                black_box(1.0),
+                black_box(1.6),
+                black_box(0.7),
+                black_box(0.6),
+            )
+        })
+    });
     group.finish();
 }
 

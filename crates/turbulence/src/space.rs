@@ -501,20 +501,22 @@ pub fn correlation_collinear_closed(d_m: f64, gamma: f64, d1_m: f64) -> f64 {
 }
 
 /// Thesis App. A: P_II (unit amplitude, m^2, exponential kernel) of two rays sharing an
-/// endpoint, of lengths `d_i_m` and `gamma * d_i_m`, at angle `phi_rad` between them, with the
-/// 2-norm replaced by the average of the 1-norm and the ∞-norm in the plane of the rays (ray 1
-/// along the x axis). App. A evaluates this integral by a piecewise closed form; we evaluate
-/// the same integral exactly by splitting the parameter rectangle into the polygons on which
-/// the approximate norm is linear and integrating the exponential of a linear function over
-/// each triangle in closed form. The printed branches are garbled in the seed text (F0 carries
-/// the sign slip of REPRODUCTION.md); at φ = 0 this equals the corrected F0 and at φ = 180°
-/// the printed last branch, D1^2 (1 - e^{-d/D1})(1 - e^{-γd/D1}).
+/// endpoint, of lengths `d_i_m` and `gamma * d_i_m` (gamma >= 1), at angle `phi_rad` between
+/// them, with the 2-norm replaced by the average of the 1-norm and the ∞-norm in the plane of
+/// the rays, the x axis along the longer ray (the frame in which App. A's printed closed form
+/// holds, see [`app_a_printed`]). Evaluated exactly: the parameter rectangle is split into
+/// the polygons on which the approximate norm is linear and the exponential of a linear
+/// function is integrated over each triangle in closed form. Valid for every γ and φ.
+/// At φ = 0 this equals the corrected F0 (the approximate norm is exact on collinear
+/// vectors); against the quadrature of (6.10) it errs by up to 16 % (D1 = 24 cm, 1 m rays)
+/// and never exceeds it, since max + min/2 >= the 2-norm.
 pub fn app_a_approximation(d_i_m: f64, gamma: f64, phi_rad: f64, d1_m: f64) -> f64 {
     let alpha = 1.0 / d1_m;
     let (sn, cs) = phi_rad.sin_cos();
     let sn = sn.abs();
-    let d1 = d_i_m;
-    let d2 = gamma * d_i_m;
+    // x axis along the longer ray (parameter s), the other ray at angle φ (parameter t).
+    let d1 = d_i_m * gamma.max(1.0);
+    let d2 = d_i_m * gamma.min(1.0);
     // v = (s - t cs, t sn); approximate norm N = (|vx| + |vy| + max(|vx|, |vy|)) / 2.
     // Linear forms whose signs select the pieces: vx, vx - vy, vx + vy (vy >= 0 on the domain).
     let forms = [(1.0, -cs), (1.0, -cs - sn), (1.0, -cs + sn)];
@@ -551,6 +553,56 @@ pub fn app_a_approximation(d_i_m: f64, gamma: f64, phi_rad: f64, d1_m: f64) -> f
         }
     }
     total
+}
+
+/// The closed form printed in thesis App. A for the approximation of
+/// [`app_a_approximation`], with F0's sign corrected as in REPRODUCTION.md and the
+/// |φ| = arctan 2 case taken as the continuous limit of the 45-90° branch (as printed):
+///
+/// P = F0(γ) at φ = 0; 2F(3/2|s|) - 4F(|s|) + F(b_p1) + F(b_m1) e^{-αγd_i} for 0 < |φ| <= 45°;
+/// F(3/2|s|) - 4F(|s|) + 2F(b_p2) + F(b_m1) e^{-αγd_i} for 45° < |φ| <= 90°;
+/// F(3/2|s|) - 2F(b_p2) + F(b_p1) e^{-αγd_i} for 90° < |φ| <= 135°;
+/// F(b_p1) (e^{-αγd_i} - 1) for 135° < |φ| <= 180°; with F(x) = D1^2 (e^{-α d_i x} - 1)/x,
+/// α = 1/D1, b_p1 = |s|/2 + |c|, b_p2 = |s| + |c|/2, b_m1 = |s|/2 - |c|.
+///
+/// Checked against the exact evaluation: equal to rounding for γ >= 1.5 at every angle;
+/// for γ close to 1 the printed branches do not hold near 40° (0.46 % off at γ = 1, 6e-5 at
+/// γ = 1.3), because the region boundaries then leave the parameter rectangle through other
+/// sides than the branches assume. `phi_rad` is folded into [0, π].
+pub fn app_a_printed(d_i_m: f64, gamma: f64, phi_rad: f64, d1_m: f64) -> f64 {
+    let alpha = 1.0 / d1_m;
+    let phi = phi_rad.rem_euclid(2.0 * std::f64::consts::PI);
+    let phi = if phi > std::f64::consts::PI {
+        2.0 * std::f64::consts::PI - phi
+    } else {
+        phi
+    };
+    let (sn, cs) = (phi.sin().abs(), phi.cos().abs());
+    let dd = d1_m * d1_m;
+    // F(x) = D^2 (e^{-α d x} - 1)/x = -D^2 α d expm1(z)/z, z = -α d x (limit -D^2 α d at x = 0).
+    let f = |x: f64| {
+        let z = -alpha * d_i_m * x;
+        let r = if z.abs() < 1e-10 {
+            1.0 + 0.5 * z
+        } else {
+            libm::expm1(z) / z
+        };
+        -dd * alpha * d_i_m * r
+    };
+    let (bp1, bp2, bm1) = (sn / 2.0 + cs, sn + cs / 2.0, sn / 2.0 - cs);
+    let e = (-alpha * gamma * d_i_m).exp();
+    let deg = phi.to_degrees();
+    if phi == 0.0 {
+        covariance_collinear_closed(d_i_m, gamma, d1_m)
+    } else if deg <= 45.0 {
+        2.0 * f(1.5 * sn) - 4.0 * f(sn) + f(bp1) + f(bm1) * e
+    } else if deg <= 90.0 {
+        f(1.5 * sn) - 4.0 * f(sn) + 2.0 * f(bp2) + f(bm1) * e
+    } else if deg <= 135.0 {
+        f(1.5 * sn) - 2.0 * f(bp2) + f(bp1) * e
+    } else {
+        f(bp1) * (e - 1.0)
+    }
 }
 
 /// Sutherland-Hodgman clip of a convex polygon to the half plane fs*s + ft*t >= 0.

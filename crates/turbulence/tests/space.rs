@@ -210,12 +210,47 @@ fn app_a_approximation_exact_limits_and_error_over_angle() {
             overall = overall.max(worst);
         }
     }
-    // Bound: the measured worst case (0.157, D1 = 0.24 m, gamma = 3) rounded up.
+    // Bound: the measured worst case (0.155, D1 = 0.24 m, gamma = 3, 105 deg) rounded up.
     assert!(overall < 0.17, "{overall}");
     assert!(
         overall > 1e-3,
         "the approximation cannot be exact away from 0 and 180 deg"
     );
+}
+
+#[test]
+fn app_a_printed_closed_form_matches_its_exact_evaluation() {
+    // thesis App. A closed form (F0 sign-corrected, REPRODUCTION.md) against our exact
+    // evaluation of the same approximate integral: rounding-level agreement for γ >= 1.5 at
+    // every angle (tolerance 1e-12), including |φ| = arctan 2 and the branch boundaries.
+    for &d in &[0.24, 0.6, 0.9] {
+        for &gamma in &[1.5, 2.0, 3.0, 5.0] {
+            let mut angles: Vec<f64> = (0..=180).map(|i| (i as f64).to_radians()).collect();
+            angles.extend([2f64.atan(), PI - 2f64.atan(), PI / 4.0, 3.0 * PI / 4.0]);
+            for &phi in &angles {
+                for di in [0.3, 1.0] {
+                    let a = app_a_approximation(di, gamma, phi, d);
+                    let p = app_a_printed(di, gamma, phi, d);
+                    assert!(
+                        rel(p, a) < 1e-12,
+                        "D={d} gamma={gamma} phi={} d_i={di}: {p} vs {a}",
+                        phi.to_degrees()
+                    );
+                }
+            }
+        }
+    }
+    // Near γ = 1 the printed branches do not hold around 40 deg (measured 4.6e-3 at γ = 1).
+    let mut worst: f64 = 0.0;
+    for i in 1..180 {
+        let phi = (i as f64).to_radians();
+        worst = worst.max(rel(
+            app_a_printed(1.0, 1.0, phi, 0.6),
+            app_a_approximation(1.0, 1.0, phi, 0.6),
+        ));
+    }
+    eprintln!("App. A printed vs exact evaluation at gamma = 1: worst {worst:.2e}");
+    assert!(worst > 1e-3 && worst < 1e-2);
 }
 
 #[test]
