@@ -1,0 +1,81 @@
+//! Property tests: P_II symmetry, Cauchy-Schwarz, positivity, positive semi-definite
+//! covariance matrices, polar vs nested quadrature; Gauss-Markov normalization and exact
+//! discretization for random stable models.
+
+use nalgebra::{Complex, Point3};
+use proptest::prelude::*;
+use ultrapose_turbulence::space::*;
+use ultrapose_turbulence::time::GaussMarkov;
+
+fn point() -> impl Strategy<Value = Point3<f64>> {
+    (-1.5..1.5f64, -1.5..1.5f64, -1.5..1.5f64).prop_map(|(x, y, z)| Point3::new(x, y, z))
+}
+
+fn ray() -> impl Strategy<Value = Ray> {
+    (point(), point())
+        .prop_filter("ray of at least 5 cm", |(a, b)| (a - b).norm() > 0.05)
+        .prop_map(|(a, b)| Ray::new(a, b))
+}
+
+fn kernel() -> impl Strategy<Value = SpaceKernel> {
+    (0.1..2.0f64, any::<bool>()).prop_map(|(d, g)| {
+        if g {
+            SpaceKernel::gaussian(d).unwrap()
+        } else {
+            SpaceKernel::exponential(d).unwrap()
+        }
+    })
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    #[test]
+    fn p_ii_is_symmetric_positive_and_bounded(k in kernel(), a in ray(), b in ray()) {
+        let ab = p_ii(&k, &a, &b);
+        let ba = p_ii(&k, &b, &a);
+        let aa = p_ii(&k, &a, &a);
+        let bb = p_ii(&k, &b, &b);
+        // Relative tolerance 1e-9: two independent 1e-10 quadratures.
+        prop_assert!((ab - ba).abs() <= 1e-9 * ab.abs());
+        prop_assert!(ab > 0.0); // both kernels are positive
+        prop_assert!(ab * ab <= aa * bb * (1.0 + 1e-9));
+        // Never more than the fully correlated limit d1 d2 (kernel <= 1).
+        prop_assert!(ab <= a.length_m() * b.length_m() * (1.0 + 1e-12));
+    }
+
+    #[test]
+    fn polar_agrees_with_nested(k in kernel(), a in ray(), b in ray()) {
+        let p = p_ii_with_tolerance(&k, &a, &b, 1e-11).value_m2;
+        let n = p_ii_nested(&k, &a, &b, 1e-11).value_m2;
+        prop_assert!((p - n).abs() <= 1e-9 * n.abs(), "{} vs {}", p, n);
+    }
+
+    #[test]
+    fn covariance_matrices_are_psd(k in kernel(), rays in proptest::collection::vec(ray(), 2..8)) {
+        let m = covariance_matrix(&k, &rays);
+        let eig = m.symmetric_eigen().eigenvalues;
+        prop_assert!(eig.min() >= -1e-9 * eig.max());
+    }
+
+    #[test]
+    fn gauss_markov_is_normalized_and_exactly_discretized(
+        w in 0.005..0.5f64, zeta in 0.2..2.0f64, p3 in 0.01..2.0f64, z1 in 0.01..3.0f64,
+        std in 1e-8..1.0f64, t in 0.01..2.0f64,
+    ) {
+        let (re, im) = if zeta < 1.0 { (-zeta * w, w * (1.0 - zeta * zeta).sqrt()) } else { (-w * zeta, 0.0) };
+        let poles = if im == 0.0 {
+            vec![Complex::new(re, 0.0), Complex::new(re * 1.7, 0.0), Complex::new(-p3, 0.0)]
+        } else {
+            vec![Complex::new(re, im), Complex::new(re, -im), Complex::new(-p3, 0.0)]
+        };
+        let m = GaussMarkov::from_poles_zeros_hz(&poles, &[Complex::new(-z1, 0.0)], std).unwrap();
+        prop_assert!((m.autocovariance(0.0) / (std * std) - 1.0).abs() < 1e-9);
+        let d = m.discretize(t).unwrap();
+        for k in [1i64, 3, 10] {
+            let a = d.autocovariance(k);
+            let b = m.autocovariance(k as f64 * t);
+            prop_assert!((a - b).abs() <= 1e-9 * std * std, "{} vs {}", a, b);
+        }
+    }
+}
