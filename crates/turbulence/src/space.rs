@@ -724,3 +724,42 @@ impl SpaceModel {
         covariance_matrix(&self.kernel, rays) * self.amplitude_s2_per_m2
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stable_helpers_match_direct_formulas() {
+        // Series and direct branches agree where both are accurate (relative 1e-13).
+        for &x in &[0.3_f64, 0.49, 0.51, 0.8, 2.0] {
+            let direct = 1.0 - (-x).exp() * (1.0 + x);
+            assert!((one_minus_exp_1p(x) - direct).abs() < 1e-13 * direct);
+        }
+        for &x in &[0.05_f64, 0.099, 0.101, 0.5, 3.0] {
+            let direct = x + (-x).exp() - 1.0;
+            assert!((x_plus_expm1_neg(x) - direct).abs() < 1e-12 * direct);
+        }
+        // Tiny arguments: leading terms x^2/2 (no cancellation to zero).
+        assert!((one_minus_exp_1p(1e-9) / 5e-19 - 1.0).abs() < 1e-8);
+        assert!((x_plus_expm1_neg(1e-9) / 5e-19 - 1.0).abs() < 1e-8);
+    }
+
+    #[test]
+    fn exp_divided_difference_is_the_simplex_integral() {
+        // ∫_simplex exp(z0 + a u + b v) = e^{z0} T(a, b), checked with distinct and nearly
+        // coincident nodes against the closed form for distinct nodes.
+        let closed = |z0: f64, z1: f64, z2: f64| {
+            let d = |p: f64, q: f64| (q.exp() - p.exp()) / (q - p);
+            (d(z1, z2) - d(z0, z1)) / (z2 - z0)
+        };
+        for &(a, b, c) in &[(-1.0, -2.5, -4.0), (0.0, -0.3, -3.0), (-2.0, -2.2, -2.6)] {
+            assert!((exp_divided_difference(a, b, c) - closed(a, b, c)).abs() < 1e-13);
+        }
+        // All equal: e^z / 2.
+        assert!((exp_divided_difference(-1.0, -1.0, -1.0) - 0.5 * (-1f64).exp()).abs() < 1e-15);
+        // Nearly equal nodes take the series branch and stay continuous.
+        let near = exp_divided_difference(-1.0, -1.0 + 1e-7, -1.0 + 2e-7);
+        assert!((near - 0.5 * (-1f64 + 1e-7).exp()).abs() < 1e-12);
+    }
+}

@@ -4,12 +4,16 @@
 //! # Units of the thesis fit
 //!
 //! Sec. 6.2.1 gives the poles and zeros "in Hz". We read them as s = 2π f: a pole "at
-//! -0.03 ± j0.031 Hz" is s = 2π (-0.03 ± 0.031 j) rad/s. This is the only reading consistent
-//! with the same section's statement that the bandwidth of the noise is about 0.03-0.05 Hz
-//! (Fig. 6.4), which the tests check: the half-power frequency of the 3rd-order model is
-//! 0.037 Hz under this reading (it would be 0.006 Hz if the numbers were rad/s). The envelope
-//! time constant of the dominant pair is then 1/(2π 0.03) = 5.3 s; the "20-30 s" correlation
-//! time of the thesis (Ch. 9) is the period scale 1/f of the band edge.
+//! -0.03 ± j0.031 Hz" is s = 2π (-0.03 ± 0.031 j) rad/s. This is the reading consistent with
+//! the same section's bandwidth of "ca 0.03-0.05 Hz" (Fig. 6.4) and with Sec. 8.3.2's noise
+//! bandwidth f_n ≈ 0.03 Hz, against which TC1 (0.02 Hz) is "very little" separable while TC4
+//! (0.1 Hz) is faster: the tests check that the half-power frequency of the 3rd-order model is
+//! 0.0496 Hz under this reading (0.0079 Hz if the numbers were rad/s). The envelope time
+//! constant of the dominant pair is then 1/(2π 0.03) = 5.3 s and the integral time scale
+//! 4.1 s; the thesis's "time constant of about 30 s" (Sec. 1, 7.2.2, Ch. 9) matches the
+//! period scale 1/f_n = 23-33 s rather than an exponential time constant. The 0.73 Hz pole
+//! carries 1.2 % of the variance ([`GaussMarkov::modal_variance_shares`]), which bears on
+//! the 2 Hz reference-filter rate of Sec. 7.2.2.
 
 use std::sync::OnceLock;
 
