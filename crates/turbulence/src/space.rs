@@ -292,12 +292,10 @@ pub fn p_ii_with_tolerance(kernel: &SpaceKernel, a: &Ray, b: &Ray, rel_tol: f64)
             sum_abs += q.value.abs();
             err += q.error;
         }
-        let cancellation = if sum != 0.0 {
-            sum_abs / sum.abs()
-        } else {
-            f64::INFINITY
-        };
-        if err <= rel_tol * sum.abs() || tol <= 1e-15 || !cancellation.is_finite() {
+        // Rounding in the signed sum of edge terms (the centre outside the parallelogram and
+        // far from it in units of D makes the terms cancel): count it in the error.
+        let err = err + 32.0 * f64::EPSILON * sum_abs;
+        if err <= rel_tol * sum.abs() {
             return PiiEstimate {
                 value_m2: sum / sin,
                 error_m2: err / sin,
@@ -305,8 +303,13 @@ pub fn p_ii_with_tolerance(kernel: &SpaceKernel, a: &Ray, b: &Ray, rel_tol: f64)
                 method: PiiMethod::Polar,
             };
         }
+        let cancellation = sum_abs / sum.abs();
+        if !cancellation.is_finite() || 32.0 * f64::EPSILON * cancellation > 0.5 * rel_tol {
+            break; // rounding-limited: refining the edge integrals cannot help
+        }
         tol = (rel_tol / cancellation * 0.5).max(1e-15);
     }
+    // The integrand is positive, so nested quadrature keeps its relative accuracy here.
     nested(kernel, a.sender, e1, d1, b.sender, e2, d2, rel_tol)
 }
 
