@@ -185,10 +185,10 @@ pub fn p_ii(kernel: &SpaceKernel, a: &Ray, b: &Ray) -> f64 {
     p_ii_with_tolerance(kernel, a, b, DEFAULT_REL_TOL).value_m2
 }
 
-/// P_II (6.10) to the requested relative tolerance (clamped to [1e-14, 1e-2]).
+/// P_II (6.10) to the requested relative tolerance (clamped to [1e-13, 1e-2]).
 pub fn p_ii_with_tolerance(kernel: &SpaceKernel, a: &Ray, b: &Ray, rel_tol: f64) -> PiiEstimate {
     let rel_tol = if rel_tol.is_finite() {
-        rel_tol.clamp(1e-14, 1e-2)
+        rel_tol.clamp(1e-13, 1e-2)
     } else {
         DEFAULT_REL_TOL
     };
