@@ -6,7 +6,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let mut c = CovarianceAnalysisConfig::for_trajectory(tr)?;
             c.qa_scale = qs;
             let s = suboptimal(&c)?;
-            println!("{tr} qa_scale {qs:>6}: std {:.4} mm (filter believes {:.4}) qa {:.3e}", s.std_m * 1e3, s.filter_reported_std_m * 1e3, s.qa_m2_per_s3);
+            println!(
+                "{tr} qa_scale {qs:>6}: std {:.4} mm (filter believes {:.4}) qa {:.3e}",
+                s.std_m * 1e3,
+                s.filter_reported_std_m * 1e3,
+                s.qa_m2_per_s3
+            );
         }
         let c = CovarianceAnalysisConfig::for_trajectory(tr)?;
         let o = optimal(&c)?;

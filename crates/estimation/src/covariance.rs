@@ -362,7 +362,7 @@ pub fn optimal(config: &CovarianceAnalysisConfig) -> Result<AxisCovariance> {
 }
 
 /// Which states an exact fix resets (Fig. 8.12).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum FixKind {
     /// Position only (the 'B' curves).
     Position,

@@ -18,8 +18,11 @@
 //! Update: sequential scalar updates (one per available channel, `R` diagonal), Joseph form
 //! `P+ = (I - K H) P (I - K H)^T + K R K^T`, with innovation gating: a reading whose
 //! normalized innovation exceeds `gate_sigma` is rejected and counted, unless the channel has
-//! been rejected `max_consecutive_rejections` times in a row (then it is accepted again, so a
-//! filter that drifted while a channel was blocked re-acquires it). Missing channels are
+//! been rejected `max_consecutive_rejections` times in a row: then it is accepted and the
+//! channel's gate stays open for as many samples, with the position variance re-opened by the
+//! initial variance, so a filter that drifted while a channel
+//! was blocked (or a channel with a persistent step) is re-acquired instead of being
+//! rejected forever. Missing channels are
 //! explicit (`None`).
 //!
 //! Ports (per controller sample `Ts`): inputs the nominal position `y_n = T_hat(q_c)` at the
@@ -226,6 +229,7 @@ struct History {
 pub struct EkfState {
     core: Core,
     consecutive_rejections: Vec<u32>,
+    gate_open: Vec<u32>,
     stats: EkfStats,
     last_nis: f64,
     history: History,
@@ -256,7 +260,11 @@ impl EkfState {
         if !x.iter().all(|v| v.is_finite()) {
             return Err(EstimationError::OutOfRange {
                 name: "state estimate",
-                value: x.iter().copied().find(|v| !v.is_finite()).unwrap_or(f64::NAN),
+                value: x
+                    .iter()
+                    .copied()
+                    .find(|v| !v.is_finite())
+                    .unwrap_or(f64::NAN),
                 accepted: "finite",
             });
         }
@@ -326,11 +334,7 @@ impl Ekf {
             });
         }
         let f = process.f();
-        Ok(Self {
-            config,
-            process,
-            f,
-        })
+        Ok(Self { config, process, f })
     }
 
     /// The configuration.
@@ -370,6 +374,7 @@ impl Ekf {
         EkfState {
             core,
             consecutive_rejections: vec![0; m],
+            gate_open: vec![0; m],
             stats: EkfStats::default(),
             last_nis: 0.0,
             history: History {
@@ -465,13 +470,29 @@ impl Ekf {
                             let gate = self.config.gate_sigma;
                             let outlier = nu * nu > gate * gate * s;
                             let rej = &mut state.consecutive_rejections[i];
-                            if outlier && *rej < self.config.max_consecutive_rejections {
+                            let open = &mut state.gate_open[i];
+                            if outlier
+                                && *open == 0
+                                && *rej < self.config.max_consecutive_rejections
+                            {
                                 *rej += 1;
                                 out.rejected += 1;
                             } else {
-                                if outlier {
+                                let mut s = s;
+                                if outlier && *open == 0 {
+                                    // Re-acquisition: the filter's belief was wrong. Re-open
+                                    // its position uncertainty (initial variance added) and
+                                    // keep the gate of this channel open for as many samples
+                                    // so it settles on the new consistent solution.
                                     state.stats.reacquired += 1;
+                                    *open = self.config.max_consecutive_rejections;
+                                    let v = self.config.initial_position_std_m.powi(2);
+                                    for a in 0..3 {
+                                        core.p[(a, a)] += v;
+                                    }
+                                    s += v * g.norm_squared();
                                 }
+                                *open = open.saturating_sub(1);
                                 *rej = 0;
                                 scalar_update(core, nu, s, &g, r);
                                 out.accepted += 1;

@@ -38,7 +38,9 @@ pub enum EstimationError {
         value: [f64; 3],
     },
     /// A sender coincides with a microphone, so the TOF model has no gradient there.
-    #[error("sender at {sender:?} coincides with microphone {microphone} (distance {distance_m} m)")]
+    #[error(
+        "sender at {sender:?} coincides with microphone {microphone} (distance {distance_m} m)"
+    )]
     DegenerateGeometry {
         /// Sender position, m.
         sender: [f64; 3],
@@ -56,7 +58,9 @@ pub enum EstimationError {
         history_samples: usize,
     },
     /// A covariance matrix given by the user is not symmetric positive semi-definite.
-    #[error("{what} is not symmetric positive semi-definite (smallest eigenvalue {min_eigenvalue})")]
+    #[error(
+        "{what} is not symmetric positive semi-definite (smallest eigenvalue {min_eigenvalue})"
+    )]
     NotPositiveSemiDefinite {
         /// Which matrix.
         what: &'static str,

@@ -127,7 +127,10 @@ mod tests {
         let n = ChannelNoise::from_noise_set(&set).unwrap();
         let m: SpaceModel = set.space_model().unwrap();
         for d in [0.3, 1.0, 1.4, 2.0] {
-            let r = Ray::new(nalgebra::Point3::origin(), nalgebra::Point3::new(d, 0.0, 0.0));
+            let r = Ray::new(
+                nalgebra::Point3::origin(),
+                nalgebra::Point3::new(d, 0.0, 0.0),
+            );
             let want = m.covariance_s2(&r, &r);
             let got = n.turbulence_variance_s2(d);
             assert!((got / want - 1.0).abs() < 1e-8, "d {d}: {got} vs {want}");

@@ -102,6 +102,8 @@ pub struct ReferenceFilter {
     n: usize,
     /// Transition over one filter period (scaled units).
     f: DMatrix<f64>,
+    /// Its transpose.
+    ft: DMatrix<f64>,
     /// Process noise over one filter period (scaled units).
     q: DMatrix<f64>,
     /// Measurement matrix (scaled: us per state unit).
@@ -213,7 +215,8 @@ impl ReferenceFilter {
         let a = tm.a().clone();
         let bbt = tm.b() * tm.b().transpose();
         let dn = van_loan(&a, &bbt, t_ref).map_err(lti("reference time model (Van Loan)"))?;
-        let f_tick = expm(&(&a * config.tick_period_s)).map_err(lti("reference tick transition"))?;
+        let f_tick =
+            expm(&(&a * config.tick_period_s)).map_err(lti("reference tick transition"))?;
 
         // Spatial correlation of the reference rays.
         let rays: Vec<Ray> = config
@@ -269,6 +272,7 @@ impl ReferenceFilter {
         Ok(Self {
             order: p_ord,
             n,
+            ft: f.transpose(),
             f,
             q,
             h,
@@ -351,28 +355,41 @@ impl ReferenceFilter {
         state.missing_channels += tof_s.iter().filter(|v| !present(v)).count() as u64;
         state.xp.gemv(1.0, &self.f, &state.x, 0.0);
         if all && state.steady {
-            for i in 0..m {
-                let z = tof_s[i].unwrap_or(0.0) / TIME_UNIT_S;
-                state.innov[i] = z - self.h.row(i).dot(&state.xp.transpose());
+            for (i, v) in tof_s.iter().enumerate() {
+                let z = v.unwrap_or(0.0) / TIME_UNIT_S;
+                state.innov[i] = z - row_dot(&self.h, i, &state.xp);
             }
             state.x.copy_from(&state.xp);
             state.x.gemv(1.0, &self.k, &state.innov, 1.0);
         } else {
             // Time-varying update: P- = F P F^T + Q, then sequential Joseph-form updates.
-            state.tmp.gemm(1.0, &self.f, &state.p, 0.0);
-            state.p.gemm_tr(1.0, &state.tmp, &self.f, 0.0);
-            state.p += &self.q;
+            // (explicit loops: `gemm` packs through a heap buffer)
+            let n = self.n;
+            for a in 0..n {
+                for b in 0..n {
+                    state.tmp[(a, b)] = (0..n).map(|c| self.f[(a, c)] * state.p[(c, b)]).sum();
+                }
+            }
+            for a in 0..n {
+                for b in 0..n {
+                    state.p[(a, b)] = (0..n)
+                        .map(|c| state.tmp[(a, c)] * self.ft[(c, b)])
+                        .sum::<f64>()
+                        + self.q[(a, b)];
+                }
+            }
             state.x.copy_from(&state.xp);
             for (i, v) in tof_s.iter().enumerate() {
                 let Some(z) = v.filter(|z| z.is_finite()) else {
                     continue;
                 };
                 let z = z / TIME_UNIT_S;
-                let hrow = self.h.row(i);
                 // u = P h^T, s = h P h^T + r
-                state.u.gemv_tr(1.0, &state.p, &hrow.transpose(), 0.0);
-                let s = hrow.dot(&state.u.transpose()) + self.r[i];
-                let nu = z - hrow.dot(&state.x.transpose());
+                for a in 0..self.n {
+                    state.u[a] = (0..self.n).map(|b| state.p[(a, b)] * self.h[(i, b)]).sum();
+                }
+                let s = row_dot(&self.h, i, &state.u) + self.r[i];
+                let nu = z - row_dot(&self.h, i, &state.x);
                 state.kv.copy_from(&state.u);
                 state.kv /= s;
                 state.x.axpy(nu, &state.kv, 1.0);
@@ -382,7 +399,13 @@ impl ReferenceFilter {
                 state.p.ger(s, &state.kv, &state.kv, 1.0);
             }
             if all {
-                let diff = (&state.p - &self.p_post_ss).norm();
+                let diff = state
+                    .p
+                    .iter()
+                    .zip(self.p_post_ss.iter())
+                    .map(|(a, b)| (a - b) * (a - b))
+                    .sum::<f64>()
+                    .sqrt();
                 if diff <= 1e-6 * self.p_post_ss.norm() {
                     state.p.copy_from(&self.p_post_ss);
                     state.steady = true;
@@ -436,8 +459,12 @@ impl ReferenceFilter {
     pub fn eta_error_variance_s2(&self, state: &ReferenceState, mic: usize) -> f64 {
         let p = self.order;
         let o = 2 + p * mic;
-        let blk = state.p.view((o, o), (p, p));
-        let v = (self.c.transpose() * blk * &self.c)[(0, 0)];
+        let mut v = 0.0;
+        for a in 0..p {
+            for b in 0..p {
+                v += self.c[a] * state.p[(o + a, o + b)] * self.c[b];
+            }
+        }
         v * self.sigma_us[mic] * self.sigma_us[mic] * TIME_UNIT_S * TIME_UNIT_S
     }
 
@@ -448,4 +475,10 @@ impl ReferenceFilter {
             state.p[(1, 1)].max(0.0).sqrt() * TIME_UNIT_S,
         )
     }
+}
+
+/// `H[i, :] . v` without temporaries.
+#[inline]
+fn row_dot(h: &DMatrix<f64>, i: usize, v: &DVector<f64>) -> f64 {
+    (0..h.ncols()).map(|j| h[(i, j)] * v[j]).sum()
 }

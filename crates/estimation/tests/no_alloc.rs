@@ -1,0 +1,83 @@
+//! The per-sample paths do not allocate: EKF step, reference-filter update and tick, and the
+//! combined estimator without compensation (the compensation gains are recomputed at a low
+//! rate and allocate there; see `estimator`).
+#![allow(unsafe_code)] // a counting global allocator needs `unsafe impl GlobalAlloc`
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use nalgebra::{Point3, Vector3};
+use ultrapose_acoustics::tof::inverse_velocity_tof;
+use ultrapose_estimation::estimator::{EstimatorInput, UltrasoundEstimator};
+use ultrapose_estimation::thesis_estimator_config;
+use ultrapose_turbulence::realize::NoiseSet;
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards to the system allocator; only counts calls.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn estimator_steps_do_not_allocate() {
+    let centre = Point3::new(0.5, 0.149, 0.0);
+    let cfg = thesis_estimator_config(centre, &NoiseSet::NC1, 3e-10, false).unwrap();
+    let atm = cfg.references[0].prior;
+    let mics = cfg.ekf.microphones.clone();
+    let mut est = UltrasoundEstimator::new(cfg).unwrap();
+    let reference: Vec<Option<f64>> = mics
+        .iter()
+        .map(|m| Some(inverse_velocity_tof(&atm, &centre, m)))
+        .collect();
+    let mut partial = reference.clone();
+    partial[2] = None; // exercises the reference filter's time-varying update
+    let mut tof = vec![None; 3];
+    let mut run = |from: u64, to: u64, tof: &mut Vec<Option<f64>>| {
+        for tick in from..to {
+            let yn = centre + Vector3::new(0.2 * (tick as f64 * 0.01).cos(), 0.2, 0.0);
+            for (i, m) in mics.iter().enumerate() {
+                tof[i] = if tick % 7 == 3 && i == 1 {
+                    None
+                } else {
+                    Some(inverse_velocity_tof(
+                        &atm,
+                        &(yn + Vector3::new(1e-3, 0.0, 0.0)),
+                        m,
+                    ))
+                };
+            }
+            est.step(&EstimatorInput {
+                tick,
+                nominal_position: yn,
+                tof_s: tof,
+                reference_tof_s: Some(if tick == 500 { &partial } else { &reference }),
+                qa_m2_per_s3: None,
+            })
+            .unwrap();
+        }
+    };
+    run(0, 10, &mut tof); // warm up
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    run(10, 2010, &mut tof); // 2000 samples, 80 reference updates
+    let after = ALLOCATIONS.load(Ordering::Relaxed);
+    assert_eq!(after - before, 0, "allocations in 2000 samples");
+}
