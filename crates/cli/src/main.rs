@@ -40,6 +40,8 @@ enum Command {
     Design(commands::design::DesignArgs),
     /// Turbulence noise model: ray covariance (6.10), reference-sender compensation, identification from a recording.
     Noise(commands::noise::NoiseArgs),
+    /// Covariance analysis of the estimator (thesis Sec. 8.3.2) and sensor-fusion margin times (Fig. 8.12).
+    CovarianceAnalysis(commands::covariance_analysis::CovarianceAnalysisArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -68,6 +70,7 @@ fn main() -> std::process::ExitCode {
         Command::CalibrateMics(args) => commands::calibrate_mics::run(args),
         Command::Design(args) => commands::design::run(args),
         Command::Noise(args) => commands::noise::run(args),
+        Command::CovarianceAnalysis(args) => commands::covariance_analysis::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
