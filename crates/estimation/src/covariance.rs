@@ -26,6 +26,44 @@
 //! the margin is the time until the error STD first exceeds 0.033 mm.
 //!
 //! Internal units: millimetres and seconds (well-conditioned Lyapunov/Riccati equations).
+//!
+//! # Results against the thesis
+//!
+//! `cargo test -p ultrapose-estimation --release --test covariance -- --nocapture` prints
+//! them; `ultrapose covariance-analysis --trajectory tc1 --optimal --fusion` shows one case.
+//!
+//! | case (STD of one axis, mm)          | ours   | thesis |
+//! |-------------------------------------|--------|--------|
+//! | TC1                                 | 0.105  | 0.11   |
+//! | TC2                                 | 0.107  | 0.095  |
+//! | TC4                                 | 0.101  | 0.11   |
+//! | TC1, `q_a` x 10                     | 0.102  | 0.10   |
+//! | TC1, noise 0.2 mm                   | 0.214  | 0.23   |
+//! | TC1, "a tenth of the acceleration": `q_a` x 0.1 / x 0.01 | 0.116 / 0.178 | 0.29 |
+//! | TC1 optimal filter                  | 0.099  | 0.067  |
+//! | TC2 optimal filter                  | 0.076  | 0.022  |
+//! | fusion margin TC1, position / position+velocity (s) | 0.54 / 1.08 | 0.5 / 2 |
+//! | fusion margin TC2, position / position+velocity (s) | 2.04 / 5.42 | 2.5 / 10 |
+//!
+//! The five cases the thesis presents as robust agree within 13 %. The Lyapunov result is
+//! cross-checked by a Monte Carlo simulation of the same linear model (tests: 0.104 vs
+//! 0.105 mm). Differences:
+//!
+//! - *Too narrow a filter* (0.29 mm in the thesis): the phrase can mean `q_a / 10` or, with
+//!   `q_a` an acceleration variance, `q_a / 100`; we print both. Our filter degrades more
+//!   gently; the result depends on the shape of the error spectrum around `f_s` and on how
+//!   the filter's `R` is set, neither of which the thesis states. The thesis itself calls the
+//!   narrow-filter case sensitive (it recommends overestimating `f_f`).
+//! - *Optimal filter*: the thesis warns that it "is highly sensitive to the error model"; with
+//!   the 3rd-order noise (bandwidth about 0.03 Hz) overlapping the 30 dB resonance at 0.02 Hz
+//!   we find only 6 % gain on TC1 and 29 % on TC2 (thesis 40 % and 77 %). A narrower noise
+//!   spectrum or a different reading of the noise model's poles (Hz vs rad/s, see
+//!   `ultrapose_turbulence::time`) would separate noise and error better; with the
+//!   turbulence crate's reading, which reproduces the thesis's 0.03-0.05 Hz noise bandwidth,
+//!   this is what the model gives.
+//! - *Fusion margins*: the position-only margins agree (0.54 vs 0.5 s, 2.0 vs 2.5 s); the
+//!   position-and-velocity margins are about half the thesis's (read from Fig. 8.12). The
+//!   ratio TC2/TC1 is 3.8 and 5.0 (thesis: about 5).
 
 use nalgebra::{DMatrix, DVector};
 use ultrapose_lti::{kalman_discrete, lyap_discrete, van_loan};
