@@ -1,7 +1,7 @@
 //! `ultrapose-estimation`: the position estimators of thesis Sec. 7.2 and their analysis of
 //! Sec. 8.3.
 //!
-//! - [`reference`]: the reference Kalman filter (7.7): `n_r`, `n_grad` as random walks and
+//! - [`reference`](mod@reference): the reference Kalman filter (7.7): `n_r`, `n_grad` as random walks and
 //!   the time-correlated noise `eta_ri` of each channel as Gauss-Markov states; linear, time
 //!   invariant, fixed steady-state gain (DARE), its own rate (2 Hz by default), any number of
 //!   reference senders;

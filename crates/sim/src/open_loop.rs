@@ -29,17 +29,18 @@
 //!
 //! | preset            | regular (ours)      | thesis NC1       | compensated (ours)   | thesis NC1          |
 //! |-------------------|---------------------|------------------|----------------------|---------------------|
-//! | TC1-KP1           | 0.098 0.096 0.098   | 0.10 0.12 0.13   | 0.030 0.029 0.034    | 0.034 0.038 0.052   |
+//! | TC1-KP1           | 0.094 0.093 0.096   | 0.10 0.12 0.13   | 0.030 0.029 0.034    | 0.034 0.038 0.052   |
 //! | TC2-KP1 (260 s)   | 0.104 0.103 0.104   | 0.11 0.11 0.10   | 0.030 0.030 0.036    | 0.047 0.033 0.044   |
-//! | TC3-KP2           | 0.094 0.091 0.094   | 0.10 0.13 0.13   | 0.032 0.031 0.035    | 0.036 0.040 0.046   |
+//! | TC3-KP2           | 0.094 0.092 0.093   | 0.10 0.13 0.13   | 0.032 0.030 0.035    | 0.036 0.040 0.046   |
 //! | TC4-KP2 (62 s)    | 0.092 0.091 0.092   | 0.10 0.12 0.12   | 0.033 0.032 0.038    | 0.04 0.031 0.048    |
 //!
-//! The regular error is the size of the measurement noise, as in the thesis, and every
-//! thesis value lies within 3 sd of our seed distribution (the largest, z 0.13 mm, near our
-//! 98th percentile). The compensated error is 3.0-3.3x smaller than the regular one (thesis:
-//! 2-3x); the thesis's compensated values sit at the top of our seed spread or up to 1.6x
-//! above our mean. We re-derived the compensation (optimal gain of Sec. 7.2.4 from (6.10),
-//! reference filter with the channels' spatial correlation) and checked that holding the 2 Hz
+//! The regular error is the size of the measurement noise, as in the thesis; every regular
+//! thesis value (NC1 and NC2) lies within 2.1 sd of our seed mean (the largest, 0.13 mm, at
+//! our 97th percentile; 35 of 36 inside our [min, max] over 100 seeds). The compensated error
+//! is 2.5-3.5x smaller than the regular one (thesis: 2-3x); the thesis's compensated values
+//! sit at the top of our seed spread (8 of 22 above our maximum, at most 1.6x our mean).
+//! We re-derived the compensation (optimal gain of Sec. 7.2.4 from (6.10), a reference
+//! filter with the channels' spatial correlation) and checked that holding the 2 Hz
 //! reference estimate instead of predicting it between updates changes our compensated STD
 //! by only 2-3 %. The residual ratio `sqrt(1 - C_r^2)` of this geometry (sender 0.2 m from
 //! the reference, D1 = 0.6 m) is about 0.3, which our result attains; the thesis's filter
