@@ -40,6 +40,8 @@ enum Command {
     Design(commands::design::DesignArgs),
     /// Turbulence noise model: ray covariance (6.10), reference-sender compensation, identification from a recording.
     Noise(commands::noise::NoiseArgs),
+    /// Run every thesis experiment and write the reproduction report (HTML + SVG); --check fails on any failing number.
+    Reproduce(commands::reproduce::ReproduceArgs),
     /// Covariance analysis of the estimator (thesis Sec. 8.3.2) and sensor-fusion margin times (Fig. 8.12).
     CovarianceAnalysis(commands::covariance_analysis::CovarianceAnalysisArgs),
 }
@@ -70,6 +72,7 @@ fn main() -> std::process::ExitCode {
         Command::CalibrateMics(args) => commands::calibrate_mics::run(args),
         Command::Design(args) => commands::design::run(args),
         Command::Noise(args) => commands::noise::run(args),
+        Command::Reproduce(args) => commands::reproduce::run(args),
         Command::CovarianceAnalysis(args) => commands::covariance_analysis::run(args),
     };
     match result {

@@ -8,4 +8,5 @@ pub mod locate;
 pub mod montecarlo;
 pub mod noise;
 pub mod place_mics;
+pub mod reproduce;
 pub mod simulate;

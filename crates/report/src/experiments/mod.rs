@@ -1,0 +1,9 @@
+//! One module per part of the thesis; each runs its experiments and returns a
+//! [`crate::Section`].
+
+pub(crate) mod acoustics;
+pub(crate) mod closed_loop;
+pub(crate) mod control;
+pub(crate) mod estimation;
+pub(crate) mod kinematics;
+pub(crate) mod turbulence;

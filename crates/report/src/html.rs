@@ -1,0 +1,198 @@
+//! The HTML page: inline CSS, no scripts, no external resources; figures are `<img>` of the
+//! SVG files written beside it.
+
+use std::fmt::Write;
+
+use crate::check::{Status, fmt_num, fmt_sig};
+use crate::{Check, Section, Table};
+
+const CSS: &str = "
+body{font-family:system-ui,-apple-system,'Segoe UI',Helvetica,Arial,sans-serif;margin:0 auto;max-width:1200px;padding:1.5em;color:#222;line-height:1.4}
+h1{font-size:1.6em;margin-bottom:.2em}h2{margin-top:2em;border-bottom:2px solid #ddd;padding-bottom:.2em}
+table{border-collapse:collapse;width:100%;font-size:.86em;margin:1em 0}
+th,td{border:1px solid #ccc;padding:.3em .45em;text-align:left;vertical-align:top}
+th{background:#f2f2f2}tr:nth-child(even) td{background:#fafafa}
+td.num{font-family:ui-monospace,Menlo,Consolas,monospace;white-space:nowrap}
+.pass{color:#126b12;font-weight:600}.fail{color:#fff;background:#c0392b!important;font-weight:700}
+.deviation{color:#9a5b00;font-weight:600}.reported{color:#555;font-weight:600}
+.summary span{display:inline-block;margin-right:1.2em;font-weight:600}
+figure{margin:1.5em 0;border:1px solid #e3e3e3;padding:.6em;background:#fff}
+figure img{width:100%;height:auto;display:block}figcaption{font-size:.88em;color:#444;margin-top:.4em}
+.note{color:#555;font-size:.95em}.missing li{margin:.3em 0}code{font-size:.95em}
+";
+
+fn esc(s: &str) -> String {
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            _ => out.push(c),
+        }
+    }
+    out
+}
+
+fn status_class(s: Status) -> &'static str {
+    match s {
+        Status::Pass => "pass",
+        Status::Fail => "fail",
+        Status::Deviation => "deviation",
+        Status::Reported => "reported",
+    }
+}
+
+fn with_unit(v: &str, unit: &str) -> String {
+    if unit.is_empty() {
+        v.to_string()
+    } else {
+        format!("{v} {unit}")
+    }
+}
+
+fn check_rows(out: &mut String, checks: &[&Check]) {
+    out.push_str(
+        "<table class=\"checks\"><thead><tr><th>status</th><th>id</th><th>thesis source</th>\
+         <th>quantity</th><th>thesis</th><th>ours</th><th>tolerance</th><th>note</th></tr>\
+         </thead><tbody>\n",
+    );
+    for c in checks {
+        let cls = status_class(c.status);
+        let _ = writeln!(
+            out,
+            "<tr id=\"check-{id}\"><td class=\"{cls}\">{status}</td><td><code>{id}</code></td>\
+             <td>{source}</td><td>{quantity}</td><td>{thesis}</td><td class=\"num\">{ours}</td>\
+             <td>{tol}<br><span class=\"note\">{reason}</span></td><td class=\"note\">{note}</td></tr>",
+            id = esc(&c.id),
+            status = c.status.label(),
+            source = esc(&c.source),
+            quantity = esc(&c.quantity),
+            thesis = esc(&c.thesis),
+            ours = esc(&with_unit(&fmt_sig(c.ours, 5), &c.unit)),
+            tol = esc(&c.tolerance.describe(&c.unit)),
+            reason = esc(&c.tolerance_reason),
+            note = esc(c.note.as_deref().unwrap_or("")),
+        );
+    }
+    out.push_str("</tbody></table>\n");
+}
+
+fn table(out: &mut String, t: &Table) {
+    let _ = write!(
+        out,
+        "<table id=\"{}\"><caption>{}</caption><thead><tr>",
+        esc(&t.id),
+        esc(&t.caption)
+    );
+    for h in &t.header {
+        let _ = write!(out, "<th>{}</th>", esc(h));
+    }
+    out.push_str("</tr></thead><tbody>\n");
+    for row in &t.rows {
+        out.push_str("<tr>");
+        for cell in row {
+            let _ = write!(out, "<td class=\"num\">{}</td>", esc(cell));
+        }
+        out.push_str("</tr>\n");
+    }
+    out.push_str("</tbody></table>\n");
+}
+
+/// The page for `sections`.
+pub(crate) fn render(sections: &[Section]) -> String {
+    let all: Vec<&Check> = sections.iter().flat_map(|s| &s.checks).collect();
+    let count = |s: Status| all.iter().filter(|c| c.status == s).count();
+    let mut out = String::with_capacity(64 * 1024);
+    let _ = write!(
+        out,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
+         <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\
+         <title>ultrapose: reproduction report</title><style>{CSS}</style></head><body>\n\
+         <h1>ultrapose: reproduction report</h1>\
+         <p>Thesis: <em>Taskspace control with a 3D ultrasound position sensor</em> (1990). Every \
+         number below in the column <b>ours</b> is computed by the ultrapose crates when this \
+         page is generated (<code>ultrapose reproduce</code>); the thesis's values are as \
+         printed or as <code>REPRODUCTION.md</code> reads them.</p>\n"
+    );
+    let _ = writeln!(
+        out,
+        "<p class=\"summary\"><span class=\"pass\">{} pass</span><span class=\"{}\">{} fail</span>\
+         <span class=\"deviation\">{} documented deviations</span><span class=\"reported\">{} \
+         reported</span><span>{} figures</span></p>",
+        count(Status::Pass),
+        if count(Status::Fail) > 0 {
+            "fail"
+        } else {
+            "pass"
+        },
+        count(Status::Fail),
+        count(Status::Deviation),
+        count(Status::Reported),
+        sections.iter().map(|s| s.figures.len()).sum::<usize>(),
+    );
+    out.push_str(
+        "<h2>How tolerances are read</h2><ul>\
+         <li>A number printed without qualifier that a closed computation should reproduce: \
+         half a unit in its last printed digit.</li>\
+         <li>\"about\", \"ca.\" with an interval from <code>REPRODUCTION.md</code> or an issue's \
+         acceptance criteria: that interval; otherwise ±20 %.</li>\
+         <li>\"of the order of\": within a factor √10. Qualitative statements (\"larger\", \
+         \"grows\", \"millimetres\"): one-sided bounds.</li>\
+         <li><span class=\"deviation\">deviation</span>: we do not reproduce the number and \
+         know why (see the note); <span class=\"reported\">reported</span>: shown side by side, \
+         not asserted, because the thesis calls the number model-sensitive. Neither fails \
+         <code>--check</code>; <span class=\"pass\">pass</span>/<b>FAIL</b> do.</li></ul>\n",
+    );
+    out.push_str("<h2 id=\"checks\">All checks</h2>\n");
+    check_rows(&mut out, &all);
+    for (i, s) in sections.iter().enumerate() {
+        let _ = writeln!(out, "<h2 id=\"section-{i}\">{}</h2>", esc(&s.title));
+        for t in &s.tables {
+            table(&mut out, t);
+        }
+        for f in &s.figures {
+            let _ = writeln!(
+                out,
+                "<figure id=\"fig-{num}\"><img src=\"{file}\" alt=\"Fig. {num}: {title}\" \
+                 loading=\"lazy\"><figcaption><b>Fig. {num}</b> ({file}): {title}. {caption}\
+                 </figcaption></figure>",
+                num = esc(&f.number),
+                file = esc(&f.file_name),
+                title = esc(&f.title),
+                caption = esc(&f.caption),
+            );
+        }
+        if !s.missing.is_empty() {
+            out.push_str("<p><b>Not yet available:</b></p><ul class=\"missing\">");
+            for m in &s.missing {
+                let _ = write!(
+                    out,
+                    "<li>{} ({}): {}</li>",
+                    esc(&m.experiment),
+                    esc(&m.source),
+                    esc(&m.reason)
+                );
+            }
+            out.push_str("</ul>\n");
+        }
+        let _ = writeln!(
+            out,
+            "<p class=\"note\">{} checks in this section.</p>",
+            fmt_num(s.checks.len() as f64)
+        );
+    }
+    out.push_str("</body></html>\n");
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn escapes_markup() {
+        assert_eq!(esc("a < b & \"c\""), "a &lt; b &amp; &quot;c&quot;");
+    }
+}

@@ -1,0 +1,117 @@
+//! Builds the whole reproduction report: every check passes (or is a documented deviation /
+//! reported value), every figure is a non-trivial SVG, the page refers to every figure.
+//! Run: `cargo test -p ultrapose-report --release`.
+
+use ultrapose_report::{Status, build};
+
+#[test]
+fn the_report_builds_and_every_check_passes() {
+    let report = build().unwrap();
+    for c in report.checks() {
+        eprintln!(
+            "{:<9} {:<42} ours {:>12.6} {:<7} thesis {}",
+            c.status.label(),
+            c.id,
+            c.ours,
+            c.unit,
+            c.thesis
+        );
+    }
+    let failures: Vec<String> = report
+        .failures()
+        .iter()
+        .map(|c| {
+            format!(
+                "{}: ours {} {} vs thesis {}",
+                c.id, c.ours, c.unit, c.thesis
+            )
+        })
+        .collect();
+    assert!(failures.is_empty(), "failing checks: {failures:#?}");
+
+    // Every check is complete: id unique, source, reason; deviations and reported values
+    // say why.
+    let mut ids: Vec<&str> = report.checks().map(|c| c.id.as_str()).collect();
+    let n = ids.len();
+    assert!(n >= 50, "only {n} checks");
+    ids.sort_unstable();
+    ids.dedup();
+    assert_eq!(ids.len(), n, "duplicate check ids");
+    for c in report.checks() {
+        assert!(
+            !c.source.is_empty() && !c.tolerance_reason.is_empty(),
+            "{}",
+            c.id
+        );
+        if matches!(c.status, Status::Deviation | Status::Reported) {
+            assert!(c.note.is_some(), "{} needs a note", c.id);
+        }
+    }
+    // The sections the issue asks for are there.
+    for id in [
+        "tc1-kp1-kinematic-error-norm-max",
+        "tc3-singularity-distance",
+        "design-r1b-num-z2",
+        "design-r2f-num-z2",
+        "ts1-arc",
+        "ts1-no-overshoot",
+        "tc1-kp1-max-y-error",
+        "tc3-kp2-peak-time",
+        "tc4-nominal-error-grows",
+        "tc1-uncompensated-lag",
+        "table-7-1-5-mics",
+        "refraction-tof",
+        "fig-5-8-bad-case",
+        "quantization-time",
+        "reverberation-26db",
+        "doppler",
+        "misalignment-7mm",
+        "eq-6-14-covariance",
+        "time-model-pole-0",
+        "covariance-tc1",
+        "fusion-margin-tc2-pv",
+    ] {
+        assert!(report.checks().any(|c| c.id == id), "missing check {id}");
+    }
+
+    // Figures: valid SVG of non-trivial size with labelled axes, each referenced by the page.
+    let figures: Vec<_> = report.figures().collect();
+    for number in [
+        "8.1", "8.2", "8.3", "8.4", "8.5", "6.7", "6.8", "6.9", "6.10", "6.12", "6.13", "8.12",
+    ] {
+        assert!(
+            figures.iter().any(|f| f.number == number),
+            "missing Fig. {number}"
+        );
+    }
+    for f in &figures {
+        assert!(f.svg.starts_with("<svg"), "{}", f.file_name);
+        assert!(f.svg.trim_end().ends_with("</svg>"), "{}", f.file_name);
+        assert!(
+            f.svg.len() > 5_000,
+            "{}: {} bytes",
+            f.file_name,
+            f.svg.len()
+        );
+        assert!(f.svg.contains("<polyline"), "{}: no curve", f.file_name);
+        assert!(f.file_name.ends_with(".svg"));
+        assert!(
+            report.html.contains(&format!("src=\"{}\"", f.file_name)),
+            "{} not in the page",
+            f.file_name
+        );
+    }
+    let html = &report.html;
+    assert!(html.starts_with("<!DOCTYPE html>") && html.contains("</html>"));
+    assert!(
+        !html.contains("http://") && !html.contains("https://"),
+        "external resource"
+    );
+    for c in report.checks() {
+        assert!(html.contains(&format!("id=\"check-{}\"", c.id)));
+    }
+    // Missing experiments are listed, not faked.
+    for m in report.missing() {
+        assert!(html.contains(&m.reason.replace('"', "&quot;")));
+    }
+}
