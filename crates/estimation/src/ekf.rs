@@ -36,7 +36,7 @@ use ultrapose_acoustics::atmosphere::InverseSpeedModel;
 use ultrapose_acoustics::tof::{inverse_velocity_tof, inverse_velocity_tof_gradient};
 
 use crate::error::{EstimationError, Result, finite_points, non_negative, positive};
-use crate::model::{DoubleIntegrator, ProcessModel};
+use crate::model::{DoubleIntegrator, ProcessModel, ScalarMeasurementModel};
 use crate::noise::ChannelNoise;
 
 /// Parameters of the main filter.
@@ -545,18 +545,19 @@ impl Ekf {
         z: f64,
         comp: &ChannelCompensation,
     ) -> Option<(f64, f64, Vector3<f64>, f64)> {
-        let mic = &self.config.microphones[i];
-        let sender = y_del + core.x.fixed_rows::<3>(0);
-        let d = (mic - sender).norm();
-        if d < 1e-6 {
+        let channel = TofChannel {
+            microphone: self.config.microphones[i],
+            atmosphere: *atm,
+            delayed_nominal: *y_del,
+            noise: &self.config.noise,
+            compensation: *comp,
+        };
+        if channel.distance_m(&core.x) < 1e-6 {
             return None;
         }
-        let h = inverse_velocity_tof(atm, &sender, mic);
-        let g = inverse_velocity_tof_gradient(atm, &sender, mic);
-        let r = self
-            .config
-            .noise
-            .variance_s2(d, comp.turbulence_ratio, comp.extra_variance_s2);
+        let h = channel.h(&core.x);
+        let g = channel.h_jacobian(&core.x).fixed_rows::<3>(0).into_owned();
+        let r = channel.r(&core.x);
         let pg = core.p.fixed_view::<3, 3>(0, 0) * g;
         let s = g.dot(&pg) + r;
         if !(s.is_finite() && s > 0.0) {
@@ -660,6 +661,60 @@ impl Ekf {
     /// The current position estimate for the nominal position `nominal` (m).
     pub fn position(&self, state: &EkfState, nominal: &Point3<f64>) -> Point3<f64> {
         nominal + state.core.x.fixed_rows::<3>(0)
+    }
+}
+
+/// The measurement model (7.8) of one channel as a [`ScalarMeasurementModel`] of the state
+/// `x = [e; e_dot]`: `h(x) = tof(y_n(t - T_D) + e)` of (7.6) with the reference filter's
+/// atmosphere, `H = [dtof/dy, 0]`, `R` the distance-dependent variance (reduced when
+/// compensated). Built on the stack per channel and sample.
+#[derive(Debug, Clone, Copy)]
+pub struct TofChannel<'a> {
+    /// Microphone `M_i`, m.
+    pub microphone: Point3<f64>,
+    /// `n_r`, `n_grad`, `y_r`.
+    pub atmosphere: InverseSpeedModel,
+    /// Nominal position delayed by the acoustic delay, m.
+    pub delayed_nominal: Point3<f64>,
+    /// Noise strengths.
+    pub noise: &'a ChannelNoise,
+    /// Compensation of this channel.
+    pub compensation: ChannelCompensation,
+}
+
+impl TofChannel<'_> {
+    /// Sender position `y_n(t - T_D) + e` for the state `x`, m.
+    #[inline]
+    pub fn sender(&self, x: &Vector6<f64>) -> Point3<f64> {
+        self.delayed_nominal + x.fixed_rows::<3>(0)
+    }
+    /// Sender-microphone distance, m.
+    #[inline]
+    pub fn distance_m(&self, x: &Vector6<f64>) -> f64 {
+        (self.microphone - self.sender(x)).norm()
+    }
+}
+
+impl ScalarMeasurementModel<6> for TofChannel<'_> {
+    /// (7.8) without the noise terms, s.
+    #[inline]
+    fn h(&self, x: &Vector6<f64>) -> f64 {
+        inverse_velocity_tof(&self.atmosphere, &self.sender(x), &self.microphone)
+    }
+    /// `[dtof/dy (s/m); 0]`.
+    #[inline]
+    fn h_jacobian(&self, x: &Vector6<f64>) -> Vector6<f64> {
+        let g = inverse_velocity_tof_gradient(&self.atmosphere, &self.sender(x), &self.microphone);
+        Vector6::new(g.x, g.y, g.z, 0.0, 0.0, 0.0)
+    }
+    /// Variance at the current distance, s^2.
+    #[inline]
+    fn r(&self, x: &Vector6<f64>) -> f64 {
+        self.noise.variance_s2(
+            self.distance_m(x),
+            self.compensation.turbulence_ratio,
+            self.compensation.extra_variance_s2,
+        )
     }
 }
 

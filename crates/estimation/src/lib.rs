@@ -72,7 +72,7 @@ pub mod reference;
 
 pub use ekf::{
     ChannelCompensation, Ekf, EkfConfig, EkfInput, EkfOutput, EkfState, EkfStats, PositionFix,
-    VelocityFix,
+    TofChannel, VelocityFix,
 };
 pub use error::{EstimationError, Result};
 pub use estimator::{EstimatorConfig, EstimatorInput, UltrasoundEstimator};

@@ -392,3 +392,62 @@ fn six_channels_converge_faster_than_three() {
     println!("trace ratio 6/3 mics: {r:.3}");
     assert!(r < 0.75 && r > 0.3);
 }
+
+mod invariants {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// Whatever the pattern of missing readings, outliers and (exact, accurate, late)
+        /// fixes, the covariance stays symmetric positive semi-definite and finite.
+        #[test]
+        fn covariance_stays_symmetric_psd(
+            ops in proptest::collection::vec((0u8..8, 0u8..8, 0usize..5, -1e-3f64..1e-3), 20..120)
+        ) {
+            let mut c = filter(1e-8, 3).config().clone();
+            c.gate_sigma = 5.0;
+            c.max_consecutive_rejections = 3;
+            let ekf = Ekf::new(c).unwrap();
+            let mut s = ekf.initial_state();
+            let atm = atmosphere();
+            let mics = ekf.config().microphones.clone();
+            for (k, (miss, kind, age, off)) in ops.into_iter().enumerate() {
+                let yn = nominal(k);
+                let y = yn + Vector3::new(1e-3, -1e-3, 0.0);
+                let tof: Vec<Option<f64>> = mics.iter().enumerate().map(|(i, m)| {
+                    if miss & (1 << i) != 0 { None }
+                    else { Some(inverse_velocity_tof(&atm, &y, m) + if kind == 7 { off } else { 0.0 }) }
+                }).collect();
+                ekf.step(&mut s, &EkfInput {
+                    nominal_position: yn, tof_s: &tof, atmosphere: atm,
+                    compensation: None, qa_m2_per_s3: None,
+                }).unwrap();
+                let fix = match kind {
+                    0 => Some(PositionFix { age_samples: age.min(k), ..PositionFix::exact(y) }),
+                    1 => Some(PositionFix {
+                        position_covariance_m2: Matrix3::identity() * off.abs() * 1e-3,
+                        age_samples: age.min(k),
+                        ..PositionFix::exact(y)
+                    }),
+                    2 => Some(PositionFix {
+                        velocity: Some(VelocityFix {
+                            velocity_m_per_s: Vector3::zeros(),
+                            covariance_m2_per_s2: Matrix3::identity() * 1e-12,
+                        }),
+                        ..PositionFix::exact(y)
+                    }),
+                    _ => None,
+                };
+                if let Some(f) = fix {
+                    ekf.apply_fix(&mut s, &f).unwrap();
+                }
+                let p = s.covariance();
+                prop_assert!(p.iter().all(|v| v.is_finite()));
+                prop_assert!((p - p.transpose()).amax() <= 1e-12 * p.amax().max(1e-30));
+                let min = p.symmetric_eigen().eigenvalues.min();
+                prop_assert!(min >= -1e-9 * p.amax().max(1e-30), "min eigenvalue {min}");
+            }
+        }
+    }
+}

@@ -11,7 +11,10 @@ const SEEDS: u64 = 100;
 
 /// Table 8.4 STD values (mm, x y z): (preset, NC1 regular, NC1 compensated, NC2 regular,
 /// NC2 compensated); TC4 has no NC2 column.
-const TABLE_8_4_STD: [(&str, [f64; 3], [f64; 3], Option<([f64; 3], [f64; 3])>); 4] = [
+/// (preset, NC1 regular, NC1 compensated, (NC2 regular, NC2 compensated)).
+type Row = (&'static str, [f64; 3], [f64; 3], Option<([f64; 3], [f64; 3])>);
+
+const TABLE_8_4_STD: [Row; 4] = [
     (
         "ekf-tc1-kp1-nc1",
         [0.10, 0.12, 0.13],
