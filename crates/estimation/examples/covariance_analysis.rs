@@ -1,4 +1,7 @@
-//! Prints the covariance analysis of Sec. 8.3.2 and the fusion margins of Sec. 8.3.3.
+//! The covariance analysis of thesis Sec. 8.3.2 for TC1, TC2, TC4 over a range of `q_a`
+//! scales, the optimal filter, and the fusion margins of Sec. 8.3.3 (Fig. 8.12).
+//!
+//! `cargo run --release -p ultrapose-estimation --example covariance_analysis`
 use ultrapose_estimation::covariance::*;
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     for tr in ["tc1", "tc2", "tc4"] {
