@@ -7,11 +7,12 @@ use crate::check::{Status, fmt_num, fmt_sig};
 use crate::{Check, Section, Table};
 
 const CSS: &str = "
-body{font-family:system-ui,-apple-system,'Segoe UI',Helvetica,Arial,sans-serif;margin:0 auto;max-width:1200px;padding:1.5em;color:#222;line-height:1.4}
+body{font-family:system-ui,-apple-system,'Segoe UI',Helvetica,Arial,sans-serif;margin:0 auto;max-width:1400px;padding:1.5em;color:#222;line-height:1.4}
 h1{font-size:1.6em;margin-bottom:.2em}h2{margin-top:2em;border-bottom:2px solid #ddd;padding-bottom:.2em}
 table{border-collapse:collapse;width:100%;font-size:.86em;margin:1em 0}
 th,td{border:1px solid #ccc;padding:.3em .45em;text-align:left;vertical-align:top}
 th{background:#f2f2f2}tr:nth-child(even) td{background:#fafafa}
+td code{word-break:break-all}
 td.num{font-family:ui-monospace,Menlo,Consolas,monospace;white-space:nowrap}
 .pass{color:#126b12;font-weight:600}.fail{color:#fff;background:#c0392b!important;font-weight:700}
 .deviation{color:#9a5b00;font-weight:600}.reported{color:#555;font-weight:600}
@@ -54,7 +55,9 @@ fn with_unit(v: &str, unit: &str) -> String {
 
 fn check_rows(out: &mut String, checks: &[&Check]) {
     out.push_str(
-        "<table class=\"checks\"><thead><tr><th>status</th><th>id</th><th>thesis source</th>\
+        "<table class=\"checks\"><colgroup><col style=\"width:6%\"><col style=\"width:13%\">\
+         <col style=\"width:9%\"><col style=\"width:21%\"><col style=\"width:11%\">\
+         <col style=\"width:9%\"><col style=\"width:13%\"><col style=\"width:18%\"></colgroup><thead><tr><th>status</th><th>id</th><th>thesis source</th>\
          <th>quantity</th><th>thesis</th><th>ours</th><th>tolerance</th><th>note</th></tr>\
          </thead><tbody>\n",
     );

@@ -137,6 +137,22 @@ fn range(values: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
     (lo - pad * span, hi + pad * span)
 }
 
+/// A tick-label formatter for an axis spanning `span`: enough decimals to tell about 8 ticks
+/// apart, scientific notation for spans below 1e-3.
+fn tick_format(span: f64) -> impl Fn(f64) -> String {
+    let step = (span / 8.0).abs().max(1e-300);
+    let decimals = (-step.log10().floor()).max(0.0) as usize;
+    move |v: f64| {
+        if v == 0.0 {
+            "0".to_string()
+        } else if span < 1e-3 {
+            format!("{v:.1e}")
+        } else {
+            format!("{v:.decimals$}")
+        }
+    }
+}
+
 /// Renders `panels` stacked vertically into one SVG document of `width` x `panel_height`
 /// per panel (pixels). `name` names the figure in errors.
 ///
@@ -167,8 +183,11 @@ pub fn render_svg(name: &str, panels: &[Panel], width: u32, panel_height: u32) -
                 .y_label_area_size(72)
                 .build_cartesian_2d(x.0..x.1, y.0..y.1)
                 .map_err(|e| err(&e))?;
+            let (fx, fy) = (tick_format(x.1 - x.0), tick_format(y.1 - y.0));
             chart
                 .configure_mesh()
+                .x_label_formatter(&|v| fx(*v))
+                .y_label_formatter(&|v| fy(*v))
                 .x_desc(&panel.x_label)
                 .y_desc(&panel.y_label)
                 .axis_desc_style(("sans-serif", 15))

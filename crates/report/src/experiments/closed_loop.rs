@@ -114,13 +114,12 @@ fn step_figure(
     let panels: Vec<Panel> = axes
         .iter()
         .map(|&(name, i)| {
-            let mut series = vec![
+            // The same colours in every panel: desired, nominal, with uncertainties.
+            let series = vec![
+                Series::new("desired y_d", desired_mm(nominal, i)),
                 Series::new("nominal plant and kinematics", position_mm(nominal, i)),
                 Series::new("with U1 (g = 0) and KP1", position_mm(uncertain, i)),
             ];
-            if i == 2 {
-                series.insert(0, Series::new("desired y_d", desired_mm(nominal, i)));
-            }
             Panel::new(
                 &format!("{name}-component of y_c"),
                 "time (s)",
