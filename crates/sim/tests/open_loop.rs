@@ -12,7 +12,12 @@ const SEEDS: u64 = 100;
 /// Table 8.4 STD values (mm, x y z): (preset, NC1 regular, NC1 compensated, NC2 regular,
 /// NC2 compensated); TC4 has no NC2 column.
 /// (preset, NC1 regular, NC1 compensated, (NC2 regular, NC2 compensated)).
-type Row = (&'static str, [f64; 3], [f64; 3], Option<([f64; 3], [f64; 3])>);
+type Row = (
+    &'static str,
+    [f64; 3],
+    [f64; 3],
+    Option<([f64; 3], [f64; 3])>,
+);
 
 const TABLE_8_4_STD: [Row; 4] = [
     (
@@ -237,4 +242,75 @@ fn missing_channel_and_outlier_do_not_diverge() {
                 < 1.5 * after_clean.estimation_error_mm.std[ax] + 0.01
         );
     }
+}
+
+/// Sensor fusion in the open-loop experiment (Sec. 8.3.3): exact vision fixes of the true
+/// position every 0.5 s (TC1-KP1-NC1, regular) keep the estimation error far below its
+/// regular size (the covariance analysis gives an STD below 0.033 mm for about 0.5 s after a
+/// fix); fixes arriving 10 samples (0.2 s) late and replayed give nearly the same. Tolerances:
+/// fixed STD below half the unfixed one; late within 30 % of undelayed.
+#[test]
+fn exact_fixes_reduce_the_error_also_when_late() {
+    use ultrapose_estimation::PositionFix;
+    use ultrapose_kinematics::Puma600;
+    use ultrapose_sim::open_loop::{SensorConfig, UltrasoundSensor};
+    use ultrapose_sim::{MeasurementInput, PositionMeasurement, Trajectory};
+
+    let cfg = open_loop_preset("ekf-tc1-kp1-nc1").unwrap();
+    let nominal = Puma600::nominal();
+    let truth = nominal.with_errors(&cfg.errors);
+    let traj = Trajectory::Circle(cfg.circle);
+    let run = |fix_every: Option<usize>, late: usize| -> f64 {
+        let sc = SensorConfig::thesis_circle(&cfg.circle, cfg.noise_set, 3, 4.8e-10, false, 30.0)
+            .unwrap();
+        let mut sensor = UltrasoundSensor::new(sc).unwrap();
+        let mut trues = Vec::new();
+        let (mut sum, mut sum2, mut n) = (0.0, 0.0, 0.0);
+        for k in 0..1500usize {
+            let t = k as f64 * 0.02;
+            let q = nominal
+                .inverse_ignoring_limits(&traj.sample(t).position, cfg.configuration)
+                .unwrap();
+            let y = truth.forward(&q);
+            trues.push(y);
+            let input = MeasurementInput {
+                tick: k as u64,
+                time_s: t,
+                true_position: y,
+                joints: q,
+                nominal_position: nominal.forward(&q),
+            };
+            let mut est = sensor.measure(&input).unwrap();
+            if let Some(every) = fix_every
+                && k >= late
+                && (k - late) % every == 0
+                && k > 100
+            {
+                let fix = PositionFix {
+                    age_samples: late,
+                    ..PositionFix::exact(trues[k - late])
+                };
+                sensor.estimator_mut().apply_fix(&fix).unwrap();
+                est = sensor
+                    .estimator()
+                    .ekf()
+                    .position(sensor.estimator().ekf_state(), &input.nominal_position);
+            }
+            if t >= 5.0 {
+                let e = est.y - y.y;
+                sum += e;
+                sum2 += e * e;
+                n += 1.0;
+            }
+        }
+        ((sum2 / n) - (sum / n).powi(2)).sqrt() * 1e3
+    };
+    let none = run(None, 0);
+    let fixed = run(Some(25), 0);
+    let late = run(Some(25), 10);
+    println!(
+        "y STD: no fixes {none:.4} mm, fixes every 0.5 s {fixed:.4} mm, 0.2 s late {late:.4} mm"
+    );
+    assert!(fixed < 0.5 * none);
+    assert!(late < 1.3 * fixed + 0.005 && late < 0.5 * none);
 }
