@@ -58,6 +58,29 @@ fn shards_merge_into_the_single_process_result() {
 }
 
 #[test]
+fn noisy_sweeps_vary_over_seeds_and_not_over_threads() {
+    let common = [
+        "montecarlo",
+        "--preset",
+        "tc1-kp1-nc1",
+        "--runs",
+        "4",
+        "--json",
+    ];
+    let one = json(&[&common[..], &["--threads", "1"]].concat());
+    let two = json(&[&common[..], &["--threads", "2"]].concat());
+    assert_eq!(one["metrics"], two["metrics"]);
+    let m = one["metrics"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["name"] == "estimation_error_after_settle_mm.std.y")
+        .unwrap();
+    assert!(m["std"].as_f64().unwrap() > 0.0, "runs should differ: {m}");
+    assert!(m["ci95_low"].as_f64().unwrap() < m["mean"].as_f64().unwrap());
+}
+
+#[test]
 fn bad_arguments_are_refused() {
     for args in [
         vec!["montecarlo", "--preset", "tc1-kp1", "--runs", "0"],

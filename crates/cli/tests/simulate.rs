@@ -26,7 +26,7 @@ fn list_names_every_thesis_preset() {
         "tc1-kp1",
         "tc3-kp2",
         "tc4-kp2",
-        "tc1-kp1-uncompensated",
+        "tc1-kp1-uncompensated-dynamics",
     ] {
         assert!(
             text.lines()
@@ -115,4 +115,49 @@ fn waypoint_scenarios_load_their_csv_beside_the_file() {
         String::from_utf8_lossy(&out.stderr)
     );
     std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn noisy_presets_take_seed_and_compensation() {
+    let run = |args: &[&str]| -> serde_json::Value {
+        let out = ultrapose(args);
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let a = run(&[
+        "simulate",
+        "--preset",
+        "tc1-kp1-nc1",
+        "--seed",
+        "5",
+        "--json",
+    ]);
+    let b = run(&[
+        "simulate",
+        "--preset",
+        "tc1-kp1-nc1",
+        "--seed",
+        "5",
+        "--compensated",
+        "--json",
+    ]);
+    let std = |v: &serde_json::Value| v["estimation_error_mm"]["std"][1].as_f64().unwrap();
+    assert!(std(&b) * 2.0 < std(&a), "{} vs {}", std(&b), std(&a));
+    // The open-loop EKF experiment of Table 8.4.
+    let e = run(&[
+        "simulate",
+        "--preset",
+        "ekf-tc1-kp1-nc1",
+        "--seed",
+        "3",
+        "--json",
+    ]);
+    assert_eq!(e["estimation_error_mm"]["std"].as_array().unwrap().len(), 3);
+    let out = ultrapose(&["simulate", "--preset", "tc1-kp1", "--compensated"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("ultrasound sensor"));
 }

@@ -12,9 +12,11 @@ use ultrapose_lti::{DiscreteFilter, Poly};
 
 use crate::error::{Result, SimError};
 use crate::metrics::{AxisStats, AxisSummary};
+use crate::open_loop::{SensorConfig, UltrasoundSensor};
 use crate::plant::JointPlant;
 use crate::rst::{RstRegulator, RstState};
 use crate::scenario::{Scenario, Scheme, Structure};
+use crate::trajectory::Trajectory;
 
 /// What the outer loop's position sensor sees at one controller sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -124,6 +126,8 @@ pub struct Simulation {
     linearization: Option<(Vector3<f64>, Matrix3<f64>, Point3<f64>)>,
     ticks: u64,
     warnings: Vec<String>,
+    /// The EKF's `q_a` (m^2/s^3) when the scenario has an ultrasound sensor.
+    qa_m2_per_s3: Option<f64>,
 }
 
 fn observer(params_ts: f64, pole_rad_s: f64, z_power: usize) -> Poly {
@@ -237,6 +241,42 @@ impl Simulation {
         } else {
             None
         };
+        let qa_m2_per_s3 = match &scenario.sensor {
+            None => None,
+            Some(sensor) => {
+                if !matches!(scenario.trajectory, Trajectory::Circle(_)) {
+                    return Err(SimError::Sensor(
+                        crate::open_loop::OpenLoopError::OutOfRange {
+                            name: "trajectory (the ultrasound sensor's microphones are placed about a circle's centre)",
+                            value: f64::NAN,
+                            accepted: "a circle trajectory",
+                        },
+                    ));
+                }
+                // q_a from the kinematic error along the desired path (Sec. 8.3.1), as the
+                // thesis chose it from knowledge of the trajectory and the error parameters.
+                let (mut true_m, mut nominal_m) = (Vec::new(), Vec::new());
+                for k in 0..=ticks {
+                    let y = scenario.trajectory.sample(k as f64 * ts).position;
+                    let q = scenario
+                        .nominal
+                        .inverse_ignoring_limits(&y, scenario.configuration)
+                        .map_err(|source| SimError::UnreachableTrajectory {
+                            time_s: k as f64 * ts,
+                            source,
+                        })?;
+                    true_m.push(scenario.truth.forward(&q));
+                    nominal_m.push(y);
+                }
+                Some(crate::open_loop::qa_for_rule(
+                    sensor.qa_rule,
+                    &scenario.trajectory,
+                    &true_m,
+                    &nominal_m,
+                    ts,
+                )?)
+            }
+        };
         Ok(Self {
             scenario,
             design,
@@ -247,6 +287,7 @@ impl Simulation {
             linearization,
             ticks,
             warnings,
+            qa_m2_per_s3,
         })
     }
 
@@ -283,8 +324,41 @@ impl Simulation {
     ///
     /// # Errors
     /// As [`Simulation::run`].
-    pub fn run_seeded(&self, _seed: u64) -> Result<RunOutput> {
-        self.run(&mut IdealMeasurement)
+    pub fn run_seeded(&self, seed: u64) -> Result<RunOutput> {
+        let (Some(setup), Some(qa), Trajectory::Circle(circle)) = (
+            &self.scenario.sensor,
+            self.qa_m2_per_s3,
+            &self.scenario.trajectory,
+        ) else {
+            return self.run(&mut IdealMeasurement);
+        };
+        // The noise is realized along the desired path for the whole run (plus a margin for
+        // the last sub-steps), as in Sec. 8.1.3.
+        let config = SensorConfig::thesis_circle(
+            circle,
+            setup.noise_set,
+            seed,
+            qa,
+            setup.compensated,
+            self.scenario.duration_s + 1.0,
+        )?;
+        let mut sensor = UltrasoundSensor::new(config)?;
+        let mut out = self.run(&mut sensor)?;
+        if sensor.errors() > 0 {
+            let last = sensor
+                .last_error()
+                .map_or_else(String::new, |e| format!(" (last: {e})"));
+            out.summary.warnings.push(format!(
+                "the estimator reported errors at {} samples{last}",
+                sensor.errors()
+            ));
+        }
+        Ok(out)
+    }
+
+    /// The EKF's `q_a` (m^2/s^3) when the scenario has an ultrasound sensor.
+    pub fn qa_m2_per_s3(&self) -> Option<f64> {
+        self.qa_m2_per_s3
     }
 
     /// Runs the scenario with the given position measurement.

@@ -76,6 +76,9 @@ pub enum SimError {
         #[source]
         source: ultrapose_kinematics::KinematicsError,
     },
+    /// The simulated ultrasound sensor or its estimators failed.
+    #[error("ultrasound sensor: {0}")]
+    Sensor(#[from] crate::open_loop::OpenLoopError),
     /// The closed loop diverged (a state became non-finite or huge).
     #[error("the closed loop diverged at t = {time_s:.3} s ({what})")]
     Diverged {

@@ -42,7 +42,16 @@
 //!
 //! [output]
 //! record_every_substeps = 1    # time-series decimation
+//!
+//! [sensor]                     # omit (or kind = "ideal") for the ideal measurement y_c
+//! kind = "ultrasound"          # TOFs with Table 8.3 noise, reference filter and EKF (Sec. 7.2)
+//! noise = "nc1"                # nc1 | nc2
+//! compensated = false          # reference-sender noise compensation (Sec. 7.2.4)
+//! qa = "kinematic-error-rms"   # | "acceleration-bound"; or qa_m2_per_s3 = 1e-6
 //! ```
+//!
+//! The ultrasound sensor needs a circle trajectory: its microphones sit 1 m from the circle
+//! centre along +x, +y, +z and the reference sender at the centre (Sec. 8.1.1).
 //!
 //! Trajectory fields by kind: `hold`: `position_m`; `step`: `from_m`, `to_m`, `step_time_s`;
 //! `circle`: as above; `line`: `from_m`, `to_m`, `start_time_s`, `duration_s`; `waypoints`:
@@ -55,7 +64,9 @@ use serde::Deserialize;
 use toml::Spanned;
 use ultrapose_control::DiscreteDesignParams;
 use ultrapose_control::robustness::U1Model;
+use ultrapose_estimation::model::QaRule;
 use ultrapose_kinematics::{Configuration, KinematicErrorParams, Puma600, Robot, RobotDescription};
+use ultrapose_turbulence::realize::NoiseSet;
 
 use crate::error::{Result, SimError};
 use crate::trajectory::{Circle, Line, Step, Trajectory, Waypoints};
@@ -101,6 +112,19 @@ pub struct ControllerSetup {
     pub substeps: usize,
 }
 
+/// The simulated ultrasound sensor of a scenario (thesis Sec. 8.1, 8.4): the microphones 1 m
+/// from the circle centre along +x, +y, +z, a reference sender at the centre, a noise set of
+/// Table 8.3, and the estimators of Sec. 7.2.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorSetup {
+    /// Noise set (NC1 or NC2).
+    pub noise_set: NoiseSet,
+    /// Compensate the noise with the reference sender (Sec. 7.2.4).
+    pub compensated: bool,
+    /// How the EKF's `q_a` is chosen.
+    pub qa_rule: QaRule,
+}
+
 /// A validated scenario.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scenario {
@@ -124,6 +148,8 @@ pub struct Scenario {
     pub trajectory: Trajectory,
     /// Record every n-th plant sub-step.
     pub record_every_substeps: usize,
+    /// The ultrasound sensor and estimators in the loop; `None` for the ideal measurement.
+    pub sensor: Option<SensorSetup>,
     /// Seed of every random stream of the run (noise realizations); Monte Carlo run `r`
     /// replaces it by `run_seed(seed, r)`.
     pub seed: u64,
@@ -143,6 +169,17 @@ struct RawScenario {
     uncertainty: Option<RawUncertainty>,
     trajectory: RawTrajectory,
     output: Option<RawOutput>,
+    sensor: Option<RawSensor>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSensor {
+    kind: S<String>,
+    noise: Option<S<String>>,
+    compensated: Option<bool>,
+    qa: Option<S<String>>,
+    qa_m2_per_s3: Option<S<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -487,6 +524,78 @@ fn parse_controller(ctx: &Ctx<'_>, c: Option<&RawController>) -> Result<Controll
     })
 }
 
+fn parse_sensor(ctx: &Ctx<'_>, s: Option<&RawSensor>) -> Result<Option<SensorSetup>> {
+    let Some(s) = s else { return Ok(None) };
+    match s.kind.get_ref().as_str() {
+        "ideal" => {
+            if s.noise.is_some()
+                || s.compensated.is_some()
+                || s.qa.is_some()
+                || s.qa_m2_per_s3.is_some()
+            {
+                return Err(ctx.err(
+                    Some(s.kind.span()),
+                    "sensor.kind",
+                    "the ideal sensor takes no other sensor fields",
+                ));
+            }
+            return Ok(None);
+        }
+        "ultrasound" => {}
+        other => {
+            return Err(ctx.err(
+                Some(s.kind.span()),
+                "sensor.kind",
+                format!("unknown sensor {other:?}; accepted: ideal, ultrasound"),
+            ));
+        }
+    }
+    let noise_set = match s.noise.as_ref().map(|n| (n.get_ref().as_str(), n.span())) {
+        None | Some(("nc1", _)) => NoiseSet::NC1,
+        Some(("nc2", _)) => NoiseSet::NC2,
+        Some((other, span)) => {
+            return Err(ctx.err(
+                Some(span),
+                "sensor.noise",
+                format!("unknown noise set {other:?}; accepted: nc1, nc2 (Table 8.3)"),
+            ));
+        }
+    };
+    let qa_rule = match (s.qa.as_ref(), s.qa_m2_per_s3.as_ref()) {
+        (Some(_), Some(v)) => {
+            return Err(ctx.err(
+                Some(v.span()),
+                "sensor.qa_m2_per_s3",
+                "give sensor.qa or sensor.qa_m2_per_s3, not both",
+            ));
+        }
+        (None, None) => QaRule::KinematicErrorRms,
+        (None, Some(v)) => QaRule::Fixed(ctx.num(
+            &Some(v.clone()),
+            "sensor.qa_m2_per_s3",
+            0.0,
+            0.0,
+            1e3,
+            "m^2/s^3",
+        )?),
+        (Some(rule), None) => match rule.get_ref().as_str() {
+            "kinematic-error-rms" => QaRule::KinematicErrorRms,
+            "acceleration-bound" => QaRule::AccelerationBound {
+                a2: 0.005,
+                a0: 0.005,
+            },
+            other => {
+                return Err(ctx.err(Some(rule.span()), "sensor.qa", format!("unknown rule {other:?}; accepted: kinematic-error-rms (Sec. 8.3.1), acceleration-bound (Sec. 7.2.3)")));
+            }
+        },
+    };
+    Ok(Some(SensorSetup {
+        noise_set,
+        compensated: s.compensated.unwrap_or(false),
+        qa_rule,
+    }))
+}
+
 fn parse_uncertainty(ctx: &Ctx<'_>, u: Option<&RawUncertainty>) -> Result<Option<U1Model>> {
     let Some(u) = u else { return Ok(None) };
     if u.enabled == Some(false) {
@@ -786,6 +895,7 @@ impl Scenario {
             uncertainty,
             trajectory,
             record_every_substeps,
+            sensor: parse_sensor(&ctx, raw.sensor.as_ref())?,
             seed: raw.seed.as_ref().map_or(Ok(1), |v| {
                 u64::try_from(*v.get_ref()).map_err(|_| {
                     ctx.err(
@@ -816,18 +926,82 @@ pub const PRESETS: &[(&str, &str)] = &[
     ),
     ("tc1-kp1", include_str!("../../../scenarios/tc1-kp1.toml")),
     (
-        "tc1-kp1-uncompensated",
-        include_str!("../../../scenarios/tc1-kp1-uncompensated.toml"),
+        "tc1-kp1-uncompensated-dynamics",
+        include_str!("../../../scenarios/tc1-kp1-uncompensated-dynamics.toml"),
     ),
     ("tc3-kp2", include_str!("../../../scenarios/tc3-kp2.toml")),
     (
-        "tc3-kp2-uncompensated",
-        include_str!("../../../scenarios/tc3-kp2-uncompensated.toml"),
+        "tc3-kp2-uncompensated-dynamics",
+        include_str!("../../../scenarios/tc3-kp2-uncompensated-dynamics.toml"),
     ),
     ("tc4-kp2", include_str!("../../../scenarios/tc4-kp2.toml")),
     (
-        "tc4-kp2-uncompensated",
-        include_str!("../../../scenarios/tc4-kp2-uncompensated.toml"),
+        "tc4-kp2-uncompensated-dynamics",
+        include_str!("../../../scenarios/tc4-kp2-uncompensated-dynamics.toml"),
+    ),
+    (
+        "tc1-kp1-nc1",
+        include_str!("../../../scenarios/tc1-kp1-nc1.toml"),
+    ),
+    (
+        "tc1-kp1-nc1-compensated",
+        include_str!("../../../scenarios/tc1-kp1-nc1-compensated.toml"),
+    ),
+    (
+        "tc1-kp1-nc2",
+        include_str!("../../../scenarios/tc1-kp1-nc2.toml"),
+    ),
+    (
+        "tc1-kp1-nc2-compensated",
+        include_str!("../../../scenarios/tc1-kp1-nc2-compensated.toml"),
+    ),
+    (
+        "tc2-kp1-nc1",
+        include_str!("../../../scenarios/tc2-kp1-nc1.toml"),
+    ),
+    (
+        "tc2-kp1-nc1-compensated",
+        include_str!("../../../scenarios/tc2-kp1-nc1-compensated.toml"),
+    ),
+    (
+        "tc2-kp1-nc2",
+        include_str!("../../../scenarios/tc2-kp1-nc2.toml"),
+    ),
+    (
+        "tc2-kp1-nc2-compensated",
+        include_str!("../../../scenarios/tc2-kp1-nc2-compensated.toml"),
+    ),
+    (
+        "tc3-kp2-nc1",
+        include_str!("../../../scenarios/tc3-kp2-nc1.toml"),
+    ),
+    (
+        "tc3-kp2-nc1-compensated",
+        include_str!("../../../scenarios/tc3-kp2-nc1-compensated.toml"),
+    ),
+    (
+        "tc3-kp2-nc2",
+        include_str!("../../../scenarios/tc3-kp2-nc2.toml"),
+    ),
+    (
+        "tc3-kp2-nc2-compensated",
+        include_str!("../../../scenarios/tc3-kp2-nc2-compensated.toml"),
+    ),
+    (
+        "tc4-kp2-nc1",
+        include_str!("../../../scenarios/tc4-kp2-nc1.toml"),
+    ),
+    (
+        "tc4-kp2-nc1-compensated",
+        include_str!("../../../scenarios/tc4-kp2-nc1-compensated.toml"),
+    ),
+    (
+        "tc4-kp2-nc2",
+        include_str!("../../../scenarios/tc4-kp2-nc2.toml"),
+    ),
+    (
+        "tc4-kp2-nc2-compensated",
+        include_str!("../../../scenarios/tc4-kp2-nc2-compensated.toml"),
     ),
 ];
 

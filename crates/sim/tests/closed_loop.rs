@@ -111,7 +111,7 @@ fn tc4_nominal_error_grows_with_speed() {
 #[test]
 fn uncompensated_circles_lag_by_millimetres() {
     // Sec. 8.2.2: without the compensation the loop lags and the circle error is millimetres.
-    let lag = run(preset("tc1-kp1-uncompensated").unwrap())
+    let lag = run(preset("tc1-kp1-uncompensated-dynamics").unwrap())
         .summary
         .tracking_error_after_settle_mm
         .max[1];

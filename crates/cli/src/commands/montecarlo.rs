@@ -79,7 +79,11 @@ struct RunArgs {
 /// Names of the metrics recorded per run, in the order of [`metrics_of`].
 fn metric_names() -> Vec<String> {
     let mut names = Vec::new();
-    for group in ["tracking_error_mm", "tracking_error_after_settle_mm"] {
+    for group in [
+        "tracking_error_mm",
+        "tracking_error_after_settle_mm",
+        "estimation_error_after_settle_mm",
+    ] {
         for stat in ["max", "std", "rms"] {
             for axis in ["x", "y", "z"] {
                 names.push(format!("{group}.{stat}.{axis}"));
@@ -91,17 +95,21 @@ fn metric_names() -> Vec<String> {
 
 fn metrics_of(out: &RunOutput) -> Vec<f64> {
     let s = &out.summary;
-    [&s.tracking_error_mm, &s.tracking_error_after_settle_mm]
-        .iter()
-        .flat_map(|a| {
-            a.max
-                .iter()
-                .chain(&a.std)
-                .chain(&a.rms)
-                .copied()
-                .collect::<Vec<_>>()
-        })
-        .collect()
+    [
+        &s.tracking_error_mm,
+        &s.tracking_error_after_settle_mm,
+        &s.estimation_error_after_settle_mm,
+    ]
+    .iter()
+    .flat_map(|a| {
+        a.max
+            .iter()
+            .chain(&a.std)
+            .chain(&a.rms)
+            .copied()
+            .collect::<Vec<_>>()
+    })
+    .collect()
 }
 
 /// Runs `ultrapose montecarlo ...`.

@@ -3,11 +3,10 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
-use ultrapose_sim::{
-    IdealMeasurement, RunOutput, Scenario, Simulation, Summary, preset, preset_list,
-};
+use ultrapose_sim::open_loop::{open_loop_preset, open_loop_preset_names, run_open_loop};
+use ultrapose_sim::{RunOutput, Scenario, Simulation, Summary, preset, preset_list};
 
 use crate::commands::locate::write_atomically;
 use crate::output::print_json;
@@ -21,6 +20,8 @@ const DEFAULT_PRESET: &str = "tc1-kp1";
     ultrapose simulate --list\n  \
     ultrapose simulate --preset tc1-kp1\n  \
     ultrapose simulate --preset ts1-compensated --out out/ts1c --json\n  \
+    ultrapose simulate --preset tc1-kp1-nc1 --seed 7 --json        (loop closed through sensor and EKF)\n  \
+    ultrapose simulate --preset ekf-tc1-kp1-nc1 --compensated       (EKF outside the loop, Table 8.4)\n  \
     ultrapose simulate my_scenario.toml --out out/mine\n\n\
     Scenario files are documented in the sim crate (`cargo doc -p ultrapose-sim`, module scenario);\n\
     the presets under scenarios/ are complete examples.")]
@@ -40,17 +41,32 @@ pub struct SimulateArgs {
     /// Print the summary as JSON on stdout.
     #[arg(long)]
     json: bool,
+    /// Seed of the noise realizations (default: the scenario's `seed`).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Compensate the measurement noise with the reference sender (Sec. 7.2.4); for
+    /// scenarios with an ultrasound sensor and the open-loop `ekf-...` presets.
+    #[arg(long)]
+    compensated: bool,
 }
 
 /// Runs `ultrapose simulate`.
 pub fn run(args: SimulateArgs) -> Result<()> {
     if args.list {
         for (name, description) in preset_list() {
-            println!("{name:<24} {description}");
+            println!("{name:<32} {description}");
+        }
+        for name in open_loop_preset_names() {
+            println!(
+                "{name:<32} EKF outside the loop (Sec. 8.3.1, Table 8.4); --compensated, --seed N"
+            );
         }
         return Ok(());
     }
-    let scenario = match (&args.scenario, &args.preset) {
+    if let Some(name) = args.preset.as_deref().filter(|n| n.starts_with("ekf-")) {
+        return run_open_loop_preset(name, &args);
+    }
+    let mut scenario = match (&args.scenario, &args.preset) {
         (Some(path), _) => load_scenario(path)?,
         (None, Some(name)) => preset(name)?,
         (None, None) => {
@@ -60,8 +76,17 @@ pub fn run(args: SimulateArgs) -> Result<()> {
             preset(DEFAULT_PRESET)?
         }
     };
+    if args.compensated {
+        match scenario.sensor.as_mut() {
+            Some(sensor) => sensor.compensated = true,
+            None => bail!(
+                "--compensated needs a scenario with an ultrasound sensor ([sensor] kind = \"ultrasound\"), e.g. --preset tc1-kp1-nc1"
+            ),
+        }
+    }
+    let seed = args.seed.unwrap_or(scenario.seed);
     let simulation = Simulation::new(scenario)?;
-    let output = simulation.run(&mut IdealMeasurement)?;
+    let output = simulation.run_seeded(seed)?;
     if let Some(dir) = &args.out {
         write_outputs(dir, &output)?;
     }
@@ -78,6 +103,49 @@ pub fn run(args: SimulateArgs) -> Result<()> {
         }
         Ok(())
     }
+}
+
+/// Runs an open-loop `ekf-...` preset of `ultrapose_sim::open_loop` (EKF outside the loop).
+fn run_open_loop_preset(name: &str, args: &SimulateArgs) -> Result<()> {
+    if args.out.is_some() {
+        bail!("--out is not available for the open-loop ekf-... presets; use --json");
+    }
+    let mut config = open_loop_preset(name)?;
+    config.compensated = args.compensated;
+    if let Some(seed) = args.seed {
+        config.seed = seed;
+    }
+    let summary = run_open_loop(&config)?;
+    if args.json {
+        return print_json(&summary);
+    }
+    println!(
+        "{} ({}, seed {}, {:.0} s simulated, q_a = {:.3e} m^2/s^3)",
+        summary.scenario,
+        if summary.compensated {
+            "compensated"
+        } else {
+            "regular"
+        },
+        summary.seed,
+        summary.duration_s,
+        summary.qa_m2_per_s3
+    );
+    let row = |label: &str, v: [f64; 3]| {
+        println!("  {label:<34} {:>10.4} {:>10.4} {:>10.4}", v[0], v[1], v[2])
+    };
+    println!("  {:<34} {:>10} {:>10} {:>10}", "(mm)", "x", "y", "z");
+    row("estimation error max", summary.estimation_error_mm.max);
+    row("estimation error std", summary.estimation_error_mm.std);
+    row(
+        "kinematic error T - T_hat rms",
+        summary.kinematic_error_mm.rms,
+    );
+    println!(
+        "  gated readings: {}, missing: {}, estimator errors: {}",
+        summary.rejected, summary.missing, summary.estimator_errors
+    );
+    Ok(())
 }
 
 /// Reads and validates a scenario file; files it names are relative to its directory.
@@ -119,6 +187,16 @@ fn print_summary(s: &Summary, scenario: &Scenario) {
     );
     row("kinematic error T - T_hat rms", s.kinematic_error_mm.rms);
     row("kinematic error T - T_hat max", s.kinematic_error_mm.max);
+    if scenario.sensor.is_some() {
+        row(
+            "estimation error std after settle",
+            s.estimation_error_after_settle_mm.std,
+        );
+        row(
+            "estimation error max after settle",
+            s.estimation_error_after_settle_mm.max,
+        );
+    }
     for w in &s.warnings {
         println!("  warning: {w}");
     }
