@@ -4,6 +4,7 @@ use ultrapose_acoustics::AcousticsError;
 use ultrapose_control::ControlError;
 use ultrapose_estimation::EstimationError;
 use ultrapose_sim::SimError;
+use ultrapose_sim::open_loop::OpenLoopError;
 use ultrapose_turbulence::TurbulenceError;
 
 /// Why the report could not be built. Each variant names the experiment that failed; the
@@ -19,6 +20,15 @@ pub enum ReportError {
         /// The simulator's error.
         #[source]
         source: Box<SimError>,
+    },
+    /// The open-loop EKF experiment failed.
+    #[error("experiment {experiment}: open-loop EKF: {source}")]
+    OpenLoop {
+        /// The experiment (preset name).
+        experiment: String,
+        /// The simulator's error.
+        #[source]
+        source: Box<OpenLoopError>,
     },
     /// The controller design failed.
     #[error("experiment {experiment}: controller design: {source}")]

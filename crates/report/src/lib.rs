@@ -149,8 +149,9 @@ type SectionFn = fn() -> Result<Section>;
 /// in the report with [`Status::Fail`]).
 pub fn build() -> Result<Report> {
     use rayon::prelude::*;
-    // In thesis order; the closed loop first since it takes longest.
-    let parts: [SectionFn; 6] = [
+    // The open-loop Monte Carlo first (it takes longest); sections are shown in this order.
+    let parts: [SectionFn; 7] = [
+        experiments::open_loop::section,
         experiments::control::section,
         experiments::acoustics::section,
         experiments::turbulence::section,

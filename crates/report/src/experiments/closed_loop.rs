@@ -2,7 +2,7 @@
 //! measurement, run in parallel.
 
 use rayon::prelude::*;
-use ultrapose_sim::{IdealMeasurement, RunOutput, Scenario, Simulation, preset};
+use ultrapose_sim::{IdealMeasurement, PRESETS, RunOutput, Scenario, Simulation, preset};
 
 use crate::check::{Check, ORDER_OF_MAGNITUDE, Tolerance};
 use crate::error::{ReportError, Result};
@@ -31,7 +31,20 @@ struct Run {
     step_time_s: f64,
 }
 
+/// The preset `name`, or its `-dynamics` successor (the uncompensated presets were renamed
+/// `...-uncompensated-dynamics` to tell them from the noise-compensation presets).
+fn preset_name(name: &str) -> String {
+    let renamed = format!("{name}-dynamics");
+    if name.ends_with("-uncompensated") && PRESETS.iter().any(|(n, _)| *n == renamed) {
+        renamed
+    } else {
+        name.to_string()
+    }
+}
+
 fn scenario(name: &str, nominal: bool) -> Result<Scenario> {
+    let name = preset_name(name);
+    let name = name.as_str();
     let mut s = preset(name).map_err(|source| ReportError::Simulation {
         experiment: name.into(),
         source: Box::new(source),

@@ -11,7 +11,7 @@ use ultrapose_estimation::covariance::{
 use crate::check::{Check, Tolerance};
 use crate::error::{ReportError, Result};
 use crate::plot::{Panel, Series, render_svg};
-use crate::{Figure, Missing, Section};
+use crate::{Figure, Section};
 
 fn es(experiment: &'static str) -> impl Fn(EstimationError) -> ReportError {
     move |source| ReportError::Estimation {
@@ -265,23 +265,11 @@ pub(crate) fn section() -> Result<Section> {
             .into(),
         svg: render_svg(file, &[panel], 900, 420)?,
     };
-    let missing = vec![
-        Missing::new(
-            "Table 8.4 over seeds; Figs. 8.6-8.10 (open-loop EKF)",
-            "Sec. 8.3.1",
-            "the open-loop EKF experiment (ultrapose_sim::open_loop) is not committed yet",
-        ),
-        Missing::new(
-            "Compensation: C_r = 0.9 reduces the maximum error by 56 %",
-            "Sec. 7.2.4",
-            "needs the open-loop EKF experiment with compensation (not committed yet)",
-        ),
-    ];
     Ok(Section {
         title: "Estimation: covariance analysis and fusion (Sec. 8.3.2, 8.3.3)".into(),
         checks,
         figures: vec![figure],
         tables: Vec::new(),
-        missing,
+        missing: Vec::new(),
     })
 }

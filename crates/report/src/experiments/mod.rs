@@ -6,4 +6,5 @@ pub(crate) mod closed_loop;
 pub(crate) mod control;
 pub(crate) mod estimation;
 pub(crate) mod kinematics;
+pub(crate) mod open_loop;
 pub(crate) mod turbulence;

@@ -1,8 +1,10 @@
 //! The turbulence model of Ch. 6: the curves of Figs. 6.7-6.13, the closed forms (6.13),
 //! (6.14) against the quadrature of (6.10), and the time model of Sec. 6.2.1.
 
+use nalgebra::Vector3;
 use nalgebra::{Complex, Point3};
 use ultrapose_turbulence::TurbulenceError;
+use ultrapose_turbulence::compensation::compensation;
 use ultrapose_turbulence::curves::thesis_figures;
 use ultrapose_turbulence::space::{
     DEFAULT_REL_TOL, Ray, SpaceKernel, correlation, correlation_collinear_closed,
@@ -175,6 +177,61 @@ fn time_model_checks(checks: &mut Vec<Check>) -> Result<()> {
     Ok(())
 }
 
+/// Sec. 7.2.4: the reference-sender compensation numbers.
+fn compensation_checks(checks: &mut Vec<Check>) -> Result<()> {
+    let e = "compensation (Sec. 7.2.4)";
+    // Both senders 1 m from the microphone, separated transversally; the large-room kernel
+    // the thesis plots (gaussian D2 = 0.38 m, Figs. 6.7, 6.9).
+    let mic = Point3::new(1.0, 0.0, 0.0);
+    let k = SpaceKernel::gaussian(0.38).map_err(tu(e))?;
+    let pair = |sep: f64| {
+        let dir = Vector3::y() * (sep / 2.0);
+        compensation(
+            &k,
+            &(Point3::origin() + dir),
+            &[Point3::origin() - dir],
+            &mic,
+        )
+        .map_err(tu(e))
+    };
+    let c24 = pair(0.24)?;
+    let c20 = pair(0.20)?;
+    checks.push(Check::new(
+        "compensation-56-percent",
+        "Sec. 7.2.4",
+        "reduction of the maximum error by compensation with C_r = 0.9: 1 - sqrt(1 - C_r^2)",
+        "56 %",
+        Some(56.0),
+        100.0 * (1.0 - (1.0 - 0.9f64.powi(2)).sqrt()),
+        "%",
+        Tolerance::printed_digits("56"),
+        "to the printed digits",
+    ));
+    checks.push(Check::new(
+        "compensation-correlation-at-b",
+        "Sec. 7.2.4",
+        "correlation C_r of two rays 24 cm apart (the correlation distance b), 1 m to the microphone, gaussian D2 = 0.38 m",
+        "about 0.9",
+        Some(0.9),
+        c24.correlation,
+        "",
+        Tolerance::about(),
+        "\"about\": +-20 %",
+    ));
+    checks.push(Check::new(
+        "compensation-20cm",
+        "Sec. 7.2.4",
+        "+-0.5 mm noise after compensation by a reference 20 cm away (gaussian D2 = 0.38 m)",
+        "ca. +-0.2 mm",
+        Some(0.2),
+        0.5 * c20.residual_std_ratio,
+        "mm",
+        Tolerance::about(),
+        "\"ca.\": +-20 %",
+    ));
+    Ok(())
+}
+
 fn figure_meta(
     fig: &str,
 ) -> (
@@ -234,6 +291,7 @@ pub(crate) fn section() -> Result<Section> {
     let mut checks = Vec::new();
     closed_form_checks(&mut checks)?;
     time_model_checks(&mut checks)?;
+    compensation_checks(&mut checks)?;
     let all = thesis_figures().map_err(tu("Ch. 6 curves"))?;
     let mut figures = Vec::new();
     for fig in ["6.7", "6.8", "6.9", "6.10", "6.12", "6.13"] {

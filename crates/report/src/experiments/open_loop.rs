@@ -1,0 +1,460 @@
+//! The open-loop EKF experiment of Sec. 8.3.1 (`ultrapose_sim::open_loop`): Table 8.4 over
+//! many seeds (the thesis shows one realization each, so its numbers are compared with the
+//! distribution of ours) and Figs. 8.6-8.10 for the noise sets' own seeds.
+
+use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
+use ultrapose_kinematics::Puma600;
+use ultrapose_sim::open_loop::{
+    OpenLoopConfig, OpenLoopError, OpenLoopSummary, SensorConfig, UltrasoundSensor,
+    open_loop_preset, run_open_loop_with,
+};
+use ultrapose_sim::{MeasurementInput, PositionMeasurement, Trajectory};
+
+use crate::check::{Check, Tolerance};
+use crate::error::{ReportError, Result};
+use crate::plot::{Panel, Series, render_svg};
+use crate::{Figure, Section, Table};
+
+/// Seeds per preset (issue 7: at least 50).
+pub const SEEDS: u64 = 50;
+
+fn ol(experiment: &str) -> impl Fn(OpenLoopError) -> ReportError + '_ {
+    move |source| ReportError::OpenLoop {
+        experiment: experiment.into(),
+        source: Box::new(source),
+    }
+}
+
+/// Table 8.4 (mm, x y z): preset, figure, NC1 regular / compensated STD, NC2 regular /
+/// compensated STD (TC4 has no NC2 column), NC1 max regular / compensated (TC1 only here).
+struct Row {
+    preset: &'static str,
+    label: &'static str,
+    figure: &'static str,
+    nc1: ([f64; 3], [f64; 3]),
+    nc2: Option<([f64; 3], [f64; 3])>,
+    max_nc1: Option<([f64; 3], [f64; 3])>,
+}
+
+const TABLE_8_4: [Row; 4] = [
+    Row {
+        preset: "ekf-tc1-kp1-nc1",
+        label: "TC1-KP1",
+        figure: "8.7",
+        nc1: ([0.10, 0.12, 0.13], [0.034, 0.038, 0.052]),
+        nc2: Some(([0.11, 0.091, 0.13], [0.038, 0.043, 0.052])),
+        max_nc1: Some(([0.31, 0.30, 0.38], [0.10, 0.11, 0.13])),
+    },
+    Row {
+        preset: "ekf-tc2-kp1-nc1",
+        label: "TC2-KP1",
+        figure: "8.8",
+        nc1: ([0.11, 0.11, 0.10], [0.047, 0.033, 0.044]),
+        nc2: Some(([0.090, 0.078, 0.092], [0.045, 0.039, 0.050])),
+        max_nc1: None,
+    },
+    Row {
+        preset: "ekf-tc3-kp2-nc1",
+        label: "TC3-KP2",
+        figure: "8.9",
+        nc1: ([0.10, 0.13, 0.13], [0.036, 0.040, 0.046]),
+        nc2: Some(([0.089, 0.094, 0.12], [0.032, 0.040, 0.042])),
+        max_nc1: None,
+    },
+    Row {
+        preset: "ekf-tc4-kp2-nc1",
+        label: "TC4-KP2",
+        figure: "8.10",
+        nc1: ([0.10, 0.12, 0.12], [0.04, 0.031, 0.048]),
+        nc2: None,
+        max_nc1: None,
+    },
+];
+
+/// Mean and sample STD.
+fn stats(v: &[f64]) -> (f64, f64, f64, f64) {
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    let min = v.iter().copied().fold(f64::INFINITY, f64::min);
+    let max = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    (mean, var.sqrt(), min, max)
+}
+
+/// Per axis: (mean, sd, min, max) of the STD (or max) of the estimation error over seeds.
+fn axis_stats(runs: &[&OpenLoopSummary], max: bool) -> [(f64, f64, f64, f64); 3] {
+    std::array::from_fn(|ax| {
+        let v: Vec<f64> = runs
+            .iter()
+            .map(|r| {
+                if max {
+                    r.estimation_error_mm.max[ax]
+                } else {
+                    r.estimation_error_mm.std[ax]
+                }
+            })
+            .collect();
+        stats(&v)
+    })
+}
+
+/// The time series of one run for the figures, by the same steps as
+/// `ultrapose_sim::open_loop::run_open_loop_with` (which returns statistics only); the
+/// caller checks that its statistics equal the library's.
+struct Traces {
+    time_s: Vec<f64>,
+    kinematic_y_mm: Vec<f64>,
+    estimate_y_mm: Vec<f64>,
+    error_mm: Vec<Vector3<f64>>,
+    noise_mic1_mm: Vec<f64>,
+    warmup_index: usize,
+}
+
+fn traces(cfg: &OpenLoopConfig, qa: f64, compensated: bool) -> Result<Traces> {
+    let e = ol(&cfg.name);
+    let nominal = Puma600::nominal();
+    let truth = nominal.with_errors(&cfg.errors);
+    let traj = Trajectory::Circle(cfg.circle);
+    let mut sc = SensorConfig::thesis_circle(
+        &cfg.circle,
+        cfg.noise_set,
+        cfg.seed,
+        qa,
+        compensated,
+        cfg.duration_s,
+    )
+    .map_err(&e)?;
+    sc.estimator.ekf.sample_period_s = cfg.sample_period_s;
+    for r in &mut sc.estimator.references {
+        r.tick_period_s = cfg.sample_period_s;
+    }
+    let mut sensor = UltrasoundSensor::new(sc).map_err(&e)?;
+    let n = (cfg.duration_s / cfg.sample_period_s).round() as usize + 1;
+    let mut out = Traces {
+        time_s: Vec::with_capacity(n),
+        kinematic_y_mm: Vec::with_capacity(n),
+        estimate_y_mm: Vec::with_capacity(n),
+        error_mm: Vec::with_capacity(n),
+        noise_mic1_mm: Vec::with_capacity(n),
+        warmup_index: n,
+    };
+    for k in 0..n {
+        let t = k as f64 * cfg.sample_period_s;
+        let yd = traj.sample(t).position;
+        let q = nominal
+            .inverse_ignoring_limits(&yd, cfg.configuration)
+            .map_err(|err| ReportError::Computation {
+                experiment: "open-loop figures",
+                message: format!("{}: nominal inverse at t = {t} s: {err}", cfg.name),
+            })?;
+        let (yc, yn): (Point3<f64>, Point3<f64>) = (truth.forward(&q), nominal.forward(&q));
+        let y = sensor.measure(&MeasurementInput {
+            tick: k as u64,
+            time_s: t,
+            true_position: yc,
+            joints: q,
+            nominal_position: yn,
+        });
+        if t + 1e-9 >= cfg.warmup_s && out.warmup_index == n {
+            out.warmup_index = out.time_s.len();
+        }
+        let Some(y) = y else { continue };
+        out.time_s.push(t);
+        out.kinematic_y_mm.push((yc.y - yn.y) * 1e3);
+        out.estimate_y_mm.push((y.y - yn.y) * 1e3);
+        out.error_mm.push((y - yc) * 1e3);
+        out.noise_mic1_mm
+            .push(sensor.last_turbulence_s()[0] * 342.0 * 1e3);
+    }
+    Ok(out)
+}
+
+fn pts(t: &[f64], v: impl Iterator<Item = f64>) -> Vec<(f64, f64)> {
+    t.iter().copied().zip(v).collect()
+}
+
+fn figure(row: &Row, reg: &Traces, cmp: &Traces) -> Result<Figure> {
+    let file = format!("fig{}.svg", row.figure.replace('.', "_"));
+    let panels = vec![
+        Panel::new(
+            "y-component of the kinematic error and of its EKF estimate",
+            "time (s)",
+            "e_y (mm)",
+            vec![
+                Series::new(
+                    "A: kinematic error T(q) - T_hat(q)",
+                    pts(&reg.time_s, reg.kinematic_y_mm.iter().copied()),
+                ),
+                Series::new(
+                    "B: EKF estimate (uncompensated noise)",
+                    pts(&reg.time_s, reg.estimate_y_mm.iter().copied()),
+                ),
+            ],
+        ),
+        Panel::new(
+            "y-component of the estimation error y_hat - y_c",
+            "time (s)",
+            "estimation error (mm)",
+            vec![
+                Series::new(
+                    "A: uncompensated noise",
+                    pts(&reg.time_s, reg.error_mm.iter().map(|e| e.y)),
+                ),
+                Series::new(
+                    "B: compensated by the reference sender",
+                    pts(&cmp.time_s, cmp.error_mm.iter().map(|e| e.y)),
+                ),
+            ],
+        ),
+    ];
+    Ok(Figure {
+        number: row.figure.into(),
+        file_name: file.clone(),
+        title: format!("EKF performance for {}-NC1 (open loop)", row.label),
+        caption: "EKF outside the loop (Fig. 7.2): joints from the nominal inverse of y_d, NC1 \
+                  noise realized with the noise set's own seed, 3 microphones 1 m from the \
+                  circle centre, one reference sender at the centre."
+            .into(),
+        svg: render_svg(&file, &panels, 900, 320)?,
+    })
+}
+
+fn fig_8_6(reg: &Traces) -> Result<Figure> {
+    let file = "fig8_6.svg";
+    let panel = Panel::new(
+        "Turbulence noise of the moving sender, receiver 1 (TC1, NC1)",
+        "time (s)",
+        "noise (mm, at 342 m/s)",
+        vec![Series::new(
+            "uncompensated measurement noise",
+            pts(&reg.time_s, reg.noise_mic1_mm.iter().copied()),
+        )],
+    );
+    Ok(Figure {
+        number: "8.6".into(),
+        file_name: file.into(),
+        title: "Measurement noise for receiver 1 (uncompensated)".into(),
+        caption: "The realized turbulence TOF noise (Sec. 8.1.3) of channel 1 times 342 m/s. \
+                  The compensated noise (the thesis's right-hand plot) is internal to the \
+                  estimator and not drawn."
+            .into(),
+        svg: render_svg(file, &[panel], 900, 360)?,
+    })
+}
+
+fn fmt3(v: [f64; 3]) -> String {
+    format!("{:.3} {:.3} {:.3}", v[0], v[1], v[2])
+}
+
+fn fmt_dist(d: &[(f64, f64, f64, f64); 3]) -> String {
+    d.iter()
+        .map(|(m, s, lo, hi)| format!("{m:.3} ± {s:.3} [{lo:.3}, {hi:.3}]"))
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+pub(crate) fn section() -> Result<Section> {
+    // All (preset, seed) runs in parallel, both modes on the same noise.
+    let configs: Vec<OpenLoopConfig> = TABLE_8_4
+        .iter()
+        .map(|r| open_loop_preset(r.preset).map_err(ol(r.preset)))
+        .collect::<Result<_>>()?;
+    let jobs: Vec<(usize, u64)> = (0..configs.len())
+        .flat_map(|i| (0..SEEDS).map(move |s| (i, s)))
+        .collect();
+    let runs: Vec<(usize, Vec<OpenLoopSummary>)> = jobs
+        .par_iter()
+        .map(|&(i, seed)| {
+            let mut c = configs[i].clone();
+            c.seed = seed;
+            Ok((
+                i,
+                run_open_loop_with(&c, &[false, true], &[]).map_err(ol(&c.name))?,
+            ))
+        })
+        .collect::<Result<_>>()?;
+    // Figures: each preset's own seed (the noise set's), regular and compensated.
+    let own: Vec<(Vec<OpenLoopSummary>, Traces, Traces)> = configs
+        .par_iter()
+        .map(|c| {
+            let s = run_open_loop_with(c, &[false, true], &[]).map_err(ol(&c.name))?;
+            let qa = s[0].qa_m2_per_s3;
+            let (r, m) = rayon::join(|| traces(c, qa, false), || traces(c, qa, true));
+            Ok((s, r?, m?))
+        })
+        .collect::<Result<_>>()?;
+
+    let mut checks = Vec::new();
+    let mut rows = Vec::new();
+    let mut figures = Vec::new();
+    for (i, row) in TABLE_8_4.iter().enumerate() {
+        let reg: Vec<&OpenLoopSummary> =
+            runs.iter().filter(|r| r.0 == i).map(|r| &r.1[0]).collect();
+        let cmp: Vec<&OpenLoopSummary> =
+            runs.iter().filter(|r| r.0 == i).map(|r| &r.1[1]).collect();
+        if let Some(r) = reg.iter().chain(&cmp).find(|r| r.estimator_errors > 0) {
+            return Err(ReportError::Computation {
+                experiment: "Table 8.4",
+                message: format!(
+                    "{} seed {}: {} estimator errors",
+                    r.scenario, r.seed, r.estimator_errors
+                ),
+            });
+        }
+        let (rs, cs) = (axis_stats(&reg, false), axis_stats(&cmp, false));
+        let src = format!("Sec. 8.3.1, Table 8.4, Fig. {}", row.figure);
+        for (ax, name) in ["x", "y", "z"].iter().enumerate() {
+            checks.push(Check::new(
+                &format!("table-8-4-{}-regular-std-{name}", row.label.to_lowercase()),
+                &src,
+                &format!(
+                    "{}: mean over {SEEDS} seeds of the regular estimation error STD, {name}",
+                    row.label
+                ),
+                &format!("{} mm (NC1, one realization)", row.nc1.0[ax]),
+                Some(row.nc1.0[ax]),
+                rs[ax].0,
+                "mm",
+                Tolerance::Within {
+                    low: 0.07,
+                    high: 0.15,
+                },
+                "issue 7: mean STD of the regular error per axis within 0.07-0.15 mm",
+            ));
+        }
+        let ratio = (0..3)
+            .map(|ax| rs[ax].0 / cs[ax].0)
+            .fold(f64::INFINITY, f64::min);
+        checks.push(Check::new(
+            &format!("table-8-4-{}-compensation-ratio", row.label.to_lowercase()),
+            &src,
+            &format!(
+                "{}: regular / compensated mean STD, smallest over the axes",
+                row.label
+            ),
+            "2-3x",
+            None,
+            ratio,
+            "x",
+            Tolerance::AtLeast { limit: 2.0 },
+            "issue 7: compensated at least 2x smaller",
+        ));
+        // The thesis's single realizations against our distribution: the largest |z-score|
+        // over the axes.
+        let mut singles = vec![
+            ("nc1", "regular", row.nc1.0, &rs, false),
+            ("nc1", "compensated", row.nc1.1, &cs, true),
+        ];
+        if let Some((r2, c2)) = row.nc2 {
+            singles.push(("nc2", "regular", r2, &rs, false));
+            singles.push(("nc2", "compensated", c2, &cs, true));
+        }
+        let (rm, cm) = (axis_stats(&reg, true), axis_stats(&cmp, true));
+        if let Some((mr, mc)) = row.max_nc1 {
+            singles.push(("nc1-max", "regular", mr, &rm, false));
+            singles.push(("nc1-max", "compensated", mc, &cm, true));
+        }
+        for (col, mode, thesis, dist, compensated) in singles {
+            let z = (0..3)
+                .map(|ax| (thesis[ax] - dist[ax].0).abs() / dist[ax].1)
+                .fold(0.0, f64::max);
+            let what = if col.ends_with("max") { "max" } else { "STD" };
+            let c = Check::new(
+                &format!(
+                    "table-8-4-{}-{col}-{mode}-in-spread",
+                    row.label.to_lowercase()
+                ),
+                &src,
+                &format!(
+                    "{}: thesis's {} {mode} {what} (x y z) against our {SEEDS} seeds: largest |thesis - mean| / sd over the axes",
+                    row.label,
+                    col.trim_end_matches("-max").to_uppercase()
+                ),
+                &format!("{} mm (one realization)", fmt3(thesis)),
+                None,
+                z,
+                "sd",
+                Tolerance::AtMost { limit: 3.0 },
+                "issue 7: the thesis's single values lie inside the spread of our seeds, read as mean ± 3 sd (99.7 % of a normal spread)",
+            );
+            checks.push(if compensated {
+                c.deviation(
+                    "Our compensation is more effective than the thesis's (regular / \
+                     compensated about 3x vs its 2-3x): its compensated values sit at the top \
+                     of our spread or above. The residual sqrt(1 - C_r^2) of this geometry is \
+                     about 0.3, which ours attains; the thesis's reference estimates and gain \
+                     simplification are not specified (ultrapose_sim::open_loop docs).",
+                )
+            } else {
+                c
+            });
+        }
+        rows.push(vec![
+            row.label.to_string(),
+            format!("{} / {}", fmt3(row.nc1.0), fmt3(row.nc1.1)),
+            fmt_dist(&rs),
+            fmt_dist(&cs),
+        ]);
+
+        let (summary, r_tr, c_tr) = &own[i];
+        // The figure traces must be the library's run: same statistics.
+        for (tr, s) in [(r_tr, &summary[0]), (c_tr, &summary[1])] {
+            let w = &tr.error_mm[tr.warmup_index..];
+            let std_y = {
+                let n = w.len() as f64;
+                let m = w.iter().map(|e| e.y).sum::<f64>() / n;
+                (w.iter().map(|e| (e.y - m).powi(2)).sum::<f64>() / n).sqrt()
+            };
+            if (std_y - s.estimation_error_mm.std[1]).abs() > 1e-9 {
+                return Err(ReportError::Computation {
+                    experiment: "open-loop figures",
+                    message: format!(
+                        "{}: traced y STD {std_y} mm differs from the library's {} mm",
+                        row.preset, s.estimation_error_mm.std[1]
+                    ),
+                });
+            }
+        }
+        figures.push(figure(row, r_tr, c_tr)?);
+        if i == 0 {
+            figures.insert(0, fig_8_6(r_tr)?);
+            // Fig. 8.6: "The uncompensated noise for the moving sender ... has a STD of about 0.1 mm".
+            let noise: Vec<f64> = reg.iter().map(|r| r.measurement_noise_mm.std[0]).collect();
+            checks.push(Check::new(
+                "fig-8-6-noise-std",
+                "Sec. 8.3.1, Fig. 8.6",
+                &format!(
+                    "TC1-KP1: STD of receiver 1's uncompensated noise (mean over {SEEDS} seeds)"
+                ),
+                "about 0.1 mm",
+                Some(0.1),
+                stats(&noise).0,
+                "mm",
+                Tolerance::about(),
+                "\"about\": +-20 %",
+            ));
+        }
+    }
+    let table = Table {
+        id: "table-8-4".into(),
+        caption: format!(
+            "Table 8.4: STD of the estimation error (mm, x; y; z), EKF outside the loop. Thesis: \
+             one realization (NC1 regular / compensated); ours: mean ± sd [min, max] over {SEEDS} seeds"
+        ),
+        header: vec![
+            "test".into(),
+            "thesis NC1 regular / compensated".into(),
+            "ours regular".into(),
+            "ours compensated".into(),
+        ],
+        rows,
+    };
+    Ok(Section {
+        title: "Estimation: open-loop EKF (Sec. 8.3.1, Table 8.4)".into(),
+        checks,
+        figures,
+        tables: vec![table],
+        missing: Vec::new(),
+    })
+}
