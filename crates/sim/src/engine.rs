@@ -561,7 +561,7 @@ impl Simulation {
                     settled.push(&e, t);
                 }
                 kinematic.push(&(actual - sc.nominal.forward(&q)), t);
-                if global % sc.record_every_substeps == 0 {
+                if global.is_multiple_of(sc.record_every_substeps) {
                     series.time_s.push(t);
                     series.desired_m.push(desired.coords.into());
                     series.actual_m.push(actual.coords.into());

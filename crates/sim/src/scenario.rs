@@ -678,17 +678,17 @@ fn parse_trajectory(
         ("file", t.file.as_ref().map(Spanned::span)),
     ];
     for (name, span) in present {
-        if let Some(span) = span {
-            if !allowed.contains(&name) {
-                return Err(ctx.err(
-                    Some(span),
-                    &f(name),
-                    format!(
-                        "not used by kind = \"{kind}\"; it takes {}",
-                        allowed.join(", ")
-                    ),
-                ));
-            }
+        if let Some(span) = span
+            && !allowed.contains(&name)
+        {
+            return Err(ctx.err(
+                Some(span),
+                &f(name),
+                format!(
+                    "not used by kind = \"{kind}\"; it takes {}",
+                    allowed.join(", ")
+                ),
+            ));
         }
     }
     Ok(match kind {
@@ -814,17 +814,17 @@ impl Scenario {
             "s",
         )?;
         let robot = raw.robot.as_ref();
-        if let Some(model) = robot.and_then(|r| r.model.as_ref()) {
-            if model.get_ref() != "puma600" {
-                return Err(ctx.err(
-                    Some(model.span()),
-                    "robot.model",
-                    format!(
-                        "unknown model {:?}; accepted: \"puma600\" (or robot.file = a puma600 robot file)",
-                        model.get_ref()
-                    ),
-                ));
-            }
+        if let Some(model) = robot.and_then(|r| r.model.as_ref())
+            && model.get_ref() != "puma600"
+        {
+            return Err(ctx.err(
+                Some(model.span()),
+                "robot.model",
+                format!(
+                    "unknown model {:?}; accepted: \"puma600\" (or robot.file = a puma600 robot file)",
+                    model.get_ref()
+                ),
+            ));
         }
         // The nominal robot: App. B, or a robot file (its own geometry, limits and errors).
         let (nominal, file_truth) = match robot.and_then(|r| r.file.as_ref()) {

@@ -283,7 +283,7 @@ fn exact_fixes_reduce_the_error_also_when_late() {
             let mut est = sensor.measure(&input).unwrap();
             if let Some(every) = fix_every
                 && k >= late
-                && (k - late) % every == 0
+                && (k - late).is_multiple_of(every)
                 && k > 100
             {
                 let fix = PositionFix {

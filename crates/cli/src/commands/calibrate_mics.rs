@@ -82,10 +82,10 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
         (None, Some(t)) => Some(sound_speed_from_temperature(t).context("--temperature-c")?),
         (None, None) => None,
     };
-    if let Some(h) = args.hardware_delay {
-        if !h.is_finite() || h.abs() >= 1.0 {
-            bail!("--hardware-delay = {h} is outside the accepted range (-1, 1) s");
-        }
+    if let Some(h) = args.hardware_delay
+        && (!h.is_finite() || h.abs() >= 1.0)
+    {
+        bail!("--hardware-delay = {h} is outside the accepted range (-1, 1) s");
     }
     let path = &args.data;
     let mut reader = csv::ReaderBuilder::new()

@@ -455,14 +455,14 @@ fn read_recording(path: &Path, geometry: &Geometry) -> Result<Samples> {
                     &headers[0]
                 )
             })?;
-        if let Some(&prev) = times.last() {
-            if t <= prev {
-                bail!(
-                    "{}: line {line}, column {}: time {t} s does not increase (previous {prev} s)",
-                    path.display(),
-                    &headers[0]
-                );
-            }
+        if let Some(&prev) = times.last()
+            && t <= prev
+        {
+            bail!(
+                "{}: line {line}, column {}: time {t} s does not increase (previous {prev} s)",
+                path.display(),
+                &headers[0]
+            );
         }
         times.push(t);
         lines.push(line);
