@@ -1,4 +1,5 @@
-//! Closed-loop benchmarks: a noise-free TC1-KP1 run (62 s simulated, 1 kHz plant sub-steps).
+//! Closed-loop benchmarks: TC1-KP1 runs (62 s simulated, 1 kHz plant sub-steps), noise-free and
+//! with the ultrasound sensor and EKF in the loop (issue 11 target: <= 50 ms per run).
 //! Issue 4 asks for simulated seconds per wall second: 62 s / (time per run).
 
 use std::hint::black_box;
@@ -10,6 +11,15 @@ fn closed_loop(c: &mut Criterion) {
     let sim = Simulation::new(preset("tc1-kp1").unwrap()).unwrap();
     c.bench_function("closed_loop/tc1_kp1_62s_ideal", |b| {
         b.iter(|| black_box(sim.run(&mut IdealMeasurement).unwrap()))
+    });
+    // The complete system: noise realization (NC1), TOFs, reference filter and EKF in the loop.
+    let noisy = Simulation::new(preset("tc1-kp1-nc1").unwrap()).unwrap();
+    c.bench_function("closed_loop/tc1_kp1_nc1_62s_sensor_ekf", |b| {
+        b.iter(|| black_box(noisy.run_seeded(0).unwrap()))
+    });
+    let compensated = Simulation::new(preset("tc1-kp1-nc1-compensated").unwrap()).unwrap();
+    c.bench_function("closed_loop/tc1_kp1_nc1_compensated_62s", |b| {
+        b.iter(|| black_box(compensated.run_seeded(0).unwrap()))
     });
     c.bench_function("closed_loop/setup_tc1_kp1", |b| {
         b.iter(|| black_box(Simulation::new(preset("tc1-kp1").unwrap()).unwrap()))
