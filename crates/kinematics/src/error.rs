@@ -102,6 +102,28 @@ pub enum KinematicsError {
         /// What is wrong, including the accepted range.
         message: String,
     },
+    /// Calibration data cannot separate some parameters (the stacked parameter Jacobian is
+    /// rank deficient): each listed parameter is a combination of others on these poses.
+    #[error("the calibration data cannot identify {}: {message}", parameters.join(", "))]
+    Unidentifiable {
+        /// Names of the parameters the data cannot separate.
+        parameters: Vec<String>,
+        /// Which parameters each one is confounded with, and what to change in the plan.
+        message: String,
+    },
+    /// The calibration least squares did not converge.
+    #[error(
+        "calibration did not converge after {iterations} iterations (weighted cost {cost:.6e}, \
+         last relative step {relative_step:.3e})"
+    )]
+    CalibrationNotConverged {
+        /// Iterations performed.
+        iterations: usize,
+        /// Final weighted cost (chi-square), dimensionless.
+        cost: f64,
+        /// Last step relative to the parameter scale, dimensionless.
+        relative_step: f64,
+    },
 }
 
 /// Result alias of this crate.

@@ -24,6 +24,7 @@
 //! ```
 #![warn(missing_docs)]
 
+pub mod calibration;
 pub mod dh;
 pub mod error;
 pub mod limits;
