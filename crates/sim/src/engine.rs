@@ -85,7 +85,7 @@ pub struct Summary {
     pub tracking_error_after_settle_mm: AxisSummary,
     /// Start of the second window (end of the acceleration phase, step time), s.
     pub settle_time_s: f64,
-    /// Open-loop kinematic error `T(q_c) - T_hat(q_c)` along the run, mm.
+    /// Open-loop kinematic error `T(q_c) - T_hat(q_c)` along the run (controller samples), mm.
     pub kinematic_error_mm: AxisSummary,
     /// Estimation error of the position measurement, `y_hat - y_c` at each controller
     /// sample, mm (zero for the ideal measurement).
@@ -471,12 +471,16 @@ impl Simulation {
                 });
             }
             let y_c = sc.truth.forward(&q_c);
+            let nominal_position = sc.nominal.forward(&q_c);
+            // The open-loop kinematic error is a property of the pose: the controller rate
+            // samples it well enough, and saves two thirds of the trigonometry of a sub-step.
+            kinematic.push(&(y_c - nominal_position), t_k);
             let input = MeasurementInput {
                 tick,
                 time_s: t_k,
                 true_position: y_c,
                 joints: q_c,
-                nominal_position: sc.nominal.forward(&q_c),
+                nominal_position,
             };
             match measurement.measure(&input) {
                 Some(m) if m.coords.iter().all(|v| v.is_finite()) => last_measurement = m,
@@ -553,14 +557,14 @@ impl Simulation {
                 let global = tick as usize * substeps + s;
                 let t = t_k + s as f64 * h;
                 let q = plant_state.joints();
-                let actual = sc.truth.forward(&q);
+                // Sub-step 0 is the controller instant, whose position is already known.
+                let actual = if s == 0 { y_c } else { sc.truth.forward(&q) };
                 let desired = traj.sample(t).position;
                 let e = desired - actual;
                 whole.push(&e, t);
                 if t >= settle_time_s {
                     settled.push(&e, t);
                 }
-                kinematic.push(&(actual - sc.nominal.forward(&q)), t);
                 if global.is_multiple_of(sc.record_every_substeps) {
                     series.time_s.push(t);
                     series.desired_m.push(desired.coords.into());
