@@ -1,0 +1,403 @@
+//! The measurement CSV format, version 1 (`docs/formats-measurements.md`):
+//!
+//! ```text
+//! # ultrapose-measurements v1 tof_s
+//! time_s,sender,M1,M2,M3,temperature_c
+//! 0.00,S,2.9155e-3,2.9240e-3,2.9240e-3,20.1
+//! 0.02,S,2.9157e-3,,2.9238e-3,
+//! ```
+//!
+//! Line 1 names the format, its version and the value kind (`tof_s` or `counts`); the header
+//! row starts with `time_s,sender`, then one column per channel, optionally ending with
+//! `temperature_c`. Empty cells are missing readings; lines starting with `#` and blank lines
+//! are ignored; cells are trimmed; there is no quoting (names cannot contain commas).
+
+use std::io::BufRead;
+
+use crate::error::{IngestError, Problem, Result, snippet};
+use crate::lines::{Line, LineReader};
+use crate::prototype::LineReaderDebug;
+use crate::record::{
+    Decoded, Measurement, MeasurementSource, ReaderOptions, SkipCounts, Validator, ValueKind,
+    handle,
+};
+
+/// The format name in the first line of CSV and JSON-lines files.
+pub const FORMAT_NAME: &str = "ultrapose-measurements";
+/// The format version this crate reads and writes.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Streams a measurement CSV file.
+#[derive(Debug)]
+pub struct CsvReader<R> {
+    lines: LineReaderDebug<R>,
+    st: State,
+}
+
+#[derive(Debug)]
+pub(crate) struct State {
+    pub(crate) source_name: String,
+    pub(crate) validator: Validator,
+    pub(crate) channels: Vec<String>,
+    pub(crate) senders: Vec<String>,
+    pub(crate) skipped: SkipCounts,
+    pub(crate) record: Measurement,
+    has_temperature: bool,
+}
+
+impl State {
+    pub(crate) fn new(source_name: String, options: ReaderOptions, kind: ValueKind) -> Self {
+        Self {
+            source_name,
+            validator: Validator::new(options, kind),
+            channels: Vec::new(),
+            senders: Vec::new(),
+            skipped: SkipCounts::default(),
+            record: Measurement {
+                line: 0,
+                time_s: 0.0,
+                sender: 0,
+                values: Vec::new(),
+                temperature_c: None,
+            },
+            has_temperature: false,
+        }
+    }
+
+    pub(crate) fn header_error(&self, line: u64, message: String) -> IngestError {
+        IngestError::Header {
+            source_name: self.source_name.clone(),
+            line,
+            message,
+        }
+    }
+
+    /// Interns a sender name (at most `max_senders`).
+    pub(crate) fn sender_index(&mut self, name: &str) -> std::result::Result<usize, Problem> {
+        if name.is_empty() || name.chars().any(|c| c.is_control()) {
+            return Err(Problem::Malformed {
+                expected: "a non-empty sender name without control characters".into(),
+            });
+        }
+        if let Some(i) = self.senders.iter().position(|s| s == name) {
+            return Ok(i);
+        }
+        if self.senders.len() >= self.validator.options.max_senders {
+            return Err(Problem::OutOfRange {
+                value: (self.senders.len() + 1) as f64,
+                accepted: format!(
+                    "at most {} distinct sender names",
+                    self.validator.options.max_senders
+                ),
+            });
+        }
+        self.senders.push(name.to_string());
+        Ok(self.senders.len() - 1)
+    }
+
+    pub(crate) fn set_channels(&mut self, line: u64, names: Vec<String>) -> Result<()> {
+        if names.is_empty() {
+            return Err(self.header_error(line, "no channel columns".into()));
+        }
+        if names.len() > self.validator.options.max_channels {
+            return Err(self.header_error(
+                line,
+                format!(
+                    "{} channels, at most {} accepted",
+                    names.len(),
+                    self.validator.options.max_channels
+                ),
+            ));
+        }
+        for (i, n) in names.iter().enumerate() {
+            if n.is_empty() || names[..i].contains(n) {
+                return Err(self.header_error(
+                    line,
+                    format!(
+                        "channel {} has an empty or duplicate name {:?}",
+                        i + 1,
+                        snippet(n)
+                    ),
+                ));
+            }
+        }
+        self.record.values = vec![None; names.len()];
+        self.channels = names;
+        Ok(())
+    }
+}
+
+/// Parses the first line `# ultrapose-measurements v1 <kind>`.
+fn parse_magic(st: &State, line: u64, text: &str) -> Result<ValueKind> {
+    let tokens: Vec<&str> = text.split_whitespace().take(5).collect();
+    let expected =
+        format!("expected the format line \"# {FORMAT_NAME} v{FORMAT_VERSION} tof_s\" (or counts)");
+    if tokens.len() != 4 || tokens[0] != "#" || tokens[1] != FORMAT_NAME {
+        return Err(st.header_error(line, format!("{expected}, got {:?}", snippet(text))));
+    }
+    if tokens[2] != format!("v{FORMAT_VERSION}") {
+        return Err(st.header_error(
+            line,
+            format!(
+                "unsupported format version {:?}; this reader knows v{FORMAT_VERSION}",
+                snippet(tokens[2])
+            ),
+        ));
+    }
+    ValueKind::from_name(tokens[3]).ok_or_else(|| {
+        st.header_error(
+            line,
+            format!(
+                "value kind {:?}: expected tof_s or counts",
+                snippet(tokens[3])
+            ),
+        )
+    })
+}
+
+impl<R: BufRead> CsvReader<R> {
+    /// Reads the format line and the header row of `input` (named `source_name` in errors).
+    ///
+    /// # Errors
+    /// A missing or invalid format line or header, an unsupported version, I/O errors,
+    /// invalid options.
+    pub fn new(input: R, source_name: impl Into<String>, options: ReaderOptions) -> Result<Self> {
+        options.check()?;
+        let mut lines = LineReader::new(input, options.max_line_bytes);
+        let mut st = State::new(source_name.into(), options, ValueKind::TofS);
+        let io = |st: &State, line, error| IngestError::Io {
+            source_name: st.source_name.clone(),
+            line,
+            error,
+        };
+        // Line 1: the format line.
+        let kind = match lines.next_line() {
+            Err(e) => return Err(io(&st, 0, e)),
+            Ok(None) => return Err(st.header_error(1, "empty input: no format line".into())),
+            Ok(Some((_, Line::Text(t)))) => parse_magic(&st, 1, t)?,
+            Ok(Some(_)) => {
+                return Err(st.header_error(1, "format line too long or not UTF-8".into()));
+            }
+        };
+        st.validator.kind = kind;
+        // The header row: first line that is neither blank nor a comment.
+        loop {
+            let n = lines.line() + 1;
+            match lines.next_line() {
+                Err(e) => return Err(io(&st, n - 1, e)),
+                Ok(None) => return Err(st.header_error(n, "no header row".into())),
+                Ok(Some((_, Line::Text(t)))) => {
+                    let t = t.trim();
+                    if t.is_empty() || t.starts_with('#') {
+                        continue;
+                    }
+                    let cols: Vec<String> = t.split(',').map(|c| c.trim().to_string()).collect();
+                    if cols.len() < 3 || cols[0] != "time_s" || cols[1] != "sender" {
+                        return Err(st.header_error(
+                            n,
+                            format!(
+                                "header row must start with time_s,sender and name at least one channel, got {:?}",
+                                snippet(t)
+                            ),
+                        ));
+                    }
+                    let mut names = cols[2..].to_vec();
+                    if names.last().map(String::as_str) == Some("temperature_c") {
+                        names.pop();
+                        st.has_temperature = true;
+                    }
+                    st.set_channels(n, names)?;
+                    break;
+                }
+                Ok(Some(_)) => {
+                    return Err(st.header_error(n, "header row too long or not UTF-8".into()));
+                }
+            }
+        }
+        Ok(Self {
+            lines: LineReaderDebug(lines),
+            st,
+        })
+    }
+}
+
+fn decode_csv(st: &mut State, line: u64, text: &str) -> Result<Decoded> {
+    let policy = st.validator.options.policy;
+    let expected_fields = 2 + st.channels.len() + usize::from(st.has_temperature);
+    let n_fields = text.split(',').count();
+    if n_fields != expected_fields {
+        return handle(
+            policy,
+            &mut st.skipped,
+            &st.source_name,
+            line,
+            1,
+            "line",
+            Problem::Malformed {
+                expected: format!("{expected_fields} comma-separated fields, got {n_fields}"),
+            },
+        );
+    }
+    let mut col = 1usize;
+    let mut time_s = 0.0;
+    let mut sender = 0usize;
+    st.record.temperature_c = None;
+    for (k, cell) in text.split(',').enumerate() {
+        let here = col;
+        col += cell.len() + 1;
+        let result = if k == 0 {
+            st.validator.parse_time(cell).map(|t| time_s = t)
+        } else if k == 1 {
+            st.sender_index(cell.trim()).map(|s| sender = s)
+        } else if k - 2 < st.channels.len() {
+            st.validator
+                .parse_value(cell)
+                .map(|v| st.record.values[k - 2] = v)
+        } else {
+            st.validator
+                .parse_temperature(cell)
+                .map(|v| st.record.temperature_c = v)
+        };
+        if let Err(p) = result {
+            let field = match k {
+                0 => "time_s".to_string(),
+                1 => "sender".to_string(),
+                k if k - 2 < st.channels.len() => st.channels[k - 2].clone(),
+                _ => "temperature_c".to_string(),
+            };
+            return handle(
+                policy,
+                &mut st.skipped,
+                &st.source_name,
+                line,
+                here,
+                &field,
+                p,
+            );
+        }
+    }
+    if let Err(p) = st.validator.check_order(sender, time_s) {
+        return handle(
+            policy,
+            &mut st.skipped,
+            &st.source_name,
+            line,
+            1,
+            "time_s",
+            p,
+        );
+    }
+    st.record.line = line;
+    st.record.time_s = time_s;
+    st.record.sender = sender;
+    Ok(Decoded::Record)
+}
+
+/// The shared loop of the CSV and JSON-lines readers.
+pub(crate) fn next_record<'a, R: BufRead>(
+    lines: &mut LineReader<R>,
+    st: &'a mut State,
+    decode: fn(&mut State, u64, &str) -> Result<Decoded>,
+    comments: bool,
+) -> Result<Option<&'a Measurement>> {
+    loop {
+        let (n, line) = match lines.next_line() {
+            Ok(Some(l)) => l,
+            Ok(None) => return Ok(None),
+            Err(error) => {
+                return Err(IngestError::Io {
+                    source_name: st.source_name.clone(),
+                    line: lines.line(),
+                    error,
+                });
+            }
+        };
+        let problem = match line {
+            Line::Text(t) => {
+                let trimmed = t.trim();
+                if trimmed.is_empty() || (comments && trimmed.starts_with('#')) {
+                    continue;
+                }
+                match decode(st, n, t)? {
+                    Decoded::Record => return Ok(Some(&st.record)),
+                    Decoded::Skip => continue,
+                }
+            }
+            Line::TooLong => Problem::LineTooLong {
+                max_bytes: st.validator.options.max_line_bytes,
+            },
+            Line::NotUtf8 => Problem::NotUtf8,
+        };
+        let policy = st.validator.options.policy;
+        handle(
+            policy,
+            &mut st.skipped,
+            &st.source_name,
+            n,
+            1,
+            "line",
+            problem,
+        )?;
+    }
+}
+
+impl<R: BufRead> MeasurementSource for CsvReader<R> {
+    fn next_measurement(&mut self) -> Result<Option<&Measurement>> {
+        next_record(&mut self.lines.0, &mut self.st, decode_csv, true)
+    }
+    fn channels(&self) -> &[String] {
+        &self.st.channels
+    }
+    fn senders(&self) -> &[String] {
+        &self.st.senders
+    }
+    fn kind(&self) -> ValueKind {
+        self.st.validator.kind
+    }
+    fn skipped(&self) -> &SkipCounts {
+        &self.st.skipped
+    }
+    fn source_name(&self) -> &str {
+        &self.st.source_name
+    }
+}
+
+/// Writes the format line and header row of a CSV file with channels `channels`.
+pub fn write_csv_header(
+    out: &mut impl std::io::Write,
+    kind: ValueKind,
+    channels: &[&str],
+    temperature: bool,
+) -> std::io::Result<()> {
+    writeln!(out, "# {FORMAT_NAME} v{FORMAT_VERSION} {}", kind.name())?;
+    write!(out, "time_s,sender")?;
+    for c in channels {
+        write!(out, ",{c}")?;
+    }
+    if temperature {
+        write!(out, ",temperature_c")?;
+    }
+    writeln!(out)
+}
+
+/// Writes one CSV record (values as read: TOFs in s or counts; `None` empty). Floats are
+/// written in Rust's shortest round-trip form, so reading back gives the same bits.
+pub fn write_csv_record(
+    out: &mut impl std::io::Write,
+    time_s: f64,
+    sender: &str,
+    values: &[Option<f64>],
+    temperature_c: Option<f64>,
+) -> std::io::Result<()> {
+    write!(out, "{time_s:?},{sender}")?;
+    for v in values {
+        match v {
+            Some(v) => write!(out, ",{v:?}")?,
+            None => write!(out, ",")?,
+        }
+    }
+    if let Some(t) = temperature_c {
+        write!(out, ",{t:?}")?;
+    }
+    writeln!(out)
+}

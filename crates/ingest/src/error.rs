@@ -1,0 +1,177 @@
+//! The crate's single error type.
+
+use std::fmt;
+
+/// What is wrong with one field of one record. Also the key of the skip counters
+/// ([`crate::SkipCounts`]) when invalid records are skipped instead of rejected.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum Problem {
+    /// The text is not a number of the expected kind.
+    NotANumber {
+        /// The offending text (at most 40 characters are kept).
+        text: String,
+        /// What was expected, e.g. `"a TOF in seconds"`.
+        expected: &'static str,
+    },
+    /// NaN or an infinity.
+    NonFinite {
+        /// The value read.
+        value: f64,
+    },
+    /// A finite value outside its accepted range (negative or absurd TOFs, counts beyond the
+    /// counter width, implausible temperatures).
+    OutOfRange {
+        /// The value read.
+        value: f64,
+        /// The accepted range with its unit, e.g. `"[0, 0.1) s"`.
+        accepted: String,
+    },
+    /// The record's time is earlier than the previous record's (or not later than the
+    /// previous record of the same sender).
+    TimeBackwards {
+        /// The time read, s.
+        time_s: f64,
+        /// The time it must exceed (or equal, for a different sender), s.
+        previous_s: f64,
+    },
+    /// The line does not have the expected shape (field count, width, syntax).
+    Malformed {
+        /// What was expected.
+        expected: String,
+    },
+    /// The line is longer than the reader's limit (bounded memory).
+    LineTooLong {
+        /// The limit, bytes.
+        max_bytes: usize,
+    },
+    /// The line is not UTF-8.
+    NotUtf8,
+}
+
+impl Problem {
+    /// A short stable name of the problem kind (`not_a_number`, `non_finite`, `out_of_range`,
+    /// `time_backwards`, `malformed`, `line_too_long`, `not_utf8`).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Problem::NotANumber { .. } => "not_a_number",
+            Problem::NonFinite { .. } => "non_finite",
+            Problem::OutOfRange { .. } => "out_of_range",
+            Problem::TimeBackwards { .. } => "time_backwards",
+            Problem::Malformed { .. } => "malformed",
+            Problem::LineTooLong { .. } => "line_too_long",
+            Problem::NotUtf8 => "not_utf8",
+        }
+    }
+}
+
+impl fmt::Display for Problem {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Problem::NotANumber { text, expected } => {
+                write!(f, "{text:?} is not {expected}")
+            }
+            Problem::NonFinite { value } => {
+                write!(f, "{value} is not finite (NaN and infinities are rejected)")
+            }
+            Problem::OutOfRange { value, accepted } => {
+                write!(f, "{value} is outside the accepted range {accepted}")
+            }
+            Problem::TimeBackwards { time_s, previous_s } => write!(
+                f,
+                "time {time_s} s goes backwards (previous record at {previous_s} s)"
+            ),
+            Problem::Malformed { expected } => write!(f, "malformed line: expected {expected}"),
+            Problem::LineTooLong { max_bytes } => {
+                write!(f, "line longer than {max_bytes} bytes")
+            }
+            Problem::NotUtf8 => write!(f, "line is not valid UTF-8"),
+        }
+    }
+}
+
+/// Everything that can go wrong in `ultrapose-ingest`.
+///
+/// Every variant about the input names the source (file name or `<stdin>`), and where it
+/// applies the line (1-based), the column (1-based byte offset of the field in the line) and
+/// the field, so a user can find the offending character.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum IngestError {
+    /// Reading the source failed.
+    #[error("{source_name}: read error after line {line}: {error}")]
+    Io {
+        /// File name or `<stdin>`.
+        source_name: String,
+        /// Last line read completely.
+        line: u64,
+        /// The I/O error.
+        #[source]
+        error: std::io::Error,
+    },
+    /// One field of one record is invalid.
+    #[error("{source_name}: line {line}, column {column}, field {field}: {problem}")]
+    Invalid {
+        /// File name or `<stdin>`.
+        source_name: String,
+        /// Line, 1-based.
+        line: u64,
+        /// Column (byte offset of the field in the line), 1-based.
+        column: usize,
+        /// Field name (`time_s`, a channel name, `temperature_c`, `line`).
+        field: String,
+        /// What is wrong.
+        problem: Problem,
+    },
+    /// The header (format line, column names) is missing or invalid; never skippable.
+    #[error("{source_name}: line {line}: {message}")]
+    Header {
+        /// File name or `<stdin>`.
+        source_name: String,
+        /// Line, 1-based.
+        line: u64,
+        /// What is wrong and what was expected.
+        message: String,
+    },
+    /// A parameter given by the caller (not the input) is out of range.
+    #[error("{name} = {value} is outside the accepted range {accepted}")]
+    Parameter {
+        /// Name with unit.
+        name: &'static str,
+        /// The value received.
+        value: f64,
+        /// The accepted range.
+        accepted: &'static str,
+    },
+}
+
+impl IngestError {
+    /// The [`Problem`] of an [`IngestError::Invalid`], if it is one.
+    pub fn problem(&self) -> Option<&Problem> {
+        match self {
+            IngestError::Invalid { problem, .. } => Some(problem),
+            _ => None,
+        }
+    }
+    /// The line of the error (0 for parameter errors).
+    pub fn line(&self) -> u64 {
+        match self {
+            IngestError::Io { line, .. }
+            | IngestError::Invalid { line, .. }
+            | IngestError::Header { line, .. } => *line,
+            IngestError::Parameter { .. } => 0,
+        }
+    }
+}
+
+/// Result alias of this crate.
+pub type Result<T> = std::result::Result<T, IngestError>;
+
+/// Truncates user text kept in an error to 40 characters.
+pub(crate) fn snippet(text: &str) -> String {
+    let mut s: String = text.chars().take(40).collect();
+    if text.chars().count() > 40 {
+        s.push('…');
+    }
+    s
+}

@@ -1,0 +1,266 @@
+//! The measurement JSON-lines format, version 1 (`docs/formats-measurements.md`):
+//!
+//! ```text
+//! {"format":"ultrapose-measurements","version":1,"values":"tof_s","channels":["M1","M2","M3"]}
+//! {"time_s":0.0,"sender":"S","values":[2.9155e-3,2.9240e-3,null],"temperature_c":20.1}
+//! ```
+//!
+//! Line 1 is the header object; each further non-blank line one record with exactly the
+//! keys `time_s`, `sender`, `values` (one number or `null` per channel, in header order) and
+//! optionally `temperature_c`. Unknown keys are rejected.
+
+use std::io::BufRead;
+
+use crate::csv::{FORMAT_NAME, FORMAT_VERSION, State, next_record};
+use crate::error::{IngestError, Problem, Result, snippet};
+use crate::lines::{Line, LineReader};
+use crate::prototype::LineReaderDebug;
+use crate::record::{
+    Decoded, Measurement, MeasurementSource, ReaderOptions, SkipCounts, ValueKind, handle,
+};
+
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Header {
+    format: String,
+    version: u32,
+    values: String,
+    channels: Vec<String>,
+}
+
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Row<'a> {
+    time_s: f64,
+    #[serde(borrow)]
+    sender: std::borrow::Cow<'a, str>,
+    values: Vec<Option<f64>>,
+    #[serde(default)]
+    temperature_c: Option<f64>,
+}
+
+/// Streams a measurement JSON-lines file.
+#[derive(Debug)]
+pub struct JsonLinesReader<R> {
+    lines: LineReaderDebug<R>,
+    st: State,
+}
+
+impl<R: BufRead> JsonLinesReader<R> {
+    /// Reads the header line of `input` (named `source_name` in errors).
+    ///
+    /// # Errors
+    /// A missing or invalid header, an unsupported version, I/O errors, invalid options.
+    pub fn new(input: R, source_name: impl Into<String>, options: ReaderOptions) -> Result<Self> {
+        options.check()?;
+        let mut lines = LineReader::new(input, options.max_line_bytes);
+        let mut st = State::new(source_name.into(), options, ValueKind::TofS);
+        let text = match lines.next_line() {
+            Err(error) => {
+                return Err(IngestError::Io {
+                    source_name: st.source_name.clone(),
+                    line: 0,
+                    error,
+                });
+            }
+            Ok(None) => return Err(st.header_error(1, "empty input: no header line".into())),
+            Ok(Some((_, Line::Text(t)))) => t,
+            Ok(Some(_)) => {
+                return Err(st.header_error(1, "header line too long or not UTF-8".into()));
+            }
+        };
+        let h: Header = serde_json::from_str(text).map_err(|e| {
+            st.header_error(
+                1,
+                format!(
+                    "column {}: not a header object {{\"format\":\"{FORMAT_NAME}\",\"version\":{FORMAT_VERSION},\"values\":\"tof_s\"|\"counts\",\"channels\":[...]}}: {e}",
+                    e.column()
+                ),
+            )
+        })?;
+        if h.format != FORMAT_NAME {
+            return Err(st.header_error(
+                1,
+                format!("format {:?}, expected {FORMAT_NAME:?}", snippet(&h.format)),
+            ));
+        }
+        if h.version != FORMAT_VERSION {
+            return Err(st.header_error(
+                1,
+                format!(
+                    "unsupported format version {}; this reader knows {FORMAT_VERSION}",
+                    h.version
+                ),
+            ));
+        }
+        st.validator.kind = ValueKind::from_name(&h.values).ok_or_else(|| {
+            st.header_error(
+                1,
+                format!("values {:?}: expected tof_s or counts", snippet(&h.values)),
+            )
+        })?;
+        let names = h.channels.iter().map(|c| c.trim().to_string()).collect();
+        st.set_channels(1, names)?;
+        Ok(Self {
+            lines: LineReaderDebug(lines),
+            st,
+        })
+    }
+}
+
+fn key_column(text: &str, key: &str) -> usize {
+    text.find(&format!("\"{key}\"")).map_or(1, |i| i + 1)
+}
+
+fn decode_jsonl(st: &mut State, line: u64, text: &str) -> Result<Decoded> {
+    let policy = st.validator.options.policy;
+    let row: Row<'_> = match serde_json::from_str(text) {
+        Ok(r) => r,
+        Err(e) => {
+            let expected = format!(
+                "a record {{\"time_s\":..,\"sender\":..,\"values\":[{} numbers or null],\"temperature_c\":..}}: {e}",
+                st.channels.len()
+            );
+            let column = e.column().max(1);
+            return handle(
+                policy,
+                &mut st.skipped,
+                &st.source_name,
+                line,
+                column,
+                "line",
+                Problem::Malformed { expected },
+            );
+        }
+    };
+    if let Err(p) = st.validator.check_time_value(row.time_s) {
+        let c = key_column(text, "time_s");
+        return handle(
+            policy,
+            &mut st.skipped,
+            &st.source_name,
+            line,
+            c,
+            "time_s",
+            p,
+        );
+    }
+    let sender = match st.sender_index(&row.sender) {
+        Ok(s) => s,
+        Err(p) => {
+            let c = key_column(text, "sender");
+            return handle(
+                policy,
+                &mut st.skipped,
+                &st.source_name,
+                line,
+                c,
+                "sender",
+                p,
+            );
+        }
+    };
+    if row.values.len() != st.channels.len() {
+        let c = key_column(text, "values");
+        let p = Problem::Malformed {
+            expected: format!(
+                "{} values (one per channel), got {}",
+                st.channels.len(),
+                row.values.len()
+            ),
+        };
+        return handle(
+            policy,
+            &mut st.skipped,
+            &st.source_name,
+            line,
+            c,
+            "values",
+            p,
+        );
+    }
+    for (k, v) in row.values.iter().enumerate() {
+        let checked = match v {
+            None => Ok(None),
+            Some(v) => st.validator.check_value(*v).map(Some),
+        };
+        match checked {
+            Ok(v) => st.record.values[k] = v,
+            Err(p) => {
+                let c = key_column(text, "values");
+                let field = st.channels[k].clone();
+                return handle(policy, &mut st.skipped, &st.source_name, line, c, &field, p);
+            }
+        }
+    }
+    st.record.temperature_c = match row.temperature_c {
+        None => None,
+        Some(t) => match st.validator.check_temperature(t) {
+            Ok(t) => Some(t),
+            Err(p) => {
+                let c = key_column(text, "temperature_c");
+                return handle(
+                    policy,
+                    &mut st.skipped,
+                    &st.source_name,
+                    line,
+                    c,
+                    "temperature_c",
+                    p,
+                );
+            }
+        },
+    };
+    if let Err(p) = st.validator.check_order(sender, row.time_s) {
+        let c = key_column(text, "time_s");
+        return handle(
+            policy,
+            &mut st.skipped,
+            &st.source_name,
+            line,
+            c,
+            "time_s",
+            p,
+        );
+    }
+    st.record.line = line;
+    st.record.time_s = row.time_s;
+    st.record.sender = sender;
+    Ok(Decoded::Record)
+}
+
+impl<R: BufRead> MeasurementSource for JsonLinesReader<R> {
+    fn next_measurement(&mut self) -> Result<Option<&Measurement>> {
+        next_record(&mut self.lines.0, &mut self.st, decode_jsonl, false)
+    }
+    fn channels(&self) -> &[String] {
+        &self.st.channels
+    }
+    fn senders(&self) -> &[String] {
+        &self.st.senders
+    }
+    fn kind(&self) -> ValueKind {
+        self.st.validator.kind
+    }
+    fn skipped(&self) -> &SkipCounts {
+        &self.st.skipped
+    }
+    fn source_name(&self) -> &str {
+        &self.st.source_name
+    }
+}
+
+/// Writes the header line of a JSON-lines file.
+pub fn write_jsonl_header(
+    out: &mut impl std::io::Write,
+    kind: ValueKind,
+    channels: &[&str],
+) -> std::io::Result<()> {
+    let h = serde_json::json!({
+        "format": FORMAT_NAME,
+        "version": FORMAT_VERSION,
+        "values": kind.name(),
+        "channels": channels,
+    });
+    writeln!(out, "{h}")
+}

@@ -1,0 +1,125 @@
+//! # ultrapose-ingest
+//!
+//! Real measurements into the ultrasound position estimators of *Taskspace control with a
+//! 3D ultrasound position sensor* ("the thesis"):
+//!
+//! | module | reads | thesis |
+//! | --- | --- | --- |
+//! | [`prototype`] | the prototype's data files: one per sender, four `%7u` counter columns per line | App. D, App. E |
+//! | [`csv`] | measurement CSV v1: time, sender, one TOF or counter value per channel, optional temperature | - |
+//! | [`jsonl`] | the same as JSON lines v1 | - |
+//! | [`counts`] | counter readings to TOFs: half-period correction, hardware delay, wraparound, carrier-slip recovery from a prior | Sec. 4.3.2, 4.3.3, App. E `clean()` |
+//!
+//! Every reader takes an [`std::io::BufRead`] and a source name, streams record by record
+//! into one reused buffer (lines longer than [`ReaderOptions::max_line_bytes`] are refused
+//! without being stored, so memory is bounded for inputs of any size), and never panics on
+//! bad input: an invalid field is an [`IngestError::Invalid`] naming the source, line, column,
+//! field and the accepted range. NaN, infinities, negative or absurd TOFs, counts beyond the
+//! counter width and timestamps going backwards are rejected, or, with
+//! [`InvalidPolicy::Skip`], skipped and counted in [`SkipCounts`]. The formats are
+//! documented, versioned, in `docs/formats-measurements.md` of the repository.
+//!
+//! All quantities are SI (s, m); temperatures in degC under `_c` names.
+//!
+//! ## Example: a prototype file with a carrier slip back to TOFs
+//!
+//! ```
+//! use ultrapose_ingest::{CountConverter, MeasurementSource, PrototypeReader, ReaderOptions, SlipRecovery};
+//!
+//! // Three samples of four channels; channel 1 slipped one carrier period (250 ticks) at
+//! // the second sample (29_160 + 250 = 29_410).
+//! let file = "  29150  31000  30000  28000\n  29410  31001  30001  28001\n  29170  31002  30002  28002\n";
+//! let mut reader = PrototypeReader::new(file.as_bytes(), "sender1.dat", "S1", 0.0, 0.02, ReaderOptions::default())?;
+//! let conv = CountConverter::prototype(0.0)?; // 10 MHz, 16 bit, 40 kHz carrier, HD = 0
+//! let mut recovery = SlipRecovery::new(4);
+//! let mut channel1 = Vec::new();
+//! while let Some(m) = reader.next_measurement()? {
+//!     let ticks = m.values[0].unwrap() as u64;
+//!     // Prior: the previous TOF of the channel (a tracker passes its prediction instead).
+//!     let tof = recovery.convert(&conv, 0, ticks, None);
+//!     channel1.push((tof.ticks, tof.carrier_slips));
+//! }
+//! assert_eq!(channel1, vec![(29_150, 0), (29_160, 1), (29_170, 0)]);
+//! // TOF = (ticks + 1/2) / 10 MHz - HD: 2.91605 ms for the second sample.
+//! assert!((conv.tof_of_ticks(29_160) - 2.91605e-3).abs() < 1e-12);
+//! # Ok::<(), ultrapose_ingest::IngestError>(())
+//! ```
+#![warn(missing_docs)]
+
+pub mod counts;
+pub mod csv;
+mod error;
+pub mod jsonl;
+mod lines;
+pub mod prototype;
+mod record;
+
+pub use counts::{ConvertedTof, CountConverter, SlipRecovery};
+pub use csv::CsvReader;
+pub use error::{IngestError, Problem, Result};
+pub use jsonl::JsonLinesReader;
+pub use prototype::PrototypeReader;
+pub use record::{
+    InvalidPolicy, Measurement, MeasurementSource, ReaderOptions, SkipCounts, ValueKind,
+};
+
+use std::io::BufRead;
+
+/// The input formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Format {
+    /// The prototype's counter files (App. E).
+    Prototype,
+    /// Measurement CSV v1.
+    Csv,
+    /// Measurement JSON lines v1.
+    JsonLines,
+}
+
+impl Format {
+    /// Parses `prototype`, `csv` or `jsonl`.
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "prototype" => Some(Format::Prototype),
+            "csv" => Some(Format::Csv),
+            "jsonl" => Some(Format::JsonLines),
+            _ => None,
+        }
+    }
+}
+
+/// Timing of a prototype file (which has no timestamps) and the name of its sender.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PrototypeTiming {
+    /// Sender name given to the file's records.
+    pub sender: String,
+    /// Time of the first sample, s.
+    pub start_time_s: f64,
+    /// Sampling period, s.
+    pub sample_period_s: f64,
+}
+
+/// Opens a reader of `format` on `input` (named `source_name` in errors).
+///
+/// # Errors
+/// As the readers' constructors.
+pub fn open<'a>(
+    format: Format,
+    input: impl BufRead + 'a,
+    source_name: &str,
+    options: ReaderOptions,
+    prototype: &PrototypeTiming,
+) -> Result<Box<dyn MeasurementSource + 'a>> {
+    Ok(match format {
+        Format::Prototype => Box::new(PrototypeReader::new(
+            input,
+            source_name,
+            prototype.sender.clone(),
+            prototype.start_time_s,
+            prototype.sample_period_s,
+            options,
+        )?),
+        Format::Csv => Box::new(CsvReader::new(input, source_name, options)?),
+        Format::JsonLines => Box::new(JsonLinesReader::new(input, source_name, options)?),
+    })
+}

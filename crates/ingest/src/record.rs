@@ -1,0 +1,391 @@
+//! The record type shared by all formats, reader options and the validation of values.
+
+use crate::error::{IngestError, Problem, Result, snippet};
+
+/// What the channel values of a source are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ValueKind {
+    /// Times of flight, s (hardware delay included, as read).
+    TofS,
+    /// Raw counter readings, ticks (`0 <= n < 2^bits`), to be converted with
+    /// [`crate::CountConverter`].
+    Counts,
+}
+
+impl ValueKind {
+    /// The name used in the file formats: `tof_s` or `counts`.
+    pub fn name(self) -> &'static str {
+        match self {
+            ValueKind::TofS => "tof_s",
+            ValueKind::Counts => "counts",
+        }
+    }
+    /// Parses `tof_s` or `counts`.
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "tof_s" => Some(ValueKind::TofS),
+            "counts" => Some(ValueKind::Counts),
+            _ => None,
+        }
+    }
+}
+
+/// What to do with a record that has an invalid field.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum InvalidPolicy {
+    /// Stop with an [`IngestError`] naming the source, line, column and field (default).
+    #[default]
+    Reject,
+    /// Skip the record and count it in [`SkipCounts`] by problem kind. Header errors and
+    /// I/O errors still stop the reader.
+    Skip,
+}
+
+/// Records skipped under [`InvalidPolicy::Skip`], by problem kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct SkipCounts {
+    /// Text that is not a number.
+    pub not_a_number: u64,
+    /// NaN or infinities.
+    pub non_finite: u64,
+    /// Negative or absurd values.
+    pub out_of_range: u64,
+    /// Timestamps going backwards.
+    pub time_backwards: u64,
+    /// Wrong field count, width or syntax.
+    pub malformed: u64,
+    /// Lines longer than the limit.
+    pub line_too_long: u64,
+    /// Lines that are not UTF-8.
+    pub not_utf8: u64,
+}
+
+impl SkipCounts {
+    /// Total records skipped.
+    pub fn total(&self) -> u64 {
+        self.not_a_number
+            + self.non_finite
+            + self.out_of_range
+            + self.time_backwards
+            + self.malformed
+            + self.line_too_long
+            + self.not_utf8
+    }
+    pub(crate) fn count(&mut self, p: &Problem) {
+        let c = match p {
+            Problem::NotANumber { .. } => &mut self.not_a_number,
+            Problem::NonFinite { .. } => &mut self.non_finite,
+            Problem::OutOfRange { .. } => &mut self.out_of_range,
+            Problem::TimeBackwards { .. } => &mut self.time_backwards,
+            Problem::Malformed { .. } => &mut self.malformed,
+            Problem::LineTooLong { .. } => &mut self.line_too_long,
+            Problem::NotUtf8 => &mut self.not_utf8,
+        };
+        *c += 1;
+    }
+}
+
+/// Limits and policy of a reader.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReaderOptions {
+    /// Reject or skip invalid records.
+    pub policy: InvalidPolicy,
+    /// Longest accepted line, bytes (memory per reader is bounded by a small multiple).
+    pub max_line_bytes: usize,
+    /// Largest plausible TOF, s (default 0.1 s: 34 m of sound path). TOFs must lie in
+    /// `[0, max_tof_s)`.
+    pub max_tof_s: f64,
+    /// Counter width for `counts` values, bits (16 for the prototype): readings must lie in
+    /// `[0, 2^bits)`.
+    pub counter_bits: u32,
+    /// Accepted air temperatures, degC (default `[-60, 100]`).
+    pub temperature_range_c: (f64, f64),
+    /// Most channels per record (default 64).
+    pub max_channels: usize,
+    /// Most distinct sender names per source (default 64).
+    pub max_senders: usize,
+}
+
+impl Default for ReaderOptions {
+    fn default() -> Self {
+        Self {
+            policy: InvalidPolicy::Reject,
+            max_line_bytes: 4096,
+            max_tof_s: 0.1,
+            counter_bits: 16,
+            temperature_range_c: (-60.0, 100.0),
+            max_channels: 64,
+            max_senders: 64,
+        }
+    }
+}
+
+impl ReaderOptions {
+    pub(crate) fn check(&self) -> Result<()> {
+        if !(self.max_tof_s.is_finite() && self.max_tof_s > 0.0) {
+            return Err(IngestError::Parameter {
+                name: "max_tof_s",
+                value: self.max_tof_s,
+                accepted: "(0, inf) s",
+            });
+        }
+        if !(1..=52).contains(&self.counter_bits) {
+            return Err(IngestError::Parameter {
+                name: "counter_bits",
+                value: self.counter_bits as f64,
+                accepted: "1..=52",
+            });
+        }
+        if !(16..=1 << 24).contains(&self.max_line_bytes) {
+            return Err(IngestError::Parameter {
+                name: "max_line_bytes",
+                value: self.max_line_bytes as f64,
+                accepted: "[16, 2^24] bytes",
+            });
+        }
+        let (lo, hi) = self.temperature_range_c;
+        if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            return Err(IngestError::Parameter {
+                name: "temperature_range_c",
+                value: lo,
+                accepted: "finite, low < high",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// One sample: the readings of all channels for one emission of one sender.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Measurement {
+    /// Line of the source, 1-based.
+    pub line: u64,
+    /// Emission time, s (prototype files: sample index times the sample period).
+    pub time_s: f64,
+    /// Index of the sender in the source's sender list.
+    pub sender: usize,
+    /// One value per channel (`None`: missing): TOF in s or counter reading in ticks
+    /// (an integer, exact in an f64), as the source's [`ValueKind`] says.
+    pub values: Vec<Option<f64>>,
+    /// Air temperature, degC, if recorded.
+    pub temperature_c: Option<f64>,
+}
+
+/// A streaming source of [`Measurement`]s (any format).
+pub trait MeasurementSource {
+    /// The next record, or `None` at the end. The returned reference is valid until the
+    /// next call (records are decoded into one reused buffer: memory stays bounded).
+    ///
+    /// # Errors
+    /// An invalid record under [`InvalidPolicy::Reject`], a header or I/O error.
+    fn next_measurement(&mut self) -> Result<Option<&Measurement>>;
+    /// Channel names, in value order.
+    fn channels(&self) -> &[String];
+    /// Sender names seen so far (indexed by [`Measurement::sender`]).
+    fn senders(&self) -> &[String];
+    /// What the values are.
+    fn kind(&self) -> ValueKind;
+    /// Records skipped under [`InvalidPolicy::Skip`].
+    fn skipped(&self) -> &SkipCounts;
+    /// The source name used in errors.
+    fn source_name(&self) -> &str;
+}
+
+/// Validation shared by the readers.
+#[derive(Debug)]
+pub(crate) struct Validator {
+    pub(crate) options: ReaderOptions,
+    pub(crate) kind: ValueKind,
+    last_time_s: Option<f64>,
+    last_time_per_sender: Vec<f64>,
+}
+
+impl Validator {
+    pub(crate) fn new(options: ReaderOptions, kind: ValueKind) -> Self {
+        Self {
+            options,
+            kind,
+            last_time_s: None,
+            last_time_per_sender: Vec::new(),
+        }
+    }
+
+    /// A channel value parsed from text (empty: missing).
+    pub(crate) fn parse_value(&self, text: &str) -> std::result::Result<Option<f64>, Problem> {
+        let t = text.trim();
+        if t.is_empty() {
+            return Ok(None);
+        }
+        match self.kind {
+            ValueKind::TofS => {
+                let v: f64 = t.parse().map_err(|_| Problem::NotANumber {
+                    text: snippet(t),
+                    expected: "a TOF in seconds (or empty for missing)",
+                })?;
+                self.check_value(v).map(Some)
+            }
+            ValueKind::Counts => {
+                let v: u64 = t.parse().map_err(|_| Problem::NotANumber {
+                    text: snippet(t),
+                    expected: "an unsigned integer counter reading (or empty for missing)",
+                })?;
+                self.check_count(v).map(Some)
+            }
+        }
+    }
+
+    /// Checks a channel value of the source's kind.
+    pub(crate) fn check_value(&self, v: f64) -> std::result::Result<f64, Problem> {
+        if !v.is_finite() {
+            return Err(Problem::NonFinite { value: v });
+        }
+        match self.kind {
+            ValueKind::TofS => {
+                if !(0.0..self.options.max_tof_s).contains(&v) {
+                    return Err(Problem::OutOfRange {
+                        value: v,
+                        accepted: format!("[0, {}) s", self.options.max_tof_s),
+                    });
+                }
+                Ok(v)
+            }
+            ValueKind::Counts => {
+                if v < 0.0 || v.fract() != 0.0 || v >= (1u64 << self.options.counter_bits) as f64 {
+                    return Err(Problem::OutOfRange {
+                        value: v,
+                        accepted: format!(
+                            "integers in [0, {}) ticks",
+                            1u64 << self.options.counter_bits
+                        ),
+                    });
+                }
+                Ok(v)
+            }
+        }
+    }
+
+    pub(crate) fn check_count(&self, v: u64) -> std::result::Result<f64, Problem> {
+        let m = 1u64 << self.options.counter_bits;
+        if v >= m {
+            return Err(Problem::OutOfRange {
+                value: v as f64,
+                accepted: format!("integers in [0, {m}) ticks"),
+            });
+        }
+        Ok(v as f64)
+    }
+
+    pub(crate) fn parse_time(&self, text: &str) -> std::result::Result<f64, Problem> {
+        let t = text.trim();
+        let v: f64 = t.parse().map_err(|_| Problem::NotANumber {
+            text: snippet(t),
+            expected: "a time in seconds",
+        })?;
+        self.check_time_value(v)
+    }
+
+    pub(crate) fn check_time_value(&self, v: f64) -> std::result::Result<f64, Problem> {
+        if !v.is_finite() {
+            return Err(Problem::NonFinite { value: v });
+        }
+        if v.abs() > 1e12 {
+            return Err(Problem::OutOfRange {
+                value: v,
+                accepted: "[-1e12, 1e12] s".into(),
+            });
+        }
+        Ok(v)
+    }
+
+    pub(crate) fn parse_temperature(
+        &self,
+        text: &str,
+    ) -> std::result::Result<Option<f64>, Problem> {
+        let t = text.trim();
+        if t.is_empty() {
+            return Ok(None);
+        }
+        let v: f64 = t.parse().map_err(|_| Problem::NotANumber {
+            text: snippet(t),
+            expected: "a temperature in degC (or empty)",
+        })?;
+        self.check_temperature(v).map(Some)
+    }
+
+    pub(crate) fn check_temperature(&self, v: f64) -> std::result::Result<f64, Problem> {
+        if !v.is_finite() {
+            return Err(Problem::NonFinite { value: v });
+        }
+        let (lo, hi) = self.options.temperature_range_c;
+        if !(lo..=hi).contains(&v) {
+            return Err(Problem::OutOfRange {
+                value: v,
+                accepted: format!("[{lo}, {hi}] degC"),
+            });
+        }
+        Ok(v)
+    }
+
+    /// Time ordering: never earlier than the previous record, strictly later than the
+    /// previous record of the same sender. Commits the time when accepted.
+    pub(crate) fn check_order(
+        &mut self,
+        sender: usize,
+        time_s: f64,
+    ) -> std::result::Result<(), Problem> {
+        if let Some(prev) = self.last_time_s
+            && time_s < prev
+        {
+            return Err(Problem::TimeBackwards {
+                time_s,
+                previous_s: prev,
+            });
+        }
+        if let Some(&prev) = self.last_time_per_sender.get(sender)
+            && time_s <= prev
+        {
+            return Err(Problem::TimeBackwards {
+                time_s,
+                previous_s: prev,
+            });
+        }
+        self.last_time_s = Some(time_s);
+        if self.last_time_per_sender.len() <= sender {
+            self.last_time_per_sender
+                .resize(sender + 1, f64::NEG_INFINITY);
+        }
+        self.last_time_per_sender[sender] = time_s;
+        Ok(())
+    }
+}
+
+/// The outcome of decoding one line: a record, a skipped line, or a fatal error.
+pub(crate) enum Decoded {
+    Record,
+    Skip,
+}
+
+/// Turns a field problem into an error (reject) or a count (skip).
+pub(crate) fn handle(
+    policy: InvalidPolicy,
+    skipped: &mut SkipCounts,
+    source_name: &str,
+    line: u64,
+    column: usize,
+    field: &str,
+    problem: Problem,
+) -> Result<Decoded> {
+    match policy {
+        InvalidPolicy::Reject => Err(IngestError::Invalid {
+            source_name: source_name.to_string(),
+            line,
+            column,
+            field: field.to_string(),
+            problem,
+        }),
+        InvalidPolicy::Skip => {
+            skipped.count(&problem);
+            Ok(Decoded::Skip)
+        }
+    }
+}

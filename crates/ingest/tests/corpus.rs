@@ -1,0 +1,211 @@
+//! The corpus of malformed files in `tests/corpus/` gets the expected errors: kind, line,
+//! column and field, and the same files under `InvalidPolicy::Skip` yield the valid records
+//! with the bad ones counted.
+
+use std::path::Path;
+
+use ultrapose_ingest::{
+    Format, IngestError, InvalidPolicy, MeasurementSource, PrototypeTiming, ReaderOptions, open,
+};
+
+fn format_of(name: &str) -> Format {
+    if name.ends_with(".dat") {
+        Format::Prototype
+    } else if name.ends_with(".csv") {
+        Format::Csv
+    } else {
+        Format::JsonLines
+    }
+}
+
+/// Reads a corpus file to the end; returns the records read and the first error.
+fn read(name: &str, policy: InvalidPolicy) -> (usize, Option<IngestError>, u64) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/corpus")
+        .join(name);
+    let file = std::io::BufReader::new(std::fs::File::open(&path).unwrap());
+    let options = ReaderOptions {
+        policy,
+        ..ReaderOptions::default()
+    };
+    let timing = PrototypeTiming {
+        sender: "S1".into(),
+        start_time_s: 0.0,
+        sample_period_s: 0.02,
+    };
+    let mut reader = match open(format_of(name), file, name, options, &timing) {
+        Ok(r) => r,
+        Err(e) => return (0, Some(e), 0),
+    };
+    let mut n = 0;
+    loop {
+        match reader.next_measurement() {
+            Ok(Some(_)) => n += 1,
+            Ok(None) => return (n, None, reader.skipped().total()),
+            Err(e) => return (n, Some(e), reader.skipped().total()),
+        }
+    }
+}
+
+/// (file, expected problem kind or "header", line, column, field; records before the error)
+const CASES: &[(&str, &str, u64, usize, &str, usize)] = &[
+    ("proto_negative.dat", "not_a_number", 2, 15, "R3", 1),
+    ("proto_not_a_number.dat", "not_a_number", 2, 8, "R2", 1),
+    ("proto_short_line.dat", "malformed", 2, 1, "line", 1),
+    (
+        "proto_count_beyond_16_bits.dat",
+        "out_of_range",
+        2,
+        22,
+        "R4",
+        1,
+    ),
+    ("proto_blank_line.dat", "malformed", 2, 1, "line", 1),
+    ("proto_tab.dat", "not_a_number", 1, 1, "R1", 0),
+    ("proto_not_utf8.dat", "not_utf8", 2, 1, "line", 1),
+    ("csv_nan.csv", "non_finite", 4, 8, "M1", 1),
+    ("csv_inf.csv", "non_finite", 3, 15, "M2", 0),
+    ("csv_negative_tof.csv", "out_of_range", 3, 22, "M3", 0),
+    ("csv_absurd_tof.csv", "out_of_range", 3, 22, "M3", 0),
+    (
+        "csv_time_backwards.csv",
+        "time_backwards",
+        5,
+        1,
+        "time_s",
+        2,
+    ),
+    ("csv_time_repeated.csv", "time_backwards", 4, 1, "time_s", 1),
+    ("csv_missing_field.csv", "malformed", 3, 1, "line", 0),
+    ("csv_fractional_count.csv", "not_a_number", 3, 14, "M2", 0),
+    (
+        "csv_absurd_temperature.csv",
+        "out_of_range",
+        3,
+        29,
+        "temperature_c",
+        0,
+    ),
+    ("jsonl_nan.jsonl", "malformed", 2, 0, "line", 0),
+    ("jsonl_overflow.jsonl", "malformed", 2, 0, "line", 0),
+    ("jsonl_negative_tof.jsonl", "out_of_range", 2, 28, "M2", 0),
+    (
+        "jsonl_time_backwards.jsonl",
+        "time_backwards",
+        3,
+        2,
+        "time_s",
+        1,
+    ),
+    ("jsonl_wrong_count.jsonl", "malformed", 2, 28, "values", 0),
+    ("jsonl_unknown_key.jsonl", "malformed", 2, 0, "line", 0),
+    ("jsonl_truncated.jsonl", "malformed", 2, 0, "line", 0),
+    ("csv_version_2.csv", "header", 1, 0, "", 0),
+    ("csv_no_format_line.csv", "header", 1, 0, "", 0),
+    ("csv_duplicate_channel.csv", "header", 2, 0, "", 0),
+    ("csv_empty.csv", "header", 1, 0, "", 0),
+    ("jsonl_version_3.jsonl", "header", 1, 0, "", 0),
+    ("jsonl_bad_kind.jsonl", "header", 1, 0, "", 0),
+];
+
+#[test]
+fn every_malformed_file_gets_its_error() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/corpus");
+    let listed: std::collections::BTreeSet<_> = CASES.iter().map(|c| c.0.to_string()).collect();
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let name = entry.unwrap().file_name().into_string().unwrap();
+        assert!(
+            listed.contains(&name) || name.contains("_ok_"),
+            "corpus file {name} has no expected error in CASES"
+        );
+    }
+    for &(name, kind, line, column, field, before) in CASES {
+        let (n, err, _) = read(name, InvalidPolicy::Reject);
+        let err = err.unwrap_or_else(|| panic!("{name}: no error"));
+        let msg = err.to_string();
+        assert!(
+            msg.starts_with(name),
+            "{name}: message {msg:?} does not name the file"
+        );
+        assert_eq!(n, before, "{name}: records before the error ({msg})");
+        assert_eq!(err.line(), line, "{name}: line ({msg})");
+        match (&err, kind) {
+            (IngestError::Header { .. }, "header") => {}
+            (
+                IngestError::Invalid {
+                    column: c,
+                    field: f,
+                    problem,
+                    ..
+                },
+                k,
+            ) => {
+                assert_eq!(problem.kind(), k, "{name}: {msg}");
+                assert_eq!(f, field, "{name}: {msg}");
+                if column > 0 {
+                    assert_eq!(*c, column, "{name}: column ({msg})");
+                } else {
+                    assert!(*c >= 1, "{name}: column ({msg})");
+                }
+            }
+            _ => panic!("{name}: unexpected error {msg}"),
+        }
+    }
+}
+
+#[test]
+fn messages_state_the_accepted_range() {
+    let (_, e, _) = read("csv_negative_tof.csv", InvalidPolicy::Reject);
+    assert_eq!(
+        e.unwrap().to_string(),
+        "csv_negative_tof.csv: line 3, column 22, field M3: -0.0001 is outside the accepted range [0, 0.1) s"
+    );
+    let (_, e, _) = read("proto_count_beyond_16_bits.dat", InvalidPolicy::Reject);
+    assert!(e.unwrap().to_string().contains("[0, 65536) ticks"));
+    let (_, e, _) = read("csv_time_backwards.csv", InvalidPolicy::Reject);
+    assert!(
+        e.unwrap()
+            .to_string()
+            .contains("time 0.02 s goes backwards (previous record at 0.04 s)")
+    );
+}
+
+#[test]
+fn skip_policy_counts_instead_of_failing() {
+    // (file, records kept, records skipped)
+    for (name, kept, skipped) in [
+        ("proto_negative.dat", 1, 1),
+        ("proto_blank_line.dat", 1, 1),
+        ("csv_nan.csv", 1, 1),
+        ("csv_time_backwards.csv", 2, 1),
+        ("jsonl_time_backwards.jsonl", 1, 1),
+        ("jsonl_truncated.jsonl", 0, 1),
+        ("proto_ok_fifth_column.dat", 2, 0),
+    ] {
+        let (n, err, s) = read(name, InvalidPolicy::Skip);
+        assert!(err.is_none(), "{name}: {err:?}");
+        assert_eq!((n, s), (kept, skipped), "{name}");
+    }
+    // Header errors are never skipped.
+    let (_, err, _) = read("csv_version_2.csv", InvalidPolicy::Skip);
+    assert!(matches!(err, Some(IngestError::Header { .. })));
+}
+
+#[test]
+fn a_huge_line_is_refused_without_being_stored() {
+    let mut data = b"# ultrapose-measurements v1 tof_s\ntime_s,sender,M1\n".to_vec();
+    data.extend(std::iter::repeat_n(b'1', 50_000_000));
+    data.extend_from_slice(b"\n0.1,S,1e-3\n");
+    let mut r = ultrapose_ingest::CsvReader::new(
+        &data[..],
+        "huge.csv",
+        ReaderOptions {
+            policy: InvalidPolicy::Skip,
+            ..ReaderOptions::default()
+        },
+    )
+    .unwrap();
+    let m = r.next_measurement().unwrap().unwrap();
+    assert_eq!((m.line, m.values[0]), (4, Some(1e-3)));
+    assert_eq!(r.skipped().line_too_long, 1);
+}
