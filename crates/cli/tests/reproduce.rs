@@ -84,6 +84,7 @@ fn reproduce_json_lists_checks_with_their_tolerances() {
         assert!(c.get(key).is_some(), "{key}");
     }
     assert_eq!(c["status"], "pass");
-    assert!(!v["missing"].as_array().unwrap().is_empty());
+    assert!(v["missing"].is_array());
+    assert!(v["figures"].as_array().unwrap().len() >= 12);
     std::fs::remove_dir_all(&dir).unwrap();
 }

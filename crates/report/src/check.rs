@@ -11,8 +11,9 @@
 //! - "of the order of": within a factor sqrt(10) (the same decade on a log scale);
 //! - qualitative statements ("larger", "grows", "millimetres") as one-sided bounds.
 //!
-//! A number we do not reproduce and whose cause is understood is a [`Status::Deviation`]
-//! with the reason in its note: listed, never hidden, and not a failure of `--check`.
+//! A number we do not reproduce is a [`Status::Deviation`] when the code says so explicitly,
+//! with what we know about the cause in its note: listed, never hidden, and not a failure of
+//! `--check`.
 //! Numbers the thesis itself calls model-sensitive are [`Status::Reported`] side by side.
 
 use serde::Serialize;
@@ -131,7 +132,7 @@ pub enum Status {
     Pass,
     /// Ours is outside the tolerance: a regression or an unexplained difference.
     Fail,
-    /// We do not reproduce the thesis's number and know why (see the note).
+    /// We do not reproduce the thesis's number; the note says what we know about why.
     Deviation,
     /// Shown side by side, not asserted (the thesis calls the number model-sensitive).
     Reported,

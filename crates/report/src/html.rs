@@ -143,8 +143,8 @@ pub(crate) fn render(sections: &[Section]) -> String {
          acceptance criteria: that interval; otherwise ±20 %.</li>\
          <li>\"of the order of\": within a factor √10. Qualitative statements (\"larger\", \
          \"grows\", \"millimetres\"): one-sided bounds.</li>\
-         <li><span class=\"deviation\">deviation</span>: we do not reproduce the number and \
-         know why (see the note); <span class=\"reported\">reported</span>: shown side by side, \
+         <li><span class=\"deviation\">deviation</span>: we do not reproduce the number; the \
+         note says what we know about why; <span class=\"reported\">reported</span>: shown side by side, \
          not asserted, because the thesis calls the number model-sensitive. Neither fails \
          <code>--check</code>; <span class=\"pass\">pass</span>/<b>FAIL</b> do.</li></ul>\n",
     );

@@ -149,15 +149,16 @@ type SectionFn = fn() -> Result<Section>;
 /// in the report with [`Status::Fail`]).
 pub fn build() -> Result<Report> {
     use rayon::prelude::*;
-    // The open-loop Monte Carlo first (it takes longest); sections are shown in this order.
-    let parts: [SectionFn; 7] = [
-        experiments::open_loop::section,
+    // In thesis order (the order of the page); rayon balances the uneven parts.
+    let parts: [SectionFn; 8] = [
         experiments::control::section,
         experiments::acoustics::section,
         experiments::turbulence::section,
         experiments::kinematics::section,
-        experiments::estimation::section,
         experiments::closed_loop::section,
+        experiments::open_loop::section,
+        experiments::estimation::section,
+        experiments::complete_system::section,
     ];
     let sections: Vec<Section> = parts.par_iter().map(|f| f()).collect::<Result<_>>()?;
     let html = html::render(&sections);

@@ -16,6 +16,9 @@ fn the_report_builds_and_every_check_passes() {
             c.unit,
             c.thesis
         );
+        if let Some(n) = &c.note {
+            eprintln!("          note: {n}");
+        }
     }
     let failures: Vec<String> = report
         .failures()
@@ -70,6 +73,11 @@ fn the_report_builds_and_every_check_passes() {
         "time-model-pole-0",
         "covariance-tc1",
         "fusion-margin-tc2-pv",
+        "table-8-4-tc1-kp1-regular-std-y",
+        "table-8-4-tc1-kp1-compensation-ratio",
+        "complete-tc1-max-regular",
+        "complete-tc1-max-compensated",
+        "tc4-ekf-acceleration-phase-error",
     ] {
         assert!(report.checks().any(|c| c.id == id), "missing check {id}");
     }

@@ -6,8 +6,9 @@ use ultrapose_sim::{IdealMeasurement, PRESETS, RunOutput, Scenario, Simulation, 
 
 use crate::check::{Check, ORDER_OF_MAGNITUDE, Tolerance};
 use crate::error::{ReportError, Result};
+use crate::experiments::complete_system::noise_free_ekf_run;
 use crate::plot::{Legend, Panel, Series, render_svg};
-use crate::{Figure, Missing, Section};
+use crate::{Figure, Section};
 
 /// The runs: (key, preset, nominal plant and kinematics instead of the preset's).
 const RUNS: [(&str, &str, bool); 11] = [
@@ -108,7 +109,11 @@ fn desired_mm(run: &Run, axis: usize) -> Vec<(f64, f64)> {
 
 /// Control error `e = y_d - y_c` component `axis` (mm) over time.
 fn error_mm(run: &Run, axis: usize) -> Vec<(f64, f64)> {
-    let s = &run.out.series;
+    error_series(&run.out, axis)
+}
+
+fn error_series(out: &RunOutput, axis: usize) -> Vec<(f64, f64)> {
+    let s = &out.series;
     s.time_s
         .iter()
         .zip(s.desired_m.iter().zip(&s.actual_m))
@@ -163,6 +168,7 @@ fn circle_figure(
     kp: &str,
     nominal: &Run,
     with_kp: &Run,
+    with_ekf: &RunOutput,
 ) -> Result<Figure> {
     let file = format!("fig{}.svg", number.replace('.', "_"));
     let panels: Vec<Panel> = [("y", 1), ("z", 2)]
@@ -175,6 +181,10 @@ fn circle_figure(
                 vec![
                     Series::new("A: nominal kinematics", error_mm(nominal, i)),
                     Series::new(format!("B: with {kp}"), error_mm(with_kp, i)),
+                    Series::new(
+                        format!("C: with {kp}, U1 and the EKF in the loop (noise-free)"),
+                        error_series(with_ekf, i),
+                    ),
                 ],
             )
         })
@@ -182,11 +192,11 @@ fn circle_figure(
     Ok(Figure {
         number: number.into(),
         file_name: file.clone(),
-        title: format!("Control performance for {name}-{kp} (ideal measurement)"),
+        title: format!("Control performance for {name}-{kp}"),
         caption: format!(
-            "{name} with compensated inner dynamics, no prefilter, ideal measurement. The \
-             thesis's curve C (with the EKF in the loop) needs the sensor in the loop, not yet \
-             available."
+            "{name} with compensated inner dynamics, no prefilter. A, B: ideal measurement; \
+             C: the loop closed through the ultrasound sensor and the EKF with the NC1 EKF \
+             parameters but the measurement noise neglected, as in Sec. 8.2."
         ),
         svg: render_svg(&file, &panels, 900, 320)?,
     })
@@ -194,7 +204,13 @@ fn circle_figure(
 
 /// Runs the experiments and builds the section.
 pub(crate) fn section() -> Result<Section> {
-    let runs = run_all()?;
+    let (runs, ekf) = rayon::join(run_all, || {
+        ["tc1-kp1-nc1", "tc3-kp2-nc1", "tc4-kp2-nc1"]
+            .par_iter()
+            .map(|p| noise_free_ekf_run(p))
+            .collect::<Result<Vec<RunOutput>>>()
+    });
+    let (runs, ekf) = (runs?, ekf?);
     let mut checks = Vec::new();
 
     // TS1, Fig. 8.1 curve B: no overshoot, one sample delay.
@@ -388,6 +404,62 @@ pub(crate) fn section() -> Result<Section> {
         "\"millimetres\": at least 1 mm",
     ));
 
+    // Fig. 8.5 curve C: the noise-free EKF in the loop, TC4: "a particularly large error
+    // (-0.17 mm) during the initial acceleration phase".
+    let s = &ekf[2].series;
+    let ta = 1.0;
+    let (t_peak, e_peak) = s
+        .time_s
+        .iter()
+        .zip(s.desired_m.iter().zip(&s.actual_m))
+        .map(|(&t, (d, a))| (t, (d[1] - a[1]) * 1e3))
+        .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+        .unwrap_or((f64::NAN, f64::NAN));
+    checks.push(Check::new(
+        "tc4-ekf-acceleration-phase-error",
+        "Sec. 8.2.2, Fig. 8.5 (curve C)",
+        &format!(
+            "TC4-KP2 with the noise-free EKF in the loop: largest |e_y| of the run (at t = \
+             {t_peak:.2} s)"
+        ),
+        "particularly large error (-0.17 mm) during the initial acceleration phase",
+        Some(0.17),
+        e_peak.abs(),
+        "mm",
+        Tolerance::about(),
+        "read as about, +-20 %, on the magnitude (the sign is the next check)",
+    ));
+    checks.push(
+        Check::new(
+            "tc4-ekf-acceleration-phase-sign",
+            "Sec. 8.2.2, Fig. 8.5 (curve C)",
+            "sign of e_y = y_d - y_c at that peak",
+            "-0.17 mm (negative)",
+            Some(-1.0),
+            e_peak.signum(),
+            "",
+            Tolerance::Absolute { value: 0.0 },
+            "a sign",
+        )
+        .deviation(
+            "Ours is positive: a lag, y_c behind y_d as the circle starts moving in +y from \
+             (700, 149, 0) mm (e = y_d - y_c as the thesis defines it). The thesis's negative \
+             peak is not explained by its text (an overshoot of the EKF estimate, or a \
+             different sign convention in the plot); we have not identified the cause.",
+        ),
+    );
+    checks.push(Check::new(
+        "tc4-ekf-peak-in-acceleration-phase",
+        "Sec. 8.2.2, Fig. 8.5 (curve C)",
+        "time of that largest |e_y|",
+        "during the initial acceleration phase (Ta = 1 s)",
+        None,
+        t_peak,
+        "s",
+        Tolerance::AtMost { limit: ta },
+        "\"during the initial acceleration phase\": t <= Ta",
+    ));
+
     let figures = vec![
         step_figure(
             "8.1",
@@ -409,6 +481,7 @@ pub(crate) fn section() -> Result<Section> {
             "KP1",
             get(&runs, "tc1-nominal"),
             get(&runs, "tc1-kp1"),
+            &ekf[0],
         )?,
         circle_figure(
             "8.4",
@@ -416,6 +489,7 @@ pub(crate) fn section() -> Result<Section> {
             "KP2",
             get(&runs, "tc3-nominal"),
             get(&runs, "tc3-kp2"),
+            &ekf[1],
         )?,
         circle_figure(
             "8.5",
@@ -423,25 +497,14 @@ pub(crate) fn section() -> Result<Section> {
             "KP2",
             get(&runs, "tc4-nominal"),
             get(&runs, "tc4-kp2"),
+            &ekf[2],
         )?,
-    ];
-    let missing = vec![
-        Missing::new(
-            "Figs. 8.3-8.5 curve C, TC4 with EKF (-0.17 mm)",
-            "Sec. 8.2.2",
-            "needs the ultrasound sensor and EKF in the loop (issue 8 item 1), not yet in ultrapose-sim",
-        ),
-        Missing::new(
-            "Complete system: max tracking error about 0.4 mm / 0.15 mm (Figs. 8.13, 8.14)",
-            "Sec. 8.4, Ch. 9",
-            "needs the closed loop with sensor, noise and EKF (issue 8 item 1), not yet in ultrapose-sim",
-        ),
     ];
     Ok(Section {
         title: "Closed loop, noise-free (Sec. 8.2)".into(),
         checks,
         figures,
         tables: Vec::new(),
-        missing,
+        missing: Vec::new(),
     })
 }

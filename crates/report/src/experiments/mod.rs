@@ -3,6 +3,7 @@
 
 pub(crate) mod acoustics;
 pub(crate) mod closed_loop;
+pub(crate) mod complete_system;
 pub(crate) mod control;
 pub(crate) mod estimation;
 pub(crate) mod kinematics;

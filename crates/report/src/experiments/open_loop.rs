@@ -455,6 +455,11 @@ pub(crate) fn section() -> Result<Section> {
         checks,
         figures,
         tables: vec![table],
-        missing: Vec::new(),
+        missing: vec![crate::Missing::new(
+            "Fig. 8.6, right: the compensated measurement noise of receiver 1",
+            "Sec. 8.3.1",
+            "the compensated TOF noise is internal to ultrapose-estimation's estimator (not exposed \
+             by UltrasoundSensor); the compensated estimation error is drawn in Figs. 8.7-8.10",
+        )],
     })
 }
