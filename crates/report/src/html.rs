@@ -3,7 +3,7 @@
 
 use std::fmt::Write;
 
-use crate::check::{Status, fmt_num, fmt_sig};
+use crate::check::{Status, fmt_sig};
 use crate::{Check, Section, Table};
 
 const CSS: &str = "
@@ -19,7 +19,7 @@ td.num{font-family:ui-monospace,Menlo,Consolas,monospace;white-space:nowrap}
 .summary span{display:inline-block;margin-right:1.2em;font-weight:600}
 figure{margin:1.5em 0;border:1px solid #e3e3e3;padding:.6em;background:#fff}
 figure img{width:100%;height:auto;display:block}figcaption{font-size:.88em;color:#444;margin-top:.4em}
-.note{color:#555;font-size:.95em}.missing li{margin:.3em 0}code{font-size:.95em}
+.note{color:#555;font-size:.95em}a{color:#1f5fa8}.missing li{margin:.3em 0}code{font-size:.95em}
 ";
 
 fn esc(s: &str) -> String {
@@ -148,10 +148,68 @@ pub(crate) fn render(sections: &[Section]) -> String {
          not asserted, because the thesis calls the number model-sensitive. Neither fails \
          <code>--check</code>; <span class=\"pass\">pass</span>/<b>FAIL</b> do.</li></ul>\n",
     );
-    out.push_str("<h2 id=\"checks\">All checks</h2>\n");
-    check_rows(&mut out, &all);
+    // Table of contents with per-section counts.
+    out.push_str("<h2>Contents</h2><ul>");
+    for (i, s) in sections.iter().enumerate() {
+        let n = |st: Status| s.checks.iter().filter(|c| c.status == st).count();
+        let _ = write!(
+            out,
+            "<li><a href=\"#section-{i}\">{}</a>: {} checks ({} pass{}{}{}), {} figures</li>",
+            esc(&s.title),
+            s.checks.len(),
+            n(Status::Pass),
+            if n(Status::Fail) > 0 {
+                format!(", <b class=\"fail\">{} FAIL</b>", n(Status::Fail))
+            } else {
+                String::new()
+            },
+            if n(Status::Deviation) > 0 {
+                format!(", {} deviation", n(Status::Deviation))
+            } else {
+                String::new()
+            },
+            if n(Status::Reported) > 0 {
+                format!(", {} reported", n(Status::Reported))
+            } else {
+                String::new()
+            },
+            s.figures.len(),
+        );
+    }
+    out.push_str("</ul>\n");
+    // What does not pass, first: failures, deviations, reported values.
+    let notable: Vec<&Check> = all
+        .iter()
+        .copied()
+        .filter(|c| c.status != Status::Pass)
+        .collect();
+    if !notable.is_empty() {
+        out.push_str(
+            "<h2 id=\"not-passing\">Failures, deviations and reported values</h2>\
+             <table><thead><tr><th>status</th><th>check</th><th>thesis</th><th>ours</th></tr>\
+             </thead><tbody>\n",
+        );
+        for c in &notable {
+            let _ = writeln!(
+                out,
+                "<tr><td class=\"{cls}\">{status}</td><td><a href=\"#check-{id}\"><code>{id}</code></a>: \
+                 {quantity}</td><td>{thesis}</td><td class=\"num\">{ours}</td></tr>",
+                cls = status_class(c.status),
+                status = c.status.label(),
+                id = esc(&c.id),
+                quantity = esc(&c.quantity),
+                thesis = esc(&c.thesis),
+                ours = esc(&with_unit(&fmt_sig(c.ours, 5), &c.unit)),
+            );
+        }
+        out.push_str("</tbody></table>\n");
+    }
     for (i, s) in sections.iter().enumerate() {
         let _ = writeln!(out, "<h2 id=\"section-{i}\">{}</h2>", esc(&s.title));
+        let checks: Vec<&Check> = s.checks.iter().collect();
+        if !checks.is_empty() {
+            check_rows(&mut out, &checks);
+        }
         for t in &s.tables {
             table(&mut out, t);
         }
@@ -180,11 +238,6 @@ pub(crate) fn render(sections: &[Section]) -> String {
             }
             out.push_str("</ul>\n");
         }
-        let _ = writeln!(
-            out,
-            "<p class=\"note\">{} checks in this section.</p>",
-            fmt_num(s.checks.len() as f64)
-        );
     }
     out.push_str("</body></html>\n");
     out

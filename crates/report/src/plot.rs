@@ -143,7 +143,7 @@ fn tick_format(span: f64) -> impl Fn(f64) -> String {
     let step = (span / 8.0).abs().max(1e-300);
     let decimals = (-step.log10().floor()).max(0.0) as usize;
     move |v: f64| {
-        if v == 0.0 {
+        if v.abs() < 1e-9 * step {
             "0".to_string()
         } else if span < 1e-3 {
             format!("{v:.1e}")

@@ -171,6 +171,8 @@ fn circle_figure(
     with_ekf: &RunOutput,
 ) -> Result<Figure> {
     let file = format!("fig{}.svg", number.replace('.', "_"));
+    // The EKF presets may run longer than the ideal-measurement ones: same time axis.
+    let t_end = with_kp.out.series.time_s.last().copied().unwrap_or(0.0);
     let panels: Vec<Panel> = [("y", 1), ("z", 2)]
         .iter()
         .map(|&(axis, i)| {
@@ -183,7 +185,10 @@ fn circle_figure(
                     Series::new(format!("B: with {kp}"), error_mm(with_kp, i)),
                     Series::new(
                         format!("C: with {kp}, U1 and the EKF in the loop (noise-free)"),
-                        error_series(with_ekf, i),
+                        error_series(with_ekf, i)
+                            .into_iter()
+                            .filter(|p| p.0 <= t_end + 1e-9)
+                            .collect(),
                     ),
                 ],
             )

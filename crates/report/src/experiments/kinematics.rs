@@ -111,6 +111,32 @@ pub(crate) fn section() -> Result<Section> {
         )),
     ];
 
+    // Sec. 8.3.1 on Fig. 8.7 (left: the y-component): "amplitude of ca. 1.5 mm, varying
+    // between 3 mm and 6 mm". Read as the range of e_y itself (the other reading, the norm,
+    // is checked above).
+    for (id, what, thesis, ours) in [
+        ("tc1-kp1-kinematic-error-y-min", "smallest", 3.0, ymin),
+        ("tc1-kp1-kinematic-error-y-max", "largest", 6.0, ymax),
+    ] {
+        checks.push(
+            Check::new(
+                id,
+                "Sec. 8.3.1, Fig. 8.7 (left, curve A)",
+                &format!("TC1-KP1: {what} e_y along the circle"),
+                "varying between 3 mm and 6 mm",
+                Some(thesis),
+                ours,
+                "mm",
+                Tolerance::about(),
+                "\"ca.\": +-20 %",
+            )
+            .with_note(
+                "The sentence describes the y-component plotted in Fig. 8.7; REPRODUCTION.md \
+                 reads the 3-6 mm as the norm (checked above). Both readings hold.",
+            ),
+        );
+    }
+
     // Sec. 8.1.1: TC3 passes the shoulder singularity at ca. 3 mm.
     let tc3 = Trajectory::Circle(Circle::TC3);
     let closest_mm = (0..3600)

@@ -13,7 +13,7 @@ use ultrapose_sim::{MeasurementInput, PositionMeasurement, Trajectory};
 
 use crate::check::{Check, Tolerance};
 use crate::error::{ReportError, Result};
-use crate::plot::{Panel, Series, render_svg};
+use crate::plot::{Legend, Panel, Series, render_svg};
 use crate::{Figure, Section, Table};
 
 /// Seeds per preset (issue 7: at least 50).
@@ -191,7 +191,8 @@ fn figure(row: &Row, reg: &Traces, cmp: &Traces) -> Result<Figure> {
                     pts(&reg.time_s, reg.estimate_y_mm.iter().copied()),
                 ),
             ],
-        ),
+        )
+        .legend(Legend::LowerLeft),
         Panel::new(
             "y-component of the estimation error y_hat - y_c",
             "time (s)",
@@ -206,7 +207,8 @@ fn figure(row: &Row, reg: &Traces, cmp: &Traces) -> Result<Figure> {
                     pts(&cmp.time_s, cmp.error_mm.iter().map(|e| e.y)),
                 ),
             ],
-        ),
+        )
+        .legend(Legend::UpperLeft),
     ];
     Ok(Figure {
         number: row.figure.into(),
