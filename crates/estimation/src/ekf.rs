@@ -252,6 +252,12 @@ impl EkfState {
     pub fn last_nis(&self) -> f64 {
         self.last_nis
     }
+    /// Consecutive gate rejections per channel (0 after an accepted reading; unchanged by a
+    /// missing one): a channel whose reading was present at the last sample and whose count
+    /// is non-zero was gated at that sample.
+    pub fn consecutive_rejections(&self) -> &[u32] {
+        &self.consecutive_rejections
+    }
     /// Overwrites the state estimate and covariance (e.g. from an initial fix).
     ///
     /// # Errors

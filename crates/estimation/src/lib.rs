@@ -69,6 +69,7 @@ pub mod estimator;
 pub mod model;
 pub mod noise;
 pub mod reference;
+pub mod tracking;
 
 pub use ekf::{
     ChannelCompensation, Ekf, EkfConfig, EkfInput, EkfOutput, EkfState, EkfStats, PositionFix,

@@ -1,0 +1,520 @@
+//! Tracking a sender from real measurements, with or without a robot (the `ultrapose track`
+//! command): the reference filter (7.7) and the EKF (7.8)-(7.10) of [`UltrasoundEstimator`]
+//! driven by timestamped samples, initialized by a multilateration fix.
+//!
+//! Without a robot there is no nominal kinematics; the nominal position `y_n` is then held
+//! constant at the first fix, and the EKF's double-integrator state `[e; e_dot]` (7.9),
+//! (7.10) *is* the sender's offset from that fix and its velocity: a constant-velocity model
+//! driven by white acceleration of spectral density `q_a` (m^2/s^3). With the nominal
+//! positions of a robot (e.g. `T_hat(q)` of joint readings), [`TrackerInput::nominal_m`]
+//! passes them and the state is the kinematic error as in the thesis.
+//!
+//! Time: sample `time_s` maps to the controller tick `round((time_s - t0) / Ts)`, `t0` the
+//! first sample's time. Ticks without a sample are predicted (all channels missing). A gap
+//! longer than [`TrackerConfig::max_gap_s`] re-initializes the tracker from the next fix
+//! (flagged), so a hostile timestamp cannot make it loop for years of ticks. The estimate of
+//! a sample refers to its emission time (with a constant nominal, the EKF's delay of the
+//! nominal position by `T_D` has no effect).
+//!
+//! Per sample the tracker reports which channels were gated (innovation beyond the EKF's
+//! gate), which were missing, whether fewer than three channels were used (degraded
+//! observability: the position is then partly a prediction), re-acquisitions, and how old
+//! the last reference-sender reading is. [`Tracker::predicted_tof_s`] gives the predicted
+//! TOF per channel, the prior for carrier-slip recovery of counter readings (Sec. 4.3.3).
+
+use nalgebra::{Matrix3, Matrix6, Point3, Vector3, Vector6};
+use ultrapose_acoustics::atmosphere::InverseSpeedModel;
+use ultrapose_acoustics::multilateration::{NlsOptions, TofModel, locate};
+use ultrapose_acoustics::tof::inverse_velocity_tof;
+
+use crate::error::{EstimationError, Result};
+use crate::estimator::{EstimatorConfig, EstimatorInput, UltrasoundEstimator};
+
+/// Parameters of a [`Tracker`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct TrackerConfig {
+    /// The estimators (microphones, sample period `Ts`, `q_a`, reference filters).
+    pub estimator: EstimatorConfig,
+    /// TOF standard deviation used for the initial multilateration fix, s.
+    pub fix_tof_std_s: f64,
+    /// Prior position to choose between the mirror solutions of a fix from coplanar
+    /// microphones (e.g. three), m.
+    pub initial_guess_m: Option<Point3<f64>>,
+    /// Smallest initial position STD per axis, m (the fix's covariance is used if larger).
+    pub min_initial_position_std_m: f64,
+    /// Initial velocity STD per axis, m/s.
+    pub initial_velocity_std_m_per_s: f64,
+    /// Longest gap between samples bridged by prediction, s; longer gaps re-initialize.
+    pub max_gap_s: f64,
+}
+
+impl TrackerConfig {
+    /// Defaults around `estimator`: 0.1 us fix noise, no guess, 1 mm and 0.1 m/s initial
+    /// STDs, gaps of up to 2 s bridged.
+    pub fn new(estimator: EstimatorConfig) -> Self {
+        Self {
+            estimator,
+            fix_tof_std_s: 1e-7,
+            initial_guess_m: None,
+            min_initial_position_std_m: 1e-3,
+            initial_velocity_std_m_per_s: 0.1,
+            max_gap_s: 2.0,
+        }
+    }
+}
+
+/// One sample of the moving sender.
+#[derive(Debug, Clone, Copy)]
+pub struct TrackerInput<'a> {
+    /// Emission time, s (must advance by at least half a sample period per sample).
+    pub time_s: f64,
+    /// TOFs per microphone without hardware delay, s (`None`: missing).
+    pub tof_s: &'a [Option<f64>],
+    /// The latest unused reading of each reference sender, reference-major, without hardware
+    /// delay (`None`: none since the last use). Consumed only on reference ticks: see
+    /// [`Tracker::reference_due_at`].
+    pub reference_tof_s: Option<&'a [Option<f64>]>,
+    /// Nominal position `y_n` (robot kinematics), m; `None`: held at the first fix.
+    pub nominal_m: Option<Point3<f64>>,
+}
+
+/// Whether the tracker has a position yet.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TrackStatus {
+    /// No fix yet (fewer than three readings, or the fix failed): no position.
+    Initializing,
+    /// Initialized at this sample by a multilateration fix.
+    Initialized,
+    /// Tracking with the EKF.
+    Tracking,
+}
+
+/// The estimate of one sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackOutput {
+    /// Controller tick of the sample.
+    pub tick: u64,
+    /// Status.
+    pub status: TrackStatus,
+    /// Position estimate, m (meaningless while [`TrackStatus::Initializing`]).
+    pub position_m: Point3<f64>,
+    /// Velocity estimate, m/s (with robot nominals: the kinematic error's rate).
+    pub velocity_m_per_s: Vector3<f64>,
+    /// Covariance of the position, m^2.
+    pub position_covariance_m2: Matrix3<f64>,
+    /// Channels whose reading updated the filter.
+    pub accepted: u32,
+    /// Bit `i` set: channel `i` had a reading that the gate rejected.
+    pub gated_mask: u64,
+    /// Bit `i` set: channel `i` had no reading.
+    pub missing_mask: u64,
+    /// Fewer than three channels updated the filter at this sample.
+    pub degraded_observability: bool,
+    /// A channel was re-acquired (accepted after a run of rejections, covariance re-opened).
+    pub reacquired: bool,
+    /// The tracker re-initialized at this sample after a gap longer than `max_gap_s`.
+    pub reinitialized: bool,
+    /// Ticks predicted without a sample before this one.
+    pub bridged_ticks: u64,
+    /// Ticks since a reference reading was last used (`None`: never).
+    pub reference_age_ticks: Option<u64>,
+}
+
+/// The tracker: estimators, timing and initialization.
+#[derive(Debug, Clone)]
+pub struct Tracker {
+    config: TrackerConfig,
+    est: UltrasoundEstimator,
+    none: Vec<Option<f64>>,
+    t0_s: Option<f64>,
+    next_tick: u64,
+    last_tick: Option<u64>,
+    nominal: Option<Point3<f64>>,
+    last_reference_tick: Option<u64>,
+}
+
+impl Tracker {
+    /// Builds the estimators.
+    ///
+    /// # Errors
+    /// As [`UltrasoundEstimator::new`]; out-of-range tracker parameters.
+    pub fn new(config: TrackerConfig) -> Result<Self> {
+        for (name, v) in [
+            ("fix_tof_std_s", config.fix_tof_std_s),
+            ("max_gap_s", config.max_gap_s),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(EstimationError::OutOfRange {
+                    name,
+                    value: v,
+                    accepted: "(0, inf)",
+                });
+            }
+        }
+        for (name, v) in [
+            (
+                "min_initial_position_std_m",
+                config.min_initial_position_std_m,
+            ),
+            (
+                "initial_velocity_std_m_per_s",
+                config.initial_velocity_std_m_per_s,
+            ),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(EstimationError::OutOfRange {
+                    name,
+                    value: v,
+                    accepted: "[0, inf)",
+                });
+            }
+        }
+        let est = UltrasoundEstimator::new(config.estimator.clone())?;
+        let m = est.n_channels();
+        Ok(Self {
+            config,
+            est,
+            none: vec![None; m],
+            t0_s: None,
+            next_tick: 0,
+            last_tick: None,
+            nominal: None,
+            last_reference_tick: None,
+        })
+    }
+
+    /// The estimators.
+    pub fn estimator(&self) -> &UltrasoundEstimator {
+        &self.est
+    }
+    /// Number of microphones.
+    pub fn n_channels(&self) -> usize {
+        self.est.n_channels()
+    }
+    /// Sample period `Ts`, s.
+    pub fn sample_period_s(&self) -> f64 {
+        self.config.estimator.ekf.sample_period_s
+    }
+    /// Whether the tracker has a position.
+    pub fn is_initialized(&self) -> bool {
+        self.nominal.is_some()
+    }
+
+    /// The atmosphere of the (first) reference filter: `n_r`, `n_grad`, `y_r`.
+    pub fn atmosphere(&self) -> InverseSpeedModel {
+        self.est.reference_filters()[0].atmosphere(&self.est.reference_states()[0])
+    }
+
+    /// The tick of a sample at `time_s` (the first sample defines tick 0).
+    pub fn tick_of(&self, time_s: f64) -> Option<u64> {
+        let t0 = self.t0_s?;
+        let k = ((time_s - t0) / self.sample_period_s()).round();
+        (0.0..9.0e15).contains(&k).then_some(k as u64)
+    }
+
+    /// Whether a sample at `time_s` falls on a reference tick (where reference readings are
+    /// consumed).
+    pub fn reference_due_at(&self, time_s: f64) -> bool {
+        self.tick_of(time_s)
+            .is_none_or(|k| self.est.reference_due(k))
+    }
+
+    /// The predicted noise-free TOF (s, without hardware delay) of every microphone for a
+    /// sample at `time_s`, from the current state propagated with its velocity: the prior
+    /// for carrier-slip recovery. `None` before initialization.
+    pub fn predicted_tof_s(&self, time_s: f64, out: &mut [Option<f64>]) {
+        out.iter_mut().for_each(|o| *o = None);
+        let (Some(nominal), Some(last)) = (self.nominal, self.last_tick) else {
+            return;
+        };
+        let Some(k) = self.tick_of(time_s) else {
+            return;
+        };
+        let dt = (k.saturating_sub(last)) as f64 * self.sample_period_s();
+        let x = self.est.ekf_state().x();
+        let p = nominal + x.fixed_rows::<3>(0) + x.fixed_rows::<3>(3) * dt;
+        let atm = self.atmosphere();
+        for (o, mic) in out.iter_mut().zip(&self.est.ekf().config().microphones) {
+            *o = Some(inverse_velocity_tof(&atm, &p, mic));
+        }
+    }
+
+    fn try_initialize(&mut self, tof_s: &[Option<f64>]) -> Result<bool> {
+        let mics = &self.est.ekf().config().microphones;
+        let model = TofModel::InverseSpeed {
+            model: self.atmosphere(),
+            hardware_delay_s: 0.0,
+        };
+        let fix = match locate(
+            mics,
+            tof_s,
+            &[self.config.fix_tof_std_s],
+            &model,
+            self.config.initial_guess_m,
+            &NlsOptions::default(),
+        ) {
+            Ok(f) => f,
+            Err(_) => return Ok(false),
+        };
+        let min_var = self.config.min_initial_position_std_m.powi(2);
+        let mut p = Matrix6::zeros();
+        let c = fix.covariance_m2;
+        p.fixed_view_mut::<3, 3>(0, 0).copy_from(&c);
+        for a in 0..3 {
+            p[(a, a)] = p[(a, a)].max(min_var);
+            p[(a + 3, a + 3)] = self.config.initial_velocity_std_m_per_s.powi(2);
+        }
+        // A fix from coplanar microphones can have a huge covariance along the normal;
+        // keep it finite and symmetric.
+        if !p.iter().all(|v| v.is_finite()) {
+            return Ok(false);
+        }
+        let p = (p + p.transpose()) * 0.5;
+        self.est.ekf_state_mut().set(Vector6::zeros(), p)?;
+        self.nominal = Some(fix.position_m);
+        Ok(true)
+    }
+
+    /// Processes one sample of the moving sender (see the module docs).
+    ///
+    /// # Errors
+    /// [`EstimationError::OutOfRange`] for a non-finite time or one that does not advance by
+    /// at least one tick; [`EstimationError::DimensionMismatch`] for wrong reading counts;
+    /// errors of the estimators.
+    pub fn step(&mut self, input: &TrackerInput<'_>) -> Result<TrackOutput> {
+        let m = self.n_channels();
+        if input.tof_s.len() != m {
+            return Err(EstimationError::DimensionMismatch {
+                what: "TOF readings per microphone",
+                expected: m,
+                got: input.tof_s.len(),
+            });
+        }
+        if !input.time_s.is_finite() {
+            return Err(EstimationError::OutOfRange {
+                name: "time_s",
+                value: input.time_s,
+                accepted: "finite",
+            });
+        }
+        let t0 = *self.t0_s.get_or_insert(input.time_s);
+        let ts = self.sample_period_s();
+        let k = ((input.time_s - t0) / ts).round();
+        if !(0.0..9.0e15).contains(&k) || self.last_tick.is_some_and(|l| (k as u64) <= l) {
+            return Err(EstimationError::OutOfRange {
+                name: "time_s (must advance by at least one sample period per sample)",
+                value: input.time_s,
+                accepted: "later than the previous sample by >= Ts/2",
+            });
+        }
+        let k = k as u64;
+        let mut reinitialized = false;
+        let gap = k - self.next_tick;
+        if gap as f64 * ts > self.config.max_gap_s && self.nominal.is_some() {
+            // Too long to bridge: start over (new tick origin, new fix).
+            let mut fresh = Tracker::new(self.config.clone())?;
+            fresh.t0_s = Some(input.time_s);
+            fresh.last_reference_tick = None;
+            *self = fresh;
+            reinitialized = true;
+            return self.step_at(0, 0, input, reinitialized);
+        }
+        // Bridge the gap with predictions (all channels missing).
+        let mut bridged = 0;
+        if self.nominal.is_none() {
+            // Nothing to predict yet: jump (no loop over a hostile gap).
+            bridged = k - self.next_tick;
+            self.next_tick = k;
+        }
+        while self.next_tick < k {
+            if self.nominal.is_some() {
+                let nominal = input.nominal_m.or(self.nominal).expect("checked");
+                let none = std::mem::take(&mut self.none);
+                let r = self.est.step(&EstimatorInput {
+                    tick: self.next_tick,
+                    nominal_position: nominal,
+                    tof_s: &none,
+                    reference_tof_s: None,
+                    qa_m2_per_s3: None,
+                });
+                self.none = none;
+                r?;
+            }
+            self.next_tick += 1;
+            bridged += 1;
+        }
+        self.step_at(k, bridged, input, reinitialized)
+    }
+
+    fn step_at(
+        &mut self,
+        k: u64,
+        bridged: u64,
+        input: &TrackerInput<'_>,
+        reinitialized: bool,
+    ) -> Result<TrackOutput> {
+        let mut missing_mask = 0u64;
+        for (i, t) in input.tof_s.iter().enumerate() {
+            if t.is_none() && i < 64 {
+                missing_mask |= 1 << i;
+            }
+        }
+        let mut out = TrackOutput {
+            tick: k,
+            status: TrackStatus::Initializing,
+            position_m: Point3::origin(),
+            velocity_m_per_s: Vector3::zeros(),
+            position_covariance_m2: Matrix3::zeros(),
+            accepted: 0,
+            gated_mask: 0,
+            missing_mask,
+            degraded_observability: true,
+            reacquired: false,
+            reinitialized,
+            bridged_ticks: bridged,
+            reference_age_ticks: None,
+        };
+        let mut just_initialized = false;
+        if self.nominal.is_none() {
+            if !self.try_initialize(input.tof_s)? {
+                // Keep the tick clock running so later samples stay consecutive.
+                self.next_tick = k + 1;
+                self.last_tick = Some(k);
+                return Ok(out);
+            }
+            just_initialized = true;
+        }
+        let nominal = input.nominal_m.or(self.nominal).expect("initialized");
+        let due = self.est.reference_due(k);
+        let reference = if due { input.reference_tof_s } else { None };
+        let reacquired_before = self.est.ekf_state().stats().reacquired;
+        let r = self.est.step(&EstimatorInput {
+            tick: k,
+            nominal_position: nominal,
+            tof_s: input.tof_s,
+            reference_tof_s: reference,
+            qa_m2_per_s3: None,
+        })?;
+        if reference.is_some_and(|r| r.iter().any(Option::is_some)) {
+            self.last_reference_tick = Some(k);
+        }
+        self.next_tick = k + 1;
+        self.last_tick = Some(k);
+        let st = self.est.ekf_state();
+        for (i, (&rej, t)) in st
+            .consecutive_rejections()
+            .iter()
+            .zip(input.tof_s)
+            .enumerate()
+        {
+            if rej > 0 && t.is_some() && i < 64 {
+                out.gated_mask |= 1 << i;
+            }
+        }
+        let x = st.x();
+        let p = st.covariance();
+        out.status = if just_initialized {
+            TrackStatus::Initialized
+        } else {
+            TrackStatus::Tracking
+        };
+        out.position_m = r.position;
+        out.velocity_m_per_s = x.fixed_rows::<3>(3).into_owned();
+        out.position_covariance_m2 = p.fixed_view::<3, 3>(0, 0).into_owned();
+        out.accepted = r.accepted;
+        out.degraded_observability = r.accepted < 3;
+        out.reacquired = st.stats().reacquired > reacquired_before;
+        out.reference_age_ticks = self.last_reference_tick.map(|l| k - l);
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::thesis_estimator_config;
+    use ultrapose_turbulence::realize::NoiseSet;
+
+    fn tracker() -> (Tracker, Vec<Point3<f64>>, InverseSpeedModel) {
+        let centre = Point3::new(0.5, 0.149, 0.0);
+        let cfg = thesis_estimator_config(centre, &NoiseSet::NC1, 1e-2, false).unwrap();
+        let atm = cfg.references[0].prior;
+        let mics = cfg.ekf.microphones.clone();
+        let mut tc = TrackerConfig::new(cfg);
+        tc.initial_guess_m = Some(centre);
+        (Tracker::new(tc).unwrap(), mics, atm)
+    }
+
+    #[test]
+    fn tracks_a_moving_sender_without_a_robot() {
+        // A sender moving at 5 cm/s along x, noise-free TOFs: after the fix and a second of
+        // settling the error is below 10 um (the constant-velocity model is exact here).
+        let (mut tr, mics, atm) = tracker();
+        let mut tofs = vec![None; 3];
+        let mut last = None;
+        for k in 0..200 {
+            let t = 0.02 * k as f64;
+            let y = Point3::new(0.45 + 0.05 * t, 0.16, 0.02);
+            for (o, m) in tofs.iter_mut().zip(&mics) {
+                *o = Some(inverse_velocity_tof(&atm, &y, m));
+            }
+            let out = tr
+                .step(&TrackerInput {
+                    time_s: 10.0 + t,
+                    tof_s: &tofs,
+                    reference_tof_s: None,
+                    nominal_m: None,
+                })
+                .unwrap();
+            assert_eq!(out.tick, k);
+            if k == 0 {
+                assert_eq!(out.status, TrackStatus::Initialized);
+            }
+            if k > 50 {
+                assert!(
+                    (out.position_m - y).norm() < 1e-5,
+                    "{k}: {:?}",
+                    out.position_m - y
+                );
+                assert!((out.velocity_m_per_s.x - 0.05).abs() < 1e-3);
+            }
+            last = Some(out);
+        }
+        let last = last.unwrap();
+        assert!(!last.degraded_observability && last.gated_mask == 0);
+        // The prior for slip recovery predicts the next TOFs to far better than T_c / 2.
+        let mut pred = vec![None; 3];
+        tr.predicted_tof_s(10.0 + 0.02 * 200.0, &mut pred);
+        let y = Point3::new(0.45 + 0.05 * 4.0, 0.16, 0.02);
+        for (p, m) in pred.iter().zip(&mics) {
+            assert!((p.unwrap() - inverse_velocity_tof(&atm, &y, m)).abs() < 1e-8);
+        }
+    }
+
+    #[test]
+    fn gaps_are_bridged_and_time_must_advance() {
+        let (mut tr, mics, atm) = tracker();
+        let y = Point3::new(0.5, 0.16, 0.02);
+        let tofs: Vec<_> = mics
+            .iter()
+            .map(|m| Some(inverse_velocity_tof(&atm, &y, m)))
+            .collect();
+        let step = |tr: &mut Tracker, t: f64| {
+            tr.step(&TrackerInput {
+                time_s: t,
+                tof_s: &tofs,
+                reference_tof_s: None,
+                nominal_m: None,
+            })
+        };
+        step(&mut tr, 0.0).unwrap();
+        let out = step(&mut tr, 0.1).unwrap();
+        assert_eq!((out.tick, out.bridged_ticks), (5, 4));
+        assert!(step(&mut tr, 0.1).is_err());
+        assert!(step(&mut tr, 0.109).is_err());
+        assert!(step(&mut tr, f64::NAN).is_err());
+        let out = step(&mut tr, 100.0).unwrap();
+        assert!(out.reinitialized && out.tick == 0);
+        assert_eq!(out.status, TrackStatus::Initialized);
+    }
+}
