@@ -44,6 +44,8 @@ enum Command {
     Reproduce(commands::reproduce::ReproduceArgs),
     /// Covariance analysis of the estimator (thesis Sec. 8.3.2) and sensor-fusion margin times (Fig. 8.12).
     CovarianceAnalysis(commands::covariance_analysis::CovarianceAnalysisArgs),
+    /// Track a sender from real measurements (prototype counter files, CSV, JSON lines): reference filter + EKF, offline or streaming.
+    Track(commands::track::TrackArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -74,6 +76,7 @@ fn main() -> std::process::ExitCode {
         Command::Noise(args) => commands::noise::run(args),
         Command::Reproduce(args) => commands::reproduce::run(args),
         Command::CovarianceAnalysis(args) => commands::covariance_analysis::run(args),
+        Command::Track(args) => commands::track::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -10,3 +10,4 @@ pub mod noise;
 pub mod place_mics;
 pub mod reproduce;
 pub mod simulate;
+pub mod track;

@@ -1,0 +1,948 @@
+//! `ultrapose track`: the reference filter (7.7) and the EKF (7.8)-(7.10) on real
+//! measurements, offline on a file or streaming from standard input, one JSON line per
+//! sample of the moving sender.
+//!
+//! Formats: `docs/formats-measurements.md` (inputs, output lines, `REF.toml`, the joints
+//! file), `docs/formats-acoustics.md` (`MICS.toml`). The library work is done by
+//! `ultrapose_ingest` (parsing, counts to TOF, slip recovery) and
+//! `ultrapose_estimation::tracking` (the tracker); this module wires them to files.
+
+use std::fs::File;
+use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, anyhow, bail};
+use nalgebra::{Point3, Vector3};
+use ultrapose_acoustics::atmosphere::InverseSpeedModel;
+use ultrapose_acoustics::multilateration::TofModel;
+use ultrapose_estimation::ekf::EkfConfig;
+use ultrapose_estimation::estimator::EstimatorConfig;
+use ultrapose_estimation::noise::ChannelNoise;
+use ultrapose_estimation::reference::ReferenceFilterConfig;
+use ultrapose_estimation::tracking::{
+    TrackOutput, TrackStatus, Tracker, TrackerConfig, TrackerInput,
+};
+use ultrapose_ingest::{
+    CountConverter, Format, InvalidPolicy, MeasurementSource, PrototypeReader, PrototypeTiming,
+    ReaderOptions, SkipCounts, SlipRecovery, ValueKind,
+};
+use ultrapose_kinematics::puma::Puma600;
+use ultrapose_turbulence::space::SpaceKernel;
+
+use super::locate::{Mics, read_mics};
+use crate::output::parse_vector;
+
+/// Arguments of `ultrapose track`.
+#[derive(Debug, clap::Args)]
+#[command(after_help = "Examples:\n  \
+    ultrapose track --mics mics.toml --input run.csv --out track.jsonl\n  \
+    ultrapose track --mics mics.toml --reference ref.toml --input run.jsonl --format jsonl\n  \
+    ultrapose track --mics mics.toml --input sender1.dat --reference-input sender2.dat \\\n      \
+      --reference ref.toml --format prototype --sample-period-s 0.02\n  \
+    recorder | ultrapose track --mics mics.toml --input - --format jsonl\n\n\
+    One JSON line per sample of the moving sender: position, velocity, covariance, gated and\n\
+    missing channels, flags. Without --joints the sender is tracked with a constant-velocity\n\
+    (double-integrator) model around its first fix; with --joints, around the PUMA 600's\n\
+    nominal kinematics as in the thesis. A summary goes to standard error.\n\
+    Formats: docs/formats-measurements.md.")]
+pub struct TrackArgs {
+    /// Microphone positions and atmosphere (TOML, docs/formats-acoustics.md).
+    #[arg(long, value_name = "MICS.toml")]
+    mics: PathBuf,
+    /// Reference senders (TOML): names in the input and fixed positions.
+    #[arg(long, value_name = "REF.toml")]
+    reference: Option<PathBuf>,
+    /// Measurements: a file, or `-` for standard input (streamed).
+    #[arg(long, value_name = "FILE|-")]
+    input: String,
+    /// Prototype format only: the reference sender's file (App. E's sender #2 file), read in
+    /// step with --input.
+    #[arg(long, value_name = "FILE")]
+    reference_input: Option<PathBuf>,
+    /// Input format (default: from the extension: .csv, .jsonl, .dat/.txt = prototype;
+    /// standard input: csv).
+    #[arg(long, value_parser = ["prototype", "csv", "jsonl"])]
+    format: Option<String>,
+    /// Output file (JSON lines, written to a temporary name and renamed when complete), or
+    /// `-` for standard output (default).
+    #[arg(long, value_name = "FILE|-")]
+    out: Option<String>,
+    /// Nominal joint angles per sample (CSV `time_s,q1_rad,q2_rad,q3_rad`, one row per sample
+    /// of the moving sender): track the kinematic error of the PUMA 600 (Sec. 7.2.3).
+    #[arg(long, value_name = "FILE")]
+    joints: Option<PathBuf>,
+    /// Name of the moving sender in the input (default: the first sender that is not a
+    /// reference).
+    #[arg(long)]
+    sender: Option<String>,
+    /// Filter sample period Ts, s (the prototype's sampling period for prototype files).
+    #[arg(long, default_value_t = 0.02)]
+    sample_period_s: f64,
+    /// Acceleration spectral density q_a of the double-integrator model (7.10), m^2/s^3.
+    #[arg(long, default_value_t = 1e-2)]
+    qa_m2_per_s3: f64,
+    /// Innovation gate, standard deviations.
+    #[arg(long, default_value_t = 5.0)]
+    gate_sigma: f64,
+    /// Prior position x,y,z (m) to choose between the mirror fixes of coplanar microphones.
+    #[arg(long, value_name = "X,Y,Z")]
+    initial_guess: Option<String>,
+    /// Compensate the moving sender's turbulence with the reference filter's estimates
+    /// (Sec. 7.2.4; needs --reference).
+    #[arg(long)]
+    compensate: bool,
+    /// Skip invalid records (counted in the summary) instead of stopping at the first.
+    #[arg(long)]
+    skip_invalid: bool,
+}
+
+/// `REF.toml`.
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RefFile {
+    /// Reference filter period, s (default 0.5: 2 Hz, Sec. 7.2.2).
+    #[serde(default = "default_ref_period")]
+    period_s: f64,
+    /// Random-walk density of n_r, (s/m)^2/s.
+    #[serde(default = "default_pseudo")]
+    n_r_pseudo_noise: f64,
+    #[serde(default)]
+    reference: Vec<RefEntry>,
+}
+
+fn default_ref_period() -> f64 {
+    0.5
+}
+fn default_pseudo() -> f64 {
+    1e-16
+}
+
+#[derive(Debug, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RefEntry {
+    sender: String,
+    position_m: [f64; 3],
+}
+
+struct References {
+    names: Vec<String>,
+    positions: Vec<Point3<f64>>,
+    period_s: f64,
+    n_r_pseudo_noise: f64,
+}
+
+fn read_references(path: &Path) -> Result<References> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let file: RefFile = toml::from_str(&text)
+        .with_context(|| format!("{}: not a valid reference-sender file", path.display()))?;
+    if !(file.period_s.is_finite() && file.period_s > 0.0 && file.period_s <= 3600.0) {
+        bail!(
+            "{}: period_s = {} is outside the accepted range (0, 3600] s",
+            path.display(),
+            file.period_s
+        );
+    }
+    if !(file.n_r_pseudo_noise.is_finite() && file.n_r_pseudo_noise > 0.0) {
+        bail!(
+            "{}: n_r_pseudo_noise = {} is outside the accepted range (0, inf) (s/m)^2/s",
+            path.display(),
+            file.n_r_pseudo_noise
+        );
+    }
+    if file.reference.is_empty() || file.reference.len() > 16 {
+        bail!(
+            "{}: {} [[reference]] entries, 1 to 16 accepted",
+            path.display(),
+            file.reference.len()
+        );
+    }
+    let mut r = References {
+        names: vec![],
+        positions: vec![],
+        period_s: file.period_s,
+        n_r_pseudo_noise: file.n_r_pseudo_noise,
+    };
+    for (i, e) in file.reference.iter().enumerate() {
+        let n = e.sender.trim();
+        if n.is_empty() || r.names.iter().any(|x| x == n) {
+            bail!(
+                "{}: reference {} has an empty or duplicate sender name {:?}",
+                path.display(),
+                i + 1,
+                e.sender
+            );
+        }
+        if !e.position_m.iter().all(|v| v.is_finite()) {
+            bail!(
+                "{}: reference {n:?} position_m must be finite, got {:?}",
+                path.display(),
+                e.position_m
+            );
+        }
+        r.names.push(n.to_string());
+        r.positions.push(Point3::from(e.position_m));
+    }
+    Ok(r)
+}
+
+/// The tracker for the microphones, references and options.
+fn build_tracker(args: &TrackArgs, mics: &Mics, refs: Option<&References>) -> Result<Tracker> {
+    let ts = args.sample_period_s;
+    if !(ts.is_finite() && ts > 0.0 && ts <= 10.0) {
+        bail!("--sample-period-s {ts} is outside the accepted range (0, 10] s");
+    }
+    if !(args.qa_m2_per_s3.is_finite() && args.qa_m2_per_s3 >= 0.0) {
+        bail!(
+            "--qa-m2-per-s3 {} is outside the accepted range [0, inf)",
+            args.qa_m2_per_s3
+        );
+    }
+    if !(args.gate_sigma.is_finite() && args.gate_sigma > 0.0) {
+        bail!(
+            "--gate-sigma {} is outside the accepted range (0, inf)",
+            args.gate_sigma
+        );
+    }
+    let n = mics.positions_m.len() as f64;
+    let centroid = Point3::from(
+        mics.positions_m
+            .iter()
+            .map(|p| p.coords)
+            .sum::<Vector3<f64>>()
+            / n,
+    );
+    let sigma = mics.sigmas_s.iter().copied().fold(0.0, f64::max);
+    // The EKF models all TOF noise as white with one strength (Sec. 7.2.3); the reference
+    // filter's turbulence model gets the same strength at 1 m.
+    let kernel = SpaceKernel::exponential(0.6).map_err(|e| anyhow!("{e}"))?;
+    let noise = ChannelNoise::new(kernel, sigma, 0.0, 0.0).map_err(|e| anyhow!("{e}"))?;
+    let atmosphere = |reference_m: Point3<f64>| -> InverseSpeedModel {
+        match mics.model {
+            TofModel::ConstantSpeed {
+                sound_speed_m_per_s,
+                ..
+            } => InverseSpeedModel {
+                reference_m,
+                n_r_s_per_m: 1.0 / sound_speed_m_per_s,
+                n_grad_s_per_m2: 0.0,
+            },
+            TofModel::InverseSpeed { model, .. } => model,
+        }
+    };
+    let mut ekf = EkfConfig::new(mics.positions_m.clone(), noise, args.qa_m2_per_s3);
+    ekf.sample_period_s = ts;
+    ekf.acoustic_delay_s = 0.0;
+    ekf.gate_sigma = args.gate_sigma;
+    ekf.max_consecutive_rejections = ((0.5 / ts).round() as u32).max(3);
+    ekf.history_samples = 2;
+    let (positions, period_s, pseudo) = match refs {
+        Some(r) => (r.positions.clone(), r.period_s, r.n_r_pseudo_noise),
+        // No reference sender: one virtual reference at the microphones' centroid that never
+        // receives a reading, so the atmosphere stays at MICS.toml's.
+        None => (vec![centroid], 0.5, 1e-16),
+    };
+    let period_ticks = ((period_s / ts).round() as u32).max(1);
+    let mut references = Vec::with_capacity(positions.len());
+    for p in positions {
+        let mut rc = ReferenceFilterConfig::thesis(p, mics.positions_m.clone(), noise)
+            .map_err(|e| anyhow!("reference filter: {e}"))?;
+        rc.tick_period_s = ts;
+        rc.period_ticks = period_ticks;
+        rc.prior = atmosphere(p);
+        rc.n_r_pseudo_noise = pseudo;
+        references.push(rc);
+    }
+    if args.compensate && refs.is_none() {
+        bail!("--compensate needs reference senders (--reference)");
+    }
+    let estimator = EstimatorConfig {
+        ekf,
+        references,
+        compensate: args.compensate,
+        compensation_period_ticks: ((0.2 / ts).round() as u32).max(1),
+    };
+    let mut tc = TrackerConfig::new(estimator);
+    tc.fix_tof_std_s = sigma;
+    tc.initial_guess_m = match &args.initial_guess {
+        Some(t) => {
+            let v = parse_vector(t, 3, "--initial-guess")?;
+            Some(Point3::new(v[0], v[1], v[2]))
+        }
+        None => Some(centroid),
+    };
+    Tracker::new(tc).map_err(|e| anyhow!("building the tracker: {e}"))
+}
+
+/// One output line.
+#[derive(serde::Serialize)]
+struct OutLine<'a> {
+    line: u64,
+    time_s: f64,
+    sender: &'a str,
+    tick: u64,
+    status: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    position_m: Option<[f64; 3]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    velocity_m_per_s: Option<[f64; 3]>,
+    /// Upper triangle xx, xy, xz, yy, yz, zz.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    covariance_m2: Option<[f64; 6]>,
+    accepted: u32,
+    gated: Vec<&'a str>,
+    missing: Vec<&'a str>,
+    flags: Vec<&'static str>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    carrier_slips: Option<&'a [i64]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    reference_age_s: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    temperature_c: Option<f64>,
+}
+
+#[derive(Default, serde::Serialize)]
+struct Summary {
+    samples: u64,
+    initializing: u64,
+    degraded_observability: u64,
+    gated_readings: u64,
+    missing_readings: u64,
+    reacquired: u64,
+    reinitialized: u64,
+    bridged_ticks: u64,
+    carrier_slips_removed: u64,
+    reference_samples: u64,
+    other_sender_samples: u64,
+    skipped: SkipCounts,
+    skipped_not_advancing: u64,
+}
+
+/// Where the output goes: standard output, or a temporary file renamed at the end.
+enum Sink {
+    Stdout(BufWriter<std::io::Stdout>, bool),
+    File {
+        w: BufWriter<File>,
+        tmp: PathBuf,
+        path: PathBuf,
+    },
+}
+
+impl Sink {
+    fn open(out: Option<&str>, flush_each: bool) -> Result<Self> {
+        match out {
+            None | Some("-") => Ok(Sink::Stdout(BufWriter::new(std::io::stdout()), flush_each)),
+            Some(p) => {
+                let path = PathBuf::from(p);
+                let dir = path
+                    .parent()
+                    .filter(|d| !d.as_os_str().is_empty())
+                    .unwrap_or(Path::new("."));
+                let name = path
+                    .file_name()
+                    .with_context(|| format!("{p}: not a file name"))?;
+                let tmp = dir.join(format!(
+                    ".{}.tmp-{}",
+                    name.to_string_lossy(),
+                    std::process::id()
+                ));
+                let f =
+                    File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+                Ok(Sink::File {
+                    w: BufWriter::new(f),
+                    tmp,
+                    path,
+                })
+            }
+        }
+    }
+    fn write_line(&mut self, text: &str) -> Result<()> {
+        match self {
+            Sink::Stdout(w, flush) => {
+                w.write_all(text.as_bytes())?;
+                w.write_all(b"\n")?;
+                if *flush {
+                    w.flush()?;
+                }
+            }
+            Sink::File { w, tmp, .. } => {
+                w.write_all(text.as_bytes())
+                    .and_then(|_| w.write_all(b"\n"))
+                    .with_context(|| format!("writing {}", tmp.display()))?;
+            }
+        }
+        Ok(())
+    }
+    fn finish(self) -> Result<()> {
+        match self {
+            Sink::Stdout(mut w, _) => Ok(w.flush()?),
+            Sink::File { w, tmp, path } => {
+                let f = w
+                    .into_inner()
+                    .map_err(|e| anyhow!("writing {}: {}", tmp.display(), e.error()))?;
+                f.sync_all()
+                    .with_context(|| format!("syncing {}", tmp.display()))?;
+                std::fs::rename(&tmp, &path)
+                    .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+                Ok(())
+            }
+        }
+    }
+    fn abandon(self) {
+        if let Sink::File { w, tmp, .. } = self {
+            drop(w);
+            let _ = std::fs::remove_file(tmp);
+        }
+    }
+}
+
+/// The joints file: one row `time_s,q1_rad,q2_rad,q3_rad` per moving-sender sample.
+struct Joints {
+    reader: csv::Reader<BufReader<File>>,
+    record: csv::StringRecord,
+    name: String,
+    robot: Puma600,
+}
+
+impl Joints {
+    fn open(path: &Path) -> Result<Self> {
+        let f = File::open(path).with_context(|| format!("reading {}", path.display()))?;
+        let mut reader = csv::ReaderBuilder::new()
+            .comment(Some(b'#'))
+            .trim(csv::Trim::All)
+            .from_reader(BufReader::new(f));
+        let h = reader
+            .headers()
+            .with_context(|| format!("{}: reading the header", path.display()))?;
+        if h.iter().collect::<Vec<_>>() != ["time_s", "q1_rad", "q2_rad", "q3_rad"] {
+            bail!(
+                "{}: line 1: header must be time_s,q1_rad,q2_rad,q3_rad",
+                path.display()
+            );
+        }
+        Ok(Self {
+            reader,
+            record: csv::StringRecord::new(),
+            name: path.display().to_string(),
+            robot: Puma600::nominal(),
+        })
+    }
+
+    /// The nominal position for the sample at `time_s` (the next row, whose time must match
+    /// within half a sample period).
+    fn next_nominal(&mut self, time_s: f64, ts: f64) -> Result<Point3<f64>> {
+        let more = self
+            .reader
+            .read_record(&mut self.record)
+            .with_context(|| format!("{}: malformed CSV", self.name))?;
+        let line = self.record.position().map_or(0, |p| p.line());
+        if !more {
+            bail!(
+                "{}: ended before the measurements (no row for the sample at {time_s} s)",
+                self.name
+            );
+        }
+        let mut v = [0.0; 4];
+        for (k, (cell, col)) in self
+            .record
+            .iter()
+            .zip(["time_s", "q1_rad", "q2_rad", "q3_rad"])
+            .enumerate()
+        {
+            v[k] = cell
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .with_context(|| {
+                    format!(
+                        "{}: line {line}, column {col}: {cell:?} is not a finite number",
+                        self.name
+                    )
+                })?;
+        }
+        if (v[0] - time_s).abs() > 0.5 * ts {
+            bail!(
+                "{}: line {line}, column time_s: {} s does not match the measurement at {time_s} s (within Ts/2 = {} s)",
+                self.name,
+                v[0],
+                0.5 * ts
+            );
+        }
+        self.robot
+            .try_forward(&Vector3::new(v[1], v[2], v[3]))
+            .map_err(|e| anyhow!("{}: line {line}: {e}", self.name))
+    }
+}
+
+fn format_of(args: &TrackArgs) -> Result<Format> {
+    if let Some(f) = &args.format {
+        return Format::from_name(f).with_context(|| format!("unknown --format {f}"));
+    }
+    if args.input == "-" {
+        return Ok(Format::Csv);
+    }
+    let ext = Path::new(&args.input)
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("");
+    match ext {
+        "csv" => Ok(Format::Csv),
+        "jsonl" | "ndjson" => Ok(Format::JsonLines),
+        "dat" | "txt" => Ok(Format::Prototype),
+        _ => bail!(
+            "{}: cannot tell the format from the extension; give --format prototype|csv|jsonl",
+            args.input
+        ),
+    }
+}
+
+/// Runs the subcommand.
+pub fn run(args: TrackArgs) -> Result<()> {
+    let mics = read_mics(&args.mics)?;
+    let refs = args.reference.as_deref().map(read_references).transpose()?;
+    let tracker = build_tracker(&args, &mics, refs.as_ref())?;
+    let format = format_of(&args)?;
+    if args.reference_input.is_some() && format != Format::Prototype {
+        bail!("--reference-input is for prototype files; csv and jsonl name the sender per record");
+    }
+    let streaming = args.input == "-";
+    let (input, name): (Box<dyn BufRead>, String) = if streaming {
+        (Box::new(BufReader::new(std::io::stdin())), "<stdin>".into())
+    } else {
+        let f = File::open(&args.input).with_context(|| format!("reading {}", args.input))?;
+        (
+            Box::new(BufReader::with_capacity(1 << 16, f)),
+            args.input.clone(),
+        )
+    };
+    let options = ReaderOptions {
+        policy: if args.skip_invalid {
+            InvalidPolicy::Skip
+        } else {
+            InvalidPolicy::Reject
+        },
+        ..ReaderOptions::default()
+    };
+    let moving_name = args.sender.clone().unwrap_or_else(|| "S1".into());
+    let timing = PrototypeTiming {
+        sender: moving_name.clone(),
+        start_time_s: 0.0,
+        sample_period_s: args.sample_period_s,
+    };
+    let source = ultrapose_ingest::open(format, input, &name, options, &timing)
+        .map_err(|e| anyhow!("{e}"))?;
+    let reference_source = match &args.reference_input {
+        None => None,
+        Some(p) => {
+            let r = refs
+                .as_ref()
+                .context("--reference-input needs --reference (its position)")?;
+            let f = File::open(p).with_context(|| format!("reading {}", p.display()))?;
+            Some(
+                PrototypeReader::new(
+                    BufReader::new(f),
+                    p.display().to_string(),
+                    r.names[0].clone(),
+                    0.0,
+                    args.sample_period_s,
+                    options,
+                )
+                .map_err(|e| anyhow!("{e}"))?,
+            )
+        }
+    };
+    let joints = args.joints.as_deref().map(Joints::open).transpose()?;
+    let sink = Sink::open(args.out.as_deref(), streaming)?;
+    let mut run = Run::new(
+        args,
+        mics,
+        refs,
+        tracker,
+        source,
+        reference_source,
+        joints,
+        sink,
+        format,
+    )?;
+    let result = run.go();
+    let Run { sink, summary, .. } = run;
+    match result {
+        Ok(()) => {
+            sink.finish()?;
+            eprintln!(
+                "{}",
+                serde_json::json!({ "summary": serde_json::to_value(&summary)? })
+            );
+            Ok(())
+        }
+        Err(e) => {
+            sink.abandon();
+            Err(e)
+        }
+    }
+}
+
+struct Run<'a> {
+    args: TrackArgs,
+    mics: Mics,
+    refs: Option<References>,
+    tracker: Tracker,
+    source: Box<dyn MeasurementSource + 'a>,
+    reference_source: Option<PrototypeReader<BufReader<File>>>,
+    joints: Option<Joints>,
+    sink: Sink,
+    summary: Summary,
+    /// Source channel -> microphone.
+    channel_mic: Vec<Option<usize>>,
+    converter: CountConverter,
+    recovery: SlipRecovery,
+    reference_recovery: SlipRecovery,
+    tof: Vec<Option<f64>>,
+    prior: Vec<Option<f64>>,
+    slips: Vec<i64>,
+    reference_tof: Vec<Option<f64>>,
+    reference_fresh: bool,
+    pending_reference: Option<(f64, Vec<Option<f64>>)>,
+    moving: Option<usize>,
+    text: String,
+}
+
+impl<'a> Run<'a> {
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        args: TrackArgs,
+        mics: Mics,
+        refs: Option<References>,
+        tracker: Tracker,
+        source: Box<dyn MeasurementSource + 'a>,
+        reference_source: Option<PrototypeReader<BufReader<File>>>,
+        joints: Option<Joints>,
+        sink: Sink,
+        format: Format,
+    ) -> Result<Self> {
+        let m = mics.names.len();
+        let channels = source.channels().to_vec();
+        let channel_mic: Vec<Option<usize>> = if format == Format::Prototype {
+            if m > channels.len() {
+                bail!(
+                    "{}: {m} microphones but prototype files have {} receiver channels",
+                    args.mics.display(),
+                    channels.len()
+                );
+            }
+            // Receiver k is the k-th microphone of MICS.toml; unconnected receivers ignored.
+            (0..channels.len()).map(|k| (k < m).then_some(k)).collect()
+        } else {
+            let mut map = Vec::with_capacity(channels.len());
+            for c in &channels {
+                let Some(i) = mics.names.iter().position(|n| n == c) else {
+                    bail!(
+                        "{}: channel {c:?} is not a microphone of {} (known: {})",
+                        source.source_name(),
+                        args.mics.display(),
+                        mics.names.join(", ")
+                    );
+                };
+                map.push(Some(i));
+            }
+            map
+        };
+        let hd = match mics.model {
+            TofModel::ConstantSpeed {
+                hardware_delay_s, ..
+            }
+            | TofModel::InverseSpeed {
+                hardware_delay_s, ..
+            } => hardware_delay_s,
+        };
+        let nr = refs.as_ref().map_or(0, |r| r.names.len());
+        Ok(Self {
+            converter: CountConverter::prototype(hd).map_err(|e| anyhow!("{e}"))?,
+            recovery: SlipRecovery::new(m),
+            reference_recovery: SlipRecovery::new(m * nr.max(1)),
+            tof: vec![None; m],
+            prior: vec![None; m],
+            slips: vec![0; m],
+            reference_tof: vec![None; m * nr.max(1)],
+            reference_fresh: false,
+            pending_reference: None,
+            moving: None,
+            text: String::with_capacity(512),
+            args,
+            mics,
+            refs,
+            tracker,
+            source,
+            reference_source,
+            joints,
+            sink,
+            summary: Summary::default(),
+            channel_mic,
+        })
+    }
+
+    /// Converts the values of a record to TOFs without HD into `out` (microphone order).
+    #[allow(clippy::too_many_arguments)]
+    fn convert(
+        kind: ValueKind,
+        values: &[Option<f64>],
+        channel_mic: &[Option<usize>],
+        converter: &CountConverter,
+        recovery: &mut SlipRecovery,
+        offset: usize,
+        prior: &[Option<f64>],
+        out: &mut [Option<f64>],
+        slips: &mut [i64],
+    ) -> u64 {
+        out.iter_mut().for_each(|o| *o = None);
+        slips.iter_mut().for_each(|s| *s = 0);
+        let mut removed = 0;
+        for (v, mic) in values.iter().zip(channel_mic) {
+            let (Some(v), Some(i)) = (v, mic) else {
+                continue;
+            };
+            match kind {
+                ValueKind::TofS => out[*i] = Some(v - converter.hardware_delay_s()),
+                ValueKind::Counts => {
+                    let c = recovery.convert(converter, offset + i, *v as u64, prior[*i]);
+                    out[*i] = Some(c.tof_s);
+                    if let Some(s) = slips.get_mut(*i) {
+                        *s = c.carrier_slips;
+                    }
+                    removed += u64::from(c.carrier_slips != 0);
+                }
+            }
+        }
+        removed
+    }
+
+    /// Reads the prototype reference file up to the moving sample at `time_s` (the files'
+    /// sample times are both `k Ts`); the last reading at or before it becomes the latest.
+    fn advance_reference_file(&mut self, time_s: f64) -> Result<()> {
+        let m = self.mics.names.len();
+        let eps = 0.25 * self.args.sample_period_s;
+        loop {
+            if self.pending_reference.is_none() {
+                let Some(rs) = &mut self.reference_source else {
+                    return Ok(());
+                };
+                match rs.next_measurement() {
+                    Ok(Some(r)) => self.pending_reference = Some((r.time_s, r.values.clone())),
+                    Ok(None) => return Ok(()),
+                    Err(e) => return Err(anyhow!("{e}")),
+                }
+            }
+            let Some((t, values)) = self.pending_reference.take() else {
+                return Ok(());
+            };
+            if t > time_s + eps {
+                self.pending_reference = Some((t, values));
+                return Ok(());
+            }
+            let none = vec![None; m];
+            self.summary.carrier_slips_removed += Self::convert(
+                ValueKind::Counts,
+                &values,
+                &self.channel_mic,
+                &self.converter,
+                &mut self.reference_recovery,
+                0,
+                &none,
+                &mut self.reference_tof[..m],
+                &mut [],
+            );
+            self.reference_fresh = true;
+            self.summary.reference_samples += 1;
+        }
+    }
+
+    fn go(&mut self) -> Result<()> {
+        let m = self.mics.names.len();
+        let kind = self.source.kind();
+        let mut values: Vec<Option<f64>> = Vec::with_capacity(self.channel_mic.len());
+        let mut sender_name = String::new();
+        loop {
+            let (line, time_s, temperature_c, sender) = match self.source.next_measurement() {
+                Ok(Some(r)) => {
+                    values.clear();
+                    values.extend_from_slice(&r.values);
+                    (r.line, r.time_s, r.temperature_c, r.sender)
+                }
+                Ok(None) => break,
+                Err(e) => return Err(anyhow!("{e}")),
+            };
+            sender_name.clear();
+            sender_name.push_str(&self.source.senders()[sender]);
+            // A reference sender's record: keep its latest reading.
+            if let Some(j) = self
+                .refs
+                .as_ref()
+                .and_then(|r| r.names.iter().position(|n| *n == sender_name))
+            {
+                let (lo, hi) = (j * m, (j + 1) * m);
+                let none = vec![None; m];
+                self.summary.carrier_slips_removed += Self::convert(
+                    kind,
+                    &values,
+                    &self.channel_mic,
+                    &self.converter,
+                    &mut self.reference_recovery,
+                    j * m,
+                    &none,
+                    &mut self.reference_tof[lo..hi],
+                    &mut [],
+                );
+                self.reference_fresh = true;
+                self.summary.reference_samples += 1;
+                continue;
+            }
+            match (&self.args.sender, self.moving) {
+                (Some(s), _) if *s != sender_name => {
+                    self.summary.other_sender_samples += 1;
+                    continue;
+                }
+                (None, Some(i)) if i != sender => {
+                    self.summary.other_sender_samples += 1;
+                    continue;
+                }
+                _ => self.moving = Some(sender),
+            }
+            self.tracker.predicted_tof_s(time_s, &mut self.prior);
+            self.summary.carrier_slips_removed += Self::convert(
+                kind,
+                &values,
+                &self.channel_mic,
+                &self.converter,
+                &mut self.recovery,
+                0,
+                &self.prior,
+                &mut self.tof,
+                &mut self.slips,
+            );
+            self.advance_reference_file(time_s)?;
+            let nominal = match &mut self.joints {
+                Some(j) => Some(j.next_nominal(time_s, self.args.sample_period_s)?),
+                None => None,
+            };
+            let use_reference = self.reference_fresh && self.tracker.reference_due_at(time_s);
+            let out = match self.tracker.step(&TrackerInput {
+                time_s,
+                tof_s: &self.tof,
+                reference_tof_s: use_reference.then_some(&self.reference_tof[..]),
+                nominal_m: nominal,
+            }) {
+                Ok(o) => o,
+                Err(_) if self.args.skip_invalid => {
+                    self.summary.skipped_not_advancing += 1;
+                    continue;
+                }
+                Err(e) => bail!(
+                    "{}: line {line}, field time_s: {e}",
+                    self.source.source_name()
+                ),
+            };
+            if use_reference {
+                self.reference_tof.iter_mut().for_each(|r| *r = None);
+                self.reference_fresh = false;
+            }
+            self.emit(line, time_s, &sender_name, &out, kind, temperature_c)?;
+        }
+        self.summary.skipped = *self.source.skipped();
+        Ok(())
+    }
+
+    fn emit(
+        &mut self,
+        line: u64,
+        time_s: f64,
+        sender: &str,
+        out: &TrackOutput,
+        kind: ValueKind,
+        temperature_c: Option<f64>,
+    ) -> Result<()> {
+        let s = &mut self.summary;
+        s.samples += 1;
+        s.bridged_ticks += out.bridged_ticks;
+        let names = &self.mics.names;
+        let mask_names = |mask: u64| -> Vec<&str> {
+            names
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| *i < 64 && mask & (1 << i) != 0)
+                .map(|(_, n)| n.as_str())
+                .collect()
+        };
+        let gated = mask_names(out.gated_mask);
+        let missing = mask_names(out.missing_mask);
+        s.gated_readings += gated.len() as u64;
+        s.missing_readings += missing.len() as u64;
+        let mut flags = Vec::new();
+        let tracking = out.status != TrackStatus::Initializing;
+        if !tracking {
+            s.initializing += 1;
+        }
+        if out.degraded_observability {
+            flags.push("degraded_observability");
+            s.degraded_observability += 1;
+        }
+        if out.reacquired {
+            flags.push("reacquired");
+            s.reacquired += 1;
+        }
+        if out.reinitialized {
+            flags.push("reinitialized");
+            s.reinitialized += 1;
+        }
+        if self.slips.iter().any(|&k| k != 0) && kind == ValueKind::Counts {
+            flags.push("carrier_slip");
+        }
+        let ts = self.tracker.sample_period_s();
+        let period = self.refs.as_ref().map(|r| r.period_s);
+        let reference_age_s = match (period, out.reference_age_ticks) {
+            (Some(_), Some(a)) => Some(a as f64 * ts),
+            _ => None,
+        };
+        if let Some(p) = period
+            && tracking
+            && reference_age_s.is_none_or(|a| a > 2.0 * p + ts)
+        {
+            flags.push("reference_stale");
+        }
+        let c = &out.position_covariance_m2;
+        let line_out = OutLine {
+            line,
+            time_s,
+            sender,
+            tick: out.tick,
+            status: match out.status {
+                TrackStatus::Initializing => "initializing",
+                TrackStatus::Initialized => "initialized",
+                TrackStatus::Tracking => "tracking",
+            },
+            position_m: tracking.then(|| out.position_m.coords.into()),
+            velocity_m_per_s: tracking.then(|| out.velocity_m_per_s.into()),
+            covariance_m2: tracking.then(|| {
+                [
+                    c[(0, 0)],
+                    c[(0, 1)],
+                    c[(0, 2)],
+                    c[(1, 1)],
+                    c[(1, 2)],
+                    c[(2, 2)],
+                ]
+            }),
+            accepted: out.accepted,
+            gated,
+            missing,
+            flags,
+            carrier_slips: (kind == ValueKind::Counts).then_some(&self.slips[..]),
+            reference_age_s,
+            temperature_c,
+        };
+        self.text.clear();
+        let mut buf = std::mem::take(&mut self.text).into_bytes();
+        serde_json::to_writer(&mut buf, &line_out)?;
+        self.text = String::from_utf8(buf).context("serde_json writes UTF-8")?;
+        self.sink.write_line(&self.text)
+    }
+}
