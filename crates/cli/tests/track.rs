@@ -1,0 +1,421 @@
+//! `ultrapose track` through the binary: offline and streaming give identical estimates,
+//! prototype files with carrier slips, blocked microphones and echoes are flagged and
+//! survived, bad input fails cleanly with its line and leaves no output file.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use ultrapose_ingest::CountConverter;
+use ultrapose_ingest::ValueKind;
+use ultrapose_ingest::csv::{write_csv_header, write_csv_record};
+use ultrapose_ingest::prototype::write_prototype_line;
+
+const MICS: [[f64; 3]; 4] = [
+    [1.5, 0.149, 0.0],
+    [0.5, 1.149, 0.0],
+    [0.5, 0.149, 1.0],
+    [-0.2, -0.5, 0.6],
+];
+const REFERENCE: [f64; 3] = [0.5, 0.149, 0.3];
+/// Speed of sound at 20 degC by (1.4), m/s.
+fn sound_speed() -> f64 {
+    331.4 * (1.0f64 + 20.0 / 273.0).sqrt()
+}
+const HD_S: f64 = 1e-4;
+const NOISE_S: f64 = 1e-7;
+
+fn bin() -> &'static str {
+    env!("CARGO_BIN_EXE_ultrapose")
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("ultrapose-track-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn write_setup(d: &Path) {
+    let mut mics =
+        String::from("temperature_c = 20.0\nhardware_delay_s = 1e-4\ntof_std_s = 1e-7\n");
+    for (i, m) in MICS.iter().enumerate() {
+        mics += &format!(
+            "[[microphone]]\nname = \"M{}\"\nposition_m = [{}, {}, {}]\n",
+            i + 1,
+            m[0],
+            m[1],
+            m[2]
+        );
+    }
+    std::fs::write(d.join("mics.toml"), mics).unwrap();
+    std::fs::write(
+        d.join("ref.toml"),
+        format!(
+            "[[reference]]\nsender = \"R\"\nposition_m = [{}, {}, {}]\n",
+            REFERENCE[0], REFERENCE[1], REFERENCE[2]
+        ),
+    )
+    .unwrap();
+}
+
+/// The sender's true path: a 10 cm circle at 0.08 Hz around (0.5, 0.149, 0), m.
+fn truth(t: f64) -> [f64; 3] {
+    let w = 2.0 * std::f64::consts::PI * 0.08;
+    [0.5 + 0.1 * (w * t).cos(), 0.149 + 0.1 * (w * t).sin(), 0.0]
+}
+
+fn tof(p: &[f64; 3], m: &[f64; 3]) -> f64 {
+    let d = ((p[0] - m[0]).powi(2) + (p[1] - m[1]).powi(2) + (p[2] - m[2]).powi(2)).sqrt();
+    d / sound_speed() + HD_S
+}
+
+/// A CSV run of `n` samples of S and R (R at the same times); `edit(k, mic, tof)` may change
+/// or drop a moving-sender reading.
+fn write_csv(path: &Path, n: usize, edit: impl Fn(usize, usize, f64) -> Option<f64>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let noise = Normal::new(0.0, NOISE_S).unwrap();
+    let mut f = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+    write_csv_header(&mut f, ValueKind::TofS, &["M1", "M2", "M3", "M4"], false).unwrap();
+    for k in 0..n {
+        let t = 0.02 * k as f64;
+        let p = truth(t);
+        let v: Vec<Option<f64>> = MICS
+            .iter()
+            .enumerate()
+            .map(|(i, m)| edit(k, i, tof(&p, m) + noise.sample(&mut rng)))
+            .collect();
+        write_csv_record(&mut f, t, "S", &v, None).unwrap();
+        let r: Vec<Option<f64>> = MICS
+            .iter()
+            .map(|m| Some(tof(&REFERENCE, m) + noise.sample(&mut rng)))
+            .collect();
+        write_csv_record(&mut f, t, "R", &r, None).unwrap();
+    }
+    f.flush().unwrap();
+}
+
+fn run(d: &Path, extra: &[&str], stdin: Option<&Path>) -> Output {
+    let mut c = Command::new(bin());
+    c.current_dir(d)
+        .args(["track", "--mics", "mics.toml"])
+        .args(extra)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    match stdin {
+        Some(p) => {
+            c.stdin(Stdio::from(std::fs::File::open(p).unwrap()));
+        }
+        None => {
+            c.stdin(Stdio::null());
+        }
+    }
+    c.output().unwrap()
+}
+
+fn lines(text: &[u8]) -> Vec<serde_json::Value> {
+    std::str::from_utf8(text)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+fn summary(stderr: &[u8]) -> serde_json::Value {
+    let s = std::str::from_utf8(stderr).unwrap();
+    let last = s
+        .lines()
+        .last()
+        .unwrap_or_else(|| panic!("no summary in {s:?}"));
+    serde_json::from_str::<serde_json::Value>(last).unwrap()["summary"].clone()
+}
+
+/// Position error of an output line, m.
+fn error_m(v: &serde_json::Value) -> f64 {
+    let t = v["time_s"].as_f64().unwrap();
+    let p = truth(t);
+    let e = &v["position_m"];
+    (0..3)
+        .map(|a| (e[a].as_f64().unwrap() - p[a]).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+#[test]
+fn offline_and_streaming_give_identical_estimates() {
+    let d = dir("stream");
+    write_setup(&d);
+    write_csv(&d.join("run.csv"), 1500, |_, _, t| Some(t));
+    let offline = run(
+        &d,
+        &[
+            "--reference",
+            "ref.toml",
+            "--input",
+            "run.csv",
+            "--out",
+            "out.jsonl",
+        ],
+        None,
+    );
+    assert!(
+        offline.status.success(),
+        "{}",
+        String::from_utf8_lossy(&offline.stderr)
+    );
+    let stream = run(
+        &d,
+        &["--reference", "ref.toml", "--input", "-", "--format", "csv"],
+        Some(&d.join("run.csv")),
+    );
+    assert!(
+        stream.status.success(),
+        "{}",
+        String::from_utf8_lossy(&stream.stderr)
+    );
+    let file = std::fs::read(d.join("out.jsonl")).unwrap();
+    assert_eq!(
+        file, stream.stdout,
+        "offline (file) and streaming (stdin) outputs differ"
+    );
+    // No temporary file is left beside the result.
+    let names: Vec<_> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    assert!(names.iter().all(|n| !n.contains(".tmp-")), "{names:?}");
+    let out = lines(&file);
+    assert_eq!(out.len(), 1500);
+    assert_eq!(out[0]["status"], "initialized");
+    // Accuracy: 0.1 us TOF noise on 4 channels (about 34 um of range each) filtered: after
+    // 2 s of settling the error stays below 0.3 mm (about 6 sigma of the steady-state
+    // position STD reported in the covariance).
+    let worst = out[100..].iter().map(error_m).fold(0.0, f64::max);
+    assert!(worst < 3e-4, "worst error {worst} m");
+    // The reported covariance is consistent: mean squared error over mean trace within x3.
+    let mse: f64 = out[100..].iter().map(|v| error_m(v).powi(2)).sum::<f64>() / 1400.0;
+    let trace: f64 = out[100..]
+        .iter()
+        .map(|v| {
+            let c = &v["covariance_m2"];
+            c[0].as_f64().unwrap() + c[3].as_f64().unwrap() + c[5].as_f64().unwrap()
+        })
+        .sum::<f64>()
+        / 1400.0;
+    assert!(
+        mse < 3.0 * trace && mse > trace / 10.0,
+        "mse {mse} trace {trace}"
+    );
+    let s = summary(&stream.stderr);
+    assert_eq!(s["samples"], 1500);
+    assert_eq!(s["reference_samples"], 1500);
+    assert!(
+        out[100..]
+            .iter()
+            .all(|v| v["flags"].as_array().unwrap().is_empty())
+    );
+}
+
+#[test]
+fn prototype_files_with_carrier_slips_track_exactly_as_without() {
+    let d = dir("proto");
+    write_setup(&d);
+    let conv = CountConverter::prototype(HD_S).unwrap();
+    let n = 1000;
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let noise = Normal::new(0.0, NOISE_S).unwrap();
+    let mut clean_s1 = Vec::new();
+    let mut slipped_s1 = Vec::new();
+    let mut s2 = Vec::new();
+    let mut injected = 0;
+    for k in 0..n {
+        let t = 0.02 * k as f64;
+        let p = truth(t);
+        let mut a = [0u64; 4];
+        let mut b = [0u64; 4];
+        let mut r = [0u64; 4];
+        for (i, m) in MICS.iter().enumerate() {
+            let ticks = ((tof(&p, m) + noise.sample(&mut rng)) * 10e6).floor() as i64;
+            let slip = if k > 0 && (k * 7 + i * 3) % 23 == 0 {
+                [1, -1, 2][k % 3]
+            } else {
+                0
+            };
+            injected += u64::from(slip != 0);
+            a[i] = conv.reading_of(ticks, 0);
+            b[i] = conv.reading_of(ticks, slip);
+            let rt = ((tof(&REFERENCE, m) + noise.sample(&mut rng)) * 10e6).floor() as i64;
+            let rslip = if k > 0 && (k + i) % 31 == 0 { 1 } else { 0 };
+            injected += u64::from(rslip != 0);
+            r[i] = conv.reading_of(rt, rslip);
+        }
+        write_prototype_line(&mut clean_s1, &a).unwrap();
+        write_prototype_line(&mut slipped_s1, &b).unwrap();
+        write_prototype_line(&mut s2, &r).unwrap();
+    }
+    std::fs::write(d.join("clean.dat"), &clean_s1).unwrap();
+    std::fs::write(d.join("sender1.dat"), &slipped_s1).unwrap();
+    std::fs::write(d.join("sender2.dat"), &s2).unwrap();
+    let args = |input: &'static str| {
+        vec![
+            "--reference",
+            "ref.toml",
+            "--reference-input",
+            "sender2.dat",
+            "--input",
+            input,
+            "--format",
+            "prototype",
+        ]
+    };
+    let slipped = run(&d, &args("sender1.dat"), None);
+    assert!(
+        slipped.status.success(),
+        "{}",
+        String::from_utf8_lossy(&slipped.stderr)
+    );
+    let clean = run(&d, &args("clean.dat"), None);
+    let (a, b) = (lines(&slipped.stdout), lines(&clean.stdout));
+    assert_eq!(a.len(), n);
+    // Every slip removed: the estimates equal those of the slip-free recording exactly.
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(x["position_m"], y["position_m"], "line {}", x["line"]);
+    }
+    let s = summary(&slipped.stderr);
+    assert_eq!(s["carrier_slips_removed"], injected);
+    let flagged = a
+        .iter()
+        .filter(|v| {
+            v["flags"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|f| f == "carrier_slip")
+        })
+        .count();
+    assert!(flagged > 100, "{flagged}");
+    let worst = a[100..].iter().map(error_m).fold(0.0, f64::max);
+    assert!(worst < 3e-4, "worst error {worst} m");
+}
+
+#[test]
+fn blocked_microphones_and_echoes_are_flagged_and_survived() {
+    let d = dir("faults");
+    write_setup(&d);
+    // Samples 500-599: M2 blocked (three channels remain: still observable);
+    // samples 700-724: M2 and M3 blocked (two channels: degraded observability);
+    // samples 900-904: an echo on M1 arrives 0.3 ms late (10 cm of extra path).
+    write_csv(&d.join("run.csv"), 1200, |k, i, t| match (k, i) {
+        (500..600, 1) | (700..725, 1 | 2) => None,
+        (900..905, 0) => Some(t + 3e-4),
+        _ => Some(t),
+    });
+    let o = run(&d, &["--reference", "ref.toml", "--input", "run.csv"], None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = lines(&o.stdout);
+    let max_err = |r: std::ops::Range<usize>| out[r].iter().map(error_m).fold(0.0, f64::max);
+    for v in &out[500..600] {
+        assert_eq!(v["missing"], serde_json::json!(["M2"]));
+        assert!(v["flags"].as_array().unwrap().is_empty());
+    }
+    // Three channels: the error stays at the normal level (0.5 mm: 3 instead of 4 channels
+    // and a weaker geometry).
+    assert!(
+        max_err(500..600) < 5e-4,
+        "one blocked {}",
+        max_err(500..600)
+    );
+    for v in &out[700..725] {
+        assert_eq!(v["missing"], serde_json::json!(["M2", "M3"]));
+        assert!(
+            v["flags"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .any(|f| f == "degraded_observability")
+        );
+    }
+    // Two channels for 0.5 s: the unobservable direction is extrapolated with the velocity;
+    // on the 10 cm circle at 5 cm/s the path bends by a t^2 / 2 = 3 mm in 0.5 s: bounded by
+    // 5 mm; 1 s after, back below 0.3 mm.
+    assert!(
+        max_err(700..725) < 5e-3,
+        "two blocked {}",
+        max_err(700..725)
+    );
+    assert!(max_err(775..900) < 3e-4, "after {}", max_err(775..900));
+    for v in &out[900..905] {
+        assert_eq!(v["gated"], serde_json::json!(["M1"]), "line {}", v["line"]);
+    }
+    assert!(max_err(900..1000) < 3e-4, "echo {}", max_err(900..1000));
+    let s = summary(&o.stderr);
+    assert_eq!(s["gated_readings"], 5);
+    assert_eq!(s["degraded_observability"], 25);
+    assert_eq!(s["missing_readings"], 150);
+}
+
+#[test]
+fn bad_input_fails_with_its_line_and_leaves_no_output() {
+    let d = dir("bad");
+    write_setup(&d);
+    write_csv(&d.join("run.csv"), 20, |_, _, t| Some(t));
+    let text = std::fs::read_to_string(d.join("run.csv")).unwrap();
+    let mut rows: Vec<String> = text.lines().map(str::to_string).collect();
+    rows[6] = rows[6].replacen(",S,", ",S,NaN,", 1);
+    rows[6] = {
+        // Keep the field count: drop the last cell.
+        let mut cells: Vec<&str> = rows[6].split(',').collect();
+        cells.pop();
+        cells.join(",")
+    };
+    std::fs::write(d.join("bad.csv"), rows.join("\n") + "\n").unwrap();
+    let o = run(&d, &["--input", "bad.csv", "--out", "out.jsonl"], None);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("bad.csv: line 7, column"), "{err}");
+    assert!(
+        err.contains("field M1") && err.contains("not finite"),
+        "{err}"
+    );
+    let names: Vec<_> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    assert!(!names.iter().any(|n| n.contains("out.jsonl")), "{names:?}");
+    // Skipped and counted on request.
+    let o = run(&d, &["--input", "bad.csv", "--skip-invalid"], None);
+    assert!(o.status.success());
+    assert_eq!(lines(&o.stdout).len(), 19);
+    assert_eq!(summary(&o.stderr)["skipped"]["non_finite"], 1);
+}
+
+#[test]
+fn garbage_never_panics() {
+    let d = dir("garbage");
+    write_setup(&d);
+    let inputs: [&[u8]; 6] = [
+        b"",
+        b"\xff\xfe\x00garbage\n",
+        b"# ultrapose-measurements v1 tof_s\ntime_s,sender,M9\n0,S,1e-3\n",
+        b"# ultrapose-measurements v1 counts\ntime_s,sender,M1,M2,M3,M4\n0,S,1,2,3,4\n1e300,S,1,2,3,4\n",
+        b"{\"format\":\"ultrapose-measurements\",\"version\":1,\"values\":\"tof_s\",\"channels\":[\"M1\"]}\n{\"time_s\":0,\"sender\":\"S\",\"values\":[1e-3]}\n{\"time_s\":-1e12,\"sender\":\"S\",\"values\":[1e-3]}\n",
+        b"      1      2      3      4\n      5      6      7      8\n",
+    ];
+    for (k, data) in inputs.iter().enumerate() {
+        let p = d.join(format!("g{k}.txt"));
+        std::fs::write(&p, data).unwrap();
+        for format in ["csv", "jsonl", "prototype"] {
+            let o = run(&d, &["--input", "-", "--format", format], Some(&p));
+            assert!(
+                matches!(o.status.code(), Some(0 | 1)),
+                "input {k} as {format}: {:?}\n{}",
+                o.status,
+                String::from_utf8_lossy(&o.stderr)
+            );
+            assert!(!String::from_utf8_lossy(&o.stderr).contains("panicked"));
+        }
+    }
+}
