@@ -190,10 +190,10 @@ fn covariance_is_honest_over_seeds() {
         );
         let cov = nalgebra::DMatrix::from_fn(6, 6, |i, j| fit.covariance[i][j]);
         nees += (e.transpose() * cov.try_inverse().unwrap() * &e)[(0, 0)] / 6.0;
-        for i in 0..6 {
-            sq[i] += e[i] * e[i];
-            reported[i] = fit.std[i];
+        for (s, ei) in sq.iter_mut().zip(e.iter()) {
+            *s += ei * ei;
         }
+        reported.copy_from_slice(&fit.std[..6]);
         assert!(fit.reduced_chi_square() > 0.3 && fit.reduced_chi_square() < 2.5);
     }
     let nees = nees / n_seeds as f64;

@@ -87,6 +87,18 @@ pub enum SimError {
         /// Which quantity.
         what: String,
     },
+    /// Robot calibration (`robot_calibration`): the least squares or its identifiability check
+    /// failed (the message names the parameters).
+    #[error("robot calibration: {0}")]
+    Calibration(#[from] ultrapose_kinematics::KinematicsError),
+    /// A robot calibration plan or study has a value outside its accepted range.
+    #[error("invalid calibration plan: {field}: {message}")]
+    InvalidCalibrationPlan {
+        /// The field, with unit (`dwell_s`, `poses[3]`).
+        field: String,
+        /// What is wrong, including the accepted range.
+        message: String,
+    },
 }
 
 /// Result alias of this crate.

@@ -27,6 +27,7 @@ pub mod metrics;
 pub mod montecarlo;
 pub mod open_loop;
 pub mod plant;
+pub mod robot_calibration;
 pub mod rst;
 pub mod scenario;
 pub mod trajectory;

@@ -1,0 +1,1197 @@
+//! Robot kinematic calibration with the ultrasound sensor (thesis Ch. 1, Sec. 7.3): plans,
+//! their execution with the full sensor model, the parametric fit, plan design, and the
+//! nonparametric calibration along a trajectory.
+//!
+//! # Parametric calibration
+//!
+//! A [`CalibrationPlan`] is a list of joint poses (spread over the sensor's working volume,
+//! away from the shoulder and elbow singularities, elbow up and down) and a stand-still time
+//! per pose. [`simulate_plan`] executes it on a "true" robot: at each pose the sender stands
+//! still, the three microphones and the reference sender of the thesis's layout
+//! (Sec. 8.1.1) receive pulses at `sample_rate_hz` (reference at `reference_rate_hz`) with the
+//! Table 8.3 noise (3rd-order time model, spatial correlation (6.10), white background and
+//! reverberation), and the measured position is the **static multilateration of the TOFs
+//! averaged over the stand-still** (after `settle_s`).
+//!
+//! Why not the EKF: at stand-still the kinematic error is constant, and the best estimate of
+//! a constant from a window of readings is their (generalized-least-squares) average; the EKF
+//! would give an exponentially weighted average with a window set by `q_a`, never better.
+//! More importantly, the EKF models the measurement noise as white (the thesis's choice of no
+//! noise states, Sec. 7.2.1), so its covariance ignores the ~30 s correlation of the
+//! turbulence and would be several times too optimistic for a long average. The dwell
+//! average has an exact covariance under the noise model: for a window of length `T` the
+//! turbulence averages to `v(T) P_space` with `v(T) = (2/T) int_0^T (1 - tau/T) rho(tau) dtau`
+//! (`rho` the autocorrelation of the time model, Sec. 6.2.1; `P_space` from (6.10)), the white
+//! parts to `sigma^2 / N`. That covariance is what makes the parameter standard deviations
+//! honest, and it is what the plan design needs. The thesis itself recommends "the TOF for
+//! each microphone is averaged over 2-3 minutes" for the microphone calibration (Sec. 7.3).
+//!
+//! The reference sender is used in one of three ways ([`AtmosphereHandling`]):
+//! * `Known`: the atmosphere is the calibrated prior (no reference); the sim's atmosphere does
+//!   not drift (Sec. 8.1), so this is valid in simulation only;
+//! * `ReferenceInverseSpeed`: each dwell estimates `n_r` from the reference sender's averaged
+//!   TOFs (least squares, `n_grad` at its prior), which follows a drifting speed of sound and,
+//!   because nearby rays share turbulence, also cancels part of it;
+//! * `ReferenceKriging` (default): the atmosphere is known and the reference's averaged TOF
+//!   residuals predict the moving sender's turbulence by the best linear predictor
+//!   `C_mr C_rr^-1` (the dwell-average version of Sec. 7.2.4's compensation).
+//!
+//! In every case the TOF error after the correction is `e = nu_m + w_m - B (nu_r + w_r)` with a
+//! known matrix `B`, so its covariance `C_e = C_mm - B C_rm - C_mr B^T + B C_rr B^T` is exact,
+//! and the position covariance is `(H^T C_e^-1 H)^-1` (7.4 with correlated noise).
+//!
+//! Approximation (stated): rows are treated as independent. Consecutive dwells share
+//! turbulence through the time model (the dominant poles at -0.03 +- j0.031 Hz decay in about
+//! 5 s), so for dwells of 20 s and more the neglected correlation is small; the seed study in
+//! the tests checks the coverage of the reported standard deviations.
+//!
+//! # Results (issue 10 acceptance)
+//!
+//! `cargo test -p ultrapose-sim --release --test robot_calibration -- --nocapture`, NC1
+//! noise, the thesis layout around the TC1 centre, [`AtmosphereHandling::ReferenceKriging`]:
+//!
+//! * a 38 s average (40 s stand-still, 2 s settling) locates a pose to 0.018 mm RMS per axis
+//!   (0.030 mm with `n_r` from the reference, 0.047 mm without reference); the normalized
+//!   squared errors average 0.99, 0.96, 1.00 per dof (honest covariances);
+//! * 20 poses x 40 s (900 s in all) recover KP1 and KP2 with errors below 0.015 mm and
+//!   0.002 deg (acceptance: 0.2 mm, 0.02 deg), reported sd 0.004-0.010 mm and
+//!   0.0005-0.0011 deg, all 36 errors (2 sets x 3 seeds x 6) within 2.1 sd; over 300 seeds the
+//!   empirical sd is 1.00-1.07 times the reported one;
+//! * after calibration the open-loop TC1 kinematic error falls from 6.8 mm (KP1; 7.0 mm
+//!   KP2) maximum norm to 0.010 mm, below the sensor's instantaneous noise (about 0.1 mm per
+//!   axis, Table 8.4): the remaining error is the calibration's own;
+//! * the trade-off (predicted, 8-40 poses x 5-160 s) is printed by `plan_design_trade_off`:
+//!   the sd falls only as `T^-0.19` between 5 and 10 s of stand-still (the turbulence is
+//!   correlated over tens of seconds) and as `T^-1/2` beyond about 60 s; already 8 poses x 5 s
+//!   (80 s) meet the acceptance at 3 sd (0.036 mm, 0.004 deg). The thesis's noise model has no
+//!   bias terms (Sec. 8.1: atmospheric and electronic biases neglected), so these numbers
+//!   are the noise-limited accuracy; on a real arm, sound-speed drift
+//!   (`ReferenceInverseSpeed`), transducer offsets and non-geometric errors set the floor;
+//! * nonparametric: TC1-KP1 recorded at 1/5 speed (250 s) and compensated at full speed:
+//!   maximum kinematic error 6.8 mm -> 0.075 mm (91x); TC1-KP2 from a map interpolated
+//!   between circles of 180 and 220 mm radius recorded at 1/3 speed: 7.0 mm -> 0.13 mm (52x).
+//!
+//! # Plan design
+//!
+//! [`predicted_parameter_std`] gives the parameter standard deviations of a plan without
+//! simulating (the covariance above for each pose, stacked into `(sum J^T C^-1 J)^-1`);
+//! [`design_study`] tabulates them over pose counts and stand-still times with the total
+//! time, and [`cheapest_design`] picks the shortest plan that meets a target.
+//!
+//! # Nonparametric calibration
+//!
+//! [`record_error_map`] runs a circle slowly (open loop, joints `T_hat^-1(y_d)`) through the
+//! simulated sensor with its reference filter and compensated EKF, and fits the estimated
+//! kinematic error `y_hat - T_hat(q)` as a Fourier series in the circle's angle
+//! ([`ErrorMap`]). [`compensation_at_speed`] runs the same circle at its regular speed with the
+//! commanded positions `y_d - e_hat(phi)` and reports the kinematic error with and without.
+//! [`ErrorMapFamily`] interpolates maps recorded on members of a family of circles (e.g. radii)
+//! linearly in the family parameter (Sec. 7.3: "a set of trajectories to choose from").
+
+use nalgebra::{DMatrix, DVector, Matrix3, Point3, Vector3};
+use rand_chacha::ChaCha20Rng;
+use ultrapose_acoustics::atmosphere::InverseSpeedModel;
+use ultrapose_acoustics::tof::{inverse_velocity_tof, inverse_velocity_tof_gradient};
+use ultrapose_estimation::thesis_microphones;
+use ultrapose_kinematics::calibration::{
+    CalibrationOptions, CalibrationResult, Observation, PumaCalibrationModel, calibrate,
+    predicted_covariance,
+};
+use ultrapose_kinematics::{Configuration, Puma600};
+use ultrapose_turbulence::realize::{NoiseSet, WhiteNoise, realize_static};
+use ultrapose_turbulence::rng::{Purpose, stream};
+use ultrapose_turbulence::space::Ray;
+
+use crate::engine::{MeasurementInput, PositionMeasurement};
+use crate::error::{Result, SimError};
+use crate::open_loop::{OpenLoopError, SensorConfig, UltrasoundSensor, qa_for_rule};
+use crate::trajectory::{Circle, Trajectory};
+
+fn invalid(field: impl Into<String>, message: impl Into<String>) -> SimError {
+    SimError::InvalidCalibrationPlan {
+        field: field.into(),
+        message: message.into(),
+    }
+}
+
+fn positive(field: &str, v: f64) -> Result<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(field, format!("must be finite and > 0, got {v}")))
+    }
+}
+
+/// How the atmosphere is obtained for each dwell (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AtmosphereHandling {
+    /// The calibrated prior atmosphere, no reference sender.
+    Known,
+    /// `n_r` estimated per dwell from the reference sender.
+    ReferenceInverseSpeed,
+    /// Known atmosphere; the reference's turbulence residuals predict the moving sender's.
+    #[default]
+    ReferenceKriging,
+}
+
+/// Microphones, reference senders, atmosphere and noise of the simulated sensor.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorLayout {
+    /// Microphone positions, base frame, m.
+    pub microphones: Vec<Point3<f64>>,
+    /// Reference sender positions, m (at least one for the reference modes).
+    pub references: Vec<Point3<f64>>,
+    /// The true (and prior) atmosphere.
+    pub atmosphere: InverseSpeedModel,
+    /// The noise set (Table 8.3).
+    pub noise_set: NoiseSet,
+}
+
+impl SensorLayout {
+    /// The thesis's layout (Sec. 8.1.1): microphones 1 m from `centre` along +x, +y, +z, one
+    /// reference sender at `centre`, the Sec. 8.1 atmosphere (n_r = 1/342 s/m,
+    /// n_grad = 4.4e-6 s/m^2) referenced there.
+    pub fn thesis(centre: Point3<f64>, noise_set: NoiseSet) -> Self {
+        Self {
+            microphones: thesis_microphones(centre),
+            references: vec![centre],
+            atmosphere: InverseSpeedModel {
+                reference_m: centre,
+                n_r_s_per_m: 1.0 / 342.0,
+                n_grad_s_per_m2: 4.4e-6,
+            },
+            noise_set,
+        }
+    }
+
+    /// The thesis layout around the TC1 circle centre (500, 149, 0) mm with NC1.
+    pub fn thesis_tc1() -> Self {
+        Self::thesis(Circle::TC1.centre, NoiseSet::NC1)
+    }
+}
+
+/// A parametric calibration plan: joint poses and the timing of each stand-still.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CalibrationPlan {
+    /// Measured joint angles of each pose (q1, q2, q3), rad.
+    pub poses: Vec<[f64; 3]>,
+    /// Stand-still time per pose, s (includes `settle_s`).
+    pub dwell_s: f64,
+    /// Time discarded at the start of each stand-still (vibrations decay), s.
+    pub settle_s: f64,
+    /// Time to move between poses, s (no readings used).
+    pub move_s: f64,
+    /// Pulse rate of the moving sender, Hz (50 Hz: the thesis's 20 ms sample period).
+    pub sample_rate_hz: f64,
+    /// Pulse rate of each reference sender, Hz (2 Hz, Sec. 7.2.2).
+    pub reference_rate_hz: f64,
+}
+
+/// Options of [`CalibrationPlan::spread`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpreadOptions {
+    /// Half-widths of the box around the layout's first reference sender in which wrist
+    /// positions are accepted, m.
+    pub half_extent_m: Vector3<f64>,
+    /// Minimum distance of the wrist to the shoulder and to the elbow singularity, m.
+    pub singularity_margin_m: f64,
+    /// Minimum sender-microphone distance, m (the transducers' near field, alignment).
+    pub min_mic_distance_m: f64,
+    /// Joint ranges sampled, rad.
+    pub joint_ranges_rad: [(f64, f64); 3],
+}
+
+impl Default for SpreadOptions {
+    fn default() -> Self {
+        Self {
+            half_extent_m: Vector3::new(0.3, 0.3, 0.3),
+            singularity_margin_m: 0.05,
+            min_mic_distance_m: 0.3,
+            joint_ranges_rad: [(-1.2, 1.2), (-2.0, 0.6), (-0.3, 3.3)],
+        }
+    }
+}
+
+/// The `i`-th element of the van der Corput sequence in base `b`.
+fn radical_inverse(mut i: u64, b: u64) -> f64 {
+    let mut f = 1.0;
+    let mut r = 0.0;
+    while i > 0 {
+        f /= b as f64;
+        r += f * (i % b) as f64;
+        i /= b;
+    }
+    r
+}
+
+impl CalibrationPlan {
+    /// `n_poses` poses spread over the joint ranges by a Halton sequence (bases 2, 3, 5),
+    /// keeping those whose nominal wrist lies in the box around the reference sender, at
+    /// least `singularity_margin_m` from both singularities and `min_mic_distance_m` from
+    /// every microphone. Standard timing: `settle_s` 2 s, `move_s` 5 s, 50 Hz, 2 Hz reference.
+    ///
+    /// # Errors
+    /// [`SimError::InvalidCalibrationPlan`] for bad values, or when the box holds fewer than
+    /// `n_poses` acceptable poses in 100 000 candidates.
+    pub fn spread(
+        nominal: &Puma600,
+        layout: &SensorLayout,
+        n_poses: usize,
+        dwell_s: f64,
+        options: &SpreadOptions,
+    ) -> Result<Self> {
+        if n_poses == 0 {
+            return Err(invalid("n_poses", "must be >= 1"));
+        }
+        let centre = layout
+            .references
+            .first()
+            .copied()
+            .unwrap_or(layout.atmosphere.reference_m);
+        let mut poses = Vec::with_capacity(n_poses);
+        for i in 1..100_000u64 {
+            let u = [
+                radical_inverse(i, 2),
+                radical_inverse(i, 3),
+                radical_inverse(i, 5),
+            ];
+            let q: [f64; 3] = std::array::from_fn(|j| {
+                let (lo, hi) = options.joint_ranges_rad[j];
+                lo + (hi - lo) * u[j]
+            });
+            let y = nominal.forward(&Vector3::from(q));
+            let d = y - centre;
+            if (0..3).any(|j| d[j].abs() > options.half_extent_m[j]) {
+                continue;
+            }
+            let s = nominal.singularity_distances(&y);
+            if s.shoulder_m < options.singularity_margin_m
+                || s.elbow_m < options.singularity_margin_m
+            {
+                continue;
+            }
+            if layout
+                .microphones
+                .iter()
+                .any(|m| (m - y).norm() < options.min_mic_distance_m)
+            {
+                continue;
+            }
+            poses.push(q);
+            if poses.len() == n_poses {
+                break;
+            }
+        }
+        if poses.len() < n_poses {
+            return Err(invalid(
+                "n_poses",
+                format!(
+                    "only {} acceptable poses found in the box (asked {n_poses}); widen \
+                     half_extent_m or the joint ranges",
+                    poses.len()
+                ),
+            ));
+        }
+        let plan = Self {
+            poses,
+            dwell_s,
+            settle_s: 2.0,
+            move_s: 5.0,
+            sample_rate_hz: 50.0,
+            reference_rate_hz: 2.0,
+        };
+        plan.validate()?;
+        Ok(plan)
+    }
+
+    /// Checks the timing and the poses.
+    ///
+    /// # Errors
+    /// [`SimError::InvalidCalibrationPlan`] naming the field and the accepted range.
+    pub fn validate(&self) -> Result<()> {
+        if self.poses.is_empty() {
+            return Err(invalid("poses", "must hold at least one pose"));
+        }
+        for (k, q) in self.poses.iter().enumerate() {
+            if !q.iter().all(|v| v.is_finite()) {
+                return Err(invalid(
+                    format!("poses[{k}]"),
+                    "joint angles must be finite",
+                ));
+            }
+        }
+        positive("dwell_s", self.dwell_s)?;
+        positive("sample_rate_hz", self.sample_rate_hz)?;
+        positive("reference_rate_hz", self.reference_rate_hz)?;
+        if !(self.settle_s.is_finite() && self.settle_s >= 0.0 && self.settle_s < self.dwell_s) {
+            return Err(invalid(
+                "settle_s",
+                format!(
+                    "must be in [0, dwell_s = {}) s, got {}",
+                    self.dwell_s, self.settle_s
+                ),
+            ));
+        }
+        if !(self.move_s.is_finite() && self.move_s >= 0.0) {
+            return Err(invalid(
+                "move_s",
+                format!("must be >= 0 s, got {}", self.move_s),
+            ));
+        }
+        if self.readings_per_pose() < 1 || self.reference_readings_per_pose() < 1 {
+            return Err(invalid(
+                "dwell_s",
+                "the averaging window dwell_s - settle_s holds no reading at the pulse rates",
+            ));
+        }
+        Ok(())
+    }
+
+    /// Averaging window per pose, `dwell_s - settle_s`, s.
+    pub fn window_s(&self) -> f64 {
+        self.dwell_s - self.settle_s
+    }
+
+    /// Moving-sender readings averaged per pose.
+    pub fn readings_per_pose(&self) -> usize {
+        (self.window_s() * self.sample_rate_hz).floor() as usize
+    }
+
+    /// Reference readings averaged per pose (per reference and microphone).
+    pub fn reference_readings_per_pose(&self) -> usize {
+        (self.window_s() * self.reference_rate_hz).floor() as usize
+    }
+
+    /// Start of the averaging window of pose `k`, s.
+    pub fn window_start_s(&self, k: usize) -> f64 {
+        k as f64 * (self.dwell_s + self.move_s) + self.settle_s
+    }
+
+    /// Total time of the plan (all stand-stills and moves), s: the cost (Sec. 7.2.1: the
+    /// ~30 s turbulence makes stand-still time what matters).
+    pub fn total_time_s(&self) -> f64 {
+        self.poses.len() as f64 * (self.dwell_s + self.move_s)
+    }
+}
+
+/// Variance factor of the average of a unit-variance process with autocorrelation `rho`
+/// over a window of `window_s`: `(2/T) int_0^T (1 - tau/T) rho(tau) dtau` (Simpson, 2000
+/// intervals).
+fn averaging_factor(rho: impl Fn(f64) -> f64, window_s: f64) -> f64 {
+    let n = 2000;
+    let h = window_s / n as f64;
+    let f = |tau: f64| (1.0 - tau / window_s) * rho(tau);
+    let mut s = f(0.0) + f(window_s);
+    for i in 1..n {
+        let w = if i % 2 == 1 { 4.0 } else { 2.0 };
+        s += w * f(i as f64 * h);
+    }
+    (2.0 / window_s) * s * h / 3.0
+}
+
+/// Covariance pieces of one dwell: moving (m x m), reference (r x r), cross (m x r), s^2.
+struct DwellCovariance {
+    c_mm: DMatrix<f64>,
+    c_rr: DMatrix<f64>,
+    c_mr: DMatrix<f64>,
+}
+
+fn dwell_covariance(
+    layout: &SensorLayout,
+    plan: &CalibrationPlan,
+    sender: &Point3<f64>,
+    space: &ultrapose_turbulence::space::SpaceModel,
+    v: f64,
+    white: &WhiteNoise,
+) -> DwellCovariance {
+    let m = layout.microphones.len();
+    let mut rays: Vec<Ray> = layout
+        .microphones
+        .iter()
+        .map(|mic| Ray::new(*sender, *mic))
+        .collect();
+    for r in &layout.references {
+        rays.extend(layout.microphones.iter().map(|mic| Ray::new(*r, *mic)));
+    }
+    let p = space.covariance_matrix_s2(&rays) * v;
+    let nr = rays.len() - m;
+    let mut c_mm = p.view((0, 0), (m, m)).into_owned();
+    let mut c_rr = p.view((m, m), (nr, nr)).into_owned();
+    let c_mr = p.view((0, m), (m, nr)).into_owned();
+    let n = plan.readings_per_pose() as f64;
+    let nref = plan.reference_readings_per_pose() as f64;
+    for i in 0..m {
+        c_mm[(i, i)] += white.std_s(rays[i].length_m()).powi(2) / n;
+    }
+    for i in 0..nr {
+        c_rr[(i, i)] += white.std_s(rays[m + i].length_m()).powi(2) / nref;
+    }
+    DwellCovariance { c_mm, c_rr, c_mr }
+}
+
+/// The correction matrix `B` of the module docs (m x r) for a sender at `sender`.
+fn correction_matrix(
+    layout: &SensorLayout,
+    handling: AtmosphereHandling,
+    sender: &Point3<f64>,
+    cov: &DwellCovariance,
+) -> DMatrix<f64> {
+    let m = layout.microphones.len();
+    let nr = cov.c_rr.nrows();
+    match handling {
+        AtmosphereHandling::Known => DMatrix::zeros(m, nr),
+        AtmosphereHandling::ReferenceInverseSpeed => {
+            // n_hat_r - n_r = a^T (nu_r + w_r), a = d_r / (d_r . d_r); TOF error d_m (n_hat - n).
+            let d_r = DVector::from_iterator(
+                nr,
+                layout
+                    .references
+                    .iter()
+                    .flat_map(|r| layout.microphones.iter().map(move |mic| (mic - r).norm())),
+            );
+            let a = &d_r / d_r.norm_squared();
+            let d_m = DVector::from_iterator(
+                m,
+                layout.microphones.iter().map(|mic| (mic - sender).norm()),
+            );
+            d_m * a.transpose()
+        }
+        AtmosphereHandling::ReferenceKriging => {
+            let inv = cov
+                .c_rr
+                .clone()
+                .cholesky()
+                .map(|c| c.inverse())
+                .unwrap_or_else(|| DMatrix::zeros(nr, nr));
+            &cov.c_mr * inv
+        }
+    }
+}
+
+/// Covariance of the corrected TOF error, s^2.
+fn corrected_covariance(cov: &DwellCovariance, b: &DMatrix<f64>) -> DMatrix<f64> {
+    let c = &cov.c_mm - b * cov.c_mr.transpose() - &cov.c_mr * b.transpose()
+        + b * &cov.c_rr * b.transpose();
+    (&c + c.transpose()) * 0.5
+}
+
+/// Position covariance `(H^T C^-1 H)^-1` (m^2) and the weight `C^-1`.
+fn position_covariance(
+    layout: &SensorLayout,
+    atmosphere: &InverseSpeedModel,
+    sender: &Point3<f64>,
+    c: &DMatrix<f64>,
+) -> Result<(Matrix3<f64>, DMatrix<f64>)> {
+    let m = layout.microphones.len();
+    let h = DMatrix::from_fn(m, 3, |i, j| {
+        inverse_velocity_tof_gradient(atmosphere, sender, &layout.microphones[i])[j]
+    });
+    let w = c
+        .clone()
+        .cholesky()
+        .ok_or_else(|| invalid("noise_set", "TOF error covariance is not positive definite"))?
+        .inverse();
+    let info = h.transpose() * &w * &h;
+    let info3 = Matrix3::from_fn(|i, j| info[(i, j)]);
+    let cov = info3.try_inverse().ok_or_else(|| {
+        invalid(
+            "microphones",
+            "the microphones do not determine the position (coplanar with the sender?)",
+        )
+    })?;
+    Ok(((cov + cov.transpose()) * 0.5, w))
+}
+
+/// Model covariance of the dwell-averaged position fix of a sender at `sender` (m^2).
+///
+/// # Errors
+/// Invalid plan or noise set; a degenerate geometry.
+pub fn pose_measurement_covariance(
+    layout: &SensorLayout,
+    plan: &CalibrationPlan,
+    handling: AtmosphereHandling,
+    sender: &Point3<f64>,
+) -> Result<Matrix3<f64>> {
+    plan.validate()?;
+    let cfg = layout
+        .noise_set
+        .realization_config()
+        .map_err(OpenLoopError::from)?;
+    let white = layout
+        .noise_set
+        .white_noise()
+        .map_err(OpenLoopError::from)?;
+    let time = cfg.time().clone();
+    let v = averaging_factor(|tau| time.autocorrelation(tau), plan.window_s());
+    let cov = dwell_covariance(layout, plan, sender, cfg.space(), v, &white);
+    let b = correction_matrix(layout, handling, sender, &cov);
+    let c = corrected_covariance(&cov, &b);
+    Ok(position_covariance(layout, &layout.atmosphere, sender, &c)?.0)
+}
+
+/// One executed pose.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PoseMeasurement {
+    /// Measured joints, rad.
+    pub joints: [f64; 3],
+    /// Measured (dwell-averaged, multilaterated) position, m.
+    pub position_m: Point3<f64>,
+    /// Its covariance under the noise model, m^2.
+    pub covariance_m2: Matrix3<f64>,
+    /// The true sender position (simulation only), m.
+    pub true_position_m: Point3<f64>,
+}
+
+impl PoseMeasurement {
+    /// The calibration row.
+    pub fn observation(&self) -> Observation {
+        Observation::new(self.joints.to_vec(), self.position_m, self.covariance_m2)
+    }
+}
+
+fn check_layout(layout: &SensorLayout, handling: AtmosphereHandling) -> Result<()> {
+    if layout.microphones.len() < 3 {
+        return Err(invalid(
+            "microphones",
+            format!("need at least 3, got {}", layout.microphones.len()),
+        ));
+    }
+    if handling != AtmosphereHandling::Known && layout.references.is_empty() {
+        return Err(invalid(
+            "references",
+            "the reference modes need at least one reference sender",
+        ));
+    }
+    Ok(())
+}
+
+/// Executes `plan` on the robot `truth` with the full sensor model (module docs) from
+/// `seed`. The noise of all poses and references is realized jointly over the whole plan
+/// (Sec. 8.1.3 items 3-4: 5 Hz coarse grid, stationary start) and resampled linearly at the
+/// pulse times; white noise streams are (seed, WhiteNoise, 2000 + k m + i) for pose `k`,
+/// microphone `i`, and (seed, WhiteNoise, 1 000 000 + k m r + j m + i) for reference `j`.
+///
+/// # Errors
+/// Invalid plan or layout; a failing realization; a position fix that does not converge.
+pub fn simulate_plan(
+    truth: &Puma600,
+    layout: &SensorLayout,
+    plan: &CalibrationPlan,
+    handling: AtmosphereHandling,
+    seed: u64,
+) -> Result<Vec<PoseMeasurement>> {
+    plan.validate()?;
+    check_layout(layout, handling)?;
+    let cfg = layout
+        .noise_set
+        .realization_config()
+        .map_err(OpenLoopError::from)?;
+    let white = layout
+        .noise_set
+        .white_noise()
+        .map_err(OpenLoopError::from)?;
+    let m = layout.microphones.len();
+    let nref = layout.references.len();
+    let senders: Vec<Point3<f64>> = plan
+        .poses
+        .iter()
+        .map(|q| truth.forward(&Vector3::from(*q)))
+        .collect();
+    // Channels: pose k mic i at k m + i; then reference j mic i.
+    let mut rays = Vec::with_capacity(m * (senders.len() + nref));
+    for s in &senders {
+        rays.extend(layout.microphones.iter().map(|mic| Ray::new(*s, *mic)));
+    }
+    for r in &layout.references {
+        rays.extend(layout.microphones.iter().map(|mic| Ray::new(*r, *mic)));
+    }
+    let coarse = cfg.coarse_period_s();
+    let n_steps = (plan.total_time_s() / coarse).ceil() as usize + 2;
+    let nu = realize_static(&cfg, &rays, n_steps, seed).map_err(OpenLoopError::from)?;
+    let at = |t: f64, ch: usize| -> f64 {
+        let x = t / coarse;
+        let k = (x.floor() as usize).min(n_steps - 2);
+        let f = x - k as f64;
+        nu[(k, ch)] * (1.0 - f) + nu[(k + 1, ch)] * f
+    };
+    let time = cfg.time().clone();
+    let v = averaging_factor(|tau| time.autocorrelation(tau), plan.window_s());
+    let n = plan.readings_per_pose();
+    let nr_read = plan.reference_readings_per_pose();
+    let mut out = Vec::with_capacity(senders.len());
+    for (k, s) in senders.iter().enumerate() {
+        let t0 = plan.window_start_s(k);
+        // Moving sender: averaged TOF per microphone.
+        let mut tof_m = DVector::zeros(m);
+        for (i, mic) in layout.microphones.iter().enumerate() {
+            let mut rng: ChaCha20Rng = stream(seed, Purpose::WhiteNoise, 2000 + (k * m + i) as u64);
+            let d = (mic - s).norm();
+            let ideal = inverse_velocity_tof(&layout.atmosphere, s, mic);
+            let mut sum = 0.0;
+            for r in 0..n {
+                let t = t0 + (r as f64 + 0.5) / plan.sample_rate_hz;
+                sum += ideal + at(t, k * m + i) + white.sample(&mut rng, d);
+            }
+            tof_m[i] = sum / n as f64;
+        }
+        // Reference senders: averaged TOF residuals against the prior atmosphere.
+        let mut res_r = DVector::zeros(m * nref);
+        for (j, rp) in layout.references.iter().enumerate() {
+            for (i, mic) in layout.microphones.iter().enumerate() {
+                let idx = 1_000_000 + (k * m * nref + j * m + i) as u64;
+                let mut rng: ChaCha20Rng = stream(seed, Purpose::WhiteNoise, idx);
+                let d = (mic - rp).norm();
+                let ch = senders.len() * m + j * m + i;
+                let mut sum = 0.0;
+                for r in 0..nr_read {
+                    let t = t0 + (r as f64 + 0.5) / plan.reference_rate_hz;
+                    sum += at(t, ch) + white.sample(&mut rng, d);
+                }
+                // The measured TOF minus the model: the sim's atmosphere is the prior.
+                res_r[j * m + i] = sum / nr_read as f64;
+            }
+        }
+        // Correct the moving TOFs, fix the position.
+        let guess = senders[k];
+        let cov = dwell_covariance(layout, plan, &guess, cfg.space(), v, &white);
+        let b = correction_matrix(layout, handling, &guess, &cov);
+        let mut atmosphere = layout.atmosphere;
+        match handling {
+            AtmosphereHandling::Known => {}
+            AtmosphereHandling::ReferenceInverseSpeed => {
+                // n_r by least squares over the reference rays (n_grad at its prior).
+                let mut num = 0.0;
+                let mut den = 0.0;
+                for (j, rp) in layout.references.iter().enumerate() {
+                    for (i, mic) in layout.microphones.iter().enumerate() {
+                        let d = (mic - rp).norm();
+                        let measured =
+                            inverse_velocity_tof(&layout.atmosphere, rp, mic) + res_r[j * m + i];
+                        let g = d
+                            * 0.5
+                            * (mic.z + rp.z - 2.0 * atmosphere.reference_m.z)
+                            * atmosphere.n_grad_s_per_m2;
+                        num += d * (measured - g);
+                        den += d * d;
+                    }
+                }
+                atmosphere.n_r_s_per_m = num / den;
+            }
+            AtmosphereHandling::ReferenceKriging => tof_m -= &b * &res_r,
+        }
+        let c = corrected_covariance(&cov, &b);
+        // Start at the reference sender (inside the working volume, on the sender's side of
+        // the microphone plane): only the readings locate the sender.
+        let start = layout
+            .references
+            .first()
+            .copied()
+            .unwrap_or(layout.atmosphere.reference_m);
+        let position = fix_position(layout, &atmosphere, &tof_m, &c, &start)?;
+        let (covariance_m2, _) = position_covariance(layout, &atmosphere, &position, &c)?;
+        out.push(PoseMeasurement {
+            joints: plan.poses[k],
+            position_m: position,
+            covariance_m2,
+            true_position_m: *s,
+        });
+    }
+    Ok(out)
+}
+
+/// Weighted Gauss-Newton multilateration of averaged TOFs with error covariance `c`.
+fn fix_position(
+    layout: &SensorLayout,
+    atmosphere: &InverseSpeedModel,
+    tof: &DVector<f64>,
+    c: &DMatrix<f64>,
+    start: &Point3<f64>,
+) -> Result<Point3<f64>> {
+    let m = layout.microphones.len();
+    let w = c
+        .clone()
+        .cholesky()
+        .ok_or_else(|| invalid("noise_set", "TOF error covariance is not positive definite"))?
+        .inverse();
+    let mut s = *start;
+    for _ in 0..50 {
+        let r = DVector::from_fn(m, |i, _| {
+            tof[i] - inverse_velocity_tof(atmosphere, &s, &layout.microphones[i])
+        });
+        let h = DMatrix::from_fn(m, 3, |i, j| {
+            inverse_velocity_tof_gradient(atmosphere, &s, &layout.microphones[i])[j]
+        });
+        let a = h.transpose() * &w * &h;
+        let g = h.transpose() * &w * r;
+        let step = a
+            .lu()
+            .solve(&g)
+            .ok_or_else(|| invalid("microphones", "singular multilateration geometry"))?;
+        s += Vector3::new(step[0], step[1], step[2]);
+        if step.norm() < 1e-12 {
+            return Ok(s);
+        }
+    }
+    Err(invalid(
+        "poses",
+        "the position fix of a pose did not converge in 50 Gauss-Newton steps",
+    ))
+}
+
+/// Calibrates `p1..p6` from executed poses (a thin layer over
+/// [`ultrapose_kinematics::calibration::calibrate`] with the PUMA model).
+///
+/// # Errors
+/// [`SimError::Calibration`] (e.g. unidentifiable parameters, named).
+pub fn calibrate_puma(
+    nominal: &Puma600,
+    measurements: &[PoseMeasurement],
+    options: &CalibrationOptions,
+) -> Result<CalibrationResult> {
+    let model = PumaCalibrationModel::new(nominal.clone());
+    let rows: Vec<Observation> = measurements.iter().map(|m| m.observation()).collect();
+    Ok(calibrate(&model, &[0.0; 6], &rows, options)?)
+}
+
+/// Parameter standard deviations `p1..p6` (m, m, m, rad, rad, rad) that `plan` would give
+/// under the noise model, without simulating.
+///
+/// # Errors
+/// Invalid plan; [`SimError::Calibration`] naming unidentifiable parameters.
+pub fn predicted_parameter_std(
+    nominal: &Puma600,
+    layout: &SensorLayout,
+    plan: &CalibrationPlan,
+    handling: AtmosphereHandling,
+) -> Result<[f64; 6]> {
+    check_layout(layout, handling)?;
+    let rows = plan
+        .poses
+        .iter()
+        .map(|q| {
+            let y = nominal.forward(&Vector3::from(*q));
+            Ok(Observation::new(
+                q.to_vec(),
+                y,
+                pose_measurement_covariance(layout, plan, handling, &y)?,
+            ))
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let model = PumaCalibrationModel::new(nominal.clone());
+    let cov = predicted_covariance(&model, &[0.0; 6], &rows, &CalibrationOptions::default())?;
+    Ok(std::array::from_fn(|i| cov[(i, i)].sqrt()))
+}
+
+/// One row of the plan-design trade-off.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct DesignPoint {
+    /// Number of poses.
+    pub n_poses: usize,
+    /// Stand-still per pose, s.
+    pub dwell_s: f64,
+    /// Total plan time, s.
+    pub total_time_s: f64,
+    /// Predicted standard deviations of p1..p6 (m, m, m, rad, rad, rad).
+    pub std: [f64; 6],
+    /// Largest length standard deviation (p1..p3), m.
+    pub max_length_std_m: f64,
+    /// Largest angle standard deviation (p4..p6), rad.
+    pub max_angle_std_rad: f64,
+}
+
+/// The trade-off table: predicted parameter accuracy of spread plans for each pose count
+/// and stand-still time (module docs).
+///
+/// # Errors
+/// As [`CalibrationPlan::spread`] and [`predicted_parameter_std`].
+pub fn design_study(
+    nominal: &Puma600,
+    layout: &SensorLayout,
+    handling: AtmosphereHandling,
+    pose_counts: &[usize],
+    dwells_s: &[f64],
+    spread: &SpreadOptions,
+) -> Result<Vec<DesignPoint>> {
+    let mut out = Vec::new();
+    for &n in pose_counts {
+        for &dwell in dwells_s {
+            let plan = CalibrationPlan::spread(nominal, layout, n, dwell, spread)?;
+            let std = predicted_parameter_std(nominal, layout, &plan, handling)?;
+            out.push(DesignPoint {
+                n_poses: n,
+                dwell_s: dwell,
+                total_time_s: plan.total_time_s(),
+                std,
+                max_length_std_m: std[..3].iter().copied().fold(0.0, f64::max),
+                max_angle_std_rad: std[3..].iter().copied().fold(0.0, f64::max),
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// The design point of shortest total time whose largest length and angle standard
+/// deviations are at most `length_std_m` and `angle_std_rad`, or `None`.
+pub fn cheapest_design(
+    points: &[DesignPoint],
+    length_std_m: f64,
+    angle_std_rad: f64,
+) -> Option<&DesignPoint> {
+    points
+        .iter()
+        .filter(|p| p.max_length_std_m <= length_std_m && p.max_angle_std_rad <= angle_std_rad)
+        .min_by(|a, b| a.total_time_s.total_cmp(&b.total_time_s))
+}
+
+/// Kinematic error statistics along a trajectory, mm.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ErrorStats {
+    /// RMS per axis, mm.
+    pub rms_mm: [f64; 3],
+    /// Maximum absolute value per axis, mm.
+    pub max_abs_mm: [f64; 3],
+    /// Maximum of the norm, mm.
+    pub max_norm_mm: f64,
+    /// RMS of the norm, mm.
+    pub rms_norm_mm: f64,
+}
+
+impl ErrorStats {
+    fn from_errors(e: &[Vector3<f64>]) -> Self {
+        let n = e.len().max(1) as f64;
+        let mut rms = [0.0; 3];
+        let mut mx = [0.0f64; 3];
+        let mut max_norm = 0.0f64;
+        let mut sq_norm = 0.0;
+        for v in e {
+            for j in 0..3 {
+                rms[j] += v[j] * v[j];
+                mx[j] = mx[j].max(v[j].abs());
+            }
+            max_norm = max_norm.max(v.norm());
+            sq_norm += v.norm_squared();
+        }
+        Self {
+            rms_mm: rms.map(|s| (s / n).sqrt() * 1e3),
+            max_abs_mm: mx.map(|x| x * 1e3),
+            max_norm_mm: max_norm * 1e3,
+            rms_norm_mm: (sq_norm / n).sqrt() * 1e3,
+        }
+    }
+}
+
+/// Open-loop kinematic error `T(q) - y_d` along one revolution of `circle` (sampled at
+/// 50 Hz after the acceleration phase) when the joints are computed with `model`'s inverse,
+/// `q = model^-1(y_d)`, in `configuration`.
+///
+/// # Errors
+/// [`SimError::Kinematics`] where the circle is unreachable for `model`.
+pub fn circle_kinematic_error(
+    truth: &Puma600,
+    model: &Puma600,
+    circle: &Circle,
+    configuration: Configuration,
+) -> Result<ErrorStats> {
+    let traj = Trajectory::Circle(*circle);
+    let t0 = circle.acceleration_time_s;
+    let period = 1.0 / circle.frequency_hz;
+    let n = (period * 50.0).round() as usize;
+    let mut e = Vec::with_capacity(n);
+    for k in 0..n {
+        let t = t0 + k as f64 / 50.0;
+        let yd = traj.sample(t).position;
+        let q = model
+            .inverse_ignoring_limits(&yd, configuration)
+            .map_err(|source| SimError::Kinematics { time_s: t, source })?;
+        e.push(truth.forward(&q) - yd);
+    }
+    Ok(ErrorStats::from_errors(&e))
+}
+
+/// A kinematic error along a circle as a Fourier series in the circle angle
+/// `phi = atan2(y - c_y, x - c_x)`: per axis `a0 + sum_h (a_h cos h phi + b_h sin h phi)`, m.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ErrorMap {
+    /// Number of harmonics.
+    pub harmonics: usize,
+    /// Per axis, `[a0, a1, b1, a2, b2, ...]`, m.
+    pub coefficients: [Vec<f64>; 3],
+}
+
+impl ErrorMap {
+    fn basis(harmonics: usize, phi: f64) -> Vec<f64> {
+        let mut b = Vec::with_capacity(2 * harmonics + 1);
+        b.push(1.0);
+        for h in 1..=harmonics {
+            let (s, c) = (h as f64 * phi).sin_cos();
+            b.push(c);
+            b.push(s);
+        }
+        b
+    }
+
+    /// Least-squares fit of samples `(phi, error)` (rad, m).
+    ///
+    /// # Errors
+    /// [`SimError::InvalidCalibrationPlan`] with fewer samples than coefficients.
+    pub fn fit(samples: &[(f64, Vector3<f64>)], harmonics: usize) -> Result<Self> {
+        let nc = 2 * harmonics + 1;
+        if samples.len() < 2 * nc {
+            return Err(invalid(
+                "samples",
+                format!("need at least {} samples for {harmonics} harmonics", 2 * nc),
+            ));
+        }
+        let a = DMatrix::from_fn(samples.len(), nc, |i, j| {
+            Self::basis(harmonics, samples[i].0)[j]
+        });
+        let svd = a.svd(true, true);
+        let coefficients = std::array::from_fn(|axis| {
+            let b = DVector::from_iterator(samples.len(), samples.iter().map(|s| s.1[axis]));
+            svd.solve(&b, 1e-12)
+                .map(|x| x.iter().copied().collect())
+                .unwrap_or_else(|_| vec![0.0; nc])
+        });
+        Ok(Self {
+            harmonics,
+            coefficients,
+        })
+    }
+
+    /// The error at angle `phi` (rad), m.
+    pub fn at(&self, phi: f64) -> Vector3<f64> {
+        let b = Self::basis(self.harmonics, phi);
+        Vector3::from_fn(|axis, _| {
+            self.coefficients[axis]
+                .iter()
+                .zip(&b)
+                .map(|(c, x)| c * x)
+                .sum()
+        })
+    }
+}
+
+fn circle_angle(circle: &Circle, y: &Point3<f64>) -> f64 {
+    (y.y - circle.centre.y).atan2(y.x - circle.centre.x)
+}
+
+/// Options of the slow recording.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RecordingOptions {
+    /// Slow-down factor of the recording run against the circle's `f0` (>= 1).
+    pub slowdown: f64,
+    /// Revolutions recorded.
+    pub revolutions: f64,
+    /// Harmonics of the fitted map.
+    pub harmonics: usize,
+    /// EKF warm-up discarded, s.
+    pub warmup_s: f64,
+    /// Use the reference-sender compensation (Sec. 7.2.4).
+    pub compensated: bool,
+}
+
+impl Default for RecordingOptions {
+    fn default() -> Self {
+        Self {
+            slowdown: 5.0,
+            revolutions: 1.0,
+            harmonics: 6,
+            warmup_s: 10.0,
+            compensated: true,
+        }
+    }
+}
+
+/// Nonparametric calibration (Sec. 7.3): runs `circle` slowed down by `options.slowdown`
+/// open loop (`q = T_hat^-1(y_d)`) on `truth` through the simulated sensor (NC1/NC2 noise,
+/// reference filter, EKF with `q_a` by the RMS rule of Sec. 8.3.1), and fits the EKF's
+/// kinematic-error estimate `y_hat - T_hat(q)` against the circle angle.
+///
+/// # Errors
+/// Invalid options; the sensor's errors; an unreachable circle.
+pub fn record_error_map(
+    truth: &Puma600,
+    nominal: &Puma600,
+    circle: &Circle,
+    configuration: Configuration,
+    noise_set: NoiseSet,
+    seed: u64,
+    options: &RecordingOptions,
+) -> Result<ErrorMap> {
+    if !(options.slowdown.is_finite() && options.slowdown >= 1.0) {
+        return Err(invalid(
+            "slowdown",
+            format!("must be >= 1, got {}", options.slowdown),
+        ));
+    }
+    positive("revolutions", options.revolutions)?;
+    let slow = Circle {
+        frequency_hz: circle.frequency_hz / options.slowdown,
+        acceleration_time_s: circle.acceleration_time_s * options.slowdown,
+        ..*circle
+    };
+    let ts = 0.02;
+    let duration =
+        options.warmup_s + slow.acceleration_time_s + options.revolutions / slow.frequency_hz;
+    let traj = Trajectory::Circle(slow);
+    let n = (duration / ts).round() as usize + 1;
+    let mut joints = Vec::with_capacity(n);
+    let mut true_m = Vec::with_capacity(n);
+    let mut nominal_m = Vec::with_capacity(n);
+    let mut desired = Vec::with_capacity(n);
+    for k in 0..n {
+        let t = k as f64 * ts;
+        let yd = traj.sample(t).position;
+        let q = nominal
+            .inverse_ignoring_limits(&yd, configuration)
+            .map_err(|source| SimError::Kinematics { time_s: t, source })?;
+        joints.push(q);
+        true_m.push(truth.forward(&q));
+        nominal_m.push(nominal.forward(&q));
+        desired.push(yd);
+    }
+    let qa = qa_for_rule(
+        ultrapose_estimation::model::QaRule::KinematicErrorRms,
+        &traj,
+        &true_m,
+        &nominal_m,
+        ts,
+    )?;
+    let sc =
+        SensorConfig::thesis_circle(&slow, noise_set, seed, qa, options.compensated, duration)?;
+    let mut sensor = UltrasoundSensor::new(sc)?;
+    let mut samples = Vec::new();
+    for k in 0..n {
+        let t = k as f64 * ts;
+        let input = MeasurementInput {
+            tick: k as u64,
+            time_s: t,
+            true_position: true_m[k],
+            joints: joints[k],
+            nominal_position: nominal_m[k],
+        };
+        let y = sensor.measure(&input);
+        if t >= options.warmup_s
+            && let Some(y) = y
+        {
+            samples.push((circle_angle(circle, &desired[k]), y - nominal_m[k]));
+        }
+    }
+    if let Some(e) = sensor.last_error()
+        && samples.is_empty()
+    {
+        return Err(OpenLoopError::Estimation(e.clone()).into());
+    }
+    ErrorMap::fit(&samples, options.harmonics)
+}
+
+/// Result of [`compensation_at_speed`].
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct CompensationResult {
+    /// Kinematic error without compensation, `T(T_hat^-1(y_d)) - y_d`.
+    pub uncompensated: ErrorStats,
+    /// With the map: `T(T_hat^-1(y_d - e_hat(phi))) - y_d`.
+    pub compensated: ErrorStats,
+    /// `uncompensated.max_norm_mm / compensated.max_norm_mm`.
+    pub reduction_max_norm: f64,
+}
+
+/// Runs `circle` at its own speed (one revolution after the acceleration phase, 50 Hz) with
+/// and without the map's compensation. Open loop there are no dynamics, so the error at
+/// speed is the error the map has to remove; the point of the slow recording is that at
+/// speed the EKF could not have averaged the noise (Sec. 7.2.1, 7.3).
+///
+/// # Errors
+/// An unreachable circle.
+pub fn compensation_at_speed(
+    truth: &Puma600,
+    nominal: &Puma600,
+    circle: &Circle,
+    configuration: Configuration,
+    map: &ErrorMap,
+) -> Result<CompensationResult> {
+    let traj = Trajectory::Circle(*circle);
+    let t0 = circle.acceleration_time_s;
+    let n = (50.0 / circle.frequency_hz).round() as usize;
+    let mut before = Vec::with_capacity(n);
+    let mut after = Vec::with_capacity(n);
+    for k in 0..n {
+        let t = t0 + k as f64 / 50.0;
+        let yd = traj.sample(t).position;
+        let inv = |y: &Point3<f64>| {
+            nominal
+                .inverse_ignoring_limits(y, configuration)
+                .map_err(|source| SimError::Kinematics { time_s: t, source })
+        };
+        before.push(truth.forward(&inv(&yd)?) - yd);
+        let cmd = yd - map.at(circle_angle(circle, &yd));
+        after.push(truth.forward(&inv(&cmd)?) - yd);
+    }
+    let uncompensated = ErrorStats::from_errors(&before);
+    let compensated = ErrorStats::from_errors(&after);
+    Ok(CompensationResult {
+        uncompensated,
+        compensated,
+        reduction_max_norm: uncompensated.max_norm_mm / compensated.max_norm_mm,
+    })
+}
+
+/// Error maps recorded on members of a family of trajectories, indexed by a scalar family
+/// parameter (e.g. the circle radius, m), interpolated linearly between neighbours
+/// (clamped outside).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ErrorMapFamily {
+    members: Vec<(f64, ErrorMap)>,
+}
+
+impl ErrorMapFamily {
+    /// From `(parameter, map)` pairs with the same number of harmonics.
+    ///
+    /// # Errors
+    /// [`SimError::InvalidCalibrationPlan`] for no member, mixed harmonics or repeated or
+    /// non-finite parameters.
+    pub fn new(mut members: Vec<(f64, ErrorMap)>) -> Result<Self> {
+        if members.is_empty() {
+            return Err(invalid("members", "need at least one recorded map"));
+        }
+        members.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let h = members[0].1.harmonics;
+        for (i, w) in members.windows(2).enumerate() {
+            if !(w[0].0.is_finite() && w[1].0.is_finite() && w[1].0 > w[0].0) {
+                return Err(invalid(
+                    format!("members[{}]", i + 1),
+                    "family parameters must be finite and distinct",
+                ));
+            }
+        }
+        if members.iter().any(|m| m.1.harmonics != h) {
+            return Err(invalid("members", "all maps must have the same harmonics"));
+        }
+        Ok(Self { members })
+    }
+
+    /// The interpolated map at family parameter `value`.
+    pub fn at(&self, value: f64) -> ErrorMap {
+        let m = &self.members;
+        if value <= m[0].0 || m.len() == 1 {
+            return m[0].1.clone();
+        }
+        if value >= m[m.len() - 1].0 {
+            return m[m.len() - 1].1.clone();
+        }
+        let i = m.iter().rposition(|x| x.0 <= value).expect("inside");
+        let (a, b) = (&m[i], &m[i + 1]);
+        let f = (value - a.0) / (b.0 - a.0);
+        ErrorMap {
+            harmonics: a.1.harmonics,
+            coefficients: std::array::from_fn(|axis| {
+                a.1.coefficients[axis]
+                    .iter()
+                    .zip(&b.1.coefficients[axis])
+                    .map(|(x, y)| x * (1.0 - f) + y * f)
+                    .collect()
+            }),
+        }
+    }
+}
