@@ -1,11 +1,13 @@
 //! The closed loop allocates only per run, never per step: the number of heap allocations of
-//! a run does not depend on how many steps it simulates.
+//! a run does not depend on how many steps it simulates, with the ideal measurement and with the
+//! ultrasound sensor and EKF in the loop (regular). The compensated estimator still allocates when
+//! it recomputes its compensation gains (5 Hz); see docs/benchmarks.md.
 #![allow(unsafe_code)] // a counting global allocator needs `unsafe impl GlobalAlloc`
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use ultrapose_sim::{IdealMeasurement, Simulation, preset};
+use ultrapose_sim::{Simulation, preset};
 
 struct Counting;
 
@@ -35,9 +37,10 @@ static GLOBAL: Counting = Counting;
 fn allocations_of_run(preset_name: &str, duration_s: f64) -> usize {
     let mut scenario = preset(preset_name).unwrap();
     scenario.duration_s = duration_s;
+    let seed = scenario.seed;
     let sim = Simulation::new(scenario).unwrap();
     let before = ALLOCATIONS.load(Ordering::Relaxed);
-    let out = sim.run(&mut IdealMeasurement).unwrap();
+    let out = sim.run_seeded(seed).unwrap();
     let after = ALLOCATIONS.load(Ordering::Relaxed);
     drop(out);
     after - before
@@ -46,7 +49,7 @@ fn allocations_of_run(preset_name: &str, duration_s: f64) -> usize {
 #[test]
 fn run_allocations_do_not_grow_with_the_number_of_steps() {
     // One test function: the counter is global, parallel tests would disturb it.
-    for name in ["tc1-kp1", "ts1-compensated", "tc3-kp2"] {
+    for name in ["tc1-kp1", "ts1-compensated", "tc3-kp2", "tc1-kp1-nc1"] {
         let short = allocations_of_run(name, 2.0);
         let long = allocations_of_run(name, 20.0);
         assert_eq!(
