@@ -46,6 +46,8 @@ enum Command {
     CovarianceAnalysis(commands::covariance_analysis::CovarianceAnalysisArgs),
     /// Track a sender from real measurements (prototype counter files, CSV, JSON lines): reference filter + EKF, offline or streaming.
     Track(commands::track::TrackArgs),
+    /// Robot kinematic calibration with the sensor (Sec. 7.3): plan stand-still poses, simulate a plan, solve for p1..p6 or DH offsets from measured rows.
+    CalibrateRobot(commands::calibrate_robot::CalibrateRobotArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -77,6 +79,7 @@ fn main() -> std::process::ExitCode {
         Command::Reproduce(args) => commands::reproduce::run(args),
         Command::CovarianceAnalysis(args) => commands::covariance_analysis::run(args),
         Command::Track(args) => commands::track::run(args),
+        Command::CalibrateRobot(args) => commands::calibrate_robot::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

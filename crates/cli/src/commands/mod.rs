@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 pub mod calibrate_mics;
+pub mod calibrate_robot;
 pub mod covariance_analysis;
 pub mod design;
 pub mod kinematics;

@@ -1,0 +1,846 @@
+//! `ultrapose calibrate-robot`: kinematic calibration of a robot with the ultrasound sensor
+//! (thesis Ch. 1, Sec. 7.3): design a plan of stand-still poses, simulate it, or solve for
+//! the kinematic parameters from a CSV of (joints, measured position, covariance) rows.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Subcommand, ValueEnum};
+use nalgebra::{Matrix3, Point3};
+use serde::{Deserialize, Serialize};
+use ultrapose_kinematics::calibration::{
+    CalibrationModel, CalibrationOptions, CalibrationResult, DhCalibrationModel, Observation,
+    ParameterKind, PumaCalibrationModel, SensorFrameModel, calibrate,
+};
+use ultrapose_kinematics::{KinematicErrorParams, Puma600, Robot, RobotDescription};
+use ultrapose_sim::robot_calibration::{
+    AtmosphereHandling, CalibrationPlan, SensorLayout, SpreadOptions, calibrate_puma,
+    cheapest_design, design_study, predicted_parameter_std, simulate_plan,
+};
+use ultrapose_turbulence::realize::NoiseSet;
+
+use super::locate::write_atomically;
+use crate::output::{parse_vector, print_json};
+
+/// Arguments of `ultrapose calibrate-robot`.
+#[derive(Debug, Args)]
+#[command(after_help = "Examples:\n  \
+    ultrapose calibrate-robot plan --poses 20 --dwell 40 --out plan.toml\n  \
+    ultrapose calibrate-robot plan --design --target-std-length-mm 0.05 --target-std-angle-deg 0.005\n  \
+    ultrapose calibrate-robot simulate --plan plan.toml --errors kp1 --seed 3 --out rows.csv --json\n  \
+    ultrapose calibrate-robot solve --data rows.csv --json\n  \
+    ultrapose calibrate-robot solve --data rows.csv --model dh --fix-unidentifiable\n\n\
+    ROWS.csv: header q1_rad,...,qN_rad (or q1_deg,...), x_m,y_m,z_m and the covariance as\n\
+    cov_xx_m2,cov_xy_m2,cov_xz_m2,cov_yy_m2,cov_yz_m2,cov_zz_m2 or sigma_x_m,sigma_y_m,sigma_z_m\n\
+    or sigma_m; '#' lines are comments. One row per stand-still pose.")]
+pub struct CalibrateRobotArgs {
+    #[command(subcommand)]
+    command: CalibrateRobotCommand,
+}
+
+#[derive(Debug, Subcommand)]
+enum CalibrateRobotCommand {
+    /// Spread stand-still poses over the sensor's volume (PUMA 600), or tabulate the
+    /// accuracy / time trade-off (--design).
+    Plan(PlanArgs),
+    /// Execute a plan on a simulated robot with the full sensor model and fit p1..p6.
+    Simulate(SimulateArgs),
+    /// Estimate kinematic parameters from a CSV of measured rows.
+    Solve(SolveArgs),
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum Atmosphere {
+    /// Known atmosphere, reference sender's turbulence used to predict the moving sender's.
+    Kriging,
+    /// n_r estimated per stand-still from the reference sender (follows sound-speed drift).
+    InverseSpeed,
+    /// Calibrated atmosphere, no reference sender.
+    Known,
+}
+
+impl From<Atmosphere> for AtmosphereHandling {
+    fn from(a: Atmosphere) -> Self {
+        match a {
+            Atmosphere::Kriging => AtmosphereHandling::ReferenceKriging,
+            Atmosphere::InverseSpeed => AtmosphereHandling::ReferenceInverseSpeed,
+            Atmosphere::Known => AtmosphereHandling::Known,
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+struct SensorArgs {
+    /// Centre of the thesis sensor layout (reference sender; microphones 1 m along +x, +y, +z), m.
+    #[arg(long, default_value = "0.5,0.149,0", allow_hyphen_values = true)]
+    centre: String,
+    /// Noise set of Table 8.3: nc1 or nc2.
+    #[arg(long, default_value = "nc1")]
+    noise: String,
+    /// How the reference sender is used.
+    #[arg(long, value_enum, default_value_t = Atmosphere::Kriging)]
+    atmosphere: Atmosphere,
+}
+
+impl SensorArgs {
+    fn layout(&self) -> Result<SensorLayout> {
+        let c = parse_vector(&self.centre, 3, "--centre")?;
+        let noise = NoiseSet::by_name(&self.noise).with_context(|| {
+            format!(
+                "--noise {:?} is not a noise set (accepted: nc1, nc2)",
+                self.noise
+            )
+        })?;
+        Ok(SensorLayout::thesis(Point3::new(c[0], c[1], c[2]), noise))
+    }
+}
+
+#[derive(Debug, Args)]
+struct PlanArgs {
+    /// Number of poses (1..=1000).
+    #[arg(long, default_value_t = 20)]
+    poses: usize,
+    /// Stand-still time per pose, s (includes --settle).
+    #[arg(long, default_value_t = 40.0)]
+    dwell: f64,
+    /// Time discarded at the start of each stand-still, s.
+    #[arg(long, default_value_t = 2.0)]
+    settle: f64,
+    /// Time to move between poses, s.
+    #[arg(long = "move", default_value_t = 5.0)]
+    move_s: f64,
+    #[command(flatten)]
+    sensor: SensorArgs,
+    /// Tabulate predicted accuracy over 8-40 poses x 5-160 s instead of writing one plan.
+    #[arg(long)]
+    design: bool,
+    /// With --design: the largest acceptable sd of p1..p3, mm.
+    #[arg(long, default_value_t = 0.067)]
+    target_std_length_mm: f64,
+    /// With --design: the largest acceptable sd of p4..p6, deg.
+    #[arg(long, default_value_t = 0.0067)]
+    target_std_angle_deg: f64,
+    /// Write the plan (TOML) here, atomically.
+    #[arg(long, value_name = "PLAN.toml")]
+    out: Option<PathBuf>,
+    /// JSON output.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Args)]
+struct SimulateArgs {
+    /// The plan (from `plan --out`); without it, a spread plan with the defaults of `plan`.
+    #[arg(long, value_name = "PLAN.toml")]
+    plan: Option<PathBuf>,
+    /// Kinematic errors of the simulated robot: kp1, kp2 (Table 8.2), none, or six numbers
+    /// p1..p6 in mm, mm, mm, deg, deg, deg.
+    #[arg(long, default_value = "kp1", allow_hyphen_values = true)]
+    errors: String,
+    /// Seed of all random streams.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[command(flatten)]
+    sensor: SensorArgs,
+    /// Write the measured rows (CSV for `solve`) here, atomically.
+    #[arg(long, value_name = "ROWS.csv")]
+    out: Option<PathBuf>,
+    /// JSON output.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum ModelKind {
+    /// p1..p6 of thesis Table 8.2 (PUMA 600 only).
+    Table82,
+    /// Additive errors of all DH parameters (alpha, a, d, theta) of every link.
+    Dh,
+}
+
+#[derive(Debug, Args)]
+struct SolveArgs {
+    /// Measured rows (CSV, see the examples).
+    #[arg(long, value_name = "ROWS.csv")]
+    data: PathBuf,
+    /// `puma600` or a robot TOML file (its nominal model is calibrated).
+    #[arg(long, default_value = "puma600")]
+    robot: String,
+    /// Parameter set (default: table82 for puma600, dh for a robot file).
+    #[arg(long, value_enum)]
+    model: Option<ModelKind>,
+    /// Also estimate the sensor frame relative to the robot base (6 parameters).
+    #[arg(long)]
+    sensor_frame: bool,
+    /// Fix parameters the data cannot identify (at 0) instead of failing.
+    #[arg(long)]
+    fix_unidentifiable: bool,
+    /// Scale the covariance by the reduced chi-square (row covariances known only up to a factor).
+    #[arg(long)]
+    scale_by_chi_square: bool,
+    /// JSON output.
+    #[arg(long)]
+    json: bool,
+}
+
+/// The plan file: the plan and the sensor it was designed for.
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PlanFile {
+    /// Centre of the thesis layout, m.
+    sensor_centre_m: [f64; 3],
+    #[serde(flatten)]
+    plan: CalibrationPlan,
+}
+
+/// Runs the subcommand.
+pub fn run(args: CalibrateRobotArgs) -> Result<()> {
+    match args.command {
+        CalibrateRobotCommand::Plan(a) => plan(a),
+        CalibrateRobotCommand::Simulate(a) => simulate(a),
+        CalibrateRobotCommand::Solve(a) => solve(a),
+    }
+}
+
+fn check_range(name: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<()> {
+    if !(v.is_finite() && v >= lo && v <= hi) {
+        bail!("{name} = {v} is outside the accepted range [{lo}, {hi}] {unit}");
+    }
+    Ok(())
+}
+
+fn spread_plan(a: &PlanArgs, layout: &SensorLayout) -> Result<CalibrationPlan> {
+    if !(1..=1000).contains(&a.poses) {
+        bail!(
+            "--poses = {} is outside the accepted range [1, 1000]",
+            a.poses
+        );
+    }
+    check_range("--dwell", a.dwell, 0.1, 3600.0, "s")?;
+    check_range("--settle", a.settle, 0.0, a.dwell, "s (below --dwell)")?;
+    check_range("--move", a.move_s, 0.0, 3600.0, "s")?;
+    let mut plan = CalibrationPlan::spread(
+        &Puma600::nominal(),
+        layout,
+        a.poses,
+        a.dwell,
+        &SpreadOptions::default(),
+    )?;
+    plan.settle_s = a.settle;
+    plan.move_s = a.move_s;
+    plan.validate()?;
+    Ok(plan)
+}
+
+#[derive(Serialize)]
+struct Std6 {
+    p1_m: f64,
+    p2_m: f64,
+    p3_m: f64,
+    p4_rad: f64,
+    p5_rad: f64,
+    p6_rad: f64,
+}
+
+impl From<[f64; 6]> for Std6 {
+    fn from(s: [f64; 6]) -> Self {
+        Self {
+            p1_m: s[0],
+            p2_m: s[1],
+            p3_m: s[2],
+            p4_rad: s[3],
+            p5_rad: s[4],
+            p6_rad: s[5],
+        }
+    }
+}
+
+fn plan(a: PlanArgs) -> Result<()> {
+    let layout = a.sensor.layout()?;
+    let handling: AtmosphereHandling = a.sensor.atmosphere.into();
+    let nominal = Puma600::nominal();
+    if a.design {
+        check_range(
+            "--target-std-length-mm",
+            a.target_std_length_mm,
+            1e-6,
+            100.0,
+            "mm",
+        )?;
+        check_range(
+            "--target-std-angle-deg",
+            a.target_std_angle_deg,
+            1e-7,
+            10.0,
+            "deg",
+        )?;
+        let table = design_study(
+            &nominal,
+            &layout,
+            handling,
+            &[8, 12, 20, 40],
+            &[5.0, 10.0, 20.0, 40.0, 80.0, 160.0],
+            &SpreadOptions::default(),
+        )?;
+        let best = cheapest_design(
+            &table,
+            a.target_std_length_mm * 1e-3,
+            a.target_std_angle_deg.to_radians(),
+        );
+        if a.json {
+            #[derive(Serialize)]
+            struct Out<'a> {
+                trade_off: &'a [ultrapose_sim::robot_calibration::DesignPoint],
+                cheapest: Option<&'a ultrapose_sim::robot_calibration::DesignPoint>,
+            }
+            return print_json(&Out {
+                trade_off: &table,
+                cheapest: best,
+            });
+        }
+        println!("poses  dwell_s  total_s  max_length_sd_mm  max_angle_sd_deg");
+        for p in &table {
+            println!(
+                "{:5}  {:7.0}  {:7.0}  {:16.4}  {:16.5}",
+                p.n_poses,
+                p.dwell_s,
+                p.total_time_s,
+                p.max_length_std_m * 1e3,
+                p.max_angle_std_rad.to_degrees()
+            );
+        }
+        match best {
+            Some(p) => println!(
+                "cheapest plan meeting {} mm / {} deg: {} poses x {} s = {} s",
+                a.target_std_length_mm,
+                a.target_std_angle_deg,
+                p.n_poses,
+                p.dwell_s,
+                p.total_time_s
+            ),
+            None => println!(
+                "no tabulated plan meets {} mm / {} deg; use more poses or longer stand-stills",
+                a.target_std_length_mm, a.target_std_angle_deg
+            ),
+        }
+        return Ok(());
+    }
+    let plan = spread_plan(&a, &layout)?;
+    let std = predicted_parameter_std(&nominal, &layout, &plan, handling)?;
+    let c = layout.references[0];
+    if let Some(path) = &a.out {
+        let file = PlanFile {
+            sensor_centre_m: [c.x, c.y, c.z],
+            plan: plan.clone(),
+        };
+        let text = toml::to_string(&file).context("serializing the plan")?;
+        write_atomically(path, text.as_bytes())?;
+    }
+    if a.json {
+        #[derive(Serialize)]
+        struct Out {
+            plan: CalibrationPlan,
+            total_time_s: f64,
+            predicted_std: Std6,
+        }
+        return print_json(&Out {
+            total_time_s: plan.total_time_s(),
+            plan,
+            predicted_std: std.into(),
+        });
+    }
+    println!(
+        "{} poses x {} s stand-still ({} s in all)",
+        plan.poses.len(),
+        plan.dwell_s,
+        plan.total_time_s()
+    );
+    println!(
+        "predicted sd: p1..p3 {:.4} {:.4} {:.4} mm, p4..p6 {:.5} {:.5} {:.5} deg",
+        std[0] * 1e3,
+        std[1] * 1e3,
+        std[2] * 1e3,
+        std[3].to_degrees(),
+        std[4].to_degrees(),
+        std[5].to_degrees()
+    );
+    if a.out.is_none() {
+        println!("(use --out PLAN.toml to save the poses)");
+    }
+    Ok(())
+}
+
+fn read_plan(path: &Path) -> Result<(CalibrationPlan, [f64; 3])> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let file: PlanFile =
+        toml::from_str(&text).with_context(|| format!("{}: invalid plan file", path.display()))?;
+    file.plan
+        .validate()
+        .with_context(|| format!("{}: invalid plan", path.display()))?;
+    Ok((file.plan, file.sensor_centre_m))
+}
+
+fn parse_errors(text: &str) -> Result<KinematicErrorParams> {
+    Ok(match text {
+        "kp1" => KinematicErrorParams::kp1(),
+        "kp2" => KinematicErrorParams::kp2(),
+        "none" => KinematicErrorParams::NONE,
+        other => {
+            let v = parse_vector(other, 6, "--errors (kp1, kp2, none or p1..p6 in mm/deg)")?;
+            for (i, x) in v.iter().enumerate() {
+                let (lim, unit) = if i < 3 { (50.0, "mm") } else { (5.0, "deg") };
+                check_range(&format!("--errors p{}", i + 1), *x, -lim, lim, unit)?;
+            }
+            KinematicErrorParams::from_table(v[0], v[1], v[2], v[3], v[4], v[5])
+        }
+    })
+}
+
+fn simulate(a: SimulateArgs) -> Result<()> {
+    let (plan, centre) = match &a.plan {
+        Some(p) => read_plan(p)?,
+        None => {
+            let layout = a.sensor.layout()?;
+            let c = layout.references[0];
+            let defaults = PlanArgs {
+                poses: 20,
+                dwell: 40.0,
+                settle: 2.0,
+                move_s: 5.0,
+                sensor: SensorArgs {
+                    centre: a.sensor.centre.clone(),
+                    noise: a.sensor.noise.clone(),
+                    atmosphere: a.sensor.atmosphere,
+                },
+                design: false,
+                target_std_length_mm: 0.0,
+                target_std_angle_deg: 0.0,
+                out: None,
+                json: false,
+            };
+            (spread_plan(&defaults, &layout)?, [c.x, c.y, c.z])
+        }
+    };
+    let mut layout = a.sensor.layout()?;
+    if a.plan.is_some() {
+        let noise = layout.noise_set;
+        layout = SensorLayout::thesis(Point3::from(centre), noise);
+    }
+    let errors = parse_errors(&a.errors)?;
+    let nominal = Puma600::nominal();
+    let truth = nominal.with_errors(&errors);
+    let handling: AtmosphereHandling = a.sensor.atmosphere.into();
+    let meas = simulate_plan(&truth, &layout, &plan, handling, a.seed)?;
+    if let Some(path) = &a.out {
+        let rows: Vec<Observation> = meas.iter().map(|m| m.observation()).collect();
+        write_atomically(path, rows_csv(&rows, 3).as_bytes())?;
+    }
+    let fit = calibrate_puma(&nominal, &meas, &CalibrationOptions::default())?;
+    let truth_p = errors.as_array();
+    if a.json {
+        #[derive(Serialize)]
+        struct Out<'a> {
+            seed: u64,
+            total_time_s: f64,
+            result: JsonResult<'a>,
+            true_values: Vec<f64>,
+            errors_over_std: Vec<f64>,
+        }
+        return print_json(&Out {
+            seed: a.seed,
+            total_time_s: plan.total_time_s(),
+            result: JsonResult::new(&fit, meas.len()),
+            true_values: truth_p.to_vec(),
+            errors_over_std: (0..6)
+                .map(|i| (fit.estimate[i] - truth_p[i]) / fit.std[i])
+                .collect(),
+        });
+    }
+    print!("{}", human(&fit, Some(&truth_p)));
+    Ok(())
+}
+
+fn solve(a: SolveArgs) -> Result<()> {
+    let (nominal, source) = if a.robot == "puma600" {
+        (Robot::Puma600(Puma600::nominal()), "puma600".to_string())
+    } else {
+        let text = std::fs::read_to_string(&a.robot)
+            .with_context(|| format!("reading robot file {} (or use --robot puma600)", a.robot))?;
+        (
+            RobotDescription::from_toml_str(&text, &a.robot)?.nominal,
+            a.robot.clone(),
+        )
+    };
+    let kind = match (a.model, &nominal) {
+        (Some(ModelKind::Table82), Robot::Chain(_)) => {
+            bail!("--model table82 applies to --robot puma600 only; use --model dh for {source}")
+        }
+        (Some(k), _) => k,
+        (None, Robot::Puma600(_)) => ModelKind::Table82,
+        (None, Robot::Chain(_)) => ModelKind::Dh,
+    };
+    let model: Box<dyn CalibrationModel> = match (kind, nominal) {
+        (ModelKind::Table82, Robot::Puma600(p)) => {
+            boxed(PumaCalibrationModel::new(p), a.sensor_frame)
+        }
+        (ModelKind::Dh, Robot::Puma600(p)) => {
+            boxed(DhCalibrationModel::all(p.to_dh_chain()), a.sensor_frame)
+        }
+        (ModelKind::Dh, Robot::Chain(c)) => boxed(DhCalibrationModel::all(c), a.sensor_frame),
+        (ModelKind::Table82, Robot::Chain(_)) => unreachable!("refused above"),
+    };
+    let text = std::fs::read_to_string(&a.data)
+        .with_context(|| format!("reading {}", a.data.display()))?;
+    let rows = parse_rows(&text, &a.data.display().to_string(), model.joint_count())?;
+    let options = CalibrationOptions {
+        fix_unidentifiable: a.fix_unidentifiable,
+        scale_by_reduced_chi_square: a.scale_by_chi_square,
+        ..Default::default()
+    };
+    let n = model.parameters().len();
+    let fit = calibrate(model.as_ref(), &vec![0.0; n], &rows, &options).with_context(|| {
+        format!(
+            "calibrating {source} from {} ({} rows)",
+            a.data.display(),
+            rows.len()
+        )
+    })?;
+    if a.json {
+        return print_json(&JsonResult::new(&fit, rows.len()));
+    }
+    print!("{}", human(&fit, None));
+    Ok(())
+}
+
+fn boxed<M: CalibrationModel + 'static>(m: M, frame: bool) -> Box<dyn CalibrationModel> {
+    if frame {
+        Box::new(SensorFrameModel::new(m))
+    } else {
+        Box::new(m)
+    }
+}
+
+#[derive(Serialize)]
+struct JsonParameter<'a> {
+    name: &'a str,
+    description: &'a str,
+    unit: &'static str,
+    estimate: f64,
+    std: f64,
+    estimated: bool,
+}
+
+#[derive(Serialize)]
+struct JsonResult<'a> {
+    rows: usize,
+    parameters: Vec<JsonParameter<'a>>,
+    chi_square: f64,
+    degrees_of_freedom: usize,
+    reduced_chi_square: f64,
+    residual_rms_m: f64,
+    iterations: usize,
+    rank: usize,
+    condition_number: Option<f64>,
+    unidentifiable: Vec<&'a str>,
+}
+
+impl<'a> JsonResult<'a> {
+    fn new(fit: &'a CalibrationResult, rows: usize) -> Self {
+        Self {
+            rows,
+            parameters: fit
+                .parameters
+                .iter()
+                .enumerate()
+                .map(|(i, p)| JsonParameter {
+                    name: &p.name,
+                    description: &p.description,
+                    unit: p.kind.unit(),
+                    estimate: fit.estimate[i],
+                    std: fit.std[i],
+                    estimated: fit.estimated[i],
+                })
+                .collect(),
+            chi_square: fit.chi_square,
+            degrees_of_freedom: fit.degrees_of_freedom,
+            reduced_chi_square: fit.reduced_chi_square(),
+            residual_rms_m: fit.residual_rms_m,
+            iterations: fit.iterations,
+            rank: fit.identifiability.rank,
+            condition_number: fit
+                .identifiability
+                .condition_number
+                .is_finite()
+                .then_some(fit.identifiability.condition_number),
+            unidentifiable: fit
+                .identifiability
+                .unidentifiable
+                .iter()
+                .map(|u| u.name.as_str())
+                .collect(),
+        }
+    }
+}
+
+fn human(fit: &CalibrationResult, truth: Option<&[f64; 6]>) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "{:<18} {:>12} {:>10} {}",
+        "parameter",
+        "estimate",
+        "sd",
+        if truth.is_some() {
+            "  true       error/sd"
+        } else {
+            ""
+        }
+    );
+    for (i, p) in fit.parameters.iter().enumerate() {
+        let (scale, unit) = match p.kind {
+            ParameterKind::Length => (1e3, "mm"),
+            ParameterKind::Angle => (180.0 / std::f64::consts::PI, "deg"),
+        };
+        let mark = if fit.estimated[i] {
+            ""
+        } else {
+            "  (fixed: unidentifiable)"
+        };
+        let _ = write!(
+            s,
+            "{:<18} {:>12.5} {:>10.5} {unit:<3}",
+            p.name,
+            fit.estimate[i] * scale,
+            fit.std[i] * scale
+        );
+        if let Some(t) = truth.filter(|_| i < 6) {
+            let _ = write!(
+                s,
+                " {:>9.5} {:>+8.2}",
+                t[i] * scale,
+                (fit.estimate[i] - t[i]) / fit.std[i]
+            );
+        }
+        let _ = writeln!(s, "{mark}  {}", p.description);
+    }
+    let _ = writeln!(
+        s,
+        "chi-square {:.2} on {} dof (reduced {:.3}), residual RMS {:.4} mm",
+        fit.chi_square,
+        fit.degrees_of_freedom,
+        fit.reduced_chi_square(),
+        fit.residual_rms_m * 1e3
+    );
+    s
+}
+
+/// The rows as CSV with the full covariance (the format `solve` reads).
+fn rows_csv(rows: &[Observation], joints: usize) -> String {
+    let mut s =
+        String::from("# ultrapose calibrate-robot rows: joints, measured position, covariance\n");
+    for i in 1..=joints {
+        let _ = write!(s, "q{i}_rad,");
+    }
+    s.push_str("x_m,y_m,z_m,cov_xx_m2,cov_xy_m2,cov_xz_m2,cov_yy_m2,cov_yz_m2,cov_zz_m2\n");
+    for r in rows {
+        for q in &r.joints {
+            let _ = write!(s, "{q:.17e},");
+        }
+        let c = &r.covariance_m2;
+        let _ = writeln!(
+            s,
+            "{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e},{:.17e}",
+            r.position_m.x,
+            r.position_m.y,
+            r.position_m.z,
+            c[(0, 0)],
+            c[(0, 1)],
+            c[(0, 2)],
+            c[(1, 1)],
+            c[(1, 2)],
+            c[(2, 2)]
+        );
+    }
+    s
+}
+
+/// Parses the rows CSV (see the command's help). Errors name the file, line and column.
+fn parse_rows(text: &str, source: &str, joints: usize) -> Result<Vec<Observation>> {
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| (i + 1, l.trim()))
+        .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
+    let Some((hline, header)) = lines.next() else {
+        bail!("{source}: empty file (expected a header q1_rad,...,x_m,y_m,z_m,cov_xx_m2,...)");
+    };
+    let cols: Vec<&str> = header.split(',').map(str::trim).collect();
+    let find = |name: &str| cols.iter().position(|c| *c == name);
+    let mut joint_cols = Vec::with_capacity(joints);
+    for j in 1..=joints {
+        match (find(&format!("q{j}_rad")), find(&format!("q{j}_deg"))) {
+            (Some(c), None) => joint_cols.push((c, 1.0)),
+            (None, Some(c)) => joint_cols.push((c, std::f64::consts::PI / 180.0)),
+            (Some(_), Some(_)) => {
+                bail!("{source}:{hline}: both q{j}_rad and q{j}_deg given; keep one")
+            }
+            (None, None) => bail!(
+                "{source}:{hline}: missing column q{j}_rad (or q{j}_deg); the robot has {joints} joints"
+            ),
+        }
+    }
+    let pos_cols: Vec<usize> = ["x_m", "y_m", "z_m"]
+        .iter()
+        .map(|n| find(n).with_context(|| format!("{source}:{hline}: missing column {n}")))
+        .collect::<Result<_>>()?;
+    enum Cov {
+        Full([usize; 6]),
+        Axes([usize; 3]),
+        One(usize),
+    }
+    let full = [
+        "cov_xx_m2",
+        "cov_xy_m2",
+        "cov_xz_m2",
+        "cov_yy_m2",
+        "cov_yz_m2",
+        "cov_zz_m2",
+    ];
+    let axes = ["sigma_x_m", "sigma_y_m", "sigma_z_m"];
+    let cov = if let Some(c) = full.iter().map(|n| find(n)).collect::<Option<Vec<_>>>() {
+        Cov::Full(c.try_into().expect("6"))
+    } else if let Some(c) = axes.iter().map(|n| find(n)).collect::<Option<Vec<_>>>() {
+        Cov::Axes(c.try_into().expect("3"))
+    } else if let Some(c) = find("sigma_m") {
+        Cov::One(c)
+    } else {
+        bail!(
+            "{source}:{hline}: missing the covariance: give {} or {} or sigma_m",
+            full.join(","),
+            axes.join(",")
+        );
+    };
+    let mut rows = Vec::new();
+    for (line, l) in lines {
+        let cells: Vec<&str> = l.split(',').map(str::trim).collect();
+        if cells.len() != cols.len() {
+            bail!(
+                "{source}:{line}: {} fields, the header has {}",
+                cells.len(),
+                cols.len()
+            );
+        }
+        let num = |c: usize| -> Result<f64> {
+            let v: f64 = cells[c].parse().map_err(|_| {
+                anyhow::anyhow!(
+                    "{source}:{line}: column {} ({}): {:?} is not a number",
+                    c + 1,
+                    cols[c],
+                    cells[c]
+                )
+            })?;
+            if !v.is_finite() {
+                bail!(
+                    "{source}:{line}: column {} ({}): must be finite",
+                    c + 1,
+                    cols[c]
+                );
+            }
+            Ok(v)
+        };
+        let positive = |c: usize| -> Result<f64> {
+            let v = num(c)?;
+            if v <= 0.0 || v > 1.0 {
+                bail!(
+                    "{source}:{line}: column {} ({}): {v} is outside the accepted range (0, 1] m",
+                    c + 1,
+                    cols[c]
+                );
+            }
+            Ok(v)
+        };
+        let q = joint_cols
+            .iter()
+            .map(|&(c, s)| Ok(num(c)? * s))
+            .collect::<Result<Vec<f64>>>()?;
+        let p = Point3::new(num(pos_cols[0])?, num(pos_cols[1])?, num(pos_cols[2])?);
+        let c = match &cov {
+            Cov::Full(c) => {
+                let v: Vec<f64> = c.iter().map(|&i| num(i)).collect::<Result<_>>()?;
+                Matrix3::new(v[0], v[1], v[2], v[1], v[3], v[4], v[2], v[4], v[5])
+            }
+            Cov::Axes(c) => {
+                let s: Vec<f64> = c.iter().map(|&i| positive(i)).collect::<Result<_>>()?;
+                Matrix3::from_diagonal(&nalgebra::Vector3::new(
+                    s[0] * s[0],
+                    s[1] * s[1],
+                    s[2] * s[2],
+                ))
+            }
+            Cov::One(c) => {
+                let s = positive(*c)?;
+                Matrix3::identity() * (s * s)
+            }
+        };
+        if c.cholesky().is_none() {
+            bail!(
+                "{source}:{line}: the covariance is not symmetric positive definite (accepted: \
+                 cov_xx_m2 > 0 and a positive definite 3 x 3 matrix, m^2)"
+            );
+        }
+        rows.push(Observation::new(q, p, c));
+    }
+    if rows.is_empty() {
+        bail!("{source}: no data rows after the header");
+    }
+    Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_round_trip_through_csv() {
+        let rows = vec![
+            Observation::new(
+                vec![0.1, -0.4, 1.2],
+                Point3::new(0.5, 0.1, -0.05),
+                Matrix3::new(1e-8, 1e-9, 0.0, 1e-9, 2e-8, 0.0, 0.0, 0.0, 3e-8),
+            ),
+            Observation::new(
+                vec![0.2, -0.3, 1.5],
+                Point3::new(0.4, 0.2, 0.1),
+                Matrix3::identity() * 4e-9,
+            ),
+        ];
+        let back = parse_rows(&rows_csv(&rows, 3), "t.csv", 3).unwrap();
+        assert_eq!(back, rows);
+    }
+
+    #[test]
+    fn csv_errors_name_line_and_column() {
+        let text = "q1_deg,q2_deg,q3_deg,x_m,y_m,z_m,sigma_m\n10,20,30,0.5,0.1,0,1e-4\n10,20,30,0.5,abc,0,1e-4\n";
+        let e = parse_rows(text, "d.csv", 3).unwrap_err().to_string();
+        assert!(e.contains("d.csv:3: column 5 (y_m)"), "{e}");
+        let text = "q1_rad,q2_rad,q3_rad,x_m,y_m,z_m,sigma_m\n0,0,0,0.5,0.1,0,-1\n";
+        let e = parse_rows(text, "d.csv", 3).unwrap_err().to_string();
+        assert!(
+            e.contains("d.csv:2: column 7 (sigma_m)") && e.contains("(0, 1] m"),
+            "{e}"
+        );
+        let text = "q1_rad,q2_rad,x_m,y_m,z_m,sigma_m\n";
+        let e = parse_rows(text, "d.csv", 3).unwrap_err().to_string();
+        assert!(e.contains("missing column q3_rad"), "{e}");
+        // Degrees are converted.
+        let ok = parse_rows(
+            "q1_deg,q2_deg,q3_deg,x_m,y_m,z_m,sigma_m\n90,0,0,0,0,0,1e-4\n",
+            "d",
+            3,
+        )
+        .unwrap();
+        assert!((ok[0].joints[0] - std::f64::consts::FRAC_PI_2).abs() < 1e-15);
+    }
+}

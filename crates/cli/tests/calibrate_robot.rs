@@ -1,0 +1,162 @@
+//! End-to-end tests of `ultrapose calibrate-robot` (issue 10): plan -> simulate -> solve through
+//! files, the JSON shape, and errors that name the file, line, field and range.
+
+use std::path::PathBuf;
+use std::process::Command;
+
+fn ultrapose(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_ultrapose"))
+        .args(args)
+        .output()
+        .expect("run ultrapose")
+}
+
+fn json(args: &[&str]) -> serde_json::Value {
+    let out = ultrapose(args);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("stdout is JSON")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir =
+        std::env::temp_dir().join(format!("ultrapose-calibrate-robot-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+/// plan -> simulate (KP1, NC1) -> solve from the written rows: p1..p6 within the issue's
+/// 0.2 mm / 0.02 deg, inside 3 reported sd, and the same numbers from `simulate` and `solve`.
+#[test]
+fn plan_simulate_solve_round_trip() {
+    let plan = tmp("plan.toml");
+    let rows = tmp("rows.csv");
+    let p = json(&[
+        "calibrate-robot",
+        "plan",
+        "--poses",
+        "12",
+        "--dwell",
+        "30",
+        "--out",
+        plan.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(p["plan"]["poses"].as_array().unwrap().len(), 12);
+    assert_eq!(p["total_time_s"].as_f64().unwrap(), 12.0 * 35.0);
+    let sim = json(&[
+        "calibrate-robot",
+        "simulate",
+        "--plan",
+        plan.to_str().unwrap(),
+        "--errors",
+        "kp1",
+        "--seed",
+        "5",
+        "--out",
+        rows.to_str().unwrap(),
+        "--json",
+    ]);
+    let solved = json(&[
+        "calibrate-robot",
+        "solve",
+        "--data",
+        rows.to_str().unwrap(),
+        "--json",
+    ]);
+    let truth = [
+        2e-3,
+        2e-3,
+        2e-3,
+        0.3f64.to_radians(),
+        0.2f64.to_radians(),
+        0.1f64.to_radians(),
+    ];
+    let params = solved["parameters"].as_array().unwrap();
+    assert_eq!(params.len(), 6);
+    for (i, p) in params.iter().enumerate() {
+        let est = p["estimate"].as_f64().unwrap();
+        let sd = p["std"].as_f64().unwrap();
+        let tol = if i < 3 { 0.2e-3 } else { 0.02f64.to_radians() };
+        assert!(
+            (est - truth[i]).abs() < tol,
+            "p{}: {est} vs {}",
+            i + 1,
+            truth[i]
+        );
+        assert!(((est - truth[i]) / sd).abs() < 3.0, "p{}", i + 1);
+        assert_eq!(p["unit"], if i < 3 { "m" } else { "rad" });
+        let from_sim = sim["result"]["parameters"][i]["estimate"].as_f64().unwrap();
+        assert!(
+            (from_sim - est).abs() < 1e-12,
+            "CSV round trip changes p{}",
+            i + 1
+        );
+    }
+    assert!(solved["reduced_chi_square"].as_f64().unwrap() < 3.0);
+}
+
+/// A sensor frame adds yaw, which no position data separates from p4: refused by name, and
+/// with --fix-unidentifiable fixed and reported.
+#[test]
+fn unidentifiable_parameters_are_named() {
+    let rows = tmp("rows-frame.csv");
+    let out = ultrapose(&[
+        "calibrate-robot",
+        "simulate",
+        "--errors",
+        "kp2",
+        "--out",
+        rows.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = ultrapose(&[
+        "calibrate-robot",
+        "solve",
+        "--data",
+        rows.to_str().unwrap(),
+        "--sensor-frame",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("cannot identify sensor.yaw") && err.contains("p4"),
+        "{err}"
+    );
+    let fixed = json(&[
+        "calibrate-robot",
+        "solve",
+        "--data",
+        rows.to_str().unwrap(),
+        "--sensor-frame",
+        "--fix-unidentifiable",
+        "--json",
+    ]);
+    assert_eq!(fixed["unidentifiable"], serde_json::json!(["sensor.yaw"]));
+    assert_eq!(fixed["parameters"][11]["estimated"], false);
+}
+
+/// Bad input: a malformed row names file, line and column; an out-of-range option its range.
+#[test]
+fn errors_name_file_line_field_and_range() {
+    let bad = tmp("bad.csv");
+    std::fs::write(&bad, "# c\nq1_rad,q2_rad,q3_rad,x_m,y_m,z_m,sigma_m\n0.1,-0.5,1.2,0.5,0.1,0,1e-4\n0.1,-0.5,1.2,0.5,oops,0,1e-4\n").unwrap();
+    let out = ultrapose(&["calibrate-robot", "solve", "--data", bad.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.csv:4: column 5 (y_m)"), "{err}");
+    let out = ultrapose(&["calibrate-robot", "plan", "--dwell=-3"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--dwell") && err.contains("accepted range"),
+        "{err}"
+    );
+}
