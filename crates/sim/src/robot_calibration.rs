@@ -40,6 +40,10 @@
 //! known matrix `B`, so its covariance `C_e = C_mm - B C_rm - C_mr B^T + B C_rr B^T` is exact,
 //! and the position covariance is `(H^T C_e^-1 H)^-1` (7.4 with correlated noise).
 //!
+//! In [`simulate_plan`] the correction gain and the covariance are evaluated at the true
+//! sender position; both vary on the scale of the correlation distance (D1 = 0.6 m), so the
+//! millimetre-accurate nominal position a real user has gives the same values.
+//!
 //! Approximation (stated): rows are treated as independent. Consecutive dwells share
 //! turbulence through the time model (the dominant poles at -0.03 +- j0.031 Hz decay in about
 //! 5 s), so for dwells of 20 s and more the neglected correlation is small; the seed study in

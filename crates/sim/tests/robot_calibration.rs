@@ -365,6 +365,9 @@ fn nonparametric_family_interpolation() {
 /// The predicted parameter sd (plan design) matches the scatter of the simulated estimates
 /// over 40 seeds, for a short-dwell plan (consecutive dwells correlated) and a long one.
 /// The sd of a sample sd over 40 draws is 11 %: the ratio must lie in [0.67, 1.33] (3 sd).
+/// With 300 seeds (edit `seeds`; about 10 s) the ratios are 1.01-1.06 (8 x 5 s) and
+/// 0.98-1.07 (20 x 40 s): the neglected correlation between consecutive dwells costs at most
+/// a few per cent.
 #[test]
 fn predicted_std_matches_the_simulated_scatter() {
     let nominal = Puma600::nominal();
