@@ -5,18 +5,31 @@
 #![allow(unsafe_code)] // a counting global allocator needs `unsafe impl GlobalAlloc`
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::cell::Cell;
 
 use ultrapose_sim::{Simulation, preset};
 
 struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    // Per thread: the test harness's other threads allocate at unpredictable times.
+    // A const-initialized Cell needs no allocation and no destructor, so it is safe to use
+    // inside the allocator.
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count() {
+    ALLOCATIONS.with(|c| c.set(c.get() + 1));
+}
+
+fn allocations() -> usize {
+    ALLOCATIONS.with(Cell::get)
+}
 
 // SAFETY: forwards to the system allocator; only counts calls.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         // SAFETY: same contract as the caller's.
         unsafe { System.alloc(layout) }
     }
@@ -25,7 +38,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count();
         // SAFETY: same contract as the caller's.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
@@ -39,16 +52,15 @@ fn allocations_of_run(preset_name: &str, duration_s: f64) -> usize {
     scenario.duration_s = duration_s;
     let seed = scenario.seed;
     let sim = Simulation::new(scenario).unwrap();
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = allocations();
     let out = sim.run_seeded(seed).unwrap();
-    let after = ALLOCATIONS.load(Ordering::Relaxed);
+    let after = allocations();
     drop(out);
     after - before
 }
 
 #[test]
 fn run_allocations_do_not_grow_with_the_number_of_steps() {
-    // One test function: the counter is global, parallel tests would disturb it.
     for name in ["tc1-kp1", "ts1-compensated", "tc3-kp2", "tc1-kp1-nc1"] {
         let short = allocations_of_run(name, 2.0);
         let long = allocations_of_run(name, 20.0);
