@@ -23,6 +23,7 @@
 
 pub mod engine;
 pub mod error;
+pub mod faults;
 pub mod metrics;
 pub mod montecarlo;
 pub mod open_loop;

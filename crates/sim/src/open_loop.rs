@@ -218,6 +218,9 @@ pub struct UltrasoundSensor {
     last_turbulence_s: Vec<f64>,
     errors: u64,
     last_error: Option<EstimationError>,
+    /// Faults of [`crate::faults`] (none by default).
+    schedule: crate::faults::FaultSchedule,
+    fault_counts: crate::faults::FaultCounts,
 }
 
 impl UltrasoundSensor {
@@ -291,7 +294,26 @@ impl UltrasoundSensor {
             last_turbulence_s: vec![0.0; m],
             errors: 0,
             last_error: None,
+            schedule: crate::faults::FaultSchedule::default(),
+            fault_counts: crate::faults::FaultCounts::default(),
         })
+    }
+
+    /// Attaches the faults of [`crate::faults`] (replacing any attached before).
+    ///
+    /// # Errors
+    /// An invalid schedule (microphone index, times, values).
+    pub fn set_fault_schedule(
+        &mut self,
+        schedule: crate::faults::FaultSchedule,
+    ) -> OpenLoopResult<()> {
+        schedule.validate(self.mics.len())?;
+        self.schedule = schedule;
+        Ok(())
+    }
+    /// Readings affected by the attached faults so far.
+    pub fn fault_counts(&self) -> crate::faults::FaultCounts {
+        self.fault_counts
     }
 
     /// The estimators (filter states, covariance, counts).
@@ -330,14 +352,17 @@ impl UltrasoundSensor {
         self.noise
             .sample_into(t, &mut self.moving_noise, &mut self.reference_noise);
         let m = self.mics.len();
+        let atmosphere = self.schedule.atmosphere_at(t, &self.atmosphere);
         for i in 0..m {
             let mic = &self.mics[i];
             let d = (mic - emitted).norm();
             let w = self.white.sample(&mut self.white_rngs[i], d);
             self.last_turbulence_s[i] = self.moving_noise[i];
-            let mut tof = Some(
-                inverse_velocity_tof(&self.atmosphere, &emitted, mic) + self.moving_noise[i] + w,
-            );
+            let mut tof =
+                Some(inverse_velocity_tof(&atmosphere, &emitted, mic) + self.moving_noise[i] + w);
+            tof = self
+                .schedule
+                .apply_moving(t, i, tof, &mut self.fault_counts);
             for f in &self.faults {
                 match *f {
                     ChannelFault::Missing { mic, from_s, to_s }
@@ -364,12 +389,39 @@ impl UltrasoundSensor {
                     let d = (mic - r).norm();
                     let k = j * m + i;
                     let w = self.white.sample(&mut self.white_rngs[m + k], d);
-                    self.reference_tof[k] = Some(
-                        inverse_velocity_tof(&self.atmosphere, r, mic)
-                            + self.reference_noise[k]
-                            + w,
+                    self.reference_tof[k] = self.schedule.apply_reference(
+                        t,
+                        i,
+                        Some(
+                            inverse_velocity_tof(&atmosphere, r, mic) + self.reference_noise[k] + w,
+                        ),
+                        &mut self.fault_counts,
                     );
                 }
+            }
+        }
+    }
+}
+
+impl UltrasoundSensor {
+    /// Carrier-slip recovery of the moving sender's readings with the EKF's predicted TOF
+    /// (Sec. 4.3.3): the prior is the state propagated one sample with its rate, at the
+    /// nominal position (not delayed by T_D: the 5.8 ms delay moves the prior by less than
+    /// 0.2 mm at the thesis's speeds, far inside the 4.3 mm of half a carrier period).
+    fn recover_slips(&mut self, input: &MeasurementInput) {
+        let st = self.estimator.ekf_state();
+        if st.stats().steps == 0 {
+            return;
+        }
+        let x = st.x();
+        let ts = self.sample_period_s;
+        let y = input.nominal_position + x.fixed_rows::<3>(0) + x.fixed_rows::<3>(3) * ts;
+        let f = &self.estimator.reference_filters()[0];
+        let atm = f.atmosphere(&self.estimator.reference_states()[0]);
+        for i in 0..self.mics.len() {
+            if let Some(t) = self.tof[i] {
+                let prior = inverse_velocity_tof(&atm, &y, &self.mics[i]);
+                self.tof[i] = Some(self.schedule.recover_slip(t, prior, &mut self.fault_counts));
             }
         }
     }
@@ -378,6 +430,9 @@ impl UltrasoundSensor {
 impl PositionMeasurement for UltrasoundSensor {
     fn measure(&mut self, input: &MeasurementInput) -> Option<Point3<f64>> {
         self.generate(input);
+        if self.schedule.slip_recovery_period_s.is_some() {
+            self.recover_slips(input);
+        }
         let due = self.estimator.reference_due(input.tick);
         let r = self.estimator.step(&EstimatorInput {
             tick: input.tick,
@@ -510,14 +565,14 @@ pub struct OpenLoopSummary {
 }
 
 /// The joints, true and nominal positions along the desired circle at the controller rate.
-struct Path {
-    time_s: Vec<f64>,
-    joints: Vec<Vector3<f64>>,
-    true_m: Vec<Point3<f64>>,
-    nominal_m: Vec<Point3<f64>>,
+pub(crate) struct Path {
+    pub(crate) time_s: Vec<f64>,
+    pub(crate) joints: Vec<Vector3<f64>>,
+    pub(crate) true_m: Vec<Point3<f64>>,
+    pub(crate) nominal_m: Vec<Point3<f64>>,
 }
 
-fn path(config: &OpenLoopConfig) -> OpenLoopResult<Path> {
+pub(crate) fn path(config: &OpenLoopConfig) -> OpenLoopResult<Path> {
     let nominal = Puma600::nominal();
     let truth = nominal.with_errors(&config.errors);
     let traj = Trajectory::Circle(config.circle);
@@ -542,7 +597,7 @@ fn path(config: &OpenLoopConfig) -> OpenLoopResult<Path> {
     Ok(p)
 }
 
-fn qa_for(config: &OpenLoopConfig, path: &Path) -> OpenLoopResult<f64> {
+pub(crate) fn qa_for(config: &OpenLoopConfig, path: &Path) -> OpenLoopResult<f64> {
     qa_for_rule(
         config.qa_rule,
         &Trajectory::Circle(config.circle),
@@ -595,7 +650,7 @@ pub fn qa_for_rule(
     }
 }
 
-fn check(config: &OpenLoopConfig) -> OpenLoopResult<()> {
+pub(crate) fn check(config: &OpenLoopConfig) -> OpenLoopResult<()> {
     for (name, v) in [
         ("duration_s", config.duration_s),
         ("sample_period_s", config.sample_period_s),

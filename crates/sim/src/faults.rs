@@ -1,0 +1,491 @@
+//! Faults of a real installation, injected into the simulated sensor of
+//! [`crate::open_loop`], and fault scenarios that measure how the estimator survives them.
+//!
+//! | fault | what the hardware does | what the estimator does |
+//! | --- | --- | --- |
+//! | [`Fault::Dropout`] | a microphone (receiver) delivers nothing, for every sender | channel missing (`None`), reference filter runs on the rest |
+//! | [`Fault::BlockedLineOfSight`] | an obstacle between the moving sender and some microphones | those channels missing; fewer than three: degraded observability |
+//! | [`Fault::Multipath`] | an echo via a longer path triggers first: `+extra_tof_s` | innovation gate rejects it (re-acquires if it persists) |
+//! | [`Fault::CarrierSlip`] | the trigger fires `periods` carrier periods late (Sec. 4.3.3) | slip removed with the filter's prior, else gated |
+//! | [`Fault::ReferenceLoss`] | the reference sender is not received | reference filter predicts; atmosphere held |
+//! | [`Fault::TemperatureStep`], [`Fault::TemperatureDrift`] | the true air temperature changes ((1.4)) | the reference filter tracks `n_r` (7.7) |
+//!
+//! A [`FaultSchedule`] is attached to an [`crate::open_loop::UltrasoundSensor`] with
+//! [`crate::open_loop::UltrasoundSensor::set_fault_schedule`]; [`run_fault_scenario`] runs an
+//! open-loop experiment with it and reports the estimation error before, during and after
+//! the fault ([`FaultRun`]).
+
+use nalgebra::Point3;
+use ultrapose_acoustics::atmosphere::{InverseSpeedModel, sound_speed_from_temperature};
+use ultrapose_acoustics::hardware::{CARRIER_FREQUENCY_HZ, nearest_to_prior};
+
+use crate::engine::{MeasurementInput, PositionMeasurement};
+use crate::open_loop::{
+    OpenLoopConfig, OpenLoopError, OpenLoopResult, SensorConfig, UltrasoundSensor,
+};
+
+/// Speed of sound at 0 degC of (1.4), m/s.
+const C0_M_PER_S: f64 = 331.4;
+
+/// One fault of the installation (times in s, `[from_s, to_s)`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum Fault {
+    /// Microphone `mic` delivers nothing, for the moving and the reference senders.
+    Dropout {
+        /// Microphone index.
+        mic: usize,
+        /// Start, s.
+        from_s: f64,
+        /// End, s.
+        to_s: f64,
+    },
+    /// The moving sender's rays to the microphones in `mics_mask` (bit `i`: microphone `i`)
+    /// are blocked; the reference sender is still heard.
+    BlockedLineOfSight {
+        /// Bit mask of blocked microphones.
+        mics_mask: u64,
+        /// Start, s.
+        from_s: f64,
+        /// End, s.
+        to_s: f64,
+    },
+    /// An echo reaches microphone `mic` before the direct sound is detected: the moving
+    /// sender's TOF is `extra_tof_s` too long.
+    Multipath {
+        /// Microphone index.
+        mic: usize,
+        /// Start, s.
+        from_s: f64,
+        /// End, s.
+        to_s: f64,
+        /// Extra TOF, s (> 0: a longer path).
+        extra_tof_s: f64,
+    },
+    /// The trigger of microphone `mic` fires `periods` carrier periods (25 us) late for the
+    /// moving sender.
+    CarrierSlip {
+        /// Microphone index.
+        mic: usize,
+        /// Start, s.
+        from_s: f64,
+        /// End, s.
+        to_s: f64,
+        /// Periods slipped.
+        periods: i64,
+    },
+    /// The reference sender(s) are not received.
+    ReferenceLoss {
+        /// Start, s.
+        from_s: f64,
+        /// End, s.
+        to_s: f64,
+    },
+    /// The true air temperature rises by `delta_c` at `at_s` (and stays).
+    TemperatureStep {
+        /// Time, s.
+        at_s: f64,
+        /// Step, K.
+        delta_c: f64,
+    },
+    /// The true air temperature changes at `rate_c_per_s` during `[from_s, to_s)` (and stays).
+    TemperatureDrift {
+        /// Start, s.
+        from_s: f64,
+        /// End, s.
+        to_s: f64,
+        /// Rate, K/s.
+        rate_c_per_s: f64,
+    },
+}
+
+impl Fault {
+    /// The fault's interval `[from, to)`, s (a step: from its time on, zero length).
+    pub fn interval_s(&self) -> (f64, f64) {
+        match *self {
+            Fault::Dropout { from_s, to_s, .. }
+            | Fault::BlockedLineOfSight { from_s, to_s, .. }
+            | Fault::Multipath { from_s, to_s, .. }
+            | Fault::CarrierSlip { from_s, to_s, .. }
+            | Fault::ReferenceLoss { from_s, to_s }
+            | Fault::TemperatureDrift { from_s, to_s, .. } => (from_s, to_s),
+            Fault::TemperatureStep { at_s, .. } => (at_s, at_s),
+        }
+    }
+
+    fn mic(&self) -> Option<usize> {
+        match *self {
+            Fault::Dropout { mic, .. }
+            | Fault::Multipath { mic, .. }
+            | Fault::CarrierSlip { mic, .. } => Some(mic),
+            _ => None,
+        }
+    }
+}
+
+/// Readings affected so far, by fault kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct FaultCounts {
+    /// Moving-sender and reference readings removed by dropouts.
+    pub dropped: u64,
+    /// Moving-sender readings blocked.
+    pub blocked: u64,
+    /// Moving-sender readings delayed by an echo.
+    pub multipath: u64,
+    /// Moving-sender readings slipped.
+    pub slipped: u64,
+    /// Slipped readings moved back by the slip recovery.
+    pub slips_recovered: u64,
+    /// Reference readings lost.
+    pub reference_lost: u64,
+}
+
+/// The faults of a run, and whether the sensor recovers carrier slips from the filter's
+/// prior (as the ranging hardware of Sec. 4.3.3 does before the filter sees a TOF).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FaultSchedule {
+    /// The faults.
+    pub faults: Vec<Fault>,
+    /// Carrier period for slip recovery, s (`None`: readings go to the filter as they are,
+    /// so slips meet only the innovation gate).
+    pub slip_recovery_period_s: Option<f64>,
+}
+
+impl FaultSchedule {
+    /// A schedule with slip recovery at the prototype's 40 kHz carrier.
+    pub fn with_slip_recovery(faults: Vec<Fault>) -> Self {
+        Self {
+            faults,
+            slip_recovery_period_s: Some(1.0 / CARRIER_FREQUENCY_HZ),
+        }
+    }
+
+    /// Checks microphone indices against `n_mics` and the times and values for finiteness.
+    ///
+    /// # Errors
+    /// [`OpenLoopError::OutOfRange`].
+    pub fn validate(&self, n_mics: usize) -> OpenLoopResult<()> {
+        for f in &self.faults {
+            if let Some(m) = f.mic()
+                && m >= n_mics
+            {
+                return Err(OpenLoopError::OutOfRange {
+                    name: "fault microphone index",
+                    value: m as f64,
+                    accepted: "[0, n_mics)",
+                });
+            }
+            let (a, b) = f.interval_s();
+            if !(a.is_finite() && b.is_finite() && a <= b) {
+                return Err(OpenLoopError::OutOfRange {
+                    name: "fault interval (from_s <= to_s, finite)",
+                    value: a,
+                    accepted: "finite, from <= to",
+                });
+            }
+            let v = match *f {
+                Fault::Multipath { extra_tof_s, .. } => extra_tof_s,
+                Fault::TemperatureStep { delta_c, .. } => delta_c,
+                Fault::TemperatureDrift { rate_c_per_s, .. } => rate_c_per_s,
+                _ => 0.0,
+            };
+            if !v.is_finite() {
+                return Err(OpenLoopError::OutOfRange {
+                    name: "fault value",
+                    value: v,
+                    accepted: "finite",
+                });
+            }
+        }
+        if let Some(p) = self.slip_recovery_period_s
+            && !(p.is_finite() && p > 0.0)
+        {
+            return Err(OpenLoopError::OutOfRange {
+                name: "slip_recovery_period_s",
+                value: p,
+                accepted: "(0, inf) s",
+            });
+        }
+        Ok(())
+    }
+
+    /// Temperature offset of the true air at `t_s` from the schedule's steps and drifts, K.
+    pub fn temperature_offset_c(&self, t_s: f64) -> f64 {
+        self.faults
+            .iter()
+            .map(|f| match *f {
+                Fault::TemperatureStep { at_s, delta_c } if t_s >= at_s => delta_c,
+                Fault::TemperatureDrift {
+                    from_s,
+                    to_s,
+                    rate_c_per_s,
+                } => rate_c_per_s * (t_s.min(to_s) - from_s).max(0.0),
+                _ => 0.0,
+            })
+            .sum()
+    }
+
+    /// The true atmosphere at `t_s`: `base` with its reference-height temperature (from
+    /// `n_r` by (1.4)) raised by [`FaultSchedule::temperature_offset_c`]; `n_grad` kept.
+    pub fn atmosphere_at(&self, t_s: f64, base: &InverseSpeedModel) -> InverseSpeedModel {
+        let dt = self.temperature_offset_c(t_s);
+        if dt == 0.0 {
+            return *base;
+        }
+        let c = 1.0 / base.n_r_s_per_m;
+        let theta = 273.0 * ((c / C0_M_PER_S).powi(2) - 1.0);
+        match sound_speed_from_temperature(theta + dt) {
+            Ok(c_new) => InverseSpeedModel {
+                n_r_s_per_m: 1.0 / c_new,
+                ..*base
+            },
+            Err(_) => *base,
+        }
+    }
+
+    /// The moving sender's reading of microphone `mic` at `t_s` after the faults.
+    pub fn apply_moving(
+        &self,
+        t_s: f64,
+        mic: usize,
+        tof_s: Option<f64>,
+        counts: &mut FaultCounts,
+    ) -> Option<f64> {
+        let mut tof = tof_s?;
+        let within = |a: f64, b: f64| t_s >= a && t_s < b;
+        for f in &self.faults {
+            match *f {
+                Fault::Dropout {
+                    mic: m,
+                    from_s,
+                    to_s,
+                } if m == mic && within(from_s, to_s) => {
+                    counts.dropped += 1;
+                    return None;
+                }
+                Fault::BlockedLineOfSight {
+                    mics_mask,
+                    from_s,
+                    to_s,
+                } if mic < 64 && mics_mask & (1 << mic) != 0 && within(from_s, to_s) => {
+                    counts.blocked += 1;
+                    return None;
+                }
+                Fault::Multipath {
+                    mic: m,
+                    from_s,
+                    to_s,
+                    extra_tof_s,
+                } if m == mic && within(from_s, to_s) => {
+                    counts.multipath += 1;
+                    tof += extra_tof_s;
+                }
+                Fault::CarrierSlip {
+                    mic: m,
+                    from_s,
+                    to_s,
+                    periods,
+                } if m == mic && within(from_s, to_s) => {
+                    counts.slipped += 1;
+                    tof += periods as f64 / CARRIER_FREQUENCY_HZ;
+                }
+                _ => {}
+            }
+        }
+        Some(tof)
+    }
+
+    /// A reference reading of microphone `mic` at `t_s` after the faults.
+    pub fn apply_reference(
+        &self,
+        t_s: f64,
+        mic: usize,
+        tof_s: Option<f64>,
+        counts: &mut FaultCounts,
+    ) -> Option<f64> {
+        tof_s?;
+        let within = |a: f64, b: f64| t_s >= a && t_s < b;
+        for f in &self.faults {
+            match *f {
+                Fault::Dropout {
+                    mic: m,
+                    from_s,
+                    to_s,
+                } if m == mic && within(from_s, to_s) => {
+                    counts.dropped += 1;
+                    return None;
+                }
+                Fault::ReferenceLoss { from_s, to_s } if within(from_s, to_s) => {
+                    counts.reference_lost += 1;
+                    return None;
+                }
+                _ => {}
+            }
+        }
+        tof_s
+    }
+
+    /// Slip recovery of one reading against the filter's predicted TOF (Sec. 4.3.3):
+    /// the representative `tof + k T_c` nearest `prior_tof_s`; counts a recovered slip.
+    pub fn recover_slip(&self, tof_s: f64, prior_tof_s: f64, counts: &mut FaultCounts) -> f64 {
+        match self.slip_recovery_period_s {
+            Some(p) if prior_tof_s.is_finite() => {
+                let (v, k) = nearest_to_prior(tof_s, p, prior_tof_s);
+                if k != 0 {
+                    counts.slips_recovered += 1;
+                }
+                v
+            }
+            _ => tof_s,
+        }
+    }
+}
+
+/// The estimation error of a fault scenario in three windows, mm, with the counts.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct FaultRun {
+    /// A label of the fault.
+    pub label: String,
+    /// The fault window `[from, to)`, s.
+    pub window_s: (f64, f64),
+    /// Norm of the estimation error before the fault (from the warm-up on): RMS, mm.
+    pub before_rms_mm: f64,
+    /// Before: maximum, mm.
+    pub before_max_mm: f64,
+    /// During the fault: RMS, mm.
+    pub during_rms_mm: f64,
+    /// During: maximum, mm.
+    pub during_max_mm: f64,
+    /// After the fault plus the settling time: RMS, mm.
+    pub after_rms_mm: f64,
+    /// After: maximum, mm.
+    pub after_max_mm: f64,
+    /// Readings affected by the faults.
+    pub counts: FaultCounts,
+    /// Readings the EKF's gate rejected.
+    pub rejected: u64,
+    /// Readings missing at the EKF.
+    pub missing: u64,
+    /// Channel re-acquisitions.
+    pub reacquired: u64,
+    /// Samples at which the estimator failed.
+    pub estimator_errors: u64,
+}
+
+impl FaultRun {
+    /// One line of a summary table.
+    pub fn table_row(&self) -> String {
+        format!(
+            "{:<34} before rms {:.3} max {:.3} | during rms {:.3} max {:.3} | after rms {:.3} max {:.3} mm | rejected {} missing {} reacquired {} | {:?}",
+            self.label,
+            self.before_rms_mm,
+            self.before_max_mm,
+            self.during_rms_mm,
+            self.during_max_mm,
+            self.after_rms_mm,
+            self.after_max_mm,
+            self.rejected,
+            self.missing,
+            self.reacquired,
+            self.counts
+        )
+    }
+}
+
+#[derive(Default)]
+struct Window {
+    n: u64,
+    sq: f64,
+    max: f64,
+}
+
+impl Window {
+    fn push(&mut self, e_mm: f64) {
+        self.n += 1;
+        self.sq += e_mm * e_mm;
+        self.max = self.max.max(e_mm);
+    }
+    fn rms(&self) -> f64 {
+        if self.n == 0 {
+            0.0
+        } else {
+            (self.sq / self.n as f64).sqrt()
+        }
+    }
+}
+
+/// Runs the open-loop experiment `config` (regular filter unless `config.compensated`) with
+/// `schedule`, and reports the error norm before the fault window `window_s`, during it, and
+/// after it once `settle_s` has passed. `adjust` may change the sensor (e.g. the reference
+/// filter's `n_r` pseudo noise for a room whose temperature changes) before it is built.
+///
+/// # Errors
+/// As [`crate::open_loop::run_open_loop`]; an invalid schedule.
+pub fn run_fault_scenario(
+    config: &OpenLoopConfig,
+    label: &str,
+    schedule: &FaultSchedule,
+    window_s: (f64, f64),
+    settle_s: f64,
+    adjust: impl FnOnce(&mut SensorConfig),
+) -> OpenLoopResult<FaultRun> {
+    crate::open_loop::check(config)?;
+    let path = crate::open_loop::path(config)?;
+    let qa = crate::open_loop::qa_for(config, &path)?;
+    let mut sc = SensorConfig::thesis_circle(
+        &config.circle,
+        config.noise_set,
+        config.seed,
+        qa,
+        config.compensated,
+        config.duration_s,
+    )?;
+    sc.estimator.ekf.sample_period_s = config.sample_period_s;
+    for r in &mut sc.estimator.references {
+        r.tick_period_s = config.sample_period_s;
+    }
+    adjust(&mut sc);
+    let mut sensor = UltrasoundSensor::new(sc)?;
+    sensor.set_fault_schedule(schedule.clone())?;
+    let (mut before, mut during, mut after) =
+        (Window::default(), Window::default(), Window::default());
+    for k in 0..path.time_s.len() {
+        let t = path.time_s[k];
+        let input = MeasurementInput {
+            tick: k as u64,
+            time_s: t,
+            true_position: path.true_m[k],
+            joints: path.joints[k],
+            nominal_position: path.nominal_m[k],
+        };
+        let y: Option<Point3<f64>> = sensor.measure(&input);
+        if t + 1e-9 < config.warmup_s {
+            continue;
+        }
+        let Some(y) = y else { continue };
+        let e_mm = (y - path.true_m[k]).norm() * 1e3;
+        if t < window_s.0 {
+            before.push(e_mm);
+        } else if t < window_s.1.max(window_s.0 + 1e-9) {
+            during.push(e_mm);
+        } else if t >= window_s.1 + settle_s {
+            after.push(e_mm);
+        }
+    }
+    let stats = *sensor.estimator().ekf_state().stats();
+    Ok(FaultRun {
+        label: label.to_string(),
+        window_s,
+        before_rms_mm: before.rms(),
+        before_max_mm: before.max,
+        during_rms_mm: during.rms(),
+        during_max_mm: during.max,
+        after_rms_mm: after.rms(),
+        after_max_mm: after.max,
+        counts: sensor.fault_counts(),
+        rejected: stats.rejected,
+        missing: stats.missing,
+        reacquired: stats.reacquired,
+        estimator_errors: sensor.errors(),
+    })
+}
