@@ -161,3 +161,35 @@ fn noisy_presets_take_seed_and_compensation() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("ultrasound sensor"));
 }
+
+#[test]
+fn without_a_scenario_the_headline_experiment_writes_its_reports() {
+    let dir = temp_dir("headline");
+    let out = ultrapose(&["simulate", "--out", dir.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("regular") && text.contains("compensated"),
+        "{text}"
+    );
+    for name in ["tc1-kp1-nc1", "tc1-kp1-nc1-compensated"] {
+        for file in [
+            "index.html",
+            "error.svg",
+            "position.svg",
+            "timeseries.csv",
+            "summary.json",
+        ] {
+            assert!(dir.join(name).join(file).is_file(), "{name}/{file} missing");
+        }
+        let svg = std::fs::read_to_string(dir.join(name).join("error.svg")).unwrap();
+        assert!(svg.starts_with("<svg") && svg.len() > 10_000);
+    }
+    let index = std::fs::read_to_string(dir.join("index.html")).unwrap();
+    assert!(index.contains("tc1-kp1-nc1-compensated/index.html"));
+    std::fs::remove_dir_all(&dir).ok();
+}

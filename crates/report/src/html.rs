@@ -22,7 +22,7 @@ figure img{width:100%;height:auto;display:block}figcaption{font-size:.88em;color
 .note{color:#555;font-size:.95em}a{color:#1f5fa8}.missing li{margin:.3em 0}code{font-size:.95em}
 ";
 
-fn esc(s: &str) -> String {
+pub(crate) fn esc(s: &str) -> String {
     let mut out = String::with_capacity(s.len());
     for c in s.chars() {
         match c {

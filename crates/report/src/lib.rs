@@ -36,6 +36,7 @@ mod error;
 mod experiments;
 mod html;
 pub mod plot;
+pub mod run;
 
 use serde::Serialize;
 

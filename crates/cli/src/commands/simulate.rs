@@ -11,8 +11,12 @@ use ultrapose_sim::{RunOutput, Scenario, Simulation, Summary, preset, preset_lis
 use crate::commands::locate::write_atomically;
 use crate::output::print_json;
 
-/// The preset `ultrapose simulate` runs without arguments: the README's main job.
-const DEFAULT_PRESET: &str = "tc1-kp1";
+/// The headline experiment `ultrapose simulate` runs without arguments (the README's main
+/// job): the complete system on TC1-KP1-NC1, regular and compensated (thesis Sec. 8.4).
+const HEADLINE: [&str; 2] = ["tc1-kp1-nc1", "tc1-kp1-nc1-compensated"];
+
+/// Where the headline experiment writes its reports.
+const HEADLINE_OUT: &str = "ultrapose-out";
 
 /// Arguments of `ultrapose simulate`.
 #[derive(Debug, Args)]
@@ -26,7 +30,8 @@ const DEFAULT_PRESET: &str = "tc1-kp1";
     Scenario files are documented in the sim crate (`cargo doc -p ultrapose-sim`, module scenario);\n\
     the presets under scenarios/ are complete examples.")]
 pub struct SimulateArgs {
-    /// Scenario TOML file (default: the preset tc1-kp1).
+    /// Scenario TOML file. Without one (and without --preset) runs the headline experiment:
+    /// TC1-KP1-NC1 closed loop, regular and compensated, reports in ./ultrapose-out/.
     #[arg(conflicts_with_all = ["preset", "list"])]
     scenario: Option<PathBuf>,
     /// Run a shipped preset (see --list).
@@ -35,7 +40,8 @@ pub struct SimulateArgs {
     /// List the presets, one line each.
     #[arg(long)]
     list: bool,
-    /// Write the time series (timeseries.csv) and the summary (summary.json) into this directory.
+    /// Write the run report (index.html with SVG plots), the time series (timeseries.csv) and
+    /// the summary (summary.json) into this directory.
     #[arg(long)]
     out: Option<PathBuf>,
     /// Print the summary as JSON on stdout.
@@ -69,12 +75,7 @@ pub fn run(args: SimulateArgs) -> Result<()> {
     let mut scenario = match (&args.scenario, &args.preset) {
         (Some(path), _) => load_scenario(path)?,
         (None, Some(name)) => preset(name)?,
-        (None, None) => {
-            eprintln!(
-                "no scenario given: running the preset {DEFAULT_PRESET} (see `ultrapose simulate --list`)"
-            );
-            preset(DEFAULT_PRESET)?
-        }
+        (None, None) => return headline(&args),
     };
     if args.compensated {
         match scenario.sensor.as_mut() {
@@ -88,21 +89,104 @@ pub fn run(args: SimulateArgs) -> Result<()> {
     let simulation = Simulation::new(scenario)?;
     let output = simulation.run_seeded(seed)?;
     if let Some(dir) = &args.out {
-        write_outputs(dir, &output)?;
+        write_outputs(dir, simulation.scenario(), &output)?;
     }
     if args.json {
         print_json(&output.summary)
     } else {
         print_summary(&output.summary, simulation.scenario());
         if let Some(dir) = &args.out {
-            println!(
-                "wrote {} and {}",
-                dir.join("timeseries.csv").display(),
-                dir.join("summary.json").display()
-            );
+            println!("wrote the run report {}", dir.join("index.html").display());
         }
         Ok(())
     }
+}
+
+/// `ultrapose simulate` without arguments: TC1-KP1-NC1 closed through the sensor and EKF,
+/// regular and compensated, a Table 8.4-style summary, reports under `./ultrapose-out/`.
+fn headline(args: &SimulateArgs) -> Result<()> {
+    if args.compensated {
+        bail!(
+            "without a scenario `simulate` runs both the regular and the compensated case; drop --compensated"
+        );
+    }
+    let out_root = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(HEADLINE_OUT));
+    let mut summaries = Vec::new();
+    for name in HEADLINE {
+        let scenario = preset(name)?;
+        let seed = args.seed.unwrap_or(scenario.seed);
+        let simulation = Simulation::new(scenario)?;
+        let output = simulation.run_seeded(seed)?;
+        write_outputs(&out_root.join(name), simulation.scenario(), &output)?;
+        summaries.push(output.summary);
+    }
+    let mut page = String::from(
+        "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>ultrapose: TC1-KP1-NC1</title>\
+         <style>body{font-family:sans-serif;max-width:900px;margin:2em auto}table{border-collapse:collapse}\
+         td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}td:first-child{text-align:left}</style></head><body>\
+         <h1>The complete system: TC1-KP1-NC1 (thesis Sec. 8.4)</h1>\
+         <p>The taskspace loop closed through the simulated ultrasound sensor, the reference filter and the EKF.</p>\
+         <table><tr><th>case (mm)</th><th colspan=3>tracking error max</th><th colspan=3>tracking error STD</th>\
+         <th colspan=3>estimation error max</th><th colspan=3>estimation error STD</th></tr>",
+    );
+    if args.json {
+        print_json(&summaries)?;
+    } else {
+        println!(
+            "The complete system, TC1-KP1-NC1 (thesis Sec. 8.4; compare Table 8.4), after the 1 s acceleration phase:"
+        );
+        println!(
+            "  {:<24} {:>26} {:>26} {:>26} {:>26}",
+            "(mm, x y z)",
+            "tracking error max",
+            "tracking error STD",
+            "estimation error max",
+            "estimation error STD"
+        );
+    }
+    for (name, s) in HEADLINE.iter().zip(&summaries) {
+        let (t, e) = (
+            &s.tracking_error_after_settle_mm,
+            &s.estimation_error_after_settle_mm,
+        );
+        let cells = |v: [f64; 3]| format!("{:>8.3} {:>8.3} {:>8.3}", v[0], v[1], v[2]);
+        if !args.json {
+            let label = if name.ends_with("compensated") {
+                "compensated"
+            } else {
+                "regular"
+            };
+            println!(
+                "  {label:<24} {:>26} {:>26} {:>26} {:>26}",
+                cells(t.max),
+                cells(t.std),
+                cells(e.max),
+                cells(e.std)
+            );
+        }
+        page.push_str(&format!(
+            "<tr><td><a href=\"{name}/index.html\">{name}</a></td>"
+        ));
+        for v in [t.max, t.std, e.max, e.std] {
+            for x in v {
+                page.push_str(&format!("<td>{x:.3}</td>"));
+            }
+        }
+        page.push_str("</tr>");
+    }
+    page.push_str("</table><p>Thesis Table 8.4 (EKF outside the loop): STD 0.10 0.12 0.13 regular, 0.034 0.038 0.052 compensated; \
+                   Ch. 9: max about 0.4 mm uncompensated, about 0.15 mm near a reference sender.</p></body></html>\n");
+    write_atomically(&out_root.join("index.html"), page.as_bytes())?;
+    if !args.json {
+        println!(
+            "  thesis Table 8.4 STD: regular 0.10 0.12 0.13, compensated 0.034 0.038 0.052 (one realization each)"
+        );
+        println!("wrote {}", out_root.join("index.html").display());
+    }
+    Ok(())
 }
 
 /// Runs an open-loop `ekf-...` preset of `ultrapose_sim::open_loop` (EKF outside the loop).
@@ -202,7 +286,7 @@ fn print_summary(s: &Summary, scenario: &Scenario) {
     }
 }
 
-fn write_outputs(dir: &Path, output: &RunOutput) -> Result<()> {
+fn write_outputs(dir: &Path, scenario: &Scenario, output: &RunOutput) -> Result<()> {
     std::fs::create_dir_all(dir)
         .with_context(|| format!("creating output directory {}", dir.display()))?;
     let s = &output.series;
@@ -234,5 +318,10 @@ fn write_outputs(dir: &Path, output: &RunOutput) -> Result<()> {
     let summary =
         serde_json::to_string_pretty(&output.summary).context("serializing the summary")?;
     write_atomically(&dir.join("summary.json"), summary.as_bytes())?;
+    let report = ultrapose_report::run::run_report(scenario, &output.summary, &output.series)?;
+    for f in &report.figures {
+        write_atomically(&dir.join(&f.file_name), f.svg.as_bytes())?;
+    }
+    write_atomically(&dir.join("index.html"), report.html.as_bytes())?;
     Ok(())
 }
