@@ -21,6 +21,22 @@ fn closed_loop(c: &mut Criterion) {
     c.bench_function("closed_loop/tc1_kp1_nc1_compensated_62s", |b| {
         b.iter(|| black_box(compensated.run_seeded(0).unwrap()))
     });
+    // Monte Carlo: 100 complete-system TC1 runs on all cores (issue 11: 1000 runs <= 60 s).
+    let mut group = c.benchmark_group("montecarlo");
+    group.sample_size(10);
+    group.bench_function("tc1_kp1_nc1_100_runs", |b| {
+        b.iter(|| {
+            black_box(
+                ultrapose_sim::run_sweep(0..100, 1, None, &|| {}, |_, seed| {
+                    noisy
+                        .run_seeded(seed)
+                        .map(|o| vec![o.summary.tracking_error_mm.std[1]])
+                })
+                .unwrap(),
+            )
+        })
+    });
+    group.finish();
     c.bench_function("closed_loop/setup_tc1_kp1", |b| {
         b.iter(|| black_box(Simulation::new(preset("tc1-kp1").unwrap()).unwrap()))
     });
