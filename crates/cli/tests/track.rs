@@ -419,3 +419,57 @@ fn garbage_never_panics() {
         }
     }
 }
+
+#[test]
+fn joints_give_the_kinematic_error_around_the_nominal_robot() {
+    use nalgebra::Vector3;
+    use ultrapose_kinematics::puma::Puma600;
+    let d = dir("joints");
+    write_setup(&d);
+    let robot = Puma600::nominal();
+    // The wrist moves along a joint-space path; the true sender is 2 mm off the nominal
+    // kinematics in x and -1 mm in z (a kinematic error, Sec. 7.2.3).
+    let err = [2e-3, 0.0, -1e-3];
+    let q = |t: f64| Vector3::new(0.1 * (0.2 * t).sin(), -0.4 + 0.05 * t.sin() * 0.1, 0.2);
+    let mut joints = String::from("time_s,q1_rad,q2_rad,q3_rad\n");
+    let mut f = std::io::BufWriter::new(std::fs::File::create(d.join("run.csv")).unwrap());
+    write_csv_header(&mut f, ValueKind::TofS, &["M1", "M2", "M3", "M4"], false).unwrap();
+    let mut nominal = Vec::new();
+    for k in 0..500 {
+        let t = 0.02 * k as f64;
+        let qk = q(t);
+        joints += &format!("{t:?},{:?},{:?},{:?}\n", qk.x, qk.y, qk.z);
+        let yn = robot.forward(&qk);
+        nominal.push(yn);
+        let p = [yn.x + err[0], yn.y + err[1], yn.z + err[2]];
+        let v: Vec<Option<f64>> = MICS.iter().map(|m| Some(tof(&p, m))).collect();
+        write_csv_record(&mut f, t, "S", &v, None).unwrap();
+    }
+    f.flush().unwrap();
+    std::fs::write(d.join("joints.csv"), joints).unwrap();
+    let o = run(&d, &["--input", "run.csv", "--joints", "joints.csv"], None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = lines(&o.stdout);
+    assert_eq!(out.len(), 500);
+    for (v, yn) in out[25..].iter().zip(&nominal[25..]) {
+        let p = &v["position_m"];
+        let e: Vec<f64> = (0..3).map(|a| p[a].as_f64().unwrap() - yn[a]).collect();
+        for a in 0..3 {
+            // Noise-free TOFs: the kinematic error is found to 20 um.
+            assert!(
+                (e[a] - err[a]).abs() < 2e-5,
+                "line {}: e = {e:?}",
+                v["line"]
+            );
+        }
+    }
+    // A joints file that runs out, or whose times do not match, is an error with its line.
+    std::fs::write(
+        d.join("short.csv"),
+        "time_s,q1_rad,q2_rad,q3_rad\n0,0.1,-0.4,0.2\n0.5,0.1,-0.4,0.2\n",
+    )
+    .unwrap();
+    let o = run(&d, &["--input", "run.csv", "--joints", "short.csv"], None);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("short.csv: line 3, column time_s"));
+}

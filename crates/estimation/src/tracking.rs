@@ -220,13 +220,20 @@ impl Tracker {
     }
 
     /// The predicted noise-free TOF (s, without hardware delay) of every microphone for a
-    /// sample at `time_s`, from the current state propagated with its velocity: the prior
-    /// for carrier-slip recovery. `None` before initialization.
-    pub fn predicted_tof_s(&self, time_s: f64, out: &mut [Option<f64>]) {
+    /// sample at `time_s` with nominal position `nominal_m` (`None`: the held first fix), from
+    /// the current state propagated with its rate: the prior for carrier-slip recovery.
+    /// `None` before initialization.
+    pub fn predicted_tof_s(
+        &self,
+        time_s: f64,
+        nominal_m: Option<Point3<f64>>,
+        out: &mut [Option<f64>],
+    ) {
         out.iter_mut().for_each(|o| *o = None);
-        let (Some(nominal), Some(last)) = (self.nominal, self.last_tick) else {
+        let (Some(held), Some(last)) = (self.nominal, self.last_tick) else {
             return;
         };
+        let nominal = nominal_m.unwrap_or(held);
         let Some(k) = self.tick_of(time_s) else {
             return;
         };
@@ -239,7 +246,11 @@ impl Tracker {
         }
     }
 
-    fn try_initialize(&mut self, tof_s: &[Option<f64>]) -> Result<bool> {
+    fn try_initialize(
+        &mut self,
+        tof_s: &[Option<f64>],
+        nominal_m: Option<Point3<f64>>,
+    ) -> Result<bool> {
         let mics = &self.est.ekf().config().microphones;
         let model = TofModel::InverseSpeed {
             model: self.atmosphere(),
@@ -270,7 +281,10 @@ impl Tracker {
             return Ok(false);
         }
         let p = (p + p.transpose()) * 0.5;
-        self.est.ekf_state_mut().set(Vector6::zeros(), p)?;
+        // With robot nominals the state is the kinematic error: start it at fix - nominal.
+        let e = nominal_m.map_or(Vector3::zeros(), |n| fix.position_m - n);
+        let x = Vector6::new(e.x, e.y, e.z, 0.0, 0.0, 0.0);
+        self.est.ekf_state_mut().set(x, p)?;
         self.nominal = Some(fix.position_m);
         Ok(true)
     }
@@ -376,7 +390,7 @@ impl Tracker {
         };
         let mut just_initialized = false;
         if self.nominal.is_none() {
-            if !self.try_initialize(input.tof_s)? {
+            if !self.try_initialize(input.tof_s, input.nominal_m)? {
                 // Keep the tick clock running so later samples stay consecutive.
                 self.next_tick = k + 1;
                 self.last_tick = Some(k);
@@ -484,7 +498,7 @@ mod tests {
         assert!(!last.degraded_observability && last.gated_mask == 0);
         // The prior for slip recovery predicts the next TOFs to far better than T_c / 2.
         let mut pred = vec![None; 3];
-        tr.predicted_tof_s(10.0 + 0.02 * 200.0, &mut pred);
+        tr.predicted_tof_s(10.0 + 0.02 * 200.0, None, &mut pred);
         let y = Point3::new(0.45 + 0.05 * 4.0, 0.16, 0.02);
         for (p, m) in pred.iter().zip(&mics) {
             assert!((p.unwrap() - inverse_velocity_tof(&atm, &y, m)).abs() < 1e-8);

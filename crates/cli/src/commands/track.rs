@@ -807,7 +807,12 @@ impl<'a> Run<'a> {
                 }
                 _ => self.moving = Some(sender),
             }
-            self.tracker.predicted_tof_s(time_s, &mut self.prior);
+            let nominal = match &mut self.joints {
+                Some(j) => Some(j.next_nominal(time_s, self.args.sample_period_s)?),
+                None => None,
+            };
+            self.tracker
+                .predicted_tof_s(time_s, nominal, &mut self.prior);
             self.summary.carrier_slips_removed += Self::convert(
                 kind,
                 &values,
@@ -820,10 +825,6 @@ impl<'a> Run<'a> {
                 &mut self.slips,
             );
             self.advance_reference_file(time_s)?;
-            let nominal = match &mut self.joints {
-                Some(j) => Some(j.next_nominal(time_s, self.args.sample_period_s)?),
-                None => None,
-            };
             let use_reference = self.reference_fresh && self.tracker.reference_due_at(time_s);
             let out = match self.tracker.step(&TrackerInput {
                 time_s,
