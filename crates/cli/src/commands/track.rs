@@ -599,6 +599,8 @@ struct Run<'a> {
     reference_recovery: SlipRecovery,
     tof: Vec<Option<f64>>,
     prior: Vec<Option<f64>>,
+    /// All `None`: no prior (reference senders use their previous TOF).
+    no_prior: Vec<Option<f64>>,
     slips: Vec<i64>,
     reference_tof: Vec<Option<f64>>,
     reference_fresh: bool,
@@ -662,6 +664,7 @@ impl<'a> Run<'a> {
             reference_recovery: SlipRecovery::new(m * nr.max(1)),
             tof: vec![None; m],
             prior: vec![None; m],
+            no_prior: vec![None; m],
             slips: vec![0; m],
             reference_tof: vec![None; m * nr.max(1)],
             reference_fresh: false,
@@ -739,7 +742,6 @@ impl<'a> Run<'a> {
                 self.pending_reference = Some((t, values));
                 return Ok(());
             }
-            let none = vec![None; m];
             self.summary.carrier_slips_removed += Self::convert(
                 ValueKind::Counts,
                 &values,
@@ -747,7 +749,7 @@ impl<'a> Run<'a> {
                 &self.converter,
                 &mut self.reference_recovery,
                 0,
-                &none,
+                &self.no_prior,
                 &mut self.reference_tof[..m],
                 &mut [],
             );
@@ -780,7 +782,6 @@ impl<'a> Run<'a> {
                 .and_then(|r| r.names.iter().position(|n| *n == sender_name))
             {
                 let (lo, hi) = (j * m, (j + 1) * m);
-                let none = vec![None; m];
                 self.summary.carrier_slips_removed += Self::convert(
                     kind,
                     &values,
@@ -788,7 +789,7 @@ impl<'a> Run<'a> {
                     &self.converter,
                     &mut self.reference_recovery,
                     j * m,
-                    &none,
+                    &self.no_prior,
                     &mut self.reference_tof[lo..hi],
                     &mut [],
                 );
