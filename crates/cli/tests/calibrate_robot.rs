@@ -1,25 +1,10 @@
 //! End-to-end tests of `ultrapose calibrate-robot` (issue 10): plan -> simulate -> solve through
 //! files, the JSON shape, and errors that name the file, line, field and range.
 
+mod common;
+use common::{json, ultrapose};
+
 use std::path::PathBuf;
-use std::process::Command;
-
-fn ultrapose(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_ultrapose"))
-        .args(args)
-        .output()
-        .expect("run ultrapose")
-}
-
-fn json(args: &[&str]) -> serde_json::Value {
-    let out = ultrapose(args);
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("stdout is JSON")
-}
 
 fn tmp(name: &str) -> PathBuf {
     let dir =

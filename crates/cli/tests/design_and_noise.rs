@@ -1,32 +1,8 @@
 //! End-to-end tests of `ultrapose design` and `ultrapose noise`: JSON shapes, thesis numbers
 //! through the binary, and refusals of bad input.
 
-use std::process::Command;
-
-fn ultrapose(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_ultrapose"))
-        .args(args)
-        .output()
-        .expect("run ultrapose")
-}
-
-fn json(args: &[&str]) -> serde_json::Value {
-    let out = ultrapose(args);
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("stdout is JSON")
-}
-
-fn floats(v: &serde_json::Value) -> Vec<f64> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect()
-}
+mod common;
+use common::{floats, json, ultrapose};
 
 #[test]
 fn default_design_prints_the_thesis_polynomials() {

@@ -1,32 +1,8 @@
 //! End-to-end tests of `ultrapose kinematics`: the JSON shapes of issue 2, round trips through
 //! the binary, and clear failures on bad input.
 
-use std::process::Command;
-
-fn ultrapose(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_ultrapose"))
-        .args(args)
-        .output()
-        .expect("run ultrapose")
-}
-
-fn json(args: &[&str]) -> serde_json::Value {
-    let out = ultrapose(args);
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("stdout is JSON")
-}
-
-fn floats(v: &serde_json::Value) -> Vec<f64> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect()
-}
+mod common;
+use common::{floats, json, ultrapose};
 
 #[test]
 fn fk_then_ik_round_trips_through_the_binary() {

@@ -1,23 +1,7 @@
 //! End-to-end tests of `ultrapose montecarlo`: thread-count independence and exact merging.
 
-use std::process::Command;
-
-fn ultrapose(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_ultrapose"))
-        .args(args)
-        .output()
-        .expect("run ultrapose")
-}
-
-fn json(args: &[&str]) -> serde_json::Value {
-    let out = ultrapose(args);
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
-}
+mod common;
+use common::{json, ultrapose};
 
 #[test]
 fn shards_merge_into_the_single_process_result() {

@@ -1,19 +1,7 @@
 //! End-to-end tests of `ultrapose simulate`: presets, JSON keys, output files, bad files.
 
-use std::process::Command;
-
-fn ultrapose(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_ultrapose"))
-        .args(args)
-        .output()
-        .expect("run ultrapose")
-}
-
-fn temp_dir(tag: &str) -> std::path::PathBuf {
-    let dir = std::env::temp_dir().join(format!("ultrapose-cli-{tag}-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+mod common;
+use common::{temp_dir, ultrapose};
 
 #[test]
 fn list_names_every_thesis_preset() {
