@@ -1,0 +1,53 @@
+//! The spread over seeds of the open-loop EKF error STD (thesis Table 8.4), regular and
+//! compensated, next to the thesis's single realizations.
+//!
+//! `cargo run --release -p ultrapose-sim --example table_8_4_spread -- 300 ekf-tc2-kp1-nc1`
+//! (seed count, then preset names; default: 100 seeds of every preset).
+
+use ultrapose_sim::open_loop::{open_loop_preset, open_loop_preset_names, run_open_loop_with};
+use ultrapose_sim::run_sweep;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut args = std::env::args().skip(1);
+    let runs: u64 = args.next().map_or(Ok(100), |a| a.parse())?;
+    let mut names: Vec<String> = args.collect();
+    if names.is_empty() {
+        names = open_loop_preset_names()
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+    }
+    for name in names {
+        let config = open_loop_preset(&name)?;
+        // Per run: regular x y z, compensated x y z (estimation error STD, mm).
+        let records = run_sweep(0..runs, config.seed, None, &|| {}, |_, seed| {
+            let mut c = config.clone();
+            c.seed = seed;
+            let r = run_open_loop_with(&c, &[false, true], &[])
+                .map_err(ultrapose_sim::SimError::from)?;
+            Ok(r[0]
+                .estimation_error_mm
+                .std
+                .iter()
+                .chain(&r[1].estimation_error_mm.std)
+                .copied()
+                .collect())
+        })?;
+        for (mode, offset) in [("regular", 0), ("compensated", 3)] {
+            let mut line = format!("{name:<18} {mode:<12}");
+            for axis in 0..3 {
+                let v: Vec<f64> = records.iter().map(|r| r.values[offset + axis]).collect();
+                let mean = v.iter().sum::<f64>() / v.len() as f64;
+                let (lo, hi) = v
+                    .iter()
+                    .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+                line.push_str(&format!(
+                    "  {}: {mean:.3} [{lo:.3}, {hi:.3}]",
+                    ["x", "y", "z"][axis]
+                ));
+            }
+            println!("{line}   ({runs} seeds; mean [min, max] mm)");
+        }
+    }
+    Ok(())
+}
