@@ -52,6 +52,7 @@ use std::ops::Range;
 use nalgebra::Point3;
 use serde::Deserialize;
 use toml::Spanned;
+use ultrapose_input::{FieldError, TomlText};
 
 use crate::dh::{DhChain, DhLink, JointKind, LinkError};
 use crate::error::{KinematicsError, Result};
@@ -129,57 +130,38 @@ struct LinkTable {
     error_theta_deg: Option<S<f64>>,
 }
 
-/// Converts byte offsets to 1-based line and column for error messages.
-struct Locator<'a> {
-    text: &'a str,
-    source_name: &'a str,
+/// Locates errors in the robot file's text (line, column, field) as [`KinematicsError`]s.
+struct Locator<'a>(TomlText<'a>);
+
+impl From<FieldError> for KinematicsError {
+    fn from(e: FieldError) -> Self {
+        KinematicsError::InvalidRobotFile {
+            source_name: e.source_name,
+            line: e.line,
+            column: e.column,
+            field: e.field,
+            message: e.message,
+        }
+    }
 }
 
 impl Locator<'_> {
-    fn line_col(&self, offset: usize) -> (usize, usize) {
-        let offset = offset.min(self.text.len());
-        let before = &self.text[..offset];
-        let line = before.matches('\n').count() + 1;
-        let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-        (line, column)
-    }
-
     fn error(
         &self,
         span: Option<Range<usize>>,
         field: impl Into<String>,
         message: impl Into<String>,
     ) -> KinematicsError {
-        let (line, column) = span.map_or((0, 0), |s| self.line_col(s.start));
-        KinematicsError::InvalidRobotFile {
-            source_name: self.source_name.to_string(),
-            line,
-            column,
-            field: field.into(),
-            message: message.into(),
-        }
+        self.0.error(span, field, message).into()
     }
 
     fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T> {
-        toml::from_str(self.text).map_err(|e| {
-            let message = e.message().to_string();
-            let field = field_from_message(&message);
-            self.error(e.span(), field, message)
-        })
+        Ok(self.0.parse()?)
     }
 
     /// A value in `[lo, hi]`, else an error naming the field and the range.
     fn ranged(&self, value: &S<f64>, field: &str, lo: f64, hi: f64, unit: &str) -> Result<f64> {
-        let v = *value.get_ref();
-        if v.is_finite() && (lo..=hi).contains(&v) {
-            Ok(v)
-        } else {
-            Err(self.error(
-                Some(value.span()),
-                field,
-                format!("{v} is outside the accepted range [{lo}, {hi}] {unit}"),
-            ))
-        }
+        Ok(self.0.in_range(value, field, lo, hi, unit)?)
     }
 
     fn ranged_opt(
@@ -195,14 +177,6 @@ impl Locator<'_> {
             .map(|v| self.ranged(v, field, lo, hi, unit))
             .transpose()
     }
-}
-
-fn field_from_message(message: &str) -> String {
-    // toml/serde messages name the key in backticks, e.g. "unknown field `foo`, expected ...".
-    message
-        .split('`')
-        .nth(1)
-        .map_or_else(|| "(syntax)".to_string(), str::to_string)
 }
 
 /// Largest accepted length in a robot file, m.
@@ -221,7 +195,7 @@ impl RobotDescription {
     /// [`KinematicsError::InvalidRobotFile`] naming `source_name`, line, column, field and the
     /// accepted range for any syntax error, unknown field, missing field or out-of-range value.
     pub fn from_toml_str(text: &str, source_name: &str) -> Result<Self> {
-        let loc = Locator { text, source_name };
+        let loc = Locator(TomlText::new(text, source_name));
         let root: FileRoot = loc.parse()?;
         match root.kind.get_ref().as_str() {
             "puma600" => parse_puma(&loc, root),
@@ -590,7 +564,7 @@ pub fn kinematic_errors_from_toml_str(
     text: &str,
     source_name: &str,
 ) -> Result<KinematicErrorParams> {
-    let loc = Locator { text, source_name };
+    let loc = Locator(TomlText::new(text, source_name));
     let table: ErrorsTable = loc.parse()?;
     puma_errors(&loc, &table, "")
 }

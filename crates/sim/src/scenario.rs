@@ -65,6 +65,7 @@ use toml::Spanned;
 use ultrapose_control::DiscreteDesignParams;
 use ultrapose_control::robustness::U1Model;
 use ultrapose_estimation::model::QaRule;
+use ultrapose_input::{FieldError, TomlText};
 use ultrapose_kinematics::{Configuration, KinematicErrorParams, Puma600, Robot, RobotDescription};
 use ultrapose_turbulence::realize::NoiseSet;
 
@@ -252,30 +253,27 @@ struct RawOutput {
     record_every_substeps: Option<S<i64>>,
 }
 
-/// Byte offsets to line/column, and error construction.
-struct Ctx<'a> {
-    text: &'a str,
-    source_name: &'a str,
+/// Locates errors in the scenario's text (line, column, field) as [`SimError`]s.
+struct Ctx<'a>(TomlText<'a>);
+
+impl From<FieldError> for SimError {
+    fn from(e: FieldError) -> Self {
+        SimError::InvalidFile {
+            source_name: e.source_name,
+            line: e.line,
+            column: e.column,
+            field: e.field,
+            message: e.message,
+        }
+    }
 }
 
 impl Ctx<'_> {
     fn err(&self, span: Option<Range<usize>>, field: &str, message: impl Into<String>) -> SimError {
-        let (line, column) = span.map_or((0, 0), |s| {
-            let before = &self.text[..s.start.min(self.text.len())];
-            (
-                before.matches('\n').count() + 1,
-                before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1,
-            )
-        });
-        SimError::InvalidFile {
-            source_name: self.source_name.into(),
-            line,
-            column,
-            field: field.into(),
-            message: message.into(),
-        }
+        self.0.error(span, field, message).into()
     }
 
+    /// The value in `[lo, hi]`, or `default` when absent.
     fn num(
         &self,
         v: &Option<S<f64>>,
@@ -285,19 +283,13 @@ impl Ctx<'_> {
         hi: f64,
         unit: &str,
     ) -> Result<f64> {
-        let Some(v) = v else { return Ok(default) };
-        let x = *v.get_ref();
-        if x.is_finite() && x >= lo && x <= hi {
-            Ok(x)
-        } else {
-            Err(self.err(
-                Some(v.span()),
-                field,
-                format!("{x} is outside the accepted range [{lo}, {hi}] {unit}"),
-            ))
+        match v {
+            None => Ok(default),
+            Some(v) => Ok(self.0.in_range(v, field, lo, hi, unit)?),
         }
     }
 
+    /// A value in `(0, hi]`, or `default` when absent.
     fn positive(
         &self,
         v: &Option<S<f64>>,
@@ -306,31 +298,21 @@ impl Ctx<'_> {
         hi: f64,
         unit: &str,
     ) -> Result<f64> {
-        let x = self.num(v, field, default, f64::MIN_POSITIVE, hi, unit);
-        x.map_err(|e| match (e, v) {
-            (
-                SimError::InvalidFile {
-                    source_name,
-                    line,
-                    column,
-                    field,
-                    ..
-                },
-                Some(v),
-            ) => SimError::InvalidFile {
-                source_name,
-                line,
-                column,
+        match v {
+            None => Ok(default),
+            Some(s) if *s.get_ref() > 0.0 && *s.get_ref() <= hi => Ok(*s.get_ref()),
+            Some(s) => Err(self.err(
+                Some(s.span()),
                 field,
-                message: format!(
+                format!(
                     "{} is outside the accepted range (0, {hi}] {unit}",
-                    v.get_ref()
+                    s.get_ref()
                 ),
-            },
-            (e, _) => e,
-        })
+            )),
+        }
     }
 
+    /// An integer in `[lo, hi]`, or `default` when absent.
     fn int(
         &self,
         v: &Option<S<i64>>,
@@ -339,16 +321,10 @@ impl Ctx<'_> {
         lo: i64,
         hi: i64,
     ) -> Result<usize> {
-        let Some(v) = v else { return Ok(default) };
-        let x = *v.get_ref();
-        if (lo..=hi).contains(&x) {
-            Ok(x as usize)
-        } else {
-            Err(self.err(
-                Some(v.span()),
-                field,
-                format!("{x} is outside the accepted range [{lo}, {hi}]"),
-            ))
+        match v {
+            None => Ok(default),
+            // Both bounds are non-negative where this is used, so the cast is exact.
+            Some(v) => Ok(self.0.in_range_int(v, field, lo, hi)? as usize),
         }
     }
 
@@ -797,15 +773,8 @@ impl Scenario {
         source_name: &str,
         load: &dyn Fn(&str) -> std::result::Result<String, String>,
     ) -> Result<Self> {
-        let ctx = Ctx { text, source_name };
-        let raw: RawScenario = toml::from_str(text).map_err(|e| {
-            let message = e.message().to_string();
-            let field = message
-                .split('`')
-                .nth(1)
-                .map_or_else(|| "(syntax)".to_string(), str::to_string);
-            ctx.err(e.span(), &field, message)
-        })?;
+        let ctx = Ctx(TomlText::new(text, source_name));
+        let raw: RawScenario = ctx.0.parse()?;
         let duration_s = ctx.positive(
             &Some(raw.duration_s.clone()),
             "duration_s",

@@ -1,0 +1,202 @@
+//! Located validation of TOML input: every error names the source (file), the 1-based line and
+//! column of the offending value, the field path and what is accepted.
+//!
+//! The crates that read configuration files (robot files in `ultrapose-kinematics`, scenarios
+//! in `ultrapose-sim`) deserialize into structs whose values are [`toml::Spanned`], and check
+//! them through a [`TomlText`]; each maps [`FieldError`] into its own error type.
+//!
+//! ```
+//! use toml::Spanned;
+//! use ultrapose_input::TomlText;
+//!
+//! #[derive(serde::Deserialize)]
+//! struct Cfg { rate_hz: Spanned<f64> }
+//!
+//! let text = "# comment\nrate_hz = -5\n";
+//! let src = TomlText::new(text, "cfg.toml");
+//! let cfg: Cfg = src.parse().unwrap();
+//! let err = src.in_range(&cfg.rate_hz, "rate_hz", 1.0, 1000.0, "Hz").unwrap_err();
+//! assert_eq!(err.to_string(), "cfg.toml:2:11: rate_hz: -5 is outside the accepted range [1, 1000] Hz");
+//! ```
+#![warn(missing_docs)]
+
+use std::fmt;
+use std::ops::Range;
+
+use toml::Spanned;
+
+/// A malformed or out-of-range value, located in its source.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FieldError {
+    /// File name (or another name of the text source).
+    pub source_name: String,
+    /// 1-based line (0 when unknown).
+    pub line: usize,
+    /// 1-based column (0 when unknown).
+    pub column: usize,
+    /// Field path, e.g. `controller.sample_rate_hz`.
+    pub field: String,
+    /// What is wrong, including the accepted range.
+    pub message: String,
+}
+
+impl fmt::Display for FieldError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{}:{}:{}: {}: {}",
+            self.source_name, self.line, self.column, self.field, self.message
+        )
+    }
+}
+
+impl std::error::Error for FieldError {}
+
+/// The text of a TOML source with its name, for locating errors.
+#[derive(Debug, Clone, Copy)]
+pub struct TomlText<'a> {
+    text: &'a str,
+    source_name: &'a str,
+}
+
+impl<'a> TomlText<'a> {
+    /// Wraps `text` read from `source_name`.
+    pub fn new(text: &'a str, source_name: &'a str) -> Self {
+        Self { text, source_name }
+    }
+
+    /// The source's name.
+    pub fn source_name(&self) -> &'a str {
+        self.source_name
+    }
+
+    /// 1-based line and column (in characters) of a byte offset.
+    pub fn line_col(&self, offset: usize) -> (usize, usize) {
+        let mut offset = offset.min(self.text.len());
+        while !self.text.is_char_boundary(offset) {
+            offset -= 1;
+        }
+        let before = &self.text[..offset];
+        let line = before.matches('\n').count() + 1;
+        let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+        (line, column)
+    }
+
+    /// An error at `span` (line 0, column 0 when `None`).
+    pub fn error(
+        &self,
+        span: Option<Range<usize>>,
+        field: impl Into<String>,
+        message: impl Into<String>,
+    ) -> FieldError {
+        let (line, column) = span.map_or((0, 0), |s| self.line_col(s.start));
+        FieldError {
+            source_name: self.source_name.to_string(),
+            line,
+            column,
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    /// Deserializes the whole text; syntax errors, unknown and missing fields are located,
+    /// and the field is the key the parser names (`(syntax)` when it names none).
+    ///
+    /// # Errors
+    /// The located parse error.
+    pub fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T, FieldError> {
+        toml::from_str(self.text).map_err(|e| {
+            let message = e.message().to_string();
+            // toml/serde name the key in backticks: "unknown field `foo`, expected ...".
+            let field = message
+                .split('`')
+                .nth(1)
+                .map_or_else(|| "(syntax)".to_string(), str::to_string);
+            self.error(e.span(), field, message)
+        })
+    }
+
+    /// A finite value in the closed range `[lo, hi]` (`unit` for the message).
+    ///
+    /// # Errors
+    /// Names the value, the field and the accepted range.
+    pub fn in_range(
+        &self,
+        value: &Spanned<f64>,
+        field: &str,
+        lo: f64,
+        hi: f64,
+        unit: &str,
+    ) -> Result<f64, FieldError> {
+        let v = *value.get_ref();
+        if v.is_finite() && v >= lo && v <= hi {
+            Ok(v)
+        } else {
+            let unit = if unit.is_empty() {
+                String::new()
+            } else {
+                format!(" {unit}")
+            };
+            Err(self.error(
+                Some(value.span()),
+                field,
+                format!("{v} is outside the accepted range [{lo}, {hi}]{unit}"),
+            ))
+        }
+    }
+
+    /// An integer in the closed range `[lo, hi]`.
+    ///
+    /// # Errors
+    /// Names the value, the field and the accepted range.
+    pub fn in_range_int(
+        &self,
+        value: &Spanned<i64>,
+        field: &str,
+        lo: i64,
+        hi: i64,
+    ) -> Result<i64, FieldError> {
+        let v = *value.get_ref();
+        if (lo..=hi).contains(&v) {
+            Ok(v)
+        } else {
+            Err(self.error(
+                Some(value.span()),
+                field,
+                format!("{v} is outside the accepted range [{lo}, {hi}]"),
+            ))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn line_and_column_count_characters() {
+        let t = TomlText::new("a = 1\nb = \"é\" # x\nc = 2\n", "s");
+        assert_eq!(t.line_col(0), (1, 1));
+        assert_eq!(t.line_col(6), (2, 1));
+        // After the two-byte é: column counts characters, not bytes.
+        let c = "a = 1\nb = \"é\" # x\n".len();
+        assert_eq!(t.line_col(c), (3, 1));
+        assert_eq!(t.line_col(10_000), (4, 1));
+    }
+
+    #[test]
+    fn parse_errors_name_the_field() {
+        #[derive(serde::Deserialize, Debug)]
+        #[serde(deny_unknown_fields)]
+        #[allow(dead_code)]
+        struct S {
+            x: f64,
+        }
+        let e = TomlText::new("x = 1\ny = 2\n", "f.toml")
+            .parse::<S>()
+            .unwrap_err();
+        assert_eq!((e.line, e.field.as_str()), (2, "y"));
+        let e = TomlText::new("x = \n", "f.toml").parse::<S>().unwrap_err();
+        assert_eq!(e.field, "(syntax)");
+    }
+}
