@@ -39,4 +39,4 @@ pub use puma::{
     Arm, Configuration, Elbow, KinematicErrorParams, Puma600, PumaGeometry, SingularityDistances,
 };
 pub use robot::{IkBranch, Robot};
-pub use robot_file::{RobotDescription, kinematic_errors_from_toml_str};
+pub use robot_file::{KinematicErrorsTable, RobotDescription, kinematic_errors_from_toml_str};

@@ -80,7 +80,7 @@ struct FileRoot {
     name: Option<String>,
     geometry: Option<GeometryTable>,
     limits: Option<LimitsTable>,
-    errors: Option<ErrorsTable>,
+    errors: Option<KinematicErrorsTable>,
     links: Option<Vec<LinkTable>>,
     tool_point_m: Option<S<[f64; 3]>>,
 }
@@ -101,9 +101,12 @@ struct LimitsTable {
     upper_deg: S<Vec<f64>>,
 }
 
-#[derive(Deserialize, Default)]
+/// The kinematic error parameters `p1..p6` as written in a TOML table (the `[errors]` table of a
+/// robot file, a kinematic-error file, a scenario's `[robot.error_params]`): `p1_m`, `p2_m`,
+/// `p3_m` (|p| <= 0.1 m) and `p4_deg`, `p5_deg`, `p6_deg` (|p| <= 10 deg); missing keys are 0.
+#[derive(Debug, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
-struct ErrorsTable {
+pub struct KinematicErrorsTable {
     p1_m: Option<S<f64>>,
     p2_m: Option<S<f64>>,
     p3_m: Option<S<f64>>,
@@ -209,37 +212,58 @@ impl RobotDescription {
     }
 }
 
-fn puma_errors(loc: &Locator<'_>, e: &ErrorsTable, prefix: &str) -> Result<KinematicErrorParams> {
-    let len = |v: &Option<S<f64>>, key: &str| {
-        loc.ranged_opt(
-            v,
-            &format!("{prefix}{key}"),
-            -MAX_LENGTH_ERROR_M,
-            MAX_LENGTH_ERROR_M,
-            "m",
-        )
-        .map(|v| v.unwrap_or(0.0))
-    };
-    let ang = |v: &Option<S<f64>>, key: &str| {
-        loc.ranged_opt(
-            v,
-            &format!("{prefix}{key}"),
-            -MAX_ANGLE_ERROR_DEG,
-            MAX_ANGLE_ERROR_DEG,
-            "deg",
-        )
-        .map(|v| v.unwrap_or(0.0).to_radians())
-    };
-    Ok(KinematicErrorParams {
-        shoulder_offset_m: len(&e.p1_m, "p1_m")?,
-        upper_arm_m: len(&e.p2_m, "p2_m")?,
-        lower_arm_m: len(&e.p3_m, "p3_m")?,
-        joint_offsets_rad: [
-            ang(&e.p4_deg, "p4_deg")?,
-            ang(&e.p5_deg, "p5_deg")?,
-            ang(&e.p6_deg, "p6_deg")?,
-        ],
-    })
+impl KinematicErrorsTable {
+    /// Validates the values and converts them (degrees to radians); `prefix` is the table's
+    /// path for error messages, e.g. `"errors."`.
+    ///
+    /// # Errors
+    /// A [`FieldError`] naming the value's line, column, field and the accepted range.
+    pub fn to_params(
+        &self,
+        src: &TomlText<'_>,
+        prefix: &str,
+    ) -> std::result::Result<KinematicErrorParams, FieldError> {
+        let len = |v: &Option<S<f64>>, key: &str| match v {
+            None => Ok(0.0),
+            Some(v) => src.in_range(
+                v,
+                &format!("{prefix}{key}"),
+                -MAX_LENGTH_ERROR_M,
+                MAX_LENGTH_ERROR_M,
+                "m",
+            ),
+        };
+        let ang = |v: &Option<S<f64>>, key: &str| match v {
+            None => Ok(0.0),
+            Some(v) => src
+                .in_range(
+                    v,
+                    &format!("{prefix}{key}"),
+                    -MAX_ANGLE_ERROR_DEG,
+                    MAX_ANGLE_ERROR_DEG,
+                    "deg",
+                )
+                .map(f64::to_radians),
+        };
+        Ok(KinematicErrorParams {
+            shoulder_offset_m: len(&self.p1_m, "p1_m")?,
+            upper_arm_m: len(&self.p2_m, "p2_m")?,
+            lower_arm_m: len(&self.p3_m, "p3_m")?,
+            joint_offsets_rad: [
+                ang(&self.p4_deg, "p4_deg")?,
+                ang(&self.p5_deg, "p5_deg")?,
+                ang(&self.p6_deg, "p6_deg")?,
+            ],
+        })
+    }
+}
+
+fn puma_errors(
+    loc: &Locator<'_>,
+    e: &KinematicErrorsTable,
+    prefix: &str,
+) -> Result<KinematicErrorParams> {
+    Ok(e.to_params(&loc.0, prefix)?)
 }
 
 fn reject_field<T>(loc: &Locator<'_>, present: &Option<T>, field: &str, kind: &str) -> Result<()> {
@@ -565,7 +589,7 @@ pub fn kinematic_errors_from_toml_str(
     source_name: &str,
 ) -> Result<KinematicErrorParams> {
     let loc = Locator(TomlText::new(text, source_name));
-    let table: ErrorsTable = loc.parse()?;
+    let table: KinematicErrorsTable = loc.parse()?;
     puma_errors(&loc, &table, "")
 }
 

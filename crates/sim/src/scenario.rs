@@ -66,7 +66,9 @@ use ultrapose_control::DiscreteDesignParams;
 use ultrapose_control::robustness::U1Model;
 use ultrapose_estimation::model::QaRule;
 use ultrapose_input::{FieldError, TomlText};
-use ultrapose_kinematics::{Configuration, KinematicErrorParams, Puma600, Robot, RobotDescription};
+use ultrapose_kinematics::{
+    Configuration, KinematicErrorParams, KinematicErrorsTable, Puma600, Robot, RobotDescription,
+};
 use ultrapose_turbulence::realize::NoiseSet;
 
 use crate::error::{Result, SimError};
@@ -189,19 +191,8 @@ struct RawRobot {
     model: Option<S<String>>,
     file: Option<S<String>>,
     errors: Option<S<String>>,
-    error_params: Option<RawErrorParams>,
+    error_params: Option<KinematicErrorsTable>,
     configuration: Option<S<String>>,
-}
-
-#[derive(Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RawErrorParams {
-    p1_m: Option<S<f64>>,
-    p2_m: Option<S<f64>>,
-    p3_m: Option<S<f64>>,
-    p4_deg: Option<S<f64>>,
-    p5_deg: Option<S<f64>>,
-    p6_deg: Option<S<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -382,16 +373,7 @@ fn parse_errors(ctx: &Ctx<'_>, robot: Option<&RawRobot>) -> Result<KinematicErro
             "kp2" => Ok(KinematicErrorParams::kp2()),
             other => Err(ctx.err(Some(name.span()), "robot.errors", format!("unknown error set {other:?}; accepted: none, kp1, kp2 (or a [robot.error_params] table)"))),
         },
-        (None, Some(p)) => {
-            let len = |v: &Option<S<f64>>, k: &str| ctx.num(v, &format!("robot.error_params.{k}"), 0.0, -0.1, 0.1, "m");
-            let ang = |v: &Option<S<f64>>, k: &str| ctx.num(v, &format!("robot.error_params.{k}"), 0.0, -10.0, 10.0, "deg").map(f64::to_radians);
-            Ok(KinematicErrorParams {
-                shoulder_offset_m: len(&p.p1_m, "p1_m")?,
-                upper_arm_m: len(&p.p2_m, "p2_m")?,
-                lower_arm_m: len(&p.p3_m, "p3_m")?,
-                joint_offsets_rad: [ang(&p.p4_deg, "p4_deg")?, ang(&p.p5_deg, "p5_deg")?, ang(&p.p6_deg, "p6_deg")?],
-            })
-        }
+        (None, Some(p)) => Ok(p.to_params(&ctx.0, "robot.error_params.")?),
     }
 }
 

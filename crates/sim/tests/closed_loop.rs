@@ -296,6 +296,16 @@ fn bad_scenarios_give_one_clear_error_each() {
             .contains("r.toml:3:8: robot.file: arm.toml:3:8: geometry.d3_m"),
         "{e}"
     );
+    // Inline kinematic errors: validated with the robot files' ranges, same result as the preset.
+    let kp1 = "duration_s = 1\n[robot]\n[robot.error_params]\np1_m = 0.002\np2_m = 0.002\np3_m = 0.002\np4_deg = 0.3\np5_deg = 0.2\np6_deg = 0.1\n[trajectory]\nkind = \"hold\"\nposition_m = [0.5, 0.149, 0.0]\n";
+    let s = parse(kp1).unwrap();
+    assert_eq!(
+        s.truth,
+        s.nominal
+            .with_errors(&ultrapose_kinematics::KinematicErrorParams::kp1())
+    );
+    let e = parse(&kp1.replace("p4_deg = 0.3", "p4_deg = 30")).unwrap_err();
+    assert!(e.to_string().contains("bad.toml:7:10: robot.error_params.p4_deg: 30 is outside the accepted range [-10, 10] deg"), "{e}");
     // Missing waypoint file: named.
     let e = parse("duration_s = 2\n[trajectory]\nkind = \"waypoints\"\nfile = \"path.csv\"\n")
         .unwrap_err();
