@@ -1,36 +1,7 @@
-//! Fuzz target: the prototype reader on arbitrary bytes, under both invalid-record policies.
-//! It must never panic, and every record it yields must satisfy the documented ranges.
+//! Fuzz target: the prototype reader on arbitrary bytes (see `ultrapose_fuzz::check_reader`).
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use ultrapose_ingest::{Format, InvalidPolicy, PrototypeTiming, ReaderOptions, ValueKind, open};
+use ultrapose_ingest::Format;
 
-fuzz_target!(|data: &[u8]| {
-    for policy in [InvalidPolicy::Reject, InvalidPolicy::Skip] {
-        let options = ReaderOptions {
-            policy,
-            max_line_bytes: 256,
-            ..ReaderOptions::default()
-        };
-        let timing = PrototypeTiming {
-            sender: "S1".into(),
-            start_time_s: 0.0,
-            sample_period_s: 0.02,
-        };
-        let Ok(mut r) = open(Format::Prototype, data, "fuzz", options, &timing) else {
-            continue;
-        };
-        let kind = r.kind();
-        let mut last = f64::NEG_INFINITY;
-        while let Ok(Some(m)) = r.next_measurement() {
-            assert!(m.time_s.is_finite() && m.time_s >= last);
-            last = m.time_s;
-            for v in m.values.iter().flatten() {
-                match kind {
-                    ValueKind::TofS => assert!((0.0..0.1).contains(v)),
-                    ValueKind::Counts => assert!(*v >= 0.0 && *v < 65536.0 && v.fract() == 0.0),
-                }
-            }
-        }
-    }
-});
+fuzz_target!(|data: &[u8]| ultrapose_fuzz::check_reader(Format::Prototype, data));
