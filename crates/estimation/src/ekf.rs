@@ -761,8 +761,11 @@ fn linear_update(core: &mut Core, dims: usize, z: &Vector6<f64>, r: &Matrix6<f64
         core.p += k * s * k.transpose();
         core.p = (core.p + core.p.transpose()) * 0.5;
     }
-    if exact {
-        for a in 0..dims {
+    // Components measured without noise are known exactly: pin them so that rounding in
+    // the Joseph form cannot leave an indefinite residue (zero diagonal, 1e-22 off-diagonal).
+    for a in 0..dims {
+        let exact_component = exact || (0..dims).all(|b| r[(a, b)] == 0.0);
+        if exact_component {
             core.x[a] = z[a];
             for c in 0..6 {
                 core.p[(a, c)] = 0.0;

@@ -398,7 +398,7 @@ mod invariants {
     use proptest::prelude::*;
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(64))]
+        #![proptest_config(ProptestConfig::with_cases(256))]
         /// Whatever the pattern of missing readings, outliers and (exact, accurate, late)
         /// fixes, the covariance stays symmetric positive semi-definite and finite.
         #[test]
