@@ -8,8 +8,8 @@
 //!    predicted one tick ahead;
 //! 2. if compensation is on, the optimal gains `K_i = E{eta_i v_i^T} E{v_i v_i^T}^-1` of
 //!    Sec. 7.2.4 and the residual ratios `1 - C_r^2` are recomputed every
-//!    `compensation_period_ticks` at the current position estimate (from (6.10); this
-//!    low-rate recomputation allocates), and the corrections `K_i v_i` are formed from the
+//!    `compensation_period_ticks` at the current position estimate (from (6.10), without
+//!    allocating), and the corrections `K_i v_i` are formed from the
 //!    reference filters' current `eta_r` estimates (every tick, no allocation);
 //! 3. the main EKF steps with the nominal position, the TOFs, the first reference filter's
 //!    `n_r`, `n_grad` and the compensation, and returns `y_hat = y_n + e_hat`.
@@ -26,7 +26,7 @@
 //! TOFs; return the position of the [`EkfOutput`].
 
 use nalgebra::Point3;
-use ultrapose_turbulence::compensation::compensation;
+use ultrapose_turbulence::compensation::CompensationWorkspace;
 
 use crate::ekf::{ChannelCompensation, Ekf, EkfConfig, EkfInput, EkfOutput, EkfState, PositionFix};
 use crate::error::{EstimationError, Result, turb};
@@ -77,6 +77,8 @@ pub struct UltrasoundEstimator {
     gains: Vec<f64>,
     /// `1 - C_r^2` per mic.
     ratios: Vec<f64>,
+    /// Storage of the gain recomputation (keeps it allocation-free).
+    workspace: CompensationWorkspace,
     comp: Vec<ChannelCompensation>,
     last_position: Option<Point3<f64>>,
     next_tick: u64,
@@ -148,6 +150,7 @@ impl UltrasoundEstimator {
             period_ticks,
             gains: vec![0.0; m * nr],
             ratios: vec![1.0; m],
+            workspace: CompensationWorkspace::new(nr),
             comp: vec![ChannelCompensation::NONE; m],
             last_position: None,
             next_tick: 0,
@@ -279,12 +282,14 @@ impl UltrasoundEstimator {
         let nr = self.refs.len();
         let kernel = *self.ekf.config().noise.kernel();
         for (i, mic) in self.ekf.config().microphones.iter().enumerate() {
-            let c = compensation(&kernel, &sender, &self.ref_positions, mic)
+            let explained = self
+                .workspace
+                .compute(&kernel, &sender, &self.ref_positions, mic)
                 .map_err(turb("compensation gains (Sec. 7.2.4)"))?;
             for j in 0..nr {
-                self.gains[i * nr + j] = c.gain[j];
+                self.gains[i * nr + j] = self.workspace.gain()[j];
             }
-            self.ratios[i] = c.residual_std_ratio * c.residual_std_ratio;
+            self.ratios[i] = 1.0 - explained;
         }
         Ok(())
     }

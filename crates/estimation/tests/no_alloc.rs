@@ -1,6 +1,6 @@
 //! The per-sample paths do not allocate: EKF step, reference-filter update and tick, and the
-//! combined estimator without compensation (the compensation gains are recomputed at a low
-//! rate and allocate there; see `estimator`).
+//! combined estimator, regular and compensated (including the recomputation of the
+//! compensation gains).
 #![allow(unsafe_code)] // a counting global allocator needs `unsafe impl GlobalAlloc`
 
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -47,8 +47,18 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn estimator_steps_do_not_allocate() {
+    for compensated in [false, true] {
+        let allocations = allocations_in_2000_steps(compensated);
+        assert_eq!(
+            allocations, 0,
+            "compensated {compensated}: allocations in 2000 samples"
+        );
+    }
+}
+
+fn allocations_in_2000_steps(compensated: bool) -> usize {
     let centre = Point3::new(0.5, 0.149, 0.0);
-    let cfg = thesis_estimator_config(centre, &NoiseSet::NC1, 3e-10, false).unwrap();
+    let cfg = thesis_estimator_config(centre, &NoiseSet::NC1, 3e-10, compensated).unwrap();
     let atm = cfg.references[0].prior;
     let mics = cfg.ekf.microphones.clone();
     let mut est = UltrasoundEstimator::new(cfg).unwrap();
@@ -87,5 +97,5 @@ fn estimator_steps_do_not_allocate() {
     let before = ALLOCATIONS.with(Cell::get);
     run(10, 2010, &mut tof); // 2000 samples, 80 reference updates
     let after = ALLOCATIONS.with(Cell::get);
-    assert_eq!(after - before, 0, "allocations in 2000 samples");
+    after - before
 }

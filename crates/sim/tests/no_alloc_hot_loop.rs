@@ -1,7 +1,7 @@
 //! The closed loop allocates only per run, never per step: the number of heap allocations of
 //! a run does not depend on how many steps it simulates, with the ideal measurement and with the
-//! ultrasound sensor and EKF in the loop (regular). The compensated estimator still allocates when
-//! it recomputes its compensation gains (5 Hz); see docs/benchmarks.md.
+//! ultrasound sensor and EKF in the loop, regular and compensated (the compensation gains are
+//! recomputed at 5 Hz in preallocated storage).
 #![allow(unsafe_code)] // a counting global allocator needs `unsafe impl GlobalAlloc`
 
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -61,7 +61,13 @@ fn allocations_of_run(preset_name: &str, duration_s: f64) -> usize {
 
 #[test]
 fn run_allocations_do_not_grow_with_the_number_of_steps() {
-    for name in ["tc1-kp1", "ts1-compensated", "tc3-kp2", "tc1-kp1-nc1"] {
+    for name in [
+        "tc1-kp1",
+        "ts1-compensated",
+        "tc3-kp2",
+        "tc1-kp1-nc1",
+        "tc1-kp1-nc1-compensated",
+    ] {
         let short = allocations_of_run(name, 2.0);
         let long = allocations_of_run(name, 20.0);
         assert_eq!(

@@ -72,7 +72,7 @@ pub enum TurbulenceError {
     NotPositiveSemiDefinite {
         /// Which matrix.
         what: &'static str,
-        /// The smallest eigenvalue found.
+        /// The smallest eigenvalue found (or the failing Cholesky pivot).
         min_eigenvalue: f64,
     },
     /// An iterative fit failed to produce a finite result.

@@ -76,3 +76,40 @@ fn thesis_numbers_of_sec_7_2_4() {
     eprintln!("exponential D1 = 24 cm: C(24 cm) = {:.3}", e.correlation);
     assert!(e.correlation < c24.correlation);
 }
+
+#[test]
+fn gains_match_the_svd_pseudo_inverse() {
+    // Independent check of the allocation-free Jacobi solve: K^T = pinv(E{vv^T}) E{v η}
+    // by nalgebra's SVD, for 1-4 references scattered around the sender (one duplicated).
+    use nalgebra::{DMatrix, DVector};
+    use ultrapose_turbulence::compensation::CompensationWorkspace;
+    let k = SpaceKernel::exponential(0.6).unwrap();
+    let mic = Point3::new(1.0, 0.2, 0.3);
+    let s = Point3::new(0.1, 0.0, 0.0);
+    let all = [
+        Point3::new(0.0, 0.0, 0.0),
+        Point3::new(0.0, 0.25, -0.1),
+        Point3::new(0.3, -0.2, 0.1),
+        Point3::new(0.0, 0.25, -0.1),
+    ];
+    for n in 1..=all.len() {
+        let refs = &all[..n];
+        let mut ws = CompensationWorkspace::new(n);
+        let explained = ws.compute(&k, &s, refs, &mic).unwrap();
+        let main = Ray::new(s, mic);
+        let rays: Vec<Ray> = refs.iter().map(|r| Ray::new(*r, mic)).collect();
+        let vv = DMatrix::from_fn(n, n, |i, j| p_ii(&k, &rays[i], &rays[j]));
+        let cross = DVector::from_fn(n, |i, _| p_ii(&k, &main, &rays[i]));
+        let svd_gain = vv.svd(true, true).pseudo_inverse(1e-13).unwrap() * &cross;
+        for j in 0..n {
+            assert!(
+                (ws.gain()[j] - svd_gain[j]).abs() < 1e-8,
+                "{n} refs, gain {j}: {} vs {}",
+                ws.gain()[j],
+                svd_gain[j]
+            );
+        }
+        let var = p_ii(&k, &main, &main);
+        assert!((explained - svd_gain.dot(&cross) / var).abs() < 1e-9);
+    }
+}
