@@ -56,12 +56,18 @@ proptest! {
     /// Three microphones: the two mirror solutions contain the truth, the prior picks it, and
     /// the NLS keeps it (sender at least 0.3 m off the microphone plane).
     #[test]
-    fn three_microphones(a in point(), b in point(), c in point(), sender in point()) {
+    fn three_microphones(
+        a in point(), b in point(), c in point(), foot in point(),
+        height in 0.3..2.0f64, above in any::<bool>()
+    ) {
         let mics = [a, b, c];
         let n = (b - a).cross(&(c - a));
         prop_assume!(n.norm() > 0.5);
-        let h = (sender - a).dot(&n.normalize());
-        prop_assume!(h.abs() > 0.3);
+        // The sender `height` off the microphone plane (constructed rather than filtered, so
+        // that proptest does not run out of accepted cases).
+        let nh = n.normalize();
+        let h = if above { height } else { -height };
+        let sender = foot - nh * (foot - a).dot(&nh) + nh * h;
         let ranges: Vec<Option<f64>> = mics.iter().map(|m| Some((m - sender).norm())).collect();
         let sols = planar_fix(&mics, &ranges).unwrap();
         let best = choose_by_prior(&sols, &(sender + Vector3::new(0.05, -0.03, 0.02)));
