@@ -473,3 +473,63 @@ fn joints_give_the_kinematic_error_around_the_nominal_robot() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("short.csv: line 3, column time_s"));
 }
+
+#[test]
+fn without_a_reference_the_thermometer_sets_the_sound_speed() {
+    // The room warms from 20 to 25 degC over the run (MICS.toml says 20 degC) and the input
+    // carries the thermometer's readings. Without a reference sender the tracker must take
+    // the sound speed from them, n_r = 1/c(T) (1.4); kept at MICS.toml's, the 0.9 % speed
+    // error scales every range by as much (about 9 mm at 1 m).
+    let d = dir("temperature");
+    write_setup(&d);
+    let n = 1500;
+    let temp = |k: usize| 20.0 + 5.0 * k as f64 / (n - 1) as f64;
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let noise = Normal::new(0.0, NOISE_S).unwrap();
+    let mut f = std::io::BufWriter::new(std::fs::File::create(d.join("warm.csv")).unwrap());
+    write_csv_header(&mut f, ValueKind::TofS, &["M1", "M2", "M3", "M4"], true).unwrap();
+    for k in 0..n {
+        let t = 0.02 * k as f64;
+        let p = truth(t);
+        let c = 331.4 * (1.0 + temp(k) / 273.0).sqrt();
+        let v: Vec<Option<f64>> = MICS
+            .iter()
+            .map(|m| {
+                let dist =
+                    ((p[0] - m[0]).powi(2) + (p[1] - m[1]).powi(2) + (p[2] - m[2]).powi(2)).sqrt();
+                Some(dist / c + HD_S + noise.sample(&mut rng))
+            })
+            .collect();
+        write_csv_record(&mut f, t, "S", &v, Some(temp(k))).unwrap();
+    }
+    f.flush().unwrap();
+    drop(f);
+    let worst_late = |extra: &[&str]| -> (f64, serde_json::Value) {
+        let mut args = vec!["--input", "warm.csv"];
+        args.extend_from_slice(extra);
+        let out = run(&d, &args, None);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let worst = lines(&out.stdout)
+            .iter()
+            .skip(n - 250) // the last 5 s, 24.2-25 degC
+            .map(error_m)
+            .fold(0.0, f64::max);
+        (worst, summary(&out.stderr))
+    };
+    let (with, s) = worst_late(&[]);
+    let (without, s_ignored) = worst_late(&["--ignore-temperature"]);
+    println!(
+        "worst error over the last 5 s: {with:.2e} m with the thermometer, {without:.2e} m without"
+    );
+    assert_eq!(s["temperature_readings_used"], n as u64);
+    assert_eq!(s_ignored["temperature_readings_used"], 0);
+    assert!(with < 1e-3, "with the thermometer: {with} m");
+    assert!(
+        without > 3.0 * with && without > 2e-3,
+        "without: {without} m"
+    );
+}

@@ -189,6 +189,18 @@ impl UltrasoundEstimator {
     pub fn reference_states(&self) -> &[ReferenceState] {
         &self.ref_states
     }
+    /// Sets `n_r` (s/m) in every reference filter (see
+    /// [`ReferenceFilter::set_inverse_speed`]); meant for estimators whose references receive
+    /// no readings, where the atmosphere would otherwise stay at its prior.
+    ///
+    /// # Errors
+    /// As [`ReferenceFilter::set_inverse_speed`].
+    pub fn set_inverse_speed(&mut self, n_r_s_per_m: f64) -> Result<()> {
+        for (f, s) in self.refs.iter().zip(&mut self.ref_states) {
+            f.set_inverse_speed(s, n_r_s_per_m)?;
+        }
+        Ok(())
+    }
     /// The compensation applied at the last sample, per microphone.
     pub fn compensation(&self) -> &[ChannelCompensation] {
         &self.comp

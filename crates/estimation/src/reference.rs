@@ -431,6 +431,25 @@ impl ReferenceFilter {
         }
     }
 
+    /// Sets the inverse sound speed `n_r` (s/m) at the reference point, keeping `n_grad`,
+    /// the turbulence states and the covariance: for installations whose atmosphere comes
+    /// from a thermometer instead of a reference sender (`n_r = 1/c(T)`, (1.4)).
+    ///
+    /// # Errors
+    /// [`EstimationError::OutOfRange`] unless `n_r_s_per_m` is finite and in (1/1000, 1/100)
+    /// s/m (sound speeds 100-1000 m/s).
+    pub fn set_inverse_speed(&self, state: &mut ReferenceState, n_r_s_per_m: f64) -> Result<()> {
+        if !(n_r_s_per_m.is_finite() && n_r_s_per_m > 1e-3 && n_r_s_per_m < 1e-2) {
+            return Err(EstimationError::OutOfRange {
+                name: "n_r_s_per_m",
+                value: n_r_s_per_m,
+                accepted: "(0.001, 0.01) s/m (sound speeds 100-1000 m/s)",
+            });
+        }
+        state.x[0] = n_r_s_per_m / TIME_UNIT_S;
+        Ok(())
+    }
+
     /// The current atmosphere estimate (`n_r`, `n_grad` at the reference point `y_r`).
     pub fn atmosphere(&self, state: &ReferenceState) -> InverseSpeedModel {
         InverseSpeedModel {

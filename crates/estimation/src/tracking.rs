@@ -23,7 +23,7 @@
 //! TOF per channel, the prior for carrier-slip recovery of counter readings (Sec. 4.3.3).
 
 use nalgebra::{Matrix3, Matrix6, Point3, Vector3, Vector6};
-use ultrapose_acoustics::atmosphere::InverseSpeedModel;
+use ultrapose_acoustics::atmosphere::{InverseSpeedModel, sound_speed_from_temperature};
 use ultrapose_acoustics::multilateration::{NlsOptions, TofModel, locate};
 use ultrapose_acoustics::tof::inverse_velocity_tof;
 
@@ -203,6 +203,24 @@ impl Tracker {
     /// The atmosphere of the (first) reference filter: `n_r`, `n_grad`, `y_r`.
     pub fn atmosphere(&self) -> InverseSpeedModel {
         self.est.reference_filters()[0].atmosphere(&self.est.reference_states()[0])
+    }
+
+    /// Sets the atmosphere's inverse sound speed from a measured air temperature (degC),
+    /// `n_r = 1/c(T)` with the exact (1.4), keeping `n_grad`. For trackers without a
+    /// reference sender: with one, the reference filter estimates `n_r` from its readings and
+    /// this would overwrite that estimate.
+    ///
+    /// # Errors
+    /// [`EstimationError::OutOfRange`] for temperatures at or below -273 degC or not finite.
+    pub fn set_air_temperature(&mut self, temperature_c: f64) -> Result<()> {
+        let c = sound_speed_from_temperature(temperature_c).map_err(|_| {
+            EstimationError::OutOfRange {
+                name: "temperature_c",
+                value: temperature_c,
+                accepted: "(-273, inf) degC",
+            }
+        })?;
+        self.est.set_inverse_speed(1.0 / c)
     }
 
     /// The tick of a sample at `time_s` (the first sample defines tick 0).

@@ -94,6 +94,10 @@ pub struct TrackArgs {
     /// Skip invalid records (counted in the summary) instead of stopping at the first.
     #[arg(long)]
     skip_invalid: bool,
+    /// Keep MICS.toml's atmosphere even when the input has temperature_c readings (without
+    /// reference senders, each reading otherwise sets n_r = 1/c(T), (1.4)).
+    #[arg(long)]
+    ignore_temperature: bool,
 }
 
 /// `REF.toml`.
@@ -313,6 +317,8 @@ struct Summary {
     bridged_ticks: u64,
     carrier_slips_removed: u64,
     reference_samples: u64,
+    /// Temperature readings that set the atmosphere (no reference senders).
+    temperature_readings_used: u64,
     other_sender_samples: u64,
     skipped: SkipCounts,
     skipped_not_advancing: u64,
@@ -812,6 +818,20 @@ impl<'a> Run<'a> {
                 Some(j) => Some(j.next_nominal(time_s, self.args.sample_period_s)?),
                 None => None,
             };
+            // Without a reference sender the thermometer is the only source of the sound
+            // speed; with one, the reference filter's estimate is better and is kept.
+            if let Some(t) = temperature_c
+                && self.refs.is_none()
+                && !self.args.ignore_temperature
+            {
+                self.tracker.set_air_temperature(t).map_err(|e| {
+                    anyhow!(
+                        "{}: line {line}, field temperature_c: {e}",
+                        self.source.source_name()
+                    )
+                })?;
+                self.summary.temperature_readings_used += 1;
+            }
             self.tracker
                 .predicted_tof_s(time_s, nominal, &mut self.prior);
             self.summary.carrier_slips_removed += Self::convert(
