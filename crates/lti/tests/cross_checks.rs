@@ -29,18 +29,25 @@ fn root_set() -> impl Strategy<Value = Vec<Complex<f64>>> {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(128))]
 
-    // Separation >= 0.05 and |root| <= 2.5, degree <= 14: the root condition numbers stay
-    // below ~1e5, so 1e-8 absolute is a safe bound for the polished roots.
+    // Separation >= 0.05 and |root| <= 2.5, degree <= 14. Each root is held to its own
+    // conditioning: a backward-stable root finder errs by about eps * kappa(r), with
+    // kappa(r) = sum |a_k| |r|^k / |p'(r)| (Wilkinson); clusters of six roots 0.05 apart
+    // reach kappa ~ 1e8, isolated roots ~ 1e2.
     #[test]
     fn roots_roundtrip(roots in root_set()) {
         let p = Poly::from_complex_roots(&roots);
+        let dp = p.derivative();
         let mut found = p.roots();
         prop_assert_eq!(found.len(), roots.len());
         for r in &roots {
             let (i, d) = found.iter().enumerate()
                 .map(|(i, z)| (i, (z - r).norm()))
                 .min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
-            prop_assert!(d < 1e-8, "root {r} off by {d}");
+            let kappa = p.ascending().iter().enumerate()
+                .map(|(k, a)| a.abs() * r.norm().powi(k as i32)).sum::<f64>()
+                / dp.eval_complex(*r).norm();
+            let tol = 1e-10 + 1e2 * f64::EPSILON * kappa;
+            prop_assert!(d < tol, "root {r} off by {d} (kappa {kappa:.1e}, tolerance {tol:.1e})");
             found.remove(i);
         }
     }
