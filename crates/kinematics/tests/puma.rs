@@ -33,7 +33,9 @@ fn error_sets() -> impl Strategy<Value = KinematicErrorParams> {
 const SINGULAR_MARGIN_M: f64 = 1e-3;
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(2000))]
+    // About 8 % of the random poses lie within 1 mm of a singularity and are rejected; the
+    // default limit of 1024 rejections would abort runs with many more cases.
+    #![proptest_config(ProptestConfig { max_global_rejects: 100_000, ..ProptestConfig::with_cases(2000) })]
 
     /// IK(FK(q)) = q in the configuration of q, for the nominal and the true robots.
     /// Tolerance 1e-9 rad (issue 2); away from singularities the closed form loses only a few
