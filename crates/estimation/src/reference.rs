@@ -66,8 +66,9 @@ pub struct ReferenceFilterConfig {
 
 impl ReferenceFilterConfig {
     /// Defaults of the thesis's simulations: 20 ms controller, 2 Hz reference filter, the
-    /// 3rd-order time model, pseudo noise 1e-16 (s/m)^2/s and 1e-16 (s/m^2)^2/s (a drift of
-    /// about 0.6 ns/m per hour, 0.01 K), the Sec. 8.1 atmosphere (n_r = 1/342 s/m,
+    /// 3rd-order time model, pseudo noise 1e-16 (s/m)^2/s and 1e-16 (s/m^2)^2/s (a one-sigma
+    /// random walk of sqrt(1e-16 * 3600 s) = 0.6 us/m per hour, about 0.12 K of air
+    /// temperature at dn/dT = -5.1e-6 s/(m K)), the Sec. 8.1 atmosphere (n_r = 1/342 s/m,
     /// n_grad = 4.4e-6 s/m^2) as prior, correlated channels.
     pub fn thesis(
         reference_m: Point3<f64>,

@@ -2,7 +2,9 @@
 //! compensated, next to the thesis's single realizations.
 //!
 //! `cargo run --release -p ultrapose-sim --example table_8_4_spread -- 300 ekf-tc2-kp1-nc1`
-//! (seed count, then preset names; default: 100 seeds of every preset).
+//! (seed count, then preset names; default: 100 seeds of every preset). An argument
+//! `--reference-period-ticks=N` sets the reference filter period in 20 ms samples (default
+//! 25: 2 Hz), for the rate study in `open_loop`'s documentation.
 
 use ultrapose_sim::open_loop::{open_loop_preset, open_loop_preset_names, run_open_loop_with};
 use ultrapose_sim::run_sweep;
@@ -10,7 +12,14 @@ use ultrapose_sim::run_sweep;
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let runs: u64 = args.next().map_or(Ok(100), |a| a.parse())?;
-    let mut names: Vec<String> = args.collect();
+    let mut reference_period_ticks = None;
+    let mut names = Vec::new();
+    for a in args {
+        match a.strip_prefix("--reference-period-ticks=") {
+            Some(v) => reference_period_ticks = Some(v.parse::<u32>()?),
+            None => names.push(a),
+        }
+    }
     if names.is_empty() {
         names = open_loop_preset_names()
             .iter()
@@ -18,7 +27,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .collect();
     }
     for name in names {
-        let config = open_loop_preset(&name)?;
+        let mut config = open_loop_preset(&name)?;
+        if let Some(t) = reference_period_ticks {
+            config.reference_period_ticks = t;
+        }
         // Per run: regular x y z, compensated x y z (estimation error STD, mm).
         let records = run_sweep(0..runs, config.seed, None, &|| {}, |_, seed| {
             let mut c = config.clone();

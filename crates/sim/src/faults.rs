@@ -432,18 +432,7 @@ pub fn run_fault_scenario(
     crate::open_loop::check(config)?;
     let path = crate::open_loop::path(config)?;
     let qa = crate::open_loop::qa_for(config, &path)?;
-    let mut sc = SensorConfig::thesis_circle(
-        &config.circle,
-        config.noise_set,
-        config.seed,
-        qa,
-        config.compensated,
-        config.duration_s,
-    )?;
-    sc.estimator.ekf.sample_period_s = config.sample_period_s;
-    for r in &mut sc.estimator.references {
-        r.tick_period_s = config.sample_period_s;
-    }
+    let mut sc = crate::open_loop::sensor_config(config, qa, config.compensated)?;
     adjust(&mut sc);
     let mut sensor = UltrasoundSensor::new(sc)?;
     sensor.set_fault_schedule(schedule.clone())?;

@@ -477,6 +477,8 @@ pub struct OpenLoopConfig {
     pub sample_period_s: f64,
     /// Statistics start, s.
     pub warmup_s: f64,
+    /// Reference filter period in controller samples (25: 2 Hz at 20 ms, Sec. 7.2.2).
+    pub reference_period_ticks: u32,
 }
 
 /// The open-loop presets: (name, circle, kinematic errors, noise set, duration).
@@ -533,6 +535,7 @@ pub fn open_loop_preset(name: &str) -> OpenLoopResult<OpenLoopConfig> {
         duration_s: p.4,
         sample_period_s: 0.02,
         warmup_s: 2.0,
+        reference_period_ticks: 25,
     })
 }
 
@@ -663,6 +666,13 @@ pub(crate) fn check(config: &OpenLoopConfig) -> OpenLoopResult<()> {
             });
         }
     }
+    if config.reference_period_ticks == 0 {
+        return Err(OpenLoopError::OutOfRange {
+            name: "reference_period_ticks",
+            value: 0.0,
+            accepted: "[1, inf)",
+        });
+    }
     if !(config.warmup_s.is_finite()
         && config.warmup_s >= 0.0
         && config.warmup_s < config.duration_s)
@@ -674,6 +684,28 @@ pub(crate) fn check(config: &OpenLoopConfig) -> OpenLoopResult<()> {
         });
     }
     Ok(())
+}
+
+/// The simulated sensor of the experiment `config` with `q_a` and the compensation flag.
+pub(crate) fn sensor_config(
+    config: &OpenLoopConfig,
+    qa_m2_per_s3: f64,
+    compensated: bool,
+) -> OpenLoopResult<SensorConfig> {
+    let mut sc = SensorConfig::thesis_circle(
+        &config.circle,
+        config.noise_set,
+        config.seed,
+        qa_m2_per_s3,
+        compensated,
+        config.duration_s,
+    )?;
+    sc.estimator.ekf.sample_period_s = config.sample_period_s;
+    for r in &mut sc.estimator.references {
+        r.tick_period_s = config.sample_period_s;
+        r.period_ticks = config.reference_period_ticks;
+    }
+    Ok(sc)
 }
 
 /// Runs the experiment once with the configured `compensated` flag.
@@ -700,18 +732,7 @@ pub fn run_open_loop_with(
     let qa = qa_for(config, &path)?;
     let mut out = Vec::with_capacity(modes.len());
     for &compensated in modes {
-        let mut sc = SensorConfig::thesis_circle(
-            &config.circle,
-            config.noise_set,
-            config.seed,
-            qa,
-            compensated,
-            config.duration_s,
-        )?;
-        sc.estimator.ekf.sample_period_s = config.sample_period_s;
-        for r in &mut sc.estimator.references {
-            r.tick_period_s = config.sample_period_s;
-        }
+        let mut sc = sensor_config(config, qa, compensated)?;
         sc.faults = faults.to_vec();
         let mut sensor = UltrasoundSensor::new(sc)?;
         let mut est = AxisStats::default();

@@ -23,7 +23,7 @@ const FROM: f64 = 20.0;
 const TO: f64 = 25.0;
 
 /// Random-walk density of `n_r` for a room whose temperature changes, (s/m)^2/s: the
-/// thesis's 1e-16 lets the reference filter follow about 0.01 K per hour (see
+/// thesis's 1e-16 is a one-sigma drift of about 0.12 K per hour (see
 /// `ReferenceFilterConfig::thesis`); 1e-13 follows a 0.2 K step within seconds.
 const ROOM_N_R_PSEUDO_NOISE: f64 = 1e-13;
 

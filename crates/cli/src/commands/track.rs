@@ -117,8 +117,13 @@ struct RefFile {
 fn default_ref_period() -> f64 {
     0.5
 }
+/// A room rather than the thesis's climate-controlled lab: 1e-13 (s/m)^2/s follows a 0.2 K
+/// step within seconds (`crates/sim/tests/faults.rs`), where the thesis's 1e-16 takes
+/// minutes, and costs the compensated error nothing (TC1-KP1-NC1, 20 seeds: RMS 0.059 vs
+/// 0.057 mm); uncompensated it even helps (0.116 vs 0.177 mm), as `n_r` then absorbs part
+/// of the slow common turbulence the main filter also sees.
 fn default_pseudo() -> f64 {
-    1e-16
+    1e-13
 }
 
 #[derive(Debug, serde::Deserialize)]
