@@ -48,6 +48,23 @@
 //! recommends, or its noise-strength reduction are not specified). We report the difference
 //! rather than degrade our filter.
 //!
+//! Reference filter rate (REPRODUCTION.md: "a faster reference filter may compensate
+//! better"): `cargo run --release -p ultrapose-sim --example table_8_4_spread -- 100
+//! ekf-tc1-kp1-nc1 ekf-tc2-kp1-nc1 --reference-period-ticks=N`, compensated mean STD (mm, x y z,
+//! 100 seeds; the regular error does not change):
+//!
+//! | reference filter   | TC1-KP1-NC1        | TC2-KP1-NC1        |
+//! |--------------------|--------------------|--------------------|
+//! | 50 Hz (N = 1)      | 0.025 0.026 0.031  | 0.029 0.028 0.035  |
+//! | 10 Hz (N = 5)      | 0.025 0.026 0.031  | 0.029 0.028 0.035  |
+//! | 2 Hz (N = 25)      | 0.029 0.030 0.034  | 0.030 0.030 0.036  |
+//! | 1 Hz (N = 50)      | 0.035 0.036 0.040  | 0.033 0.033 0.038  |
+//! | 0.5 Hz (N = 100)   | 0.048 0.049 0.053  | 0.042 0.042 0.046  |
+//!
+//! The thesis's 2 Hz gives away 15 % on TC1 against 10 Hz (the 0.73 Hz pole of the time
+//! model is not followed between updates); on the slow TC2 the EKF averages that out. Faster
+//! than 10 Hz gains nothing.
+//!
 //! Randomness: every stream is derived from (seed, purpose, index) (ChaCha20, see
 //! `ultrapose_turbulence::rng`): the turbulence realization uses the turbulence crate's
 //! purposes, the white noise of moving-sender channel `i` uses (seed, WhiteNoise, i), that of
