@@ -10,7 +10,7 @@
 
 use ultrapose_turbulence::realize::NoiseSet;
 use ultrapose_turbulence::space::{
-    KernelShape, SpaceKernel, variance_exponential_closed, variance_gaussian_closed,
+    KernelShape, PiiEvaluation, SpaceKernel, variance_exponential_closed, variance_gaussian_closed,
 };
 
 use crate::error::{Result, non_negative, positive, turb};
@@ -59,6 +59,21 @@ impl ChannelNoise {
             set.background_std_s,
             set.reverberation_std_at_1m_s,
         )
+    }
+
+    /// The same strengths with the turbulence kernel evaluated as `evaluation` (e.g. the
+    /// thesis's App. A approximation for the real-time compensation gains, Sec. 7.2.4).
+    ///
+    /// # Errors
+    /// As [`SpaceKernel::with_evaluation`].
+    pub fn with_evaluation(&self, evaluation: PiiEvaluation) -> Result<Self> {
+        Ok(Self {
+            kernel: self
+                .kernel
+                .with_evaluation(evaluation)
+                .map_err(turb("noise kernel"))?,
+            ..*self
+        })
     }
 
     /// The spatial kernel of the turbulence part.

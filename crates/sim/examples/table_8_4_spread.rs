@@ -4,19 +4,24 @@
 //! `cargo run --release -p ultrapose-sim --example table_8_4_spread -- 300 ekf-tc2-kp1-nc1`
 //! (seed count, then preset names; default: 100 seeds of every preset). An argument
 //! `--reference-period-ticks=N` sets the reference filter period in 20 ms samples (default
-//! 25: 2 Hz), for the rate study in `open_loop`'s documentation.
+//! 25: 2 Hz), for the rate study in `open_loop`'s documentation; `--covariance=appendix-a`
+//! has the estimators evaluate (6.10) with the thesis's App. A approximation for rays
+//! sharing an endpoint (the compensation gains, the reference filter's correlation).
 
 use ultrapose_sim::open_loop::{open_loop_preset, open_loop_preset_names, run_open_loop_with};
 use ultrapose_sim::run_sweep;
+use ultrapose_turbulence::space::PiiEvaluation;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let runs: u64 = args.next().map_or(Ok(100), |a| a.parse())?;
     let mut reference_period_ticks = None;
+    let mut appendix_a = false;
     let mut names = Vec::new();
     for a in args {
         match a.strip_prefix("--reference-period-ticks=") {
             Some(v) => reference_period_ticks = Some(v.parse::<u32>()?),
+            None if a == "--covariance=appendix-a" => appendix_a = true,
             None => names.push(a),
         }
     }
@@ -30,6 +35,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut config = open_loop_preset(&name)?;
         if let Some(t) = reference_period_ticks {
             config.reference_period_ticks = t;
+        }
+        if appendix_a {
+            config.estimator_covariance_evaluation = PiiEvaluation::AppendixA;
         }
         // Per run: regular x y z, compensated x y z (estimation error STD, mm).
         let records = run_sweep(0..runs, config.seed, None, &|| {}, |_, seed| {

@@ -48,6 +48,16 @@
 //! recommends, or its noise-strength reduction are not specified). We report the difference
 //! rather than degrade our filter.
 //!
+//! One more candidate, checked and ruled out: had the thesis evaluated (6.10) with its
+//! App. A approximation (the 2-norm replaced by the mean of the 1- and ∞-norms for rays
+//! sharing an endpoint), the channels sharing a microphone would correlate less and the ideal
+//! residual would rise 1.28x (0.32 -> 0.41 for the +z microphone), about the thesis's excess.
+//! But the 39-channel covariance built that way is indefinite (smallest eigenvalue -6 % of
+//! the largest variance, `crates/turbulence/tests/space.rs`), so it cannot have been the
+//! realization's; used only for the estimators' gains (`estimator_covariance_evaluation`,
+//! `--covariance=appendix-a` in the example) it changes the compensated STD by under 1 %
+//! (100 seeds, TC1 and TC2).
+//!
 //! Reference filter rate (REPRODUCTION.md: "a faster reference filter may compensate
 //! better"): `cargo run --release -p ultrapose-sim --example table_8_4_spread -- 100
 //! ekf-tc1-kp1-nc1 ekf-tc2-kp1-nc1 --reference-period-ticks=N`, compensated mean STD (mm, x y z,
@@ -82,6 +92,7 @@ use ultrapose_kinematics::{Configuration, KinematicErrorParams, KinematicsError,
 use ultrapose_turbulence::TurbulenceError;
 use ultrapose_turbulence::realize::{NoiseSet, PathNoise, VirtualPath, WhiteNoise};
 use ultrapose_turbulence::rng::{Purpose, stream};
+use ultrapose_turbulence::space::PiiEvaluation;
 
 use crate::engine::{MeasurementInput, PositionMeasurement};
 use crate::metrics::{AxisStats, AxisSummary};
@@ -496,6 +507,10 @@ pub struct OpenLoopConfig {
     pub warmup_s: f64,
     /// Reference filter period in controller samples (25: 2 Hz at 20 ms, Sec. 7.2.2).
     pub reference_period_ticks: u32,
+    /// How the estimators evaluate (6.10) for the compensation gains and the reference
+    /// filter's channel correlation (exact; or App. A, as the thesis proposes for real time).
+    /// The realization of the noise always uses the exact integral.
+    pub estimator_covariance_evaluation: PiiEvaluation,
 }
 
 /// The open-loop presets: (name, circle, kinematic errors, noise set, duration).
@@ -553,6 +568,7 @@ pub fn open_loop_preset(name: &str) -> OpenLoopResult<OpenLoopConfig> {
         sample_period_s: 0.02,
         warmup_s: 2.0,
         reference_period_ticks: 25,
+        estimator_covariance_evaluation: PiiEvaluation::Exact,
     })
 }
 
@@ -718,9 +734,12 @@ pub(crate) fn sensor_config(
         config.duration_s,
     )?;
     sc.estimator.ekf.sample_period_s = config.sample_period_s;
+    let evaluation = config.estimator_covariance_evaluation;
+    sc.estimator.ekf.noise = sc.estimator.ekf.noise.with_evaluation(evaluation)?;
     for r in &mut sc.estimator.references {
         r.tick_period_s = config.sample_period_s;
         r.period_ticks = config.reference_period_ticks;
+        r.noise = r.noise.with_evaluation(evaluation)?;
     }
     Ok(sc)
 }

@@ -61,7 +61,27 @@ pub enum KernelShape {
     Gaussian,
 }
 
-/// A spatial covariance kernel of unit amplitude (c1 = 1 or c2 = 1 in (6.6), (6.7)).
+/// How [`p_ii`] evaluates the double integral (6.10).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub enum PiiEvaluation {
+    /// The integral with the 2-norm, by quadrature to [`DEFAULT_REL_TOL`] (the default).
+    #[default]
+    Exact,
+    /// The thesis's App. A approximation for rays that share an endpoint (a sender or a
+    /// microphone): the 2-norm replaced by the mean of the 1-norm and the ∞-norm in the plane
+    /// of the two rays ([`app_a_approximation`]); other pairs exact. Exponential kernel only.
+    /// It is exact for collinear rays (so every ray's variance is unchanged) and
+    /// underestimates the covariance of rays at an angle (by 3.7 % for 1 m rays 11° apart,
+    /// D1 = 0.6 m), so it lowers the correlation of channels sharing a microphone: the
+    /// alternative reading of how the thesis's simulations evaluated (6.10) (App. A gives the
+    /// approximation "because the numerical evaluation of the double integral is
+    /// computationally expensive").
+    AppendixA,
+}
+
+/// A spatial covariance kernel of unit amplitude (c1 = 1 or c2 = 1 in (6.6), (6.7)), with
+/// the way (6.10) is evaluated under it ([`PiiEvaluation`], exact by default).
 ///
 /// With unit amplitude, [`p_ii`] returns m^2; multiply by the amplitude (s^2/m^2) to get
 /// the TOF covariance in s^2 (see [`SpaceModel`]).
@@ -69,6 +89,7 @@ pub enum KernelShape {
 pub struct SpaceKernel {
     shape: KernelShape,
     correlation_distance_m: f64,
+    evaluation: PiiEvaluation,
 }
 
 impl SpaceKernel {
@@ -78,7 +99,27 @@ impl SpaceKernel {
         Ok(Self {
             shape,
             correlation_distance_m,
+            evaluation: PiiEvaluation::Exact,
         })
+    }
+    /// The same kernel with (6.10) evaluated by `evaluation`.
+    ///
+    /// # Errors
+    /// [`TurbulenceError::OutOfRange`] for [`PiiEvaluation::AppendixA`] with a gaussian
+    /// kernel (App. A is derived for the exponential kernel (6.6)).
+    pub fn with_evaluation(self, evaluation: PiiEvaluation) -> Result<Self, TurbulenceError> {
+        if evaluation == PiiEvaluation::AppendixA && self.shape != KernelShape::Exponential {
+            return Err(TurbulenceError::OutOfRange {
+                name: "evaluation (App. A needs the exponential kernel (6.6))",
+                value: self.correlation_distance_m,
+                accepted: "an exponential kernel",
+            });
+        }
+        Ok(Self { evaluation, ..self })
+    }
+    /// How (6.10) is evaluated under this kernel.
+    pub fn evaluation(&self) -> PiiEvaluation {
+        self.evaluation
     }
     /// Exponential kernel (6.6) with D1 in metres.
     pub fn exponential(d1_m: f64) -> Result<Self, TurbulenceError> {
@@ -161,6 +202,9 @@ pub enum PiiMethod {
     Parallel,
     /// Nearly parallel rays with a distant closest approach: nested adaptive quadrature.
     Nested,
+    /// Rays sharing an endpoint under [`PiiEvaluation::AppendixA`]: the closed form of the
+    /// approximation (`error_m2` is that of the evaluation, not of the approximation).
+    AppendixA,
 }
 
 /// A covariance (6.10) with its estimated error.
@@ -200,6 +244,16 @@ pub fn p_ii_with_tolerance(kernel: &SpaceKernel, a: &Ray, b: &Ray, rel_tol: f64)
             error_m2: 0.0,
             evaluations: 0,
             method: PiiMethod::Degenerate,
+        };
+    }
+    if kernel.evaluation == PiiEvaluation::AppendixA
+        && let Some(value_m2) = appendix_a_shared_endpoint(kernel, a, b)
+    {
+        return PiiEstimate {
+            value_m2,
+            error_m2: 1e-14 * value_m2.abs(),
+            evaluations: 0,
+            method: PiiMethod::AppendixA,
         };
     }
     let e1 = (a.microphone - a.sender) / d1;
@@ -503,6 +557,29 @@ pub fn correlation_collinear_closed(d_m: f64, gamma: f64, d1_m: f64) -> f64 {
     num / den
 }
 
+/// App. A's P_II of two rays of nonzero length if they share an endpoint (to 1e-12 of their
+/// lengths), measured from that endpoint; `None` otherwise.
+fn appendix_a_shared_endpoint(kernel: &SpaceKernel, a: &Ray, b: &Ray) -> Option<f64> {
+    let tol = 1e-12 * (a.length_m() + b.length_m());
+    let pairs = [
+        (a.sender, a.microphone, b.sender, b.microphone),
+        (a.microphone, a.sender, b.microphone, b.sender),
+        (a.sender, a.microphone, b.microphone, b.sender),
+        (a.microphone, a.sender, b.sender, b.microphone),
+    ];
+    let (shared, end_a, _, end_b) = pairs.into_iter().find(|p| (p.0 - p.2).norm() <= tol)?;
+    let (u, v) = (end_a - shared, end_b - shared);
+    let (du, dv) = (u.norm(), v.norm());
+    let phi = u.cross(&v).norm().atan2(u.dot(&v));
+    let (short, long) = (du.min(dv), du.max(dv));
+    Some(app_a_approximation(
+        short,
+        long / short,
+        phi,
+        kernel.correlation_distance_m,
+    ))
+}
+
 /// Thesis App. A: P_II (unit amplitude, m^2, exponential kernel) of two rays sharing an
 /// endpoint, of lengths `d_i_m` and `gamma * d_i_m` (gamma >= 1), at angle `phi_rad` between
 /// them, with the 2-norm replaced by the average of the 1-norm and the ∞-norm in the plane of
@@ -526,19 +603,20 @@ pub fn app_a_approximation(d_i_m: f64, gamma: f64, phi_rad: f64, d1_m: f64) -> f
     let rect = [(0.0, 0.0), (d1, 0.0), (d1, d2), (0.0, d2)];
     let mut total = 0.0;
     for mask in 0..8u32 {
-        let mut poly: Vec<(f64, f64)> = rect.to_vec();
+        let mut clipped = SmallPolygon::new(&rect);
         for (k, &(fs, ft)) in forms.iter().enumerate() {
             let sign = if mask & (1 << k) != 0 { 1.0 } else { -1.0 };
-            poly = clip(&poly, sign * fs, sign * ft);
-            if poly.len() < 3 {
+            clipped = clip(&clipped, sign * fs, sign * ft);
+            if clipped.len < 3 {
                 break;
             }
         }
-        if poly.len() < 3 {
+        if clipped.len < 3 {
             continue;
         }
+        let poly = clipped.as_slice();
         // Pick the linear norm on this piece from a centroid sample.
-        let (cx, cy) = centroid(&poly);
+        let (cx, cy) = centroid(poly);
         let vx = cx - cy * cs;
         let vy = cy * sn;
         let sx = if vx >= 0.0 { 1.0 } else { -1.0 };
@@ -608,20 +686,52 @@ pub fn app_a_printed(d_i_m: f64, gamma: f64, phi_rad: f64, d1_m: f64) -> f64 {
     }
 }
 
+/// A convex polygon of at most 8 vertices (a rectangle clipped by three half planes has at
+/// most 7): fixed storage, so the App. A evaluation does not allocate.
+#[derive(Clone, Copy)]
+struct SmallPolygon {
+    points: [(f64, f64); 8],
+    len: usize,
+}
+
+impl SmallPolygon {
+    fn new(points: &[(f64, f64)]) -> Self {
+        let mut p = Self {
+            points: [(0.0, 0.0); 8],
+            len: points.len(),
+        };
+        p.points[..points.len()].copy_from_slice(points);
+        p
+    }
+    fn as_slice(&self) -> &[(f64, f64)] {
+        &self.points[..self.len]
+    }
+}
+
 /// Sutherland-Hodgman clip of a convex polygon to the half plane fs*s + ft*t >= 0.
-fn clip(poly: &[(f64, f64)], fs: f64, ft: f64) -> Vec<(f64, f64)> {
-    let mut out = Vec::with_capacity(poly.len() + 2);
+fn clip(poly: &SmallPolygon, fs: f64, ft: f64) -> SmallPolygon {
+    let mut out = SmallPolygon {
+        points: [(0.0, 0.0); 8],
+        len: 0,
+    };
+    let mut push = |p: (f64, f64)| {
+        if out.len < out.points.len() {
+            out.points[out.len] = p;
+            out.len += 1;
+        }
+    };
     let f = |p: (f64, f64)| fs * p.0 + ft * p.1;
-    for i in 0..poly.len() {
-        let p = poly[i];
-        let q = poly[(i + 1) % poly.len()];
+    let pts = poly.as_slice();
+    for i in 0..pts.len() {
+        let p = pts[i];
+        let q = pts[(i + 1) % pts.len()];
         let (fp, fq) = (f(p), f(q));
         if fp >= 0.0 {
-            out.push(p);
+            push(p);
         }
         if (fp >= 0.0) != (fq >= 0.0) {
             let r = fp / (fp - fq);
-            out.push((p.0 + r * (q.0 - p.0), p.1 + r * (q.1 - p.1)));
+            push((p.0 + r * (q.0 - p.0), p.1 + r * (q.1 - p.1)));
         }
     }
     out

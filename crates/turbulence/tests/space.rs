@@ -270,3 +270,86 @@ fn covariance_matrix_is_symmetric_psd() {
     let eig = m.clone().symmetric_eigen().eigenvalues;
     assert!(eig.min() > -1e-12 * eig.max(), "{}", eig.min());
 }
+
+#[test]
+fn appendix_a_evaluation_applies_to_rays_sharing_an_endpoint_only() {
+    use ultrapose_turbulence::space::{PiiEvaluation, covariance_matrix};
+    let exact = SpaceKernel::exponential(0.6).unwrap();
+    let app = exact.with_evaluation(PiiEvaluation::AppendixA).unwrap();
+    assert_eq!(app.evaluation(), PiiEvaluation::AppendixA);
+    let mic = Point3::new(1.5, 0.149, 0.0);
+    let centre = Point3::new(0.5, 0.149, 0.0);
+    let side = Point3::new(0.5, 0.349, 0.0);
+    let (r_centre, r_side) = (Ray::new(centre, mic), Ray::new(side, mic));
+    // A ray's variance (phi = 0, gamma = 1) is App. A's F0, equal to the exact one.
+    assert!(rel(p_ii(&app, &r_side, &r_side), p_ii(&exact, &r_side, &r_side)) < 1e-10);
+    // Sharing the microphone at 11 degrees: App. A's closed form, below the exact value.
+    let d_side = (mic - side).norm();
+    let phi = (centre - mic).angle(&(side - mic));
+    let expected = app_a_approximation(1.0, d_side, phi, 0.6);
+    let got = p_ii(&app, &r_centre, &r_side);
+    assert!(rel(got, expected) < 1e-12, "{got} vs {expected}");
+    let ratio = got / p_ii(&exact, &r_centre, &r_side);
+    assert!(ratio > 0.95 && ratio < 0.975, "App. A / exact = {ratio}");
+    // The same value whichever way the rays run and whichever is first.
+    let flipped = Ray::new(mic, side);
+    assert!(rel(p_ii(&app, &flipped, &r_centre), got) < 1e-12);
+    // Sharing the sender works as sharing the microphone.
+    let other_mic = Point3::new(0.5, 1.149, 0.0);
+    let shared_sender = p_ii(&app, &r_centre, &Ray::new(centre, other_mic));
+    let printed = app_a_printed(1.0, 1.0, std::f64::consts::FRAC_PI_2, 0.6);
+    assert!(
+        rel(shared_sender, printed) < 1e-9,
+        "{shared_sender} vs {printed}"
+    );
+    // Rays without a common endpoint are evaluated exactly.
+    let r_other = Ray::new(side, other_mic);
+    assert_eq!(
+        p_ii(&app, &r_centre, &r_other),
+        p_ii(&exact, &r_centre, &r_other)
+    );
+    // A matrix of such entries stays symmetric.
+    let m = covariance_matrix(&app, &[r_centre, r_side, r_other]);
+    assert!((m.clone() - m.transpose()).amax() < 1e-15);
+    // App. A is derived for the exponential kernel only.
+    assert!(
+        SpaceKernel::gaussian(0.38)
+            .unwrap()
+            .with_evaluation(PiiEvaluation::AppendixA)
+            .is_err()
+    );
+}
+
+#[test]
+fn appendix_a_cannot_be_the_realization_covariance() {
+    // The 39 channels of the thesis's circle simulations (12 virtual senders on the 0.2 m
+    // circle and the reference at its centre, three microphones 1 m away along the axes,
+    // Sec. 8.1.3): with exact (6.10) the matrix is positive semi-definite; with App. A for the
+    // pairs sharing an endpoint (exact for the others) it is clearly indefinite, so App. A can
+    // serve the compensation gains but not the Cholesky factor of the realization.
+    use ultrapose_turbulence::space::{PiiEvaluation, covariance_matrix};
+    let centre = Point3::new(0.5, 0.149, 0.0);
+    let mut senders: Vec<Point3<f64>> = (0..12)
+        .map(|k| {
+            let a = k as f64 * PI / 6.0;
+            centre + Vector3::new(0.2 * a.cos(), 0.2 * a.sin(), 0.0)
+        })
+        .collect();
+    senders.push(centre);
+    let mics = [Vector3::x(), Vector3::y(), Vector3::z()].map(|d| centre + d);
+    let rays: Vec<Ray> = senders
+        .iter()
+        .flat_map(|s| mics.iter().map(move |m| Ray::new(*s, *m)))
+        .collect();
+    let exact = SpaceKernel::exponential(0.6).unwrap();
+    let app = exact.with_evaluation(PiiEvaluation::AppendixA).unwrap();
+    let min_rel = |k: &SpaceKernel| {
+        let m = covariance_matrix(k, &rays);
+        let max = m.diagonal().max();
+        m.symmetric_eigen().eigenvalues.min() / max
+    };
+    let (e, a) = (min_rel(&exact), min_rel(&app));
+    println!("smallest eigenvalue / largest variance: exact {e:.2e}, App. A {a:.3}");
+    assert!(e > -1e-10, "exact: {e}");
+    assert!(a < -0.02, "App. A: {a}");
+}
