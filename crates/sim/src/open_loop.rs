@@ -364,6 +364,14 @@ impl UltrasoundSensor {
     pub fn last_turbulence_s(&self) -> &[f64] {
         &self.last_turbulence_s
     }
+    /// The turbulence TOF noise of the moving sender at the last sample after the
+    /// compensation of Sec. 7.2.4 (`eta_i - K_i v_i`, the thesis's Fig. 8.6 right), for
+    /// microphone `mic`, s; the uncompensated noise when the estimator does not compensate;
+    /// `None` if `mic` is not a microphone index.
+    pub fn last_compensated_turbulence_s(&self, mic: usize) -> Option<f64> {
+        let eta = self.last_turbulence_s.get(mic)?;
+        Some(eta - self.estimator.compensation().get(mic)?.correction_s)
+    }
     /// The TOF readings of the last sample, per microphone, s.
     pub fn last_tof_s(&self) -> &[Option<f64>] {
         &self.tof
@@ -592,6 +600,10 @@ pub struct OpenLoopSummary {
     /// Turbulence TOF noise of the moving sender per microphone converted to mm (times
     /// 342 m/s), over the same window (the thesis's Fig. 8.6 "about 0.1 mm").
     pub measurement_noise_mm: AxisSummary,
+    /// The same after the compensation of Sec. 7.2.4 (`eta_i - K_i v_i`; equal to
+    /// `measurement_noise_mm` when not compensated), mm: Fig. 8.6 right, "smaller by a factor
+    /// 2-3".
+    pub compensated_noise_mm: AxisSummary,
     /// Readings rejected by the EKF's gate.
     pub rejected: u64,
     /// Readings missing.
@@ -719,8 +731,13 @@ pub(crate) fn check(config: &OpenLoopConfig) -> OpenLoopResult<()> {
     Ok(())
 }
 
-/// The simulated sensor of the experiment `config` with `q_a` and the compensation flag.
-pub(crate) fn sensor_config(
+/// The simulated sensor of the experiment `config` with `q_a` (m^2/s^3) and the
+/// compensation flag: [`SensorConfig::thesis_circle`] at the experiment's rates and
+/// estimator options.
+///
+/// # Errors
+/// Invalid parameters of the estimators or of the virtual path.
+pub fn sensor_config(
     config: &OpenLoopConfig,
     qa_m2_per_s3: f64,
     compensated: bool,
@@ -774,6 +791,7 @@ pub fn run_open_loop_with(
         let mut est = AxisStats::default();
         let mut kin = AxisStats::default();
         let mut noise = AxisStats::default();
+        let mut residual = AxisStats::default();
         for k in 0..path.time_s.len() {
             let t = path.time_s[k];
             let input = MeasurementInput {
@@ -791,6 +809,8 @@ pub fn run_open_loop_with(
                 kin.push(&(path.true_m[k] - path.nominal_m[k]), t);
                 let tn = sensor.last_turbulence_s();
                 noise.push(&(Vector3::new(tn[0], tn[1], tn[2]) * 342.0), t);
+                let r = |i: usize| sensor.last_compensated_turbulence_s(i).unwrap_or(tn[i]);
+                residual.push(&(Vector3::new(r(0), r(1), r(2)) * 342.0), t);
             }
         }
         let stats = *sensor.estimator().ekf_state().stats();
@@ -803,6 +823,7 @@ pub fn run_open_loop_with(
             estimation_error_mm: est.summary(1e3),
             kinematic_error_mm: kin.summary(1e3),
             measurement_noise_mm: noise.summary(1e3),
+            compensated_noise_mm: residual.summary(1e3),
             rejected: stats.rejected,
             missing: stats.missing,
             estimator_errors: sensor.errors(),

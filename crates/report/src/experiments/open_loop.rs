@@ -6,8 +6,8 @@ use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 use ultrapose_kinematics::Puma600;
 use ultrapose_sim::open_loop::{
-    OpenLoopConfig, OpenLoopError, OpenLoopSummary, SensorConfig, UltrasoundSensor,
-    open_loop_preset, run_open_loop_with,
+    OpenLoopConfig, OpenLoopError, OpenLoopSummary, UltrasoundSensor, open_loop_preset,
+    run_open_loop_with, sensor_config,
 };
 use ultrapose_sim::{MeasurementInput, PositionMeasurement, Trajectory};
 
@@ -108,6 +108,8 @@ struct Traces {
     estimate_y_mm: Vec<f64>,
     error_mm: Vec<Vector3<f64>>,
     noise_mic1_mm: Vec<f64>,
+    /// After the compensation (equal to `noise_mic1_mm` for a regular run).
+    compensated_noise_mic1_mm: Vec<f64>,
     warmup_index: usize,
 }
 
@@ -116,19 +118,7 @@ fn traces(cfg: &OpenLoopConfig, qa: f64, compensated: bool) -> Result<Traces> {
     let nominal = Puma600::nominal();
     let truth = nominal.with_errors(&cfg.errors);
     let traj = Trajectory::Circle(cfg.circle);
-    let mut sc = SensorConfig::thesis_circle(
-        &cfg.circle,
-        cfg.noise_set,
-        cfg.seed,
-        qa,
-        compensated,
-        cfg.duration_s,
-    )
-    .map_err(&e)?;
-    sc.estimator.ekf.sample_period_s = cfg.sample_period_s;
-    for r in &mut sc.estimator.references {
-        r.tick_period_s = cfg.sample_period_s;
-    }
+    let sc = sensor_config(cfg, qa, compensated).map_err(&e)?;
     let mut sensor = UltrasoundSensor::new(sc).map_err(&e)?;
     let n = (cfg.duration_s / cfg.sample_period_s).round() as usize + 1;
     let mut out = Traces {
@@ -137,6 +127,7 @@ fn traces(cfg: &OpenLoopConfig, qa: f64, compensated: bool) -> Result<Traces> {
         estimate_y_mm: Vec::with_capacity(n),
         error_mm: Vec::with_capacity(n),
         noise_mic1_mm: Vec::with_capacity(n),
+        compensated_noise_mic1_mm: Vec::with_capacity(n),
         warmup_index: n,
     };
     for k in 0..n {
@@ -164,8 +155,10 @@ fn traces(cfg: &OpenLoopConfig, qa: f64, compensated: bool) -> Result<Traces> {
         out.kinematic_y_mm.push((yc.y - yn.y) * 1e3);
         out.estimate_y_mm.push((y.y - yn.y) * 1e3);
         out.error_mm.push((y - yc) * 1e3);
-        out.noise_mic1_mm
-            .push(sensor.last_turbulence_s()[0] * 342.0 * 1e3);
+        let eta = sensor.last_turbulence_s()[0];
+        out.noise_mic1_mm.push(eta * 342.0 * 1e3);
+        out.compensated_noise_mic1_mm
+            .push(sensor.last_compensated_turbulence_s(0).unwrap_or(eta) * 342.0 * 1e3);
     }
     Ok(out)
 }
@@ -222,26 +215,47 @@ fn figure(row: &Row, reg: &Traces, cmp: &Traces) -> Result<Figure> {
     })
 }
 
-fn fig_8_6(reg: &Traces) -> Result<Figure> {
+fn fig_8_6(reg: &Traces, cmp: &Traces) -> Result<Figure> {
     let file = "fig8_6.svg";
-    let panel = Panel::new(
-        "Turbulence noise of the moving sender, receiver 1 (TC1, NC1)",
-        "time (s)",
-        "noise (mm, at 342 m/s)",
-        vec![Series::new(
-            "uncompensated measurement noise",
-            pts(&reg.time_s, reg.noise_mic1_mm.iter().copied()),
-        )],
-    );
+    // One y scale for both, as the reduction is the point of the figure.
+    let peak = reg
+        .noise_mic1_mm
+        .iter()
+        .chain(&cmp.compensated_noise_mic1_mm)
+        .fold(0.0_f64, |a, v| a.max(v.abs()))
+        * 1.06;
+    let mut panels = [
+        Panel::new(
+            "Uncompensated turbulence noise of the moving sender, receiver 1 (TC1, NC1)",
+            "time (s)",
+            "noise (mm, at 342 m/s)",
+            vec![Series::new(
+                "uncompensated measurement noise",
+                pts(&reg.time_s, reg.noise_mic1_mm.iter().copied()),
+            )],
+        ),
+        Panel::new(
+            "After compensation with the reference sender's estimate (Sec. 7.2.4)",
+            "time (s)",
+            "noise (mm, at 342 m/s)",
+            vec![Series::new(
+                "compensated measurement noise",
+                pts(&cmp.time_s, cmp.compensated_noise_mic1_mm.iter().copied()),
+            )],
+        ),
+    ];
+    for p in &mut panels {
+        p.y_range = Some((-peak, peak));
+    }
     Ok(Figure {
         number: "8.6".into(),
         file_name: file.into(),
-        title: "Measurement noise for receiver 1 (uncompensated)".into(),
-        caption: "The realized turbulence TOF noise (Sec. 8.1.3) of channel 1 times 342 m/s. \
-                  The compensated noise (the thesis's right-hand plot) is internal to the \
-                  estimator and not drawn."
+        title: "Compensated and uncompensated measurement noise for receiver 1".into(),
+        caption: "The realized turbulence TOF noise (Sec. 8.1.3) of channel 1 times 342 m/s, \
+                  and the same after subtracting K v, the optimal combination of the reference \
+                  filter's turbulence estimates (Sec. 7.2.4), as the EKF receives it."
             .into(),
-        svg: render_svg(file, &[panel], 900, 360)?,
+        svg: render_svg(file, &panels, 900, 320)?,
     })
 }
 
@@ -420,7 +434,37 @@ pub(crate) fn section() -> Result<Section> {
         }
         figures.push(figure(row, r_tr, c_tr)?);
         if i == 0 {
-            figures.insert(0, fig_8_6(r_tr)?);
+            figures.insert(0, fig_8_6(r_tr, c_tr)?);
+            // Fig. 8.6 right: "the compensated noise has a STD that is smaller by a factor 2-3".
+            let factor: Vec<f64> = cmp
+                .iter()
+                .map(|r| r.measurement_noise_mm.std[0] / r.compensated_noise_mm.std[0])
+                .collect();
+            checks.push(
+                Check::new(
+                    "fig-8-6-compensated-noise-factor",
+                    "Sec. 8.3.1, Fig. 8.6",
+                    &format!(
+                        "TC1-KP1: receiver 1's noise STD, uncompensated / compensated (mean over \
+                         {SEEDS} seeds)"
+                    ),
+                    "smaller by a factor 2-3",
+                    None,
+                    stats(&factor).0,
+                    "x",
+                    Tolerance::Within {
+                        low: 2.0,
+                        high: 3.0,
+                    },
+                    "\"2-3\"",
+                )
+                .deviation(
+                    "Ours is slightly above 3: the compensation is more effective than the \
+                     thesis's, the same excess as in Table 8.4's compensated rows (the ideal \
+                     residual sqrt(1 - C_r^2) of this geometry is about 0.3; \
+                     ultrapose_sim::open_loop docs).",
+                ),
+            );
             // Fig. 8.6: "The uncompensated noise for the moving sender ... has a STD of about 0.1 mm".
             let noise: Vec<f64> = reg.iter().map(|r| r.measurement_noise_mm.std[0]).collect();
             checks.push(Check::new(
@@ -457,11 +501,6 @@ pub(crate) fn section() -> Result<Section> {
         checks,
         figures,
         tables: vec![table],
-        missing: vec![crate::Missing::new(
-            "Fig. 8.6, right: the compensated measurement noise of receiver 1",
-            "Sec. 8.3.1",
-            "the compensated TOF noise is internal to ultrapose-estimation's estimator (not exposed \
-             by UltrasoundSensor); the compensated estimation error is drawn in Figs. 8.7-8.10",
-        )],
+        missing: Vec::new(),
     })
 }
