@@ -318,23 +318,23 @@ impl Simulation {
         }
     }
 
-    /// Runs the scenario with the measurement it describes, all its random streams derived
-    /// from `seed` (the scenario's own seed for a single run, [`crate::run_seed`] in a sweep).
-    /// Noise-free scenarios use the ideal measurement and do not depend on the seed.
+    /// The simulated ultrasound sensor of the scenario for `seed` (`None` for the ideal
+    /// measurement): the thesis's circle sensor with the estimators at the controller's rate
+    /// and the scenario's reference filter period.
     ///
     /// # Errors
-    /// As [`Simulation::run`].
-    pub fn run_seeded(&self, seed: u64) -> Result<RunOutput> {
+    /// Invalid estimator or virtual-path parameters.
+    pub fn sensor_config(&self, seed: u64) -> Result<Option<SensorConfig>> {
         let (Some(setup), Some(qa), Trajectory::Circle(circle)) = (
             &self.scenario.sensor,
             self.qa_m2_per_s3,
             &self.scenario.trajectory,
         ) else {
-            return self.run(&mut IdealMeasurement);
+            return Ok(None);
         };
         // The noise is realized along the desired path for the whole run (plus a margin for
         // the last sub-steps), as in Sec. 8.1.3.
-        let config = SensorConfig::thesis_circle(
+        let mut config = SensorConfig::thesis_circle(
             circle,
             setup.noise_set,
             seed,
@@ -342,6 +342,30 @@ impl Simulation {
             setup.compensated,
             self.scenario.duration_s + 1.0,
         )?;
+        // The estimators run at the controller's rate (thesis_circle assumes 50 Hz).
+        let ts = self.scenario.controller.design.sample_period_s();
+        config.estimator.ekf.sample_period_s = ts;
+        config.estimator.compensation_period_ticks = ((0.2 / ts).round() as u32).max(1); // 5 Hz
+        let period_ticks = setup
+            .reference_period_samples
+            .unwrap_or_else(|| ((0.5 / ts).round() as u32).max(1));
+        for r in &mut config.estimator.references {
+            r.tick_period_s = ts;
+            r.period_ticks = period_ticks;
+        }
+        Ok(Some(config))
+    }
+
+    /// Runs the scenario with the measurement it describes, all its random streams derived
+    /// from `seed` (the scenario's own seed for a single run, [`crate::run_seed`] in a sweep).
+    /// Noise-free scenarios use the ideal measurement and do not depend on the seed.
+    ///
+    /// # Errors
+    /// As [`Simulation::run`].
+    pub fn run_seeded(&self, seed: u64) -> Result<RunOutput> {
+        let Some(config) = self.sensor_config(seed)? else {
+            return self.run(&mut IdealMeasurement);
+        };
         let mut sensor = UltrasoundSensor::new(config)?;
         let mut out = self.run(&mut sensor)?;
         if sensor.errors() > 0 {

@@ -48,6 +48,9 @@
 //! noise = "nc1"                # nc1 | nc2
 //! compensated = false          # reference-sender noise compensation (Sec. 7.2.4)
 //! qa = "kinematic-error-rms"   # | "acceleration-bound"; or qa_m2_per_s3 = 1e-6
+//! reference_period_samples = 25  # optional; reference filter period in controller samples,
+//!                              # 1-3000 (default 2 Hz, Sec. 7.2.2: 25 at 50 Hz; 5 at 50 Hz,
+//!                              # i.e. 10 Hz, compensates better)
 //! ```
 //!
 //! The ultrasound sensor needs a circle trajectory: its microphones sit 1 m from the circle
@@ -126,6 +129,9 @@ pub struct SensorSetup {
     pub compensated: bool,
     /// How the EKF's `q_a` is chosen.
     pub qa_rule: QaRule,
+    /// Reference filter period in controller samples; `None`: 2 Hz (Sec. 7.2.2), 25 samples
+    /// at the thesis's 50 Hz.
+    pub reference_period_samples: Option<u32>,
 }
 
 /// A validated scenario.
@@ -183,6 +189,7 @@ struct RawSensor {
     compensated: Option<bool>,
     qa: Option<S<String>>,
     qa_m2_per_s3: Option<S<f64>>,
+    reference_period_samples: Option<S<i64>>,
 }
 
 #[derive(Deserialize)]
@@ -490,6 +497,7 @@ fn parse_sensor(ctx: &Ctx<'_>, s: Option<&RawSensor>) -> Result<Option<SensorSet
                 || s.compensated.is_some()
                 || s.qa.is_some()
                 || s.qa_m2_per_s3.is_some()
+                || s.reference_period_samples.is_some()
             {
                 return Err(ctx.err(
                     Some(s.kind.span()),
@@ -551,6 +559,10 @@ fn parse_sensor(ctx: &Ctx<'_>, s: Option<&RawSensor>) -> Result<Option<SensorSet
         noise_set,
         compensated: s.compensated.unwrap_or(false),
         qa_rule,
+        reference_period_samples: match &s.reference_period_samples {
+            None => None,
+            v => Some(ctx.int(v, "sensor.reference_period_samples", 25, 1, 3000)? as u32),
+        },
     }))
 }
 

@@ -90,3 +90,69 @@ fn runs_are_reproducible_and_seeds_differ() {
     assert_eq!(a, b);
     assert_ne!(a.tracking_error_mm.std, c.tracking_error_mm.std);
 }
+
+/// The TC1-KP1-NC1 preset's text with `edit` applied.
+fn tc1_text(edit: impl Fn(String) -> String) -> String {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/tc1-kp1-nc1.toml"
+    );
+    edit(std::fs::read_to_string(path).unwrap())
+}
+
+fn parse(text: &str) -> ultrapose_sim::Result<ultrapose_sim::Scenario> {
+    ultrapose_sim::Scenario::from_toml_str(text, "edited.toml", &|_| Err("no files".into()))
+}
+
+#[test]
+fn estimators_run_at_the_controller_rate() {
+    // A 100 Hz controller: the EKF and the reference filter must step with Ts = 10 ms (and the
+    // reference filter still at 2 Hz), or the double integrator would predict with the wrong
+    // period. The error stays the size of the noise (Table 8.4, ~0.1 mm) and no estimator
+    // error is reported.
+    let text = tc1_text(|t| {
+        t.replace("sample_rate_hz = 50.0", "sample_rate_hz = 100.0")
+            .replace("duration_s = 62.0", "duration_s = 30.0")
+    });
+    let sim = Simulation::new(parse(&text).unwrap()).unwrap();
+    let sc = sim.sensor_config(0).unwrap().unwrap();
+    assert_eq!(sc.estimator.ekf.sample_period_s, 0.01);
+    assert_eq!(sc.estimator.compensation_period_ticks, 20);
+    for r in &sc.estimator.references {
+        assert_eq!((r.tick_period_s, r.period_ticks), (0.01, 50));
+    }
+    let out = sim.run_seeded(0).unwrap();
+    let est = out.summary.estimation_error_after_settle_mm;
+    for axis in 0..3 {
+        assert!(
+            (0.03..0.2).contains(&est.std[axis]) && est.max[axis] < 0.6,
+            "axis {axis}: std {} max {}",
+            est.std[axis],
+            est.max[axis]
+        );
+    }
+    assert!(
+        out.summary.warnings.is_empty(),
+        "{:?}",
+        out.summary.warnings
+    );
+}
+
+#[test]
+fn reference_period_is_a_located_sensor_field() {
+    let with = |v: &str| {
+        tc1_text(|t| {
+            t.replace(
+                "kind = \"ultrasound\"",
+                &format!("kind = \"ultrasound\"\nreference_period_samples = {v}"),
+            )
+        })
+    };
+    let ok = parse(&with("5")).unwrap();
+    assert_eq!(ok.sensor.unwrap().reference_period_samples, Some(5));
+    let err = parse(&with("0")).unwrap_err().to_string();
+    assert!(
+        err.contains("sensor.reference_period_samples") && err.contains("3000"),
+        "{err}"
+    );
+}
