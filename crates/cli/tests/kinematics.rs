@@ -130,3 +130,54 @@ fn robot_file_errors_name_the_line_and_field() {
     assert_eq!(a, b);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn jacobian_reports_its_singular_values_and_singular_poses() {
+    // Regular pose: the singular values are sorted and their product is |det J| (computed
+    // here from the rows by the rule of Sarrus, an independent check of the SVD).
+    let j = json(&["kinematics", "jacobian", "--q", "0,-0.3,0.2", "--json"]);
+    let r: Vec<Vec<f64>> = j["jacobian"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(floats)
+        .collect();
+    let det = r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1])
+        - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
+        + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]);
+    let sv = floats(&j["singular_values"]);
+    assert!(sv.windows(2).all(|w| w[0] >= w[1]), "{sv:?}");
+    assert!(
+        (sv.iter().product::<f64>() - det.abs()).abs() < 1e-12,
+        "{sv:?} vs {det}"
+    );
+    assert_eq!(j["singular"], false);
+    let c = j["condition_number"].as_f64().unwrap();
+    assert!((c - sv[0] / sv[2]).abs() < 1e-9 * c);
+    assert_eq!(j["within_limits"], true);
+    // Folded elbow (q3 = pi/2 + atan(a4/b4)): rank 2, flagged, still printed.
+    let q3 = std::f64::consts::FRAC_PI_2 + (20.0f64 / 432.0).atan();
+    let q = format!("0,-0.3,{q3}");
+    let j = json(&["kinematics", "jacobian", "--q", &q, "--json"]);
+    assert_eq!(j["singular"], true, "{j}");
+    assert!(j["condition_number"].is_null());
+}
+
+#[test]
+fn joints_outside_the_limits_warn_or_fail() {
+    // q2 = 3 rad is above the PUMA 600's 0.785 rad.
+    let out = ultrapose(&["kinematics", "fk", "--q", "0,3,0", "--json"]);
+    assert!(out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("joint 2") && stderr.contains("0.785398"),
+        "{stderr}"
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["within_limits"], false);
+    let strict = ultrapose(&["kinematics", "fk", "--q", "0,3,0", "--strict-limits"]);
+    assert!(!strict.status.success());
+    assert!(strict.stdout.is_empty());
+    let strict = ultrapose(&["kinematics", "jacobian", "--q", "0,3,0", "--strict-limits"]);
+    assert!(!strict.status.success());
+}

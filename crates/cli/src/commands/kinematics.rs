@@ -33,9 +33,13 @@ enum KinematicsCommand {
         /// Joint values, comma separated (rad; m for prismatic joints).
         #[arg(long, allow_hyphen_values = true)]
         q: String,
-        /// Print JSON `{"position_m": [x, y, z]}`.
+        /// Print JSON `{"position_m": [x, y, z], "within_limits": bool}`.
         #[arg(long)]
         json: bool,
+        /// Exit with status 1 if a joint lies outside the robot's limits (default: a warning
+        /// on standard error and `within_limits: false`).
+        #[arg(long)]
+        strict_limits: bool,
     },
     /// Inverse kinematics: tool position (m) -> joint angles (rad) in a configuration.
     #[command(after_help = "Examples:\n  \
@@ -62,16 +66,23 @@ enum KinematicsCommand {
     /// Position Jacobian dT/dq (3 x n, m/rad) at a joint vector.
     #[command(after_help = "Examples:\n  \
         ultrapose kinematics jacobian --robot puma600 --q 0,-0.3,0.2\n  \
-        ultrapose kinematics jacobian --robot puma600 --errors kp1 --q 0,-0.3,0.2 --json")]
+        ultrapose kinematics jacobian --robot puma600 --errors kp1 --q 0,-0.3,0.2 --json\n\n\
+        At a singular pose the matrix is still printed, with its singular values and a\n\
+        `singular` flag (smallest singular value below 1e-9 of the largest).")]
     Jacobian {
         #[command(flatten)]
         robot: RobotArgs,
         /// Joint values, comma separated (rad).
         #[arg(long, allow_hyphen_values = true)]
         q: String,
-        /// Print JSON `{"jacobian": [[...], [...], [...]]}` (rows).
+        /// Print JSON `{"jacobian": [[...], [...], [...]] (rows), "singular_values": [...],
+        /// "condition_number": c, "singular": bool, "within_limits": bool}`.
         #[arg(long)]
         json: bool,
+        /// Exit with status 1 if a joint lies outside the robot's limits (default: a warning
+        /// on standard error and `within_limits: false`).
+        #[arg(long)]
+        strict_limits: bool,
     },
 }
 
@@ -134,6 +145,7 @@ impl RobotArgs {
 #[derive(Serialize)]
 struct FkOutput {
     position_m: [f64; 3],
+    within_limits: bool,
 }
 
 #[derive(Serialize)]
@@ -144,18 +156,46 @@ struct IkOutput {
 #[derive(Serialize)]
 struct JacobianOutput {
     jacobian: Vec<Vec<f64>>,
+    /// Descending, m/rad.
+    singular_values: Vec<f64>,
+    /// Largest over smallest singular value (`null` when singular).
+    condition_number: Option<f64>,
+    singular: bool,
+    within_limits: bool,
+}
+
+/// Smallest-to-largest singular value ratio below which a Jacobian counts as singular.
+const SINGULAR_RATIO: f64 = 1e-9;
+
+/// Checks `q` against the robot's limits: an error with `strict`, else a warning.
+fn check_limits(robot: &Robot, q: &[f64], strict: bool) -> Result<bool> {
+    match robot.limits().check(q) {
+        Ok(()) => Ok(true),
+        Err(e) if strict => bail!("--q: {e}"),
+        Err(e) => {
+            eprintln!("warning: --q: {e}");
+            Ok(false)
+        }
+    }
 }
 
 /// Runs `ultrapose kinematics ...`.
 pub fn run(args: KinematicsArgs) -> Result<()> {
     match args.command {
-        KinematicsCommand::Fk { robot, q, json } => {
+        KinematicsCommand::Fk {
+            robot,
+            q,
+            json,
+            strict_limits,
+        } => {
             let robot = robot.load()?;
             let q = parse_vector(&q, robot.joint_count(), "--q")?;
+            let within_limits = check_limits(&robot, &q, strict_limits)?;
             let p = robot.position(&q)?;
             if json {
                 print_json(&FkOutput {
                     position_m: [p.x, p.y, p.z],
+                    within_limits,
                 })
             } else {
                 println!("position_m: {:.9} {:.9} {:.9}", p.x, p.y, p.z);
@@ -210,18 +250,55 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
                 Ok(())
             }
         }
-        KinematicsCommand::Jacobian { robot, q, json } => {
+        KinematicsCommand::Jacobian {
+            robot,
+            q,
+            json,
+            strict_limits,
+        } => {
             let robot = robot.load()?;
             let q = parse_vector(&q, robot.joint_count(), "--q")?;
+            let within_limits = check_limits(&robot, &q, strict_limits)?;
             let j = robot.position_jacobian(&q)?;
             let rows: Vec<Vec<f64>> = (0..3).map(|r| j.row(r).iter().copied().collect()).collect();
+            let mut singular_values: Vec<f64> = j
+                .clone()
+                .svd(false, false)
+                .singular_values
+                .iter()
+                .copied()
+                .collect();
+            singular_values.sort_by(|a, b| b.total_cmp(a));
+            // Rank 3 is needed to move the tool point in every direction.
+            let (largest, smallest) = (
+                singular_values.first().copied().unwrap_or(0.0),
+                if singular_values.len() < 3 {
+                    0.0
+                } else {
+                    singular_values[2]
+                },
+            );
+            let singular = !(smallest > SINGULAR_RATIO * largest);
+            let condition_number = (!singular).then(|| largest / smallest);
             if json {
-                print_json(&JacobianOutput { jacobian: rows })
+                print_json(&JacobianOutput {
+                    jacobian: rows,
+                    singular_values,
+                    condition_number,
+                    singular,
+                    within_limits,
+                })
             } else {
                 println!("jacobian (m/rad), rows x, y, z:");
                 for row in rows {
                     let text: Vec<String> = row.iter().map(|v| format!("{v:>14.9}")).collect();
                     println!("{}", text.join(" "));
+                }
+                let sv: Vec<String> = singular_values.iter().map(|v| format!("{v:.6e}")).collect();
+                println!("singular values (m/rad): {}", sv.join(" "));
+                match condition_number {
+                    Some(c) => println!("condition number: {c:.4e}"),
+                    None => println!("singular: the tool point cannot move in every direction"),
                 }
                 Ok(())
             }
