@@ -278,7 +278,7 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
                     singular_values[2]
                 },
             );
-            let singular = !(smallest > SINGULAR_RATIO * largest);
+            let singular = smallest.is_nan() || smallest <= SINGULAR_RATIO * largest;
             let condition_number = (!singular).then(|| largest / smallest);
             if json {
                 print_json(&JacobianOutput {
