@@ -7,12 +7,14 @@ use common::{json, ultrapose};
 fn shards_merge_into_the_single_process_result() {
     let dir = std::env::temp_dir().join(format!("ultrapose-cli-mc-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
+    // A noisy preset: every run differs, so the merge must reproduce each float exactly
+    // (serde_json's float_roundtrip; the default parser can be off in the last bit).
     let common = [
         "montecarlo",
         "--preset",
-        "ts1-nominal",
+        "tc1-kp1-nc1-compensated",
         "--runs",
-        "5",
+        "7",
         "--json",
     ];
     let one = json(&[&common[..], &["--threads", "1"]].concat());
