@@ -14,7 +14,14 @@
 //!
 //! Each sample, the sensor forms the TOF of the pulse emitted `T_D` (5.8 ms) before the
 //! sample (sender position interpolated linearly between samples), adds the noise and runs
-//! the reference filter (2 Hz), the compensation (optional) and the EKF.
+//! the reference filter (2 Hz), the compensation (optional) and the EKF. The senders share
+//! the air by time multiplexing (Sec. 4.3.1, `ultrapose_acoustics::hardware::TimeMultiplex`):
+//! slots of 6.03 ms (2 m of range plus 0.2 ms of reverberation decay), the moving sender in
+//! slot 0 of every sample, reference sender `j` in slot `j + 1` of the reference samples, its
+//! turbulence taken at its own emission time. At 20 ms two reference senders fit beside the
+//! moving one; when they do not (three at 20 ms, one at 100 Hz) the moving sender yields its
+//! slot on the reference samples (no reading: the EKF predicts through); more references
+//! than slots in a sample period are refused.
 //!
 //! The estimation error `y_hat - y_c` is reported from `warmup_s` (2 s: the EKF starts with
 //! zero kinematic error and a 10 mm / 1 mm/s prior) to the end. `q_a` follows the RMS rule of
@@ -84,10 +91,11 @@
 use nalgebra::{Point3, Vector3};
 use rand_chacha::ChaCha20Rng;
 use ultrapose_acoustics::atmosphere::InverseSpeedModel;
+use ultrapose_acoustics::hardware::TimeMultiplex;
 use ultrapose_acoustics::tof::inverse_velocity_tof;
+use ultrapose_estimation::EstimationError;
 use ultrapose_estimation::estimator::{EstimatorConfig, EstimatorInput, UltrasoundEstimator};
 use ultrapose_estimation::model::{QaRule, qa_from_bound, qa_from_rms};
-use ultrapose_estimation::{EstimationError, thesis_estimator_config};
 use ultrapose_kinematics::{Configuration, KinematicErrorParams, KinematicsError, Puma600};
 use ultrapose_turbulence::TurbulenceError;
 use ultrapose_turbulence::realize::{NoiseSet, PathNoise, VirtualPath, WhiteNoise};
@@ -186,6 +194,90 @@ pub struct SensorConfig {
 }
 
 impl SensorConfig {
+    /// A sensor with the microphones, reference senders and atmosphere of `layout`, the
+    /// noise strengths of `noise_set`, the noise realized along `virtual_path` for the desired
+    /// `trajectory` over `duration_s`, and the estimators of Sec. 7.2 (2 Hz reference filters,
+    /// `q_a` in m^2/s^3, compensation on or off) at 20 ms (callers change the rates).
+    ///
+    /// # Errors
+    /// Fewer than 3 microphones or no reference sender; non-finite positions; a reference
+    /// sender at a microphone; invalid estimator parameters.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        layout: &SensorLayout,
+        trajectory: Trajectory,
+        virtual_path: VirtualPath,
+        noise_set: NoiseSet,
+        seed: u64,
+        qa_m2_per_s3: f64,
+        compensated: bool,
+        duration_s: f64,
+    ) -> OpenLoopResult<Self> {
+        let mics = &layout.microphones_m;
+        if mics.len() < 3 {
+            return Err(OpenLoopError::OutOfRange {
+                name: "number of microphones",
+                value: mics.len() as f64,
+                accepted: "[3, inf)",
+            });
+        }
+        if layout.references_m.is_empty() {
+            return Err(OpenLoopError::OutOfRange {
+                name: "number of reference senders",
+                value: 0.0,
+                accepted: "[1, inf)",
+            });
+        }
+        for r in &layout.references_m {
+            if let Some(d) = mics.iter().map(|m| (m - r).norm()).reduce(f64::min)
+                && !(d >= 1e-3)
+            {
+                return Err(OpenLoopError::OutOfRange {
+                    name: "distance of a reference sender to the nearest microphone, m",
+                    value: d,
+                    accepted: "[0.001, inf)",
+                });
+            }
+        }
+        let y_r = layout.references_m[0];
+        let atmosphere = InverseSpeedModel {
+            reference_m: y_r,
+            ..layout.atmosphere
+        };
+        let noise = ultrapose_estimation::noise::ChannelNoise::from_noise_set(&noise_set)?;
+        let mut references = Vec::with_capacity(layout.references_m.len());
+        for r in &layout.references_m {
+            let mut rc = ultrapose_estimation::reference::ReferenceFilterConfig::thesis(
+                *r,
+                mics.clone(),
+                noise,
+            )?;
+            // Every filter's n_r refers to its own sender; the first one's is the truth's.
+            rc.prior = InverseSpeedModel {
+                reference_m: *r,
+                n_r_s_per_m: atmosphere.n_r_s_per_m + atmosphere.n_grad_s_per_m2 * (r.z - y_r.z),
+                n_grad_s_per_m2: atmosphere.n_grad_s_per_m2,
+            };
+            references.push(rc);
+        }
+        let estimator = EstimatorConfig {
+            ekf: ultrapose_estimation::ekf::EkfConfig::new(mics.clone(), noise, qa_m2_per_s3),
+            references,
+            compensate: compensated,
+            compensation_period_ticks: 10,
+        };
+        Ok(Self {
+            estimator,
+            noise_set,
+            seed,
+            atmosphere,
+            trajectory,
+            virtual_path,
+            duration_s,
+            faults: Vec::new(),
+        })
+    }
+
     /// The thesis's sensor for a circle (Sec. 8.1.1, 8.1.3, 8.3.1): microphones 1 m from the
     /// centre along the axes, a reference sender at the centre, 12 virtual senders, the
     /// Sec. 8.1 atmosphere.
@@ -200,21 +292,49 @@ impl SensorConfig {
         compensated: bool,
         duration_s: f64,
     ) -> OpenLoopResult<Self> {
-        let estimator =
-            thesis_estimator_config(circle.centre, &noise_set, qa_m2_per_s3, compensated)?;
-        let atmosphere = estimator.references[0].prior;
         let virtual_path =
             VirtualPath::circle(circle.centre, circle.radius_m, 12, circle.initial_angle_rad)?;
-        Ok(Self {
-            estimator,
+        Self::new(
+            &SensorLayout::thesis(circle.centre),
+            Trajectory::Circle(*circle),
+            virtual_path,
             noise_set,
             seed,
-            atmosphere,
-            trajectory: Trajectory::Circle(*circle),
-            virtual_path,
+            qa_m2_per_s3,
+            compensated,
             duration_s,
-            faults: Vec::new(),
-        })
+        )
+    }
+}
+
+/// Where a sensor's microphones and reference senders are and what the air is like: the
+/// thesis's layout ([`SensorLayout::thesis`]) or a user's installation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SensorLayout {
+    /// Microphones `M_i` (at least 3), m.
+    pub microphones_m: Vec<Point3<f64>>,
+    /// Fixed reference senders (at least 1; the first one's filter gives the atmosphere), m.
+    pub references_m: Vec<Point3<f64>>,
+    /// The true atmosphere: `n_r` (s/m) at the first reference sender and `n_grad` (s/m^2)
+    /// (its `reference_m` is replaced by the first reference sender). The reference filters
+    /// start from it (a calibrated system).
+    pub atmosphere: InverseSpeedModel,
+}
+
+impl SensorLayout {
+    /// The thesis's layout for a circle about `centre` (Sec. 8.1.1, 8.3.1): microphones 1 m
+    /// from the centre along +x, +y, +z, one reference sender at the centre, the Sec. 8.1
+    /// atmosphere (n_r = 1/342 s/m, n_grad = 4.4e-6 s/m^2).
+    pub fn thesis(centre: Point3<f64>) -> Self {
+        Self {
+            microphones_m: ultrapose_estimation::thesis_microphones(centre),
+            references_m: vec![centre],
+            atmosphere: InverseSpeedModel {
+                reference_m: centre,
+                n_r_s_per_m: 1.0 / 342.0,
+                n_grad_s_per_m2: 4.4e-6,
+            },
+        }
     }
 }
 
@@ -241,6 +361,17 @@ pub struct UltrasoundSensor {
     prev_true: Option<Point3<f64>>,
     moving_noise: Vec<f64>,
     reference_noise: Vec<f64>,
+    /// The senders' time slots (Sec. 4.3.1): the moving sender in slot 0 of every sample,
+    /// reference sender `j` in slot `j + 1` of the reference samples.
+    multiplex: TimeMultiplex,
+    /// Whether the moving sender is silent on reference samples (the references' slots do
+    /// not fit beside it in one sample period, e.g. at 100 Hz).
+    moving_yields: bool,
+    /// Samples on which the moving sender yielded its slot.
+    yielded_samples: u64,
+    /// Scratch for sampling the noise at a reference slot.
+    slot_moving_noise: Vec<f64>,
+    slot_reference_noise: Vec<f64>,
     tof: Vec<Option<f64>>,
     reference_tof: Vec<Option<f64>>,
     last_turbulence_s: Vec<f64>,
@@ -303,6 +434,31 @@ impl UltrasoundSensor {
                 });
             }
         }
+        // Slots long enough for the longest allowed range (2 m, the T_D of Sec. 7.2.3) plus
+        // 0.2 ms for the reverberation to decay; all senders must fit in one sample period.
+        let slot_s = TimeMultiplex::min_slot_s(2.0, 343.0, 0.2e-3).map_err(|_| {
+            OpenLoopError::OutOfRange {
+                name: "time slot",
+                value: f64::NAN,
+                accepted: "positive",
+            }
+        })?;
+        let multiplex =
+            TimeMultiplex::new(slot_s, 1 + nr).map_err(|_| OpenLoopError::OutOfRange {
+                name: "number of senders",
+                value: (1 + nr) as f64,
+                accepted: "[1, inf)",
+            })?;
+        let fits = |senders: usize| senders as f64 * slot_s <= sample_period_s * (1.0 + 1e-9);
+        if !fits(nr) {
+            return Err(OpenLoopError::OutOfRange {
+                name: "reference senders per sample period (time-multiplexed slots of 6.03 ms)",
+                value: nr as f64,
+                accepted: "at most floor(Ts / 6.03 ms) (3 at 20 ms)",
+            });
+        }
+        // When the references do not fit beside the moving sender, it yields its slot.
+        let moving_yields = !fits(1 + nr);
         Ok(Self {
             estimator: UltrasoundEstimator::new(config.estimator)?,
             noise,
@@ -317,6 +473,11 @@ impl UltrasoundSensor {
             prev_true: None,
             moving_noise: vec![0.0; m],
             reference_noise: vec![0.0; m * nr],
+            multiplex,
+            moving_yields,
+            yielded_samples: 0,
+            slot_moving_noise: vec![0.0; m],
+            slot_reference_noise: vec![0.0; m * nr],
             tof: vec![None; m],
             reference_tof: vec![None; m * nr],
             last_turbulence_s: vec![0.0; m],
@@ -359,6 +520,11 @@ impl UltrasoundSensor {
     /// The last estimator error, if any.
     pub fn last_error(&self) -> Option<&EstimationError> {
         self.last_error.as_ref()
+    }
+    /// Samples on which the moving sender was silent because the reference senders took the
+    /// sample period's slots (0 when they fit beside it, as at the thesis's 50 Hz).
+    pub fn yielded_samples(&self) -> u64 {
+        self.yielded_samples
     }
     /// The turbulence TOF noise of the moving sender at the last sample, per microphone, s.
     pub fn last_turbulence_s(&self) -> &[f64] {
@@ -419,7 +585,25 @@ impl UltrasoundSensor {
             self.tof[i] = tof;
         }
         if self.estimator.reference_due(input.tick) {
+            // The moving pulse leaves T_D before the sample; reference j in slot j + 1 after
+            // it: its turbulence is that of its own emission time.
+            let frame_start = t - self.acoustic_delay_s;
+            let first_slot = if self.moving_yields {
+                self.tof.iter_mut().for_each(|x| *x = None);
+                self.yielded_samples += 1;
+                0
+            } else {
+                1
+            };
             for (j, r) in self.references.iter().enumerate() {
+                let t_j = frame_start + self.multiplex.emission_time_s(0, j + first_slot);
+                self.noise.sample_into(
+                    t_j,
+                    &mut self.slot_moving_noise,
+                    &mut self.slot_reference_noise,
+                );
+                self.reference_noise[j * m..(j + 1) * m]
+                    .copy_from_slice(&self.slot_reference_noise[j * m..(j + 1) * m]);
                 for i in 0..m {
                     let mic = &self.mics[i];
                     let d = (mic - r).norm();
