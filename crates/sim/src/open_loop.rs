@@ -230,7 +230,7 @@ impl SensorConfig {
         }
         for r in &layout.references_m {
             if let Some(d) = mics.iter().map(|m| (m - r).norm()).reduce(f64::min)
-                && !(d >= 1e-3)
+                && (d.is_nan() || d < 1e-3)
             {
                 return Err(OpenLoopError::OutOfRange {
                     name: "distance of a reference sender to the nearest microphone, m",
