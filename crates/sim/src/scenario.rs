@@ -887,6 +887,10 @@ pub const PRESETS: &[(&str, &str)] = &[
         "ts1-compensated",
         include_str!("../../../scenarios/ts1-compensated.toml"),
     ),
+    (
+        "ts1-compensated-nominal",
+        include_str!("../../../scenarios/ts1-compensated-nominal.toml"),
+    ),
     ("tc1-kp1", include_str!("../../../scenarios/tc1-kp1.toml")),
     (
         "tc1-kp1-uncompensated-dynamics",
