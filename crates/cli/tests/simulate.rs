@@ -53,9 +53,17 @@ fn preset_json_has_the_tracking_error_keys_and_out_writes_files() {
     assert!((8.0..16.0).contains(&arc), "{arc}");
     let csv = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
     let header = csv.lines().next().unwrap();
-    assert!(
-        header.starts_with("t_s,y_d_x_m") && header.ends_with("e_z_mm"),
-        "{header}"
+    // Every column carries its unit; the outer regulator's output of the double loop is the
+    // joint set point q_ref (rad).
+    assert_eq!(
+        header,
+        "t_s,y_d_x_m,y_d_y_m,y_d_z_m,y_c_x_m,y_c_y_m,y_c_z_m,y_fb_x_m,y_fb_y_m,y_fb_z_m,\
+         q1_rad,q2_rad,q3_rad,outer1_rad,outer2_rad,outer3_rad,\
+         accel1_rad_s2,accel2_rad_s2,accel3_rad_s2,e_x_mm,e_y_mm,e_z_mm"
+    );
+    assert_eq!(
+        csv.lines().nth(1).unwrap().split(',').count(),
+        header.split(',').count()
     );
     assert_eq!(csv.lines().count(), 3001, "3 s at 1 kHz plus the header");
     let summary: serde_json::Value =
@@ -80,6 +88,55 @@ fn bad_scenario_file_names_file_line_and_field() {
     );
     let out = ultrapose(&["simulate", "--preset", "tc9"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown preset"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn timeseries_header_names_the_unit_of_each_scheme_outer_output() {
+    // The outer regulator's output is Cartesian (m) in the position-linearized scheme and a
+    // joint acceleration (rad/s^2) in the single loop; the header says which.
+    let dir = temp_dir("csvunits");
+    for (controller, outer) in [
+        (
+            "scheme = \"position-linearized\"",
+            "outer_x_m,outer_y_m,outer_z_m",
+        ),
+        (
+            "structure = \"single-loop\"\ncompensation = false",
+            "outer1_rad_s2,outer2_rad_s2,outer3_rad_s2",
+        ),
+        (
+            "scheme = \"rate-linearized\"",
+            "outer1_rad,outer2_rad,outer3_rad",
+        ),
+    ] {
+        let path = dir.join("s.toml");
+        std::fs::write(
+            &path,
+            format!(
+                "duration_s = 0.2\n[controller]\n{controller}\n[trajectory]\nkind = \"hold\"\nposition_m = [0.5, 0.149, 0.0]\n"
+            ),
+        )
+        .unwrap();
+        let out_dir = dir.join("out");
+        let out = ultrapose(&[
+            "simulate",
+            path.to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{controller}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let csv = std::fs::read_to_string(out_dir.join("timeseries.csv")).unwrap();
+        let header = csv.lines().next().unwrap();
+        assert!(
+            header.contains(&format!(",q3_rad,{outer},accel1_rad_s2,")),
+            "{controller}: {header}"
+        );
+    }
     std::fs::remove_dir_all(&dir).ok();
 }
 

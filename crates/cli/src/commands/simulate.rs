@@ -6,7 +6,10 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use ultrapose_sim::open_loop::{open_loop_preset, open_loop_preset_names, run_open_loop};
-use ultrapose_sim::{RunOutput, Scenario, Simulation, Summary, preset, preset_list};
+use ultrapose_sim::{
+    ControllerSetup, RunOutput, Scenario, Scheme, Simulation, Structure, Summary, preset,
+    preset_list,
+};
 
 use crate::commands::locate::write_atomically;
 use crate::output::print_json;
@@ -286,16 +289,34 @@ fn print_summary(s: &Summary, scenario: &Scenario) {
     }
 }
 
+/// The three outer-regulator columns of `timeseries.csv` with their unit, as the engine
+/// records `TimeSeries::outer_output`: the Cartesian regulator output of the
+/// position-linearized scheme (m), the joint acceleration command of the single loop
+/// (rad/s^2), otherwise the joint set point `q_ref` of the double loop (rad).
+fn outer_columns(controller: &ControllerSetup) -> &'static str {
+    match (controller.scheme, controller.structure) {
+        (Scheme::PositionLinearized, _) => "outer_x_m,outer_y_m,outer_z_m",
+        (_, Structure::SingleLoop) => "outer1_rad_s2,outer2_rad_s2,outer3_rad_s2",
+        _ => "outer1_rad,outer2_rad,outer3_rad",
+    }
+}
+
+/// The header of `timeseries.csv`: every column carries its unit.
+fn timeseries_header(controller: &ControllerSetup) -> String {
+    format!(
+        "t_s,y_d_x_m,y_d_y_m,y_d_z_m,y_c_x_m,y_c_y_m,y_c_z_m,y_fb_x_m,y_fb_y_m,y_fb_z_m,\
+         q1_rad,q2_rad,q3_rad,{},accel1_rad_s2,accel2_rad_s2,accel3_rad_s2,\
+         e_x_mm,e_y_mm,e_z_mm\n",
+        outer_columns(controller)
+    )
+}
+
 fn write_outputs(dir: &Path, scenario: &Scenario, output: &RunOutput) -> Result<()> {
     std::fs::create_dir_all(dir)
         .with_context(|| format!("creating output directory {}", dir.display()))?;
     let s = &output.series;
     let mut csv = String::with_capacity(s.time_s.len() * 200);
-    csv.push_str(
-        "t_s,y_d_x_m,y_d_y_m,y_d_z_m,y_c_x_m,y_c_y_m,y_c_z_m,y_fb_x_m,y_fb_y_m,y_fb_z_m,\
-         q1_rad,q2_rad,q3_rad,outer1,outer2,outer3,accel1_rad_s2,accel2_rad_s2,accel3_rad_s2,\
-         e_x_mm,e_y_mm,e_z_mm\n",
-    );
+    csv.push_str(&timeseries_header(&scenario.controller));
     for i in 0..s.time_s.len() {
         let (d, a) = (s.desired_m[i], s.actual_m[i]);
         let _ = write!(csv, "{}", s.time_s[i]);
