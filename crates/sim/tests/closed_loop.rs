@@ -15,6 +15,78 @@ fn at(series: &TimeSeries, t: f64) -> usize {
     series.time_s.iter().position(|&x| x >= t - 1e-12).unwrap()
 }
 
+/// Control error `e = y_d - y_c` of row `i`, mm.
+fn error_mm(series: &TimeSeries, i: usize) -> [f64; 3] {
+    let (d, a) = (series.desired_m[i], series.actual_m[i]);
+    std::array::from_fn(|k| (d[k] - a[k]) * 1e3)
+}
+
+/// Largest `|e|` (Euclidean norm, mm) over the rows with `t0 <= t < t1`.
+fn error_norm_max_mm(series: &TimeSeries, t0: f64, t1: f64) -> f64 {
+    (0..series.time_s.len())
+        .filter(|&i| (t0..t1).contains(&series.time_s[i]))
+        .map(|i| {
+            error_mm(series, i)
+                .iter()
+                .map(|v| v * v)
+                .sum::<f64>()
+                .sqrt()
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Largest `|e_axis|` (mm) over the rows with `t0 <= t < t1`.
+fn error_axis_max_mm(series: &TimeSeries, t0: f64, t1: f64, axis: usize) -> f64 {
+    (0..series.time_s.len())
+        .filter(|&i| (t0..t1).contains(&series.time_s[i]))
+        .map(|i| error_mm(series, i)[axis].abs())
+        .fold(0.0, f64::max)
+}
+
+/// Stability on a 62 s circle (TC1 period 50 s): the error norm over the last 20 s is no
+/// larger than over [11, 31) s, with 10 % slack (the kinematic-error residual varies along the
+/// circle), and bounded. Returns `(early, late)` in mm for the message.
+fn assert_stable_on_circle(out: &RunOutput, what: &str) -> (f64, f64) {
+    let s = &out.series;
+    let early = error_norm_max_mm(s, 11.0, 31.0);
+    let late = error_norm_max_mm(s, 41.0, 61.0);
+    assert!(
+        late.is_finite() && late <= 1.1 * early && late < 10.0,
+        "{what}: |e| max {early} mm over [11, 31) s, {late} mm over [41, 61) s"
+    );
+    (early, late)
+}
+
+/// The TS1 step figures (Fig. 8.1/8.2): the x arc `max |e_x|`, the z overshoot beyond 200 mm
+/// and the z settling time into a 0.1 mm band after the step.
+#[derive(Debug, Clone, Copy)]
+struct StepFigures {
+    x_arc_mm: f64,
+    z_overshoot_mm: f64,
+    z_settle_s: f64,
+}
+
+fn step_figures(out: &RunOutput) -> StepFigures {
+    let s = &out.series;
+    let step_time_s = out.summary.settle_time_s;
+    let mut z_overshoot_mm: f64 = 0.0;
+    let mut last_outside = step_time_s;
+    for i in 0..s.time_s.len() {
+        let e = error_mm(s, i);
+        if s.time_s[i] >= step_time_s {
+            z_overshoot_mm = z_overshoot_mm.max(-e[2]);
+            if e[2].abs() > 0.1 {
+                last_outside = s.time_s[i];
+            }
+        }
+    }
+    StepFigures {
+        x_arc_mm: out.summary.tracking_error_mm.max[0],
+        z_overshoot_mm,
+        z_settle_s: last_outside - step_time_s,
+    }
+}
+
 #[test]
 fn ts1_nominal_step_is_critically_damped_with_one_sample_delay() {
     // Fig. 8.1 curve B: no overshoot, one sample delay.
@@ -38,18 +110,20 @@ fn ts1_arc_and_its_compensation() {
     let plain = run(preset("ts1-nominal").unwrap());
     let arc_mm = plain.summary.tracking_error_mm.max[0];
     assert!((8.0..=16.0).contains(&arc_mm), "x arc {arc_mm} mm");
-    // Fig. 8.2: with the inner-dynamics compensation and the prefilter, the nominal x
-    // deviation shrinks at least 10x (issue 4).
-    let mut compensated = preset("ts1-compensated").unwrap();
-    compensated.uncertainty = None;
-    compensated.truth = compensated.nominal.clone();
-    let comp = run(compensated);
-    let comp_mm = comp.summary.tracking_error_mm.max[0];
+    // Fig. 8.2, Sec. 8.2.1: "the x-component shows a large reduction of its nominal error".
+    // The preset is the nominal plant (no U1, no kinematic errors) with the inner-dynamics
+    // compensation and the prefilter; issue 4 asks for at least 10x. Measured: 0.21 mm, 59x.
+    let compensated = preset("ts1-compensated-nominal").unwrap();
+    assert!(compensated.uncertainty.is_none());
+    assert_eq!(compensated.truth, compensated.nominal);
+    assert!(compensated.controller.compensation && compensated.controller.prefilter);
+    let comp_mm = run(compensated).summary.tracking_error_mm.max[0];
     assert!(
         comp_mm * 10.0 < arc_mm,
         "compensated {comp_mm} mm vs {arc_mm} mm"
     );
-    // With U1 and KP1 the compensation still reduces the arc (Fig. 8.2 vs 8.1 curve C).
+    // With U1 (g = 0) and KP1 the compensation still reduces the arc (Fig. 8.2 vs 8.1 curve C),
+    // but less: measured 12.6 mm -> 3.2 mm (4x); require 2x.
     let with_u1 = run(preset("ts1").unwrap()).summary.tracking_error_mm.max[0];
     let with_u1_comp = run(preset("ts1-compensated").unwrap())
         .summary
@@ -118,48 +192,182 @@ fn uncompensated_circles_lag_by_millimetres() {
     assert!(lag > 1.0, "{lag} mm");
 }
 
-fn with_scheme(name: &str, scheme: Scheme) -> Summary {
+fn with_scheme(name: &str, scheme: Scheme) -> RunOutput {
     let mut s = preset(name).unwrap();
     s.controller.scheme = scheme;
-    run(s).summary
+    run(s)
+}
+
+/// What one outer-loop scheme does on TS1 and TC1 (Sec. 3.1.4's comparison, issue 4); the rows
+/// of the table in docs/closed-loop-schemes.md.
+#[derive(Debug, Clone, Copy)]
+struct SchemeFigures {
+    /// TS1 on the nominal plant, uncompensated (`ts1-nominal`).
+    ts1: StepFigures,
+    /// Distance of the final TS1 position (t = 3 s) from the 20 cm target, m.
+    ts1_final_miss_m: f64,
+    /// TS1 x arc on the nominal plant with compensation and prefilter
+    /// (`ts1-compensated-nominal`), mm.
+    ts1_compensated_arc_mm: f64,
+    /// TS1 with U1 (g = 0) and KP1, uncompensated (`ts1`).
+    ts1_uncertain: StepFigures,
+    /// TC1-KP1 (`tc1-kp1`): max |e| per axis after the 1 s acceleration phase, mm.
+    tc1_max_mm: [f64; 3],
+}
+
+/// Runs the four presets with `scheme`; asserts that TC1-KP1 stays stable.
+fn scheme_figures(scheme: Scheme) -> SchemeFigures {
+    let ts1 = with_scheme("ts1-nominal", scheme);
+    let last = *ts1.series.actual_m.last().unwrap();
+    let tc1 = with_scheme("tc1-kp1", scheme);
+    assert_stable_on_circle(&tc1, &format!("{scheme:?} on TC1-KP1"));
+    SchemeFigures {
+        ts1: step_figures(&ts1),
+        ts1_final_miss_m: (Point3::from(last) - Point3::new(0.4, 0.149, 0.2)).norm(),
+        ts1_compensated_arc_mm: with_scheme("ts1-compensated-nominal", scheme)
+            .summary
+            .tracking_error_mm
+            .max[0],
+        ts1_uncertain: step_figures(&with_scheme("ts1", scheme)),
+        tc1_max_mm: tc1.summary.tracking_error_after_settle_mm.max,
+    }
+}
+
+const SCHEMES: [(Scheme, &str); 3] = [
+    (Scheme::ResolvedPosition, "resolved position (3.1.2)"),
+    (Scheme::RateLinearized, "rate linearized (3.1.3)"),
+    (Scheme::PositionLinearized, "position linearized (3.1.4)"),
+];
+
+#[test]
+fn schemes_compared_on_ts1_and_tc1() {
+    // Prints the table of docs/closed-loop-schemes.md:
+    //   cargo test -p ultrapose-sim --release --test closed_loop schemes_compared -- --nocapture
+    // The per-scheme tests below assert its numbers.
+    println!(
+        "| scheme | TS1 x arc | TS1 x arc, compensated + prefilter | TS1 z settling (0.1 mm) / overshoot | TS1 with U1 + KP1: z settling / overshoot | TC1-KP1 max error x / y / z after 1 s |"
+    );
+    println!("| --- | --- | --- | --- | --- | --- |");
+    for (scheme, label) in SCHEMES {
+        let f = scheme_figures(scheme);
+        println!(
+            "| {label} | {:.2} mm | {:.2} mm | {:.2} s / {:.3} mm | {:.2} s / {:.2} mm | {:.4} / {:.4} / {:.2e} mm |",
+            f.ts1.x_arc_mm,
+            f.ts1_compensated_arc_mm,
+            f.ts1.z_settle_s,
+            f.ts1.z_overshoot_mm,
+            f.ts1_uncertain.z_settle_s,
+            f.ts1_uncertain.z_overshoot_mm,
+            f.tc1_max_mm[0],
+            f.tc1_max_mm[1],
+            f.tc1_max_mm[2],
+        );
+        assert!(f.ts1.x_arc_mm.is_finite() && f.tc1_max_mm.iter().all(|v| v.is_finite()));
+    }
 }
 
 #[test]
 fn resolved_position_loop_is_stable_and_accurate_on_both_tests() {
     // Sec. 3.1.4 comparison: the resolved position loop handles the 20 cm step and the circle.
-    let ts1 = run(preset("ts1-nominal").unwrap());
-    let last = ts1.series.actual_m.last().unwrap();
-    assert!((Point3::from(*last) - Point3::new(0.4, 0.149, 0.2)).norm() < 1e-9);
+    // Deterministic runs; the bounds leave room for numerical changes, not for noise.
+    let f = scheme_figures(Scheme::ResolvedPosition);
+    assert!(f.ts1_final_miss_m < 1e-9, "{}", f.ts1_final_miss_m);
+    // Fig. 8.1 B: no overshoot (1e-6 mm: rounding); the 2 Hz double pole settles into 0.1 mm
+    // in 0.82 s (measured).
+    assert!(f.ts1.z_overshoot_mm < 1e-6, "{:?}", f.ts1);
+    assert!((0.7..=1.0).contains(&f.ts1.z_settle_s), "{:?}", f.ts1);
+    // The compensation removes the arc: 12.5 -> 0.21 mm (measured).
+    assert!(f.ts1_compensated_arc_mm * 10.0 < f.ts1.x_arc_mm, "{f:?}");
+    // Fig. 8.1 C: "a very small overshoot" with U1 and KP1: measured 1.04 mm of 200 mm (0.5 %).
     assert!(
-        with_scheme("tc1-kp1", Scheme::ResolvedPosition)
-            .tracking_error_after_settle_mm
-            .max[1]
-            < 0.05
+        (0.2..=4.0).contains(&f.ts1_uncertain.z_overshoot_mm),
+        "{:?}",
+        f.ts1_uncertain
     );
+    // Fig. 8.3 B: hundredths of a millimetre in x and y (measured 0.020, 0.017 mm); z nearly
+    // free of error (1.5e-5 mm).
+    assert!(f.tc1_max_mm[0] < 0.05 && f.tc1_max_mm[1] < 0.05, "{f:?}");
+    assert!(f.tc1_max_mm[2] < 1e-3, "{f:?}");
 }
 
 #[test]
 fn rate_linearized_loop_degrades_away_from_its_linearization_point() {
-    // Sec. 3.1.3: a local scheme; linearized once at q_d0 = T_hat^-1(y_d(0)) its loop gain
-    // J(q) J_hat^-1(q_d0) drifts from identity along the trajectory. Measured: a larger TS1 arc and
-    // a TC1 error of millimetres instead of hundredths; it still converges (integrator).
-    let resolved_arc = with_scheme("ts1-nominal", Scheme::ResolvedPosition)
-        .tracking_error_mm
-        .max[0];
-    let rate = with_scheme("ts1-nominal", Scheme::RateLinearized);
-    assert!(rate.tracking_error_mm.max[0] > resolved_arc);
-    let tc1 = with_scheme("tc1-kp1", Scheme::RateLinearized).tracking_error_after_settle_mm;
-    assert!(tc1.max[1] > 10.0 * 0.05, "{}", tc1.max[1]);
+    // Sec. 3.1.3: a local scheme; linearized once at q_d0 = T_hat^-1(y_d(0)), its loop gain
+    // J(q) J_hat^-1(q_d0) drifts from identity along the trajectory. It stays stable and
+    // converges (the integrator), but the error that the linearization makes is not dynamic
+    // cross coupling, so the compensation does not remove the TS1 arc, and on TC1 the error is
+    // millimetres instead of hundredths.
+    let resolved = scheme_figures(Scheme::ResolvedPosition);
+    let f = scheme_figures(Scheme::RateLinearized);
+    assert!(f.ts1_final_miss_m < 1e-6, "{}", f.ts1_final_miss_m);
+    // TS1 arc measured 16.8 mm, 1.34x the resolved loop's 12.5 mm: require [1.2, 1.5]x.
+    let ratio = f.ts1.x_arc_mm / resolved.ts1.x_arc_mm;
+    assert!((1.2..=1.5).contains(&ratio), "arc ratio {ratio}");
+    // z: no visible overshoot (measured 8.6e-7 mm; bound 1e-4 mm) and a settling time within
+    // 0.1 s of the resolved loop's (measured 0.78 s vs 0.82 s).
+    assert!(f.ts1.z_overshoot_mm < 1e-4, "{:?}", f.ts1);
+    assert!(
+        (f.ts1.z_settle_s - resolved.ts1.z_settle_s).abs() < 0.1,
+        "{:?}",
+        f.ts1
+    );
+    // Compensation and prefilter: measured 16.7 mm, the arc stays (> 0.9x).
+    assert!(f.ts1_compensated_arc_mm > 0.9 * f.ts1.x_arc_mm, "{f:?}");
+    // With U1 and KP1 the overshoot grows: measured 1.69 mm vs 1.04 mm (1.6x); require 1.3x.
+    assert!(
+        f.ts1_uncertain.z_overshoot_mm > 1.3 * resolved.ts1_uncertain.z_overshoot_mm,
+        "{:?} vs {:?}",
+        f.ts1_uncertain,
+        resolved.ts1_uncertain
+    );
+    // TC1-KP1: measured 0.93 / 3.13 mm in x / y (190x the resolved loop's y); require y in
+    // [1, 6] mm and 100x.
+    assert!((1.0..=6.0).contains(&f.tc1_max_mm[1]), "{f:?}");
+    assert!(f.tc1_max_mm[1] > 100.0 * resolved.tc1_max_mm[1], "{f:?}");
 }
 
 #[test]
 fn position_linearized_loop_is_stable_on_both_tests() {
-    // Sec. 3.1.4: the Cartesian regulator's output goes through T_hat^-1. On these tests it stays
-    // stable and, with exact inverse kinematics, about as accurate as the resolved position loop.
-    let ts1 = with_scheme("ts1-nominal", Scheme::PositionLinearized);
-    assert!(ts1.tracking_error_after_settle_mm.rms[2] < 50.0);
-    let tc1 = with_scheme("tc1-kp1", Scheme::PositionLinearized).tracking_error_after_settle_mm;
-    assert!(tc1.max[1] < 0.1, "{}", tc1.max[1]);
+    // Sec. 3.1.4: the Cartesian regulator's output goes through T_hat^-1 (here the exact inverse
+    // every sample, so the scheme is not local in this implementation). On TS1 z it behaves as
+    // the resolved loop; its uncompensated x arc is smaller, but the compensation of the inner
+    // dynamics, designed for a joint-space outer loop, no longer removes it; on TC1 x and y are
+    // as accurate as the resolved loop, z is 700x worse yet still hundredths of a millimetre.
+    let resolved = scheme_figures(Scheme::ResolvedPosition);
+    let f = scheme_figures(Scheme::PositionLinearized);
+    assert!(f.ts1_final_miss_m < 1e-6, "{}", f.ts1_final_miss_m);
+    // TS1 z: no overshoot; settling within 0.05 s of the resolved loop (measured 0.81 vs 0.82 s).
+    assert!(f.ts1.z_overshoot_mm < 1e-6, "{:?}", f.ts1);
+    assert!(
+        (f.ts1.z_settle_s - resolved.ts1.z_settle_s).abs() < 0.05,
+        "{:?}",
+        f.ts1
+    );
+    // TS1 x arc: measured 9.2 mm, 0.74x the resolved loop's; require [0.6, 0.9]x.
+    let ratio = f.ts1.x_arc_mm / resolved.ts1.x_arc_mm;
+    assert!((0.6..=0.9).contains(&ratio), "arc ratio {ratio}");
+    // Compensation and prefilter: measured 8.0 mm (0.87x its own arc, 38x the resolved loop's
+    // 0.21 mm); require > 0.7x and > 20x.
+    assert!(f.ts1_compensated_arc_mm > 0.7 * f.ts1.x_arc_mm, "{f:?}");
+    assert!(
+        f.ts1_compensated_arc_mm > 20.0 * resolved.ts1_compensated_arc_mm,
+        "{f:?}"
+    );
+    // With U1 and KP1: the same small overshoot as the resolved loop (1.05 vs 1.04 mm), 20 %.
+    let overshoot = f.ts1_uncertain.z_overshoot_mm / resolved.ts1_uncertain.z_overshoot_mm;
+    assert!(
+        (0.8..=1.2).contains(&overshoot),
+        "overshoot ratio {overshoot}"
+    );
+    // TC1-KP1: y measured 0.016 mm (0.96x resolved), x 0.025 mm (1.27x); z 0.011 mm against
+    // 1.5e-5 mm: the Cartesian loop couples the x-y motion into z.
+    let y = f.tc1_max_mm[1] / resolved.tc1_max_mm[1];
+    assert!((0.8..=1.2).contains(&y), "y ratio {y}");
+    assert!(f.tc1_max_mm[0] < 1.5 * resolved.tc1_max_mm[0], "{f:?}");
+    assert!(
+        f.tc1_max_mm[2] > 100.0 * resolved.tc1_max_mm[2] && f.tc1_max_mm[2] < 0.05,
+        "{f:?}"
+    );
 }
 
 #[test]
@@ -170,6 +378,123 @@ fn single_loop_without_joint_feedback_still_tracks() {
     let out = run(s);
     let last = out.series.actual_m.last().unwrap();
     assert!((Point3::from(*last) - Point3::new(0.4, 0.149, 0.2)).norm() < 1e-6);
+}
+
+#[test]
+fn single_loop_on_tc1_lags_like_the_double_loop_and_leaves_more_of_u1() {
+    // Sec. 3.2.1: the single loop has to reduce U_sl = U2 o U1 with the outer loop alone; the
+    // double loop first reduces U1 by the inner sensitivity. Without an inner loop there is no
+    // inner dynamics to compensate (the scenario refuses it), so the comparison is with the
+    // uncompensated double loop: same 2 Hz poles, the same lag of millimetres on TC1-KP1.
+    let run_with = |structure: Structure, u1: Option<U1Model>| {
+        let mut s = preset("tc1-kp1-uncompensated-dynamics").unwrap();
+        s.controller.structure = structure;
+        s.uncertainty = u1;
+        let out = run(s);
+        assert_stable_on_circle(&out, &format!("{structure:?}, U1 {}", u1.is_some()));
+        out.summary.tracking_error_after_settle_mm.max
+    };
+    let single = run_with(Structure::SingleLoop, None);
+    let double = run_with(Structure::DoubleLoop, None);
+    // Nominal plant: measured max |e_y| 4.776 mm (single) vs 4.777 mm (double); within 1 %.
+    assert!(
+        (single[1] / double[1] - 1.0).abs() < 0.01 && single[1] < 6.0,
+        "{single:?} vs {double:?}"
+    );
+    // With U1 (f = 1.2, g = 0.1, Sec. 8.1.2): z, free of lag (the circle lies in the x-y plane),
+    // shows what is left of U1: measured 0.067 mm (single) vs 0.010 mm (double); require 3x.
+    let single = run_with(Structure::SingleLoop, Some(U1Model::default()));
+    let double = run_with(Structure::DoubleLoop, Some(U1Model::default()));
+    assert!(single[2] > 3.0 * double[2], "{single:?} vs {double:?}");
+    assert!(single[1] < 6.0, "{single:?}");
+}
+
+#[test]
+fn acoustic_delay_makes_the_arm_lead_by_gamma_samples_and_stays_stable() {
+    // The optional acoustic delay z^-gamma on the fed-back position (issue 4; Sec. 3.2.1 leaves it
+    // out of Fig. 3.5, Sec. 8.2.2 did not simulate it). With about 40 dB of loop gain at 0.02 Hz
+    // the loop makes the *delayed* position follow y_d, so the arm runs gamma samples ahead of
+    // it: |e| ~ gamma Ts v, with v = 2 pi f0 r = 25.1 mm/s on TC1 and Ts = 20 ms, 0.503 mm per
+    // sample. Measured max |e_y| after 5 s (past the acceleration transient): 0.017 (gamma = 0),
+    // 0.502 (1), 1.508 (3), 2.514 (5) mm. Tolerance 0.02 mm: the kinematic-error residual that
+    // gamma = 0 leaves (0.017 mm).
+    let v_mm_s = 2.0 * std::f64::consts::PI * 0.02 * 200.0;
+    let run_delay = |gamma: usize| {
+        let mut s = preset("tc1-kp1").unwrap();
+        s.controller.acoustic_delay_samples = gamma;
+        Simulation::new(s).unwrap().run(&mut IdealMeasurement)
+    };
+    let mut previous = 0.0;
+    for gamma in [0usize, 1, 3, 5] {
+        let out = run_delay(gamma).unwrap();
+        assert_stable_on_circle(&out, &format!("gamma = {gamma}"));
+        let y = error_axis_max_mm(&out.series, 5.0, 62.0, 1);
+        let lead = gamma as f64 * 0.02 * v_mm_s;
+        assert!(
+            (y - lead).abs() < 0.02,
+            "gamma = {gamma}: {y} mm vs {lead} mm"
+        );
+        assert!(y > previous, "gamma = {gamma}: {y} mm");
+        previous = y;
+    }
+    // The design does not account for the delay: its delay margin lies between 5 samples
+    // (100 ms, stable above) and 6 samples (measured: |e| of about a metre, the arm swinging).
+    match run_delay(6) {
+        Err(SimError::Diverged { .. }) => {}
+        Ok(out) => {
+            let late = error_norm_max_mm(&out.series, 41.0, 61.0);
+            assert!(late > 100.0, "gamma = 6 stays stable: {late} mm");
+        }
+        Err(e) => panic!("{e}"),
+    }
+}
+
+#[test]
+fn circle_presets_run_without_u1_and_adding_it_changes_little() {
+    // Sec. 8.2.2, Fig. 8.3: curve A is the nominal system, curve B the response "when the
+    // kinematic uncertainty KP1 is added", and curve C adds "the EKF and the dynamic
+    // uncertainties" ("the system with EKF but without added dynamic uncertainties is almost
+    // identical to 'C'"). So B (tc1-kp1, and tc3-kp2, tc4-kp2 shown "in the same manner") has no
+    // U1; Sec. 8.1.2's g = 0.1 for circles is the U1 of the runs that include it (the complete
+    // system, `tc*-nc*`).
+    assert_eq!(
+        preset("tc1-kp1-nc1").unwrap().uncertainty,
+        Some(U1Model::default())
+    );
+    let max_y = |name: &str, u1: Option<U1Model>, from_s: f64| {
+        let mut s = preset(name).unwrap();
+        assert!(s.uncertainty.is_none(), "{name} has U1");
+        s.uncertainty = u1;
+        let out = run(s);
+        let max = error_axis_max_mm(&out.series, from_s, f64::INFINITY, 1);
+        let at_s = out.summary.tracking_error_after_settle_mm.max_time_s[1];
+        (max, at_s)
+    };
+    let u1 = Some(U1Model::default());
+    // TC1: measured 0.017 mm without, 0.029 mm with U1 (a transient at 1.2 s, just after the
+    // acceleration phase): still within issue 4's [0.005, 0.05] mm; after 5 s both 0.017 mm
+    // (within 5 %).
+    let (with, at_s) = max_y("tc1-kp1", u1, 1.0);
+    assert!((0.005..=0.05).contains(&with), "{with} mm");
+    assert!(at_s < 2.0, "{at_s} s");
+    let late = max_y("tc1-kp1", u1, 5.0).0 / max_y("tc1-kp1", None, 5.0).0;
+    assert!((0.95..=1.05).contains(&late), "{late}");
+    // TC3: 0.076 mm without, 0.072 mm with U1, peak at 27.5 / 27.3 s: within 15 %, same window.
+    let (without, _) = max_y("tc3-kp2", None, 1.0);
+    let (with, at_s) = max_y("tc3-kp2", u1, 1.0);
+    assert!(
+        (with / without - 1.0).abs() < 0.15,
+        "{with} vs {without} mm"
+    );
+    assert!((25.0..=35.0).contains(&at_s), "{at_s} s");
+    // TC4, the fastest circle, feels U1 most: 0.097 mm without, 0.149 mm with U1 (0.127 after
+    // 5 s); require a growth below 2x.
+    let (without, _) = max_y("tc4-kp2", None, 1.0);
+    let (with, _) = max_y("tc4-kp2", u1, 1.0);
+    assert!(
+        with > without && with < 2.0 * without,
+        "{with} vs {without} mm"
+    );
 }
 
 #[test]
