@@ -2,6 +2,8 @@
 
 use std::fmt;
 
+use ultrapose_input::FieldError;
+
 /// What is wrong with one field of one record. Also the key of the skip counters
 /// ([`crate::SkipCounts`]) when invalid records are skipped instead of rejected.
 #[derive(Debug, Clone, PartialEq)]
@@ -133,6 +135,30 @@ pub enum IngestError {
         /// What is wrong and what was expected.
         message: String,
     },
+    /// A value of a TOML setup file (`MICS.toml`, `REF.toml`, see [`crate::setup`]) is
+    /// malformed, missing or out of range. The [`FieldError`] names the file, the 1-based line
+    /// and column (in characters) of the offending value (of the table that lacks a required
+    /// key; line 1, column 1 for a missing top-level key), the field path and the accepted
+    /// range: `mics.toml:9:22: microphone[0].position_m[1]: inf is not finite; accepted: a
+    /// finite number, m`.
+    #[error("{0}")]
+    Toml(FieldError),
+    /// A cell of the joints CSV ([`crate::setup::JointsReader`]) is malformed or out of range:
+    /// `joints.csv: line 3, column q2_rad (character 8): "x" is not a number; accepted: a
+    /// finite angle, rad`.
+    #[error("{source_name}: line {line}, column {column_name} (character {column}): {message}")]
+    Cell {
+        /// File name.
+        source_name: String,
+        /// Line, 1-based.
+        line: u64,
+        /// Column name (`time_s`, `q1_rad`, ...; `after q3_rad` for an extra cell).
+        column_name: String,
+        /// Character of the line where the cell starts, 1-based.
+        column: usize,
+        /// What is wrong, with the accepted range.
+        message: String,
+    },
     /// A parameter given by the caller (not the input) is out of range.
     #[error("{name} = {value} is outside the accepted range {accepted}")]
     Parameter {
@@ -158,8 +184,19 @@ impl IngestError {
         match self {
             IngestError::Io { line, .. }
             | IngestError::Invalid { line, .. }
-            | IngestError::Header { line, .. } => *line,
+            | IngestError::Header { line, .. }
+            | IngestError::Cell { line, .. } => *line,
+            IngestError::Toml(e) => e.line as u64,
             IngestError::Parameter { .. } => 0,
+        }
+    }
+    /// The column of the error, 1-based (0 when the error has none: I/O, header and
+    /// parameter errors).
+    pub fn column(&self) -> usize {
+        match self {
+            IngestError::Invalid { column, .. } | IngestError::Cell { column, .. } => *column,
+            IngestError::Toml(e) => e.column,
+            _ => 0,
         }
     }
 }

@@ -9,6 +9,7 @@
 //! | [`csv`] | measurement CSV v1: time, sender, one TOF or counter value per channel, optional temperature | - |
 //! | [`jsonl`] | the same as JSON lines v1 | - |
 //! | [`counts`] | counter readings to TOFs: half-period correction, hardware delay, wraparound, carrier-slip recovery from a prior | Sec. 4.3.2, 4.3.3, App. E `clean()` |
+//! | [`setup`] | the setup files `MICS.toml` and `REF.toml` (errors at the offending value's line and column) and the joints CSV of `track --joints` | Sec. 7.2 |
 //!
 //! Every reader takes an [`std::io::BufRead`] and a source name, streams record by record
 //! into one reused buffer (lines longer than [`ReaderOptions::max_line_bytes`] are refused
@@ -53,6 +54,7 @@ pub mod jsonl;
 mod lines;
 pub mod prototype;
 mod record;
+pub mod setup;
 
 pub use counts::{ConvertedTof, CountConverter, SlipRecovery};
 pub use csv::CsvReader;

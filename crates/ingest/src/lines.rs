@@ -36,6 +36,11 @@ impl<R: BufRead> LineReader<R> {
         self.line
     }
 
+    /// The longest line stored, bytes.
+    pub(crate) fn max_bytes(&self) -> usize {
+        self.max_bytes
+    }
+
     /// The next line, or `None` at the end of the input.
     pub(crate) fn next_line(&mut self) -> std::io::Result<Option<(u64, Line<'_>)>> {
         self.buf.clear();

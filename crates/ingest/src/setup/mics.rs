@@ -1,0 +1,272 @@
+//! `MICS.toml`: the microphones and the atmosphere (`docs/formats-acoustics.md`).
+
+use nalgebra::Point3;
+use ultrapose_acoustics::atmosphere::{InverseSpeedModel, sound_speed_from_temperature};
+use ultrapose_acoustics::multilateration::TofModel;
+use ultrapose_input::FieldError;
+
+use super::doc::{Accept, Doc, Table, join};
+
+const SOUND_SPEED: Accept = Accept::open(0.0, 1e4, "m/s");
+const TEMPERATURE: Accept = Accept::open(-273.0, 1000.0, "degC");
+const HARDWARE_DELAY: Accept = Accept::open(-1.0, 1.0, "s");
+const TOF_STD: Accept = Accept::open(0.0, 1.0, "s");
+const N_R: Accept = Accept::open(0.0, 1.0, "s/m");
+const N_GRAD: Accept = Accept::open(-1e-3, 1e-3, "s/m^2");
+const POSITION: Accept = Accept::finite("m");
+
+/// The default standard deviation of one TOF reading, s.
+pub const DEFAULT_TOF_STD_S: f64 = 1e-7;
+
+/// `MICS.toml` as written (by `ultrapose calibrate-mics`): serialize it with `toml`. Reading
+/// goes through [`parse_mics`], which validates every value.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct MicsFile {
+    /// Speed of sound, m/s (one of this, `temperature_c` or `[inverse_speed]`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sound_speed_m_per_s: Option<f64>,
+    /// Air temperature, degC (converted with (1.4)).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub temperature_c: Option<f64>,
+    /// Hardware delay HD contained in the TOFs, s (default 0).
+    pub hardware_delay_s: f64,
+    /// Standard deviation of one TOF reading, s (default [`DEFAULT_TOF_STD_S`]).
+    pub tof_std_s: f64,
+    /// The (7.6) atmosphere, instead of a constant speed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub inverse_speed: Option<InverseSpeedSection>,
+    /// The microphones.
+    pub microphone: Vec<MicrophoneEntry>,
+}
+
+/// `[inverse_speed]` of `MICS.toml`.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct InverseSpeedSection {
+    /// Inverse speed at the reference, s/m.
+    pub n_r_s_per_m: f64,
+    /// Vertical gradient of the inverse speed, s/m^2.
+    pub n_grad_s_per_m2: f64,
+    /// Reference position, m.
+    pub reference_m: [f64; 3],
+}
+
+/// `[[microphone]]` of `MICS.toml`.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct MicrophoneEntry {
+    /// Name, used as the CSV column header.
+    pub name: String,
+    /// Position, m.
+    pub position_m: [f64; 3],
+    /// Per-microphone TOF standard deviation, s (overrides the file's `tof_std_s`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tof_std_s: Option<f64>,
+}
+
+/// A validated `MICS.toml`.
+#[derive(Debug, Clone)]
+pub struct Mics {
+    /// Names in file order (trimmed, unique, non-empty).
+    pub names: Vec<String>,
+    /// Positions, m (finite).
+    pub positions_m: Vec<Point3<f64>>,
+    /// Standard deviations of one TOF reading, s, in (0, 1).
+    pub sigmas_s: Vec<f64>,
+    /// The TOF model (atmosphere and hardware delay).
+    pub model: TofModel,
+}
+
+const TOP_KEYS: [&str; 6] = [
+    "sound_speed_m_per_s",
+    "temperature_c",
+    "hardware_delay_s",
+    "tof_std_s",
+    "inverse_speed",
+    "microphone",
+];
+const ATMOSPHERE: [&str; 3] = ["sound_speed_m_per_s", "temperature_c", "inverse_speed"];
+
+/// Parses and validates `MICS.toml` (`source_name` names it in errors).
+///
+/// Accepted (see `docs/formats-acoustics.md`): exactly one of `sound_speed_m_per_s`
+/// (0, 10000) m/s, `temperature_c` (-273, 1000) degC or `[inverse_speed]`
+/// (`n_r_s_per_m` (0, 1) s/m, `n_grad_s_per_m2` (-1e-3, 1e-3) s/m^2, `reference_m` finite);
+/// `hardware_delay_s` (-1, 1) s, default 0; `tof_std_s` (0, 1) s, default 1e-7; at least 3
+/// `[[microphone]]` entries with a non-empty unique `name`, a finite `position_m` and an
+/// optional `tof_std_s` in (0, 1) s. Unknown keys are rejected. Integers are accepted
+/// where numbers are.
+///
+/// # Errors
+/// [`crate::IngestError::Toml`], located at the offending value, naming the field and the
+/// accepted range. Never panics.
+///
+/// ```
+/// let text = "sound_speed_m_per_s = 343.2\n\
+///     [[microphone]]\nname = \"M1\"\nposition_m = [1.5, 0.149, 0.0]\n\
+///     [[microphone]]\nname = \"M2\"\nposition_m = [0.5, inf, 0.0]\n\
+///     [[microphone]]\nname = \"M3\"\nposition_m = [0.5, 0.149, 1.0]\n";
+/// let e = ultrapose_ingest::setup::parse_mics(text.as_bytes(), "mics.toml").unwrap_err();
+/// assert_eq!(
+///     e.to_string(),
+///     "mics.toml:7:20: microphone[1].position_m[1]: inf is not finite; accepted: a finite number, m"
+/// );
+/// ```
+pub fn parse_mics(data: &[u8], source_name: &str) -> crate::Result<Mics> {
+    Doc::with(data, source_name, |doc, root| mics(doc, root))
+}
+
+fn mics(doc: &Doc<'_>, root: &Table<'_, '_>) -> Result<Mics, FieldError> {
+    doc.known_keys(root, &TOP_KEYS)?;
+    let hd = doc
+        .opt_number(root, "hardware_delay_s", HARDWARE_DELAY)?
+        .unwrap_or(0.0);
+    let tof_std = doc
+        .opt_number(root, "tof_std_s", TOF_STD)?
+        .unwrap_or(DEFAULT_TOF_STD_S);
+    // Exactly one atmosphere: a second one is an error at its key.
+    let mut given: Vec<_> = root
+        .map
+        .iter()
+        .filter(|(k, _)| ATMOSPHERE.contains(&k.get_ref().as_ref()))
+        .collect();
+    given.sort_by_key(|(k, _)| k.span().start);
+    let exactly = "exactly one of sound_speed_m_per_s, temperature_c or [inverse_speed]";
+    if let Some((k, _)) = given.get(1) {
+        return Err(doc.err(
+            k.span(),
+            k.get_ref().as_ref(),
+            format!(
+                "{} is already given at line {}; accepted: {exactly}",
+                given[0].0.get_ref(),
+                doc.line_of(&given[0].0.span())
+            ),
+        ));
+    }
+    let Some((key, value)) = given.first() else {
+        return Err(doc.err(
+            0..0,
+            "sound_speed_m_per_s",
+            format!("missing in the file; required: {exactly}"),
+        ));
+    };
+    let model = match key.get_ref().as_ref() {
+        "sound_speed_m_per_s" => TofModel::ConstantSpeed {
+            sound_speed_m_per_s: doc.number(value, "sound_speed_m_per_s", SOUND_SPEED)?,
+            hardware_delay_s: hd,
+        },
+        "temperature_c" => {
+            let t = doc.number(value, "temperature_c", TEMPERATURE)?;
+            let c = sound_speed_from_temperature(t).map_err(|e| {
+                doc.err(
+                    value.span(),
+                    "temperature_c",
+                    format!("{e}; accepted: {}", TEMPERATURE.describe()),
+                )
+            })?;
+            TofModel::ConstantSpeed {
+                sound_speed_m_per_s: c,
+                hardware_delay_s: hd,
+            }
+        }
+        _ => {
+            let what = "a table with n_r_s_per_m, n_grad_s_per_m2 and reference_m";
+            let s = doc.table(value, "inverse_speed", what)?;
+            doc.known_keys(&s, &["n_r_s_per_m", "n_grad_s_per_m2", "reference_m"])?;
+            let field = |k: &str| join("inverse_speed", k);
+            let n_r = doc.number(
+                doc.required(
+                    &s,
+                    "n_r_s_per_m",
+                    &format!("a number in {}", N_R.describe()),
+                )?,
+                &field("n_r_s_per_m"),
+                N_R,
+            )?;
+            let n_grad = doc.number(
+                doc.required(
+                    &s,
+                    "n_grad_s_per_m2",
+                    &format!("a number in {}", N_GRAD.describe()),
+                )?,
+                &field("n_grad_s_per_m2"),
+                N_GRAD,
+            )?;
+            let reference = doc.vec3(
+                doc.required(&s, "reference_m", "[x, y, z], finite numbers, m")?,
+                &field("reference_m"),
+                POSITION,
+            )?;
+            TofModel::InverseSpeed {
+                model: InverseSpeedModel {
+                    reference_m: Point3::from(reference),
+                    n_r_s_per_m: n_r,
+                    n_grad_s_per_m2: n_grad,
+                },
+                hardware_delay_s: hd,
+            }
+        }
+    };
+    let entry = "a [[microphone]] entry with name, position_m and optionally tof_std_s";
+    let (entries, list_span) = match root.map.get("microphone") {
+        Some(v) => (doc.tables(v, "microphone", entry)?, v.span()),
+        None => (Vec::new(), 0..0),
+    };
+    if entries.len() < 3 {
+        // At the last entry, or where the (empty) list is.
+        let span = entries.last().map_or(list_span, |(_, s)| s.clone());
+        return Err(doc.err(
+            span,
+            "microphone",
+            format!(
+                "{} [[microphone]] entries; accepted: at least 3",
+                entries.len()
+            ),
+        ));
+    }
+    let mut mics = Mics {
+        names: Vec::with_capacity(entries.len()),
+        positions_m: Vec::with_capacity(entries.len()),
+        sigmas_s: Vec::with_capacity(entries.len()),
+        model,
+    };
+    let mut name_lines = Vec::with_capacity(entries.len());
+    for (i, (map, span)) in entries.iter().enumerate() {
+        let path = format!("microphone[{i}]");
+        let t = Table {
+            map,
+            span: span.clone(),
+            path: &path,
+        };
+        doc.known_keys(&t, &["name", "position_m", "tof_std_s"])?;
+        let what = "a non-empty name, unique among the microphones";
+        let name_value = doc.required(&t, "name", what)?;
+        let name = doc.string(name_value, &join(&path, "name"), what)?.trim();
+        if name.is_empty() {
+            return Err(doc.err(
+                name_value.span(),
+                join(&path, "name"),
+                format!("empty name; accepted: {what}"),
+            ));
+        }
+        if let Some(j) = mics.names.iter().position(|n| n == name) {
+            return Err(doc.err(
+                name_value.span(),
+                join(&path, "name"),
+                format!(
+                    "duplicate name {name:?} (also microphone[{j}] at line {}); accepted: {what}",
+                    name_lines[j]
+                ),
+            ));
+        }
+        let position = doc.vec3(
+            doc.required(&t, "position_m", "[x, y, z], finite numbers, m")?,
+            &join(&path, "position_m"),
+            POSITION,
+        )?;
+        let sigma = doc.opt_number(&t, "tof_std_s", TOF_STD)?.unwrap_or(tof_std);
+        name_lines.push(doc.line_of(&name_value.span()));
+        mics.names.push(name.to_string());
+        mics.positions_m.push(Point3::from(position));
+        mics.sigmas_s.push(sigma);
+    }
+    Ok(mics)
+}
