@@ -9,8 +9,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use nalgebra::Point3;
-use ultrapose_acoustics::atmosphere::{InverseSpeedModel, sound_speed_from_temperature};
-use ultrapose_acoustics::multilateration::{NlsOptions, TofModel, locate};
+use ultrapose_acoustics::multilateration::{NlsOptions, locate};
 
 use crate::output::parse_vector;
 
@@ -39,206 +38,16 @@ pub struct LocateArgs {
     prior: Option<String>,
 }
 
-/// `MICS.toml`: the microphones and the atmosphere of a fix.
-#[derive(Debug, Clone, serde::Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct MicsFile {
-    /// Speed of sound, m/s (one of this, `temperature_c` or `[inverse_speed]`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub sound_speed_m_per_s: Option<f64>,
-    /// Air temperature, degC (converted with (1.4)).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub temperature_c: Option<f64>,
-    /// Hardware delay HD contained in the TOFs, s (default 0).
-    #[serde(default)]
-    pub hardware_delay_s: f64,
-    /// Standard deviation of one TOF reading, s (default 1e-7).
-    #[serde(default = "default_std")]
-    pub tof_std_s: f64,
-    /// The (7.6) atmosphere, instead of a constant speed.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub inverse_speed: Option<InverseSpeedSection>,
-    /// The microphones.
-    #[serde(default)]
-    pub microphone: Vec<MicrophoneEntry>,
-}
+pub use ultrapose_ingest::setup::{MicrophoneEntry, Mics, MicsFile};
 
-fn default_std() -> f64 {
-    1e-7
-}
-
-/// `[inverse_speed]` of `MICS.toml`.
-#[derive(Debug, Clone, serde::Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct InverseSpeedSection {
-    /// Inverse speed at the reference, s/m.
-    pub n_r_s_per_m: f64,
-    /// Vertical gradient of the inverse speed, s/m^2.
-    pub n_grad_s_per_m2: f64,
-    /// Reference position, m.
-    pub reference_m: [f64; 3],
-}
-
-/// `[[microphone]]` of `MICS.toml`.
-#[derive(Debug, Clone, serde::Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct MicrophoneEntry {
-    /// Name, used as the CSV column header.
-    pub name: String,
-    /// Position, m.
-    pub position_m: [f64; 3],
-    /// Per-microphone TOF standard deviation, s (overrides the file's `tof_std_s`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub tof_std_s: Option<f64>,
-}
-
-/// A validated `MICS.toml`.
-#[derive(Debug)]
-pub struct Mics {
-    /// Names in file order.
-    pub names: Vec<String>,
-    /// Positions, m.
-    pub positions_m: Vec<Point3<f64>>,
-    /// Standard deviations, s.
-    pub sigmas_s: Vec<f64>,
-    /// The TOF model.
-    pub model: TofModel,
-}
-
-fn check_finite(
-    path: &Path,
-    field: &str,
-    v: f64,
-    accepted: &str,
-    ok: impl Fn(f64) -> bool,
-) -> Result<()> {
-    if !v.is_finite() || !ok(v) {
-        bail!(
-            "{}: {field} = {v} is outside the accepted range {accepted}",
-            path.display()
-        );
-    }
-    Ok(())
-}
-
-/// Reads and validates `MICS.toml`.
+/// Reads and validates `MICS.toml` (`ultrapose_ingest::setup::parse_mics`: every error names
+/// the file, the line and column of the offending value, the field and the accepted range).
 pub fn read_mics(path: &Path) -> Result<Mics> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let file: MicsFile = toml::from_str(&text)
-        .with_context(|| format!("{}: not a valid microphone file", path.display()))?;
-    let hd = file.hardware_delay_s;
-    check_finite(path, "hardware_delay_s", hd, "(-1, 1) s", |v| v.abs() < 1.0)?;
-    check_finite(path, "tof_std_s", file.tof_std_s, "(0, 1) s", |v| {
-        v > 0.0 && v < 1.0
-    })?;
-    let given = [
-        file.sound_speed_m_per_s.is_some(),
-        file.temperature_c.is_some(),
-        file.inverse_speed.is_some(),
-    ];
-    if given.iter().filter(|g| **g).count() != 1 {
-        bail!(
-            "{}: give exactly one of sound_speed_m_per_s, temperature_c or [inverse_speed]",
-            path.display()
-        );
-    }
-    let model = if let Some(c) = file.sound_speed_m_per_s {
-        check_finite(path, "sound_speed_m_per_s", c, "(0, 10000) m/s", |v| {
-            v > 0.0 && v < 1e4
-        })?;
-        TofModel::ConstantSpeed {
-            sound_speed_m_per_s: c,
-            hardware_delay_s: hd,
-        }
-    } else if let Some(t) = file.temperature_c {
-        check_finite(path, "temperature_c", t, "(-273, 1000) degC", |v| {
-            v > -273.0 && v < 1000.0
-        })?;
-        TofModel::ConstantSpeed {
-            sound_speed_m_per_s: sound_speed_from_temperature(t)?,
-            hardware_delay_s: hd,
-        }
-    } else {
-        let s = file.inverse_speed.as_ref().expect("checked above");
-        check_finite(
-            path,
-            "inverse_speed.n_r_s_per_m",
-            s.n_r_s_per_m,
-            "(0, 1) s/m",
-            |v| v > 0.0 && v < 1.0,
-        )?;
-        check_finite(
-            path,
-            "inverse_speed.n_grad_s_per_m2",
-            s.n_grad_s_per_m2,
-            "(-1e-3, 1e-3) s/m^2",
-            |v| v.abs() < 1e-3,
-        )?;
-        for (k, v) in s.reference_m.iter().enumerate() {
-            check_finite(
-                path,
-                &format!("inverse_speed.reference_m[{k}]"),
-                *v,
-                "finite m",
-                |_| true,
-            )?;
-        }
-        TofModel::InverseSpeed {
-            model: InverseSpeedModel {
-                reference_m: Point3::from(s.reference_m),
-                n_r_s_per_m: s.n_r_s_per_m,
-                n_grad_s_per_m2: s.n_grad_s_per_m2,
-            },
-            hardware_delay_s: hd,
-        }
-    };
-    if file.microphone.len() < 3 {
-        bail!(
-            "{}: {} [[microphone]] entries, at least 3 required",
-            path.display(),
-            file.microphone.len()
-        );
-    }
-    let mut seen = HashSet::new();
-    let mut mics = Mics {
-        names: vec![],
-        positions_m: vec![],
-        sigmas_s: vec![],
-        model,
-    };
-    for (i, m) in file.microphone.iter().enumerate() {
-        let n = m.name.trim();
-        if n.is_empty() || !seen.insert(n.to_string()) {
-            bail!(
-                "{}: microphone {} has an empty or duplicate name {:?}",
-                path.display(),
-                i + 1,
-                m.name
-            );
-        }
-        for (k, v) in m.position_m.iter().enumerate() {
-            check_finite(
-                path,
-                &format!("microphone {n:?} position_m[{k}]"),
-                *v,
-                "finite m",
-                |_| true,
-            )?;
-        }
-        let s = m.tof_std_s.unwrap_or(file.tof_std_s);
-        check_finite(
-            path,
-            &format!("microphone {n:?} tof_std_s"),
-            s,
-            "(0, 1) s",
-            |v| v > 0.0 && v < 1.0,
-        )?;
-        mics.names.push(n.to_string());
-        mics.positions_m.push(Point3::from(m.position_m));
-        mics.sigmas_s.push(s);
-    }
-    Ok(mics)
+    let data = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(ultrapose_ingest::setup::parse_mics(
+        &data,
+        &path.display().to_string(),
+    )?)
 }
 
 /// Parses one TOF cell: empty is missing; else seconds in [0, 1).
@@ -503,7 +312,8 @@ mod tests {
             ))
             .unwrap_err()
         );
-        assert!(e.contains("line"), "{e}");
+        // Located at the misspelt key: line 4, column 1.
+        assert!(e.contains("typo.toml:4:1: microphone[0].positon_m"), "{e}");
     }
 
     #[test]

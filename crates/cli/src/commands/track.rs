@@ -22,6 +22,7 @@ use ultrapose_estimation::reference::ReferenceFilterConfig;
 use ultrapose_estimation::tracking::{
     TrackOutput, TrackStatus, Tracker, TrackerConfig, TrackerInput,
 };
+use ultrapose_ingest::setup::{JointsReader, References};
 use ultrapose_ingest::{
     CountConverter, Format, InvalidPolicy, MeasurementSource, PrototypeReader, PrototypeTiming,
     ReaderOptions, SkipCounts, SlipRecovery, ValueKind,
@@ -100,99 +101,15 @@ pub struct TrackArgs {
     ignore_temperature: bool,
 }
 
-/// `REF.toml`.
-#[derive(Debug, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RefFile {
-    /// Reference filter period, s (default 0.5: 2 Hz, Sec. 7.2.2).
-    #[serde(default = "default_ref_period")]
-    period_s: f64,
-    /// Random-walk density of n_r, (s/m)^2/s.
-    #[serde(default = "default_pseudo")]
-    n_r_pseudo_noise: f64,
-    #[serde(default)]
-    reference: Vec<RefEntry>,
-}
-
-fn default_ref_period() -> f64 {
-    0.5
-}
-/// A room rather than the thesis's climate-controlled lab: 1e-13 (s/m)^2/s follows a 0.2 K
-/// step within seconds (`crates/sim/tests/faults.rs`), where the thesis's 1e-16 takes
-/// minutes, and costs the compensated error nothing (TC1-KP1-NC1, 20 seeds: RMS 0.059 vs
-/// 0.057 mm); uncompensated it even helps (0.116 vs 0.177 mm), as `n_r` then absorbs part
-/// of the slow common turbulence the main filter also sees.
-fn default_pseudo() -> f64 {
-    1e-13
-}
-
-#[derive(Debug, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-struct RefEntry {
-    sender: String,
-    position_m: [f64; 3],
-}
-
-struct References {
-    names: Vec<String>,
-    positions: Vec<Point3<f64>>,
-    period_s: f64,
-    n_r_pseudo_noise: f64,
-}
-
+/// Reads and validates `REF.toml` (`ultrapose_ingest::setup::parse_references`: every error
+/// names the file, the line and column of the offending value, the field and the accepted
+/// range).
 fn read_references(path: &Path) -> Result<References> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let file: RefFile = toml::from_str(&text)
-        .with_context(|| format!("{}: not a valid reference-sender file", path.display()))?;
-    if !(file.period_s.is_finite() && file.period_s > 0.0 && file.period_s <= 3600.0) {
-        bail!(
-            "{}: period_s = {} is outside the accepted range (0, 3600] s",
-            path.display(),
-            file.period_s
-        );
-    }
-    if !(file.n_r_pseudo_noise.is_finite() && file.n_r_pseudo_noise > 0.0) {
-        bail!(
-            "{}: n_r_pseudo_noise = {} is outside the accepted range (0, inf) (s/m)^2/s",
-            path.display(),
-            file.n_r_pseudo_noise
-        );
-    }
-    if file.reference.is_empty() || file.reference.len() > 16 {
-        bail!(
-            "{}: {} [[reference]] entries, 1 to 16 accepted",
-            path.display(),
-            file.reference.len()
-        );
-    }
-    let mut r = References {
-        names: vec![],
-        positions: vec![],
-        period_s: file.period_s,
-        n_r_pseudo_noise: file.n_r_pseudo_noise,
-    };
-    for (i, e) in file.reference.iter().enumerate() {
-        let n = e.sender.trim();
-        if n.is_empty() || r.names.iter().any(|x| x == n) {
-            bail!(
-                "{}: reference {} has an empty or duplicate sender name {:?}",
-                path.display(),
-                i + 1,
-                e.sender
-            );
-        }
-        if !e.position_m.iter().all(|v| v.is_finite()) {
-            bail!(
-                "{}: reference {n:?} position_m must be finite, got {:?}",
-                path.display(),
-                e.position_m
-            );
-        }
-        r.names.push(n.to_string());
-        r.positions.push(Point3::from(e.position_m));
-    }
-    Ok(r)
+    let data = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(ultrapose_ingest::setup::parse_references(
+        &data,
+        &path.display().to_string(),
+    )?)
 }
 
 /// The tracker for the microphones, references and options.
@@ -407,10 +324,10 @@ impl Sink {
     }
 }
 
-/// The joints file: one row `time_s,q1_rad,q2_rad,q3_rad` per moving-sender sample.
+/// The joints file: one row `time_s,q1_rad,q2_rad,q3_rad` per moving-sender sample, read by
+/// `ultrapose_ingest::setup::JointsReader` (errors name the file, line and column).
 struct Joints {
-    reader: csv::Reader<BufReader<File>>,
-    record: csv::StringRecord,
+    reader: JointsReader<BufReader<File>>,
     name: String,
     robot: Puma600,
 }
@@ -418,23 +335,10 @@ struct Joints {
 impl Joints {
     fn open(path: &Path) -> Result<Self> {
         let f = File::open(path).with_context(|| format!("reading {}", path.display()))?;
-        let mut reader = csv::ReaderBuilder::new()
-            .comment(Some(b'#'))
-            .trim(csv::Trim::All)
-            .from_reader(BufReader::new(f));
-        let h = reader
-            .headers()
-            .with_context(|| format!("{}: reading the header", path.display()))?;
-        if h.iter().collect::<Vec<_>>() != ["time_s", "q1_rad", "q2_rad", "q3_rad"] {
-            bail!(
-                "{}: line 1: header must be time_s,q1_rad,q2_rad,q3_rad",
-                path.display()
-            );
-        }
+        let name = path.display().to_string();
         Ok(Self {
-            reader,
-            record: csv::StringRecord::new(),
-            name: path.display().to_string(),
+            reader: JointsReader::new(BufReader::new(f), name.clone())?,
+            name,
             robot: Puma600::nominal(),
         })
     }
@@ -442,46 +346,10 @@ impl Joints {
     /// The nominal position for the sample at `time_s` (the next row, whose time must match
     /// within half a sample period).
     fn next_nominal(&mut self, time_s: f64, ts: f64) -> Result<Point3<f64>> {
-        let more = self
-            .reader
-            .read_record(&mut self.record)
-            .with_context(|| format!("{}: malformed CSV", self.name))?;
-        let line = self.record.position().map_or(0, |p| p.line());
-        if !more {
-            bail!(
-                "{}: ended before the measurements (no row for the sample at {time_s} s)",
-                self.name
-            );
-        }
-        let mut v = [0.0; 4];
-        for (k, (cell, col)) in self
-            .record
-            .iter()
-            .zip(["time_s", "q1_rad", "q2_rad", "q3_rad"])
-            .enumerate()
-        {
-            v[k] = cell
-                .parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite())
-                .with_context(|| {
-                    format!(
-                        "{}: line {line}, column {col}: {cell:?} is not a finite number",
-                        self.name
-                    )
-                })?;
-        }
-        if (v[0] - time_s).abs() > 0.5 * ts {
-            bail!(
-                "{}: line {line}, column time_s: {} s does not match the measurement at {time_s} s (within Ts/2 = {} s)",
-                self.name,
-                v[0],
-                0.5 * ts
-            );
-        }
+        let row = self.reader.row_for(time_s, ts)?;
         self.robot
-            .try_forward(&Vector3::new(v[1], v[2], v[3]))
-            .map_err(|e| anyhow!("{}: line {line}: {e}", self.name))
+            .try_forward(&Vector3::from(row.q_rad))
+            .map_err(|e| anyhow!("{}: line {}: {e}", self.name, row.line))
     }
 }
 
