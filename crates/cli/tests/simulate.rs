@@ -238,3 +238,27 @@ fn without_a_scenario_the_headline_experiment_writes_its_reports() {
     assert!(index.contains("tc1-kp1-nc1-compensated/index.html"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn the_documented_user_installation_runs_and_reports_its_faults() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../docs/examples/user-installation.toml"
+    );
+    let out = ultrapose(&["simulate", path, "--json"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let faults = v["faults"].as_array().expect("a faults array");
+    assert_eq!(faults.len(), 2);
+    assert_eq!(faults[0]["kind"], "blocked");
+    assert!(v["fault_counts"]["blocked"].as_u64().unwrap() >= 150);
+    assert!(v["fault_counts"]["multipath"].as_u64().unwrap() >= 25);
+    for axis in 0..3 {
+        let max = v["tracking_error_mm"]["max"][axis].as_f64().unwrap();
+        assert!(max > 0.0 && max < 2.0, "axis {axis}: {max} mm");
+    }
+}

@@ -70,6 +70,9 @@ pub struct TimeSeries {
     pub acceleration_rad_s2: Vec<[f64; 3]>,
 }
 
+/// Length of the window after each fault in [`Summary::faults`], s.
+pub const FAULT_AFTER_WINDOW_S: f64 = 10.0;
+
 /// The summary of a run.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Summary {
@@ -102,6 +105,10 @@ pub struct Summary {
     pub missing_measurements: u64,
     /// Human-readable warnings (joint limits, held measurements).
     pub warnings: Vec<String>,
+    /// Readings the sensor's faults affected (`None`: no ultrasound sensor).
+    pub fault_counts: Option<crate::faults::FaultCounts>,
+    /// Each fault of the scenario's sensor with the errors during and after it.
+    pub faults: Vec<crate::faults::FaultReport>,
 }
 
 /// The result of a run.
@@ -244,12 +251,13 @@ impl Simulation {
         let qa_m2_per_s3 = match &scenario.sensor {
             None => None,
             Some(sensor) => {
-                if !matches!(scenario.trajectory, Trajectory::Circle(_)) {
+                if sensor.layout.is_none() && !matches!(scenario.trajectory, Trajectory::Circle(_))
+                {
                     return Err(SimError::Sensor(
                         crate::open_loop::OpenLoopError::OutOfRange {
-                            name: "trajectory (the ultrasound sensor's microphones are placed about a circle's centre)",
+                            name: "trajectory (the thesis's microphones sit about a circle's centre; give sensor.microphones_m and sensor.references_m for other paths)",
                             value: f64::NAN,
-                            accepted: "a circle trajectory",
+                            accepted: "a circle trajectory, or a user layout",
                         },
                     ));
                 }
@@ -325,22 +333,44 @@ impl Simulation {
     /// # Errors
     /// Invalid estimator or virtual-path parameters.
     pub fn sensor_config(&self, seed: u64) -> Result<Option<SensorConfig>> {
-        let (Some(setup), Some(qa), Trajectory::Circle(circle)) = (
-            &self.scenario.sensor,
-            self.qa_m2_per_s3,
-            &self.scenario.trajectory,
-        ) else {
+        let (Some(setup), Some(qa)) = (&self.scenario.sensor, self.qa_m2_per_s3) else {
             return Ok(None);
         };
+        let trajectory = &self.scenario.trajectory;
         // The noise is realized along the desired path for the whole run (plus a margin for
         // the last sub-steps), as in Sec. 8.1.3.
-        let mut config = SensorConfig::thesis_circle(
-            circle,
+        let duration_s = self.scenario.duration_s + 1.0;
+        let layout = match (&setup.layout, trajectory) {
+            (Some(l), _) => l.clone(),
+            (None, Trajectory::Circle(c)) => crate::open_loop::SensorLayout::thesis(c.centre),
+            (None, _) => return Ok(None), // refused by Simulation::new
+        };
+        let virtual_path = match (trajectory, setup.virtual_sender_spacing_m) {
+            (Trajectory::Circle(c), None) => ultrapose_turbulence::realize::VirtualPath::circle(
+                c.centre,
+                c.radius_m,
+                12,
+                c.initial_angle_rad,
+            ),
+            (t, spacing) => {
+                let t = t.clone();
+                ultrapose_turbulence::realize::VirtualPath::along_trajectory(
+                    move |time| t.sample(time).position,
+                    duration_s,
+                    spacing.unwrap_or(0.1),
+                )
+            }
+        }
+        .map_err(|e| SimError::Sensor(e.into()))?;
+        let mut config = SensorConfig::new(
+            &layout,
+            trajectory.clone(),
+            virtual_path,
             setup.noise_set,
             seed,
             qa,
             setup.compensated,
-            self.scenario.duration_s + 1.0,
+            duration_s,
         )?;
         // The estimators run at the controller's rate (thesis_circle assumes 50 Hz).
         let ts = self.scenario.controller.design.sample_period_s();
@@ -363,11 +393,22 @@ impl Simulation {
     /// # Errors
     /// As [`Simulation::run`].
     pub fn run_seeded(&self, seed: u64) -> Result<RunOutput> {
-        let Some(config) = self.sensor_config(seed)? else {
+        let (Some(config), Some(setup)) = (self.sensor_config(seed)?, &self.scenario.sensor) else {
             return self.run(&mut IdealMeasurement);
         };
         let mut sensor = UltrasoundSensor::new(config)?;
+        if !setup.faults.is_empty() || !setup.slip_recovery {
+            sensor.set_fault_schedule(crate::faults::FaultSchedule {
+                faults: setup.faults.clone(),
+                slip_recovery_period_s: setup
+                    .slip_recovery
+                    .then_some(1.0 / ultrapose_acoustics::hardware::CARRIER_FREQUENCY_HZ),
+            })?;
+        }
         let mut out = self.run(&mut sensor)?;
+        out.summary.fault_counts = Some(sensor.fault_counts());
+        out.summary.faults =
+            crate::faults::fault_reports(&setup.faults, &out.series, FAULT_AFTER_WINDOW_S);
         if sensor.errors() > 0 {
             let last = sensor
                 .last_error()
@@ -646,6 +687,8 @@ impl Simulation {
             inverse_failures,
             missing_measurements: missing,
             warnings,
+            fault_counts: None,
+            faults: Vec::new(),
         };
         Ok(RunOutput { summary, series })
     }

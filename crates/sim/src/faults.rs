@@ -113,6 +113,74 @@ impl Fault {
         }
     }
 
+    /// The fault's kind as scenario files name it (`dropout`, `blocked`, `multipath`,
+    /// `carrier-slip`, `reference-loss`, `temperature-step`, `temperature-drift`).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Fault::Dropout { .. } => "dropout",
+            Fault::BlockedLineOfSight { .. } => "blocked",
+            Fault::Multipath { .. } => "multipath",
+            Fault::CarrierSlip { .. } => "carrier-slip",
+            Fault::ReferenceLoss { .. } => "reference-loss",
+            Fault::TemperatureStep { .. } => "temperature-step",
+            Fault::TemperatureDrift { .. } => "temperature-drift",
+        }
+    }
+
+    /// One line saying what the fault does (microphones numbered from 1).
+    pub fn describe(&self) -> String {
+        let mics = |mask: u64| {
+            (0..64)
+                .filter(|i| mask & (1 << i) != 0)
+                .map(|i| (i + 1).to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        match *self {
+            Fault::Dropout { mic, from_s, to_s } => {
+                format!("microphone {} silent from {from_s} s to {to_s} s", mic + 1)
+            }
+            Fault::BlockedLineOfSight {
+                mics_mask,
+                from_s,
+                to_s,
+            } => format!(
+                "line of sight to microphone(s) {} blocked from {from_s} s to {to_s} s",
+                mics(mics_mask)
+            ),
+            Fault::Multipath {
+                mic,
+                from_s,
+                to_s,
+                extra_tof_s,
+            } => format!(
+                "echo on microphone {}: TOF +{} us from {from_s} s to {to_s} s",
+                mic + 1,
+                extra_tof_s * 1e6
+            ),
+            Fault::CarrierSlip {
+                mic,
+                from_s,
+                to_s,
+                periods,
+            } => format!(
+                "microphone {} triggers {periods} carrier period(s) late from {from_s} s to {to_s} s",
+                mic + 1
+            ),
+            Fault::ReferenceLoss { from_s, to_s } => {
+                format!("reference sender(s) not received from {from_s} s to {to_s} s")
+            }
+            Fault::TemperatureStep { at_s, delta_c } => {
+                format!("air temperature steps by {delta_c} K at {at_s} s")
+            }
+            Fault::TemperatureDrift {
+                from_s,
+                to_s,
+                rate_c_per_s,
+            } => format!("air temperature drifts {rate_c_per_s} K/s from {from_s} s to {to_s} s"),
+        }
+    }
+
     fn mic(&self) -> Option<usize> {
         match *self {
             Fault::Dropout { mic, .. }
@@ -477,4 +545,95 @@ pub fn run_fault_scenario(
         reacquired: stats.reacquired,
         estimator_errors: sensor.errors(),
     })
+}
+
+/// Errors over one window of a closed-loop run, mm (`0` samples: the window lies outside
+/// the run).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct ErrorWindow {
+    /// Window start, s.
+    pub from_s: f64,
+    /// Window end, s.
+    pub to_s: f64,
+    /// Recorded samples in the window.
+    pub samples: usize,
+    /// RMS of |y_d - y_c| (tracking error), mm.
+    pub tracking_rms_mm: f64,
+    /// Maximum of |y_d - y_c|, mm.
+    pub tracking_max_mm: f64,
+    /// RMS of |y_hat - y_c| (estimation error of the fed-back position), mm.
+    pub estimation_rms_mm: f64,
+    /// Maximum of |y_hat - y_c|, mm.
+    pub estimation_max_mm: f64,
+}
+
+impl ErrorWindow {
+    fn over(series: &crate::engine::TimeSeries, from_s: f64, to_s: f64) -> Self {
+        let mut w = ErrorWindow {
+            from_s,
+            to_s,
+            ..Default::default()
+        };
+        let (mut st, mut se) = (0.0, 0.0);
+        for (k, &t) in series.time_s.iter().enumerate() {
+            if t < from_s || t >= to_s {
+                continue;
+            }
+            let norm = |a: &[f64; 3], b: &[f64; 3]| {
+                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt() * 1e3
+            };
+            let et = norm(&series.desired_m[k], &series.actual_m[k]);
+            let ee = norm(&series.measured_m[k], &series.actual_m[k]);
+            st += et * et;
+            se += ee * ee;
+            w.tracking_max_mm = w.tracking_max_mm.max(et);
+            w.estimation_max_mm = w.estimation_max_mm.max(ee);
+            w.samples += 1;
+        }
+        if w.samples > 0 {
+            w.tracking_rms_mm = (st / w.samples as f64).sqrt();
+            w.estimation_rms_mm = (se / w.samples as f64).sqrt();
+        }
+        w
+    }
+}
+
+/// A fault of a closed-loop run and the errors while it lasts and after it (issue 9: "the
+/// summary reports counts and the error during and after each fault").
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct FaultReport {
+    /// [`Fault::kind`].
+    pub kind: &'static str,
+    /// [`Fault::describe`].
+    pub description: String,
+    /// During `[from, to)` (a temperature step: the `after_s` following it).
+    pub during: ErrorWindow,
+    /// The `after_s` following the fault's end.
+    pub after: ErrorWindow,
+}
+
+/// The reports of `faults` from a run's recorded `series`, with windows of `after_s` (s)
+/// after each fault.
+pub fn fault_reports(
+    faults: &[Fault],
+    series: &crate::engine::TimeSeries,
+    after_s: f64,
+) -> Vec<FaultReport> {
+    faults
+        .iter()
+        .map(|f| {
+            let (from, to) = f.interval_s();
+            let (during_to, after_from) = if to > from {
+                (to, to)
+            } else {
+                (from + after_s, from + after_s)
+            };
+            FaultReport {
+                kind: f.kind(),
+                description: f.describe(),
+                during: ErrorWindow::over(series, from, during_to),
+                after: ErrorWindow::over(series, after_from, after_from + after_s),
+            }
+        })
+        .collect()
 }

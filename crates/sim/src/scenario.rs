@@ -51,10 +51,29 @@
 //! reference_period_samples = 25  # optional; reference filter period in controller samples,
 //!                              # 1-3000 (default 2 Hz, Sec. 7.2.2: 25 at 50 Hz; 5 at 50 Hz,
 //!                              # i.e. 10 Hz, compensates better)
+//! # Optional overrides of the noise set's strengths (Table 8.3 n2..n5):
+//! # turbulence_std_at_1m_s = 0.29e-6, correlation_distance_m = 0.6,
+//! # background_std_s = 0.02e-6, reverberation_std_at_1m_s = 0.02e-6
+//! # A user layout instead of the thesis's (needed for paths other than circles):
+//! # microphones_m = [[1.5, 0.149, 0.0], [0.5, 1.149, 0.0], [0.5, 0.149, 1.0]]  # 3 to 64
+//! # references_m = [[0.5, 0.149, 0.0]]         # 1 to 64; the first sets the atmosphere
+//! # temperature_c = 21.0                       # or n_r_s_per_m = 0.00292 (at references_m[0])
+//! # n_grad_s_per_m2 = 4.4e-6
+//! # virtual_sender_spacing_m = 0.1             # noise realization along the path (Sec. 8.1.3)
+//! slip_recovery = true         # carrier slips removed with the filter's prior (Sec. 4.3.3)
+//!
+//! [[sensor.fault]]             # any number; microphones numbered from 1
+//! kind = "dropout"             # dropout (microphone) | blocked (microphones = [..]) |
+//! microphone = 2               # multipath (microphone, extra_tof_s) | carrier-slip
+//! from_s = 20.0                # (microphone, periods = 1) | reference-loss |
+//! to_s = 30.0                  # temperature-step (at_s, delta_c) | temperature-drift
+//!                              # (from_s, to_s, rate_c_per_s)
 //! ```
 //!
-//! The ultrasound sensor needs a circle trajectory: its microphones sit 1 m from the circle
-//! centre along +x, +y, +z and the reference sender at the centre (Sec. 8.1.1).
+//! Without a user layout the ultrasound sensor needs a circle trajectory: its microphones
+//! sit 1 m from the circle centre along +x, +y, +z and the reference sender at the centre
+//! (Sec. 8.1.1), in the Sec. 8.1 atmosphere. The summary reports, per fault, the tracking and
+//! estimation errors during it and in the 10 s after it, and the readings it affected.
 //!
 //! Trajectory fields by kind: `hold`: `position_m`; `step`: `from_m`, `to_m`, `step_time_s`;
 //! `circle`: as above; `line`: `from_m`, `to_m`, `start_time_s`, `duration_s`; `waypoints`:
@@ -118,13 +137,24 @@ pub struct ControllerSetup {
     pub substeps: usize,
 }
 
-/// The simulated ultrasound sensor of a scenario (thesis Sec. 8.1, 8.4): the microphones 1 m
-/// from the circle centre along +x, +y, +z, a reference sender at the centre, a noise set of
-/// Table 8.3, and the estimators of Sec. 7.2.
+/// The simulated ultrasound sensor of a scenario (thesis Sec. 8.1, 8.4): by default the
+/// microphones 1 m from the circle centre along +x, +y, +z, a reference sender at the centre
+/// and the Sec. 8.1 atmosphere; or a user's layout. A noise set of Table 8.3 (strengths
+/// optionally overridden), the estimators of Sec. 7.2 and optional faults.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SensorSetup {
-    /// Noise set (NC1 or NC2).
+    /// Noise set (NC1 or NC2, with the scenario's overrides of its strengths).
     pub noise_set: NoiseSet,
+    /// Microphones, reference senders and atmosphere; `None`: the thesis's layout about the
+    /// circle centre (circle trajectories only).
+    pub layout: Option<crate::open_loop::SensorLayout>,
+    /// Spacing of the virtual senders along a non-circular path (Sec. 8.1.3), m; circles use
+    /// the thesis's 12 virtual senders unless this is given.
+    pub virtual_sender_spacing_m: Option<f64>,
+    /// Faults injected into the sensor (`[[sensor.fault]]`).
+    pub faults: Vec<crate::faults::Fault>,
+    /// Recover carrier slips from the filter's prior before the EKF sees a TOF (Sec. 4.3.3).
+    pub slip_recovery: bool,
     /// Compensate the noise with the reference sender (Sec. 7.2.4).
     pub compensated: bool,
     /// How the EKF's `q_a` is chosen.
@@ -190,6 +220,33 @@ struct RawSensor {
     qa: Option<S<String>>,
     qa_m2_per_s3: Option<S<f64>>,
     reference_period_samples: Option<S<i64>>,
+    microphones_m: Option<S<Vec<[f64; 3]>>>,
+    references_m: Option<S<Vec<[f64; 3]>>>,
+    temperature_c: Option<S<f64>>,
+    n_r_s_per_m: Option<S<f64>>,
+    n_grad_s_per_m2: Option<S<f64>>,
+    turbulence_std_at_1m_s: Option<S<f64>>,
+    correlation_distance_m: Option<S<f64>>,
+    background_std_s: Option<S<f64>>,
+    reverberation_std_at_1m_s: Option<S<f64>>,
+    virtual_sender_spacing_m: Option<S<f64>>,
+    slip_recovery: Option<bool>,
+    fault: Option<Vec<RawFault>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFault {
+    kind: S<String>,
+    microphone: Option<S<i64>>,
+    microphones: Option<S<Vec<i64>>>,
+    from_s: Option<S<f64>>,
+    to_s: Option<S<f64>>,
+    at_s: Option<S<f64>>,
+    extra_tof_s: Option<S<f64>>,
+    periods: Option<S<i64>>,
+    delta_c: Option<S<f64>>,
+    rate_c_per_s: Option<S<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -498,6 +555,18 @@ fn parse_sensor(ctx: &Ctx<'_>, s: Option<&RawSensor>) -> Result<Option<SensorSet
                 || s.qa.is_some()
                 || s.qa_m2_per_s3.is_some()
                 || s.reference_period_samples.is_some()
+                || s.microphones_m.is_some()
+                || s.references_m.is_some()
+                || s.temperature_c.is_some()
+                || s.n_r_s_per_m.is_some()
+                || s.n_grad_s_per_m2.is_some()
+                || s.turbulence_std_at_1m_s.is_some()
+                || s.correlation_distance_m.is_some()
+                || s.background_std_s.is_some()
+                || s.reverberation_std_at_1m_s.is_some()
+                || s.virtual_sender_spacing_m.is_some()
+                || s.slip_recovery.is_some()
+                || s.fault.is_some()
             {
                 return Err(ctx.err(
                     Some(s.kind.span()),
@@ -516,7 +585,7 @@ fn parse_sensor(ctx: &Ctx<'_>, s: Option<&RawSensor>) -> Result<Option<SensorSet
             ));
         }
     }
-    let noise_set = match s.noise.as_ref().map(|n| (n.get_ref().as_str(), n.span())) {
+    let mut noise_set = match s.noise.as_ref().map(|n| (n.get_ref().as_str(), n.span())) {
         None | Some(("nc1", _)) => NoiseSet::NC1,
         Some(("nc2", _)) => NoiseSet::NC2,
         Some((other, span)) => {
@@ -527,6 +596,50 @@ fn parse_sensor(ctx: &Ctx<'_>, s: Option<&RawSensor>) -> Result<Option<SensorSet
             ));
         }
     };
+    // Overrides of the set's strengths (Table 8.3's n2..n5).
+    noise_set.turbulence_std_at_1m_s = ctx.positive(
+        &s.turbulence_std_at_1m_s,
+        "sensor.turbulence_std_at_1m_s",
+        noise_set.turbulence_std_at_1m_s,
+        1e-3,
+        "s",
+    )?;
+    noise_set.correlation_distance_m = ctx.positive(
+        &s.correlation_distance_m,
+        "sensor.correlation_distance_m",
+        noise_set.correlation_distance_m,
+        100.0,
+        "m",
+    )?;
+    noise_set.background_std_s = ctx.num(
+        &s.background_std_s,
+        "sensor.background_std_s",
+        noise_set.background_std_s,
+        0.0,
+        1e-3,
+        "s",
+    )?;
+    noise_set.reverberation_std_at_1m_s = ctx.num(
+        &s.reverberation_std_at_1m_s,
+        "sensor.reverberation_std_at_1m_s",
+        noise_set.reverberation_std_at_1m_s,
+        0.0,
+        1e-3,
+        "s",
+    )?;
+    let layout = parse_layout(ctx, s)?;
+    let virtual_sender_spacing_m = match &s.virtual_sender_spacing_m {
+        None => None,
+        v => Some(ctx.positive(v, "sensor.virtual_sender_spacing_m", 0.1, 10.0, "m")?),
+    };
+    let n_mics = layout.as_ref().map_or(3, |l| l.microphones_m.len());
+    let faults = s
+        .fault
+        .iter()
+        .flatten()
+        .enumerate()
+        .map(|(k, f)| parse_fault(ctx, f, k, n_mics))
+        .collect::<Result<Vec<_>>>()?;
     let qa_rule = match (s.qa.as_ref(), s.qa_m2_per_s3.as_ref()) {
         (Some(_), Some(v)) => {
             return Err(ctx.err(
@@ -563,7 +676,255 @@ fn parse_sensor(ctx: &Ctx<'_>, s: Option<&RawSensor>) -> Result<Option<SensorSet
             None => None,
             v => Some(ctx.int(v, "sensor.reference_period_samples", 25, 1, 3000)? as u32),
         },
+        layout,
+        virtual_sender_spacing_m,
+        faults,
+        slip_recovery: s.slip_recovery.unwrap_or(true),
     }))
+}
+
+/// Points of a `[[x, y, z], ...]` field, finite and within the workspace bound.
+fn points(
+    ctx: &Ctx<'_>,
+    v: &S<Vec<[f64; 3]>>,
+    field: &str,
+    min: usize,
+) -> Result<Vec<Point3<f64>>> {
+    let pts = v.get_ref();
+    if pts.len() < min || pts.len() > 64 {
+        return Err(ctx.err(
+            Some(v.span()),
+            field,
+            format!("{} points given; accepted: {min} to 64", pts.len()),
+        ));
+    }
+    if let Some((i, p)) = pts
+        .iter()
+        .enumerate()
+        .find(|(_, p)| !p.iter().all(|x| x.is_finite() && x.abs() <= MAX_POSITION_M))
+    {
+        return Err(ctx.err(
+            Some(v.span()),
+            field,
+            format!("point {} = {p:?} m is outside the accepted range: finite, |x| <= {MAX_POSITION_M} m", i + 1),
+        ));
+    }
+    Ok(pts.iter().map(|p| Point3::from(*p)).collect())
+}
+
+/// The user's microphones, references and atmosphere, or `None` for the thesis's layout.
+fn parse_layout(ctx: &Ctx<'_>, s: &RawSensor) -> Result<Option<crate::open_loop::SensorLayout>> {
+    let any = s.microphones_m.is_some()
+        || s.references_m.is_some()
+        || s.temperature_c.is_some()
+        || s.n_r_s_per_m.is_some()
+        || s.n_grad_s_per_m2.is_some();
+    if !any {
+        return Ok(None);
+    }
+    let (Some(m), Some(r)) = (&s.microphones_m, &s.references_m) else {
+        return Err(ctx.err(
+            s.microphones_m
+                .as_ref()
+                .or(s.references_m.as_ref())
+                .map(Spanned::span),
+            "sensor.microphones_m",
+            "a user layout needs both sensor.microphones_m (at least 3) and sensor.references_m (at least 1)",
+        ));
+    };
+    let microphones_m = points(ctx, m, "sensor.microphones_m", 3)?;
+    let references_m = points(ctx, r, "sensor.references_m", 1)?;
+    for (i, a) in microphones_m.iter().enumerate() {
+        if microphones_m[..i].iter().any(|b| (a - b).norm() < 1e-3) {
+            return Err(ctx.err(
+                Some(m.span()),
+                "sensor.microphones_m",
+                format!(
+                    "microphone {} is within 1 mm of another; accepted: distinct microphones",
+                    i + 1
+                ),
+            ));
+        }
+    }
+    let n_r_s_per_m = match (&s.temperature_c, &s.n_r_s_per_m) {
+        (Some(_), Some(v)) => {
+            return Err(ctx.err(
+                Some(v.span()),
+                "sensor.n_r_s_per_m",
+                "give sensor.temperature_c or sensor.n_r_s_per_m, not both",
+            ));
+        }
+        (Some(t), None) => {
+            let t = ctx.num(
+                &Some(t.clone()),
+                "sensor.temperature_c",
+                20.0,
+                -60.0,
+                100.0,
+                "degC",
+            )?;
+            1.0 / ultrapose_acoustics::atmosphere::sound_speed_from_temperature(t)
+                .map_err(|e| ctx.err(None, "sensor.temperature_c", e.to_string()))?
+        }
+        (None, Some(v)) => ctx.num(
+            &Some(v.clone()),
+            "sensor.n_r_s_per_m",
+            1.0 / 342.0,
+            1.0 / 1000.0,
+            1.0 / 100.0,
+            "s/m",
+        )?,
+        (None, None) => 1.0 / 342.0,
+    };
+    let n_grad_s_per_m2 = ctx.num(
+        &s.n_grad_s_per_m2,
+        "sensor.n_grad_s_per_m2",
+        4.4e-6,
+        -1e-3,
+        1e-3,
+        "s/m^2",
+    )?;
+    Ok(Some(crate::open_loop::SensorLayout {
+        atmosphere: ultrapose_acoustics::atmosphere::InverseSpeedModel {
+            reference_m: references_m[0],
+            n_r_s_per_m,
+            n_grad_s_per_m2,
+        },
+        microphones_m,
+        references_m,
+    }))
+}
+
+/// One `[[sensor.fault]]` (number `k` from 0) for a sensor of `n_mics` microphones.
+fn parse_fault(
+    ctx: &Ctx<'_>,
+    f: &RawFault,
+    k: usize,
+    n_mics: usize,
+) -> Result<crate::faults::Fault> {
+    use crate::faults::Fault;
+    let field = |name: &str| format!("sensor.fault[{}].{name}", k + 1);
+    let need = |v: &Option<S<f64>>, name: &str, lo: f64, hi: f64, unit: &str| -> Result<f64> {
+        match v {
+            None => Err(ctx.err(
+                Some(f.kind.span()),
+                &field(name),
+                format!("required for kind = {:?}", f.kind.get_ref()),
+            )),
+            v => ctx.num(v, &field(name), 0.0, lo, hi, unit),
+        }
+    };
+    let mic = |v: &Option<S<i64>>| -> Result<usize> {
+        match v {
+            None => Err(ctx.err(
+                Some(f.kind.span()),
+                &field("microphone"),
+                format!("required for kind = {:?} (1 to {n_mics})", f.kind.get_ref()),
+            )),
+            Some(m) => Ok(ctx
+                .0
+                .in_range_int(m, &field("microphone"), 1, n_mics as i64)?
+                as usize
+                - 1),
+        }
+    };
+    let interval = || -> Result<(f64, f64)> {
+        let from_s = need(&f.from_s, "from_s", 0.0, MAX_DURATION_S, "s")?;
+        let to_s = need(&f.to_s, "to_s", 0.0, MAX_DURATION_S, "s")?;
+        if to_s <= from_s {
+            return Err(ctx.err(
+                f.to_s.as_ref().map(Spanned::span),
+                &field("to_s"),
+                format!("{to_s} s is not after from_s = {from_s} s"),
+            ));
+        }
+        Ok((from_s, to_s))
+    };
+    Ok(match f.kind.get_ref().as_str() {
+        "dropout" => {
+            let (from_s, to_s) = interval()?;
+            Fault::Dropout {
+                mic: mic(&f.microphone)?,
+                from_s,
+                to_s,
+            }
+        }
+        "blocked" => {
+            let (from_s, to_s) = interval()?;
+            let Some(list) = &f.microphones else {
+                return Err(ctx.err(
+                    Some(f.kind.span()),
+                    &field("microphones"),
+                    format!(
+                        "required for kind = \"blocked\": a list of microphones, 1 to {n_mics}"
+                    ),
+                ));
+            };
+            let mut mics_mask = 0u64;
+            for &m in list.get_ref() {
+                if !(1..=n_mics as i64).contains(&m) {
+                    return Err(ctx.err(
+                        Some(list.span()),
+                        &field("microphones"),
+                        format!("microphone {m} is outside the accepted range [1, {n_mics}]"),
+                    ));
+                }
+                mics_mask |= 1 << (m - 1);
+            }
+            Fault::BlockedLineOfSight {
+                mics_mask,
+                from_s,
+                to_s,
+            }
+        }
+        "multipath" => {
+            let (from_s, to_s) = interval()?;
+            Fault::Multipath {
+                mic: mic(&f.microphone)?,
+                from_s,
+                to_s,
+                extra_tof_s: need(&f.extra_tof_s, "extra_tof_s", 0.0, 0.1, "s")?,
+            }
+        }
+        "carrier-slip" => {
+            let (from_s, to_s) = interval()?;
+            let periods = match &f.periods {
+                None => 1,
+                Some(p) => ctx.0.in_range_int(p, &field("periods"), -100, 100)?,
+            };
+            Fault::CarrierSlip {
+                mic: mic(&f.microphone)?,
+                from_s,
+                to_s,
+                periods,
+            }
+        }
+        "reference-loss" => {
+            let (from_s, to_s) = interval()?;
+            Fault::ReferenceLoss { from_s, to_s }
+        }
+        "temperature-step" => Fault::TemperatureStep {
+            at_s: need(&f.at_s, "at_s", 0.0, MAX_DURATION_S, "s")?,
+            delta_c: need(&f.delta_c, "delta_c", -50.0, 50.0, "K")?,
+        },
+        "temperature-drift" => {
+            let (from_s, to_s) = interval()?;
+            Fault::TemperatureDrift {
+                from_s,
+                to_s,
+                rate_c_per_s: need(&f.rate_c_per_s, "rate_c_per_s", -1.0, 1.0, "K/s")?,
+            }
+        }
+        other => {
+            return Err(ctx.err(
+                Some(f.kind.span()),
+                &field("kind"),
+                format!(
+                    "unknown fault {other:?}; accepted: dropout, blocked, multipath, carrier-slip, reference-loss, temperature-step, temperature-drift"
+                ),
+            ));
+        }
+    })
 }
 
 fn parse_uncertainty(ctx: &Ctx<'_>, u: Option<&RawUncertainty>) -> Result<Option<U1Model>> {

@@ -1,0 +1,212 @@
+//! Scenario files for user setups (issue 8) and sensor faults in the closed loop (issue 9):
+//! own microphones, reference senders, atmosphere and noise strengths on a path that is not a
+//! circle, and `[[sensor.fault]]` tables whose summary reports the errors during and after
+//! each fault.
+
+use ultrapose_sim::{Scenario, Simulation};
+
+fn parse(text: &str) -> ultrapose_sim::Result<Scenario> {
+    Scenario::from_toml_str(text, "test.toml", &|_| Err("no files".into()))
+}
+
+fn preset_text(name: &str) -> String {
+    let path = format!("{}/../../scenarios/{name}.toml", env!("CARGO_MANIFEST_DIR"));
+    std::fs::read_to_string(path).unwrap()
+}
+
+const LINE_SETUP: &str = r#"
+name = "user-line"
+description = "a straight move in a user's installation"
+duration_s = 12.0
+seed = 5
+
+[robot]
+model = "puma600"
+errors = "kp1"
+configuration = "left-up"
+
+[controller]
+compensation = true
+
+[trajectory]
+kind = "line"
+from_m = [0.45, 0.10, 0.05]
+to_m = [0.55, 0.25, 0.10]
+start_time_s = 1.0
+duration_s = 6.0
+
+[sensor]
+kind = "ultrasound"
+noise = "nc1"
+turbulence_std_at_1m_s = 0.15e-6
+correlation_distance_m = 0.4
+microphones_m = [[1.4, 0.1, 0.3], [0.5, 1.1, 0.4], [-0.3, 0.2, 0.5], [0.5, -0.8, 1.1]]
+references_m = [[0.5, 0.15, 0.0]]
+temperature_c = 24.0
+n_grad_s_per_m2 = 0.0
+virtual_sender_spacing_m = 0.05
+qa_m2_per_s3 = 1e-6
+"#;
+
+#[test]
+fn a_user_installation_on_a_line_closes_the_loop() {
+    let sc = parse(LINE_SETUP).unwrap();
+    let setup = sc.sensor.clone().unwrap();
+    let layout = setup.layout.clone().unwrap();
+    assert_eq!(layout.microphones_m.len(), 4);
+    // 24 degC by (1.4): c = 331.4 sqrt(1 + 24/273) m/s.
+    let c = 331.4 * (1.0f64 + 24.0 / 273.0).sqrt();
+    assert!((layout.atmosphere.n_r_s_per_m - 1.0 / c).abs() < 1e-15);
+    assert_eq!(setup.noise_set.turbulence_std_at_1m_s, 0.15e-6);
+    let sim = Simulation::new(sc).unwrap();
+    let config = sim.sensor_config(5).unwrap().unwrap();
+    // Virtual senders every 5 cm along the 19 cm move (plus the end point).
+    let n = config.virtual_path.points().len();
+    assert!((4..=7).contains(&n), "{n} virtual senders");
+    let out = sim.run_seeded(5).unwrap();
+    let est = out.summary.estimation_error_after_settle_mm;
+    let track = out.summary.tracking_error_after_settle_mm;
+    println!(
+        "user line: estimation max {:?} mm, tracking max {:?} mm",
+        est.max, track.max
+    );
+    for axis in 0..3 {
+        // 0.15 us of turbulence at 1 m is 0.05 mm; with this layout's dilution the error
+        // stays well below 0.5 mm, where a wrong sound speed (the thesis's 342 m/s for the
+        // layout's 24 degC, 0.3 %) would give a few millimetres.
+        assert!(est.max[axis] < 0.5 && track.max[axis] < 0.6, "axis {axis}");
+        assert!(est.std[axis] > 1e-4, "the noise is there");
+    }
+    assert!(
+        out.summary.warnings.is_empty(),
+        "{:?}",
+        out.summary.warnings
+    );
+    assert!(out.summary.faults.is_empty());
+}
+
+#[test]
+fn faults_in_a_scenario_are_reported_during_and_after() {
+    let base = preset_text("tc1-kp1-nc1");
+    let with_faults = format!(
+        "{base}\n\
+         [[sensor.fault]]\nkind = \"dropout\"\nmicrophone = 2\nfrom_s = 20.0\nto_s = 30.0\n\n\
+         [[sensor.fault]]\nkind = \"multipath\"\nmicrophone = 1\nfrom_s = 35.0\nto_s = 36.0\nextra_tof_s = 1e-3\n\n\
+         [[sensor.fault]]\nkind = \"carrier-slip\"\nmicrophone = 3\nfrom_s = 40.0\nto_s = 41.0\n"
+    );
+    let run = |text: &str| {
+        let sim = Simulation::new(parse(text).unwrap()).unwrap();
+        sim.run_seeded(0).unwrap()
+    };
+    let clean = run(&base);
+    let out = run(&with_faults);
+    let counts = out.summary.fault_counts.unwrap();
+    // 10 s at 50 Hz of microphone 2 (moving and reference readings), 1 s of echoes, 1 s of
+    // slips, all recovered from the prior. The 1 ms echo is 40 whole carrier periods, so the
+    // slip recovery moves those readings back too (100 recovered in all).
+    assert!(counts.dropped >= 500, "{counts:?}");
+    assert_eq!(counts.multipath, 50, "{counts:?}");
+    assert_eq!(counts.slipped, 50, "{counts:?}");
+    assert_eq!(counts.slips_recovered, 100, "{counts:?}");
+    let r = &out.summary.faults;
+    assert_eq!(r.len(), 3);
+    assert_eq!(r[0].kind, "dropout");
+    assert!(
+        r[0].description.contains("microphone 2"),
+        "{}",
+        r[0].description
+    );
+    for f in r {
+        println!(
+            "{:<13} during: track rms {:.3} max {:.3} mm; after: track rms {:.3} max {:.3} mm",
+            f.kind,
+            f.during.tracking_rms_mm,
+            f.during.tracking_max_mm,
+            f.after.tracking_rms_mm,
+            f.after.tracking_max_mm
+        );
+        assert!(f.during.samples > 0 && f.after.samples > 0);
+        // Bounded during the fault: two microphones still give a position with the
+        // constant-velocity prediction; the echo is gated, the slips removed.
+        assert!(f.during.tracking_max_mm < 1.0, "{}: {:?}", f.kind, f.during);
+    }
+    // After the dropout the error is back to the fault-free run's over the same window
+    // (same noise realization).
+    let clean_after = ultrapose_sim::faults::fault_reports(
+        &[ultrapose_sim::faults::Fault::Dropout {
+            mic: 1,
+            from_s: 20.0,
+            to_s: 30.0,
+        }],
+        &clean.series,
+        ultrapose_sim::engine::FAULT_AFTER_WINDOW_S,
+    )[0]
+    .after;
+    assert!(
+        r[0].after.tracking_rms_mm <= 1.25 * clean_after.tracking_rms_mm + 0.02,
+        "{:?} vs {clean_after:?}",
+        r[0].after
+    );
+    // The JSON summary carries the reports.
+    let json = serde_json::to_value(&out.summary).unwrap();
+    assert_eq!(json["faults"][1]["kind"], "multipath");
+    assert!(json["fault_counts"]["dropped"].as_u64().unwrap() >= 500);
+}
+
+#[test]
+fn bad_sensor_fields_name_their_place() {
+    let base = preset_text("tc1-kp1-nc1");
+    let cases: [(&str, &str); 6] = [
+        (
+            "[[sensor.fault]]\nkind = \"dropout\"\nmicrophone = 4\nfrom_s = 1.0\nto_s = 2.0\n",
+            "sensor.fault[1].microphone",
+        ),
+        (
+            "[[sensor.fault]]\nkind = \"earthquake\"\nfrom_s = 1.0\nto_s = 2.0\n",
+            "dropout, blocked, multipath",
+        ),
+        (
+            "[[sensor.fault]]\nkind = \"dropout\"\nmicrophone = 1\nfrom_s = 3.0\nto_s = 2.0\n",
+            "not after from_s",
+        ),
+        (
+            "[[sensor.fault]]\nkind = \"multipath\"\nmicrophone = 1\nfrom_s = 1.0\nto_s = 2.0\n",
+            "sensor.fault[1].extra_tof_s",
+        ),
+        ("", "sensor.microphones_m"),
+        ("", "sensor.turbulence_std_at_1m_s"),
+    ];
+    for (k, (extra, expected)) in cases.iter().enumerate() {
+        let text = match k {
+            4 => base.replace(
+                "kind = \"ultrasound\"",
+                "kind = \"ultrasound\"\nmicrophones_m = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]\nreferences_m = [[0.0, 0.0, 0.0]]",
+            ),
+            5 => base.replace(
+                "kind = \"ultrasound\"",
+                "kind = \"ultrasound\"\nturbulence_std_at_1m_s = -1.0",
+            ),
+            _ => format!("{base}\n{extra}"),
+        };
+        let err = parse(&text).unwrap_err().to_string();
+        assert!(err.contains(expected), "case {k}: {err}");
+        // file:line:column: field: message
+        let located = err.split(':').take(3).collect::<Vec<_>>();
+        assert!(
+            located[0] == "test.toml"
+                && located[1].parse::<u32>().is_ok()
+                && located[2].parse::<u32>().is_ok(),
+            "case {k}: {err}"
+        );
+    }
+    // A path other than a circle needs a user layout.
+    let line = base.replace(
+        "kind = \"circle\"\ncentre_m = [0.500, 0.149, 0.0]\nradius_m = 0.200\nfrequency_hz = 0.02\nacceleration_time_s = 1.0\ninitial_angle_deg = 0.0",
+        "kind = \"hold\"\nposition_m = [0.5, 0.149, 0.0]",
+    );
+    assert_ne!(line, base);
+    let err = Simulation::new(parse(&line).unwrap())
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("sensor.microphones_m"), "{err}");
+}
