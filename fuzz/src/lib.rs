@@ -1,7 +1,13 @@
-//! What every reader target checks: the reader never panics on arbitrary bytes, under both
-//! invalid-record policies, and every record it yields satisfies the documented ranges.
+//! What the targets check. Readers: never a panic on arbitrary bytes, under both
+//! invalid-record policies, and every record they yield satisfies the documented ranges.
+//! Setup files (`MICS.toml`, `REF.toml`, the joints CSV): never a panic, every accepted file
+//! satisfies the documented ranges, and every error names the file, a line and a column.
 
-use ultrapose_ingest::{Format, InvalidPolicy, PrototypeTiming, ReaderOptions, ValueKind, open};
+use ultrapose_acoustics::multilateration::TofModel;
+use ultrapose_ingest::setup::{JointsReader, parse_mics, parse_references};
+use ultrapose_ingest::{
+    Format, IngestError, InvalidPolicy, PrototypeTiming, ReaderOptions, ValueKind, open,
+};
 
 /// Reads `data` as `format` to the end, asserting the invariants of each yielded record.
 pub fn check_reader(format: Format, data: &[u8]) {
@@ -28,6 +34,109 @@ pub fn check_reader(format: Format, data: &[u8]) {
                 match kind {
                     ValueKind::TofS => assert!((0.0..0.1).contains(v)),
                     ValueKind::Counts => assert!(*v >= 0.0 && *v < 65536.0 && v.fract() == 0.0),
+                }
+            }
+        }
+    }
+}
+
+/// A setup-file error names the source `fuzz`, a line and a column (all >= 1).
+fn check_located(e: &IngestError) {
+    let msg = e.to_string();
+    assert!(msg.starts_with("fuzz"), "{msg}");
+    assert!(e.line() >= 1 && e.column() >= 1, "{msg}");
+    assert!(
+        matches!(e, IngestError::Toml(_) | IngestError::Cell { .. }),
+        "{msg}"
+    );
+}
+
+/// Names trimmed, non-empty and unique.
+fn check_names(names: &[String]) {
+    for (i, n) in names.iter().enumerate() {
+        assert!(
+            !n.is_empty() && n.trim() == n && !names[..i].contains(n),
+            "{n:?}"
+        );
+    }
+}
+
+/// `MICS.toml` from arbitrary bytes.
+pub fn check_mics(data: &[u8]) {
+    match parse_mics(data, "fuzz") {
+        Err(e) => check_located(&e),
+        Ok(m) => {
+            let n = m.names.len();
+            assert!(n >= 3 && m.positions_m.len() == n && m.sigmas_s.len() == n);
+            check_names(&m.names);
+            assert!(
+                m.positions_m
+                    .iter()
+                    .all(|p| p.iter().all(|v| v.is_finite()))
+            );
+            assert!(m.sigmas_s.iter().all(|s| *s > 0.0 && *s < 1.0));
+            match m.model {
+                TofModel::ConstantSpeed {
+                    sound_speed_m_per_s: c,
+                    hardware_delay_s: hd,
+                } => {
+                    assert!(c > 0.0 && c.is_finite() && hd.abs() < 1.0);
+                }
+                TofModel::InverseSpeed {
+                    model,
+                    hardware_delay_s: hd,
+                } => {
+                    assert!(model.n_r_s_per_m > 0.0 && model.n_r_s_per_m < 1.0);
+                    assert!(model.n_grad_s_per_m2.abs() < 1e-3 && hd.abs() < 1.0);
+                    assert!(model.reference_m.iter().all(|v| v.is_finite()));
+                }
+            }
+        }
+    }
+}
+
+/// `REF.toml` from arbitrary bytes.
+pub fn check_references(data: &[u8]) {
+    match parse_references(data, "fuzz") {
+        Err(e) => check_located(&e),
+        Ok(r) => {
+            let n = r.names.len();
+            assert!((1..=16).contains(&n) && r.positions.len() == n);
+            check_names(&r.names);
+            assert!(r.positions.iter().all(|p| p.iter().all(|v| v.is_finite())));
+            assert!(r.period_s > 0.0 && r.period_s <= 3600.0);
+            assert!(r.n_r_pseudo_noise > 0.0 && r.n_r_pseudo_noise.is_finite());
+        }
+    }
+}
+
+/// The joints CSV from arbitrary bytes: read to the end row by row, then again as `track`
+/// does (one row per 20 ms sample).
+pub fn check_joints(data: &[u8]) {
+    match JointsReader::with_max_line_bytes(data, "fuzz", 256) {
+        Err(e) => check_located(&e),
+        Ok(mut r) => loop {
+            match r.next_row() {
+                Ok(Some(row)) => {
+                    assert!(row.line >= 2 && row.time_s.is_finite());
+                    assert!(row.q_rad.iter().all(|q| q.is_finite()));
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    check_located(&e);
+                    break;
+                }
+            }
+        },
+    }
+    if let Ok(mut r) = JointsReader::with_max_line_bytes(data, "fuzz", 256) {
+        for k in 0..64 {
+            let t = 0.02 * f64::from(k);
+            match r.row_for(t, 0.02) {
+                Ok(row) => assert!((row.time_s - t).abs() <= 0.01),
+                Err(e) => {
+                    check_located(&e);
+                    break;
                 }
             }
         }

@@ -1,0 +1,7 @@
+//! Fuzz target: `MICS.toml` on arbitrary bytes (see `ultrapose_fuzz::check_mics`): never a
+//! panic, accepted files within the documented ranges, every error located.
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| ultrapose_fuzz::check_mics(data));
