@@ -156,3 +156,39 @@ fn reference_period_is_a_located_sensor_field() {
         "{err}"
     );
 }
+
+#[test]
+fn tc4_acceleration_phase_adds_an_error_peak_above_the_noise() {
+    // Sec. 8.4, Fig. 8.14: "during the initial acceleration phase of TC4, the control error is
+    // quite large ... This little peak can also be seen in the right-hand plot" (compensated
+    // noise). Compare the largest |e| of the first 1.5 s (acceleration over Ta = 1 s, then
+    // the loop settles) with that of same-length windows later in the run: over 12 seeds
+    // the first window's is larger on average (measured 0.180 vs 0.141 mm over 30 seeds,
+    // 1.28x; the noise-free peak alone is 0.21 mm at 0.13 s).
+    let sim = Simulation::new(preset("tc4-kp2-nc1-compensated").unwrap()).unwrap();
+    let (mut first, mut later) = (0.0, 0.0);
+    for seed in 0..12u64 {
+        let s = sim.run_seeded(seed).unwrap().series;
+        let window_max = |a: f64, b: f64| {
+            s.time_s
+                .iter()
+                .enumerate()
+                .filter(|(_, t)| **t >= a && **t < b)
+                .map(|(k, _)| {
+                    (0..3)
+                        .map(|i| (s.desired_m[k][i] - s.actual_m[k][i]).powi(2))
+                        .sum::<f64>()
+                        .sqrt()
+                })
+                .fold(0.0, f64::max)
+        };
+        first += window_max(0.0, 1.5);
+        later += (0..30)
+            .map(|i| window_max(5.0 + 1.5 * i as f64, 6.5 + 1.5 * i as f64))
+            .sum::<f64>()
+            / 30.0;
+    }
+    let ratio = first / later;
+    println!("TC4 compensated: first-1.5-s max over later windows' = {ratio:.2}");
+    assert!(ratio > 1.1, "{ratio}");
+}
