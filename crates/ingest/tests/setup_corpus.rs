@@ -621,3 +621,22 @@ fn a_written_mics_file_reads_back() {
     assert_eq!(m.sigmas_s, [1e-7, 1e-7, 3e-7, 1e-7]);
     assert_eq!(m.positions_m[3].z, 1.0 / 3.0);
 }
+
+#[test]
+fn a_file_beyond_the_size_limit_is_refused_where_it_passes_it() {
+    use ultrapose_ingest::setup::MAX_SETUP_FILE_BYTES;
+    let mut data = read("mics_ok_docs.toml");
+    let lines = data.iter().filter(|&&b| b == b'\n').count();
+    data.resize(MAX_SETUP_FILE_BYTES + 1, b'#');
+    let e = parse_mics(&data, "big.toml").unwrap_err().to_string();
+    let column = MAX_SETUP_FILE_BYTES - read("mics_ok_docs.toml").len() + 1;
+    assert_eq!(
+        e,
+        format!(
+            "big.toml:{}:{column}: (file): longer than 1048576 bytes; accepted: setup files of at most 1048576 bytes",
+            lines + 1
+        )
+    );
+    data.truncate(MAX_SETUP_FILE_BYTES);
+    assert!(parse_mics(&data, "big.toml").is_ok());
+}

@@ -40,10 +40,22 @@ pub struct LocateArgs {
 
 pub use ultrapose_ingest::setup::{MicrophoneEntry, Mics, MicsFile};
 
+/// The first `MAX_SETUP_FILE_BYTES + 1` bytes of a setup file: enough for the parser to
+/// refuse a longer one, without reading it whole.
+pub fn read_setup_file(path: &Path) -> Result<Vec<u8>> {
+    use std::io::Read;
+    let limit = ultrapose_ingest::setup::MAX_SETUP_FILE_BYTES as u64 + 1;
+    let mut data = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(limit).read_to_end(&mut data))
+        .with_context(|| format!("reading {}", path.display()))?;
+    Ok(data)
+}
+
 /// Reads and validates `MICS.toml` (`ultrapose_ingest::setup::parse_mics`: every error names
 /// the file, the line and column of the offending value, the field and the accepted range).
 pub fn read_mics(path: &Path) -> Result<Mics> {
-    let data = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let data = read_setup_file(path)?;
     Ok(ultrapose_ingest::setup::parse_mics(
         &data,
         &path.display().to_string(),

@@ -30,7 +30,7 @@ use ultrapose_ingest::{
 use ultrapose_kinematics::puma::Puma600;
 use ultrapose_turbulence::space::SpaceKernel;
 
-use super::locate::{Mics, read_mics};
+use super::locate::{Mics, read_mics, read_setup_file};
 use crate::output::parse_vector;
 
 /// Arguments of `ultrapose track`.
@@ -105,7 +105,7 @@ pub struct TrackArgs {
 /// names the file, the line and column of the offending value, the field and the accepted
 /// range).
 fn read_references(path: &Path) -> Result<References> {
-    let data = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let data = read_setup_file(path)?;
     Ok(ultrapose_ingest::setup::parse_references(
         &data,
         &path.display().to_string(),

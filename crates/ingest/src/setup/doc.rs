@@ -118,6 +118,24 @@ impl<'a> Doc<'a> {
         source_name: &'a str,
         f: impl FnOnce(&Doc<'a>, &Table<'_, '_>) -> Result<T, FieldError>,
     ) -> crate::Result<T> {
+        if data.len() > super::MAX_SETUP_FILE_BYTES {
+            // Located where the limit is passed (the prefix before it, as far as it is UTF-8).
+            let head = &data[..super::MAX_SETUP_FILE_BYTES];
+            let valid = match std::str::from_utf8(head) {
+                Ok(t) => t,
+                Err(e) => std::str::from_utf8(&head[..e.valid_up_to()]).unwrap_or(""),
+            };
+            let src = TomlText::new(valid, source_name);
+            return Err(IngestError::Toml(src.error(
+                Some(valid.len()..valid.len()),
+                "(file)",
+                format!(
+                    "longer than {} bytes; accepted: setup files of at most {} bytes",
+                    super::MAX_SETUP_FILE_BYTES,
+                    super::MAX_SETUP_FILE_BYTES
+                ),
+            )));
+        }
         let text = match std::str::from_utf8(data) {
             Ok(t) => t,
             Err(e) => {

@@ -18,6 +18,11 @@
 //! the `[[microphone]]` header of an entry that lacks a key, at line 1, column 1 for a
 //! missing top-level key. Joints errors are [`crate::IngestError::Cell`].
 
+/// The longest `MICS.toml` or `REF.toml` accepted, bytes (1 MiB: some ten thousand
+/// microphones). A TOML file is parsed whole, so this bounds the memory; a caller reading a
+/// file needs at most `MAX_SETUP_FILE_BYTES + 1` bytes of it to get the error.
+pub const MAX_SETUP_FILE_BYTES: usize = 1 << 20;
+
 mod doc;
 mod joints;
 mod mics;
