@@ -226,7 +226,7 @@ pub(crate) fn render(sections: &[Section]) -> String {
             );
         }
         if !s.missing.is_empty() {
-            out.push_str("<p><b>Not yet available:</b></p><ul class=\"missing\">");
+            out.push_str("<p><b>Not reproduced:</b></p><ul class=\"missing\">");
             for m in &s.missing {
                 let _ = write!(
                     out,

@@ -105,7 +105,7 @@ pub struct Section {
     pub figures: Vec<Figure>,
     /// The tables.
     pub tables: Vec<Table>,
-    /// What is not available yet.
+    /// What is not reproduced (not available yet, or a drawing without data), with the reason.
     pub missing: Vec<Missing>,
 }
 

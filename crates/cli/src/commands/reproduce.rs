@@ -96,7 +96,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
             .count()
     };
     eprintln!(
-        "{} checks: {} pass, {} FAIL, {} deviation, {} reported; {} not yet available; \
+        "{} checks: {} pass, {} FAIL, {} deviation, {} reported; {} not reproduced; \
          wrote {written} files to {} in {elapsed:.2} s",
         json.checks.len(),
         count("pass"),

@@ -319,6 +319,11 @@ pub(crate) fn section() -> Result<Section> {
         checks,
         figures,
         tables: Vec::new(),
-        missing: Vec::new(),
+        missing: vec![crate::Missing::new(
+            "Fig. 6.11: the transversal experiment's setup (microphones on a circle around the sender)",
+            "Sec. 6.2.2",
+            "a drawing, no data: its geometry (1 m and 1.40 m to the sender, neighbours 30 cm \
+             apart) is what Figs. 6.12 and 6.13 are computed for",
+        )],
     })
 }
