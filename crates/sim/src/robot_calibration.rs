@@ -88,7 +88,10 @@
 //! simulated sensor with its reference filter and compensated EKF, and fits the estimated
 //! kinematic error `y_hat - T_hat(q)` as a Fourier series in the circle's angle
 //! ([`ErrorMap`]). [`compensation_at_speed`] runs the same circle at its regular speed with the
-//! commanded positions `y_d - e_hat(phi)` and reports the kinematic error with and without.
+//! commanded positions `y_d - e_hat(phi)` and reports the kinematic error with and without;
+//! [`compensation_in_closed_loop`] runs it at speed through the taskspace loop with the
+//! plant's dynamics and U1, the map correcting the nominal kinematics fed back (TC1-KP1:
+//! 6.8 mm -> 0.077 mm, 88x).
 //! [`ErrorMapFamily`] interpolates maps recorded on members of a family of circles (e.g. radii)
 //! linearly in the family parameter (Sec. 7.3: "a set of trajectories to choose from").
 
@@ -1134,6 +1137,75 @@ pub fn compensation_at_speed(
     }
     let uncompensated = ErrorStats::from_errors(&before);
     let compensated = ErrorStats::from_errors(&after);
+    Ok(CompensationResult {
+        uncompensated,
+        compensated,
+        reduction_max_norm: uncompensated.max_norm_mm / compensated.max_norm_mm,
+    })
+}
+
+/// The measurement of a robot without the sensor, corrected by a nonparametric map: the
+/// nominal forward kinematics `T_hat(q_c)` plus the recorded kinematic error at the circle
+/// angle, `T_hat(q_c) + e_hat(phi)` (or without the map, `T_hat(q_c)` alone). Fed back in the
+/// taskspace loop it plays the part of a calibrated forward kinematics.
+#[derive(Debug, Clone)]
+pub struct MappedKinematicsMeasurement {
+    map: Option<ErrorMap>,
+    circle: Circle,
+}
+
+impl MappedKinematicsMeasurement {
+    /// With the map `map` (`None`: the nominal kinematics alone) along `circle`.
+    pub fn new(map: Option<ErrorMap>, circle: Circle) -> Self {
+        Self { map, circle }
+    }
+}
+
+impl crate::engine::PositionMeasurement for MappedKinematicsMeasurement {
+    fn measure(&mut self, input: &MeasurementInput) -> Option<Point3<f64>> {
+        let y = input.nominal_position;
+        Some(match &self.map {
+            Some(m) => y + m.at(circle_angle(&self.circle, &y)),
+            None => y,
+        })
+    }
+}
+
+/// Nonparametric compensation in the closed loop at speed: the scenario `scenario` (a
+/// circle, its controller, plant and dynamic uncertainty; its own measurement is replaced)
+/// runs with the nominal kinematics fed back, once without and once with the map's
+/// correction ([`MappedKinematicsMeasurement`]). Reports the true error `y_c - y_d` after
+/// the acceleration phase: kinematic plus dynamic (lag, U1) error, which is what a user of
+/// the map sees when the trajectory runs at its regular speed.
+///
+/// # Errors
+/// A scenario that is not a circle; the errors of [`crate::Simulation::run`].
+pub fn compensation_in_closed_loop(
+    scenario: &crate::Scenario,
+    map: &ErrorMap,
+) -> Result<CompensationResult> {
+    let Trajectory::Circle(circle) = scenario.trajectory else {
+        return Err(invalid(
+            "scenario trajectory",
+            "nonparametric compensation needs the circle the map was recorded on",
+        ));
+    };
+    let mut sc = scenario.clone();
+    sc.sensor = None;
+    let sim = crate::Simulation::new(sc)?;
+    let errors = |map: Option<ErrorMap>| -> Result<Vec<Vector3<f64>>> {
+        let out = sim.run(&mut MappedKinematicsMeasurement::new(map, circle))?;
+        let t0 = out.summary.settle_time_s;
+        let s = &out.series;
+        Ok(s.time_s
+            .iter()
+            .enumerate()
+            .filter(|(_, t)| **t >= t0)
+            .map(|(k, _)| Vector3::from(s.actual_m[k]) - Vector3::from(s.desired_m[k]))
+            .collect())
+    };
+    let uncompensated = ErrorStats::from_errors(&errors(None)?);
+    let compensated = ErrorStats::from_errors(&errors(Some(map.clone()))?);
     Ok(CompensationResult {
         uncompensated,
         compensated,

@@ -11,8 +11,8 @@ use ultrapose_sim::SimError;
 use ultrapose_sim::robot_calibration::{
     AtmosphereHandling, CalibrationPlan, ErrorMapFamily, RecordingOptions, SensorLayout,
     SpreadOptions, calibrate_puma, cheapest_design, circle_kinematic_error, compensation_at_speed,
-    design_study, pose_measurement_covariance, predicted_parameter_std, record_error_map,
-    simulate_plan,
+    compensation_in_closed_loop, design_study, pose_measurement_covariance,
+    predicted_parameter_std, record_error_map, simulate_plan,
 };
 use ultrapose_sim::trajectory::Circle;
 use ultrapose_turbulence::realize::NoiseSet;
@@ -314,6 +314,22 @@ fn nonparametric_compensation_at_speed() {
         r.compensated.rms_mm
     );
     assert!(r.reduction_max_norm >= 10.0);
+    // The same map in the closed loop at speed: the complete system's circle (TC1-KP1-NC1's
+    // controller, plant and U1 with g = 0.1) with the nominal kinematics fed back, corrected
+    // by the map. The error left is the map's residual plus the loop's own dynamic error.
+    let scenario = ultrapose_sim::preset("tc1-kp1-nc1").unwrap();
+    let closed = compensation_in_closed_loop(&scenario, &map).unwrap();
+    println!(
+        "TC1-KP1 closed loop at speed: max |y_c - y_d| {:.3} mm -> {:.4} mm ({:.1}x)",
+        closed.uncompensated.max_norm_mm, closed.compensated.max_norm_mm, closed.reduction_max_norm
+    );
+    // Uncompensated, the loop reproduces the kinematic error (it closes on T_hat).
+    assert!(
+        (closed.uncompensated.max_norm_mm - r.uncompensated.max_norm_mm).abs()
+            < 0.05 * r.uncompensated.max_norm_mm,
+        "{closed:?} vs {r:?}"
+    );
+    assert!(closed.reduction_max_norm >= 10.0, "{closed:?}");
 }
 
 /// A family of circles (radii 180 and 220 mm) recorded slowly; the map for the 200 mm TC1 is
