@@ -284,6 +284,33 @@ fn print_summary(s: &Summary, scenario: &Scenario) {
             s.estimation_error_after_settle_mm.max,
         );
     }
+    for f in &s.faults {
+        println!("  fault: {}", f.description);
+        println!(
+            "    during: |e| rms {:.4} max {:.4} mm, |y_hat - y_c| rms {:.4} max {:.4} mm",
+            f.during.tracking_rms_mm,
+            f.during.tracking_max_mm,
+            f.during.estimation_rms_mm,
+            f.during.estimation_max_mm
+        );
+        println!(
+            "    the {:.0} s after: |e| rms {:.4} max {:.4} mm, |y_hat - y_c| rms {:.4} max {:.4} mm",
+            f.after.to_s - f.after.from_s,
+            f.after.tracking_rms_mm,
+            f.after.tracking_max_mm,
+            f.after.estimation_rms_mm,
+            f.after.estimation_max_mm
+        );
+    }
+    if let Some(c) = s.fault_counts
+        && !s.faults.is_empty()
+    {
+        println!(
+            "  readings affected: {} dropped, {} blocked, {} echoes, {} slipped, {} moved back \
+             by the slip recovery, {} reference readings lost",
+            c.dropped, c.blocked, c.multipath, c.slipped, c.slips_recovered, c.reference_lost
+        );
+    }
     for w in &s.warnings {
         println!("  warning: {w}");
     }
