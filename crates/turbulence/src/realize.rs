@@ -392,16 +392,34 @@ pub enum Interpolation {
     /// position on the path (thesis Sec. 8.1.3 item 5). Loses a little variance between
     /// virtual senders (1.6 % at worst on TC1 with 12 senders).
     Linear,
-    /// Best linear prediction (kriging) of the sender's actual ray noise from the channels
-    /// of the `neighbours` virtual senders nearest to it and of all reference senders (all
-    /// microphones): η = p^T P_sub^-1 ν_sub, with p the model covariances (6.10) between the
-    /// actual ray and those channels. Exact at the virtual senders; elsewhere its variance
-    /// falls short of the model's by the prediction variance, reported by
-    /// [`PathNoise::min_variance_ratio`] (on TC1 with 12 senders 0.3 % against linear
-    /// interpolation's 1.6 %). Works on any path: use [`VirtualPath::covering`] for paths
-    /// that revisit places. Costs (neighbours + N_r) N_m^2 P_II evaluations per coarse step
-    /// while the sender moves; the neighbour set switches as the sender moves, which makes
-    /// small steps in the coarse series that the resampling smooths.
+    /// Best linear prediction (simple kriging) of the sender's actual ray noise from the
+    /// channels of the `neighbours` virtual senders nearest to it and of all reference
+    /// senders (all microphones): η = p^T P_sub^-1 ν_sub, with p the model covariances
+    /// (6.10) between the actual ray and those channels.
+    ///
+    /// This is the conditional mean, not an exact realization of the model: a conditional
+    /// simulation would add an independent residual of variance
+    /// var_model - p^T P_sub^-1 p, and this one does not. Its covariance with every channel
+    /// it uses (the reference channels included) is the model's, and it has the model's
+    /// time correlation, but its variance falls short of the model's by that prediction
+    /// variance everywhere except at a virtual sender (where it returns that channel). The
+    /// shortfall is computed from the model, no sampling involved, and reported by
+    /// [`PathNoise::min_variance_ratio`]. Measured, in the test
+    /// `kriging_interpolation_reproduces_the_model_on_arbitrary_paths` (tests/realize.rs):
+    /// 0.9971 on TC1 with 12 virtual senders and the reference at the circle centre (0.29 %
+    /// short; linear interpolation 0.9838, 1.6 % short), and 0.9966 (0.34 % short) on an
+    /// open figure-eight path with a virtual sender every 5 cm and 8 neighbours. That test
+    /// asserts that the ratio never exceeds 1 and that the shortfall is under a quarter of
+    /// linear interpolation's. Its sampled variance checks (4 sd = 7 % and 31 %) cannot
+    /// resolve 0.3 %. `kriged_noise_of_a_sender_between_virtual_senders_has_the_predicted_variance`
+    /// checks that the realized variance matches this reduced prediction, not the model's,
+    /// within sampling error.
+    ///
+    /// It needs no ordering of the virtual senders, so it serves any path: use
+    /// [`VirtualPath::covering`] for paths that revisit places. Each coarse step while the
+    /// sender moves costs (neighbours + N_r) N_m^2 P_II evaluations. The neighbour set changes
+    /// as the sender moves, which puts small steps in the coarse series; the resampling
+    /// smooths them.
     Kriging {
         /// Number of nearest virtual senders used (>= 1).
         neighbours: usize,
