@@ -507,6 +507,8 @@ struct FitOut {
     zeros_hz: Vec<[f64; 2]>,
     dominant_time_constant_s: f64,
     spectrum_fit_rms_db: f64,
+    /// Fraction of the variance the spectrum fit gives a white component.
+    white_variance_fraction: f64,
     space_fit_rms: f64,
     effective_samples: f64,
     sample_period_s: f64,
@@ -578,6 +580,7 @@ fn run_fit(args: FitArgs) -> Result<()> {
         zeros_hz: id.time_model.zeros_hz().iter().map(pair).collect(),
         dominant_time_constant_s: id.dominant_time_constant_s,
         spectrum_fit_rms_db: id.spectrum_fit_rms_db,
+        white_variance_fraction: id.white_variance_fraction,
         space_fit_rms: id.space_fit_rms,
         effective_samples: id.effective_samples,
         sample_period_s: period,
@@ -610,6 +613,10 @@ fn run_fit(args: FitArgs) -> Result<()> {
     println!(
         "  dominant time constant {:.2} s, spectrum fit rms {:.2} dB, {:.0} effective samples",
         out.dominant_time_constant_s, out.spectrum_fit_rms_db, out.effective_samples
+    );
+    println!(
+        "  white component (background, reverberation): {:.2} % of the variance",
+        100.0 * out.white_variance_fraction
     );
     Ok(())
 }
