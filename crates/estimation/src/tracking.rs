@@ -211,7 +211,8 @@ impl Tracker {
     /// this would overwrite that estimate.
     ///
     /// # Errors
-    /// [`EstimationError::OutOfRange`] for temperatures at or below -273 degC or not finite.
+    /// [`EstimationError::OutOfRange`] for a temperature that is not finite or whose sound
+    /// speed lies outside 100-1000 m/s (below about -248 degC or above about 2200 degC).
     pub fn set_air_temperature(&mut self, temperature_c: f64) -> Result<()> {
         let c = sound_speed_from_temperature(temperature_c).map_err(|_| {
             EstimationError::OutOfRange {

@@ -109,6 +109,9 @@ pub struct Summary {
     pub fault_counts: Option<crate::faults::FaultCounts>,
     /// Each fault of the scenario's sensor with the errors during and after it.
     pub faults: Vec<crate::faults::FaultReport>,
+    /// Samples on which the moving sender was silent because the reference senders took the
+    /// sample period's time slots.
+    pub yielded_samples: u64,
 }
 
 /// The result of a run.
@@ -362,6 +365,18 @@ impl Simulation {
             }
         }
         .map_err(|e| SimError::Sensor(e.into()))?;
+        // The realization factors a matrix of (virtual senders + references) x microphones
+        // channels: keep it to a size that realizes in seconds.
+        const MAX_VIRTUAL_SENDERS: usize = 300;
+        if virtual_path.points().len() > MAX_VIRTUAL_SENDERS {
+            return Err(SimError::Sensor(
+                crate::open_loop::OpenLoopError::OutOfRange {
+                    name: "virtual senders along the path (raise sensor.virtual_sender_spacing_m)",
+                    value: virtual_path.points().len() as f64,
+                    accepted: "[1, 300]",
+                },
+            ));
+        }
         let mut config = SensorConfig::new(
             &layout,
             trajectory.clone(),
@@ -407,8 +422,20 @@ impl Simulation {
         }
         let mut out = self.run(&mut sensor)?;
         out.summary.fault_counts = Some(sensor.fault_counts());
-        out.summary.faults =
-            crate::faults::fault_reports(&setup.faults, &out.series, FAULT_AFTER_WINDOW_S);
+        out.summary.faults = crate::faults::fault_reports(
+            &setup.faults,
+            &out.series,
+            FAULT_AFTER_WINDOW_S,
+            self.scenario.controller.design.sample_period_s(),
+        );
+        out.summary.yielded_samples = sensor.yielded_samples();
+        if sensor.yielded_samples() > 0 {
+            out.summary.warnings.push(format!(
+                "the moving sender yielded its time slot to the reference senders on {} samples \
+                 (no reading then; the references do not fit beside it in one sample period)",
+                sensor.yielded_samples()
+            ));
+        }
         if sensor.errors() > 0 {
             let last = sensor
                 .last_error()
@@ -689,6 +716,7 @@ impl Simulation {
             warnings,
             fault_counts: None,
             faults: Vec::new(),
+            yielded_samples: 0,
         };
         Ok(RunOutput { summary, series })
     }

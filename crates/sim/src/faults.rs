@@ -561,20 +561,21 @@ pub struct ErrorWindow {
     pub tracking_rms_mm: f64,
     /// Maximum of |y_d - y_c|, mm.
     pub tracking_max_mm: f64,
-    /// RMS of |y_hat - y_c| (estimation error of the fed-back position), mm.
+    /// RMS of |y_hat - y_c| (estimation error of the fed-back position) at the controller
+    /// instants of the window (the estimate is held between them), mm.
     pub estimation_rms_mm: f64,
-    /// Maximum of |y_hat - y_c|, mm.
+    /// Maximum of |y_hat - y_c| at the controller instants, mm.
     pub estimation_max_mm: f64,
 }
 
 impl ErrorWindow {
-    fn over(series: &crate::engine::TimeSeries, from_s: f64, to_s: f64) -> Self {
+    fn over(series: &crate::engine::TimeSeries, from_s: f64, to_s: f64, ts: f64) -> Self {
         let mut w = ErrorWindow {
             from_s,
             to_s,
             ..Default::default()
         };
-        let (mut st, mut se) = (0.0, 0.0);
+        let (mut st, mut se, mut ne) = (0.0, 0.0, 0usize);
         for (k, &t) in series.time_s.iter().enumerate() {
             if t < from_s || t >= to_s {
                 continue;
@@ -583,16 +584,24 @@ impl ErrorWindow {
                 ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt() * 1e3
             };
             let et = norm(&series.desired_m[k], &series.actual_m[k]);
-            let ee = norm(&series.measured_m[k], &series.actual_m[k]);
             st += et * et;
-            se += ee * ee;
             w.tracking_max_mm = w.tracking_max_mm.max(et);
-            w.estimation_max_mm = w.estimation_max_mm.max(ee);
             w.samples += 1;
+            // Between controller instants the sender moves while the estimate is held:
+            // compare them where the estimate was made.
+            let ticks = t / ts;
+            if (ticks - ticks.round()).abs() < 1e-6 {
+                let ee = norm(&series.measured_m[k], &series.actual_m[k]);
+                se += ee * ee;
+                w.estimation_max_mm = w.estimation_max_mm.max(ee);
+                ne += 1;
+            }
         }
         if w.samples > 0 {
             w.tracking_rms_mm = (st / w.samples as f64).sqrt();
-            w.estimation_rms_mm = (se / w.samples as f64).sqrt();
+        }
+        if ne > 0 {
+            w.estimation_rms_mm = (se / ne as f64).sqrt();
         }
         w
     }
@@ -608,16 +617,18 @@ pub struct FaultReport {
     pub description: String,
     /// During `[from, to)` (a temperature step: the `after_s` following it).
     pub during: ErrorWindow,
-    /// The `after_s` following the fault's end.
+    /// The `after_s` following the fault's end (a temperature step: the `after_s` after
+    /// the `during` window).
     pub after: ErrorWindow,
 }
 
-/// The reports of `faults` from a run's recorded `series`, with windows of `after_s` (s)
-/// after each fault.
+/// The reports of `faults` from a run's recorded `series` (controller period
+/// `sample_period_s`, s), with windows of `after_s` (s) after each fault.
 pub fn fault_reports(
     faults: &[Fault],
     series: &crate::engine::TimeSeries,
     after_s: f64,
+    sample_period_s: f64,
 ) -> Vec<FaultReport> {
     faults
         .iter()
@@ -631,8 +642,8 @@ pub fn fault_reports(
             FaultReport {
                 kind: f.kind(),
                 description: f.describe(),
-                during: ErrorWindow::over(series, from, during_to),
-                after: ErrorWindow::over(series, after_from, after_from + after_s),
+                during: ErrorWindow::over(series, from, during_to, sample_period_s),
+                after: ErrorWindow::over(series, after_from, after_from + after_s, sample_period_s),
             }
         })
         .collect()

@@ -239,6 +239,30 @@ impl SensorConfig {
                 });
             }
         }
+        for (j, r) in layout.references_m.iter().enumerate() {
+            if let Some(d) = layout.references_m[..j]
+                .iter()
+                .map(|q| (q - r).norm())
+                .reduce(f64::min)
+                && (d.is_nan() || d < 1e-3)
+            {
+                return Err(OpenLoopError::OutOfRange {
+                    name: "distance between two reference senders, m",
+                    value: d,
+                    accepted: "[0.001, inf) (coincident references add nothing)",
+                });
+            }
+            // A pulse must arrive within its time slot.
+            if let Some(d) = mics.iter().map(|m| (m - r).norm()).reduce(f64::max)
+                && (d.is_nan() || d > MAX_RANGE_M)
+            {
+                return Err(OpenLoopError::OutOfRange {
+                    name: "range from a reference sender to a microphone, m (the time slots fit 2 m)",
+                    value: d,
+                    accepted: "(0, 2]",
+                });
+            }
+        }
         let y_r = layout.references_m[0];
         let atmosphere = InverseSpeedModel {
             reference_m: y_r,
@@ -306,6 +330,14 @@ impl SensorConfig {
         )
     }
 }
+
+/// Longest range a time slot allows, m (the thesis's T_D of 5.8 ms, Sec. 7.2.3).
+pub const MAX_RANGE_M: f64 = 2.0;
+
+/// Length of a sender's time slot (Sec. 4.3.1): the longest range [`MAX_RANGE_M`] at 343 m/s
+/// plus 0.2 ms for the reverberation to decay, 6.03 ms. The senders of one sample period share
+/// it by slots, so at most `floor(Ts / SLOT_S)` of them fit.
+pub const SLOT_S: f64 = MAX_RANGE_M / 343.0 + 0.2e-3;
 
 /// Where a sensor's microphones and reference senders are and what the air is like: the
 /// thesis's layout ([`SensorLayout::thesis`]) or a user's installation.
@@ -434,15 +466,7 @@ impl UltrasoundSensor {
                 });
             }
         }
-        // Slots long enough for the longest allowed range (2 m, the T_D of Sec. 7.2.3) plus
-        // 0.2 ms for the reverberation to decay; all senders must fit in one sample period.
-        let slot_s = TimeMultiplex::min_slot_s(2.0, 343.0, 0.2e-3).map_err(|_| {
-            OpenLoopError::OutOfRange {
-                name: "time slot",
-                value: f64::NAN,
-                accepted: "positive",
-            }
-        })?;
+        let slot_s = SLOT_S;
         let multiplex =
             TimeMultiplex::new(slot_s, 1 + nr).map_err(|_| OpenLoopError::OutOfRange {
                 name: "number of senders",
@@ -459,6 +483,19 @@ impl UltrasoundSensor {
         }
         // When the references do not fit beside the moving sender, it yields its slot.
         let moving_yields = !fits(1 + nr);
+        let period_ticks = config
+            .estimator
+            .references
+            .first()
+            .map_or(u32::MAX, |r| r.period_ticks);
+        if moving_yields && period_ticks <= 1 {
+            return Err(OpenLoopError::OutOfRange {
+                name: "reference filter period in samples (the moving sender would yield its \
+                       time slot to the references on every sample and never be heard)",
+                value: f64::from(period_ticks),
+                accepted: "[2, inf) when the references do not fit beside the moving sender",
+            });
+        }
         Ok(Self {
             estimator: UltrasoundEstimator::new(config.estimator)?,
             noise,
@@ -555,7 +592,16 @@ impl UltrasoundSensor {
             .sample_into(t, &mut self.moving_noise, &mut self.reference_noise);
         let m = self.mics.len();
         let atmosphere = self.schedule.atmosphere_at(t, &self.atmosphere);
+        let reference_sample = self.estimator.reference_due(input.tick);
+        // The moving sender is silent when it yields its slot: no pulse, no reading, nothing
+        // for the faults to act on.
+        let yields = self.moving_yields && reference_sample;
         for i in 0..m {
+            if yields {
+                self.last_turbulence_s[i] = self.moving_noise[i];
+                self.tof[i] = None;
+                continue;
+            }
             let mic = &self.mics[i];
             let d = (mic - emitted).norm();
             let w = self.white.sample(&mut self.white_rngs[i], d);
@@ -584,12 +630,13 @@ impl UltrasoundSensor {
             }
             self.tof[i] = tof;
         }
-        if self.estimator.reference_due(input.tick) {
+        if reference_sample {
             // The moving pulse leaves T_D before the sample; reference j in slot j + 1 after
-            // it: its turbulence is that of its own emission time.
+            // it (slot j when the moving sender yields): its turbulence is that of its own
+            // emission time (the moving sender's is taken at the sample time: 5.8 ms against
+            // a turbulence correlated over seconds).
             let frame_start = t - self.acoustic_delay_s;
-            let first_slot = if self.moving_yields {
-                self.tof.iter_mut().for_each(|x| *x = None);
+            let first_slot = if yields {
                 self.yielded_samples += 1;
                 0
             } else {

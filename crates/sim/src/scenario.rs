@@ -55,11 +55,15 @@
 //! # turbulence_std_at_1m_s = 0.29e-6, correlation_distance_m = 0.6,
 //! # background_std_s = 0.02e-6, reverberation_std_at_1m_s = 0.02e-6
 //! # A user layout instead of the thesis's (needed for paths other than circles):
-//! # microphones_m = [[1.5, 0.149, 0.0], [0.5, 1.149, 0.0], [0.5, 0.149, 1.0]]  # 3 to 64
-//! # references_m = [[0.5, 0.149, 0.0]]         # 1 to 64; the first sets the atmosphere
+//! # microphones_m = [[1.5, 0.149, 0.0], [0.5, 1.149, 0.0], [0.5, 0.149, 1.0]]  # 3 to 64,
+//! #                                            # heights spanning at least 0.05 m
+//! # references_m = [[0.5, 0.149, 0.0]]         # the first sets the atmosphere; at most one
+//! #                                            # per 6.03 ms time slot of the sample period
+//! #                                            # (3 at 50 Hz), each within 2 m of the mics
 //! # temperature_c = 21.0                       # or n_r_s_per_m = 0.00292 (at references_m[0])
 //! # n_grad_s_per_m2 = 4.4e-6
-//! # virtual_sender_spacing_m = 0.1             # noise realization along the path (Sec. 8.1.3)
+//! # virtual_sender_spacing_m = 0.1             # noise realization along the path (Sec. 8.1.3),
+//! #                                            # 0.01-10 m, at most 300 virtual senders
 //! slip_recovery = true         # carrier slips removed with the filter's prior (Sec. 4.3.3)
 //!
 //! [[sensor.fault]]             # any number; microphones numbered from 1
@@ -546,7 +550,11 @@ fn parse_controller(ctx: &Ctx<'_>, c: Option<&RawController>) -> Result<Controll
     })
 }
 
-fn parse_sensor(ctx: &Ctx<'_>, s: Option<&RawSensor>) -> Result<Option<SensorSetup>> {
+fn parse_sensor(
+    ctx: &Ctx<'_>,
+    s: Option<&RawSensor>,
+    sample_period_s: f64,
+) -> Result<Option<SensorSetup>> {
     let Some(s) = s else { return Ok(None) };
     match s.kind.get_ref().as_str() {
         "ideal" => {
@@ -597,17 +605,20 @@ fn parse_sensor(ctx: &Ctx<'_>, s: Option<&RawSensor>) -> Result<Option<SensorSet
         }
     };
     // Overrides of the set's strengths (Table 8.3's n2..n5).
-    noise_set.turbulence_std_at_1m_s = ctx.positive(
+    // Lower bounds keep the filters' Riccati equations well posed (1e-10 s is 0.03 um).
+    noise_set.turbulence_std_at_1m_s = ctx.num(
         &s.turbulence_std_at_1m_s,
         "sensor.turbulence_std_at_1m_s",
         noise_set.turbulence_std_at_1m_s,
+        1e-10,
         1e-3,
         "s",
     )?;
-    noise_set.correlation_distance_m = ctx.positive(
+    noise_set.correlation_distance_m = ctx.num(
         &s.correlation_distance_m,
         "sensor.correlation_distance_m",
         noise_set.correlation_distance_m,
+        1e-3,
         100.0,
         "m",
     )?;
@@ -628,9 +639,33 @@ fn parse_sensor(ctx: &Ctx<'_>, s: Option<&RawSensor>) -> Result<Option<SensorSet
         "s",
     )?;
     let layout = parse_layout(ctx, s)?;
+    // The senders share a sample period by time slots (Sec. 4.3.1).
+    let n_refs = layout.as_ref().map_or(1, |l| l.references_m.len());
+    let slots = (sample_period_s / crate::open_loop::SLOT_S + 1e-9).floor() as usize;
+    if n_refs > slots {
+        return Err(ctx.err(
+            s.references_m
+                .as_ref()
+                .map(Spanned::span)
+                .or(Some(s.kind.span())),
+            if s.references_m.is_some() {
+                "sensor.references_m"
+            } else {
+                "controller.sample_rate_hz"
+            },
+            format!(
+                "{n_refs} reference sender(s) need {n_refs} time slots of {:.2} ms, but a \
+                 {:.1} ms sample period holds {slots}; accepted: at most {slots} references, or \
+                 a sample rate of at most {} Hz",
+                crate::open_loop::SLOT_S * 1e3,
+                sample_period_s * 1e3,
+                (1.0 / (n_refs as f64 * crate::open_loop::SLOT_S)).floor()
+            ),
+        ));
+    }
     let virtual_sender_spacing_m = match &s.virtual_sender_spacing_m {
         None => None,
-        v => Some(ctx.positive(v, "sensor.virtual_sender_spacing_m", 0.1, 10.0, "m")?),
+        v => Some(ctx.num(v, "sensor.virtual_sender_spacing_m", 0.1, 0.01, 10.0, "m")?),
     };
     let n_mics = layout.as_ref().map_or(3, |l| l.microphones_m.len());
     let faults = s
@@ -745,6 +780,22 @@ fn parse_layout(ctx: &Ctx<'_>, s: &RawSensor) -> Result<Option<crate::open_loop:
                 ),
             ));
         }
+    }
+    // (7.7): the reference filter separates n_r from n_grad by the microphones' heights.
+    let (lo, hi) = microphones_m
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.z), b.max(p.z)));
+    if hi - lo < 0.05 {
+        return Err(ctx.err(
+            Some(m.span()),
+            "sensor.microphones_m",
+            format!(
+                "the microphones' heights span {:.3} m; accepted: at least 0.05 m, or the \
+                 reference filter cannot tell the sound speed n_r from its vertical gradient \
+                 n_grad (7.7)",
+                hi - lo
+            ),
+        ));
     }
     let n_r_s_per_m = match (&s.temperature_c, &s.n_r_s_per_m) {
         (Some(_), Some(v)) => {
@@ -1197,6 +1248,11 @@ impl Scenario {
             (_, _) => nominal.with_errors(&parse_errors(&ctx, robot)?),
         };
         let controller = parse_controller(&ctx, raw.controller.as_ref())?;
+        let sensor = parse_sensor(
+            &ctx,
+            raw.sensor.as_ref(),
+            controller.design.sample_period_s(),
+        )?;
         let uncertainty = parse_uncertainty(&ctx, raw.uncertainty.as_ref())?;
         let trajectory = parse_trajectory(&ctx, &raw.trajectory, load)?;
         let record_every_substeps = ctx.int(
@@ -1219,7 +1275,7 @@ impl Scenario {
             uncertainty,
             trajectory,
             record_every_substeps,
-            sensor: parse_sensor(&ctx, raw.sensor.as_ref())?,
+            sensor,
             seed: raw.seed.as_ref().map_or(Ok(1), |v| {
                 u64::try_from(*v.get_ref()).map_err(|_| {
                     ctx.err(

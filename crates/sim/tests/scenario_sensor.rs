@@ -140,12 +140,33 @@ fn faults_in_a_scenario_are_reported_during_and_after() {
         }],
         &clean.series,
         ultrapose_sim::engine::FAULT_AFTER_WINDOW_S,
+        0.02,
     )[0]
     .after;
     assert!(
         r[0].after.tracking_rms_mm <= 1.25 * clean_after.tracking_rms_mm + 0.02,
         "{:?} vs {clean_after:?}",
         r[0].after
+    );
+    // The windows' estimation error is taken at the controller instants, as the summary's:
+    // over the settled run both give the same RMS norm.
+    let settle = clean.summary.settle_time_s;
+    let whole = ultrapose_sim::faults::fault_reports(
+        &[ultrapose_sim::faults::Fault::ReferenceLoss {
+            from_s: settle,
+            to_s: clean.summary.duration_s + 1.0,
+        }],
+        &clean.series,
+        1.0,
+        0.02,
+    )[0]
+    .during;
+    let by_axis = clean.summary.estimation_error_after_settle_mm.rms;
+    let norm_rms = by_axis.iter().map(|r| r * r).sum::<f64>().sqrt();
+    assert!(
+        (whole.estimation_rms_mm - norm_rms).abs() < 1e-6 * norm_rms,
+        "{} vs {norm_rms}",
+        whole.estimation_rms_mm
     );
     // The JSON summary carries the reports.
     let json = serde_json::to_value(&out.summary).unwrap();
@@ -209,4 +230,72 @@ fn bad_sensor_fields_name_their_place() {
         .unwrap_err()
         .to_string();
     assert!(err.contains("sensor.microphones_m"), "{err}");
+}
+
+#[test]
+fn time_slots_and_geometry_are_checked_where_they_are_written() {
+    let with = |from: &str, to: &str| LINE_SETUP.replace(from, to);
+    let err = |text: &str| parse(text).unwrap_err().to_string();
+    // Four references need four 6.03 ms slots: a 20 ms sample holds three.
+    let e = err(&with(
+        "references_m = [[0.5, 0.15, 0.0]]",
+        "references_m = [[0.5, 0.15, 0.0], [0.4, 0.1, 0.0], [0.6, 0.1, 0.0], [0.5, 0.3, 0.0]]",
+    ));
+    assert!(
+        e.contains("sensor.references_m") && e.contains("at most 3"),
+        "{e}"
+    );
+    // The thesis layout's one reference does not fit a 200 Hz sample (5 ms).
+    let thesis =
+        preset_text("tc1-kp1-nc1").replace("sample_rate_hz = 50.0", "sample_rate_hz = 200.0");
+    let e = err(&thesis);
+    assert!(
+        e.contains("controller.sample_rate_hz") && e.contains("165 Hz"),
+        "{e}"
+    );
+    // Microphones at one height: n_r and n_grad cannot be separated (7.7).
+    let e = err(&with(
+        "microphones_m = [[1.4, 0.1, 0.3], [0.5, 1.1, 0.4], [-0.3, 0.2, 0.5], [0.5, -0.8, 1.1]]",
+        "microphones_m = [[1.4, 0.1, 1.2], [0.5, 1.1, 1.2], [-0.3, 0.2, 1.2]]",
+    ));
+    assert!(
+        e.contains("sensor.microphones_m") && e.contains("heights"),
+        "{e}"
+    );
+    let e = err(&with(
+        "virtual_sender_spacing_m = 0.05",
+        "virtual_sender_spacing_m = 0.001",
+    ));
+    assert!(e.contains("sensor.virtual_sender_spacing_m"), "{e}");
+    // Three references fit alone but not beside the moving sender: it yields its slot on
+    // the reference samples, which the summary says; yielding on every sample is refused.
+    let three = with(
+        "references_m = [[0.5, 0.15, 0.0]]",
+        "references_m = [[0.5, 0.15, 0.0], [0.4, 0.1, 0.0], [0.6, 0.1, 0.0]]",
+    );
+    let out = Simulation::new(parse(&three).unwrap())
+        .unwrap()
+        .run_seeded(1)
+        .unwrap();
+    // 2 Hz over 12 s: 24 reference samples (and the margin sample at 12 s).
+    assert!(
+        (24..=25).contains(&out.summary.yielded_samples),
+        "{}",
+        out.summary.yielded_samples
+    );
+    assert!(
+        out.summary.warnings.iter().any(|w| w.contains("yielded")),
+        "{:?}",
+        out.summary.warnings
+    );
+    let every = three.replace(
+        "qa_m2_per_s3 = 1e-6",
+        "qa_m2_per_s3 = 1e-6\nreference_period_samples = 1",
+    );
+    let e = Simulation::new(parse(&every).unwrap())
+        .unwrap()
+        .run_seeded(1)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("never be heard"), "{e}");
 }

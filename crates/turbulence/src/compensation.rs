@@ -132,7 +132,9 @@ impl CompensationWorkspace {
         let max = (0..nr).map(|i| self.vv[(i, i)]).fold(0.0, f64::max);
         for i in 0..nr {
             let lambda = self.vv[(i, i)];
-            if lambda < -PINV_TOL * max * 1e3 {
+            // The quadrature's relative error (1e-10 per P_II) leaves eigenvalues of nearly
+            // coincident references slightly negative; only a clearly negative one is an error.
+            if lambda < -1e-6 * max {
                 return Err(TurbulenceError::NotPositiveSemiDefinite {
                     what: "reference channels",
                     min_eigenvalue: lambda,
