@@ -131,11 +131,11 @@ fn estimators_run_at_the_controller_rate() {
             est.max[axis]
         );
     }
-    assert!(
-        out.summary.warnings.is_empty(),
-        "{:?}",
-        out.summary.warnings
-    );
+    // At 10 ms the reference's 6.03 ms slot does not fit beside the moving sender's: it
+    // yields on the 60 reference samples of 30 s at 2 Hz, the only warning.
+    assert_eq!(out.summary.yielded_samples, 60);
+    assert_eq!(out.summary.warnings.len(), 1, "{:?}", out.summary.warnings);
+    assert!(out.summary.warnings[0].contains("yielded its time slot"));
 }
 
 #[test]
