@@ -199,15 +199,22 @@ pub(crate) fn section() -> Result<Section> {
          (check table-8-4-tc1-kp1-nc1-max-compensated-in-spread).",
     ];
     let cases = [
-        ("complete-tc1-max-regular", "uncompensated", 0.4, &rmax),
+        (
+            "complete-tc1-max-regular",
+            "uncompensated",
+            0.4,
+            &rmax,
+            &reg,
+        ),
         (
             "complete-tc1-max-compensated",
             "compensated, near the reference sender",
             0.15,
             &cmax,
+            &cmp,
         ),
     ];
-    for ((id, what, thesis, d), reason) in cases.into_iter().zip(reasons) {
+    for ((id, what, thesis, d, runs), reason) in cases.into_iter().zip(reasons) {
         let z = (0..3)
             .map(|ax| (thesis - d[ax].0).abs() / d[ax].1)
             .fold(0.0, f64::max);
@@ -235,6 +242,32 @@ pub(crate) fn section() -> Result<Section> {
                 ours.join("; ")
             )),
         );
+        // The acceptance's own wording: the thesis's value against the spread of our per-seed
+        // maxima (all axes pooled), as the share of them below it.
+        let pooled: Vec<f64> = runs
+            .iter()
+            .flat_map(|s| s.tracking_error_after_settle_mm.max)
+            .collect();
+        let below = pooled.iter().filter(|&&m| m < thesis).count() as f64;
+        checks.push(Check::new(
+            &format!("{id}-in-range"),
+            "Sec. 8.4, Ch. 9, Fig. 8.13",
+            &format!(
+                "TC1-KP1-NC1 closed through the EKF, {what}: share of our per-axis maxima \
+                 ({SEEDS} seeds x 3 axes) below the thesis's value"
+            ),
+            &format!("about {thesis} mm in each direction of space"),
+            None,
+            100.0 * below / pooled.len().max(1) as f64,
+            "%",
+            // Strictly between the smallest and the largest of our maxima.
+            Tolerance::Within {
+                low: 50.0 / pooled.len().max(1) as f64,
+                high: 100.0 - 50.0 / pooled.len().max(1) as f64,
+            },
+            "issue 8: \"within the spread our seeds show\", read as between our smallest and \
+             largest maximum (the thesis's value is an expectation of the maximum, Ch. 9)",
+        ));
     }
     // "the tracking error ... is practically identical to the EKF estimation error".
     let std_t = per_axis(&reg, |s, ax| s.tracking_error_after_settle_mm.std[ax]);
