@@ -387,17 +387,11 @@ impl Simulation {
             setup.compensated,
             duration_s,
         )?;
-        // The estimators run at the controller's rate (thesis_circle assumes 50 Hz).
-        let ts = self.scenario.controller.design.sample_period_s();
-        config.estimator.ekf.sample_period_s = ts;
-        config.estimator.compensation_period_ticks = ((0.2 / ts).round() as u32).max(1); // 5 Hz
-        let period_ticks = setup
-            .reference_period_samples
-            .unwrap_or_else(|| ((0.5 / ts).round() as u32).max(1));
-        for r in &mut config.estimator.references {
-            r.tick_period_s = ts;
-            r.period_ticks = period_ticks;
-        }
+        // The estimators run at the controller's rate (SensorConfig::new assumes 50 Hz).
+        config.set_sample_period(
+            self.scenario.controller.design.sample_period_s(),
+            setup.reference_period_samples,
+        );
         Ok(Some(config))
     }
 

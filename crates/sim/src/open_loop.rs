@@ -302,6 +302,20 @@ impl SensorConfig {
         })
     }
 
+    /// Runs the estimators at the controller period `sample_period_s` (s): the EKF every
+    /// sample, the compensation gains at 5 Hz, the reference filters every
+    /// `reference_period_ticks` samples (`None`: 2 Hz, Sec. 7.2.2).
+    pub fn set_sample_period(&mut self, sample_period_s: f64, reference_period_ticks: Option<u32>) {
+        let every = |period_s: f64| ((period_s / sample_period_s).round() as u32).max(1);
+        self.estimator.ekf.sample_period_s = sample_period_s;
+        self.estimator.compensation_period_ticks = every(0.2);
+        let period_ticks = reference_period_ticks.unwrap_or_else(|| every(0.5));
+        for r in &mut self.estimator.references {
+            r.tick_period_s = sample_period_s;
+            r.period_ticks = period_ticks;
+        }
+    }
+
     /// The thesis's sensor for a circle (Sec. 8.1.1, 8.1.3, 8.3.1): microphones 1 m from the
     /// centre along the axes, a reference sender at the centre, 12 virtual senders, the
     /// Sec. 8.1 atmosphere.
@@ -981,12 +995,10 @@ pub fn sensor_config(
         compensated,
         config.duration_s,
     )?;
-    sc.estimator.ekf.sample_period_s = config.sample_period_s;
+    sc.set_sample_period(config.sample_period_s, Some(config.reference_period_ticks));
     let evaluation = config.estimator_covariance_evaluation;
     sc.estimator.ekf.noise = sc.estimator.ekf.noise.with_evaluation(evaluation)?;
     for r in &mut sc.estimator.references {
-        r.tick_period_s = config.sample_period_s;
-        r.period_ticks = config.reference_period_ticks;
         r.noise = r.noise.with_evaluation(evaluation)?;
     }
     Ok(sc)

@@ -18,11 +18,7 @@ fn run(
     duration: f64,
     truth: impl Fn(f64) -> Point3<f64>,
 ) -> (f64, UltrasoundSensor) {
-    config.estimator.ekf.sample_period_s = ts;
-    for r in &mut config.estimator.references {
-        r.tick_period_s = ts;
-        r.period_ticks = ((0.5 / ts).round() as u32).max(1);
-    }
+    config.set_sample_period(ts, None);
     let mut sensor = UltrasoundSensor::new(config).unwrap();
     let (mut sum, mut n) = (0.0, 0.0);
     let steps = (duration / ts).round() as u64;
