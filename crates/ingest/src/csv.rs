@@ -64,10 +64,28 @@ impl State {
         }
     }
 
+    /// A header error about the whole line `line`.
     pub(crate) fn header_error(&self, line: u64, message: String) -> IngestError {
+        self.header_at(line, 0, "", message)
+    }
+
+    /// A header error at `column` (1-based byte offset) of `line`, about `field`.
+    pub(crate) fn header_at(
+        &self,
+        line: u64,
+        column: usize,
+        field: &str,
+        message: String,
+    ) -> IngestError {
         IngestError::Header {
             source_name: self.source_name.clone(),
             line,
+            column,
+            field: if column == 0 {
+                String::new()
+            } else {
+                snippet(field)
+            },
             message,
         }
     }
@@ -95,62 +113,193 @@ impl State {
         Ok(self.senders.len() - 1)
     }
 
-    pub(crate) fn set_channels(&mut self, line: u64, names: Vec<String>) -> Result<()> {
+    /// Sets the channel names of the header at `line`: `names` holds each name with its
+    /// column (1-based byte offset); `label(i)` names channel `i`'s place in the header
+    /// (`header column 3`, `channels[0]`), and `end` is the column one past the header.
+    pub(crate) fn set_channels(
+        &mut self,
+        line: u64,
+        names: Vec<(usize, String)>,
+        end: usize,
+        label: impl Fn(usize) -> String,
+    ) -> Result<()> {
         if names.is_empty() {
-            return Err(self.header_error(line, "no channel columns".into()));
-        }
-        if names.len() > self.validator.options.max_channels {
-            return Err(self.header_error(
+            return Err(self.header_at(
                 line,
+                end,
+                "channel",
                 format!(
-                    "{} channels, at most {} accepted",
-                    names.len(),
-                    self.validator.options.max_channels
+                    "missing: {} is not there (no channel columns); accepted: at least one channel name",
+                    label(0)
                 ),
             ));
         }
-        for (i, n) in names.iter().enumerate() {
-            if n.is_empty() || names[..i].contains(n) {
-                return Err(self.header_error(
+        let max = self.validator.options.max_channels;
+        if names.len() > max {
+            let (column, name) = &names[max];
+            return Err(self.header_at(
+                line,
+                *column,
+                name,
+                format!(
+                    "{} {:?} is channel {}; accepted: at most {max} channels",
+                    label(max),
+                    snippet(name),
+                    max + 1
+                ),
+            ));
+        }
+        for (i, (column, n)) in names.iter().enumerate() {
+            if n.is_empty() {
+                return Err(self.header_at(
                     line,
+                    *column,
+                    "channel",
                     format!(
-                        "channel {} has an empty or duplicate name {:?}",
-                        i + 1,
-                        snippet(n)
+                        "{} is an empty name; accepted: a channel name (a microphone of MICS.toml)",
+                        label(i)
+                    ),
+                ));
+            }
+            if let Some(j) = names[..i].iter().position(|(_, m)| m == n) {
+                return Err(self.header_at(
+                    line,
+                    *column,
+                    n,
+                    format!(
+                        "{} {:?} repeats {}; accepted: unique channel names",
+                        label(i),
+                        snippet(n),
+                        label(j)
                     ),
                 ));
             }
         }
         self.record.values = vec![None; names.len()];
-        self.channels = names;
+        self.channels = names.into_iter().map(|(_, n)| n).collect();
         Ok(())
     }
 }
 
+/// The cells of a header row: (1-based byte offset of the cell's first non-blank byte,
+/// trimmed text).
+fn header_cells(text: &str) -> Vec<(usize, &str)> {
+    let mut out = Vec::new();
+    let mut start = 0;
+    for cell in text.split(',') {
+        let lead = cell.len() - cell.trim_start().len();
+        out.push((start + lead + 1, cell.trim()));
+        start += cell.len() + 1;
+    }
+    out
+}
+
+/// The columns the header row must start with.
+const LEADING_COLUMNS: [&str; 2] = ["time_s", "sender"];
+
+/// Checks the header row `text` (line `line`) and sets the channels.
+fn parse_header_row(st: &mut State, line: u64, text: &str) -> Result<()> {
+    let shape = "the header row is time_s,sender,<channel names>[,temperature_c]";
+    let cells = header_cells(text);
+    let end = text.len() + 1;
+    for (k, want) in LEADING_COLUMNS.iter().enumerate() {
+        match cells.get(k) {
+            Some(&(_, name)) if name == *want => {}
+            Some(&(column, name)) => {
+                return Err(st.header_at(
+                    line,
+                    column,
+                    name,
+                    format!(
+                        "header column {} is {:?}, an unknown column; expected {want} ({shape})",
+                        k + 1,
+                        snippet(name)
+                    ),
+                ));
+            }
+            None => {
+                return Err(st.header_at(
+                    line,
+                    end,
+                    want,
+                    format!("missing: header column {} {want}; {shape}", k + 1),
+                ));
+            }
+        }
+    }
+    let mut names: Vec<(usize, String)> = Vec::with_capacity(cells.len() - 2);
+    for (k, &(column, name)) in cells.iter().enumerate().skip(2) {
+        if let Some(j) = LEADING_COLUMNS.iter().position(|c| *c == name) {
+            return Err(st.header_at(
+                line,
+                column,
+                name,
+                format!(
+                    "header column {} {name:?} repeats column {}; accepted: channel names other than time_s and sender",
+                    k + 1,
+                    j + 1
+                ),
+            ));
+        }
+        if name == "temperature_c" {
+            if k + 1 != cells.len() {
+                return Err(st.header_at(
+                    line,
+                    column,
+                    name,
+                    format!(
+                        "header column {} is temperature_c, which must be the last column ({shape})",
+                        k + 1
+                    ),
+                ));
+            }
+            st.has_temperature = true;
+            continue;
+        }
+        names.push((column, name.to_string()));
+    }
+    st.set_channels(line, names, end, |i| format!("header column {}", i + 3))
+}
+
 /// Parses the first line `# ultrapose-measurements v1 <kind>`.
 fn parse_magic(st: &State, line: u64, text: &str) -> Result<ValueKind> {
-    let tokens: Vec<&str> = text.split_whitespace().take(5).collect();
+    // (1-based byte column, token) of the first five tokens.
+    let mut tokens: Vec<(usize, &str)> = Vec::with_capacity(5);
+    let mut rest = text;
+    while tokens.len() < 5 {
+        let t = rest.trim_start();
+        if t.is_empty() {
+            break;
+        }
+        let start = text.len() - t.len();
+        let len = t.find(char::is_whitespace).unwrap_or(t.len());
+        tokens.push((start + 1, &t[..len]));
+        rest = &t[len..];
+    }
     let expected =
         format!("expected the format line \"# {FORMAT_NAME} v{FORMAT_VERSION} tof_s\" (or counts)");
-    if tokens.len() != 4 || tokens[0] != "#" || tokens[1] != FORMAT_NAME {
+    if tokens.len() != 4 || tokens[0].1 != "#" || tokens[1].1 != FORMAT_NAME {
         return Err(st.header_error(line, format!("{expected}, got {:?}", snippet(text))));
     }
-    if tokens[2] != format!("v{FORMAT_VERSION}") {
-        return Err(st.header_error(
+    let (column, version) = tokens[2];
+    if version != format!("v{FORMAT_VERSION}") {
+        return Err(st.header_at(
             line,
+            column,
+            "version",
             format!(
                 "unsupported format version {:?}; this reader knows v{FORMAT_VERSION}",
-                snippet(tokens[2])
+                snippet(version)
             ),
         ));
     }
-    ValueKind::from_name(tokens[3]).ok_or_else(|| {
-        st.header_error(
+    let (column, kind) = tokens[3];
+    ValueKind::from_name(kind).ok_or_else(|| {
+        st.header_at(
             line,
-            format!(
-                "value kind {:?}: expected tof_s or counts",
-                snippet(tokens[3])
-            ),
+            column,
+            "values",
+            format!("value kind {:?}: expected tof_s or counts", snippet(kind)),
         )
     })
 }
@@ -187,26 +336,11 @@ impl<R: BufRead> CsvReader<R> {
                 Err(e) => return Err(io(&st, n - 1, e)),
                 Ok(None) => return Err(st.header_error(n, "no header row".into())),
                 Ok(Some((_, Line::Text(t)))) => {
-                    let t = t.trim();
-                    if t.is_empty() || t.starts_with('#') {
+                    let trimmed = t.trim();
+                    if trimmed.is_empty() || trimmed.starts_with('#') {
                         continue;
                     }
-                    let cols: Vec<String> = t.split(',').map(|c| c.trim().to_string()).collect();
-                    if cols.len() < 3 || cols[0] != "time_s" || cols[1] != "sender" {
-                        return Err(st.header_error(
-                            n,
-                            format!(
-                                "header row must start with time_s,sender and name at least one channel, got {:?}",
-                                snippet(t)
-                            ),
-                        ));
-                    }
-                    let mut names = cols[2..].to_vec();
-                    if names.last().map(String::as_str) == Some("temperature_c") {
-                        names.pop();
-                        st.has_temperature = true;
-                    }
-                    st.set_channels(n, names)?;
+                    parse_header_row(&mut st, n, t)?;
                     break;
                 }
                 Ok(Some(_)) => {

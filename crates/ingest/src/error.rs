@@ -126,12 +126,25 @@ pub enum IngestError {
         problem: Problem,
     },
     /// The header (format line, column names) is missing or invalid; never skippable.
-    #[error("{source_name}: line {line}: {message}")]
+    ///
+    /// An error about one column of the header (unknown, duplicate or missing column names,
+    /// a wrong format version) names its column and field: `run.csv: line 2, column 18,
+    /// field M1: header column 4 "M1" repeats column 3; accepted: unique channel names`. An
+    /// error about the whole line (an empty input, no header row) has column 0 and no field:
+    /// `run.csv: line 1: empty input: no format line`.
+    #[error("{source_name}: line {line}{}: {message}", header_place(*.column, .field))]
     Header {
         /// File name or `<stdin>`.
         source_name: String,
         /// Line, 1-based.
         line: u64,
+        /// Column (byte offset of the offending name or token in the line), 1-based; for a
+        /// missing column, one past the end of the line (JSON lines: where the header object
+        /// closes); 0 when the error concerns the whole line.
+        column: usize,
+        /// The column's name as found (as expected, for a missing column), or the header key
+        /// (JSON lines); empty when `column` is 0.
+        field: String,
         /// What is wrong and what was expected.
         message: String,
     },
@@ -190,14 +203,25 @@ impl IngestError {
             IngestError::Parameter { .. } => 0,
         }
     }
-    /// The column of the error, 1-based (0 when the error has none: I/O, header and
-    /// parameter errors).
+    /// The column of the error, 1-based (0 when the error has none: I/O and parameter
+    /// errors, header errors about a whole line).
     pub fn column(&self) -> usize {
         match self {
-            IngestError::Invalid { column, .. } | IngestError::Cell { column, .. } => *column,
+            IngestError::Invalid { column, .. }
+            | IngestError::Cell { column, .. }
+            | IngestError::Header { column, .. } => *column,
             IngestError::Toml(e) => e.column,
             _ => 0,
         }
+    }
+}
+
+/// `, column C, field F` of a header error, or nothing when it concerns the whole line.
+fn header_place(column: usize, field: &str) -> String {
+    if column == 0 {
+        String::new()
+    } else {
+        format!(", column {column}, field {field}")
     }
 }
 

@@ -70,23 +70,39 @@ impl<R: BufRead> JsonLinesReader<R> {
             }
         };
         let h: Header = serde_json::from_str(text).map_err(|e| {
-            st.header_error(
+            // serde names the key of an unknown, missing or repeated field between backticks.
+            let msg = e.to_string();
+            let key = ["unknown field `", "missing field `", "duplicate field `"]
+                .iter()
+                .find_map(|p| msg.strip_prefix(p))
+                .and_then(|r| r.split('`').next());
+            let (column, field) = match key {
+                Some(k) if !msg.starts_with("missing") => (key_column(text, k), k),
+                Some(k) => (e.column().max(1), k),
+                None => (e.column().max(1), "header"),
+            };
+            st.header_at(
                 1,
+                column,
+                field,
                 format!(
-                    "column {}: not a header object {{\"format\":\"{FORMAT_NAME}\",\"version\":{FORMAT_VERSION},\"values\":\"tof_s\"|\"counts\",\"channels\":[...]}}: {e}",
-                    e.column()
+                    "not a header object {{\"format\":\"{FORMAT_NAME}\",\"version\":{FORMAT_VERSION},\"values\":\"tof_s\"|\"counts\",\"channels\":[...]}}: {e}"
                 ),
             )
         })?;
         if h.format != FORMAT_NAME {
-            return Err(st.header_error(
+            return Err(st.header_at(
                 1,
+                key_column(text, "format"),
+                "format",
                 format!("format {:?}, expected {FORMAT_NAME:?}", snippet(&h.format)),
             ));
         }
         if h.version != FORMAT_VERSION {
-            return Err(st.header_error(
+            return Err(st.header_at(
                 1,
+                key_column(text, "version"),
+                "version",
                 format!(
                     "unsupported format version {}; this reader knows {FORMAT_VERSION}",
                     h.version
@@ -94,18 +110,68 @@ impl<R: BufRead> JsonLinesReader<R> {
             ));
         }
         st.validator.kind = ValueKind::from_name(&h.values).ok_or_else(|| {
-            st.header_error(
+            st.header_at(
                 1,
+                key_column(text, "values"),
+                "values",
                 format!("values {:?}: expected tof_s or counts", snippet(&h.values)),
             )
         })?;
-        let names = h.channels.iter().map(|c| c.trim().to_string()).collect();
-        st.set_channels(1, names)?;
+        let columns = channel_columns(text, h.channels.len());
+        let names = h
+            .channels
+            .iter()
+            .zip(columns)
+            .map(|(c, col)| (col, c.trim().to_string()))
+            .collect();
+        let end = key_column(text, "channels");
+        st.set_channels(1, names, end, |i| format!("channels[{i}]"))?;
         Ok(Self {
             lines: LineReaderDebug(lines),
             st,
         })
     }
+}
+
+/// The 1-based byte columns of the `n` strings of the header's `channels` array (the column
+/// of the `"channels"` key for any it cannot find: the array is located, not parsed).
+fn channel_columns(text: &str, n: usize) -> Vec<usize> {
+    let key = key_column(text, "channels");
+    let mut out = Vec::with_capacity(n);
+    let bytes = text.as_bytes();
+    let mut i = key - 1 + "\"channels\"".len();
+    let skip_ws = |i: &mut usize| {
+        while *i < bytes.len() && bytes[*i].is_ascii_whitespace() {
+            *i += 1;
+        }
+    };
+    skip_ws(&mut i);
+    if bytes.get(i) == Some(&b':') {
+        i += 1;
+        skip_ws(&mut i);
+        if bytes.get(i) == Some(&b'[') {
+            i += 1;
+            while out.len() < n {
+                skip_ws(&mut i);
+                if bytes.get(i) != Some(&b'"') {
+                    break;
+                }
+                out.push(i + 1);
+                i += 1;
+                while i < bytes.len() && bytes[i] != b'"' {
+                    i += if bytes[i] == b'\\' { 2 } else { 1 };
+                }
+                i += 1;
+                skip_ws(&mut i);
+                if bytes.get(i) != Some(&b',') {
+                    break;
+                }
+                i += 1;
+            }
+        }
+    }
+    out.resize(n, key);
+    out
 }
 
 fn key_column(text: &str, key: &str) -> usize {

@@ -100,12 +100,47 @@ const CASES: &[(&str, &str, u64, usize, &str, usize)] = &[
     ("jsonl_wrong_count.jsonl", "malformed", 2, 28, "values", 0),
     ("jsonl_unknown_key.jsonl", "malformed", 2, 0, "line", 0),
     ("jsonl_truncated.jsonl", "malformed", 2, 0, "line", 0),
-    ("csv_version_2.csv", "header", 1, 0, "", 0),
+    // Header errors: the column (byte offset, 1-based; one past the end of the line for a
+    // missing column, the closing brace for a missing JSON key; 0 for an error about the
+    // whole line) and the column's name.
+    ("csv_version_2.csv", "header", 1, 26, "version", 0),
+    ("csv_bad_kind.csv", "header", 1, 29, "values", 0),
     ("csv_no_format_line.csv", "header", 1, 0, "", 0),
-    ("csv_duplicate_channel.csv", "header", 2, 0, "", 0),
+    ("csv_duplicate_channel.csv", "header", 2, 18, "M1", 0),
+    ("csv_unknown_column.csv", "header", 2, 1, "time", 0),
+    ("csv_missing_sender.csv", "header", 3, 8, "M1", 0),
+    ("csv_missing_channel.csv", "header", 2, 14, "channel", 0),
+    (
+        "csv_temperature_not_last.csv",
+        "header",
+        2,
+        15,
+        "temperature_c",
+        0,
+    ),
+    ("csv_channel_named_time.csv", "header", 2, 18, "time_s", 0),
+    ("csv_empty_channel_name.csv", "header", 2, 18, "channel", 0),
     ("csv_empty.csv", "header", 1, 0, "", 0),
-    ("jsonl_version_3.jsonl", "header", 1, 0, "", 0),
-    ("jsonl_bad_kind.jsonl", "header", 1, 0, "", 0),
+    ("jsonl_version_3.jsonl", "header", 1, 36, "version", 0),
+    ("jsonl_bad_kind.jsonl", "header", 1, 48, "values", 0),
+    ("jsonl_duplicate_channel.jsonl", "header", 1, 88, "M1", 0),
+    (
+        "jsonl_unknown_header_key.jsonl",
+        "header",
+        1,
+        65,
+        "chanels",
+        0,
+    ),
+    (
+        "jsonl_missing_header_key.jsonl",
+        "header",
+        1,
+        64,
+        "channels",
+        0,
+    ),
+    ("jsonl_no_channels.jsonl", "header", 1, 65, "channel", 0),
 ];
 
 #[test]
@@ -130,7 +165,23 @@ fn every_malformed_file_gets_its_error() {
         assert_eq!(n, before, "{name}: records before the error ({msg})");
         assert_eq!(err.line(), line, "{name}: line ({msg})");
         match (&err, kind) {
-            (IngestError::Header { .. }, "header") => {}
+            (
+                IngestError::Header {
+                    column: c,
+                    field: f,
+                    ..
+                },
+                "header",
+            ) => {
+                assert_eq!((*c, f.as_str()), (column, field), "{name}: {msg}");
+                assert_eq!(err.column(), column, "{name}: {msg}");
+                if column > 0 {
+                    let at = format!("{name}: line {line}, column {column}, field {field}: ");
+                    assert!(msg.starts_with(&at), "{name}: {msg}");
+                } else {
+                    assert!(msg.starts_with(&format!("{name}: line {line}: ")), "{msg}");
+                }
+            }
             (
                 IngestError::Invalid {
                     column: c,
@@ -167,6 +218,66 @@ fn messages_state_the_accepted_range() {
         e.unwrap()
             .to_string()
             .contains("time 0.02 s goes backwards (previous record at 0.04 s)")
+    );
+}
+
+#[test]
+fn header_errors_name_the_column_number_and_name() {
+    // Unknown, repeated and missing columns: the column's byte offset and name, and in the
+    // message its number in the header.
+    for (name, message) in [
+        (
+            "csv_unknown_column.csv",
+            "csv_unknown_column.csv: line 2, column 1, field time: header column 1 is \"time\", an unknown column; expected time_s (the header row is time_s,sender,<channel names>[,temperature_c])",
+        ),
+        (
+            "csv_duplicate_channel.csv",
+            "csv_duplicate_channel.csv: line 2, column 18, field M1: header column 4 \"M1\" repeats header column 3; accepted: unique channel names",
+        ),
+        (
+            "csv_missing_channel.csv",
+            "csv_missing_channel.csv: line 2, column 14, field channel: missing: header column 3 is not there (no channel columns); accepted: at least one channel name",
+        ),
+        (
+            "csv_missing_sender.csv",
+            "csv_missing_sender.csv: line 3, column 8, field M1: header column 2 is \"M1\", an unknown column; expected sender (the header row is time_s,sender,<channel names>[,temperature_c])",
+        ),
+        (
+            "jsonl_duplicate_channel.jsonl",
+            "jsonl_duplicate_channel.jsonl: line 1, column 88, field M1: channels[2] \"M1\" repeats channels[0]; accepted: unique channel names",
+        ),
+        (
+            "csv_version_2.csv",
+            "csv_version_2.csv: line 1, column 26, field version: unsupported format version \"v2\"; this reader knows v1",
+        ),
+    ] {
+        let (_, e, _) = read(name, InvalidPolicy::Reject);
+        assert_eq!(e.unwrap().to_string(), message);
+    }
+    let (_, e, _) = read("jsonl_unknown_header_key.jsonl", InvalidPolicy::Reject);
+    let msg = e.unwrap().to_string();
+    assert!(msg.contains("unknown field `chanels`"), "{msg}");
+    let (_, e, _) = read("jsonl_missing_header_key.jsonl", InvalidPolicy::Reject);
+    let msg = e.unwrap().to_string();
+    assert!(msg.contains("missing field `channels`"), "{msg}");
+    // A missing column at the end of the header row: one past the end of the line.
+    let data = b"# ultrapose-measurements v1 tof_s\ntime_s\n";
+    let e = ultrapose_ingest::CsvReader::new(&data[..], "short.csv", ReaderOptions::default())
+        .unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "short.csv: line 2, column 7, field sender: missing: header column 2 sender; the header row is time_s,sender,<channel names>[,temperature_c]"
+    );
+    // More channels than accepted: at the first one beyond the limit.
+    let options = ReaderOptions {
+        max_channels: 2,
+        ..ReaderOptions::default()
+    };
+    let data = b"# ultrapose-measurements v1 tof_s\ntime_s,sender,A,B,C\n";
+    let e = ultrapose_ingest::CsvReader::new(&data[..], "many.csv", options).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "many.csv: line 2, column 19, field C: header column 5 \"C\" is channel 3; accepted: at most 2 channels"
     );
 }
 
