@@ -1,12 +1,16 @@
 //! The malformed setup files in `tests/setup_corpus/` (`MICS.toml`, `REF.toml`, the joints
-//! CSV of `track --joints`) get the expected errors: the file, the line and column of the
+//! CSV of `track --joints`, `TOF.csv` of `locate`, `CAL.csv` of `calibrate-mics`, the
+//! recording of `noise fit`) get the expected errors: the file, the line and column of the
 //! offending value, the field and the accepted range. The `*_ok_*` files, and the examples
 //! of `docs/formats-acoustics.md` and `docs/formats-measurements.md`, are accepted.
 
 use std::path::{Path, PathBuf};
 
 use ultrapose_ingest::IngestError;
-use ultrapose_ingest::setup::{JointsReader, JointsRow, parse_mics, parse_references};
+use ultrapose_ingest::setup::{
+    CalData, JointsReader, JointsRow, NoiseRecording, TofReader, TofRow, parse_mics,
+    parse_references, read_calibration, read_noise_recording,
+};
 
 fn corpus() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/setup_corpus")
@@ -25,6 +29,48 @@ fn read_joints(data: &[u8], name: &str) -> Result<Vec<JointsRow>, IngestError> {
         .collect::<Result<Vec<_>, _>>()?;
     assert_eq!(r.next_row()?, None, "{name}: rows after the fifth");
     Ok(rows)
+}
+
+/// The microphones the `tof_*` files are read for.
+const TOF_MICROPHONES: [&str; 4] = ["M1", "M2", "M3", "M4"];
+/// The channels of the geometry the `noise_*` files are read for.
+const NOISE_CHANNELS: [&str; 3] = ["S1M1", "S1M2", "S2M1"];
+
+/// Reads a `TOF.csv` to the end as `locate` does.
+fn read_tof(data: &[u8], name: &str) -> Result<Vec<TofRow>, IngestError> {
+    let mics = TOF_MICROPHONES.map(String::from);
+    let mut r = TofReader::new(data, name, &mics)?;
+    let mut rows = Vec::new();
+    while let Some(row) = r.next_row()? {
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
+fn read_cal(data: &[u8], name: &str) -> Result<CalData, IngestError> {
+    read_calibration(data, name)
+}
+
+fn read_noise(data: &[u8], name: &str) -> Result<NoiseRecording, IngestError> {
+    read_noise_recording(data, name, &NOISE_CHANNELS.map(String::from))
+}
+
+/// Reads a CSV corpus file with the reader its name prefix says (`joints_`, `tof_`, `cal_`,
+/// `noise_`); the error, if any.
+fn csv_error(data: &[u8], name: &str, as_name: &str) -> Option<IngestError> {
+    if name.starts_with("joints") {
+        read_joints(data, as_name).err()
+    } else if name.starts_with("tof") {
+        read_tof(data, as_name).err()
+    } else if name.starts_with("cal") {
+        read_cal(data, as_name).err()
+    } else {
+        assert!(
+            name.starts_with("noise"),
+            "{name}: no reader for this prefix"
+        );
+        read_noise(data, as_name).err()
+    }
 }
 
 /// (file, line, column, field, words of the message). Lines and columns are 1-based; TOML
@@ -417,12 +463,334 @@ const JOINTS_CASES: &[(&str, u64, &str, usize, &str)] = &[
     ),
 ];
 
+/// The `TOF.csv`, `CAL.csv` and noise-recording cases, as [`JOINTS_CASES`]: (file, line,
+/// column name, character column, words of the message).
+const TABLE_CASES: &[(&str, u64, &str, usize, &str)] = &[
+    (
+        "tof_empty.csv",
+        1,
+        "time_s",
+        1,
+        "no header (the file is empty); accepted: a header of a time column, then one column per microphone (M1, M2, M3, M4)",
+    ),
+    ("tof_only_comments.csv", 4, "time_s", 1, "no header"),
+    (
+        "tof_unknown_microphone.csv",
+        1,
+        "M5",
+        14,
+        "header column 4 \"M5\" is not a microphone of MICS.toml; accepted: the microphone names M1, M2, M3, M4",
+    ),
+    (
+        "tof_duplicate_microphone.csv",
+        1,
+        "M2",
+        17,
+        "header column 5 \"M2\" repeats column 3; accepted: each microphone at most once",
+    ),
+    (
+        "tof_no_microphone_column.csv",
+        1,
+        "after time_s",
+        7,
+        "missing: the header has 1 column; accepted: a time column, then one column per microphone",
+    ),
+    (
+        "tof_no_time_column.csv",
+        1,
+        "M1",
+        1,
+        "header column 1 \"M1\" is a microphone; accepted: the time column first",
+    ),
+    (
+        "tof_time_in_ms.csv",
+        1,
+        "time_ms",
+        1,
+        "header column 1 \"time_ms\" declares the unit ms; accepted: times in seconds (a name such as time_s)",
+    ),
+    (
+        "tof_in_milliseconds.csv",
+        2,
+        "M1",
+        3,
+        "TOF 1.1661 s is outside the accepted range [0, 1) s (TOFs are in seconds: if this is 1.1661 ms, write 1.1661e-3)",
+    ),
+    (
+        "tof_in_microseconds.csv",
+        2,
+        "M1",
+        3,
+        "TOF 1166.1 s is outside the accepted range [0, 1) s (TOFs are in seconds: if this is 1166.1 us, write 1.1661e-3)",
+    ),
+    (
+        "tof_negative.csv",
+        3,
+        "M2",
+        11,
+        "TOF -0.002 s is outside the accepted range [0, 1) s",
+    ),
+    (
+        "tof_nan.csv",
+        2,
+        "M3",
+        13,
+        "\"NaN\" is not finite; accepted: a TOF in seconds in [0, 1), or an empty cell for a missing reading",
+    ),
+    (
+        "tof_not_a_number.csv",
+        3,
+        "M2",
+        11,
+        "\"1.2e-3x\" is not a number; accepted: a TOF in seconds",
+    ),
+    (
+        "tof_decimal_comma.csv",
+        3,
+        "after M3",
+        18,
+        "unexpected cell \"1e-3\": the row has 5 cells; accepted: the 4 cells of the header (time_s, M1, M2, M3)",
+    ),
+    (
+        "tof_missing_cell.csv",
+        2,
+        "M3",
+        12,
+        "missing: the row has 3 cells; accepted: the 4 cells of the header (time_s, M1, M2, M3)",
+    ),
+    (
+        "tof_extra_cell.csv",
+        2,
+        "after M3",
+        18,
+        "unexpected cell \"1e-3\": the row has 5 cells",
+    ),
+    (
+        "tof_bad_time.csv",
+        2,
+        "time_s",
+        1,
+        "\"inf\" is not finite; accepted: a finite time, s",
+    ),
+    (
+        "tof_unterminated_quote.csv",
+        2,
+        "M2",
+        8,
+        "unterminated quoted cell; accepted: a quoted cell that ends on its line",
+    ),
+    (
+        "tof_not_utf8.csv",
+        3,
+        "time_s",
+        1,
+        "the line is not valid UTF-8; accepted: rows of a time and TOFs",
+    ),
+    (
+        "cal_empty.csv",
+        1,
+        "x_m",
+        1,
+        "no header (the file is empty); accepted: the header is x_m,y_m,z_m,<microphone names>",
+    ),
+    (
+        "cal_header_only.csv",
+        2,
+        "x_m",
+        1,
+        "no rows after the header; accepted: one row per known sender position (x_m,y_m,z_m,M1, M2)",
+    ),
+    (
+        "cal_bad_header.csv",
+        1,
+        "x_m",
+        1,
+        "header column 1: expected \"x_m\", found \"x\" (the header is x_m,y_m,z_m,<microphone names>)",
+    ),
+    (
+        "cal_header_mm.csv",
+        1,
+        "y_m",
+        5,
+        "header column 2 \"y_mm\" declares positions in mm; accepted: y_m, positions in metres",
+    ),
+    (
+        "cal_no_microphones.csv",
+        1,
+        "after z_m",
+        12,
+        "missing: no microphone columns after x_m,y_m,z_m",
+    ),
+    (
+        "cal_duplicate_microphone.csv",
+        1,
+        "M1",
+        19,
+        "header column 6 \"M1\" repeats column 4; accepted: unique microphone names other than x_m, y_m, z_m",
+    ),
+    (
+        "cal_empty_microphone_name.csv",
+        1,
+        "column 5",
+        16,
+        "header column 5 is empty; accepted: a microphone name, unique",
+    ),
+    (
+        "cal_position_nan.csv",
+        3,
+        "y_m",
+        5,
+        "\"nan\" is not finite; accepted: a coordinate of the sender in [-1000, 1000] m",
+    ),
+    (
+        "cal_position_far.csv",
+        2,
+        "z_m",
+        9,
+        "-1000.5 m is outside the accepted range [-1000, 1000] m",
+    ),
+    (
+        "cal_position_text.csv",
+        2,
+        "x_m",
+        1,
+        "\"0.3 m\" is not a number; accepted: a coordinate of the sender in [-1000, 1000] m",
+    ),
+    (
+        "cal_tof_in_milliseconds.csv",
+        2,
+        "M1",
+        16,
+        "TOF 3.5993 s is outside the accepted range [0, 1) s (TOFs are in seconds: if this is 3.5993 ms, write 3.5993e-3)",
+    ),
+    (
+        "cal_tof_negative.csv",
+        2,
+        "M2",
+        26,
+        "TOF -0.003906 s is outside the accepted range [0, 1) s",
+    ),
+    (
+        "cal_missing_cell.csv",
+        2,
+        "M2",
+        25,
+        "missing: the row has 4 cells; accepted: the 5 cells of the header (x_m, y_m, z_m, M1, M2)",
+    ),
+    (
+        "cal_extra_cell.csv",
+        2,
+        "after M2",
+        33,
+        "unexpected cell \"2.9e-3\": the row has 6 cells",
+    ),
+    (
+        "cal_not_utf8.csv",
+        1,
+        "x_m",
+        1,
+        "the line is not valid UTF-8; accepted: a header, then rows of a position and TOFs",
+    ),
+    (
+        "noise_empty.csv",
+        1,
+        "time_s",
+        1,
+        "no header (the file is empty); accepted: a header of a time column, then the channel columns (S1M1, S1M2, S2M1)",
+    ),
+    (
+        "noise_missing_channel.csv",
+        1,
+        "S1M2",
+        17,
+        "missing: no column \"S1M2\" in the header (3 columns)",
+    ),
+    (
+        "noise_duplicate_column.csv",
+        1,
+        "S1M2",
+        23,
+        "header column 5 \"S1M2\" repeats column 3; accepted: unique column names",
+    ),
+    (
+        "noise_no_time_column.csv",
+        1,
+        "S1M1",
+        1,
+        "header column 1 \"S1M1\" is a channel of the geometry file; accepted: the time column first",
+    ),
+    (
+        "noise_time_in_ms.csv",
+        1,
+        "time_ms",
+        1,
+        "header column 1 \"time_ms\" declares the unit ms; accepted: times in seconds",
+    ),
+    (
+        "noise_time_backwards.csv",
+        4,
+        "time_s",
+        1,
+        "time 0.4 s does not increase (previous 0.5 s); accepted: times later than the previous row's",
+    ),
+    (
+        "noise_time_repeated.csv",
+        4,
+        "time_s",
+        1,
+        "time 0.5 s does not increase (previous 0.5 s)",
+    ),
+    (
+        "noise_not_uniform.csv",
+        5,
+        "time_s",
+        1,
+        "differs by more than 1 % from the mean period 0.5 s; accepted: uniform sampling (each step within 1 % of the mean)",
+    ),
+    (
+        "noise_missing_reading.csv",
+        3,
+        "S1M2",
+        10,
+        "empty cell; accepted: a TOF in seconds in (-1, 1) (missing cells are not accepted)",
+    ),
+    (
+        "noise_tof_in_milliseconds.csv",
+        2,
+        "S1M2",
+        11,
+        "TOF 2.0408 s is outside the accepted range (-1, 1) s (TOFs are in seconds: if this is 2.0408 ms, write 2.0408e-3)",
+    ),
+    (
+        "noise_nan.csv",
+        2,
+        "S2M1",
+        13,
+        "\"nan\" is not finite; accepted: a TOF in seconds in (-1, 1)",
+    ),
+    (
+        "noise_short_row.csv",
+        2,
+        "S2M1",
+        12,
+        "missing: the row has 3 cells; accepted: the 4 cells of the header (time_s, S1M1, S1M2, S2M1)",
+    ),
+    (
+        "noise_not_utf8.csv",
+        2,
+        "time_s",
+        1,
+        "the line is not valid UTF-8; accepted: rows of a time and TOFs",
+    ),
+];
+
 #[test]
 fn every_corpus_file_has_a_case() {
     let listed: Vec<&str> = TOML_CASES
         .iter()
         .map(|c| c.0)
         .chain(JOINTS_CASES.iter().map(|c| c.0))
+        .chain(TABLE_CASES.iter().map(|c| c.0))
         .collect();
     for entry in std::fs::read_dir(corpus()).unwrap() {
         let name = entry.unwrap().file_name().into_string().unwrap();
@@ -492,6 +860,76 @@ fn every_malformed_joints_file_gets_its_line_and_column() {
 }
 
 #[test]
+fn every_malformed_table_gets_its_line_and_column() {
+    for &(name, line, column_name, column, words) in TABLE_CASES {
+        let err = csv_error(&read(name), name, name).expect(name);
+        let msg = err.to_string();
+        let IngestError::Cell {
+            source_name,
+            line: l,
+            column_name: n,
+            column: c,
+            message,
+        } = &err
+        else {
+            panic!("{name}: not a cell error: {msg}");
+        };
+        assert_eq!(
+            (source_name.as_str(), *l, n.as_str(), *c),
+            (name, line, column_name, column),
+            "{msg}"
+        );
+        assert!(message.contains(words), "{name}: {msg}");
+        assert_eq!(
+            msg,
+            format!("{name}: line {line}, column {column_name} (character {column}): {message}")
+        );
+        assert_eq!((err.line(), err.column()), (line, column));
+    }
+}
+
+#[test]
+fn the_valid_tables_give_their_values() {
+    let a = read_tof(&read("tof_ok_docs.csv"), "a").unwrap();
+    assert_eq!(a.len(), 2);
+    assert_eq!((a[1].line, a[1].time_s), (3, 0.02));
+    assert_eq!(
+        a[1].tofs_s,
+        [Some(1.1662e-3), Some(2.9600e-3), Some(2.9722e-3), None]
+    );
+    // Quoted names, a byte-order mark, CRLF, comments, blank lines, spaces; M2 and M4 have no
+    // column, M3 comes first.
+    let b = read_tof(&read("tof_ok_spreadsheet.csv"), "b").unwrap();
+    assert_eq!(b.len(), 2);
+    assert_eq!(
+        (b[0].line, b[0].tofs_s.clone()),
+        (4, vec![Some(1.1661e-3), None, Some(2.9720e-3), None])
+    );
+    assert_eq!(
+        (b[1].time_s, b[1].tofs_s.clone()),
+        (0.02, vec![None, None, Some(2.9722e-3), None])
+    );
+    let c = read_cal(&read("cal_ok_docs.csv"), "c").unwrap();
+    assert_eq!(c.microphones, TOF_MICROPHONES);
+    assert_eq!(c.rows[1].sender_m, [0.3, -0.05, 0.1]);
+    assert_eq!(c.rows[1].tofs_s[3], Some(2.5450e-3));
+    let n = read_noise(&read("noise_ok_docs.csv"), "n").unwrap();
+    assert_eq!((n.len(), n.sample_period_s()), (2, Some(0.5)));
+    assert_eq!(
+        n.tofs_s,
+        [
+            8.7463e-4, 2.0408e-3, 1.8950e-3, 8.7466e-4, 2.0410e-3, 1.8947e-3
+        ]
+    );
+    // The channels in the geometry's order whatever the column order; the thermometer column
+    // is carried along unread.
+    let e = read_noise(&read("noise_ok_extra_columns.csv"), "e").unwrap();
+    assert_eq!(e.lines, [3, 4, 5]);
+    assert_eq!(&e.tofs_s[..3], &n.tofs_s[..3]);
+    assert_eq!(&e.tofs_s[6..], &[0.0, 2.0e-7, -1.0e-7]);
+}
+
+#[test]
 fn the_valid_files_give_their_values() {
     let m = parse_mics(&read("mics_ok_docs.toml"), "m").unwrap();
     assert_eq!(m.names, ["M1", "M2", "M3"]);
@@ -550,6 +988,15 @@ fn the_documented_examples_are_accepted() {
     let r = parse_references(refs.as_bytes(), "docs").unwrap();
     assert_eq!(r.names, ["R"]);
     assert_eq!(refs, String::from_utf8(read("ref_ok_docs.toml")).unwrap());
+    let tof = docs_block("formats-acoustics.md", "## `TOF.csv`");
+    assert_eq!(tof, String::from_utf8(read("tof_ok_docs.csv")).unwrap());
+    assert_eq!(read_tof(tof.as_bytes(), "docs").unwrap().len(), 2);
+    let cal = docs_block("formats-acoustics.md", "## `CAL.csv`");
+    assert_eq!(cal, String::from_utf8(read("cal_ok_docs.csv")).unwrap());
+    assert_eq!(read_cal(cal.as_bytes(), "docs").unwrap().rows.len(), 2);
+    let rec = docs_block("formats-acoustics.md", "## Noise recording");
+    assert_eq!(rec, String::from_utf8(read("noise_ok_docs.csv")).unwrap());
+    assert_eq!(read_noise(rec.as_bytes(), "docs").unwrap().len(), 2);
     let joints = docs_block("formats-measurements.md", "## Joints file");
     let mut j = JointsReader::new(joints.as_bytes(), "docs").unwrap();
     let row = j.row_for(0.0, 0.02).unwrap();
@@ -588,7 +1035,7 @@ fn errors_from_any_truncation_are_located() {
             } else if name.starts_with("ref") {
                 parse_references(d, "t").err()
             } else {
-                read_joints(d, "t").err()
+                csv_error(d, name, "t")
             };
             if let Some(e) = err {
                 assert!(e.line() >= 1 && e.column() >= 1, "{name}[..{end}]: {e}");

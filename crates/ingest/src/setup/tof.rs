@@ -1,0 +1,507 @@
+//! `TOF.csv`, the TOF samples of `ultrapose locate` (`docs/formats-acoustics.md`):
+//!
+//! ```text
+//! time_s,M1,M2,M3,M4
+//! 0,1.1661e-3,2.9718e-3,2.9720e-3,3.2020e-3
+//! 0.02,1.1662e-3,2.9600e-3,2.9722e-3,
+//! ```
+//!
+//! A header, then one row per sample: the first column is the sample time in seconds (any
+//! name, e.g. `time_s`, but not one that declares another unit such as `time_ms`; any finite
+//! number), every other column a microphone of `MICS.toml` by name, in any order, at most
+//! once. Cells are TOFs in seconds in `[0, 1)`, an empty cell a missing reading. Cells are
+//! trimmed and may be quoted; lines starting with `#` and blank lines are ignored; a UTF-8
+//! byte-order mark before the header is ignored.
+
+use std::io::BufRead;
+
+use super::table::{
+    DEFAULT_MAX_TABLE_LINE_BYTES, TableLines, non_second_unit, number, seconds_hint, short_list,
+};
+use crate::error::{Result, snippet};
+
+/// The accepted TOFs of `TOF.csv` and `CAL.csv` are `[0, MAX_TOF_CSV_S)` s (343 m of sound
+/// path).
+pub const MAX_TOF_CSV_S: f64 = 1.0;
+
+/// One row of `TOF.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TofRow {
+    /// Line of the row, 1-based.
+    pub line: u64,
+    /// The sample time, s (finite).
+    pub time_s: f64,
+    /// One TOF per microphone, in the order of the microphone names given to
+    /// [`TofReader::new`] (not the column order), s in `[0, 1)`; `None`: missing (an empty
+    /// cell, or no column for the microphone).
+    pub tofs_s: Vec<Option<f64>>,
+}
+
+/// Streams `TOF.csv` row by row with bounded memory.
+pub struct TofReader<R> {
+    table: TableLines<R>,
+    /// The header's names, in column order (the time column first).
+    names: Vec<String>,
+    /// Microphone index of each column after the first.
+    microphone_of_column: Vec<usize>,
+    microphones: usize,
+}
+
+impl<R> std::fmt::Debug for TofReader<R> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TofReader")
+            .field("source_name", &self.table.source_name)
+            .field("columns", &self.names)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Checks a TOF cell of `TOF.csv` or `CAL.csv`: empty is missing, else seconds in `[0, 1)`.
+/// Error: the message, with the accepted range.
+pub(crate) fn tof_cell(text: &str) -> std::result::Result<Option<f64>, String> {
+    let accepted = "a TOF in seconds in [0, 1), or an empty cell for a missing reading";
+    if text.is_empty() {
+        return Ok(None);
+    }
+    let v = number(text).map_err(|p| format!("{p}; accepted: {accepted}"))?;
+    if !(0.0..MAX_TOF_CSV_S).contains(&v) {
+        return Err(format!(
+            "TOF {v} s is outside the accepted range [0, 1) s{}",
+            seconds_hint(v)
+        ));
+    }
+    Ok(Some(v))
+}
+
+impl<R: BufRead> TofReader<R> {
+    /// Reads the header of `input` (named `source_name` in errors) whose microphone columns
+    /// must be among `microphones` (the names of `MICS.toml`, in its order), with lines of at
+    /// most [`DEFAULT_MAX_TABLE_LINE_BYTES`].
+    ///
+    /// # Errors
+    /// A missing or invalid header ([`crate::IngestError::Cell`] naming the header column:
+    /// an unknown, repeated or empty microphone name, no microphone column, a time column
+    /// named after a microphone or in another unit than seconds), I/O errors.
+    pub fn new(input: R, source_name: impl Into<String>, microphones: &[String]) -> Result<Self> {
+        Self::with_max_line_bytes(
+            input,
+            source_name,
+            microphones,
+            DEFAULT_MAX_TABLE_LINE_BYTES,
+        )
+    }
+
+    /// [`TofReader::new`] with another line limit, bytes (64 to 2^24).
+    ///
+    /// # Errors
+    /// As [`TofReader::new`]; [`crate::IngestError::Parameter`] for a limit outside the range.
+    pub fn with_max_line_bytes(
+        input: R,
+        source_name: impl Into<String>,
+        microphones: &[String],
+        max_line_bytes: usize,
+    ) -> Result<Self> {
+        let mut table = TableLines::new(input, source_name, max_line_bytes, "time_s")?;
+        let known = short_list(microphones);
+        let shape = format!("a time column, then one column per microphone ({known})");
+        let Some((line, text)) = table.next_text("a header, then rows of TOFs")? else {
+            let line = table.line() + 1;
+            return Err(table.err(
+                line,
+                "time_s",
+                1,
+                format!("no header (the file is empty); accepted: a header of {shape}"),
+            ));
+        };
+        let cells = table.cells(line, &text, &[])?;
+        let time = &cells[0];
+        let time_name = time.text.to_string();
+        if time_name.is_empty() {
+            return Err(table.err(
+                line,
+                "time_s",
+                time.column,
+                format!(
+                    "header column 1 is empty; accepted: the time column's name, e.g. time_s ({shape})"
+                ),
+            ));
+        }
+        if microphones.contains(&time_name) {
+            return Err(table.err(
+                line,
+                time_name.clone(),
+                time.column,
+                format!(
+                    "header column 1 {:?} is a microphone; accepted: the time column first ({shape})",
+                    snippet(&time_name)
+                ),
+            ));
+        }
+        if let Some(unit) = non_second_unit(&time_name) {
+            return Err(table.err(
+                line,
+                time_name.clone(),
+                time.column,
+                format!(
+                    "header column 1 {:?} declares the unit {unit}; accepted: times in seconds (a name such as time_s)",
+                    snippet(&time_name)
+                ),
+            ));
+        }
+        table.first_column = time_name.clone();
+        if cells.len() < 2 {
+            return Err(table.err(
+                line,
+                format!("after {}", snippet(&time_name)),
+                text.chars().count() + 1,
+                format!("missing: the header has 1 column; accepted: {shape}"),
+            ));
+        }
+        let mut microphone_of_column = Vec::with_capacity(cells.len() - 1);
+        for (j, cell) in cells.iter().enumerate().skip(1) {
+            let name = cell.text.as_ref();
+            let Some(i) = microphones.iter().position(|n| n == name) else {
+                let what = if name.is_empty() {
+                    format!("header column {} is empty", j + 1)
+                } else {
+                    format!(
+                        "header column {} {:?} is not a microphone of MICS.toml",
+                        j + 1,
+                        snippet(name)
+                    )
+                };
+                return Err(table.err(
+                    line,
+                    if name.is_empty() {
+                        format!("column {}", j + 1)
+                    } else {
+                        name.to_string()
+                    },
+                    cell.column,
+                    format!("{what}; accepted: the microphone names {known}"),
+                ));
+            };
+            if let Some(k) = microphone_of_column.iter().position(|&m| m == i) {
+                return Err(table.err(
+                    line,
+                    name,
+                    cell.column,
+                    format!(
+                        "header column {} {:?} repeats column {}; accepted: each microphone at most once",
+                        j + 1,
+                        snippet(name),
+                        k + 2
+                    ),
+                ));
+            }
+            microphone_of_column.push(i);
+        }
+        let names = cells.iter().map(|c| c.text.to_string()).collect();
+        Ok(Self {
+            table,
+            names,
+            microphone_of_column,
+            microphones: microphones.len(),
+        })
+    }
+
+    /// The header's column names, the time column first.
+    pub fn columns(&self) -> &[String] {
+        &self.names
+    }
+
+    /// The next row, or `None` at the end of the file.
+    ///
+    /// # Errors
+    /// A row with another cell count than the header, a time that is not a finite number, a
+    /// TOF that is not a number in `[0, 1)` s ([`crate::IngestError::Cell`] naming the line,
+    /// the column and the character; values of 1 or more get a hint that they look like
+    /// milliseconds or microseconds), I/O errors.
+    pub fn next_row(&mut self) -> Result<Option<TofRow>> {
+        let Some((line, text)) = self.table.next_text("rows of a time and TOFs")? else {
+            return Ok(None);
+        };
+        let names: Vec<&str> = self.names.iter().map(String::as_str).collect();
+        let cells = self.table.cells(line, &text, &names)?;
+        if cells.len() != names.len() {
+            return Err(self.table.count_error(line, &text, &cells, &names));
+        }
+        let time_s = number(&cells[0].text).map_err(|p| {
+            self.table.err(
+                line,
+                names[0],
+                cells[0].column,
+                format!("{p}; accepted: a finite time, s"),
+            )
+        })?;
+        let mut tofs_s = vec![None; self.microphones];
+        for (cell, (&i, name)) in cells[1..]
+            .iter()
+            .zip(self.microphone_of_column.iter().zip(&names[1..]))
+        {
+            tofs_s[i] =
+                tof_cell(&cell.text).map_err(|m| self.table.err(line, *name, cell.column, m))?;
+        }
+        Ok(Some(TofRow {
+            line,
+            time_s,
+            tofs_s,
+        }))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::IngestError;
+
+    fn mics() -> Vec<String> {
+        ["M1", "M2", "M3", "M4"].map(String::from).to_vec()
+    }
+
+    fn read(text: &str) -> Result<Vec<TofRow>> {
+        let mut r = TofReader::new(text.as_bytes(), "tof.csv", &mics())?;
+        let mut rows = Vec::new();
+        while let Some(row) = r.next_row()? {
+            rows.push(row);
+        }
+        Ok(rows)
+    }
+
+    /// (line, column name, character, message) of an error.
+    fn place(text: &str) -> (u64, String, usize, String) {
+        match read(text).unwrap_err() {
+            IngestError::Cell {
+                source_name,
+                line,
+                column_name,
+                column,
+                message,
+            } => {
+                assert_eq!(source_name, "tof.csv");
+                (line, column_name, column, message)
+            }
+            other => panic!("not a cell error: {other}"),
+        }
+    }
+
+    #[test]
+    fn a_valid_file_round_trips() {
+        // Written with Rust's shortest round-trip floats: read back bit for bit.
+        let tofs = [[Some(1.1661e-3), Some(2.9718e-3), None, Some(1.0 / 3e3)]; 3];
+        let mut text = String::from("\u{feff}# comment\ntime_s, M4 ,M2,\"M1\"\r\n\n");
+        for (k, row) in tofs.iter().enumerate() {
+            let cell = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:?}"));
+            text += &format!(
+                "{:?},{},{},{}\n",
+                0.02 * k as f64,
+                cell(row[3]),
+                cell(row[1]),
+                cell(row[0])
+            );
+        }
+        let rows = read(&text).unwrap();
+        assert_eq!(rows.len(), 3);
+        for (k, r) in rows.iter().enumerate() {
+            assert_eq!(r.line, 4 + k as u64);
+            assert_eq!(r.time_s, 0.02 * k as f64);
+            // M3 has no column: missing in every row.
+            assert_eq!(r.tofs_s, tofs[k].to_vec());
+        }
+        let r = TofReader::new(&b"t,M2\n"[..], "x", &mics()).unwrap();
+        assert_eq!(r.columns(), ["t", "M2"]);
+        // A header and no rows: no samples.
+        assert_eq!(read("time_s,M1\n").unwrap(), []);
+    }
+
+    #[test]
+    fn header_errors_name_the_column() {
+        let cases = [
+            (
+                "",
+                1,
+                "time_s",
+                1,
+                "no header (the file is empty); accepted: a header of a time column, then one column per microphone (M1, M2, M3, M4)",
+            ),
+            (
+                "# only\n\n",
+                3,
+                "time_s",
+                1,
+                "no header (the file is empty)",
+            ),
+            (
+                "time_s\n",
+                1,
+                "after time_s",
+                7,
+                "missing: the header has 1 column",
+            ),
+            (
+                "time_s,M1,M9\n",
+                1,
+                "M9",
+                11,
+                "header column 3 \"M9\" is not a microphone of MICS.toml; accepted: the microphone names M1, M2, M3, M4",
+            ),
+            (
+                "time_s,M1,M2,M1\n",
+                1,
+                "M1",
+                14,
+                "header column 4 \"M1\" repeats column 2; accepted: each microphone at most once",
+            ),
+            (
+                "time_s,M1,,M2\n",
+                1,
+                "column 3",
+                11,
+                "header column 3 is empty",
+            ),
+            (
+                "M1,M2,M3\n",
+                1,
+                "M1",
+                1,
+                "header column 1 \"M1\" is a microphone; accepted: the time column first",
+            ),
+            (
+                "time_ms,M1\n",
+                1,
+                "time_ms",
+                1,
+                "header column 1 \"time_ms\" declares the unit ms; accepted: times in seconds",
+            ),
+            (",M1\n", 1, "time_s", 1, "header column 1 is empty"),
+            ("time_s,\"M1\n", 1, "cell 2", 8, "unterminated quoted cell"),
+        ];
+        for (text, line, name, column, words) in cases {
+            let (l, n, c, m) = place(text);
+            assert_eq!((l, n.as_str(), c), (line, name, column), "{text:?}: {m}");
+            assert!(m.contains(words), "{text:?}: {m}");
+        }
+    }
+
+    #[test]
+    fn row_errors_name_line_column_and_range() {
+        let h = "time_s,M1,M2\n";
+        let cases = [
+            (
+                "0,1e-3\n",
+                2,
+                "M2",
+                7,
+                "missing: the row has 2 cells; accepted: the 3 cells of the header (time_s, M1, M2)",
+            ),
+            (
+                "0,1e-3,2e-3,3e-3\n",
+                2,
+                "after M2",
+                13,
+                "unexpected cell \"3e-3\": the row has 4 cells",
+            ),
+            (
+                "x,1e-3,2e-3\n",
+                2,
+                "time_s",
+                1,
+                "\"x\" is not a number; accepted: a finite time, s",
+            ),
+            (
+                "inf,1e-3,2e-3\n",
+                2,
+                "time_s",
+                1,
+                "\"inf\" is not finite; accepted: a finite time, s",
+            ),
+            (
+                ",1e-3,2e-3\n",
+                2,
+                "time_s",
+                1,
+                "empty cell; accepted: a finite time, s",
+            ),
+            (
+                "0,NaN,2e-3\n",
+                2,
+                "M1",
+                3,
+                "\"NaN\" is not finite; accepted: a TOF in seconds in [0, 1), or an empty cell for a missing reading",
+            ),
+            ("0,1e-3,abc\n", 2, "M2", 8, "\"abc\" is not a number"),
+            (
+                "0, -2 ,2e-3\n",
+                2,
+                "M1",
+                4,
+                "TOF -2 s is outside the accepted range [0, 1) s",
+            ),
+            (
+                "0,1e-3,2.9718\n",
+                2,
+                "M2",
+                8,
+                "TOF 2.9718 s is outside the accepted range [0, 1) s (TOFs are in seconds: if this is 2.9718 ms, write 2.9718e-3)",
+            ),
+            (
+                "0,2971.8,1e-3\n",
+                2,
+                "M1",
+                3,
+                "if this is 2971.8 us, write 2.9718e-3",
+            ),
+            (
+                "0,1,1e-3\n",
+                2,
+                "M1",
+                3,
+                "TOF 1 s is outside the accepted range [0, 1) s (TOFs are in seconds: if this is 1 ms, write 1e-3)",
+            ),
+            (
+                "0,\"1e-3\"x,1\n",
+                2,
+                "M1",
+                9,
+                "\"x,1\" after the closing quote",
+            ),
+        ];
+        for (row, line, name, column, words) in cases {
+            let text = format!("{h}{row}");
+            let (l, n, c, m) = place(&text);
+            assert_eq!((l, n.as_str(), c), (line, name, column), "{row:?}: {m}");
+            assert!(m.contains(words), "{row:?}: {m}");
+        }
+        let e = read("time_s,M1\n0,1e-3\n0.02,-1e-3\n").unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "tof.csv: line 3, column M1 (character 6): TOF -0.001 s is outside the accepted range [0, 1) s"
+        );
+        assert_eq!((e.line(), e.column()), (3, 6));
+    }
+
+    #[test]
+    fn long_and_binary_lines_are_refused() {
+        let mut data = b"time_s,M1\n0,1e-3\n".to_vec();
+        data.extend(std::iter::repeat_n(b'1', 100));
+        data.extend_from_slice(b"\n");
+        let mut r = TofReader::with_max_line_bytes(&data[..], "t", &mics(), 64).unwrap();
+        assert_eq!(r.next_row().unwrap().unwrap().line, 2);
+        assert_eq!(
+            r.next_row().unwrap_err().to_string(),
+            "t: line 3, column time_s (character 1): line longer than 64 bytes; accepted: rows of a time and TOFs"
+        );
+        let e = read("time_s,M1\n0,\u{1}\n").unwrap_err().to_string();
+        assert!(e.contains("line 2, column M1 (character 3)"), "{e}");
+        let e = TofReader::new(&b"time_s,M1\n\xff\n"[..], "t", &mics())
+            .unwrap()
+            .next_row()
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.ends_with("the line is not valid UTF-8; accepted: rows of a time and TOFs"),
+            "{e}"
+        );
+        assert!(TofReader::with_max_line_bytes(&b""[..], "t", &mics(), 8).is_err());
+    }
+}
