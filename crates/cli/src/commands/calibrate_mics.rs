@@ -6,8 +6,9 @@ use anyhow::{Context, Result, bail};
 use nalgebra::Point3;
 use ultrapose_acoustics::atmosphere::sound_speed_from_temperature;
 use ultrapose_acoustics::calibration::{CalibrationSetup, calibrate};
+use ultrapose_ingest::setup::read_calibration;
 
-use super::locate::{MicrophoneEntry, MicsFile, parse_tof_cell, write_atomically};
+use super::locate::{MicrophoneEntry, MicsFile, open_csv, write_atomically};
 use crate::output::print_json;
 
 /// Arguments of `ultrapose calibrate-mics`.
@@ -88,75 +89,12 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
         bail!("--hardware-delay = {h} is outside the accepted range (-1, 1) s");
     }
     let path = &args.data;
-    let mut reader = csv::ReaderBuilder::new()
-        .comment(Some(b'#'))
-        .trim(csv::Trim::All)
-        .from_path(path)
-        .with_context(|| format!("reading {}", path.display()))?;
-    let headers = reader
-        .headers()
-        .with_context(|| format!("{}: reading the header line", path.display()))?
-        .clone();
-    let expect = ["x_m", "y_m", "z_m"];
-    for (k, e) in expect.iter().enumerate() {
-        if headers.get(k) != Some(*e) {
-            bail!(
-                "{}: line 1, column {}: expected {e:?}, found {:?} (header: x_m,y_m,z_m,<microphone names>)",
-                path.display(),
-                k + 1,
-                headers.get(k).unwrap_or("")
-            );
-        }
-    }
-    let names: Vec<String> = headers.iter().skip(3).map(str::to_string).collect();
-    if names.is_empty() {
-        bail!(
-            "{}: line 1: no microphone columns after x_m,y_m,z_m",
-            path.display()
-        );
-    }
-    let mut seen = std::collections::HashSet::new();
-    for (j, n) in names.iter().enumerate() {
-        if n.is_empty() || !seen.insert(n.clone()) {
-            bail!(
-                "{}: line 1, column {}: empty or duplicate microphone name {n:?}",
-                path.display(),
-                j + 4
-            );
-        }
-    }
-    let mut senders = Vec::new();
-    let mut tofs = Vec::new();
-    for record in reader.records() {
-        let record = record.with_context(|| format!("{}: malformed CSV", path.display()))?;
-        let line = record.position().map_or(0, |p| p.line());
-        let mut xyz = [0.0; 3];
-        for k in 0..3 {
-            let cell = record.get(k).unwrap_or("");
-            xyz[k] = cell
-                .parse::<f64>()
-                .ok()
-                .filter(|v| v.is_finite())
-                .with_context(|| {
-                    format!(
-                        "{}: line {line}, column {}: {cell:?} is not a finite position in m",
-                        path.display(),
-                        expect[k]
-                    )
-                })?;
-        }
-        let mut row = Vec::with_capacity(names.len());
-        for (j, n) in names.iter().enumerate() {
-            row.push(parse_tof_cell(
-                path,
-                line,
-                n,
-                record.get(3 + j).unwrap_or(""),
-            )?);
-        }
-        senders.push(Point3::from(xyz));
-        tofs.push(row);
-    }
+    // CAL.csv is read by ultrapose_ingest::setup::read_calibration: every error names the
+    // file, the line, the column and the character, and the accepted range.
+    let data = read_calibration(open_csv(path)?, path.display().to_string())?;
+    let names = data.microphones;
+    let senders: Vec<Point3<f64>> = data.rows.iter().map(|r| Point3::from(r.sender_m)).collect();
+    let tofs: Vec<Vec<Option<f64>>> = data.rows.into_iter().map(|r| r.tofs_s).collect();
     let setup = CalibrationSetup {
         sound_speed_m_per_s: sound_speed,
         hardware_delay_s: args.hardware_delay,

@@ -3,13 +3,13 @@
 //! Formats (documented in `docs/formats-acoustics.md`): `MICS.toml` (microphones and
 //! atmosphere), `TOF.csv` (a time column, one TOF column per microphone in seconds, empty for
 //! a missing reading), `POSITIONS.csv` (the fixes).
-use std::collections::HashSet;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use nalgebra::Point3;
 use ultrapose_acoustics::multilateration::{NlsOptions, locate};
+use ultrapose_ingest::setup::TofReader;
 
 use crate::output::parse_vector;
 
@@ -62,22 +62,10 @@ pub fn read_mics(path: &Path) -> Result<Mics> {
     )?)
 }
 
-/// Parses one TOF cell: empty is missing; else seconds in [0, 1).
-pub fn parse_tof_cell(path: &Path, line: u64, column: &str, cell: &str) -> Result<Option<f64>> {
-    let c = cell.trim();
-    if c.is_empty() {
-        return Ok(None);
-    }
-    let v: f64 = c.parse().map_err(|_| {
-        anyhow::anyhow!("{}: line {line}, column {column}: {c:?} is not a number (a TOF in seconds in [0, 1), or empty for missing)", path.display())
-    })?;
-    if !v.is_finite() || !(0.0..1.0).contains(&v) {
-        bail!(
-            "{}: line {line}, column {column}: TOF {v} s is outside the accepted range [0, 1) s",
-            path.display()
-        );
-    }
-    Ok(Some(v))
+/// Opens a CSV input for an `ultrapose_ingest::setup` reader.
+pub fn open_csv(path: &Path) -> Result<std::io::BufReader<std::fs::File>> {
+    let f = std::fs::File::open(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(std::io::BufReader::new(f))
 }
 
 /// Writes `contents` to `path` atomically: a temporary file in the same directory, then rename.
@@ -135,45 +123,13 @@ pub fn run(args: LocateArgs) -> Result<()> {
         }
         None => None,
     };
-    let mut reader = csv::ReaderBuilder::new()
-        .comment(Some(b'#'))
-        .trim(csv::Trim::All)
-        .flexible(false)
-        .from_path(&args.tof)
-        .with_context(|| format!("reading {}", args.tof.display()))?;
-    let headers = reader
-        .headers()
-        .with_context(|| format!("{}: reading the header line", args.tof.display()))?
-        .clone();
-    if headers.len() < 2 {
-        bail!(
-            "{}: line 1: need a time column and at least one microphone column, got {} column(s)",
-            args.tof.display(),
-            headers.len()
-        );
-    }
-    // column j (>= 1) -> microphone index
-    let mut column_mic = Vec::with_capacity(headers.len() - 1);
-    let mut used = HashSet::new();
-    for (j, h) in headers.iter().enumerate().skip(1) {
-        let Some(i) = mics.names.iter().position(|n| n == h) else {
-            bail!(
-                "{}: line 1, column {}: {h:?} is not a microphone of {} (known: {})",
-                args.tof.display(),
-                j + 1,
-                args.mics.display(),
-                mics.names.join(", ")
-            );
-        };
-        if !used.insert(i) {
-            bail!(
-                "{}: line 1, column {}: microphone {h:?} appears twice",
-                args.tof.display(),
-                j + 1
-            );
-        }
-        column_mic.push(i);
-    }
+    // TOF.csv is read by ultrapose_ingest::setup::TofReader: every error names the file, the
+    // line, the column and the character, and the accepted range.
+    let mut reader = TofReader::new(
+        open_csv(&args.tof)?,
+        args.tof.display().to_string(),
+        &mics.names,
+    )?;
     let mut out = csv::Writer::from_writer(Vec::new());
     out.write_record([
         "time_s",
@@ -190,33 +146,10 @@ pub fn run(args: LocateArgs) -> Result<()> {
         "chi_square",
         "status",
     ])?;
-    let mut tofs = vec![None; mics.names.len()];
     let options = NlsOptions::default();
     let (mut ok, mut failed) = (0usize, 0usize);
-    for record in reader.records() {
-        let record = record.with_context(|| format!("{}: malformed CSV", args.tof.display()))?;
-        let line = record.position().map_or(0, |p| p.line());
-        let time_cell = record.get(0).unwrap_or("");
-        let time: f64 = time_cell
-            .parse()
-            .ok()
-            .filter(|t: &f64| t.is_finite())
-            .with_context(|| {
-                format!(
-                    "{}: line {line}, column {}: {time_cell:?} is not a finite time in seconds",
-                    args.tof.display(),
-                    &headers[0]
-                )
-            })?;
-        tofs.iter_mut().for_each(|t| *t = None);
-        for (j, &i) in column_mic.iter().enumerate() {
-            tofs[i] = parse_tof_cell(
-                &args.tof,
-                line,
-                &headers[j + 1],
-                record.get(j + 1).unwrap_or(""),
-            )?;
-        }
+    while let Some(row) = reader.next_row()? {
+        let (line, time, tofs) = (row.line, row.time_s, row.tofs_s);
         let n = tofs.iter().filter(|t| t.is_some()).count();
         let t = format!("{time}");
         match locate(
@@ -329,15 +262,53 @@ mod tests {
     }
 
     #[test]
-    fn tof_cells() {
-        let p = Path::new("t.csv");
-        assert_eq!(parse_tof_cell(p, 3, "M1", "").unwrap(), None);
-        assert_eq!(parse_tof_cell(p, 3, "M1", " 1e-3 ").unwrap(), Some(1e-3));
-        let e = parse_tof_cell(p, 3, "M1", "x").unwrap_err().to_string();
-        assert!(e.contains("line 3") && e.contains("M1"), "{e}");
-        assert!(parse_tof_cell(p, 3, "M1", "2").is_err());
-        assert!(parse_tof_cell(p, 3, "M1", "NaN").is_err());
-        assert!(parse_tof_cell(p, 3, "M1", "-1e-3").is_err());
+    fn tof_file_errors_are_located() {
+        let mics = tmp("cells.toml", MICS);
+        let run_on = |name: &str, text: &str| {
+            run(LocateArgs {
+                mics: mics.clone(),
+                tof: tmp(name, text),
+                out: None,
+                prior: None,
+            })
+            .unwrap_err()
+            .to_string()
+        };
+        let e = run_on("bad-cell.csv", "time_s,M1,M2\n0,1e-3,x\n");
+        assert!(
+            e.ends_with(
+                "bad-cell.csv: line 2, column M2 (character 8): \"x\" is not a number; accepted: a TOF in seconds in [0, 1), or an empty cell for a missing reading"
+            ),
+            "{e}"
+        );
+        let e = run_on("ms.csv", "time_s,M1\n0,2.9\n");
+        assert!(
+            e.contains("line 2, column M1") && e.contains("2.9 ms"),
+            "{e}"
+        );
+        let e = run_on("unknown.csv", "time_s,M1,M7\n");
+        assert!(
+            e.contains(
+                "line 1, column M7 (character 11): header column 3 \"M7\" is not a microphone"
+            ),
+            "{e}"
+        );
+        let e = run_on("nan.csv", "time_s,M1\n0,NaN\n");
+        assert!(e.contains("\"NaN\" is not finite"), "{e}");
+        let e = run_on("one-column.csv", "time_s\n");
+        assert!(
+            e.contains("one-column.csv: line 1, column after time_s (character 7): missing"),
+            "{e}"
+        );
+        let e = run(LocateArgs {
+            mics: mics.clone(),
+            tof: mics.with_file_name("no-such-tof.csv"),
+            out: None,
+            prior: None,
+        })
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("no-such-tof.csv"), "{e}");
     }
 
     #[test]

@@ -13,12 +13,14 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use nalgebra::{DMatrix, Point3};
+use ultrapose_ingest::setup::read_noise_recording;
 use ultrapose_turbulence::compensation::compensation;
 use ultrapose_turbulence::identify::{IdentifyOptions, Recording, identify};
 use ultrapose_turbulence::space::{
     KernelShape, Ray, SpaceKernel, correlation, p_ii_with_tolerance,
 };
 
+use super::locate::open_csv;
 use crate::output::{parse_vector, print_json};
 
 /// Arguments of `ultrapose noise`.
@@ -403,96 +405,34 @@ fn read_geometry(path: &Path) -> Result<Geometry> {
 
 struct Samples {
     times: Vec<f64>,
-    lines: Vec<u64>,
     values: DMatrix<f64>,
+    sample_period_s: f64,
 }
 
+/// Reads the recording with `ultrapose_ingest::setup::read_noise_recording`: every error
+/// names the file, the line, the column and the character, and the accepted range; the
+/// sampling is checked to be uniform.
 fn read_recording(path: &Path, geometry: &Geometry) -> Result<Samples> {
-    let mut reader = csv::ReaderBuilder::new()
-        .comment(Some(b'#'))
-        .trim(csv::Trim::All)
-        .flexible(false)
-        .from_path(path)
-        .with_context(|| format!("reading {}", path.display()))?;
-    let headers = reader
-        .headers()
-        .with_context(|| format!("{}: reading the header line", path.display()))?
-        .clone();
-    if headers.len() < 2 {
-        bail!(
-            "{}: line 1: need a time column and at least one channel column, got {} column(s)",
-            path.display(),
-            headers.len()
-        );
-    }
-    // geometry channel -> CSV column index
-    let mut index = Vec::with_capacity(geometry.columns.len());
-    for c in &geometry.columns {
-        let Some(j) = headers.iter().position(|h| h == c) else {
-            bail!(
-                "{}: line 1: no column {c:?} (the geometry file's channels are: {})",
-                path.display(),
-                geometry.columns.join(", ")
-            );
-        };
-        index.push(j);
-    }
-    let mut times = Vec::new();
-    let mut lines = Vec::new();
-    let mut data: Vec<f64> = Vec::new();
-    for record in reader.records() {
-        let record = record.with_context(|| format!("{}: malformed CSV", path.display()))?;
-        let line = record.position().map_or(0, |p| p.line());
-        let cell = record.get(0).unwrap_or("");
-        let t: f64 = cell
-            .parse()
-            .ok()
-            .filter(|t: &f64| t.is_finite())
-            .with_context(|| {
-                format!(
-                    "{}: line {line}, column {}: {cell:?} is not a finite time in seconds",
-                    path.display(),
-                    &headers[0]
-                )
-            })?;
-        if let Some(&prev) = times.last()
-            && t <= prev
-        {
-            bail!(
-                "{}: line {line}, column {}: time {t} s does not increase (previous {prev} s)",
-                path.display(),
-                &headers[0]
-            );
-        }
-        times.push(t);
-        lines.push(line);
-        for (c, &j) in geometry.columns.iter().zip(&index) {
-            let cell = record.get(j).unwrap_or("");
-            let v: f64 = cell
-                .parse()
-                .ok()
-                .filter(|v: &f64| v.is_finite() && v.abs() < 1.0)
-                .with_context(|| {
-                    format!(
-                        "{}: line {line}, column {c}: {cell:?} is not a TOF in seconds in (-1, 1) (missing cells are not accepted)",
-                        path.display()
-                    )
-                })?;
-            data.push(v);
-        }
-    }
-    let n = times.len();
+    let rec = read_noise_recording(
+        open_csv(path)?,
+        path.display().to_string(),
+        &geometry.columns,
+    )?;
+    let n = rec.len();
     if n < 256 {
         bail!(
             "{}: {n} samples, at least 256 needed for the identification",
             path.display()
         );
     }
+    let sample_period_s = rec
+        .sample_period_s()
+        .with_context(|| format!("{}: no sample period", path.display()))?;
     let m = geometry.columns.len();
     Ok(Samples {
-        times,
-        lines,
-        values: DMatrix::from_row_slice(n, m, &data),
+        values: DMatrix::from_row_slice(n, m, &rec.tofs_s),
+        times: rec.times_s,
+        sample_period_s,
     })
 }
 
@@ -523,17 +463,7 @@ fn run_fit(args: FitArgs) -> Result<()> {
     let geometry = read_geometry(&args.geometry)?;
     let mut samples = read_recording(&args.tof, &geometry)?;
     let n = samples.times.len();
-    let period = (samples.times[n - 1] - samples.times[0]) / (n - 1) as f64;
-    for (i, w) in samples.times.windows(2).enumerate() {
-        let dt = w[1] - w[0];
-        if (dt - period).abs() > 0.01 * period {
-            bail!(
-                "{}: line {}: time step {dt} s differs by more than 1 % from the mean period {period} s (uniform sampling required)",
-                args.tof.display(),
-                samples.lines[i + 1]
-            );
-        }
-    }
+    let period = samples.sample_period_s;
     if args.detrend {
         let t: Vec<f64> = samples.times.iter().map(|t| t - samples.times[0]).collect();
         let tm = t.iter().sum::<f64>() / n as f64;
