@@ -6,10 +6,15 @@
 //! `--reference-period-ticks=N` sets the reference filter period in 20 ms samples (default
 //! 25: 2 Hz), for the rate study in `open_loop`'s documentation; `--covariance=appendix-a`
 //! has the estimators evaluate (6.10) with the thesis's App. A approximation for rays
-//! sharing an endpoint (the compensation gains, the reference filter's correlation).
+//! sharing an endpoint (the compensation gains, the reference filter's correlation);
+//! `--correlation-distance=M` replaces the noise set's spatial correlation constant n5
+//! (D1 of (6.6), m) in the realization and the estimators alike, for the sensitivity study
+//! in `open_loop`'s documentation; `--realization=appendix-a` realizes the noise with App. A's
+//! closed form per microphone (`RealizationCovariance::AppendixAPerMicrophone`).
 
 use ultrapose_sim::open_loop::{open_loop_preset, open_loop_preset_names, run_open_loop_with};
 use ultrapose_sim::run_sweep;
+use ultrapose_turbulence::realize::RealizationCovariance;
 use ultrapose_turbulence::space::PiiEvaluation;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -17,10 +22,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let runs: u64 = args.next().map_or(Ok(100), |a| a.parse())?;
     let mut reference_period_ticks = None;
     let mut appendix_a = false;
+    let mut correlation_distance_m = None;
+    let mut realization = RealizationCovariance::Exact;
     let mut names = Vec::new();
     for a in args {
         match a.strip_prefix("--reference-period-ticks=") {
             Some(v) => reference_period_ticks = Some(v.parse::<u32>()?),
+            None if a == "--realization=appendix-a" => {
+                realization = RealizationCovariance::AppendixAPerMicrophone;
+            }
+            None if a.starts_with("--correlation-distance=") => {
+                let v: f64 = a["--correlation-distance=".len()..].parse()?;
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(format!("--correlation-distance must be > 0 m, got {v}").into());
+                }
+                correlation_distance_m = Some(v);
+            }
             None if a == "--covariance=appendix-a" => appendix_a = true,
             None => names.push(a),
         }
@@ -36,6 +53,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         if let Some(t) = reference_period_ticks {
             config.reference_period_ticks = t;
         }
+        if let Some(d) = correlation_distance_m {
+            config.noise_set.correlation_distance_m = d;
+        }
+        config.realization_covariance = realization;
         if appendix_a {
             config.estimator_covariance_evaluation = PiiEvaluation::AppendixA;
         }

@@ -45,25 +45,46 @@
 //! thesis value (NC1 and NC2) lies within 2.1 sd of our seed mean (the largest, 0.13 mm, at
 //! our 97th percentile; 35 of 36 inside our [min, max] over 100 seeds). The compensated error
 //! is 2.5-3.5x smaller than the regular one (thesis: 2-3x); the thesis's compensated values
-//! sit at the top of our seed spread (8 of 22 above our maximum, at most 1.6x our mean).
+//! sit at the top of our seed spread (4 of 21 above our maximum over 300 seeds, at most 1.6x
+//! our mean).
 //! We re-derived the compensation (optimal gain of Sec. 7.2.4 from (6.10), a reference
 //! filter with the channels' spatial correlation) and checked that holding the 2 Hz
 //! reference estimate instead of predicting it between updates changes our compensated STD
 //! by only 2-3 %. The residual ratio `sqrt(1 - C_r^2)` of this geometry (sender 0.2 m from
-//! the reference, D1 = 0.6 m) is about 0.3, which our result attains; the thesis's filter
-//! evidently did not reach it (its reference estimates, the gain simplification it
-//! recommends, or its noise-strength reduction are not specified). We report the difference
-//! rather than degrade our filter.
+//! the reference, D1 = 0.6 m) is about 0.3, which our result attains; the thesis's results
+//! stay above it. The filter is not the reason (reference filter rate, App. A gains, R not
+//! reduced, uncorrelated reference channels, pseudo noise: all checked, below); the noise
+//! realization is.
 //!
-//! One more candidate, checked and ruled out: had the thesis evaluated (6.10) with its
-//! App. A approximation (the 2-norm replaced by the mean of the 1- and ∞-norms for rays
-//! sharing an endpoint), the channels sharing a microphone would correlate less and the ideal
-//! residual would rise 1.28x (0.32 -> 0.41 for the +z microphone), about the thesis's excess.
-//! But the 39-channel covariance built that way is indefinite (smallest eigenvalue -6 % of
-//! the largest variance, `crates/turbulence/tests/space.rs`), so it cannot have been the
-//! realization's; used only for the estimators' gains (`estimator_covariance_evaluation`,
-//! `--covariance=appendix-a` in the example) it changes the compensated STD by under 1 %
-//! (100 seeds, TC1 and TC2).
+//! The explanation: the thesis's covariance formula. Had the thesis realized its noise with
+//! its own App. A closed form (the 2-norm replaced by the mean of the 1- and ∞-norms, for
+//! rays sharing an endpoint; Sec. 8.1.3 mentions its computational limits), channels sharing
+//! a microphone would correlate less and the ideal residual of this geometry would rise 1.28x
+//! (0.32 -> 0.41 for a microphone seeing the sender 90 degrees off the reference), which is
+//! the thesis's excess. App. A mixed with the exact integral for the pairs sharing no endpoint
+//! gives an indefinite 39-channel matrix (smallest eigenvalue -6 % of the largest variance,
+//! `crates/turbulence/tests/space.rs`); per microphone (channels of different microphones
+//! uncorrelated) it is positive definite, and neither the regular error nor the
+//! per-microphone compensation depends on the cross-microphone correlation here (realized
+//! block-diagonally with exact blocks, the spread does not move). That reading is
+//! [`RealizationCovariance::AppendixAPerMicrophone`] (`realization_covariance`,
+//! `--realization=appendix-a` in the example). 300 seeds, compensated mean STD (mm, x y z):
+//!
+//! | realization            | TC1-KP1            | TC2-KP1            | TC3-KP2            | TC4-KP2            | thesis inside [min, max] |
+//! |------------------------|--------------------|--------------------|--------------------|--------------------|--------------------------|
+//! | exact (6.10), default  | 0.029 0.030 0.034  | 0.030 0.030 0.036  | 0.031 0.031 0.035  | 0.033 0.033 0.038  | 17 of 21 (mean ratio 1.28) |
+//! | App. A per microphone  | 0.036 0.036 0.042  | 0.037 0.037 0.045  | 0.037 0.037 0.042  | 0.039 0.039 0.045  | 21 of 21 (mean ratio 1.06) |
+//!
+//! ("mean ratio": the thesis's compensated values over our means, averaged over the 21 NC1 and
+//! NC2 values.) The regular errors stay as above (thesis inside mean +- 3 sd with both). The
+//! default stays the exact integral, the model itself; the test
+//! `table_8_4_with_appendix_a_realization` and the report's `-appendix-a` checks hold the
+//! thesis's values against the App. A spread. For scale, the same 21 of 21 follow with the
+//! exact integral and a correlation distance of 0.38-0.45 m instead of n5 = 0.6 m
+//! (`--correlation-distance=M`; the regular error does not depend on it: 17, 19, 21, 21 of 21
+//! at 0.6, 0.5, 0.45, 0.38 m): App. A at 0.6 m acts like a shorter correlation distance. Using
+//! App. A only for the estimators' gains (`estimator_covariance_evaluation`,
+//! `--covariance=appendix-a`) changes the compensated STD by under 1 %.
 //!
 //! Reference filter rate (REPRODUCTION.md: "a faster reference filter may compensate
 //! better"): `cargo run --release -p ultrapose-sim --example table_8_4_spread -- 100
@@ -98,7 +119,9 @@ use ultrapose_estimation::estimator::{EstimatorConfig, EstimatorInput, Ultrasoun
 use ultrapose_estimation::model::{QaRule, qa_from_bound, qa_from_rms};
 use ultrapose_kinematics::{Configuration, KinematicErrorParams, KinematicsError, Puma600};
 use ultrapose_turbulence::TurbulenceError;
-use ultrapose_turbulence::realize::{NoiseSet, PathNoise, VirtualPath, WhiteNoise};
+use ultrapose_turbulence::realize::{
+    NoiseSet, PathNoise, RealizationCovariance, VirtualPath, WhiteNoise,
+};
 use ultrapose_turbulence::rng::{Purpose, stream};
 use ultrapose_turbulence::space::PiiEvaluation;
 
@@ -191,6 +214,8 @@ pub struct SensorConfig {
     pub duration_s: f64,
     /// Injected faults.
     pub faults: Vec<ChannelFault>,
+    /// How the realization evaluates the channel covariance P_νν (exact (6.10) by default).
+    pub realization_covariance: RealizationCovariance,
 }
 
 impl SensorConfig {
@@ -299,6 +324,7 @@ impl SensorConfig {
             virtual_path,
             duration_s,
             faults: Vec::new(),
+            realization_covariance: RealizationCovariance::Exact,
         })
     }
 
@@ -445,7 +471,10 @@ impl UltrasoundSensor {
         let acoustic_delay_s = config.estimator.ekf.acoustic_delay_s;
         let traj = config.trajectory.clone();
         let noise = PathNoise::realize(
-            &config.noise_set.realization_config()?,
+            &config
+                .noise_set
+                .realization_config()?
+                .with_covariance(config.realization_covariance)?,
             &config.virtual_path,
             &references,
             &mics,
@@ -762,8 +791,11 @@ pub struct OpenLoopConfig {
     pub reference_period_ticks: u32,
     /// How the estimators evaluate (6.10) for the compensation gains and the reference
     /// filter's channel correlation (exact; or App. A, as the thesis proposes for real time).
-    /// The realization of the noise always uses the exact integral.
     pub estimator_covariance_evaluation: PiiEvaluation,
+    /// How the realization of the noise evaluates the channel covariance (exact (6.10) by
+    /// default; App. A per microphone reproduces Table 8.4's compensated rows, see
+    /// [`RealizationCovariance::AppendixAPerMicrophone`]).
+    pub realization_covariance: RealizationCovariance,
 }
 
 /// The open-loop presets: (name, circle, kinematic errors, noise set, duration).
@@ -822,6 +854,7 @@ pub fn open_loop_preset(name: &str) -> OpenLoopResult<OpenLoopConfig> {
         warmup_s: 2.0,
         reference_period_ticks: 25,
         estimator_covariance_evaluation: PiiEvaluation::Exact,
+        realization_covariance: RealizationCovariance::Exact,
     })
 }
 
@@ -996,6 +1029,7 @@ pub fn sensor_config(
         config.duration_s,
     )?;
     sc.set_sample_period(config.sample_period_s, Some(config.reference_period_ticks));
+    sc.realization_covariance = config.realization_covariance;
     let evaluation = config.estimator_covariance_evaluation;
     sc.estimator.ekf.noise = sc.estimator.ekf.noise.with_evaluation(evaluation)?;
     for r in &mut sc.estimator.references {

@@ -133,10 +133,12 @@ fn table_8_4_over_seeds() {
             // The thesis's single realizations (NC1 and NC2 columns of Table 8.4) are one
             // draw each: we ask that each lies in our seed distribution.
             // - Regular: within mean +- 3 sd of our seeds (99.7 % for a normal spread).
-            // - Compensated: our compensation is more effective than the thesis's (3.3x vs
-            //   2.5-3x; see the module docs of `ultrapose_sim::open_loop`), so the thesis's
-            //   values sit at the top of our spread or above it. We assert the documented
-            //   claim: not below our smallest seed, and at most 1.7x our mean.
+            // - Compensated: with the exact realization our compensation is more effective
+            //   than the thesis's (3.3x vs 2.5-3x), so the thesis's values sit at the top of
+            //   our spread or above it. We assert the documented claim: not below our
+            //   smallest seed, and at most 1.7x our mean. With App. A's realization they lie
+            //   inside (`table_8_4_with_appendix_a_realization`; module docs of
+            //   `ultrapose_sim::open_loop`).
             let mut singles = vec![
                 ("NC1 reg", reg1[ax], &r, false),
                 ("NC1 cmp", cmp1[ax], &c, true),
@@ -177,6 +179,70 @@ fn table_8_4_over_seeds() {
     assert!(
         failures.is_empty(),
         "Table 8.4 acceptance failures:\n{}",
+        failures.join("\n")
+    );
+}
+
+/// The same experiments with the noise realized by App. A's closed form per microphone
+/// (`RealizationCovariance::AppendixAPerMicrophone`): the thesis's single values, regular and
+/// compensated, NC1 and NC2, lie within mean +- 3 sd of our seeds, the compensated ones also
+/// inside [min, max] (with the exact realization four compensated values lie above our
+/// maximum).
+#[test]
+fn table_8_4_with_appendix_a_realization() {
+    use ultrapose_turbulence::realize::RealizationCovariance;
+    let mut failures = Vec::new();
+    let mut ratios = Vec::new();
+    for (name, reg1, cmp1, nc2) in TABLE_8_4_STD {
+        let mut cfg = open_loop_preset(name).unwrap();
+        cfg.realization_covariance = RealizationCovariance::AppendixAPerMicrophone;
+        let runs = run_open_loop_seeds(&cfg, 0..SEEDS).unwrap();
+        let (reg, cmp): (Vec<_>, Vec<_>) = runs.into_iter().unzip();
+        println!("{name} (App. A realization): {SEEDS} seeds");
+        for ax in 0..3 {
+            let (r, c) = (axis(&reg, ax, true), axis(&cmp, ax, true));
+            let xyz = ["x", "y", "z"][ax];
+            println!("  {xyz} STD reg  {}", r.line());
+            println!("  {xyz} STD cmp  {}", c.line());
+            let mut singles = vec![("NC1 reg", reg1[ax], &r), ("NC1 cmp", cmp1[ax], &c)];
+            if let Some((r2, c2)) = nc2 {
+                singles.push(("NC2 reg", r2[ax], &r));
+                singles.push(("NC2 cmp", c2[ax], &c));
+            }
+            for (what, v, d) in singles {
+                let inside = v >= d.min() && v <= d.max();
+                let z = (v - d.mean()) / d.sd();
+                println!(
+                    "    thesis {what} {v:.3} mm: {} our [min, max], {z:+.1} sd",
+                    if inside { "inside" } else { "OUTSIDE" }
+                );
+                if what.ends_with("cmp") {
+                    ratios.push(v / d.mean());
+                }
+                // Regular as in `table_8_4_over_seeds` (mean +- 3 sd: TC2's NC2 y, 0.078 mm,
+                // lies below our smallest of 100 seeds with either realization); compensated
+                // also inside [min, max].
+                let compensated = what.ends_with("cmp");
+                if z.abs() > 3.0 || (compensated && !inside) {
+                    failures.push(format!(
+                        "{name} {xyz}: thesis {what} {v} vs ours mean {:.4} sd {:.4} [{:.4}, {:.4}]",
+                        d.mean(),
+                        d.sd(),
+                        d.min(),
+                        d.max()
+                    ));
+                }
+            }
+        }
+        for r in reg.iter().chain(&cmp) {
+            assert_eq!(r.estimator_errors, 0, "{name} seed {}", r.seed);
+        }
+    }
+    let mean_ratio = ratios.iter().sum::<f64>() / ratios.len() as f64;
+    println!("thesis compensated / our mean: {mean_ratio:.2} on average");
+    assert!(
+        failures.is_empty(),
+        "Table 8.4 with App. A realization:\n{}",
         failures.join("\n")
     );
 }

@@ -10,6 +10,11 @@
 //! noise is a low-pass (Lanczos, a = 4) resampling of the coarse series at any time.
 //! Reference senders are channels of their own. White components: receiver background
 //! (constant STD) and reverberation (STD proportional to the sender-microphone distance).
+//!
+//! P_νν is the exact (6.10) by default. [`RealizationCovariance::AppendixAPerMicrophone`]
+//! builds it instead with the thesis's closed form of App. A, as a simulation pressed for
+//! computing time would have done: see that variant for why it is the reading under which
+//! Table 8.4's compensated values are reproduced.
 
 use nalgebra::{DMatrix, DVector, Point3};
 use rand::Rng;
@@ -119,12 +124,42 @@ impl WhiteNoise {
     }
 }
 
+/// How the channel covariance P_νν of a realization is evaluated (Sec. 8.1.3 item 4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[non_exhaustive]
+pub enum RealizationCovariance {
+    /// (6.10) by quadrature for every pair of channels (the model itself).
+    #[default]
+    Exact,
+    /// App. A's closed form (the 2-norm replaced by the mean of the 1- and ∞-norms) for
+    /// channels sharing a microphone, and channels of different microphones uncorrelated.
+    ///
+    /// App. A is the thesis's own formula for the covariances it needs most often, and it
+    /// gives a closed form only for rays sharing an endpoint. Mixed with the exact integral
+    /// for the other pairs, the 39-channel matrix of the circle simulations is indefinite
+    /// (smallest eigenvalue -6 % of the largest variance), so it cannot be Cholesky-factored;
+    /// one block per microphone is positive definite. App. A underestimates the covariance
+    /// of rays that share a microphone at small angles (0.95-0.975 of the exact value at 11
+    /// degrees), which matters where the correlation is near 1: the ideal compensation
+    /// residual sqrt(1 - C_r^2) of a sender 0.2 m from the reference rises from 0.32 to 0.41.
+    /// With this realization the compensated errors of Table 8.4 fall inside the spread of
+    /// our seeds (21 of 21; with [`Self::Exact`] 17 of 21); the regular errors and the
+    /// per-microphone compensation (which uses only the same microphone's reference channels)
+    /// do not depend on the cross-microphone correlation in the thesis's geometry. Exponential
+    /// kernel only.
+    AppendixAPerMicrophone,
+}
+
 /// Space model, time model and coarse period of a realization.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RealizationConfig {
     space: SpaceModel,
     time: GaussMarkov,
     coarse_period_s: f64,
+    covariance: RealizationCovariance,
+    /// The kernel the channel covariances are evaluated with (App. A's for
+    /// [`RealizationCovariance::AppendixAPerMicrophone`]).
+    channel_kernel: SpaceKernel,
 }
 
 impl RealizationConfig {
@@ -136,10 +171,69 @@ impl RealizationConfig {
     ) -> Result<Self, TurbulenceError> {
         positive("coarse_period_s", coarse_period_s)?;
         Ok(Self {
+            channel_kernel: *space.kernel(),
             space,
             time: time.with_std(1.0)?,
             coarse_period_s,
+            covariance: RealizationCovariance::Exact,
         })
+    }
+
+    /// The same configuration with the channel covariance evaluated as `covariance`.
+    ///
+    /// # Errors
+    /// [`RealizationCovariance::AppendixAPerMicrophone`] with a Gaussian kernel (App. A is
+    /// derived for the exponential kernel (6.6)).
+    pub fn with_covariance(
+        mut self,
+        covariance: RealizationCovariance,
+    ) -> Result<Self, TurbulenceError> {
+        self.channel_kernel = match covariance {
+            RealizationCovariance::Exact => self
+                .space
+                .kernel()
+                .with_evaluation(crate::space::PiiEvaluation::Exact)?,
+            RealizationCovariance::AppendixAPerMicrophone => self
+                .space
+                .kernel()
+                .with_evaluation(crate::space::PiiEvaluation::AppendixA)?,
+        };
+        self.covariance = covariance;
+        Ok(self)
+    }
+
+    /// How the channel covariance is evaluated.
+    pub fn covariance(&self) -> RealizationCovariance {
+        self.covariance
+    }
+
+    /// Covariance of the turbulence noise of two static channels, s^2.
+    pub fn channel_covariance_s2(&self, a: &Ray, b: &Ray) -> f64 {
+        if self.covariance == RealizationCovariance::AppendixAPerMicrophone
+            && a.microphone != b.microphone
+        {
+            return 0.0;
+        }
+        self.space.amplitude_s2_per_m2() * crate::space::p_ii(&self.channel_kernel, a, b)
+    }
+
+    /// The channel covariance matrix P_νν of `rays`, s^2.
+    pub fn channel_covariance_matrix_s2(&self, rays: &[Ray]) -> DMatrix<f64> {
+        match self.covariance {
+            RealizationCovariance::Exact => self.space.covariance_matrix_s2(rays),
+            RealizationCovariance::AppendixAPerMicrophone => {
+                let n = rays.len();
+                let mut p = DMatrix::zeros(n, n);
+                for i in 0..n {
+                    for j in i..n {
+                        let v = self.channel_covariance_s2(&rays[i], &rays[j]);
+                        p[(i, j)] = v;
+                        p[(j, i)] = v;
+                    }
+                }
+                p
+            }
+        }
     }
     /// The space model.
     pub fn space(&self) -> &SpaceModel {
@@ -165,7 +259,7 @@ pub fn realize_static(
     n_steps: usize,
     seed: u64,
 ) -> Result<DMatrix<f64>, TurbulenceError> {
-    let p = config.space.covariance_matrix_s2(rays);
+    let p = config.channel_covariance_matrix_s2(rays);
     let x = factor(&p)?;
     let y = unit_processes(config, rays.len(), n_steps, seed)?;
     Ok(y * x.transpose())
@@ -433,8 +527,7 @@ type KrigingWeights = (Point3<f64>, Vec<usize>, Vec<DVector<f64>>, Vec<f64>);
 /// senders and all references (all microphones), weights per microphone, variance ratios.
 #[allow(clippy::too_many_arguments)]
 fn kriging_weights(
-    kernel: &SpaceKernel,
-    amp: f64,
+    config: &RealizationConfig,
     p: &DMatrix<f64>,
     rays: &[Ray],
     path: &VirtualPath,
@@ -481,12 +574,12 @@ fn kriging_weights(
     let mut ratios = Vec::with_capacity(nm);
     for m in mics {
         let ray = Ray::new(*pos, *m);
-        let var = amp * crate::space::p_ii(kernel, &ray, &ray);
+        let var = config.channel_covariance_s2(&ray, &ray);
         let pv = DVector::from_iterator(
             n,
             channels
                 .iter()
-                .map(|&j| amp * crate::space::p_ii(kernel, &ray, &rays[j])),
+                .map(|&j| config.channel_covariance_s2(&ray, &rays[j])),
         );
         let w = chol.solve(&pv);
         ratios.push(if var > 0.0 { w.dot(&pv) / var } else { 1.0 });
@@ -576,12 +669,10 @@ impl PathNoise {
         let first_index = -LANCZOS_A;
         let last_index = (duration_s / t).ceil() as i64 + LANCZOS_A + 1;
         let n_rows = (last_index - first_index + 1) as usize;
-        let p = config.space.covariance_matrix_s2(&rays);
+        let p = config.channel_covariance_matrix_s2(&rays);
         let x = factor(&p)?;
         let y = unit_processes(config, rays.len(), n_rows, seed)?;
         let nu = &y * x.transpose();
-        let amp = config.space.amplitude_s2_per_m2();
-        let kernel = *config.space.kernel();
         let mut moving = vec![0.0; n_rows * nm];
         let mut reference = vec![0.0; n_rows * nr * nm];
         let mut min_variance_ratio = f64::INFINITY;
@@ -593,8 +684,7 @@ impl PathNoise {
             if let Interpolation::Kriging { neighbours } = interpolation {
                 if !matches!(&last, Some((q, ..)) if *q == pos) {
                     last = Some(kriging_weights(
-                        &kernel,
-                        amp,
+                        config,
                         &p,
                         &rays,
                         path,
@@ -627,7 +717,7 @@ impl PathNoise {
                 let vb = nu[(row, ib)];
                 moving[row * nm + l] = va + (vb - va) * f;
                 let ray = Ray::new(pos, *m);
-                let var = amp * crate::space::p_ii(&kernel, &ray, &ray);
+                let var = config.channel_covariance_s2(&ray, &ray);
                 let wa = 1.0 - f;
                 let vi = wa * wa * p[(ia, ia)] + f * f * p[(ib, ib)] + 2.0 * wa * f * p[(ia, ib)];
                 if var > 0.0 {

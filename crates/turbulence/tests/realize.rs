@@ -404,3 +404,94 @@ fn kriged_noise_of_a_sender_between_virtual_senders_has_the_predicted_variance()
         assert!((e / model - predicted).abs() < 4.0 * sd);
     }
 }
+
+#[test]
+fn appendix_a_per_microphone_realization() {
+    use ultrapose_turbulence::space::{PiiEvaluation, SpaceKernel};
+    let exact = NoiseSet::NC1.realization_config().unwrap();
+    let cfg = exact
+        .clone()
+        .with_covariance(RealizationCovariance::AppendixAPerMicrophone)
+        .unwrap();
+    assert_eq!(exact.covariance(), RealizationCovariance::Exact);
+    let (c, mics) = tc1();
+    // The 39 channels of the circle simulations (12 virtual senders, the reference last).
+    let senders: Vec<Point3<f64>> = (0..12)
+        .map(|k| {
+            let a = k as f64 * std::f64::consts::PI / 6.0;
+            c + Vector3::new(0.2 * a.cos(), 0.2 * a.sin(), 0.0)
+        })
+        .chain([c])
+        .collect();
+    let rays: Vec<Ray> = senders
+        .iter()
+        .flat_map(|s| mics.iter().map(move |m| Ray::new(*s, *m)))
+        .collect();
+    let p = cfg.channel_covariance_matrix_s2(&rays);
+    let pe = exact.channel_covariance_matrix_s2(&rays);
+    let app = SpaceKernel::exponential(0.6)
+        .unwrap()
+        .with_evaluation(PiiEvaluation::AppendixA)
+        .unwrap();
+    let amp = cfg.space().amplitude_s2_per_m2();
+    for i in 0..rays.len() {
+        // Variances: App. A's F0 is exact for a ray with itself.
+        assert!((p[(i, i)] / pe[(i, i)] - 1.0).abs() < 1e-9);
+        for j in 0..rays.len() {
+            if i % 3 != j % 3 {
+                assert_eq!(p[(i, j)], 0.0, "different microphones are uncorrelated");
+            } else {
+                let want = amp * p_ii(&app, &rays[i], &rays[j]);
+                assert!((p[(i, j)] - want).abs() <= 1e-12 * want.abs().max(p[(i, i)]));
+            }
+        }
+    }
+    // Positive definite (Cholesky), unlike App. A mixed with exact cross-microphone values.
+    assert!(p.clone().cholesky().is_some());
+    // The ideal compensation residual of a sender 0.2 m from the reference, on the +x
+    // microphone seen at 90 degrees (virtual sender 3): 0.32 exact, 0.41 with App. A.
+    let residual = |m: &DMatrix<f64>| {
+        let (s, r) = (3 * 3, 12 * 3);
+        (1.0 - m[(s, r)].powi(2) / (m[(s, s)] * m[(r, r)])).sqrt()
+    };
+    let (re, ra) = (residual(&pe), residual(&p));
+    assert!((re - 0.321).abs() < 0.002, "exact residual {re}");
+    assert!((ra - 0.410).abs() < 0.002, "App. A residual {ra}");
+
+    // A realization follows that covariance: two channels sharing microphone 0 and one of
+    // microphone 1 (same sampling-error bounds as above).
+    let s = c + Vector3::new(0.0, 0.2, 0.0);
+    let sub = [
+        Ray::new(s, mics[0]),
+        Ray::new(c, mics[0]),
+        Ray::new(c, mics[1]),
+    ];
+    let n = 200_000;
+    let x = realize_static(&cfg, &sub, n, 11).unwrap();
+    let ps = cfg.channel_covariance_matrix_s2(&sub);
+    let d = cfg.time().discretize(cfg.coarse_period_s()).unwrap();
+    let s2 = sum_sq(&rho(&d, 2000));
+    for (i, j) in [(0, 1), (0, 2), (1, 2)] {
+        let model = ps[(i, j)] / (ps[(i, i)] * ps[(j, j)]).sqrt();
+        let sd = ((1.0 - model * model).powi(2) * s2 / n as f64).sqrt();
+        let est = sample_corr(&x, i, j, 0);
+        assert!(
+            (est - model).abs() < 4.0 * sd.max(1e-4),
+            "channels {i},{j}: {est:.4} vs {model:.4} (4 sd {:.4})",
+            4.0 * sd
+        );
+    }
+    // App. A is derived for the exponential kernel only.
+    let gaussian = RealizationConfig::new(
+        ultrapose_turbulence::space::SpaceModel::new(SpaceKernel::gaussian(0.38).unwrap(), 1e-7)
+            .unwrap(),
+        ultrapose_turbulence::time::GaussMarkov::thesis_third_order(1.0).unwrap(),
+        0.2,
+    )
+    .unwrap();
+    assert!(
+        gaussian
+            .with_covariance(RealizationCovariance::AppendixAPerMicrophone)
+            .is_err()
+    );
+}

@@ -10,6 +10,7 @@ use ultrapose_sim::open_loop::{
     run_open_loop_with, sensor_config,
 };
 use ultrapose_sim::{MeasurementInput, PositionMeasurement, Trajectory};
+use ultrapose_turbulence::realize::RealizationCovariance;
 
 use crate::check::{Check, Tolerance};
 use crate::error::{ReportError, Result};
@@ -276,20 +277,41 @@ pub(crate) fn section() -> Result<Section> {
         .iter()
         .map(|r| open_loop_preset(r.preset).map_err(ol(r.preset)))
         .collect::<Result<_>>()?;
-    let jobs: Vec<(usize, u64)> = (0..configs.len())
-        .flat_map(|i| (0..SEEDS).map(move |s| (i, s)))
+    // The same experiments with the noise realized by App. A's closed form per microphone
+    // (`RealizationCovariance::AppendixAPerMicrophone`): the reading under which the thesis's
+    // compensated rows are reproduced.
+    let configs_app_a: Vec<OpenLoopConfig> = configs
+        .iter()
+        .map(|c| OpenLoopConfig {
+            realization_covariance: RealizationCovariance::AppendixAPerMicrophone,
+            ..c.clone()
+        })
         .collect();
-    let runs: Vec<(usize, Vec<OpenLoopSummary>)> = jobs
+    let jobs: Vec<(bool, usize, u64)> = [false, true]
+        .into_iter()
+        .flat_map(|app_a| (0..configs.len()).map(move |i| (app_a, i)))
+        .flat_map(|(app_a, i)| (0..SEEDS).map(move |s| (app_a, i, s)))
+        .collect();
+    let all_runs: Vec<(bool, usize, Vec<OpenLoopSummary>)> = jobs
         .par_iter()
-        .map(|&(i, seed)| {
-            let mut c = configs[i].clone();
+        .map(|&(app_a, i, seed)| {
+            let mut c = if app_a {
+                configs_app_a[i].clone()
+            } else {
+                configs[i].clone()
+            };
             c.seed = seed;
             Ok((
+                app_a,
                 i,
                 run_open_loop_with(&c, &[false, true], &[]).map_err(ol(&c.name))?,
             ))
         })
         .collect::<Result<_>>()?;
+    let (runs_app_a, runs): (Vec<_>, Vec<_>) = all_runs.into_iter().partition(|r| r.0);
+    let runs: Vec<(usize, Vec<OpenLoopSummary>)> = runs.into_iter().map(|r| (r.1, r.2)).collect();
+    let runs_app_a: Vec<(usize, Vec<OpenLoopSummary>)> =
+        runs_app_a.into_iter().map(|r| (r.1, r.2)).collect();
     // Figures: each preset's own seed (the noise set's), regular and compensated.
     let own: Vec<(Vec<OpenLoopSummary>, Traces, Traces)> = configs
         .par_iter()
@@ -319,6 +341,21 @@ pub(crate) fn section() -> Result<Section> {
             });
         }
         let (rs, cs) = (axis_stats(&reg, false), axis_stats(&cmp, false));
+        let cmp_app_a: Vec<&OpenLoopSummary> = runs_app_a
+            .iter()
+            .filter(|r| r.0 == i)
+            .map(|r| &r.1[1])
+            .collect();
+        if let Some(r) = cmp_app_a.iter().find(|r| r.estimator_errors > 0) {
+            return Err(ReportError::Computation {
+                experiment: "Table 8.4 (App. A realization)",
+                message: format!(
+                    "{} seed {}: {} estimator errors",
+                    r.scenario, r.seed, r.estimator_errors
+                ),
+            });
+        }
+        let (cs_a, cm_a) = (axis_stats(&cmp_app_a, false), axis_stats(&cmp_app_a, true));
         let src = format!("Sec. 8.3.1, Table 8.4, Fig. {}", row.figure);
         for (ax, name) in ["x", "y", "z"].iter().enumerate() {
             checks.push(Check::new(
@@ -358,34 +395,44 @@ pub(crate) fn section() -> Result<Section> {
         ));
         // The thesis's single realizations against our distribution: the largest |z-score|
         // over the axes.
+        // Realization: exact (6.10), or App. A per microphone (`-appendix-a` checks).
         let mut singles = vec![
-            ("nc1", "regular", row.nc1.0, &rs, false),
-            ("nc1", "compensated", row.nc1.1, &cs, true),
+            ("nc1", "regular", row.nc1.0, &rs, false, false),
+            ("nc1", "compensated", row.nc1.1, &cs, true, false),
+            ("nc1", "compensated", row.nc1.1, &cs_a, true, true),
         ];
         if let Some((r2, c2)) = row.nc2 {
-            singles.push(("nc2", "regular", r2, &rs, false));
-            singles.push(("nc2", "compensated", c2, &cs, true));
+            singles.push(("nc2", "regular", r2, &rs, false, false));
+            singles.push(("nc2", "compensated", c2, &cs, true, false));
+            singles.push(("nc2", "compensated", c2, &cs_a, true, true));
         }
         let (rm, cm) = (axis_stats(&reg, true), axis_stats(&cmp, true));
         if let Some((mr, mc)) = row.max_nc1 {
-            singles.push(("nc1-max", "regular", mr, &rm, false));
-            singles.push(("nc1-max", "compensated", mc, &cm, true));
+            singles.push(("nc1-max", "regular", mr, &rm, false, false));
+            singles.push(("nc1-max", "compensated", mc, &cm, true, false));
+            singles.push(("nc1-max", "compensated", mc, &cm_a, true, true));
         }
-        for (col, mode, thesis, dist, compensated) in singles {
+        for (col, mode, thesis, dist, compensated, app_a) in singles {
             let z = (0..3)
                 .map(|ax| (thesis[ax] - dist[ax].0).abs() / dist[ax].1)
                 .fold(0.0, f64::max);
             let what = if col.ends_with("max") { "max" } else { "STD" };
             let c = Check::new(
                 &format!(
-                    "table-8-4-{}-{col}-{mode}-in-spread",
-                    row.label.to_lowercase()
+                    "table-8-4-{}-{col}-{mode}-in-spread{}",
+                    row.label.to_lowercase(),
+                    if app_a { "-appendix-a" } else { "" }
                 ),
                 &src,
                 &format!(
-                    "{}: thesis's {} {mode} {what} (x y z) against our {SEEDS} seeds: largest |thesis - mean| / sd over the axes",
+                    "{}: thesis's {} {mode} {what} (x y z) against our {SEEDS} seeds{}: largest |thesis - mean| / sd over the axes",
                     row.label,
-                    col.trim_end_matches("-max").to_uppercase()
+                    col.trim_end_matches("-max").to_uppercase(),
+                    if app_a {
+                        ", noise realized with App. A's closed form per microphone"
+                    } else {
+                        ""
+                    }
                 ),
                 &format!("{} mm (one realization)", fmt3(thesis)),
                 None,
@@ -394,13 +441,15 @@ pub(crate) fn section() -> Result<Section> {
                 Tolerance::AtMost { limit: 3.0 },
                 "issue 7: the thesis's single values lie inside the spread of our seeds, read as mean ± 3 sd (99.7 % of a normal spread)",
             );
-            checks.push(if compensated {
+            checks.push(if compensated && !app_a {
                 c.deviation(
-                    "Our compensation is more effective than the thesis's (regular / \
-                     compensated about 3x vs its 2-3x): its compensated values sit at the top \
-                     of our spread or above. The residual sqrt(1 - C_r^2) of this geometry is \
-                     about 0.3, which ours attains; the thesis's reference estimates and gain \
-                     simplification are not specified (ultrapose_sim::open_loop docs).",
+                    "With the exact (6.10) realization our compensation is more effective than \
+                     the thesis's (regular / compensated about 3x vs its 2-3x): its compensated \
+                     values sit at the top of our spread or above. Realized with App. A's \
+                     closed form per microphone (the thesis's formula; it underestimates the \
+                     covariance of rays sharing a microphone at small angles, raising the ideal \
+                     residual sqrt(1 - C_r^2) from 0.32 to 0.41), they lie inside: the \
+                     -appendix-a checks (ultrapose_sim::open_loop docs).",
                 )
             } else {
                 c
@@ -411,6 +460,7 @@ pub(crate) fn section() -> Result<Section> {
             format!("{} / {}", fmt3(row.nc1.0), fmt3(row.nc1.1)),
             fmt_dist(&rs),
             fmt_dist(&cs),
+            fmt_dist(&cs_a),
         ]);
 
         let (summary, r_tr, c_tr) = &own[i];
@@ -459,12 +509,33 @@ pub(crate) fn section() -> Result<Section> {
                     "\"2-3\"",
                 )
                 .deviation(
-                    "Ours is slightly above 3: the compensation is more effective than the \
-                     thesis's, the same excess as in Table 8.4's compensated rows (the ideal \
-                     residual sqrt(1 - C_r^2) of this geometry is about 0.3; \
-                     ultrapose_sim::open_loop docs).",
+                    "Ours is slightly above 3 with the exact (6.10) realization: the same excess \
+                     as in Table 8.4's compensated rows (the ideal residual sqrt(1 - C_r^2) of \
+                     this geometry is about 0.3); realized with App. A's closed form per \
+                     microphone it is inside 2-3 (fig-8-6-compensated-noise-factor-appendix-a).",
                 ),
             );
+            let factor_app_a: Vec<f64> = cmp_app_a
+                .iter()
+                .map(|r| r.measurement_noise_mm.std[0] / r.compensated_noise_mm.std[0])
+                .collect();
+            checks.push(Check::new(
+                "fig-8-6-compensated-noise-factor-appendix-a",
+                "Sec. 8.3.1, Fig. 8.6",
+                &format!(
+                    "TC1-KP1: receiver 1's noise STD, uncompensated / compensated (mean over \
+                     {SEEDS} seeds), noise realized with App. A's closed form per microphone"
+                ),
+                "smaller by a factor 2-3",
+                None,
+                stats(&factor_app_a).0,
+                "x",
+                Tolerance::Within {
+                    low: 2.0,
+                    high: 3.0,
+                },
+                "\"2-3\"",
+            ));
             // Fig. 8.6: "The uncompensated noise for the moving sender ... has a STD of about 0.1 mm".
             let noise: Vec<f64> = reg.iter().map(|r| r.measurement_noise_mm.std[0]).collect();
             checks.push(Check::new(
@@ -493,6 +564,7 @@ pub(crate) fn section() -> Result<Section> {
             "thesis NC1 regular / compensated".into(),
             "ours regular".into(),
             "ours compensated".into(),
+            "ours compensated, App. A realization".into(),
         ],
         rows,
     };
