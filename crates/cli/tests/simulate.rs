@@ -202,6 +202,40 @@ fn noisy_presets_take_seed_and_compensation() {
         "--json",
     ]);
     assert_eq!(e["estimation_error_mm"]["std"].as_array().unwrap().len(), 3);
+    // The noise realized with App. A's closed form: the same seed, another realization whose
+    // compensation leaves more (the ideal residual rises 1.28x; on seed 3 every axis rises).
+    let compensated = |covariance: &str| {
+        run(&[
+            "simulate",
+            "--preset",
+            "ekf-tc1-kp1-nc1",
+            "--seed",
+            "3",
+            "--compensated",
+            "--realization-covariance",
+            covariance,
+            "--json",
+        ])
+    };
+    let (exact, app_a) = (compensated("exact"), compensated("appendix-a"));
+    for ax in 0..3 {
+        let s = |v: &serde_json::Value| v["estimation_error_mm"]["std"][ax].as_f64().unwrap();
+        assert!(
+            s(&app_a) > s(&exact),
+            "axis {ax}: {} vs {}",
+            s(&app_a),
+            s(&exact)
+        );
+    }
+    let out = ultrapose(&[
+        "simulate",
+        "--preset",
+        "tc1-kp1",
+        "--realization-covariance",
+        "exact",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("ultrasound sensor"));
     let out = ultrapose(&["simulate", "--preset", "tc1-kp1", "--compensated"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("ultrasound sensor"));

@@ -387,6 +387,7 @@ impl Simulation {
             setup.compensated,
             duration_s,
         )?;
+        config.realization_covariance = setup.realization_covariance;
         // The estimators run at the controller's rate (SensorConfig::new assumes 50 Hz).
         config.set_sample_period(
             self.scenario.controller.design.sample_period_s(),

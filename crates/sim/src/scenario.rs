@@ -65,6 +65,9 @@
 //! # virtual_sender_spacing_m = 0.1             # noise realization along the path (Sec. 8.1.3),
 //! #                                            # 0.01-10 m, at most 300 virtual senders
 //! slip_recovery = true         # carrier slips removed with the filter's prior (Sec. 4.3.3)
+//! realization_covariance = "exact"  # | "appendix-a": the noise's channel covariance by the
+//!                              # exact (6.10) or App. A's closed form per microphone (the
+//!                              # reading that reproduces Table 8.4's compensated rows)
 //!
 //! [[sensor.fault]]             # any number; microphones numbered from 1
 //! kind = "dropout"             # dropout (microphone) | blocked (microphones = [..]) |
@@ -95,7 +98,7 @@ use ultrapose_input::{FieldError, TomlText};
 use ultrapose_kinematics::{
     Configuration, KinematicErrorParams, KinematicErrorsTable, Puma600, Robot, RobotDescription,
 };
-use ultrapose_turbulence::realize::NoiseSet;
+use ultrapose_turbulence::realize::{NoiseSet, RealizationCovariance};
 
 use crate::error::{Result, SimError};
 use crate::trajectory::{Circle, Line, Step, Trajectory, Waypoints};
@@ -166,6 +169,8 @@ pub struct SensorSetup {
     /// Reference filter period in controller samples; `None`: 2 Hz (Sec. 7.2.2), 25 samples
     /// at the thesis's 50 Hz.
     pub reference_period_samples: Option<u32>,
+    /// How the noise realization evaluates the channel covariance (Sec. 8.1.3 item 4).
+    pub realization_covariance: RealizationCovariance,
 }
 
 /// A validated scenario.
@@ -235,6 +240,7 @@ struct RawSensor {
     reverberation_std_at_1m_s: Option<S<f64>>,
     virtual_sender_spacing_m: Option<S<f64>>,
     slip_recovery: Option<bool>,
+    realization_covariance: Option<S<String>>,
     fault: Option<Vec<RawFault>>,
 }
 
@@ -574,6 +580,7 @@ fn parse_sensor(
                 || s.reverberation_std_at_1m_s.is_some()
                 || s.virtual_sender_spacing_m.is_some()
                 || s.slip_recovery.is_some()
+                || s.realization_covariance.is_some()
                 || s.fault.is_some()
             {
                 return Err(ctx.err(
@@ -703,8 +710,26 @@ fn parse_sensor(
             }
         },
     };
+    let realization_covariance = match s.realization_covariance.as_ref() {
+        None => RealizationCovariance::Exact,
+        Some(v) => match v.get_ref().as_str() {
+            "exact" => RealizationCovariance::Exact,
+            "appendix-a" => RealizationCovariance::AppendixAPerMicrophone,
+            other => {
+                return Err(ctx.err(
+                    Some(v.span()),
+                    "sensor.realization_covariance",
+                    format!(
+                        "unknown evaluation {other:?}; accepted: exact ((6.10) by quadrature), \
+                         appendix-a (App. A's closed form per microphone)"
+                    ),
+                ));
+            }
+        },
+    };
     Ok(Some(SensorSetup {
         noise_set,
+        realization_covariance,
         compensated: s.compensated.unwrap_or(false),
         qa_rule,
         reference_period_samples: match &s.reference_period_samples {

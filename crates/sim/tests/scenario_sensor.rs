@@ -177,7 +177,7 @@ fn faults_in_a_scenario_are_reported_during_and_after() {
 #[test]
 fn bad_sensor_fields_name_their_place() {
     let base = preset_text("tc1-kp1-nc1");
-    let cases: [(&str, &str); 6] = [
+    let cases: [(&str, &str); 7] = [
         (
             "[[sensor.fault]]\nkind = \"dropout\"\nmicrophone = 4\nfrom_s = 1.0\nto_s = 2.0\n",
             "sensor.fault[1].microphone",
@@ -196,6 +196,7 @@ fn bad_sensor_fields_name_their_place() {
         ),
         ("", "sensor.microphones_m"),
         ("", "sensor.turbulence_std_at_1m_s"),
+        ("", "sensor.realization_covariance"),
     ];
     for (k, (extra, expected)) in cases.iter().enumerate() {
         let text = match k {
@@ -206,6 +207,10 @@ fn bad_sensor_fields_name_their_place() {
             5 => base.replace(
                 "kind = \"ultrasound\"",
                 "kind = \"ultrasound\"\nturbulence_std_at_1m_s = -1.0",
+            ),
+            6 => base.replace(
+                "kind = \"ultrasound\"",
+                "kind = \"ultrasound\"\nrealization_covariance = \"app-a\"",
             ),
             _ => format!("{base}\n{extra}"),
         };
@@ -298,4 +303,38 @@ fn time_slots_and_geometry_are_checked_where_they_are_written() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("never be heard"), "{e}");
+}
+
+#[test]
+fn realization_covariance_is_read_from_the_sensor_table() {
+    use ultrapose_turbulence::realize::RealizationCovariance;
+    let base = preset_text("tc1-kp1-nc1");
+    let sensor = |text: &str| parse(text).unwrap().sensor.unwrap();
+    assert_eq!(
+        sensor(&base).realization_covariance,
+        RealizationCovariance::Exact
+    );
+    let app_a = base.replace(
+        "kind = \"ultrasound\"",
+        "kind = \"ultrasound\"\nrealization_covariance = \"appendix-a\"",
+    );
+    assert_ne!(app_a, base);
+    assert_eq!(
+        sensor(&app_a).realization_covariance,
+        RealizationCovariance::AppendixAPerMicrophone
+    );
+    // It reaches the simulated sensor.
+    let sim = Simulation::new(parse(&app_a).unwrap()).unwrap();
+    assert_eq!(
+        sim.sensor_config(1)
+            .unwrap()
+            .unwrap()
+            .realization_covariance,
+        RealizationCovariance::AppendixAPerMicrophone
+    );
+    // The ideal sensor takes no such field.
+    let ideal = preset_text("tc1-kp1")
+        + "\n[sensor]\nkind = \"ideal\"\nrealization_covariance = \"exact\"\n";
+    let err = parse(&ideal).unwrap_err().to_string();
+    assert!(err.contains("ideal sensor takes no other"), "{err}");
 }

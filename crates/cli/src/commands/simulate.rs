@@ -4,12 +4,14 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
-use clap::Args;
+use clap::{Args, ValueEnum};
 use ultrapose_sim::open_loop::{open_loop_preset, open_loop_preset_names, run_open_loop};
 use ultrapose_sim::{
     ControllerSetup, RunOutput, Scenario, Scheme, Simulation, Structure, Summary, preset,
     preset_list,
 };
+
+use ultrapose_turbulence::realize::RealizationCovariance;
 
 use crate::commands::locate::write_atomically;
 use crate::output::print_json;
@@ -29,6 +31,7 @@ const HEADLINE_OUT: &str = "ultrapose-out";
     ultrapose simulate --preset ts1-compensated --out out/ts1c --json\n  \
     ultrapose simulate --preset tc1-kp1-nc1 --seed 7 --json        (loop closed through sensor and EKF)\n  \
     ultrapose simulate --preset ekf-tc1-kp1-nc1 --compensated       (EKF outside the loop, Table 8.4)\n  \
+    ultrapose simulate --preset ekf-tc2-kp1-nc1 --compensated --realization-covariance appendix-a\n  \
     ultrapose simulate my_scenario.toml --out out/mine\n\n\
     Scenario files are documented in the sim crate (`cargo doc -p ultrapose-sim`, module scenario);\n\
     the presets under scenarios/ are complete examples.")]
@@ -57,6 +60,30 @@ pub struct SimulateArgs {
     /// scenarios with an ultrasound sensor and the open-loop `ekf-...` presets.
     #[arg(long)]
     compensated: bool,
+    /// How the noise realization evaluates the channel covariance P_vv (Sec. 8.1.3):
+    /// `exact` (6.10) by quadrature, or `appendix-a`, App. A's closed form per microphone,
+    /// the reading under which the thesis's compensated Table 8.4 values are reproduced
+    /// (default: the scenario's `sensor.realization_covariance`, else exact).
+    #[arg(long, value_enum)]
+    realization_covariance: Option<CovarianceArg>,
+}
+
+/// `--realization-covariance` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum CovarianceArg {
+    /// (6.10) by quadrature for every pair of channels.
+    Exact,
+    /// App. A's closed form for channels sharing a microphone, other pairs uncorrelated.
+    AppendixA,
+}
+
+impl From<CovarianceArg> for RealizationCovariance {
+    fn from(v: CovarianceArg) -> Self {
+        match v {
+            CovarianceArg::Exact => RealizationCovariance::Exact,
+            CovarianceArg::AppendixA => RealizationCovariance::AppendixAPerMicrophone,
+        }
+    }
 }
 
 /// Runs `ultrapose simulate`.
@@ -85,6 +112,14 @@ pub fn run(args: SimulateArgs) -> Result<()> {
             Some(sensor) => sensor.compensated = true,
             None => bail!(
                 "--compensated needs a scenario with an ultrasound sensor ([sensor] kind = \"ultrasound\"), e.g. --preset tc1-kp1-nc1"
+            ),
+        }
+    }
+    if let Some(c) = args.realization_covariance {
+        match scenario.sensor.as_mut() {
+            Some(sensor) => sensor.realization_covariance = c.into(),
+            None => bail!(
+                "--realization-covariance needs a scenario with an ultrasound sensor ([sensor] kind = \"ultrasound\"), e.g. --preset tc1-kp1-nc1"
             ),
         }
     }
@@ -119,7 +154,10 @@ fn headline(args: &SimulateArgs) -> Result<()> {
         .unwrap_or_else(|| PathBuf::from(HEADLINE_OUT));
     let mut summaries = Vec::new();
     for name in HEADLINE {
-        let scenario = preset(name)?;
+        let mut scenario = preset(name)?;
+        if let (Some(c), Some(sensor)) = (args.realization_covariance, scenario.sensor.as_mut()) {
+            sensor.realization_covariance = c.into();
+        }
         let seed = args.seed.unwrap_or(scenario.seed);
         let simulation = Simulation::new(scenario)?;
         let output = simulation.run_seeded(seed)?;
@@ -199,6 +237,9 @@ fn run_open_loop_preset(name: &str, args: &SimulateArgs) -> Result<()> {
     }
     let mut config = open_loop_preset(name)?;
     config.compensated = args.compensated;
+    if let Some(c) = args.realization_covariance {
+        config.realization_covariance = c.into();
+    }
     if let Some(seed) = args.seed {
         config.seed = seed;
     }

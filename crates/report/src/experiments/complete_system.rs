@@ -193,10 +193,14 @@ pub(crate) fn section() -> Result<Section> {
          0.38 mm (Table 8.4, TC1-KP1-NC1, EKF outside the loop), which our seeds reproduce \
          (check table-8-4-tc1-kp1-nc1-max-regular-in-spread); closing the loop adds almost \
          nothing (check complete-tc1-tracking-is-estimation-error).",
-        "Our compensation is more effective than the thesis's (see the Table 8.4 compensated \
-         rows and the ultrapose_sim::open_loop docs), so our compensated maxima are below its \
-         rounded 0.15 mm; its Table 8.4 compensated max 0.10 0.11 0.13 mm is inside our spread \
-         (check table-8-4-tc1-kp1-nc1-max-compensated-in-spread).",
+        "Ch. 9's value is a rounded-up expectation: the thesis's own Table 8.4 compensated max \
+         for this case is 0.10 0.11 0.13 mm, inside our spread (checks \
+         table-8-4-tc1-kp1-nc1-max-compensated-in-spread and its -appendix-a twin). With the \
+         exact realization our compensation is also more effective than the thesis's (Table \
+         8.4's compensated rows, ultrapose_sim::open_loop docs); realized with App. A's closed \
+         form per microphone (`--realization-covariance appendix-a`) the closed-loop maxima \
+         rise about 1.2x (means over 8 seeds 0.094 0.093 0.111 mm vs 0.079 0.078 0.090), \
+         still below 0.15 mm.",
     ];
     let cases = [
         (
