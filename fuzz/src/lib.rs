@@ -1,10 +1,14 @@
 //! What the targets check. Readers: never a panic on arbitrary bytes, under both
 //! invalid-record policies, and every record they yield satisfies the documented ranges.
-//! Setup files (`MICS.toml`, `REF.toml`, the joints CSV): never a panic, every accepted file
-//! satisfies the documented ranges, and every error names the file, a line and a column.
+//! Setup files (`MICS.toml`, `REF.toml`, the joints CSV, `TOF.csv`, `CAL.csv`, the noise
+//! recording): never a panic, every accepted file satisfies the documented ranges, and every
+//! error names the file, a line and a column.
 
 use ultrapose_acoustics::multilateration::TofModel;
-use ultrapose_ingest::setup::{JointsReader, parse_mics, parse_references};
+use ultrapose_ingest::setup::{
+    CalReader, JointsReader, NoiseRecordReader, TofReader, parse_mics, parse_references,
+    read_calibration, read_noise_recording,
+};
 use ultrapose_ingest::{
     Format, IngestError, InvalidPolicy, PrototypeTiming, ReaderOptions, ValueKind, open,
 };
@@ -137,6 +141,118 @@ pub fn check_joints(data: &[u8]) {
                 Err(e) => {
                     check_located(&e);
                     break;
+                }
+            }
+        }
+    }
+}
+
+/// The microphones of the `tof` target.
+const TOF_MICROPHONES: [&str; 4] = ["M1", "M2", "M3", "M4"];
+/// The geometry channels of the `noise_record` target.
+const NOISE_CHANNELS: [&str; 3] = ["S1M1", "S1M2", "S2M1"];
+
+/// `TOF.csv` from arbitrary bytes, read to the end: times finite, one TOF per microphone, each
+/// in `[0, 1)` s or missing, every error located.
+pub fn check_tof(data: &[u8]) {
+    let mics = TOF_MICROPHONES.map(String::from);
+    match TofReader::with_max_line_bytes(data, "fuzz", &mics, 256) {
+        Err(e) => check_located(&e),
+        Ok(mut r) => {
+            let columns = r.columns().to_vec();
+            assert!(columns.len() >= 2);
+            check_names(&columns);
+            let mut last_line = 1;
+            loop {
+                match r.next_row() {
+                    Ok(Some(row)) => {
+                        assert!(row.line > last_line && row.time_s.is_finite());
+                        last_line = row.line;
+                        assert_eq!(row.tofs_s.len(), mics.len());
+                        assert!(row.tofs_s.iter().flatten().all(|t| (0.0..1.0).contains(t)));
+                    }
+                    Ok(None) => break,
+                    Err(e) => {
+                        check_located(&e);
+                        break;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// `CAL.csv` from arbitrary bytes, row by row and whole: names unique, positions finite
+/// within 1 km, TOFs in `[0, 1)` s or missing, every error located.
+pub fn check_cal(data: &[u8]) {
+    if let Ok(mut r) = CalReader::with_max_line_bytes(data, "fuzz", 256) {
+        let names = r.microphones().to_vec();
+        assert!(!names.is_empty());
+        check_names(&names);
+        assert!(
+            !names
+                .iter()
+                .any(|n| ["x_m", "y_m", "z_m"].contains(&n.as_str()))
+        );
+        loop {
+            match r.next_row() {
+                Ok(Some(row)) => {
+                    assert!(row.line >= 2);
+                    assert!(
+                        row.sender_m
+                            .iter()
+                            .all(|x| x.is_finite() && x.abs() <= 1000.0)
+                    );
+                    assert_eq!(row.tofs_s.len(), names.len());
+                    assert!(row.tofs_s.iter().flatten().all(|t| (0.0..1.0).contains(t)));
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    check_located(&e);
+                    break;
+                }
+            }
+        }
+    }
+    match read_calibration(data, "fuzz") {
+        Err(e) => check_located(&e),
+        Ok(c) => assert!(!c.rows.is_empty() && !c.microphones.is_empty()),
+    }
+}
+
+/// The noise recording of `noise fit` from arbitrary bytes, row by row and whole: times
+/// finite and strictly increasing (and uniform, whole), TOFs in `(-1, 1)` s, every error
+/// located.
+pub fn check_noise_record(data: &[u8]) {
+    let channels = NOISE_CHANNELS.map(String::from);
+    if let Ok(mut r) = NoiseRecordReader::with_max_line_bytes(data, "fuzz", &channels, 256) {
+        let mut last = f64::NEG_INFINITY;
+        loop {
+            match r.next_row() {
+                Ok(Some(row)) => {
+                    assert!(row.time_s.is_finite() && row.time_s > last);
+                    last = row.time_s;
+                    assert_eq!(row.tofs_s.len(), channels.len());
+                    assert!(row.tofs_s.iter().all(|t| t.abs() < 1.0));
+                }
+                Ok(None) => break,
+                Err(e) => {
+                    check_located(&e);
+                    break;
+                }
+            }
+        }
+    }
+    match read_noise_recording(data, "fuzz", &channels) {
+        Err(e) => check_located(&e),
+        Ok(rec) => {
+            let n = rec.len();
+            assert_eq!(rec.tofs_s.len(), n * channels.len());
+            assert!(rec.times_s.windows(2).all(|w| w[1] > w[0]));
+            if let Some(period) = rec.sample_period_s() {
+                assert!(period > 0.0 && period.is_finite());
+                for w in rec.times_s.windows(2) {
+                    assert!(((w[1] - w[0]) - period).abs() <= 0.01 * period);
                 }
             }
         }
