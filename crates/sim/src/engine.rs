@@ -112,6 +112,9 @@ pub struct Summary {
     /// Samples on which the moving sender was silent because the reference senders took the
     /// sample period's time slots.
     pub yielded_samples: u64,
+    /// How the sensor's noise was realized (`exact`, `appendix-a`; `None`: no ultrasound
+    /// sensor), [`ultrapose_turbulence::realize::RealizationCovariance::name`].
+    pub noise_realization: Option<&'static str>,
 }
 
 /// The result of a run.
@@ -424,6 +427,7 @@ impl Simulation {
             self.scenario.controller.design.sample_period_s(),
         );
         out.summary.yielded_samples = sensor.yielded_samples();
+        out.summary.noise_realization = Some(setup.realization_covariance.name());
         if sensor.yielded_samples() > 0 {
             out.summary.warnings.push(format!(
                 "the moving sender yielded its time slot to the reference senders on {} samples \
@@ -712,6 +716,7 @@ impl Simulation {
             fault_counts: None,
             faults: Vec::new(),
             yielded_samples: 0,
+            noise_realization: None,
         };
         Ok(RunOutput { summary, series })
     }

@@ -52,39 +52,48 @@
 //! reference estimate instead of predicting it between updates changes our compensated STD
 //! by only 2-3 %. The residual ratio `sqrt(1 - C_r^2)` of this geometry (sender 0.2 m from
 //! the reference, D1 = 0.6 m) is about 0.3, which our result attains; the thesis's results
-//! stay above it. The filter is not the reason (reference filter rate, App. A gains, R not
-//! reduced, uncorrelated reference channels, pseudo noise: all checked, below); the noise
-//! realization is.
+//! stay above it. The filter does not explain it: the reference filter rate and App. A gains
+//! are measured below; other variants tried while investigating (not kept as options: R not
+//! reduced when compensating, reference channels taken as uncorrelated, pseudo noise 1e-16 to
+//! 1e-12) changed the compensated STD by under 3 %.
 //!
-//! The explanation: the thesis's covariance formula. Had the thesis realized its noise with
-//! its own App. A closed form (the 2-norm replaced by the mean of the 1- and ∞-norms, for
-//! rays sharing an endpoint; Sec. 8.1.3 mentions its computational limits), channels sharing
-//! a microphone would correlate less and the ideal residual of this geometry would rise 1.28x
-//! (0.32 -> 0.41 for a microphone seeing the sender 90 degrees off the reference), which is
-//! the thesis's excess. App. A mixed with the exact integral for the pairs sharing no endpoint
-//! gives an indefinite 39-channel matrix (smallest eigenvalue -6 % of the largest variance,
-//! `crates/turbulence/tests/space.rs`); per microphone (channels of different microphones
-//! uncorrelated) it is positive definite, and neither the regular error nor the
-//! per-microphone compensation depends on the cross-microphone correlation here (realized
-//! block-diagonally with exact blocks, the spread does not move). That reading is
-//! [`RealizationCovariance::AppendixAPerMicrophone`] (`realization_covariance`,
-//! `--realization=appendix-a` in the example). 300 seeds, compensated mean STD (mm, x y z):
+//! Two readings of the noise model put every thesis value inside our spread; the thesis does
+//! not say which (if either) it used, so the default stays the model as written.
+//!
+//! 1. App. A's covariance in the realization. Sec. 8.1.3 says P_νν solves (6.10) per element,
+//!    not how; App. A is the thesis's closed form for rays sharing an endpoint (2-norm
+//!    replaced by the mean of the 1- and ∞-norms). It underestimates the covariance of rays
+//!    sharing a microphone at small angles, so the ideal residual rises 1.28x (0.32 -> 0.41
+//!    for a sender displaced across the microphone's line of sight). Mixed with the exact
+//!    integral for the pairs sharing no endpoint the 39-channel matrix is indefinite
+//!    (smallest eigenvalue -6 % of the largest variance, `crates/turbulence/tests/space.rs`);
+//!    per microphone (channels of different microphones uncorrelated: our arrangement, not the
+//!    thesis's) it is positive definite, and neither the regular error nor the per-microphone
+//!    compensation depends on the cross-microphone correlation here (realized block-diagonally
+//!    with exact blocks, the spread does not move). This is
+//!    [`RealizationCovariance::AppendixAPerMicrophone`] (`realization_covariance`,
+//!    `--realization=appendix-a` in the example, `--realization-covariance appendix-a` on the
+//!    command line).
+//! 2. A shorter correlation distance with the exact integral: D1 = 0.38-0.45 m instead of
+//!    n5 = 0.6 m (`--correlation-distance=M` in the example; the regular error does not depend
+//!    on it): 17, 19, 21, 21 of 21 inside at 0.6, 0.5, 0.45, 0.38 m.
+//!
+//! 300 seeds, compensated mean STD (mm, x y z):
 //!
 //! | realization            | TC1-KP1            | TC2-KP1            | TC3-KP2            | TC4-KP2            | thesis inside [min, max] |
 //! |------------------------|--------------------|--------------------|--------------------|--------------------|--------------------------|
 //! | exact (6.10), default  | 0.029 0.030 0.034  | 0.030 0.030 0.036  | 0.031 0.031 0.035  | 0.033 0.033 0.038  | 17 of 21 (mean ratio 1.28) |
 //! | App. A per microphone  | 0.036 0.036 0.042  | 0.037 0.037 0.045  | 0.037 0.037 0.042  | 0.039 0.039 0.045  | 21 of 21 (mean ratio 1.06) |
+//! | exact, D1 = 0.45 m     | 0.033 0.033 0.039  | 0.034 0.034 0.042  | 0.035 0.035 0.040  | 0.036 0.037 0.042  | 21 of 21 (mean ratio 1.14) |
 //!
 //! ("mean ratio": the thesis's compensated values over our means, averaged over the 21 NC1 and
-//! NC2 values.) The regular errors stay as above (thesis inside mean +- 3 sd with both). The
-//! default stays the exact integral, the model itself; the test
-//! `table_8_4_with_appendix_a_realization` and the report's `-appendix-a` checks hold the
-//! thesis's values against the App. A spread. For scale, the same 21 of 21 follow with the
-//! exact integral and a correlation distance of 0.38-0.45 m instead of n5 = 0.6 m
-//! (`--correlation-distance=M`; the regular error does not depend on it: 17, 19, 21, 21 of 21
-//! at 0.6, 0.5, 0.45, 0.38 m): App. A at 0.6 m acts like a shorter correlation distance. Using
-//! App. A only for the estimators' gains (`estimator_covariance_evaluation`,
-//! `--covariance=appendix-a`) changes the compensated STD by under 1 %.
+//! NC2 values.) The thesis's regular values are themselves 1.12-1.14x our regular means, so
+//! the excess specific to the compensation is about 1.16x; as regular / compensated factors,
+//! the thesis's 2.65 lies between App. A's 2.49 and the exact model's 2.96, and D1 = 0.45 m
+//! gives 2.63. The test `table_8_4_with_appendix_a_realization` and the report's
+//! `-appendix-a` checks hold the thesis's values against the App. A spread. Using App. A only
+//! for the estimators' gains (`estimator_covariance_evaluation`, `--covariance=appendix-a`)
+//! changes the compensated STD by under 1 %.
 //!
 //! Reference filter rate (REPRODUCTION.md: "a faster reference filter may compensate
 //! better"): `cargo run --release -p ultrapose-sim --example table_8_4_spread -- 100
@@ -793,8 +802,8 @@ pub struct OpenLoopConfig {
     /// filter's channel correlation (exact; or App. A, as the thesis proposes for real time).
     pub estimator_covariance_evaluation: PiiEvaluation,
     /// How the realization of the noise evaluates the channel covariance (exact (6.10) by
-    /// default; App. A per microphone reproduces Table 8.4's compensated rows, see
-    /// [`RealizationCovariance::AppendixAPerMicrophone`]).
+    /// default; with App. A per microphone Table 8.4's compensated values lie inside our seed
+    /// spread, see [`RealizationCovariance::AppendixAPerMicrophone`]).
     pub realization_covariance: RealizationCovariance,
 }
 
@@ -888,6 +897,9 @@ pub struct OpenLoopSummary {
     pub missing: u64,
     /// Samples at which the estimator failed.
     pub estimator_errors: u64,
+    /// How the noise was realized (`exact`, `appendix-a`,
+    /// [`RealizationCovariance::name`]).
+    pub noise_realization: &'static str,
 }
 
 /// The joints, true and nominal positions along the desired circle at the controller rate.
@@ -1104,6 +1116,7 @@ pub fn run_open_loop_with(
             rejected: stats.rejected,
             missing: stats.missing,
             estimator_errors: sensor.errors(),
+            noise_realization: config.realization_covariance.name(),
         });
     }
     Ok(out)

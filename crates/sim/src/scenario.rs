@@ -66,8 +66,9 @@
 //! #                                            # 0.01-10 m, at most 300 virtual senders
 //! slip_recovery = true         # carrier slips removed with the filter's prior (Sec. 4.3.3)
 //! realization_covariance = "exact"  # | "appendix-a": the noise's channel covariance by the
-//!                              # exact (6.10) or App. A's closed form per microphone (the
-//!                              # reading that reproduces Table 8.4's compensated rows)
+//!                              # exact (6.10) or App. A's closed form per microphone (a
+//!                              # reading that puts Table 8.4's compensated values inside our
+//!                              # seed spread; ultrapose_sim::open_loop docs)
 //!
 //! [[sensor.fault]]             # any number; microphones numbered from 1
 //! kind = "dropout"             # dropout (microphone) | blocked (microphones = [..]) |
@@ -712,7 +713,7 @@ fn parse_sensor(
     };
     let realization_covariance = match s.realization_covariance.as_ref() {
         None => RealizationCovariance::Exact,
-        Some(v) => match v.get_ref().as_str() {
+        Some(v) => match v.get_ref().to_ascii_lowercase().as_str() {
             "exact" => RealizationCovariance::Exact,
             "appendix-a" => RealizationCovariance::AppendixAPerMicrophone,
             other => {
@@ -720,7 +721,7 @@ fn parse_sensor(
                     Some(v.span()),
                     "sensor.realization_covariance",
                     format!(
-                        "unknown evaluation {other:?}; accepted: exact ((6.10) by quadrature), \
+                        "unknown value {other:?}; accepted: exact ((6.10) by quadrature), \
                          appendix-a (App. A's closed form per microphone)"
                     ),
                 ));

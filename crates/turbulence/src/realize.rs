@@ -12,9 +12,9 @@
 //! (constant STD) and reverberation (STD proportional to the sender-microphone distance).
 //!
 //! P_νν is the exact (6.10) by default. [`RealizationCovariance::AppendixAPerMicrophone`]
-//! builds it instead with the thesis's closed form of App. A, as a simulation pressed for
-//! computing time would have done: see that variant for why it is the reading under which
-//! Table 8.4's compensated values are reproduced.
+//! builds it instead with the thesis's closed form of App. A for channels sharing a
+//! microphone (the per-microphone arrangement is ours): a reading under which Table 8.4's
+//! compensated values lie inside our seed spread, see that variant.
 
 use nalgebra::{DMatrix, DVector, Point3};
 use rand::Rng;
@@ -134,20 +134,33 @@ pub enum RealizationCovariance {
     /// App. A's closed form (the 2-norm replaced by the mean of the 1- and ∞-norms) for
     /// channels sharing a microphone, and channels of different microphones uncorrelated.
     ///
-    /// App. A is the thesis's own formula for the covariances it needs most often, and it
-    /// gives a closed form only for rays sharing an endpoint. Mixed with the exact integral
-    /// for the other pairs, the 39-channel matrix of the circle simulations is indefinite
-    /// (smallest eigenvalue -6 % of the largest variance), so it cannot be Cholesky-factored;
-    /// one block per microphone is positive definite. App. A underestimates the covariance
-    /// of rays that share a microphone at small angles (0.95-0.975 of the exact value at 11
-    /// degrees), which matters where the correlation is near 1: the ideal compensation
-    /// residual sqrt(1 - C_r^2) of a sender 0.2 m from the reference rises from 0.32 to 0.41.
-    /// With this realization the compensated errors of Table 8.4 fall inside the spread of
-    /// our seeds (21 of 21; with [`Self::Exact`] 17 of 21); the regular errors and the
-    /// per-microphone compensation (which uses only the same microphone's reference channels)
-    /// do not depend on the cross-microphone correlation in the thesis's geometry. Exponential
-    /// kernel only.
+    /// App. A is the thesis's own closed form for the covariances of rays sharing an
+    /// endpoint (it proposes it for the real-time compensation gains; Sec. 8.1.3 says P_νν
+    /// solves (6.10) per element, without saying how). Mixed with the exact integral for the
+    /// other pairs, the 39-channel matrix of the circle simulations is indefinite (smallest
+    /// eigenvalue -6 % of the largest variance), so it cannot be Cholesky-factored; one block
+    /// per microphone, with channels of different microphones uncorrelated, is positive
+    /// definite. That arrangement is ours, not the thesis's. App. A underestimates the
+    /// covariance of rays sharing a microphone at small angles (0.96 of the exact value at
+    /// 11 degrees), which matters where the correlation is near 1: the ideal compensation
+    /// residual sqrt(1 - C_r^2) of a sender 0.2 m from the reference, displaced across the
+    /// microphone's line of sight, rises from 0.32 to 0.41. With this realization the thesis's
+    /// compensated Table 8.4 values lie inside the spread of our seeds (21 of 21 over 300
+    /// seeds; with [`Self::Exact`] 17 of 21). The regular errors and the per-microphone
+    /// compensation (which uses only the same microphone's reference channels) do not depend
+    /// on the cross-microphone correlation in the thesis's geometry. Exponential kernel only.
     AppendixAPerMicrophone,
+}
+
+impl RealizationCovariance {
+    /// The name used in scenario files, on the command line and in summaries (`exact`,
+    /// `appendix-a`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Exact => "exact",
+            Self::AppendixAPerMicrophone => "appendix-a",
+        }
+    }
 }
 
 /// Space model, time model and coarse period of a realization.
@@ -170,8 +183,11 @@ impl RealizationConfig {
         coarse_period_s: f64,
     ) -> Result<Self, TurbulenceError> {
         positive("coarse_period_s", coarse_period_s)?;
+        // Exact means the quadrature of (6.10), whatever evaluation `space`'s kernel carries.
         Ok(Self {
-            channel_kernel: *space.kernel(),
+            channel_kernel: space
+                .kernel()
+                .with_evaluation(crate::space::PiiEvaluation::Exact)?,
             space,
             time: time.with_std(1.0)?,
             coarse_period_s,
@@ -220,7 +236,10 @@ impl RealizationConfig {
     /// The channel covariance matrix P_νν of `rays`, s^2.
     pub fn channel_covariance_matrix_s2(&self, rays: &[Ray]) -> DMatrix<f64> {
         match self.covariance {
-            RealizationCovariance::Exact => self.space.covariance_matrix_s2(rays),
+            RealizationCovariance::Exact => {
+                crate::space::covariance_matrix(&self.channel_kernel, rays)
+                    * self.space.amplitude_s2_per_m2()
+            }
             RealizationCovariance::AppendixAPerMicrophone => {
                 let n = rays.len();
                 let mut p = DMatrix::zeros(n, n);

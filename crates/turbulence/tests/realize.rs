@@ -495,3 +495,44 @@ fn appendix_a_per_microphone_realization() {
             .is_err()
     );
 }
+
+#[test]
+fn appendix_a_realization_along_a_path_keeps_its_own_model() {
+    // Linear interpolation and kriging judge the moving sender's variance against the same
+    // (App. A, per microphone) covariance the channels were realized with.
+    let cfg = NoiseSet::NC1
+        .realization_config()
+        .unwrap()
+        .with_covariance(RealizationCovariance::AppendixAPerMicrophone)
+        .unwrap();
+    let (c, mics) = tc1();
+    let omega = 2.0 * std::f64::consts::PI * 0.02;
+    let traj = |t: f64| c + Vector3::new(0.2 * (omega * t).cos(), 0.2 * (omega * t).sin(), 0.0);
+    let path = VirtualPath::circle(c, 0.2, 12, 0.0).unwrap();
+    let run = |interpolation| {
+        PathNoise::realize_with(&cfg, &path, &[c], &mics, traj, 100.0, 5, interpolation).unwrap()
+    };
+    let lin = run(Interpolation::Linear);
+    let kri = run(Interpolation::Kriging { neighbours: 12 });
+    eprintln!(
+        "App. A: min variance ratio linear {:.5}, kriging {:.7}",
+        lin.min_variance_ratio(),
+        kri.min_variance_ratio()
+    );
+    // App. A's weaker correlation of neighbouring virtual senders costs linear
+    // interpolation a little more variance than the exact model's 0.984.
+    assert!((0.95..0.99).contains(&lin.min_variance_ratio()));
+    assert!(kri.min_variance_ratio() <= 1.0 + 1e-9);
+    // Kriging still keeps more of the model variance (measured 0.978 vs 0.971: App. A's
+    // weaker neighbour correlations leave it less to predict from than the exact model).
+    assert!(kri.min_variance_ratio() > lin.min_variance_ratio());
+    // The realized series are finite; both methods share the reference channels.
+    let (mut m1, mut r1, mut m2, mut r2) = ([0.0; 3], [0.0; 3], [0.0; 3], [0.0; 3]);
+    for k in 0..500 {
+        let t = k as f64 * 0.2;
+        lin.sample_into(t, &mut m1, &mut r1);
+        kri.sample_into(t, &mut m2, &mut r2);
+        assert!(m1.iter().chain(&m2).all(|v| v.is_finite()));
+        assert_eq!(r1, r2);
+    }
+}

@@ -61,9 +61,10 @@ pub struct SimulateArgs {
     #[arg(long)]
     compensated: bool,
     /// How the noise realization evaluates the channel covariance P_vv (Sec. 8.1.3):
-    /// `exact` (6.10) by quadrature, or `appendix-a`, App. A's closed form per microphone,
-    /// the reading under which the thesis's compensated Table 8.4 values are reproduced
-    /// (default: the scenario's `sensor.realization_covariance`, else exact).
+    /// `exact` (6.10) by quadrature, or `appendix-a`, App. A's closed form for channels
+    /// sharing a microphone (others uncorrelated), a reading under which the thesis's
+    /// compensated Table 8.4 values lie inside our seed spread (default: the scenario's
+    /// `sensor.realization_covariance`, else exact).
     #[arg(long, value_enum)]
     realization_covariance: Option<CovarianceArg>,
 }
@@ -94,7 +95,7 @@ pub fn run(args: SimulateArgs) -> Result<()> {
         }
         for name in open_loop_preset_names() {
             println!(
-                "{name:<32} EKF outside the loop (Sec. 8.3.1, Table 8.4); --compensated, --seed N"
+                "{name:<32} EKF outside the loop (Sec. 8.3.1, Table 8.4); --compensated, --seed N, --realization-covariance"
             );
         }
         return Ok(());
@@ -248,7 +249,7 @@ fn run_open_loop_preset(name: &str, args: &SimulateArgs) -> Result<()> {
         return print_json(&summary);
     }
     println!(
-        "{} ({}, seed {}, {:.0} s simulated, q_a = {:.3e} m^2/s^3)",
+        "{} ({}, seed {}, {:.0} s simulated, q_a = {:.3e} m^2/s^3, noise realization {})",
         summary.scenario,
         if summary.compensated {
             "compensated"
@@ -257,7 +258,8 @@ fn run_open_loop_preset(name: &str, args: &SimulateArgs) -> Result<()> {
         },
         summary.seed,
         summary.duration_s,
-        summary.qa_m2_per_s3
+        summary.qa_m2_per_s3,
+        summary.noise_realization
     );
     let row = |label: &str, v: [f64; 3]| {
         println!("  {label:<34} {:>10.4} {:>10.4} {:>10.4}", v[0], v[1], v[2])
@@ -297,6 +299,9 @@ fn print_summary(s: &Summary, scenario: &Scenario) {
     );
     if !scenario.description.is_empty() {
         println!("  {}", scenario.description);
+    }
+    if let Some(r) = s.noise_realization {
+        println!("  noise realization: {r} (channel covariance, Sec. 8.1.3)");
     }
     let row = |label: &str, v: [f64; 3]| {
         println!("  {label:<34} {:>10.4} {:>10.4} {:>10.4}", v[0], v[1], v[2])

@@ -278,8 +278,8 @@ pub(crate) fn section() -> Result<Section> {
         .map(|r| open_loop_preset(r.preset).map_err(ol(r.preset)))
         .collect::<Result<_>>()?;
     // The same experiments with the noise realized by App. A's closed form per microphone
-    // (`RealizationCovariance::AppendixAPerMicrophone`): the reading under which the thesis's
-    // compensated rows are reproduced.
+    // (`RealizationCovariance::AppendixAPerMicrophone`): a reading under which the thesis's
+    // compensated values lie inside our seed spread.
     let configs_app_a: Vec<OpenLoopConfig> = configs
         .iter()
         .map(|c| OpenLoopConfig {
@@ -445,11 +445,13 @@ pub(crate) fn section() -> Result<Section> {
                 c.deviation(
                     "With the exact (6.10) realization our compensation is more effective than \
                      the thesis's (regular / compensated about 3x vs its 2-3x): its compensated \
-                     values sit at the top of our spread or above. Realized with App. A's \
-                     closed form per microphone (the thesis's formula; it underestimates the \
-                     covariance of rays sharing a microphone at small angles, raising the ideal \
-                     residual sqrt(1 - C_r^2) from 0.32 to 0.41), they lie inside: the \
-                     -appendix-a checks (ultrapose_sim::open_loop docs).",
+                     values sit at the top of our spread or above. Two readings the thesis \
+                     leaves open put them inside: the noise realized with its App. A closed \
+                     form for channels sharing a microphone (other pairs uncorrelated, our \
+                     arrangement; App. A underestimates the covariance of rays sharing a \
+                     microphone at small angles, raising the ideal residual sqrt(1 - C_r^2) \
+                     from 0.32 to 0.41): the -appendix-a checks; or a correlation distance of \
+                     0.45 m instead of 0.6 m (ultrapose_sim::open_loop docs).",
                 )
             } else {
                 c
