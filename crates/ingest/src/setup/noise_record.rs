@@ -19,9 +19,7 @@
 
 use std::io::BufRead;
 
-use super::table::{
-    DEFAULT_MAX_TABLE_LINE_BYTES, TableLines, non_second_unit, number, seconds_hint, short_list,
-};
+use super::table::{DEFAULT_MAX_TABLE_LINE_BYTES, TableLines, number, seconds_hint, short_list};
 use crate::error::{Result, snippet};
 
 /// The accepted TOFs of a noise recording are `(-MAX_NOISE_TOF_S, MAX_NOISE_TOF_S)` s.
@@ -125,51 +123,8 @@ impl<R: BufRead> NoiseRecordReader<R> {
         let mut table = TableLines::new(input, source_name, max_line_bytes, "time_s")?;
         let listed = short_list(channels);
         let shape = format!("a time column, then the channel columns ({listed})");
-        let Some((line, text)) = table.next_text("a header, then rows of TOFs")? else {
-            let line = table.line() + 1;
-            return Err(table.err(
-                line,
-                "time_s",
-                1,
-                format!("no header (the file is empty); accepted: a header of {shape}"),
-            ));
-        };
-        let cells = table.cells(line, &text, &[])?;
-        let time = &cells[0];
-        let time_name = time.text.to_string();
-        if time_name.is_empty() {
-            return Err(table.err(
-                line,
-                "time_s",
-                time.column,
-                format!(
-                    "header column 1 is empty; accepted: the time column's name, e.g. time_s ({shape})"
-                ),
-            ));
-        }
-        if channels.contains(&time_name) {
-            return Err(table.err(
-                line,
-                time_name.clone(),
-                time.column,
-                format!(
-                    "header column 1 {:?} is a channel of the geometry file; accepted: the time column first ({shape})",
-                    snippet(&time_name)
-                ),
-            ));
-        }
-        if let Some(unit) = non_second_unit(&time_name) {
-            return Err(table.err(
-                line,
-                time_name.clone(),
-                time.column,
-                format!(
-                    "header column 1 {:?} declares the unit {unit}; accepted: times in seconds (a name such as time_s)",
-                    snippet(&time_name)
-                ),
-            ));
-        }
-        table.first_column = time_name.clone();
+        let (line, text, cells) =
+            table.time_header(&shape, channels, "a channel of the geometry file")?;
         for (j, cell) in cells.iter().enumerate().skip(1) {
             if cell.text.is_empty() {
                 continue; // an unnamed column: carried along, never read

@@ -207,6 +207,63 @@ impl<R: BufRead> TableLines<R> {
         }
     }
 
+    /// The header row of a table whose first column is the time (TOF.csv, recordings): its
+    /// line, text and cells, the first cell checked to name the time in seconds and not one of
+    /// `names` (`names_are` says what they are, e.g. "a microphone"). Later errors about a
+    /// whole line name that column. `shape` describes the accepted header.
+    pub(crate) fn time_header(
+        &mut self,
+        shape: &str,
+        names: &[String],
+        names_are: &str,
+    ) -> Result<(u64, String, Vec<Cell<'static>>)> {
+        let Some((line, text)) = self.next_text("a header, then rows of TOFs")? else {
+            let line = self.line() + 1;
+            return Err(self.err(
+                line,
+                "time_s",
+                1,
+                format!("no header (the file is empty); accepted: a header of {shape}"),
+            ));
+        };
+        let cells: Vec<Cell<'static>> = self
+            .cells(line, &text, &[])?
+            .into_iter()
+            .map(|c| Cell {
+                column: c.column,
+                text: Cow::Owned(c.text.into_owned()),
+            })
+            .collect();
+        let (time_name, column) = (cells[0].text.to_string(), cells[0].column);
+        let problem = if time_name.is_empty() {
+            Some(format!(
+                "header column 1 is empty; accepted: the time column's name, e.g. time_s ({shape})"
+            ))
+        } else if names.contains(&time_name) {
+            Some(format!(
+                "header column 1 {:?} is {names_are}; accepted: the time column first ({shape})",
+                snippet(&time_name)
+            ))
+        } else {
+            non_second_unit(&time_name).map(|unit| {
+                format!(
+                    "header column 1 {:?} declares the unit {unit}; accepted: times in seconds (a name such as time_s)",
+                    snippet(&time_name)
+                )
+            })
+        };
+        if let Some(message) = problem {
+            let name = if time_name.is_empty() {
+                "time_s".to_string()
+            } else {
+                time_name
+            };
+            return Err(self.err(line, name, column, message));
+        }
+        self.first_column = time_name;
+        Ok((line, text, cells))
+    }
+
     /// The cells of `text` (line `line`), or the error of a broken quoted cell, in the
     /// column `names[k]` (`cell k+1` beyond `names`).
     pub(crate) fn cells<'t>(

@@ -15,9 +15,7 @@
 
 use std::io::BufRead;
 
-use super::table::{
-    DEFAULT_MAX_TABLE_LINE_BYTES, TableLines, non_second_unit, number, seconds_hint, short_list,
-};
+use super::table::{DEFAULT_MAX_TABLE_LINE_BYTES, TableLines, number, seconds_hint, short_list};
 use crate::error::{Result, snippet};
 
 /// The accepted TOFs of `TOF.csv` and `CAL.csv` are `[0, MAX_TOF_CSV_S)` s (343 m of sound
@@ -104,55 +102,11 @@ impl<R: BufRead> TofReader<R> {
         let mut table = TableLines::new(input, source_name, max_line_bytes, "time_s")?;
         let known = short_list(microphones);
         let shape = format!("a time column, then one column per microphone ({known})");
-        let Some((line, text)) = table.next_text("a header, then rows of TOFs")? else {
-            let line = table.line() + 1;
-            return Err(table.err(
-                line,
-                "time_s",
-                1,
-                format!("no header (the file is empty); accepted: a header of {shape}"),
-            ));
-        };
-        let cells = table.cells(line, &text, &[])?;
-        let time = &cells[0];
-        let time_name = time.text.to_string();
-        if time_name.is_empty() {
-            return Err(table.err(
-                line,
-                "time_s",
-                time.column,
-                format!(
-                    "header column 1 is empty; accepted: the time column's name, e.g. time_s ({shape})"
-                ),
-            ));
-        }
-        if microphones.contains(&time_name) {
-            return Err(table.err(
-                line,
-                time_name.clone(),
-                time.column,
-                format!(
-                    "header column 1 {:?} is a microphone; accepted: the time column first ({shape})",
-                    snippet(&time_name)
-                ),
-            ));
-        }
-        if let Some(unit) = non_second_unit(&time_name) {
-            return Err(table.err(
-                line,
-                time_name.clone(),
-                time.column,
-                format!(
-                    "header column 1 {:?} declares the unit {unit}; accepted: times in seconds (a name such as time_s)",
-                    snippet(&time_name)
-                ),
-            ));
-        }
-        table.first_column = time_name.clone();
+        let (line, text, cells) = table.time_header(&shape, microphones, "a microphone")?;
         if cells.len() < 2 {
             return Err(table.err(
                 line,
-                format!("after {}", snippet(&time_name)),
+                format!("after {}", snippet(&cells[0].text)),
                 text.chars().count() + 1,
                 format!("missing: the header has 1 column; accepted: {shape}"),
             ));
