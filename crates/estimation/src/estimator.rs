@@ -157,6 +157,10 @@ impl UltrasoundEstimator {
         })
     }
 
+    /// The reference filters' period, controller ticks.
+    pub fn reference_period_ticks(&self) -> u32 {
+        self.period_ticks
+    }
     /// Whether tick `tick` is a reference-filter tick.
     pub fn reference_due(&self, tick: u64) -> bool {
         tick.is_multiple_of(self.period_ticks as u64)

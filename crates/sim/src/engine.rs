@@ -14,6 +14,7 @@ use crate::error::{Result, SimError};
 use crate::metrics::{AxisStats, AxisSummary};
 use crate::open_loop::{SensorConfig, UltrasoundSensor};
 use crate::plant::JointPlant;
+use crate::recording::SensorRecording;
 use crate::rst::{RstRegulator, RstState};
 use crate::scenario::{Scenario, Scheme, Structure};
 use crate::trajectory::Trajectory;
@@ -406,10 +407,30 @@ impl Simulation {
     /// # Errors
     /// As [`Simulation::run`].
     pub fn run_seeded(&self, seed: u64) -> Result<RunOutput> {
+        Ok(self.run_seeded_with(seed, false)?.0)
+    }
+
+    /// As [`Simulation::run_seeded`], and records the ultrasound sensor's readings
+    /// ([`crate::recording`]); the recording is `None` for noise-free scenarios (no sensor).
+    ///
+    /// # Errors
+    /// As [`Simulation::run`].
+    pub fn run_seeded_recorded(&self, seed: u64) -> Result<(RunOutput, Option<SensorRecording>)> {
+        self.run_seeded_with(seed, true)
+    }
+
+    fn run_seeded_with(
+        &self,
+        seed: u64,
+        record: bool,
+    ) -> Result<(RunOutput, Option<SensorRecording>)> {
         let (Some(config), Some(setup)) = (self.sensor_config(seed)?, &self.scenario.sensor) else {
-            return self.run(&mut IdealMeasurement);
+            return Ok((self.run(&mut IdealMeasurement)?, None));
         };
         let mut sensor = UltrasoundSensor::new(config)?;
+        if record {
+            sensor.record(usize::try_from(self.ticks).unwrap_or(0).saturating_add(1));
+        }
         if !setup.faults.is_empty() || !setup.slip_recovery {
             sensor.set_fault_schedule(crate::faults::FaultSchedule {
                 faults: setup.faults.clone(),
@@ -444,7 +465,7 @@ impl Simulation {
                 sensor.errors()
             ));
         }
-        Ok(out)
+        Ok((out, sensor.take_recording()))
     }
 
     /// The EKF's `q_a` (m^2/s^3) when the scenario has an ultrasound sensor.

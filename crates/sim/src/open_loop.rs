@@ -136,6 +136,7 @@ use ultrapose_turbulence::space::PiiEvaluation;
 
 use crate::engine::{MeasurementInput, PositionMeasurement};
 use crate::metrics::{AxisStats, AxisSummary};
+use crate::recording::{RecordedReferencePulse, RecordedSample, RecordingSetup, SensorRecording};
 use crate::trajectory::{Circle, Trajectory};
 
 /// Errors of the open-loop experiment and the simulated sensor.
@@ -440,6 +441,11 @@ pub struct UltrasoundSensor {
     sample_period_s: f64,
     acoustic_delay_s: f64,
     prev_true: Option<Point3<f64>>,
+    prev_joints: Option<Vector3<f64>>,
+    /// STD of one reading at 1 m, all noise parts, s (for recordings).
+    tof_std_at_1m_s: f64,
+    /// The readings, when recording ([`UltrasoundSensor::record`]).
+    recording: Option<SensorRecording>,
     moving_noise: Vec<f64>,
     reference_noise: Vec<f64>,
     /// The senders' time slots (Sec. 4.3.1): the moving sender in slot 0 of every sample,
@@ -560,6 +566,12 @@ impl UltrasoundSensor {
             sample_period_s,
             acoustic_delay_s,
             prev_true: None,
+            prev_joints: None,
+            tof_std_at_1m_s: (config.noise_set.background_std_s.powi(2)
+                + config.noise_set.reverberation_std_at_1m_s.powi(2)
+                + config.noise_set.turbulence_std_at_1m_s.powi(2))
+            .sqrt(),
+            recording: None,
             moving_noise: vec![0.0; m],
             reference_noise: vec![0.0; m * nr],
             multiplex,
@@ -632,6 +644,32 @@ impl UltrasoundSensor {
         &self.tof
     }
 
+    /// Starts recording every reading (see [`crate::recording`]), with storage reserved for
+    /// `samples` controller samples (more are recorded too, reallocating). Replaces a
+    /// recording in progress.
+    pub fn record(&mut self, samples: usize) {
+        let setup = RecordingSetup {
+            microphones_m: self.mics.clone(),
+            references_m: self.references.clone(),
+            atmosphere: self.atmosphere,
+            sample_period_s: self.sample_period_s,
+            acoustic_delay_s: self.acoustic_delay_s,
+            reference_period_samples: self.estimator.reference_period_ticks(),
+            n_r_pseudo_noise: self
+                .estimator
+                .reference_filters()
+                .first()
+                .map_or(0.0, |f| f.config().n_r_pseudo_noise),
+            tof_std_at_1m_s: self.tof_std_at_1m_s,
+        };
+        self.recording = Some(SensorRecording::with_capacity(setup, samples));
+    }
+
+    /// Ends the recording and returns it (`None` if [`Self::record`] was not called).
+    pub fn take_recording(&mut self) -> Option<SensorRecording> {
+        self.recording.take()
+    }
+
     fn generate(&mut self, input: &MeasurementInput) {
         let t = input.time_s;
         let y = input.true_position;
@@ -640,6 +678,24 @@ impl UltrasoundSensor {
             None => y,
         };
         self.prev_true = Some(y);
+        let q = input.joints;
+        let emitted_joints = match self.prev_joints {
+            Some(p) => q - (q - p) * (self.acoustic_delay_s / self.sample_period_s),
+            None => q,
+        };
+        self.prev_joints = Some(q);
+        if let Some(rec) = &mut self.recording {
+            rec.push_sample(RecordedSample {
+                tick: input.tick,
+                time_s: t,
+                emission_time_s: t - self.acoustic_delay_s,
+                moving_pulse: true,
+                true_position_m: emitted,
+                true_position_at_sample_m: y,
+                joints_rad: emitted_joints,
+                estimate_m: None,
+            });
+        }
         self.noise
             .sample_into(t, &mut self.moving_noise, &mut self.reference_noise);
         let m = self.mics.len();
@@ -717,7 +773,20 @@ impl UltrasoundSensor {
                         &mut self.fault_counts,
                     );
                 }
+                if let Some(rec) = &mut self.recording {
+                    rec.push_reference(
+                        RecordedReferencePulse {
+                            reference: j,
+                            tick: input.tick,
+                            emission_time_s: t_j,
+                        },
+                        &self.reference_tof[j * m..(j + 1) * m],
+                    );
+                }
             }
+        }
+        if yields && let Some(rec) = &mut self.recording {
+            rec.mark_no_moving_pulse();
         }
     }
 }
@@ -752,6 +821,9 @@ impl PositionMeasurement for UltrasoundSensor {
         if self.schedule.slip_recovery_period_s.is_some() {
             self.recover_slips(input);
         }
+        if let Some(rec) = &mut self.recording {
+            rec.set_last_tof(&self.tof);
+        }
         let due = self.estimator.reference_due(input.tick);
         let r = self.estimator.step(&EstimatorInput {
             tick: input.tick,
@@ -760,14 +832,18 @@ impl PositionMeasurement for UltrasoundSensor {
             reference_tof_s: due.then_some(&self.reference_tof[..]),
             qa_m2_per_s3: None,
         });
-        match r {
+        let y = match r {
             Ok(out) => Some(out.position),
             Err(e) => {
                 self.errors += 1;
                 self.last_error = Some(e);
                 None
             }
+        };
+        if let Some(rec) = &mut self.recording {
+            rec.set_last_estimate(y);
         }
+        y
     }
 }
 
@@ -1069,6 +1145,37 @@ pub fn run_open_loop_with(
     modes: &[bool],
     faults: &[ChannelFault],
 ) -> OpenLoopResult<Vec<OpenLoopSummary>> {
+    Ok(run_open_loop_inner(config, modes, faults, false)?
+        .into_iter()
+        .map(|(s, _)| s)
+        .collect())
+}
+
+/// Runs the experiment once (`config.compensated`) and records the sensor's readings
+/// ([`crate::recording`]).
+///
+/// # Errors
+/// As [`run_open_loop`].
+pub fn run_open_loop_recorded(
+    config: &OpenLoopConfig,
+) -> OpenLoopResult<(OpenLoopSummary, SensorRecording)> {
+    match run_open_loop_inner(config, &[config.compensated], &[], true)?.pop() {
+        Some((summary, Some(recording))) => Ok((summary, recording)),
+        // Not reached: one mode was run with recording on.
+        _ => Err(OpenLoopError::OutOfRange {
+            name: "recorded runs",
+            value: 0.0,
+            accepted: "one",
+        }),
+    }
+}
+
+fn run_open_loop_inner(
+    config: &OpenLoopConfig,
+    modes: &[bool],
+    faults: &[ChannelFault],
+    record: bool,
+) -> OpenLoopResult<Vec<(OpenLoopSummary, Option<SensorRecording>)>> {
     check(config)?;
     let path = path(config)?;
     let qa = qa_for(config, &path)?;
@@ -1077,6 +1184,9 @@ pub fn run_open_loop_with(
         let mut sc = sensor_config(config, qa, compensated)?;
         sc.faults = faults.to_vec();
         let mut sensor = UltrasoundSensor::new(sc)?;
+        if record {
+            sensor.record(path.time_s.len());
+        }
         let mut est = AxisStats::default();
         let mut kin = AxisStats::default();
         let mut noise = AxisStats::default();
@@ -1103,7 +1213,8 @@ pub fn run_open_loop_with(
             }
         }
         let stats = *sensor.estimator().ekf_state().stats();
-        out.push(OpenLoopSummary {
+        let recording = sensor.take_recording();
+        let summary = OpenLoopSummary {
             scenario: config.name.clone(),
             seed: config.seed,
             compensated,
@@ -1117,7 +1228,8 @@ pub fn run_open_loop_with(
             missing: stats.missing,
             estimator_errors: sensor.errors(),
             noise_realization: config.realization_covariance.name(),
-        });
+        };
+        out.push((summary, recording));
     }
     Ok(out)
 }
