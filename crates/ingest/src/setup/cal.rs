@@ -266,22 +266,14 @@ pub fn read_calibration(input: impl BufRead, source_name: impl Into<String>) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::IngestError;
+    use crate::setup::test_support::{assert_places, cell_place};
 
+    /// (line, column name, character, message) of the error of `text`.
     fn place(text: &str) -> (u64, String, usize, String) {
-        match read_calibration(text.as_bytes(), "cal.csv").unwrap_err() {
-            IngestError::Cell {
-                source_name,
-                line,
-                column_name,
-                column,
-                message,
-            } => {
-                assert_eq!(source_name, "cal.csv");
-                (line, column_name, column, message)
-            }
-            other => panic!("not a cell error: {other}"),
-        }
+        cell_place(
+            read_calibration(text.as_bytes(), "cal.csv").unwrap_err(),
+            "cal.csv",
+        )
     }
 
     #[test]
@@ -382,11 +374,7 @@ mod tests {
                 "no rows after the header; accepted: one row per known sender position (x_m,y_m,z_m,M1)",
             ),
         ];
-        for (text, line, name, column, words) in cases {
-            let (l, n, c, m) = place(text);
-            assert_eq!((l, n.as_str(), c), (line, name, column), "{text:?}: {m}");
-            assert!(m.contains(words), "{text:?}: {m}");
-        }
+        assert_places(&cases, place);
     }
 
     #[test]
@@ -451,11 +439,7 @@ mod tests {
                 "\"inf\" is not finite; accepted: a TOF in seconds in [0, 1)",
             ),
         ];
-        for (row, line, name, column, words) in cases {
-            let (l, n, c, m) = place(&format!("{h}{row}"));
-            assert_eq!((l, n.as_str(), c), (line, name, column), "{row:?}: {m}");
-            assert!(m.contains(words), "{row:?}: {m}");
-        }
+        assert_places(&cases, |row| place(&format!("{h}{row}")));
         let e = read_calibration(&b"x_m,y_m,z_m,M1\n0,0,0,1e-3\n0,0,1,1.5\n"[..], "cal.csv")
             .unwrap_err()
             .to_string();

@@ -44,6 +44,8 @@ mod mics;
 mod noise_record;
 mod reference;
 mod table;
+#[cfg(test)]
+mod test_support;
 mod tof;
 
 pub use cal::{

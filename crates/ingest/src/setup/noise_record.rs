@@ -308,26 +308,18 @@ pub fn read_noise_recording(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::IngestError;
+    use crate::setup::test_support::{assert_places, cell_place};
 
     fn channels() -> Vec<String> {
         ["S1M1", "S1M2"].map(String::from).to_vec()
     }
 
+    /// (line, column name, character, message) of the error of `text`.
     fn place(text: &str) -> (u64, String, usize, String) {
-        match read_noise_recording(text.as_bytes(), "rec.csv", &channels()).unwrap_err() {
-            IngestError::Cell {
-                source_name,
-                line,
-                column_name,
-                column,
-                message,
-            } => {
-                assert_eq!(source_name, "rec.csv");
-                (line, column_name, column, message)
-            }
-            other => panic!("not a cell error: {other}"),
-        }
+        cell_place(
+            read_noise_recording(text.as_bytes(), "rec.csv", &channels()).unwrap_err(),
+            "rec.csv",
+        )
     }
 
     #[test]
@@ -397,11 +389,7 @@ mod tests {
             ),
             (" ,S1M1,S1M2\n", 1, "time_s", 2, "header column 1 is empty"),
         ];
-        for (text, line, name, column, words) in cases {
-            let (l, n, c, m) = place(text);
-            assert_eq!((l, n.as_str(), c), (line, name, column), "{text:?}: {m}");
-            assert!(m.contains(words), "{text:?}: {m}");
-        }
+        assert_places(&cases, place);
     }
 
     #[test]
@@ -474,11 +462,7 @@ mod tests {
                 "time step 0.5 s differs by more than 1 % from the mean period 0.3 s; accepted: uniform sampling",
             ),
         ];
-        for (rows, line, name, column, words) in cases {
-            let (l, n, c, m) = place(&format!("{h}{rows}"));
-            assert_eq!((l, n.as_str(), c), (line, name, column), "{rows:?}: {m}");
-            assert!(m.contains(words), "{rows:?}: {m}");
-        }
+        assert_places(&cases, |rows| place(&format!("{h}{rows}")));
         // One late sample among 101 uniform ones: located at its time cell.
         let mut text = String::from("time_s,S1M1,S1M2\n");
         for k in 0..=100 {

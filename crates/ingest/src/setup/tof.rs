@@ -207,7 +207,7 @@ impl<R: BufRead> TofReader<R> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::IngestError;
+    use crate::setup::test_support::{assert_places, cell_place};
 
     fn mics() -> Vec<String> {
         ["M1", "M2", "M3", "M4"].map(String::from).to_vec()
@@ -222,21 +222,9 @@ mod tests {
         Ok(rows)
     }
 
-    /// (line, column name, character, message) of an error.
+    /// (line, column name, character, message) of the error of `text`.
     fn place(text: &str) -> (u64, String, usize, String) {
-        match read(text).unwrap_err() {
-            IngestError::Cell {
-                source_name,
-                line,
-                column_name,
-                column,
-                message,
-            } => {
-                assert_eq!(source_name, "tof.csv");
-                (line, column_name, column, message)
-            }
-            other => panic!("not a cell error: {other}"),
-        }
+        cell_place(read(text).unwrap_err(), "tof.csv")
     }
 
     #[test]
@@ -330,11 +318,7 @@ mod tests {
             (",M1\n", 1, "time_s", 1, "header column 1 is empty"),
             ("time_s,\"M1\n", 1, "cell 2", 8, "unterminated quoted cell"),
         ];
-        for (text, line, name, column, words) in cases {
-            let (l, n, c, m) = place(text);
-            assert_eq!((l, n.as_str(), c), (line, name, column), "{text:?}: {m}");
-            assert!(m.contains(words), "{text:?}: {m}");
-        }
+        assert_places(&cases, place);
     }
 
     #[test]
@@ -420,12 +404,7 @@ mod tests {
                 "\"x,1\" after the closing quote",
             ),
         ];
-        for (row, line, name, column, words) in cases {
-            let text = format!("{h}{row}");
-            let (l, n, c, m) = place(&text);
-            assert_eq!((l, n.as_str(), c), (line, name, column), "{row:?}: {m}");
-            assert!(m.contains(words), "{row:?}: {m}");
-        }
+        assert_places(&cases, |row| place(&format!("{h}{row}")));
         let e = read("time_s,M1\n0,1e-3\n0.02,-1e-3\n").unwrap_err();
         assert_eq!(
             e.to_string(),
