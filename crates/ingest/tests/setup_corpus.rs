@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 
 use ultrapose_ingest::IngestError;
 use ultrapose_ingest::setup::{
-    CalData, JointsReader, JointsRow, NoiseRecording, TofReader, TofRow, parse_mics,
-    parse_references, read_calibration, read_noise_recording,
+    CalData, JointsReader, JointsRow, NoiseRecording, TofReader, parse_mics, parse_references,
+    read_calibration, read_noise_recording,
 };
 
 fn corpus() -> PathBuf {
@@ -36,13 +36,25 @@ const TOF_MICROPHONES: [&str; 4] = ["M1", "M2", "M3", "M4"];
 /// The channels of the geometry the `noise_*` files are read for.
 const NOISE_CHANNELS: [&str; 3] = ["S1M1", "S1M2", "S2M1"];
 
+/// A row of `TOF.csv`, kept.
+#[derive(Debug)]
+struct TofSample {
+    line: u64,
+    time_s: f64,
+    tofs_s: Vec<Option<f64>>,
+}
+
 /// Reads a `TOF.csv` to the end as `locate` does.
-fn read_tof(data: &[u8], name: &str) -> Result<Vec<TofRow>, IngestError> {
+fn read_tof(data: &[u8], name: &str) -> Result<Vec<TofSample>, IngestError> {
     let mics = TOF_MICROPHONES.map(String::from);
     let mut r = TofReader::new(data, name, &mics)?;
     let mut rows = Vec::new();
     while let Some(row) = r.next_row()? {
-        rows.push(row);
+        rows.push(TofSample {
+            line: row.line,
+            time_s: row.time_s,
+            tofs_s: row.tofs_s.to_vec(),
+        });
     }
     Ok(rows)
 }

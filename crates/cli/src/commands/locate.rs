@@ -154,7 +154,7 @@ pub fn run(args: LocateArgs) -> Result<()> {
         let t = format!("{time}");
         match locate(
             &mics.positions_m,
-            &tofs,
+            tofs,
             &mics.sigmas_s,
             &mics.model,
             prior,

@@ -193,11 +193,8 @@ impl<R: BufRead> CalReader<R> {
         let Some((line, text)) = self.table.next_text(rows)? else {
             return Ok(None);
         };
-        let names: Vec<&str> = self.names.iter().map(String::as_str).collect();
-        let cells = self.table.cells(line, &text, &names)?;
-        if cells.len() != names.len() {
-            return Err(self.table.count_error(line, &text, &cells, &names));
-        }
+        let names = &self.names;
+        let cells = self.table.row_cells(line, &text, names)?;
         let mut sender_m = [0.0; 3];
         for k in 0..3 {
             let cell = &cells[k];
@@ -205,7 +202,7 @@ impl<R: BufRead> CalReader<R> {
             let v = number(&cell.text).map_err(|p| {
                 self.table.err(
                     line,
-                    names[k],
+                    &names[k],
                     cell.column,
                     format!("{p}; accepted: {accepted}"),
                 )
@@ -213,7 +210,7 @@ impl<R: BufRead> CalReader<R> {
             if v.abs() > MAX_CAL_COORDINATE_M {
                 return Err(self.table.err(
                     line,
-                    names[k],
+                    &names[k],
                     cell.column,
                     format!("{v} m is outside the accepted range [-1000, 1000] m"),
                 ));
@@ -223,7 +220,7 @@ impl<R: BufRead> CalReader<R> {
         let mut tofs_s = Vec::with_capacity(names.len() - 3);
         for (cell, name) in cells[3..].iter().zip(&names[3..]) {
             tofs_s.push(
-                tof_cell(&cell.text).map_err(|m| self.table.err(line, *name, cell.column, m))?,
+                tof_cell(&cell.text).map_err(|m| self.table.err(line, name, cell.column, m))?,
             );
         }
         Ok(Some(CalRow {

@@ -197,16 +197,13 @@ impl<R: BufRead> NoiseRecordReader<R> {
         let Some((line, text)) = self.table.next_text("rows of a time and TOFs")? else {
             return Ok(None);
         };
-        let names: Vec<&str> = self.labels.iter().map(String::as_str).collect();
-        let cells = self.table.cells(line, &text, &names)?;
-        if cells.len() != names.len() {
-            return Err(self.table.count_error(line, &text, &cells, &names));
-        }
+        let names = &self.labels;
+        let cells = self.table.row_cells(line, &text, names)?;
         let time = &cells[0];
         let time_s = number(&time.text).map_err(|p| {
             self.table.err(
                 line,
-                names[0],
+                &names[0],
                 time.column,
                 format!("{p}; accepted: a finite time, s"),
             )
@@ -216,7 +213,7 @@ impl<R: BufRead> NoiseRecordReader<R> {
         {
             return Err(self.table.err(
                 line,
-                names[0],
+                &names[0],
                 time.column,
                 format!(
                     "time {time_s} s does not increase (previous {prev} s); accepted: times later than the previous row's"
@@ -230,7 +227,7 @@ impl<R: BufRead> NoiseRecordReader<R> {
             let v = number(&cell.text).map_err(|p| {
                 self.table.err(
                     line,
-                    names[j],
+                    &names[j],
                     cell.column,
                     format!("{p}; accepted: {accepted}"),
                 )
@@ -238,7 +235,7 @@ impl<R: BufRead> NoiseRecordReader<R> {
             if v.abs() >= MAX_NOISE_TOF_S {
                 return Err(self.table.err(
                     line,
-                    names[j],
+                    &names[j],
                     cell.column,
                     format!(
                         "TOF {v} s is outside the accepted range (-1, 1) s{}",

@@ -30,83 +30,115 @@ pub(crate) struct Cell<'t> {
 /// is quoted: it ends at the next lone `"` (`""` is a quote inside it), and only blanks may
 /// follow before the comma. Error: (character column, what is wrong).
 pub(crate) fn split_cells(text: &str) -> std::result::Result<Vec<Cell<'_>>, (usize, String)> {
-    let mut out = Vec::new();
-    // Characters of `text` before `rest`.
-    let mut chars_before = 0usize;
-    let mut rest = text;
-    loop {
+    Cells::new(text).collect()
+}
+
+/// The cells of a line, one by one, as [`split_cells`] splits them, without allocating (a
+/// quoted cell with a `""` inside excepted: its text is unescaped into a new string). After
+/// an error it ends.
+pub(crate) struct Cells<'t> {
+    /// The text after the last comma consumed; `None` once the line has ended.
+    rest: Option<&'t str>,
+    /// Characters of the line before `rest`.
+    chars_before: usize,
+}
+
+impl<'t> Cells<'t> {
+    pub(crate) fn new(text: &'t str) -> Self {
+        Self {
+            rest: Some(text),
+            chars_before: 0,
+        }
+    }
+
+    /// The cell at the start of `rest`, and the text after its comma (`None`: the last).
+    fn cell(
+        &self,
+        rest: &'t str,
+    ) -> std::result::Result<(Cell<'t>, Option<&'t str>, usize), (usize, String)> {
+        let chars_before = self.chars_before;
         let body = rest.trim_start();
         let lead = rest.len() - body.len();
         let column = chars_before + rest[..lead].chars().count() + 1;
-        if let Some(quoted) = body.strip_prefix('"') {
-            let mut value = String::new();
-            let mut close = None;
-            let mut it = quoted.char_indices().peekable();
-            while let Some((i, c)) = it.next() {
-                if c != '"' {
-                    value.push(c);
-                } else if it.peek().map(|p| p.1) == Some('"') {
-                    value.push('"');
+        let Some(quoted) = body.strip_prefix('"') else {
+            return Ok(match rest.find(',') {
+                None => (
+                    Cell {
+                        column,
+                        text: Cow::Borrowed(rest.trim()),
+                    },
+                    None,
+                    0,
+                ),
+                Some(i) => (
+                    Cell {
+                        column,
+                        text: Cow::Borrowed(rest[..i].trim()),
+                    },
+                    Some(&rest[i + 1..]),
+                    rest[..i].chars().count() + 1,
+                ),
+            });
+        };
+        // The closing quote: the first `"` not doubled.
+        let (mut close, mut escaped) = (None, false);
+        let mut it = quoted.char_indices().peekable();
+        while let Some((i, c)) = it.next() {
+            if c == '"' {
+                if it.peek().map(|p| p.1) == Some('"') {
+                    escaped = true;
                     it.next();
                 } else {
-                    close = Some(i + 1);
+                    close = Some(i);
                     break;
                 }
             }
-            let Some(close) = close else {
-                return Err((
-                    column,
-                    "unterminated quoted cell; accepted: a quoted cell that ends on its line"
-                        .into(),
-                ));
-            };
-            let after = &quoted[close..];
-            let tail = after.trim_start();
-            // Bytes of `rest` up to the first non-blank after the closing quote.
-            let used = lead + 1 + close + (after.len() - tail.len());
-            let cell = Cell {
-                column,
-                text: Cow::Owned(value.trim().to_string()),
-            };
-            match tail.chars().next() {
-                None => {
-                    out.push(cell);
-                    return Ok(out);
-                }
-                Some(',') => {
-                    out.push(cell);
-                    chars_before += rest[..used].chars().count() + 1;
-                    rest = &rest[used + 1..];
-                }
-                Some(_) => {
-                    return Err((
-                        chars_before + rest[..used].chars().count() + 1,
-                        format!(
-                            "{:?} after the closing quote of a quoted cell; accepted: a comma or the end of the line",
-                            snippet(tail)
-                        ),
-                    ));
-                }
-            }
-        } else {
-            match rest.find(',') {
-                None => {
-                    out.push(Cell {
-                        column,
-                        text: Cow::Borrowed(rest.trim()),
-                    });
-                    return Ok(out);
-                }
-                Some(i) => {
-                    out.push(Cell {
-                        column,
-                        text: Cow::Borrowed(rest[..i].trim()),
-                    });
-                    chars_before += rest[..i].chars().count() + 1;
-                    rest = &rest[i + 1..];
-                }
-            }
         }
+        let Some(close) = close else {
+            return Err((
+                column,
+                "unterminated quoted cell; accepted: a quoted cell that ends on its line".into(),
+            ));
+        };
+        let inside = &quoted[..close];
+        let text = if escaped {
+            Cow::Owned(inside.replace("\"\"", "\"").trim().to_string())
+        } else {
+            Cow::Borrowed(inside.trim())
+        };
+        let cell = Cell { column, text };
+        let after = &quoted[close + 1..];
+        let tail = after.trim_start();
+        // Bytes of `rest` up to the first non-blank after the closing quote.
+        let used = lead + 1 + close + 1 + (after.len() - tail.len());
+        match tail.chars().next() {
+            None => Ok((cell, None, 0)),
+            Some(',') => Ok((
+                cell,
+                Some(&rest[used + 1..]),
+                rest[..used].chars().count() + 1,
+            )),
+            Some(_) => Err((
+                chars_before + rest[..used].chars().count() + 1,
+                format!(
+                    "{:?} after the closing quote of a quoted cell; accepted: a comma or the end of the line",
+                    snippet(tail)
+                ),
+            )),
+        }
+    }
+}
+
+impl<'t> Iterator for Cells<'t> {
+    type Item = std::result::Result<Cell<'t>, (usize, String)>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        let rest = self.rest.take()?;
+        Some(self.cell(rest).map(|(cell, next, chars)| {
+            self.rest = next;
+            self.chars_before += chars;
+            cell
+        }))
     }
 }
 
@@ -166,6 +198,17 @@ impl<R: BufRead> TableLines<R> {
     /// mark on line 1. `rows` describes what the lines hold, for the error of a line that is
     /// too long or not UTF-8.
     pub(crate) fn next_text(&mut self, rows: &str) -> Result<Option<(u64, String)>> {
+        let mut text = String::new();
+        Ok(self
+            .next_text_into(rows, &mut text)?
+            .map(|line| (line, text)))
+    }
+
+    /// [`TableLines::next_text`] into `text` (cleared first; its capacity is reused, so a
+    /// reader that keeps it does not allocate per line): the line's number, or `None` at the
+    /// end of the input.
+    pub(crate) fn next_text_into(&mut self, rows: &str, text: &mut String) -> Result<Option<u64>> {
+        text.clear();
         loop {
             let last = self.lines.line();
             let next = self.lines.next_line().map_err(|error| IngestError::Io {
@@ -173,7 +216,7 @@ impl<R: BufRead> TableLines<R> {
                 line: last,
                 error,
             })?;
-            let (line, text) = match next {
+            let (line, found) = match next {
                 None => return Ok(None),
                 Some((line, Line::Text(t))) => (line, t),
                 Some((line, Line::TooLong)) => {
@@ -194,16 +237,17 @@ impl<R: BufRead> TableLines<R> {
                     ));
                 }
             };
-            let text = if line == 1 {
-                text.strip_prefix('\u{feff}').unwrap_or(text)
+            let found = if line == 1 {
+                found.strip_prefix('\u{feff}').unwrap_or(found)
             } else {
-                text
+                found
             };
-            let t = text.trim();
+            let t = found.trim();
             if t.is_empty() || t.starts_with('#') {
                 continue;
             }
-            return Ok(Some((line, text.to_string())));
+            text.push_str(found);
+            return Ok(Some(line));
         }
     }
 
@@ -227,7 +271,7 @@ impl<R: BufRead> TableLines<R> {
             ));
         };
         let cells: Vec<Cell<'static>> = self
-            .cells(line, &text, &[])?
+            .cells::<&str>(line, &text, &[])?
             .into_iter()
             .map(|c| Cell {
                 column: c.column,
@@ -266,53 +310,83 @@ impl<R: BufRead> TableLines<R> {
 
     /// The cells of `text` (line `line`), or the error of a broken quoted cell, in the
     /// column `names[k]` (`cell k+1` beyond `names`).
-    pub(crate) fn cells<'t>(
+    pub(crate) fn cells<'t, S: AsRef<str>>(
         &self,
         line: u64,
         text: &'t str,
-        names: &[&str],
+        names: &[S],
     ) -> Result<Vec<Cell<'t>>> {
-        split_cells(text).map_err(|(column, message)| {
-            let k = split_cells(&text[..byte_of_char(text, column - 1)])
-                .map_or(0, |c| c.len().saturating_sub(1));
-            let name = names
-                .get(k)
-                .map_or_else(|| format!("cell {}", k + 1), |n| (*n).to_string());
-            self.err(line, name, column, message)
-        })
+        split_cells(text)
+            .map_err(|(column, message)| self.split_error(line, text, column, message, names))
     }
 
-    /// The error of a row whose cell count differs from the header's: at the end of the line
-    /// for a short row (in the first missing column), at the first extra cell for a long one.
-    pub(crate) fn count_error(
+    /// The cells of the row `text` (line `line`) of a table with the header `names`: as
+    /// [`TableLines::cells`], and the error of [`TableLines::count_error`] unless there is
+    /// one cell per name.
+    pub(crate) fn row_cells<'t, S: AsRef<str>>(
+        &self,
+        line: u64,
+        text: &'t str,
+        names: &[S],
+    ) -> Result<Vec<Cell<'t>>> {
+        let cells = self.cells(line, text, names)?;
+        if cells.len() != names.len() {
+            let extra = cells.get(names.len());
+            return Err(self.count_error(line, text, cells.len(), extra, names));
+        }
+        Ok(cells)
+    }
+
+    /// The error `message` of a broken quoted cell at `column` (characters, 1-based) of
+    /// `text` (line `line`), in the column `names[k]` of the cell (`cell k+1` beyond `names`).
+    pub(crate) fn split_error<S: AsRef<str>>(
         &self,
         line: u64,
         text: &str,
-        cells: &[Cell<'_>],
-        names: &[&str],
+        column: usize,
+        message: String,
+        names: &[S],
+    ) -> IngestError {
+        let k = Cells::new(&text[..byte_of_char(text, column - 1)])
+            .count()
+            .saturating_sub(1);
+        let name = names
+            .get(k)
+            .map_or_else(|| format!("cell {}", k + 1), |n| n.as_ref().to_string());
+        self.err(line, name, column, message)
+    }
+
+    /// The error of a row of `count` cells where the header has `names.len()`: at the end of
+    /// the line for a short row (in the first missing column), at the first extra cell
+    /// `extra` (required then) for a long one.
+    pub(crate) fn count_error<S: AsRef<str>>(
+        &self,
+        line: u64,
+        text: &str,
+        count: usize,
+        extra: Option<&Cell<'_>>,
+        names: &[S],
     ) -> IngestError {
         let n = names.len();
         let list = short_list(names);
-        if cells.len() < n {
+        if count < n {
             self.err(
                 line,
-                names[cells.len()],
+                names[count].as_ref(),
                 text.chars().count() + 1,
                 format!(
-                    "missing: the row has {} cells; accepted: the {n} cells of the header ({list})",
-                    cells.len()
+                    "missing: the row has {count} cells; accepted: the {n} cells of the header ({list})"
                 ),
             )
         } else {
-            let extra = &cells[n];
+            let extra = extra.expect("count_error: a long row's first extra cell");
             self.err(
                 line,
-                format!("after {}", names[n - 1]),
+                format!("after {}", names[n - 1].as_ref()),
                 extra.column,
                 format!(
-                    "unexpected cell {:?}: the row has {} cells; accepted: the {n} cells of the header ({list})",
+                    "unexpected cell {:?}: the row has {count} cells; accepted: the {n} cells of the header ({list})",
                     snippet(&extra.text),
-                    cells.len()
                 ),
             )
         }
@@ -415,6 +489,15 @@ mod tests {
             texts(" \"M 1\" ,\"say \"\"hi\"\"\",\"a,b\""),
             [(2, "M 1"), (9, "say \"hi\""), (22, "a,b")].map(|(c, t)| (c, t.to_string()))
         );
+        // A quoted cell borrows its text unless a `""` inside must be unescaped.
+        assert!(matches!(
+            split_cells(" \" M1 \" ").unwrap()[0].text,
+            Cow::Borrowed("M1")
+        ));
+        assert!(matches!(
+            &split_cells("\"a\"\"\"").unwrap()[0].text,
+            Cow::Owned(t) if t == "a\""
+        ));
         // Columns count characters, not bytes.
         assert_eq!(texts("µ,x")[1].0, 3);
         assert_eq!(texts("")[0], (1, String::new()));

@@ -15,16 +15,19 @@
 
 use std::io::BufRead;
 
-use super::table::{DEFAULT_MAX_TABLE_LINE_BYTES, TableLines, number, seconds_hint, short_list};
+use super::table::{
+    Cells, DEFAULT_MAX_TABLE_LINE_BYTES, TableLines, number, seconds_hint, short_list,
+};
 use crate::error::{Result, snippet};
 
 /// The accepted TOFs of `TOF.csv` and `CAL.csv` are `[0, MAX_TOF_CSV_S)` s (343 m of sound
 /// path).
 pub const MAX_TOF_CSV_S: f64 = 1.0;
 
-/// One row of `TOF.csv`.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TofRow {
+/// One row of `TOF.csv`, borrowed from the [`TofReader`] that read it (valid until its next
+/// [`TofReader::next_row`]; copy `tofs_s` with `to_vec()` to keep it longer).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TofRow<'r> {
     /// Line of the row, 1-based.
     pub line: u64,
     /// The sample time, s (finite).
@@ -32,17 +35,21 @@ pub struct TofRow {
     /// One TOF per microphone, in the order of the microphone names given to
     /// [`TofReader::new`] (not the column order), s in `[0, 1)`; `None`: missing (an empty
     /// cell, or no column for the microphone).
-    pub tofs_s: Vec<Option<f64>>,
+    pub tofs_s: &'r [Option<f64>],
 }
 
-/// Streams `TOF.csv` row by row with bounded memory.
+/// Streams `TOF.csv` row by row with bounded memory; after the header, reading a row does
+/// not allocate (it reuses the reader's line and TOF buffers; errors excepted).
 pub struct TofReader<R> {
     table: TableLines<R>,
     /// The header's names, in column order (the time column first).
     names: Vec<String>,
     /// Microphone index of each column after the first.
     microphone_of_column: Vec<usize>,
-    microphones: usize,
+    /// The text of the row last read.
+    text: String,
+    /// The TOFs of the row last read, one per microphone.
+    tofs_s: Vec<Option<f64>>,
 }
 
 impl<R> std::fmt::Debug for TofReader<R> {
@@ -81,9 +88,9 @@ impl<R: BufRead> TofReader<R> {
     /// an unknown, repeated or empty microphone name, no microphone column, a time column
     /// named after a microphone or in another unit than seconds), I/O errors.
     pub fn new(input: R, source_name: impl Into<String>, microphones: &[String]) -> Result<Self> {
-        Self::with_max_line_bytes(
+        Self::open(
             input,
-            source_name,
+            source_name.into(),
             microphones,
             DEFAULT_MAX_TABLE_LINE_BYTES,
         )
@@ -96,6 +103,15 @@ impl<R: BufRead> TofReader<R> {
     pub fn with_max_line_bytes(
         input: R,
         source_name: impl Into<String>,
+        microphones: &[String],
+        max_line_bytes: usize,
+    ) -> Result<Self> {
+        Self::open(input, source_name.into(), microphones, max_line_bytes)
+    }
+
+    fn open(
+        input: R,
+        source_name: String,
         microphones: &[String],
         max_line_bytes: usize,
     ) -> Result<Self> {
@@ -155,7 +171,8 @@ impl<R: BufRead> TofReader<R> {
             table,
             names,
             microphone_of_column,
-            microphones: microphones.len(),
+            text,
+            tofs_s: vec![None; microphones.len()],
         })
     }
 
@@ -164,42 +181,61 @@ impl<R: BufRead> TofReader<R> {
         &self.names
     }
 
-    /// The next row, or `None` at the end of the file.
+    /// The next row, or `None` at the end of the file. The row borrows the reader's buffers,
+    /// which the next call overwrites: reading a row does not allocate.
     ///
     /// # Errors
     /// A row with another cell count than the header, a time that is not a finite number, a
     /// TOF that is not a number in `[0, 1)` s ([`crate::IngestError::Cell`] naming the line,
     /// the column and the character; values of 1 or more get a hint that they look like
-    /// milliseconds or microseconds), I/O errors.
-    pub fn next_row(&mut self) -> Result<Option<TofRow>> {
-        let Some((line, text)) = self.table.next_text("rows of a time and TOFs")? else {
+    /// milliseconds or microseconds), I/O errors. A broken quoted cell is reported first,
+    /// then a wrong cell count, then the first bad value in column order.
+    pub fn next_row(&mut self) -> Result<Option<TofRow<'_>>> {
+        let rows = "rows of a time and TOFs";
+        let Some(line) = self.table.next_text_into(rows, &mut self.text)? else {
             return Ok(None);
         };
-        let names: Vec<&str> = self.names.iter().map(String::as_str).collect();
-        let cells = self.table.cells(line, &text, &names)?;
-        if cells.len() != names.len() {
-            return Err(self.table.count_error(line, &text, &cells, &names));
+        let (text, names) = (self.text.as_str(), self.names.as_slice());
+        self.tofs_s.fill(None);
+        let mut time_s = 0.0;
+        let mut count = 0;
+        // The first cell beyond the header's, and the first bad value (its column and message).
+        let (mut extra, mut problem) = (None, None);
+        for cell in Cells::new(text) {
+            let cell = cell.map_err(|(column, message)| {
+                self.table.split_error(line, text, column, message, names)
+            })?;
+            let j = count;
+            count += 1;
+            if j >= names.len() {
+                extra.get_or_insert(cell);
+                continue;
+            }
+            if problem.is_some() {
+                continue;
+            }
+            let value = if j == 0 {
+                number(&cell.text)
+                    .map(|t| time_s = t)
+                    .map_err(|p| format!("{p}; accepted: a finite time, s"))
+            } else {
+                tof_cell(&cell.text).map(|v| self.tofs_s[self.microphone_of_column[j - 1]] = v)
+            };
+            if let Err(message) = value {
+                problem = Some((j, cell.column, message));
+            }
         }
-        let time_s = number(&cells[0].text).map_err(|p| {
-            self.table.err(
-                line,
-                names[0],
-                cells[0].column,
-                format!("{p}; accepted: a finite time, s"),
-            )
-        })?;
-        let mut tofs_s = vec![None; self.microphones];
-        for (cell, (&i, name)) in cells[1..]
-            .iter()
-            .zip(self.microphone_of_column.iter().zip(&names[1..]))
-        {
-            tofs_s[i] =
-                tof_cell(&cell.text).map_err(|m| self.table.err(line, *name, cell.column, m))?;
+        if count != names.len() {
+            let extra = extra.as_ref();
+            return Err(self.table.count_error(line, text, count, extra, names));
+        }
+        if let Some((j, column, message)) = problem {
+            return Err(self.table.err(line, &names[j], column, message));
         }
         Ok(Some(TofRow {
             line,
             time_s,
-            tofs_s,
+            tofs_s: &self.tofs_s,
         }))
     }
 }
@@ -213,11 +249,15 @@ mod tests {
         ["M1", "M2", "M3", "M4"].map(String::from).to_vec()
     }
 
-    fn read(text: &str) -> Result<Vec<TofRow>> {
+    /// A row kept: (line, time, TOFs).
+    type Kept = (u64, f64, Vec<Option<f64>>);
+
+    /// The rows of `text`.
+    fn read(text: &str) -> Result<Vec<Kept>> {
         let mut r = TofReader::new(text.as_bytes(), "tof.csv", &mics())?;
         let mut rows = Vec::new();
         while let Some(row) = r.next_row()? {
-            rows.push(row);
+            rows.push((row.line, row.time_s, row.tofs_s.to_vec()));
         }
         Ok(rows)
     }
@@ -244,11 +284,11 @@ mod tests {
         }
         let rows = read(&text).unwrap();
         assert_eq!(rows.len(), 3);
-        for (k, r) in rows.iter().enumerate() {
-            assert_eq!(r.line, 4 + k as u64);
-            assert_eq!(r.time_s, 0.02 * k as f64);
+        for (k, (line, time_s, tofs_s)) in rows.iter().enumerate() {
+            assert_eq!(*line, 4 + k as u64);
+            assert_eq!(*time_s, 0.02 * k as f64);
             // M3 has no column: missing in every row.
-            assert_eq!(r.tofs_s, tofs[k].to_vec());
+            assert_eq!(tofs_s, &tofs[k]);
         }
         let r = TofReader::new(&b"t,M2\n"[..], "x", &mics()).unwrap();
         assert_eq!(r.columns(), ["t", "M2"]);
@@ -405,12 +445,38 @@ mod tests {
             ),
         ];
         assert_places(&cases, |row| place(&format!("{h}{row}")));
+        // A wrong cell count is reported before a bad value, a broken quoted cell before both.
+        for (row, column) in [("x,1e-3\n", "M2"), ("x,NaN,1e-3,1\n", "after M2")] {
+            let (_, n, _, m) = place(&format!("{h}{row}"));
+            assert_eq!(n, column, "{row:?}: {m}");
+            assert!(m.contains("cells; accepted: the 3 cells"), "{row:?}: {m}");
+        }
+        let (_, n, c, m) = place(&format!("{h}x,1,2,3,\"4\n"));
+        assert_eq!((n.as_str(), c), ("cell 5", 9), "{m}");
+        assert!(m.starts_with("unterminated quoted cell"), "{m}");
         let e = read("time_s,M1\n0,1e-3\n0.02,-1e-3\n").unwrap_err();
         assert_eq!(
             e.to_string(),
             "tof.csv: line 3, column M1 (character 6): TOF -0.001 s is outside the accepted range [0, 1) s"
         );
         assert_eq!((e.line(), e.column()), (3, 6));
+    }
+
+    #[test]
+    fn rows_reuse_the_readers_buffers() {
+        let text = "time_s,M3,M1\n0,1e-3,2e-3\n1,,\"3e-3\"\n";
+        let mut r = TofReader::new(text.as_bytes(), "tof.csv", &mics()).unwrap();
+        let first = r.next_row().unwrap().unwrap();
+        assert_eq!(
+            (first.line, first.time_s, first.tofs_s),
+            (2, 0.0, &[Some(2e-3), None, Some(1e-3), None][..])
+        );
+        let at = first.tofs_s.as_ptr();
+        let second = r.next_row().unwrap().unwrap();
+        // The same buffer, every TOF of the previous row cleared.
+        assert_eq!(second.tofs_s.as_ptr(), at);
+        assert_eq!(second.tofs_s, [Some(3e-3), None, None, None]);
+        assert_eq!(r.next_row().unwrap(), None);
     }
 
     #[test]
