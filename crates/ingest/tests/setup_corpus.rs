@@ -44,10 +44,11 @@ struct TofSample {
     tofs_s: Vec<Option<f64>>,
 }
 
-/// Reads a `TOF.csv` to the end as `locate` does.
+/// Reads a `TOF.csv` to the end as `locate` does, for the microphones of a file named
+/// `MICS.toml`.
 fn read_tof(data: &[u8], name: &str) -> Result<Vec<TofSample>, IngestError> {
     let mics = TOF_MICROPHONES.map(String::from);
-    let mut r = TofReader::new(data, name, &mics)?;
+    let mut r = TofReader::with_microphone_file(data, name, &mics, "MICS.toml")?;
     let mut rows = Vec::new();
     while let Some(row) = r.next_row()? {
         rows.push(TofSample {

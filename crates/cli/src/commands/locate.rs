@@ -124,11 +124,13 @@ pub fn run(args: LocateArgs) -> Result<()> {
         None => None,
     };
     // TOF.csv is read by ultrapose_ingest::setup::TofReader: every error names the file, the
-    // line, the column and the character, and the accepted range.
-    let mut reader = TofReader::new(
+    // line, the column and the character, and the accepted range (an unknown microphone
+    // also names the microphone file); reading a row does not allocate.
+    let mut reader = TofReader::with_microphone_file(
         open_csv(&args.tof)?,
         args.tof.display().to_string(),
         &mics.names,
+        &args.mics.display().to_string(),
     )?;
     let mut out = csv::Writer::from_writer(Vec::new());
     out.write_record([
@@ -286,13 +288,15 @@ mod tests {
             e.contains("line 2, column M1") && e.contains("2.9 ms"),
             "{e}"
         );
+        // An unknown microphone: the message names the TOF file, the line, the column and
+        // the microphone file given with --mics (not the format's name).
         let e = run_on("unknown.csv", "time_s,M1,M7\n");
-        assert!(
-            e.contains(
-                "line 1, column M7 (character 11): header column 3 \"M7\" is not a microphone"
-            ),
-            "{e}"
+        let expected = format!(
+            "unknown.csv: line 1, column M7 (character 11): header column 3 \"M7\" is not a microphone of {}; accepted: the microphone names M1, M2, M3, M4",
+            mics.display()
         );
+        assert!(e.ends_with(&expected), "{e}");
+        assert!(!e.contains("MICS.toml"), "{e}");
         let e = run_on("nan.csv", "time_s,M1\n0,NaN\n");
         assert!(e.contains("\"NaN\" is not finite"), "{e}");
         let e = run_on("one-column.csv", "time_s\n");

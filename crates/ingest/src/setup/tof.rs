@@ -32,8 +32,8 @@ pub struct TofRow<'r> {
     pub line: u64,
     /// The sample time, s (finite).
     pub time_s: f64,
-    /// One TOF per microphone, in the order of the microphone names given to
-    /// [`TofReader::new`] (not the column order), s in `[0, 1)`; `None`: missing (an empty
+    /// One TOF per microphone, in the order of the microphone names given to the reader
+    /// ([`TofReader::new`]; not the column order), s in `[0, 1)`; `None`: missing (an empty
     /// cell, or no column for the microphone).
     pub tofs_s: &'r [Option<f64>],
 }
@@ -80,8 +80,9 @@ pub(crate) fn tof_cell(text: &str) -> std::result::Result<Option<f64>, String> {
 
 impl<R: BufRead> TofReader<R> {
     /// Reads the header of `input` (named `source_name` in errors) whose microphone columns
-    /// must be among `microphones` (the names of `MICS.toml`, in its order), with lines of at
-    /// most [`DEFAULT_MAX_TABLE_LINE_BYTES`].
+    /// must be among `microphones` (their names in order, e.g. those of `MICS.toml`), with
+    /// lines of at most [`DEFAULT_MAX_TABLE_LINE_BYTES`]. To name the file the microphones
+    /// come from in the error of an unknown one, use [`TofReader::with_microphone_file`].
     ///
     /// # Errors
     /// A missing or invalid header ([`crate::IngestError::Cell`] naming the header column:
@@ -92,6 +93,29 @@ impl<R: BufRead> TofReader<R> {
             input,
             source_name.into(),
             microphones,
+            None,
+            DEFAULT_MAX_TABLE_LINE_BYTES,
+        )
+    }
+
+    /// [`TofReader::new`] for the microphones of the file named `microphones_source` (the
+    /// path of `MICS.toml` as the user gave it): the error of a header column that names no
+    /// microphone names that file (`header column 3 "M9" is not a microphone of
+    /// rig/mics.toml`).
+    ///
+    /// # Errors
+    /// As [`TofReader::new`].
+    pub fn with_microphone_file(
+        input: R,
+        source_name: impl Into<String>,
+        microphones: &[String],
+        microphones_source: &str,
+    ) -> Result<Self> {
+        Self::open(
+            input,
+            source_name.into(),
+            microphones,
+            Some(microphones_source),
             DEFAULT_MAX_TABLE_LINE_BYTES,
         )
     }
@@ -106,13 +130,14 @@ impl<R: BufRead> TofReader<R> {
         microphones: &[String],
         max_line_bytes: usize,
     ) -> Result<Self> {
-        Self::open(input, source_name.into(), microphones, max_line_bytes)
+        Self::open(input, source_name.into(), microphones, None, max_line_bytes)
     }
 
     fn open(
         input: R,
         source_name: String,
         microphones: &[String],
+        microphones_source: Option<&str>,
         max_line_bytes: usize,
     ) -> Result<Self> {
         let mut table = TableLines::new(input, source_name, max_line_bytes, "time_s")?;
@@ -134,8 +159,9 @@ impl<R: BufRead> TofReader<R> {
                 let what = if name.is_empty() {
                     format!("header column {} is empty", j + 1)
                 } else {
+                    let of = microphones_source.map_or(String::new(), |f| format!(" of {f}"));
                     format!(
-                        "header column {} {:?} is not a microphone of MICS.toml",
+                        "header column {} {:?} is not a microphone{of}",
                         j + 1,
                         snippet(name)
                     )
@@ -325,7 +351,7 @@ mod tests {
                 1,
                 "M9",
                 11,
-                "header column 3 \"M9\" is not a microphone of MICS.toml; accepted: the microphone names M1, M2, M3, M4",
+                "header column 3 \"M9\" is not a microphone; accepted: the microphone names M1, M2, M3, M4",
             ),
             (
                 "time_s,M1,M2,M1\n",
@@ -460,6 +486,30 @@ mod tests {
             "tof.csv: line 3, column M1 (character 6): TOF -0.001 s is outside the accepted range [0, 1) s"
         );
         assert_eq!((e.line(), e.column()), (3, 6));
+    }
+
+    #[test]
+    fn an_unknown_microphone_names_the_microphone_file() {
+        let text = "time_s,M1,M9\n";
+        let e = TofReader::with_microphone_file(text.as_bytes(), "tof.csv", &mics(), "rig/m.toml")
+            .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "tof.csv: line 1, column M9 (character 11): header column 3 \"M9\" is not a microphone of rig/m.toml; accepted: the microphone names M1, M2, M3, M4"
+        );
+        // Without a file: the names alone.
+        let (_, _, _, m) = place(text);
+        assert!(
+            m.starts_with("header column 3 \"M9\" is not a microphone; accepted"),
+            "{m}"
+        );
+        // The other header errors are the same either way.
+        let e = TofReader::with_microphone_file(&b"time_s,M1,M1\n"[..], "tof.csv", &mics(), "m")
+            .unwrap_err();
+        assert!(
+            e.to_string()
+                .ends_with("repeats column 2; accepted: each microphone at most once")
+        );
     }
 
     #[test]
