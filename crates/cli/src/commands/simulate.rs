@@ -5,7 +5,10 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
-use ultrapose_sim::open_loop::{open_loop_preset, open_loop_preset_names, run_open_loop};
+use ultrapose_kinematics::Puma600;
+use ultrapose_sim::open_loop::{
+    open_loop_preset, open_loop_preset_names, run_open_loop, run_open_loop_recorded,
+};
 use ultrapose_sim::{
     ControllerSetup, RunOutput, Scenario, Scheme, Simulation, Structure, Summary, preset,
     preset_list,
@@ -14,6 +17,7 @@ use ultrapose_sim::{
 use ultrapose_turbulence::realize::RealizationCovariance;
 
 use crate::commands::locate::write_atomically;
+use crate::commands::record::{RecordContext, track_command, write_recording};
 use crate::output::print_json;
 
 /// The headline experiment `ultrapose simulate` runs without arguments (the README's main
@@ -32,7 +36,8 @@ const HEADLINE_OUT: &str = "ultrapose-out";
     ultrapose simulate --preset tc1-kp1-nc1 --seed 7 --json        (loop closed through sensor and EKF)\n  \
     ultrapose simulate --preset ekf-tc1-kp1-nc1 --compensated       (EKF outside the loop, Table 8.4)\n  \
     ultrapose simulate --preset ekf-tc2-kp1-nc1 --compensated --realization-covariance appendix-a\n  \
-    ultrapose simulate my_scenario.toml --out out/mine\n\n\
+    ultrapose simulate my_scenario.toml --out out/mine\n  \
+    ultrapose simulate --preset ekf-tc1-kp1-nc1 --record rec      (readings for `ultrapose track`)\n\n\
     Scenario files are documented in the sim crate (`cargo doc -p ultrapose-sim`, module scenario);\n\
     the presets under scenarios/ are complete examples.")]
 pub struct SimulateArgs {
@@ -67,6 +72,12 @@ pub struct SimulateArgs {
     /// `sensor.realization_covariance`, else exact).
     #[arg(long, value_enum)]
     realization_covariance: Option<CovarianceArg>,
+    /// Write the run's ultrasound readings as the input files of `ultrapose track`
+    /// (measurements.csv, mics.toml, ref.toml, joints.csv) with the truth (truth.csv) and the
+    /// track command (README.md) into this directory; for scenarios with an ultrasound
+    /// sensor and the `ekf-...` presets.
+    #[arg(long, value_name = "DIR")]
+    record: Option<PathBuf>,
 }
 
 /// `--realization-covariance` values.
@@ -126,7 +137,34 @@ pub fn run(args: SimulateArgs) -> Result<()> {
     }
     let seed = args.seed.unwrap_or(scenario.seed);
     let simulation = Simulation::new(scenario)?;
-    let output = simulation.run_seeded(seed)?;
+    let output = match &args.record {
+        None => simulation.run_seeded(seed)?,
+        Some(dir) => {
+            let (output, recording) = simulation.run_seeded_recorded(seed)?;
+            let Some(recording) = recording else {
+                bail!(
+                    "--record needs a scenario with an ultrasound sensor ([sensor] kind = \"ultrasound\"), e.g. --preset tc1-kp1-nc1"
+                );
+            };
+            let sc = simulation.scenario();
+            let ctx = RecordContext {
+                name: &sc.name,
+                seed,
+                qa_m2_per_s3: simulation.qa_m2_per_s3().unwrap_or(0.0),
+                compensated: sc.sensor.as_ref().is_some_and(|s| s.compensated),
+                nominal_puma: sc.nominal == Puma600::nominal(),
+            };
+            write_recording(dir, &recording, &ctx)?;
+            if !args.json {
+                println!(
+                    "wrote the readings to {}; track them with\n  {}",
+                    dir.display(),
+                    track_command(dir, &recording, &ctx)
+                );
+            }
+            output
+        }
+    };
     if let Some(dir) = &args.out {
         write_outputs(dir, simulation.scenario(), &output)?;
     }
@@ -144,6 +182,11 @@ pub fn run(args: SimulateArgs) -> Result<()> {
 /// `ultrapose simulate` without arguments: TC1-KP1-NC1 closed through the sensor and EKF,
 /// regular and compensated, a Table 8.4-style summary, reports under `./ultrapose-out/`.
 fn headline(args: &SimulateArgs) -> Result<()> {
+    if args.record.is_some() {
+        bail!(
+            "--record needs one run: give a scenario or a preset, e.g. --preset tc1-kp1-nc1 --record DIR"
+        );
+    }
     if args.compensated {
         bail!(
             "without a scenario `simulate` runs both the regular and the compensated case; drop --compensated"
@@ -244,7 +287,28 @@ fn run_open_loop_preset(name: &str, args: &SimulateArgs) -> Result<()> {
     if let Some(seed) = args.seed {
         config.seed = seed;
     }
-    let summary = run_open_loop(&config)?;
+    let summary = match &args.record {
+        None => run_open_loop(&config)?,
+        Some(dir) => {
+            let (summary, recording) = run_open_loop_recorded(&config)?;
+            let ctx = RecordContext {
+                name: &config.name,
+                seed: config.seed,
+                qa_m2_per_s3: summary.qa_m2_per_s3,
+                compensated: config.compensated,
+                nominal_puma: true,
+            };
+            write_recording(dir, &recording, &ctx)?;
+            if !args.json {
+                println!(
+                    "wrote the readings to {}; track them with\n  {}",
+                    dir.display(),
+                    track_command(dir, &recording, &ctx)
+                );
+            }
+            summary
+        }
+    };
     if args.json {
         return print_json(&summary);
     }

@@ -1,0 +1,205 @@
+//! `ultrapose simulate --record` then `ultrapose track` on the recording: the offline
+//! tracker, fed the simulated readings through the files a real installation would give it,
+//! reproduces the simulation's own estimation error (open-loop TC1-KP1-NC1 of Table 8.4,
+//! regular and compensated). Links the simulator, the file formats, the readers and the
+//! tracker end to end.
+
+mod common;
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use common::{json, temp_dir, ultrapose};
+
+/// The STD per axis (mm) of `track.jsonl`'s positions minus `truth.csv`'s emission-time
+/// positions, for pulses emitted at or after `from_s`.
+fn track_error_std_mm(dir: &Path, from_s: f64) -> [f64; 3] {
+    let truth_text = std::fs::read_to_string(dir.join("truth.csv")).unwrap();
+    let mut truth = HashMap::new();
+    for line in truth_text.lines().filter(|l| !l.starts_with('#')).skip(1) {
+        let c: Vec<&str> = line.split(',').collect();
+        let t: f64 = c[0].parse().unwrap();
+        let p: Vec<f64> = c[1..4].iter().map(|v| v.parse().unwrap()).collect();
+        // Times are written in shortest round-trip form: the bits are the key.
+        truth.insert(t.to_bits(), [p[0], p[1], p[2]]);
+    }
+    let track = std::fs::read_to_string(dir.join("track.jsonl")).unwrap();
+    let mut errors: Vec<[f64; 3]> = Vec::new();
+    let mut lines = 0;
+    for line in track.lines() {
+        lines += 1;
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        let t = v["time_s"].as_f64().unwrap();
+        assert_ne!(v["status"], "initializing", "{line}");
+        assert_eq!(v["gated"].as_array().unwrap().len(), 0, "{line}");
+        if t < from_s {
+            continue;
+        }
+        let y = common::floats(&v["position_m"]);
+        let truth = truth.get(&t.to_bits()).expect("a truth row per pulse");
+        errors.push([
+            (y[0] - truth[0]) * 1e3,
+            (y[1] - truth[1]) * 1e3,
+            (y[2] - truth[2]) * 1e3,
+        ]);
+    }
+    assert_eq!(lines, truth.len(), "one output line per moving pulse");
+    let n = errors.len() as f64;
+    let mut std = [0.0; 3];
+    for (a, s) in std.iter_mut().enumerate() {
+        let mean = errors.iter().map(|e| e[a]).sum::<f64>() / n;
+        *s = (errors.iter().map(|e| (e[a] - mean).powi(2)).sum::<f64>() / n).sqrt();
+    }
+    std
+}
+
+fn record_and_track(tag: &str, compensated: bool) -> ([f64; 3], [f64; 3]) {
+    let dir = temp_dir(tag);
+    let d = dir.to_str().unwrap();
+    let mut args = vec![
+        "simulate",
+        "--preset",
+        "ekf-tc1-kp1-nc1",
+        "--seed",
+        "3",
+        "--record",
+        d,
+        "--json",
+    ];
+    if compensated {
+        args.push("--compensated");
+    }
+    let summary = json(&args);
+    let sim: Vec<f64> = common::floats(&summary["estimation_error_mm"]["std"]);
+    let qa = summary["qa_m2_per_s3"].as_f64().unwrap();
+    for f in [
+        "mics.toml",
+        "ref.toml",
+        "measurements.csv",
+        "joints.csv",
+        "truth.csv",
+        "README.md",
+    ] {
+        assert!(dir.join(f).is_file(), "{f} written");
+    }
+    let readme = std::fs::read_to_string(dir.join("README.md")).unwrap();
+    assert!(readme.contains("ultrapose track --mics"), "{readme}");
+    let qa_arg = format!("{qa:e}");
+    let p = |f: &str| dir.join(f).to_str().unwrap().to_string();
+    let (mics, refs, input, joints, out) = (
+        p("mics.toml"),
+        p("ref.toml"),
+        p("measurements.csv"),
+        p("joints.csv"),
+        p("track.jsonl"),
+    );
+    let mut track = vec![
+        "track",
+        "--mics",
+        &mics,
+        "--reference",
+        &refs,
+        "--input",
+        &input,
+        "--joints",
+        &joints,
+        "--sample-period-s",
+        "0.02",
+        "--qa-m2-per-s3",
+        &qa_arg,
+        "--out",
+        &out,
+    ];
+    if compensated {
+        track.push("--compensate");
+    }
+    let o = ultrapose(&track);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // The simulation reports from its 2 s warm-up on (ultrapose_sim::open_loop).
+    let ours = track_error_std_mm(&dir, 2.0);
+    let _ = std::fs::remove_dir_all(&dir);
+    (ours, [sim[0], sim[1], sim[2]])
+}
+
+/// Same readings, same filter: the tracker's error STD is the simulation's within 10 %.
+/// (Measured: regular 0.093 0.093 0.100 mm against 0.093 0.093 0.100; compensated
+/// 0.028 0.024 0.034 against 0.029 0.025 0.034. Before the tracker aligned its reference
+/// ticks with the readings, a reference pulse sent just after the moving one waited a whole
+/// reference period and the compensated error was 1.6x the simulation's.)
+#[test]
+fn track_reproduces_the_simulated_estimation_error() {
+    for compensated in [false, true] {
+        let (track, sim) = record_and_track(&format!("record-{compensated}"), compensated);
+        eprintln!("compensated {compensated}: track {track:.4?} mm, simulation {sim:.4?} mm");
+        for a in 0..3 {
+            let ratio = track[a] / sim[a];
+            assert!(
+                (0.9..1.1).contains(&ratio),
+                "compensated {compensated}, axis {a}: track {:.4} mm vs simulation {:.4} mm",
+                track[a],
+                sim[a]
+            );
+        }
+    }
+}
+
+/// Three microphones leave two mirror fixes: without a prior the tracker refuses to guess.
+#[test]
+fn three_microphones_without_a_prior_are_refused() {
+    let dir = temp_dir("record-mirror");
+    let d = dir.to_str().unwrap();
+    json(&[
+        "simulate",
+        "--preset",
+        "ekf-tc1-kp1-nc1",
+        "--record",
+        d,
+        "--json",
+    ]);
+    let mics = dir.join("mics.toml");
+    let input = dir.join("measurements.csv");
+    let o = ultrapose(&[
+        "track",
+        "--mics",
+        mics.to_str().unwrap(),
+        "--input",
+        input.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(err.contains("--initial-guess"), "{err}");
+    // With the true side given, it tracks.
+    let o = ultrapose(&[
+        "track",
+        "--mics",
+        mics.to_str().unwrap(),
+        "--input",
+        input.to_str().unwrap(),
+        "--initial-guess",
+        "0.7,0.15,0",
+        "--out",
+        dir.join("t.jsonl").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// `--record` needs a run with an ultrasound sensor.
+#[test]
+fn record_of_a_noise_free_scenario_is_refused() {
+    let dir = temp_dir("record-ideal");
+    let o = ultrapose(&[
+        "simulate",
+        "--preset",
+        "tc1-kp1",
+        "--record",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("ultrasound sensor"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
