@@ -73,6 +73,8 @@ pub struct UltrasoundEstimator {
     compensate: bool,
     compensation_period_ticks: u32,
     period_ticks: u32,
+    /// Reference ticks are those with `tick % period_ticks == reference_phase`.
+    reference_phase: u32,
     /// Gains `[mic][ref]`.
     gains: Vec<f64>,
     /// `1 - C_r^2` per mic.
@@ -148,6 +150,7 @@ impl UltrasoundEstimator {
             compensate: config.compensate,
             compensation_period_ticks: config.compensation_period_ticks,
             period_ticks,
+            reference_phase: 0,
             gains: vec![0.0; m * nr],
             ratios: vec![1.0; m],
             workspace: CompensationWorkspace::new(nr),
@@ -161,9 +164,17 @@ impl UltrasoundEstimator {
     pub fn reference_period_ticks(&self) -> u32 {
         self.period_ticks
     }
-    /// Whether tick `tick` is a reference-filter tick.
+    /// Whether tick `tick` is a reference-filter tick: `tick % period == phase` (phase 0
+    /// unless [`Self::set_reference_phase`] moved it).
     pub fn reference_due(&self, tick: u64) -> bool {
-        tick.is_multiple_of(self.period_ticks as u64)
+        tick % u64::from(self.period_ticks) == u64::from(self.reference_phase)
+    }
+    /// Moves the reference ticks to `tick % period == phase_ticks % period`: for readings
+    /// that arrive in another phase of the sample clock than tick 0 (e.g. a reference pulse
+    /// sent just after the moving sender's, consumed with the next moving sample). The
+    /// interval between two reference updates stays one period except at the change.
+    pub fn set_reference_phase(&mut self, phase_ticks: u64) {
+        self.reference_phase = (phase_ticks % u64::from(self.period_ticks)) as u32;
     }
     /// Number of microphones.
     pub fn n_channels(&self) -> usize {

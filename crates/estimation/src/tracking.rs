@@ -231,6 +231,23 @@ impl Tracker {
         (0.0..9.0e15).contains(&k).then_some(k as u64)
     }
 
+    /// Tells the tracker that a reference-sender reading emitted at `time_s` has arrived.
+    /// Until a reference reading has been used (after the start or a re-initialization), this
+    /// aligns the reference ticks with the readings: the next moving-sender sample not yet
+    /// processed becomes a reference tick, so a reference pulse sent in the same frame as a
+    /// moving pulse, after it, is used one sample later instead of one reference period later.
+    pub fn note_reference_reading(&mut self, time_s: f64) {
+        if self.last_reference_tick.is_some() {
+            return;
+        }
+        let next = match (self.last_tick, self.tick_of(time_s)) {
+            (Some(last), Some(k)) => k.max(last + 1),
+            (Some(last), None) => last + 1,
+            (None, _) => 0,
+        };
+        self.est.set_reference_phase(next);
+    }
+
     /// Whether a sample at `time_s` falls on a reference tick (where reference readings are
     /// consumed).
     pub fn reference_due_at(&self, time_s: f64) -> bool {
@@ -280,7 +297,9 @@ impl Tracker {
             tof_s,
             &[self.config.fix_tof_std_s],
             &model,
-            self.config.initial_guess_m,
+            // The robot's nominal position is within millimetres of the sender: the best
+            // prior to choose between mirror fixes (three microphones).
+            nominal_m.or(self.config.initial_guess_m),
             &NlsOptions::default(),
         ) {
             Ok(f) => f,

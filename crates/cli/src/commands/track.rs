@@ -195,9 +195,35 @@ fn build_tracker(args: &TrackArgs, mics: &Mics, refs: Option<&References>) -> Re
             let v = parse_vector(t, 3, "--initial-guess")?;
             Some(Point3::new(v[0], v[1], v[2]))
         }
-        None => Some(centroid),
+        // The first reference sender sits in the working volume: on the sender's side of the
+        // microphones. (With --joints the nominal position is the prior, see the tracker.)
+        None => match refs.and_then(|r| r.positions.first()) {
+            Some(r) => Some(*r),
+            None if coplanar(&mics.positions_m) && args.joints.is_none() => bail!(
+                "the {} microphones of {} lie on one plane, so every fix has a mirror image on \
+                 the other side of it; give --initial-guess X,Y,Z (a point on the sender's side), \
+                 --reference REF.toml or --joints FILE",
+                mics.positions_m.len(),
+                args.mics.display()
+            ),
+            None => Some(centroid),
+        },
     };
     Tracker::new(tc).map_err(|e| anyhow!("building the tracker: {e}"))
+}
+
+/// Whether the microphones lie on one plane (three always do): their fixes then come in
+/// mirror pairs (`ultrapose_acoustics::multilateration::planar_fix`).
+fn coplanar(mics: &[Point3<f64>]) -> bool {
+    let n = mics.len() as f64;
+    let c = mics.iter().map(|p| p.coords).sum::<Vector3<f64>>() / n;
+    let scatter = mics
+        .iter()
+        .map(|p| (p.coords - c) * (p.coords - c).transpose())
+        .sum::<nalgebra::Matrix3<f64>>();
+    let ev = scatter.symmetric_eigenvalues();
+    let (lo, hi) = (ev.min(), ev.max());
+    lo <= 1e-12 * hi.max(f64::MIN_POSITIVE)
 }
 
 /// One output line.
@@ -634,6 +660,7 @@ impl<'a> Run<'a> {
             );
             self.reference_fresh = true;
             self.summary.reference_samples += 1;
+            self.tracker.note_reference_reading(t);
         }
     }
 
@@ -674,6 +701,7 @@ impl<'a> Run<'a> {
                 );
                 self.reference_fresh = true;
                 self.summary.reference_samples += 1;
+                self.tracker.note_reference_reading(time_s);
                 continue;
             }
             match (&self.args.sender, self.moving) {
