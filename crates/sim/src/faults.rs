@@ -630,6 +630,8 @@ pub fn fault_reports(
     after_s: f64,
     sample_period_s: f64,
 ) -> Vec<FaultReport> {
+    // Windows end with the run: a fault that outlasts it is reported up to the end.
+    let end = series.time_s.last().copied().unwrap_or(0.0);
     faults
         .iter()
         .map(|f| {
@@ -639,11 +641,17 @@ pub fn fault_reports(
             } else {
                 (from + after_s, from + after_s)
             };
+            let clip = |t: f64| t.min(end);
             FaultReport {
                 kind: f.kind(),
                 description: f.describe(),
-                during: ErrorWindow::over(series, from, during_to, sample_period_s),
-                after: ErrorWindow::over(series, after_from, after_from + after_s, sample_period_s),
+                during: ErrorWindow::over(series, clip(from), clip(during_to), sample_period_s),
+                after: ErrorWindow::over(
+                    series,
+                    clip(after_from),
+                    clip(after_from + after_s),
+                    sample_period_s,
+                ),
             }
         })
         .collect()

@@ -561,6 +561,7 @@ fn parse_sensor(
     ctx: &Ctx<'_>,
     s: Option<&RawSensor>,
     sample_period_s: f64,
+    duration_s: f64,
 ) -> Result<Option<SensorSetup>> {
     let Some(s) = s else { return Ok(None) };
     match s.kind.get_ref().as_str() {
@@ -681,7 +682,7 @@ fn parse_sensor(
         .iter()
         .flatten()
         .enumerate()
-        .map(|(k, f)| parse_fault(ctx, f, k, n_mics))
+        .map(|(k, f)| parse_fault(ctx, f, k, n_mics, duration_s))
         .collect::<Result<Vec<_>>>()?;
     let qa_rule = match (s.qa.as_ref(), s.qa_m2_per_s3.as_ref()) {
         (Some(_), Some(v)) => {
@@ -807,6 +808,27 @@ fn parse_layout(ctx: &Ctx<'_>, s: &RawSensor) -> Result<Option<crate::open_loop:
             ));
         }
     }
+    for (j, reference) in references_m.iter().enumerate() {
+        if let Some((i, d)) = microphones_m
+            .iter()
+            .map(|m| (m - reference).norm())
+            .enumerate()
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            && d < 1e-3
+        {
+            return Err(ctx.err(
+                Some(r.span()),
+                "sensor.references_m",
+                format!(
+                    "reference sender {} is {:.4} m from microphone {}; accepted: at least \
+                     0.001 m from every microphone (a range of zero has no direction)",
+                    j + 1,
+                    d,
+                    i + 1
+                ),
+            ));
+        }
+    }
     // (7.7): the reference filter separates n_r from n_grad by the microphones' heights.
     let (lo, hi) = microphones_m
         .iter()
@@ -872,12 +894,14 @@ fn parse_layout(ctx: &Ctx<'_>, s: &RawSensor) -> Result<Option<crate::open_loop:
     }))
 }
 
-/// One `[[sensor.fault]]` (number `k` from 0) for a sensor of `n_mics` microphones.
+/// One `[[sensor.fault]]` (number `k` from 0) for a sensor of `n_mics` microphones in a run
+/// of `duration_s`.
 fn parse_fault(
     ctx: &Ctx<'_>,
     f: &RawFault,
     k: usize,
     n_mics: usize,
+    duration_s: f64,
 ) -> Result<crate::faults::Fault> {
     use crate::faults::Fault;
     let field = |name: &str| format!("sensor.fault[{}].{name}", k + 1);
@@ -905,8 +929,23 @@ fn parse_fault(
                 - 1),
         }
     };
+    // A fault must begin inside the run; one that ends after it is reported up to the end.
+    let within_run = |v: &Option<S<f64>>, name: &str, t: f64| -> Result<f64> {
+        if t < duration_s {
+            return Ok(t);
+        }
+        Err(ctx.err(
+            v.as_ref().map(Spanned::span),
+            &field(name),
+            format!(
+                "{t} s is not before the end of the run (duration_s = {duration_s} s); \
+                 accepted: [0, {duration_s}) s"
+            ),
+        ))
+    };
     let interval = || -> Result<(f64, f64)> {
         let from_s = need(&f.from_s, "from_s", 0.0, MAX_DURATION_S, "s")?;
+        let from_s = within_run(&f.from_s, "from_s", from_s)?;
         let to_s = need(&f.to_s, "to_s", 0.0, MAX_DURATION_S, "s")?;
         if to_s <= from_s {
             return Err(ctx.err(
@@ -981,7 +1020,11 @@ fn parse_fault(
             Fault::ReferenceLoss { from_s, to_s }
         }
         "temperature-step" => Fault::TemperatureStep {
-            at_s: need(&f.at_s, "at_s", 0.0, MAX_DURATION_S, "s")?,
+            at_s: within_run(
+                &f.at_s,
+                "at_s",
+                need(&f.at_s, "at_s", 0.0, MAX_DURATION_S, "s")?,
+            )?,
             delta_c: need(&f.delta_c, "delta_c", -50.0, 50.0, "K")?,
         },
         "temperature-drift" => {
@@ -1278,6 +1321,7 @@ impl Scenario {
             &ctx,
             raw.sensor.as_ref(),
             controller.design.sample_period_s(),
+            duration_s,
         )?;
         let uncertainty = parse_uncertainty(&ctx, raw.uncertainty.as_ref())?;
         let trajectory = parse_trajectory(&ctx, &raw.trajectory, load)?;

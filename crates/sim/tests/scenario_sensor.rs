@@ -174,10 +174,30 @@ fn faults_in_a_scenario_are_reported_during_and_after() {
     assert!(json["fault_counts"]["dropped"].as_u64().unwrap() >= 500);
 }
 
+/// A fault that outlasts the run is reported up to the run's end, not beyond it.
+#[test]
+fn a_fault_that_outlasts_the_run_is_reported_up_to_its_end() {
+    let text = format!(
+        "{}\n[[sensor.fault]]\nkind = \"dropout\"\nmicrophone = 2\nfrom_s = 55.0\nto_s = 70.0\n",
+        preset_text("tc1-kp1-nc1")
+    );
+    let out = Simulation::new(parse(&text).unwrap())
+        .unwrap()
+        .run_seeded(0)
+        .unwrap();
+    let f = &out.summary.faults[0];
+    let end = out.summary.duration_s;
+    assert_eq!(f.during.from_s, 55.0);
+    // The last recorded instant (the series is recorded at the plant's 1 kHz).
+    assert!(f.during.to_s <= end && end - f.during.to_s < 0.01, "{f:?}");
+    assert!(f.during.samples > 0, "{f:?}");
+    assert!(f.after.from_s <= end && f.after.to_s <= end, "{f:?}");
+}
+
 #[test]
 fn bad_sensor_fields_name_their_place() {
     let base = preset_text("tc1-kp1-nc1");
-    let cases: [(&str, &str); 7] = [
+    let cases: [(&str, &str); 10] = [
         (
             "[[sensor.fault]]\nkind = \"dropout\"\nmicrophone = 4\nfrom_s = 1.0\nto_s = 2.0\n",
             "sensor.fault[1].microphone",
@@ -197,6 +217,17 @@ fn bad_sensor_fields_name_their_place() {
         ("", "sensor.microphones_m"),
         ("", "sensor.turbulence_std_at_1m_s"),
         ("", "sensor.realization_covariance"),
+        // A fault after the end of the 62 s run would be reported as a perfect window.
+        (
+            "[[sensor.fault]]\nkind = \"dropout\"\nmicrophone = 1\nfrom_s = 70.0\nto_s = 80.0\n",
+            "sensor.fault[1].from_s: 70 s is not before the end of the run (duration_s = 62 s)",
+        ),
+        (
+            "[[sensor.fault]]\nkind = \"temperature-step\"\nat_s = 62.0\ndelta_c = 0.2\n",
+            "sensor.fault[1].at_s",
+        ),
+        // A reference sender at a microphone is refused where it is written.
+        ("", "reference sender 1 is 0.0000 m from microphone 2"),
     ];
     for (k, (extra, expected)) in cases.iter().enumerate() {
         let text = match k {
@@ -211,6 +242,10 @@ fn bad_sensor_fields_name_their_place() {
             6 => base.replace(
                 "kind = \"ultrasound\"",
                 "kind = \"ultrasound\"\nrealization_covariance = \"app-a\"",
+            ),
+            9 => base.replace(
+                "kind = \"ultrasound\"",
+                "kind = \"ultrasound\"\nmicrophones_m = [[1.5, 0.149, 0.0], [0.5, 1.149, 0.0], [0.5, 0.149, 1.0]]\nreferences_m = [[0.5, 1.149, 0.0]]",
             ),
             _ => format!("{base}\n{extra}"),
         };
