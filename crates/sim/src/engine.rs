@@ -5,6 +5,36 @@
 //! position measurement, computes the outer and inner regulators, and the acceleration it
 //! computes is applied from `t_{k+1}` on (one sample of computational delay, ZOH), as in
 //! `H(z) = (Ts^2/2)(z+1)/(z (z-1)^2)`.
+//!
+//! # Start: at rest, with a lead-in for the reference preview
+//!
+//! Every run starts with the true arm at rest on `y_d(0)` and the regulators (and the
+//! prefilter `Hm`) at equilibrium there. The thesis's trajectories start from rest at
+//! `t = 0`, but a regulator with reference preview `p` (the compensated forward filter
+//! `R2f'` of Sec. 3.2.3 has `p = 3`: the nominal loop `y_d -> y_c` is the 3-tap average
+//! `(z+1)^2/(4z)`) uses `y_d[k + p]` at tick `k`, and to follow a motion that starts at
+//! `t = 0` it must already react at `t = -2 Ts` and `-Ts`. Starting it at `t = 0` loses those
+//! reactions, and the loop then recovers with its own 2 Hz dynamics: a start-up lag that is
+//! not in the thesis (on TC4 +0.21 mm at 0.13 s with nominal kinematics and the ideal
+//! measurement, where the 3-tap average gives -0.25 a Ts^2 = -0.013 mm).
+//!
+//! So the loop runs `p` lead-in ticks `k = -p..-1` before the motion: the regulators are
+//! stepped with the reference `y_d(max(t, 0))` (the trajectory is held at `y_d(0)` before
+//! `t = 0`, [`Trajectory::sample`]) and the plant is integrated. At tick `-p` the preview
+//! pushes `y_d(0)` again (no change from equilibrium); `p` is enough because earlier ticks
+//! would see nothing but `y_d(0)` either. The first reaction, at tick `-(p-1)`, acts from
+//! `-(p-2) Ts` on, so for `p <= 3` (every design of the thesis's structure) the arm is still
+//! at rest on its start pose at every lead-in sample and starts to move between the last
+//! lead-in tick and `t = 0`.
+//!
+//! During the lead-in the position measurement is not called: the outer loop is fed the held
+//! `y_d(0)`, which is where the arm is (the same hold as for a missing measurement). The
+//! sensor (the ultrasound sensor and its EKF) therefore sees consecutive ticks from 0 at
+//! `t_k = k Ts` as before, and nothing before `t = 0` is recorded or counted (series, metrics,
+//! limited set points, inverse failures). Trajectory time `t = 0` stays the start of the
+//! motion. The single loop and the uncompensated outer regulator have a preview of at most
+//! 1 sample, whose lead-in is a no-op; a step at `t > 0` (TS1) is seen coming by the
+//! preview anyway. A user's scenario gets the same start.
 
 use nalgebra::{Matrix3, Point3, Vector3};
 use ultrapose_control::{DiscreteDesign, design};
@@ -479,6 +509,16 @@ impl Simulation {
     /// [`SimError::Diverged`] if the loop blows up; [`SimError::Kinematics`] if the initial
     /// pose cannot be computed.
     pub fn run(&self, measurement: &mut dyn PositionMeasurement) -> Result<RunOutput> {
+        self.run_with_lead_in(measurement, None)
+    }
+
+    /// As [`Simulation::run`] with `lead_in` ticks before `t = 0` (`None`: the preview `p`,
+    /// the module docs' choice; a longer one only adds ticks at equilibrium).
+    fn run_with_lead_in(
+        &self,
+        measurement: &mut dyn PositionMeasurement,
+        lead_in: Option<usize>,
+    ) -> Result<RunOutput> {
         let sc = &self.scenario;
         let c = &sc.controller;
         let ts = c.design.sample_period_s();
@@ -538,14 +578,9 @@ impl Simulation {
                 }
             };
         let mut last_r = r0;
-        for tick in 1..p as u64 {
-            let y = reference_ahead(tick, &mut prefilter_states);
-            let r = self.to_regulator(&y).unwrap_or(last_r);
-            last_r = r;
-            for i in 0..3 {
-                self.outer.prime_reference(&mut outer_states[i], r[i]);
-            }
-        }
+        // The lead-in (module docs): ticks -p..-1 run the loop on the held y_d(0), so that the
+        // preview sees the motion coming; the first of them only pushes r[0] again.
+        let lead_in = lead_in.unwrap_or(p) as i64;
 
         let delay = c.acoustic_delay_samples;
         let mut delay_line = vec![y0; delay + 1];
@@ -573,8 +608,10 @@ impl Simulation {
         let (mut limited_samples, mut limiter_substeps, mut inverse_failures, mut missing) =
             (0u64, 0u64, 0u64, 0u64);
 
-        for tick in 0..self.ticks {
-            let t_k = tick as f64 * ts;
+        for k in -lead_in..self.ticks as i64 {
+            // Before t = 0 (the lead-in) nothing is measured, recorded or counted.
+            let started = k >= 0;
+            let t_k = k as f64 * ts;
             let q_c = plant_state.joints();
             if !q_c.iter().all(|v| v.is_finite() && v.abs() < 1e3) {
                 return Err(SimError::Diverged {
@@ -583,30 +620,36 @@ impl Simulation {
                 });
             }
             let y_c = sc.truth.forward(&q_c);
-            let nominal_position = sc.nominal.forward(&q_c);
-            // The open-loop kinematic error is a property of the pose: the controller rate
-            // samples it well enough, and saves two thirds of the trigonometry of a sub-step.
-            kinematic.push(&(y_c - nominal_position), t_k);
-            let input = MeasurementInput {
-                tick,
-                time_s: t_k,
-                true_position: y_c,
-                joints: q_c,
-                nominal_position,
-            };
-            match measurement.measure(&input) {
-                Some(m) if m.coords.iter().all(|v| v.is_finite()) => last_measurement = m,
-                _ => missing += 1,
+            if started {
+                let tick = k as u64;
+                let nominal_position = sc.nominal.forward(&q_c);
+                // The open-loop kinematic error is a property of the pose: the controller
+                // rate samples it well enough, and saves two thirds of the trigonometry of a
+                // sub-step.
+                kinematic.push(&(y_c - nominal_position), t_k);
+                let input = MeasurementInput {
+                    tick,
+                    time_s: t_k,
+                    true_position: y_c,
+                    joints: q_c,
+                    nominal_position,
+                };
+                match measurement.measure(&input) {
+                    Some(m) if m.coords.iter().all(|v| v.is_finite()) => last_measurement = m,
+                    _ => missing += 1,
+                }
+                let estimation_error = last_measurement - y_c;
+                estimation.push(&estimation_error, t_k);
+                if t_k >= settle_time_s {
+                    estimation_settled.push(&estimation_error, t_k);
+                }
             }
-            let estimation_error = last_measurement - y_c;
-            estimation.push(&estimation_error, t_k);
-            if t_k >= settle_time_s {
-                estimation_settled.push(&estimation_error, t_k);
-            }
-            delay_line[tick as usize % (delay + 1)] = last_measurement;
-            let fed_back = delay_line[(tick as usize + 1) % (delay + 1)];
+            // Indexed from the first lead-in tick; during the lead-in it holds y_d(0).
+            let slot = (k + lead_in) as usize;
+            delay_line[slot % (delay + 1)] = last_measurement;
+            let fed_back = delay_line[(slot + 1) % (delay + 1)];
 
-            let y_ahead = reference_ahead(tick + p as u64, &mut prefilter_states);
+            let y_ahead = reference_ahead((k + p as i64).max(0) as u64, &mut prefilter_states);
             // The trajectory was checked reachable in `new`; a prefiltered point in between
             // that is not falls back to the last reference.
             let r = self.to_regulator(&y_ahead).unwrap_or(last_r);
@@ -614,7 +657,7 @@ impl Simulation {
             let y_reg = match self.to_regulator(&fed_back) {
                 Some(v) => v,
                 None => {
-                    inverse_failures += 1;
+                    inverse_failures += u64::from(started);
                     last_y_reg
                 }
             };
@@ -634,16 +677,17 @@ impl Simulation {
                         .inverse_ignoring_limits(&Point3::from(u), sc.configuration)
                     {
                         Ok(mut q) => {
-                            if limits.limit_in_place(q.as_mut_slice()) {
+                            if limits.limit_in_place(q.as_mut_slice()) && started {
                                 limited_samples += 1;
                             }
                             q_ref = q;
                         }
-                        Err(_) => inverse_failures += 1,
+                        Err(_) if started => inverse_failures += 1,
+                        Err(_) => {}
                     }
                 }
                 (Structure::DoubleLoop, _) => {
-                    if limits.limit_in_place(v.as_mut_slice()) {
+                    if limits.limit_in_place(v.as_mut_slice()) && started {
                         limited_samples += 1;
                     }
                     q_ref = v;
@@ -665,6 +709,16 @@ impl Simulation {
                 _ => v,
             };
 
+            if !started {
+                // The arm is still at rest at every lead-in sample (module docs); it starts to
+                // move between the last lead-in tick and t = 0.
+                for _ in 0..substeps {
+                    self.plant.step(&mut plant_state, &accel_applied);
+                }
+                accel_applied = accel;
+                continue;
+            }
+            let tick = k as u64;
             for s in 0..substeps {
                 let global = tick as usize * substeps + s;
                 let t = t_k + s as f64 * h;
@@ -740,5 +794,98 @@ impl Simulation {
             noise_realization: None,
         };
         Ok(RunOutput { summary, series })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::{PRESETS, preset};
+
+    /// The preset `name` for `duration_s` with the ideal measurement; `nominal`: nominal
+    /// plant and kinematics (the thesis's curves A).
+    fn short(name: &str, duration_s: f64, nominal: bool) -> Simulation {
+        let mut sc = preset(name).unwrap();
+        sc.duration_s = duration_s;
+        sc.sensor = None;
+        if nominal {
+            sc.uncertainty = None;
+            sc.truth = sc.nominal.clone();
+        }
+        Simulation::new(sc).unwrap()
+    }
+
+    #[test]
+    fn previews_of_the_presets_keep_the_arm_at_rest_through_the_lead_in() {
+        // The module docs' claim: p <= 3 for every design (so the arm is at rest at every
+        // lead-in sample), 3 for the compensated double loop, at most 1 otherwise.
+        for (name, _) in PRESETS {
+            let sim = short(name, 0.1, false);
+            let c = &sim.scenario().controller;
+            let p = sim.outer.preview();
+            if c.structure == Structure::DoubleLoop && c.compensation {
+                assert_eq!(p, 3, "{name}");
+            } else {
+                assert!(p <= 1, "{name}: preview {p}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_longer_lead_in_changes_nothing_and_nothing_before_t0_is_recorded() {
+        for name in [
+            "tc4-kp2",
+            "ts1-compensated",
+            "tc1-kp1-uncompensated-dynamics",
+        ] {
+            let sim = short(name, 1.5, false);
+            let p = sim.outer.preview();
+            let a = sim.run(&mut IdealMeasurement).unwrap();
+            let b = sim
+                .run_with_lead_in(&mut IdealMeasurement, Some(p + 5))
+                .unwrap();
+            assert_eq!(a.series.time_s, b.series.time_s);
+            for (x, y) in a.series.actual_m.iter().zip(&b.series.actual_m) {
+                for i in 0..3 {
+                    assert!((x[i] - y[i]).abs() < 1e-12, "{name}: {x:?} vs {y:?}");
+                }
+            }
+            assert_eq!(a.series.time_s[0], 0.0);
+            assert_eq!(a.summary.controller_samples, 75);
+            let sc = sim.scenario();
+            assert_eq!(
+                a.series.time_s.len(),
+                75 * sc.controller.substeps / sc.record_every_substeps
+            );
+        }
+    }
+
+    #[test]
+    fn the_compensated_nominal_loop_is_the_three_tap_average_from_the_start() {
+        // TC4, nominal kinematics and plant, ideal measurement: y_c[k] = (y_d[k-1] +
+        // 2 y_d[k] + y_d[k+1]) / 4 from the first sample on, so e_y = -0.25 a_y Ts^2 during
+        // the acceleration phase (a_y ~ r alpha = 0.2 * 2 pi 0.1 m/s^2 while phi is small),
+        // with no start-up lag (without the lead-in: +0.21 mm at 0.13 s).
+        let sim = short("tc4-kp2", 0.6, true);
+        let out = sim.run(&mut IdealMeasurement).unwrap();
+        let s = &out.series;
+        let ts = 0.02;
+        let expected = -0.25 * 0.2 * std::f64::consts::TAU * 0.1 * ts * ts;
+        let every = sim.scenario().controller.substeps / sim.scenario().record_every_substeps;
+        for (&t, (d, a)) in s
+            .time_s
+            .iter()
+            .zip(s.desired_m.iter().zip(&s.actual_m))
+            .step_by(every)
+            .skip(1)
+        {
+            let e = d[1] - a[1];
+            assert!(
+                (e - expected).abs() < 0.1 * expected.abs(),
+                "e_y = {:.5} mm at {t:.2} s, expected {:.5} mm",
+                e * 1e3,
+                expected * 1e3
+            );
+        }
     }
 }

@@ -2,7 +2,8 @@
 //!
 //! Every trajectory gives position (m), velocity (m/s) and acceleration (m/s^2) in the base
 //! frame at any time `t >= 0` (s), so every block (prefilter, EKF process noise, metrics) can
-//! use them.
+//! use them. Before `t = 0` every trajectory is at rest at `y_d(0)` (the closed-loop engine's
+//! lead-in samples it there; a circle's `phi = alpha t^2 / 2` must not be run backwards).
 
 use nalgebra::{Point3, Vector3};
 
@@ -338,8 +339,11 @@ pub enum Trajectory {
 }
 
 impl Trajectory {
-    /// Position, velocity and acceleration at time `t` (s).
+    /// Position, velocity and acceleration at time `t` (s); for `t < 0` at rest at `y_d(0)`.
     pub fn sample(&self, t: f64) -> TrajectorySample {
+        if t < 0.0 {
+            return TrajectorySample::at_rest(self.sample(0.0).position);
+        }
         match self {
             Trajectory::Hold(p) => TrajectorySample::at_rest(*p),
             Trajectory::Step(s) => {
@@ -403,6 +407,34 @@ mod tests {
         let s0 = tc4.sample(0.0);
         assert!((s0.position - Point3::new(0.7, 0.149, 0.0)).norm() < 1e-15);
         assert!(s0.velocity.norm() < 1e-15);
+    }
+
+    #[test]
+    fn before_the_start_every_trajectory_holds_its_start_at_rest() {
+        // The circle's phi = alpha t^2 / 2 would run backwards up the circle at t < 0; a
+        // circle without acceleration phase starts at full speed, and is still at rest before.
+        let no_ramp = Circle {
+            acceleration_time_s: 0.0,
+            ..Circle::TC1
+        };
+        let step = Step {
+            from: Point3::new(0.4, 0.1, 0.0),
+            to: Point3::new(0.5, 0.1, 0.0),
+            step_time_s: 0.0,
+        };
+        for traj in [
+            Trajectory::Circle(Circle::TC4),
+            Trajectory::Circle(no_ramp),
+            Trajectory::Step(step),
+        ] {
+            let start = traj.sample(0.0).position;
+            for t in [-1e-9, -0.02, -0.06, -5.0] {
+                let s = traj.sample(t);
+                assert_eq!(s.position, start, "{traj:?} at {t}");
+                assert_eq!(s.velocity, Vector3::zeros());
+                assert_eq!(s.acceleration, Vector3::zeros());
+            }
+        }
     }
 
     #[test]

@@ -392,6 +392,33 @@ pub(crate) fn section() -> Result<Section> {
         Tolerance::AtLeast { limit: 1.0 },
         "issue 4: \"a small nominal error that grows with speed\"",
     ));
+    // Curve A of Fig. 8.3 during the acceleration phase: "only a very small tracking error".
+    // Without the engine's lead-in the previewing regulator missed the start and curve A
+    // peaked at +0.042 mm (0.14 s), 2.5x curve B's maximum; with it the nominal loop is the
+    // 3-tap average, -0.25 a Ts^2 = -0.0025 mm on TC1.
+    let tc1_a = get(&runs, "tc1-nominal");
+    let (t_a, e_a) = error_mm(tc1_a, 1)
+        .into_iter()
+        .filter(|&(t, _)| t <= tc1_a.step_time_s)
+        .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+        .unwrap_or((f64::NAN, f64::NAN));
+    checks.push(
+        Check::new(
+            "tc1-nominal-acceleration-phase-error",
+            "Sec. 8.2.2, Fig. 8.3 (curve A)",
+            "TC1 nominal: largest |e_y| during the 1 s acceleration phase / curve B's max |e_y|",
+            "'A' exhibits only a very small tracking error during the angular acceleration phase",
+            None,
+            e_a.abs() / tc1.max[1],
+            "x",
+            Tolerance::AtMost { limit: 1.0 },
+            "\"very small\": below curve B's error, the ~0.02 mm the thesis calls what one \
+             expects",
+        )
+        .with_note(&format!(
+            "Curve A's peak in the acceleration phase: {e_a:+.4} mm at t = {t_a:.2} s."
+        )),
+    );
     let lag = get(&runs, "tc1-kp1-uncompensated")
         .out
         .summary
@@ -434,25 +461,21 @@ pub(crate) fn section() -> Result<Section> {
         Tolerance::about(),
         "read as about, +-20 %, on the magnitude (the sign is the next check)",
     ));
-    checks.push(
-        Check::new(
-            "tc4-ekf-acceleration-phase-sign",
-            "Sec. 8.2.2, Fig. 8.5 (curve C)",
-            "sign of e_y = y_d - y_c at that peak",
-            "-0.17 mm (negative)",
-            Some(-1.0),
-            e_peak.signum(),
-            "",
-            Tolerance::Absolute { value: 0.0 },
-            "a sign",
-        )
-        .deviation(
-            "Ours is positive: a lag, y_c behind y_d as the circle starts moving in +y from \
-             (700, 149, 0) mm (e = y_d - y_c as the thesis defines it). The thesis's negative \
-             peak is not explained by its text (an overshoot of the EKF estimate, or a \
-             different sign convention in the plot); we have not identified the cause.",
-        ),
-    );
+    // Negative: the arm runs ahead of y_d as the circle accelerates, mostly U1's doing (f =
+    // 1.2, an arm 20 % too responsive). It needs the engine's lead-in (ultrapose_sim::engine
+    // docs): started at t = 0 without it, the previewing regulator misses the start and the
+    // peak was a +0.16 mm lag at 0.09 s.
+    checks.push(Check::new(
+        "tc4-ekf-acceleration-phase-sign",
+        "Sec. 8.2.2, Fig. 8.5 (curve C)",
+        "sign of e_y = y_d - y_c at that peak",
+        "-0.17 mm (negative)",
+        Some(-1.0),
+        e_peak.signum(),
+        "",
+        Tolerance::Absolute { value: 0.0 },
+        "a sign",
+    ));
     checks.push(Check::new(
         "tc4-ekf-peak-in-acceleration-phase",
         "Sec. 8.2.2, Fig. 8.5 (curve C)",

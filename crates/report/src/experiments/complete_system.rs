@@ -35,7 +35,9 @@ const NEGLIGIBLE_STD_S: f64 = 1e-15;
 
 /// The loop closed through the EKF with the noise set's EKF parameters but no realized
 /// noise (Sec. 8.2: "the measurement noise was neglected"; "the EKF parameters were chosen
-/// in the same manner as if there was NC1 measurement noise").
+/// in the same manner as if there was NC1 measurement noise"), and without the acoustic
+/// delay: Sec. 8.2.2, on these circle responses, "(The acoustic delay was not simulated.)",
+/// so `T_D = 0` both in the simulated readings and in the EKF's delay compensation.
 pub(crate) fn noise_free_ekf_run(name: &str) -> Result<RunOutput> {
     let sim = simulation(name, None)?;
     let sc = sim.scenario();
@@ -67,6 +69,7 @@ pub(crate) fn noise_free_ekf_run(name: &str) -> Result<RunOutput> {
         turbulence_std_at_1m_s: NEGLIGIBLE_STD_S,
         ..setup.noise_set
     };
+    config.estimator.ekf.acoustic_delay_s = 0.0;
     let mut sensor = UltrasoundSensor::new(config).map_err(ol)?;
     sim.run(&mut sensor).map_err(sim_err(name))
 }
@@ -199,7 +202,7 @@ pub(crate) fn section() -> Result<Section> {
          exact realization our compensation is also more effective than the thesis's (Table \
          8.4's compensated rows, ultrapose_sim::open_loop docs); realized with App. A's closed \
          form per microphone (`--realization-covariance appendix-a`) the closed-loop maxima \
-         rise about 1.2x (means over 8 seeds 0.094 0.093 0.111 mm vs 0.079 0.078 0.090), \
+         rise about 1.2x (means over 8 seeds 0.094 0.093 0.110 mm vs 0.079 0.078 0.090), \
          still below 0.15 mm.",
     ];
     let cases = [
