@@ -122,13 +122,6 @@ impl RstRegulator {
         }
     }
 
-    /// Shifts a reference sample into the history without computing an output: used before
-    /// the first step to load `r[1..preview]` of the known trajectory.
-    pub fn prime_reference(&self, state: &mut RstState, r: f64) {
-        state.r.copy_within(0..self.n + self.preview, 1);
-        state.r[0] = r;
-    }
-
     /// Pushes `r[k + preview]` and `y[k]`, returns the unlimited output `u[k]`. Call
     /// [`RstRegulator::commit`] with the limited value before the next step.
     pub fn compute(&self, state: &mut RstState, r_ahead: f64, y: f64) -> f64 {
