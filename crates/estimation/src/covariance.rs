@@ -421,11 +421,16 @@ pub struct FusionCurve {
     pub margin_s: Option<f64>,
 }
 
+/// The most filter samples a fusion curve holds: 10 000 s at the thesis's 20 ms (two `f64`
+/// per sample, 8 MB).
+pub const MAX_FUSION_STEPS: usize = 500_000;
+
 /// Fig. 8.12: the error STD after an exact fix at t = 0 for `horizon_s` (s) and the time
 /// until it first exceeds `threshold_m` (m; the thesis: [`FUSION_MARGIN_STD_M`]).
 ///
 /// # Errors
-/// Invalid parameters; failing Riccati or Lyapunov equations.
+/// Invalid parameters ([`EstimationError::OutOfRange`] for a `horizon_s` of more than
+/// [`MAX_FUSION_STEPS`] sample periods); failing Riccati or Lyapunov equations.
 pub fn fusion_curve(
     config: &CovarianceAnalysisConfig,
     kind: FixKind,
@@ -434,6 +439,15 @@ pub fn fusion_curve(
 ) -> Result<FusionCurve> {
     positive("threshold_m", threshold_m)?;
     positive("horizon_s", horizon_s)?;
+    config.check()?;
+    let steps = (horizon_s / config.sample_period_s).ceil();
+    if steps.is_nan() || steps > MAX_FUSION_STEPS as f64 {
+        return Err(EstimationError::OutOfRange {
+            name: "horizon_s",
+            value: horizon_s,
+            accepted: "(0, 500000 sample periods], i.e. (0, 10000] s at sample_period_s = 0.02",
+        });
+    }
     let s = suboptimal_model(config)?;
     let aug = &s.aug;
     let mut pz = posterior(aug, &s.k, &s.pz_prior);
@@ -448,7 +462,7 @@ pub fn fusion_curve(
         pf.row_mut(i).fill(0.0);
         pf.column_mut(i).fill(0.0);
     }
-    let n_steps = (horizon_s / config.sample_period_s).ceil() as usize;
+    let n_steps = steps as usize;
     let mut phi = aug.ad.clone();
     phi.view_mut((0, 0), (2, 2)).copy_from(&aug.f);
     let thr_mm2 = (threshold_m * 1e3).powi(2);
@@ -482,4 +496,32 @@ pub fn fusion_curve(
         std_m,
         margin_s: margin,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fusion_horizon_is_bounded() {
+        let c = CovarianceAnalysisConfig::for_trajectory("tc1").unwrap();
+        // 1e9 s would be 5e10 samples: refused before allocating, naming the range.
+        let e = fusion_curve(&c, FixKind::Position, FUSION_MARGIN_STD_M, 1e9).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                EstimationError::OutOfRange {
+                    name: "horizon_s",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert!(e.to_string().contains("10000"), "{e}");
+        // The largest accepted horizon's sample count is the bound itself.
+        let max_s = MAX_FUSION_STEPS as f64 * c.sample_period_s;
+        assert!(fusion_curve(&c, FixKind::Position, FUSION_MARGIN_STD_M, max_s * 1.001).is_err());
+        let ok = fusion_curve(&c, FixKind::Position, FUSION_MARGIN_STD_M, 1.0).unwrap();
+        assert_eq!(ok.time_s.len(), 51);
+    }
 }

@@ -62,7 +62,7 @@ pub struct CovarianceAnalysisArgs {
     /// after an exact fix of the position ('B') or of position and velocity ('A').
     #[arg(long)]
     fusion: bool,
-    /// Horizon of the fusion curves, s (> 0).
+    /// Horizon of the fusion curves, s: (0, 10000] (at most 500000 filter samples of 20 ms).
     #[arg(long, default_value_t = 200.0, allow_hyphen_values = true)]
     fusion_horizon_s: f64,
     /// Print JSON: {"std_mm": [x, y, z], ...}.
@@ -216,6 +216,16 @@ mod tests {
         assert!(compute(&parse("--trajectory tc1 --qa-scale -1")).is_err());
         assert!(compute(&parse("--trajectory tc1 --noise-std-mm 0")).is_err());
         assert!(compute(&parse("--trajectory tc1 --fusion --fusion-horizon-s -1")).is_err());
+        let e = format!(
+            "{:#}",
+            compute(&parse("--trajectory tc1 --fusion --fusion-horizon-s 1e9"))
+                .err()
+                .unwrap()
+        );
+        assert!(
+            e.contains("--fusion-horizon-s") && e.contains("10000"),
+            "{e}"
+        );
         assert!(
             Cli::try_parse_from(["x", "--trajectory", "tc9"]).is_err(),
             "unknown trajectory"
