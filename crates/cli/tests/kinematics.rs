@@ -181,3 +181,65 @@ fn joints_outside_the_limits_warn_or_fail() {
     let strict = ultrapose(&["kinematics", "jacobian", "--q", "0,3,0", "--strict-limits"]);
     assert!(!strict.status.success());
 }
+
+#[test]
+fn ik_outside_the_limits_warns_or_fails_like_fk() {
+    // right-down of this position puts joint 2 outside [-3.93, 0.785] rad.
+    let args = [
+        "kinematics",
+        "ik",
+        "--robot",
+        "puma600",
+        "--errors",
+        "kp2",
+        "--position",
+        "0.4,0.3,-0.1",
+        "--config",
+        "right-down",
+        "--json",
+    ];
+    let out = ultrapose(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("warning") && stderr.contains("joint 2"),
+        "{stderr}"
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["within_limits"], false, "{v}");
+    assert_eq!(floats(&v["q_rad"]).len(), 3);
+    let strict: Vec<&str> = args.iter().copied().chain(["--strict-limits"]).collect();
+    let out = ultrapose(&strict);
+    assert!(!out.status.success());
+    assert!(out.stdout.is_empty());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("joint 2"));
+}
+
+#[test]
+fn the_ik_help_examples_work() {
+    let help = ultrapose(&["kinematics", "ik", "--help"]);
+    let text = String::from_utf8_lossy(&help.stdout);
+    let examples: Vec<&str> = text
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("ultrapose "))
+        .filter(|l| l.contains("puma600"))
+        .collect();
+    assert!(!examples.is_empty(), "{text}");
+    for e in examples {
+        let args: Vec<&str> = e.split_whitespace().collect();
+        let out = ultrapose(&args);
+        assert!(
+            out.status.success() && out.stderr.is_empty(),
+            "{e}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        if e.contains("--json") {
+            let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+            assert_eq!(v["within_limits"], true, "{e}: {v}");
+        }
+    }
+}

@@ -7,8 +7,8 @@ use clap::{Args, Subcommand};
 use nalgebra::Point3;
 use serde::Serialize;
 use ultrapose_kinematics::{
-    Configuration, IkBranch, KinematicErrorParams, Puma600, Robot, RobotDescription,
-    kinematic_errors_from_toml_str,
+    Configuration, IkBranch, KinematicErrorParams, KinematicsError, Puma600, Robot,
+    RobotDescription, kinematic_errors_from_toml_str,
 };
 
 use crate::output::{parse_vector, print_json};
@@ -44,9 +44,11 @@ enum KinematicsCommand {
     /// Inverse kinematics: tool position (m) -> joint angles (rad) in a configuration.
     #[command(after_help = "Examples:\n  \
         ultrapose kinematics ik --robot puma600 --position 0.5,0.149,0 --config left-up\n  \
-        ultrapose kinematics ik --robot puma600 --errors kp2 --position 0.4,0.3,-0.1 --config right-down --json\n  \
+        ultrapose kinematics ik --robot puma600 --errors kp2 --position 0.4,0.3,-0.1 --config right-up --json\n  \
         ultrapose kinematics ik --robot my_arm.toml --position 0.4,0.1,0.2 --start 0,0,0\n\n\
-        An unreachable or singular position exits with status 1 and a one-line reason.")]
+        An unreachable or singular position exits with status 1 and a one-line reason. A solution\n\
+        outside the joint limits is printed with a warning and `within_limits: false`\n\
+        (--strict-limits: exit 1).")]
     Ik {
         #[command(flatten)]
         robot: RobotArgs,
@@ -59,9 +61,13 @@ enum KinematicsCommand {
         /// Start joints for the numerical solver of a DH chain (or: pick the PUMA solution nearest to them).
         #[arg(long, allow_hyphen_values = true)]
         start: Option<String>,
-        /// Print JSON `{"q_rad": [q1, q2, q3]}`.
+        /// Print JSON `{"q_rad": [q1, q2, q3], "within_limits": bool}`.
         #[arg(long)]
         json: bool,
+        /// Exit with status 1 if the solution lies outside the robot's joint limits (default: a
+        /// warning on standard error and `within_limits: false`).
+        #[arg(long)]
+        strict_limits: bool,
     },
     /// Position Jacobian dT/dq (3 x n, m/rad) at a joint vector.
     #[command(after_help = "Examples:\n  \
@@ -151,6 +157,7 @@ struct FkOutput {
 #[derive(Serialize)]
 struct IkOutput {
     q_rad: Vec<f64>,
+    within_limits: bool,
 }
 
 #[derive(Serialize)]
@@ -168,14 +175,46 @@ struct JacobianOutput {
 const SINGULAR_RATIO: f64 = 1e-9;
 
 /// Checks `q` against the robot's limits: an error with `strict`, else a warning.
-fn check_limits(robot: &Robot, q: &[f64], strict: bool) -> Result<bool> {
+fn check_limits(robot: &Robot, q: &[f64], strict: bool, what: &str) -> Result<bool> {
     match robot.limits().check(q) {
         Ok(()) => Ok(true),
-        Err(e) if strict => bail!("--q: {e}"),
+        Err(e) if strict => bail!("{what}: {e}"),
         Err(e) => {
-            eprintln!("warning: --q: {e}");
+            eprintln!("warning: {what}: {e}");
             Ok(false)
         }
+    }
+}
+
+/// Inverse kinematics that returns a PUMA solution outside the joint limits too (the caller
+/// checks the limits, as fk and jacobian do): the limited solution when there is one.
+fn inverse_any_limits(robot: &Robot, target: &Point3<f64>, branch: &IkBranch) -> Result<Vec<f64>> {
+    let limited = robot.inverse(target, branch);
+    match (limited, robot, branch) {
+        (Ok(q), _, _) => Ok(q.iter().copied().collect()),
+        (
+            Err(KinematicsError::JointLimit { .. }),
+            Robot::Puma600(p),
+            IkBranch::Configuration(c),
+        ) => Ok(p
+            .inverse_ignoring_limits(target, *c)?
+            .iter()
+            .copied()
+            .collect()),
+        (Err(e @ KinematicsError::JointLimit { .. }), Robot::Puma600(p), IkBranch::Near(q0))
+            if q0.len() == 3 =>
+        {
+            let q0 = nalgebra::Vector3::new(q0[0], q0[1], q0[2]);
+            let best = Configuration::ALL
+                .iter()
+                .filter_map(|&c| p.inverse_ignoring_limits(target, c).ok())
+                .min_by(|a, b| (a - q0).norm().total_cmp(&(b - q0).norm()));
+            match best {
+                Some(q) => Ok(q.iter().copied().collect()),
+                None => Err(e.into()),
+            }
+        }
+        (Err(e), _, _) => Err(e.into()),
     }
 }
 
@@ -190,7 +229,7 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
         } => {
             let robot = robot.load()?;
             let q = parse_vector(&q, robot.joint_count(), "--q")?;
-            let within_limits = check_limits(&robot, &q, strict_limits)?;
+            let within_limits = check_limits(&robot, &q, strict_limits, "--q")?;
             let p = robot.position(&q)?;
             if json {
                 print_json(&FkOutput {
@@ -221,6 +260,7 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
             config,
             start,
             json,
+            strict_limits,
         } => {
             let robot = robot.load()?;
             let p = parse_vector(&position, 3, "--position")?;
@@ -237,10 +277,12 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
                     }
                 },
             };
-            let q = robot.inverse(&target, &branch)?;
+            let q = inverse_any_limits(&robot, &target, &branch)?;
+            let within_limits = check_limits(&robot, &q, strict_limits, "the solution")?;
             if json {
                 print_json(&IkOutput {
-                    q_rad: q.iter().copied().collect(),
+                    q_rad: q.clone(),
+                    within_limits,
                 })
             } else {
                 let text: Vec<String> = q.iter().map(|v| format!("{v:.12}")).collect();
@@ -258,7 +300,7 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
         } => {
             let robot = robot.load()?;
             let q = parse_vector(&q, robot.joint_count(), "--q")?;
-            let within_limits = check_limits(&robot, &q, strict_limits)?;
+            let within_limits = check_limits(&robot, &q, strict_limits, "--q")?;
             let j = robot.position_jacobian(&q)?;
             let rows: Vec<Vec<f64>> = (0..3).map(|r| j.row(r).iter().copied().collect()).collect();
             let mut singular_values: Vec<f64> = j
