@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 
 mod commands;
 mod output;
+mod output_file;
 
 /// Precise robot end-effector tracking with a low-cost 3-D ultrasound position sensor.
 #[derive(Debug, Parser)]

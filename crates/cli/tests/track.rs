@@ -533,3 +533,54 @@ fn without_a_reference_the_thermometer_sets_the_sound_speed() {
         "without: {without} m"
     );
 }
+
+#[cfg(unix)]
+#[test]
+fn out_keeps_a_symlink_and_streams_into_a_fifo() {
+    use std::os::unix::fs::FileTypeExt;
+    let d = dir("special-out");
+    write_setup(&d);
+    write_csv(&d.join("run.csv"), 20, |_, _, t| Some(t));
+    let plain = run(&d, &["--input", "run.csv"], None);
+    assert!(plain.status.success());
+    // A symbolic link stays a link; its target receives the output.
+    std::fs::write(d.join("target.jsonl"), "old\n").unwrap();
+    std::os::unix::fs::symlink("target.jsonl", d.join("link.jsonl")).unwrap();
+    let o = run(&d, &["--input", "run.csv", "--out", "link.jsonl"], None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        std::fs::symlink_metadata(d.join("link.jsonl"))
+            .unwrap()
+            .file_type()
+            .is_symlink()
+    );
+    assert_eq!(std::fs::read(d.join("target.jsonl")).unwrap(), plain.stdout);
+    // A FIFO is written through, not replaced by a regular file.
+    let fifo = d.join("out.fifo");
+    assert!(
+        Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap()
+            .success()
+    );
+    let reader = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || std::fs::read(fifo).unwrap())
+    };
+    let o = run(&d, &["--input", "run.csv", "--out", "out.fifo"], None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(reader.join().unwrap(), plain.stdout);
+    assert!(
+        std::fs::symlink_metadata(&fifo)
+            .unwrap()
+            .file_type()
+            .is_fifo()
+    );
+    let names: Vec<_> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    assert!(!names.iter().any(|n| n.contains(".tmp-")), "{names:?}");
+    std::fs::remove_dir_all(&d).unwrap();
+}

@@ -8,8 +8,9 @@ use ultrapose_acoustics::atmosphere::sound_speed_from_temperature;
 use ultrapose_acoustics::calibration::{CalibrationSetup, calibrate};
 use ultrapose_ingest::setup::read_calibration;
 
-use super::locate::{MicrophoneEntry, MicsFile, open_csv, write_atomically};
+use super::locate::{MicrophoneEntry, MicsFile, open_csv};
 use crate::output::print_json;
+use crate::output_file::{check_not_an_input, write_atomically};
 
 /// Arguments of `ultrapose calibrate-mics`.
 #[derive(Debug, clap::Args)]
@@ -67,6 +68,9 @@ struct JsonOut {
 
 /// Runs the subcommand.
 pub fn run(args: CalibrateMicsArgs) -> Result<()> {
+    if let Some(out) = &args.out {
+        check_not_an_input("--out", out, &[("--data", &args.data)])?;
+    }
     if !(args.tof_std > 0.0 && args.tof_std < 1.0) {
         bail!(
             "--tof-std = {} is outside the accepted range (0, 1) s",

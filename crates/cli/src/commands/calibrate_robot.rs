@@ -20,8 +20,8 @@ use ultrapose_sim::robot_calibration::{
 };
 use ultrapose_turbulence::realize::NoiseSet;
 
-use super::locate::write_atomically;
 use crate::output::{parse_vector, print_json};
+use crate::output_file::{check_not_an_input, write_atomically};
 
 /// Arguments of `ultrapose calibrate-robot`.
 #[derive(Debug, Args)]
@@ -399,6 +399,9 @@ fn parse_errors(text: &str) -> Result<KinematicErrorParams> {
 }
 
 fn simulate(a: SimulateArgs) -> Result<()> {
+    if let (Some(out), Some(plan)) = (&a.out, &a.plan) {
+        check_not_an_input("--out", out, &[("--plan", plan)])?;
+    }
     let (plan, centre) = match &a.plan {
         Some(p) => read_plan(p)?,
         None => {

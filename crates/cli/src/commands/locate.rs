@@ -6,12 +6,13 @@
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use nalgebra::Point3;
 use ultrapose_acoustics::multilateration::{NlsOptions, locate};
 use ultrapose_ingest::setup::TofReader;
 
 use crate::output::parse_vector;
+use crate::output_file::check_not_an_input;
 
 /// Arguments of `ultrapose locate`.
 #[derive(Debug, clap::Args)]
@@ -68,36 +69,8 @@ pub fn open_csv(path: &Path) -> Result<std::io::BufReader<std::fs::File>> {
     Ok(std::io::BufReader::new(f))
 }
 
-/// Writes `contents` to `path` atomically: a temporary file in the same directory, then rename.
-pub fn write_atomically(path: &Path, contents: &[u8]) -> Result<()> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .with_context(|| format!("{}: not a file name", path.display()))?;
-    let tmp = dir.join(format!(
-        ".{}.tmp-{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let result = (|| -> Result<()> {
-        let mut f =
-            std::fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-        f.write_all(contents)
-            .with_context(|| format!("writing {}", tmp.display()))?;
-        f.sync_all()
-            .with_context(|| format!("syncing {}", tmp.display()))?;
-        std::fs::rename(&tmp, path)
-            .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
-        Ok(())
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
-}
+/// Re-exported for the commands that import it from here; see [`crate::output_file`].
+pub use crate::output_file::write_atomically;
 
 fn status_of(e: &ultrapose_acoustics::AcousticsError) -> &'static str {
     use ultrapose_acoustics::AcousticsError as E;
@@ -115,6 +88,13 @@ fn status_of(e: &ultrapose_acoustics::AcousticsError) -> &'static str {
 
 /// Runs the subcommand.
 pub fn run(args: LocateArgs) -> Result<()> {
+    if let Some(out) = &args.out {
+        check_not_an_input(
+            "--out",
+            out,
+            &[("--mics", &args.mics), ("--tof", &args.tof)],
+        )?;
+    }
     let mics = read_mics(&args.mics)?;
     let mut prior = match &args.prior {
         Some(t) => {
@@ -149,7 +129,7 @@ pub fn run(args: LocateArgs) -> Result<()> {
         "status",
     ])?;
     let options = NlsOptions::default();
-    let (mut ok, mut failed) = (0usize, 0usize);
+    let (mut ok, mut failed, mut ambiguous) = (0usize, 0usize, 0usize);
     while let Some(row) = reader.next_row()? {
         let (line, time, tofs) = (row.line, row.time_s, row.tofs_s);
         let n = tofs.iter().filter(|t| t.is_some()).count();
@@ -194,8 +174,26 @@ pub fn run(args: LocateArgs) -> Result<()> {
                 out.write_record(&row)?;
                 eprintln!("{}: line {line}: no fix: {e}", args.tof.display());
                 failed += 1;
+                if matches!(
+                    e,
+                    ultrapose_acoustics::AcousticsError::AmbiguousSolution { .. }
+                        | ultrapose_acoustics::AcousticsError::CoplanarPoints { .. }
+                ) {
+                    ambiguous += 1;
+                }
             }
         }
+    }
+    if ok == 0 && failed > 0 {
+        let hint = if ambiguous > 0 && prior.is_none() {
+            "; with 3 microphones (or coplanar ones) give --prior X,Y,Z to choose between the two mirror solutions"
+        } else {
+            ""
+        };
+        bail!(
+            "{}: none of the {failed} rows could be fixed (reasons above){hint}; nothing written",
+            args.tof.display()
+        );
     }
     let bytes = out.into_inner().context("finishing the CSV output")?;
     match &args.out {

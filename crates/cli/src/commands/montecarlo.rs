@@ -11,9 +11,9 @@ use ultrapose_sim::{
     run_sweep,
 };
 
-use crate::commands::locate::write_atomically;
 use crate::commands::simulate::load_scenario;
 use crate::output::print_json;
+use crate::output_file::{check_not_an_input, write_atomically};
 
 /// Arguments of `ultrapose montecarlo`.
 #[derive(Debug, Args)]
@@ -127,6 +127,9 @@ fn sweep(args: RunArgs) -> Result<()> {
     if args.threads == Some(0) {
         bail!("--threads must be at least 1");
     }
+    if let (Some(out), Some(scenario)) = (&args.out, &args.scenario) {
+        check_not_an_input("--out", out, &[("SCENARIO", scenario)])?;
+    }
     let scenario: Scenario = match (&args.scenario, &args.preset) {
         (Some(path), _) => load_scenario(path)?,
         (None, Some(name)) => preset(name)?,
@@ -182,6 +185,11 @@ fn sweep(args: RunArgs) -> Result<()> {
 }
 
 fn merge(files: &[PathBuf], out: Option<&PathBuf>, json: bool) -> Result<()> {
+    if let Some(out) = out {
+        let inputs: Vec<(&str, &std::path::Path)> =
+            files.iter().map(|f| ("FILES", f.as_path())).collect();
+        check_not_an_input("--out", out, &inputs)?;
+    }
     let mut parts = Vec::with_capacity(files.len());
     for f in files {
         let text =

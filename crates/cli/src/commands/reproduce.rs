@@ -9,8 +9,8 @@ use clap::Args;
 use ultrapose_report::check::fmt_sig;
 use ultrapose_report::{Check, Figure, Missing, build};
 
-use crate::commands::locate::write_atomically;
 use crate::output::print_json;
+use crate::output_file::write_atomically;
 
 /// Arguments of `ultrapose reproduce`.
 #[derive(Debug, Args)]

@@ -32,6 +32,7 @@ use ultrapose_turbulence::space::SpaceKernel;
 
 use super::locate::{Mics, read_mics, read_setup_file};
 use crate::output::parse_vector;
+use crate::output_file::{OutputFile, check_not_an_input};
 
 /// Arguments of `ultrapose track`.
 #[derive(Debug, clap::Args)]
@@ -272,42 +273,22 @@ struct Summary {
     skipped_not_advancing: u64,
 }
 
-/// Where the output goes: standard output, or a temporary file renamed at the end.
+/// Where the output goes: standard output, or a file ([`OutputFile`]: a temporary file
+/// renamed at the end for a regular file or a new path, written straight through for a FIFO
+/// or device, the target of a symbolic link).
 enum Sink {
     Stdout(BufWriter<std::io::Stdout>, bool),
-    File {
-        w: BufWriter<File>,
-        tmp: PathBuf,
-        path: PathBuf,
-    },
+    File(OutputFile, bool),
 }
 
 impl Sink {
     fn open(out: Option<&str>, flush_each: bool) -> Result<Self> {
         match out {
             None | Some("-") => Ok(Sink::Stdout(BufWriter::new(std::io::stdout()), flush_each)),
-            Some(p) => {
-                let path = PathBuf::from(p);
-                let dir = path
-                    .parent()
-                    .filter(|d| !d.as_os_str().is_empty())
-                    .unwrap_or(Path::new("."));
-                let name = path
-                    .file_name()
-                    .with_context(|| format!("{p}: not a file name"))?;
-                let tmp = dir.join(format!(
-                    ".{}.tmp-{}",
-                    name.to_string_lossy(),
-                    std::process::id()
-                ));
-                let f =
-                    File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-                Ok(Sink::File {
-                    w: BufWriter::new(f),
-                    tmp,
-                    path,
-                })
-            }
+            Some(p) => Ok(Sink::File(
+                OutputFile::create(Path::new(p)).with_context(|| format!("--out {p}"))?,
+                flush_each,
+            )),
         }
     }
     fn write_line(&mut self, text: &str) -> Result<()> {
@@ -319,10 +300,13 @@ impl Sink {
                     w.flush()?;
                 }
             }
-            Sink::File { w, tmp, .. } => {
-                w.write_all(text.as_bytes())
-                    .and_then(|_| w.write_all(b"\n"))
-                    .with_context(|| format!("writing {}", tmp.display()))?;
+            Sink::File(f, flush) => {
+                f.write_all(text.as_bytes())?;
+                f.write_all(b"\n")?;
+                // A FIFO fed from a stream is read as it is written.
+                if *flush && f.is_streaming() {
+                    f.flush()?;
+                }
             }
         }
         Ok(())
@@ -330,23 +314,12 @@ impl Sink {
     fn finish(self) -> Result<()> {
         match self {
             Sink::Stdout(mut w, _) => Ok(w.flush()?),
-            Sink::File { w, tmp, path } => {
-                let f = w
-                    .into_inner()
-                    .map_err(|e| anyhow!("writing {}: {}", tmp.display(), e.error()))?;
-                f.sync_all()
-                    .with_context(|| format!("syncing {}", tmp.display()))?;
-                std::fs::rename(&tmp, &path)
-                    .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
-                Ok(())
-            }
+            Sink::File(f, _) => f.finish(),
         }
     }
+    /// Drops the output: a temporary file is removed, the target left as it was.
     fn abandon(self) {
-        if let Sink::File { w, tmp, .. } = self {
-            drop(w);
-            let _ = std::fs::remove_file(tmp);
-        }
+        drop(self);
     }
 }
 
@@ -403,6 +376,22 @@ fn format_of(args: &TrackArgs) -> Result<Format> {
 
 /// Runs the subcommand.
 pub fn run(args: TrackArgs) -> Result<()> {
+    if let Some(out) = args.out.as_deref().filter(|o| *o != "-") {
+        let mut inputs: Vec<(&str, &Path)> = vec![("--mics", args.mics.as_path())];
+        if args.input != "-" {
+            inputs.push(("--input", Path::new(&args.input)));
+        }
+        for (flag, p) in [
+            ("--reference", &args.reference),
+            ("--reference-input", &args.reference_input),
+            ("--joints", &args.joints),
+        ] {
+            if let Some(p) = p {
+                inputs.push((flag, p.as_path()));
+            }
+        }
+        check_not_an_input("--out", Path::new(out), &inputs)?;
+    }
     let mics = read_mics(&args.mics)?;
     let refs = args.reference.as_deref().map(read_references).transpose()?;
     let tracker = build_tracker(&args, &mics, refs.as_ref())?;
