@@ -1,6 +1,7 @@
 //! `--out` through the binary: special files (FIFOs) are written through, symbolic links are
 //! kept and their targets written, an output that is one of the command's inputs is refused
-//! before anything is written; `locate` without a single fix fails.
+//! before anything is written; `locate` without a single fix fails; out-of-range sizes are
+//! range errors, not allocation failures; Monte Carlo statistics of 0 or 1 runs are null.
 
 mod common;
 use std::path::{Path, PathBuf};
@@ -290,5 +291,75 @@ fn locate_without_any_fix_fails_with_a_hint_and_writes_nothing() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(String::from_utf8_lossy(&o.stdout).matches(",ok").count(), 2);
     no_temporaries(&d);
+    std::fs::remove_dir_all(&d).unwrap();
+}
+
+#[test]
+fn huge_sizes_are_range_errors() {
+    let o = ultrapose(&[
+        "montecarlo",
+        "--preset",
+        "tc1-kp1",
+        "--runs",
+        "100000000000",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(e.contains("--runs") && e.contains("1..=1000000"), "{e}");
+    let o = ultrapose(&[
+        "covariance-analysis",
+        "--trajectory",
+        "tc1",
+        "--fusion",
+        "--fusion-horizon-s",
+        "1e9",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(
+        e.contains("--fusion-horizon-s") && e.contains("10000"),
+        "{e}"
+    );
+}
+
+#[test]
+fn an_empty_shard_has_no_statistics() {
+    let d = dir("empty-shard");
+    let o = in_dir(
+        &d,
+        &[
+            "montecarlo",
+            "--preset",
+            "tc1-kp1",
+            "--runs",
+            "3",
+            "--shard",
+            "5/8",
+            "--out",
+            "z.json",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(!text.contains("inf") && text.contains("n/a"), "{text}");
+    let o = in_dir(
+        &d,
+        &[
+            "montecarlo",
+            "--preset",
+            "tc1-kp1",
+            "--runs",
+            "3",
+            "--shard",
+            "5/8",
+            "--json",
+        ],
+    );
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let m = &v["metrics"][0];
+    assert_eq!(m["runs"], 0);
+    for k in ["mean", "std", "min", "max", "ci95_low", "ci95_high"] {
+        assert!(m[k].is_null(), "{k}: {m}");
+    }
     std::fs::remove_dir_all(&d).unwrap();
 }

@@ -74,25 +74,27 @@ pub struct RunRecord {
     pub values: Vec<f64>,
 }
 
-/// Statistics of one metric over the runs.
+/// Statistics of one metric over the runs. A statistic the runs do not define is `None`
+/// (`null` in JSON): all of them for 0 runs (an empty shard), the standard deviation and the
+/// confidence interval for 1 run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MetricSummary {
     /// Metric name, e.g. `tracking_error_mm.std.y`.
     pub name: String,
     /// Number of runs.
     pub runs: u64,
-    /// Sample mean.
-    pub mean: f64,
-    /// Sample standard deviation (n - 1).
-    pub std: f64,
-    /// Smallest value.
-    pub min: f64,
-    /// Largest value.
-    pub max: f64,
-    /// 95 % confidence interval of the mean (Student t), lower end.
-    pub ci95_low: f64,
-    /// 95 % confidence interval of the mean, upper end.
-    pub ci95_high: f64,
+    /// Sample mean (runs >= 1).
+    pub mean: Option<f64>,
+    /// Sample standard deviation, n - 1 in the denominator (runs >= 2).
+    pub std: Option<f64>,
+    /// Smallest value (runs >= 1).
+    pub min: Option<f64>,
+    /// Largest value (runs >= 1).
+    pub max: Option<f64>,
+    /// 95 % confidence interval of the mean (Student t), lower end (runs >= 2).
+    pub ci95_low: Option<f64>,
+    /// 95 % confidence interval of the mean, upper end (runs >= 2).
+    pub ci95_high: Option<f64>,
 }
 
 /// The result of a sweep or of one shard of it: what is written to a result file.
@@ -134,7 +136,8 @@ fn t975(dof: u64) -> f64 {
 }
 
 impl MonteCarloResult {
-    /// Summary statistics of every metric, summed in run order.
+    /// Summary statistics of every metric, summed in run order (see [`MetricSummary`] for
+    /// the statistics 0 or 1 runs leave undefined).
     pub fn summary(&self) -> Vec<MetricSummary> {
         let n = self.records.len() as u64;
         self.metric_names
@@ -142,27 +145,22 @@ impl MonteCarloResult {
             .enumerate()
             .map(|(k, name)| {
                 let values = self.records.iter().map(|r| r.values[k]);
-                let mean = values.clone().sum::<f64>() / n.max(1) as f64;
-                let var = if n > 1 {
-                    values.clone().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1) as f64
-                } else {
-                    0.0
-                };
-                let std = var.sqrt();
-                let half = if n > 1 {
-                    t975(n - 1) * std / (n as f64).sqrt()
-                } else {
-                    0.0
-                };
+                let mean = (n >= 1).then(|| values.clone().sum::<f64>() / n as f64);
+                let std = mean.filter(|_| n >= 2).map(|mean| {
+                    let var = values.clone().map(|v| (v - mean) * (v - mean)).sum::<f64>()
+                        / (n - 1) as f64;
+                    var.sqrt()
+                });
+                let half = std.map(|std| t975(n - 1) * std / (n as f64).sqrt());
                 MetricSummary {
                     name: name.clone(),
                     runs: n,
                     mean,
                     std,
-                    min: values.clone().fold(f64::INFINITY, f64::min),
-                    max: values.fold(f64::NEG_INFINITY, f64::max),
-                    ci95_low: mean - half,
-                    ci95_high: mean + half,
+                    min: values.clone().reduce(f64::min),
+                    max: values.reduce(f64::max),
+                    ci95_low: mean.zip(half).map(|(m, h)| m - h),
+                    ci95_high: mean.zip(half).map(|(m, h)| m + h),
                 }
             })
             .collect()
@@ -365,7 +363,44 @@ mod tests {
                 .collect(),
         };
         let s = &r.summary()[0];
-        assert_eq!((s.mean, s.std, s.min, s.max), (1.0, 1.0, 0.0, 2.0));
-        assert!((s.ci95_high - (1.0 + 4.302_652_730 / 3f64.sqrt())).abs() < 1e-9);
+        assert_eq!(
+            (s.mean, s.std, s.min, s.max),
+            (Some(1.0), Some(1.0), Some(0.0), Some(2.0))
+        );
+        assert!((s.ci95_high.unwrap() - (1.0 + 4.302_652_730 / 3f64.sqrt())).abs() < 1e-9);
+    }
+
+    #[test]
+    fn zero_and_one_runs_leave_undefined_statistics_empty() {
+        let result = |records: Vec<RunRecord>| MonteCarloResult {
+            format: RESULT_FORMAT.into(),
+            scenario: "s".into(),
+            base_seed: 0,
+            total_runs: 3,
+            metric_names: vec!["m".into()],
+            records,
+        };
+        let empty = &result(Vec::new()).summary()[0];
+        assert_eq!(
+            (empty.runs, empty.mean, empty.std, empty.min, empty.max),
+            (0, None, None, None, None)
+        );
+        assert_eq!((empty.ci95_low, empty.ci95_high), (None, None));
+        let json = serde_json::to_string(empty).unwrap();
+        assert!(
+            json.contains("\"mean\":null") && !json.contains("inf"),
+            "{json}"
+        );
+        let one = &result(vec![RunRecord {
+            run: 0,
+            seed: 0,
+            values: vec![2.5],
+        }])
+        .summary()[0];
+        assert_eq!(
+            (one.mean, one.min, one.max),
+            (Some(2.5), Some(2.5), Some(2.5))
+        );
+        assert_eq!((one.std, one.ci95_low, one.ci95_high), (None, None, None));
     }
 }

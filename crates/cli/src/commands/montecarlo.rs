@@ -56,7 +56,7 @@ struct RunArgs {
     /// A shipped preset (see `ultrapose simulate --list`).
     #[arg(long)]
     preset: Option<String>,
-    /// Number of runs in the whole sweep.
+    /// Number of runs in the whole sweep (1..=1000000).
     #[arg(long, default_value_t = 100)]
     runs: u64,
     /// Worker threads (default: all cores).
@@ -75,6 +75,10 @@ struct RunArgs {
     #[arg(long)]
     json: bool,
 }
+
+/// The largest `--runs`: the per-run metrics of a sweep are held in memory (~0.3 kB a run)
+/// and written to the result file.
+const MAX_RUNS: u64 = 1_000_000;
 
 /// Names of the metrics recorded per run, in the order of [`metrics_of`].
 fn metric_names() -> Vec<String> {
@@ -121,8 +125,11 @@ pub fn run(args: MonteCarloArgs) -> Result<()> {
 }
 
 fn sweep(args: RunArgs) -> Result<()> {
-    if args.runs == 0 {
-        bail!("--runs must be at least 1");
+    if !(1..=MAX_RUNS).contains(&args.runs) {
+        bail!(
+            "--runs {} is outside the accepted range 1..={MAX_RUNS}",
+            args.runs
+        );
     }
     if args.threads == Some(0) {
         bail!("--threads must be at least 1");
@@ -244,10 +251,20 @@ fn report(result: &MonteCarloResult, json: bool, partial: bool) -> Result<()> {
         "  {:<40} {:>10} {:>10} {:>10} {:>10} {:>23}",
         "metric", "mean", "std", "min", "max", "95% CI of the mean"
     );
+    // A statistic the runs do not define (0 runs in a shard, 1 run for the spread) is "n/a".
+    let cell = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{v:.5}"));
     for m in &metrics {
+        let ci = match (m.ci95_low, m.ci95_high) {
+            (Some(lo), Some(hi)) => format!("[{lo:.5}, {hi:.5}]"),
+            _ => "n/a".into(),
+        };
         println!(
-            "  {:<40} {:>10.5} {:>10.5} {:>10.5} {:>10.5}   [{:.5}, {:.5}]",
-            m.name, m.mean, m.std, m.min, m.max, m.ci95_low, m.ci95_high
+            "  {:<40} {:>10} {:>10} {:>10} {:>10}   {ci}",
+            m.name,
+            cell(m.mean),
+            cell(m.std),
+            cell(m.min),
+            cell(m.max)
         );
     }
     Ok(())
