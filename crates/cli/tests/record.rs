@@ -203,3 +203,29 @@ fn record_of_a_noise_free_scenario_is_refused() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A recording never overwrites the scenario it runs (here a scenario named like a file the
+/// recording writes, in the recording directory).
+#[test]
+fn record_refuses_to_overwrite_its_scenario() {
+    let dir = temp_dir("record-self");
+    let scenario = dir.join("mics.toml");
+    let preset = format!(
+        "{}/../../scenarios/tc1-kp1-nc1.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    std::fs::copy(preset, &scenario).unwrap();
+    let before = std::fs::read(&scenario).unwrap();
+    let o = ultrapose(&[
+        "simulate",
+        scenario.to_str().unwrap(),
+        "--record",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("same file as SCENARIO"), "{err}");
+    assert_eq!(std::fs::read(&scenario).unwrap(), before);
+    assert!(!dir.join("measurements.csv").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -21,6 +21,16 @@ use ultrapose_sim::SensorRecording;
 
 use crate::commands::locate::write_atomically;
 
+/// The files a recording writes.
+pub const RECORDING_FILES: &[&str] = &[
+    "mics.toml",
+    "ref.toml",
+    "measurements.csv",
+    "joints.csv",
+    "truth.csv",
+    "README.md",
+];
+
 /// Name of the moving sender in `measurements.csv`.
 pub const MOVING_SENDER: &str = "S";
 

@@ -17,8 +17,9 @@ use ultrapose_sim::{
 use ultrapose_turbulence::realize::RealizationCovariance;
 
 use crate::commands::locate::write_atomically;
-use crate::commands::record::{RecordContext, track_command, write_recording};
+use crate::commands::record::{RECORDING_FILES, RecordContext, track_command, write_recording};
 use crate::output::print_json;
+use crate::output_file::check_not_an_input;
 
 /// The headline experiment `ultrapose simulate` runs without arguments (the README's main
 /// job): the complete system on TC1-KP1-NC1, regular and compensated (thesis Sec. 8.4).
@@ -115,7 +116,10 @@ pub fn run(args: SimulateArgs) -> Result<()> {
         return run_open_loop_preset(name, &args);
     }
     let mut scenario = match (&args.scenario, &args.preset) {
-        (Some(path), _) => load_scenario(path)?,
+        (Some(path), _) => {
+            check_outputs_spare_the_scenario(&args, path)?;
+            load_scenario(path)?
+        }
         (None, Some(name)) => preset(name)?,
         (None, None) => return headline(&args),
     };
@@ -339,6 +343,27 @@ fn run_open_loop_preset(name: &str, args: &SimulateArgs) -> Result<()> {
         "  gated readings: {}, missing: {}, estimator errors: {}",
         summary.rejected, summary.missing, summary.estimator_errors
     );
+    Ok(())
+}
+
+/// Refuses `--out DIR` or `--record DIR` when a file they write is the scenario file itself.
+fn check_outputs_spare_the_scenario(args: &SimulateArgs, scenario: &Path) -> Result<()> {
+    let inputs = [("SCENARIO", scenario)];
+    let sets: [(&str, &Option<PathBuf>, &[&str]); 2] = [
+        (
+            "--out",
+            &args.out,
+            &["index.html", "timeseries.csv", "summary.json"],
+        ),
+        ("--record", &args.record, RECORDING_FILES),
+    ];
+    for (flag, dir, names) in sets {
+        if let Some(dir) = dir {
+            for name in names {
+                check_not_an_input(flag, &dir.join(name), &inputs)?;
+            }
+        }
+    }
     Ok(())
 }
 
