@@ -18,13 +18,22 @@
 //! integrated analytically), edges through the centre contribute nothing (rays sharing an
 //! endpoint or intersecting), and the sinh substitution resolves the scale |p| of edges passing
 //! close to the centre (nearly collinear rays). Each edge integral uses adaptive
-//! Gauss-Kronrod (7, 15). Exactly parallel rays (sinθ < 1e-12) reduce to one integral over the
-//! difference of parameters with a trapezoidal weight; nearly parallel rays whose closest
-//! approach is far away (where the polar sum would cancel) use nested adaptive quadrature.
+//! Gauss-Kronrod (7, 15). Parallel rays (sinθ max(d1, d2) / D < 1e-11, the tilt counted in
+//! the error) reduce to one integral over the difference of parameters with a trapezoidal
+//! weight, in closed form for collinear rays under (6.6); nearly parallel rays (sinθ < 2e-3,
+//! where the 1/sinθ of the polar sum loses digits) and those whose closest approach is far
+//! away use nested adaptive quadrature.
+//!
+//! Long rays: the kernel is a peak of width D (or less) on rays of length L. Pieces longer
+//! than 16 D are integrated in graded coordinates x = x0 + σ sinh(w) from the end where the
+//! peak sits (σ the narrowest feature of the kernel), so the quadrature
+//! samples the peak for any L/D (GK15 panels straight over [0, L] miss it once L/D > ~2e5).
 //!
 //! Accuracy: the test suite checks 1e-10 relative agreement with the closed forms (6.13),
 //! corrected (6.14), the gaussian variance with erf, and an independent nested quadrature,
-//! including shared endpoints at angles from 0 to 180 degrees.
+//! including shared endpoints at angles from 0 to 180 degrees and L/D from 1e-3 to 1e8. The
+//! error estimate includes a bound on the rounding of the geometry in units of D (4 eps times
+//! the rays' extent and offset over D: above 1e-10 relative once that exceeds about 1e5).
 
 use nalgebra::{DMatrix, Point3, Vector3};
 
@@ -161,6 +170,17 @@ impl SpaceKernel {
             KernelShape::Gaussian => 0.5 * d * d * exp_h * (-libm::expm1(-r_sq / (d * d))),
         }
     }
+    /// Width (m) of the narrowest feature of the kernel along a line at distance `h` from
+    /// the peak, with a safety factor: the rounded kink of (6.6) (width h, floored at 1e-9 D
+    /// where its effect on (6.10) is below rounding), else D (6.6), or the steepest slope of
+    /// (6.7) where it does not underflow (width D^2 / (2 * 27 D)).
+    fn feature_scale(&self, h: f64) -> f64 {
+        let d = self.correlation_distance_m;
+        match self.shape {
+            KernelShape::Exponential => h.clamp(1e-9 * d, d) / 8.0,
+            KernelShape::Gaussian => d / 64.0,
+        }
+    }
     /// The factor exp(-h/D) or exp(-h^2/D^2) used by [`Self::radial`].
     fn exp_h(&self, h: f64) -> f64 {
         let x = h / self.correlation_distance_m;
@@ -220,6 +240,9 @@ pub struct PiiEstimate {
     pub method: PiiMethod,
 }
 
+/// Below this sine of the angle between the rays, [`p_ii`] uses the nested quadrature.
+const NEARLY_PARALLEL_SIN: f64 = 2e-3;
+
 /// Default relative tolerance of [`p_ii`].
 pub const DEFAULT_REL_TOL: f64 = 1e-10;
 
@@ -271,8 +294,19 @@ pub fn p_ii_with_tolerance(kernel: &SpaceKernel, a: &Ray, b: &Ray, rel_tol: f64)
             ((1.0 - c * c).sqrt(), c)
         }
     };
-    if sin < 1e-12 {
-        return parallel(kernel, e1, d1, d2, w0, c, b, rel_tol);
+    // Treating the rays as parallel moves ray b by up to sin * d2 (first order in the
+    // covariance: relative sin * max(d1, d2) / D); allowed below 1e-11 and counted in the error.
+    let tilt = sin * d1.max(d2) / kernel.correlation_distance_m;
+    if tilt < 1e-11 {
+        let mut est = parallel(kernel, e1, d1, d2, w0, c, b, rel_tol);
+        est.error_m2 += tilt * est.value_m2.abs();
+        return est;
+    }
+    // Nearly parallel rays (below ~0.1 degree) lose accuracy in the polar sum (up to 5e-10
+    // relative at 1e-4 rad, 0.6 at 1e-9 rad, rounding in the 1/sin terms; 1e-11 at 1e-3 rad):
+    // the nested quadrature, which needs no 1/sin, takes them.
+    if sin < NEARLY_PARALLEL_SIN {
+        return nested(kernel, a.sender, e1, d1, b.sender, e2, d2, rel_tol);
     }
     // Closest approach of the two lines.
     let we1 = w0.dot(&e1);
@@ -350,9 +384,12 @@ pub fn p_ii_with_tolerance(kernel: &SpaceKernel, a: &Ray, b: &Ray, rel_tol: f64)
         // far from it in units of D makes the terms cancel): count it in the error.
         let err = err + 32.0 * f64::EPSILON * sum_abs;
         if err <= rel_tol * sum.abs() {
+            // Plus the rounding of the geometry in units of D, as in the nested quadrature.
+            let geometry =
+                4.0 * f64::EPSILON * (w0.norm() + d1 + d2) / kernel.correlation_distance_m;
             return PiiEstimate {
                 value_m2: sum / sin,
-                error_m2: err / sin,
+                error_m2: err / sin + geometry * (sum / sin).abs(),
                 evaluations,
                 method: PiiMethod::Polar,
             };
@@ -387,19 +424,51 @@ fn parallel(
     let along = w0.dot(&e);
     let h = (w0 - e * along).norm();
     let o = -along;
+    // A distance between the lines at the rounding level of the end points is collinear.
+    let h = if h <= 8.0 * f64::EPSILON * (w0.norm() + d1 + d2) {
+        0.0
+    } else {
+        h
+    };
+    if h == 0.0 && kernel.shape == KernelShape::Exponential {
+        // Collinear: ray a is [0, d1] and ray b [o, o + d2] on one line; closed form.
+        // Ray b's sender along e, from the unshifted offset (exact when the rays share it).
+        let ob = -w0_in.dot(&e);
+        let (b0, b1) = if c >= 0.0 {
+            (ob, ob + d2)
+        } else {
+            (ob - d2, ob)
+        };
+        let value_m2 = collinear_exponential(d1, b0, b1, kernel.correlation_distance_m);
+        return PiiEstimate {
+            value_m2,
+            // Rounding, and the rounding of the end points in units of D (a gap of 0.6 m
+            // between points 3 km from the origin is known to 5e-13 relative).
+            error_m2: value_m2
+                * (1e-14
+                    + 8.0 * f64::EPSILON * (d1 + d2 + o.abs()) / kernel.correlation_distance_m),
+            evaluations: 0,
+            method: PiiMethod::Parallel,
+        };
+    }
     // |a(s) - b(t)|^2 = h^2 + (u - o)^2 with u = s - t; weight = overlap length.
     let weight = |u: f64| (d1.min(u + d2) - u.max(0.0)).max(0.0);
     let mut br = [-d2, 0.0, d1 - d2, d1, o.clamp(-d2, d1)];
     br.sort_by(f64::total_cmp);
-    let q = quad::integrate_pieces(
-        |u: f64| {
-            let du = u - o;
-            kernel.value((h * h + du * du).sqrt()) * weight(u)
-        },
-        &br,
-        0.0,
-        rel_tol * 0.5,
-    );
+    let f = |u: f64| {
+        let du = u - o;
+        kernel.value((h * h + du * du).sqrt()) * weight(u)
+    };
+    // Between breaks the weight is linear and the kernel monotone, with its narrowest
+    // feature (width D, or h for the rounded kink of (6.6)) at the end nearest to o.
+    let sigma = kernel.feature_scale(h);
+    let mut q = Quad::default();
+    for w in br.windows(2) {
+        if w[1] > w[0] {
+            let from_lo = (w[0] - o).abs() <= (w[1] - o).abs();
+            q += integrate_graded(&f, w[0], w[1], from_lo, sigma, kernel, 0.0, rel_tol * 0.5);
+        }
+    }
     PiiEstimate {
         value_m2: q.value,
         error_m2: q.error,
@@ -421,9 +490,10 @@ fn nested(
 ) -> PiiEstimate {
     let w0 = a0 - b0;
     let c = e1.dot(&e2);
-    // t0(s): projection of a(s) on line b; breaks of the outer integral where t0 hits 0 or d2.
+    // t0(s): projection of a(s) on line b; breaks of the outer integral where t0 hits 0 or d2
+    // and at the closest approach of the lines (where the distance to line b is smallest).
     let t0 = |s: f64| w0.dot(&e2) + s * c;
-    let mut br = [0.0, d1, 0.0, 0.0];
+    let mut br = [0.0, d1, 0.0, 0.0, 0.0];
     let mut n = 2;
     if c.abs() > 1e-300 {
         for target in [0.0, d2] {
@@ -434,31 +504,163 @@ fn nested(
             }
         }
     }
+    let perp_e1 = e1 - e2 * c;
+    let perp_w0 = w0 - e2 * w0.dot(&e2);
+    let sin2 = perp_e1.norm_squared();
+    let mut h_lines = perp_w0.norm();
+    if sin2 > 0.0 {
+        let s_star = -perp_w0.dot(&perp_e1) / sin2;
+        if s_star.is_finite() {
+            h_lines = (perp_w0 + perp_e1 * s_star).norm();
+            if s_star > 0.0 && s_star < d1 {
+                br[n] = s_star;
+                n += 1;
+            }
+        }
+    }
     br[..n].sort_by(f64::total_cmp);
+    let sigma_outer = kernel.feature_scale(h_lines);
     let mut evals = 0usize;
-    let outer = quad::integrate_pieces(
-        |s: f64| {
-            let p = w0 + e1 * s;
-            let tc = t0(s).clamp(0.0, d2);
-            let inner = quad::integrate_pieces(
-                |t: f64| kernel.value((p - e2 * t).norm()),
-                &[0.0, tc, d2],
-                0.0,
-                rel_tol * 0.1,
-            );
-            evals += inner.evaluations;
-            inner.value
-        },
-        &br[..n],
-        0.0,
-        rel_tol * 0.5,
-    );
+    let mut inner_rel_err = 0.0_f64;
+    let mut outer_f = |s: f64| {
+        let p = w0 + e1 * s;
+        let tp = t0(s);
+        let tc = tp.clamp(0.0, d2);
+        // The inner integrand peaks at tc with the width of the kernel at distance rho.
+        let sigma = kernel.feature_scale((p - e2 * tp).norm());
+        let g = |t: f64| kernel.value((p - e2 * t).norm());
+        let inner = if d2 <= GRADED_ABOVE_D * kernel.correlation_distance_m {
+            quad::integrate_pieces(&g, &[0.0, tc, d2], 0.0, rel_tol * 0.1)
+        } else {
+            let mut q = integrate_graded(&g, 0.0, tc, false, sigma, kernel, 0.0, rel_tol * 0.1);
+            q += integrate_graded(&g, tc, d2, true, sigma, kernel, 0.0, rel_tol * 0.1);
+            q
+        };
+        evals += inner.evaluations;
+        if inner.value > 0.0 {
+            inner_rel_err = inner_rel_err.max(inner.error / inner.value);
+        }
+        inner.value
+    };
+    let mut outer = Quad::default();
+    for w in br[..n].windows(2) {
+        if w[1] > w[0] {
+            let len = w[1] - w[0];
+            if len <= GRADED_ABOVE_D * kernel.correlation_distance_m {
+                outer += quad::integrate(&mut outer_f, w[0], w[1], 1, 0.0, rel_tol * 0.5);
+            } else {
+                // Features at both ends (a break, the closest approach): grade from each.
+                let mid = 0.5 * (w[0] + w[1]);
+                let tol = rel_tol * 0.5;
+                let so = sigma_outer;
+                outer += integrate_graded(&mut outer_f, w[0], mid, true, so, kernel, 0.0, tol);
+                outer += integrate_graded(&mut outer_f, mid, w[1], false, so, kernel, 0.0, tol);
+            }
+        }
+    }
     PiiEstimate {
         value_m2: outer.value,
-        error_m2: outer.error,
+        // The inner integrals' errors (relative, each at most inner_rel_err) add to the outer.
+        // Distances are computed from positions up to |w0| + d1 + d2 away: their rounding,
+        // in units of D, is a relative error of the kernel.
+        error_m2: outer.error
+            + (inner_rel_err
+                + 4.0 * f64::EPSILON * (w0.norm() + d1 + d2) / kernel.correlation_distance_m)
+                * outer.value.abs(),
         evaluations: evals,
         method: PiiMethod::Nested,
     }
+}
+
+/// Pieces longer than this many correlation distances are integrated in the graded
+/// coordinates of [`integrate_graded`]; shorter ones directly (GK15 resolves the kernel there).
+const GRADED_ABOVE_D: f64 = 16.0;
+
+/// ∫_a^b f for an integrand whose narrowest feature, of width about `sigma` (m), sits at the
+/// end `a` (`from_a`) or `b` and whose scales grow away from it (a kernel peak of width D on
+/// a ray of length L >> D). Pieces longer than [`GRADED_ABOVE_D`] D are integrated in
+/// x = a + sigma sinh(w) (or b - sigma sinh(w)), which resolves every scale from sigma to
+/// b - a with about one GK15 panel per factor 12, so a peak is sampled for any L/D; shorter
+/// pieces directly.
+#[allow(clippy::too_many_arguments)]
+fn integrate_graded<F: FnMut(f64) -> f64>(
+    mut f: F,
+    a: f64,
+    b: f64,
+    from_a: bool,
+    sigma: f64,
+    kernel: &SpaceKernel,
+    abs_tol: f64,
+    rel_tol: f64,
+) -> Quad {
+    let len = b - a;
+    if len.is_nan() || len <= 0.0 {
+        return Quad::default();
+    }
+    if len <= GRADED_ABOVE_D * kernel.correlation_distance_m {
+        return quad::integrate(f, a, b, 1, abs_tol, rel_tol);
+    }
+    let w_max = (len / sigma).asinh();
+    let panels = (w_max / 2.5).ceil() as usize;
+    quad::integrate(
+        |w: f64| {
+            let d = (sigma * w.sinh()).min(len);
+            let x = if from_a { a + d } else { b - d };
+            f(x) * sigma * w.cosh()
+        },
+        0.0,
+        w_max,
+        panels.max(1),
+        abs_tol,
+        rel_tol,
+    )
+}
+
+/// ∫_0^{d1} ∫_{b0}^{b1} exp(-|s - t| / D) dt ds (m^2, b0 <= b1): collinear rays under (6.6) in
+/// closed form. Both intervals are split at all four endpoints; the result is a sum of
+/// positive terms (a segment with itself: the variance (6.13); two segments a gap g apart:
+/// D^2 e^{-g/D} (1 - e^{-l1/D}) (1 - e^{-l2/D})), so it is accurate to rounding for any
+/// length / D, overlapping, nested or disjoint.
+fn collinear_exponential(d1: f64, b0: f64, b1: f64, d: f64) -> f64 {
+    let mut pts = [0.0, d1, b0, b1];
+    pts.sort_by(f64::total_cmp);
+    // (lo, hi, in ray a, in ray b) of the elementary segments.
+    let mut segs = [(0.0_f64, 0.0_f64, false, false); 3];
+    for (k, seg) in segs.iter_mut().enumerate() {
+        let (lo, hi) = (pts[k], pts[k + 1]);
+        let mid = 0.5 * (lo + hi);
+        *seg = (
+            lo,
+            hi,
+            hi > lo && (0.0..=d1).contains(&mid),
+            hi > lo && (b0..=b1).contains(&mid),
+        );
+    }
+    let one_minus_exp = |l: f64| -libm::expm1(-l / d);
+    let mut total = 0.0;
+    for (i, &(lo_i, hi_i, in_a, _)) in segs.iter().enumerate() {
+        if !in_a {
+            continue;
+        }
+        for (j, &(lo_j, hi_j, _, in_b)) in segs.iter().enumerate() {
+            if !in_b {
+                continue;
+            }
+            total += if i == j {
+                2.0 * d * d_times_phi(hi_i - lo_i, d)
+            } else {
+                let gap = if hi_i <= lo_j {
+                    lo_j - hi_i
+                } else {
+                    lo_i - hi_j
+                };
+                (d * one_minus_exp(hi_i - lo_i))
+                    * (d * one_minus_exp(hi_j - lo_j))
+                    * (-gap / d).exp()
+            };
+        }
+    }
+    total
 }
 
 /// Nested adaptive quadrature of (6.10), independent of the polar method; slow but simple.
@@ -523,7 +725,18 @@ fn x_plus_expm1_neg(x: f64) -> f64 {
 /// Variance of one ray of length `d_m` under the exponential kernel with unit amplitude,
 /// thesis eq. (6.13) divided by c1: 2 D1^2 (d/D1 + exp(-d/D1) - 1), m^2.
 pub fn variance_exponential_closed(d_m: f64, d1_m: f64) -> f64 {
-    2.0 * d1_m * d1_m * x_plus_expm1_neg(d_m / d1_m)
+    2.0 * d1_m * d_times_phi(d_m.abs(), d1_m)
+}
+
+/// D φ(len/D) = len - D + D e^{-len/D} (len >= 0), without cancellation for small len/D and
+/// without overflow of len/D (or underflow of D^2 in the callers) for tiny D, m.
+fn d_times_phi(len: f64, d: f64) -> f64 {
+    let x = len / d;
+    if x > 1e15 {
+        len - d
+    } else {
+        d * x_plus_expm1_neg(x)
+    }
 }
 
 /// Variance of one ray of length `d_m` under the gaussian kernel (6.7) with unit amplitude,

@@ -69,8 +69,12 @@ fn kernel(shape: Kernel, d: f64) -> Result<SpaceKernel> {
     ultrapose noise covariance --ray-a 0.7,0.149,0,1.5,0.149,0 --ray-b 0.5,0.149,0,1.5,0.149,0\n  \
     ultrapose noise covariance --ray-a 0,0,0,1,0,0 --ray-b 0,0,0,0,1,0 --kernel gaussian --correlation-distance-m 0.38 --json\n\n\
     Prints P_II in m^2 for a kernel of unit amplitude (multiply by c1 in s^2/m^2 for s^2) and\n\
-    C = P_II(a,b)/sqrt(P_II(a,a) P_II(b,b)). Quadrature accurate to 1e-10 relative, also for\n\
-    rays sharing endpoints or collinear. Default D = 0.6 m (Table 8.3).")]
+    C = P_II(a,b)/sqrt(P_II(a,a) P_II(b,b)). Accurate to 1e-10 relative for any ray length / D\n\
+    (tested from 1e-3 to 1e8), also for rays sharing endpoints, collinear (closed form for the\n\
+    exponential kernel) or nearly parallel; error_estimate bounds the error of the covariance,\n\
+    including a bound on the rounding of the positions in units of D (about 1e-15 x the rays'\n\
+    extent and offset / D: above 1e-10 relative once they span more than 1e5 D, e.g. 3e5 m rays\n\
+    at D = 0.6 m). Default D = 0.6 m (Table 8.3).")]
 struct CovarianceArgs {
     /// First ray: sender x,y,z then microphone x,y,z, m.
     #[arg(long, value_name = "SX,SY,SZ,MX,MY,MZ", allow_hyphen_values = true)]
