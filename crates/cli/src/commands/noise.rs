@@ -76,10 +76,10 @@ fn kernel(shape: Kernel, d: f64) -> Result<SpaceKernel> {
     extent and offset / D: above 1e-10 relative once they span more than 1e5 D, e.g. 3e5 m rays\n\
     at D = 0.6 m). Default D = 0.6 m (Table 8.3).")]
 struct CovarianceArgs {
-    /// First ray: sender x,y,z then microphone x,y,z, m.
+    /// First ray: sender x,y,z then microphone x,y,z, m (each within +-1000 m).
     #[arg(long, value_name = "SX,SY,SZ,MX,MY,MZ", allow_hyphen_values = true)]
     ray_a: String,
-    /// Second ray: sender x,y,z then microphone x,y,z, m.
+    /// Second ray: sender x,y,z then microphone x,y,z, m (each within +-1000 m).
     #[arg(long, value_name = "SX,SY,SZ,MX,MY,MZ", allow_hyphen_values = true)]
     ray_b: String,
     /// Spatial kernel.
@@ -93,8 +93,28 @@ struct CovarianceArgs {
     json: bool,
 }
 
+/// Largest coordinate accepted for a point, m (as the scenario and robot files' geometry;
+/// beyond it squared distances lose the digits the quadrature needs).
+const MAX_COORDINATE_M: f64 = 1000.0;
+
+/// `n` comma-separated coordinates (m), each within +-[`MAX_COORDINATE_M`].
+fn parse_coordinates(text: &str, n: usize, what: &str) -> Result<Vec<f64>> {
+    let v = parse_vector(text, n, what)?;
+    if let Some((i, x)) = v
+        .iter()
+        .enumerate()
+        .find(|(_, x)| x.abs() > MAX_COORDINATE_M)
+    {
+        bail!(
+            "{what}: component {} = {x} m is outside the accepted range [-{MAX_COORDINATE_M}, {MAX_COORDINATE_M}] m",
+            i + 1
+        );
+    }
+    Ok(v)
+}
+
 fn parse_ray(text: &str, what: &str) -> Result<Ray> {
-    let v = parse_vector(text, 6, what)?;
+    let v = parse_coordinates(text, 6, what)?;
     let r = Ray::new(Point3::new(v[0], v[1], v[2]), Point3::new(v[3], v[4], v[5]));
     if r.length_m() == 0.0 {
         bail!("{what}: sender and microphone coincide (a ray needs a length > 0 m)");
@@ -197,12 +217,12 @@ struct CompensationOut {
 }
 
 fn run_compensation(args: CompensationArgs) -> Result<()> {
-    let s = parse_vector(&args.sender, 3, "--sender")?;
+    let s = parse_coordinates(&args.sender, 3, "--sender")?;
     let sender = Point3::new(s[0], s[1], s[2]);
     let refs = args
         .reference
         .iter()
-        .map(|t| parse_vector(t, 3, "--reference").map(|v| Point3::new(v[0], v[1], v[2])))
+        .map(|t| parse_coordinates(t, 3, "--reference").map(|v| Point3::new(v[0], v[1], v[2])))
         .collect::<Result<Vec<_>>>()?;
     let k = kernel(args.kernel, args.correlation_distance_m)?;
     let mics = crate::commands::locate::read_mics(&args.mics)?;
