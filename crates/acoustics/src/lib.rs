@@ -13,6 +13,7 @@
 //! | [`orientation`] | frame from three senders | Sec. 1.2 |
 //! | [`placement`] | where to put the microphones | Sec. 7.1, Table 7.1 |
 //! | [`calibration`] | where the microphones are (and HD, c) | Sec. 7.3 |
+//! | [`consistency`] | is a fit's chi-square plausible; which reading is the outlier | |
 //!
 //! All quantities are SI (m, s, rad, m/s); names carry units where ambiguous. Missing
 //! readings are `Option::None`. Errors are one [`AcousticsError`] with structured fields;
@@ -61,6 +62,7 @@
 
 pub mod atmosphere;
 pub mod calibration;
+pub mod consistency;
 mod error;
 pub mod hardware;
 pub mod multilateration;

@@ -5,7 +5,10 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use nalgebra::Point3;
 use ultrapose_acoustics::atmosphere::sound_speed_from_temperature;
-use ultrapose_acoustics::calibration::{CalibrationSetup, calibrate};
+use ultrapose_acoustics::calibration::{Calibration, CalibrationSetup, calibrate};
+use ultrapose_acoustics::consistency::{
+    ChiSquareTest, P_VALUE_THRESHOLD, calibration_residuals, largest_abs,
+};
 use ultrapose_ingest::setup::read_calibration;
 
 use super::locate::{MicrophoneEntry, MicsFile, open_csv};
@@ -21,7 +24,11 @@ use crate::output_file::{check_not_an_input, write_atomically};
     (its averaged TOF in seconds, empty if missing). Without --sound-speed/--temperature-c the\n\
     speed of sound is estimated, without --hardware-delay the hardware delay: each needs one\n\
     more sender position (4 with both known, 6 with both estimated). The result is a MICS.toml\n\
-    that `ultrapose locate` reads. Formats: docs/formats-acoustics.md.")]
+    that `ultrapose locate` reads. A chi-square that is implausible for its degrees of freedom\n\
+    (p-value below 1e-6: a gross outlier, a wrong --tof-std) is reported on standard error, in\n\
+    the MICS.toml comments and in the JSON (status `inconsistent`), with the row whose removal\n\
+    helps most and its worst microphone; --exclude-line drops such a row.\n\
+    Formats: docs/formats-acoustics.md.")]
 pub struct CalibrateMicsArgs {
     /// Calibration data (CSV).
     #[arg(long, value_name = "CAL.csv")]
@@ -44,6 +51,9 @@ pub struct CalibrateMicsArgs {
     /// Print the result as JSON instead of MICS.toml.
     #[arg(long)]
     json: bool,
+    /// Leave out the data row on this line of CAL.csv (1-based, as in the messages); repeatable.
+    #[arg(long, value_name = "LINE")]
+    exclude_line: Vec<u64>,
 }
 
 #[derive(serde::Serialize)]
@@ -64,6 +74,133 @@ struct JsonOut {
     residual_rms_s: f64,
     chi_square: f64,
     degrees_of_freedom: usize,
+    reduced_chi_square: Option<f64>,
+    p_value: Option<f64>,
+    /// `ok`, or `inconsistent` when the p-value is below 1e-6.
+    status: &'static str,
+    /// For an inconsistent calibration: the row whose removal lowers the chi-square most.
+    worst_row: Option<WorstRow>,
+    excluded_lines: Vec<u64>,
+}
+
+/// The row of CAL.csv that explains most of an implausible chi-square.
+#[derive(serde::Serialize, Clone)]
+struct WorstRow {
+    line: u64,
+    /// The microphone of that row with the largest normalized residual.
+    microphone: String,
+    /// That residual in TOF standard deviations (the prediction error of the calibration
+    /// without the row, or the residual of the full calibration when it could not be redone).
+    normalized_residual: f64,
+    /// The calibration without the row: chi-square, degrees of freedom, p-value (None when
+    /// the rest is too few rows).
+    chi_square_without: Option<f64>,
+    degrees_of_freedom_without: Option<usize>,
+    p_value_without: Option<f64>,
+}
+
+/// Leave-one-row-out: which row lowers the chi-square most, and its worst microphone.
+fn find_worst_row(
+    senders: &[Point3<f64>],
+    tofs: &[Vec<Option<f64>>],
+    lines: &[u64],
+    names: &[String],
+    cal: &Calibration,
+    setup: &CalibrationSetup,
+) -> Option<WorstRow> {
+    let mut best: Option<(usize, Calibration)> = None;
+    // Each refit is one small least-squares problem; bounded so a huge file stays fast.
+    if senders.len() <= 2000 {
+        for j in 0..senders.len() {
+            let s: Vec<Point3<f64>> = senders
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| *k != j)
+                .map(|(_, p)| *p)
+                .collect();
+            let t: Vec<Vec<Option<f64>>> = tofs
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| *k != j)
+                .map(|(_, r)| r.clone())
+                .collect();
+            if let Ok(c) = calibrate(&s, &t, setup)
+                && best
+                    .as_ref()
+                    .is_none_or(|(_, b)| c.chi_square < b.chi_square)
+            {
+                best = Some((j, c));
+            }
+        }
+    }
+    match best {
+        Some((j, without)) => {
+            let r =
+                calibration_residuals(&senders[j..=j], &tofs[j..=j], &without, setup.tof_sigma_s);
+            let (i, v) = largest_abs(&r[0])?;
+            let test = ChiSquareTest::new(without.chi_square, without.degrees_of_freedom);
+            Some(WorstRow {
+                line: lines[j],
+                microphone: names[i].clone(),
+                normalized_residual: v,
+                chi_square_without: Some(without.chi_square),
+                degrees_of_freedom_without: Some(without.degrees_of_freedom),
+                p_value_without: test.map(|t| t.p_value),
+            })
+        }
+        None => {
+            let r = calibration_residuals(senders, tofs, cal, setup.tof_sigma_s);
+            let (j, (i, v)) = r
+                .iter()
+                .enumerate()
+                .filter_map(|(j, row)| largest_abs(row).map(|x| (j, x)))
+                .max_by(|a, b| a.1.1.abs().total_cmp(&b.1.1.abs()))?;
+            Some(WorstRow {
+                line: lines[j],
+                microphone: names[i].clone(),
+                normalized_residual: v,
+                chi_square_without: None,
+                degrees_of_freedom_without: None,
+                p_value_without: None,
+            })
+        }
+    }
+}
+
+/// The warning about an inconsistent calibration, one paragraph.
+fn describe(path: &str, test: &ChiSquareTest, worst: Option<&WorstRow>) -> String {
+    let mut t = format!(
+        "{path}: the calibration is inconsistent with --tof-std: chi-square {:.4e} on {} degrees \
+         of freedom (reduced {:.3e}, p-value {:.1e} < {P_VALUE_THRESHOLD:e}); the +- values \
+         assume the stated TOF noise and understate the uncertainty",
+        test.chi_square,
+        test.degrees_of_freedom,
+        test.reduced(),
+        test.p_value
+    );
+    if let Some(w) = worst {
+        t.push_str(&format!(
+            "; the worst row is line {} (microphone {}: {:.3e} sigma)",
+            w.line, w.microphone, w.normalized_residual
+        ));
+        if let (Some(c), Some(d), Some(p)) = (
+            w.chi_square_without,
+            w.degrees_of_freedom_without,
+            w.p_value_without,
+        ) {
+            let verdict = if p >= P_VALUE_THRESHOLD {
+                "consistent"
+            } else {
+                "still inconsistent"
+            };
+            t.push_str(&format!(
+                "; without it the chi-square is {c:.4} on {d} ({verdict}, p-value {p:.1e}); \
+                 to drop it: --exclude-line {}",
+                w.line
+            ));
+        }
+    }
+    t
 }
 
 /// Runs the subcommand.
@@ -97,8 +234,33 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
     // file, the line, the column and the character, and the accepted range.
     let data = read_calibration(open_csv(path)?, path.display().to_string())?;
     let names = data.microphones;
-    let senders: Vec<Point3<f64>> = data.rows.iter().map(|r| Point3::from(r.sender_m)).collect();
-    let tofs: Vec<Vec<Option<f64>>> = data.rows.into_iter().map(|r| r.tofs_s).collect();
+    for &l in &args.exclude_line {
+        if !data.rows.iter().any(|r| r.line == l) {
+            let mut lines: Vec<String> = data
+                .rows
+                .iter()
+                .take(10)
+                .map(|r| r.line.to_string())
+                .collect();
+            if data.rows.len() > 10 {
+                lines.push("...".into());
+            }
+            bail!(
+                "--exclude-line {l}: {} has no data row on line {l}; accepted: the lines of its \
+                 data rows ({})",
+                path.display(),
+                lines.join(", ")
+            );
+        }
+    }
+    let rows: Vec<_> = data
+        .rows
+        .into_iter()
+        .filter(|r| !args.exclude_line.contains(&r.line))
+        .collect();
+    let lines: Vec<u64> = rows.iter().map(|r| r.line).collect();
+    let senders: Vec<Point3<f64>> = rows.iter().map(|r| Point3::from(r.sender_m)).collect();
+    let tofs: Vec<Vec<Option<f64>>> = rows.into_iter().map(|r| r.tofs_s).collect();
     let setup = CalibrationSetup {
         sound_speed_m_per_s: sound_speed,
         hardware_delay_s: args.hardware_delay,
@@ -107,6 +269,17 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
     };
     let cal = calibrate(&senders, &tofs, &setup)
         .with_context(|| format!("calibrating from {}", path.display()))?;
+    let test = ChiSquareTest::new(cal.chi_square, cal.degrees_of_freedom);
+    let inconsistent = test.filter(|t| !t.is_consistent());
+    let worst =
+        inconsistent.and_then(|_| find_worst_row(&senders, &tofs, &lines, &names, &cal, &setup));
+    let warning = inconsistent.map(|t| describe(&path.display().to_string(), &t, worst.as_ref()));
+    if let Some(w) = &warning {
+        eprintln!("warning: {w}");
+    }
+    let mut excluded_lines = args.exclude_line.clone();
+    excluded_lines.sort_unstable();
+    excluded_lines.dedup();
     let std = |i: usize| {
         let c = &cal.mic_covariances_m2[i];
         [c[(0, 0)].sqrt(), c[(1, 1)].sqrt(), c[(2, 2)].sqrt()]
@@ -130,6 +303,15 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
             residual_rms_s: cal.residual_rms_s,
             chi_square: cal.chi_square,
             degrees_of_freedom: cal.degrees_of_freedom,
+            reduced_chi_square: test.map(|t| t.reduced()),
+            p_value: test.map(|t| t.p_value),
+            status: if inconsistent.is_some() {
+                "inconsistent"
+            } else {
+                "ok"
+            },
+            worst_row: worst,
+            excluded_lines,
         };
         return print_json(&out);
     }
@@ -163,6 +345,18 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
         cal.chi_square,
         cal.degrees_of_freedom
     );
+    if !excluded_lines.is_empty() {
+        let l: Vec<String> = excluded_lines.iter().map(u64::to_string).collect();
+        text.push_str(&format!(
+            "# Left out: lines {} of the data.\n",
+            l.join(", ")
+        ));
+    }
+    if let Some(w) = &warning {
+        text.push_str("# WARNING (status inconsistent): ");
+        text.push_str(w);
+        text.push('\n');
+    }
     for (i, n) in names.iter().enumerate() {
         let s = std(i);
         text.push_str(&format!(

@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use nalgebra::Point3;
-use ultrapose_acoustics::multilateration::{NlsOptions, locate};
+use ultrapose_acoustics::consistency::{ChiSquareTest, fix_residuals, largest_abs};
+use ultrapose_acoustics::multilateration::{Fix, NlsOptions, TofModel, locate, nls_fix};
 use ultrapose_ingest::setup::TofReader;
 
 use crate::output::parse_vector;
@@ -22,7 +23,12 @@ use crate::output_file::check_not_an_input;
     Each row of TOF.csv gives one fix: the linear solution (1.2) for >= 4 non-coplanar\n\
     microphones (else the two-solution planar case, chosen by the prior: --prior for the first\n\
     fix, then the previous fix), refined by weighted least squares with its covariance (7.4).\n\
-    Rows that cannot be fixed are written with empty position cells and a status.\n\
+    Rows that cannot be fixed are written with empty position cells and a status. A fix whose\n\
+    chi-square is implausible for its degrees of freedom (p-value below 1e-6: a gross outlier,\n\
+    a wrong tof_std_s or atmosphere) is written with status `inconsistent` and the microphone\n\
+    of the largest standardized residual (its covariance assumes the stated noise and is then\n\
+    meaningless); with 5 or more readings the microphone without which the fix is consistent\n\
+    is named as the likely outlier.\n\
     File formats: docs/formats-acoustics.md.")]
 pub struct LocateArgs {
     /// Microphone positions and atmosphere (TOML).
@@ -86,6 +92,95 @@ fn status_of(e: &ultrapose_acoustics::AcousticsError) -> &'static str {
     }
 }
 
+/// What the residuals of an inconsistent fix say.
+struct RowCheck {
+    /// With 5 or more readings: the microphone of the largest standardized residual and that
+    /// residual (in sigmas).
+    worst: Option<(usize, f64)>,
+    /// With 5 or more readings: the only microphone without which the fix is consistent, and
+    /// the chi-square test without it.
+    outlier: Option<(usize, ChiSquareTest)>,
+    /// Whether leaving one reading out was tried (5 or more readings).
+    tried_leave_one_out: bool,
+}
+
+/// Standardized residuals of `fix` and, with 5 or more readings, a leave-one-out refit per
+/// reading: if exactly one reading's removal makes the chi-square plausible, it is the outlier.
+fn check_row(mics: &Mics, tofs: &[Option<f64>], fix: &Fix, options: &NlsOptions) -> RowCheck {
+    let model: &TofModel = &mics.model;
+    // With 4 readings (1 degree of freedom) every standardized residual has the same size:
+    // none is the worst.
+    let tried = fix.channels >= 5;
+    let residuals = fix_residuals(&mics.positions_m, tofs, &mics.sigmas_s, model, fix);
+    let worst = largest_abs(&residuals).filter(|_| tried);
+    let mut outlier = None;
+    if tried {
+        let mut consistent = Vec::new();
+        let mut without: Vec<Option<f64>> = tofs.to_vec();
+        for i in 0..tofs.len() {
+            let Some(t) = tofs[i].filter(|x| x.is_finite()) else {
+                continue;
+            };
+            without[i] = None;
+            if let Ok(f) = nls_fix(
+                &mics.positions_m,
+                &without,
+                &mics.sigmas_s,
+                model,
+                fix.position_m,
+                options,
+            ) && let Some(test) = ChiSquareTest::new(f.chi_square, f.channels - 3)
+                && test.is_consistent()
+            {
+                consistent.push((i, test));
+            }
+            without[i] = Some(t);
+        }
+        if consistent.len() == 1 {
+            outlier = Some(consistent[0]);
+        }
+    }
+    RowCheck {
+        worst,
+        outlier,
+        tried_leave_one_out: tried,
+    }
+}
+
+/// One sentence about an inconsistent fix: the statistic, the worst residual, the outlier.
+fn describe(names: &[String], test: &ChiSquareTest, check: &RowCheck) -> String {
+    let mut text = format!(
+        "chi-square {:.4e} on {} degrees of freedom (p-value {:.1e} < {:e}); the fix and its \
+         covariance are not trustworthy",
+        test.chi_square,
+        test.degrees_of_freedom,
+        test.p_value,
+        ultrapose_acoustics::consistency::P_VALUE_THRESHOLD
+    );
+    if let Some((i, r)) = check.worst {
+        text.push_str(&format!(
+            "; largest standardized residual: microphone {} ({r:.3e} sigma)",
+            names[i]
+        ));
+    }
+    match (&check.outlier, check.tried_leave_one_out) {
+        (Some((i, t)), _) => text.push_str(&format!(
+            "; without microphone {} the fix is consistent (chi-square {:.3} on {}): its reading \
+             is the likely outlier",
+            names[*i], t.chi_square, t.degrees_of_freedom
+        )),
+        (None, true) => text.push_str(
+            "; no single microphone's reading explains it (more than one outlier, or a wrong \
+             tof_std_s or atmosphere)",
+        ),
+        (None, false) => text.push_str(
+            "; with 4 readings (1 degree of freedom) all standardized residuals are equal and \
+             the outlying microphone cannot be identified (5 or more readings can)",
+        ),
+    }
+    text
+}
+
 /// Runs the subcommand.
 pub fn run(args: LocateArgs) -> Result<()> {
     if let Some(out) = &args.out {
@@ -126,10 +221,13 @@ pub fn run(args: LocateArgs) -> Result<()> {
         "cov_zz_m2",
         "channels",
         "chi_square",
+        "p_value",
+        "worst_microphone",
         "status",
     ])?;
     let options = NlsOptions::default();
     let (mut ok, mut failed, mut ambiguous) = (0usize, 0usize, 0usize);
+    let mut inconsistent = 0usize;
     while let Some(row) = reader.next_row()? {
         let (line, time, tofs) = (row.line, row.time_s, row.tofs_s);
         let n = tofs.iter().filter(|t| t.is_some()).count();
@@ -160,7 +258,26 @@ pub fn run(args: LocateArgs) -> Result<()> {
                 row.extend(cells.iter().map(|v| format!("{v:e}")));
                 row.push(fix.channels.to_string());
                 row.push(format!("{:e}", fix.chi_square));
-                row.push("ok".into());
+                let test = ChiSquareTest::new(fix.chi_square, fix.channels.saturating_sub(3));
+                row.push(test.map_or(String::new(), |t| format!("{:e}", t.p_value)));
+                match test.filter(|t| !t.is_consistent()) {
+                    None => {
+                        row.push(String::new());
+                        row.push("ok".into());
+                    }
+                    Some(test) => {
+                        let check = check_row(&mics, tofs, &fix, &options);
+                        let worst = check.worst.map(|(i, _)| mics.names[i].clone());
+                        row.push(worst.unwrap_or_default());
+                        row.push("inconsistent".into());
+                        eprintln!(
+                            "{}: line {line}: inconsistent fix: {}",
+                            args.tof.display(),
+                            describe(&mics.names, &test, &check)
+                        );
+                        inconsistent += 1;
+                    }
+                }
                 out.write_record(&row)?;
                 prior = Some(p);
                 ok += 1;
@@ -169,7 +286,7 @@ pub fn run(args: LocateArgs) -> Result<()> {
                 let mut row = vec![t];
                 row.extend(std::iter::repeat_n(String::new(), 9));
                 row.push(n.to_string());
-                row.push(String::new());
+                row.extend(std::iter::repeat_n(String::new(), 3));
                 row.push(status_of(&e).into());
                 out.write_record(&row)?;
                 eprintln!("{}: line {line}: no fix: {e}", args.tof.display());
@@ -193,6 +310,14 @@ pub fn run(args: LocateArgs) -> Result<()> {
         bail!(
             "{}: none of the {failed} rows could be fixed (reasons above){hint}; nothing written",
             args.tof.display()
+        );
+    }
+    if inconsistent > 0 {
+        eprintln!(
+            "warning: {inconsistent} of {ok} fixes are inconsistent with the stated TOF noise \
+             (chi-square p-value below {:e}; status `inconsistent`): their covariance is not \
+             their uncertainty",
+            ultrapose_acoustics::consistency::P_VALUE_THRESHOLD
         );
     }
     let bytes = out.into_inner().context("finishing the CSV output")?;
