@@ -85,12 +85,68 @@ fn main() -> std::process::ExitCode {
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(err) => {
-            // One line per cause, the outermost first: the user sees what failed and why.
-            eprintln!("error: {err}");
-            for cause in err.chain().skip(1) {
-                eprintln!("  caused by: {cause}");
+            for line in error_lines(&err) {
+                eprintln!("{line}");
             }
             std::process::ExitCode::FAILURE
         }
+    }
+}
+
+/// The lines that report `err`: `error: ...`, then one `  caused by: ...` per cause, the
+/// outermost first, so the user sees what failed and why. A cause whose text is already part
+/// of a line printed before it (a message that embeds its source) is skipped, so nothing is
+/// said twice.
+fn error_lines(err: &anyhow::Error) -> Vec<String> {
+    let mut printed: Vec<String> = vec![err.to_string()];
+    for cause in err.chain().skip(1) {
+        let text = cause.to_string();
+        if !text.is_empty() && !printed.iter().any(|p| p.contains(&text)) {
+            printed.push(text);
+        }
+    }
+    printed
+        .iter()
+        .enumerate()
+        .map(|(i, t)| {
+            if i == 0 {
+                format!("error: {t}")
+            } else {
+                format!("  caused by: {t}")
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::error_lines;
+    use anyhow::Context;
+
+    #[test]
+    fn a_cause_already_in_the_message_is_not_repeated() {
+        let inner = anyhow::anyhow!("position (5, 0, 0) m is unreachable");
+        let err = Err::<(), _>(inner)
+            .context(
+                "the trajectory is unreachable at t = 4 s: position (5, 0, 0) m is unreachable",
+            )
+            .unwrap_err();
+        assert_eq!(
+            error_lines(&err),
+            [
+                "error: the trajectory is unreachable at t = 4 s: position (5, 0, 0) m is unreachable"
+            ]
+        );
+        // A cause that adds something is kept, each on its own line.
+        let err = Err::<(), _>(anyhow::anyhow!("stream did not contain valid UTF-8"))
+            .context("reading scenario s.toml")
+            .unwrap_err();
+        assert_eq!(
+            error_lines(&err),
+            [
+                "error: reading scenario s.toml",
+                "  caused by: stream did not contain valid UTF-8"
+            ]
+        );
     }
 }

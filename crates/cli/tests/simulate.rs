@@ -296,3 +296,28 @@ fn the_documented_user_installation_runs_and_reports_its_faults() {
         assert!(max > 0.0 && max < 2.0, "axis {axis}: {max} mm");
     }
 }
+
+#[test]
+fn an_unreachable_trajectory_is_reported_once() {
+    let dir = temp_dir("simulate-unreachable");
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../docs/examples/user-installation.toml"
+    ))
+    .unwrap();
+    let text = text.replace("to_m = [0.60, 0.30, 0.10]", "to_m = [5.0, 0.30, 0.10]");
+    assert!(text.contains("to_m = [5.0, 0.30, 0.10]"));
+    let path = dir.join("far.toml");
+    std::fs::write(&path, text).unwrap();
+    let out = ultrapose(&["simulate", path.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("unreachable"), "{stderr}");
+    assert_eq!(
+        stderr.matches("outside the reach").count(),
+        1,
+        "the reason is printed once: {stderr}"
+    );
+    assert!(!stderr.contains("caused by"), "{stderr}");
+    std::fs::remove_dir_all(&dir).ok();
+}
