@@ -475,6 +475,45 @@ impl UltrasoundSensor {
     /// # Errors
     /// Invalid parameters; a failing realization.
     pub fn new(config: SensorConfig) -> OpenLoopResult<Self> {
+        let noise = Self::realize_noise(&config)?;
+        Self::with_noise(config, noise)
+    }
+
+    /// The turbulence realization [`UltrasoundSensor::new`] makes for `config` (it depends on
+    /// the noise set, realization covariance, trajectory, virtual senders, layout, duration
+    /// and seed, not on the estimators), to share between sensors that differ only in their
+    /// estimators ([`UltrasoundSensor::with_noise`]).
+    ///
+    /// # Errors
+    /// A failing realization.
+    pub fn realize_noise(config: &SensorConfig) -> OpenLoopResult<PathNoise> {
+        let references: Vec<Point3<f64>> = config
+            .estimator
+            .references
+            .iter()
+            .map(|r| r.reference_m)
+            .collect();
+        let traj = &config.trajectory;
+        Ok(PathNoise::realize(
+            &config
+                .noise_set
+                .realization_config()?
+                .with_covariance(config.realization_covariance)?,
+            &config.virtual_path,
+            &references,
+            &config.estimator.ekf.microphones,
+            |t| traj.sample(t).position,
+            config.duration_s,
+            config.seed,
+        )?)
+    }
+
+    /// As [`UltrasoundSensor::new`] with the turbulence realization `noise`, which must be
+    /// [`UltrasoundSensor::realize_noise`]'s for a configuration with the same noise inputs.
+    ///
+    /// # Errors
+    /// Invalid parameters.
+    pub fn with_noise(config: SensorConfig, noise: PathNoise) -> OpenLoopResult<Self> {
         let mics = config.estimator.ekf.microphones.clone();
         let references: Vec<Point3<f64>> = config
             .estimator
@@ -484,19 +523,6 @@ impl UltrasoundSensor {
             .collect();
         let sample_period_s = config.estimator.ekf.sample_period_s;
         let acoustic_delay_s = config.estimator.ekf.acoustic_delay_s;
-        let traj = config.trajectory.clone();
-        let noise = PathNoise::realize(
-            &config
-                .noise_set
-                .realization_config()?
-                .with_covariance(config.realization_covariance)?,
-            &config.virtual_path,
-            &references,
-            &mics,
-            |t| traj.sample(t).position,
-            config.duration_s,
-            config.seed,
-        )?;
         let white = config.noise_set.white_noise()?;
         let m = mics.len();
         let nr = references.len();
@@ -1180,10 +1206,16 @@ fn run_open_loop_inner(
     let path = path(config)?;
     let qa = qa_for(config, &path)?;
     let mut out = Vec::with_capacity(modes.len());
+    // One realization for all modes: regular and compensated see the same noise.
+    let mut noise = None;
     for &compensated in modes {
         let mut sc = sensor_config(config, qa, compensated)?;
         sc.faults = faults.to_vec();
-        let mut sensor = UltrasoundSensor::new(sc)?;
+        let realized = match &noise {
+            Some(n) => n,
+            None => noise.insert(UltrasoundSensor::realize_noise(&sc)?),
+        };
+        let mut sensor = UltrasoundSensor::with_noise(sc, realized.clone())?;
         if record {
             sensor.record(path.time_s.len());
         }
