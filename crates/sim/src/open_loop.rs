@@ -18,7 +18,11 @@
 //! the air by time multiplexing (Sec. 4.3.1, `ultrapose_acoustics::hardware::TimeMultiplex`):
 //! slots of 6.03 ms (2 m of range plus 0.2 ms of reverberation decay), the moving sender in
 //! slot 0 of every sample, reference sender `j` in slot `j + 1` of the reference samples, its
-//! turbulence taken at its own emission time. At 20 ms two reference senders fit beside the
+//! turbulence taken at its own emission time. The reference filter uses a frame's reference
+//! readings at that frame's sample, although they arrive a few milliseconds after it (slot 1
+//! starts 0.2 ms after the sample, plus the TOF): a simplification against turbulence
+//! correlated over seconds; `ultrapose track` on real (or recorded, [`crate::recording`])
+//! readings uses them at the next sample. At 20 ms two reference senders fit beside the
 //! moving one; when they do not (three at 20 ms, one at 100 Hz) the moving sender yields its
 //! slot on the reference samples (no reading: the EKF predicts through); more references
 //! than slots in a sample period are refused.
