@@ -454,6 +454,12 @@ fn joints_give_the_kinematic_error_around_the_nominal_robot() {
     for (v, yn) in out[25..].iter().zip(&nominal[25..]) {
         let p = &v["position_m"];
         let e: Vec<f64> = (0..3).map(|a| p[a].as_f64().unwrap() - yn[a]).collect();
+        // The output says the same: kinematic_error_m = position - nominal.
+        let reported = &v["kinematic_error_m"];
+        for a in 0..3 {
+            assert!((reported[a].as_f64().unwrap() - e[a]).abs() < 1e-12, "{v}");
+        }
+        assert!(v["flags"].as_array().unwrap().is_empty(), "{v}");
         for a in 0..3 {
             // Noise-free TOFs: the kinematic error is found to 20 um.
             assert!(
@@ -463,6 +469,51 @@ fn joints_give_the_kinematic_error_around_the_nominal_robot() {
             );
         }
     }
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("\"joints_inconsistent\":0"), "{stderr}");
+    assert!(!stderr.contains("warning"), "{stderr}");
+
+    // Joints 16 cm from what the sensor measures (another run's file): every tracked sample is
+    // flagged, counted, and one warning names the first line.
+    let mut far = String::from("time_s,q1_rad,q2_rad,q3_rad\n");
+    for k in 0..500 {
+        let t = 0.02 * k as f64;
+        let mut qk = q(t);
+        qk.x += 0.3; // about 0.16 m at the wrist
+        far += &format!("{t:?},{:?},{:?},{:?}\n", qk.x, qk.y, qk.z);
+    }
+    std::fs::write(d.join("far.csv"), far).unwrap();
+    let o = run(&d, &["--input", "run.csv", "--joints", "far.csv"], None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = lines(&o.stdout);
+    let tracked: Vec<_> = out.iter().filter(|v| v["position_m"].is_array()).collect();
+    assert!(tracked.len() > 400);
+    for v in &tracked {
+        let e = &v["kinematic_error_m"];
+        let norm = (0..3)
+            .map(|a| e[a].as_f64().unwrap().powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(norm > 0.1, "{v}");
+        assert!(
+            v["flags"]
+                .as_array()
+                .unwrap()
+                .contains(&"joints_inconsistent".into()),
+            "{v}"
+        );
+    }
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(stderr.matches("warning").count(), 1, "{stderr}");
+    assert!(
+        stderr.contains("from the nominal position of --joints") && stderr.contains("far.csv"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains(&format!("\"joints_inconsistent\":{}", tracked.len())),
+        "{stderr}"
+    );
+
     // A joints file that runs out, or whose times do not match, is an error with its line.
     std::fs::write(
         d.join("short.csv"),

@@ -70,7 +70,9 @@ pub struct TrackArgs {
     #[arg(long, value_name = "FILE|-")]
     out: Option<String>,
     /// Nominal joint angles per sample (CSV `time_s,q1_rad,q2_rad,q3_rad`, one row per sample
-    /// of the moving sender): track the kinematic error of the PUMA 600 (Sec. 7.2.3).
+    /// of the moving sender): track the kinematic error of the PUMA 600 (Sec. 7.2.3). Each
+    /// output line then has kinematic_error_m (position - nominal, m); one above 50 mm is
+    /// flagged joints_inconsistent (with a warning and a summary count).
     #[arg(long, value_name = "FILE")]
     joints: Option<PathBuf>,
     /// Name of the moving sender in the input (default: the first sender that is not a
@@ -252,7 +254,16 @@ struct OutLine<'a> {
     reference_age_s: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     temperature_c: Option<f64>,
+    /// With --joints, while tracking: position - nominal position of the joints, m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    kinematic_error_m: Option<[f64; 3]>,
 }
+
+/// With --joints: a kinematic error (measured minus nominal position) larger than this, m, is
+/// flagged `joints_inconsistent`. The thesis's kinematic errors (KP1, KP2, Sec. 7.2.3) are
+/// millimetres; 5 cm is far beyond any calibration error, so a larger one means the joints
+/// file does not belong to the measurements (another run, a time shift, wrong units or robot).
+pub const JOINTS_INCONSISTENT_M: f64 = 0.05;
 
 #[derive(Default, serde::Serialize)]
 struct Summary {
@@ -271,6 +282,9 @@ struct Summary {
     other_sender_samples: u64,
     skipped: SkipCounts,
     skipped_not_advancing: u64,
+    /// With --joints: samples whose |kinematic error| exceeds [`JOINTS_INCONSISTENT_M`].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    joints_inconsistent: Option<u64>,
 }
 
 /// Where the output goes: standard output, or a file ([`OutputFile`]: a temporary file
@@ -484,6 +498,8 @@ struct Run<'a> {
     source: Box<dyn MeasurementSource + 'a>,
     reference_source: Option<PrototypeReader<BufReader<File>>>,
     joints: Option<Joints>,
+    /// The nominal position of the current sample's joints (with --joints).
+    nominal: Option<Point3<f64>>,
     sink: Sink,
     summary: Summary,
     /// Source channel -> microphone.
@@ -572,6 +588,7 @@ impl<'a> Run<'a> {
             source,
             reference_source,
             joints,
+            nominal: None,
             sink,
             summary: Summary::default(),
             channel_mic,
@@ -757,6 +774,7 @@ impl<'a> Run<'a> {
                 self.reference_tof.iter_mut().for_each(|r| *r = None);
                 self.reference_fresh = false;
             }
+            self.nominal = nominal;
             self.emit(line, time_s, &sender_name, &out, kind, temperature_c)?;
         }
         self.summary.skipped = *self.source.skipped();
@@ -772,6 +790,36 @@ impl<'a> Run<'a> {
         kind: ValueKind,
         temperature_c: Option<f64>,
     ) -> Result<()> {
+        let nominal = self.nominal;
+        let tracking = out.status != TrackStatus::Initializing;
+        let kinematic_error = nominal.filter(|_| tracking).map(|n| out.position_m - n);
+        let joints_inconsistent =
+            kinematic_error.is_some_and(|e| e.norm() > JOINTS_INCONSISTENT_M || e.norm().is_nan());
+        if joints_inconsistent {
+            let count = self.summary.joints_inconsistent.get_or_insert(0);
+            if *count == 0 {
+                let e = kinematic_error.expect("checked");
+                eprintln!(
+                    "warning: {}: line {line}: the measured position is {:.1} mm from the \
+                     nominal position of --joints {} (kinematic error ({:.1}, {:.1}, {:.1}) mm; \
+                     a calibration error is millimetres): the joints do not match the \
+                     measurements (another run, a time offset, another robot?); such samples \
+                     are flagged joints_inconsistent and counted in the summary",
+                    self.source.source_name(),
+                    e.norm() * 1e3,
+                    self.args
+                        .joints
+                        .as_deref()
+                        .map_or(String::new(), |p| p.display().to_string()),
+                    e.x * 1e3,
+                    e.y * 1e3,
+                    e.z * 1e3,
+                );
+            }
+            *count += 1;
+        } else if nominal.is_some() {
+            self.summary.joints_inconsistent.get_or_insert(0);
+        }
         let s = &mut self.summary;
         s.samples += 1;
         s.bridged_ticks += out.bridged_ticks;
@@ -789,7 +837,9 @@ impl<'a> Run<'a> {
         s.gated_readings += gated.len() as u64;
         s.missing_readings += missing.len() as u64;
         let mut flags = Vec::new();
-        let tracking = out.status != TrackStatus::Initializing;
+        if joints_inconsistent {
+            flags.push("joints_inconsistent");
+        }
         if !tracking {
             s.initializing += 1;
         }
@@ -850,6 +900,7 @@ impl<'a> Run<'a> {
             carrier_slips: (kind == ValueKind::Counts).then_some(&self.slips[..]),
             reference_age_s,
             temperature_c,
+            kinematic_error_m: kinematic_error.map(|e| e.into()),
         };
         self.text.clear();
         let mut buf = std::mem::take(&mut self.text).into_bytes();
