@@ -169,6 +169,17 @@ impl InverseSpeedModel {
         self.n_r_s_per_m + self.n_grad_s_per_m2 * (point.z - self.reference_m.z)
     }
 
+    /// The same atmosphere referred to another point: `n_r` becomes the inverse speed at
+    /// `reference_m` (moved along the gradient), `n_grad` stays; the inverse speed at every
+    /// point, and so every TOF (7.6), is unchanged.
+    pub fn at_reference(&self, reference_m: Point3<f64>) -> Self {
+        Self {
+            reference_m,
+            n_r_s_per_m: self.inverse_speed_at(&reference_m),
+            n_grad_s_per_m2: self.n_grad_s_per_m2,
+        }
+    }
+
     /// The tangent velocity-form atmosphere at the reference (`c_r = 1/n_r`,
     /// `c_grad = -n_grad / n_r^2`).
     pub fn linear_atmosphere(&self) -> LinearAtmosphere {
@@ -240,6 +251,24 @@ impl InverseSpeedModel {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn referring_the_atmosphere_elsewhere_keeps_every_tof() {
+        let a = InverseSpeedModel {
+            reference_m: Point3::new(0.5, 0.149, 0.0),
+            n_r_s_per_m: 1.0 / 342.0,
+            n_grad_s_per_m2: 4.4e-6,
+        };
+        let b = a.at_reference(Point3::new(0.8, 0.5, 0.333));
+        // n_r moves along the gradient: 4.4e-6 s/m^2 * 0.333 m.
+        assert!((b.n_r_s_per_m - (1.0 / 342.0 + 4.4e-6 * 0.333)).abs() < 1e-18);
+        let (s, m) = (Point3::new(0.7, 0.15, -0.1), Point3::new(0.5, 0.149, 1.0));
+        let (ta, tb) = (
+            crate::tof::inverse_velocity_tof(&a, &s, &m),
+            crate::tof::inverse_velocity_tof(&b, &s, &m),
+        );
+        assert!((ta - tb).abs() < 1e-17, "{ta} {tb}");
+    }
 
     #[test]
     fn room_temperature_speed() {

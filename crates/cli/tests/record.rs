@@ -53,7 +53,7 @@ fn track_error_std_mm(dir: &Path, from_s: f64) -> [f64; 3] {
     std
 }
 
-fn record_and_track(tag: &str, compensated: bool) -> ([f64; 3], [f64; 3]) {
+fn record_and_track(tag: &str, compensated: bool, reference: bool) -> ([f64; 3], [f64; 3]) {
     let dir = temp_dir(tag);
     let d = dir.to_str().unwrap();
     let mut args = vec![
@@ -93,12 +93,11 @@ fn record_and_track(tag: &str, compensated: bool) -> ([f64; 3], [f64; 3]) {
         p("joints.csv"),
         p("track.jsonl"),
     );
-    let mut track = vec![
-        "track",
-        "--mics",
-        &mics,
-        "--reference",
-        &refs,
+    let mut track = vec!["track", "--mics", &mics];
+    if reference {
+        track.extend(["--reference", refs.as_str()]);
+    }
+    track.extend([
         "--input",
         &input,
         "--joints",
@@ -109,7 +108,7 @@ fn record_and_track(tag: &str, compensated: bool) -> ([f64; 3], [f64; 3]) {
         &qa_arg,
         "--out",
         &out,
-    ];
+    ]);
     if compensated {
         track.push("--compensate");
     }
@@ -126,11 +125,22 @@ fn record_and_track(tag: &str, compensated: bool) -> ([f64; 3], [f64; 3]) {
 /// 0.028 0.024 0.034 against 0.029 0.025 0.034. Before the tracker aligned its reference
 /// ticks with the readings, a reference pulse sent just after the moving one waited a whole
 /// reference period and the compensated error was 1.6x the simulation's.)
+///
+/// Without the reference sender the tracker keeps mics.toml's (true) atmosphere, referred to
+/// a virtual reference at the microphones' centroid: the same error within 6 % (measured
+/// 0.106 0.062 0.124 mm against 0.103 0.059 0.118; before the reference filter moved a prior referred elsewhere along
+/// its gradient, n_r was off by n_grad * 0.33 m and the positions by -0.5 mm).
 #[test]
 fn track_reproduces_the_simulated_estimation_error() {
-    for compensated in [false, true] {
-        let (track, sim) = record_and_track(&format!("record-{compensated}"), compensated);
-        eprintln!("compensated {compensated}: track {track:.4?} mm, simulation {sim:.4?} mm");
+    for (compensated, reference) in [(false, true), (true, true), (false, false)] {
+        let (track, sim) = record_and_track(
+            &format!("record-{compensated}-{reference}"),
+            compensated,
+            reference,
+        );
+        eprintln!(
+            "compensated {compensated}, reference {reference}: track {track:.4?} mm, simulation {sim:.4?} mm"
+        );
         for a in 0..3 {
             let ratio = track[a] / sim[a];
             assert!(

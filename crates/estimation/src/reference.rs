@@ -57,7 +57,8 @@ pub struct ReferenceFilterConfig {
     pub n_r_pseudo_noise: f64,
     /// Random-walk spectral density of `n_grad`, (s/m^2)^2/s.
     pub n_grad_pseudo_noise: f64,
-    /// Prior atmosphere (initial `n_r`, `n_grad`; its reference point is replaced by `y_r`).
+    /// Prior atmosphere (initial `n_r`, `n_grad`), at any reference point: the filter refers
+    /// it to `y_r` ([`InverseSpeedModel::at_reference`], `n_r` moved along the gradient).
     pub prior: InverseSpeedModel,
     /// Model the spatial correlation of the channels' turbulence in `Q` ((6.10)); `false`
     /// treats the channels as independent.
@@ -164,7 +165,7 @@ impl ReferenceFilter {
     /// # Errors
     /// Invalid parameters ([`EstimationError::OutOfRange`], [`EstimationError::NonFinitePoint`],
     /// no microphones, a microphone at the reference), or a failing DARE.
-    pub fn new(config: ReferenceFilterConfig) -> Result<Self> {
+    pub fn new(mut config: ReferenceFilterConfig) -> Result<Self> {
         positive("tick_period_s", config.tick_period_s)?;
         if config.period_ticks == 0 {
             return Err(EstimationError::OutOfRange {
@@ -185,6 +186,10 @@ impl ReferenceFilter {
         }
         finite_points("reference sender", &[config.reference_m])?;
         finite_points("microphone", &config.microphones)?;
+        finite_points("prior.reference_m", &[config.prior.reference_m])?;
+        // The filter's n_r is the inverse speed at y_r: a prior referred elsewhere (e.g. a
+        // thermometer's atmosphere) is moved along its gradient, not relabelled.
+        config.prior = config.prior.at_reference(config.reference_m);
         let m = config.microphones.len();
         if m == 0 {
             return Err(EstimationError::DimensionMismatch {

@@ -41,6 +41,24 @@ fn gain_is_the_dare_gain_and_dimensions_follow_the_channels() {
     assert_eq!(f4.n_states(), 14);
 }
 
+/// A prior referred to another point (a thermometer's atmosphere, say) is moved along its
+/// gradient to the reference sender, not relabelled: the filter starts from the same air.
+#[test]
+fn a_prior_referred_elsewhere_is_moved_to_the_reference_sender() {
+    let mut c = config();
+    let elsewhere = Point3::new(0.9, 0.4, 0.6);
+    c.prior = truth().at_reference(elsewhere);
+    let f = ReferenceFilter::new(c).unwrap();
+    let start = f.atmosphere(&f.initial_state());
+    assert_eq!(start.reference_m, CENTRE);
+    assert!(
+        (start.n_r_s_per_m - truth().n_r_s_per_m).abs() < 1e-18,
+        "{} vs {}",
+        start.n_r_s_per_m,
+        truth().n_r_s_per_m
+    );
+}
+
 #[test]
 fn noise_free_measurements_keep_the_true_parameters() {
     // With the true atmosphere as prior and noise-free TOFs, the estimates stay exact.
