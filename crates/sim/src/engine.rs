@@ -202,9 +202,11 @@ impl Simulation {
     /// nominal workspace.
     ///
     /// # Errors
+    /// [`SimError::InvalidScenario`] for fields out of range ([`Scenario::validate`]);
     /// [`SimError::Design`] when the design fails; [`SimError::UnreachableTrajectory`] with the
     /// first unreachable time.
     pub fn new(scenario: Scenario) -> Result<Self> {
+        scenario.validate()?;
         let c = &scenario.controller;
         let design = design(&c.design)?;
         let ts = c.design.sample_period_s();

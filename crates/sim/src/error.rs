@@ -18,6 +18,15 @@ pub enum SimError {
         /// What is wrong, including the accepted range.
         message: String,
     },
+    /// A scenario built in code has a field outside its accepted range (files are checked
+    /// where the field is written: [`SimError::InvalidFile`]).
+    #[error("invalid scenario: {field}: {message}")]
+    InvalidScenario {
+        /// Field path, e.g. `controller.substeps`.
+        field: &'static str,
+        /// The value and the accepted range.
+        message: String,
+    },
     /// A trajectory description is inconsistent.
     #[error("invalid trajectory: {message}")]
     InvalidTrajectory {

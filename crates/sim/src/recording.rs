@@ -75,28 +75,28 @@ pub struct SensorRecording {
 
 /// The fixed facts of a recording: geometry, atmosphere, rates.
 #[derive(Debug, Clone, PartialEq)]
-pub struct RecordingSetup {
+pub(crate) struct RecordingSetup {
     /// Microphone positions, m.
-    pub microphones_m: Vec<Point3<f64>>,
+    pub(crate) microphones_m: Vec<Point3<f64>>,
     /// Reference sender positions, m.
-    pub references_m: Vec<Point3<f64>>,
+    pub(crate) references_m: Vec<Point3<f64>>,
     /// The true atmosphere (no drift), `n_r`, `n_grad` at its reference point.
-    pub atmosphere: InverseSpeedModel,
+    pub(crate) atmosphere: InverseSpeedModel,
     /// Controller sample period `Ts`, s.
-    pub sample_period_s: f64,
+    pub(crate) sample_period_s: f64,
     /// Acoustic delay `T_D`, s.
-    pub acoustic_delay_s: f64,
+    pub(crate) acoustic_delay_s: f64,
     /// Reference filter period, controller samples.
-    pub reference_period_samples: u32,
+    pub(crate) reference_period_samples: u32,
     /// The reference filter's random-walk density of `n_r`, (s/m)^2/s.
-    pub n_r_pseudo_noise: f64,
+    pub(crate) n_r_pseudo_noise: f64,
     /// Standard deviation of one TOF reading at 1 m, all noise parts, s.
-    pub tof_std_at_1m_s: f64,
+    pub(crate) tof_std_at_1m_s: f64,
 }
 
 impl SensorRecording {
     /// An empty recording with storage reserved for `samples` controller samples.
-    pub fn with_capacity(setup: RecordingSetup, samples: usize) -> Self {
+    pub(crate) fn with_capacity(setup: RecordingSetup, samples: usize) -> Self {
         let m = setup.microphones_m.len();
         let nr = setup.references_m.len();
         let pulses = nr * (samples / setup.reference_period_samples.max(1) as usize + 1);

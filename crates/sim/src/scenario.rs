@@ -1240,6 +1240,48 @@ impl Scenario {
     /// Parses and validates a scenario. `load` reads files the scenario refers to (waypoint
     /// CSVs) by the name written in the scenario; the library does no I/O itself.
     ///
+    /// Checks the fields a scenario built in code could get wrong and a file could not (the
+    /// file reader checks them where they are written); [`crate::Simulation::new`] calls it.
+    ///
+    /// # Errors
+    /// [`SimError::InvalidScenario`] naming the field and the accepted range.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |field: &'static str, message: String| {
+            Err(SimError::InvalidScenario { field, message })
+        };
+        if !(self.duration_s.is_finite()
+            && self.duration_s > 0.0
+            && self.duration_s <= MAX_DURATION_S)
+        {
+            return bad(
+                "duration_s",
+                format!(
+                    "{} s is outside the accepted range (0, {MAX_DURATION_S}] s",
+                    self.duration_s
+                ),
+            );
+        }
+        if !(1..=1000).contains(&self.controller.substeps) {
+            return bad(
+                "controller.substeps",
+                format!(
+                    "{} is outside the accepted range [1, 1000]",
+                    self.controller.substeps
+                ),
+            );
+        }
+        if !(1..=100_000).contains(&self.record_every_substeps) {
+            return bad(
+                "record_every_substeps",
+                format!(
+                    "{} is outside the accepted range [1, 100000]",
+                    self.record_every_substeps
+                ),
+            );
+        }
+        Ok(())
+    }
+
     /// # Errors
     /// [`SimError::InvalidFile`] naming `source_name`, line, column, field and the accepted
     /// range for every syntax error, unknown field, missing field and out-of-range value.
@@ -1465,11 +1507,14 @@ pub const PRESETS: &[(&str, &str)] = &[
 /// [`SimError::UnknownPreset`] listing the known names.
 pub fn preset(name: &str) -> Result<Scenario> {
     let Some((_, text)) = PRESETS.iter().find(|(n, _)| *n == name) else {
-        let known = PRESETS
+        let mut known = PRESETS
             .iter()
             .map(|(n, _)| *n)
             .collect::<Vec<_>>()
             .join(", ");
+        // The open-loop experiments are not closed-loop scenarios: say where they are.
+        known.push_str("; EKF outside the loop (Table 8.4, ultrapose_sim::open_loop): ");
+        known.push_str(&crate::open_loop::open_loop_preset_names().join(", "));
         return Err(SimError::UnknownPreset {
             name: name.into(),
             known,

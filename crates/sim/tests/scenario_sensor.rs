@@ -373,3 +373,32 @@ fn realization_covariance_is_read_from_the_sensor_table() {
     let err = parse(&ideal).unwrap_err().to_string();
     assert!(err.contains("ideal sensor takes no other"), "{err}");
 }
+
+/// A scenario built in code is checked where a file would be: no panic, no empty run.
+#[test]
+fn a_scenario_built_in_code_is_validated() {
+    let base = ultrapose_sim::preset("tc1-kp1").unwrap();
+    let mut sc = base.clone();
+    sc.record_every_substeps = 0;
+    let e = Simulation::new(sc).unwrap_err().to_string();
+    assert!(
+        e.contains("record_every_substeps") && e.contains("[1, 100000]"),
+        "{e}"
+    );
+    let mut sc = base.clone();
+    sc.duration_s = f64::NAN;
+    let e = Simulation::new(sc).unwrap_err().to_string();
+    assert!(e.contains("duration_s"), "{e}");
+    let mut sc = base;
+    sc.controller.substeps = 0;
+    let e = Simulation::new(sc).unwrap_err().to_string();
+    assert!(e.contains("controller.substeps"), "{e}");
+    // An open-loop name asked of the closed-loop presets says where it is.
+    let e = ultrapose_sim::preset("ekf-tc1-kp1-nc1")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("ekf-tc1-kp1-nc1") && e.contains("open_loop"),
+        "{e}"
+    );
+}
