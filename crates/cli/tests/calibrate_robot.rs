@@ -145,3 +145,99 @@ fn errors_name_file_line_field_and_range() {
         "{err}"
     );
 }
+
+/// Rows in the wrong unit: millimetres under x_m are refused naming the line and column;
+/// radians under q<j>_deg give a warning and, as the fit cannot match, status inconsistent.
+#[test]
+fn solve_refuses_or_flags_rows_in_the_wrong_unit() {
+    let plan = tmp("units-plan.toml");
+    let rows = tmp("units-rows.csv");
+    json(&[
+        "calibrate-robot",
+        "plan",
+        "--poses",
+        "12",
+        "--dwell",
+        "30",
+        "--out",
+        plan.to_str().unwrap(),
+        "--json",
+    ]);
+    json(&[
+        "calibrate-robot",
+        "simulate",
+        "--plan",
+        plan.to_str().unwrap(),
+        "--errors",
+        "kp1",
+        "--seed",
+        "5",
+        "--out",
+        rows.to_str().unwrap(),
+        "--json",
+    ]);
+    let text = std::fs::read_to_string(&rows).unwrap();
+    let ok = json(&[
+        "calibrate-robot",
+        "solve",
+        "--data",
+        rows.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(ok["status"], "ok", "{ok}");
+    let content: Vec<(usize, &str)> = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.starts_with('#') && !l.trim().is_empty())
+        .collect();
+    let header: Vec<&str> = content[0].1.split(',').collect();
+    let x = header.iter().position(|c| *c == "x_m").unwrap();
+    let (header_index, first_data_line) = (content[0].0, content[1].0 + 1);
+    // Positions in mm.
+    let mm: String = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i <= header_index || l.starts_with('#') || l.trim().is_empty() {
+                return format!("{l}\n");
+            }
+            let mut cells: Vec<String> = l.split(',').map(String::from).collect();
+            for c in &mut cells[x..x + 3] {
+                *c = format!("{}", c.parse::<f64>().unwrap() * 1e3);
+            }
+            format!("{}\n", cells.join(","))
+        })
+        .collect();
+    let bad = tmp("units-mm.csv");
+    std::fs::write(&bad, mm).unwrap();
+    let out = ultrapose(&["calibrate-robot", "solve", "--data", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains(&format!("units-mm.csv:{first_data_line}: column"))
+            && e.contains("beyond the arm's reach")
+            && e.contains("millimetres"),
+        "{e}"
+    );
+    // Radians under _deg headers.
+    let deg = text.replacen("_rad", "_deg", 3);
+    let bad = tmp("units-deg.csv");
+    std::fs::write(&bad, deg).unwrap();
+    let out = ultrapose(&[
+        "calibrate-robot",
+        "solve",
+        "--data",
+        bad.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("look like radians"), "{e}");
+    assert!(e.contains("the solution is inconsistent"), "{e}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["status"], "inconsistent", "{v}");
+    assert!(
+        v["warnings"][0].as_str().unwrap().contains("radians"),
+        "{v}"
+    );
+}

@@ -9,6 +9,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use nalgebra::{Matrix3, Point3};
 use serde::{Deserialize, Serialize};
+use ultrapose_acoustics::consistency::{ChiSquareTest, P_VALUE_THRESHOLD};
 use ultrapose_kinematics::calibration::{
     CalibrationModel, CalibrationOptions, CalibrationResult, DhCalibrationModel, Observation,
     ParameterKind, PumaCalibrationModel, SensorFrameModel, calibrate,
@@ -33,7 +34,11 @@ use crate::output_file::{check_not_an_input, write_atomically};
     ultrapose calibrate-robot solve --data rows.csv --model dh --fix-unidentifiable\n\n\
     ROWS.csv: header q1_rad,...,qN_rad (or q1_deg,...), x_m,y_m,z_m and the covariance as\n\
     cov_xx_m2,cov_xy_m2,cov_xz_m2,cov_yy_m2,cov_yz_m2,cov_zz_m2 or sigma_x_m,sigma_y_m,sigma_z_m\n\
-    or sigma_m; '#' lines are comments. One row per stand-still pose.")]
+    or sigma_m; '#' lines are comments. One row per stand-still pose. Positions farther than\n\
+    2 m from the base (PUMA 600; a DH robot: 1.5 x its link lengths; +10 m with --sensor-frame)\n\
+    are refused (millimetres?), as are angles beyond +-360 deg (_deg) or +-2 pi (_rad); a _deg\n\
+    column whose values all lie within +-2 pi is warned about (radians?). A solution whose\n\
+    chi-square is implausible (p-value < 1e-6) is reported: status inconsistent.")]
 pub struct CalibrateRobotArgs {
     #[command(subcommand)]
     command: CalibrateRobotCommand,
@@ -484,6 +489,17 @@ fn solve(a: SolveArgs) -> Result<()> {
         (None, Robot::Puma600(_)) => ModelKind::Table82,
         (None, Robot::Chain(_)) => ModelKind::Dh,
     };
+    let source_robot_reach = match &nominal {
+        Robot::Puma600(_) => None,
+        Robot::Chain(c) => {
+            let sum: f64 = c
+                .links()
+                .iter()
+                .map(|l| l.a_prev_m.abs() + l.d_m.abs())
+                .sum();
+            Some((1.5 * sum + 0.5).max(PUMA_REACH_LIMIT_M))
+        }
+    };
     let model: Box<dyn CalibrationModel> = match (kind, nominal) {
         (ModelKind::Table82, Robot::Puma600(p)) => {
             boxed(PumaCalibrationModel::new(p), a.sensor_frame)
@@ -496,7 +512,24 @@ fn solve(a: SolveArgs) -> Result<()> {
     };
     let text = std::fs::read_to_string(&a.data)
         .with_context(|| format!("reading {}", a.data.display()))?;
-    let rows = parse_rows(&text, &a.data.display().to_string(), model.joint_count())?;
+    // Positions beyond this are not metres of this arm (mm under an x_m header, say).
+    let reach_m = match &source_robot_reach {
+        Some(r) => *r,
+        None => PUMA_REACH_LIMIT_M,
+    } + if a.sensor_frame {
+        SENSOR_FRAME_SLACK_M
+    } else {
+        0.0
+    };
+    let (rows, warnings) = parse_rows(
+        &text,
+        &a.data.display().to_string(),
+        model.joint_count(),
+        reach_m,
+    )?;
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
     let options = CalibrationOptions {
         fix_unidentifiable: a.fix_unidentifiable,
         scale_by_reduced_chi_square: a.scale_by_chi_square,
@@ -510,12 +543,44 @@ fn solve(a: SolveArgs) -> Result<()> {
             rows.len()
         )
     })?;
+    let test = ChiSquareTest::new(fit.chi_square, fit.degrees_of_freedom);
+    let inconsistent = test.filter(|t| !t.is_consistent());
+    if let Some(t) = &inconsistent {
+        eprintln!(
+            "warning: {}: the solution is inconsistent with the rows' covariances: chi-square \
+             {:.4e} on {} degrees of freedom (reduced {:.3e}, p-value {:.1e} < {P_VALUE_THRESHOLD:e}); \
+             the standard deviations are not the uncertainty. Check the units (x_m,y_m,z_m in \
+             metres, q<j>_rad in radians, q<j>_deg in degrees), the covariances, and for gross \
+             outliers",
+            a.data.display(),
+            t.chi_square,
+            t.degrees_of_freedom,
+            t.reduced(),
+            t.p_value
+        );
+    }
     if a.json {
-        return print_json(&JsonResult::new(&fit, rows.len()));
+        let mut out = JsonResult::new(&fit, rows.len());
+        out.p_value = test.map(|t| t.p_value);
+        out.status = if inconsistent.is_some() {
+            "inconsistent"
+        } else {
+            "ok"
+        };
+        out.warnings = warnings;
+        return print_json(&out);
     }
     print!("{}", human(&fit, None));
+    if inconsistent.is_some() {
+        println!("status: inconsistent (see the warning on standard error)");
+    }
     Ok(())
 }
+
+/// |position| accepted for the PUMA 600 (reach about 0.9 m), m.
+const PUMA_REACH_LIMIT_M: f64 = 2.0;
+/// Added to the reach with --sensor-frame (the sensor frame may sit anywhere in the room), m.
+const SENSOR_FRAME_SLACK_M: f64 = 10.0;
 
 fn boxed<M: CalibrationModel + 'static>(m: M, frame: bool) -> Box<dyn CalibrationModel> {
     if frame {
@@ -547,6 +612,12 @@ struct JsonResult<'a> {
     rank: usize,
     condition_number: Option<f64>,
     unidentifiable: Vec<&'a str>,
+    /// P(X >= chi_square) for X chi-square on degrees_of_freedom (None without a dof).
+    p_value: Option<f64>,
+    /// `ok`, or `inconsistent` when p_value < 1e-6 (wrong units, covariances or outliers).
+    status: &'static str,
+    /// Warnings about the input (e.g. a _deg column whose values look like radians).
+    warnings: Vec<String>,
 }
 
 impl<'a> JsonResult<'a> {
@@ -583,6 +654,9 @@ impl<'a> JsonResult<'a> {
                 .iter()
                 .map(|u| u.name.as_str())
                 .collect(),
+            p_value: None,
+            status: "ok",
+            warnings: Vec::new(),
         }
     }
 }
@@ -670,7 +744,16 @@ fn rows_csv(rows: &[Observation], joints: usize) -> String {
 }
 
 /// Parses the rows CSV (see the command's help). Errors name the file, line and column.
-fn parse_rows(text: &str, source: &str, joints: usize) -> Result<Vec<Observation>> {
+/// Reads ROWS.csv. Positions farther than `reach_m` from the base are refused (metres are
+/// expected; mm is the usual mistake); joint angles beyond +-360 deg (a `_deg` column) or
+/// +-2 pi (a `_rad` column) are refused; a `_deg` column whose values all lie within +-2 pi
+/// (radians, probably) gives a warning, returned with the rows.
+fn parse_rows(
+    text: &str,
+    source: &str,
+    joints: usize,
+    reach_m: f64,
+) -> Result<(Vec<Observation>, Vec<String>)> {
     let mut lines = text
         .lines()
         .enumerate()
@@ -726,6 +809,8 @@ fn parse_rows(text: &str, source: &str, joints: usize) -> Result<Vec<Observation
         );
     };
     let mut rows = Vec::new();
+    // Largest |value| per joint column, in the column's unit.
+    let mut max_abs_deg = vec![0.0f64; joints];
     for (line, l) in lines {
         let cells: Vec<&str> = l.split(',').map(str::trim).collect();
         if cells.len() != cols.len() {
@@ -766,9 +851,47 @@ fn parse_rows(text: &str, source: &str, joints: usize) -> Result<Vec<Observation
         };
         let q = joint_cols
             .iter()
-            .map(|&(c, s)| Ok(num(c)? * s))
+            .enumerate()
+            .map(|(j, &(c, s))| {
+                let v = num(c)?;
+                let degrees = s != 1.0;
+                if degrees && v.abs() > 360.0 {
+                    bail!(
+                        "{source}:{line}: column {} ({}): {v} deg is outside the accepted range \
+                         [-360, 360] deg",
+                        c + 1,
+                        cols[c]
+                    );
+                }
+                if !degrees && v.abs() > 2.0 * std::f64::consts::PI {
+                    bail!(
+                        "{source}:{line}: column {} ({}): {v} rad is outside the accepted range \
+                         [-6.2832, 6.2832] rad; if the angles are in degrees, name the column \
+                         q{}_deg",
+                        c + 1,
+                        cols[c],
+                        j + 1
+                    );
+                }
+                max_abs_deg[j] = max_abs_deg[j].max(v.abs());
+                Ok(v * s)
+            })
             .collect::<Result<Vec<f64>>>()?;
         let p = Point3::new(num(pos_cols[0])?, num(pos_cols[1])?, num(pos_cols[2])?);
+        if p.coords.norm() > reach_m {
+            let k = p.coords.iamax();
+            bail!(
+                "{source}:{line}: column {} ({}): the position ({}, {}, {}) m is {:.4} m from the \
+                 robot base, beyond the arm's reach; accepted: |position| <= {reach_m} m; \
+                 positions are in metres: if these are millimetres, divide by 1000",
+                pos_cols[k] + 1,
+                cols[pos_cols[k]],
+                p.x,
+                p.y,
+                p.z,
+                p.coords.norm()
+            );
+        }
         let c = match &cov {
             Cov::Full(c) => {
                 let v: Vec<f64> = c.iter().map(|&i| num(i)).collect::<Result<_>>()?;
@@ -798,7 +921,23 @@ fn parse_rows(text: &str, source: &str, joints: usize) -> Result<Vec<Observation
     if rows.is_empty() {
         bail!("{source}: no data rows after the header");
     }
-    Ok(rows)
+    let mut warnings = Vec::new();
+    let radian_like: Vec<&str> = joint_cols
+        .iter()
+        .zip(&max_abs_deg)
+        .filter(|&(&(_, s), &m)| s != 1.0 && m > 0.0 && m <= 2.0 * std::f64::consts::PI)
+        .map(|(&(c, _), _)| cols[c])
+        .collect();
+    if !radian_like.is_empty() && rows.len() >= 3 {
+        warnings.push(format!(
+            "{source}: every value of column{} {} is within +-6.2832: these look like radians, \
+             not degrees; if they are radians, name the column{} q<j>_rad",
+            if radian_like.len() > 1 { "s" } else { "" },
+            radian_like.join(", "),
+            if radian_like.len() > 1 { "s" } else { "" },
+        ));
+    }
+    Ok((rows, warnings))
 }
 
 #[cfg(test)]
@@ -819,31 +958,69 @@ mod tests {
                 Matrix3::identity() * 4e-9,
             ),
         ];
-        let back = parse_rows(&rows_csv(&rows, 3), "t.csv", 3).unwrap();
+        let back = parse_rows(&rows_csv(&rows, 3), "t.csv", 3, 2.0).unwrap().0;
         assert_eq!(back, rows);
     }
 
     #[test]
     fn csv_errors_name_line_and_column() {
         let text = "q1_deg,q2_deg,q3_deg,x_m,y_m,z_m,sigma_m\n10,20,30,0.5,0.1,0,1e-4\n10,20,30,0.5,abc,0,1e-4\n";
-        let e = parse_rows(text, "d.csv", 3).unwrap_err().to_string();
+        let e = parse_rows(text, "d.csv", 3, 2.0).unwrap_err().to_string();
         assert!(e.contains("d.csv:3: column 5 (y_m)"), "{e}");
         let text = "q1_rad,q2_rad,q3_rad,x_m,y_m,z_m,sigma_m\n0,0,0,0.5,0.1,0,-1\n";
-        let e = parse_rows(text, "d.csv", 3).unwrap_err().to_string();
+        let e = parse_rows(text, "d.csv", 3, 2.0).unwrap_err().to_string();
         assert!(
             e.contains("d.csv:2: column 7 (sigma_m)") && e.contains("(0, 1] m"),
             "{e}"
         );
         let text = "q1_rad,q2_rad,x_m,y_m,z_m,sigma_m\n";
-        let e = parse_rows(text, "d.csv", 3).unwrap_err().to_string();
+        let e = parse_rows(text, "d.csv", 3, 2.0).unwrap_err().to_string();
         assert!(e.contains("missing column q3_rad"), "{e}");
         // Degrees are converted.
-        let ok = parse_rows(
+        let (ok, warnings) = parse_rows(
             "q1_deg,q2_deg,q3_deg,x_m,y_m,z_m,sigma_m\n90,0,0,0,0,0,1e-4\n",
             "d",
             3,
+            2.0,
         )
         .unwrap();
+        assert!(warnings.is_empty(), "{warnings:?}");
         assert!((ok[0].joints[0] - std::f64::consts::FRAC_PI_2).abs() < 1e-15);
+    }
+
+    #[test]
+    fn wrong_units_are_refused_or_warned_about() {
+        // Millimetres under x_m: beyond the reach, named with line, column and the unit.
+        let text = "q1_rad,q2_rad,q3_rad,x_m,y_m,z_m,sigma_m\n0.1,-0.4,0.2,500,149.5,-20,1e-4\n";
+        let e = parse_rows(text, "d.csv", 3, 2.0).unwrap_err().to_string();
+        assert!(
+            e.contains("d.csv:2: column 4 (x_m)")
+                && e.contains("beyond the arm's reach")
+                && e.contains("<= 2 m")
+                && e.contains("millimetres"),
+            "{e}"
+        );
+        // Degrees under q_rad, and values beyond a turn under q_deg.
+        let text = "q1_rad,q2_rad,q3_rad,x_m,y_m,z_m,sigma_m\n10,-40,20,0.5,0.1,0,1e-4\n";
+        let e = parse_rows(text, "d.csv", 3, 2.0).unwrap_err().to_string();
+        assert!(
+            e.contains("d.csv:2: column 1 (q1_rad)") && e.contains("name the column q1_deg"),
+            "{e}"
+        );
+        let text = "q1_deg,q2_deg,q3_deg,x_m,y_m,z_m,sigma_m\n10,-400,20,0.5,0.1,0,1e-4\n";
+        let e = parse_rows(text, "d.csv", 3, 2.0).unwrap_err().to_string();
+        assert!(
+            e.contains("d.csv:2: column 2 (q2_deg)") && e.contains("[-360, 360] deg"),
+            "{e}"
+        );
+        // Radians under q_deg: a warning naming the column.
+        let text = "q1_deg,q2_deg,q3_deg,x_m,y_m,z_m,sigma_m\n\
+            0.1,-40,20,0.5,0.1,0,1e-4\n0.3,-30,25,0.5,0.1,0,1e-4\n-0.2,-20,30,0.5,0.1,0,1e-4\n";
+        let (_, w) = parse_rows(text, "d.csv", 3, 2.0).unwrap();
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(
+            w[0].contains("column q1_deg") && w[0].contains("radians"),
+            "{w:?}"
+        );
     }
 }
