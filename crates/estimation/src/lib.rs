@@ -15,7 +15,11 @@
 //!   full-state optimal filters) and the fusion margin times of Fig. 8.12;
 //! - [`model`]: filter-model traits with textbook names (`F`, `Q`, `H`, `R`), the double
 //!   integrator and the `q_a` rules (we treat `q_a` as a spectral density, m^2/s^3);
-//! - [`noise`]: the measurement variance versus distance ((6.13) plus the white parts).
+//! - [`noise`]: the measurement variance versus distance ((6.13) plus the white parts);
+//! - [`tracking`]: the estimators on real, timestamped measurements (what `ultrapose track`
+//!   runs): initialization by a multilateration fix, gaps, re-initialization, reference
+//!   readings aligned with the samples, flags per sample; with or without a robot's nominal
+//!   kinematics.
 //!
 //! Units are SI (m, s; TOF in s). Filters are immutable parameter structs; their states are
 //! separate values (`fn step(&self, state: &mut S, input)`), preallocated so the per-sample
@@ -80,6 +84,7 @@ pub use estimator::{EstimatorConfig, EstimatorInput, UltrasoundEstimator};
 pub use model::{DoubleIntegrator, ProcessModel, QaRule, ScalarMeasurementModel};
 pub use noise::ChannelNoise;
 pub use reference::{ReferenceFilter, ReferenceFilterConfig, ReferenceState};
+pub use tracking::{TrackOutput, TrackStatus, Tracker, TrackerConfig, TrackerInput};
 
 use nalgebra::{Point3, Vector3};
 use ultrapose_turbulence::realize::NoiseSet;
