@@ -247,7 +247,8 @@ const NEARLY_PARALLEL_SIN: f64 = 2e-3;
 pub const DEFAULT_REL_TOL: f64 = 1e-10;
 
 /// P_II(Γa, Γb) of thesis eq. (6.10) with unit kernel amplitude, m^2, to relative accuracy
-/// [`DEFAULT_REL_TOL`]. Symmetric in its ray arguments and in each ray's direction.
+/// [`DEFAULT_REL_TOL`]. Symmetric in its ray arguments and in each ray's direction. A ray
+/// with a non-finite end point gives NaN (a ray of length zero gives 0).
 pub fn p_ii(kernel: &SpaceKernel, a: &Ray, b: &Ray) -> f64 {
     p_ii_with_tolerance(kernel, a, b, DEFAULT_REL_TOL).value_m2
 }
@@ -261,6 +262,14 @@ pub fn p_ii_with_tolerance(kernel: &SpaceKernel, a: &Ray, b: &Ray, rel_tol: f64)
     };
     let d1 = a.length_m();
     let d2 = b.length_m();
+    if !(d1.is_finite() && d2.is_finite()) {
+        return PiiEstimate {
+            value_m2: f64::NAN,
+            error_m2: f64::NAN,
+            evaluations: 0,
+            method: PiiMethod::Degenerate,
+        };
+    }
     if d1 == 0.0 || d2 == 0.0 {
         return PiiEstimate {
             value_m2: 0.0,

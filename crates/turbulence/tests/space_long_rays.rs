@@ -309,3 +309,15 @@ proptest! {
         prop_assert!(rel(va, variance_exponential_closed(a.length_m(), d)) < 2e-10 || g);
     }
 }
+
+/// A ray with a non-finite end point gives NaN, not a covariance of 0.
+#[test]
+fn a_non_finite_ray_gives_nan() {
+    let k = SpaceKernel::exponential(0.6).unwrap();
+    let good = ray([0.0, 0.0, 0.0], [1.0, 0.0, 0.0]);
+    let bad = ray([f64::NAN, 0.0, 0.0], [1.0, 0.0, 0.0]);
+    assert!(p_ii(&k, &good, &bad).is_nan());
+    assert!(p_ii(&k, &bad, &good).is_nan());
+    let inf = ray([0.0, 0.0, 0.0], [f64::INFINITY, 0.0, 0.0]);
+    assert!(p_ii(&k, &inf, &good).is_nan());
+}
