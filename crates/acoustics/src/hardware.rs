@@ -83,7 +83,11 @@ impl Counter {
     }
 
     /// Time for a reading with the half-period correction of Sec. 4.3.2: `(n + 1/2) / f_clk`,
-    /// which makes the quantization error symmetric, within `+-1/(2 f_clk)`.
+    /// which makes the quantization error symmetric, within `+-1/(2 f_clk)`. The thesis
+    /// "subtracts half a clock period" for its counter's convention; this counter model
+    /// truncates (`floor`, [`Counter::read`]), so the symmetric correction adds half a
+    /// period. The bound is the same, and a hardware-delay calibration absorbs the
+    /// convention either way.
     pub fn time_of_reading_s(&self, reading: u64) -> f64 {
         (reading as f64 + 0.5) / self.clock_hz
     }
@@ -399,6 +403,12 @@ pub fn snr_amplitude_from_db(snr_db: f64) -> f64 {
 /// REPRODUCTION.md: a noise component of amplitude `1/SNR` (relative to the signal) in
 /// quadrature with the carrier shifts the zero crossing by `arctan(1/SNR) / (2 pi)` periods,
 /// i.e. a position error `(lambda / 2 pi) arctan(1 / SNR)`.
+///
+/// That is the thesis's bound, kept to reproduce its numbers; it is not the true worst case.
+/// Over all phases of an interferer of relative amplitude `a = 1/SNR` the zero crossing moves
+/// by at most `arcsin(a) / (2 pi)` periods (the quadrature interferer, which the thesis calls
+/// the worst case, gives `arctan(a)`): at 6 dB 0.71 mm instead of 0.63 mm, at SNR = 1 a
+/// quarter wavelength (2.1 mm) instead of 1.06 mm.
 ///
 /// `snr_amplitude` is an amplitude ratio (>= 1 for a usable measurement, Sec. 5.2.4; any
 /// positive value is accepted). Returns the position error in m; divide by `c` for seconds

@@ -126,8 +126,9 @@ fn fig_5_8_bad_case() {
 
 #[test]
 fn quantization() {
-    // thesis Sec. 4.3.2: 10 MHz 16-bit counters: 0.1 us resolution, +-0.05 us after subtracting
-    // half a clock period, ca. +-0.018 mm. The mm figure needs c ~ 360 m/s; at 20 C
+    // thesis Sec. 4.3.2: 10 MHz 16-bit counters: 0.1 us resolution, +-0.05 us after the
+    // half-period correction (the thesis subtracts half a clock period for its convention;
+    // our truncating counter adds it: `Counter::time_of_reading_s`), ca. +-0.018 mm. The mm figure needs c ~ 360 m/s; at 20 C
     // (341 m/s) it is 0.0171 mm: tolerance 0.0015 mm covers the thesis's rounding.
     let counter = Counter::default();
     assert!((counter.tick_s() - 0.1e-6).abs() < 1e-18);

@@ -185,7 +185,10 @@ pub(crate) fn section() -> Result<Section> {
         )
         .with_note(
             "The horizontal layout is not given; we assume 3.5 m and 3.2 m are ranges from S \
-             with the rays 9 deg above horizontal (layout B).",
+             with the rays 9 deg above horizontal (layout B). The 9 deg were chosen to meet \
+             the printed value, so this check shows the model can give it, not that it \
+             predicts it: the error rises with the elevation (2.3e-8 s at 5 deg, 6.8e-8 s at \
+             15 deg, 1.3e-7 s at 30 deg).",
         ),
     );
     let layout_a = fig_5_8_error(Point3::new(1.0, 0.0, 3.5), Point3::new(-1.0, 0.0, 3.2))?;
