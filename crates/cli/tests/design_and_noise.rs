@@ -42,6 +42,34 @@ fn design_refuses_a_bandwidth_above_nyquist() {
 }
 
 #[test]
+fn design_refuses_every_numeric_flag_outside_its_range() {
+    for (flag, value, range) in [
+        ("--u1-f", "0", "[0.1, 10]"),
+        ("--u1-f", "-1", "[0.1, 10]"),
+        ("--u1-f", "1e300", "[0.1, 10]"),
+        ("--u1-f", "NaN", "[0.1, 10]"),
+        ("--u1-g", "5", "[-1, 1]"),
+        ("--g-n0", "-0.5", "[0, 1)"),
+        ("--g-n0", "1", "[0, 1)"),
+        ("--sample-rate-hz", "0", "[1, 1000] Hz"),
+        ("--bandwidth-hz", "0", "(0, 25) Hz"),
+        ("--inner-observer-rad-s", "-1", "(0, 10000] rad/s"),
+        ("--outer-observer-rad-s", "1e9", "(0, 10000] rad/s"),
+    ] {
+        let out = ultrapose(&["design", flag, value]);
+        assert_eq!(out.status.code(), Some(1), "{flag} {value}");
+        let e = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            e.contains(&format!("{flag} "))
+                && e.contains(&format!("outside the accepted range {range}")),
+            "{flag} {value}: {e}"
+        );
+    }
+    // The defaults and the thesis's TS1 model (g = 0) still run.
+    assert!(ultrapose(&["design", "--u1-g", "0"]).status.success());
+}
+
+#[test]
 fn noise_covariance_of_collinear_rays_matches_the_corrected_closed_form() {
     // REPRODUCTION.md (6.14 with the sign correction): rays of lengths d and gamma d sharing
     // the sender, exponential kernel: P = D^2 (2 d/D - 1 + e^{-d/D} + e^{-gamma d/D} - e^{-(gamma-1) d/D}).

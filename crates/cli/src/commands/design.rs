@@ -19,25 +19,25 @@ use crate::output::print_json;
     Polynomials are printed in descending powers of z with R monic. The defaults reproduce\n\
     thesis Sec. 3.2.3 (R1b = (296.89 z^2 - 278.63 z)/(z^2 - 0.4077 z + 0.0557), ...).")]
 pub struct DesignArgs {
-    /// Controller sample rate, Hz.
+    /// Controller sample rate, Hz, in [1, 1000].
     #[arg(long, default_value_t = 50.0, allow_hyphen_values = true)]
     sample_rate_hz: f64,
-    /// Natural frequency of the critically damped closed-loop poles, Hz (below Nyquist).
+    /// Natural frequency of the critically damped closed-loop poles, Hz, in (0, Nyquist).
     #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
     bandwidth_hz: f64,
-    /// Inner observer pole, rad/s: Ao = z (z - exp(-w Ts)).
+    /// Inner observer pole, rad/s, in (0, 10000]: Ao = z (z - exp(-w Ts)).
     #[arg(long, default_value_t = 8.0, allow_hyphen_values = true)]
     inner_observer_rad_s: f64,
-    /// Outer observer pole, rad/s: Ao2 = z^2 (z - exp(-w Ts)).
+    /// Outer observer pole, rad/s, in (0, 10000]: Ao2 = z^2 (z - exp(-w Ts)).
     #[arg(long, default_value_t = 20.0, allow_hyphen_values = true)]
     outer_observer_rad_s: f64,
-    /// Gain bound of the kinematic uncertainty g(N0) for the margins (thesis: < 0.06).
+    /// Gain bound of the kinematic uncertainty g(N0) for the margins, in [0, 1) (thesis: < 0.06).
     #[arg(long, default_value_t = 0.06, allow_hyphen_values = true)]
     g_n0: f64,
-    /// U1 diagonal inertia factor f (thesis Sec. 8.1.2: 1.2).
+    /// U1 diagonal inertia factor f, in [0.1, 10] (thesis Sec. 8.1.2: 1.2).
     #[arg(long, default_value_t = 1.2, allow_hyphen_values = true)]
     u1_f: f64,
-    /// U1 cross coupling g (thesis: 0.1 for circles, 0 for TS1).
+    /// U1 cross coupling g, in [-1, 1] (thesis: 0.1 for circles, 0 for TS1).
     #[arg(long, default_value_t = 0.1, allow_hyphen_values = true)]
     u1_g: f64,
     /// Print JSON: {"inner": {"r", "s", "t"}, "outer": {...}, "hm", "robustness", ...}.
@@ -128,8 +128,69 @@ fn poly_str(p: &Poly) -> String {
     format!("{p:.5}").replace(" x", " z")
 }
 
+/// Refuses a flag value outside its range (NaN included), naming the flag and the range
+/// (the same ranges as a scenario's `controller` and `uncertainty` sections).
+fn check_flags(args: &DesignArgs) -> Result<()> {
+    // (flag, value, low, low inclusive, high, high inclusive, unit)
+    let nyquist = args.sample_rate_hz / 2.0;
+    let checks: [(&str, f64, f64, bool, f64, bool, &str); 7] = [
+        (
+            "--sample-rate-hz",
+            args.sample_rate_hz,
+            1.0,
+            true,
+            1000.0,
+            true,
+            " Hz",
+        ),
+        (
+            "--bandwidth-hz",
+            args.bandwidth_hz,
+            0.0,
+            false,
+            nyquist,
+            false,
+            " Hz (below the Nyquist frequency)",
+        ),
+        (
+            "--inner-observer-rad-s",
+            args.inner_observer_rad_s,
+            0.0,
+            false,
+            1e4,
+            true,
+            " rad/s",
+        ),
+        (
+            "--outer-observer-rad-s",
+            args.outer_observer_rad_s,
+            0.0,
+            false,
+            1e4,
+            true,
+            " rad/s",
+        ),
+        ("--g-n0", args.g_n0, 0.0, true, 1.0, false, ""),
+        ("--u1-f", args.u1_f, 0.1, true, 10.0, true, ""),
+        ("--u1-g", args.u1_g, -1.0, true, 1.0, true, ""),
+    ];
+    for (flag, v, lo, lo_in, hi, hi_in, unit) in checks {
+        let above = if lo_in { v >= lo } else { v > lo };
+        let below = if hi_in { v <= hi } else { v < hi };
+        if !(above && below) {
+            anyhow::bail!(
+                "{flag} {v} is outside the accepted range {}{lo}, {hi}{}{unit}",
+                if lo_in { "[" } else { "(" },
+                if hi_in { "]" } else { ")" },
+            );
+        }
+    }
+    Ok(())
+}
+
 /// Runs `ultrapose design`.
 pub fn run(args: DesignArgs) -> Result<()> {
+    check_flags(&args)?;
     let params = DiscreteDesignParams {
         sample_rate_hz: args.sample_rate_hz,
         bandwidth_hz: args.bandwidth_hz,
