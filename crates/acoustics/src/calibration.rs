@@ -9,8 +9,11 @@
 //! Linear stage, per microphone `i` with `d = c (t - HD)`:
 //! `|S_j|^2 = 2 S_j^T M_i + c^2 t_ij^2 - 2 c^2 HD t_ij + (c^2 HD^2 - |M_i|^2)`, linear in
 //! `M_i`, `e_i = c^2 HD^2 - |M_i|^2`, `a = c^2` and `b = c^2 HD` (the last two shared by all
-//! microphones): `4 m + 2` unknowns when both are estimated, so at least 6 positions are
-//! needed (5 with one of them known, 4 with both known, as the thesis says).
+//! microphones): `4 m + 2` unknowns when both are estimated. Each microphone needs its own 4
+//! non-coplanar positions (as the thesis says for known `c` and HD), and all microphones
+//! together one more reading per estimated shared unknown: with both estimated, 5 positions
+//! seen by every microphone suffice for two or more microphones, 6 for a single one (the
+//! joint system's rank is checked).
 
 use nalgebra::{DMatrix, DVector, Matrix3, Point3};
 
@@ -107,7 +110,9 @@ pub fn calibrate(
     }
     let est_c = setup.sound_speed_m_per_s.is_none();
     let est_h = setup.hardware_delay_s.is_none();
-    let required = 4 + usize::from(est_c) + usize::from(est_h);
+    let shared = usize::from(est_c) + usize::from(est_h);
+    // Per microphone its 4 own unknowns; the shared ones are counted over all readings below.
+    let required = 4;
     // Sender geometry: centre for conditioning; must not be coplanar.
     let sh = crate::multilateration::shape(senders_m.iter());
     let centre = sh.centroid;
@@ -140,7 +145,14 @@ pub fn calibrate(
         .iter()
         .map(|r| r.iter().filter(|t| t.is_some_and(f64::is_finite)).count())
         .sum();
-    let n_lin = 4 * m + usize::from(est_c) + usize::from(est_h);
+    let n_lin = 4 * m + shared;
+    if n_obs < n_lin {
+        return Err(AcousticsError::TooFewChannels {
+            what: "calibration readings in all (4 per microphone and one per estimated speed of sound or hardware delay)",
+            available: n_obs,
+            required: n_lin,
+        });
+    }
     let mut a = DMatrix::<f64>::zeros(n_obs, n_lin);
     let mut y = DVector::<f64>::zeros(n_obs);
     let c_known = setup.sound_speed_m_per_s.unwrap_or(0.0);

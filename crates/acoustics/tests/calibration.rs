@@ -131,8 +131,31 @@ fn noisy_calibration_within_its_covariance() {
 fn too_few_or_coplanar_positions_are_errors() {
     let data = simulate(343.0, 0.0, 1e-30, 2);
     let s = senders();
-    // 5 positions with c and HD unknown: 6 needed.
-    let e = calibrate(&s[..5], &data[..5], &CalibrationSetup::default()).unwrap_err();
+    // With c and HD unknown: 4 microphones x 4 own unknowns + 2 shared. Five non-coplanar
+    // positions seen by all four give 20 readings for 18 unknowns: solvable, exactly.
+    let five = [0, 5, 7, 19, 26];
+    let s5: Vec<Point3<f64>> = five.iter().map(|&i| s[i]).collect();
+    let d5: Vec<Vec<Option<f64>>> = five.iter().map(|&i| data[i].clone()).collect();
+    let r = calibrate(&s5, &d5, &CalibrationSetup::default()).unwrap();
+    for (est, truth) in r.mics_m.iter().zip(mics()) {
+        assert!((est - truth).norm() < 1e-6, "{est} vs {truth}");
+    }
+    // Four positions: 16 readings for 18 unknowns.
+    let e = calibrate(&s5[..4], &d5[..4], &CalibrationSetup::default()).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            AcousticsError::TooFewChannels {
+                available: 16,
+                required: 18,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    // A single microphone needs 6: 5 readings for 4 + 2 unknowns are too few.
+    let one: Vec<Vec<Option<f64>>> = d5.iter().map(|r| vec![r[0]]).collect();
+    let e = calibrate(&s5, &one, &CalibrationSetup::default()).unwrap_err();
     assert!(
         matches!(e, AcousticsError::TooFewChannels { required: 6, .. }),
         "{e}"
