@@ -10,7 +10,10 @@
 //! grid, 3rd-order time model) with the `ultrapose-turbulence` crate, plus the white
 //! background and reverberation parts. The true atmosphere is the one of Sec. 8.1
 //! (n_r = 1/342 s/m, n_grad = 4.4e-6 s/m^2, reference point at the reference sender); the
-//! reference filter starts from it (a calibrated system).
+//! reference filter starts from it (a calibrated system). We take the printed sign: a
+//! positive n_grad makes the sound slower higher up (c_grad = -n_grad / n_r^2 = -0.51 1/s,
+//! air about 0.86 K/m colder upward), the opposite of the warmer ceilings of Sec. 5.1.2; the
+//! filters estimate n_grad either way.
 //!
 //! Each sample, the sensor forms the TOF of the pulse emitted `T_D` (5.8 ms) before the
 //! sample (sender position interpolated linearly between samples), adds the noise and runs
