@@ -635,3 +635,34 @@ fn out_keeps_a_symlink_and_streams_into_a_fifo() {
     assert!(!names.iter().any(|n| n.contains(".tmp-")), "{names:?}");
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+#[test]
+fn stdin_in_another_format_names_the_format_flag() {
+    let d = dir("stdin-format");
+    write_setup(&d);
+    std::fs::write(
+        d.join("in.jsonl"),
+        "{\"format\":\"ultrapose-measurements\",\"version\":1,\"values\":\"tof_s\",\"channels\":[\"M1\",\"M2\",\"M3\",\"M4\"]}\n",
+    )
+    .unwrap();
+    let o = run(&d, &["--input", "-"], Some(&d.join("in.jsonl")));
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("expected the format line") && e.contains("--format jsonl"),
+        "{e}"
+    );
+    std::fs::write(d.join("in.dat"), "  26264  27833  29319  38968\n").unwrap();
+    let o = run(&d, &["--input", "-"], Some(&d.join("in.dat")));
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("--format prototype"), "{e}");
+    // A CSV without its format line gets no such hint.
+    std::fs::write(d.join("in.csv"), "time_s,sender,M1\n").unwrap();
+    let o = run(&d, &["--input", "-"], Some(&d.join("in.csv")));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("expected the format line") && !e.contains("--format"),
+        "{e}"
+    );
+}

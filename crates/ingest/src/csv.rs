@@ -261,6 +261,25 @@ fn parse_header_row(st: &mut State, line: u64, text: &str) -> Result<()> {
     st.set_channels(line, names, end, |i| format!("header column {}", i + 3))
 }
 
+/// For a first line that is not a CSV format line but looks like another input format: which
+/// format it is (`ultrapose track --format`), else nothing.
+fn other_format_hint(text: &str) -> &'static str {
+    let t = text.trim();
+    if t.starts_with('{') {
+        return "; this looks like JSON lines: read it with --format jsonl";
+    }
+    // A prototype line: 4 (or 5) unsigned counter readings in 7-character columns (App. E).
+    let numbers: Vec<&str> = t.split_whitespace().collect();
+    if (4..=5).contains(&numbers.len())
+        && numbers
+            .iter()
+            .all(|n| n.len() <= 7 && n.bytes().all(|b| b.is_ascii_digit()))
+    {
+        return "; this looks like a prototype counter file (App. E): read it with --format prototype";
+    }
+    ""
+}
+
 /// Parses the first line `# ultrapose-measurements v1 <kind>`.
 fn parse_magic(st: &State, line: u64, text: &str) -> Result<ValueKind> {
     // (1-based byte column, token) of the first five tokens.
@@ -279,7 +298,14 @@ fn parse_magic(st: &State, line: u64, text: &str) -> Result<ValueKind> {
     let expected =
         format!("expected the format line \"# {FORMAT_NAME} v{FORMAT_VERSION} tof_s\" (or counts)");
     if tokens.len() != 4 || tokens[0].1 != "#" || tokens[1].1 != FORMAT_NAME {
-        return Err(st.header_error(line, format!("{expected}, got {:?}", snippet(text))));
+        return Err(st.header_error(
+            line,
+            format!(
+                "{expected}, got {:?}{}",
+                snippet(text),
+                other_format_hint(text)
+            ),
+        ));
     }
     let (column, version) = tokens[2];
     if version != format!("v{FORMAT_VERSION}") {
