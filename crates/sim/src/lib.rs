@@ -43,6 +43,14 @@ pub use metrics::{AxisStats, AxisSummary};
 pub use montecarlo::{MetricSummary, MonteCarloResult, RunRecord, Shard, run_seed, run_sweep};
 pub use plant::{JointPlant, PlantState};
 pub use recording::{RecordedReferencePulse, RecordedSample, SensorRecording};
-pub use scenario::{ControllerSetup, PRESETS, Scenario, Scheme, Structure, preset, preset_list};
+pub use scenario::{
+    ControllerSetup, PRESETS, Scenario, Scheme, SensorSetup, Structure, preset, preset_list,
+};
 pub use trajectory::{Circle, Line, Step, Trajectory, TrajectorySample, Waypoints};
+// The types a scenario's fields hold, so that one can be built or changed in code with this
+// crate alone.
+pub use ultrapose_control::DiscreteDesignParams;
 pub use ultrapose_control::robustness::U1Model;
+pub use ultrapose_estimation::QaRule;
+pub use ultrapose_kinematics::{Configuration, KinematicErrorParams, Puma600};
+pub use ultrapose_turbulence::realize::{NoiseSet, RealizationCovariance};
