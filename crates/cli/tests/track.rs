@@ -666,3 +666,24 @@ fn stdin_in_another_format_names_the_format_flag() {
         "{e}"
     );
 }
+
+#[test]
+fn initial_guess_help_states_the_default() {
+    let o = Command::new(bin())
+        .args(["track", "--help"])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let text = String::from_utf8_lossy(&o.stdout);
+    let help: String = text.split_whitespace().collect::<Vec<_>>().join(" ");
+    let at = help.find("--initial-guess").unwrap();
+    let option = &help[at..];
+    for part in [
+        "with --joints the robot's nominal position",
+        "else the first reference sender of --reference",
+        "the microphones' centroid",
+        "coplanar microphones without any of these are refused",
+    ] {
+        assert!(option.contains(part), "{part:?} missing in {option}");
+    }
+}

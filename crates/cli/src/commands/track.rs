@@ -88,7 +88,11 @@ pub struct TrackArgs {
     /// Innovation gate, standard deviations.
     #[arg(long, default_value_t = 5.0)]
     gate_sigma: f64,
-    /// Prior position x,y,z (m) to choose between the mirror fixes of coplanar microphones.
+    /// Prior position x,y,z (m) for the first fix (it chooses between the mirror fixes of
+    /// coplanar microphones). Default: with --joints the robot's nominal position (which is
+    /// used even when this is given), else the first reference sender of --reference, else
+    /// (microphones that are not coplanar) the microphones' centroid; coplanar microphones
+    /// without any of these are refused.
     #[arg(long, value_name = "X,Y,Z")]
     initial_guess: Option<String>,
     /// Compensate the moving sender's turbulence with the reference filter's estimates
