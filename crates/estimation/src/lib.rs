@@ -84,7 +84,10 @@ pub use estimator::{EstimatorConfig, EstimatorInput, UltrasoundEstimator};
 pub use model::{DoubleIntegrator, ProcessModel, QaRule, ScalarMeasurementModel};
 pub use noise::ChannelNoise;
 pub use reference::{ReferenceFilter, ReferenceFilterConfig, ReferenceState};
-pub use tracking::{TrackOutput, TrackStatus, Tracker, TrackerConfig, TrackerInput};
+pub use tracking::{
+    InstallationError, InstallationSetup, TrackOutput, TrackStatus, Tracker, TrackerConfig,
+    TrackerInput,
+};
 
 use nalgebra::{Point3, Vector3};
 use ultrapose_turbulence::realize::NoiseSet;

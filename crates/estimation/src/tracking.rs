@@ -27,8 +27,13 @@ use ultrapose_acoustics::atmosphere::{InverseSpeedModel, sound_speed_from_temper
 use ultrapose_acoustics::multilateration::{NlsOptions, TofModel, locate};
 use ultrapose_acoustics::tof::inverse_velocity_tof;
 
-use crate::error::{EstimationError, Result};
+use ultrapose_turbulence::space::SpaceKernel;
+
+use crate::ekf::EkfConfig;
+use crate::error::{EstimationError, Result, finite_points, non_negative, positive, turb};
 use crate::estimator::{EstimatorConfig, EstimatorInput, UltrasoundEstimator};
+use crate::noise::ChannelNoise;
+use crate::reference::ReferenceFilterConfig;
 
 /// Parameters of a [`Tracker`].
 #[derive(Debug, Clone, PartialEq)]
@@ -46,6 +51,10 @@ pub struct TrackerConfig {
     pub initial_velocity_std_m_per_s: f64,
     /// Longest gap between samples bridged by prediction, s; longer gaps re-initialize.
     pub max_gap_s: f64,
+    /// The estimator's reference filter is a placeholder without a reference sender (the
+    /// estimator needs one: it holds the atmosphere), as [`TrackerConfig::for_installation`]
+    /// builds it without reference senders: it never receives readings.
+    pub virtual_reference: bool,
 }
 
 impl TrackerConfig {
@@ -59,7 +68,228 @@ impl TrackerConfig {
             min_initial_position_std_m: 1e-3,
             initial_velocity_std_m_per_s: 0.1,
             max_gap_s: 2.0,
+            virtual_reference: false,
         }
+    }
+}
+
+/// What a user knows about an installation, for [`TrackerConfig::for_installation`]: the
+/// microphones, the TOF noise, the atmosphere, the reference senders (if any) and the filter
+/// settings of `ultrapose track`. [`InstallationSetup::new`] gives the CLI's defaults.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InstallationSetup {
+    /// Microphone positions `M_i`, m (at least three).
+    pub microphones_m: Vec<Point3<f64>>,
+    /// Standard deviation of one TOF reading, s: the EKF's white measurement noise (at 1 m;
+    /// Sec. 7.2.3 models all TOF noise as white with one strength), the reference filter's
+    /// turbulence strength at 1 m, and the noise of the initial multilateration fix.
+    pub tof_std_s: f64,
+    /// The prior atmosphere (7.6): `n_r` at `reference_m` and `n_grad`; every reference
+    /// filter starts from it (referred to its sender). A constant sound speed `c` is
+    /// `InverseSpeedModel::uniform(c)`.
+    pub atmosphere: InverseSpeedModel,
+    /// Fixed reference-sender positions `y_r`, m (empty: none; the atmosphere then stays at
+    /// [`Self::atmosphere`] unless [`Tracker::set_air_temperature`] changes it). A
+    /// reference sender's index is its index here.
+    pub references: Vec<Point3<f64>>,
+    /// Period of the reference readings, s (rounded to whole sample periods, at least one).
+    pub reference_period_s: f64,
+    /// Random-walk spectral density of `n_r` in the reference filters, (s/m)^2/s.
+    pub n_r_pseudo_noise: f64,
+    /// Filter sample period `Ts`, s.
+    pub sample_period_s: f64,
+    /// Acceleration spectral density `q_a` of the double integrator (7.10), m^2/s^3.
+    pub qa_m2_per_s3: f64,
+    /// Innovation gate, standard deviations.
+    pub gate_sigma: f64,
+    /// Compensate the moving sender's turbulence with the reference filters' estimates
+    /// (Sec. 7.2.4; needs reference senders).
+    pub compensate: bool,
+    /// Prior position for the first fix, m (it chooses between the mirror fixes of coplanar
+    /// microphones). `None`: the first reference sender, else the microphones' centroid
+    /// (microphones that are not coplanar, or [`Self::robot_nominals`]). A sample's nominal
+    /// position ([`TrackerInput::nominal_m`]) takes precedence over all of these.
+    pub initial_guess_m: Option<Point3<f64>>,
+    /// Every sample will carry the robot's nominal position ([`TrackerInput::nominal_m`]),
+    /// which is then the prior of the first fix: coplanar microphones need no other prior.
+    pub robot_nominals: bool,
+}
+
+impl InstallationSetup {
+    /// The defaults of `ultrapose track`: no reference sender, a 0.5 s reference period,
+    /// `n_r` pseudo noise 1e-16 (s/m)^2/s, `Ts` = 20 ms, `q_a` = 1e-2 m^2/s^3, a 5-sigma
+    /// gate, no compensation, no initial guess, no robot nominals.
+    pub fn new(
+        microphones_m: Vec<Point3<f64>>,
+        tof_std_s: f64,
+        atmosphere: InverseSpeedModel,
+    ) -> Self {
+        Self {
+            microphones_m,
+            tof_std_s,
+            atmosphere,
+            references: Vec::new(),
+            reference_period_s: 0.5,
+            n_r_pseudo_noise: 1e-16,
+            sample_period_s: 0.02,
+            qa_m2_per_s3: 1e-2,
+            gate_sigma: 5.0,
+            compensate: false,
+            initial_guess_m: None,
+            robot_nominals: false,
+        }
+    }
+}
+
+/// Why [`TrackerConfig::for_installation`] refused an installation.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum InstallationError {
+    /// The microphones lie on one plane (three always do) and no prior says on which side
+    /// of it the sender is: every fix has a mirror image across the plane.
+    #[error(
+        "the {microphones} microphones lie on one plane, so every fix has a mirror image on \
+         the other side of it; give initial_guess_m (a point on the sender's side), a \
+         reference sender, or robot nominal positions (robot_nominals)"
+    )]
+    CoplanarMicrophones {
+        /// Number of microphones.
+        microphones: usize,
+    },
+    /// A parameter out of range, or the estimators refused the configuration.
+    #[error(transparent)]
+    Estimation(#[from] EstimationError),
+}
+
+/// Whether points lie on one plane (three always do): fixes from such microphones come in
+/// mirror pairs across it (`ultrapose_acoustics::multilateration::planar_fix`). The smallest
+/// eigenvalue of their scatter matrix is at most 1e-12 of the largest.
+pub fn coplanar(points_m: &[Point3<f64>]) -> bool {
+    if points_m.is_empty() {
+        return true;
+    }
+    let n = points_m.len() as f64;
+    let c = points_m.iter().map(|p| p.coords).sum::<Vector3<f64>>() / n;
+    let scatter = points_m
+        .iter()
+        .map(|p| (p.coords - c) * (p.coords - c).transpose())
+        .sum::<Matrix3<f64>>();
+    let ev = scatter.symmetric_eigenvalues();
+    let (lo, hi) = (ev.min(), ev.max());
+    lo <= 1e-12 * hi.max(f64::MIN_POSITIVE)
+}
+
+impl TrackerConfig {
+    /// The tracker of an installation, as `ultrapose track` builds it:
+    ///
+    /// - EKF: `setup`'s microphones, `Ts`, `q_a` and gate; white TOF noise of `tof_std_s` at
+    ///   1 m (exponential spatial kernel, 0.6 m, for the reference filters' turbulence); no
+    ///   acoustic delay (`T_D` = 0: without a robot the nominal is constant, and the CLI's
+    ///   joints are sampled with the pulses); a gated channel accepted again after
+    ///   `max(3, round(0.5 s / Ts))` consecutive rejections; 2 samples of history;
+    ///   `EkfConfig`'s initial STDs (10 mm, 1 mm/s; see [`TrackerConfig`] for which win);
+    /// - one reference filter per reference sender ([`ReferenceFilterConfig::thesis`] with
+    ///   the tick period `Ts`, the period `max(1, round(reference_period_s / Ts))` ticks, the
+    ///   prior `atmosphere` and `n_r_pseudo_noise`). Without reference senders: one virtual
+    ///   reference filter at the microphones' centroid that never receives a reading (the
+    ///   estimator needs one: it holds the atmosphere), flagged
+    ///   [`TrackerConfig::virtual_reference`];
+    /// - compensation gains recomputed every `max(1, round(0.2 s / Ts))` ticks;
+    /// - the fix's TOF STD `tof_std_s`; the initial guess `initial_guess_m`, else the first
+    ///   reference sender (it sits in the working volume, on the sender's side of the
+    ///   microphones), else the microphones' centroid; other settings of
+    ///   [`TrackerConfig::new`].
+    ///
+    /// [`ReferenceFilterConfig::thesis`]: crate::reference::ReferenceFilterConfig::thesis
+    ///
+    /// # Errors
+    /// [`InstallationError::CoplanarMicrophones`] for coplanar microphones (e.g. three)
+    /// without an initial guess, reference sender or robot nominals;
+    /// [`InstallationError::Estimation`] with [`EstimationError::OutOfRange`] naming
+    /// `tof_std_s`, `sample_period_s`, `reference_period_s`, `qa_m2_per_s3`, `gate_sigma`,
+    /// `n_r_pseudo_noise` or `compensate` (without reference senders) and the accepted
+    /// range, [`EstimationError::NonFinitePoint`] for a non-finite microphone, reference or
+    /// guess, and the errors of the filters' own checks.
+    pub fn for_installation(
+        setup: InstallationSetup,
+    ) -> std::result::Result<Self, InstallationError> {
+        let ts = setup.sample_period_s;
+        positive("tof_std_s", setup.tof_std_s)?;
+        positive("sample_period_s", ts)?;
+        positive("reference_period_s", setup.reference_period_s)?;
+        non_negative("qa_m2_per_s3", setup.qa_m2_per_s3)?;
+        non_negative("n_r_pseudo_noise", setup.n_r_pseudo_noise)?;
+        if setup.gate_sigma.is_nan() || setup.gate_sigma <= 0.0 {
+            return Err(EstimationError::OutOfRange {
+                name: "gate_sigma",
+                value: setup.gate_sigma,
+                accepted: "(0, inf]",
+            }
+            .into());
+        }
+        finite_points("microphone", &setup.microphones_m)?;
+        finite_points("reference sender", &setup.references)?;
+        if let Some(g) = setup.initial_guess_m {
+            finite_points("initial guess", &[g])?;
+        }
+        if setup.compensate && setup.references.is_empty() {
+            return Err(EstimationError::OutOfRange {
+                name: "compensate (needs reference senders)",
+                value: 1.0,
+                accepted: "false without reference senders",
+            }
+            .into());
+        }
+        let mics = setup.microphones_m;
+        let n = mics.len().max(1) as f64;
+        let centroid = Point3::from(mics.iter().map(|p| p.coords).sum::<Vector3<f64>>() / n);
+        // The EKF models all TOF noise as white with one strength (Sec. 7.2.3); the reference
+        // filter's turbulence model gets the same strength at 1 m.
+        let kernel = SpaceKernel::exponential(0.6).map_err(turb("TOF noise kernel"))?;
+        let noise = ChannelNoise::new(kernel, setup.tof_std_s, 0.0, 0.0)?;
+        let mut ekf = EkfConfig::new(mics.clone(), noise, setup.qa_m2_per_s3);
+        ekf.sample_period_s = ts;
+        ekf.acoustic_delay_s = 0.0;
+        ekf.gate_sigma = setup.gate_sigma;
+        ekf.max_consecutive_rejections = ((0.5 / ts).round() as u32).max(3);
+        ekf.history_samples = 2;
+        let virtual_reference = setup.references.is_empty();
+        let positions = if virtual_reference {
+            vec![centroid]
+        } else {
+            setup.references.clone()
+        };
+        let period_ticks = ((setup.reference_period_s / ts).round() as u32).max(1);
+        let mut references = Vec::with_capacity(positions.len());
+        for p in positions {
+            let mut rc = ReferenceFilterConfig::thesis(p, mics.clone(), noise)?;
+            rc.tick_period_s = ts;
+            rc.period_ticks = period_ticks;
+            rc.prior = setup.atmosphere;
+            rc.n_r_pseudo_noise = setup.n_r_pseudo_noise;
+            references.push(rc);
+        }
+        let initial_guess_m = match (setup.initial_guess_m, setup.references.first()) {
+            (Some(g), _) => g,
+            (None, Some(r)) => *r,
+            (None, None) if coplanar(&mics) && !setup.robot_nominals => {
+                return Err(InstallationError::CoplanarMicrophones {
+                    microphones: mics.len(),
+                });
+            }
+            (None, None) => centroid,
+        };
+        let estimator = EstimatorConfig {
+            ekf,
+            references,
+            compensate: setup.compensate,
+            compensation_period_ticks: ((0.2 / ts).round() as u32).max(1),
+        };
+        let mut tc = TrackerConfig::new(estimator);
+        tc.fix_tof_std_s = setup.tof_std_s;
+        tc.initial_guess_m = Some(initial_guess_m);
+        tc.virtual_reference = virtual_reference;
+        Ok(tc)
     }
 }
 

@@ -15,12 +15,9 @@ use anyhow::{Context, Result, anyhow, bail};
 use nalgebra::{Point3, Vector3};
 use ultrapose_acoustics::atmosphere::InverseSpeedModel;
 use ultrapose_acoustics::multilateration::TofModel;
-use ultrapose_estimation::ekf::EkfConfig;
-use ultrapose_estimation::estimator::EstimatorConfig;
-use ultrapose_estimation::noise::ChannelNoise;
-use ultrapose_estimation::reference::ReferenceFilterConfig;
 use ultrapose_estimation::tracking::{
-    TrackOutput, TrackStatus, Tracker, TrackerConfig, TrackerInput,
+    InstallationError, InstallationSetup, TrackOutput, TrackStatus, Tracker, TrackerConfig,
+    TrackerInput,
 };
 use ultrapose_ingest::setup::{JointsReader, References};
 use ultrapose_ingest::{
@@ -28,7 +25,6 @@ use ultrapose_ingest::{
     ReaderOptions, SkipCounts, SlipRecovery, ValueKind,
 };
 use ultrapose_kinematics::puma::Puma600;
-use ultrapose_turbulence::space::SpaceKernel;
 
 use super::locate::{Mics, read_mics, read_setup_file};
 use crate::output::parse_vector;
@@ -137,100 +133,51 @@ fn build_tracker(args: &TrackArgs, mics: &Mics, refs: Option<&References>) -> Re
             args.gate_sigma
         );
     }
-    let n = mics.positions_m.len() as f64;
-    let centroid = Point3::from(
-        mics.positions_m
-            .iter()
-            .map(|p| p.coords)
-            .sum::<Vector3<f64>>()
-            / n,
-    );
-    let sigma = mics.sigmas_s.iter().copied().fold(0.0, f64::max);
-    // The EKF models all TOF noise as white with one strength (Sec. 7.2.3); the reference
-    // filter's turbulence model gets the same strength at 1 m.
-    let kernel = SpaceKernel::exponential(0.6).map_err(|e| anyhow!("{e}"))?;
-    let noise = ChannelNoise::new(kernel, sigma, 0.0, 0.0).map_err(|e| anyhow!("{e}"))?;
-    let atmosphere = |reference_m: Point3<f64>| -> InverseSpeedModel {
-        match mics.model {
-            TofModel::ConstantSpeed {
-                sound_speed_m_per_s,
-                ..
-            } => InverseSpeedModel {
-                reference_m,
-                n_r_s_per_m: 1.0 / sound_speed_m_per_s,
-                n_grad_s_per_m2: 0.0,
-            },
-            TofModel::InverseSpeed { model, .. } => model,
-        }
-    };
-    let mut ekf = EkfConfig::new(mics.positions_m.clone(), noise, args.qa_m2_per_s3);
-    ekf.sample_period_s = ts;
-    ekf.acoustic_delay_s = 0.0;
-    ekf.gate_sigma = args.gate_sigma;
-    ekf.max_consecutive_rejections = ((0.5 / ts).round() as u32).max(3);
-    ekf.history_samples = 2;
-    let (positions, period_s, pseudo) = match refs {
-        Some(r) => (r.positions.clone(), r.period_s, r.n_r_pseudo_noise),
-        // No reference sender: one virtual reference at the microphones' centroid that never
-        // receives a reading, so the atmosphere stays at MICS.toml's.
-        None => (vec![centroid], 0.5, 1e-16),
-    };
-    let period_ticks = ((period_s / ts).round() as u32).max(1);
-    let mut references = Vec::with_capacity(positions.len());
-    for p in positions {
-        let mut rc = ReferenceFilterConfig::thesis(p, mics.positions_m.clone(), noise)
-            .map_err(|e| anyhow!("reference filter: {e}"))?;
-        rc.tick_period_s = ts;
-        rc.period_ticks = period_ticks;
-        rc.prior = atmosphere(p);
-        rc.n_r_pseudo_noise = pseudo;
-        references.push(rc);
-    }
     if args.compensate && refs.is_none() {
         bail!("--compensate needs reference senders (--reference)");
     }
-    let estimator = EstimatorConfig {
-        ekf,
-        references,
-        compensate: args.compensate,
-        compensation_period_ticks: ((0.2 / ts).round() as u32).max(1),
-    };
-    let mut tc = TrackerConfig::new(estimator);
-    tc.fix_tof_std_s = sigma;
-    tc.initial_guess_m = match &args.initial_guess {
+    let initial_guess_m = match &args.initial_guess {
         Some(t) => {
             let v = parse_vector(t, 3, "--initial-guess")?;
             Some(Point3::new(v[0], v[1], v[2]))
         }
-        // The first reference sender sits in the working volume: on the sender's side of the
-        // microphones. (With --joints the nominal position is the prior, see the tracker.)
-        None => match refs.and_then(|r| r.positions.first()) {
-            Some(r) => Some(*r),
-            None if coplanar(&mics.positions_m) && args.joints.is_none() => bail!(
-                "the {} microphones of {} lie on one plane, so every fix has a mirror image on \
-                 the other side of it; give --initial-guess X,Y,Z (a point on the sender's side), \
-                 --reference REF.toml or --joints FILE",
-                mics.positions_m.len(),
-                args.mics.display()
-            ),
-            None => Some(centroid),
-        },
+        None => None,
+    };
+    let atmosphere = match mics.model {
+        TofModel::ConstantSpeed {
+            sound_speed_m_per_s,
+            ..
+        } => InverseSpeedModel::uniform(sound_speed_m_per_s),
+        TofModel::InverseSpeed { model, .. } => model,
+    };
+    let mut setup = InstallationSetup::new(
+        mics.positions_m.clone(),
+        mics.sigmas_s.iter().copied().fold(0.0, f64::max),
+        atmosphere,
+    );
+    if let Some(r) = refs {
+        setup.references = r.positions.clone();
+        setup.reference_period_s = r.period_s;
+        setup.n_r_pseudo_noise = r.n_r_pseudo_noise;
+    }
+    setup.sample_period_s = ts;
+    setup.qa_m2_per_s3 = args.qa_m2_per_s3;
+    setup.gate_sigma = args.gate_sigma;
+    setup.compensate = args.compensate;
+    setup.initial_guess_m = initial_guess_m;
+    // With --joints the nominal position is the prior of the first fix (see the tracker).
+    setup.robot_nominals = args.joints.is_some();
+    let tc = match TrackerConfig::for_installation(setup) {
+        Ok(tc) => tc,
+        Err(InstallationError::CoplanarMicrophones { microphones }) => bail!(
+            "the {microphones} microphones of {} lie on one plane, so every fix has a mirror \
+             image on the other side of it; give --initial-guess X,Y,Z (a point on the \
+             sender's side), --reference REF.toml or --joints FILE",
+            args.mics.display()
+        ),
+        Err(e) => bail!("building the tracker: {e}"),
     };
     Tracker::new(tc).map_err(|e| anyhow!("building the tracker: {e}"))
-}
-
-/// Whether the microphones lie on one plane (three always do): their fixes then come in
-/// mirror pairs (`ultrapose_acoustics::multilateration::planar_fix`).
-fn coplanar(mics: &[Point3<f64>]) -> bool {
-    let n = mics.len() as f64;
-    let c = mics.iter().map(|p| p.coords).sum::<Vector3<f64>>() / n;
-    let scatter = mics
-        .iter()
-        .map(|p| (p.coords - c) * (p.coords - c).transpose())
-        .sum::<nalgebra::Matrix3<f64>>();
-    let ev = scatter.symmetric_eigenvalues();
-    let (lo, hi) = (ev.min(), ev.max());
-    lo <= 1e-12 * hi.max(f64::MIN_POSITIVE)
 }
 
 /// One output line.
