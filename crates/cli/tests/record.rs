@@ -12,8 +12,8 @@ use std::path::Path;
 use common::{json, temp_dir, ultrapose};
 
 /// The STD per axis (mm) of `track.jsonl`'s positions minus `truth.csv`'s emission-time
-/// positions, for pulses emitted at or after `from_s`.
-fn track_error_std_mm(dir: &Path, from_s: f64) -> [f64; 3] {
+/// positions, for pulses emitted at or after `from_s` (no reading gated unless `faults`).
+fn track_error_std_mm(dir: &Path, from_s: f64, faults: bool) -> [f64; 3] {
     let truth_text = std::fs::read_to_string(dir.join("truth.csv")).unwrap();
     let mut truth = HashMap::new();
     for line in truth_text.lines().filter(|l| !l.starts_with('#')).skip(1) {
@@ -31,7 +31,9 @@ fn track_error_std_mm(dir: &Path, from_s: f64) -> [f64; 3] {
         let v: serde_json::Value = serde_json::from_str(line).unwrap();
         let t = v["time_s"].as_f64().unwrap();
         assert_ne!(v["status"], "initializing", "{line}");
-        assert_eq!(v["gated"].as_array().unwrap().len(), 0, "{line}");
+        if !faults {
+            assert_eq!(v["gated"].as_array().unwrap().len(), 0, "{line}");
+        }
         if t < from_s {
             continue;
         }
@@ -115,7 +117,7 @@ fn record_and_track(tag: &str, compensated: bool, reference: bool) -> ([f64; 3],
     let o = ultrapose(&track);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     // The simulation reports from its 2 s warm-up on (ultrapose_sim::open_loop).
-    let ours = track_error_std_mm(&dir, 2.0);
+    let ours = track_error_std_mm(&dir, 2.0, false);
     let _ = std::fs::remove_dir_all(&dir);
     (ours, [sim[0], sim[1], sim[2]])
 }
@@ -237,5 +239,50 @@ fn record_refuses_to_overwrite_its_scenario() {
     assert!(err.contains("same file as SCENARIO"), "{err}");
     assert_eq!(std::fs::read(&scenario).unwrap(), before);
     assert!(!dir.join("measurements.csv").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A user installation with faults (docs/examples/user-installation.toml: microphone 3
+/// blocked for 3 s, a 370 us echo on microphone 1 for 0.5 s) recorded and tracked: the
+/// tracker sees the blocked readings as missing, gates every echo, and its error matches the
+/// simulation's (measured: STD 0.021 0.021 0.024 mm against 0.021 0.024 0.024).
+#[test]
+fn a_recording_with_faults_is_tracked_through_them() {
+    let dir = temp_dir("record-faults");
+    let d = dir.to_str().unwrap();
+    let scenario = format!(
+        "{}/../../docs/examples/user-installation.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let summary = json(&["simulate", &scenario, "--record", d, "--json"]);
+    let sim = common::floats(&summary["estimation_error_after_settle_mm"]["std"]);
+    let settle = summary["settle_time_s"].as_f64().unwrap();
+    let readme = std::fs::read_to_string(dir.join("README.md")).unwrap();
+    let command = readme
+        .lines()
+        .find(|l| l.starts_with("ultrapose track "))
+        .expect("the track command");
+    let args: Vec<&str> = command.split_whitespace().skip(1).collect();
+    let o = ultrapose(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    let summary_line = stderr
+        .lines()
+        .find(|l| l.starts_with("{\"summary\""))
+        .expect("a summary line");
+    let s: serde_json::Value = serde_json::from_str(summary_line).unwrap();
+    // 3 s at 50 Hz of microphone 3; 0.5 s of echoes on microphone 1.
+    assert_eq!(s["summary"]["missing_readings"], 150, "{summary_line}");
+    assert_eq!(s["summary"]["gated_readings"], 25, "{summary_line}");
+    let track = track_error_std_mm(&dir, settle, true);
+    for a in 0..3 {
+        let ratio = track[a] / sim[a];
+        assert!(
+            (0.8..1.2).contains(&ratio),
+            "axis {a}: track {:.4} mm vs simulation {:.4} mm",
+            track[a],
+            sim[a]
+        );
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
