@@ -53,7 +53,8 @@ pub struct TrackerConfig {
     pub max_gap_s: f64,
     /// The estimator's reference filter is a placeholder without a reference sender (the
     /// estimator needs one: it holds the atmosphere), as [`TrackerConfig::for_installation`]
-    /// builds it without reference senders: it never receives readings.
+    /// builds it without reference senders: it never receives readings, and
+    /// [`Tracker::push_reference`] is refused.
     pub virtual_reference: bool,
 }
 
@@ -89,8 +90,8 @@ pub struct InstallationSetup {
     /// `InverseSpeedModel::uniform(c)`.
     pub atmosphere: InverseSpeedModel,
     /// Fixed reference-sender positions `y_r`, m (empty: none; the atmosphere then stays at
-    /// [`Self::atmosphere`] unless [`Tracker::set_air_temperature`] changes it). A
-    /// reference sender's index is its index here.
+    /// [`Self::atmosphere`] unless [`Tracker::set_air_temperature`] changes it). Their
+    /// readings go to [`Tracker::push_reference`] with their index here.
     pub references: Vec<Point3<f64>>,
     /// Period of the reference readings, s (rounded to whole sample periods, at least one).
     pub reference_period_s: f64,
@@ -300,9 +301,12 @@ pub struct TrackerInput<'a> {
     pub time_s: f64,
     /// TOFs per microphone without hardware delay, s (`None`: missing).
     pub tof_s: &'a [Option<f64>],
-    /// The latest unused reading of each reference sender, reference-major, without hardware
-    /// delay (`None`: none since the last use). Consumed only on reference ticks: see
-    /// [`Tracker::reference_due_at`].
+    /// An explicit override of the reference readings: `Some`: these readings of every
+    /// reference sender, reference-major, without hardware delay (`None` entries: missing),
+    /// are used if this sample falls on a reference tick ([`Tracker::reference_due_at`]) and
+    /// ignored otherwise; the readings of [`Tracker::push_reference`] then stay pending.
+    /// `None` (the usual way): the readings given to [`Tracker::push_reference`] since the
+    /// last reference tick are used.
     pub reference_tof_s: Option<&'a [Option<f64>]>,
     /// Nominal position `y_n` (robot kinematics), m; `None`: held at the first fix.
     pub nominal_m: Option<Point3<f64>>,
@@ -361,6 +365,10 @@ pub struct Tracker {
     last_tick: Option<u64>,
     nominal: Option<Point3<f64>>,
     last_reference_tick: Option<u64>,
+    /// The latest unused reading of each reference sender (reference-major, preallocated).
+    reference_tof: Vec<Option<f64>>,
+    /// `reference_tof` holds a reading not yet consumed.
+    reference_fresh: bool,
 }
 
 impl Tracker {
@@ -401,10 +409,13 @@ impl Tracker {
         }
         let est = UltrasoundEstimator::new(config.estimator.clone())?;
         let m = est.n_channels();
+        let nr = est.n_references();
         Ok(Self {
             config,
             est,
             none: vec![None; m],
+            reference_tof: vec![None; m * nr],
+            reference_fresh: false,
             t0_s: None,
             next_tick: 0,
             last_tick: None,
@@ -461,7 +472,9 @@ impl Tracker {
         (0.0..9.0e15).contains(&k).then_some(k as u64)
     }
 
-    /// Tells the tracker that a reference-sender reading emitted at `time_s` has arrived.
+    /// Tells the tracker that a reference-sender reading emitted at `time_s` has arrived
+    /// ([`Self::push_reference`] calls it; needed only with the explicit
+    /// [`TrackerInput::reference_tof_s`]).
     /// Until a reference reading has been used (after the start or a re-initialization), this
     /// aligns the reference ticks with the readings: the next moving-sender sample not yet
     /// processed becomes a reference tick, so a reference pulse sent in the same frame as a
@@ -476,6 +489,67 @@ impl Tracker {
             (None, _) => 0,
         };
         self.est.set_reference_phase(next);
+    }
+
+    /// Number of reference senders (0 with a [`TrackerConfig::virtual_reference`]).
+    pub fn n_references(&self) -> usize {
+        if self.config.virtual_reference {
+            0
+        } else {
+            self.est.n_references()
+        }
+    }
+
+    /// Hands the tracker a reading of reference sender `reference` (its index in
+    /// `TrackerConfig.estimator.references`) emitted at `time_s` (s, the moving sender's
+    /// clock): its TOF per microphone without hardware delay (`None` or non-finite:
+    /// missing). The tracker keeps the latest unused reading of each reference sender (a
+    /// newer one replaces it whole) and uses them on the next moving-sender sample that falls
+    /// on a reference tick ([`Self::reference_due_at`]), after which they are consumed
+    /// (consumed also while the tracker is still initializing, as a reading that old is of no
+    /// use later). Also aligns the reference ticks with the readings as
+    /// [`Self::note_reference_reading`] does. Does not allocate.
+    ///
+    /// # Errors
+    /// [`EstimationError::OutOfRange`] for an index that is not a reference sender (none with
+    /// a [`TrackerConfig::virtual_reference`]) or a non-finite `time_s`;
+    /// [`EstimationError::DimensionMismatch`] for a reading count other than the number of
+    /// microphones.
+    pub fn push_reference(
+        &mut self,
+        reference: usize,
+        time_s: f64,
+        tof_s: &[Option<f64>],
+    ) -> Result<()> {
+        if reference >= self.n_references() {
+            return Err(EstimationError::OutOfRange {
+                name: "reference (index of a reference sender)",
+                value: reference as f64,
+                accepted: "[0, number of reference senders), none with a virtual reference",
+            });
+        }
+        let m = self.n_channels();
+        if tof_s.len() != m {
+            return Err(EstimationError::DimensionMismatch {
+                what: "reference TOF readings per microphone",
+                expected: m,
+                got: tof_s.len(),
+            });
+        }
+        if !time_s.is_finite() {
+            return Err(EstimationError::OutOfRange {
+                name: "reference time_s",
+                value: time_s,
+                accepted: "finite",
+            });
+        }
+        let slot = &mut self.reference_tof[reference * m..(reference + 1) * m];
+        for (o, t) in slot.iter_mut().zip(tof_s) {
+            *o = t.filter(|v| v.is_finite());
+        }
+        self.reference_fresh = true;
+        self.note_reference_reading(time_s);
+        Ok(())
     }
 
     /// Whether a sample at `time_s` falls on a reference tick (where reference readings are
@@ -557,13 +631,37 @@ impl Tracker {
         Ok(true)
     }
 
-    /// Processes one sample of the moving sender (see the module docs).
+    /// Processes one sample of the moving sender (see the module docs). On a reference tick
+    /// the readings of [`Tracker::push_reference`] are used and consumed (unless
+    /// [`TrackerInput::reference_tof_s`] overrides them); after an error they stay pending.
     ///
     /// # Errors
     /// [`EstimationError::OutOfRange`] for a non-finite time or one that does not advance by
     /// at least one tick; [`EstimationError::DimensionMismatch`] for wrong reading counts;
     /// errors of the estimators.
     pub fn step(&mut self, input: &TrackerInput<'_>) -> Result<TrackOutput> {
+        let pending = input.reference_tof_s.is_none()
+            && self.reference_fresh
+            && self.reference_due_at(input.time_s);
+        if !pending {
+            return self.step_sample(input);
+        }
+        // Taken out (no allocation) so the input can borrow it; put back after (over the
+        // fresh tracker's after a re-initialization).
+        let mut readings = std::mem::take(&mut self.reference_tof);
+        let r = self.step_sample(&TrackerInput {
+            reference_tof_s: Some(&readings),
+            ..*input
+        });
+        if r.is_ok() {
+            readings.iter_mut().for_each(|o| *o = None);
+        }
+        self.reference_tof = readings;
+        self.reference_fresh = r.is_err();
+        r
+    }
+
+    fn step_sample(&mut self, input: &TrackerInput<'_>) -> Result<TrackOutput> {
         let m = self.n_channels();
         if input.tof_s.len() != m {
             return Err(EstimationError::DimensionMismatch {
@@ -597,6 +695,9 @@ impl Tracker {
             let mut fresh = Tracker::new(self.config.clone())?;
             fresh.t0_s = Some(input.time_s);
             fresh.last_reference_tick = None;
+            // Pending reference readings survive the re-initialization.
+            fresh.reference_tof = std::mem::take(&mut self.reference_tof);
+            fresh.reference_fresh = self.reference_fresh;
             *self = fresh;
             reinitialized = true;
             return self.step_at(0, 0, input, reinitialized);

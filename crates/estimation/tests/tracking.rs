@@ -6,7 +6,8 @@ use ultrapose_acoustics::atmosphere::InverseSpeedModel;
 use ultrapose_acoustics::tof::inverse_velocity_tof;
 use ultrapose_estimation::tracking::coplanar;
 use ultrapose_estimation::{
-    EstimationError, InstallationError, InstallationSetup, Tracker, TrackerConfig, TrackerInput,
+    EstimationError, InstallationError, InstallationSetup, TrackStatus, Tracker, TrackerConfig,
+    TrackerInput,
 };
 
 fn four_mics() -> Vec<Point3<f64>> {
@@ -57,6 +58,8 @@ fn an_installation_of_four_microphones_tracks_without_a_reference() {
     let centroid = tc.estimator.references[0].reference_m;
     assert_eq!(tc.initial_guess_m, Some(centroid));
     let mut tr = Tracker::new(tc).unwrap();
+    // No reference sender: readings for one are refused.
+    assert!(tr.push_reference(0, 0.0, &[None; 4]).is_err());
     for k in 0..100 {
         let t = 0.02 * k as f64;
         let y = Point3::new(0.45 + 0.05 * t, 0.16, 0.02);
@@ -125,4 +128,46 @@ fn out_of_range_settings_are_named() {
             EstimationError::NonFinitePoint { index: 1, .. }
         ))
     ));
+}
+
+#[test]
+fn a_reference_sender_sets_the_atmosphere() {
+    // The air is 2 % slower than the prior: the reference filter learns it from the pushed
+    // readings of the reference sender, and the moving sender is tracked in the true air.
+    let mics = four_mics();
+    let truth_air = InverseSpeedModel::uniform(336.0);
+    let reference = Point3::new(0.4, 0.2, 0.3);
+    let mut setup = InstallationSetup::new(mics.clone(), 1e-7, air());
+    setup.references = vec![reference];
+    // A fast random walk of n_r, so the filter follows the 2 % step within the run.
+    setup.n_r_pseudo_noise = 1e-14;
+    let mut tr = Tracker::new(TrackerConfig::for_installation(setup).unwrap()).unwrap();
+    let tof = |y: &Point3<f64>| -> Vec<Option<f64>> {
+        mics.iter()
+            .map(|m| Some(inverse_velocity_tof(&truth_air, y, m)))
+            .collect()
+    };
+    let r = tof(&reference);
+    let mut last = None;
+    for k in 0..1500 {
+        let t = 0.02 * k as f64;
+        if k % 25 == 0 {
+            tr.push_reference(0, t, &r).unwrap();
+        }
+        let y = Point3::new(0.45 + 0.01 * t, 0.16, 0.02);
+        last = Some((tr.step(&input(t, &tof(&y))).unwrap(), y));
+    }
+    let (out, y) = last.unwrap();
+    assert_eq!(out.status, TrackStatus::Tracking);
+    assert!(out.reference_age_ticks.is_some_and(|a| a < 25));
+    assert!((tr.atmosphere().n_r_s_per_m * 336.0 - 1.0).abs() < 1e-3);
+    assert!(
+        (out.position_m - y).norm() < 2e-4,
+        "{:?}",
+        out.position_m - y
+    );
+    // Wrong index, count or time.
+    assert!(tr.push_reference(1, 30.0, &r).is_err());
+    assert!(tr.push_reference(0, 30.0, &r[..3]).is_err());
+    assert!(tr.push_reference(0, f64::NAN, &r).is_err());
 }

@@ -463,8 +463,8 @@ struct Run<'a> {
     /// All `None`: no prior (reference senders use their previous TOF).
     no_prior: Vec<Option<f64>>,
     slips: Vec<i64>,
+    /// One reference reading's TOFs (microphone order), handed to the tracker.
     reference_tof: Vec<Option<f64>>,
-    reference_fresh: bool,
     pending_reference: Option<(f64, Vec<Option<f64>>)>,
     moving: Option<usize>,
     text: String,
@@ -527,8 +527,7 @@ impl<'a> Run<'a> {
             prior: vec![None; m],
             no_prior: vec![None; m],
             slips: vec![0; m],
-            reference_tof: vec![None; m * nr.max(1)],
-            reference_fresh: false,
+            reference_tof: vec![None; m],
             pending_reference: None,
             moving: None,
             text: String::with_capacity(512),
@@ -584,7 +583,6 @@ impl<'a> Run<'a> {
     /// Reads the prototype reference file up to the moving sample at `time_s` (the files'
     /// sample times are both `k Ts`); the last reading at or before it becomes the latest.
     fn advance_reference_file(&mut self, time_s: f64) -> Result<()> {
-        let m = self.mics.names.len();
         let eps = 0.25 * self.args.sample_period_s;
         loop {
             if self.pending_reference.is_none() {
@@ -612,12 +610,13 @@ impl<'a> Run<'a> {
                 &mut self.reference_recovery,
                 0,
                 &self.no_prior,
-                &mut self.reference_tof[..m],
+                &mut self.reference_tof,
                 &mut [],
             );
-            self.reference_fresh = true;
             self.summary.reference_samples += 1;
-            self.tracker.note_reference_reading(t);
+            self.tracker
+                .push_reference(0, t, &self.reference_tof)
+                .map_err(|e| anyhow!("--reference-input: {e}"))?;
         }
     }
 
@@ -644,7 +643,6 @@ impl<'a> Run<'a> {
                 .as_ref()
                 .and_then(|r| r.names.iter().position(|n| *n == sender_name))
             {
-                let (lo, hi) = (j * m, (j + 1) * m);
                 self.summary.carrier_slips_removed += Self::convert(
                     kind,
                     &values,
@@ -653,12 +651,13 @@ impl<'a> Run<'a> {
                     &mut self.reference_recovery,
                     j * m,
                     &self.no_prior,
-                    &mut self.reference_tof[lo..hi],
+                    &mut self.reference_tof,
                     &mut [],
                 );
-                self.reference_fresh = true;
                 self.summary.reference_samples += 1;
-                self.tracker.note_reference_reading(time_s);
+                self.tracker
+                    .push_reference(j, time_s, &self.reference_tof)
+                    .map_err(|e| anyhow!("{}: line {line}: {e}", self.source.source_name()))?;
                 continue;
             }
             match (&self.args.sender, self.moving) {
@@ -704,11 +703,12 @@ impl<'a> Run<'a> {
                 &mut self.slips,
             );
             self.advance_reference_file(time_s)?;
-            let use_reference = self.reference_fresh && self.tracker.reference_due_at(time_s);
+            // The reference readings pushed since the last reference tick are used (and
+            // consumed) by the tracker if this sample falls on one.
             let out = match self.tracker.step(&TrackerInput {
                 time_s,
                 tof_s: &self.tof,
-                reference_tof_s: use_reference.then_some(&self.reference_tof[..]),
+                reference_tof_s: None,
                 nominal_m: nominal,
             }) {
                 Ok(o) => o,
@@ -721,10 +721,6 @@ impl<'a> Run<'a> {
                     self.source.source_name()
                 ),
             };
-            if use_reference {
-                self.reference_tof.iter_mut().for_each(|r| *r = None);
-                self.reference_fresh = false;
-            }
             self.nominal = nominal;
             self.emit(line, time_s, &sender_name, &out, kind, temperature_c)?;
         }
