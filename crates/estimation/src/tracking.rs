@@ -340,7 +340,8 @@ pub struct TrackOutput {
     pub accepted: u32,
     /// Bit `i` set: channel `i` had a reading that the gate rejected.
     pub gated_mask: u64,
-    /// Bit `i` set: channel `i` had no reading.
+    /// Bit `i` set: channel `i` had no reading, or a non-finite one (NaN, infinite), which
+    /// the EKF drops.
     pub missing_mask: u64,
     /// Fewer than three channels updated the filter at this sample.
     pub degraded_observability: bool,
@@ -738,7 +739,8 @@ impl Tracker {
     ) -> Result<TrackOutput> {
         let mut missing_mask = 0u64;
         for (i, t) in input.tof_s.iter().enumerate() {
-            if t.is_none() && i < 64 {
+            // The EKF drops non-finite readings: they are missing too.
+            if !t.is_some_and(f64::is_finite) && i < 64 {
                 missing_mask |= 1 << i;
             }
         }
@@ -790,7 +792,7 @@ impl Tracker {
             .zip(input.tof_s)
             .enumerate()
         {
-            if rej > 0 && t.is_some() && i < 64 {
+            if rej > 0 && t.is_some_and(f64::is_finite) && i < 64 {
                 out.gated_mask |= 1 << i;
             }
         }

@@ -171,3 +171,29 @@ fn a_reference_sender_sets_the_atmosphere() {
     assert!(tr.push_reference(0, 30.0, &r[..3]).is_err());
     assert!(tr.push_reference(0, f64::NAN, &r).is_err());
 }
+
+#[test]
+fn non_finite_readings_are_missing() {
+    let mics = four_mics();
+    let tc =
+        TrackerConfig::for_installation(InstallationSetup::new(mics.clone(), 1e-7, air())).unwrap();
+    let mut tr = Tracker::new(tc).unwrap();
+    let y = Point3::new(0.45, 0.16, 0.02);
+    for k in 0..20 {
+        let mut tof = tofs(&mics, &y);
+        if k == 10 {
+            tof[1] = Some(f64::NAN);
+            tof[3] = Some(f64::INFINITY);
+            tof[2] = None;
+        }
+        let out = tr.step(&input(0.02 * k as f64, &tof)).unwrap();
+        if k == 10 {
+            assert_eq!(out.missing_mask, 0b1110);
+            assert_eq!(out.gated_mask, 0);
+            assert_eq!(out.accepted, 1);
+            assert!(out.degraded_observability);
+        } else {
+            assert_eq!(out.missing_mask, 0);
+        }
+    }
+}
