@@ -687,3 +687,36 @@ fn initial_guess_help_states_the_default() {
         assert!(option.contains(part), "{part:?} missing in {option}");
     }
 }
+
+#[test]
+fn output_lines_carry_the_nis_and_its_degrees_of_freedom() {
+    let d = dir("nis");
+    write_setup(&d);
+    // Mic 2 blocked for samples 200..250: fewer degrees of freedom there.
+    write_csv(&d.join("run.csv"), 600, |k, i, t| {
+        (!(i == 1 && (200..250).contains(&k))).then_some(t)
+    });
+    let out = run(&d, &["--reference", "ref.toml", "--input", "run.csv"], None);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v = lines(&out.stdout);
+    assert_eq!(v.len(), 600);
+    let (mut nis, mut dof) = (0.0, 0);
+    for (k, l) in v.iter().enumerate() {
+        let n = l["nis"].as_f64().unwrap();
+        let f = l["nis_dof"].as_u64().unwrap();
+        assert_eq!(f, l["accepted"].as_u64().unwrap());
+        assert_eq!(f, if (200..250).contains(&k) { 3 } else { 4 }, "{k}");
+        assert!(n >= 0.0);
+        if k >= 100 {
+            nis += n;
+            dof += f;
+        }
+    }
+    // White noise of tof_std_s and a generous q_a: consistent or conservative.
+    let ratio = nis / dof as f64;
+    assert!(ratio > 0.05 && ratio < 2.0, "mean NIS / dof {ratio}");
+}

@@ -338,6 +338,20 @@ pub struct TrackOutput {
     pub position_covariance_m2: Matrix3<f64>,
     /// Channels whose reading updated the filter.
     pub accepted: u32,
+    /// Normalized innovation squared of this sample: the sum of `nu_i^2 / S_i` over the
+    /// readings that updated the filter ([`crate::EkfOutput::nis`]; each innovation taken
+    /// against the state updated by the channels before it, so the terms are independent).
+    /// For a consistent filter it is chi-square distributed with [`Self::nis_dof`] degrees
+    /// of freedom (mean `nis_dof`; e.g. above 13.3 for 4 degrees of freedom in 1 % of the
+    /// samples): a running mean well above `nis_dof` means the TOF STD or `q_a` is too small
+    /// (or the noise is correlated, which the white model ignores), well below that they are
+    /// generous.
+    /// Gated readings are not in it; after a re-acquisition its term uses the re-opened
+    /// covariance. 0 while [`TrackStatus::Initializing`].
+    pub nis: f64,
+    /// Degrees of freedom of [`Self::nis`]: the readings that updated the filter (equal to
+    /// [`Self::accepted`]).
+    pub nis_dof: u32,
     /// Bit `i` set: channel `i` had a reading that the gate rejected.
     pub gated_mask: u64,
     /// Bit `i` set: channel `i` had no reading, or a non-finite one (NaN, infinite), which
@@ -751,6 +765,8 @@ impl Tracker {
             velocity_m_per_s: Vector3::zeros(),
             position_covariance_m2: Matrix3::zeros(),
             accepted: 0,
+            nis: 0.0,
+            nis_dof: 0,
             gated_mask: 0,
             missing_mask,
             degraded_observability: true,
@@ -807,6 +823,8 @@ impl Tracker {
         out.velocity_m_per_s = x.fixed_rows::<3>(3).into_owned();
         out.position_covariance_m2 = p.fixed_view::<3, 3>(0, 0).into_owned();
         out.accepted = r.accepted;
+        out.nis = r.nis;
+        out.nis_dof = r.accepted;
         out.degraded_observability = r.accepted < 3;
         out.reacquired = st.stats().reacquired > reacquired_before;
         out.reference_age_ticks = self.last_reference_tick.map(|l| k - l);

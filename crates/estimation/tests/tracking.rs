@@ -197,3 +197,42 @@ fn non_finite_readings_are_missing() {
         }
     }
 }
+
+#[test]
+fn the_nis_of_white_noise_matches_its_degrees_of_freedom() {
+    // A static sender, white TOF noise of exactly the configured STD, a small q_a: the mean
+    // normalized innovation squared is close to its degrees of freedom (4 microphones).
+    let mics = four_mics();
+    let std = 1e-7;
+    let mut setup = InstallationSetup::new(mics.clone(), std, air());
+    setup.qa_m2_per_s3 = 1e-10;
+    let mut tr = Tracker::new(TrackerConfig::for_installation(setup).unwrap()).unwrap();
+    let y = Point3::new(0.45, 0.16, 0.02);
+    let mut state = 7u64;
+    let mut normal = move || {
+        let mut u = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        let (a, b) = (u(), u());
+        (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+    };
+    let (mut nis, mut dof) = (0.0, 0u64);
+    for k in 0..3000 {
+        let mut tof = tofs(&mics, &y);
+        for t in tof.iter_mut() {
+            *t = t.map(|v| v + std * normal());
+        }
+        let out = tr.step(&input(0.02 * k as f64, &tof)).unwrap();
+        assert_eq!(out.nis_dof, out.accepted);
+        assert!(out.nis >= 0.0);
+        if k >= 100 {
+            nis += out.nis;
+            dof += u64::from(out.nis_dof);
+        }
+    }
+    let ratio = nis / dof as f64;
+    assert!((0.9..1.1).contains(&ratio), "mean NIS / dof = {ratio}");
+}

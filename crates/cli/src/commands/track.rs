@@ -196,6 +196,11 @@ struct OutLine<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     covariance_m2: Option<[f64; 6]>,
     accepted: u32,
+    /// While tracking: the normalized innovation squared and its degrees of freedom.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    nis: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    nis_dof: Option<u32>,
     gated: Vec<&'a str>,
     missing: Vec<&'a str>,
     flags: Vec<&'static str>,
@@ -841,6 +846,8 @@ impl<'a> Run<'a> {
                 ]
             }),
             accepted: out.accepted,
+            nis: tracking.then_some(out.nis),
+            nis_dof: tracking.then_some(out.nis_dof),
             gated,
             missing,
             flags,
