@@ -55,6 +55,19 @@ fn track_error_std_mm(dir: &Path, from_s: f64, faults: bool) -> [f64; 3] {
     std
 }
 
+/// Each axis's tracker STD within `1 +- tolerance` of the simulation's.
+fn assert_ratios_within(track: &[f64; 3], sim: &[f64], tolerance: f64, case: &str) {
+    for a in 0..3 {
+        let ratio = track[a] / sim[a];
+        assert!(
+            (ratio - 1.0).abs() < tolerance,
+            "{case}, axis {a}: track {:.4} mm vs simulation {:.4} mm",
+            track[a],
+            sim[a]
+        );
+    }
+}
+
 fn record_and_track(tag: &str, compensated: bool, reference: bool) -> ([f64; 3], [f64; 3]) {
     let dir = temp_dir(tag);
     let d = dir.to_str().unwrap();
@@ -143,15 +156,12 @@ fn track_reproduces_the_simulated_estimation_error() {
         eprintln!(
             "compensated {compensated}, reference {reference}: track {track:.4?} mm, simulation {sim:.4?} mm"
         );
-        for a in 0..3 {
-            let ratio = track[a] / sim[a];
-            assert!(
-                (0.9..1.1).contains(&ratio),
-                "compensated {compensated}, axis {a}: track {:.4} mm vs simulation {:.4} mm",
-                track[a],
-                sim[a]
-            );
-        }
+        assert_ratios_within(
+            &track,
+            &sim,
+            0.1,
+            &format!("compensated {compensated}, reference {reference}"),
+        );
     }
 }
 
@@ -275,14 +285,6 @@ fn a_recording_with_faults_is_tracked_through_them() {
     assert_eq!(s["summary"]["missing_readings"], 150, "{summary_line}");
     assert_eq!(s["summary"]["gated_readings"], 25, "{summary_line}");
     let track = track_error_std_mm(&dir, settle, true);
-    for a in 0..3 {
-        let ratio = track[a] / sim[a];
-        assert!(
-            (0.8..1.2).contains(&ratio),
-            "axis {a}: track {:.4} mm vs simulation {:.4} mm",
-            track[a],
-            sim[a]
-        );
-    }
+    assert_ratios_within(&track, &sim, 0.2, "faults");
     let _ = std::fs::remove_dir_all(&dir);
 }

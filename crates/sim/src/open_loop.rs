@@ -236,6 +236,15 @@ pub struct SensorConfig {
 }
 
 impl SensorConfig {
+    /// The reference senders' positions, m.
+    fn reference_positions(&self) -> Vec<Point3<f64>> {
+        self.estimator
+            .references
+            .iter()
+            .map(|r| r.reference_m)
+            .collect()
+    }
+
     /// A sensor with the microphones, reference senders and atmosphere of `layout`, the
     /// noise strengths of `noise_set`, the noise realized along `virtual_path` for the desired
     /// `trajectory` over `duration_s`, and the estimators of Sec. 7.2 (2 Hz reference filters,
@@ -494,12 +503,7 @@ impl UltrasoundSensor {
     /// # Errors
     /// A failing realization.
     pub fn realize_noise(config: &SensorConfig) -> OpenLoopResult<PathNoise> {
-        let references: Vec<Point3<f64>> = config
-            .estimator
-            .references
-            .iter()
-            .map(|r| r.reference_m)
-            .collect();
+        let references = config.reference_positions();
         let traj = &config.trajectory;
         Ok(PathNoise::realize(
             &config
@@ -522,12 +526,7 @@ impl UltrasoundSensor {
     /// Invalid parameters.
     pub fn with_noise(config: SensorConfig, noise: PathNoise) -> OpenLoopResult<Self> {
         let mics = config.estimator.ekf.microphones.clone();
-        let references: Vec<Point3<f64>> = config
-            .estimator
-            .references
-            .iter()
-            .map(|r| r.reference_m)
-            .collect();
+        let references = config.reference_positions();
         let sample_period_s = config.estimator.ekf.sample_period_s;
         let acoustic_delay_s = config.estimator.ekf.acoustic_delay_s;
         let white = config.noise_set.white_noise()?;

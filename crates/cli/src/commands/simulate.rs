@@ -10,8 +10,8 @@ use ultrapose_sim::open_loop::{
     open_loop_preset, open_loop_preset_names, run_open_loop, run_open_loop_recorded,
 };
 use ultrapose_sim::{
-    ControllerSetup, RunOutput, Scenario, Scheme, Simulation, Structure, Summary, preset,
-    preset_list,
+    ControllerSetup, RunOutput, Scenario, Scheme, SensorRecording, Simulation, Structure, Summary,
+    preset, preset_list,
 };
 
 use ultrapose_turbulence::realize::RealizationCovariance;
@@ -158,14 +158,7 @@ pub fn run(args: SimulateArgs) -> Result<()> {
                 compensated: sc.sensor.as_ref().is_some_and(|s| s.compensated),
                 nominal_puma: sc.nominal == Puma600::nominal(),
             };
-            write_recording(dir, &recording, &ctx)?;
-            if !args.json {
-                println!(
-                    "wrote the readings to {}; track them with\n  {}",
-                    dir.display(),
-                    track_command(dir, &recording, &ctx)
-                );
-            }
+            write_and_announce_recording(dir, &recording, &ctx, args.json)?;
             output
         }
     };
@@ -302,14 +295,7 @@ fn run_open_loop_preset(name: &str, args: &SimulateArgs) -> Result<()> {
                 compensated: config.compensated,
                 nominal_puma: true,
             };
-            write_recording(dir, &recording, &ctx)?;
-            if !args.json {
-                println!(
-                    "wrote the readings to {}; track them with\n  {}",
-                    dir.display(),
-                    track_command(dir, &recording, &ctx)
-                );
-            }
+            write_and_announce_recording(dir, &recording, &ctx, args.json)?;
             summary
         }
     };
@@ -343,6 +329,24 @@ fn run_open_loop_preset(name: &str, args: &SimulateArgs) -> Result<()> {
         "  gated readings: {}, missing: {}, estimator errors: {}",
         summary.rejected, summary.missing, summary.estimator_errors
     );
+    Ok(())
+}
+
+/// Writes a recording (`--record DIR`) and, unless the output is JSON, says how to track it.
+fn write_and_announce_recording(
+    dir: &Path,
+    recording: &SensorRecording,
+    ctx: &RecordContext<'_>,
+    json: bool,
+) -> Result<()> {
+    write_recording(dir, recording, ctx)?;
+    if !json {
+        println!(
+            "wrote the readings to {}; track them with\n  {}",
+            dir.display(),
+            track_command(dir, recording, ctx)
+        );
+    }
     Ok(())
 }
 
