@@ -272,7 +272,7 @@ fn same_file(_: &std::fs::Metadata, _: &std::fs::Metadata, a: &Path, b: &Path) -
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     fn dir(tag: &str) -> PathBuf {
@@ -285,7 +285,8 @@ mod tests {
         d
     }
 
-    fn leftovers(d: &Path) -> usize {
+    /// Temporary files (`.NAME.tmp-PID`) left in `d`.
+    pub(crate) fn leftovers(d: &Path) -> usize {
         std::fs::read_dir(d)
             .unwrap()
             .filter(|e| {

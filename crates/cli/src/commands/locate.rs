@@ -484,16 +484,9 @@ mod tests {
         }
         assert!(rows[4].ends_with("too_few_channels"), "{}", rows[4]);
         // no temporary file left behind
-        let leftovers = std::fs::read_dir(out.parent().unwrap())
-            .unwrap()
-            .filter(|e| {
-                e.as_ref()
-                    .unwrap()
-                    .file_name()
-                    .to_string_lossy()
-                    .contains(".tmp-")
-            })
-            .count();
-        assert_eq!(leftovers, 0);
+        assert_eq!(
+            crate::output_file::tests::leftovers(out.parent().unwrap()),
+            0
+        );
     }
 }
