@@ -36,6 +36,22 @@ use crate::noise::ChannelNoise;
 use crate::reference::ReferenceFilterConfig;
 
 /// Parameters of a [`Tracker`].
+///
+/// # Initial uncertainty: which setting wins when
+///
+/// - At the first fix (and after a re-initialization) the tracker *sets* the EKF's
+///   covariance: the position block is the fix's covariance (from [`Self::fix_tof_std_s`]
+///   and the geometry) with each diagonal raised to at least
+///   [`Self::min_initial_position_std_m`]^2; the velocity block is diagonal with
+///   [`Self::initial_velocity_std_m_per_s`]^2. `EkfConfig.initial_position_std_m` and
+///   `EkfConfig.initial_velocity_std_m_per_s` (of `estimator.ekf`) only shape the EKF's
+///   state before that fix, which the tracker never uses: they do not set the tracker's
+///   initial covariance.
+/// - On a re-acquisition (a channel accepted after `max_consecutive_rejections` gate
+///   rejections) the EKF adds `EkfConfig.initial_position_std_m`^2 to each position
+///   variance: that setting is the re-acquisition inflation (10 mm by default, also with
+///   [`Self::for_installation`]). `EkfConfig.initial_velocity_std_m_per_s` is not used by
+///   the tracker at all.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackerConfig {
     /// The estimators (microphones, sample period `Ts`, `q_a`, reference filters).
@@ -45,9 +61,12 @@ pub struct TrackerConfig {
     /// Prior position to choose between the mirror solutions of a fix from coplanar
     /// microphones (e.g. three), m.
     pub initial_guess_m: Option<Point3<f64>>,
-    /// Smallest initial position STD per axis, m (the fix's covariance is used if larger).
+    /// Smallest initial position STD per axis at a fix, m (the fix's covariance is used if
+    /// larger); wins over `EkfConfig.initial_position_std_m`, which is the re-acquisition
+    /// inflation (see [`TrackerConfig`]).
     pub min_initial_position_std_m: f64,
-    /// Initial velocity STD per axis, m/s.
+    /// Initial velocity STD per axis at a fix, m/s; wins over
+    /// `EkfConfig.initial_velocity_std_m_per_s`, which the tracker does not use.
     pub initial_velocity_std_m_per_s: f64,
     /// Longest gap between samples bridged by prediction, s; longer gaps re-initialize.
     pub max_gap_s: f64,
