@@ -228,8 +228,10 @@ pub fn write_atomically(path: &Path, contents: &[u8]) -> Result<()> {
     out.finish()
 }
 
-/// Refuses `output` (given as `output_flag`) when it is the same file as one of `inputs`
-/// (`(flag, path)`): same device and inode, through links. A new output path passes.
+/// Refuses `output` (given as `output_flag`) when it is the same regular file as one of
+/// `inputs` (`(flag, path)`): same device and inode, through links. A new output path
+/// passes, and so does a device or FIFO (written through, never replaced: `--input
+/// /dev/stdin --out /dev/stdout` on a terminal is the same device and is fine).
 ///
 /// # Errors
 /// A message naming both arguments and both paths.
@@ -241,6 +243,9 @@ pub fn check_not_an_input(
     let Ok(out_meta) = std::fs::metadata(output) else {
         return Ok(());
     };
+    if !out_meta.is_file() {
+        return Ok(());
+    }
     for (flag, input) in inputs {
         let Ok(in_meta) = std::fs::metadata(input) else {
             continue;
@@ -368,6 +373,15 @@ pub(crate) mod tests {
         );
         assert_eq!(leftovers(&d), 0);
         std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    /// A device is written through, never replaced, so it may be an input too (`--input
+    /// /dev/stdin --out /dev/stdout` on one terminal).
+    #[cfg(unix)]
+    #[test]
+    fn a_device_may_be_both_input_and_output() {
+        let null = Path::new("/dev/null");
+        check_not_an_input("--out", null, &[("--input", null)]).unwrap();
     }
 
     #[test]
