@@ -11,9 +11,10 @@ use std::path::Path;
 
 use common::{json, temp_dir, ultrapose};
 
-/// The STD per axis (mm) of `track.jsonl`'s positions minus `truth.csv`'s emission-time
-/// positions, for pulses emitted at or after `from_s` (no reading gated unless `faults`).
-fn track_error_std_mm(dir: &Path, from_s: f64, faults: bool) -> [f64; 3] {
+/// The STD and the mean per axis (mm) of `track.jsonl`'s positions minus `truth.csv`'s
+/// emission-time positions, for pulses emitted at or after `from_s` (no reading gated unless
+/// `faults`).
+fn track_error_mm(dir: &Path, from_s: f64, faults: bool) -> ([f64; 3], [f64; 3]) {
     let truth_text = std::fs::read_to_string(dir.join("truth.csv")).unwrap();
     let mut truth = HashMap::new();
     for line in truth_text.lines().filter(|l| !l.starts_with('#')).skip(1) {
@@ -47,12 +48,12 @@ fn track_error_std_mm(dir: &Path, from_s: f64, faults: bool) -> [f64; 3] {
     }
     assert_eq!(lines, truth.len(), "one output line per moving pulse");
     let n = errors.len() as f64;
-    let mut std = [0.0; 3];
-    for (a, s) in std.iter_mut().enumerate() {
-        let mean = errors.iter().map(|e| e[a]).sum::<f64>() / n;
-        *s = (errors.iter().map(|e| (e[a] - mean).powi(2)).sum::<f64>() / n).sqrt();
+    let (mut std, mut mean) = ([0.0; 3], [0.0; 3]);
+    for a in 0..3 {
+        mean[a] = errors.iter().map(|e| e[a]).sum::<f64>() / n;
+        std[a] = (errors.iter().map(|e| (e[a] - mean[a]).powi(2)).sum::<f64>() / n).sqrt();
     }
-    std
+    (std, mean)
 }
 
 /// Each axis's tracker STD within `1 +- tolerance` of the simulation's.
@@ -68,7 +69,13 @@ fn assert_ratios_within(track: &[f64; 3], sim: &[f64], tolerance: f64, case: &st
     }
 }
 
-fn record_and_track(tag: &str, compensated: bool, reference: bool) -> ([f64; 3], [f64; 3]) {
+/// The tracker's and the simulation's estimation error STD per axis, and the difference of
+/// their means, mm.
+fn record_and_track(
+    tag: &str,
+    compensated: bool,
+    reference: bool,
+) -> ([f64; 3], [f64; 3], [f64; 3]) {
     let dir = temp_dir(tag);
     let d = dir.to_str().unwrap();
     let mut args = vec![
@@ -86,6 +93,7 @@ fn record_and_track(tag: &str, compensated: bool, reference: bool) -> ([f64; 3],
     }
     let summary = json(&args);
     let sim: Vec<f64> = common::floats(&summary["estimation_error_mm"]["std"]);
+    let sim_mean: Vec<f64> = common::floats(&summary["estimation_error_mm"]["mean"]);
     let qa = summary["qa_m2_per_s3"].as_f64().unwrap();
     for f in [
         "mics.toml",
@@ -130,31 +138,38 @@ fn record_and_track(tag: &str, compensated: bool, reference: bool) -> ([f64; 3],
     let o = ultrapose(&track);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     // The simulation reports from its 2 s warm-up on (ultrapose_sim::open_loop).
-    let ours = track_error_std_mm(&dir, 2.0, false);
+    let (ours, mean) = track_error_mm(&dir, 2.0, false);
     let _ = std::fs::remove_dir_all(&dir);
-    (ours, [sim[0], sim[1], sim[2]])
+    let bias = [0, 1, 2].map(|a| mean[a] - sim_mean[a]);
+    (ours, [sim[0], sim[1], sim[2]], bias)
 }
 
-/// Same readings, same filter: the tracker's error STD is the simulation's within 10 %.
-/// (Measured: regular 0.093 0.093 0.100 mm against 0.093 0.093 0.100; compensated
-/// 0.028 0.024 0.034 against 0.029 0.025 0.034. Before the tracker aligned its reference
-/// ticks with the readings, a reference pulse sent just after the moving one waited a whole
-/// reference period and the compensated error was 1.6x the simulation's.)
+/// Same readings, same filter: the tracker's error STD is the simulation's within 10 % and
+/// its mean within 0.05 mm of the simulation's (seed 3, measured: regular 0.103 0.059 0.117
+/// mm against 0.103 0.059 0.118; compensated 0.041 0.028 0.033 against 0.040 0.028 0.033).
+/// Before the tracker aligned its reference ticks with the readings, a reference pulse sent
+/// just after the moving one waited a whole reference period and the compensated error was
+/// 1.6x the simulation's.
 ///
 /// Without the reference sender the tracker keeps mics.toml's (true) atmosphere, referred to
 /// a virtual reference at the microphones' centroid: the same error within 6 % (measured
-/// 0.106 0.062 0.124 mm against 0.103 0.059 0.118; before the reference filter moved a prior referred elsewhere along
-/// its gradient, n_r was off by n_grad * 0.33 m and the positions by -0.5 mm).
+/// 0.106 0.062 0.124 mm against 0.103 0.059 0.118). Before the reference filter moved a prior
+/// referred elsewhere along its gradient, n_r was off by n_grad * 0.33 m and the positions
+/// by -0.5 mm: the mean check catches that.
 #[test]
 fn track_reproduces_the_simulated_estimation_error() {
     for (compensated, reference) in [(false, true), (true, true), (false, false)] {
-        let (track, sim) = record_and_track(
+        let (track, sim, bias) = record_and_track(
             &format!("record-{compensated}-{reference}"),
             compensated,
             reference,
         );
         eprintln!(
-            "compensated {compensated}, reference {reference}: track {track:.4?} mm, simulation {sim:.4?} mm"
+            "compensated {compensated}, reference {reference}: track {track:.4?} mm, simulation {sim:.4?} mm, mean difference {bias:.4?} mm"
+        );
+        assert!(
+            bias.iter().all(|b| b.abs() < 0.05),
+            "compensated {compensated}, reference {reference}: mean differs by {bias:.4?} mm"
         );
         assert_ratios_within(
             &track,
@@ -284,7 +299,7 @@ fn a_recording_with_faults_is_tracked_through_them() {
     // 3 s at 50 Hz of microphone 3; 0.5 s of echoes on microphone 1.
     assert_eq!(s["summary"]["missing_readings"], 150, "{summary_line}");
     assert_eq!(s["summary"]["gated_readings"], 25, "{summary_line}");
-    let track = track_error_std_mm(&dir, settle, true);
+    let (track, _) = track_error_mm(&dir, settle, true);
     assert_ratios_within(&track, &sim, 0.2, "faults");
     let _ = std::fs::remove_dir_all(&dir);
 }

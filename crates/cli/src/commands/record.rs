@@ -89,6 +89,15 @@ pub fn write_recording(dir: &Path, rec: &SensorRecording, ctx: &RecordContext<'_
     )?;
     if ctx.nominal_puma {
         write_atomically(&dir.join("joints.csv"), joints_csv(rec).as_bytes())?;
+    } else if dir.join("joints.csv").is_file() {
+        // A joints file of an earlier recording in this directory would not match these
+        // readings.
+        std::fs::remove_file(dir.join("joints.csv")).with_context(|| {
+            format!(
+                "removing the earlier recording's {}",
+                dir.join("joints.csv").display()
+            )
+        })?;
     }
     write_atomically(&dir.join("truth.csv"), truth_csv(rec).as_bytes())?;
     write_atomically(&dir.join("README.md"), readme(dir, rec, ctx).as_bytes())?;
