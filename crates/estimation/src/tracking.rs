@@ -12,7 +12,8 @@
 //! Time: sample `time_s` maps to the controller tick `round((time_s - t0) / Ts)`, `t0` the
 //! first sample's time. Ticks without a sample are predicted (all channels missing). A gap
 //! longer than [`TrackerConfig::max_gap_s`] re-initializes the tracker from the next fix
-//! (flagged), so a hostile timestamp cannot make it loop for years of ticks. The estimate of
+//! (flagged), so a hostile timestamp cannot make it loop for years of ticks; reference
+//! readings pushed before it are used at the fresh tick 0, a reference tick. The estimate of
 //! a sample refers to its emission time (with a constant nominal, the EKF's delay of the
 //! nominal position by `T_D` has no effect).
 //!
@@ -587,10 +588,19 @@ impl Tracker {
     }
 
     /// Whether a sample at `time_s` falls on a reference tick (where reference readings are
-    /// consumed).
+    /// consumed). A sample that re-initializes the tracker (after a gap longer than
+    /// [`TrackerConfig::max_gap_s`]) falls on the fresh tracker's tick 0, a reference tick.
     pub fn reference_due_at(&self, time_s: f64) -> bool {
         self.tick_of(time_s)
-            .is_none_or(|k| self.est.reference_due(k))
+            .is_none_or(|k| self.reinitializes_at(k) || self.est.reference_due(k))
+    }
+
+    /// Whether a sample at tick `k` re-initializes the tracker: it has a position and the gap
+    /// before `k` is longer than [`TrackerConfig::max_gap_s`].
+    fn reinitializes_at(&self, k: u64) -> bool {
+        self.nominal.is_some()
+            && k.saturating_sub(self.next_tick) as f64 * self.sample_period_s()
+                > self.config.max_gap_s
     }
 
     /// The predicted noise-free TOF (s, without hardware delay) of every microphone for a
@@ -674,19 +684,31 @@ impl Tracker {
     /// at least one tick; [`EstimationError::DimensionMismatch`] for wrong reading counts;
     /// errors of the estimators.
     pub fn step(&mut self, input: &TrackerInput<'_>) -> Result<TrackOutput> {
-        let pending = input.reference_tof_s.is_none()
-            && self.reference_fresh
-            && self.reference_due_at(input.time_s);
+        let k = self.sample_tick(input)?;
+        let reinitialized = self.reinitializes_at(k);
+        let k = if reinitialized {
+            // Before the pending reference readings are decided: they belong to the fresh
+            // tracker's clock, whose tick 0 is a reference tick.
+            self.reinitialize(input.time_s)?;
+            0
+        } else {
+            k
+        };
+        let pending =
+            input.reference_tof_s.is_none() && self.reference_fresh && self.est.reference_due(k);
         if !pending {
-            return self.step_sample(input);
+            return self.step_sample(k, input, reinitialized);
         }
-        // Taken out (no allocation) so the input can borrow it; put back after (over the
-        // fresh tracker's after a re-initialization).
+        // Taken out (no allocation) so the input can borrow it; put back after.
         let mut readings = std::mem::take(&mut self.reference_tof);
-        let r = self.step_sample(&TrackerInput {
-            reference_tof_s: Some(&readings),
-            ..*input
-        });
+        let r = self.step_sample(
+            k,
+            &TrackerInput {
+                reference_tof_s: Some(&readings),
+                ..*input
+            },
+            reinitialized,
+        );
         if r.is_ok() {
             readings.iter_mut().for_each(|o| *o = None);
         }
@@ -695,7 +717,8 @@ impl Tracker {
         r
     }
 
-    fn step_sample(&mut self, input: &TrackerInput<'_>) -> Result<TrackOutput> {
+    /// Checks a sample and gives its tick (of the current clock; the first sample starts it).
+    fn sample_tick(&mut self, input: &TrackerInput<'_>) -> Result<u64> {
         let m = self.n_channels();
         if input.tof_s.len() != m {
             return Err(EstimationError::DimensionMismatch {
@@ -712,8 +735,7 @@ impl Tracker {
             });
         }
         let t0 = *self.t0_s.get_or_insert(input.time_s);
-        let ts = self.sample_period_s();
-        let k = ((input.time_s - t0) / ts).round();
+        let k = ((input.time_s - t0) / self.sample_period_s()).round();
         if !(0.0..9.0e15).contains(&k) || self.last_tick.is_some_and(|l| (k as u64) <= l) {
             return Err(EstimationError::OutOfRange {
                 name: "time_s (must advance by at least one sample period per sample)",
@@ -721,20 +743,34 @@ impl Tracker {
                 accepted: "later than the previous sample by >= Ts/2",
             });
         }
-        let k = k as u64;
-        let mut reinitialized = false;
-        let gap = k - self.next_tick;
-        if gap as f64 * ts > self.config.max_gap_s && self.nominal.is_some() {
-            // Too long to bridge: start over (new tick origin, new fix).
-            let mut fresh = Tracker::new(self.config.clone())?;
-            fresh.t0_s = Some(input.time_s);
-            fresh.last_reference_tick = None;
-            // Pending reference readings survive the re-initialization.
-            fresh.reference_tof = std::mem::take(&mut self.reference_tof);
-            fresh.reference_fresh = self.reference_fresh;
-            *self = fresh;
-            reinitialized = true;
-            return self.step_at(0, 0, input, reinitialized);
+        Ok(k as u64)
+    }
+
+    /// Starts over after a gap too long to bridge: a fresh tracker whose clock starts at
+    /// `time_s` (new tick origin, new fix). Pending reference readings survive it and are
+    /// used at the fresh tick 0; as they were pushed before the new origin, the reference
+    /// ticks are aligned with them as [`Self::note_reference_reading`] aligns them at the
+    /// start: tick 0 is a reference tick.
+    fn reinitialize(&mut self, time_s: f64) -> Result<()> {
+        let mut fresh = Tracker::new(self.config.clone())?;
+        fresh.t0_s = Some(time_s);
+        fresh.reference_tof = std::mem::take(&mut self.reference_tof);
+        fresh.reference_fresh = self.reference_fresh;
+        if fresh.reference_fresh {
+            fresh.est.set_reference_phase(0);
+        }
+        *self = fresh;
+        Ok(())
+    }
+
+    fn step_sample(
+        &mut self,
+        k: u64,
+        input: &TrackerInput<'_>,
+        reinitialized: bool,
+    ) -> Result<TrackOutput> {
+        if reinitialized {
+            return self.step_at(0, 0, input, true);
         }
         // Bridge the gap with predictions (all channels missing).
         let mut bridged = 0;
@@ -760,7 +796,7 @@ impl Tracker {
             self.next_tick += 1;
             bridged += 1;
         }
-        self.step_at(k, bridged, input, reinitialized)
+        self.step_at(k, bridged, input, false)
     }
 
     fn step_at(

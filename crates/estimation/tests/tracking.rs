@@ -236,3 +236,43 @@ fn the_nis_of_white_noise_matches_its_degrees_of_freedom() {
     let ratio = nis / dof as f64;
     assert!((0.9..1.1).contains(&ratio), "mean NIS / dof = {ratio}");
 }
+
+#[test]
+fn a_reference_reading_before_a_reinitialization_is_used_at_the_fresh_tick_0() {
+    // Reference readings every 0.5 s (25 ticks) with the samples until t = 1.02 s (tick 51),
+    // then a gap of 2.5 s (> max_gap_s): a reading pushed just before the sample at 3.52 s,
+    // which re-initializes the tracker at a tick (176) that is no reference tick of the old
+    // clock, is used at the fresh tick 0, and the reference ticks follow from there.
+    let mics = four_mics();
+    let reference = Point3::new(0.4, 0.2, 0.3);
+    let mut setup = InstallationSetup::new(mics.clone(), 1e-7, air());
+    setup.references = vec![reference];
+    let mut tr = Tracker::new(TrackerConfig::for_installation(setup).unwrap()).unwrap();
+    let r = tofs(&mics, &reference);
+    let y = Point3::new(0.45, 0.16, 0.02);
+    let m = tofs(&mics, &y);
+    for k in 0..=51 {
+        let t = 0.02 * k as f64;
+        if k % 25 == 0 {
+            tr.push_reference(0, t, &r).unwrap();
+        }
+        let out = tr.step(&input(t, &m)).unwrap();
+        assert_eq!(out.reference_age_ticks, Some(k % 25), "{k}");
+    }
+    let t = 1.02 + 2.5;
+    tr.push_reference(0, t, &r).unwrap();
+    assert!(tr.reference_due_at(t));
+    let out = tr.step(&input(t, &m)).unwrap();
+    assert!(out.reinitialized);
+    assert_eq!((out.tick, out.status), (0, TrackStatus::Initialized));
+    assert_eq!(out.reference_age_ticks, Some(0));
+    for k in 1..=30u64 {
+        let tk = t + 0.02 * k as f64;
+        if k == 25 {
+            tr.push_reference(0, tk, &r).unwrap();
+        }
+        let out = tr.step(&input(tk, &m)).unwrap();
+        assert_eq!(out.tick, k);
+        assert_eq!(out.reference_age_ticks, Some(k % 25), "{k}");
+    }
+}
