@@ -706,6 +706,12 @@ fn output_lines_carry_the_nis_and_its_degrees_of_freedom() {
     assert_eq!(v.len(), 600);
     let (mut nis, mut dof) = (0.0, 0);
     for (k, l) in v.iter().enumerate() {
+        if k == 0 {
+            // The first fix: the EKF updates with the fix's own readings, no NIS.
+            assert_eq!(l["status"], "initialized");
+            assert!(l.get("nis").is_none() && l.get("nis_dof").is_none(), "{l}");
+            continue;
+        }
         let n = l["nis"].as_f64().unwrap();
         let f = l["nis_dof"].as_u64().unwrap();
         assert_eq!(f, l["accepted"].as_u64().unwrap());

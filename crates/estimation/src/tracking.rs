@@ -367,10 +367,13 @@ pub struct TrackOutput {
     /// (or the noise is correlated, which the white model ignores), well below that they are
     /// generous.
     /// Gated readings are not in it; after a re-acquisition its term uses the re-opened
-    /// covariance. 0 while [`TrackStatus::Initializing`].
+    /// covariance. 0 while [`TrackStatus::Initializing`] and at [`TrackStatus::Initialized`]:
+    /// there the EKF updates with the readings the fix came from, so the innovations are not
+    /// independent of the state and their NIS would be biased low (not chi-square).
     pub nis: f64,
     /// Degrees of freedom of [`Self::nis`]: the readings that updated the filter (equal to
-    /// [`Self::accepted`]).
+    /// [`Self::accepted`] while [`TrackStatus::Tracking`]); 0 while
+    /// [`TrackStatus::Initializing`] and at [`TrackStatus::Initialized`] (no NIS there).
     pub nis_dof: u32,
     /// Bit `i` set: channel `i` had a reading that the gate rejected.
     pub gated_mask: u64,
@@ -878,8 +881,11 @@ impl Tracker {
         out.velocity_m_per_s = x.fixed_rows::<3>(3).into_owned();
         out.position_covariance_m2 = p.fixed_view::<3, 3>(0, 0).into_owned();
         out.accepted = r.accepted;
-        out.nis = r.nis;
-        out.nis_dof = r.accepted;
+        // The first update uses the readings of the fix itself: no chi-square NIS there.
+        if !just_initialized {
+            out.nis = r.nis;
+            out.nis_dof = r.accepted;
+        }
         out.degraded_observability = r.accepted < 3;
         out.reacquired = st.stats().reacquired > reacquired_before;
         out.reference_age_ticks = self.last_reference_tick.map(|l| k - l);

@@ -226,6 +226,13 @@ fn the_nis_of_white_noise_matches_its_degrees_of_freedom() {
             *t = t.map(|v| v + std * normal());
         }
         let out = tr.step(&input(0.02 * k as f64, &tof)).unwrap();
+        if k == 0 {
+            // The first update uses the fix's own readings: no chi-square NIS there.
+            assert_eq!(out.status, TrackStatus::Initialized);
+            assert_eq!((out.accepted, out.nis_dof, out.nis), (4, 0, 0.0));
+            continue;
+        }
+        assert_eq!(out.status, TrackStatus::Tracking);
         assert_eq!(out.nis_dof, out.accepted);
         assert!(out.nis >= 0.0);
         if k >= 100 {

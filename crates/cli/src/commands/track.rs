@@ -196,7 +196,8 @@ struct OutLine<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     covariance_m2: Option<[f64; 6]>,
     accepted: u32,
-    /// While tracking: the normalized innovation squared and its degrees of freedom.
+    /// While tracking (not at the first fix, `initialized`): the normalized innovation
+    /// squared and its degrees of freedom.
     #[serde(skip_serializing_if = "Option::is_none")]
     nis: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -846,8 +847,10 @@ impl<'a> Run<'a> {
                 ]
             }),
             accepted: out.accepted,
-            nis: tracking.then_some(out.nis),
-            nis_dof: tracking.then_some(out.nis_dof),
+            // Not at the first fix: the EKF updates with the fix's own readings there, so
+            // the NIS would be biased low (TrackOutput::nis).
+            nis: (out.status == TrackStatus::Tracking).then_some(out.nis),
+            nis_dof: (out.status == TrackStatus::Tracking).then_some(out.nis_dof),
             gated,
             missing,
             flags,
