@@ -166,6 +166,13 @@ impl InstallationSetup {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum InstallationError {
+    /// Fewer than three microphones: a fix needs at least three readings (three
+    /// spheres), whatever the prior.
+    #[error("at least 3 microphones are needed for a fix, got {microphones}")]
+    TooFewMicrophones {
+        /// Number of microphones.
+        microphones: usize,
+    },
     /// The microphones lie on one plane (three always do) and no prior says on which side
     /// of it the sender is: every fix has a mirror image across the plane.
     #[error(
@@ -224,7 +231,8 @@ impl TrackerConfig {
     /// [`ReferenceFilterConfig::thesis`]: crate::reference::ReferenceFilterConfig::thesis
     ///
     /// # Errors
-    /// [`InstallationError::CoplanarMicrophones`] for coplanar microphones (e.g. three)
+    /// [`InstallationError::TooFewMicrophones`] for fewer than three microphones (checked
+    /// first); [`InstallationError::CoplanarMicrophones`] for coplanar microphones (e.g. three)
     /// without an initial guess, reference sender or robot nominals;
     /// [`InstallationError::Estimation`] with [`EstimationError::OutOfRange`] naming
     /// `tof_std_s`, `sample_period_s`, `reference_period_s`, `qa_m2_per_s3`, `gate_sigma`,
@@ -234,6 +242,12 @@ impl TrackerConfig {
     pub fn for_installation(
         setup: InstallationSetup,
     ) -> std::result::Result<Self, InstallationError> {
+        // Before the coplanarity check, which is true for 0-2 points too.
+        if setup.microphones_m.len() < 3 {
+            return Err(InstallationError::TooFewMicrophones {
+                microphones: setup.microphones_m.len(),
+            });
+        }
         let ts = setup.sample_period_s;
         positive("tof_std_s", setup.tof_std_s)?;
         positive("sample_period_s", ts)?;

@@ -96,6 +96,22 @@ fn coplanar_microphones_need_a_prior() {
 }
 
 #[test]
+fn fewer_than_three_microphones_are_refused_as_too_few() {
+    // Two microphones "lie on one plane" too, but the problem is their number: no prior
+    // helps, so the error must not ask for one.
+    for n in 0..3 {
+        let mut setup = InstallationSetup::new(four_mics()[..n].to_vec(), 1e-7, air());
+        setup.initial_guess_m = (n == 2).then(|| Point3::new(0.5, 0.15, 0.0));
+        let e = TrackerConfig::for_installation(setup.clone()).unwrap_err();
+        assert_eq!(e, InstallationError::TooFewMicrophones { microphones: n });
+        assert!(e.to_string().contains("at least 3 microphones"), "{e}");
+        setup.initial_guess_m = None;
+        let e = TrackerConfig::for_installation(setup).unwrap_err();
+        assert_eq!(e, InstallationError::TooFewMicrophones { microphones: n });
+    }
+}
+
+#[test]
 fn out_of_range_settings_are_named() {
     let base = InstallationSetup::new(four_mics(), 1e-7, air());
     let name_of = |s: InstallationSetup| match TrackerConfig::for_installation(s) {
