@@ -238,3 +238,28 @@ fn calibrate_mics_flags_a_gross_outlier_names_its_row_and_can_drop_it() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The help of `command`, whitespace collapsed (the text is wrapped by hand).
+fn help(command: &str) -> String {
+    let out = ultrapose(&[command, "--help"]);
+    assert!(out.status.success(), "{out:?}");
+    String::from_utf8(out.stdout)
+        .unwrap()
+        .split_whitespace()
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+#[test]
+fn calibrate_mics_help_states_the_positions_the_calibration_needs() {
+    let h = help("calibrate-mics");
+    for part in [
+        "Each microphone needs 4 non-coplanar sender positions",
+        "one more reading per estimated shared unknown",
+        "with both estimated, 5 positions seen by every one of 2 or more microphones suffice, \
+         a single microphone needs 6",
+    ] {
+        assert!(h.contains(part), "{part:?} missing in {h}");
+    }
+    assert!(!h.contains("each needs one more sender position"), "{h}");
+}

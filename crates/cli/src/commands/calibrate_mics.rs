@@ -22,12 +22,14 @@ use crate::output_file::{check_not_an_input, write_atomically};
     ultrapose calibrate-mics --data cal.csv --sound-speed 343.2 --hardware-delay 0 --json\n\n\
     CAL.csv has columns x_m,y_m,z_m (the known sender position) then one column per microphone\n\
     (its averaged TOF in seconds, empty if missing). Without --sound-speed/--temperature-c the\n\
-    speed of sound is estimated, without --hardware-delay the hardware delay: each needs one\n\
-    more sender position (4 with both known, 6 with both estimated). The result is a MICS.toml\n\
-    that `ultrapose locate` reads. A chi-square that is implausible for its degrees of freedom\n\
-    (p-value below 1e-6: a gross outlier, a wrong --tof-std) is reported on standard error, in\n\
-    the MICS.toml comments and in the JSON (status `inconsistent`), with the row whose removal\n\
-    helps most and its worst microphone; --exclude-line drops such a row.\n\
+    speed of sound is estimated, without --hardware-delay the hardware delay. Each microphone\n\
+    needs 4 non-coplanar sender positions, and all microphones together one more reading per\n\
+    estimated shared unknown (speed of sound, hardware delay): with both estimated, 5 positions\n\
+    seen by every one of 2 or more microphones suffice, a single microphone needs 6. The result\n\
+    is a MICS.toml that `ultrapose locate` reads. A chi-square that is implausible for its\n\
+    degrees of freedom (p-value below 1e-6: a gross outlier, a wrong --tof-std) is reported on\n\
+    standard error, in the MICS.toml comments and in the JSON (status `inconsistent`), with the\n\
+    row whose removal helps most and its worst microphone; --exclude-line drops such a row.\n\
     Formats: docs/formats-acoustics.md.")]
 pub struct CalibrateMicsArgs {
     /// Calibration data (CSV).
