@@ -263,3 +263,16 @@ fn calibrate_mics_help_states_the_positions_the_calibration_needs() {
     }
     assert!(!h.contains("each needs one more sender position"), "{h}");
 }
+
+#[test]
+fn locate_help_says_when_the_worst_microphone_is_named() {
+    let h = help("locate");
+    for part in [
+        "With 5 or more readings the row also names the microphone of the largest standardized \
+         residual (worst_microphone)",
+        "with 4 readings (1 degree of freedom) all standardized residuals are equal and \
+         worst_microphone is empty",
+    ] {
+        assert!(h.contains(part), "{part:?} missing in {h}");
+    }
+}

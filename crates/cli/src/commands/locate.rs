@@ -25,10 +25,12 @@ use crate::output_file::check_not_an_input;
     fix, then the previous fix), refined by weighted least squares with its covariance (7.4).\n\
     Rows that cannot be fixed are written with empty position cells and a status. A fix whose\n\
     chi-square is implausible for its degrees of freedom (p-value below 1e-6: a gross outlier,\n\
-    a wrong tof_std_s or atmosphere) is written with status `inconsistent` and the microphone\n\
-    of the largest standardized residual (its covariance assumes the stated noise and is then\n\
-    meaningless); with 5 or more readings the microphone without which the fix is consistent\n\
-    is named as the likely outlier.\n\
+    a wrong tof_std_s or atmosphere) is written with status `inconsistent` (its covariance\n\
+    assumes the stated noise and is then meaningless). With 5 or more readings the row also\n\
+    names the microphone of the largest standardized residual (worst_microphone), and the\n\
+    microphone without which the fix is consistent is reported as the likely outlier; with 4\n\
+    readings (1 degree of freedom) all standardized residuals are equal and worst_microphone\n\
+    is empty.\n\
     File formats: docs/formats-acoustics.md.")]
 pub struct LocateArgs {
     /// Microphone positions and atmosphere (TOML).
