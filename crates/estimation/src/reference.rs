@@ -317,6 +317,13 @@ impl ReferenceFilter {
     pub fn steady_state_prior_covariance(&self) -> &DMatrix<f64> {
         &self.p_prior_ss
     }
+    /// The discrete model the gain is designed for, in the same scaled units: transition `F`
+    /// and process noise `Q` over one filter period, measurement matrix `H` (us per state
+    /// unit) and the white measurement variances `R` (us^2, diagonal), so that a caller can
+    /// check [`Self::steady_state_gain`] against its own Riccati recursion.
+    pub fn scaled_model(&self) -> (&DMatrix<f64>, &DMatrix<f64>, &DMatrix<f64>, &DVector<f64>) {
+        (&self.f, &self.q, &self.h, &self.r)
+    }
 
     /// The initial state: the prior atmosphere, zero turbulence, steady-state covariance.
     pub fn initial_state(&self) -> ReferenceState {

@@ -203,3 +203,82 @@ fn bad_input_is_an_error() {
     c.microphones[2] = Point3::new(f64::NAN, 0.0, 0.0);
     assert!(ReferenceFilter::new(c).is_err());
 }
+
+/// The steady-state gain of the Kalman covariance recursion
+/// `P+ = (I - K H) P (I - K H)^T + K R K^T`, `P- = F P+ F^T + Q`, `K = P- H^T (H P- H^T + R)^-1`,
+/// iterated from `P- = Q` (independent of the DARE solver): 30000 steps, enough for the
+/// slowest closed-loop mode (|l| ~ 0.9966) to fall below rounding. Returns the gain and its
+/// relative change in the last step.
+fn recursion_gain(f: &ReferenceFilter) -> (nalgebra::DMatrix<f64>, f64) {
+    let (ff, q, h, r) = f.scaled_model();
+    let r = nalgebra::DMatrix::from_diagonal(r);
+    let n = ff.nrows();
+    let eye = nalgebra::DMatrix::<f64>::identity(n, n);
+    let mut p = q.clone();
+    let mut k_old = nalgebra::DMatrix::<f64>::zeros(n, h.nrows());
+    let mut change = f64::INFINITY;
+    for _ in 0..30_000 {
+        let s = h * &p * h.transpose() + &r;
+        let k = s.cholesky().unwrap().solve(&(h * &p)).transpose();
+        let ikh = &eye - &k * h;
+        let post = &ikh * &p * ikh.transpose() + &k * &r * k.transpose();
+        p = ff * post * ff.transpose() + q;
+        p = (&p + p.transpose()) * 0.5;
+        change = (&k - &k_old).norm() / k.norm();
+        k_old = k;
+    }
+    (k_old, change)
+}
+
+/// Larger `n_r` pseudo noise makes the innovation covariance `R + H P H^T` ill-conditioned
+/// (the common `n_r` variance dwarfs the differences between the channels; condition ~6e6
+/// at 1e-8 with the tracker's noise, which has no white part), which once made the DARE's
+/// residual check fail (relative residual 9.4e-10 at 1e-10) although the solution was
+/// accurate. Now the filter builds over the whole range, with the gain of the covariance
+/// recursion and a stable loop, for the thesis's NC1 noise and for the tracker's noise.
+#[test]
+fn steady_state_gain_matches_the_riccati_recursion_for_large_pseudo_noise() {
+    let tracker_noise = ChannelNoise::new(
+        ultrapose_turbulence::space::SpaceKernel::exponential(0.6).unwrap(),
+        2.9e-7,
+        0.0,
+        0.0,
+    )
+    .unwrap();
+    for (name, noise) in [
+        ("NC1", ChannelNoise::from_noise_set(&NoiseSet::NC1).unwrap()),
+        ("tracker", tracker_noise),
+    ] {
+        for e in -16..=-8 {
+            let mut c =
+                ReferenceFilterConfig::thesis(CENTRE, thesis_microphones(CENTRE), noise).unwrap();
+            c.n_r_pseudo_noise = 10f64.powi(e);
+            let f = ReferenceFilter::new(c).unwrap_or_else(|err| panic!("{name} 1e{e}: {err}"));
+            let (k_rec, last_change) = recursion_gain(&f);
+            assert!(
+                last_change < 1e-12,
+                "{name} 1e{e}: recursion still moving {last_change:e}"
+            );
+            let k = f.steady_state_gain();
+            let rel = (k - &k_rec).norm() / k_rec.norm();
+            // Row by row too: the small n_grad row must not hide behind the n_r row.
+            let row_rel = (0..k.nrows())
+                .map(|i| (k.row(i) - k_rec.row(i)).norm() / k_rec.row(i).norm())
+                .fold(0.0, f64::max);
+            println!("  worst row {row_rel:.1e}");
+            assert!(row_rel < 1e-7, "{name} 1e{e}: row {row_rel:e}");
+            let (ff, _, h, _) = f.scaled_model();
+            let closed = ff - ff * k * h;
+            let rho = closed
+                .complex_eigenvalues()
+                .iter()
+                .map(|l| l.norm())
+                .fold(0.0, f64::max);
+            println!(
+                "{name} 1e{e}: gain vs recursion {rel:.1e} (last step {last_change:.0e}), rho {rho}"
+            );
+            assert!(rel < 1e-8, "{name} 1e{e}: {rel:e}");
+            assert!(rho < 1.0, "{name} 1e{e}: {rho}");
+        }
+    }
+}

@@ -23,13 +23,53 @@ pub struct DareSolution {
     pub k: DMatrix<f64>,
     /// Eigenvalues of `A - B K`, all strictly inside the unit circle.
     pub closed_loop_poles: Vec<Complex<f64>>,
-    /// Achieved relative residual, see [`dare_residual`].
+    /// Achieved relative residual, see [`dare_residual`] (when the solver's first pass
+    /// settles the problem, evaluated as that pass does, with an explicit inverse of
+    /// `R + B^T X B`; otherwise by [`dare_residual`] itself).
     pub relative_residual: f64,
 }
 
 /// Relative DARE residual:
-/// `||A^T X A - X - A^T X B (R + B^T X B)^-1 B^T X A + Q||_F / (||A||_F^2 ||X||_F + ||X||_F + ||Q||_F)`.
+/// `||A^T X A - X - A^T X B (R + B^T X B)^-1 B^T X A + Q||_F / (||A||_F^2 ||X||_F + ||X||_F + ||Q||_F)`,
+/// relative to the size of the terms in the coordinates the problem is given in.
+///
+/// `(R + B^T X B)^-1 B^T X A` is formed by a Cholesky (else LU) solve, not an explicit
+/// inverse, so the value stays near rounding for an accurate `X` even when `R + B^T X B` is
+/// ill-conditioned (a Kalman filter with a large common-mode state variance and nearly
+/// noise-free outputs, say). Infinite if `R + B^T X B` is singular.
 pub fn dare_residual(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    x: &DMatrix<f64>,
+) -> f64 {
+    let s = r + b.transpose() * x * b;
+    let atxb = a.transpose() * x * b;
+    let rhs = atxb.transpose();
+    let solved = match s.clone().cholesky() {
+        Some(ch) => Some(ch.solve(&rhs)),
+        None => s.lu().solve(&rhs),
+    };
+    let Some(sinv_btxa) = solved else {
+        return f64::INFINITY;
+    };
+    let res = a.transpose() * x * a - x - &atxb * sinv_btxa + q;
+    relative(res.norm(), a, x, q)
+}
+
+/// `abs / (||A||_F^2 ||X||_F + ||X||_F + ||Q||_F)` (or `abs` if that is zero).
+fn relative(abs: f64, a: &DMatrix<f64>, x: &DMatrix<f64>, q: &DMatrix<f64>) -> f64 {
+    let den = a.norm() * a.norm() * x.norm() + x.norm() + q.norm();
+    if den == 0.0 { abs } else { abs / den }
+}
+
+/// The residual of [`dare_residual`] through the explicit inverse of `R + B^T X B`: the
+/// solver's first pass, kept so that every problem it settles gives the same bits as before.
+/// With an ill-conditioned `R + B^T X B` (nalgebra inverts up to 4 x 4 by cofactors) it
+/// overstates the residual of an accurate `X` by up to about `cond(R + B^T X B)` times
+/// rounding; then [`dare_impl`] re-polishes and re-checks with [`dare_residual`].
+fn dare_residual_explicit_inverse(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
     q: &DMatrix<f64>,
@@ -43,12 +83,7 @@ pub fn dare_residual(
     };
     let atxb = a.transpose() * x * b;
     let res = a.transpose() * x * a - x - &atxb * sinv * atxb.transpose() + q;
-    let den = a.norm() * a.norm() * x.norm() + x.norm() + q.norm();
-    if den == 0.0 {
-        res.norm()
-    } else {
-        res.norm() / den
-    }
+    relative(res.norm(), a, x, q)
 }
 
 fn check_symmetric_psd(m: &DMatrix<f64>, what: &'static str, definite: bool) -> Result<()> {
@@ -203,10 +238,36 @@ fn dare_impl(
     let rinv_bt = r.clone().cholesky().expect("checked").solve(&b.transpose());
     let g = b * rinv_bt;
     let g = (&g + g.transpose()) * 0.5;
-    let mut x = sda(a, &g, q).map_err(Err)?;
+    let x_sda = sda(a, &g, q).map_err(Err)?;
+    // First pass, with the historical residual evaluation (bit-identical results for every
+    // problem it settles); if its check fails, the SDA solution is polished again and
+    // checked with the stable evaluation (an ill-conditioned R + B^T X B made the explicit
+    // inverse misjudge both the Newton steps and the final check).
+    match finish(a, b, q, r, x_sda.clone(), dare_residual_explicit_inverse) {
+        Err(Err(LtiError::ResidualTooLarge { .. } | LtiError::ClosedLoopUnstable { .. })) => {
+            finish(a, b, q, r, x_sda, dare_residual)
+        }
+        done => done,
+    }
+}
+
+type Residual =
+    fn(&DMatrix<f64>, &DMatrix<f64>, &DMatrix<f64>, &DMatrix<f64>, &DMatrix<f64>) -> f64;
+
+/// Newton-Kleinman polishing of `x`, the gain, the closed-loop check and the residual check,
+/// all judged by `residual`.
+fn finish(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    mut x: DMatrix<f64>,
+    residual: Residual,
+) -> std::result::Result<DareSolution, std::result::Result<Failure, LtiError>> {
+    let n = a.nrows();
     // Newton-Kleinman polishing: X+ solves Ac^T X+ Ac - X+ + Q + K^T R K = 0.
     for _ in 0..3 {
-        if dare_residual(a, b, q, r, &x) <= 1e-15 {
+        if residual(a, b, q, r, &x) <= 1e-15 {
             break;
         }
         let k = gain(a, b, r, &x).map_err(Err)?;
@@ -216,7 +277,7 @@ fn dare_impl(
             break;
         };
         let xn = (&xn + xn.transpose()) * 0.5;
-        if dare_residual(a, b, q, r, &xn) < dare_residual(a, b, q, r, &x) {
+        if residual(a, b, q, r, &xn) < residual(a, b, q, r, &x) {
             x = xn;
         } else {
             break;
@@ -235,7 +296,7 @@ fn dare_impl(
             spectral_radius: rho,
         }));
     }
-    let res = dare_residual(a, b, q, r, &x);
+    let res = residual(a, b, q, r, &x);
     if res.is_nan() || res > RESIDUAL_TOL {
         return Err(Err(LtiError::ResidualTooLarge {
             algorithm: "DARE (structured doubling)",
@@ -400,5 +461,48 @@ mod tests {
         let p = (q + (q * q + 4.0 * q * r).sqrt()) / 2.0;
         assert!((k.p_prior[(0, 0)] - p).abs() < 1e-14);
         assert!((k.gain[(0, 0)] - p / (p + r)).abs() < 1e-14);
+    }
+
+    /// A badly scaled but well-posed filter: a random walk of variance 1e6 per step seen by
+    /// three nearly noise-free outputs, each with its own unit-variance AR(1) state. The
+    /// common random walk makes `C P C^T + R` ill-conditioned (condition 3e6), and the
+    /// explicit (cofactor) inverse of it put the residual of the accurate solution at
+    /// ~1e-5: the solve used to fail its check. The gain is the one the Kalman covariance
+    /// recursion converges to.
+    #[test]
+    fn kalman_with_an_ill_conditioned_innovation_covariance() {
+        let a = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![1.0, 0.9, 0.9, 0.9]));
+        #[rustfmt::skip]
+        let c = DMatrix::from_row_slice(3, 4, &[
+            1.0, 1.0, 0.0, 0.0,
+            1.0, 0.0, 1.0, 0.0,
+            1.0, 0.0, 0.0, 1.0,
+        ]);
+        let q = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(vec![1e6, 1.0, 1.0, 1.0]));
+        let r = DMatrix::identity(3, 3) * 1e-12;
+        let kf = kalman_discrete(&a, &c, &q, &r).unwrap();
+        let (at, ct) = (a.transpose(), c.transpose());
+        assert!(dare_residual(&at, &ct, &q, &r, &kf.p_prior) < 1e-15);
+        assert!(dare_residual_explicit_inverse(&at, &ct, &q, &r, &kf.p_prior) > RESIDUAL_TOL);
+        assert!(kf.relative_residual < 1e-15);
+        // Covariance recursion from P = Q (Joseph form), to convergence.
+        let eye = DMatrix::<f64>::identity(4, 4);
+        let mut p = q.clone();
+        let mut k = DMatrix::zeros(4, 3);
+        for _ in 0..2000 {
+            let s = &c * &p * &ct + &r;
+            k = s.cholesky().unwrap().solve(&(&c * &p)).transpose();
+            let ikc = &eye - &k * &c;
+            p = &a * (&ikc * &p * ikc.transpose() + &k * &r * k.transpose()) * &at + &q;
+        }
+        let rel = (&kf.gain - &k).norm() / k.norm();
+        assert!(rel < 1e-10, "{rel:e}");
+        let closed = &a - &a * &kf.gain * &c;
+        let rho = closed
+            .complex_eigenvalues()
+            .iter()
+            .map(|l| l.norm())
+            .fold(0.0, f64::max);
+        assert!(rho < 1.0);
     }
 }
