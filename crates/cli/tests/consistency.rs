@@ -276,3 +276,48 @@ fn locate_help_says_when_the_worst_microphone_is_named() {
         assert!(h.contains(part), "{part:?} missing in {h}");
     }
 }
+
+/// CAL.csv (sound speed 343.2 m/s, hardware delay 2 us known; white TOF noise of 1e-7 s):
+/// microphone M2 is seen at 5 of the 9 positions; at line 7 its TOF is 4 us (40 sigma) late
+/// and M3 is missing. Without line 7 the chi-square is 28.43 on 16 degrees of freedom
+/// (p-value 0.028); without the complete line 3 it is lower, 27.91, but on 15 (p-value 0.022):
+/// a raw chi-square ranking names line 3.
+const CAL_OUTLIER_IN_A_ROW_WITH_A_MISSING_READING: &str = "x_m,y_m,z_m,M1,M2,M3,M4\n\
+    0.22553942814954614,0.1948432252008269,-0.1422756754611254,3.740645026374702e-03,2.924436646939664e-03,3.427573926084369e-03,3.741507514166371e-03\n\
+    0.581618703157078,0.3419935434236152,-0.14213174919478155,2.767556879766187e-03,2.401302733223937e-03,3.385357100289600e-03,4.491216827049725e-03\n\
+    0.7861840312577626,0.2276383015588387,0.14023122365772164,2.133936074009697e-03,2.842567835478571e-03,2.652267961186789e-03,4.268852514035732e-03\n\
+    0.5391623756700141,-0.030288134588561083,0.07252471743015618,2.857869555832396e-03,,2.756675367517949e-03,3.515586821164081e-03\n\
+    0.5536839638530313,0.08252917221044362,0.05725452159475097,2.771208064784967e-03,3.118113844978479e-03,2.760247596903052e-03,3.710279525567291e-03\n\
+    0.3305846977913589,0.12309960057153294,0.10532203453066755,3.423786736313845e-03,3.051287278179633e-03,,3.283679836658448e-03\n\
+    0.5099921260511124,-0.07720913324744891,0.036515177926979864,2.962817715640117e-03,,2.885932994232393e-03,3.471379943166711e-03\n\
+    0.42069576372805806,0.19740576336807372,-0.04416126901359098,3.152558431725482e-03,,3.056591166929966e-03,3.821609430139807e-03\n\
+    0.3670054899313217,-0.019559605412166253,-0.046809253968357015,3.342337378020311e-03,,3.115587008205048e-03,3.440578083253727e-03\n";
+
+#[test]
+fn calibrate_mics_ranks_the_rows_by_p_value_so_a_row_with_a_missing_reading_is_named() {
+    let dir = temp_dir("consistency-cal-missing");
+    let cal = dir.join("cal.csv");
+    std::fs::write(&cal, CAL_OUTLIER_IN_A_ROW_WITH_A_MISSING_READING).unwrap();
+    let v = json(&[
+        "calibrate-mics",
+        "--data",
+        cal.to_str().unwrap(),
+        "--json",
+        "--sound-speed",
+        "343.2",
+        "--hardware-delay",
+        "2e-6",
+    ]);
+    assert_eq!(v["status"], "inconsistent", "{v}");
+    let w = &v["worst_row"];
+    assert_eq!(w["line"], 7, "{v}");
+    assert_eq!(w["microphone"], "M2", "{v}");
+    assert_eq!(w["degrees_of_freedom_without"], 16, "{v}");
+    let chi = w["chi_square_without"].as_f64().unwrap();
+    let p = w["p_value_without"].as_f64().unwrap();
+    assert!(
+        (chi - 28.43).abs() < 0.05 && (0.02..0.04).contains(&p),
+        "{v}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -29,7 +29,8 @@ use crate::output_file::{check_not_an_input, write_atomically};
     is a MICS.toml that `ultrapose locate` reads. A chi-square that is implausible for its\n\
     degrees of freedom (p-value below 1e-6: a gross outlier, a wrong --tof-std) is reported on\n\
     standard error, in the MICS.toml comments and in the JSON (status `inconsistent`), with the\n\
-    row whose removal helps most and its worst microphone; --exclude-line drops such a row.\n\
+    row whose removal leaves the most plausible chi-square (highest p-value for its degrees of\n\
+    freedom) and its worst microphone; --exclude-line drops such a row.\n\
     Formats: docs/formats-acoustics.md.")]
 pub struct CalibrateMicsArgs {
     /// Calibration data (CSV).
@@ -80,7 +81,8 @@ struct JsonOut {
     p_value: Option<f64>,
     /// `ok`, or `inconsistent` when the p-value is below 1e-6.
     status: &'static str,
-    /// For an inconsistent calibration: the row whose removal lowers the chi-square most.
+    /// For an inconsistent calibration: the row without which the rest is most plausible
+    /// (highest p-value of the refit for its own degrees of freedom).
     worst_row: Option<WorstRow>,
     excluded_lines: Vec<u64>,
 }
@@ -101,7 +103,25 @@ struct WorstRow {
     p_value_without: Option<f64>,
 }
 
-/// Leave-one-row-out: which row lowers the chi-square most, and its worst microphone.
+/// Whether refit `a` is more plausible than refit `b`: the higher p-value of the chi-square
+/// for its own degrees of freedom; when both p-values are equal (e.g. both underflow to 0),
+/// the smaller Wilson-Hilferty z `((chi2/k)^(1/3) - (1 - 2/(9k))) / sqrt(2/(9k))`, a normal
+/// quantile that orders chi-squares of different `k` as their p-values do. `None`: undecided.
+fn more_plausible(a: &ChiSquareTest, b: &ChiSquareTest) -> Option<bool> {
+    if a.p_value != b.p_value {
+        return Some(a.p_value > b.p_value);
+    }
+    let z = |t: &ChiSquareTest| {
+        let k = t.degrees_of_freedom as f64;
+        let v = 2.0 / (9.0 * k);
+        ((t.chi_square / k).cbrt() - (1.0 - v)) / v.sqrt()
+    };
+    let (za, zb) = (z(a), z(b));
+    (za != zb).then_some(za < zb)
+}
+
+/// Leave-one-row-out: the row without which the rest is most plausible (the highest p-value
+/// of the refit's chi-square for its degrees of freedom), and its worst microphone.
 fn find_worst_row(
     senders: &[Point3<f64>],
     tofs: &[Vec<Option<f64>>],
@@ -110,7 +130,7 @@ fn find_worst_row(
     cal: &Calibration,
     setup: &CalibrationSetup,
 ) -> Option<WorstRow> {
-    let mut best: Option<(usize, Calibration)> = None;
+    let mut best: Option<(usize, Calibration, ChiSquareTest)> = None;
     // Each refit is one small least-squares problem; bounded so a huge file stays fast.
     if senders.len() <= 2000 {
         for j in 0..senders.len() {
@@ -126,28 +146,35 @@ fn find_worst_row(
                 .filter(|(k, _)| *k != j)
                 .map(|(_, r)| r.clone())
                 .collect();
+            // Ranked by the p-value of each refit's chi-square for its own degrees of
+            // freedom: a row with missing readings removes fewer readings, so a raw
+            // chi-square would favour complete rows. p-values that underflow to 0 (rows that
+            // do not explain the outlier) are ranked by the Wilson-Hilferty z of the
+            // chi-square, which orders the same way. Refits without degrees of freedom say
+            // nothing and are skipped.
             if let Ok(c) = calibrate(&s, &t, setup)
-                && best
-                    .as_ref()
-                    .is_none_or(|(_, b)| c.chi_square < b.chi_square)
+                && let Some(test) = ChiSquareTest::new(c.chi_square, c.degrees_of_freedom)
+                && !test.p_value.is_nan()
+                && best.as_ref().is_none_or(|(_, b, bt)| {
+                    more_plausible(&test, bt).unwrap_or(c.chi_square < b.chi_square)
+                })
             {
-                best = Some((j, c));
+                best = Some((j, c, test));
             }
         }
     }
     match best {
-        Some((j, without)) => {
+        Some((j, without, test)) => {
             let r =
                 calibration_residuals(&senders[j..=j], &tofs[j..=j], &without, setup.tof_sigma_s);
             let (i, v) = largest_abs(&r[0])?;
-            let test = ChiSquareTest::new(without.chi_square, without.degrees_of_freedom);
             Some(WorstRow {
                 line: lines[j],
                 microphone: names[i].clone(),
                 normalized_residual: v,
-                chi_square_without: Some(without.chi_square),
-                degrees_of_freedom_without: Some(without.degrees_of_freedom),
-                p_value_without: test.map(|t| t.p_value),
+                chi_square_without: Some(test.chi_square),
+                degrees_of_freedom_without: Some(test.degrees_of_freedom),
+                p_value_without: Some(test.p_value),
             })
         }
         None => {
