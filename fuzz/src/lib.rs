@@ -108,8 +108,8 @@ pub fn check_references(data: &[u8]) {
             assert!((1..=16).contains(&n) && r.positions.len() == n);
             check_names(&r.names);
             assert!(r.positions.iter().all(|p| p.iter().all(|v| v.is_finite())));
-            assert!(r.period_s > 0.0 && r.period_s <= 3600.0);
-            assert!(r.n_r_pseudo_noise > 0.0 && r.n_r_pseudo_noise.is_finite());
+            assert!(r.period_s > 0.0 && r.period_s <= 5.0);
+            assert!(r.n_r_pseudo_noise > 0.0 && r.n_r_pseudo_noise <= 1e-7);
         }
     }
 }

@@ -84,6 +84,9 @@ impl Accept {
         let num = |v: f64| {
             if v.is_infinite() {
                 if v > 0.0 { "inf" } else { "-inf" }.to_string()
+            } else if v != 0.0 && (v.abs() < 1e-3 || v.abs() >= 1e6) {
+                // 1e-7, not 0.0000001
+                format!("{v:e}")
             } else {
                 format!("{v}")
             }

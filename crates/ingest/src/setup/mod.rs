@@ -10,7 +10,7 @@
 //!
 //! ```text
 //! mics.toml:7:20: microphone[1].position_m[1]: inf is not finite; accepted: a finite number, m
-//! ref.toml:1:12: period_s: 0 is outside the accepted range (0, 3600] s
+//! ref.toml:1:12: period_s: 0 is outside the accepted range (0, 5] s
 //! mics.toml:10:1: microphone: 2 [[microphone]] entries; accepted: at least 3
 //! joints.csv: line 3, column q2_rad (character 10): "x" is not a number; accepted: a finite angle, rad
 //! tof.csv: line 3, column M2 (character 12): TOF 2.9718 s is outside the accepted range [0, 1) s (TOFs are in seconds: if this is 2.9718 ms, write 2.9718e-3)

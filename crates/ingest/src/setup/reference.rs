@@ -6,8 +6,13 @@ use ultrapose_input::FieldError;
 
 use super::doc::{Accept, Doc, Table, join};
 
-const PERIOD: Accept = Accept::open_closed(0.0, 3600.0, "s");
-const PSEUDO_NOISE: Accept = Accept::open(0.0, f64::INFINITY, "(s/m)^2/s");
+// Up to 10x the thesis's 0.5 s: a longer period breaks the discretization of the turbulence
+// model in the reference filter (from about 9 s at the thesis's time model).
+const PERIOD: Accept = Accept::open_closed(0.0, 5.0, "s");
+// Up to 1e6 x the default (which drifts by about 0.06 K of air per sqrt(s)): 60 K per sqrt(s),
+// far beyond any room; from about 1e-6 the reference filter's steady-state gain is no longer
+// computable.
+const PSEUDO_NOISE: Accept = Accept::open_closed(0.0, 1e-7, "(s/m)^2/s");
 const POSITION: Accept = Accept::finite("m");
 
 /// The default reference filter period, s (2 Hz, Sec. 7.2.2).
@@ -32,15 +37,15 @@ pub struct References {
     pub names: Vec<String>,
     /// Their fixed positions, m (finite).
     pub positions: Vec<Point3<f64>>,
-    /// Reference filter period, s, in (0, 3600].
+    /// Reference filter period, s, in (0, 5].
     pub period_s: f64,
-    /// Random-walk density of `n_r`, (s/m)^2/s, finite and positive.
+    /// Random-walk density of `n_r`, (s/m)^2/s, in (0, 1e-7].
     pub n_r_pseudo_noise: f64,
 }
 
 /// Parses and validates `REF.toml` (`source_name` names it in errors).
 ///
-/// Accepted: `period_s` in (0, 3600] s (default 0.5), `n_r_pseudo_noise` in (0, inf)
+/// Accepted: `period_s` in (0, 5] s (default 0.5), `n_r_pseudo_noise` in (0, 1e-7]
 /// (s/m)^2/s (default 1e-13), 1 to 16 `[[reference]]` entries with a non-empty unique
 /// `sender` and a finite `position_m`. Unknown keys are rejected.
 ///
@@ -51,7 +56,7 @@ pub struct References {
 /// ```
 /// let text = "period_s = 0\n[[reference]]\nsender = \"R\"\nposition_m = [0.5, 0.149, 0.3]\n";
 /// let e = ultrapose_ingest::setup::parse_references(text.as_bytes(), "ref.toml").unwrap_err();
-/// assert_eq!(e.to_string(), "ref.toml:1:12: period_s: 0 is outside the accepted range (0, 3600] s");
+/// assert_eq!(e.to_string(), "ref.toml:1:12: period_s: 0 is outside the accepted range (0, 5] s");
 /// ```
 pub fn parse_references(data: &[u8], source_name: &str) -> crate::Result<References> {
     Doc::with(data, source_name, |doc, root| references(doc, root))
