@@ -280,6 +280,22 @@ fn a_recording_with_faults_is_tracked_through_them() {
         env!("CARGO_MANIFEST_DIR")
     );
     let summary = json(&["simulate", &scenario, "--record", d, "--json"]);
+    // docs/examples/user-mics.toml (docs/workflow.md) is this recording's mics.toml.
+    let body = |t: String| -> Vec<String> {
+        t.lines()
+            .filter(|l| !l.starts_with('#'))
+            .map(str::to_string)
+            .collect()
+    };
+    let docs_mics = format!(
+        "{}/../../docs/examples/user-mics.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    assert_eq!(
+        body(std::fs::read_to_string(&docs_mics).unwrap()),
+        body(std::fs::read_to_string(dir.join("mics.toml")).unwrap()),
+        "docs/examples/user-mics.toml is stale: copy the recording's mics.toml"
+    );
     let sim = common::floats(&summary["estimation_error_after_settle_mm"]["std"]);
     let settle = summary["settle_time_s"].as_f64().unwrap();
     let readme = std::fs::read_to_string(dir.join("README.md")).unwrap();
