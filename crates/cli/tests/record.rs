@@ -319,3 +319,60 @@ fn a_recording_with_faults_is_tracked_through_them() {
     assert_ratios_within(&track, &sim, 0.2, "faults");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A recording whose first sample has too few readings for a fix: the tracker reports it as
+/// initializing and starts at the next sample (the estimators' tick count starts there;
+/// before, every later sample was refused as a skipped tick).
+#[test]
+fn a_first_sample_without_a_fix_is_followed_by_tracking() {
+    let dir = temp_dir("record-first");
+    let d = dir.to_str().unwrap();
+    json(&[
+        "simulate",
+        "--preset",
+        "ekf-tc1-kp1-nc1",
+        "--record",
+        d,
+        "--json",
+    ]);
+    let path = dir.join("measurements.csv");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut done = false;
+    let edited: Vec<String> = text
+        .lines()
+        .map(|l| {
+            let mut cells: Vec<&str> = l.split(',').collect();
+            if !done && cells.get(1) == Some(&"S") {
+                done = true;
+                cells[3] = "";
+                cells[4] = "";
+            }
+            cells.join(",")
+        })
+        .collect();
+    std::fs::write(&path, edited.join("\n") + "\n").unwrap();
+    let out = dir.join("track.jsonl");
+    let o = ultrapose(&[
+        "track",
+        "--mics",
+        dir.join("mics.toml").to_str().unwrap(),
+        "--reference",
+        dir.join("ref.toml").to_str().unwrap(),
+        "--input",
+        path.to_str().unwrap(),
+        "--joints",
+        dir.join("joints.csv").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(&out)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines[0]["status"], "initializing");
+    assert_eq!(lines[1]["status"], "initialized");
+    assert!(lines[2..].iter().all(|v| v["status"] == "tracking"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -225,6 +225,24 @@ impl UltrasoundEstimator {
         self.compensate
     }
 
+    /// Starts the tick count at `tick` instead of 0, before the first [`Self::step`]: for a
+    /// caller whose first samples could not be used (e.g. a tracker without a first fix
+    /// yet), so that its tick numbers stay those of its clock.
+    ///
+    /// # Errors
+    /// [`EstimationError::OutOfRange`] after the first step.
+    pub fn start_at_tick(&mut self, tick: u64) -> Result<()> {
+        if self.last_position.is_some() {
+            return Err(EstimationError::OutOfRange {
+                name: "start tick (the estimator has already stepped)",
+                value: tick as f64,
+                accepted: "only before the first step",
+            });
+        }
+        self.next_tick = tick;
+        Ok(())
+    }
+
     /// One controller sample (see the module docs).
     ///
     /// # Errors

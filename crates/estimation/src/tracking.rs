@@ -694,7 +694,8 @@ impl Tracker {
 
     /// Processes one sample of the moving sender (see the module docs). On a reference tick
     /// the readings of [`Tracker::push_reference`] are used and consumed (unless
-    /// [`TrackerInput::reference_tof_s`] overrides them); after an error they stay pending.
+    /// [`TrackerInput::reference_tof_s`] overrides them); after an error, or on a sample
+    /// without a first fix yet, they stay pending (for the next sample).
     ///
     /// # Errors
     /// [`EstimationError::OutOfRange`] for a non-finite time or one that does not advance by
@@ -726,11 +727,17 @@ impl Tracker {
             },
             reinitialized,
         );
-        if r.is_ok() {
+        // Consumed only by a sample the estimators ran on: before the first fix (too few
+        // readings) nothing was updated, so the readings wait for the next sample, which
+        // becomes a reference tick.
+        let used = matches!(&r, Ok(o) if o.status != TrackStatus::Initializing);
+        if used {
             readings.iter_mut().for_each(|o| *o = None);
+        } else if r.is_ok() {
+            self.est.set_reference_phase(k + 1);
         }
         self.reference_tof = readings;
-        self.reference_fresh = r.is_err();
+        self.reference_fresh = !used;
         r
     }
 
@@ -856,6 +863,11 @@ impl Tracker {
                 return Ok(out);
             }
             just_initialized = true;
+            // The estimators have not run on the samples before the first fix: their clock
+            // starts here (else a first fix after tick 0 would be refused as a skipped tick).
+            if self.est.ekf_state().stats().steps == 0 {
+                self.est.start_at_tick(k)?;
+            }
         }
         let nominal = input.nominal_m.or(self.nominal).expect("initialized");
         let due = self.est.reference_due(k);

@@ -299,3 +299,30 @@ fn a_reference_reading_before_a_reinitialization_is_used_at_the_fresh_tick_0() {
         assert_eq!(out.reference_age_ticks, Some(k % 25), "{k}");
     }
 }
+
+/// A reference reading that arrives while the tracker has no first fix yet (too few
+/// readings) is kept for the first sample that has one, not dropped.
+#[test]
+fn a_reference_reading_waits_for_the_first_fix() {
+    let mics = four_mics();
+    let reference = Point3::new(0.4, 0.2, 0.3);
+    let mut setup = InstallationSetup::new(mics.clone(), 1e-7, air());
+    setup.references = vec![reference];
+    let mut tr = Tracker::new(TrackerConfig::for_installation(setup).unwrap()).unwrap();
+    let r = tofs(&mics, &reference);
+    let y = Point3::new(0.45, 0.16, 0.02);
+    let full = tofs(&mics, &y);
+    let mut two = full.clone();
+    two[2] = None;
+    two[3] = None;
+    tr.push_reference(0, 0.0, &r).unwrap();
+    let out = tr.step(&input(0.0, &two)).unwrap();
+    assert_eq!(out.status, TrackStatus::Initializing);
+    let out = tr.step(&input(0.02, &full)).unwrap();
+    assert_eq!((out.tick, out.status), (1, TrackStatus::Initialized));
+    assert_eq!(
+        out.reference_age_ticks,
+        Some(0),
+        "the waiting reading was used"
+    );
+}
