@@ -25,6 +25,7 @@
 
 use nalgebra::{Matrix3, Matrix6, Point3, Vector3, Vector6};
 use ultrapose_acoustics::atmosphere::{InverseSpeedModel, sound_speed_from_temperature};
+use ultrapose_acoustics::consistency::ChiSquareTest;
 use ultrapose_acoustics::multilateration::{NlsOptions, TofModel, locate};
 use ultrapose_acoustics::tof::inverse_velocity_tof;
 
@@ -406,6 +407,11 @@ pub struct TrackOutput {
     pub reference_age_ticks: Option<u64>,
 }
 
+/// First fixes whose chi-square is implausible (p < 1e-6,
+/// [`ultrapose_acoustics::consistency::P_VALUE_THRESHOLD`]) that the tracker passes over
+/// before it starts from one anyway (0.5 s at 50 Hz).
+pub const INCONSISTENT_FIXES_SKIPPED: u32 = 25;
+
 /// The tracker: estimators, timing and initialization.
 #[derive(Debug, Clone)]
 pub struct Tracker {
@@ -417,6 +423,8 @@ pub struct Tracker {
     last_tick: Option<u64>,
     nominal: Option<Point3<f64>>,
     last_reference_tick: Option<u64>,
+    /// Inconsistent first fixes passed over so far ([`INCONSISTENT_FIXES_SKIPPED`]).
+    inconsistent_fixes: u32,
     /// The latest unused reading of each reference sender (reference-major, preallocated).
     reference_tof: Vec<Option<f64>>,
     /// `reference_tof` holds a reading not yet consumed.
@@ -473,6 +481,7 @@ impl Tracker {
             last_tick: None,
             nominal: None,
             last_reference_tick: None,
+            inconsistent_fixes: 0,
         })
     }
 
@@ -670,6 +679,18 @@ impl Tracker {
             Ok(f) => f,
             Err(_) => return Ok(false),
         };
+        // A fix whose readings disagree (a gross outlier among four or more) would start the
+        // filter centimetres off and make it gate the good readings that follow: pass over a
+        // few such fixes. A disagreement that persists is the model's (the air differs from
+        // the prior, which the reference filter learns only once it runs): then start anyway.
+        // (Three readings have no redundancy to test.)
+        if let Some(test) = ChiSquareTest::new(fix.chi_square, fix.channels.saturating_sub(3))
+            && !test.is_consistent()
+            && self.inconsistent_fixes < INCONSISTENT_FIXES_SKIPPED
+        {
+            self.inconsistent_fixes += 1;
+            return Ok(false);
+        }
         let min_var = self.config.min_initial_position_std_m.powi(2);
         let mut p = Matrix6::zeros();
         let c = fix.covariance_m2;

@@ -326,3 +326,83 @@ fn a_reference_reading_waits_for_the_first_fix() {
         "the waiting reading was used"
     );
 }
+
+mod any_sequence {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// One event of a measurement stream: advance by `ticks` samples, then a sample whose
+    /// channel `i` is missing where bit `i` of `missing` is set (bit 4: a NaN in channel 0,
+    /// bit 5: an outlier of 1 ms in channel 1 when all four read), optionally after a
+    /// reference reading.
+    #[derive(Debug, Clone)]
+    struct Event {
+        ticks: u32,
+        missing: u8,
+        reference: bool,
+    }
+
+    fn event() -> impl Strategy<Value = Event> {
+        (
+            prop_oneof![8 => Just(1u32), 1 => 2u32..20, 1 => 100u32..300],
+            any::<u8>(),
+            prop::bool::weighted(0.1),
+        )
+            .prop_map(|(ticks, missing, reference)| Event {
+                ticks,
+                missing,
+                reference,
+            })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        /// Whatever the dropouts, gaps (bridged or re-initializing), NaNs, outliers and
+        /// reference readings, a stream with advancing times never makes the tracker fail,
+        /// and every estimate it gives is finite and near the sender.
+        #[test]
+        fn any_stream_with_advancing_times_is_tracked(
+            events in prop::collection::vec(event(), 1..120)
+        ) {
+            let mics = four_mics();
+            let reference = Point3::new(0.4, 0.2, 0.3);
+            let mut setup = InstallationSetup::new(mics.clone(), 1e-7, air());
+            setup.references = vec![reference];
+            let mut tr = Tracker::new(TrackerConfig::for_installation(setup).unwrap()).unwrap();
+            let r = tofs(&mics, &reference);
+            let y = Point3::new(0.45, 0.16, 0.02);
+            let clean = tofs(&mics, &y);
+            let mut tick = 0u64;
+            for e in &events {
+                tick += u64::from(e.ticks);
+                let t = 0.02 * tick as f64;
+                if e.reference {
+                    tr.push_reference(0, t - 0.001, &r).unwrap();
+                }
+                let mut m = clean.clone();
+                for (i, v) in m.iter_mut().enumerate() {
+                    if e.missing & (1 << i) != 0 {
+                        *v = None;
+                    }
+                }
+                if e.missing & 0x10 != 0 {
+                    m[0] = Some(f64::NAN);
+                }
+                // An outlier where the other readings can expose it (three readings of four
+                // have no redundancy to test a first fix by).
+                if e.missing & 0x20 != 0 && e.missing & 0x1f == 0 {
+                    m[1] = m[1].map(|v| v + 1e-3);
+                }
+                let out = tr.step(&input(t, &m));
+                prop_assert!(out.is_ok(), "t = {t}: {:?}", out.err());
+                let out = out.unwrap();
+                if out.status != TrackStatus::Initializing {
+                    prop_assert!(out.position_m.coords.iter().all(|v| v.is_finite()));
+                    // An outlier can pull a first fix from three readings; tracking stays
+                    // within centimetres of the sender.
+                    prop_assert!((out.position_m - y).norm() < 0.2, "t = {t}: {out:?}");
+                }
+            }
+        }
+    }
+}
