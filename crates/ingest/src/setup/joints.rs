@@ -11,8 +11,8 @@
 
 use std::io::BufRead;
 
+use super::table::TableLines;
 use crate::error::{IngestError, Result, snippet};
-use crate::lines::{Line, LineReader};
 
 /// The header of the joints file, which is also its column names.
 pub const JOINTS_COLUMNS: [&str; 4] = ["time_s", "q1_rad", "q2_rad", "q3_rad"];
@@ -34,8 +34,9 @@ pub struct JointsRow {
 
 /// Streams the joints file row by row with bounded memory.
 pub struct JointsReader<R> {
-    lines: LineReader<R>,
-    source_name: String,
+    table: TableLines<R>,
+    /// The current line's text (its capacity reused: no allocation per row).
+    text: String,
     /// Character column of the last row's time cell.
     time_column: usize,
 }
@@ -43,10 +44,13 @@ pub struct JointsReader<R> {
 impl<R> std::fmt::Debug for JointsReader<R> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("JointsReader")
-            .field("source_name", &self.source_name)
+            .field("source_name", &self.table.source_name)
             .finish_non_exhaustive()
     }
 }
+
+/// What the rows hold, for the errors of a line that is too long or not UTF-8.
+const ROWS: &str = "rows of 4 numbers";
 
 /// The cells of a line: (character column of the cell's first non-blank character, trimmed
 /// text).
@@ -88,13 +92,13 @@ impl<R: BufRead> JointsReader<R> {
             });
         }
         let mut r = Self {
-            lines: LineReader::new(input, max_line_bytes),
-            source_name: source_name.into(),
+            table: TableLines::new(input, source_name, max_line_bytes, JOINTS_COLUMNS[0])?,
+            text: String::new(),
             time_column: 1,
         };
         let expected = JOINTS_COLUMNS.join(",");
-        let Some((line, text)) = r.next_text()? else {
-            let line = r.lines.line() + 1;
+        let Some(line) = r.table.next_text_into(ROWS, &mut r.text)? else {
+            let line = r.table.line() + 1;
             return Err(r.cell_error(
                 line,
                 0,
@@ -102,7 +106,8 @@ impl<R: BufRead> JointsReader<R> {
                 format!("no header; expected the header {expected}"),
             ));
         };
-        let found = cells(&text);
+        let text = &r.text;
+        let found = cells(text);
         for k in 0..=JOINTS_COLUMNS.len() {
             let (want, got) = (JOINTS_COLUMNS.get(k), found.get(k));
             if want.map(|w| w.to_string()) == got.map(|g| g.1.to_string()) {
@@ -126,57 +131,7 @@ impl<R: BufRead> JointsReader<R> {
             || format!("after {}", JOINTS_COLUMNS[JOINTS_COLUMNS.len() - 1]),
             |c| (*c).to_string(),
         );
-        IngestError::Cell {
-            source_name: self.source_name.clone(),
-            line,
-            column_name,
-            column,
-            message,
-        }
-    }
-
-    /// The next line that is neither blank nor a comment.
-    fn next_text(&mut self) -> Result<Option<(u64, String)>> {
-        loop {
-            let last = self.lines.line();
-            let next = self.lines.next_line().map_err(|error| IngestError::Io {
-                source_name: self.source_name.clone(),
-                line: last,
-                error,
-            })?;
-            let (line, text) = match next {
-                None => return Ok(None),
-                Some((line, Line::Text(t))) => (line, t),
-                Some((line, Line::TooLong)) => {
-                    let max = self.lines.max_bytes();
-                    return Err(self.cell_error(
-                        line,
-                        0,
-                        1,
-                        format!("line longer than {max} bytes; accepted: rows of 4 numbers"),
-                    ));
-                }
-                Some((line, Line::NotUtf8)) => {
-                    return Err(self.cell_error(
-                        line,
-                        0,
-                        1,
-                        "the line is not valid UTF-8; accepted: rows of 4 numbers".into(),
-                    ));
-                }
-            };
-            // A byte-order mark before the first line is not part of the text.
-            let text = if line == 1 {
-                text.strip_prefix('\u{feff}').unwrap_or(text)
-            } else {
-                text
-            };
-            let t = text.trim();
-            if t.is_empty() || t.starts_with('#') {
-                continue;
-            }
-            return Ok(Some((line, text.to_string())));
-        }
+        self.table.err(line, column_name, column, message)
     }
 
     /// The next row, or `None` at the end of the file.
@@ -185,10 +140,11 @@ impl<R: BufRead> JointsReader<R> {
     /// A row without exactly four finite numbers ([`IngestError::Cell`] naming the line and
     /// the column), I/O errors.
     pub fn next_row(&mut self) -> Result<Option<JointsRow>> {
-        let Some((line, text)) = self.next_text()? else {
+        let Some(line) = self.table.next_text_into(ROWS, &mut self.text)? else {
             return Ok(None);
         };
-        let found = cells(&text);
+        let text = &self.text;
+        let found = cells(text);
         let n = JOINTS_COLUMNS.len();
         if found.len() < n {
             return Err(self.cell_error(
@@ -268,7 +224,7 @@ impl<R: BufRead> JointsReader<R> {
             });
         }
         let Some(row) = self.next_row()? else {
-            let line = self.lines.line() + 1;
+            let line = self.table.line() + 1;
             return Err(self.cell_error(
                 line,
                 0,
