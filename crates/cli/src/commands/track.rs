@@ -746,12 +746,12 @@ impl<'a> Run<'a> {
         let nominal = self.nominal;
         let tracking = out.status != TrackStatus::Initializing;
         let kinematic_error = nominal.filter(|_| tracking).map(|n| out.position_m - n);
-        let joints_inconsistent =
-            kinematic_error.is_some_and(|e| e.norm() > JOINTS_INCONSISTENT_M || e.norm().is_nan());
-        if joints_inconsistent {
+        let too_far =
+            kinematic_error.filter(|e| e.norm() > JOINTS_INCONSISTENT_M || e.norm().is_nan());
+        let joints_inconsistent = too_far.is_some();
+        if let Some(e) = too_far {
             let count = self.summary.joints_inconsistent.get_or_insert(0);
             if *count == 0 {
-                let e = kinematic_error.expect("checked");
                 eprintln!(
                     "warning: {}: line {line}: the measured position is {:.1} mm from the \
                      nominal position of --joints {} (kinematic error ({:.1}, {:.1}, {:.1}) mm; \
