@@ -180,19 +180,24 @@ fn track_reproduces_the_simulated_estimation_error() {
     }
 }
 
-/// Three microphones leave two mirror fixes: without a prior the tracker refuses to guess.
-#[test]
-fn three_microphones_without_a_prior_are_refused() {
-    let dir = temp_dir("record-mirror");
-    let d = dir.to_str().unwrap();
+/// A fresh directory holding a recording of the open-loop TC1-KP1-NC1 preset.
+fn recorded_open_loop(tag: &str) -> std::path::PathBuf {
+    let dir = temp_dir(tag);
     json(&[
         "simulate",
         "--preset",
         "ekf-tc1-kp1-nc1",
         "--record",
-        d,
+        dir.to_str().unwrap(),
         "--json",
     ]);
+    dir
+}
+
+/// Three microphones leave two mirror fixes: without a prior the tracker refuses to guess.
+#[test]
+fn three_microphones_without_a_prior_are_refused() {
+    let dir = recorded_open_loop("record-mirror");
     let mics = dir.join("mics.toml");
     let input = dir.join("measurements.csv");
     let o = ultrapose(&[
@@ -325,16 +330,7 @@ fn a_recording_with_faults_is_tracked_through_them() {
 /// before, every later sample was refused as a skipped tick).
 #[test]
 fn a_first_sample_without_a_fix_is_followed_by_tracking() {
-    let dir = temp_dir("record-first");
-    let d = dir.to_str().unwrap();
-    json(&[
-        "simulate",
-        "--preset",
-        "ekf-tc1-kp1-nc1",
-        "--record",
-        d,
-        "--json",
-    ]);
+    let dir = recorded_open_loop("record-first");
     let path = dir.join("measurements.csv");
     let text = std::fs::read_to_string(&path).unwrap();
     let mut done = false;
