@@ -562,11 +562,21 @@ impl Simulation {
             .inner
             .as_ref()
             .map(|inner| std::array::from_fn(|i| inner.steady_state(q_true0[i], q_true0[i], 0.0)));
-        let mut prefilter_states = self.prefilter.as_ref().map(|f| {
-            let s: [_; 3] =
-                std::array::from_fn(|i| f.steady_state(y0[i]).expect("Hm has unit DC gain"));
-            s
-        });
+        let mut prefilter_states = match self.prefilter.as_ref() {
+            Some(f) => {
+                let start = |i: usize| {
+                    f.steady_state(y0[i])
+                        .map_err(|e| SimError::InvalidController {
+                            message: format!(
+                                "the reference model Hm cannot start at rest ({e}); its \
+                                 bandwidth is too low for the sample rate"
+                            ),
+                        })
+                };
+                Some([start(0)?, start(1)?, start(2)?])
+            }
+            None => None,
+        };
         let reference_ahead =
             |tick: u64, states: &mut Option<[ultrapose_lti::FilterState; 3]>| -> Point3<f64> {
                 let y = traj.sample(tick as f64 * ts).position;
@@ -588,7 +598,12 @@ impl Simulation {
         let mut delay_line = vec![y0; delay + 1];
         let mut last_measurement = y0;
         let mut last_y_reg = r0;
-        let mut q_ref = outer_rest;
+        // The joint set point of the inner loop (double loop; the arm's rest pose until the
+        // first regulator output) or the acceleration (single loop).
+        let mut q_ref = match c.structure {
+            Structure::SingleLoop => Vector3::zeros(),
+            Structure::DoubleLoop => q_true0,
+        };
         let mut accel_applied = Vector3::zeros();
 
         let rows = (self.ticks as usize * substeps).div_ceil(sc.record_every_substeps) + 1;
@@ -674,18 +689,29 @@ impl Simulation {
             let mut v = u;
             match (c.structure, c.scheme) {
                 (Structure::DoubleLoop, Scheme::PositionLinearized) => {
-                    match sc
+                    // u is a Cartesian set point: the regulator remembers the position the
+                    // joint set point actually commands, T_hat(q_ref), when the joint box cut
+                    // it or u had no inverse (q_ref held); otherwise its integrator winds up
+                    // (the Type 1 instability of Sec. 3.1.2).
+                    let cut = match sc
                         .nominal
                         .inverse_ignoring_limits(&Point3::from(u), sc.configuration)
                     {
                         Ok(mut q) => {
-                            if limits.limit_in_place(q.as_mut_slice()) && started {
+                            let limited = limits.limit_in_place(q.as_mut_slice());
+                            if limited && started {
                                 limited_samples += 1;
                             }
                             q_ref = q;
+                            limited
                         }
-                        Err(_) if started => inverse_failures += 1,
-                        Err(_) => {}
+                        Err(_) => {
+                            inverse_failures += u64::from(started);
+                            true
+                        }
+                    };
+                    if cut {
+                        v = sc.nominal.forward(&q_ref).coords;
                     }
                 }
                 (Structure::DoubleLoop, _) => {

@@ -500,7 +500,19 @@ fn circle_presets_run_without_u1_and_adding_it_changes_little() {
 #[test]
 fn target_beyond_joint_limits_does_not_wind_up() {
     // Issue 4: a target outside the joint limits gives no windup, no NaN and a warning.
-    // q1 limited to +-10 deg; the waypoints go out to q1 ~ 20 deg and come back.
+    // q1 limited to +-10 deg; the waypoints go out to q1 ~ 20 deg and come back. Each loop
+    // scheme: the position-linearized loop regulates a Cartesian set point, whose regulator
+    // must remember the position the limited joints command.
+    for scheme in [
+        Scheme::ResolvedPosition,
+        Scheme::RateLinearized,
+        Scheme::PositionLinearized,
+    ] {
+        beyond_joint_limits(scheme);
+    }
+}
+
+fn beyond_joint_limits(scheme: Scheme) {
     let limits = JointLimits::new(
         vec![
             -10f64.to_radians(),
@@ -520,8 +532,9 @@ fn target_beyond_joint_limits_does_not_wind_up() {
         Waypoints::new(vec![0.0, 2.0, 4.0, 6.0, 7.0], vec![a, b, b, a, a]).unwrap(),
     );
     s.duration_s = 10.0;
+    s.controller.scheme = scheme;
     let out = run(s);
-    assert!(!out.summary.warnings.is_empty());
+    assert!(!out.summary.warnings.is_empty(), "{scheme:?}");
     assert!(out.summary.limited_set_point_samples > 0);
     assert!(out.series.actual_m.iter().flatten().all(|v| v.is_finite()));
     assert!(
@@ -534,7 +547,7 @@ fn target_beyond_joint_limits_does_not_wind_up() {
     // integrator would still be unwinding the seconds of error it accumulated.
     let i = at(&out.series, 9.9);
     let e = (Point3::from(out.series.actual_m[i]) - Point3::from(out.series.desired_m[i])).norm();
-    assert!(e < 1e-5, "error after recovery {e} m");
+    assert!(e < 1e-5, "{scheme:?}: error after recovery {e} m");
 }
 
 #[test]
