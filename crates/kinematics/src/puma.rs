@@ -24,7 +24,8 @@
 //! * **Arm**: looking along the reach direction with `z` up, the upper arm sits beside the
 //!   shoulder at the offset `d3` (along `y_1`). *Left arm* is `r > 0` (the offset is on the
 //!   left of the reach), *right arm* is `r < 0`. The boundary `r = 0`, the wrist on the
-//!   cylinder `x^2 + y^2 = d3^2`, is the shoulder singularity.
+//!   cylinder `x^2 + y^2 = d3^2` (radius `|d3|`; a robot file may give `d3 < 0`, the offset
+//!   on the other side), is the shoulder singularity.
 //! * **Elbow**: *up* when the elbow (origin of frame 3) is above the shoulder-wrist line. The
 //!   signed area of the triangle is `a2 L sin(q3 + beta)`, so elbow up is
 //!   `sign(r) sin(q3 + beta) > 0`; `sin(q3 + beta) = 0` (arm stretched or folded) is the elbow
@@ -465,10 +466,13 @@ impl Puma600 {
     }
 
     /// Distances of a wrist position to the shoulder and elbow singularities, m.
+    ///
+    /// The shoulder-singular cylinder has radius `|d3|` (`d3` may be negative: the offset on
+    /// the other side of the upper arm), so the shoulder distance is `| sqrt(x^2 + y^2) - |d3| |`.
     pub fn singularity_distances(&self, position: &Point3<f64>) -> SingularityDistances {
         let g = &self.geometry;
         let horizontal = position.x.hypot(position.y);
-        let shoulder_m = (horizontal - g.d3_m).abs();
+        let shoulder_m = (horizontal - g.d3_m.abs()).abs();
         let arm_plane_radius = (horizontal * horizontal - g.d3_m * g.d3_m)
             .max(0.0)
             .sqrt()
@@ -499,9 +503,9 @@ impl Puma600 {
         let d3_sq = g.d3_m * g.d3_m;
         if horizontal_sq < d3_sq {
             return Err(unreachable(format!(
-                "its distance {:.6} m from the joint-1 axis is less than the shoulder offset d3 = {:.6} m",
+                "its distance {:.6} m from the joint-1 axis is less than the shoulder offset |d3| = {:.6} m",
                 horizontal_sq.sqrt(),
-                g.d3_m
+                g.d3_m.abs()
             )));
         }
         let distances = self.singularity_distances(position);

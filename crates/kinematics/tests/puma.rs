@@ -6,7 +6,7 @@ use std::f64::consts::PI;
 use nalgebra::{Point3, Vector3};
 use proptest::prelude::*;
 use ultrapose_kinematics::{
-    Configuration, IkBranch, KinematicErrorParams, KinematicsError, Puma600, Robot,
+    Configuration, IkBranch, KinematicErrorParams, KinematicsError, Puma600, PumaGeometry, Robot,
 };
 
 /// Joint vectors inside the default limits (rad).
@@ -325,4 +325,40 @@ fn numerical_ik_of_the_chain_matches_closed_form_and_reports_failure() {
         }
         other => panic!("unexpected {other}"),
     }
+}
+
+/// A negative shoulder offset `d3` (the upper arm on the other side) has the singular
+/// cylinder of radius `|d3|`: the shoulder distance and the IK refusal use `|d3|`.
+#[test]
+fn negative_shoulder_offset_has_the_cylinder_of_radius_abs_d3() {
+    let geometry = PumaGeometry {
+        d3_m: -0.149,
+        ..PumaGeometry::NOMINAL
+    };
+    let robot = Puma600::new(geometry, Puma600::nominal().limits().clone()).unwrap();
+    // q = 0: wrist at (a2 + a3, d3, -d4), |(x, y)| = 0.4759 m, 0.3269 m outside the cylinder.
+    let p = robot.forward(&Vector3::zeros());
+    let expected = 0.452f64.hypot(0.149) - 0.149;
+    let d = robot.singularity_distances(&p);
+    assert!((d.shoulder_m - expected).abs() < 1e-12, "{d:?}");
+    // A point on the cylinder (0.1 um inside the tolerance) is refused as singular.
+    let on = Point3::new(0.6 * (0.149 + 1e-7), -0.8 * (0.149 + 1e-7), 0.3);
+    for c in Configuration::ALL {
+        let e = robot.inverse(&on, c).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                KinematicsError::Singular {
+                    kind: "shoulder",
+                    ..
+                }
+            ),
+            "{c}: {e}"
+        );
+    }
+    // And the closed form still round-trips away from it.
+    let q = Vector3::new(0.2, -0.5, 0.8);
+    let c = robot.configuration(&q).unwrap();
+    let back = robot.inverse(&robot.forward(&q), c).unwrap();
+    assert!((back - q).amax() < 1e-12, "{back:?}");
 }
