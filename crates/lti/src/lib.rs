@@ -69,6 +69,6 @@ pub use lyapunov::{
 pub use nalgebra::Complex;
 pub use poly::Poly;
 pub use riccati::{DareSolution, KalmanSteadyState, dare, dare_residual, kalman_discrete};
-pub use rst::{RstController, RstSpec, rst_place, solve_diophantine};
+pub use rst::{DIOPHANTINE_RESIDUAL_TOL, RstController, RstSpec, rst_place, solve_diophantine};
 pub use ss::{StateSpace, charpoly};
 pub use tf::{TimeBase, TransferFunction};

@@ -112,9 +112,21 @@ impl RstController {
 /// Solves `A X + B Y = C` for the minimal-degree solution with `deg Y = deg A - 1` and
 /// `deg X = deg C - deg A`. Returns `(X, Y)`.
 ///
+/// The unknowns are the `deg C + 1` coefficients of `X` and `Y`; the equations are those of
+/// the powers `0..=deg C`. Every term of `B Y` must fit in them, so the formulation needs
+/// `deg C >= deg B + deg A - 1` (and `deg C >= deg A`, `deg A >= 1`); otherwise the system
+/// would silently drop the high powers of `B Y` and the "solution" would not satisfy the
+/// equation, so it is refused with [`LtiError::ClosedLoopDegree`] (`required` is the smallest
+/// admissible `deg C`). `deg B > deg A` gives [`LtiError::Improper`].
+///
 /// The Sylvester (resultant-like) matrix is square; its reciprocal condition number (after
 /// scaling `A`, `B`, `C` to unit coefficient norm) below `1e-12` is reported as
 /// [`LtiError::NotCoprime`] since then `A` and `B` share a root (to working precision).
+///
+/// The solution is checked by its residual: `|A X + B Y - C|_inf` relative to
+/// `|A|_inf |X|_inf + |B|_inf |Y|_inf + |C|_inf` (coefficient norms) must be at most
+/// [`DIOPHANTINE_RESIDUAL_TOL`], else [`LtiError::ResidualTooLarge`]. A backward-stable solve
+/// gives about `1e-16` whatever the conditioning, so a larger residual means the solve failed.
 pub fn solve_diophantine(a: &Poly, b: &Poly, c: &Poly) -> Result<(Poly, Poly)> {
     if a.is_zero() {
         return Err(LtiError::ZeroPolynomial { what: "A" });
@@ -123,17 +135,20 @@ pub fn solve_diophantine(a: &Poly, b: &Poly, c: &Poly) -> Result<(Poly, Poly)> {
         return Err(LtiError::ZeroPolynomial { what: "B" });
     }
     let na = a.degree();
+    let nb = b.degree();
     let nc = c.degree();
-    if nc < na || na == 0 {
-        return Err(LtiError::ClosedLoopDegree {
-            required: na.max(1),
-            found: nc,
+    if nb > na {
+        return Err(LtiError::Improper {
+            num_degree: nb,
+            den_degree: na,
         });
     }
-    if b.degree() > na {
-        return Err(LtiError::Improper {
-            num_degree: b.degree(),
-            den_degree: na,
+    // deg(B Y) = nb + na - 1 must not exceed deg C (see the doc comment).
+    let required = na.max(1).max((nb + na).saturating_sub(1));
+    if nc < required || na == 0 {
+        return Err(LtiError::ClosedLoopDegree {
+            required,
+            found: nc,
         });
     }
     let nx = nc - na; // deg X
@@ -154,10 +169,9 @@ pub fn solve_diophantine(a: &Poly, b: &Poly, c: &Poly) -> Result<(Poly, Poly)> {
         }
     }
     for j in 0..=ny {
-        for k in 0..=b.degree() {
-            if j + k < neq {
-                m[(j + k, nx + 1 + j)] = bn.coeff(k);
-            }
+        for k in 0..=nb {
+            // j + k <= ny + nb <= nc < neq by the degree check above.
+            m[(j + k, nx + 1 + j)] = bn.coeff(k);
         }
     }
     let sv = m.clone().singular_values();
@@ -177,8 +191,26 @@ pub fn solve_diophantine(a: &Poly, b: &Poly, c: &Poly) -> Result<(Poly, Poly)> {
     }
     let x = Poly::from_ascending(&sol.as_slice()[..=nx]).scale(sc / sa);
     let y = Poly::from_ascending(&sol.as_slice()[nx + 1..]).scale(sc / sb);
+    if !(x.is_finite() && y.is_finite()) {
+        return Err(LtiError::NonFinite {
+            what: "Diophantine solution",
+        });
+    }
+    let residual = (&(&(a * &x) + &(b * &y)) - c).norm_inf();
+    let scale = a.norm_inf() * x.norm_inf() + b.norm_inf() * y.norm_inf() + c.norm_inf();
+    let relative_residual = if scale > 0.0 { residual / scale } else { 0.0 };
+    if relative_residual.is_nan() || relative_residual > DIOPHANTINE_RESIDUAL_TOL {
+        return Err(LtiError::ResidualTooLarge {
+            algorithm: "Diophantine equation A X + B Y = C",
+            relative_residual,
+            tolerance: DIOPHANTINE_RESIDUAL_TOL,
+        });
+    }
     Ok((x, y))
 }
+
+/// Largest accepted relative residual of [`solve_diophantine`] (see there).
+pub const DIOPHANTINE_RESIDUAL_TOL: f64 = 1e-10;
 
 /// Zeroes coefficients below `1e-13` of the largest one: rounding noise of the linear solve
 /// where the exact coefficient vanishes (e.g. the constant term of `S` when `z` divides both
@@ -246,6 +278,56 @@ mod tests {
         let (x, y) = solve_diophantine(&a, &b, &c).unwrap();
         let back = &(&a * &x) + &(&b * &y);
         assert!(back.approx_eq(&c, 1e-15));
+    }
+
+    #[test]
+    fn diophantine_refuses_degrees_that_drop_terms_of_b_y() {
+        // Reviewer's example: deg A = deg B = 2, deg C = 2 < deg B + deg A - 1 = 3. Before the
+        // check, the z^3 term of B Y was dropped and A X + B Y = 2.667 z^3 + C was returned.
+        let a = Poly::from_roots(&[0.5, 0.6]);
+        let b = Poly::from_roots(&[-0.3, 0.2]);
+        let c = Poly::from_roots(&[0.1, 0.2]);
+        assert_eq!(
+            solve_diophantine(&a, &b, &c),
+            Err(LtiError::ClosedLoopDegree {
+                required: 3,
+                found: 2
+            })
+        );
+        // Strictly proper B: deg A = 3, deg B = 2 needs deg C >= 4 (deg C = 3 dropped z^4).
+        let a = Poly::from_roots(&[0.5, 0.6, 0.7]);
+        let b = Poly::from_roots(&[-0.3, 0.2]);
+        let c3 = Poly::from_roots(&[0.1, 0.2, 0.3]);
+        assert_eq!(
+            solve_diophantine(&a, &b, &c3),
+            Err(LtiError::ClosedLoopDegree {
+                required: 4,
+                found: 3
+            })
+        );
+        // At the minimum degree the solution is exact.
+        for c in [
+            Poly::from_roots(&[0.1, 0.2, 0.3, 0.4]),
+            Poly::from_roots(&[0.1, 0.2, 0.3, 0.4, -0.5, 0.0]),
+        ] {
+            let (x, y) = solve_diophantine(&a, &b, &c).unwrap();
+            assert!(y.degree() <= 2 && x.degree() == c.degree() - 3);
+            let back = &(&a * &x) + &(&b * &y);
+            assert!(back.approx_eq(&c, 1e-14), "{back} vs {c}");
+        }
+    }
+
+    #[test]
+    fn diophantine_solution_passes_its_residual_check_when_nearly_singular() {
+        // A and B nearly share the root 0.5 (rcond above the NotCoprime threshold): the
+        // solution is large but still satisfies the equation to the residual tolerance.
+        let a = Poly::from_roots(&[0.5, 0.9]);
+        let b = Poly::from_roots(&[0.5 + 1e-6]);
+        let c = Poly::from_roots(&[0.1, 0.2, 0.3]);
+        let (x, y) = solve_diophantine(&a, &b, &c).unwrap();
+        let back = &(&a * &x) + &(&b * &y);
+        let scale = a.norm_inf() * x.norm_inf() + b.norm_inf() * y.norm_inf() + c.norm_inf();
+        assert!((&back - &c).norm_inf() <= DIOPHANTINE_RESIDUAL_TOL * scale);
     }
 
     #[test]
