@@ -267,11 +267,12 @@ impl ReferenceFilter {
             for k in 0..p_ord {
                 h[(i, 2 + p_ord * i + k)] = s * c[k];
             }
-            r[i] = config.noise.white_variance_s2(d) / unit2;
-            if r[i] <= 0.0 {
-                // A white floor keeps the DARE regular for noise models without white parts.
-                r[i] = 1e-12;
-            }
+            // A white floor of 1e-3 of the channel's turbulence STD keeps the DARE regular for
+            // noise models without white parts (the tracker's): with R six orders below the
+            // turbulence the doubling failed or stalled for one installation in three.
+            r[i] = (config.noise.white_variance_s2(d) / unit2)
+                .max(1e-6 * s * s)
+                .max(1e-12);
         }
         let kf = kalman_discrete(&f, &h, &q, &DMatrix::from_diagonal(&r))
             .map_err(lti("reference filter steady-state gain (DARE)"))?;

@@ -282,3 +282,74 @@ fn steady_state_gain_matches_the_riccati_recursion_for_large_pseudo_noise() {
         }
     }
 }
+
+/// Installations as users build them (3-6 microphones anywhere in a room, a reference sender
+/// anywhere near the workspace, any TOF noise and pseudo noise that REF.toml accepts, periods
+/// up to 5 s) with the tracker's noise model, which has no white part: the filter builds
+/// every time, with a stable steady-state loop. Before the white floor was made relative to
+/// each channel's turbulence (1e-3 of its STD), an absolute floor of 1e-6 us left R six
+/// orders of magnitude below the turbulence and the DARE failed or did not return for about
+/// one installation in three with five microphones (`ultrapose track` refused to start).
+#[test]
+fn filter_builds_for_random_installations() {
+    use rand::RngExt;
+    let mut rng = ChaCha20Rng::seed_from_u64(20261213);
+    let mut checked_against_recursion = 0;
+    for case in 0..120 {
+        let n_mics = rng.random_range(3..=6);
+        let reference = Point3::new(
+            rng.random_range(0.0..1.0),
+            rng.random_range(-0.3..0.5),
+            rng.random_range(-0.3..0.3),
+        );
+        let mut mics = Vec::new();
+        while mics.len() < n_mics {
+            let m = Point3::new(
+                rng.random_range(-1.5..1.5),
+                rng.random_range(-1.5..1.5),
+                rng.random_range(0.5..2.5),
+            );
+            if (m - reference).norm() > 0.3 {
+                mics.push(m);
+            }
+        }
+        let tof_std_s = 10f64.powf(rng.random_range(-8.0..-6.0));
+        let noise = ChannelNoise::new(
+            ultrapose_turbulence::space::SpaceKernel::exponential(0.6).unwrap(),
+            tof_std_s,
+            0.0,
+            0.0,
+        )
+        .unwrap();
+        let mut c = ReferenceFilterConfig::thesis(reference, mics, noise).unwrap();
+        c.n_r_pseudo_noise = 10f64.powf(rng.random_range(-16.0..-7.0));
+        c.period_ticks = [1, 5, 25, 50, 100, 250][rng.random_range(0..6)];
+        let what = format!(
+            "case {case}: {n_mics} microphones, tof_std {tof_std_s:.2e} s, pseudo noise {:.1e}, \
+             period {} ticks",
+            c.n_r_pseudo_noise, c.period_ticks
+        );
+        let f = ReferenceFilter::new(c).unwrap_or_else(|e| panic!("{what}: {e}"));
+        let (ff, _, h, _) = f.scaled_model();
+        let closed = ff - ff * f.steady_state_gain() * h;
+        let rho = nalgebra::linalg::Schur::try_new(closed, f64::EPSILON, 100_000)
+            .expect("Schur converges")
+            .complex_eigenvalues()
+            .iter()
+            .map(|l| l.norm())
+            .fold(0.0, f64::max);
+        assert!(rho < 1.0, "{what}: spectral radius {rho}");
+        if case % 20 == 0 {
+            let (k_rec, last_change) = recursion_gain(&f);
+            if last_change < 1e-12 {
+                let rel = (f.steady_state_gain() - &k_rec).norm() / k_rec.norm();
+                assert!(rel < 1e-7, "{what}: gain vs recursion {rel:e}");
+                checked_against_recursion += 1;
+            }
+        }
+    }
+    assert!(
+        checked_against_recursion >= 3,
+        "{checked_against_recursion}"
+    );
+}
