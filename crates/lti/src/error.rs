@@ -179,6 +179,18 @@ pub enum LtiError {
         /// Degree supplied.
         found: usize,
     },
+    /// RST design: the model polynomial `Am` has a lower degree than the plant denominator
+    /// `A`, so the feedforward `T = t0 Ao` (degree `deg Ao`) would have a higher degree than
+    /// `R` (degree `deg Am + deg Ao - deg A`): a non-causal controller.
+    #[error(
+        "RST design: model polynomial Am has degree {found}, below the plant denominator degree {required}, so T = t0 Ao would be non-causal (deg T > deg R)"
+    )]
+    ModelDegree {
+        /// Minimum degree of `Am` (the plant denominator degree).
+        required: usize,
+        /// Degree of `Am` supplied.
+        found: usize,
+    },
     /// A polynomial argument that must not be zero is zero.
     #[error("{what} must not be the zero polynomial")]
     ZeroPolynomial {

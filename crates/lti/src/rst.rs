@@ -230,9 +230,18 @@ fn clean(p: &Poly) -> Poly {
 /// With `A' = A Rf`, `B' = B Sf` and `Acl = Am Ao`, solves `A' R' + B' S' = Acl`
 /// ([`solve_diophantine`]), forms `R = Rf R'`, `S = Sf S'`, `T = t0 Ao`, and scales all three
 /// so that `R` is monic. Coefficients below `1e-13` of the largest in `R` or `S` are rounding
-/// noise and set to zero. A causal controller (`deg S <= deg R`, `deg T <= deg R`) needs
-/// `deg Acl >= 2 deg A' - 1 + deg Sf - deg Rf`, else [`LtiError::ClosedLoopDegree`].
-/// A plant zero at the DC point gives [`LtiError::ZeroDcGain`].
+/// noise and set to zero.
+///
+/// The controller is causal (`deg S <= deg R`, `deg T <= deg R`) by two degree conditions:
+///
+/// - `deg Acl >= 2 deg A' - 1 + deg Sf - deg Rf` (then `deg S <= deg R`), else
+///   [`LtiError::ClosedLoopDegree`];
+/// - `deg Am >= deg A` (`deg R = deg Am + deg Ao - deg A` and `deg T = deg Ao`), else
+///   [`LtiError::ModelDegree`].
+///
+/// (The thesis designs of `ultrapose-control` have `deg Am = deg A = 3` in both loops. The
+/// compensated forward filter `R2f'`, improper on purpose, is formed afterwards from `T`, not
+/// by this function.) A plant zero at the DC point gives [`LtiError::ZeroDcGain`].
 pub fn rst_place(plant: &TransferFunction, spec: &RstSpec) -> Result<RstController> {
     let tb = plant.timebase();
     let a1 = plant.den() * &spec.r_fixed;
@@ -244,6 +253,12 @@ pub fn rst_place(plant: &TransferFunction, spec: &RstSpec) -> Result<RstControll
         return Err(LtiError::ClosedLoopDegree {
             required: required.max(na),
             found: acl.degree(),
+        });
+    }
+    if spec.am.degree() < plant.den().degree() {
+        return Err(LtiError::ModelDegree {
+            required: plant.den().degree(),
+            found: spec.am.degree(),
         });
     }
     let (rp, sp) = solve_diophantine(&a1, &b1, &acl)?;
@@ -339,6 +354,31 @@ mod tests {
             solve_diophantine(&a, &b, &c),
             Err(LtiError::NotCoprime { .. })
         ));
+    }
+
+    #[test]
+    fn model_of_lower_degree_than_the_plant_is_refused() {
+        // Reviewer's example: the thesis plant H(z) = (Ts^2/2)(z + 1)/(z (z - 1)^2), Am = z - 0.5,
+        // Ao = (z - 0.1)^4 satisfies the closed-loop degree condition but gave deg T = 4 >
+        // deg R = 2.
+        let ts: f64 = 0.02;
+        let h = ts * ts / 2.0;
+        let plant = TransferFunction::discrete(&[h, h], &[1.0, -2.0, 1.0, 0.0], ts).unwrap();
+        let spec = RstSpec::new(Poly::from_roots(&[0.5]), Poly::from_roots(&[0.1; 4]));
+        assert_eq!(
+            rst_place(&plant, &spec),
+            Err(LtiError::ModelDegree {
+                required: 3,
+                found: 1
+            })
+        );
+        // Am of the plant's degree: causal, deg T = deg Ao = 2 = deg R.
+        let spec = RstSpec::new(
+            Poly::from_roots(&[0.0, 0.5, 0.5]),
+            Poly::from_roots(&[0.1; 2]),
+        );
+        let c = rst_place(&plant, &spec).unwrap();
+        assert!(c.t.degree() <= c.r.degree() && c.s.degree() <= c.r.degree());
     }
 
     #[test]
