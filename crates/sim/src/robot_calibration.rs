@@ -111,7 +111,7 @@ use ultrapose_turbulence::space::Ray;
 
 use crate::engine::{MeasurementInput, PositionMeasurement};
 use crate::error::{Result, SimError};
-use crate::open_loop::{OpenLoopError, SensorConfig, UltrasoundSensor, qa_for_rule};
+use crate::open_loop::{MAX_RANGE_M, OpenLoopError, SensorConfig, UltrasoundSensor, qa_for_rule};
 use crate::trajectory::{Circle, Trajectory};
 
 fn invalid(field: impl Into<String>, message: impl Into<String>) -> SimError {
@@ -128,6 +128,50 @@ fn positive(field: &str, v: f64) -> Result<()> {
         Err(invalid(field, format!("must be finite and > 0, got {v}")))
     }
 }
+
+/// A value for a message: plain decimals, scientific notation beyond 1e6 (1e300 is not 300
+/// digits).
+fn short_number(v: f64) -> String {
+    if v.is_finite() && v.abs() >= 1e6 {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// `v` in `(lo, hi]` (`lo` included when `lo_closed`), else an error naming the range.
+fn in_range(field: &str, v: f64, lo: f64, lo_closed: bool, hi: f64, unit: &str) -> Result<()> {
+    let above = if lo_closed { v >= lo } else { v > lo };
+    if v.is_finite() && above && v <= hi {
+        Ok(())
+    } else {
+        let open = if lo_closed { "[" } else { "(" };
+        Err(invalid(
+            field,
+            format!(
+                "{} is outside the accepted range {open}{lo}, {hi}] {unit}",
+                short_number(v)
+            ),
+        ))
+    }
+}
+
+/// Most poses in a plan (the CLI's `--poses` range).
+pub const MAX_POSES: usize = 1000;
+/// Longest stand-still per pose, s (the CLI's `--dwell` range: an hour).
+pub const MAX_DWELL_S: f64 = 3600.0;
+/// Longest move between poses, s (the CLI's `--move` range).
+pub const MAX_MOVE_S: f64 = 3600.0;
+/// Highest pulse rate of the moving or a reference sender, Hz (the time slots of 6 ms,
+/// Sec. 4.3.1, allow about 166 Hz; 1 kHz leaves room for other hardware).
+pub const MAX_PULSE_RATE_HZ: f64 = 1000.0;
+/// Most readings per microphone over a plan (about a few seconds of simulation).
+pub const MAX_READINGS: f64 = 1e8;
+/// Most values of the joint noise realization of [`simulate_plan`] (coarse steps over the
+/// plan's total time x rays; 1e7 values are 80 MB).
+pub const MAX_NOISE_VALUES: f64 = 1e7;
+/// Largest |coordinate| of a microphone or reference sender, m (the CLI's coordinate range).
+pub const MAX_COORDINATE_M: f64 = 1000.0;
 
 /// How the atmosphere is obtained for each dwell (module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -207,6 +251,16 @@ pub struct SpreadOptions {
     pub min_mic_distance_m: f64,
     /// Joint ranges sampled, rad.
     pub joint_ranges_rad: [(f64, f64); 3],
+    /// Time discarded at the start of each stand-still, s (the plan's `settle_s`; 2 s).
+    pub settle_s: f64,
+    /// Time to move between poses, s (the plan's `move_s`; 5 s).
+    pub move_s: f64,
+    /// Pulse rate of the moving sender, Hz (the plan's `sample_rate_hz`; 50 Hz, the
+    /// thesis's 20 ms sample period).
+    pub sample_rate_hz: f64,
+    /// Pulse rate of each reference sender, Hz (the plan's `reference_rate_hz`; 2 Hz,
+    /// Sec. 7.2.2).
+    pub reference_rate_hz: f64,
 }
 
 impl Default for SpreadOptions {
@@ -216,6 +270,10 @@ impl Default for SpreadOptions {
             singularity_margin_m: 0.05,
             min_mic_distance_m: 0.3,
             joint_ranges_rad: [(-1.2, 1.2), (-2.0, 0.6), (-0.3, 3.3)],
+            settle_s: 2.0,
+            move_s: 5.0,
+            sample_rate_hz: 50.0,
+            reference_rate_hz: 2.0,
         }
     }
 }
@@ -233,14 +291,58 @@ fn radical_inverse(mut i: u64, b: u64) -> f64 {
 }
 
 impl CalibrationPlan {
+    /// Checks the poses against a robot and a sensor: each pose within the robot's joint
+    /// limits, and its wrist `robot.forward(q)` within [`MAX_RANGE_M`] (the time slot of
+    /// Sec. 7.2.3) of every microphone. [`simulate_plan`] and [`predicted_parameter_std`]
+    /// call it.
+    ///
+    /// # Errors
+    /// [`SimError::InvalidCalibrationPlan`] naming `poses[k]` (0-based), the joint and its
+    /// limits, or the microphone and the distance.
+    pub fn check_poses(&self, robot: &Puma600, layout: &SensorLayout) -> Result<()> {
+        for (k, q) in self.poses.iter().enumerate() {
+            let field = || format!("poses[{k}]");
+            if let Err(e) = robot.limits().check(q) {
+                return Err(invalid(
+                    field(),
+                    format!("{e}; the poses must lie within the robot's joint limits"),
+                ));
+            }
+            let y = robot.forward(&Vector3::from(*q));
+            for (i, mic) in layout.microphones.iter().enumerate() {
+                let d = (mic - y).norm();
+                if !(d <= MAX_RANGE_M) {
+                    return Err(invalid(
+                        field(),
+                        format!(
+                            "the wrist at ({:.4}, {:.4}, {:.4}) m is {d:.4} m from microphone {} \
+                             at ({}, {}, {}) m, beyond the sensor's range {MAX_RANGE_M} m (the \
+                             time slot, Sec. 7.2.3); accepted: distance <= {MAX_RANGE_M} m",
+                            y.x,
+                            y.y,
+                            y.z,
+                            i + 1,
+                            mic.x,
+                            mic.y,
+                            mic.z
+                        ),
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// `n_poses` poses spread over the joint ranges by a Halton sequence (bases 2, 3, 5),
     /// keeping those whose nominal wrist lies in the box around the reference sender, at
     /// least `singularity_margin_m` from both singularities and `min_mic_distance_m` from
-    /// every microphone. Standard timing: `settle_s` 2 s, `move_s` 5 s, 50 Hz, 2 Hz reference.
+    /// every microphone. The timing (`settle_s`, `move_s` and the pulse rates) is that of
+    /// `options` (by default 2 s, 5 s, 50 Hz, 2 Hz reference).
     ///
     /// # Errors
-    /// [`SimError::InvalidCalibrationPlan`] for bad values, or when the box holds fewer than
-    /// `n_poses` acceptable poses in 100 000 candidates.
+    /// [`SimError::InvalidCalibrationPlan`] for bad values (the plan is validated with the
+    /// timing of `options`, see [`CalibrationPlan::validate`]), or when the box holds fewer
+    /// than `n_poses` acceptable poses in 100 000 candidates.
     pub fn spread(
         nominal: &Puma600,
         layout: &SensorLayout,
@@ -248,9 +350,22 @@ impl CalibrationPlan {
         dwell_s: f64,
         options: &SpreadOptions,
     ) -> Result<Self> {
-        if n_poses == 0 {
-            return Err(invalid("n_poses", "must be >= 1"));
+        if !(1..=MAX_POSES).contains(&n_poses) {
+            return Err(invalid(
+                "n_poses",
+                format!("must be in [1, {MAX_POSES}], got {n_poses}"),
+            ));
         }
+        // The timing first: a bad dwell or rate fails before the pose search.
+        Self {
+            poses: vec![[0.0; 3]],
+            dwell_s,
+            settle_s: options.settle_s,
+            move_s: options.move_s,
+            sample_rate_hz: options.sample_rate_hz,
+            reference_rate_hz: options.reference_rate_hz,
+        }
+        .validate()?;
         let centre = layout
             .references
             .first()
@@ -303,22 +418,33 @@ impl CalibrationPlan {
         let plan = Self {
             poses,
             dwell_s,
-            settle_s: 2.0,
-            move_s: 5.0,
-            sample_rate_hz: 50.0,
-            reference_rate_hz: 2.0,
+            settle_s: options.settle_s,
+            move_s: options.move_s,
+            sample_rate_hz: options.sample_rate_hz,
+            reference_rate_hz: options.reference_rate_hz,
         };
         plan.validate()?;
         Ok(plan)
     }
 
-    /// Checks the timing and the poses.
+    /// Checks the timing and the poses: 1 to [`MAX_POSES`] poses of finite joints (the robot's
+    /// joint limits are checked where the robot is known, [`simulate_plan`] and
+    /// [`predicted_parameter_std`]), `dwell_s` in (0, [`MAX_DWELL_S`]] s, `settle_s` in
+    /// [0, `dwell_s`) s, `move_s` in [0, [`MAX_MOVE_S`]] s, the pulse rates in
+    /// (0, [`MAX_PULSE_RATE_HZ`]] Hz, and at most [`MAX_READINGS`] readings per microphone over
+    /// the plan (`poses x (dwell_s - settle_s) x (sample_rate_hz + reference_rate_hz)`).
     ///
     /// # Errors
     /// [`SimError::InvalidCalibrationPlan`] naming the field and the accepted range.
     pub fn validate(&self) -> Result<()> {
-        if self.poses.is_empty() {
-            return Err(invalid("poses", "must hold at least one pose"));
+        if self.poses.is_empty() || self.poses.len() > MAX_POSES {
+            return Err(invalid(
+                "poses",
+                format!(
+                    "{} poses is outside the accepted range [1, {MAX_POSES}]",
+                    self.poses.len()
+                ),
+            ));
         }
         for (k, q) in self.poses.iter().enumerate() {
             if !q.iter().all(|v| v.is_finite()) {
@@ -328,22 +454,48 @@ impl CalibrationPlan {
                 ));
             }
         }
-        positive("dwell_s", self.dwell_s)?;
-        positive("sample_rate_hz", self.sample_rate_hz)?;
-        positive("reference_rate_hz", self.reference_rate_hz)?;
+        in_range("dwell_s", self.dwell_s, 0.0, false, MAX_DWELL_S, "s")?;
+        in_range(
+            "sample_rate_hz",
+            self.sample_rate_hz,
+            0.0,
+            false,
+            MAX_PULSE_RATE_HZ,
+            "Hz",
+        )?;
+        in_range(
+            "reference_rate_hz",
+            self.reference_rate_hz,
+            0.0,
+            false,
+            MAX_PULSE_RATE_HZ,
+            "Hz",
+        )?;
         if !(self.settle_s.is_finite() && self.settle_s >= 0.0 && self.settle_s < self.dwell_s) {
             return Err(invalid(
                 "settle_s",
                 format!(
-                    "must be in [0, dwell_s = {}) s, got {}",
-                    self.dwell_s, self.settle_s
+                    "{} is outside the accepted range [0, dwell_s = {}) s",
+                    short_number(self.settle_s),
+                    self.dwell_s
                 ),
             ));
         }
-        if !(self.move_s.is_finite() && self.move_s >= 0.0) {
+        in_range("move_s", self.move_s, 0.0, true, MAX_MOVE_S, "s")?;
+        let readings = self.poses.len() as f64
+            * self.window_s()
+            * (self.sample_rate_hz + self.reference_rate_hz);
+        if readings > MAX_READINGS {
             return Err(invalid(
-                "move_s",
-                format!("must be >= 0 s, got {}", self.move_s),
+                "sample_rate_hz",
+                format!(
+                    "poses x (dwell_s - settle_s) x (sample_rate_hz + reference_rate_hz) = {} x {} s \
+                     x {} Hz = {readings:.3e} readings per microphone, above the accepted \
+                     {MAX_READINGS:e}; use fewer poses, shorter stand-stills or lower pulse rates",
+                    self.poses.len(),
+                    self.window_s(),
+                    self.sample_rate_hz + self.reference_rate_hz
+                ),
             ));
         }
         if self.readings_per_pose() < 1 || self.reference_readings_per_pose() < 1 {
@@ -557,7 +709,42 @@ impl PoseMeasurement {
     }
 }
 
+/// Every microphone, reference sender and the atmosphere's reference point finite and within
+/// [`MAX_COORDINATE_M`] of the base; at least 3 microphones; a reference sender for the
+/// reference modes.
 fn check_layout(layout: &SensorLayout, handling: AtmosphereHandling) -> Result<()> {
+    let points = layout
+        .microphones
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (format!("microphones[{i}]"), p))
+        .chain(
+            layout
+                .references
+                .iter()
+                .enumerate()
+                .map(|(j, p)| (format!("references[{j}]"), p)),
+        )
+        .chain(std::iter::once((
+            "atmosphere.reference_m".to_string(),
+            &layout.atmosphere.reference_m,
+        )));
+    for (field, p) in points {
+        if !p
+            .coords
+            .iter()
+            .all(|c| c.is_finite() && c.abs() <= MAX_COORDINATE_M)
+        {
+            return Err(invalid(
+                field,
+                format!(
+                    "({}, {}, {}) m: each coordinate must be finite and within \
+                     [-{MAX_COORDINATE_M}, {MAX_COORDINATE_M}] m",
+                    p.x, p.y, p.z
+                ),
+            ));
+        }
+    }
     if layout.microphones.len() < 3 {
         return Err(invalid(
             "microphones",
@@ -590,6 +777,7 @@ pub fn simulate_plan(
 ) -> Result<Vec<PoseMeasurement>> {
     plan.validate()?;
     check_layout(layout, handling)?;
+    plan.check_poses(truth, layout)?;
     let cfg = layout
         .noise_set
         .realization_config()
@@ -614,7 +802,22 @@ pub fn simulate_plan(
         rays.extend(layout.microphones.iter().map(|mic| Ray::new(*r, *mic)));
     }
     let coarse = cfg.coarse_period_s();
-    let n_steps = (plan.total_time_s() / coarse).ceil() as usize + 2;
+    let steps = (plan.total_time_s() / coarse).ceil() + 2.0;
+    if steps * rays.len() as f64 > MAX_NOISE_VALUES {
+        return Err(invalid(
+            "poses x (dwell_s + move_s)",
+            format!(
+                "the noise realization over the plan's {} s at {} s steps for {} rays needs \
+                 {:.3e} values, above the accepted {MAX_NOISE_VALUES:e}; use fewer poses or \
+                 shorter dwell_s or move_s",
+                plan.total_time_s(),
+                coarse,
+                rays.len(),
+                steps * rays.len() as f64
+            ),
+        ));
+    }
+    let n_steps = steps as usize;
     let nu = realize_static(&cfg, &rays, n_steps, seed).map_err(OpenLoopError::from)?;
     let at = |t: f64, ch: usize| -> f64 {
         let x = t / coarse;
@@ -772,7 +975,9 @@ pub fn predicted_parameter_std(
     plan: &CalibrationPlan,
     handling: AtmosphereHandling,
 ) -> Result<[f64; 6]> {
+    plan.validate()?;
     check_layout(layout, handling)?;
+    plan.check_poses(nominal, layout)?;
     let rows = plan
         .poses
         .iter()

@@ -417,3 +417,138 @@ fn predicted_std_matches_the_simulated_scatter() {
         }
     }
 }
+
+fn plan_error_field(e: SimError) -> (String, String) {
+    match e {
+        SimError::InvalidCalibrationPlan { field, message } => (field, message),
+        other => panic!("unexpected {other:?}"),
+    }
+}
+
+/// The spread plan is validated with the timing of its options, not the default 2 s settling:
+/// a 0.5 s dwell with no settling is a valid plan.
+#[test]
+fn spread_uses_the_timing_of_its_options() {
+    let nominal = Puma600::nominal();
+    let layout = SensorLayout::thesis_tc1();
+    let opts = SpreadOptions {
+        settle_s: 0.0,
+        move_s: 1.0,
+        ..SpreadOptions::default()
+    };
+    let plan = CalibrationPlan::spread(&nominal, &layout, 4, 0.5, &opts).unwrap();
+    assert_eq!((plan.settle_s, plan.move_s, plan.dwell_s), (0.0, 1.0, 0.5));
+    // A settling time at or above the dwell is still refused, naming settle_s.
+    let bad = SpreadOptions {
+        settle_s: 0.5,
+        ..SpreadOptions::default()
+    };
+    let (field, message) =
+        plan_error_field(CalibrationPlan::spread(&nominal, &layout, 4, 0.5, &bad).unwrap_err());
+    assert_eq!(field, "settle_s", "{message}");
+}
+
+/// Plan values beyond their ranges are refused, naming the field and the range, before any
+/// allocation or simulation (dwell_s = 1e9 used to abort, sample_rate_hz = 1e9 to hang).
+#[test]
+fn plan_values_have_upper_bounds() {
+    let nominal = Puma600::nominal();
+    let layout = SensorLayout::thesis_tc1();
+    let base =
+        CalibrationPlan::spread(&nominal, &layout, 3, 10.0, &SpreadOptions::default()).unwrap();
+    let cases: [(&str, fn(&mut CalibrationPlan)); 5] = [
+        ("dwell_s", |p| p.dwell_s = 1e9),
+        ("move_s", |p| p.move_s = 1e12),
+        ("sample_rate_hz", |p| p.sample_rate_hz = 1e9),
+        ("reference_rate_hz", |p| p.reference_rate_hz = 1e9),
+        ("poses", |p| p.poses = vec![p.poses[0]; 1001]),
+    ];
+    for (want, change) in cases {
+        let mut plan = base.clone();
+        change(&mut plan);
+        let (field, message) = plan_error_field(plan.validate().unwrap_err());
+        assert_eq!(field, want, "{message}");
+        assert!(message.contains("accepted"), "{field}: {message}");
+        let (field, _) = plan_error_field(
+            simulate_plan(&nominal, &layout, &plan, AtmosphereHandling::Known, 0).unwrap_err(),
+        );
+        assert_eq!(field, want);
+    }
+    // Within every range but too many readings in all: the total is capped.
+    let mut plan = base.clone();
+    plan.poses = vec![plan.poses[0]; 1000];
+    plan.dwell_s = 3600.0;
+    plan.sample_rate_hz = 1000.0;
+    let (field, message) = plan_error_field(plan.validate().unwrap_err());
+    assert!(
+        field.contains("sample_rate_hz") && message.contains("1e8"),
+        "{field}: {message}"
+    );
+    // Valid readings but a noise realization too large for memory: refused, not aborted.
+    let mut plan = base.clone();
+    plan.poses = vec![plan.poses[0]; 1000];
+    plan.dwell_s = 3600.0;
+    plan.move_s = 3600.0;
+    plan.sample_rate_hz = 1.0;
+    plan.reference_rate_hz = 1.0;
+    plan.validate().unwrap();
+    let (field, message) = plan_error_field(
+        simulate_plan(&nominal, &layout, &plan, AtmosphereHandling::Known, 0).unwrap_err(),
+    );
+    assert!(
+        field.contains("dwell_s") && message.contains("1e7"),
+        "{field}: {message}"
+    );
+}
+
+/// A NaN or far-away sensor centre is refused naming the microphone, not reported as a
+/// covariance that is not positive definite.
+#[test]
+fn sensor_positions_must_be_finite_and_in_range() {
+    let nominal = Puma600::nominal();
+    let good = SensorLayout::thesis_tc1();
+    let plan =
+        CalibrationPlan::spread(&nominal, &good, 3, 10.0, &SpreadOptions::default()).unwrap();
+    for centre in [
+        nalgebra::Point3::new(f64::NAN, 0.0, 0.0),
+        nalgebra::Point3::new(1e200, 0.0, 0.0),
+    ] {
+        let layout = SensorLayout::thesis(centre, NoiseSet::NC1);
+        for result in [
+            simulate_plan(&nominal, &layout, &plan, AtmosphereHandling::Known, 0).map(|_| ()),
+            predicted_parameter_std(&nominal, &layout, &plan, AtmosphereHandling::Known)
+                .map(|_| ()),
+        ] {
+            let (field, message) = plan_error_field(result.unwrap_err());
+            assert_eq!(field, "microphones[0]", "{message}");
+            assert!(message.contains("[-1000, 1000] m"), "{message}");
+        }
+    }
+}
+
+/// Poses outside the robot's joint limits or beyond the sensor's range are refused by name.
+#[test]
+fn plan_poses_are_checked_against_the_limits_and_the_sensor() {
+    let nominal = Puma600::nominal();
+    let layout = SensorLayout::thesis_tc1();
+    let mut plan =
+        CalibrationPlan::spread(&nominal, &layout, 3, 10.0, &SpreadOptions::default()).unwrap();
+    plan.poses[1][0] = 100.0;
+    plan.validate().unwrap();
+    let (field, message) = plan_error_field(
+        simulate_plan(&nominal, &layout, &plan, AtmosphereHandling::Known, 0).unwrap_err(),
+    );
+    assert_eq!(field, "poses[1]", "{message}");
+    assert!(message.contains("joint 1 = 100"), "{message}");
+    // q1 = 2.7 rad (inside +-160 deg): the wrist behind the base, 2.1 m from microphone 1
+    // at (1.5, 0.149, 0) m.
+    plan.poses[1] = [2.7, 0.3, -0.5];
+    let (field, message) = plan_error_field(
+        predicted_parameter_std(&nominal, &layout, &plan, AtmosphereHandling::Known).unwrap_err(),
+    );
+    assert_eq!(field, "poses[1]", "{message}");
+    assert!(
+        message.contains("beyond the sensor's range 2 m"),
+        "{message}"
+    );
+}
