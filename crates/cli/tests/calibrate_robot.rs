@@ -241,3 +241,144 @@ fn solve_refuses_or_flags_rows_in_the_wrong_unit() {
         "{v}"
     );
 }
+
+/// `plan --settle` applies to the validation of the spread plan (it used to be checked with
+/// the default 2 s settling first: `--dwell 0.5 --settle 0` failed).
+#[test]
+fn plan_honours_settle_and_move() {
+    let p = json(&[
+        "calibrate-robot",
+        "plan",
+        "--poses",
+        "4",
+        "--dwell",
+        "0.5",
+        "--settle",
+        "0",
+        "--move",
+        "1",
+        "--json",
+    ]);
+    assert_eq!(p["plan"]["settle_s"].as_f64(), Some(0.0));
+    assert_eq!(p["plan"]["move_s"].as_f64(), Some(1.0));
+    assert_eq!(p["total_time_s"].as_f64(), Some(6.0));
+    let out = ultrapose(&[
+        "calibrate-robot",
+        "plan",
+        "--dwell",
+        "0.5",
+        "--settle",
+        "0.5",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--settle") && err.contains("[0, --dwell = 0.5)"),
+        "{err}"
+    );
+}
+
+/// Plan-file errors name the file, line, column, field and the accepted range: type errors,
+/// out-of-range timing, a NaN or far sensor centre, poses outside the joint limits.
+#[test]
+fn plan_file_errors_are_located() {
+    let plan = tmp("located-plan.toml");
+    json(&[
+        "calibrate-robot",
+        "plan",
+        "--poses",
+        "3",
+        "--dwell",
+        "10",
+        "--out",
+        plan.to_str().unwrap(),
+        "--json",
+    ]);
+    let good = std::fs::read_to_string(&plan).unwrap();
+    let line_of = |text: &str, key: &str| {
+        1 + text
+            .lines()
+            .position(|l| l.starts_with(&format!("{key} =")))
+            .unwrap()
+    };
+    let cases: [(&str, &str, &str, &str); 8] = [
+        ("dwell_s", "\"40\"", "dwell_s", "invalid type"),
+        ("dwell_s", "1e9", "dwell_s", "(0, 3600] s"),
+        ("move_s", "1e12", "move_s", "[0, 3600] s"),
+        ("sample_rate_hz", "1e9", "sample_rate_hz", "(0, 1000] Hz"),
+        ("settle_s", "50.0", "settle_s", "[0, dwell_s = 10) s"),
+        (
+            "sensor_centre_m",
+            "[nan, 0.149, 0.0]",
+            "sensor_centre_m",
+            "[-1000, 1000] m",
+        ),
+        (
+            "sensor_centre_m",
+            "[0.5, 0.149, 1e300]",
+            "sensor_centre_m",
+            "1e300 is outside",
+        ),
+        ("poses", "[[100.0, -0.5, 1.0]]", "poses[0]", "joint 1 = 100"),
+    ];
+    for (key, value, field, range) in cases {
+        let text: String = good
+            .lines()
+            .map(|l| {
+                if l.starts_with(&format!("{key} =")) {
+                    format!("{key} = {value}\n")
+                } else {
+                    format!("{l}\n")
+                }
+            })
+            .collect();
+        let bad = tmp("located-bad.toml");
+        std::fs::write(&bad, &text).unwrap();
+        let out = ultrapose(&[
+            "calibrate-robot",
+            "simulate",
+            "--plan",
+            bad.to_str().unwrap(),
+        ]);
+        assert!(!out.status.success(), "{key} = {value}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        let line = line_of(&text, key);
+        // The value's column; a pose is located at its own array, inside `[[`.
+        let column = key.len() + 4 + usize::from(field.starts_with("poses["));
+        let at = format!("located-bad.toml:{line}:{column}: {field}: ");
+        assert!(
+            err.contains(&at) && err.contains(range),
+            "{key} = {value}: want {at} ... {range}: {err}"
+        );
+    }
+}
+
+/// Options that do not apply are refused, not silently ignored.
+#[test]
+fn options_that_do_not_apply_are_refused() {
+    for args in [
+        &["calibrate-robot", "plan", "--design", "--poses", "8"][..],
+        &["calibrate-robot", "plan", "--design", "--dwell", "10"],
+        &["calibrate-robot", "plan", "--design", "--out", "x.toml"],
+        &[
+            "calibrate-robot",
+            "simulate",
+            "--plan",
+            "x.toml",
+            "--centre",
+            "0.4,0.1,0",
+        ],
+    ] {
+        let out = ultrapose(args);
+        assert!(!out.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("cannot be used with"), "{args:?}: {err}");
+    }
+    let out = ultrapose(&["calibrate-robot", "plan", "--design", "--settle", "5"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--settle") && err.contains("[0, 5) s"),
+        "{err}"
+    );
+}

@@ -9,12 +9,14 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use nalgebra::{Matrix3, Point3};
 use serde::{Deserialize, Serialize};
+use toml::Spanned;
 use ultrapose_acoustics::consistency::{ChiSquareTest, P_VALUE_THRESHOLD};
 use ultrapose_kinematics::calibration::{
     CalibrationModel, CalibrationOptions, CalibrationResult, DhCalibrationModel, Observation,
     ParameterKind, PumaCalibrationModel, SensorFrameModel, calibrate,
 };
 use ultrapose_kinematics::{KinematicErrorParams, Puma600, Robot, RobotDescription};
+use ultrapose_sim::SimError;
 use ultrapose_sim::robot_calibration::{
     AtmosphereHandling, CalibrationPlan, SensorLayout, SpreadOptions, calibrate_puma,
     cheapest_design, design_study, predicted_parameter_std, simulate_plan,
@@ -91,6 +93,9 @@ struct SensorArgs {
 impl SensorArgs {
     fn layout(&self) -> Result<SensorLayout> {
         let c = parse_vector(&self.centre, 3, "--centre")?;
+        for v in &c {
+            check_range("--centre", *v, -MAX_COORDINATE_M, MAX_COORDINATE_M, "m")?;
+        }
         let noise = NoiseSet::by_name(&self.noise).with_context(|| {
             format!(
                 "--noise {:?} is not a noise set (accepted: nc1, nc2)",
@@ -106,19 +111,21 @@ struct PlanArgs {
     /// Number of poses (1..=1000).
     #[arg(long, default_value_t = 20)]
     poses: usize,
-    /// Stand-still time per pose, s (includes --settle).
+    /// Stand-still time per pose, 0.1..=3600 s (includes --settle).
     #[arg(long, default_value_t = 40.0)]
     dwell: f64,
-    /// Time discarded at the start of each stand-still, s.
+    /// Time discarded at the start of each stand-still, s, in [0, --dwell) (with --design: in
+    /// [0, 5) s, below the shortest tabulated stand-still).
     #[arg(long, default_value_t = 2.0)]
     settle: f64,
-    /// Time to move between poses, s.
+    /// Time to move between poses, 0..=3600 s.
     #[arg(long = "move", default_value_t = 5.0)]
     move_s: f64,
     #[command(flatten)]
     sensor: SensorArgs,
-    /// Tabulate predicted accuracy over 8-40 poses x 5-160 s instead of writing one plan.
-    #[arg(long)]
+    /// Tabulate predicted accuracy over 8-40 poses x 5-160 s instead of writing one plan (with
+    /// --settle, --move and the sensor options; --poses, --dwell and --out do not apply).
+    #[arg(long, conflicts_with_all = ["poses", "dwell", "out"])]
     design: bool,
     /// With --design: the largest acceptable sd of p1..p3, mm.
     #[arg(long, default_value_t = 0.067)]
@@ -137,7 +144,8 @@ struct PlanArgs {
 #[derive(Debug, Args)]
 struct SimulateArgs {
     /// The plan (from `plan --out`); without it, a spread plan with the defaults of `plan`.
-    #[arg(long, value_name = "PLAN.toml")]
+    /// The plan file holds its sensor centre, so --centre does not apply.
+    #[arg(long, value_name = "PLAN.toml", conflicts_with = "centre")]
     plan: Option<PathBuf>,
     /// Kinematic errors of the simulated robot: kp1, kp2 (Table 8.2), none, or six numbers
     /// p1..p6 in mm, mm, mm, deg, deg, deg.
@@ -190,13 +198,130 @@ struct SolveArgs {
 }
 
 /// The plan file: the plan and the sensor it was designed for.
-#[derive(Debug, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Debug, Serialize)]
 struct PlanFile {
     /// Centre of the thesis layout, m.
     sensor_centre_m: [f64; 3],
     #[serde(flatten)]
     plan: CalibrationPlan,
+}
+
+/// The plan file as read: every value with its location in the text (no `flatten`, which
+/// would lose the spans), for errors that name the line, column and field.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PlanFileIn {
+    sensor_centre_m: Spanned<[f64; 3]>,
+    poses: Spanned<Vec<Spanned<[f64; 3]>>>,
+    dwell_s: Spanned<f64>,
+    settle_s: Spanned<f64>,
+    move_s: Spanned<f64>,
+    sample_rate_hz: Spanned<f64>,
+    reference_rate_hz: Spanned<f64>,
+}
+
+/// Largest |coordinate| of the sensor centre, m (as the other commands' coordinates).
+const MAX_COORDINATE_M: f64 = 1000.0;
+
+/// 1-based line and column (characters) of byte `offset` in `text`.
+fn line_col(text: &str, offset: usize) -> (usize, usize) {
+    let mut offset = offset.min(text.len());
+    while !text.is_char_boundary(offset) {
+        offset -= 1;
+    }
+    let before = &text[..offset];
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, column)
+}
+
+/// The key of the last `key = ...` line that starts at or before `offset` (the field a value
+/// at `offset` belongs to), for parse errors that name no field.
+fn key_before(text: &str, offset: usize) -> Option<String> {
+    let mut offset = offset.min(text.len());
+    while !text.is_char_boundary(offset) {
+        offset -= 1;
+    }
+    text[..offset].lines().rev().find_map(|l| {
+        let (key, _) = l.split_once('=')?;
+        let key = key.trim();
+        (!key.is_empty()
+            && key
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-'))
+        .then(|| key.to_string())
+    })
+}
+
+/// Parses and checks a plan file; every error names `source`, line, column, field and the
+/// accepted range.
+fn parse_plan(text: &str, source: &str) -> Result<(CalibrationPlan, [f64; 3])> {
+    let at = |span: std::ops::Range<usize>, field: &str, message: &str| {
+        let (line, column) = line_col(text, span.start);
+        anyhow::anyhow!("{source}:{line}:{column}: {field}: {message}")
+    };
+    let file: PlanFileIn = toml::from_str(text).map_err(|e| {
+        let message = e.message().trim().to_string();
+        let span = e.span().unwrap_or(0..0);
+        // serde names the key in backticks ("missing field `dwell_s`"); a type error does not:
+        // the key is the one the value belongs to.
+        let field = message
+            .split('`')
+            .nth(1)
+            .map(str::to_string)
+            .or_else(|| e.span().and_then(|s| key_before(text, s.start)))
+            .unwrap_or_else(|| "(syntax)".into());
+        at(span, &field, &format!("{message} (invalid plan file)"))
+    })?;
+    let c = *file.sensor_centre_m.get_ref();
+    if let Some(bad) = c
+        .iter()
+        .find(|v| !(v.is_finite() && v.abs() <= MAX_COORDINATE_M))
+    {
+        return Err(at(
+            file.sensor_centre_m.span(),
+            "sensor_centre_m",
+            &format!(
+                "{} is outside the accepted range [-{MAX_COORDINATE_M}, {MAX_COORDINATE_M}] m",
+                short_number(*bad)
+            ),
+        ));
+    }
+    let plan = CalibrationPlan {
+        poses: file.poses.get_ref().iter().map(|p| *p.get_ref()).collect(),
+        dwell_s: *file.dwell_s.get_ref(),
+        settle_s: *file.settle_s.get_ref(),
+        move_s: *file.move_s.get_ref(),
+        sample_rate_hz: *file.sample_rate_hz.get_ref(),
+        reference_rate_hz: *file.reference_rate_hz.get_ref(),
+    };
+    // The plan's own checks, and the poses against the PUMA's limits and the sensor's range;
+    // the field each error names locates it.
+    let layout = SensorLayout::thesis(Point3::from(c), NoiseSet::NC1);
+    let checked = plan
+        .validate()
+        .and_then(|()| plan.check_poses(&Puma600::nominal(), &layout));
+    if let Err(e) = checked {
+        let SimError::InvalidCalibrationPlan { field, message } = &e else {
+            return Err(e).with_context(|| format!("{source}: invalid plan"));
+        };
+        let pose = field
+            .strip_prefix("poses[")
+            .and_then(|r| r.strip_suffix(']'))
+            .and_then(|k| k.parse::<usize>().ok())
+            .and_then(|k| file.poses.get_ref().get(k));
+        let span = match field.as_str() {
+            _ if pose.is_some() => pose.map(Spanned::span).unwrap_or_default(),
+            "dwell_s" => file.dwell_s.span(),
+            "settle_s" => file.settle_s.span(),
+            "move_s" => file.move_s.span(),
+            "reference_rate_hz" => file.reference_rate_hz.span(),
+            f if f.starts_with("sample_rate_hz") => file.sample_rate_hz.span(),
+            _ => file.poses.span(),
+        };
+        return Err(at(span, field, message));
+    }
+    Ok((plan, c))
 }
 
 /// Runs the subcommand.
@@ -208,9 +333,21 @@ pub fn run(args: CalibrateRobotArgs) -> Result<()> {
     }
 }
 
+/// A value for a message: plain decimals, scientific notation beyond 1e6.
+fn short_number(v: f64) -> String {
+    if v.is_finite() && v.abs() >= 1e6 {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 fn check_range(name: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<()> {
     if !(v.is_finite() && v >= lo && v <= hi) {
-        bail!("{name} = {v} is outside the accepted range [{lo}, {hi}] {unit}");
+        bail!(
+            "{name} = {} is outside the accepted range [{lo}, {hi}] {unit}",
+            short_number(v)
+        );
     }
     Ok(())
 }
@@ -223,19 +360,30 @@ fn spread_plan(a: &PlanArgs, layout: &SensorLayout) -> Result<CalibrationPlan> {
         );
     }
     check_range("--dwell", a.dwell, 0.1, 3600.0, "s")?;
-    check_range("--settle", a.settle, 0.0, a.dwell, "s (below --dwell)")?;
+    if !(a.settle.is_finite() && a.settle >= 0.0 && a.settle < a.dwell) {
+        bail!(
+            "--settle = {} is outside the accepted range [0, --dwell = {}) s",
+            a.settle,
+            a.dwell
+        );
+    }
     check_range("--move", a.move_s, 0.0, 3600.0, "s")?;
-    let mut plan = CalibrationPlan::spread(
+    Ok(CalibrationPlan::spread(
         &Puma600::nominal(),
         layout,
         a.poses,
         a.dwell,
-        &SpreadOptions::default(),
-    )?;
-    plan.settle_s = a.settle;
-    plan.move_s = a.move_s;
-    plan.validate()?;
-    Ok(plan)
+        &spread_options(a),
+    )?)
+}
+
+/// The pose search's defaults with the timing of the options.
+fn spread_options(a: &PlanArgs) -> SpreadOptions {
+    SpreadOptions {
+        settle_s: a.settle,
+        move_s: a.move_s,
+        ..SpreadOptions::default()
+    }
 }
 
 #[derive(Serialize)]
@@ -280,13 +428,23 @@ fn plan(a: PlanArgs) -> Result<()> {
             10.0,
             "deg",
         )?;
+        const DWELLS_S: [f64; 6] = [5.0, 10.0, 20.0, 40.0, 80.0, 160.0];
+        if !(a.settle.is_finite() && a.settle >= 0.0 && a.settle < DWELLS_S[0]) {
+            bail!(
+                "--settle = {} is outside the accepted range [0, {}) s with --design (below \
+                 the shortest tabulated stand-still)",
+                a.settle,
+                DWELLS_S[0]
+            );
+        }
+        check_range("--move", a.move_s, 0.0, 3600.0, "s")?;
         let table = design_study(
             &nominal,
             &layout,
             handling,
             &[8, 12, 20, 40],
-            &[5.0, 10.0, 20.0, 40.0, 80.0, 160.0],
-            &SpreadOptions::default(),
+            &DWELLS_S,
+            &spread_options(&a),
         )?;
         let best = cheapest_design(
             &table,
@@ -379,12 +537,7 @@ fn plan(a: PlanArgs) -> Result<()> {
 fn read_plan(path: &Path) -> Result<(CalibrationPlan, [f64; 3])> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let file: PlanFile =
-        toml::from_str(&text).with_context(|| format!("{}: invalid plan file", path.display()))?;
-    file.plan
-        .validate()
-        .with_context(|| format!("{}: invalid plan", path.display()))?;
-    Ok((file.plan, file.sensor_centre_m))
+    parse_plan(&text, &path.display().to_string())
 }
 
 fn parse_errors(text: &str) -> Result<KinematicErrorParams> {
