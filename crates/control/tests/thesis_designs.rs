@@ -3,7 +3,7 @@
 
 use ultrapose_control::robustness::{U1Model, analyze, log_grid};
 use ultrapose_control::{ControlError, DiscreteDesignParams, design};
-use ultrapose_lti::{Complex, Poly, TimeBase, TransferFunction};
+use ultrapose_lti::{Complex, DiscreteFilter, LtiError, Poly, TimeBase, TransferFunction};
 
 /// Asserts that `computed` rounds to the printed decimal `printed`: the tolerance is half a
 /// unit in the last printed digit (that is what "to the printed digits" means).
@@ -263,4 +263,31 @@ fn default_design_is_robust_as_the_thesis_argues() {
     // A much larger kinematic uncertainty must break (3.13) somewhere.
     let bad = analyze(&d, &U1Model::default(), 0.9, &log_grid(0.01, 50.0, 400)).unwrap();
     assert!(!bad.robustly_stable());
+}
+
+#[test]
+fn very_low_bandwidth_design_has_unit_dc_gain() {
+    // 1e-6 Hz at 50 Hz: Am(1) = (1 - zc)^2 ~ 1.6e-14 of O(1) coefficients. It used to be
+    // taken for a pole at 1 (InfiniteDcGain). Hm's numerator and denominator at 1 come from
+    // the same stored Am (t0 = Am(1)/B(1)), so its DC gain is 1 to a few ulps: 1e-12.
+    let d = design(&DiscreteDesignParams {
+        bandwidth_hz: 1e-6,
+        ..DiscreteDesignParams::default()
+    })
+    .unwrap();
+    assert!(d.am.eval(1.0) > 1e-14);
+    let dc = d.hm.dc_gain().unwrap();
+    assert!((dc - 1.0).abs() < 1e-12, "{dc}");
+    // The engine starts its prefilter Hm in equilibrium; 1e-10 covers the slow growth of the
+    // state's rounding through the double pole at 1 - 1.3e-7 over 20 samples.
+    let f = DiscreteFilter::from_tf(&d.hm).unwrap();
+    let mut s = f.steady_state(0.3).unwrap();
+    for _ in 0..20 {
+        assert!((f.step(&mut s, 0.3) - 0.3).abs() < 1e-10);
+    }
+    // The outer loop's integrator (R2 = (z - 1) R2') is still a pole at 1.
+    assert!(matches!(
+        d.outer_loop_gain().dc_gain(),
+        Err(LtiError::InfiniteDcGain)
+    ));
 }

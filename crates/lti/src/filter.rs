@@ -82,12 +82,20 @@ impl DiscreteFilter {
     }
 
     /// The state in which a constant input `u` produces the constant output `H(1) u`
-    /// (start a loop in equilibrium). [`LtiError::InfiniteDcGain`] for a pole at `z = 1`.
+    /// (start a loop in equilibrium).
+    ///
+    /// [`LtiError::InfiniteDcGain`] for a pole at `z = 1` to working precision: the
+    /// denominator's value at 1, `sum a_i`, within the rounding-error bound of computing it,
+    /// `gamma_2n sum |a_i|` (the test of [`crate::Poly::vanishes_at`]). A denominator that is
+    /// merely small at 1, e.g. `(1 - zc)^2 ~ 1.6e-14` for a 1e-6 Hz design at 50 Hz, has a
+    /// finite DC gain.
     pub fn steady_state(&self, u: f64) -> Result<FilterState> {
         let n = self.order();
+        // Descending order: the same operations as Horner's rule at z = 1.
         let asum: f64 = self.a.iter().sum();
         let bsum: f64 = self.b.iter().sum();
-        if asum.abs() <= 1e-14 * self.a.iter().map(|v| v.abs()).sum::<f64>() {
+        let abs_sum: f64 = self.a.iter().map(|v| v.abs()).sum();
+        if asum.abs() <= crate::poly::gamma(2 * n) * abs_sum {
             return Err(LtiError::InfiniteDcGain);
         }
         let y = bsum / asum * u;
@@ -122,6 +130,7 @@ impl DiscreteFilter {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::poly::Poly;
 
     #[test]
     fn impulse_response_matches_difference_equation() {
@@ -143,6 +152,40 @@ mod tests {
         for k in 0..20 {
             let y = f.step(&mut s, u[k]);
             assert!((y - y_ref[k]).abs() < 1e-13, "k = {k}");
+        }
+    }
+
+    #[test]
+    fn steady_state_of_a_very_slow_filter_and_of_an_integrator() {
+        // Hm = t0 (Ts^2/2)(z + 1) / (z (z - zc)^2) for a 1e-6 Hz bandwidth at 50 Hz:
+        // Am(1) = (1 - zc)^2 ~ 1.6e-14 is small but not zero; t0 = Am(1)/B(1) as in the
+        // design, so num(1) and den(1) come from the same stored coefficients and the DC gain
+        // is 1 to a few ulps. The double pole at 1 - 1.3e-7 amplifies the state's rounding
+        // only slowly: 1e-10 over 20 samples is generous.
+        let ts = 0.02;
+        let zc = (-2.0 * std::f64::consts::PI * 1e-6 * ts).exp();
+        let am = &Poly::monomial(1) * &Poly::from_roots(&[zc, zc]);
+        let b = Poly::from_descending(&[ts * ts / 2.0, ts * ts / 2.0]);
+        let t0 = am.eval(1.0) / b.eval(1.0);
+        let hm = TransferFunction::new(b.scale(t0), am, crate::tf::TimeBase::discrete(ts).unwrap())
+            .unwrap();
+        assert!((hm.dc_gain().unwrap() - 1.0).abs() < 1e-12);
+        let f = DiscreteFilter::from_tf(&hm).unwrap();
+        let mut s = f.steady_state(0.7).unwrap();
+        for _ in 0..20 {
+            assert!((f.step(&mut s, 0.7) - 0.7).abs() < 1e-10);
+        }
+        // Integrators (exact, and formed with rounding) have no steady state.
+        for den in [Poly::from_roots(&[1.0]), Poly::from_roots(&[0.3, 1.0, 0.7])] {
+            let tf = TransferFunction::new(
+                Poly::constant(1.0),
+                den,
+                crate::tf::TimeBase::discrete(ts).unwrap(),
+            )
+            .unwrap();
+            let f = DiscreteFilter::from_tf(&tf).unwrap();
+            assert_eq!(f.steady_state(1.0), Err(LtiError::InfiniteDcGain));
+            assert_eq!(tf.dc_gain(), Err(LtiError::InfiniteDcGain));
         }
     }
 

@@ -138,6 +138,29 @@ impl Poly {
         self.c.iter().rev().fold(0.0, |acc, &v| acc * x + v)
     }
 
+    /// True when `x` is a root to working precision: the Horner value `|p(x)|` ([`Poly::eval`])
+    /// is within the a-priori rounding-error bound of Horner's rule,
+    /// `gamma_2n sum_i |a_i| |x|^i`, `gamma_k = k u / (1 - k u)`, `u = 2^-53`, `n = deg p`
+    /// (Higham, *Accuracy and Stability of Numerical Algorithms*, 2nd ed., eq. (5.3)).
+    ///
+    /// Below that bound the computed value cannot be told from zero, so a polynomial with
+    /// a root at `x` whose coefficients were rounded when it was formed (e.g. `(z - 1) R'`)
+    /// still counts as vanishing there (at `x = 1` Horner's products are exact and the bound
+    /// is twice the summation bound, which leaves room for that coefficient rounding). A
+    /// value that is merely small against the coefficients, like `Am(1) = (1 - zc)^2 ~ 1.6e-14`
+    /// of a 1e-6 Hz design sampled at 50 Hz, is not treated as zero. At `x = 0` the bound is
+    /// zero: only an exactly zero constant coefficient vanishes. The zero polynomial vanishes
+    /// everywhere.
+    pub fn vanishes_at(&self, x: f64) -> bool {
+        let value = self.eval(x);
+        let abs_sum = self
+            .c
+            .iter()
+            .rev()
+            .fold(0.0, |acc, &v| acc * x.abs() + v.abs());
+        value.abs() <= gamma(2 * self.degree()) * abs_sum
+    }
+
     /// Evaluates at a complex point (Horner).
     pub fn eval_complex(&self, x: Complex<f64>) -> Complex<f64> {
         self.c
@@ -312,6 +335,13 @@ impl Poly {
         let n = self.c.len().max(other.c.len());
         (0..n).all(|i| (self.coeff(i) - other.coeff(i)).abs() <= tol * scale)
     }
+}
+
+/// `gamma_k = k u / (1 - k u)` with the unit roundoff `u = 2^-53` (Higham 2002, Sec. 3.1): the
+/// relative error bound of `k` rounded operations.
+pub(crate) fn gamma(k: usize) -> f64 {
+    let ku = k as f64 * (f64::EPSILON / 2.0);
+    ku / (1.0 - ku)
 }
 
 /// Newton polishing that keeps a step only while it reduces `|p|`.
@@ -538,6 +568,22 @@ mod tests {
         let p = Poly::from_complex_roots(&roots);
         let back = Poly::from_complex_roots(&p.roots());
         assert!(p.approx_eq(&back, 1e-14));
+    }
+
+    #[test]
+    fn vanishes_at_tells_rounded_roots_from_small_values() {
+        // Integrators formed with rounding still vanish at 1 to working precision.
+        assert!(Poly::from_roots(&[1.0]).vanishes_at(1.0));
+        assert!(Poly::from_roots(&[0.3, 1.0, 0.7, -0.45]).vanishes_at(1.0));
+        assert!(!Poly::from_roots(&[0.1, 0.2]).scale(1e-200).vanishes_at(1.0));
+        // (z - zc)^2 z for a 1e-6 Hz bandwidth at 50 Hz: value 1.6e-14 at 1, not a root.
+        let zc = (-2.0 * std::f64::consts::PI * 1e-6 * 0.02).exp();
+        let am = &Poly::monomial(1) * &Poly::from_roots(&[zc, zc]);
+        assert!(am.eval(1.0) > 1e-14 && !am.vanishes_at(1.0));
+        // At 0 only an exactly zero constant term vanishes.
+        assert!(Poly::from_descending(&[1.0, 1.0, 0.0]).vanishes_at(0.0));
+        assert!(!Poly::from_descending(&[1.0, 1.0, 1e-300]).vanishes_at(0.0));
+        assert!(Poly::zero().vanishes_at(3.0));
     }
 
     #[test]

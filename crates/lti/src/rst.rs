@@ -241,7 +241,8 @@ fn clean(p: &Poly) -> Poly {
 ///
 /// (The thesis designs of `ultrapose-control` have `deg Am = deg A = 3` in both loops. The
 /// compensated forward filter `R2f'`, improper on purpose, is formed afterwards from `T`, not
-/// by this function.) A plant zero at the DC point gives [`LtiError::ZeroDcGain`].
+/// by this function.) A plant zero at the DC point (to working precision, see
+/// [`Poly::vanishes_at`]) gives [`LtiError::ZeroDcGain`].
 pub fn rst_place(plant: &TransferFunction, spec: &RstSpec) -> Result<RstController> {
     let tb = plant.timebase();
     let a1 = plant.den() * &spec.r_fixed;
@@ -266,7 +267,7 @@ pub fn rst_place(plant: &TransferFunction, spec: &RstSpec) -> Result<RstControll
     let s = clean(&(&spec.s_fixed * &sp));
     let x0 = tb.dc_point();
     let bdc = plant.num().eval(x0);
-    if bdc.abs() <= 1e-14 * plant.num().norm_inf() {
+    if plant.num().vanishes_at(x0) {
         return Err(LtiError::ZeroDcGain);
     }
     let t0 = spec.am.eval(x0) / bdc;

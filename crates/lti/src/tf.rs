@@ -268,28 +268,23 @@ impl TransferFunction {
 
     /// Static gain: value at `s = 0` or `z = 1`, after cancelling common factors at that
     /// point (so `(z-1)/(z(z-1))` has DC gain 1). [`LtiError::InfiniteDcGain`] if a pole remains.
+    ///
+    /// "At that point" means to working precision ([`Poly::vanishes_at`]: the value there is
+    /// within the rounding-error bound of evaluating it, `gamma_2n sum |a_i| |x0|^i`), so a
+    /// denominator that is merely small at `z = 1`, like `Am(1) ~ 1.6e-14` of a 1e-6 Hz design
+    /// at 50 Hz, gives a finite DC gain, while an integrator formed with rounding does not.
+    /// At `s = 0` the bound is zero: only an exactly zero constant coefficient is a pole there.
     pub fn dc_gain(&self) -> Result<f64> {
         let x0 = self.timebase.dc_point();
         let mut num = self.num.clone();
         let mut den = self.den.clone();
-        loop {
-            let (qn, rn) = num.deflate(x0);
-            let (qd, rd) = den.deflate(x0);
-            let tol = 1e-12;
-            if den.degree() > 0
-                && num.degree() > 0
-                && rn.abs() <= tol * num.norm_inf()
-                && rd.abs() <= tol * den.norm_inf()
-            {
-                num = qn;
-                den = qd;
-            } else {
-                break;
-            }
+        while den.degree() > 0 && num.degree() > 0 && num.vanishes_at(x0) && den.vanishes_at(x0) {
+            num = num.deflate(x0).0;
+            den = den.deflate(x0).0;
         }
         let d = den.eval(x0);
         let n = num.eval(x0);
-        if d.abs() <= 1e-14 * den.norm_inf() {
+        if den.vanishes_at(x0) {
             if n == 0.0 {
                 return Ok(0.0);
             }
