@@ -9,7 +9,11 @@ use ultrapose_acoustics::calibration::{Calibration, CalibrationSetup, calibrate}
 use ultrapose_acoustics::consistency::{
     ChiSquareTest, P_VALUE_THRESHOLD, calibration_residuals, largest_abs,
 };
-use ultrapose_ingest::setup::read_calibration;
+use ultrapose_ingest::setup::{DEFAULT_TOF_STD_S, read_calibration, toml_number};
+
+/// Sender positions with a reading that each microphone needs (its 3 coordinates and its
+/// range: thesis Sec. 7.3).
+const MIN_POSITIONS_PER_MIC: usize = 4;
 
 use super::locate::{MicrophoneEntry, MicsFile, open_csv};
 use crate::output::print_json;
@@ -19,7 +23,8 @@ use crate::output_file::{check_not_an_input, write_atomically};
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Examples:\n  \
     ultrapose calibrate-mics --data cal.csv > mics.toml\n  \
-    ultrapose calibrate-mics --data cal.csv --sound-speed 343.2 --hardware-delay 0 --json\n\n\
+    ultrapose calibrate-mics --data cal.csv --sound-speed-m-per-s 343.2 --hardware-delay-s 0 --json\n  \
+    ultrapose calibrate-mics --data cal.csv --tof-std-s 2e-8 --readings-per-average 6000 --out mics.toml\n\n\
     CAL.csv has columns x_m,y_m,z_m (the known sender position) then one column per microphone\n\
     (its averaged TOF in seconds, empty if missing). Without --sound-speed/--temperature-c the\n\
     speed of sound is estimated, without --hardware-delay the hardware delay. Each microphone\n\
@@ -31,23 +36,47 @@ use crate::output_file::{check_not_an_input, write_atomically};
     standard error, in the MICS.toml comments and in the JSON (status `inconsistent`), with the\n\
     row whose removal leaves the most plausible chi-square (highest p-value for its degrees of\n\
     freedom) and its worst microphone; --exclude-line drops such a row.\n\
+    --tof-std is the noise of one averaged TOF of CAL.csv (it weights the fit); the tof_std_s\n\
+    written into MICS.toml is the noise of ONE raw reading, which locate and track assume:\n\
+    --reading-tof-std-s, or estimated with --readings-per-average N, else 1e-7 s.\n\
     Formats: docs/formats-acoustics.md.")]
 pub struct CalibrateMicsArgs {
     /// Calibration data (CSV).
     #[arg(long, value_name = "CAL.csv")]
     data: PathBuf,
     /// Known speed of sound, m/s (else estimated).
-    #[arg(long, conflicts_with = "temperature_c")]
+    #[arg(
+        long,
+        visible_alias = "sound-speed-m-per-s",
+        value_name = "M_PER_S",
+        conflicts_with = "temperature_c"
+    )]
     sound_speed: Option<f64>,
     /// Known air temperature, degC (speed of sound by (1.4); else estimated).
-    #[arg(long)]
+    #[arg(long, value_name = "DEGC")]
     temperature_c: Option<f64>,
     /// Known hardware delay, s (else estimated).
-    #[arg(long)]
+    #[arg(long, visible_alias = "hardware-delay-s", value_name = "S")]
     hardware_delay: Option<f64>,
-    /// Standard deviation of one (averaged) TOF, s.
-    #[arg(long, default_value_t = 1e-7)]
+    /// Standard deviation of one averaged TOF of CAL.csv (a cell of the file), s: weights the
+    /// fit and its chi-square. Not what MICS.toml's tof_std_s means (see --reading-tof-std-s).
+    #[arg(
+        long,
+        visible_alias = "tof-std-s",
+        value_name = "S",
+        default_value_t = 1e-7
+    )]
     tof_std: f64,
+    /// The tof_std_s to write into MICS.toml: the standard deviation of ONE raw TOF reading,
+    /// s, as `locate` and `track` use it (default: 1e-7 s, MICS.toml's default, or the
+    /// estimate of --readings-per-average).
+    #[arg(long, value_name = "S", conflicts_with = "readings_per_average")]
+    reading_tof_std_s: Option<f64>,
+    /// How many raw readings each TOF of CAL.csv averages: MICS.toml's tof_std_s is then
+    /// estimated from the calibration residuals, sqrt(chi-square / degrees of freedom) *
+    /// --tof-std * sqrt(N) (white reading noise assumed).
+    #[arg(long, value_name = "N")]
+    readings_per_average: Option<u64>,
     /// Write the MICS.toml here (atomically) instead of standard output.
     #[arg(long, value_name = "MICS.toml")]
     out: Option<PathBuf>,
@@ -85,6 +114,14 @@ struct JsonOut {
     /// (highest p-value of the refit for its own degrees of freedom).
     worst_row: Option<WorstRow>,
     excluded_lines: Vec<u64>,
+    /// What a MICS.toml would say as tof_std_s: the standard deviation of one raw TOF
+    /// reading, s.
+    tof_std_s: f64,
+    /// Where it comes from: `given` (--reading-tof-std-s), `estimated`
+    /// (--readings-per-average) or `default` (1e-7 s).
+    tof_std_s_source: &'static str,
+    /// --tof-std: the standard deviation of one averaged TOF of CAL.csv assumed by the fit, s.
+    calibration_tof_std_s: f64,
 }
 
 /// The row of CAL.csv that explains most of an implausible chi-square.
@@ -258,6 +295,14 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
     {
         bail!("--hardware-delay = {h} is outside the accepted range (-1, 1) s");
     }
+    if let Some(s) = args.reading_tof_std_s
+        && !(s > 0.0 && s < 1.0)
+    {
+        bail!("--reading-tof-std-s = {s} is outside the accepted range (0, 1) s");
+    }
+    if args.readings_per_average == Some(0) {
+        bail!("--readings-per-average = 0 is outside the accepted range: 1 or more readings");
+    }
     let path = &args.data;
     // CAL.csv is read by ultrapose_ingest::setup::read_calibration: every error names the
     // file, the line, the column and the character, and the accepted range.
@@ -290,6 +335,42 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
     let lines: Vec<u64> = rows.iter().map(|r| r.line).collect();
     let senders: Vec<Point3<f64>> = rows.iter().map(|r| Point3::from(r.sender_m)).collect();
     let tofs: Vec<Vec<Option<f64>>> = rows.into_iter().map(|r| r.tofs_s).collect();
+    // Each microphone needs 4 sender positions with a reading of its own: say which one has
+    // too few (the solver would only say that one has).
+    for (i, name) in names.iter().enumerate() {
+        let seen: Vec<u64> = tofs
+            .iter()
+            .zip(&lines)
+            .filter(|(row, _)| row[i].is_some())
+            .map(|(_, l)| *l)
+            .collect();
+        if seen.len() < MIN_POSITIONS_PER_MIC {
+            let where_ = if seen.is_empty() {
+                "no data row".to_string()
+            } else {
+                let l: Vec<String> = seen.iter().map(u64::to_string).collect();
+                format!(
+                    "line{} {}",
+                    if seen.len() == 1 { "" } else { "s" },
+                    l.join(", ")
+                )
+            };
+            let excluded = if args.exclude_line.is_empty() {
+                String::new()
+            } else {
+                " after --exclude-line".to_string()
+            };
+            bail!(
+                "{}: microphone {name} (header column {}) has a reading at {} calibration \
+                 positions{excluded} ({where_}); accepted: at least {MIN_POSITIONS_PER_MIC} \
+                 non-coplanar sender positions per microphone (add rows with a TOF of {name}, \
+                 or drop its column)",
+                path.display(),
+                i + 4,
+                seen.len()
+            );
+        }
+    }
     let setup = CalibrationSetup {
         sound_speed_m_per_s: sound_speed,
         hardware_delay_s: args.hardware_delay,
@@ -306,6 +387,56 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
     if let Some(w) = &warning {
         eprintln!("warning: {w}");
     }
+    // MICS.toml's tof_std_s is the noise of one raw reading (what locate and track weight
+    // each reading with), not --tof-std, the noise of one averaged calibration TOF.
+    let (reading_std, reading_std_source, reading_std_note) =
+        match (args.reading_tof_std_s, args.readings_per_average) {
+            (Some(s), _) => (s, "given", "given by --reading-tof-std-s".to_string()),
+            (None, Some(n)) => {
+                if cal.degrees_of_freedom == 0 {
+                    bail!(
+                        "--readings-per-average: {} leaves no degrees of freedom to estimate \
+                         the reading noise from; give --reading-tof-std-s instead",
+                        path.display()
+                    );
+                }
+                let averaged =
+                    (cal.chi_square / cal.degrees_of_freedom as f64).sqrt() * args.tof_std;
+                let s = averaged * (n as f64).sqrt();
+                if !(s > 0.0 && s < 1.0) {
+                    bail!(
+                        "--readings-per-average {n}: the estimated reading noise {s:e} s is \
+                         outside the accepted range (0, 1) s of tof_std_s; give \
+                         --reading-tof-std-s instead"
+                    );
+                }
+                let mut note = format!(
+                    "estimated from the calibration residuals: one averaged TOF {averaged:.3e} s \
+                     (sqrt(chi-square / degrees of freedom) * --tof-std) times sqrt({n}) readings \
+                     per average"
+                );
+                if inconsistent.is_some() {
+                    note.push_str(
+                        "; the calibration is inconsistent, so the estimate includes the \
+                         outlier: check it",
+                    );
+                    eprintln!(
+                        "warning: {}: tof_std_s = {s:.3e} s is estimated from an inconsistent \
+                         calibration (its outlier inflates it); drop the outlier or give \
+                         --reading-tof-std-s",
+                        path.display()
+                    );
+                }
+                (s, "estimated", note)
+            }
+            (None, None) => (
+                DEFAULT_TOF_STD_S,
+                "default",
+                "MICS.toml's default, not measured (give --reading-tof-std-s, or \
+                 --readings-per-average to estimate it)"
+                    .to_string(),
+            ),
+        };
     let mut excluded_lines = args.exclude_line.clone();
     excluded_lines.sort_unstable();
     excluded_lines.dedup();
@@ -341,6 +472,9 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
             },
             worst_row: worst,
             excluded_lines,
+            tof_std_s: reading_std,
+            tof_std_s_source: reading_std_source,
+            calibration_tof_std_s: args.tof_std,
         };
         return print_json(&out);
     }
@@ -348,7 +482,7 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
         sound_speed_m_per_s: Some(cal.sound_speed_m_per_s),
         temperature_c: None,
         hardware_delay_s: cal.hardware_delay_s,
-        tof_std_s: args.tof_std,
+        tof_std_s: reading_std,
         inverse_speed: None,
         microphone: names
             .iter()
@@ -374,6 +508,13 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
         cal.chi_square,
         cal.degrees_of_freedom
     );
+    text.push_str(&format!(
+        "# tof_std_s = {} s: the standard deviation of ONE raw TOF reading, as `locate` and\n\
+         # `track` use it; {reading_std_note}.\n\
+         # The fit assumed --tof-std = {} s for one averaged TOF of the calibration data.\n",
+        toml_number(reading_std),
+        toml_number(args.tof_std)
+    ));
     if !excluded_lines.is_empty() {
         let l: Vec<String> = excluded_lines.iter().map(u64::to_string).collect();
         text.push_str(&format!(
@@ -393,7 +534,7 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
             s[0], s[1], s[2]
         ));
     }
-    text.push_str(&toml::to_string(&file).context("serializing the microphone file")?);
+    text.push_str(&file.to_toml());
     match &args.out {
         Some(p) => write_atomically(p, text.as_bytes())
             .with_context(|| format!("writing --out {}", p.display())),

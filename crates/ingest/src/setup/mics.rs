@@ -39,6 +39,77 @@ pub struct MicsFile {
     pub microphone: Vec<MicrophoneEntry>,
 }
 
+impl MicsFile {
+    /// The file as TOML text, numbers in a readable form that reads back to the same bits
+    /// ([`toml_number`]: `5.571175457324123e-6`, not `0.000005571175457324123`).
+    /// `toml::to_string` of the struct gives the same values in TOML's plain decimals.
+    pub fn to_toml(&self) -> String {
+        use std::fmt::Write;
+        let mut t = String::new();
+        let vec3 = |v: &[f64; 3]| {
+            format!(
+                "[{}, {}, {}]",
+                toml_number(v[0]),
+                toml_number(v[1]),
+                toml_number(v[2])
+            )
+        };
+        if let Some(c) = self.sound_speed_m_per_s {
+            let _ = writeln!(t, "sound_speed_m_per_s = {}", toml_number(c));
+        }
+        if let Some(c) = self.temperature_c {
+            let _ = writeln!(t, "temperature_c = {}", toml_number(c));
+        }
+        let _ = writeln!(
+            t,
+            "hardware_delay_s = {}",
+            toml_number(self.hardware_delay_s)
+        );
+        let _ = writeln!(t, "tof_std_s = {}", toml_number(self.tof_std_s));
+        if let Some(s) = &self.inverse_speed {
+            let _ = writeln!(
+                t,
+                "\n[inverse_speed]\nn_r_s_per_m = {}\nn_grad_s_per_m2 = {}\nreference_m = {}",
+                toml_number(s.n_r_s_per_m),
+                toml_number(s.n_grad_s_per_m2),
+                vec3(&s.reference_m)
+            );
+        }
+        for m in &self.microphone {
+            let _ = writeln!(
+                t,
+                "\n[[microphone]]\nname = {}\nposition_m = {}",
+                toml::Value::String(m.name.clone()),
+                vec3(&m.position_m)
+            );
+            if let Some(s) = m.tof_std_s {
+                let _ = writeln!(t, "tof_std_s = {}", toml_number(s));
+            }
+        }
+        t
+    }
+}
+
+/// A float as TOML text that parses back to the same bits: Rust's shortest round-trip form,
+/// in exponent notation (`5.571175457324123e-6`, `1e-7`) below 1e-3 or from 1e7 on in
+/// magnitude, else plainly (`343.20227429120973`, `0.0`, `-0.5`). Non-finite values are
+/// written as TOML's `inf`/`nan` (which the readers refuse).
+pub fn toml_number(x: f64) -> String {
+    if x.is_nan() {
+        return "nan".into();
+    }
+    if x.is_infinite() {
+        return if x > 0.0 { "inf".into() } else { "-inf".into() };
+    }
+    let a = x.abs();
+    if a == 0.0 || (1e-3..1e7).contains(&a) {
+        // `{:?}` always writes a decimal point or an exponent here: a TOML float.
+        format!("{x:?}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
 /// `[inverse_speed]` of `MICS.toml`.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct InverseSpeedSection {
@@ -269,4 +340,66 @@ fn mics(doc: &Doc<'_>, root: &Table<'_, '_>) -> Result<Mics, FieldError> {
         mics.sigmas_s.push(sigma);
     }
     Ok(mics)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn written_numbers_are_readable_and_read_back_to_the_same_bits() {
+        assert_eq!(
+            toml_number(-0.0000017862164215344828),
+            "-1.7862164215344828e-6"
+        );
+        assert_eq!(toml_number(343.20227429120973), "343.20227429120973");
+        assert_eq!(toml_number(1e-7), "1e-7");
+        assert_eq!(toml_number(0.0), "0.0");
+        assert_eq!(toml_number(2.0), "2.0");
+        let file = MicsFile {
+            sound_speed_m_per_s: Some(343.20227429120973),
+            temperature_c: None,
+            hardware_delay_s: -0.0000017862164215344828,
+            tof_std_s: 1e-7,
+            inverse_speed: Some(InverseSpeedSection {
+                n_r_s_per_m: 1.0 / 342.0,
+                n_grad_s_per_m2: 4.4e-6,
+                reference_m: [0.5, 0.149, 0.0],
+            }),
+            microphone: ["M\"1", "M2", "M3"]
+                .iter()
+                .enumerate()
+                .map(|(i, n)| MicrophoneEntry {
+                    name: (*n).into(),
+                    position_m: [1.0 / 3.0, -1e-9 * i as f64, 12345678.9],
+                    tof_std_s: (i == 1).then_some(2.5e-7),
+                })
+                .collect(),
+        };
+        let text = file.to_toml();
+        assert!(
+            text.contains("hardware_delay_s = -1.7862164215344828e-6\n"),
+            "{text}"
+        );
+        let value: toml::Table = text.parse().expect("TOML");
+        assert_eq!(
+            value["hardware_delay_s"].as_float(),
+            Some(-0.0000017862164215344828)
+        );
+        // The inverse-speed section and a constant speed are exclusive in MICS.toml: check
+        // the numbers with the TOML parser, the microphones with parse_mics.
+        let s = &value["inverse_speed"];
+        assert_eq!(s["n_r_s_per_m"].as_float(), Some(1.0 / 342.0));
+        let without = MicsFile {
+            inverse_speed: None,
+            ..file
+        };
+        let m = parse_mics(without.to_toml().as_bytes(), "w").unwrap();
+        assert_eq!(m.names, ["M\"1", "M2", "M3"]);
+        assert_eq!(
+            m.positions_m[2].coords.as_slice(),
+            [1.0 / 3.0, -2e-9, 12345678.9]
+        );
+        assert_eq!(m.sigmas_s, [1e-7, 2.5e-7, 1e-7]);
+    }
 }

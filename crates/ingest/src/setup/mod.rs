@@ -61,6 +61,7 @@ pub use tof::{MAX_TOF_CSV_S, TofReader, TofRow};
 pub use joints::{DEFAULT_MAX_JOINTS_LINE_BYTES, JOINTS_COLUMNS, JointsReader, JointsRow};
 pub use mics::{
     DEFAULT_TOF_STD_S, InverseSpeedSection, MicrophoneEntry, Mics, MicsFile, parse_mics,
+    toml_number,
 };
 pub use reference::{
     DEFAULT_N_R_PSEUDO_NOISE, DEFAULT_REFERENCE_PERIOD_S, MAX_REFERENCES, References,
