@@ -926,6 +926,45 @@ const PRESETS: [(&str, Circle, u8, u8, f64); 7] = [
     ("ekf-tc4-kp2-nc1", Circle::TC4, 2, 1, 62.0),
 ];
 
+/// The thesis's Table 8.4 for one open-loop preset: the estimation error of one noise
+/// realization (NC1's or NC2's seed in MATLAB), mm, x y z.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ThesisTable84 {
+    /// STD of the regular (uncompensated) estimation error.
+    pub regular_std_mm: [f64; 3],
+    /// STD of the compensated estimation error.
+    pub compensated_std_mm: [f64; 3],
+    /// Maximum absolute regular error, where this code reads it from the table (TC1-NC1).
+    pub regular_max_mm: Option<[f64; 3]>,
+    /// Maximum absolute compensated error (TC1-NC1).
+    pub compensated_max_mm: Option<[f64; 3]>,
+}
+
+/// Table 8.4 of the thesis (Sec. 8.3.1) for the open-loop preset `preset`; `None` for a
+/// name without a column (TC4 has no NC2 column).
+pub fn thesis_table_8_4(preset: &str) -> Option<ThesisTable84> {
+    let std = |regular_std_mm, compensated_std_mm| ThesisTable84 {
+        regular_std_mm,
+        compensated_std_mm,
+        regular_max_mm: None,
+        compensated_max_mm: None,
+    };
+    Some(match preset.to_ascii_lowercase().as_str() {
+        "ekf-tc1-kp1-nc1" => ThesisTable84 {
+            regular_max_mm: Some([0.31, 0.30, 0.38]),
+            compensated_max_mm: Some([0.10, 0.11, 0.13]),
+            ..std([0.10, 0.12, 0.13], [0.034, 0.038, 0.052])
+        },
+        "ekf-tc1-kp1-nc2" => std([0.11, 0.091, 0.13], [0.038, 0.043, 0.052]),
+        "ekf-tc2-kp1-nc1" => std([0.11, 0.11, 0.10], [0.047, 0.033, 0.044]),
+        "ekf-tc2-kp1-nc2" => std([0.090, 0.078, 0.092], [0.045, 0.039, 0.050]),
+        "ekf-tc3-kp2-nc1" => std([0.10, 0.13, 0.13], [0.036, 0.040, 0.046]),
+        "ekf-tc3-kp2-nc2" => std([0.089, 0.094, 0.12], [0.032, 0.040, 0.042]),
+        "ekf-tc4-kp2-nc1" => std([0.10, 0.12, 0.12], [0.04, 0.031, 0.048]),
+        _ => return None,
+    })
+}
+
 /// Names of the open-loop presets.
 pub fn open_loop_preset_names() -> Vec<&'static str> {
     PRESETS.iter().map(|p| p.0).collect()

@@ -6,8 +6,8 @@ use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 use ultrapose_kinematics::Puma600;
 use ultrapose_sim::open_loop::{
-    OpenLoopConfig, OpenLoopError, OpenLoopSummary, UltrasoundSensor, open_loop_preset,
-    run_open_loop_with, sensor_config,
+    OpenLoopConfig, OpenLoopError, OpenLoopSummary, ThesisTable84, UltrasoundSensor,
+    open_loop_preset, run_open_loop_with, sensor_config, thesis_table_8_4,
 };
 use ultrapose_sim::{MeasurementInput, PositionMeasurement, Trajectory};
 use ultrapose_turbulence::realize::RealizationCovariance;
@@ -27,15 +27,33 @@ fn ol(experiment: &str) -> impl Fn(OpenLoopError) -> ReportError + '_ {
     }
 }
 
-/// Table 8.4 (mm, x y z): preset, figure, NC1 regular / compensated STD, NC2 regular /
-/// compensated STD (TC4 has no NC2 column), NC1 max regular / compensated (TC1 only here).
+/// A row of Table 8.4: the NC1 preset, its label and figure; the thesis's values come from
+/// [`thesis_table_8_4`] (NC1 and, except TC4, NC2; the maxima of TC1-NC1).
 struct Row {
     preset: &'static str,
     label: &'static str,
     figure: &'static str,
-    nc1: ([f64; 3], [f64; 3]),
-    nc2: Option<([f64; 3], [f64; 3])>,
-    max_nc1: Option<([f64; 3], [f64; 3])>,
+}
+
+impl Row {
+    fn thesis(&self) -> ThesisTable84 {
+        thesis_table_8_4(self.preset).expect("every row's NC1 preset is in Table 8.4")
+    }
+    /// NC1 regular / compensated STD, mm.
+    fn nc1(&self) -> ([f64; 3], [f64; 3]) {
+        let t = self.thesis();
+        (t.regular_std_mm, t.compensated_std_mm)
+    }
+    /// NC2 regular / compensated STD, mm (TC4 has no NC2 column).
+    fn nc2(&self) -> Option<([f64; 3], [f64; 3])> {
+        thesis_table_8_4(&self.preset.replace("-nc1", "-nc2"))
+            .map(|t| (t.regular_std_mm, t.compensated_std_mm))
+    }
+    /// NC1 max regular / compensated, mm (TC1 only).
+    fn max_nc1(&self) -> Option<([f64; 3], [f64; 3])> {
+        let t = self.thesis();
+        t.regular_max_mm.zip(t.compensated_max_mm)
+    }
 }
 
 const TABLE_8_4: [Row; 4] = [
@@ -43,33 +61,21 @@ const TABLE_8_4: [Row; 4] = [
         preset: "ekf-tc1-kp1-nc1",
         label: "TC1-KP1",
         figure: "8.7",
-        nc1: ([0.10, 0.12, 0.13], [0.034, 0.038, 0.052]),
-        nc2: Some(([0.11, 0.091, 0.13], [0.038, 0.043, 0.052])),
-        max_nc1: Some(([0.31, 0.30, 0.38], [0.10, 0.11, 0.13])),
     },
     Row {
         preset: "ekf-tc2-kp1-nc1",
         label: "TC2-KP1",
         figure: "8.8",
-        nc1: ([0.11, 0.11, 0.10], [0.047, 0.033, 0.044]),
-        nc2: Some(([0.090, 0.078, 0.092], [0.045, 0.039, 0.050])),
-        max_nc1: None,
     },
     Row {
         preset: "ekf-tc3-kp2-nc1",
         label: "TC3-KP2",
         figure: "8.9",
-        nc1: ([0.10, 0.13, 0.13], [0.036, 0.040, 0.046]),
-        nc2: Some(([0.089, 0.094, 0.12], [0.032, 0.040, 0.042])),
-        max_nc1: None,
     },
     Row {
         preset: "ekf-tc4-kp2-nc1",
         label: "TC4-KP2",
         figure: "8.10",
-        nc1: ([0.10, 0.12, 0.12], [0.04, 0.031, 0.048]),
-        nc2: None,
-        max_nc1: None,
     },
 ];
 
@@ -365,8 +371,8 @@ pub(crate) fn section() -> Result<Section> {
                     "{}: mean over {SEEDS} seeds of the regular estimation error STD, {name}",
                     row.label
                 ),
-                &format!("{} mm (NC1, one realization)", row.nc1.0[ax]),
-                Some(row.nc1.0[ax]),
+                &format!("{} mm (NC1, one realization)", row.nc1().0[ax]),
+                Some(row.nc1().0[ax]),
                 rs[ax].0,
                 "mm",
                 Tolerance::Within {
@@ -397,17 +403,17 @@ pub(crate) fn section() -> Result<Section> {
         // over the axes.
         // Realization: exact (6.10), or App. A per microphone (`-appendix-a` checks).
         let mut singles = vec![
-            ("nc1", "regular", row.nc1.0, &rs, false, false),
-            ("nc1", "compensated", row.nc1.1, &cs, true, false),
-            ("nc1", "compensated", row.nc1.1, &cs_a, true, true),
+            ("nc1", "regular", row.nc1().0, &rs, false, false),
+            ("nc1", "compensated", row.nc1().1, &cs, true, false),
+            ("nc1", "compensated", row.nc1().1, &cs_a, true, true),
         ];
-        if let Some((r2, c2)) = row.nc2 {
+        if let Some((r2, c2)) = row.nc2() {
             singles.push(("nc2", "regular", r2, &rs, false, false));
             singles.push(("nc2", "compensated", c2, &cs, true, false));
             singles.push(("nc2", "compensated", c2, &cs_a, true, true));
         }
         let (rm, cm) = (axis_stats(&reg, true), axis_stats(&cmp, true));
-        if let Some((mr, mc)) = row.max_nc1 {
+        if let Some((mr, mc)) = row.max_nc1() {
             singles.push(("nc1-max", "regular", mr, &rm, false, false));
             singles.push(("nc1-max", "compensated", mc, &cm, true, false));
             singles.push(("nc1-max", "compensated", mc, &cm_a, true, true));
@@ -459,7 +465,7 @@ pub(crate) fn section() -> Result<Section> {
         }
         rows.push(vec![
             row.label.to_string(),
-            format!("{} / {}", fmt3(row.nc1.0), fmt3(row.nc1.1)),
+            format!("{} / {}", fmt3(row.nc1().0), fmt3(row.nc1().1)),
             fmt_dist(&rs),
             fmt_dist(&cs),
             fmt_dist(&cs_a),
