@@ -78,3 +78,100 @@ fn bad_arguments_are_refused() {
         assert!(!String::from_utf8_lossy(&out.stderr).is_empty());
     }
 }
+
+#[test]
+fn open_loop_presets_sweep_regular_and_compensated_against_table_8_4() {
+    let dir = std::env::temp_dir().join(format!("ultrapose-cli-mc-ol-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("ol.json");
+    let summary = json(&[
+        "montecarlo",
+        "--preset",
+        "ekf-tc1-kp1-nc1",
+        "--runs",
+        "3",
+        "--json",
+        "--out",
+        file.to_str().unwrap(),
+    ]);
+    let mean = |name: &str| {
+        summary["metrics"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|m| m["name"] == name)
+            .unwrap_or_else(|| panic!("no metric {name}"))["mean"]
+            .as_f64()
+            .unwrap()
+    };
+    // Compensation at least 2x smaller (Sec. 8.3.1), on every axis.
+    for axis in ["x", "y", "z"] {
+        let ratio = mean(&format!("estimation_error_mm.std.{axis}"))
+            / mean(&format!("compensated_estimation_error_mm.std.{axis}"));
+        assert!(ratio > 2.0, "{axis}: {ratio}");
+    }
+    // Table 8.4 of TC1-NC1: STD and max, regular and compensated, x y z.
+    let thesis = summary["thesis_table_8_4"].as_array().unwrap();
+    assert_eq!(thesis.len(), 12);
+    let std_y = thesis
+        .iter()
+        .find(|t| t["metric"] == "compensated_estimation_error_mm.std.y")
+        .unwrap();
+    assert_eq!(std_y["thesis_mm"].as_f64(), Some(0.038));
+    // Each run is `simulate --preset ... --seed S` of its recorded seed, regular and
+    // compensated on one realization.
+    let result: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&file).unwrap()).unwrap();
+    let names: Vec<&str> = result["metric_names"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_str().unwrap())
+        .collect();
+    let run = &result["records"][1];
+    let seed = run["seed"].as_u64().unwrap().to_string();
+    for (flag, group) in [
+        (None, "estimation_error_mm"),
+        (Some("--compensated"), "compensated_estimation_error_mm"),
+    ] {
+        let mut args = vec!["simulate", "--preset", "ekf-tc1-kp1-nc1", "--seed", &seed];
+        args.extend(flag);
+        args.push("--json");
+        let single = json(&args);
+        let k = names
+            .iter()
+            .position(|n| *n == format!("{group}.std.z"))
+            .unwrap();
+        assert_eq!(
+            run["values"][k].as_f64(),
+            single["estimation_error_mm"]["std"][2].as_f64(),
+            "{group}"
+        );
+    }
+    // The realization option names itself in the sweep; a preset without a sensor refuses it.
+    let app_a = json(&[
+        "montecarlo",
+        "--preset",
+        "ekf-tc1-kp1-nc1",
+        "--runs",
+        "2",
+        "--realization-covariance",
+        "appendix-a",
+        "--json",
+    ]);
+    assert_eq!(
+        app_a["scenario"],
+        "ekf-tc1-kp1-nc1 (realization appendix-a)"
+    );
+    let out = ultrapose(&[
+        "montecarlo",
+        "--preset",
+        "tc1-kp1",
+        "--runs",
+        "2",
+        "--realization-covariance",
+        "exact",
+    ]);
+    assert!(!out.status.success());
+    std::fs::remove_dir_all(&dir).ok();
+}

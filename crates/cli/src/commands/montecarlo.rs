@@ -6,12 +6,15 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
+use ultrapose_sim::open_loop::{
+    OpenLoopConfig, OpenLoopSummary, open_loop_preset, run_open_loop_with, thesis_table_8_4,
+};
 use ultrapose_sim::{
     MonteCarloResult, RunOutput, Scenario, Shard, Simulation, montecarlo::RESULT_FORMAT, preset,
     run_sweep,
 };
 
-use crate::commands::simulate::load_scenario;
+use crate::commands::simulate::{CovarianceArg, load_scenario};
 use crate::output::print_json;
 use crate::output_file::{check_not_an_input, write_atomically};
 
@@ -19,10 +22,14 @@ use crate::output_file::{check_not_an_input, write_atomically};
 #[derive(Debug, Args)]
 #[command(args_conflicts_with_subcommands = true)]
 #[command(after_help = "Examples:\n  \
-    ultrapose montecarlo --preset tc1-kp1 --runs 100\n  \
+    ultrapose montecarlo --preset tc1-kp1-nc1 --runs 100\n  \
     ultrapose montecarlo my_scenario.toml --runs 1000 --threads 2 --json\n  \
-    ultrapose montecarlo --preset tc1-kp1 --runs 1000 --shard 3/8 --out shard3.json\n  \
-    ultrapose montecarlo merge shard*.json --json\n\n\
+    ultrapose montecarlo --preset tc1-kp1-nc1 --runs 1000 --shard 3/8 --out shard3.json\n  \
+    ultrapose montecarlo merge shard*.json --json\n  \
+    ultrapose montecarlo --preset ekf-tc1-kp1-nc1 --runs 300     (Table 8.4's seed spread)\n\n\
+    The open-loop ekf-... presets (EKF outside the loop, Sec. 8.3.1) record the regular and the\n\
+    compensated estimation error of each run on one noise realization, and compare the\n\
+    thesis's Table 8.4 values with the spread of the runs.\n\n\
     Run r uses the seed run_seed(seed, r): results are identical for any --threads, and the\n\
     merge of all shards equals the single-process run bit for bit.")]
 pub struct MonteCarloArgs {
@@ -53,7 +60,8 @@ struct RunArgs {
     /// Scenario TOML file.
     #[arg(conflicts_with = "preset")]
     scenario: Option<PathBuf>,
-    /// A shipped preset (see `ultrapose simulate --list`).
+    /// A shipped preset (see `ultrapose simulate --list`), including the open-loop `ekf-...`
+    /// presets.
     #[arg(long)]
     preset: Option<String>,
     /// Number of runs in the whole sweep (1..=1000000).
@@ -74,6 +82,10 @@ struct RunArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
+    /// How the noise realization evaluates the channel covariance (scenarios with an
+    /// ultrasound sensor and the `ekf-...` presets; default: the scenario's, else exact).
+    #[arg(long, value_enum)]
+    realization_covariance: Option<CovarianceArg>,
 }
 
 /// The largest `--runs`: the per-run metrics of a sweep are held in memory (~0.3 kB a run)
@@ -116,6 +128,56 @@ fn metrics_of(out: &RunOutput) -> Vec<f64> {
     .collect()
 }
 
+/// Metric groups of an open-loop run, in the order of [`open_loop_metrics_of`]: the
+/// estimation error of the regular and the compensated filter on one noise realization.
+const OPEN_LOOP_GROUPS: [&str; 2] = ["estimation_error_mm", "compensated_estimation_error_mm"];
+
+fn open_loop_metric_names() -> Vec<String> {
+    let mut names = Vec::new();
+    for group in OPEN_LOOP_GROUPS {
+        for stat in ["max", "std", "rms"] {
+            for axis in ["x", "y", "z"] {
+                names.push(format!("{group}.{stat}.{axis}"));
+            }
+        }
+    }
+    names
+}
+
+fn open_loop_metrics_of(regular: &OpenLoopSummary, compensated: &OpenLoopSummary) -> Vec<f64> {
+    [regular, compensated]
+        .iter()
+        .flat_map(|s| {
+            let e = &s.estimation_error_mm;
+            e.max
+                .iter()
+                .chain(&e.std)
+                .chain(&e.rms)
+                .copied()
+                .collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+/// The Table 8.4 value the thesis prints for metric `name` of the open-loop preset whose
+/// sweep is named `scenario` (`ekf-...`, possibly followed by the realization in
+/// parentheses).
+fn thesis_value(scenario: &str, name: &str) -> Option<f64> {
+    let preset = scenario.split_whitespace().next()?;
+    let table = thesis_table_8_4(preset)?;
+    let mut parts = name.split('.');
+    let (group, stat, axis) = (parts.next()?, parts.next()?, parts.next()?);
+    let axis = ["x", "y", "z"].iter().position(|a| *a == axis)?;
+    let values = match (group, stat) {
+        ("estimation_error_mm", "std") => Some(table.regular_std_mm),
+        ("compensated_estimation_error_mm", "std") => Some(table.compensated_std_mm),
+        ("estimation_error_mm", "max") => table.regular_max_mm,
+        ("compensated_estimation_error_mm", "max") => table.compensated_max_mm,
+        _ => None,
+    }?;
+    Some(values[axis])
+}
+
 /// Runs `ultrapose montecarlo ...`.
 pub fn run(args: MonteCarloArgs) -> Result<()> {
     match args.command {
@@ -137,27 +199,32 @@ fn sweep(args: RunArgs) -> Result<()> {
     if let (Some(out), Some(scenario)) = (&args.out, &args.scenario) {
         check_not_an_input("--out", out, &[("SCENARIO", scenario)])?;
     }
-    let scenario: Scenario = match (&args.scenario, &args.preset) {
+    if let Some(name) = args.preset.as_deref().filter(|n| n.starts_with("ekf-")) {
+        let mut config = open_loop_preset(name)?;
+        if let Some(c) = args.realization_covariance {
+            config.realization_covariance = c.into();
+        }
+        return sweep_open_loop(&args, config);
+    }
+    let mut scenario: Scenario = match (&args.scenario, &args.preset) {
         (Some(path), _) => load_scenario(path)?,
         (None, Some(name)) => preset(name)?,
         (None, None) => bail!("give a scenario file or --preset NAME"),
     };
+    if let Some(c) = args.realization_covariance {
+        match scenario.sensor.as_mut() {
+            Some(sensor) => sensor.realization_covariance = c.into(),
+            None => bail!(
+                "--realization-covariance needs a scenario with an ultrasound sensor ([sensor] \
+                 kind = \"ultrasound\") or an ekf-... preset"
+            ),
+        }
+    }
     let base_seed = args.seed.unwrap_or(scenario.seed);
     let name = scenario.name.clone();
     let simulation = Simulation::new(scenario)?;
     let runs = args.shard.map_or(0..args.runs, |s| s.runs(args.runs));
-    let bar = if std::io::stderr().is_terminal() {
-        let bar = indicatif::ProgressBar::new(runs.end - runs.start);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} runs, {elapsed} elapsed, ~{eta} left",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        Some(bar)
-    } else {
-        None
-    };
+    let bar = progress_bar(runs.end - runs.start);
     let progress = || {
         if let Some(b) = &bar {
             b.inc(1);
@@ -173,12 +240,84 @@ fn sweep(args: RunArgs) -> Result<()> {
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
+    finish(&args, name, base_seed, metric_names(), records, runs)
+}
+
+/// The sweep of an open-loop `ekf-...` preset: each run realizes the noise once and runs the
+/// regular and the compensated filter on it (as `ultrapose simulate` does for one seed).
+fn sweep_open_loop(args: &RunArgs, config: OpenLoopConfig) -> Result<()> {
+    if args.scenario.is_some() {
+        bail!("give either a scenario file or --preset");
+    }
+    let base_seed = args.seed.unwrap_or(config.seed);
+    let name = match config.realization_covariance.name() {
+        "exact" => config.name.clone(),
+        other => format!("{} (realization {other})", config.name),
+    };
+    let runs = args.shard.map_or(0..args.runs, |s| s.runs(args.runs));
+    let bar = progress_bar(runs.end - runs.start);
+    let progress = || {
+        if let Some(b) = &bar {
+            b.inc(1);
+        }
+    };
+    let records = run_sweep(
+        runs.clone(),
+        base_seed,
+        args.threads,
+        &progress,
+        |_, seed| {
+            let mut c = config.clone();
+            c.seed = seed;
+            let both = run_open_loop_with(&c, &[false, true], &[]).map_err(|e| {
+                ultrapose_sim::SimError::InvalidScenario {
+                    field: "open-loop preset",
+                    message: e.to_string(),
+                }
+            })?;
+            Ok(open_loop_metrics_of(&both[0], &both[1]))
+        },
+    )?;
+    if let Some(b) = &bar {
+        b.finish_and_clear();
+    }
+    finish(
+        args,
+        name,
+        base_seed,
+        open_loop_metric_names(),
+        records,
+        runs,
+    )
+}
+
+fn progress_bar(len: u64) -> Option<indicatif::ProgressBar> {
+    std::io::stderr().is_terminal().then(|| {
+        let bar = indicatif::ProgressBar::new(len);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} runs, {elapsed} elapsed, ~{eta} left",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar
+    })
+}
+
+fn finish(
+    args: &RunArgs,
+    scenario: String,
+    base_seed: u64,
+    metric_names: Vec<String>,
+    records: Vec<ultrapose_sim::RunRecord>,
+    runs: std::ops::Range<u64>,
+) -> Result<()> {
     let result = MonteCarloResult {
         format: RESULT_FORMAT.into(),
-        scenario: name,
+        scenario,
         base_seed,
         total_runs: args.runs,
-        metric_names: metric_names(),
+        metric_names,
         records,
     };
     if let Some(path) = &args.out {
@@ -225,10 +364,50 @@ struct Report<'a> {
     runs_here: usize,
     partial: bool,
     metrics: Vec<ultrapose_sim::MetricSummary>,
+    /// Open-loop presets: the thesis's Table 8.4 values beside the runs' spread.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    thesis_table_8_4: Vec<ThesisComparison>,
+}
+
+/// One printed Table 8.4 value (a single realization in the thesis) against the runs.
+#[derive(serde::Serialize)]
+struct ThesisComparison {
+    metric: String,
+    thesis_mm: f64,
+    /// Whether it lies inside the runs' [min, max] (null without runs).
+    inside_min_max: Option<bool>,
+    /// Share of the runs below it, % (null without runs).
+    percentile: Option<f64>,
+}
+
+fn thesis_comparisons(result: &MonteCarloResult) -> Vec<ThesisComparison> {
+    result
+        .metric_names
+        .iter()
+        .enumerate()
+        .filter_map(|(k, name)| {
+            let thesis_mm = thesis_value(&result.scenario, name)?;
+            let values: Vec<f64> = result.records.iter().map(|r| r.values[k]).collect();
+            let (min, max) = values
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                    (lo.min(*v), hi.max(*v))
+                });
+            let below = values.iter().filter(|v| **v < thesis_mm).count();
+            let any = !values.is_empty();
+            Some(ThesisComparison {
+                metric: name.clone(),
+                thesis_mm,
+                inside_min_max: any.then(|| (min..=max).contains(&thesis_mm)),
+                percentile: any.then(|| 100.0 * below as f64 / values.len() as f64),
+            })
+        })
+        .collect()
 }
 
 fn report(result: &MonteCarloResult, json: bool, partial: bool) -> Result<()> {
     let metrics = result.summary();
+    let thesis = thesis_comparisons(result);
     if json {
         return print_json(&Report {
             scenario: &result.scenario,
@@ -237,6 +416,7 @@ fn report(result: &MonteCarloResult, json: bool, partial: bool) -> Result<()> {
             runs_here: result.records.len(),
             partial,
             metrics,
+            thesis_table_8_4: thesis,
         });
     }
     println!(
@@ -266,6 +446,25 @@ fn report(result: &MonteCarloResult, json: bool, partial: bool) -> Result<()> {
             cell(m.min),
             cell(m.max)
         );
+    }
+    if !thesis.is_empty() {
+        let inside = thesis
+            .iter()
+            .filter(|t| t.inside_min_max == Some(true))
+            .count();
+        println!(
+            "  thesis Table 8.4 (one realization each): {inside} of {} values inside the runs' [min, max]",
+            thesis.len()
+        );
+        for t in &thesis {
+            let place = match (t.inside_min_max, t.percentile) {
+                (Some(true), Some(p)) => format!("inside, percentile {p:.1}"),
+                (Some(false), Some(p)) if p >= 100.0 => "above the max".into(),
+                (Some(false), _) => "below the min".into(),
+                _ => "n/a".into(),
+            };
+            println!("  {:<40} {:>10.3}   {place}", t.metric, t.thesis_mm);
+        }
     }
     Ok(())
 }

@@ -83,7 +83,7 @@ pub struct SimulateArgs {
 
 /// `--realization-covariance` values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-enum CovarianceArg {
+pub(crate) enum CovarianceArg {
     /// (6.10) by quadrature for every pair of channels.
     Exact,
     /// App. A's closed form for channels sharing a microphone, other pairs uncorrelated.
