@@ -152,14 +152,25 @@ impl MonteCarloResult {
                     var.sqrt()
                 });
                 let half = std.map(|std| t975(n - 1) * std / (n as f64).sqrt());
+                let min = values.clone().reduce(f64::min);
+                let max = values.reduce(f64::max);
+                // The rounded sum of equal values can land an ulp outside them.
+                let mean = mean.zip(min.zip(max)).map(|(m, (lo, hi))| m.clamp(lo, hi));
+                // A metric that is never negative (an error magnitude) has a non-negative
+                // mean: the interval is cut at 0, which keeps its coverage.
+                let floor = if min.is_some_and(|m| m >= 0.0) {
+                    0.0
+                } else {
+                    f64::NEG_INFINITY
+                };
                 MetricSummary {
                     name: name.clone(),
                     runs: n,
                     mean,
                     std,
-                    min: values.clone().reduce(f64::min),
-                    max: values.reduce(f64::max),
-                    ci95_low: mean.zip(half).map(|(m, h)| m - h),
+                    min,
+                    max,
+                    ci95_low: mean.zip(half).map(|(m, h)| (m - h).max(floor)),
                     ci95_high: mean.zip(half).map(|(m, h)| m + h),
                 }
             })
@@ -368,6 +379,37 @@ mod tests {
             (Some(1.0), Some(1.0), Some(0.0), Some(2.0))
         );
         assert!((s.ci95_high.unwrap() - (1.0 + 4.302_652_730 / 3f64.sqrt())).abs() < 1e-9);
+    }
+
+    #[test]
+    fn mean_stays_inside_the_values_and_magnitudes_keep_a_non_negative_interval() {
+        let result = |values: &[f64]| MonteCarloResult {
+            format: RESULT_FORMAT.into(),
+            scenario: "s".into(),
+            base_seed: 0,
+            total_runs: values.len() as u64,
+            metric_names: vec!["m".into()],
+            records: values
+                .iter()
+                .enumerate()
+                .map(|(i, v)| RunRecord {
+                    run: i as u64,
+                    seed: 0,
+                    values: vec![*v],
+                })
+                .collect(),
+        };
+        // 1000 equal values whose rounded sum / 1000 is not the value.
+        let v = 0.019_595_879_261_424_81;
+        let s = &result(&vec![v; 1000]).summary()[0];
+        assert!(s.mean.unwrap() <= s.max.unwrap() && s.mean.unwrap() >= s.min.unwrap());
+        // Two error magnitudes: the t-interval would reach below 0.
+        let s = &result(&[0.01, 0.13]).summary()[0];
+        assert_eq!(s.ci95_low, Some(0.0));
+        assert!(s.ci95_high.unwrap() > 0.5);
+        // A signed metric keeps its negative lower end.
+        let s = &result(&[-0.01, 0.13]).summary()[0];
+        assert!(s.ci95_low.unwrap() < 0.0);
     }
 
     #[test]
