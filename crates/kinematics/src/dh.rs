@@ -143,8 +143,9 @@ impl DhChain {
     /// of interest in the last frame (the origin for the PUMA wrist centre).
     ///
     /// # Errors
-    /// [`KinematicsError::InvalidParameter`] when the limits do not match the number of joints
-    /// or a parameter is not finite.
+    /// [`KinematicsError::InvalidParameter`] when the chain has no joint (at least one
+    /// revolute or prismatic link: a rigid chain cannot be moved, tracked or calibrated), the
+    /// limits do not match the number of joints, or a parameter is not finite.
     pub fn new(links: Vec<DhLink>, limits: JointLimits, tool_point_m: Point3<f64>) -> Result<Self> {
         let joint_links: Vec<usize> = links
             .iter()
@@ -152,6 +153,15 @@ impl DhChain {
             .filter(|(_, l)| l.kind != JointKind::Fixed)
             .map(|(i, _)| i)
             .collect();
+        if joint_links.is_empty() {
+            return Err(KinematicsError::InvalidParameter {
+                field: "links".into(),
+                message: format!(
+                    "{} links but no joint; a chain needs at least 1 revolute or prismatic link",
+                    links.len()
+                ),
+            });
+        }
         if limits.len() != joint_links.len() {
             return Err(KinematicsError::InvalidParameter {
                 field: "limits".into(),

@@ -342,8 +342,42 @@ impl Puma600 {
         })
     }
 
+    /// As [`Puma600::with_errors`], with the true geometry validated like the nominal one
+    /// (finite, `a2 > 0`, `sqrt(a3^2 + d4^2) > 0`): for errors from user input.
+    ///
+    /// # Errors
+    /// [`KinematicsError::InvalidParameter`] naming the error parameter (`p1`, `p2`, `p3`) that
+    /// makes the true geometry invalid.
+    pub fn try_with_errors(&self, errors: &KinematicErrorParams) -> Result<Self> {
+        let truth = self.with_errors(errors);
+        let g = truth.geometry;
+        let bad = |field: &str, message: String| {
+            Err(KinematicsError::InvalidParameter {
+                field: field.into(),
+                message,
+            })
+        };
+        if !errors.as_array().iter().all(|v| v.is_finite()) {
+            return bad("p1..p6", "the kinematic errors must be finite".into());
+        }
+        if g.a2_m <= 0.0 {
+            return bad(
+                "p2",
+                format!("the true upper arm a2 + p2 = {} m must be > 0 m", g.a2_m),
+            );
+        }
+        if g.lower_arm_m() <= 0.0 {
+            return bad(
+                "p3",
+                "the true lower arm sqrt(a3^2 + (d4 + p3)^2) must be > 0 m".into(),
+            );
+        }
+        Ok(truth)
+    }
+
     /// The "true" robot: this one with the kinematic error parameters `p1..p6` added
-    /// (thesis Table 8.2; see the module docs).
+    /// (thesis Table 8.2; see the module docs). The true geometry is not checked (a large
+    /// negative `p2` gives `a2 <= 0`); use [`Puma600::try_with_errors`] for user input.
     pub fn with_errors(&self, errors: &KinematicErrorParams) -> Self {
         let g = self.geometry;
         let o = self.joint_offsets_rad;

@@ -78,10 +78,10 @@ type S<T> = Spanned<T>;
 struct FileRoot {
     kind: S<String>,
     name: Option<String>,
-    geometry: Option<GeometryTable>,
-    limits: Option<LimitsTable>,
-    errors: Option<KinematicErrorsTable>,
-    links: Option<Vec<LinkTable>>,
+    geometry: Option<S<GeometryTable>>,
+    limits: Option<S<LimitsTable>>,
+    errors: Option<S<KinematicErrorsTable>>,
+    links: Option<S<Vec<LinkTable>>>,
     tool_point_m: Option<S<[f64; 3]>>,
 }
 
@@ -266,10 +266,16 @@ fn puma_errors(
     Ok(e.to_params(&loc.0, prefix)?)
 }
 
-fn reject_field<T>(loc: &Locator<'_>, present: &Option<T>, field: &str, kind: &str) -> Result<()> {
-    if present.is_some() {
+/// An error at the field (its table or value) when it is present.
+fn reject_field<T>(
+    loc: &Locator<'_>,
+    present: &Option<S<T>>,
+    field: &str,
+    kind: &str,
+) -> Result<()> {
+    if let Some(v) = present {
         return Err(loc.error(
-            None,
+            Some(v.span()),
             field,
             format!("not used by kind = \"{kind}\"; remove it"),
         ));
@@ -277,11 +283,16 @@ fn reject_field<T>(loc: &Locator<'_>, present: &Option<T>, field: &str, kind: &s
     Ok(())
 }
 
+/// The span of the first present value, for an error about a combination.
+fn first_span(values: &[&Option<S<f64>>]) -> Option<Range<usize>> {
+    values.iter().find_map(|v| v.as_ref().map(Spanned::span))
+}
+
 fn parse_puma(loc: &Locator<'_>, root: FileRoot) -> Result<RobotDescription> {
     reject_field(loc, &root.links, "links", "puma600")?;
     reject_field(loc, &root.tool_point_m, "tool_point_m", "puma600")?;
     let mut geometry = PumaGeometry::NOMINAL;
-    if let Some(g) = &root.geometry {
+    if let Some(g) = root.geometry.as_ref().map(Spanned::get_ref) {
         let get = |v: &Option<S<f64>>, key: &str, lo: f64| {
             loc.ranged_opt(v, &format!("geometry.{key}"), lo, MAX_LENGTH_M, "m")
         };
@@ -290,7 +301,7 @@ fn parse_puma(loc: &Locator<'_>, root: FileRoot) -> Result<RobotDescription> {
         geometry.d3_m = get(&g.d3_m, "d3_m", -MAX_LENGTH_M)?.unwrap_or(geometry.d3_m);
         geometry.d4_m = get(&g.d4_m, "d4_m", -MAX_LENGTH_M)?.unwrap_or(geometry.d4_m);
     }
-    let (lower, upper): (Vec<f64>, Vec<f64>) = match &root.limits {
+    let (lower, upper): (Vec<f64>, Vec<f64>) = match root.limits.as_ref().map(Spanned::get_ref) {
         None => DEFAULT_LIMITS_DEG
             .iter()
             .map(|(lo, hi)| (lo.to_radians(), hi.to_radians()))
@@ -342,20 +353,81 @@ fn parse_puma(loc: &Locator<'_>, root: FileRoot) -> Result<RobotDescription> {
         }
     };
     let limits = JointLimits::new(lower, upper)?;
-    let nominal =
-        Puma600::new(geometry, limits).map_err(|e| loc.error(None, "geometry", e.to_string()))?;
+    let geometry_span = root.geometry.as_ref().map(|g| {
+        let t = g.get_ref();
+        first_span(&[&t.a3_m, &t.d4_m, &t.a2_m]).unwrap_or_else(|| g.span())
+    });
+    let nominal = Puma600::new(geometry, limits).map_err(|e| match e {
+        KinematicsError::InvalidParameter { field, message } => loc.error(
+            geometry_span.clone(),
+            "geometry",
+            format!("{field}: {message}"),
+        ),
+        other => other,
+    })?;
     let errors = root
         .errors
         .as_ref()
-        .map(|e| puma_errors(loc, e, "errors."))
+        .map(|e| puma_errors(loc, e.get_ref(), "errors."))
         .transpose()?
         .unwrap_or_default();
-    let truth = nominal.with_errors(&errors);
+    let truth = true_puma(loc, &nominal, &errors, root.errors.as_ref())?;
     Ok(RobotDescription {
         name: root.name,
         nominal: Robot::Puma600(nominal),
         truth: Robot::Puma600(truth),
     })
+}
+
+/// The true robot `nominal + errors`, its geometry checked against the same ranges as the
+/// nominal one (a2 in [0.001, 10] m, the others in [-10, 10] m, the lower arm > 0): an error
+/// names the `errors` key that moves it out.
+fn true_puma(
+    loc: &Locator<'_>,
+    nominal: &Puma600,
+    errors: &KinematicErrorParams,
+    table: Option<&S<KinematicErrorsTable>>,
+) -> Result<Puma600> {
+    let truth = nominal.with_errors(errors);
+    let (n, t) = (nominal.geometry(), truth.geometry());
+    let span_of = |key: &str| {
+        table.map(|tb| {
+            let e = tb.get_ref();
+            let v = match key {
+                "p1_m" => &e.p1_m,
+                "p2_m" => &e.p2_m,
+                _ => &e.p3_m,
+            };
+            v.as_ref().map_or_else(|| tb.span(), Spanned::span)
+        })
+    };
+    for (name, key, nominal_v, true_v, lo) in [
+        ("d3", "p1_m", n.d3_m, t.d3_m, -MAX_LENGTH_M),
+        ("a2", "p2_m", n.a2_m, t.a2_m, 1e-3),
+        ("d4", "p3_m", n.d4_m, t.d4_m, -MAX_LENGTH_M),
+    ] {
+        if !(true_v >= lo && true_v <= MAX_LENGTH_M) {
+            return Err(loc.error(
+                span_of(key),
+                format!("errors.{key}"),
+                format!(
+                    "the true {name} = {nominal_v} m + {key} = {true_v} m is outside the accepted \
+                     range [{lo}, {MAX_LENGTH_M}] m of the geometry"
+                ),
+            ));
+        }
+    }
+    if t.lower_arm_m() <= 0.0 {
+        return Err(loc.error(
+            span_of("p3_m"),
+            "errors.p3_m",
+            format!(
+                "the true lower arm sqrt(a3^2 + d4^2) = {} m must be > 0 m",
+                t.lower_arm_m()
+            ),
+        ));
+    }
+    Ok(truth)
 }
 
 fn parse_dh(loc: &Locator<'_>, root: FileRoot) -> Result<RobotDescription> {
@@ -372,18 +444,30 @@ fn parse_dh(loc: &Locator<'_>, root: FileRoot) -> Result<RobotDescription> {
         "errors",
         "dh (give error_* fields per link)",
     )?;
-    let Some(tables) = &root.links else {
+    let Some(links_table) = &root.links else {
         return Err(loc.error(
             Some(root.kind.span()),
             "links",
             "kind = \"dh\" needs at least one [[links]] table",
         ));
     };
+    let tables = links_table.get_ref();
     if tables.is_empty() {
         return Err(loc.error(
             Some(root.kind.span()),
             "links",
             "kind = \"dh\" needs at least one [[links]] table",
+        ));
+    }
+    if tables.iter().all(|t| t.joint.get_ref().as_str() == "fixed") {
+        return Err(loc.error(
+            Some(links_table.span()),
+            "links",
+            format!(
+                "{} links, all fixed: accepted: at least 1 revolute or prismatic joint (a rigid \
+                 chain cannot move the sensor's sender, be tracked or calibrated)",
+                tables.len()
+            ),
         ));
     }
     let mut links = Vec::with_capacity(tables.len());
@@ -457,11 +541,16 @@ fn parse_dh(loc: &Locator<'_>, root: FileRoot) -> Result<RobotDescription> {
         };
         match kind {
             JointKind::Revolute => {
-                if t.lower_m.is_some() || t.upper_m.is_some() {
+                if let Some(span) = first_span(&[&t.lower_m, &t.upper_m]) {
+                    let key = if t.lower_m.is_some() {
+                        "lower_m"
+                    } else {
+                        "upper_m"
+                    };
                     return Err(loc.error(
-                        None,
-                        f("lower_m"),
-                        "a revolute joint takes lower_deg/upper_deg",
+                        Some(span),
+                        f(key),
+                        "a revolute joint takes lower_deg/upper_deg (degrees)",
                     ));
                 }
                 let (lo, hi) = limit_pair(
@@ -477,11 +566,16 @@ fn parse_dh(loc: &Locator<'_>, root: FileRoot) -> Result<RobotDescription> {
                 upper.push(hi);
             }
             JointKind::Prismatic => {
-                if t.lower_deg.is_some() || t.upper_deg.is_some() {
+                if let Some(span) = first_span(&[&t.lower_deg, &t.upper_deg]) {
+                    let key = if t.lower_deg.is_some() {
+                        "lower_deg"
+                    } else {
+                        "upper_deg"
+                    };
                     return Err(loc.error(
-                        None,
-                        f("lower_deg"),
-                        "a prismatic joint takes lower_m/upper_m",
+                        Some(span),
+                        f(key),
+                        "a prismatic joint takes lower_m/upper_m (metres)",
                     ));
                 }
                 let (lo, hi) = limit_pair(
@@ -497,15 +591,17 @@ fn parse_dh(loc: &Locator<'_>, root: FileRoot) -> Result<RobotDescription> {
                 upper.push(hi);
             }
             JointKind::Fixed => {
-                if t.lower_deg.is_some()
-                    || t.upper_deg.is_some()
-                    || t.lower_m.is_some()
-                    || t.upper_m.is_some()
-                {
+                let keys = [
+                    ("lower_deg", &t.lower_deg),
+                    ("upper_deg", &t.upper_deg),
+                    ("lower_m", &t.lower_m),
+                    ("upper_m", &t.upper_m),
+                ];
+                if let Some((key, Some(v))) = keys.iter().find(|(_, v)| v.is_some()) {
                     return Err(loc.error(
-                        None,
-                        f("lower_deg"),
-                        "a fixed link has no joint limits",
+                        Some(v.span()),
+                        f(key),
+                        "a fixed link has no joint limits; remove it",
                     ));
                 }
             }
@@ -696,6 +792,95 @@ upper_m = 0.5
         assert!(
             matches!(err_of(text), KinematicsError::InvalidRobotFile { field, .. } if field == "links[1].lower_m")
         );
+    }
+
+    fn located(e: KinematicsError) -> (usize, usize, String, String) {
+        match e {
+            KinematicsError::InvalidRobotFile {
+                line,
+                column,
+                field,
+                message,
+                ..
+            } => (line, column, field, message),
+            other => panic!("unexpected {other:?}"),
+        }
+    }
+
+    #[test]
+    fn fields_of_the_other_kind_and_combinations_are_located_once() {
+        // A [[links]] table in a PUMA file: at the table, not 0:0.
+        let text = "kind = \"puma600\"\n[[links]]\nalpha_prev_deg = 0\na_prev_m = 0\nd_m = 0\ntheta_deg = 0\njoint = \"revolute\"\n";
+        // The array of tables is located at its first header.
+        let (line, column, field, _) = located(err_of(text));
+        assert_eq!((field.as_str(), line, column), ("links", 2, 1));
+        // [geometry] in a DH file.
+        let text = "kind = \"dh\"\n[geometry]\na2_m = 0.4\n";
+        let (line, _, field, _) = located(err_of(text));
+        assert_eq!((field.as_str(), line), ("geometry", 2));
+        // tool_point_m in a PUMA file.
+        let (line, column, field, _) =
+            located(err_of("kind = \"puma600\"\ntool_point_m = [0, 0, 0.1]\n"));
+        assert_eq!((field.as_str(), line, column), ("tool_point_m", 2, 16));
+        // The geometry combination: located at its values, one prefix.
+        let text = "kind = \"puma600\"\n[geometry]\na3_m = 0\nd4_m = 0\n";
+        let e = err_of(text);
+        let shown = e.to_string();
+        let (line, column, field, _) = located(e);
+        assert_eq!(
+            (line, column, field.as_str()),
+            (3, 8, "geometry"),
+            "{shown}"
+        );
+        assert!(!shown.contains("invalid robot description"), "{shown}");
+        assert_eq!(shown.matches("geometry").count(), 1, "{shown}");
+        // Limits of the other joint kind.
+        let text = "kind = \"dh\"\n[[links]]\nalpha_prev_deg = 0\na_prev_m = 0\nd_m = 0\ntheta_deg = 0\njoint = \"prismatic\"\nupper_deg = 10\n";
+        let (line, column, field, _) = located(err_of(text));
+        assert_eq!(
+            (line, column, field.as_str()),
+            (8, 13, "links[1].upper_deg")
+        );
+        let text = "kind = \"dh\"\n[[links]]\nalpha_prev_deg = 0\na_prev_m = 0\nd_m = 0\ntheta_deg = 0\njoint = \"revolute\"\n[[links]]\nalpha_prev_deg = 0\na_prev_m = 0\nd_m = 0\ntheta_deg = 0\njoint = \"fixed\"\nupper_m = 1\n";
+        let (line, _, field, _) = located(err_of(text));
+        assert_eq!((line, field.as_str()), (14, "links[2].upper_m"));
+    }
+
+    #[test]
+    fn a_chain_of_fixed_links_only_is_refused() {
+        let text = "kind = \"dh\"\n[[links]]\nalpha_prev_deg = 0\na_prev_m = 0.1\nd_m = 0\ntheta_deg = 0\njoint = \"fixed\"\n";
+        let (line, _, field, message) = located(err_of(text));
+        assert_eq!((line, field.as_str()), (2, "links"), "{message}");
+        assert!(
+            message.contains("at least 1 revolute or prismatic"),
+            "{message}"
+        );
+        // And in code.
+        let e = DhChain::new(
+            vec![DhLink::fixed(0.0, 0.1, 0.0, 0.0)],
+            JointLimits::unlimited(0),
+            Point3::origin(),
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("no joint"), "{e}");
+    }
+
+    #[test]
+    fn the_true_geometry_is_validated_like_the_nominal() {
+        let text = "kind = \"puma600\"\n[geometry]\na2_m = 0.05\n[errors]\np2_m = -0.1\n";
+        let (line, column, field, message) = located(err_of(text));
+        assert_eq!(
+            (line, column, field.as_str()),
+            (5, 8, "errors.p2_m"),
+            "{message}"
+        );
+        assert!(
+            message.contains("true a2") && message.contains("[0.001, 10] m"),
+            "{message}"
+        );
+        // Within the range it is accepted.
+        let ok = "kind = \"puma600\"\n[geometry]\na2_m = 0.05\n[errors]\np2_m = -0.04\n";
+        RobotDescription::from_toml_str(ok, "robot.toml").unwrap();
     }
 
     #[test]

@@ -362,3 +362,24 @@ fn negative_shoulder_offset_has_the_cylinder_of_radius_abs_d3() {
     let back = robot.inverse(&robot.forward(&q), c).unwrap();
     assert!((back - q).amax() < 1e-12, "{back:?}");
 }
+
+/// The true geometry of user-given errors is checked: p2 may not make a2 <= 0.
+#[test]
+fn try_with_errors_validates_the_true_geometry() {
+    let geometry = PumaGeometry {
+        a2_m: 0.05,
+        ..PumaGeometry::NOMINAL
+    };
+    let robot = Puma600::new(geometry, Puma600::nominal().limits().clone()).unwrap();
+    let p2 = KinematicErrorParams {
+        upper_arm_m: -0.1,
+        ..KinematicErrorParams::NONE
+    };
+    let e = robot.try_with_errors(&p2).unwrap_err();
+    assert!(
+        matches!(&e, KinematicsError::InvalidParameter { field, .. } if field == "p2"),
+        "{e}"
+    );
+    let ok = robot.try_with_errors(&KinematicErrorParams::kp1()).unwrap();
+    assert_eq!(ok, robot.with_errors(&KinematicErrorParams::kp1()));
+}

@@ -138,7 +138,14 @@ impl RobotArgs {
             }
         };
         match description.nominal {
-            Robot::Puma600(p) => Ok(Robot::Puma600(p.with_errors(&params))),
+            Robot::Puma600(p) => Ok(Robot::Puma600(p.try_with_errors(&params).with_context(
+                || {
+                    format!(
+                        "--errors {errors} with the geometry of --robot {}",
+                        self.robot
+                    )
+                },
+            )?)),
             Robot::Chain(_) => {
                 bail!(
                     "--errors applies to a PUMA 600; for a DH chain give error_* fields per link in the robot file"
