@@ -8,142 +8,223 @@ use crate::error::{Result, positive};
 use ultrapose_lti::{Poly, TimeBase, TransferFunction};
 
 /// PD joint-loop servo (3.11) `R1(s) = s Kv + Kp` around the double integrator.
-#[derive(Debug, Clone, Copy, PartialEq)]
+///
+/// The gains are validated on construction (finite and > 0, so that the closed loop
+/// `s^2 + Kv s + Kp` is stable) and the transfer functions are formed then, so the accessors
+/// cannot fail.
+#[derive(Debug, Clone, PartialEq)]
 pub struct JointLoopPd {
-    /// Velocity gain `Kv` (1/s).
-    pub kv: f64,
-    /// Position gain `Kp` (1/s^2).
-    pub kp: f64,
+    kv: f64,
+    kp: f64,
+    regulator: TransferFunction,
+    closed_loop: TransferFunction,
 }
 
 impl JointLoopPd {
+    /// From the velocity gain `Kv` (1/s) and the position gain `Kp` (1/s^2), both finite and
+    /// positive ([`crate::ControlError::InvalidParameter`]); a gain so large that a
+    /// coefficient overflows gives [`crate::ControlError::Lti`].
+    pub fn new(kv: f64, kp: f64) -> Result<Self> {
+        positive("kv", kv)?;
+        positive("kp", kp)?;
+        Ok(JointLoopPd {
+            kv,
+            kp,
+            regulator: TransferFunction::continuous(&[kv, kp], &[1.0])?,
+            closed_loop: TransferFunction::continuous(&[kv, kp], &[1.0, kv, kp])?,
+        })
+    }
+
     /// Both closed-loop poles at `-2 pi bandwidth_hz` (critically damped): `Kv = 2 w`,
     /// `Kp = w^2`. For 2 Hz: `Kv = 8 pi`, `Kp = 16 pi^2` (thesis Sec. 3.2.2).
     pub fn critically_damped(bandwidth_hz: f64) -> Result<Self> {
         let w = 2.0 * std::f64::consts::PI * positive("bandwidth_hz", bandwidth_hz)?;
-        Ok(JointLoopPd {
-            kv: 2.0 * w,
-            kp: w * w,
-        })
+        Self::new(2.0 * w, w * w)
+    }
+
+    /// Velocity gain `Kv` (1/s).
+    pub fn kv(&self) -> f64 {
+        self.kv
+    }
+
+    /// Position gain `Kp` (1/s^2).
+    pub fn kp(&self) -> f64 {
+        self.kp
     }
 
     /// The (improper) regulator `s Kv + Kp` of (3.11).
     pub fn regulator(&self) -> TransferFunction {
-        TransferFunction::continuous(&[self.kv, self.kp], &[1.0]).expect("finite gains")
+        self.regulator.clone()
     }
 
     /// Nominal closed joint loop (3.12) `h0(s) = (s Kv + Kp) / (s^2 + s Kv + Kp)`.
     pub fn closed_loop(&self) -> TransferFunction {
-        TransferFunction::continuous(&[self.kv, self.kp], &[1.0, self.kv, self.kp])
-            .expect("finite gains")
+        self.closed_loop.clone()
     }
 }
 
 /// Type-1 Cartesian loop (3.15): `R2(s) = Ki/s h0^-1(s)`, so `l0 = Ki/s`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+///
+/// Validated on construction (`Ki` finite and > 0, every coefficient finite), so the
+/// accessors cannot fail.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Type1Design {
-    /// The inner PD loop.
-    pub joint: JointLoopPd,
-    /// Integral gain `Ki` (1/s): the single Cartesian pole is at `-Ki`.
-    pub ki: f64,
+    joint: JointLoopPd,
+    ki: f64,
+    regulator: TransferFunction,
+    open_loop: TransferFunction,
+    sensitivity: TransferFunction,
+    closed_loop: TransferFunction,
+    prefilter: TransferFunction,
 }
 
 impl Type1Design {
+    /// From the inner PD loop and the integral gain `Ki` (1/s, finite and > 0: the single
+    /// Cartesian pole is at `-Ki`). [`crate::ControlError::InvalidParameter`] for a bad `Ki`,
+    /// [`crate::ControlError::Lti`] if a coefficient (`Ki Kp`, `1/Ki`, ...) is not finite.
+    pub fn new(joint: JointLoopPd, ki: f64) -> Result<Self> {
+        positive("ki", ki)?;
+        let (kv, kp) = (joint.kv, joint.kp);
+        let regulator = TransferFunction::continuous(&[ki, ki * kv, ki * kp], &[kv, kp, 0.0])?;
+        let open_loop = joint.closed_loop.series(&regulator)?;
+        Ok(Type1Design {
+            regulator,
+            open_loop,
+            sensitivity: TransferFunction::continuous(&[1.0, 0.0], &[1.0, ki])?,
+            closed_loop: TransferFunction::continuous(&[ki], &[1.0, ki])?,
+            prefilter: TransferFunction::continuous(&[1.0 / ki, 1.0], &[1.0])?,
+            joint,
+            ki,
+        })
+    }
+
     /// The thesis's choice for a bandwidth `f` (2 Hz): joint poles at `f`, `Ki = 2 pi f`
     /// (`4 pi` for 2 Hz).
     pub fn for_bandwidth(bandwidth_hz: f64) -> Result<Self> {
         let joint = JointLoopPd::critically_damped(bandwidth_hz)?;
-        Ok(Type1Design {
-            joint,
-            ki: 2.0 * std::f64::consts::PI * bandwidth_hz,
-        })
+        Self::new(joint, 2.0 * std::f64::consts::PI * bandwidth_hz)
+    }
+
+    /// The inner PD loop.
+    pub fn joint(&self) -> &JointLoopPd {
+        &self.joint
+    }
+
+    /// Integral gain `Ki` (1/s).
+    pub fn ki(&self) -> f64 {
+        self.ki
     }
 
     /// Regulator `R2(s) = Ki (s^2 + Kv s + Kp) / (s (Kv s + Kp))` (3.15).
     pub fn regulator(&self) -> TransferFunction {
-        let JointLoopPd { kv, kp } = self.joint;
-        TransferFunction::continuous(&[self.ki, self.ki * kv, self.ki * kp], &[kv, kp, 0.0])
-            .expect("finite gains")
+        self.regulator.clone()
     }
 
     /// Open loop `l0 = h0 R2`.
     pub fn open_loop(&self) -> TransferFunction {
-        self.joint
-            .closed_loop()
-            .series(&self.regulator())
-            .expect("continuous")
+        self.open_loop.clone()
     }
 
     /// Nominal sensitivity `S0(s) = s / (s + Ki)`. (The printed (3.16) shows `s Ki` in the
     /// numerator, which would not tend to 1 at high frequency; `1/(1 + Ki/s)` is `s/(s+Ki)`.)
     pub fn sensitivity(&self) -> TransferFunction {
-        TransferFunction::continuous(&[1.0, 0.0], &[1.0, self.ki]).expect("finite gains")
+        self.sensitivity.clone()
     }
 
     /// Nominal closed loop `1 - S0 = Ki / (s + Ki)`.
     pub fn closed_loop(&self) -> TransferFunction {
-        TransferFunction::continuous(&[self.ki], &[1.0, self.ki]).expect("finite gains")
+        self.closed_loop.clone()
     }
 
     /// Zero-tracking-error prefilter `P2(s) = s/Ki + 1` (improper; thesis Sec. 3.2.2).
     pub fn prefilter(&self) -> TransferFunction {
-        TransferFunction::continuous(&[1.0 / self.ki, 1.0], &[1.0]).expect("finite gains")
+        self.prefilter.clone()
     }
 }
 
 /// Type-2 Cartesian loop: `R2(s) = Ki (s + Kc) / s^2 h0^-1(s)`, `l0 = Ki (s + Kc)/s^2`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+///
+/// Validated on construction (`Ki`, `Kc` finite and > 0, every coefficient finite), so the
+/// accessors cannot fail.
+#[derive(Debug, Clone, PartialEq)]
 pub struct Type2Design {
-    /// The inner PD loop.
-    pub joint: JointLoopPd,
-    /// Gain `Ki` (1/s).
-    pub ki: f64,
-    /// Zero `Kc` (1/s).
-    pub kc: f64,
+    joint: JointLoopPd,
+    ki: f64,
+    kc: f64,
+    regulator: TransferFunction,
+    open_loop: TransferFunction,
+    sensitivity: TransferFunction,
+    closed_loop: TransferFunction,
+    prefilter: TransferFunction,
 }
 
 impl Type2Design {
+    /// From the inner PD loop, the gain `Ki` (1/s) and the zero `Kc` (1/s), both finite and
+    /// positive (then `s^2 + Ki s + Ki Kc` is stable and the prefilter exists).
+    /// [`crate::ControlError::InvalidParameter`] for a bad gain, [`crate::ControlError::Lti`]
+    /// if a coefficient (`Ki Kc`, ...) is not finite.
+    pub fn new(joint: JointLoopPd, ki: f64, kc: f64) -> Result<Self> {
+        positive("ki", ki)?;
+        positive("kc", kc)?;
+        let (kv, kp) = (joint.kv, joint.kp);
+        let kikc = ki * kc;
+        let num = &Poly::from_descending(&[ki, kikc]) * &Poly::from_descending(&[1.0, kv, kp]);
+        let den = &Poly::monomial(2) * &Poly::from_descending(&[kv, kp]);
+        let regulator = TransferFunction::new(num, den, TimeBase::Continuous)?;
+        let open_loop = joint.closed_loop.series(&regulator)?;
+        Ok(Type2Design {
+            regulator,
+            open_loop,
+            sensitivity: TransferFunction::continuous(&[1.0, 0.0, 0.0], &[1.0, ki, kikc])?,
+            closed_loop: TransferFunction::continuous(&[ki, kikc], &[1.0, ki, kikc])?,
+            prefilter: TransferFunction::continuous(&[1.0, ki, kikc], &[ki, kikc])?,
+            joint,
+            ki,
+            kc,
+        })
+    }
+
     /// The thesis's choice: joint loop as for type 1, `Ki = Kv`, `Kc = Kp/Ki`, which puts
     /// both Cartesian poles at the bandwidth (`s^2 + Ki s + Ki Kc = (s + w)^2`).
     pub fn for_bandwidth(bandwidth_hz: f64) -> Result<Self> {
         let joint = JointLoopPd::critically_damped(bandwidth_hz)?;
-        Ok(Type2Design {
-            joint,
-            ki: joint.kv,
-            kc: joint.kp / joint.kv,
-        })
+        let (ki, kc) = (joint.kv, joint.kp / joint.kv);
+        Self::new(joint, ki, kc)
+    }
+
+    /// The inner PD loop.
+    pub fn joint(&self) -> &JointLoopPd {
+        &self.joint
+    }
+
+    /// Gain `Ki` (1/s).
+    pub fn ki(&self) -> f64 {
+        self.ki
+    }
+
+    /// Zero `Kc` (1/s).
+    pub fn kc(&self) -> f64 {
+        self.kc
     }
 
     /// Regulator `Ki (s + Kc)(s^2 + Kv s + Kp) / (s^2 (Kv s + Kp))`.
     pub fn regulator(&self) -> TransferFunction {
-        let JointLoopPd { kv, kp } = self.joint;
-        let num = &Poly::from_descending(&[self.ki, self.ki * self.kc])
-            * &Poly::from_descending(&[1.0, kv, kp]);
-        let den = &Poly::monomial(2) * &Poly::from_descending(&[kv, kp]);
-        TransferFunction::new(num, den, TimeBase::Continuous).expect("finite gains")
+        self.regulator.clone()
     }
 
     /// Open loop `l0 = h0 R2`.
     pub fn open_loop(&self) -> TransferFunction {
-        self.joint
-            .closed_loop()
-            .series(&self.regulator())
-            .expect("continuous")
+        self.open_loop.clone()
     }
 
     /// Nominal sensitivity (3.17) `S0(s) = s^2 / (s^2 + Ki s + Ki Kc)`.
     pub fn sensitivity(&self) -> TransferFunction {
-        TransferFunction::continuous(&[1.0, 0.0, 0.0], &[1.0, self.ki, self.ki * self.kc])
-            .expect("finite gains")
+        self.sensitivity.clone()
     }
 
     /// Nominal closed loop `1 - S0 = Ki (s + Kc) / (s^2 + Ki s + Ki Kc)`.
     pub fn closed_loop(&self) -> TransferFunction {
-        TransferFunction::continuous(
-            &[self.ki, self.ki * self.kc],
-            &[1.0, self.ki, self.ki * self.kc],
-        )
-        .expect("finite gains")
+        self.closed_loop.clone()
     }
 
     /// Zero-tracking-error prefilter `P = (1 - S0)^-1 = (s^2 + Ki s + Ki Kc) / (Ki s + Ki Kc)`.
@@ -152,11 +233,7 @@ impl Type2Design {
     /// `1 - S0` (its DC gain would be `Ki` instead of 1), so we read it as a slip for
     /// `Ki s + Ki Kc`. Tested: `(1 - S0) P = 1`.
     pub fn prefilter(&self) -> TransferFunction {
-        TransferFunction::continuous(
-            &[1.0, self.ki, self.ki * self.kc],
-            &[self.ki, self.ki * self.kc],
-        )
-        .expect("finite gains")
+        self.prefilter.clone()
     }
 }
 
@@ -170,11 +247,11 @@ mod tests {
         // thesis Sec. 3.2.2: Kv = 8 pi, Kp = 16 pi^2, Ki = 4 pi; type 2: Ki = Kv, Kc = Kp/Ki.
         // Exact formulas, so only rounding (1e-12 relative) is allowed.
         let t1 = Type1Design::for_bandwidth(2.0).unwrap();
-        assert!((t1.joint.kv - 8.0 * PI).abs() < 1e-12);
-        assert!((t1.joint.kp - 16.0 * PI * PI).abs() < 1e-10);
-        assert!((t1.ki - 4.0 * PI).abs() < 1e-12);
+        assert!((t1.joint().kv() - 8.0 * PI).abs() < 1e-12);
+        assert!((t1.joint().kp() - 16.0 * PI * PI).abs() < 1e-10);
+        assert!((t1.ki() - 4.0 * PI).abs() < 1e-12);
         let t2 = Type2Design::for_bandwidth(2.0).unwrap();
-        assert!((t2.ki - 8.0 * PI).abs() < 1e-12 && (t2.kc - 2.0 * PI).abs() < 1e-12);
+        assert!((t2.ki() - 8.0 * PI).abs() < 1e-12 && (t2.kc() - 2.0 * PI).abs() < 1e-12);
     }
 
     #[test]
@@ -196,8 +273,42 @@ mod tests {
         for p in t2.sensitivity().poles() {
             assert!((p.re + 4.0 * PI).abs() < 1e-6 && p.im.abs() < 1e-6);
         }
-        for p in t1.joint.closed_loop().poles() {
+        for p in t1.joint().closed_loop().poles() {
             assert!((p.re + 4.0 * PI).abs() < 1e-6);
         }
+    }
+
+    #[test]
+    fn invalid_gains_are_refused_not_panicked_on() {
+        use crate::ControlError;
+        let joint = JointLoopPd::critically_damped(2.0).unwrap();
+        // These used to build and then panic in prefilter() / closed_loop().
+        assert!(matches!(
+            Type2Design::new(joint.clone(), 0.0, 1.0),
+            Err(ControlError::InvalidParameter { name: "ki", .. })
+        ));
+        assert!(matches!(
+            Type1Design::new(joint.clone(), 0.0),
+            Err(ControlError::InvalidParameter { name: "ki", .. })
+        ));
+        assert!(matches!(
+            JointLoopPd::new(f64::NAN, 1.0),
+            Err(ControlError::InvalidParameter { name: "kv", .. })
+        ));
+        assert!(matches!(
+            Type2Design::new(joint.clone(), 1.0, -1.0),
+            Err(ControlError::InvalidParameter { name: "kc", .. })
+        ));
+        // Finite gains whose products overflow: an error, not a panic.
+        let huge = JointLoopPd::new(1e200, 1e200).unwrap();
+        assert!(matches!(
+            Type1Design::new(huge.clone(), 1e200),
+            Err(ControlError::Lti(_))
+        ));
+        assert!(Type2Design::new(huge, 1e200, 1e200).is_err());
+        assert!(JointLoopPd::critically_damped(1e300).is_err());
+        // A valid design's accessors agree with its parameters.
+        let t2 = Type2Design::new(joint, 3.0, 2.0).unwrap();
+        assert_eq!(t2.prefilter().den().descending(), vec![3.0, 6.0]);
     }
 }

@@ -48,10 +48,28 @@ impl Default for U1Model {
     }
 }
 
+/// Smallest accepted resonance peak of [`U1Model`] in dB. Below it the "peak" is flatter
+/// than any identification could resolve, and the natural frequency runs away from the peak
+/// frequency (`w_n / w_peak = (1 - 1/Mr^2)^(-1/4)`: 4.6 at 0.01 dB, growing like
+/// `peak_db^(-1/4)`).
+pub const U1_MIN_PEAK_DB: f64 = 0.01;
+
+/// Largest accepted resonance peak of [`U1Model`] in dB (`zeta ~ 1/(2 Mr) = 5e-6`); far
+/// beyond it `zeta` rounds to zero and the mode is no longer asymptotically stable.
+pub const U1_MAX_PEAK_DB: f64 = 100.0;
+
 impl U1Model {
-    /// Checks the parameters (`peak_db > 0` so that a resonance exists, `peak_hz > 0`).
+    /// Checks the parameters: `peak_db` in [[`U1_MIN_PEAK_DB`], [`U1_MAX_PEAK_DB`]] (a
+    /// resonance exists and is numerically meaningful), `peak_hz` finite and > 0, `f`, `g`
+    /// finite, and the resulting `a0`, `a1` finite and > 0.
     pub fn validate(&self) -> Result<()> {
-        positive("peak_db", self.peak_db)?;
+        if !(U1_MIN_PEAK_DB..=U1_MAX_PEAK_DB).contains(&self.peak_db) {
+            return Err(ControlError::InvalidParameter {
+                name: "peak_db",
+                value: self.peak_db,
+                requirement: "in [0.01, 100] dB",
+            });
+        }
         positive("peak_hz", self.peak_hz)?;
         if !(self.f.is_finite() && self.g.is_finite()) {
             return Err(ControlError::InvalidParameter {
@@ -60,26 +78,41 @@ impl U1Model {
                 requirement: "finite",
             });
         }
+        let (a0, a1) = self.coefficients();
+        if !(a0.is_finite() && a1.is_finite() && a0 > 0.0 && a1 > 0.0) {
+            return Err(ControlError::InvalidParameter {
+                name: "peak_hz",
+                value: self.peak_hz,
+                requirement: "small enough that a0 = w_n^2 is finite",
+            });
+        }
         Ok(())
     }
 
-    /// Damping ratio `zeta` of the second-order factor.
-    pub fn damping(&self) -> f64 {
-        let mr = 10f64.powf(self.peak_db / 20.0);
-        ((1.0 - (1.0 - 1.0 / (mr * mr)).sqrt()) / 2.0).sqrt()
+    /// `1 - 2 zeta^2 = sqrt(1 - 1/Mr^2)`, computed without cancellation
+    /// (`1 - 1/Mr^2 = -expm1(-peak_db ln(10) / 10)`).
+    fn one_minus_two_zeta_sq(&self) -> f64 {
+        (-(-self.peak_db * std::f64::consts::LN_10 / 10.0).exp_m1()).sqrt()
     }
 
-    /// `(a0, a1)` in 1/s^2 and 1/s.
+    /// Damping ratio `zeta` of the second-order factor: `zeta^2 = (1 - sqrt(1 - 1/Mr^2))/2`.
+    pub fn damping(&self) -> f64 {
+        ((1.0 - self.one_minus_two_zeta_sq()) / 2.0).sqrt()
+    }
+
+    /// `(a0, a1)` in 1/s^2 and 1/s. Finite and positive for parameters that pass
+    /// [`U1Model::validate`]; for others they may be zero, infinite or NaN.
     pub fn coefficients(&self) -> (f64, f64) {
         let z = self.damping();
-        let wn = 2.0 * std::f64::consts::PI * self.peak_hz / (1.0 - 2.0 * z * z).sqrt();
+        let wn = 2.0 * std::f64::consts::PI * self.peak_hz / self.one_minus_two_zeta_sq().sqrt();
         (wn * wn, 2.0 * z * wn)
     }
 
-    /// The scalar factor `a0 / (s^2 + a1 s + a0)`.
-    pub fn mode(&self) -> TransferFunction {
+    /// The scalar factor `a0 / (s^2 + a1 s + a0)`. Errors from [`U1Model::validate`].
+    pub fn mode(&self) -> Result<TransferFunction> {
+        self.validate()?;
         let (a0, a1) = self.coefficients();
-        TransferFunction::continuous(&[a0], &[1.0, a1, a0]).expect("finite coefficients")
+        Ok(TransferFunction::continuous(&[a0], &[1.0, a1, a0])?)
     }
 
     /// Eigenvalues of the symmetric matrix `[[f,g,g],[g,f,g],[g,g,f]]`: `f + 2g` (direction
@@ -98,6 +131,7 @@ impl U1Model {
     /// The true inner plant of one eigen-channel with gain `lambda`: ZOH of
     /// `lambda a0/(s^2 + a1 s + a0) / s^2` and one sample of delay.
     pub fn inner_plant(&self, lambda: f64, sample_period_s: f64) -> Result<TransferFunction> {
+        self.validate()?;
         let (a0, a1) = self.coefficients();
         let g = TransferFunction::new(
             Poly::constant(lambda * a0),

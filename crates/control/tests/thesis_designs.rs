@@ -233,7 +233,7 @@ fn u1_model_has_a_10_db_peak_at_20_hz() {
     // thesis Sec. 8.1.2: resonance peak of 10 dB at 20 Hz. Dense sweep around 20 Hz; the
     // 1e-3 Hz step bounds the location error, the magnitude is flat to 1e-6 dB there.
     let u = U1Model::default();
-    let m = u.mode();
+    let m = u.mode().unwrap();
     let (f_peak, mag) = (19000..21000)
         .map(|k| {
             let f = k as f64 * 1e-3;
@@ -244,6 +244,60 @@ fn u1_model_has_a_10_db_peak_at_20_hz() {
     assert!((f_peak - 20.0).abs() <= 1e-3);
     assert!((20.0 * mag.log10() - 10.0).abs() < 1e-6);
     assert!((m.dc_gain().unwrap() - 1.0).abs() < 1e-15);
+}
+
+#[test]
+fn u1_model_outside_its_range_is_refused_not_panicked_on() {
+    // peak_db = 1e-17 used to pass validate(), give w_n = inf and make mode() panic.
+    for peak_db in [1e-17, 0.0, -3.0, 1e-3, 150.0, f64::NAN, f64::INFINITY] {
+        let u = U1Model {
+            peak_db,
+            ..U1Model::default()
+        };
+        assert!(
+            matches!(
+                u.validate(),
+                Err(ControlError::InvalidParameter {
+                    name: "peak_db",
+                    ..
+                })
+            ),
+            "{peak_db}"
+        );
+        assert!(u.mode().is_err());
+        assert!(u.inner_plant(1.0, 0.02).is_err());
+    }
+    // Even unvalidated, the coefficients of a tiny positive peak are finite now (no
+    // cancellation in 1 - 2 zeta^2).
+    let (a0, a1) = U1Model {
+        peak_db: 1e-17,
+        ..U1Model::default()
+    }
+    .coefficients();
+    assert!(a0.is_finite() && a1.is_finite() && a0 > 0.0);
+    // The ends of the range are accepted and keep the peak at peak_hz.
+    for peak_db in [0.01, 100.0] {
+        let u = U1Model {
+            peak_db,
+            ..U1Model::default()
+        };
+        let m = u.mode().unwrap();
+        let w = 2.0 * std::f64::consts::PI * 20.0;
+        let at = |f: f64| m.magnitude(f);
+        assert!(
+            at(w) >= at(w * 0.999) && at(w) >= at(w * 1.001),
+            "{peak_db}"
+        );
+        assert!((20.0 * at(w).log10() - peak_db).abs() < 1e-6 * peak_db.max(1.0));
+    }
+    assert!(
+        U1Model {
+            peak_hz: 1e300,
+            ..U1Model::default()
+        }
+        .validate()
+        .is_err()
+    );
 }
 
 #[test]
