@@ -78,6 +78,10 @@
 //!                              # (from_s, to_s, rate_c_per_s)
 //! ```
 //!
+//! A one-microphone fault also takes `microphones = [N]`, and `blocked` takes
+//! `microphone = N` for one. Messages count the faults from 0 (`sensor.fault[0]` is the
+//! first), as every file's messages count array entries.
+//!
 //! Without a user layout the ultrasound sensor needs a circle trajectory: its microphones
 //! sit 1 m from the circle centre along +x, +y, +z and the reference sender at the centre
 //! (Sec. 8.1.1), in the Sec. 8.1 atmosphere. The summary reports, per fault, the tracking and
@@ -904,7 +908,8 @@ fn parse_fault(
     duration_s: f64,
 ) -> Result<crate::faults::Fault> {
     use crate::faults::Fault;
-    let field = |name: &str| format!("sensor.fault[{}].{name}", k + 1);
+    // Array positions count from 0 in every file's messages; microphones are numbered from 1.
+    let field = |name: &str| format!("sensor.fault[{k}].{name}");
     let need = |v: &Option<S<f64>>, name: &str, lo: f64, hi: f64, unit: &str| -> Result<f64> {
         match v {
             None => Err(ctx.err(
@@ -915,19 +920,43 @@ fn parse_fault(
             v => ctx.num(v, &field(name), 0.0, lo, hi, unit),
         }
     };
+    if let (Some(_), Some(list)) = (&f.microphone, &f.microphones) {
+        return Err(ctx.err(
+            Some(list.span()),
+            &field("microphones"),
+            "give microphone = N or microphones = [...], not both".to_string(),
+        ));
+    }
+    // One microphone: `microphone = N`, or `microphones = [N]` as `blocked` takes them.
     let mic = |v: &Option<S<i64>>| -> Result<usize> {
-        match v {
-            None => Err(ctx.err(
-                Some(f.kind.span()),
-                &field("microphone"),
-                format!("required for kind = {:?} (1 to {n_mics})", f.kind.get_ref()),
-            )),
-            Some(m) => Ok(ctx
-                .0
-                .in_range_int(m, &field("microphone"), 1, n_mics as i64)?
-                as usize
-                - 1),
-        }
+        let one = match (v, &f.microphones) {
+            (Some(m), _) => m.clone(),
+            (None, Some(list)) if list.get_ref().len() == 1 => {
+                S::new(list.span(), list.get_ref()[0])
+            }
+            (None, Some(list)) => {
+                return Err(ctx.err(
+                    Some(list.span()),
+                    &field("microphones"),
+                    format!(
+                        "kind = {:?} acts on one microphone (microphone = N, 1 to {n_mics}); \
+                         use one fault per microphone, or kind = \"blocked\" for several",
+                        f.kind.get_ref()
+                    ),
+                ));
+            }
+            (None, None) => {
+                return Err(ctx.err(
+                    Some(f.kind.span()),
+                    &field("microphone"),
+                    format!("required for kind = {:?} (1 to {n_mics})", f.kind.get_ref()),
+                ));
+            }
+        };
+        Ok(ctx
+            .0
+            .in_range_int(&one, &field("microphone"), 1, n_mics as i64)? as usize
+            - 1)
     };
     // A fault must begin inside the run; one that ends after it is reported up to the end.
     let within_run = |v: &Option<S<f64>>, name: &str, t: f64| -> Result<f64> {
@@ -967,7 +996,12 @@ fn parse_fault(
         }
         "blocked" => {
             let (from_s, to_s) = interval()?;
-            let Some(list) = &f.microphones else {
+            // `microphone = N` is the list of one.
+            let single = f
+                .microphone
+                .as_ref()
+                .map(|m| S::new(m.span(), vec![*m.get_ref()]));
+            let Some(list) = f.microphones.as_ref().or(single.as_ref()) else {
                 return Err(ctx.err(
                     Some(f.kind.span()),
                     &field("microphones"),

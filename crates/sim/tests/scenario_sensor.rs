@@ -197,10 +197,10 @@ fn a_fault_that_outlasts_the_run_is_reported_up_to_its_end() {
 #[test]
 fn bad_sensor_fields_name_their_place() {
     let base = preset_text("tc1-kp1-nc1");
-    let cases: [(&str, &str); 10] = [
+    let cases: [(&str, &str); 12] = [
         (
             "[[sensor.fault]]\nkind = \"dropout\"\nmicrophone = 4\nfrom_s = 1.0\nto_s = 2.0\n",
-            "sensor.fault[1].microphone",
+            "sensor.fault[0].microphone",
         ),
         (
             "[[sensor.fault]]\nkind = \"earthquake\"\nfrom_s = 1.0\nto_s = 2.0\n",
@@ -212,7 +212,7 @@ fn bad_sensor_fields_name_their_place() {
         ),
         (
             "[[sensor.fault]]\nkind = \"multipath\"\nmicrophone = 1\nfrom_s = 1.0\nto_s = 2.0\n",
-            "sensor.fault[1].extra_tof_s",
+            "sensor.fault[0].extra_tof_s",
         ),
         ("", "sensor.microphones_m"),
         ("", "sensor.turbulence_std_at_1m_s"),
@@ -220,11 +220,20 @@ fn bad_sensor_fields_name_their_place() {
         // A fault after the end of the 62 s run would be reported as a perfect window.
         (
             "[[sensor.fault]]\nkind = \"dropout\"\nmicrophone = 1\nfrom_s = 70.0\nto_s = 80.0\n",
-            "sensor.fault[1].from_s: 70 s is not before the end of the run (duration_s = 62 s)",
+            "sensor.fault[0].from_s: 70 s is not before the end of the run (duration_s = 62 s)",
         ),
         (
             "[[sensor.fault]]\nkind = \"temperature-step\"\nat_s = 62.0\ndelta_c = 0.2\n",
-            "sensor.fault[1].at_s",
+            "sensor.fault[0].at_s",
+        ),
+        // A dropout acts on one microphone; both spellings at once are ambiguous.
+        (
+            "[[sensor.fault]]\nkind = \"dropout\"\nmicrophones = [1, 2]\nfrom_s = 1.0\nto_s = 2.0\n",
+            "sensor.fault[0].microphones: kind = \"dropout\" acts on one microphone",
+        ),
+        (
+            "[[sensor.fault]]\nkind = \"blocked\"\nmicrophone = 1\nmicrophones = [2]\nfrom_s = 1.0\nto_s = 2.0\n",
+            "not both",
         ),
         // A reference sender at a microphone is refused where it is written.
         ("", "reference sender 1 is 0.0000 m from microphone 2"),
@@ -243,7 +252,7 @@ fn bad_sensor_fields_name_their_place() {
                 "kind = \"ultrasound\"",
                 "kind = \"ultrasound\"\nrealization_covariance = \"app-a\"",
             ),
-            9 => base.replace(
+            11 => base.replace(
                 "kind = \"ultrasound\"",
                 "kind = \"ultrasound\"\nmicrophones_m = [[1.5, 0.149, 0.0], [0.5, 1.149, 0.0], [0.5, 0.149, 1.0]]\nreferences_m = [[0.5, 1.149, 0.0]]",
             ),
@@ -400,5 +409,27 @@ fn a_scenario_built_in_code_is_validated() {
     assert!(
         e.contains("ekf-tc1-kp1-nc1") && e.contains("open_loop"),
         "{e}"
+    );
+}
+
+#[test]
+fn one_microphone_and_a_list_of_one_are_the_same_fault() {
+    let base = preset_text("tc1-kp1-nc1");
+    let faults = |fault: &str| {
+        parse(&format!(
+            "{base}\n[[sensor.fault]]\n{fault}from_s = 1.0\nto_s = 2.0\n"
+        ))
+        .unwrap_or_else(|e| panic!("{fault}: {e}"))
+        .sensor
+        .unwrap()
+        .faults
+    };
+    assert_eq!(
+        faults("kind = \"dropout\"\nmicrophones = [2]\n"),
+        faults("kind = \"dropout\"\nmicrophone = 2\n")
+    );
+    assert_eq!(
+        faults("kind = \"blocked\"\nmicrophone = 3\n"),
+        faults("kind = \"blocked\"\nmicrophones = [3]\n")
     );
 }
