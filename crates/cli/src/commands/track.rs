@@ -817,9 +817,14 @@ impl<'a> Run<'a> {
             (Some(_), Some(a)) => Some(a as f64 * ts),
             _ => None,
         };
+        // Stale: no reference reading used for more than two reference periods (plus the
+        // sample period of the tick grid); never used yet: counted from the clock's start
+        // (tick 0, the first sample or a re-initialization), so the first samples, before
+        // any reading was due, are not stale.
+        let age_ticks = out.reference_age_ticks.unwrap_or(out.tick);
         if let Some(p) = period
             && tracking
-            && reference_age_s.is_none_or(|a| a > 2.0 * p + ts)
+            && age_ticks as f64 * ts > 2.0 * p + ts
         {
             flags.push("reference_stale");
         }
