@@ -382,3 +382,66 @@ fn options_that_do_not_apply_are_refused() {
         "{err}"
     );
 }
+
+/// A row the solver refuses (a covariance conditioned worse than it accepts) is reported at
+/// its line of the CSV, not as "observations[k]" of an "invalid robot description".
+#[test]
+fn a_row_the_solver_refuses_is_named_by_its_line() {
+    let plan = tmp("rowline-plan.toml");
+    let rows = tmp("rowline-rows.csv");
+    json(&[
+        "calibrate-robot",
+        "plan",
+        "--poses",
+        "8",
+        "--dwell",
+        "10",
+        "--out",
+        plan.to_str().unwrap(),
+        "--json",
+    ]);
+    json(&[
+        "calibrate-robot",
+        "simulate",
+        "--plan",
+        plan.to_str().unwrap(),
+        "--out",
+        rows.to_str().unwrap(),
+        "--json",
+    ]);
+    let text = std::fs::read_to_string(&rows).unwrap();
+    // The third data row gets cov = diag(1, 1, 1e-18) m^2: each entry within the reader's
+    // range, but the Cholesky factor's diagonal spans 1e-9 (the solver accepts 1e-8).
+    let mut data = 0;
+    let mut bad_line = 0;
+    let edited: String = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if l.starts_with('#') || l.starts_with('q') {
+                return format!("{l}\n");
+            }
+            data += 1;
+            if data != 3 {
+                return format!("{l}\n");
+            }
+            bad_line = i + 1;
+            let mut cells: Vec<String> = l.split(',').map(str::to_string).collect();
+            let n = cells.len();
+            for (k, v) in ["1", "0", "0", "1", "0", "1e-18"].iter().enumerate() {
+                cells[n - 6 + k] = v.to_string();
+            }
+            format!("{}\n", cells.join(","))
+        })
+        .collect();
+    std::fs::write(&rows, edited).unwrap();
+    let out = ultrapose(&["calibrate-robot", "solve", "--data", rows.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains(&format!(
+            "rowline-rows.csv:{bad_line}: covariance_m2: numerically singular"
+        )) && !err.contains("robot description"),
+        "{err}"
+    );
+}

@@ -625,7 +625,20 @@ fn whitened<M: CalibrationModel + ?Sized>(
     Ok((r, jac))
 }
 
+/// Smallest accepted standard deviation of a row's position along any axis (the diagonal
+/// of its Cholesky factor), m: below it the whitened residuals `L^-1 e` overflow.
+pub const MIN_ROW_STD_M: f64 = 1e-15;
+
+/// Smallest accepted ratio of the smallest to the largest diagonal entry of a row
+/// covariance's Cholesky factor (a covariance condition number up to about 1e16).
+pub const MIN_ROW_STD_RATIO: f64 = 1e-8;
+
 /// Inverse Cholesky factors `L_k^-1` of the row covariances, with input checks.
+///
+/// # Errors
+/// [`KinematicsError::InvalidObservation`] naming the row and field: wrong joint count,
+/// non-finite values, a covariance that is not symmetric positive definite, has a standard
+/// deviation below [`MIN_ROW_STD_M`] or a factor condition below [`MIN_ROW_STD_RATIO`].
 fn row_factors<M: CalibrationModel + ?Sized>(
     model: &M,
     rows: &[Observation],
@@ -634,42 +647,60 @@ fn row_factors<M: CalibrationModel + ?Sized>(
     rows.iter()
         .enumerate()
         .map(|(k, row)| {
+            let bad = |field: &str, message: String| KinematicsError::InvalidObservation {
+                index: k,
+                field: field.into(),
+                message,
+            };
             if row.joints.len() != nq {
-                return Err(KinematicsError::InvalidParameter {
-                    field: format!("observations[{k}].joints"),
-                    message: format!("expected {nq} joint values, got {}", row.joints.len()),
-                });
+                return Err(bad(
+                    "joints",
+                    format!("expected {nq} joint values, got {}", row.joints.len()),
+                ));
             }
             let finite = row.joints.iter().all(|v| v.is_finite())
                 && row.position_m.coords.iter().all(|v| v.is_finite())
                 && row.covariance_m2.iter().all(|v| v.is_finite());
             if !finite {
-                return Err(KinematicsError::InvalidParameter {
-                    field: format!("observations[{k}]"),
-                    message: "joints, position and covariance must be finite".into(),
-                });
+                return Err(bad(
+                    "joints, position_m, covariance_m2",
+                    "joints, position and covariance must be finite".into(),
+                ));
             }
             let c = row.covariance_m2;
             let asym = (c - c.transpose()).abs().max();
             let chol = (asym <= 1e-9 * c.abs().max())
                 .then(|| c.cholesky())
                 .flatten();
-            match chol {
-                Some(ch) => ch.l().try_inverse().ok_or_else(|| unreachable_inverse(k)),
-                None => Err(KinematicsError::InvalidParameter {
-                    field: format!("observations[{k}].covariance_m2"),
-                    message: "must be symmetric positive definite (m^2)".into(),
-                }),
+            let Some(ch) = chol else {
+                return Err(bad(
+                    "covariance_m2",
+                    "must be symmetric positive definite (m^2)".into(),
+                ));
+            };
+            let l = ch.l();
+            let d = l.diagonal();
+            let (dmin, dmax) = (d.min(), d.max());
+            if !(dmin >= MIN_ROW_STD_M && dmin >= MIN_ROW_STD_RATIO * dmax) {
+                return Err(bad(
+                    "covariance_m2",
+                    format!(
+                        "numerically singular: the diagonal of its Cholesky factor spans \
+                         [{dmin:.3e}, {dmax:.3e}] m; accepted: every entry >= {MIN_ROW_STD_M:e} m \
+                         and >= {MIN_ROW_STD_RATIO:e} x the largest"
+                    ),
+                ));
             }
+            l.solve_lower_triangular(&Matrix3::identity())
+                .filter(|inv| inv.iter().all(|v| v.is_finite()))
+                .ok_or_else(|| {
+                    bad(
+                        "covariance_m2",
+                        "its Cholesky factor cannot be inverted".into(),
+                    )
+                })
         })
         .collect()
-}
-
-fn unreachable_inverse(k: usize) -> KinematicsError {
-    KinematicsError::InvalidParameter {
-        field: format!("observations[{k}].covariance_m2"),
-        message: "its Cholesky factor is singular".into(),
-    }
 }
 
 /// Greedy column selection on the whitened Jacobian: columns normalized to unit length,
@@ -892,8 +923,8 @@ impl CalibrationResult {
 ///
 /// # Errors
 /// [`KinematicsError::Unidentifiable`] naming the parameters the rows cannot separate
-/// (unless [`CalibrationOptions::fix_unidentifiable`]); [`KinematicsError::InvalidParameter`]
-/// for invalid rows (the field names the row); [`KinematicsError::CalibrationNotConverged`].
+/// (unless [`CalibrationOptions::fix_unidentifiable`]); [`KinematicsError::InvalidObservation`]
+/// for invalid rows (with the row's index); [`KinematicsError::CalibrationNotConverged`].
 pub fn calibrate<M: CalibrationModel + ?Sized>(
     model: &M,
     initial: &[f64],

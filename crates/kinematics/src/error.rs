@@ -102,6 +102,19 @@ pub enum KinematicsError {
         /// What is wrong, including the accepted range.
         message: String,
     },
+    /// A row of calibration data (an [`Observation`](crate::calibration::Observation)) is
+    /// invalid: wrong joint count, non-finite values, a covariance that is not positive
+    /// definite or numerically singular. Shown 1-based (`observation 1` is `index` 0).
+    #[error("calibration data, observation {} of the rows: {field}: {message}", index + 1)]
+    InvalidObservation {
+        /// 0-based index of the row in the slice given to the solver (a caller that read the
+        /// rows from a file maps it to the file's line).
+        index: usize,
+        /// The field of the row (`joints`, `covariance_m2`, ...).
+        field: String,
+        /// What is wrong, including the accepted range.
+        message: String,
+    },
     /// Calibration data cannot separate some parameters (the stacked parameter Jacobian is
     /// rank deficient): each listed parameter is a combination of others on these poses.
     #[error("the calibration data cannot identify {}: {message}", parameters.join(", "))]

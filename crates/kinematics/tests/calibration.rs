@@ -344,12 +344,34 @@ fn invalid_rows_are_reported_by_field() {
     bad_cov.covariance_m2 = Matrix3::from_diagonal(&Vector3::new(1e-8, -1e-8, 1e-8));
     let mut bad_len = good.clone();
     bad_len.joints.pop();
-    for (rows, field) in [
-        (vec![good.clone(), bad_cov], "observations[1].covariance_m2"),
-        (vec![bad_len, good.clone()], "observations[0].joints"),
+    // A covariance of (1e-160 m)^2 passes Cholesky but is numerically singular: refused up
+    // front, not as "its Cholesky factor is singular" of an invalid robot description.
+    let mut tiny = good.clone();
+    tiny.covariance_m2 = Matrix3::identity() * 1e-320;
+    let mut flat = good.clone();
+    flat.covariance_m2 = Matrix3::from_diagonal(&Vector3::new(1e-8, 1e-8, 1e-26));
+    for (rows, index, field) in [
+        (vec![good.clone(), bad_cov], 1, "covariance_m2"),
+        (vec![bad_len, good.clone()], 0, "joints"),
+        (vec![good.clone(), good.clone(), tiny], 2, "covariance_m2"),
+        (vec![flat, good.clone()], 0, "covariance_m2"),
     ] {
         match calibrate(&model, &[0.0; 6], &rows, &CalibrationOptions::default()) {
-            Err(KinematicsError::InvalidParameter { field: f, .. }) => assert_eq!(f, field),
+            Err(e @ KinematicsError::InvalidObservation { .. }) => {
+                let shown = e.to_string();
+                let KinematicsError::InvalidObservation {
+                    index: i, field: f, ..
+                } = e
+                else {
+                    unreachable!()
+                };
+                assert_eq!((i, f.as_str()), (index, field), "{shown}");
+                assert!(
+                    shown.contains(&format!("observation {}", index + 1))
+                        && !shown.contains("robot description"),
+                    "{shown}"
+                );
+            }
             other => panic!("{other:?}"),
         }
     }

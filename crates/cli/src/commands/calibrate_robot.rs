@@ -15,7 +15,9 @@ use ultrapose_kinematics::calibration::{
     CalibrationModel, CalibrationOptions, CalibrationResult, DhCalibrationModel, Observation,
     ParameterKind, PumaCalibrationModel, SensorFrameModel, calibrate,
 };
-use ultrapose_kinematics::{KinematicErrorParams, Puma600, Robot, RobotDescription};
+use ultrapose_kinematics::{
+    KinematicErrorParams, KinematicsError, Puma600, Robot, RobotDescription,
+};
 use ultrapose_sim::SimError;
 use ultrapose_sim::robot_calibration::{
     AtmosphereHandling, CalibrationPlan, SensorLayout, SpreadOptions, calibrate_puma,
@@ -674,7 +676,7 @@ fn solve(a: SolveArgs) -> Result<()> {
     } else {
         0.0
     };
-    let (rows, warnings) = parse_rows(
+    let (rows, row_lines, warnings) = parse_rows(
         &text,
         &a.data.display().to_string(),
         model.joint_count(),
@@ -689,13 +691,28 @@ fn solve(a: SolveArgs) -> Result<()> {
         ..Default::default()
     };
     let n = model.parameters().len();
-    let fit = calibrate(model.as_ref(), &vec![0.0; n], &rows, &options).with_context(|| {
-        format!(
-            "calibrating {source} from {} ({} rows)",
+    let fit = match calibrate(model.as_ref(), &vec![0.0; n], &rows, &options) {
+        Ok(fit) => fit,
+        // A bad row: at its line of the file.
+        Err(KinematicsError::InvalidObservation {
+            index,
+            field,
+            message,
+        }) => bail!(
+            "{}:{}: {field}: {message}",
             a.data.display(),
-            rows.len()
-        )
-    })?;
+            row_lines.get(index).copied().unwrap_or(0)
+        ),
+        Err(e) => {
+            return Err(e).with_context(|| {
+                format!(
+                    "calibrating {source} from {} ({} rows)",
+                    a.data.display(),
+                    rows.len()
+                )
+            });
+        }
+    };
     let test = ChiSquareTest::new(fit.chi_square, fit.degrees_of_freedom);
     let inconsistent = test.filter(|t| !t.is_consistent());
     if let Some(t) = &inconsistent {
@@ -729,6 +746,10 @@ fn solve(a: SolveArgs) -> Result<()> {
     }
     Ok(())
 }
+
+/// Smallest standard deviation accepted in ROWS.csv, m (1 nm; the solver refuses factors
+/// below 1e-15 m or conditioned worse than 1e-8).
+const MIN_SIGMA_M: f64 = 1e-9;
 
 /// |position| accepted for the PUMA 600 (reach about 0.9 m), m.
 const PUMA_REACH_LIMIT_M: f64 = 2.0;
@@ -900,13 +921,13 @@ fn rows_csv(rows: &[Observation], joints: usize) -> String {
 /// Reads ROWS.csv. Positions farther than `reach_m` from the base are refused (metres are
 /// expected; mm is the usual mistake); joint angles beyond +-360 deg (a `_deg` column) or
 /// +-2 pi (a `_rad` column) are refused; a `_deg` column whose values all lie within +-2 pi
-/// (radians, probably) gives a warning, returned with the rows.
+/// (radians, probably) gives a warning, returned with the rows and each row's 1-based line.
 fn parse_rows(
     text: &str,
     source: &str,
     joints: usize,
     reach_m: f64,
-) -> Result<(Vec<Observation>, Vec<String>)> {
+) -> Result<(Vec<Observation>, Vec<usize>, Vec<String>)> {
     let mut lines = text
         .lines()
         .enumerate()
@@ -962,6 +983,7 @@ fn parse_rows(
         );
     };
     let mut rows = Vec::new();
+    let mut row_lines = Vec::new();
     // Largest |value| per joint column, in the column's unit.
     let mut max_abs_deg = vec![0.0f64; joints];
     for (line, l) in lines {
@@ -991,11 +1013,13 @@ fn parse_rows(
             }
             Ok(v)
         };
-        let positive = |c: usize| -> Result<f64> {
+        // Standard deviations the solver can whiten (its MIN_ROW_STD_M is 1e-15 m).
+        let sigma = |c: usize| -> Result<f64> {
             let v = num(c)?;
-            if v <= 0.0 || v > 1.0 {
+            if !(MIN_SIGMA_M..=1.0).contains(&v) {
                 bail!(
-                    "{source}:{line}: column {} ({}): {v} is outside the accepted range (0, 1] m",
+                    "{source}:{line}: column {} ({}): {v:e} is outside the accepted range \
+                     [{MIN_SIGMA_M:e}, 1] m",
                     c + 1,
                     cols[c]
                 );
@@ -1048,10 +1072,22 @@ fn parse_rows(
         let c = match &cov {
             Cov::Full(c) => {
                 let v: Vec<f64> = c.iter().map(|&i| num(i)).collect::<Result<_>>()?;
+                for &d in &[0, 3, 5] {
+                    let x = v[d];
+                    if !(MIN_SIGMA_M * MIN_SIGMA_M..=1.0).contains(&x) {
+                        bail!(
+                            "{source}:{line}: column {} ({}): {x:e} is outside the accepted \
+                             range [{:e}, 1] m^2",
+                            c[d] + 1,
+                            cols[c[d]],
+                            MIN_SIGMA_M * MIN_SIGMA_M
+                        );
+                    }
+                }
                 Matrix3::new(v[0], v[1], v[2], v[1], v[3], v[4], v[2], v[4], v[5])
             }
             Cov::Axes(c) => {
-                let s: Vec<f64> = c.iter().map(|&i| positive(i)).collect::<Result<_>>()?;
+                let s: Vec<f64> = c.iter().map(|&i| sigma(i)).collect::<Result<_>>()?;
                 Matrix3::from_diagonal(&nalgebra::Vector3::new(
                     s[0] * s[0],
                     s[1] * s[1],
@@ -1059,7 +1095,7 @@ fn parse_rows(
                 ))
             }
             Cov::One(c) => {
-                let s = positive(*c)?;
+                let s = sigma(*c)?;
                 Matrix3::identity() * (s * s)
             }
         };
@@ -1070,6 +1106,7 @@ fn parse_rows(
             );
         }
         rows.push(Observation::new(q, p, c));
+        row_lines.push(line);
     }
     if rows.is_empty() {
         bail!("{source}: no data rows after the header");
@@ -1090,7 +1127,7 @@ fn parse_rows(
             if radian_like.len() > 1 { "s" } else { "" },
         ));
     }
-    Ok((rows, warnings))
+    Ok((rows, row_lines, warnings))
 }
 
 #[cfg(test)]
@@ -1123,14 +1160,21 @@ mod tests {
         let text = "q1_rad,q2_rad,q3_rad,x_m,y_m,z_m,sigma_m\n0,0,0,0.5,0.1,0,-1\n";
         let e = parse_rows(text, "d.csv", 3, 2.0).unwrap_err().to_string();
         assert!(
-            e.contains("d.csv:2: column 7 (sigma_m)") && e.contains("(0, 1] m"),
+            e.contains("d.csv:2: column 7 (sigma_m)") && e.contains("[1e-9, 1] m"),
+            "{e}"
+        );
+        // A standard deviation the solver cannot whiten is refused by the reader.
+        let text = "q1_rad,q2_rad,q3_rad,x_m,y_m,z_m,sigma_m\n0,0,0,0.5,0.1,0,1e-160\n";
+        let e = parse_rows(text, "d.csv", 3, 2.0).unwrap_err().to_string();
+        assert!(
+            e.contains("d.csv:2: column 7 (sigma_m)") && e.contains("[1e-9, 1] m"),
             "{e}"
         );
         let text = "q1_rad,q2_rad,x_m,y_m,z_m,sigma_m\n";
         let e = parse_rows(text, "d.csv", 3, 2.0).unwrap_err().to_string();
         assert!(e.contains("missing column q3_rad"), "{e}");
         // Degrees are converted.
-        let (ok, warnings) = parse_rows(
+        let (ok, _, warnings) = parse_rows(
             "q1_deg,q2_deg,q3_deg,x_m,y_m,z_m,sigma_m\n90,0,0,0,0,0,1e-4\n",
             "d",
             3,
@@ -1169,7 +1213,7 @@ mod tests {
         // Radians under q_deg: a warning naming the column.
         let text = "q1_deg,q2_deg,q3_deg,x_m,y_m,z_m,sigma_m\n\
             0.1,-40,20,0.5,0.1,0,1e-4\n0.3,-30,25,0.5,0.1,0,1e-4\n-0.2,-20,30,0.5,0.1,0,1e-4\n";
-        let (_, w) = parse_rows(text, "d.csv", 3, 2.0).unwrap();
+        let (_, _, w) = parse_rows(text, "d.csv", 3, 2.0).unwrap();
         assert_eq!(w.len(), 1, "{w:?}");
         assert!(
             w[0].contains("column q1_deg") && w[0].contains("radians"),
