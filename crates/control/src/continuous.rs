@@ -270,10 +270,10 @@ mod tests {
             assert!((e2 - 1.0).norm() < 1e-12);
         }
         // Both type-2 poles at -4 pi rad/s (2 Hz); double root, so ~sqrt(eps) accuracy.
-        for p in t2.sensitivity().poles() {
+        for p in t2.sensitivity().poles().unwrap() {
             assert!((p.re + 4.0 * PI).abs() < 1e-6 && p.im.abs() < 1e-6);
         }
-        for p in t1.joint().closed_loop().poles() {
+        for p in t1.joint().closed_loop().poles().unwrap() {
             assert!((p.re + 4.0 * PI).abs() < 1e-6);
         }
     }

@@ -233,7 +233,7 @@ pub fn analyze(
     for lambda in u1.channel_gains() {
         let p = u1.inner_plant(lambda, ts)?;
         let cl = design.inner.closed_loop(&p)?;
-        stable &= cl.is_stable();
+        stable &= cl.is_stable()?;
         channels.push(cl);
     }
     let hp = design.outer_complementary();

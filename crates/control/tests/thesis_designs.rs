@@ -110,7 +110,7 @@ fn check_poles(params: DiscreteDesignParams) {
     // Coefficients to 1e-12 relative: one well-conditioned linear solve.
     assert!(char1.approx_eq(&want1, 1e-12), "{char1} vs {want1}");
     // Roots: the double pole zc can only be resolved to ~sqrt(eps) ~ 1e-8, hence 1e-6.
-    let mut roots = char1.roots();
+    let mut roots = char1.roots().unwrap();
     for want in [0.0, 0.0, zo1, zc, zc] {
         let (i, dist) = roots
             .iter()
@@ -129,7 +129,7 @@ fn check_poles(params: DiscreteDesignParams) {
     let dc = cl.dc_gain().unwrap();
     assert!((dc - 1.0).abs() < 1e-8, "{dc}");
     // Outer loop around the nominal inner loop built from the inner result.
-    let hm = cl.minreal(1e-6);
+    let hm = cl.minreal(1e-6).unwrap();
     let char2 = &(hm.den() * &d.outer.r) + &(hm.num() * &d.outer.s);
     let want2 = Poly::from_roots(&[0.0, zc, zc, 0.0, 0.0, zo2]);
     // minreal of the double pole costs ~1e-8 in Hm's coefficients, hence 1e-7.

@@ -76,7 +76,9 @@ fn bench_rst(c: &mut Criterion) {
         b.iter(|| rst_place(black_box(&plant), black_box(&spec)).unwrap())
     });
     let p = Poly::from_roots(&[0.1, 0.2, 0.3, -0.4, 0.5, 0.6, 0.7, 0.8]);
-    c.bench_function("poly_roots_deg8", |b| b.iter(|| black_box(&p).roots()));
+    c.bench_function("poly_roots_deg8", |b| {
+        b.iter(|| black_box(&p).roots().unwrap())
+    });
 }
 
 fn bench_filter(c: &mut Criterion) {

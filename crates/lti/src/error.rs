@@ -191,6 +191,13 @@ pub enum LtiError {
         /// Degree of `Am` supplied.
         found: usize,
     },
+    /// A polynomial's roots cannot be computed in `f64`: a root exceeds `f64::MAX`, or the
+    /// coefficients (or the root magnitudes) span more than the exponent range even after
+    /// scaling.
+    #[error(
+        "polynomial roots are outside the floating-point range (a root beyond f64::MAX, or coefficients or root magnitudes spanning more than the exponent range)"
+    )]
+    RootsOutOfRange,
     /// A polynomial argument that must not be zero is zero.
     #[error("{what} must not be the zero polynomial")]
     ZeroPolynomial {

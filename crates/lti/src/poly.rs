@@ -5,6 +5,7 @@
 //! ([`Poly::from_descending`], [`Poly::descending`]) because control texts, the thesis and the
 //! CLI's JSON write polynomials in descending powers (`z^2 - 0.4077 z + 0.0557`).
 
+use crate::error::{LtiError, Result};
 use nalgebra::{Complex, DMatrix};
 use std::ops::{Add, Mul, Neg, Sub};
 
@@ -251,17 +252,40 @@ impl Poly {
         acc
     }
 
-    /// All roots, with multiplicity, as complex numbers.
+    /// All roots, with multiplicity, as complex numbers (`deg p` of them, sorted by real
+    /// then imaginary part).
     ///
-    /// Exact zero roots (vanishing low-order coefficients) are split off exactly. The rest are
-    /// the eigenvalues of the balanced companion matrix (nalgebra's real Schur form, so complex
-    /// roots come out in exact conjugate pairs), each polished by Newton steps on the original
-    /// polynomial that are kept only while they reduce `|p(x)|`. Simple roots are then accurate
-    /// to a few ulps relative to their condition number; a root of multiplicity `m` is, as for
-    /// any floating-point method, only accurate to about `eps^(1/m)`.
+    /// Exact zero roots (vanishing low-order coefficients) are split off exactly. The variable
+    /// is then scaled by a power of two, `x = 2^e y` with `2^e` near the geometric mean of the
+    /// root magnitudes `|c0/cn|^(1/n)`, and the coefficients by a power of two so that the
+    /// largest is about 1; both are exact, and they keep the companion matrix from
+    /// overflowing when the coefficients span many decades (`1e-300 x^2 + x + 1` has the
+    /// roots `-1` and `-1e300`, which are returned). The roots of the scaled polynomial are
+    /// the eigenvalues of its balanced companion matrix (nalgebra's real Schur form, so
+    /// complex roots come out in exact conjugate pairs), each polished by Newton steps that
+    /// are kept only while they reduce `|p(y)|`. Simple roots are then accurate to a few ulps
+    /// relative to their condition number; a root of multiplicity `m` is, as for any
+    /// floating-point method, only accurate to about `eps^(1/m)`.
+    ///
+    /// The degree is reduced only by exactly zero leading coefficients (the stored
+    /// polynomial is trimmed): a leading coefficient that is tiny against the others is
+    /// taken at face value and gives correspondingly huge roots, since nothing here can tell
+    /// rounding noise from an intended tiny coefficient.
     ///
     /// The zero polynomial and constants have no roots (an empty vector).
-    pub fn roots(&self) -> Vec<Complex<f64>> {
+    ///
+    /// # Errors
+    /// [`LtiError::NonFinite`] for a NaN or infinite coefficient;
+    /// [`LtiError::RootsOutOfRange`] when a root is not representable (beyond `f64::MAX`), the
+    /// scaled coefficients still span more than the `f64` exponent range, or the roots'
+    /// magnitudes differ by so much (a ratio beyond about `1e300`) that the eigenvalue
+    /// iteration overflows.
+    pub fn roots(&self) -> Result<Vec<Complex<f64>>> {
+        if !self.is_finite() {
+            return Err(LtiError::NonFinite {
+                what: "polynomial coefficients",
+            });
+        }
         let mut roots = Vec::new();
         let mut start = 0;
         while start < self.c.len() - 1 && self.c[start] == 0.0 {
@@ -271,57 +295,86 @@ impl Poly {
         let c = &self.c[start..];
         let n = c.len() - 1;
         if n == 0 {
-            return roots;
+            return Ok(roots);
         }
+        // x = 2^e y; q_k = c_k 2^(k e - shift) with the largest |q_k| in [1, 2).
+        let log2 = |v: f64| v.abs().log2();
+        let e = ((log2(c[0]) - log2(c[n])) / n as f64).round() as i64;
+        let shift = c
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| **v != 0.0)
+            .map(|(k, v)| log2(*v).floor() as i64 + k as i64 * e)
+            .max()
+            .unwrap_or(0);
+        let q: Vec<f64> = c
+            .iter()
+            .enumerate()
+            .map(|(k, &v)| ldexp(v, k as i64 * e - shift))
+            .collect();
+        if q[0] == 0.0 || q[n] == 0.0 {
+            return Err(LtiError::RootsOutOfRange);
+        }
+        let scaled = Poly::from_ascending(&q);
+        let unscale = |y: Complex<f64>| Complex::new(ldexp(y.re, e), ldexp(y.im, e));
+        let mut found = Vec::with_capacity(n);
         if n == 1 {
-            roots.push(Complex::new(-c[0] / c[1], 0.0));
-            return roots;
-        }
-        let lead = c[n];
-        let mut m = DMatrix::<f64>::zeros(n, n);
-        for j in 0..n {
-            m[(0, j)] = -c[n - 1 - j] / lead;
-        }
-        for i in 1..n {
-            m[(i, i - 1)] = 1.0;
-        }
-        balance(&mut m);
-        let eig = m.complex_eigenvalues();
-        let reduced = Poly::from_ascending(c);
-        let d = reduced.derivative();
-        let mut reals = Vec::new();
-        let mut uppers = Vec::new();
-        let mut lowers = 0usize;
-        for z in eig.iter() {
-            if z.im == 0.0 {
-                reals.push(polish(&reduced, &d, *z));
-            } else if z.im > 0.0 {
-                uppers.push(polish(&reduced, &d, *z));
-            } else {
-                lowers += 1;
-            }
-        }
-        if lowers == uppers.len() {
-            roots.extend(reals.iter().map(|z| Complex::new(z.re, 0.0)));
-            for z in &uppers {
-                roots.push(*z);
-                roots.push(z.conj());
-            }
+            found.push(Complex::new(-q[0] / q[1], 0.0));
         } else {
-            // Not expected from a real Schur form; fall back to independent polishing.
-            roots.extend(eig.iter().map(|z| polish(&reduced, &d, *z)));
+            let lead = q[n];
+            let mut m = DMatrix::<f64>::zeros(n, n);
+            for j in 0..n {
+                m[(0, j)] = -q[n - 1 - j] / lead;
+            }
+            for i in 1..n {
+                m[(i, i - 1)] = 1.0;
+            }
+            balance(&mut m);
+            let eig = m.complex_eigenvalues();
+            let d = scaled.derivative();
+            let mut reals = Vec::new();
+            let mut uppers = Vec::new();
+            let mut lowers = 0usize;
+            for z in eig.iter() {
+                if z.im == 0.0 {
+                    reals.push(polish(&scaled, &d, *z));
+                } else if z.im > 0.0 {
+                    uppers.push(polish(&scaled, &d, *z));
+                } else {
+                    lowers += 1;
+                }
+            }
+            if lowers == uppers.len() {
+                found.extend(reals.iter().map(|z| Complex::new(z.re, 0.0)));
+                for z in &uppers {
+                    found.push(*z);
+                    found.push(z.conj());
+                }
+            } else {
+                // Not expected from a real Schur form; fall back to independent polishing.
+                found.extend(eig.iter().map(|z| polish(&scaled, &d, *z)));
+            }
+        }
+        for y in found {
+            let x = unscale(y);
+            if !(x.re.is_finite() && x.im.is_finite()) {
+                return Err(LtiError::RootsOutOfRange);
+            }
+            roots.push(x);
         }
         roots.sort_by(|a, b| a.re.total_cmp(&b.re).then(a.im.total_cmp(&b.im)));
-        roots
+        Ok(roots)
     }
 
     /// Real roots among [`Poly::roots`] whose imaginary part is below `tol * max(1, |root|)`.
-    pub fn real_roots(&self, tol: f64) -> Vec<f64> {
-        self.roots()
+    /// Errors as [`Poly::roots`].
+    pub fn real_roots(&self, tol: f64) -> Result<Vec<f64>> {
+        Ok(self
+            .roots()?
             .into_iter()
             .filter(|z| z.im.abs() <= tol * z.norm().max(1.0))
             .map(|z| z.re)
-            .collect()
+            .collect())
     }
 
     /// Largest absolute coefficient (infinity norm of the coefficient vector).
@@ -342,6 +395,21 @@ impl Poly {
 pub(crate) fn gamma(k: usize) -> f64 {
     let ku = k as f64 * (f64::EPSILON / 2.0);
     ku / (1.0 - ku)
+}
+
+/// `x 2^k`, exact unless the result is subnormal or out of range (done in steps of at most
+/// `2^1000` in one direction, so no intermediate overflows when the result does not).
+fn ldexp(mut x: f64, mut k: i64) -> f64 {
+    const STEP: i64 = 1000;
+    while k > STEP && x != 0.0 && x.is_finite() {
+        x *= 2f64.powi(STEP as i32);
+        k -= STEP;
+    }
+    while k < -STEP && x != 0.0 && x.is_finite() {
+        x *= 2f64.powi(-STEP as i32);
+        k += STEP;
+    }
+    x * 2f64.powi(k as i32)
 }
 
 /// Newton polishing that keeps a step only while it reduces `|p|`.
@@ -524,14 +592,14 @@ mod tests {
     fn roots_of_known_polynomials() {
         // Simple roots: polished to ~1e-14 relative (condition number O(1) here).
         let p = Poly::from_roots(&[-3.0, 0.5, 2.0, 7.0]);
-        let r = p.roots();
+        let r = p.roots().unwrap();
         let expect = [-3.0, 0.5, 2.0, 7.0];
         for (z, e) in r.iter().zip(expect) {
             assert!((z.re - e).abs() < 1e-12 && z.im == 0.0, "{z} vs {e}");
         }
         // Complex pair and exact zero roots.
         let p = &Poly::from_descending(&[1.0, 2.0, 5.0]) * &Poly::monomial(2);
-        let r = p.roots();
+        let r = p.roots().unwrap();
         assert_eq!(r.len(), 4);
         assert!(r.iter().filter(|z| z.norm() == 0.0).count() == 2);
         assert!(
@@ -544,7 +612,7 @@ mod tests {
         );
         // Wilkinson-like spread: 1..10, relative accuracy ~1e-9 is what the conditioning allows.
         let p = Poly::from_roots(&(1..=10).map(f64::from).collect::<Vec<_>>());
-        for (k, z) in p.roots().iter().enumerate() {
+        for (k, z) in p.roots().unwrap().iter().enumerate() {
             assert!((z.re - (k + 1) as f64).abs() < 1e-8, "{z}");
         }
     }
@@ -553,7 +621,7 @@ mod tests {
     fn double_root_is_accurate_to_sqrt_eps() {
         // (x - 1)^2: multiplicity 2 limits accuracy to ~sqrt(eps) = 1.5e-8.
         let p = Poly::from_descending(&[1.0, -2.0, 1.0]);
-        for z in p.roots() {
+        for z in p.roots().unwrap() {
             assert!((z - Complex::new(1.0, 0.0)).norm() < 1e-7);
         }
     }
@@ -566,8 +634,53 @@ mod tests {
             Complex::new(-0.9, 0.0),
         ];
         let p = Poly::from_complex_roots(&roots);
-        let back = Poly::from_complex_roots(&p.roots());
+        let back = Poly::from_complex_roots(&p.roots().unwrap());
         assert!(p.approx_eq(&back, 1e-14));
+    }
+
+    #[test]
+    fn roots_of_badly_scaled_and_non_finite_polynomials() {
+        // 1e-300 x^2 + x + 1: roots -1 - 1e-300 and about -1e300 (the companion matrix of
+        // the unscaled polynomial overflowed to NaN).
+        let r = Poly::from_descending(&[1e-300, 1.0, 1.0]).roots().unwrap();
+        assert_eq!(r.len(), 2);
+        assert!(
+            ((r[0].re + 1e300) / 1e300).abs() < 1e-14 && r[0].im == 0.0,
+            "{r:?}"
+        );
+        assert!((r[1].re + 1.0).abs() < 1e-15 && r[1].im == 0.0, "{r:?}");
+        // Tiny and huge, but consistently scaled, coefficients: roots unchanged.
+        for k in [1e-300, 1e300] {
+            let p = Poly::from_roots(&[0.5, -2.0, 3.0]).scale(k);
+            let r = p.roots().unwrap();
+            for (z, e) in r.iter().zip([-2.0, 0.5, 3.0]) {
+                assert!((z.re - e).abs() < 1e-14 && z.im == 0.0, "{z} vs {e}");
+            }
+        }
+        // Roots of very different magnitudes: (x - 1e-140)(x + 1e140), a ratio of 1e280.
+        let p = Poly::from_descending(&[1.0, 1e140 - 1e-140, -1.0]);
+        let r = p.roots().unwrap();
+        assert!(((r[0].re + 1e140) / 1e140).abs() < 1e-14, "{r:?}");
+        assert!(((r[1].re - 1e-140) / 1e-140).abs() < 1e-14, "{r:?}");
+        // A ratio of 1e400 overflows the eigenvalue iteration: an error, not NaN.
+        assert_eq!(
+            Poly::from_descending(&[1.0, 1e200, -1.0]).roots(),
+            Err(LtiError::RootsOutOfRange)
+        );
+        // Non-finite coefficients are an error, not NaN roots.
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            assert_eq!(
+                Poly::from_descending(&[1.0, bad, 1.0]).roots(),
+                Err(LtiError::NonFinite {
+                    what: "polynomial coefficients"
+                })
+            );
+        }
+        // A root beyond f64::MAX.
+        assert_eq!(
+            Poly::from_descending(&[1e-300, 1e10]).roots(),
+            Err(LtiError::RootsOutOfRange)
+        );
     }
 
     #[test]

@@ -293,22 +293,24 @@ impl TransferFunction {
         Ok(n / d)
     }
 
-    /// Poles (roots of the denominator), see [`Poly::roots`] for accuracy.
-    pub fn poles(&self) -> Vec<Complex<f64>> {
+    /// Poles (roots of the denominator), see [`Poly::roots`] for accuracy and errors (the
+    /// coefficients of a transfer function are finite, so only
+    /// [`LtiError::RootsOutOfRange`] can occur).
+    pub fn poles(&self) -> Result<Vec<Complex<f64>>> {
         self.den.roots()
     }
 
-    /// Zeros (roots of the numerator).
-    pub fn zeros(&self) -> Vec<Complex<f64>> {
+    /// Zeros (roots of the numerator), see [`TransferFunction::poles`].
+    pub fn zeros(&self) -> Result<Vec<Complex<f64>>> {
         self.num.roots()
     }
 
     /// Cancels pole/zero pairs closer than `tol * max(1, |p|)` and returns the reduced
     /// transfer function (monic denominator, gain preserved). Root-based, so multiple roots
-    /// need a tolerance of about `sqrt(eps)`.
-    pub fn minreal(&self, tol: f64) -> Self {
-        let mut zeros = self.zeros();
-        let poles = self.poles();
+    /// need a tolerance of about `sqrt(eps)`. Errors as [`TransferFunction::poles`].
+    pub fn minreal(&self, tol: f64) -> Result<Self> {
+        let mut zeros = self.zeros()?;
+        let poles = self.poles()?;
         let mut kept_poles = Vec::new();
         for p in poles {
             let best = zeros
@@ -328,18 +330,19 @@ impl TransferFunction {
         } else {
             self.num.leading() / self.den.leading()
         };
-        TransferFunction {
-            num: Poly::from_complex_roots(&zeros).scale(k),
-            den: Poly::from_complex_roots(&kept_poles),
-            timebase: self.timebase,
-        }
+        Self::new(
+            Poly::from_complex_roots(&zeros).scale(k),
+            Poly::from_complex_roots(&kept_poles),
+            self.timebase,
+        )
     }
 
-    /// Are all poles asymptotically stable?
-    pub fn is_stable(&self) -> bool {
-        self.poles()
+    /// Are all poles asymptotically stable? Errors as [`TransferFunction::poles`].
+    pub fn is_stable(&self) -> Result<bool> {
+        Ok(self
+            .poles()?
             .iter()
-            .all(|p| self.timebase.is_stable_pole(*p))
+            .all(|p| self.timebase.is_stable_pole(*p)))
     }
 
     /// Discretizes with the given method; see [`crate::discretize`].
@@ -410,7 +413,7 @@ mod tests {
         let num = Poly::from_roots(&[0.5, -1.0]).scale(3.0);
         let den = Poly::from_roots(&[0.5, 0.2]);
         let g = TransferFunction::new(num, den, TimeBase::discrete(1.0).unwrap()).unwrap();
-        let r = g.minreal(1e-9);
+        let r = g.minreal(1e-9).unwrap();
         assert!(
             r.den()
                 .approx_eq(&Poly::from_descending(&[1.0, -0.2]), 1e-14)
@@ -432,9 +435,9 @@ mod tests {
         let g = TransferFunction::from_zpk(&z, &p, 4.0, TimeBase::Continuous).unwrap();
         // DC gain 4 * 2 / (10 * 0.5) = 1.6 (exact arithmetic up to rounding).
         assert!((g.dc_gain().unwrap() - 1.6).abs() < 1e-14);
-        assert!(g.zeros().iter().any(|r| (r - z[0]).norm() < 1e-14));
+        assert!(g.zeros().unwrap().iter().any(|r| (r - z[0]).norm() < 1e-14));
         for q in p {
-            assert!(g.poles().iter().any(|r| (r - q).norm() < 1e-13));
+            assert!(g.poles().unwrap().iter().any(|r| (r - q).norm() < 1e-13));
         }
     }
 

@@ -37,7 +37,7 @@ proptest! {
     fn roots_roundtrip(roots in root_set()) {
         let p = Poly::from_complex_roots(&roots);
         let dp = p.derivative();
-        let mut found = p.roots();
+        let mut found = p.roots().unwrap();
         prop_assert_eq!(found.len(), roots.len());
         for r in &roots {
             let (i, d) = found.iter().enumerate()
@@ -107,7 +107,7 @@ proptest! {
     fn tustin_properties(w in 0.5f64..20.0, zeta in 0.05f64..1.5, b1 in -3.0f64..3.0, ts in 0.005f64..0.2) {
         let g = TransferFunction::continuous(&[b1, w * w], &[1.0, 2.0 * zeta * w, w * w]).unwrap();
         let gd = g.c2d(ts, Method::Tustin).unwrap();
-        prop_assert!(gd.is_stable());
+        prop_assert!(gd.is_stable().unwrap());
         prop_assert!((gd.dc_gain().unwrap() - 1.0).abs() < 1e-10);
         let gs = StateSpace::from_tf(&g).unwrap().c2d(ts, Method::Tustin).unwrap().to_tf().unwrap();
         for om in [0.1, 1.0, 10.0] {
