@@ -243,3 +243,82 @@ fn the_ik_help_examples_work() {
         }
     }
 }
+
+/// fk labels a pose within ik's 1 um singularity tolerance as singular (it printed
+/// "left-up" at 0.000 mm from the shoulder singularity while ik refused the position).
+#[test]
+fn fk_labels_near_singular_poses_like_ik() {
+    let out = ultrapose(&["kinematics", "fk", "--q", "0.2,-2.8347423402668035,1.0"]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("configuration: singular (shoulder)"),
+        "{text}"
+    );
+}
+
+/// Absurd inputs are refused with the accepted range (no 300-digit numbers, no "inf m").
+#[test]
+fn huge_joints_and_positions_are_refused_with_the_range() {
+    let out = ultrapose(&["kinematics", "fk", "--q", "1e300,0,0"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("joint 1 = 1e300") && err.contains("accepted range"),
+        "{err}"
+    );
+    let out = ultrapose(&["kinematics", "ik", "--position", "1e200,1e200,0"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("[-1000, 1000] m") && !err.contains("inf"),
+        "{err}"
+    );
+}
+
+/// A robot file with a negative shoulder offset: the shoulder distance uses |d3| in fk and
+/// ik refuses a position on the cylinder of radius |d3|; --config on a DH chain says it does
+/// not apply instead of calling the robot invalid.
+#[test]
+fn negative_d3_and_config_on_a_chain() {
+    let dir = common::temp_dir("kin-d3");
+    let r = dir.join("r14.toml");
+    std::fs::write(&r, "kind = \"puma600\"\n[geometry]\nd3_m = -0.149\n").unwrap();
+    let r = r.to_str().unwrap();
+    let out = ultrapose(&["kinematics", "fk", "--robot", r, "--q", "0,0,0"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("shoulder singularity: 326.925 mm"), "{text}");
+    let out = ultrapose(&[
+        "kinematics",
+        "ik",
+        "--robot",
+        r,
+        "--position",
+        "0.0894,-0.1192,0.3",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("shoulder singularity"), "{err}");
+    let chain = dir.join("chain.toml");
+    std::fs::write(
+        &chain,
+        "kind = \"dh\"\n[[links]]\nalpha_prev_deg = 0\na_prev_m = 0.3\nd_m = 0\ntheta_deg = 0\njoint = \"revolute\"\n",
+    )
+    .unwrap();
+    let out = ultrapose(&[
+        "kinematics",
+        "ik",
+        "--robot",
+        chain.to_str().unwrap(),
+        "--position",
+        "0.3,0,0",
+        "--config",
+        "left-up",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--config applies to the PUMA 600 only") && !err.contains("invalid robot"),
+        "{err}"
+    );
+}

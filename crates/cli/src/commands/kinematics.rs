@@ -8,7 +8,7 @@ use nalgebra::Point3;
 use serde::Serialize;
 use ultrapose_kinematics::{
     Configuration, IkBranch, KinematicErrorParams, KinematicsError, Puma600, Robot,
-    RobotDescription, kinematic_errors_from_toml_str,
+    RobotDescription, kinematic_errors_from_toml_str, puma::DEFAULT_SINGULARITY_TOLERANCE_M,
 };
 
 use crate::output::{parse_vector, print_json};
@@ -55,7 +55,8 @@ enum KinematicsCommand {
         /// Tool position x,y,z in the base frame, m.
         #[arg(long, allow_hyphen_values = true)]
         position: String,
-        /// PUMA configuration: left-up, left-down, right-up or right-down.
+        /// PUMA configuration: left-up, left-down, right-up or right-down (default: left-up
+        /// when --start is not given). Not for a DH chain: give --start.
         #[arg(long, conflicts_with = "start")]
         config: Option<Configuration>,
         /// Start joints for the numerical solver of a DH chain (or: pick the PUMA solution nearest to them).
@@ -178,6 +179,26 @@ struct JacobianOutput {
     within_limits: bool,
 }
 
+/// Largest |coordinate| of a position, m (as the other commands).
+const MAX_COORDINATE_M: f64 = 1000.0;
+/// Largest |joint value| accepted, rad or m (beyond it sin/cos carry no digits of the angle).
+const MAX_JOINT: f64 = 1e6;
+
+/// `--q` with every value within +-[`MAX_JOINT`].
+fn parse_joints(text: &str, n: usize) -> Result<Vec<f64>> {
+    let q = parse_vector(text, n, "--q")?;
+    for (i, v) in q.iter().enumerate() {
+        if !(v.abs() <= MAX_JOINT) {
+            bail!(
+                "--q: joint {} = {v:e} is outside the accepted range [-{MAX_JOINT:e}, \
+                 {MAX_JOINT:e}] (rad; m for prismatic joints)",
+                i + 1
+            );
+        }
+    }
+    Ok(q)
+}
+
 /// Smallest-to-largest singular value ratio below which a Jacobian counts as singular.
 const SINGULAR_RATIO: f64 = 1e-9;
 
@@ -235,7 +256,7 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
             strict_limits,
         } => {
             let robot = robot.load()?;
-            let q = parse_vector(&q, robot.joint_count(), "--q")?;
+            let q = parse_joints(&q, robot.joint_count())?;
             let within_limits = check_limits(&robot, &q, strict_limits, "--q")?;
             let p = robot.position(&q)?;
             if json {
@@ -247,10 +268,17 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
                 println!("position_m: {:.9} {:.9} {:.9}", p.x, p.y, p.z);
                 if let Robot::Puma600(puma) = &robot {
                     let qv = nalgebra::Vector3::new(q[0], q[1], q[2]);
-                    let config = puma
-                        .configuration(&qv)
-                        .map_or("singular".to_string(), |c| c.to_string());
                     let d = puma.singularity_distances(&p);
+                    // The tolerance ik refuses at: no configuration closer than 1 um.
+                    let tol = DEFAULT_SINGULARITY_TOLERANCE_M;
+                    let config = if d.shoulder_m < tol {
+                        "singular (shoulder)".to_string()
+                    } else if d.elbow_m < tol {
+                        "singular (elbow)".to_string()
+                    } else {
+                        puma.configuration(&qv)
+                            .map_or("singular".to_string(), |c| c.to_string())
+                    };
                     println!("configuration: {config}");
                     println!(
                         "distance to shoulder singularity: {:.3} mm, to elbow singularity: {:.3} mm",
@@ -272,7 +300,19 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
             let robot = robot.load()?;
             let p = parse_vector(&position, 3, "--position")?;
             let target = Point3::new(p[0], p[1], p[2]);
+            for v in &p {
+                if !(v.abs() <= MAX_COORDINATE_M) {
+                    bail!(
+                        "--position: {v:e} is outside the accepted range [-{MAX_COORDINATE_M}, \
+                         {MAX_COORDINATE_M}] m"
+                    );
+                }
+            }
             let branch = match (config, start) {
+                (Some(_), _) if matches!(robot, Robot::Chain(_)) => bail!(
+                    "--config applies to the PUMA 600 only (its four configurations); for a DH \
+                     chain give --start Q1,Q2,... for the numerical solver"
+                ),
                 (Some(c), _) => IkBranch::Configuration(c),
                 (None, Some(s)) => {
                     IkBranch::Near(parse_vector(&s, robot.joint_count(), "--start")?)
@@ -306,7 +346,7 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
             strict_limits,
         } => {
             let robot = robot.load()?;
-            let q = parse_vector(&q, robot.joint_count(), "--q")?;
+            let q = parse_joints(&q, robot.joint_count())?;
             let within_limits = check_limits(&robot, &q, strict_limits, "--q")?;
             let j = robot.position_jacobian(&q)?;
             let rows: Vec<Vec<f64>> = (0..3).map(|r| j.row(r).iter().copied().collect()).collect();
