@@ -126,6 +126,13 @@ fn unidentifiable_parameters_are_named() {
     ]);
     assert_eq!(fixed["unidentifiable"], serde_json::json!(["sensor.yaw"]));
     assert_eq!(fixed["parameters"][11]["estimated"], false);
+    // Not a plain "ok": the free parameters absorb the fixed one, named in a warning.
+    assert_eq!(fixed["status"], "fixed-unidentifiable", "{fixed}");
+    let w = fixed["warnings"].to_string();
+    assert!(
+        w.contains("sensor.yaw (absorbed by") && w.contains("p4"),
+        "{w}"
+    );
 }
 
 /// Bad input: a malformed row names file, line and column; an out-of-range option its range.

@@ -39,7 +39,8 @@ use crate::output_file::{check_not_an_input, write_atomically};
     ROWS.csv: header q1_rad,...,qN_rad (or q1_deg,...), x_m,y_m,z_m and the covariance as\n\
     cov_xx_m2,cov_xy_m2,cov_xz_m2,cov_yy_m2,cov_yz_m2,cov_zz_m2 or sigma_x_m,sigma_y_m,sigma_z_m\n\
     or sigma_m; '#' lines are comments. One row per stand-still pose. Positions farther than\n\
-    2 m from the base (PUMA 600; a DH robot: 1.5 x its link lengths; +10 m with --sensor-frame)\n\
+    2 m from the base (PUMA 600; a DH robot: max(1.5 x the sum of its |a| + |d| + 0.5 m, 2 m);\n\
+    +10 m with --sensor-frame)\n\
     are refused (millimetres?), as are angles beyond +-360 deg (_deg) or +-2 pi (_rad); a _deg\n\
     column whose values all lie within +-2 pi is warned about (radians?). A solution whose\n\
     chi-square is implausible (p-value < 1e-6) is reported: status inconsistent.")]
@@ -188,7 +189,10 @@ struct SolveArgs {
     /// Also estimate the sensor frame relative to the robot base (6 parameters).
     #[arg(long)]
     sensor_frame: bool,
-    /// Fix parameters the data cannot identify (at 0) instead of failing.
+    /// Fix parameters the data cannot identify (at 0) instead of failing. The fixed
+    /// parameters' true values are then absorbed by the free ones they are confounded with:
+    /// those estimates are biased (their sd does not include it) and the status is
+    /// `fixed-unidentifiable`, with a warning naming them.
     #[arg(long)]
     fix_unidentifiable: bool,
     /// Scale the covariance by the reduced chi-square (row covariances known only up to a factor).
@@ -729,20 +733,53 @@ fn solve(a: SolveArgs) -> Result<()> {
             t.p_value
         );
     }
+    let mut warnings = warnings;
+    // Fixed parameters: the free ones confounded with them absorb their true values.
+    let fixed = &fit.identifiability.unidentifiable;
+    if !fixed.is_empty() {
+        let each: Vec<String> = fixed
+            .iter()
+            .map(|u| {
+                if u.confounded_with.is_empty() {
+                    format!("{} (no effect at these poses)", u.name)
+                } else {
+                    format!("{} (absorbed by {})", u.name, u.confounded_with.join(", "))
+                }
+            })
+            .collect();
+        let w = format!(
+            "{}: fixed at 0 as unidentifiable: {}; any true value of a fixed parameter is \
+             absorbed by the free parameters it is confounded with, whose estimates are then \
+             biased (their sd does not include it): they estimate the combination, not the \
+             parameters; add poses that separate them",
+            a.data.display(),
+            each.join("; ")
+        );
+        eprintln!("warning: {w}");
+        warnings.push(w);
+    }
+    let status = if inconsistent.is_some() {
+        "inconsistent"
+    } else if !fixed.is_empty() {
+        "fixed-unidentifiable"
+    } else {
+        "ok"
+    };
     if a.json {
         let mut out = JsonResult::new(&fit, rows.len());
         out.p_value = test.map(|t| t.p_value);
-        out.status = if inconsistent.is_some() {
-            "inconsistent"
-        } else {
-            "ok"
-        };
+        out.status = status;
         out.warnings = warnings;
         return print_json(&out);
     }
     print!("{}", human(&fit, None));
-    if inconsistent.is_some() {
-        println!("status: inconsistent (see the warning on standard error)");
+    match status {
+        "inconsistent" => println!("status: inconsistent (see the warning on standard error)"),
+        "fixed-unidentifiable" => println!(
+            "status: fixed-unidentifiable (the free estimates absorb the fixed parameters; see \
+             the warning on standard error)"
+        ),
+        _ => {}
     }
     Ok(())
 }
@@ -788,7 +825,8 @@ struct JsonResult<'a> {
     unidentifiable: Vec<&'a str>,
     /// P(X >= chi_square) for X chi-square on degrees_of_freedom (None without a dof).
     p_value: Option<f64>,
-    /// `ok`, or `inconsistent` when p_value < 1e-6 (wrong units, covariances or outliers).
+    /// `ok`; `inconsistent` when p_value < 1e-6 (wrong units, covariances or outliers);
+    /// `fixed-unidentifiable` when --fix-unidentifiable fixed parameters (biased free ones).
     status: &'static str,
     /// Warnings about the input (e.g. a _deg column whose values look like radians).
     warnings: Vec<String>,
