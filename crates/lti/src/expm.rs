@@ -70,8 +70,11 @@ fn norm1(a: &DMatrix<f64>) -> f64 {
 /// error is below the unit roundoff for every `A` (Higham 2005, Table 2.3).
 ///
 /// Errors: [`LtiError::DimensionMismatch`] for a non-square input,
-/// [`LtiError::NonFinite`] for NaN/inf entries, [`LtiError::Singular`] if the Padé
-/// denominator cannot be inverted (not expected for finite input).
+/// [`LtiError::NonFinite`] for NaN/inf entries (`what: "expm argument"`) and when the result
+/// overflows, i.e. some entry of `exp(A)` exceeds `f64::MAX` (`what: "expm result
+/// (overflow)"`; e.g. `exp(A)` with an eigenvalue of `A` above `ln(f64::MAX) ~ 709.8`),
+/// [`LtiError::Singular`] if the Padé denominator cannot be inverted (not expected for
+/// finite input).
 pub fn expm(a: &DMatrix<f64>) -> Result<DMatrix<f64>> {
     let n = a.nrows();
     if a.ncols() != n {
@@ -109,7 +112,7 @@ pub fn expm(a: &DMatrix<f64>) -> Result<DMatrix<f64>> {
                 v += &powers[k] * b[2 * k];
             }
             let u = a * u;
-            return solve_pade(&u, &v);
+            return finite_result(solve_pade(&u, &v)?);
         }
     }
     let s = if nrm > THETA13 {
@@ -137,7 +140,17 @@ pub fn expm(a: &DMatrix<f64>) -> Result<DMatrix<f64>> {
     for _ in 0..s {
         r = &r * &r;
     }
-    Ok(r)
+    finite_result(r)
+}
+
+fn finite_result(r: DMatrix<f64>) -> Result<DMatrix<f64>> {
+    if r.iter().all(|v| v.is_finite()) {
+        Ok(r)
+    } else {
+        Err(LtiError::NonFinite {
+            what: "expm result (overflow)",
+        })
+    }
 }
 
 fn solve_pade(u: &DMatrix<f64>, v: &DMatrix<f64>) -> Result<DMatrix<f64>> {
@@ -167,6 +180,22 @@ mod tests {
         let n = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 0.0, 0.0]);
         let e = expm(&n).unwrap();
         assert!((e - DMatrix::from_row_slice(2, 2, &[1.0, 1.0, 0.0, 1.0])).norm() < 1e-15);
+    }
+
+    #[test]
+    fn overflow_is_an_error() {
+        // exp of [[1000, 1000], [1000, 1000]] has entries e^2000 / 2: used to return Ok(inf).
+        let a = DMatrix::from_element(2, 2, 1000.0);
+        let want = Err(LtiError::NonFinite {
+            what: "expm result (overflow)",
+        });
+        assert_eq!(expm(&a), want);
+        // The scalar edge: exp(709) is finite, exp(710) > f64::MAX is not.
+        assert!(expm(&DMatrix::from_element(1, 1, 709.0)).unwrap()[(0, 0)].is_finite());
+        assert_eq!(expm(&DMatrix::from_element(1, 1, 710.0)), want);
+        // Large but finite results are fine; so is underflow to zero.
+        let e = expm(&DMatrix::from_element(1, 1, -800.0)).unwrap();
+        assert_eq!(e[(0, 0)], 0.0);
     }
 
     #[test]
