@@ -128,3 +128,106 @@ fn reference_stale_only_when_a_reading_is_overdue() {
         assert_eq!(stale, time > 1.02 + 1e-9, "{l}");
     }
 }
+
+fn warnings(summary: &serde_json::Value) -> Vec<String> {
+    // Left out when there are none.
+    summary["warnings"]
+        .as_array()
+        .map_or(&[][..], |a| a.as_slice())
+        .iter()
+        .map(|w| w.as_str().unwrap().to_string())
+        .collect()
+}
+
+#[test]
+fn a_reference_sender_that_never_appears_is_reported() {
+    // REF.toml says R2, the input says R.
+    let (mics, run, refs) = installation("wt-ref-unseen", 100, 0.02, "R2");
+    let t = track(&[
+        "--mics",
+        &mics,
+        "--reference",
+        &refs,
+        "--input",
+        &run,
+        "--compensate",
+    ]);
+    let w = warnings(&t.summary);
+    let expected =
+        format!("{refs}: reference sender \"R2\" never appears in {run} (senders seen: S, R)");
+    assert!(w.iter().any(|x| x.starts_with(&expected)), "{w:?}");
+    assert!(
+        w.iter()
+            .any(|x| x.starts_with("--compensate had nothing to work with")),
+        "{w:?}"
+    );
+    for x in &w {
+        assert!(
+            t.stderr.contains(&format!("warning: {x}\n")),
+            "{}",
+            t.stderr
+        );
+    }
+    assert_eq!(t.summary["reference_samples"], 0);
+    // The right name: no warning.
+    let (mics, run, refs) = installation("wt-ref-seen", 100, 0.02, "R");
+    let t = track(&["--mics", &mics, "--reference", &refs, "--input", &run]);
+    assert_eq!(warnings(&t.summary), Vec::<String>::new());
+    assert!(!t.stderr.contains("warning"), "{}", t.stderr);
+}
+
+#[test]
+fn a_sample_period_that_does_not_fit_the_data_is_reported() {
+    let (mics, run, refs) = installation("wt-period", 200, 0.02, "R");
+    let base = ["--mics", &mics, "--reference", &refs, "--input", &run];
+    // Longer than the data's: 3 of every 5 samples do not advance by half a period.
+    let mut args = base.to_vec();
+    args.extend(["--sample-period-s", "0.05", "--skip-invalid"]);
+    let t = track(&args);
+    let skipped = t.summary["skipped_not_advancing"].as_u64().unwrap();
+    assert!(skipped > 100, "{}", t.summary);
+    assert_eq!(t.summary["median_time_step_s"].as_f64(), Some(0.02));
+    let w = warnings(&t.summary);
+    assert_eq!(w.len(), 1, "{w:?}");
+    assert!(
+        w[0].contains(&format!("{skipped} of 200 samples"))
+            && w[0].contains(
+                "--sample-period-s 0.05 s is longer than the data's typical time step 0.02 s"
+            )
+            && w[0].ends_with("pass --sample-period-s 0.02"),
+        "{w:?}"
+    );
+    assert!(
+        t.stderr.contains(&format!("warning: {}\n", w[0])),
+        "{}",
+        t.stderr
+    );
+    // Without --skip-invalid the error says the same.
+    let mut args = vec!["track"];
+    args.extend(base);
+    args.extend(["--sample-period-s", "0.05"]);
+    let out = ultrapose(&args);
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success()
+            && e.contains(
+                "this sample is 0.02 s after the previous one but --sample-period-s is 0.05 s"
+            ),
+        "{e}"
+    );
+    // Shorter than the data's: three ticks bridged per sample.
+    let mut args = base.to_vec();
+    args.extend(["--sample-period-s", "0.005"]);
+    let t = track(&args);
+    let w = warnings(&t.summary);
+    assert_eq!(w.len(), 1, "{w:?}");
+    assert!(
+        w[0].contains(
+            "--sample-period-s 0.005 s is shorter than the data's typical time step 0.02 s"
+        ) && w[0].ends_with("pass --sample-period-s 0.02"),
+        "{w:?}"
+    );
+    // The right period: no warning.
+    let t = track(&base);
+    assert_eq!(warnings(&t.summary), Vec::<String>::new());
+}

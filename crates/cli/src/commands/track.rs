@@ -242,6 +242,31 @@ struct Summary {
     /// With --joints: samples whose |kinematic error| exceeds [`JOINTS_INCONSISTENT_M`].
     #[serde(skip_serializing_if = "Option::is_none")]
     joints_inconsistent: Option<u64>,
+    /// The median time step between the moving sender's records, s (`None`: fewer than
+    /// two records).
+    median_time_step_s: Option<f64>,
+    /// Warnings about the run as a whole (also printed on standard error): a
+    /// --sample-period-s that does not fit the data, reference senders that never appeared.
+    /// Left out when there are none.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    warnings: Vec<String>,
+}
+
+/// Moving-sender time steps kept for the median (the first ones: bounded memory).
+const MAX_TIME_STEPS: usize = 10_000;
+/// Skipped (not advancing) samples above this share of the moving sender's samples, and at
+/// least [`MIN_SUSPICIOUS_SAMPLES`] of them, get a --sample-period-s warning.
+const SKIPPED_SHARE_WARNING: f64 = 0.01;
+/// See [`SKIPPED_SHARE_WARNING`]; also the least bridged ticks that get a warning.
+const MIN_SUSPICIOUS_SAMPLES: u64 = 3;
+/// After this many moving-sender records a live stream (`--input -`) gets the
+/// --sample-period-s warning at once (and again with the summary at the end).
+const EARLY_CHECK_RECORDS: u64 = 200;
+
+/// A time step for a message and a flag: rounded to 1 ns (float differences of times written
+/// with a few decimals otherwise print as 0.020000000000000018).
+fn round_step(s: f64) -> f64 {
+    (s * 1e9).round() / 1e9
 }
 
 /// Where the output goes: standard output, or a file ([`OutputFile`]: a temporary file
@@ -474,6 +499,18 @@ struct Run<'a> {
     pending_reference: Option<(f64, Vec<Option<f64>>)>,
     moving: Option<usize>,
     text: String,
+    /// Time of the moving sender's previous record, s.
+    last_moving_time_s: Option<f64>,
+    /// The moving sender's first time steps, s (at most [`MAX_TIME_STEPS`]).
+    time_steps_s: Vec<f64>,
+    /// Records of the moving sender (processed or skipped).
+    moving_records: u64,
+    /// The --sample-period-s warning was printed during the run.
+    warned_early: bool,
+    /// Readings of each reference sender of REF.toml.
+    reference_readings: Vec<u64>,
+    /// The input is a prototype file (times `k Ts`, from --sample-period-s).
+    prototype: bool,
 }
 
 impl<'a> Run<'a> {
@@ -548,6 +585,12 @@ impl<'a> Run<'a> {
             sink,
             summary: Summary::default(),
             channel_mic,
+            last_moving_time_s: None,
+            time_steps_s: Vec::new(),
+            moving_records: 0,
+            warned_early: false,
+            reference_readings: vec![0; nr],
+            prototype: format == Format::Prototype,
         })
     }
 
@@ -620,6 +663,9 @@ impl<'a> Run<'a> {
                 &mut [],
             );
             self.summary.reference_samples += 1;
+            if let Some(n) = self.reference_readings.first_mut() {
+                *n += 1;
+            }
             self.tracker
                 .push_reference(0, t, &self.reference_tof)
                 .map_err(|e| anyhow!("--reference-input: {e}"))?;
@@ -661,6 +707,7 @@ impl<'a> Run<'a> {
                     &mut [],
                 );
                 self.summary.reference_samples += 1;
+                self.reference_readings[j] += 1;
                 self.tracker
                     .push_reference(j, time_s, &self.reference_tof)
                     .map_err(|e| anyhow!("{}: line {line}: {e}", self.source.source_name()))?;
@@ -676,6 +723,23 @@ impl<'a> Run<'a> {
                     continue;
                 }
                 _ => self.moving = Some(sender),
+            }
+            if let Some(prev) = self.last_moving_time_s
+                && self.time_steps_s.len() < MAX_TIME_STEPS
+            {
+                self.time_steps_s.push(time_s - prev);
+            }
+            let step_s = self.last_moving_time_s.map(|p| time_s - p);
+            self.last_moving_time_s = Some(time_s);
+            self.moving_records += 1;
+            if self.moving_records == EARLY_CHECK_RECORDS
+                && !self.warned_early
+                && self.args.input == "-"
+            {
+                for w in self.timing_warnings() {
+                    eprintln!("warning: {w}");
+                    self.warned_early = true;
+                }
             }
             let nominal = match &mut self.joints {
                 Some(j) => Some(j.next_nominal(time_s, self.args.sample_period_s)?),
@@ -722,16 +786,143 @@ impl<'a> Run<'a> {
                     self.summary.skipped_not_advancing += 1;
                     continue;
                 }
-                Err(e) => bail!(
-                    "{}: line {line}, field time_s: {e}",
-                    self.source.source_name()
-                ),
+                Err(e) => {
+                    let ts = self.args.sample_period_s;
+                    let hint = match step_s {
+                        Some(d) if d < 0.5 * ts => format!(
+                            "; this sample is {} s after the previous one but --sample-period-s \
+                             is {ts} s: give the data's sample period (--skip-invalid skips such \
+                             samples instead)",
+                            round_step(d)
+                        ),
+                        _ => String::new(),
+                    };
+                    bail!(
+                        "{}: line {line}, field time_s: {e}{hint}",
+                        self.source.source_name()
+                    )
+                }
             };
             self.nominal = nominal;
             self.emit(line, time_s, &sender_name, &out, kind, temperature_c)?;
         }
         self.summary.skipped = *self.source.skipped();
+        self.summary.median_time_step_s = self.median_time_step_s().map(round_step);
+        let mut warnings = self.timing_warnings();
+        warnings.extend(self.reference_warnings());
+        for w in &warnings {
+            eprintln!("warning: {w}");
+        }
+        self.summary.warnings = warnings;
         Ok(())
+    }
+
+    /// The median of the moving sender's time steps, s.
+    fn median_time_step_s(&self) -> Option<f64> {
+        let mut d = self.time_steps_s.clone();
+        if d.is_empty() {
+            return None;
+        }
+        d.sort_by(f64::total_cmp);
+        let n = d.len();
+        Some(if n % 2 == 1 {
+            d[n / 2]
+        } else {
+            0.5 * (d[n / 2 - 1] + d[n / 2])
+        })
+    }
+
+    /// Whether --sample-period-s fits the data: many samples skipped as not advancing (the
+    /// period longer than the data's) or many ticks bridged without a sample (shorter).
+    /// Prototype files have no times of their own (they are `k Ts`): nothing to check.
+    fn timing_warnings(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        if self.prototype {
+            return out;
+        }
+        let Some(median) = self.median_time_step_s() else {
+            return out;
+        };
+        let ts = self.args.sample_period_s;
+        let m = round_step(median);
+        let name = self.source.source_name();
+        let skipped = self.summary.skipped_not_advancing;
+        let total = self.summary.samples + skipped;
+        if skipped >= MIN_SUSPICIOUS_SAMPLES
+            && skipped as f64 > SKIPPED_SHARE_WARNING * total as f64
+        {
+            let why = if median < 0.75 * ts {
+                format!(
+                    "--sample-period-s {ts} s is longer than the data's typical time step {m} s \
+                     (the median of the moving sender's steps); pass --sample-period-s {m}"
+                )
+            } else {
+                format!(
+                    "the moving sender's time steps are irregular (median {m} s, \
+                     --sample-period-s {ts} s): samples less than half a period apart are dropped"
+                )
+            };
+            out.push(format!(
+                "{name}: {skipped} of {total} samples ({:.1} %) were skipped as not advancing \
+                 by a sample period (summary skipped_not_advancing): {why}",
+                100.0 * skipped as f64 / total.max(1) as f64
+            ));
+        }
+        let bridged = self.summary.bridged_ticks;
+        let samples = self.summary.samples;
+        if median >= 1.5 * ts && bridged >= MIN_SUSPICIOUS_SAMPLES && 2 * bridged >= samples {
+            out.push(format!(
+                "{name}: the filter predicted {bridged} ticks without a sample (summary \
+                 bridged_ticks) for {samples} samples: --sample-period-s {ts} s is shorter than \
+                 the data's typical time step {m} s (the median of the moving sender's steps); \
+                 pass --sample-period-s {m}"
+            ));
+        }
+        out
+    }
+
+    /// Reference senders of REF.toml that never appeared in the input.
+    fn reference_warnings(&self) -> Vec<String> {
+        let Some(refs) = &self.refs else {
+            return Vec::new();
+        };
+        let file = self
+            .args
+            .reference
+            .as_deref()
+            .map_or(String::new(), |p| p.display().to_string());
+        let input = match &self.args.reference_input {
+            Some(p) => format!("--reference-input {}", p.display()),
+            None => self.source.source_name().to_string(),
+        };
+        let seen = self.source.senders();
+        let seen = if seen.is_empty() {
+            "none".to_string()
+        } else {
+            seen.join(", ")
+        };
+        let unseen: Vec<&str> = refs
+            .names
+            .iter()
+            .zip(&self.reference_readings)
+            .filter(|(_, n)| **n == 0)
+            .map(|(name, _)| name.as_str())
+            .collect();
+        let mut out = Vec::new();
+        for name in &unseen {
+            out.push(format!(
+                "{file}: reference sender {name:?} never appears in {input} (senders seen: \
+                 {seen}); the sender names of the input must match `sender` in {file}"
+            ));
+        }
+        if self.args.compensate && unseen.len() == refs.names.len() {
+            out.push(format!(
+                "--compensate had nothing to work with: no reference sender of {file} appeared \
+                 in {input}, so the readings were neither compensated nor the atmosphere \
+                 updated"
+            ));
+        }
+        out
     }
 
     fn emit(
