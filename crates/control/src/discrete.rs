@@ -108,6 +108,11 @@ pub struct DiscreteDesign {
 }
 
 /// Designs both loops (thesis Sec. 3.2.3).
+///
+/// Errors: [`ControlError::InvalidParameter`] / [`ControlError::BandwidthAboveNyquist`] from
+/// [`DiscreteDesignParams::validate`], [`ControlError::Lti`] from the RST designs, and
+/// [`ControlError::CompensationNotPolynomial`] if the compensated forward filter cannot be
+/// formed ([`DiscreteDesign::compensated_forward_t`]).
 pub fn design(params: &DiscreteDesignParams) -> Result<DiscreteDesign> {
     params.validate()?;
     let ts = params.sample_period_s();
@@ -132,7 +137,7 @@ pub fn design(params: &DiscreteDesignParams) -> Result<DiscreteDesign> {
         &hm,
         &RstSpec::new(am.clone(), ao2.clone()).with_r_factor(Poly::from_roots(&[1.0])),
     )?;
-    Ok(DiscreteDesign {
+    let d = DiscreteDesign {
         params: *params,
         inner_plant,
         zc,
@@ -142,8 +147,15 @@ pub fn design(params: &DiscreteDesignParams) -> Result<DiscreteDesign> {
         hm,
         outer,
         outer_observer: ao2,
-    })
+    };
+    // The compensated forward filter's accessors rely on this check.
+    d.try_compensated_forward()?;
+    Ok(d)
 }
+
+/// Largest accepted remainder of the division in
+/// [`DiscreteDesign::compensated_forward_t`], relative to the dividend's largest coefficient.
+pub const COMPENSATION_REMAINDER_TOL: f64 = 1e-9;
 
 impl DiscreteDesign {
     /// Inner feedforward gain `t0 = Am(1)/B(1)`; the thesis's printed scale factor of `R2`
@@ -185,36 +197,60 @@ impl DiscreteDesign {
     /// Numerator `T'` of the compensated forward filter `R2f' = T'/R2`:
     /// `T' = T2 Am (z + 1)^2 / (4 z Bm)` with `Hm = Bm/Am`, `Bm = bm (z + 1)`. The division is
     /// exact in exact arithmetic (`z` divides `Am`, `z + 1` divides `(z + 1)^2`); it is done by
-    /// polynomial long division and the remainder, pure rounding, is dropped.
-    pub fn compensated_forward_t(&self) -> Poly {
+    /// polynomial long division, and the remainder, which must be pure rounding, is checked:
+    /// above [`COMPENSATION_REMAINDER_TOL`] relative to the dividend (or for a zero `Bm`) it
+    /// is [`ControlError::CompensationNotPolynomial`]. A design returned by [`design`] has
+    /// passed this check.
+    pub fn compensated_forward_t(&self) -> Result<Poly> {
         let num = &(&self.outer.t * self.hm.den()) * &Poly::from_descending(&[0.25, 0.5, 0.25]);
         let den = &Poly::monomial(1) * self.hm.num();
+        if den.is_zero() {
+            return Err(ControlError::CompensationNotPolynomial {
+                relative_remainder: f64::INFINITY,
+            });
+        }
         let (q, rem) = num.div_rem(&den);
-        debug_assert!(rem.norm_inf() <= 1e-9 * num.norm_inf());
-        q
+        let relative_remainder = rem.norm_inf() / num.norm_inf();
+        if relative_remainder.is_nan() || relative_remainder > COMPENSATION_REMAINDER_TOL {
+            return Err(ControlError::CompensationNotPolynomial { relative_remainder });
+        }
+        Ok(q)
     }
 
     /// Compensated forward filter `R2f' = R2f Hm^-1 (z + 1)^2 / (4 z) = T'/R2` (thesis
-    /// Sec. 3.2.3, normalised to unit DC gain; see [`DiscreteDesign::compensated_forward_t`]).
+    /// Sec. 3.2.3, normalised to unit DC gain; see [`DiscreteDesign::compensated_forward_t`]),
+    /// with its errors.
     ///
     /// It is improper by [`DiscreteDesign::compensated_forward_preview`] samples: the output
     /// at step `k` needs `y_d` up to step `k + preview`.
-    pub fn compensated_forward(&self) -> TransferFunction {
-        TransferFunction::new(
-            self.compensated_forward_t(),
+    pub fn try_compensated_forward(&self) -> Result<TransferFunction> {
+        Ok(TransferFunction::new(
+            self.compensated_forward_t()?,
             self.outer.r.clone(),
             self.hm.timebase(),
-        )
-        .expect("R2 is monic")
+        )?)
     }
 
-    /// Number of samples of look-ahead `R2f'` needs (`deg num - deg den`, >= 0).
+    /// [`DiscreteDesign::try_compensated_forward`] for a design made by [`design`], which
+    /// has checked it.
+    ///
+    /// # Panics
+    /// Only if the public fields were changed after [`design`] so that `T'` is no longer a
+    /// polynomial (a programmer error); use [`DiscreteDesign::try_compensated_forward`] for
+    /// such values.
+    pub fn compensated_forward(&self) -> TransferFunction {
+        self.try_compensated_forward()
+            .expect("design() checked the compensated forward filter")
+    }
+
+    /// Number of samples of look-ahead `R2f'` needs (`deg num - deg den`, >= 0). Panics as
+    /// [`DiscreteDesign::compensated_forward`].
     pub fn compensated_forward_preview(&self) -> usize {
         (-self.compensated_forward().relative_degree()).max(0) as usize
     }
 
     /// The causal filter `z^-p R2f'` (p = preview): fed with `y_d[k + p]` it outputs what
-    /// `R2f'` would output from `y_d[k]`.
+    /// `R2f'` would output from `y_d[k]`. Panics as [`DiscreteDesign::compensated_forward`].
     pub fn compensated_forward_causal(&self) -> TransferFunction {
         let g = self.compensated_forward();
         let p = self.compensated_forward_preview();

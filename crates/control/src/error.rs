@@ -28,6 +28,17 @@ pub enum ControlError {
         /// Sample rate (Hz).
         sample_rate_hz: f64,
     },
+    /// The numerator `T' = T2 Am (z + 1)^2 / (4 z Bm)` of the compensated forward filter
+    /// `R2f'` is not a polynomial: the long division leaves a remainder above
+    /// [`crate::discrete::COMPENSATION_REMAINDER_TOL`] relative to the dividend (more than
+    /// rounding), or `Bm` is zero.
+    #[error(
+        "compensated forward filter R2f' is not polynomial: the division by z Bm leaves a remainder {relative_remainder:e} relative to the dividend (tolerance 1e-9)"
+    )]
+    CompensationNotPolynomial {
+        /// `|remainder|_inf / |dividend|_inf` (infinite for a zero `Bm`).
+        relative_remainder: f64,
+    },
     /// A linear-systems computation failed.
     #[error(transparent)]
     Lti(#[from] LtiError),

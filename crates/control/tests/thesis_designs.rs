@@ -345,3 +345,40 @@ fn very_low_bandwidth_design_has_unit_dc_gain() {
         Err(LtiError::InfiniteDcGain)
     ));
 }
+
+#[test]
+fn compensated_forward_numerator_is_checked() {
+    // A Bm without the factor (z + 1) leaves a real remainder: an error now (it was a
+    // debug_assert only, so release builds returned the truncated quotient).
+    let mut d = design(&DiscreteDesignParams::default()).unwrap();
+    let ok = d.compensated_forward_t().unwrap();
+    assert_eq!(ok.degree(), 6);
+    let tb = d.hm.timebase();
+    d.hm = TransferFunction::new(Poly::from_descending(&[0.05, 0.025]), d.am.clone(), tb).unwrap();
+    assert!(matches!(
+        d.compensated_forward_t(),
+        Err(ControlError::CompensationNotPolynomial { relative_remainder }) if relative_remainder > 1e-3
+    ));
+    assert!(d.try_compensated_forward().is_err());
+    d.hm = TransferFunction::new(Poly::zero(), d.am.clone(), tb).unwrap();
+    assert!(matches!(
+        d.compensated_forward_t(),
+        Err(ControlError::CompensationNotPolynomial { .. })
+    ));
+    // Designs across the parameter range pass the check (design() makes it).
+    for (fs, bw) in [
+        (50.0, 1e-6),
+        (1000.0, 1e-3),
+        (1e5, 2.0),
+        (1e6, 2.0),
+        (20.0, 9.0),
+    ] {
+        let d = design(&DiscreteDesignParams {
+            sample_rate_hz: fs,
+            bandwidth_hz: bw,
+            ..DiscreteDesignParams::default()
+        })
+        .unwrap();
+        assert_eq!(d.compensated_forward_preview(), 3, "{fs} Hz, {bw} Hz");
+    }
+}
