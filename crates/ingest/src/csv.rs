@@ -18,8 +18,8 @@ use crate::error::{IngestError, Problem, Result, snippet};
 use crate::lines::{Line, LineReader};
 use crate::prototype::LineReaderDebug;
 use crate::record::{
-    Decoded, Measurement, MeasurementSource, ReaderOptions, SkipCounts, Validator, ValueKind,
-    handle,
+    ChannelPlace, Decoded, Measurement, MeasurementSource, ReaderOptions, SkipCounts, Validator,
+    ValueKind, handle,
 };
 
 /// The format name in the first line of CSV and JSON-lines files.
@@ -43,6 +43,8 @@ pub(crate) struct State {
     pub(crate) skipped: SkipCounts,
     pub(crate) record: Measurement,
     has_temperature: bool,
+    /// Each channel's place in the header.
+    pub(crate) channel_places: Vec<ChannelPlace>,
 }
 
 impl State {
@@ -61,6 +63,7 @@ impl State {
                 temperature_c: None,
             },
             has_temperature: false,
+            channel_places: Vec::new(),
         }
     }
 
@@ -176,6 +179,15 @@ impl State {
             }
         }
         self.record.values = vec![None; names.len()];
+        self.channel_places = names
+            .iter()
+            .enumerate()
+            .map(|(i, (column, _))| ChannelPlace {
+                line,
+                column: *column,
+                label: label(i),
+            })
+            .collect();
         self.channels = names.into_iter().map(|(_, n)| n).collect();
         Ok(())
     }
@@ -519,6 +531,9 @@ impl<R: BufRead> MeasurementSource for CsvReader<R> {
     }
     fn source_name(&self) -> &str {
         &self.st.source_name
+    }
+    fn channel_place(&self, channel: usize) -> Option<ChannelPlace> {
+        self.st.channel_places.get(channel).cloned()
     }
 }
 

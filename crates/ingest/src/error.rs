@@ -13,8 +13,9 @@ pub enum Problem {
     NotANumber {
         /// The offending text (at most 40 characters are kept).
         text: String,
-        /// What was expected, e.g. `"a TOF in seconds"`.
-        expected: &'static str,
+        /// What was expected, with the accepted range, e.g. `"a TOF in seconds in [0, 0.1)
+        /// (or empty for missing)"`.
+        expected: String,
     },
     /// NaN or an infinity.
     NonFinite {
@@ -42,6 +43,14 @@ pub enum Problem {
         /// What was expected.
         expected: String,
     },
+    /// A JSON line that is not valid JSON or not a record of the format (counted as
+    /// `malformed`).
+    MalformedJson {
+        /// The JSON parser's message, without its position (the error has the column).
+        error: String,
+        /// What was expected.
+        expected: String,
+    },
     /// The line is longer than the reader's limit (bounded memory).
     LineTooLong {
         /// The limit, bytes.
@@ -60,7 +69,7 @@ impl Problem {
             Problem::NonFinite { .. } => "non_finite",
             Problem::OutOfRange { .. } => "out_of_range",
             Problem::TimeBackwards { .. } => "time_backwards",
-            Problem::Malformed { .. } => "malformed",
+            Problem::Malformed { .. } | Problem::MalformedJson { .. } => "malformed",
             Problem::LineTooLong { .. } => "line_too_long",
             Problem::NotUtf8 => "not_utf8",
         }
@@ -84,6 +93,9 @@ impl fmt::Display for Problem {
                 "time {time_s} s goes backwards (previous record at {previous_s} s)"
             ),
             Problem::Malformed { expected } => write!(f, "malformed line: expected {expected}"),
+            Problem::MalformedJson { error, expected } => {
+                write!(f, "malformed JSON: {error}; expected {expected}")
+            }
             Problem::LineTooLong { max_bytes } => {
                 write!(f, "line longer than {max_bytes} bytes")
             }
@@ -111,8 +123,10 @@ pub enum IngestError {
         #[source]
         error: std::io::Error,
     },
-    /// One field of one record is invalid.
-    #[error("{source_name}: line {line}, column {column}, field {field}: {problem}")]
+    /// One field of one record is invalid: `run.csv: line 3, column 22, field M3: ...`; a
+    /// problem of the whole line (field `line`: a wrong field count, broken JSON, a line too
+    /// long) as `FILE:LINE:COLUMN: ...` (`<stdin>:262:44: malformed JSON: ...`).
+    #[error("{}", invalid_text(source_name, *line, *column, field, problem))]
     Invalid {
         /// File name or `<stdin>`.
         source_name: String,
@@ -213,6 +227,25 @@ impl IngestError {
             IngestError::Toml(e) => e.column,
             _ => 0,
         }
+    }
+}
+
+/// The text of an [`IngestError::Invalid`].
+fn invalid_text(source: &str, line: u64, column: usize, field: &str, problem: &Problem) -> String {
+    if field == "line" {
+        format!("{source}:{line}:{column}: {problem}")
+    } else {
+        format!("{source}: line {line}, column {column}, field {field}: {problem}")
+    }
+}
+
+/// A `serde_json` error message without its ` at line L column C` (the caller has the
+/// position of the line in the file).
+pub(crate) fn json_message(e: &serde_json::Error) -> String {
+    let m = e.to_string();
+    match m.rfind(" at line ") {
+        Some(i) => m[..i].to_string(),
+        None => m,
     }
 }
 

@@ -12,11 +12,12 @@
 use std::io::BufRead;
 
 use crate::csv::{FORMAT_NAME, FORMAT_VERSION, State, next_record};
-use crate::error::{IngestError, Problem, Result, snippet};
+use crate::error::{IngestError, Problem, Result, json_message, snippet};
 use crate::lines::{Line, LineReader};
 use crate::prototype::LineReaderDebug;
 use crate::record::{
-    Decoded, Measurement, MeasurementSource, ReaderOptions, SkipCounts, ValueKind, handle,
+    ChannelPlace, Decoded, Measurement, MeasurementSource, ReaderOptions, SkipCounts, ValueKind,
+    handle,
 };
 
 #[derive(serde::Deserialize)]
@@ -86,7 +87,8 @@ impl<R: BufRead> JsonLinesReader<R> {
                 column,
                 field,
                 format!(
-                    "not a header object {{\"format\":\"{FORMAT_NAME}\",\"version\":{FORMAT_VERSION},\"values\":\"tof_s\"|\"counts\",\"channels\":[...]}}: {e}"
+                    "not a header object {{\"format\":\"{FORMAT_NAME}\",\"version\":{FORMAT_VERSION},\"values\":\"tof_s\"|\"counts\",\"channels\":[...]}}: {}",
+                    json_message(&e)
                 ),
             )
         })?;
@@ -184,7 +186,7 @@ fn decode_jsonl(st: &mut State, line: u64, text: &str) -> Result<Decoded> {
         Ok(r) => r,
         Err(e) => {
             let expected = format!(
-                "a record {{\"time_s\":..,\"sender\":..,\"values\":[{} numbers or null],\"temperature_c\":..}}: {e}",
+                "a record {{\"time_s\":..,\"sender\":..,\"values\":[{} numbers or null],\"temperature_c\":..}}",
                 st.channels.len()
             );
             let column = e.column().max(1);
@@ -195,7 +197,10 @@ fn decode_jsonl(st: &mut State, line: u64, text: &str) -> Result<Decoded> {
                 line,
                 column,
                 "line",
-                Problem::Malformed { expected },
+                Problem::MalformedJson {
+                    error: json_message(&e),
+                    expected,
+                },
             );
         }
     };
@@ -313,6 +318,9 @@ impl<R: BufRead> MeasurementSource for JsonLinesReader<R> {
     }
     fn source_name(&self) -> &str {
         &self.st.source_name
+    }
+    fn channel_place(&self, channel: usize) -> Option<ChannelPlace> {
+        self.st.channel_places.get(channel).cloned()
     }
 }
 

@@ -62,7 +62,8 @@ pub use error::{IngestError, Problem, Result};
 pub use jsonl::JsonLinesReader;
 pub use prototype::PrototypeReader;
 pub use record::{
-    InvalidPolicy, Measurement, MeasurementSource, ReaderOptions, SkipCounts, ValueKind,
+    ChannelPlace, InvalidPolicy, Measurement, MeasurementSource, ReaderOptions, SkipCounts,
+    ValueKind,
 };
 
 use std::io::BufRead;

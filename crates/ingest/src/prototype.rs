@@ -142,7 +142,7 @@ impl<R: BufRead> PrototypeReader<R> {
                     fname,
                     Problem::NotANumber {
                         text: shown,
-                        expected: "a right-aligned unsigned integer (%7u)",
+                        expected: "a right-aligned unsigned integer (%7u)".into(),
                     },
                 );
             }

@@ -77,7 +77,7 @@ impl SkipCounts {
             Problem::NonFinite { .. } => &mut self.non_finite,
             Problem::OutOfRange { .. } => &mut self.out_of_range,
             Problem::TimeBackwards { .. } => &mut self.time_backwards,
-            Problem::Malformed { .. } => &mut self.malformed,
+            Problem::Malformed { .. } | Problem::MalformedJson { .. } => &mut self.malformed,
             Problem::LineTooLong { .. } => &mut self.line_too_long,
             Problem::NotUtf8 => &mut self.not_utf8,
         };
@@ -189,6 +189,24 @@ pub trait MeasurementSource {
     fn skipped(&self) -> &SkipCounts;
     /// The source name used in errors.
     fn source_name(&self) -> &str;
+    /// Where channel `channel` is named in the header (its line, column and label), for an
+    /// error about the channel name that the reader cannot see (e.g. not a microphone of
+    /// `MICS.toml`); `None` for sources without a header (prototype files).
+    fn channel_place(&self, channel: usize) -> Option<ChannelPlace> {
+        let _ = channel;
+        None
+    }
+}
+
+/// Where a channel is named in a source's header.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ChannelPlace {
+    /// Line of the header, 1-based.
+    pub line: u64,
+    /// Column (1-based byte offset of the name in the line).
+    pub column: usize,
+    /// The channel's place in words: `header column 8` (CSV), `channels[2]` (JSON lines).
+    pub label: String,
 }
 
 /// Validation shared by the readers.
@@ -220,14 +238,20 @@ impl Validator {
             ValueKind::TofS => {
                 let v: f64 = t.parse().map_err(|_| Problem::NotANumber {
                     text: snippet(t),
-                    expected: "a TOF in seconds (or empty for missing)",
+                    expected: format!(
+                        "a TOF in seconds in [0, {}) (or empty for missing)",
+                        self.options.max_tof_s
+                    ),
                 })?;
                 self.check_value(v).map(Some)
             }
             ValueKind::Counts => {
                 let v: u64 = t.parse().map_err(|_| Problem::NotANumber {
                     text: snippet(t),
-                    expected: "an unsigned integer counter reading (or empty for missing)",
+                    expected: format!(
+                        "an unsigned integer counter reading in [0, {}) ticks (or empty for missing)",
+                        1u64 << self.options.counter_bits
+                    ),
                 })?;
                 self.check_count(v).map(Some)
             }
@@ -279,7 +303,7 @@ impl Validator {
         let t = text.trim();
         let v: f64 = t.parse().map_err(|_| Problem::NotANumber {
             text: snippet(t),
-            expected: "a time in seconds",
+            expected: "a time in seconds in [-1e12, 1e12]".into(),
         })?;
         self.check_time_value(v)
     }
@@ -307,7 +331,10 @@ impl Validator {
         }
         let v: f64 = t.parse().map_err(|_| Problem::NotANumber {
             text: snippet(t),
-            expected: "a temperature in degC (or empty)",
+            expected: {
+                let (lo, hi) = self.options.temperature_range_c;
+                format!("a temperature in degC in [{lo}, {hi}] (or empty)")
+            },
         })?;
         self.check_temperature(v).map(Some)
     }

@@ -542,12 +542,38 @@ impl<'a> Run<'a> {
             let mut map = Vec::with_capacity(channels.len());
             for c in &channels {
                 let Some(i) = mics.names.iter().position(|n| n == c) else {
-                    bail!(
-                        "{}: channel {c:?} is not a microphone of {} (known: {})",
-                        source.source_name(),
-                        args.mics.display(),
-                        mics.names.join(", ")
+                    let k = map.len();
+                    let place = source.channel_place(k);
+                    // CSV: an air temperature is the column temperature_c, last.
+                    let csv = format == Format::Csv;
+                    let accepted = format!(
+                        "accepted: the microphone names {}{}",
+                        mics.names.join(", "),
+                        if csv {
+                            ", and temperature_c as the last column for the air temperature"
+                        } else {
+                            ""
+                        }
                     );
+                    let Some(place) = place else {
+                        bail!(
+                            "{}: channel {c:?} is not a microphone of {}; {accepted}",
+                            source.source_name(),
+                            args.mics.display()
+                        );
+                    };
+                    return Err(ultrapose_ingest::IngestError::Header {
+                        source_name: source.source_name().to_string(),
+                        line: place.line,
+                        column: place.column,
+                        field: c.clone(),
+                        message: format!(
+                            "{} {c:?} is not a microphone of {}; {accepted}",
+                            place.label,
+                            args.mics.display()
+                        ),
+                    }
+                    .into());
                 };
                 map.push(Some(i));
             }
