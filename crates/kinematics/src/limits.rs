@@ -124,8 +124,10 @@ impl JointLimits {
         Ok(())
     }
 
-    /// Moves revolute joint `i` (0-based) by whole turns into its interval, choosing the
-    /// representative nearest to the middle of the interval when several fit.
+    /// Moves revolute joint `i` (0-based) by whole turns into its interval. An angle already
+    /// inside is returned unchanged (for IK the closed form's principal angle is kept, so a
+    /// solution near q = 0 stays there); otherwise the representative `angle + 2 pi k`
+    /// nearest to the middle of the interval that fits (with infinite bounds, nearest to 0).
     ///
     /// # Errors
     /// [`KinematicsError::JointLimit`] when no angle `angle + 2 pi k` lies inside.
@@ -185,6 +187,12 @@ mod tests {
         let limits = JointLimits::new(vec![-0.5], vec![4.0]).unwrap();
         let w = limits.wrap_into(0, 3.5 - TAU).unwrap();
         assert!((w - 3.5).abs() < 1e-15);
+        // Inside: kept, though 3.5 - 2 pi would be nearer to the middle 1.75.
+        assert_eq!(limits.wrap_into(0, 3.9).unwrap(), 3.9);
+        // Outside: the fitting representative nearest to the middle.
+        let wide = JointLimits::new(vec![-10.0], vec![10.0]).unwrap();
+        let w = wide.wrap_into(0, 12.0).unwrap();
+        assert!((w - (12.0 - 2.0 * TAU)).abs() < 1e-14, "{w}");
         let narrow = JointLimits::new(vec![0.0], vec![1.0]).unwrap();
         assert!(matches!(
             narrow.wrap_into(0, 2.0),

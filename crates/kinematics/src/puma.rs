@@ -592,7 +592,8 @@ impl Puma600 {
     }
 
     /// Closed-form inverse kinematics: the measured joints that put the wrist centre at
-    /// `position` (m) in the given configuration, each wrapped by whole turns into its limits.
+    /// `position` (m) in the given configuration, each wrapped by whole turns into its limits
+    /// ([`JointLimits::wrap_into`]: an angle already inside is kept).
     ///
     /// # Errors
     /// * [`KinematicsError::NonFinite`] for a NaN or infinite position;

@@ -154,9 +154,11 @@ fn tc1_points(n: usize) -> Vec<Point3<f64>> {
 
 #[test]
 fn tc1_kp1_kinematic_error_has_the_thesis_size() {
-    // Sec. 8.3.1: along TC1 with KP1 the kinematic error T(q) - T_hat(q) has a norm between
-    // about 3 and 6 mm and is a near-sinusoid of about 1.5 mm amplitude. Issue 2 accepts a norm
-    // in [3, 7] mm and a y amplitude in [1, 2] mm ("about").
+    // Sec. 8.3.1 (Fig. 8.7, seed text line 2150): "the y-component of the KP1 kinematic
+    // error [...] closely resembles a sinusoidal signal. [...] its amplitude is ca. 1.5 mm,
+    // varying between 3 mm and 6 mm". Tested: e_y within [3, 6] mm, and its amplitude
+    // 1.5 mm +- 0.3 mm (the thesis's "ca." read off a plot; ours is 1.24 mm, e_y in
+    // [3.43, 5.91] mm).
     let nominal = Puma600::nominal();
     let truth = nominal.with_errors(&KinematicErrorParams::kp1());
     let errors: Vec<Vector3<f64>> = tc1_points(720)
@@ -179,11 +181,11 @@ fn tc1_kp1_kinematic_error_has_the_thesis_size() {
     eprintln!(
         "TC1-KP1 |e| in [{nmin:.2}, {nmax:.2}] mm, e_y in [{ymin:.2}, {ymax:.2}] mm, mean e_z {zmean:.2} mm"
     );
-    assert!(nmin >= 3.0 && nmax <= 7.0, "norm range [{nmin}, {nmax}] mm");
+    assert!(ymin >= 3.0 && ymax <= 6.0, "e_y range [{ymin}, {ymax}] mm");
     let amplitude = 0.5 * (ymax - ymin);
     assert!(
-        (1.0..=2.0).contains(&amplitude),
-        "y amplitude {amplitude} mm"
+        (amplitude - 1.5).abs() <= 0.3,
+        "y amplitude {amplitude} mm, thesis ca. 1.5 mm"
     );
 }
 
