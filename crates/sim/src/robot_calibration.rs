@@ -311,7 +311,7 @@ impl CalibrationPlan {
             let y = robot.forward(&Vector3::from(*q));
             for (i, mic) in layout.microphones.iter().enumerate() {
                 let d = (mic - y).norm();
-                if !(d <= MAX_RANGE_M) {
+                if d.is_nan() || d > MAX_RANGE_M {
                     return Err(invalid(
                         field(),
                         format!(

@@ -456,7 +456,8 @@ fn plan_values_have_upper_bounds() {
     let layout = SensorLayout::thesis_tc1();
     let base =
         CalibrationPlan::spread(&nominal, &layout, 3, 10.0, &SpreadOptions::default()).unwrap();
-    let cases: [(&str, fn(&mut CalibrationPlan)); 5] = [
+    type Change = fn(&mut CalibrationPlan);
+    let cases: [(&str, Change); 5] = [
         ("dwell_s", |p| p.dwell_s = 1e9),
         ("move_s", |p| p.move_s = 1e12),
         ("sample_rate_hz", |p| p.sample_rate_hz = 1e9),

@@ -188,7 +188,7 @@ const MAX_JOINT: f64 = 1e6;
 fn parse_joints(text: &str, n: usize) -> Result<Vec<f64>> {
     let q = parse_vector(text, n, "--q")?;
     for (i, v) in q.iter().enumerate() {
-        if !(v.abs() <= MAX_JOINT) {
+        if v.is_nan() || v.abs() > MAX_JOINT {
             bail!(
                 "--q: joint {} = {v:e} is outside the accepted range [-{MAX_JOINT:e}, \
                  {MAX_JOINT:e}] (rad; m for prismatic joints)",
@@ -301,7 +301,7 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
             let p = parse_vector(&position, 3, "--position")?;
             let target = Point3::new(p[0], p[1], p[2]);
             for v in &p {
-                if !(v.abs() <= MAX_COORDINATE_M) {
+                if v.is_nan() || v.abs() > MAX_COORDINATE_M {
                     bail!(
                         "--position: {v:e} is outside the accepted range [-{MAX_COORDINATE_M}, \
                          {MAX_COORDINATE_M}] m"
