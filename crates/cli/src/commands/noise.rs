@@ -247,11 +247,21 @@ fn run_compensation(args: CompensationArgs) -> Result<()> {
     if args.json {
         return print_json(&out);
     }
-    println!("microphone  correlation  residual STD ratio  gain");
+    // One gain per reference sender (the weight of its TOF deviation in the compensation).
+    let header = if refs.len() == 1 {
+        "gain".to_string()
+    } else {
+        format!("gains (references 1..{})", refs.len())
+    };
+    println!("microphone  correlation  residual STD ratio  {header}");
     for m in &out.microphones {
+        let gains: Vec<String> = m.gain.iter().map(|g| format!("{g:.4}")).collect();
         println!(
-            "{:<10}  {:>11.4}  {:>18.4}  {:?}",
-            m.name, m.correlation, m.residual_std_ratio, m.gain
+            "{:<10}  {:>11.4}  {:>18.4}  {}",
+            m.name,
+            m.correlation,
+            m.residual_std_ratio,
+            gains.join("  ")
         );
     }
     Ok(())

@@ -97,13 +97,14 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
     };
     eprintln!(
         "{} checks: {} pass, {} FAIL, {} deviation, {} reported; {} not reproduced; \
-         wrote {written} files to {} in {elapsed:.2} s",
+         wrote {written} files to {} in {elapsed:.2} s; open {}",
         json.checks.len(),
         count("pass"),
         count("FAIL"),
         count("deviation"),
         count("reported"),
         json.missing.len(),
+        args.out.display(),
         args.out.join("index.html").display(),
     );
     let failures = report.failures();
