@@ -30,7 +30,8 @@ use crate::output_file::check_not_an_input;
     names the microphone of the largest standardized residual (worst_microphone), and the\n\
     microphone without which the fix is consistent is reported as the likely outlier; with 4\n\
     readings (1 degree of freedom) all standardized residuals are equal and worst_microphone\n\
-    is empty.\n\
+    is empty. --drop-outlier writes, for such a fix, the refit without the likely outlier when\n\
+    it is consistent (status `outlier_dropped`, worst_microphone = the dropped reading).\n\
     File formats: docs/formats-acoustics.md.")]
 pub struct LocateArgs {
     /// Microphone positions and atmosphere (TOML).
@@ -42,9 +43,15 @@ pub struct LocateArgs {
     /// Write the fixes here (written atomically); default: standard output.
     #[arg(long, value_name = "POSITIONS.csv")]
     out: Option<PathBuf>,
-    /// Prior sender position x,y,z in m, used to choose between mirror solutions.
-    #[arg(long, value_name = "X,Y,Z")]
+    /// Prior sender position x,y,z (m) for the first fix: it chooses between the mirror
+    /// solutions of coplanar microphones (later rows use the previous fix).
+    #[arg(long, visible_alias = "initial-guess", value_name = "X,Y,Z")]
     prior: Option<String>,
+    /// For an inconsistent fix whose likely outlier is identified (5 or more readings, exactly
+    /// one reading whose removal makes the fix consistent): write the fix without that
+    /// reading, with status `outlier_dropped` and the dropped microphone in worst_microphone.
+    #[arg(long)]
+    drop_outlier: bool,
 }
 
 pub use ultrapose_ingest::setup::{MicrophoneEntry, Mics, MicsFile};
@@ -230,6 +237,7 @@ pub fn run(args: LocateArgs) -> Result<()> {
     let options = NlsOptions::default();
     let (mut ok, mut failed, mut ambiguous) = (0usize, 0usize, 0usize);
     let mut inconsistent = 0usize;
+    let mut dropped = 0usize;
     while let Some(row) = reader.next_row()? {
         let (line, time, tofs) = (row.line, row.time_s, row.tofs_s);
         let n = tofs.iter().filter(|t| t.is_some()).count();
@@ -243,6 +251,67 @@ pub fn run(args: LocateArgs) -> Result<()> {
             &options,
         ) {
             Ok(fix) => {
+                let test = ChiSquareTest::new(fix.chi_square, fix.channels.saturating_sub(3));
+                // An inconsistent fix: its check, and with --drop-outlier the refit without the
+                // likely outlier (only when exactly one reading's removal makes it consistent).
+                let mut fix = fix;
+                let mut worst = String::new();
+                let mut status = "ok";
+                let mut test = test;
+                if let Some(bad) = test.filter(|t| !t.is_consistent()) {
+                    let check = check_row(&mics, tofs, &fix, &options);
+                    worst = check
+                        .worst
+                        .map(|(i, _)| mics.names[i].clone())
+                        .unwrap_or_default();
+                    let refit = check
+                        .outlier
+                        .filter(|_| args.drop_outlier)
+                        .and_then(|(i, _)| {
+                            let mut without = tofs.to_vec();
+                            without[i] = None;
+                            let f = nls_fix(
+                                &mics.positions_m,
+                                &without,
+                                &mics.sigmas_s,
+                                &mics.model,
+                                fix.position_m,
+                                &options,
+                            )
+                            .ok()?;
+                            let t = ChiSquareTest::new(f.chi_square, f.channels.saturating_sub(3))?;
+                            t.is_consistent().then_some((i, f, t))
+                        });
+                    match refit {
+                        Some((i, f, t)) => {
+                            eprintln!(
+                                "{}: line {line}: outlier dropped: the reading of microphone {} \
+                                 (the fix with it: {}); the fix without it is written (chi-square \
+                                 {:.3} on {}, p-value {:.1e})",
+                                args.tof.display(),
+                                mics.names[i],
+                                describe(&mics.names, &bad, &check),
+                                t.chi_square,
+                                t.degrees_of_freedom,
+                                t.p_value
+                            );
+                            worst = mics.names[i].clone();
+                            status = "outlier_dropped";
+                            fix = f;
+                            test = Some(t);
+                            dropped += 1;
+                        }
+                        None => {
+                            status = "inconsistent";
+                            eprintln!(
+                                "{}: line {line}: inconsistent fix: {}",
+                                args.tof.display(),
+                                describe(&mics.names, &bad, &check)
+                            );
+                            inconsistent += 1;
+                        }
+                    }
+                }
                 let p = fix.position_m;
                 let c = fix.covariance_m2;
                 let cells = [
@@ -260,26 +329,9 @@ pub fn run(args: LocateArgs) -> Result<()> {
                 row.extend(cells.iter().map(|v| format!("{v:e}")));
                 row.push(fix.channels.to_string());
                 row.push(format!("{:e}", fix.chi_square));
-                let test = ChiSquareTest::new(fix.chi_square, fix.channels.saturating_sub(3));
                 row.push(test.map_or(String::new(), |t| format!("{:e}", t.p_value)));
-                match test.filter(|t| !t.is_consistent()) {
-                    None => {
-                        row.push(String::new());
-                        row.push("ok".into());
-                    }
-                    Some(test) => {
-                        let check = check_row(&mics, tofs, &fix, &options);
-                        let worst = check.worst.map(|(i, _)| mics.names[i].clone());
-                        row.push(worst.unwrap_or_default());
-                        row.push("inconsistent".into());
-                        eprintln!(
-                            "{}: line {line}: inconsistent fix: {}",
-                            args.tof.display(),
-                            describe(&mics.names, &test, &check)
-                        );
-                        inconsistent += 1;
-                    }
-                }
+                row.push(worst);
+                row.push(status.into());
                 out.write_record(&row)?;
                 prior = Some(p);
                 ok += 1;
@@ -320,6 +372,12 @@ pub fn run(args: LocateArgs) -> Result<()> {
              (chi-square p-value below {:e}; status `inconsistent`): their covariance is not \
              their uncertainty",
             ultrapose_acoustics::consistency::P_VALUE_THRESHOLD
+        );
+    }
+    if dropped > 0 {
+        eprintln!(
+            "{dropped} of {ok} fixes dropped their likely outlier (--drop-outlier; status \
+             `outlier_dropped`, worst_microphone names the dropped reading)"
         );
     }
     let bytes = out.into_inner().context("finishing the CSV output")?;
@@ -397,6 +455,7 @@ mod tests {
                 tof: tmp(name, text),
                 out: None,
                 prior: None,
+                drop_outlier: false,
             })
             .unwrap_err()
             .to_string()
@@ -468,6 +527,7 @@ mod tests {
             tof: tof.clone(),
             out: Some(out.clone()),
             prior: Some("0.5,0.149,0".into()),
+            drop_outlier: false,
         })
         .unwrap();
         let text = std::fs::read_to_string(&out).unwrap();

@@ -89,7 +89,7 @@ pub struct TrackArgs {
     /// used even when this is given), else the first reference sender of --reference, else
     /// (microphones that are not coplanar) the microphones' centroid; coplanar microphones
     /// without any of these are refused.
-    #[arg(long, value_name = "X,Y,Z")]
+    #[arg(long, visible_alias = "prior", value_name = "X,Y,Z")]
     initial_guess: Option<String>,
     /// Compensate the moving sender's turbulence with the reference filter's estimates
     /// (Sec. 7.2.4; needs --reference).

@@ -1,0 +1,169 @@
+//! Findings of the newcomer walkthrough about `locate` (and the flag names it shares with
+//! `track`) and `noise compensation`'s text output: `--drop-outlier` writes the refit without
+//! the identified outlier, `--prior` / `--initial-guess` are aliases of each other, gains are
+//! printed as numbers.
+
+mod common;
+use common::{temp_dir, ultrapose};
+
+use nalgebra::Point3;
+
+const MICS: &str = "sound_speed_m_per_s = 343.2\n\
+    [[microphone]]\nname = \"A\"\nposition_m = [1.4, 0.2, 0.9]\n\
+    [[microphone]]\nname = \"B\"\nposition_m = [0.5, 1.2, 1.0]\n\
+    [[microphone]]\nname = \"C\"\nposition_m = [-0.3, 0.1, 1.1]\n\
+    [[microphone]]\nname = \"D\"\nposition_m = [0.5, -0.8, 1.5]\n\
+    [[microphone]]\nname = \"E\"\nposition_m = [0.6, 0.3, 1.8]\n";
+
+fn setup(tag: &str) -> (String, String, Point3<f64>) {
+    let dir = temp_dir(tag);
+    let mics = [
+        Point3::new(1.4, 0.2, 0.9),
+        Point3::new(0.5, 1.2, 1.0),
+        Point3::new(-0.3, 0.1, 1.1),
+        Point3::new(0.5, -0.8, 1.5),
+        Point3::new(0.6, 0.3, 1.8),
+    ];
+    let s = Point3::new(0.5, 0.2, 0.1);
+    // Noise-free TOFs (12 digits), then the same with microphone C 20 us late (an echo).
+    let row = |late: f64| -> String {
+        mics.iter()
+            .enumerate()
+            .map(|(i, m)| {
+                let extra = if i == 2 { late } else { 0.0 };
+                format!("{:.12e}", (m - s).norm() / 343.2 + extra)
+            })
+            .collect::<Vec<_>>()
+            .join(",")
+    };
+    let tof = format!("time_s,A,B,C,D,E\n0,{}\n0.02,{}\n", row(0.0), row(2e-5));
+    let mics_path = dir.join("mics.toml");
+    let tof_path = dir.join("tof.csv");
+    std::fs::write(&mics_path, MICS).unwrap();
+    std::fs::write(&tof_path, tof).unwrap();
+    (
+        mics_path.display().to_string(),
+        tof_path.display().to_string(),
+        s,
+    )
+}
+
+fn rows(out: &std::process::Output) -> Vec<Vec<String>> {
+    String::from_utf8(out.stdout.clone())
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect()
+}
+
+#[test]
+fn drop_outlier_writes_the_refit_without_the_identified_reading() {
+    let (mics, tof, s) = setup("wt-locate-drop");
+    let out = ultrapose(&["locate", "--mics", &mics, "--tof", &tof]);
+    assert!(out.status.success());
+    let r = rows(&out);
+    assert_eq!(r[1][14], "inconsistent");
+    let biased = Point3::new(
+        r[1][1].parse::<f64>().unwrap(),
+        r[1][2].parse().unwrap(),
+        r[1][3].parse().unwrap(),
+    );
+    assert!((biased - s).norm() > 1e-3, "{biased}");
+    let out = ultrapose(&["locate", "--mics", &mics, "--tof", &tof, "--drop-outlier"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let r = rows(&out);
+    assert_eq!(r[0][14], "ok");
+    assert_eq!(
+        (r[1][13].as_str(), r[1][14].as_str()),
+        ("C", "outlier_dropped")
+    );
+    assert_eq!(r[1][10], "4");
+    let p = Point3::new(
+        r[1][1].parse::<f64>().unwrap(),
+        r[1][2].parse().unwrap(),
+        r[1][3].parse().unwrap(),
+    );
+    // Noise-free readings to 12 digits (~1e-12 s, 1e-9 m): the refit is the true position.
+    assert!((p - s).norm() < 1e-7, "{p}");
+    assert!(
+        stderr.contains("line 3: outlier dropped: the reading of microphone C"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("inconsistent fix"), "{stderr}");
+}
+
+#[test]
+fn prior_and_initial_guess_name_the_same_flag_in_locate_and_track() {
+    let (mics, tof, _) = setup("wt-locate-alias");
+    let a = ultrapose(&[
+        "locate",
+        "--mics",
+        &mics,
+        "--tof",
+        &tof,
+        "--prior",
+        "0.5,0.2,0.1",
+    ]);
+    let b = ultrapose(&[
+        "locate",
+        "--mics",
+        &mics,
+        "--tof",
+        &tof,
+        "--initial-guess",
+        "0.5,0.2,0.1",
+    ]);
+    assert!(a.status.success() && b.status.success());
+    assert_eq!(a.stdout, b.stdout);
+    let help = String::from_utf8(ultrapose(&["locate", "--help"]).stdout).unwrap();
+    assert!(help.contains("--initial-guess"), "{help}");
+    let help = String::from_utf8(ultrapose(&["track", "--help"]).stdout).unwrap();
+    assert!(help.contains("--prior"), "{help}");
+    // track accepts --prior (it fails later, on the missing input file, not on the flag).
+    let out = ultrapose(&[
+        "track",
+        "--mics",
+        &mics,
+        "--input",
+        "no-such-file.csv",
+        "--prior",
+        "0.5,0.2,0.1",
+    ]);
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains("no-such-file.csv") && !e.contains("unexpected argument"),
+        "{e}"
+    );
+}
+
+#[test]
+fn compensation_gains_are_printed_as_numbers() {
+    let (mics, _, _) = setup("wt-noise-gains");
+    let out = ultrapose(&[
+        "noise",
+        "compensation",
+        "--mics",
+        &mics,
+        "--sender",
+        "0.6,0.3,0.1",
+        "--reference",
+        "0.5,0.2,0.0",
+        "--reference",
+        "0.4,0.1,0.0",
+    ]);
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(out.status.success());
+    assert!(!text.contains('['), "{text}");
+    assert!(
+        text.starts_with("microphone  correlation  residual STD ratio  gains (references 1..2)"),
+        "{text}"
+    );
+    let a: Vec<&str> = text.lines().nth(1).unwrap().split_whitespace().collect();
+    assert_eq!(a.len(), 5, "{text}");
+    for g in &a[3..] {
+        assert_eq!(g.split('.').nth(1).map(str::len), Some(4), "{text}");
+        g.parse::<f64>().unwrap();
+    }
+}
