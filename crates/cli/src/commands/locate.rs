@@ -493,6 +493,7 @@ mod tests {
             tof: mics.with_file_name("no-such-tof.csv"),
             out: None,
             prior: None,
+            drop_outlier: false,
         })
         .unwrap_err()
         .to_string();
