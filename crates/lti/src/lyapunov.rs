@@ -281,7 +281,7 @@ pub fn steady_state_covariance(
     let n = a.nrows();
     check_dims("A", a, n, n)?;
     if n > 0 {
-        let eig = a.complex_eigenvalues();
+        let eig = crate::ss::eigenvalues(a)?;
         let margin = match timebase {
             TimeBase::Continuous => eig.iter().map(|l| l.re).fold(f64::NEG_INFINITY, f64::max),
             TimeBase::Discrete { .. } => eig.iter().map(|l| l.norm()).fold(0.0, f64::max),

@@ -330,7 +330,7 @@ impl Poly {
                 m[(i, i - 1)] = 1.0;
             }
             balance(&mut m);
-            let eig = m.complex_eigenvalues();
+            let eig = crate::ss::eigenvalues(&m)?;
             let d = scaled.derivative();
             let mut reals = Vec::new();
             let mut uppers = Vec::new();

@@ -150,20 +150,17 @@ fn check_existence(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
     q: &DMatrix<f64>,
-) -> std::result::Result<(), Failure> {
-    if a.nrows() == 0 {
-        return Ok(());
-    }
-    let eig = a.complex_eigenvalues();
+) -> std::result::Result<(), std::result::Result<Failure, LtiError>> {
+    let eig = crate::ss::eigenvalues(a).map_err(Err)?;
     for &l in eig.iter() {
         // Modes on or outside the unit circle (with a small band for rounding) must be
         // controllable, and must not be unobservable through Q (PBH on (A^T, Q)).
         if l.norm() >= 1.0 - 1e-12 {
             if pbh_margin(a, b, l) < PBH_TOL {
-                return Err(Failure::Stabilizable(l));
+                return Err(Ok(Failure::Stabilizable(l)));
             }
             if pbh_margin(&a.transpose(), q, l) < PBH_TOL {
-                return Err(Failure::Detectable(l));
+                return Err(Ok(Failure::Detectable(l)));
             }
         }
     }
@@ -234,7 +231,7 @@ fn dare_impl(
     check_dims("R", r, m, m).map_err(Err)?;
     check_symmetric_psd(q, "Q", false).map_err(Err)?;
     check_symmetric_psd(r, "R", true).map_err(Err)?;
-    check_existence(a, b, q).map_err(Ok)?;
+    check_existence(a, b, q)?;
     let rinv_bt = r.clone().cholesky().expect("checked").solve(&b.transpose());
     let g = b * rinv_bt;
     let g = (&g + g.transpose()) * 0.5;
@@ -264,7 +261,6 @@ fn finish(
     mut x: DMatrix<f64>,
     residual: Residual,
 ) -> std::result::Result<DareSolution, std::result::Result<Failure, LtiError>> {
-    let n = a.nrows();
     // Newton-Kleinman polishing: X+ solves Ac^T X+ Ac - X+ + Q + K^T R K = 0.
     for _ in 0..3 {
         if residual(a, b, q, r, &x) <= 1e-15 {
@@ -285,11 +281,7 @@ fn finish(
     }
     let k = gain(a, b, r, &x).map_err(Err)?;
     let ac = a - b * &k;
-    let poles: Vec<Complex<f64>> = if n == 0 {
-        vec![]
-    } else {
-        ac.complex_eigenvalues().iter().copied().collect()
-    };
+    let poles: Vec<Complex<f64>> = crate::ss::eigenvalues(&ac).map_err(Err)?;
     let rho = poles.iter().map(|p| p.norm()).fold(0.0, f64::max);
     if rho >= 1.0 {
         return Err(Err(LtiError::ClosedLoopUnstable {

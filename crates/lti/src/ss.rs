@@ -135,12 +135,12 @@ impl StateSpace {
             });
         }
         let n = self.nstates();
-        let den = charpoly(&self.a);
+        let den = charpoly(&self.a)?;
         let d = self.d[(0, 0)];
         if n == 0 {
             return TransferFunction::new(Poly::constant(d), den, self.timebase);
         }
-        let rho = 1.0 + self.poles().iter().map(|p| p.norm()).fold(0.0, f64::max);
+        let rho = 1.0 + self.poles()?.iter().map(|p| p.norm()).fold(0.0, f64::max);
         let npts = n + 1;
         let ac: DMatrix<Complex<f64>> = self.a.map(|v| Complex::new(v, 0.0));
         let bc: DMatrix<Complex<f64>> = self.b.map(|v| Complex::new(v, 0.0));
@@ -179,19 +179,23 @@ impl StateSpace {
         TransferFunction::new(Poly::from_ascending(&coeffs), den, self.timebase)
     }
 
-    /// Eigenvalues of `A`.
-    pub fn poles(&self) -> Vec<Complex<f64>> {
-        if self.nstates() == 0 {
-            return vec![];
-        }
-        self.a.complex_eigenvalues().iter().copied().collect()
+    /// Eigenvalues of `A` ([`eigenvalues`]).
+    ///
+    /// # Errors
+    /// As [`eigenvalues`].
+    pub fn poles(&self) -> Result<Vec<Complex<f64>>> {
+        eigenvalues(&self.a)
     }
 
     /// All poles strictly inside the stability region.
-    pub fn is_stable(&self) -> bool {
-        self.poles()
+    ///
+    /// # Errors
+    /// As [`eigenvalues`].
+    pub fn is_stable(&self) -> Result<bool> {
+        Ok(self
+            .poles()?
             .iter()
-            .all(|p| self.timebase.is_stable_pole(*p))
+            .all(|p| self.timebase.is_stable_pole(*p)))
     }
 
     /// Discretizes this (continuous) model, see [`crate::discretize`].
@@ -209,13 +213,49 @@ impl StateSpace {
     }
 }
 
-/// Characteristic polynomial `det(xI - M)` from the eigenvalues of `M`.
-pub fn charpoly(m: &DMatrix<f64>) -> Poly {
-    if m.nrows() == 0 {
-        return Poly::constant(1.0);
+/// Iterations of the real Schur (Francis QR) algorithm per row of the matrix before
+/// [`eigenvalues`] gives up (LAPACK allows 30 per eigenvalue).
+pub const EIGENVALUE_ITERATIONS_PER_ROW: usize = 100;
+
+/// Eigenvalues of the square matrix `m` (real Schur form), in bounded time.
+///
+/// nalgebra's `complex_eigenvalues` iterates without limit and was seen to spin forever on
+/// ill-conditioned matrices (the closed loop of a 17-state reference filter); this one stops
+/// after [`EIGENVALUE_ITERATIONS_PER_ROW`] iterations per row.
+///
+/// # Errors
+/// [`LtiError::NonFinite`] for a matrix with NaN or infinite entries,
+/// [`LtiError::NoConvergence`] when the QR iteration does not converge.
+pub fn eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex<f64>>> {
+    let n = m.nrows();
+    check_dims("M", m, n, n)?;
+    if n == 0 {
+        return Ok(vec![]);
     }
-    let eig: Vec<Complex<f64>> = m.complex_eigenvalues().iter().copied().collect();
-    Poly::from_complex_roots(&eig)
+    if m.iter().any(|v| !v.is_finite()) {
+        return Err(LtiError::NonFinite {
+            what: "matrix of an eigenvalue problem",
+        });
+    }
+    let iterations = EIGENVALUE_ITERATIONS_PER_ROW * n.max(10);
+    let schur = nalgebra::linalg::Schur::try_new(m.clone(), f64::EPSILON, iterations).ok_or(
+        LtiError::NoConvergence {
+            algorithm: "real Schur decomposition (eigenvalues)",
+            iterations,
+        },
+    )?;
+    Ok(schur.complex_eigenvalues().iter().copied().collect())
+}
+
+/// Characteristic polynomial `det(xI - M)` from the eigenvalues of `M`.
+///
+/// # Errors
+/// As [`eigenvalues`].
+pub fn charpoly(m: &DMatrix<f64>) -> Result<Poly> {
+    if m.nrows() == 0 {
+        return Ok(Poly::constant(1.0));
+    }
+    Ok(Poly::from_complex_roots(&eigenvalues(m)?))
 }
 
 #[cfg(test)]
@@ -250,5 +290,44 @@ mod tests {
             StateSpace::from_tf(&g),
             Err(LtiError::Improper { .. })
         ));
+    }
+}
+
+#[cfg(test)]
+mod eigenvalue_tests {
+    use super::*;
+
+    #[test]
+    fn eigenvalues_return_in_bounded_time_where_nalgebra_spins() {
+        // From nalgebra issue 611: the companion matrix of 434.396 x^10 - 770.970, on which
+        // nalgebra 0.35's complex_eigenvalues does not return (checked: still spinning after
+        // 5 s). Ours returns the ten roots of x^10 = 1.77481 or an error, in bounded time.
+        let n = 10;
+        let mut m = DMatrix::<f64>::zeros(n, n);
+        m[(0, n - 1)] = 770.970_005_929_470_1 / 434.395_990_908_145_9;
+        for i in 1..n {
+            m[(i, i - 1)] = 1.0;
+        }
+        let r = 1.774_809_211_101_797_7f64.powf(0.1);
+        match eigenvalues(&m) {
+            Ok(eig) => {
+                assert_eq!(eig.len(), n);
+                for l in eig {
+                    assert!((l.norm() - r).abs() < 1e-9, "{l}");
+                }
+            }
+            Err(e) => assert!(matches!(e, LtiError::NoConvergence { .. }), "{e}"),
+        }
+        // Non-finite entries are refused before any iteration.
+        let mut bad = DMatrix::<f64>::identity(3, 3);
+        bad[(1, 2)] = f64::NAN;
+        assert!(matches!(eigenvalues(&bad), Err(LtiError::NonFinite { .. })));
+        // A plain case: the eigenvalues of a rotation-scaling block and a real pole.
+        let m = DMatrix::from_row_slice(3, 3, &[0.5, -0.2, 0.0, 0.2, 0.5, 0.0, 0.0, 0.0, -0.9]);
+        let mut eig = eigenvalues(&m).unwrap();
+        eig.sort_by(|a, b| a.re.total_cmp(&b.re).then(a.im.total_cmp(&b.im)));
+        assert!((eig[0] - Complex::new(-0.9, 0.0)).norm() < 1e-14);
+        assert!((eig[1] - Complex::new(0.5, -0.2)).norm() < 1e-14);
+        assert!((eig[2] - Complex::new(0.5, 0.2)).norm() < 1e-14);
     }
 }

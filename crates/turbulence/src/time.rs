@@ -264,7 +264,12 @@ impl GaussMarkov {
     /// small share.
     pub fn modal_variance_shares(&self) -> Vec<(Complex<f64>, f64)> {
         let ac = self.a.map(|v| Complex::new(v, 0.0));
-        let eig = self.a.complex_eigenvalues();
+        // The eigenvalues of the companion matrix A are the model's poles (rad/s).
+        let eig: Vec<Complex<f64>> = self
+            .poles_hz
+            .iter()
+            .map(|p| p * (2.0 * std::f64::consts::PI))
+            .collect();
         let n = self.order();
         // Right eigenvectors by inverse iteration on (A - λ I) (distinct poles assumed).
         let mut v = DMatrix::<Complex<f64>>::zeros(n, n);

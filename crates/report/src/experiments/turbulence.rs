@@ -123,9 +123,11 @@ fn closed_form_checks(checks: &mut Vec<Check>) -> Result<()> {
 fn time_model_checks(checks: &mut Vec<Check>) -> Result<()> {
     let m = GaussMarkov::thesis_third_order(1.0).map_err(tu("time model"))?;
     // The poles of the realized state-space model, from its A matrix, in Hz.
-    let poles: Vec<Complex<f64>> = m
-        .a()
-        .complex_eigenvalues()
+    let poles: Vec<Complex<f64>> = ultrapose_lti::eigenvalues(m.a())
+        .map_err(|e| ReportError::Computation {
+            experiment: "time model",
+            message: format!("eigenvalues of the realized A: {e}"),
+        })?
         .iter()
         .map(|p| p / std::f64::consts::TAU)
         .collect();
