@@ -199,7 +199,18 @@ pub fn calibrate(
     for (j, sj) in scales.iter().enumerate() {
         a.column_mut(j).scale_mut(1.0 / sj);
     }
-    let svd = a.svd(true, true);
+    // nalgebra's SVD does not return on a matrix with NaN (3x3 and larger): check first, and
+    // bound the iterations.
+    let singular = AcousticsError::Singular {
+        what: "calibration linear stage",
+        rcond: 0.0,
+    };
+    if a.iter().chain(y.iter()).any(|v| !v.is_finite()) {
+        return Err(singular);
+    }
+    let iterations = 100 * a.ncols().max(10);
+    let svd =
+        nalgebra::linalg::SVD::try_new(a, true, true, f64::EPSILON, iterations).ok_or(singular)?;
     let sv = &svd.singular_values;
     let rcond = sv.min() / sv.max();
     if !(rcond > 1e-13) {
