@@ -452,3 +452,87 @@ fn a_row_the_solver_refuses_is_named_by_its_line() {
         "{err}"
     );
 }
+
+/// Two rows for six parameters leave 0 degrees of freedom: the fit is exact, its statistics
+/// are undefined (n/a, JSON null, never NaN), and stderr says the fit is unchecked and that
+/// --scale-by-chi-square cannot apply.
+#[test]
+fn zero_degrees_of_freedom_are_stated() {
+    let rows = tmp("dof0.csv");
+    std::fs::write(
+        &rows,
+        "q1_deg,q2_deg,q3_deg,x_m,y_m,z_m,sigma_m\n\
+         0.000000,-64.935217,24.064227,0.4818911,0.1535288,0.0758218,1e-5\n\
+         -17.188734,-81.487331,32.314820,0.4321743,0.0265855,0.1585906,1e-5\n",
+    )
+    .unwrap();
+    let out = ultrapose(&[
+        "calibrate-robot",
+        "solve",
+        "--data",
+        rows.to_str().unwrap(),
+        "--scale-by-chi-square",
+    ]);
+    assert!(out.status.success());
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stdout.contains("NaN"), "{stdout}");
+    assert!(
+        stdout.contains("on 0 dof (reduced n/a, p-value n/a)"),
+        "{stdout}"
+    );
+    assert!(
+        stderr.contains("0 degrees of freedom")
+            && stderr.contains("unchecked")
+            && stderr.contains("--scale-by-chi-square cannot apply"),
+        "{stderr}"
+    );
+    let v = json(&[
+        "calibrate-robot",
+        "solve",
+        "--data",
+        rows.to_str().unwrap(),
+        "--scale-by-chi-square",
+        "--json",
+    ]);
+    assert!(v["reduced_chi_square"].is_null(), "{v}");
+    assert!(v["p_value"].is_null(), "{v}");
+    assert_eq!(v["status"], "unchecked", "{v}");
+    let w = v["warnings"].to_string();
+    assert!(
+        w.contains("0 degrees of freedom") && w.contains("--scale-by-chi-square"),
+        "{w}"
+    );
+}
+
+/// `simulate --json` reports the same statistics as `solve` on the rows it wrote.
+#[test]
+fn simulate_and_solve_report_the_same_statistics() {
+    let rows = tmp("stats-rows.csv");
+    let sim = json(&[
+        "calibrate-robot",
+        "simulate",
+        "--seed",
+        "1",
+        "--out",
+        rows.to_str().unwrap(),
+        "--json",
+    ]);
+    let solved = json(&[
+        "calibrate-robot",
+        "solve",
+        "--data",
+        rows.to_str().unwrap(),
+        "--json",
+    ]);
+    let p_sim = sim["result"]["p_value"]
+        .as_f64()
+        .expect("simulate's p_value");
+    let p_solve = solved["p_value"].as_f64().unwrap();
+    assert!((p_sim - p_solve).abs() < 1e-9, "{p_sim} vs {p_solve}");
+    assert_eq!(sim["result"]["status"], solved["status"]);
+    assert_eq!(
+        sim["result"]["degrees_of_freedom"],
+        solved["degrees_of_freedom"]
+    );
+}

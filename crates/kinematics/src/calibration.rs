@@ -533,6 +533,8 @@ pub struct CalibrationOptions {
     pub fix_unidentifiable: bool,
     /// Scale the covariance by the reduced chi-square (use when the row covariances are
     /// known only up to a factor). Default false: the row covariances are taken as honest.
+    /// Without a degree of freedom the reduced chi-square is undefined and the covariance is
+    /// left unscaled (a caller should say so).
     pub scale_by_reduced_chi_square: bool,
 }
 
@@ -900,13 +902,11 @@ pub struct CalibrationResult {
 }
 
 impl CalibrationResult {
-    /// Reduced chi-square `chi_square / dof` (about 1 when the row covariances are honest).
-    pub fn reduced_chi_square(&self) -> f64 {
-        if self.degrees_of_freedom == 0 {
-            f64::NAN
-        } else {
-            self.chi_square / self.degrees_of_freedom as f64
-        }
+    /// Reduced chi-square `chi_square / dof` (about 1 when the row covariances are honest);
+    /// `None` without a degree of freedom (as many measured coordinates as estimated
+    /// parameters: the fit is exact and the rows cannot check it).
+    pub fn reduced_chi_square(&self) -> Option<f64> {
+        (self.degrees_of_freedom > 0).then(|| self.chi_square / self.degrees_of_freedom as f64)
     }
 
     /// The estimate and standard deviation of the parameter named `name`.

@@ -194,7 +194,8 @@ fn covariance_is_honest_over_seeds() {
             *s += ei * ei;
         }
         reported.copy_from_slice(&fit.std[..6]);
-        assert!(fit.reduced_chi_square() > 0.3 && fit.reduced_chi_square() < 2.5);
+        let reduced = fit.reduced_chi_square().unwrap();
+        assert!(reduced > 0.3 && reduced < 2.5);
     }
     let nees = nees / n_seeds as f64;
     assert!((nees - 1.0).abs() < 4.0 * 0.041, "mean NEES / dof = {nees}");

@@ -123,7 +123,7 @@ fn kp1_and_kp2_are_recovered_and_tc1_error_drops() {
             let want = kp.as_array();
             let mut line = format!(
                 "{name} seed {seed}: chi2/dof {:.2};",
-                fit.reduced_chi_square()
+                fit.reduced_chi_square().unwrap()
             );
             for i in 0..6 {
                 let e = fit.estimate[i] - want[i];

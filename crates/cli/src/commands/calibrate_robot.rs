@@ -43,7 +43,10 @@ use crate::output_file::{check_not_an_input, write_atomically};
     +10 m with --sensor-frame)\n\
     are refused (millimetres?), as are angles beyond +-360 deg (_deg) or +-2 pi (_rad); a _deg\n\
     column whose values all lie within +-2 pi is warned about (radians?). A solution whose\n\
-    chi-square is implausible (p-value < 1e-6) is reported: status inconsistent.")]
+    chi-square is implausible (p-value < 1e-6) is reported: status inconsistent. With 0 degrees\n\
+    of freedom (3 x rows = estimated parameters) the fit is exact and unchecked: reduced\n\
+    chi-square and p-value are n/a (JSON null), --scale-by-chi-square cannot apply, status\n\
+    unchecked.")]
 pub struct CalibrateRobotArgs {
     #[command(subcommand)]
     command: CalibrateRobotCommand,
@@ -606,6 +609,10 @@ fn simulate(a: SimulateArgs) -> Result<()> {
     }
     let fit = calibrate_puma(&nominal, &meas, &CalibrationOptions::default())?;
     let truth_p = errors.as_array();
+    let assessment = assess(&fit, "the simulated rows", false);
+    for w in &assessment.warnings {
+        eprintln!("warning: {w}");
+    }
     if a.json {
         #[derive(Serialize)]
         struct Out<'a> {
@@ -618,7 +625,12 @@ fn simulate(a: SimulateArgs) -> Result<()> {
         return print_json(&Out {
             seed: a.seed,
             total_time_s: plan.total_time_s(),
-            result: JsonResult::new(&fit, meas.len()),
+            result: JsonResult {
+                p_value: assessment.p_value,
+                status: assessment.status,
+                warnings: assessment.warnings,
+                ..JsonResult::new(&fit, meas.len())
+            },
             true_values: truth_p.to_vec(),
             errors_over_std: (0..6)
                 .map(|i| (fit.estimate[i] - truth_p[i]) / fit.std[i])
@@ -626,6 +638,7 @@ fn simulate(a: SimulateArgs) -> Result<()> {
         });
     }
     print!("{}", human(&fit, Some(&truth_p)));
+    print_status(assessment.status);
     Ok(())
 }
 
@@ -717,23 +730,85 @@ fn solve(a: SolveArgs) -> Result<()> {
             });
         }
     };
+    let mut warnings = warnings;
+    let assessment = assess(&fit, &a.data.display().to_string(), a.scale_by_chi_square);
+    for w in &assessment.warnings {
+        eprintln!("warning: {w}");
+    }
+    warnings.extend(assessment.warnings.iter().cloned());
+    let status = assessment.status;
+    if a.json {
+        let mut out = JsonResult::new(&fit, rows.len());
+        out.p_value = assessment.p_value;
+        out.status = status;
+        out.warnings = warnings;
+        return print_json(&out);
+    }
+    print!("{}", human(&fit, None));
+    print_status(status);
+    Ok(())
+}
+
+/// The status line of the human output (none for `ok`).
+fn print_status(status: &str) {
+    match status {
+        "inconsistent" => println!("status: inconsistent (see the warning on standard error)"),
+        "fixed-unidentifiable" => println!(
+            "status: fixed-unidentifiable (the free estimates absorb the fixed parameters; see \
+             the warning on standard error)"
+        ),
+        "unchecked" => {
+            println!("status: unchecked (0 degrees of freedom; see the warning on standard error)")
+        }
+        _ => {}
+    }
+}
+
+/// The statistics of a fit, its status and the warnings about it: the same for `simulate`
+/// and `solve`.
+struct Assessment {
+    /// P(X >= chi_square), None without a degree of freedom.
+    p_value: Option<f64>,
+    status: &'static str,
+    warnings: Vec<String>,
+}
+
+/// Judges `fit` from the rows of `source`: the chi-square test (inconsistent when the
+/// p-value is below [`P_VALUE_THRESHOLD`]), the parameters fixed as unidentifiable, and a fit
+/// without a degree of freedom (exact, so unchecked; `scale_requested`: --scale-by-chi-square
+/// was asked for and cannot apply).
+fn assess(fit: &CalibrationResult, source: &str, scale_requested: bool) -> Assessment {
+    let mut warnings = Vec::new();
     let test = ChiSquareTest::new(fit.chi_square, fit.degrees_of_freedom);
     let inconsistent = test.filter(|t| !t.is_consistent());
     if let Some(t) = &inconsistent {
-        eprintln!(
-            "warning: {}: the solution is inconsistent with the rows' covariances: chi-square \
+        warnings.push(format!(
+            "{source}: the solution is inconsistent with the rows' covariances: chi-square \
              {:.4e} on {} degrees of freedom (reduced {:.3e}, p-value {:.1e} < {P_VALUE_THRESHOLD:e}); \
              the standard deviations are not the uncertainty. Check the units (x_m,y_m,z_m in \
              metres, q<j>_rad in radians, q<j>_deg in degrees), the covariances, and for gross \
              outliers",
-            a.data.display(),
             t.chi_square,
             t.degrees_of_freedom,
             t.reduced(),
             t.p_value
-        );
+        ));
     }
-    let mut warnings = warnings;
+    if test.is_none() {
+        let estimated = fit.estimated.iter().filter(|e| **e).count();
+        warnings.push(format!(
+            "{source}: 0 degrees of freedom ({estimated} measured coordinates for {estimated} \
+             estimated parameters): the fit is unchecked: it passes exactly through the rows, which \
+             cannot test it (no chi-square test), and the standard deviations rest on the rows' covariances alone{}; \
+             add rows",
+            if scale_requested {
+                "; --scale-by-chi-square cannot apply (the reduced chi-square is undefined): \
+                 the covariance is not scaled"
+            } else {
+                ""
+            }
+        ));
+    }
     // Fixed parameters: the free ones confounded with them absorb their true values.
     let fixed = &fit.identifiability.unidentifiable;
     if !fixed.is_empty() {
@@ -747,41 +822,28 @@ fn solve(a: SolveArgs) -> Result<()> {
                 }
             })
             .collect();
-        let w = format!(
-            "{}: fixed at 0 as unidentifiable: {}; any true value of a fixed parameter is \
+        warnings.push(format!(
+            "{source}: fixed at 0 as unidentifiable: {}; any true value of a fixed parameter is \
              absorbed by the free parameters it is confounded with, whose estimates are then \
              biased (their sd does not include it): they estimate the combination, not the \
              parameters; add poses that separate them",
-            a.data.display(),
             each.join("; ")
-        );
-        eprintln!("warning: {w}");
-        warnings.push(w);
+        ));
     }
     let status = if inconsistent.is_some() {
         "inconsistent"
     } else if !fixed.is_empty() {
         "fixed-unidentifiable"
+    } else if test.is_none() {
+        "unchecked"
     } else {
         "ok"
     };
-    if a.json {
-        let mut out = JsonResult::new(&fit, rows.len());
-        out.p_value = test.map(|t| t.p_value);
-        out.status = status;
-        out.warnings = warnings;
-        return print_json(&out);
+    Assessment {
+        p_value: test.map(|t| t.p_value),
+        status,
+        warnings,
     }
-    print!("{}", human(&fit, None));
-    match status {
-        "inconsistent" => println!("status: inconsistent (see the warning on standard error)"),
-        "fixed-unidentifiable" => println!(
-            "status: fixed-unidentifiable (the free estimates absorb the fixed parameters; see \
-             the warning on standard error)"
-        ),
-        _ => {}
-    }
-    Ok(())
 }
 
 /// Smallest standard deviation accepted in ROWS.csv, m (1 nm; the solver refuses factors
@@ -817,7 +879,8 @@ struct JsonResult<'a> {
     parameters: Vec<JsonParameter<'a>>,
     chi_square: f64,
     degrees_of_freedom: usize,
-    reduced_chi_square: f64,
+    /// chi_square / degrees_of_freedom (None without a dof).
+    reduced_chi_square: Option<f64>,
     residual_rms_m: f64,
     iterations: usize,
     rank: usize,
@@ -826,7 +889,8 @@ struct JsonResult<'a> {
     /// P(X >= chi_square) for X chi-square on degrees_of_freedom (None without a dof).
     p_value: Option<f64>,
     /// `ok`; `inconsistent` when p_value < 1e-6 (wrong units, covariances or outliers);
-    /// `fixed-unidentifiable` when --fix-unidentifiable fixed parameters (biased free ones).
+    /// `fixed-unidentifiable` when --fix-unidentifiable fixed parameters (biased free ones);
+    /// `unchecked` with 0 degrees of freedom (an exact fit the rows cannot check).
     status: &'static str,
     /// Warnings about the input (e.g. a _deg column whose values look like radians).
     warnings: Vec<String>,
@@ -914,12 +978,15 @@ fn human(fit: &CalibrationResult, truth: Option<&[f64; 6]>) -> String {
         }
         let _ = writeln!(s, "{mark}  {}", p.description);
     }
+    let test = ChiSquareTest::new(fit.chi_square, fit.degrees_of_freedom);
     let _ = writeln!(
         s,
-        "chi-square {:.2} on {} dof (reduced {:.3}), residual RMS {:.4} mm",
+        "chi-square {:.2} on {} dof (reduced {}, p-value {}), residual RMS {:.4} mm",
         fit.chi_square,
         fit.degrees_of_freedom,
-        fit.reduced_chi_square(),
+        fit.reduced_chi_square()
+            .map_or_else(|| "n/a".to_string(), |r| format!("{r:.3}")),
+        test.map_or_else(|| "n/a".to_string(), |t| format!("{:.3}", t.p_value)),
         fit.residual_rms_m * 1e3
     );
     s
