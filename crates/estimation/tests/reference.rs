@@ -290,12 +290,14 @@ fn steady_state_gain_matches_the_riccati_recursion_for_large_pseudo_noise() {
 /// each channel's turbulence (1e-3 of its STD), an absolute floor of 1e-6 us left R six
 /// orders of magnitude below the turbulence and the DARE failed or did not return for about
 /// one installation in three with five microphones (`ultrapose track` refused to start).
+/// 300 cases here; 3000 passed once (42 s) after the eigenvalue solver got its fallbacks
+/// (nalgebra's QR stalled on the closed loop of case 90's clustered eigenvalues).
 #[test]
 fn filter_builds_for_random_installations() {
     use rand::RngExt;
     let mut rng = ChaCha20Rng::seed_from_u64(20261213);
     let mut checked_against_recursion = 0;
-    for case in 0..120 {
+    for case in 0..300 {
         let n_mics = rng.random_range(3..=6);
         let reference = Point3::new(
             rng.random_range(0.0..1.0),
@@ -332,9 +334,8 @@ fn filter_builds_for_random_installations() {
         let f = ReferenceFilter::new(c).unwrap_or_else(|e| panic!("{what}: {e}"));
         let (ff, _, h, _) = f.scaled_model();
         let closed = ff - ff * f.steady_state_gain() * h;
-        let rho = nalgebra::linalg::Schur::try_new(closed, f64::EPSILON, 100_000)
-            .expect("Schur converges")
-            .complex_eigenvalues()
+        let rho = ultrapose_lti::eigenvalues(&closed)
+            .unwrap_or_else(|e| panic!("{what}: {e}"))
             .iter()
             .map(|l| l.norm())
             .fold(0.0, f64::max);
@@ -343,7 +344,9 @@ fn filter_builds_for_random_installations() {
             let (k_rec, last_change) = recursion_gain(&f);
             if last_change < 1e-12 {
                 let rel = (f.steady_state_gain() - &k_rec).norm() / k_rec.norm();
-                assert!(rel < 1e-7, "{what}: gain vs recursion {rel:e}");
+                // 1e-5: with pseudo noise near the top of its range the innovation
+                // covariance spans ~1e12 and the two computations differ by up to 7e-7.
+                assert!(rel < 1e-5, "{what}: gain vs recursion {rel:e}");
                 checked_against_recursion += 1;
             }
         }

@@ -433,7 +433,7 @@ fn polish(p: &Poly, d: &Poly, mut z: Complex<f64>) -> Complex<f64> {
 }
 
 /// Parlett-Reinsch balancing (diagonal similarity by powers of 2), in place.
-fn balance(m: &mut DMatrix<f64>) {
+pub(crate) fn balance(m: &mut DMatrix<f64>) {
     let n = m.nrows();
     let radix = 2.0f64;
     let mut done = false;

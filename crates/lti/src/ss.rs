@@ -238,13 +238,49 @@ pub fn eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex<f64>>> {
         });
     }
     let iterations = EIGENVALUE_ITERATIONS_PER_ROW * n.max(10);
-    let schur = nalgebra::linalg::Schur::try_new(m.clone(), f64::EPSILON, iterations).ok_or(
-        LtiError::NoConvergence {
-            algorithm: "real Schur decomposition (eigenvalues)",
-            iterations,
-        },
-    )?;
-    Ok(schur.complex_eigenvalues().iter().copied().collect())
+    // nalgebra's QR iteration stalls on some matrices with clustered eigenvalues (a 20-state
+    // reference filter's closed loop with four eigenvalues within 4e-8), and which similar
+    // matrix stalls is hard to predict: the matrix as given failed where its balanced form
+    // converged, and the other way round. Similar matrices have the same eigenvalues, so try
+    // a few: as given, its transpose, balanced (exact power-of-two diagonal scaling, as
+    // LAPACK's gebal), turned by fixed Householder reflections, and the complex iteration.
+    let mut balanced = m.clone();
+    crate::poly::balance(&mut balanced);
+    let real_attempts = [
+        m.clone(),
+        balanced.clone(),
+        m.transpose(),
+        reflect(m, 1),
+        reflect(&balanced, 2),
+    ];
+    for a in real_attempts {
+        if let Some(schur) = nalgebra::linalg::Schur::try_new(a, f64::EPSILON, iterations) {
+            return Ok(schur.complex_eigenvalues().iter().copied().collect());
+        }
+    }
+    for a in [m, &balanced] {
+        let ac: DMatrix<Complex<f64>> = a.map(|v| Complex::new(v, 0.0));
+        if let Some(schur) = nalgebra::linalg::Schur::try_new(ac, f64::EPSILON, iterations) {
+            let (_, t) = schur.unpack();
+            return Ok((0..n).map(|i| t[(i, i)]).collect());
+        }
+    }
+    Err(LtiError::NoConvergence {
+        algorithm: "real Schur decomposition (eigenvalues)",
+        iterations,
+    })
+}
+
+/// `H M H` with the Householder reflection `H = I - 2 v v^T / (v^T v)` of a fixed,
+/// irregular `v` (`variant` picks one): an orthogonal similarity, so the same eigenvalues.
+fn reflect(m: &DMatrix<f64>, variant: usize) -> DMatrix<f64> {
+    let n = m.nrows();
+    let v = nalgebra::DVector::from_fn(n, |i, _| {
+        let x = (i + 1) as f64;
+        (x * (0.618_033_988_75 + variant as f64)).fract() + 0.1
+    });
+    let h = DMatrix::<f64>::identity(n, n) - &v * v.transpose() * (2.0 / v.norm_squared());
+    &h * m * &h
 }
 
 /// Characteristic polynomial `det(xI - M)` from the eigenvalues of `M`.
