@@ -178,25 +178,6 @@ fn observer(params_ts: f64, pole_rad_s: f64, z_power: usize) -> Poly {
     &Poly::monomial(z_power) * &Poly::from_roots(&[(-pole_rad_s * params_ts).exp()])
 }
 
-/// `T' = T2 Am (z+1)^2 / (4 z B_m)`: the numerator of `R2f' = R2f Hm^-1 (z+1)^2/(4z)` over
-/// `R2` (thesis Sec. 3.2.3), an exact polynomial because `Hm = B_m / Am` with `Am = z (...)`
-/// and `B_m ~ (z + 1)`.
-fn compensated_t(d: &DiscreteDesign) -> Result<Poly> {
-    let factor = Poly::from_descending(&[0.25, 0.5, 0.25]);
-    let num = &(&d.outer.t * d.hm.den()) * &factor;
-    let den = &Poly::monomial(1) * d.hm.num();
-    let (q, rem) = num.div_rem(&den);
-    if rem.norm_inf() > 1e-9 * num.norm_inf() {
-        return Err(SimError::InvalidController {
-            message: format!(
-                "compensated forward filter is not polynomial (remainder {:.3e})",
-                rem.norm_inf()
-            ),
-        });
-    }
-    Ok(q)
-}
-
 impl Simulation {
     /// Designs the controller, builds the plant and checks the trajectory against the
     /// nominal workspace.
@@ -224,7 +205,7 @@ impl Simulation {
             Structure::DoubleLoop => {
                 let ao = observer(ts, c.design.outer_observer_rad_s, 2);
                 let t = if c.compensation {
-                    compensated_t(&design)?
+                    design.compensated_forward_t()?
                 } else {
                     design.outer.t.clone()
                 };

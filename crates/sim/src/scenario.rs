@@ -1104,10 +1104,11 @@ fn parse_uncertainty(ctx: &Ctx<'_>, u: Option<&RawUncertainty>) -> Result<Option
             1000.0,
             "Hz",
         )?,
-        peak_db: ctx.positive(
+        peak_db: ctx.num(
             &u.resonance_peak_db,
             "uncertainty.resonance_peak_db",
             d.peak_db,
+            ultrapose_control::robustness::U1_MIN_PEAK_DB,
             40.0,
             "dB",
         )?,

@@ -649,3 +649,22 @@ fn bad_scenarios_give_one_clear_error_each() {
         .unwrap_err();
     assert!(e.to_string().contains("path.csv"), "{e}");
 }
+
+#[test]
+fn very_low_bandwidth_designs_run_instead_of_panicking() {
+    // Review finding: a scenario with bandwidth_hz = 1e-6 panicked at the start of the run
+    // ("Hm has unit DC gain": Am(1) = 1.6e-14 was taken for a pole at 1). Any accepted
+    // bandwidth now runs, the arm held at rest by a design that barely moves.
+    for name in ["ts1-compensated", "ts1"] {
+        let mut s = preset(name).unwrap();
+        s.controller.design.bandwidth_hz = 1e-6;
+        s.duration_s = 1.0;
+        let out = Simulation::new(s)
+            .and_then(|sim| sim.run(&mut IdealMeasurement))
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(
+            out.series.actual_m.iter().flatten().all(|v| v.is_finite()),
+            "{name}"
+        );
+    }
+}

@@ -242,7 +242,9 @@ fn fit(
                 let Ok(m) = GaussMarkov::from_poles_zeros_hz(&poles, &zeros, 1.0) else {
                     return f64::INFINITY;
                 };
-                let ad = ultrapose_lti::expm(&(m.a() * t)).expect("finite");
+                let Ok(ad) = ultrapose_lti::expm(&(m.a() * t)) else {
+                    return f64::INFINITY;
+                };
                 let mut out = Vec::with_capacity(freqs_hz.len());
                 for &f in freqs_hz {
                     let v =

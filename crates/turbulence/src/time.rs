@@ -217,9 +217,15 @@ impl GaussMarkov {
         self.std
     }
 
-    /// Autocovariance R(τ) = C exp(A|τ|) P C^T, thesis eq. (6.8) (continuous lag `tau_s`).
+    /// Autocovariance R(τ) = C exp(A|τ|) P C^T, thesis eq. (6.8) (continuous lag `tau_s`);
+    /// 0 for an infinite lag (the poles are stable), NaN for a NaN lag.
     pub fn autocovariance(&self, tau_s: f64) -> f64 {
-        let e = expm(&(&self.a * tau_s.abs())).expect("finite square matrix");
+        if tau_s.is_infinite() {
+            return 0.0;
+        }
+        let Ok(e) = expm(&(&self.a * tau_s.abs())) else {
+            return f64::NAN;
+        };
         (&self.c * e * &self.p * self.c.transpose())[(0, 0)]
     }
     /// Autocorrelation R(τ)/R(0).
@@ -245,8 +251,11 @@ impl GaussMarkov {
     /// Two-sided PSD of the process sampled with period `sample_period_s` (aliasing
     /// included), (output unit)^2 per Hz, for |f| <= 1/(2 T):
     /// S(f) = T [R_0 + 2 Re(C (e^{j2πfT} I - Ad)^{-1} Ad P C^T)].
+    /// NaN for a non-finite period.
     pub fn sampled_psd(&self, f_hz: f64, sample_period_s: f64) -> f64 {
-        let ad = expm(&(&self.a * sample_period_s)).expect("finite square matrix");
+        let Ok(ad) = expm(&(&self.a * sample_period_s)) else {
+            return f64::NAN;
+        };
         sampled_psd_with(&ad, &self.p, &self.c, f_hz, sample_period_s)
     }
 
