@@ -952,9 +952,9 @@ fn the_valid_tables_give_their_values() {
 #[test]
 fn the_valid_files_give_their_values() {
     let m = parse_mics(&read("mics_ok_docs.toml"), "m").unwrap();
-    assert_eq!(m.names, ["M1", "M2", "M3"]);
+    assert_eq!(m.names, ["M1", "M2", "M3", "M4"]);
     assert_eq!(m.positions_m[1].coords.as_slice(), &[0.5, 1.149, 0.0]);
-    assert_eq!(m.sigmas_s, [1e-7; 3]);
+    assert_eq!(m.sigmas_s, [1e-7; 4]);
     let m = parse_mics(&read("mics_ok_inline_integers.toml"), "m").unwrap();
     assert_eq!(m.names, ["A", "B", "C", "D"]);
     assert_eq!(m.positions_m[3].coords.as_slice(), &[-1.0, -1.0, 1.0]);
@@ -1002,7 +1002,8 @@ fn docs_block(file: &str, heading: &str) -> String {
 fn the_documented_examples_are_accepted() {
     let mics = docs_block("formats-acoustics.md", "## `MICS.toml`");
     let m = parse_mics(mics.as_bytes(), "docs").unwrap();
-    assert_eq!(m.names, ["M1", "M2", "M3"]);
+    // The microphones of the TOF.csv and CAL.csv examples, so the examples run together.
+    assert_eq!(m.names, TOF_MICROPHONES);
     assert_eq!(mics, String::from_utf8(read("mics_ok_docs.toml")).unwrap());
     let refs = docs_block("formats-measurements.md", "## `REF.toml`");
     let r = parse_references(refs.as_bytes(), "docs").unwrap();
