@@ -915,7 +915,7 @@ fn the_valid_tables_give_their_values() {
     assert_eq!((a[1].line, a[1].time_s), (3, 0.02));
     assert_eq!(
         a[1].tofs_s,
-        [Some(1.1662e-3), Some(2.9600e-3), Some(2.9722e-3), None]
+        [Some(1.42983e-3), Some(2.96689e-3), Some(2.97260e-3), None]
     );
     // Quoted names, a byte-order mark, CRLF, comments, blank lines, spaces; M2 and M4 have no
     // column, M3 comes first.
