@@ -536,3 +536,38 @@ fn simulate_and_solve_report_the_same_statistics() {
         solved["degrees_of_freedom"]
     );
 }
+
+/// The DH model's parameters are named by 0-based link positions, as every field path.
+#[test]
+fn dh_parameters_are_named_from_links_0() {
+    let rows = tmp("dh-rows.csv");
+    json(&[
+        "calibrate-robot",
+        "simulate",
+        "--out",
+        rows.to_str().unwrap(),
+        "--json",
+    ]);
+    let v = json(&[
+        "calibrate-robot",
+        "solve",
+        "--data",
+        rows.to_str().unwrap(),
+        "--model",
+        "dh",
+        "--fix-unidentifiable",
+        "--json",
+    ]);
+    assert_eq!(v["parameters"][0]["name"], "links[0].alpha_prev", "{v}");
+    let out = ultrapose(&[
+        "calibrate-robot",
+        "solve",
+        "--data",
+        rows.to_str().unwrap(),
+        "--model",
+        "dh",
+        "--fix-unidentifiable",
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("links[0].alpha_prev"), "{text}");
+}

@@ -83,7 +83,7 @@ impl ParameterKind {
 /// One calibration parameter: a short name, what it is, its kind.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Parameter {
-    /// Short name (`p1`, `links[3].d`, `sensor.yaw`).
+    /// Short name (`p1`, `links[2].d`, `sensor.yaw`; array positions count from 0).
     pub name: String,
     /// What it is, for messages (`shoulder offset d3`).
     pub description: String,
@@ -268,8 +268,8 @@ impl DhParameter {
     }
 }
 
-/// Additive errors of selected DH parameters of a chain (link numbers 1-based as in the
-/// table). The tool position is `nominal.with_link_errors(e(p)).position(q)`.
+/// Additive errors of selected DH parameters of a chain (links by their 0-based position in
+/// the table, as the parameter names `links[i].d`). The tool position is `nominal.with_link_errors(e(p)).position(q)`.
 ///
 /// Parameter Jacobian (frames in the base frame, `p` the tool point, `o_i`, `x_i`, `z_i` the
 /// origin and axes of frame `i`, frame 0 the base): `d alpha_{i-1}`: `x_{i-1} x (p - o_{i-1})`;
@@ -286,24 +286,27 @@ impl DhCalibrationModel {
     /// identifiable from tool positions alone; run [`identifiability`] or let [`calibrate`]
     /// name them.
     pub fn all(nominal: DhChain) -> Self {
-        let selected = (1..=nominal.links().len())
+        let selected = (0..nominal.links().len())
             .flat_map(|l| DhParameter::ALL.into_iter().map(move |p| (l, p)))
             .collect();
         Self::new(nominal, selected).expect("all selections are valid")
     }
 
-    /// The selected `(link, parameter)` pairs (link 1-based).
+    /// The selected `(link, parameter)` pairs (link: 0-based position in the chain's table).
     ///
     /// # Errors
-    /// [`KinematicsError::InvalidParameter`] for a link outside `1..=n_links` or a duplicate.
+    /// [`KinematicsError::InvalidParameter`] for a link outside `0..n_links` or a duplicate.
     pub fn new(nominal: DhChain, selected: Vec<(usize, DhParameter)>) -> Result<Self> {
         let n = nominal.links().len();
         let mut parameters = Vec::with_capacity(selected.len());
         for (i, &(link, p)) in selected.iter().enumerate() {
-            if link == 0 || link > n {
+            if link >= n {
                 return Err(KinematicsError::InvalidParameter {
                     field: format!("selected[{i}].link"),
-                    message: format!("must be in 1..={n}, got {link}"),
+                    message: format!(
+                        "{link} is outside the accepted range [0, {}] (0-based link positions)",
+                        n - 1
+                    ),
                 });
             }
             if selected[..i].contains(&(link, p)) {
@@ -312,7 +315,7 @@ impl DhCalibrationModel {
                     message: format!("links[{link}].{} is selected twice", p.short()),
                 });
             }
-            let kind_word = match (p, nominal.links()[link - 1].kind) {
+            let kind_word = match (p, nominal.links()[link].kind) {
                 (DhParameter::Theta, JointKind::Revolute) => "encoder offset theta",
                 (DhParameter::D, JointKind::Prismatic) => "encoder offset d",
                 (DhParameter::AlphaPrev, _) => "twist alpha",
@@ -322,7 +325,7 @@ impl DhCalibrationModel {
             };
             parameters.push(Parameter::new(
                 format!("links[{link}].{}", p.short()),
-                format!("{kind_word} of link {link}"),
+                format!("{kind_word} of link {}", link + 1),
                 p.kind(),
             ));
         }
@@ -346,7 +349,7 @@ impl DhCalibrationModel {
         check_lengths("params", self.selected.len(), params.len())?;
         let mut e = vec![LinkError::default(); self.nominal.links().len()];
         for (&(link, p), &v) in self.selected.iter().zip(params) {
-            let le = &mut e[link - 1];
+            let le = &mut e[link];
             match p {
                 DhParameter::AlphaPrev => le.alpha_prev_rad += v,
                 DhParameter::APrev => le.a_prev_m += v,
@@ -388,13 +391,13 @@ impl CalibrationModel for DhCalibrationModel {
         if let Some(jac) = jacobian {
             check_lengths("jacobian columns", self.selected.len(), jac.ncols())?;
             for (col, &(link, p)) in self.selected.iter().enumerate() {
-                let (o_prev, x_prev) = if link == 1 {
+                let (o_prev, x_prev) = if link == 0 {
                     (Vector3::zeros(), Vector3::x())
                 } else {
-                    let f = &frames[link - 2];
+                    let f = &frames[link - 1];
                     (f.translation.vector, f.rotation * Vector3::x())
                 };
-                let f = &frames[link - 1];
+                let f = &frames[link];
                 let (o, z) = (f.translation.vector, f.rotation * Vector3::z());
                 let v = match p {
                     DhParameter::AlphaPrev => x_prev.cross(&(tool.coords - o_prev)),

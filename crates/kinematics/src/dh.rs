@@ -178,7 +178,7 @@ impl DhChain {
                 .all(|v| v.is_finite())
             {
                 return Err(KinematicsError::InvalidParameter {
-                    field: format!("links[{}]", i + 1),
+                    field: format!("links[{i}]"),
                     message: "DH parameters must be finite".into(),
                 });
             }

@@ -89,7 +89,7 @@ pub enum KinematicsError {
         line: usize,
         /// 1-based column of the offending value (0 when unknown).
         column: usize,
-        /// The field path, e.g. `links[2].upper_deg`.
+        /// The field path, e.g. `links[2].upper_deg` (array positions count from 0).
         field: String,
         /// What is wrong, including the accepted range.
         message: String,

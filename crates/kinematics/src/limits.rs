@@ -32,7 +32,7 @@ impl JointLimits {
         for (i, (&lo, &hi)) in lower.iter().zip(&upper).enumerate() {
             if lo.is_nan() || hi.is_nan() || lo > hi {
                 return Err(KinematicsError::InvalidParameter {
-                    field: format!("limits[{}]", i + 1),
+                    field: format!("limits[{i}]"),
                     message: format!("need lower <= upper (not NaN), got [{lo}, {hi}]"),
                 });
             }
@@ -178,6 +178,12 @@ mod tests {
     #[test]
     fn rejects_inverted_and_nan_bounds() {
         assert!(JointLimits::new(vec![1.0], vec![0.0]).is_err());
+        // Field paths count from 0, as the setup files' (the second pair is limits[1]).
+        let e = JointLimits::new(vec![0.0, 1.0], vec![1.0, 0.0]).unwrap_err();
+        assert!(
+            matches!(&e, KinematicsError::InvalidParameter { field, .. } if field == "limits[1]"),
+            "{e:?}"
+        );
         assert!(JointLimits::new(vec![f64::NAN], vec![0.0]).is_err());
         assert!(JointLimits::new(vec![0.0, 1.0], vec![0.0]).is_err());
     }

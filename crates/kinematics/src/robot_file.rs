@@ -474,7 +474,7 @@ fn parse_dh(loc: &Locator<'_>, root: FileRoot) -> Result<RobotDescription> {
     let mut errors = Vec::with_capacity(tables.len());
     let (mut lower, mut upper) = (Vec::new(), Vec::new());
     for (i, t) in tables.iter().enumerate() {
-        let f = |key: &str| format!("links[{}].{key}", i + 1);
+        let f = |key: &str| format!("links[{i}].{key}");
         let kind = match t.joint.get_ref().as_str() {
             "revolute" => JointKind::Revolute,
             "prismatic" => JointKind::Prismatic,
@@ -790,7 +790,7 @@ upper_m = 0.5
     fn dh_limit_mismatch_is_rejected() {
         let text = "kind = \"dh\"\n[[links]]\nalpha_prev_deg = 0\na_prev_m = 0\nd_m = 0\ntheta_deg = 0\njoint = \"revolute\"\nlower_m = 0\n";
         assert!(
-            matches!(err_of(text), KinematicsError::InvalidRobotFile { field, .. } if field == "links[1].lower_m")
+            matches!(err_of(text), KinematicsError::InvalidRobotFile { field, .. } if field == "links[0].lower_m")
         );
     }
 
@@ -839,11 +839,11 @@ upper_m = 0.5
         let (line, column, field, _) = located(err_of(text));
         assert_eq!(
             (line, column, field.as_str()),
-            (8, 13, "links[1].upper_deg")
+            (8, 13, "links[0].upper_deg")
         );
         let text = "kind = \"dh\"\n[[links]]\nalpha_prev_deg = 0\na_prev_m = 0\nd_m = 0\ntheta_deg = 0\njoint = \"revolute\"\n[[links]]\nalpha_prev_deg = 0\na_prev_m = 0\nd_m = 0\ntheta_deg = 0\njoint = \"fixed\"\nupper_m = 1\n";
         let (line, _, field, _) = located(err_of(text));
-        assert_eq!((line, field.as_str()), (14, "links[2].upper_m"));
+        assert_eq!((line, field.as_str()), (14, "links[1].upper_m"));
     }
 
     #[test]

@@ -122,7 +122,8 @@ proptest! {
 }
 
 /// The DH model of the PUMA chain and the closed-form PUMA model agree where they overlap:
-/// links[3].d is p1, links[3].a_prev is p2, links[4].d is p3, theta of links 1-3 are p4..p6.
+/// links[2].d is p1, links[2].a_prev is p2, links[3].d is p3, theta of links[0..3] are p4..p6
+/// (array positions count from 0).
 #[test]
 fn dh_model_reproduces_the_puma_parameters() {
     let dh = DhCalibrationModel::all(Puma600::nominal().to_dh_chain());
@@ -131,12 +132,12 @@ fn dh_model_reproduces_the_puma_parameters() {
     let mut p = vec![0.0; 16];
     let names: Vec<&str> = dh.parameters().iter().map(|p| p.name.as_str()).collect();
     for (name, v) in [
-        ("links[3].d", kp[0]),
-        ("links[3].a_prev", kp[1]),
-        ("links[4].d", kp[2]),
-        ("links[1].theta", kp[3]),
-        ("links[2].theta", kp[4]),
-        ("links[3].theta", kp[5]),
+        ("links[2].d", kp[0]),
+        ("links[2].a_prev", kp[1]),
+        ("links[3].d", kp[2]),
+        ("links[0].theta", kp[3]),
+        ("links[1].theta", kp[4]),
+        ("links[2].theta", kp[5]),
     ] {
         p[names.iter().position(|n| *n == name).unwrap()] = v;
     }
@@ -274,10 +275,10 @@ fn full_dh_set_reports_unidentifiable_and_fits_the_rest() {
         .iter()
         .map(|u| u.name.as_str())
         .collect();
-    // links[1].alpha_prev and a_prev act before joint 1 only through rotations about x and
-    // translations along x of the base - identifiable from positions; links[4].theta rotates
+    // links[0].alpha_prev and a_prev act before joint 1 only through rotations about x and
+    // translations along x of the base - identifiable from positions; links[3].theta rotates
     // about the axis through the tool point - no effect.
-    assert!(bad.contains(&"links[4].theta"), "{bad:?}");
+    assert!(bad.contains(&"links[3].theta"), "{bad:?}");
     assert!(report.rank + bad.len() == 16);
     let err = calibrate(&dh, &[0.0; 16], &rows, &CalibrationOptions::default()).unwrap_err();
     assert!(matches!(err, KinematicsError::Unidentifiable { .. }));

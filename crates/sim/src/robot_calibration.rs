@@ -1431,24 +1431,51 @@ impl ErrorMapFamily {
     ///
     /// # Errors
     /// [`SimError::InvalidCalibrationPlan`] for no member, mixed harmonics or repeated or
-    /// non-finite parameters.
-    pub fn new(mut members: Vec<(f64, ErrorMap)>) -> Result<Self> {
+    /// non-finite parameters, naming `members[i]` by its 0-based position in `members` as
+    /// given.
+    pub fn new(members: Vec<(f64, ErrorMap)>) -> Result<Self> {
         if members.is_empty() {
             return Err(invalid("members", "need at least one recorded map"));
         }
-        members.sort_by(|a, b| a.0.total_cmp(&b.0));
+        if let Some(i) = members.iter().position(|m| !m.0.is_finite()) {
+            return Err(invalid(
+                format!("members[{i}]"),
+                format!(
+                    "family parameter {}: accepted: a finite number",
+                    members[i].0
+                ),
+            ));
+        }
         let h = members[0].1.harmonics;
-        for (i, w) in members.windows(2).enumerate() {
-            if !(w[0].0.is_finite() && w[1].0.is_finite() && w[1].0 > w[0].0) {
+        if let Some(i) = members.iter().position(|m| m.1.harmonics != h) {
+            return Err(invalid(
+                format!("members[{i}]"),
+                format!(
+                    "{} harmonics, members[0] has {h}: all maps must have the same harmonics",
+                    members[i].1.harmonics
+                ),
+            ));
+        }
+        // Sorted by parameter; equal parameters are neighbours (positions as given).
+        let mut order: Vec<usize> = (0..members.len()).collect();
+        order.sort_by(|&a, &b| members[a].0.total_cmp(&members[b].0).then(a.cmp(&b)));
+        for w in order.windows(2) {
+            if members[w[0]].0 == members[w[1]].0 {
                 return Err(invalid(
-                    format!("members[{}]", i + 1),
-                    "family parameters must be finite and distinct",
+                    format!("members[{}]", w[1]),
+                    format!(
+                        "family parameter {} repeats that of members[{}]: accepted: distinct \
+                         parameters",
+                        members[w[1]].0, w[0]
+                    ),
                 ));
             }
         }
-        if members.iter().any(|m| m.1.harmonics != h) {
-            return Err(invalid("members", "all maps must have the same harmonics"));
-        }
+        let mut members: Vec<Option<(f64, ErrorMap)>> = members.into_iter().map(Some).collect();
+        let members = order
+            .into_iter()
+            .map(|i| members[i].take().expect("each position once"))
+            .collect();
         Ok(Self { members })
     }
 

@@ -9,7 +9,7 @@ use ultrapose_kinematics::calibration::CalibrationOptions;
 use ultrapose_kinematics::{Configuration, KinematicErrorParams, KinematicsError, Puma600};
 use ultrapose_sim::SimError;
 use ultrapose_sim::robot_calibration::{
-    AtmosphereHandling, CalibrationPlan, ErrorMapFamily, RecordingOptions, SensorLayout,
+    AtmosphereHandling, CalibrationPlan, ErrorMap, ErrorMapFamily, RecordingOptions, SensorLayout,
     SpreadOptions, calibrate_puma, cheapest_design, circle_kinematic_error, compensation_at_speed,
     compensation_in_closed_loop, design_study, pose_measurement_covariance,
     predicted_parameter_std, record_error_map, simulate_plan,
@@ -552,4 +552,30 @@ fn plan_poses_are_checked_against_the_limits_and_the_sensor() {
         message.contains("beyond the sensor's range 2 m"),
         "{message}"
     );
+}
+
+/// A family's errors name the member by its 0-based position as given (not in sorted order).
+#[test]
+fn error_map_family_errors_name_the_member_as_given() {
+    let map = |harmonics: usize| ErrorMap {
+        harmonics,
+        coefficients: std::array::from_fn(|_| vec![0.0; 2 * harmonics + 1]),
+    };
+    let field = |e: SimError| match e {
+        SimError::InvalidCalibrationPlan { field, message } => format!("{field}: {message}"),
+        other => panic!("unexpected {other:?}"),
+    };
+    let e = ErrorMapFamily::new(vec![(0.3, map(2)), (0.1, map(2)), (0.3, map(2))]).unwrap_err();
+    let shown = field(e);
+    assert!(
+        shown.starts_with("members[2]:") && shown.contains("repeats that of members[0]"),
+        "{shown}"
+    );
+    let e = ErrorMapFamily::new(vec![(0.3, map(2)), (f64::NAN, map(2))]).unwrap_err();
+    assert!(field(e).starts_with("members[1]:"));
+    let e = ErrorMapFamily::new(vec![(0.3, map(2)), (0.1, map(3))]).unwrap_err();
+    assert!(field(e).starts_with("members[1]:"));
+    // Sorted by parameter.
+    let f = ErrorMapFamily::new(vec![(0.3, map(1)), (0.1, map(1))]).unwrap();
+    assert_eq!(f.at(0.0), map(1));
 }
