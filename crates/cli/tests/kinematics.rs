@@ -322,3 +322,136 @@ fn negative_d3_and_config_on_a_chain() {
         "{err}"
     );
 }
+
+/// The shipped example robot files (docs/examples/robot-*.toml).
+fn example_robot_files() -> Vec<std::path::PathBuf> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../docs/examples");
+    let mut files: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with("robot-") && n.ends_with(".toml"))
+        })
+        .collect();
+    files.sort();
+    files
+}
+
+/// Every example robot file parses, and the help examples name them (no `my_arm.toml` that
+/// nobody ships).
+#[test]
+fn example_robot_files_parse_and_the_help_uses_them() {
+    let files = example_robot_files();
+    let names: Vec<String> = files
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    for want in ["robot-puma600.toml", "robot-dh-4link.toml"] {
+        assert!(names.iter().any(|n| n == want), "{want} missing: {names:?}");
+    }
+    for f in &files {
+        let text = std::fs::read_to_string(f).unwrap();
+        if let Err(e) =
+            ultrapose_kinematics::RobotDescription::from_toml_str(&text, &f.display().to_string())
+        {
+            panic!("{e}");
+        }
+    }
+    let dh = files
+        .iter()
+        .find(|p| p.ends_with("robot-dh-4link.toml"))
+        .unwrap();
+    let d = ultrapose_kinematics::RobotDescription::from_toml_str(
+        &std::fs::read_to_string(dh).unwrap(),
+        "dh",
+    )
+    .unwrap();
+    let ultrapose_kinematics::Robot::Chain(chain) = &d.nominal else {
+        panic!("robot-dh-4link.toml is a DH chain");
+    };
+    assert_eq!(chain.joint_count(), 4);
+    assert!(
+        chain
+            .links()
+            .iter()
+            .any(|l| l.kind == ultrapose_kinematics::JointKind::Prismatic),
+        "the DH example shows a prismatic joint"
+    );
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    for sub in ["fk", "ik"] {
+        let out = ultrapose(&["kinematics", sub, "--help"]);
+        let help = String::from_utf8_lossy(&out.stdout);
+        assert!(!help.contains("my_arm.toml"), "{help}");
+        let shown: Vec<&str> = help
+            .split_whitespace()
+            .map(|w| w.trim_end_matches([',', ';', ')']))
+            .filter(|w| w.starts_with("docs/examples/robot-"))
+            .collect();
+        assert!(
+            !shown.is_empty(),
+            "{sub} --help shows no example robot file"
+        );
+        for f in shown {
+            assert!(
+                root.join(f).is_file(),
+                "{sub} --help names {f}, not shipped"
+            );
+        }
+        // The examples with a shipped file run from the workspace root.
+        for e in help
+            .lines()
+            .filter_map(|l| l.trim().strip_prefix("ultrapose "))
+            .filter(|l| l.contains("docs/examples/"))
+        {
+            let out = std::process::Command::new(env!("CARGO_BIN_EXE_ultrapose"))
+                .args(e.split_whitespace())
+                .current_dir(&root)
+                .output()
+                .unwrap();
+            assert!(
+                out.status.success() && out.stderr.is_empty(),
+                "{e}: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+    }
+}
+
+/// The PUMA example file is the thesis arm with KP1: its FK equals `--robot puma600 --errors
+/// kp1` to 1e-12 m (the two paths build the same model; only rounding of the mm/deg
+/// conversion may differ).
+#[test]
+fn the_puma_example_file_reproduces_kp1() {
+    let file = example_robot_files()
+        .into_iter()
+        .find(|p| p.ends_with("robot-puma600.toml"))
+        .unwrap();
+    for q in ["0,0,0", "0.1,-0.4,0.2", "-1.2,-2.0,3.0", "0.7,0.3,-0.5"] {
+        let a = json(&[
+            "kinematics",
+            "fk",
+            "--robot",
+            file.to_str().unwrap(),
+            "--q",
+            q,
+            "--json",
+        ]);
+        let b = json(&[
+            "kinematics",
+            "fk",
+            "--robot",
+            "puma600",
+            "--errors",
+            "kp1",
+            "--q",
+            q,
+            "--json",
+        ]);
+        let (a, b) = (floats(&a["position_m"]), floats(&b["position_m"]));
+        for i in 0..3 {
+            assert!((a[i] - b[i]).abs() <= 1e-12, "q = {q}: {a:?} vs {b:?}");
+        }
+    }
+}

@@ -42,6 +42,9 @@
 //!                                  # error_alpha_prev_deg, error_a_prev_m, error_d_m, error_theta_deg
 //! ```
 //!
+//! Complete files are shipped in `docs/examples/`: `robot-puma600.toml` (the thesis arm with
+//! the KP1 errors of Table 8.2) and `robot-dh-4link.toml` (a DH chain with a prismatic joint).
+//!
 //! # Kinematic-error file (PUMA)
 //!
 //! The keys of the `[errors]` table at top level: `p1_m`, `p2_m`, `p3_m` (|p| <= 0.1 m) and

@@ -26,7 +26,11 @@ enum KinematicsCommand {
     #[command(after_help = "Examples:\n  \
         ultrapose kinematics fk --robot puma600 --q 0,0,0\n  \
         ultrapose kinematics fk --robot puma600 --errors kp1 --q 0.1,-0.4,0.2 --json\n  \
-        ultrapose kinematics fk --robot my_arm.toml --q 0.3,0.1,0.2")]
+        ultrapose kinematics fk --robot docs/examples/robot-puma600.toml --q 0.1,-0.4,0.2\n  \
+        ultrapose kinematics fk --robot docs/examples/robot-dh-4link.toml --q 0.3,0.5,0.1,0.2\n\n\
+        docs/examples/robot-puma600.toml (the thesis arm with KP1 errors) and\n\
+        docs/examples/robot-dh-4link.toml (a DH chain with a prismatic joint, q3 in m) show the\n\
+        robot file format.")]
     Fk {
         #[command(flatten)]
         robot: RobotArgs,
@@ -45,7 +49,7 @@ enum KinematicsCommand {
     #[command(after_help = "Examples:\n  \
         ultrapose kinematics ik --robot puma600 --position 0.5,0.149,0 --config left-up\n  \
         ultrapose kinematics ik --robot puma600 --errors kp2 --position 0.4,0.3,-0.1 --config right-up --json\n  \
-        ultrapose kinematics ik --robot my_arm.toml --position 0.4,0.1,0.2 --start 0,0,0\n\n\
+        ultrapose kinematics ik --robot docs/examples/robot-dh-4link.toml --position 0.55,0.3,0.2 --start 0.3,0.5,0.1,0.2\n\n\
         An unreachable or singular position exits with status 1 and a one-line reason. A solution\n\
         outside the joint limits is printed with a warning and `within_limits: false`\n\
         (--strict-limits: exit 1).")]
@@ -95,7 +99,8 @@ enum KinematicsCommand {
 
 #[derive(Debug, Args)]
 struct RobotArgs {
-    /// `puma600` or the path of a robot TOML file (see the kinematics crate docs for the format).
+    /// `puma600` or the path of a robot TOML file (examples: docs/examples/robot-puma600.toml,
+    /// docs/examples/robot-dh-4link.toml; the format is in the kinematics crate docs).
     #[arg(long, default_value = "puma600")]
     robot: String,
     /// Kinematic errors of the true robot: none, kp1, kp2 (thesis Table 8.2) or an errors TOML file.
