@@ -11,8 +11,8 @@ pub enum KinematicsError {
     /// The position cannot be reached by the arm in the requested configuration
     /// (outside the annulus of reach, or inside the shoulder-offset cylinder).
     #[error(
-        "position ({:.6}, {:.6}, {:.6}) m is unreachable in configuration {configuration}: {reason}",
-        position.x, position.y, position.z
+        "position ({}, {}, {}) m is unreachable in configuration {configuration}: {reason}",
+        number(position.x), number(position.y), number(position.z)
     )]
     Unreachable {
         /// The requested wrist position, base frame, metres.
@@ -25,9 +25,9 @@ pub enum KinematicsError {
     /// The position (or joint vector) is at, or closer than the tolerance to, a singularity,
     /// where the configuration or the inverse Jacobian is undefined.
     #[error(
-        "position ({:.6}, {:.6}, {:.6}) m is {distance_m:.3e} m from the {kind} singularity \
+        "position ({}, {}, {}) m is {distance_m:.3e} m from the {kind} singularity \
          (tolerance {tolerance_m:.1e} m)",
-        position.x, position.y, position.z
+        number(position.x), number(position.y), number(position.z)
     )]
     Singular {
         /// The wrist position, base frame, metres.
@@ -40,7 +40,10 @@ pub enum KinematicsError {
         tolerance_m: f64,
     },
     /// A joint value lies outside its limits (and no equivalent angle, modulo 2 pi, lies inside).
-    #[error("joint {joint} = {value:.6} is outside its limits [{lower:.6}, {upper:.6}] (rad or m)")]
+    #[error(
+        "joint {joint} = {} is outside its limits [{}, {}] (rad or m): {}",
+        number(*value), number(*lower), number(*upper), excess(*value, *lower, *upper, "")
+    )]
     JointLimit {
         /// Joint index, 1-based as in the thesis.
         joint: usize,
@@ -141,6 +144,65 @@ pub enum KinematicsError {
 
 /// Result alias of this crate.
 pub type Result<T, E = KinematicsError> = std::result::Result<T, E>;
+
+/// A value for a message in its shortest round-trip digits (so a value just past a bound does
+/// not print as the bound), in scientific notation below 1e-4 or from 1e6 on.
+pub(crate) fn number(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-4..1e6).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
+/// `v` to 4 significant digits, trailing zeros dropped (`1e-9`, `0.25`, `1234`).
+pub(crate) fn significant(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let exponent = v.abs().log10().floor() as i32;
+    let trim = |s: String| {
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    };
+    if (-4..6).contains(&exponent) {
+        trim(format!("{:.*}", (3 - exponent).max(0) as usize, v))
+    } else {
+        let s = format!("{v:.3e}");
+        let (mantissa, exp) = s.split_once('e').expect("{:e} has an exponent");
+        format!("{}e{exp}", trim(mantissa.to_string()))
+    }
+}
+
+/// A length for a message in the unit that shows it (m, mm, um or nm), 4 significant digits.
+pub(crate) fn length(d_m: f64) -> String {
+    let a = d_m.abs();
+    let (scale, unit) = if !(1e-12..1.0).contains(&a) {
+        (1.0, "m")
+    } else if a >= 1e-3 {
+        (1e3, "mm")
+    } else if a >= 1e-6 {
+        (1e6, "um")
+    } else {
+        (1e9, "nm")
+    };
+    format!("{} {unit}", significant(d_m * scale))
+}
+
+/// How far `v` lies outside `[lower, upper]`: `beyond the upper limit by 1e-9` (`unit` after
+/// the number; lengths use [`length`] instead).
+pub(crate) fn excess(v: f64, lower: f64, upper: f64, unit: &str) -> String {
+    if v > upper {
+        format!("beyond the upper limit by {}{unit}", significant(v - upper))
+    } else if v < lower {
+        format!("below the lower limit by {}{unit}", significant(lower - v))
+    } else {
+        "not a number".to_string()
+    }
+}
 
 /// Returns an error unless every element is finite.
 pub(crate) fn check_finite(what: &'static str, values: &[f64]) -> Result<()> {

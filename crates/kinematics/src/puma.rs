@@ -44,7 +44,7 @@ use std::str::FromStr;
 use nalgebra::{Matrix3, Point3, Vector3};
 
 use crate::dh::{DhChain, DhLink};
-use crate::error::{KinematicsError, Result, check_finite};
+use crate::error::{KinematicsError, Result, check_finite, length, number};
 use crate::limits::JointLimits;
 
 /// Link lengths of the positioning arm, metres (Craig's names; thesis App. B names them
@@ -537,9 +537,11 @@ impl Puma600 {
         let d3_sq = g.d3_m * g.d3_m;
         if horizontal_sq < d3_sq {
             return Err(unreachable(format!(
-                "its distance {:.6} m from the joint-1 axis is less than the shoulder offset |d3| = {:.6} m",
-                horizontal_sq.sqrt(),
-                g.d3_m.abs()
+                "its distance {} m from the joint-1 axis is less than the shoulder offset |d3| = {} m \
+                 (by {})",
+                number(horizontal_sq.sqrt()),
+                number(g.d3_m.abs()),
+                length(g.d3_m.abs() - horizontal_sq.sqrt())
             )));
         }
         let distances = self.singularity_distances(position);
@@ -563,11 +565,18 @@ impl Puma600 {
         let rho_sq = r * r + z * z;
         let kappa = (rho_sq - g.a2_m * g.a2_m - l * l) / (2.0 * g.a2_m * l);
         if kappa.abs() > 1.0 {
+            let (rho, lo, hi) = (rho_sq.sqrt(), (g.a2_m - l).abs(), g.a2_m + l);
+            let side = if kappa > 1.0 {
+                format!("beyond the upper bound by {}", length(rho - hi))
+            } else {
+                format!("short of the lower bound by {}", length(lo - rho))
+            };
             return Err(unreachable(format!(
-                "its distance {:.6} m from the shoulder in the arm plane is outside the reach [{:.6}, {:.6}] m",
-                rho_sq.sqrt(),
-                (g.a2_m - l).abs(),
-                g.a2_m + l
+                "its distance {} m from the shoulder in the arm plane is outside the reach [{}, {}] \
+                 m: {side}",
+                number(rho),
+                number(lo),
+                number(hi)
             )));
         }
         if distances.elbow_m < tol {
