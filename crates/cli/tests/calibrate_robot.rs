@@ -571,3 +571,77 @@ fn dh_parameters_are_named_from_links_0() {
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("links[0].alpha_prev"), "{text}");
 }
+
+/// A DH robot with a prismatic joint: its column is q3_m (metres), read as metres; the example
+/// file's errors are recovered from exact rows; q3_rad for it is refused at the header.
+#[test]
+fn solve_reads_a_prismatic_joint_in_metres() {
+    let robot = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../docs/examples/robot-dh-4link.toml");
+    let d = ultrapose_kinematics::RobotDescription::from_toml_str(
+        &std::fs::read_to_string(&robot).unwrap(),
+        "robot-dh-4link.toml",
+    )
+    .unwrap();
+    let mut csv = String::from("q1_rad,q2_deg,q3_m,q4_rad,x_m,y_m,z_m,sigma_m\n");
+    for k in 0..16 {
+        let f = k as f64;
+        let q = [
+            -1.2 + 0.15 * f,
+            (-100.0 + 13.0 * f).to_radians(),
+            0.02 + 0.017 * f,
+            -2.0 + 0.27 * f,
+        ];
+        let p = d.truth.position(&q).unwrap();
+        csv.push_str(&format!(
+            "{},{},{},{},{},{},{},1e-5\n",
+            q[0],
+            q[1].to_degrees(),
+            q[2],
+            q[3],
+            p.x,
+            p.y,
+            p.z
+        ));
+    }
+    let rows = tmp("prismatic-rows.csv");
+    std::fs::write(&rows, &csv).unwrap();
+    let v = json(&[
+        "calibrate-robot",
+        "solve",
+        "--robot",
+        robot.to_str().unwrap(),
+        "--data",
+        rows.to_str().unwrap(),
+        "--fix-unidentifiable",
+        "--json",
+    ]);
+    let a = v["parameters"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|p| p["name"] == "links[2].a_prev")
+        .unwrap();
+    // The file's error_a_prev_m = 0.0005 (exact rows: to the solver's tolerance).
+    assert!(
+        (a["estimate"].as_f64().unwrap() - 0.0005).abs() < 1e-9,
+        "{v}"
+    );
+    let bad = tmp("prismatic-rad.csv");
+    std::fs::write(&bad, csv.replacen("q3_m", "q3_rad", 1)).unwrap();
+    let out = ultrapose(&[
+        "calibrate-robot",
+        "solve",
+        "--robot",
+        robot.to_str().unwrap(),
+        "--data",
+        bad.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        e.contains("prismatic-rad.csv:1:15: column 3 (q3_rad): joint 3 is prismatic")
+            && e.contains("q3_m"),
+        "{e}"
+    );
+}

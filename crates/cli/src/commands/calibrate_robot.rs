@@ -16,7 +16,7 @@ use ultrapose_kinematics::calibration::{
     ParameterKind, PumaCalibrationModel, SensorFrameModel, calibrate,
 };
 use ultrapose_kinematics::{
-    KinematicErrorParams, KinematicsError, Puma600, Robot, RobotDescription,
+    JointKind, KinematicErrorParams, KinematicsError, Puma600, Robot, RobotDescription,
 };
 use ultrapose_sim::SimError;
 use ultrapose_sim::robot_calibration::{
@@ -35,13 +35,17 @@ use crate::output_file::{check_not_an_input, write_atomically};
     ultrapose calibrate-robot plan --design --target-std-length-mm 0.05 --target-std-angle-deg 0.005\n  \
     ultrapose calibrate-robot simulate --plan plan.toml --errors kp1 --seed 3 --out rows.csv --json\n  \
     ultrapose calibrate-robot solve --data rows.csv --json\n  \
-    ultrapose calibrate-robot solve --data rows.csv --model dh --fix-unidentifiable\n\n\
-    ROWS.csv: header q1_rad,...,qN_rad (or q1_deg,...), x_m,y_m,z_m and the covariance as\n\
+    ultrapose calibrate-robot solve --data rows.csv --model dh --fix-unidentifiable\n  \
+    ultrapose calibrate-robot solve --robot docs/examples/robot-dh-4link.toml --data dh-rows.csv\n\n\
+    ROWS.csv: header q1_rad,...,qN_rad (or q1_deg,...; q<j>_m, metres, for a prismatic joint j:\n\
+    the only unit it accepts, as _rad/_deg are refused for it and _m for a revolute joint),\n\
+    x_m,y_m,z_m and the covariance as\n\
     cov_xx_m2,cov_xy_m2,cov_xz_m2,cov_yy_m2,cov_yz_m2,cov_zz_m2 or sigma_x_m,sigma_y_m,sigma_z_m\n\
     or sigma_m; '#' lines are comments. One row per stand-still pose. Positions farther than\n\
     2 m from the base (PUMA 600; a DH robot: max(1.5 x the sum of its |a| + |d| + 0.5 m, 2 m);\n\
     +10 m with --sensor-frame)\n\
-    are refused (millimetres?), as are angles beyond +-360 deg (_deg) or +-2 pi (_rad); a _deg\n\
+    are refused (millimetres?), as are angles beyond +-360 deg (_deg) or +-2 pi (_rad) and\n\
+    prismatic joint values beyond that distance (_m); a _deg\n\
     column whose values all lie within +-2 pi is warned about (radians?). A solution whose\n\
     chi-square is implausible (p-value < 1e-6) is reported: status inconsistent. With 0 degrees\n\
     of freedom (3 x rows = estimated parameters) the fit is exact and unchecked: reduced\n\
@@ -183,7 +187,8 @@ struct SolveArgs {
     /// Measured rows (CSV, see the examples).
     #[arg(long, value_name = "ROWS.csv")]
     data: PathBuf,
-    /// `puma600` or a robot TOML file (its nominal model is calibrated).
+    /// `puma600` or a robot TOML file (its nominal model is calibrated; e.g.
+    /// docs/examples/robot-dh-4link.toml, whose joint 3 is prismatic: column q3_m).
     #[arg(long, default_value = "puma600")]
     robot: String,
     /// Parameter set (default: table82 for puma600, dh for a robot file).
@@ -661,6 +666,16 @@ fn solve(a: SolveArgs) -> Result<()> {
         (None, Robot::Puma600(_)) => ModelKind::Table82,
         (None, Robot::Chain(_)) => ModelKind::Dh,
     };
+    // Each joint's kind: names the unit of its ROWS.csv column.
+    let kinds: Vec<JointKind> = match &nominal {
+        Robot::Puma600(_) => vec![JointKind::Revolute; 3],
+        Robot::Chain(c) => c
+            .links()
+            .iter()
+            .map(|l| l.kind)
+            .filter(|k| *k != JointKind::Fixed)
+            .collect(),
+    };
     let source_robot_reach = match &nominal {
         Robot::Puma600(_) => None,
         Robot::Chain(c) => {
@@ -693,12 +708,9 @@ fn solve(a: SolveArgs) -> Result<()> {
     } else {
         0.0
     };
-    let (rows, row_lines, warnings) = parse_rows(
-        &text,
-        &a.data.display().to_string(),
-        model.joint_count(),
-        reach_m,
-    )?;
+    debug_assert_eq!(kinds.len(), model.joint_count());
+    let (rows, row_lines, warnings) =
+        parse_rows(&text, &a.data.display().to_string(), &kinds, reach_m)?;
     for w in &warnings {
         eprintln!("warning: {w}");
     }
@@ -1023,16 +1035,20 @@ fn rows_csv(rows: &[Observation], joints: usize) -> String {
 }
 
 /// Parses the rows CSV (see the command's help). Errors name the file, line and column.
-/// Reads ROWS.csv. Positions farther than `reach_m` from the base are refused (metres are
-/// expected; mm is the usual mistake); joint angles beyond +-360 deg (a `_deg` column) or
-/// +-2 pi (a `_rad` column) are refused; a `_deg` column whose values all lie within +-2 pi
-/// (radians, probably) gives a warning, returned with the rows and each row's 1-based line.
+/// Reads ROWS.csv for a robot whose joints are `kinds`: a revolute joint `j` in a `q<j>_rad`
+/// or `q<j>_deg` column, a prismatic one in `q<j>_m` (metres; the other units are refused for
+/// it, at the header's column). Positions farther than `reach_m` from the base are refused
+/// (metres are expected; mm is the usual mistake), as are prismatic joint values beyond
+/// `reach_m`; joint angles beyond +-360 deg (a `_deg` column) or +-2 pi (a `_rad` column) are
+/// refused; a `_deg` column whose values all lie within +-2 pi (radians, probably) gives a
+/// warning, returned with the rows and each row's 1-based line.
 fn parse_rows(
     text: &str,
     source: &str,
-    joints: usize,
+    kinds: &[JointKind],
     reach_m: f64,
 ) -> Result<(Vec<Observation>, Vec<usize>, Vec<String>)> {
+    let joints = kinds.len();
     let mut lines = text
         .lines()
         .enumerate()
@@ -1043,17 +1059,42 @@ fn parse_rows(
     };
     let cols: Vec<&str> = header.split(',').map(str::trim).collect();
     let find = |name: &str| cols.iter().position(|c| *c == name);
-    let mut joint_cols = Vec::with_capacity(joints);
-    for j in 1..=joints {
-        match (find(&format!("q{j}_rad")), find(&format!("q{j}_deg"))) {
-            (Some(c), None) => joint_cols.push((c, 1.0)),
-            (None, Some(c)) => joint_cols.push((c, std::f64::consts::PI / 180.0)),
-            (Some(_), Some(_)) => {
-                bail!("{source}:{hline}: both q{j}_rad and q{j}_deg given; keep one")
-            }
-            (None, None) => bail!(
-                "{source}:{hline}: missing column q{j}_rad (or q{j}_deg); the robot has {joints} joints"
+    // Per joint: its column and unit.
+    let mut joint_cols: Vec<(usize, JointUnit)> = Vec::with_capacity(joints);
+    for (i, kind) in kinds.iter().enumerate() {
+        let j = i + 1;
+        let given: Vec<(usize, JointUnit)> = [JointUnit::Rad, JointUnit::Deg, JointUnit::M]
+            .into_iter()
+            .filter_map(|u| find(&format!("q{j}{}", u.suffix())).map(|c| (c, u)))
+            .collect();
+        let prismatic = *kind == JointKind::Prismatic;
+        let wrong = given
+            .iter()
+            .find(|(_, u)| (*u == JointUnit::M) != prismatic);
+        if let Some(&(c, _)) = wrong {
+            let accepted = if prismatic {
+                format!("joint {j} is prismatic: its column is q{j}_m (metres)")
+            } else {
+                format!("joint {j} is revolute: its column is q{j}_rad or q{j}_deg")
+            };
+            bail!(
+                "{source}:{hline}:{}: column {} ({}): {accepted}",
+                column_of(header, c),
+                c + 1,
+                cols[c]
+            );
+        }
+        match given.as_slice() {
+            [one] => joint_cols.push(*one),
+            [] if prismatic => bail!(
+                "{source}:{hline}: missing column q{j}_m (joint {j} is prismatic, metres); the \
+                 robot has {joints} joints"
             ),
+            [] => bail!(
+                "{source}:{hline}: missing column q{j}_rad (or q{j}_deg); the robot has {joints} \
+                 joints"
+            ),
+            _ => bail!("{source}:{hline}: both q{j}_rad and q{j}_deg given; keep one"),
         }
     }
     let pos_cols: Vec<usize> = ["x_m", "y_m", "z_m"]
@@ -1134,9 +1175,21 @@ fn parse_rows(
         let q = joint_cols
             .iter()
             .enumerate()
-            .map(|(j, &(c, s))| {
+            .map(|(j, &(c, unit))| {
                 let v = num(c)?;
-                let degrees = s != 1.0;
+                let degrees = unit == JointUnit::Deg;
+                if unit == JointUnit::M {
+                    if v.abs() > reach_m {
+                        bail!(
+                            "{source}:{line}: column {} ({}): {v} m is outside the accepted range \
+                             [-{reach_m}, {reach_m}] m; prismatic joint values are in metres: if \
+                             these are millimetres, divide by 1000",
+                            c + 1,
+                            cols[c]
+                        );
+                    }
+                    return Ok(v);
+                }
                 if degrees && v.abs() > 360.0 {
                     bail!(
                         "{source}:{line}: column {} ({}): {v} deg is outside the accepted range \
@@ -1145,7 +1198,7 @@ fn parse_rows(
                         cols[c]
                     );
                 }
-                if !degrees && v.abs() > 2.0 * std::f64::consts::PI {
+                if unit == JointUnit::Rad && v.abs() > 2.0 * std::f64::consts::PI {
                     bail!(
                         "{source}:{line}: column {} ({}): {v} rad is outside the accepted range \
                          [-6.2832, 6.2832] rad; if the angles are in degrees, name the column \
@@ -1156,7 +1209,7 @@ fn parse_rows(
                     );
                 }
                 max_abs_deg[j] = max_abs_deg[j].max(v.abs());
-                Ok(v * s)
+                Ok(if degrees { v.to_radians() } else { v })
             })
             .collect::<Result<Vec<f64>>>()?;
         let p = Point3::new(num(pos_cols[0])?, num(pos_cols[1])?, num(pos_cols[2])?);
@@ -1220,7 +1273,7 @@ fn parse_rows(
     let radian_like: Vec<&str> = joint_cols
         .iter()
         .zip(&max_abs_deg)
-        .filter(|&(&(_, s), &m)| s != 1.0 && m > 0.0 && m <= 2.0 * std::f64::consts::PI)
+        .filter(|&(&(_, u), &m)| u == JointUnit::Deg && m > 0.0 && m <= 2.0 * std::f64::consts::PI)
         .map(|(&(c, _), _)| cols[c])
         .collect();
     if !radian_like.is_empty() && rows.len() >= 3 {
@@ -1235,9 +1288,99 @@ fn parse_rows(
     Ok((rows, row_lines, warnings))
 }
 
+/// The unit of a joint column of ROWS.csv, named by its suffix.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum JointUnit {
+    /// `_rad`, a revolute joint.
+    Rad,
+    /// `_deg`, a revolute joint.
+    Deg,
+    /// `_m`, a prismatic joint.
+    M,
+}
+
+impl JointUnit {
+    fn suffix(self) -> &'static str {
+        match self {
+            Self::Rad => "_rad",
+            Self::Deg => "_deg",
+            Self::M => "_m",
+        }
+    }
+}
+
+/// 1-based character column where comma-separated field `index` starts in `line`.
+fn column_of(line: &str, index: usize) -> usize {
+    let start: usize = line
+        .split(',')
+        .take(index)
+        .map(|f| f.chars().count() + 1)
+        .sum();
+    let field = line.split(',').nth(index).unwrap_or("");
+    start + (field.chars().count() - field.trim_start().chars().count()) + 1
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    const REVOLUTE3: [JointKind; 3] = [JointKind::Revolute; 3];
+
+    /// A prismatic joint is read in metres from q<j>_m; the units of the other kind are
+    /// refused at the header's line and column.
+    #[test]
+    fn prismatic_joints_are_read_in_metres() {
+        use JointKind::{Prismatic, Revolute};
+        let kinds = [Revolute, Revolute, Prismatic, Revolute];
+        let text =
+            "q1_rad,q2_deg,q3_m,q4_rad,x_m,y_m,z_m,sigma_m\n0.1,20,0.15,0.2,0.5,0.1,0,1e-4\n";
+        let (rows, _, w) = parse_rows(text, "d.csv", &kinds, 2.0).unwrap();
+        assert!(w.is_empty(), "{w:?}");
+        assert_eq!(rows[0].joints[2], 0.15);
+        assert!((rows[0].joints[1] - 20f64.to_radians()).abs() < 1e-15);
+        // Radians or degrees for the prismatic joint: refused, naming the header column.
+        for bad in ["q3_rad", "q3_deg"] {
+            let text = format!(
+                "q1_rad,q2_deg,{bad},q4_rad,x_m,y_m,z_m,sigma_m\n0.1,20,0.15,0.2,0.5,0.1,0,1e-4\n"
+            );
+            let e = parse_rows(&text, "d.csv", &kinds, 2.0)
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains(&format!(
+                    "d.csv:1:15: column 3 ({bad}): joint 3 is prismatic"
+                )) && e.contains("q3_m"),
+                "{e}"
+            );
+        }
+        // Metres for a revolute joint.
+        let text = "q1_m,q2_deg,q3_m,q4_rad,x_m,y_m,z_m,sigma_m\n0.1,20,0.15,0.2,0.5,0.1,0,1e-4\n";
+        let e = parse_rows(text, "d.csv", &kinds, 2.0)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("d.csv:1:1: column 1 (q1_m): joint 1 is revolute")
+                && e.contains("q1_rad or q1_deg"),
+            "{e}"
+        );
+        // A missing prismatic column names its unit; millimetres are refused.
+        let text = "q1_rad,q2_deg,q4_rad,x_m,y_m,z_m,sigma_m\n0.1,20,0.2,0.5,0.1,0,1e-4\n";
+        let e = parse_rows(text, "d.csv", &kinds, 2.0)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("missing column q3_m (joint 3 is prismatic"),
+            "{e}"
+        );
+        let text = "q1_rad,q2_deg,q3_m,q4_rad,x_m,y_m,z_m,sigma_m\n0.1,20,150,0.2,0.5,0.1,0,1e-4\n";
+        let e = parse_rows(text, "d.csv", &kinds, 2.0)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("d.csv:2: column 3 (q3_m)") && e.contains("[-2, 2] m"),
+            "{e}"
+        );
+    }
 
     #[test]
     fn rows_round_trip_through_csv() {
@@ -1253,36 +1396,46 @@ mod tests {
                 Matrix3::identity() * 4e-9,
             ),
         ];
-        let back = parse_rows(&rows_csv(&rows, 3), "t.csv", 3, 2.0).unwrap().0;
+        let back = parse_rows(&rows_csv(&rows, 3), "t.csv", &REVOLUTE3, 2.0)
+            .unwrap()
+            .0;
         assert_eq!(back, rows);
     }
 
     #[test]
     fn csv_errors_name_line_and_column() {
         let text = "q1_deg,q2_deg,q3_deg,x_m,y_m,z_m,sigma_m\n10,20,30,0.5,0.1,0,1e-4\n10,20,30,0.5,abc,0,1e-4\n";
-        let e = parse_rows(text, "d.csv", 3, 2.0).unwrap_err().to_string();
+        let e = parse_rows(text, "d.csv", &REVOLUTE3, 2.0)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("d.csv:3: column 5 (y_m)"), "{e}");
         let text = "q1_rad,q2_rad,q3_rad,x_m,y_m,z_m,sigma_m\n0,0,0,0.5,0.1,0,-1\n";
-        let e = parse_rows(text, "d.csv", 3, 2.0).unwrap_err().to_string();
+        let e = parse_rows(text, "d.csv", &REVOLUTE3, 2.0)
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("d.csv:2: column 7 (sigma_m)") && e.contains("[1e-9, 1] m"),
             "{e}"
         );
         // A standard deviation the solver cannot whiten is refused by the reader.
         let text = "q1_rad,q2_rad,q3_rad,x_m,y_m,z_m,sigma_m\n0,0,0,0.5,0.1,0,1e-160\n";
-        let e = parse_rows(text, "d.csv", 3, 2.0).unwrap_err().to_string();
+        let e = parse_rows(text, "d.csv", &REVOLUTE3, 2.0)
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("d.csv:2: column 7 (sigma_m)") && e.contains("[1e-9, 1] m"),
             "{e}"
         );
         let text = "q1_rad,q2_rad,x_m,y_m,z_m,sigma_m\n";
-        let e = parse_rows(text, "d.csv", 3, 2.0).unwrap_err().to_string();
+        let e = parse_rows(text, "d.csv", &REVOLUTE3, 2.0)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("missing column q3_rad"), "{e}");
         // Degrees are converted.
         let (ok, _, warnings) = parse_rows(
             "q1_deg,q2_deg,q3_deg,x_m,y_m,z_m,sigma_m\n90,0,0,0,0,0,1e-4\n",
             "d",
-            3,
+            &REVOLUTE3,
             2.0,
         )
         .unwrap();
@@ -1294,7 +1447,9 @@ mod tests {
     fn wrong_units_are_refused_or_warned_about() {
         // Millimetres under x_m: beyond the reach, named with line, column and the unit.
         let text = "q1_rad,q2_rad,q3_rad,x_m,y_m,z_m,sigma_m\n0.1,-0.4,0.2,500,149.5,-20,1e-4\n";
-        let e = parse_rows(text, "d.csv", 3, 2.0).unwrap_err().to_string();
+        let e = parse_rows(text, "d.csv", &REVOLUTE3, 2.0)
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("d.csv:2: column 4 (x_m)")
                 && e.contains("beyond the arm's reach")
@@ -1304,13 +1459,17 @@ mod tests {
         );
         // Degrees under q_rad, and values beyond a turn under q_deg.
         let text = "q1_rad,q2_rad,q3_rad,x_m,y_m,z_m,sigma_m\n10,-40,20,0.5,0.1,0,1e-4\n";
-        let e = parse_rows(text, "d.csv", 3, 2.0).unwrap_err().to_string();
+        let e = parse_rows(text, "d.csv", &REVOLUTE3, 2.0)
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("d.csv:2: column 1 (q1_rad)") && e.contains("name the column q1_deg"),
             "{e}"
         );
         let text = "q1_deg,q2_deg,q3_deg,x_m,y_m,z_m,sigma_m\n10,-400,20,0.5,0.1,0,1e-4\n";
-        let e = parse_rows(text, "d.csv", 3, 2.0).unwrap_err().to_string();
+        let e = parse_rows(text, "d.csv", &REVOLUTE3, 2.0)
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("d.csv:2: column 2 (q2_deg)") && e.contains("[-360, 360] deg"),
             "{e}"
@@ -1318,7 +1477,7 @@ mod tests {
         // Radians under q_deg: a warning naming the column.
         let text = "q1_deg,q2_deg,q3_deg,x_m,y_m,z_m,sigma_m\n\
             0.1,-40,20,0.5,0.1,0,1e-4\n0.3,-30,25,0.5,0.1,0,1e-4\n-0.2,-20,30,0.5,0.1,0,1e-4\n";
-        let (_, _, w) = parse_rows(text, "d.csv", 3, 2.0).unwrap();
+        let (_, _, w) = parse_rows(text, "d.csv", &REVOLUTE3, 2.0).unwrap();
         assert_eq!(w.len(), 1, "{w:?}");
         assert!(
             w[0].contains("column q1_deg") && w[0].contains("radians"),
