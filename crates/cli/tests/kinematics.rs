@@ -455,3 +455,33 @@ fn the_puma_example_file_reproduces_kp1() {
         }
     }
 }
+
+#[test]
+fn a_prismatic_joint_is_printed_in_metres() {
+    // The example DH chain's joint 3 is prismatic: ik printed its 0.05 m as "2.864789" under
+    // q_deg, and the Jacobian header said m/rad for its column.
+    let out = ultrapose(&[
+        "kinematics",
+        "ik",
+        "--robot",
+        "../../docs/examples/robot-dh-4link.toml",
+        "--position",
+        "0.55,0.3,0.2",
+        "--start",
+        "0.3,0.5,0.1,0.2",
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    assert!(text.contains("0.050000000000 m,"), "{text}");
+    assert!(!text.contains("q_deg"), "{text}");
+    let out = ultrapose(&[
+        "kinematics",
+        "jacobian",
+        "--robot",
+        "../../docs/examples/robot-dh-4link.toml",
+        "--q",
+        "0.3,0.5,0.1,0.2",
+    ]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("m/rad, m/rad, m/m, m/rad"), "{text}");
+}

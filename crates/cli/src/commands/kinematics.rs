@@ -7,7 +7,7 @@ use clap::{Args, Subcommand};
 use nalgebra::Point3;
 use serde::Serialize;
 use ultrapose_kinematics::{
-    Configuration, IkBranch, KinematicErrorParams, KinematicsError, Puma600, Robot,
+    Configuration, IkBranch, JointKind, KinematicErrorParams, KinematicsError, Puma600, Robot,
     RobotDescription, kinematic_errors_from_toml_str, puma::DEFAULT_SINGULARITY_TOLERANCE_M,
 };
 
@@ -337,6 +337,23 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
                     within_limits,
                 })
             } else {
+                let prismatic = prismatic_joints(&robot);
+                if prismatic.iter().any(|p| *p) {
+                    // A prismatic joint's value is a length: print each joint in its unit.
+                    let text: Vec<String> = q
+                        .iter()
+                        .zip(&prismatic)
+                        .map(|(v, p)| {
+                            if *p {
+                                format!("{v:.12} m")
+                            } else {
+                                format!("{v:.12} rad ({:.6} deg)", v.to_degrees())
+                            }
+                        })
+                        .collect();
+                    println!("q: {}", text.join(", "));
+                    return Ok(());
+                }
                 let text: Vec<String> = q.iter().map(|v| format!("{v:.12}")).collect();
                 println!("q_rad: {}", text.join(" "));
                 let deg: Vec<String> = q.iter().map(|v| format!("{:.6}", v.to_degrees())).collect();
@@ -383,7 +400,16 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
                     within_limits,
                 })
             } else {
-                println!("jacobian (m/rad), rows x, y, z:");
+                let prismatic = prismatic_joints(&robot);
+                if prismatic.iter().any(|p| *p) {
+                    let units: Vec<&str> = prismatic
+                        .iter()
+                        .map(|p| if *p { "m/m" } else { "m/rad" })
+                        .collect();
+                    println!("jacobian, rows x, y, z; columns in {}:", units.join(", "));
+                } else {
+                    println!("jacobian (m/rad), rows x, y, z:");
+                }
                 for row in rows {
                     let text: Vec<String> = row.iter().map(|v| format!("{v:>14.9}")).collect();
                     println!("{}", text.join(" "));
@@ -397,5 +423,18 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
                 Ok(())
             }
         }
+    }
+}
+
+/// For each joint of `robot`, whether it is prismatic (its value a length in m).
+fn prismatic_joints(robot: &Robot) -> Vec<bool> {
+    match robot {
+        Robot::Puma600(_) => vec![false; 3],
+        Robot::Chain(c) => c
+            .links()
+            .iter()
+            .filter(|l| l.kind != JointKind::Fixed)
+            .map(|l| l.kind == JointKind::Prismatic)
+            .collect(),
     }
 }
