@@ -92,49 +92,22 @@ struct RunArgs {
 /// and written to the result file.
 const MAX_RUNS: u64 = 1_000_000;
 
-/// Names of the metrics recorded per run, in the order of [`metrics_of`].
-fn metric_names() -> Vec<String> {
-    let mut names = Vec::new();
-    for group in [
-        "tracking_error_mm",
-        "tracking_error_after_settle_mm",
-        "estimation_error_after_settle_mm",
-    ] {
-        for stat in ["max", "std", "rms"] {
-            for axis in ["x", "y", "z"] {
-                names.push(format!("{group}.{stat}.{axis}"));
-            }
-        }
-    }
-    names
-}
-
-fn metrics_of(out: &RunOutput) -> Vec<f64> {
-    let s = &out.summary;
-    [
-        &s.tracking_error_mm,
-        &s.tracking_error_after_settle_mm,
-        &s.estimation_error_after_settle_mm,
-    ]
-    .iter()
-    .flat_map(|a| {
-        a.max
-            .iter()
-            .chain(&a.std)
-            .chain(&a.rms)
-            .copied()
-            .collect::<Vec<_>>()
-    })
-    .collect()
-}
+/// Metric groups of a closed-loop run, in the order of [`metrics_of`].
+const GROUPS: [&str; 3] = [
+    "tracking_error_mm",
+    "tracking_error_after_settle_mm",
+    "estimation_error_after_settle_mm",
+];
 
 /// Metric groups of an open-loop run, in the order of [`open_loop_metrics_of`]: the
 /// estimation error of the regular and the compensated filter on one noise realization.
 const OPEN_LOOP_GROUPS: [&str; 2] = ["estimation_error_mm", "compensated_estimation_error_mm"];
 
-fn open_loop_metric_names() -> Vec<String> {
+/// `group.stat.axis` for each group, stat (max, std, rms) and axis, in the order of
+/// [`values_of`].
+fn names_of(groups: &[&str]) -> Vec<String> {
     let mut names = Vec::new();
-    for group in OPEN_LOOP_GROUPS {
+    for group in groups {
         for stat in ["max", "std", "rms"] {
             for axis in ["x", "y", "z"] {
                 names.push(format!("{group}.{stat}.{axis}"));
@@ -144,19 +117,28 @@ fn open_loop_metric_names() -> Vec<String> {
     names
 }
 
-fn open_loop_metrics_of(regular: &OpenLoopSummary, compensated: &OpenLoopSummary) -> Vec<f64> {
-    [regular, compensated]
+/// The max, std and rms per axis of each summary, in the order of [`names_of`].
+fn values_of(summaries: &[&ultrapose_sim::AxisSummary]) -> Vec<f64> {
+    summaries
         .iter()
-        .flat_map(|s| {
-            let e = &s.estimation_error_mm;
-            e.max
-                .iter()
-                .chain(&e.std)
-                .chain(&e.rms)
-                .copied()
-                .collect::<Vec<_>>()
-        })
+        .flat_map(|a| a.max.iter().chain(&a.std).chain(&a.rms).copied())
         .collect()
+}
+
+fn metrics_of(out: &RunOutput) -> Vec<f64> {
+    let s = &out.summary;
+    values_of(&[
+        &s.tracking_error_mm,
+        &s.tracking_error_after_settle_mm,
+        &s.estimation_error_after_settle_mm,
+    ])
+}
+
+fn open_loop_metrics_of(regular: &OpenLoopSummary, compensated: &OpenLoopSummary) -> Vec<f64> {
+    values_of(&[
+        &regular.estimation_error_mm,
+        &compensated.estimation_error_mm,
+    ])
 }
 
 /// The Table 8.4 value the thesis prints for metric `name` of the open-loop preset whose
@@ -223,37 +205,44 @@ fn sweep(args: RunArgs) -> Result<()> {
     let base_seed = args.seed.unwrap_or(scenario.seed);
     let name = scenario.name.clone();
     let simulation = Simulation::new(scenario)?;
-    let runs = args.shard.map_or(0..args.runs, |s| s.runs(args.runs));
-    let bar = progress_bar(runs.end - runs.start);
-    let progress = || {
-        if let Some(b) = &bar {
-            b.inc(1);
-        }
-    };
-    let records = run_sweep(
-        runs.clone(),
-        base_seed,
-        args.threads,
-        &progress,
-        |_, seed| simulation.run_seeded(seed).map(|out| metrics_of(&out)),
-    )?;
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
-    finish(&args, name, base_seed, metric_names(), records, runs)
+    sweep_runs(&args, name, base_seed, names_of(&GROUPS), |seed| {
+        simulation.run_seeded(seed).map(|out| metrics_of(&out))
+    })
 }
 
 /// The sweep of an open-loop `ekf-...` preset: each run realizes the noise once and runs the
 /// regular and the compensated filter on it (as `ultrapose simulate` does for one seed).
 fn sweep_open_loop(args: &RunArgs, config: OpenLoopConfig) -> Result<()> {
-    if args.scenario.is_some() {
-        bail!("give either a scenario file or --preset");
-    }
     let base_seed = args.seed.unwrap_or(config.seed);
     let name = match config.realization_covariance.name() {
         "exact" => config.name.clone(),
         other => format!("{} (realization {other})", config.name),
     };
+    sweep_runs(args, name, base_seed, names_of(&OPEN_LOOP_GROUPS), |seed| {
+        let mut c = config.clone();
+        c.seed = seed;
+        let both = run_open_loop_with(&c, &[false, true], &[]).map_err(|e| {
+            ultrapose_sim::SimError::InvalidScenario {
+                field: "open-loop preset",
+                message: e.to_string(),
+            }
+        })?;
+        Ok(open_loop_metrics_of(&both[0], &both[1]))
+    })
+}
+
+/// Runs this process's runs of the sweep (all, or `--shard`'s) with a progress bar on a
+/// terminal, then writes and reports the result.
+fn sweep_runs<F>(
+    args: &RunArgs,
+    scenario: String,
+    base_seed: u64,
+    metric_names: Vec<String>,
+    run: F,
+) -> Result<()>
+where
+    F: Fn(u64) -> ultrapose_sim::Result<Vec<f64>> + Sync,
+{
     let runs = args.shard.map_or(0..args.runs, |s| s.runs(args.runs));
     let bar = progress_bar(runs.end - runs.start);
     let progress = || {
@@ -266,52 +255,11 @@ fn sweep_open_loop(args: &RunArgs, config: OpenLoopConfig) -> Result<()> {
         base_seed,
         args.threads,
         &progress,
-        |_, seed| {
-            let mut c = config.clone();
-            c.seed = seed;
-            let both = run_open_loop_with(&c, &[false, true], &[]).map_err(|e| {
-                ultrapose_sim::SimError::InvalidScenario {
-                    field: "open-loop preset",
-                    message: e.to_string(),
-                }
-            })?;
-            Ok(open_loop_metrics_of(&both[0], &both[1]))
-        },
+        |_, seed| run(seed),
     )?;
     if let Some(b) = &bar {
         b.finish_and_clear();
     }
-    finish(
-        args,
-        name,
-        base_seed,
-        open_loop_metric_names(),
-        records,
-        runs,
-    )
-}
-
-fn progress_bar(len: u64) -> Option<indicatif::ProgressBar> {
-    std::io::stderr().is_terminal().then(|| {
-        let bar = indicatif::ProgressBar::new(len);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} runs, {elapsed} elapsed, ~{eta} left",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        bar
-    })
-}
-
-fn finish(
-    args: &RunArgs,
-    scenario: String,
-    base_seed: u64,
-    metric_names: Vec<String>,
-    records: Vec<ultrapose_sim::RunRecord>,
-    runs: std::ops::Range<u64>,
-) -> Result<()> {
     let result = MonteCarloResult {
         format: RESULT_FORMAT.into(),
         scenario,
@@ -328,6 +276,19 @@ fn finish(
         eprintln!("note: a shard's result is only useful with --out FILE, to merge later");
     }
     report(&result, args.json, runs.end - runs.start < args.runs)
+}
+
+fn progress_bar(len: u64) -> Option<indicatif::ProgressBar> {
+    std::io::stderr().is_terminal().then(|| {
+        let bar = indicatif::ProgressBar::new(len);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{bar:40} {pos}/{len} runs, {elapsed} elapsed, ~{eta} left",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        bar
+    })
 }
 
 fn merge(files: &[PathBuf], out: Option<&PathBuf>, json: bool) -> Result<()> {
