@@ -52,6 +52,13 @@ impl fmt::Display for FieldError {
 
 impl std::error::Error for FieldError {}
 
+/// A bare TOML key (`dwell_s`, `sample-rate`), not punctuation the parser quotes (`]`).
+fn is_key(k: &str) -> bool {
+    !k.is_empty()
+        && k.chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+}
+
 /// The text of a TOML source with its name, for locating errors.
 #[derive(Debug, Clone, Copy)]
 pub struct TomlText<'a> {
@@ -100,19 +107,37 @@ impl<'a> TomlText<'a> {
     }
 
     /// Deserializes the whole text; syntax errors, unknown and missing fields are located,
-    /// and the field is the key the parser names (`(syntax)` when it names none).
+    /// and the field is the key the parser names, else the key whose value the error is in
+    /// (a type error: `dwell_s = "40"`), else `(syntax)`.
     ///
     /// # Errors
     /// The located parse error.
     pub fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T, FieldError> {
         toml::from_str(self.text).map_err(|e| {
-            let message = e.message().to_string();
+            let message = e.message().trim().to_string();
             // toml/serde name the key in backticks: "unknown field `foo`, expected ...".
             let field = message
                 .split('`')
                 .nth(1)
-                .map_or_else(|| "(syntax)".to_string(), str::to_string);
+                .filter(|k| is_key(k))
+                .map(str::to_string)
+                .or_else(|| e.span().and_then(|s| self.key_before(s.start)))
+                .unwrap_or_else(|| "(syntax)".to_string());
             self.error(e.span(), field, message)
+        })
+    }
+
+    /// The key of the last `key = ...` line that starts at or before `offset` (the key a
+    /// value at `offset` belongs to).
+    fn key_before(&self, offset: usize) -> Option<String> {
+        let mut offset = offset.min(self.text.len());
+        while !self.text.is_char_boundary(offset) {
+            offset -= 1;
+        }
+        self.text[..offset].lines().rev().find_map(|l| {
+            let (key, _) = l.split_once('=')?;
+            let key = key.trim();
+            is_key(key).then(|| key.to_string())
         })
     }
 
@@ -196,7 +221,15 @@ mod tests {
             .parse::<S>()
             .unwrap_err();
         assert_eq!((e.line, e.field.as_str()), (2, "y"));
+        // A value of the wrong type or a missing value: the key it belongs to.
+        let e = TomlText::new("# c\nx = \"40\"\n", "f.toml")
+            .parse::<S>()
+            .unwrap_err();
+        assert_eq!((e.line, e.field.as_str()), (2, "x"), "{e}");
         let e = TomlText::new("x = \n", "f.toml").parse::<S>().unwrap_err();
+        assert_eq!(e.field, "x");
+        // No key to name.
+        let e = TomlText::new("[x\n", "f.toml").parse::<S>().unwrap_err();
         assert_eq!(e.field, "(syntax)");
     }
 }

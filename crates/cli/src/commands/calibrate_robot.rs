@@ -237,55 +237,16 @@ struct PlanFileIn {
 /// Largest |coordinate| of the sensor centre, m (as the other commands' coordinates).
 const MAX_COORDINATE_M: f64 = 1000.0;
 
-/// 1-based line and column (characters) of byte `offset` in `text`.
-fn line_col(text: &str, offset: usize) -> (usize, usize) {
-    let mut offset = offset.min(text.len());
-    while !text.is_char_boundary(offset) {
-        offset -= 1;
-    }
-    let before = &text[..offset];
-    let line = before.matches('\n').count() + 1;
-    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-    (line, column)
-}
-
-/// The key of the last `key = ...` line that starts at or before `offset` (the field a value
-/// at `offset` belongs to), for parse errors that name no field.
-fn key_before(text: &str, offset: usize) -> Option<String> {
-    let mut offset = offset.min(text.len());
-    while !text.is_char_boundary(offset) {
-        offset -= 1;
-    }
-    text[..offset].lines().rev().find_map(|l| {
-        let (key, _) = l.split_once('=')?;
-        let key = key.trim();
-        (!key.is_empty()
-            && key
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-'))
-        .then(|| key.to_string())
-    })
-}
-
 /// Parses and checks a plan file; every error names `source`, line, column, field and the
 /// accepted range.
 fn parse_plan(text: &str, source: &str) -> Result<(CalibrationPlan, [f64; 3])> {
+    let toml_text = ultrapose_input::TomlText::new(text, source);
     let at = |span: std::ops::Range<usize>, field: &str, message: &str| {
-        let (line, column) = line_col(text, span.start);
-        anyhow::anyhow!("{source}:{line}:{column}: {field}: {message}")
+        anyhow::Error::new(toml_text.error(Some(span), field, message))
     };
-    let file: PlanFileIn = toml::from_str(text).map_err(|e| {
-        let message = e.message().trim().to_string();
-        let span = e.span().unwrap_or(0..0);
-        // serde names the key in backticks ("missing field `dwell_s`"); a type error does not:
-        // the key is the one the value belongs to.
-        let field = message
-            .split('`')
-            .nth(1)
-            .map(str::to_string)
-            .or_else(|| e.span().and_then(|s| key_before(text, s.start)))
-            .unwrap_or_else(|| "(syntax)".into());
-        at(span, &field, &format!("{message} (invalid plan file)"))
+    let file: PlanFileIn = toml_text.parse().map_err(|mut e| {
+        e.message.push_str(" (invalid plan file)");
+        anyhow::Error::new(e)
     })?;
     let c = *file.sensor_centre_m.get_ref();
     if let Some(bad) = c
