@@ -375,6 +375,14 @@ fn options_that_do_not_apply_are_refused() {
             "--centre",
             "0.4,0.1,0",
         ],
+        &[
+            "calibrate-robot",
+            "simulate",
+            "--plan",
+            "x.toml",
+            "--mics",
+            "docs/examples/user-mics.toml",
+        ],
     ] {
         let out = ultrapose(args);
         assert!(!out.status.success(), "{args:?}");
@@ -644,4 +652,209 @@ fn solve_reads_a_prismatic_joint_in_metres() {
             && e.contains("q3_m"),
         "{e}"
     );
+}
+
+/// A user's own installation (docs/examples' four microphones and reference sender): plan ->
+/// simulate -> solve through files, the plan recording the sensor as `[sensor]`, the pulse
+/// rate of the reference from REF.toml's period, and p1..p6 within 4 sd of the truth.
+#[test]
+fn an_installation_of_mics_and_reference_files_round_trips() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let mics = format!("{root}/../../docs/examples/user-mics.toml");
+    let reference = tmp("user-ref.toml");
+    let example = std::fs::read_to_string(format!("{root}/../../docs/examples/user-ref.toml"))
+        .unwrap()
+        .replace("period_s = 0.5", "period_s = 0.25");
+    std::fs::write(&reference, example).unwrap();
+    let plan = tmp("user-plan.toml");
+    let rows = tmp("user-rows.csv");
+    let p = json(&[
+        "calibrate-robot",
+        "plan",
+        "--mics",
+        &mics,
+        "--reference",
+        reference.to_str().unwrap(),
+        "--poses",
+        "10",
+        "--dwell",
+        "20",
+        "--out",
+        plan.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(p["plan"]["reference_rate_hz"].as_f64().unwrap(), 4.0);
+    let text = std::fs::read_to_string(&plan).unwrap();
+    assert!(
+        text.contains("[sensor]") && !text.contains("sensor_centre_m"),
+        "{text}"
+    );
+    assert!(
+        text.contains(
+            "microphones_m = [[1.5, 0.2, 0.8], [0.5, 1.3, 0.9], [-0.4, 0.1, 1.0], [0.5, -0.9, 1.6]]"
+        ),
+        "{text}"
+    );
+    assert!(text.contains("references_m = [[0.5, 0.2, 0.0]]"), "{text}");
+    let sim = json(&[
+        "calibrate-robot",
+        "simulate",
+        "--plan",
+        plan.to_str().unwrap(),
+        "--errors",
+        "kp1",
+        "--seed",
+        "4",
+        "--out",
+        rows.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(sim["result"]["rows"].as_u64(), Some(10), "{sim}");
+    for (i, z) in sim["errors_over_std"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .enumerate()
+    {
+        assert!(z.as_f64().unwrap().abs() < 4.0, "p{}: {sim}", i + 1);
+    }
+    // The four microphones see the wrist better than the thesis's three (p1 sd in mm).
+    let sd_p1_mm = sim["result"]["parameters"][0]["std"].as_f64().unwrap() * 1e3;
+    assert!(sd_p1_mm < 0.05, "{sim}");
+    let solved = json(&[
+        "calibrate-robot",
+        "solve",
+        "--data",
+        rows.to_str().unwrap(),
+        "--json",
+    ]);
+    assert_eq!(
+        solved["parameters"][0]["estimate"],
+        sim["result"]["parameters"][0]["estimate"]
+    );
+}
+
+/// The installation options: the reference modes need REF.toml, a box centre is needed
+/// without one, and the `[sensor]` table's errors are located.
+#[test]
+fn installation_errors_say_what_is_missing() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let mics = format!("{root}/../../docs/examples/user-mics.toml");
+    let refs = format!("{root}/../../docs/examples/user-ref.toml");
+    let fails = |args: &[&str], want: &[&str]| {
+        let out = ultrapose(args);
+        assert!(!out.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        for w in want {
+            assert!(err.contains(w), "{args:?}: want {w:?} in {err}");
+        }
+    };
+    fails(
+        &["calibrate-robot", "plan", "--mics", &mics],
+        &[
+            "--atmosphere kriging (the default) needs a reference sender",
+            "--reference REF.toml",
+        ],
+    );
+    fails(
+        &[
+            "calibrate-robot",
+            "plan",
+            "--mics",
+            &mics,
+            "--atmosphere",
+            "known",
+        ],
+        &["--centre X,Y,Z"],
+    );
+    fails(
+        &["calibrate-robot", "plan", "--reference", &refs],
+        &["--mics"],
+    );
+    // A plan of the installation without its reference.
+    let plan = tmp("noref-plan.toml");
+    json(&[
+        "calibrate-robot",
+        "plan",
+        "--mics",
+        &mics,
+        "--atmosphere",
+        "known",
+        "--centre",
+        "0.5,0.2,0.1",
+        "--poses",
+        "6",
+        "--dwell",
+        "10",
+        "--out",
+        plan.to_str().unwrap(),
+        "--json",
+    ]);
+    let good = std::fs::read_to_string(&plan).unwrap();
+    assert!(good.contains("references_m = []"), "{good}");
+    fails(
+        &[
+            "calibrate-robot",
+            "simulate",
+            "--plan",
+            plan.to_str().unwrap(),
+        ],
+        &["the plan's sensor has none", "plan again with --reference"],
+    );
+    let line_of = |key: &str| 1 + good.lines().position(|l| l.starts_with(key)).unwrap();
+    let bad = tmp("noref-bad.toml");
+    for (old, new, want) in [
+        (
+            "n_r_s_per_m = ",
+            "n_r_s_per_m = 5\n",
+            format!(
+                ":{}:15: sensor.n_r_s_per_m: 5 is outside the accepted range (0, 1) s/m",
+                line_of("n_r_s_per_m")
+            ),
+        ),
+        (
+            "microphones_m = ",
+            "microphones_m = [[1.5, 0.2, 0.8], [0.5, 1.3, 0.9]]\n",
+            format!(
+                ":{}:17: sensor.microphones_m: 2 microphones; accepted: at least 3",
+                line_of("microphones_m")
+            ),
+        ),
+        (
+            "microphones_m = ",
+            "microphones_m = [[1.5, 0.2, 0.8], [0.5, 1.3, 0.9], [0.5, nan, 1.0]]\n",
+            format!(
+                ":{}:52: sensor.microphones_m[2]: NaN is outside",
+                line_of("microphones_m")
+            ),
+        ),
+        (
+            "dwell_s = ",
+            "sensor_centre_m = [0.5, 0.149, 0.0]\ndwell_s = 10.0\n",
+            "sensor_centre_m: a plan names its sensor once".to_string(),
+        ),
+    ] {
+        let text: String = good
+            .lines()
+            .map(|l| {
+                if l.starts_with(old) {
+                    new.to_string()
+                } else {
+                    format!("{l}\n")
+                }
+            })
+            .collect();
+        std::fs::write(&bad, &text).unwrap();
+        fails(
+            &[
+                "calibrate-robot",
+                "simulate",
+                "--plan",
+                bad.to_str().unwrap(),
+                "--atmosphere",
+                "known",
+            ],
+            &[&want],
+        );
+    }
 }

@@ -285,7 +285,8 @@ fn a_recording_with_faults_is_tracked_through_them() {
         env!("CARGO_MANIFEST_DIR")
     );
     let summary = json(&["simulate", &scenario, "--record", d, "--json"]);
-    // docs/examples/user-mics.toml (docs/workflow.md) is this recording's mics.toml.
+    // docs/examples/user-mics.toml and user-ref.toml (docs/workflow.md) are this recording's
+    // mics.toml and ref.toml.
     let body = |t: String| -> Vec<String> {
         t.lines()
             .filter(|l| !l.starts_with('#'))
@@ -300,6 +301,15 @@ fn a_recording_with_faults_is_tracked_through_them() {
         body(std::fs::read_to_string(&docs_mics).unwrap()),
         body(std::fs::read_to_string(dir.join("mics.toml")).unwrap()),
         "docs/examples/user-mics.toml is stale: copy the recording's mics.toml"
+    );
+    let docs_ref = format!(
+        "{}/../../docs/examples/user-ref.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    assert_eq!(
+        body(std::fs::read_to_string(&docs_ref).unwrap()),
+        body(std::fs::read_to_string(dir.join("ref.toml")).unwrap()),
+        "docs/examples/user-ref.toml is stale: copy the recording's ref.toml"
     );
     let sim = common::floats(&summary["estimation_error_after_settle_mm"]["std"]);
     let settle = summary["settle_time_s"].as_f64().unwrap();

@@ -242,8 +242,10 @@ pub struct CalibrationPlan {
 /// Options of [`CalibrationPlan::spread`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SpreadOptions {
-    /// Half-widths of the box around the layout's first reference sender in which wrist
-    /// positions are accepted, m.
+    /// Middle of the box in which wrist positions are accepted, m; `None`: the layout's first
+    /// reference sender, else its atmosphere's reference point.
+    pub centre_m: Option<Point3<f64>>,
+    /// Half-widths of that box, m.
     pub half_extent_m: Vector3<f64>,
     /// Minimum distance of the wrist to the shoulder and to the elbow singularity, m.
     pub singularity_margin_m: f64,
@@ -266,6 +268,7 @@ pub struct SpreadOptions {
 impl Default for SpreadOptions {
     fn default() -> Self {
         Self {
+            centre_m: None,
             half_extent_m: Vector3::new(0.3, 0.3, 0.3),
             singularity_margin_m: 0.05,
             min_mic_distance_m: 0.3,
@@ -334,9 +337,10 @@ impl CalibrationPlan {
     }
 
     /// `n_poses` poses spread over the joint ranges by a Halton sequence (bases 2, 3, 5),
-    /// keeping those whose nominal wrist lies in the box around the reference sender, at
-    /// least `singularity_margin_m` from both singularities and `min_mic_distance_m` from
-    /// every microphone. The timing (`settle_s`, `move_s` and the pulse rates) is that of
+    /// keeping those whose nominal wrist lies in the box of `options` (by default around the
+    /// reference sender), at least `singularity_margin_m` from both singularities, at least
+    /// `min_mic_distance_m` from every microphone and within the sensor's range
+    /// ([`MAX_RANGE_M`]) of each. The timing (`settle_s`, `move_s` and the pulse rates) is that of
     /// `options` (by default 2 s, 5 s, 50 Hz, 2 Hz reference).
     ///
     /// # Errors
@@ -366,11 +370,13 @@ impl CalibrationPlan {
             reference_rate_hz: options.reference_rate_hz,
         }
         .validate()?;
-        let centre = layout
-            .references
-            .first()
-            .copied()
-            .unwrap_or(layout.atmosphere.reference_m);
+        let centre = options.centre_m.unwrap_or_else(|| {
+            layout
+                .references
+                .first()
+                .copied()
+                .unwrap_or(layout.atmosphere.reference_m)
+        });
         let mut poses = Vec::with_capacity(n_poses);
         for i in 1..100_000u64 {
             let u = [
@@ -393,11 +399,10 @@ impl CalibrationPlan {
             {
                 continue;
             }
-            if layout
-                .microphones
-                .iter()
-                .any(|m| (m - y).norm() < options.min_mic_distance_m)
-            {
+            if layout.microphones.iter().any(|m| {
+                let d = (m - y).norm();
+                d < options.min_mic_distance_m || d > MAX_RANGE_M
+            }) {
                 continue;
             }
             poses.push(q);

@@ -579,3 +579,42 @@ fn error_map_family_errors_name_the_member_as_given() {
     let f = ErrorMapFamily::new(vec![(0.3, map(1)), (0.1, map(1))]).unwrap();
     assert_eq!(f.at(0.0), map(1));
 }
+
+/// An installation whose far microphone puts part of the default box out of range: the
+/// spread keeps only poses within the sensor's range of every microphone (the plan passes
+/// `check_poses`), inside the box about `centre_m`.
+#[test]
+fn spread_keeps_poses_within_range_of_an_installation() {
+    let nominal = Puma600::nominal();
+    let centre = nalgebra::Point3::new(0.5, 0.2, 0.0);
+    let layout = SensorLayout {
+        microphones: vec![
+            nalgebra::Point3::new(1.5, 0.2, 0.8),
+            nalgebra::Point3::new(0.5, 1.3, 0.9),
+            nalgebra::Point3::new(-0.4, 0.1, 1.0),
+            nalgebra::Point3::new(0.5, -0.9, 1.6),
+        ],
+        references: vec![],
+        atmosphere: ultrapose_acoustics::atmosphere::InverseSpeedModel {
+            reference_m: centre,
+            n_r_s_per_m: 1.0 / 345.0,
+            n_grad_s_per_m2: 0.0,
+        },
+        noise_set: NoiseSet::NC1,
+    };
+    let opts = SpreadOptions {
+        centre_m: Some(centre),
+        ..SpreadOptions::default()
+    };
+    let plan = CalibrationPlan::spread(&nominal, &layout, 30, 10.0, &opts).unwrap();
+    plan.check_poses(&nominal, &layout).unwrap();
+    let mut farthest: f64 = 0.0;
+    for q in &plan.poses {
+        let y = nominal.forward(&Vector3::from(*q));
+        assert!((y - centre).amax() <= 0.3 + 1e-12, "{y}");
+        farthest = farthest.max((layout.microphones[3] - y).norm());
+    }
+    // The box reaches 2.2 m from the fourth microphone; the plan stops at its 2 m range.
+    assert!(farthest <= 2.0 && farthest > 1.8, "{farthest}");
+    simulate_plan(&nominal, &layout, &plan, AtmosphereHandling::Known, 1).unwrap();
+}

@@ -10,7 +10,9 @@ use clap::{Args, Subcommand, ValueEnum};
 use nalgebra::{Matrix3, Point3};
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
+use ultrapose_acoustics::atmosphere::InverseSpeedModel;
 use ultrapose_acoustics::consistency::{ChiSquareTest, P_VALUE_THRESHOLD};
+use ultrapose_acoustics::multilateration::TofModel;
 use ultrapose_kinematics::calibration::{
     CalibrationModel, CalibrationOptions, CalibrationResult, DhCalibrationModel, Observation,
     ParameterKind, PumaCalibrationModel, SensorFrameModel, calibrate,
@@ -34,6 +36,7 @@ use crate::output_file::{check_not_an_input, write_atomically};
     ultrapose calibrate-robot plan --poses 20 --dwell 40 --out plan.toml\n  \
     ultrapose calibrate-robot plan --design --target-std-length-mm 0.05 --target-std-angle-deg 0.005\n  \
     ultrapose calibrate-robot simulate --plan plan.toml --errors kp1 --seed 3 --out rows.csv --json\n  \
+    ultrapose calibrate-robot plan --mics docs/examples/user-mics.toml --reference docs/examples/user-ref.toml --out plan.toml\n  \
     ultrapose calibrate-robot solve --data rows.csv --json\n  \
     ultrapose calibrate-robot solve --data rows.csv --model dh --fix-unidentifiable\n  \
     ultrapose calibrate-robot solve --robot docs/examples/robot-dh-4link.toml --data dh-rows.csv\n\n\
@@ -89,9 +92,20 @@ impl From<Atmosphere> for AtmosphereHandling {
 
 #[derive(Debug, Args)]
 struct SensorArgs {
-    /// Centre of the thesis sensor layout (reference sender; microphones 1 m along +x, +y, +z), m.
-    #[arg(long, default_value = "0.5,0.149,0", allow_hyphen_values = true)]
-    centre: String,
+    /// Without --mics: centre of the thesis sensor layout (its reference sender; microphones
+    /// 1 m along +x, +y, +z), m, default 0.5,0.149,0. With --mics: the middle of the box the
+    /// poses are spread in (+-0.3 m), default the first reference sender of --reference.
+    #[arg(long, allow_hyphen_values = true)]
+    centre: Option<String>,
+    /// Your installation's microphones and atmosphere (MICS.toml, as for locate and track)
+    /// instead of the thesis layout. Its hardware delay does not enter (the simulation is in
+    /// the model's terms); its TOF noise is that of --noise.
+    #[arg(long, value_name = "MICS.toml")]
+    mics: Option<PathBuf>,
+    /// Its reference senders (REF.toml, as for track): their positions, and period_s as the
+    /// reference pulse period of the plan. Needed by --atmosphere kriging and inverse-speed.
+    #[arg(long, value_name = "REF.toml", requires = "mics")]
+    reference: Option<PathBuf>,
     /// Noise set of Table 8.3: nc1 or nc2.
     #[arg(long, default_value = "nc1")]
     noise: String,
@@ -100,19 +114,180 @@ struct SensorArgs {
     atmosphere: Atmosphere,
 }
 
+/// Default half-width of the pose box, m ([`SpreadOptions`]'s).
+const DEFAULT_HALF_EXTENT_M: f64 = 0.3;
+
+/// The thesis layout's default centre (the TC1 circle centre), m.
+const DEFAULT_CENTRE_M: [f64; 3] = [0.5, 0.149, 0.0];
+
+/// The sensor of the options: the layout, the sensor as a plan file records it, the middle of
+/// the pose box, and the reference pulse rate (REF.toml's 1 / period_s).
+struct Sensor {
+    layout: SensorLayout,
+    recorded: PlanSensor,
+    box_centre: Point3<f64>,
+    reference_rate_hz: Option<f64>,
+}
+
 impl SensorArgs {
-    fn layout(&self) -> Result<SensorLayout> {
-        let c = parse_vector(&self.centre, 3, "--centre")?;
-        for v in &c {
-            check_range("--centre", *v, -MAX_COORDINATE_M, MAX_COORDINATE_M, "m")?;
-        }
-        let noise = NoiseSet::by_name(&self.noise).with_context(|| {
+    fn noise_set(&self) -> Result<NoiseSet> {
+        NoiseSet::by_name(&self.noise).with_context(|| {
             format!(
                 "--noise {:?} is not a noise set (accepted: nc1, nc2)",
                 self.noise
             )
-        })?;
-        Ok(SensorLayout::thesis(Point3::new(c[0], c[1], c[2]), noise))
+        })
+    }
+
+    fn centre(&self) -> Result<Option<Point3<f64>>> {
+        let Some(text) = &self.centre else {
+            return Ok(None);
+        };
+        let c = parse_vector(text, 3, "--centre")?;
+        for v in &c {
+            check_range("--centre", *v, -MAX_COORDINATE_M, MAX_COORDINATE_M, "m")?;
+        }
+        Ok(Some(Point3::new(c[0], c[1], c[2])))
+    }
+
+    fn sensor(&self) -> Result<Sensor> {
+        let noise = self.noise_set()?;
+        let centre = self.centre()?;
+        let Some(mics_path) = &self.mics else {
+            let c = centre.unwrap_or(Point3::from(DEFAULT_CENTRE_M));
+            return Ok(Sensor {
+                layout: SensorLayout::thesis(c, noise),
+                recorded: PlanSensor::Thesis([c.x, c.y, c.z]),
+                box_centre: c,
+                reference_rate_hz: None,
+            });
+        };
+        check_reference_mode(
+            self.reference.is_some(),
+            self.atmosphere,
+            "the sensor of --mics",
+            "give its reference senders with --reference REF.toml",
+        )?;
+        let mics = crate::commands::locate::read_mics(mics_path)?;
+        let refs = self
+            .reference
+            .as_deref()
+            .map(crate::commands::track::read_references)
+            .transpose()?;
+        let references: Vec<Point3<f64>> = refs
+            .as_ref()
+            .map(|r| r.positions.clone())
+            .unwrap_or_default();
+        let box_centre = match (centre, references.first()) {
+            (Some(c), _) => c,
+            (None, Some(r)) => *r,
+            (None, None) => bail!(
+                "--mics without --reference: give --centre X,Y,Z, the middle of the volume \
+                 (m) to spread the poses in"
+            ),
+        };
+        let atmosphere = match mics.model {
+            TofModel::InverseSpeed { model, .. } => model,
+            // A homogeneous atmosphere: no gradient, so the reference point does not matter.
+            TofModel::ConstantSpeed {
+                sound_speed_m_per_s,
+                ..
+            } => InverseSpeedModel {
+                reference_m: references.first().copied().unwrap_or(box_centre),
+                n_r_s_per_m: 1.0 / sound_speed_m_per_s,
+                n_grad_s_per_m2: 0.0,
+            },
+        };
+        let layout = SensorLayout {
+            microphones: mics.positions_m.clone(),
+            references,
+            atmosphere,
+            noise_set: noise,
+        };
+        let recorded = PlanSensor::Installation(InstallationSensor::of(&layout));
+        Ok(Sensor {
+            layout,
+            recorded,
+            box_centre,
+            reference_rate_hz: refs.map(|r| 1.0 / r.period_s),
+        })
+    }
+}
+
+/// The reference modes need a reference sender: say what gives one.
+fn check_reference_mode(
+    has_references: bool,
+    atmosphere: Atmosphere,
+    whose: &str,
+    remedy: &str,
+) -> Result<()> {
+    let name = match atmosphere {
+        Atmosphere::Known => return Ok(()),
+        Atmosphere::Kriging => "kriging (the default)",
+        Atmosphere::InverseSpeed => "inverse-speed",
+    };
+    if !has_references {
+        bail!(
+            "--atmosphere {name} needs a reference sender and {whose} has none: {remedy}, or \
+             --atmosphere known (a calibrated atmosphere, no reference sender)"
+        );
+    }
+    Ok(())
+}
+
+/// The sensor a plan was designed for, as the plan file records it.
+#[derive(Debug, Clone, PartialEq)]
+enum PlanSensor {
+    /// The thesis layout about this centre, m (`sensor_centre_m`).
+    Thesis([f64; 3]),
+    /// An installation (`[sensor]`, from --mics and --reference).
+    Installation(InstallationSensor),
+}
+
+impl PlanSensor {
+    fn layout(&self, noise: NoiseSet) -> SensorLayout {
+        match self {
+            PlanSensor::Thesis(c) => SensorLayout::thesis(Point3::from(*c), noise),
+            PlanSensor::Installation(s) => SensorLayout {
+                microphones: s.microphones_m.iter().map(|p| Point3::from(*p)).collect(),
+                references: s.references_m.iter().map(|p| Point3::from(*p)).collect(),
+                atmosphere: InverseSpeedModel {
+                    reference_m: Point3::from(s.atmosphere_reference_m),
+                    n_r_s_per_m: s.n_r_s_per_m,
+                    n_grad_s_per_m2: s.n_grad_s_per_m2,
+                },
+                noise_set: noise,
+            },
+        }
+    }
+}
+
+/// `[sensor]` of a plan file: an installation's microphones, reference senders and the
+/// (7.6) atmosphere.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+struct InstallationSensor {
+    /// Microphone positions, m.
+    microphones_m: Vec<[f64; 3]>,
+    /// Reference sender positions, m (may be empty).
+    references_m: Vec<[f64; 3]>,
+    /// Inverse sound speed at the reference point, s/m.
+    n_r_s_per_m: f64,
+    /// Its vertical gradient, s/m^2.
+    n_grad_s_per_m2: f64,
+    /// The atmosphere's reference point, m.
+    atmosphere_reference_m: [f64; 3],
+}
+
+impl InstallationSensor {
+    fn of(layout: &SensorLayout) -> Self {
+        let xyz = |p: &Point3<f64>| [p.x, p.y, p.z];
+        Self {
+            microphones_m: layout.microphones.iter().map(xyz).collect(),
+            references_m: layout.references.iter().map(xyz).collect(),
+            n_r_s_per_m: layout.atmosphere.n_r_s_per_m,
+            n_grad_s_per_m2: layout.atmosphere.n_grad_s_per_m2,
+            atmosphere_reference_m: xyz(&layout.atmosphere.reference_m),
+        }
     }
 }
 
@@ -131,6 +306,9 @@ struct PlanArgs {
     /// Time to move between poses, 0..=3600 s.
     #[arg(long = "move", default_value_t = 5.0)]
     move_s: f64,
+    /// Half-width of the box (about --centre) the wrist positions are spread in, 0.01..=2 m.
+    #[arg(long, default_value_t = DEFAULT_HALF_EXTENT_M)]
+    half_extent: f64,
     #[command(flatten)]
     sensor: SensorArgs,
     /// Tabulate predicted accuracy over 8-40 poses x 5-160 s instead of writing one plan (with
@@ -154,8 +332,8 @@ struct PlanArgs {
 #[derive(Debug, Args)]
 struct SimulateArgs {
     /// The plan (from `plan --out`); without it, a spread plan with the defaults of `plan`.
-    /// The plan file holds its sensor centre, so --centre does not apply.
-    #[arg(long, value_name = "PLAN.toml", conflicts_with = "centre")]
+    /// The plan file holds its sensor, so --centre, --mics and --reference do not apply.
+    #[arg(long, value_name = "PLAN.toml", conflicts_with_all = ["centre", "mics", "reference"])]
     plan: Option<PathBuf>,
     /// Kinematic errors of the simulated robot: kp1, kp2 (Table 8.2), none, or six numbers
     /// p1..p6 in mm, mm, mm, deg, deg, deg.
@@ -211,27 +389,61 @@ struct SolveArgs {
     json: bool,
 }
 
-/// The plan file: the plan and the sensor it was designed for.
+/// The plan file: the plan and the sensor it was designed for (`sensor_centre_m` for the
+/// thesis layout, or a `[sensor]` table for an installation).
 #[derive(Debug, Serialize)]
 struct PlanFile {
     /// Centre of the thesis layout, m.
-    sensor_centre_m: [f64; 3],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    sensor_centre_m: Option<[f64; 3]>,
     #[serde(flatten)]
     plan: CalibrationPlan,
+    /// An installation's sensor.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    sensor: Option<InstallationSensor>,
 }
+
+impl PlanFile {
+    fn new(plan: CalibrationPlan, sensor: &PlanSensor) -> Self {
+        let (sensor_centre_m, sensor) = match sensor {
+            PlanSensor::Thesis(c) => (Some(*c), None),
+            PlanSensor::Installation(s) => (None, Some(s.clone())),
+        };
+        Self {
+            sensor_centre_m,
+            plan,
+            sensor,
+        }
+    }
+}
+
+type SpannedPoints = Spanned<Vec<Spanned<[f64; 3]>>>;
 
 /// The plan file as read: every value with its location in the text (no `flatten`, which
 /// would lose the spans), for errors that name the line, column and field.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PlanFileIn {
-    sensor_centre_m: Spanned<[f64; 3]>,
-    poses: Spanned<Vec<Spanned<[f64; 3]>>>,
+    sensor_centre_m: Option<Spanned<[f64; 3]>>,
+    poses: SpannedPoints,
     dwell_s: Spanned<f64>,
     settle_s: Spanned<f64>,
     move_s: Spanned<f64>,
     sample_rate_hz: Spanned<f64>,
     reference_rate_hz: Spanned<f64>,
+    sensor: Option<Spanned<InstallationSensorIn>>,
+}
+
+/// `[sensor]` as read.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct InstallationSensorIn {
+    microphones_m: SpannedPoints,
+    #[serde(default)]
+    references_m: Option<SpannedPoints>,
+    n_r_s_per_m: Spanned<f64>,
+    n_grad_s_per_m2: Spanned<f64>,
+    atmosphere_reference_m: Spanned<[f64; 3]>,
 }
 
 /// Largest |coordinate| of the sensor centre, m (as the other commands' coordinates).
@@ -239,7 +451,7 @@ const MAX_COORDINATE_M: f64 = 1000.0;
 
 /// Parses and checks a plan file; every error names `source`, line, column, field and the
 /// accepted range.
-fn parse_plan(text: &str, source: &str) -> Result<(CalibrationPlan, [f64; 3])> {
+fn parse_plan(text: &str, source: &str) -> Result<(CalibrationPlan, PlanSensor)> {
     let toml_text = ultrapose_input::TomlText::new(text, source);
     let at = |span: std::ops::Range<usize>, field: &str, message: &str| {
         anyhow::Error::new(toml_text.error(Some(span), field, message))
@@ -248,20 +460,96 @@ fn parse_plan(text: &str, source: &str) -> Result<(CalibrationPlan, [f64; 3])> {
         e.message.push_str(" (invalid plan file)");
         anyhow::Error::new(e)
     })?;
-    let c = *file.sensor_centre_m.get_ref();
-    if let Some(bad) = c
-        .iter()
-        .find(|v| !(v.is_finite() && v.abs() <= MAX_COORDINATE_M))
-    {
-        return Err(at(
-            file.sensor_centre_m.span(),
-            "sensor_centre_m",
-            &format!(
-                "{} is outside the accepted range [-{MAX_COORDINATE_M}, {MAX_COORDINATE_M}] m",
-                short_number(*bad)
-            ),
-        ));
-    }
+    let point = |p: &Spanned<[f64; 3]>, field: &str| -> Result<[f64; 3]> {
+        let c = *p.get_ref();
+        match c
+            .iter()
+            .find(|v| !(v.is_finite() && v.abs() <= MAX_COORDINATE_M))
+        {
+            Some(bad) => Err(at(
+                p.span(),
+                field,
+                &format!(
+                    "{} is outside the accepted range [-{MAX_COORDINATE_M}, {MAX_COORDINATE_M}] m",
+                    short_number(*bad)
+                ),
+            )),
+            None => Ok(c),
+        }
+    };
+    let sensor = match (&file.sensor_centre_m, &file.sensor) {
+        (Some(c), None) => PlanSensor::Thesis(point(c, "sensor_centre_m")?),
+        (None, Some(s)) => {
+            let s = s.get_ref();
+            let points = |list: &SpannedPoints, field: &str| -> Result<Vec<[f64; 3]>> {
+                list.get_ref()
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| point(p, &format!("sensor.{field}[{i}]")))
+                    .collect()
+            };
+            let microphones_m = points(&s.microphones_m, "microphones_m")?;
+            if microphones_m.len() < 3 {
+                return Err(at(
+                    s.microphones_m.span(),
+                    "sensor.microphones_m",
+                    &format!("{} microphones; accepted: at least 3", microphones_m.len()),
+                ));
+            }
+            let references_m = match &s.references_m {
+                Some(r) => points(r, "references_m")?,
+                None => Vec::new(),
+            };
+            let n_r = *s.n_r_s_per_m.get_ref();
+            if !(n_r.is_finite() && n_r > 0.0 && n_r < 1.0) {
+                return Err(at(
+                    s.n_r_s_per_m.span(),
+                    "sensor.n_r_s_per_m",
+                    &format!(
+                        "{} is outside the accepted range (0, 1) s/m",
+                        short_number(n_r)
+                    ),
+                ));
+            }
+            let n_grad = *s.n_grad_s_per_m2.get_ref();
+            if !(n_grad.is_finite() && n_grad.abs() < 1e-3) {
+                return Err(at(
+                    s.n_grad_s_per_m2.span(),
+                    "sensor.n_grad_s_per_m2",
+                    &format!(
+                        "{} is outside the accepted range (-1e-3, 1e-3) s/m^2",
+                        short_number(n_grad)
+                    ),
+                ));
+            }
+            PlanSensor::Installation(InstallationSensor {
+                microphones_m,
+                references_m,
+                n_r_s_per_m: n_r,
+                n_grad_s_per_m2: n_grad,
+                atmosphere_reference_m: point(
+                    &s.atmosphere_reference_m,
+                    "sensor.atmosphere_reference_m",
+                )?,
+            })
+        }
+        (Some(c), Some(_)) => {
+            return Err(at(
+                c.span(),
+                "sensor_centre_m",
+                "a plan names its sensor once: sensor_centre_m (the thesis layout) or a \
+                 [sensor] table (an installation), not both",
+            ));
+        }
+        (None, None) => {
+            return Err(at(
+                0..0,
+                "sensor_centre_m",
+                "missing; accepted: sensor_centre_m = [x, y, z] (the thesis layout) or a \
+                 [sensor] table (an installation, from plan --mics)",
+            ));
+        }
+    };
     let plan = CalibrationPlan {
         poses: file.poses.get_ref().iter().map(|p| *p.get_ref()).collect(),
         dwell_s: *file.dwell_s.get_ref(),
@@ -272,7 +560,7 @@ fn parse_plan(text: &str, source: &str) -> Result<(CalibrationPlan, [f64; 3])> {
     };
     // The plan's own checks, and the poses against the PUMA's limits and the sensor's range;
     // the field each error names locates it.
-    let layout = SensorLayout::thesis(Point3::from(c), NoiseSet::NC1);
+    let layout = sensor.layout(NoiseSet::NC1);
     let checked = plan
         .validate()
         .and_then(|()| plan.check_poses(&Puma600::nominal(), &layout));
@@ -296,7 +584,7 @@ fn parse_plan(text: &str, source: &str) -> Result<(CalibrationPlan, [f64; 3])> {
         };
         return Err(at(span, field, message));
     }
-    Ok((plan, c))
+    Ok((plan, sensor))
 }
 
 /// Runs the subcommand.
@@ -327,7 +615,7 @@ fn check_range(name: &str, v: f64, lo: f64, hi: f64, unit: &str) -> Result<()> {
     Ok(())
 }
 
-fn spread_plan(a: &PlanArgs, layout: &SensorLayout) -> Result<CalibrationPlan> {
+fn spread_plan(a: &PlanArgs, sensor: &Sensor) -> Result<CalibrationPlan> {
     if !(1..=1000).contains(&a.poses) {
         bail!(
             "--poses = {} is outside the accepted range [1, 1000]",
@@ -345,20 +633,27 @@ fn spread_plan(a: &PlanArgs, layout: &SensorLayout) -> Result<CalibrationPlan> {
     check_range("--move", a.move_s, 0.0, 3600.0, "s")?;
     Ok(CalibrationPlan::spread(
         &Puma600::nominal(),
-        layout,
+        &sensor.layout,
         a.poses,
         a.dwell,
-        &spread_options(a),
+        &spread_options(a, sensor)?,
     )?)
 }
 
-/// The pose search's defaults with the timing of the options.
-fn spread_options(a: &PlanArgs) -> SpreadOptions {
-    SpreadOptions {
+/// The pose search's defaults with the box, the timing and the reference rate of the options.
+fn spread_options(a: &PlanArgs, sensor: &Sensor) -> Result<SpreadOptions> {
+    check_range("--half-extent", a.half_extent, 0.01, 2.0, "m")?;
+    let defaults = SpreadOptions::default();
+    Ok(SpreadOptions {
+        centre_m: Some(sensor.box_centre),
+        half_extent_m: nalgebra::Vector3::repeat(a.half_extent),
         settle_s: a.settle,
         move_s: a.move_s,
-        ..SpreadOptions::default()
-    }
+        reference_rate_hz: sensor
+            .reference_rate_hz
+            .unwrap_or(defaults.reference_rate_hz),
+        ..defaults
+    })
 }
 
 #[derive(Serialize)]
@@ -385,7 +680,8 @@ impl From<[f64; 6]> for Std6 {
 }
 
 fn plan(a: PlanArgs) -> Result<()> {
-    let layout = a.sensor.layout()?;
+    let sensor = a.sensor.sensor()?;
+    let layout = &sensor.layout;
     let handling: AtmosphereHandling = a.sensor.atmosphere.into();
     let nominal = Puma600::nominal();
     if a.design {
@@ -415,11 +711,11 @@ fn plan(a: PlanArgs) -> Result<()> {
         check_range("--move", a.move_s, 0.0, 3600.0, "s")?;
         let table = design_study(
             &nominal,
-            &layout,
+            layout,
             handling,
             &[8, 12, 20, 40],
             &DWELLS_S,
-            &spread_options(&a),
+            &spread_options(&a, &sensor)?,
         )?;
         let best = cheapest_design(
             &table,
@@ -464,14 +760,10 @@ fn plan(a: PlanArgs) -> Result<()> {
         }
         return Ok(());
     }
-    let plan = spread_plan(&a, &layout)?;
-    let std = predicted_parameter_std(&nominal, &layout, &plan, handling)?;
-    let c = layout.references[0];
+    let plan = spread_plan(&a, &sensor)?;
+    let std = predicted_parameter_std(&nominal, layout, &plan, handling)?;
     if let Some(path) = &a.out {
-        let file = PlanFile {
-            sensor_centre_m: [c.x, c.y, c.z],
-            plan: plan.clone(),
-        };
+        let file = PlanFile::new(plan.clone(), &sensor.recorded);
         let text = toml::to_string(&file).context("serializing the plan")?;
         write_atomically(path, text.as_bytes())?;
     }
@@ -509,7 +801,7 @@ fn plan(a: PlanArgs) -> Result<()> {
     Ok(())
 }
 
-fn read_plan(path: &Path) -> Result<(CalibrationPlan, [f64; 3])> {
+fn read_plan(path: &Path) -> Result<(CalibrationPlan, PlanSensor)> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     parse_plan(&text, &path.display().to_string())
@@ -535,18 +827,23 @@ fn simulate(a: SimulateArgs) -> Result<()> {
     if let (Some(out), Some(plan)) = (&a.out, &a.plan) {
         check_not_an_input("--out", out, &[("--plan", plan)])?;
     }
-    let (plan, centre) = match &a.plan {
-        Some(p) => read_plan(p)?,
+    let (plan, layout) = match &a.plan {
+        Some(p) => {
+            let (plan, recorded) = read_plan(p)?;
+            (plan, recorded.layout(a.sensor.noise_set()?))
+        }
         None => {
-            let layout = a.sensor.layout()?;
-            let c = layout.references[0];
+            let sensor = a.sensor.sensor()?;
             let defaults = PlanArgs {
                 poses: 20,
                 dwell: 40.0,
                 settle: 2.0,
                 move_s: 5.0,
+                half_extent: DEFAULT_HALF_EXTENT_M,
                 sensor: SensorArgs {
                     centre: a.sensor.centre.clone(),
+                    mics: a.sensor.mics.clone(),
+                    reference: a.sensor.reference.clone(),
                     noise: a.sensor.noise.clone(),
                     atmosphere: a.sensor.atmosphere,
                 },
@@ -556,14 +853,15 @@ fn simulate(a: SimulateArgs) -> Result<()> {
                 out: None,
                 json: false,
             };
-            (spread_plan(&defaults, &layout)?, [c.x, c.y, c.z])
+            (spread_plan(&defaults, &sensor)?, sensor.layout)
         }
     };
-    let mut layout = a.sensor.layout()?;
-    if a.plan.is_some() {
-        let noise = layout.noise_set;
-        layout = SensorLayout::thesis(Point3::from(centre), noise);
-    }
+    check_reference_mode(
+        !layout.references.is_empty(),
+        a.sensor.atmosphere,
+        "the plan's sensor",
+        "plan again with --reference REF.toml",
+    )?;
     let errors = parse_errors(&a.errors)?;
     let nominal = Puma600::nominal();
     let truth = nominal.with_errors(&errors);

@@ -107,7 +107,7 @@ pub struct TrackArgs {
 /// Reads and validates `REF.toml` (`ultrapose_ingest::setup::parse_references`: every error
 /// names the file, the line and column of the offending value, the field and the accepted
 /// range).
-fn read_references(path: &Path) -> Result<References> {
+pub(crate) fn read_references(path: &Path) -> Result<References> {
     let data = read_setup_file(path)?;
     Ok(ultrapose_ingest::setup::parse_references(
         &data,
