@@ -108,6 +108,14 @@ pub enum SimError {
         /// What is wrong, including the accepted range.
         message: String,
     },
+    /// Recorded stand-still data (joint log, averaged readings) or their options are invalid.
+    #[error("invalid stand-still data: {field}: {message}")]
+    InvalidStandStill {
+        /// The field (`joints[5]`, `tolerance_rad`, `moving[2]`).
+        field: String,
+        /// What is wrong, including the accepted range.
+        message: String,
+    },
 }
 
 /// Result alias of this crate.

@@ -32,6 +32,7 @@ pub mod recording;
 pub mod robot_calibration;
 pub mod rst;
 pub mod scenario;
+pub mod stand_still;
 pub mod trajectory;
 
 pub use engine::{

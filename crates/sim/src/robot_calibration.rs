@@ -561,35 +561,71 @@ struct DwellCovariance {
     c_mr: DMatrix<f64>,
 }
 
+/// The channels averaged over one stand-still: the microphones that heard the moving sender
+/// and the (reference sender, microphone) pairs, with the readings behind each average.
+#[derive(Debug, Clone, PartialEq)]
+struct DwellChannels {
+    /// Microphone indices of the moving sender's averages.
+    moving: Vec<usize>,
+    /// Readings behind each (at least 1).
+    moving_readings: Vec<usize>,
+    /// (reference, microphone) of the reference averages.
+    reference: Vec<(usize, usize)>,
+    /// Readings behind each.
+    reference_readings: Vec<usize>,
+}
+
+impl DwellChannels {
+    /// Every channel of the layout with the plan's reading counts.
+    fn all(layout: &SensorLayout, plan: &CalibrationPlan) -> Self {
+        let m = layout.microphones.len();
+        let reference: Vec<(usize, usize)> = (0..layout.references.len())
+            .flat_map(|j| (0..m).map(move |i| (j, i)))
+            .collect();
+        Self {
+            moving: (0..m).collect(),
+            moving_readings: vec![plan.readings_per_pose(); m],
+            reference_readings: vec![plan.reference_readings_per_pose(); reference.len()],
+            reference,
+        }
+    }
+
+    /// Positions of the moving sender's microphones.
+    fn microphones(&self, layout: &SensorLayout) -> Vec<Point3<f64>> {
+        self.moving.iter().map(|&i| layout.microphones[i]).collect()
+    }
+}
+
 fn dwell_covariance(
     layout: &SensorLayout,
-    plan: &CalibrationPlan,
+    channels: &DwellChannels,
     sender: &Point3<f64>,
     space: &ultrapose_turbulence::space::SpaceModel,
     v: f64,
     white: &WhiteNoise,
 ) -> DwellCovariance {
-    let m = layout.microphones.len();
-    let mut rays: Vec<Ray> = layout
-        .microphones
+    let m = channels.moving.len();
+    let mut rays: Vec<Ray> = channels
+        .moving
         .iter()
-        .map(|mic| Ray::new(*sender, *mic))
+        .map(|&i| Ray::new(*sender, layout.microphones[i]))
         .collect();
-    for r in &layout.references {
-        rays.extend(layout.microphones.iter().map(|mic| Ray::new(*r, *mic)));
-    }
+    rays.extend(
+        channels
+            .reference
+            .iter()
+            .map(|&(j, i)| Ray::new(layout.references[j], layout.microphones[i])),
+    );
     let p = space.covariance_matrix_s2(&rays) * v;
     let nr = rays.len() - m;
     let mut c_mm = p.view((0, 0), (m, m)).into_owned();
     let mut c_rr = p.view((m, m), (nr, nr)).into_owned();
     let c_mr = p.view((0, m), (m, nr)).into_owned();
-    let n = plan.readings_per_pose() as f64;
-    let nref = plan.reference_readings_per_pose() as f64;
-    for i in 0..m {
-        c_mm[(i, i)] += white.std_s(rays[i].length_m()).powi(2) / n;
+    for (i, n) in channels.moving_readings.iter().enumerate() {
+        c_mm[(i, i)] += white.std_s(rays[i].length_m()).powi(2) / *n as f64;
     }
-    for i in 0..nr {
-        c_rr[(i, i)] += white.std_s(rays[m + i].length_m()).powi(2) / nref;
+    for (i, n) in channels.reference_readings.iter().enumerate() {
+        c_rr[(i, i)] += white.std_s(rays[m + i].length_m()).powi(2) / *n as f64;
     }
     DwellCovariance { c_mm, c_rr, c_mr }
 }
@@ -597,11 +633,12 @@ fn dwell_covariance(
 /// The correction matrix `B` of the module docs (m x r) for a sender at `sender`.
 fn correction_matrix(
     layout: &SensorLayout,
+    channels: &DwellChannels,
     handling: AtmosphereHandling,
     sender: &Point3<f64>,
     cov: &DwellCovariance,
 ) -> DMatrix<f64> {
-    let m = layout.microphones.len();
+    let m = channels.moving.len();
     let nr = cov.c_rr.nrows();
     match handling {
         AtmosphereHandling::Known => DMatrix::zeros(m, nr),
@@ -609,15 +646,18 @@ fn correction_matrix(
             // n_hat_r - n_r = a^T (nu_r + w_r), a = d_r / (d_r . d_r); TOF error d_m (n_hat - n).
             let d_r = DVector::from_iterator(
                 nr,
-                layout
-                    .references
+                channels
+                    .reference
                     .iter()
-                    .flat_map(|r| layout.microphones.iter().map(move |mic| (mic - r).norm())),
+                    .map(|&(j, i)| (layout.microphones[i] - layout.references[j]).norm()),
             );
             let a = &d_r / d_r.norm_squared();
             let d_m = DVector::from_iterator(
                 m,
-                layout.microphones.iter().map(|mic| (mic - sender).norm()),
+                channels
+                    .moving
+                    .iter()
+                    .map(|&i| (layout.microphones[i] - sender).norm()),
             );
             d_m * a.transpose()
         }
@@ -642,14 +682,14 @@ fn corrected_covariance(cov: &DwellCovariance, b: &DMatrix<f64>) -> DMatrix<f64>
 
 /// Position covariance `(H^T C^-1 H)^-1` (m^2) and the weight `C^-1`.
 fn position_covariance(
-    layout: &SensorLayout,
+    microphones: &[Point3<f64>],
     atmosphere: &InverseSpeedModel,
     sender: &Point3<f64>,
     c: &DMatrix<f64>,
 ) -> Result<(Matrix3<f64>, DMatrix<f64>)> {
-    let m = layout.microphones.len();
+    let m = microphones.len();
     let h = DMatrix::from_fn(m, 3, |i, j| {
-        inverse_velocity_tof_gradient(atmosphere, sender, &layout.microphones[i])[j]
+        inverse_velocity_tof_gradient(atmosphere, sender, &microphones[i])[j]
     });
     let w = c
         .clone()
@@ -688,10 +728,11 @@ pub fn pose_measurement_covariance(
         .map_err(OpenLoopError::from)?;
     let time = cfg.time().clone();
     let v = averaging_factor(|tau| time.autocorrelation(tau), plan.window_s());
-    let cov = dwell_covariance(layout, plan, sender, cfg.space(), v, &white);
-    let b = correction_matrix(layout, handling, sender, &cov);
+    let channels = DwellChannels::all(layout, plan);
+    let cov = dwell_covariance(layout, &channels, sender, cfg.space(), v, &white);
+    let b = correction_matrix(layout, &channels, handling, sender, &cov);
     let c = corrected_covariance(&cov, &b);
-    Ok(position_covariance(layout, &layout.atmosphere, sender, &c)?.0)
+    Ok(position_covariance(&layout.microphones, &layout.atmosphere, sender, &c)?.0)
 }
 
 /// One executed pose.
@@ -830,8 +871,8 @@ pub fn simulate_plan(
         let f = x - k as f64;
         nu[(k, ch)] * (1.0 - f) + nu[(k + 1, ch)] * f
     };
-    let time = cfg.time().clone();
-    let v = averaging_factor(|tau| time.autocorrelation(tau), plan.window_s());
+    let noise = DwellNoise::new(&cfg, white, plan.window_s());
+    let channels = DwellChannels::all(layout, plan);
     let n = plan.readings_per_pose();
     let nr_read = plan.reference_readings_per_pose();
     let mut out = Vec::with_capacity(senders.len());
@@ -867,44 +908,29 @@ pub fn simulate_plan(
                 res_r[j * m + i] = sum / nr_read as f64;
             }
         }
-        // Correct the moving TOFs, fix the position.
-        let guess = senders[k];
-        let cov = dwell_covariance(layout, plan, &guess, cfg.space(), v, &white);
-        let b = correction_matrix(layout, handling, &guess, &cov);
-        let mut atmosphere = layout.atmosphere;
-        match handling {
-            AtmosphereHandling::Known => {}
-            AtmosphereHandling::ReferenceInverseSpeed => {
-                // n_r by least squares over the reference rays (n_grad at its prior).
-                let mut num = 0.0;
-                let mut den = 0.0;
-                for (j, rp) in layout.references.iter().enumerate() {
-                    for (i, mic) in layout.microphones.iter().enumerate() {
-                        let d = (mic - rp).norm();
-                        let measured =
-                            inverse_velocity_tof(&layout.atmosphere, rp, mic) + res_r[j * m + i];
-                        let g = d
-                            * 0.5
-                            * (mic.z + rp.z - 2.0 * atmosphere.reference_m.z)
-                            * atmosphere.n_grad_s_per_m2;
-                        num += d * (measured - g);
-                        den += d * d;
-                    }
-                }
-                atmosphere.n_r_s_per_m = num / den;
-            }
-            AtmosphereHandling::ReferenceKriging => tof_m -= &b * &res_r,
-        }
-        let c = corrected_covariance(&cov, &b);
-        // Start at the reference sender (inside the working volume, on the sender's side of
-        // the microphone plane): only the readings locate the sender.
+        // Correct the moving TOFs, fix the position; the covariance at the true sender, the
+        // fix from the reference sender.
         let start = layout
             .references
             .first()
             .copied()
             .unwrap_or(layout.atmosphere.reference_m);
-        let position = fix_position(layout, &atmosphere, &tof_m, &c, &start)?;
-        let (covariance_m2, _) = position_covariance(layout, &atmosphere, &position, &c)?;
+        let AveragesFix {
+            position_m: position,
+            covariance_m2,
+            ..
+        } = fix_averages(
+            layout,
+            handling,
+            &channels,
+            Averages {
+                moving_tof_s: tof_m,
+                reference_residual_s: res_r,
+            },
+            &start,
+            &senders[k],
+            &noise,
+        )?;
         out.push(PoseMeasurement {
             joints: plan.poses[k],
             position_m: position,
@@ -915,15 +941,311 @@ pub fn simulate_plan(
     Ok(out)
 }
 
+/// One channel averaged over a recorded stand-still: the mean TOF (hardware delay removed),
+/// s, and the readings behind it.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ChannelAverage {
+    /// Mean TOF, s.
+    pub tof_s: f64,
+    /// Readings averaged (at least 1).
+    pub readings: usize,
+}
+
+/// The averaged readings of one recorded stand-still, for [`fix_stand_still`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct StandStillAverages {
+    /// Length of the averaging window, s.
+    pub window_s: f64,
+    /// The moving sender, per microphone of the layout (`None`: not heard in the window).
+    pub moving: Vec<Option<ChannelAverage>>,
+    /// The reference senders, reference `j` and microphone `i` at `j * m + i`.
+    pub reference: Vec<Option<ChannelAverage>>,
+}
+
+/// A position fixed from recorded stand-still averages.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct StandStillFix {
+    /// The sender's position, m.
+    pub position_m: Point3<f64>,
+    /// Its covariance under the layout's noise model, m^2.
+    pub covariance_m2: Matrix3<f64>,
+    /// The microphones used (layout indices).
+    pub microphones: Vec<usize>,
+    /// The reference channels used.
+    pub reference_channels: usize,
+    /// Chi-square of the corrected TOF residuals under their covariance.
+    pub chi_square: f64,
+    /// Its degrees of freedom (microphones used - 3).
+    pub degrees_of_freedom: usize,
+}
+
+/// Largest accepted averaging window of a recorded stand-still, s.
+pub const MAX_STAND_STILL_WINDOW_S: f64 = 3600.0;
+
+/// Fixes the position of a recorded stand-still from its averaged readings, as
+/// [`simulate_plan`] does for a simulated one: the reference channels correct the moving
+/// sender's TOFs (`handling`), the covariance is that of the dwell average under the layout's
+/// noise model (module docs), evaluated at a first fix (the linear multilateration of the
+/// averages, or `prior_m` when it fails; `prior_m` also chooses between the mirror solutions of
+/// coplanar microphones). The layout's atmosphere is the prior of the TOF model; microphones
+/// without an average are left out.
+///
+/// # Errors
+/// [`SimError::InvalidStandStill`] for averages of the wrong length, a non-finite or
+/// non-positive TOF, no readings, a window outside (0, [`MAX_STAND_STILL_WINDOW_S`]] s, fewer
+/// than 3 microphones heard, or no reference reading in a reference mode; an invalid layout;
+/// a fix that does not converge.
+pub fn fix_stand_still(
+    layout: &SensorLayout,
+    handling: AtmosphereHandling,
+    averages: &StandStillAverages,
+    prior_m: &Point3<f64>,
+) -> Result<StandStillFix> {
+    let bad = |field: String, message: String| SimError::InvalidStandStill { field, message };
+    check_layout(layout, handling)?;
+    let m = layout.microphones.len();
+    let nref = layout.references.len();
+    let w = averages.window_s;
+    if !(w.is_finite() && w > 0.0 && w <= MAX_STAND_STILL_WINDOW_S) {
+        return Err(bad(
+            "window_s".into(),
+            format!("{w} is outside the accepted range (0, {MAX_STAND_STILL_WINDOW_S}] s"),
+        ));
+    }
+    for (name, list, len) in [
+        ("moving", &averages.moving, m),
+        ("reference", &averages.reference, m * nref),
+    ] {
+        if list.len() != len {
+            return Err(bad(
+                name.into(),
+                format!(
+                    "{} averages; accepted: {len} (the layout's channels)",
+                    list.len()
+                ),
+            ));
+        }
+        for (k, a) in list.iter().enumerate() {
+            if let Some(a) = a
+                && !(a.tof_s.is_finite() && a.tof_s > 0.0 && a.tof_s < 1.0 && a.readings > 0)
+            {
+                return Err(bad(
+                    format!("{name}[{k}]"),
+                    format!(
+                        "TOF {} s from {} readings; accepted: a TOF in (0, 1) s from at least 1 \
+                         reading",
+                        a.tof_s, a.readings
+                    ),
+                ));
+            }
+        }
+    }
+    let heard: Vec<(usize, ChannelAverage)> = averages
+        .moving
+        .iter()
+        .enumerate()
+        .filter_map(|(i, a)| a.map(|a| (i, a)))
+        .collect();
+    if heard.len() < 3 {
+        return Err(bad(
+            "moving".into(),
+            format!(
+                "{} microphones heard the sender in this stand-still; a fix needs at least 3",
+                heard.len()
+            ),
+        ));
+    }
+    let refs: Vec<((usize, usize), ChannelAverage)> = averages
+        .reference
+        .iter()
+        .enumerate()
+        .filter_map(|(k, a)| a.map(|a| ((k / m, k % m), a)))
+        .collect();
+    if handling != AtmosphereHandling::Known && refs.is_empty() {
+        return Err(bad(
+            "reference".into(),
+            "no reference reading in this stand-still; the reference modes need one".into(),
+        ));
+    }
+    let channels = DwellChannels {
+        moving: heard.iter().map(|(i, _)| *i).collect(),
+        moving_readings: heard.iter().map(|(_, a)| a.readings).collect(),
+        reference: refs.iter().map(|(c, _)| *c).collect(),
+        reference_readings: refs.iter().map(|(_, a)| a.readings).collect(),
+    };
+    let averages_of = || Averages {
+        moving_tof_s: DVector::from_iterator(heard.len(), heard.iter().map(|(_, a)| a.tof_s)),
+        reference_residual_s: DVector::from_iterator(
+            refs.len(),
+            refs.iter().map(|&((j, i), a)| {
+                a.tof_s
+                    - inverse_velocity_tof(
+                        &layout.atmosphere,
+                        &layout.references[j],
+                        &layout.microphones[i],
+                    )
+            }),
+        ),
+    };
+    let cfg = layout
+        .noise_set
+        .realization_config()
+        .map_err(OpenLoopError::from)?;
+    let white = layout
+        .noise_set
+        .white_noise()
+        .map_err(OpenLoopError::from)?;
+    let noise = DwellNoise::new(&cfg, white, w);
+    // A first fix: the linear start and NLS of the acoustics crate (uncorrected averages).
+    let microphones = channels.microphones(layout);
+    let tofs: Vec<Option<f64>> = heard.iter().map(|(_, a)| Some(a.tof_s)).collect();
+    let model = ultrapose_acoustics::multilateration::TofModel::InverseSpeed {
+        model: layout.atmosphere,
+        hardware_delay_s: 0.0,
+    };
+    let start = ultrapose_acoustics::multilateration::locate(
+        &microphones,
+        &tofs,
+        &[1e-7],
+        &model,
+        Some(*prior_m),
+        &Default::default(),
+    )
+    .map(|f| f.position_m)
+    .unwrap_or(*prior_m);
+    let mut fix = fix_averages(
+        layout,
+        handling,
+        &channels,
+        averages_of(),
+        &start,
+        &start,
+        &noise,
+    )?;
+    // The covariance varies on the correlation distance's scale: once more at the fix when
+    // the start was far from it.
+    if (fix.position_m - start).norm() > 1e-3 {
+        let at = fix.position_m;
+        fix = fix_averages(layout, handling, &channels, averages_of(), &at, &at, &noise)?;
+    }
+    Ok(StandStillFix {
+        position_m: fix.position_m,
+        covariance_m2: fix.covariance_m2,
+        degrees_of_freedom: channels.moving.len() - 3,
+        microphones: channels.moving,
+        reference_channels: channels.reference.len(),
+        chi_square: fix.chi_square,
+    })
+}
+
+/// The noise model of a dwell average: the space model, the white parts, and the averaging
+/// factor `v(T)` of the time model over the window.
+struct DwellNoise {
+    space: ultrapose_turbulence::space::SpaceModel,
+    white: WhiteNoise,
+    v: f64,
+}
+
+impl DwellNoise {
+    fn new(
+        cfg: &ultrapose_turbulence::realize::RealizationConfig,
+        white: WhiteNoise,
+        window_s: f64,
+    ) -> Self {
+        let time = cfg.time().clone();
+        Self {
+            space: cfg.space().clone(),
+            white,
+            v: averaging_factor(|tau| time.autocorrelation(tau), window_s),
+        }
+    }
+}
+
+/// The averages of one dwell: the moving sender's TOF per channel, s (hardware delay
+/// removed), and the reference channels' TOF minus the prior atmosphere's model, s.
+struct Averages {
+    moving_tof_s: DVector<f64>,
+    reference_residual_s: DVector<f64>,
+}
+
+/// A position fixed from dwell averages: position, m; covariance, m^2; chi-square of the
+/// corrected TOF residuals under their covariance.
+struct AveragesFix {
+    position_m: Point3<f64>,
+    covariance_m2: Matrix3<f64>,
+    chi_square: f64,
+}
+
+/// Corrects the moving sender's averaged TOFs by the atmosphere handling and fixes the
+/// position (Gauss-Newton from `start`), with the covariance of the module docs evaluated at
+/// `covariance_at`.
+fn fix_averages(
+    layout: &SensorLayout,
+    handling: AtmosphereHandling,
+    channels: &DwellChannels,
+    averages: Averages,
+    start: &Point3<f64>,
+    covariance_at: &Point3<f64>,
+    noise: &DwellNoise,
+) -> Result<AveragesFix> {
+    let Averages {
+        moving_tof_s: mut tof_m,
+        reference_residual_s: res_r,
+    } = averages;
+    let cov = dwell_covariance(
+        layout,
+        channels,
+        covariance_at,
+        &noise.space,
+        noise.v,
+        &noise.white,
+    );
+    let b = correction_matrix(layout, channels, handling, covariance_at, &cov);
+    let mut atmosphere = layout.atmosphere;
+    match handling {
+        AtmosphereHandling::Known => {}
+        AtmosphereHandling::ReferenceInverseSpeed => {
+            // n_r by least squares over the reference rays (n_grad at its prior).
+            let mut num = 0.0;
+            let mut den = 0.0;
+            for (k, &(j, i)) in channels.reference.iter().enumerate() {
+                let (rp, mic) = (&layout.references[j], &layout.microphones[i]);
+                let d = (mic - rp).norm();
+                let measured = inverse_velocity_tof(&layout.atmosphere, rp, mic) + res_r[k];
+                let g = d
+                    * 0.5
+                    * (mic.z + rp.z - 2.0 * atmosphere.reference_m.z)
+                    * atmosphere.n_grad_s_per_m2;
+                num += d * (measured - g);
+                den += d * d;
+            }
+            atmosphere.n_r_s_per_m = num / den;
+        }
+        AtmosphereHandling::ReferenceKriging => tof_m -= &b * &res_r,
+    }
+    let c = corrected_covariance(&cov, &b);
+    let microphones = channels.microphones(layout);
+    let position = fix_position(&microphones, &atmosphere, &tof_m, &c, start)?;
+    let (covariance_m2, w) = position_covariance(&microphones, &atmosphere, &position, &c)?;
+    let r = DVector::from_fn(microphones.len(), |i, _| {
+        tof_m[i] - inverse_velocity_tof(&atmosphere, &position, &microphones[i])
+    });
+    Ok(AveragesFix {
+        position_m: position,
+        covariance_m2,
+        chi_square: r.dot(&(&w * &r)),
+    })
+}
+
 /// Weighted Gauss-Newton multilateration of averaged TOFs with error covariance `c`.
 fn fix_position(
-    layout: &SensorLayout,
+    microphones: &[Point3<f64>],
     atmosphere: &InverseSpeedModel,
     tof: &DVector<f64>,
     c: &DMatrix<f64>,
     start: &Point3<f64>,
 ) -> Result<Point3<f64>> {
-    let m = layout.microphones.len();
+    let m = microphones.len();
     let w = c
         .clone()
         .cholesky()
@@ -932,10 +1254,10 @@ fn fix_position(
     let mut s = *start;
     for _ in 0..50 {
         let r = DVector::from_fn(m, |i, _| {
-            tof[i] - inverse_velocity_tof(atmosphere, &s, &layout.microphones[i])
+            tof[i] - inverse_velocity_tof(atmosphere, &s, &microphones[i])
         });
         let h = DMatrix::from_fn(m, 3, |i, j| {
-            inverse_velocity_tof_gradient(atmosphere, &s, &layout.microphones[i])[j]
+            inverse_velocity_tof_gradient(atmosphere, &s, &microphones[i])[j]
         });
         let a = h.transpose() * &w * &h;
         let g = h.transpose() * &w * r;

@@ -618,3 +618,90 @@ fn spread_keeps_poses_within_range_of_an_installation() {
     assert!(farthest <= 2.0 && farthest > 1.8, "{farthest}");
     simulate_plan(&nominal, &layout, &plan, AtmosphereHandling::Known, 1).unwrap();
 }
+
+/// Recorded stand-still averages without noise: the fix is the sender, its covariance the
+/// plan's model covariance (same window and reading counts) for every atmosphere handling;
+/// a microphone left out gives the 3-microphone fix, and bad averages are refused by name.
+#[test]
+fn fix_stand_still_agrees_with_the_plan_model() {
+    use ultrapose_acoustics::tof::inverse_velocity_tof;
+    use ultrapose_sim::robot_calibration::{ChannelAverage, StandStillAverages, fix_stand_still};
+    let layout = SensorLayout::thesis_tc1();
+    let plan = CalibrationPlan {
+        poses: vec![[0.1, -0.5, 1.0]],
+        dwell_s: 40.0,
+        settle_s: 2.0,
+        move_s: 5.0,
+        sample_rate_hz: 50.0,
+        reference_rate_hz: 2.0,
+    };
+    let sender = nalgebra::Point3::new(0.62, 0.21, 0.05);
+    let avg = |s: &nalgebra::Point3<f64>, m: &nalgebra::Point3<f64>, n: usize| {
+        Some(ChannelAverage {
+            tof_s: inverse_velocity_tof(&layout.atmosphere, s, m),
+            readings: n,
+        })
+    };
+    let averages = StandStillAverages {
+        window_s: plan.window_s(),
+        moving: layout
+            .microphones
+            .iter()
+            .map(|m| avg(&sender, m, plan.readings_per_pose()))
+            .collect(),
+        reference: layout
+            .microphones
+            .iter()
+            .map(|m| avg(&layout.references[0], m, plan.reference_readings_per_pose()))
+            .collect(),
+    };
+    let prior = nalgebra::Point3::new(0.5, 0.15, 0.0);
+    for handling in [
+        AtmosphereHandling::Known,
+        AtmosphereHandling::ReferenceInverseSpeed,
+        AtmosphereHandling::ReferenceKriging,
+    ] {
+        let fix = fix_stand_still(&layout, handling, &averages, &prior).unwrap();
+        assert!(
+            (fix.position_m - sender).norm() < 1e-9,
+            "{handling:?}: {fix:?}"
+        );
+        let model = pose_measurement_covariance(&layout, &plan, handling, &sender).unwrap();
+        assert!(
+            (fix.covariance_m2 - model).norm() < 1e-9 * model.norm(),
+            "{handling:?}: {} vs {model}",
+            fix.covariance_m2
+        );
+        assert_eq!((fix.microphones.len(), fix.degrees_of_freedom), (3, 0));
+        assert!(fix.chi_square < 1e-12);
+    }
+    // Two microphones are not enough; NaN and a wrong length are refused by name.
+    let mut two = averages.clone();
+    two.moving[1] = None;
+    let e = fix_stand_still(&layout, AtmosphereHandling::Known, &two, &prior).unwrap_err();
+    assert!(e.to_string().contains("2 microphones heard"), "{e}");
+    let mut nan = averages.clone();
+    nan.moving[2] = Some(ChannelAverage {
+        tof_s: f64::NAN,
+        readings: 3,
+    });
+    let e = fix_stand_still(&layout, AtmosphereHandling::Known, &nan, &prior).unwrap_err();
+    assert!(e.to_string().contains("moving[2]"), "{e}");
+    let mut short = averages.clone();
+    short.reference.pop();
+    let e = fix_stand_still(
+        &layout,
+        AtmosphereHandling::ReferenceKriging,
+        &short,
+        &prior,
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("reference: 2 averages"), "{e}");
+    let none = StandStillAverages {
+        reference: vec![None; 3],
+        ..averages
+    };
+    let e =
+        fix_stand_still(&layout, AtmosphereHandling::ReferenceKriging, &none, &prior).unwrap_err();
+    assert!(e.to_string().contains("no reference reading"), "{e}");
+}
