@@ -37,6 +37,7 @@ use crate::output_file::{check_not_an_input, write_atomically};
     ultrapose calibrate-robot plan --design --target-std-length-mm 0.05 --target-std-angle-deg 0.005\n  \
     ultrapose calibrate-robot simulate --plan plan.toml --errors kp1 --seed 3 --out rows.csv --json\n  \
     ultrapose calibrate-robot plan --mics docs/examples/user-mics.toml --reference docs/examples/user-ref.toml --out plan.toml\n  \
+    ultrapose calibrate-robot rows --mics mics.toml --reference ref.toml --input run.csv --joints joints.csv --out rows.csv\n  \
     ultrapose calibrate-robot solve --data rows.csv --json\n  \
     ultrapose calibrate-robot solve --data rows.csv --model dh --fix-unidentifiable\n  \
     ultrapose calibrate-robot solve --robot docs/examples/robot-dh-4link.toml --data dh-rows.csv\n\n\
@@ -68,10 +69,13 @@ enum CalibrateRobotCommand {
     Simulate(SimulateArgs),
     /// Estimate kinematic parameters from a CSV of measured rows.
     Solve(SolveArgs),
+    /// Turn a recorded calibration run (readings and joint log) into the rows of `solve`:
+    /// find the stand-stills, average each microphone's TOFs, fix the positions.
+    Rows(crate::commands::calibrate_robot_rows::RowsArgs),
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
-enum Atmosphere {
+pub(crate) enum Atmosphere {
     /// Known atmosphere, reference sender's turbulence used to predict the moving sender's.
     Kriging,
     /// n_r estimated per stand-still from the reference sender (follows sound-speed drift).
@@ -174,11 +178,8 @@ impl SensorArgs {
             .as_deref()
             .map(crate::commands::track::read_references)
             .transpose()?;
-        let references: Vec<Point3<f64>> = refs
-            .as_ref()
-            .map(|r| r.positions.clone())
-            .unwrap_or_default();
-        let box_centre = match (centre, references.first()) {
+        let first_reference = refs.as_ref().and_then(|r| r.positions.first().copied());
+        let box_centre = match (centre, first_reference.as_ref()) {
             (Some(c), _) => c,
             (None, Some(r)) => *r,
             (None, None) => bail!(
@@ -186,24 +187,7 @@ impl SensorArgs {
                  (m) to spread the poses in"
             ),
         };
-        let atmosphere = match mics.model {
-            TofModel::InverseSpeed { model, .. } => model,
-            // A homogeneous atmosphere: no gradient, so the reference point does not matter.
-            TofModel::ConstantSpeed {
-                sound_speed_m_per_s,
-                ..
-            } => InverseSpeedModel {
-                reference_m: references.first().copied().unwrap_or(box_centre),
-                n_r_s_per_m: 1.0 / sound_speed_m_per_s,
-                n_grad_s_per_m2: 0.0,
-            },
-        };
-        let layout = SensorLayout {
-            microphones: mics.positions_m.clone(),
-            references,
-            atmosphere,
-            noise_set: noise,
-        };
+        let layout = installation_layout(&mics, refs.as_ref(), noise, box_centre);
         let recorded = PlanSensor::Installation(InstallationSensor::of(&layout));
         Ok(Sensor {
             layout,
@@ -214,8 +198,37 @@ impl SensorArgs {
     }
 }
 
+/// The sensor of an installation's MICS.toml and REF.toml: `fallback_point` is the reference
+/// point of a homogeneous atmosphere without a reference sender (it does not matter there).
+pub(crate) fn installation_layout(
+    mics: &ultrapose_ingest::setup::Mics,
+    refs: Option<&ultrapose_ingest::setup::References>,
+    noise: NoiseSet,
+    fallback_point: Point3<f64>,
+) -> SensorLayout {
+    let references: Vec<Point3<f64>> = refs.map(|r| r.positions.clone()).unwrap_or_default();
+    let atmosphere = match mics.model {
+        TofModel::InverseSpeed { model, .. } => model,
+        // A homogeneous atmosphere: no gradient, so the reference point does not matter.
+        TofModel::ConstantSpeed {
+            sound_speed_m_per_s,
+            ..
+        } => InverseSpeedModel {
+            reference_m: references.first().copied().unwrap_or(fallback_point),
+            n_r_s_per_m: 1.0 / sound_speed_m_per_s,
+            n_grad_s_per_m2: 0.0,
+        },
+    };
+    SensorLayout {
+        microphones: mics.positions_m.clone(),
+        references,
+        atmosphere,
+        noise_set: noise,
+    }
+}
+
 /// The reference modes need a reference sender: say what gives one.
-fn check_reference_mode(
+pub(crate) fn check_reference_mode(
     has_references: bool,
     atmosphere: Atmosphere,
     whose: &str,
@@ -237,7 +250,7 @@ fn check_reference_mode(
 
 /// The sensor a plan was designed for, as the plan file records it.
 #[derive(Debug, Clone, PartialEq)]
-enum PlanSensor {
+pub(crate) enum PlanSensor {
     /// The thesis layout about this centre, m (`sensor_centre_m`).
     Thesis([f64; 3]),
     /// An installation (`[sensor]`, from --mics and --reference).
@@ -265,7 +278,7 @@ impl PlanSensor {
 /// `[sensor]` of a plan file: an installation's microphones, reference senders and the
 /// (7.6) atmosphere.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-struct InstallationSensor {
+pub(crate) struct InstallationSensor {
     /// Microphone positions, m.
     microphones_m: Vec<[f64; 3]>,
     /// Reference sender positions, m (may be empty).
@@ -593,6 +606,7 @@ pub fn run(args: CalibrateRobotArgs) -> Result<()> {
         CalibrateRobotCommand::Plan(a) => plan(a),
         CalibrateRobotCommand::Simulate(a) => simulate(a),
         CalibrateRobotCommand::Solve(a) => solve(a),
+        CalibrateRobotCommand::Rows(a) => crate::commands::calibrate_robot_rows::run(a),
     }
 }
 
@@ -801,7 +815,7 @@ fn plan(a: PlanArgs) -> Result<()> {
     Ok(())
 }
 
-fn read_plan(path: &Path) -> Result<(CalibrationPlan, PlanSensor)> {
+pub(crate) fn read_plan(path: &Path) -> Result<(CalibrationPlan, PlanSensor)> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     parse_plan(&text, &path.display().to_string())
@@ -1264,7 +1278,7 @@ fn human(fit: &CalibrationResult, truth: Option<&[f64; 6]>) -> String {
 }
 
 /// The rows as CSV with the full covariance (the format `solve` reads).
-fn rows_csv(rows: &[Observation], joints: usize) -> String {
+pub(crate) fn rows_csv(rows: &[Observation], joints: usize) -> String {
     let mut s =
         String::from("# ultrapose calibrate-robot rows: joints, measured position, covariance\n");
     for i in 1..=joints {

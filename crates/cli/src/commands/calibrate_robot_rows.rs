@@ -1,0 +1,853 @@
+//! `ultrapose calibrate-robot rows`: a recorded calibration run (the readings of the moving
+//! and reference senders, and the robot's joint log) to the rows of `calibrate-robot solve`
+//! (thesis Sec. 7.3), as `calibrate-robot simulate` makes them from a simulated run:
+//!
+//! 1. the stand-stills are the intervals in which the joints did not move
+//!    ([`ultrapose_sim::stand_still`]); the first `--settle` seconds of each are discarded;
+//! 2. each channel's readings in a stand-still's window are averaged after a median / MAD gate
+//!    (echoes and wrong detections are left out and counted); counter readings are first
+//!    freed of carrier slips against the window's median;
+//! 3. the position is fixed from the averages with the reference sender's correction and the
+//!    covariance of the dwell average under the noise model
+//!    ([`ultrapose_sim::robot_calibration::fix_stand_still`]); a stand-still whose averages
+//!    disagree (chi-square p-value below 1e-6) is refitted without the microphone that
+//!    explains it when five or more heard it, else reported.
+//!
+//! Limitation (counter input): a reading off by a whole number of carrier periods (25 us) is
+//! a slip and is corrected; an echo delayed by nearly a whole number of periods (within the
+//! gate, about 5 sd of the readings) is corrected like one and averaged in. TOF input has no
+//! such ambiguity.
+
+use std::fs::File;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, anyhow, bail};
+use clap::Args;
+use nalgebra::{Point3, Vector3};
+use serde::Serialize;
+use ultrapose_acoustics::consistency::{ChiSquareTest, P_VALUE_THRESHOLD};
+use ultrapose_acoustics::multilateration::TofModel;
+use ultrapose_ingest::setup::{JointsReader, Mics, References};
+use ultrapose_ingest::{
+    CountConverter, Format, InvalidPolicy, MeasurementSource, PrototypeReader, PrototypeTiming,
+    ReaderOptions, SkipCounts, ValueKind,
+};
+use ultrapose_kinematics::Puma600;
+use ultrapose_kinematics::calibration::Observation;
+use ultrapose_sim::robot_calibration::{
+    AtmosphereHandling, ChannelAverage, SensorLayout, StandStillAverages, StandStillFix,
+    fix_stand_still,
+};
+use ultrapose_sim::stand_still::{
+    JointSample, StandStill, StandStillOptions, find_stand_stills, median, robust_mean,
+};
+use ultrapose_turbulence::realize::NoiseSet;
+
+use super::calibrate_robot::{
+    Atmosphere, check_reference_mode, installation_layout, read_plan, rows_csv,
+};
+use super::locate::read_mics;
+use super::track::read_references;
+use crate::output::print_json;
+use crate::output_file::{check_not_an_input, write_atomically};
+
+/// Arguments of `ultrapose calibrate-robot rows`.
+#[derive(Debug, Args)]
+#[command(after_help = "Examples:\n  \
+    ultrapose calibrate-robot rows --mics mics.toml --reference ref.toml --input run.csv \\\n      \
+      --joints joints.csv --plan plan.toml --out rows.csv\n  \
+    ultrapose calibrate-robot solve --data rows.csv\n\n\
+    The joint log (CSV time_s,q1_rad,q2_rad,q3_rad, as for `track --joints`, at any rate) and\n\
+    the readings share one clock. A stand-still is a run of joint samples within\n\
+    --joint-tolerance-deg of its first on every joint, without a gap above 1 s, lasting at\n\
+    least --min-dwell; readings outside the stand-stills' windows are not used. The input's\n\
+    temperature_c readings are not used (the atmosphere is MICS.toml's, corrected by the\n\
+    reference senders). The covariance of each row is that of the dwell average under the\n\
+    --noise model; if `solve` finds the rows' chi-square implausible, the real noise differs\n\
+    (solve --scale-by-chi-square rescales it).")]
+pub struct RowsArgs {
+    /// Microphone positions and atmosphere (MICS.toml).
+    #[arg(long, value_name = "MICS.toml")]
+    mics: PathBuf,
+    /// Reference senders (REF.toml): their names in the input and positions. Needed by
+    /// --atmosphere kriging (the default) and inverse-speed.
+    #[arg(long, value_name = "REF.toml")]
+    reference: Option<PathBuf>,
+    /// The readings of the calibration run (a file: CSV, JSON lines or prototype).
+    #[arg(long, value_name = "FILE")]
+    input: PathBuf,
+    /// Prototype format only: the reference sender's file (the first sender of REF.toml).
+    #[arg(long, value_name = "FILE")]
+    reference_input: Option<PathBuf>,
+    /// Input format (default: from the extension: .csv, .jsonl/.ndjson, .dat/.txt = prototype).
+    #[arg(long, value_parser = ["prototype", "csv", "jsonl"])]
+    format: Option<String>,
+    /// Prototype files only: their sample period, s (their times are k x this).
+    #[arg(long, default_value_t = 0.02)]
+    sample_period_s: f64,
+    /// Name of the moving sender in the input (default: the first sender that is not a
+    /// reference).
+    #[arg(long)]
+    sender: Option<String>,
+    /// The robot's joint log (CSV time_s,q1_rad,q2_rad,q3_rad).
+    #[arg(long, value_name = "JOINTS.csv")]
+    joints: PathBuf,
+    /// The executed plan (from `calibrate-robot plan`): each stand-still is matched to its
+    /// pose, and a pose without a stand-still (or the other way round) is warned about.
+    #[arg(long, value_name = "PLAN.toml")]
+    plan: Option<PathBuf>,
+    /// Time discarded at the start of each stand-still, s, in [0, --min-dwell).
+    #[arg(long, default_value_t = 2.0)]
+    settle: f64,
+    /// Shortest stand-still used, s (including --settle), up to 3600 s.
+    #[arg(long, default_value_t = 5.0)]
+    min_dwell: f64,
+    /// Largest joint motion within a stand-still, deg, in (0, 5].
+    #[arg(long, default_value_t = 0.005)]
+    joint_tolerance_deg: f64,
+    /// Noise model of the rows' covariance: nc1 or nc2 (Table 8.3).
+    #[arg(long, default_value = "nc1")]
+    noise: String,
+    /// How the reference senders are used (as for plan and simulate).
+    #[arg(long, value_enum, default_value_t = Atmosphere::Kriging)]
+    atmosphere: Atmosphere,
+    /// Skip invalid records (counted) instead of stopping at the first.
+    #[arg(long)]
+    skip_invalid: bool,
+    /// Write the rows (CSV for `solve`) here, atomically.
+    #[arg(long, value_name = "ROWS.csv")]
+    out: PathBuf,
+    /// JSON summary on standard output.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Most readings kept in memory for the averages (8 bytes each: 160 MB).
+const MAX_STORED_READINGS: usize = 20_000_000;
+
+/// A plan pose matches a stand-still when every joint is within this, rad (0.5 deg).
+const PLAN_MATCH_RAD: f64 = 0.5 * std::f64::consts::PI / 180.0;
+
+/// One stand-still's report.
+#[derive(Debug, Serialize)]
+struct StandStillReport {
+    /// 0-based among the stand-stills found.
+    index: usize,
+    start_s: f64,
+    end_s: f64,
+    window_s: f64,
+    q_rad: [f64; 3],
+    /// The plan pose it matched (0-based), with --plan.
+    plan_pose: Option<usize>,
+    /// Readings averaged per microphone (moving sender).
+    readings: Vec<usize>,
+    /// Readings left out by the gate per microphone.
+    rejected: Vec<usize>,
+    /// Readings freed of a carrier slip per microphone (counter input).
+    carrier_slips: Vec<usize>,
+    /// Reference readings averaged (all channels).
+    reference_readings: usize,
+    /// `row` (written), or why not.
+    status: String,
+    position_m: Option<[f64; 3]>,
+    std_m: Option<[f64; 3]>,
+    chi_square: Option<f64>,
+    degrees_of_freedom: Option<usize>,
+    p_value: Option<f64>,
+    /// A microphone left out because the fix was inconsistent with it (0-based).
+    dropped_microphone: Option<usize>,
+}
+
+#[derive(Debug, Serialize)]
+struct Summary {
+    rows: usize,
+    stand_stills: Vec<StandStillReport>,
+    /// Records of the moving sender outside every stand-still window.
+    moving_records_outside: u64,
+    /// Records of senders that are neither the moving one nor a reference.
+    other_sender_records: u64,
+    skipped: SkipCounts,
+    warnings: Vec<String>,
+}
+
+/// The readings of one stand-still, per channel (moving sender: microphone `i`; reference
+/// `j`: `m + j m + i`), as read (TOF without the hardware delay, or counter readings).
+struct Buffers {
+    values: Vec<Vec<f64>>,
+}
+
+/// Runs the subcommand.
+pub fn run(a: RowsArgs) -> Result<()> {
+    let mut inputs: Vec<(&str, &Path)> = vec![
+        ("--mics", a.mics.as_path()),
+        ("--input", a.input.as_path()),
+        ("--joints", a.joints.as_path()),
+    ];
+    for (flag, p) in [
+        ("--reference", &a.reference),
+        ("--reference-input", &a.reference_input),
+        ("--plan", &a.plan),
+    ] {
+        if let Some(p) = p {
+            inputs.push((flag, p.as_path()));
+        }
+    }
+    check_not_an_input("--out", &a.out, &inputs)?;
+    check_reference_mode(
+        a.reference.is_some(),
+        a.atmosphere,
+        "this run",
+        "give its reference senders with --reference REF.toml",
+    )?;
+    let options = stand_still_options(&a)?;
+    let noise = NoiseSet::by_name(&a.noise).with_context(|| {
+        format!(
+            "--noise {:?} is not a noise set (accepted: nc1, nc2)",
+            a.noise
+        )
+    })?;
+    let mics = read_mics(&a.mics)?;
+    let refs = a.reference.as_deref().map(read_references).transpose()?;
+    let centroid = Point3::from(
+        mics.positions_m
+            .iter()
+            .fold(Vector3::zeros(), |s, p| s + p.coords)
+            / mics.positions_m.len() as f64,
+    );
+    let layout = installation_layout(&mics, refs.as_ref(), noise, centroid);
+    let handling: AtmosphereHandling = a.atmosphere.into();
+    let plan = a
+        .plan
+        .as_deref()
+        .map(read_plan)
+        .transpose()?
+        .map(|(p, _)| p);
+
+    let joints = read_joints(&a.joints)?;
+    let stills =
+        find_stand_stills(&joints, &options).map_err(|e| anyhow!("{}: {e}", a.joints.display()))?;
+    if stills.is_empty() {
+        let span = joints
+            .first()
+            .zip(joints.last())
+            .map(|(f, l)| format!(" over {} s to {} s", f.time_s, l.time_s))
+            .unwrap_or_default();
+        bail!(
+            "{}: no stand-still in {} joint samples{span}: no run of samples stays within \
+             --joint-tolerance-deg {} of its first for --min-dwell {} s (a coarser tolerance \
+             or a shorter --min-dwell may find them)",
+            a.joints.display(),
+            joints.len(),
+            a.joint_tolerance_deg,
+            a.min_dwell
+        );
+    }
+
+    let m = mics.names.len();
+    let nref = refs.as_ref().map_or(0, |r| r.names.len());
+    let mut buffers: Vec<Buffers> = stills
+        .iter()
+        .map(|_| Buffers {
+            values: vec![Vec::new(); m * (1 + nref)],
+        })
+        .collect();
+    let reader_options = ReaderOptions {
+        policy: if a.skip_invalid {
+            InvalidPolicy::Skip
+        } else {
+            InvalidPolicy::Reject
+        },
+        ..ReaderOptions::default()
+    };
+    let format = format_of(&a)?;
+    if a.reference_input.is_some() && format != Format::Prototype {
+        bail!("--reference-input is for prototype files; csv and jsonl name the sender per record");
+    }
+    let hd = match mics.model {
+        TofModel::ConstantSpeed {
+            hardware_delay_s, ..
+        }
+        | TofModel::InverseSpeed {
+            hardware_delay_s, ..
+        } => hardware_delay_s,
+    };
+    let converter = CountConverter::prototype(hd).map_err(|e| anyhow!("{e}"))?;
+    let mut collect = Collect {
+        stills: &stills,
+        buffers: &mut buffers,
+        m,
+        stored: 0,
+        moving_outside: 0,
+        other_senders: 0,
+        moving: None,
+        kind: ValueKind::TofS,
+    };
+    let skipped = {
+        let f = File::open(&a.input).with_context(|| format!("reading {}", a.input.display()))?;
+        let name = a.input.display().to_string();
+        let timing = PrototypeTiming {
+            sender: a.sender.clone().unwrap_or_else(|| "S1".into()),
+            start_time_s: 0.0,
+            sample_period_s: a.sample_period_s,
+        };
+        let mut source = ultrapose_ingest::open(
+            format,
+            BufReader::with_capacity(1 << 16, f),
+            &name,
+            reader_options,
+            &timing,
+        )
+        .map_err(|e| anyhow!("{e}"))?;
+        let channel_mic = channel_microphones(source.as_ref(), &mics, &a.mics, format)?;
+        collect.read(
+            source.as_mut(),
+            &channel_mic,
+            refs.as_ref(),
+            a.sender.as_deref(),
+            hd,
+            None,
+        )?;
+        *source.skipped()
+    };
+    if let Some(p) = &a.reference_input {
+        let r = refs
+            .as_ref()
+            .context("--reference-input needs --reference (its position)")?;
+        let f = File::open(p).with_context(|| format!("reading {}", p.display()))?;
+        let mut source = PrototypeReader::new(
+            BufReader::new(f),
+            p.display().to_string(),
+            r.names[0].clone(),
+            0.0,
+            a.sample_period_s,
+            reader_options,
+        )
+        .map_err(|e| anyhow!("{e}"))?;
+        let channel_mic = channel_microphones(&source, &mics, &a.mics, Format::Prototype)?;
+        collect.read(&mut source, &channel_mic, refs.as_ref(), None, hd, Some(0))?;
+    }
+    let kind = collect.kind;
+    let (moving_outside, other_senders) = (collect.moving_outside, collect.other_senders);
+
+    let nominal = Puma600::nominal();
+    let mut warnings = Vec::new();
+    let mut rows = Vec::new();
+    let mut reports = Vec::new();
+    let plan_match = plan.as_ref().map(|p| match_plan(p, &stills));
+    for (k, (still, buf)) in stills.iter().zip(&mut buffers).enumerate() {
+        let mut report = StandStillReport {
+            index: k,
+            start_s: still.start_s,
+            end_s: still.end_s,
+            window_s: still.window_s(),
+            q_rad: still.q_rad,
+            plan_pose: plan_match.as_ref().and_then(|m| m[k]),
+            readings: vec![0; m],
+            rejected: vec![0; m],
+            carrier_slips: vec![0; m],
+            reference_readings: 0,
+            status: String::new(),
+            position_m: None,
+            std_m: None,
+            chi_square: None,
+            degrees_of_freedom: None,
+            p_value: None,
+            dropped_microphone: None,
+        };
+        let mut averages = StandStillAverages {
+            window_s: still.window_s(),
+            moving: vec![None; m],
+            reference: vec![None; m * nref],
+        };
+        for (slot, values) in buf.values.iter_mut().enumerate() {
+            let slips = if kind == ValueKind::Counts {
+                free_of_slips(values, &converter)
+            } else {
+                0
+            };
+            let Some(mean) = robust_mean(values, &options) else {
+                continue;
+            };
+            let avg = ChannelAverage {
+                tof_s: mean.mean_s,
+                readings: mean.used,
+            };
+            if slot < m {
+                report.readings[slot] = mean.used;
+                report.rejected[slot] = mean.rejected;
+                report.carrier_slips[slot] = slips;
+                averages.moving[slot] = Some(avg);
+            } else {
+                report.reference_readings += mean.used;
+                averages.reference[slot - m] = Some(avg);
+            }
+            values.clear();
+            values.shrink_to_fit();
+        }
+        let prior = nominal.forward(&Vector3::from(still.q_rad));
+        match fix_with_drop_one(&layout, handling, &averages, &prior) {
+            Ok((fix, dropped)) => {
+                let test = ChiSquareTest::new(fix.chi_square, fix.degrees_of_freedom);
+                let c = fix.covariance_m2;
+                report.position_m = Some([fix.position_m.x, fix.position_m.y, fix.position_m.z]);
+                report.std_m = Some([c[(0, 0)].sqrt(), c[(1, 1)].sqrt(), c[(2, 2)].sqrt()]);
+                report.chi_square = Some(fix.chi_square);
+                report.degrees_of_freedom = Some(fix.degrees_of_freedom);
+                report.p_value = test.map(|t| t.p_value);
+                report.dropped_microphone = dropped;
+                if let Some(i) = dropped {
+                    warnings.push(format!(
+                        "stand-still {k} ({:.1}-{:.1} s): microphone {} disagreed with the \
+                         others (chi-square test); its average was left out",
+                        still.start_s, still.end_s, mics.names[i]
+                    ));
+                }
+                if test.is_some_and(|t| t.p_value < P_VALUE_THRESHOLD) {
+                    warnings.push(format!(
+                        "stand-still {k} ({:.1}-{:.1} s): the microphones' averages disagree \
+                         (chi-square {:.1} on {} dof): a microphone position, an echo that \
+                         lasted or a noise model far from this room's; the row is written",
+                        still.start_s, still.end_s, fix.chi_square, fix.degrees_of_freedom
+                    ));
+                }
+                report.status = "row".into();
+                rows.push(Observation::new(
+                    still.q_rad.to_vec(),
+                    fix.position_m,
+                    fix.covariance_m2,
+                ));
+            }
+            Err(e) => {
+                warnings.push(format!(
+                    "stand-still {k} ({:.1}-{:.1} s): no row: {e}",
+                    still.start_s, still.end_s
+                ));
+                report.status = format!("no row: {e}");
+            }
+        }
+        reports.push(report);
+    }
+    if let (Some(p), Some(matched)) = (&plan, &plan_match) {
+        plan_warnings(p.poses.len(), matched, &mut warnings);
+    }
+    let total_readings: usize = reports
+        .iter()
+        .map(|r| r.readings.iter().sum::<usize>())
+        .sum();
+    if total_readings == 0 {
+        bail!(
+            "{}: none of the moving sender's readings falls into the {} stand-stills of {} \
+             ({:.1} s to {:.1} s): do the readings and the joint log share a clock?",
+            a.input.display(),
+            stills.len(),
+            a.joints.display(),
+            stills[0].start_s,
+            stills[stills.len() - 1].end_s
+        );
+    }
+    if rows.is_empty() {
+        bail!("no stand-still gave a row: {}", warnings.join("; "));
+    }
+    write_atomically(&a.out, rows_text(&rows, &reports).as_bytes())?;
+    for w in &warnings {
+        eprintln!("warning: {w}");
+    }
+    let summary = Summary {
+        rows: rows.len(),
+        stand_stills: reports,
+        moving_records_outside: moving_outside,
+        other_sender_records: other_senders,
+        skipped,
+        warnings,
+    };
+    if a.json {
+        return print_json(&summary);
+    }
+    print_summary(&summary, &mics);
+    Ok(())
+}
+
+fn stand_still_options(a: &RowsArgs) -> Result<StandStillOptions> {
+    let t = a.joint_tolerance_deg;
+    if !(t.is_finite() && t > 0.0 && t <= 5.0) {
+        bail!("--joint-tolerance-deg = {t} is outside the accepted range (0, 5] deg");
+    }
+    if !(a.min_dwell.is_finite() && a.min_dwell > 0.0 && a.min_dwell <= 3600.0) {
+        bail!(
+            "--min-dwell = {} is outside the accepted range (0, 3600] s",
+            a.min_dwell
+        );
+    }
+    if !(a.settle.is_finite() && a.settle >= 0.0 && a.settle < a.min_dwell) {
+        bail!(
+            "--settle = {} is outside the accepted range [0, --min-dwell = {}) s",
+            a.settle,
+            a.min_dwell
+        );
+    }
+    if !(a.sample_period_s.is_finite() && a.sample_period_s > 0.0 && a.sample_period_s <= 10.0) {
+        bail!(
+            "--sample-period-s = {} is outside the accepted range (0, 10] s",
+            a.sample_period_s
+        );
+    }
+    Ok(StandStillOptions {
+        tolerance_rad: t.to_radians(),
+        min_dwell_s: a.min_dwell,
+        settle_s: a.settle,
+        ..StandStillOptions::default()
+    })
+}
+
+fn format_of(a: &RowsArgs) -> Result<Format> {
+    if let Some(f) = &a.format {
+        return Format::from_name(f).with_context(|| format!("unknown --format {f}"));
+    }
+    let ext = a.input.extension().and_then(|e| e.to_str()).unwrap_or("");
+    match ext {
+        "csv" => Ok(Format::Csv),
+        "jsonl" | "ndjson" => Ok(Format::JsonLines),
+        "dat" | "txt" => Ok(Format::Prototype),
+        _ => bail!(
+            "{}: cannot tell the format from the extension; give --format prototype|csv|jsonl",
+            a.input.display()
+        ),
+    }
+}
+
+fn read_joints(path: &Path) -> Result<Vec<JointSample>> {
+    let f = File::open(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut reader = JointsReader::new(BufReader::new(f), path.display().to_string())?;
+    let mut out = Vec::new();
+    let mut previous: Option<(u64, f64)> = None;
+    while let Some(row) = reader.next_row()? {
+        if let Some((line, t)) = previous
+            && row.time_s < t
+        {
+            bail!(
+                "{}:{}: time_s {} s is before line {line}'s {t} s; accepted: times in order",
+                path.display(),
+                row.line,
+                row.time_s
+            );
+        }
+        previous = Some((row.line, row.time_s));
+        out.push(JointSample {
+            time_s: row.time_s,
+            q_rad: row.q_rad,
+        });
+    }
+    Ok(out)
+}
+
+/// Source channel -> microphone: by name (CSV, JSON lines), by position (prototype files).
+fn channel_microphones(
+    source: &dyn MeasurementSource,
+    mics: &Mics,
+    mics_path: &Path,
+    format: Format,
+) -> Result<Vec<Option<usize>>> {
+    let channels = source.channels();
+    if format == Format::Prototype {
+        let m = mics.names.len();
+        if m > channels.len() {
+            bail!(
+                "{}: {m} microphones but prototype files have {} receiver channels",
+                mics_path.display(),
+                channels.len()
+            );
+        }
+        return Ok((0..channels.len()).map(|k| (k < m).then_some(k)).collect());
+    }
+    channels
+        .iter()
+        .enumerate()
+        .map(|(k, c)| {
+            mics.names
+                .iter()
+                .position(|n| n == c)
+                .map(Some)
+                .ok_or_else(|| {
+                    let place = source
+                        .channel_place(k)
+                        .map(|p| format!(":{}:{} ({})", p.line, p.column, p.label))
+                        .unwrap_or_default();
+                    anyhow!(
+                        "{}{place}: channel {c:?} is not a microphone of {}; accepted: {}",
+                        source.source_name(),
+                        mics_path.display(),
+                        mics.names.join(", ")
+                    )
+                })
+        })
+        .collect()
+}
+
+/// Sorting the readings into the stand-stills.
+struct Collect<'a> {
+    stills: &'a [StandStill],
+    buffers: &'a mut [Buffers],
+    m: usize,
+    stored: usize,
+    moving_outside: u64,
+    other_senders: u64,
+    /// The moving sender's index in the main source.
+    moving: Option<usize>,
+    kind: ValueKind,
+}
+
+impl Collect<'_> {
+    /// The stand-still whose window holds `time_s`.
+    fn still_at(&self, time_s: f64) -> Option<usize> {
+        let k = self
+            .stills
+            .partition_point(|s| s.window_start_s <= time_s)
+            .checked_sub(1)?;
+        self.stills[k].contains(time_s).then_some(k)
+    }
+
+    /// Reads `source`; `reference` forces every record to be that reference sender's.
+    fn read(
+        &mut self,
+        source: &mut dyn MeasurementSource,
+        channel_mic: &[Option<usize>],
+        refs: Option<&References>,
+        sender: Option<&str>,
+        hardware_delay_s: f64,
+        reference: Option<usize>,
+    ) -> Result<()> {
+        let kind = source.kind();
+        if reference.is_none() {
+            self.kind = kind;
+        } else if kind != self.kind {
+            bail!(
+                "{}: its values are {} but the moving sender's are {}",
+                source.source_name(),
+                kind.name(),
+                self.kind.name()
+            );
+        }
+        loop {
+            let (time_s, sender_index, values) = match source.next_measurement() {
+                Ok(Some(r)) => (r.time_s, r.sender, r.values.clone()),
+                Ok(None) => return Ok(()),
+                Err(e) => return Err(anyhow!("{e}")),
+            };
+            let name = &source.senders()[sender_index];
+            let slot_base = match reference {
+                Some(j) => Some(self.m * (1 + j)),
+                None => refs
+                    .and_then(|r| r.names.iter().position(|n| n == name))
+                    .map(|j| self.m * (1 + j)),
+            };
+            let base = match slot_base {
+                Some(b) => b,
+                None => {
+                    let is_moving = match (sender, self.moving) {
+                        (Some(s), _) => s == name,
+                        (None, Some(i)) => i == sender_index,
+                        (None, None) => {
+                            self.moving = Some(sender_index);
+                            true
+                        }
+                    };
+                    if !is_moving {
+                        self.other_senders += 1;
+                        continue;
+                    }
+                    0
+                }
+            };
+            let Some(k) = self.still_at(time_s) else {
+                if base == 0 {
+                    self.moving_outside += 1;
+                }
+                continue;
+            };
+            for (v, mic) in values.iter().zip(channel_mic) {
+                let (Some(v), Some(i)) = (v, mic) else {
+                    continue;
+                };
+                if self.stored >= MAX_STORED_READINGS {
+                    bail!(
+                        "{}: more than {MAX_STORED_READINGS} readings in the stand-stills' \
+                         windows; split the run",
+                        source.source_name()
+                    );
+                }
+                let value = match kind {
+                    ValueKind::TofS => v - hardware_delay_s,
+                    ValueKind::Counts => *v,
+                };
+                self.buffers[k].values[base + i].push(value);
+                self.stored += 1;
+            }
+        }
+    }
+}
+
+/// Counter readings of one channel and window to TOFs (hardware delay removed), each freed of
+/// carrier slips against the window's median (the sender stands still); returns the number
+/// of readings a slip was removed from.
+fn free_of_slips(values: &mut [f64], converter: &CountConverter) -> usize {
+    let mut raw: Vec<f64> = values
+        .iter()
+        .map(|c| converter.convert(*c as u64, None).tof_s)
+        .collect();
+    let Some(med) = median(&mut raw) else {
+        return 0;
+    };
+    let mut slips = 0;
+    for v in values.iter_mut() {
+        let c = converter.convert(*v as u64, Some(med));
+        slips += usize::from(c.carrier_slips != 0);
+        *v = c.tof_s;
+    }
+    slips
+}
+
+/// The fix, refitted without the microphone that makes it inconsistent when at least five
+/// heard the sender (one degree of freedom is left to check the refit).
+fn fix_with_drop_one(
+    layout: &SensorLayout,
+    handling: AtmosphereHandling,
+    averages: &StandStillAverages,
+    prior: &Point3<f64>,
+) -> Result<(StandStillFix, Option<usize>)> {
+    let fix = fix_stand_still(layout, handling, averages, prior)?;
+    let consistent = |f: &StandStillFix| {
+        ChiSquareTest::new(f.chi_square, f.degrees_of_freedom)
+            .is_none_or(|t| t.p_value >= P_VALUE_THRESHOLD)
+    };
+    if consistent(&fix) || fix.microphones.len() < 5 {
+        return Ok((fix, None));
+    }
+    let mut best: Option<(StandStillFix, usize)> = None;
+    for &i in &fix.microphones {
+        let mut fewer = averages.clone();
+        fewer.moving[i] = None;
+        if let Ok(f) = fix_stand_still(layout, handling, &fewer, prior)
+            && best
+                .as_ref()
+                .is_none_or(|(b, _)| f.chi_square < b.chi_square)
+        {
+            best = Some((f, i));
+        }
+    }
+    Ok(match best {
+        Some((f, i)) if consistent(&f) => (f, Some(i)),
+        _ => (fix, None),
+    })
+}
+
+/// For each stand-still, the plan pose within [`PLAN_MATCH_RAD`] on every joint (the nearest).
+fn match_plan(
+    plan: &ultrapose_sim::robot_calibration::CalibrationPlan,
+    stills: &[StandStill],
+) -> Vec<Option<usize>> {
+    stills
+        .iter()
+        .map(|s| {
+            plan.poses
+                .iter()
+                .enumerate()
+                .map(|(p, q)| {
+                    (
+                        p,
+                        (0..3)
+                            .map(|j| (q[j] - s.q_rad[j]).abs())
+                            .fold(0.0, f64::max),
+                    )
+                })
+                .filter(|(_, d)| *d <= PLAN_MATCH_RAD)
+                .min_by(|a, b| a.1.total_cmp(&b.1))
+                .map(|(p, _)| p)
+        })
+        .collect()
+}
+
+fn plan_warnings(poses: usize, matched: &[Option<usize>], warnings: &mut Vec<String>) {
+    let unmatched: Vec<String> = matched
+        .iter()
+        .enumerate()
+        .filter(|(_, m)| m.is_none())
+        .map(|(k, _)| k.to_string())
+        .collect();
+    if !unmatched.is_empty() {
+        warnings.push(format!(
+            "stand-stills {} match no pose of --plan (within 0.5 deg on every joint): the \
+             robot stopped elsewhere too; their rows are written (they are valid data)",
+            unmatched.join(", ")
+        ));
+    }
+    let missing: Vec<String> = (0..poses)
+        .filter(|p| !matched.contains(&Some(*p)))
+        .map(|p| p.to_string())
+        .collect();
+    if !missing.is_empty() {
+        warnings.push(format!(
+            "poses {} of --plan have no stand-still in the joint log (0-based; shorter than \
+             --min-dwell, or not reached)",
+            missing.join(", ")
+        ));
+    }
+}
+
+/// ROWS.csv with one comment line per row naming its stand-still.
+fn rows_text(rows: &[Observation], reports: &[StandStillReport]) -> String {
+    let mut out = String::from(
+        "# ultrapose calibrate-robot rows from a recorded run: one row per stand-still\n",
+    );
+    for r in reports.iter().filter(|r| r.status == "row") {
+        out.push_str(&format!(
+            "# stand-still {}: {:.3}-{:.3} s, window {:.1} s, readings {:?}, rejected {:?}\n",
+            r.index, r.start_s, r.end_s, r.window_s, r.readings, r.rejected
+        ));
+    }
+    out.push_str(&rows_csv(rows, 3));
+    out
+}
+
+fn print_summary(s: &Summary, mics: &Mics) {
+    println!(
+        "{} rows from {} stand-stills (microphones {})",
+        s.rows,
+        s.stand_stills.len(),
+        mics.names.join(", ")
+    );
+    println!(
+        "  k   start_s     end_s  window_s  readings  rejected  x_mm        y_mm        z_mm        sd_mm (x y z)"
+    );
+    for r in &s.stand_stills {
+        let readings: usize = r.readings.iter().sum();
+        let rejected: usize = r.rejected.iter().sum();
+        match (r.position_m, r.std_m) {
+            (Some(p), Some(sd)) => println!(
+                "{:3}  {:8.2}  {:8.2}  {:8.1}  {:8}  {:8}  {:10.4}  {:10.4}  {:10.4}  {:.4} {:.4} {:.4}",
+                r.index,
+                r.start_s,
+                r.end_s,
+                r.window_s,
+                readings,
+                rejected,
+                p[0] * 1e3,
+                p[1] * 1e3,
+                p[2] * 1e3,
+                sd[0] * 1e3,
+                sd[1] * 1e3,
+                sd[2] * 1e3
+            ),
+            _ => println!(
+                "{:3}  {:8.2}  {:8.2}  {:8.1}  {:8}  {:8}  {}",
+                r.index, r.start_s, r.end_s, r.window_s, readings, rejected, r.status
+            ),
+        }
+    }
+    if s.moving_records_outside > 0 {
+        println!(
+            "{} readings of the moving sender fell outside the stand-stills (moves, settling)",
+            s.moving_records_outside
+        );
+    }
+}

@@ -1,0 +1,444 @@
+//! End-to-end tests of `ultrapose calibrate-robot rows`: a recorded calibration run (readings
+//! and joint log, generated here from the KP1 arm on the example installation with echoes,
+//! a blocked microphone, counter slips and a biased microphone) to the rows that `solve` turns
+//! into p1..p6.
+
+mod common;
+use common::{json, temp_dir, ultrapose};
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Point3, Vector3};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha20Rng;
+use rand_distr::{Distribution, StandardNormal};
+use ultrapose_kinematics::{KinematicErrorParams, Puma600};
+
+fn example(name: &str) -> String {
+    format!("{}/../../docs/examples/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The example installation (docs/examples/user-mics.toml): microphones, n_r, n_grad, its
+/// reference point; the reference sender of user-ref.toml.
+struct Installation {
+    mics: Vec<Point3<f64>>,
+    reference: Point3<f64>,
+    n_r: f64,
+    n_grad: f64,
+    atmosphere_reference: Point3<f64>,
+}
+
+fn installation() -> Installation {
+    Installation {
+        mics: vec![
+            Point3::new(1.5, 0.2, 0.8),
+            Point3::new(0.5, 1.3, 0.9),
+            Point3::new(-0.4, 0.1, 1.0),
+            Point3::new(0.5, -0.9, 1.6),
+        ],
+        reference: Point3::new(0.5, 0.2, 0.0),
+        n_r: 0.0028978971243377215,
+        n_grad: 3e-6,
+        atmosphere_reference: Point3::new(0.5, 0.2, 0.0),
+    }
+}
+
+impl Installation {
+    /// (7.6), no hardware delay (the example's is 0).
+    fn tof(&self, s: &Point3<f64>, m: &Point3<f64>) -> f64 {
+        (m - s).norm()
+            * (self.n_r + 0.5 * (m.z + s.z - 2.0 * self.atmosphere_reference.z) * self.n_grad)
+    }
+}
+
+/// Faults of a generated run.
+#[derive(Default, Clone, Copy)]
+struct Faults {
+    /// Counter readings (10 MHz, 16 bit) with this share of +-1, +2 carrier slips.
+    counts_slip_share: Option<f64>,
+    /// A TOF offset of microphone `.0`, s, during stand-still `.1`.
+    biased: Option<(usize, usize, f64)>,
+}
+
+/// Writes joints.csv and run.csv of the plan's execution (dwell `dwell` s, moves of `move_s`
+/// s) on the KP1 arm: white noise 0.1 us plus a slowly varying 0.1 us per channel, 1 % echoes
+/// 137.3 us late (5.5 carrier periods; a slip-corrected echo near a multiple of the period
+/// would pass the gate, see the command's docs), microphone M2 blocked during stand-still 3,
+/// the reference R1 at 2 Hz.
+fn write_run(
+    dir: &Path,
+    poses: &[[f64; 3]],
+    dwell: f64,
+    move_s: f64,
+    inst: &Installation,
+    faults: Faults,
+) -> (PathBuf, PathBuf) {
+    let truth = Puma600::nominal().with_errors(&KinematicErrorParams::kp1());
+    let mut rng = ChaCha20Rng::seed_from_u64(11);
+    // The slips draw from their own stream: the TOF and counter runs share the noise.
+    let mut slip_rng = ChaCha20Rng::seed_from_u64(12);
+    let m = inst.mics.len();
+    let ts = 0.02;
+    let a = (-ts / 5.0f64).exp();
+    let mut slow = vec![0.0; m];
+    let names: Vec<String> = (1..=m).map(|i| format!("M{i}")).collect();
+    let kind = if faults.counts_slip_share.is_some() {
+        "counts"
+    } else {
+        "tof_s"
+    };
+    let mut joints = String::from("time_s,q1_rad,q2_rad,q3_rad\n");
+    let mut run = format!(
+        "# ultrapose-measurements v1 {kind}\ntime_s,sender,{}\n",
+        names.join(",")
+    );
+    let period = dwell + move_s;
+    let steps = ((poses.len() as f64 * period - move_s) / ts).round() as usize;
+    let value = |tof: f64, rng: &mut ChaCha20Rng| -> String {
+        match faults.counts_slip_share {
+            None => format!("{tof:?}"),
+            Some(share) => {
+                let mut c = (tof * 1e7).floor() as i64;
+                if rng.random::<f64>() < share {
+                    c += [-250, 250, 500][rng.random_range(0..3)];
+                }
+                c.rem_euclid(65536).to_string()
+            }
+        }
+    };
+    for step in 0..=steps {
+        let t = step as f64 * ts;
+        let k = ((t / period) as usize).min(poses.len() - 1);
+        let tin = t - k as f64 * period;
+        let q = if tin <= dwell || k + 1 == poses.len() {
+            Vector3::from(poses[k])
+        } else {
+            let f = (tin - dwell) / move_s;
+            Vector3::from(poses[k]) * (1.0 - f) + Vector3::from(poses[k + 1]) * f
+        };
+        let s = truth.forward(&q);
+        let _ = writeln!(joints, "{t:.4},{:.12},{:.12},{:.12}", q[0], q[1], q[2]);
+        let mut cells = Vec::with_capacity(m);
+        for (i, mic) in inst.mics.iter().enumerate() {
+            let w: f64 = StandardNormal.sample(&mut rng);
+            slow[i] = a * slow[i] + (1.0 - a * a).sqrt() * 0.1e-6 * w;
+            let w: f64 = StandardNormal.sample(&mut rng);
+            let mut tof = inst.tof(&s, mic) + slow[i] + 0.1e-6 * w;
+            if rng.random::<f64>() < 0.01 {
+                tof += 137.3e-6;
+            }
+            if let Some((mi, ki, off)) = faults.biased
+                && (mi, ki) == (i, k)
+            {
+                tof += off;
+            }
+            let blocked = k == 3 && i == 1;
+            cells.push(if blocked {
+                String::new()
+            } else {
+                value(tof, &mut slip_rng)
+            });
+        }
+        let _ = writeln!(run, "{t:.4},S,{}", cells.join(","));
+        if step % 25 == 1 {
+            let tr = t + 0.0062;
+            let cells: Vec<String> = inst
+                .mics
+                .iter()
+                .enumerate()
+                .map(|(i, mic)| {
+                    let w: f64 = StandardNormal.sample(&mut rng);
+                    value(
+                        inst.tof(&inst.reference, mic) + 0.6 * slow[i] + 0.1e-6 * w,
+                        &mut slip_rng,
+                    )
+                })
+                .collect();
+            let _ = writeln!(run, "{tr:.4},R1,{}", cells.join(","));
+        }
+    }
+    let (jp, rp) = (dir.join("joints.csv"), dir.join("run.csv"));
+    std::fs::write(&jp, joints).unwrap();
+    std::fs::write(&rp, run).unwrap();
+    (jp, rp)
+}
+
+/// A plan of `n` poses on the example installation, and its poses.
+fn plan(dir: &Path, n: usize, dwell: f64) -> (PathBuf, Vec<[f64; 3]>) {
+    let path = dir.join("plan.toml");
+    let p = json(&[
+        "calibrate-robot",
+        "plan",
+        "--mics",
+        &example("user-mics.toml"),
+        "--reference",
+        &example("user-ref.toml"),
+        "--poses",
+        &n.to_string(),
+        "--dwell",
+        &dwell.to_string(),
+        "--move",
+        "4",
+        "--out",
+        path.to_str().unwrap(),
+        "--json",
+    ]);
+    let poses = p["plan"]["poses"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|q| std::array::from_fn(|j| q[j].as_f64().unwrap()))
+        .collect();
+    (path, poses)
+}
+
+fn rows(
+    dir: &Path,
+    joints: &Path,
+    run: &Path,
+    plan: Option<&Path>,
+    extra: &[&str],
+) -> serde_json::Value {
+    let mics = example("user-mics.toml");
+    let refs = example("user-ref.toml");
+    let out = dir.join("rows.csv");
+    let mut args = vec![
+        "calibrate-robot",
+        "rows",
+        "--mics",
+        &mics,
+        "--reference",
+        &refs,
+        "--input",
+        run.to_str().unwrap(),
+        "--joints",
+        joints.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ];
+    if let Some(p) = plan {
+        args.extend(["--plan", p.to_str().unwrap()]);
+    }
+    args.extend_from_slice(extra);
+    json(&args)
+}
+
+/// KP1 from the solve of the rows, each p within 4 sd of the truth.
+fn assert_solves_kp1(rows_csv: &Path) -> serde_json::Value {
+    let solved = json(&[
+        "calibrate-robot",
+        "solve",
+        "--data",
+        rows_csv.to_str().unwrap(),
+        "--json",
+    ]);
+    let truth = KinematicErrorParams::kp1().as_array();
+    for (i, p) in solved["parameters"].as_array().unwrap().iter().enumerate() {
+        let (e, sd) = (p["estimate"].as_f64().unwrap(), p["std"].as_f64().unwrap());
+        assert!(
+            (e - truth[i]).abs() < 4.0 * sd,
+            "p{}: {e} vs {} (sd {sd}): {solved}",
+            i + 1,
+            truth[i]
+        );
+    }
+    solved
+}
+
+#[test]
+fn a_recorded_run_becomes_rows_that_solve_recovers_kp1() {
+    let dir = temp_dir("rows-tof");
+    let (plan_path, poses) = plan(&dir, 10, 20.0);
+    let (joints, run) = write_run(&dir, &poses, 20.0, 4.0, &installation(), Faults::default());
+    let s = rows(&dir, &joints, &run, Some(&plan_path), &[]);
+    assert_eq!(s["rows"].as_u64(), Some(10), "{s}");
+    assert_eq!(s["warnings"].as_array().unwrap().len(), 0, "{s}");
+    for (k, st) in s["stand_stills"].as_array().unwrap().iter().enumerate() {
+        assert_eq!(st["plan_pose"].as_u64(), Some(k as u64), "{st}");
+        assert_eq!(st["status"], "row");
+        // 18 s windows at 50 Hz: 900 readings, about 1 % echoes left out.
+        for (i, (n, r)) in st["readings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .zip(st["rejected"].as_array().unwrap())
+            .enumerate()
+        {
+            let (n, r) = (n.as_u64().unwrap(), r.as_u64().unwrap());
+            if k == 3 && i == 1 {
+                assert_eq!((n, r), (0, 0), "blocked M2: {st}");
+            } else {
+                assert!(n + r >= 899 && n + r <= 901 && r <= 25, "{st}");
+            }
+        }
+    }
+    let solved = assert_solves_kp1(&dir.join("rows.csv"));
+    assert_eq!(solved["status"], "ok", "{solved}");
+}
+
+#[test]
+fn counter_readings_with_carrier_slips_give_the_same_rows() {
+    let dir = temp_dir("rows-counts");
+    let (_, poses) = plan(&dir, 8, 20.0);
+    let inst = installation();
+    let (tof_dir, counts_dir) = (dir.join("tof"), dir.join("counts"));
+    std::fs::create_dir_all(&tof_dir).unwrap();
+    std::fs::create_dir_all(&counts_dir).unwrap();
+    let (joints, run) = write_run(&tof_dir, &poses, 20.0, 4.0, &inst, Faults::default());
+    let tof = rows(&tof_dir, &joints, &run, None, &[]);
+    let faults = Faults {
+        counts_slip_share: Some(0.03),
+        ..Faults::default()
+    };
+    let (joints, run) = write_run(&counts_dir, &poses, 20.0, 4.0, &inst, faults);
+    let counts = rows(&counts_dir, &joints, &run, None, &[]);
+    assert_eq!(counts["rows"].as_u64(), Some(8), "{counts}");
+    for (a, b) in tof["stand_stills"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(counts["stand_stills"].as_array().unwrap())
+    {
+        let slips: u64 = b["carrier_slips"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_u64().unwrap())
+            .sum();
+        assert!(slips > 50, "{b}");
+        for j in 0..3 {
+            let d = a["position_m"][j].as_f64().unwrap() - b["position_m"][j].as_f64().unwrap();
+            // The 0.1 us counter tick averages out to well below the dwell's sd.
+            assert!(d.abs() < 5e-6, "{a} vs {b}");
+        }
+    }
+    assert_solves_kp1(&counts_dir.join("rows.csv"));
+}
+
+#[test]
+fn a_fifth_microphone_that_disagrees_is_left_out() {
+    let dir = temp_dir("rows-five");
+    let mut inst = installation();
+    inst.mics.push(Point3::new(1.2, 1.0, 1.2));
+    let mics5 = dir.join("mics5.toml");
+    let text = std::fs::read_to_string(example("user-mics.toml")).unwrap()
+        + "\n[[microphone]]\nname = \"M5\"\nposition_m = [1.2, 1.0, 1.2]\n";
+    std::fs::write(&mics5, text).unwrap();
+    let (_, poses) = plan(&dir, 6, 20.0);
+    let faults = Faults {
+        biased: Some((4, 2, 5e-6)),
+        ..Faults::default()
+    };
+    let (joints, run) = write_run(&dir, &poses, 20.0, 4.0, &inst, faults);
+    let out = dir.join("rows.csv");
+    let s = json(&[
+        "calibrate-robot",
+        "rows",
+        "--mics",
+        mics5.to_str().unwrap(),
+        "--reference",
+        &example("user-ref.toml"),
+        "--input",
+        run.to_str().unwrap(),
+        "--joints",
+        joints.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    let stills = s["stand_stills"].as_array().unwrap();
+    assert_eq!(stills[2]["dropped_microphone"].as_u64(), Some(4), "{s}");
+    for (k, st) in stills.iter().enumerate() {
+        if k != 2 {
+            assert!(st["dropped_microphone"].is_null(), "{st}");
+        }
+        let truth = Puma600::nominal()
+            .with_errors(&KinematicErrorParams::kp1())
+            .forward(&Vector3::from(poses[k]));
+        for j in 0..3 {
+            let e = st["position_m"][j].as_f64().unwrap() - truth[j];
+            assert!(e.abs() < 5e-5, "stand-still {k}: {e} m: {st}");
+        }
+    }
+    let warnings = s["warnings"].to_string();
+    assert!(warnings.contains("microphone M5 disagreed"), "{warnings}");
+}
+
+fn strs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
+#[test]
+fn runs_that_cannot_give_rows_say_why() {
+    let dir = temp_dir("rows-errors");
+    let (_, poses) = plan(&dir, 4, 10.0);
+    let (joints, run) = write_run(&dir, &poses, 10.0, 4.0, &installation(), Faults::default());
+    let fails = |args: &[&str], want: &[&str]| {
+        let out = ultrapose(args);
+        assert!(!out.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        for w in want {
+            assert!(err.contains(w), "{args:?}: want {w:?} in {err}");
+        }
+        assert!(!dir.join("never.csv").exists());
+    };
+    let mics = example("user-mics.toml");
+    let refs = example("user-ref.toml");
+    let base = |joints: &Path, run: &Path| -> Vec<String> {
+        [
+            "calibrate-robot",
+            "rows",
+            "--mics",
+            &mics,
+            "--reference",
+            &refs,
+            "--input",
+            run.to_str().unwrap(),
+            "--joints",
+            joints.to_str().unwrap(),
+            "--out",
+            dir.join("never.csv").to_str().unwrap(),
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect()
+    };
+    let args = base(&joints, &run);
+    // No stand-still long enough.
+    let mut a = args.clone();
+    a.extend(["--min-dwell".into(), "60".into()]);
+    fails(&strs(&a), &["no stand-still", "--min-dwell 60"]);
+    // Readings on another clock.
+    let shifted: String = std::fs::read_to_string(&run)
+        .unwrap()
+        .lines()
+        .map(|l| match l.split_once(',') {
+            Some((t, rest)) if t.parse::<f64>().is_ok() => {
+                format!("{},{rest}\n", t.parse::<f64>().unwrap() + 1000.0)
+            }
+            _ => format!("{l}\n"),
+        })
+        .collect();
+    let run2 = dir.join("shifted.csv");
+    std::fs::write(&run2, shifted).unwrap();
+    fails(&strs(&base(&joints, &run2)), &["share a clock"]);
+    // The default reference mode without REF.toml.
+    let a: Vec<String> = args
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| *k != 4 && *k != 5)
+        .map(|(_, s)| s.clone())
+        .collect();
+    fails(
+        &strs(&a),
+        &["needs a reference sender", "--reference REF.toml"],
+    );
+    // A joint log going backwards is named at its line.
+    let mut text = std::fs::read_to_string(&joints).unwrap();
+    text = text.replacen("\n0.0200,", "\n-1.0000,", 1);
+    let j2 = dir.join("back.csv");
+    std::fs::write(&j2, text).unwrap();
+    fails(&strs(&base(&j2, &run)), &["back.csv:3:", "before line 2"]);
+}
