@@ -317,6 +317,74 @@ fn counter_readings_with_carrier_slips_give_the_same_rows() {
     assert_solves_kp1(&counts_dir.join("rows.csv"));
 }
 
+/// The prototype's two counter files (App. E: `%7u` columns, sample k at k x 0.02 s) of a
+/// counter run written by [`write_run`]: a missing reading becomes 65535 (a receiver that
+/// heard nothing), the reference file repeats the latest 2 Hz reading at every sample.
+fn prototype_files(dir: &Path, run: &Path) -> (PathBuf, PathBuf) {
+    let text = std::fs::read_to_string(run).unwrap();
+    let records: Vec<Vec<&str>> = text
+        .lines()
+        .skip(2)
+        .map(|l| l.split(',').collect())
+        .collect();
+    let line = |cells: &[&str]| -> String {
+        cells
+            .iter()
+            .map(|c| format!("{:>7}", if c.is_empty() { "65535" } else { c }))
+            .collect::<String>()
+            + "\n"
+    };
+    let (mut s1, mut s2) = (String::new(), String::new());
+    let mut latest: Option<String> = None;
+    for r in &records {
+        if r[1] == "R1" {
+            latest = Some(line(&r[2..]));
+            continue;
+        }
+        s1.push_str(&line(&r[2..]));
+        s2.push_str(latest.as_deref().unwrap_or(&line(&r[2..])));
+    }
+    let (p1, p2) = (dir.join("s1.dat"), dir.join("s2.dat"));
+    std::fs::write(&p1, s1).unwrap();
+    std::fs::write(&p2, s2).unwrap();
+    (p1, p2)
+}
+
+/// Prototype files: the blocked microphone reads 65535 (no detection) through stand-still 3;
+/// with four microphones the one 3-microphone fix near the nominal pose is kept, and KP1 is
+/// recovered.
+#[test]
+fn prototype_files_with_a_dead_receiver_give_rows() {
+    let dir = temp_dir("rows-prototype");
+    let (_, poses) = plan(&dir, 8, 20.0);
+    let faults = Faults {
+        counts_slip_share: Some(0.01),
+        ..Faults::default()
+    };
+    let (joints, run) = write_run(&dir, &poses, 20.0, 4.0, &installation(), faults);
+    let (s1, s2) = prototype_files(&dir, &run);
+    let s = rows(
+        &dir,
+        &joints,
+        &s1,
+        None,
+        &["--reference-input", s2.to_str().unwrap()],
+    );
+    assert_eq!(s["rows"].as_u64(), Some(8), "{s}");
+    let stills = s["stand_stills"].as_array().unwrap();
+    for (k, st) in stills.iter().enumerate() {
+        let want = if k == 3 { Some(1) } else { None };
+        assert_eq!(st["dropped_microphone"].as_u64(), want, "{st}");
+    }
+    assert!(
+        s["warnings"]
+            .to_string()
+            .contains("microphone M2 disagreed"),
+        "{s}"
+    );
+    assert_solves_kp1(&dir.join("rows.csv"));
+}
+
 #[test]
 fn a_fifth_microphone_that_disagrees_is_left_out() {
     let dir = temp_dir("rows-five");

@@ -11,7 +11,8 @@
 //!    covariance of the dwell average under the noise model
 //!    ([`ultrapose_sim::robot_calibration::fix_stand_still`]); a stand-still whose averages
 //!    disagree (chi-square p-value below 1e-6) is refitted without the microphone that
-//!    explains it when five or more heard it, else reported.
+//!    explains it (five or more microphones: the consistent refit; four: the one 3-microphone
+//!    fix within 5 cm of the joints' nominal position), else reported.
 //!
 //! Limitation (counter input): a reading off by a whole number of carrier periods (25 us) is
 //! a slip and is corrected; an echo delayed by nearly a whole number of periods (within the
@@ -399,7 +400,7 @@ pub fn run(a: RowsArgs) -> Result<()> {
                 if let Some(i) = dropped {
                     warnings.push(format!(
                         "stand-still {k} ({:.1}-{:.1} s): microphone {} disagreed with the \
-                         others (chi-square test); its average was left out",
+                         others (a dead, stuck or echoing receiver?); its average was left out",
                         still.start_s, still.end_s, mics.names[i]
                     ));
                 }
@@ -707,8 +708,14 @@ fn free_of_slips(values: &mut [f64], converter: &CountConverter) -> usize {
     slips
 }
 
-/// The fix, refitted without the microphone that makes it inconsistent when at least five
-/// heard the sender (one degree of freedom is left to check the refit).
+/// The nominal position of a stand-still's joints is this close to the true one (the
+/// kinematic errors are millimetres): a 3-microphone fix farther away has a bad channel, m.
+const NOMINAL_DISTANCE_M: f64 = 0.05;
+
+/// The fix, refitted without the microphone that makes it inconsistent: with five or more
+/// microphones the refit that is consistent (one degree of freedom left to check it); with
+/// four, the one 3-microphone fix within [`NOMINAL_DISTANCE_M`] of the nominal position
+/// `prior` (a dead or stuck receiver's average is centimetres to metres off).
 fn fix_with_drop_one(
     layout: &SensorLayout,
     handling: AtmosphereHandling,
@@ -720,24 +727,35 @@ fn fix_with_drop_one(
         ChiSquareTest::new(f.chi_square, f.degrees_of_freedom)
             .is_none_or(|t| t.p_value >= P_VALUE_THRESHOLD)
     };
-    if consistent(&fix) || fix.microphones.len() < 5 {
+    if consistent(&fix) || fix.microphones.len() < 4 {
         return Ok((fix, None));
     }
-    let mut best: Option<(StandStillFix, usize)> = None;
-    for &i in &fix.microphones {
-        let mut fewer = averages.clone();
-        fewer.moving[i] = None;
-        if let Ok(f) = fix_stand_still(layout, handling, &fewer, prior)
-            && best
-                .as_ref()
-                .is_none_or(|(b, _)| f.chi_square < b.chi_square)
-        {
-            best = Some((f, i));
-        }
-    }
-    Ok(match best {
-        Some((f, i)) if consistent(&f) => (f, Some(i)),
-        _ => (fix, None),
+    let refits: Vec<(StandStillFix, usize)> = fix
+        .microphones
+        .iter()
+        .filter_map(|&i| {
+            let mut fewer = averages.clone();
+            fewer.moving[i] = None;
+            fix_stand_still(layout, handling, &fewer, prior)
+                .ok()
+                .map(|f| (f, i))
+        })
+        .collect();
+    let chosen = if fix.microphones.len() >= 5 {
+        refits
+            .into_iter()
+            .min_by(|a, b| a.0.chi_square.total_cmp(&b.0.chi_square))
+            .filter(|(f, _)| consistent(f))
+    } else {
+        let mut near: Vec<(StandStillFix, usize)> = refits
+            .into_iter()
+            .filter(|(f, _)| (f.position_m - prior).norm() <= NOMINAL_DISTANCE_M)
+            .collect();
+        if near.len() == 1 { near.pop() } else { None }
+    };
+    Ok(match chosen {
+        Some((f, i)) => (f, Some(i)),
+        None => (fix, None),
     })
 }
 
