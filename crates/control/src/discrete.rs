@@ -60,8 +60,19 @@ impl Default for DiscreteDesignParams {
     }
 }
 
+/// The lowest bandwidth the design resolves at `sample_rate_hz`, Hz: the double closed-loop
+/// pole `zc = exp(-2 pi f Ts)` at `1 - 1e-5`, so that `Am(1) = (1 - zc)^2 >= 1e-10` (at 50 Hz:
+/// 7.96e-5 Hz, a 33-minute time constant). Below it the Diophantine solution's `S(1)`, a sum
+/// of O(1) coefficients equal to `Am(1) Ao(1) / B(1)`, loses digits to cancellation: the outer
+/// closed-loop DC gain `T(1) / S(1)` is off by about 1e-5 at the limit, 5e-4 at 1e-5 Hz and
+/// 13 % at 1e-6 Hz (50 Hz).
+pub fn min_bandwidth_hz(sample_rate_hz: f64) -> f64 {
+    -(1.0 - 1e-5f64).ln() * sample_rate_hz / (2.0 * std::f64::consts::PI)
+}
+
 impl DiscreteDesignParams {
-    /// Checks ranges: all values finite and positive, bandwidth below Nyquist.
+    /// Checks ranges: all values finite and positive, bandwidth below Nyquist and at least
+    /// [`min_bandwidth_hz`].
     pub fn validate(&self) -> Result<()> {
         positive("sample_rate_hz", self.sample_rate_hz)?;
         positive("bandwidth_hz", self.bandwidth_hz)?;
@@ -72,6 +83,14 @@ impl DiscreteDesignParams {
             return Err(ControlError::BandwidthAboveNyquist {
                 bandwidth_hz: self.bandwidth_hz,
                 nyquist_hz,
+                sample_rate_hz: self.sample_rate_hz,
+            });
+        }
+        let min_hz = min_bandwidth_hz(self.sample_rate_hz);
+        if self.bandwidth_hz < min_hz {
+            return Err(ControlError::BandwidthTooLow {
+                bandwidth_hz: self.bandwidth_hz,
+                min_hz,
                 sample_rate_hz: self.sample_rate_hz,
             });
         }
@@ -109,7 +128,8 @@ pub struct DiscreteDesign {
 
 /// Designs both loops (thesis Sec. 3.2.3).
 ///
-/// Errors: [`ControlError::InvalidParameter`] / [`ControlError::BandwidthAboveNyquist`] from
+/// Errors: [`ControlError::InvalidParameter`] / [`ControlError::BandwidthAboveNyquist`] /
+/// [`ControlError::BandwidthTooLow`] from
 /// [`DiscreteDesignParams::validate`], [`ControlError::Lti`] from the RST designs, and
 /// [`ControlError::CompensationNotPolynomial`] if the compensated forward filter cannot be
 /// formed ([`DiscreteDesign::compensated_forward_t`]).

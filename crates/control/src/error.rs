@@ -28,6 +28,20 @@ pub enum ControlError {
         /// Sample rate (Hz).
         sample_rate_hz: f64,
     },
+    /// The bandwidth is so low against the sample rate that the closed-loop poles lie within
+    /// 1e-5 of `z = 1`, where the shift-operator design loses its DC accuracy (the outer
+    /// closed-loop DC gain is off by about 1e-5 at the limit, 13 % at 1e-6 Hz and 50 Hz).
+    #[error(
+        "bandwidth {bandwidth_hz} Hz is below the {min_hz} Hz this design resolves at the {sample_rate_hz} Hz sample rate (the closed-loop poles would lie within 1e-5 of z = 1)"
+    )]
+    BandwidthTooLow {
+        /// Requested bandwidth (Hz).
+        bandwidth_hz: f64,
+        /// The lowest accepted bandwidth, [`crate::discrete::min_bandwidth_hz`] (Hz).
+        min_hz: f64,
+        /// Sample rate (Hz).
+        sample_rate_hz: f64,
+    },
     /// The numerator `T' = T2 Am (z + 1)^2 / (4 z Bm)` of the compensated forward filter
     /// `R2f'` is not a polynomial: the long division leaves a remainder above
     /// [`crate::discrete::COMPENSATION_REMAINDER_TOL`] relative to the dividend (more than

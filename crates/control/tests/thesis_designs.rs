@@ -320,20 +320,33 @@ fn default_design_is_robust_as_the_thesis_argues() {
 }
 
 #[test]
-fn very_low_bandwidth_design_has_unit_dc_gain() {
-    // 1e-6 Hz at 50 Hz: Am(1) = (1 - zc)^2 ~ 1.6e-14 of O(1) coefficients. It used to be
-    // taken for a pole at 1 (InfiniteDcGain). Hm's numerator and denominator at 1 come from
-    // the same stored Am (t0 = Am(1)/B(1)), so its DC gain is 1 to a few ulps: 1e-12.
-    let d = design(&DiscreteDesignParams {
+fn the_lowest_accepted_bandwidth_keeps_unit_dc_gain() {
+    // 1e-6 Hz at 50 Hz puts the closed-loop poles within 1.3e-7 of z = 1: Am(1) = 1.6e-14,
+    // and the outer loop's S(1) (a sum of O(1) coefficients) came out 13 % off, so the closed
+    // loop's DC gain T(1)/S(1) was 0.87. Such bandwidths are refused now, naming the limit.
+    let e = design(&DiscreteDesignParams {
         bandwidth_hz: 1e-6,
         ..DiscreteDesignParams::default()
     })
+    .unwrap_err();
+    assert!(
+        matches!(e, ControlError::BandwidthTooLow { min_hz, .. } if (min_hz - 7.958e-5).abs() < 1e-7),
+        "{e}"
+    );
+    assert!(e.to_string().contains("below the 0.0000795"), "{e}");
+    // At the limit: the outer closed loop's DC gain to 3e-5, Hm's to a few ulps.
+    let f_min = ultrapose_control::discrete::min_bandwidth_hz(50.0);
+    let d = design(&DiscreteDesignParams {
+        bandwidth_hz: f_min,
+        ..DiscreteDesignParams::default()
+    })
     .unwrap();
-    assert!(d.am.eval(1.0) > 1e-14);
+    assert!((1.0 - d.zc - 1e-5).abs() < 1e-12, "{}", d.zc);
+    let outer_dc = d.outer.t.eval(1.0) / d.outer.s.eval(1.0);
+    assert!((outer_dc - 1.0).abs() < 3e-5, "{outer_dc}");
     let dc = d.hm.dc_gain().unwrap();
     assert!((dc - 1.0).abs() < 1e-12, "{dc}");
-    // The engine starts its prefilter Hm in equilibrium; 1e-10 covers the slow growth of the
-    // state's rounding through the double pole at 1 - 1.3e-7 over 20 samples.
+    // The engine starts its prefilter Hm in equilibrium.
     let f = DiscreteFilter::from_tf(&d.hm).unwrap();
     let mut s = f.steady_state(0.3).unwrap();
     for _ in 0..20 {
@@ -344,6 +357,9 @@ fn very_low_bandwidth_design_has_unit_dc_gain() {
         d.outer_loop_gain().dc_gain(),
         Err(LtiError::InfiniteDcGain)
     ));
+    // The limit scales with the sample rate.
+    let at_1k = ultrapose_control::discrete::min_bandwidth_hz(1000.0);
+    assert!((at_1k / f_min - 20.0).abs() < 1e-12);
 }
 
 #[test]
@@ -367,8 +383,8 @@ fn compensated_forward_numerator_is_checked() {
     ));
     // Designs across the parameter range pass the check (design() makes it).
     for (fs, bw) in [
-        (50.0, 1e-6),
-        (1000.0, 1e-3),
+        (50.0, 8e-5),
+        (1000.0, 0.0016),
         (1e5, 2.0),
         (1e6, 2.0),
         (20.0, 9.0),

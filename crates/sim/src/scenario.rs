@@ -517,6 +517,18 @@ fn parse_controller(ctx: &Ctx<'_>, c: Option<&RawController>) -> Result<Controll
             ),
         ));
     }
+    let min_hz = ultrapose_control::discrete::min_bandwidth_hz(sample_rate_hz);
+    if bandwidth_hz < min_hz {
+        return Err(ctx.err(
+            c.bandwidth_hz.as_ref().map(Spanned::span),
+            "controller.bandwidth_hz",
+            format!(
+                "{bandwidth_hz} Hz is below the accepted {min_hz:.3e} Hz at the \
+                 {sample_rate_hz} Hz sample rate (the closed-loop poles would lie within 1e-5 \
+                 of z = 1, where the design loses its DC accuracy)"
+            ),
+        ));
+    }
     let design = DiscreteDesignParams {
         sample_rate_hz,
         bandwidth_hz,

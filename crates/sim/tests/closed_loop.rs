@@ -651,14 +651,19 @@ fn bad_scenarios_give_one_clear_error_each() {
 }
 
 #[test]
-fn very_low_bandwidth_designs_run_instead_of_panicking() {
-    // Review finding: a scenario with bandwidth_hz = 1e-6 panicked at the start of the run
-    // ("Hm has unit DC gain": Am(1) = 1.6e-14 was taken for a pole at 1). Any accepted
-    // bandwidth now runs, the arm held at rest by a design that barely moves.
+fn very_low_bandwidth_designs_are_refused_and_the_lowest_runs() {
+    // Review findings: a scenario with bandwidth_hz = 1e-6 panicked at the start of the run
+    // ("Hm has unit DC gain"), then ran with a closed-loop DC gain of 0.87 (the design's
+    // rounding with poles 1.3e-7 from z = 1). It is refused now; the lowest accepted
+    // bandwidth runs, the arm held at rest by a design that barely moves.
+    let f_min = ultrapose_control::discrete::min_bandwidth_hz(50.0);
     for name in ["ts1-compensated", "ts1"] {
         let mut s = preset(name).unwrap();
         s.controller.design.bandwidth_hz = 1e-6;
         s.duration_s = 1.0;
+        let e = Simulation::new(s.clone()).map(|_| ()).unwrap_err();
+        assert!(e.to_string().contains("below the"), "{name}: {e}");
+        s.controller.design.bandwidth_hz = f_min;
         let out = Simulation::new(s)
             .and_then(|sim| sim.run(&mut IdealMeasurement))
             .unwrap_or_else(|e| panic!("{name}: {e}"));
@@ -667,4 +672,12 @@ fn very_low_bandwidth_designs_run_instead_of_panicking() {
             "{name}"
         );
     }
+    // In a scenario file the value is located.
+    let e = parse(&format!("{MINIMAL}[controller]\nbandwidth_hz = 1e-6\n")).unwrap_err();
+    assert!(
+        e.to_string().contains(
+            "bad.toml:6:16: controller.bandwidth_hz: 0.000001 Hz is below the accepted 7.958e-5 Hz"
+        ),
+        "{e}"
+    );
 }
