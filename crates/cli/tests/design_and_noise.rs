@@ -52,7 +52,8 @@ fn design_refuses_every_numeric_flag_outside_its_range() {
         ("--g-n0", "-0.5", "[0, 1)"),
         ("--g-n0", "1", "[0, 1)"),
         ("--sample-rate-hz", "0", "[1, 1000] Hz"),
-        ("--bandwidth-hz", "0", "(0, 25) Hz"),
+        ("--bandwidth-hz", "0", "[7.958e-5, 25) Hz"),
+        ("--bandwidth-hz", "1e-6", "[7.958e-5, 25) Hz"),
         ("--inner-observer-rad-s", "-1", "(0, 10000] rad/s"),
         ("--outer-observer-rad-s", "1e9", "(0, 10000] rad/s"),
     ] {

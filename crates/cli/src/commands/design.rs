@@ -146,11 +146,12 @@ fn check_flags(args: &DesignArgs) -> Result<()> {
         (
             "--bandwidth-hz",
             args.bandwidth_hz,
-            0.0,
-            false,
+            ultrapose_control::discrete::min_bandwidth_hz(args.sample_rate_hz),
+            true,
             nyquist,
             false,
-            " Hz (below the Nyquist frequency)",
+            " Hz (below the Nyquist frequency; the lowest keeps the closed-loop poles 1e-5 from \
+             z = 1)",
         ),
         (
             "--inner-observer-rad-s",
@@ -174,13 +175,24 @@ fn check_flags(args: &DesignArgs) -> Result<()> {
         ("--u1-f", args.u1_f, 0.1, true, 10.0, true, ""),
         ("--u1-g", args.u1_g, -1.0, true, 1.0, true, ""),
     ];
+    // A small computed bound reads better in exponent form (rounded outward).
+    let low = |v: f64| {
+        if v != 0.0 && v.abs() < 1e-3 {
+            let e = v.abs().log10().floor();
+            let m = (v / 10f64.powf(e) * 1e3).ceil() / 1e3;
+            format!("{m}e{e}")
+        } else {
+            format!("{v}")
+        }
+    };
     for (flag, v, lo, lo_in, hi, hi_in, unit) in checks {
         let above = if lo_in { v >= lo } else { v > lo };
         let below = if hi_in { v <= hi } else { v < hi };
         if !(above && below) {
             anyhow::bail!(
-                "{flag} {v} is outside the accepted range {}{lo}, {hi}{}{unit}",
+                "{flag} {v} is outside the accepted range {}{}, {hi}{}{unit}",
                 if lo_in { "[" } else { "(" },
+                low(lo),
                 if hi_in { "]" } else { ")" },
             );
         }
