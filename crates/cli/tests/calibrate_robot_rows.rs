@@ -510,3 +510,71 @@ fn runs_that_cannot_give_rows_say_why() {
     std::fs::write(&j2, text).unwrap();
     fails(&strs(&base(&j2, &run)), &["back.csv:3:", "before line 2"]);
 }
+
+/// The simulator's own recording (`simulate --record`, the full noise model of Table 8.3 on
+/// the thesis layout) through `rows` as its README says gives the rows `simulate` computed
+/// from the same readings: positions within 1 % of their sd, covariances within 0.5 %.
+#[test]
+fn rows_of_a_simulated_recording_match_the_simulation() {
+    let dir = temp_dir("rows-recorded");
+    let plan_path = dir.join("plan.toml");
+    json(&[
+        "calibrate-robot",
+        "plan",
+        "--poses",
+        "8",
+        "--dwell",
+        "20",
+        "--out",
+        plan_path.to_str().unwrap(),
+        "--json",
+    ]);
+    let rec = dir.join("rec");
+    let sim_rows = dir.join("sim-rows.csv");
+    json(&[
+        "calibrate-robot",
+        "simulate",
+        "--plan",
+        plan_path.to_str().unwrap(),
+        "--seed",
+        "9",
+        "--out",
+        sim_rows.to_str().unwrap(),
+        "--record",
+        rec.to_str().unwrap(),
+        "--json",
+    ]);
+    // The README's rows command, as written.
+    let readme = std::fs::read_to_string(rec.join("README.md")).unwrap();
+    let command: String = readme
+        .lines()
+        .skip_while(|l| !l.starts_with("ultrapose calibrate-robot rows"))
+        .take_while(|l| !l.starts_with("ultrapose calibrate-robot solve"))
+        .map(|l| l.trim_end_matches('\\').trim())
+        .collect::<Vec<_>>()
+        .join(" ");
+    let mut args: Vec<&str> = command.split_whitespace().skip(1).collect();
+    args.push("--json");
+    let s = json(&args);
+    assert_eq!(s["rows"].as_u64(), Some(8), "{s}");
+    assert_eq!(s["warnings"].as_array().unwrap().len(), 0, "{s}");
+    let read = |p: &Path| -> Vec<Vec<f64>> {
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with('#') && !l.starts_with('q'))
+            .map(|l| l.split(',').map(|c| c.parse().unwrap()).collect())
+            .collect()
+    };
+    let (a, b) = (read(&sim_rows), read(&rec.join("rows.csv")));
+    assert_eq!(a.len(), b.len());
+    for (x, y) in a.iter().zip(&b) {
+        // q1..q3, x, y, z, cov_xx, cov_xy, cov_xz, cov_yy, cov_yz, cov_zz.
+        assert_eq!(x[..3], y[..3]);
+        for (j, d) in [6, 9, 11].into_iter().enumerate() {
+            let sd = x[d].sqrt();
+            assert!((x[3 + j] - y[3 + j]).abs() < 0.01 * sd, "{x:?} vs {y:?}");
+            assert!((x[d] / y[d] - 1.0).abs() < 5e-3, "{x:?} vs {y:?}");
+        }
+    }
+}

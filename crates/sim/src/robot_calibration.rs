@@ -821,6 +821,58 @@ pub fn simulate_plan(
     handling: AtmosphereHandling,
     seed: u64,
 ) -> Result<Vec<PoseMeasurement>> {
+    simulate_plan_recorded(truth, layout, plan, handling, seed, None)
+}
+
+/// The readings of a simulated plan execution, as a real run would record them.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PlanRecording {
+    /// The moving sender's pulses: emission time, s, and the TOF per microphone, s.
+    pub moving: Vec<(f64, Vec<f64>)>,
+    /// The reference senders' pulses: emission time, s, reference index, TOF per microphone.
+    pub references: Vec<(f64, usize, Vec<f64>)>,
+}
+
+impl PlanRecording {
+    /// The joint log of the execution at `rate_hz`: each pose held for `dwell_s`, then a
+    /// linear move in joint space to the next over `move_s` (time, q), ending at the last
+    /// stand-still's end.
+    pub fn joint_log(plan: &CalibrationPlan, rate_hz: f64) -> Vec<(f64, [f64; 3])> {
+        let period = plan.dwell_s + plan.move_s;
+        let end = plan.total_time_s() - plan.move_s;
+        let n = (end * rate_hz).round() as usize;
+        (0..=n)
+            .map(|k| {
+                let t = (k as f64 / rate_hz).min(end);
+                let pose = ((t / period) as usize).min(plan.poses.len() - 1);
+                let tin = t - pose as f64 * period;
+                let q = if tin <= plan.dwell_s || pose + 1 == plan.poses.len() {
+                    plan.poses[pose]
+                } else {
+                    let f = (tin - plan.dwell_s) / plan.move_s;
+                    std::array::from_fn(|j| {
+                        plan.poses[pose][j] + f * (plan.poses[pose + 1][j] - plan.poses[pose][j])
+                    })
+                };
+                (t, q)
+            })
+            .collect()
+    }
+}
+
+/// [`simulate_plan`], also recording every reading into `record` (readings are made in the
+/// averaging windows only, as [`simulate_plan`] uses them).
+///
+/// # Errors
+/// As [`simulate_plan`].
+pub fn simulate_plan_recorded(
+    truth: &Puma600,
+    layout: &SensorLayout,
+    plan: &CalibrationPlan,
+    handling: AtmosphereHandling,
+    seed: u64,
+    mut record: Option<&mut PlanRecording>,
+) -> Result<Vec<PoseMeasurement>> {
     plan.validate()?;
     check_layout(layout, handling)?;
     plan.check_poses(truth, layout)?;
@@ -878,6 +930,20 @@ pub fn simulate_plan(
     let mut out = Vec::with_capacity(senders.len());
     for (k, s) in senders.iter().enumerate() {
         let t0 = plan.window_start_s(k);
+        let first_moving = record.as_ref().map_or(0, |r| r.moving.len());
+        let first_reference = record.as_ref().map_or(0, |r| r.references.len());
+        if let Some(r) = record.as_deref_mut() {
+            r.moving.extend((0..n).map(|p| {
+                let t = t0 + (p as f64 + 0.5) / plan.sample_rate_hz;
+                (t, vec![0.0; m])
+            }));
+            for j in 0..nref {
+                r.references.extend((0..nr_read).map(|p| {
+                    let t = t0 + (p as f64 + 0.5) / plan.reference_rate_hz;
+                    (t, j, vec![0.0; m])
+                }));
+            }
+        }
         // Moving sender: averaged TOF per microphone.
         let mut tof_m = DVector::zeros(m);
         for (i, mic) in layout.microphones.iter().enumerate() {
@@ -887,7 +953,11 @@ pub fn simulate_plan(
             let mut sum = 0.0;
             for r in 0..n {
                 let t = t0 + (r as f64 + 0.5) / plan.sample_rate_hz;
-                sum += ideal + at(t, k * m + i) + white.sample(&mut rng, d);
+                let tof = ideal + at(t, k * m + i) + white.sample(&mut rng, d);
+                if let Some(rec) = record.as_deref_mut() {
+                    rec.moving[first_moving + r].1[i] = tof;
+                }
+                sum += tof;
             }
             tof_m[i] = sum / n as f64;
         }
@@ -902,7 +972,12 @@ pub fn simulate_plan(
                 let mut sum = 0.0;
                 for r in 0..nr_read {
                     let t = t0 + (r as f64 + 0.5) / plan.reference_rate_hz;
-                    sum += at(t, ch) + white.sample(&mut rng, d);
+                    let noise = at(t, ch) + white.sample(&mut rng, d);
+                    if let Some(rec) = record.as_deref_mut() {
+                        rec.references[first_reference + j * nr_read + r].2[i] =
+                            inverse_velocity_tof(&layout.atmosphere, rp, mic) + noise;
+                    }
+                    sum += noise;
                 }
                 // The measured TOF minus the model: the sim's atmosphere is the prior.
                 res_r[j * m + i] = sum / nr_read as f64;

@@ -22,8 +22,9 @@ use ultrapose_kinematics::{
 };
 use ultrapose_sim::SimError;
 use ultrapose_sim::robot_calibration::{
-    AtmosphereHandling, CalibrationPlan, SensorLayout, SpreadOptions, calibrate_puma,
-    cheapest_design, design_study, predicted_parameter_std, simulate_plan,
+    AtmosphereHandling, CalibrationPlan, PlanRecording, PoseMeasurement, SensorLayout,
+    SpreadOptions, calibrate_puma, cheapest_design, design_study, predicted_parameter_std,
+    simulate_plan_recorded,
 };
 use ultrapose_turbulence::realize::NoiseSet;
 
@@ -360,6 +361,12 @@ struct SimulateArgs {
     /// Write the measured rows (CSV for `solve`) here, atomically.
     #[arg(long, value_name = "ROWS.csv")]
     out: Option<PathBuf>,
+    /// Also write the run as a real one would be recorded, for `calibrate-robot rows`: DIR/
+    /// run.csv (every reading, TOF CSV), joints.csv (the joint log, moves included), mics.toml,
+    /// ref.toml, plan.toml, truth.csv (the true position of each pose) and README.md (the
+    /// commands).
+    #[arg(long, value_name = "DIR")]
+    record: Option<PathBuf>,
     /// JSON output.
     #[arg(long)]
     json: bool,
@@ -841,10 +848,10 @@ fn simulate(a: SimulateArgs) -> Result<()> {
     if let (Some(out), Some(plan)) = (&a.out, &a.plan) {
         check_not_an_input("--out", out, &[("--plan", plan)])?;
     }
-    let (plan, layout) = match &a.plan {
+    let (plan, layout, recorded) = match &a.plan {
         Some(p) => {
             let (plan, recorded) = read_plan(p)?;
-            (plan, recorded.layout(a.sensor.noise_set()?))
+            (plan, recorded.layout(a.sensor.noise_set()?), recorded)
         }
         None => {
             let sensor = a.sensor.sensor()?;
@@ -867,7 +874,11 @@ fn simulate(a: SimulateArgs) -> Result<()> {
                 out: None,
                 json: false,
             };
-            (spread_plan(&defaults, &sensor)?, sensor.layout)
+            (
+                spread_plan(&defaults, &sensor)?,
+                sensor.layout,
+                sensor.recorded,
+            )
         }
     };
     check_reference_mode(
@@ -880,7 +891,12 @@ fn simulate(a: SimulateArgs) -> Result<()> {
     let nominal = Puma600::nominal();
     let truth = nominal.with_errors(&errors);
     let handling: AtmosphereHandling = a.sensor.atmosphere.into();
-    let meas = simulate_plan(&truth, &layout, &plan, handling, a.seed)?;
+    let mut recording = a.record.as_ref().map(|_| PlanRecording::default());
+    let meas =
+        simulate_plan_recorded(&truth, &layout, &plan, handling, a.seed, recording.as_mut())?;
+    if let (Some(dir), Some(rec)) = (&a.record, &recording) {
+        write_plan_recording(dir, &plan, &recorded, &layout, rec, &meas, &a)?;
+    }
     if let Some(path) = &a.out {
         let rows: Vec<Observation> = meas.iter().map(|m| m.observation()).collect();
         write_atomically(path, rows_csv(&rows, 3).as_bytes())?;
@@ -917,6 +933,124 @@ fn simulate(a: SimulateArgs) -> Result<()> {
     }
     print!("{}", human(&fit, Some(&truth_p)));
     print_status(assessment.status);
+    Ok(())
+}
+
+/// Writes the files of `simulate --record DIR` (see the option), each atomically.
+fn write_plan_recording(
+    dir: &Path,
+    plan: &CalibrationPlan,
+    recorded: &PlanSensor,
+    layout: &SensorLayout,
+    rec: &PlanRecording,
+    meas: &[PoseMeasurement],
+    a: &SimulateArgs,
+) -> Result<()> {
+    use ultrapose_ingest::ValueKind;
+    use ultrapose_ingest::csv::{write_csv_header, write_csv_record};
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let m = layout.microphones.len();
+    let names: Vec<String> = (1..=m).map(|i| format!("M{i}")).collect();
+    let at = layout.atmosphere;
+    let mut mics = String::from(
+        "# Written by `ultrapose calibrate-robot simulate --record`: the simulated run's \
+         microphones and true atmosphere.\nhardware_delay_s = 0.0\n",
+    );
+    let _ = writeln!(
+        mics,
+        "\n[inverse_speed]\nn_r_s_per_m = {:?}\nn_grad_s_per_m2 = {:?}\nreference_m = [{:?}, {:?}, {:?}]",
+        at.n_r_s_per_m, at.n_grad_s_per_m2, at.reference_m.x, at.reference_m.y, at.reference_m.z
+    );
+    for (name, p) in names.iter().zip(&layout.microphones) {
+        let _ = writeln!(
+            mics,
+            "\n[[microphone]]\nname = \"{name}\"\nposition_m = [{:?}, {:?}, {:?}]",
+            p.x, p.y, p.z
+        );
+    }
+    write_atomically(&dir.join("mics.toml"), mics.as_bytes())?;
+    let have_refs = !layout.references.is_empty();
+    if have_refs {
+        let mut refs = format!(
+            "# Written by `ultrapose calibrate-robot simulate --record`.\nperiod_s = {:?}\n",
+            1.0 / plan.reference_rate_hz
+        );
+        for (j, p) in layout.references.iter().enumerate() {
+            let _ = writeln!(
+                refs,
+                "\n[[reference]]\nsender = \"R{}\"\nposition_m = [{:?}, {:?}, {:?}]",
+                j + 1,
+                p.x,
+                p.y,
+                p.z
+            );
+        }
+        write_atomically(&dir.join("ref.toml"), refs.as_bytes())?;
+    }
+    // The readings in emission order.
+    let cols: Vec<&str> = names.iter().map(String::as_str).collect();
+    let mut run = Vec::new();
+    write_csv_header(&mut run, ValueKind::TofS, &cols, false)?;
+    let mut order: Vec<(f64, Option<usize>, &[f64])> = rec
+        .moving
+        .iter()
+        .map(|(t, v)| (*t, None, v.as_slice()))
+        .chain(
+            rec.references
+                .iter()
+                .map(|(t, j, v)| (*t, Some(*j), v.as_slice())),
+        )
+        .collect();
+    order.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let mut values = vec![None; m];
+    for (t, sender, tofs) in order {
+        values.iter_mut().zip(tofs).for_each(|(o, v)| *o = Some(*v));
+        let name = sender.map_or_else(|| "S".to_string(), |j| format!("R{}", j + 1));
+        write_csv_record(&mut run, t, &name, &values, None)?;
+    }
+    write_atomically(&dir.join("run.csv"), &run)?;
+    let mut joints = String::from("time_s,q1_rad,q2_rad,q3_rad\n");
+    for (t, q) in PlanRecording::joint_log(plan, plan.sample_rate_hz) {
+        let _ = writeln!(joints, "{t:?},{:?},{:?},{:?}", q[0], q[1], q[2]);
+    }
+    write_atomically(&dir.join("joints.csv"), joints.as_bytes())?;
+    let plan_text =
+        toml::to_string(&PlanFile::new(plan.clone(), recorded)).context("serializing the plan")?;
+    write_atomically(&dir.join("plan.toml"), plan_text.as_bytes())?;
+    let mut truth = String::from("pose,x_m,y_m,z_m\n");
+    for (k, p) in meas.iter().enumerate() {
+        let t = p.true_position_m;
+        let _ = writeln!(truth, "{k},{:?},{:?},{:?}", t.x, t.y, t.z);
+    }
+    write_atomically(&dir.join("truth.csv"), truth.as_bytes())?;
+    let d = dir.display();
+    let atmosphere = match a.sensor.atmosphere {
+        Atmosphere::Kriging => "kriging",
+        Atmosphere::InverseSpeed => "inverse-speed",
+        Atmosphere::Known => "known",
+    };
+    let reference = if have_refs {
+        format!(" --reference {d}/ref.toml")
+    } else {
+        String::new()
+    };
+    let readme = format!(
+        "# A simulated robot calibration run\n\n\
+         Written by `ultrapose calibrate-robot simulate --record` (seed {seed}, errors {errors}, \
+         noise {noise}): {poses} poses x {dwell} s. The readings are made in the averaging \
+         windows (after {settle} s of settling); `truth.csv` holds each pose's true position.\n\n\
+         ```sh\nultrapose calibrate-robot rows --mics {d}/mics.toml{reference} --input {d}/run.csv \\\n  \
+         --joints {d}/joints.csv --plan {d}/plan.toml --settle {settle} --noise {noise} \\\n  \
+         --atmosphere {atmosphere} --out {d}/rows.csv\n\
+         ultrapose calibrate-robot solve --data {d}/rows.csv\n```\n",
+        seed = a.seed,
+        errors = a.errors,
+        noise = a.sensor.noise,
+        poses = plan.poses.len(),
+        dwell = plan.dwell_s,
+        settle = plan.settle_s,
+    );
+    write_atomically(&dir.join("README.md"), readme.as_bytes())?;
     Ok(())
 }
 
