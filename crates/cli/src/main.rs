@@ -51,24 +51,44 @@ enum Command {
     CalibrateRobot(commands::calibrate_robot::CalibrateRobotArgs),
 }
 
+/// The exit status of a program whose standard output was closed by its reader (`ultrapose
+/// ... | head`): 141 = 128 + SIGPIPE, what a shell reports for a C tool that the signal ended.
+/// Nothing is printed: the reader asked for no more.
+const BROKEN_PIPE_EXIT: u8 = 128 + 13;
+
 fn main() -> std::process::ExitCode {
-    // A closed pipe (`ultrapose ... | head`) ends the program quietly, as SIGPIPE does for C
-    // tools, instead of a panic message from `println!`.
+    // A closed pipe ends the program quietly, as SIGPIPE does for C tools (Rust ignores the
+    // signal, so writes fail with `BrokenPipe` instead). `println!` panics on it: the hook
+    // keeps the panic quiet, and the unwinding (which removes unfinished output files) is
+    // caught below. A write that returns the error reaches the same exit through `Err`.
     let default_hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {
-        let message = info
-            .payload()
-            .downcast_ref::<String>()
-            .map(String::as_str)
-            .or_else(|| info.payload().downcast_ref::<&str>().copied())
-            .unwrap_or("");
-        if message.contains("Broken pipe") {
-            std::process::exit(0);
+        if !is_broken_pipe_panic(info.payload()) {
+            default_hook(info);
         }
-        default_hook(info);
     }));
     let cli = Cli::parse();
-    let result = match cli.command {
+    let result = match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(cli))) {
+        Ok(result) => result,
+        Err(payload) if is_broken_pipe_panic(&*payload) => {
+            return std::process::ExitCode::from(BROKEN_PIPE_EXIT);
+        }
+        Err(payload) => std::panic::resume_unwind(payload),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(err) if is_broken_pipe(&err) => std::process::ExitCode::from(BROKEN_PIPE_EXIT),
+        Err(err) => {
+            for line in error_lines(&err) {
+                eprintln!("{line}");
+            }
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
         Command::Simulate(args) => commands::simulate::run(args),
         Command::Montecarlo(args) => commands::montecarlo::run(args),
         Command::Kinematics(args) => commands::kinematics::run(args),
@@ -81,16 +101,27 @@ fn main() -> std::process::ExitCode {
         Command::CovarianceAnalysis(args) => commands::covariance_analysis::run(args),
         Command::Track(args) => commands::track::run(args),
         Command::CalibrateRobot(args) => commands::calibrate_robot::run(args),
-    };
-    match result {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(err) => {
-            for line in error_lines(&err) {
-                eprintln!("{line}");
-            }
-            std::process::ExitCode::FAILURE
-        }
     }
+}
+
+/// True when an I/O error in `err`'s chain is a closed pipe (`io::ErrorKind::BrokenPipe`).
+fn is_broken_pipe(err: &anyhow::Error) -> bool {
+    err.chain().any(|cause| {
+        cause
+            .downcast_ref::<std::io::Error>()
+            .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}
+
+/// True for the panic of `println!` (`eprintln!`) on a closed standard output (error):
+/// `failed printing to stdout: Broken pipe (os error 32)`.
+fn is_broken_pipe_panic(payload: &(dyn std::any::Any + Send)) -> bool {
+    let message = payload
+        .downcast_ref::<String>()
+        .map(String::as_str)
+        .or_else(|| payload.downcast_ref::<&str>().copied())
+        .unwrap_or("");
+    message.starts_with("failed printing to std") && message.contains("Broken pipe")
 }
 
 /// The lines that report `err`: `error: ...`, then one `  caused by: ...` per cause, the
@@ -120,8 +151,30 @@ fn error_lines(err: &anyhow::Error) -> Vec<String> {
 
 #[cfg(test)]
 mod tests {
-    use super::error_lines;
+    use super::{error_lines, is_broken_pipe, is_broken_pipe_panic};
     use anyhow::Context;
+
+    #[test]
+    fn a_closed_pipe_anywhere_in_the_chain_is_recognized() {
+        let pipe = || std::io::Error::from(std::io::ErrorKind::BrokenPipe);
+        assert!(is_broken_pipe(&anyhow::Error::new(pipe())));
+        let wrapped = Err::<(), _>(pipe())
+            .context("writing to standard output")
+            .context("locate")
+            .unwrap_err();
+        assert!(is_broken_pipe(&wrapped));
+        let other = Err::<(), _>(std::io::Error::from(std::io::ErrorKind::PermissionDenied))
+            .context("writing out.csv")
+            .unwrap_err();
+        assert!(!is_broken_pipe(&other));
+        // Only the words, not an I/O error: not a closed pipe of ours.
+        assert!(!is_broken_pipe(&anyhow::anyhow!("Broken pipe")));
+        let payload: Box<dyn std::any::Any + Send> =
+            Box::new("failed printing to stdout: Broken pipe (os error 32)".to_string());
+        assert!(is_broken_pipe_panic(&*payload));
+        let payload: Box<dyn std::any::Any + Send> = Box::new("index out of bounds");
+        assert!(!is_broken_pipe_panic(&*payload));
+    }
 
     #[test]
     fn a_cause_already_in_the_message_is_not_repeated() {

@@ -3,10 +3,17 @@
 use anyhow::{Context, Result, bail};
 
 /// Prints a serializable value as one line of JSON on stdout.
+///
+/// # Errors
+/// Serialization, or writing to standard output (a closed pipe is an
+/// [`std::io::ErrorKind::BrokenPipe`] in the chain, which `main` ends quietly on).
 pub fn print_json<T: serde::Serialize>(value: &T) -> Result<()> {
+    use std::io::Write;
     let text = serde_json::to_string(value).context("serializing the result as JSON")?;
-    println!("{text}");
-    Ok(())
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "{text}")
+        .and_then(|()| out.flush())
+        .context("writing to standard output")
 }
 
 /// Parses a comma-separated list of exactly `n` finite numbers, e.g. `0.5,0.149,0`.

@@ -8,6 +8,11 @@
 //! * Anything else that exists and is not a directory (a FIFO, a character or block device such
 //!   as `/dev/null` or `/dev/stdout`, a socket) is written straight through, streaming, and is
 //!   never renamed over or replaced.
+//! * Stopped by SIGINT (Ctrl-C), SIGTERM or SIGHUP (Unix), a file being written through a
+//!   temporary file is removed, or, marked with
+//!   [`OutputFile::keep_complete_lines_on_interrupt`], completed with the lines written so
+//!   far ([`OnInterrupt`]); then the signal takes its default action. No temporary file is
+//!   left behind.
 //!
 //! [`check_not_an_input`] refuses an output path that is the same file as one of the command's
 //! inputs (before anything is computed or written).
@@ -15,6 +20,7 @@
 use std::fs::{File, OpenOptions};
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 
 use anyhow::{Context, Result, anyhow, bail};
 
@@ -73,14 +79,53 @@ fn target_of(path: &Path) -> Result<Target> {
     }
 }
 
-/// A file being written; [`OutputFile::finish`] completes it. Dropped unfinished, it leaves
-/// no temporary file behind (a streamed special file simply stops receiving data).
-pub struct OutputFile {
+/// What becomes of a file written through a temporary file when the program is stopped by
+/// SIGINT (Ctrl-C), SIGTERM or SIGHUP before [`OutputFile::finish`]. Either way no temporary
+/// file is left behind. (A run that ends early with an error, a closed standard output
+/// included, drops its files unfinished: they are removed.)
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OnInterrupt {
+    /// The temporary file is removed and the target keeps its old contents (the default: half
+    /// a JSON document, report or table is worse than none).
+    Remove,
+    /// The file is completed with what was written so far, cut after the last complete line
+    /// (`\n`), and renamed into place; with no complete line, removed as [`OnInterrupt::Remove`]
+    /// does. For a stream of records, one per line, such as `track`'s output.
+    KeepCompleteLines,
+}
+
+/// The state of an [`OutputFile`], shared with the interrupt handler (which completes or
+/// removes it from its own thread).
+#[derive(Debug)]
+struct Inner {
     writer: Option<BufWriter<File>>,
-    /// The temporary file while it is not yet renamed (None when streaming).
+    /// The temporary file while it is not yet renamed (None when streaming or done).
     tmp: Option<PathBuf>,
     /// The file finally written (the resolved target of a link).
     path: PathBuf,
+    on_interrupt: OnInterrupt,
+    /// Bytes handed to [`OutputFile::write_all`].
+    written: u64,
+    /// Bytes up to and including the last `\n` of them.
+    complete: u64,
+}
+
+type Shared = Arc<Mutex<Inner>>;
+
+/// Locks `m`, also after a panic of another holder (the state stays consistent: every
+/// change is a single assignment).
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// Files being written through a temporary file: what the interrupt handler settles.
+static PENDING: Mutex<Vec<Shared>> = Mutex::new(Vec::new());
+
+/// A file being written; [`OutputFile::finish`] completes it. Dropped unfinished, it leaves
+/// no temporary file behind (a streamed special file simply stops receiving data); stopped by
+/// a signal, it is completed or removed as its [`OnInterrupt`] says.
+pub struct OutputFile {
+    inner: Shared,
 }
 
 impl OutputFile {
@@ -89,6 +134,14 @@ impl OutputFile {
     /// # Errors
     /// A directory, a dangling symbolic link, or an I/O error, naming the path.
     pub fn create(path: &Path) -> Result<Self> {
+        let inner = |writer, tmp, path| Inner {
+            writer: Some(writer),
+            tmp,
+            path,
+            on_interrupt: OnInterrupt::Remove,
+            written: 0,
+            complete: 0,
+        };
         match target_of(path)? {
             Target::Stream(p) => {
                 let f = OpenOptions::new()
@@ -96,9 +149,7 @@ impl OutputFile {
                     .open(&p)
                     .with_context(|| format!("opening {} for writing", p.display()))?;
                 Ok(Self {
-                    writer: Some(BufWriter::new(f)),
-                    tmp: None,
-                    path: p,
+                    inner: Arc::new(Mutex::new(inner(BufWriter::new(f), None, p))),
                 })
             }
             Target::Replace { path, permissions } => {
@@ -111,14 +162,22 @@ impl OutputFile {
                     .with_context(|| format!("{}: not a file name", path.display()))?
                     .to_string_lossy()
                     .into_owned();
+                interrupts::install();
+                // Created and registered under the list's lock: an interrupt meanwhile waits
+                // for the file to be on the list, and removes it.
+                let mut pending = lock(&PENDING);
                 let (f, tmp) = create_temporary(dir, &name)?;
                 let out = Self {
-                    writer: Some(BufWriter::new(f)),
-                    tmp: Some(tmp),
-                    path,
+                    inner: Arc::new(Mutex::new(inner(
+                        BufWriter::new(f),
+                        Some(tmp.clone()),
+                        path,
+                    ))),
                 };
-                if let (Some(perm), Some(tmp)) = (permissions, &out.tmp) {
-                    std::fs::set_permissions(tmp, perm)
+                pending.push(Arc::clone(&out.inner));
+                drop(pending);
+                if let Some(perm) = permissions {
+                    std::fs::set_permissions(&tmp, perm)
                         .with_context(|| format!("setting the permissions of {}", tmp.display()))?;
                 }
                 Ok(out)
@@ -126,9 +185,14 @@ impl OutputFile {
         }
     }
 
-    /// Where the bytes are going now (the temporary file, or the streamed path).
-    fn writing(&self) -> &Path {
-        self.tmp.as_deref().unwrap_or(&self.path)
+    /// Marks the file as a stream of complete lines: interrupted, it is kept with the lines
+    /// written so far ([`OnInterrupt::KeepCompleteLines`]) instead of removed.
+    #[must_use]
+    // For `track --out` (commands/track.rs, `Sink::open`); the allow can go once it calls this.
+    #[allow(dead_code)]
+    pub fn keep_complete_lines_on_interrupt(self) -> Self {
+        lock(&self.inner).on_interrupt = OnInterrupt::KeepCompleteLines;
+        self
     }
 
     /// Appends `bytes`.
@@ -136,12 +200,22 @@ impl OutputFile {
     /// # Errors
     /// An I/O error naming the file.
     pub fn write_all(&mut self, bytes: &[u8]) -> Result<()> {
-        let shown = self.writing().display().to_string();
-        self.writer
+        let mut inner = lock(&self.inner);
+        let Inner {
+            writer, tmp, path, ..
+        } = &mut *inner;
+        let shown = tmp.as_deref().unwrap_or(path);
+        writer
             .as_mut()
             .context("output already finished")?
             .write_all(bytes)
-            .with_context(|| format!("writing {shown}"))
+            .with_context(|| format!("writing {}", shown.display()))?;
+        let before = inner.written;
+        inner.written += bytes.len() as u64;
+        if let Some(i) = bytes.iter().rposition(|&b| b == b'\n') {
+            inner.complete = before + i as u64 + 1;
+        }
+        Ok(())
     }
 
     /// Pushes buffered bytes to the file (for streaming outputs read as they are written).
@@ -149,17 +223,21 @@ impl OutputFile {
     /// # Errors
     /// An I/O error naming the file.
     pub fn flush(&mut self) -> Result<()> {
-        let shown = self.writing().display().to_string();
-        self.writer
+        let mut inner = lock(&self.inner);
+        let Inner {
+            writer, tmp, path, ..
+        } = &mut *inner;
+        let shown = tmp.as_deref().unwrap_or(path);
+        writer
             .as_mut()
             .context("output already finished")?
             .flush()
-            .with_context(|| format!("writing {shown}"))
+            .with_context(|| format!("writing {}", shown.display()))
     }
 
     /// True when the output is a special file written in place (no rename at the end).
     pub fn is_streaming(&self) -> bool {
-        self.tmp.is_none()
+        lock(&self.inner).tmp.is_none()
     }
 
     /// Completes the file: flushes, and for a regular file syncs and renames the temporary
@@ -167,32 +245,122 @@ impl OutputFile {
     ///
     /// # Errors
     /// An I/O error naming the file; the temporary file is removed.
-    pub fn finish(mut self) -> Result<()> {
-        let shown = self.writing().display().to_string();
-        let writer = self.writer.take().context("output already finished")?;
+    pub fn finish(self) -> Result<()> {
+        let mut inner = lock(&self.inner);
+        let shown = inner.writing().display().to_string();
+        let writer = inner.writer.take().context("output already finished")?;
         let f = writer
             .into_inner()
-            .map_err(|e| anyhow!("writing {shown}: {}", e.error()))?;
-        let Some(tmp) = &self.tmp else {
+            .map_err(|e| anyhow::Error::new(e.into_error()).context(format!("writing {shown}")))?;
+        let Some(tmp) = inner.tmp.clone() else {
             return Ok(());
         };
         f.sync_all()
             .with_context(|| format!("syncing {}", tmp.display()))?;
         drop(f);
-        std::fs::rename(tmp, &self.path)
-            .with_context(|| format!("renaming {} to {}", tmp.display(), self.path.display()))?;
-        self.tmp = None;
+        std::fs::rename(&tmp, &inner.path)
+            .with_context(|| format!("renaming {} to {}", tmp.display(), inner.path.display()))?;
+        inner.tmp = None;
         Ok(())
+    }
+}
+
+impl Inner {
+    /// Where the bytes are going now (the temporary file, or the streamed path).
+    fn writing(&self) -> &Path {
+        self.tmp.as_deref().unwrap_or(&self.path)
+    }
+
+    /// Drops the writer (without flushing what it buffers) and removes the temporary file.
+    fn discard(&mut self) {
+        if let Some(w) = self.writer.take() {
+            // into_parts: dropping a BufWriter would write its buffer first.
+            drop(w.into_parts());
+        }
+        if let Some(tmp) = self.tmp.take() {
+            let _ = std::fs::remove_file(tmp);
+        }
+    }
+
+    /// What an interrupt does to this file ([`OnInterrupt`]); afterwards the file takes no
+    /// more writes.
+    fn settle_on_interrupt(&mut self) {
+        if self.tmp.is_none() {
+            return; // finished meanwhile
+        }
+        if self.on_interrupt == OnInterrupt::KeepCompleteLines
+            && self.complete > 0
+            && let Some(w) = self.writer.take()
+            && let Ok(f) = w.into_inner()
+            && f.set_len(self.complete).is_ok()
+            && f.sync_all().is_ok()
+            && let Some(tmp) = &self.tmp
+            && std::fs::rename(tmp, &self.path).is_ok()
+        {
+            self.tmp = None;
+            return;
+        }
+        self.discard();
     }
 }
 
 impl Drop for OutputFile {
     fn drop(&mut self) {
-        drop(self.writer.take());
-        if let Some(tmp) = self.tmp.take() {
-            let _ = std::fs::remove_file(tmp);
-        }
+        lock(&self.inner).discard();
+        lock(&PENDING).retain(|p| !Arc::ptr_eq(p, &self.inner));
     }
+}
+
+/// SIGINT, SIGTERM and SIGHUP: the files being written are settled ([`OnInterrupt`]), then
+/// the signal takes its default action, so the program ends as interrupted (a shell reports
+/// 130 for Ctrl-C, 143 for SIGTERM) and a calling script sees that it was.
+mod interrupts {
+    /// Installs the handler once, at the first file written through a temporary file (the
+    /// signals keep their default action in a run that writes none).
+    #[cfg(unix)]
+    pub(super) fn install() {
+        use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+        static ONCE: std::sync::Once = std::sync::Once::new();
+        ONCE.call_once(|| {
+            // Without a handler (it cannot be installed) the signals keep their default
+            // action: the files are then left as before, which is no reason to fail the run.
+            let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP])
+            else {
+                return;
+            };
+            let _ = std::thread::Builder::new()
+                .name("interrupts".into())
+                .spawn(move || {
+                    if let Some(signal) = signals.forever().next() {
+                        let pending = super::take_pending();
+                        // The files stay locked until the process ends: a write of the main
+                        // thread waits instead of failing on a settled file.
+                        let _held: Vec<_> = pending
+                            .iter()
+                            .map(|p| {
+                                let mut inner = super::lock(p);
+                                inner.settle_on_interrupt();
+                                inner
+                            })
+                            .collect();
+                        let _ = signal_hook::low_level::emulate_default_handler(signal);
+                        std::process::exit(128 + signal);
+                    }
+                });
+        });
+    }
+
+    /// Signals are not handled on other systems: Ctrl-C ends the program at once.
+    #[cfg(not(unix))]
+    pub(super) fn install() {}
+}
+
+/// The files being written through a temporary file, taken off the list (a file that finishes
+/// or is dropped meanwhile locks the list after its own state, so this order cannot
+/// deadlock).
+#[cfg_attr(not(unix), allow(dead_code))]
+fn take_pending() -> Vec<Shared> {
+    std::mem::take(&mut *lock(&PENDING))
 }
 
 /// Creates a new temporary file `.{name}.tmp-{pid}[-k]` in `dir` (never opening an existing one).
@@ -320,6 +488,90 @@ pub(crate) mod tests {
         assert_eq!(leftovers(&d), 0);
         let e = write_atomically(&d, b"x").unwrap_err().to_string();
         assert!(e.contains("is a directory"), "{e}");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    /// What the interrupt handler does to `out` (without the signal).
+    fn interrupt(out: &OutputFile) {
+        lock(&out.inner).settle_on_interrupt();
+    }
+
+    fn is_pending(out: &OutputFile) -> bool {
+        lock(&PENDING).iter().any(|p| Arc::ptr_eq(p, &out.inner))
+    }
+
+    #[test]
+    fn an_interrupted_stream_of_lines_keeps_its_complete_lines() {
+        let d = dir("interrupt-keep");
+        let p = d.join("live.jsonl");
+        std::fs::write(&p, "old run\n").unwrap();
+        let mut out = OutputFile::create(&p)
+            .unwrap()
+            .keep_complete_lines_on_interrupt();
+        assert!(is_pending(&out));
+        // More than the writer buffers, then half a line.
+        let mut expected = String::new();
+        for k in 0..5000 {
+            let line = format!("{{\"line\":{k}}}\n");
+            out.write_all(line.as_bytes()).unwrap();
+            expected += &line;
+        }
+        out.write_all(b"{\"line\":50").unwrap();
+        interrupt(&out);
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), expected);
+        assert_eq!(leftovers(&d), 0);
+        // Settled: no more writes, and dropping it changes nothing.
+        assert!(out.write_all(b"x\n").is_err());
+        drop(out);
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), expected);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn an_interrupted_file_is_removed_by_default_or_without_a_complete_line() {
+        let d = dir("interrupt-remove");
+        let p = d.join("out.json");
+        std::fs::write(&p, "old").unwrap();
+        let mut out = OutputFile::create(&p).unwrap();
+        out.write_all(b"{\"half\":\n").unwrap();
+        interrupt(&out);
+        assert_eq!(std::fs::read(&p).unwrap(), b"old");
+        assert_eq!(leftovers(&d), 0);
+        drop(out);
+        // Kept lines, but none complete: nothing replaces the old file.
+        let mut out = OutputFile::create(&p)
+            .unwrap()
+            .keep_complete_lines_on_interrupt();
+        out.write_all(b"no line end").unwrap();
+        interrupt(&out);
+        assert_eq!(std::fs::read(&p).unwrap(), b"old");
+        assert_eq!(leftovers(&d), 0);
+        drop(out);
+        // A finished file is what it is; an interrupt after it does nothing.
+        let mut out = OutputFile::create(&p)
+            .unwrap()
+            .keep_complete_lines_on_interrupt();
+        out.write_all(b"new\npartial").unwrap();
+        let shared = Arc::clone(&out.inner);
+        out.finish().unwrap();
+        lock(&shared).settle_on_interrupt();
+        assert_eq!(std::fs::read(&p).unwrap(), b"new\npartial");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn files_are_on_the_interrupt_list_only_while_being_written() {
+        let d = dir("interrupt-list");
+        let out = OutputFile::create(&d.join("a.txt")).unwrap();
+        assert!(is_pending(&out));
+        let shared = Arc::clone(&out.inner);
+        out.finish().unwrap();
+        assert!(!lock(&PENDING).iter().any(|p| Arc::ptr_eq(p, &shared)));
+        let out = OutputFile::create(&d.join("b.txt")).unwrap();
+        let shared = Arc::clone(&out.inner);
+        drop(out);
+        assert!(!lock(&PENDING).iter().any(|p| Arc::ptr_eq(p, &shared)));
+        assert_eq!(leftovers(&d), 0);
         std::fs::remove_dir_all(&d).unwrap();
     }
 

@@ -9,11 +9,14 @@
 //!
 //! Line 1 names the format, its version and the value kind (`tof_s` or `counts`); the header
 //! row starts with `time_s,sender`, then one column per channel, optionally ending with
-//! `temperature_c`. Empty cells are missing readings; lines starting with `#` and blank lines
-//! are ignored; cells are trimmed; there is no quoting (names cannot contain commas).
+//! `temperature_c`. Empty cells are missing readings; lines starting with `#` (in any
+//! encoding: a Latin-1 comment is not data) and blank lines are ignored; cells are trimmed;
+//! there is no quoting (names cannot contain commas). A UTF-8 byte-order mark before the
+//! format line is ignored.
 
 use std::io::BufRead;
 
+use crate::Format;
 use crate::error::{IngestError, Problem, Result, snippet};
 use crate::lines::{Line, LineReader};
 use crate::prototype::LineReaderDebug;
@@ -273,23 +276,50 @@ fn parse_header_row(st: &mut State, line: u64, text: &str) -> Result<()> {
     st.set_channels(line, names, end, |i| format!("header column {}", i + 3))
 }
 
-/// For a first line that is not a CSV format line but looks like another input format: which
-/// format it is (`ultrapose track --format`), else nothing.
-fn other_format_hint(text: &str) -> &'static str {
+/// For a first line that looks like another input format than `reading`: which one, as the
+/// hint `"; this looks like JSON lines: read it with --format jsonl"` (`ultrapose track
+/// --format`), else nothing.
+pub(crate) fn other_format_hint(text: &str, reading: Format) -> &'static str {
     let t = text.trim();
-    if t.starts_with('{') {
-        return "; this looks like JSON lines: read it with --format jsonl";
-    }
-    // A prototype line: 4 (or 5) unsigned counter readings in 7-character columns (App. E).
-    let numbers: Vec<&str> = t.split_whitespace().collect();
-    if (4..=5).contains(&numbers.len())
-        && numbers
-            .iter()
-            .all(|n| n.len() <= 7 && n.bytes().all(|b| b.is_ascii_digit()))
+    let (looks_like, hint) = if t.starts_with('{') {
+        (
+            Format::JsonLines,
+            "; this looks like JSON lines: read it with --format jsonl",
+        )
+    } else if t
+        .strip_prefix('#')
+        .is_some_and(|r| r.trim_start().starts_with(FORMAT_NAME))
     {
-        return "; this looks like a prototype counter file (App. E): read it with --format prototype";
+        (
+            Format::Csv,
+            "; this looks like the format line of a measurement CSV file: read it with --format csv",
+        )
+    } else if t.starts_with(|c: char| c.is_ascii_alphabetic()) && t.contains(',') {
+        (
+            Format::Csv,
+            "; this looks like a CSV header row: read a measurement CSV file with --format csv",
+        )
+    } else if is_prototype_line(t) {
+        (
+            Format::Prototype,
+            "; this looks like a prototype counter file (App. E): read it with --format prototype",
+        )
+    } else {
+        return "";
+    };
+    if looks_like == reading { "" } else { hint }
+}
+
+/// A prototype line: 4 (or 5) unsigned counter readings in 7-character columns (App. E).
+fn is_prototype_line(t: &str) -> bool {
+    let mut n = 0;
+    for number in t.split_whitespace() {
+        n += 1;
+        if n > 5 || number.len() > 7 || !number.bytes().all(|b| b.is_ascii_digit()) {
+            return false;
+        }
     }
-    ""
+    n >= 4
 }
 
 /// Parses the first line `# ultrapose-measurements v1 <kind>`.
@@ -315,7 +345,7 @@ fn parse_magic(st: &State, line: u64, text: &str) -> Result<ValueKind> {
             format!(
                 "{expected}, got {:?}{}",
                 snippet(text),
-                other_format_hint(text)
+                other_format_hint(text, Format::Csv)
             ),
         ));
     }
@@ -363,7 +393,13 @@ impl<R: BufRead> CsvReader<R> {
             Ok(None) => return Err(st.header_error(1, "empty input: no format line".into())),
             Ok(Some((_, Line::Text(t)))) => parse_magic(&st, 1, t)?,
             Ok(Some(_)) => {
-                return Err(st.header_error(1, "format line too long or not UTF-8".into()));
+                return Err(st.header_error(
+                    1,
+                    format!(
+                        "format line too long or not UTF-8{}",
+                        encoding_hint(lines.bytes())
+                    ),
+                ));
             }
         };
         st.validator.kind = kind;
@@ -381,8 +417,15 @@ impl<R: BufRead> CsvReader<R> {
                     parse_header_row(&mut st, n, t)?;
                     break;
                 }
+                Ok(Some((_, Line::NotUtf8))) => {
+                    if is_comment(lines.bytes()) {
+                        continue;
+                    }
+                    return Err(st.header_error(n, "the header row is not valid UTF-8".into()));
+                }
                 Ok(Some(_)) => {
-                    return Err(st.header_error(n, "header row too long or not UTF-8".into()));
+                    let max = lines.max_bytes();
+                    return Err(st.header_error(n, format!("header row longer than {max} bytes")));
                 }
             }
         }
@@ -393,20 +436,87 @@ impl<R: BufRead> CsvReader<R> {
     }
 }
 
+/// True for a comment line (first non-blank byte `#`), whatever its encoding: a comment in
+/// Latin-1 (`# 20\xB0C`) is not data.
+pub(crate) fn is_comment(bytes: &[u8]) -> bool {
+    bytes.trim_ascii_start().first() == Some(&b'#')
+}
+
+/// For a first line that is not UTF-8: `"; it looks like UTF-16 (...): save the file as
+/// UTF-8"` when it starts with a UTF-16 byte-order mark, else nothing.
+pub(crate) fn encoding_hint(bytes: &[u8]) -> &'static str {
+    if bytes.starts_with(&[0xFF, 0xFE]) || bytes.starts_with(&[0xFE, 0xFF]) {
+        "; it looks like UTF-16 (a byte-order mark FF FE or FE FF): save the file as UTF-8"
+    } else {
+        ""
+    }
+}
+
+/// For a line with `extra` more fields than the header: whether decimal commas would explain
+/// them (`2,684e-3` for `2.684e-3`: an integer cell followed by a cell of digits, at least
+/// `extra` such pairs; for counter readings, which are integers, only in the time column).
+/// Returns the column (1-based byte offset) of the first such pair and the hint.
+fn decimal_comma_hint(text: &str, extra: usize, counts: bool) -> Option<(usize, String)> {
+    fn integer(c: &str) -> bool {
+        let d = c.strip_prefix(['+', '-']).unwrap_or(c);
+        !d.is_empty() && d.bytes().all(|b| b.is_ascii_digit())
+    }
+    fn fraction(c: &str) -> bool {
+        let (digits, exp) = match c.find(['e', 'E']) {
+            Some(i) => (&c[..i], Some(&c[i + 1..])),
+            None => (c, None),
+        };
+        !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit()) && exp.is_none_or(integer)
+    }
+    let mut first: Option<(usize, &str, &str)> = None;
+    let mut pairs = 0usize;
+    let mut column = 1usize;
+    let mut previous: Option<(usize, usize, &str)> = None; // (index, column, trimmed text)
+    for (k, cell) in text.split(',').enumerate() {
+        let here = column + (cell.len() - cell.trim_start().len());
+        column += cell.len() + 1;
+        let c = cell.trim();
+        if let Some((i, at, a)) = previous.take()
+            && (!counts || i == 0)
+            && integer(a)
+            && fraction(c)
+        {
+            pairs += 1;
+            first.get_or_insert((at, a, c));
+            continue; // pairs do not overlap
+        }
+        previous = Some((k, here, c));
+    }
+    let (at, a, b) = first.filter(|_| pairs >= extra)?;
+    Some((
+        at,
+        format!(
+            "; a decimal comma? \"{a},{b}\" at column {at} reads as two fields: write numbers with a decimal point ({a}.{b})",
+            a = snippet(a),
+            b = snippet(b)
+        ),
+    ))
+}
+
 fn decode_csv(st: &mut State, line: u64, text: &str) -> Result<Decoded> {
     let policy = st.validator.options.policy;
     let expected_fields = 2 + st.channels.len() + usize::from(st.has_temperature);
     let n_fields = text.split(',').count();
     if n_fields != expected_fields {
+        let counts = st.validator.kind == ValueKind::Counts;
+        let (column, hint) = n_fields
+            .checked_sub(expected_fields)
+            .and_then(|extra| decimal_comma_hint(text, extra, counts))
+            .unwrap_or((1, String::new()));
         return handle(
             policy,
             &mut st.skipped,
             &st.source_name,
             line,
-            1,
+            column,
             "line",
             Problem::Malformed {
-                expected: format!("{expected_fields} comma-separated fields, got {n_fields}"),
+                expected: format!("{expected_fields} comma-separated fields, got {n_fields}{hint}"),
             },
         );
     }
@@ -490,15 +600,22 @@ pub(crate) fn next_record<'a, R: BufRead>(
                 if trimmed.is_empty() || (comments && trimmed.starts_with('#')) {
                     continue;
                 }
-                match decode(st, n, t)? {
-                    Decoded::Record => return Ok(Some(&st.record)),
-                    Decoded::Skip => continue,
+                match decode(st, n, t) {
+                    Ok(Decoded::Record) => return Ok(Some(&st.record)),
+                    Ok(Decoded::Skip) => continue,
+                    Err(e) if lines.unterminated() => return Err(cut_off(e)),
+                    Err(e) => return Err(e),
                 }
             }
             Line::TooLong => Problem::LineTooLong {
                 max_bytes: st.validator.options.max_line_bytes,
             },
-            Line::NotUtf8 => Problem::NotUtf8,
+            Line::NotUtf8 => {
+                if comments && is_comment(lines.bytes()) {
+                    continue;
+                }
+                Problem::NotUtf8
+            }
         };
         let policy = st.validator.options.policy;
         handle(
@@ -511,6 +628,35 @@ pub(crate) fn next_record<'a, R: BufRead>(
             problem,
         )?;
     }
+}
+
+/// A malformed last line without a line end: says that the input looks cut off (a copy or a
+/// recording that stopped mid-line). Other errors are returned as they are.
+pub(crate) fn cut_off(mut e: IngestError) -> IngestError {
+    if let IngestError::Invalid {
+        problem: Problem::Malformed { expected } | Problem::MalformedJson { expected, .. },
+        ..
+    } = &mut e
+    {
+        expected.push_str("; it is the last line and has no line end: the input looks cut off");
+    }
+    e
+}
+
+/// Appends `hint` (`"; ..."`) to what a malformed line or a cell that is not a number was
+/// expected to be. Other errors are returned as they are.
+pub(crate) fn with_hint(mut e: IngestError, hint: &str) -> IngestError {
+    if let IngestError::Invalid {
+        problem:
+            Problem::Malformed { expected }
+            | Problem::MalformedJson { expected, .. }
+            | Problem::NotANumber { expected, .. },
+        ..
+    } = &mut e
+    {
+        expected.push_str(hint);
+    }
+    e
 }
 
 impl<R: BufRead> MeasurementSource for CsvReader<R> {

@@ -17,17 +17,21 @@ pub enum Problem {
         /// (or empty for missing)"`.
         expected: String,
     },
-    /// NaN or an infinity.
+    /// NaN or an infinity, or a number too large for an `f64` (`1e400`, read as infinity).
     NonFinite {
         /// The value read.
         value: f64,
+        /// The text as written (`NAN`, `Infinity`, `1e400`; at most 40 characters are kept).
+        text: String,
     },
     /// A finite value outside its accepted range (negative or absurd TOFs, counts beyond the
     /// counter width, implausible temperatures).
     OutOfRange {
         /// The value read.
         value: f64,
-        /// The accepted range with its unit, e.g. `"[0, 0.1) s"`.
+        /// The accepted range with its unit, e.g. `"[0, 0.1) s"`, followed by a hint in
+        /// parentheses where the value looks like another unit: `"[0, 0.1) s (TOFs are in
+        /// seconds: if this is 2.684 ms, write 2.684e-3)"`.
         accepted: String,
     },
     /// The record's time is earlier than the previous record's (or not later than the
@@ -82,8 +86,23 @@ impl fmt::Display for Problem {
             Problem::NotANumber { text, expected } => {
                 write!(f, "{text:?} is not {expected}")
             }
-            Problem::NonFinite { value } => {
-                write!(f, "{value} is not finite (NaN and infinities are rejected)")
+            Problem::NonFinite { value, text } => {
+                // `1e400` is a number, just too large: say so rather than "infinity".
+                let spelled_out = text
+                    .as_bytes()
+                    .windows(3)
+                    .any(|w| w.eq_ignore_ascii_case(b"inf") || w.eq_ignore_ascii_case(b"nan"));
+                if value.is_infinite() && !spelled_out {
+                    write!(
+                        f,
+                        "{text:?} is not finite: it is beyond the largest number, about 1.8e308, and reads as infinity (NaN and infinities are rejected)"
+                    )
+                } else {
+                    write!(
+                        f,
+                        "{text:?} is not finite (NaN and infinities are rejected)"
+                    )
+                }
             }
             Problem::OutOfRange { value, accepted } => {
                 write!(f, "{value} is outside the accepted range {accepted}")

@@ -5,13 +5,18 @@
 //! {"time_s":0.0,"sender":"S","values":[2.9155e-3,2.9240e-3,null],"temperature_c":20.1}
 //! ```
 //!
-//! Line 1 is the header object; each further non-blank line one record with exactly the
-//! keys `time_s`, `sender`, `values` (one number or `null` per channel, in header order) and
-//! optionally `temperature_c`. Unknown keys are rejected.
+//! Line 1 is the header object; each further line that is neither blank nor a comment (first
+//! non-blank character `#`, in any encoding, as in CSV) one record with exactly the keys
+//! `time_s`, `sender`, `values` (one number or `null` per channel, in header order) and
+//! optionally `temperature_c`. Unknown keys are rejected. A UTF-8 byte-order mark before the
+//! header is ignored.
 
 use std::io::BufRead;
 
-use crate::csv::{FORMAT_NAME, FORMAT_VERSION, State, next_record};
+use crate::Format;
+use crate::csv::{
+    FORMAT_NAME, FORMAT_VERSION, State, encoding_hint, next_record, other_format_hint,
+};
 use crate::error::{IngestError, Problem, Result, json_message, snippet};
 use crate::lines::{Line, LineReader};
 use crate::prototype::LineReaderDebug;
@@ -67,7 +72,13 @@ impl<R: BufRead> JsonLinesReader<R> {
             Ok(None) => return Err(st.header_error(1, "empty input: no header line".into())),
             Ok(Some((_, Line::Text(t)))) => t,
             Ok(Some(_)) => {
-                return Err(st.header_error(1, "header line too long or not UTF-8".into()));
+                return Err(st.header_error(
+                    1,
+                    format!(
+                        "header line too long or not UTF-8{}",
+                        encoding_hint(lines.bytes())
+                    ),
+                ));
             }
         };
         let h: Header = serde_json::from_str(text).map_err(|e| {
@@ -87,8 +98,9 @@ impl<R: BufRead> JsonLinesReader<R> {
                 column,
                 field,
                 format!(
-                    "not a header object {{\"format\":\"{FORMAT_NAME}\",\"version\":{FORMAT_VERSION},\"values\":\"tof_s\"|\"counts\",\"channels\":[...]}}: {}",
-                    json_message(&e)
+                    "not a header object {{\"format\":\"{FORMAT_NAME}\",\"version\":{FORMAT_VERSION},\"values\":\"tof_s\"|\"counts\",\"channels\":[...]}}: {}{}",
+                    json_message(&e),
+                    other_format_hint(text, Format::JsonLines)
                 ),
             )
         })?;
@@ -302,7 +314,7 @@ fn decode_jsonl(st: &mut State, line: u64, text: &str) -> Result<Decoded> {
 
 impl<R: BufRead> MeasurementSource for JsonLinesReader<R> {
     fn next_measurement(&mut self) -> Result<Option<&Measurement>> {
-        next_record(&mut self.lines.0, &mut self.st, decode_jsonl, false)
+        next_record(&mut self.lines.0, &mut self.st, decode_jsonl, true)
     }
     fn channels(&self) -> &[String] {
         &self.st.channels

@@ -12,13 +12,23 @@ pub(crate) enum Line<'a> {
     NotUtf8,
 }
 
+/// The UTF-8 byte-order mark, which spreadsheets and some editors write at the start of a file.
+const BOM: &[u8] = b"\xEF\xBB\xBF";
+
 /// Reads `\n`-terminated lines from a [`BufRead`] into one reused buffer of at most
 /// `max_bytes` bytes; longer lines are reported (and skipped) without being stored.
+///
+/// A UTF-8 byte-order mark at the start of the input (line 1) is dropped, so every reader
+/// accepts the files that spreadsheets save as "CSV UTF-8"; columns count from after it.
 pub(crate) struct LineReader<R> {
     inner: R,
     buf: Vec<u8>,
+    /// Where the line last returned starts in `buf` (3 after a byte-order mark, else 0).
+    start: usize,
     line: u64,
     max_bytes: usize,
+    /// The line last returned ended at the end of the input without a `\n`.
+    unterminated: bool,
 }
 
 impl<R: BufRead> LineReader<R> {
@@ -26,8 +36,10 @@ impl<R: BufRead> LineReader<R> {
         Self {
             inner,
             buf: Vec::with_capacity(max_bytes.min(4096)),
+            start: 0,
             line: 0,
             max_bytes,
+            unterminated: false,
         }
     }
 
@@ -41,9 +53,24 @@ impl<R: BufRead> LineReader<R> {
         self.max_bytes
     }
 
+    /// The bytes of the line last returned, without its line end and byte-order mark: the
+    /// text of a [`Line::Text`], the raw bytes of a [`Line::NotUtf8`] (so that a reader can
+    /// tell a comment line in another encoding from data), empty after a [`Line::TooLong`].
+    pub(crate) fn bytes(&self) -> &[u8] {
+        &self.buf[self.start.min(self.buf.len())..]
+    }
+
+    /// True when the line last returned is the last of the input and has no `\n`: a file
+    /// whose writer stopped mid-line (an interrupted copy or recording) ends like this.
+    pub(crate) fn unterminated(&self) -> bool {
+        self.unterminated
+    }
+
     /// The next line, or `None` at the end of the input.
     pub(crate) fn next_line(&mut self) -> std::io::Result<Option<(u64, Line<'_>)>> {
         self.buf.clear();
+        self.start = 0;
+        self.unterminated = false;
         let mut too_long = false;
         let mut any = false;
         loop {
@@ -56,6 +83,7 @@ impl<R: BufRead> LineReader<R> {
                 if !any {
                     return Ok(None);
                 }
+                self.unterminated = true;
                 break;
             }
             any = true;
@@ -84,7 +112,10 @@ impl<R: BufRead> LineReader<R> {
         if self.buf.last() == Some(&b'\r') {
             self.buf.pop();
         }
-        match std::str::from_utf8(&self.buf) {
+        if self.line == 1 && self.buf.starts_with(BOM) {
+            self.start = BOM.len();
+        }
+        match std::str::from_utf8(&self.buf[self.start..]) {
             Ok(s) => Ok(Some((self.line, Line::Text(s)))),
             Err(_) => Ok(Some((self.line, Line::NotUtf8))),
         }
@@ -126,5 +157,43 @@ mod tests {
             Some((_, Line::Text("ok")))
         ));
         assert!(r.buf.capacity() < 1000);
+    }
+
+    #[test]
+    fn a_byte_order_mark_is_dropped_on_line_1_only() {
+        let data = b"\xEF\xBB\xBFab\n\xEF\xBB\xBFcd\n";
+        let mut r = LineReader::new(&data[..], 64);
+        assert!(matches!(
+            r.next_line().unwrap(),
+            Some((1, Line::Text("ab")))
+        ));
+        assert_eq!(r.bytes(), b"ab");
+        // Elsewhere it is a character of the line (U+FEFF), for the reader to judge.
+        assert!(matches!(
+            r.next_line().unwrap(),
+            Some((2, Line::Text("\u{feff}cd")))
+        ));
+        // A line that is only the mark is empty.
+        let mut r = LineReader::new(&b"\xEF\xBB\xBF\r\nx"[..], 64);
+        assert!(matches!(r.next_line().unwrap(), Some((1, Line::Text("")))));
+    }
+
+    #[test]
+    fn raw_bytes_of_a_line_that_is_not_utf8_and_a_missing_last_line_end() {
+        let data = b"# Temperatur 20\xB0C\nlast";
+        let mut r = LineReader::new(&data[..], 64);
+        assert!(matches!(r.next_line().unwrap(), Some((1, Line::NotUtf8))));
+        assert_eq!(r.bytes(), b"# Temperatur 20\xB0C");
+        assert!(!r.unterminated());
+        assert!(matches!(
+            r.next_line().unwrap(),
+            Some((2, Line::Text("last")))
+        ));
+        assert!(r.unterminated());
+        assert!(r.next_line().unwrap().is_none());
+        // A too-long line keeps no bytes.
+        let mut r = LineReader::new(&[b'x'; 100][..], 16);
+        assert!(matches!(r.next_line().unwrap(), Some((1, Line::TooLong))));
+        assert!(r.bytes().is_empty() && r.unterminated());
     }
 }

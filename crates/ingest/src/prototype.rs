@@ -13,6 +13,8 @@
 
 use std::io::BufRead;
 
+use crate::Format;
+use crate::csv::{cut_off, other_format_hint, with_hint};
 use crate::error::{IngestError, Problem, Result};
 use crate::lines::{Line, LineReader};
 use crate::record::{
@@ -34,10 +36,54 @@ pub struct PrototypeReader<R> {
     channels: Vec<String>,
     senders: Vec<String>,
     skipped: SkipCounts,
-    start_time_s: f64,
-    sample_period_s: f64,
+    clock: SampleClock,
     index: u64,
     record: Measurement,
+}
+
+/// The time of sample `k`, `start + k * Ts`, computed so that it is the `f64` nearest the
+/// decimal value a person reads: for `Ts = 0.02`, sample 251 is at 5.02 s, not at
+/// `251.0 * 0.02` = 5.0200000000000005 s (the product rounds the representation error of
+/// 0.02 up). When `start` and `Ts` are decimals of at most 15 digits after the point (`Ts`
+/// the `f64` nearest `m / 10^d`), the time is the integer `s + k m` divided by `10^d`: one
+/// correctly rounded division of exact operands, hence the `f64` nearest the exact decimal
+/// time. Otherwise (or beyond 2^53) it is `start + k as f64 * Ts`.
+#[derive(Debug, Clone, Copy)]
+struct SampleClock {
+    start_s: f64,
+    period_s: f64,
+    /// `(s, m, 10^d)`: start and period as integers of `10^-d` s.
+    decimal: Option<(i64, i64, f64)>,
+}
+
+impl SampleClock {
+    fn new(start_s: f64, period_s: f64) -> Self {
+        let decimal = (0..=15).find_map(|d| {
+            let scale = 10f64.powi(d);
+            let as_integer = |x: f64| {
+                let n = (x * scale).round();
+                // Exact integers only, and `x` must be the f64 nearest `n / 10^d`.
+                (n.abs() < 2f64.powi(53) && n / scale == x).then_some(n as i64)
+            };
+            Some((as_integer(start_s)?, as_integer(period_s)?, scale))
+        });
+        Self {
+            start_s,
+            period_s,
+            decimal,
+        }
+    }
+
+    fn time_s(&self, k: u64) -> f64 {
+        if let Some((s, m, scale)) = self.decimal
+            && let Ok(k) = i64::try_from(k)
+            && let Some(n) = k.checked_mul(m).and_then(|km| km.checked_add(s))
+            && n.unsigned_abs() < 1 << 53
+        {
+            return n as f64 / scale;
+        }
+        self.start_s + k as f64 * self.period_s
+    }
 }
 
 /// [`LineReader`] with a Debug impl that does not print the input.
@@ -84,8 +130,7 @@ impl<R: BufRead> PrototypeReader<R> {
             channels: (1..=CHANNELS).map(|k| format!("R{k}")).collect(),
             senders: vec![sender.into()],
             skipped: SkipCounts::default(),
-            start_time_s,
-            sample_period_s,
+            clock: SampleClock::new(start_time_s, sample_period_s),
             index: 0,
             record: Measurement {
                 line: 0,
@@ -97,8 +142,9 @@ impl<R: BufRead> PrototypeReader<R> {
         })
     }
 
-    /// Decodes a line of `n` bytes whose first (at most 35) bytes are `bytes`.
-    fn decode(&mut self, line_no: u64, n: usize, bytes: &[u8]) -> Result<Decoded> {
+    /// Decodes a line of `n` bytes and `chars` characters whose first (at most 35) bytes are
+    /// `bytes`.
+    fn decode(&mut self, line_no: u64, n: usize, chars: usize, bytes: &[u8]) -> Result<Decoded> {
         let policy = self.validator.options.policy;
         let (name, sk) = (&self.source_name, &mut self.skipped);
         if !(n == CHANNELS * COLUMN_WIDTH || n == (CHANNELS + 1) * COLUMN_WIDTH) {
@@ -111,7 +157,7 @@ impl<R: BufRead> PrototypeReader<R> {
                 "line",
                 Problem::Malformed {
                     expected: format!(
-                        "{CHANNELS} (or 5) right-aligned unsigned integers of {COLUMN_WIDTH} characters each ({} or {} characters), got {n} characters",
+                        "{CHANNELS} (or 5) right-aligned unsigned integers of {COLUMN_WIDTH} characters each ({} or {} characters), got {chars} characters",
                         CHANNELS * COLUMN_WIDTH,
                         (CHANNELS + 1) * COLUMN_WIDTH
                     ),
@@ -213,12 +259,31 @@ impl<R: BufRead> MeasurementSource for PrototypeReader<R> {
                     let n = t.len();
                     let used = n.min(buf.len());
                     buf[..used].copy_from_slice(&t.as_bytes()[..used]);
-                    self.decode(line_no, n, &buf[..used])?
+                    // Characters, for the message about a wrong width (counted only then).
+                    let chars =
+                        if n == CHANNELS * COLUMN_WIDTH || n == (CHANNELS + 1) * COLUMN_WIDTH {
+                            n
+                        } else {
+                            t.chars().count()
+                        };
+                    // On the first line, a hint when it is another format's (a CSV file saved
+                    // as .txt); a cut-off last line says so.
+                    let other = if line_no == 1 {
+                        other_format_hint(t, Format::Prototype)
+                    } else {
+                        ""
+                    };
+                    match self.decode(line_no, n, chars, &buf[..used]) {
+                        Ok(d) => d,
+                        Err(e) if !other.is_empty() => return Err(with_hint(e, other)),
+                        Err(e) if self.lines.0.unterminated() => return Err(cut_off(e)),
+                        Err(e) => return Err(e),
+                    }
                 }
             };
             if let Decoded::Record = decoded {
                 self.record.line = line_no;
-                self.record.time_s = self.start_time_s + index as f64 * self.sample_period_s;
+                self.record.time_s = self.clock.time_s(index);
                 return Ok(Some(&self.record));
             }
         }
@@ -250,4 +315,33 @@ pub fn write_prototype_line(
         "{:>7}{:>7}{:>7}{:>7}",
         readings[0], readings[1], readings[2], readings[3]
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::SampleClock;
+
+    #[test]
+    fn sample_times_are_the_nearest_f64_to_the_decimal_time() {
+        let c = SampleClock::new(0.0, 0.02);
+        assert_eq!(251.0 * 0.02, 5.0200000000000005);
+        assert_eq!(c.time_s(251), 5.02);
+        assert_eq!(c.time_s(0), 0.0);
+        // A start: 0.1 + 2.0 * 0.1 = 0.30000000000000004 in floating point.
+        assert_eq!(0.1 + 2.0 * 0.1, 0.30000000000000004);
+        let c = SampleClock::new(0.1, 0.1);
+        assert_eq!(c.time_s(2), 0.3);
+        // A negative start: -1.5 + 3.0 * 0.3 = -0.6000000000000001.
+        assert_eq!(-1.5 + 3.0 * 0.3, -0.6000000000000001);
+        let c = SampleClock::new(-1.5, 0.3);
+        assert_eq!(c.time_s(3), -0.6);
+        // A period with no short decimal form: the product, as before.
+        let ts = 1.0 / 3.0;
+        let c = SampleClock::new(0.0, ts);
+        assert_eq!(c.time_s(7), 7.0 * ts);
+        // Beyond 2^53 units of the decimal: the product too.
+        let c = SampleClock::new(0.0, 0.02);
+        let k = u64::MAX;
+        assert_eq!(c.time_s(k), k as f64 * 0.02);
+    }
 }

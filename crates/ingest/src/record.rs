@@ -243,6 +243,7 @@ impl Validator {
                         self.options.max_tof_s
                     ),
                 })?;
+                finite(v, t)?;
                 self.check_value(v).map(Some)
             }
             ValueKind::Counts => {
@@ -260,15 +261,14 @@ impl Validator {
 
     /// Checks a channel value of the source's kind.
     pub(crate) fn check_value(&self, v: f64) -> std::result::Result<f64, Problem> {
-        if !v.is_finite() {
-            return Err(Problem::NonFinite { value: v });
-        }
+        finite(v, "")?;
         match self.kind {
             ValueKind::TofS => {
-                if !(0.0..self.options.max_tof_s).contains(&v) {
+                let max = self.options.max_tof_s;
+                if !(0.0..max).contains(&v) {
                     return Err(Problem::OutOfRange {
                         value: v,
-                        accepted: format!("[0, {}) s", self.options.max_tof_s),
+                        accepted: format!("[0, {max}) s{}", tof_unit_hint(v, max)),
                     });
                 }
                 Ok(v)
@@ -305,13 +305,12 @@ impl Validator {
             text: snippet(t),
             expected: "a time in seconds in [-1e12, 1e12]".into(),
         })?;
+        finite(v, t)?;
         self.check_time_value(v)
     }
 
     pub(crate) fn check_time_value(&self, v: f64) -> std::result::Result<f64, Problem> {
-        if !v.is_finite() {
-            return Err(Problem::NonFinite { value: v });
-        }
+        finite(v, "")?;
         if v.abs() > 1e12 {
             return Err(Problem::OutOfRange {
                 value: v,
@@ -336,13 +335,12 @@ impl Validator {
                 format!("a temperature in degC in [{lo}, {hi}] (or empty)")
             },
         })?;
+        finite(v, t)?;
         self.check_temperature(v).map(Some)
     }
 
     pub(crate) fn check_temperature(&self, v: f64) -> std::result::Result<f64, Problem> {
-        if !v.is_finite() {
-            return Err(Problem::NonFinite { value: v });
-        }
+        finite(v, "")?;
         let (lo, hi) = self.options.temperature_range_c;
         if !(lo..=hi).contains(&v) {
             return Err(Problem::OutOfRange {
@@ -386,6 +384,47 @@ impl Validator {
     }
 }
 
+/// Refuses NaN and infinities, quoting `text`, the value as written (`NAN`, `Infinity`,
+/// `1e400`; empty when the value came as a number, from JSON).
+fn finite(v: f64, text: &str) -> std::result::Result<(), Problem> {
+    if v.is_finite() {
+        return Ok(());
+    }
+    Err(Problem::NonFinite {
+        value: v,
+        text: if text.is_empty() {
+            v.to_string()
+        } else {
+            snippet(text)
+        },
+    })
+}
+
+/// For a TOF at or beyond `max_tof_s` that would be a plausible TOF (below `max_tof_s`) if it
+/// were in milliseconds or, failing that, in microseconds: `" (TOFs are in seconds: if this
+/// is 2.684 ms, write 2.684e-3)"`, as the setup tables (`TOF.csv`) say it; empty otherwise
+/// (negative TOFs, values absurd in any unit).
+pub(crate) fn tof_unit_hint(value: f64, max_tof_s: f64) -> String {
+    if value.is_nan() || value < max_tof_s {
+        return String::new();
+    }
+    let (unit, shift) = if value / 1e3 < max_tof_s {
+        ("ms", 3)
+    } else if value / 1e6 < max_tof_s {
+        ("us", 6)
+    } else {
+        return String::new();
+    };
+    // The value in seconds by moving the exponent of its shortest decimal form: exact, where
+    // dividing by 1000 would round (2.0408 / 1e3 = 2.0407999999999997e-3).
+    let sci = format!("{value:e}");
+    let seconds = match sci.split_once('e').map(|(m, e)| (m, e.parse::<i32>())) {
+        Some((mantissa, Ok(e))) => format!("{mantissa}e{}", e - shift),
+        _ => sci,
+    };
+    format!(" (TOFs are in seconds: if this is {value} {unit}, write {seconds})")
+}
+
 /// The outcome of decoding one line: a record, a skipped line, or a fatal error.
 pub(crate) enum Decoded {
     Record,
@@ -414,5 +453,63 @@ pub(crate) fn handle(
             skipped.count(&problem);
             Ok(Decoded::Skip)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unit_hints_for_tofs_that_fit_in_another_unit() {
+        let max = 0.1;
+        assert_eq!(
+            tof_unit_hint(2.9155, max),
+            " (TOFs are in seconds: if this is 2.9155 ms, write 2.9155e-3)"
+        );
+        // Exact in the decimal form, where dividing would round.
+        assert_eq!(
+            tof_unit_hint(2.0408, max),
+            " (TOFs are in seconds: if this is 2.0408 ms, write 2.0408e-3)"
+        );
+        // Beyond 0.1 s in milliseconds (100 ms): microseconds.
+        assert_eq!(
+            tof_unit_hint(2915.5, max),
+            " (TOFs are in seconds: if this is 2915.5 us, write 2.9155e-3)"
+        );
+        assert_eq!(
+            tof_unit_hint(0.5, max),
+            " (TOFs are in seconds: if this is 0.5 ms, write 5e-4)"
+        );
+        for v in [0.05, -1.0, -0.001, 1e5, 1e9, f64::NAN] {
+            assert_eq!(tof_unit_hint(v, max), "", "{v}");
+        }
+        // The limit follows the reader's: with 1 s, 0.5 is a TOF in seconds.
+        assert_eq!(tof_unit_hint(0.5, 1.0), "");
+        assert!(tof_unit_hint(500.0, 1.0).contains("500 ms"));
+    }
+
+    #[test]
+    fn non_finite_values_keep_their_text() {
+        let v = Validator::new(ReaderOptions::default(), ValueKind::TofS);
+        let p = v.parse_value(" NAN ").unwrap_err();
+        assert!(
+            matches!(&p, Problem::NonFinite { value, text } if value.is_nan() && text == "NAN")
+        );
+        assert_eq!(
+            p.to_string(),
+            "\"NAN\" is not finite (NaN and infinities are rejected)"
+        );
+        let p = v.parse_value("1e400").unwrap_err();
+        assert!(
+            matches!(&p, Problem::NonFinite { value, text } if value.is_infinite() && text == "1e400")
+        );
+        assert!(p.to_string().contains("beyond the largest number"), "{p}");
+        // From JSON, as a number.
+        let p = v.check_value(f64::INFINITY).unwrap_err();
+        assert_eq!(
+            p.to_string(),
+            "\"inf\" is not finite (NaN and infinities are rejected)"
+        );
     }
 }

@@ -55,6 +55,11 @@ const TOKENS: &[&[u8]] = &[
     b"\"time_s\":",
     b"\"sender\":\"S\"",
     b"# ultrapose-measurements v1 counts\n",
+    b"\xEF\xBB\xBF",
+    b"# 20\xB0C\n",
+    b"2,684e-3",
+    b"1e400",
+    b"2684",
 ];
 
 fn seeds(format: Format) -> Vec<Vec<u8>> {
