@@ -1229,7 +1229,7 @@ impl DwellNoise {
     ) -> Self {
         let time = cfg.time().clone();
         Self {
-            space: cfg.space().clone(),
+            space: *cfg.space(),
             white,
             v: averaging_factor(|tau| time.autocorrelation(tau), window_s),
         }
