@@ -85,7 +85,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let reference_fit = calibrate_puma(&nominal, &simulated, &CalibrationOptions::default())?;
     let kp1 = KinematicErrorParams::kp1().as_array();
     println!("param      true   from recording (sd)    simulate_plan");
-    for i in 0..6 {
+    for (i, truth_i) in kp1.iter().enumerate() {
         let (scale, unit) = if i < 3 {
             (1e3, "mm")
         } else {
@@ -94,7 +94,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         println!(
             "p{}   {:8.4}   {:8.4} ({:.4})   {:8.4}  {unit}",
             i + 1,
-            kp1[i] * scale,
+            truth_i * scale,
             fit.estimate[i] * scale,
             fit.std[i] * scale,
             reference_fit.estimate[i] * scale
