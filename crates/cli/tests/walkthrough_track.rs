@@ -210,9 +210,9 @@ fn a_sample_period_that_does_not_fit_the_data_is_reported() {
     let e = String::from_utf8_lossy(&out.stderr);
     assert!(
         !out.status.success()
-            && e.contains(
-                "this sample is 0.02 s after the previous one but --sample-period-s is 0.05 s"
-            ),
+            && e.contains("time 0.02 s is 0.02 s after the previous sample of the moving sender")
+            && e.contains("with --sample-period-s 0.05 s")
+            && e.contains("give the data's sample period (--sample-period-s 0.02)"),
         "{e}"
     );
     // Shorter than the data's: three ticks bridged per sample.

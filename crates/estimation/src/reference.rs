@@ -18,6 +18,11 @@
 //! switches to the time-varying (Joseph-form, sequential) update and returns to the fixed
 //! gain once its covariance has converged back to the steady state.
 //!
+//! Readings can be gated ([`ReferenceFilterConfig::gate_sigma`], off in the thesis's
+//! filter): the sender's position is known, so a reading is predicted to the turbulence level,
+//! and one whose innovation, less the common change of `n_r` of all readings, is beyond the
+//! gate is treated as missing and counted.
+//!
 //! Internally, times are scaled to microseconds (states `n_r`, `n_grad` in us/m, us/m^2) so
 //! that the Riccati equation is well conditioned; the public API is in SI.
 //!
@@ -63,6 +68,21 @@ pub struct ReferenceFilterConfig {
     /// Model the spatial correlation of the channels' turbulence in `Q` ((6.10)); `false`
     /// treats the channels as independent.
     pub spatially_correlated: bool,
+    /// Innovation gate on the reference readings, standard deviations (infinite: none, the
+    /// thesis's filter). The sender's position is known, so each reading is predicted to
+    /// the turbulence level; a reading whose innovation, after removing the part a common
+    /// change of `n_r` explains (the median over the channels of `innovation / distance`,
+    /// with three or more readings), exceeds `gate_sigma` times its predicted STD is not
+    /// used (a missed echo, a carrier slip, a wrong value) and is counted
+    /// ([`ReferenceState::gated_channels`]). Removing the common part keeps a prior
+    /// atmosphere that is degrees off, or a temperature step, from being gated.
+    pub gate_sigma: f64,
+    /// Model error allowed for by the gate, s: the gate is `gate_sigma` times
+    /// `sqrt(S + gate_model_error_s^2)`, `S` the innovation variance, so that an atmosphere
+    /// whose gradient differs from the prior's by the thesis's 4.4e-6 s/m^2 (a few us on
+    /// long rays) is learned rather than gated; gross errors (missed echoes, carrier slips of
+    /// 25 us, wrong values) are far beyond it.
+    pub gate_model_error_s: f64,
 }
 
 impl ReferenceFilterConfig {
@@ -91,6 +111,8 @@ impl ReferenceFilterConfig {
                 n_grad_s_per_m2: 4.4e-6,
             },
             spatially_correlated: true,
+            gate_sigma: f64::INFINITY,
+            gate_model_error_s: 0.0,
         })
     }
 }
@@ -116,6 +138,8 @@ pub struct ReferenceFilter {
     k: DMatrix<f64>,
     p_prior_ss: DMatrix<f64>,
     p_post_ss: DMatrix<f64>,
+    /// Innovation variances `H P- H^T + R` (diagonal) in the steady state, us^2.
+    s_ss: DVector<f64>,
     /// Time-model transition over one controller tick (order x order).
     f_tick: DMatrix<f64>,
     /// Unit-STD output row C of the time model.
@@ -135,6 +159,12 @@ pub struct ReferenceState {
     steady: bool,
     updates: u64,
     missing_channels: u64,
+    gated_channels: u64,
+    last_gated_mask: u64,
+    /// Per channel: gated at the last update.
+    gated: Vec<bool>,
+    /// Scratch for the median of the common-mode shifts.
+    shifts: Vec<f64>,
     xp: DVector<f64>,
     innov: DVector<f64>,
     u: DVector<f64>,
@@ -151,6 +181,16 @@ impl ReferenceState {
     /// Number of missing channel readings seen.
     pub fn missing_channels(&self) -> u64 {
         self.missing_channels
+    }
+    /// Number of channel readings rejected by the gate
+    /// ([`ReferenceFilterConfig::gate_sigma`]) since the start.
+    pub fn gated_channels(&self) -> u64 {
+        self.gated_channels
+    }
+    /// Bit `i` set: channel `i`'s reading was rejected by the gate at the last update
+    /// (channels 64 and above are counted in [`Self::gated_channels`] only).
+    pub fn last_gated_mask(&self) -> u64 {
+        self.last_gated_mask
     }
     /// Whether the filter is running on its fixed steady-state gain.
     pub fn is_steady(&self) -> bool {
@@ -176,6 +216,14 @@ impl ReferenceFilter {
         }
         non_negative("n_r_pseudo_noise", config.n_r_pseudo_noise)?;
         non_negative("n_grad_pseudo_noise", config.n_grad_pseudo_noise)?;
+        if config.gate_sigma.is_nan() || config.gate_sigma <= 0.0 {
+            return Err(EstimationError::OutOfRange {
+                name: "gate_sigma",
+                value: config.gate_sigma,
+                accepted: "(0, inf]",
+            });
+        }
+        non_negative("gate_model_error_s", config.gate_model_error_s)?;
         positive("prior.n_r_s_per_m", config.prior.n_r_s_per_m)?;
         if !config.prior.n_grad_s_per_m2.is_finite() {
             return Err(EstimationError::OutOfRange {
@@ -276,7 +324,12 @@ impl ReferenceFilter {
         }
         let kf = kalman_discrete(&f, &h, &q, &DMatrix::from_diagonal(&r))
             .map_err(lti("reference filter steady-state gain (DARE)"))?;
+        let s_ss = DVector::from_iterator(
+            m,
+            (0..m).map(|i| (h.row(i) * &kf.p_prior * h.row(i).transpose())[(0, 0)] + r[i]),
+        );
         Ok(Self {
+            s_ss,
             order: p_ord,
             n,
             ft: f.transpose(),
@@ -340,6 +393,10 @@ impl ReferenceFilter {
             steady: true,
             updates: 0,
             missing_channels: 0,
+            gated_channels: 0,
+            last_gated_mask: 0,
+            gated: vec![false; m],
+            shifts: Vec::with_capacity(m),
             xp: DVector::zeros(n),
             innov: DVector::zeros(m),
             u: DVector::zeros(n),
@@ -365,9 +422,23 @@ impl ReferenceFilter {
             });
         }
         let present = |v: &Option<f64>| v.is_some_and(f64::is_finite);
-        let all = tof_s.iter().all(present);
         state.missing_channels += tof_s.iter().filter(|v| !present(v)).count() as u64;
         state.xp.gemv(1.0, &self.f, &state.x, 0.0);
+        state.gated.iter_mut().for_each(|g| *g = false);
+        state.last_gated_mask = 0;
+        // The a-priori covariance is needed off the steady state, and for the gate.
+        let mut prior_computed = false;
+        if self.config.gate_sigma.is_finite() {
+            if !state.steady {
+                self.predict_covariance(state);
+                prior_computed = true;
+            }
+            self.gate(state, tof_s, prior_computed);
+        }
+        let all = tof_s
+            .iter()
+            .zip(&state.gated)
+            .all(|(v, g)| present(v) && !g);
         if all && state.steady {
             for (i, v) in tof_s.iter().enumerate() {
                 let z = v.unwrap_or(0.0) / TIME_UNIT_S;
@@ -377,24 +448,12 @@ impl ReferenceFilter {
             state.x.gemv(1.0, &self.k, &state.innov, 1.0);
         } else {
             // Time-varying update: P- = F P F^T + Q, then sequential Joseph-form updates.
-            // (explicit loops: `gemm` packs through a heap buffer)
-            let n = self.n;
-            for a in 0..n {
-                for b in 0..n {
-                    state.tmp[(a, b)] = (0..n).map(|c| self.f[(a, c)] * state.p[(c, b)]).sum();
-                }
-            }
-            for a in 0..n {
-                for b in 0..n {
-                    state.p[(a, b)] = (0..n)
-                        .map(|c| state.tmp[(a, c)] * self.ft[(c, b)])
-                        .sum::<f64>()
-                        + self.q[(a, b)];
-                }
+            if !prior_computed {
+                self.predict_covariance(state);
             }
             state.x.copy_from(&state.xp);
             for (i, v) in tof_s.iter().enumerate() {
-                let Some(z) = v.filter(|z| z.is_finite()) else {
+                let Some(z) = v.filter(|z| z.is_finite() && !state.gated[i]) else {
                     continue;
                 };
                 let z = z / TIME_UNIT_S;
@@ -432,6 +491,81 @@ impl ReferenceFilter {
         state.xi_now.copy_from(&state.x.rows(2, nxi));
         state.updates += 1;
         Ok(())
+    }
+
+    /// `P- = F P F^T + Q` into `state.p` (explicit loops: `gemm` packs through a heap
+    /// buffer).
+    fn predict_covariance(&self, state: &mut ReferenceState) {
+        let n = self.n;
+        for a in 0..n {
+            for b in 0..n {
+                state.tmp[(a, b)] = (0..n).map(|c| self.f[(a, c)] * state.p[(c, b)]).sum();
+            }
+        }
+        for a in 0..n {
+            for b in 0..n {
+                state.p[(a, b)] = (0..n)
+                    .map(|c| state.tmp[(a, c)] * self.ft[(c, b)])
+                    .sum::<f64>()
+                    + self.q[(a, b)];
+            }
+        }
+    }
+
+    /// The gate of [`ReferenceFilterConfig::gate_sigma`]: marks the readings whose innovation
+    /// (against the prediction `state.xp`), less the common change of `n_r` (the median of
+    /// `innovation / distance` over three or more readings), is beyond the gate. `state.p`
+    /// holds `P-` when `prior_computed`, else the steady-state innovation variances are used.
+    fn gate(&self, state: &mut ReferenceState, tof_s: &[Option<f64>], prior_computed: bool) {
+        let m = self.n_channels();
+        state.shifts.clear();
+        for (i, v) in tof_s.iter().enumerate() {
+            if let Some(z) = v.filter(|z| z.is_finite()) {
+                let nu = z / TIME_UNIT_S - row_dot(&self.h, i, &state.xp);
+                state.innov[i] = nu;
+                // h[(i, 0)] is the distance to the microphone (> 1e-6 m, checked in new).
+                state.shifts.push(nu / self.h[(i, 0)]);
+            }
+        }
+        let common = if state.shifts.len() >= 3 {
+            state.shifts.sort_unstable_by(f64::total_cmp);
+            let n = state.shifts.len();
+            if n % 2 == 1 {
+                state.shifts[n / 2]
+            } else {
+                0.5 * (state.shifts[n / 2 - 1] + state.shifts[n / 2])
+            }
+        } else {
+            0.0
+        };
+        let g2 = self.config.gate_sigma * self.config.gate_sigma;
+        let allowance = (self.config.gate_model_error_s / TIME_UNIT_S).powi(2);
+        for (i, v) in tof_s.iter().enumerate().take(m) {
+            if !v.is_some_and(f64::is_finite) {
+                continue;
+            }
+            let s = if prior_computed {
+                for a in 0..self.n {
+                    state.u[a] = (0..self.n).map(|b| state.p[(a, b)] * self.h[(i, b)]).sum();
+                }
+                row_dot(&self.h, i, &state.u) + self.r[i]
+            } else {
+                self.s_ss[i]
+            };
+            let rho = state.innov[i] - self.h[(i, 0)] * common;
+            // A NaN residual (overflowing reading) is gated too.
+            let inside = (rho * rho).partial_cmp(&(g2 * (s + allowance)));
+            if !matches!(
+                inside,
+                Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+            ) {
+                state.gated[i] = true;
+                state.gated_channels += 1;
+                if i < 64 {
+                    state.last_gated_mask |= 1 << i;
+                }
+            }
+        }
     }
 
     /// Advances the prediction of the turbulence states by one controller tick (between

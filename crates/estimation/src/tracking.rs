@@ -18,16 +18,19 @@
 //! nominal position by `T_D` has no effect).
 //!
 //! Per sample the tracker reports which channels were gated (innovation beyond the EKF's
-//! gate), which were missing, whether fewer than three channels were used (degraded
-//! observability: the position is then partly a prediction), re-acquisitions, and how old
-//! the last reference-sender reading is. [`Tracker::predicted_tof_s`] gives the predicted
-//! TOF per channel, the prior for carrier-slip recovery of counter readings (Sec. 4.3.3).
+//! gate), missing or excluded (a channel whose readings disagree with the others', which
+//! agree: see [`Tracker`], "Faulty channels"), whether fewer than three channels were used
+//! (degraded observability: the position is then partly a prediction), re-fixes, a mirror
+//! ambiguity, and how old the last reference-sender reading is.
+//! [`Tracker::predicted_tof_with_std_s`] gives the predicted TOF per channel with its
+//! uncertainty, the prior for carrier-slip recovery of counter readings (Sec. 4.3.3), and
+//! [`Tracker::predicted_reference_tof_s`] that of a reference sender (its position is known).
 
 use nalgebra::{Matrix3, Matrix6, Point3, Vector3, Vector6};
 use ultrapose_acoustics::atmosphere::{InverseSpeedModel, sound_speed_from_temperature};
 use ultrapose_acoustics::consistency::ChiSquareTest;
-use ultrapose_acoustics::multilateration::{NlsOptions, TofModel, locate};
-use ultrapose_acoustics::tof::inverse_velocity_tof;
+use ultrapose_acoustics::multilateration::{Fix, NlsOptions, TofModel, locate};
+use ultrapose_acoustics::tof::{inverse_velocity_tof, inverse_velocity_tof_gradient};
 
 use ultrapose_turbulence::space::SpaceKernel;
 
@@ -49,10 +52,11 @@ use crate::reference::ReferenceFilterConfig;
 ///   `EkfConfig.initial_velocity_std_m_per_s` (of `estimator.ekf`) only shape the EKF's
 ///   state before that fix, which the tracker never uses: they do not set the tracker's
 ///   initial covariance.
-/// - On a re-acquisition (a channel accepted after `max_consecutive_rejections` gate
-///   rejections) the EKF adds `EkfConfig.initial_position_std_m`^2 to each position
-///   variance: that setting is the re-acquisition inflation (10 mm by default, also with
-///   [`Self::for_installation`]). `EkfConfig.initial_velocity_std_m_per_s` is not used by
+/// - On a re-fix ([`TrackOutput::reacquired`]) the covariance is set as at a first fix.
+///   The EKF's own re-acquisition (accept a channel after `max_consecutive_rejections` gate
+///   rejections, inflating the covariance by `EkfConfig.initial_position_std_m`) is switched
+///   off: `max_consecutive_rejections` is the number of rejections after which the tracker
+///   decides (see [`Tracker`]). `EkfConfig.initial_velocity_std_m_per_s` is not used by
 ///   the tracker at all.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TrackerConfig {
@@ -64,8 +68,7 @@ pub struct TrackerConfig {
     /// microphones (e.g. three), m.
     pub initial_guess_m: Option<Point3<f64>>,
     /// Smallest initial position STD per axis at a fix, m (the fix's covariance is used if
-    /// larger); wins over `EkfConfig.initial_position_std_m`, which is the re-acquisition
-    /// inflation (see [`TrackerConfig`]).
+    /// larger); wins over `EkfConfig.initial_position_std_m` (see [`TrackerConfig`]).
     pub min_initial_position_std_m: f64,
     /// Initial velocity STD per axis at a fix, m/s; wins over
     /// `EkfConfig.initial_velocity_std_m_per_s`, which the tracker does not use.
@@ -77,6 +80,12 @@ pub struct TrackerConfig {
     /// builds it without reference senders: it never receives readings, and
     /// [`Tracker::push_reference`] is refused.
     pub virtual_reference: bool,
+    /// Readings are known only modulo this period, s (a counter's range: 2^16 ticks of
+    /// 10 MHz = 6.5536 ms, 2.25 m, for the prototype); `None`: TOFs are exact. Once the
+    /// tracker has a position the caller unwraps readings against its prediction
+    /// ([`Tracker::predicted_tof_with_std_s`]); before, a first fix whose readings disagree is
+    /// retried with one channel one or two periods later (a microphone beyond the range).
+    pub tof_wrap_s: Option<f64>,
 }
 
 impl TrackerConfig {
@@ -91,6 +100,7 @@ impl TrackerConfig {
             initial_velocity_std_m_per_s: 0.1,
             max_gap_s: 2.0,
             virtual_reference: false,
+            tof_wrap_s: None,
         }
     }
 }
@@ -190,6 +200,11 @@ pub enum InstallationError {
     Estimation(#[from] EstimationError),
 }
 
+/// Model error allowed for by the reference filters' gate of an installation, s
+/// ([`ReferenceFilterConfig::gate_model_error_s`]): 2 us, a gradient 4.4e-6 s/m^2 off over a
+/// 1.5 m ray rising 0.6 m.
+pub const REFERENCE_GATE_MODEL_ERROR_S: f64 = 2e-6;
+
 /// Whether points lie on one plane (three always do): fixes from such microphones come in
 /// mirror pairs across it (`ultrapose_acoustics::multilateration::planar_fix`). The smallest
 /// eigenvalue of their scatter matrix is at most 1e-12 of the largest.
@@ -214,12 +229,13 @@ impl TrackerConfig {
     /// - EKF: `setup`'s microphones, `Ts`, `q_a` and gate; white TOF noise of `tof_std_s` at
     ///   1 m (exponential spatial kernel, 0.6 m, for the reference filters' turbulence); no
     ///   acoustic delay (`T_D` = 0: without a robot the nominal is constant, and the CLI's
-    ///   joints are sampled with the pulses); a gated channel accepted again after
-    ///   `max(3, round(0.5 s / Ts))` consecutive rejections; 2 samples of history;
+    ///   joints are sampled with the pulses); the tracker's decision about a gated channel
+    ///   after `max(3, round(0.5 s / Ts))` consecutive rejections; 2 samples of history;
     ///   `EkfConfig`'s initial STDs (10 mm, 1 mm/s; see [`TrackerConfig`] for which win);
     /// - one reference filter per reference sender ([`ReferenceFilterConfig::thesis`] with
     ///   the tick period `Ts`, the period `max(1, round(reference_period_s / Ts))` ticks, the
-    ///   prior `atmosphere` and `n_r_pseudo_noise`). Without reference senders: one virtual
+    ///   prior `atmosphere` and `n_r_pseudo_noise`, the gate `gate_sigma` with
+    ///   [`REFERENCE_GATE_MODEL_ERROR_S`] of model error). Without reference senders: one virtual
     ///   reference filter at the microphones' centroid that never receives a reading (the
     ///   estimator needs one: it holds the atmosphere), flagged
     ///   [`TrackerConfig::virtual_reference`];
@@ -303,6 +319,10 @@ impl TrackerConfig {
             rc.period_ticks = period_ticks;
             rc.prior = setup.atmosphere;
             rc.n_r_pseudo_noise = setup.n_r_pseudo_noise;
+            // The reference sender's position is known: gate its readings like the moving
+            // sender's, allowing for an atmosphere model a few us off on long rays.
+            rc.gate_sigma = setup.gate_sigma;
+            rc.gate_model_error_s = REFERENCE_GATE_MODEL_ERROR_S;
             references.push(rc);
         }
         let initial_guess_m = match (setup.initial_guess_m, setup.references.first()) {
@@ -358,6 +378,31 @@ pub enum TrackStatus {
     Tracking,
 }
 
+/// Why a sample left the tracker [`TrackStatus::Initializing`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum InitFailure {
+    /// Fewer than three usable readings (missing, non-finite, not positive, or of an
+    /// excluded channel).
+    TooFewReadings {
+        /// Usable readings of the sample.
+        readings: u32,
+    },
+    /// The multilateration failed (no intersection, no convergence, degenerate geometry).
+    FixFailed,
+    /// Only three readings, which cannot be tested, while the four or more of the samples
+    /// before disagreed: one of the three may be the culprit.
+    Untestable,
+    /// Four or more readings that disagree (chi-square p < 1e-6) with no single reading to
+    /// blame yet; the tracker waits for [`INCONSISTENT_FIXES_SKIPPED`] such samples.
+    Inconsistent {
+        /// The fix's chi-square.
+        chi_square: f64,
+        /// Its degrees of freedom (readings - 3).
+        dof: u32,
+    },
+}
+
 /// The estimate of one sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackOutput {
@@ -381,23 +426,33 @@ pub struct TrackOutput {
     /// samples): a running mean well above `nis_dof` means the TOF STD or `q_a` is too small
     /// (or the noise is correlated, which the white model ignores), well below that they are
     /// generous.
-    /// Gated readings are not in it; after a re-acquisition its term uses the re-opened
-    /// covariance. 0 while [`TrackStatus::Initializing`] and at [`TrackStatus::Initialized`]:
-    /// there the EKF updates with the readings the fix came from, so the innovations are not
-    /// independent of the state and their NIS would be biased low (not chi-square).
+    /// Gated readings are not in it. 0 while [`TrackStatus::Initializing`], at
+    /// [`TrackStatus::Initialized`] and on a re-fix ([`Self::reacquired`]): there the EKF
+    /// updates with the readings the fix came from, so the innovations are not independent
+    /// of the state and their NIS would be biased low (not chi-square).
     pub nis: f64,
     /// Degrees of freedom of [`Self::nis`]: the readings that updated the filter (equal to
-    /// [`Self::accepted`] while [`TrackStatus::Tracking`]); 0 while
-    /// [`TrackStatus::Initializing`] and at [`TrackStatus::Initialized`] (no NIS there).
+    /// [`Self::accepted`] while [`TrackStatus::Tracking`]); 0 where [`Self::nis`] is 0.
     pub nis_dof: u32,
-    /// Bit `i` set: channel `i` had a reading that the gate rejected.
+    /// Bit `i` set: channel `i` had a reading that was rejected: by the EKF's innovation
+    /// gate, or (while the filter is too uncertain to gate, five or more readings) as the
+    /// one reading without which the others agree.
     pub gated_mask: u64,
-    /// Bit `i` set: channel `i` had no reading, or a non-finite one (NaN, infinite), which
-    /// the EKF drops.
+    /// Bit `i` set: channel `i` had no reading, or one that is not a time of flight
+    /// (non-finite, or not positive: e.g. a zero counter reading less the hardware delay).
     pub missing_mask: u64,
+    /// Bit `i` set: channel `i` is excluded: its readings disagreed with the other channels,
+    /// which agree with each other (see [`Tracker`]); its readings are not used until
+    /// [`READMIT_SAMPLES`] consecutive ones agree with the estimate again.
+    pub excluded_mask: u64,
     /// Fewer than three channels updated the filter at this sample.
     pub degraded_observability: bool,
-    /// A channel was re-acquired (accepted after a run of rejections, covariance re-opened).
+    /// The tracker re-fixed its position at this sample from the static fix of the present
+    /// readings: they agree with each other but not with the filter (e.g. the filter was on
+    /// the mirror side of three microphones, or drifted while channels were blocked), or a
+    /// channel was gated so long with fewer than three others to check it that the filter
+    /// is no longer trusted. The covariance and velocity are reset as at a first fix;
+    /// [`Self::accepted`] is then the number of readings of the fix.
     pub reacquired: bool,
     /// The tracker re-initialized at this sample after a gap longer than `max_gap_s`.
     pub reinitialized: bool,
@@ -405,14 +460,222 @@ pub struct TrackOutput {
     pub bridged_ticks: u64,
     /// Ticks since a reference reading was last used (`None`: never).
     pub reference_age_ticks: Option<u64>,
+    /// Reference readings rejected by the reference filters' gate at this sample (a
+    /// reference tick), summed over the reference senders.
+    pub reference_gated: u32,
+    /// While the position rests on a fix from coplanar microphones (e.g. three of four, one
+    /// blocked or excluded) of an installation that is not coplanar, and no reading of a
+    /// microphone off their plane has confirmed it since: the other (mirror) solution, m.
+    /// The prior chose between the two; the filter moves to the right one when a reading of
+    /// the fourth microphone agrees with it (a re-fix, [`Self::reacquired`]).
+    pub mirror_m: Option<Point3<f64>>,
+    /// The tracker started (at this fix or earlier) from fixes whose readings disagreed
+    /// ([`INCONSISTENT_FIXES_SKIPPED`] in a row with no single reading to blame): the TOF
+    /// model does not fit (air temperature, microphone positions); the measurement noise
+    /// is taken [`Tracker::noise_scale`] times larger.
+    pub inconsistent_start: bool,
+    /// While [`TrackStatus::Initializing`]: why there is no fix.
+    pub init_failure: Option<InitFailure>,
 }
 
 /// First fixes whose chi-square is implausible (p < 1e-6,
-/// [`ultrapose_acoustics::consistency::P_VALUE_THRESHOLD`]) that the tracker passes over
-/// before it starts from one anyway (0.5 s at 50 Hz).
+/// [`ultrapose_acoustics::consistency::P_VALUE_THRESHOLD`]) with no single reading to blame
+/// that the tracker passes over (0.5 s at 50 Hz) before it looks for a channel to exclude
+/// (one stuck at one value, or the one whose removal gives a smooth path) or, without one,
+/// starts anyway with the measurement noise scaled to the disagreement
+/// ([`Tracker::noise_scale`]: the disagreement is then the model's, e.g. air that differs
+/// from the prior).
 pub const INCONSISTENT_FIXES_SKIPPED: u32 = 25;
 
-/// The tracker: estimators, timing and initialization.
+/// Longest gap bridged tick by tick, ticks: a longer one re-initializes like one longer than
+/// [`TrackerConfig::max_gap_s`], so that the work of a gap is bounded whatever the sample
+/// period (2 s at 0.1 ms would be 20000 predictions).
+pub const MAX_BRIDGED_TICKS: u64 = 10_000;
+
+/// Consecutive readings of an excluded channel that must agree with the estimate (within
+/// the gate) before it is used again.
+pub const READMIT_SAMPLES: u32 = 3;
+
+/// A channel whose reading repeats bit for bit this many samples in a row, while the other
+/// channels' readings change, is stuck (a dead receiver returns a constant): blamed for
+/// inconsistent first fixes of four readings, which cannot tell the outlier otherwise.
+pub const STUCK_SAMPLES: u32 = 20;
+
+/// Predicted position STD (m, root of the trace of the position covariance) above which
+/// the filter is too uncertain to tell a gross error of 25 us (a carrier slip, 8.6 mm) from
+/// its own error: the readings are then screened by a static fix (five or more).
+pub const UNCERTAIN_POSITION_STD_M: f64 = 1.5e-3;
+
+/// Largest motion between two samples (m) for which a drop-one hypothesis of an
+/// inconsistent start counts as smooth (a sender at 1 m/s moves 20 mm in 20 ms).
+const SMOOTH_STEP_M: f64 = 0.03;
+
+/// How a static fix of one sample's readings came out.
+#[derive(Debug, Clone, Copy)]
+enum Robust {
+    /// All readings agree (chi-square test passed; `tested` false for exactly three).
+    Consistent { fix: Fix, tested: bool },
+    /// They agree with `channel` one or two counter periods later (beyond the counter's
+    /// range: [`TrackerConfig::tof_wrap_s`]).
+    Unwrapped {
+        fix: Fix,
+        channel: usize,
+        tof_s: f64,
+    },
+    /// They agree without `channel`, the only reading whose removal makes them agree (five
+    /// or more readings).
+    Outlier { fix: Fix, channel: usize },
+    /// They disagree, no single reading to blame (`fix` is the fix of all of them).
+    Inconsistent { fix: Fix },
+    /// No fix.
+    Failed,
+}
+
+/// What the static fixes need.
+struct FixContext<'a> {
+    mics: &'a [Point3<f64>],
+    model: TofModel,
+    sigma_s: f64,
+    prior: Option<Point3<f64>>,
+    wrap_s: Option<f64>,
+}
+
+fn usable(t: Option<f64>) -> Option<f64> {
+    t.filter(|v| v.is_finite() && *v > 0.0)
+}
+
+fn consistent(f: &Fix) -> Option<bool> {
+    ChiSquareTest::new(f.chi_square, f.channels.saturating_sub(3)).map(|t| t.is_consistent())
+}
+
+impl FixContext<'_> {
+    fn locate(&self, tof: &[Option<f64>], prior: Option<Point3<f64>>) -> Option<Fix> {
+        locate(
+            self.mics,
+            tof,
+            &[self.sigma_s],
+            &self.model,
+            prior.or(self.prior),
+            &NlsOptions::default(),
+        )
+        .ok()
+        .filter(|f| {
+            f.position_m.coords.iter().all(|v| v.is_finite())
+                && f.covariance_m2.iter().all(|v| v.is_finite())
+        })
+    }
+
+    /// The static fix of `tof` (usable readings only), with the wrap and drop-one
+    /// hypotheses when it is inconsistent. `scratch` has the length of `tof`. Does not
+    /// allocate.
+    fn robust(&self, tof: &[Option<f64>], scratch: &mut [Option<f64>]) -> Robust {
+        let n = tof.iter().filter(|t| t.is_some()).count();
+        if n < 3 {
+            return Robust::Failed;
+        }
+        let full = self.locate(tof, None);
+        if let Some(f) = full {
+            match consistent(&f) {
+                None => {
+                    return Robust::Consistent {
+                        fix: f,
+                        tested: false,
+                    };
+                }
+                Some(true) => {
+                    return Robust::Consistent {
+                        fix: f,
+                        tested: true,
+                    };
+                }
+                Some(false) => {}
+            }
+        }
+        if n < 4 {
+            return full.map_or(Robust::Failed, |fix| Robust::Inconsistent { fix });
+        }
+        // A microphone beyond the counter's range: its reading one or two periods later.
+        if let Some(w) = self.wrap_s.filter(|w| *w > 0.0) {
+            let mut found = None;
+            let mut count = 0;
+            for i in 0..tof.len() {
+                let Some(t) = tof[i] else { continue };
+                scratch.copy_from_slice(tof);
+                for wraps in 1..=2 {
+                    scratch[i] = Some(t + wraps as f64 * w);
+                    if let Some(f) = self.locate(scratch, None)
+                        && consistent(&f) == Some(true)
+                    {
+                        found = Some((f, i, t + wraps as f64 * w));
+                        count += 1;
+                        break;
+                    }
+                }
+            }
+            if let (1, Some((fix, channel, tof_s))) = (count, found) {
+                return Robust::Unwrapped {
+                    fix,
+                    channel,
+                    tof_s,
+                };
+            }
+        }
+        // Drop one: five or more readings tell the outlier (four: any three agree).
+        if n >= 5 {
+            let mut found = None;
+            let mut count = 0;
+            for i in 0..tof.len() {
+                if tof[i].is_none() {
+                    continue;
+                }
+                scratch.copy_from_slice(tof);
+                scratch[i] = None;
+                if let Some(f) = self.locate(scratch, full.map(|f| f.position_m))
+                    && consistent(&f) == Some(true)
+                {
+                    found = Some((f, i));
+                    count += 1;
+                }
+            }
+            if let (1, Some((fix, channel))) = (count, found) {
+                return Robust::Outlier { fix, channel };
+            }
+        }
+        full.map_or(Robust::Failed, |fix| Robust::Inconsistent { fix })
+    }
+}
+
+/// The tracker: estimators, timing, initialization and the channels' fault handling.
+///
+/// # Faulty channels
+///
+/// A reading the EKF's innovation gate rejects is *gated*. The EKF's own re-acquisition
+/// (accept a channel after `max_consecutive_rejections` rejections) is replaced by a
+/// decision of the tracker, made from the readings of the sample:
+///
+/// - at every sample with a gated reading and four or more readings, the static fix of all
+///   of them: if they agree with each other (chi-square test) and the fix is far from the
+///   estimate (beyond its covariance), the filter is wrong and is *re-fixed* there
+///   ([`TrackOutput::reacquired`]): the mirror side of three microphones, a drift while
+///   channels were blocked;
+/// - after `max_consecutive_rejections` (of `estimator.ekf`) gated readings in a row of one
+///   channel while three or more others updated the filter (they agree with it, and the
+///   static fix above did not find all readings agreeing elsewhere): the channel is
+///   *excluded* ([`TrackOutput::excluded_mask`]): it stays out until [`READMIT_SAMPLES`]
+///   consecutive readings agree with the estimate. With fewer than three others the filter
+///   cannot check the channel: it is re-fixed from the present readings instead;
+/// - while the filter is too uncertain to gate ([`UNCERTAIN_POSITION_STD_M`]) five or more
+///   readings are screened by a static fix: the one reading without which the others agree
+///   is gated.
+///
+/// The first fix is robust the same way: with five or more readings the one outlier is
+/// excluded (drop-one); four readings cannot tell the outlier in one sample, so the tracker
+/// passes over up to [`INCONSISTENT_FIXES_SKIPPED`] inconsistent fixes and then excludes a
+/// channel stuck at one value ([`STUCK_SAMPLES`]) or the one whose removal gives the only
+/// smooth path, or, with neither, starts anyway with the measurement noise scaled to the
+/// disagreement ([`Tracker::noise_scale`], [`TrackOutput::inconsistent_start`]). A channel
+/// beyond the range of a counter is unwrapped ([`TrackerConfig::tof_wrap_s`]). Readings
+/// that are not positive are not TOFs and count as missing.
 #[derive(Debug, Clone)]
 pub struct Tracker {
     config: TrackerConfig,
@@ -425,14 +688,48 @@ pub struct Tracker {
     last_reference_tick: Option<u64>,
     /// Inconsistent first fixes passed over so far ([`INCONSISTENT_FIXES_SKIPPED`]).
     inconsistent_fixes: u32,
+    /// Their chi-square per degree of freedom (for the noise scale of an inconsistent start).
+    inconsistent_chi2: [f64; INCONSISTENT_FIXES_SKIPPED as usize],
+    /// Entries of `inconsistent_chi2` filled.
+    inconsistent_chi2_count: usize,
     /// The latest unused reading of each reference sender (reference-major, preallocated).
     reference_tof: Vec<Option<f64>>,
     /// `reference_tof` holds a reading not yet consumed.
     reference_fresh: bool,
+    /// Gated readings in a row before the tracker decides (the EKF's
+    /// `max_consecutive_rejections`; the EKF itself never re-acquires).
+    decide_after: u32,
+    /// Per channel: excluded; consecutive readings agreeing while excluded; consecutive
+    /// gated readings; bit-identical repeats of the reading and the previous reading.
+    excluded: Vec<bool>,
+    agree_run: Vec<u32>,
+    gated_run: Vec<u32>,
+    same_run: Vec<u32>,
+    prev_reading: Vec<Option<f64>>,
+    /// Drop-one hypotheses of an inconsistent start: last position, samples, smooth steps.
+    hyp_prev: Vec<Option<Point3<f64>>>,
+    hyp_samples: Vec<u32>,
+    hyp_smooth: Vec<u32>,
+    /// The inconsistent first fixes of all readings: last position, steps, smooth steps.
+    full_prev: Option<Point3<f64>>,
+    full_steps: u32,
+    full_smooth: u32,
+    /// Readings handed to the EKF (usable, not excluded) and scratch for the fixes.
+    work: Vec<Option<f64>>,
+    scratch: Vec<Option<f64>>,
+    /// Plane (point, unit normal) of the coplanar microphones of the fix the position rests
+    /// on, while no reading off it has confirmed the side.
+    mirror_plane: Option<(Point3<f64>, Vector3<f64>)>,
+    /// Measurement noise scale (1, or more after an inconsistent start).
+    noise_scale: f64,
+    inconsistent_start: bool,
+    /// Whether the microphones of the installation all lie on one plane.
+    coplanar_installation: bool,
 }
 
 impl Tracker {
-    /// Builds the estimators.
+    /// Builds the estimators (with the EKF's re-acquisition switched off: the tracker
+    /// decides, see [`Tracker`]).
     ///
     /// # Errors
     /// As [`UltrasoundEstimator::new`]; out-of-range tracker parameters.
@@ -467,9 +764,22 @@ impl Tracker {
                 });
             }
         }
-        let est = UltrasoundEstimator::new(config.estimator.clone())?;
+        if let Some(w) = config.tof_wrap_s
+            && !(w.is_finite() && w > 0.0)
+        {
+            return Err(EstimationError::OutOfRange {
+                name: "tof_wrap_s",
+                value: w,
+                accepted: "(0, inf) or none",
+            });
+        }
+        let decide_after = config.estimator.ekf.max_consecutive_rejections.max(1);
+        let mut ec = config.estimator.clone();
+        ec.ekf.max_consecutive_rejections = u32::MAX;
+        let est = UltrasoundEstimator::new(ec)?;
         let m = est.n_channels();
         let nr = est.n_references();
+        let coplanar_installation = coplanar(&config.estimator.ekf.microphones);
         Ok(Self {
             config,
             est,
@@ -482,6 +792,26 @@ impl Tracker {
             nominal: None,
             last_reference_tick: None,
             inconsistent_fixes: 0,
+            inconsistent_chi2: [0.0; INCONSISTENT_FIXES_SKIPPED as usize],
+            inconsistent_chi2_count: 0,
+            decide_after,
+            excluded: vec![false; m],
+            agree_run: vec![0; m],
+            gated_run: vec![0; m],
+            same_run: vec![0; m],
+            prev_reading: vec![None; m],
+            hyp_prev: vec![None; m],
+            hyp_samples: vec![0; m],
+            hyp_smooth: vec![0; m],
+            full_prev: None,
+            full_steps: 0,
+            full_smooth: 0,
+            work: vec![None; m],
+            scratch: vec![None; m],
+            mirror_plane: None,
+            noise_scale: 1.0,
+            inconsistent_start: false,
+            coplanar_installation,
         })
     }
 
@@ -500,6 +830,16 @@ impl Tracker {
     /// Whether the tracker has a position.
     pub fn is_initialized(&self) -> bool {
         self.nominal.is_some()
+    }
+    /// The factor on the measurement noise (EKF and fixes): 1, or after an inconsistent
+    /// start ([`TrackOutput::inconsistent_start`]) the root of the median chi-square per
+    /// degree of freedom of the fixes passed over.
+    pub fn noise_scale(&self) -> f64 {
+        self.noise_scale
+    }
+    /// Whether channel `i` is excluded ([`TrackOutput::excluded_mask`]).
+    pub fn is_excluded(&self, channel: usize) -> bool {
+        self.excluded.get(channel).copied().unwrap_or(false)
     }
 
     /// The atmosphere of the (first) reference filter: `n_r`, `n_grad`, `y_r`.
@@ -624,9 +964,22 @@ impl Tracker {
     /// Whether a sample at tick `k` re-initializes the tracker: it has a position and the gap
     /// before `k` is longer than [`TrackerConfig::max_gap_s`].
     fn reinitializes_at(&self, k: u64) -> bool {
+        let gap = k.saturating_sub(self.next_tick);
         self.nominal.is_some()
-            && k.saturating_sub(self.next_tick) as f64 * self.sample_period_s()
-                > self.config.max_gap_s
+            && (gap as f64 * self.sample_period_s() > self.config.max_gap_s
+                || gap > MAX_BRIDGED_TICKS)
+    }
+
+    /// Position covariance of the state propagated `dt_s` ahead (double integrator), m^2.
+    fn predicted_position_covariance(&self, dt_s: f64) -> Matrix3<f64> {
+        let p = self.est.ekf_state().covariance();
+        let pp = p.fixed_view::<3, 3>(0, 0).into_owned();
+        let pv = p.fixed_view::<3, 3>(0, 3).into_owned();
+        let vv = p.fixed_view::<3, 3>(3, 3).into_owned();
+        let qa = self.config.estimator.ekf.qa_m2_per_s3;
+        pp + (pv + pv.transpose()) * dt_s
+            + vv * (dt_s * dt_s)
+            + Matrix3::identity() * (qa * dt_s * dt_s * dt_s / 3.0)
     }
 
     /// The predicted noise-free TOF (s, without hardware delay) of every microphone for a
@@ -640,61 +993,158 @@ impl Tracker {
         out: &mut [Option<f64>],
     ) {
         out.iter_mut().for_each(|o| *o = None);
-        let (Some(held), Some(last)) = (self.nominal, self.last_tick) else {
+        let Some((p, _)) = self.predicted_position(time_s, nominal_m) else {
             return;
         };
-        let nominal = nominal_m.unwrap_or(held);
-        let Some(k) = self.tick_of(time_s) else {
-            return;
-        };
-        let dt = (k.saturating_sub(last)) as f64 * self.sample_period_s();
-        let x = self.est.ekf_state().x();
-        let p = nominal + x.fixed_rows::<3>(0) + x.fixed_rows::<3>(3) * dt;
         let atm = self.atmosphere();
         for (o, mic) in out.iter_mut().zip(&self.est.ekf().config().microphones) {
             *o = Some(inverse_velocity_tof(&atm, &p, mic));
         }
     }
 
-    fn try_initialize(
-        &mut self,
-        tof_s: &[Option<f64>],
+    /// As [`Self::predicted_tof_s`], with the STD of the difference between a reading and
+    /// the prediction: `sqrt(g^T P g + R)`, `P` the position covariance propagated to
+    /// `time_s` (it grows with the cube of the time without readings), `g` the TOF
+    /// gradient, `R` the reading's noise variance. A slip or wrap correction is only as good
+    /// as this STD is small against the ambiguity (half a carrier period, 12.5 us, for a
+    /// slip). `(tof_s, std_s)` per microphone; `None` before initialization. Does not
+    /// allocate.
+    pub fn predicted_tof_with_std_s(
+        &self,
+        time_s: f64,
         nominal_m: Option<Point3<f64>>,
-    ) -> Result<bool> {
-        let mics = &self.est.ekf().config().microphones;
-        let model = TofModel::InverseSpeed {
-            model: self.atmosphere(),
-            hardware_delay_s: 0.0,
+        out: &mut [Option<(f64, f64)>],
+    ) {
+        out.iter_mut().for_each(|o| *o = None);
+        let Some((p, dt)) = self.predicted_position(time_s, nominal_m) else {
+            return;
         };
-        let fix = match locate(
-            mics,
-            tof_s,
-            &[self.config.fix_tof_std_s],
-            &model,
-            // The robot's nominal position is within millimetres of the sender: the best
-            // prior to choose between mirror fixes (three microphones).
-            nominal_m.or(self.config.initial_guess_m),
-            &NlsOptions::default(),
-        ) {
-            Ok(f) => f,
-            Err(_) => return Ok(false),
-        };
-        // A fix whose readings disagree (a gross outlier among four or more) would start the
-        // filter centimetres off and make it gate the good readings that follow: pass over a
-        // few such fixes. A disagreement that persists is the model's (the air differs from
-        // the prior, which the reference filter learns only once it runs): then start anyway.
-        // (Three readings have no redundancy to test.)
-        if let Some(test) = ChiSquareTest::new(fix.chi_square, fix.channels.saturating_sub(3))
-            && !test.is_consistent()
-            && self.inconsistent_fixes < INCONSISTENT_FIXES_SKIPPED
-        {
-            self.inconsistent_fixes += 1;
-            return Ok(false);
+        let cov = self.predicted_position_covariance(dt);
+        let atm = self.atmosphere();
+        let ekf = self.est.ekf().config();
+        for (o, mic) in out.iter_mut().zip(&ekf.microphones) {
+            let tof = inverse_velocity_tof(&atm, &p, mic);
+            let g = inverse_velocity_tof_gradient(&atm, &p, mic);
+            // The EKF's noise, scaled after an inconsistent start.
+            let r = ekf.noise.variance_s2((mic - p).norm(), 1.0, 0.0);
+            let var = (g.transpose() * cov * g)[(0, 0)] + r;
+            *o = Some((tof, var.max(0.0).sqrt()));
         }
+    }
+
+    /// The predicted noise-free TOF (s, without hardware delay) from reference sender
+    /// `reference` (its index) to every microphone: its known position, the reference
+    /// filter's atmosphere and turbulence estimate. The prior for carrier-slip recovery of
+    /// its counter readings, which does not depend on its previous readings. All `None`
+    /// for an index that is not a reference sender. Does not allocate.
+    pub fn predicted_reference_tof_s(&self, reference: usize, out: &mut [Option<f64>]) {
+        out.iter_mut().for_each(|o| *o = None);
+        if reference >= self.n_references() {
+            return;
+        }
+        let f = &self.est.reference_filters()[reference];
+        let s = &self.est.reference_states()[reference];
+        let atm = f.atmosphere(s);
+        let yr = f.config().reference_m;
+        for (i, (o, mic)) in out.iter_mut().zip(&f.config().microphones).enumerate() {
+            *o = Some(inverse_velocity_tof(&atm, &yr, mic) + f.eta_now_s(s, i));
+        }
+    }
+
+    /// The position predicted for `time_s` and the time since the last sample, s.
+    fn predicted_position(
+        &self,
+        time_s: f64,
+        nominal_m: Option<Point3<f64>>,
+    ) -> Option<(Point3<f64>, f64)> {
+        let (Some(held), Some(last)) = (self.nominal, self.last_tick) else {
+            return None;
+        };
+        let nominal = nominal_m.unwrap_or(held);
+        let k = self.tick_of(time_s)?;
+        let dt = (k.saturating_sub(last)) as f64 * self.sample_period_s();
+        let x = self.est.ekf_state().x();
+        let p = nominal + x.fixed_rows::<3>(0) + x.fixed_rows::<3>(3) * dt;
+        Some((p, dt))
+    }
+
+    /// The static-fix context: the current atmosphere, the fix noise (scaled), the prior.
+    fn fix_context(&self, prior: Option<Point3<f64>>) -> FixContext<'_> {
+        FixContext {
+            mics: &self.est.ekf().config().microphones,
+            model: TofModel::InverseSpeed {
+                model: self.atmosphere(),
+                hardware_delay_s: 0.0,
+            },
+            sigma_s: self.config.fix_tof_std_s * self.noise_scale,
+            prior: prior.or(self.config.initial_guess_m),
+            wrap_s: self.config.tof_wrap_s,
+        }
+    }
+
+    /// Before the first fix, with a pending reading of the first reference sender: its
+    /// inverse sound speed, the median over three or more channels of
+    /// `tof / distance - (1/2) dz n_grad` (robust to one bad reading), replaces the prior's,
+    /// so that a prior atmosphere degrees off does not make the first fixes inconsistent.
+    fn atmosphere_from_pending_reference(&mut self, reference_tof_s: Option<&[Option<f64>]>) {
+        let m = self.n_channels();
+        let Some(readings) = reference_tof_s.filter(|r| r.len() >= m) else {
+            return;
+        };
+        if self.n_references() == 0 {
+            return;
+        }
+        let f = &self.est.reference_filters()[0];
+        let atm = f.atmosphere(&self.est.reference_states()[0]);
+        let yr = f.config().reference_m;
+        let mut ratios = [0.0f64; 64];
+        let mut n = 0;
+        for (t, mic) in readings[..m].iter().zip(&f.config().microphones) {
+            let (Some(t), true) = (usable(*t), n < ratios.len()) else {
+                continue;
+            };
+            let d = (mic - yr).norm();
+            if d > 1e-6 {
+                ratios[n] = t / d - 0.5 * (mic.z - yr.z) * atm.n_grad_s_per_m2;
+                n += 1;
+            }
+        }
+        if n < 3 {
+            return;
+        }
+        let r = &mut ratios[..n];
+        r.sort_unstable_by(f64::total_cmp);
+        let med = if n % 2 == 1 {
+            r[n / 2]
+        } else {
+            0.5 * (r[n / 2 - 1] + r[n / 2])
+        };
+        // Out of range (100-1000 m/s): not a sound speed; keep the prior.
+        let _ = self.est.set_inverse_speed(med);
+    }
+
+    /// Counts bit-identical repeats of each channel's reading (a stuck receiver).
+    fn note_repeats(&mut self, tof_s: &[Option<f64>]) {
+        for ((run, prev), t) in self
+            .same_run
+            .iter_mut()
+            .zip(self.prev_reading.iter_mut())
+            .zip(tof_s)
+        {
+            let t = usable(*t);
+            *run = match (t, *prev) {
+                (Some(a), Some(b)) if a.to_bits() == b.to_bits() => run.saturating_add(1),
+                _ => 0,
+            };
+            *prev = t;
+        }
+    }
+
+    /// Sets the EKF's state from a fix (position; velocity zero) as at a first fix.
+    fn set_from_fix(&mut self, fix: &Fix, nominal_m: Option<Point3<f64>>) -> Result<bool> {
         let min_var = self.config.min_initial_position_std_m.powi(2);
         let mut p = Matrix6::zeros();
-        let c = fix.covariance_m2;
-        p.fixed_view_mut::<3, 3>(0, 0).copy_from(&c);
+        p.fixed_view_mut::<3, 3>(0, 0).copy_from(&fix.covariance_m2);
         for a in 0..3 {
             p[(a, a)] = p[(a, a)].max(min_var);
             p[(a + 3, a + 3)] = self.config.initial_velocity_std_m_per_s.powi(2);
@@ -705,12 +1155,258 @@ impl Tracker {
             return Ok(false);
         }
         let p = (p + p.transpose()) * 0.5;
-        // With robot nominals the state is the kinematic error: start it at fix - nominal.
-        let e = nominal_m.map_or(Vector3::zeros(), |n| fix.position_m - n);
+        // With robot nominals the state is the kinematic error: start it at fix - nominal;
+        // without, the nominal is held at the first fix.
+        let reference = nominal_m.or(self.nominal).unwrap_or(fix.position_m);
+        let e = fix.position_m - reference;
         let x = Vector6::new(e.x, e.y, e.z, 0.0, 0.0, 0.0);
         self.est.ekf_state_mut().set(x, p)?;
-        self.nominal = Some(fix.position_m);
         Ok(true)
+    }
+
+    /// The mirror plane of a fix from `tof`'s microphones if they are coplanar in an
+    /// installation that is not (and no robot nominal decides the side).
+    fn mirror_plane_of(
+        &self,
+        tof: &[Option<f64>],
+        nominal_m: Option<Point3<f64>>,
+    ) -> Option<(Point3<f64>, Vector3<f64>)> {
+        if self.coplanar_installation || nominal_m.is_some() {
+            return None;
+        }
+        let mics = &self.est.ekf().config().microphones;
+        let mut pts = [Point3::origin(); 64];
+        let mut n = 0;
+        for (t, m) in tof.iter().zip(mics) {
+            if t.is_some() && n < pts.len() {
+                pts[n] = *m;
+                n += 1;
+            }
+        }
+        if n < 3 || !coplanar(&pts[..n]) {
+            return None;
+        }
+        // The plane through the first three (non-collinear, or the fix would have failed).
+        let (a, b, c) = (pts[0], pts[1], pts[2]);
+        let normal = (b - a).cross(&(c - a));
+        let norm = normal.norm();
+        (norm > 0.0).then(|| (a, normal / norm))
+    }
+
+    /// Blames one channel for inconsistent first fixes of four readings: the only one stuck
+    /// at one value ([`STUCK_SAMPLES`]) while the others change, else the only one whose
+    /// removal gives a smooth path (the other hypotheses jumping). Updates the drop-one
+    /// hypotheses with this sample's readings (`self.work`).
+    fn blame(&mut self) -> Option<usize> {
+        let m = self.n_channels();
+        let mut stuck = None;
+        let mut stuck_count = 0;
+        for i in 0..m {
+            if self.work[i].is_some() && self.same_run[i] >= STUCK_SAMPLES {
+                stuck = Some(i);
+                stuck_count += 1;
+            }
+        }
+        let changing = (0..m)
+            .filter(|&i| self.work[i].is_some() && self.same_run[i] < STUCK_SAMPLES)
+            .count();
+        if stuck_count == 1 && changing >= 3 {
+            return stuck;
+        }
+        // Smoothness of the drop-one hypotheses (four readings).
+        if self.work.iter().filter(|t| t.is_some()).count() != 4 {
+            return None;
+        }
+        for i in 0..m {
+            if self.work[i].is_none() {
+                continue;
+            }
+            self.scratch.copy_from_slice(&self.work);
+            self.scratch[i] = None;
+            let prev = self.hyp_prev[i];
+            let fix = self.fix_context(prev).locate(&self.scratch, prev);
+            if let Some(pp) = prev {
+                self.hyp_samples[i] += 1;
+                if fix.is_some_and(|f| (f.position_m - pp).norm() < SMOOTH_STEP_M) {
+                    self.hyp_smooth[i] += 1;
+                }
+            }
+            self.hyp_prev[i] = fix.map(|f| f.position_m).or(prev);
+        }
+        let mut smooth = None;
+        let mut n_smooth = 0;
+        let mut n_rough = 0;
+        let mut n_hyp = 0;
+        for i in 0..m {
+            let n = self.hyp_samples[i];
+            if self.work[i].is_none() || n < STUCK_SAMPLES / 2 {
+                continue;
+            }
+            n_hyp += 1;
+            let s = self.hyp_smooth[i];
+            if 5 * s >= 4 * n {
+                smooth = Some(i);
+                n_smooth += 1;
+            } else if 2 * s < n {
+                n_rough += 1;
+            }
+        }
+        (n_smooth == 1 && n_rough + 1 == n_hyp)
+            .then_some(smooth)
+            .flatten()
+    }
+
+    fn reset_blame(&mut self) {
+        self.full_prev = None;
+        self.full_steps = 0;
+        self.full_smooth = 0;
+        self.hyp_prev.iter_mut().for_each(|h| *h = None);
+        self.hyp_samples.iter_mut().for_each(|h| *h = 0);
+        self.hyp_smooth.iter_mut().for_each(|h| *h = 0);
+    }
+
+    /// Rebuilds the estimator with the EKF's measurement noise scaled by `scale` (only
+    /// before its first step; keeps the reference phase and the inverse sound speed).
+    fn scale_noise(&mut self, scale: f64) -> Result<()> {
+        if self.est.ekf_state().stats().steps != 0 || !(scale.is_finite() && scale > 1.0) {
+            return Ok(());
+        }
+        let period = u64::from(self.est.reference_period_ticks());
+        let phase = (0..period)
+            .find(|&p| self.est.reference_due(p))
+            .unwrap_or(0);
+        let n_r = self.atmosphere().n_r_s_per_m;
+        let mut ec = self.config.estimator.clone();
+        ec.ekf.max_consecutive_rejections = u32::MAX;
+        let n = ec.ekf.noise;
+        ec.ekf.noise = ChannelNoise::new(
+            *n.kernel(),
+            n.turbulence_std_at_1m_s() * scale,
+            n.background_std_s() * scale,
+            n.reverberation_std_at_1m_s() * scale,
+        )?;
+        let mut est = UltrasoundEstimator::new(ec)?;
+        est.set_reference_phase(phase);
+        let fresh = est.reference_filters()[0].atmosphere(&est.reference_states()[0]);
+        if fresh.n_r_s_per_m != n_r {
+            let _ = est.set_inverse_speed(n_r);
+        }
+        self.est = est;
+        self.noise_scale = scale;
+        Ok(())
+    }
+
+    /// The first fix (see [`Tracker`]): `Ok(Ok(()))` when the EKF's state is set (and
+    /// `self.work` holds the readings to update with), else the reason.
+    fn try_initialize(
+        &mut self,
+        nominal_m: Option<Point3<f64>>,
+        reference_tof_s: Option<&[Option<f64>]>,
+    ) -> Result<std::result::Result<(), InitFailure>> {
+        if self.est.ekf_state().stats().steps == 0 {
+            self.atmosphere_from_pending_reference(reference_tof_s);
+        }
+        let n = self.work.iter().filter(|t| t.is_some()).count();
+        if n < 3 {
+            return Ok(Err(InitFailure::TooFewReadings { readings: n as u32 }));
+        }
+        // Three readings cannot be tested: no start from them while four or more have just
+        // disagreed (one of the three may be the culprit).
+        if n == 3 && self.inconsistent_fixes > 0 && self.n_channels() > 3 {
+            return Ok(Err(InitFailure::Untestable));
+        }
+        // The robot's nominal position is within millimetres of the sender: the best prior
+        // to choose between mirror fixes (three microphones).
+        let mut scratch = std::mem::take(&mut self.scratch);
+        let robust = self.fix_context(nominal_m).robust(&self.work, &mut scratch);
+        self.scratch = scratch;
+        let fix = match robust {
+            Robust::Consistent { fix, .. } => fix,
+            Robust::Unwrapped {
+                fix,
+                channel,
+                tof_s,
+            } => {
+                self.work[channel] = Some(tof_s);
+                fix
+            }
+            Robust::Outlier { fix, channel } => {
+                self.exclude(channel);
+                fix
+            }
+            Robust::Inconsistent { .. } | Robust::Failed => {
+                // A fix whose readings disagree (a gross outlier among four) would start the
+                // filter centimetres off and make it gate the good readings that follow.
+                let failure = match robust {
+                    Robust::Inconsistent { fix } => {
+                        let dof = fix.channels.saturating_sub(3).max(1);
+                        // The latest ones (a ring).
+                        let i = self.inconsistent_chi2_count % self.inconsistent_chi2.len();
+                        self.inconsistent_chi2[i] = fix.chi_square / dof as f64;
+                        self.inconsistent_chi2_count += 1;
+                        InitFailure::Inconsistent {
+                            chi_square: fix.chi_square,
+                            dof: dof as u32,
+                        }
+                    }
+                    _ => InitFailure::FixFailed,
+                };
+                if let Robust::Inconsistent { fix } = robust {
+                    if let Some(prev) = self.full_prev {
+                        self.full_steps += 1;
+                        if (fix.position_m - prev).norm() < SMOOTH_STEP_M {
+                            self.full_smooth += 1;
+                        }
+                    }
+                    self.full_prev = Some(fix.position_m);
+                }
+                let blamed = if n >= 4 { self.blame() } else { None };
+                self.inconsistent_fixes += u32::from(n >= 4);
+                if self.inconsistent_fixes < INCONSISTENT_FIXES_SKIPPED {
+                    return Ok(Err(failure));
+                }
+                if let Some(b) = blamed {
+                    self.exclude(b);
+                    self.work[b] = None;
+                    let ctx = self.fix_context(nominal_m);
+                    let Some(f) = ctx.locate(&self.work, None) else {
+                        return Ok(Err(InitFailure::FixFailed));
+                    };
+                    f
+                } else if let Robust::Inconsistent { fix } = robust
+                    && 5 * self.full_smooth >= 4 * self.full_steps
+                {
+                    // The disagreement persists, no channel is to blame, and the fixes make
+                    // a smooth path (faults make them jump): the model's (the air differs
+                    // from the prior, which a reference filter learns only once it runs).
+                    // Start with the noise scaled to it.
+                    let k = self
+                        .inconsistent_chi2_count
+                        .clamp(1, self.inconsistent_chi2.len());
+                    let r = &mut self.inconsistent_chi2[..k];
+                    r.sort_unstable_by(f64::total_cmp);
+                    let med = r[k / 2];
+                    self.scale_noise(med.max(1.0).sqrt())?;
+                    self.inconsistent_start = true;
+                    fix
+                } else {
+                    return Ok(Err(failure));
+                }
+            }
+        };
+        if !self.set_from_fix(&fix, nominal_m)? {
+            return Ok(Err(InitFailure::FixFailed));
+        }
+        self.nominal = Some(fix.position_m);
+        self.mirror_plane = self.mirror_plane_of(&self.work, nominal_m);
+        self.reset_blame();
+        Ok(Ok(()))
+    }
+
+    fn exclude(&mut self, channel: usize) {
+        self.excluded[channel] = true;
+        self.agree_run[channel] = 0;
+        self.gated_run[channel] = 0;
     }
 
     /// Processes one sample of the moving sender (see the module docs). On a reference tick
@@ -719,9 +1415,9 @@ impl Tracker {
     /// without a first fix yet, they stay pending (for the next sample).
     ///
     /// # Errors
-    /// [`EstimationError::OutOfRange`] for a non-finite time or one that does not advance by
-    /// at least one tick; [`EstimationError::DimensionMismatch`] for wrong reading counts;
-    /// errors of the estimators.
+    /// [`EstimationError::OutOfRange`] for a non-finite time or one that does not map to a
+    /// later tick than the previous sample's; [`EstimationError::DimensionMismatch`] for
+    /// wrong reading counts; errors of the estimators.
     pub fn step(&mut self, input: &TrackerInput<'_>) -> Result<TrackOutput> {
         let k = self.sample_tick(input)?;
         let reinitialized = self.reinitializes_at(k);
@@ -733,6 +1429,17 @@ impl Tracker {
         } else {
             k
         };
+        // Until a reference reading has been used, the reference ticks follow the readings
+        // (Self::note_reference_reading): a sample that carries pending readings becomes a
+        // reference tick even when the tick they were aligned to had no sample (a sample
+        // period shorter than the data's step leaves ticks without samples).
+        if input.reference_tof_s.is_none()
+            && self.reference_fresh
+            && self.last_reference_tick.is_none()
+            && !self.est.reference_due(k)
+        {
+            self.est.set_reference_phase(k);
+        }
         let pending =
             input.reference_tof_s.is_none() && self.reference_fresh && self.est.reference_due(k);
         if !pending {
@@ -783,9 +1490,12 @@ impl Tracker {
         let k = ((input.time_s - t0) / self.sample_period_s()).round();
         if !(0.0..9.0e15).contains(&k) || self.last_tick.is_some_and(|l| (k as u64) <= l) {
             return Err(EstimationError::OutOfRange {
-                name: "time_s (must advance by at least one sample period per sample)",
+                name: "time_s (must fall on a later tick than the previous sample, tick = \
+                       round((time_s - t0) / Ts))",
                 value: input.time_s,
-                accepted: "later than the previous sample by >= Ts/2",
+                accepted: "a time on a later tick: one sample period after the previous sample \
+                           always is, less than half a period never, exactly half a period \
+                           depends on the rounding of the tick",
             });
         }
         Ok(k as u64)
@@ -851,12 +1561,18 @@ impl Tracker {
         input: &TrackerInput<'_>,
         reinitialized: bool,
     ) -> Result<TrackOutput> {
+        let m = self.n_channels();
         let mut missing_mask = 0u64;
         for (i, t) in input.tof_s.iter().enumerate() {
-            // The EKF drops non-finite readings: they are missing too.
-            if !t.is_some_and(f64::is_finite) && i < 64 {
+            // The EKF drops non-finite readings, the tracker readings that are not
+            // positive (not a time of flight): they are missing too.
+            if usable(*t).is_none() && i < 64 {
                 missing_mask |= 1 << i;
             }
+        }
+        self.note_repeats(input.tof_s);
+        for i in 0..m {
+            self.work[i] = usable(input.tof_s[i]).filter(|_| !self.excluded[i]);
         }
         let mut out = TrackOutput {
             tick: k,
@@ -869,18 +1585,26 @@ impl Tracker {
             nis_dof: 0,
             gated_mask: 0,
             missing_mask,
+            excluded_mask: 0,
             degraded_observability: true,
             reacquired: false,
             reinitialized,
             bridged_ticks: bridged,
             reference_age_ticks: None,
+            reference_gated: 0,
+            mirror_m: None,
+            inconsistent_start: false,
+            init_failure: None,
         };
         let mut just_initialized = false;
+        let mut screened = 0u64;
         if self.nominal.is_none() {
-            if !self.try_initialize(input.tof_s, input.nominal_m)? {
+            if let Err(why) = self.try_initialize(input.nominal_m, input.reference_tof_s)? {
                 // Keep the tick clock running so later samples stay consecutive.
                 self.next_tick = k + 1;
                 self.last_tick = Some(k);
+                out.init_failure = Some(why);
+                out.excluded_mask = self.excluded_mask();
                 return Ok(out);
             }
             just_initialized = true;
@@ -889,34 +1613,96 @@ impl Tracker {
             if self.est.ekf_state().stats().steps == 0 {
                 self.est.start_at_tick(k)?;
             }
+        } else {
+            // Too uncertain to gate: screen five or more readings with a static fix. (The
+            // state is at the previous tick: ticks without a sample were predicted above.)
+            let dt = self.sample_period_s();
+            let n = self.work.iter().filter(|t| t.is_some()).count();
+            if n >= 5
+                && self.predicted_position_covariance(dt).trace()
+                    > UNCERTAIN_POSITION_STD_M * UNCERTAIN_POSITION_STD_M
+            {
+                let mut scratch = std::mem::take(&mut self.scratch);
+                let r = self.fix_context(None).robust(&self.work, &mut scratch);
+                self.scratch = scratch;
+                if let Robust::Outlier { channel, .. } = r {
+                    self.work[channel] = None;
+                    if channel < 64 {
+                        screened |= 1 << channel;
+                    }
+                }
+            }
         }
         let nominal = input.nominal_m.or(self.nominal).expect("initialized");
         let due = self.est.reference_due(k);
         let reference = if due { input.reference_tof_s } else { None };
-        let reacquired_before = self.est.ekf_state().stats().reacquired;
         let r = self.est.step(&EstimatorInput {
             tick: k,
             nominal_position: nominal,
-            tof_s: input.tof_s,
+            tof_s: &self.work,
             reference_tof_s: reference,
             qa_m2_per_s3: None,
         })?;
         if reference.is_some_and(|r| r.iter().any(Option::is_some)) {
             self.last_reference_tick = Some(k);
         }
-        self.next_tick = k + 1;
-        self.last_tick = Some(k);
-        let st = self.est.ekf_state();
-        for (i, (&rej, t)) in st
-            .consecutive_rejections()
-            .iter()
-            .zip(input.tof_s)
-            .enumerate()
-        {
-            if rej > 0 && t.is_some_and(f64::is_finite) && i < 64 {
-                out.gated_mask |= 1 << i;
+        if due {
+            for s in self.est.reference_states().iter().take(self.n_references()) {
+                out.reference_gated += s.last_gated_mask().count_ones();
             }
         }
+        self.next_tick = k + 1;
+        self.last_tick = Some(k);
+        // Gated: handed to the EKF and rejected (or screened out above).
+        let mut gated = screened;
+        let mut n_gated = 0;
+        for (i, &rej) in self
+            .est
+            .ekf_state()
+            .consecutive_rejections()
+            .iter()
+            .enumerate()
+        {
+            let was_gated =
+                (self.work[i].is_some() && rej > 0) || (i < 64 && screened & (1 << i) != 0);
+            if was_gated {
+                if i < 64 {
+                    gated |= 1 << i;
+                }
+                self.gated_run[i] = self.gated_run[i].saturating_add(1);
+                n_gated += 1;
+            } else if self.work[i].is_some() {
+                self.gated_run[i] = 0;
+            }
+        }
+        // A reading off the plane of the fix's microphones confirms its side.
+        if self.mirror_plane.is_some() && r.accepted >= 4 {
+            let mut used = [None; 64];
+            for (i, u) in used.iter_mut().enumerate().take(m) {
+                *u = self.work[i].filter(|_| gated & (1 << i) == 0);
+            }
+            if self.mirror_plane_of(&used[..m.min(64)], None).is_none() {
+                self.mirror_plane = None;
+            }
+        }
+        let mut accepted = r.accepted;
+        let mut nis = r.nis;
+        if n_gated > 0 && !just_initialized {
+            // A re-fix: the readings of the fix count as accepted (no NIS: see TrackOutput).
+            if let Some(n) = self.refix_if_disagreeing(input, nominal)? {
+                out.reacquired = true;
+                gated = 0;
+                accepted = n;
+                nis = 0.0;
+                self.gated_run.iter_mut().for_each(|g| *g = 0);
+            } else if let Some(n) = self.decide_persistent(input, nominal, r.accepted)? {
+                out.reacquired = true;
+                accepted = n;
+                nis = 0.0;
+            }
+        }
+        self.check_excluded(input, nominal);
+        let st = self.est.ekf_state();
         let x = st.x();
         let p = st.covariance();
         out.status = if just_initialized {
@@ -924,19 +1710,153 @@ impl Tracker {
         } else {
             TrackStatus::Tracking
         };
-        out.position_m = r.position;
+        out.gated_mask = gated;
+        out.position_m = nominal + x.fixed_rows::<3>(0);
         out.velocity_m_per_s = x.fixed_rows::<3>(3).into_owned();
         out.position_covariance_m2 = p.fixed_view::<3, 3>(0, 0).into_owned();
-        out.accepted = r.accepted;
+        out.accepted = accepted;
         // The first update uses the readings of the fix itself: no chi-square NIS there.
-        if !just_initialized {
-            out.nis = r.nis;
-            out.nis_dof = r.accepted;
+        if !just_initialized && !out.reacquired {
+            out.nis = nis;
+            out.nis_dof = accepted;
         }
-        out.degraded_observability = r.accepted < 3;
-        out.reacquired = st.stats().reacquired > reacquired_before;
+        out.degraded_observability = accepted < 3;
         out.reference_age_ticks = self.last_reference_tick.map(|l| k - l);
+        out.excluded_mask = self.excluded_mask();
+        out.inconsistent_start = self.inconsistent_start;
+        out.mirror_m = self.mirror_plane.and_then(|(c, n)| {
+            let y = out.position_m;
+            let mirror = y - n * (2.0 * (y - c).dot(&n));
+            ((mirror - y).norm() > 1e-3).then_some(mirror)
+        });
         Ok(out)
+    }
+
+    fn excluded_mask(&self) -> u64 {
+        self.excluded
+            .iter()
+            .enumerate()
+            .filter(|(i, e)| **e && *i < 64)
+            .fold(0, |m, (i, _)| m | 1 << i)
+    }
+
+    /// A sample with a gated reading: if all present readings (not excluded) agree with each
+    /// other and their fix is far from the estimate, re-fixes there. Returns the readings of the fix if it did.
+    fn refix_if_disagreeing(
+        &mut self,
+        input: &TrackerInput<'_>,
+        nominal: Point3<f64>,
+    ) -> Result<Option<u32>> {
+        let m = self.n_channels();
+        for i in 0..m {
+            self.work[i] = usable(input.tof_s[i]).filter(|_| !self.excluded[i]);
+        }
+        if self.work.iter().filter(|t| t.is_some()).count() < 4 {
+            return Ok(None);
+        }
+        let y = nominal + self.est.ekf_state().x().fixed_rows::<3>(0);
+        let mut scratch = std::mem::take(&mut self.scratch);
+        let r = self.fix_context(Some(y)).robust(&self.work, &mut scratch);
+        self.scratch = scratch;
+        let fix = match r {
+            Robust::Consistent { fix, tested: true } => fix,
+            Robust::Outlier { fix, .. } => fix,
+            _ => return Ok(None),
+        };
+        let p = self.est.ekf_state().covariance().fixed_view::<3, 3>(0, 0) + fix.covariance_m2;
+        let e = fix.position_m - y;
+        let d2 = p
+            .try_inverse()
+            .map_or(f64::INFINITY, |pi| (e.transpose() * pi * e)[(0, 0)]);
+        let far = ChiSquareTest::new(d2, 3).is_none_or(|t| !t.is_consistent());
+        if !far || !self.set_from_fix(&fix, input.nominal_m)? {
+            return Ok(None);
+        }
+        self.mirror_plane = None;
+        Ok(Some(fix.channels as u32))
+    }
+
+    /// Channels gated `decide_after` times in a row: excluded when three or more others
+    /// updated the filter, else the filter is re-fixed from the present readings. Returns the
+    /// readings of the fix if it re-fixed.
+    fn decide_persistent(
+        &mut self,
+        input: &TrackerInput<'_>,
+        nominal: Point3<f64>,
+        accepted: u32,
+    ) -> Result<Option<u32>> {
+        let m = self.n_channels();
+        let mut refixed = None;
+        for i in 0..m {
+            if self.gated_run[i] < self.decide_after || self.excluded[i] {
+                continue;
+            }
+            if accepted >= 3 {
+                self.exclude(i);
+                continue;
+            }
+            // The others cannot check it: trust the readings, not the filter.
+            for j in 0..m {
+                self.work[j] = usable(input.tof_s[j]).filter(|_| !self.excluded[j]);
+            }
+            let y = nominal + self.est.ekf_state().x().fixed_rows::<3>(0);
+            let mut scratch = std::mem::take(&mut self.scratch);
+            let r = self.fix_context(Some(y)).robust(&self.work, &mut scratch);
+            self.scratch = scratch;
+            let fix = match r {
+                Robust::Consistent { fix, .. } | Robust::Unwrapped { fix, .. } => Some(fix),
+                Robust::Outlier { fix, channel } => {
+                    self.exclude(channel);
+                    Some(fix)
+                }
+                Robust::Inconsistent { .. } | Robust::Failed => None,
+            };
+            match fix {
+                Some(f) if self.set_from_fix(&f, input.nominal_m)? => {
+                    refixed = Some(f.channels as u32);
+                    self.gated_run.iter_mut().for_each(|g| *g = 0);
+                    break;
+                }
+                _ => self.exclude(i),
+            }
+        }
+        Ok(refixed)
+    }
+
+    /// Excluded channels with a reading: counts the consecutive readings that agree with
+    /// the estimate (within the gate); [`READMIT_SAMPLES`] of them end the exclusion.
+    fn check_excluded(&mut self, input: &TrackerInput<'_>, nominal: Point3<f64>) {
+        if !self.excluded.iter().any(|e| *e) {
+            return;
+        }
+        let atm = self.atmosphere();
+        let st = self.est.ekf_state();
+        let y = nominal + st.x().fixed_rows::<3>(0);
+        let pp = st.covariance().fixed_view::<3, 3>(0, 0).into_owned();
+        let ekf = self.est.ekf().config();
+        let gate = ekf.gate_sigma;
+        for (i, mic) in ekf.microphones.iter().enumerate() {
+            if !self.excluded[i] {
+                continue;
+            }
+            let Some(z) = usable(input.tof_s[i]) else {
+                continue;
+            };
+            let nu = z - inverse_velocity_tof(&atm, &y, mic);
+            let g = inverse_velocity_tof_gradient(&atm, &y, mic);
+            let s = (g.transpose() * pp * g)[(0, 0)]
+                + ekf.noise.variance_s2((mic - y).norm(), 1.0, 0.0);
+            if nu * nu <= gate * gate * s {
+                self.agree_run[i] += 1;
+                if self.agree_run[i] >= READMIT_SAMPLES {
+                    self.excluded[i] = false;
+                    self.agree_run[i] = 0;
+                    self.gated_run[i] = 0;
+                }
+            } else {
+                self.agree_run[i] = 0;
+            }
+        }
     }
 }
 

@@ -99,3 +99,71 @@ fn allocations_in_2000_steps(compensated: bool) -> usize {
     let after = ALLOCATIONS.with(Cell::get);
     after - before
 }
+
+#[test]
+fn tracker_steps_with_faulty_channels_do_not_allocate() {
+    use ultrapose_acoustics::atmosphere::InverseSpeedModel;
+    use ultrapose_estimation::{InstallationSetup, Tracker, TrackerConfig, TrackerInput};
+    // Five microphones and a reference sender; M4 stuck from sample 50 (gated, then
+    // excluded and checked every sample), M2 0.3 ms late at every 37th sample (gated: the
+    // static fix of all readings is computed, with the drop-one test), the reference's M1
+    // 1 ms late at every 100th (gated by the reference filter).
+    let mics = vec![
+        Point3::new(1.5, 0.149, 0.0),
+        Point3::new(0.5, 1.149, 0.0),
+        Point3::new(0.5, 0.149, 1.0),
+        Point3::new(-0.3, -0.5, 0.6),
+        Point3::new(1.2, 1.0, 0.9),
+    ];
+    let air = InverseSpeedModel::uniform(343.0);
+    let reference = Point3::new(0.5, 0.149, 0.3);
+    let mut setup = InstallationSetup::new(mics.clone(), 2e-7, air);
+    setup.references = vec![reference];
+    let mut tr = Tracker::new(TrackerConfig::for_installation(setup).unwrap()).unwrap();
+    let mut tof = vec![None; 5];
+    let mut rtof = vec![None; 5];
+    let mut prior = vec![None; 5];
+    let mut run = |from: usize, to: usize| {
+        for k in from..to {
+            let t = 0.02 * k as f64;
+            let y = Point3::new(
+                0.6 + 0.1 * (0.3 * t).cos(),
+                0.3 + 0.1 * (0.3 * t).sin(),
+                0.1,
+            );
+            for (i, m) in mics.iter().enumerate() {
+                let mut v = inverse_velocity_tof(&air, &y, m);
+                if i == 3 && k >= 50 {
+                    v = 6.5535e-3;
+                }
+                if i == 1 && k % 37 == 0 {
+                    v += 3e-4;
+                }
+                tof[i] = Some(v);
+                let mut r = inverse_velocity_tof(&air, &reference, m);
+                if i == 0 && k % 100 == 0 {
+                    r += 1e-3;
+                }
+                rtof[i] = Some(r);
+            }
+            tr.push_reference(0, t + 0.006, &rtof).unwrap();
+            tr.predicted_tof_with_std_s(t, None, &mut prior);
+            let o = tr
+                .step(&TrackerInput {
+                    time_s: t,
+                    tof_s: &tof,
+                    reference_tof_s: None,
+                    nominal_m: None,
+                })
+                .unwrap();
+            assert!(!o.reacquired, "{k}");
+        }
+    };
+    run(0, 100); // first fix, M4 excluded at sample 75
+    let before = ALLOCATIONS.with(Cell::get);
+    run(100, 2100);
+    let after = ALLOCATIONS.with(Cell::get);
+    assert!(tr.is_excluded(3));
+    assert!(tr.estimator().reference_states()[0].gated_channels() > 10);
+    assert_eq!(after - before, 0, "allocations in 2000 tracker steps");
+}

@@ -15,14 +15,16 @@ use anyhow::{Context, Result, anyhow, bail};
 use nalgebra::{Point3, Vector3};
 use ultrapose_acoustics::atmosphere::InverseSpeedModel;
 use ultrapose_acoustics::multilateration::TofModel;
+use ultrapose_estimation::EstimationError;
 use ultrapose_estimation::tracking::{
-    InstallationError, InstallationSetup, TrackOutput, TrackStatus, Tracker, TrackerConfig,
-    TrackerInput,
+    InitFailure, InstallationError, InstallationSetup, TrackOutput, TrackStatus, Tracker,
+    TrackerConfig, TrackerInput,
 };
+use ultrapose_ingest::counts::TofPrior;
 use ultrapose_ingest::setup::{JointsReader, References};
 use ultrapose_ingest::{
-    CountConverter, Format, InvalidPolicy, MeasurementSource, PrototypeReader, PrototypeTiming,
-    ReaderOptions, SkipCounts, SlipRecovery, ValueKind,
+    ConvertedTof, CountConverter, Format, IngestError, InvalidPolicy, MeasurementSource, Problem,
+    PrototypeReader, PrototypeTiming, ReaderOptions, SkipCounts, SlipRecovery, ValueKind,
 };
 use ultrapose_kinematics::puma::Puma600;
 
@@ -116,10 +118,18 @@ pub(crate) fn read_references(path: &Path) -> Result<References> {
 }
 
 /// The tracker for the microphones, references and options.
-fn build_tracker(args: &TrackArgs, mics: &Mics, refs: Option<&References>) -> Result<Tracker> {
+fn build_tracker(
+    args: &TrackArgs,
+    mics: &Mics,
+    refs: Option<&References>,
+) -> Result<TrackerConfig> {
     let ts = args.sample_period_s;
-    if !(ts.is_finite() && ts > 0.0 && ts <= 10.0) {
-        bail!("--sample-period-s {ts} is outside the accepted range (0, 10] s");
+    if !(ts.is_finite() && (MIN_SAMPLE_PERIOD_S..=10.0).contains(&ts)) {
+        bail!(
+            "--sample-period-s {ts} is outside the accepted range [{MIN_SAMPLE_PERIOD_S}, 10] s \
+             (the pulses of one sender are at least the flight time of its longest ray apart, \
+             6 ms for 2 m: a period below 0.1 ms is not a sample period of the sensor)"
+        );
     }
     if !(args.qa_m2_per_s3.is_finite() && args.qa_m2_per_s3 >= 0.0) {
         bail!(
@@ -177,8 +187,11 @@ fn build_tracker(args: &TrackArgs, mics: &Mics, refs: Option<&References>) -> Re
         ),
         Err(e) => bail!("building the tracker: {e}"),
     };
-    Tracker::new(tc).map_err(|e| anyhow!("building the tracker: {e}"))
+    Ok(tc)
 }
+
+/// The smallest --sample-period-s, s (see [`build_tracker`]).
+const MIN_SAMPLE_PERIOD_S: f64 = 1e-4;
 
 /// One output line.
 #[derive(serde::Serialize)]
@@ -204,7 +217,13 @@ struct OutLine<'a> {
     nis_dof: Option<u32>,
     gated: Vec<&'a str>,
     missing: Vec<&'a str>,
+    /// Channels excluded by the tracker (their readings disagreed with the others').
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    excluded: Vec<&'a str>,
     flags: Vec<&'static str>,
+    /// With the flag `mirror_ambiguous`: the mirror solution, m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    mirror_m: Option<[f64; 3]>,
     #[serde(skip_serializing_if = "Option::is_none")]
     carrier_slips: Option<&'a [i64]>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -233,7 +252,29 @@ struct Summary {
     reinitialized: u64,
     bridged_ticks: u64,
     carrier_slips_removed: u64,
+    /// Readings of excluded channels (not used: they disagreed with the other channels).
+    excluded_readings: u64,
+    /// Microphones excluded at some point of the run.
+    excluded_channels: Vec<String>,
+    /// Lines flagged `mirror_ambiguous`.
+    mirror_ambiguous: u64,
+    /// Whether the tracker started from fixes that disagree (noise scaled, see warnings).
+    inconsistent_start: bool,
+    /// The factor on MICS.toml's tof_std_s the tracker used (1 unless inconsistent_start).
+    noise_scale: f64,
+    /// Mean NIS per degree of freedom over the `tracking` lines (1 for a consistent
+    /// filter; `null` without such lines).
+    mean_nis_per_dof: Option<f64>,
+    /// Lines with status `initializing`, by the reason: too few usable readings, failed
+    /// fixes, readings that disagree.
+    initializing_too_few_readings: u64,
+    initializing_fix_failed: u64,
+    initializing_inconsistent: u64,
     reference_samples: u64,
+    /// Reference readings rejected by the reference filters' gate.
+    reference_gated_readings: u64,
+    /// Lines flagged `reference_stale`.
+    reference_stale: u64,
     /// Temperature readings that set the atmosphere (no reference senders).
     temperature_readings_used: u64,
     other_sender_samples: u64,
@@ -250,6 +291,44 @@ struct Summary {
     /// Left out when there are none.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     warnings: Vec<String>,
+}
+
+/// An input error for the terminal: a record whose time equals the previous record's of the
+/// same sender "repeats" it (the reader's wording, "goes backwards", is for earlier times).
+fn describe_input_error(e: IngestError) -> anyhow::Error {
+    if let IngestError::Invalid {
+        source_name,
+        line,
+        column,
+        field,
+        problem: Problem::TimeBackwards { time_s, previous_s },
+    } = &e
+        && time_s == previous_s
+    {
+        return anyhow!(
+            "{source_name}: line {line}, column {column}, field {field}: time {time_s} s \
+             repeats the time of the previous record of the same sender (a duplicated \
+             record?); accepted: a later time (--skip-invalid skips such records)"
+        );
+    }
+    anyhow!("{e}")
+}
+
+/// The STD given to the prior of an excluded channel's counter readings, s: above the
+/// largest that removes a slip, below the largest that unwraps the counter
+/// (`ultrapose_ingest::counts`).
+const EXCLUDED_PRIOR_STD_S: f64 = 1e-4;
+
+/// Mean NIS per degree of freedom above which the innovations are reported as persistently
+/// inconsistent (over at least [`NIS_MIN_LINES`] lines of 4 readings): a consistent filter
+/// has 1, and the mean of 200 chi-square(4) values exceeds 1.5 with probability below 1e-6.
+const NIS_WARNING: f64 = 3.0;
+/// See [`NIS_WARNING`].
+const NIS_MIN_LINES: u64 = 50;
+
+/// [`INCONSISTENT_FIXES_SKIPPED`] of the tracker.
+fn crate_inconsistent_skipped() -> u32 {
+    ultrapose_estimation::tracking::INCONSISTENT_FIXES_SKIPPED
 }
 
 /// Moving-sender time steps kept for the median (the first ones: bounded memory).
@@ -282,7 +361,10 @@ impl Sink {
         match out {
             None | Some("-") => Ok(Sink::Stdout(BufWriter::new(std::io::stdout()), flush_each)),
             Some(p) => Ok(Sink::File(
-                OutputFile::create(Path::new(p)).with_context(|| format!("--out {p}"))?,
+                // Every line is a complete estimate: an interrupted live run keeps them.
+                OutputFile::create(Path::new(p))
+                    .with_context(|| format!("--out {p}"))?
+                    .keep_complete_lines_on_interrupt(),
                 flush_each,
             )),
         }
@@ -390,7 +472,7 @@ pub fn run(args: TrackArgs) -> Result<()> {
     }
     let mics = read_mics(&args.mics)?;
     let refs = args.reference.as_deref().map(read_references).transpose()?;
-    let tracker = build_tracker(&args, &mics, refs.as_ref())?;
+    let tracker_config = build_tracker(&args, &mics, refs.as_ref())?;
     let format = format_of(&args)?;
     if args.reference_input.is_some() && format != Format::Prototype {
         bail!("--reference-input is for prototype files; csv and jsonl name the sender per record");
@@ -442,6 +524,17 @@ pub fn run(args: TrackArgs) -> Result<()> {
         }
     };
     let joints = args.joints.as_deref().map(Joints::open).transpose()?;
+    let mut tracker_config = tracker_config;
+    if source.kind() == ValueKind::Counts {
+        // Counter readings are known modulo the counter's range (a microphone beyond
+        // 2.25 m): the tracker unwraps them at its first fix.
+        tracker_config.tof_wrap_s = Some(
+            CountConverter::prototype(0.0)
+                .map_err(|e| anyhow!("{e}"))?
+                .wrap_period_s(),
+        );
+    }
+    let tracker = Tracker::new(tracker_config).map_err(|e| anyhow!("building the tracker: {e}"))?;
     let sink = Sink::open(args.out.as_deref(), streaming)?;
     let mut run = Run::new(
         args,
@@ -472,6 +565,17 @@ pub fn run(args: TrackArgs) -> Result<()> {
     }
 }
 
+/// The first line of a run flagged `mirror_ambiguous`.
+#[derive(Clone, Copy)]
+struct MirrorNote {
+    line: u64,
+    time_s: f64,
+    position_m: Point3<f64>,
+    mirror_m: Point3<f64>,
+    /// Channels not used (missing or excluded), mask.
+    unused: u64,
+}
+
 struct Run<'a> {
     args: TrackArgs,
     mics: Mics,
@@ -490,9 +594,12 @@ struct Run<'a> {
     recovery: SlipRecovery,
     reference_recovery: SlipRecovery,
     tof: Vec<Option<f64>>,
-    prior: Vec<Option<f64>>,
-    /// All `None`: no prior (reference senders use their previous TOF).
-    no_prior: Vec<Option<f64>>,
+    /// The tracker's predicted TOF and its STD per microphone (the slip prior).
+    prior: Vec<Option<(f64, f64)>>,
+    /// A reference record's counter readings, model TOFs and conversions (microphone order).
+    ref_counts: Vec<Option<u64>>,
+    ref_model: Vec<Option<f64>>,
+    ref_converted: Vec<Option<ConvertedTof>>,
     slips: Vec<i64>,
     /// One reference reading's TOFs (microphone order), handed to the tracker.
     reference_tof: Vec<Option<f64>>,
@@ -511,6 +618,22 @@ struct Run<'a> {
     reference_readings: Vec<u64>,
     /// The input is a prototype file (times `k Ts`, from --sample-period-s).
     prototype: bool,
+    /// Channels excluded at the previous line (mask); per channel: line and time of the
+    /// first exclusion, readmissions.
+    excluded_before: u64,
+    excluded_at: Vec<Option<(u64, f64)>>,
+    readmitted: Vec<u64>,
+    /// The first line flagged mirror_ambiguous: line, time, position, mirror, channels
+    /// not used (mask); the last such line.
+    mirror_first: Option<MirrorNote>,
+    mirror_last_line: u64,
+    /// Since when the reference readings are stale: line, time, time of the last reading used.
+    stale_since: Option<(u64, f64, Option<f64>)>,
+    /// Sums of the NIS and its degrees of freedom over the tracking lines.
+    nis_sum: f64,
+    nis_dof_sum: u64,
+    /// The largest chi-square per degree of freedom of an inconsistent first fix.
+    worst_init_chi2: f64,
 }
 
 impl<'a> Run<'a> {
@@ -594,7 +717,9 @@ impl<'a> Run<'a> {
             reference_recovery: SlipRecovery::new(m * nr.max(1)),
             tof: vec![None; m],
             prior: vec![None; m],
-            no_prior: vec![None; m],
+            ref_counts: vec![None; m],
+            ref_model: vec![None; m],
+            ref_converted: vec![None; m],
             slips: vec![0; m],
             reference_tof: vec![None; m],
             pending_reference: None,
@@ -617,10 +742,22 @@ impl<'a> Run<'a> {
             warned_early: false,
             reference_readings: vec![0; nr],
             prototype: format == Format::Prototype,
+            excluded_before: 0,
+            excluded_at: vec![None; m],
+            readmitted: vec![0; m],
+            mirror_first: None,
+            mirror_last_line: 0,
+            stale_since: None,
+            nis_sum: 0.0,
+            nis_dof_sum: 0,
+            worst_init_chi2: 0.0,
         })
     }
 
-    /// Converts the values of a record to TOFs without HD into `out` (microphone order).
+    /// Converts the values of a moving-sender record to TOFs without HD into `out`
+    /// (microphone order). Counter readings are unwrapped and slip-corrected against the
+    /// tracker's prediction only as far as its uncertainty allows
+    /// ([`CountConverter::convert_guarded`]), never against the channel's previous reading.
     #[allow(clippy::too_many_arguments)]
     fn convert(
         kind: ValueKind,
@@ -628,8 +765,7 @@ impl<'a> Run<'a> {
         channel_mic: &[Option<usize>],
         converter: &CountConverter,
         recovery: &mut SlipRecovery,
-        offset: usize,
-        prior: &[Option<f64>],
+        prior: &[Option<(f64, f64)>],
         out: &mut [Option<f64>],
         slips: &mut [i64],
     ) -> u64 {
@@ -643,7 +779,8 @@ impl<'a> Run<'a> {
             match kind {
                 ValueKind::TofS => out[*i] = Some(v - converter.hardware_delay_s()),
                 ValueKind::Counts => {
-                    let c = recovery.convert(converter, offset + i, *v as u64, prior[*i]);
+                    let p = prior[*i].map(|(tof_s, std_s)| TofPrior { tof_s, std_s });
+                    let c = recovery.convert_guarded(converter, *i, *v as u64, p);
                     out[*i] = Some(c.tof_s);
                     if let Some(s) = slips.get_mut(*i) {
                         *s = c.carrier_slips;
@@ -651,6 +788,44 @@ impl<'a> Run<'a> {
                     removed += u64::from(c.carrier_slips != 0);
                 }
             }
+        }
+        removed
+    }
+
+    /// Converts a record of reference sender `j` into `self.reference_tof` (microphone
+    /// order, without HD). Counter readings are slip-corrected against the model TOF of the
+    /// sender's known position ([`Tracker::predicted_reference_tof_s`], scaled by the
+    /// readings' common factor: [`SlipRecovery::convert_known_sender`]), not against its
+    /// previous reading. Returns the readings with a slip removed.
+    fn convert_reference(&mut self, j: usize, kind: ValueKind, values: &[Option<f64>]) -> u64 {
+        let m = self.mics.names.len();
+        self.reference_tof.iter_mut().for_each(|o| *o = None);
+        self.ref_counts.iter_mut().for_each(|o| *o = None);
+        for (v, mic) in values.iter().zip(&self.channel_mic) {
+            let (Some(v), Some(i)) = (v, mic) else {
+                continue;
+            };
+            match kind {
+                ValueKind::TofS => {
+                    self.reference_tof[*i] = Some(v - self.converter.hardware_delay_s())
+                }
+                ValueKind::Counts => self.ref_counts[*i] = Some(*v as u64),
+            }
+        }
+        if kind != ValueKind::Counts {
+            return 0;
+        }
+        self.tracker
+            .predicted_reference_tof_s(j, &mut self.ref_model);
+        let removed = self.reference_recovery.convert_known_sender(
+            &self.converter,
+            j * m,
+            &self.ref_counts,
+            &self.ref_model,
+            &mut self.ref_converted,
+        );
+        for (o, c) in self.reference_tof.iter_mut().zip(&self.ref_converted) {
+            *o = c.map(|c| c.tof_s);
         }
         removed
     }
@@ -677,17 +852,8 @@ impl<'a> Run<'a> {
                 self.pending_reference = Some((t, values));
                 return Ok(());
             }
-            self.summary.carrier_slips_removed += Self::convert(
-                ValueKind::Counts,
-                &values,
-                &self.channel_mic,
-                &self.converter,
-                &mut self.reference_recovery,
-                0,
-                &self.no_prior,
-                &mut self.reference_tof,
-                &mut [],
-            );
+            self.summary.carrier_slips_removed +=
+                self.convert_reference(0, ValueKind::Counts, &values);
             self.summary.reference_samples += 1;
             if let Some(n) = self.reference_readings.first_mut() {
                 *n += 1;
@@ -699,7 +865,6 @@ impl<'a> Run<'a> {
     }
 
     fn go(&mut self) -> Result<()> {
-        let m = self.mics.names.len();
         let kind = self.source.kind();
         let mut values: Vec<Option<f64>> = Vec::with_capacity(self.channel_mic.len());
         let mut sender_name = String::new();
@@ -711,7 +876,7 @@ impl<'a> Run<'a> {
                     (r.line, r.time_s, r.temperature_c, r.sender)
                 }
                 Ok(None) => break,
-                Err(e) => return Err(anyhow!("{e}")),
+                Err(e) => return Err(describe_input_error(e)),
             };
             sender_name.clear();
             sender_name.push_str(&self.source.senders()[sender]);
@@ -721,17 +886,7 @@ impl<'a> Run<'a> {
                 .as_ref()
                 .and_then(|r| r.names.iter().position(|n| *n == sender_name))
             {
-                self.summary.carrier_slips_removed += Self::convert(
-                    kind,
-                    &values,
-                    &self.channel_mic,
-                    &self.converter,
-                    &mut self.reference_recovery,
-                    j * m,
-                    &self.no_prior,
-                    &mut self.reference_tof,
-                    &mut [],
-                );
+                self.summary.carrier_slips_removed += self.convert_reference(j, kind, &values);
                 self.summary.reference_samples += 1;
                 self.reference_readings[j] += 1;
                 self.tracker
@@ -756,6 +911,7 @@ impl<'a> Run<'a> {
                 self.time_steps_s.push(time_s - prev);
             }
             let step_s = self.last_moving_time_s.map(|p| time_s - p);
+            let prev_time_s = self.last_moving_time_s;
             self.last_moving_time_s = Some(time_s);
             self.moving_records += 1;
             if self.moving_records == EARLY_CHECK_RECORDS
@@ -786,14 +942,23 @@ impl<'a> Run<'a> {
                 self.summary.temperature_readings_used += 1;
             }
             self.tracker
-                .predicted_tof_s(time_s, nominal, &mut self.prior);
+                .predicted_tof_with_std_s(time_s, nominal, &mut self.prior);
+            // An excluded channel's readings disagree with the prediction: unwrapped, but
+            // no "slip" is removed from them (that would pull a wrong reading to within a
+            // period of the prediction).
+            for (i, p) in self.prior.iter_mut().enumerate() {
+                if self.tracker.is_excluded(i)
+                    && let Some((_, s)) = p
+                {
+                    *s = s.max(EXCLUDED_PRIOR_STD_S);
+                }
+            }
             self.summary.carrier_slips_removed += Self::convert(
                 kind,
                 &values,
                 &self.channel_mic,
                 &self.converter,
                 &mut self.recovery,
-                0,
                 &self.prior,
                 &mut self.tof,
                 &mut self.slips,
@@ -814,17 +979,31 @@ impl<'a> Run<'a> {
                 }
                 Err(e) => {
                     let ts = self.args.sample_period_s;
-                    let hint = match step_s {
-                        Some(d) if d < 0.5 * ts => format!(
-                            "; this sample is {} s after the previous one but --sample-period-s \
-                             is {ts} s: give the data's sample period (--skip-invalid skips such \
-                             samples instead)",
+                    // A sample less than a period after the previous one can fall on its tick
+                    // (tick = round((time_s - t0) / Ts)): exactly half a period does or does not
+                    // depending on the rounding.
+                    if let (Some(d), Some(prev), EstimationError::OutOfRange { .. }) =
+                        (step_s, prev_time_s, &e)
+                        && d < ts
+                    {
+                        let tick = self
+                            .tracker
+                            .tick_of(time_s)
+                            .map_or(String::new(), |k| format!(" {k}"));
+                        bail!(
+                            "{}: line {line}, field time_s: time {time_s} s is {} s after the \
+                             previous sample of the moving sender ({prev} s) and falls on the \
+                             same filter tick{tick} (tick = round((time_s - t0) / Ts) with \
+                             --sample-period-s {ts} s): each sample must fall on a later tick; \
+                             give the data's sample period (--sample-period-s {}) or \
+                             --skip-invalid to skip such samples",
+                            self.source.source_name(),
+                            round_step(d),
                             round_step(d)
-                        ),
-                        _ => String::new(),
-                    };
+                        )
+                    }
                     bail!(
-                        "{}: line {line}, field time_s: {e}{hint}",
+                        "{}: line {line}, field time_s: {e}",
                         self.source.source_name()
                     )
                 }
@@ -834,13 +1013,257 @@ impl<'a> Run<'a> {
         }
         self.summary.skipped = *self.source.skipped();
         self.summary.median_time_step_s = self.median_time_step_s().map(round_step);
-        let mut warnings = self.timing_warnings();
+        self.summary.noise_scale = self.tracker.noise_scale();
+        self.summary.mean_nis_per_dof =
+            (self.nis_dof_sum > 0).then(|| self.nis_sum / self.nis_dof_sum as f64);
+        let mut warnings = self.input_warnings();
+        warnings.extend(self.timing_warnings());
         warnings.extend(self.reference_warnings());
+        warnings.extend(self.fault_warnings());
         for w in &warnings {
             eprintln!("warning: {w}");
         }
         self.summary.warnings = warnings;
         Ok(())
+    }
+
+    /// Runs that tracked nothing, or another sender than the user may think, and records
+    /// skipped in bulk by --skip-invalid.
+    fn input_warnings(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        let name = self.source.source_name();
+        let seen = self.source.senders();
+        let seen_list = if seen.is_empty() {
+            "none".to_string()
+        } else {
+            seen.join(", ")
+        };
+        let s = &self.summary;
+        if s.samples == 0 {
+            let why = match (&self.args.sender, self.refs.as_ref()) {
+                _ if seen.is_empty() => format!("{name} has no records"),
+                (Some(want), _) if !seen.iter().any(|x| x == want) => format!(
+                    "--sender {want} does not appear in {name} (senders seen: {seen_list}); pass \
+                     one of them"
+                ),
+                (_, Some(r)) if seen.iter().all(|x| r.names.contains(x)) => format!(
+                    "every record of {name} is of a reference sender of {} (senders seen: \
+                     {seen_list}); the moving sender's records are missing, or pass --sender",
+                    self.args
+                        .reference
+                        .as_deref()
+                        .map_or(String::new(), |p| p.display().to_string())
+                ),
+                _ => format!(
+                    "{name}: no record of the moving sender was usable (senders seen: {seen_list})"
+                ),
+            };
+            out.push(format!("no sample was tracked: {why}"));
+        } else if self.args.sender.is_none() && s.other_sender_samples > 0 {
+            let tracked = self
+                .moving
+                .and_then(|i| seen.get(i))
+                .map_or("?", |x| x.as_str());
+            let others: Vec<&str> = seen
+                .iter()
+                .map(String::as_str)
+                .filter(|x| {
+                    *x != tracked
+                        && self
+                            .refs
+                            .as_ref()
+                            .is_none_or(|r| !r.names.iter().any(|n| n == x))
+                })
+                .collect();
+            out.push(format!(
+                "{name}: tracked sender {tracked:?}, the first sender of the input that is not a \
+                 reference sender; the {} records of {} were ignored (summary \
+                 other_sender_samples): pass --sender NAME to track another, and give reference \
+                 senders in --reference REF.toml",
+                s.other_sender_samples,
+                others.join(", ")
+            ));
+        }
+        let skipped = self.source.skipped();
+        let total_skipped = skipped.total();
+        let records = s.samples + s.reference_samples + s.other_sender_samples + total_skipped;
+        if total_skipped >= MIN_SUSPICIOUS_SAMPLES
+            && total_skipped as f64 > SKIPPED_SHARE_WARNING * records as f64
+        {
+            let mut kinds = Vec::new();
+            for (k, n) in [
+                ("time_backwards", skipped.time_backwards),
+                ("malformed", skipped.malformed),
+                ("not_a_number", skipped.not_a_number),
+                ("non_finite", skipped.non_finite),
+                ("out_of_range", skipped.out_of_range),
+                ("line_too_long", skipped.line_too_long),
+                ("not_utf8", skipped.not_utf8),
+            ] {
+                if n > 0 {
+                    kinds.push(format!("{n} {k}"));
+                }
+            }
+            let hint = if skipped.time_backwards * 2 >= total_skipped {
+                ": records going back in time in bulk mean the clock restarted (a second \
+                 recording appended?); track the parts separately"
+            } else {
+                ""
+            };
+            out.push(format!(
+                "{name}: --skip-invalid skipped {total_skipped} of {records} records ({:.1} %; \
+                 {}; summary skipped){hint}",
+                100.0 * total_skipped as f64 / records.max(1) as f64,
+                kinds.join(", ")
+            ));
+        }
+        out
+    }
+
+    /// Excluded channels, mirror ambiguity, a run that never initialized or started from
+    /// inconsistent fixes, persistently inconsistent innovations, reference readings that
+    /// were gated or stopped.
+    fn fault_warnings(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        let name = self.source.source_name();
+        let mics = self.args.mics.display();
+        let s = &self.summary;
+        for (i, at) in self.excluded_at.iter().enumerate() {
+            let Some((line, t)) = at else { continue };
+            let still = self.tracker.is_excluded(i);
+            let then = match (still, self.readmitted[i]) {
+                (true, 0) => "it stayed excluded to the end".to_string(),
+                (true, n) => format!("readmitted {n} times, it was excluded again at the end"),
+                (false, n) => format!("readmitted after its readings agreed again ({n} times)"),
+            };
+            out.push(format!(
+                "{name}: microphone {} was excluded from line {line} (time {t} s) on: its \
+                 readings disagreed with those of the other microphones, which agree with each \
+                 other (a stuck or dead receiver, an echo, a blocked path); {then} (summary \
+                 excluded_readings {}, output field excluded)",
+                self.mics.names[i], s.excluded_readings
+            ));
+        }
+        if let Some(MirrorNote {
+            line,
+            time_s: t,
+            position_m: p,
+            mirror_m: m,
+            unused,
+        }) = self.mirror_first
+        {
+            let missing: Vec<&str> = self
+                .mics
+                .names
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| *i < 64 && unused & (1 << i) != 0)
+                .map(|(_, n)| n.as_str())
+                .collect();
+            out.push(format!(
+                "{name}: {} lines (from line {line}, time {t} s, to line {}) rest on a fix from \
+                 microphones on one plane ({} not used): its mirror image across that plane, \
+                 ({:.4}, {:.4}, {:.4}) m for the first, fits the readings as well as \
+                 ({:.4}, {:.4}, {:.4}) m; the prior (--initial-guess, else the first reference \
+                 sender, else the microphones' centroid) chose; flag mirror_ambiguous, field \
+                 mirror_m",
+                s.mirror_ambiguous,
+                self.mirror_last_line,
+                missing.join(", "),
+                m.x,
+                m.y,
+                m.z,
+                p.x,
+                p.y,
+                p.z
+            ));
+        }
+        if s.samples > 0 && s.initializing == s.samples {
+            let mut why = Vec::new();
+            if s.initializing_too_few_readings > 0 {
+                why.push(format!(
+                    "{} had fewer than three usable readings",
+                    s.initializing_too_few_readings
+                ));
+            }
+            if s.initializing_fix_failed > 0 {
+                why.push(format!(
+                    "{} gave no fix (no intersection of the spheres, or no convergence)",
+                    s.initializing_fix_failed
+                ));
+            }
+            if s.initializing_inconsistent > 0 {
+                why.push(format!(
+                    "{} had four or more readings that disagree (chi-square per degree of \
+                     freedom up to {:.3e}) with no single reading to blame",
+                    s.initializing_inconsistent, self.worst_init_chi2
+                ));
+            }
+            out.push(format!(
+                "{name}: the tracker never had a position: of the {} samples, {}; check the \
+                 microphone positions and hardware_delay_s of {mics} and the receivers",
+                s.samples,
+                why.join(", ")
+            ));
+        }
+        if s.inconsistent_start {
+            out.push(format!(
+                "{name}: the first fixes' readings disagree with the TOF model by {:.1} times \
+                 tof_std_s of {mics} (chi-square test, {} fixes passed over) with no single \
+                 microphone to blame: the air temperature (temperature_c of {mics}, or a \
+                 temperature_c column) or the microphone positions are off; the tracker \
+                 started anyway with the measurement noise taken {:.1} times larger (summary \
+                 noise_scale); a reference sender (--reference) estimates the sound speed",
+                self.tracker.noise_scale(),
+                crate_inconsistent_skipped(),
+                self.tracker.noise_scale()
+            ));
+        }
+        if let Some(nis) = s.mean_nis_per_dof
+            && nis > NIS_WARNING
+            && self.nis_dof_sum >= 4 * NIS_MIN_LINES
+        {
+            out.push(format!(
+                "{name}: the innovations are persistently inconsistent: mean NIS {nis:.2} per \
+                 degree of freedom (1 expected; summary mean_nis_per_dof): the TOF model does \
+                 not fit the readings: the air temperature (temperature_c), the microphone \
+                 positions or tof_std_s of {mics} are off, or --qa-m2-per-s3 is too small for \
+                 the motion; a reference sender (--reference) estimates the sound speed"
+            ));
+        }
+        if s.reference_gated_readings > 0 {
+            out.push(format!(
+                "{name}: {} reference readings were rejected by the gate (summary \
+                 reference_gated_readings): they disagree with the reference sender's known \
+                 position by more than --gate-sigma standard deviations (missed echoes, \
+                 carrier slips; many: the position in {} or a microphone's is off)",
+                s.reference_gated_readings,
+                self.args
+                    .reference
+                    .as_deref()
+                    .map_or(String::new(), |p| p.display().to_string())
+            ));
+        }
+        if s.reference_stale > 0 {
+            let since = match self.stale_since {
+                Some((line, t, Some(last))) => format!(
+                    "; at the end no reference reading had been used since time {} s (stale \
+                     from line {line}, time {t} s, on): the reference sender stopped",
+                    round_step(last)
+                ),
+                Some((line, t, None)) => format!(
+                    "; no reference reading was used at all (stale from line {line}, time {t} \
+                     s, on): the reference senders' readings did not reach the filter"
+                ),
+                None => String::new(),
+            };
+            out.push(format!(
+                "{name}: {} lines had no recent reference reading (flag reference_stale, \
+                 summary reference_stale){since}; the atmosphere was held at its last estimate",
+                s.reference_stale
+            ));
+        }
+        out
     }
 
     /// The median of the moving sender's time steps, s.
@@ -1004,14 +1427,64 @@ impl<'a> Run<'a> {
         };
         let gated = mask_names(out.gated_mask);
         let missing = mask_names(out.missing_mask);
+        let excluded = mask_names(out.excluded_mask);
         s.gated_readings += gated.len() as u64;
         s.missing_readings += missing.len() as u64;
+        s.excluded_readings += (out.excluded_mask & !out.missing_mask).count_ones() as u64;
+        s.reference_gated_readings += u64::from(out.reference_gated);
+        let newly = out.excluded_mask & !self.excluded_before;
+        for (i, name) in names.iter().enumerate().take(64) {
+            if newly & (1 << i) != 0 {
+                if self.excluded_at[i].is_none() {
+                    self.excluded_at[i] = Some((line, time_s));
+                }
+                if !s.excluded_channels.contains(name) {
+                    s.excluded_channels.push(name.clone());
+                }
+            }
+            if self.excluded_before & !out.excluded_mask & (1 << i) != 0 {
+                self.readmitted[i] += 1;
+            }
+        }
+        self.excluded_before = out.excluded_mask;
         let mut flags = Vec::new();
         if joints_inconsistent {
             flags.push("joints_inconsistent");
         }
         if !tracking {
             s.initializing += 1;
+            match out.init_failure {
+                Some(InitFailure::TooFewReadings { .. }) => s.initializing_too_few_readings += 1,
+                Some(InitFailure::Untestable) => s.initializing_inconsistent += 1,
+                Some(InitFailure::Inconsistent { chi_square, dof }) => {
+                    s.initializing_inconsistent += 1;
+                    self.worst_init_chi2 =
+                        self.worst_init_chi2.max(chi_square / f64::from(dof.max(1)));
+                }
+                _ => s.initializing_fix_failed += 1,
+            }
+        }
+        if out.status == TrackStatus::Tracking && out.nis_dof > 0 {
+            self.nis_sum += out.nis;
+            self.nis_dof_sum += u64::from(out.nis_dof);
+        }
+        if tracking && out.inconsistent_start {
+            s.inconsistent_start = true;
+        }
+        let mirror = out.mirror_m.filter(|_| tracking);
+        if let Some(mm) = mirror {
+            flags.push("mirror_ambiguous");
+            s.mirror_ambiguous += 1;
+            if self.mirror_first.is_none() {
+                self.mirror_first = Some(MirrorNote {
+                    line,
+                    time_s,
+                    position_m: out.position_m,
+                    mirror_m: mm,
+                    unused: out.excluded_mask | out.missing_mask,
+                });
+            }
+            self.mirror_last_line = line;
         }
         if out.degraded_observability {
             flags.push("degraded_observability");
@@ -1044,6 +1517,16 @@ impl<'a> Run<'a> {
             && age_ticks as f64 * ts > 2.0 * p + ts
         {
             flags.push("reference_stale");
+            self.summary.reference_stale += 1;
+            if self.stale_since.is_none() {
+                self.stale_since = Some((
+                    line,
+                    time_s,
+                    out.reference_age_ticks.map(|a| time_s - a as f64 * ts),
+                ));
+            }
+        } else if tracking {
+            self.stale_since = None;
         }
         let c = &out.position_covariance_m2;
         let line_out = OutLine {
@@ -1075,7 +1558,9 @@ impl<'a> Run<'a> {
             nis_dof: (out.status == TrackStatus::Tracking).then_some(out.nis_dof),
             gated,
             missing,
+            excluded,
             flags,
+            mirror_m: mirror.map(|m| m.coords.into()),
             carrier_slips: (kind == ValueKind::Counts).then_some(&self.slips[..]),
             reference_age_s,
             temperature_c,
