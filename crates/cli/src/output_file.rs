@@ -188,8 +188,6 @@ impl OutputFile {
     /// Marks the file as a stream of complete lines: interrupted, it is kept with the lines
     /// written so far ([`OnInterrupt::KeepCompleteLines`]) instead of removed.
     #[must_use]
-    // For `track --out` (commands/track.rs, `Sink::open`); the allow can go once it calls this.
-    #[allow(dead_code)]
     pub fn keep_complete_lines_on_interrupt(self) -> Self {
         lock(&self.inner).on_interrupt = OnInterrupt::KeepCompleteLines;
         self

@@ -152,8 +152,8 @@ fn a_closed_standard_output_ends_locate_quietly() {
 }
 
 /// A live session (`--input -` fed slowly, still open) with `--out live.jsonl`, stopped by
-/// `signal` once its temporary output file exists: the program ends by that signal and
-/// leaves no temporary file; an output file, if there is one, holds complete lines only.
+/// `signal` once it has written lines: the program ends by that signal, leaves no temporary
+/// file, and `live.jsonl` holds the complete lines written so far.
 #[cfg(unix)]
 fn interrupt_a_live_session(signal: &str, number: i32) {
     use std::os::unix::process::ExitStatusExt;
@@ -190,8 +190,17 @@ fn interrupt_a_live_session(signal: &str, number: i32) {
         );
         std::thread::sleep(Duration::from_millis(20));
     }
-    // Time to read and track what was sent.
-    std::thread::sleep(Duration::from_millis(300));
+    // Until the tracker has written lines (each is flushed in a live session).
+    let written = || {
+        temporaries(&d)
+            .iter()
+            .any(|t| std::fs::metadata(d.join(t)).is_ok_and(|m| m.len() > 0))
+    };
+    while !written() {
+        assert!(Instant::now() < deadline, "no line was written");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(100));
     let status = Command::new("kill")
         .args([&format!("-{signal}"), &child.id().to_string()])
         .status()
@@ -201,25 +210,24 @@ fn interrupt_a_live_session(signal: &str, number: i32) {
     drop(input);
     assert_eq!(status.signal(), Some(number), "{status:?}: {stderr}");
     assert_eq!(temporaries(&d), Vec::<String>::new(), "{stderr}");
-    // Kept (once track marks its output as lines) or not there: never a partial line.
-    if let Ok(text) = std::fs::read_to_string(d.join("live.jsonl")) {
-        assert!(text.ends_with('\n'), "{text}");
-        for line in text.lines() {
-            serde_json::from_str::<serde_json::Value>(line).unwrap();
-        }
+    // The lines written so far are kept, complete: never a partial line.
+    let text = std::fs::read_to_string(d.join("live.jsonl")).expect("live.jsonl is kept");
+    assert!(text.ends_with('\n') && text.lines().count() > 0, "{text}");
+    for line in text.lines() {
+        serde_json::from_str::<serde_json::Value>(line).unwrap();
     }
     std::fs::remove_dir_all(&d).unwrap();
 }
 
 #[cfg(unix)]
 #[test]
-fn ctrl_c_on_a_live_session_leaves_no_temporary_file() {
+fn ctrl_c_on_a_live_session_keeps_its_lines() {
     interrupt_a_live_session("INT", 2);
 }
 
 #[cfg(unix)]
 #[test]
-fn sigterm_on_a_live_session_leaves_no_temporary_file() {
+fn sigterm_on_a_live_session_keeps_its_lines() {
     interrupt_a_live_session("TERM", 15);
 }
 

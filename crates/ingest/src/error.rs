@@ -107,6 +107,11 @@ impl fmt::Display for Problem {
             Problem::OutOfRange { value, accepted } => {
                 write!(f, "{value} is outside the accepted range {accepted}")
             }
+            Problem::TimeBackwards { time_s, previous_s } if time_s == previous_s => write!(
+                f,
+                "time {time_s} s repeats the time of the previous record of the same sender \
+                 (a duplicated record?)"
+            ),
             Problem::TimeBackwards { time_s, previous_s } => write!(
                 f,
                 "time {time_s} s goes backwards (previous record at {previous_s} s)"
