@@ -385,3 +385,22 @@ fn header_errors_after_a_bom_are_still_header_errors() {
     .unwrap();
     assert!(matches!(e, IngestError::Header { column: 26, .. }), "{e}");
 }
+
+/// The setup tables (the joints file, TOF.csv) skip a Latin-1 comment line as the measurement
+/// readers do; a Latin-1 data line is still refused.
+#[test]
+fn setup_tables_skip_comments_in_any_encoding() {
+    use ultrapose_ingest::setup::JointsReader;
+    let data = b"time_s,q1_rad,q2_rad,q3_rad\n# room at 20\xB0C\n0.0,0.1,0.2,0.3\n";
+    let mut r = JointsReader::new(&data[..], "joints.csv").unwrap();
+    let row = r.next_row().unwrap().unwrap();
+    assert_eq!((row.line, row.q_rad), (3, [0.1, 0.2, 0.3]));
+    assert!(r.next_row().unwrap().is_none());
+    let bad = b"time_s,q1_rad,q2_rad,q3_rad\n0.0,0.1,0.2,0.3\xB0\n";
+    let mut r = JointsReader::new(&bad[..], "joints.csv").unwrap();
+    let e = r.next_row().unwrap_err().to_string();
+    assert!(
+        e.contains("joints.csv") && e.contains("not valid UTF-8"),
+        "{e}"
+    );
+}

@@ -229,6 +229,10 @@ impl<R: BufRead> TableLines<R> {
                     ));
                 }
                 Some((line, Line::NotUtf8)) => {
+                    // A comment is not data, whatever its encoding (`# 20\xB0C` in Latin-1).
+                    if crate::csv::is_comment(self.lines.bytes()) {
+                        continue;
+                    }
                     return Err(self.err(
                         line,
                         self.first_column.clone(),
