@@ -242,7 +242,9 @@ fn fit_of_the_bundled_recording_recovers_the_generating_model() {
     // 3rd-order time model (Sec. 6.2.1), principal time constant 5.31 s. Tolerances: the
     // acceptance of issue 6 for 4000 s, which the library meets for every seed tried
     // (crates/turbulence/tests/identify.rs): STD 10 %, D 20 %, time constant 20 %.
-    // Measured on this recording: STD +5.2 %, D +5.0 %, time constant -0.3 %.
+    // Measured on this recording: STD +2.4 % (the white part excluded, the line removed),
+    // D +5.4 %, time constant +2.1 % (the band fit before the Whittle likelihood: +5.2 %,
+    // +5.0 %, -0.3 %).
     let set = NoiseSet::NC1;
     let tau = set
         .realization_config()
@@ -269,7 +271,7 @@ fn fit_of_the_bundled_recording_recovers_the_generating_model() {
     assert_eq!(v["samples"].as_u64(), Some(8000));
     assert!((v["sample_period_s"].as_f64().unwrap() - 0.5).abs() < 1e-12);
     // The slow complex pair (truth -0.03 +- j0.031 Hz) is the best-determined part of the
-    // time model: within 20 % at 4000 s (measured here: 0.4 % and 1.5 %).
+    // time model: within 20 % at 4000 s (measured here: 2.1 % and 1.6 %).
     let pair = poles
         .iter()
         .map(floats)
@@ -278,6 +280,242 @@ fn fit_of_the_bundled_recording_recovers_the_generating_model() {
     assert!(
         (pair[0] / -0.03 - 1.0).abs() < 0.2 && (pair[1] / 0.031 - 1.0).abs() < 0.2,
         "{pair:?}"
+    );
+    // Uncertainties (joint Whittle likelihood of the eight channels): every root identified
+    // on this collinear layout, also the fast zero beyond the 1 Hz Nyquist frequency (its
+    // ln-spread 0.28 here), and each root within 3.5 of its ln-spreads of the truth
+    // (Sec. 6.2.1); the white floor (1.4 % of the variance, NC1) likewise.
+    assert_eq!(v["time_fit_method"], "joint");
+    assert_eq!(v["correlated_component"], true);
+    let pole_sd = floats(&v["poles_ln_sd"]);
+    let zero_sd = floats(&v["zeros_ln_sd"]);
+    assert!(
+        v["poles_identified"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|b| b == true)
+    );
+    assert!(
+        v["zeros_identified"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .all(|b| b == true)
+    );
+    let real = floats(&poles[2]);
+    assert!((real[0] / -0.73).ln().abs() < 3.5 * pole_sd[2], "{real:?}");
+    let mut z: Vec<(f64, f64)> = zeros
+        .iter()
+        .map(floats)
+        .zip(zero_sd)
+        .map(|(z, sd)| (z[0], sd))
+        .collect();
+    z.sort_by(|a, b| b.0.total_cmp(&a.0));
+    for ((zero, sd), truth) in z.iter().zip([-0.081, -1.5]) {
+        assert!((zero / truth).ln().abs() < 3.5 * sd, "{zero} (sd {sd})");
+    }
+    let white = v["white_variance_fraction"].as_f64().unwrap();
+    let white_sd = v["white_variance_fraction_ln_sd"].as_f64().unwrap();
+    assert!((white / 0.014).ln().abs() < 3.5 * white_sd, "{white}");
+    assert_eq!(v["fourier_frequencies"].as_u64(), Some(3999));
+    assert_eq!(v["detrended"], true);
+    assert!(
+        v["warnings"].as_array().unwrap().is_empty(),
+        "{}",
+        v["warnings"]
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A one-channel geometry (a 1 m ray, column S1M1) in `dir`.
+fn one_ray_geometry(dir: &Path) -> PathBuf {
+    let path = dir.join("one.toml");
+    std::fs::write(
+        &path,
+        "[[microphone]]\nname = \"M1\"\nposition_m = [1.0, 0.0, 0.0]\n\
+         [[sender]]\nname = \"S1\"\nposition_m = [0.0, 0.0, 0.0]\n\
+         [[channel]]\ncolumn = \"S1M1\"\nsender = \"S1\"\nmicrophone = \"M1\"\n",
+    )
+    .unwrap();
+    path
+}
+
+/// Writes a one-channel recording (TOF of a 1 m ray plus `samples`) at period `t`.
+fn write_one_channel(path: &Path, samples: &[f64], t: f64) {
+    let mut text = String::from("time_s,S1M1\n");
+    for (k, v) in samples.iter().enumerate() {
+        text += &format!("{},{:.12e}\n", k as f64 * t, 1.0 / 343.0 + v);
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+/// 1 h at 2 Hz of a 1 m ray under NC1 (the thesis's time model, Sec. 6.2.1).
+fn one_ray_hour() -> Vec<f64> {
+    let set = NoiseSet::NC1;
+    let ray = Ray::new(Point3::origin(), Point3::new(1.0, 0.0, 0.0));
+    let rec = synthetic_recording(
+        &set.realization_config().unwrap(),
+        &set.white_noise().unwrap(),
+        &[ray],
+        7200,
+        0.5,
+        21,
+    )
+    .unwrap();
+    rec.samples.column(0).iter().copied().collect()
+}
+
+#[test]
+fn fit_of_one_channel_reports_what_it_cannot_determine() {
+    // One 1 m ray at 2 Hz: the correlation distance is undetermined (null, Table 8.3's
+    // 0.6 m assumed, a warning), and the fast zero (-1.5 Hz, beyond the 1 Hz Nyquist
+    // frequency) is not identified (crates/turbulence/tests/identify_whittle.rs): the text
+    // says so; the slow pair is.
+    let dir = temp_dir("noise-fit-one");
+    let geo = one_ray_geometry(&dir);
+    let rec = dir.join("one.csv");
+    write_one_channel(&rec, &one_ray_hour(), 0.5);
+    let args = [
+        "noise",
+        "fit",
+        "--tof",
+        rec.to_str().unwrap(),
+        "--geometry",
+        geo.to_str().unwrap(),
+    ];
+    let v = json(&[&args[..], &["--json"]].concat());
+    assert!(v["correlation_distance_m"].is_null());
+    assert!(v["correlation_distance_range_m"].is_null());
+    assert_eq!(v["correlation_distance_assumed_m"].as_f64(), Some(0.6));
+    assert_eq!(v["time_fit_method"], "channel-average");
+    let zeros = v["zeros_hz"].as_array().unwrap();
+    let fast = (0..2)
+        .max_by(|&a, &b| {
+            floats(&zeros[a])[0]
+                .abs()
+                .total_cmp(&floats(&zeros[b])[0].abs())
+        })
+        .unwrap();
+    assert_eq!(v["zeros_identified"][fast], false);
+    assert_eq!(v["poles_identified"][0], true);
+    let out = ultrapose(&args);
+    assert_eq!(out.status.code(), Some(0));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stdout.contains("undetermined") && stdout.contains("not identified"),
+        "{stdout}"
+    );
+    assert!(
+        stderr.contains("do not determine the correlation distance"),
+        "{stderr}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn fit_screens_slips_drifts_white_and_constant_recordings() {
+    let dir = temp_dir("noise-fit-screen");
+    let geo = one_ray_geometry(&dir);
+    let geo = geo.to_str().unwrap();
+    let base = one_ray_hour();
+    let fit = |name: &str, samples: &[f64], extra: &[&str]| {
+        let path = dir.join(name);
+        write_one_channel(&path, samples, 0.5);
+        let mut a = vec![
+            "noise",
+            "fit",
+            "--tof",
+            path.to_str().unwrap(),
+            "--geometry",
+            geo,
+        ];
+        a.extend(extra);
+        let out = ultrapose(&a);
+        let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+        let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+        (out.status.code(), stdout, stderr)
+    };
+    let std_of = |stdout: &str| -> f64 {
+        let v: serde_json::Value = serde_json::from_str(stdout).unwrap();
+        v["std_at_1m_s"].as_f64().unwrap()
+    };
+    let (_, clean, _) = fit("clean.csv", &base, &["--json"]);
+    let clean_std = std_of(&clean);
+    // Five +25 us carrier slips (the audit's case): repaired, counted, named.
+    let mut slips = base.clone();
+    for k in [500, 1800, 3001, 4444, 6000] {
+        slips[k] += 25e-6;
+    }
+    let (code, stdout, stderr) = fit("slips.csv", &slips, &["--json"]);
+    assert_eq!(code, Some(0));
+    let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(v["screening"][0]["column"], "S1M1");
+    assert_eq!(v["screening"][0]["slip_samples"].as_u64(), Some(5));
+    assert_eq!(v["screening"][0]["slip_events"].as_u64(), Some(5));
+    assert!((std_of(&stdout) / clean_std - 1.0).abs() < 1e-3);
+    assert!(
+        stderr.contains("channel S1M1: 5 samples in carrier slips"),
+        "{stderr}"
+    );
+    let (code, _, stderr) = fit("slips2.csv", &slips, &["--outliers", "refuse"]);
+    assert_eq!(code, Some(1));
+    assert!(
+        stderr.contains("slips2.csv") && stderr.contains("channel S1M1"),
+        "{stderr}"
+    );
+    // A drift of 1 us per hour: removed by default (noted), kept and warned of otherwise.
+    let drift: Vec<f64> = base
+        .iter()
+        .enumerate()
+        .map(|(k, v)| v + 1e-6 * k as f64 / 7200.0)
+        .collect();
+    let (_, stdout, stderr) = fit("drift.csv", &drift, &["--json"]);
+    assert!((std_of(&stdout) / clean_std - 1.0).abs() < 0.02);
+    assert!(
+        stderr.contains("note: channel S1M1: the line removed"),
+        "{stderr}"
+    );
+    // Kept, the drift reads as a pole slower than the recording: refused (exit status 1)
+    // with the line named, or fitted with an inflated STD and a warning.
+    let (code, stdout, stderr) = fit("drift2.csv", &drift, &["--json", "--no-detrend"]);
+    if code == Some(0) {
+        assert!(std_of(&stdout) > 1.3 * clean_std);
+        assert!(stderr.contains("a line explains"), "{stderr}");
+    } else {
+        assert_eq!(code, Some(1));
+        assert!(
+            stderr.contains("drop --no-detrend") && stderr.contains("channel S1M1"),
+            "{stderr}"
+        );
+    }
+    // White noise only: no correlated component.
+    let mut state = 12345u64;
+    let mut uniform = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    };
+    let white: Vec<f64> = (0..4000)
+        .map(|_| {
+            let (a, b) = (uniform(), uniform());
+            0.3e-6 * (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
+        })
+        .collect();
+    let (code, stdout, _) = fit("white.csv", &white, &[]);
+    assert_eq!(code, Some(0));
+    assert!(stdout.contains("no correlated component"), "{stdout}");
+    // A constant channel: exit status 1 naming the file and the column.
+    let (code, stdout, stderr) = fit("const.csv", &vec![0.0; 1000], &[]);
+    assert_eq!(code, Some(1));
+    assert!(stdout.is_empty());
+    assert!(
+        stderr.contains("const.csv")
+            && stderr.contains("channel S1M1")
+            && stderr.contains("constant"),
+        "{stderr}"
     );
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -1,5 +1,8 @@
-//! Benchmarks: P_II per ray pair (quadrature at 1e-8 and 1e-12, closed forms, App. A) and
-//! the cost of a TC1 noise realization (62 s) per simulated second.
+//! Benchmarks: P_II per ray pair (quadrature at 1e-8 and 1e-12, closed forms, App. A), the
+//! cost of a TC1 noise realization (62 s) per simulated second, and the identification of a
+//! recording (`identify`: 1 h at 50 Hz of one ray, where the band fit took 10-22 s and 537 s
+//! on a drifting record, about 0.14 s now; 4000 s at 2 Hz of the eight Fig. 6.6 channels
+//! with the joint likelihood).
 
 #![allow(missing_docs)]
 
@@ -131,5 +134,37 @@ fn bench_realization(cr: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_pii, bench_realization);
+fn bench_identify(cr: &mut Criterion) {
+    use ultrapose_turbulence::identify::{
+        IdentifyOptions, fit_time_model, identify, synthetic_recording,
+    };
+    let set = NoiseSet::NC1;
+    let cfg = set.realization_config().unwrap();
+    let white = set.white_noise().unwrap();
+    let one = vec![Ray::new(Point3::origin(), Point3::new(1.0, 0.0, 0.0))];
+    let hour_50hz = synthetic_recording(&cfg, &white, &one, 180_000, 0.02, 1).unwrap();
+    let mics: Vec<Point3<f64>> = (0..4)
+        .map(|i| Point3::new(0.4 * i as f64, 0.0, 0.0))
+        .collect();
+    let senders = [Point3::new(-0.3, 0.0, 0.0), Point3::new(-0.65, 0.0, 0.0)];
+    let fig_6_6: Vec<Ray> = senders
+        .iter()
+        .flat_map(|s| mics.iter().map(move |m| Ray::new(*s, *m)))
+        .collect();
+    let fig_4000s = synthetic_recording(&cfg, &white, &fig_6_6, 8000, 0.5, 1).unwrap();
+    let mut group = cr.benchmark_group("identify");
+    group.sample_size(10);
+    group.bench_function("one_ray_1h_50hz", |bn| {
+        bn.iter(|| identify(black_box(&hour_50hz), &IdentifyOptions::default()).unwrap())
+    });
+    group.bench_function("time_model_only_1h_50hz", |bn| {
+        bn.iter(|| fit_time_model(black_box(&hour_50hz.samples), 0.02, 3, 2).unwrap())
+    });
+    group.bench_function("fig_6_6_4000s_2hz_joint", |bn| {
+        bn.iter(|| identify(black_box(&fig_4000s), &IdentifyOptions::default()).unwrap())
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_pii, bench_realization, bench_identify);
 criterion_main!(benches);

@@ -1,52 +1,74 @@
 //! Identification of the turbulence model from recordings of static rays (thesis Sec. 6.2,
 //! the experiments of Figs. 6.6 and 6.11, and the further research of Sec. 9.2): the STD at
 //! 1 m, the correlation distance (fitting (6.10) with the quadrature), and a Gauss-Markov
-//! time model of chosen order (fitting the empirical spectrum, as Fig. 6.5 does).
+//! time model of chosen order with the uncertainty of each pole and zero. [`identify`] is
+//! what `ultrapose noise fit` runs:
 //!
-//! The time model is fitted to the Welch spectrum of the channels (each normalized to unit
-//! variance, then averaged), taken at every frequency bin and averaged in 48 log-spaced
-//! bands ([`welch_psd_log_bands`]); each band weighs as many bins as it holds, and the model
-//! has a white floor for the receiver background and reverberation noise
-//! ([`fit_spectrum_with_white_floor`]; its level is [`Identification::white_variance_fraction`]).
-//! This is what `ultrapose noise fit` runs.
+//! 1. Screening ([`screen`]): carrier slips (first differences within a quarter period of a
+//!    whole number of 25 us periods, Sec. 4.3.3) are undone exactly, spikes (beyond 8 robust
+//!    STDs of a running median of 7) interpolated, level jumps and a linear trend reported;
+//!    a least-squares line is removed by default ([`IdentifyOptions`]). A channel with more
+//!    than 1 % spikes or slip events is refused, a constant or non-finite one is degenerate.
+//! 2. Space: the amplitude and the correlation distance of (6.10) fitted to the empirical
+//!    covariance; with one channel (or channels that do not constrain it) the distance is
+//!    reported undetermined and Table 8.3's is assumed.
+//! 3. Time: the Whittle likelihood Σ_k ln S(f_k) + I(f_k)/S(f_k) of the periodogram at every
+//!    Fourier frequency f_k = k/(nT) strictly between 0 and the Nyquist frequency, with S
+//!    the exact spectrum of the sampled continuous model (aliasing included, by the residues
+//!    of its autocovariance) plus a white floor. The parametrization stays continuous (ln
+//!    ω_n, ln ζ of each pole pair, ln |p| of a real pole, ln |z| of each zero): the
+//!    auditor's ARMA(3,3) fits of the same data were ill-posed. Bins above k = 50 are pooled
+//!    in blocks 2 % wide (the likelihood of averaged ordinates, K (ln S + Ī/S)), which keeps
+//!    a 1 h record at 50 Hz (90 000 frequencies) to about 450 blocks; the periodogram of a
+//!    detrended record is divided by the share of each bin the line did not take. The fit is
+//!    first to the channel-averaged periodogram (Nelder-Mead on the likelihood with the
+//!    variance profiled out, from templates placed where their likelihood is best, then
+//!    Fisher scoring), then, with several channels and a determined distance, to the joint
+//!    likelihood of all cross-periodograms, S(f) = v s(f) Σ + T diag(q): the turbulence is
+//!    common to the channels through the spatial covariance Σ, the white levels q_j are
+//!    their own. On the collinear Fig. 6.6 layout three double differences cancel the
+//!    turbulence exactly; their white spectra pin the white floor, which identifies the fast
+//!    zero at 2 Hz that one channel cannot.
+//! 4. Uncertainty: the inverse Fisher information of the likelihood maximized gives each
+//!    root's ln-spread ([`RootEstimate`]; "identified" up to 1, a factor e); a
+//!    likelihood-ratio test against white noise reports a recording without a correlated
+//!    component; poles beyond the Nyquist frequency, nearly cancelling pole-zero pairs, a
+//!    record short for its time constant or not reaching the low-frequency plateau are
+//!    warned of ([`IdentifyWarning`]).
 //!
 //! # What a recording determines (synthetic Fig. 6.6 recordings, NC1, 2 Hz)
 //!
-//! Truth: the thesis's 3rd-order model, poles -0.03 +- j0.031 Hz and -0.73 Hz, zeros
+//! Truth: the thesis's 3rd-order model, poles -0.03 ± j0.031 Hz and -0.73 Hz, zeros
 //! -0.081 Hz and -1.5 Hz, principal time constant 5.31 s; white floor 1.4 % of the variance.
-//! Measured with the set-up of `tests/identify.rs` (its `run`), seeds 1000..1015; the tests
-//! assert the parts that hold for every seed they run:
+//! Measured with the set-up of `tests/identify.rs` (its `run`), seeds 1000..1015:
 //!
-//! | length | time constant: mean, sd, within 20 % | real pole: mean, sd, within 50 % | slow zero |
-//! | --- | --- | --- | --- |
-//! | 4000 s | 5.34 s, 1.07 s, 11/16 | -0.65 Hz, 0.25 Hz, 13/16 | -0.051..-0.156 Hz |
-//! | 16 000 s | 5.08 s, 0.63 s, 15/16 | -0.56 Hz, 0.39 Hz, 9/16 | -0.004..-0.099 Hz |
-//! | 64 000 s | 5.32 s, 0.20 s, 16/16 | -0.72 Hz, 0.19 Hz, 16/16 | -0.075..-0.090 Hz |
+//! | length | time constant: mean, sd, within 20 % | real pole: mean, sd, within 50 % | slow zero | fast zero identified |
+//! | --- | --- | --- | --- | --- |
+//! | 1000 s | 5.09 s, 0.93 s, 13/16 | -0.90 Hz, 0.39 Hz, 8/16 | -0.159..-0.045 Hz | 2/16 |
+//! | 4000 s | 5.38 s, 0.34 s, 16/16 | -0.78 Hz, 0.23 Hz, 13/16 | -0.097..-0.068 Hz | 11/16 |
+//! | 16 000 s | 5.30 s, 0.12 s, 16/16 | -0.80 Hz, 0.18 Hz, 14/16 | -0.085..-0.075 Hz | 13/16 |
+//! | 64 000 s | 5.33 s, 0.07 s, 16/16 | -0.76 Hz, 0.06 Hz, 16/16 | -0.084..-0.077 Hz | 16/16 |
 //!
-//! The time constant is within 20 % for 39 of 40 seeds at 16 000 s (the previous
-//! estimator, below: 38 of 40); the real pole and the slow zero need recordings of many
-//! hours (64 000 s is 17.8 h). The fast zero (-1.5 Hz) lies above the 1 Hz Nyquist
-//! frequency of 2 Hz sampling and is not identified at any length tried: fits put it
-//! anywhere from -0.4 Hz to beyond -1e4 Hz (a zero at infinity: the model has effectively
-//! one zero). At 16 000 s a few seeds trade the real pole for a slow pole-zero pair (e.g.
-//! pole -0.046 Hz, zero -0.023 Hz) that fits the low-frequency scatter better than the
-//! truth does; it then becomes the principal pole (seed 1004: time constant -35 %).
+//! The band fit this replaces (Welch segments of n/16 samples, 48 log bands, least squares
+//! on the log spectrum up to 0.45 fs, no cross-spectra) gave at 4000 s a time constant of
+//! 5.34 ± 1.07 s (11/16 within 20 %), a slow zero anywhere in -0.051..-0.156 Hz, and at
+//! 64 000 s still sd 0.20 s and 0.19 Hz with the fast zero never identified (-0.4 Hz to
+//! beyond -1e4 Hz). On single 1 m channels (`tests/identify_whittle.rs`) the reported
+//! ln-spreads equal the Cramér-Rao bounds an independent computation gives at the truth
+//! (within 25 % at 10 Hz and 50 Hz, 1 h), the errors over seeds scatter as reported, and the
+//! estimates agree with an independent Whittle fit (Python/scipy) to a tenth of the spread.
+//! At 10-50 Hz the band fit's segments (set in samples) lost the frequencies below
+//! 0.08-0.1 Hz of 10 min records and returned near-undamped spurious pairs with time
+//! constants up to 44 000 s; its effective-sample count was quadratic in the lags (537 s
+//! for 1 h at 50 Hz of a drifting record, now about 0.14 s in all; `benches/turbulence.rs`).
 //!
-//! The previous estimator sampled the spectrum at 48 frequencies, gave each one weight and
-//! had no white floor. Its fast real pole and zero were not estimates of the turbulence's:
-//! even on the expected spectrum (infinitely long data) they went to -9.6 Hz and -5.4 Hz to
-//! imitate the white floor (test `white_floor_makes_the_spectrum_fit_exact_on_the_expected_spectrum`),
-//! and since its segments grow with the recording (n/16 samples) its per-frequency scatter
-//! did not fall with length: real pole median -6.3 Hz at 4000 s, -0.48 Hz at 16 000 s,
-//! -6.3 Hz at 64 000 s. On the bundled 4000 s recording (the `synthetic_recording` example,
-//! seed 0) it gave poles -0.0325 +- j0.0318 Hz and -10.5 Hz, zeros -0.100 Hz and -5.31 Hz,
-//! time constant 4.90 s; this estimator gives -0.0301 +- j0.0315 Hz and -0.32 Hz, zeros
-//! -0.084 Hz and -0.40 Hz, 5.29 s. STD and correlation distance come from the spatial fit
-//! and did not change.
+//! The band fit remains as [`fit_spectrum`] (used for the 2nd-order approximation of the
+//! thesis model, [`GaussMarkov::thesis_second_order`]), [`fit_spectrum_with_white_floor`]
+//! and [`welch_psd_log_bands`], for spectra to plot.
 
-use nalgebra::{Complex, DMatrix, Point3};
+use nalgebra::{Complex, DMatrix, DVector, Point3};
 
-use crate::error::{TurbulenceError, positive};
+use crate::error::{TurbulenceError, non_negative, positive};
 use crate::space::{KernelShape, Ray, SpaceKernel, p_ii, p_ii_with_tolerance};
 use crate::time::GaussMarkov;
 
@@ -481,28 +503,100 @@ pub fn welch_psd_normalized(
     out
 }
 
-/// In-place discrete Fourier transform X_k = sum_i x_i e^{-j 2 pi k i / L}: radix-2 for a
-/// power-of-two length, direct sums otherwise.
+/// In-place discrete Fourier transform X_k = sum_i x_i e^{-j 2 pi k i / L} of any length:
+/// radix-2 for a power of two, Bluestein's chirp-z convolution (power-of-two transforms)
+/// otherwise, so every length costs O(L log L).
 fn dft(x: &mut [Complex<f64>]) {
-    let n = x.len();
-    if n < 2 {
-        return;
-    }
-    if !n.is_power_of_two() {
-        let out: Vec<Complex<f64>> = (0..n)
+    DftPlan::new(x.len()).run(x);
+}
+
+/// Twiddle factors e^{-j 2π k / n}, k < n / 2, of a power-of-two length n.
+fn twiddles(n: usize) -> Vec<Complex<f64>> {
+    (0..n / 2)
+        .map(|k| Complex::from_polar(1.0, -2.0 * std::f64::consts::PI * k as f64 / n as f64))
+        .collect()
+}
+
+/// A DFT of one length, its tables computed once (for several columns).
+struct DftPlan {
+    n: usize,
+    /// Twiddles of the power-of-two length used (n, or Bluestein's m).
+    table: Vec<Complex<f64>>,
+    /// Bluestein: the chirp w_k = e^{j π k² / n} and the transform of its convolution
+    /// kernel (length m).
+    chirp: Vec<Complex<f64>>,
+    kernel: Vec<Complex<f64>>,
+}
+
+impl DftPlan {
+    fn new(n: usize) -> Self {
+        if n < 2 || n.is_power_of_two() {
+            return Self {
+                n,
+                table: twiddles(n.max(1)),
+                chirp: Vec::new(),
+                kernel: Vec::new(),
+            };
+        }
+        // Bluestein: 2 j k = j^2 + k^2 - (k - j)^2, so with w_m = e^{j pi m^2 / n},
+        // X_k = conj(w_k) sum_j (x_j conj(w_j)) w_{k-j}: a convolution, done by FFTs.
+        let m = (2 * n - 1).next_power_of_two();
+        let table = twiddles(m);
+        let chirp: Vec<Complex<f64>> = (0..n)
             .map(|k| {
-                let step =
-                    Complex::from_polar(1.0, -2.0 * std::f64::consts::PI * k as f64 / n as f64);
-                let mut ph = Complex::new(1.0, 0.0);
-                let mut acc = Complex::new(0.0, 0.0);
-                for v in x.iter() {
-                    acc += ph * v;
-                    ph *= step;
-                }
-                acc
+                // k^2 mod 2n keeps the angle exact for long transforms.
+                let e = ((k as u128 * k as u128) % (2 * n as u128)) as f64;
+                Complex::from_polar(1.0, std::f64::consts::PI * e / n as f64)
             })
             .collect();
-        x.copy_from_slice(&out);
+        let mut kernel = vec![Complex::new(0.0, 0.0); m];
+        kernel[0] = chirp[0];
+        for k in 1..n {
+            kernel[k] = chirp[k];
+            kernel[m - k] = chirp[k];
+        }
+        fft_radix2(&mut kernel, &table, false);
+        Self {
+            n,
+            table,
+            chirp,
+            kernel,
+        }
+    }
+
+    fn run(&self, x: &mut [Complex<f64>]) {
+        assert_eq!(x.len(), self.n, "DFT plan length");
+        if self.n < 2 {
+            return;
+        }
+        if self.chirp.is_empty() {
+            fft_radix2(x, &self.table, false);
+            return;
+        }
+        let m = self.kernel.len();
+        let mut a = vec![Complex::new(0.0, 0.0); m];
+        for ((a, v), w) in a.iter_mut().zip(x.iter()).zip(&self.chirp) {
+            *a = v * w.conj();
+        }
+        fft_radix2(&mut a, &self.table, false);
+        for (a, b) in a.iter_mut().zip(&self.kernel) {
+            *a *= b;
+        }
+        fft_radix2(&mut a, &self.table, true);
+        let scale = 1.0 / m as f64;
+        for ((x, a), w) in x.iter_mut().zip(&a).zip(&self.chirp) {
+            *x = a * w.conj() * scale;
+        }
+    }
+}
+
+/// Radix-2 FFT of a power-of-two length in place with the twiddles `table` of that length
+/// ([`twiddles`], computed directly, not by recurrence: accurate to rounding for any
+/// length); `inverse`: e^{+j...}, unscaled.
+fn fft_radix2(x: &mut [Complex<f64>], table: &[Complex<f64>], inverse: bool) {
+    let n = x.len();
+    debug_assert!(n.is_power_of_two() && table.len() == n / 2);
+    if n < 2 {
         return;
     }
     let mut j = 0usize;
@@ -517,28 +611,70 @@ fn dft(x: &mut [Complex<f64>]) {
             x.swap(i, j);
         }
     }
+    let mut stage = Vec::with_capacity(n / 2);
     let mut len = 2;
     while len <= n {
         let half = len / 2;
-        for k in 0..half {
-            // Twiddles computed directly (no recurrence): accurate to rounding for any length.
-            let w = Complex::from_polar(1.0, -2.0 * std::f64::consts::PI * k as f64 / len as f64);
-            for start in (0..n).step_by(len) {
-                let u = x[start + k];
-                let v = x[start + k + half] * w;
-                x[start + k] = u + v;
-                x[start + k + half] = u - v;
+        let stride = n / len;
+        // This stage's twiddles, contiguous.
+        stage.clear();
+        stage.extend((0..half).map(|k| {
+            let w = table[k * stride];
+            if inverse { w.conj() } else { w }
+        }));
+        for chunk in x.chunks_exact_mut(len) {
+            let (lo, hi) = chunk.split_at_mut(half);
+            for ((u, v), w) in lo.iter_mut().zip(hi.iter_mut()).zip(&stage) {
+                let t = *v * w;
+                *v = *u - t;
+                *u += t;
             }
         }
         len <<= 1;
     }
 }
 
+/// DFTs of the columns of `x` (rows = time) at bins 1..=⌊(n-1)/2⌋ (the Fourier
+/// frequencies strictly between 0 and the Nyquist frequency), two real columns per complex
+/// transform. Returns one vector per column.
+fn column_dfts(x: &DMatrix<f64>) -> Vec<Vec<Complex<f64>>> {
+    let n = x.nrows();
+    let m = x.ncols();
+    let top = (n.saturating_sub(1)) / 2;
+    let mut out = Vec::with_capacity(m);
+    let mut buf = vec![Complex::new(0.0, 0.0); n];
+    let plan = DftPlan::new(n);
+    let mut col = 0;
+    while col < m {
+        let pair = col + 1 < m;
+        for (i, b) in buf.iter_mut().enumerate() {
+            *b = Complex::new(x[(i, col)], if pair { x[(i, col + 1)] } else { 0.0 });
+        }
+        plan.run(&mut buf);
+        // Z = X_a + j X_b with X_a, X_b Hermitian: X_a,k = (Z_k + conj Z_{n-k}) / 2,
+        // X_b,k = (Z_k - conj Z_{n-k}) / (2 j).
+        let a: Vec<Complex<f64>> = (1..=top)
+            .map(|k| (buf[k] + buf[n - k].conj()) * 0.5)
+            .collect();
+        out.push(a);
+        if pair {
+            let b: Vec<Complex<f64>> = (1..=top)
+                .map(|k| (buf[k] - buf[n - k].conj()) * Complex::new(0.0, -0.5))
+                .collect();
+            out.push(b);
+        }
+        col += 2;
+    }
+    out
+}
+
 /// Welch estimate of the two-sided PSD (per Hz) of the columns of `samples`, normalized and
 /// averaged as in [`welch_psd_normalized`], at every frequency bin k / (L T) of the segment
 /// length L = `segment_len` (clamped to [2, rows]), and then averaged over `n_bands`
 /// log-spaced bands centred from `fmin_hz` to `fmax_hz`: a band's value is the mean of the
-/// bins inside it, its frequency their geometric mean; bands without a bin are left out.
+/// bins inside it, its frequency their arithmetic mean (where a spectrum varying linearly
+/// across the band equals the band mean; the geometric mean is biased by about 0.1 dB on
+/// f^-4 slopes); bands without a bin are left out.
 /// Returns (frequencies, PSD). Unlike sampling the spectrum at a few frequencies, every bin
 /// is used, so the scatter of a wide (high-frequency) band falls as the recording grows.
 pub fn welch_psd_log_bands(
@@ -605,15 +741,15 @@ pub fn welch_psd_log_bands(
         while k < nbins && (k as f64) * df < a {
             k += 1;
         }
-        let (mut sum, mut log_f, mut m) = (0.0, 0.0, 0usize);
+        let (mut sum, mut sum_f, mut m) = (0.0, 0.0, 0usize);
         while k < nbins && (k as f64) * df < b {
             sum += bins[k];
-            log_f += ((k as f64) * df).ln();
+            sum_f += (k as f64) * df;
             m += 1;
             k += 1;
         }
         if m > 0 {
-            out.freqs_hz.push((log_f / m as f64).exp());
+            out.freqs_hz.push(sum_f / m as f64);
             out.psd.push(sum / (m as f64 * count.max(1) as f64));
             out.bins.push(m);
         }
@@ -624,7 +760,7 @@ pub fn welch_psd_log_bands(
 /// A spectrum averaged in frequency bands, from [`welch_psd_log_bands`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct BandSpectrum {
-    /// Band frequencies (geometric mean of the bins in the band), Hz.
+    /// Band frequencies (arithmetic mean of the bins in the band), Hz.
     pub freqs_hz: Vec<f64>,
     /// Two-sided PSD averaged over the band's bins, per Hz.
     pub psd: Vec<f64>,
@@ -632,6 +768,926 @@ pub struct BandSpectrum {
     pub bins: Vec<usize>,
 }
 
+// ----------------------------------------------------------------------------------------
+// Whittle likelihood on the exact spectrum of the sampled continuous model.
+
+/// Relative width of a block of pooled Fourier frequencies: a block starting at bin k holds
+/// max(1, ⌊0.02 k⌋) bins, so bins below k = 50 stand alone and the spectrum varies by at
+/// most a few percent across a block (its likelihood is then that of averaged ordinates).
+const POOL_RELATIVE_WIDTH: f64 = 0.02;
+
+/// Relative separation below which two poles are pulled apart (to exactly this) before
+/// their residues are taken: the partial fractions of a double pole cancel to rounding
+/// over the separation (error ~ 1e-16 / 1e-5), the model moves by ~1e-5.
+const POLE_SEPARATION: f64 = 1e-5;
+
+/// Largest ln-spread (standard deviation of ln |root|) of a root reported as identified: a
+/// factor e either way.
+pub const IDENTIFIED_LN_SD: f64 = 1.0;
+
+/// e^z - 1 for complex z, accurate near 0.
+fn cexpm1(z: Complex<f64>) -> Complex<f64> {
+    let (x, y) = (z.re, z.im);
+    let s = (0.5 * y).sin();
+    Complex::new(libm::expm1(x) * y.cos() - 2.0 * s * s, x.exp() * y.sin())
+}
+
+/// The unit-variance spectrum of the sampled process of a continuous Gauss-Markov model,
+/// from the residues of its autocovariance: R(τ) = Σ_i r_i e^{s_i |τ|} (poles s_i in rad/s,
+/// conjugates included), so the samples have R_k = Σ_i r_i a_i^{|k|}, a_i = e^{s_i T}, and
+/// S(f) = T Σ_i r_i (1 - a_i²) / ((1 - a_i)² + 2 a_i (1 - cos 2πfT)), the two-sided PSD per
+/// Hz of [`GaussMarkov::sampled_psd`] (aliasing included) in a form that costs a few
+/// operations per frequency and stays accurate for poles far apart (no companion matrix)
+/// and near 0 (expm1).
+#[derive(Debug, Clone)]
+struct ModalSpectrum {
+    t: f64,
+    /// All poles' a_i and residues r_i (conjugates included, normalized to Σ r_i = 1).
+    a: Vec<Complex<f64>>,
+    r: Vec<Complex<f64>>,
+    /// All poles, rad/s.
+    s: Vec<Complex<f64>>,
+    /// One per real pole or conjugate pair: (a, 1 - a, weight · r (1 - a²)).
+    modes: Vec<(Complex<f64>, Complex<f64>, Complex<f64>)>,
+}
+
+impl ModalSpectrum {
+    /// `pole_modes` (Hz): real poles, and complex ones with im > 0 standing for a conjugate
+    /// pair; `zeros_hz` real or in conjugate pairs. None if the model has no positive
+    /// variance (e.g. a pole not in the left half plane).
+    fn new(pole_modes: &[Complex<f64>], zeros_hz: &[Complex<f64>], t: f64) -> Option<Self> {
+        let two_pi = 2.0 * std::f64::consts::PI;
+        let mut modes: Vec<Complex<f64>> = pole_modes.iter().map(|p| p * two_pi).collect();
+        for p in &mut modes {
+            if !(p.re < 0.0 && p.re.is_finite() && p.im.is_finite()) {
+                return None;
+            }
+            if p.im > 0.0 && p.im < POLE_SEPARATION * p.norm() {
+                p.im = POLE_SEPARATION * p.norm();
+            }
+        }
+        for _ in 0..3 {
+            let mut moved = false;
+            for i in 1..modes.len() {
+                for j in 0..i {
+                    let scale = modes[i].norm().max(modes[j].norm());
+                    if (modes[i] - modes[j]).norm() < POLE_SEPARATION * scale {
+                        modes[i] *= 1.0 + 2.0 * POLE_SEPARATION;
+                        moved = true;
+                    }
+                }
+            }
+            if !moved {
+                break;
+            }
+        }
+        let mut all = Vec::with_capacity(2 * modes.len());
+        for p in &modes {
+            all.push(*p);
+            if p.im > 0.0 {
+                all.push(p.conj());
+            }
+        }
+        let zeros: Vec<Complex<f64>> = zeros_hz.iter().map(|z| z * two_pi).collect();
+        let num = |s: Complex<f64>| {
+            zeros
+                .iter()
+                .fold(Complex::new(1.0, 0.0), |acc, z| acc * (s - z))
+        };
+        let mut r = Vec::with_capacity(all.len());
+        for (i, &p) in all.iter().enumerate() {
+            let mut den = Complex::new(1.0, 0.0);
+            for (j, &q) in all.iter().enumerate() {
+                if j != i {
+                    den *= p - q;
+                }
+                den *= -p - q;
+            }
+            r.push(num(p) * num(-p) / den);
+        }
+        let total: f64 = r.iter().map(|v| v.re).sum();
+        if !(total.is_finite() && total > 0.0) {
+            return None;
+        }
+        for v in &mut r {
+            *v /= total;
+        }
+        let a: Vec<Complex<f64>> = all.iter().map(|p| (p * t).exp()).collect();
+        let mut out_modes = Vec::with_capacity(modes.len());
+        let mut k = 0;
+        for p in &modes {
+            let weight = if p.im > 0.0 { 2.0 } else { 1.0 };
+            let one_minus_a = -cexpm1(p * t);
+            let one_minus_a2 = -cexpm1(p * (2.0 * t));
+            out_modes.push((a[k], one_minus_a, r[k] * one_minus_a2 * weight));
+            k += if p.im > 0.0 { 2 } else { 1 };
+        }
+        Some(Self {
+            t,
+            a,
+            r,
+            s: all,
+            modes: out_modes,
+        })
+    }
+
+    /// S at a frequency given by hc = 1 - cos(2π f T) (two-sided, per Hz, unit variance).
+    #[inline]
+    fn eval_hc(&self, hc: f64) -> f64 {
+        let mut acc = 0.0;
+        for (a, oma, c) in &self.modes {
+            let d = oma * oma + a * (2.0 * hc);
+            acc += (c / d).re;
+        }
+        self.t * acc
+    }
+
+    /// Envelope time constant 1/|Re s| (s) of the mode carrying the largest share of the
+    /// variance, |Σ r_i| over a group of poles within 1 % of each other (so a near-double
+    /// pole, whose residues are large and cancel, counts for what it carries; the
+    /// ungrouped shares of [`GaussMarkov::modal_variance_shares`] pick such a pair).
+    #[allow(clippy::needless_range_loop)]
+    fn principal_time_constant_s(&self) -> f64 {
+        let n = self.s.len();
+        let mut used = vec![false; n];
+        let (mut best, mut tau) = (-1.0, f64::NAN);
+        for i in 0..n {
+            if used[i] {
+                continue;
+            }
+            let mut sum = Complex::new(0.0, 0.0);
+            for j in i..n {
+                if !used[j]
+                    && (self.s[j] - self.s[i]).norm() <= 1e-2 * self.s[i].norm()
+                    && self.s[j].im * self.s[i].im >= 0.0
+                {
+                    used[j] = true;
+                    sum += self.r[j];
+                }
+            }
+            if sum.norm() > best {
+                best = sum.norm();
+                tau = 1.0 / self.s[i].re.abs();
+            }
+        }
+        tau
+    }
+
+    /// Σ_{k=1}^{lags} ρ_k² of the unit-variance sampled process (closed form).
+    fn sum_squared_autocorrelation(&self, lags: usize) -> f64 {
+        let mut acc = Complex::new(0.0, 0.0);
+        for i in 0..self.a.len() {
+            for j in 0..self.a.len() {
+                let b = self.a[i] * self.a[j];
+                let one_minus_b = -cexpm1((self.s[i] + self.s[j]) * self.t);
+                let g = if one_minus_b.norm() < 1e-300 {
+                    Complex::new(lags as f64, 0.0)
+                } else {
+                    let bk = ((self.s[i] + self.s[j]) * (self.t * lags as f64)).exp();
+                    b * (Complex::new(1.0, 0.0) - bk) / one_minus_b
+                };
+                acc += self.r[i] * self.r[j] * g;
+            }
+        }
+        acc.re.max(0.0)
+    }
+}
+
+/// (pole modes for [`ModalSpectrum`], all poles, zeros), Hz.
+type Roots = (Vec<Complex<f64>>, Vec<Complex<f64>>, Vec<Complex<f64>>);
+
+/// Per pole: gradient of ln |p| (and of ln ζ for a complex one); per zero: of ln |z|.
+type RootGradients = (Vec<(Vec<f64>, Option<Vec<f64>>)>, Vec<Vec<f64>>);
+
+/// Layout of the time-model parameter vector θ (all natural logarithms, frequencies in Hz):
+/// per pole pair (ln ω_n, ln ζ), then ln |p| of an odd real pole, then ln |z| of each
+/// (real, minimum-phase) zero. A pair with ζ < 1 is a complex pair -ζω_n ± jω_n√(1-ζ²),
+/// with ζ >= 1 two real poles -ω_n (ζ ∓ √(ζ²-1)).
+#[derive(Debug, Clone, Copy)]
+struct RootLayout {
+    n_poles: usize,
+    n_zeros: usize,
+}
+
+impl RootLayout {
+    fn len(&self) -> usize {
+        self.n_poles + self.n_zeros
+    }
+    fn n_pairs(&self) -> usize {
+        self.n_poles / 2
+    }
+    /// (pole modes for [`ModalSpectrum`], all poles, zeros), Hz.
+    fn roots(&self, theta: &[f64]) -> Roots {
+        let mut modes = Vec::with_capacity(self.n_poles);
+        let mut poles = Vec::with_capacity(self.n_poles);
+        let mut k = 0;
+        for _ in 0..self.n_pairs() {
+            let w = theta[k].exp();
+            let mut z = theta[k + 1].exp();
+            k += 2;
+            // Keep away from the double pole at ζ = 1 (residues; model moves by 1e-8).
+            if (z - 1.0).abs() < 1e-8 {
+                z = if z < 1.0 { 1.0 - 1e-8 } else { 1.0 + 1e-8 };
+            }
+            if z < 1.0 {
+                let p = Complex::new(-z * w, w * (1.0 - z * z).sqrt());
+                modes.push(p);
+                poles.push(p);
+                poles.push(p.conj());
+            } else {
+                let d = (z * z - 1.0).sqrt();
+                // ζ - √(ζ²-1) = 1 / (ζ + √(ζ²-1)) without cancellation.
+                let slow = Complex::new(-w / (z + d), 0.0);
+                let fast = Complex::new(-w * (z + d), 0.0);
+                modes.push(slow);
+                modes.push(fast);
+                poles.push(slow);
+                poles.push(fast);
+            }
+        }
+        if self.n_poles % 2 == 1 {
+            let p = Complex::new(-theta[k].exp(), 0.0);
+            modes.push(p);
+            poles.push(p);
+            k += 1;
+        }
+        let zeros = (0..self.n_zeros)
+            .map(|i| Complex::new(-theta[k + i].exp(), 0.0))
+            .collect();
+        (modes, poles, zeros)
+    }
+
+    fn spectrum(&self, theta: &[f64], t: f64) -> Option<ModalSpectrum> {
+        let (modes, _, zeros) = self.roots(theta);
+        ModalSpectrum::new(&modes, &zeros, t)
+    }
+
+    /// Per root of `roots(theta).1` / `.2` (poles then zeros): gradient of ln |root| and,
+    /// for complex poles, of ln ζ, with respect to θ.
+    fn root_gradients(&self, theta: &[f64]) -> RootGradients {
+        let n = self.len();
+        let unit = |i: usize| {
+            let mut g = vec![0.0; n];
+            g[i] = 1.0;
+            g
+        };
+        let mut poles = Vec::new();
+        let mut k = 0;
+        for _ in 0..self.n_pairs() {
+            let z = theta[k + 1].exp();
+            if z < 1.0 {
+                for _ in 0..2 {
+                    poles.push((unit(k), Some(unit(k + 1))));
+                }
+            } else {
+                // ln|p∓| = ln ω + ln(ζ ∓ √(ζ²-1)); d/d ln ζ = ∓ζ / √(ζ²-1).
+                let d = (z * z - 1.0).sqrt().max(1e-12);
+                for sign in [-1.0, 1.0] {
+                    let mut g = unit(k);
+                    g[k + 1] = sign * z / d;
+                    poles.push((g, None));
+                }
+            }
+            k += 2;
+        }
+        if self.n_poles % 2 == 1 {
+            poles.push((unit(k), None));
+            k += 1;
+        }
+        let zeros = (0..self.n_zeros).map(|i| unit(k + i)).collect();
+        (poles, zeros)
+    }
+}
+
+/// Fourier frequencies k / (n T), k = 1..⌊(n-1)/2⌋ (0 and the Nyquist frequency left out),
+/// pooled into blocks of [`POOL_RELATIVE_WIDTH`].
+#[derive(Debug, Clone)]
+struct Blocks {
+    /// First bin (1-based) and number of bins of each block.
+    range: Vec<(usize, usize)>,
+    /// Bins per block, as f64.
+    k: Vec<f64>,
+    /// Mean frequency of each block, Hz.
+    freq_hz: Vec<f64>,
+    /// 1 - cos(2π f T) at the block frequency.
+    hc: Vec<f64>,
+    /// Total number of Fourier frequencies.
+    total: f64,
+}
+
+impl Blocks {
+    fn new(n: usize, t: f64) -> Self {
+        let top = n.saturating_sub(1) / 2;
+        let mut out = Blocks {
+            range: Vec::new(),
+            k: Vec::new(),
+            freq_hz: Vec::new(),
+            hc: Vec::new(),
+            total: top as f64,
+        };
+        let mut k = 1;
+        while k <= top {
+            let len = ((k as f64 * POOL_RELATIVE_WIDTH) as usize).clamp(1, top + 1 - k);
+            let f = (k as f64 + 0.5 * (len as f64 - 1.0)) / (n as f64 * t);
+            let s = (std::f64::consts::PI * f * t).sin();
+            out.range.push((k, len));
+            out.k.push(len as f64);
+            out.freq_hz.push(f);
+            out.hc.push(2.0 * s * s);
+            k += len;
+        }
+        out
+    }
+    /// Mean of `per_bin` (indexed by bin - 1) over each block.
+    fn pool(&self, per_bin: &[f64]) -> Vec<f64> {
+        self.range
+            .iter()
+            .map(|&(k, len)| per_bin[k - 1..k - 1 + len].iter().sum::<f64>() / len as f64)
+            .collect()
+    }
+    fn len(&self) -> usize {
+        self.k.len()
+    }
+}
+
+/// Solves (F + μ diag F) d = -g over the free parameters (those not held at a bound by the
+/// gradient), a Levenberg-Marquardt-damped Fisher-scoring step.
+fn scoring_step(
+    fisher: &DMatrix<f64>,
+    grad: &DVector<f64>,
+    mu: f64,
+    free: &[usize],
+) -> Option<DVector<f64>> {
+    let nf = free.len();
+    let mut a = DMatrix::zeros(nf, nf);
+    let mut b = DVector::zeros(nf);
+    let scale = free
+        .iter()
+        .map(|&i| fisher[(i, i)].abs())
+        .fold(0.0, f64::max)
+        .max(1e-300);
+    for (ii, &i) in free.iter().enumerate() {
+        b[ii] = -grad[i];
+        for (jj, &j) in free.iter().enumerate() {
+            a[(ii, jj)] = fisher[(i, j)];
+        }
+        a[(ii, ii)] += mu * fisher[(i, i)].abs().max(1e-12 * scale) + 1e-14 * scale;
+    }
+    let d = a.cholesky()?.solve(&b);
+    let mut out = DVector::zeros(grad.len());
+    for (ii, &i) in free.iter().enumerate() {
+        out[i] = d[ii];
+    }
+    Some(out)
+}
+
+/// Minimizes a negative log-likelihood by damped Fisher scoring within box bounds.
+/// `derivs` returns (value, gradient, expected information); `value` only the value.
+/// Returns (argmin, min). Steps are capped at 2 in each (logarithmic) parameter.
+fn fisher_scoring<V, D>(
+    x0: &[f64],
+    lower: &[f64],
+    upper: &[f64],
+    value: &V,
+    derivs: &D,
+    max_iter: usize,
+) -> (Vec<f64>, f64)
+where
+    V: Fn(&[f64]) -> f64,
+    D: Fn(&[f64]) -> Option<(f64, DVector<f64>, DMatrix<f64>)>,
+{
+    let n = x0.len();
+    let clamp = |x: &mut [f64]| {
+        for i in 0..n {
+            x[i] = x[i].clamp(lower[i], upper[i]);
+        }
+    };
+    let mut x = x0.to_vec();
+    clamp(&mut x);
+    let Some((mut f, mut g, mut fi)) = derivs(&x) else {
+        return (x, f64::INFINITY);
+    };
+    let mut mu = 1e-3;
+    for _ in 0..max_iter {
+        let free: Vec<usize> = (0..n)
+            .filter(|&i| !((x[i] <= lower[i] && g[i] > 0.0) || (x[i] >= upper[i] && g[i] < 0.0)))
+            .collect();
+        if free.is_empty() {
+            break;
+        }
+        let mut accepted = false;
+        while mu < 1e12 {
+            let Some(mut d) = scoring_step(&fi, &g, mu, &free) else {
+                mu *= 10.0;
+                continue;
+            };
+            let big = d.amax();
+            if big > 2.0 {
+                d *= 2.0 / big;
+            }
+            let mut trial: Vec<f64> = x.iter().zip(d.iter()).map(|(a, b)| a + b).collect();
+            clamp(&mut trial);
+            let ft = value(&trial);
+            if ft.is_finite() && ft <= f {
+                let decrease = f - ft;
+                let step = trial
+                    .iter()
+                    .zip(&x)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                x = trial;
+                let Some((nf, ng, nfi)) = derivs(&x) else {
+                    return (x, ft);
+                };
+                f = nf;
+                g = ng;
+                fi = nfi;
+                mu = (mu * 0.1).max(1e-9);
+                accepted = true;
+                if decrease < 1e-9 * (1.0 + f.abs()) * 1e-3 && step < 1e-6 {
+                    return (x, f);
+                }
+                break;
+            }
+            mu *= 10.0;
+        }
+        if !accepted {
+            break;
+        }
+    }
+    (x, f)
+}
+
+/// Inverse of a (possibly singular) information matrix: eigenvalues below 1e-14 of the
+/// largest count as 1e-14 of it (an unidentified direction gets a huge variance).
+fn information_inverse(fisher: &DMatrix<f64>) -> DMatrix<f64> {
+    let sym = (fisher + fisher.transpose()) * 0.5;
+    let eig = sym.symmetric_eigen();
+    let top = eig.eigenvalues.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+    let floor = (1e-14 * top).max(1e-300);
+    let mut inv = DMatrix::zeros(fisher.nrows(), fisher.ncols());
+    for (k, &l) in eig.eigenvalues.iter().enumerate() {
+        let v = eig.eigenvectors.column(k);
+        inv += v * v.transpose() / l.max(floor);
+    }
+    inv
+}
+
+/// Whittle likelihood of one (or a channel-averaged) periodogram: pooled blocks with
+/// S = v (s(f; θ) + w T), s the unit-variance sampled spectrum, w the white variance over
+/// the model's; parameters φ = (θ, ln w, ln v). The blocks' likelihood is that of averaged
+/// ordinates, K (ln S + Ī / S).
+struct ScalarWhittle<'a> {
+    blocks: &'a Blocks,
+    ibar: Vec<f64>,
+    layout: RootLayout,
+    t: f64,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+}
+
+impl ScalarWhittle<'_> {
+    fn dim(&self) -> usize {
+        self.layout.len() + 2
+    }
+    fn unit(&self, theta: &[f64]) -> Option<Vec<f64>> {
+        let ms = self.layout.spectrum(theta, self.t)?;
+        let s: Vec<f64> = self.blocks.hc.iter().map(|&h| ms.eval_hc(h)).collect();
+        s.iter().all(|v| v.is_finite() && *v > 0.0).then_some(s)
+    }
+    /// Whether the leading entries `phi` lie within the bounds.
+    fn in_bounds(&self, phi: &[f64]) -> bool {
+        phi.iter()
+            .zip(self.lower.iter().zip(&self.upper))
+            .all(|(v, (lo, hi))| v.is_finite() && *v >= *lo && *v <= *hi)
+    }
+    /// NLL with v profiled out (v̂ = mean of Ī / (s + wT) weighted by K), over (θ, ln w).
+    fn profile_nll(&self, x: &[f64]) -> f64 {
+        let nr = self.layout.len();
+        if !self.in_bounds(x) {
+            return f64::INFINITY;
+        }
+        let Some(s) = self.unit(&x[..nr]) else {
+            return f64::INFINITY;
+        };
+        let wt = x[nr].exp() * self.t;
+        let (mut a, mut l) = (0.0, 0.0);
+        for ((s, k), i) in s.iter().zip(&self.blocks.k).zip(&self.ibar) {
+            a += k * i / (s + wt);
+            l += k * (s + wt).ln();
+        }
+        let nt = self.blocks.total;
+        nt * (a / nt).ln() + l + nt
+    }
+    /// v̂ at (θ, ln w).
+    fn profile_variance(&self, x: &[f64]) -> f64 {
+        let nr = self.layout.len();
+        let Some(s) = self.unit(&x[..nr]) else {
+            return f64::NAN;
+        };
+        let wt = x[nr].exp() * self.t;
+        let a: f64 = s
+            .iter()
+            .zip(&self.blocks.k)
+            .zip(&self.ibar)
+            .map(|((s, k), i)| k * i / (s + wt))
+            .sum();
+        a / self.blocks.total
+    }
+    fn nll(&self, phi: &[f64]) -> f64 {
+        let nr = self.layout.len();
+        if !self.in_bounds(phi) {
+            return f64::INFINITY;
+        }
+        let Some(s) = self.unit(&phi[..nr]) else {
+            return f64::INFINITY;
+        };
+        let wt = phi[nr].exp() * self.t;
+        let v = phi[nr + 1].exp();
+        s.iter()
+            .zip(&self.blocks.k)
+            .zip(&self.ibar)
+            .map(|((s, k), i)| {
+                let m = v * (s + wt);
+                k * (m.ln() + i / m)
+            })
+            .sum()
+    }
+    /// Gradients of ln S per block with respect to φ (central differences for θ).
+    fn log_spectrum_gradients(&self, phi: &[f64]) -> Option<(Vec<f64>, Vec<Vec<f64>>)> {
+        let nr = self.layout.len();
+        let s = self.unit(&phi[..nr])?;
+        let wt = phi[nr].exp() * self.t;
+        let v = phi[nr + 1].exp();
+        let h = 1e-5;
+        let mut grads = vec![vec![0.0; self.dim()]; self.blocks.len()];
+        for r in 0..nr {
+            let mut p = phi[..nr].to_vec();
+            p[r] += h;
+            let sp = self.unit(&p)?;
+            p[r] -= 2.0 * h;
+            let sm = self.unit(&p)?;
+            for (b, g) in grads.iter_mut().enumerate() {
+                g[r] = (sp[b] - sm[b]) / (2.0 * h) / (s[b] + wt);
+            }
+        }
+        for (b, g) in grads.iter_mut().enumerate() {
+            g[nr] = wt / (s[b] + wt);
+            g[nr + 1] = 1.0;
+        }
+        let model: Vec<f64> = s.iter().map(|s| v * (s + wt)).collect();
+        Some((model, grads))
+    }
+    fn derivs(&self, phi: &[f64]) -> Option<(f64, DVector<f64>, DMatrix<f64>)> {
+        let (model, grads) = self.log_spectrum_gradients(phi)?;
+        let d = self.dim();
+        let mut f = 0.0;
+        let mut g = DVector::zeros(d);
+        let mut fi = DMatrix::zeros(d, d);
+        for b in 0..self.blocks.len() {
+            let k = self.blocks.k[b];
+            let ratio = self.ibar[b] / model[b];
+            f += k * (model[b].ln() + ratio);
+            let gb = &grads[b];
+            for i in 0..d {
+                g[i] += k * (1.0 - ratio) * gb[i];
+                for j in 0..=i {
+                    fi[(i, j)] += k * gb[i] * gb[j];
+                }
+            }
+        }
+        for i in 0..d {
+            for j in 0..i {
+                fi[(j, i)] = fi[(i, j)];
+            }
+        }
+        Some((f, g, fi))
+    }
+    /// The expected information at φ.
+    fn information(&self, phi: &[f64]) -> Option<DMatrix<f64>> {
+        self.derivs(phi).map(|(_, _, fi)| fi)
+    }
+    /// NLL of white noise (S constant, its ML level).
+    fn white_nll(&self) -> f64 {
+        let nt = self.blocks.total;
+        let mean = self
+            .ibar
+            .iter()
+            .zip(&self.blocks.k)
+            .map(|(i, k)| i * k)
+            .sum::<f64>()
+            / nt;
+        nt * mean.ln() + nt
+    }
+}
+
+/// Starting points of the time-model parameters θ for a corner frequency `fc` (Hz): the
+/// pairs spread above it, the zeros above the poles (as the band fit's starts).
+fn starts(layout: RootLayout, fc: f64) -> Vec<Vec<f64>> {
+    let mut out = Vec::new();
+    for &(pole_spread, zero_ratio, zeta) in &[
+        (10.0_f64, 2.0_f64, 0.7_f64),
+        (20.0, 1.5, 0.5),
+        (5.0, 3.0, 1.2),
+        (30.0, 2.5, 0.9),
+    ] {
+        let mut theta = Vec::with_capacity(layout.len());
+        for i in 0..layout.n_pairs() {
+            theta.push((fc * pole_spread.powi(i as i32)).ln());
+            theta.push(zeta.ln());
+        }
+        if layout.n_poles % 2 == 1 {
+            theta.push(
+                (fc * pole_spread.powi(layout.n_pairs() as i32))
+                    .ln()
+                    .max((fc * 0.5).ln()),
+            );
+        }
+        for i in 0..layout.n_zeros {
+            theta.push((fc * zero_ratio * pole_spread.powi(i as i32)).ln());
+        }
+        out.push(theta);
+    }
+    out
+}
+
+/// Corner frequency of a pooled periodogram: where its average over bands of at least 16
+/// bins (and 20 % in frequency) first falls below half the lowest band's.
+#[allow(clippy::needless_range_loop)]
+fn corner_frequency(blocks: &Blocks, ibar: &[f64]) -> f64 {
+    let n = blocks.len();
+    let mut bands: Vec<(f64, f64)> = Vec::new();
+    let (mut s, mut w, mut sf, mut f0) = (0.0, 0.0, 0.0, blocks.freq_hz[0]);
+    for b in 0..n {
+        s += ibar[b] * blocks.k[b];
+        sf += blocks.freq_hz[b] * blocks.k[b];
+        w += blocks.k[b];
+        if (w >= 16.0 && blocks.freq_hz[b] >= 1.2 * f0) || b + 1 == n {
+            bands.push((sf / w, s / w));
+            (s, w, sf) = (0.0, 0.0, 0.0);
+            f0 = blocks.freq_hz[(b + 1).min(n - 1)];
+        }
+    }
+    let low = bands[0].1;
+    bands
+        .iter()
+        .find(|(_, v)| *v < 0.5 * low)
+        .map(|(f, _)| *f)
+        .unwrap_or(bands[bands.len() / 2].0)
+}
+
+/// Result of [`fit_scalar`]: φ = (θ, ln w, ln v) and the NLL.
+struct ScalarFit {
+    phi: Vec<f64>,
+    nll: f64,
+}
+
+/// Maximizes a [`ScalarWhittle`] likelihood: Nelder-Mead on the profile likelihood from
+/// each of the [`starts`], then Fisher scoring on the full one. Returns the local maxima
+/// found, best first (the joint fit starts from several: the channel-averaged likelihood
+/// sometimes prefers a slow pole-zero pair that the cross-spectra reject).
+fn fit_scalar(w: &ScalarWhittle<'_>, fc: f64) -> Vec<ScalarFit> {
+    let nr = w.layout.len();
+    let prepare = |mut theta: Vec<f64>| {
+        for (i, v) in theta.iter_mut().enumerate() {
+            *v = v.clamp(w.lower[i] + 0.1, w.upper[i] - 0.1);
+        }
+        theta.push(0.01f64.ln().clamp(w.lower[nr], w.upper[nr]));
+        theta
+    };
+    // Starts: the templates at the data's corner frequency, and each template at the
+    // corner (on a grid of factors 1.5 over the fitted band) where its likelihood is best,
+    // so a corner estimate thrown by the scatter of the lowest bins costs nothing.
+    let mut initial: Vec<Vec<f64>> = starts(w.layout, fc).into_iter().map(prepare).collect();
+    let (f_lo, f_hi) = (w.blocks.freq_hz[0], w.blocks.freq_hz[w.blocks.len() - 1]);
+    let grid: Vec<f64> = (0..)
+        .map(|i| 2.0 * f_lo * 1.5f64.powi(i))
+        .take_while(|f| *f < 0.5 * f_hi)
+        .collect();
+    for k in 0..initial.len() {
+        let best = grid
+            .iter()
+            .map(|&f| prepare(starts(w.layout, f).swap_remove(k)))
+            .map(|th| (w.profile_nll(&th), th))
+            .filter(|(v, _)| v.is_finite())
+            .min_by(|a, b| a.0.total_cmp(&b.0));
+        if let Some((_, th)) = best
+            && !initial.contains(&th)
+        {
+            initial.push(th);
+        }
+    }
+    let mut found: Vec<ScalarFit> = Vec::new();
+    for theta in initial {
+        let (x, v) = nelder_mead(
+            &|x: &[f64]| w.profile_nll(x),
+            &theta,
+            0.5,
+            300 * (nr + 1),
+            1e-10,
+        );
+        if !v.is_finite() {
+            continue;
+        }
+        let mut phi = x.clone();
+        phi.push(w.profile_variance(&x).ln());
+        let (phi, f) = fisher_scoring(
+            &phi,
+            &w.lower,
+            &w.upper,
+            &|p: &[f64]| w.nll(p),
+            &|p: &[f64]| w.derivs(p),
+            200,
+        );
+        if f.is_finite() {
+            found.push(ScalarFit { phi, nll: f });
+        }
+    }
+    found.sort_by(|a, b| a.nll.total_cmp(&b.nll));
+    // Distinct maxima only (θ within 1e-3).
+    let mut out: Vec<ScalarFit> = Vec::new();
+    for f in found {
+        if !out.iter().any(|o| {
+            o.phi[..nr]
+                .iter()
+                .zip(&f.phi[..nr])
+                .all(|(a, b)| (a - b).abs() < 1e-3)
+        }) {
+            out.push(f);
+        }
+    }
+    out
+}
+
+/// Joint Whittle likelihood of m channels with the separable model of (6.5), (6.9): the
+/// cross-spectral matrix S(f) = v s(f; θ) Σ + T diag(q), Σ the spatial covariance of the
+/// rays (c P_II of the fitted kernel), s the unit sampled time spectrum, q_j the white
+/// variance of channel j. Parameters φ = (θ, ln v, ln q_1..ln q_m). With W = Q^{-1/2} Σ
+/// Q^{-1/2} = U Λ U^T, S = Q^{1/2} U D U^T Q^{1/2} with D = diag(v s λ_i + T): the channel
+/// combinations U^T Q^{-1/2} x are independent, and those with λ_i ≈ 0 (on the collinear
+/// Fig. 6.6 layout three double differences cancel the turbulence exactly) are white and
+/// pin the white levels.
+struct JointWhittle<'a> {
+    blocks: &'a Blocks,
+    /// Real part of the pooled cross-periodogram per block.
+    cross: Vec<DMatrix<f64>>,
+    sigma: DMatrix<f64>,
+    layout: RootLayout,
+    t: f64,
+    lower: Vec<f64>,
+    upper: Vec<f64>,
+}
+
+/// Per-evaluation quantities of a [`JointWhittle`] at φ.
+struct JointState {
+    s: Vec<f64>,
+    v: f64,
+    lambda: Vec<f64>,
+    u: DMatrix<f64>,
+    /// V = Q^{-1/2} U.
+    vq: DMatrix<f64>,
+    ln_det_q: f64,
+}
+
+impl JointWhittle<'_> {
+    fn m(&self) -> usize {
+        self.sigma.nrows()
+    }
+    fn dim(&self) -> usize {
+        self.layout.len() + 1 + self.m()
+    }
+    fn unit(&self, theta: &[f64]) -> Option<Vec<f64>> {
+        let ms = self.layout.spectrum(theta, self.t)?;
+        let s: Vec<f64> = self.blocks.hc.iter().map(|&h| ms.eval_hc(h)).collect();
+        s.iter().all(|v| v.is_finite() && *v > 0.0).then_some(s)
+    }
+    fn state(&self, phi: &[f64]) -> Option<JointState> {
+        if !phi
+            .iter()
+            .zip(self.lower.iter().zip(&self.upper))
+            .all(|(v, (lo, hi))| v.is_finite() && *v >= *lo && *v <= *hi)
+        {
+            return None;
+        }
+        let nr = self.layout.len();
+        let m = self.m();
+        let s = self.unit(&phi[..nr])?;
+        let v = phi[nr].exp();
+        let q: Vec<f64> = phi[nr + 1..].iter().map(|l| l.exp()).collect();
+        let w = DMatrix::from_fn(m, m, |i, j| self.sigma[(i, j)] / (q[i] * q[j]).sqrt());
+        let eig = w.symmetric_eigen();
+        let lambda: Vec<f64> = eig.eigenvalues.iter().map(|l| l.max(0.0)).collect();
+        let u = eig.eigenvectors;
+        let vq = DMatrix::from_fn(m, m, |i, k| u[(i, k)] / q[i].sqrt());
+        Some(JointState {
+            s,
+            v,
+            lambda,
+            u,
+            vq,
+            ln_det_q: phi[nr + 1..].iter().sum(),
+        })
+    }
+    fn nll(&self, phi: &[f64]) -> f64 {
+        let Some(st) = self.state(phi) else {
+            return f64::INFINITY;
+        };
+        let m = self.m();
+        let mut f = 0.0;
+        for b in 0..self.blocks.len() {
+            let mv = &self.cross[b] * &st.vq;
+            let mut acc = st.ln_det_q;
+            for i in 0..m {
+                let d = st.v * st.s[b] * st.lambda[i] + self.t;
+                let jii = st.vq.column(i).dot(&mv.column(i));
+                acc += d.ln() + jii / d;
+            }
+            f += self.blocks.k[b] * acc;
+        }
+        f
+    }
+    #[allow(clippy::needless_range_loop)]
+    fn derivs(&self, phi: &[f64]) -> Option<(f64, DVector<f64>, DMatrix<f64>)> {
+        let st = self.state(phi)?;
+        let nr = self.layout.len();
+        let m = self.m();
+        let dim = self.dim();
+        // ∂s/∂θ_r per block, central differences.
+        let h = 1e-5;
+        let mut ds = vec![vec![0.0; self.blocks.len()]; nr];
+        for (r, dsr) in ds.iter_mut().enumerate() {
+            let mut p = phi[..nr].to_vec();
+            p[r] += h;
+            let sp = self.unit(&p)?;
+            p[r] -= 2.0 * h;
+            let sm = self.unit(&p)?;
+            for b in 0..self.blocks.len() {
+                dsr[b] = (sp[b] - sm[b]) / (2.0 * h);
+            }
+        }
+        let mut f = 0.0;
+        let mut g = DVector::zeros(dim);
+        let mut fi = DMatrix::zeros(dim, dim);
+        let t = self.t;
+        let mut ga = vec![0.0; nr + 1];
+        for b in 0..self.blocks.len() {
+            let k = self.blocks.k[b];
+            let jt = st.vq.transpose() * &self.cross[b] * &st.vq;
+            let d: Vec<f64> = (0..m).map(|i| st.v * st.s[b] * st.lambda[i] + t).collect();
+            let mut acc = st.ln_det_q;
+            for i in 0..m {
+                acc += d[i].ln() + jt[(i, i)] / d[i];
+            }
+            f += k * acc;
+            // Turbulence parameters: G_a = g_a Λ.
+            for (r, gr) in ga.iter_mut().enumerate().take(nr) {
+                *gr = st.v * ds[r][b];
+            }
+            ga[nr] = st.v * st.s[b];
+            let mut c1 = 0.0; // Σ λ/d - λ J/d²
+            let mut c2 = 0.0; // Σ λ²/d²
+            for i in 0..m {
+                let l = st.lambda[i];
+                c1 += l / d[i] - l * jt[(i, i)] / (d[i] * d[i]);
+                c2 += l * l / (d[i] * d[i]);
+            }
+            for a in 0..=nr {
+                g[a] += k * ga[a] * c1;
+                for bb in 0..=a {
+                    fi[(a, bb)] += k * ga[a] * ga[bb] * c2;
+                }
+            }
+            // White levels: G_j = T u_j u_j^T, u_j = row j of U.
+            for j in 0..m {
+                let y: Vec<f64> = (0..m).map(|i| st.u[(j, i)] / d[i]).collect();
+                let tr: f64 = (0..m).map(|i| st.u[(j, i)] * st.u[(j, i)] / d[i]).sum();
+                let mut quad = 0.0;
+                for i in 0..m {
+                    for l in 0..m {
+                        quad += y[i] * jt[(i, l)] * y[l];
+                    }
+                }
+                g[nr + 1 + j] += k * t * (tr - quad);
+                let cross_turb: f64 = (0..m)
+                    .map(|i| st.lambda[i] * st.u[(j, i)] * st.u[(j, i)] / (d[i] * d[i]))
+                    .sum();
+                for a in 0..=nr {
+                    fi[(nr + 1 + j, a)] += k * ga[a] * t * cross_turb;
+                }
+                for l in 0..=j {
+                    let e: f64 = (0..m).map(|i| st.u[(j, i)] * st.u[(l, i)] / d[i]).sum();
+                    fi[(nr + 1 + j, nr + 1 + l)] += k * t * t * e * e;
+                }
+            }
+        }
+        for i in 0..dim {
+            for j in 0..i {
+                fi[(j, i)] = fi[(i, j)];
+            }
+        }
+        Some((f, g, fi))
+    }
+}
 /// A recording of static channels: TOF fluctuation samples (s) of known rays.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Recording {
@@ -643,6 +1699,28 @@ pub struct Recording {
     pub samples: DMatrix<f64>,
 }
 
+/// What [`identify`] does with outlying samples found by [`screen`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum OutlierPolicy {
+    /// Undo carrier slips (subtract the whole periods) and replace spikes by interpolation
+    /// between their neighbours; refuse a channel with more spikes and slip events than
+    /// [`MAX_REPAIRED_FRACTION`] of its samples ([`Screening::outlier_fractions`]).
+    #[default]
+    Repair,
+    /// Refuse a recording with any outlying sample.
+    Refuse,
+    /// Fit the samples as they are (the outliers are still counted and reported).
+    Keep,
+}
+
+/// Largest fraction of a channel's samples that may be spikes or start a carrier slip for
+/// [`OutlierPolicy::Repair`] to repair them.
+pub const MAX_REPAIRED_FRACTION: f64 = 0.01;
+
+/// Carrier period of the thesis's range finder, s (40 kHz, Sec. 4.3): a lost or extra
+/// period shifts a TOF by a multiple of it (the carrier slips of Sec. 4.3.3).
+pub const CARRIER_PERIOD_S: f64 = 25e-6;
+
 /// Options of [`identify`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IdentifyOptions {
@@ -652,29 +1730,318 @@ pub struct IdentifyOptions {
     pub n_poles: usize,
     /// Number of zeros of the time model (< n_poles).
     pub n_zeros: usize,
+    /// Remove a least-squares line from each channel (slow drifts of temperature, Sec. 1.2)
+    /// instead of only the mean. On by default: a drift of 1 us per hour on a 0.29 us
+    /// channel carries half its variance; the line removes a negligible part of the
+    /// turbulence of a recording many time constants long.
+    pub detrend: bool,
+    /// What to do with outlying samples (spikes and carrier slips, [`screen`]).
+    pub outliers: OutlierPolicy,
+    /// Carrier period for the slip detection, s (0 disables it).
+    pub carrier_period_s: f64,
+    /// Fit the time model to the joint likelihood of all channels (cross-spectra included)
+    /// when the spatial fit determines the correlation distance; otherwise (or when false)
+    /// to the channel-averaged spectrum.
+    pub joint: bool,
 }
 
 impl Default for IdentifyOptions {
-    /// Exponential kernel, 3rd-order time model with two zeros (as the thesis's fit).
+    /// Exponential kernel, 3rd-order time model with two zeros (as the thesis's fit),
+    /// detrending, repair of outliers at the 25 us carrier, joint multichannel fit.
     fn default() -> Self {
         Self {
             kernel: KernelShape::Exponential,
             n_poles: 3,
             n_zeros: 2,
+            detrend: true,
+            outliers: OutlierPolicy::Repair,
+            carrier_period_s: CARRIER_PERIOD_S,
+            joint: true,
         }
     }
+}
+
+/// What [`screen`] found in one channel.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ChannelScreening {
+    /// Samples off a whole number of carrier periods (carrier slips, Sec. 4.3.3), relative
+    /// to the channel's most common state.
+    pub slip_samples: usize,
+    /// Runs of consecutive slipped samples.
+    pub slip_events: usize,
+    /// Isolated outliers (not slips): farther than 8 robust STDs from the running median of
+    /// 7 samples.
+    pub spikes: usize,
+    /// Level jumps left after the repair (a step of the TOF, e.g. a moved microphone): first
+    /// differences beyond 10 robust STDs. Reported, not repaired.
+    pub jumps: usize,
+    /// Slope of the least-squares line, s per s.
+    pub trend_s_per_s: f64,
+    /// Fraction of the channel's variance the line explains.
+    pub trend_variance_fraction: f64,
+}
+
+/// Result of [`screen`], one entry per channel.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Screening {
+    /// Per channel.
+    pub channels: Vec<ChannelScreening>,
+}
+
+impl Screening {
+    /// Outliers of each channel over its samples: spikes plus slip events (a slip, however
+    /// long, is undone exactly by whole periods; a spike is interpolated over).
+    pub fn outlier_fractions(&self, n_samples: usize) -> Vec<f64> {
+        self.channels
+            .iter()
+            .map(|c| (c.slip_events + c.spikes) as f64 / n_samples.max(1) as f64)
+            .collect()
+    }
+}
+
+/// Fraction of the variance of a channel above which an unremoved line is reported
+/// ([`IdentifyWarning::Trend`]).
+pub const TREND_WARNING_FRACTION: f64 = 0.05;
+
+/// Something the caller should know about an identification.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum IdentifyWarning {
+    /// The fitted principal time constant exceeds a tenth of the recording: the STD and the
+    /// slow poles are uncertain (the sample variance of a recording a few time constants
+    /// long falls short of the process variance).
+    ShortRecord {
+        /// Recording length, s.
+        duration_s: f64,
+        /// Principal time constant of the fit, s.
+        time_constant_s: f64,
+    },
+    /// A line explains more than [`TREND_WARNING_FRACTION`] of a channel's variance and was
+    /// not removed (`detrend` off).
+    Trend {
+        /// Channel index.
+        channel: usize,
+        /// Fraction of the variance.
+        variance_fraction: f64,
+    },
+    /// Outlying samples were repaired (or kept, [`OutlierPolicy::Keep`]).
+    Outliers {
+        /// Channel index.
+        channel: usize,
+        /// Samples in carrier slips.
+        slip_samples: usize,
+        /// Spikes.
+        spikes: usize,
+        /// Whether they were repaired.
+        repaired: bool,
+    },
+    /// The periodogram still rises toward the lowest frequencies (its mean over the Fourier
+    /// frequencies 1..4 / L exceeds [`LOW_FREQUENCY_RISE_LIMIT`] times that over 5..20 / L):
+    /// the recording does not reach the low-frequency plateau of the spectrum, so the STD
+    /// and the slow poles are underestimated (a recording far too short, or a drift).
+    LowFrequenciesUnresolved {
+        /// The ratio of the two means.
+        ratio: f64,
+    },
+    /// Level jumps that are not carrier slips.
+    Jumps {
+        /// Channel index.
+        channel: usize,
+        /// Number of jumps.
+        count: usize,
+    },
+    /// The recording is indistinguishable from white noise (likelihood ratio below
+    /// [`WHITENESS_THRESHOLD`]): no correlated component at this sampling; the time model is
+    /// not meaningful.
+    NoCorrelatedComponent {
+        /// Likelihood-ratio statistic against white noise.
+        likelihood_ratio: f64,
+    },
+    /// A fitted pole lies beyond the Nyquist frequency: it is not resolved at this rate (it
+    /// acts as part of the white floor).
+    PoleBeyondNyquist {
+        /// Index in the model's poles.
+        index: usize,
+        /// |pole|, Hz.
+        modulus_hz: f64,
+    },
+    /// A real pole and a real zero nearly cancel (within 20 %, or closer than their
+    /// combined ln-spread, up to 0.5): the pair is not separately identified.
+    NearlyCancelling {
+        /// Index in the model's poles.
+        pole: usize,
+        /// Index in the model's zeros.
+        zero: usize,
+    },
+    /// The spatial fit cannot determine the correlation distance (one channel, or channels
+    /// that do not constrain it); the STD at 1 m assumes this distance.
+    CorrelationDistanceUndetermined {
+        /// The distance assumed, m (Table 8.3 for the exponential kernel, Sec. 6.2.2 for
+        /// the gaussian one).
+        assumed_m: f64,
+    },
+}
+
+impl std::fmt::Display for IdentifyWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::ShortRecord {
+                duration_s,
+                time_constant_s,
+            } => write!(
+                f,
+                "the recording ({duration_s:.0} s) is shorter than 10 fitted time constants ({time_constant_s:.1} s): STD and slow poles are uncertain"
+            ),
+            Self::Trend {
+                channel,
+                variance_fraction,
+            } => write!(
+                f,
+                "channel {}: a line explains {:.0} % of the variance and was not removed (detrend)",
+                channel + 1,
+                100.0 * variance_fraction
+            ),
+            Self::Outliers {
+                channel,
+                slip_samples,
+                spikes,
+                repaired,
+            } => write!(
+                f,
+                "channel {}: {slip_samples} samples in carrier slips and {spikes} spikes {}",
+                channel + 1,
+                if *repaired { "repaired" } else { "kept" }
+            ),
+            Self::LowFrequenciesUnresolved { ratio } => write!(
+                f,
+                "the spectrum still rises toward the lowest frequencies ({ratio:.1}x over the next bins): the recording does not reach the low-frequency plateau, so the STD and the slow poles are underestimated (too short, or drifting)"
+            ),
+            Self::Jumps { channel, count } => write!(
+                f,
+                "channel {}: {count} level jumps that are not carrier slips (not repaired)",
+                channel + 1
+            ),
+            Self::NoCorrelatedComponent { likelihood_ratio } => write!(
+                f,
+                "no correlated component: the recording is indistinguishable from white noise (likelihood ratio {likelihood_ratio:.1} < {WHITENESS_THRESHOLD}); the time model is not meaningful"
+            ),
+            Self::PoleBeyondNyquist { index, modulus_hz } => write!(
+                f,
+                "pole {} ({modulus_hz:.3} Hz) lies beyond the Nyquist frequency: not resolved at this sampling rate",
+                index + 1
+            ),
+            Self::NearlyCancelling { pole, zero } => write!(
+                f,
+                "pole {} and zero {} nearly cancel: the pair is not separately identified",
+                pole + 1,
+                zero + 1
+            ),
+            Self::CorrelationDistanceUndetermined { assumed_m } => write!(
+                f,
+                "the channels do not determine the correlation distance; the STD at 1 m assumes D = {assumed_m} m"
+            ),
+        }
+    }
+}
+
+/// Limit of the rise of the periodogram toward the lowest frequencies
+/// ([`IdentifyWarning::LowFrequenciesUnresolved`]). On the plateau the ratio of two means of
+/// 4 and 16 exponential ordinates exceeds 4 with probability below 1e-5. Recordings of the
+/// thesis model at 10 Hz (seeds 1..6): flagged for 5, 4 and 5 of 6 at 30, 60 and 100 s,
+/// for none at 200 and 400 s.
+pub const LOW_FREQUENCY_RISE_LIMIT: f64 = 4.0;
+
+/// Likelihood-ratio statistic (twice the log-likelihood gain over white noise) below which
+/// a recording counts as white ([`IdentifyWarning::NoCorrelatedComponent`]). Set from 400
+/// white recordings of 256 to 30 000 samples at 2 to 50 Hz, where the statistic (an
+/// order-3 model has 6 extra parameters, some unidentified under white noise) stayed below
+/// 23, while the thesis model's recordings exceed 500 even at 256 samples
+/// (`tests/identify_whittle.rs`).
+pub const WHITENESS_THRESHOLD: f64 = 30.0;
+
+/// Which likelihood the time model was fitted to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TimeFitMethod {
+    /// The periodogram of one channel, or the mean of the channels' periodograms (each
+    /// normalized to unit variance; cross-spectra not used).
+    ChannelAverage,
+    /// The joint likelihood of all channels' cross-periodograms with the fitted spatial
+    /// covariance and a white level per channel ([`IdentifyOptions::joint`]).
+    Joint,
+}
+
+/// A fitted pole or zero with its uncertainty.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RootEstimate {
+    /// The root, Hz (s = 2π f).
+    pub root_hz: Complex<f64>,
+    /// Standard deviation of ln |root| from the Whittle Fisher information (the
+    /// Cramér-Rao bound at the estimate): the root is known within a factor
+    /// exp(ln_modulus_sd) either way (one sigma).
+    pub ln_modulus_sd: f64,
+    /// For a complex pole, the standard deviation of ln ζ (its damping ratio).
+    pub ln_damping_sd: Option<f64>,
+    /// ln_modulus_sd <= [`IDENTIFIED_LN_SD`].
+    pub identified: bool,
+    /// |root| beyond the Nyquist frequency 1/(2T).
+    pub beyond_nyquist: bool,
+}
+
+/// The time-model fit: the Whittle maximum-likelihood estimate and its uncertainty.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TimeFit {
+    /// The fitted model, unit STD.
+    pub model: GaussMarkov,
+    /// Which likelihood was maximized.
+    pub method: TimeFitMethod,
+    /// One per pole of `model` (same order).
+    pub poles: Vec<RootEstimate>,
+    /// One per zero of `model` (same order).
+    pub zeros: Vec<RootEstimate>,
+    /// Fraction of the (normalized, channel-averaged) variance that is white.
+    pub white_variance_fraction: f64,
+    /// Standard deviation of ln `white_variance_fraction` (Fisher information).
+    pub white_ln_sd: f64,
+    /// White STD of each channel (receiver background and reverberation, Sec. 5.2.4), in
+    /// the units of the samples.
+    pub channel_white_std: Vec<f64>,
+    /// Twice the log-likelihood gain of the fit over white noise (channel-averaged
+    /// spectrum).
+    pub likelihood_ratio_vs_white: f64,
+    /// `likelihood_ratio_vs_white` >= [`WHITENESS_THRESHOLD`].
+    pub correlated: bool,
+    /// Fourier frequencies used (k / (n T), k = 1..⌊(n-1)/2⌋).
+    pub n_fourier_frequencies: usize,
+    /// Blocks they were pooled into.
+    pub n_blocks: usize,
+    /// Lowest and highest fitted frequency, Hz.
+    pub frequency_range_hz: (f64, f64),
+    /// Covariance of θ (the ln-parameters of [`TimeFit::parameter_names`]) from the
+    /// inverse Fisher information.
+    pub parameter_covariance: DMatrix<f64>,
+    /// The fitted parameters: θ (the ln-roots), then the likelihood's scale parameters
+    /// (see `parameter_names`).
+    pub parameters: Vec<f64>,
+    /// Names of the parameters of `parameters` and `parameter_covariance`.
+    pub parameter_names: Vec<String>,
+    /// RMS difference of the model and the channel-averaged periodogram in 48 log-spaced
+    /// bands (bins weighted), dB.
+    pub band_rms_db: f64,
 }
 
 /// Result of [`identify`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Identification {
-    /// TOF STD of a 1 m ray, s.
+    /// TOF STD of a 1 m ray due to the turbulence (white components excluded), s.
     pub std_at_1m_s: f64,
     /// Relative standard error of `std_at_1m_s` from the sample size (effective samples of
     /// the fitted time model: 1/sqrt(2 N_eff)).
     pub std_relative_standard_error: f64,
-    /// Fitted correlation distance (D1 or D2), m.
+    /// Fitted correlation distance (D1 or D2), m; the assumed one if not determined.
     pub correlation_distance_m: f64,
+    /// Whether the channels determine the correlation distance (the misfit rises to twice
+    /// its minimum on both sides within 0.01..30 m).
+    pub correlation_distance_determined: bool,
     /// RMS misfit of the fitted model covariance to the empirical one, relative to the
     /// channel variances (dimensionless, normalized covariance units).
     pub space_fit_rms: f64,
@@ -683,29 +2050,669 @@ pub struct Identification {
     pub correlation_distance_range_m: (f64, f64),
     /// Fitted time model, scaled to unit STD.
     pub time_model: GaussMarkov,
-    /// RMS log-spectrum error of the time fit (bands weighted by their bins), dB.
+    /// The time fit with its uncertainties.
+    pub time_fit: TimeFit,
+    /// RMS log-spectrum error of the time fit in log bands, dB ([`TimeFit::band_rms_db`]).
     pub spectrum_fit_rms_db: f64,
     /// Envelope time constant of the fitted model's principal pole (the one carrying most of
-    /// the variance, [`GaussMarkov::principal_time_constant_s`]), s.
+    /// the variance, as [`GaussMarkov::principal_time_constant_s`] but with poles within 1 %
+    /// of each other taken together, so a near-double pole whose residues cancel does not
+    /// count as principal), s.
     pub dominant_time_constant_s: f64,
-    /// Fraction of the (normalized, channel-averaged) variance that the spectrum fit
-    /// attributes to a white component (receiver background and reverberation, Sec. 5.2.4),
-    /// from [`fit_spectrum_with_white_floor`].
+    /// Fraction of the (normalized, channel-averaged) variance that the fit attributes to a
+    /// white component (receiver background and reverberation, Sec. 5.2.4).
     pub white_variance_fraction: f64,
     /// Effective number of independent samples for a variance estimate.
     pub effective_samples: f64,
-    /// Sample STD of each channel, s.
+    /// Sample STD of each channel (after the screening's repairs and detrending), s.
     pub channel_std_s: Vec<f64>,
+    /// What the screening found.
+    pub screening: Screening,
+    /// Things to know about the result.
+    pub warnings: Vec<IdentifyWarning>,
+}
+
+/// Median of a slice (NaN for an empty one); reorders a copy.
+fn median(v: &[f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let mut w = v.to_vec();
+    let mid = w.len() / 2;
+    let (_, m, _) = w.select_nth_unstable_by(mid, f64::total_cmp);
+    let m = *m;
+    if w.len() % 2 == 1 {
+        m
+    } else {
+        let lo = w[..mid].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        0.5 * (lo + m)
+    }
+}
+
+/// Robust STD of `v`: 1.4826 MAD, but at least the 90 % quantile of |v - median| / 1.645
+/// (quantized data have a zero MAD).
+fn robust_sd(v: &[f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    let med = median(v);
+    let mut dev: Vec<f64> = v.iter().map(|x| (x - med).abs()).collect();
+    let mad = 1.4826 * median(&dev);
+    let i90 = ((dev.len() as f64 * 0.9) as usize).min(dev.len() - 1);
+    let (_, q, _) = dev.select_nth_unstable_by(i90, f64::total_cmp);
+    mad.max(*q / 1.645)
+}
+
+/// Median of at most 7 values (insertion sort on the stack).
+fn small_median(v: &[f64]) -> f64 {
+    let mut a = [0.0f64; 7];
+    let n = v.len().min(7);
+    a[..n].copy_from_slice(&v[..n]);
+    for i in 1..n {
+        let mut j = i;
+        while j > 0 && a[j - 1] > a[j] {
+            a.swap(j - 1, j);
+            j -= 1;
+        }
+    }
+    if n % 2 == 1 {
+        a[n / 2]
+    } else {
+        0.5 * (a[n / 2 - 1] + a[n / 2])
+    }
+}
+
+/// Screens one channel and returns its findings and the repaired samples (slips undone,
+/// spikes interpolated).
+fn screen_channel(x: &[f64], carrier_period_s: f64) -> (ChannelScreening, Vec<f64>) {
+    let n = x.len();
+    let mut out = ChannelScreening::default();
+    let mut y = x.to_vec();
+    if n < 8 {
+        return (out, y);
+    }
+    let d: Vec<f64> = x.windows(2).map(|w| w[1] - w[0]).collect();
+    let sd_d = robust_sd(&d);
+    // Carrier slips: first differences within a quarter period of a non-zero multiple.
+    let p = carrier_period_s;
+    if p > 0.0 && sd_d.is_finite() && 8.0 * sd_d < 0.25 * p {
+        let mut offset = vec![0i64; n];
+        let mut cum = 0i64;
+        let mut any = false;
+        for k in 0..n - 1 {
+            let m = (d[k] / p).round();
+            if m != 0.0 && (d[k] - m * p).abs() < 0.25 * p {
+                cum += m as i64;
+                any = true;
+            }
+            offset[k + 1] = cum;
+        }
+        // Reference: the most common state.
+        let reference = if any {
+            let mut sorted = offset.clone();
+            sorted.sort_unstable();
+            let (mut best, mut best_len, mut i) = (0i64, 0usize, 0usize);
+            while i < n {
+                let mut j = i;
+                while j < n && sorted[j] == sorted[i] {
+                    j += 1;
+                }
+                if j - i > best_len || (j - i == best_len && sorted[i].abs() < best.abs()) {
+                    (best, best_len) = (sorted[i], j - i);
+                }
+                i = j;
+            }
+            best
+        } else {
+            0
+        };
+        let mut in_run = false;
+        for (k, o) in offset.iter().enumerate() {
+            let slipped = *o != reference;
+            if slipped {
+                out.slip_samples += 1;
+                y[k] -= (o - reference) as f64 * p;
+                if !in_run {
+                    out.slip_events += 1;
+                }
+            }
+            in_run = slipped;
+        }
+    }
+    // Spikes: residuals from a running median of 7.
+    let h = 3usize;
+    let r: Vec<f64> = (0..n)
+        .map(|k| y[k] - small_median(&y[k.saturating_sub(h)..(k + h + 1).min(n)]))
+        .collect();
+    let sd_r = robust_sd(&r);
+    let spike: Vec<bool> = r
+        .iter()
+        .map(|v| sd_r > 0.0 && v.abs() > 8.0 * sd_r)
+        .collect();
+    out.spikes = spike.iter().filter(|s| **s).count();
+    if out.spikes > 0 && out.spikes < n {
+        let good: Vec<usize> = (0..n).filter(|&k| !spike[k]).collect();
+        let mut gi = 0;
+        for k in 0..n {
+            if !spike[k] {
+                continue;
+            }
+            while gi + 1 < good.len() && good[gi + 1] < k {
+                gi += 1;
+            }
+            let before = good.get(gi).copied().filter(|&g| g < k);
+            let after = good.iter().copied().find(|&g| g > k);
+            y[k] = match (before, after) {
+                (Some(a), Some(b)) => {
+                    let w = (k - a) as f64 / (b - a) as f64;
+                    y[a] * (1.0 - w) + y[b] * w
+                }
+                (Some(a), None) => y[a],
+                (None, Some(b)) => y[b],
+                (None, None) => y[k],
+            };
+        }
+    }
+    // Jumps left: first differences beyond 10 robust STDs.
+    let d2: Vec<f64> = y.windows(2).map(|w| w[1] - w[0]).collect();
+    let sd2 = robust_sd(&d2);
+    let med2 = median(&d2);
+    out.jumps = d2
+        .iter()
+        .filter(|v| sd2 > 0.0 && (*v - med2).abs() > 10.0 * sd2)
+        .count();
+    // Trend.
+    let tm = 0.5 * (n as f64 - 1.0);
+    let ym = y.iter().sum::<f64>() / n as f64;
+    let stt: f64 = (0..n).map(|k| (k as f64 - tm).powi(2)).sum();
+    let sty: f64 = y
+        .iter()
+        .enumerate()
+        .map(|(k, v)| (k as f64 - tm) * (v - ym))
+        .sum();
+    let syy: f64 = y.iter().map(|v| (v - ym).powi(2)).sum();
+    let slope = sty / stt;
+    out.trend_s_per_s = slope;
+    out.trend_variance_fraction = if syy > 0.0 {
+        (slope * sty / syy).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (out, y)
+}
+
+/// Screens a recording channel by channel for carrier slips (jumps by whole carrier
+/// periods, `carrier_period_s`, Sec. 4.3.3), spikes (outliers from a running median), level
+/// jumps and a linear trend. Returns the findings and the repaired samples (slips undone,
+/// spikes interpolated; the trend is not removed). Needs finite samples.
+pub fn screen(
+    samples: &DMatrix<f64>,
+    sample_period_s: f64,
+    carrier_period_s: f64,
+) -> (Screening, DMatrix<f64>) {
+    let mut repaired = samples.clone();
+    let mut sc = Screening::default();
+    for j in 0..samples.ncols() {
+        let col: Vec<f64> = samples.column(j).iter().copied().collect();
+        let (mut c, y) = screen_channel(&col, carrier_period_s);
+        c.trend_s_per_s /= sample_period_s;
+        repaired.set_column(j, &DVector::from_vec(y));
+        sc.channels.push(c);
+    }
+    (sc, repaired)
+}
+
+/// The Whittle fit of the time model to the channel-averaged periodogram of `samples`
+/// (rows = time, columns = channels, each normalized to unit variance): the likelihood of
+/// the periodogram at every Fourier frequency k/(nT) between 0 and the Nyquist frequency,
+/// with the exact spectrum of the sampled continuous model (aliasing included) plus a white
+/// floor, maximized over the log-roots; the Fisher information gives the uncertainties.
+/// This is [`identify`]'s time fit without the spatial part (and without the joint
+/// multichannel likelihood).
+pub fn fit_time_model(
+    samples: &DMatrix<f64>,
+    sample_period_s: f64,
+    n_poles: usize,
+    n_zeros: usize,
+) -> Result<TimeFit, TurbulenceError> {
+    positive("sample_period_s", sample_period_s)?;
+    if n_poles == 0 || n_zeros >= n_poles {
+        return Err(TurbulenceError::NotStrictlyProper {
+            poles: n_poles,
+            zeros: n_zeros,
+        });
+    }
+    let n = samples.nrows();
+    let need = 2 * (n_poles + n_zeros + 2) + 3;
+    if samples.ncols() == 0 || n < need {
+        return Err(TurbulenceError::RecordingTooShort {
+            what: "time-model fit",
+            got: n,
+            needed: need,
+        });
+    }
+    let mut x = samples.clone();
+    let mut var = Vec::with_capacity(x.ncols());
+    for (j, mut col) in x.column_iter_mut().enumerate() {
+        let mean = col.mean();
+        col.add_scalar_mut(-mean);
+        let v = col.norm_squared() / n as f64;
+        if !(v.is_finite() && v > 0.0) {
+            return Err(TurbulenceError::DegenerateChannel { channel: j });
+        }
+        var.push(v);
+    }
+    let prep = TimePrep::new(&x, sample_period_s, false);
+    let layout = RootLayout { n_poles, n_zeros };
+    let a = prep.fit_average(layout)?;
+    prep.finish_average(layout, &a[0], &var)
+}
+
+/// Periodograms of a recording, pooled.
+struct TimePrep {
+    n: usize,
+    t: f64,
+    blocks: Blocks,
+    /// Channel DFTs at bins 1..=⌊(n-1)/2⌋.
+    dfts: Vec<Vec<Complex<f64>>>,
+    /// Channel-averaged periodogram of the unit-variance channels, pooled (corrected for
+    /// a removed line).
+    ibar: Vec<f64>,
+    /// Mean share of a bin's power a removed line takes, per block (0 if none removed).
+    line_share: Vec<f64>,
+}
+
+impl TimePrep {
+    /// `x`: centred samples (rows = time), any scale; `detrended`: a least-squares line was
+    /// removed from each column. The line takes a share g_k of the power at the lowest bins
+    /// (61 % at k = 1, 15 % at k = 2, falling as 1/k²): the expected periodogram of the
+    /// residual is S(f_k) (1 - g_k) where the spectrum is flat across those bins (a recording
+    /// many time constants long), g_k = |e_k^H u|² with u the unit centred ramp. The pooled
+    /// periodograms are divided by (1 - ḡ), so the fit sees no dip at the lowest bins.
+    fn new(x: &DMatrix<f64>, t: f64, detrended: bool) -> Self {
+        let n = x.nrows();
+        let dfts = column_dfts(x);
+        let top = dfts[0].len();
+        let mut per_bin = vec![0.0; top];
+        for (j, d) in dfts.iter().enumerate() {
+            let var = x.column(j).norm_squared() / n as f64;
+            for (acc, v) in per_bin.iter_mut().zip(d) {
+                *acc += t / n as f64 * v.norm_sqr() / var;
+            }
+        }
+        let m = dfts.len() as f64;
+        for v in &mut per_bin {
+            *v /= m;
+        }
+        let blocks = Blocks::new(n, t);
+        let mut ibar = blocks.pool(&per_bin);
+        let line_share = if detrended {
+            // Σ_t t z^t = -n / (1 - z) at z = e^{-j 2π k / n}, so with Σ (t - t̄)² =
+            // n (n² - 1) / 12: g_k = 3 / ((n² - 1) sin²(π k / n)).
+            let nf = n as f64;
+            let g: Vec<f64> = (1..=top)
+                .map(|k| {
+                    3.0 / ((nf * nf - 1.0) * (std::f64::consts::PI * k as f64 / nf).sin().powi(2))
+                })
+                .collect();
+            blocks.pool(&g)
+        } else {
+            vec![0.0; blocks.len()]
+        };
+        for (i, g) in ibar.iter_mut().zip(&line_share) {
+            *i /= (1.0 - g).max(0.05);
+        }
+        Self {
+            n,
+            t,
+            blocks,
+            dfts,
+            ibar,
+            line_share,
+        }
+    }
+
+    /// Bounds of θ: frequencies from 0.1 / (record length) to 100 / T, damping ratios
+    /// 1e-3..1e3; then ln w (white over model variance) and ln v.
+    fn bounds(&self, layout: RootLayout) -> (Vec<f64>, Vec<f64>) {
+        let f_lo = (0.1 / (self.n as f64 * self.t)).ln();
+        let f_hi = (100.0 / self.t).ln();
+        let (mut lo, mut hi) = (Vec::new(), Vec::new());
+        for _ in 0..layout.n_pairs() {
+            lo.extend([f_lo, 1e-3f64.ln()]);
+            hi.extend([f_hi, 1e3f64.ln()]);
+        }
+        for _ in 0..(layout.n_poles % 2 + layout.n_zeros) {
+            lo.push(f_lo);
+            hi.push(f_hi);
+        }
+        lo.extend([1e-9f64.ln(), -50.0]);
+        hi.extend([1e6f64.ln(), 50.0]);
+        (lo, hi)
+    }
+
+    fn scalar(&self, layout: RootLayout) -> ScalarWhittle<'_> {
+        let (lower, upper) = self.bounds(layout);
+        ScalarWhittle {
+            blocks: &self.blocks,
+            ibar: self.ibar.clone(),
+            layout,
+            t: self.t,
+            lower,
+            upper,
+        }
+    }
+
+    fn fit_average(&self, layout: RootLayout) -> Result<Vec<ScalarFit>, TurbulenceError> {
+        if self.blocks.len() < layout.len() + 3 {
+            return Err(TurbulenceError::RecordingTooShort {
+                what: "time-model fit (Fourier frequencies)",
+                got: self.n,
+                needed: 2 * (layout.len() + 3) + 3,
+            });
+        }
+        let w = self.scalar(layout);
+        let fc = corner_frequency(&self.blocks, &self.ibar);
+        let fits = fit_scalar(&w, fc);
+        if fits.is_empty() {
+            return Err(TurbulenceError::FitFailed {
+                what: "time model (Whittle likelihood)",
+            });
+        }
+        Ok(fits)
+    }
+
+    /// The time fit from the channel-averaged likelihood; `var`: channel variances (units of
+    /// the samples) for the white STDs.
+    fn finish_average(
+        &self,
+        layout: RootLayout,
+        a: &ScalarFit,
+        var: &[f64],
+    ) -> Result<TimeFit, TurbulenceError> {
+        let w = self.scalar(layout);
+        let nr = layout.len();
+        let cov =
+            information_inverse(&w.information(&a.phi).ok_or(TurbulenceError::FitFailed {
+                what: "Fisher information of the time model",
+            })?);
+        let wr = a.phi[nr].exp();
+        let white_fraction = wr / (1.0 + wr);
+        let lr = 2.0 * (w.white_nll() - a.nll);
+        let ms = layout
+            .spectrum(&a.phi[..nr], self.t)
+            .ok_or(TurbulenceError::FitFailed {
+                what: "time model (Whittle likelihood)",
+            })?;
+        let v = a.phi[nr + 1].exp();
+        let rms = self.band_rms_db(|hc| v * (ms.eval_hc(hc) + wr * self.t));
+        self.time_fit(TimeFitArgs {
+            layout,
+            phi: &a.phi,
+            cov: &cov,
+            white_fraction,
+            white_ln_sd: cov[(nr, nr)].max(0.0).sqrt() / (1.0 + wr),
+            channel_white_std: var.iter().map(|v| (v * white_fraction).sqrt()).collect(),
+            lr,
+            method: TimeFitMethod::ChannelAverage,
+            band_rms_db: rms,
+            extra_names: vec!["ln white/turbulence variance".into(), "ln variance".into()],
+        })
+    }
+
+    /// Mean of the channel-averaged periodogram over bins 1..=4 over its mean over bins
+    /// 5..=20 (None with fewer than 20 bins).
+    fn low_frequency_rise(&self) -> Option<f64> {
+        let b = &self.blocks;
+        if b.total < 20.0 || b.range.get(19).is_none_or(|r| r.0 != 20 || r.1 != 1) {
+            return None;
+        }
+        let low = self.ibar[..4].iter().sum::<f64>() / 4.0;
+        let next = self.ibar[4..20].iter().sum::<f64>() / 16.0;
+        Some(low / next)
+    }
+
+    /// RMS in dB of the channel-averaged periodogram over `model` in 48 log bands.
+    fn band_rms_db<F: Fn(f64) -> f64>(&self, model: F) -> f64 {
+        let b = &self.blocks;
+        let (fmin, fmax) = (b.freq_hz[0], b.freq_hz[b.len() - 1] * 1.000001);
+        let ratio = (fmax / fmin).powf(1.0 / 48.0);
+        let (mut acc, mut wsum) = (0.0, 0.0);
+        let mut i = 0;
+        for band in 0..48 {
+            let hi = fmin * ratio.powi(band + 1);
+            let (mut d, mut m, mut k) = (0.0, 0.0, 0.0);
+            while i < b.len() && b.freq_hz[i] < hi {
+                d += b.k[i] * self.ibar[i];
+                m += b.k[i] * model(b.hc[i]);
+                k += b.k[i];
+                i += 1;
+            }
+            if k > 0.0 && m > 0.0 && d > 0.0 {
+                let e = 10.0 * (d / m).log10();
+                acc += k * e * e;
+                wsum += k;
+            }
+        }
+        (acc / wsum.max(1.0)).sqrt()
+    }
+
+    fn time_fit(&self, a: TimeFitArgs<'_>) -> Result<TimeFit, TurbulenceError> {
+        let layout = a.layout;
+        let nr = layout.len();
+        let theta = &a.phi[..nr];
+        let (_, poles, zeros) = layout.roots(theta);
+        let model = GaussMarkov::from_poles_zeros_hz(&poles, &zeros, 1.0)?;
+        let (pg, zg) = layout.root_gradients(theta);
+        let var_of = |g: &[f64]| -> f64 {
+            let mut s = 0.0;
+            for i in 0..nr {
+                for j in 0..nr {
+                    s += g[i] * a.cov[(i, j)] * g[j];
+                }
+            }
+            s.max(0.0).sqrt()
+        };
+        let nyquist = 0.5 / self.t;
+        let est = |root: Complex<f64>, g: &[f64], gz: Option<&Vec<f64>>| {
+            let sd = var_of(g);
+            RootEstimate {
+                root_hz: root,
+                ln_modulus_sd: sd,
+                ln_damping_sd: if root.im != 0.0 {
+                    gz.map(|g| var_of(g))
+                } else {
+                    None
+                },
+                identified: sd <= IDENTIFIED_LN_SD,
+                beyond_nyquist: root.norm() > nyquist,
+            }
+        };
+        let pole_est: Vec<RootEstimate> = poles
+            .iter()
+            .zip(&pg)
+            .map(|(p, (g, gz))| est(*p, g, gz.as_ref()))
+            .collect();
+        let zero_est: Vec<RootEstimate> = zeros
+            .iter()
+            .zip(&zg)
+            .map(|(z, g)| est(*z, g, None))
+            .collect();
+        let mut names = Vec::with_capacity(a.cov.nrows());
+        for i in 0..layout.n_pairs() {
+            names.push(format!("ln omega_n pair {} (Hz)", i + 1));
+            names.push(format!("ln zeta pair {}", i + 1));
+        }
+        if layout.n_poles % 2 == 1 {
+            names.push("ln |real pole| (Hz)".into());
+        }
+        for i in 0..layout.n_zeros {
+            names.push(format!("ln |zero {}| (Hz)", i + 1));
+        }
+        names.extend(a.extra_names);
+        let b = &self.blocks;
+        Ok(TimeFit {
+            model,
+            method: a.method,
+            poles: pole_est,
+            zeros: zero_est,
+            white_variance_fraction: a.white_fraction,
+            white_ln_sd: a.white_ln_sd,
+            channel_white_std: a.channel_white_std,
+            likelihood_ratio_vs_white: a.lr,
+            correlated: a.lr >= WHITENESS_THRESHOLD,
+            n_fourier_frequencies: b.total as usize,
+            n_blocks: b.len(),
+            frequency_range_hz: (
+                b.range[0].0 as f64 / (self.n as f64 * self.t),
+                (b.range[b.len() - 1].0 + b.range[b.len() - 1].1 - 1) as f64
+                    / (self.n as f64 * self.t),
+            ),
+            parameter_covariance: a.cov.clone(),
+            parameters: a.phi.to_vec(),
+            parameter_names: names,
+            band_rms_db: a.band_rms_db,
+        })
+    }
+
+    /// The joint fit from `start` (a channel-averaged fit); `sigma`: the spatial covariance
+    /// in the units of `x`, `x` the centred samples. None if it does not improve on the
+    /// start or fails.
+    fn fit_joint(
+        &self,
+        layout: RootLayout,
+        start: &ScalarFit,
+        x: &DMatrix<f64>,
+        sigma: &DMatrix<f64>,
+    ) -> Option<(Vec<f64>, DMatrix<f64>, f64)> {
+        let m = x.ncols();
+        let n = self.n;
+        let nr = layout.len();
+        let var: Vec<f64> = (0..m)
+            .map(|j| x.column(j).norm_squared() / n as f64)
+            .collect();
+        // Scale to unit mean variance.
+        let s0 = (var.iter().sum::<f64>() / m as f64).sqrt();
+        let sig = sigma / (s0 * s0);
+        let scale = self.t / n as f64 / (s0 * s0);
+        let mut cross = Vec::with_capacity(self.blocks.len());
+        for &(k, len) in &self.blocks.range {
+            let mut c = DMatrix::zeros(m, m);
+            for bin in k - 1..k - 1 + len {
+                for i in 0..m {
+                    let xi = self.dfts[i][bin];
+                    for j in 0..=i {
+                        let v = (xi * self.dfts[j][bin].conj()).re;
+                        c[(i, j)] += v;
+                    }
+                }
+            }
+            for i in 0..m {
+                for j in 0..i {
+                    c[(j, i)] = c[(i, j)];
+                }
+            }
+            let g = self.line_share[cross.len()];
+            cross.push(c * (scale / len as f64 / (1.0 - g).max(0.05)));
+        }
+        let (mut lower, mut upper) = self.bounds(layout);
+        lower.truncate(nr);
+        upper.truncate(nr);
+        lower.push(-20.0);
+        upper.push(20.0);
+        let wr = start.phi[nr].exp();
+        let mut phi = start.phi[..nr].to_vec();
+        let mut v0 = 0.0;
+        let mut q0 = Vec::with_capacity(m);
+        for j in 0..m {
+            let vj = var[j] / (s0 * s0);
+            q0.push((vj * wr / (1.0 + wr)).max(1e-9 * vj));
+            v0 += (vj / (1.0 + wr)) / sig[(j, j)].max(1e-300);
+        }
+        phi.push((v0 / m as f64).ln().clamp(-19.0, 19.0));
+        for (j, q) in q0.iter().enumerate() {
+            let vj = var[j] / (s0 * s0);
+            lower.push((1e-10 * vj).ln());
+            upper.push((10.0 * vj).ln());
+            phi.push(q.ln().clamp((1e-10 * vj).ln(), (10.0 * vj).ln()));
+        }
+        let jw = JointWhittle {
+            blocks: &self.blocks,
+            cross,
+            sigma: sig,
+            layout,
+            t: self.t,
+            lower,
+            upper,
+        };
+        let (phi, f) = fisher_scoring(
+            &phi,
+            &jw.lower.clone(),
+            &jw.upper.clone(),
+            &|p: &[f64]| jw.nll(p),
+            &|p: &[f64]| jw.derivs(p),
+            300,
+        );
+        if !f.is_finite() {
+            return None;
+        }
+        let (_, _, fi) = jw.derivs(&phi)?;
+        let cov = information_inverse(&fi);
+        // Back to the units of x: q_j s0².
+        let mut out = phi.clone();
+        for v in out[nr + 1..].iter_mut() {
+            *v += 2.0 * s0.ln();
+        }
+        Some((out, cov, f))
+    }
+}
+
+struct TimeFitArgs<'a> {
+    layout: RootLayout,
+    /// All parameters (θ first).
+    phi: &'a [f64],
+    cov: &'a DMatrix<f64>,
+    white_fraction: f64,
+    white_ln_sd: f64,
+    channel_white_std: Vec<f64>,
+    lr: f64,
+    method: TimeFitMethod,
+    band_rms_db: f64,
+    extra_names: Vec<String>,
+}
+
+/// Re-centred variance of a column (mean removed twice, so a constant channel gives the
+/// rounding of its values, not of their offset).
+fn recentred_variance(col: &[f64]) -> f64 {
+    let n = col.len() as f64;
+    let m1 = col.iter().sum::<f64>() / n;
+    let m2 = col.iter().map(|v| v - m1).sum::<f64>() / n;
+    col.iter().map(|v| (v - m1 - m2).powi(2)).sum::<f64>() / n
 }
 
 /// Estimates the turbulence model from a recording of static senders and microphones with
 /// known geometry. Needs at least 256 samples and one channel; the correlation distance
 /// needs channels of different lengths or directions (the Fig. 6.6 / 6.11 layouts).
+///
+/// Steps: screening ([`screen`]: carrier slips and spikes repaired per
+/// [`IdentifyOptions::outliers`]; a line removed if [`IdentifyOptions::detrend`]); the
+/// spatial fit of (6.10) to the empirical covariance (STD at 1 m, correlation distance);
+/// the Whittle fit of the time model ([`fit_time_model`]) to the channel-averaged
+/// periodogram, then, with several channels and a determined correlation distance, to the
+/// joint likelihood of all cross-periodograms ([`TimeFitMethod::Joint`]); uncertainties from
+/// the Fisher information; a likelihood-ratio test against white noise.
+///
+/// Errors: a non-finite or constant channel (constant to the rounding of its values:
+/// [`TurbulenceError::DegenerateChannel`]); more outliers than the policy accepts
+/// ([`TurbulenceError::OutOfRange`] naming the fraction); a fitted time constant longer
+/// than half the recording (not stationary over it, or far too short:
+/// [`TurbulenceError::RecordingTooShort`] with the samples 10 time constants need).
 pub fn identify(
     rec: &Recording,
     opts: &IdentifyOptions,
 ) -> Result<Identification, TurbulenceError> {
     positive("sample_period_s", rec.sample_period_s)?;
+    let t = rec.sample_period_s;
     let n = rec.samples.nrows();
     let m = rec.samples.ncols();
     if m != rec.rays.len() {
@@ -722,34 +2729,115 @@ pub fn identify(
             needed: 256,
         });
     }
-    // Empirical covariance.
-    let mut x = rec.samples.clone();
-    for (j, mut col) in x.column_iter_mut().enumerate() {
-        if col.iter().any(|v| !v.is_finite()) {
+    if opts.n_poles == 0 || opts.n_zeros >= opts.n_poles {
+        return Err(TurbulenceError::NotStrictlyProper {
+            poles: opts.n_poles,
+            zeros: opts.n_zeros,
+        });
+    }
+    non_negative("carrier_period_s", opts.carrier_period_s)?;
+    for j in 0..m {
+        let col: Vec<f64> = rec.samples.column(j).iter().copied().collect();
+        if col.iter().any(|v| !v.is_finite()) || rec.rays[j].length_m() == 0.0 {
             return Err(TurbulenceError::DegenerateChannel { channel: j });
         }
+        let scale = col.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+        let var = recentred_variance(&col);
+        // Constant to within 1e-12 of the values' magnitude (about 1e4 rounding units).
+        if !(var.is_finite() && var.sqrt() > 1e-12 * scale && var > 0.0) {
+            return Err(TurbulenceError::DegenerateChannel { channel: j });
+        }
+    }
+    // Screening.
+    let (screening, repaired) = screen(&rec.samples, t, opts.carrier_period_s);
+    let mut warnings = Vec::new();
+    let fractions = screening.outlier_fractions(n);
+    for (j, (c, f)) in screening.channels.iter().zip(&fractions).enumerate() {
+        let limit = match opts.outliers {
+            OutlierPolicy::Repair => MAX_REPAIRED_FRACTION,
+            OutlierPolicy::Refuse => 0.0,
+            OutlierPolicy::Keep => f64::INFINITY,
+        };
+        if *f > limit {
+            return Err(TurbulenceError::OutOfRange {
+                name: "fraction of outliers (spikes and carrier-slip events) in a channel",
+                value: *f,
+                accepted: match opts.outliers {
+                    OutlierPolicy::Refuse => "0 (OutlierPolicy::Refuse)",
+                    _ => "[0, 0.01] (OutlierPolicy::Repair)",
+                },
+            });
+        }
+        if c.slip_samples + c.spikes > 0 {
+            warnings.push(IdentifyWarning::Outliers {
+                channel: j,
+                slip_samples: c.slip_samples,
+                spikes: c.spikes,
+                repaired: opts.outliers == OutlierPolicy::Repair,
+            });
+        }
+        if c.jumps > 0 {
+            warnings.push(IdentifyWarning::Jumps {
+                channel: j,
+                count: c.jumps,
+            });
+        }
+        if !opts.detrend && c.trend_variance_fraction > TREND_WARNING_FRACTION {
+            warnings.push(IdentifyWarning::Trend {
+                channel: j,
+                variance_fraction: c.trend_variance_fraction,
+            });
+        }
+    }
+    let mut x = if opts.outliers == OutlierPolicy::Repair {
+        repaired
+    } else {
+        rec.samples.clone()
+    };
+    let tm = 0.5 * (n as f64 - 1.0);
+    let stt: f64 = (0..n).map(|k| (k as f64 - tm).powi(2)).sum();
+    for mut col in x.column_iter_mut() {
         let mean = col.mean();
         col.add_scalar_mut(-mean);
+        let mean = col.mean();
+        col.add_scalar_mut(-mean);
+        if opts.detrend {
+            let slope = col
+                .iter()
+                .enumerate()
+                .map(|(k, v)| (k as f64 - tm) * v)
+                .sum::<f64>()
+                / stt;
+            for (k, v) in col.iter_mut().enumerate() {
+                *v -= slope * (k as f64 - tm);
+            }
+        }
     }
     let cov = x.transpose() * &x / n as f64;
     for j in 0..m {
-        if cov[(j, j)].is_nan() || cov[(j, j)] <= 0.0 || rec.rays[j].length_m() == 0.0 {
+        if !(cov[(j, j)].is_finite() && cov[(j, j)] > 0.0) {
             return Err(TurbulenceError::DegenerateChannel { channel: j });
         }
     }
     let channel_std_s: Vec<f64> = (0..m).map(|j| cov[(j, j)].sqrt()).collect();
     // Space fit: for each D the amplitude is linear; minimize the normalized misfit over ln D.
     let weight = |i: usize, j: usize| 1.0 / (cov[(i, i)] * cov[(j, j)]).sqrt();
-    let misfit = |d: f64| -> (f64, f64) {
-        let Ok(k) = SpaceKernel::new(opts.kernel, d) else {
-            return (f64::INFINITY, 0.0);
-        };
+    let p_matrix = |d: f64| -> Option<DMatrix<f64>> {
+        let k = SpaceKernel::new(opts.kernel, d).ok()?;
         let mut p = DMatrix::zeros(m, m);
         for i in 0..m {
             for j in i..m {
-                p[(i, j)] = p_ii_with_tolerance(&k, &rec.rays[i], &rec.rays[j], 1e-8).value_m2;
+                let v = p_ii_with_tolerance(&k, &rec.rays[i], &rec.rays[j], 1e-8).value_m2;
+                p[(i, j)] = v;
+                p[(j, i)] = v;
             }
         }
+        Some(p)
+    };
+    let misfit = |d: f64| -> (f64, f64) {
+        let Some(p) = p_matrix(d) else {
+            return (f64::INFINITY, 0.0);
+        };
         let (mut sp, mut pp) = (0.0, 0.0);
         for i in 0..m {
             for j in i..m {
@@ -804,90 +2892,236 @@ pub fn identify(
             f2 = misfit(x2.exp()).0;
         }
     }
-    let d_fit = (0.5 * (a + b)).exp();
-    let (rms, amp) = misfit(d_fit);
+    let mut d_fit = (0.5 * (a + b)).exp();
+    let (mut rms, mut amp) = misfit(d_fit);
+    // Determined: the misfit rises to twice its minimum on both sides of the grid.
+    let determined =
+        m >= 2 && rms.is_finite() && grid[0].1 > 2.0 * rms && grid[grid.len() - 1].1 > 2.0 * rms;
+    let range;
+    if determined {
+        let in_range: Vec<f64> = grid
+            .iter()
+            .filter(|(_, v)| *v <= 2.0 * rms)
+            .map(|(t, _)| t.exp())
+            .collect();
+        range = (
+            in_range.first().copied().unwrap_or(d_fit).min(d_fit),
+            in_range.last().copied().unwrap_or(d_fit).max(d_fit),
+        );
+    } else {
+        // Table 8.3 (exponential, D1 = 600 mm) or the large room of Sec. 6.2.2 (gaussian,
+        // D2 = 38 cm).
+        d_fit = match opts.kernel {
+            KernelShape::Gaussian => 0.38,
+            _ => 0.6,
+        };
+        (rms, amp) = misfit(d_fit);
+        range = (d_fit, d_fit);
+        warnings.push(IdentifyWarning::CorrelationDistanceUndetermined { assumed_m: d_fit });
+    }
     if !(rms.is_finite() && amp > 0.0) {
         return Err(TurbulenceError::FitFailed {
             what: "correlation distance",
         });
     }
-    let in_range: Vec<f64> = grid
-        .iter()
-        .filter(|(_, v)| *v <= 2.0 * rms)
-        .map(|(t, _)| t.exp())
-        .collect();
-    let range = (
-        in_range.first().copied().unwrap_or(d_fit).min(d_fit),
-        in_range.last().copied().unwrap_or(d_fit).max(d_fit),
-    );
     let kernel = SpaceKernel::new(opts.kernel, d_fit)?;
     let one = Ray::new(Point3::origin(), Point3::new(1.0, 0.0, 0.0));
-    let std_at_1m_s = (amp * p_ii(&kernel, &one, &one)).sqrt();
-    // Time model: Welch spectrum of the normalized channels.
-    // Segments of about n/16 samples (at least 128): ~30 averaged segments keep the log
-    // periodogram's scatter near 1 dB while resolving frequencies down to 32/(n T).
-    let seg = {
-        let mut l = 128usize;
-        while l * 2 <= (n / 16).max(128) {
-            l *= 2;
-        }
-        l.min(n)
+    let p_one = p_ii(&kernel, &one, &one);
+    // Time model: Whittle fit of the channel-averaged periodogram, then the joint one.
+    let layout = RootLayout {
+        n_poles: opts.n_poles,
+        n_zeros: opts.n_zeros,
     };
-    let fmin = 2.0 / (seg as f64 * rec.sample_period_s);
-    let fmax = 0.45 / rec.sample_period_s;
-    let bands = welch_psd_log_bands(&x, rec.sample_period_s, seg, fmin, fmax, 48);
-    // Each band weighs as many bins as it averages (a Whittle-like weighting: every bin
-    // counts once), so a long recording's many high-frequency bins constrain the fast
-    // pole and zeros; with one weight per band the low-frequency scatter dominates.
-    let weights: Vec<f64> = bands.bins.iter().map(|&b| b as f64).collect();
-    let fit = fit_spectrum_with_white_floor(
-        &bands.freqs_hz,
-        &bands.psd,
-        Some(&weights),
-        opts.n_poles,
-        opts.n_zeros,
-        rec.sample_period_s,
-    )?;
-    let time_model = fit.model.with_std(1.0)?;
-    let disc = time_model.discretize(rec.sample_period_s)?;
-    let mut sum_rho2 = 0.0;
-    let max_lag = ((20.0
-        * time_model
-            .dominant_time_constant_s()
-            .max(time_model.integral_time_scale_s().abs()))
-        / rec.sample_period_s)
-        .ceil() as i64;
-    for k in 1..=max_lag.min(n as i64) {
-        let r = disc.autocovariance(k);
-        sum_rho2 += r * r;
+    let prep = TimePrep::new(&x, t, opts.detrend);
+    let candidates = prep.fit_average(layout)?;
+    let var: Vec<f64> = (0..m).map(|j| cov[(j, j)]).collect();
+    // The best maximum whose roots make a state-space model (all but pathological ones).
+    let mut chosen = None;
+    let mut last_error = None;
+    for c in &candidates {
+        match prep.finish_average(layout, c, &var) {
+            Ok(fit) => {
+                chosen = Some((c, fit));
+                break;
+            }
+            Err(e) => last_error = Some(e),
+        }
     }
+    let Some((avg, mut time_fit)) = chosen else {
+        return Err(last_error.unwrap_or(TurbulenceError::FitFailed {
+            what: "time model (Whittle likelihood)",
+        }));
+    };
+    let nr = layout.len();
+    let mut turbulence_amplitude = amp / (1.0 + avg.phi[nr].exp());
+    if opts.joint && m >= 2 && determined {
+        let p = p_matrix(d_fit).ok_or(TurbulenceError::FitFailed {
+            what: "correlation distance",
+        })?;
+        let sigma = &p * amp;
+        // From the best three channel-averaged maxima; the best joint one.
+        let best = candidates
+            .iter()
+            .take(3)
+            .filter_map(|c| prep.fit_joint(layout, c, &x, &sigma))
+            .min_by(|a, b| a.2.total_cmp(&b.2));
+        if let Some((phi, jcov, _)) = best {
+            let v = phi[nr].exp();
+            let q: Vec<f64> = phi[nr + 1..].iter().map(|l| l.exp()).collect();
+            let fractions: Vec<f64> = (0..m).map(|j| q[j] / (v * sigma[(j, j)] + q[j])).collect();
+            let white_fraction = fractions.iter().sum::<f64>() / m as f64;
+            // sd of ln(mean white fraction) by the delta method over (ln v, ln q).
+            let mut grad = DVector::zeros(jcov.nrows());
+            for j in 0..m {
+                let f = fractions[j];
+                grad[nr] -= f * (1.0 - f) / m as f64;
+                grad[nr + 1 + j] += f * (1.0 - f) / m as f64;
+            }
+            let white_ln_sd =
+                (grad.dot(&(&jcov * &grad))).max(0.0).sqrt() / white_fraction.max(1e-300);
+            let ms = layout.spectrum(&phi[..nr], t);
+            if let Some(ms) = ms {
+                let rms_db = prep.band_rms_db(|hc| {
+                    let s = ms.eval_hc(hc);
+                    (0..m)
+                        .map(|j| (v * sigma[(j, j)] * s + q[j] * t) / var[j])
+                        .sum::<f64>()
+                        / m as f64
+                });
+                let mut names = vec!["ln turbulence variance scale".to_string()];
+                names.extend((0..m).map(|j| format!("ln white variance channel {}", j + 1)));
+                if let Ok(mut fit) = prep.time_fit(TimeFitArgs {
+                    layout,
+                    phi: &phi,
+                    cov: &jcov,
+                    white_fraction,
+                    white_ln_sd,
+                    channel_white_std: q.iter().map(|q| q.sqrt()).collect(),
+                    lr: time_fit.likelihood_ratio_vs_white,
+                    method: TimeFitMethod::Joint,
+                    band_rms_db: rms_db,
+                    extra_names: names,
+                }) {
+                    fit.correlated = time_fit.correlated;
+                    time_fit = fit;
+                    turbulence_amplitude = amp * v;
+                }
+            }
+        }
+    }
+    if !time_fit.correlated {
+        // White at this rate: the white floor is not separable from the turbulence (which
+        // may be sampled slower than its correlation time); report the whole STD.
+        turbulence_amplitude = amp;
+    }
+    let std_at_1m_s = (turbulence_amplitude * p_one).sqrt();
+    let time_model = time_fit.model.clone();
+    // Effective samples for a variance: n / (1 + 2 Σ ρ_k²) of the fitted model (white
+    // included), in closed form.
+    let wf = time_fit.white_variance_fraction;
+    let sum_rho2 = layout
+        .spectrum(&time_fit.parameters[..nr], t)
+        .map(|ms| ms.sum_squared_autocorrelation(n - 1) * (1.0 - wf).powi(2))
+        .unwrap_or(f64::NAN);
     let mut effective_samples = n as f64 / (1.0 + 2.0 * sum_rho2);
     if !(effective_samples.is_finite() && effective_samples > 0.0) {
-        // Ill-conditioned fitted model: fall back to the empirical autocorrelation of the
-        // first channel, summed to lag n/20.
-        let col = x.column(0);
-        let v0 = cov[(0, 0)];
-        let s: f64 = (1..(n / 20).max(2))
-            .map(|k| ((0..n - k).map(|i| col[i] * col[i + k]).sum::<f64>() / n as f64 / v0).powi(2))
-            .sum();
-        effective_samples = n as f64 / (1.0 + 2.0 * s);
+        effective_samples =
+            empirical_effective_samples(&x.column(0).iter().copied().collect::<Vec<_>>());
+    }
+    let duration_s = n as f64 * t;
+    let tau = layout
+        .spectrum(&time_fit.parameters[..nr], t)
+        .map(|ms| ms.principal_time_constant_s())
+        .unwrap_or_else(|| time_model.principal_time_constant_s());
+    if time_fit.correlated {
+        if let Some(ratio) = prep.low_frequency_rise()
+            && ratio > LOW_FREQUENCY_RISE_LIMIT
+        {
+            warnings.push(IdentifyWarning::LowFrequenciesUnresolved { ratio });
+        }
+        if tau > 0.5 * duration_s {
+            let drift = warnings
+                .iter()
+                .any(|w| matches!(w, IdentifyWarning::Trend { .. }));
+            return Err(TurbulenceError::RecordingTooShort {
+                what: if drift {
+                    "the fitted time constant: a drift (a line carries over 5 % of a channel's variance; detrend)"
+                } else {
+                    "the fitted time constant (a recording of 10 time constants; or it drifts)"
+                },
+                got: n,
+                needed: (10.0 * tau / t).ceil().min(usize::MAX as f64) as usize,
+            });
+        }
+        if tau > 0.1 * duration_s {
+            warnings.push(IdentifyWarning::ShortRecord {
+                duration_s,
+                time_constant_s: tau,
+            });
+        }
+        for (i, p) in time_fit.poles.iter().enumerate() {
+            if p.beyond_nyquist && (i == 0 || time_fit.poles[i - 1].root_hz != p.root_hz.conj()) {
+                warnings.push(IdentifyWarning::PoleBeyondNyquist {
+                    index: i,
+                    modulus_hz: p.root_hz.norm(),
+                });
+            }
+        }
+        for (i, p) in time_fit.poles.iter().enumerate() {
+            if p.root_hz.im != 0.0 {
+                continue;
+            }
+            for (k, z) in time_fit.zeros.iter().enumerate() {
+                let d = (p.root_hz.norm() / z.root_hz.norm()).ln().abs();
+                let spread = (p.ln_modulus_sd.powi(2) + z.ln_modulus_sd.powi(2)).sqrt();
+                if d < 0.2f64.ln_1p() || d < spread.min(0.5) {
+                    warnings.push(IdentifyWarning::NearlyCancelling { pole: i, zero: k });
+                }
+            }
+        }
+    } else {
+        warnings.push(IdentifyWarning::NoCorrelatedComponent {
+            likelihood_ratio: time_fit.likelihood_ratio_vs_white,
+        });
     }
     Ok(Identification {
         std_at_1m_s,
         // Channels are correlated, so they are not counted as independent (conservative).
         std_relative_standard_error: 1.0 / (2.0 * effective_samples).sqrt(),
         correlation_distance_m: d_fit,
+        correlation_distance_determined: determined,
         space_fit_rms: rms,
         correlation_distance_range_m: range,
-        dominant_time_constant_s: time_model.principal_time_constant_s(),
+        dominant_time_constant_s: tau,
         time_model,
-        spectrum_fit_rms_db: fit.rms_error_db,
-        white_variance_fraction: fit.white_to_model_variance / (1.0 + fit.white_to_model_variance),
+        spectrum_fit_rms_db: time_fit.band_rms_db,
+        white_variance_fraction: time_fit.white_variance_fraction,
+        time_fit,
         effective_samples,
         channel_std_s,
+        screening,
+        warnings,
     })
 }
 
+/// n / (1 + 2 Σ ρ_k²) with the empirical autocorrelation up to lag n/20 (by FFT).
+fn empirical_effective_samples(x: &[f64]) -> f64 {
+    let n = x.len();
+    let len = (2 * n).next_power_of_two();
+    let mean = x.iter().sum::<f64>() / n as f64;
+    let mut buf: Vec<Complex<f64>> = (0..len)
+        .map(|i| Complex::new(if i < n { x[i] - mean } else { 0.0 }, 0.0))
+        .collect();
+    let table = twiddles(len);
+    fft_radix2(&mut buf, &table, false);
+    for v in &mut buf {
+        *v = Complex::new(v.norm_sqr(), 0.0);
+    }
+    fft_radix2(&mut buf, &table, true);
+    let r0 = buf[0].re;
+    let s: f64 = (1..(n / 20).max(2)).map(|k| (buf[k].re / r0).powi(2)).sum();
+    n as f64 / (1.0 + 2.0 * s)
+}
 /// A synthetic recording of static `rays` (for validating an identification pipeline):
 /// `n_samples` samples at `sample_period_s` of the turbulence model of `config` (its coarse
 /// period is replaced by the sample period) plus the white components `white`, from `seed`
@@ -918,4 +3152,237 @@ pub fn synthetic_recording(
         rays: rays.to_vec(),
         samples,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn thesis_theta() -> Vec<f64> {
+        let wn = (0.03f64.powi(2) + 0.031f64.powi(2)).sqrt();
+        vec![
+            wn.ln(),
+            (0.03 / wn).ln(),
+            0.73f64.ln(),
+            0.081f64.ln(),
+            1.5f64.ln(),
+        ]
+    }
+
+    #[test]
+    fn modal_spectrum_equals_the_state_space_sampled_spectrum() {
+        // The residue form against GaussMarkov::sampled_psd (companion form, LU per
+        // frequency) for the thesis model, a near-double pole (ζ = 1 + 1e-9, guarded),
+        // poles five decades apart and a 4th-order model; both are exact, so they agree to
+        // the rounding of the state-space path (its companion matrix loses digits for
+        // poles decades apart: 2e-8 measured for that case; 1e-7 relative).
+        let cases: Vec<(RootLayout, Vec<f64>)> = vec![
+            (
+                RootLayout {
+                    n_poles: 3,
+                    n_zeros: 2,
+                },
+                thesis_theta(),
+            ),
+            (
+                RootLayout {
+                    n_poles: 2,
+                    n_zeros: 1,
+                },
+                vec![0.05f64.ln(), (1.0 + 1e-9f64).ln(), 0.3f64.ln()],
+            ),
+            (
+                RootLayout {
+                    n_poles: 3,
+                    n_zeros: 1,
+                },
+                vec![0.01f64.ln(), 0.2f64.ln(), 2000f64.ln(), 0.5f64.ln()],
+            ),
+            (
+                RootLayout {
+                    n_poles: 4,
+                    n_zeros: 3,
+                },
+                vec![
+                    0.04f64.ln(),
+                    0.3f64.ln(),
+                    0.9f64.ln(),
+                    2.0f64.ln(),
+                    0.1f64.ln(),
+                    0.7f64.ln(),
+                    3.0f64.ln(),
+                ],
+            ),
+        ];
+        for (layout, theta) in cases {
+            let (_, poles, zeros) = layout.roots(&theta);
+            let gm = GaussMarkov::from_poles_zeros_hz(&poles, &zeros, 1.0).unwrap();
+            for t in [0.5, 0.1, 0.02] {
+                let ms = layout.spectrum(&theta, t).unwrap();
+                for f in [1e-4, 0.01, 0.043, 0.2, 0.49 / t] {
+                    let s = (std::f64::consts::PI * f * t).sin();
+                    let a = ms.eval_hc(2.0 * s * s);
+                    let b = gm.sampled_psd(f, t);
+                    assert!(
+                        (a / b - 1.0).abs() < 1e-7,
+                        "{theta:?} T {t} f {f}: {a} vs {b}"
+                    );
+                }
+                // Σ_k ρ_k² in closed form against the sampled autocorrelation C Ad^k P C^T
+                // summed (Ad = exp(A T); Van Loan fails on the widely spread poles).
+                let ad = ultrapose_lti::expm(&(gm.a() * t)).unwrap();
+                let lags = (400.0 / t) as usize;
+                let mut v = gm.stationary_covariance() * gm.c().transpose();
+                let mut direct = 0.0;
+                for _ in 0..lags {
+                    v = &ad * v;
+                    direct += (gm.c() * &v)[(0, 0)].powi(2);
+                }
+                let closed = ms.sum_squared_autocorrelation(lags);
+                assert!(
+                    (closed / direct - 1.0).abs() < 1e-7,
+                    "T {t}: {closed} vs {direct}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn dft_of_any_length_equals_the_direct_sum() {
+        // Bluestein (n not a power of two) and radix-2 against the O(n²) definition:
+        // rounding of a few ulps times log n, so 1e-10 of the norm.
+        for n in [1usize, 2, 3, 7, 64, 100, 1000, 1024, 4097] {
+            let x: Vec<Complex<f64>> = (0..n)
+                .map(|i| Complex::new((0.37 * i as f64).sin() + 0.1, (1.3 * i as f64).cos()))
+                .collect();
+            let mut y = x.clone();
+            dft(&mut y);
+            let norm = x.iter().map(|v| v.norm_sqr()).sum::<f64>().sqrt() * (n as f64).sqrt();
+            for (k, yk) in y.iter().enumerate().step_by((n / 17).max(1)) {
+                let direct: Complex<f64> = x
+                    .iter()
+                    .enumerate()
+                    .map(|(i, v)| {
+                        let e = ((i * k) % n) as f64;
+                        v * Complex::from_polar(1.0, -2.0 * std::f64::consts::PI * e / n as f64)
+                    })
+                    .sum();
+                assert!((yk - direct).norm() < 1e-10 * norm, "n {n} k {k}");
+            }
+        }
+        // Two real columns per complex transform give each column's DFT.
+        let m = DMatrix::from_fn(1001, 3, |i, j| {
+            ((i * (j + 2)) as f64 * 0.01).sin() + j as f64
+        });
+        let d = column_dfts(&m);
+        for (j, dj) in d.iter().enumerate() {
+            let mut one: Vec<Complex<f64>> =
+                m.column(j).iter().map(|v| Complex::new(*v, 0.0)).collect();
+            dft(&mut one);
+            for k in [1usize, 17, 500] {
+                assert!((dj[k - 1] - one[k]).norm() < 1e-9, "column {j} bin {k}");
+            }
+        }
+    }
+
+    #[test]
+    fn line_share_is_the_ramp_power_in_each_bin() {
+        // g_k = 3 / ((n² - 1) sin²(π k / n)) against the DFT of the unit centred ramp.
+        let n = 999;
+        let tm = 0.5 * (n as f64 - 1.0);
+        let norm = ((0..n).map(|k| (k as f64 - tm).powi(2)).sum::<f64>()).sqrt();
+        let ramp = DMatrix::from_fn(n, 1, |k, _| (k as f64 - tm) / norm);
+        let d = column_dfts(&ramp);
+        let prep = TimePrep::new(&ramp, 1.0, true);
+        let top = d[0].len();
+        let mut g = vec![0.0; top];
+        for (k, v) in d[0].iter().enumerate() {
+            g[k] = v.norm_sqr() / n as f64;
+        }
+        let pooled = prep.blocks.pool(&g);
+        for (a, b) in pooled.iter().zip(&prep.line_share) {
+            assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+        }
+        assert!((prep.line_share[0] - 3.0 / std::f64::consts::PI.powi(2)).abs() < 1e-5);
+    }
+
+    /// Central-difference Hessian of `f` at `x`.
+    fn hessian<F: Fn(&[f64]) -> f64>(f: &F, x: &[f64], h: f64) -> DMatrix<f64> {
+        let n = x.len();
+        DMatrix::from_fn(n, n, |i, j| {
+            let e = |di: f64, dj: f64| {
+                let mut y = x.to_vec();
+                y[i] += di;
+                y[j] += dj;
+                f(&y)
+            };
+            (e(h, h) - e(h, -h) - e(-h, h) + e(-h, -h)) / (4.0 * h * h)
+        })
+    }
+
+    #[test]
+    fn scalar_and_joint_information_equal_the_hessian_on_expected_data() {
+        // With the pooled periodogram equal to the model's expectation at φ0, the gradient
+        // vanishes there and the Hessian of the NLL equals the expected (Fisher)
+        // information: checks the analytic gradients and information of both likelihoods.
+        let t = 0.5;
+        let blocks = Blocks::new(2000, t);
+        let layout = RootLayout {
+            n_poles: 3,
+            n_zeros: 2,
+        };
+        let mut phi = thesis_theta();
+        phi.extend([0.012f64.ln(), 0.3f64.ln()]);
+        let ms = layout.spectrum(&phi[..5], t).unwrap();
+        let ibar: Vec<f64> = blocks
+            .hc
+            .iter()
+            .map(|&h| 0.3 * (ms.eval_hc(h) + 0.012 * t))
+            .collect();
+        let (lower, upper) = (vec![-40.0; 7], vec![40.0; 7]);
+        let w = ScalarWhittle {
+            blocks: &blocks,
+            ibar,
+            layout,
+            t,
+            lower,
+            upper,
+        };
+        let (_, g, fi) = w.derivs(&phi).unwrap();
+        assert!(g.amax() < 1e-6 * fi.amax(), "gradient {g}");
+        let h = hessian(&|p: &[f64]| w.nll(p), &phi, 1e-4);
+        assert!((&h - &fi).amax() < 1e-4 * fi.amax(), "{h} vs {fi}");
+        // Joint: three channels, a rank-2 spatial covariance (one white-only combination).
+        let sigma = DMatrix::from_row_slice(3, 3, &[1.0, 0.8, 1.8, 0.8, 1.2, 2.0, 1.8, 2.0, 3.8]);
+        let q = [0.01, 0.02, 0.015];
+        let v = 0.9;
+        let cross: Vec<DMatrix<f64>> = blocks
+            .hc
+            .iter()
+            .map(|&hc| {
+                let mut c = &sigma * (v * ms.eval_hc(hc));
+                for j in 0..3 {
+                    c[(j, j)] += q[j] * t;
+                }
+                c
+            })
+            .collect();
+        let jw = JointWhittle {
+            blocks: &blocks,
+            cross,
+            sigma,
+            layout,
+            t,
+            lower: vec![-40.0; 9],
+            upper: vec![40.0; 9],
+        };
+        let mut pj = thesis_theta();
+        pj.push(v.ln());
+        pj.extend(q.iter().map(|q| q.ln()));
+        let (f0, g, fi) = jw.derivs(&pj).unwrap();
+        assert!((f0 / jw.nll(&pj) - 1.0).abs() < 1e-12);
+        assert!(g.amax() < 1e-6 * fi.amax(), "gradient {g}");
+        let h = hessian(&|p: &[f64]| jw.nll(p), &pj, 1e-4);
+        assert!((&h - &fi).amax() < 1e-4 * fi.amax(), "{h} vs {fi}");
+    }
 }

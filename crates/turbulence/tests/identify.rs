@@ -74,44 +74,42 @@ fn run(n: usize, seed: u64) -> Errors {
 #[test]
 fn long_recording_recovers_all_three_parameters() {
     // Acceptance: STD within 10 %, correlation distance within 20 %, dominant time constant
-    // within 20 %. At 16 000 s (4.4 h at 2 Hz) STD and D meet it for every seed tried; the
-    // time constant of the lightly damped 0.043 Hz pair for 39 of the 40 seeds 1000..1039
-    // (the estimator before the white floor and bin weighting: 38 of 40). Seed 1004 is the
-    // one miss in this test's six (-35 %): a spurious slow real pole (-0.046 Hz, zero
-    // -0.023 Hz) carries the most variance and becomes the principal pole. So: all six for
-    // STD and D, at least five of six for the time constant.
-    let mut tau_ok = 0;
+    // within 20 %. At 16 000 s (4.4 h at 2 Hz), seeds 1000..1039 measured: STD and D for
+    // every seed (at most 5.6 % and 13 %), the time constant 4.66..5.56 s (mean 5.24 s, sd
+    // 0.19 s; truth 5.31 s) for all 40 (the band fit before the Whittle likelihood: 39 of
+    // 40, sd 0.63 s, seed 1004 at -35 %). So: all six here, the time constant within 15 %.
     for seed in 0..6 {
         let e = run(32_000, seed);
         assert!(e.std.abs() < 0.10 && e.d.abs() < 0.20, "seed {seed}");
-        tau_ok += usize::from(e.tau.abs() < 0.20);
+        assert!(e.tau.abs() < 0.15, "seed {seed}: tau {:+.3}", e.tau);
     }
-    assert!(
-        tau_ok >= 5,
-        "time constant within 20 % for {tau_ok} of 6 seeds"
-    );
 }
 
 #[test]
-fn very_long_recordings_pin_down_the_time_constant_the_real_pole_and_the_slow_zero() {
-    // 64 000 s (128 000 samples at 2 Hz), seeds 1000..1015 measured: time constant within
-    // -7.5..+6 % (sd 0.20 s of 5.31 s), real pole -0.41..-1.07 Hz (mean -0.72, sd 0.19 Hz;
-    // truth -0.73 Hz), slow zero -0.075..-0.090 Hz (truth -0.081 Hz). Tolerances: 10 %, 60 %
-    // (about 2.3 sd of the real pole) and 20 %. The estimator before this change (one
-    // weight per sampled frequency, no white floor) put the real pole near -6.5 Hz for most
-    // seeds (median -6.3 Hz), imitating the NC1 white floor, and would fail here.
-    // The fast zero (truth -1.5 Hz, above the 1 Hz Nyquist frequency) is reported only: it
-    // is not identified at this length (fitted anywhere from -0.5 Hz to beyond -1e4 Hz).
+fn very_long_recordings_pin_down_the_time_constant_the_real_pole_and_the_zeros() {
+    // 64 000 s (128 000 samples at 2 Hz), seeds 1000..1015 measured: time constant
+    // 5.18..5.44 s (sd 0.07 s of 5.31 s), real pole -0.66..-0.88 Hz (sd 0.06 Hz; truth
+    // -0.73 Hz), slow zero -0.077..-0.084 Hz (truth -0.081 Hz), fast zero -1.28..-2.17 Hz
+    // (truth -1.5 Hz, above the 1 Hz Nyquist frequency: the joint likelihood of the eight
+    // channels identifies it through the white-only double differences of this collinear
+    // layout). The band fit before the Whittle likelihood had a time-constant sd of 0.20 s,
+    // the real pole sd 0.19 Hz and could not place the fast zero at all (-0.5 Hz to beyond
+    // -1e4 Hz). Tolerances: 5 %, 30 %, 10 % and a factor 2 (about 3 measured sd each).
     for seed in 0..4 {
         let e = run(128_000, seed);
-        assert!(e.tau.abs() < 0.10, "seed {seed}: tau {:+.3}", e.tau);
+        assert!(e.tau.abs() < 0.05, "seed {seed}: tau {:+.3}", e.tau);
         assert!(
-            (e.real_pole_hz / -0.73 - 1.0).abs() < 0.60,
+            (e.real_pole_hz / -0.73 - 1.0).abs() < 0.30,
             "seed {seed}: real pole {} Hz",
             e.real_pole_hz
         );
         assert!(
-            (e.zeros_hz[0] / -0.081 - 1.0).abs() < 0.20,
+            (e.zeros_hz[0] / -0.081 - 1.0).abs() < 0.10,
+            "seed {seed}: zeros {:?} Hz",
+            e.zeros_hz
+        );
+        assert!(
+            (e.zeros_hz[1] / -1.5).ln().abs() < 2f64.ln(),
             "seed {seed}: zeros {:?} Hz",
             e.zeros_hz
         );
@@ -206,7 +204,8 @@ fn white_floor_makes_the_spectrum_fit_exact_on_the_expected_spectrum() {
 #[test]
 fn log_band_spectrum_averages_the_direct_welch_estimate_over_its_bins() {
     // Independent check of the FFT path against the direct sums of welch_psd_normalized:
-    // 1-bin bands equal it at the bin frequency, wide bands equal the mean over their bins.
+    // 1-bin bands equal it at the bin frequency, wide bands equal the mean over their bins,
+    // at the bins' arithmetic mean frequency.
     let set = NoiseSet::NC1;
     let rec = synthetic_recording(
         &set.realization_config().unwrap(),
@@ -229,8 +228,11 @@ fn log_band_spectrum_averages_the_direct_welch_estimate_over_its_bins() {
         let fs: Vec<f64> = (k..k + m).map(|i| i as f64 * df).collect();
         let direct = welch_psd_normalized(&rec.samples, t, l, &fs);
         let mean = direct.iter().sum::<f64>() / *m as f64;
-        let geo = (fs.iter().map(|v| v.ln()).sum::<f64>() / *m as f64).exp();
-        assert!((f / geo - 1.0).abs() < 1e-12, "band frequency {f} vs {geo}");
+        let mean_f = fs.iter().sum::<f64>() / *m as f64;
+        assert!(
+            (f / mean_f - 1.0).abs() < 1e-12,
+            "band frequency {f} vs {mean_f}"
+        );
         assert!(
             (p / mean - 1.0).abs() < 1e-9,
             "band at {f} Hz: {p} vs {mean}"
@@ -244,11 +246,13 @@ fn log_band_spectrum_averages_the_direct_welch_estimate_over_its_bins() {
 
 #[test]
 fn thesis_length_recordings_recover_strength_and_distance() {
-    // 4000 s (8000 samples): STD within 10 % and D within 20 % for every seed tried; the
-    // time constant is reported: it scatters by about +-30 % at this length (seeds 0..4).
+    // 4000 s (8000 samples): STD within 10 % and D within 20 % for every seed tried (seeds
+    // 1000..1015: at most 6.1 % and 16 %); the time constant, now within 20 % for all 16
+    // (sd 0.34 s; the band fit: 11 of 16, sd 1.07 s), within 20 % here too.
     for seed in 0..4 {
         let e = run(8_000, seed);
         assert!(e.std.abs() < 0.10 && e.d.abs() < 0.20, "seed {seed}");
+        assert!(e.tau.abs() < 0.20, "seed {seed}: tau {:+.3}", e.tau);
     }
     // The thesis's own 1000 s (2000 samples at 2 Hz, Sec. 6.2.2): reported only.
     for seed in 0..4 {

@@ -14,8 +14,12 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use nalgebra::{DMatrix, Point3};
 use ultrapose_ingest::setup::read_noise_recording;
+use ultrapose_turbulence::TurbulenceError;
 use ultrapose_turbulence::compensation::compensation;
-use ultrapose_turbulence::identify::{IdentifyOptions, Recording, identify};
+use ultrapose_turbulence::identify::{
+    CARRIER_PERIOD_S, IDENTIFIED_LN_SD, Identification, IdentifyOptions, MAX_REPAIRED_FRACTION,
+    OutlierPolicy, Recording, RootEstimate, TimeFitMethod, WHITENESS_THRESHOLD, identify, screen,
+};
 use ultrapose_turbulence::space::{
     KernelShape, Ray, SpaceKernel, correlation, p_ii_with_tolerance,
 };
@@ -279,10 +283,26 @@ fn run_compensation(args: CompensationArgs) -> Result<()> {
     [[microphone]]\n    name = \"M1\"\n    position_m = [0.0, 0.0, 0.0]\n    \
     [[sender]]\n    name = \"S1\"\n    position_m = [-0.3, 0.0, 0.0]\n    \
     [[channel]]\n    column = \"S1M1\"\n    sender = \"S1\"\n    microphone = \"M1\"\n\n\
-    Needs >= 256 samples; the correlation distance needs channels of different lengths or\n\
-    directions (e.g. the layouts of thesis Figs. 6.6, 6.11). On synthetic recordings of the\n\
-    thesis model at 2 Hz with the Fig. 6.6 layout, 4000 s recover the STD within 10 % and the\n\
-    distance within 20 %; the time constant needs about 16000 s for 20 %.")]
+    Screening: carrier slips (jumps by whole 25 us periods) are undone and spikes (beyond 8\n\
+    robust STDs of a running median) interpolated, and counted; a channel with spikes and\n\
+    slip starts in more than 1 % of its samples is refused (--outliers). A least-squares\n\
+    line is removed from each channel (--no-detrend keeps it, and warns when it carries\n\
+    over 5 % of the variance).\n\
+    Time model: maximum likelihood (Whittle) on the periodogram at every Fourier frequency\n\
+    between 1/(duration) and the Nyquist frequency, with the exact spectrum of the sampled\n\
+    continuous model plus a white floor; with several channels the joint likelihood of their\n\
+    cross-spectra (a white level per channel) follows. Each pole and zero gets its ln-spread\n\
+    (the standard deviation of ln|root| from the Fisher information): 'not identified' above\n\
+    1 (a factor e). A recording indistinguishable from white noise (likelihood ratio below 30)\n\
+    is reported as having no correlated component.\n\
+    Needs >= 256 samples, and warns when the fitted time constant exceeds a tenth of the\n\
+    recording (refuses above half of it: too short, or drifting). The correlation distance\n\
+    needs channels of different lengths or directions (e.g. the layouts of thesis Figs. 6.6,\n\
+    6.11); otherwise it is reported undetermined and the STD at 1 m assumes D = 0.6 m.\n\
+    On synthetic recordings of the thesis model at 2 Hz with the Fig. 6.6 layout, 4000 s\n\
+    recover the STD within 10 %, the distance within 20 % and the time constant within 20 %\n\
+    (16 of 16 seeds), the fast zero identified for 11 of 16; 1000 s, the thesis's length,\n\
+    leave the time constant within 20 % for 13 of 16.")]
 struct FitArgs {
     /// Recording (CSV).
     #[arg(long, value_name = "RECORDING.csv")]
@@ -293,12 +313,35 @@ struct FitArgs {
     /// Number of poles of the time model (1..=6); it has order - 1 zeros.
     #[arg(long, default_value_t = 3)]
     order: usize,
-    /// Remove a least-squares line from each channel (slow drifts) instead of only the mean.
-    #[arg(long)]
+    /// Remove a least-squares line from each channel (the default; kept for compatibility).
+    #[arg(long, overrides_with = "no_detrend")]
     detrend: bool,
+    /// Keep slow drifts: remove only the mean of each channel.
+    #[arg(long, overrides_with = "detrend")]
+    no_detrend: bool,
+    /// Outlying samples (carrier slips, spikes): repair (at most 1 % of a channel), refuse
+    /// any, or keep them in the fit (counted either way).
+    #[arg(long, value_enum, default_value_t = Outliers::Repair)]
+    outliers: Outliers,
+    /// Carrier period for the slip detection, s (0 disables it).
+    #[arg(long, default_value_t = CARRIER_PERIOD_S)]
+    carrier_period_s: f64,
+    /// Fit the time model to the channel-averaged spectrum only (no joint likelihood).
+    #[arg(long)]
+    channel_average: bool,
     /// Print {"std_at_1m_s", "correlation_distance_m", "poles_hz", "zeros_hz", ...} as JSON.
     #[arg(long)]
     json: bool,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum Outliers {
+    /// Undo carrier slips, interpolate spikes.
+    Repair,
+    /// Refuse a recording with any outlying sample.
+    Refuse,
+    /// Fit the samples as they are.
+    Keep,
 }
 
 /// `GEOMETRY.toml` of `ultrapose noise fit`.
@@ -474,47 +517,122 @@ fn read_recording(path: &Path, geometry: &Geometry) -> Result<Samples> {
 struct FitOut {
     std_at_1m_s: f64,
     std_relative_standard_error: f64,
-    correlation_distance_m: f64,
-    correlation_distance_range_m: [f64; 2],
+    /// null when the channels do not determine it (then `correlation_distance_assumed_m`).
+    correlation_distance_m: Option<f64>,
+    correlation_distance_range_m: Option<[f64; 2]>,
+    correlation_distance_assumed_m: Option<f64>,
     kernel: &'static str,
     poles_hz: Vec<[f64; 2]>,
     zeros_hz: Vec<[f64; 2]>,
+    /// Standard deviation of ln|root| (Fisher information), one per pole / zero.
+    poles_ln_sd: Vec<f64>,
+    zeros_ln_sd: Vec<f64>,
+    /// Standard deviation of ln(damping ratio) of complex poles (null for real ones).
+    poles_damping_ln_sd: Vec<Option<f64>>,
+    /// ln-spread <= 1.
+    poles_identified: Vec<bool>,
+    zeros_identified: Vec<bool>,
     dominant_time_constant_s: f64,
     spectrum_fit_rms_db: f64,
     /// Fraction of the variance the spectrum fit gives a white component.
     white_variance_fraction: f64,
+    white_variance_fraction_ln_sd: f64,
+    /// White STD of each channel (background and reverberation), s.
+    channel_white_std_s: Vec<f64>,
+    /// Twice the log-likelihood gain over white noise; below 30 there is no correlated
+    /// component (`correlated_component` false).
+    likelihood_ratio_vs_white: f64,
+    correlated_component: bool,
+    /// "joint" (cross-spectra of all channels) or "channel-average".
+    time_fit_method: &'static str,
+    fourier_frequencies: usize,
+    frequency_range_hz: [f64; 2],
     space_fit_rms: f64,
     effective_samples: f64,
     sample_period_s: f64,
     samples: usize,
+    detrended: bool,
     channel_std_s: Vec<f64>,
+    screening: Vec<ScreeningOut>,
+    warnings: Vec<String>,
+}
+
+#[derive(serde::Serialize)]
+struct ScreeningOut {
+    column: String,
+    slip_samples: usize,
+    slip_events: usize,
+    spikes: usize,
+    jumps: usize,
+    trend_s_per_s: f64,
+    trend_variance_fraction: f64,
+}
+
+/// A warning with channel indices replaced by the column names.
+fn warning_text(w: &ultrapose_turbulence::identify::IdentifyWarning, columns: &[String]) -> String {
+    let mut text = w.to_string();
+    for (i, c) in columns.iter().enumerate().rev() {
+        text = text.replace(&format!("channel {}:", i + 1), &format!("channel {c}:"));
+    }
+    text
 }
 
 fn run_fit(args: FitArgs) -> Result<()> {
     if !(1..=6).contains(&args.order) {
         bail!("--order must be in 1..=6, got {}", args.order);
     }
+    if !(args.carrier_period_s.is_finite() && (0.0..1.0).contains(&args.carrier_period_s)) {
+        bail!(
+            "--carrier-period-s = {} is outside the accepted range [0, 1) s",
+            args.carrier_period_s
+        );
+    }
     let geometry = read_geometry(&args.geometry)?;
-    let mut samples = read_recording(&args.tof, &geometry)?;
+    let samples = read_recording(&args.tof, &geometry)?;
     let n = samples.times.len();
     let period = samples.sample_period_s;
-    if args.detrend {
-        let t: Vec<f64> = samples.times.iter().map(|t| t - samples.times[0]).collect();
-        let tm = t.iter().sum::<f64>() / n as f64;
-        let stt: f64 = t.iter().map(|v| (v - tm).powi(2)).sum();
-        for mut col in samples.values.column_iter_mut() {
-            let ym = col.mean();
-            let slope: f64 = t
-                .iter()
-                .zip(col.iter())
-                .map(|(ti, y)| (ti - tm) * (y - ym))
-                .sum::<f64>()
-                / stt;
-            for (y, ti) in col.iter_mut().zip(&t) {
-                *y -= ym + slope * (ti - tm);
+    let policy = match args.outliers {
+        Outliers::Repair => OutlierPolicy::Repair,
+        Outliers::Refuse => OutlierPolicy::Refuse,
+        Outliers::Keep => OutlierPolicy::Keep,
+    };
+    // Name the channel the library would refuse for its outliers.
+    let finite = samples.values.iter().all(|v| v.is_finite());
+    let screening = finite.then(|| screen(&samples.values, period, args.carrier_period_s).0);
+    if let Some(sc) = screening.as_ref().filter(|_| policy != OutlierPolicy::Keep) {
+        for (c, (col, f)) in geometry
+            .columns
+            .iter()
+            .zip(sc.channels.iter().zip(sc.outlier_fractions(n)))
+        {
+            let limit = if policy == OutlierPolicy::Refuse {
+                0.0
+            } else {
+                MAX_REPAIRED_FRACTION
+            };
+            if f > limit {
+                bail!(
+                    "{}: channel {c}: {} carrier slips ({} samples) and {} spikes: {:.2} % of {n} samples; accepted: {} (--outliers {})",
+                    args.tof.display(),
+                    col.slip_events,
+                    col.slip_samples,
+                    col.spikes,
+                    100.0 * f,
+                    if policy == OutlierPolicy::Refuse {
+                        "none".to_string()
+                    } else {
+                        format!("at most {} %", 100.0 * MAX_REPAIRED_FRACTION)
+                    },
+                    if policy == OutlierPolicy::Refuse {
+                        "refuse"
+                    } else {
+                        "repair"
+                    },
+                );
             }
         }
     }
+    let detrend = !args.no_detrend;
     let rec = Recording {
         sample_period_s: period,
         rays: geometry.rays.clone(),
@@ -524,65 +642,216 @@ fn run_fit(args: FitArgs) -> Result<()> {
         kernel: geometry.kernel,
         n_poles: args.order,
         n_zeros: args.order - 1,
+        detrend,
+        outliers: policy,
+        carrier_period_s: args.carrier_period_s,
+        joint: !args.channel_average,
     };
-    let id = identify(&rec, &opts)
-        .with_context(|| format!("identifying the model from {}", args.tof.display()))?;
+    let id = match identify(&rec, &opts) {
+        Ok(id) => id,
+        Err(TurbulenceError::DegenerateChannel { channel }) => bail!(
+            "{}: channel {}: the samples are constant (to the rounding of their values) or not finite; a channel needs TOF fluctuations",
+            args.tof.display(),
+            geometry
+                .columns
+                .get(channel)
+                .map(String::as_str)
+                .unwrap_or("?")
+        ),
+        Err(e) => {
+            // A drift left in (--no-detrend) reads as a time constant longer than the record.
+            let drift = screening.as_ref().and_then(|sc| {
+                sc.channels
+                    .iter()
+                    .zip(&geometry.columns)
+                    .filter(|(c, _)| !detrend && c.trend_variance_fraction > 0.05)
+                    .max_by(|a, b| a.0.trend_variance_fraction.total_cmp(&b.0.trend_variance_fraction))
+                    .map(|(c, col)| {
+                        format!(
+                            "; channel {col}: a line carries {:.0} % of the variance (drop --no-detrend to remove it)",
+                            100.0 * c.trend_variance_fraction
+                        )
+                    })
+            });
+            return Err(anyhow::Error::new(e)).with_context(|| {
+                format!(
+                    "identifying the model from {}{}",
+                    args.tof.display(),
+                    drift.unwrap_or_default()
+                )
+            });
+        }
+    };
+    let out = fit_out(&id, &geometry, period, n, detrend);
+    for w in &out.warnings {
+        eprintln!("warning: {w}");
+    }
+    if detrend {
+        for c in out
+            .screening
+            .iter()
+            .filter(|c| c.trend_variance_fraction > 0.05)
+        {
+            eprintln!(
+                "note: channel {}: the line removed (a drift of {:.3} us per hour) carried {:.0} % of its variance (--no-detrend keeps it)",
+                c.column,
+                c.trend_s_per_s * 3600.0 * 1e6,
+                100.0 * c.trend_variance_fraction
+            );
+        }
+    }
+    if args.json {
+        return print_json(&out);
+    }
+    print_fit(&out, &id);
+    Ok(())
+}
+
+fn fit_out(
+    id: &Identification,
+    geometry: &Geometry,
+    period: f64,
+    n: usize,
+    detrend: bool,
+) -> FitOut {
     let pair = |c: &nalgebra::Complex<f64>| [c.re, c.im];
-    let out = FitOut {
+    let tf = &id.time_fit;
+    let determined = id.correlation_distance_determined;
+    FitOut {
         std_at_1m_s: id.std_at_1m_s,
         std_relative_standard_error: id.std_relative_standard_error,
-        correlation_distance_m: id.correlation_distance_m,
-        correlation_distance_range_m: [
+        correlation_distance_m: determined.then_some(id.correlation_distance_m),
+        correlation_distance_range_m: determined.then_some([
             id.correlation_distance_range_m.0,
             id.correlation_distance_range_m.1,
-        ],
+        ]),
+        correlation_distance_assumed_m: (!determined).then_some(id.correlation_distance_m),
         kernel: match geometry.kernel {
             KernelShape::Gaussian => "gaussian",
             _ => "exponential",
         },
         poles_hz: id.time_model.poles_hz().iter().map(pair).collect(),
         zeros_hz: id.time_model.zeros_hz().iter().map(pair).collect(),
+        poles_ln_sd: tf.poles.iter().map(|r| r.ln_modulus_sd).collect(),
+        zeros_ln_sd: tf.zeros.iter().map(|r| r.ln_modulus_sd).collect(),
+        poles_damping_ln_sd: tf.poles.iter().map(|r| r.ln_damping_sd).collect(),
+        poles_identified: tf.poles.iter().map(|r| r.identified).collect(),
+        zeros_identified: tf.zeros.iter().map(|r| r.identified).collect(),
         dominant_time_constant_s: id.dominant_time_constant_s,
         spectrum_fit_rms_db: id.spectrum_fit_rms_db,
         white_variance_fraction: id.white_variance_fraction,
+        white_variance_fraction_ln_sd: tf.white_ln_sd,
+        channel_white_std_s: tf.channel_white_std.clone(),
+        likelihood_ratio_vs_white: tf.likelihood_ratio_vs_white,
+        correlated_component: tf.correlated,
+        time_fit_method: match tf.method {
+            TimeFitMethod::Joint => "joint",
+            _ => "channel-average",
+        },
+        fourier_frequencies: tf.n_fourier_frequencies,
+        frequency_range_hz: [tf.frequency_range_hz.0, tf.frequency_range_hz.1],
         space_fit_rms: id.space_fit_rms,
         effective_samples: id.effective_samples,
         sample_period_s: period,
         samples: n,
+        detrended: detrend,
         channel_std_s: id.channel_std_s.clone(),
-    };
-    if args.json {
-        return print_json(&out);
+        screening: id
+            .screening
+            .channels
+            .iter()
+            .zip(&geometry.columns)
+            .map(|(c, col)| ScreeningOut {
+                column: col.clone(),
+                slip_samples: c.slip_samples,
+                slip_events: c.slip_events,
+                spikes: c.spikes,
+                jumps: c.jumps,
+                trend_s_per_s: c.trend_s_per_s,
+                trend_variance_fraction: c.trend_variance_fraction,
+            })
+            .collect(),
+        warnings: id
+            .warnings
+            .iter()
+            .map(|w| warning_text(w, &geometry.columns))
+            .collect(),
     }
+}
+
+/// "within x1.07" for an ln-spread, or "not identified".
+fn spread_text(r: &RootEstimate) -> String {
+    let mut text = if r.identified {
+        format!("|root| within x{:.2}", r.ln_modulus_sd.exp())
+    } else {
+        format!(
+            "not identified (ln-spread {:.1} > {IDENTIFIED_LN_SD})",
+            r.ln_modulus_sd
+        )
+    };
+    if let Some(d) = r.ln_damping_sd {
+        text += &format!(", damping within x{:.2}", d.min(50.0).exp());
+    }
+    if r.beyond_nyquist {
+        text += ", beyond the Nyquist frequency";
+    }
+    text
+}
+
+fn print_fit(out: &FitOut, id: &Identification) {
     println!(
         "turbulence STD at 1 m: {:.4} us (relative standard error {:.1} %)",
         out.std_at_1m_s * 1e6,
         100.0 * out.std_relative_standard_error
     );
+    match (out.correlation_distance_m, out.correlation_distance_range_m) {
+        (Some(d), Some(r)) => println!(
+            "correlation distance ({} kernel): {d:.3} m (misfit within 2x of its minimum for {:.3}..{:.3} m; rms misfit {:.3})",
+            out.kernel, r[0], r[1], out.space_fit_rms
+        ),
+        _ => println!(
+            "correlation distance ({} kernel): undetermined (the channels do not constrain it); the STD at 1 m assumes D = {} m",
+            out.kernel,
+            out.correlation_distance_assumed_m.unwrap_or(f64::NAN)
+        ),
+    }
+    if !out.correlated_component {
+        println!(
+            "time model: no correlated component: the recording is indistinguishable from white noise at this sampling (likelihood ratio {:.1} < {WHITENESS_THRESHOLD}); STD {:.4} us is the whole variance",
+            out.likelihood_ratio_vs_white,
+            out.std_at_1m_s * 1e6
+        );
+        return;
+    }
     println!(
-        "correlation distance ({} kernel): {:.3} m (misfit within 2x of its minimum for {:.3}..{:.3} m; rms misfit {:.3})",
-        out.kernel,
-        out.correlation_distance_m,
-        out.correlation_distance_range_m[0],
-        out.correlation_distance_range_m[1],
-        out.space_fit_rms
+        "time model (s = 2 pi f; {} Whittle fit over {} Fourier frequencies {:.4}..{:.3} Hz):",
+        out.time_fit_method,
+        out.fourier_frequencies,
+        out.frequency_range_hz[0],
+        out.frequency_range_hz[1]
     );
-    println!("time model (s = 2 pi f):");
-    for p in &out.poles_hz {
-        println!("  pole {:+.5} {:+.5}j Hz", p[0], p[1]);
+    for (p, r) in out.poles_hz.iter().zip(&id.time_fit.poles) {
+        println!("  pole {:+.5} {:+.5}j Hz  {}", p[0], p[1], spread_text(r));
     }
-    for z in &out.zeros_hz {
-        println!("  zero {:+.5} {:+.5}j Hz", z[0], z[1]);
+    for (z, r) in out.zeros_hz.iter().zip(&id.time_fit.zeros) {
+        println!("  zero {:+.5} {:+.5}j Hz  {}", z[0], z[1], spread_text(r));
     }
     println!(
-        "  dominant time constant {:.2} s, spectrum fit rms {:.2} dB, {:.0} effective samples",
+        "  dominant time constant {:.2} s, spectrum fit rms {:.2} dB (48 bands), {:.0} effective samples",
         out.dominant_time_constant_s, out.spectrum_fit_rms_db, out.effective_samples
     );
+    let white_spread = if out.white_variance_fraction_ln_sd <= IDENTIFIED_LN_SD {
+        format!("within x{:.2}", out.white_variance_fraction_ln_sd.exp())
+    } else {
+        format!(
+            "not identified: ln-spread {:.1}",
+            out.white_variance_fraction_ln_sd
+        )
+    };
     println!(
-        "  white component (background, reverberation): {:.2} % of the variance",
-        100.0 * out.white_variance_fraction
+        "  white component (background, reverberation): {:.2} % of the variance ({white_spread})",
+        100.0 * out.white_variance_fraction,
     );
-    Ok(())
 }
 
 /// Runs the subcommand.
