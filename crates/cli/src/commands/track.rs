@@ -326,7 +326,7 @@ const NIS_WARNING: f64 = 3.0;
 /// See [`NIS_WARNING`].
 const NIS_MIN_LINES: u64 = 50;
 
-/// [`INCONSISTENT_FIXES_SKIPPED`] of the tracker.
+/// [`ultrapose_estimation::tracking::INCONSISTENT_FIXES_SKIPPED`] of the tracker.
 fn crate_inconsistent_skipped() -> u32 {
     ultrapose_estimation::tracking::INCONSISTENT_FIXES_SKIPPED
 }
