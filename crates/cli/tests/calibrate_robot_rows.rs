@@ -254,7 +254,16 @@ fn a_recorded_run_becomes_rows_that_solve_recovers_kp1() {
     let (joints, run) = write_run(&dir, &poses, 20.0, 4.0, &installation(), Faults::default());
     let s = rows(&dir, &joints, &run, Some(&plan_path), &[]);
     assert_eq!(s["rows"].as_u64(), Some(10), "{s}");
-    assert_eq!(s["warnings"].as_array().unwrap().len(), 0, "{s}");
+    // The one warning: stand-still 3 rests on three microphones (M2 blocked).
+    let warnings = s["warnings"].as_array().unwrap();
+    assert_eq!(warnings.len(), 1, "{s}");
+    assert!(
+        warnings[0]
+            .as_str()
+            .unwrap()
+            .starts_with("stand-stills 3 (without M2) are fixed from 3 microphones"),
+        "{s}"
+    );
     for (k, st) in s["stand_stills"].as_array().unwrap().iter().enumerate() {
         assert_eq!(st["plan_pose"].as_u64(), Some(k as u64), "{st}");
         assert_eq!(st["status"], "row");
@@ -577,4 +586,36 @@ fn rows_of_a_simulated_recording_match_the_simulation() {
             assert!((x[d] / y[d] - 1.0).abs() < 5e-3, "{x:?} vs {y:?}");
         }
     }
+}
+
+/// Readings whose clock runs 3 s behind the joint log's: the window's last seconds fall into
+/// the move, and the warning says the outliers bunch at the end of the windows.
+#[test]
+fn a_clock_offset_between_readings_and_joints_is_warned_about() {
+    let dir = temp_dir("rows-clock");
+    let (_, poses) = plan(&dir, 5, 20.0);
+    let (joints, run) = write_run(&dir, &poses, 20.0, 4.0, &installation(), Faults::default());
+    let shifted: String = std::fs::read_to_string(&run)
+        .unwrap()
+        .lines()
+        .map(|l| match l.split_once(',') {
+            Some((t, rest)) if t.parse::<f64>().is_ok() => {
+                format!("{:.4},{rest}\n", t.parse::<f64>().unwrap() - 3.0)
+            }
+            _ => format!("{l}\n"),
+        })
+        .collect();
+    let late = dir.join("late.csv");
+    std::fs::write(&late, shifted).unwrap();
+    let s = rows(&dir, &joints, &late, None, &[]);
+    let warnings = s["warnings"].to_string();
+    assert!(
+        warnings.contains("bunch at one end of the window")
+            && warnings.contains("0 (end)")
+            && warnings.contains("clock is likely offset"),
+        "{warnings}"
+    );
+    // The same run on one clock: no such warning.
+    let s = rows(&dir, &joints, &run, None, &[]);
+    assert!(!s["warnings"].to_string().contains("bunch"), "{s}");
 }

@@ -206,6 +206,8 @@ pub struct RobustMean {
     pub rejected: usize,
     /// The window's median, s.
     pub median_s: f64,
+    /// Half-width of the gate about the median, s.
+    pub gate_s: f64,
 }
 
 /// The median of `values` (sorted in place); `None` when empty.
@@ -244,7 +246,32 @@ pub fn robust_mean(values: &mut [f64], options: &StandStillOptions) -> Option<Ro
         used,
         rejected: good.len() - used + bad.len(),
         median_s: med,
+        gate_s: gate,
     })
+}
+
+/// Where the readings outside a window's gate lie, for `values` in time order: `Some("start")`
+/// or `Some("end")` when at least 2 % of the readings are outside and 70 % of those fall in
+/// the first or the last fifth of the window (the sender moved at that end: a clock offset
+/// between the readings and the joint log, or settling longer than the discarded time);
+/// `None` otherwise (echoes fall anywhere).
+pub fn outliers_at_an_end(values: &[f64], mean: &RobustMean) -> Option<&'static str> {
+    let outside = |v: &f64| !((v - mean.median_s).abs() <= mean.gate_s);
+    let n = values.len();
+    let total = values.iter().filter(|v| outside(v)).count();
+    if n < 10 || total * 50 < n {
+        return None;
+    }
+    let fifth = n / 5;
+    let first = values[..fifth].iter().filter(|v| outside(v)).count();
+    let last = values[n - fifth..].iter().filter(|v| outside(v)).count();
+    if first * 10 >= total * 7 {
+        Some("start")
+    } else if last * 10 >= total * 7 {
+        Some("end")
+    } else {
+        None
+    }
 }
 
 /// Moves the finite values to the front; returns their count.
@@ -327,6 +354,27 @@ mod tests {
         };
         let e = find_stand_stills(&[], &bad).unwrap_err();
         assert!(e.to_string().contains("min_dwell_s"), "{e}");
+    }
+
+    #[test]
+    fn outliers_bunched_at_an_end_are_told_from_echoes() {
+        let options = StandStillOptions::default();
+        // 1000 readings, the last 100 while the sender still moves (10 us away).
+        let mut v: Vec<f64> = (0..1000)
+            .map(|k| 3e-3 + if k >= 900 { 10e-6 } else { 0.0 })
+            .collect();
+        let ordered = v.clone();
+        let r = robust_mean(&mut v, &options).unwrap();
+        assert_eq!(outliers_at_an_end(&ordered, &r), Some("end"));
+        let flipped: Vec<f64> = ordered.iter().rev().copied().collect();
+        assert_eq!(outliers_at_an_end(&flipped, &r), Some("start"));
+        // The same number of echoes spread over the window: no end.
+        let spread: Vec<f64> = (0..1000)
+            .map(|k| 3e-3 + if k % 10 == 3 { 10e-6 } else { 0.0 })
+            .collect();
+        let mut w = spread.clone();
+        let r = robust_mean(&mut w, &options).unwrap();
+        assert_eq!(outliers_at_an_end(&spread, &r), None);
     }
 
     #[test]

@@ -41,7 +41,8 @@ use ultrapose_sim::robot_calibration::{
     fix_stand_still,
 };
 use ultrapose_sim::stand_still::{
-    JointSample, StandStill, StandStillOptions, find_stand_stills, median, robust_mean,
+    JointSample, StandStill, StandStillOptions, find_stand_stills, median, outliers_at_an_end,
+    robust_mean,
 };
 use ultrapose_turbulence::realize::NoiseSet;
 
@@ -126,6 +127,49 @@ pub struct RowsArgs {
 
 /// Most readings kept in memory for the averages (8 bytes each: 160 MB).
 const MAX_STORED_READINGS: usize = 20_000_000;
+
+/// A stand-still's readings that change by more than this within its window (median of the
+/// last third minus the first), s, say the sender moved: 2 us is 0.7 mm of range, well above
+/// the turbulence's drift over a window and far below a move's.
+const DRIFT_WARNING_S: f64 = 2e-6;
+
+/// A microphone with more than this share of its readings outside the gate is warned about.
+const GATED_SHARE_WARNING: f64 = 0.05;
+
+/// `k (a, b)` per stand-still `k` of (stand-still, item) pairs in stand-still order.
+fn by_stand_still(items: &[(usize, String)]) -> Vec<String> {
+    let mut out: Vec<(usize, Vec<&str>)> = Vec::new();
+    for (k, item) in items {
+        match out.last_mut() {
+            Some((last, list)) if last == k => list.push(item),
+            _ => out.push((*k, vec![item])),
+        }
+    }
+    out.into_iter()
+        .map(|(k, list)| format!("{k} ({})", list.join(", ")))
+        .collect()
+}
+
+/// At most 8 items of `list`, then how many there are in all.
+fn short_list(list: &[String]) -> String {
+    if list.len() <= 8 {
+        list.join(", ")
+    } else {
+        format!("{}, ... ({} in all)", list[..8].join(", "), list.len())
+    }
+}
+
+/// The median of the last third of `values` (in time order) minus that of the first third,
+/// s; `None` with fewer than 9 readings.
+fn drift_within_window(values: &[f64]) -> Option<f64> {
+    let n = values.len();
+    if n < 9 {
+        return None;
+    }
+    let mut first: Vec<f64> = values[..n / 3].to_vec();
+    let mut last: Vec<f64> = values[n - n / 3..].to_vec();
+    Some(median(&mut last)? - median(&mut first)?)
+}
 
 /// A plan pose matches a stand-still when every joint is within this, rad (0.5 deg).
 const PLAN_MATCH_RAD: f64 = 0.5 * std::f64::consts::PI / 180.0;
@@ -336,6 +380,10 @@ pub fn run(a: RowsArgs) -> Result<()> {
     let mut rows = Vec::new();
     let mut reports = Vec::new();
     let plan_match = plan.as_ref().map(|p| match_plan(p, &stills));
+    // Signs of trouble collected over the stand-stills, warned about once each.
+    let (mut drifting, mut gated) = (Vec::<(usize, String)>::new(), Vec::<(usize, String)>::new());
+    let mut unchecked = Vec::new();
+    let mut at_an_end: Vec<(usize, &str)> = Vec::new();
     for (k, (still, buf)) in stills.iter().zip(&mut buffers).enumerate() {
         let mut report = StandStillReport {
             index: k,
@@ -367,6 +415,13 @@ pub fn run(a: RowsArgs) -> Result<()> {
             } else {
                 0
             };
+            if slot < m
+                && let Some(d) = drift_within_window(values)
+                && d.abs() > DRIFT_WARNING_S
+            {
+                drifting.push((k, format!("{} {:+.1} us", mics.names[slot], d * 1e6)));
+            }
+            let ordered = (slot < m).then(|| values.clone());
             let Some(mean) = robust_mean(values, &options) else {
                 continue;
             };
@@ -374,6 +429,24 @@ pub fn run(a: RowsArgs) -> Result<()> {
                 tof_s: mean.mean_s,
                 readings: mean.used,
             };
+            if let Some(end) = ordered
+                .as_deref()
+                .and_then(|o| outliers_at_an_end(o, &mean))
+            {
+                at_an_end.push((k, end));
+            }
+            if slot < m
+                && mean.rejected as f64 > GATED_SHARE_WARNING * (mean.used + mean.rejected) as f64
+            {
+                gated.push((
+                    k,
+                    format!(
+                        "{} {:.0} %",
+                        mics.names[slot],
+                        100.0 * mean.rejected as f64 / (mean.used + mean.rejected) as f64
+                    ),
+                ));
+            }
             if slot < m {
                 report.readings[slot] = mean.used;
                 report.rejected[slot] = mean.rejected;
@@ -404,6 +477,13 @@ pub fn run(a: RowsArgs) -> Result<()> {
                         still.start_s, still.end_s, mics.names[i]
                     ));
                 }
+                if fix.microphones.len() == 3 && m > 3 {
+                    let silent: Vec<&str> = (0..m)
+                        .filter(|i| !fix.microphones.contains(i))
+                        .map(|i| mics.names[i].as_str())
+                        .collect();
+                    unchecked.push(format!("{k} (without {})", silent.join(", ")));
+                }
                 if test.is_some_and(|t| t.p_value < P_VALUE_THRESHOLD) {
                     warnings.push(format!(
                         "stand-still {k} ({:.1}-{:.1} s): the microphones' averages disagree \
@@ -420,14 +500,59 @@ pub fn run(a: RowsArgs) -> Result<()> {
                 ));
             }
             Err(e) => {
+                let heard = report.readings.iter().filter(|n| **n > 0).count();
+                let hint = if heard == 0 {
+                    " (no reading of the moving sender in its window: do the readings' and the \
+                     joint log's clocks agree?)"
+                } else {
+                    ""
+                };
                 warnings.push(format!(
-                    "stand-still {k} ({:.1}-{:.1} s): no row: {e}",
+                    "stand-still {k} ({:.1}-{:.1} s): no row: {e}{hint}",
                     still.start_s, still.end_s
                 ));
                 report.status = format!("no row: {e}");
             }
         }
         reports.push(report);
+    }
+    if !drifting.is_empty() {
+        warnings.push(format!(
+            "the moving sender's readings drift within the windows of stand-stills {} (median of \
+             the last third minus the first, above {} us): the sender was not still, so the \
+             readings' clock may be offset from the joint log's, or --settle is too short",
+            short_list(&by_stand_still(&drifting)),
+            DRIFT_WARNING_S * 1e6
+        ));
+    }
+    at_an_end.dedup();
+    if !at_an_end.is_empty() {
+        let list: Vec<String> = at_an_end
+            .iter()
+            .map(|(k, e)| format!("{k} ({e})"))
+            .collect();
+        warnings.push(format!(
+            "in stand-stills {} the readings outside the gate bunch at one end of the window: \
+             the sender was still moving there, so the readings' clock is likely offset from \
+             the joint log's (readings at the start: the readings' clock is ahead; at the end: \
+             behind), or the arm settles longer than --settle",
+            short_list(&list)
+        ));
+    }
+    if !gated.is_empty() {
+        warnings.push(format!(
+            "more than {:.0} % of a microphone's readings were outside the gate in stand-stills \
+             {} (echoes, or readings that move within the window)",
+            GATED_SHARE_WARNING * 100.0,
+            short_list(&by_stand_still(&gated))
+        ));
+    }
+    if !unchecked.is_empty() {
+        warnings.push(format!(
+            "stand-stills {} are fixed from 3 microphones: nothing checks those rows (a \
+             microphone heard nothing or was left out)",
+            short_list(&unchecked)
+        ));
     }
     if let (Some(p), Some(matched)) = (&plan, &plan_match) {
         plan_warnings(p.poses.len(), matched, &mut warnings);
