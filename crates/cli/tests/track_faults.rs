@@ -843,3 +843,69 @@ fn the_sample_period_and_the_work_of_a_gap_are_bounded() {
     // 0.02 s = 199 ticks bridged before the gap and after it, none for it.
     assert_eq!(o.summary["bridged_ticks"], 2 * 199);
 }
+
+#[test]
+fn four_microphones_with_one_excluded_are_flagged_unverified() {
+    // Verifier item 2: with four microphones the three left always agree: the tracker
+    // cannot tell which one is faulty, and says so (flag, summary, warning); with five it
+    // can (no flag, the usual warning).
+    let d = dir("unverified");
+    for m in [4, 5] {
+        let mics = write_mics(&d, &format!("mics{m}.toml"), &MICS5[..m]);
+        Run::new(&MICS5[..m], 500).write(&d, "run.csv", |_, k, i, t| {
+            Some(if i == 3 && k >= 250 { 6.5535e-3 } else { t })
+        });
+        let o = track(&d, &["--mics", &mics, "--input", "run.csv"]);
+        assert!(o.ok, "{}", o.stderr);
+        let flagged = |l: &serde_json::Value| {
+            l["flags"]
+                .as_array()
+                .is_some_and(|f| f.iter().any(|x| x == "unverified"))
+        };
+        let n = o.summary["unverified"].as_u64().unwrap();
+        if m == 4 {
+            assert!(flagged(&o.lines[300]) && !flagged(&o.lines[200]));
+            assert!(n > 200, "{n}");
+            assert!(
+                o.warned("cannot tell which one is faulty")
+                    && !o.warned("which agree with each other"),
+                "{:?}",
+                o.warnings()
+            );
+        } else {
+            assert_eq!(n, 0);
+            assert!(o.lines.iter().all(|l| !flagged(l)));
+            assert!(
+                o.warned("which agree with each other"),
+                "{:?}",
+                o.warnings()
+            );
+        }
+    }
+}
+
+#[test]
+fn a_microphone_gated_often_is_warned_about() {
+    // Verifier item 5: a late echo on every other reading of M3 for 10 s (not enough in a
+    // row to exclude it): 25 % of its readings gated, a warning; fault free: none.
+    let d = dir("gated-share");
+    let mics = write_mics(&d, "mics.toml", &MICS5[..4]);
+    Run::new(&MICS5[..4], 1000).write(&d, "run.csv", |_, k, i, t| {
+        Some(if i == 2 && (250..750).contains(&k) && k % 2 == 0 {
+            t + 5e-4
+        } else {
+            t
+        })
+    });
+    let o = track(&d, &["--mics", &mics, "--input", "run.csv"]);
+    assert!(o.ok, "{}", o.stderr);
+    assert!(o.summary["gated_readings"].as_u64().unwrap() >= 200);
+    assert!(
+        o.warned("readings of microphone M3 (25.0 %) were rejected by the gate"),
+        "{:?}",
+        o.warnings()
+    );
+    Run::new(&MICS5[..4], 1000).write(&d, "clean.csv", |_, _, _, t| Some(t));
+    let o = track(&d, &["--mics", &mics, "--input", "clean.csv"]);
+    assert!(!o.warned("rejected by the gate"), "{:?}", o.warnings());
+}

@@ -28,7 +28,7 @@
 
 use nalgebra::{Matrix3, Matrix6, Point3, Vector3, Vector6};
 use ultrapose_acoustics::atmosphere::{InverseSpeedModel, sound_speed_from_temperature};
-use ultrapose_acoustics::consistency::ChiSquareTest;
+use ultrapose_acoustics::consistency::{ChiSquareTest, P_VALUE_THRESHOLD, chi_square_p_value};
 use ultrapose_acoustics::multilateration::{Fix, NlsOptions, TofModel, locate};
 use ultrapose_acoustics::tof::{inverse_velocity_tof, inverse_velocity_tof_gradient};
 
@@ -447,6 +447,10 @@ pub struct TrackOutput {
     pub excluded_mask: u64,
     /// Fewer than three channels updated the filter at this sample.
     pub degraded_observability: bool,
+    /// A channel is excluded and three or fewer readings updated the filter: the estimate
+    /// has no redundancy, so nothing checks that the excluded channel was the faulty one
+    /// (with four microphones the tracker cannot tell which one is faulty: any three agree).
+    pub unverified: bool,
     /// The tracker re-fixed its position at this sample from the static fix of the present
     /// readings: they agree with each other but not with the filter (e.g. the filter was on
     /// the mirror side of three microphones, or drifted while channels were blocked), or a
@@ -505,6 +509,11 @@ pub const STUCK_SAMPLES: u32 = 20;
 /// the filter is too uncertain to tell a gross error of 25 us (a carrier slip, 8.6 mm) from
 /// its own error: the readings are then screened by a static fix (five or more).
 pub const UNCERTAIN_POSITION_STD_M: f64 = 1.5e-3;
+
+/// Before a channel is excluded on the gate's evidence with five or more readings, the
+/// drop-one static fix that confirms the culprit must leave every other drop-one
+/// hypothesis below this p-value (clearly inconsistent).
+const CONFIRM_P_VALUE: f64 = 1e-3;
 
 /// Largest motion between two samples (m) for which a drop-one hypothesis of an
 /// inconsistent start counts as smooth (a sender at 1 m/s moves 20 mm in 20 ms).
@@ -643,6 +652,54 @@ impl FixContext<'_> {
         }
         full.map_or(Robust::Failed, |fix| Robust::Inconsistent { fix })
     }
+
+    /// Drop two (six or more readings, after drop-one failed): the only pair of readings
+    /// without which the others (four or more microphones, not coplanar) agree. `scratch`
+    /// has the length of `tof`. Does not allocate.
+    fn drop_two(
+        &self,
+        tof: &[Option<f64>],
+        scratch: &mut [Option<f64>],
+        prior: Option<Point3<f64>>,
+    ) -> Option<(Fix, usize, usize)> {
+        let n = tof.iter().filter(|t| t.is_some()).count();
+        if n < 6 {
+            return None;
+        }
+        let mut found = None;
+        let mut count = 0;
+        for a in 0..tof.len() {
+            if tof[a].is_none() {
+                continue;
+            }
+            for b in a + 1..tof.len() {
+                if tof[b].is_none() {
+                    continue;
+                }
+                scratch.copy_from_slice(tof);
+                scratch[a] = None;
+                scratch[b] = None;
+                let mut pts = [Point3::origin(); 64];
+                let mut k = 0;
+                for (t, m) in scratch.iter().zip(self.mics) {
+                    if t.is_some() && k < pts.len() {
+                        pts[k] = *m;
+                        k += 1;
+                    }
+                }
+                if k < 4 || coplanar(&pts[..k]) {
+                    continue;
+                }
+                if let Some(f) = self.locate(scratch, prior)
+                    && consistent(&f) == Some(true)
+                {
+                    found = Some((f, a, b));
+                    count += 1;
+                }
+            }
+        }
+        if count == 1 { found } else { None }
+    }
 }
 
 /// The tracker: estimators, timing, initialization and the channels' fault handling.
@@ -664,12 +721,20 @@ impl FixContext<'_> {
 ///   *excluded* ([`TrackOutput::excluded_mask`]): it stays out until [`READMIT_SAMPLES`]
 ///   consecutive readings agree with the estimate. With fewer than three others the filter
 ///   cannot check the channel: it is re-fixed from the present readings instead;
+///   with five or more readings the gate's evidence is first checked by drop-one static
+///   fixes of the sample (the filter may have followed a drifting channel and gate healthy
+///   ones): the channel whose removal leaves the others agreeing is excluded instead (and
+///   the filter re-fixed on them if far), all readings agreeing re-fix the filter, and a
+///   gated channel without which the others still disagree is not excluded yet. With four
+///   microphones the three left cannot check each other ([`TrackOutput::unverified`]). A
+///   channel still repeating one value bit for bit is not readmitted;
 /// - while the filter is too uncertain to gate ([`UNCERTAIN_POSITION_STD_M`]) five or more
 ///   readings are screened by a static fix: the one reading without which the others agree
 ///   is gated.
 ///
 /// The first fix is robust the same way: with five or more readings the one outlier is
-/// excluded (drop-one); four readings cannot tell the outlier in one sample, so the tracker
+/// excluded (drop-one; with six or more, two outliers by drop-two, keeping four or more
+/// microphones off one plane); four readings cannot tell the outlier in one sample, so the tracker
 /// passes over up to [`INCONSISTENT_FIXES_SKIPPED`] inconsistent fixes and then excludes a
 /// channel stuck at one value ([`STUCK_SAMPLES`]) or the one whose removal gives the only
 /// smooth path, or, with neither, starts anyway with the measurement noise scaled to the
@@ -1360,6 +1425,26 @@ impl Tracker {
                     }
                     self.full_prev = Some(fix.position_m);
                 }
+                // Six or more readings: two outliers (e.g. two dead receivers) are told apart
+                // by dropping pairs.
+                if let Robust::Inconsistent { fix } = robust
+                    && n >= 6
+                {
+                    let mut scratch = std::mem::take(&mut self.scratch);
+                    let two = self.fix_context(nominal_m).drop_two(
+                        &self.work,
+                        &mut scratch,
+                        Some(fix.position_m),
+                    );
+                    self.scratch = scratch;
+                    if let Some((f, a, b)) = two {
+                        self.exclude(a);
+                        self.exclude(b);
+                        self.work[a] = None;
+                        self.work[b] = None;
+                        return self.finish_initialize(&f, nominal_m);
+                    }
+                }
                 let blamed = if n >= 4 { self.blame() } else { None };
                 self.inconsistent_fixes += u32::from(n >= 4);
                 if self.inconsistent_fixes < INCONSISTENT_FIXES_SKIPPED {
@@ -1394,7 +1479,16 @@ impl Tracker {
                 }
             }
         };
-        if !self.set_from_fix(&fix, nominal_m)? {
+        self.finish_initialize(&fix, nominal_m)
+    }
+
+    /// Sets the state from the first fix (`self.work`: its readings).
+    fn finish_initialize(
+        &mut self,
+        fix: &Fix,
+        nominal_m: Option<Point3<f64>>,
+    ) -> Result<std::result::Result<(), InitFailure>> {
+        if !self.set_from_fix(fix, nominal_m)? {
             return Ok(Err(InitFailure::FixFailed));
         }
         self.nominal = Some(fix.position_m);
@@ -1587,6 +1681,7 @@ impl Tracker {
             missing_mask,
             excluded_mask: 0,
             degraded_observability: true,
+            unverified: false,
             reacquired: false,
             reinitialized,
             bridged_ticks: bridged,
@@ -1721,6 +1816,7 @@ impl Tracker {
             out.nis_dof = accepted;
         }
         out.degraded_observability = accepted < 3;
+        out.unverified = accepted <= 3 && self.excluded.iter().any(|e| *e);
         out.reference_age_ticks = self.last_reference_tick.map(|l| k - l);
         out.excluded_mask = self.excluded_mask();
         out.inconsistent_start = self.inconsistent_start;
@@ -1763,17 +1859,122 @@ impl Tracker {
             Robust::Outlier { fix, .. } => fix,
             _ => return Ok(None),
         };
+        if !self.far_from_estimate(&fix, y) || !self.set_from_fix(&fix, input.nominal_m)? {
+            return Ok(None);
+        }
+        self.mirror_plane = None;
+        Ok(Some(fix.channels as u32))
+    }
+
+    /// Whether a static fix is far from the estimate `y` (beyond their covariances).
+    fn far_from_estimate(&self, fix: &Fix, y: Point3<f64>) -> bool {
         let p = self.est.ekf_state().covariance().fixed_view::<3, 3>(0, 0) + fix.covariance_m2;
         let e = fix.position_m - y;
         let d2 = p
             .try_inverse()
             .map_or(f64::INFINITY, |pi| (e.transpose() * pi * e)[(0, 0)]);
-        let far = ChiSquareTest::new(d2, 3).is_none_or(|t| !t.is_consistent());
-        if !far || !self.set_from_fix(&fix, input.nominal_m)? {
+        ChiSquareTest::new(d2, 3).is_none_or(|t| !t.is_consistent())
+    }
+
+    /// Before channels gated `decide_after` times in a row are excluded on the gate's
+    /// evidence (the filter may have followed a slowly drifting channel and gate the healthy
+    /// ones), five or more present readings are checked by drop-one static fixes:
+    ///
+    /// - one reading is the outlier (the others agree without it, chi-square test, and
+    ///   clearly disagree without any other, [`CONFIRM_P_VALUE`]): that channel is excluded
+    ///   instead, the gated channels stay in, and the filter is re-fixed on the consistent
+    ///   readings if it is far from them;
+    /// - all readings agree with each other: the filter is off, not the gated channels: it
+    ///   is re-fixed from them;
+    /// - the others disagree without each gated channel while they agree without another
+    ///   (still ambiguous, e.g. a drift too small yet): no gated channel is excluded; the
+    ///   decision waits for more evidence.
+    ///
+    /// `None`: the gate decides; `Some(refixed)`: decided here (`refixed`: the readings of
+    /// the re-fix, if any).
+    fn confirm_culprit(
+        &mut self,
+        input: &TrackerInput<'_>,
+        nominal: Point3<f64>,
+    ) -> Result<Option<Option<u32>>> {
+        let m = self.n_channels();
+        for j in 0..m {
+            self.work[j] = usable(input.tof_s[j]).filter(|_| !self.excluded[j]);
+        }
+        if m > 64 || self.work.iter().filter(|t| t.is_some()).count() < 5 {
             return Ok(None);
         }
-        self.mirror_plane = None;
-        Ok(Some(fix.channels as u32))
+        let y = nominal + self.est.ekf_state().x().fixed_rows::<3>(0);
+        let mut scratch = std::mem::take(&mut self.scratch);
+        let ctx = self.fix_context(Some(y));
+        let full = ctx
+            .locate(&self.work, Some(y))
+            .filter(|f| consistent(f) == Some(true));
+        // p-value of the others' fix without each reading (0: no reading, no fix).
+        let mut p_without = [0.0f64; 64];
+        let mut best: Option<(Fix, usize)> = None;
+        if full.is_none() {
+            for i in 0..m {
+                if self.work[i].is_none() {
+                    continue;
+                }
+                scratch.copy_from_slice(&self.work);
+                scratch[i] = None;
+                let Some(f) = ctx.locate(&scratch, Some(y)) else {
+                    continue;
+                };
+                let p = chi_square_p_value(f.chi_square, f.channels.saturating_sub(3));
+                if !p.is_finite() {
+                    continue;
+                }
+                p_without[i] = p;
+                if best.is_none_or(|(_, b)| p > p_without[b]) {
+                    best = Some((f, i));
+                }
+            }
+        }
+        self.scratch = scratch;
+        if let Some(f) = full {
+            if !self.set_from_fix(&f, input.nominal_m)? {
+                return Ok(None);
+            }
+            self.mirror_plane = None;
+            self.gated_run.iter_mut().for_each(|g| *g = 0);
+            return Ok(Some(Some(f.channels as u32)));
+        }
+        let Some((fix, channel)) = best.filter(|(_, b)| p_without[*b] >= P_VALUE_THRESHOLD) else {
+            return Ok(None);
+        };
+        let conclusive = (0..m).all(|j| j == channel || p_without[j] < CONFIRM_P_VALUE);
+        let due_mask = (0..m)
+            .filter(|&j| self.gated_run[j] >= self.decide_after && !self.excluded[j])
+            .fold(0u64, |mk, j| mk | 1 << j);
+        let due = |j: usize| due_mask & (1 << j) != 0;
+        if !conclusive {
+            // Refuted: the others disagree without every gated channel.
+            let refuted = (0..m).all(|j| !due(j) || p_without[j] < P_VALUE_THRESHOLD);
+            if !refuted {
+                return Ok(None);
+            }
+            for j in 0..m {
+                if due(j) {
+                    self.gated_run[j] = 0;
+                }
+            }
+            return Ok(Some(None));
+        }
+        self.exclude(channel);
+        for j in 0..m {
+            if due(j) {
+                self.gated_run[j] = 0;
+            }
+        }
+        if self.far_from_estimate(&fix, y) && self.set_from_fix(&fix, input.nominal_m)? {
+            self.mirror_plane = None;
+            self.gated_run.iter_mut().for_each(|g| *g = 0);
+            return Ok(Some(Some(fix.channels as u32)));
+        }
+        Ok(Some(None))
     }
 
     /// Channels gated `decide_after` times in a row: excluded when three or more others
@@ -1786,6 +1987,13 @@ impl Tracker {
         accepted: u32,
     ) -> Result<Option<u32>> {
         let m = self.n_channels();
+        let due = (0..m).any(|i| self.gated_run[i] >= self.decide_after && !self.excluded[i]);
+        if due
+            && accepted >= 3
+            && let Some(refixed) = self.confirm_culprit(input, nominal)?
+        {
+            return Ok(refixed);
+        }
         let mut refixed = None;
         for i in 0..m {
             if self.gated_run[i] < self.decide_after || self.excluded[i] {
@@ -1846,7 +2054,9 @@ impl Tracker {
             let g = inverse_velocity_tof_gradient(&atm, &y, mic);
             let s = (g.transpose() * pp * g)[(0, 0)]
                 + ekf.noise.variance_s2((mic - y).norm(), 1.0, 0.0);
-            if nu * nu <= gate * gate * s {
+            // A reading still repeating bit for bit (a stuck receiver) agrees only by chance,
+            // when the sender passes its value: not a sign of recovery.
+            if nu * nu <= gate * gate * s && self.same_run[i] < STUCK_SAMPLES {
                 self.agree_run[i] += 1;
                 if self.agree_run[i] >= READMIT_SAMPLES {
                     self.excluded[i] = false;

@@ -420,3 +420,86 @@ fn after_a_dropout_five_readings_are_screened_by_a_static_fix() {
     assert_eq!(r[100].0.gated_mask, 1 << 1);
     assert!(max_error(&r[100..]) < CLEAN_M, "{}", max_error(&r[100..]));
 }
+
+#[test]
+fn a_slow_drift_on_one_of_five_excludes_it_not_the_healthy_ones() {
+    // Verifier item 1: a delay growing by 2.5 us/s on M1 from 2 s on. The filter follows
+    // the drift and gates healthy channels; a drop-one fix of the sample's readings names
+    // M1 instead.
+    let mut tr = tracker(5, |_| {});
+    let r = run(&mut tr, 750, 20.0, slow, |k, i, t| {
+        let s = TS * k as f64;
+        Some(if i == 0 && s > 2.0 {
+            t + 2.5e-6 * (s - 2.0)
+        } else {
+            t
+        })
+    });
+    assert!(
+        r.iter().all(|(o, _)| o.excluded_mask & !1 == 0),
+        "healthy channels excluded: {:?}",
+        r.iter().map(|(o, _)| o.excluded_mask).max()
+    );
+    assert!(tr.is_excluded(0));
+    let late = max_error(&r[400..]);
+    assert!(late < CLEAN_M, "{late}");
+    // Five microphones: four remain after the exclusion, the estimate is checked.
+    assert!(r.iter().all(|(o, _)| !o.unverified));
+}
+
+#[test]
+fn four_microphones_with_one_excluded_are_unverified() {
+    // Verifier item 2: with four microphones three remain, which always agree: nothing
+    // checks the exclusion.
+    let mut tr = tracker(4, |_| {});
+    let r = run(&mut tr, 300, 20.0, slow, |k, i, t| {
+        Some(if i == 3 && k >= 100 { 6.5535e-3 } else { t })
+    });
+    let first = r.iter().position(|(o, _)| o.excluded_mask != 0).unwrap();
+    assert!(r[..first].iter().all(|(o, _)| !o.unverified));
+    assert!(r[first + 1..].iter().all(|(o, _)| o.unverified));
+    // Fault free: never.
+    let mut tr = tracker(4, |_| {});
+    let r = run(&mut tr, 300, 20.0, slow, |_, _, t| Some(t));
+    assert!(r.iter().all(|(o, _)| !o.unverified));
+}
+
+#[test]
+fn a_receiver_stuck_from_the_start_is_not_readmitted_by_chance() {
+    // Verifier item 2 (v7): M3 stuck from t = 0 at a TOF the slow sender passes later;
+    // a repeating reading that agrees by chance does not end the exclusion.
+    let mics4 = mics(4);
+    let stuck = inverse_velocity_tof(&air(20.0), &slow(8.0), &mics4[2]);
+    let mut tr = tracker(4, |_| {});
+    let r = run(&mut tr, 750, 20.0, slow, |_, i, t| {
+        Some(if i == 2 { stuck } else { t })
+    });
+    let first = r.iter().position(|(o, _)| o.excluded_mask != 0).unwrap();
+    assert!(
+        r[first..].iter().all(|(o, _)| o.excluded_mask == 1 << 2),
+        "readmitted or another excluded"
+    );
+}
+
+#[test]
+fn two_dead_receivers_of_six_are_excluded_from_the_first_fix() {
+    // Verifier item 3: drop-one cannot explain two stuck channels; drop-two (six readings,
+    // four non-coplanar microphones left) can.
+    let mut m6 = mics(5);
+    m6.push(Point3::new(-0.2, 1.1, 0.4));
+    let setup = InstallationSetup::new(m6, NOISE_S, air(20.0));
+    let mut tr = Tracker::new(TrackerConfig::for_installation(setup).unwrap()).unwrap();
+    let r = run(&mut tr, 300, 20.0, slow, |_, i, t| match i {
+        1 => Some(3.1e-3),
+        4 => Some(2.9e-3),
+        _ => Some(t),
+    });
+    assert_eq!(r[0].0.status, TrackStatus::Initialized);
+    assert!(
+        r.iter()
+            .all(|(o, _)| o.excluded_mask == (1 << 1) | (1 << 4))
+    );
+    assert!(!r.iter().any(|(o, _)| o.inconsistent_start));
+    assert!(max_error(&r) < CLEAN_M, "{}", max_error(&r));
+    assert_eq!(tr.noise_scale(), 1.0);
+}

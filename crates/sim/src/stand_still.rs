@@ -256,7 +256,7 @@ pub fn robust_mean(values: &mut [f64], options: &StandStillOptions) -> Option<Ro
 /// between the readings and the joint log, or settling longer than the discarded time);
 /// `None` otherwise (echoes fall anywhere).
 pub fn outliers_at_an_end(values: &[f64], mean: &RobustMean) -> Option<&'static str> {
-    let outside = |v: &f64| !((v - mean.median_s).abs() <= mean.gate_s);
+    let outside = |v: &f64| !v.is_finite() || (v - mean.median_s).abs() > mean.gate_s;
     let n = values.len();
     let total = values.iter().filter(|v| outside(v)).count();
     if n < 10 || total * 50 < n {

@@ -241,6 +241,13 @@ struct OutLine<'a> {
 /// file does not belong to the measurements (another run, a time shift, wrong units or robot).
 pub const JOINTS_INCONSISTENT_M: f64 = 0.05;
 
+/// Share of a microphone's readings rejected by the gate over the run above which it gets a
+/// warning (and at least [`GATED_MIN_READINGS`] of them).
+pub const GATED_SHARE_WARNING: f64 = 0.05;
+
+/// See [`GATED_SHARE_WARNING`].
+pub const GATED_MIN_READINGS: u64 = 10;
+
 #[derive(Default, serde::Serialize)]
 struct Summary {
     samples: u64,
@@ -258,6 +265,9 @@ struct Summary {
     excluded_channels: Vec<String>,
     /// Lines flagged `mirror_ambiguous`.
     mirror_ambiguous: u64,
+    /// Lines flagged `unverified`: a microphone is excluded and the estimate rests on three
+    /// readings or fewer, which cannot check each other.
+    unverified: u64,
     /// Whether the tracker started from fixes that disagree (noise scaled, see warnings).
     inconsistent_start: bool,
     /// The factor on MICS.toml's tof_std_s the tracker used (1 unless inconsistent_start).
@@ -623,6 +633,13 @@ struct Run<'a> {
     excluded_before: u64,
     excluded_at: Vec<Option<(u64, f64)>>,
     readmitted: Vec<u64>,
+    /// Per channel: excluded at some point with three or fewer microphones left (which
+    /// cannot check each other); gated readings; readings present (not missing).
+    excluded_unchecked: Vec<bool>,
+    gated_per_channel: Vec<u64>,
+    present_per_channel: Vec<u64>,
+    /// The first line flagged unverified (line, time).
+    unverified_first: Option<(u64, f64)>,
     /// The first line flagged mirror_ambiguous: line, time, position, mirror, channels
     /// not used (mask); the last such line.
     mirror_first: Option<MirrorNote>,
@@ -745,6 +762,10 @@ impl<'a> Run<'a> {
             excluded_before: 0,
             excluded_at: vec![None; m],
             readmitted: vec![0; m],
+            excluded_unchecked: vec![false; m],
+            gated_per_channel: vec![0; m],
+            present_per_channel: vec![0; m],
+            unverified_first: None,
             mirror_first: None,
             mirror_last_line: 0,
             stale_since: None,
@@ -1136,6 +1157,22 @@ impl<'a> Run<'a> {
                 (true, n) => format!("readmitted {n} times, it was excluded again at the end"),
                 (false, n) => format!("readmitted after its readings agreed again ({n} times)"),
             };
+            if self.excluded_unchecked[i] {
+                out.push(format!(
+                    "{name}: microphone {} was excluded from line {line} (time {t} s) on: its \
+                     readings disagreed with the estimate, which then rested on the three \
+                     other microphones; three readings always agree with each other, so with \
+                     {} microphones the tracker cannot tell which one is faulty ({} or one of \
+                     the three it kept): the estimate is not verified (flag unverified, \
+                     summary unverified); {then} (summary excluded_readings {}, output field \
+                     excluded); a fifth microphone makes the faulty one identifiable",
+                    self.mics.names[i],
+                    self.mics.names.len(),
+                    self.mics.names[i],
+                    s.excluded_readings
+                ));
+                continue;
+            }
             out.push(format!(
                 "{name}: microphone {} was excluded from line {line} (time {t} s) on: its \
                  readings disagreed with those of the other microphones, which agree with each \
@@ -1143,6 +1180,33 @@ impl<'a> Run<'a> {
                  excluded_readings {}, output field excluded)",
                 self.mics.names[i], s.excluded_readings
             ));
+        }
+        if let Some((line, t)) = self.unverified_first
+            && !self.excluded_unchecked.iter().any(|u| *u)
+        {
+            out.push(format!(
+                "{name}: {} lines (from line {line}, time {t} s) rest on three readings or \
+                 fewer while a microphone is excluded: nothing checks that the excluded one was \
+                 the faulty one (flag unverified, summary unverified)",
+                s.unverified
+            ));
+        }
+        for (i, (&g, &n)) in self
+            .gated_per_channel
+            .iter()
+            .zip(&self.present_per_channel)
+            .enumerate()
+        {
+            if n > 0 && g >= GATED_MIN_READINGS && g as f64 > GATED_SHARE_WARNING * n as f64 {
+                out.push(format!(
+                    "{name}: {g} of the {n} readings of microphone {} ({:.1} %) were rejected \
+                     by the gate (summary gated_readings, output field gated): they disagree \
+                     with the estimate (echoes, a path blocked at times, a loose receiver; \
+                     not enough in a row to exclude it)",
+                    self.mics.names[i],
+                    100.0 * g as f64 / n as f64
+                ));
+            }
         }
         if let Some(MirrorNote {
             line,
@@ -1433,8 +1497,19 @@ impl<'a> Run<'a> {
         s.excluded_readings += (out.excluded_mask & !out.missing_mask).count_ones() as u64;
         s.reference_gated_readings += u64::from(out.reference_gated);
         let newly = out.excluded_mask & !self.excluded_before;
+        // Microphones left to check each other after the exclusion.
+        let left = names.len() as u32 - out.excluded_mask.count_ones();
         for (i, name) in names.iter().enumerate().take(64) {
+            if out.missing_mask & (1 << i) == 0 {
+                self.present_per_channel[i] += 1;
+            }
+            if out.gated_mask & (1 << i) != 0 {
+                self.gated_per_channel[i] += 1;
+            }
             if newly & (1 << i) != 0 {
+                if left <= 3 {
+                    self.excluded_unchecked[i] = true;
+                }
                 if self.excluded_at[i].is_none() {
                     self.excluded_at[i] = Some((line, time_s));
                 }
@@ -1485,6 +1560,11 @@ impl<'a> Run<'a> {
                 });
             }
             self.mirror_last_line = line;
+        }
+        if tracking && out.unverified {
+            flags.push("unverified");
+            s.unverified += 1;
+            self.unverified_first.get_or_insert((line, time_s));
         }
         if out.degraded_observability {
             flags.push("degraded_observability");
