@@ -127,8 +127,10 @@ fn a_closed_standard_output_ends_track_quietly() {
 fn a_closed_standard_output_ends_locate_quietly() {
     let d = dir("pipe-locate");
     write_mics(&d);
+    // Far more output than a pipe holds (64 KiB): locate is still writing when the reader
+    // goes, however late the reader closes (with 50 rows it could finish first under load).
     let mut text = String::from("time_s,M1,M2,M3,M4\n");
-    for k in 0..50 {
+    for k in 0..5000 {
         let t: Vec<String> = tofs().iter().map(|t| format!("{t:e}")).collect();
         text += &format!("{},{}\n", k as f64 * 0.02, t.join(","));
     }
@@ -140,7 +142,7 @@ fn a_closed_standard_output_ends_locate_quietly() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    // `| head -n 0`: the reader is gone before anything is written.
+    // `| head -n 0`: the reader goes without reading.
     drop(child.stdout.take());
     let (status, stderr) = stderr_of(child);
     assert_eq!(status.code(), Some(BROKEN_PIPE_EXIT), "{stderr}");
