@@ -45,6 +45,18 @@ pub enum TofModel {
 }
 
 impl TofModel {
+    /// The hardware delay HD contained in the readings, s.
+    pub fn hardware_delay_s(&self) -> f64 {
+        match self {
+            TofModel::ConstantSpeed {
+                hardware_delay_s, ..
+            }
+            | TofModel::InverseSpeed {
+                hardware_delay_s, ..
+            } => *hardware_delay_s,
+        }
+    }
+
     /// A homogeneous atmosphere without hardware delay.
     pub fn constant(sound_speed_m_per_s: f64) -> Self {
         TofModel::ConstantSpeed {

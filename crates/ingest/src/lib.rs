@@ -80,6 +80,17 @@ pub enum Format {
 }
 
 impl Format {
+    /// The format of a file by its extension: `.csv`, `.jsonl` or `.ndjson`, `.dat` or `.txt`
+    /// (the prototype's files); `None` for any other.
+    pub fn from_extension(path: &std::path::Path) -> Option<Self> {
+        match path.extension().and_then(|e| e.to_str())? {
+            "csv" => Some(Format::Csv),
+            "jsonl" | "ndjson" => Some(Format::JsonLines),
+            "dat" | "txt" => Some(Format::Prototype),
+            _ => None,
+        }
+    }
+
     /// Parses `prototype`, `csv` or `jsonl`.
     pub fn from_name(name: &str) -> Option<Self> {
         match name {

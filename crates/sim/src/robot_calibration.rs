@@ -718,18 +718,16 @@ pub fn pose_measurement_covariance(
     sender: &Point3<f64>,
 ) -> Result<Matrix3<f64>> {
     plan.validate()?;
-    let cfg = layout
-        .noise_set
-        .realization_config()
-        .map_err(OpenLoopError::from)?;
-    let white = layout
-        .noise_set
-        .white_noise()
-        .map_err(OpenLoopError::from)?;
-    let time = cfg.time().clone();
-    let v = averaging_factor(|tau| time.autocorrelation(tau), plan.window_s());
+    let noise = DwellNoise::of(layout, plan.window_s())?;
     let channels = DwellChannels::all(layout, plan);
-    let cov = dwell_covariance(layout, &channels, sender, cfg.space(), v, &white);
+    let cov = dwell_covariance(
+        layout,
+        &channels,
+        sender,
+        &noise.space,
+        noise.v,
+        &noise.white,
+    );
     let b = correction_matrix(layout, &channels, handling, sender, &cov);
     let c = corrected_covariance(&cov, &b);
     Ok(position_covariance(&layout.microphones, &layout.atmosphere, sender, &c)?.0)
@@ -1162,15 +1160,7 @@ pub fn fix_stand_still(
             }),
         ),
     };
-    let cfg = layout
-        .noise_set
-        .realization_config()
-        .map_err(OpenLoopError::from)?;
-    let white = layout
-        .noise_set
-        .white_noise()
-        .map_err(OpenLoopError::from)?;
-    let noise = DwellNoise::new(&cfg, white, w);
+    let noise = DwellNoise::of(layout, w)?;
     // A first fix: the linear start and NLS of the acoustics crate (uncorrected averages).
     let microphones = channels.microphones(layout);
     let tofs: Vec<Option<f64>> = heard.iter().map(|(_, a)| Some(a.tof_s)).collect();
@@ -1222,6 +1212,19 @@ struct DwellNoise {
 }
 
 impl DwellNoise {
+    /// The layout's noise set over a window of `window_s`.
+    fn of(layout: &SensorLayout, window_s: f64) -> Result<Self> {
+        let cfg = layout
+            .noise_set
+            .realization_config()
+            .map_err(OpenLoopError::from)?;
+        let white = layout
+            .noise_set
+            .white_noise()
+            .map_err(OpenLoopError::from)?;
+        Ok(Self::new(&cfg, white, window_s))
+    }
+
     fn new(
         cfg: &ultrapose_turbulence::realize::RealizationConfig,
         white: WhiteNoise,

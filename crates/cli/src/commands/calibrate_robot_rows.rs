@@ -28,7 +28,6 @@ use clap::Args;
 use nalgebra::{Point3, Vector3};
 use serde::Serialize;
 use ultrapose_acoustics::consistency::{ChiSquareTest, P_VALUE_THRESHOLD};
-use ultrapose_acoustics::multilateration::TofModel;
 use ultrapose_ingest::setup::{JointsReader, Mics, References};
 use ultrapose_ingest::{
     CountConverter, Format, InvalidPolicy, MeasurementSource, PrototypeReader, PrototypeTiming,
@@ -50,7 +49,7 @@ use super::calibrate_robot::{
     Atmosphere, check_reference_mode, installation_layout, read_plan, rows_csv,
 };
 use super::locate::read_mics;
-use super::track::read_references;
+use super::track::{channel_microphones, read_references};
 use crate::output::print_json;
 use crate::output_file::{check_not_an_input, write_atomically};
 
@@ -309,14 +308,7 @@ pub fn run(a: RowsArgs) -> Result<()> {
     if a.reference_input.is_some() && format != Format::Prototype {
         bail!("--reference-input is for prototype files; csv and jsonl name the sender per record");
     }
-    let hd = match mics.model {
-        TofModel::ConstantSpeed {
-            hardware_delay_s, ..
-        }
-        | TofModel::InverseSpeed {
-            hardware_delay_s, ..
-        } => hardware_delay_s,
-    };
+    let hd = mics.model.hardware_delay_s();
     let converter = CountConverter::prototype(hd).map_err(|e| anyhow!("{e}"))?;
     let mut collect = Collect {
         stills: &stills,
@@ -630,16 +622,12 @@ fn format_of(a: &RowsArgs) -> Result<Format> {
     if let Some(f) = &a.format {
         return Format::from_name(f).with_context(|| format!("unknown --format {f}"));
     }
-    let ext = a.input.extension().and_then(|e| e.to_str()).unwrap_or("");
-    match ext {
-        "csv" => Ok(Format::Csv),
-        "jsonl" | "ndjson" => Ok(Format::JsonLines),
-        "dat" | "txt" => Ok(Format::Prototype),
-        _ => bail!(
+    Format::from_extension(&a.input).with_context(|| {
+        format!(
             "{}: cannot tell the format from the extension; give --format prototype|csv|jsonl",
             a.input.display()
-        ),
-    }
+        )
+    })
 }
 
 fn read_joints(path: &Path) -> Result<Vec<JointSample>> {
@@ -665,49 +653,6 @@ fn read_joints(path: &Path) -> Result<Vec<JointSample>> {
         });
     }
     Ok(out)
-}
-
-/// Source channel -> microphone: by name (CSV, JSON lines), by position (prototype files).
-fn channel_microphones(
-    source: &dyn MeasurementSource,
-    mics: &Mics,
-    mics_path: &Path,
-    format: Format,
-) -> Result<Vec<Option<usize>>> {
-    let channels = source.channels();
-    if format == Format::Prototype {
-        let m = mics.names.len();
-        if m > channels.len() {
-            bail!(
-                "{}: {m} microphones but prototype files have {} receiver channels",
-                mics_path.display(),
-                channels.len()
-            );
-        }
-        return Ok((0..channels.len()).map(|k| (k < m).then_some(k)).collect());
-    }
-    channels
-        .iter()
-        .enumerate()
-        .map(|(k, c)| {
-            mics.names
-                .iter()
-                .position(|n| n == c)
-                .map(Some)
-                .ok_or_else(|| {
-                    let place = source
-                        .channel_place(k)
-                        .map(|p| format!(":{}:{} ({})", p.line, p.column, p.label))
-                        .unwrap_or_default();
-                    anyhow!(
-                        "{}{place}: channel {c:?} is not a microphone of {}; accepted: {}",
-                        source.source_name(),
-                        mics_path.display(),
-                        mics.names.join(", ")
-                    )
-                })
-        })
-        .collect()
 }
 
 /// Sorting the readings into the stand-stills.

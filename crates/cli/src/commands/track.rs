@@ -447,19 +447,12 @@ fn format_of(args: &TrackArgs) -> Result<Format> {
     if args.input == "-" {
         return Ok(Format::Csv);
     }
-    let ext = Path::new(&args.input)
-        .extension()
-        .and_then(|e| e.to_str())
-        .unwrap_or("");
-    match ext {
-        "csv" => Ok(Format::Csv),
-        "jsonl" | "ndjson" => Ok(Format::JsonLines),
-        "dat" | "txt" => Ok(Format::Prototype),
-        _ => bail!(
+    Format::from_extension(Path::new(&args.input)).with_context(|| {
+        format!(
             "{}: cannot tell the format from the extension; give --format prototype|csv|jsonl",
             args.input
-        ),
-    }
+        )
+    })
 }
 
 /// Runs the subcommand.
@@ -586,6 +579,70 @@ struct MirrorNote {
     unused: u64,
 }
 
+/// Source channel -> microphone of MICS.toml: by position for prototype files (receiver `k`
+/// is the `k`-th microphone; unconnected receivers ignored), by name otherwise; a channel
+/// that is not a microphone is an error at its header place.
+pub(crate) fn channel_microphones(
+    source: &dyn MeasurementSource,
+    mics: &Mics,
+    mics_path: &Path,
+    format: Format,
+) -> Result<Vec<Option<usize>>> {
+    let channels = source.channels();
+    let m = mics.names.len();
+    Ok(if format == Format::Prototype {
+        if m > channels.len() {
+            bail!(
+                "{}: {m} microphones but prototype files have {} receiver channels",
+                mics_path.display(),
+                channels.len()
+            );
+        }
+        // Receiver k is the k-th microphone of MICS.toml; unconnected receivers ignored.
+        (0..channels.len()).map(|k| (k < m).then_some(k)).collect()
+    } else {
+        let mut map = Vec::with_capacity(channels.len());
+        for c in channels {
+            let Some(i) = mics.names.iter().position(|n| n == c) else {
+                let k = map.len();
+                let place = source.channel_place(k);
+                // CSV: an air temperature is the column temperature_c, last.
+                let csv = format == Format::Csv;
+                let accepted = format!(
+                    "accepted: the microphone names {}{}",
+                    mics.names.join(", "),
+                    if csv {
+                        ", and temperature_c as the last column for the air temperature"
+                    } else {
+                        ""
+                    }
+                );
+                let Some(place) = place else {
+                    bail!(
+                        "{}: channel {c:?} is not a microphone of {}; {accepted}",
+                        source.source_name(),
+                        mics_path.display()
+                    );
+                };
+                return Err(ultrapose_ingest::IngestError::Header {
+                    source_name: source.source_name().to_string(),
+                    line: place.line,
+                    column: place.column,
+                    field: c.clone(),
+                    message: format!(
+                        "{} {c:?} is not a microphone of {}; {accepted}",
+                        place.label,
+                        mics_path.display()
+                    ),
+                }
+                .into());
+            };
+            map.push(Some(i));
+        }
+        map
+    })
+}
+
 struct Run<'a> {
     args: TrackArgs,
     mics: Mics,
@@ -667,66 +724,8 @@ impl<'a> Run<'a> {
         format: Format,
     ) -> Result<Self> {
         let m = mics.names.len();
-        let channels = source.channels().to_vec();
-        let channel_mic: Vec<Option<usize>> = if format == Format::Prototype {
-            if m > channels.len() {
-                bail!(
-                    "{}: {m} microphones but prototype files have {} receiver channels",
-                    args.mics.display(),
-                    channels.len()
-                );
-            }
-            // Receiver k is the k-th microphone of MICS.toml; unconnected receivers ignored.
-            (0..channels.len()).map(|k| (k < m).then_some(k)).collect()
-        } else {
-            let mut map = Vec::with_capacity(channels.len());
-            for c in &channels {
-                let Some(i) = mics.names.iter().position(|n| n == c) else {
-                    let k = map.len();
-                    let place = source.channel_place(k);
-                    // CSV: an air temperature is the column temperature_c, last.
-                    let csv = format == Format::Csv;
-                    let accepted = format!(
-                        "accepted: the microphone names {}{}",
-                        mics.names.join(", "),
-                        if csv {
-                            ", and temperature_c as the last column for the air temperature"
-                        } else {
-                            ""
-                        }
-                    );
-                    let Some(place) = place else {
-                        bail!(
-                            "{}: channel {c:?} is not a microphone of {}; {accepted}",
-                            source.source_name(),
-                            args.mics.display()
-                        );
-                    };
-                    return Err(ultrapose_ingest::IngestError::Header {
-                        source_name: source.source_name().to_string(),
-                        line: place.line,
-                        column: place.column,
-                        field: c.clone(),
-                        message: format!(
-                            "{} {c:?} is not a microphone of {}; {accepted}",
-                            place.label,
-                            args.mics.display()
-                        ),
-                    }
-                    .into());
-                };
-                map.push(Some(i));
-            }
-            map
-        };
-        let hd = match mics.model {
-            TofModel::ConstantSpeed {
-                hardware_delay_s, ..
-            }
-            | TofModel::InverseSpeed {
-                hardware_delay_s, ..
-            } => hardware_delay_s,
-        };
+        let channel_mic = channel_microphones(source.as_ref(), &mics, &args.mics, format)?;
+        let hd = mics.model.hardware_delay_s();
         let nr = refs.as_ref().map_or(0, |r| r.names.len());
         Ok(Self {
             converter: CountConverter::prototype(hd).map_err(|e| anyhow!("{e}"))?,
@@ -1332,17 +1331,7 @@ impl<'a> Run<'a> {
 
     /// The median of the moving sender's time steps, s.
     fn median_time_step_s(&self) -> Option<f64> {
-        let mut d = self.time_steps_s.clone();
-        if d.is_empty() {
-            return None;
-        }
-        d.sort_by(f64::total_cmp);
-        let n = d.len();
-        Some(if n % 2 == 1 {
-            d[n / 2]
-        } else {
-            0.5 * (d[n / 2 - 1] + d[n / 2])
-        })
+        ultrapose_sim::stand_still::median(&mut self.time_steps_s.clone())
     }
 
     /// Whether --sample-period-s fits the data: many samples skipped as not advancing (the
