@@ -2034,8 +2034,10 @@ pub struct TimeFit {
 pub struct Identification {
     /// TOF STD of a 1 m ray due to the turbulence (white components excluded), s.
     pub std_at_1m_s: f64,
-    /// Relative standard error of `std_at_1m_s` from the sample size (effective samples of
-    /// the fitted time model: 1/sqrt(2 N_eff)).
+    /// Relative standard error of `std_at_1m_s`: with a determined correlation distance the
+    /// sd of ln STD from the space fit's covariance of (ln amplitude, ln D) (the 1 m ray's
+    /// variance depends on D); otherwise from the sample size alone, 1/sqrt(2 N_eff) with the
+    /// effective samples of the fitted time model.
     pub std_relative_standard_error: f64,
     /// Fitted correlation distance (D1 or D2), m; the assumed one if not determined.
     pub correlation_distance_m: f64,
@@ -2045,9 +2047,13 @@ pub struct Identification {
     /// RMS misfit of the fitted model covariance to the empirical one, relative to the
     /// channel variances (dimensionless, normalized covariance units).
     pub space_fit_rms: f64,
-    /// Correlation distances within which the normalized misfit is at most twice its minimum
-    /// (a crude confidence interval), m.
+    /// Approximate 95 % interval of the correlation distance, m: `exp(ln D ± 1.96 sd)` with
+    /// the sd of [`Self::correlation_distance_ln_sd`]; `(D, D)` when not determined.
     pub correlation_distance_range_m: (f64, f64),
+    /// Standard deviation of ln D (the correlation distance), from the sampling covariance
+    /// of the empirical channel covariance (see [`identify`], "Uncertainty of the space
+    /// fit"); 0 when the distance is not determined (assumed, not estimated).
+    pub correlation_distance_ln_sd: f64,
     /// Fitted time model, scaled to unit STD.
     pub time_model: GaussMarkov,
     /// The time fit with its uncertainties.
@@ -2702,6 +2708,20 @@ fn recentred_variance(col: &[f64]) -> f64 {
 /// joint likelihood of all cross-periodograms ([`TimeFitMethod::Joint`]); uncertainties from
 /// the Fisher information; a likelihood-ratio test against white noise.
 ///
+/// # Uncertainty of the space fit
+///
+/// The amplitude and D minimize the weighted squared misfit of `c P(D)` to the empirical
+/// covariance `C` (elements `i <= j`, weights `1 / (C_ii C_jj)`). Their covariance is the
+/// least-squares sandwich with the sampling covariance of `C` for Gaussian channels sharing
+/// one time correlation, `Cov(C_ij, C_kl) = (C_ik C_jl + C_il C_jk) / N_eff` (`N_eff` the
+/// effective samples of the fitted time model). It gives
+/// [`Identification::correlation_distance_ln_sd`] and the interval, and, by the delta method
+/// over `ln c + ln P_1m(D)`, the STD's standard error. On 24 synthetic Fig. 6.6 recordings
+/// (NC1, 4000 s at 2 Hz, `tests/identify.rs`) the reported sd of ln D is 0.099 where the
+/// errors scatter with rms 0.102 (22 of 24 intervals hold the truth), and the STD's se 0.025
+/// where its errors' rms is 0.026 (22 of 24 within 1.96 se). The interval it replaces (the
+/// distances where the misfit stayed within twice its minimum) had no stated coverage.
+///
 /// Errors: a non-finite or constant channel (constant to the rounding of its values:
 /// [`TurbulenceError::DegenerateChannel`]); more outliers than the policy accepts
 /// ([`TurbulenceError::OutOfRange`] naming the fraction); a fitted time constant longer
@@ -2897,18 +2917,7 @@ pub fn identify(
     // Determined: the misfit rises to twice its minimum on both sides of the grid.
     let determined =
         m >= 2 && rms.is_finite() && grid[0].1 > 2.0 * rms && grid[grid.len() - 1].1 > 2.0 * rms;
-    let range;
-    if determined {
-        let in_range: Vec<f64> = grid
-            .iter()
-            .filter(|(_, v)| *v <= 2.0 * rms)
-            .map(|(t, _)| t.exp())
-            .collect();
-        range = (
-            in_range.first().copied().unwrap_or(d_fit).min(d_fit),
-            in_range.last().copied().unwrap_or(d_fit).max(d_fit),
-        );
-    } else {
+    if !determined {
         // Table 8.3 (exponential, D1 = 600 mm) or the large room of Sec. 6.2.2 (gaussian,
         // D2 = 38 cm).
         d_fit = match opts.kernel {
@@ -2916,7 +2925,6 @@ pub fn identify(
             _ => 0.6,
         };
         (rms, amp) = misfit(d_fit);
-        range = (d_fit, d_fit);
         warnings.push(IdentifyWarning::CorrelationDistanceUndetermined { assumed_m: d_fit });
     }
     if !(rms.is_finite() && amp > 0.0) {
@@ -3004,7 +3012,13 @@ pub fn identify(
                 }) {
                     fit.correlated = time_fit.correlated;
                     time_fit = fit;
-                    turbulence_amplitude = amp * v;
+                    // The space fit's amplitude, not the joint likelihood's rescaled one
+                    // (`amp * v`): with D fixed at its estimate, v absorbs D's error into the
+                    // STD at 1 m (relative rms error 0.035 against 0.026 over 24 seeds of
+                    // Fig. 6.6 at 4000 s, tests/identify.rs), while the space fit's amplitude
+                    // and D err together along the data. The white share of the diagonal
+                    // comes out as in the channel-average fit.
+                    turbulence_amplitude = amp * (1.0 - white_fraction);
                 }
             }
         }
@@ -3027,6 +3041,41 @@ pub fn identify(
     if !(effective_samples.is_finite() && effective_samples > 0.0) {
         effective_samples =
             empirical_effective_samples(&x.column(0).iter().copied().collect::<Vec<_>>());
+    }
+    // Uncertainty of the space fit (see the docs of `identify`).
+    let mut correlation_distance_range_m = (d_fit, d_fit);
+    let mut correlation_distance_ln_sd = 0.0;
+    let mut std_relative_standard_error = 1.0 / (2.0 * effective_samples).sqrt();
+    if determined {
+        let h = SPACE_FIT_LN_STEP;
+        let matrices = (
+            p_matrix(d_fit),
+            p_matrix(d_fit * h.exp()),
+            p_matrix(d_fit * (-h).exp()),
+        );
+        if let (Some(p0), Some(pp), Some(pm)) = matrices {
+            let dp = (pp - pm) / (2.0 * h);
+            if let Some(c) = space_fit_covariance(&cov, &p0, &dp, amp, effective_samples) {
+                let ln_p_one = |d: f64| -> Option<f64> {
+                    SpaceKernel::new(opts.kernel, d)
+                        .ok()
+                        .map(|k| p_ii(&k, &one, &one).ln())
+                };
+                if let (Some(up), Some(down)) =
+                    (ln_p_one(d_fit * h.exp()), ln_p_one(d_fit * (-h).exp()))
+                {
+                    let g = (up - down) / (2.0 * h);
+                    let var_ln_variance = c[(0, 0)] + 2.0 * g * c[(0, 1)] + g * g * c[(1, 1)];
+                    let sd = c[(1, 1)].sqrt();
+                    if sd.is_finite() && var_ln_variance.is_finite() && var_ln_variance >= 0.0 {
+                        correlation_distance_ln_sd = sd;
+                        correlation_distance_range_m =
+                            (d_fit * (-1.96 * sd).exp(), d_fit * (1.96 * sd).exp());
+                        std_relative_standard_error = 0.5 * var_ln_variance.sqrt();
+                    }
+                }
+            }
+        }
     }
     let duration_s = n as f64 * t;
     let tau = layout
@@ -3086,12 +3135,12 @@ pub fn identify(
     }
     Ok(Identification {
         std_at_1m_s,
-        // Channels are correlated, so they are not counted as independent (conservative).
-        std_relative_standard_error: 1.0 / (2.0 * effective_samples).sqrt(),
+        std_relative_standard_error,
         correlation_distance_m: d_fit,
         correlation_distance_determined: determined,
         space_fit_rms: rms,
-        correlation_distance_range_m: range,
+        correlation_distance_range_m,
+        correlation_distance_ln_sd,
         dominant_time_constant_s: tau,
         time_model,
         spectrum_fit_rms_db: time_fit.band_rms_db,
@@ -3102,6 +3151,49 @@ pub fn identify(
         screening,
         warnings,
     })
+}
+
+/// Step in ln D of the central differences of the space fit's uncertainty.
+const SPACE_FIT_LN_STEP: f64 = 0.01;
+
+/// Covariance of the least-squares space fit's parameters (ln amplitude, ln D): the sandwich
+/// `A^-1 J^T W Σ_s W J A^-1`, `A = J^T W J`, over the elements `i <= j` of the empirical
+/// covariance `cov` (weights `W` = 1 / (C_ii C_jj) as in the fit), with `J` the model's
+/// derivatives (`amp p0`, `amp dp`; `dp` = dP/d ln D) and `Σ_s` the sampling covariance of
+/// the empirical covariance of a Gaussian process whose time correlation is common to the
+/// channels: `Cov(C_ij, C_kl) = (C_ik C_jl + C_il C_jk) / N_eff`. `None` if `A` is singular.
+fn space_fit_covariance(
+    cov: &DMatrix<f64>,
+    p0: &DMatrix<f64>,
+    dp: &DMatrix<f64>,
+    amp: f64,
+    n_eff: f64,
+) -> Option<nalgebra::Matrix2<f64>> {
+    let m = cov.nrows();
+    let pairs: Vec<(usize, usize)> = (0..m).flat_map(|i| (i..m).map(move |j| (i, j))).collect();
+    let w2: Vec<f64> = pairs
+        .iter()
+        .map(|&(i, j)| 1.0 / (cov[(i, i)] * cov[(j, j)]))
+        .collect();
+    let jac: Vec<nalgebra::Vector2<f64>> = pairs
+        .iter()
+        .map(|&(i, j)| nalgebra::Vector2::new(amp * p0[(i, j)], amp * dp[(i, j)]))
+        .collect();
+    let mut a = nalgebra::Matrix2::zeros();
+    for (g, w) in jac.iter().zip(&w2) {
+        a += g * g.transpose() * *w;
+    }
+    let a_inv = a.try_inverse()?;
+    let mut b = nalgebra::Matrix2::zeros();
+    for (x, &(i, j)) in pairs.iter().enumerate() {
+        let gx = jac[x] * w2[x];
+        for (y, &(k, l)) in pairs.iter().enumerate() {
+            let s = (cov[(i, k)] * cov[(j, l)] + cov[(i, l)] * cov[(j, k)]) / n_eff;
+            b += gx * (jac[y] * w2[y]).transpose() * s;
+        }
+    }
+    let c = a_inv * b * a_inv;
+    c.iter().all(|v| v.is_finite()).then_some(c)
 }
 
 /// n / (1 + 2 Σ ρ_k²) with the empirical autocorrelation up to lag n/20 (by FFT).

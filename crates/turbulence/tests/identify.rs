@@ -285,3 +285,68 @@ fn bad_recordings_are_rejected() {
     };
     assert!(identify(&wrong, &IdentifyOptions::default()).is_err());
 }
+
+/// Coverage of the reported uncertainty of the correlation distance and of the STD at 1 m.
+#[test]
+fn space_fit_uncertainty_matches_the_scatter_over_seeds() {
+    for joint in [true, false] {
+        space_fit_uncertainty(joint);
+    }
+}
+
+fn space_fit_uncertainty(joint: bool) {
+    let set = NoiseSet::NC1;
+    let cfg = set.realization_config().unwrap();
+    let white = set.white_noise().unwrap();
+    let seeds = 24u64;
+    let (mut ln_d, mut ln_sd, mut ln_std, mut std_se) = (vec![], vec![], vec![], vec![]);
+    let (mut d_in, mut std_in) = (0, 0);
+    for seed in 0..seeds {
+        let rec =
+            synthetic_recording(&cfg, &white, &fig_6_6_rays(), 8000, 0.5, 5000 + seed).unwrap();
+        let opts = IdentifyOptions {
+            joint,
+            ..IdentifyOptions::default()
+        };
+        let id = identify(&rec, &opts).unwrap();
+        assert!(id.correlation_distance_determined);
+        let e_d = (id.correlation_distance_m / set.correlation_distance_m).ln();
+        let e_s = (id.std_at_1m_s / set.turbulence_std_at_1m_s).ln();
+        let (lo, hi) = id.correlation_distance_range_m;
+        d_in += usize::from(lo <= 0.6 && 0.6 <= hi);
+        std_in += usize::from(e_s.abs() <= 1.96 * id.std_relative_standard_error);
+        eprintln!(
+            "seed {seed}: ln D err {e_d:+.3} (sd {:.3}, {lo:.3}..{hi:.3} m), ln STD err {e_s:+.3} (se {:.3})",
+            id.correlation_distance_ln_sd, id.std_relative_standard_error,
+        );
+        ln_d.push(e_d);
+        ln_sd.push(id.correlation_distance_ln_sd);
+        ln_std.push(e_s);
+        std_se.push(id.std_relative_standard_error);
+    }
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let (d_rms, d_sd, s_rms, s_se) = (rms(&ln_d), mean(&ln_sd), rms(&ln_std), mean(&std_se));
+    eprintln!(
+        "ln D: rms error {:.3}, mean reported sd {:.3}, inside 95 %: {d_in}/{seeds}; ln STD: rms error {:.3}, mean reported se {:.3}, inside: {std_in}/{seeds}",
+        rms(&ln_d),
+        mean(&ln_sd),
+        rms(&ln_std),
+        mean(&std_se)
+    );
+    // Seeds 5000..5023 measured (joint fit and channel average alike): ln D rms error 0.102
+    // against a reported sd of 0.099-0.100, 22-23 of 24 intervals hold the truth; ln STD rms
+    // error 0.026 against a reported se of 0.025, 22-23 of 24 within 1.96 se. Asserted: the
+    // reported sd within a factor 1.4 of the scatter (24 seeds estimate an rms to about 15 %),
+    // at least 19 of 24 covered (binomial at 95 %: 18 or fewer has probability 0.001).
+    let label = if joint { "joint" } else { "channel average" };
+    for (what, reported, scatter, inside) in
+        [("ln D", d_sd, d_rms, d_in), ("ln STD", s_se, s_rms, std_in)]
+    {
+        assert!(
+            (reported / scatter).ln().abs() < 1.4f64.ln(),
+            "{label}: {what}: reported {reported:.3} vs rms error {scatter:.3}"
+        );
+        assert!(inside >= 19, "{label}: {what}: {inside} of {seeds} covered");
+    }
+}
