@@ -10,8 +10,11 @@
 //!    a least-squares line is removed by default ([`IdentifyOptions`]). A channel with more
 //!    than 1 % spikes or slip events is refused, a constant or non-finite one is degenerate.
 //! 2. Space: the amplitude and the correlation distance of (6.10) fitted to the empirical
-//!    covariance; with one channel (or channels that do not constrain it) the distance is
-//!    reported undetermined and Table 8.3's is assumed.
+//!    covariance (least squares, then generalized least squares on the off-diagonal
+//!    covariances once the time fit gives their sampling covariance, with a chi-square test
+//!    of the kernel shape: [`identify`], "Uncertainty of the space fit"); with one channel
+//!    (or channels that do not constrain it) the distance is reported undetermined and Table
+//!    8.3's is assumed.
 //! 3. Time: the Whittle likelihood Σ_k ln S(f_k) + I(f_k)/S(f_k) of the periodogram at every
 //!    Fourier frequency f_k = k/(nT) strictly between 0 and the Nyquist frequency, with S
 //!    the exact spectrum of the sampled continuous model (aliasing included, by the residues
@@ -1873,6 +1876,20 @@ pub enum IdentifyWarning {
         /// Index in the model's zeros.
         zero: usize,
     },
+    /// The spatial kernel does not fit the channels' covariances: the generalized
+    /// least-squares test of the off-diagonal covariances ([`KernelFitTest`]) rejects it at
+    /// p below [`KERNEL_TEST_P_VALUE`] (the other kernel shape may fit; or the geometry is
+    /// wrong, or the channels do not share one time correlation).
+    KernelMisfit {
+        /// The kernel that was fitted.
+        kernel: KernelShape,
+        /// Chi-square of the test.
+        chi_square: f64,
+        /// Its degrees of freedom.
+        degrees_of_freedom: usize,
+        /// Its p-value.
+        p_value: f64,
+    },
     /// The spatial fit cannot determine the correlation distance (one channel, or channels
     /// that do not constrain it); the STD at 1 m assumes this distance.
     CorrelationDistanceUndetermined {
@@ -1935,6 +1952,19 @@ impl std::fmt::Display for IdentifyWarning {
                 "pole {} and zero {} nearly cancel: the pair is not separately identified",
                 pole + 1,
                 zero + 1
+            ),
+            Self::KernelMisfit {
+                kernel,
+                chi_square,
+                degrees_of_freedom,
+                p_value,
+            } => write!(
+                f,
+                "the {} kernel does not fit the channels' covariances (chi-square {chi_square:.1} on {degrees_of_freedom} degrees of freedom, p-value {p_value:.1e}): try the other kernel shape, and check the geometry",
+                match kernel {
+                    KernelShape::Gaussian => "gaussian",
+                    _ => "exponential",
+                }
             ),
             Self::CorrelationDistanceUndetermined { assumed_m } => write!(
                 f,
@@ -2029,6 +2059,26 @@ pub struct TimeFit {
     pub band_rms_db: f64,
 }
 
+/// p-value below which [`IdentifyWarning::KernelMisfit`] is raised.
+pub const KERNEL_TEST_P_VALUE: f64 = 1e-3;
+
+/// Goodness-of-fit test of the spatial kernel: the generalized least-squares fit of
+/// `c P_ij(D)` to the off-diagonal empirical covariances `C_ij` (`i < j`; the white parts of
+/// the channels do not enter them) with their sampling covariance
+/// `(C_ik C_jl + C_il C_jk) / N_eff`; its minimum is asymptotically chi-square with
+/// `m (m - 1) / 2 - 2` degrees of freedom when the kernel is right.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KernelFitTest {
+    /// Minimum of the generalized least-squares objective.
+    pub chi_square: f64,
+    /// Degrees of freedom: off-diagonal elements minus two (amplitude and D).
+    pub degrees_of_freedom: usize,
+    /// Probability of a chi-square at least this large under the kernel.
+    pub p_value: f64,
+    /// The generalized least-squares estimate of the correlation distance, m.
+    pub correlation_distance_m: f64,
+}
+
 /// Result of [`identify`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct Identification {
@@ -2039,7 +2089,8 @@ pub struct Identification {
     /// variance depends on D); otherwise from the sample size alone, 1/sqrt(2 N_eff) with the
     /// effective samples of the fitted time model.
     pub std_relative_standard_error: f64,
-    /// Fitted correlation distance (D1 or D2), m; the assumed one if not determined.
+    /// Fitted correlation distance (D1 or D2), m (the generalized least-squares estimate when
+    /// [`Self::kernel_test`] is present); the assumed one if not determined.
     pub correlation_distance_m: f64,
     /// Whether the channels determine the correlation distance (the misfit rises to twice
     /// its minimum on both sides within 0.01..30 m).
@@ -2051,9 +2102,12 @@ pub struct Identification {
     /// the sd of [`Self::correlation_distance_ln_sd`]; `(D, D)` when not determined.
     pub correlation_distance_range_m: (f64, f64),
     /// Standard deviation of ln D (the correlation distance), from the sampling covariance
-    /// of the empirical channel covariance (see [`identify`], "Uncertainty of the space
-    /// fit"); 0 when the distance is not determined (assumed, not estimated).
+    /// of the empirical channel covariance (see [`identify`], "Uncertainty of the space fit,
+    /// and the kernel test"); 0 when the distance is not determined (assumed, not estimated).
     pub correlation_distance_ln_sd: f64,
+    /// Goodness of fit of the spatial kernel (three or more channels, a determined
+    /// correlation distance and the joint time fit; `None` otherwise).
+    pub kernel_test: Option<KernelFitTest>,
     /// Fitted time model, scaled to unit STD.
     pub time_model: GaussMarkov,
     /// The time fit with its uncertainties.
@@ -2708,19 +2762,31 @@ fn recentred_variance(col: &[f64]) -> f64 {
 /// joint likelihood of all cross-periodograms ([`TimeFitMethod::Joint`]); uncertainties from
 /// the Fisher information; a likelihood-ratio test against white noise.
 ///
-/// # Uncertainty of the space fit
+/// # Uncertainty of the space fit, and the kernel test
 ///
-/// The amplitude and D minimize the weighted squared misfit of `c P(D)` to the empirical
-/// covariance `C` (elements `i <= j`, weights `1 / (C_ii C_jj)`). Their covariance is the
-/// least-squares sandwich with the sampling covariance of `C` for Gaussian channels sharing
-/// one time correlation, `Cov(C_ij, C_kl) = (C_ik C_jl + C_il C_jk) / N_eff` (`N_eff` the
-/// effective samples of the fitted time model). It gives
-/// [`Identification::correlation_distance_ln_sd`] and the interval, and, by the delta method
-/// over `ln c + ln P_1m(D)`, the STD's standard error. On 24 synthetic Fig. 6.6 recordings
-/// (NC1, 4000 s at 2 Hz, `tests/identify.rs`) the reported sd of ln D is 0.099 where the
-/// errors scatter with rms 0.102 (22 of 24 intervals hold the truth), and the STD's se 0.025
-/// where its errors' rms is 0.026 (22 of 24 within 1.96 se). The interval it replaces (the
-/// distances where the misfit stayed within twice its minimum) had no stated coverage.
+/// First the amplitude and D minimize the weighted squared misfit of `c P(D)` to the
+/// empirical covariance `C` (elements `i <= j`, weights `1 / (C_ii C_jj)`); this D sets the
+/// spatial covariance of the joint time fit. The sampling covariance of `C` for Gaussian
+/// channels whose turbulence shares one time correlation, with white parts of their own, is
+/// known in closed form (`SamplingCovariance`: the turbulence products count `Σ_τ ρ(τ)²`
+/// lags, the white ones a single lag). With the joint fit's white level per channel, the
+/// generalized least-squares fit of `c P(D)` to the off-diagonal covariances (`i < j`,
+/// weighted by the inverse of their sampling covariance; the white parts do not enter them)
+/// gives the reported D and STD at 1 m, their Fisher covariance, and its minimum is a
+/// chi-square test of the kernel shape ([`KernelFitTest`], [`IdentifyWarning::KernelMisfit`]).
+/// Without the joint fit (one or two channels, `joint` off) the least-squares estimates stay,
+/// with their sandwich covariance. The STD's standard error follows by the delta method over
+/// `ln c + ln P_1m(D)`.
+///
+/// On 24 synthetic Fig. 6.6 recordings (NC1, 4000 s at 2 Hz, `tests/identify.rs`): the
+/// generalized fit's ln D errors scatter with rms 0.045 against a reported sd of 0.045 (23 of
+/// 24 intervals hold the truth), the STD's with rms 0.022 against 0.021; the least-squares
+/// fit's ln D with rms 0.102 (reported 0.100), the STD's 0.026 (0.026). The kernel test's
+/// chi-square averages 24 on 26 degrees of freedom (p < 0.05 for 1 of 24); on 16 000 s made
+/// with the gaussian kernel (D2 = 0.38 m) it rejects the exponential one at p below 1e-35
+/// and accepts the gaussian (p 0.57, 0.72). The interval this replaced (the distances where
+/// the misfit stayed within twice its minimum) had no stated coverage, and the joint fit's
+/// rescaled amplitude carried D's error into the STD (rms 0.035).
 ///
 /// Errors: a non-finite or constant channel (constant to the rounding of its values:
 /// [`TurbulenceError::DegenerateChannel`]); more outliers than the policy accepts
@@ -3017,7 +3083,8 @@ pub fn identify(
                     // STD at 1 m (relative rms error 0.035 against 0.026 over 24 seeds of
                     // Fig. 6.6 at 4000 s, tests/identify.rs), while the space fit's amplitude
                     // and D err together along the data. The white share of the diagonal
-                    // comes out as in the channel-average fit.
+                    // comes out as in the channel-average fit. (The generalized fit below
+                    // replaces both when it applies.)
                     turbulence_amplitude = amp * (1.0 - white_fraction);
                 }
             }
@@ -3028,7 +3095,7 @@ pub fn identify(
         // may be sampled slower than its correlation time); report the whole STD.
         turbulence_amplitude = amp;
     }
-    let std_at_1m_s = (turbulence_amplitude * p_one).sqrt();
+    let mut std_at_1m_s = (turbulence_amplitude * p_one).sqrt();
     let time_model = time_fit.model.clone();
     // Effective samples for a variance: n / (1 + 2 Σ ρ_k²) of the fitted model (white
     // included), in closed form.
@@ -3043,11 +3110,56 @@ pub fn identify(
             empirical_effective_samples(&x.column(0).iter().copied().collect::<Vec<_>>());
     }
     // Uncertainty of the space fit (see the docs of `identify`).
+    let turbulence_s2 = if time_fit.correlated {
+        layout
+            .spectrum(&time_fit.parameters[..nr], t)
+            .map(|ms| 1.0 + 2.0 * ms.sum_squared_autocorrelation(n - 1))
+            .filter(|v| v.is_finite() && *v >= 1.0)
+            .unwrap_or(n as f64 / effective_samples)
+    } else {
+        1.0
+    };
+    let sampling = SamplingCovariance::new(&cov, &time_fit.channel_white_std, turbulence_s2, n);
     let mut correlation_distance_range_m = (d_fit, d_fit);
     let mut correlation_distance_ln_sd = 0.0;
     let mut std_relative_standard_error = 1.0 / (2.0 * effective_samples).sqrt();
-    if determined {
-        let h = SPACE_FIT_LN_STEP;
+    let h = SPACE_FIT_LN_STEP;
+    let ln_p_one = |d: f64| -> Option<f64> {
+        SpaceKernel::new(opts.kernel, d)
+            .ok()
+            .map(|k| p_ii(&k, &one, &one).ln())
+    };
+    // ln-spread of the STD at 1 m and of D from a covariance of (ln amplitude, ln D) at D.
+    let spreads = |c: &nalgebra::Matrix2<f64>, d: f64| -> Option<(f64, f64)> {
+        let g = (ln_p_one(d * h.exp())? - ln_p_one(d * (-h).exp())?) / (2.0 * h);
+        let var_ln_variance = c[(0, 0)] + 2.0 * g * c[(0, 1)] + g * g * c[(1, 1)];
+        let sd = c[(1, 1)].sqrt();
+        (sd.is_finite() && var_ln_variance.is_finite() && var_ln_variance >= 0.0)
+            .then(|| (0.5 * var_ln_variance.sqrt(), sd))
+    };
+    // The generalized least-squares fit needs the joint fit's white level per channel (the
+    // weights of the double differences of collinear rays rest on it).
+    let gls =
+        (determined && m >= 3 && time_fit.correlated && time_fit.method == TimeFitMethod::Joint)
+            .then(|| kernel_fit_test(&cov, &sampling, &p_matrix, d_fit))
+            .flatten()
+            .and_then(|g| {
+                let d = g.test.correlation_distance_m;
+                let s = spreads(&g.covariance, d)?;
+                let std = (g.amplitude * ln_p_one(d)?.exp()).sqrt();
+                Some((g, s, std))
+            });
+    let kernel_test = gls.as_ref().map(|(g, _, _)| g.test);
+    if let Some((g, (std_se, d_sd), std)) = gls {
+        // The generalized least-squares estimates replace the least-squares ones: the
+        // off-diagonal covariances weighted by their sampling covariance (ln D twice as
+        // precise on the Fig. 6.6 layout, tests/identify.rs); no white part enters them.
+        d_fit = g.test.correlation_distance_m;
+        std_at_1m_s = std;
+        std_relative_standard_error = std_se;
+        correlation_distance_ln_sd = d_sd;
+        correlation_distance_range_m = (d_fit * (-1.96 * d_sd).exp(), d_fit * (1.96 * d_sd).exp());
+    } else if determined {
         let matrices = (
             p_matrix(d_fit),
             p_matrix(d_fit * h.exp()),
@@ -3055,27 +3167,25 @@ pub fn identify(
         );
         if let (Some(p0), Some(pp), Some(pm)) = matrices {
             let dp = (pp - pm) / (2.0 * h);
-            if let Some(c) = space_fit_covariance(&cov, &p0, &dp, amp, effective_samples) {
-                let ln_p_one = |d: f64| -> Option<f64> {
-                    SpaceKernel::new(opts.kernel, d)
-                        .ok()
-                        .map(|k| p_ii(&k, &one, &one).ln())
-                };
-                if let (Some(up), Some(down)) =
-                    (ln_p_one(d_fit * h.exp()), ln_p_one(d_fit * (-h).exp()))
-                {
-                    let g = (up - down) / (2.0 * h);
-                    let var_ln_variance = c[(0, 0)] + 2.0 * g * c[(0, 1)] + g * g * c[(1, 1)];
-                    let sd = c[(1, 1)].sqrt();
-                    if sd.is_finite() && var_ln_variance.is_finite() && var_ln_variance >= 0.0 {
-                        correlation_distance_ln_sd = sd;
-                        correlation_distance_range_m =
-                            (d_fit * (-1.96 * sd).exp(), d_fit * (1.96 * sd).exp());
-                        std_relative_standard_error = 0.5 * var_ln_variance.sqrt();
-                    }
-                }
+            if let Some((std_se, d_sd)) = space_fit_covariance(&cov, &sampling, &p0, &dp, amp)
+                .and_then(|c| spreads(&c, d_fit))
+            {
+                correlation_distance_ln_sd = d_sd;
+                correlation_distance_range_m =
+                    (d_fit * (-1.96 * d_sd).exp(), d_fit * (1.96 * d_sd).exp());
+                std_relative_standard_error = std_se;
             }
         }
+    }
+    if let Some(k) = kernel_test
+        && k.p_value < KERNEL_TEST_P_VALUE
+    {
+        warnings.push(IdentifyWarning::KernelMisfit {
+            kernel: opts.kernel,
+            chi_square: k.chi_square,
+            degrees_of_freedom: k.degrees_of_freedom,
+            p_value: k.p_value,
+        });
     }
     let duration_s = n as f64 * t;
     let tau = layout
@@ -3141,6 +3251,7 @@ pub fn identify(
         space_fit_rms: rms,
         correlation_distance_range_m,
         correlation_distance_ln_sd,
+        kernel_test,
         dominant_time_constant_s: tau,
         time_model,
         spectrum_fit_rms_db: time_fit.band_rms_db,
@@ -3156,18 +3267,73 @@ pub fn identify(
 /// Step in ln D of the central differences of the space fit's uncertainty.
 const SPACE_FIT_LN_STEP: f64 = 0.01;
 
+/// Sampling covariance of the empirical covariance `C` of `n` samples of Gaussian channels
+/// whose turbulence shares one time correlation ρ (`S2 = Σ_τ ρ(τ)²` over all lags) and whose
+/// white parts `q_i` (variances) are independent in time and between channels:
+/// with `γ_ab(τ) = T_ab ρ(τ) + q_a δ_ab δ_τ0` (`T = C - diag(q)`),
+/// `n Cov(C_ij, C_kl) = Σ_τ γ_ik γ_jl + γ_il γ_jk`
+/// `= S2 (T_ik T_jl + T_il T_jk) + T_ik Q_jl + Q_ik T_jl + T_il Q_jk + Q_il T_jk + Q_ik Q_jl + Q_il Q_jk`.
+/// The white parts matter where the turbulence cancels (double differences of collinear
+/// rays): there the sampling noise is the white noise's, with n, not n / S2, samples.
+struct SamplingCovariance {
+    t: DMatrix<f64>,
+    q: Vec<f64>,
+    s2: f64,
+    n: f64,
+}
+
+impl SamplingCovariance {
+    fn new(cov: &DMatrix<f64>, white_std: &[f64], s2: f64, n: usize) -> Self {
+        let m = cov.nrows();
+        let q: Vec<f64> = (0..m)
+            .map(|i| {
+                let w = white_std.get(i).copied().unwrap_or(0.0);
+                // At most the channel's variance (the turbulence part stays >= 0).
+                (w * w).min(cov[(i, i)]).max(0.0)
+            })
+            .collect();
+        let mut t = cov.clone();
+        for (i, qi) in q.iter().enumerate() {
+            t[(i, i)] -= qi;
+        }
+        Self {
+            t,
+            q,
+            s2,
+            n: n as f64,
+        }
+    }
+
+    fn white(&self, a: usize, b: usize) -> f64 {
+        if a == b { self.q[a] } else { 0.0 }
+    }
+
+    /// `Cov(C_ij, C_kl)`.
+    fn get(&self, (i, j): (usize, usize), (k, l): (usize, usize)) -> f64 {
+        let t = &self.t;
+        let w = |a, b| self.white(a, b);
+        (self.s2 * (t[(i, k)] * t[(j, l)] + t[(i, l)] * t[(j, k)])
+            + t[(i, k)] * w(j, l)
+            + w(i, k) * t[(j, l)]
+            + t[(i, l)] * w(j, k)
+            + w(i, l) * t[(j, k)]
+            + w(i, k) * w(j, l)
+            + w(i, l) * w(j, k))
+            / self.n
+    }
+}
+
 /// Covariance of the least-squares space fit's parameters (ln amplitude, ln D): the sandwich
 /// `A^-1 J^T W Σ_s W J A^-1`, `A = J^T W J`, over the elements `i <= j` of the empirical
 /// covariance `cov` (weights `W` = 1 / (C_ii C_jj) as in the fit), with `J` the model's
 /// derivatives (`amp p0`, `amp dp`; `dp` = dP/d ln D) and `Σ_s` the sampling covariance of
-/// the empirical covariance of a Gaussian process whose time correlation is common to the
-/// channels: `Cov(C_ij, C_kl) = (C_ik C_jl + C_il C_jk) / N_eff`. `None` if `A` is singular.
+/// the empirical covariance ([`SamplingCovariance`]). `None` if `A` is singular.
 fn space_fit_covariance(
     cov: &DMatrix<f64>,
+    sampling: &SamplingCovariance,
     p0: &DMatrix<f64>,
     dp: &DMatrix<f64>,
     amp: f64,
-    n_eff: f64,
 ) -> Option<nalgebra::Matrix2<f64>> {
     let m = cov.nrows();
     let pairs: Vec<(usize, usize)> = (0..m).flat_map(|i| (i..m).map(move |j| (i, j))).collect();
@@ -3188,12 +3354,123 @@ fn space_fit_covariance(
     for (x, &(i, j)) in pairs.iter().enumerate() {
         let gx = jac[x] * w2[x];
         for (y, &(k, l)) in pairs.iter().enumerate() {
-            let s = (cov[(i, k)] * cov[(j, l)] + cov[(i, l)] * cov[(j, k)]) / n_eff;
+            let s = sampling.get((i, j), (k, l));
             b += gx * (jac[y] * w2[y]).transpose() * s;
         }
     }
     let c = a_inv * b * a_inv;
     c.iter().all(|v| v.is_finite()).then_some(c)
+}
+
+/// The [`KernelFitTest`] of `cov` against the kernel matrices `p_matrix(D)`, searched in
+/// ln D within a factor e^3 of `d_start`. `None` when the sampling covariance is singular or
+/// the search fails.
+fn kernel_fit_test(
+    cov: &DMatrix<f64>,
+    sampling: &SamplingCovariance,
+    p_matrix: &dyn Fn(f64) -> Option<DMatrix<f64>>,
+    d_start: f64,
+) -> Option<GlsSpaceFit> {
+    let m = cov.nrows();
+    let pairs: Vec<(usize, usize)> = (0..m)
+        .flat_map(|i| (i + 1..m).map(move |j| (i, j)))
+        .collect();
+    let k = pairs.len();
+    if k < 3 {
+        return None;
+    }
+    let sigma = DMatrix::from_fn(k, k, |x, y| sampling.get(pairs[x], pairs[y]));
+    let chol = sigma.cholesky()?;
+    let s = DVector::from_iterator(k, pairs.iter().map(|&(i, j)| cov[(i, j)]));
+    let w_s = chol.solve(&s);
+    let s_w_s = s.dot(&w_s);
+    // min over c of (s - c p)' W (s - c p) = s'Ws - (p'Ws)^2 / p'Wp.
+    let objective = |ln_d: f64| -> f64 {
+        let Some(p) = p_matrix(ln_d.exp()) else {
+            return f64::INFINITY;
+        };
+        let pv = DVector::from_iterator(k, pairs.iter().map(|&(i, j)| p[(i, j)]));
+        let w_p = chol.solve(&pv);
+        let (pws, pwp) = (pv.dot(&w_s), pv.dot(&w_p));
+        if pwp > 0.0 {
+            (s_w_s - pws * pws / pwp).max(0.0)
+        } else {
+            f64::INFINITY
+        }
+    };
+    let centre = d_start.ln();
+    let grid: Vec<(f64, f64)> = (0..=24)
+        .map(|i| {
+            let x = centre - 3.0 + 6.0 * i as f64 / 24.0;
+            (x, objective(x))
+        })
+        .collect();
+    let ib = (0..grid.len()).min_by(|&a, &b| grid[a].1.total_cmp(&grid[b].1))?;
+    let (mut a, mut b) = (
+        grid[ib.saturating_sub(1)].0,
+        grid[(ib + 1).min(grid.len() - 1)].0,
+    );
+    let g = 0.618_033_988_749_895;
+    let (mut x1, mut x2) = (b - g * (b - a), a + g * (b - a));
+    let (mut f1, mut f2) = (objective(x1), objective(x2));
+    for _ in 0..40 {
+        if f1 < f2 {
+            b = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = b - g * (b - a);
+            f1 = objective(x1);
+        } else {
+            a = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = a + g * (b - a);
+            f2 = objective(x2);
+        }
+    }
+    let ln_d = 0.5 * (a + b);
+    let chi_square = objective(ln_d);
+    // A minimum at the edge of the search is no estimate.
+    if !chi_square.is_finite() || (ln_d - centre).abs() > 2.9 {
+        return None;
+    }
+    let degrees_of_freedom = k - 2;
+    // Amplitude at the minimum and the Fisher covariance (J' W J)^-1 of (ln c, ln D).
+    let h = SPACE_FIT_LN_STEP;
+    let vec_of = |p: DMatrix<f64>| DVector::from_iterator(k, pairs.iter().map(|&(i, j)| p[(i, j)]));
+    let p0 = vec_of(p_matrix(ln_d.exp())?);
+    let dp =
+        (vec_of(p_matrix((ln_d + h).exp())?) - vec_of(p_matrix((ln_d - h).exp())?)) / (2.0 * h);
+    let w_p0 = chol.solve(&p0);
+    let amplitude = p0.dot(&w_s) / p0.dot(&w_p0);
+    let (j0, j1) = (&p0 * amplitude, &dp * amplitude);
+    let (w_j0, w_j1) = (chol.solve(&j0), chol.solve(&j1));
+    let fisher = nalgebra::Matrix2::new(j0.dot(&w_j0), j0.dot(&w_j1), j1.dot(&w_j0), j1.dot(&w_j1));
+    let covariance = fisher.try_inverse()?;
+    if !(amplitude > 0.0 && covariance.iter().all(|v| v.is_finite()) && covariance[(1, 1)] >= 0.0) {
+        return None;
+    }
+    Some(GlsSpaceFit {
+        test: KernelFitTest {
+            chi_square,
+            degrees_of_freedom,
+            p_value: ultrapose_acoustics::consistency::chi_square_p_value(
+                chi_square,
+                degrees_of_freedom,
+            ),
+            correlation_distance_m: ln_d.exp(),
+        },
+        amplitude,
+        covariance,
+    })
+}
+
+/// The generalized least-squares space fit of [`kernel_fit_test`]: the test, the amplitude
+/// (s^2 per m^2 of the kernel's P_II) and the covariance of (ln amplitude, ln D).
+struct GlsSpaceFit {
+    test: KernelFitTest,
+    amplitude: f64,
+    covariance: nalgebra::Matrix2<f64>,
 }
 
 /// n / (1 + 2 Σ ρ_k²) with the empirical autocorrelation up to lag n/20 (by FFT).

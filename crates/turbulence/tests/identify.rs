@@ -301,6 +301,7 @@ fn space_fit_uncertainty(joint: bool) {
     let seeds = 24u64;
     let (mut ln_d, mut ln_sd, mut ln_std, mut std_se) = (vec![], vec![], vec![], vec![]);
     let (mut d_in, mut std_in) = (0, 0);
+    let mut p_values = vec![];
     for seed in 0..seeds {
         let rec =
             synthetic_recording(&cfg, &white, &fig_6_6_rays(), 8000, 0.5, 5000 + seed).unwrap();
@@ -319,6 +320,18 @@ fn space_fit_uncertainty(joint: bool) {
             "seed {seed}: ln D err {e_d:+.3} (sd {:.3}, {lo:.3}..{hi:.3} m), ln STD err {e_s:+.3} (se {:.3})",
             id.correlation_distance_ln_sd, id.std_relative_standard_error,
         );
+        match (joint, id.kernel_test) {
+            (true, Some(test)) => {
+                eprintln!(
+                    "  kernel test: chi-square {:.1} on {} (p {:.3})",
+                    test.chi_square, test.degrees_of_freedom, test.p_value
+                );
+                p_values.push(test.p_value);
+            }
+            // Without the joint fit's white levels there is no generalized least squares.
+            (false, None) => {}
+            (_, t) => panic!("joint {joint}: kernel test {t:?}"),
+        }
         ln_d.push(e_d);
         ln_sd.push(id.correlation_distance_ln_sd);
         ln_std.push(e_s);
@@ -340,6 +353,15 @@ fn space_fit_uncertainty(joint: bool) {
     // reported sd within a factor 1.4 of the scatter (24 seeds estimate an rms to about 15 %),
     // at least 19 of 24 covered (binomial at 95 %: 18 or fewer has probability 0.001).
     let label = if joint { "joint" } else { "channel average" };
+    let low = p_values.iter().filter(|&&p| p < 0.05).count();
+    eprintln!(
+        "{label}: kernel test p < 0.05 for {low} of {}",
+        p_values.len()
+    );
+    assert!(
+        low <= 4 && p_values.iter().all(|&p| p > 1e-3),
+        "{label}: {p_values:?}"
+    );
     for (what, reported, scatter, inside) in
         [("ln D", d_sd, d_rms, d_in), ("ln STD", s_se, s_rms, std_in)]
     {
@@ -348,5 +370,55 @@ fn space_fit_uncertainty(joint: bool) {
             "{label}: {what}: reported {reported:.3} vs rms error {scatter:.3}"
         );
         assert!(inside >= 19, "{label}: {what}: {inside} of {seeds} covered");
+    }
+}
+
+/// The kernel test rejects the exponential kernel on recordings made with the gaussian one
+/// (and accepts the gaussian kernel on them).
+#[test]
+fn kernel_test_tells_the_kernel_shapes_apart() {
+    use ultrapose_turbulence::realize::RealizationConfig;
+    use ultrapose_turbulence::space::{KernelShape, SpaceKernel, SpaceModel};
+    let set = NoiseSet::NC1;
+    let nc1 = set.realization_config().unwrap();
+    // The large room of Sec. 6.2.2: gaussian kernel, D2 = 38 cm.
+    let space = SpaceModel::new(
+        SpaceKernel::new(KernelShape::Gaussian, 0.38).unwrap(),
+        set.turbulence_std_at_1m_s,
+    )
+    .unwrap();
+    let cfg = RealizationConfig::new(space, nc1.time().clone(), 0.5).unwrap();
+    let white = set.white_noise().unwrap();
+    for seed in 0..2 {
+        let rec =
+            synthetic_recording(&cfg, &white, &fig_6_6_rays(), 32_000, 0.5, 7000 + seed).unwrap();
+        let fit = |kernel| {
+            let opts = IdentifyOptions {
+                kernel,
+                ..IdentifyOptions::default()
+            };
+            identify(&rec, &opts).unwrap()
+        };
+        let (exp, gauss) = (fit(KernelShape::Exponential), fit(KernelShape::Gaussian));
+        let (te, tg) = (exp.kernel_test.unwrap(), gauss.kernel_test.unwrap());
+        eprintln!(
+            "seed {seed}: exponential chi-square {:.1} (p {:.1e}), gaussian {:.1} (p {:.3}), D2 {:.3} m",
+            te.chi_square, te.p_value, tg.chi_square, tg.p_value, gauss.correlation_distance_m
+        );
+        assert!(te.p_value < KERNEL_TEST_P_VALUE, "seed {seed}");
+        assert!(
+            exp.warnings
+                .iter()
+                .any(|w| matches!(w, IdentifyWarning::KernelMisfit { .. })),
+            "seed {seed}"
+        );
+        assert!(tg.p_value > 1e-3, "seed {seed}");
+        assert!(
+            !gauss
+                .warnings
+                .iter()
+                .any(|w| matches!(w, IdentifyWarning::KernelMisfit { .. })),
+            "seed {seed}"
+        );
     }
 }
