@@ -308,7 +308,14 @@ fn plan_file_errors_are_located() {
             .position(|l| l.starts_with(&format!("{key} =")))
             .unwrap()
     };
-    let cases: [(&str, &str, &str, &str); 8] = [
+    let cases: [(&str, &str, &str, &str); 10] = [
+        (
+            "atmosphere",
+            "\"krigin\"",
+            "atmosphere",
+            "accepted: kriging, inverse-speed, known",
+        ),
+        ("noise", "\"nc3\"", "noise", "accepted: nc1, nc2"),
         ("dwell_s", "\"40\"", "dwell_s", "invalid type"),
         ("dwell_s", "1e9", "dwell_s", "(0, 3600] s"),
         ("move_s", "1e12", "move_s", "[0, 3600] s"),
@@ -792,12 +799,15 @@ fn installation_errors_say_what_is_missing() {
     ]);
     let good = std::fs::read_to_string(&plan).unwrap();
     assert!(good.contains("references_m = []"), "{good}");
+    // The plan records --atmosphere known; kriging asked for explicitly needs a reference.
     fails(
         &[
             "calibrate-robot",
             "simulate",
             "--plan",
             plan.to_str().unwrap(),
+            "--atmosphere",
+            "kriging",
         ],
         &["the plan's sensor has none", "plan again with --reference"],
     );
@@ -857,4 +867,86 @@ fn installation_errors_say_what_is_missing() {
             &[&want],
         );
     }
+}
+
+/// A plan records the atmosphere handling and noise set its predicted accuracy assumes, and
+/// `simulate --plan` uses them (it used kriging whatever the plan was made for: a known-
+/// atmosphere plan predicted p1 sd 0.041 mm and simulated 0.017 mm); a differing option given
+/// explicitly wins with a warning; plans without the fields keep the defaults.
+#[test]
+fn a_plan_carries_its_atmosphere_and_noise_to_simulate() {
+    let plan = tmp("known-plan.toml");
+    let planned = json(&[
+        "calibrate-robot",
+        "plan",
+        "--poses",
+        "8",
+        "--dwell",
+        "20",
+        "--atmosphere",
+        "known",
+        "--noise",
+        "nc2",
+        "--out",
+        plan.to_str().unwrap(),
+        "--json",
+    ]);
+    let text = std::fs::read_to_string(&plan).unwrap();
+    assert!(
+        text.contains("atmosphere = \"known\"") && text.contains("noise = \"nc2\""),
+        "{text}"
+    );
+    assert!(text.starts_with("# A robot calibration plan"), "{text}");
+    let predicted = planned["predicted_std"]["p1_m"].as_f64().unwrap();
+    let sd_p1 = |v: &serde_json::Value| v["result"]["parameters"][0]["std"].as_f64().unwrap();
+    let simulated = json(&[
+        "calibrate-robot",
+        "simulate",
+        "--plan",
+        plan.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        (sd_p1(&simulated) / predicted - 1.0).abs() < 0.02,
+        "simulated sd {} vs predicted {predicted}",
+        sd_p1(&simulated)
+    );
+    // Given explicitly and different: used, with a warning.
+    let out = ultrapose(&[
+        "calibrate-robot",
+        "simulate",
+        "--plan",
+        plan.to_str().unwrap(),
+        "--atmosphere",
+        "kriging",
+        "--json",
+    ]);
+    assert!(out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("was planned for --atmosphere known; simulating with --atmosphere kriging"),
+        "{err}"
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(
+        sd_p1(&v) < 0.8 * predicted,
+        "kriging sd {} vs known {predicted}",
+        sd_p1(&v)
+    );
+    // An older plan without the fields: the defaults (kriging), no warning.
+    let old = tmp("old-plan.toml");
+    let stripped: String = text
+        .lines()
+        .filter(|l| !l.starts_with("atmosphere =") && !l.starts_with("noise ="))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(&old, stripped).unwrap();
+    let out = ultrapose(&[
+        "calibrate-robot",
+        "simulate",
+        "--plan",
+        old.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(out.status.success() && out.stderr.is_empty());
 }

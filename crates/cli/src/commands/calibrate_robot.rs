@@ -75,7 +75,7 @@ enum CalibrateRobotCommand {
     Rows(crate::commands::calibrate_robot_rows::RowsArgs),
 }
 
-#[derive(Debug, Clone, Copy, ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub(crate) enum Atmosphere {
     /// Known atmosphere, reference sender's turbulence used to predict the moving sender's.
     Kriging,
@@ -111,12 +111,39 @@ struct SensorArgs {
     /// reference pulse period of the plan. Needed by --atmosphere kriging and inverse-speed.
     #[arg(long, value_name = "REF.toml", requires = "mics")]
     reference: Option<PathBuf>,
-    /// Noise set of Table 8.3: nc1 or nc2.
-    #[arg(long, default_value = "nc1")]
-    noise: String,
-    /// How the reference sender is used.
-    #[arg(long, value_enum, default_value_t = Atmosphere::Kriging)]
-    atmosphere: Atmosphere,
+    /// Noise set of Table 8.3: nc1 or nc2 [default: the plan's (simulate --plan), else nc1].
+    #[arg(long)]
+    noise: Option<String>,
+    /// How the reference sender is used [default: the plan's (simulate --plan), else kriging].
+    #[arg(long, value_enum)]
+    atmosphere: Option<Atmosphere>,
+}
+
+impl Atmosphere {
+    /// The command-line (and plan file) name.
+    pub(crate) fn name(self) -> &'static str {
+        match self {
+            Self::Kriging => "kriging",
+            Self::InverseSpeed => "inverse-speed",
+            Self::Known => "known",
+        }
+    }
+
+    fn by_name(name: &str) -> Option<Self> {
+        [Self::Kriging, Self::InverseSpeed, Self::Known]
+            .into_iter()
+            .find(|a| a.name() == name)
+    }
+}
+
+/// The estimation settings a plan was made for, as its file records them (absent in plans
+/// written before they were recorded).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub(crate) struct PlanSettings {
+    /// `--atmosphere` of `plan`.
+    pub(crate) atmosphere: Option<Atmosphere>,
+    /// `--noise` of `plan` (a Table 8.3 set's name).
+    pub(crate) noise: Option<String>,
 }
 
 /// Default half-width of the pose box, m ([`SpreadOptions`]'s).
@@ -135,13 +162,48 @@ struct Sensor {
 }
 
 impl SensorArgs {
+    fn noise_name(&self) -> &str {
+        self.noise.as_deref().unwrap_or("nc1")
+    }
+
     fn noise_set(&self) -> Result<NoiseSet> {
-        NoiseSet::by_name(&self.noise).with_context(|| {
-            format!(
-                "--noise {:?} is not a noise set (accepted: nc1, nc2)",
-                self.noise
-            )
-        })
+        let name = self.noise_name();
+        NoiseSet::by_name(name)
+            .with_context(|| format!("--noise {name:?} is not a noise set (accepted: nc1, nc2)"))
+    }
+
+    fn atmosphere(&self) -> Atmosphere {
+        self.atmosphere.unwrap_or(Atmosphere::Kriging)
+    }
+
+    /// These options with `plan`'s settings where none are given; a warning on standard
+    /// error for each given one that differs from the plan's.
+    fn with_plan_settings(&self, plan: &PlanSettings, plan_path: &Path) -> Self {
+        let p = plan_path.display();
+        if let (Some(given), Some(planned)) = (self.atmosphere, plan.atmosphere)
+            && given != planned
+        {
+            eprintln!(
+                "warning: {p} was planned for --atmosphere {}; simulating with --atmosphere {} \
+                 (the predicted sd of the plan does not apply)",
+                planned.name(),
+                given.name()
+            );
+        }
+        if let (Some(given), Some(planned)) = (&self.noise, &plan.noise)
+            && !given.eq_ignore_ascii_case(planned)
+        {
+            eprintln!(
+                "warning: {p} was planned for --noise {planned}; simulating with --noise {given}"
+            );
+        }
+        Self {
+            centre: self.centre.clone(),
+            mics: self.mics.clone(),
+            reference: self.reference.clone(),
+            noise: self.noise.clone().or_else(|| plan.noise.clone()),
+            atmosphere: self.atmosphere.or(plan.atmosphere),
+        }
     }
 
     fn centre(&self) -> Result<Option<Point3<f64>>> {
@@ -169,7 +231,7 @@ impl SensorArgs {
         };
         check_reference_mode(
             self.reference.is_some(),
-            self.atmosphere,
+            self.atmosphere(),
             "the sensor of --mics",
             "give its reference senders with --reference REF.toml",
         )?;
@@ -413,6 +475,10 @@ struct SolveArgs {
 /// thesis layout, or a `[sensor]` table for an installation).
 #[derive(Debug, Serialize)]
 struct PlanFile {
+    /// The atmosphere handling the plan's predicted accuracy assumes (`--atmosphere`).
+    atmosphere: &'static str,
+    /// The noise set it assumes (`--noise`).
+    noise: String,
     /// Centre of the thesis layout, m.
     #[serde(skip_serializing_if = "Option::is_none")]
     sensor_centre_m: Option<[f64; 3]>,
@@ -424,12 +490,29 @@ struct PlanFile {
 }
 
 impl PlanFile {
-    fn new(plan: CalibrationPlan, sensor: &PlanSensor) -> Self {
+    /// The file's text: a header comment saying what the fields are, then the TOML.
+    fn to_text(&self) -> Result<String> {
+        let body = toml::to_string(self).context("serializing the plan")?;
+        Ok(format!(
+            "# A robot calibration plan (ultrapose calibrate-robot plan; run it with \
+             `calibrate-robot simulate --plan`,\n\
+             # or on the robot, then `calibrate-robot rows --plan`). poses: PUMA 600 joint angles \
+             [q1, q2, q3], rad,\n\
+             # one stand-still each; dwell_s includes settle_s; move_s between poses; \
+             sample_rate_hz: the sensor's;\n\
+             # reference_rate_hz: the reference sender's pulses. atmosphere and noise: what the \
+             predicted accuracy assumes.\n{body}"
+        ))
+    }
+
+    fn new(plan: CalibrationPlan, sensor: &PlanSensor, settings: &SensorArgs) -> Self {
         let (sensor_centre_m, sensor) = match sensor {
             PlanSensor::Thesis(c) => (Some(*c), None),
             PlanSensor::Installation(s) => (None, Some(s.clone())),
         };
         Self {
+            atmosphere: settings.atmosphere().name(),
+            noise: settings.noise_name().to_ascii_lowercase(),
             sensor_centre_m,
             plan,
             sensor,
@@ -444,6 +527,8 @@ type SpannedPoints = Spanned<Vec<Spanned<[f64; 3]>>>;
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PlanFileIn {
+    atmosphere: Option<Spanned<String>>,
+    noise: Option<Spanned<String>>,
     sensor_centre_m: Option<Spanned<[f64; 3]>>,
     poses: SpannedPoints,
     dwell_s: Spanned<f64>,
@@ -471,7 +556,7 @@ const MAX_COORDINATE_M: f64 = 1000.0;
 
 /// Parses and checks a plan file; every error names `source`, line, column, field and the
 /// accepted range.
-fn parse_plan(text: &str, source: &str) -> Result<(CalibrationPlan, PlanSensor)> {
+fn parse_plan(text: &str, source: &str) -> Result<(CalibrationPlan, PlanSensor, PlanSettings)> {
     let toml_text = ultrapose_input::TomlText::new(text, source);
     let at = |span: std::ops::Range<usize>, field: &str, message: &str| {
         anyhow::Error::new(toml_text.error(Some(span), field, message))
@@ -480,6 +565,33 @@ fn parse_plan(text: &str, source: &str) -> Result<(CalibrationPlan, PlanSensor)>
         e.message.push_str(" (invalid plan file)");
         anyhow::Error::new(e)
     })?;
+    let atmosphere = match &file.atmosphere {
+        None => None,
+        Some(a) => Some(Atmosphere::by_name(a.get_ref()).ok_or_else(|| {
+            at(
+                a.span(),
+                "atmosphere",
+                &format!(
+                    "{:?} is not an atmosphere handling (accepted: kriging, inverse-speed, known)",
+                    a.get_ref()
+                ),
+            )
+        })?),
+    };
+    let noise = match &file.noise {
+        None => None,
+        Some(n) => {
+            NoiseSet::by_name(n.get_ref()).ok_or_else(|| {
+                at(
+                    n.span(),
+                    "noise",
+                    &format!("{:?} is not a noise set (accepted: nc1, nc2)", n.get_ref()),
+                )
+            })?;
+            Some(n.get_ref().to_ascii_lowercase())
+        }
+    };
+    let settings = PlanSettings { atmosphere, noise };
     let point = |p: &Spanned<[f64; 3]>, field: &str| -> Result<[f64; 3]> {
         let c = *p.get_ref();
         match c
@@ -604,7 +716,7 @@ fn parse_plan(text: &str, source: &str) -> Result<(CalibrationPlan, PlanSensor)>
         };
         return Err(at(span, field, message));
     }
-    Ok((plan, sensor))
+    Ok((plan, sensor, settings))
 }
 
 /// Runs the subcommand.
@@ -703,7 +815,7 @@ impl From<[f64; 6]> for Std6 {
 fn plan(a: PlanArgs) -> Result<()> {
     let sensor = a.sensor.sensor()?;
     let layout = &sensor.layout;
-    let handling: AtmosphereHandling = a.sensor.atmosphere.into();
+    let handling: AtmosphereHandling = a.sensor.atmosphere().into();
     let nominal = Puma600::nominal();
     if a.design {
         check_range(
@@ -784,9 +896,8 @@ fn plan(a: PlanArgs) -> Result<()> {
     let plan = spread_plan(&a, &sensor)?;
     let std = predicted_parameter_std(&nominal, layout, &plan, handling)?;
     if let Some(path) = &a.out {
-        let file = PlanFile::new(plan.clone(), &sensor.recorded);
-        let text = toml::to_string(&file).context("serializing the plan")?;
-        write_atomically(path, text.as_bytes())?;
+        let file = PlanFile::new(plan.clone(), &sensor.recorded, &a.sensor);
+        write_atomically(path, file.to_text()?.as_bytes())?;
     }
     if a.json {
         #[derive(Serialize)]
@@ -823,6 +934,13 @@ fn plan(a: PlanArgs) -> Result<()> {
 }
 
 pub(crate) fn read_plan(path: &Path) -> Result<(CalibrationPlan, PlanSensor)> {
+    read_plan_with_settings(path).map(|(plan, sensor, _)| (plan, sensor))
+}
+
+/// [`read_plan`] with the estimation settings the plan records.
+pub(crate) fn read_plan_with_settings(
+    path: &Path,
+) -> Result<(CalibrationPlan, PlanSensor, PlanSettings)> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     parse_plan(&text, &path.display().to_string())
@@ -844,13 +962,14 @@ fn parse_errors(text: &str) -> Result<KinematicErrorParams> {
     })
 }
 
-fn simulate(a: SimulateArgs) -> Result<()> {
+fn simulate(mut a: SimulateArgs) -> Result<()> {
     if let (Some(out), Some(plan)) = (&a.out, &a.plan) {
         check_not_an_input("--out", out, &[("--plan", plan)])?;
     }
-    let (plan, layout, recorded) = match &a.plan {
+    let (plan, layout, recorded) = match a.plan.clone() {
         Some(p) => {
-            let (plan, recorded) = read_plan(p)?;
+            let (plan, recorded, settings) = read_plan_with_settings(&p)?;
+            a.sensor = a.sensor.with_plan_settings(&settings, &p);
             (plan, recorded.layout(a.sensor.noise_set()?), recorded)
         }
         None => {
@@ -883,14 +1002,14 @@ fn simulate(a: SimulateArgs) -> Result<()> {
     };
     check_reference_mode(
         !layout.references.is_empty(),
-        a.sensor.atmosphere,
+        a.sensor.atmosphere(),
         "the plan's sensor",
         "plan again with --reference REF.toml",
     )?;
     let errors = parse_errors(&a.errors)?;
     let nominal = Puma600::nominal();
     let truth = nominal.with_errors(&errors);
-    let handling: AtmosphereHandling = a.sensor.atmosphere.into();
+    let handling: AtmosphereHandling = a.sensor.atmosphere().into();
     let mut recording = a.record.as_ref().map(|_| PlanRecording::default());
     let meas =
         simulate_plan_recorded(&truth, &layout, &plan, handling, a.seed, recording.as_mut())?;
@@ -1014,8 +1133,7 @@ fn write_plan_recording(
         let _ = writeln!(joints, "{t:?},{:?},{:?},{:?}", q[0], q[1], q[2]);
     }
     write_atomically(&dir.join("joints.csv"), joints.as_bytes())?;
-    let plan_text =
-        toml::to_string(&PlanFile::new(plan.clone(), recorded)).context("serializing the plan")?;
+    let plan_text = PlanFile::new(plan.clone(), recorded, &a.sensor).to_text()?;
     write_atomically(&dir.join("plan.toml"), plan_text.as_bytes())?;
     let mut truth = String::from("pose,x_m,y_m,z_m\n");
     for (k, p) in meas.iter().enumerate() {
@@ -1024,11 +1142,7 @@ fn write_plan_recording(
     }
     write_atomically(&dir.join("truth.csv"), truth.as_bytes())?;
     let d = dir.display();
-    let atmosphere = match a.sensor.atmosphere {
-        Atmosphere::Kriging => "kriging",
-        Atmosphere::InverseSpeed => "inverse-speed",
-        Atmosphere::Known => "known",
-    };
+    let atmosphere = a.sensor.atmosphere().name();
     let reference = if have_refs {
         format!(" --reference {d}/ref.toml")
     } else {
@@ -1045,7 +1159,7 @@ fn write_plan_recording(
          ultrapose calibrate-robot solve --data {d}/rows.csv\n```\n",
         seed = a.seed,
         errors = a.errors,
-        noise = a.sensor.noise,
+        noise = a.sensor.noise_name(),
         poses = plan.poses.len(),
         dwell = plan.dwell_s,
         settle = plan.settle_s,
