@@ -64,6 +64,28 @@
 //! reduced when compensating, reference channels taken as uncorrelated, pseudo noise 1e-16 to
 //! 1e-12) changed the compensated STD by under 3 %.
 //!
+//! Independent check (2026-12-14): a Python implementation written from the thesis text, not
+//! from this code (own (6.10) quadrature, realization on the 5 Hz grid with MATLAB-`interp`
+//! resampling, 9-state reference filter, 6-state EKF), gives over 200 seeds compensated
+//! 0.0295 0.0296 0.0341 mm (ours 0.030 0.029 0.034; the difference within the standard
+//! errors of about 0.0005), and the exact ensemble value of the same model by time-varying
+//! covariance propagation (135 states) is 0.0303 0.0301 0.0350 mm; for a static sender
+//! 0.2 m from the reference, steady-state Lyapunov analysis and simulation agree to 1 %. In
+//! that implementation the thesis's compensated x y z sit at the 83.5th, 94th and 99.5th
+//! percentile of the seeds. Of the literal readings of Sec. 8.1.3 it tried (ZOH,
+//! covariance-equivalent or Tustin discretization of the time model, linear or low-pass
+//! interpolation in time, holding the 2 Hz reference estimate, App. A in the gains only, R not
+//! reduced, the other arm configuration, q_a x3, RMS instead of STD) none moves the
+//! compensated STD by more than 6 %; only App. A in the realization does (+18-21 %, and +29-34
+//! % with the full mixed matrix, its negative eigenvalues clipped). So the model as written is
+//! implemented right, and the thesis's compensated values are best explained by App. A's
+//! covariance in its noise realization. One sensitivity it found: the reference filter's
+//! `n_r` pseudo noise barely moves the compensated STD (under 3 %, as above) but lowers the
+//! regular one sharply (0.062 0.064 0.054 mm at 1e-14, 0.053 0.053 0.037 at 1e-12 (s/m)^2/s,
+//! against 0.091-0.094 at our 1e-16): an `n_r` that follows the reference's turbulence acts as
+//! a common-mode compensation of the regular filter. The thesis's regular values (0.10-0.13
+//! mm) fit 1e-16.
+//!
 //! Two readings of the noise model put every thesis value inside our spread; the thesis does
 //! not say which (if either) it used, so the default stays the model as written.
 //!
@@ -129,7 +151,7 @@ use nalgebra::{Point3, Vector3};
 use rand_chacha::ChaCha20Rng;
 use ultrapose_acoustics::atmosphere::InverseSpeedModel;
 use ultrapose_acoustics::hardware::TimeMultiplex;
-use ultrapose_acoustics::tof::inverse_velocity_tof;
+use ultrapose_acoustics::tof::{inverse_velocity_tof, inverse_velocity_tof_gradient};
 use ultrapose_estimation::EstimationError;
 use ultrapose_estimation::estimator::{EstimatorConfig, EstimatorInput, UltrasoundEstimator};
 use ultrapose_estimation::model::{QaRule, qa_from_bound, qa_from_rms};
@@ -483,6 +505,8 @@ pub struct UltrasoundSensor {
     /// Faults of [`crate::faults`] (none by default).
     schedule: crate::faults::FaultSchedule,
     fault_counts: crate::faults::FaultCounts,
+    /// Channels excluded after persistent gating (active with a fault schedule).
+    exclusion: crate::faults::ChannelExclusion,
 }
 
 impl UltrasoundSensor {
@@ -618,6 +642,7 @@ impl UltrasoundSensor {
             last_error: None,
             schedule: crate::faults::FaultSchedule::default(),
             fault_counts: crate::faults::FaultCounts::default(),
+            exclusion: crate::faults::ChannelExclusion::new(m),
         })
     }
 
@@ -631,6 +656,7 @@ impl UltrasoundSensor {
     ) -> OpenLoopResult<()> {
         schedule.validate(self.mics.len())?;
         self.schedule = schedule;
+        self.exclusion = crate::faults::ChannelExclusion::new(self.mics.len());
         Ok(())
     }
     /// Readings affected by the attached faults so far.
@@ -671,7 +697,8 @@ impl UltrasoundSensor {
         let eta = self.last_turbulence_s.get(mic)?;
         Some(eta - self.estimator.compensation().get(mic)?.correction_s)
     }
-    /// The TOF readings of the last sample, per microphone, s.
+    /// The TOF readings of the last sample as the estimator used them (after the slip
+    /// recovery), per microphone, s.
     pub fn last_tof_s(&self) -> &[Option<f64>] {
         &self.tof
     }
@@ -825,9 +852,13 @@ impl UltrasoundSensor {
 
 impl UltrasoundSensor {
     /// Carrier-slip recovery of the moving sender's readings with the EKF's predicted TOF
-    /// (Sec. 4.3.3): the prior is the state propagated one sample with its rate, at the
+    /// (Sec. 4.3.3) and its STD, by [`crate::faults::guarded_slip_correction`] (the rule of
+    /// `ultrapose track`). The prior is the state propagated one sample with its rate, at the
     /// nominal position (not delayed by T_D: the 5.8 ms delay moves the prior by less than
-    /// 0.2 mm at the thesis's speeds, far inside the 4.3 mm of half a carrier period).
+    /// 0.2 mm at the thesis's speeds, far inside the 4.3 mm of half a carrier period); its
+    /// STD is `sqrt(g^T P g + R)` with the position covariance `P` propagated one sample
+    /// (double integrator with the EKF's `q_a`), the TOF gradient `g` and the EKF's reading
+    /// variance `R` (uncompensated), as `Tracker::predicted_tof_with_std_s` computes it.
     fn recover_slips(&mut self, input: &MeasurementInput) {
         let st = self.estimator.ekf_state();
         if st.stats().steps == 0 {
@@ -836,25 +867,84 @@ impl UltrasoundSensor {
         let x = st.x();
         let ts = self.sample_period_s;
         let y = input.nominal_position + x.fixed_rows::<3>(0) + x.fixed_rows::<3>(3) * ts;
+        let p = st.covariance();
+        let ekf = self.estimator.ekf().config();
+        let (pp, pv, vv) = (
+            p.fixed_view::<3, 3>(0, 0).into_owned(),
+            p.fixed_view::<3, 3>(0, 3).into_owned(),
+            p.fixed_view::<3, 3>(3, 3).into_owned(),
+        );
+        let cov = pp
+            + (pv + pv.transpose()) * ts
+            + vv * (ts * ts)
+            + nalgebra::Matrix3::identity() * (ekf.qa_m2_per_s3 * ts * ts * ts / 3.0);
         let f = &self.estimator.reference_filters()[0];
         let atm = f.atmosphere(&self.estimator.reference_states()[0]);
         for i in 0..self.mics.len() {
             if let Some(t) = self.tof[i] {
-                let prior = inverse_velocity_tof(&atm, &y, &self.mics[i]);
-                self.tof[i] = Some(self.schedule.recover_slip(t, prior, &mut self.fault_counts));
+                let mic = &self.mics[i];
+                let prior = inverse_velocity_tof(&atm, &y, mic);
+                let g = inverse_velocity_tof_gradient(&atm, &y, mic);
+                let var = (g.transpose() * cov * g)[(0, 0)]
+                    + ekf.noise.variance_s2((mic - y).norm(), 1.0, 0.0);
+                self.tof[i] = Some(self.schedule.recover_slip(
+                    t,
+                    prior,
+                    var.max(0.0).sqrt(),
+                    &mut self.fault_counts,
+                ));
             }
         }
+    }
+}
+
+impl UltrasoundSensor {
+    /// After the EKF's step: the exclusion's readmission test (a withheld reading within the
+    /// EKF's gate of the updated estimate, `nu^2 <= gate^2 (g^T P g + R)`, as the tracker's
+    /// `check_excluded`) and new exclusions.
+    fn update_exclusion(&mut self, input: &MeasurementInput) {
+        let st = self.estimator.ekf_state();
+        let ekf = self.estimator.ekf().config();
+        let y = input.nominal_position + st.x().fixed_rows::<3>(0);
+        let pp = st.covariance().fixed_view::<3, 3>(0, 0).into_owned();
+        let f = &self.estimator.reference_filters()[0];
+        let atm = f.atmosphere(&self.estimator.reference_states()[0]);
+        let gate = ekf.gate_sigma;
+        let mics = &self.mics;
+        self.exclusion.update(
+            &self.tof,
+            st.consecutive_rejections(),
+            ekf.max_consecutive_rejections,
+            |i, z| {
+                let mic = &mics[i];
+                let nu = z - inverse_velocity_tof(&atm, &y, mic);
+                let g = inverse_velocity_tof_gradient(&atm, &y, mic);
+                let s = (g.transpose() * pp * g)[(0, 0)]
+                    + ekf.noise.variance_s2((mic - y).norm(), 1.0, 0.0);
+                nu * nu <= gate * gate * s
+            },
+        );
     }
 }
 
 impl PositionMeasurement for UltrasoundSensor {
     fn measure(&mut self, input: &MeasurementInput) -> Option<Point3<f64>> {
         self.generate(input);
+        // The recording holds the readings as the sensor delivers them (faults as injected),
+        // not what the slip recovery of the simulated estimator made of them.
+        if let Some(rec) = &mut self.recording {
+            rec.set_last_tof(&self.tof);
+        }
         if self.schedule.slip_recovery_period_s.is_some() {
             self.recover_slips(input);
         }
-        if let Some(rec) = &mut self.recording {
-            rec.set_last_tof(&self.tof);
+        // With faults injected, a channel the gate keeps rejecting while three or more others
+        // update the filter is excluded instead of re-acquired (crate::faults::ChannelExclusion);
+        // fault-free runs (the thesis's experiments) are the EKF's alone.
+        let screen = !self.schedule.faults.is_empty();
+        if screen {
+            self.exclusion
+                .withhold(&mut self.tof, &mut self.fault_counts);
         }
         let due = self.estimator.reference_due(input.tick);
         let r = self.estimator.step(&EstimatorInput {
@@ -864,6 +954,9 @@ impl PositionMeasurement for UltrasoundSensor {
             reference_tof_s: due.then_some(&self.reference_tof[..]),
             qa_m2_per_s3: None,
         });
+        if screen && r.is_ok() {
+            self.update_exclusion(input);
+        }
         let y = match r {
             Ok(out) => Some(out.position),
             Err(e) => {
