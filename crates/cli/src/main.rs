@@ -67,7 +67,7 @@ fn main() -> std::process::ExitCode {
             default_hook(info);
         }
     }));
-    let cli = Cli::parse();
+    let cli = parse_command_line();
     let result = match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| run(cli))) {
         Ok(result) => result,
         Err(payload) if is_broken_pipe_panic(&*payload) => {
@@ -85,6 +85,19 @@ fn main() -> std::process::ExitCode {
             std::process::ExitCode::FAILURE
         }
     }
+}
+
+/// The command line, with negative numbers accepted as option values in every subcommand
+/// (`--tof-std-s -2e-8` reaches the option's range check instead of clap's "unexpected
+/// argument '-2' found").
+fn parse_command_line() -> Cli {
+    use clap::{CommandFactory, FromArgMatches};
+    fn allow_negative_numbers(cmd: clap::Command) -> clap::Command {
+        cmd.allow_negative_numbers(true)
+            .mut_subcommands(allow_negative_numbers)
+    }
+    let matches = allow_negative_numbers(Cli::command()).get_matches();
+    Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit())
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {

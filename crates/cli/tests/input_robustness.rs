@@ -305,3 +305,45 @@ fn files_as_people_save_them_are_tracked() {
     );
     std::fs::remove_dir_all(&d).unwrap();
 }
+
+/// A negative value after an option (`--gate-sigma -2`, `--centre -0.5,0.1,0`) reaches the
+/// option's own range check or parser in every subcommand, instead of clap's "unexpected
+/// argument '-2' found".
+#[test]
+fn negative_option_values_reach_the_range_checks() {
+    let d = dir("negative");
+    write_mics(&d);
+    let out = command(&d)
+        .args([
+            "track",
+            "--mics",
+            "mics.toml",
+            "--input",
+            "none.csv",
+            "--gate-sigma",
+            "-2",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("--gate-sigma -2 is outside the accepted range"),
+        "{err}"
+    );
+    let out = command(&d)
+        .args([
+            "kinematics",
+            "fk",
+            "--robot",
+            "puma600",
+            "--q",
+            "-0.1,-0.4,0.2",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
