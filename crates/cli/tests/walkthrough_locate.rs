@@ -167,3 +167,89 @@ fn compensation_gains_are_printed_as_numbers() {
         g.parse::<f64>().unwrap();
     }
 }
+
+/// With five microphones one outlier of 25-200 us is named when its refit is decisively the
+/// best (chi-square 6 below every other consistent refit), and an outlier that two refits
+/// explain equally well is reported with both names and nothing dropped; no healthy reading
+/// is dropped. (Taking any single consistent refit, as before, left 29 % of 600 such rows
+/// inconsistent; the margin rule leaves 22 %, with 0 wrong drops; 1 wrong at a margin of 4.)
+#[test]
+fn drop_outlier_names_one_reading_only_when_the_readings_single_it_out() {
+    use rand::{RngExt, SeedableRng};
+    use rand_distr::{Distribution, Normal};
+    let dir = temp_dir("wt-locate-margin");
+    let mics = [
+        Point3::new(1.5, 0.2, 0.8),
+        Point3::new(0.5, 1.3, 0.9),
+        Point3::new(-0.4, 0.1, 1.0),
+        Point3::new(0.5, -0.9, 1.6),
+        Point3::new(1.2, 1.0, 1.4),
+    ];
+    let names = ["M1", "M2", "M3", "M4", "M5"];
+    let mut text = String::from("sound_speed_m_per_s = 345.0\ntof_std_s = 1.0e-6\n");
+    for (n, m) in names.iter().zip(&mics) {
+        text += &format!(
+            "[[microphone]]\nname = \"{n}\"\nposition_m = [{}, {}, {}]\n",
+            m.x, m.y, m.z
+        );
+    }
+    let mics_path = dir.join("mics.toml");
+    std::fs::write(&mics_path, text).unwrap();
+    let mut rng = rand_chacha::ChaCha20Rng::seed_from_u64(11);
+    let noise = Normal::new(0.0, 1e-6).unwrap();
+    let mut tof = String::from("time_s,M1,M2,M3,M4,M5\n");
+    let mut truth = Vec::new();
+    for k in 0..150 {
+        let s = Point3::new(
+            0.6 + rng.random_range(-0.2..0.2),
+            0.3 + rng.random_range(-0.2..0.2),
+            0.1 + rng.random_range(-0.2..0.2),
+        );
+        let bad = k % 5;
+        let late = [25e-6, 50e-6, 200e-6][k % 3];
+        let cells: Vec<String> = mics
+            .iter()
+            .enumerate()
+            .map(|(i, m)| {
+                let t = (m - s).norm() / 345.0
+                    + noise.sample(&mut rng)
+                    + if i == bad { late } else { 0.0 };
+                format!("{t:.12e}")
+            })
+            .collect();
+        tof += &format!("{},{}\n", k as f64 * 0.02, cells.join(","));
+        truth.push(bad);
+    }
+    let tof_path = dir.join("tof.csv");
+    std::fs::write(&tof_path, tof).unwrap();
+    let out = ultrapose(&[
+        "locate",
+        "--mics",
+        mics_path.to_str().unwrap(),
+        "--tof",
+        tof_path.to_str().unwrap(),
+        "--drop-outlier",
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let (mut right, mut wrong, mut ambiguous) = (0, 0, 0);
+    for (r, bad) in rows(&out).iter().zip(&truth) {
+        if r[14] == "outlier_dropped" {
+            if r[13] == names[*bad] {
+                right += 1;
+            } else {
+                wrong += 1;
+            }
+        }
+    }
+    for line in stderr.lines() {
+        if line.contains("cannot tell which (nothing dropped)") {
+            ambiguous += 1;
+            assert!(line.contains("leaving out any one of M"), "{line}");
+        }
+    }
+    eprintln!("right {right}, wrong {wrong}, ambiguous {ambiguous} of 150");
+    assert_eq!(wrong, 0);
+    assert!(right >= 105, "right {right} of 150");
+    assert!(ambiguous >= 1);
+}

@@ -213,15 +213,22 @@ impl MonteCarloResult {
         }
         merged.records.sort_by_key(|r| r.run);
         for (expected, r) in (0..merged.total_runs).zip(&merged.records) {
-            if r.run != expected {
+            if r.run < expected {
                 return Err(bad(format!(
-                    "run {expected} is {}",
-                    if r.run > expected {
-                        "missing"
-                    } else {
-                        "duplicated"
-                    }
+                    "run {} is duplicated (two parts hold it: the same shard twice?)",
+                    r.run
                 )));
+            }
+            if r.run > expected {
+                // A whole shard's runs are usually missing together: name the range.
+                return Err(bad(if r.run == expected + 1 {
+                    format!("run {expected} is missing")
+                } else {
+                    format!(
+                        "runs {expected}..{} are missing (a shard not given?)",
+                        r.run - 1
+                    )
+                }));
             }
         }
         if merged.records.len() as u64 != merged.total_runs {
@@ -326,6 +333,21 @@ mod tests {
                 .to_string()
                 .contains("missing")
         );
+        // A whole shard left out is named as a range.
+        let all = sweep(0..40, 1);
+        let part = |r: std::ops::Range<u64>| MonteCarloResult {
+            records: all
+                .records
+                .iter()
+                .filter(|x| r.contains(&x.run))
+                .cloned()
+                .collect(),
+            ..all.clone()
+        };
+        let err = MonteCarloResult::merge(vec![part(0..10), part(20..40)])
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("runs 10..19 are missing"), "{err}");
         let mut other = sweep(20..40, 1);
         other.base_seed = 8;
         assert!(MonteCarloResult::merge(vec![a.clone(), other]).is_err());

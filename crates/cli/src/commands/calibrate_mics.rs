@@ -518,7 +518,8 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
     if !excluded_lines.is_empty() {
         let l: Vec<String> = excluded_lines.iter().map(u64::to_string).collect();
         text.push_str(&format!(
-            "# Left out: lines {} of the data.\n",
+            "# Left out: {} {} of the data.\n",
+            if l.len() == 1 { "line" } else { "lines" },
             l.join(", ")
         ));
     }

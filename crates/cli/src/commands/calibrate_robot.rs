@@ -1519,7 +1519,15 @@ fn human(fit: &CalibrationResult, truth: Option<&[f64; 6]>) -> String {
         fit.degrees_of_freedom,
         fit.reduced_chi_square()
             .map_or_else(|| "n/a".to_string(), |r| format!("{r:.3}")),
-        test.map_or_else(|| "n/a".to_string(), |t| format!("{:.3}", t.p_value)),
+        test.map_or_else(
+            || "n/a".to_string(),
+            // Small p-values in scientific notation: 4e-6 is not "0.000".
+            |t| if t.p_value < 1e-3 {
+                format!("{:.1e}", t.p_value)
+            } else {
+                format!("{:.3}", t.p_value)
+            }
+        ),
         fit.residual_rms_m * 1e3
     );
     s

@@ -47,9 +47,10 @@ pub struct LocateArgs {
     /// solutions of coplanar microphones (later rows use the previous fix).
     #[arg(long, visible_alias = "initial-guess", value_name = "X,Y,Z")]
     prior: Option<String>,
-    /// For an inconsistent fix whose likely outlier is identified (5 or more readings, exactly
-    /// one reading whose removal makes the fix consistent): write the fix without that
-    /// reading, with status `outlier_dropped` and the dropped microphone in worst_microphone.
+    /// For an inconsistent fix whose likely outlier is identified (5 or more readings; the one
+    /// reading whose removal makes the fix consistent, or whose refit's chi-square is 6 below
+    /// every other consistent refit's): write the fix without that reading, with status
+    /// `outlier_dropped` and the dropped microphone in worst_microphone.
     #[arg(long)]
     drop_outlier: bool,
 }
@@ -101,14 +102,24 @@ fn status_of(e: &ultrapose_acoustics::AcousticsError) -> &'static str {
     }
 }
 
+/// How much smaller (in chi-square) the refit without one reading must be than every other
+/// consistent refit to name that reading the outlier: a likelihood ratio of e^3 = 20 between
+/// the two explanations. (Any refit that is merely consistent, p > 1e-6, was taken before:
+/// with 5 readings dropping a healthy microphone often still passes.)
+const OUTLIER_CHI_SQUARE_MARGIN: f64 = 6.0;
+
 /// What the residuals of an inconsistent fix say.
 struct RowCheck {
     /// With 5 or more readings: the microphone of the largest standardized residual and that
     /// residual (in sigmas).
     worst: Option<(usize, f64)>,
-    /// With 5 or more readings: the only microphone without which the fix is consistent, and
-    /// the chi-square test without it.
+    /// With 5 or more readings: the microphone without which the fix is consistent, and the
+    /// chi-square test without it: the only one, or the one whose refit's chi-square is
+    /// [`OUTLIER_CHI_SQUARE_MARGIN`] below every other consistent refit's.
     outlier: Option<(usize, ChiSquareTest)>,
+    /// Consistent refits that do not single one microphone out (two or more within the
+    /// margin), best first.
+    ambiguous: Vec<(usize, ChiSquareTest)>,
     /// Whether leaving one reading out was tried (5 or more readings).
     tried_leave_one_out: bool,
 }
@@ -123,6 +134,7 @@ fn check_row(mics: &Mics, tofs: &[Option<f64>], fix: &Fix, options: &NlsOptions)
     let residuals = fix_residuals(&mics.positions_m, tofs, &mics.sigmas_s, model, fix);
     let worst = largest_abs(&residuals).filter(|_| tried);
     let mut outlier = None;
+    let mut ambiguous = Vec::new();
     if tried {
         let mut consistent = Vec::new();
         let mut without: Vec<Option<f64>> = tofs.to_vec();
@@ -145,13 +157,22 @@ fn check_row(mics: &Mics, tofs: &[Option<f64>], fix: &Fix, options: &NlsOptions)
             }
             without[i] = Some(t);
         }
-        if consistent.len() == 1 {
-            outlier = Some(consistent[0]);
+        consistent.sort_by(|a, b| a.1.chi_square.total_cmp(&b.1.chi_square));
+        match consistent.as_slice() {
+            [one] => outlier = Some(*one),
+            [best, next, ..]
+                if next.1.chi_square - best.1.chi_square >= OUTLIER_CHI_SQUARE_MARGIN =>
+            {
+                outlier = Some(*best)
+            }
+            [_, _, ..] => ambiguous = consistent.clone(),
+            [] => {}
         }
     }
     RowCheck {
         worst,
         outlier,
+        ambiguous,
         tried_leave_one_out: tried,
     }
 }
@@ -178,6 +199,23 @@ fn describe(names: &[String], test: &ChiSquareTest, check: &RowCheck) -> String 
              is the likely outlier",
             names[*i], t.chi_square, t.degrees_of_freedom
         )),
+        (None, true) if check.ambiguous.len() >= 2 => {
+            let list: Vec<String> = check
+                .ambiguous
+                .iter()
+                .map(|(i, t)| {
+                    format!(
+                        "{} (chi-square {:.3}, p-value {:.2})",
+                        names[*i], t.chi_square, t.p_value
+                    )
+                })
+                .collect();
+            text.push_str(&format!(
+                "; leaving out any one of {} makes it consistent: one of them is the likely \
+                 outlier, but the readings cannot tell which (nothing dropped)",
+                list.join(", ")
+            ));
+        }
         (None, true) => text.push_str(
             "; no single microphone's reading explains it (more than one outlier, or a wrong \
              tof_std_s or atmosphere)",
