@@ -263,6 +263,11 @@ fn fit_of_the_bundled_recording_recovers_the_generating_model() {
     // The interval printed for D contains the fit, and the true value here.
     let range = floats(&v["correlation_distance_range_m"]);
     assert!(range[0] <= d && d <= range[1] && range[0] <= 0.6 && 0.6 <= range[1]);
+    // The kernel test of the 8 channels (28 cross-covariances, 26 degrees of freedom) accepts
+    // the exponential kernel the recording was made with.
+    let k = &v["kernel_test"];
+    assert_eq!(k["degrees_of_freedom"].as_u64(), Some(26), "{k}");
+    assert!(k["p_value"].as_f64().unwrap() > 1e-3, "{k}");
     // Shapes: --order 3 gives 3 poles and 2 zeros, all stable / minimum phase.
     let poles = v["poles_hz"].as_array().unwrap();
     let zeros = v["zeros_hz"].as_array().unwrap();

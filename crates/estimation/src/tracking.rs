@@ -33,6 +33,7 @@ use ultrapose_acoustics::multilateration::{Fix, NlsOptions, TofModel, locate};
 use ultrapose_acoustics::tof::{inverse_velocity_tof, inverse_velocity_tof_gradient};
 
 use ultrapose_turbulence::space::SpaceKernel;
+use ultrapose_turbulence::time::GaussMarkov;
 
 use crate::ekf::EkfConfig;
 use crate::error::{EstimationError, Result, finite_points, non_negative, positive, turb};
@@ -145,6 +146,32 @@ pub struct InstallationSetup {
     /// Every sample will carry the robot's nominal position ([`TrackerInput::nominal_m`]),
     /// which is then the prior of the first fix: coplanar microphones need no other prior.
     pub robot_nominals: bool,
+    /// A room's turbulence model (e.g. fitted by `ultrapose noise fit --out`): when given it
+    /// wins over [`Self::tof_std_s`] and the thesis's defaults everywhere: the EKF's
+    /// per-channel noise, the reference filters' turbulence strength, kernel, correlation
+    /// distance, white parts and time model, and the initial fix's TOF STD (the model's
+    /// total STD of a 1 m ray). `None` (the default of [`Self::new`]): `tof_std_s` with the
+    /// 0.6 m exponential kernel and the thesis's time model.
+    pub noise_model: Option<InstallationNoise>,
+}
+
+/// A room's turbulence model for [`InstallationSetup::noise_model`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct InstallationNoise {
+    /// Per-channel strengths: the turbulence STD of a 1 m ray with its kernel and
+    /// correlation distance (the STD of a ray of length `d` follows (6.13)), the white
+    /// background and reverberation.
+    pub channel: ChannelNoise,
+    /// Time model of the turbulence (any order; the reference filters rescale it to unit
+    /// STD).
+    pub time_model: GaussMarkov,
+}
+
+impl InstallationNoise {
+    /// Total TOF STD of a 1 m ray under the model (turbulence and white parts), s.
+    pub fn std_at_1m_s(&self) -> f64 {
+        self.channel.variance_s2(1.0, 1.0, 0.0).sqrt()
+    }
 }
 
 impl InstallationSetup {
@@ -169,6 +196,7 @@ impl InstallationSetup {
             compensate: false,
             initial_guess_m: None,
             robot_nominals: false,
+            noise_model: None,
         }
     }
 }
@@ -227,7 +255,10 @@ impl TrackerConfig {
     /// The tracker of an installation, as `ultrapose track` builds it:
     ///
     /// - EKF: `setup`'s microphones, `Ts`, `q_a` and gate; white TOF noise of `tof_std_s` at
-    ///   1 m (exponential spatial kernel, 0.6 m, for the reference filters' turbulence); no
+    ///   1 m (exponential spatial kernel, 0.6 m, for the reference filters' turbulence), or,
+    ///   with [`InstallationSetup::noise_model`], the model's per-channel noise (turbulence
+    ///   following the distance plus the white parts; also the reference filters' noise and
+    ///   time model, and the fix's TOF STD: the model's total STD at 1 m); no
     ///   acoustic delay (`T_D` = 0: without a robot the nominal is constant, and the CLI's
     ///   joints are sampled with the pulses); the tracker's decision about a gated channel
     ///   after `max(3, round(0.5 s / Ts))` consecutive rejections; 2 samples of history;
@@ -296,9 +327,19 @@ impl TrackerConfig {
         let n = mics.len().max(1) as f64;
         let centroid = Point3::from(mics.iter().map(|p| p.coords).sum::<Vector3<f64>>() / n);
         // The EKF models all TOF noise as white with one strength (Sec. 7.2.3); the reference
-        // filter's turbulence model gets the same strength at 1 m.
-        let kernel = SpaceKernel::exponential(0.6).map_err(turb("TOF noise kernel"))?;
-        let noise = ChannelNoise::new(kernel, setup.tof_std_s, 0.0, 0.0)?;
+        // filter's turbulence model gets the same strength at 1 m. A room's model replaces
+        // both, and the thesis's time model of the reference filters.
+        let (noise, time_model, fix_tof_std_s) = match &setup.noise_model {
+            None => {
+                let kernel = SpaceKernel::exponential(0.6).map_err(turb("TOF noise kernel"))?;
+                (
+                    ChannelNoise::new(kernel, setup.tof_std_s, 0.0, 0.0)?,
+                    None,
+                    setup.tof_std_s,
+                )
+            }
+            Some(m) => (m.channel, Some(&m.time_model), m.std_at_1m_s()),
+        };
         let mut ekf = EkfConfig::new(mics.clone(), noise, setup.qa_m2_per_s3);
         ekf.sample_period_s = ts;
         ekf.acoustic_delay_s = 0.0;
@@ -315,6 +356,9 @@ impl TrackerConfig {
         let mut references = Vec::with_capacity(positions.len());
         for p in positions {
             let mut rc = ReferenceFilterConfig::thesis(p, mics.clone(), noise)?;
+            if let Some(t) = time_model {
+                rc.time_model = t.clone();
+            }
             rc.tick_period_s = ts;
             rc.period_ticks = period_ticks;
             rc.prior = setup.atmosphere;
@@ -342,7 +386,7 @@ impl TrackerConfig {
             compensation_period_ticks: ((0.2 / ts).round() as u32).max(1),
         };
         let mut tc = TrackerConfig::new(estimator);
-        tc.fix_tof_std_s = setup.tof_std_s;
+        tc.fix_tof_std_s = fix_tof_std_s;
         tc.initial_guess_m = Some(initial_guess_m);
         tc.virtual_reference = virtual_reference;
         Ok(tc)
@@ -2075,6 +2119,55 @@ mod tests {
     use super::*;
     use crate::thesis_estimator_config;
     use ultrapose_turbulence::realize::NoiseSet;
+
+    #[test]
+    fn a_noise_model_replaces_the_defaults_and_none_keeps_them() {
+        let mics = vec![
+            Point3::new(1.5, 0.2, 0.8),
+            Point3::new(0.5, 1.3, 0.9),
+            Point3::new(-0.4, 0.1, 1.0),
+            Point3::new(0.5, -0.9, 1.6),
+        ];
+        let air = InverseSpeedModel::uniform(343.0);
+        let mut setup = InstallationSetup::new(mics, 2e-7, air);
+        setup.references = vec![Point3::new(0.5, 0.2, 0.0)];
+        let default = TrackerConfig::for_installation(setup.clone()).unwrap();
+        // None: the 0.6 m exponential kernel at tof_std_s, the thesis's time model.
+        let n = default.estimator.ekf.noise;
+        assert_eq!(n.kernel().correlation_distance_m(), 0.6);
+        assert_eq!(n.turbulence_std_at_1m_s(), 2e-7);
+        assert_eq!(
+            (n.background_std_s(), n.reverberation_std_at_1m_s()),
+            (0.0, 0.0)
+        );
+        assert_eq!(
+            default.estimator.references[0].time_model,
+            GaussMarkov::thesis_third_order(1.0).unwrap()
+        );
+        assert_eq!(default.fix_tof_std_s, 2e-7);
+        // A room's model wins everywhere.
+        let c = |re: f64| nalgebra::Complex::new(re, 0.0);
+        let time = GaussMarkov::from_poles_zeros_hz(&[c(-0.02), c(-0.3)], &[c(-0.1)], 1.0).unwrap();
+        let channel =
+            ChannelNoise::new(SpaceKernel::gaussian(0.3).unwrap(), 5.8e-7, 2e-8, 3e-8).unwrap();
+        setup.noise_model = Some(InstallationNoise {
+            channel,
+            time_model: time.clone(),
+        });
+        let room = TrackerConfig::for_installation(setup).unwrap();
+        assert_eq!(room.estimator.ekf.noise, channel);
+        assert_eq!(room.estimator.references[0].noise, channel);
+        assert_eq!(room.estimator.references[0].time_model, time);
+        let total = (5.8e-7f64.powi(2) + 2e-8f64.powi(2) + 3e-8f64.powi(2)).sqrt();
+        assert!((room.fix_tof_std_s / total - 1.0).abs() < 1e-12);
+        // Everything else as without it.
+        assert_eq!(
+            room.estimator.ekf.gate_sigma,
+            default.estimator.ekf.gate_sigma
+        );
+        assert_eq!(room.initial_guess_m, default.initial_guess_m);
+        assert!(Tracker::new(room).is_ok());
+    }
 
     fn tracker() -> (Tracker, Vec<Point3<f64>>, InverseSpeedModel) {
         let centre = Point3::new(0.5, 0.149, 0.0);

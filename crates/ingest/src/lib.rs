@@ -9,7 +9,7 @@
 //! | [`csv`] | measurement CSV v1: time, sender, one TOF or counter value per channel, optional temperature | - |
 //! | [`jsonl`] | the same as JSON lines v1 | - |
 //! | [`counts`] | counter readings to TOFs: half-period correction, hardware delay, wraparound, carrier-slip recovery from a prior | Sec. 4.3.2, 4.3.3, App. E `clean()` |
-//! | [`setup`] | the setup files `MICS.toml` and `REF.toml` (errors at the offending value's line and column), the joints CSV of `track --joints`, `TOF.csv` of `locate`, `CAL.csv` of `calibrate-mics` and the recording of `noise fit` | Sec. 7.2, 7.3, Ch. 6 |
+//! | [`setup`] | the setup files `MICS.toml` and `REF.toml` (errors at the offending value's line and column), the joints CSV of `track --joints`, `TOF.csv` of `locate`, `CAL.csv` of `calibrate-mics`, the recording of `noise fit` and its fitted model `NOISE.toml` (`parse_noise_model`) | Sec. 7.2, 7.3, Ch. 6 |
 //!
 //! Every reader takes an [`std::io::BufRead`] and a source name, streams record by record
 //! into one reused buffer (lines longer than [`ReaderOptions::max_line_bytes`] are refused

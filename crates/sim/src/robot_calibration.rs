@@ -1074,6 +1074,72 @@ pub fn fix_stand_still(
     averages: &StandStillAverages,
     prior_m: &Point3<f64>,
 ) -> Result<StandStillFix> {
+    fix_stand_still_with(layout, handling, averages, prior_m, None)
+}
+
+/// A noise model for the dwell averages of recorded stand-stills other than a Table 8.3
+/// set: e.g. a room's fitted model (`ultrapose noise fit --out`). The covariance of a dwell
+/// average of `T` seconds is `v(T) P_space` for the turbulence, `v(T)` the averaging factor
+/// of the time model over the window and `P_space` the space model's (6.10), plus the white
+/// parts over the readings averaged (module docs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DwellNoiseModel {
+    config: ultrapose_turbulence::realize::RealizationConfig,
+    white: WhiteNoise,
+}
+
+impl DwellNoiseModel {
+    /// The space model and time model of `config` (its coarse period is not used) and the
+    /// white parts `white`.
+    pub fn new(
+        config: ultrapose_turbulence::realize::RealizationConfig,
+        white: WhiteNoise,
+    ) -> Self {
+        Self { config, white }
+    }
+
+    /// The model [`fix_stand_still`] uses for a layout with the noise set `set`.
+    ///
+    /// # Errors
+    /// A noise set the turbulence crate refuses.
+    pub fn of_noise_set(set: &NoiseSet) -> Result<Self> {
+        Ok(Self {
+            config: set.realization_config().map_err(OpenLoopError::from)?,
+            white: set.white_noise().map_err(OpenLoopError::from)?,
+        })
+    }
+
+    /// The space and (unit-STD) time model.
+    pub fn config(&self) -> &ultrapose_turbulence::realize::RealizationConfig {
+        &self.config
+    }
+
+    /// The white parts.
+    pub fn white(&self) -> &WhiteNoise {
+        &self.white
+    }
+
+    /// The averaging factor `v(T) = (2/T) int_0^T (1 - tau/T) rho(tau) dtau` of the time
+    /// model over a window of `window_s` (> 0): the variance of the window's average of the
+    /// unit-variance turbulence.
+    pub fn averaging_factor(&self, window_s: f64) -> f64 {
+        let time = self.config.time();
+        averaging_factor(|tau| time.autocorrelation(tau), window_s)
+    }
+}
+
+/// [`fix_stand_still`] with the dwell covariance of `noise` instead of the layout's noise
+/// set (`None`: the layout's, bit for bit [`fix_stand_still`]).
+///
+/// # Errors
+/// As [`fix_stand_still`].
+pub fn fix_stand_still_with(
+    layout: &SensorLayout,
+    handling: AtmosphereHandling,
+    averages: &StandStillAverages,
+    prior_m: &Point3<f64>,
+    noise: Option<&DwellNoiseModel>,
+) -> Result<StandStillFix> {
     let bad = |field: String, message: String| SimError::InvalidStandStill { field, message };
     check_layout(layout, handling)?;
     let m = layout.microphones.len();
@@ -1160,7 +1226,10 @@ pub fn fix_stand_still(
             }),
         ),
     };
-    let noise = DwellNoise::of(layout, w)?;
+    let noise = match noise {
+        None => DwellNoise::of(layout, w)?,
+        Some(model) => DwellNoise::new(&model.config, model.white, w),
+    };
     // A first fix: the linear start and NLS of the acoustics crate (uncorrected averages).
     let microphones = channels.microphones(layout);
     let tofs: Vec<Option<f64>> = heard.iter().map(|(_, a)| Some(a.tof_s)).collect();
@@ -1906,5 +1975,80 @@ impl ErrorMapFamily {
                     .collect()
             }),
         }
+    }
+}
+
+#[cfg(test)]
+mod dwell_noise_model_tests {
+    use super::*;
+    use nalgebra::Complex;
+    use ultrapose_turbulence::realize::RealizationConfig;
+    use ultrapose_turbulence::space::{SpaceKernel, SpaceModel};
+    use ultrapose_turbulence::time::GaussMarkov;
+
+    fn averages(layout: &SensorLayout, sender: &Point3<f64>, bias_s: f64) -> StandStillAverages {
+        let avg = |s: &Point3<f64>, m: &Point3<f64>, n: usize, b: f64| {
+            Some(ChannelAverage {
+                tof_s: inverse_velocity_tof(&layout.atmosphere, s, m) + b,
+                readings: n,
+            })
+        };
+        StandStillAverages {
+            window_s: 38.0,
+            moving: layout
+                .microphones
+                .iter()
+                .enumerate()
+                .map(|(i, m)| avg(sender, m, 1900, if i == 0 { bias_s } else { 0.0 }))
+                .collect(),
+            reference: layout
+                .microphones
+                .iter()
+                .map(|m| avg(&layout.references[0], m, 76, 0.0))
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn the_noise_sets_model_is_bit_for_bit_fix_stand_still_and_another_changes_it() {
+        let mut layout = SensorLayout::thesis_tc1();
+        layout.microphones.push(Point3::new(0.9, 0.6, 0.7));
+        let sender = Point3::new(0.62, 0.21, 0.05);
+        let a = averages(&layout, &sender, 0.3e-6);
+        let prior = Point3::new(0.5, 0.15, 0.0);
+        let nc1 = DwellNoiseModel::of_noise_set(&layout.noise_set).unwrap();
+        for handling in [
+            AtmosphereHandling::Known,
+            AtmosphereHandling::ReferenceInverseSpeed,
+            AtmosphereHandling::ReferenceKriging,
+        ] {
+            let base = fix_stand_still(&layout, handling, &a, &prior).unwrap();
+            let none = fix_stand_still_with(&layout, handling, &a, &prior, None).unwrap();
+            let same = fix_stand_still_with(&layout, handling, &a, &prior, Some(&nc1)).unwrap();
+            assert_eq!(base, none);
+            assert_eq!(base, same);
+        }
+        // Twice the STD, D = 0.3 m, a slower 2nd-order time model, no white parts: a
+        // different covariance and chi-square.
+        let c = |re: f64| Complex::new(re, 0.0);
+        let time = GaussMarkov::from_poles_zeros_hz(&[c(-0.02), c(-0.3)], &[c(-0.1)], 1.0).unwrap();
+        let space = SpaceModel::new(SpaceKernel::exponential(0.3).unwrap(), 0.58e-6).unwrap();
+        let room = DwellNoiseModel::new(
+            RealizationConfig::new(space, time, 0.2).unwrap(),
+            WhiteNoise::new(0.0, 0.0).unwrap(),
+        );
+        assert!(room.averaging_factor(38.0) > nc1.averaging_factor(38.0));
+        let base =
+            fix_stand_still(&layout, AtmosphereHandling::ReferenceKriging, &a, &prior).unwrap();
+        let other = fix_stand_still_with(
+            &layout,
+            AtmosphereHandling::ReferenceKriging,
+            &a,
+            &prior,
+            Some(&room),
+        )
+        .unwrap();
+        assert!(other.covariance_m2.trace() > 2.0 * base.covariance_m2.trace());
+        assert!(other.chi_square < base.chi_square);
     }
 }

@@ -36,8 +36,8 @@ use ultrapose_ingest::{
 use ultrapose_kinematics::Puma600;
 use ultrapose_kinematics::calibration::Observation;
 use ultrapose_sim::robot_calibration::{
-    AtmosphereHandling, ChannelAverage, SensorLayout, StandStillAverages, StandStillFix,
-    fix_stand_still,
+    AtmosphereHandling, ChannelAverage, DwellNoiseModel, SensorLayout, StandStillAverages,
+    StandStillFix, fix_stand_still_with,
 };
 use ultrapose_sim::stand_still::{
     JointSample, StandStill, StandStillOptions, find_stand_stills, median, outliers_at_an_end,
@@ -65,8 +65,9 @@ use crate::output_file::{check_not_an_input, write_atomically};
     least --min-dwell; readings outside the stand-stills' windows are not used. The input's\n\
     temperature_c readings are not used (the atmosphere is MICS.toml's, corrected by the\n\
     reference senders). The covariance of each row is that of the dwell average under the\n\
-    --noise model; if `solve` finds the rows' chi-square implausible, the real noise differs\n\
-    (solve --scale-by-chi-square rescales it).")]
+    --noise model (Table 8.3's NC1 by default), or under the room's fitted model with\n\
+    --noise-model NOISE.toml (from `noise fit --out`); if `solve` finds the rows' chi-square\n\
+    implausible, the real noise differs (solve --scale-by-chi-square rescales it).")]
 pub struct RowsArgs {
     /// Microphone positions and atmosphere (MICS.toml).
     #[arg(long, value_name = "MICS.toml")]
@@ -107,9 +108,15 @@ pub struct RowsArgs {
     /// Largest joint motion within a stand-still, deg, in (0, 5].
     #[arg(long, default_value_t = 0.005)]
     joint_tolerance_deg: f64,
-    /// Noise model of the rows' covariance: nc1 or nc2 (Table 8.3).
-    #[arg(long, default_value = "nc1")]
-    noise: String,
+    /// Noise model of the rows' covariance: nc1 or nc2 (Table 8.3) [default: nc1].
+    #[arg(long)]
+    noise: Option<String>,
+    /// The room's turbulence model (NOISE.toml from `noise fit --out`,
+    /// docs/formats-acoustics.md) for the rows' covariance instead of --noise: the averaging
+    /// factor of its time model over each window, its space model and its white parts.
+    /// Not together with --noise.
+    #[arg(long, value_name = "NOISE.toml")]
+    noise_model: Option<PathBuf>,
     /// How the reference senders are used (as for plan and simulate).
     #[arg(long, value_enum, default_value_t = Atmosphere::Kriging)]
     atmosphere: Atmosphere,
@@ -232,6 +239,7 @@ pub fn run(a: RowsArgs) -> Result<()> {
         ("--reference", &a.reference),
         ("--reference-input", &a.reference_input),
         ("--plan", &a.plan),
+        ("--noise-model", &a.noise_model),
     ] {
         if let Some(p) = p {
             inputs.push((flag, p.as_path()));
@@ -245,12 +253,26 @@ pub fn run(a: RowsArgs) -> Result<()> {
         "give its reference senders with --reference REF.toml",
     )?;
     let options = stand_still_options(&a)?;
-    let noise = NoiseSet::by_name(&a.noise).with_context(|| {
-        format!(
-            "--noise {:?} is not a noise set (accepted: nc1, nc2)",
-            a.noise
-        )
+    if let (Some(n), Some(m)) = (&a.noise, &a.noise_model) {
+        bail!(
+            "--noise {n} and --noise-model {} both give the rows' noise model; give one: \
+             --noise nc1|nc2 for a Table 8.3 set, --noise-model for a fitted room",
+            m.display()
+        );
+    }
+    let noise_name = a.noise.as_deref().unwrap_or("nc1");
+    let noise = NoiseSet::by_name(noise_name).with_context(|| {
+        format!("--noise {noise_name:?} is not a noise set (accepted: nc1, nc2)")
     })?;
+    let room = a
+        .noise_model
+        .as_deref()
+        .map(|p| {
+            super::noise::read_noise_model(p)?
+                .dwell()
+                .with_context(|| format!("{}: the noise model", p.display()))
+        })
+        .transpose()?;
     let mics = read_mics(&a.mics)?;
     let refs = a.reference.as_deref().map(read_references).transpose()?;
     let centroid = Point3::from(
@@ -452,7 +474,7 @@ pub fn run(a: RowsArgs) -> Result<()> {
             values.shrink_to_fit();
         }
         let prior = nominal.forward(&Vector3::from(still.q_rad));
-        match fix_with_drop_one(&layout, handling, &averages, &prior) {
+        match fix_with_drop_one(&layout, handling, &averages, &prior, room.as_ref()) {
             Ok((fix, dropped)) => {
                 let test = ChiSquareTest::new(fix.chi_square, fix.degrees_of_freedom);
                 let c = fix.covariance_m2;
@@ -791,8 +813,9 @@ fn fix_with_drop_one(
     handling: AtmosphereHandling,
     averages: &StandStillAverages,
     prior: &Point3<f64>,
+    noise: Option<&DwellNoiseModel>,
 ) -> Result<(StandStillFix, Option<usize>)> {
-    let fix = fix_stand_still(layout, handling, averages, prior)?;
+    let fix = fix_stand_still_with(layout, handling, averages, prior, noise)?;
     let consistent = |f: &StandStillFix| {
         ChiSquareTest::new(f.chi_square, f.degrees_of_freedom)
             .is_none_or(|t| t.p_value >= P_VALUE_THRESHOLD)
@@ -806,7 +829,7 @@ fn fix_with_drop_one(
         .filter_map(|&i| {
             let mut fewer = averages.clone();
             fewer.moving[i] = None;
-            fix_stand_still(layout, handling, &fewer, prior)
+            fix_stand_still_with(layout, handling, &fewer, prior, noise)
                 .ok()
                 .map(|f| (f, i))
         })

@@ -3,7 +3,9 @@
 //! - `covariance`: P_II (6.10) between two rays (unit kernel amplitude) and their correlation;
 //! - `compensation`: per microphone, the correlation with reference senders and the residual
 //!   STD ratio of the optimal compensation of Sec. 7.2.4;
-//! - `fit`: identification of the turbulence model from a recording of static rays.
+//! - `fit`: identification of the turbulence model from a recording of static rays; `--out`
+//!   writes it as `NOISE.toml` (`docs/formats-acoustics.md`), which [`read_noise_model`]
+//!   reads for `track --noise-model` and `calibrate-robot rows --noise-model`.
 //!
 //! Formats: `MICS.toml` is the microphone file of `ultrapose locate`
 //! (`docs/formats-acoustics.md`); `GEOMETRY.toml` and the recording CSV of `fit` are
@@ -24,8 +26,19 @@ use ultrapose_turbulence::space::{
     KernelShape, Ray, SpaceKernel, correlation, p_ii_with_tolerance,
 };
 
-use super::locate::open_csv;
+use ultrapose_estimation::ChannelNoise;
+use ultrapose_estimation::tracking::InstallationNoise;
+use ultrapose_ingest::setup::{
+    NoiseKernel, NoiseModelFile, NoiseModelProvenance, NoiseModelUncertainty,
+};
+use ultrapose_sim::robot_calibration::DwellNoiseModel;
+use ultrapose_turbulence::realize::{RealizationConfig, WhiteNoise};
+use ultrapose_turbulence::space::SpaceModel;
+use ultrapose_turbulence::time::GaussMarkov;
+
+use super::locate::{open_csv, read_setup_file};
 use crate::output::{parse_vector, print_json};
+use crate::output_file::{check_not_an_input, write_atomically};
 
 /// Arguments of `ultrapose noise`.
 #[derive(Debug, clap::Args)]
@@ -274,7 +287,8 @@ fn run_compensation(args: CompensationArgs) -> Result<()> {
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Examples:\n  \
     ultrapose noise fit --tof recording.csv --geometry geometry.toml\n  \
-    ultrapose noise fit --tof recording.csv --geometry geometry.toml --order 2 --json\n\n\
+    ultrapose noise fit --tof recording.csv --geometry geometry.toml --order 2 --json\n  \
+    ultrapose noise fit --tof recording.csv --geometry geometry.toml --out NOISE.toml\n\n\
     RECORDING.csv: a header line `time_s,<column>,...`, then one row per sample: the time in s\n\
     (uniformly spaced) and the TOF of each channel in s (constant offsets are removed; no\n\
     missing cells). Lines starting with # are comments.\n\
@@ -298,11 +312,14 @@ fn run_compensation(args: CompensationArgs) -> Result<()> {
     Needs >= 256 samples, and warns when the fitted time constant exceeds a tenth of the\n\
     recording (refuses above half of it: too short, or drifting). The correlation distance\n\
     needs channels of different lengths or directions (e.g. the layouts of thesis Figs. 6.6,\n\
-    6.11); otherwise it is reported undetermined and the STD at 1 m assumes D = 0.6 m.\n\
+    6.11); otherwise it is reported undetermined and the STD at 1 m assumes D = 0.6 m. With\n\
+    three or more channels the distance and the STD come from a generalized least-squares\n\
+    fit of the channels' cross-covariances (95 % interval of D, standard error of the STD),\n\
+    whose chi-square tests the kernel shape (a warning when it does not fit: try the other).\n\
     On synthetic recordings of the thesis model at 2 Hz with the Fig. 6.6 layout, 4000 s\n\
-    recover the STD within 10 %, the distance within 20 % and the time constant within 20 %\n\
-    (16 of 16 seeds), the fast zero identified for 11 of 16; 1000 s, the thesis's length,\n\
-    leave the time constant within 20 % for 13 of 16.")]
+    recover the STD within 10 %, the distance within 20 % (its ln-spread about 0.045) and\n\
+    the time constant within 20 % (16 of 16 seeds), the fast zero identified for 11 of 16;\n\
+    1000 s, the thesis's length, leave the time constant within 20 % for 13 of 16.")]
 struct FitArgs {
     /// Recording (CSV).
     #[arg(long, value_name = "RECORDING.csv")]
@@ -332,6 +349,12 @@ struct FitArgs {
     /// Print {"std_at_1m_s", "correlation_distance_m", "poles_hz", "zeros_hz", ...} as JSON.
     #[arg(long)]
     json: bool,
+    /// Write the fitted model to this file (NOISE.toml, docs/formats-acoustics.md),
+    /// atomically, for `track --noise-model` and `calibrate-robot rows --noise-model`. A
+    /// recording without a correlated component writes no file (an error after the fit is
+    /// printed).
+    #[arg(long, value_name = "NOISE.toml")]
+    out: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -514,14 +537,27 @@ fn read_recording(path: &Path, geometry: &Geometry) -> Result<Samples> {
 }
 
 #[derive(serde::Serialize)]
+struct KernelTestOut {
+    chi_square: f64,
+    degrees_of_freedom: usize,
+    p_value: f64,
+}
+
+#[derive(serde::Serialize)]
 struct FitOut {
     std_at_1m_s: f64,
     std_relative_standard_error: f64,
     /// null when the channels do not determine it (then `correlation_distance_assumed_m`).
     correlation_distance_m: Option<f64>,
+    /// Approximate 95 % interval, exp(ln D +- 1.96 sd).
     correlation_distance_range_m: Option<[f64; 2]>,
+    /// Standard deviation of ln D.
+    correlation_distance_ln_sd: Option<f64>,
     correlation_distance_assumed_m: Option<f64>,
     kernel: &'static str,
+    /// Chi-square test of the kernel shape on the off-diagonal covariances (null without the
+    /// joint time fit of three or more channels).
+    kernel_test: Option<KernelTestOut>,
     poles_hz: Vec<[f64; 2]>,
     zeros_hz: Vec<[f64; 2]>,
     /// Standard deviation of ln|root| (Fisher information), one per pole / zero.
@@ -586,6 +622,13 @@ fn run_fit(args: FitArgs) -> Result<()> {
             "--carrier-period-s = {} is outside the accepted range [0, 1) s",
             args.carrier_period_s
         );
+    }
+    if let Some(out) = &args.out {
+        check_not_an_input(
+            "--out",
+            out,
+            &[("--tof", &args.tof), ("--geometry", &args.geometry)],
+        )?;
     }
     let geometry = read_geometry(&args.geometry)?;
     let samples = read_recording(&args.tof, &geometry)?;
@@ -701,10 +744,224 @@ fn run_fit(args: FitArgs) -> Result<()> {
         }
     }
     if args.json {
-        return print_json(&out);
+        print_json(&out)?;
+    } else {
+        print_fit(&out, &id);
     }
-    print_fit(&out, &id);
+    if let Some(path) = &args.out {
+        if !out.correlated_component {
+            bail!(
+                "{}: no noise model written: the recording is indistinguishable from white noise \
+                 (likelihood ratio {:.1} < {WHITENESS_THRESHOLD}), so it determines no time model \
+                 for the turbulence; record longer, or at a higher rate, or keep the defaults \
+                 (MICS.toml's tof_std_s, the thesis's time model)",
+                path.display(),
+                out.likelihood_ratio_vs_white
+            );
+        }
+        let file = model_file(&out, &id, &geometry, &args.tof, n, period);
+        let header = model_header(&out, &args.tof, args.order, detrend);
+        write_atomically(path, file.to_toml(&header).as_bytes())?;
+        if !args.json {
+            println!("noise model written to {}", path.display());
+        }
+    }
     Ok(())
+}
+
+/// Splits the per-channel white variances `q_j` (s^2) of rays of lengths `d_j` into a
+/// background `b^2` and a reverberation `r^2 d^2` (the white model of Sec. 8.1.3), both at
+/// least 0, by least squares on the variances: the unconstrained fit when both are at least
+/// 0, else the better of the two one-parameter fits. Channels of one length cannot separate
+/// them: all background then.
+fn split_white(q: &[f64], d: &[f64]) -> (f64, f64) {
+    let n = q.len() as f64;
+    if q.is_empty() {
+        return (0.0, 0.0);
+    }
+    let mean_q = q.iter().sum::<f64>() / n;
+    let only_b = (mean_q.max(0.0), 0.0);
+    let d2: Vec<f64> = d.iter().map(|x| x * x).collect();
+    let s1 = d2.iter().sum::<f64>();
+    let s2 = d2.iter().map(|x| x * x).sum::<f64>();
+    let sq = q.iter().sum::<f64>();
+    let sqd = q.iter().zip(&d2).map(|(q, x)| q * x).sum::<f64>();
+    let det = n * s2 - s1 * s1;
+    let resid = |b2: f64, r2: f64| -> f64 {
+        q.iter()
+            .zip(&d2)
+            .map(|(q, x)| (q - b2 - r2 * x).powi(2))
+            .sum()
+    };
+    if det > 1e-9 * n * s2 {
+        let b2 = (s2 * sq - s1 * sqd) / det;
+        let r2 = (n * sqd - s1 * sq) / det;
+        if b2 >= 0.0 && r2 >= 0.0 {
+            return (b2.sqrt(), r2.sqrt());
+        }
+        let only_r = (0.0, if s2 > 0.0 { (sqd / s2).max(0.0) } else { 0.0 });
+        return if resid(only_r.0, only_r.1) < resid(only_b.0, only_b.1) {
+            (0.0, only_r.1.sqrt())
+        } else {
+            (only_b.0.sqrt(), 0.0)
+        };
+    }
+    (only_b.0.sqrt(), 0.0)
+}
+
+/// The fitted model as `NOISE.toml`.
+fn model_file(
+    out: &FitOut,
+    id: &Identification,
+    geometry: &Geometry,
+    tof: &Path,
+    n: usize,
+    period: f64,
+) -> NoiseModelFile {
+    let q: Vec<f64> = out.channel_white_std_s.iter().map(|s| s * s).collect();
+    let d: Vec<f64> = geometry.rays.iter().map(|r| r.length_m()).collect();
+    let (background, reverberation) = split_white(&q, &d);
+    // The reader's ranges (a white floor beyond 100 us is no receiver's).
+    let clamp = |x: f64| {
+        if x.is_finite() {
+            x.clamp(0.0, 1e-4)
+        } else {
+            0.0
+        }
+    };
+    let ln_sd = |x: f64| {
+        if x.is_finite() {
+            x.clamp(0.0, 1e6)
+        } else {
+            1e6
+        }
+    };
+    NoiseModelFile {
+        kernel: match geometry.kernel {
+            KernelShape::Gaussian => NoiseKernel::Gaussian,
+            _ => NoiseKernel::Exponential,
+        },
+        correlation_distance_m: id.correlation_distance_m,
+        correlation_distance_fitted: id.correlation_distance_determined,
+        turbulence_std_at_1m_s: out.std_at_1m_s,
+        poles_hz: out.poles_hz.clone(),
+        zeros_hz: out.zeros_hz.clone(),
+        background_std_s: clamp(background),
+        reverberation_std_at_1m_s: clamp(reverberation),
+        uncertainty: Some(NoiseModelUncertainty {
+            turbulence_std_relative_se: Some(ln_sd(out.std_relative_standard_error)),
+            correlation_distance_range_m: out.correlation_distance_range_m,
+            poles_ln_sd: Some(out.poles_ln_sd.iter().map(|x| ln_sd(*x)).collect()),
+            zeros_ln_sd: Some(out.zeros_ln_sd.iter().map(|x| ln_sd(*x)).collect()),
+            white_ln_sd: Some(ln_sd(out.white_variance_fraction_ln_sd)),
+        }),
+        provenance: Some(NoiseModelProvenance {
+            recording: Some(tof.display().to_string()),
+            duration_s: Some(n as f64 * period),
+            samples: Some(n as u64),
+            sample_period_s: Some(period),
+            channels: Some(geometry.rays.len() as u64),
+        }),
+    }
+}
+
+/// The comment lines at the top of `NOISE.toml`.
+fn model_header(out: &FitOut, tof: &Path, order: usize, detrend: bool) -> Vec<String> {
+    let mut h = vec![
+        "ultrapose noise model (docs/formats-acoustics.md), written by `ultrapose noise fit`."
+            .to_string(),
+        format!(
+            "Fitted from {}: {} samples every {} s ({:.0} s), {} channels; order {order}, {}, \
+             {} time fit, likelihood ratio vs white {:.1}.",
+            tof.display(),
+            out.samples,
+            out.sample_period_s,
+            out.samples as f64 * out.sample_period_s,
+            out.channel_std_s.len(),
+            if detrend {
+                "detrended"
+            } else {
+                "not detrended"
+            },
+            out.time_fit_method,
+            out.likelihood_ratio_vs_white
+        ),
+        "Use: ultrapose track --noise-model NOISE.toml; ultrapose calibrate-robot rows \
+         --noise-model NOISE.toml."
+            .to_string(),
+    ];
+    for w in &out.warnings {
+        h.push(format!("fit warning: {w}"));
+    }
+    h
+}
+
+/// A `NOISE.toml` read and turned into the models of the library crates.
+pub(crate) struct RoomNoise {
+    /// The file as read.
+    pub(crate) file: NoiseModelFile,
+    /// The spatial kernel.
+    pub(crate) kernel: SpaceKernel,
+    /// Kernel with the amplitude of the file's STD at 1 m.
+    pub(crate) space: SpaceModel,
+    /// The time model, unit STD.
+    pub(crate) time: GaussMarkov,
+    /// The white parts.
+    pub(crate) white: WhiteNoise,
+}
+
+impl RoomNoise {
+    /// The model for `ultrapose_estimation::tracking::InstallationSetup::noise_model`.
+    pub(crate) fn installation(&self) -> Result<InstallationNoise> {
+        Ok(InstallationNoise {
+            channel: ChannelNoise::new(
+                self.kernel,
+                self.file.turbulence_std_at_1m_s,
+                self.file.background_std_s,
+                self.file.reverberation_std_at_1m_s,
+            )?,
+            time_model: self.time.clone(),
+        })
+    }
+
+    /// The model of the dwell averages of `calibrate-robot rows`.
+    pub(crate) fn dwell(&self) -> Result<DwellNoiseModel> {
+        // The coarse period is not used by the dwell covariance.
+        let cfg = RealizationConfig::new(self.space, self.time.clone(), 0.2)?;
+        Ok(DwellNoiseModel::new(cfg, self.white))
+    }
+}
+
+/// Reads and validates `NOISE.toml` (`ultrapose_ingest::setup::parse_noise_model`: every
+/// error names the file, the line and column of the offending value, the field and the
+/// accepted range), and builds its models.
+pub(crate) fn read_noise_model(path: &Path) -> Result<RoomNoise> {
+    let data = read_setup_file(path)?;
+    let name = path.display().to_string();
+    let file = ultrapose_ingest::setup::parse_noise_model(&data, &name)?;
+    let shape = match file.kernel {
+        NoiseKernel::Gaussian => KernelShape::Gaussian,
+        NoiseKernel::Exponential => KernelShape::Exponential,
+    };
+    let kernel = SpaceKernel::new(shape, file.correlation_distance_m)
+        .with_context(|| format!("{name}: correlation_distance_m"))?;
+    let space = SpaceModel::new(kernel, file.turbulence_std_at_1m_s)
+        .with_context(|| format!("{name}: turbulence_std_at_1m_s"))?;
+    let c = |p: &[f64; 2]| nalgebra::Complex::new(p[0], p[1]);
+    let poles: Vec<_> = file.poles_hz.iter().map(c).collect();
+    let zeros: Vec<_> = file.zeros_hz.iter().map(c).collect();
+    let time = GaussMarkov::from_poles_zeros_hz(&poles, &zeros, 1.0).with_context(|| {
+        format!("{name}: poles_hz, zeros_hz: not a usable Gauss-Markov time model")
+    })?;
+    let white = WhiteNoise::new(file.background_std_s, file.reverberation_std_at_1m_s)
+        .with_context(|| format!("{name}: background_std_s, reverberation_std_at_1m_s"))?;
+    Ok(RoomNoise {
+        file,
+        kernel,
+        space,
+        time,
+        white,
+    })
 }
 
 fn fit_out(
@@ -725,11 +982,17 @@ fn fit_out(
             id.correlation_distance_range_m.0,
             id.correlation_distance_range_m.1,
         ]),
+        correlation_distance_ln_sd: determined.then_some(id.correlation_distance_ln_sd),
         correlation_distance_assumed_m: (!determined).then_some(id.correlation_distance_m),
         kernel: match geometry.kernel {
             KernelShape::Gaussian => "gaussian",
             _ => "exponential",
         },
+        kernel_test: id.kernel_test.map(|k| KernelTestOut {
+            chi_square: k.chi_square,
+            degrees_of_freedom: k.degrees_of_freedom,
+            p_value: k.p_value,
+        }),
         poles_hz: id.time_model.poles_hz().iter().map(pair).collect(),
         zeros_hz: id.time_model.zeros_hz().iter().map(pair).collect(),
         poles_ln_sd: tf.poles.iter().map(|r| r.ln_modulus_sd).collect(),
@@ -806,7 +1069,7 @@ fn print_fit(out: &FitOut, id: &Identification) {
     );
     match (out.correlation_distance_m, out.correlation_distance_range_m) {
         (Some(d), Some(r)) => println!(
-            "correlation distance ({} kernel): {d:.3} m (misfit within 2x of its minimum for {:.3}..{:.3} m; rms misfit {:.3})",
+            "correlation distance ({} kernel): {d:.3} m (95 % interval {:.3}..{:.3} m; rms misfit {:.3})",
             out.kernel, r[0], r[1], out.space_fit_rms
         ),
         _ => println!(
@@ -814,6 +1077,19 @@ fn print_fit(out: &FitOut, id: &Identification) {
             out.kernel,
             out.correlation_distance_assumed_m.unwrap_or(f64::NAN)
         ),
+    }
+    if let Some(k) = &out.kernel_test {
+        println!(
+            "kernel test: chi-square {:.1} on {} degrees of freedom (p-value {:.2e}){}",
+            k.chi_square,
+            k.degrees_of_freedom,
+            k.p_value,
+            if k.p_value < ultrapose_turbulence::identify::KERNEL_TEST_P_VALUE {
+                ": the kernel does not fit (see the warnings)"
+            } else {
+                ": the kernel fits the channels' covariances"
+            }
+        );
     }
     if !out.correlated_component {
         println!(

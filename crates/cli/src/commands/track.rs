@@ -44,6 +44,8 @@ use crate::output_file::{OutputFile, check_not_an_input};
     missing channels, flags. Without --joints the sender is tracked with a constant-velocity\n\
     (double-integrator) model around its first fix; with --joints, around the PUMA 600's\n\
     nominal kinematics as in the thesis. A summary goes to standard error.\n\
+    The TOF noise is MICS.toml's tof_std_s with the thesis's turbulence model, or, with\n\
+    --noise-model NOISE.toml (from `noise fit --out`), the room's fitted model, which wins.\n\
     Formats: docs/formats-measurements.md.")]
 pub struct TrackArgs {
     /// Microphone positions and atmosphere (TOML, docs/formats-acoustics.md).
@@ -104,6 +106,14 @@ pub struct TrackArgs {
     /// reference senders, each reading otherwise sets n_r = 1/c(T), (1.4)).
     #[arg(long)]
     ignore_temperature: bool,
+    /// The room's turbulence model (NOISE.toml from `noise fit --out`,
+    /// docs/formats-acoustics.md). It wins over MICS.toml's tof_std_s (then not used) and
+    /// the thesis's defaults: the EKF's per-channel TOF noise (the turbulence STD following
+    /// each ray's length by (6.13), plus the white background and reverberation), the
+    /// reference filters' kernel, correlation distance and time model, and the first fix's
+    /// TOF STD (the model's total STD of a 1 m ray).
+    #[arg(long, value_name = "NOISE.toml")]
+    noise_model: Option<PathBuf>,
 }
 
 /// Reads and validates `REF.toml` (`ultrapose_ingest::setup::parse_references`: every error
@@ -177,6 +187,13 @@ fn build_tracker(
     setup.initial_guess_m = initial_guess_m;
     // With --joints the nominal position is the prior of the first fix (see the tracker).
     setup.robot_nominals = args.joints.is_some();
+    if let Some(path) = &args.noise_model {
+        setup.noise_model = Some(
+            super::noise::read_noise_model(path)?
+                .installation()
+                .with_context(|| format!("{}: the noise model", path.display()))?,
+        );
+    }
     let tc = match TrackerConfig::for_installation(setup) {
         Ok(tc) => tc,
         Err(InstallationError::CoplanarMicrophones { microphones }) => bail!(
@@ -466,6 +483,7 @@ pub fn run(args: TrackArgs) -> Result<()> {
             ("--reference", &args.reference),
             ("--reference-input", &args.reference_input),
             ("--joints", &args.joints),
+            ("--noise-model", &args.noise_model),
         ] {
             if let Some(p) = p {
                 inputs.push((flag, p.as_path()));

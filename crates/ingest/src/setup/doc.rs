@@ -66,6 +66,17 @@ impl Accept {
         }
     }
 
+    /// The interval `[lo, hi]`.
+    pub(crate) const fn closed(lo: f64, hi: f64, unit: &'static str) -> Self {
+        Self {
+            lo,
+            hi,
+            lo_closed: true,
+            hi_closed: true,
+            unit,
+        }
+    }
+
     fn contains(&self, v: f64) -> bool {
         v.is_finite()
             && (v > self.lo || (self.lo_closed && v == self.lo))

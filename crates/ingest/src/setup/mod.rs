@@ -2,7 +2,8 @@
 //! `MICS.toml` (microphones and atmosphere, `docs/formats-acoustics.md`), `TOF.csv` (the TOF
 //! samples of `locate`), `CAL.csv` (the calibration data of `calibrate-mics`), the recording
 //! of `noise fit`, `REF.toml` (reference senders) and the joints CSV of `--joints`
-//! (`docs/formats-measurements.md`).
+//! (`docs/formats-measurements.md`), and `NOISE.toml`, the fitted turbulence model of
+//! `noise fit --out` read by `track` and `calibrate-robot rows` (`docs/formats-acoustics.md`).
 //!
 //! The parsers take the file's bytes (or, for the CSV files, a [`std::io::BufRead`]) and its
 //! name, validate every value and never panic. Every error names the file, the line and the
@@ -41,6 +42,7 @@ mod cal;
 mod doc;
 mod joints;
 mod mics;
+mod noise_model;
 mod noise_record;
 mod reference;
 mod table;
@@ -50,6 +52,10 @@ mod tof;
 
 pub use cal::{
     CAL_POSITION_COLUMNS, CalData, CalReader, CalRow, MAX_CAL_COORDINATE_M, read_calibration,
+};
+pub use noise_model::{
+    MAX_TIME_MODEL_POLES, NOISE_MODEL_VERSION, NoiseKernel, NoiseModelFile, NoiseModelProvenance,
+    NoiseModelUncertainty, parse_noise_model,
 };
 pub use noise_record::{
     MAX_NOISE_TOF_S, MAX_SAMPLE_STEP_DEVIATION, NoiseRecordReader, NoiseRecordRow, NoiseRecording,
