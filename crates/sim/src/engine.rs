@@ -460,6 +460,8 @@ impl Simulation {
             FAULT_AFTER_WINDOW_S,
             self.scenario.controller.design.sample_period_s(),
         );
+        let fault_warnings = crate::faults::fault_warnings(&setup.faults, out.summary.duration_s);
+        out.summary.warnings.extend(fault_warnings);
         out.summary.yielded_samples = sensor.yielded_samples();
         out.summary.noise_realization = Some(setup.realization_covariance.name());
         if sensor.yielded_samples() > 0 {

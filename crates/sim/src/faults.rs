@@ -5,8 +5,8 @@
 //! | --- | --- | --- |
 //! | [`Fault::Dropout`] | a microphone (receiver) delivers nothing, for every sender | channel missing (`None`), reference filter runs on the rest |
 //! | [`Fault::BlockedLineOfSight`] | an obstacle between the moving sender and some microphones | those channels missing; fewer than three: degraded observability |
-//! | [`Fault::Multipath`] | an echo via a longer path triggers first: `+extra_tof_s` | innovation gate rejects it (re-acquires if it persists) |
-//! | [`Fault::CarrierSlip`] | the trigger fires `periods` carrier periods late (Sec. 4.3.3) | slip removed with the filter's prior, else gated |
+//! | [`Fault::Multipath`] | an echo via a longer path triggers first: `+extra_tof_s` | not a plausible slip, so left as read: the innovation gate rejects it; if it persists (25 rejections) the channel is excluded while three or more others update the filter (as `ultrapose track` does; [`FaultCounts::withheld`]), else the EKF re-acquires it |
+//! | [`Fault::CarrierSlip`] | the trigger fires `periods` carrier periods late (Sec. 4.3.3) | a slip of at most [`MAX_SLIP_PERIODS`] removed with the filter's prior when the prior is certain enough ([`guarded_slip_correction`]), else gated |
 //! | [`Fault::ReferenceLoss`] | the reference sender is not received | reference filter predicts; atmosphere held |
 //! | [`Fault::TemperatureStep`], [`Fault::TemperatureDrift`] | the true air temperature changes ((1.4)) | the reference filter tracks `n_r` (7.7) |
 //!
@@ -206,6 +206,11 @@ pub struct FaultCounts {
     pub slips_recovered: u64,
     /// Reference readings lost.
     pub reference_lost: u64,
+    /// Moving-sender readings withheld from the EKF because their channel was excluded: its
+    /// gate had rejected it `max_consecutive_rejections` times in a row while three or more
+    /// other channels were accepted (a persistent echo, say), until its readings agree with
+    /// the estimate again.
+    pub withheld: u64,
 }
 
 /// The faults of a run, and whether the sensor recovers carrier slips from the filter's
@@ -393,20 +398,90 @@ impl FaultSchedule {
         tof_s
     }
 
-    /// Slip recovery of one reading against the filter's predicted TOF (Sec. 4.3.3):
-    /// the representative `tof + k T_c` nearest `prior_tof_s`; counts a recovered slip.
-    pub fn recover_slip(&self, tof_s: f64, prior_tof_s: f64, counts: &mut FaultCounts) -> f64 {
+    /// Slip recovery of one reading against the filter's predicted TOF `prior_tof_s` with
+    /// the STD `prior_std_s` of a reading's difference from it (Sec. 4.3.3), by
+    /// [`guarded_slip_correction`]: a plausible slip is moved back by whole carrier
+    /// periods and counted, anything else (an echo, a prior too uncertain) is left as read
+    /// for the EKF's gate.
+    pub fn recover_slip(
+        &self,
+        tof_s: f64,
+        prior_tof_s: f64,
+        prior_std_s: f64,
+        counts: &mut FaultCounts,
+    ) -> f64 {
         match self.slip_recovery_period_s {
-            Some(p) if prior_tof_s.is_finite() => {
-                let (v, k) = nearest_to_prior(tof_s, p, prior_tof_s);
+            Some(p) => {
+                let (v, k) = guarded_slip_correction(tof_s, p, prior_tof_s, prior_std_s);
                 if k != 0 {
                     counts.slips_recovered += 1;
                 }
                 v
             }
-            _ => tof_s,
+            None => tof_s,
         }
     }
+}
+
+/// The most carrier periods [`guarded_slip_correction`] removes (a trigger fires a few
+/// periods late on a weak signal; a reading farther off is a wrong reading, an echo, not a
+/// slip). The value of `ultrapose_ingest::counts::MAX_SLIP_PERIODS`, which `ultrapose track`
+/// applies to counter readings; keep the two equal.
+pub const MAX_SLIP_PERIODS: i64 = 5;
+
+/// A prior is trusted to remove a carrier slip when the STD of a reading's difference from
+/// it is at most this fraction of the carrier period (1/6: half a period, where the
+/// correction goes wrong, is three STDs away). The value of
+/// `ultrapose_ingest::counts::SLIP_PRIOR_MAX_STD_PERIODS`; keep the two equal.
+pub const SLIP_PRIOR_MAX_STD_PERIODS: f64 = 1.0 / 6.0;
+
+/// A corrected reading must lie within this many prior STDs of the prior for the correction
+/// to be made: a reading that is no whole number of periods from the prior (an echo of
+/// 12.5 us, half a period, say) is not a slip, and moving it by a period only changes the
+/// sign of its error.
+pub const SLIP_RESIDUAL_MAX_STDS: f64 = 3.0;
+
+/// Carrier-slip correction of one reading `tof_s` against a prior TOF `prior_tof_s` whose
+/// difference from a good reading has the STD `prior_std_s` (carrier period `period_s`, all
+/// in s): `(tof, periods added)`, the reading moved by the whole number of periods `k` that
+/// brings it nearest the prior, only when
+///
+/// * the prior is good enough: `prior_std_s <= SLIP_PRIOR_MAX_STD_PERIODS * period_s`,
+/// * the slip is plausible: `|k| <= MAX_SLIP_PERIODS`,
+/// * the corrected reading agrees with the prior:
+///   `|tof + k period - prior| <= SLIP_RESIDUAL_MAX_STDS * prior_std_s`;
+///
+/// otherwise the reading is returned as read (`k = 0`), an outlier for the filter's gate.
+/// Non-finite inputs or a non-positive period: as read.
+///
+/// The first two conditions replicate `ultrapose_ingest::counts::CountConverter::convert_guarded`
+/// (the rule of `ultrapose track`, with `Tracker::predicted_tof_with_std_s` as the prior),
+/// which the simulator cannot call (`ultrapose-sim` does not depend on `ultrapose-ingest`);
+/// the third is added here: without it an echo of half a period is "corrected" to the other
+/// side of the prior, by chance of the noise, reading to reading.
+pub fn guarded_slip_correction(
+    tof_s: f64,
+    period_s: f64,
+    prior_tof_s: f64,
+    prior_std_s: f64,
+) -> (f64, i64) {
+    if !(tof_s.is_finite()
+        && prior_tof_s.is_finite()
+        && prior_std_s.is_finite()
+        && period_s.is_finite()
+        && period_s > 0.0)
+        || prior_std_s > SLIP_PRIOR_MAX_STD_PERIODS * period_s
+    {
+        return (tof_s, 0);
+    }
+    let (v, k) = nearest_to_prior(tof_s, period_s, prior_tof_s);
+    if k == 0
+        || k.abs() > MAX_SLIP_PERIODS
+        || (v - prior_tof_s).abs() > SLIP_RESIDUAL_MAX_STDS * prior_std_s
+    {
+        return (tof_s, 0);
+    }
+    (v, k)
 }
 
 /// The estimation error of a fault scenario in three windows, mm, with the counts.
@@ -547,8 +622,9 @@ pub fn run_fault_scenario(
     })
 }
 
-/// Errors over one window of a closed-loop run, mm (`0` samples: the window lies outside
-/// the run).
+/// Errors over one window of a closed-loop run, mm. A window without samples (it lies
+/// outside the run: the fault outlasts it, or ends with it) has `samples` 0 and no errors
+/// (`None`, `null` in JSON), never zeros that read as a perfect run.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct ErrorWindow {
     /// Window start, s.
@@ -557,15 +633,16 @@ pub struct ErrorWindow {
     pub to_s: f64,
     /// Recorded samples in the window.
     pub samples: usize,
-    /// RMS of |y_d - y_c| (tracking error), mm.
-    pub tracking_rms_mm: f64,
-    /// Maximum of |y_d - y_c|, mm.
-    pub tracking_max_mm: f64,
+    /// RMS of |y_d - y_c| (tracking error), mm (`None`: no samples).
+    pub tracking_rms_mm: Option<f64>,
+    /// Maximum of |y_d - y_c|, mm (`None`: no samples).
+    pub tracking_max_mm: Option<f64>,
     /// RMS of |y_hat - y_c| (estimation error of the fed-back position) at the controller
-    /// instants of the window (the estimate is held between them), mm.
-    pub estimation_rms_mm: f64,
-    /// Maximum of |y_hat - y_c| at the controller instants, mm.
-    pub estimation_max_mm: f64,
+    /// instants of the window (the estimate is held between them), mm (`None`: no
+    /// controller instant in the window).
+    pub estimation_rms_mm: Option<f64>,
+    /// Maximum of |y_hat - y_c| at the controller instants, mm (`None`: none in the window).
+    pub estimation_max_mm: Option<f64>,
 }
 
 impl ErrorWindow {
@@ -575,7 +652,7 @@ impl ErrorWindow {
             to_s,
             ..Default::default()
         };
-        let (mut st, mut se, mut ne) = (0.0, 0.0, 0usize);
+        let (mut st, mut mt, mut se, mut me, mut ne) = (0.0, 0.0f64, 0.0, 0.0f64, 0usize);
         for (k, &t) in series.time_s.iter().enumerate() {
             if t < from_s || t >= to_s {
                 continue;
@@ -585,7 +662,7 @@ impl ErrorWindow {
             };
             let et = norm(&series.desired_m[k], &series.actual_m[k]);
             st += et * et;
-            w.tracking_max_mm = w.tracking_max_mm.max(et);
+            mt = mt.max(et);
             w.samples += 1;
             // Between controller instants the sender moves while the estimate is held:
             // compare them where the estimate was made.
@@ -593,15 +670,17 @@ impl ErrorWindow {
             if (ticks - ticks.round()).abs() < 1e-6 {
                 let ee = norm(&series.measured_m[k], &series.actual_m[k]);
                 se += ee * ee;
-                w.estimation_max_mm = w.estimation_max_mm.max(ee);
+                me = me.max(ee);
                 ne += 1;
             }
         }
         if w.samples > 0 {
-            w.tracking_rms_mm = (st / w.samples as f64).sqrt();
+            w.tracking_rms_mm = Some((st / w.samples as f64).sqrt());
+            w.tracking_max_mm = Some(mt);
         }
         if ne > 0 {
-            w.estimation_rms_mm = (se / ne as f64).sqrt();
+            w.estimation_rms_mm = Some((se / ne as f64).sqrt());
+            w.estimation_max_mm = Some(me);
         }
         w
     }
@@ -615,10 +694,12 @@ pub struct FaultReport {
     pub kind: &'static str,
     /// [`Fault::describe`].
     pub description: String,
-    /// During `[from, to)` (a temperature step: the `after_s` following it).
+    /// During `[from, to)` (a temperature step: the `after_s` following it), cut at the
+    /// run's end.
     pub during: ErrorWindow,
     /// The `after_s` following the fault's end (a temperature step: the `after_s` after
-    /// the `during` window).
+    /// the `during` window), cut at the run's end: no samples when the fault outlasts the
+    /// run.
     pub after: ErrorWindow,
 }
 
@@ -630,7 +711,8 @@ pub fn fault_reports(
     after_s: f64,
     sample_period_s: f64,
 ) -> Vec<FaultReport> {
-    // Windows end with the run: a fault that outlasts it is reported up to the end.
+    // Windows end with the run: a fault that outlasts it is reported up to the end, and its
+    // "after" window has no samples.
     let end = series.time_s.last().copied().unwrap_or(0.0);
     faults
         .iter()
@@ -655,4 +737,190 @@ pub fn fault_reports(
             }
         })
         .collect()
+}
+
+/// Warnings for the faults of a run of `duration_s` (s) that it does not contain: a fault
+/// that starts at or after the end (it never acts), and one that outlasts the run (cut at
+/// its end; nothing is known of the time after it). Faults numbered from 0 as the scenario
+/// file's `sensor.fault[i]`.
+pub fn fault_warnings(faults: &[Fault], duration_s: f64) -> Vec<String> {
+    let mut out = Vec::new();
+    for (i, f) in faults.iter().enumerate() {
+        let (from, to) = f.interval_s();
+        if from >= duration_s {
+            out.push(format!(
+                "sensor.fault[{i}] ({}) starts at {from} s, at or after the run's end at \
+                 {duration_s} s: it never acts, and no samples are reported during or after it",
+                f.describe()
+            ));
+        } else if to > duration_s {
+            out.push(format!(
+                "sensor.fault[{i}] ({}) lasts until {to} s, past the run's end at {duration_s} s: \
+                 it is reported up to the end, and there are no samples after it (extend \
+                 duration_s to see the recovery)",
+                f.describe()
+            ));
+        }
+    }
+    out
+}
+
+/// Consecutive readings of an excluded channel that must agree with the estimate (within
+/// the EKF's gate) before it is used again: the value of
+/// `ultrapose_estimation::tracking::READMIT_SAMPLES`.
+pub const READMIT_SAMPLES: u32 = 3;
+
+/// Exclusion of a channel whose readings the EKF's gate keeps rejecting while three or more
+/// other channels update the filter, as `ultrapose track`'s tracker does
+/// (`ultrapose_estimation::tracking::Tracker`, "Faulty channels"; its drop-one checks with
+/// five or more microphones are not replicated): without it, the EKF re-acquires the channel
+/// after `max_consecutive_rejections` rejections and follows a persistent echo (a 3 s echo of
+/// 375 us on one of four microphones: 100 mm). An excluded channel's readings are withheld
+/// from the EKF (missing) until [`READMIT_SAMPLES`] in a row agree with the estimate.
+///
+/// Preallocated: the per-sample calls do not allocate.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub(crate) struct ChannelExclusion {
+    excluded: Vec<bool>,
+    agree_run: Vec<u32>,
+    /// The readings withheld at the current sample.
+    withheld: Vec<Option<f64>>,
+}
+
+impl ChannelExclusion {
+    /// State for `channels` channels, none excluded.
+    pub(crate) fn new(channels: usize) -> Self {
+        Self {
+            excluded: vec![false; channels],
+            agree_run: vec![0; channels],
+            withheld: vec![None; channels],
+        }
+    }
+
+    /// Before the EKF's step: moves the readings of excluded channels out of `tof_s`
+    /// (counted in `counts.withheld`).
+    pub(crate) fn withhold(&mut self, tof_s: &mut [Option<f64>], counts: &mut FaultCounts) {
+        for ((t, w), &e) in tof_s.iter_mut().zip(&mut self.withheld).zip(&self.excluded) {
+            *w = if e { t.take() } else { None };
+            if w.is_some() {
+                counts.withheld += 1;
+            }
+        }
+    }
+
+    /// After the EKF's step on `tof_s` (what it was given) with the per-channel consecutive
+    /// gate rejections `rejections` (the EKF's, after the step): an excluded channel whose
+    /// withheld reading agrees with the estimate (`agrees(channel, reading)`) for
+    /// [`READMIT_SAMPLES`] samples in a row is readmitted; a channel with a reading that
+    /// has been rejected `max_rejections` times in a row (the next rejection would
+    /// re-acquire it) while three or more others were accepted at this sample is excluded.
+    pub(crate) fn update(
+        &mut self,
+        tof_s: &[Option<f64>],
+        rejections: &[u32],
+        max_rejections: u32,
+        mut agrees: impl FnMut(usize, f64) -> bool,
+    ) {
+        for i in 0..self.excluded.len() {
+            if !self.excluded[i] {
+                continue;
+            }
+            let Some(z) = self.withheld[i] else {
+                continue;
+            };
+            if agrees(i, z) {
+                self.agree_run[i] += 1;
+                if self.agree_run[i] >= READMIT_SAMPLES {
+                    self.excluded[i] = false;
+                    self.agree_run[i] = 0;
+                }
+            } else {
+                self.agree_run[i] = 0;
+            }
+        }
+        let accepted = |j: usize| tof_s[j].is_some() && rejections.get(j) == Some(&0);
+        let n_accepted = (0..tof_s.len()).filter(|&j| accepted(j)).count();
+        for (i, (t, (e, run))) in tof_s
+            .iter()
+            .zip(self.excluded.iter_mut().zip(&mut self.agree_run))
+            .enumerate()
+        {
+            if t.is_some()
+                && rejections.get(i).is_some_and(|&r| r >= max_rejections)
+                && n_accepted >= 3
+            {
+                *e = true;
+                *run = 0;
+            }
+        }
+    }
+
+    /// Whether channel `i` is excluded.
+    #[cfg(test)]
+    pub(crate) fn is_excluded(&self, i: usize) -> bool {
+        self.excluded.get(i).copied().unwrap_or(false)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const T: f64 = 25e-6;
+
+    #[test]
+    fn guarded_slip_correction_moves_only_plausible_slips() {
+        let prior = 3.0e-3;
+        let sd = 0.3e-6;
+        // Slips of 1, 2 and 5 periods (with 0.4 us of noise): moved back.
+        for k in [1i64, 2, 5, -1] {
+            let (v, n) = guarded_slip_correction(prior + 0.4e-6 + k as f64 * T, T, prior, sd);
+            assert_eq!(n, -k);
+            assert!((v - prior - 0.4e-6).abs() < 1e-12);
+        }
+        // Six periods: beyond a slip, as read.
+        let r = prior + 6.0 * T;
+        assert_eq!(guarded_slip_correction(r, T, prior, sd), (r, 0));
+        // An echo of half a period (either side of the rounding) and of 14.8 periods: as read.
+        for e in [12.4e-6, 12.5e-6, 12.6e-6, 370e-6, 375e-6] {
+            let r = prior + e;
+            assert_eq!(guarded_slip_correction(r, T, prior, sd), (r, 0), "{e}");
+        }
+        // A prior too uncertain (STD above T/6 = 4.17 us): as read, even a clean slip.
+        let r = prior + T;
+        assert_eq!(guarded_slip_correction(r, T, prior, 4.3e-6), (r, 0));
+        assert_eq!(guarded_slip_correction(r, T, prior, 4.1e-6).1, -1);
+        // Non-finite prior: as read.
+        assert_eq!(guarded_slip_correction(r, T, f64::NAN, sd), (r, 0));
+    }
+
+    #[test]
+    fn a_channel_gated_while_three_others_agree_is_excluded_and_readmitted() {
+        let mut ex = ChannelExclusion::new(4);
+        let mut counts = FaultCounts::default();
+        let mut tof = [Some(1.0), Some(1.0), Some(1.0), Some(1.0)];
+        // Rejected 24 times: not yet.
+        ex.update(&tof, &[24, 0, 0, 0], 25, |_, _| false);
+        assert!(!ex.is_excluded(0));
+        // Only two others accepted: the filter cannot check it.
+        ex.update(&tof, &[25, 0, 0, 3], 25, |_, _| false);
+        assert!(!ex.is_excluded(0));
+        ex.update(&tof, &[25, 0, 0, 0], 25, |_, _| false);
+        assert!(ex.is_excluded(0));
+        // Withheld while excluded; readmitted after three agreeing readings in a row.
+        for (n, agree) in [(1, true), (2, false), (3, true), (4, true)] {
+            ex.withhold(&mut tof, &mut counts);
+            assert_eq!(tof[0], None);
+            assert_eq!(counts.withheld, n);
+            ex.update(&tof, &[25, 0, 0, 0], 25, |_, _| agree);
+            assert!(ex.is_excluded(0));
+            tof[0] = Some(1.0);
+        }
+        ex.withhold(&mut tof, &mut counts);
+        ex.update(&tof, &[25, 0, 0, 0], 25, |_, _| true);
+        assert!(!ex.is_excluded(0));
+        tof[0] = Some(1.0);
+        ex.withhold(&mut tof, &mut counts);
+        assert_eq!(tof[0], Some(1.0));
+    }
 }

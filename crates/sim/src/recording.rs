@@ -8,9 +8,12 @@
 //! `ultrapose track` (measurements, microphones, reference senders, joints) beside the truth,
 //! so an offline tracking pipeline can be checked against a run whose truth is known.
 //!
-//! The TOFs are the sensor's readings as the estimators saw them, in seconds, without a
-//! hardware delay (the simulated hardware has none) and after carrier-slip recovery when the
-//! scenario's faults include slips. Times: the moving sender's pulse of sample `k` leaves at
+//! The TOFs are the raw readings the sensor delivers, in seconds, without a hardware delay
+//! (the simulated hardware has none), with the scenario's faults as injected: an echo as a
+//! reading `extra_tof_s` late, a carrier slip as a jump of whole carrier periods, a dropout
+//! or blocked ray as a missing reading. They are recorded before the simulated estimator's
+//! carrier-slip recovery, so they do not depend on what that estimator made of them: an
+//! offline tracker meets the faults as it would on real data. Times: the moving sender's pulse of sample `k` leaves at
 //! `t_k - T_D` (Sec. 8.1); reference sender `j`'s at its time slot after it (Sec. 4.3.1). The
 //! joints and the true position of a sample are interpolated linearly to the moving pulse's
 //! emission time, as the sensor interpolates the sender's position.

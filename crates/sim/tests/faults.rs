@@ -145,9 +145,10 @@ fn blocked_line_of_sight() {
 
 #[test]
 fn multipath_outliers() {
-    // An echo 0.31 ms (10.6 cm) late on microphone 1 for 0.2 s. The slip recovery moves it
-    // by 12 carrier periods to 10 us (3.4 mm) from the prior, still far outside the 5-sigma
-    // gate: all 10 readings are rejected and the error stays the fault-free one.
+    // An echo 0.31 ms (10.6 cm) late on microphone 1 for 0.2 s: 12.4 carrier periods, not a
+    // slip (at most 5, and a whole number), so the slip recovery leaves it as read, far
+    // outside the 5-sigma gate: all 10 readings are rejected and the error stays the
+    // fault-free one.
     let (r, base) = run(
         "multipath M1 +0.31 ms 0.2 s",
         vec![Fault::Multipath {
@@ -160,6 +161,7 @@ fn multipath_outliers() {
         3.0,
     );
     assert_eq!(r.counts.multipath, 10);
+    assert_eq!(r.counts.slips_recovered, 0);
     assert_eq!(r.rejected, 10);
     assert_during(&r, 1.25 * base.during_max_mm + 0.05);
 }

@@ -91,7 +91,7 @@ fn faults_in_a_scenario_are_reported_during_and_after() {
     let with_faults = format!(
         "{base}\n\
          [[sensor.fault]]\nkind = \"dropout\"\nmicrophone = 2\nfrom_s = 20.0\nto_s = 30.0\n\n\
-         [[sensor.fault]]\nkind = \"multipath\"\nmicrophone = 1\nfrom_s = 35.0\nto_s = 36.0\nextra_tof_s = 1e-3\n\n\
+         [[sensor.fault]]\nkind = \"multipath\"\nmicrophone = 1\nfrom_s = 35.0\nto_s = 35.4\nextra_tof_s = 1e-3\n\n\
          [[sensor.fault]]\nkind = \"carrier-slip\"\nmicrophone = 3\nfrom_s = 40.0\nto_s = 41.0\n"
     );
     let run = |text: &str| {
@@ -101,13 +101,16 @@ fn faults_in_a_scenario_are_reported_during_and_after() {
     let clean = run(&base);
     let out = run(&with_faults);
     let counts = out.summary.fault_counts.unwrap();
-    // 10 s at 50 Hz of microphone 2 (moving and reference readings), 1 s of echoes, 1 s of
-    // slips, all recovered from the prior. The 1 ms echo is 40 whole carrier periods, so the
-    // slip recovery moves those readings back too (100 recovered in all).
+    // 10 s at 50 Hz of microphone 2 (moving and reference readings), 0.4 s of echoes, 1 s
+    // of slips, all recovered from the prior. The 1 ms echo is 40 whole carrier periods, more
+    // than a slip (at most 5): it is left to the gate, not moved back. (With the thesis's three microphones no channel can be excluded, as the
+    // tracker does with four or more: an echo outlasting the gate's 25 rejections, 0.5 s,
+    // is re-acquired by the EKF.)
     assert!(counts.dropped >= 500, "{counts:?}");
-    assert_eq!(counts.multipath, 50, "{counts:?}");
+    assert_eq!(counts.multipath, 20, "{counts:?}");
     assert_eq!(counts.slipped, 50, "{counts:?}");
-    assert_eq!(counts.slips_recovered, 100, "{counts:?}");
+    assert_eq!(counts.slips_recovered, 50, "{counts:?}");
+    assert_eq!(counts.withheld, 0, "{counts:?}");
     let r = &out.summary.faults;
     assert_eq!(r.len(), 3);
     assert_eq!(r[0].kind, "dropout");
@@ -120,15 +123,20 @@ fn faults_in_a_scenario_are_reported_during_and_after() {
         println!(
             "{:<13} during: track rms {:.3} max {:.3} mm; after: track rms {:.3} max {:.3} mm",
             f.kind,
-            f.during.tracking_rms_mm,
-            f.during.tracking_max_mm,
-            f.after.tracking_rms_mm,
-            f.after.tracking_max_mm
+            f.during.tracking_rms_mm.unwrap(),
+            f.during.tracking_max_mm.unwrap(),
+            f.after.tracking_rms_mm.unwrap(),
+            f.after.tracking_max_mm.unwrap()
         );
         assert!(f.during.samples > 0 && f.after.samples > 0);
         // Bounded during the fault: two microphones still give a position with the
         // constant-velocity prediction; the echo is gated, the slips removed.
-        assert!(f.during.tracking_max_mm < 1.0, "{}: {:?}", f.kind, f.during);
+        assert!(
+            f.during.tracking_max_mm.unwrap() < 1.0,
+            "{}: {:?}",
+            f.kind,
+            f.during
+        );
     }
     // After the dropout the error is back to the fault-free run's over the same window
     // (same noise realization).
@@ -144,7 +152,7 @@ fn faults_in_a_scenario_are_reported_during_and_after() {
     )[0]
     .after;
     assert!(
-        r[0].after.tracking_rms_mm <= 1.25 * clean_after.tracking_rms_mm + 0.02,
+        r[0].after.tracking_rms_mm.unwrap() <= 1.25 * clean_after.tracking_rms_mm.unwrap() + 0.02,
         "{:?} vs {clean_after:?}",
         r[0].after
     );
@@ -164,8 +172,8 @@ fn faults_in_a_scenario_are_reported_during_and_after() {
     let by_axis = clean.summary.estimation_error_after_settle_mm.rms;
     let norm_rms = by_axis.iter().map(|r| r * r).sum::<f64>().sqrt();
     assert!(
-        (whole.estimation_rms_mm - norm_rms).abs() < 1e-6 * norm_rms,
-        "{} vs {norm_rms}",
+        (whole.estimation_rms_mm.unwrap() - norm_rms).abs() < 1e-6 * norm_rms,
+        "{:?} vs {norm_rms}",
         whole.estimation_rms_mm
     );
     // The JSON summary carries the reports.
@@ -192,6 +200,65 @@ fn a_fault_that_outlasts_the_run_is_reported_up_to_its_end() {
     assert!(f.during.to_s <= end && end - f.during.to_s < 0.01, "{f:?}");
     assert!(f.during.samples > 0, "{f:?}");
     assert!(f.after.from_s <= end && f.after.to_s <= end, "{f:?}");
+    // Nothing is known of the time after it: no samples and no errors (null in JSON, not
+    // zeros that read as a perfect recovery), and a warning says the fault outlasts the run.
+    assert_eq!(f.after.samples, 0, "{f:?}");
+    assert_eq!(f.after.tracking_rms_mm, None, "{f:?}");
+    assert_eq!(f.after.estimation_max_mm, None, "{f:?}");
+    assert!(f.during.tracking_rms_mm.is_some() && f.during.estimation_rms_mm.is_some());
+    let json = serde_json::to_value(&out.summary).unwrap();
+    let after = &json["faults"][0]["after"];
+    assert_eq!(after["samples"], 0);
+    for key in [
+        "tracking_rms_mm",
+        "tracking_max_mm",
+        "estimation_rms_mm",
+        "estimation_max_mm",
+    ] {
+        assert!(after[key].is_null(), "{key}: {after}");
+        assert!(json["faults"][0]["during"][key].is_f64(), "{key}");
+    }
+    let warned: Vec<_> = out
+        .summary
+        .warnings
+        .iter()
+        .filter(|w| w.contains("sensor.fault[0]") && w.contains("past the run's end"))
+        .collect();
+    assert_eq!(warned.len(), 1, "{:?}", out.summary.warnings);
+}
+
+/// The warnings of faults a run does not contain (scenario files refuse a fault that starts
+/// after the run; a library caller can still build one): one per such fault, none for a
+/// fault inside the run.
+#[test]
+fn faults_outside_the_run_are_warned_of() {
+    use ultrapose_sim::faults::{Fault, fault_warnings};
+    let faults = [
+        Fault::Dropout {
+            mic: 0,
+            from_s: 20.0,
+            to_s: 30.0,
+        },
+        Fault::Dropout {
+            mic: 1,
+            from_s: 55.0,
+            to_s: 70.0,
+        },
+        Fault::ReferenceLoss {
+            from_s: 62.0,
+            to_s: 63.0,
+        },
+        Fault::TemperatureStep {
+            at_s: 40.0,
+            delta_c: 0.2,
+        },
+    ];
+    let w = fault_warnings(&faults, 62.0);
+    assert_eq!(w.len(), 2, "{w:?}");
+    assert!(w[0].starts_with("sensor.fault[1]") && w[0].contains("past the run's end"));
+    assert!(w[1].starts_with("sensor.fault[2]") && w[1].contains("never acts"));
+    // A fault ending exactly with the run does not outlast it.
+    assert!(fault_warnings(&faults[..1], 30.0).is_empty());
 }
 
 #[test]

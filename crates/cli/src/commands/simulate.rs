@@ -425,34 +425,50 @@ fn print_summary(s: &Summary, scenario: &Scenario) {
     }
     for f in &s.faults {
         println!("  fault: {}", f.description);
-        println!(
-            "    during: |e| rms {:.4} max {:.4} mm, |y_hat - y_c| rms {:.4} max {:.4} mm",
-            f.during.tracking_rms_mm,
-            f.during.tracking_max_mm,
-            f.during.estimation_rms_mm,
-            f.during.estimation_max_mm
-        );
-        println!(
-            "    the {:.0} s after: |e| rms {:.4} max {:.4} mm, |y_hat - y_c| rms {:.4} max {:.4} mm",
-            f.after.to_s - f.after.from_s,
-            f.after.tracking_rms_mm,
-            f.after.tracking_max_mm,
-            f.after.estimation_rms_mm,
-            f.after.estimation_max_mm
-        );
+        match fault_window_errors(&f.during) {
+            Some(e) => println!("    during: {e}"),
+            None => println!("    during: no samples during the fault (it starts after the run)"),
+        }
+        match fault_window_errors(&f.after) {
+            Some(e) => println!("    the {:.0} s after: {e}", f.after.to_s - f.after.from_s),
+            None => {
+                println!("    after: no samples after the fault (the run ends with it or before)")
+            }
+        }
     }
     if let Some(c) = s.fault_counts
         && !s.faults.is_empty()
     {
         println!(
             "  readings affected: {} dropped, {} blocked, {} echoes, {} slipped, {} moved back \
-             by the slip recovery, {} reference readings lost",
-            c.dropped, c.blocked, c.multipath, c.slipped, c.slips_recovered, c.reference_lost
+             by the slip recovery, {} withheld from the filter (channel excluded), {} reference \
+             readings lost",
+            c.dropped,
+            c.blocked,
+            c.multipath,
+            c.slipped,
+            c.slips_recovered,
+            c.withheld,
+            c.reference_lost
         );
     }
     for w in &s.warnings {
         println!("  warning: {w}");
     }
+}
+
+/// The errors of a fault window, `None` when it has no samples (outside the run).
+fn fault_window_errors(w: &ultrapose_sim::faults::ErrorWindow) -> Option<String> {
+    let (Some(tr), Some(tm)) = (w.tracking_rms_mm, w.tracking_max_mm) else {
+        return None;
+    };
+    let est = match (w.estimation_rms_mm, w.estimation_max_mm) {
+        (Some(er), Some(em)) => format!("rms {er:.4} max {em:.4} mm"),
+        _ => "no controller sample".to_string(),
+    };
+    Some(format!(
+        "|e| rms {tr:.4} max {tm:.4} mm, |y_hat - y_c| {est}"
+    ))
 }
 
 /// The three outer-regulator columns of `timeseries.csv` with their unit, as the engine
