@@ -2952,33 +2952,9 @@ pub fn identify(
             (t, misfit(t.exp()).0)
         })
         .collect();
-    let ib = (0..grid.len())
-        .min_by(|&a, &b| grid[a].1.total_cmp(&grid[b].1))
-        .expect("nonempty");
-    let (mut a, mut b) = (
-        grid[ib.saturating_sub(1)].0,
-        grid[(ib + 1).min(grid.len() - 1)].0,
-    );
-    // Golden-section refinement.
-    let g = 0.618_033_988_749_895;
-    let (mut x1, mut x2) = (b - g * (b - a), a + g * (b - a));
-    let (mut f1, mut f2) = (misfit(x1.exp()).0, misfit(x2.exp()).0);
-    for _ in 0..40 {
-        if f1 < f2 {
-            b = x2;
-            x2 = x1;
-            f2 = f1;
-            x1 = b - g * (b - a);
-            f1 = misfit(x1.exp()).0;
-        } else {
-            a = x1;
-            x1 = x2;
-            f1 = f2;
-            x2 = a + g * (b - a);
-            f2 = misfit(x2.exp()).0;
-        }
-    }
-    let mut d_fit = (0.5 * (a + b)).exp();
+    let mut d_fit = refine_grid_minimum(&grid, |x| misfit(x.exp()).0)
+        .expect("nonempty")
+        .exp();
     let (mut rms, mut amp) = misfit(d_fit);
     // Determined: the misfit rises to twice its minimum on both sides of the grid.
     let determined =
@@ -3264,6 +3240,36 @@ pub fn identify(
     })
 }
 
+/// The minimum of `f` near the smallest value of `grid` (points `(x, f(x))` in increasing
+/// `x`): golden-section search (40 steps) between the grid point's neighbours. `None` for
+/// an empty grid.
+fn refine_grid_minimum(grid: &[(f64, f64)], mut f: impl FnMut(f64) -> f64) -> Option<f64> {
+    let ib = (0..grid.len()).min_by(|&a, &b| grid[a].1.total_cmp(&grid[b].1))?;
+    let (mut a, mut b) = (
+        grid[ib.saturating_sub(1)].0,
+        grid[(ib + 1).min(grid.len() - 1)].0,
+    );
+    let g = 0.618_033_988_749_895;
+    let (mut x1, mut x2) = (b - g * (b - a), a + g * (b - a));
+    let (mut f1, mut f2) = (f(x1), f(x2));
+    for _ in 0..40 {
+        if f1 < f2 {
+            b = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = b - g * (b - a);
+            f1 = f(x1);
+        } else {
+            a = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = a + g * (b - a);
+            f2 = f(x2);
+        }
+    }
+    Some(0.5 * (a + b))
+}
+
 /// Step in ln D of the central differences of the space fit's uncertainty.
 const SPACE_FIT_LN_STEP: f64 = 0.01;
 
@@ -3405,30 +3411,7 @@ fn kernel_fit_test(
             (x, objective(x))
         })
         .collect();
-    let ib = (0..grid.len()).min_by(|&a, &b| grid[a].1.total_cmp(&grid[b].1))?;
-    let (mut a, mut b) = (
-        grid[ib.saturating_sub(1)].0,
-        grid[(ib + 1).min(grid.len() - 1)].0,
-    );
-    let g = 0.618_033_988_749_895;
-    let (mut x1, mut x2) = (b - g * (b - a), a + g * (b - a));
-    let (mut f1, mut f2) = (objective(x1), objective(x2));
-    for _ in 0..40 {
-        if f1 < f2 {
-            b = x2;
-            x2 = x1;
-            f2 = f1;
-            x1 = b - g * (b - a);
-            f1 = objective(x1);
-        } else {
-            a = x1;
-            x1 = x2;
-            f1 = f2;
-            x2 = a + g * (b - a);
-            f2 = objective(x2);
-        }
-    }
-    let ln_d = 0.5 * (a + b);
+    let ln_d = refine_grid_minimum(&grid, objective)?;
     let chi_square = objective(ln_d);
     // A minimum at the edge of the search is no estimate.
     if !chi_square.is_finite() || (ln_d - centre).abs() > 2.9 {
