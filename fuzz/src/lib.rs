@@ -6,8 +6,8 @@
 
 use ultrapose_acoustics::multilateration::TofModel;
 use ultrapose_ingest::setup::{
-    CalReader, JointsReader, NoiseRecordReader, TofReader, parse_mics, parse_references,
-    read_calibration, read_noise_recording,
+    CalReader, JointsReader, MAX_TIME_MODEL_POLES, NoiseRecordReader, TofReader, parse_mics,
+    parse_noise_model, parse_references, read_calibration, read_noise_recording,
 };
 use ultrapose_ingest::{
     Format, IngestError, InvalidPolicy, PrototypeTiming, ReaderOptions, ValueKind, open,
@@ -110,6 +110,28 @@ pub fn check_references(data: &[u8]) {
             assert!(r.positions.iter().all(|p| p.iter().all(|v| v.is_finite())));
             assert!(r.period_s > 0.0 && r.period_s <= 5.0);
             assert!(r.n_r_pseudo_noise > 0.0 && r.n_r_pseudo_noise <= 1e-7);
+        }
+    }
+}
+
+/// `NOISE.toml` (`noise fit --out`) on arbitrary bytes: never a panic, every error located,
+/// an accepted file within the documented ranges, and written back (`to_toml`) it reads as
+/// the same model.
+pub fn check_noise_model(data: &[u8]) {
+    match parse_noise_model(data, "fuzz") {
+        Err(e) => check_located(&e),
+        Ok(m) => {
+            assert!(m.correlation_distance_m > 0.0 && m.correlation_distance_m <= 1000.0);
+            assert!(m.turbulence_std_at_1m_s > 0.0 && m.turbulence_std_at_1m_s <= 1e-4);
+            assert!((0.0..=1e-4).contains(&m.background_std_s));
+            assert!((0.0..=1e-4).contains(&m.reverberation_std_at_1m_s));
+            assert!((1..=MAX_TIME_MODEL_POLES).contains(&m.poles_hz.len()));
+            assert!(m.zeros_hz.len() < m.poles_hz.len());
+            assert!(m.poles_hz.iter().all(|p| p[0] < 0.0 && p[1].is_finite()));
+            assert!(m.zeros_hz.iter().all(|z| z[0].is_finite() && z[1].is_finite()));
+            let again = parse_noise_model(m.to_toml(&[]).as_bytes(), "fuzz-written")
+                .expect("a written model reads back");
+            assert_eq!(again, m);
         }
     }
 }
