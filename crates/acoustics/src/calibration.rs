@@ -14,10 +14,30 @@
 //! together one more reading per estimated shared unknown: with both estimated, 5 positions
 //! seen by every microphone suffice for two or more microphones, 6 for a single one (the
 //! joint system's rank is checked).
+//!
+//! Vertical gradient (Sec. 5.2.2, (7.6)): with [`CalibrationSetup::estimate_gradient`] the
+//! model is `tof_ij = |S_j - M_i| [n_r + (1/2) (M_i + S_j - 2 S_r)_z n_grad] + HD + noise`,
+//! the inverse-speed atmosphere of [`crate::atmosphere::InverseSpeedModel`] that the filters
+//! and `calibrate-robot` use; the refinement estimates `n_grad` (and `n_r` unless the speed
+//! of sound is given, then `n_r = 1/c` at the reference height), starting from the linear
+//! stage's constant speed. It is identifiable when the sender positions span enough height:
+//! their heights' RMS spread about the mean must be at least [`MIN_GRADIENT_HEIGHT_SPREAD_M`]
+//! (a gradient's effect on a TOF is `(1/2) d dz n_grad`, the only thing that separates it
+//! from `n_r` and the microphone heights), else the calibration is refused; the covariance
+//! gives its standard deviation.
 
 use nalgebra::{DMatrix, DVector, Matrix3, Point3};
 
+use crate::atmosphere::InverseSpeedModel;
 use crate::error::{AcousticsError, finite, positive};
+
+/// Least RMS spread of the sender positions' heights about their mean for estimating the
+/// vertical gradient, m: below it `n_grad` is not separated from `n_r` and the microphone
+/// heights (module docs). For scale: a 3 x 3 x 3 grid 0.2 m apart (spread 0.16 m) with
+/// 2e-8 s TOFs over 1-2 m rays gives an sd of 1.3e-7 s/m^2 (4 % of a room's 3e-6 s/m^2;
+/// tests/calibration_gradient.rs); the sd grows about as 1/spread, and below 5 cm the
+/// estimate is refused rather than reported as a number that means little.
+pub const MIN_GRADIENT_HEIGHT_SPREAD_M: f64 = 0.05;
 
 /// What the calibration estimates besides the microphone positions.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -30,6 +50,11 @@ pub struct CalibrationSetup {
     pub tof_sigma_s: f64,
     /// LM iteration limit.
     pub max_iterations: usize,
+    /// Estimate the vertical gradient `n_grad` of the inverse speed (module docs).
+    pub estimate_gradient: bool,
+    /// The reference point `S_r` of the gradient model (only its height matters); `None`: the
+    /// centroid of the sender positions.
+    pub gradient_reference_m: Option<Point3<f64>>,
 }
 
 impl Default for CalibrationSetup {
@@ -39,6 +64,8 @@ impl Default for CalibrationSetup {
             hardware_delay_s: None,
             tof_sigma_s: 1e-7,
             max_iterations: 200,
+            estimate_gradient: false,
+            gradient_reference_m: None,
         }
     }
 }
@@ -66,8 +93,25 @@ pub struct Calibration {
     pub degrees_of_freedom: usize,
     /// RMS TOF residual, s.
     pub residual_rms_s: f64,
-    /// Full covariance of the parameter vector `(M_1, ..., M_m, [n = 1/c], [HD])`.
+    /// Full covariance of the parameter vector `(M_1, ..., M_m, [n = 1/c], [HD], [n_grad])`.
     pub covariance: DMatrix<f64>,
+    /// The estimated inverse-speed atmosphere with a vertical gradient, when
+    /// [`CalibrationSetup::estimate_gradient`]: `n_r` is then `1 / sound_speed_m_per_s`, the
+    /// inverse speed at the reference height.
+    pub gradient: Option<GradientEstimate>,
+}
+
+/// The vertical gradient of a calibration (module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GradientEstimate {
+    /// `n_r`, `n_grad` and the reference point `S_r`.
+    pub model: InverseSpeedModel,
+    /// Standard deviation of `n_r`, s/m (0 when the speed of sound was given).
+    pub n_r_std_s_per_m: f64,
+    /// Standard deviation of `n_grad`, s/m^2.
+    pub n_grad_std_s_per_m2: f64,
+    /// The RMS spread of the sender heights about their mean, m.
+    pub height_spread_m: f64,
 }
 
 /// Calibrates microphone positions from `tofs_s[j][i]`, the TOF (s, `None` if missing) from the
@@ -116,6 +160,28 @@ pub fn calibrate(
     // Sender geometry: centre for conditioning; must not be coplanar.
     let sh = crate::multilateration::shape(senders_m.iter());
     let centre = sh.centroid;
+    let est_g = setup.estimate_gradient;
+    let z_ref = match setup.gradient_reference_m {
+        Some(r) => {
+            for k in 0..3 {
+                finite("gradient_reference_m", r[k])?;
+            }
+            r.z
+        }
+        None => centre.z,
+    };
+    let height_spread_m = {
+        let n = senders_m.len().max(1) as f64;
+        let mean = senders_m.iter().map(|s| s.z).sum::<f64>() / n;
+        (senders_m.iter().map(|s| (s.z - mean).powi(2)).sum::<f64>() / n).sqrt()
+    };
+    if est_g && !(height_spread_m >= MIN_GRADIENT_HEIGHT_SPREAD_M) {
+        return Err(AcousticsError::OutOfRange {
+            name: "sender heights' RMS spread for the gradient (m)",
+            value: height_spread_m,
+            accepted: ">= 0.05 m (MIN_GRADIENT_HEIGHT_SPREAD_M): spread the calibration positions in height",
+        });
+    }
     for i in 0..m {
         let rows: Vec<&Point3<f64>> = senders_m
             .iter()
@@ -255,7 +321,7 @@ pub fn calibrate(
     };
 
     // ---- nonlinear refinement: theta = (M_1..M_m, [n], [HD]) ----
-    let np = 3 * m + usize::from(est_c) + usize::from(est_h);
+    let np = 3 * m + usize::from(est_c) + usize::from(est_h) + usize::from(est_g);
     let mut theta = DVector::<f64>::zeros(np);
     for (i, p) in linear_mics.iter().enumerate() {
         for k in 0..3 {
@@ -264,6 +330,14 @@ pub fn calibrate(
     }
     let idx_n = est_c.then_some(3 * m);
     let idx_h = est_h.then_some(3 * m + usize::from(est_c));
+    let idx_g = est_g.then_some(3 * m + usize::from(est_c) + usize::from(est_h));
+    if n_obs < np {
+        return Err(AcousticsError::TooFewChannels {
+            what: "calibration readings in all (3 per microphone and one per estimated speed of sound, hardware delay or gradient)",
+            available: n_obs,
+            required: np,
+        });
+    }
     if let Some(k) = idx_n {
         theta[k] = 1.0 / c0;
     }
@@ -277,8 +351,9 @@ pub fn calibrate(
         let mut cost = 0.0;
         let n_inv = idx_n.map_or(1.0 / c_known, |k| theta[k]);
         let hd = idx_h.map_or(h_known, |k| theta[k]);
-        let mut g = [0.0f64; 5];
-        let mut gi = [0usize; 5];
+        let n_grad = idx_g.map_or(0.0, |k| theta[k]);
+        let mut g = [0.0f64; 6];
+        let mut gi = [0usize; 6];
         for (s, r) in senders_m.iter().zip(tofs_s) {
             for (i, t) in r.iter().enumerate() {
                 let Some(t) = t.filter(|x| x.is_finite()) else {
@@ -287,10 +362,16 @@ pub fn calibrate(
                 let mi = Point3::new(theta[3 * i], theta[3 * i + 1], theta[3 * i + 2]);
                 let dv = mi - s;
                 let d = dv.norm();
-                let res = t - (n_inv * d + hd);
+                // (7.6): the mean inverse speed along the ray; without gradient n_inv.
+                let half_height = 0.5 * (mi.z + s.z - 2.0 * z_ref);
+                let n_mean = n_inv + half_height * n_grad;
+                let res = t - (n_mean * d + hd);
                 let mut len = 0;
                 for k in 0..3 {
-                    g[len] = if d > 0.0 { n_inv * dv[k] / d } else { 0.0 };
+                    g[len] = if d > 0.0 { n_mean * dv[k] / d } else { 0.0 };
+                    if k == 2 {
+                        g[len] += 0.5 * d * n_grad;
+                    }
                     gi[len] = 3 * i + k;
                     len += 1;
                 }
@@ -301,6 +382,11 @@ pub fn calibrate(
                 }
                 if let Some(k) = idx_h {
                     g[len] = 1.0;
+                    gi[len] = k;
+                    len += 1;
+                }
+                if let Some(k) = idx_g {
+                    g[len] = half_height * d;
                     gi[len] = k;
                     len += 1;
                 }
@@ -340,7 +426,8 @@ pub fn calibrate(
         // change, and HD as a range)
         let mut rel = 0.0f64;
         for k in 0..np {
-            let scale = if Some(k) == idx_n || Some(k) == idx_h {
+            // n_grad (s/m^2) times c and 1 m of height: the relative n change per metre
+            let scale = if Some(k) == idx_n || Some(k) == idx_h || Some(k) == idx_g {
                 c0
             } else {
                 1.0
@@ -375,9 +462,25 @@ pub fn calibrate(
         });
     }
     let cov = jtj.clone().try_inverse().ok_or(AcousticsError::Singular {
-        what: "calibration covariance",
+        what: if est_g {
+            "calibration covariance (the gradient is not separated from the speed of sound and \
+             the microphone heights: spread the sender positions in height)"
+        } else {
+            "calibration covariance"
+        },
         rcond: 0.0,
     })?;
+    if est_g {
+        // A gradient the data cannot separate shows as a covariance that is not positive.
+        let bad = (0..np).any(|k| !(cov[(k, k)] > 0.0 && cov[(k, k)].is_finite()));
+        if bad {
+            return Err(AcousticsError::Singular {
+                what: "calibration covariance (the gradient is not separated from the speed of \
+                       sound and the microphone heights: spread the sender positions in height)",
+                rcond: 0.0,
+            });
+        }
+    }
     let mics_m: Vec<Point3<f64>> = (0..m)
         .map(|i| Point3::new(theta[3 * i], theta[3 * i + 1], theta[3 * i + 2]))
         .collect();
@@ -392,6 +495,22 @@ pub fn calibrate(
         Some(k) => (theta[k], cov[(k, k)].sqrt()),
         None => (h_known, 0.0),
     };
+    let gradient = idx_g.map(|kg| {
+        let n_r = idx_n.map_or(1.0 / c_known, |k| theta[k]);
+        let reference_m = setup
+            .gradient_reference_m
+            .unwrap_or(Point3::new(centre.x, centre.y, z_ref));
+        GradientEstimate {
+            model: InverseSpeedModel {
+                reference_m,
+                n_r_s_per_m: n_r,
+                n_grad_s_per_m2: theta[kg],
+            },
+            n_r_std_s_per_m: idx_n.map_or(0.0, |k| cov[(k, k)].sqrt()),
+            n_grad_std_s_per_m2: cov[(kg, kg)].sqrt(),
+            height_spread_m,
+        }
+    });
     Ok(Calibration {
         mics_m,
         mic_covariances_m2,
@@ -404,5 +523,6 @@ pub fn calibrate(
         degrees_of_freedom: n_obs.saturating_sub(np),
         residual_rms_s: (cost / w / n_obs as f64).sqrt(),
         covariance: cov,
+        gradient,
     })
 }

@@ -181,7 +181,7 @@ pub fn fix_residuals(
 
 /// Normalized residuals `(tof_ji - |M_i - S_j| / c - HD) / sigma` of the readings of a
 /// calibration, `[row][microphone]` (`None`: no reading), for the microphones, speed of sound
-/// and hardware delay of `cal`. For a row that was not used in `cal` this is the prediction
+/// (with its vertical gradient (7.6) when `cal` estimated one) and hardware delay of `cal`. For a row that was not used in `cal` this is the prediction
 /// error of its readings, which points at the outlying microphone of that row.
 pub fn calibration_residuals(
     senders_m: &[Point3<f64>],
@@ -197,7 +197,10 @@ pub fn calibration_residuals(
                 .zip(&cal.mics_m)
                 .map(|(t, m)| {
                     let t = t.filter(|x| x.is_finite())?;
-                    let model = (m - s).norm() / cal.sound_speed_m_per_s + cal.hardware_delay_s;
+                    let model = match &cal.gradient {
+                        Some(g) => crate::tof::inverse_velocity_tof(&g.model, s, m),
+                        None => (m - s).norm() / cal.sound_speed_m_per_s,
+                    } + cal.hardware_delay_s;
                     Some((t - model) / sigma_s)
                 })
                 .collect()

@@ -67,6 +67,7 @@ fn noise_free_recovers_everything() {
                 hardware_delay_s: hs,
                 tof_sigma_s: 1e-7,
                 max_iterations: 200,
+                ..Default::default()
             },
         )
         .unwrap();

@@ -619,3 +619,298 @@ fn a_clock_offset_between_readings_and_joints_is_warned_about() {
     let s = rows(&dir, &joints, &run, None, &[]);
     assert!(!s["warnings"].to_string().contains("bunch"), "{s}");
 }
+
+/// The example MICS.toml with its atmosphere replaced by `atmosphere` (TOML lines).
+fn mics_with_atmosphere(dir: &Path, name: &str, atmosphere: &str) -> PathBuf {
+    let text = std::fs::read_to_string(example("user-mics.toml")).unwrap();
+    let start = text.find("[inverse_speed]").unwrap();
+    let end = text.find("[[microphone]]").unwrap();
+    // Top-level keys first: the atmosphere goes where [inverse_speed] was.
+    let out = format!("{}{atmosphere}\n\n{}", &text[..start], &text[end..]);
+    let path = dir.join(name);
+    std::fs::write(&path, out).unwrap();
+    path
+}
+
+fn rows_with_mics(
+    dir: &Path,
+    mics: &Path,
+    joints: &Path,
+    run: &Path,
+    extra: &[&str],
+) -> std::process::Output {
+    let refs = example("user-ref.toml");
+    let out = dir.join("rows.csv");
+    let mut args = vec![
+        "calibrate-robot",
+        "rows",
+        "--mics",
+        mics.to_str().unwrap(),
+        "--reference",
+        &refs,
+        "--input",
+        run.to_str().unwrap(),
+        "--joints",
+        joints.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ];
+    args.extend_from_slice(extra);
+    ultrapose(&args)
+}
+
+/// A MICS.toml whose atmosphere is off (a constant speed 1.08 m/s low; the room's gradient
+/// left out, as `calibrate-mics` without --estimate-gradient writes it) in a room with the
+/// example's n_grad = 3e-6 s/m^2: the reference sender corrects it under both reference
+/// modes, and the rows say what the reference shows. Measured on this run before the fix
+/// (simple kriging with the prior trusted; inverse-speed estimating n_r only): 344 m/s with
+/// kriging, solve's reduced chi-square 48.4 and p1 1.722 +- 0.023 mm (true 2.000); the
+/// gradient left out, kriging: 6.56, p3 1.860 +- 0.009 mm; inverse-speed (either file): 8.68,
+/// p3 1.840 +- 0.019 mm. After: 0.23 (kriging) and 0.10 (inverse-speed; this generator's
+/// noise is below NC1's), the kriging rows equal to those of the true MICS.toml, p3 1.996 +-
+/// 0.010 mm. (On the 12-pose recording /tmp/walk7-data/crec: 78.0 -> 0.72 for 344 m/s, 12.5
+/// -> 0.72 for the gradient left out.)
+#[test]
+fn a_wrong_atmosphere_in_mics_toml_is_corrected_by_the_reference_sender() {
+    let dir = temp_dir("rows-atmosphere");
+    let (_, poses) = plan(&dir, 10, 20.0);
+    let (joints, run) = write_run(&dir, &poses, 20.0, 4.0, &installation(), Faults::default());
+    let true_rows = rows(&dir, &joints, &run, None, &[]);
+    let truth_csv = std::fs::read_to_string(dir.join("rows.csv")).unwrap();
+    assert!(true_rows["reference_atmosphere"].is_object(), "{true_rows}");
+    for (name, atmosphere) in [
+        ("c344.toml", "sound_speed_m_per_s = 344.0"),
+        (
+            "ng0.toml",
+            "[inverse_speed]\nn_r_s_per_m = 0.0028978971243377215\nn_grad_s_per_m2 = 0.0\n\
+             reference_m = [0.5, 0.2, 0.0]\n",
+        ),
+    ] {
+        let mics = mics_with_atmosphere(&dir, name, atmosphere);
+        for mode in ["kriging", "inverse-speed"] {
+            let out = rows_with_mics(&dir, &mics, &joints, &run, &["--atmosphere", mode]);
+            assert!(
+                out.status.success(),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+            let warnings = s["warnings"].to_string();
+            assert!(
+                warnings.contains("the reference sender's readings put the atmosphere")
+                    && warnings.contains("calibrate-mics --estimate-gradient"),
+                "{name} {mode}: {warnings}"
+            );
+            // The reference shows the room's atmosphere: 345.08 m/s, n_grad 3e-6 s/m^2
+            // (noise of the mean of 10 stand-stills: ~0.005 m/s, ~1e-7 s/m^2).
+            let r = &s["reference_atmosphere"];
+            let c = r["sound_speed_m_per_s"].as_f64().unwrap();
+            let g = r["n_grad_s_per_m2"].as_f64().unwrap();
+            assert!(
+                (c - 1.0 / 0.0028978971243377215).abs() < 0.03,
+                "{name} {mode}: {r}"
+            );
+            assert!((g - 3e-6).abs() < 5e-7, "{name} {mode}: {r}");
+            let solved = assert_solves_kp1(&dir.join("rows.csv"));
+            assert_eq!(solved["status"], "ok", "{name} {mode}: {solved}");
+            if mode == "kriging" {
+                // The correction is exact for any (n_r, n_grad) of the prior: the rows equal
+                // those of the true MICS.toml up to rounding in the last printed digit.
+                let rows_csv = std::fs::read_to_string(dir.join("rows.csv")).unwrap();
+                let data = |t: &str| -> Vec<Vec<f64>> {
+                    t.lines()
+                        .filter(|l| !l.starts_with('#') && !l.starts_with('q'))
+                        .map(|l| l.split(',').map(|c| c.parse().unwrap()).collect())
+                        .collect()
+                };
+                for (x, y) in data(&rows_csv).iter().zip(data(&truth_csv)) {
+                    for (a, b) in x[3..6].iter().zip(&y[3..6]) {
+                        assert!((a - b).abs() < 1e-7, "{name}: {x:?} vs {y:?}");
+                    }
+                }
+            }
+        }
+    }
+    // The true atmosphere: no such warning.
+    assert!(
+        !true_rows["warnings"]
+            .to_string()
+            .contains("reference sender's readings put"),
+        "{true_rows}"
+    );
+}
+
+/// With --atmosphere known nothing corrects a wrong MICS.toml atmosphere: the warning about
+/// disagreeing averages names it and its remedy (before: only "a microphone position, an
+/// echo ... or a noise model").
+#[test]
+fn the_disagreement_warning_names_the_atmosphere() {
+    let dir = temp_dir("rows-atmosphere-known");
+    let (_, poses) = plan(&dir, 6, 20.0);
+    let (joints, run) = write_run(&dir, &poses, 20.0, 4.0, &installation(), Faults::default());
+    let mics = mics_with_atmosphere(&dir, "c344.toml", "sound_speed_m_per_s = 344.0");
+    let out = rows_with_mics(&dir, &mics, &joints, &run, &["--atmosphere", "known"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let warnings = s["warnings"].to_string();
+    assert!(
+        warnings.contains("the microphones' averages disagree")
+            && warnings.contains("MICS.toml's atmosphere")
+            && warnings.contains("--atmosphere kriging")
+            && warnings.contains("calibrate-mics --estimate-gradient"),
+        "{warnings}"
+    );
+    assert!(s["reference_atmosphere"].is_null(), "{s}");
+}
+
+/// The joint log shifted against the readings: by one pose period (24 s: every window holds
+/// the next pose's readings) and by part of one (10 s: windows hold readings of two places).
+/// Measured before: exit 0 with rows pairing pose k's joints with another position (+24 s:
+/// 7 rows, then `solve` p1 = 195 mm +- 0.010 mm; +10 s: 8 rows, p1 = 82 mm; on
+/// /tmp/walk7-data/crec +35 s: 11 rows, p1 = 243 mm +- 0.007 mm); now the command fails and
+/// says why.
+#[test]
+fn a_joint_log_offset_by_a_pose_period_is_refused() {
+    let dir = temp_dir("rows-joint-offset");
+    let (_, poses) = plan(&dir, 8, 20.0);
+    let (joints, run) = write_run(&dir, &poses, 20.0, 4.0, &installation(), Faults::default());
+    let shift = |dt: f64, name: &str| -> PathBuf {
+        let text: String = std::fs::read_to_string(&joints)
+            .unwrap()
+            .lines()
+            .map(|l| match l.split_once(',') {
+                Some((t, rest)) if t.parse::<f64>().is_ok() => {
+                    format!("{:.4},{rest}\n", t.parse::<f64>().unwrap() + dt)
+                }
+                _ => format!("{l}\n"),
+            })
+            .collect();
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let late = shift(24.0, "joints-24.csv");
+    let out = rows_with_mics(
+        &dir,
+        Path::new(&example("user-mics.toml")),
+        &late,
+        &run,
+        &[],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains("stand-stills are not where their joints put the sender")
+            && err.contains("at 1's")
+            && err.contains("ahead of the readings' by about 24.0 s")
+            && err.contains("no rows written"),
+        "{err}"
+    );
+    assert!(!dir.join("rows.csv").exists(), "no rows written");
+    let early = shift(-24.0, "joints+24.csv");
+    let out = rows_with_mics(
+        &dir,
+        Path::new(&example("user-mics.toml")),
+        &early,
+        &run,
+        &[],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("behind the readings' by about 24.0 s"),
+        "{err}"
+    );
+    let partial = shift(10.0, "joints-10.csv");
+    let out = rows_with_mics(
+        &dir,
+        Path::new(&example("user-mics.toml")),
+        &partial,
+        &run,
+        &[],
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("readings move") && err.contains("within the window"),
+        "{err}"
+    );
+}
+
+/// One stand-still whose joints are another pose's (a wrong entry in the joint log): that
+/// stand-still gives no row and is named; the others give rows that recover KP1.
+#[test]
+fn a_stand_still_far_from_its_joints_gives_no_row() {
+    let dir = temp_dir("rows-one-far");
+    let (_, poses) = plan(&dir, 8, 20.0);
+    let (joints, run) = write_run(&dir, &poses, 20.0, 4.0, &installation(), Faults::default());
+    // Stand-still 2 lasts 48-68 s: log pose 6's joints there instead.
+    let q6 = poses[6];
+    let text: String = std::fs::read_to_string(&joints)
+        .unwrap()
+        .lines()
+        .map(|l| match l.split_once(',') {
+            Some((t, _)) if t.parse::<f64>().is_ok_and(|t| (48.0..=68.0).contains(&t)) => {
+                format!("{t},{:.12},{:.12},{:.12}\n", q6[0], q6[1], q6[2])
+            }
+            _ => format!("{l}\n"),
+        })
+        .collect();
+    let wrong = dir.join("joints-wrong.csv");
+    std::fs::write(&wrong, text).unwrap();
+    let s = rows(&dir, &wrong, &run, None, &[]);
+    assert_eq!(s["rows"].as_u64(), Some(7), "{s}");
+    let st = &s["stand_stills"][2];
+    assert!(
+        st["status"]
+            .as_str()
+            .unwrap()
+            .contains("from the nominal position of its joints"),
+        "{st}"
+    );
+    let warnings = s["warnings"].to_string();
+    assert!(warnings.contains("stand-stills 2 ("), "{warnings}");
+    assert_solves_kp1(&dir.join("rows.csv"));
+    // A tolerance below the arm's kinematic errors (KP1: millimetres) refuses every fix.
+    let out = ultrapose(&[
+        "calibrate-robot",
+        "rows",
+        "--mics",
+        &example("user-mics.toml"),
+        "--reference",
+        &example("user-ref.toml"),
+        "--input",
+        run.to_str().unwrap(),
+        "--joints",
+        joints.to_str().unwrap(),
+        "--out",
+        dir.join("rows2.csv").to_str().unwrap(),
+        "--nominal-tolerance-mm",
+        "0.5",
+    ]);
+    assert!(!out.status.success());
+    let out = ultrapose(&[
+        "calibrate-robot",
+        "rows",
+        "--mics",
+        &example("user-mics.toml"),
+        "--reference",
+        &example("user-ref.toml"),
+        "--input",
+        run.to_str().unwrap(),
+        "--joints",
+        joints.to_str().unwrap(),
+        "--out",
+        dir.join("rows3.csv").to_str().unwrap(),
+        "--nominal-tolerance-mm",
+        "0",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--nominal-tolerance-mm = 0 is outside the accepted range (0, 1000] mm"),
+        "{err}"
+    );
+}

@@ -29,12 +29,20 @@
 //! The reference sender is used in one of three ways ([`AtmosphereHandling`]):
 //! * `Known`: the atmosphere is the calibrated prior (no reference); the sim's atmosphere does
 //!   not drift (Sec. 8.1), so this is valid in simulation only;
-//! * `ReferenceInverseSpeed`: each dwell estimates `n_r` from the reference sender's averaged
-//!   TOFs (least squares, `n_grad` at its prior), which follows a drifting speed of sound and,
-//!   because nearby rays share turbulence, also cancels part of it;
-//! * `ReferenceKriging` (default): the atmosphere is known and the reference's averaged TOF
-//!   residuals predict the moving sender's turbulence by the best linear predictor
-//!   `C_mr C_rr^-1` (the dwell-average version of Sec. 7.2.4's compensation).
+//! * `ReferenceInverseSpeed`: each dwell estimates `n_r` and, when the reference rays separate
+//!   them (microphones at different heights), `n_grad` from the reference sender's averaged
+//!   TOFs by least squares (as the reference filter (7.7) does), which follows a drifting
+//!   speed of sound and, because nearby rays share turbulence, also cancels part of it;
+//! * `ReferenceKriging` (default): universal kriging. The offset of the atmosphere from the
+//!   prior (`n_r` and, when separated, `n_grad`) is the unknown trend, estimated from the
+//!   reference residuals by generalized least squares, and the rest of the residuals predict
+//!   the moving sender's turbulence by the best linear predictor `K = C_mr C_rr^-1` (the
+//!   dwell-average version of Sec. 7.2.4's compensation): `B = K + (G_m - K G_r) A` with
+//!   `A = (G_r^T C_rr^-1 G_r)^-1 G_r^T C_rr^-1`, `G` the derivatives of (7.6) with respect to
+//!   `(n_r, n_grad)`. Because `B G_r = G_m`, a prior that is off (a constant speed of sound
+//!   that is wrong, a gradient left out) is removed exactly, which is what the reference
+//!   sender is for (Sec. 7.2.2); with a plain `K` (simple kriging, the prior trusted) a speed
+//!   1 m/s off left a reduced chi-square of 78 in the rows of a 12-pose run.
 //!
 //! In every case the TOF error after the correction is `e = nu_m + w_m - B (nu_r + w_r)` with a
 //! known matrix `B`, so its covariance `C_e = C_mm - B C_rm - C_mr B^T + B C_rr B^T` is exact,
@@ -54,9 +62,10 @@
 //! `cargo test -p ultrapose-sim --release --test robot_calibration -- --nocapture`, NC1
 //! noise, the thesis layout around the TC1 centre, [`AtmosphereHandling::ReferenceKriging`]:
 //!
-//! * a 38 s average (40 s stand-still, 2 s settling) locates a pose to 0.018 mm RMS per axis
-//!   (0.030 mm with `n_r` from the reference, 0.047 mm without reference); the normalized
-//!   squared errors average 0.99, 0.96, 1.00 per dof (honest covariances);
+//! * a 38 s average (40 s stand-still, 2 s settling) locates a pose to 0.019 mm RMS per axis
+//!   (0.026 mm with `n_r`, `n_grad` from the reference, 0.047 mm without reference); the
+//!   normalized squared errors average 0.95, 0.95, 1.00 per dof (honest covariances; with the
+//!   prior trusted by simple kriging it was 0.018 mm, but a wrong prior then biased the rows);
 //! * 20 poses x 40 s (900 s in all) recover KP1 and KP2 with errors below 0.015 mm and
 //!   0.002 deg (acceptance: 0.2 mm, 0.02 deg), reported sd 0.004-0.010 mm and
 //!   0.0005-0.0011 deg, all 36 errors (2 sets x 3 seeds x 6) within 2.1 sd; over 300 seeds the
@@ -630,36 +639,114 @@ fn dwell_covariance(
     DwellCovariance { c_mm, c_rr, c_mr }
 }
 
-/// The correction matrix `B` of the module docs (m x r) for a sender at `sender`.
-fn correction_matrix(
+/// Below this smallest singular value of the reference rays' trend matrix (columns scaled to
+/// unit length) the reference rays do not separate `n_grad` from `n_r` (e.g. every microphone
+/// at one height relative to the reference) and only `n_r` is estimated: 0.05 is an angle of
+/// 2.9 deg between the two columns, where the variance of `n_grad` is 400 times its
+/// orthogonal value.
+const TREND_SEPARATION: f64 = 0.05;
+
+/// The partial derivatives of the TOF (7.6) along the ray `s -> mic` with respect to
+/// `(n_r, n_grad)` of `atmosphere`: `(d, (1/2) d (M + S - 2 S_r)_z)`, s per (s/m, s/m^2).
+fn trend_row(atmosphere: &InverseSpeedModel, s: &Point3<f64>, mic: &Point3<f64>) -> [f64; 2] {
+    let d = (mic - s).norm();
+    [d, 0.5 * d * (mic.z + s.z - 2.0 * atmosphere.reference_m.z)]
+}
+
+/// The trend matrices of the atmosphere parameters the reference rays identify: `G_m`
+/// (moving rays from `sender`, m x p) and `G_r` (reference rays, r x p), `p = 2`
+/// (`n_r`, `n_grad`) when the reference rays separate them ([`TREND_SEPARATION`]), else 1.
+fn trend_matrices(
+    layout: &SensorLayout,
+    channels: &DwellChannels,
+    sender: &Point3<f64>,
+) -> (DMatrix<f64>, DMatrix<f64>) {
+    let atm = &layout.atmosphere;
+    let g_r = DMatrix::from_fn(channels.reference.len(), 2, |k, c| {
+        let (j, i) = channels.reference[k];
+        trend_row(atm, &layout.references[j], &layout.microphones[i])[c]
+    });
+    let g_m = DMatrix::from_fn(channels.moving.len(), 2, |k, c| {
+        trend_row(atm, sender, &layout.microphones[channels.moving[k]])[c]
+    });
+    let separated = g_r.nrows() >= 2 && {
+        let mut scaled = g_r.clone();
+        let mut ok = true;
+        for mut col in scaled.column_iter_mut() {
+            let n = col.norm();
+            if n > 0.0 {
+                col /= n;
+            } else {
+                ok = false;
+            }
+        }
+        ok && scaled.singular_values().min() > TREND_SEPARATION
+    };
+    if separated {
+        (g_m, g_r)
+    } else {
+        (
+            g_m.columns(0, 1).into_owned(),
+            g_r.columns(0, 1).into_owned(),
+        )
+    }
+}
+
+/// How the reference rays correct one dwell (module docs): the TOF error after the correction
+/// is `nu_m + w_m - B (nu_r + w_r)`; the atmosphere's `(n_r[, n_grad])` moves by `A res_r`
+/// (`res_r` the reference residuals against the prior), and with kriging the moving TOFs are
+/// corrected by `K (res_r - G_r A res_r)`.
+struct Correction {
+    /// `B` (m x r).
+    b: DMatrix<f64>,
+    /// `A` (p x r): the estimate of the atmosphere's offset from its prior; p = 0 for `Known`.
+    a: DMatrix<f64>,
+    /// `G_r` (r x p).
+    g_r: DMatrix<f64>,
+    /// The kriging predictor `K = C_mr C_rr^-1` (m x r), kriging only.
+    k: Option<DMatrix<f64>>,
+}
+
+/// The correction of the module docs for a sender at `sender`.
+///
+/// * `ReferenceInverseSpeed`: `n_r` and, when the reference rays separate it, `n_grad` by
+///   least squares from the reference residuals, `A = (G_r^T G_r)^-1 G_r^T`, `B = G_m A`;
+/// * `ReferenceKriging`: universal kriging with the atmosphere's offset from the prior as the
+///   unknown trend, `A = (G_r^T C_rr^-1 G_r)^-1 G_r^T C_rr^-1`, `B = K + (G_m - K G_r) A`,
+///   so that `B G_r = G_m`: a wrong prior speed of sound or gradient (e.g. a MICS.toml with a
+///   constant speed in a room with a gradient) is removed exactly, as the reference sender is
+///   meant to (Sec. 7.2.2), and the rest of the reference residuals predicts the turbulence.
+fn correction(
     layout: &SensorLayout,
     channels: &DwellChannels,
     handling: AtmosphereHandling,
     sender: &Point3<f64>,
     cov: &DwellCovariance,
-) -> DMatrix<f64> {
+) -> Correction {
     let m = channels.moving.len();
     let nr = cov.c_rr.nrows();
+    let (g_m, g_r) = trend_matrices(layout, channels, sender);
+    let ls = |w: &DMatrix<f64>| {
+        let info = g_r.transpose() * w * &g_r;
+        info.try_inverse()
+            .map(|inv| inv * g_r.transpose() * w)
+            .unwrap_or_else(|| DMatrix::zeros(g_r.ncols(), nr))
+    };
     match handling {
-        AtmosphereHandling::Known => DMatrix::zeros(m, nr),
+        AtmosphereHandling::Known => Correction {
+            b: DMatrix::zeros(m, nr),
+            a: DMatrix::zeros(0, nr),
+            g_r: DMatrix::zeros(nr, 0),
+            k: None,
+        },
         AtmosphereHandling::ReferenceInverseSpeed => {
-            // n_hat_r - n_r = a^T (nu_r + w_r), a = d_r / (d_r . d_r); TOF error d_m (n_hat - n).
-            let d_r = DVector::from_iterator(
-                nr,
-                channels
-                    .reference
-                    .iter()
-                    .map(|&(j, i)| (layout.microphones[i] - layout.references[j]).norm()),
-            );
-            let a = &d_r / d_r.norm_squared();
-            let d_m = DVector::from_iterator(
-                m,
-                channels
-                    .moving
-                    .iter()
-                    .map(|&i| (layout.microphones[i] - sender).norm()),
-            );
-            d_m * a.transpose()
+            let a = ls(&DMatrix::identity(nr, nr));
+            Correction {
+                b: &g_m * &a,
+                a,
+                g_r,
+                k: None,
+            }
         }
         AtmosphereHandling::ReferenceKriging => {
             let inv = cov
@@ -668,7 +755,15 @@ fn correction_matrix(
                 .cholesky()
                 .map(|c| c.inverse())
                 .unwrap_or_else(|| DMatrix::zeros(nr, nr));
-            &cov.c_mr * inv
+            let k = &cov.c_mr * &inv;
+            let a = ls(&inv);
+            let b = &k + (&g_m - &k * &g_r) * &a;
+            Correction {
+                b,
+                a,
+                g_r,
+                k: Some(k),
+            }
         }
     }
 }
@@ -728,7 +823,7 @@ pub fn pose_measurement_covariance(
         noise.v,
         &noise.white,
     );
-    let b = correction_matrix(layout, &channels, handling, sender, &cov);
+    let b = correction(layout, &channels, handling, sender, &cov).b;
     let c = corrected_covariance(&cov, &b);
     Ok(position_covariance(&layout.microphones, &layout.atmosphere, sender, &c)?.0)
 }
@@ -1050,6 +1145,13 @@ pub struct StandStillFix {
     pub chi_square: f64,
     /// Its degrees of freedom (microphones used - 3).
     pub degrees_of_freedom: usize,
+    /// The inverse sound speed `n_r` of the fix's atmosphere at the layout atmosphere's
+    /// reference point, s/m: the prior's, moved by what the reference rays show in the
+    /// reference modes (module docs).
+    pub n_r_s_per_m: f64,
+    /// Its vertical gradient `n_grad`, s/m^2 (the prior's unless the reference rays
+    /// separate it from `n_r`).
+    pub n_grad_s_per_m2: f64,
 }
 
 /// Largest accepted averaging window of a recorded stand-still, s.
@@ -1269,6 +1371,8 @@ pub fn fix_stand_still_with(
         microphones: channels.moving,
         reference_channels: channels.reference.len(),
         chi_square: fix.chi_square,
+        n_r_s_per_m: fix.atmosphere.n_r_s_per_m,
+        n_grad_s_per_m2: fix.atmosphere.n_grad_s_per_m2,
     })
 }
 
@@ -1321,6 +1425,8 @@ struct AveragesFix {
     position_m: Point3<f64>,
     covariance_m2: Matrix3<f64>,
     chi_square: f64,
+    /// The atmosphere of the fix (the prior corrected by the reference rays).
+    atmosphere: InverseSpeedModel,
 }
 
 /// Corrects the moving sender's averaged TOFs by the atmosphere handling and fixes the
@@ -1347,28 +1453,20 @@ fn fix_averages(
         noise.v,
         &noise.white,
     );
-    let b = correction_matrix(layout, channels, handling, covariance_at, &cov);
+    let corr = correction(layout, channels, handling, covariance_at, &cov);
+    let b = corr.b;
+    // The atmosphere's offset from the prior that the reference rays show: (n_r[, n_grad]).
+    let offset = &corr.a * &res_r;
     let mut atmosphere = layout.atmosphere;
-    match handling {
-        AtmosphereHandling::Known => {}
-        AtmosphereHandling::ReferenceInverseSpeed => {
-            // n_r by least squares over the reference rays (n_grad at its prior).
-            let mut num = 0.0;
-            let mut den = 0.0;
-            for (k, &(j, i)) in channels.reference.iter().enumerate() {
-                let (rp, mic) = (&layout.references[j], &layout.microphones[i]);
-                let d = (mic - rp).norm();
-                let measured = inverse_velocity_tof(&layout.atmosphere, rp, mic) + res_r[k];
-                let g = d
-                    * 0.5
-                    * (mic.z + rp.z - 2.0 * atmosphere.reference_m.z)
-                    * atmosphere.n_grad_s_per_m2;
-                num += d * (measured - g);
-                den += d * d;
-            }
-            atmosphere.n_r_s_per_m = num / den;
-        }
-        AtmosphereHandling::ReferenceKriging => tof_m -= &b * &res_r,
+    if let Some(d) = offset.get(0) {
+        atmosphere.n_r_s_per_m += d;
+    }
+    if let Some(d) = offset.get(1) {
+        atmosphere.n_grad_s_per_m2 += d;
+    }
+    if let Some(k) = &corr.k {
+        // Kriging: the residuals the offset leaves predict the moving rays' turbulence.
+        tof_m -= k * (&res_r - &corr.g_r * &offset);
     }
     let c = corrected_covariance(&cov, &b);
     let microphones = channels.microphones(layout);
@@ -1381,6 +1479,7 @@ fn fix_averages(
         position_m: position,
         covariance_m2,
         chi_square: r.dot(&(&w * &r)),
+        atmosphere,
     })
 }
 

@@ -1,15 +1,20 @@
-//! `ultrapose calibrate-mics`: microphone positions (and optionally the hardware delay and the
-//! speed of sound) from TOFs measured at known sender positions (Sec. 7.3).
+//! `ultrapose calibrate-mics`: microphone positions (and optionally the hardware delay, the
+//! speed of sound and its vertical gradient, (7.6)) from TOFs measured at known sender
+//! positions (Sec. 7.3).
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use nalgebra::Point3;
 use ultrapose_acoustics::atmosphere::sound_speed_from_temperature;
-use ultrapose_acoustics::calibration::{Calibration, CalibrationSetup, calibrate};
+use ultrapose_acoustics::calibration::{
+    Calibration, CalibrationSetup, MIN_GRADIENT_HEIGHT_SPREAD_M, calibrate,
+};
 use ultrapose_acoustics::consistency::{
     ChiSquareTest, P_VALUE_THRESHOLD, calibration_residuals, largest_abs,
 };
-use ultrapose_ingest::setup::{DEFAULT_TOF_STD_S, read_calibration, toml_number};
+use ultrapose_ingest::setup::{
+    DEFAULT_TOF_STD_S, InverseSpeedSection, read_calibration, toml_number,
+};
 
 /// Sender positions with a reading that each microphone needs (its 3 coordinates and its
 /// range: thesis Sec. 7.3).
@@ -24,7 +29,8 @@ use crate::output_file::{check_not_an_input, write_atomically};
 #[command(after_help = "Examples:\n  \
     ultrapose calibrate-mics --data cal.csv > mics.toml\n  \
     ultrapose calibrate-mics --data cal.csv --sound-speed-m-per-s 343.2 --hardware-delay-s 0 --json\n  \
-    ultrapose calibrate-mics --data cal.csv --tof-std-s 2e-8 --readings-per-average 6000 --out mics.toml\n\n\
+    ultrapose calibrate-mics --data cal.csv --tof-std-s 2e-8 --readings-per-average 6000 --out mics.toml\n  \
+    ultrapose calibrate-mics --data cal.csv --estimate-gradient --gradient-reference-m 0.5,0.2,0 --out mics.toml\n\n\
     CAL.csv has columns x_m,y_m,z_m (the known sender position) then one column per microphone\n\
     (its averaged TOF in seconds, empty if missing). Without --sound-speed/--temperature-c the\n\
     speed of sound is estimated, without --hardware-delay the hardware delay. Each microphone\n\
@@ -36,6 +42,11 @@ use crate::output_file::{check_not_an_input, write_atomically};
     standard error, in the MICS.toml comments and in the JSON (status `inconsistent`), with the\n\
     row whose removal leaves the most plausible chi-square (highest p-value for its degrees of\n\
     freedom) and its worst microphone; --exclude-line drops such a row.\n\
+    --estimate-gradient also estimates the vertical gradient n_grad of the inverse sound speed\n\
+    ((7.6): n(z) = n_r + n_grad (z - z_ref), the model of the filters and calibrate-robot) and\n\
+    writes MICS.toml's [inverse_speed] table instead of a constant speed; the sender positions\n\
+    must span height (RMS spread of their z at least 0.05 m). Without it, when the positions\n\
+    span enough height, the gradient is tested and a significant one is warned about.\n\
     --tof-std is the noise of one averaged TOF of CAL.csv (it weights the fit); the tof_std_s\n\
     written into MICS.toml is the noise of ONE raw reading, which locate and track assume:\n\
     --reading-tof-std-s, or estimated with --readings-per-average N, else 1e-7 s.\n\
@@ -86,6 +97,61 @@ pub struct CalibrateMicsArgs {
     /// Leave out the data row on this line of CAL.csv (1-based, as in the messages); repeatable.
     #[arg(long, value_name = "LINE")]
     exclude_line: Vec<u64>,
+    /// Also estimate the vertical gradient of the inverse sound speed, n_grad (thesis (7.6)),
+    /// and write MICS.toml's [inverse_speed] (n_r, n_grad, reference_m) instead of a constant
+    /// speed. Needs sender positions whose heights spread by at least 0.05 m (RMS).
+    #[arg(long)]
+    estimate_gradient: bool,
+    /// The reference point of [inverse_speed], m, "x,y,z" (only its height matters; e.g. the
+    /// reference sender's position of REF.toml). Default: the centroid of the sender
+    /// positions.
+    #[arg(
+        long,
+        value_name = "X,Y,Z",
+        requires = "estimate_gradient",
+        allow_hyphen_values = true
+    )]
+    gradient_reference_m: Option<String>,
+}
+
+/// The vertical gradient of the calibration (`--estimate-gradient`).
+#[derive(serde::Serialize)]
+struct JsonGradient {
+    n_r_s_per_m: f64,
+    n_r_std_s_per_m: f64,
+    n_grad_s_per_m2: f64,
+    n_grad_std_s_per_m2: f64,
+    reference_m: [f64; 3],
+    /// The velocity-form gradient -n_grad / n_r^2, 1/s ((m/s) per m).
+    speed_gradient_per_s: f64,
+    /// RMS spread of the sender heights, m.
+    height_spread_m: f64,
+}
+
+/// Without --estimate-gradient: the gradient fitted anyway, and whether the data need it.
+#[derive(serde::Serialize, Clone, Copy)]
+struct GradientCheck {
+    n_grad_s_per_m2: f64,
+    n_grad_std_s_per_m2: f64,
+    /// Chi-square of the constant-speed fit minus that of the gradient fit, divided by the
+    /// gradient fit's reduced chi-square when that is above 1 (a likelihood-ratio test with
+    /// 1 degree of freedom that does not trust --tof-std).
+    chi_square_drop: f64,
+    p_value: f64,
+    /// p-value below 1e-6: MICS.toml's constant speed leaves out a real gradient.
+    significant: bool,
+}
+
+fn parse_point(flag: &str, text: &str) -> Result<Point3<f64>> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|c| c.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| anyhow::anyhow!("{flag} {text:?}: {e}; accepted: x,y,z in metres"))?;
+    if v.len() != 3 || v.iter().any(|x| !x.is_finite() || x.abs() > 50.0) {
+        bail!("{flag} {text:?}: accepted: three numbers x,y,z, each in [-50, 50] m");
+    }
+    Ok(Point3::new(v[0], v[1], v[2]))
 }
 
 #[derive(serde::Serialize)]
@@ -122,6 +188,11 @@ struct JsonOut {
     tof_std_s_source: &'static str,
     /// --tof-std: the standard deviation of one averaged TOF of CAL.csv assumed by the fit, s.
     calibration_tof_std_s: f64,
+    /// With --estimate-gradient: the (7.6) atmosphere (then sound_speed_m_per_s is 1/n_r at
+    /// the reference height).
+    gradient: Option<JsonGradient>,
+    /// Without it: the gradient test (None when the positions do not span enough height).
+    gradient_check: Option<GradientCheck>,
 }
 
 /// The row of CAL.csv that explains most of an implausible chi-square.
@@ -371,14 +442,91 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
             );
         }
     }
+    let gradient_reference = args
+        .gradient_reference_m
+        .as_deref()
+        .map(|t| parse_point("--gradient-reference-m", t))
+        .transpose()?;
     let setup = CalibrationSetup {
         sound_speed_m_per_s: sound_speed,
         hardware_delay_s: args.hardware_delay,
         tof_sigma_s: args.tof_std,
+        estimate_gradient: args.estimate_gradient,
+        gradient_reference_m: gradient_reference,
         ..Default::default()
     };
-    let cal = calibrate(&senders, &tofs, &setup)
-        .with_context(|| format!("calibrating from {}", path.display()))?;
+    let cal = calibrate(&senders, &tofs, &setup).with_context(|| {
+        if args.estimate_gradient {
+            format!(
+                "calibrating from {} with --estimate-gradient (the gradient needs sender \
+                 positions whose heights spread by at least {MIN_GRADIENT_HEIGHT_SPREAD_M} m \
+                 RMS; without --estimate-gradient a constant speed is estimated)",
+                path.display()
+            )
+        } else {
+            format!("calibrating from {}", path.display())
+        }
+    })?;
+    // Without --estimate-gradient: does the data need a gradient? (A constant speed in a room
+    // with one biases the microphones, and every fix and robot calibration after them.)
+    let gradient_check = (!args.estimate_gradient)
+        .then(|| {
+            let with = calibrate(
+                &senders,
+                &tofs,
+                &CalibrationSetup {
+                    estimate_gradient: true,
+                    ..setup
+                },
+            )
+            .ok()?;
+            let g = with.gradient?;
+            let scale = if with.degrees_of_freedom > 0 {
+                (with.chi_square / with.degrees_of_freedom as f64).max(1.0)
+            } else {
+                1.0
+            };
+            let drop = ((cal.chi_square - with.chi_square) / scale).max(0.0);
+            let p = ChiSquareTest::new(drop, 1)?.p_value;
+            Some(GradientCheck {
+                n_grad_s_per_m2: g.model.n_grad_s_per_m2,
+                n_grad_std_s_per_m2: g.n_grad_std_s_per_m2,
+                chi_square_drop: drop,
+                p_value: p,
+                significant: p < P_VALUE_THRESHOLD,
+            })
+        })
+        .flatten();
+    let gradient_warning = gradient_check.filter(|g| g.significant).map(|g| {
+        format!(
+            "{}: the data show a vertical sound-speed gradient that MICS.toml's constant speed \
+             leaves out: n_grad = {:.3e} +- {:.1e} s/m^2 (chi-square {:.1} lower with it, \
+             p-value {:.1e} < {P_VALUE_THRESHOLD:e}); the microphone positions are biased by \
+             it. Rerun with --estimate-gradient (and --gradient-reference-m at the reference \
+             sender) to write the [inverse_speed] table",
+            path.display(),
+            g.n_grad_s_per_m2,
+            g.n_grad_std_s_per_m2,
+            g.chi_square_drop,
+            g.p_value
+        )
+    });
+    if let Some(w) = &gradient_warning {
+        eprintln!("warning: {w}");
+    }
+    if let Some(g) = &cal.gradient
+        && g.n_grad_std_s_per_m2 > 1e-6
+    {
+        eprintln!(
+            "warning: {}: the gradient is poorly determined: n_grad = {:.3e} +- {:.1e} s/m^2 \
+             (sd above 1e-6 s/m^2, about 0.15 degC/m); spread the sender positions more in \
+             height (now {:.3} m RMS) or average longer",
+            path.display(),
+            g.model.n_grad_s_per_m2,
+            g.n_grad_std_s_per_m2,
+            g.height_spread_m
+        );
+    }
     let test = ChiSquareTest::new(cal.chi_square, cal.degrees_of_freedom);
     let inconsistent = test.filter(|t| !t.is_consistent());
     let worst =
@@ -475,15 +623,29 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
             tof_std_s: reading_std,
             tof_std_s_source: reading_std_source,
             calibration_tof_std_s: args.tof_std,
+            gradient: cal.gradient.map(|g| JsonGradient {
+                n_r_s_per_m: g.model.n_r_s_per_m,
+                n_r_std_s_per_m: g.n_r_std_s_per_m,
+                n_grad_s_per_m2: g.model.n_grad_s_per_m2,
+                n_grad_std_s_per_m2: g.n_grad_std_s_per_m2,
+                reference_m: g.model.reference_m.coords.into(),
+                speed_gradient_per_s: g.model.linear_atmosphere().speed_gradient_per_s,
+                height_spread_m: g.height_spread_m,
+            }),
+            gradient_check,
         };
         return print_json(&out);
     }
     let file = MicsFile {
-        sound_speed_m_per_s: Some(cal.sound_speed_m_per_s),
+        sound_speed_m_per_s: cal.gradient.is_none().then_some(cal.sound_speed_m_per_s),
         temperature_c: None,
         hardware_delay_s: cal.hardware_delay_s,
         tof_std_s: reading_std,
-        inverse_speed: None,
+        inverse_speed: cal.gradient.map(|g| InverseSpeedSection {
+            n_r_s_per_m: g.model.n_r_s_per_m,
+            n_grad_s_per_m2: g.model.n_grad_s_per_m2,
+            reference_m: g.model.reference_m.coords.into(),
+        }),
         microphone: names
             .iter()
             .enumerate()
@@ -508,6 +670,25 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
         cal.chi_square,
         cal.degrees_of_freedom
     );
+    if let Some(g) = &cal.gradient {
+        text.push_str(&format!(
+            "# [inverse_speed] (7.6): n_r {:.6e} +- {:.1e} s/m (the sound speed above, at the \
+             reference height),\n\
+             # n_grad {:.4e} +- {:.1e} s/m^2 ({:+.3} 1/s of speed per metre of height), sender \
+             heights spread {:.3} m RMS.\n",
+            g.model.n_r_s_per_m,
+            g.n_r_std_s_per_m,
+            g.model.n_grad_s_per_m2,
+            g.n_grad_std_s_per_m2,
+            g.model.linear_atmosphere().speed_gradient_per_s,
+            g.height_spread_m
+        ));
+    }
+    if let Some(w) = &gradient_warning {
+        text.push_str("# WARNING (gradient): ");
+        text.push_str(w);
+        text.push('\n');
+    }
     text.push_str(&format!(
         "# tof_std_s = {} s: the standard deviation of ONE raw TOF reading, as `locate` and\n\
          # `track` use it; {reading_std_note}.\n\

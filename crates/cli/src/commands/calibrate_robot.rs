@@ -77,9 +77,12 @@ enum CalibrateRobotCommand {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub(crate) enum Atmosphere {
-    /// Known atmosphere, reference sender's turbulence used to predict the moving sender's.
+    /// MICS.toml's atmosphere corrected per stand-still by the reference sender (its offset
+    /// in n_r and n_grad estimated, the rest of the reference residuals predicting the moving
+    /// sender's turbulence: universal kriging).
     Kriging,
-    /// n_r estimated per stand-still from the reference sender (follows sound-speed drift).
+    /// n_r (and n_grad when the microphones are at different heights) estimated per
+    /// stand-still from the reference sender (follows sound-speed drift).
     InverseSpeed,
     /// Calibrated atmosphere, no reference sender.
     Known,
@@ -210,11 +213,8 @@ impl SensorArgs {
         let Some(text) = &self.centre else {
             return Ok(None);
         };
-        let c = parse_vector(text, 3, "--centre")?;
-        for v in &c {
-            check_range("--centre", *v, -MAX_COORDINATE_M, MAX_COORDINATE_M, "m")?;
-        }
-        Ok(Some(Point3::new(c[0], c[1], c[2])))
+        // Within +-50 m, as every position (a larger one is refused as millimetres).
+        Ok(Some(super::locate::parse_position(text, "--centre")?))
     }
 
     fn sensor(&self) -> Result<Sensor> {

@@ -12,7 +12,13 @@
 //!    ([`ultrapose_sim::robot_calibration::fix_stand_still`]); a stand-still whose averages
 //!    disagree (chi-square p-value below 1e-6) is refitted without the microphone that
 //!    explains it (five or more microphones: the consistent refit; four: the one 3-microphone
-//!    fix within 5 cm of the joints' nominal position), else reported.
+//!    fix within 5 cm of the joints' nominal position), else reported;
+//! 4. the fix is compared with the nominal forward kinematics of the stand-still's joints: a
+//!    fix farther than `--nominal-tolerance-mm` (50 mm) from it, or a window whose readings
+//!    move by more than that range (the median of the last third minus the first: the sender
+//!    was at two places, e.g. a joint log offset by part of a pose period), gives no row; when
+//!    no stand-still is left the command fails and says which stand-still's joints the fixes
+//!    match (a clock offset, a joint log of another run, a frame mismatch).
 //!
 //! Limitation (counter input): a reading off by a whole number of carrier periods (25 us) is
 //! a slip and is corrected; an echo delayed by nearly a whole number of periods (within the
@@ -28,7 +34,7 @@ use clap::Args;
 use nalgebra::{Point3, Vector3};
 use serde::Serialize;
 use ultrapose_acoustics::consistency::{ChiSquareTest, P_VALUE_THRESHOLD};
-use ultrapose_ingest::setup::{JointsReader, Mics, References};
+use ultrapose_ingest::setup::{JointsReader, Mics, References, toml_number};
 use ultrapose_ingest::{
     CountConverter, Format, InvalidPolicy, MeasurementSource, PrototypeReader, PrototypeTiming,
     ReaderOptions, SkipCounts, ValueKind,
@@ -120,6 +126,13 @@ pub struct RowsArgs {
     /// How the reference senders are used (as for plan and simulate).
     #[arg(long, value_enum, default_value_t = Atmosphere::Kriging)]
     atmosphere: Atmosphere,
+    /// A stand-still whose fix is farther than this from the nominal forward kinematics of
+    /// its joints, or whose readings move by more than this (as a range) within its window,
+    /// gives no row, mm, in (0, 1000]: the arm's kinematic errors are millimetres, so such a
+    /// fix belongs to other joints (a clock offset between the readings and the joint log, a
+    /// joint log of another run, microphones not in the robot's base frame).
+    #[arg(long, default_value_t = 50.0, value_name = "MM")]
+    nominal_tolerance_mm: f64,
     /// Skip invalid records (counted) instead of stopping at the first.
     #[arg(long)]
     skip_invalid: bool,
@@ -219,8 +232,32 @@ struct Summary {
     /// Records of senders that are neither the moving one nor a reference.
     other_sender_records: u64,
     skipped: SkipCounts,
+    /// The reference modes: the atmosphere the reference sender shows (mean over the rows)
+    /// against MICS.toml's, at MICS.toml's atmosphere reference point.
+    reference_atmosphere: Option<ReferenceAtmosphere>,
     warnings: Vec<String>,
 }
+
+/// The atmosphere of the reference sender's readings against MICS.toml's.
+#[derive(Debug, Serialize)]
+struct ReferenceAtmosphere {
+    reference_m: [f64; 3],
+    /// Mean over the rows of the per-stand-still estimate.
+    n_r_s_per_m: f64,
+    n_grad_s_per_m2: f64,
+    sound_speed_m_per_s: f64,
+    mics_toml_n_r_s_per_m: f64,
+    mics_toml_n_grad_s_per_m2: f64,
+    mics_toml_sound_speed_m_per_s: f64,
+}
+
+/// MICS.toml's speed of sound is warned about when the reference sender's differs by more
+/// than this, m/s (0.1 m/s is 0.17 degC; the per-stand-still estimate's noise is about
+/// 0.01 m/s under NC1).
+const SPEED_WARNING_M_PER_S: f64 = 0.1;
+/// ... and its gradient by more than this, s/m^2 (0.09 1/s of speed per metre; the noise of
+/// the per-stand-still estimate is about 2e-7 s/m^2).
+const GRADIENT_WARNING_S_PER_M2: f64 = 1e-6;
 
 /// The readings of one stand-still, per channel (moving sender: microphone `i`; reference
 /// `j`: `m + j m + i`), as read (TOF without the hardware delay, or counter readings).
@@ -253,6 +290,11 @@ pub fn run(a: RowsArgs) -> Result<()> {
         "give its reference senders with --reference REF.toml",
     )?;
     let options = stand_still_options(&a)?;
+    let t = a.nominal_tolerance_mm;
+    if !(t.is_finite() && t > 0.0 && t <= 1000.0) {
+        bail!("--nominal-tolerance-mm = {t} is outside the accepted range (0, 1000] mm");
+    }
+    let nominal_tolerance_m = t * 1e-3;
     if let (Some(n), Some(m)) = (&a.noise, &a.noise_model) {
         bail!(
             "--noise {n} and --noise-model {} both give the rows' noise model; give one: \
@@ -398,7 +440,20 @@ pub fn run(a: RowsArgs) -> Result<()> {
     let (mut drifting, mut gated) = (Vec::<(usize, String)>::new(), Vec::<(usize, String)>::new());
     let mut unchecked = Vec::new();
     let mut at_an_end: Vec<(usize, &str)> = Vec::new();
+    let mut atmospheres: Vec<(f64, f64)> = Vec::new();
+    // Stand-stills whose averages disagree (chi-square p-value below 1e-6).
+    let mut disagree: Vec<String> = Vec::new();
+    // Stand-stills refused against the nominal kinematics: (k, why), and for each fix that is
+    // far from its own joints' nominal position the stand-still whose nominal position is
+    // nearest to it.
+    let mut far: Vec<(usize, String, Option<usize>)> = Vec::new();
+    let nominal_positions: Vec<Point3<f64>> = stills
+        .iter()
+        .map(|s| nominal.forward(&Vector3::from(s.q_rad)))
+        .collect();
+    let range_tolerance_s = nominal_tolerance_m * layout.atmosphere.n_r_s_per_m;
     for (k, (still, buf)) in stills.iter().zip(&mut buffers).enumerate() {
+        let mut largest_drift: Option<(usize, f64)> = None;
         let mut report = StandStillReport {
             index: k,
             start_s: still.start_s,
@@ -434,6 +489,9 @@ pub fn run(a: RowsArgs) -> Result<()> {
                 && d.abs() > DRIFT_WARNING_S
             {
                 drifting.push((k, format!("{} {:+.1} us", mics.names[slot], d * 1e6)));
+                if largest_drift.is_none_or(|(_, l)| d.abs() > l.abs()) {
+                    largest_drift = Some((slot, d));
+                }
             }
             let ordered = (slot < m).then(|| values.clone());
             let Some(mean) = robust_mean(values, &options) else {
@@ -473,8 +531,75 @@ pub fn run(a: RowsArgs) -> Result<()> {
             values.clear();
             values.shrink_to_fit();
         }
-        let prior = nominal.forward(&Vector3::from(still.q_rad));
-        match fix_with_drop_one(&layout, handling, &averages, &prior, room.as_ref()) {
+        let prior = nominal_positions[k];
+        if let Some((i, d)) = largest_drift.filter(|(_, d)| d.abs() > range_tolerance_s) {
+            // The readings of one window at two places: the gate would average one of them
+            // (the majority), which need not be this stand-still's.
+            let why = format!(
+                "its readings move within the window (microphone {} by {:+.1} us, {:.0} mm of \
+                 range, above --nominal-tolerance-mm {}): the window holds readings of two \
+                 places",
+                mics.names[i],
+                d * 1e6,
+                d.abs() / layout.atmosphere.n_r_s_per_m * 1e3,
+                a.nominal_tolerance_mm
+            );
+            report.status = format!("no row: {why}");
+            far.push((
+                k,
+                format!(
+                    "{k} (readings move {:.0} mm within the window)",
+                    d.abs() / layout.atmosphere.n_r_s_per_m * 1e3
+                ),
+                None,
+            ));
+            reports.push(report);
+            continue;
+        }
+        match fix_with_drop_one(
+            &layout,
+            handling,
+            &averages,
+            &prior,
+            room.as_ref(),
+            nominal_tolerance_m,
+        ) {
+            Ok((fix, _)) if (fix.position_m - prior).norm() > nominal_tolerance_m => {
+                let distance = (fix.position_m - prior).norm();
+                let nearest = nominal_positions
+                    .iter()
+                    .enumerate()
+                    .filter(|(j, _)| *j != k)
+                    .map(|(j, p)| (j, (fix.position_m - p).norm()))
+                    .filter(|(_, d)| *d <= nominal_tolerance_m)
+                    .min_by(|x, y| x.1.total_cmp(&y.1))
+                    .map(|(j, _)| j);
+                let why = format!(
+                    "the fix ({:.1}, {:.1}, {:.1}) mm is {:.1} mm from the nominal position of \
+                     its joints ({:.1}, {:.1}, {:.1}) mm, above --nominal-tolerance-mm {}{}",
+                    fix.position_m.x * 1e3,
+                    fix.position_m.y * 1e3,
+                    fix.position_m.z * 1e3,
+                    distance * 1e3,
+                    prior.x * 1e3,
+                    prior.y * 1e3,
+                    prior.z * 1e3,
+                    a.nominal_tolerance_mm,
+                    nearest.map_or(String::new(), |j| format!(
+                        "; it is at stand-still {j}'s nominal position"
+                    ))
+                );
+                report.position_m = Some([fix.position_m.x, fix.position_m.y, fix.position_m.z]);
+                report.status = format!("no row: {why}");
+                far.push((
+                    k,
+                    match nearest {
+                        Some(j) => format!("{k} ({:.0} mm off; at {j}'s)", distance * 1e3),
+                        None => format!("{k} ({:.0} mm off)", distance * 1e3),
+                    },
+                    nearest,
+                ));
+            }
             Ok((fix, dropped)) => {
                 let test = ChiSquareTest::new(fix.chi_square, fix.degrees_of_freedom);
                 let c = fix.covariance_m2;
@@ -499,14 +624,13 @@ pub fn run(a: RowsArgs) -> Result<()> {
                     unchecked.push(format!("{k} (without {})", silent.join(", ")));
                 }
                 if test.is_some_and(|t| t.p_value < P_VALUE_THRESHOLD) {
-                    warnings.push(format!(
-                        "stand-still {k} ({:.1}-{:.1} s): the microphones' averages disagree \
-                         (chi-square {:.1} on {} dof): a microphone position, an echo that \
-                         lasted or a noise model far from this room's; the row is written",
-                        still.start_s, still.end_s, fix.chi_square, fix.degrees_of_freedom
+                    disagree.push(format!(
+                        "{k} (chi-square {:.1} on {} dof)",
+                        fix.chi_square, fix.degrees_of_freedom
                     ));
                 }
                 report.status = "row".into();
+                atmospheres.push((fix.n_r_s_per_m, fix.n_grad_s_per_m2));
                 rows.push(Observation::new(
                     still.q_rad.to_vec(),
                     fix.position_m,
@@ -529,6 +653,94 @@ pub fn run(a: RowsArgs) -> Result<()> {
             }
         }
         reports.push(report);
+    }
+    if !far.is_empty() {
+        let list: Vec<String> = far.iter().map(|(_, short, _)| short.clone()).collect();
+        let diagnosis = offset_diagnosis(&far, &stills);
+        let what = format!(
+            "the fix is more than --nominal-tolerance-mm {} mm from the nominal forward \
+             kinematics of the stand-still's joints, or its readings move more than that within \
+             the window (\"at j's\": at stand-still j's nominal position)",
+            a.nominal_tolerance_mm
+        );
+        // Most stand-stills at the wrong place: the run is misaligned, and the few rows
+        // left are not to be trusted either.
+        if 2 * far.len() > stills.len() {
+            bail!(
+                "{} of {} stand-stills are not where their joints put the sender: {}; {what}\
+                 {diagnosis}. Check that the readings and the joint log share a clock (no \
+                 offset between them), that --joints is this run's joint log, and that \
+                 MICS.toml's microphones are in the robot's base frame; no rows written",
+                far.len(),
+                stills.len(),
+                short_list(&list)
+            );
+        }
+        warnings.push(format!(
+            "stand-stills {} gave no row: {what}{diagnosis}",
+            short_list(&list)
+        ));
+    }
+    if !disagree.is_empty() {
+        warnings.push(format!(
+            "in stand-stills {} the microphones' averages disagree (p-value below \
+             {P_VALUE_THRESHOLD:e}): a microphone position, an echo that lasted, a noise model \
+             far from this room's, or {}; the rows are written",
+            short_list(&disagree),
+            atmosphere_cause(a.atmosphere)
+        ));
+    }
+    let reference_atmosphere =
+        (a.atmosphere != Atmosphere::Known && !atmospheres.is_empty()).then(|| {
+            let n = atmospheres.len() as f64;
+            let n_r = atmospheres.iter().map(|x| x.0).sum::<f64>() / n;
+            let n_grad = atmospheres.iter().map(|x| x.1).sum::<f64>() / n;
+            let prior = layout.atmosphere;
+            ReferenceAtmosphere {
+                reference_m: prior.reference_m.coords.into(),
+                n_r_s_per_m: n_r,
+                n_grad_s_per_m2: n_grad,
+                sound_speed_m_per_s: 1.0 / n_r,
+                mics_toml_n_r_s_per_m: prior.n_r_s_per_m,
+                mics_toml_n_grad_s_per_m2: prior.n_grad_s_per_m2,
+                mics_toml_sound_speed_m_per_s: 1.0 / prior.n_r_s_per_m,
+            }
+        });
+    if let Some(r) = &reference_atmosphere {
+        let dc = r.sound_speed_m_per_s - r.mics_toml_sound_speed_m_per_s;
+        let dg = r.n_grad_s_per_m2 - r.mics_toml_n_grad_s_per_m2;
+        if dc.abs() > SPEED_WARNING_M_PER_S || dg.abs() > GRADIENT_WARNING_S_PER_M2 {
+            let p = r.reference_m;
+            warnings.push(format!(
+                "the reference sender's readings put the atmosphere at n_r = {:.6e} s/m \
+                 ({:.3} m/s at height {} m), n_grad = {:.3e} s/m^2, but {} says {:.6e} s/m \
+                 ({:.3} m/s), n_grad = {:.3e} s/m^2: the rows are corrected for it per \
+                 stand-still (--atmosphere {}), but MICS.toml's atmosphere is off for \
+                 --atmosphere known, `locate` and `track`; put the room's into MICS.toml \
+                 ([inverse_speed] n_r_s_per_m = {}, n_grad_s_per_m2 = {}, reference_m = \
+                 [{}, {}, {}]), or recalibrate with `calibrate-mics --estimate-gradient` \
+                 (microphones calibrated with a constant speed in a room with a gradient are \
+                 biased, which the reference sender does not correct)",
+                r.n_r_s_per_m,
+                r.sound_speed_m_per_s,
+                p[2],
+                r.n_grad_s_per_m2,
+                a.mics.display(),
+                r.mics_toml_n_r_s_per_m,
+                r.mics_toml_sound_speed_m_per_s,
+                r.mics_toml_n_grad_s_per_m2,
+                match a.atmosphere {
+                    Atmosphere::Kriging => "kriging",
+                    Atmosphere::InverseSpeed => "inverse-speed",
+                    Atmosphere::Known => "known",
+                },
+                toml_number(r.n_r_s_per_m),
+                toml_number(r.n_grad_s_per_m2),
+                toml_number(p[0]),
+                toml_number(p[1]),
+                toml_number(p[2])
+            ));
+        }
     }
     if !drifting.is_empty() {
         warnings.push(format!(
@@ -599,6 +811,7 @@ pub fn run(a: RowsArgs) -> Result<()> {
         moving_records_outside: moving_outside,
         other_sender_records: other_senders,
         skipped,
+        reference_atmosphere,
         warnings,
     };
     if a.json {
@@ -606,6 +819,60 @@ pub fn run(a: RowsArgs) -> Result<()> {
     }
     print_summary(&summary, &mics);
     Ok(())
+}
+
+/// The atmosphere as a cause of an implausible chi-square, with its remedy, by mode.
+fn atmosphere_cause(atmosphere: Atmosphere) -> &'static str {
+    match atmosphere {
+        Atmosphere::Known => {
+            "MICS.toml's atmosphere (a speed of sound that is off, a vertical gradient left \
+             out: --atmosphere known corrects nothing; give the room's reference sender with \
+             --reference and --atmosphere kriging, or calibrate the gradient with \
+             `calibrate-mics --estimate-gradient`)"
+        }
+        Atmosphere::Kriging | Atmosphere::InverseSpeed => {
+            "an atmosphere that (7.6) does not describe (the reference sender corrects the \
+             speed of sound and its vertical gradient per stand-still, not a horizontal \
+             gradient, wind or a heat source near the robot: check the room, or place the \
+             reference sender nearer the poses)"
+        }
+    }
+}
+
+/// Which other stand-stills' nominal positions the far fixes are at, as a clock offset.
+fn offset_diagnosis(far: &[(usize, String, Option<usize>)], stills: &[StandStill]) -> String {
+    let shifts: Vec<(usize, usize)> = far
+        .iter()
+        .filter_map(|(k, _, j)| j.map(|j| (*k, j)))
+        .collect();
+    let Some(&(k0, j0)) = shifts.first() else {
+        return String::new();
+    };
+    let step = j0 as i64 - k0 as i64;
+    if shifts.iter().all(|(k, j)| *j as i64 - *k as i64 == step) {
+        let dt: Vec<f64> = shifts
+            .iter()
+            .map(|(k, j)| stills[*j].start_s - stills[*k].start_s)
+            .collect();
+        let mean = dt.iter().sum::<f64>() / dt.len() as f64;
+        let (ahead, verb) = if mean > 0.0 {
+            ("ahead of", "subtract it from")
+        } else {
+            ("behind", "add it to")
+        };
+        format!(
+            "; each of these {} fixes is at the nominal position of the stand-still {} {} in \
+             the joint log: the joint log's clock is likely {ahead} the readings' by about \
+             {:.1} s ({verb} the joint log's times; less when windows held readings of \
+             two poses), or the joint log is another run's",
+            shifts.len(),
+            step.abs(),
+            if step > 0 { "later" } else { "earlier" },
+            mean.abs()
+        )
+    } else {
+        String::new()
+    }
 }
 
 fn stand_still_options(a: &RowsArgs) -> Result<StandStillOptions> {
@@ -800,13 +1067,11 @@ fn free_of_slips(values: &mut [f64], converter: &CountConverter) -> usize {
     slips
 }
 
-/// The nominal position of a stand-still's joints is this close to the true one (the
-/// kinematic errors are millimetres): a 3-microphone fix farther away has a bad channel, m.
-const NOMINAL_DISTANCE_M: f64 = 0.05;
-
 /// The fix, refitted without the microphone that makes it inconsistent: with five or more
 /// microphones the refit that is consistent (one degree of freedom left to check it); with
-/// four, the one 3-microphone fix within [`NOMINAL_DISTANCE_M`] of the nominal position
+/// four, the one 3-microphone fix within `nominal_tolerance_m` (--nominal-tolerance-mm: the
+/// kinematic errors are millimetres, so a 3-microphone fix farther away has a bad channel)
+/// of the nominal position
 /// `prior` (a dead or stuck receiver's average is centimetres to metres off).
 fn fix_with_drop_one(
     layout: &SensorLayout,
@@ -814,6 +1079,7 @@ fn fix_with_drop_one(
     averages: &StandStillAverages,
     prior: &Point3<f64>,
     noise: Option<&DwellNoiseModel>,
+    nominal_tolerance_m: f64,
 ) -> Result<(StandStillFix, Option<usize>)> {
     let fix = fix_stand_still_with(layout, handling, averages, prior, noise)?;
     let consistent = |f: &StandStillFix| {
@@ -842,7 +1108,7 @@ fn fix_with_drop_one(
     } else {
         let mut near: Vec<(StandStillFix, usize)> = refits
             .into_iter()
-            .filter(|(f, _)| (f.position_m - prior).norm() <= NOMINAL_DISTANCE_M)
+            .filter(|(f, _)| (f.position_m - prior).norm() <= nominal_tolerance_m)
             .collect();
         if near.len() == 1 { near.pop() } else { None }
     };
