@@ -1319,8 +1319,10 @@ fn assess(fit: &CalibrationResult, source: &str, scale_requested: bool) -> Asses
             "{source}: the solution is inconsistent with the rows' covariances: chi-square \
              {:.4e} on {} degrees of freedom (reduced {:.3e}, p-value {:.1e} < {P_VALUE_THRESHOLD:e}); \
              the standard deviations are not the uncertainty. Check the units (x_m,y_m,z_m in \
-             metres, q<j>_rad in radians, q<j>_deg in degrees), the covariances, and for gross \
-             outliers",
+             metres, q<j>_rad in radians, q<j>_deg in degrees), the covariances, for gross \
+             outliers, and, for rows from `calibrate-robot rows`, the sensor: the atmosphere \
+             (a sound-speed gradient MICS.toml lacks: calibrate-mics --estimate-gradient, or a \
+             reference sender with --atmosphere kriging) and the noise model (--noise-model)",
             t.chi_square,
             t.degrees_of_freedom,
             t.reduced(),
