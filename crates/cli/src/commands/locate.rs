@@ -69,6 +69,19 @@ pub fn read_setup_file(path: &Path) -> Result<Vec<u8>> {
     Ok(data)
 }
 
+/// A position `x,y,z` given on the command line, m: three finite numbers, each within
+/// +-`ultrapose_ingest::setup::MAX_POSITION_M` (a larger one is refused as looking like
+/// millimetres, as in `MICS.toml`). `what` names the option.
+pub fn parse_position(text: &str, what: &str) -> Result<Point3<f64>> {
+    let v = parse_vector(text, 3, what)?;
+    for (i, x) in v.iter().enumerate() {
+        if let Some(message) = ultrapose_ingest::setup::check_coordinate_m(*x) {
+            bail!("{what}: component {} = {message}", i + 1);
+        }
+    }
+    Ok(Point3::new(v[0], v[1], v[2]))
+}
+
 /// Reads and validates `MICS.toml` (`ultrapose_ingest::setup::parse_mics`: every error names
 /// the file, the line and column of the offending value, the field and the accepted range).
 pub fn read_mics(path: &Path) -> Result<Mics> {
@@ -239,10 +252,7 @@ pub fn run(args: LocateArgs) -> Result<()> {
     }
     let mics = read_mics(&args.mics)?;
     let mut prior = match &args.prior {
-        Some(t) => {
-            let v = parse_vector(t, 3, "--prior")?;
-            Some(Point3::new(v[0], v[1], v[2]))
-        }
+        Some(t) => Some(parse_position(t, "--prior")?),
         None => None,
     };
     // TOF.csv is read by ultrapose_ingest::setup::TofReader: every error names the file, the

@@ -9,8 +9,7 @@
 //!
 //! Formats: `MICS.toml` is the microphone file of `ultrapose locate`
 //! (`docs/formats-acoustics.md`); `GEOMETRY.toml` and the recording CSV of `fit` are
-//! described in the `fit` help text and in [`GeometryFile`].
-use std::collections::{HashMap, HashSet};
+//! described in the `fit` help text and read by `ultrapose_ingest::setup::parse_noise_geometry`.
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
@@ -36,7 +35,7 @@ use ultrapose_turbulence::realize::{RealizationConfig, WhiteNoise};
 use ultrapose_turbulence::space::SpaceModel;
 use ultrapose_turbulence::time::GaussMarkov;
 
-use super::locate::{open_csv, read_setup_file};
+use super::locate::{open_csv, parse_position, read_setup_file};
 use crate::output::{parse_vector, print_json};
 use crate::output_file::{check_not_an_input, write_atomically};
 
@@ -195,10 +194,10 @@ fn run_covariance(args: CovarianceArgs) -> Result<()> {
     uncompensated STD (thesis Sec. 7.2.4; the reference noises are taken as known).\n\
     MICS.toml is the microphone file of `ultrapose locate` (docs/formats-acoustics.md).")]
 struct CompensationArgs {
-    /// Moving sender position x,y,z, m.
+    /// Moving sender position x,y,z, m (each within +-50 m).
     #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
     sender: String,
-    /// Reference sender position x,y,z, m (repeat for several).
+    /// Reference sender position x,y,z, m, each within +-50 m (repeat for several).
     #[arg(
         long,
         value_name = "X,Y,Z",
@@ -234,12 +233,11 @@ struct CompensationOut {
 }
 
 fn run_compensation(args: CompensationArgs) -> Result<()> {
-    let s = parse_coordinates(&args.sender, 3, "--sender")?;
-    let sender = Point3::new(s[0], s[1], s[2]);
+    let sender = parse_position(&args.sender, "--sender")?;
     let refs = args
         .reference
         .iter()
-        .map(|t| parse_coordinates(t, 3, "--reference").map(|v| Point3::new(v[0], v[1], v[2])))
+        .map(|t| parse_position(t, "--reference"))
         .collect::<Result<Vec<_>>>()?;
     let k = kernel(args.kernel, args.correlation_distance_m)?;
     let mics = crate::commands::locate::read_mics(&args.mics)?;
@@ -296,7 +294,11 @@ fn run_compensation(args: CompensationArgs) -> Result<()> {
     kernel = \"exponential\"              # optional: exponential | gaussian\n    \
     [[microphone]]\n    name = \"M1\"\n    position_m = [0.0, 0.0, 0.0]\n    \
     [[sender]]\n    name = \"S1\"\n    position_m = [-0.3, 0.0, 0.0]\n    \
-    [[channel]]\n    column = \"S1M1\"\n    sender = \"S1\"\n    microphone = \"M1\"\n\n\
+    [[channel]]\n    column = \"S1M1\"\n    sender = \"S1\"\n    microphone = \"M1\"\n\
+    Positions in metres, each coordinate within +-50 m; rays longer than 0 m and at most 5 m\n\
+    (the sensor reaches about 2 m); names unique; unknown keys are refused. Every error names\n\
+    the file, line, column, field and the accepted range (docs/examples/noise-geometry.toml\n\
+    is an example).\n\n\
     Screening: carrier slips (jumps by whole 25 us periods) are undone and spikes (beyond 8\n\
     robust STDs of a running median) interpolated, and counted; a channel with spikes and\n\
     slip starts in more than 1 % of its samples is refused (--outliers). A least-squares\n\
@@ -367,139 +369,29 @@ enum Outliers {
     Keep,
 }
 
-/// `GEOMETRY.toml` of `ultrapose noise fit`.
-#[derive(Debug, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct GeometryFile {
-    /// `exponential` (default) or `gaussian`.
-    #[serde(default)]
-    pub kernel: Option<String>,
-    /// Microphones.
-    #[serde(default)]
-    pub microphone: Vec<NamedPoint>,
-    /// Senders.
-    #[serde(default)]
-    pub sender: Vec<NamedPoint>,
-    /// Channels: which CSV column is which sender-microphone ray.
-    #[serde(default)]
-    pub channel: Vec<ChannelEntry>,
-}
-
-/// A named position.
-#[derive(Debug, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NamedPoint {
-    /// Name.
-    pub name: String,
-    /// Position, m.
-    pub position_m: [f64; 3],
-}
-
-/// `[[channel]]` of `GEOMETRY.toml`.
-#[derive(Debug, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ChannelEntry {
-    /// CSV column header.
-    pub column: String,
-    /// Sender name.
-    pub sender: String,
-    /// Microphone name.
-    pub microphone: String,
-}
-
 struct Geometry {
     kernel: KernelShape,
     columns: Vec<String>,
     rays: Vec<Ray>,
 }
 
+/// Reads `GEOMETRY.toml` with `ultrapose_ingest::setup::parse_noise_geometry`: every error
+/// names the file, the line and column of the offending value, the field and the accepted
+/// range.
 fn read_geometry(path: &Path) -> Result<Geometry> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let file: GeometryFile = toml::from_str(&text)
-        .with_context(|| format!("{}: not a valid geometry file", path.display()))?;
-    let kernel = match file
-        .kernel
-        .as_deref()
-        .map(str::to_ascii_lowercase)
-        .as_deref()
-    {
-        None | Some("exponential") => KernelShape::Exponential,
-        Some("gaussian") => KernelShape::Gaussian,
-        Some(other) => bail!(
-            "{}: kernel = {other:?} is not accepted (exponential | gaussian)",
-            path.display()
-        ),
-    };
-    let points = |list: &[NamedPoint], what: &str| -> Result<HashMap<String, Point3<f64>>> {
-        let mut map = HashMap::new();
-        for (i, p) in list.iter().enumerate() {
-            if p.name.trim().is_empty() || map.contains_key(p.name.trim()) {
-                bail!(
-                    "{}: {what} {} has an empty or duplicate name {:?}",
-                    path.display(),
-                    i + 1,
-                    p.name
-                );
-            }
-            for (k, v) in p.position_m.iter().enumerate() {
-                if !v.is_finite() || v.abs() > 1e3 {
-                    bail!(
-                        "{}: {what} {:?} position_m[{k}] = {v} is outside the accepted range [-1000, 1000] m",
-                        path.display(),
-                        p.name
-                    );
-                }
-            }
-            map.insert(p.name.trim().to_string(), Point3::from(p.position_m));
-        }
-        Ok(map)
-    };
-    let mics = points(&file.microphone, "microphone")?;
-    let senders = points(&file.sender, "sender")?;
-    if file.channel.is_empty() {
-        bail!("{}: no [[channel]] entries", path.display());
-    }
-    let mut columns = Vec::new();
-    let mut rays = Vec::new();
-    let mut seen = HashSet::new();
-    for (i, c) in file.channel.iter().enumerate() {
-        let col = c.column.trim().to_string();
-        if col.is_empty() || !seen.insert(col.clone()) {
-            bail!(
-                "{}: channel {} has an empty or duplicate column {:?}",
-                path.display(),
-                i + 1,
-                c.column
-            );
-        }
-        let s = senders.get(c.sender.trim()).with_context(|| {
-            format!(
-                "{}: channel {col:?}: sender {:?} is not defined in [[sender]]",
-                path.display(),
-                c.sender
-            )
-        })?;
-        let m = mics.get(c.microphone.trim()).with_context(|| {
-            format!(
-                "{}: channel {col:?}: microphone {:?} is not defined in [[microphone]]",
-                path.display(),
-                c.microphone
-            )
-        })?;
-        if (m - s).norm() == 0.0 {
-            bail!(
-                "{}: channel {col:?}: sender and microphone coincide (ray length must be > 0 m)",
-                path.display()
-            );
-        }
-        columns.push(col);
-        rays.push(Ray::new(*s, *m));
-    }
+    let data = read_setup_file(path)?;
+    let g = ultrapose_ingest::setup::parse_noise_geometry(&data, &path.display().to_string())?;
     Ok(Geometry {
-        kernel,
-        columns,
-        rays,
+        kernel: match g.kernel {
+            NoiseKernel::Exponential => KernelShape::Exponential,
+            NoiseKernel::Gaussian => KernelShape::Gaussian,
+        },
+        columns: g.channels.iter().map(|c| c.column.clone()).collect(),
+        rays: g
+            .channels
+            .iter()
+            .map(|c| Ray::new(c.sender_m, c.microphone_m))
+            .collect(),
     })
 }
 

@@ -21,8 +21,9 @@ use crate::error::{Result, snippet};
 pub const CAL_POSITION_COLUMNS: [&str; 3] = ["x_m", "y_m", "z_m"];
 
 /// The accepted sender coordinates of `CAL.csv` are `[-MAX_CAL_COORDINATE_M,
-/// MAX_CAL_COORDINATE_M]` m (TOFs below 1 s reach at most 343 m of sound path).
-pub const MAX_CAL_COORDINATE_M: f64 = 1000.0;
+/// MAX_CAL_COORDINATE_M]` m: the bound of every position, [`super::MAX_POSITION_M`] (a
+/// larger one is reported as looking like millimetres).
+pub const MAX_CAL_COORDINATE_M: f64 = super::position::MAX_POSITION_M;
 
 /// One row of `CAL.csv`.
 #[derive(Debug, Clone, PartialEq)]
@@ -185,7 +186,7 @@ impl<R: BufRead> CalReader<R> {
     ///
     /// # Errors
     /// A row with another cell count than the header, a coordinate that is not a finite
-    /// number in `[-1000, 1000]` m, a TOF that is not a number in `[0, 1)` s
+    /// number in `[-50, 50]` m, a TOF that is not a number in `[0, 1)` s
     /// ([`crate::IngestError::Cell`] naming the line, the column and the character), I/O
     /// errors.
     pub fn next_row(&mut self) -> Result<Option<CalRow>> {
@@ -198,7 +199,7 @@ impl<R: BufRead> CalReader<R> {
         let mut sender_m = [0.0; 3];
         for k in 0..3 {
             let cell = &cells[k];
-            let accepted = "a coordinate of the sender in [-1000, 1000] m";
+            let accepted = "a coordinate of the sender in [-50, 50] m";
             let v = number(&cell.text).map_err(|p| {
                 self.table.err(
                     line,
@@ -207,13 +208,8 @@ impl<R: BufRead> CalReader<R> {
                     format!("{p}; accepted: {accepted}"),
                 )
             })?;
-            if v.abs() > MAX_CAL_COORDINATE_M {
-                return Err(self.table.err(
-                    line,
-                    &names[k],
-                    cell.column,
-                    format!("{v} m is outside the accepted range [-1000, 1000] m"),
-                ));
+            if let Some(message) = super::position::check_coordinate_m(v) {
+                return Err(self.table.err(line, &names[k], cell.column, message));
             }
             sender_m[k] = v;
         }
@@ -397,7 +393,7 @@ mod tests {
                 2,
                 "y_m",
                 3,
-                "\"x\" is not a number; accepted: a coordinate of the sender in [-1000, 1000] m",
+                "\"x\" is not a number; accepted: a coordinate of the sender in [-50, 50] m",
             ),
             (
                 "0,0,,1e-3,1e-3\n",
@@ -412,7 +408,7 @@ mod tests {
                 2,
                 "x_m",
                 1,
-                "1500 m is outside the accepted range [-1000, 1000] m",
+                "1500 is outside the accepted range [-50, 50] m (positions are in metres: if this is 1500 mm, write 1.5)",
             ),
             (
                 "0,0,0,1e-3,1.5\n",

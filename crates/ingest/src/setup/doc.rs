@@ -32,19 +32,11 @@ pub(crate) struct Accept {
     lo_closed: bool,
     hi_closed: bool,
     unit: &'static str,
+    /// Appended to an out-of-range message (e.g. the millimetre hint of positions).
+    hint: Option<fn(f64) -> String>,
 }
 
 impl Accept {
-    /// Any finite number.
-    pub(crate) const fn finite(unit: &'static str) -> Self {
-        Self {
-            lo: f64::NEG_INFINITY,
-            hi: f64::INFINITY,
-            lo_closed: false,
-            hi_closed: false,
-            unit,
-        }
-    }
     /// The open interval `(lo, hi)` (`hi` may be infinite: finite values above `lo`).
     pub(crate) const fn open(lo: f64, hi: f64, unit: &'static str) -> Self {
         Self {
@@ -53,6 +45,7 @@ impl Accept {
             lo_closed: false,
             hi_closed: false,
             unit,
+            hint: None,
         }
     }
     /// The interval `(lo, hi]`.
@@ -63,6 +56,7 @@ impl Accept {
             lo_closed: false,
             hi_closed: true,
             unit,
+            hint: None,
         }
     }
 
@@ -74,6 +68,15 @@ impl Accept {
             lo_closed: true,
             hi_closed: true,
             unit,
+            hint: None,
+        }
+    }
+
+    /// The same range, with `hint(value)` appended to an out-of-range message.
+    pub(crate) const fn with_hint(self, hint: fn(f64) -> String) -> Self {
+        Self {
+            hint: Some(hint),
+            ..self
         }
     }
 
@@ -272,15 +275,21 @@ impl<'a> Doc<'a> {
         let text = self.snippet(&span);
         match value {
             Some(x) if accept.contains(x) => Ok(x),
-            Some(x) if !x.is_finite() && accept.is_finite_only() => Err(self.err(
+            Some(x) if !x.is_finite() && (accept.is_finite_only() || accept.hint.is_some()) => {
+                Err(self.err(
+                    span,
+                    field,
+                    format!("{text} is not finite; accepted: {}", accept.describe()),
+                ))
+            }
+            Some(x) => Err(self.err(
                 span,
                 field,
-                format!("{text} is not finite; accepted: {}", accept.describe()),
-            )),
-            Some(_) => Err(self.err(
-                span,
-                field,
-                format!("{text} is outside the accepted range {}", accept.describe()),
+                format!(
+                    "{text} is outside the accepted range {}{}",
+                    accept.describe(),
+                    accept.hint.map_or(String::new(), |h| h(x))
+                ),
             )),
             None => Err(self.err(
                 span,

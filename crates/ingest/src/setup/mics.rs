@@ -6,6 +6,7 @@ use ultrapose_acoustics::multilateration::TofModel;
 use ultrapose_input::FieldError;
 
 use super::doc::{Accept, Doc, Table, join};
+use super::position::{POSITION, isolated_microphone};
 
 const SOUND_SPEED: Accept = Accept::open(0.0, 1e4, "m/s");
 const TEMPERATURE: Accept = Accept::open(-273.0, 1000.0, "degC");
@@ -13,7 +14,8 @@ const HARDWARE_DELAY: Accept = Accept::open(-1.0, 1.0, "s");
 const TOF_STD: Accept = Accept::open(0.0, 1.0, "s");
 const N_R: Accept = Accept::open(0.0, 1.0, "s/m");
 const N_GRAD: Accept = Accept::open(-1e-3, 1e-3, "s/m^2");
-const POSITION: Accept = Accept::finite("m");
+
+const POSITION_WHAT: &str = "[x, y, z], each in [-50, 50] m";
 
 /// The default standard deviation of one TOF reading, s.
 pub const DEFAULT_TOF_STD_S: f64 = 1e-7;
@@ -138,7 +140,7 @@ pub struct MicrophoneEntry {
 pub struct Mics {
     /// Names in file order (trimmed, unique, non-empty).
     pub names: Vec<String>,
-    /// Positions, m (finite).
+    /// Positions, m (each coordinate in [-50, 50]; each microphone within 5 m of two others).
     pub positions_m: Vec<Point3<f64>>,
     /// Standard deviations of one TOF reading, s, in (0, 1).
     pub sigmas_s: Vec<f64>,
@@ -160,15 +162,19 @@ const ATMOSPHERE: [&str; 3] = ["sound_speed_m_per_s", "temperature_c", "inverse_
 ///
 /// Accepted (see `docs/formats-acoustics.md`): exactly one of `sound_speed_m_per_s`
 /// (0, 10000) m/s, `temperature_c` (-273, 1000) degC or `[inverse_speed]`
-/// (`n_r_s_per_m` (0, 1) s/m, `n_grad_s_per_m2` (-1e-3, 1e-3) s/m^2, `reference_m` finite);
-/// `hardware_delay_s` (-1, 1) s, default 0; `tof_std_s` (0, 1) s, default 1e-7; at least 3
-/// `[[microphone]]` entries with a non-empty unique `name`, a finite `position_m` and an
-/// optional `tof_std_s` in (0, 1) s. Unknown keys are rejected. Integers are accepted
-/// where numbers are.
+/// (`n_r_s_per_m` (0, 1) s/m, `n_grad_s_per_m2` (-1e-3, 1e-3) s/m^2, `reference_m` a
+/// position); `hardware_delay_s` (-1, 1) s, default 0; `tof_std_s` (0, 1) s, default 1e-7;
+/// at least 3 `[[microphone]]` entries with a non-empty unique `name`, a `position_m` and an
+/// optional `tof_std_s` in (0, 1) s. Positions are in metres, each coordinate in
+/// [-[`super::MAX_POSITION_M`], [`super::MAX_POSITION_M`]] (a larger one is reported as
+/// looking like millimetres), and every microphone has at least two others within
+/// [`super::MAX_MICROPHONE_NEIGHBOUR_M`] (the sensor's reach, see there). Unknown keys are
+/// rejected. Integers are accepted where numbers are.
 ///
 /// # Errors
 /// [`crate::IngestError::Toml`], located at the offending value, naming the field and the
 /// accepted range. Never panics.
+///
 ///
 /// ```
 /// let text = "sound_speed_m_per_s = 343.2\n\
@@ -178,7 +184,15 @@ const ATMOSPHERE: [&str; 3] = ["sound_speed_m_per_s", "temperature_c", "inverse_
 /// let e = ultrapose_ingest::setup::parse_mics(text.as_bytes(), "mics.toml").unwrap_err();
 /// assert_eq!(
 ///     e.to_string(),
-///     "mics.toml:7:20: microphone[1].position_m[1]: inf is not finite; accepted: a finite number, m"
+///     "mics.toml:7:20: microphone[1].position_m[1]: inf is not finite; accepted: [-50, 50] m"
+/// );
+/// // Millimetres:
+/// let mm = text.replace("inf", "149").replace("[1.5, 0.149", "[1500, 149");
+/// let e = ultrapose_ingest::setup::parse_mics(mm.as_bytes(), "mics.toml").unwrap_err();
+/// assert_eq!(
+///     e.to_string(),
+///     "mics.toml:4:15: microphone[0].position_m[0]: 1500 is outside the accepted range \
+///      [-50, 50] m (positions are in metres: if this is 1500 mm, write 1.5)"
 /// );
 /// ```
 pub fn parse_mics(data: &[u8], source_name: &str) -> crate::Result<Mics> {
@@ -262,7 +276,7 @@ fn mics(doc: &Doc<'_>, root: &Table<'_, '_>) -> Result<Mics, FieldError> {
                 N_GRAD,
             )?;
             let reference = doc.vec3(
-                doc.required(&s, "reference_m", "[x, y, z], finite numbers, m")?,
+                doc.required(&s, "reference_m", POSITION_WHAT)?,
                 &field("reference_m"),
                 POSITION,
             )?;
@@ -300,6 +314,7 @@ fn mics(doc: &Doc<'_>, root: &Table<'_, '_>) -> Result<Mics, FieldError> {
         model,
     };
     let mut name_lines = Vec::with_capacity(entries.len());
+    let mut position_spans = Vec::with_capacity(entries.len());
     for (i, (map, span)) in entries.iter().enumerate() {
         let path = format!("microphone[{i}]");
         let t = Table {
@@ -328,16 +343,21 @@ fn mics(doc: &Doc<'_>, root: &Table<'_, '_>) -> Result<Mics, FieldError> {
                 ),
             ));
         }
-        let position = doc.vec3(
-            doc.required(&t, "position_m", "[x, y, z], finite numbers, m")?,
-            &join(&path, "position_m"),
-            POSITION,
-        )?;
+        let position_value = doc.required(&t, "position_m", POSITION_WHAT)?;
+        let position = doc.vec3(position_value, &join(&path, "position_m"), POSITION)?;
+        position_spans.push(position_value.span());
         let sigma = doc.opt_number(&t, "tof_std_s", TOF_STD)?.unwrap_or(tof_std);
         name_lines.push(doc.line_of(&name_value.span()));
         mics.names.push(name.to_string());
         mics.positions_m.push(Point3::from(position));
         mics.sigmas_s.push(sigma);
+    }
+    if let Some((i, message)) = isolated_microphone(&mics.names, &mics.positions_m) {
+        return Err(doc.err(
+            position_spans[i].clone(),
+            format!("microphone[{i}].position_m"),
+            message,
+        ));
     }
     Ok(mics)
 }
@@ -371,7 +391,7 @@ mod tests {
                 .enumerate()
                 .map(|(i, n)| MicrophoneEntry {
                     name: (*n).into(),
-                    position_m: [1.0 / 3.0, -1e-9 * i as f64, 12345678.9],
+                    position_m: [1.0 / 3.0, -1e-9 * i as f64, 12.3456789],
                     tof_std_s: (i == 1).then_some(2.5e-7),
                 })
                 .collect(),
@@ -398,7 +418,7 @@ mod tests {
         assert_eq!(m.names, ["M\"1", "M2", "M3"]);
         assert_eq!(
             m.positions_m[2].coords.as_slice(),
-            [1.0 / 3.0, -2e-9, 12345678.9]
+            [1.0 / 3.0, -2e-9, 12.3456789]
         );
         assert_eq!(m.sigmas_s, [1e-7, 2.5e-7, 1e-7]);
     }

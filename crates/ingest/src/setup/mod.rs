@@ -1,5 +1,6 @@
 //! The setup files of `ultrapose locate`, `calibrate-mics`, `noise fit` and `track`:
-//! `MICS.toml` (microphones and atmosphere, `docs/formats-acoustics.md`), `TOF.csv` (the TOF
+//! `MICS.toml` (microphones and atmosphere, `docs/formats-acoustics.md`), the geometry file
+//! of `noise fit`, `TOF.csv` (the TOF
 //! samples of `locate`), `CAL.csv` (the calibration data of `calibrate-mics`), the recording
 //! of `noise fit`, `REF.toml` (reference senders) and the joints CSV of `--joints`
 //! (`docs/formats-measurements.md`), and `NOISE.toml`, the fitted turbulence model of
@@ -10,7 +11,8 @@
 //! column, the field and the accepted range:
 //!
 //! ```text
-//! mics.toml:7:20: microphone[1].position_m[1]: inf is not finite; accepted: a finite number, m
+//! mics.toml:7:20: microphone[1].position_m[1]: inf is not finite; accepted: [-50, 50] m
+//! mics.toml:4:15: microphone[0].position_m[0]: 1500 is outside the accepted range [-50, 50] m (positions are in metres: if this is 1500 mm, write 1.5)
 //! ref.toml:1:12: period_s: 0 is outside the accepted range (0, 5] s
 //! mics.toml:10:1: microphone: 2 [[microphone]] entries; accepted: at least 3
 //! joints.csv: line 3, column q2_rad (character 10): "x" is not a number; accepted: a finite angle, rad
@@ -40,10 +42,12 @@ pub const MAX_SETUP_FILE_BYTES: usize = 1 << 20;
 
 mod cal;
 mod doc;
+mod geometry;
 mod joints;
 mod mics;
 mod noise_model;
 mod noise_record;
+mod position;
 mod reference;
 mod table;
 #[cfg(test)]
@@ -53,6 +57,7 @@ mod tof;
 pub use cal::{
     CAL_POSITION_COLUMNS, CalData, CalReader, CalRow, MAX_CAL_COORDINATE_M, read_calibration,
 };
+pub use geometry::{GeometryChannel, MAX_GEOMETRY_RAY_M, NoiseGeometry, parse_noise_geometry};
 pub use noise_model::{
     MAX_TIME_MODEL_POLES, NOISE_MODEL_VERSION, NoiseKernel, NoiseModelFile, NoiseModelProvenance,
     NoiseModelUncertainty, parse_noise_model,
@@ -69,6 +74,7 @@ pub use mics::{
     DEFAULT_TOF_STD_S, InverseSpeedSection, MicrophoneEntry, Mics, MicsFile, parse_mics,
     toml_number,
 };
+pub use position::{MAX_MICROPHONE_NEIGHBOUR_M, MAX_POSITION_M, check_coordinate_m};
 pub use reference::{
     DEFAULT_N_R_PSEUDO_NOISE, DEFAULT_REFERENCE_PERIOD_S, MAX_REFERENCES, References,
     parse_references,

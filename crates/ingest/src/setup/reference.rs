@@ -5,6 +5,7 @@ use nalgebra::Point3;
 use ultrapose_input::FieldError;
 
 use super::doc::{Accept, Doc, Table, join};
+use super::position::POSITION;
 
 // Up to 10x the thesis's 0.5 s: a longer period breaks the discretization of the turbulence
 // model in the reference filter (from about 9 s at the thesis's time model).
@@ -13,7 +14,6 @@ const PERIOD: Accept = Accept::open_closed(0.0, 5.0, "s");
 // far beyond any room; from about 1e-6 the reference filter's steady-state gain is no longer
 // computable.
 const PSEUDO_NOISE: Accept = Accept::open_closed(0.0, 1e-7, "(s/m)^2/s");
-const POSITION: Accept = Accept::finite("m");
 
 /// The default reference filter period, s (2 Hz, Sec. 7.2.2).
 pub const DEFAULT_REFERENCE_PERIOD_S: f64 = 0.5;
@@ -35,7 +35,7 @@ pub const MAX_REFERENCES: usize = 16;
 pub struct References {
     /// Sender names as in the input (trimmed, unique, non-empty), in file order.
     pub names: Vec<String>,
-    /// Their fixed positions, m (finite).
+    /// Their fixed positions, m (each coordinate in [-50, 50]).
     pub positions: Vec<Point3<f64>>,
     /// Reference filter period, s, in (0, 5].
     pub period_s: f64,
@@ -47,7 +47,9 @@ pub struct References {
 ///
 /// Accepted: `period_s` in (0, 5] s (default 0.5), `n_r_pseudo_noise` in (0, 1e-7]
 /// (s/m)^2/s (default 1e-13), 1 to 16 `[[reference]]` entries with a non-empty unique
-/// `sender` and a finite `position_m`. Unknown keys are rejected.
+/// `sender` and a `position_m` in metres, each coordinate in [-[`super::MAX_POSITION_M`],
+/// [`super::MAX_POSITION_M`]] (a larger one is reported as looking like millimetres).
+/// Unknown keys are rejected.
 ///
 /// # Errors
 /// [`crate::IngestError::Toml`], located at the offending value, naming the field and the
@@ -122,7 +124,7 @@ fn references(doc: &Doc<'_>, root: &Table<'_, '_>) -> Result<References, FieldEr
             ));
         }
         let position = doc.vec3(
-            doc.required(&t, "position_m", "[x, y, z], finite numbers, m")?,
+            doc.required(&t, "position_m", "[x, y, z], each in [-50, 50] m")?,
             &join(&path, "position_m"),
             POSITION,
         )?;
