@@ -141,6 +141,11 @@ pub struct EkfOutput {
     pub missing: u32,
     /// Sum of the normalized squared innovations `nu^2 / S` of the used readings (NIS).
     pub nis: f64,
+    /// Sum of the squared innovations over the measurement variance alone, `nu^2 / R`, of
+    /// the used readings: its mean per reading bounds from above the share of `R` that
+    /// changes from sample to sample (the innovations do not show noise slower than the
+    /// filter), whatever the state's covariance.
+    pub nis_r: f64,
 }
 
 /// Running counts of a filter.
@@ -455,6 +460,7 @@ impl Ekf {
             rejected: 0,
             missing: 0,
             nis: 0.0,
+            nis_r: 0.0,
         };
         let core = &mut state.core;
         self.predict(core, qa);
@@ -503,6 +509,7 @@ impl Ekf {
                                 scalar_update(core, nu, s, &g, r);
                                 out.accepted += 1;
                                 out.nis += nu * nu / s;
+                                out.nis_r += nu * nu / r;
                                 used = Some(tof);
                             }
                         }

@@ -24,6 +24,8 @@ pub struct ChannelNoise {
     p1_m2: f64,
     background_std_s: f64,
     reverberation_std_at_1m_s: f64,
+    /// The turbulence variance is the same for every ray length ([`Self::per_reading`]).
+    flat: bool,
 }
 
 impl ChannelNoise {
@@ -46,6 +48,45 @@ impl ChannelNoise {
             p1_m2,
             background_std_s,
             reverberation_std_at_1m_s,
+            flat: false,
+        })
+    }
+
+    /// One STD `std_s` (s, > 0) for every reading whatever the ray's length: the meaning of
+    /// `tof_std_s` in MICS.toml (the STD of one reading, as `locate` and `calibrate-mics`
+    /// use it). All of it is taken as turbulence for the compensation (Sec. 7.2.4: the
+    /// variance is scaled by `1 - C_r^2` when compensated, with the gains of `kernel`), but
+    /// it does not follow the ray's length ([`Self::turbulence_follows_distance`] is false):
+    /// how much of it is slow is not known (the tracker learns it from the innovations).
+    pub fn per_reading(kernel: SpaceKernel, std_s: f64) -> Result<Self> {
+        positive("tof_std_s", std_s)?;
+        Ok(Self {
+            kernel,
+            turbulence_std_at_1m_s: std_s,
+            p1_m2: unit_ray_variance(&kernel, 1.0),
+            background_std_s: 0.0,
+            reverberation_std_at_1m_s: 0.0,
+            flat: true,
+        })
+    }
+
+    /// Whether the turbulence variance follows the ray's length (6.13) (false for
+    /// [`Self::per_reading`]: one variance for every reading).
+    pub fn turbulence_follows_distance(&self) -> bool {
+        !self.flat
+    }
+
+    /// The same model with every STD multiplied by `factor` (> 0).
+    ///
+    /// # Errors
+    /// [`crate::EstimationError::OutOfRange`] for a factor that is not finite and positive.
+    pub fn scaled(&self, factor: f64) -> Result<Self> {
+        positive("noise scale", factor)?;
+        Ok(Self {
+            turbulence_std_at_1m_s: self.turbulence_std_at_1m_s * factor,
+            background_std_s: self.background_std_s * factor,
+            reverberation_std_at_1m_s: self.reverberation_std_at_1m_s * factor,
+            ..*self
         })
     }
 
@@ -80,7 +121,7 @@ impl ChannelNoise {
     pub fn kernel(&self) -> &SpaceKernel {
         &self.kernel
     }
-    /// Turbulence STD of a 1 m ray, s.
+    /// Turbulence STD of a 1 m ray, s (of every ray for [`Self::per_reading`]).
     pub fn turbulence_std_at_1m_s(&self) -> f64 {
         self.turbulence_std_at_1m_s
     }
@@ -94,10 +135,14 @@ impl ChannelNoise {
     }
 
     /// Turbulence variance of a ray of length `distance_m`, s^2: `sigma_1m^2 P_II(d)/P_II(1 m)`
-    /// with the closed form (6.13). Cheap (a few exponentials), does not allocate.
+    /// with the closed form (6.13) (`sigma^2` for every length with [`Self::per_reading`]).
+    /// Cheap (a few exponentials), does not allocate.
     #[inline]
     pub fn turbulence_variance_s2(&self, distance_m: f64) -> f64 {
         let s = self.turbulence_std_at_1m_s;
+        if self.flat {
+            return s * s;
+        }
         s * s * unit_ray_variance(&self.kernel, distance_m.abs()) / self.p1_m2
     }
 

@@ -32,7 +32,7 @@ use ultrapose_acoustics::consistency::{ChiSquareTest, P_VALUE_THRESHOLD, chi_squ
 use ultrapose_acoustics::multilateration::{Fix, NlsOptions, TofModel, locate};
 use ultrapose_acoustics::tof::{inverse_velocity_tof, inverse_velocity_tof_gradient};
 
-use ultrapose_turbulence::space::SpaceKernel;
+use ultrapose_turbulence::space::{Ray, SpaceKernel, p_ii};
 use ultrapose_turbulence::time::GaussMarkov;
 
 use crate::ekf::EkfConfig;
@@ -329,16 +329,25 @@ impl TrackerConfig {
         // The EKF models all TOF noise as white with one strength (Sec. 7.2.3); the reference
         // filter's turbulence model gets the same strength at 1 m. A room's model replaces
         // both, and the thesis's time model of the reference filters.
-        let (noise, time_model, fix_tof_std_s) = match &setup.noise_model {
+        //
+        // Without a model `tof_std_s` is the STD of one reading whatever the ray's length
+        // (as `locate` and `calibrate-mics` use it): the EKF's noise is white of that STD. The
+        // reference filters and the compensation need a turbulence model: the thesis's shape
+        // (0.6 m exponential kernel, third-order time model) with all of a 1 m ray's reading
+        // noise taken as turbulence. How much of the readings' noise is slow (and so is not
+        // averaged by the filter) is then learnt from the innovations (TrackOutput::
+        // covariance_m2).
+        let (noise, reference_noise, time_model, fix_tof_std_s) = match &setup.noise_model {
             None => {
                 let kernel = SpaceKernel::exponential(0.6).map_err(turb("TOF noise kernel"))?;
                 (
+                    ChannelNoise::per_reading(kernel, setup.tof_std_s)?,
                     ChannelNoise::new(kernel, setup.tof_std_s, 0.0, 0.0)?,
                     None,
                     setup.tof_std_s,
                 )
             }
-            Some(m) => (m.channel, Some(&m.time_model), m.std_at_1m_s()),
+            Some(m) => (m.channel, m.channel, Some(&m.time_model), m.std_at_1m_s()),
         };
         let mut ekf = EkfConfig::new(mics.clone(), noise, setup.qa_m2_per_s3);
         ekf.sample_period_s = ts;
@@ -355,7 +364,7 @@ impl TrackerConfig {
         let period_ticks = ((setup.reference_period_s / ts).round() as u32).max(1);
         let mut references = Vec::with_capacity(positions.len());
         for p in positions {
-            let mut rc = ReferenceFilterConfig::thesis(p, mics.clone(), noise)?;
+            let mut rc = ReferenceFilterConfig::thesis(p, mics.clone(), reference_noise)?;
             if let Some(t) = time_model {
                 rc.time_model = t.clone();
             }
@@ -458,8 +467,41 @@ pub struct TrackOutput {
     pub position_m: Point3<f64>,
     /// Velocity estimate, m/s (with robot nominals: the kinematic error's rate).
     pub velocity_m_per_s: Vector3<f64>,
-    /// Covariance of the position, m^2.
+    /// The EKF's own covariance of the position, m^2. The EKF models the TOF noise as
+    /// white (Sec. 7.2.3); the turbulence is correlated over seconds and across rays, so
+    /// averaging over many samples shrinks this covariance more than the errors: use
+    /// [`Self::error_covariance_m2`] for the uncertainty of the position.
     pub position_covariance_m2: Matrix3<f64>,
+    /// The covariance of the position error, m^2: the filter's covariance plus the part of
+    /// the slowly varying (time-correlated) TOF noise that the filter cannot average out, the
+    /// static-fix covariance of that noise for the current geometry with the filter's
+    /// weights and the rays' spatial correlation (6.10) (the covariance analysis of a
+    /// suboptimal filter, Sec. 8.3.2, for noise much slower than the filter):
+    ///
+    /// `P_err = (1 - f s) P + A C A^T`, `A = (G^T W G)^-1 G^T W`,
+    ///
+    /// `G` the TOF gradients and `W = R^-1` the EKF's weights of the readings that updated
+    /// the filter, `C_ij = c_i c_j rho_ij + delta_ij e_i^2` the slow noise's covariance (`rho` the rays'
+    /// correlation under the kernel, recomputed when the sender moved more than
+    /// [`SLOW_NOISE_GEOMETRY_STEP_M`]), `f` the mean share of the slow noise in the EKF's
+    /// variances ([`Self::slow_noise_fraction`]) and `s <= 1` bounds the filter's covariance
+    /// removed by the trace of the static fix's `(G^T W G)^-1` (the filter has counted that
+    /// part as white, the slow part replaces it). The slow noise `c_i^2`: with a turbulence
+    /// model whose turbulence follows the ray's length (e.g. `--noise-model`) its turbulence
+    /// variance at the ray's length (times `1 - C_r^2` when compensated); with one STD per
+    /// reading ([`ChannelNoise::per_reading`], MICS.toml's `tof_std_s`) the share of the EKF's
+    /// variance that the innovations do not show, `1 - ` the running mean of `nu^2 / R` per
+    /// reading ([`crate::EkfOutput::nis_r`], over the last [`SLOW_NOISE_NIS_SAMPLES`]
+    /// samples; 1 before [`SLOW_NOISE_MIN_SAMPLES`]), times `1 - C_r^2` when compensated,
+    /// and a share [`REFERENCE_ERROR_SLOW_SHARE`] of the reference filters' error (the
+    /// compensation's extra variance), independent between channels. With fewer than three
+    /// readings the slow part of the
+    /// last sample with three is kept. Equal to [`Self::position_covariance_m2`] plus that
+    /// part; zero while [`TrackStatus::Initializing`].
+    pub error_covariance_m2: Matrix3<f64>,
+    /// The share of the EKF's measurement variance taken as slow in
+    /// [`Self::error_covariance_m2`], 0-1 (mean over the readings used).
+    pub slow_noise_fraction: f64,
     /// Channels whose reading updated the filter.
     pub accepted: u32,
     /// Normalized innovation squared of this sample: the sum of `nu_i^2 / S_i` over the
@@ -467,9 +509,10 @@ pub struct TrackOutput {
     /// against the state updated by the channels before it, so the terms are independent).
     /// For a consistent filter it is chi-square distributed with [`Self::nis_dof`] degrees
     /// of freedom (mean `nis_dof`; e.g. above 13.3 for 4 degrees of freedom in 1 % of the
-    /// samples): a running mean well above `nis_dof` means the TOF STD or `q_a` is too small
-    /// (or the noise is correlated, which the white model ignores), well below that they are
-    /// generous.
+    /// samples): a running mean well above `nis_dof` means the TOF STD or `q_a` is too small.
+    /// A mean well below does not mean they are generous: the innovations show only the
+    /// noise that changes between samples, and turbulence changes over seconds (the slow
+    /// part is in [`Self::error_covariance_m2`]).
     /// Gated readings are not in it. 0 while [`TrackStatus::Initializing`], at
     /// [`TrackStatus::Initialized`] and on a re-fix ([`Self::reacquired`]): there the EKF
     /// updates with the readings the fix came from, so the innovations are not independent
@@ -539,6 +582,37 @@ pub const INCONSISTENT_FIXES_SKIPPED: u32 = 25;
 /// [`TrackerConfig::max_gap_s`], so that the work of a gap is bounded whatever the sample
 /// period (2 s at 0.1 ms would be 20000 predictions).
 pub const MAX_BRIDGED_TICKS: u64 = 10_000;
+
+/// Samples of the running mean of the static-fix residuals of the drift test (five or more
+/// readings, see [`Tracker`], "Faulty channels"; 1 s at 50 Hz: a cumulative mean up to this
+/// many samples, then an exponential one of this time constant).
+pub const DRIFT_SAMPLES: u32 = 50;
+
+/// Samples of the drift test's mean before it may decide.
+pub const DRIFT_MIN_SAMPLES: u32 = 25;
+
+/// The sender's move after which the rays' spatial correlations of
+/// [`TrackOutput::error_covariance_m2`] are recomputed, m (a tenth of the thesis's 0.6 m
+/// correlation distance).
+pub const SLOW_NOISE_GEOMETRY_STEP_M: f64 = 0.05;
+
+/// The share of the compensation's extra variance (the reference filters' error of `eta`
+/// through the gains, [`crate::ekf::ChannelCompensation::extra_variance_s2`]) counted as slow
+/// noise in [`TrackOutput::error_covariance_m2`]. That variance is the marginal of the
+/// reference filter's turbulence states, whose errors are anticorrelated with those of its
+/// `n_r` (the reference readings fix their sum, not the split), which the EKF uses too: it
+/// overstates the error of the compensated prediction. 0.4 gives a mean NEES of 2-3.6 on
+/// compensated simulated recordings (docs/examples/user-installation.toml seeds 11-16; the
+/// thesis's TC1 layout moving and holding, seeds 0-3); 1 gives 1.0-1.8, 0 up to 11.
+pub const REFERENCE_ERROR_SLOW_SHARE: f64 = 0.4;
+
+/// Samples of the running mean of NIS per degree of freedom that estimates the slow share of
+/// white-modelled noise ([`TrackOutput::error_covariance_m2`]; 10 s at 50 Hz).
+pub const SLOW_NOISE_NIS_SAMPLES: u32 = 500;
+
+/// Samples with a NIS before the running mean is used; before, all of the noise is taken as
+/// slow (the cautious side).
+pub const SLOW_NOISE_MIN_SAMPLES: u32 = 25;
 
 /// Consecutive readings of an excluded channel that must agree with the estimate (within
 /// the gate) before it is used again.
@@ -834,6 +908,29 @@ pub struct Tracker {
     inconsistent_start: bool,
     /// Whether the microphones of the installation all lie on one plane.
     coplanar_installation: bool,
+    /// The error covariance's slow noise (TrackOutput::error_covariance_m2): the rays'
+    /// correlations (m x m) and where they were computed; the running mean of NIS per
+    /// degree of freedom and its samples; the last slow part.
+    slow_rho: Vec<f64>,
+    slow_at: Option<Point3<f64>>,
+    slow_nis_mean: f64,
+    slow_nis_count: u32,
+    slow_last: Matrix3<f64>,
+    /// Per channel scratch: weighted gradients `g_i / R_i`, slow STDs `c_i`, used.
+    slow_wg: Vec<Vector3<f64>>,
+    slow_c: Vec<f64>,
+    slow_e: Vec<f64>,
+    /// The drift test ([`DRIFT_SAMPLES`]): running mean of each channel's static-fix
+    /// residual, its samples, the channels in it; scratch (innovation, variance).
+    drift_mean: Vec<f64>,
+    drift_n: u32,
+    drift_set: u64,
+    drift_nu: Vec<f64>,
+    drift_v: Vec<f64>,
+    /// Per channel: excluded by the drift test (readmitted only after [`DRIFT_SAMPLES`]
+    /// agreeing readings whose mean agrees too), and the sum of their innovations.
+    drift_excluded: Vec<bool>,
+    readmit_sum: Vec<f64>,
 }
 
 impl Tracker {
@@ -921,6 +1018,21 @@ impl Tracker {
             noise_scale: 1.0,
             inconsistent_start: false,
             coplanar_installation,
+            slow_rho: vec![0.0; m * m],
+            slow_at: None,
+            slow_nis_mean: 0.0,
+            slow_nis_count: 0,
+            slow_last: Matrix3::zeros(),
+            slow_wg: vec![Vector3::zeros(); m],
+            slow_c: vec![0.0; m],
+            slow_e: vec![0.0; m],
+            drift_mean: vec![0.0; m],
+            drift_n: 0,
+            drift_set: 0,
+            drift_nu: vec![0.0; m],
+            drift_v: vec![0.0; m],
+            drift_excluded: vec![false; m],
+            readmit_sum: vec![0.0; m],
         })
     }
 
@@ -1387,13 +1499,7 @@ impl Tracker {
         let n_r = self.atmosphere().n_r_s_per_m;
         let mut ec = self.config.estimator.clone();
         ec.ekf.max_consecutive_rejections = u32::MAX;
-        let n = ec.ekf.noise;
-        ec.ekf.noise = ChannelNoise::new(
-            *n.kernel(),
-            n.turbulence_std_at_1m_s() * scale,
-            n.background_std_s() * scale,
-            n.reverberation_std_at_1m_s() * scale,
-        )?;
+        ec.ekf.noise = ec.ekf.noise.scaled(scale)?;
         let mut est = UltrasoundEstimator::new(ec)?;
         est.set_reference_phase(phase);
         let fresh = est.reference_filters()[0].atmosphere(&est.reference_states()[0]);
@@ -1543,6 +1649,8 @@ impl Tracker {
 
     fn exclude(&mut self, channel: usize) {
         self.excluded[channel] = true;
+        self.drift_excluded[channel] = false;
+        self.readmit_sum[channel] = 0.0;
         self.agree_run[channel] = 0;
         self.gated_run[channel] = 0;
     }
@@ -1718,6 +1826,8 @@ impl Tracker {
             position_m: Point3::origin(),
             velocity_m_per_s: Vector3::zeros(),
             position_covariance_m2: Matrix3::zeros(),
+            error_covariance_m2: Matrix3::zeros(),
+            slow_noise_fraction: 0.0,
             accepted: 0,
             nis: 0.0,
             nis_dof: 0,
@@ -1840,6 +1950,16 @@ impl Tracker {
                 nis = 0.0;
             }
         }
+        if !just_initialized && !out.reacquired {
+            if let Some(n) = self.drift_test(input, nominal, gated)? {
+                out.reacquired = true;
+                gated = 0;
+                accepted = n;
+                nis = 0.0;
+            }
+        } else {
+            self.drift_n = 0;
+        }
         self.check_excluded(input, nominal);
         let st = self.est.ekf_state();
         let x = st.x();
@@ -1859,6 +1979,20 @@ impl Tracker {
             out.nis = nis;
             out.nis_dof = accepted;
         }
+        let used = if out.reacquired {
+            // The re-fix's readings: all present, not excluded.
+            (0..m.min(64))
+                .filter(|&i| usable(input.tof_s[i]).is_some() && !self.excluded[i])
+                .fold(0u64, |mk, i| mk | 1 << i)
+        } else {
+            (0..m.min(64))
+                .filter(|&i| self.work[i].is_some() && gated & (1 << i) == 0)
+                .fold(0u64, |mk, i| mk | 1 << i)
+        };
+        let fast = (out.nis_dof > 0).then(|| r.nis_r / f64::from(out.nis_dof));
+        let (pe, f) = self.error_covariance(&out, used, fast)?;
+        out.error_covariance_m2 = pe;
+        out.slow_noise_fraction = f;
         out.degraded_observability = accepted < 3;
         out.unverified = accepted <= 3 && self.excluded.iter().any(|e| *e);
         out.reference_age_ticks = self.last_reference_tick.map(|l| k - l);
@@ -1870,6 +2004,303 @@ impl Tracker {
             ((mirror - y).norm() > 1e-3).then_some(mirror)
         });
         Ok(out)
+    }
+
+    /// [`TrackOutput::error_covariance_m2`] and the slow share of the noise for the readings
+    /// of `used` (bit per channel); `fast`: this sample's mean `nu^2 / R` per reading
+    /// ([`crate::EkfOutput::nis_r`]), if it has a chi-square NIS. Allocates only when the
+    /// geometry is recomputed.
+    fn error_covariance(
+        &mut self,
+        out: &TrackOutput,
+        used: u64,
+        fast: Option<f64>,
+    ) -> Result<(Matrix3<f64>, f64)> {
+        let pf = out.position_covariance_m2;
+        if let Some(x) = fast.filter(|x| x.is_finite()) {
+            self.slow_nis_count = self.slow_nis_count.saturating_add(1);
+            let n = self.slow_nis_count.min(SLOW_NOISE_NIS_SAMPLES);
+            self.slow_nis_mean += (x - self.slow_nis_mean) / f64::from(n);
+        }
+        let y = out.position_m;
+        let m = self.n_channels();
+        let ekf = self.est.ekf().config();
+        let noise = ekf.noise;
+        let kernel = *noise.kernel();
+        if self
+            .slow_at
+            .is_none_or(|a| (a - y).norm() > SLOW_NOISE_GEOMETRY_STEP_M)
+        {
+            let mics = &ekf.microphones;
+            for i in 0..m {
+                let ri = Ray::new(y, mics[i]);
+                let pii = p_ii(&kernel, &ri, &ri);
+                self.slow_rho[i * m + i] = 1.0;
+                for (j, mj) in mics.iter().enumerate().take(i) {
+                    let rj = Ray::new(y, *mj);
+                    let pjj = p_ii(&kernel, &rj, &rj);
+                    let den = (pii * pjj).sqrt();
+                    let r = if den > 0.0 {
+                        (p_ii(&kernel, &ri, &rj) / den).clamp(-1.0, 1.0)
+                    } else {
+                        0.0
+                    };
+                    self.slow_rho[i * m + j] = r;
+                    self.slow_rho[j * m + i] = r;
+                }
+            }
+            self.slow_at = Some(y);
+        }
+        let slow_share = self.slow_share();
+        let atm = self.atmosphere();
+        let comp = self.est.is_compensated().then(|| self.est.compensation());
+        let mut info = Matrix3::zeros();
+        let mut share = 0.0;
+        let mut n_used = 0;
+        for i in 0..m.min(64) {
+            self.slow_c[i] = 0.0;
+            self.slow_e[i] = 0.0;
+            self.slow_wg[i] = Vector3::zeros();
+            if used & (1 << i) == 0 {
+                continue;
+            }
+            let mic = &ekf.microphones[i];
+            let d = (mic - y).norm();
+            let (ratio, extra) = comp.map_or((1.0, 0.0), |c| {
+                (c[i].turbulence_ratio, c[i].extra_variance_s2.max(0.0))
+            });
+            let r = noise.variance_s2(d, ratio, extra);
+            if !(r.is_finite() && r > 0.0) {
+                continue;
+            }
+            // The turbulence left after compensation, correlated between rays as (6.10), and
+            // a share of the reference filters' error through the gains (independent between
+            // channels; REFERENCE_ERROR_SLOW_SHARE).
+            let c2 = slow_share * noise.turbulence_variance_s2(d) * ratio;
+            let g = inverse_velocity_tof_gradient(&atm, &y, mic);
+            self.slow_wg[i] = g / r;
+            self.slow_c[i] = c2.max(0.0).sqrt();
+            self.slow_e[i] = (extra * REFERENCE_ERROR_SLOW_SHARE).sqrt();
+            info += g * g.transpose() / r;
+            share += ((c2 + extra * REFERENCE_ERROR_SLOW_SHARE) / r).clamp(0.0, 1.0);
+            n_used += 1;
+        }
+        let f = if n_used > 0 {
+            share / f64::from(n_used)
+        } else {
+            0.0
+        };
+        let fix_cov = (n_used >= 3).then(|| info.try_inverse()).flatten();
+        let removed = if let Some(mi) = fix_cov {
+            let mut nm = Matrix3::zeros();
+            for i in 0..m {
+                nm += self.slow_wg[i] * self.slow_wg[i].transpose() * self.slow_e[i].powi(2);
+                if self.slow_c[i] == 0.0 {
+                    continue;
+                }
+                for j in 0..m {
+                    if self.slow_c[j] == 0.0 {
+                        continue;
+                    }
+                    let cij = self.slow_c[i] * self.slow_c[j] * self.slow_rho[i * m + j];
+                    nm += self.slow_wg[i] * self.slow_wg[j].transpose() * cij;
+                }
+            }
+            let slow = mi * nm * mi;
+            self.slow_last = (slow + slow.transpose()) * 0.5;
+            let tp = pf.trace();
+            let scale = if tp > 0.0 {
+                (mi.trace() / tp).min(1.0)
+            } else {
+                0.0
+            };
+            f * scale
+        } else {
+            0.0
+        };
+        let pe = pf * (1.0 - removed) + self.slow_last;
+        Ok(((pe + pe.transpose()) * 0.5, f))
+    }
+
+    /// The slow share of the turbulence part of the EKF's noise: 1 for a model whose
+    /// turbulence follows the ray's length (its white parts are separate); for one STD per
+    /// reading learnt from the innovations (1 until [`SLOW_NOISE_MIN_SAMPLES`]).
+    fn slow_share(&self) -> f64 {
+        let follows = self.est.ekf().config().noise.turbulence_follows_distance();
+        if follows || self.slow_nis_count < SLOW_NOISE_MIN_SAMPLES {
+            1.0
+        } else {
+            (1.0 - self.slow_nis_mean).clamp(0.0, 1.0)
+        }
+    }
+
+    /// The slow variance of a reading (s^2) at distance `d_m` with the compensation's
+    /// turbulence ratio and extra variance, as in [`TrackOutput::error_covariance_m2`].
+    fn slow_variance_s2(&self, d_m: f64, ratio: f64, extra_s2: f64) -> f64 {
+        let noise = &self.est.ekf().config().noise;
+        self.slow_share() * noise.turbulence_variance_s2(d_m) * ratio
+            + REFERENCE_ERROR_SLOW_SHARE * extra_s2
+    }
+
+    /// The drift test (five or more readings): a receiver whose readings drift slowly (a
+    /// few us/s) is followed by the filter, which then gates the healthy channels, before
+    /// its own innovations leave the gate. While no reading is gated, each sample's readings
+    /// (not excluded) are fitted by one Gauss-Newton step from the estimate, weighted by the
+    /// variance `v_i = R_i / n + c_i^2` of a mean over `n` samples (`c_i^2` the slow noise of
+    /// [`TrackOutput::error_covariance_m2`], which does not average out); the residuals are
+    /// averaged over [`DRIFT_SAMPLES`] (reset when the set of channels changes). With the
+    /// mean residual `r`, `T = sum r_i^2 / v_i` is chi-square with `k - 3` degrees of
+    /// freedom, and `T_i = T - r_i^2 / (v_i (1 - h_ii))` (`h_ii` the leverage) is what is
+    /// left without a bias on channel `i` (`k - 4`). When `T` is implausible (p below
+    /// [`P_VALUE_THRESHOLD`]), exactly one `T_i` is plausible (p at least 1e-2) and every
+    /// other below [`CONFIRM_P_VALUE`], channel `i` is excluded and the filter re-fixed
+    /// without it if far. Returns the readings of the re-fix, if any. Does not allocate.
+    fn drift_test(
+        &mut self,
+        input: &TrackerInput<'_>,
+        nominal: Point3<f64>,
+        gated: u64,
+    ) -> Result<Option<u32>> {
+        let m = self.n_channels();
+        // A gated reading is far off: the gate's decision (decide_persistent) handles it, and
+        // the linear fit below would not (its error is not linear in so large a bias).
+        if gated != 0 {
+            self.drift_n = 0;
+            return Ok(None);
+        }
+        let mut set = 0u64;
+        if m <= 64 {
+            for i in 0..m {
+                if usable(input.tof_s[i]).is_some() && !self.excluded[i] {
+                    set |= 1 << i;
+                }
+            }
+        }
+        let k = set.count_ones();
+        if k < 5 {
+            self.drift_n = 0;
+            return Ok(None);
+        }
+        if set != self.drift_set {
+            self.drift_set = set;
+            self.drift_n = 0;
+        }
+        let y = nominal + self.est.ekf_state().x().fixed_rows::<3>(0);
+        let atm = self.atmosphere();
+        let comp = self.est.is_compensated().then(|| self.est.compensation());
+        let n_next = self.drift_n.saturating_add(1);
+        let n_eff = if n_next <= DRIFT_SAMPLES {
+            f64::from(n_next)
+        } else {
+            let a = 1.0 / f64::from(DRIFT_SAMPLES);
+            (2.0 - a) / a
+        };
+        let mut info = Matrix3::zeros();
+        let mut rhs = Vector3::zeros();
+        for i in 0..m {
+            if set & (1 << i) == 0 {
+                continue;
+            }
+            let mic = self.est.ekf().config().microphones[i];
+            let (corr, ratio, extra) = comp.map_or((0.0, 1.0, 0.0), |c| {
+                (
+                    c[i].correction_s,
+                    c[i].turbulence_ratio,
+                    c[i].extra_variance_s2.max(0.0),
+                )
+            });
+            let d = (mic - y).norm();
+            let r = self.est.ekf().config().noise.variance_s2(d, ratio, extra);
+            let v = r / n_eff + self.slow_variance_s2(d, ratio, extra);
+            let z = usable(input.tof_s[i]).unwrap_or(0.0) - corr;
+            let nu = z - inverse_velocity_tof(&atm, &y, &mic);
+            if !(v.is_finite() && v > 0.0 && nu.is_finite()) {
+                self.drift_n = 0;
+                return Ok(None);
+            }
+            let g = inverse_velocity_tof_gradient(&atm, &y, &mic);
+            info += g * g.transpose() / v;
+            rhs += g * (nu / v);
+            self.drift_nu[i] = nu;
+            self.drift_v[i] = v;
+        }
+        let Some(cov) = info.try_inverse() else {
+            self.drift_n = 0;
+            return Ok(None);
+        };
+        let delta = cov * rhs;
+        let a = 1.0 / f64::from(n_next.min(DRIFT_SAMPLES));
+        for i in 0..m {
+            if set & (1 << i) == 0 {
+                continue;
+            }
+            let mic = self.est.ekf().config().microphones[i];
+            let g = inverse_velocity_tof_gradient(&atm, &y, &mic);
+            let res = self.drift_nu[i] - g.dot(&delta);
+            self.drift_mean[i] = if self.drift_n == 0 {
+                res
+            } else {
+                self.drift_mean[i] + a * (res - self.drift_mean[i])
+            };
+        }
+        self.drift_n = n_next;
+        if self.drift_n < DRIFT_MIN_SAMPLES {
+            return Ok(None);
+        }
+        let mut t = 0.0;
+        for i in 0..m {
+            if set & (1 << i) != 0 {
+                t += self.drift_mean[i] * self.drift_mean[i] / self.drift_v[i];
+            }
+        }
+        let dof = k as usize - 3;
+        let p_all = chi_square_p_value(t, dof);
+        if p_all.is_nan() || p_all >= P_VALUE_THRESHOLD {
+            return Ok(None);
+        }
+        let mut culprit = None;
+        let mut plausible = 0;
+        let mut clear = true;
+        for i in 0..m {
+            if set & (1 << i) == 0 {
+                continue;
+            }
+            let mic = self.est.ekf().config().microphones[i];
+            let g = inverse_velocity_tof_gradient(&atm, &y, &mic);
+            let h = (g.transpose() * cov * g)[(0, 0)] / self.drift_v[i];
+            if h >= 1.0 - 1e-9 {
+                continue;
+            }
+            let ti = t - self.drift_mean[i] * self.drift_mean[i] / (self.drift_v[i] * (1.0 - h));
+            let p = chi_square_p_value(ti.max(0.0), dof - 1);
+            if p >= 1e-2 {
+                plausible += 1;
+                culprit = Some(i);
+            } else if p >= CONFIRM_P_VALUE {
+                clear = false;
+            }
+        }
+        let (Some(c), 1, true) = (culprit, plausible, clear) else {
+            return Ok(None);
+        };
+        self.exclude(c);
+        self.drift_excluded[c] = true;
+        self.drift_n = 0;
+        // Re-fix without it if the filter, which followed it, is far from the others' fix.
+        for j in 0..m {
+            self.work[j] = usable(input.tof_s[j]).filter(|_| !self.excluded[j]);
+        }
+        let fix = self.fix_context(Some(y)).locate(&self.work, Some(y));
+        if let Some(f) = fix
+            && consistent(&f) != Some(false)
+            && self.far_from_estimate(&f, y)
+            && self.set_from_fix(&f, input.nominal_m)?
+        {
+            self.mirror_plane = None;
+            self.gated_run.iter_mut().for_each(|g| *g = 0);
+            return Ok(Some(f.channels as u32));
+        }
+        Ok(None)
     }
 
     fn excluded_mask(&self) -> u64 {
@@ -2082,6 +2513,15 @@ impl Tracker {
             return;
         }
         let atm = self.atmosphere();
+        let y0 = nominal + self.est.ekf_state().x().fixed_rows::<3>(0);
+        // The slow variance of each excluded channel (for the drift test's readmission).
+        let mut slow = [0.0f64; 64];
+        for (i, sv) in slow.iter_mut().enumerate().take(self.n_channels().min(64)) {
+            if self.excluded[i] && self.drift_excluded[i] {
+                let d = (self.est.ekf().config().microphones[i] - y0).norm();
+                *sv = self.slow_variance_s2(d, 1.0, 0.0);
+            }
+        }
         let st = self.est.ekf_state();
         let y = nominal + st.x().fixed_rows::<3>(0);
         let pp = st.covariance().fixed_view::<3, 3>(0, 0).into_owned();
@@ -2102,13 +2542,28 @@ impl Tracker {
             // when the sender passes its value: not a sign of recovery.
             if nu * nu <= gate * gate * s && self.same_run[i] < STUCK_SAMPLES {
                 self.agree_run[i] += 1;
-                if self.agree_run[i] >= READMIT_SAMPLES {
+                self.readmit_sum[i] += nu;
+                // A channel the drift test excluded agrees within the gate while its drift
+                // is small: it must agree over DRIFT_SAMPLES readings, and on average.
+                let n = f64::from(self.agree_run[i]);
+                let readmit = if self.drift_excluded[i] {
+                    let mean = self.readmit_sum[i] / n;
+                    let d = (mic - y).norm();
+                    let var = s / n + slow[i];
+                    self.agree_run[i] >= DRIFT_SAMPLES && mean * mean <= 9.0 * var && d > 0.0
+                } else {
+                    self.agree_run[i] >= READMIT_SAMPLES
+                };
+                if readmit {
                     self.excluded[i] = false;
+                    self.drift_excluded[i] = false;
                     self.agree_run[i] = 0;
+                    self.readmit_sum[i] = 0.0;
                     self.gated_run[i] = 0;
                 }
             } else {
                 self.agree_run[i] = 0;
+                self.readmit_sum[i] = 0.0;
             }
         }
     }
@@ -2132,12 +2587,20 @@ mod tests {
         let mut setup = InstallationSetup::new(mics, 2e-7, air);
         setup.references = vec![Point3::new(0.5, 0.2, 0.0)];
         let default = TrackerConfig::for_installation(setup.clone()).unwrap();
-        // None: the 0.6 m exponential kernel at tof_std_s, the thesis's time model.
+        // None: the EKF's noise is tof_std_s for every reading (its length does not matter);
+        // the reference filters take it as turbulence at 1 m with the 0.6 m exponential
+        // kernel and the thesis's time model.
         let n = default.estimator.ekf.noise;
         assert_eq!(n.kernel().correlation_distance_m(), 0.6);
-        assert_eq!(n.turbulence_std_at_1m_s(), 2e-7);
+        assert!(!n.turbulence_follows_distance());
+        for d in [0.5, 1.0, 2.0] {
+            assert_eq!(n.variance_s2(d, 1.0, 0.0), 2e-7 * 2e-7);
+        }
+        let rn = default.estimator.references[0].noise;
+        assert!(rn.turbulence_follows_distance());
+        assert_eq!(rn.turbulence_std_at_1m_s(), 2e-7);
         assert_eq!(
-            (n.background_std_s(), n.reverberation_std_at_1m_s()),
+            (rn.background_std_s(), rn.reverberation_std_at_1m_s()),
             (0.0, 0.0)
         );
         assert_eq!(

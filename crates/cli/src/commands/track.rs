@@ -8,7 +8,7 @@
 //! `ultrapose_estimation::tracking` (the tracker); this module wires them to files.
 
 use std::fs::File;
-use std::io::{BufRead, BufReader, BufWriter, Write};
+use std::io::{BufRead, BufReader, BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow, bail};
@@ -44,8 +44,12 @@ use crate::output_file::{OutputFile, check_not_an_input};
     missing channels, flags. Without --joints the sender is tracked with a constant-velocity\n\
     (double-integrator) model around its first fix; with --joints, around the PUMA 600's\n\
     nominal kinematics as in the thesis. A summary goes to standard error.\n\
-    The TOF noise is MICS.toml's tof_std_s with the thesis's turbulence model, or, with\n\
-    --noise-model NOISE.toml (from `noise fit --out`), the room's fitted model, which wins.\n\
+    The TOF noise is MICS.toml's tof_std_s, the STD of one reading whatever the ray's length\n\
+    (the reference filters and the compensation take it as turbulence of the thesis's\n\
+    shape, 0.6 m kernel and time model, of that STD at 1 m), or, with --noise-model\n\
+    NOISE.toml (from `noise fit --out`), the room's fitted model, which wins. covariance_m2\n\
+    adds to the filter's covariance (filter_covariance_m2) the slow turbulence it cannot\n\
+    average out.\n\
     Formats: docs/formats-measurements.md.")]
 pub struct TrackArgs {
     /// Microphone positions and atmosphere (TOML, docs/formats-acoustics.md).
@@ -222,9 +226,13 @@ struct OutLine<'a> {
     position_m: Option<[f64; 3]>,
     #[serde(skip_serializing_if = "Option::is_none")]
     velocity_m_per_s: Option<[f64; 3]>,
-    /// Upper triangle xx, xy, xz, yy, yz, zz.
+    /// The covariance of the position error (TrackOutput::error_covariance_m2: the filter's
+    /// plus the slow turbulence it cannot average out), upper triangle xx, xy, xz, yy, yz, zz.
     #[serde(skip_serializing_if = "Option::is_none")]
     covariance_m2: Option<[f64; 6]>,
+    /// The EKF's own covariance (white-noise model, Sec. 7.2.3), same layout.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    filter_covariance_m2: Option<[f64; 6]>,
     accepted: u32,
     /// While tracking (not at the first fix, `initialized`): the normalized innovation
     /// squared and its degrees of freedom.
@@ -292,6 +300,10 @@ struct Summary {
     /// Mean NIS per degree of freedom over the `tracking` lines (1 for a consistent
     /// filter; `null` without such lines).
     mean_nis_per_dof: Option<f64>,
+    /// The share of the EKF's measurement variance taken as slow (time-correlated: the
+    /// filter cannot average it) in covariance_m2 at the last tracking line (TrackOutput::
+    /// slow_noise_fraction; `null` without such lines).
+    slow_noise_fraction: Option<f64>,
     /// Lines with status `initializing`, by the reason: too few usable readings, failed
     /// fixes, readings that disagree.
     initializing_too_few_readings: u64,
@@ -375,6 +387,21 @@ fn round_step(s: f64) -> f64 {
     (s * 1e9).round() / 1e9
 }
 
+/// A time in a message: rounded to 1 ns (the float noise of `t - delay` removed), printed
+/// as the shortest decimal that reads back as that value (0.4742, not 0.47419999999999995).
+struct Secs(f64);
+
+impl std::fmt::Display for Secs {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let r = round_step(self.0);
+        if r.is_finite() && self.0.abs() < 1e9 {
+            write!(f, "{r}")
+        } else {
+            write!(f, "{}", self.0)
+        }
+    }
+}
+
 /// Where the output goes: standard output, or a file ([`OutputFile`]: a temporary file
 /// renamed at the end for a regular file or a new path, written straight through for a FIFO
 /// or device, the target of a symbolic link).
@@ -429,21 +456,86 @@ impl Sink {
 }
 
 /// The joints file: one row `time_s,q1_rad,q2_rad,q3_rad` per moving-sender sample, read by
-/// `ultrapose_ingest::setup::JointsReader` (errors name the file, line and column).
+/// `ultrapose_ingest::setup::JointsReader` (errors name the file, line and column). A joint's
+/// column may be `q<j>_deg` instead (degrees, as `calibrate-robot solve` accepts): the header
+/// is read here, handed to the reader with `_rad` names, and the angles converted.
 struct Joints {
-    reader: JointsReader<BufReader<File>>,
+    reader: JointsReader<Box<dyn BufRead>>,
     name: String,
     robot: Puma600,
+    /// Per joint: its column is in degrees.
+    degrees: [bool; 3],
+}
+
+/// The header cells of a joints file whose angles are in degrees (`q<j>_deg`) for joint j.
+fn joints_degree_columns(header: &str) -> Option<[bool; 3]> {
+    let cells: Vec<&str> = header
+        .trim_end_matches(['\r', '\n'])
+        .split(',')
+        .map(str::trim)
+        .collect();
+    if cells.len() != 4 || cells[0] != "time_s" {
+        return None;
+    }
+    let mut deg = [false; 3];
+    for (j, cell) in cells[1..].iter().enumerate() {
+        let rad = format!("q{}_rad", j + 1);
+        let dg = format!("q{}_deg", j + 1);
+        if *cell == dg {
+            deg[j] = true;
+        } else if *cell != rad {
+            return None;
+        }
+    }
+    deg.iter().any(|d| *d).then_some(deg)
 }
 
 impl Joints {
     fn open(path: &Path) -> Result<Self> {
         let f = File::open(path).with_context(|| format!("reading {}", path.display()))?;
         let name = path.display().to_string();
+        // The lines up to the header (comments, blank lines) are read here; a header with
+        // `_deg` columns is passed on with `_rad` names (the line numbers stay the same).
+        let mut inner = BufReader::new(f);
+        let mut head = String::new();
+        let mut degrees = [false; 3];
+        loop {
+            let mut line = String::new();
+            let n = (&mut inner)
+                .take(64 * 1024)
+                .read_line(&mut line)
+                .with_context(|| format!("reading {name}"))?;
+            if n == 0 {
+                break;
+            }
+            let t = line.trim();
+            if t.is_empty() || t.starts_with('#') {
+                head.push_str(&line);
+                continue;
+            }
+            if let Some(d) = joints_degree_columns(&line) {
+                degrees = d;
+                let eol = &line[line.trim_end_matches(['\r', '\n']).len()..];
+                head.push_str("time_s,q1_rad,q2_rad,q3_rad");
+                head.push_str(eol);
+            } else {
+                head.push_str(&line);
+            }
+            break;
+        }
+        let input: Box<dyn BufRead> =
+            Box::new(std::io::Cursor::new(head.into_bytes()).chain(inner));
+        let reader = JointsReader::new(input, name.clone()).map_err(|e| {
+            anyhow!(
+                "{e} (or q<j>_deg for a joint in degrees: time_s,q1_deg,q2_deg,q3_deg; \
+                 --joints takes the PUMA 600's first three joints)"
+            )
+        })?;
         Ok(Self {
-            reader: JointsReader::new(BufReader::new(f), name.clone())?,
+            reader,
             name,
             robot: Puma600::nominal(),
+            degrees,
         })
     }
 
@@ -451,8 +543,14 @@ impl Joints {
     /// within half a sample period).
     fn next_nominal(&mut self, time_s: f64, ts: f64) -> Result<Point3<f64>> {
         let row = self.reader.row_for(time_s, ts)?;
+        let mut q = row.q_rad;
+        for (v, d) in q.iter_mut().zip(self.degrees) {
+            if d {
+                *v = v.to_radians();
+            }
+        }
         self.robot
-            .try_forward(&Vector3::from(row.q_rad))
+            .try_forward(&Vector3::from(q))
             .map_err(|e| anyhow!("{}: line {}: {e}", self.name, row.line))
     }
 }
@@ -1029,14 +1127,16 @@ impl<'a> Run<'a> {
                             .tick_of(time_s)
                             .map_or(String::new(), |k| format!(" {k}"));
                         bail!(
-                            "{}: line {line}, field time_s: time {time_s} s is {} s after the \
-                             previous sample of the moving sender ({prev} s) and falls on the \
+                            "{}: line {line}, field time_s: time {} s is {} s after the \
+                             previous sample of the moving sender ({} s) and falls on the \
                              same filter tick{tick} (tick = round((time_s - t0) / Ts) with \
                              --sample-period-s {ts} s): each sample must fall on a later tick; \
                              give the data's sample period (--sample-period-s {}) or \
                              --skip-invalid to skip such samples",
                             self.source.source_name(),
+                            Secs(time_s),
                             round_step(d),
+                            Secs(prev),
                             round_step(d)
                         )
                     }
@@ -1168,6 +1268,7 @@ impl<'a> Run<'a> {
         let s = &self.summary;
         for (i, at) in self.excluded_at.iter().enumerate() {
             let Some((line, t)) = at else { continue };
+            let t = Secs(*t);
             let still = self.tracker.is_excluded(i);
             let then = match (still, self.readmitted[i]) {
                 (true, 0) => "it stayed excluded to the end".to_string(),
@@ -1198,7 +1299,7 @@ impl<'a> Run<'a> {
                 self.mics.names[i], s.excluded_readings
             ));
         }
-        if let Some((line, t)) = self.unverified_first
+        if let Some((line, t)) = self.unverified_first.map(|(l, t)| (l, Secs(t)))
             && !self.excluded_unchecked.iter().any(|u| *u)
         {
             out.push(format!(
@@ -1329,12 +1430,14 @@ impl<'a> Run<'a> {
             let since = match self.stale_since {
                 Some((line, t, Some(last))) => format!(
                     "; at the end no reference reading had been used since time {} s (stale \
-                     from line {line}, time {t} s, on): the reference sender stopped",
-                    round_step(last)
+                     from line {line}, time {} s, on): the reference sender stopped",
+                    Secs(last),
+                    Secs(t)
                 ),
                 Some((line, t, None)) => format!(
-                    "; no reference reading was used at all (stale from line {line}, time {t} \
-                     s, on): the reference senders' readings did not reach the filter"
+                    "; no reference reading was used at all (stale from line {line}, time {} \
+                     s, on): the reference senders' readings did not reach the filter",
+                    Secs(t)
                 ),
                 None => String::new(),
             };
@@ -1546,6 +1649,9 @@ impl<'a> Run<'a> {
                 _ => s.initializing_fix_failed += 1,
             }
         }
+        if out.status != TrackStatus::Initializing {
+            s.slow_noise_fraction = Some(out.slow_noise_fraction);
+        }
         if out.status == TrackStatus::Tracking && out.nis_dof > 0 {
             self.nis_sum += out.nis;
             self.nis_dof_sum += u64::from(out.nis_dof);
@@ -1615,7 +1721,16 @@ impl<'a> Run<'a> {
         } else if tracking {
             self.stale_since = None;
         }
-        let c = &out.position_covariance_m2;
+        let upper = |c: &nalgebra::Matrix3<f64>| {
+            [
+                c[(0, 0)],
+                c[(0, 1)],
+                c[(0, 2)],
+                c[(1, 1)],
+                c[(1, 2)],
+                c[(2, 2)],
+            ]
+        };
         let line_out = OutLine {
             line,
             time_s,
@@ -1628,16 +1743,8 @@ impl<'a> Run<'a> {
             },
             position_m: tracking.then(|| out.position_m.coords.into()),
             velocity_m_per_s: tracking.then(|| out.velocity_m_per_s.into()),
-            covariance_m2: tracking.then(|| {
-                [
-                    c[(0, 0)],
-                    c[(0, 1)],
-                    c[(0, 2)],
-                    c[(1, 1)],
-                    c[(1, 2)],
-                    c[(2, 2)],
-                ]
-            }),
+            covariance_m2: tracking.then(|| upper(&out.error_covariance_m2)),
+            filter_covariance_m2: tracking.then(|| upper(&out.position_covariance_m2)),
             accepted: out.accepted,
             // Not at the first fix: the EKF updates with the fix's own readings there, so
             // the NIS would be biased low (TrackOutput::nis).
@@ -1658,5 +1765,20 @@ impl<'a> Run<'a> {
         serde_json::to_writer(&mut buf, &line_out)?;
         self.text = String::from_utf8(buf).context("serde_json writes UTF-8")?;
         self.sink.write_line(&self.text)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Secs;
+
+    #[test]
+    fn times_in_messages_have_no_float_noise() {
+        // 20.4742 - 20.0 prints as 0.47419999999999973 with `{}`.
+        assert_eq!(Secs(20.4742 - 20.0).to_string(), "0.4742");
+        assert_eq!(Secs(0.47419999999999995).to_string(), "0.4742");
+        assert_eq!(Secs(-0.0058).to_string(), "-0.0058");
+        assert_eq!(Secs(12.0).to_string(), "12");
+        assert_eq!(Secs(f64::NAN).to_string(), "NaN");
     }
 }
