@@ -45,7 +45,7 @@ fn mics_in_millimetres(dir: &Path) -> String {
     path.to_str().unwrap().to_string()
 }
 
-const MM_MESSAGE: &str = "mics_mm.toml:13:15: microphone[0].position_m[0]: 1500 is outside the \
+const MM_MESSAGE: &str = "mics_mm.toml:14:15: microphone[0].position_m[0]: 1500 is outside the \
     accepted range [-50, 50] m (positions are in metres: if this is 1500 mm, write 1.5)";
 
 #[test]
@@ -110,7 +110,7 @@ fn an_isolated_microphone_is_refused_naming_its_neighbours() {
             tof.to_str().unwrap(),
         ],
         &[
-            "mics.toml:17:14: microphone[1].position_m: the nearest other microphones are",
+            "mics.toml:19:14: microphone[1].position_m: the nearest other microphones are",
             "accepted: at least two other microphones within 5 m",
         ],
     );

@@ -482,6 +482,8 @@ pub struct UltrasoundSensor {
     prev_joints: Option<Vector3<f64>>,
     /// STD of one reading at 1 m, all noise parts, s (for recordings).
     tof_std_at_1m_s: f64,
+    /// The noise of one reading by ray length (for recordings).
+    reading_noise: ultrapose_estimation::noise::ChannelNoise,
     /// The readings, when recording ([`UltrasoundSensor::record`]).
     recording: Option<SensorRecording>,
     moving_noise: Vec<f64>,
@@ -627,6 +629,9 @@ impl UltrasoundSensor {
                 + config.noise_set.reverberation_std_at_1m_s.powi(2)
                 + config.noise_set.turbulence_std_at_1m_s.powi(2))
             .sqrt(),
+            reading_noise: ultrapose_estimation::noise::ChannelNoise::from_noise_set(
+                &config.noise_set,
+            )?,
             recording: None,
             moving_noise: vec![0.0; m],
             reference_noise: vec![0.0; m * nr],
@@ -720,6 +725,7 @@ impl UltrasoundSensor {
                 .first()
                 .map_or(0.0, |f| f.config().n_r_pseudo_noise),
             tof_std_at_1m_s: self.tof_std_at_1m_s,
+            reading_noise: self.reading_noise,
         };
         self.recording = Some(SensorRecording::with_capacity(setup, samples));
     }

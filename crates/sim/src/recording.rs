@@ -23,6 +23,7 @@
 
 use nalgebra::{Point3, Vector3};
 use ultrapose_acoustics::atmosphere::InverseSpeedModel;
+use ultrapose_estimation::noise::ChannelNoise;
 
 /// One controller sample of a [`SensorRecording`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -70,6 +71,7 @@ pub struct SensorRecording {
     reference_period_samples: u32,
     n_r_pseudo_noise: f64,
     tof_std_at_1m_s: f64,
+    reading_noise: ChannelNoise,
     samples: Vec<RecordedSample>,
     moving_tof_s: Vec<Option<f64>>,
     reference_pulses: Vec<RecordedReferencePulse>,
@@ -95,6 +97,8 @@ pub(crate) struct RecordingSetup {
     pub(crate) n_r_pseudo_noise: f64,
     /// Standard deviation of one TOF reading at 1 m, all noise parts, s.
     pub(crate) tof_std_at_1m_s: f64,
+    /// The noise of one reading by ray length (turbulence by (6.13), reverberation, background).
+    pub(crate) reading_noise: ChannelNoise,
 }
 
 impl SensorRecording {
@@ -116,6 +120,7 @@ impl SensorRecording {
             reference_period_samples: setup.reference_period_samples,
             n_r_pseudo_noise: setup.n_r_pseudo_noise,
             tof_std_at_1m_s: setup.tof_std_at_1m_s,
+            reading_noise: setup.reading_noise,
         }
     }
 
@@ -183,6 +188,29 @@ impl SensorRecording {
     /// noise together), s: the white-noise strength a tracker of these readings assumes.
     pub fn tof_std_at_1m_s(&self) -> f64 {
         self.tof_std_at_1m_s
+    }
+    /// Standard deviation of one TOF reading of a ray of `distance_m` (turbulence following
+    /// the length by (6.13), reverberation proportional to it, background), s.
+    pub fn reading_std_s(&self, distance_m: f64) -> f64 {
+        self.reading_noise.variance_s2(distance_m, 1.0, 0.0).sqrt()
+    }
+    /// For each microphone, the STD of one reading at its mean distance from the moving
+    /// sender over the run ([`Self::reading_std_s`]), s: what MICS.toml's per-microphone
+    /// `tof_std_s` (one reading) is for this recording.
+    pub fn microphone_reading_std_s(&self) -> Vec<f64> {
+        let n = self.samples.len().max(1) as f64;
+        self.microphones_m
+            .iter()
+            .map(|m| {
+                let d = self
+                    .samples
+                    .iter()
+                    .map(|r| (m - r.true_position_m).norm())
+                    .sum::<f64>()
+                    / n;
+                self.reading_std_s(d)
+            })
+            .collect()
     }
     /// The controller samples in order.
     pub fn samples(&self) -> &[RecordedSample] {
