@@ -18,12 +18,13 @@
 //! Update: sequential scalar updates (one per available channel, `R` diagonal), Joseph form
 //! `P+ = (I - K H) P (I - K H)^T + K R K^T`, with innovation gating: a reading whose
 //! normalized innovation exceeds `gate_sigma` is rejected and counted, unless the channel has
-//! been rejected `max_consecutive_rejections` times in a row: then it is accepted and the
-//! channel's gate stays open for as many samples, with the position variance re-opened by the
-//! initial variance, so a filter that drifted while a channel
-//! was blocked (or a channel with a persistent step) is re-acquired instead of being
-//! rejected forever. Missing channels are
-//! explicit (`None`).
+//! been rejected `max_consecutive_rejections` times in a row: then, if the reading lies within
+//! the gate of the position variance re-opened by the initial variance
+//! (`initial_position_std_m`, 10 mm by default), it is accepted with that variance and the
+//! channel's gate stays open for as many samples, so a filter that drifted while a channel
+//! was blocked (or a channel with a persistent step of a few centimetres) is re-acquired
+//! instead of being rejected forever; a reading farther off (an echo) stays rejected. Missing
+//! channels are explicit (`None`).
 //!
 //! Ports (per controller sample `Ts`): inputs the nominal position `y_n = T_hat(q_c)` at the
 //! sample (m, base frame), the TOFs (s, `Option` per microphone), the atmosphere (reference
@@ -483,11 +484,19 @@ impl Ekf {
                             let outlier = nu * nu > gate * gate * s;
                             let rej = &mut state.consecutive_rejections[i];
                             let open = &mut state.gate_open[i];
+                            // Re-acquisition (below) only of a reading the re-opened
+                            // position uncertainty can explain: an echo of a metre is no
+                            // drift of the filter (with three microphones nothing else
+                            // could tell it from one; accepted, it moved the estimate by
+                            // 333 mm for a 1 ms echo of 1 s).
+                            let reopened =
+                                s + self.config.initial_position_std_m.powi(2) * g.norm_squared();
+                            let implausible = nu * nu > gate * gate * reopened;
                             if outlier
                                 && *open == 0
-                                && *rej < self.config.max_consecutive_rejections
+                                && (*rej < self.config.max_consecutive_rejections || implausible)
                             {
-                                *rej += 1;
+                                *rej = rej.saturating_add(1);
                                 out.rejected += 1;
                             } else {
                                 let mut s = s;

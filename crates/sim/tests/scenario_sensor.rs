@@ -91,7 +91,7 @@ fn faults_in_a_scenario_are_reported_during_and_after() {
     let with_faults = format!(
         "{base}\n\
          [[sensor.fault]]\nkind = \"dropout\"\nmicrophone = 2\nfrom_s = 20.0\nto_s = 30.0\n\n\
-         [[sensor.fault]]\nkind = \"multipath\"\nmicrophone = 1\nfrom_s = 35.0\nto_s = 35.4\nextra_tof_s = 1e-3\n\n\
+         [[sensor.fault]]\nkind = \"multipath\"\nmicrophone = 1\nfrom_s = 35.0\nto_s = 36.0\nextra_tof_s = 1e-3\n\n\
          [[sensor.fault]]\nkind = \"carrier-slip\"\nmicrophone = 3\nfrom_s = 40.0\nto_s = 41.0\n"
     );
     let run = |text: &str| {
@@ -101,13 +101,15 @@ fn faults_in_a_scenario_are_reported_during_and_after() {
     let clean = run(&base);
     let out = run(&with_faults);
     let counts = out.summary.fault_counts.unwrap();
-    // 10 s at 50 Hz of microphone 2 (moving and reference readings), 0.4 s of echoes, 1 s
+    // 10 s at 50 Hz of microphone 2 (moving and reference readings), 1 s of echoes, 1 s
     // of slips, all recovered from the prior. The 1 ms echo is 40 whole carrier periods, more
-    // than a slip (at most 5): it is left to the gate, not moved back. (With the thesis's three microphones no channel can be excluded, as the
-    // tracker does with four or more: an echo outlasting the gate's 25 rejections, 0.5 s,
-    // is re-acquired by the EKF.)
+    // than a slip (at most 5): it is left to the gate, not moved back. With the thesis's
+    // three microphones no channel can be excluded (the tracker does so with four or more);
+    // the EKF's re-acquisition after 25 rejections (0.5 s) takes only a reading its re-opened
+    // 10 mm uncertainty explains, so the 343 mm echo stays gated for the whole second (it
+    // was accepted: 333 mm of error).
     assert!(counts.dropped >= 500, "{counts:?}");
-    assert_eq!(counts.multipath, 20, "{counts:?}");
+    assert_eq!(counts.multipath, 50, "{counts:?}");
     assert_eq!(counts.slipped, 50, "{counts:?}");
     assert_eq!(counts.slips_recovered, 50, "{counts:?}");
     assert_eq!(counts.withheld, 0, "{counts:?}");
