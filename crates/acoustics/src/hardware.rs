@@ -28,6 +28,52 @@ pub fn nearest_to_prior(value: f64, period: f64, prior: f64) -> (f64, i64) {
     (value + k * period, k as i64)
 }
 
+/// A prior is trusted to remove a carrier slip when the STD of a reading's difference from it
+/// is at most this fraction of the carrier period: 1/6, so that half a period (where the
+/// correction goes wrong) is three STDs away (4.2 us for the 25 us period of 40 kHz, 1.4 mm).
+pub const SLIP_PRIOR_MAX_STD_PERIODS: f64 = 1.0 / 6.0;
+
+/// The most carrier periods a slip correction removes: a trigger fires a few periods late on
+/// a weak signal; a reading farther from the prior is a wrong reading (an echo, a stuck
+/// receiver), not a slip, and is left for the filter's gate.
+pub const MAX_SLIP_PERIODS: i64 = 5;
+
+/// A corrected reading must lie within this many prior STDs of the prior (or within
+/// [`SLIP_RESIDUAL_FLOOR_PERIODS`], whichever is wider): a reading that is no whole number of
+/// periods from it (an echo of half a period, say) is not a slip, and moving it by a period
+/// would only change the sign of its error.
+pub const SLIP_RESIDUAL_MAX_STDS: f64 = 3.0;
+
+/// The residual a corrected reading may always have, carrier periods (1/8: 3.1 us at 40 kHz):
+/// for a prior stated with a tiny or zero STD (a reference sender's model TOF) the bound of
+/// [`SLIP_RESIDUAL_MAX_STDS`] alone would refuse every correction.
+pub const SLIP_RESIDUAL_FLOOR_PERIODS: f64 = 1.0 / 8.0;
+
+/// The carrier-slip rule (Sec. 4.3.3) of `ultrapose track` and the simulator: the whole
+/// number of carrier periods `k` to add to a reading that lies `offset_periods` periods below
+/// the prior (`(prior - reading) / T_c`), given the STD of a good reading's difference from
+/// the prior in periods, `prior_std_periods`. `k` is the nearest integer to the offset when
+/// the prior is good enough (`prior_std_periods <= SLIP_PRIOR_MAX_STD_PERIODS`), the slip is
+/// plausible (`|k| <= MAX_SLIP_PERIODS`) and the corrected reading agrees with the prior
+/// (`|offset - k| <= max(SLIP_RESIDUAL_MAX_STDS * prior_std_periods,
+/// SLIP_RESIDUAL_FLOOR_PERIODS)`); else 0 (also for non-finite input).
+pub fn slip_periods(offset_periods: f64, prior_std_periods: f64) -> i64 {
+    if !(offset_periods.is_finite()
+        && prior_std_periods.is_finite()
+        && prior_std_periods <= SLIP_PRIOR_MAX_STD_PERIODS)
+    {
+        return 0;
+    }
+    let k = offset_periods.round();
+    if k.abs() > MAX_SLIP_PERIODS as f64
+        || (offset_periods - k).abs()
+            > (SLIP_RESIDUAL_MAX_STDS * prior_std_periods).max(SLIP_RESIDUAL_FLOOR_PERIODS)
+    {
+        return 0;
+    }
+    k as i64
+}
+
 /// A free-running binary counter clocked at `clock_hz` with `bits` bits (an 8254 channel).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Counter {
@@ -430,6 +476,25 @@ pub fn reverberation_tof_error_s(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn slip_periods_follows_the_three_conditions() {
+        // A 2-period slip with a good prior: corrected.
+        assert_eq!(slip_periods(2.01, 0.05), 2);
+        assert_eq!(slip_periods(-1.02, 0.05), -1);
+        // A prior too uncertain, a slip too large, a reading between periods (an echo).
+        assert_eq!(slip_periods(2.0, 0.2), 0);
+        assert_eq!(slip_periods(6.0, 0.05), 0);
+        assert_eq!(slip_periods(0.5, 0.05), 0);
+        assert_eq!(slip_periods(1.4, 0.1), 0);
+        // A prior with no stated spread (a known sender's model): residuals up to 1/8 period.
+        assert_eq!(slip_periods(1.1, 0.0), 1);
+        assert_eq!(slip_periods(1.2, 0.0), 0);
+        assert_eq!(slip_periods(f64::NAN, 0.05), 0);
+        assert_eq!(slip_periods(1.0, f64::NAN), 0);
+        // No slip.
+        assert_eq!(slip_periods(0.1, 0.05), 0);
+    }
 
     #[test]
     fn nearest_to_prior_basics() {

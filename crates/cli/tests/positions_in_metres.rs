@@ -110,7 +110,7 @@ fn an_isolated_microphone_is_refused_naming_its_neighbours() {
             tof.to_str().unwrap(),
         ],
         &[
-            "mics.toml:19:14: microphone[1].position_m: the nearest other microphones are",
+            "mics.toml:18:14: microphone[1].position_m: the nearest other microphones are",
             "accepted: at least two other microphones within 5 m",
         ],
     );

@@ -95,10 +95,12 @@ fn covariance_is_honest_on_the_rehearsal() {
     // The reviewer's check (python3 nees.py rec/track.jsonl rec/truth.csv: NEES from 10 s).
     // Before, covariance_m2 was the filter's: NEES 14.1 compensated, 50 regular (46 % of the
     // errors outside the 99 % ellipsoid). Now covariance_m2: 2.59 compensated, 4.63 regular;
-    // filter_covariance_m2: 15.7 and 72. One 30 s recording of turbulence that changes over
-    // seconds holds few independent errors: over seeds 11-16 the regular NEES is 2.5-6.6
-    // (the recording's tof_std_s is the STD of a 1 m ray, its rays are 1.1-1.9 m), the
-    // compensated 2.8-4.5. Bounds: [1.5, 6] for covariance_m2, above 10 for the filter's.
+    // filter_covariance_m2: 15.7 and 72. That was with the recording's tof_std_s the STD of a
+    // 1 m ray (its rays are 1.1-1.9 m: over seeds 11-16 regular 2.5-6.6, compensated
+    // 2.8-4.5); with one reading's STD at the rays' lengths (RMS over the microphones, as
+    // `simulate --record` now writes it): 1.62 compensated, 2.53 regular; the filter's own
+    // 11.5 and 51.8. One 30 s recording of turbulence that changes over seconds holds few
+    // independent errors. Bounds: [1.5, 6] for covariance_m2, above 10 for the filter's.
     let rec = record("uncert");
     let joints = rec.join("joints.csv");
     for compensate in [true, false] {

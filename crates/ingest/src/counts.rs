@@ -32,15 +32,9 @@ pub struct TofPrior {
     pub std_s: f64,
 }
 
-/// A prior is trusted to remove a carrier slip when its STD is at most this fraction of the
-/// carrier period: 1/6, so that half a period (where the correction goes wrong) is three
-/// STDs away (4.2 us for the 25 us period of 40 kHz, 1.4 mm).
-pub const SLIP_PRIOR_MAX_STD_PERIODS: f64 = 1.0 / 6.0;
-
-/// The most carrier periods [`CountConverter::convert_guarded`] removes: a trigger fires a
-/// few periods late on a weak signal (the tests inject up to 3); a reading farther from the
-/// prior is a wrong reading, not a slip, and is left alone.
-pub const MAX_SLIP_PERIODS: i64 = 5;
+pub use ultrapose_acoustics::hardware::{
+    MAX_SLIP_PERIODS, SLIP_PRIOR_MAX_STD_PERIODS, SLIP_RESIDUAL_MAX_STDS,
+};
 
 /// A prior is trusted to unwrap the counter when its STD is at most this fraction of the
 /// counter's range (0.82 ms, 0.28 m, for 16 bits at 10 MHz).
@@ -202,7 +196,9 @@ impl CountConverter {
     /// to the range nearest the prior when `std_s` is at most [`WRAP_PRIOR_MAX_STD_RANGES`]
     /// of the range (and the unwrapped reading is within a quarter range of the prior), and
     /// a carrier slip of at most [`MAX_SLIP_PERIODS`] removed only when `std_s` is at most
-    /// [`SLIP_PRIOR_MAX_STD_PERIODS`] of the carrier period: a prior whose error may
+    /// [`SLIP_PRIOR_MAX_STD_PERIODS`] of the carrier period and the corrected reading lies
+    /// within [`SLIP_RESIDUAL_MAX_STDS`] `std_s` of the prior (a reading between whole
+    /// periods, an echo, is no slip): a prior whose error may
     /// approach half a period (a filter that has not seen the sender for a while, or has
     /// just started) would "correct" good readings by whole periods and lock the track onto
     /// them. Without a prior (or a non-finite one) only the half-period correction and HD
@@ -215,17 +211,15 @@ impl CountConverter {
             return self.convert(reading, None);
         };
         let (unwrapped, wraps) = self.unwrap(raw, p.tof_s);
-        let mut slips = 0;
-        if p.std_s <= SLIP_PRIOR_MAX_STD_PERIODS * self.carrier_period_s() {
-            let prior_ticks =
-                ((p.tof_s + self.hardware_delay_s) * self.clock_hz - 0.5).clamp(-9.0e15, 9.0e15);
-            let k = ((prior_ticks - unwrapped as f64) / self.carrier_period_ticks as f64).round();
-            // Farther off than a few periods: not a slip but a wrong reading (an echo, a
-            // stuck receiver), left as it is for the tracker's gate.
-            if k.abs() <= MAX_SLIP_PERIODS as f64 {
-                slips = -(k as i64);
-            }
-        }
+        // The slip rule of `ultrapose_acoustics::hardware::slip_periods`: a good enough prior,
+        // at most a few periods, and the corrected reading agreeing with the prior; anything
+        // else (an echo, a stuck receiver) is left as read for the tracker's gate.
+        let prior_ticks =
+            ((p.tof_s + self.hardware_delay_s) * self.clock_hz - 0.5).clamp(-9.0e15, 9.0e15);
+        let slips = -ultrapose_acoustics::hardware::slip_periods(
+            (prior_ticks - unwrapped as f64) / self.carrier_period_ticks as f64,
+            p.std_s / self.carrier_period_s(),
+        );
         let ticks = unwrapped - slips * self.carrier_period_ticks as i64;
         ConvertedTof {
             tof_s: self.tof_of_ticks(ticks),
@@ -447,13 +441,25 @@ mod tests {
         let reading = conv.reading_of(truth, 1);
         let prior = |std_s| {
             Some(TofPrior {
-                tof_s: tof + 2e-6,
+                tof_s: tof + 1e-6,
                 std_s,
             })
         };
-        // 0.5 us: removed.
+        // 0.5 us: removed (the corrected reading 2 prior STDs from the prior).
         let c = conv.convert_guarded(reading, prior(5e-7));
         assert_eq!((c.ticks, c.carrier_slips), (truth, 1));
+        // Corrected, it would still lie 8 prior STDs (and more than 1/8 period) from the
+        // prior: no slip but a wrong reading (or a wrong prior), left as read for the gate.
+        let far_prior = Some(TofPrior {
+            tof_s: tof + 4e-6,
+            std_s: 5e-7,
+        });
+        let c = conv.convert_guarded(reading, far_prior);
+        assert_eq!((c.ticks, c.carrier_slips), (truth + 250, 0));
+        // Half a period late (an echo of 12.5 us): not moved either way.
+        let echo = conv.reading_of(truth + 125, 0);
+        let c = conv.convert_guarded(echo, prior(5e-7));
+        assert_eq!((c.ticks, c.carrier_slips), (truth + 125, 0));
         // 6 us (a filter just started, or blind for a while): the slip stays, the reading
         // is not moved by a guess.
         let c = conv.convert_guarded(reading, prior(6e-6));

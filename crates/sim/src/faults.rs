@@ -17,7 +17,7 @@
 
 use nalgebra::Point3;
 use ultrapose_acoustics::atmosphere::{InverseSpeedModel, sound_speed_from_temperature};
-use ultrapose_acoustics::hardware::{CARRIER_FREQUENCY_HZ, nearest_to_prior};
+use ultrapose_acoustics::hardware::CARRIER_FREQUENCY_HZ;
 
 use crate::engine::{MeasurementInput, PositionMeasurement};
 use crate::open_loop::{
@@ -423,23 +423,9 @@ impl FaultSchedule {
     }
 }
 
-/// The most carrier periods [`guarded_slip_correction`] removes (a trigger fires a few
-/// periods late on a weak signal; a reading farther off is a wrong reading, an echo, not a
-/// slip). The value of `ultrapose_ingest::counts::MAX_SLIP_PERIODS`, which `ultrapose track`
-/// applies to counter readings; keep the two equal.
-pub const MAX_SLIP_PERIODS: i64 = 5;
-
-/// A prior is trusted to remove a carrier slip when the STD of a reading's difference from
-/// it is at most this fraction of the carrier period (1/6: half a period, where the
-/// correction goes wrong, is three STDs away). The value of
-/// `ultrapose_ingest::counts::SLIP_PRIOR_MAX_STD_PERIODS`; keep the two equal.
-pub const SLIP_PRIOR_MAX_STD_PERIODS: f64 = 1.0 / 6.0;
-
-/// A corrected reading must lie within this many prior STDs of the prior for the correction
-/// to be made: a reading that is no whole number of periods from the prior (an echo of
-/// 12.5 us, half a period, say) is not a slip, and moving it by a period only changes the
-/// sign of its error.
-pub const SLIP_RESIDUAL_MAX_STDS: f64 = 3.0;
+pub use ultrapose_acoustics::hardware::{
+    MAX_SLIP_PERIODS, SLIP_PRIOR_MAX_STD_PERIODS, SLIP_RESIDUAL_MAX_STDS,
+};
 
 /// Carrier-slip correction of one reading `tof_s` against a prior TOF `prior_tof_s` whose
 /// difference from a good reading has the STD `prior_std_s` (carrier period `period_s`, all
@@ -454,34 +440,23 @@ pub const SLIP_RESIDUAL_MAX_STDS: f64 = 3.0;
 /// otherwise the reading is returned as read (`k = 0`), an outlier for the filter's gate.
 /// Non-finite inputs or a non-positive period: as read.
 ///
-/// The first two conditions replicate `ultrapose_ingest::counts::CountConverter::convert_guarded`
-/// (the rule of `ultrapose track`, with `Tracker::predicted_tof_with_std_s` as the prior),
-/// which the simulator cannot call (`ultrapose-sim` does not depend on `ultrapose-ingest`);
-/// the third is added here: without it an echo of half a period is "corrected" to the other
-/// side of the prior, by chance of the noise, reading to reading.
+/// The rule is [`ultrapose_acoustics::hardware::slip_periods`], the one `ultrapose track`
+/// applies to counter readings (`ultrapose_ingest::counts::CountConverter::convert_guarded`,
+/// with `Tracker::predicted_tof_with_std_s` as the prior).
 pub fn guarded_slip_correction(
     tof_s: f64,
     period_s: f64,
     prior_tof_s: f64,
     prior_std_s: f64,
 ) -> (f64, i64) {
-    if !(tof_s.is_finite()
-        && prior_tof_s.is_finite()
-        && prior_std_s.is_finite()
-        && period_s.is_finite()
-        && period_s > 0.0)
-        || prior_std_s > SLIP_PRIOR_MAX_STD_PERIODS * period_s
-    {
+    if !(period_s.is_finite() && period_s > 0.0 && tof_s.is_finite()) {
         return (tof_s, 0);
     }
-    let (v, k) = nearest_to_prior(tof_s, period_s, prior_tof_s);
-    if k == 0
-        || k.abs() > MAX_SLIP_PERIODS
-        || (v - prior_tof_s).abs() > SLIP_RESIDUAL_MAX_STDS * prior_std_s
-    {
-        return (tof_s, 0);
-    }
-    (v, k)
+    let k = ultrapose_acoustics::hardware::slip_periods(
+        (prior_tof_s - tof_s) / period_s,
+        prior_std_s / period_s,
+    );
+    (tof_s + k as f64 * period_s, k)
 }
 
 /// The estimation error of a fault scenario in three windows, mm, with the counts.

@@ -110,15 +110,20 @@ fn mics_toml(rec: &SensorRecording, names: &[String]) -> String {
         "# Written by `ultrapose simulate --record`: the simulated installation.\n\
          hardware_delay_s = 0.0\n",
     );
-    // One reading's STD (what locate and track assume), per microphone at its mean distance
-    // from the sender over the run; the file-wide value is their RMS.
+    // One reading's STD (what locate and track assume, one value for all channels): the RMS
+    // over the microphones of the STD at each one's mean distance from the sender.
     let per_mic = rec.microphone_reading_std_s();
     let rms = (per_mic.iter().map(|v| v * v).sum::<f64>() / per_mic.len().max(1) as f64).sqrt();
     let _ = writeln!(
         s,
-        "tof_std_s = {:e}   # one reading (RMS of the microphones' below): turbulence, reverberation, background\n\
-         # (a 1 m ray: {:e} s; each microphone's at its mean distance from the sender over the run)",
+        "tof_std_s = {:e}   # one reading: turbulence, reverberation, background, RMS over the microphones\n\
+         # at their mean distances from the sender over the run ({}; a 1 m ray: {:e} s)",
         rms,
+        per_mic
+            .iter()
+            .map(|v| format!("{v:.3e}"))
+            .collect::<Vec<_>>()
+            .join(", "),
         rec.tof_std_at_1m_s()
     );
     let _ = writeln!(
@@ -126,11 +131,11 @@ fn mics_toml(rec: &SensorRecording, names: &[String]) -> String {
         "\n[inverse_speed]   # the run's true atmosphere\nn_r_s_per_m = {:?}\nn_grad_s_per_m2 = {:?}\nreference_m = [{:?}, {:?}, {:?}]",
         a.n_r_s_per_m, a.n_grad_s_per_m2, a.reference_m.x, a.reference_m.y, a.reference_m.z
     );
-    for ((name, p), std) in names.iter().zip(rec.microphones_m()).zip(&per_mic) {
+    for (name, p) in names.iter().zip(rec.microphones_m()) {
         let _ = writeln!(
             s,
-            "\n[[microphone]]\nname = \"{name}\"\nposition_m = [{:?}, {:?}, {:?}]\ntof_std_s = {:e}",
-            p.x, p.y, p.z, std
+            "\n[[microphone]]\nname = \"{name}\"\nposition_m = [{:?}, {:?}, {:?}]",
+            p.x, p.y, p.z
         );
     }
     s
