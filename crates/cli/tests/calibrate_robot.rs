@@ -950,3 +950,60 @@ fn a_plan_carries_its_atmosphere_and_noise_to_simulate() {
     ]);
     assert!(out.status.success() && out.stderr.is_empty());
 }
+
+/// `--noise-model NOISE.toml` (a room fitted by `noise fit --out`) replaces the Table 8.3 set
+/// in the plan's predicted accuracy and in the simulation: the example room (twice NC1's
+/// turbulence STD, half its correlation distance, a slower time model) predicts larger
+/// standard deviations than NC1, `simulate --plan` reproduces the plan's prediction with it
+/// (the plan records the file), and the two noise options exclude each other.
+#[test]
+fn a_rooms_noise_model_drives_the_plan_and_its_simulation() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let model = format!("{root}/../../docs/examples/noise-model.toml");
+    let plan = tmp("room-plan.toml");
+    fn args<'a>(extra: &[&'a str]) -> Vec<&'a str> {
+        let mut a = vec!["calibrate-robot", "plan", "--poses", "10", "--dwell", "20"];
+        a.extend_from_slice(extra);
+        a.push("--json");
+        a
+    }
+    let nc1 = json(&args(&[]));
+    let room = json(&args(&[
+        "--noise-model",
+        &model,
+        "--out",
+        plan.to_str().unwrap(),
+    ]));
+    let p1 = |v: &serde_json::Value| v["predicted_std"]["p1_m"].as_f64().unwrap();
+    eprintln!(
+        "predicted p1 sd: NC1 {:.3e} m, room {:.3e} m",
+        p1(&nc1),
+        p1(&room)
+    );
+    assert!(p1(&room) > 1.3 * p1(&nc1), "{} vs {}", p1(&room), p1(&nc1));
+    let text = std::fs::read_to_string(&plan).unwrap();
+    assert!(text.contains("noise_model = "), "{text}");
+    let sim = json(&[
+        "calibrate-robot",
+        "simulate",
+        "--plan",
+        plan.to_str().unwrap(),
+        "--json",
+    ]);
+    let sd = sim["result"]["parameters"][0]["std"].as_f64().unwrap();
+    assert!(
+        (sd / p1(&room) - 1.0).abs() < 0.02,
+        "simulated sd {sd} vs predicted {}",
+        p1(&room)
+    );
+    let out = ultrapose(&[
+        "calibrate-robot",
+        "plan",
+        "--noise",
+        "nc1",
+        "--noise-model",
+        &model,
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot be used with"));
+}

@@ -204,11 +204,26 @@ pub struct SensorLayout {
     pub references: Vec<Point3<f64>>,
     /// The true (and prior) atmosphere.
     pub atmosphere: InverseSpeedModel,
-    /// The noise set (Table 8.3).
+    /// The noise set (Table 8.3); its seed seeds the realization.
     pub noise_set: NoiseSet,
+    /// A room's noise model (e.g. `ultrapose noise fit --out` read back) that replaces the
+    /// noise set's strengths, kernel and time model in the realization and the dwell
+    /// covariance; `None`: the noise set's.
+    pub room_noise: Option<DwellNoiseModel>,
 }
 
 impl SensorLayout {
+    /// The noise of the layout: [`Self::room_noise`], else the noise set's model.
+    ///
+    /// # Errors
+    /// A noise set the turbulence crate refuses.
+    pub fn noise_model(&self) -> Result<DwellNoiseModel> {
+        match &self.room_noise {
+            Some(m) => Ok(m.clone()),
+            None => DwellNoiseModel::of_noise_set(&self.noise_set),
+        }
+    }
+
     /// The thesis's layout (Sec. 8.1.1): microphones 1 m from `centre` along +x, +y, +z, one
     /// reference sender at `centre`, the Sec. 8.1 atmosphere (n_r = 1/342 s/m,
     /// n_grad = 4.4e-6 s/m^2) referenced there.
@@ -222,6 +237,7 @@ impl SensorLayout {
                 n_grad_s_per_m2: 4.4e-6,
             },
             noise_set,
+            room_noise: None,
         }
     }
 
@@ -969,14 +985,8 @@ pub fn simulate_plan_recorded(
     plan.validate()?;
     check_layout(layout, handling)?;
     plan.check_poses(truth, layout)?;
-    let cfg = layout
-        .noise_set
-        .realization_config()
-        .map_err(OpenLoopError::from)?;
-    let white = layout
-        .noise_set
-        .white_noise()
-        .map_err(OpenLoopError::from)?;
+    let model = layout.noise_model()?;
+    let (cfg, white) = (model.config().clone(), *model.white());
     let m = layout.microphones.len();
     let nref = layout.references.len();
     let senders: Vec<Point3<f64>> = plan
@@ -1385,17 +1395,10 @@ struct DwellNoise {
 }
 
 impl DwellNoise {
-    /// The layout's noise set over a window of `window_s`.
+    /// The layout's noise ([`SensorLayout::noise_model`]) over a window of `window_s`.
     fn of(layout: &SensorLayout, window_s: f64) -> Result<Self> {
-        let cfg = layout
-            .noise_set
-            .realization_config()
-            .map_err(OpenLoopError::from)?;
-        let white = layout
-            .noise_set
-            .white_noise()
-            .map_err(OpenLoopError::from)?;
-        Ok(Self::new(&cfg, white, window_s))
+        let model = layout.noise_model()?;
+        Ok(Self::new(model.config(), *model.white(), window_s))
     }
 
     fn new(

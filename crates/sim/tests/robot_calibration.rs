@@ -601,6 +601,7 @@ fn spread_keeps_poses_within_range_of_an_installation() {
             n_grad_s_per_m2: 0.0,
         },
         noise_set: NoiseSet::NC1,
+        room_noise: None,
     };
     let opts = SpreadOptions {
         centre_m: Some(centre),

@@ -98,11 +98,11 @@ pub struct CalibrateMicsArgs {
     #[arg(long, value_name = "LINE")]
     exclude_line: Vec<u64>,
     /// Also estimate the vertical gradient of the inverse sound speed, n_grad (thesis (7.6)),
-    /// and write MICS.toml's [inverse_speed] (n_r, n_grad, reference_m) instead of a constant
+    /// and write MICS.toml's `[inverse_speed]` (n_r, n_grad, reference_m) instead of a constant
     /// speed. Needs sender positions whose heights spread by at least 0.05 m (RMS).
     #[arg(long)]
     estimate_gradient: bool,
-    /// The reference point of [inverse_speed], m, "x,y,z" (only its height matters; e.g. the
+    /// The reference point of `[inverse_speed]`, m, "x,y,z" (only its height matters; e.g. the
     /// reference sender's position of REF.toml). Default: the centroid of the sender
     /// positions.
     #[arg(

@@ -117,6 +117,11 @@ struct SensorArgs {
     /// Noise set of Table 8.3: nc1 or nc2 [default: the plan's (simulate --plan), else nc1].
     #[arg(long)]
     noise: Option<String>,
+    /// Your room's noise model (NOISE.toml from `noise fit --out`) instead of a Table 8.3 set:
+    /// its turbulence strength, kernel, time model and white parts in the simulation and the
+    /// predicted accuracy [default: the plan's (simulate --plan)].
+    #[arg(long, value_name = "NOISE.toml", conflicts_with = "noise")]
+    noise_model: Option<PathBuf>,
     /// How the reference sender is used [default: the plan's (simulate --plan), else kriging].
     #[arg(long, value_enum)]
     atmosphere: Option<Atmosphere>,
@@ -147,6 +152,8 @@ pub(crate) struct PlanSettings {
     pub(crate) atmosphere: Option<Atmosphere>,
     /// `--noise` of `plan` (a Table 8.3 set's name).
     pub(crate) noise: Option<String>,
+    /// `--noise-model` of `plan` (the path as given).
+    pub(crate) noise_model: Option<PathBuf>,
 }
 
 /// Default half-width of the pose box, m ([`SpreadOptions`]'s).
@@ -193,20 +200,42 @@ impl SensorArgs {
                 given.name()
             );
         }
-        if let (Some(given), Some(planned)) = (&self.noise, &plan.noise)
-            && !given.eq_ignore_ascii_case(planned)
+        let planned_noise = match (&plan.noise_model, &plan.noise) {
+            (Some(m), _) => format!("--noise-model {}", m.display()),
+            (None, Some(n)) => format!("--noise {n}"),
+            (None, None) => "--noise nc1".to_string(),
+        };
+        let given_noise = match (&self.noise_model, &self.noise) {
+            (Some(m), _) => Some(format!("--noise-model {}", m.display())),
+            (None, Some(n)) => Some(format!("--noise {}", n.to_ascii_lowercase())),
+            (None, None) => None,
+        };
+        if let Some(given) = &given_noise
+            && *given != planned_noise
         {
-            eprintln!(
-                "warning: {p} was planned for --noise {planned}; simulating with --noise {given}"
-            );
+            eprintln!("warning: {p} was planned for {planned_noise}; simulating with {given}");
         }
+        let (noise, noise_model) = if given_noise.is_some() {
+            (self.noise.clone(), self.noise_model.clone())
+        } else {
+            (plan.noise.clone(), plan.noise_model.clone())
+        };
         Self {
             centre: self.centre.clone(),
             mics: self.mics.clone(),
             reference: self.reference.clone(),
-            noise: self.noise.clone().or_else(|| plan.noise.clone()),
+            noise,
+            noise_model,
             atmosphere: self.atmosphere.or(plan.atmosphere),
         }
+    }
+
+    /// `layout` with the room's noise model of `--noise-model`, if given.
+    fn with_noise_model(&self, mut layout: SensorLayout) -> Result<SensorLayout> {
+        if let Some(path) = &self.noise_model {
+            layout.room_noise = Some(crate::commands::noise::read_noise_model(path)?.dwell()?);
+        }
+        Ok(layout)
     }
 
     fn centre(&self) -> Result<Option<Point3<f64>>> {
@@ -223,7 +252,7 @@ impl SensorArgs {
         let Some(mics_path) = &self.mics else {
             let c = centre.unwrap_or(Point3::from(DEFAULT_CENTRE_M));
             return Ok(Sensor {
-                layout: SensorLayout::thesis(c, noise),
+                layout: self.with_noise_model(SensorLayout::thesis(c, noise))?,
                 recorded: PlanSensor::Thesis([c.x, c.y, c.z]),
                 box_centre: c,
                 reference_rate_hz: None,
@@ -250,7 +279,8 @@ impl SensorArgs {
                  (m) to spread the poses in"
             ),
         };
-        let layout = installation_layout(&mics, refs.as_ref(), noise, box_centre);
+        let layout =
+            self.with_noise_model(installation_layout(&mics, refs.as_ref(), noise, box_centre))?;
         let recorded = PlanSensor::Installation(InstallationSensor::of(&layout));
         Ok(Sensor {
             layout,
@@ -287,6 +317,7 @@ pub(crate) fn installation_layout(
         references,
         atmosphere,
         noise_set: noise,
+        room_noise: None,
     }
 }
 
@@ -333,6 +364,7 @@ impl PlanSensor {
                     n_grad_s_per_m2: s.n_grad_s_per_m2,
                 },
                 noise_set: noise,
+                room_noise: None,
             },
         }
     }
@@ -479,6 +511,9 @@ struct PlanFile {
     atmosphere: &'static str,
     /// The noise set it assumes (`--noise`).
     noise: String,
+    /// The room's noise model it assumes instead (`--noise-model`, the path as given).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    noise_model: Option<String>,
     /// Centre of the thesis layout, m.
     #[serde(skip_serializing_if = "Option::is_none")]
     sensor_centre_m: Option<[f64; 3]>,
@@ -513,6 +548,10 @@ impl PlanFile {
         Self {
             atmosphere: settings.atmosphere().name(),
             noise: settings.noise_name().to_ascii_lowercase(),
+            noise_model: settings
+                .noise_model
+                .as_ref()
+                .map(|p| p.display().to_string()),
             sensor_centre_m,
             plan,
             sensor,
@@ -529,6 +568,7 @@ type SpannedPoints = Spanned<Vec<Spanned<[f64; 3]>>>;
 struct PlanFileIn {
     atmosphere: Option<Spanned<String>>,
     noise: Option<Spanned<String>>,
+    noise_model: Option<Spanned<String>>,
     sensor_centre_m: Option<Spanned<[f64; 3]>>,
     poses: SpannedPoints,
     dwell_s: Spanned<f64>,
@@ -591,7 +631,15 @@ fn parse_plan(text: &str, source: &str) -> Result<(CalibrationPlan, PlanSensor, 
             Some(n.get_ref().to_ascii_lowercase())
         }
     };
-    let settings = PlanSettings { atmosphere, noise };
+    let noise_model = file
+        .noise_model
+        .as_ref()
+        .map(|p| PathBuf::from(p.get_ref()));
+    let settings = PlanSettings {
+        atmosphere,
+        noise,
+        noise_model,
+    };
     let point = |p: &Spanned<[f64; 3]>, field: &str| -> Result<[f64; 3]> {
         let c = *p.get_ref();
         match c
@@ -970,7 +1018,10 @@ fn simulate(mut a: SimulateArgs) -> Result<()> {
         Some(p) => {
             let (plan, recorded, settings) = read_plan_with_settings(&p)?;
             a.sensor = a.sensor.with_plan_settings(&settings, &p);
-            (plan, recorded.layout(a.sensor.noise_set()?), recorded)
+            let layout = a
+                .sensor
+                .with_noise_model(recorded.layout(a.sensor.noise_set()?))?;
+            (plan, layout, recorded)
         }
         None => {
             let sensor = a.sensor.sensor()?;
@@ -985,6 +1036,7 @@ fn simulate(mut a: SimulateArgs) -> Result<()> {
                     mics: a.sensor.mics.clone(),
                     reference: a.sensor.reference.clone(),
                     noise: a.sensor.noise.clone(),
+                    noise_model: a.sensor.noise_model.clone(),
                     atmosphere: a.sensor.atmosphere,
                 },
                 design: false,
@@ -1154,12 +1206,15 @@ fn write_plan_recording(
          noise {noise}): {poses} poses x {dwell} s. The readings are made in the averaging \
          windows (after {settle} s of settling); `truth.csv` holds each pose's true position.\n\n\
          ```sh\nultrapose calibrate-robot rows --mics {d}/mics.toml{reference} --input {d}/run.csv \\\n  \
-         --joints {d}/joints.csv --plan {d}/plan.toml --settle {settle} --noise {noise} \\\n  \
+         --joints {d}/joints.csv --plan {d}/plan.toml --settle {settle} {noise} \\\n  \
          --atmosphere {atmosphere} --out {d}/rows.csv\n\
          ultrapose calibrate-robot solve --data {d}/rows.csv\n```\n",
         seed = a.seed,
         errors = a.errors,
-        noise = a.sensor.noise_name(),
+        noise = match &a.sensor.noise_model {
+            Some(m) => format!("--noise-model {}", m.display()),
+            None => format!("--noise {}", a.sensor.noise_name()),
+        },
         poses = plan.poses.len(),
         dwell = plan.dwell_s,
         settle = plan.settle_s,
