@@ -6,8 +6,9 @@
 
 use ultrapose_acoustics::multilateration::TofModel;
 use ultrapose_ingest::setup::{
-    CalReader, JointsReader, MAX_TIME_MODEL_POLES, NoiseRecordReader, TofReader, parse_mics,
-    parse_noise_model, parse_references, read_calibration, read_noise_recording,
+    CalReader, JointsReader, MAX_GEOMETRY_RAY_M, MAX_POSITION_M, MAX_TIME_MODEL_POLES,
+    NoiseRecordReader, TofReader, parse_mics, parse_noise_geometry, parse_noise_model,
+    parse_references, read_calibration, read_noise_recording,
 };
 use ultrapose_ingest::{
     Format, IngestError, InvalidPolicy, PrototypeTiming, ReaderOptions, ValueKind, open,
@@ -132,6 +133,29 @@ pub fn check_noise_model(data: &[u8]) {
             let again = parse_noise_model(m.to_toml(&[]).as_bytes(), "fuzz-written")
                 .expect("a written model reads back");
             assert_eq!(again, m);
+        }
+    }
+}
+
+/// The geometry file of `noise fit` on arbitrary bytes: never a panic, every error located,
+/// an accepted file with at least one channel, unique non-empty columns, positions within the
+/// documented bound and every ray longer than 0 and at most `MAX_GEOMETRY_RAY_M`.
+pub fn check_noise_geometry(data: &[u8]) {
+    match parse_noise_geometry(data, "fuzz") {
+        Err(e) => check_located(&e),
+        Ok(g) => {
+            assert!(!g.channels.is_empty());
+            let mut columns: Vec<&str> = g.channels.iter().map(|c| c.column.as_str()).collect();
+            assert!(columns.iter().all(|c| !c.is_empty() && c.trim() == *c));
+            columns.sort_unstable();
+            assert!(columns.windows(2).all(|w| w[0] != w[1]));
+            for c in &g.channels {
+                for p in [c.sender_m, c.microphone_m] {
+                    assert!(p.iter().all(|v| v.is_finite() && v.abs() <= MAX_POSITION_M));
+                }
+                let d = (c.microphone_m - c.sender_m).norm();
+                assert!(d > 0.0 && d <= MAX_GEOMETRY_RAY_M, "ray {d}");
+            }
         }
     }
 }
