@@ -875,39 +875,26 @@ fn a_stand_still_far_from_its_joints_gives_no_row() {
     assert!(warnings.contains("stand-stills 2 ("), "{warnings}");
     assert_solves_kp1(&dir.join("rows.csv"));
     // A tolerance below the arm's kinematic errors (KP1: millimetres) refuses every fix.
-    let out = ultrapose(&[
-        "calibrate-robot",
-        "rows",
-        "--mics",
-        &example("user-mics.toml"),
-        "--reference",
-        &example("user-ref.toml"),
-        "--input",
-        run.to_str().unwrap(),
-        "--joints",
-        joints.to_str().unwrap(),
-        "--out",
-        dir.join("rows2.csv").to_str().unwrap(),
-        "--nominal-tolerance-mm",
-        "0.5",
-    ]);
-    assert!(!out.status.success());
-    let out = ultrapose(&[
-        "calibrate-robot",
-        "rows",
-        "--mics",
-        &example("user-mics.toml"),
-        "--reference",
-        &example("user-ref.toml"),
-        "--input",
-        run.to_str().unwrap(),
-        "--joints",
-        joints.to_str().unwrap(),
-        "--out",
-        dir.join("rows3.csv").to_str().unwrap(),
-        "--nominal-tolerance-mm",
-        "0",
-    ]);
+    let with_tolerance = |tolerance_mm: &str, out: &str| {
+        ultrapose(&[
+            "calibrate-robot",
+            "rows",
+            "--mics",
+            &example("user-mics.toml"),
+            "--reference",
+            &example("user-ref.toml"),
+            "--input",
+            run.to_str().unwrap(),
+            "--joints",
+            joints.to_str().unwrap(),
+            "--out",
+            dir.join(out).to_str().unwrap(),
+            "--nominal-tolerance-mm",
+            tolerance_mm,
+        ])
+    };
+    assert!(!with_tolerance("0.5", "rows2.csv").status.success());
+    let out = with_tolerance("0", "rows3.csv");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         err.contains("--nominal-tolerance-mm = 0 is outside the accepted range (0, 1000] mm"),
