@@ -347,3 +347,42 @@ fn negative_option_values_reach_the_range_checks() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// Per-microphone `tof_std_s` in MICS.toml: `track` (one TOF STD for every channel) warns that
+/// it uses the largest, naming the range; equal values give no such warning.
+#[test]
+fn track_says_which_of_differing_tof_stds_it_uses() {
+    let d = dir("per-mic-std");
+    write_mics(&d);
+    write_csv(&d.join("run.csv"), 50);
+    let run = |d: &Path| {
+        command(d)
+            .args([
+                "track",
+                "--mics",
+                "mics.toml",
+                "--input",
+                "run.csv",
+                "--out",
+                "t.jsonl",
+            ])
+            .output()
+            .unwrap()
+    };
+    let out = run(&d);
+    assert!(out.status.success());
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("tof_std_s differ"));
+    let text = std::fs::read_to_string(d.join("mics.toml"))
+        .unwrap()
+        .replacen("name = \"M2\"\n", "name = \"M2\"\ntof_std_s = 3e-7\n", 1);
+    std::fs::write(d.join("mics.toml"), text).unwrap();
+    let out = run(&d);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(
+        err.contains(
+            "the microphones' tof_std_s differ (1.000e-7 to 3.000e-7 s); track uses the largest"
+        ),
+        "{err}"
+    );
+}

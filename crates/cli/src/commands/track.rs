@@ -1169,6 +1169,22 @@ impl<'a> Run<'a> {
     /// skipped in bulk by --skip-invalid.
     fn input_warnings(&self) -> Vec<String> {
         let mut out = Vec::new();
+        // One TOF STD serves every channel (the EKF's noise model): say so when MICS.toml gives
+        // the microphones different ones.
+        let sigmas = &self.mics.sigmas_s;
+        let (lo, hi) = sigmas
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(l, h), &v| (l.min(v), h.max(v)));
+        if self.args.noise_model.is_none() && hi > lo {
+            out.push(format!(
+                "{}: the microphones' tof_std_s differ ({:.3e} to {:.3e} s); track uses the \
+                 largest, {hi:.3e} s, for every channel (its covariance is conservative for the \
+                 others); a room's model (--noise-model) describes the noise by ray length",
+                self.args.mics.display(),
+                lo,
+                hi
+            ));
+        }
         let name = self.source.source_name();
         let seen = self.source.senders();
         let seen_list = if seen.is_empty() {
