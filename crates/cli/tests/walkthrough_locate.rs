@@ -249,6 +249,9 @@ fn drop_outlier_names_one_reading_only_when_the_readings_single_it_out() {
         }
     }
     eprintln!("right {right}, wrong {wrong}, ambiguous {ambiguous} of 150");
+    // Seed 11 measured: 121 right, 0 wrong, 29 ambiguous. Asserted: never a healthy reading
+    // dropped, and at least 70 % named (the old rule, any single consistent refit, named 71 %
+    // of the 25-200 us outliers on 600 rows; the margin rule 78 %).
     assert_eq!(wrong, 0);
     assert!(right >= 105, "right {right} of 150");
     assert!(ambiguous >= 1);

@@ -3117,7 +3117,7 @@ pub fn identify(
     // weights of the double differences of collinear rays rest on it).
     let gls =
         (determined && m >= 3 && time_fit.correlated && time_fit.method == TimeFitMethod::Joint)
-            .then(|| kernel_fit_test(&cov, &sampling, &p_matrix, d_fit))
+            .then(|| gls_space_fit(&cov, &sampling, &p_matrix, d_fit))
             .flatten()
             .and_then(|g| {
                 let d = g.test.correlation_distance_m;
@@ -3368,10 +3368,10 @@ fn space_fit_covariance(
     c.iter().all(|v| v.is_finite()).then_some(c)
 }
 
-/// The [`KernelFitTest`] of `cov` against the kernel matrices `p_matrix(D)`, searched in
-/// ln D within a factor e^3 of `d_start`. `None` when the sampling covariance is singular or
-/// the search fails.
-fn kernel_fit_test(
+/// The generalized least-squares fit of `c P(D)` (`p_matrix`) to the off-diagonal elements of
+/// `cov`, searched in ln D within a factor e^3 of `d_start`, with its [`KernelFitTest`].
+/// `None` when the sampling covariance is singular or the search fails.
+fn gls_space_fit(
     cov: &DMatrix<f64>,
     sampling: &SamplingCovariance,
     p_matrix: &dyn Fn(f64) -> Option<DMatrix<f64>>,
@@ -3448,7 +3448,7 @@ fn kernel_fit_test(
     })
 }
 
-/// The generalized least-squares space fit of [`kernel_fit_test`]: the test, the amplitude
+/// The result of [`gls_space_fit`]: the kernel test, the amplitude
 /// (s^2 per m^2 of the kernel's P_II) and the covariance of (ln amplitude, ln D).
 struct GlsSpaceFit {
     test: KernelFitTest,
