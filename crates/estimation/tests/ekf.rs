@@ -405,49 +405,113 @@ mod invariants {
         fn covariance_stays_symmetric_psd(
             ops in proptest::collection::vec((0u8..8, 0u8..8, 0usize..5, -1e-3f64..1e-3), 20..120)
         ) {
-            let mut c = filter(1e-8, 3).config().clone();
-            c.gate_sigma = 5.0;
-            c.max_consecutive_rejections = 3;
-            let ekf = Ekf::new(c).unwrap();
-            let mut s = ekf.initial_state();
-            let atm = atmosphere();
-            let mics = ekf.config().microphones.clone();
-            for (k, (miss, kind, age, off)) in ops.into_iter().enumerate() {
-                let yn = nominal(k);
-                let y = yn + Vector3::new(1e-3, -1e-3, 0.0);
-                let tof: Vec<Option<f64>> = mics.iter().enumerate().map(|(i, m)| {
-                    if miss & (1 << i) != 0 { None }
-                    else { Some(inverse_velocity_tof(&atm, &y, m) + if kind == 7 { off } else { 0.0 }) }
-                }).collect();
-                ekf.step(&mut s, &EkfInput {
-                    nominal_position: yn, tof_s: &tof, atmosphere: atm,
-                    compensation: None, qa_m2_per_s3: None,
-                }).unwrap();
-                let fix = match kind {
-                    0 => Some(PositionFix { age_samples: age.min(k), ..PositionFix::exact(y) }),
-                    1 => Some(PositionFix {
-                        position_covariance_m2: Matrix3::identity() * off.abs() * 1e-3,
-                        age_samples: age.min(k),
-                        ..PositionFix::exact(y)
-                    }),
-                    2 => Some(PositionFix {
-                        velocity: Some(VelocityFix {
-                            velocity_m_per_s: Vector3::zeros(),
-                            covariance_m2_per_s2: Matrix3::identity() * 1e-12,
-                        }),
-                        ..PositionFix::exact(y)
-                    }),
-                    _ => None,
-                };
-                if let Some(f) = fix {
-                    ekf.apply_fix(&mut s, &f).unwrap();
-                }
-                let p = s.covariance();
-                prop_assert!(p.iter().all(|v| v.is_finite()));
-                prop_assert!((p - p.transpose()).amax() <= 1e-12 * p.amax().max(1e-30));
-                let min = p.symmetric_eigen().eigenvalues.min();
-                prop_assert!(min >= -1e-9 * p.amax().max(1e-30), "min eigenvalue {min}");
-            }
+            covariance_stays_symmetric_psd_on(ops)?;
         }
+    }
+
+    /// One operation of [`covariance_stays_symmetric_psd_on`]: (missing-channel bits, kind
+    /// of step: 0 exact late fix, 1 accurate late fix, 2 velocity fix, 7 an outlier of the
+    /// offset on every channel, else a plain step; fix age in samples; offset, s).
+    type Op = (u8, u8, usize, f64);
+
+    fn covariance_stays_symmetric_psd_on(ops: Vec<Op>) -> Result<(), TestCaseError> {
+        let mut c = filter(1e-8, 3).config().clone();
+        c.gate_sigma = 5.0;
+        c.max_consecutive_rejections = 3;
+        let ekf = Ekf::new(c).unwrap();
+        let mut s = ekf.initial_state();
+        let atm = atmosphere();
+        let mics = ekf.config().microphones.clone();
+        for (k, (miss, kind, age, off)) in ops.into_iter().enumerate() {
+            let yn = nominal(k);
+            let y = yn + Vector3::new(1e-3, -1e-3, 0.0);
+            let tof: Vec<Option<f64>> = mics
+                .iter()
+                .enumerate()
+                .map(|(i, m)| {
+                    if miss & (1 << i) != 0 {
+                        None
+                    } else {
+                        Some(inverse_velocity_tof(&atm, &y, m) + if kind == 7 { off } else { 0.0 })
+                    }
+                })
+                .collect();
+            ekf.step(
+                &mut s,
+                &EkfInput {
+                    nominal_position: yn,
+                    tof_s: &tof,
+                    atmosphere: atm,
+                    compensation: None,
+                    qa_m2_per_s3: None,
+                },
+            )
+            .unwrap();
+            let fix = match kind {
+                0 => Some(PositionFix {
+                    age_samples: age.min(k),
+                    ..PositionFix::exact(y)
+                }),
+                1 => Some(PositionFix {
+                    position_covariance_m2: Matrix3::identity() * off.abs() * 1e-3,
+                    age_samples: age.min(k),
+                    ..PositionFix::exact(y)
+                }),
+                2 => Some(PositionFix {
+                    velocity: Some(VelocityFix {
+                        velocity_m_per_s: Vector3::zeros(),
+                        covariance_m2_per_s2: Matrix3::identity() * 1e-12,
+                    }),
+                    ..PositionFix::exact(y)
+                }),
+                _ => None,
+            };
+            if let Some(f) = fix {
+                ekf.apply_fix(&mut s, &f).unwrap();
+            }
+            let p = s.covariance();
+            prop_assert!(p.iter().all(|v| v.is_finite()));
+            prop_assert!((p - p.transpose()).amax() <= 1e-12 * p.amax().max(1e-30));
+            let min = p.symmetric_eigen().eigenvalues.min();
+            prop_assert!(min >= -1e-9 * p.amax().max(1e-30), "min eigenvalue {min}");
+        }
+        Ok(())
+    }
+
+    /// A case proptest once found (kept as a named test: the test command runs property tests
+    /// with a fixed seed and no failure files): outliers on a channel that later goes missing,
+    /// between late exact and accurate fixes.
+    #[test]
+    fn covariance_stays_symmetric_psd_after_outliers_and_late_fixes() {
+        let ops: Vec<Op> = vec![
+            (2, 2, 0, 0.0),
+            (0, 1, 0, 0.0),
+            (7, 1, 0, 0.0),
+            (4, 1, 3, -0.00024114445893843946),
+            (3, 3, 0, 0.0),
+            (5, 2, 0, 0.0),
+            (0, 0, 0, 0.0),
+            (2, 1, 3, -0.0004676369449063891),
+            (6, 3, 0, 0.0),
+            (3, 2, 0, 0.0),
+            (3, 7, 0, -0.00048003554347555316),
+            (5, 3, 0, 0.0),
+            (1, 2, 0, 0.0),
+            (4, 7, 0, -0.000651580426844087),
+            (1, 0, 2, 0.0),
+            (1, 1, 3, 0.0009683196878302045),
+            (5, 3, 0, 0.0),
+            (7, 2, 0, 0.0),
+            (3, 2, 0, 0.0),
+            (5, 0, 3, 0.0),
+            (6, 1, 4, -0.0009953258664069048),
+            (7, 2, 0, 0.0),
+            (7, 1, 4, -0.00013740292253693404),
+            (4, 3, 0, 0.0),
+            (7, 2, 0, 0.0),
+            (5, 3, 0, 0.0),
+            (0, 2, 0, 0.0),
+        ];
+        covariance_stays_symmetric_psd_on(ops).unwrap();
     }
 }

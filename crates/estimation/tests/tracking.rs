@@ -406,3 +406,22 @@ mod any_sequence {
         }
     }
 }
+
+/// A case proptest once found (kept as a named test: the test command runs property tests with
+/// a fixed seed and no failure files): the very first sample carries a 1 ms outlier on one of
+/// four microphones; the tracker gives no estimate far from the sender.
+#[test]
+fn a_first_sample_with_one_outlier_is_not_trusted() {
+    let mics = four_mics();
+    let reference = Point3::new(0.4, 0.2, 0.3);
+    let mut setup = InstallationSetup::new(mics.clone(), 1e-7, air());
+    setup.references = vec![reference];
+    let mut tr = Tracker::new(TrackerConfig::for_installation(setup).unwrap()).unwrap();
+    let y = Point3::new(0.45, 0.16, 0.02);
+    let mut m = tofs(&mics, &y);
+    m[1] = m[1].map(|v| v + 1e-3);
+    let out = tr.step(&input(0.02, &m)).unwrap();
+    if out.status != TrackStatus::Initializing {
+        assert!((out.position_m - y).norm() < 0.2, "{out:?}");
+    }
+}

@@ -35,21 +35,7 @@ proptest! {
     // reach kappa ~ 1e8, isolated roots ~ 1e2.
     #[test]
     fn roots_roundtrip(roots in root_set()) {
-        let p = Poly::from_complex_roots(&roots);
-        let dp = p.derivative();
-        let mut found = p.roots().unwrap();
-        prop_assert_eq!(found.len(), roots.len());
-        for r in &roots {
-            let (i, d) = found.iter().enumerate()
-                .map(|(i, z)| (i, (z - r).norm()))
-                .min_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
-            let kappa = p.ascending().iter().enumerate()
-                .map(|(k, a)| a.abs() * r.norm().powi(k as i32)).sum::<f64>()
-                / dp.eval_complex(*r).norm();
-            let tol = 1e-10 + 1e2 * f64::EPSILON * kappa;
-            prop_assert!(d < tol, "root {r} off by {d} (kappa {kappa:.1e}, tolerance {tol:.1e})");
-            found.remove(i);
-        }
+        roots_roundtrip_on(&roots)?;
     }
 
     // exp(A) exp(-A) = I and exp(2A) = exp(A)^2; ||A|| up to ~20 exercises scaling and
@@ -156,4 +142,53 @@ proptest! {
             prop_assert!((y1 - y2).abs() < 1e-12);
         }
     }
+}
+
+/// Each root of `roots` is found to within its own conditioning (see `roots_roundtrip`).
+fn roots_roundtrip_on(roots: &[Complex<f64>]) -> std::result::Result<(), TestCaseError> {
+    let p = Poly::from_complex_roots(roots);
+    let dp = p.derivative();
+    let mut found = p.roots().unwrap();
+    prop_assert_eq!(found.len(), roots.len());
+    for r in roots {
+        let (i, d) = found
+            .iter()
+            .enumerate()
+            .map(|(i, z)| (i, (z - r).norm()))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap();
+        let kappa = p
+            .ascending()
+            .iter()
+            .enumerate()
+            .map(|(k, a)| a.abs() * r.norm().powi(k as i32))
+            .sum::<f64>()
+            / dp.eval_complex(*r).norm();
+        let tol = 1e-10 + 1e2 * f64::EPSILON * kappa;
+        prop_assert!(
+            d < tol,
+            "root {r} off by {d} (kappa {kappa:.1e}, tolerance {tol:.1e})"
+        );
+        found.remove(i);
+    }
+    Ok(())
+}
+
+/// A case proptest once found (kept as a named test: the test command runs property tests with
+/// a fixed seed and no failure files): a cluster of complex pairs 0.05 apart beside a root at 0.
+#[test]
+fn roots_of_a_cluster_of_pairs_beside_zero() {
+    let pairs = [
+        (-1.6, 0.05),
+        (-1.55, 0.05),
+        (-1.45, 0.05),
+        (-1.1, 0.3),
+        (-0.55, 0.2),
+    ];
+    let mut roots: Vec<Complex<f64>> = pairs
+        .iter()
+        .flat_map(|&(re, im)| [Complex::new(re, im), Complex::new(re, -im)])
+        .collect();
+    roots.push(Complex::new(0.0, 0.0));
+    roots_roundtrip_on(&roots).unwrap();
 }

@@ -32,23 +32,12 @@ proptest! {
 
     #[test]
     fn p_ii_is_symmetric_positive_and_bounded(k in kernel(), a in ray(), b in ray()) {
-        let ab = p_ii(&k, &a, &b);
-        let ba = p_ii(&k, &b, &a);
-        let aa = p_ii(&k, &a, &a);
-        let bb = p_ii(&k, &b, &b);
-        // Relative tolerance 1e-9: two independent 1e-10 quadratures.
-        prop_assert!((ab - ba).abs() <= 1e-9 * ab.abs());
-        prop_assert!(ab > 0.0); // both kernels are positive
-        prop_assert!(ab * ab <= aa * bb * (1.0 + 1e-9));
-        // Never more than the fully correlated limit d1 d2 (kernel <= 1).
-        prop_assert!(ab <= a.length_m() * b.length_m() * (1.0 + 1e-12));
+        p_ii_is_symmetric_positive_and_bounded_on(&k, &a, &b)?;
     }
 
     #[test]
     fn polar_agrees_with_nested(k in kernel(), a in ray(), b in ray()) {
-        let p = p_ii_with_tolerance(&k, &a, &b, 1e-11).value_m2;
-        let n = p_ii_nested(&k, &a, &b, 1e-11).value_m2;
-        prop_assert!((p - n).abs() <= 1e-9 * n.abs(), "{} vs {}", p, n);
+        polar_agrees_with_nested_on(&k, &a, &b)?;
     }
 
     #[test]
@@ -78,4 +67,48 @@ proptest! {
             prop_assert!((a - b).abs() <= 1e-9 * std * std, "{} vs {}", a, b);
         }
     }
+}
+
+/// P_II is symmetric, positive and bounded by Cauchy-Schwarz and the fully correlated limit.
+fn p_ii_is_symmetric_positive_and_bounded_on(
+    k: &SpaceKernel,
+    a: &Ray,
+    b: &Ray,
+) -> Result<(), TestCaseError> {
+    let ab = p_ii(k, a, b);
+    let ba = p_ii(k, b, a);
+    let aa = p_ii(k, a, a);
+    let bb = p_ii(k, b, b);
+    // Relative tolerance 1e-9: two independent 1e-10 quadratures.
+    prop_assert!((ab - ba).abs() <= 1e-9 * ab.abs());
+    prop_assert!(ab > 0.0); // both kernels are positive
+    prop_assert!(ab * ab <= aa * bb * (1.0 + 1e-9));
+    // Never more than the fully correlated limit d1 d2 (kernel <= 1).
+    prop_assert!(ab <= a.length_m() * b.length_m() * (1.0 + 1e-12));
+    Ok(())
+}
+
+/// The polar quadrature of P_II agrees with the nested one.
+fn polar_agrees_with_nested_on(k: &SpaceKernel, a: &Ray, b: &Ray) -> Result<(), TestCaseError> {
+    let p = p_ii_with_tolerance(k, a, b, 1e-11).value_m2;
+    let n = p_ii_nested(k, a, b, 1e-11).value_m2;
+    prop_assert!((p - n).abs() <= 1e-9 * n.abs(), "{} vs {}", p, n);
+    Ok(())
+}
+
+/// A case proptest once found (kept as a named test: the test command runs property tests with
+/// a fixed seed and no failure files): a short-correlation gaussian kernel with crossed rays.
+#[test]
+fn p_ii_of_crossed_rays_with_a_short_gaussian_kernel() {
+    let k = SpaceKernel::gaussian(0.1).unwrap();
+    let a = Ray::new(
+        Point3::new(-1.2720795025418496, 0.0, 0.0),
+        Point3::new(0.0, 0.0, 0.9884418529674465),
+    );
+    let b = Ray::new(
+        Point3::new(0.0, 1.116773532997228, 0.0),
+        Point3::new(0.0, 0.7373408544860648, 0.0),
+    );
+    p_ii_is_symmetric_positive_and_bounded_on(&k, &a, &b).unwrap();
+    polar_agrees_with_nested_on(&k, &a, &b).unwrap();
 }
