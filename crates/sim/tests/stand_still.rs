@@ -61,11 +61,18 @@ proptest! {
                 .iter()
                 .filter(|j| j.time_s >= s.start_s && j.time_s <= s.end_s)
                 .collect();
+            // The contract (module docs): every sample within the tolerance of the
+            // stand-still's first one, so the mean pose too, and the mean within twice the
+            // tolerance of any sample (a joint may swing to either side of the first sample:
+            // the mean is not within one tolerance of every sample).
             for j in &inside {
                 for i in 0..3 {
                     prop_assert!((j.q_rad[i] - inside[0].q_rad[i]).abs() <= tolerance);
-                    prop_assert!((s.q_rad[i] - j.q_rad[i]).abs() <= tolerance);
+                    prop_assert!((s.q_rad[i] - j.q_rad[i]).abs() <= 2.0 * tolerance * (1.0 + 1e-12));
                 }
+            }
+            for i in 0..3 {
+                prop_assert!((s.q_rad[i] - inside[0].q_rad[i]).abs() <= tolerance * (1.0 + 1e-12));
             }
         }
         // A hold longer than min_dwell + 0.2 s (ramps can add a step) is found.
@@ -106,6 +113,44 @@ proptest! {
                     prop_assert_eq!(r.used, finite.len());
                     prop_assert!((r.mean_s - mean).abs() <= 1e-15);
                 }
+            }
+        }
+    }
+}
+
+/// A case exploration found: a slow ramp that turns back within one stand-still (joint 2 falls
+/// by up to the tolerance, then rises): every sample stays within the tolerance of the first,
+/// the mean pose within twice the tolerance of every sample (the property once asserted one).
+#[test]
+fn a_stand_still_may_swing_to_both_sides_of_its_first_sample() {
+    let tolerance = 0.009967796612808505;
+    let segments = [
+        (0.5, [0.0, 0.0, 0.0], false),
+        (11.84711764898507, [0.0, -0.16819390046119426, 0.0], true),
+        (
+            24.085389883154967,
+            [0.042049799413714645, -0.033827703034505406, 0.0],
+            true,
+        ),
+        (21.665680444354063, [0.0, 0.11529268954252875, 0.0], true),
+    ];
+    let joints = log(&segments);
+    let options = StandStillOptions {
+        tolerance_rad: tolerance,
+        min_dwell_s: 3.0,
+        ..StandStillOptions::default()
+    };
+    let found = find_stand_stills(&joints, &options).unwrap();
+    assert!(!found.is_empty());
+    for s in &found {
+        let inside: Vec<&JointSample> = joints
+            .iter()
+            .filter(|j| j.time_s >= s.start_s && j.time_s <= s.end_s)
+            .collect();
+        for j in &inside {
+            for i in 0..3 {
+                assert!((j.q_rad[i] - inside[0].q_rad[i]).abs() <= tolerance);
+                assert!((s.q_rad[i] - j.q_rad[i]).abs() <= 2.0 * tolerance);
             }
         }
     }
