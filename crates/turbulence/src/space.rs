@@ -254,6 +254,10 @@ pub fn p_ii(kernel: &SpaceKernel, a: &Ray, b: &Ray) -> f64 {
 }
 
 /// P_II (6.10) to the requested relative tolerance (clamped to [1e-13, 1e-2]).
+///
+/// The relative accuracy holds while the kernel values along the rays are normal floating-point
+/// numbers: for rays tens of correlation distances apart (P_II below about 1e-250 m^2, zero for
+/// every use) the kernel underflows into subnormal numbers and only the absolute error is small.
 pub fn p_ii_with_tolerance(kernel: &SpaceKernel, a: &Ray, b: &Ray, rel_tol: f64) -> PiiEstimate {
     let rel_tol = if rel_tol.is_finite() {
         rel_tol.clamp(1e-13, 1e-2)

@@ -7,6 +7,10 @@ use proptest::prelude::*;
 use ultrapose_turbulence::space::*;
 use ultrapose_turbulence::time::GaussMarkov;
 
+/// Below this P_II (m^2) the quadratures' relative accuracy is not asserted: the kernel values
+/// of such far-apart rays are subnormal numbers. Every use treats such a covariance as zero.
+const PII_UNDERFLOW_FLOOR_M2: f64 = 1e-250;
+
 fn point() -> impl Strategy<Value = Point3<f64>> {
     (-1.5..1.5f64, -1.5..1.5f64, -1.5..1.5f64).prop_map(|(x, y, z)| Point3::new(x, y, z))
 }
@@ -92,7 +96,15 @@ fn p_ii_is_symmetric_positive_and_bounded_on(
 fn polar_agrees_with_nested_on(k: &SpaceKernel, a: &Ray, b: &Ray) -> Result<(), TestCaseError> {
     let p = p_ii_with_tolerance(k, a, b, 1e-11).value_m2;
     let n = p_ii_nested(k, a, b, 1e-11).value_m2;
-    prop_assert!((p - n).abs() <= 1e-9 * n.abs(), "{} vs {}", p, n);
+    // Relative 1e-9 (two 1e-11 quadratures), down to the underflow floor of P_II: rays
+    // tens of correlation distances apart take kernel values in the subnormal range, whose
+    // few significant bits limit the relative accuracy (seen: 7.5e-9 at 1.3e-297 m^2).
+    prop_assert!(
+        (p - n).abs() <= 1e-9 * n.abs() + PII_UNDERFLOW_FLOOR_M2,
+        "{} vs {}",
+        p,
+        n
+    );
     Ok(())
 }
 
@@ -110,5 +122,24 @@ fn p_ii_of_crossed_rays_with_a_short_gaussian_kernel() {
         Point3::new(0.0, 0.7373408544860648, 0.0),
     );
     p_ii_is_symmetric_positive_and_bounded_on(&k, &a, &b).unwrap();
+    polar_agrees_with_nested_on(&k, &a, &b).unwrap();
+}
+
+/// A case exploration found: rays 2.8 m apart with a 0.1 m gaussian kernel (P_II about
+/// 1.3e-297 m^2); the two quadratures agree to 7.5e-9 relative, the limit of the subnormal
+/// kernel values they sum, and well within the underflow floor.
+#[test]
+fn p_ii_far_below_the_underflow_floor_agrees_absolutely() {
+    let k = SpaceKernel::gaussian(0.10454652306712553).unwrap();
+    let a = Ray::new(
+        Point3::new(-1.3603016063416222, 0.0, 0.0),
+        Point3::new(-1.4590115702961335, 1.2975263803751174, 0.0),
+    );
+    let b = Ray::new(
+        Point3::new(1.4443809960084093, 0.0, 0.0),
+        Point3::new(1.4129927791737085, 0.0, -1.453824743624978),
+    );
+    let n = p_ii_nested(&k, &a, &b, 1e-11).value_m2;
+    assert!(n > 0.0 && n < PII_UNDERFLOW_FLOOR_M2, "{n}");
     polar_agrees_with_nested_on(&k, &a, &b).unwrap();
 }
