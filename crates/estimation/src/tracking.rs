@@ -565,6 +565,13 @@ pub struct TrackOutput {
     /// model does not fit (air temperature, microphone positions); the measurement noise
     /// is taken [`Tracker::noise_scale`] times larger.
     pub inconsistent_start: bool,
+    /// The readings of this sample disagree with each other (the chi-square test of their
+    /// static fix) while the filter is too uncertain to gate them
+    /// ([`UNCERTAIN_POSITION_STD_M`], e.g. after a gap), and neither the prediction nor the
+    /// readings tell which one is wrong (see [`Tracker`], "Faulty channels"): none updated
+    /// the filter (their channels are in [`Self::gated_mask`]); the estimate is the
+    /// prediction, with its covariance.
+    pub inconsistent_readings: bool,
     /// While [`TrackStatus::Initializing`]: why there is no fix.
     pub init_failure: Option<InitFailure>,
 }
@@ -656,6 +663,18 @@ enum Robust {
     Inconsistent { fix: Fix },
     /// No fix.
     Failed,
+}
+
+/// What the screening of an uncertain prediction decided ([`Tracker`], "Faulty channels").
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Screen {
+    /// Nothing to screen out: the readings agree, or too few to test.
+    Clear,
+    /// The one reading without which the others agree with each other and with the
+    /// prediction.
+    Outlier(usize),
+    /// They disagree and no single reading is to blame: none is used.
+    Ambiguous,
 }
 
 /// What the static fixes need.
@@ -771,6 +790,57 @@ impl FixContext<'_> {
         full.map_or(Robust::Failed, |fix| Robust::Inconsistent { fix })
     }
 
+    /// Leave-one-out against a prior (readings that disagree with no single outlier by
+    /// themselves, e.g. any four): each reading is left out in turn and the fix of the
+    /// others is tested against the prior position `prior` of covariance `prior_cov` (m,
+    /// m^2) as well: `T_i = chi2_i + d_i^T (P + P_i)^-1 d_i`, `chi2_i` the fix's own
+    /// chi-square (`n - 4` degrees of freedom), `d_i` its distance from `prior`, `P_i` its
+    /// covariance; chi-square with `n - 1` degrees of freedom. The one hypothesis that is
+    /// plausible (p at least 1e-2) while every other is clearly not (below
+    /// [`CONFIRM_P_VALUE`]) names the outlier: `Some((fix, channel))`; else `None`.
+    /// `scratch` has the length of `tof`. Does not allocate.
+    fn leave_one_out(
+        &self,
+        tof: &[Option<f64>],
+        scratch: &mut [Option<f64>],
+        prior: Point3<f64>,
+        prior_cov: &Matrix3<f64>,
+    ) -> Option<(Fix, usize)> {
+        let n = tof.iter().filter(|t| t.is_some()).count();
+        if n < 4 {
+            return None;
+        }
+        let mut culprit = None;
+        let mut plausible = 0;
+        let mut clear = true;
+        for i in 0..tof.len() {
+            if tof[i].is_none() {
+                continue;
+            }
+            scratch.copy_from_slice(tof);
+            scratch[i] = None;
+            let fix = self.locate(scratch, Some(prior));
+            let p = fix.map_or(0.0, |f| {
+                let d = f.position_m - prior;
+                let d2 = (prior_cov + f.covariance_m2)
+                    .try_inverse()
+                    .map_or(f64::INFINITY, |ci| (d.transpose() * ci * d)[(0, 0)]);
+                chi_square_p_value(f.chi_square + d2, n - 1)
+            });
+            if p >= 1e-2 {
+                plausible += 1;
+                culprit = fix.map(|f| (f, i));
+            } else if p >= CONFIRM_P_VALUE || p.is_nan() {
+                clear = false;
+            }
+        }
+        if plausible == 1 && clear {
+            culprit
+        } else {
+            None
+        }
+    }
+
     /// Drop two (six or more readings, after drop-one failed): the only pair of readings
     /// without which the others (four or more microphones, not coplanar) agree. `scratch`
     /// has the length of `tof`. Does not allocate.
@@ -846,9 +916,14 @@ impl FixContext<'_> {
 ///   gated channel without which the others still disagree is not excluded yet. With four
 ///   microphones the three left cannot check each other ([`TrackOutput::unverified`]). A
 ///   channel still repeating one value bit for bit is not readmitted;
-/// - while the filter is too uncertain to gate ([`UNCERTAIN_POSITION_STD_M`]) five or more
-///   readings are screened by a static fix: the one reading without which the others agree
-///   is gated.
+/// - while the filter is too uncertain to gate ([`UNCERTAIN_POSITION_STD_M`], e.g. after a
+///   gap) four or more readings are screened by static fixes: five or more by the one
+///   reading without which the others agree; readings that disagree with no such reading
+///   (always so with four) are left out one at a time and each fix of the others is tested
+///   against the prediction too: the one reading whose removal leaves a fix that agrees
+///   with the prediction, while every other removal clearly does not, is gated; without
+///   one, no reading is used ([`TrackOutput::inconsistent_readings`]) and the estimate is
+///   the prediction, whose covariance covers it.
 ///
 /// The first fix is robust the same way: with five or more readings the one outlier is
 /// excluded (drop-one; with six or more, two outliers by drop-two, keeping four or more
@@ -1843,10 +1918,13 @@ impl Tracker {
             reference_gated: 0,
             mirror_m: None,
             inconsistent_start: false,
+            inconsistent_readings: false,
             init_failure: None,
         };
         let mut just_initialized = false;
         let mut screened = 0u64;
+        // Readings withheld because they disagree and nothing tells which one is wrong.
+        let mut withheld = 0u64;
         if self.nominal.is_none() {
             if let Err(why) = self.try_initialize(input.nominal_m, input.reference_tof_s)? {
                 // Keep the tick clock running so later samples stay consecutive.
@@ -1863,21 +1941,30 @@ impl Tracker {
                 self.est.start_at_tick(k)?;
             }
         } else {
-            // Too uncertain to gate: screen five or more readings with a static fix. (The
+            // Too uncertain to gate: screen four or more readings with static fixes. (The
             // state is at the previous tick: ticks without a sample were predicted above.)
             let dt = self.sample_period_s();
             let n = self.work.iter().filter(|t| t.is_some()).count();
-            if n >= 5
-                && self.predicted_position_covariance(dt).trace()
-                    > UNCERTAIN_POSITION_STD_M * UNCERTAIN_POSITION_STD_M
-            {
-                let mut scratch = std::mem::take(&mut self.scratch);
-                let r = self.fix_context(None).robust(&self.work, &mut scratch);
-                self.scratch = scratch;
-                if let Robust::Outlier { channel, .. } = r {
-                    self.work[channel] = None;
-                    if channel < 64 {
-                        screened |= 1 << channel;
+            let pred_cov = self.predicted_position_covariance(dt);
+            if n >= 4 && pred_cov.trace() > UNCERTAIN_POSITION_STD_M * UNCERTAIN_POSITION_STD_M {
+                let nominal = input.nominal_m.or(self.nominal).expect("initialized");
+                let x = self.est.ekf_state().x();
+                let pred = nominal + x.fixed_rows::<3>(0) + x.fixed_rows::<3>(3) * dt;
+                match self.screen_uncertain(pred, &pred_cov) {
+                    Screen::Clear => {}
+                    Screen::Outlier(channel) => {
+                        self.work[channel] = None;
+                        if channel < 64 {
+                            screened |= 1 << channel;
+                        }
+                    }
+                    Screen::Ambiguous => {
+                        for i in 0..m.min(64) {
+                            if self.work[i].is_some() {
+                                withheld |= 1 << i;
+                            }
+                        }
+                        self.work.iter_mut().for_each(|w| *w = None);
                     }
                 }
             }
@@ -1924,6 +2011,10 @@ impl Tracker {
                 self.gated_run[i] = 0;
             }
         }
+        // Withheld readings are not counted in gated_run: they are no evidence against
+        // their channel (one of them is wrong, not which).
+        gated |= withheld;
+        out.inconsistent_readings = withheld != 0;
         // A reading off the plane of the fix's microphones confirms its side.
         if self.mirror_plane.is_some() && r.accepted >= 4 {
             let mut used = [None; 64];
@@ -2339,6 +2430,34 @@ impl Tracker {
         }
         self.mirror_plane = None;
         Ok(Some(fix.channels as u32))
+    }
+
+    /// Screens the readings (`self.work`, four or more) of a sample while the prediction is
+    /// too uncertain to gate them ([`UNCERTAIN_POSITION_STD_M`]): `pred` the predicted
+    /// position, `pred_cov` its covariance (m, m^2).
+    ///
+    /// The static fix of all of them agreeing (chi-square test): nothing to screen. Five or
+    /// more with one outlier (drop-one, [`FixContext::robust`]): that reading. Otherwise the
+    /// leave-one-out fixes tested against the prediction ([`FixContext::leave_one_out`])
+    /// name it, or the sample is ambiguous (a prediction decimetres wide cannot tell which
+    /// of four readings lies). Does not allocate.
+    fn screen_uncertain(&mut self, pred: Point3<f64>, pred_cov: &Matrix3<f64>) -> Screen {
+        let m = self.n_channels();
+        let n = self.work.iter().filter(|t| t.is_some()).count();
+        if n < 4 || m > 64 {
+            return Screen::Clear;
+        }
+        let mut scratch = std::mem::take(&mut self.scratch);
+        let ctx = self.fix_context(Some(pred));
+        let decision = match ctx.robust(&self.work, &mut scratch) {
+            Robust::Consistent { .. } | Robust::Unwrapped { .. } | Robust::Failed => Screen::Clear,
+            Robust::Outlier { channel, .. } => Screen::Outlier(channel),
+            Robust::Inconsistent { .. } => ctx
+                .leave_one_out(&self.work, &mut scratch, pred, pred_cov)
+                .map_or(Screen::Ambiguous, |(_, c)| Screen::Outlier(c)),
+        };
+        self.scratch = scratch;
+        decision
     }
 
     /// Whether a static fix is far from the estimate `y` (beyond their covariances).

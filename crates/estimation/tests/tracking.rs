@@ -6,8 +6,8 @@ use ultrapose_acoustics::atmosphere::InverseSpeedModel;
 use ultrapose_acoustics::tof::inverse_velocity_tof;
 use ultrapose_estimation::tracking::coplanar;
 use ultrapose_estimation::{
-    EstimationError, InstallationError, InstallationSetup, TrackStatus, Tracker, TrackerConfig,
-    TrackerInput,
+    EstimationError, InstallationError, InstallationSetup, TrackOutput, TrackStatus, Tracker,
+    TrackerConfig, TrackerInput,
 };
 
 fn four_mics() -> Vec<Point3<f64>> {
@@ -327,6 +327,56 @@ fn a_reference_reading_waits_for_the_first_fix() {
     );
 }
 
+/// The squared Mahalanobis distance of the estimate's error under its stated error
+/// covariance (NEES; chi-square with 3 degrees of freedom for a consistent estimate, 25 at
+/// five standard deviations).
+fn nees(out: &TrackOutput, truth: &Point3<f64>) -> f64 {
+    let e = out.position_m - truth;
+    out.error_covariance_m2
+        .try_inverse()
+        .map_or(f64::INFINITY, |pi| (e.transpose() * pi * e)[(0, 0)])
+}
+
+/// After a 2 s gap the prediction is some 0.26 m wide per axis (0.1 m/s of initial velocity
+/// STD): a 1 ms outlier (0.34 m) on one of four readings fits that prediction as well as
+/// the truth does. It was accepted and a good channel gated instead, the estimate 0.34 m
+/// off with a stated STD of 0.03 mm. Now the four readings are seen to disagree, none is
+/// used, and the estimate (the prediction) states the prediction's covariance.
+#[test]
+fn an_outlier_after_a_long_gap_is_not_accepted_with_a_small_covariance() {
+    let mics = four_mics();
+    let mut setup = InstallationSetup::new(mics.clone(), 1e-7, air());
+    setup.references = vec![Point3::new(0.4, 0.2, 0.3)];
+    let mut tr = Tracker::new(TrackerConfig::for_installation(setup).unwrap()).unwrap();
+    let y = Point3::new(0.45, 0.16, 0.02);
+    let clean = tofs(&mics, &y);
+    let out = tr.step(&input(0.02, &clean)).unwrap();
+    assert_eq!(out.status, TrackStatus::Initialized);
+    for gap_ticks in [100u64, 30] {
+        let mut tr = tr.clone();
+        let mut m = clean.clone();
+        m[1] = m[1].map(|v| v + 1e-3);
+        let t = 0.02 * (1 + gap_ticks) as f64;
+        let out = tr.step(&input(t, &m)).unwrap();
+        assert_eq!(out.bridged_ticks, gap_ticks - 1);
+        let err = (out.position_m - y).norm();
+        assert!(nees(&out, &y) < 25.0, "gap {gap_ticks}: {err} m, {out:?}");
+        if out.inconsistent_readings {
+            assert_eq!((out.accepted, out.gated_mask), (0, 0b1111), "{out:?}");
+        } else {
+            // Told apart by the prediction: the outlier is gated, the others used.
+            assert_eq!((out.accepted, out.gated_mask), (3, 0b0010), "{out:?}");
+            assert!(err < 1e-4, "gap {gap_ticks}: {err} m");
+        }
+        // A 2 s gap cannot tell; 0.6 s can (the prediction 0.07 m wide).
+        assert_eq!(out.inconsistent_readings, gap_ticks == 100, "{out:?}");
+        // The next clean sample is used.
+        let out = tr.step(&input(t + 0.02, &clean)).unwrap();
+        assert!(!out.inconsistent_readings && out.accepted == 4, "{out:?}");
+        assert!((out.position_m - y).norm() < 1e-4 && nees(&out, &y) < 25.0);
+    }
+}
+
 mod any_sequence {
     use super::*;
     use proptest::prelude::*;
@@ -359,7 +409,8 @@ mod any_sequence {
         #![proptest_config(ProptestConfig::with_cases(64))]
         /// Whatever the dropouts, gaps (bridged or re-initializing), NaNs, outliers and
         /// reference readings, a stream with advancing times never makes the tracker fail,
-        /// and every estimate it gives is finite and near the sender.
+        /// and every estimate it gives is finite, near the sender and within five standard
+        /// deviations of it by its stated error covariance (or flagged).
         #[test]
         fn any_stream_with_advancing_times_is_tracked(
             events in prop::collection::vec(event(), 1..120)
@@ -401,6 +452,14 @@ mod any_sequence {
                     // An outlier can pull a first fix from three readings; tracking stays
                     // within centimetres of the sender.
                     prop_assert!((out.position_m - y).norm() < 0.2, "t = {t}: {out:?}");
+                    // Never confidently wrong: the error is within five standard deviations
+                    // of the stated error covariance, or the sample says its readings
+                    // disagree.
+                    prop_assert!(
+                        out.inconsistent_readings || nees(&out, &y) < 25.0,
+                        "t = {t}: NEES {}: {out:?}",
+                        nees(&out, &y)
+                    );
                 }
             }
         }

@@ -1695,6 +1695,9 @@ impl<'a> Run<'a> {
             s.unverified += 1;
             self.unverified_first.get_or_insert((line, time_s));
         }
+        if out.inconsistent_readings {
+            flags.push("inconsistent_readings");
+        }
         if out.degraded_observability {
             flags.push("degraded_observability");
             s.degraded_observability += 1;
