@@ -85,11 +85,23 @@ fn p_ii_is_symmetric_positive_and_bounded_on(
     let bb = p_ii(k, b, b);
     // Relative tolerance 1e-9: two independent 1e-10 quadratures.
     prop_assert!((ab - ba).abs() <= 1e-9 * ab.abs());
-    prop_assert!(ab > 0.0); // both kernels are positive
+    // Both kernels are positive; P_II is zero only where the kernel underflows on every pair
+    // of points (the sampled closest approach bounds the true one from above).
+    prop_assert!(ab > 0.0 || (ab == 0.0 && k.value(sampled_closest_approach_m(a, b)) < 1e-290));
     prop_assert!(ab * ab <= aa * bb * (1.0 + 1e-9));
     // Never more than the fully correlated limit d1 d2 (kernel <= 1).
     prop_assert!(ab <= a.length_m() * b.length_m() * (1.0 + 1e-12));
     Ok(())
+}
+
+/// The smallest distance between points of two rays on a 65 x 65 grid, m (at least the true
+/// closest approach).
+fn sampled_closest_approach_m(a: &Ray, b: &Ray) -> f64 {
+    let at = |r: &Ray, t: f64| r.sender + (r.microphone - r.sender) * t;
+    (0..=64)
+        .flat_map(|i| (0..=64).map(move |j| (i as f64 / 64.0, j as f64 / 64.0)))
+        .map(|(s, t)| (at(a, s) - at(b, t)).norm())
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// The polar quadrature of P_II agrees with the nested one.
@@ -141,5 +153,22 @@ fn p_ii_far_below_the_underflow_floor_agrees_absolutely() {
     );
     let n = p_ii_nested(&k, &a, &b, 1e-11).value_m2;
     assert!(n > 0.0 && n < PII_UNDERFLOW_FLOOR_M2, "{n}");
+    polar_agrees_with_nested_on(&k, &a, &b).unwrap();
+}
+
+/// A case exploration found: rays about 2.5 m apart under a 0.1 m gaussian kernel; P_II
+/// underflows to zero, as the kernel does at their closest approach.
+#[test]
+fn p_ii_of_rays_far_apart_underflows_to_zero_only_with_the_kernel() {
+    let k = SpaceKernel::gaussian(0.1).unwrap();
+    let a = Ray::new(
+        Point3::new(0.0, 0.0, 1.118994586008928),
+        Point3::new(0.0, 0.7672573863976178, 0.8163772466302),
+    );
+    let b = Ray::new(
+        Point3::new(-1.309867225563319, -0.3451379685056384, -1.3805908189653278),
+        Point3::new(-0.6959302508759957, -1.236817143760752, -1.242888784924089),
+    );
+    p_ii_is_symmetric_positive_and_bounded_on(&k, &a, &b).unwrap();
     polar_agrees_with_nested_on(&k, &a, &b).unwrap();
 }
