@@ -130,18 +130,86 @@ proptest! {
         poles in proptest::collection::vec(-0.9f64..0.9, 3),
         u in proptest::collection::vec(-1.0f64..1.0, 30),
     ) {
-        let den = Poly::from_roots(&poles);
-        let tf = TransferFunction::new(Poly::from_descending(&num), den, TimeBase::discrete(0.1).unwrap()).unwrap();
-        let f = DiscreteFilter::from_tf(&tf).unwrap();
-        let ss = StateSpace::from_tf(&tf).unwrap();
-        let mut fs = f.new_state();
-        let mut x = DVector::zeros(ss.nstates());
-        for &uk in &u {
-            let y1 = f.step(&mut fs, uk);
-            let y2 = ss.step(&mut x, &DVector::from_element(1, uk))[0];
-            prop_assert!((y1 - y2).abs() < 1e-12);
-        }
+        filter_matches_state_space_on(&num, &poles, &u)?;
     }
+}
+
+/// The DF2T filter and the state-space model of the transfer function `num / prod(z - p)`
+/// give the same outputs for the input `u`, to 1e-12 relative to the largest output so far
+/// (both recursions round in proportion to their state, which follows the output; clustered
+/// poles near 0.9 amplify the input a hundredfold).
+fn filter_matches_state_space_on(
+    num: &[f64],
+    poles: &[f64],
+    u: &[f64],
+) -> std::result::Result<(), TestCaseError> {
+    let den = Poly::from_roots(poles);
+    let tf = TransferFunction::new(
+        Poly::from_descending(num),
+        den,
+        TimeBase::discrete(0.1).unwrap(),
+    )
+    .unwrap();
+    let f = DiscreteFilter::from_tf(&tf).unwrap();
+    let ss = StateSpace::from_tf(&tf).unwrap();
+    let mut fs = f.new_state();
+    let mut x = DVector::zeros(ss.nstates());
+    let mut scale: f64 = 1.0;
+    for &uk in u {
+        let y1 = f.step(&mut fs, uk);
+        let y2 = ss.step(&mut x, &DVector::from_element(1, uk))[0];
+        scale = scale.max(y1.abs());
+        prop_assert!(
+            (y1 - y2).abs() < 1e-12 * scale,
+            "{y1} vs {y2} (scale {scale})"
+        );
+    }
+    Ok(())
+}
+
+/// A case exploration found: three poles clustered at 0.79-0.88 (DC gain about 500); the two
+/// realizations agree to rounding relative to the output's size, not absolutely.
+#[test]
+fn filter_matches_state_space_with_clustered_poles() {
+    let num = [
+        -0.9587482949666819,
+        -0.8846113230378618,
+        -0.3755750890552272,
+    ];
+    let poles = [0.8707044786332562, 0.7882627583718749, 0.8757784189537896];
+    let u = [
+        0.22625129412523923,
+        -0.025072717466494362,
+        0.0,
+        0.2950329805068727,
+        0.4539595449809715,
+        0.13172307413405338,
+        -0.38128976002587983,
+        0.007329481486852808,
+        -0.7489696824314099,
+        -0.7642360660729878,
+        -0.661797218408495,
+        -0.5318760193606678,
+        -0.17003091725782524,
+        0.20844097664831981,
+        -0.6203671938960086,
+        -0.030488169260851974,
+        -0.8957549916926678,
+        0.23149315032514048,
+        0.6870337877450398,
+        -0.8092632338806659,
+        0.0,
+        0.0,
+        0.0,
+        0.2321540065858565,
+        -0.03272520287100932,
+        -0.10160096464120134,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    ];
+    filter_matches_state_space_on(&num, &poles, &u).unwrap();
 }
 
 /// Each root of `roots` is found to within its own conditioning (see `roots_roundtrip`).
