@@ -262,7 +262,7 @@ struct Suboptimal {
 fn suboptimal_model(c: &CovarianceAnalysisConfig) -> Result<Suboptimal> {
     let aug = augmented(c)?;
     let h = DMatrix::from_row_slice(1, 2, &[1.0, 0.0]);
-    let kf = kalman_scaled(
+    let kf = kalman_discrete(
         &aug.f,
         &h,
         &aug.q_f,
@@ -279,25 +279,6 @@ fn suboptimal_model(c: &CovarianceAnalysisConfig) -> Result<Suboptimal> {
         pz_prior: pz,
         p_f_post: kf.p_posterior,
     })
-}
-
-/// The steady-state Kalman filter with `Q` and `R` scaled so that `||Q|| = 1` (the gain is
-/// invariant, the covariances scale back): the existence tests of the DARE solver use
-/// absolute margins, which a tiny `Q` (slow trajectories, small `q_a`) would fail.
-fn kalman_scaled(
-    a: &DMatrix<f64>,
-    c: &DMatrix<f64>,
-    q: &DMatrix<f64>,
-    r: &DMatrix<f64>,
-) -> std::result::Result<ultrapose_lti::KalmanSteadyState, ultrapose_lti::LtiError> {
-    let scale = q.norm();
-    if !(scale.is_finite() && scale > 0.0) {
-        return kalman_discrete(a, c, q, r);
-    }
-    let mut kf = kalman_discrete(a, c, &(q / scale), &(r / scale))?;
-    kf.p_prior *= scale;
-    kf.p_posterior *= scale;
-    Ok(kf)
 }
 
 /// `M` of `z-[k+1] = M z-[k] + noise`, z = [x_tilde (2), s (2), xi (p)].
@@ -383,7 +364,7 @@ pub fn optimal(config: &CovarianceAnalysisConfig) -> Result<AxisCovariance> {
     for j in 0..aug.p {
         h[(0, 4 + j)] = aug.c_n[j];
     }
-    let kf = kalman_scaled(
+    let kf = kalman_discrete(
         &aug.ad,
         &h,
         &aug.qd,

@@ -125,10 +125,31 @@ pub enum LtiError {
         /// Imaginary part of the offending eigenvalue.
         eigenvalue_im: f64,
     },
-    /// `(A, C)` (or `(A, Q)`) is not detectable: an eigenvalue outside the stability region is
-    /// unobservable.
+    /// `(A, C)` is not detectable: an eigenvalue outside the stability region is unobservable.
     #[error("(A, C) is not detectable: mode {eigenvalue_re}{eigenvalue_im:+}i is unobservable")]
     NotDetectable {
+        /// Real part of the offending eigenvalue.
+        eigenvalue_re: f64,
+        /// Imaginary part of the offending eigenvalue.
+        eigenvalue_im: f64,
+    },
+    /// DARE: a mode of `A` on the unit circle is not weighted by `Q` (unobservable through
+    /// it), so no feedback both stabilizes it and is optimal: no stabilizing solution exists.
+    #[error(
+        "the Riccati equation has no stabilizing solution: mode {eigenvalue_re}{eigenvalue_im:+}i of A is on the unit circle and not weighted by Q"
+    )]
+    UnweightedUnitCircleMode {
+        /// Real part of the offending eigenvalue.
+        eigenvalue_re: f64,
+        /// Imaginary part of the offending eigenvalue.
+        eigenvalue_im: f64,
+    },
+    /// Kalman filter: a mode of `A` on the unit circle is not excited by the process noise
+    /// `Q`, so no steady-state filter is stable.
+    #[error(
+        "no stable steady-state Kalman filter exists: mode {eigenvalue_re}{eigenvalue_im:+}i of A is on the unit circle and not excited by the process noise Q"
+    )]
+    UnexcitedUnitCircleMode {
         /// Real part of the offending eigenvalue.
         eigenvalue_re: f64,
         /// Imaginary part of the offending eigenvalue.

@@ -7,7 +7,9 @@
 //! is solved by the structured doubling algorithm (SDA; Chu, Fan, Lin 2005), which converges
 //! quadratically to the stabilizing solution, then polished by Newton-Kleinman steps (each a
 //! discrete Lyapunov solve with the closed-loop matrix). Existence is checked up front with
-//! PBH rank tests and afterwards by the closed-loop spectral radius and the residual.
+//! scale-free PBH rank tests and afterwards by the closed-loop spectral radius and the
+//! residual. When `Q` leaves a mode outside the unit circle unweighted (doubling cannot
+//! find the stabilizing solution then), Newton-Kleinman runs from a stabilizing gain.
 
 use crate::error::{LtiError, Result};
 use crate::lyapunov::{RESIDUAL_TOL, lyap_discrete};
@@ -118,11 +120,32 @@ fn check_symmetric_psd(m: &DMatrix<f64>, what: &'static str, definite: bool) -> 
     Ok(())
 }
 
-/// Smallest singular value of `[l I - A, B]` relative to `||A|| + ||B||`: zero iff the mode
-/// `l` is uncontrollable through `B` (PBH test).
-fn pbh_margin(a: &DMatrix<f64>, b: &DMatrix<f64>, l: Complex<f64>) -> f64 {
+/// Orthonormal basis of the column space of `m` (an `n x rank` matrix), the rank decided
+/// relative to the largest singular value (`max(rows, cols) * eps * sigma_max`, LAPACK's
+/// default rank tolerance): the basis is the same for `m` and `s m` with any `s > 0`, so a
+/// PBH test on it does not depend on the scale of `B` or `Q`.
+fn range_basis(m: &DMatrix<f64>) -> DMatrix<f64> {
+    let n = m.nrows();
+    if m.ncols() == 0 || m.iter().all(|&v| v == 0.0) {
+        return DMatrix::zeros(n, 0);
+    }
+    let svd = m.clone().svd(true, false);
+    let u = svd.u.expect("requested");
+    let smax = svd.singular_values.iter().copied().fold(0.0, f64::max);
+    let tol = n.max(m.ncols()) as f64 * f64::EPSILON * smax;
+    let keep: Vec<usize> = (0..svd.singular_values.len())
+        .filter(|&i| svd.singular_values[i] > tol)
+        .collect();
+    DMatrix::from_fn(n, keep.len(), |i, j| u[(i, keep[j])])
+}
+
+/// Smallest singular value of `[l I - A, U]` relative to `||A|| + ||U|| + |l|`, where `U` is
+/// an orthonormal basis of the range of `B` ([`range_basis`]): zero iff the mode `l` is
+/// uncontrollable through `B` (PBH test). Invariant to any scaling `B -> s B` and to any
+/// invertible change of inputs `B -> B T`, as controllability is.
+fn pbh_margin(a: &DMatrix<f64>, u: &DMatrix<f64>, l: Complex<f64>) -> f64 {
     let n = a.nrows();
-    let m = b.ncols();
+    let m = u.ncols();
     let mut mat = DMatrix::<Complex<f64>>::zeros(n, n + m);
     for i in 0..n {
         for j in 0..n {
@@ -130,41 +153,78 @@ fn pbh_margin(a: &DMatrix<f64>, b: &DMatrix<f64>, l: Complex<f64>) -> f64 {
         }
         mat[(i, i)] += l;
         for j in 0..m {
-            mat[(i, n + j)] = Complex::new(b[(i, j)], 0.0);
+            mat[(i, n + j)] = Complex::new(u[(i, j)], 0.0);
         }
     }
     let sv = mat.singular_values();
     let smin = sv.iter().copied().fold(f64::INFINITY, f64::min);
-    smin / (a.norm() + b.norm() + l.norm()).max(f64::MIN_POSITIVE)
+    smin / (a.norm() + u.norm() + l.norm()).max(f64::MIN_POSITIVE)
 }
 
 const PBH_TOL: f64 = 1e-10;
 
+/// Half-width of the band around the unit circle in which a mode unobservable through `Q`
+/// leaves the DARE without a stabilizing solution (`| |l| - 1 | <= UNIT_CIRCLE_BAND`).
+const UNIT_CIRCLE_BAND: f64 = 1e-12;
+
+/// Wider band used only to name the cause when the solve itself fails: a defective
+/// (Jordan) eigenvalue on the unit circle is computed up to about `sqrt(eps)` off it.
+const UNIT_CIRCLE_BAND_DIAGNOSIS: f64 = 1e-6;
+
 /// Which existence condition failed, so the caller can name it in its own terms.
 enum Failure {
+    /// A mode with `|l| >= 1` is uncontrollable from `B`.
     Stabilizable(Complex<f64>),
-    Detectable(Complex<f64>),
+    /// A mode on the unit circle is unobservable through `Q` (not weighted by it).
+    UnitCircle(Complex<f64>),
 }
 
+/// What the existence check learned about the modes that `Q` does not see.
+struct Existence {
+    /// Modes with `|l| > 1` unobservable through `Q`: the stabilizing solution exists, but
+    /// the doubling iteration (which starts from `H = Q`) cannot find it.
+    unobservable_unstable: Vec<Complex<f64>>,
+    /// Modes unobservable through `Q` within [`UNIT_CIRCLE_BAND_DIAGNOSIS`] of the circle.
+    near_circle: Vec<Complex<f64>>,
+}
+
+/// The existence conditions of the stabilizing DARE solution (Lancaster and Rodman 1995,
+/// Thm. 13.1.3 for `Q >= 0`, `R > 0`): `(A, B)` stabilizable and no mode on the unit
+/// circle unobservable through `Q`. Both PBH tests run on orthonormal bases of the ranges
+/// of `B` and `Q`, so they are invariant to the scale of `B`, `Q` and `R`.
 fn check_existence(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
     q: &DMatrix<f64>,
-) -> std::result::Result<(), std::result::Result<Failure, LtiError>> {
+) -> std::result::Result<Existence, std::result::Result<Failure, LtiError>> {
     let eig = crate::ss::eigenvalues(a).map_err(Err)?;
+    let ub = range_basis(b);
+    let uq = range_basis(q);
+    let at = a.transpose();
+    let mut found = Existence {
+        unobservable_unstable: Vec::new(),
+        near_circle: Vec::new(),
+    };
     for &l in eig.iter() {
         // Modes on or outside the unit circle (with a small band for rounding) must be
-        // controllable, and must not be unobservable through Q (PBH on (A^T, Q)).
-        if l.norm() >= 1.0 - 1e-12 {
-            if pbh_margin(a, b, l) < PBH_TOL {
+        // controllable; those unobservable through Q (PBH on (A^T, Q)) must not be on it.
+        if l.norm() >= 1.0 - UNIT_CIRCLE_BAND {
+            if pbh_margin(a, &ub, l) < PBH_TOL {
                 return Err(Ok(Failure::Stabilizable(l)));
             }
-            if pbh_margin(&a.transpose(), q, l) < PBH_TOL {
-                return Err(Ok(Failure::Detectable(l)));
+            if pbh_margin(&at, &uq, l) < PBH_TOL {
+                if l.norm() <= 1.0 + UNIT_CIRCLE_BAND {
+                    return Err(Ok(Failure::UnitCircle(l)));
+                }
+                found.unobservable_unstable.push(l);
             }
         }
+        if (l.norm() - 1.0).abs() <= UNIT_CIRCLE_BAND_DIAGNOSIS && pbh_margin(&at, &uq, l) < PBH_TOL
+        {
+            found.near_circle.push(l);
+        }
     }
-    Ok(())
+    Ok(found)
 }
 
 fn sda(a: &DMatrix<f64>, g: &DMatrix<f64>, q: &DMatrix<f64>) -> Result<DMatrix<f64>> {
@@ -231,21 +291,101 @@ fn dare_impl(
     check_dims("R", r, m, m).map_err(Err)?;
     check_symmetric_psd(q, "Q", false).map_err(Err)?;
     check_symmetric_psd(r, "R", true).map_err(Err)?;
-    check_existence(a, b, q)?;
+    let existence = check_existence(a, b, q)?;
     let rinv_bt = r.clone().cholesky().expect("checked").solve(&b.transpose());
     let g = b * rinv_bt;
     let g = (&g + g.transpose()) * 0.5;
-    let x_sda = sda(a, &g, q).map_err(Err)?;
-    // First pass, with the historical residual evaluation (bit-identical results for every
-    // problem it settles); if its check fails, the SDA solution is polished again and
-    // checked with the stable evaluation (an ill-conditioned R + B^T X B made the explicit
-    // inverse misjudge both the Newton steps and the final check).
+    let attempt = if existence.unobservable_unstable.is_empty() {
+        solve_by_doubling(a, b, q, r, &g)
+    } else {
+        // SDA keeps H = 0 on a mode Q does not see (it converges to the solution that
+        // leaves that mode alone, not to the stabilizing one): go by Newton from a
+        // stabilizing gain instead.
+        solve_by_newton(a, b, q, r, &g)
+    };
+    let attempt = match attempt {
+        Err(Err(
+            e @ (LtiError::ResidualTooLarge { .. }
+            | LtiError::ClosedLoopUnstable { .. }
+            | LtiError::NoConvergence { .. }),
+        )) if existence.unobservable_unstable.is_empty() => {
+            solve_by_newton(a, b, q, r, &g).map_err(|_| Err(e))
+        }
+        other => other,
+    };
+    match (attempt, existence.near_circle.first()) {
+        // A failed solve with a mode Q does not see next to the unit circle: that mode is
+        // the reason (its eigenvalue was computed a little off the circle).
+        (Err(Err(_)), Some(&l)) => Err(Ok(Failure::UnitCircle(l))),
+        (done, _) => done,
+    }
+}
+
+/// The doubling solve and its check. First pass with the historical residual evaluation
+/// (bit-identical results for every problem it settles); if its check fails, the SDA
+/// solution is polished again and checked with the stable evaluation (an ill-conditioned
+/// R + B^T X B made the explicit inverse misjudge both the Newton steps and the final check).
+fn solve_by_doubling(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    g: &DMatrix<f64>,
+) -> std::result::Result<DareSolution, std::result::Result<Failure, LtiError>> {
+    let x_sda = sda(a, g, q).map_err(Err)?;
     match finish(a, b, q, r, x_sda.clone(), dare_residual_explicit_inverse) {
         Err(Err(LtiError::ResidualTooLarge { .. } | LtiError::ClosedLoopUnstable { .. })) => {
             finish(a, b, q, r, x_sda, dare_residual)
         }
         done => done,
     }
+}
+
+/// Newton-Kleinman (Hewer 1971) from a stabilizing gain: the gain of the DARE with
+/// `Q + c I` (`c = ||Q||_F`, or `1 / ||B R^-1 B^T||_F` when `Q = 0`, the scale of `X`),
+/// whose stabilizing solution the doubling iteration finds because every mode is weighted.
+/// Each step solves `Ac^T X+ Ac - X+ + Q + K^T R K = 0` with `Ac = A - B K`; the iterates
+/// decrease monotonically to the stabilizing solution, each gain stabilizing
+/// (Lancaster and Rodman 1995, Thm. 13.1.1).
+fn solve_by_newton(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    g: &DMatrix<f64>,
+) -> std::result::Result<DareSolution, std::result::Result<Failure, LtiError>> {
+    let n = a.nrows();
+    let c = if q.norm() > 0.0 {
+        q.norm()
+    } else if g.norm() > 0.0 {
+        1.0 / g.norm()
+    } else {
+        1.0
+    };
+    let q_aux = q + DMatrix::<f64>::identity(n, n) * c;
+    let mut x = sda(a, g, &q_aux).map_err(Err)?;
+    const MAX_STEPS: usize = 200;
+    let mut converged = false;
+    for _ in 0..MAX_STEPS {
+        let k = gain(a, b, r, &x).map_err(Err)?;
+        let ac = a - b * &k;
+        let rhs = q + k.transpose() * r * &k;
+        let xn = lyap_discrete(&ac.transpose(), &rhs).map_err(Err)?;
+        let xn = (&xn + xn.transpose()) * 0.5;
+        let change = (&xn - &x).norm();
+        x = xn;
+        if change <= 1e-15 * x.norm() || dare_residual(a, b, q, r, &x) <= 1e-15 {
+            converged = true;
+            break;
+        }
+    }
+    if !converged && dare_residual(a, b, q, r, &x) > RESIDUAL_TOL {
+        return Err(Err(LtiError::NoConvergence {
+            algorithm: "Newton-Kleinman (DARE)",
+            iterations: MAX_STEPS,
+        }));
+    }
+    finish(a, b, q, r, x, dare_residual)
 }
 
 type Residual =
@@ -309,9 +449,14 @@ fn finish(
 ///
 /// Requirements (checked, with the error named): `Q` symmetric positive semi-definite,
 /// `R` symmetric positive definite ([`LtiError::NotPositiveDefinite`]); every mode of `A`
-/// with `|l| >= 1` controllable from `B` ([`LtiError::NotStabilizable`]) and not
-/// unobservable through `Q` ([`LtiError::NotDetectable`]). The result is residual-checked
-/// to [`RESIDUAL_TOL`].
+/// with `|l| >= 1` controllable from `B` ([`LtiError::NotStabilizable`]) and no mode on
+/// the unit circle unobservable through `Q` ([`LtiError::UnweightedUnitCircleMode`]):
+/// exactly the conditions under which the stabilizing solution exists. A mode outside the
+/// circle that `Q` does not weight (`Q = 0` with an unstable `A`, say) is allowed: the
+/// stabilizing solution then moves it to its mirror image `1 / conj(l)`, as scipy's
+/// `solve_discrete_are` does. The existence tests are invariant to the scale of `B`, `Q`
+/// and `R` (PBH tests on orthonormal bases of their ranges). The result is
+/// residual-checked to [`RESIDUAL_TOL`].
 pub fn dare(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
@@ -323,7 +468,7 @@ pub fn dare(
             eigenvalue_re: l.re,
             eigenvalue_im: l.im,
         },
-        Ok(Failure::Detectable(l)) => LtiError::NotDetectable {
+        Ok(Failure::UnitCircle(l)) => LtiError::UnweightedUnitCircleMode {
             eigenvalue_re: l.re,
             eigenvalue_im: l.im,
         },
@@ -350,8 +495,11 @@ pub struct KalmanSteadyState {
 /// Steady-state Kalman filter by the dual DARE (`A -> A^T`, `B -> C^T`).
 ///
 /// Errors: [`LtiError::NotDetectable`] if a mode with `|l| >= 1` is unobservable from `C`;
-/// [`LtiError::NotStabilizable`] if such a mode is not excited by the process noise `Q`
-/// (then the stabilizing filter does not exist); positive-definiteness errors as in [`dare`].
+/// [`LtiError::UnexcitedUnitCircleMode`] if a mode on the unit circle is not excited by
+/// the process noise `Q` (then no stabilizing filter exists); positive-definiteness errors
+/// as in [`dare`]. A mode outside the unit circle that `Q` does not excite is fine. The
+/// tests do not depend on the scale of `C`, `Q` or `R` (see [`dare`]): no rescaling of a
+/// tiny `Q` is needed.
 pub fn kalman_discrete(
     a: &DMatrix<f64>,
     c: &DMatrix<f64>,
@@ -366,7 +514,7 @@ pub fn kalman_discrete(
             eigenvalue_re: l.re,
             eigenvalue_im: l.im,
         },
-        Ok(Failure::Detectable(l)) => LtiError::NotStabilizable {
+        Ok(Failure::UnitCircle(l)) => LtiError::UnexcitedUnitCircleMode {
             eigenvalue_re: l.re,
             eigenvalue_im: l.im,
         },
@@ -430,7 +578,7 @@ mod tests {
         let q = DMatrix::from_row_slice(2, 2, &[0.0, 0.0, 0.0, 1.0]);
         assert!(matches!(
             kalman_discrete(&a, &c, &q, &r),
-            Err(LtiError::NotStabilizable { .. })
+            Err(LtiError::UnexcitedUnitCircleMode { .. })
         ));
         let bad_r = DMatrix::from_element(1, 1, 0.0);
         assert!(matches!(
