@@ -263,9 +263,14 @@ impl Poly {
     /// roots `-1` and `-1e300`, which are returned). The roots of the scaled polynomial are
     /// the eigenvalues of its balanced companion matrix (nalgebra's real Schur form, so
     /// complex roots come out in exact conjugate pairs), each polished by Newton steps that
-    /// are kept only while they reduce `|p(y)|`. Simple roots are then accurate to a few ulps
-    /// relative to their condition number; a root of multiplicity `m` is, as for any
-    /// floating-point method, only accurate to about `eps^(1/m)`.
+    /// are kept only while they reduce `|p(y)|`, and only for a root whose correction is
+    /// small against its distance to the nearest other root (not for the members of a
+    /// cluster, which Newton would move independently). Simple roots are then accurate to a
+    /// few ulps relative to their condition number; a root of multiplicity `m` is, as for any
+    /// floating-point method, only accurate to about `eps^(1/m)`. The result is backward
+    /// stable: the polynomial rebuilt from the roots matches `p` to `O(n eps)` relative to
+    /// its largest coefficient, as the eigenvalues of the companion matrix do (when polishing
+    /// would make the rebuilt polynomial worse than that, the eigenvalues are returned).
     ///
     /// The degree is reduced only by exactly zero leading coefficients (the stored
     /// polynomial is trimmed): a leading coefficient that is tiny against the others is
@@ -332,27 +337,25 @@ impl Poly {
             balance(&mut m);
             let eig = crate::ss::eigenvalues(&m)?;
             let d = scaled.derivative();
-            let mut reals = Vec::new();
-            let mut uppers = Vec::new();
-            let mut lowers = 0usize;
-            for z in eig.iter() {
-                if z.im == 0.0 {
-                    reals.push(polish(&scaled, &d, *z));
-                } else if z.im > 0.0 {
-                    uppers.push(polish(&scaled, &d, *z));
-                } else {
-                    lowers += 1;
+            let polished = polish_all(&scaled, &d, &eig);
+            let raw = assemble_closed(&eig, &eig);
+            match (polished, raw) {
+                (Some(polished), Some(raw)) => {
+                    // Backward stability guard: when the polished roots rebuild the
+                    // polynomial worse than O(n eps) and worse than the eigenvalues do
+                    // (a simple root polished next to clusters that stay as the
+                    // eigenvalues give them), the eigenvalues are returned.
+                    let e_pol = rebuild_error(&q, &polished);
+                    let e_raw = rebuild_error(&q, &raw);
+                    if e_pol > BACKWARD_ERROR_PER_DEGREE * n as f64 * f64::EPSILON && e_raw < e_pol
+                    {
+                        found.extend(raw);
+                    } else {
+                        found.extend(polished);
+                    }
                 }
-            }
-            if lowers == uppers.len() {
-                found.extend(reals.iter().map(|z| Complex::new(z.re, 0.0)));
-                for z in &uppers {
-                    found.push(*z);
-                    found.push(z.conj());
-                }
-            } else {
                 // Not expected from a real Schur form; fall back to independent polishing.
-                found.extend(eig.iter().map(|z| polish(&scaled, &d, *z)));
+                _ => found.extend(eig.iter().map(|&z| polish(&scaled, &d, z))),
             }
         }
         for y in found {
@@ -412,6 +415,175 @@ fn ldexp(mut x: f64, mut k: i64) -> f64 {
     x * 2f64.powi(k as i32)
 }
 
+/// The backward error (in units of `n eps`, `n` the degree) that polished roots may have
+/// before [`Poly::roots`] prefers the eigenvalues when those rebuild the polynomial better.
+const BACKWARD_ERROR_PER_DEGREE: f64 = 16.0;
+
+/// Largest Newton correction, relative to the distance to the nearest other root estimate,
+/// that [`Poly::roots`] keeps (below the cluster ratio `1 / (2 pi)` by a factor 16).
+const CLUSTER_STEP_RATIO: f64 = 0.01;
+
+/// Normwise backward error of `roots` as roots of `q` (ascending): `||lead(q) prod (x - z_i)
+/// - q||_inf / ||q||_inf`.
+fn rebuild_error(q: &[f64], roots: &[Complex<f64>]) -> f64 {
+    let lead = q[q.len() - 1];
+    let back = Poly::from_complex_roots(roots);
+    let qmax = q.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let err = q
+        .iter()
+        .enumerate()
+        .map(|(i, v)| (lead * back.coeff(i) - v).abs())
+        .fold(0.0, f64::max);
+    err / qmax
+}
+
+/// Polishes the eigenvalues `eig` of the companion matrix of `p` (`d = p'`):
+///
+/// - a root whose first Newton correction is small against its distance to the nearest
+///   other eigenvalue ([`CLUSTER_STEP_RATIO`]) is polished alone: a simple root gains forward
+///   accuracy;
+/// - the others form clusters (linked when closer than [`CLUSTER_LINK`] times their nearest
+///   distances). Newton would move a cluster's members independently, each towards the
+///   multiple root, and spoil the cluster's mean (the polynomial's backward error). So a
+///   cluster of `m` is polished as a group: its centre is polished as the simple root of
+///   `p^(m-1)` that an `m`-fold root is, and the members are shifted with it, keeping the
+///   spread the eigenvalues give (which the rounded coefficients determine).
+///
+/// For an `m`-fold root perturbed to `r + delta w^k` the Newton step is `delta / m` against
+/// a neighbour distance of `2 delta sin(pi / m)`, a ratio of at least `1 / (2 pi)`; a simple
+/// root's step is rounding. Returns the roots closed under conjugation (see
+/// [`assemble_closed`]), `None` if the eigenvalues are not.
+fn polish_all(p: &Poly, d: &Poly, eig: &[Complex<f64>]) -> Option<Vec<Complex<f64>>> {
+    let n = eig.len();
+    let nearest: Vec<f64> = (0..n)
+        .map(|i| {
+            (0..n)
+                .filter(|&j| j != i)
+                .map(|j| (eig[i] - eig[j]).norm())
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    let mut out = eig.to_vec();
+    let mut in_cluster = vec![false; n];
+    for i in 0..n {
+        if eig[i].im < 0.0 {
+            continue;
+        }
+        // The first Newton step (taken or not: at a cluster |p| is rounding noise already,
+        // yet the step is the size of the cluster).
+        let dz = d.eval_complex(eig[i]);
+        let step = if dz.norm() == 0.0 {
+            0.0
+        } else {
+            (p.eval_complex(eig[i]) / dz).norm()
+        };
+        if step <= CLUSTER_STEP_RATIO * nearest[i] {
+            out[i] = polish(p, d, eig[i]);
+        } else {
+            in_cluster[i] = true;
+        }
+    }
+    // Conjugates of clustered upper roots are clustered too.
+    for i in 0..n {
+        if eig[i].im < 0.0 {
+            in_cluster[i] = (0..n).any(|j| in_cluster[j] && eig[j] == eig[i].conj());
+        }
+    }
+    // Single-linkage clusters among the clustered eigenvalues.
+    let mut label: Vec<usize> = (0..n).collect();
+    let find = |label: &Vec<usize>, mut i: usize| {
+        while label[i] != i {
+            i = label[i];
+        }
+        i
+    };
+    for i in 0..n {
+        for j in (i + 1)..n {
+            if in_cluster[i]
+                && in_cluster[j]
+                && (eig[i] - eig[j]).norm() <= CLUSTER_LINK * nearest[i].max(nearest[j])
+            {
+                let (a, b) = (find(&label, i), find(&label, j));
+                label[a.max(b)] = a.min(b);
+            }
+        }
+    }
+    // Each cluster's group step is kept only if it lowers the backward error: the mean of
+    // a perturbed cluster is close to, but not exactly, the root of p^(m-1).
+    let mut best = assemble_closed(eig, &out)?;
+    let mut best_err = rebuild_error(p.ascending(), &best);
+    for root in 0..n {
+        let members: Vec<usize> = (0..n)
+            .filter(|&i| in_cluster[i] && find(&label, i) == root)
+            .collect();
+        let m = members.len();
+        if m == 0 {
+            continue;
+        }
+        let mut centre = members.iter().map(|&i| eig[i]).sum::<Complex<f64>>() / m as f64;
+        // A cluster closed under conjugation has a real centre.
+        let closed = members
+            .iter()
+            .all(|&i| members.iter().any(|&j| eig[j] == eig[i].conj()));
+        if closed {
+            centre.im = 0.0;
+        }
+        let mut dm1 = p.clone();
+        for _ in 0..m.saturating_sub(1) {
+            dm1 = dm1.derivative();
+        }
+        let dm = dm1.derivative();
+        let mut shift = polish(&dm1, &dm, centre) - centre;
+        if closed {
+            shift.im = 0.0;
+        }
+        // Only a shift within the cluster's own size is a correction of its centre.
+        let radius = members
+            .iter()
+            .map(|&i| (eig[i] - centre).norm())
+            .fold(0.0, f64::max);
+        if shift.norm() > radius || shift.norm() == 0.0 {
+            continue;
+        }
+        let mut trial = out.clone();
+        for &i in &members {
+            trial[i] = eig[i] + shift;
+        }
+        let cand = assemble_closed(eig, &trial)?;
+        let err = rebuild_error(p.ascending(), &cand);
+        if err < best_err {
+            out = trial;
+            best = cand;
+            best_err = err;
+        }
+    }
+    Some(best)
+}
+
+/// The roots `out[i]` (polished versions of `eig[i]`) closed under conjugation: those of
+/// real eigenvalues made real, each one of an eigenvalue with positive imaginary part
+/// followed by its conjugate. `None` if `eig` is not closed under conjugation.
+fn assemble_closed(eig: &[Complex<f64>], out: &[Complex<f64>]) -> Option<Vec<Complex<f64>>> {
+    let n = eig.len();
+    let uppers = (0..n).filter(|&i| eig[i].im > 0.0).count();
+    if eig.iter().filter(|z| z.im < 0.0).count() != uppers {
+        return None;
+    }
+    let mut v: Vec<Complex<f64>> = (0..n)
+        .filter(|&i| eig[i].im == 0.0)
+        .map(|i| Complex::new(out[i].re, 0.0))
+        .collect();
+    for i in (0..n).filter(|&i| eig[i].im > 0.0) {
+        v.push(out[i]);
+        v.push(out[i].conj());
+    }
+    Some(v)
+}
+
+/// Single-linkage distance of two clustered eigenvalues, in units of the larger of their
+/// nearest-neighbour distances.
+const CLUSTER_LINK: f64 = 3.0;
+
 /// Newton polishing that keeps a step only while it reduces `|p|`.
 fn polish(p: &Poly, d: &Poly, mut z: Complex<f64>) -> Complex<f64> {
     let mut fz = p.eval_complex(z).norm();
@@ -434,7 +606,14 @@ fn polish(p: &Poly, d: &Poly, mut z: Complex<f64>) -> Complex<f64> {
 
 /// Parlett-Reinsch balancing (diagonal similarity by powers of 2), in place.
 pub(crate) fn balance(m: &mut DMatrix<f64>) {
+    balance_scaling(m);
+}
+
+/// [`balance`], returning the diagonal `d` of the similarity: the result is
+/// `diag(d)^-1 M diag(d)` (each `d_i` a power of 2).
+pub(crate) fn balance_scaling(m: &mut DMatrix<f64>) -> Vec<f64> {
     let n = m.nrows();
+    let mut scaling = vec![1.0; n];
     let radix = 2.0f64;
     let mut done = false;
     let mut iter = 0;
@@ -473,9 +652,11 @@ pub(crate) fn balance(m: &mut DMatrix<f64>) {
                 for j in 0..n {
                     m[(j, i)] *= f;
                 }
+                scaling[i] *= f;
             }
         }
     }
+    scaling
 }
 
 impl Add for &Poly {

@@ -1,0 +1,92 @@
+//! `Poly::roots` is backward stable on clusters of roots (the polynomial rebuilt from the
+//! roots matches the input to O(n eps), as numpy's `roots` does) and keeps the forward
+//! accuracy of simple roots.
+
+use nalgebra::Complex;
+use proptest::prelude::*;
+use proptest::test_runner::RngSeed;
+use ultrapose_lti::Poly;
+
+/// `||lead prod (x - z_i) - p||_inf / ||p||_inf`: the normwise backward error of the roots.
+fn rebuild_error(p: &Poly, roots: &[Complex<f64>]) -> f64 {
+    let back = Poly::from_complex_roots(roots).scale(p.leading());
+    (0..=p.degree())
+        .map(|i| (back.coeff(i) - p.coeff(i)).abs())
+        .fold(0.0, f64::max)
+        / p.norm_inf()
+}
+
+/// `(x + 0.37)^3`: Newton polishing of each root alone used to move the cluster's mean by
+/// 6e-7 (rebuild error 1.5e-6; numpy 4e-17). Now the rebuild error is rounding (bound
+/// `4 eps`, measured 2.0e-16), the mean is -0.37 to rounding, and each root is as accurate
+/// as a triple root allows (`eps^(1/3) = 6e-6`, bound 2e-5).
+#[test]
+fn triple_root_is_backward_stable() {
+    let p = Poly::from_roots(&[-0.37, -0.37, -0.37]);
+    let r = p.roots().unwrap();
+    let e = rebuild_error(&p, &r);
+    assert!(e < 4.0 * f64::EPSILON, "{e:e}");
+    let mean = r.iter().sum::<Complex<f64>>() / 3.0;
+    assert!(
+        (mean - Complex::new(-0.37, 0.0)).norm() < 4.0 * f64::EPSILON,
+        "{mean}"
+    );
+    for z in &r {
+        assert!((z - Complex::new(-0.37, 0.0)).norm() < 2e-5, "{z}");
+    }
+}
+
+/// `(x - 0.5)^8 (x + 1.5)^2 (x^2 - 0.4 x + 0.53)`: rebuild error was 8e-3; now 1.0e-15
+/// (bound `16 n eps = 4.3e-14`, the guard of `Poly::roots`). Forward: the simple complex
+/// pair `0.2 +- 0.7i` to 1e-13, the double root to `sqrt(eps)`-level (bound 1e-6), the
+/// 8-fold root to `eps^(1/8) = 0.011` (bound 0.03).
+#[test]
+fn mixed_clusters_are_backward_stable() {
+    let p = &Poly::from_roots(&[0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5, -1.5, -1.5])
+        * &Poly::from_descending(&[1.0, -0.4, 0.53]);
+    let r = p.roots().unwrap();
+    let e = rebuild_error(&p, &r);
+    assert!(e < 16.0 * 12.0 * f64::EPSILON, "{e:e}");
+    let near = |c: Complex<f64>, tol: f64| r.iter().filter(|z| (*z - c).norm() < tol).count();
+    assert_eq!(near(Complex::new(0.2, 0.7), 1e-13), 1);
+    assert_eq!(near(Complex::new(0.2, -0.7), 1e-13), 1);
+    assert_eq!(near(Complex::new(-1.5, 0.0), 1e-6), 2);
+    assert_eq!(near(Complex::new(0.5, 0.0), 0.03), 8);
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig {
+        rng_seed: RngSeed::Fixed(22),
+        failure_persistence: None,
+        ..ProptestConfig::with_cases(256)
+    })]
+
+    /// Any product of clusters `(x - c_k)^(m_k)` (m_k up to 4, centres in [-2, 2] at least
+    /// 0.3 apart) and simple roots: backward error within `64 n eps` (O(n eps): the
+    /// companion eigenvalues from nalgebra's Schur form reach ~16 n eps on products of
+    /// several clusters, measured 2.9e-14 at n = 8; polishing may not add to it), and every
+    /// simple root as accurate as its separation allows (1e-10
+    /// absolute for separations of at least 0.3 and magnitudes up to 2).
+    #[test]
+    fn roots_are_backward_stable_and_simple_ones_accurate(
+        centres in proptest::collection::vec((-2.0f64..2.0, 1usize..=4), 1..=5),
+        lead in prop_oneof![-3.0f64..-0.3, 0.3f64..3.0],
+    ) {
+        let sep_ok = centres.iter().enumerate().all(|(i, a)| {
+            centres.iter().skip(i + 1).all(|b| (a.0 - b.0).abs() >= 0.3)
+        });
+        prop_assume!(sep_ok);
+        let all: Vec<f64> = centres.iter().flat_map(|&(c, m)| std::iter::repeat_n(c, m)).collect();
+        let p = Poly::from_roots(&all).scale(lead);
+        let r = p.roots().unwrap();
+        prop_assert_eq!(r.len(), all.len());
+        let e = rebuild_error(&p, &r);
+        prop_assert!(e <= 64.0 * all.len() as f64 * f64::EPSILON, "{e:e} for {centres:?}");
+        for &(c, m) in &centres {
+            if m == 1 {
+                let best = r.iter().map(|z| (z - Complex::new(c, 0.0)).norm()).fold(f64::INFINITY, f64::min);
+                prop_assert!(best < 1e-10, "{best:e} at {c} in {centres:?}");
+            }
+        }
+    }
+}
