@@ -120,13 +120,29 @@ impl StateSpace {
     /// Transfer function of a SISO model.
     ///
     /// The denominator is `det(xI - A)` from the eigenvalues of `A`. The numerator
-    /// `N(x) = C adj(xI - A) B + D det(xI - A)` is recovered by interpolation: `N` is
-    /// evaluated as `G(x_k) den(x_k)` (with `G(x_k) = C (x_k I - A)^-1 B + D` from a complex LU
-    /// solve) at `n + 1` points on a circle of radius `rho = 1 + max |l_i|` (at least 1 away
-    /// from every pole) and the coefficients follow from an inverse DFT, which is perfectly
-    /// conditioned on a circle. This keeps small numerators (such as `Ts^2/2 (z + 1)`) accurate
-    /// to working precision relative to their own size, unlike `det(xI - A + BC) - det(xI - A)`.
-    /// Coefficients below `1e-13 max_k |N(x_k)| / rho^j` are rounding noise and set to zero.
+    /// `N(x) = C adj(xI - A) B + D det(xI - A)` is the determinant of the system matrix
+    /// `[[xI - A, -B], [C, D]]`, so it is `g prod (x - z_i)` over the invariant zeros `z_i`,
+    /// which are computed as eigenvalues (accurate relative to their own size when the
+    /// poles span decades, where any evaluation of `N` at points of one size loses the
+    /// small coefficients):
+    ///
+    /// - `D != 0`: `z_i = eig(A - B C / D)`, `g = D`;
+    /// - `D = 0`: the relative degree `r` is the first `k` with a Markov parameter
+    ///   `C A^(k-1) B` above its rounding bound `gamma_(n+k) |C| |A|^(k-1) |B|` (smaller
+    ///   ones are indistinguishable from zero); `g = C A^(r-1) B` and the `n - r` zeros are
+    ///   the eigenvalues of the zero dynamics `(I - B g^-1 C A^(r-1)) A` restricted to
+    ///   `ker [C; C A; ..; C A^(r-1)]` (orthonormal basis from a Householder QR). No such
+    ///   `r <= n` means `G = 0`.
+    ///
+    /// So `N` has exactly the degree `n - r` (no rounding-noise coefficients above it).
+    /// The numerator is also interpolated: `N(x_k) = G(x_k) den(x_k)` at `n + 1` points on
+    /// a circle of radius `1 + max |l_i|` and an inverse DFT, with coefficients below
+    /// `1e-13 max_k |N(x_k)| / rho^j` set to zero; this is accurate to rounding for poles
+    /// of one size (`Ts^2/2 (z + 1)` exactly), but not when they span decades. The one
+    /// returned is the interpolated one unless the one from the zeros matches
+    /// `C (xI - A)^-1 B + D` better by a factor 2 at test points on circles through every
+    /// pole magnitude and the unit circle (and the interpolated one if the eigenvalue route
+    /// fails, e.g. overflows for a `D` tiny against `C B`).
     pub fn to_tf(&self) -> Result<TransferFunction> {
         if self.ninputs() != 1 || self.noutputs() != 1 {
             return Err(LtiError::NotSiso {
@@ -140,6 +156,144 @@ impl StateSpace {
         if n == 0 {
             return TransferFunction::new(Poly::constant(d), den, self.timebase);
         }
+        let interpolated = self.numerator_by_interpolation(&den)?;
+        let num = match self.numerator_from_zeros() {
+            Some(from_zeros) => {
+                let e_zeros = self.response_error(&from_zeros, &den)?;
+                let e_interp = self.response_error(&interpolated, &den)?;
+                if e_zeros < 0.5 * e_interp {
+                    from_zeros
+                } else {
+                    interpolated
+                }
+            }
+            None => interpolated,
+        };
+        TransferFunction::new(num, den, self.timebase)
+    }
+
+    /// Largest relative error of `num / den` against `G(x) = C (xI - A)^-1 B + D` (complex
+    /// LU solve) at test points on circles through every pole magnitude and the unit
+    /// circle, at angles 1.1 and 2.3 rad (off the real axis); points where `xI - A` is
+    /// singular are skipped.
+    fn response_error(&self, num: &Poly, den: &Poly) -> Result<f64> {
+        let n = self.nstates();
+        let ac: DMatrix<Complex<f64>> = self.a.map(|v| Complex::new(v, 0.0));
+        let bc: DMatrix<Complex<f64>> = self.b.map(|v| Complex::new(v, 0.0));
+        let mut radii: Vec<f64> = self
+            .poles()?
+            .iter()
+            .map(|p| p.norm())
+            .filter(|r| *r > 0.0)
+            .collect();
+        radii.push(1.0);
+        let mut worst = 0.0f64;
+        for r in radii {
+            for angle in [1.1f64, 2.3] {
+                let x = Complex::from_polar(r, angle);
+                let mut m = -ac.clone();
+                for i in 0..n {
+                    m[(i, i)] += x;
+                }
+                let Some(sol) = m.lu().solve(&bc) else {
+                    continue;
+                };
+                let mut g = Complex::new(self.d[(0, 0)], 0.0);
+                for i in 0..n {
+                    g += sol[(i, 0)] * self.c[(0, i)];
+                }
+                let dx = den.eval_complex(x);
+                if dx.norm() == 0.0 || !g.norm().is_finite() {
+                    continue;
+                }
+                let e = (num.eval_complex(x) / dx - g).norm() / g.norm().max(f64::MIN_POSITIVE);
+                worst = worst.max(e);
+            }
+        }
+        Ok(worst)
+    }
+
+    /// `g prod (x - z_i)` over the invariant zeros (see [`StateSpace::to_tf`]); `None` if
+    /// an eigenvalue problem fails or gives non-finite values.
+    fn numerator_from_zeros(&self) -> Option<Poly> {
+        let n = self.nstates();
+        let d = self.d[(0, 0)];
+        // Balanced coordinates (an exact power-of-2 diagonal similarity: the same zeros and
+        // Markov parameters, but eigenvalues of the zero dynamics accurate relative to the
+        // balanced norm, which matters for companion forms with coefficients over decades).
+        let mut a = self.a.clone();
+        let scaling = crate::poly::balance_scaling(&mut a);
+        let b = DMatrix::from_fn(n, 1, |i, _| self.b[(i, 0)] / scaling[i]);
+        let c = DMatrix::from_fn(1, n, |_, j| self.c[(0, j)] * scaling[j]);
+        let (a, b, c) = (&a, &b, &c);
+        let finite = |p: &Poly| p.is_finite().then_some(p.clone());
+        if d != 0.0 {
+            let az = a - b * c / d;
+            if az.iter().any(|v| !v.is_finite()) {
+                return None;
+            }
+            let zeros = eigenvalues(&az).ok()?;
+            return finite(&Poly::from_complex_roots(&zeros).scale(d));
+        }
+        // Relative degree: first Markov parameter above its rounding bound.
+        let abs_a = a.abs();
+        let mut v = b.clone();
+        let mut w = b.abs();
+        let mut rows: Vec<DMatrix<f64>> = Vec::new();
+        let mut ca = c.clone();
+        let mut found = None;
+        for k in 1..=n {
+            let markov = (c * &v)[(0, 0)];
+            let bound = crate::poly::gamma(n + k) * (c.abs() * &w)[(0, 0)];
+            rows.push(ca.clone());
+            if markov.abs() > bound {
+                found = Some((k, markov));
+                break;
+            }
+            v = a * v;
+            w = &abs_a * w;
+            ca = &ca * a;
+        }
+        let Some((r, g)) = found else {
+            return Some(Poly::zero());
+        };
+        if r == n {
+            return finite(&Poly::constant(g));
+        }
+        // ker [C; C A; ..; C A^(r-1)]: the last n - r columns of the full Q of
+        // [O^T, I] (the first r span the row space of O, which has rank r). Rows are
+        // normalized first (C A^k grows like ||A||^k).
+        let mut ot = DMatrix::<f64>::zeros(n, r + n);
+        for (j, row) in rows.iter().enumerate() {
+            let s = row.norm();
+            if s == 0.0 || !s.is_finite() {
+                return None;
+            }
+            for i in 0..n {
+                ot[(i, j)] = row[(0, i)] / s;
+            }
+        }
+        for i in 0..n {
+            ot[(i, r + i)] = 1.0;
+        }
+        let q = ot.qr().q();
+        let basis = q.columns(r, n - r).into_owned();
+        // Zero dynamics: u = -g^-1 C A^(r-1) A x keeps y and its first r - 1 derivatives
+        // (differences) at zero.
+        let last = &rows[r - 1];
+        let pa = a - b * (last * a) / g;
+        let az = basis.transpose() * pa * &basis;
+        if az.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let zeros = eigenvalues(&az).ok()?;
+        finite(&Poly::from_complex_roots(&zeros).scale(g))
+    }
+
+    /// The numerator by interpolation on a circle (the fallback of [`StateSpace::to_tf`]).
+    fn numerator_by_interpolation(&self, den: &Poly) -> Result<Poly> {
+        let n = self.nstates();
+        let d = self.d[(0, 0)];
         let rho = 1.0 + self.poles()?.iter().map(|p| p.norm()).fold(0.0, f64::max);
         let npts = n + 1;
         let ac: DMatrix<Complex<f64>> = self.a.map(|v| Complex::new(v, 0.0));
@@ -176,7 +330,7 @@ impl StateSpace {
                 }
             })
             .collect();
-        TransferFunction::new(Poly::from_ascending(&coeffs), den, self.timebase)
+        Ok(Poly::from_ascending(&coeffs))
     }
 
     /// Eigenvalues of `A` ([`eigenvalues`]).
