@@ -36,7 +36,7 @@ use nalgebra::{Matrix3, Matrix6, Point3, Vector3, Vector6};
 use ultrapose_acoustics::atmosphere::InverseSpeedModel;
 use ultrapose_acoustics::tof::{inverse_velocity_tof, inverse_velocity_tof_gradient};
 
-use crate::error::{EstimationError, Result, finite_points, non_negative, positive};
+use crate::error::{EstimationError, Result, finite_points, non_negative};
 use crate::model::{DoubleIntegrator, ProcessModel, ScalarMeasurementModel};
 use crate::noise::ChannelNoise;
 
@@ -54,7 +54,8 @@ pub struct EkfConfig {
     /// Acoustic delay `T_D` by which the nominal position is delayed, s (5.8 ms for 2 m,
     /// Sec. 7.2.3).
     pub acoustic_delay_s: f64,
-    /// Gate on the normalized innovation `|nu| / sqrt(S)` (infinite: no gating).
+    /// Gate on the normalized innovation `|nu| / sqrt(S)`, in standard deviations; any value
+    /// in `(0, inf]`, `f64::INFINITY` for no gating (every reading accepted).
     pub gate_sigma: f64,
     /// Consecutive rejections of one channel after which its reading is accepted again.
     pub max_consecutive_rejections: u32,
@@ -331,7 +332,14 @@ impl Ekf {
     pub fn new(config: EkfConfig) -> Result<Self> {
         let process = DoubleIntegrator::new(config.sample_period_s, config.qa_m2_per_s3)?;
         non_negative("acoustic_delay_s", config.acoustic_delay_s)?;
-        positive("gate_sigma", config.gate_sigma)?;
+        // Infinity is a valid gate: no gating (as documented on the field).
+        if config.gate_sigma.is_nan() || config.gate_sigma <= 0.0 {
+            return Err(EstimationError::OutOfRange {
+                name: "gate_sigma",
+                value: config.gate_sigma,
+                accepted: "(0, inf] (inf: no gating)",
+            });
+        }
         non_negative("initial_position_std_m", config.initial_position_std_m)?;
         non_negative(
             "initial_velocity_std_m_per_s",

@@ -451,3 +451,38 @@ mod invariants {
         }
     }
 }
+
+/// `gate_sigma = inf` is documented as "no gating": the filter accepts it and then takes
+/// every reading, a 1 ms echo included (which a 5-sigma gate rejects); zero, negative and
+/// NaN gates are refused with the accepted range.
+#[test]
+fn infinite_gate_means_no_gating() {
+    let mut c = filter(1e-9, 3).config().clone();
+    c.gate_sigma = f64::INFINITY;
+    let ekf = Ekf::new(c.clone()).expect("an infinite gate is no gating");
+    let e = Vector3::new(1e-3, -2e-3, 0.5e-3);
+    let echo = |k: usize, i: usize, t: f64| Some(if k == 300 && i == 1 { t + 1e-3 } else { t });
+    let s = run_static(&ekf, 400, e, echo);
+    assert_eq!(s.stats().rejected, 0);
+    // The echo was used: the estimate moved by far more than with the gate.
+    c.gate_sigma = 5.0;
+    let gated = run_static(&Ekf::new(c.clone()).unwrap(), 400, e, echo);
+    assert_eq!(gated.stats().rejected, 1);
+    let moved = (s.x().fixed_rows::<3>(0) - e).norm();
+    let kept = (gated.x().fixed_rows::<3>(0) - e).norm();
+    assert!(moved > 100.0 * kept, "{moved:e} vs {kept:e}");
+    for bad in [0.0, -1.0, f64::NAN, f64::NEG_INFINITY] {
+        c.gate_sigma = bad;
+        let err = Ekf::new(c.clone()).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                EstimationError::OutOfRange {
+                    name: "gate_sigma",
+                    ..
+                }
+            ),
+            "{err}"
+        );
+    }
+}
