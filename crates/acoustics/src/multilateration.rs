@@ -9,7 +9,9 @@
 //!   near the solution) on the TOFs with a [`TofModel`], returning the covariance (7.4)
 //!   `P_ss = (H^T Q_n^-1 H)^-1` with `H` the Jacobian of the TOFs (`(1/c)` times the thesis's
 //!   matrix of unit directions (7.2)).
-//! * [`locate`]: the usual pipeline: linear or planar start, prior disambiguation, NLS.
+//! * [`locate`]: the usual pipeline: linear or planar start, prior disambiguation, NLS,
+//!   with further starts (the mirror image, off-plane points) under gross noise, and a
+//!   second minimum close in chi-square reported ([`Fix::alternative`]).
 //!
 //! Missing readings are `None`. Degenerate geometry (too few channels, collinear or coplanar
 //! microphones where 4 non-coplanar are needed, sender in the plane of 3 microphones) is an
@@ -421,7 +423,26 @@ pub struct Fix {
     pub channels: usize,
     /// NLS iterations taken.
     pub iterations: usize,
+    /// Another local minimum of the chi-square that [`locate`] found from another start
+    /// and did not choose, when its chi-square exceeds this fix's by less than
+    /// [`AMBIGUOUS_CHI_SQUARE`]: the data cannot tell the two apart (the mirror image about
+    /// a nearly flat microphone array, say). `None` from [`nls_fix`].
+    pub alternative: Option<AlternativeMinimum>,
 }
+
+/// A local minimum of the fix's chi-square other than the chosen one.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AlternativeMinimum {
+    /// Position of the other minimum, m.
+    pub position_m: Point3<f64>,
+    /// Its chi-square (at least the chosen fix's).
+    pub chi_square: f64,
+}
+
+/// Chi-square difference below which [`locate`] reports a second minimum
+/// ([`Fix::alternative`]): a likelihood ratio of `exp(4 / 2) = 7.4`, the two-sigma level of
+/// one parameter.
+pub const AMBIGUOUS_CHI_SQUARE: f64 = 4.0;
 
 /// Weighted nonlinear least-squares fix from TOFs (`None`: missing), starting at `initial_m`.
 ///
@@ -530,6 +551,54 @@ pub fn nls_fix(
             }
         }
     }
+    if !converged {
+        // Large residuals (gross noise) make Gauss-Newton converge only linearly: go on
+        // with Newton steps on the full Hessian of the cost (the Gauss-Newton matrix plus
+        // the residual-weighted curvature of the TOFs, by central differences of the
+        // gradient), damped as above, which converge quadratically to the minimum.
+        let mut k = 0;
+        let mut mu = 1e-6;
+        while k < options.max_iterations {
+            k += 1;
+            let Some(h) = full_hessian(&eval, &s) else {
+                break;
+            };
+            let floor = 1e-12 * h.trace().abs() / 3.0;
+            let mut damped = h;
+            for j in 0..3 {
+                damped[(j, j)] += mu * h[(j, j)].abs().max(floor);
+            }
+            let Some(chol) = damped.cholesky() else {
+                mu *= 10.0;
+                if mu > 1e12 {
+                    break;
+                }
+                continue;
+            };
+            let step = chol.solve(&g);
+            let trial = s + step;
+            let (n2, g2, c2) = eval(&trial);
+            if c2 <= cost || step.norm() < options.step_tolerance_m {
+                s = trial;
+                nmat = n2;
+                g = g2;
+                cost = c2;
+                last_step = step.norm();
+                mu = (mu / 10.0).max(1e-12);
+                if last_step < options.step_tolerance_m {
+                    converged = true;
+                    break;
+                }
+            } else {
+                mu *= 10.0;
+                if mu > 1e12 {
+                    converged = step.norm() < 1e-6;
+                    break;
+                }
+            }
+        }
+        iterations += k;
+    }
     let rcond = rcond3(&nmat);
     if !converged && rcond > 1e-12 {
         return Err(AcousticsError::NoConvergence {
@@ -560,7 +629,31 @@ pub fn nls_fix(
         residual_rms_s: (sq / n as f64).sqrt(),
         channels: n,
         iterations,
+        alternative: None,
     })
+}
+
+/// Hessian of half the weighted cost at `s`: `-(d g / d s)` with `g = J^T W r` the vector
+/// [`nls_fix`]'s normal equations use, by central differences with a step of `1e-6` of the
+/// position scale (at least 1 um). `None` unless symmetric positive definite.
+fn full_hessian(
+    eval: &impl Fn(&Point3<f64>) -> (Matrix3<f64>, Vector3<f64>, f64),
+    s: &Point3<f64>,
+) -> Option<Matrix3<f64>> {
+    let h = 1e-6 * s.coords.norm().max(1.0);
+    let mut m = Matrix3::zeros();
+    for j in 0..3 {
+        let mut e = Vector3::zeros();
+        e[j] = h;
+        let gp = eval(&(s + e)).1;
+        let gm = eval(&(s - e)).1;
+        m.set_column(j, &(-(gp - gm) / (2.0 * h)));
+    }
+    let m = (m + m.transpose()) / 2.0;
+    if !m.iter().all(|v| v.is_finite()) || m.cholesky().is_none() {
+        return None;
+    }
+    Some(m)
 }
 
 /// The usual pipeline: a linear start ((1.2) for 4+ non-coplanar microphones, else the
@@ -568,6 +661,15 @@ pub fn nls_fix(
 ///
 /// `prior_m` is needed only when the readings come from coplanar microphones (e.g. 3); it is
 /// then also used to pick between the two NLS minima.
+///
+/// Gross noise can leave the chi-square with several minima, and the linear start near the
+/// wrong one. So NLS also starts from the linear fix's mirror image about the microphones'
+/// best-fit plane and, when a start fails or the chi-square is implausibly large (beyond
+/// `dof + 6 sqrt(2 dof)`), from the microphones' centroid pushed out along the plane's
+/// normal on either side by their largest RMS spread. The fix with the smallest
+/// chi-square is returned (the linear start's when it is that minimum to 1e-9 relative);
+/// with coplanar microphones and a prior, the prior's choice. Another minimum within
+/// [`AMBIGUOUS_CHI_SQUARE`] is reported in [`Fix::alternative`].
 pub fn locate(
     mics_m: &[Point3<f64>],
     tofs_s: &[Option<f64>],
@@ -609,27 +711,115 @@ pub fn locate(
             .collect();
         linear_start(mics_m, &ranges, prior_m)?
     };
-    nls_fix(mics_m, tofs_s, sigma_s, model, start, options)
+    let first = nls_fix(mics_m, tofs_s, sigma_s, model, start.position, options);
+    let sh = shape(used(mics_m, tofs_s).map(|(m, _)| m));
+    let normal = sh.axes.column(0).into_owned();
+    let mirror = |p: Point3<f64>| p - normal * (2.0 * normal.dot(&(p - sh.centroid)));
+    let dof = n.saturating_sub(3) as f64;
+    let large = |f: &Fix| f.chi_square > dof + 6.0 * (2.0 * dof).sqrt();
+    // Other starts: the mirror image (or, coplanar, the other planar solution), and the
+    // centroid off the plane on both sides when needed.
+    let second = start.other.unwrap_or_else(|| mirror(start.position));
+    let mut others: [Option<Result<Fix, AcousticsError>>; 3] = [None, None, None];
+    others[0] = Some(nls_fix(mics_m, tofs_s, sigma_s, model, second, options));
+    let any_failed = first.is_err() || others[0].as_ref().is_some_and(|r| r.is_err());
+    let any_large = first.as_ref().is_ok_and(large)
+        && others[0]
+            .as_ref()
+            .is_some_and(|r| r.as_ref().is_ok_and(large));
+    if start.other.is_none() && (any_failed || any_large) {
+        let off = normal * sh.rms_m[2].max(f64::MIN_POSITIVE);
+        others[1] = Some(nls_fix(
+            mics_m,
+            tofs_s,
+            sigma_s,
+            model,
+            sh.centroid + off,
+            options,
+        ));
+        others[2] = Some(nls_fix(
+            mics_m,
+            tofs_s,
+            sigma_s,
+            model,
+            sh.centroid - off,
+            options,
+        ));
+    }
+    let ok_others = || others.iter().flatten().filter_map(|r| r.as_ref().ok());
+    let mut chosen = match (&first, start.other.is_some() && prior_m.is_some()) {
+        // Coplanar with a prior: the prior decides, as documented.
+        (Ok(f), true) => *f,
+        _ => {
+            let best = first
+                .as_ref()
+                .ok()
+                .into_iter()
+                .chain(ok_others())
+                .min_by(|a, b| a.chi_square.total_cmp(&b.chi_square))
+                .copied();
+            match (best, &first) {
+                (Some(b), Ok(f)) if f.chi_square <= b.chi_square * (1.0 + 1e-9) => *f,
+                (Some(b), _) => b,
+                (None, _) => return first,
+            }
+        }
+    };
+    let scale = 1e-6 * chosen.position_m.coords.norm().max(1.0);
+    chosen.alternative = first
+        .as_ref()
+        .ok()
+        .into_iter()
+        .chain(ok_others())
+        .filter(|f| (f.position_m - chosen.position_m).norm() > scale)
+        .filter(|f| f.chi_square - chosen.chi_square < AMBIGUOUS_CHI_SQUARE)
+        .min_by(|a, b| a.chi_square.total_cmp(&b.chi_square))
+        .map(|f| AlternativeMinimum {
+            position_m: f.position_m,
+            chi_square: f.chi_square.max(chosen.chi_square),
+        });
+    Ok(chosen)
+}
+
+/// A start for [`locate`]: the position, and for coplanar microphones the other planar
+/// solution.
+struct Start {
+    position: Point3<f64>,
+    other: Option<Point3<f64>>,
 }
 
 fn linear_start(
     mics_m: &[Point3<f64>],
     ranges: &[Option<f64>],
     prior_m: Option<Point3<f64>>,
-) -> Result<Point3<f64>, AcousticsError> {
+) -> Result<Start, AcousticsError> {
     match linear_fix(mics_m, ranges) {
-        Ok(p) => Ok(p),
+        Ok(p) => Ok(Start {
+            position: p,
+            other: None,
+        }),
         Err(AcousticsError::CoplanarPoints { .. })
         | Err(AcousticsError::TooFewChannels { available: 3, .. }) => {
             let sols = planar_fix(mics_m, ranges)?;
-            match prior_m {
-                Some(p) => Ok(choose_by_prior(&sols, &p)),
-                None if (sols[0] - sols[1]).norm() < 1e-9 => Ok(sols[0]),
-                None => Err(AcousticsError::AmbiguousSolution {
-                    first: sols[0],
-                    second: sols[1],
-                }),
-            }
+            let position = match prior_m {
+                Some(p) => choose_by_prior(&sols, &p),
+                None if (sols[0] - sols[1]).norm() < 1e-9 => sols[0],
+                None => {
+                    return Err(AcousticsError::AmbiguousSolution {
+                        first: sols[0],
+                        second: sols[1],
+                    });
+                }
+            };
+            let other = if position == sols[0] {
+                sols[1]
+            } else {
+                sols[0]
+            };
+            Ok(Start {
+                position,
+                other: Some(other),
+            })
         }
         Err(e) => Err(e),
     }
