@@ -39,6 +39,26 @@ pub enum KinematicsError {
         /// The tolerance that was violated, metres.
         tolerance_m: f64,
     },
+    /// The Jacobian at a joint vector is too ill-conditioned for the joint rates to mean
+    /// anything (condition number beyond the band the robot was built with).
+    #[error(
+        "the Jacobian at position ({}, {}, {}) m has condition number {condition_number:.3e}, \
+         beyond the accepted {max_condition_number:.1e} ({distance_m:.3e} m from the {kind} \
+         singularity); the damped least-squares solve answers there",
+        number(position.x), number(position.y), number(position.z)
+    )]
+    IllConditioned {
+        /// The wrist position, base frame, metres.
+        position: Point3<f64>,
+        /// `sigma_max / sigma_min` of the Jacobian (infinite when singular).
+        condition_number: f64,
+        /// The band that was exceeded.
+        max_condition_number: f64,
+        /// The nearer singularity ("shoulder" or "elbow").
+        kind: &'static str,
+        /// Distance to it, metres.
+        distance_m: f64,
+    },
     /// A joint value lies outside its limits (and no equivalent angle, modulo 2 pi, lies inside).
     #[error(
         "joint {joint} = {} is outside its limits [{}, {}] (rad or m): {}",

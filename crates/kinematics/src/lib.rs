@@ -37,6 +37,7 @@ pub use error::{KinematicsError, Result};
 pub use limits::JointLimits;
 pub use puma::{
     Arm, Configuration, Elbow, KinematicErrorParams, Puma600, PumaGeometry, SingularityDistances,
+    VelocitySolution,
 };
 pub use robot::{IkBranch, Robot};
 pub use robot_file::{KinematicErrorsTable, RobotDescription, kinematic_errors_from_toml_str};

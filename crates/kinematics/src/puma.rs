@@ -291,6 +291,7 @@ pub struct Puma600 {
     joint_offsets_rad: [f64; 3],
     limits: JointLimits,
     singularity_tolerance_m: f64,
+    max_condition_number: f64,
 }
 
 /// Default joint limits, degrees. The thesis gives none; these are the ranges commonly quoted
@@ -298,10 +299,38 @@ pub struct Puma600 {
 /// wide enough for all four configurations around the thesis's workspace.
 pub const DEFAULT_LIMITS_DEG: [(f64, f64); 3] = [(-160.0, 160.0), (-225.0, 45.0), (-45.0, 225.0)];
 
-/// Default distance to a singularity below which [`Puma600::inverse`] and
-/// [`Puma600::solve_velocity`] refuse to answer, m (1 um: the configuration, or the inverse
-/// Jacobian, is numerically meaningless closer than that).
-pub const DEFAULT_SINGULARITY_TOLERANCE_M: f64 = 1e-6;
+/// Default distance to a singularity below which [`Puma600::inverse`] refuses to answer, m.
+///
+/// The closed form stays accurate to rounding arbitrarily close to a singularity (its
+/// ill-conditioned angle only moves the wrist along the singular direction, to second
+/// order): what is lost there is the *configuration*, which is undefined on the singular
+/// surface and decided by the sign of a distance that is itself computed to a few ulps of
+/// the reach. 1e-12 m (about 5000 ulps of a 1 m reach) keeps that decision clear of
+/// rounding; a target 2.7e-9 m from the stretched-arm circle is solved (to 1e-15 m).
+/// Set another band with [`Puma600::with_singularity_tolerance`].
+pub const DEFAULT_SINGULARITY_TOLERANCE_M: f64 = 1e-12;
+
+/// Default largest condition number `sigma_max / sigma_min` of the Jacobian at which
+/// [`Puma600::solve_velocity`] still answers: the joint rates then carry a relative error
+/// of at most about `1e8 eps = 2e-8`. (Near the elbow singularity the condition number
+/// grows like `1 / sqrt(distance)`: 1e8 is reached some 1e-14 m from it.) Above the band
+/// [`Puma600::solve_velocity_damped`] gives the damped least-squares rates with a flag.
+/// Set another band with [`Puma600::with_max_condition_number`].
+pub const DEFAULT_MAX_CONDITION_NUMBER: f64 = 1e8;
+
+/// Joint rates from [`Puma600::solve_velocity_damped`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VelocitySolution {
+    /// Joint rates, rad/s.
+    pub qdot_rad_per_s: Vector3<f64>,
+    /// Condition number `sigma_max / sigma_min` of the Jacobian (infinite when singular).
+    pub condition_number: f64,
+    /// `true` when the condition number exceeded the band and the rates are the damped
+    /// least-squares ones (they then give only approximately the requested velocity).
+    pub damped: bool,
+    /// `|J qdot - v|`, m/s: zero to rounding unless damped.
+    pub velocity_error_m_per_s: f64,
+}
 
 impl Puma600 {
     /// The nominal PUMA 600 of thesis App. B with [`DEFAULT_LIMITS_DEG`].
@@ -315,6 +344,7 @@ impl Puma600 {
             joint_offsets_rad: [0.0; 3],
             limits: JointLimits::new(lower, upper).expect("default limits are ordered"),
             singularity_tolerance_m: DEFAULT_SINGULARITY_TOLERANCE_M,
+            max_condition_number: DEFAULT_MAX_CONDITION_NUMBER,
         }
     }
 
@@ -339,6 +369,7 @@ impl Puma600 {
             joint_offsets_rad: [0.0; 3],
             limits,
             singularity_tolerance_m: DEFAULT_SINGULARITY_TOLERANCE_M,
+            max_condition_number: DEFAULT_MAX_CONDITION_NUMBER,
         })
     }
 
@@ -392,6 +423,7 @@ impl Puma600 {
             joint_offsets_rad: [o[0] + p[0], o[1] + p[1], o[2] + p[2]],
             limits: self.limits.clone(),
             singularity_tolerance_m: self.singularity_tolerance_m,
+            max_condition_number: self.max_condition_number,
         }
     }
 
@@ -408,6 +440,34 @@ impl Puma600 {
         }
         self.singularity_tolerance_m = tolerance_m;
         Ok(self)
+    }
+
+    /// The distance band of [`Puma600::inverse`], m (see
+    /// [`DEFAULT_SINGULARITY_TOLERANCE_M`]).
+    pub fn singularity_tolerance_m(&self) -> f64 {
+        self.singularity_tolerance_m
+    }
+
+    /// Sets the largest Jacobian condition number at which [`Puma600::solve_velocity`]
+    /// answers (see [`DEFAULT_MAX_CONDITION_NUMBER`]).
+    ///
+    /// # Errors
+    /// [`KinematicsError::InvalidParameter`] unless `max_condition_number >= 1` (infinity:
+    /// refuse only an exactly singular Jacobian).
+    pub fn with_max_condition_number(mut self, max_condition_number: f64) -> Result<Self> {
+        if max_condition_number.is_nan() || max_condition_number < 1.0 {
+            return Err(KinematicsError::InvalidParameter {
+                field: "max_condition_number".into(),
+                message: format!("must be >= 1 (or infinite), got {max_condition_number}"),
+            });
+        }
+        self.max_condition_number = max_condition_number;
+        Ok(self)
+    }
+
+    /// The condition-number band of [`Puma600::solve_velocity`].
+    pub fn max_condition_number(&self) -> f64 {
+        self.max_condition_number
     }
 
     /// Link lengths, m.
@@ -658,38 +718,103 @@ impl Puma600 {
     }
 
     /// Solves `J(q) qdot = v` for the joint rates (rad/s) that give the Cartesian velocity `v`
-    /// (m/s), refusing within the singularity tolerance.
+    /// (m/s), refusing where the Jacobian's condition number exceeds the band
+    /// ([`DEFAULT_MAX_CONDITION_NUMBER`], [`Puma600::with_max_condition_number`]).
     ///
     /// # Errors
-    /// [`KinematicsError::Singular`] near a singularity; [`KinematicsError::NonFinite`] for bad input.
+    /// [`KinematicsError::IllConditioned`] beyond the band (with the condition number and
+    /// the distances to the singularities); [`KinematicsError::NonFinite`] for bad input.
     pub fn solve_velocity(&self, q: &Vector3<f64>, v: &Vector3<f64>) -> Result<Vector3<f64>> {
-        check_finite("joint angle", q.as_slice())?;
-        check_finite("velocity", v.as_slice())?;
-        let p = self.forward(q);
-        let d = self.singularity_distances(&p);
-        let tol = self.singularity_tolerance_m;
-        if d.shoulder_m < tol || d.elbow_m < tol {
-            let (kind, distance_m) = if d.shoulder_m < d.elbow_m {
-                ("shoulder", d.shoulder_m)
-            } else {
-                ("elbow", d.elbow_m)
-            };
-            return Err(KinematicsError::Singular {
-                position: p,
-                kind,
-                distance_m,
-                tolerance_m: tol,
+        let sol = self.velocity(q, v, None)?;
+        Ok(sol.qdot_rad_per_s)
+    }
+
+    /// As [`Puma600::solve_velocity`], but beyond the condition-number band it returns the
+    /// damped least-squares rates `qdot = J^T (J J^T + lambda^2 I)^-1 v` with
+    /// `damped = true` instead of refusing (the velocity is then met only approximately:
+    /// see [`VelocitySolution::velocity_error_m_per_s`]). `damping_m_per_rad` is `lambda`,
+    /// in the units of the Jacobian's singular values (m/rad); it bounds the rates by
+    /// `|v| / (2 lambda)`.
+    ///
+    /// # Errors
+    /// [`KinematicsError::NonFinite`] for bad input; [`KinematicsError::InvalidParameter`]
+    /// unless `damping_m_per_rad` is finite and > 0.
+    pub fn solve_velocity_damped(
+        &self,
+        q: &Vector3<f64>,
+        v: &Vector3<f64>,
+        damping_m_per_rad: f64,
+    ) -> Result<VelocitySolution> {
+        if !(damping_m_per_rad.is_finite() && damping_m_per_rad > 0.0) {
+            return Err(KinematicsError::InvalidParameter {
+                field: "damping_m_per_rad".into(),
+                message: format!("must be finite and > 0 m/rad, got {damping_m_per_rad}"),
             });
         }
-        self.jacobian(q)
-            .lu()
-            .solve(v)
-            .ok_or(KinematicsError::Singular {
-                position: p,
-                kind: "elbow",
-                distance_m: d.elbow_m,
-                tolerance_m: tol,
-            })
+        self.velocity(q, v, Some(damping_m_per_rad))
+    }
+
+    fn velocity(
+        &self,
+        q: &Vector3<f64>,
+        v: &Vector3<f64>,
+        damping: Option<f64>,
+    ) -> Result<VelocitySolution> {
+        check_finite("joint angle", q.as_slice())?;
+        check_finite("velocity", v.as_slice())?;
+        let j = self.jacobian(q);
+        let sv = j.singular_values();
+        let (smax, smin) = (sv.max(), sv.min());
+        let condition_number = if smin > 0.0 {
+            smax / smin
+        } else {
+            f64::INFINITY
+        };
+        let exact = if condition_number <= self.max_condition_number {
+            j.lu().solve(v)
+        } else {
+            None
+        };
+        match (exact, damping) {
+            (Some(qdot), _) => Ok(VelocitySolution {
+                qdot_rad_per_s: qdot,
+                condition_number,
+                damped: false,
+                velocity_error_m_per_s: (j * qdot - v).norm(),
+            }),
+            (None, Some(lambda)) => {
+                let jjt = j * j.transpose() + Matrix3::identity() * (lambda * lambda);
+                let w = jjt.cholesky().map(|c| c.solve(v)).ok_or(
+                    KinematicsError::InvalidParameter {
+                        field: "damping_m_per_rad".into(),
+                        message: format!("{lambda} m/rad leaves J J^T + lambda^2 I singular"),
+                    },
+                )?;
+                let qdot = j.transpose() * w;
+                Ok(VelocitySolution {
+                    qdot_rad_per_s: qdot,
+                    condition_number,
+                    damped: true,
+                    velocity_error_m_per_s: (j * qdot - v).norm(),
+                })
+            }
+            (None, None) => {
+                let p = self.forward(q);
+                let d = self.singularity_distances(&p);
+                let (kind, distance_m) = if d.shoulder_m < d.elbow_m {
+                    ("shoulder", d.shoulder_m)
+                } else {
+                    ("elbow", d.elbow_m)
+                };
+                Err(KinematicsError::IllConditioned {
+                    position: p,
+                    condition_number,
+                    max_condition_number: self.max_condition_number,
+                    kind,
+                    distance_m,
+                })
+            }
+        }
     }
 
     /// The same robot as a generic [`DhChain`] (three revolute links and the fixed wrist frame 4),

@@ -219,8 +219,8 @@ fn unreachable_positions_are_errors() {
 fn near_singular_positions_are_errors() {
     let robot = Puma600::nominal();
     let d3 = robot.geometry().d3_m;
-    // On the shoulder cylinder, 0.1 um away: inside the 1 um tolerance.
-    let on_shoulder = Point3::new((d3 + 1e-7) * 0.6, (d3 + 1e-7) * 0.8, 0.2);
+    // On the shoulder cylinder, 1e-13 m away: inside the 1e-12 m tolerance.
+    let on_shoulder = Point3::new((d3 + 1e-13) * 0.6, (d3 + 1e-13) * 0.8, 0.2);
     let e = robot
         .inverse(&on_shoulder, Configuration::LEFT_UP)
         .unwrap_err();
@@ -236,7 +236,7 @@ fn near_singular_positions_are_errors() {
     );
     // Arm stretched: distance a2 + L from the shoulder in the arm plane.
     let g = robot.geometry();
-    let reach = g.a2_m + g.lower_arm_m() - 1e-8;
+    let reach = g.a2_m + g.lower_arm_m() - 1e-13;
     let stretched = Point3::new(reach, d3, 0.0);
     let e = robot
         .inverse(&stretched, Configuration::LEFT_UP)
@@ -249,7 +249,7 @@ fn near_singular_positions_are_errors() {
     let q_stretched = Vector3::new(0.0, 0.0, -g.beta_rad());
     assert!(matches!(
         robot.solve_velocity(&q_stretched, &Vector3::x()),
-        Err(KinematicsError::Singular { .. })
+        Err(KinematicsError::IllConditioned { kind: "elbow", .. })
     ));
     // With a 0 tolerance the closed form still answers finitely right at the boundary.
     let lax = Puma600::nominal().with_singularity_tolerance(0.0).unwrap();
@@ -343,8 +343,8 @@ fn negative_shoulder_offset_has_the_cylinder_of_radius_abs_d3() {
     let expected = 0.452f64.hypot(0.149) - 0.149;
     let d = robot.singularity_distances(&p);
     assert!((d.shoulder_m - expected).abs() < 1e-12, "{d:?}");
-    // A point on the cylinder (0.1 um inside the tolerance) is refused as singular.
-    let on = Point3::new(0.6 * (0.149 + 1e-7), -0.8 * (0.149 + 1e-7), 0.3);
+    // A point on the cylinder (inside the 1e-12 m tolerance) is refused as singular.
+    let on = Point3::new(0.6 * (0.149 + 1e-13), -0.8 * (0.149 + 1e-13), 0.3);
     for c in Configuration::ALL {
         let e = robot.inverse(&on, c).unwrap_err();
         assert!(
@@ -384,4 +384,95 @@ fn try_with_errors_validates_the_true_geometry() {
     );
     let ok = robot.try_with_errors(&KinematicErrorParams::kp1()).unwrap();
     assert_eq!(ok, robot.with_errors(&KinematicErrorParams::kp1()));
+}
+
+/// Close to the elbow singularity the closed form stays accurate: a target 2.7e-9 m inside
+/// the stretched-arm circle (refused by the former 1 um band; Robotics Toolbox solves it to
+/// 9e-11 m) is solved in all configurations that reach it, with FK of the answer within
+/// 1e-14 m of the target (rounding of a 1 m reach).
+#[test]
+fn a_target_nanometres_from_the_elbow_singularity_is_solved() {
+    let robot = Puma600::nominal();
+    let g = *robot.geometry();
+    let stretched = g.a2_m + g.lower_arm_m();
+    // Arm plane radius rho = stretched - 2.7e-9 at 30 degrees elevation, at azimuth 0.4 rad.
+    let rho = stretched - 2.7e-9;
+    let (r, z) = (rho * 0.5f64.cos(), -rho * 0.5f64.sin());
+    let (s1, c1) = 0.4f64.sin_cos();
+    let target = Point3::new(c1 * r - g.d3_m * s1, s1 * r + g.d3_m * c1, z);
+    let d = robot.singularity_distances(&target);
+    assert!((d.elbow_m - 2.7e-9).abs() < 1e-15, "{d:?}");
+    for c in [Configuration::LEFT_UP, Configuration::LEFT_DOWN] {
+        let q = robot.inverse_ignoring_limits(&target, c).unwrap();
+        let err = (robot.forward(&q) - target).norm();
+        assert!(err < 1e-14, "{c}: {err:e}");
+        assert_eq!(robot.configuration(&q), Some(c));
+    }
+}
+
+/// The velocity band is a condition number: a pose whose Jacobian has condition number
+/// ~2.3e3 (refused by the former 1 um distance band) is solved to rounding (relative
+/// residual below 1e-15 cond); beyond the band the damped solve answers with a flag.
+#[test]
+fn velocity_band_is_a_condition_number_with_a_damped_answer_beyond_it() {
+    let robot = Puma600::nominal();
+    let g = *robot.geometry();
+    let beta = g.beta_rad();
+    // Bend the stretched elbow until the condition number is 2.3e3.
+    let cond = |q: &Vector3<f64>| {
+        let sv = robot.jacobian(q).singular_values();
+        sv.max() / sv.min()
+    };
+    let mut delta = 1e-2;
+    while cond(&Vector3::new(0.3, -0.4, -beta + delta)) < 2.3e3 {
+        delta *= 0.99;
+    }
+    let q = Vector3::new(0.3, -0.4, -beta + delta);
+    let k = cond(&q);
+    let d = robot.singularity_distances(&robot.forward(&q));
+    assert!(d.elbow_m < 1e-6, "the former band refused this pose: {d:?}");
+    let v = Vector3::new(0.01, -0.02, 0.005);
+    let qdot = robot.solve_velocity(&q, &v).unwrap();
+    let res = (robot.jacobian(&q) * qdot - v).norm() / v.norm();
+    assert!(res < 1e-15 * k, "{res:e} at cond {k:e}");
+    let sol = robot.solve_velocity_damped(&q, &v, 1e-3).unwrap();
+    assert!(!sol.damped && sol.qdot_rad_per_s == qdot);
+    assert!((sol.condition_number - k).abs() < 1e-9 * k);
+    // A band of 1e3: refused with the condition number named, damped answer flagged.
+    let strict = Puma600::nominal().with_max_condition_number(1e3).unwrap();
+    let e = strict.solve_velocity(&q, &v).unwrap_err();
+    assert!(
+        matches!(e, KinematicsError::IllConditioned { condition_number, .. } if (condition_number - k).abs() < 1e-9 * k),
+        "{e}"
+    );
+    assert!(e.to_string().contains("condition number"), "{e}");
+    let lambda = 1e-3;
+    let sol = strict.solve_velocity_damped(&q, &v, lambda).unwrap();
+    assert!(sol.damped);
+    // Damped least squares: bounded rates |qdot| <= |v| / (2 lambda), and the normal
+    // equations (J^T J + lambda^2 I) qdot = J^T v hold to rounding (10 eps times the
+    // condition number of that matrix, relative to ||J^T J + lambda^2 I|| ||qdot||).
+    assert!(sol.qdot_rad_per_s.norm() <= v.norm() / (2.0 * lambda) * (1.0 + 1e-12));
+    let j = robot.jacobian(&q);
+    let m = j.transpose() * j + nalgebra::Matrix3::identity() * lambda * lambda;
+    let res = (m * sol.qdot_rad_per_s - j.transpose() * v).norm();
+    let sv = m.singular_values();
+    let cond_m = sv.max() / sv.min();
+    assert!(
+        res < 10.0 * f64::EPSILON * cond_m * m.norm() * sol.qdot_rad_per_s.norm(),
+        "{res:e}"
+    );
+    // Exactly stretched: refused by solve_velocity, damped by solve_velocity_damped.
+    let q0 = Vector3::new(0.0, 0.0, -beta);
+    assert!(robot.solve_velocity(&q0, &v).is_err());
+    let sol = robot.solve_velocity_damped(&q0, &v, lambda).unwrap();
+    assert!(sol.damped && sol.qdot_rad_per_s.iter().all(|x| x.is_finite()));
+    // Bad bands and dampings are refused.
+    assert!(Puma600::nominal().with_max_condition_number(0.5).is_err());
+    assert!(
+        Puma600::nominal()
+            .with_max_condition_number(f64::NAN)
+            .is_err()
+    );
+    assert!(robot.solve_velocity_damped(&q, &v, 0.0).is_err());
 }
