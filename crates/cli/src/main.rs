@@ -8,6 +8,7 @@ use clap::{Parser, Subcommand};
 mod commands;
 mod output;
 mod output_file;
+mod progress;
 
 /// Precise robot end-effector tracking with a low-cost 3-D ultrasound position sensor.
 #[derive(Debug, Parser)]

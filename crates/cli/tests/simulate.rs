@@ -65,10 +65,43 @@ fn preset_json_has_the_tracking_error_keys_and_out_writes_files() {
         csv.lines().nth(1).unwrap().split(',').count(),
         header.split(',').count()
     );
-    assert_eq!(csv.lines().count(), 3001, "3 s at 1 kHz plus the header");
+    assert_eq!(
+        csv.lines().count(),
+        151,
+        "3 s at the controller rate (50 Hz) plus the header"
+    );
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["scenario"], "ts1-nominal");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn full_rate_writes_every_plant_sub_step_and_the_output_says_what_it_wrote() {
+    let dir = temp_dir("simfull");
+    let out = ultrapose(&[
+        "simulate",
+        "--preset",
+        "ts1-nominal",
+        "--full-rate",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(dir.join("timeseries.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 3001, "3 s at 1 kHz plus the header");
+    // The controller-rate rows are the full-rate rows at every 20th sub-step.
+    let every_20th: Vec<&str> = csv.lines().skip(1).step_by(20).collect();
+    assert_eq!(every_20th.len(), 150);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("timeseries.csv: 3000 rows at 1000 Hz"),
+        "{stdout}"
+    );
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -255,11 +288,39 @@ fn without_a_scenario_the_headline_experiment_writes_its_reports() {
         text.contains("regular") && text.contains("compensated"),
         "{text}"
     );
+    // It fits 100 columns (with the output folder named DIR), labels the axes, names what
+    // ran and explains its names.
+    let text = text.replace(dir.to_str().unwrap(), "DIR");
+    for line in text.lines() {
+        assert!(
+            line.chars().count() <= 100,
+            "{} columns: {line}",
+            line.chars().count()
+        );
+    }
+    assert!(
+        text.lines()
+            .any(|l| l.split_whitespace().collect::<Vec<_>>()
+                == ["x", "y", "z", "x", "y", "z", "x", "y", "z", "x", "y", "z"]),
+        "{text}"
+    );
+    for needle in [
+        "acceleration phase excluded",
+        "reference-sender compensation",
+        "thesis Table 8.4",
+        "  TC1 ",
+        "  KP1 ",
+        "  NC1 ",
+        "timeseries.csv (3100 rows at 50 Hz",
+    ] {
+        assert!(text.contains(needle), "{needle:?} missing:\n{text}");
+    }
     for name in ["tc1-kp1-nc1", "tc1-kp1-nc1-compensated"] {
         for file in [
             "index.html",
             "error.svg",
-            "position.svg",
+            "path.svg",
+            "joints.svg",
             "timeseries.csv",
             "summary.json",
         ] {
@@ -267,9 +328,16 @@ fn without_a_scenario_the_headline_experiment_writes_its_reports() {
         }
         let svg = std::fs::read_to_string(dir.join(name).join("error.svg")).unwrap();
         assert!(svg.starts_with("<svg") && svg.len() > 10_000);
+        // 62 s at the controller rate by default (the 1 kHz series is --full-rate's).
+        let csv = std::fs::read_to_string(dir.join(name).join("timeseries.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 3101, "{name}");
     }
+    // The landing page: both runs linked, the thesis's Table 8.4 beside ours, the error plot.
     let index = std::fs::read_to_string(dir.join("index.html")).unwrap();
     assert!(index.contains("tc1-kp1-nc1-compensated/index.html"));
+    assert!(index.contains("thesis Table 8.4, compensated"));
+    assert!(index.contains("<img src=\"error.svg\""));
+    assert!(dir.join("error.svg").is_file());
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -6,8 +6,12 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use ultrapose_kinematics::Puma600;
+use ultrapose_report::run::{
+    HeadlineRun, HeadlineText, controller_rows, headline_report, run_report,
+};
 use ultrapose_sim::open_loop::{
-    open_loop_preset, open_loop_preset_names, run_open_loop, run_open_loop_recorded,
+    ThesisTable84, open_loop_preset, open_loop_preset_names, run_open_loop, run_open_loop_recorded,
+    thesis_table_8_4,
 };
 use ultrapose_sim::{
     ControllerSetup, RunOutput, Scenario, Scheme, SensorRecording, Simulation, Structure, Summary,
@@ -20,6 +24,7 @@ use crate::commands::locate::write_atomically;
 use crate::commands::record::{RECORDING_FILES, RecordContext, track_command, write_recording};
 use crate::output::print_json;
 use crate::output_file::check_not_an_input;
+use crate::progress::Progress;
 
 /// The headline experiment `ultrapose simulate` runs without arguments (the README's main
 /// job): the complete system on TC1-KP1-NC1, regular and compensated (thesis Sec. 8.4).
@@ -52,10 +57,15 @@ pub struct SimulateArgs {
     /// List the presets, one line each.
     #[arg(long)]
     list: bool,
-    /// Write the run report (index.html with SVG plots), the time series (timeseries.csv) and
-    /// the summary (summary.json) into this directory.
+    /// Write the run report (index.html with SVG plots), the time series (timeseries.csv, at
+    /// the controller rate unless --full-rate) and the summary (summary.json) into this
+    /// directory.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Write timeseries.csv at every plant sub-step (1 kHz for the shipped scenarios) instead
+    /// of at the controller rate (50 Hz): about 20 times larger (26 MB for a 62 s run).
+    #[arg(long)]
+    full_rate: bool,
     /// Print the summary as JSON on stdout.
     #[arg(long)]
     json: bool,
@@ -141,6 +151,11 @@ pub fn run(args: SimulateArgs) -> Result<()> {
     }
     let seed = args.seed.unwrap_or(scenario.seed);
     let simulation = Simulation::new(scenario)?;
+    let spinner = Progress::spinner(&format!(
+        "simulating {} ({:.0} s)",
+        simulation.scenario().name,
+        simulation.scenario().duration_s
+    ));
     let output = match &args.record {
         None => simulation.run_seeded(seed)?,
         Some(dir) => {
@@ -162,17 +177,66 @@ pub fn run(args: SimulateArgs) -> Result<()> {
             output
         }
     };
-    if let Some(dir) = &args.out {
-        write_outputs(dir, simulation.scenario(), &output)?;
+    if let Some(s) = &spinner {
+        s.finish();
     }
+    let written = match &args.out {
+        Some(dir) => write_outputs(dir, simulation.scenario(), &output, args.full_rate)?,
+        None => Written::default(),
+    };
     if args.json {
         print_json(&output.summary)
     } else {
         print_summary(&output.summary, simulation.scenario());
         if let Some(dir) = &args.out {
-            println!("wrote the run report {}", dir.join("index.html").display());
+            println!(
+                "wrote the run report {} and {}",
+                dir.join("index.html").display(),
+                written.describe()
+            );
         }
         Ok(())
+    }
+}
+
+/// What `write_outputs` wrote: the time series' rows and rate, and the bytes of all files.
+#[derive(Debug, Default, Clone, Copy)]
+struct Written {
+    files: usize,
+    bytes: u64,
+    csv_bytes: u64,
+    csv_rows: usize,
+    csv_rate_hz: f64,
+}
+
+impl Written {
+    fn add(&mut self, other: Written) {
+        self.files += other.files;
+        self.bytes += other.bytes;
+        self.csv_bytes += other.csv_bytes;
+        self.csv_rows += other.csv_rows;
+        self.csv_rate_hz = other.csv_rate_hz;
+    }
+
+    /// E.g. "5 files, 1.4 MB (timeseries.csv: 3101 rows at 50 Hz, 1.1 MB)".
+    fn describe(&self) -> String {
+        format!(
+            "{} files, {} (timeseries.csv: {} rows at {} Hz, {})",
+            self.files,
+            size(self.bytes),
+            self.csv_rows,
+            self.csv_rate_hz,
+            size(self.csv_bytes)
+        )
+    }
+}
+
+/// A byte count for people: "812 kB", "1.4 MB".
+fn size(bytes: u64) -> String {
+    if bytes < 1_000_000 {
+        format!("{} kB", bytes.div_ceil(1000))
+    } else {
+        format!("{:.1} MB", bytes as f64 / 1e6)
     }
 }
 
@@ -193,82 +257,230 @@ fn headline(args: &SimulateArgs) -> Result<()> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(HEADLINE_OUT));
-    let mut summaries = Vec::new();
+    let mut simulations = Vec::new();
     for name in HEADLINE {
         let mut scenario = preset(name)?;
         if let (Some(c), Some(sensor)) = (args.realization_covariance, scenario.sensor.as_mut()) {
             sensor.realization_covariance = c.into();
         }
         let seed = args.seed.unwrap_or(scenario.seed);
-        let simulation = Simulation::new(scenario)?;
-        let output = simulation.run_seeded(seed)?;
-        write_outputs(&out_root.join(name), simulation.scenario(), &output)?;
-        summaries.push(output.summary);
+        simulations.push((Simulation::new(scenario)?, seed));
     }
-    let mut page = String::from(
-        "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>ultrapose: TC1-KP1-NC1</title>\
-         <style>body{font-family:sans-serif;max-width:900px;margin:2em auto}table{border-collapse:collapse}\
-         td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}td:first-child{text-align:left}</style></head><body>\
-         <h1>The complete system: TC1-KP1-NC1 (thesis Sec. 8.4)</h1>\
-         <p>The taskspace loop closed through the simulated ultrasound sensor, the reference filter and the EKF.</p>\
-         <table><tr><th>case (mm)</th><th colspan=3>tracking error max</th><th colspan=3>tracking error STD</th>\
-         <th colspan=3>estimation error max</th><th colspan=3>estimation error STD</th></tr>",
-    );
+    // The two runs are independent: one thread each.
+    let spinner = Progress::spinner("simulating TC1-KP1-NC1, regular and compensated (62 s each)");
+    let outputs = std::thread::scope(|scope| {
+        let handles: Vec<_> = simulations
+            .iter()
+            .map(|(sim, seed)| scope.spawn(move || sim.run_seeded(*seed)))
+            .collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("a simulation thread panicked"))
+            .collect::<std::result::Result<Vec<RunOutput>, _>>()
+    });
+    if let Some(s) = &spinner {
+        s.finish();
+    }
+    let outputs = outputs?;
+    let mut written = Written::default();
+    for (name, ((sim, _), output)) in HEADLINE.iter().zip(simulations.iter().zip(&outputs)) {
+        written.add(write_outputs(
+            &out_root.join(name),
+            sim.scenario(),
+            output,
+            args.full_rate,
+        )?);
+    }
+    let thesis = thesis_table_8_4("ekf-tc1-kp1-nc1");
+    let runs: Vec<HeadlineRun<'_>> = HEADLINE
+        .iter()
+        .zip(simulations.iter().zip(&outputs))
+        .map(|(name, ((sim, _), output))| HeadlineRun {
+            dir: name,
+            label: headline_label(name),
+            scenario: sim.scenario(),
+            summary: &output.summary,
+            series: &output.series,
+        })
+        .collect();
+    let page = headline_report(
+        &HeadlineText {
+            title: "ultrapose: the complete system, TC1-KP1-NC1 (thesis Sec. 8.4)",
+            what_ran: "The PUMA 600 arm follows circle TC1 with its position measured by the \
+                       simulated ultrasound sensor and estimated by the reference filter and the \
+                       EKF, in the loop; the kinematic model is wrong by KP1 and the TOFs carry \
+                       noise NC1. Two runs: regular, and with the reference-sender \
+                       compensation.",
+            glossary: HEADLINE_GLOSSARY,
+        },
+        &runs,
+        thesis.as_ref(),
+    )?;
+    for f in &page.figures {
+        write_atomically(&out_root.join(&f.file_name), f.svg.as_bytes())?;
+        written.files += 1;
+        written.bytes += f.svg.len() as u64;
+    }
+    write_atomically(&out_root.join("index.html"), page.html.as_bytes())?;
+    written.files += 1;
+    written.bytes += page.html.len() as u64;
+    let summaries: Vec<&Summary> = outputs.iter().map(|o| &o.summary).collect();
     if args.json {
-        print_json(&summaries)?;
-    } else {
+        return print_json(&summaries);
+    }
+    print_headline(&summaries, thesis.as_ref());
+    let runs = HEADLINE.len() as u64;
+    println!(
+        "wrote {} files ({}) to {}",
+        written.files,
+        size(written.bytes),
+        out_root.display()
+    );
+    println!(
+        "  open {}: the landing page, with links to each run's page",
+        out_root.join("index.html").display()
+    );
+    println!(
+        "  per run: index.html, 3 plots, summary.json, timeseries.csv ({} rows at {} Hz, {})",
+        written.csv_rows as u64 / runs,
+        written.csv_rate_hz,
+        size(written.csv_bytes / runs)
+    );
+    if !args.full_rate {
         println!(
-            "The complete system, TC1-KP1-NC1 (thesis Sec. 8.4; compare Table 8.4), after the 1 s acceleration phase:"
-        );
-        println!(
-            "  {:<24} {:>26} {:>26} {:>26} {:>26}",
-            "(mm, x y z)",
-            "tracking error max",
-            "tracking error STD",
-            "estimation error max",
-            "estimation error STD"
+            "  --full-rate writes timeseries.csv at every 1 ms plant sub-step (about 26 MB per run)"
         );
     }
-    for (name, s) in HEADLINE.iter().zip(&summaries) {
+    Ok(())
+}
+
+/// "regular" or "compensated" for a headline run.
+fn headline_label(name: &str) -> &'static str {
+    if name.ends_with("compensated") {
+        "compensated"
+    } else {
+        "regular"
+    }
+}
+
+/// The names the headline output uses, explained.
+const HEADLINE_GLOSSARY: &[(&str, &str)] = &[
+    (
+        "TC1",
+        "the trajectory: a circle of radius 200 mm around (500, 149, 0) mm in the x-y plane at \
+         0.02 Hz, reached after a 1 s acceleration phase (thesis Table 8.1)",
+    ),
+    (
+        "KP1",
+        "the robot error: the true arm's link lengths differ by 2 mm and its joint offsets by \
+         0.1-0.3 deg from the model the controller uses (Table 8.2)",
+    ),
+    (
+        "NC1",
+        "the noise: turbulence, reverberation and background noise of the times of flight \
+         (Table 8.3)",
+    ),
+    (
+        "regular / compensated",
+        "without / with the reference sender at the circle's centre, whose readings remove \
+         most of the turbulence shared by nearby rays (Sec. 7.2.4)",
+    ),
+    (
+        "tracking error",
+        "desired minus true position, y_d - y_c; estimation error: the EKF's estimate minus \
+         the true position, y_hat - y_c",
+    ),
+];
+
+/// The headline table, 92 columns: what ran in two lines, then max and STD of the tracking
+/// and the estimation error per axis for each run, the thesis's Table 8.4 under them.
+fn print_headline(summaries: &[&Summary], thesis: Option<&ThesisTable84>) {
+    println!(
+        "TC1-KP1-NC1 (thesis Sec. 8.4): circle TC1, robot error KP1, noise NC1, loop closed through the"
+    );
+    println!(
+        "ultrasound sensor and EKF; regular and with the reference-sender compensation (compensated)."
+    );
+    let settle = summaries.first().map_or(1.0, |s| s.settle_time_s);
+    println!("Errors in mm from t = {settle:.0} s on (the acceleration phase excluded):");
+    println!();
+    println!(
+        "{:<13}{:<40}estimation error y_hat - y_c",
+        "", "tracking error y_d - y_c"
+    );
+    println!(
+        "{:<13}{:<20}{:<20}{:<20}STD",
+        "", "max |e|", "STD", "max |e|"
+    );
+    let mut axes = format!("{:<13}", "");
+    for _ in 0..4 {
+        axes.push_str(&format!("{:>6}{:>6}{:>6}  ", "x", "y", "z"));
+    }
+    println!("{}", axes.trim_end());
+    let cells = |v: Option<[f64; 3]>, digits: usize| match v {
+        Some(v) => format!("{:>6.d$}{:>6.d$}{:>6.d$}  ", v[0], v[1], v[2], d = digits),
+        None => format!("{:20}", ""),
+    };
+    for s in summaries {
         let (t, e) = (
             &s.tracking_error_after_settle_mm,
             &s.estimation_error_after_settle_mm,
         );
-        let cells = |v: [f64; 3]| format!("{:>8.3} {:>8.3} {:>8.3}", v[0], v[1], v[2]);
-        if !args.json {
-            let label = if name.ends_with("compensated") {
-                "compensated"
-            } else {
-                "regular"
-            };
+        let label = headline_label(&s.scenario);
+        println!(
+            "{}",
+            format!(
+                "{label:<13}{}{}{}{}",
+                cells(Some(t.max), 3),
+                cells(Some(t.std), 3),
+                cells(Some(e.max), 3),
+                cells(Some(e.std), 3)
+            )
+            .trim_end()
+        );
+    }
+    if let Some(th) = thesis {
+        println!("thesis Table 8.4 (EKF outside the loop, one noise realization each):");
+        for (label, max, std, digits) in [
+            ("regular", th.regular_max_mm, th.regular_std_mm, 2),
+            (
+                "compensated",
+                th.compensated_max_mm,
+                th.compensated_std_mm,
+                3,
+            ),
+        ] {
             println!(
-                "  {label:<24} {:>26} {:>26} {:>26} {:>26}",
-                cells(t.max),
-                cells(t.std),
-                cells(e.max),
-                cells(e.std)
+                "{}",
+                format!(
+                    "{label:<13}{}{}{}{}",
+                    cells(None, 0),
+                    cells(None, 0),
+                    cells(max, 2),
+                    cells(Some(std), digits)
+                )
+                .trim_end()
             );
         }
-        page.push_str(&format!(
-            "<tr><td><a href=\"{name}/index.html\">{name}</a></td>"
-        ));
-        for v in [t.max, t.std, e.max, e.std] {
-            for x in v {
-                page.push_str(&format!("<td>{x:.3}</td>"));
-            }
-        }
-        page.push_str("</tr>");
     }
-    page.push_str("</table><p>Thesis Table 8.4 (EKF outside the loop): STD 0.10 0.12 0.13 regular, 0.034 0.038 0.052 compensated; \
-                   Ch. 9: max about 0.4 mm uncompensated, about 0.15 mm near a reference sender.</p></body></html>\n");
-    write_atomically(&out_root.join("index.html"), page.as_bytes())?;
-    if !args.json {
-        println!(
-            "  thesis Table 8.4 STD: regular 0.10 0.12 0.13, compensated 0.034 0.038 0.052 (one realization each)"
-        );
-        println!("wrote {}", out_root.join("index.html").display());
+    println!();
+    for (term, meaning) in [
+        ("TC1", "circle r = 200 mm at 0.02 Hz (Table 8.1)"),
+        (
+            "KP1",
+            "the true arm's links 2 mm, joints 0.1-0.3 deg off the model (Table 8.2)",
+        ),
+        (
+            "NC1",
+            "turbulence, reverberation and background noise of the TOFs (Table 8.3)",
+        ),
+        (
+            "compensated",
+            "a reference sender at the circle centre removes the shared turbulence",
+        ),
+    ] {
+        println!("  {term:<12} {meaning}");
     }
-    Ok(())
 }
 
 /// Runs an open-loop `ekf-...` preset of `ultrapose_sim::open_loop` (EKF outside the loop).
@@ -493,13 +705,33 @@ fn timeseries_header(controller: &ControllerSetup) -> String {
     )
 }
 
-fn write_outputs(dir: &Path, scenario: &Scenario, output: &RunOutput) -> Result<()> {
+/// Writes the run report, `timeseries.csv` (every recorded row with `full_rate`, else the
+/// rows at the controller instants) and `summary.json` into `dir`.
+fn write_outputs(
+    dir: &Path,
+    scenario: &Scenario,
+    output: &RunOutput,
+    full_rate: bool,
+) -> Result<Written> {
     std::fs::create_dir_all(dir)
         .with_context(|| format!("creating output directory {}", dir.display()))?;
     let s = &output.series;
-    let mut csv = String::with_capacity(s.time_s.len() * 200);
+    let rows: Vec<usize> = if full_rate {
+        (0..s.time_s.len()).collect()
+    } else {
+        controller_rows(scenario, s.time_s.len())
+    };
+    let controller_hz = scenario.controller.design.sample_rate_hz;
+    let rate_hz = if full_rate {
+        controller_hz * scenario.controller.substeps as f64
+            / scenario.record_every_substeps.max(1) as f64
+    } else {
+        controller_hz
+    };
+    let rate_hz = (rate_hz * 1e6).round() / 1e6;
+    let mut csv = String::with_capacity(rows.len() * 200);
     csv.push_str(&timeseries_header(&scenario.controller));
-    for i in 0..s.time_s.len() {
+    for &i in &rows {
         let (d, a) = (s.desired_m[i], s.actual_m[i]);
         let _ = write!(csv, "{}", s.time_s[i]);
         for v in d
@@ -521,10 +753,24 @@ fn write_outputs(dir: &Path, scenario: &Scenario, output: &RunOutput) -> Result<
     let summary =
         serde_json::to_string_pretty(&output.summary).context("serializing the summary")?;
     write_atomically(&dir.join("summary.json"), summary.as_bytes())?;
-    let report = ultrapose_report::run::run_report(scenario, &output.summary, &output.series)?;
+    let note = if full_rate {
+        format!("every plant sub-step, {rate_hz} Hz")
+    } else {
+        format!("the controller rate, {rate_hz} Hz; --full-rate for every plant sub-step")
+    };
+    let report = run_report(scenario, &output.summary, &output.series, &note)?;
+    let mut written = Written {
+        files: 3,
+        bytes: (csv.len() + summary.len() + report.html.len()) as u64,
+        csv_bytes: csv.len() as u64,
+        csv_rows: rows.len(),
+        csv_rate_hz: rate_hz,
+    };
     for f in &report.figures {
         write_atomically(&dir.join(&f.file_name), f.svg.as_bytes())?;
+        written.files += 1;
+        written.bytes += f.svg.len() as u64;
     }
     write_atomically(&dir.join("index.html"), report.html.as_bytes())?;
-    Ok(())
+    Ok(written)
 }
