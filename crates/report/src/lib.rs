@@ -143,15 +143,27 @@ impl Report {
 
 type SectionFn = fn() -> Result<Section>;
 
+/// The number of sections [`build`] runs (the steps [`build_with_progress`] reports).
+pub const SECTIONS: usize = 8;
+
 /// Runs every experiment (in parallel) and builds the report.
 ///
 /// # Errors
 /// The first experiment that could not be computed (a failing check is not an error: it is
 /// in the report with [`Status::Fail`]).
 pub fn build() -> Result<Report> {
+    build_with_progress(&|_| {})
+}
+
+/// [`build`], calling `done(title)` as each of the [`SECTIONS`] sections is finished (from
+/// the worker threads, in the order they finish), e.g. to draw a progress bar.
+///
+/// # Errors
+/// As [`build`].
+pub fn build_with_progress(done: &(dyn Fn(&str) + Sync)) -> Result<Report> {
     use rayon::prelude::*;
     // In thesis order (the order of the page); rayon balances the uneven parts.
-    let parts: [SectionFn; 8] = [
+    let parts: [SectionFn; SECTIONS] = [
         experiments::control::section,
         experiments::acoustics::section,
         experiments::turbulence::section,
@@ -161,7 +173,14 @@ pub fn build() -> Result<Report> {
         experiments::estimation::section,
         experiments::complete_system::section,
     ];
-    let sections: Vec<Section> = parts.par_iter().map(|f| f()).collect::<Result<_>>()?;
+    let sections: Vec<Section> = parts
+        .par_iter()
+        .map(|f| {
+            let s = f()?;
+            done(&s.title);
+            Ok(s)
+        })
+        .collect::<Result<_>>()?;
     let html = html::render(&sections);
     Ok(Report { sections, html })
 }

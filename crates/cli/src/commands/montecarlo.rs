@@ -1,7 +1,6 @@
 //! `ultrapose montecarlo`: a scenario over many seeds, on all cores or sharded over machines,
 //! and `ultrapose montecarlo merge` to combine shard files into the single-process result.
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
@@ -17,6 +16,7 @@ use ultrapose_sim::{
 use crate::commands::simulate::{CovarianceArg, load_scenario};
 use crate::output::print_json;
 use crate::output_file::{check_not_an_input, write_atomically};
+use crate::progress::Progress;
 
 /// Arguments of `ultrapose montecarlo`.
 #[derive(Debug, Args)]
@@ -244,10 +244,13 @@ where
     F: Fn(u64) -> ultrapose_sim::Result<Vec<f64>> + Sync,
 {
     let runs = args.shard.map_or(0..args.runs, |s| s.runs(args.runs));
-    let bar = progress_bar(runs.end - runs.start);
+    let bar = Progress::bar(
+        runs.end - runs.start,
+        "{bar:40} {pos}/{len} runs, {elapsed} elapsed, ~{eta} left",
+    );
     let progress = || {
         if let Some(b) = &bar {
-            b.inc(1);
+            b.inc();
         }
     };
     let records = run_sweep(
@@ -258,7 +261,7 @@ where
         |_, seed| run(seed),
     )?;
     if let Some(b) = &bar {
-        b.finish_and_clear();
+        b.finish();
     }
     let result = MonteCarloResult {
         format: RESULT_FORMAT.into(),
@@ -276,19 +279,6 @@ where
         eprintln!("note: a shard's result is only useful with --out FILE, to merge later");
     }
     report(&result, args.json, runs.end - runs.start < args.runs)
-}
-
-fn progress_bar(len: u64) -> Option<indicatif::ProgressBar> {
-    std::io::stderr().is_terminal().then(|| {
-        let bar = indicatif::ProgressBar::new(len);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template(
-                "{bar:40} {pos}/{len} runs, {elapsed} elapsed, ~{eta} left",
-            )
-            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        bar
-    })
 }
 
 fn merge(files: &[PathBuf], out: Option<&PathBuf>, json: bool) -> Result<()> {

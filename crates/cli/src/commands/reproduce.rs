@@ -7,10 +7,11 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use ultrapose_report::check::fmt_sig;
-use ultrapose_report::{Check, Figure, Missing, build};
+use ultrapose_report::{Check, Figure, Missing, SECTIONS, build_with_progress};
 
 use crate::output::print_json;
 use crate::output_file::write_atomically;
+use crate::progress::Progress;
 
 /// Arguments of `ultrapose reproduce`.
 #[derive(Debug, Args)]
@@ -46,7 +47,20 @@ struct JsonReport<'a> {
 /// Runs `ultrapose reproduce`.
 pub fn run(args: ReproduceArgs) -> Result<()> {
     let start = Instant::now();
-    let report = build().context("building the reproduction report")?;
+    let bar = Progress::bar(
+        SECTIONS as u64,
+        "{bar:30} {pos}/{len} parts of the thesis done ({elapsed}); last: {wide_msg}",
+    );
+    let report = build_with_progress(&|title| {
+        if let Some(b) = &bar {
+            b.message(title.to_string());
+            b.inc();
+        }
+    });
+    if let Some(b) = &bar {
+        b.finish();
+    }
+    let report = report.context("building the reproduction report")?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("creating {}", args.out.display()))?;
     let mut written = 0usize;
