@@ -10,15 +10,17 @@ const CSS: &str = "
 body{font-family:system-ui,-apple-system,'Segoe UI',Helvetica,Arial,sans-serif;margin:0 auto;max-width:1400px;padding:1.5em;color:#222;line-height:1.4}
 h1{font-size:1.6em;margin-bottom:.2em}h2{margin-top:2em;border-bottom:2px solid #ddd;padding-bottom:.2em}
 table{border-collapse:collapse;width:100%;font-size:.86em;margin:1em 0}
-th,td{border:1px solid #ccc;padding:.3em .45em;text-align:left;vertical-align:top}
+caption{text-align:left;font-weight:600;padding:.3em 0}
+th,td{border:1px solid #ccc;padding:.3em .45em;text-align:left;vertical-align:top;overflow-wrap:break-word}
 th{background:#f2f2f2}tr:nth-child(even) td{background:#fafafa}
 td code{word-break:break-all}
 td.num{font-family:ui-monospace,Menlo,Consolas,monospace;white-space:nowrap}
+td.axes{font-family:ui-monospace,Menlo,Consolas,monospace}td.axes span{white-space:nowrap}
 .pass{color:#126b12;font-weight:600}.fail{color:#fff;background:#c0392b!important;font-weight:700}
 .deviation{color:#9a5b00;font-weight:600}.reported{color:#555;font-weight:600}
 .summary span{display:inline-block;margin-right:1.2em;font-weight:600}
-figure{margin:1.5em 0;border:1px solid #e3e3e3;padding:.6em;background:#fff}
-figure img{width:100%;height:auto;display:block}figcaption{font-size:.88em;color:#444;margin-top:.4em}
+figure{margin:1.5em 0;border:1px solid #e3e3e3;padding:.6em;background:#fff;max-width:980px}
+figure img{width:100%;height:auto;display:block}.shared-note{border-left:4px solid #ddd;padding-left:.8em}figcaption{font-size:.88em;color:#444;margin-top:.4em}
 .note{color:#555;font-size:.95em}a{color:#1f5fa8}.missing li{margin:.3em 0}code{font-size:.95em}
 ";
 
@@ -53,7 +55,7 @@ fn with_unit(v: &str, unit: &str) -> String {
     }
 }
 
-fn check_rows(out: &mut String, checks: &[&Check]) {
+fn check_rows(out: &mut String, checks: &[&Check], shared: &[String]) {
     out.push_str(
         "<table class=\"checks\"><colgroup><col style=\"width:6%\"><col style=\"width:13%\">\
          <col style=\"width:9%\"><col style=\"width:21%\"><col style=\"width:11%\">\
@@ -76,7 +78,13 @@ fn check_rows(out: &mut String, checks: &[&Check]) {
             ours = esc(&with_unit(&fmt_sig(c.ours, 5), &c.unit)),
             tol = esc(&c.tolerance.describe(&c.unit)),
             reason = esc(&c.tolerance_reason),
-            note = esc(c.note.as_deref().unwrap_or("")),
+            note = match c.note.as_deref() {
+                Some(n) => match shared.iter().position(|s| s == n) {
+                    Some(k) => format!("See <a href=\"#note-{n}\">note {n}</a>.", n = k + 1),
+                    None => esc(n),
+                },
+                None => String::new(),
+            },
         );
     }
     out.push_str("</tbody></table>\n");
@@ -93,14 +101,47 @@ fn table(out: &mut String, t: &Table) {
         let _ = write!(out, "<th>{}</th>", esc(h));
     }
     out.push_str("</tr></thead><tbody>\n");
+    // Tables whose caption says "x; y; z" hold one value per axis in a cell, separated by
+    // "; ": one labelled line per axis keeps the columns narrow.
+    let per_axis = t.caption.contains("x; y; z");
     for row in &t.rows {
         out.push_str("<tr>");
         for cell in row {
-            let _ = write!(out, "<td class=\"num\">{}</td>", esc(cell));
+            let parts: Vec<&str> = cell.split("; ").collect();
+            if per_axis && parts.len() == 3 {
+                out.push_str("<td class=\"axes\">");
+                for (axis, part) in ["x", "y", "z"].iter().zip(&parts) {
+                    let _ = write!(out, "<span>{axis}: {}</span><br>", esc(part));
+                }
+                out.push_str("</td>");
+            } else {
+                let _ = write!(out, "<td class=\"num\">{}</td>", esc(cell));
+            }
         }
         out.push_str("</tr>\n");
     }
     out.push_str("</tbody></table>\n");
+}
+
+/// Notes of [`SHARED_NOTE_CHARS`] characters or more that several checks carry: said once
+/// (numbered, under the first section that has them), referred to by number in the rows.
+const SHARED_NOTE_CHARS: usize = 100;
+
+/// The long notes that more than one check carries, in order of first use.
+fn shared_notes(sections: &[Section]) -> Vec<String> {
+    let notes: Vec<&str> = sections
+        .iter()
+        .flat_map(|s| &s.checks)
+        .filter_map(|c| c.note.as_deref())
+        .filter(|n| n.chars().count() >= SHARED_NOTE_CHARS)
+        .collect();
+    let mut shared: Vec<String> = Vec::new();
+    for n in &notes {
+        if notes.iter().filter(|m| *m == n).count() > 1 && !shared.iter().any(|s| s == n) {
+            shared.push((*n).to_string());
+        }
+    }
+    shared
 }
 
 /// The page for `sections`.
@@ -117,7 +158,9 @@ pub(crate) fn render(sections: &[Section]) -> String {
          <p>Thesis: <em>Taskspace control with a 3D ultrasound position sensor</em> (1990). Every \
          number below in the column <b>ours</b> is computed by the ultrapose crates when this \
          page is generated (<code>ultrapose reproduce</code>); the thesis's values are as \
-         printed or as <code>REPRODUCTION.md</code> reads them.</p>\n"
+         printed or as the project reads them: <code>docs/reproduction.md</code> in the \
+         ultrapose repository gives each reading (misprints, ambiguous wording) with the checks \
+         that rely on it.</p>\n"
     );
     let _ = writeln!(
         out,
@@ -139,8 +182,8 @@ pub(crate) fn render(sections: &[Section]) -> String {
         "<h2>How tolerances are read</h2><ul>\
          <li>A number printed without qualifier that a closed computation should reproduce: \
          half a unit in its last printed digit.</li>\
-         <li>\"about\", \"ca.\" with an interval from <code>REPRODUCTION.md</code> or an issue's \
-         acceptance criteria: that interval; otherwise ±20 %.</li>\
+         <li>\"about\", \"ca.\" with an interval that <code>docs/reproduction.md</code> sets \
+         for that number: that interval; otherwise ±20 %.</li>\
          <li>\"of the order of\": within a factor √10. Qualitative statements (\"larger\", \
          \"grows\", \"millimetres\"): one-sided bounds.</li>\
          <li><span class=\"deviation\">deviation</span>: we do not reproduce the number; the \
@@ -204,11 +247,37 @@ pub(crate) fn render(sections: &[Section]) -> String {
         }
         out.push_str("</tbody></table>\n");
     }
+    let shared = shared_notes(sections);
+    let mut said = vec![false; shared.len()];
     for (i, s) in sections.iter().enumerate() {
         let _ = writeln!(out, "<h2 id=\"section-{i}\">{}</h2>", esc(&s.title));
         let checks: Vec<&Check> = s.checks.iter().collect();
         if !checks.is_empty() {
-            check_rows(&mut out, &checks);
+            check_rows(&mut out, &checks, &shared);
+        }
+        for (k, note) in shared.iter().enumerate() {
+            let users: Vec<&str> = sections
+                .iter()
+                .flat_map(|s| &s.checks)
+                .filter(|c| c.note.as_deref() == Some(note.as_str()))
+                .map(|c| c.id.as_str())
+                .collect();
+            if !said[k]
+                && s.checks
+                    .iter()
+                    .any(|c| c.note.as_deref() == Some(note.as_str()))
+            {
+                said[k] = true;
+                let _ = writeln!(
+                    out,
+                    "<p class=\"shared-note note\" id=\"note-{n}\"><b>Note {n}</b> ({count} \
+                     checks: {ids}): {text}</p>",
+                    n = k + 1,
+                    count = users.len(),
+                    ids = esc(&users.join(", ")),
+                    text = esc(note),
+                );
+            }
         }
         for t in &s.tables {
             table(&mut out, t);
@@ -246,6 +315,74 @@ pub(crate) fn render(sections: &[Section]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    use crate::{Table, Tolerance};
+
+    fn section(title: &str, notes: &[Option<&str>]) -> Section {
+        Section {
+            title: title.into(),
+            checks: notes
+                .iter()
+                .enumerate()
+                .map(|(i, n)| {
+                    let c = Check::new(
+                        &format!("{title}-{i}"),
+                        "Sec. 1",
+                        "q",
+                        "1",
+                        Some(1.0),
+                        3.0,
+                        "mm",
+                        Tolerance::about(),
+                        "r",
+                    );
+                    match n {
+                        Some(n) => c.deviation(n),
+                        None => c,
+                    }
+                })
+                .collect(),
+            figures: vec![],
+            tables: vec![Table {
+                id: "t".into(),
+                caption: "values (mm, x; y; z)".into(),
+                header: vec!["case".into(), "ours".into()],
+                rows: vec![vec!["a".into(), "0.1 ± 0.2; 0.3; 0.4".into()]],
+            }],
+            missing: vec![],
+        }
+    }
+
+    #[test]
+    fn a_long_note_of_several_checks_is_said_once_and_referred_to() {
+        let long = "A long explanation of why these numbers deviate, long enough to be worth \
+                    saying once: the thesis's single realization against our distribution of \
+                    seeds, under the reading of its closed form.";
+        assert!(long.len() >= SHARED_NOTE_CHARS);
+        let page = render(&[
+            section("a", &[Some(long), None, Some("short and once")]),
+            section("b", &[Some(long), Some(long)]),
+        ]);
+        assert_eq!(page.matches(&esc(long)).count(), 1, "said once");
+        assert_eq!(
+            page.matches("See <a href=\"#note-1\">note 1</a>.").count(),
+            3
+        );
+        assert!(page.contains("id=\"note-1\""));
+        assert!(page.contains("(3 checks: a-0, b-0, b-1)"));
+        assert!(page.contains("short and once"));
+    }
+
+    #[test]
+    fn per_axis_cells_get_one_labelled_line_per_axis() {
+        let page = render(&[section("a", &[None])]);
+        assert!(
+            page.contains(
+                "<span>x: 0.1 ± 0.2</span><br><span>y: 0.3</span><br><span>z: 0.4</span>"
+            ),
+            "{page}"
+        );
+    }
 
     #[test]
     fn escapes_markup() {
