@@ -1,6 +1,6 @@
 //! The whole reproduction report (`ultrapose reproduce` without the file writes): every
 //! experiment, all figures and the page. Run: `cargo bench -p ultrapose-report`.
-//! The target (issue 11) is at most 20 s on a 2-core machine.
+//! The target is at most 20 s on a 2-core machine (docs/benchmarks.md).
 
 use criterion::{Criterion, criterion_group, criterion_main};
 

@@ -4,10 +4,10 @@
 //!
 //! - a number printed without qualifier that a closed computation should reproduce: half a
 //!   unit in its last printed digit ([`Tolerance::printed_digits`]);
-//! - "about", "ca.", "approximately" with an interval given by REPRODUCTION.md or an issue's
-//!   acceptance criteria: that interval ([`Tolerance::Within`]);
-//! - "about" / "ca." otherwise: +-20 % ([`ABOUT`]), the relative tolerance issue 7 applies
-//!   to the thesis's covariance-analysis numbers;
+//! - "about", "ca.", "approximately" with an interval that `docs/reproduction.md` sets for
+//!   that number: that interval ([`Tolerance::Within`]);
+//! - "about" / "ca." otherwise: +-20 % ([`ABOUT`]), also applied to the thesis's
+//!   covariance-analysis numbers;
 //! - "of the order of": within a factor sqrt(10) (the same decade on a log scale);
 //! - qualitative statements ("larger", "grows", "millimetres") as one-sided bounds.
 //!
@@ -164,7 +164,7 @@ pub struct Check {
     pub source: String,
     /// What is compared.
     pub quantity: String,
-    /// The thesis's statement of the value, as printed or as REPRODUCTION.md reads it.
+    /// The thesis's statement of the value, as printed or as `docs/reproduction.md` reads it.
     pub thesis: String,
     /// The thesis's value as a number when it is one (the reference of relative tolerances).
     pub thesis_value: Option<f64>,
@@ -174,7 +174,7 @@ pub struct Check {
     pub unit: String,
     /// The tolerance.
     pub tolerance: Tolerance,
-    /// Why this tolerance (the thesis's wording, REPRODUCTION.md, an issue's acceptance).
+    /// Why this tolerance (the thesis's wording, or the reading of `docs/reproduction.md`).
     pub tolerance_reason: String,
     /// The outcome.
     pub status: Status,

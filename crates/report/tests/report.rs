@@ -118,6 +118,79 @@ fn the_report_builds_and_every_check_passes() {
     for c in report.checks() {
         assert!(html.contains(&format!("id=\"check-{}\"", c.id)));
     }
+    // The readings are cited from the repository's docs/reproduction.md, never from a file
+    // outside it or from the project's issue tracker.
+    assert!(html.contains("docs/reproduction.md"));
+    let cites_issue = |t: &str| {
+        t.match_indices("issue ")
+            .any(|(i, m)| t[i + m.len()..].starts_with(|c: char| c.is_ascii_digit()))
+    };
+    assert!(
+        !html.contains("REPRODUCTION.md"),
+        "cites a file outside the repository"
+    );
+    assert!(!cites_issue(html), "the page cites an issue number");
+    for c in report.checks() {
+        for text in [
+            &c.source,
+            &c.thesis,
+            &c.tolerance_reason,
+            c.note.as_ref().unwrap_or(&String::new()),
+        ] {
+            assert!(
+                !cites_issue(text) && !text.contains("REPRODUCTION.md"),
+                "{}: {text}",
+                c.id
+            );
+        }
+    }
+    // docs/reproduction.md names every check id it says relies on a reading; the ids it
+    // names exist (a renamed check would leave the doc pointing nowhere).
+    let doc = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../docs/reproduction.md"
+    ))
+    .expect("docs/reproduction.md");
+    for quoted in doc.split('`').skip(1).step_by(2) {
+        let is_check_id = quoted.contains('-')
+            && quoted.chars().all(|c| {
+                c.is_ascii_lowercase() || c.is_ascii_digit() || c == '-' || c == '*' || c == '.'
+            })
+            && !quoted.starts_with("--");
+        if !is_check_id {
+            continue;
+        }
+        // A glob: `*` matches anything; a fragment starting with '-' is a suffix or
+        // infix of ids ("`-norm-max`" after "`tc1-kp1-kinematic-error-norm-min`").
+        let pattern = if quoted.starts_with('-') {
+            format!("*{quoted}*")
+        } else {
+            quoted.to_string()
+        };
+        let matches = |id: &str| {
+            let parts: Vec<&str> = pattern.split('*').collect();
+            if parts.len() == 1 {
+                return id == pattern;
+            }
+            let (first, last) = (parts[0], parts[parts.len() - 1]);
+            if !id.starts_with(first) || !id.ends_with(last) || id.len() < first.len() + last.len()
+            {
+                return false;
+            }
+            let mut rest = &id[first.len()..id.len() - last.len()];
+            for p in &parts[1..parts.len() - 1] {
+                match rest.find(p) {
+                    Some(at) => rest = &rest[at + p.len()..],
+                    None => return false,
+                }
+            }
+            true
+        };
+        assert!(
+            report.checks().any(|c| matches(&c.id)),
+            "docs/reproduction.md names `{quoted}`, which is no check id"
+        );
+    }
     // Missing experiments are listed, not faked.
     for m in report.missing() {
         assert!(html.contains(&m.reason.replace('"', "&quot;")));

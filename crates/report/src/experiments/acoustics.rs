@@ -98,14 +98,14 @@ fn table_7_1(checks: &mut Vec<Check>) -> Result<Table> {
     checks.push(
         Check::new(
             "table-7-1-5-mics-unconstrained",
-            "Sec. 7.1, Table 7.1 (issue 5)",
+            "Sec. 7.1, Table 7.1",
             "J for 5 microphones without the common-mode constraint",
             "1.83 (constrained)",
             Some(1.83),
             free5,
             "",
             Tolerance::AtMost { limit: 1.83 },
-            "issue 5: the unconstrained optimum is lower than the thesis's 1.83 (report it)",
+            "reported: the unconstrained optimum is lower than the thesis's 1.83 (docs/reproduction.md, placement)",
         )
         .with_note(
             "The tight-frame bound 9/5 = 1.80; the thesis's 1.83 holds with the constraint.",
@@ -152,7 +152,7 @@ pub(crate) fn section() -> Result<Section> {
         )
         .with_note(
             "(5.7) as printed lacks a factor; the solution of (5.6) is used, microphone at \
-             the end of the circular ray (REPRODUCTION.md).",
+             the end of the circular ray (docs/reproduction.md).",
         ),
     );
     checks.push(Check::new(
@@ -181,7 +181,7 @@ pub(crate) fn section() -> Result<Section> {
             layout_b * 1e9,
             "ns",
             Tolerance::about(),
-            "issue 5: \"about 4.1e-8 s\"; \"about\": +-20 %",
+            "\"about 4.1e-8 s\"; \"about\": +-20 %",
         )
         .with_note(
             "The horizontal layout is not given; we assume 3.5 m and 3.2 m are ranges from S \
@@ -202,7 +202,7 @@ pub(crate) fn section() -> Result<Section> {
             layout_a * 1e9,
             "ns",
             Tolerance::about(),
-            "issue 5: \"about 4.1e-8 s\"; \"about\": +-20 %",
+            "\"about 4.1e-8 s\"; \"about\": +-20 %",
         )
         .deviation(
             "With the microphones at heights 3.5 / 3.2 m no layout gives less than about \
@@ -278,9 +278,9 @@ pub(crate) fn section() -> Result<Section> {
                 e * unit_scale,
                 unit,
                 Tolerance::about(),
-                "issue 5: \"about\"; +-20 %",
+                "\"about\": +-20 %",
             )
-            .with_note("SNR read as an amplitude ratio, lambda = 8.5 mm (REPRODUCTION.md)."),
+            .with_note("SNR read as an amplitude ratio, lambda = 8.5 mm (docs/reproduction.md)."),
         );
     }
     let seven = DiskTransducer::with_diameter(7e-3);
@@ -327,9 +327,9 @@ pub(crate) fn section() -> Result<Section> {
             doppler.abs() * 340.0 * 1e3,
             "mm",
             Tolerance::about(),
-            "issue 5: \"about 0.043 mm\"; +-20 %",
+            "\"about 0.043 mm\"; \"about\": +-20 %",
         )
-        .with_note("k = 5: the printed \"k=8\" is a slip (REPRODUCTION.md)."),
+        .with_note("k = 5: the printed \"k=8\" is a slip (docs/reproduction.md)."),
     );
 
     // Misalignment shift, Sec. 4.4.2.
@@ -349,7 +349,7 @@ pub(crate) fn section() -> Result<Section> {
             v7 * 1e3,
             "mm",
             Tolerance::about(),
-            "issue 5: \"about 0.037 mm\"; +-20 %",
+            "\"about 0.037 mm\"; \"about\": +-20 %",
         )
         .deviation(piston_note),
     );
@@ -366,7 +366,7 @@ pub(crate) fn section() -> Result<Section> {
             v10 * 1e3,
             "mm",
             Tolerance::about(),
-            "issue 5: \"about 0.2 mm\"; +-20 %",
+            "\"about 0.2 mm\"; \"about\": +-20 %",
         )
         .deviation(piston_note),
     );

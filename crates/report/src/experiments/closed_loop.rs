@@ -271,11 +271,11 @@ pub(crate) fn section() -> Result<Section> {
                 low: 10.0 / ORDER_OF_MAGNITUDE,
                 high: 10.0 * ORDER_OF_MAGNITUDE,
             },
-            "issue 4: \"of the order of 10 mm\" (within a factor sqrt(10) of 10 mm)",
+            "12 mm read as \"of the order of 10 mm\": within a factor sqrt(10) of 10 mm (docs/reproduction.md, closed loop)",
         )
         .with_note(
             "The thesis prints \"a maximum of about 12 cm\"; its own design on this geometry \
-             gives an arc of about a centimetre, so REPRODUCTION.md reads it as 12 mm.",
+             gives an arc of about a centimetre, so we read it as 12 mm (docs/reproduction.md).",
         ),
     );
     let comp = get(&runs, "ts1-compensated-nominal")
@@ -292,7 +292,7 @@ pub(crate) fn section() -> Result<Section> {
         arc / comp,
         "x",
         Tolerance::AtLeast { limit: 10.0 },
-        "issue 4: with compensation and prefilter the x deviation at least 10x smaller",
+        "\"reduced strongly\": with compensation and prefilter the x deviation at least 10x smaller (docs/reproduction.md, intervals)",
     ));
     let with_u1 = get(&runs, "ts1").out.summary.tracking_error_mm.max[0];
     let with_u1_comp = get(&runs, "ts1-compensated")
@@ -330,7 +330,7 @@ pub(crate) fn section() -> Result<Section> {
                 low: 0.005,
                 high: 0.05,
             },
-            "issue 4: \"about 0.02 mm (between 0.005 and 0.05 mm)\"",
+            "\"about 0.02 mm\", an order-of-magnitude argument: 0.005-0.05 mm (docs/reproduction.md, intervals)",
         )
         .with_note("Ideal measurement, noise-free; the acceleration phase is excluded."),
     );
@@ -358,7 +358,7 @@ pub(crate) fn section() -> Result<Section> {
         tc3.max[1] / tc1.max[1],
         "x",
         Tolerance::AtLeast { limit: 1.0 },
-        "issue 4: TC3-KP2 larger than TC1-KP1",
+        "\"larger\": TC3-KP2 larger than TC1-KP1",
     ));
     checks.push(Check::new(
         "tc3-kp2-peak-time",
@@ -369,7 +369,7 @@ pub(crate) fn section() -> Result<Section> {
         tc3.max_time_s[1],
         "s",
         Tolerance::about(),
-        "issue 4: \"its peak near the singularity at about 30 s\"; \"about\": +-20 %",
+        "the peak near the singularity \"at about 30 s\"; \"about\": +-20 %",
     ));
     let tc1n = get(&runs, "tc1-nominal")
         .out
@@ -390,7 +390,7 @@ pub(crate) fn section() -> Result<Section> {
         tc4n / tc1n,
         "x",
         Tolerance::AtLeast { limit: 1.0 },
-        "issue 4: \"a small nominal error that grows with speed\"",
+        "\"grows\": the nominal error grows with speed",
     ));
     // Curve A of Fig. 8.3 during the acceleration phase: "only a very small tracking error".
     // Without the engine's lead-in the previewing regulator missed the start and curve A
@@ -426,7 +426,7 @@ pub(crate) fn section() -> Result<Section> {
         .max[1];
     checks.push(Check::new(
         "tc1-uncompensated-lag",
-        "Sec. 8.2.2 (REPRODUCTION.md)",
+        "Sec. 8.2.2 (docs/reproduction.md)",
         "TC1-KP1 without inner-dynamics compensation: max |e_y|",
         "the loop lags and the circle error is millimetres",
         None,

@@ -12,7 +12,7 @@ use crate::error::{ReportError, Result};
 use crate::plot::{Panel, Series, render_svg};
 use crate::{Figure, Section, Table};
 
-/// Seeds per preset (issue 8: at least 50).
+/// Seeds per preset (at least 50: the spread the single thesis values are compared with).
 pub const SEEDS: u64 = 50;
 
 fn sim_err(experiment: &str) -> impl Fn(ultrapose_sim::SimError) -> ReportError + '_ {
@@ -188,8 +188,7 @@ pub(crate) fn section() -> Result<Section> {
     let max_of = |s: &Summary, ax: usize| s.tracking_error_after_settle_mm.max[ax];
     let (rmax, cmax) = (per_axis(&reg, max_of), per_axis(&cmp, max_of));
     let mut checks = Vec::new();
-    let spread =
-        "issue 8: \"within the spread our seeds show\", read as mean ± 3 sd (as for Table 8.4)";
+    let spread = "one realization, rounded: inside the spread of our seeds, mean ± 3 sd (as for Table 8.4; docs/reproduction.md)";
     let reasons = [
         "Ch. 9 states an expectation for \"atmospherically calm, small to medium sized \
          rooms\", rounded up: the thesis's own simulation of this case gives max 0.31 0.30 \
@@ -272,7 +271,7 @@ pub(crate) fn section() -> Result<Section> {
                 low: 50.0 / pooled.len().max(1) as f64,
                 high: 100.0 - 50.0 / pooled.len().max(1) as f64,
             },
-            "issue 8: \"within the spread our seeds show\", read as between our smallest and \
+            "inside the spread of our seeds, read as between our smallest and \
              largest maximum (the thesis's value is an expectation of the maximum, Ch. 9)",
         ));
     }
@@ -308,7 +307,7 @@ pub(crate) fn section() -> Result<Section> {
         t / e,
         "x",
         Tolerance::AtLeast { limit: 1.0 },
-        "issue 8: \"TC4 shows the extra error of the acceleration phase\"; Sec. 8.4: the control error adds (> 1)",
+        "Sec. 8.4: TC4 shows the extra control error of the acceleration phase; the ratio above 1",
     ));
     let dist = |d: &[(f64, f64, f64, f64); 3]| {
         d.iter()

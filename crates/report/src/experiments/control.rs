@@ -57,7 +57,7 @@ pub(crate) fn section() -> Result<Section> {
                 ours,
                 "",
                 Tolerance::printed_digits(printed),
-                "to the printed digits: half a unit in the last digit (issue 3)",
+                "to the printed digits: half a unit in the last digit",
             );
             if id.starts_with("r2") {
                 c.with_note(

@@ -155,16 +155,16 @@ pub(crate) fn section() -> Result<Section> {
                 Tolerance::None
             },
             if *asserted {
-                "issue 7: covariance analysis within 20 % of the thesis"
+                "\"about\": within 20 % of the thesis (docs/reproduction.md, intervals)"
             } else {
-                "issue 7: model-sensitive case, reported side by side"
+                "model-sensitive (the thesis says so): reported side by side"
             },
         );
         checks.push(if *asserted {
             c.with_note("q_a treated as a spectral density (m^2/s^3), RMS rule of Sec. 8.3.1.")
         } else {
             c.with_note(
-                "The thesis warns these depend strongly on the model (REPRODUCTION.md); our \
+                "The thesis warns these depend strongly on the model (docs/reproduction.md); our \
                  noise and kinematic-error models follow Sec. 8.3.2's description, whose \
                  details (the white part, q_a's units) it leaves open.",
             )
@@ -212,7 +212,7 @@ pub(crate) fn section() -> Result<Section> {
             margin(curve),
             "s",
             Tolerance::order_of_magnitude(),
-            "issue 7: \"the order of magnitude of Fig. 8.12\" (within a factor sqrt(10))",
+            "the order of magnitude of Fig. 8.12: within a factor sqrt(10) (docs/reproduction.md, intervals)",
         ));
     }
     checks.push(Check::new(
@@ -224,7 +224,7 @@ pub(crate) fn section() -> Result<Section> {
         margin(&curves[3]) / margin(&curves[1]),
         "x",
         Tolerance::order_of_magnitude(),
-        "issue 7: \"the order of magnitude ... TC2 about 5x TC1\" (within a factor sqrt(10))",
+        "TC2 about 5x TC1, to the order of magnitude: within a factor sqrt(10) (docs/reproduction.md, intervals)",
     ));
 
     let mut series: Vec<Series> = fusion_cases

@@ -49,7 +49,8 @@ pub(crate) fn section() -> Result<Section> {
             (a.min(e.z), b.max(e.z))
         });
 
-    let range_reason = "issue 2: \"a norm between about 3 and 7 mm\"";
+    let range_reason =
+        "\"varying between 3 mm and 6 mm\", checked as 3-7 mm (docs/reproduction.md, intervals)";
     let mut checks = vec![
         Check::new(
             "tc1-kp1-kinematic-error-norm-min",
@@ -91,18 +92,18 @@ pub(crate) fn section() -> Result<Section> {
                 low: 1.0,
                 high: 2.0,
             },
-            "issue 2: \"a y-component oscillating with about 1-2 mm amplitude\"",
+            "\"ca. 1.5 mm\", checked as 1-2 mm (docs/reproduction.md, intervals)",
         ),
         Check::new(
             "tc1-kp1-kinematic-error-z-mean",
-            "Sec. 8.2.2 (Fig. 8.3 right), REPRODUCTION.md",
+            "Sec. 8.2.2 (Fig. 8.3 right), docs/reproduction.md (robot)",
             "TC1-KP1: mean e_z along the circle",
             "\"very small\"",
             None,
             z_mean,
             "mm",
             Tolerance::None,
-            "REPRODUCTION.md: \"report what you get\"",
+            "reported: the thesis's \"very small\" is of the control error (docs/reproduction.md, robot)",
         )
         .with_note(&format!(
             "Under the Table 8.2 reading, e_z is a bias of {z_mean:.2} mm varying within \
@@ -131,7 +132,7 @@ pub(crate) fn section() -> Result<Section> {
                 "\"ca.\": +-20 %",
             )
             .with_note(
-                "The sentence describes the y-component plotted in Fig. 8.7; REPRODUCTION.md \
+                "The sentence describes the y-component plotted in Fig. 8.7; docs/reproduction.md \
                  reads the 3-6 mm as the norm (checked above). Both readings hold.",
             ),
         );

@@ -17,7 +17,7 @@ use crate::error::{ReportError, Result};
 use crate::plot::{Legend, Panel, Series, render_svg};
 use crate::{Figure, Section, Table};
 
-/// Seeds per preset (issue 7: at least 50).
+/// Seeds per preset (at least 50: the spread the single thesis values are compared with).
 pub const SEEDS: u64 = 50;
 
 fn ol(experiment: &str) -> impl Fn(OpenLoopError) -> ReportError + '_ {
@@ -379,7 +379,7 @@ pub(crate) fn section() -> Result<Section> {
                     low: 0.07,
                     high: 0.15,
                 },
-                "issue 7: mean STD of the regular error per axis within 0.07-0.15 mm",
+                "mean STD of the regular error per axis within 0.07-0.15 mm (docs/reproduction.md, intervals)",
             ));
         }
         let ratio = (0..3)
@@ -397,7 +397,7 @@ pub(crate) fn section() -> Result<Section> {
             ratio,
             "x",
             Tolerance::AtLeast { limit: 2.0 },
-            "issue 7: compensated at least 2x smaller",
+            "\"2-3x\": compensated at least 2x smaller (docs/reproduction.md, intervals)",
         ));
         // The thesis's single realizations against our distribution: the largest |z-score|
         // over the axes.
@@ -445,7 +445,7 @@ pub(crate) fn section() -> Result<Section> {
                 z,
                 "sd",
                 Tolerance::AtMost { limit: 3.0 },
-                "issue 7: the thesis's single values lie inside the spread of our seeds, read as mean ± 3 sd (99.7 % of a normal spread)",
+                "one realization: the thesis's value inside the spread of our seeds, mean ± 3 sd (99.7 % of a normal spread; docs/reproduction.md)",
             );
             checks.push(if compensated && !app_a {
                 c.deviation(

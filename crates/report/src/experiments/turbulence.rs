@@ -103,7 +103,7 @@ fn closed_form_checks(checks: &mut Vec<Check>) -> Result<()> {
         .with_note(
             "The printed (6.14) and App. A's F0 carry a sign slip: exp(-(gamma - 1) d_i / D1) \
              is subtracted, not added; the quadrature confirms the corrected form \
-             (REPRODUCTION.md).",
+             (docs/reproduction.md).",
         ),
     );
     checks.push(Check::new(
