@@ -446,7 +446,7 @@ pub fn snr_amplitude_from_db(snr_db: f64) -> f64 {
 }
 
 /// Worst-case reverberation (or background-noise) error, eq. (5.10), read as in
-/// REPRODUCTION.md: a noise component of amplitude `1/SNR` (relative to the signal) in
+/// docs/reproduction.md: a noise component of amplitude `1/SNR` (relative to the signal) in
 /// quadrature with the carrier shifts the zero crossing by `arctan(1/SNR) / (2 pi)` periods,
 /// i.e. a position error `(lambda / 2 pi) arctan(1 / SNR)`.
 ///

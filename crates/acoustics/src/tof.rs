@@ -9,7 +9,7 @@
 //!   (the height above that plane). [`curved_ray_tof_horizontal`] is the thesis's special case
 //!   (5.8) for a ray that leaves the sender horizontally.
 //! * [`straight_ray_tof`]: the integral (5.6) of `1/c` along the straight line, i.e. the
-//!   thesis's (5.7) with its missing factor restored (REPRODUCTION.md):
+//!   thesis's (5.7) with its missing factor restored (docs/reproduction.md):
 //!   `tof = ln(1 + c_grad (e)_z d / c_s) / (c_grad (e)_z)`.
 //! * [`inverse_velocity_tof`]: the inverse-speed form (5.9)/(7.6), linear in `n_r`, `n_grad`.
 
@@ -27,7 +27,7 @@ fn ln1p_over_x(x: f64) -> f64 {
 }
 
 /// TOF along the straight line from `sender_m` to `mic_m` through a linear speed profile,
-/// thesis eq. (5.7) as corrected (REPRODUCTION.md): with `c_s` the speed at the sender,
+/// thesis eq. (5.7) as corrected (docs/reproduction.md): with `c_s` the speed at the sender,
 /// `d = |M - S|` and `(e)_z d = (M - S)_z`,
 ///
 /// `tof = d / c_s * ln(1 + x) / x`,  `x = c_grad (M - S)_z / c_s`

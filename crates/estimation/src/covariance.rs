@@ -1,5 +1,5 @@
 //! Covariance analysis of the linearized estimator, thesis Sec. 8.3.2, and the sensor-fusion
-//! margin times of Sec. 8.3.3 (Fig. 8.12), as REPRODUCTION.md reads them.
+//! margin times of Sec. 8.3.3 (Fig. 8.12), as docs/reproduction.md reads them.
 //!
 //! Setting: a static sender at the circle centre, microphones along the axes, so the three
 //! axes decouple and each axis sees one channel: `z = e + n + w` (position units), with

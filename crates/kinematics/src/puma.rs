@@ -1,6 +1,6 @@
 //! The PUMA 600 positioning arm (joints 1-3, wrist centre) in closed form.
 //!
-//! Frames are Craig's modified-DH frames of the PUMA (thesis App. B; REPRODUCTION.md):
+//! Frames are Craig's modified-DH frames of the PUMA (thesis App. B; docs/reproduction.md):
 //!
 //! | link | alpha_{i-1} | a_{i-1}       | d_i           | theta_i |
 //! |------|-------------|---------------|---------------|---------|

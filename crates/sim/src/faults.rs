@@ -661,8 +661,8 @@ impl ErrorWindow {
     }
 }
 
-/// A fault of a closed-loop run and the errors while it lasts and after it (issue 9: "the
-/// summary reports counts and the error during and after each fault").
+/// A fault of a closed-loop run and the errors while it lasts and after it: the summary
+/// reports the counts and the error during and after each fault.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct FaultReport {
     /// [`Fault::kind`].

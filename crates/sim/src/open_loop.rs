@@ -124,7 +124,7 @@
 //! for the estimators' gains (`estimator_covariance_evaluation`, `--covariance=appendix-a`)
 //! changes the compensated STD by under 1 %.
 //!
-//! Reference filter rate (REPRODUCTION.md: "a faster reference filter may compensate
+//! Reference filter rate (docs/reproduction.md: "a faster reference filter may compensate
 //! better"): `cargo run --release -p ultrapose-sim --example table_8_4_spread -- 100
 //! ekf-tc1-kp1-nc1 ekf-tc2-kp1-nc1 --reference-period-ticks=N`, compensated mean STD (mm, x y z,
 //! 100 seeds; the regular error does not change):

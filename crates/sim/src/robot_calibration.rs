@@ -57,7 +57,7 @@
 //! 5 s), so for dwells of 20 s and more the neglected correlation is small; the seed study in
 //! the tests checks the coverage of the reported standard deviations.
 //!
-//! # Results (issue 10 acceptance)
+//! # Results
 //!
 //! `cargo test -p ultrapose-sim --release --test robot_calibration -- --nocapture`, NC1
 //! noise, the thesis layout around the TC1 centre, [`AtmosphereHandling::ReferenceKriging`]:

@@ -34,7 +34,7 @@ impl TrajectorySample {
 ///
 /// `phi(t) = phi0 + alpha t^2 / 2` for `t < Ta` with `alpha = omega0 / Ta`, then
 /// `phi0 + omega0 (t - Ta / 2)`; `y_d = c + r (cos phi, sin phi, 0)`. The thesis prints
-/// `alpha t^2`, which would make the rate jump to `2 omega0` at `Ta`; REPRODUCTION.md reads it
+/// `alpha t^2`, which would make the rate jump to `2 omega0` at `Ta`; docs/reproduction.md reads it
 /// as above (continuous rate).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Circle {

@@ -18,7 +18,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let c = Point3::new(0.5, 0.149, 0.0);
     let mics = [c + Vector3::x(), c + Vector3::y(), c + Vector3::z()];
     let omega = 2.0 * std::f64::consts::PI * 0.02;
-    // Constant angular acceleration for Ta = 1 s, then constant rate (REPRODUCTION.md).
+    // Constant angular acceleration for Ta = 1 s, then constant rate (docs/reproduction.md).
     let trajectory = |t: f64| {
         let phi = if t < 1.0 {
             0.5 * omega * t * t

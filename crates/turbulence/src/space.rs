@@ -759,7 +759,7 @@ pub fn variance_gaussian_closed(d_m: f64, d2_m: f64) -> f64 {
 /// Covariance (unit amplitude, m^2) of two collinear rays that share the sender and point the
 /// same way, of lengths `d_m` and `gamma * d_m` (gamma >= 1), exponential kernel: the numerator
 /// of thesis eq. (6.14) times D1^2, with the sign of exp(-(gamma-1) d/D1) corrected as in
-/// REPRODUCTION.md: D1^2 (2 d/D1 - 1 + exp(-d/D1) + exp(-gamma d/D1) - exp(-(gamma-1) d/D1)).
+/// docs/reproduction.md: D1^2 (2 d/D1 - 1 + exp(-d/D1) + exp(-gamma d/D1) - exp(-(gamma-1) d/D1)).
 /// This is also App. A's F0(gamma) (with the same correction).
 pub fn covariance_collinear_closed(d_m: f64, gamma: f64, d1_m: f64) -> f64 {
     let x = d_m / d1_m;
@@ -770,7 +770,7 @@ pub fn covariance_collinear_closed(d_m: f64, gamma: f64, d1_m: f64) -> f64 {
 }
 
 /// Correlation of the collinear rays of [`covariance_collinear_closed`]: thesis eq. (6.14)
-/// with the sign correction of REPRODUCTION.md.
+/// with the sign correction of docs/reproduction.md.
 pub fn correlation_collinear_closed(d_m: f64, gamma: f64, d1_m: f64) -> f64 {
     let num = covariance_collinear_closed(d_m, gamma, d1_m);
     let den = (variance_exponential_closed(d_m, d1_m)
@@ -859,7 +859,7 @@ pub fn app_a_approximation(d_i_m: f64, gamma: f64, phi_rad: f64, d1_m: f64) -> f
 }
 
 /// The closed form printed in thesis App. A for the approximation of
-/// [`app_a_approximation`], with F0's sign corrected as in REPRODUCTION.md and the
+/// [`app_a_approximation`], with F0's sign corrected as in docs/reproduction.md and the
 /// |φ| = arctan 2 case taken as the continuous limit of the 45-90° branch (as printed):
 ///
 /// P = F0(γ) at φ = 0; 2F(3/2|s|) - 4F(|s|) + F(b_p1) + F(b_m1) e^{-αγd_i} for 0 < |φ| <= 45°;
