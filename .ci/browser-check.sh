@@ -104,11 +104,21 @@ f.onload = async function () {
   const tables = [];
   for (const t of d.querySelectorAll('table')) {
     const rows = Array.from(t.rows);
-    const width = r => Array.from(r.cells).reduce((n, c) => n + (c.colSpan || 1), 0);
+    // Columns of each row: its cells' colspans plus the cells of rows above spanning into it.
+    let spanning = [];
+    const widths = rows.map(r => {
+      let n = spanning.reduce((a, s) => a + s.cols, 0);
+      spanning = spanning.map(s => ({ cols: s.cols, rows: s.rows - 1 })).filter(s => s.rows > 0);
+      for (const c of r.cells) {
+        n += c.colSpan || 1;
+        if ((c.rowSpan || 1) > 1) spanning.push({ cols: c.colSpan || 1, rows: c.rowSpan - 1 });
+      }
+      return n;
+    });
     const label = t.id || (t.caption ? t.caption.textContent.slice(0, 40) : 'table ' + tables.length);
     if (rows.length < 2) tables.push(label + ': no rows');
-    const n = rows.length ? width(rows[0]) : 0;
-    rows.forEach((r, k) => { if (width(r) !== n) tables.push(label + ': row ' + k + ' has ' + width(r) + ' of ' + n + ' columns'); });
+    const n = widths.length ? Math.max(...widths) : 0;
+    widths.forEach((w, k) => { if (w !== n) tables.push(label + ': row ' + k + ' has ' + w + ' of ' + n + ' columns'); });
     for (const c of t.querySelectorAll('td,th')) {
       if (c.scrollWidth > c.clientWidth + 1) {
         tables.push(label + ': a cell is cut (' + c.scrollWidth + ' px of content in ' + c.clientWidth + ' px): ' +
