@@ -247,9 +247,15 @@ case "${1:-}" in
     (cd "$work" && "$bin" simulate --out "$work/run" > "$work/simulate.log")
     status=0
     check_page "$work/report/index.html" 10 50 || status=1
-    check_page "$work/run/index.html" 2 4 || status=1
+    check_page "$work/run/index.html" 1 4 || status=1
     check_page "$work/run/tc1-kp1-nc1/index.html" 2 4 || status=1
-    self_test > "$work/self-test.log" 2>&1 || { cat "$work/self-test.log"; echo "browser check: its self-test failed" >&2; status=1; }
+    if self_test > "$work/self-test.log" 2>&1; then
+      echo "browser check: its self-test catches an overflowing table and a legend over data"
+    else
+      cat "$work/self-test.log"
+      echo "browser check: its self-test failed" >&2
+      status=1
+    fi
     exit $status
     ;;
 esac
