@@ -32,7 +32,7 @@ const CSS: &str = "body{font-family:system-ui,-apple-system,'Segoe UI',Helvetica
     max-width:1000px;margin:1.5em auto;padding:0 1em;color:#222;line-height:1.4}\
     table{border-collapse:collapse;margin:1em 0}caption{text-align:left;font-weight:600;padding:.3em 0}\
     td,th{border:1px solid #ccc;padding:3px 8px;text-align:right}th{background:#f2f2f2}\
-    th:first-child,td:first-child{text-align:left}td.group{text-align:center}\
+    tr:first-child th:first-child,td:first-child{text-align:left}th[colspan]{text-align:center}\
     figure{margin:1.5em 0}figure img{width:100%;height:auto;display:block}\
     figure.square img{max-width:720px}figcaption{color:#444;font-size:.92em}\
     .note{color:#555}dl{display:grid;grid-template-columns:max-content auto;gap:.2em 1em}dt{font-weight:600}";
