@@ -17,6 +17,17 @@
 //! With several reference senders, the atmosphere (`n_r`, `n_grad`, `y_r`) comes from the
 //! first; all contribute to the compensation.
 //!
+//! # Changes of the air
+//!
+//! The reference filters detect changes of the air on their readings and re-estimate the
+//! atmosphere ([`ReferenceFilter`], "Changes of the air"). What the estimator distrusts at
+//! each sample is in [`UltrasoundEstimator::atmosphere_status`]: a change detected at this
+//! sample, an atmosphere still uncertain after one, or every reading rejected by the EKF's
+//! gate (as between a change of the air and the next reference update, which sees it).
+//! The EKF takes the atmosphere as known and the turbulence as white;
+//! [`UltrasoundEstimator::error_covariance_m2`] adds the position error that the
+//! atmosphere's uncertainty and the slow turbulence cause to the EKF's covariance.
+//!
 //! # Driving it from a closed loop
 //!
 //! In a `PositionMeasurement` implementation (crate `ultrapose-sim`), call
@@ -25,12 +36,37 @@
 //! sender and, on reference ticks ([`UltrasoundEstimator::reference_due`]), the reference
 //! TOFs; return the position of the [`EkfOutput`].
 
-use nalgebra::Point3;
+use nalgebra::{Matrix2, Matrix3, Matrix3x2, Point3, Vector2, Vector3};
+use ultrapose_acoustics::tof::inverse_velocity_tof_gradient;
 use ultrapose_turbulence::compensation::CompensationWorkspace;
+use ultrapose_turbulence::space::{Ray, p_ii};
 
 use crate::ekf::{ChannelCompensation, Ekf, EkfConfig, EkfInput, EkfOutput, EkfState, PositionFix};
 use crate::error::{EstimationError, Result, turb};
-use crate::reference::{ReferenceFilter, ReferenceFilterConfig, ReferenceState};
+use crate::reference::{AtmosphereChange, ReferenceFilter, ReferenceFilterConfig, ReferenceState};
+
+/// What the estimator distrusts about the air at one sample
+/// ([`UltrasoundEstimator::atmosphere_status`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct AtmosphereStatus {
+    /// A change of the air detected by the first reference filter at this sample's
+    /// reference update (the atmosphere was re-estimated from the reference readings).
+    pub change: Option<AtmosphereChange>,
+    /// The first reference filter's atmosphere is still uncertain after a change
+    /// ([`ReferenceState::atmosphere_uncertain`]).
+    pub uncertain: bool,
+    /// Three or more readings were present and the EKF's gate rejected all of them: the
+    /// readings as a whole disagree with the model, as between a change of the air and
+    /// the reference update that sees it (the estimate is a prediction).
+    pub all_rejected: bool,
+}
+
+impl AtmosphereStatus {
+    /// Whether the sample is flagged (any of the above).
+    pub fn flagged(&self) -> bool {
+        self.change.is_some() || self.uncertain || self.all_rejected
+    }
+}
 
 /// Parameters of an [`UltrasoundEstimator`].
 #[derive(Debug, Clone, PartialEq)]
@@ -84,6 +120,9 @@ pub struct UltrasoundEstimator {
     comp: Vec<ChannelCompensation>,
     last_position: Option<Point3<f64>>,
     next_tick: u64,
+    status: AtmosphereStatus,
+    /// Bit `i`: channel `i` had a finite reading at the last sample.
+    present_mask: u64,
 }
 
 impl UltrasoundEstimator {
@@ -157,6 +196,8 @@ impl UltrasoundEstimator {
             comp: vec![ChannelCompensation::NONE; m],
             last_position: None,
             next_tick: 0,
+            status: AtmosphereStatus::default(),
+            present_mask: 0,
         })
     }
 
@@ -319,7 +360,164 @@ impl UltrasoundEstimator {
         )?;
         self.last_position = Some(out.position);
         self.next_tick += 1;
+        let s0 = &self.ref_states[0];
+        let present = input
+            .tof_s
+            .iter()
+            .filter(|v| v.is_some_and(f64::is_finite))
+            .count();
+        self.present_mask = input
+            .tof_s
+            .iter()
+            .enumerate()
+            .take(64)
+            .filter(|(_, v)| v.is_some_and(f64::is_finite))
+            .fold(0, |m, (i, _)| m | (1 << i));
+        self.status = AtmosphereStatus {
+            change: if self.reference_due(input.tick) {
+                s0.last_change()
+            } else {
+                None
+            },
+            uncertain: s0.atmosphere_uncertain(),
+            all_rejected: present >= 3 && out.accepted == 0 && out.rejected as usize == present,
+        };
         Ok(out)
+    }
+
+    /// What the estimator distrusted about the air at the last sample (see the module docs,
+    /// "Changes of the air").
+    pub fn atmosphere_status(&self) -> AtmosphereStatus {
+        self.status
+    }
+
+    /// The covariance of the position error of the last sample, m^2:
+    ///
+    /// `P_err = P_ekf + A C A^T + A H P_atm H^T A^T`.
+    ///
+    /// The EKF models the TOF noise as white (Sec. 7.2.3) and takes the atmosphere as known,
+    /// so its covariance `P_ekf` (the position block) misses two slow errors, both passed
+    /// to the position as by the weighted static fix `A = (G^T W G)^-1 G^T W` of the
+    /// channels that had a reading (`G` the TOF gradients, `W` the inverse variances of the
+    /// EKF), the covariance analysis of a suboptimal filter for noise much slower than the
+    /// filter (Sec. 8.3.2):
+    ///
+    /// - the turbulence, correlated over seconds: `C_ij = sigma_i sigma_j rho_ij`, with
+    ///   `sigma_i^2` the turbulence variance of ray `i` (6.13) (times `1 - C_r^2` when
+    ///   compensated, plus the compensation's extra variance on the diagonal) and `rho` the
+    ///   rays' correlation under the kernel (6.10);
+    /// - the atmosphere: an error `da` of (`n_r`, `n_grad`) moves TOF `i` of (7.8) by
+    ///   `h_i^T da`, `h_i = d_i [1, (M_i + y - 2 y_r)_z / 2]` (`d_i = |M_i - y|`), with
+    ///   `P_atm` the first reference filter's covariance of them (large after a change of the
+    ///   air, [`Self::atmosphere_status`]).
+    ///
+    /// With fewer than three readings (no static fix): `P_ekf` alone. Allocates nothing;
+    /// evaluates (6.10) for each pair of rays (meant for analysis, not every sample of a
+    /// hard real-time loop).
+    pub fn error_covariance_m2(&self) -> Matrix3<f64> {
+        let p_ekf = self
+            .ekf_state
+            .covariance()
+            .fixed_view::<3, 3>(0, 0)
+            .into_owned();
+        let Some(y) = self.last_position else {
+            return p_ekf;
+        };
+        p_ekf + self.slow_position_covariance_m2(&y, self.present_mask, true)
+    }
+
+    /// The position error covariance (m^2) that the atmosphere's uncertainty causes at the
+    /// sender position `y` (m) for the channels of `channels` (bit `i`: channel `i`):
+    /// `A H P_atm H^T A^T` of [`Self::error_covariance_m2`]. Zero with fewer than three
+    /// channels. Allocates nothing.
+    pub fn atmosphere_position_covariance_m2(
+        &self,
+        y: &Point3<f64>,
+        channels: u64,
+    ) -> Matrix3<f64> {
+        self.slow_position_covariance_m2(y, channels, false)
+    }
+
+    /// `A H P_atm H^T A^T`, plus `A C A^T` when `turbulence`.
+    fn slow_position_covariance_m2(
+        &self,
+        y: &Point3<f64>,
+        channels: u64,
+        turbulence: bool,
+    ) -> Matrix3<f64> {
+        let (f0, s0) = (&self.refs[0], &self.ref_states[0]);
+        let atm = f0.atmosphere(s0);
+        let p_atm: Matrix2<f64> = f0.atmosphere_covariance(s0);
+        let cfg = self.ekf.config();
+        let kernel = cfg.noise.kernel();
+        let m = cfg.microphones.len().min(64);
+        let mut info = Matrix3::zeros();
+        let mut gwh = Matrix3x2::zeros();
+        let used = |i: usize| channels & (1 << i) != 0;
+        // W g_i, and the turbulence STD of each used ray.
+        let mut wg = [Vector3::zeros(); 64];
+        let mut sd = [0.0; 64];
+        let mut extra = [0.0; 64];
+        let mut n = 0;
+        for (i, mic) in cfg.microphones.iter().enumerate().take(m) {
+            if !used(i) {
+                continue;
+            }
+            let d = (mic - y).norm();
+            let c = if self.compensate {
+                self.comp[i]
+            } else {
+                ChannelCompensation::NONE
+            };
+            let r = cfg
+                .noise
+                .variance_s2(d, c.turbulence_ratio, c.extra_variance_s2);
+            if !(r.is_finite() && r > 0.0 && d > 1e-6) {
+                continue;
+            }
+            let g = inverse_velocity_tof_gradient(&atm, y, mic);
+            let h = Vector2::new(d, 0.5 * d * (mic.z + y.z - 2.0 * atm.reference_m.z));
+            info += g * g.transpose() / r;
+            gwh += g * h.transpose() / r;
+            wg[i] = g / r;
+            sd[i] = (cfg.noise.turbulence_variance_s2(d) * c.turbulence_ratio)
+                .max(0.0)
+                .sqrt();
+            extra[i] = c.extra_variance_s2.max(0.0);
+            n += 1;
+        }
+        let Some(inv) = (n >= 3).then(|| info.try_inverse()).flatten() else {
+            return Matrix3::zeros();
+        };
+        let j = inv * gwh;
+        let mut out = j * p_atm * j.transpose();
+        if turbulence {
+            let mut nm = Matrix3::zeros();
+            for i in 0..m {
+                if wg[i] == Vector3::zeros() {
+                    continue;
+                }
+                let ri = Ray::new(*y, cfg.microphones[i]);
+                nm += wg[i] * wg[i].transpose() * (sd[i] * sd[i] + extra[i]);
+                let pii = p_ii(kernel, &ri, &ri);
+                for jx in 0..i {
+                    if wg[jx] == Vector3::zeros() {
+                        continue;
+                    }
+                    let rj = Ray::new(*y, cfg.microphones[jx]);
+                    let den = (pii * p_ii(kernel, &rj, &rj)).sqrt();
+                    let rho = if den > 0.0 {
+                        (p_ii(kernel, &ri, &rj) / den).clamp(-1.0, 1.0)
+                    } else {
+                        0.0
+                    };
+                    let c = sd[i] * sd[jx] * rho;
+                    nm += (wg[i] * wg[jx].transpose() + wg[jx] * wg[i].transpose()) * c;
+                }
+            }
+            out += inv * nm * inv;
+        }
+        (out + out.transpose()) * 0.5
     }
 
     fn update_gains(&mut self, nominal: &Point3<f64>) -> Result<()> {

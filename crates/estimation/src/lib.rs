@@ -80,10 +80,12 @@ pub use ekf::{
     TofChannel, VelocityFix,
 };
 pub use error::{EstimationError, Result};
-pub use estimator::{EstimatorConfig, EstimatorInput, UltrasoundEstimator};
+pub use estimator::{AtmosphereStatus, EstimatorConfig, EstimatorInput, UltrasoundEstimator};
 pub use model::{DoubleIntegrator, ProcessModel, QaRule, ScalarMeasurementModel};
 pub use noise::ChannelNoise;
-pub use reference::{ReferenceFilter, ReferenceFilterConfig, ReferenceState};
+pub use reference::{
+    AtmosphereChange, AtmosphereWarning, ReferenceFilter, ReferenceFilterConfig, ReferenceState,
+};
 pub use tracking::{
     InstallationError, InstallationSetup, TrackOutput, TrackStatus, Tracker, TrackerConfig,
     TrackerInput,

@@ -43,6 +43,115 @@ use crate::noise::ChannelNoise;
 /// Internal time unit of the reference filter, s (microseconds).
 const TIME_UNIT_S: f64 = 1e-6;
 
+/// Default single-update threshold of the change detection
+/// ([`ReferenceFilterConfig::change_sigma`]), standard deviations: a Gaussian statistic
+/// exceeds 5 sigma once in 1.7e6 updates (10 days at 2 Hz); on the thesis's TC1 layout
+/// with NC1 turbulence a step of the air of 0.085 K makes z = 5.
+pub const DEFAULT_CHANGE_SIGMA: f64 = 5.0;
+/// Updates of the running mean of `z^2` that scales the change statistic (a cumulative mean
+/// up to this many, then an exponential one of this time constant; 50 s at 2 Hz).
+const Z2_MEAN_UPDATES: u64 = 100;
+
+/// Default CUSUM allowance ([`ReferenceFilterConfig::change_cusum_allowance_sigma`]),
+/// standard deviations (tuned to a persistent shift of one standard deviation).
+pub const DEFAULT_CHANGE_CUSUM_ALLOWANCE_SIGMA: f64 = 0.5;
+/// Default CUSUM threshold ([`ReferenceFilterConfig::change_cusum_threshold_sigma`]),
+/// standard deviations.
+pub const DEFAULT_CHANGE_CUSUM_THRESHOLD_SIGMA: f64 = 15.0;
+/// Default warm-up of the change detection ([`ReferenceFilterConfig::change_warmup_updates`]),
+/// updates: 5 s at 2 Hz.
+pub const DEFAULT_CHANGE_WARMUP_UPDATES: u64 = 10;
+/// Default settling criterion ([`ReferenceFilterConfig::change_settled_s`]), s: 0.1 us on
+/// the longest reference ray, a third of the thesis's 0.29 us turbulence STD at 1 m.
+pub const DEFAULT_CHANGE_SETTLED_S: f64 = 0.1e-6;
+/// Default hold of the uncertain flag after a change
+/// ([`ReferenceFilterConfig::change_hold_updates`]), updates: 2 s at 2 Hz.
+pub const DEFAULT_CHANGE_HOLD_UPDATES: u64 = 4;
+
+/// A change of the air detected at one update of a [`ReferenceFilter`] (see
+/// [`ReferenceFilter`], "Changes of the air").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AtmosphereChange {
+    /// Index of the update (0 = the first) at which it was detected.
+    pub update: u64,
+    /// The common-mode shift of `n_r` the update's innovations show, s/m.
+    pub shift_s_per_m: f64,
+    /// Its air-temperature equivalent, K (by (1.4) at the filter's `n_r`).
+    pub temperature_change_k: f64,
+    /// The statistic `z` of the update, standard deviations.
+    pub statistic_sigma: f64,
+    /// Detected by the CUSUM (a small persistent change) rather than by one update.
+    pub by_cusum: bool,
+}
+
+/// A warning about the air for a front end to show (Display: one sentence).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub enum AtmosphereWarning {
+    /// The reference readings showed a change of the air at `time_s` (s): the atmosphere
+    /// was re-estimated from them.
+    Changed {
+        /// Time of the reference update that detected it, s.
+        time_s: f64,
+        /// The change.
+        change: AtmosphereChange,
+    },
+    /// `samples` position samples from `from_s` to `to_s` (s) were flagged: every reading
+    /// disagreed with the atmosphere, or it was uncertain after one of the `changes`
+    /// changes of the air detected.
+    Flagged {
+        /// Flagged samples.
+        samples: u64,
+        /// First flagged sample, s.
+        from_s: f64,
+        /// Last flagged sample, s.
+        to_s: f64,
+        /// Changes of the air detected in the run.
+        changes: u64,
+    },
+}
+
+impl std::fmt::Display for AtmosphereWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            AtmosphereWarning::Changed { time_s, change } => write!(
+                f,
+                "the air changed at {time_s:.2} s: the reference readings moved the inverse \
+                 sound speed by {:+.2} us/m (about {:+.1} K); the atmosphere was re-estimated \
+                 from them{}",
+                change.shift_s_per_m * 1e6,
+                change.temperature_change_k,
+                if change.by_cusum {
+                    " (a slow change, found by the cumulative test)"
+                } else {
+                    ""
+                }
+            ),
+            AtmosphereWarning::Flagged {
+                samples,
+                from_s,
+                to_s,
+                changes,
+            } => write!(
+                f,
+                "{samples} position sample(s) between {from_s:.2} s and {to_s:.2} s are \
+                 flagged: every reading disagreed with the atmosphere (as before a reference \
+                 reading shows a change of the air), or it was uncertain after one of the \
+                 {changes} change(s) of the air detected"
+            ),
+        }
+    }
+}
+
+/// Air-temperature change (K) equivalent to a change of the inverse sound speed from
+/// `n_s_per_m` to `n_s_per_m + dn_s_per_m` (s/m), by (1.4) `c = 331.4 sqrt(1 + theta/273)`:
+/// `theta(n) = 273 ((1 / (331.4 n))^2 - 1)`, the difference of the two (about
+/// `-2 (273 + theta) dn / n` for small changes: -5.0e-6 s/m per K at 342 m/s).
+pub fn temperature_change_k(n_s_per_m: f64, dn_s_per_m: f64) -> f64 {
+    let theta = |n: f64| 273.0 * ((1.0 / (331.4 * n)).powi(2) - 1.0);
+    theta(n_s_per_m + dn_s_per_m) - theta(n_s_per_m)
+}
+
 /// Parameters of a [`ReferenceFilter`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReferenceFilterConfig {
@@ -83,6 +192,31 @@ pub struct ReferenceFilterConfig {
     /// long rays) is learned rather than gated; gross errors (missed echoes, carrier slips of
     /// 25 us, wrong values) are far beyond it.
     pub gate_model_error_s: f64,
+    /// Change detection of the air ([`AtmosphereChange`]): a single update whose
+    /// common-mode statistic `|z|` exceeds this many standard deviations is a change
+    /// (infinite: no single-update test). See [`ReferenceFilter`], "Changes of the air".
+    pub change_sigma: f64,
+    /// Allowance `k` of the two-sided CUSUM on the common-mode statistic, standard
+    /// deviations: `g+ = max(0, g+ + z - k)`, `g- = max(0, g- - z - k)`.
+    pub change_cusum_allowance_sigma: f64,
+    /// Threshold `h` of the CUSUM, standard deviations (infinite: no CUSUM). With
+    /// `k = 0.5`, `h = 15` the mean time between false alarms of white standard normal
+    /// statistics is about 1e7 updates (Siegmund's approximation), two months at 2 Hz; a
+    /// persistent shift of one standard deviation is found in about 30 updates.
+    pub change_cusum_threshold_sigma: f64,
+    /// Updates after the start during which nothing is tested: the filter starts with zero
+    /// turbulence states and their steady-state covariance, so the first innovations hold
+    /// the whole turbulence (z of 5-12 at the first update on the thesis's NC1).
+    pub change_warmup_updates: u64,
+    /// After a change, the atmosphere is flagged uncertain
+    /// ([`ReferenceState::atmosphere_uncertain`]) until the STD of `n_r` in excess of its
+    /// steady-state STD, times the longest reference ray, is below this many seconds, and
+    /// [`Self::change_hold_updates`] have passed without a change.
+    pub change_settled_s: f64,
+    /// Updates after the last change during which the atmosphere stays uncertain: a drift
+    /// of the air shows as a change at every update, and between two updates the air moves
+    /// on, unseen by the filter.
+    pub change_hold_updates: u64,
 }
 
 impl ReferenceFilterConfig {
@@ -90,7 +224,11 @@ impl ReferenceFilterConfig {
     /// 3rd-order time model, pseudo noise 1e-16 (s/m)^2/s and 1e-16 (s/m^2)^2/s (a one-sigma
     /// random walk of sqrt(1e-16 * 3600 s) = 0.6 us/m per hour, about 0.12 K of air
     /// temperature at dn/dT = -5.1e-6 s/(m K)), the Sec. 8.1 atmosphere (n_r = 1/342 s/m,
-    /// n_grad = 4.4e-6 s/m^2) as prior, correlated channels.
+    /// n_grad = 4.4e-6 s/m^2) as prior, correlated channels, no gate, and the change
+    /// detection of [`ReferenceFilter`] ("Changes of the air") with [`DEFAULT_CHANGE_SIGMA`],
+    /// [`DEFAULT_CHANGE_CUSUM_ALLOWANCE_SIGMA`], [`DEFAULT_CHANGE_CUSUM_THRESHOLD_SIGMA`],
+    /// [`DEFAULT_CHANGE_WARMUP_UPDATES`], [`DEFAULT_CHANGE_SETTLED_S`] and
+    /// [`DEFAULT_CHANGE_HOLD_UPDATES`] (it does not fire on the thesis's turbulence).
     pub fn thesis(
         reference_m: Point3<f64>,
         microphones: Vec<Point3<f64>>,
@@ -113,12 +251,41 @@ impl ReferenceFilterConfig {
             spatially_correlated: true,
             gate_sigma: f64::INFINITY,
             gate_model_error_s: 0.0,
+            change_sigma: DEFAULT_CHANGE_SIGMA,
+            change_cusum_allowance_sigma: DEFAULT_CHANGE_CUSUM_ALLOWANCE_SIGMA,
+            change_cusum_threshold_sigma: DEFAULT_CHANGE_CUSUM_THRESHOLD_SIGMA,
+            change_warmup_updates: DEFAULT_CHANGE_WARMUP_UPDATES,
+            change_settled_s: DEFAULT_CHANGE_SETTLED_S,
+            change_hold_updates: DEFAULT_CHANGE_HOLD_UPDATES,
         })
     }
 }
 
 /// The reference Kalman filter of (7.7): parameters only (immutable), state in
 /// [`ReferenceState`].
+///
+/// # Changes of the air
+///
+/// The thesis's random walk of `n_r` (pseudo noise 1e-16 (s/m)^2/s, 0.12 K per hour) cannot
+/// follow a room's doors, heating cycles or sunlight: a step of the air temperature goes into
+/// the turbulence states, which decay, and `n_r` follows over minutes. Each update therefore
+/// tests the common mode of its innovations `nu` (three or more ungated readings): with
+/// weights `w_i = d_i / S_ii` (`d_i` the reference ray's length, `S_ii` its innovation
+/// variance), `z = w^T nu / sqrt(w^T S w)` (`S = H P- H^T + R`) is standard normal while the
+/// model holds, and `w^T nu / w^T d` estimates a change of `n_r` at this update (s/m);
+/// where the readings do not follow the model (e.g. white noise taken for turbulence), `z`
+/// is divided by its running RMS over the updates without a change when that exceeds 1. A
+/// change is declared when `|z| > change_sigma` (a step) or when a two-sided CUSUM of `z`
+/// passes `change_cusum_threshold_sigma` (a slow drift); the variance of `n_r` is then raised
+/// by the estimated change squared plus four times its variance, and the time-varying update
+/// moves `n_r` to the readings (a re-initialization of the atmosphere from the reference
+/// readings that keeps the turbulence states). The change is reported
+/// ([`ReferenceState::last_change`], [`AtmosphereWarning`]) and the atmosphere is
+/// flagged uncertain ([`ReferenceState::atmosphere_uncertain`]) until the excess STD of `n_r`
+/// over the longest reference ray is below `change_settled_s` and `change_hold_updates`
+/// updates have passed without a change (a drift of the air is a change at every update).
+/// Nothing is tested during the first `change_warmup_updates` updates. Without a change, the filter
+/// is the thesis's (the statistic is computed, nothing else changes).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReferenceFilter {
     config: ReferenceFilterConfig,
@@ -146,6 +313,8 @@ pub struct ReferenceFilter {
     c: DVector<f64>,
     /// Turbulence STD of each reference ray, us.
     sigma_us: DVector<f64>,
+    /// The longest reference ray, m.
+    max_distance_m: f64,
 }
 
 /// The state of a [`ReferenceFilter`] (with preallocated scratch space: updates do not
@@ -165,6 +334,26 @@ pub struct ReferenceState {
     gated: Vec<bool>,
     /// Scratch for the median of the common-mode shifts.
     shifts: Vec<f64>,
+    /// CUSUM sums of the change detection, standard deviations.
+    cusum_pos: f64,
+    cusum_neg: f64,
+    /// The common-mode statistic of the last update (0 when not computed).
+    last_statistic: f64,
+    /// Running mean of `z^2` of the updates without a change (the statistic's scale when
+    /// the data do not follow the model), and how many it holds.
+    z2_mean: f64,
+    z2_count: u64,
+    /// The change detected at the last update.
+    last_change: Option<AtmosphereChange>,
+    /// Changes detected since the start.
+    changes: u64,
+    /// A change was detected and the atmosphere has not settled yet.
+    uncertain: bool,
+    /// Update index of the last change.
+    last_change_update: u64,
+    /// Scratch of the detection: weights per channel, `H^T w`.
+    det_w: DVector<f64>,
+    det_u: DVector<f64>,
     xp: DVector<f64>,
     innov: DVector<f64>,
     u: DVector<f64>,
@@ -196,6 +385,24 @@ impl ReferenceState {
     pub fn is_steady(&self) -> bool {
         self.steady
     }
+    /// The change of the air detected at the last update, if any.
+    pub fn last_change(&self) -> Option<AtmosphereChange> {
+        self.last_change
+    }
+    /// Changes of the air detected since the start.
+    pub fn changes(&self) -> u64 {
+        self.changes
+    }
+    /// The common-mode statistic `z` of the last update, standard deviations (0 when it
+    /// was not computed: fewer than three readings, or detection off).
+    pub fn last_change_statistic(&self) -> f64 {
+        self.last_statistic
+    }
+    /// A change of the air was detected and the atmosphere has not settled since
+    /// ([`ReferenceFilterConfig::change_settled_s`]).
+    pub fn atmosphere_uncertain(&self) -> bool {
+        self.uncertain
+    }
 }
 
 impl ReferenceFilter {
@@ -224,6 +431,26 @@ impl ReferenceFilter {
             });
         }
         non_negative("gate_model_error_s", config.gate_model_error_s)?;
+        for (name, v) in [
+            ("change_sigma", config.change_sigma),
+            (
+                "change_cusum_threshold_sigma",
+                config.change_cusum_threshold_sigma,
+            ),
+        ] {
+            if v.is_nan() || v <= 0.0 {
+                return Err(EstimationError::OutOfRange {
+                    name,
+                    value: v,
+                    accepted: "(0, inf]",
+                });
+            }
+        }
+        non_negative(
+            "change_cusum_allowance_sigma",
+            config.change_cusum_allowance_sigma,
+        )?;
+        positive("change_settled_s", config.change_settled_s)?;
         positive("prior.n_r_s_per_m", config.prior.n_r_s_per_m)?;
         if !config.prior.n_grad_s_per_m2.is_finite() {
             return Err(EstimationError::OutOfRange {
@@ -328,8 +555,10 @@ impl ReferenceFilter {
             m,
             (0..m).map(|i| (h.row(i) * &kf.p_prior * h.row(i).transpose())[(0, 0)] + r[i]),
         );
+        let max_distance_m = (0..m).map(|i| h[(i, 0)]).fold(0.0, f64::max);
         Ok(Self {
             s_ss,
+            max_distance_m,
             order: p_ord,
             n,
             ft: f.transpose(),
@@ -397,6 +626,17 @@ impl ReferenceFilter {
             last_gated_mask: 0,
             gated: vec![false; m],
             shifts: Vec::with_capacity(m),
+            cusum_pos: 0.0,
+            cusum_neg: 0.0,
+            last_statistic: 0.0,
+            z2_mean: 1.0,
+            z2_count: 0,
+            last_change: None,
+            changes: 0,
+            uncertain: false,
+            last_change_update: 0,
+            det_w: DVector::zeros(m),
+            det_u: DVector::zeros(n),
             xp: DVector::zeros(n),
             innov: DVector::zeros(m),
             u: DVector::zeros(n),
@@ -426,14 +666,30 @@ impl ReferenceFilter {
         state.xp.gemv(1.0, &self.f, &state.x, 0.0);
         state.gated.iter_mut().for_each(|g| *g = false);
         state.last_gated_mask = 0;
-        // The a-priori covariance is needed off the steady state, and for the gate.
+        state.last_change = None;
+        state.last_statistic = 0.0;
+        // The a-priori covariance is needed off the steady state, and for the gate and the
+        // change detection.
         let mut prior_computed = false;
+        let detect = self.config.change_sigma.is_finite()
+            || self.config.change_cusum_threshold_sigma.is_finite();
+        if (self.config.gate_sigma.is_finite() || detect) && !state.steady {
+            self.predict_covariance(state);
+            prior_computed = true;
+        }
         if self.config.gate_sigma.is_finite() {
-            if !state.steady {
+            self.gate(state, tof_s, prior_computed);
+        }
+        if detect && let Some(inflation) = self.detect_change(state, tof_s, prior_computed) {
+            // A change of the air: its size is unknown beyond this update's evidence, so
+            // the variance of n_r is raised by it (a jump of the random walk) and the
+            // time-varying update lets n_r take the common part of the innovations.
+            if !prior_computed {
                 self.predict_covariance(state);
                 prior_computed = true;
             }
-            self.gate(state, tof_s, prior_computed);
+            state.p[(0, 0)] += inflation;
+            state.steady = false;
         }
         let all = tof_s
             .iter()
@@ -487,10 +743,125 @@ impl ReferenceFilter {
                 state.steady = false;
             }
         }
+        if state.uncertain {
+            let excess = (state.p[(0, 0)] - self.p_post_ss[(0, 0)]).max(0.0).sqrt();
+            let held = state.updates - state.last_change_update < self.config.change_hold_updates;
+            if !held && excess * self.max_distance_m * TIME_UNIT_S <= self.config.change_settled_s {
+                state.uncertain = false;
+            }
+        }
         let nxi = self.order * m;
         state.xi_now.copy_from(&state.x.rows(2, nxi));
         state.updates += 1;
         Ok(())
+    }
+
+    /// The change detection (see the type's docs, "Changes of the air"): the common-mode
+    /// statistic `z` of the present, ungated readings (three or more), the single-update
+    /// test and the CUSUM. Returns the variance (scaled units) to add to `n_r`'s on a change.
+    /// `state.p` holds `P-` when `prior_computed`, else the steady-state `P-` is used.
+    fn detect_change(
+        &self,
+        state: &mut ReferenceState,
+        tof_s: &[Option<f64>],
+        prior_computed: bool,
+    ) -> Option<f64> {
+        let n = self.n;
+        let mut count = 0;
+        let (mut num, mut den_h) = (0.0, 0.0);
+        let mut white = 0.0;
+        for (i, v) in tof_s.iter().enumerate() {
+            state.det_w[i] = 0.0;
+            let Some(z) = v.filter(|z| z.is_finite() && !state.gated[i]) else {
+                continue;
+            };
+            let s_ii = if prior_computed {
+                let mut s = self.r[i];
+                for a in 0..n {
+                    let pa: f64 = (0..n).map(|b| state.p[(a, b)] * self.h[(i, b)]).sum();
+                    s += self.h[(i, a)] * pa;
+                }
+                s
+            } else {
+                self.s_ss[i]
+            };
+            let nu = z / TIME_UNIT_S - row_dot(&self.h, i, &state.xp);
+            let w = self.h[(i, 0)] / s_ii;
+            state.det_w[i] = w;
+            num += w * nu;
+            den_h += w * self.h[(i, 0)];
+            white += w * w * self.r[i];
+            count += 1;
+        }
+        if count < 3 || !den_h.is_finite() || den_h <= 0.0 {
+            return None;
+        }
+        // var(w^T nu) = u^T P- u + sum w_i^2 r_i with u = H^T w.
+        for a in 0..n {
+            state.det_u[a] = (0..self.n_channels())
+                .map(|i| self.h[(i, a)] * state.det_w[i])
+                .sum();
+        }
+        let p = if prior_computed {
+            &state.p
+        } else {
+            &self.p_prior_ss
+        };
+        let mut var = white;
+        for a in 0..n {
+            let pa: f64 = (0..n).map(|b| p[(a, b)] * state.det_u[b]).sum();
+            var += state.det_u[a] * pa;
+        }
+        if !(var.is_finite() && var > 0.0 && num.is_finite()) {
+            return None;
+        }
+        // The statistic in units of its own running RMS when that exceeds 1: where the
+        // readings do not follow the model (white noise taken for turbulence, say), `z` is
+        // not standard normal, and one scale keeps the tests' false-alarm rates.
+        let z_model = num / var.sqrt();
+        let z = z_model / state.z2_mean.max(1.0).sqrt();
+        state.last_statistic = z;
+        let warm = state.updates >= self.config.change_warmup_updates;
+        let learn = |state: &mut ReferenceState| {
+            state.z2_count += 1;
+            let nn = state.z2_count.min(Z2_MEAN_UPDATES) as f64;
+            state.z2_mean += (z_model * z_model - state.z2_mean) / nn;
+        };
+        if !warm {
+            // The first two updates hold the start's turbulence (zero states).
+            if state.updates >= 2 {
+                learn(state);
+            }
+            return None;
+        }
+        let k = self.config.change_cusum_allowance_sigma;
+        state.cusum_pos = (state.cusum_pos + z - k).max(0.0);
+        state.cusum_neg = (state.cusum_neg - z - k).max(0.0);
+        let single = z.abs() > self.config.change_sigma;
+        let cusum = state.cusum_pos.max(state.cusum_neg) > self.config.change_cusum_threshold_sigma;
+        if !(single || cusum) {
+            learn(state);
+            return None;
+        }
+        state.cusum_pos = 0.0;
+        state.cusum_neg = 0.0;
+        let shift = num / den_h;
+        let sigma = var.sqrt() / den_h;
+        let n_r = state.xp[0] * TIME_UNIT_S;
+        state.last_change = Some(AtmosphereChange {
+            update: state.updates,
+            shift_s_per_m: shift * TIME_UNIT_S,
+            temperature_change_k: temperature_change_k(n_r, shift * TIME_UNIT_S),
+            statistic_sigma: z,
+            by_cusum: !single,
+        });
+        state.changes += 1;
+        state.uncertain = true;
+        state.last_change_update = state.updates;
+        // The jump's variance: its estimate squared plus a margin of two standard
+        // deviations (a CUSUM alarm comes after part of the change went into the
+        // turbulence states, so this update shows less than all of it).
+        Some(shift * shift + 4.0 * sigma * sigma)
     }
 
     /// `P- = F P F^T + Q` into `state.p` (explicit loops: `gemm` packs through a heap
@@ -633,6 +1004,18 @@ impl ReferenceFilter {
             }
         }
         v * self.sigma_us[mic] * self.sigma_us[mic] * TIME_UNIT_S * TIME_UNIT_S
+    }
+
+    /// Posterior covariance of (`n_r` (s/m), `n_grad` (s/m^2)) under the current
+    /// covariance: `[[var n_r, cov], [cov, var n_grad]]`, (s/m)^2, s^2/m^3, (s/m^2)^2.
+    pub fn atmosphere_covariance(&self, state: &ReferenceState) -> nalgebra::Matrix2<f64> {
+        let u2 = TIME_UNIT_S * TIME_UNIT_S;
+        nalgebra::Matrix2::new(
+            state.p[(0, 0)].max(0.0),
+            state.p[(0, 1)],
+            state.p[(1, 0)],
+            state.p[(1, 1)].max(0.0),
+        ) * u2
     }
 
     /// Posterior STD of `n_r` (s/m) and `n_grad` (s/m^2) under the current covariance.
