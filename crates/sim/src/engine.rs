@@ -143,6 +143,12 @@ pub struct Summary {
     /// Samples on which the moving sender was silent because the reference senders took the
     /// sample period's time slots.
     pub yielded_samples: u64,
+    /// Changes of the air the reference filter detected (0 without an ultrasound sensor).
+    pub atmosphere_changes: u64,
+    /// Controller samples whose estimate was flagged about the air: a change detected, the
+    /// atmosphere uncertain after one, or every reading rejected
+    /// (`ultrapose_estimation::AtmosphereStatus::flagged`).
+    pub atmosphere_flagged_samples: u64,
     /// How the sensor's noise was realized (`exact`, `appendix-a`; `None`: no ultrasound
     /// sensor), [`ultrapose_turbulence::realize::RealizationCovariance::name`].
     pub noise_realization: Option<&'static str>,
@@ -463,6 +469,11 @@ impl Simulation {
         let fault_warnings = crate::faults::fault_warnings(&setup.faults, out.summary.duration_s);
         out.summary.warnings.extend(fault_warnings);
         out.summary.yielded_samples = sensor.yielded_samples();
+        out.summary.atmosphere_changes = sensor.atmosphere_changes();
+        out.summary.atmosphere_flagged_samples = sensor.atmosphere_flagged_samples();
+        out.summary
+            .warnings
+            .extend(sensor.atmosphere_warnings().iter().map(|w| w.to_string()));
         out.summary.noise_realization = Some(setup.realization_covariance.name());
         if sensor.yielded_samples() > 0 {
             out.summary.warnings.push(format!(
@@ -802,6 +813,8 @@ impl Simulation {
             fault_counts: None,
             faults: Vec::new(),
             yielded_samples: 0,
+            atmosphere_changes: 0,
+            atmosphere_flagged_samples: 0,
             noise_realization: None,
         };
         Ok(RunOutput { summary, series })

@@ -509,6 +509,47 @@ pub struct UltrasoundSensor {
     fault_counts: crate::faults::FaultCounts,
     /// Channels excluded after persistent gating (active with a fault schedule).
     exclusion: crate::faults::ChannelExclusion,
+    /// What the estimator flagged about the air ([`UltrasoundSensor::atmosphere_warnings`]).
+    atmosphere_log: AtmosphereLog,
+}
+
+/// Changes of the air kept for the warnings, at most.
+pub const ATMOSPHERE_CHANGES_REPORTED: usize = 3;
+
+/// The estimator's flags about the air over a run (preallocated: noting a sample does not
+/// allocate).
+#[derive(Debug, Clone, PartialEq)]
+struct AtmosphereLog {
+    /// The first [`ATMOSPHERE_CHANGES_REPORTED`] changes, with their times, s.
+    changes: Vec<(f64, ultrapose_estimation::AtmosphereChange)>,
+    change_count: u64,
+    flagged: u64,
+    flagged_span_s: Option<(f64, f64)>,
+}
+
+impl AtmosphereLog {
+    fn new() -> Self {
+        Self {
+            changes: Vec::with_capacity(ATMOSPHERE_CHANGES_REPORTED),
+            change_count: 0,
+            flagged: 0,
+            flagged_span_s: None,
+        }
+    }
+
+    fn note(&mut self, time_s: f64, status: &ultrapose_estimation::AtmosphereStatus) {
+        if let Some(c) = status.change {
+            self.change_count += 1;
+            if self.changes.len() < ATMOSPHERE_CHANGES_REPORTED {
+                self.changes.push((time_s, c));
+            }
+        }
+        if status.flagged() {
+            self.flagged += 1;
+            let from = self.flagged_span_s.map_or(time_s, |s| s.0);
+            self.flagged_span_s = Some((from, time_s));
+        }
+    }
 }
 
 impl UltrasoundSensor {
@@ -648,7 +689,40 @@ impl UltrasoundSensor {
             schedule: crate::faults::FaultSchedule::default(),
             fault_counts: crate::faults::FaultCounts::default(),
             exclusion: crate::faults::ChannelExclusion::new(m),
+            atmosphere_log: AtmosphereLog::new(),
         })
+    }
+
+    /// Samples whose estimate the estimator flagged about the air
+    /// ([`ultrapose_estimation::AtmosphereStatus::flagged`]: a change of the air detected, the
+    /// atmosphere uncertain after one, or every reading rejected).
+    pub fn atmosphere_flagged_samples(&self) -> u64 {
+        self.atmosphere_log.flagged
+    }
+    /// Changes of the air the reference filter detected.
+    pub fn atmosphere_changes(&self) -> u64 {
+        self.atmosphere_log.change_count
+    }
+    /// Warnings about the air for the run so far: the first
+    /// [`ATMOSPHERE_CHANGES_REPORTED`] changes detected and, if any sample was flagged, how
+    /// many and when (empty when nothing was flagged).
+    pub fn atmosphere_warnings(&self) -> Vec<ultrapose_estimation::AtmosphereWarning> {
+        use ultrapose_estimation::AtmosphereWarning;
+        let log = &self.atmosphere_log;
+        let mut out: Vec<AtmosphereWarning> = log
+            .changes
+            .iter()
+            .map(|&(time_s, change)| AtmosphereWarning::Changed { time_s, change })
+            .collect();
+        if let Some((from_s, to_s)) = log.flagged_span_s {
+            out.push(AtmosphereWarning::Flagged {
+                samples: log.flagged,
+                from_s,
+                to_s,
+                changes: log.change_count,
+            });
+        }
+        out
     }
 
     /// Attaches the faults of [`crate::faults`] (replacing any attached before).
@@ -962,6 +1036,10 @@ impl PositionMeasurement for UltrasoundSensor {
         });
         if screen && r.is_ok() {
             self.update_exclusion(input);
+        }
+        if r.is_ok() {
+            let status = self.estimator.atmosphere_status();
+            self.atmosphere_log.note(input.time_s, &status);
         }
         let y = match r {
             Ok(out) => Some(out.position),

@@ -218,8 +218,10 @@ fn temperature_step() {
         Some(ROOM_N_R_PSEUDO_NOISE),
     );
     assert_during(&r, 1.5 * base.during_max_mm + 0.05);
-    // With the thesis's pseudo noise the reference filter cannot follow the step: the
-    // error during it is several times larger (and has not settled 10 s later).
+    // With the thesis's pseudo noise alone the reference filter could not follow the step
+    // (the error during it was 3.4 times larger and had not settled 10 s later); its change
+    // detection now finds it on the reference readings, and the error is as with the room's
+    // pseudo noise.
     let slow = run_fault_scenario(
         &scenario(),
         "temperature step, thesis pseudo noise",
@@ -233,12 +235,8 @@ fn temperature_step() {
     )
     .unwrap();
     eprintln!("{}", slow.table_row());
-    assert!(
-        slow.during_rms_mm > 3.0 * r.during_rms_mm,
-        "{} vs {}",
-        slow.during_rms_mm,
-        r.during_rms_mm
-    );
+    assert_during(&slow, 1.5 * base.during_max_mm + 0.05);
+    assert_recovers(&slow, &base);
 }
 
 #[test]
