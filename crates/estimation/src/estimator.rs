@@ -423,31 +423,36 @@ impl UltrasoundEstimator {
         let Some(y) = self.last_position else {
             return p_ekf;
         };
-        p_ekf + self.slow_position_covariance_m2(&y, self.present_mask, true)
+        let p_atm = self.refs[0].atmosphere_covariance(&self.ref_states[0]);
+        p_ekf + self.slow_position_covariance_m2(&y, self.present_mask, &p_atm, true)
     }
 
-    /// The position error covariance (m^2) that the atmosphere's uncertainty causes at the
-    /// sender position `y` (m) for the channels of `channels` (bit `i`: channel `i`):
-    /// `A H P_atm H^T A^T` of [`Self::error_covariance_m2`]. Zero with fewer than three
+    /// The position error covariance (m^2) that the atmosphere's uncertainty in excess of
+    /// its steady state ([`ReferenceFilter::atmosphere_excess_covariance`]: what changes of
+    /// the air, or missing reference readings, added) causes at the sender position `y` (m)
+    /// for the channels of `channels` (bit `i`: channel `i`): `A H P H^T A^T` as in
+    /// [`Self::error_covariance_m2`]. Zero on the steady state and with fewer than three
     /// channels. Allocates nothing.
     pub fn atmosphere_position_covariance_m2(
         &self,
         y: &Point3<f64>,
         channels: u64,
     ) -> Matrix3<f64> {
-        self.slow_position_covariance_m2(y, channels, false)
+        let (f0, s0) = (&self.refs[0], &self.ref_states[0]);
+        let excess = f0.atmosphere_excess_covariance(s0);
+        self.slow_position_covariance_m2(y, channels, &excess, false)
     }
 
-    /// `A H P_atm H^T A^T`, plus `A C A^T` when `turbulence`.
+    /// `A H p_atm H^T A^T`, plus `A C A^T` when `turbulence`.
     fn slow_position_covariance_m2(
         &self,
         y: &Point3<f64>,
         channels: u64,
+        p_atm: &Matrix2<f64>,
         turbulence: bool,
     ) -> Matrix3<f64> {
         let (f0, s0) = (&self.refs[0], &self.ref_states[0]);
         let atm = f0.atmosphere(s0);
-        let p_atm: Matrix2<f64> = f0.atmosphere_covariance(s0);
         let cfg = self.ekf.config();
         let kernel = cfg.noise.kernel();
         let m = cfg.microphones.len().min(64);

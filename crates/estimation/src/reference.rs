@@ -1018,6 +1018,30 @@ impl ReferenceFilter {
         ) * u2
     }
 
+    /// The part of [`Self::atmosphere_covariance`] above its steady state (the positive
+    /// part of the difference): what changes of the air, or missing readings, have added.
+    /// Zero on the steady state.
+    pub fn atmosphere_excess_covariance(&self, state: &ReferenceState) -> nalgebra::Matrix2<f64> {
+        let u2 = TIME_UNIT_S * TIME_UNIT_S;
+        let ss = &self.p_post_ss;
+        let d = nalgebra::Matrix2::new(
+            state.p[(0, 0)] - ss[(0, 0)],
+            0.5 * (state.p[(0, 1)] + state.p[(1, 0)] - ss[(0, 1)] - ss[(1, 0)]),
+            0.5 * (state.p[(0, 1)] + state.p[(1, 0)] - ss[(0, 1)] - ss[(1, 0)]),
+            state.p[(1, 1)] - ss[(1, 1)],
+        );
+        let e = d.symmetric_eigen();
+        let mut out = nalgebra::Matrix2::zeros();
+        for k in 0..2 {
+            let l = e.eigenvalues[k];
+            if l > 0.0 {
+                let v = e.eigenvectors.column(k);
+                out += v * v.transpose() * l;
+            }
+        }
+        out * u2
+    }
+
     /// Posterior STD of `n_r` (s/m) and `n_grad` (s/m^2) under the current covariance.
     pub fn parameter_std(&self, state: &ReferenceState) -> (f64, f64) {
         (

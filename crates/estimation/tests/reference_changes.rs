@@ -325,3 +325,63 @@ fn detection_parameters_are_checked() {
     let off = (f.atmosphere(&s).n_r_s_per_m - air(20.0).n_r_s_per_m).abs();
     assert!(off > 10e-6, "{off}");
 }
+
+/// The estimator of Fig. 7.2 on noise-free readings of a static sender: a 2 K step between
+/// two reference updates makes every moving reading disagree (flagged `all_rejected`, the
+/// estimate a prediction: it stays within 1 um), the next reference update detects it
+/// (`change`, `uncertain`), the EKF accepts the readings again, and while the atmosphere is
+/// uncertain its part of the position covariance is non-zero (zero on the steady state).
+#[test]
+fn the_estimator_flags_a_step_and_reports_its_uncertainty() {
+    use nalgebra::Vector3;
+    use ultrapose_estimation::estimator::{EstimatorInput, UltrasoundEstimator};
+    use ultrapose_estimation::thesis_estimator_config;
+    let cfg = thesis_estimator_config(CENTRE, &NoiseSet::NC1, 3e-10, false).unwrap();
+    let mics = cfg.ekf.microphones.clone();
+    let mut est = UltrasoundEstimator::new(cfg).unwrap();
+    let sender = CENTRE + Vector3::new(0.2, 0.1, 0.05);
+    let tof = |atm: &InverseSpeedModel, s: &Point3<f64>| -> Vec<Option<f64>> {
+        mics.iter()
+            .map(|m| Some(inverse_velocity_tof(atm, s, m)))
+            .collect()
+    };
+    let all = 7;
+    let step_tick = 1010; // between the reference ticks 1000 and 1025
+    for tick in 0..1200u64 {
+        let dt = if tick >= step_tick { 2.0 } else { 0.0 };
+        let (moving, reference) = (tof(&air(dt), &sender), tof(&air(dt), &CENTRE));
+        let out = est
+            .step(&EstimatorInput {
+                tick,
+                nominal_position: sender,
+                tof_s: &moving,
+                reference_tof_s: Some(&reference),
+                qa_m2_per_s3: None,
+            })
+            .unwrap();
+        let st = est.atmosphere_status();
+        let atm_cov = est.atmosphere_position_covariance_m2(&out.position, all);
+        assert!((out.position - sender).norm() < 1e-6, "tick {tick}");
+        match tick {
+            t if t < step_tick => {
+                assert!(!st.flagged(), "tick {t}: {st:?}");
+                assert_eq!(atm_cov, nalgebra::Matrix3::zeros(), "tick {t}");
+            }
+            t if t < 1025 => assert!(st.all_rejected && st.change.is_none(), "tick {t}"),
+            1025 => {
+                assert!(st.change.is_some() && st.uncertain && !st.all_rejected);
+                assert!(atm_cov.trace() > 0.0);
+                assert_eq!(out.accepted, 3);
+            }
+            _ => {}
+        }
+    }
+    assert!(!est.atmosphere_status().flagged());
+    // The error covariance holds the EKF's and more.
+    let p = est
+        .ekf_state()
+        .covariance()
+        .fixed_view::<3, 3>(0, 0)
+        .into_owned();
+    assert!(est.error_covariance_m2().trace() > p.trace());
+}
