@@ -497,7 +497,10 @@ pub struct TrackOutput {
     /// compensation's extra variance), independent between channels. With fewer than three
     /// readings the slow part of the
     /// last sample with three is kept. Equal to [`Self::position_covariance_m2`] plus that
-    /// part; zero while [`TrackStatus::Initializing`].
+    /// part, plus with reference senders, on samples flagged about the air
+    /// ([`Self::atmosphere`]), the part of the atmosphere's uncertainty beyond its steady state
+    /// ([`crate::UltrasoundEstimator::atmosphere_position_covariance_m2`]); zero while
+    /// [`TrackStatus::Initializing`].
     pub error_covariance_m2: Matrix3<f64>,
     /// The share of the EKF's measurement variance taken as slow in
     /// [`Self::error_covariance_m2`], 0-1 (mean over the readings used).
@@ -567,6 +570,11 @@ pub struct TrackOutput {
     pub inconsistent_start: bool,
     /// While [`TrackStatus::Initializing`]: why there is no fix.
     pub init_failure: Option<InitFailure>,
+    /// What the estimator distrusted about the air at this sample (a change of the air
+    /// detected on the reference readings, the atmosphere uncertain after one, every
+    /// reading rejected); [`Self::error_covariance_m2`] includes the atmosphere's
+    /// uncertainty when there are reference senders.
+    pub atmosphere: crate::estimator::AtmosphereStatus,
 }
 
 /// First fixes whose chi-square is implausible (p < 1e-6,
@@ -1844,6 +1852,7 @@ impl Tracker {
             mirror_m: None,
             inconsistent_start: false,
             init_failure: None,
+            atmosphere: crate::estimator::AtmosphereStatus::default(),
         };
         let mut just_initialized = false;
         let mut screened = 0u64;
@@ -1992,6 +2001,15 @@ impl Tracker {
         let fast = (out.nis_dof > 0).then(|| r.nis_r / f64::from(out.nis_dof));
         let (pe, f) = self.error_covariance(&out, used, fast)?;
         out.error_covariance_m2 = pe;
+        // The atmosphere's uncertainty beyond its steady state while it is flagged (after a
+        // change of the air); not with a virtual reference, whose atmosphere is the prior or
+        // a thermometer's.
+        out.atmosphere = self.est.atmosphere_status();
+        if !self.config.virtual_reference && out.atmosphere.flagged() {
+            out.error_covariance_m2 += self
+                .est
+                .atmosphere_position_covariance_m2(&out.position_m, used);
+        }
         out.slow_noise_fraction = f;
         out.degraded_observability = accepted < 3;
         out.unverified = accepted <= 3 && self.excluded.iter().any(|e| *e);

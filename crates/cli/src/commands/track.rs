@@ -314,6 +314,18 @@ struct Summary {
     reference_gated_readings: u64,
     /// Lines flagged `reference_stale`.
     reference_stale: u64,
+    /// Changes of the air the reference filter detected (lines flagged
+    /// `atmosphere_changed`).
+    atmosphere_changes: u64,
+    /// Lines flagged `atmosphere_changed`, `atmosphere_uncertain` or
+    /// `all_readings_rejected`.
+    atmosphere_flagged: u64,
+    /// The first changes of the air (time, change), for the warnings.
+    #[serde(skip)]
+    atmosphere_first: Vec<(f64, ultrapose_estimation::AtmosphereChange)>,
+    /// Times of the first and last line flagged about the air, s.
+    #[serde(skip)]
+    atmosphere_span_s: Option<(f64, f64)>,
     /// Temperature readings that set the atmosphere (no reference senders).
     temperature_readings_used: u64,
     other_sender_samples: u64,
@@ -1442,6 +1454,22 @@ impl<'a> Run<'a> {
                     .map_or(String::new(), |p| p.display().to_string())
             ));
         }
+        for &(time_s, change) in &s.atmosphere_first {
+            let w = ultrapose_estimation::AtmosphereWarning::Changed { time_s, change };
+            out.push(format!("{name}: {w} (lines flagged atmosphere_changed)"));
+        }
+        if let Some((from_s, to_s)) = s.atmosphere_span_s {
+            let w = ultrapose_estimation::AtmosphereWarning::Flagged {
+                samples: s.atmosphere_flagged,
+                from_s,
+                to_s,
+                changes: s.atmosphere_changes,
+            };
+            out.push(format!(
+                "{name}: {w} (flags atmosphere_changed, atmosphere_uncertain, \
+                 all_readings_rejected; summary atmosphere_flagged)"
+            ));
+        }
         if s.reference_stale > 0 {
             let since = match self.stale_since {
                 Some((line, t, Some(last))) => format!(
@@ -1709,6 +1737,27 @@ impl<'a> Run<'a> {
         }
         if self.slips.iter().any(|&k| k != 0) && kind == ValueKind::Counts {
             flags.push("carrier_slip");
+        }
+        if tracking {
+            let a = out.atmosphere;
+            if let Some(c) = a.change {
+                flags.push("atmosphere_changed");
+                s.atmosphere_changes += 1;
+                if s.atmosphere_first.len() < 3 {
+                    s.atmosphere_first.push((time_s, c));
+                }
+            }
+            if a.uncertain {
+                flags.push("atmosphere_uncertain");
+            }
+            if a.all_rejected {
+                flags.push("all_readings_rejected");
+            }
+            if a.flagged() {
+                s.atmosphere_flagged += 1;
+                let from = s.atmosphere_span_s.map_or(time_s, |v| v.0);
+                s.atmosphere_span_s = Some((from, time_s));
+            }
         }
         let ts = self.tracker.sample_period_s();
         let period = self.refs.as_ref().map(|r| r.period_s);
