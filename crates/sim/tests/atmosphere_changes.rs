@@ -9,8 +9,8 @@
 //! Bounds: "pre-step STD" is the RMS of the error norm from the warm-up to the step (0.15 mm
 //! on TC1-KP1-NC1, seed 0). The NEES check: `e^T P^-1 e <= 25` (the error within 5 sigma of
 //! the reported covariance) at every sample that is not flagged; a chi-square of 3 degrees
-//! of freedom exceeds 25 with probability 1.6e-5, and the covariance is conservative (mean
-//! NEES about 1.5 on these runs). Before the detection a 2 K step left the error at 0.39 mm
+//! of freedom exceeds 25 with probability 1.6e-5 (the largest NEES over the 636,080 samples
+//! of the fault-free runs below is 17.5). Before the detection a 2 K step left the error at 0.39 mm
 //! 30 s later, 20 K gave 40-76 mm for the rest of the run and a 1 K/s drift 65 mm.
 
 use nalgebra::{Matrix3, Point3, Vector3};
@@ -292,8 +292,9 @@ fn a_drift_of_1_k_per_s_is_followed_and_flagged() {
 
 /// The thesis's experiments without faults: no change detected, no sample flagged, and the
 /// NEES check holds: the four TC1/TC2 presets (NC1, NC2 of Table 8.3), regular and
-/// compensated, 10 seeds each (the full preset durations, 62 s and 260 s: 80 runs, 2.5 hours
-/// of simulated time, 18,000 reference updates).
+/// compensated, 10 seeds each (the full preset durations, 62 s and 260 s: 80 runs, 3.6 hours
+/// of simulated time, 25,760 reference updates). The numbers of `ultrapose reproduce
+/// --check` (Table 8.4, the complete system) are unchanged by the detection.
 #[test]
 fn thesis_experiments_raise_no_flag_and_are_covered() {
     let mut worst: f64 = 0.0;
