@@ -802,7 +802,85 @@ def gen_diophantine(root):
     )
 
 
+def mp_polymul(a, b):
+    out = [mp.mpf(0)] * (len(a) + len(b) - 1)
+    for i, x in enumerate(a):
+        for j, y in enumerate(b):
+            out[i + j] += x * y
+    return out
+
+
+def gen_rst(root):
+    """RST pole placement A R + B S = Am Ao with R = Rf R', S = Sf S', T = t0 Ao, R monic."""
+    rng = np.random.default_rng(1009)
+    probs = []
+    for i in range(16):
+        na = 2 + i % 2
+        a = np.poly(rng.uniform(-0.9, 1.0, na))
+        b = rng.standard_normal(rng.integers(1, na + 1)) * 0.1
+        rf = [1.0, -1.0] if i % 2 else [1.0]
+        am = np.poly(rng.uniform(0.1, 0.8, na))
+        na1 = na + len(rf) - 1
+        required = 2 * na1 - 1 - (len(rf) - 1)
+        ao = np.poly(rng.uniform(0.0, 0.5, max(required - na, 0) + rng.integers(0, 2)))
+        probs.append((f"random_{i}", "random", a, b, am, ao, rf))
+    ts = 0.02
+    zc = np.exp(-2 * np.pi * 2 * ts)
+    probs.append(("thesis_inner", "thesis", np.polymul([1.0, 0.0], np.poly([1.0, 1.0])), np.array([ts * ts / 2, ts * ts / 2]),
+                  np.polymul([1.0, 0.0], np.poly([zc, zc])), np.array([1.0, -np.exp(-8 * ts), 0.0]), [1.0]))
+    cases = []
+    for name, group, a, b, am, ao, rf in probs:
+        # Descending coefficients -> ascending for the Sylvester system.
+        a1 = np.polymul(a, rf)
+        acl = np.polymul(am, ao)
+        m, nx = sylvester(list(a1[::-1]), list(np.asarray(b)[::-1]), list(acl[::-1]))
+        sol = np.linalg.solve(m, acl[::-1])
+        msol = mp.lu_solve(mpm(m), mpm(acl[::-1].reshape(-1, 1)))
+        # R = Rf R', S = S', T = t0 Ao with t0 = Am(1) / B(1); all scaled so that R is monic.
+        def build(xs, ys, lib):
+            rp = list(xs)[::-1]  # descending
+            sp = list(ys)[::-1]
+            if lib == "mp":
+                rfm = [mp.mpf(v) for v in rf]
+                r = mp_polymul(rfm, rp)
+                t0 = sum(mp.mpf(float(v)) for v in am) / sum(mp.mpf(float(v)) for v in b)
+                t = [t0 * mp.mpf(float(v)) for v in ao]
+            else:
+                r = list(np.polymul(rf, rp))
+                t0 = np.sum(am) / np.sum(b)
+                t = list(t0 * np.asarray(ao))
+            lead = r[0]
+            return {"r_desc": [v / lead for v in r], "s_desc": [v / lead for v in sp], "t_desc": [v / lead for v in t]}
+        peer = build(sol[:nx], sol[nx:], "np")
+        ref = build([msol[i] for i in range(nx)], [msol[nx + i] for i in range(msol.rows - nx)], "mp")
+        ref = {k: [float(v) for v in vals] for k, vals in ref.items()}
+        perr = max(coef_err(peer[k][::-1], ref[k][::-1]) for k in ref)
+        cases.append(
+            {
+                "name": name,
+                "group": group,
+                "plant_num_desc": b, "plant_den_desc": a, "ts": ts,
+                "am_desc": am, "ao_desc": ao, "r_fixed_desc": rf,
+                "peer": peer,
+                "reference": ref,
+                "cond": float(np.linalg.cond(m)),
+                "peer_err_vs_reference": perr,
+            }
+        )
+    write(
+        root,
+        f"{OUT}/rst.json",
+        "rst",
+        "RST pole placement for the discrete plant B/A: A Rf R' + B S' = Am Ao, R = Rf R', "
+        "S = S', T = t0 Ao with t0 = Am(1)/B(1), scaled so that R is monic. Peer numpy "
+        "(Sylvester system and polymul), reference the same in mpmath; cond is the Sylvester "
+        "matrix's condition number. Coefficients descending.",
+        cases,
+    )
+
+
 def generate(root):
+    gen_rst(root)
     gen_expm(root)
     gen_c2d(root)
     gen_conversions(root)

@@ -687,3 +687,58 @@ fn diophantine_matches_peers() {
     }
     s.finish();
 }
+
+// --------------------------------------------------------------------------------------
+// RST
+// --------------------------------------------------------------------------------------
+
+/// RST pole placement against mpmath (random second and third order plants with and without
+/// an integrator in R, and the thesis's inner design of Sec. 3.2.3, whose R and S are the
+/// printed R1b). Tolerance `64 cond eps` of each polynomial's largest coefficient, `cond` the
+/// Sylvester matrix's condition number (one backward-stable solve, then exact products).
+#[test]
+fn rst_matches_peers() {
+    let doc = load("rst.json");
+    let mut s = Summary::new("RST pole placement");
+    for c in cases(&doc, &["random", "thesis"]) {
+        let plant = TransferFunction::discrete(
+            &nums(&c["plant_num_desc"]),
+            &nums(&c["plant_den_desc"]),
+            num(&c["ts"]),
+        )
+        .unwrap();
+        let spec = RstSpec::new(
+            Poly::from_descending(&nums(&c["am_desc"])),
+            Poly::from_descending(&nums(&c["ao_desc"])),
+        )
+        .with_r_factor(Poly::from_descending(&nums(&c["r_fixed_desc"])));
+        let ctrl = match rst_place(&plant, &spec) {
+            Ok(k) => k,
+            Err(e) => {
+                s.fail(c, format!("refused: {e}"));
+                continue;
+            }
+        };
+        let err = |v: &Value| {
+            [
+                ("r_desc", &ctrl.r),
+                ("s_desc", &ctrl.s),
+                ("t_desc", &ctrl.t),
+            ]
+            .iter()
+            .map(|(k, p)| {
+                let mut want = nums(&v[*k]);
+                want.reverse();
+                coef_err(p.ascending(), &want)
+            })
+            .fold(0.0, f64::max)
+        };
+        s.record(
+            c,
+            err(&c["peer"]),
+            err(&c["reference"]),
+            64.0 * num(&c["cond"]) * EPS,
+        );
+    }
+    s.finish();
+}
