@@ -605,8 +605,9 @@ fn roots_check(groups: &[&str], backward: bool, check: &str) {
             .iter()
             .map(|z| nearest(&peer, z) / z.norm().max(1.0))
             .fold(0.0, f64::max);
-        // Recorded as a multiple of the tolerance: "vs mpmath" is that ratio.
-        s.record(c, vs_peer, ratio, 1.0);
+        // Recorded as a multiple of the tolerance ("vs mpmath" is that ratio); the failure,
+        // with its detail, is pushed below.
+        s.record(c, vs_peer, ratio, f64::INFINITY);
         if ratio.is_nan() || ratio > 1.0 {
             s.failures.push(format!("{}: {why}", name(c)));
         }
