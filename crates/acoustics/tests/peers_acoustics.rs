@@ -60,10 +60,7 @@ fn run(group: &str, label: &str) {
         let reference = point(&c["reference"]["position_m"]);
         let best_chi2 = num(&c["reference"]["chi_square"]);
         if num(&c["peer_err_vs_reference"]) > POSITION_TOL_M {
-            peer_inaccurate.push(format!(
-                "{name} ({:.1e} m)",
-                num(&c["peer_err_vs_reference"])
-            ));
+            peer_inaccurate.push((name.to_string(), num(&c["peer_err_vs_reference"])));
         }
         let fix = match locate(&mics, &tofs, &[sigma], &model, None, &NlsOptions::default()) {
             Ok(f) => f,
@@ -91,10 +88,19 @@ fn run(group: &str, label: &str) {
             ));
         }
     }
+    // least_squares stops short of the minimizer by 1e-10 to 2e-8 m at 1 ms noise (its
+    // ftol/xtol tests at a large residual): many cases, so a count and the worst.
+    peer_inaccurate.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let worst: Vec<String> = peer_inaccurate
+        .iter()
+        .take(3)
+        .map(|(name, e)| format!("{name} ({e:.1e} m)"))
+        .collect();
     println!(
         "PEERS {label}: {n} cases, max error vs scipy {vs_peer:.2e} m, vs mpmath {vs_ref:.2e} m; \
-         peer inaccurate: [{}]",
-        peer_inaccurate.join("; ")
+         peer inaccurate (beyond {POSITION_TOL_M:.0e} m): {} cases, worst [{}]",
+        peer_inaccurate.len(),
+        worst.join("; ")
     );
     assert!(
         failures.is_empty(),
