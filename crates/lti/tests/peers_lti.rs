@@ -88,6 +88,7 @@ struct Summary {
     cases: usize,
     max_vs_peer: f64,
     max_vs_reference: f64,
+    worst_case: String,
     peer_inaccurate: Vec<String>,
     failures: Vec<String>,
 }
@@ -99,6 +100,7 @@ impl Summary {
             cases: 0,
             max_vs_peer: 0.0,
             max_vs_reference: 0.0,
+            worst_case: String::new(),
             peer_inaccurate: Vec::new(),
             failures: Vec::new(),
         }
@@ -109,7 +111,10 @@ impl Summary {
     fn record(&mut self, case: &Value, vs_peer: f64, vs_ref: f64, tol: f64) {
         self.cases += 1;
         self.max_vs_peer = self.max_vs_peer.max(vs_peer);
-        self.max_vs_reference = self.max_vs_reference.max(vs_ref);
+        if vs_ref > self.max_vs_reference {
+            self.max_vs_reference = vs_ref;
+            self.worst_case = name(case).to_string();
+        }
         if vs_ref.is_nan() || vs_ref > tol {
             self.failures.push(format!(
                 "{}: error {vs_ref:.2e} against the reference, tolerance {tol:.2e}",
@@ -133,11 +138,13 @@ impl Summary {
 
     fn finish(self) {
         println!(
-            "PEERS {}: {} cases, max error vs peer {:.2e}, vs mpmath {:.2e}; peer inaccurate: [{}]",
+            "PEERS {}: {} cases, max error vs peer {:.2e}, vs mpmath {:.2e} ({}); peer \
+             inaccurate: [{}]",
             self.check,
             self.cases,
             self.max_vs_peer,
             self.max_vs_reference,
+            self.worst_case,
             self.peer_inaccurate.join("; ")
         );
         assert!(
