@@ -16,7 +16,7 @@ fn coeff_rel(got: &Poly, want: &Poly) -> f64 {
 /// The case of the peer cross-check: poles from -5.1e3 to -0.013. The interpolation on a
 /// circle of radius ~5e3 gave the constant numerator coefficient as -0.0484 (DC gain of the
 /// wrong sign) and kept spurious x^5, x^4 terms. Now every coefficient is within 1e-9
-/// relative (the zeros' conditioning against the 5e3 spread; measured 2e-13) and the DC
+/// relative (the zeros' conditioning against the 5e3 spread; measured 1.0e-10) and the DC
 /// gain 3.08219e-6 / 4.03139e5 to the same.
 #[test]
 fn poles_spanning_decades() {
