@@ -129,7 +129,6 @@ fn locate_gross_noise_matches_least_squares() {
 /// `NoConvergence` in 3 of 60 cases where least_squares converges (from the same linear
 /// start, or from its mirror image).
 #[test]
-#[ignore = "fixed on the numerics branch"]
 fn known_defect_locate_gross_noise() {
     run(
         "defect_gross_noise",

@@ -160,7 +160,6 @@ fn ekf_step_matches_filterpy() {
 
 /// `EkfConfig` documents an infinite `gate_sigma` as "no gating", but `Ekf::new` refuses it.
 #[test]
-#[ignore = "fixed on the numerics branch"]
 fn known_defect_ekf_gate_sigma_infinite() {
     check(f64::INFINITY, "EKF step vs FilterPy (infinite gate)");
 }

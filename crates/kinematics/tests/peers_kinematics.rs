@@ -173,7 +173,6 @@ fn puma_inverse_and_rates_match_robotics_toolbox() {
 /// Within 1 um of the elbow singularity (108 nm, 9.7 nm, 2.4 nm; cond(J) 5e3 to 3.4e4) the
 /// closed form and `solve_velocity` refuse; Robotics Toolbox solves these targets to 2.5e-16 m.
 #[test]
-#[ignore = "fixed on the numerics branch"]
 fn known_defect_puma_singularity_band() {
     inverse_check(
         &["defect_band"],
