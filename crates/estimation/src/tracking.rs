@@ -87,11 +87,16 @@ pub struct TrackerConfig {
     /// ([`Tracker::predicted_tof_with_std_s`]); before, a first fix whose readings disagree is
     /// retried with one channel one or two periods later (a microphone beyond the range).
     pub tof_wrap_s: Option<f64>,
+    /// STD per axis of a sample's nominal position ([`TrackerInput::nominal_m`]) about the
+    /// sender (the robot's kinematic error), m: the prior that tells which reading lies when
+    /// the first fix's four or more readings disagree (see [`Tracker`], "Faulty channels").
+    pub nominal_prior_std_m: f64,
 }
 
 impl TrackerConfig {
     /// Defaults around `estimator`: 0.1 us fix noise, no guess, 1 mm and 0.1 m/s initial
-    /// STDs, gaps of up to 2 s bridged.
+    /// STDs, gaps of up to 2 s bridged, a nominal position 10 mm per axis from the sender
+    /// (a kinematic error of millimetres, as the thesis's KP1, with a margin).
     pub fn new(estimator: EstimatorConfig) -> Self {
         Self {
             estimator,
@@ -102,6 +107,7 @@ impl TrackerConfig {
             max_gap_s: 2.0,
             virtual_reference: false,
             tof_wrap_s: None,
+            nominal_prior_std_m: 0.005,
         }
     }
 }
@@ -907,8 +913,12 @@ impl FixContext<'_> {
 ///   channel while three or more others updated the filter (they agree with it, and the
 ///   static fix above did not find all readings agreeing elsewhere): the channel is
 ///   *excluded* ([`TrackOutput::excluded_mask`]): it stays out until [`READMIT_SAMPLES`]
-///   consecutive readings agree with the estimate. With fewer than three others the filter
-///   cannot check the channel: it is re-fixed from the present readings instead;
+///   consecutive readings agree with an estimate that can check them (three or more
+///   readings updated it, position STD below [`UNCERTAIN_POSITION_STD_M`]), or four or more
+///   present readings, its own among them, agree with each other. With fewer than three
+///   others the filter cannot check the channel: it is re-fixed from the present readings
+///   if four or more agree (a fix they test), else the channel is excluded while three or
+///   more channels stay in (else it stays gated, the filter predicting);
 ///   with five or more readings the gate's evidence is first checked by drop-one static
 ///   fixes of the sample (the filter may have followed a drifting channel and gate healthy
 ///   ones): the channel whose removal leaves the others agreeing is excluded instead (and
@@ -927,7 +937,10 @@ impl FixContext<'_> {
 ///
 /// The first fix is robust the same way: with five or more readings the one outlier is
 /// excluded (drop-one; with six or more, two outliers by drop-two, keeping four or more
-/// microphones off one plane); four readings cannot tell the outlier in one sample, so the tracker
+/// microphones off one plane); with a nominal position ([`TrackerInput::nominal_m`]) the
+/// leave-one-out fixes are tested against it ([`TrackerConfig::nominal_prior_std_m`]) and
+/// the one reading they name is excluded; else four readings cannot tell the outlier in one
+/// sample, so the tracker
 /// passes over up to [`INCONSISTENT_FIXES_SKIPPED`] inconsistent fixes and then excludes a
 /// channel stuck at one value ([`STUCK_SAMPLES`]) or the one whose removal gives the only
 /// smooth path, or, with neither, starts anyway with the measurement noise scaled to the
@@ -1018,6 +1031,7 @@ impl Tracker {
         for (name, v) in [
             ("fix_tof_std_s", config.fix_tof_std_s),
             ("max_gap_s", config.max_gap_s),
+            ("nominal_prior_std_m", config.nominal_prior_std_m),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return Err(EstimationError::OutOfRange {
@@ -1650,6 +1664,24 @@ impl Tracker {
                     }
                     self.full_prev = Some(fix.position_m);
                 }
+                // The robot's nominal position (within its kinematic error of the sender)
+                // tells which reading lies: the one leave-one-out fix near it.
+                if let (Robust::Inconsistent { .. }, Some(y_n)) = (robust, nominal_m) {
+                    let cov = Matrix3::identity() * self.config.nominal_prior_std_m.powi(2);
+                    let mut scratch = std::mem::take(&mut self.scratch);
+                    let one = self.fix_context(nominal_m).leave_one_out(
+                        &self.work,
+                        &mut scratch,
+                        y_n,
+                        &cov,
+                    );
+                    self.scratch = scratch;
+                    if let Some((f, c)) = one {
+                        self.exclude(c);
+                        self.work[c] = None;
+                        return self.finish_initialize(&f, nominal_m);
+                    }
+                }
                 // Six or more readings: two outliers (e.g. two dead receivers) are told apart
                 // by dropping pairs.
                 if let Robust::Inconsistent { fix } = robust
@@ -2051,7 +2083,7 @@ impl Tracker {
         } else {
             self.drift_n = 0;
         }
-        self.check_excluded(input, nominal);
+        self.check_excluded(input, nominal, accepted);
         let st = self.est.ekf_state();
         let x = st.x();
         let p = st.covariance();
@@ -2572,7 +2604,8 @@ impl Tracker {
     }
 
     /// Channels gated `decide_after` times in a row: excluded when three or more others
-    /// updated the filter, else the filter is re-fixed from the present readings. Returns the
+    /// updated the filter, else the filter is re-fixed from the present readings if four or
+    /// more of them agree (a fix they test), and the channel excluded if not. Returns the
     /// readings of the fix if it re-fixed.
     fn decide_persistent(
         &mut self,
@@ -2605,8 +2638,15 @@ impl Tracker {
             let mut scratch = std::mem::take(&mut self.scratch);
             let r = self.fix_context(Some(y)).robust(&self.work, &mut scratch);
             self.scratch = scratch;
+            // Only a fix its readings test (four or more that agree): three readings always
+            // agree, and the three present include the channel the gate has been rejecting,
+            // which may be the faulty one (an echo while others are blocked): a re-fix from
+            // them would state a fix's small covariance for a position decimetres off.
             let fix = match r {
-                Robust::Consistent { fix, .. } | Robust::Unwrapped { fix, .. } => Some(fix),
+                Robust::Consistent { fix, tested: true } | Robust::Unwrapped { fix, .. } => {
+                    Some(fix)
+                }
+                Robust::Consistent { tested: false, .. } => None,
                 Robust::Outlier { fix, channel } => {
                     self.exclude(channel);
                     Some(fix)
@@ -2619,16 +2659,63 @@ impl Tracker {
                     self.gated_run.iter_mut().for_each(|g| *g = 0);
                     break;
                 }
-                _ => self.exclude(i),
+                // Excluded only while three or more channels stay in: when the others cannot
+                // check it either, every channel gated in turn (e.g. the air changed while
+                // the reference sender was lost) would end with none left, and nothing to
+                // readmit them by. Still gated, the filter predicts, its covariance grows
+                // and the gate widens with it.
+                _ if (0..m).filter(|&j| j != i && !self.excluded[j]).count() >= 3 => {
+                    self.exclude(i)
+                }
+                _ => {}
             }
         }
         Ok(refixed)
     }
 
     /// Excluded channels with a reading: counts the consecutive readings that agree with
-    /// the estimate (within the gate); [`READMIT_SAMPLES`] of them end the exclusion.
-    fn check_excluded(&mut self, input: &TrackerInput<'_>, nominal: Point3<f64>) {
+    /// the estimate (within the gate); [`READMIT_SAMPLES`] of them end the exclusion. Only an
+    /// estimate that can check them counts: three or more readings (`accepted`) updated it
+    /// and its position STD is below [`UNCERTAIN_POSITION_STD_M`] (a gate decimetres wide,
+    /// while other channels are blocked, would readmit an echo that is still there); else
+    /// the static fix of four or more present readings that agree readmits their channels.
+    fn check_excluded(&mut self, input: &TrackerInput<'_>, nominal: Point3<f64>, accepted: u32) {
         if !self.excluded.iter().any(|e| *e) {
+            return;
+        }
+        let pp = self
+            .est
+            .ekf_state()
+            .covariance()
+            .fixed_view::<3, 3>(0, 0)
+            .trace();
+        if accepted < 3 || pp > UNCERTAIN_POSITION_STD_M * UNCERTAIN_POSITION_STD_M {
+            // The estimate cannot check them, the readings can: four or more present
+            // readings (excluded ones too) that agree with each other readmit their
+            // channels (not one the drift test excluded, whose drift may still be small).
+            let m = self.n_channels();
+            for i in 0..m {
+                self.work[i] = usable(input.tof_s[i])
+                    .filter(|_| !self.drift_excluded[i] && self.same_run[i] < STUCK_SAMPLES);
+            }
+            if (0..m).any(|i| self.excluded[i] && self.work[i].is_some())
+                && self.work.iter().filter(|t| t.is_some()).count() >= 4
+            {
+                let y = nominal + self.est.ekf_state().x().fixed_rows::<3>(0);
+                let mut scratch = std::mem::take(&mut self.scratch);
+                let r = self.fix_context(Some(y)).robust(&self.work, &mut scratch);
+                self.scratch = scratch;
+                if let Robust::Consistent { tested: true, .. } = r {
+                    for i in 0..m {
+                        if self.excluded[i] && self.work[i].is_some() {
+                            self.excluded[i] = false;
+                            self.agree_run[i] = 0;
+                            self.readmit_sum[i] = 0.0;
+                            self.gated_run[i] = 0;
+                        }
+                    }
+                }
+            }
             return;
         }
         let atm = self.atmosphere();

@@ -1,0 +1,188 @@
+//! The tracker never states a small covariance for a wrong answer: faults present from the
+//! first sample (with the robot's nominal positions as the prior that tells which reading
+//! lies) and faults that overlap (an echo while other microphones are blocked). In every
+//! test the error of each tracked sample is within five standard deviations of its stated
+//! error covariance (NEES below 25; 1.5e-5 of the samples of a consistent estimate exceed
+//! it), or the sample is flagged.
+//!
+//! Every input is generated here: four microphones as in a room, white TOF noise of 0.2 us
+//! (seeded), faults injected into the readings.
+
+use nalgebra::{Point3, Vector3};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+use ultrapose_acoustics::atmosphere::{InverseSpeedModel, sound_speed_from_temperature};
+use ultrapose_acoustics::tof::inverse_velocity_tof;
+use ultrapose_estimation::{
+    InstallationSetup, TrackOutput, TrackStatus, Tracker, TrackerConfig, TrackerInput,
+};
+
+const NOISE_S: f64 = 2e-7;
+const TS: f64 = 0.02;
+
+fn mics() -> Vec<Point3<f64>> {
+    vec![
+        Point3::new(1.5, 0.149, 0.0),
+        Point3::new(0.5, 1.149, 0.0),
+        Point3::new(0.5, 0.149, 1.0),
+        Point3::new(-0.3, -0.5, 0.6),
+    ]
+}
+
+fn air() -> InverseSpeedModel {
+    InverseSpeedModel::uniform(sound_speed_from_temperature(20.0).unwrap())
+}
+
+/// A slow path through the working volume (2 cm/s), m.
+fn slow(t: f64) -> Point3<f64> {
+    Point3::new(0.6 + 0.01 * t, 0.3, 0.1 + 0.005 * t)
+}
+
+/// A kinematic error of a few millimetres (the nominal position less the sender's), m.
+fn kinematic_error() -> Vector3<f64> {
+    Vector3::new(2e-3, -3e-3, 1.5e-3)
+}
+
+fn nees(o: &TrackOutput, truth: &Point3<f64>) -> f64 {
+    let e = o.position_m - truth;
+    o.error_covariance_m2
+        .try_inverse()
+        .map_or(f64::INFINITY, |pi| (e.transpose() * pi * e)[(0, 0)])
+}
+
+fn flagged(o: &TrackOutput) -> bool {
+    o.inconsistent_readings || o.unverified || o.inconsistent_start || o.degraded_observability
+}
+
+/// Runs `n` samples of the slow path (with nominal positions `kinematic_error()` off when
+/// `joints`); `fault(k, i, tof)` may change or drop channel `i`'s reading of sample `k`.
+fn run(
+    n: usize,
+    joints: bool,
+    mut fault: impl FnMut(usize, usize, f64) -> Option<f64>,
+) -> Vec<(TrackOutput, Point3<f64>)> {
+    let mut setup = InstallationSetup::new(mics(), NOISE_S, air());
+    setup.robot_nominals = joints;
+    if joints {
+        // The state is the kinematic error, nearly constant.
+        setup.qa_m2_per_s3 = 1e-6;
+    }
+    let mut tr = Tracker::new(TrackerConfig::for_installation(setup).unwrap()).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let noise = Normal::new(0.0, NOISE_S).unwrap();
+    let mut tof = vec![None; 4];
+    let mut out = Vec::with_capacity(n);
+    for k in 0..n {
+        let t = TS * k as f64;
+        let y = slow(t);
+        for (i, m) in mics().iter().enumerate() {
+            let clean = inverse_velocity_tof(&air(), &y, m) + noise.sample(&mut rng);
+            tof[i] = fault(k, i, clean);
+        }
+        let o = tr
+            .step(&TrackerInput {
+                time_s: t,
+                tof_s: &tof,
+                reference_tof_s: None,
+                nominal_m: joints.then(|| y + kinematic_error()),
+            })
+            .unwrap();
+        out.push((o, y));
+    }
+    out
+}
+
+/// Tracked samples whose NEES is 25 or more without a flag: (time s, error m, NEES), the
+/// first five.
+fn overconfident(r: &[(TrackOutput, Point3<f64>)]) -> Vec<(f64, f64, f64)> {
+    r.iter()
+        .enumerate()
+        .filter(|(_, (o, y))| {
+            o.status != TrackStatus::Initializing && !flagged(o) && nees(o, y) >= 25.0
+        })
+        .map(|(k, (o, y))| (TS * k as f64, (o.position_m - y).norm(), nees(o, y)))
+        .take(5)
+        .collect()
+}
+
+fn max_error(r: &[(TrackOutput, Point3<f64>)]) -> f64 {
+    r.iter()
+        .filter(|(o, _)| o.status != TrackStatus::Initializing)
+        .map(|(o, y)| (o.position_m - y).norm())
+        .fold(0.0, f64::max)
+}
+
+/// A 370 us echo (127 mm) on M2 from the first sample on: any three of the four readings
+/// agree, so the readings alone cannot tell which one lies, but the nominal position (a few
+/// millimetres from the sender) can: M2 is excluded at the first fix, the error stays below
+/// 0.6 mm (four or five channels of 0.2 us give about 0.1 mm per axis) and within its
+/// covariance. Before, the tracker started on all four with the noise scaled up: about
+/// 120 mm off.
+#[test]
+fn the_nominal_position_tells_which_reading_lies_at_the_first_fix() {
+    let r = run(300, true, |_, i, t| {
+        Some(if i == 1 { t + 370e-6 } else { t })
+    });
+    let (first, _) = &r[0];
+    assert_eq!(first.status, TrackStatus::Initialized, "{first:?}");
+    assert_eq!(first.excluded_mask, 0b10);
+    assert!(r.iter().all(|(o, _)| o.excluded_mask == 0b10));
+    assert!(max_error(&r) < 6e-4, "{} m", max_error(&r));
+    let bad: Vec<_> = r
+        .iter()
+        .filter(|(o, y)| nees(o, y) >= 25.0)
+        .map(|(o, y)| (o.tick, nees(o, y)))
+        .collect();
+    assert!(bad.is_empty(), "NEES >= 25 at {bad:?}");
+    // Without the joints nothing tells: no estimate is given as if it were verified.
+    let r = run(300, false, |_, i, t| {
+        Some(if i == 1 { t + 370e-6 } else { t })
+    });
+    assert!(overconfident(&r).is_empty(), "{:?}", overconfident(&r));
+    assert!(
+        r.iter()
+            .all(|(o, _)| o.status == TrackStatus::Initializing || flagged(o))
+    );
+}
+
+/// An echo of 370 us on M2 while M4 is blocked (from 1 s; the echo from 1.5 s to 5 s, M4
+/// back at 4 s): M2 is gated against the two others, which cannot check it. Before, the
+/// tracker re-fixed on the three readings (they always agree) including the echo: 0.15 m
+/// off with a fix's covariance and no flag, and then readmitted the echo against the
+/// decimetre-wide gate of a filter on two readings. Now the three readings are not trusted
+/// (M2 is excluded and the position predicted on two, flagged `degraded_observability`),
+/// and the echo is readmitted only after it ends. Bounds: 0.6 mm from 0.5 s after M4 is
+/// back; while the position rests on two readings it is partly a prediction (flagged):
+/// 5 mm with the joints (the kinematic error barely changes), 0.1 m without (the
+/// constant-velocity model of `q_a` = 1e-2 m^2/s^3 drifting along the unobserved direction
+/// for 2.5 s; 69 mm).
+#[test]
+fn an_echo_while_others_are_blocked_is_not_trusted() {
+    for joints in [false, true] {
+        let r = run(400, joints, |k, i, t| {
+            let s = TS * k as f64;
+            match i {
+                3 if (1.0..4.0).contains(&s) => None,
+                1 if (1.5..5.0).contains(&s) => Some(t + 370e-6),
+                _ => Some(t),
+            }
+        });
+        assert!(
+            overconfident(&r).is_empty(),
+            "joints {joints}: {:?}",
+            overconfident(&r)
+        );
+        let after: Vec<_> = r[225..].to_vec();
+        assert!(
+            max_error(&after) < 6e-4,
+            "joints {joints}: {}",
+            max_error(&after)
+        );
+        let bound = if joints { 5e-3 } else { 0.1 };
+        println!("joints {joints}: max error {} m", max_error(&r));
+        assert!(max_error(&r) < bound, "joints {joints}: {}", max_error(&r));
+        // Readmitted after the echo ended.
+        assert_eq!(r.last().unwrap().0.excluded_mask, 0, "joints {joints}");
+    }
+}
