@@ -1674,6 +1674,7 @@ impl<'a> Run<'a> {
         }
         if tracking && out.inconsistent_start {
             s.inconsistent_start = true;
+            flags.push("inconsistent_start");
         }
         let mirror = out.mirror_m.filter(|_| tracking);
         if let Some(mm) = mirror {
