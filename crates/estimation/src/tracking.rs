@@ -985,9 +985,12 @@ pub struct Tracker {
     full_prev: Option<Point3<f64>>,
     full_steps: u32,
     full_smooth: u32,
-    /// Readings handed to the EKF (usable, not excluded) and scratch for the fixes.
+    /// Readings handed to the EKF (usable, not excluded) and scratch for the fixes; the
+    /// readings of the readmission fix (excluded channels too), kept apart from `work`,
+    /// which says which readings updated the filter.
     work: Vec<Option<f64>>,
     scratch: Vec<Option<f64>>,
+    readmit_work: Vec<Option<f64>>,
     /// Plane (point, unit normal) of the coplanar microphones of the fix the position rests
     /// on, while no reading off it has confirmed the side.
     mirror_plane: Option<(Point3<f64>, Vector3<f64>)>,
@@ -1103,6 +1106,7 @@ impl Tracker {
             full_smooth: 0,
             work: vec![None; m],
             scratch: vec![None; m],
+            readmit_work: vec![None; m],
             mirror_plane: None,
             noise_scale: 1.0,
             inconsistent_start: false,
@@ -2694,20 +2698,21 @@ impl Tracker {
             // readings (excluded ones too) that agree with each other readmit their
             // channels (not one the drift test excluded, whose drift may still be small).
             let m = self.n_channels();
-            for i in 0..m {
-                self.work[i] = usable(input.tof_s[i])
+            let mut readings = std::mem::take(&mut self.readmit_work);
+            for (i, r) in readings.iter_mut().enumerate().take(m) {
+                *r = usable(input.tof_s[i])
                     .filter(|_| !self.drift_excluded[i] && self.same_run[i] < STUCK_SAMPLES);
             }
-            if (0..m).any(|i| self.excluded[i] && self.work[i].is_some())
-                && self.work.iter().filter(|t| t.is_some()).count() >= 4
+            if (0..m).any(|i| self.excluded[i] && readings[i].is_some())
+                && readings.iter().filter(|t| t.is_some()).count() >= 4
             {
                 let y = nominal + self.est.ekf_state().x().fixed_rows::<3>(0);
                 let mut scratch = std::mem::take(&mut self.scratch);
-                let r = self.fix_context(Some(y)).robust(&self.work, &mut scratch);
+                let r = self.fix_context(Some(y)).robust(&readings, &mut scratch);
                 self.scratch = scratch;
                 if let Robust::Consistent { tested: true, .. } = r {
-                    for i in 0..m {
-                        if self.excluded[i] && self.work[i].is_some() {
+                    for (i, r) in readings.iter().enumerate().take(m) {
+                        if self.excluded[i] && r.is_some() {
                             self.excluded[i] = false;
                             self.agree_run[i] = 0;
                             self.readmit_sum[i] = 0.0;
@@ -2716,6 +2721,7 @@ impl Tracker {
                     }
                 }
             }
+            self.readmit_work = readings;
             return;
         }
         let atm = self.atmosphere();
