@@ -5,8 +5,9 @@
 
 use clap::{Parser, Subcommand};
 
-mod commands;
+#[macro_use]
 mod output;
+mod commands;
 mod output_file;
 
 /// Precise robot end-effector tracking with a low-cost 3-D ultrasound position sensor.
@@ -58,9 +59,10 @@ const BROKEN_PIPE_EXIT: u8 = 128 + 13;
 
 fn main() -> std::process::ExitCode {
     // A closed pipe ends the program quietly, as SIGPIPE does for C tools (Rust ignores the
-    // signal, so writes fail with `BrokenPipe` instead). `println!` panics on it: the hook
-    // keeps the panic quiet, and the unwinding (which removes unfinished output files) is
-    // caught below. A write that returns the error reaches the same exit through `Err`.
+    // signal, so writes fail with `BrokenPipe` instead). Text is written with `outln!`, which
+    // returns the error, so it reaches that exit through `Err`; a `println!` in a library
+    // would panic on it instead: the hook keeps that panic quiet, and the unwinding (which
+    // removes unfinished output files) is caught below.
     let default_hook = std::panic::take_hook();
     std::panic::set_hook(Box::new(move |info| {
         if !is_broken_pipe_panic(info.payload()) {
@@ -75,12 +77,20 @@ fn main() -> std::process::ExitCode {
         }
         Err(payload) => std::panic::resume_unwind(payload),
     };
+    // What is still buffered (text without a final line end) is written now, so that its
+    // failure is reported too: the flush at exit ignores errors.
+    let result = result.and_then(|()| {
+        use std::io::Write;
+        std::io::stdout()
+            .flush()
+            .map_err(|e| anyhow::Error::new(e).context("writing to standard output"))
+    });
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(err) if is_broken_pipe(&err) => std::process::ExitCode::from(BROKEN_PIPE_EXIT),
         Err(err) => {
             for line in error_lines(&err) {
-                eprintln!("{line}");
+                errln!("{line}");
             }
             std::process::ExitCode::FAILURE
         }
@@ -96,8 +106,33 @@ fn parse_command_line() -> Cli {
         cmd.allow_negative_numbers(true)
             .mut_subcommands(allow_negative_numbers)
     }
-    let matches = allow_negative_numbers(Cli::command()).get_matches();
-    Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit())
+    let matches = allow_negative_numbers(Cli::command())
+        .try_get_matches()
+        .unwrap_or_else(|e| exit_on_usage(&e));
+    Cli::from_arg_matches(&matches).unwrap_or_else(|e| exit_on_usage(&e))
+}
+
+/// Prints clap's message (a usage error to standard error, `--help` and `--version` to
+/// standard output) and exits as clap does (2 on a usage error, 0 for help), except that a
+/// help text that cannot be written (`--help > /dev/full`) is an error, status 1; a closed
+/// pipe ends quietly with [`BROKEN_PIPE_EXIT`].
+fn exit_on_usage(e: &clap::Error) -> ! {
+    use std::io::Write;
+    let written = e.print().and_then(|()| std::io::stdout().flush());
+    if e.use_stderr() {
+        std::process::exit(e.exit_code());
+    }
+    match written {
+        Ok(()) => std::process::exit(e.exit_code()),
+        Err(err) if err.kind() == std::io::ErrorKind::BrokenPipe => {
+            std::process::exit(i32::from(BROKEN_PIPE_EXIT))
+        }
+        Err(err) => {
+            errln!("error: writing to standard output");
+            errln!("  caused by: {err}");
+            std::process::exit(1)
+        }
+    }
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {

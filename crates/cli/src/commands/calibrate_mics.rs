@@ -512,12 +512,12 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
         )
     });
     if let Some(w) = &gradient_warning {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     if let Some(g) = &cal.gradient
         && g.n_grad_std_s_per_m2 > 1e-6
     {
-        eprintln!(
+        errln!(
             "warning: {}: the gradient is poorly determined: n_grad = {:.3e} +- {:.1e} s/m^2 \
              (sd above 1e-6 s/m^2, about 0.15 degC/m); spread the sender positions more in \
              height (now {:.3} m RMS) or average longer",
@@ -533,7 +533,7 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
         inconsistent.and_then(|_| find_worst_row(&senders, &tofs, &lines, &names, &cal, &setup));
     let warning = inconsistent.map(|t| describe(&path.display().to_string(), &t, worst.as_ref()));
     if let Some(w) = &warning {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     // MICS.toml's tof_std_s is the noise of one raw reading (what locate and track weight
     // each reading with), not --tof-std, the noise of one averaged calibration TOF.
@@ -568,7 +568,7 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
                         "; the calibration is inconsistent, so the estimate includes the \
                          outlier: check it",
                     );
-                    eprintln!(
+                    errln!(
                         "warning: {}: tof_std_s = {s:.3e} s is estimated from an inconsistent \
                          calibration (its outlier inflates it); drop the outlier or give \
                          --reading-tof-std-s",
@@ -721,7 +721,7 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
         Some(p) => write_atomically(p, text.as_bytes())
             .with_context(|| format!("writing --out {}", p.display())),
         None => {
-            print!("{text}");
+            out!("{text}")?;
             Ok(())
         }
     }

@@ -193,7 +193,7 @@ impl SensorArgs {
         if let (Some(given), Some(planned)) = (self.atmosphere, plan.atmosphere)
             && given != planned
         {
-            eprintln!(
+            errln!(
                 "warning: {p} was planned for --atmosphere {}; simulating with --atmosphere {} \
                  (the predicted sd of the plan does not apply)",
                 planned.name(),
@@ -213,7 +213,7 @@ impl SensorArgs {
         if let Some(given) = &given_noise
             && *given != planned_noise
         {
-            eprintln!("warning: {p} was planned for {planned_noise}; simulating with {given}");
+            errln!("warning: {p} was planned for {planned_noise}; simulating with {given}");
         }
         let (noise, noise_model) = if given_noise.is_some() {
             (self.noise.clone(), self.noise_model.clone())
@@ -914,30 +914,31 @@ fn plan(a: PlanArgs) -> Result<()> {
                 cheapest: best,
             });
         }
-        println!("poses  dwell_s  total_s  max_length_sd_mm  max_angle_sd_deg");
+        outln!("poses  dwell_s  total_s  max_length_sd_mm  max_angle_sd_deg")?;
         for p in &table {
-            println!(
+            outln!(
                 "{:5}  {:7.0}  {:7.0}  {:16.4}  {:16.5}",
                 p.n_poses,
                 p.dwell_s,
                 p.total_time_s,
                 p.max_length_std_m * 1e3,
                 p.max_angle_std_rad.to_degrees()
-            );
+            )?;
         }
         match best {
-            Some(p) => println!(
+            Some(p) => outln!(
                 "cheapest plan meeting {} mm / {} deg: {} poses x {} s = {} s",
                 a.target_std_length_mm,
                 a.target_std_angle_deg,
                 p.n_poses,
                 p.dwell_s,
                 p.total_time_s
-            ),
-            None => println!(
+            )?,
+            None => outln!(
                 "no tabulated plan meets {} mm / {} deg; use more poses or longer stand-stills",
-                a.target_std_length_mm, a.target_std_angle_deg
-            ),
+                a.target_std_length_mm,
+                a.target_std_angle_deg
+            )?,
         }
         return Ok(());
     }
@@ -960,13 +961,13 @@ fn plan(a: PlanArgs) -> Result<()> {
             predicted_std: std.into(),
         });
     }
-    println!(
+    outln!(
         "{} poses x {} s stand-still ({} s in all)",
         plan.poses.len(),
         plan.dwell_s,
         plan.total_time_s()
-    );
-    println!(
+    )?;
+    outln!(
         "predicted sd: p1..p3 {:.4} {:.4} {:.4} mm, p4..p6 {:.5} {:.5} {:.5} deg",
         std[0] * 1e3,
         std[1] * 1e3,
@@ -974,9 +975,9 @@ fn plan(a: PlanArgs) -> Result<()> {
         std[3].to_degrees(),
         std[4].to_degrees(),
         std[5].to_degrees()
-    );
+    )?;
     if a.out.is_none() {
-        println!("(use --out PLAN.toml to save the poses)");
+        outln!("(use --out PLAN.toml to save the poses)")?;
     }
     Ok(())
 }
@@ -1076,7 +1077,7 @@ fn simulate(mut a: SimulateArgs) -> Result<()> {
     let truth_p = errors.as_array();
     let assessment = assess(&fit, "the simulated rows", false);
     for w in &assessment.warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     if a.json {
         #[derive(Serialize)]
@@ -1102,8 +1103,8 @@ fn simulate(mut a: SimulateArgs) -> Result<()> {
                 .collect(),
         });
     }
-    print!("{}", human(&fit, Some(&truth_p)));
-    print_status(assessment.status);
+    out!("{}", human(&fit, Some(&truth_p)))?;
+    print_status(assessment.status)?;
     Ok(())
 }
 
@@ -1288,7 +1289,7 @@ fn solve(a: SolveArgs) -> Result<()> {
     let (rows, row_lines, warnings) =
         parse_rows(&text, &a.data.display().to_string(), &kinds, reach_m)?;
     for w in &warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     let options = CalibrationOptions {
         fix_unidentifiable: a.fix_unidentifiable,
@@ -1321,7 +1322,7 @@ fn solve(a: SolveArgs) -> Result<()> {
     let mut warnings = warnings;
     let assessment = assess(&fit, &a.data.display().to_string(), a.scale_by_chi_square);
     for w in &assessment.warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     warnings.extend(assessment.warnings.iter().cloned());
     let status = assessment.status;
@@ -1332,24 +1333,25 @@ fn solve(a: SolveArgs) -> Result<()> {
         out.warnings = warnings;
         return print_json(&out);
     }
-    print!("{}", human(&fit, None));
-    print_status(status);
+    out!("{}", human(&fit, None))?;
+    print_status(status)?;
     Ok(())
 }
 
 /// The status line of the human output (none for `ok`).
-fn print_status(status: &str) {
+fn print_status(status: &str) -> Result<()> {
     match status {
-        "inconsistent" => println!("status: inconsistent (see the warning on standard error)"),
-        "fixed-unidentifiable" => println!(
+        "inconsistent" => outln!("status: inconsistent (see the warning on standard error)")?,
+        "fixed-unidentifiable" => outln!(
             "status: fixed-unidentifiable (the free estimates absorb the fixed parameters; see \
              the warning on standard error)"
-        ),
+        )?,
         "unchecked" => {
-            println!("status: unchecked (0 degrees of freedom; see the warning on standard error)")
+            outln!("status: unchecked (0 degrees of freedom; see the warning on standard error)")?
         }
         _ => {}
     }
+    Ok(())
 }
 
 /// The statistics of a fit, its status and the warnings about it: the same for `simulate`

@@ -803,7 +803,7 @@ pub fn run(a: RowsArgs) -> Result<()> {
     }
     write_atomically(&a.out, rows_text(&rows, &reports).as_bytes())?;
     for w in &warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     let summary = Summary {
         rows: rows.len(),
@@ -817,7 +817,7 @@ pub fn run(a: RowsArgs) -> Result<()> {
     if a.json {
         return print_json(&summary);
     }
-    print_summary(&summary, &mics);
+    print_summary(&summary, &mics)?;
     Ok(())
 }
 
@@ -1186,21 +1186,21 @@ fn rows_text(rows: &[Observation], reports: &[StandStillReport]) -> String {
     out
 }
 
-fn print_summary(s: &Summary, mics: &Mics) {
-    println!(
+fn print_summary(s: &Summary, mics: &Mics) -> Result<()> {
+    outln!(
         "{} rows from {} stand-stills (microphones {})",
         s.rows,
         s.stand_stills.len(),
         mics.names.join(", ")
-    );
-    println!(
+    )?;
+    outln!(
         "  k   start_s     end_s  window_s  readings  rejected  x_mm        y_mm        z_mm        sd_mm (x y z)"
-    );
+    )?;
     for r in &s.stand_stills {
         let readings: usize = r.readings.iter().sum();
         let rejected: usize = r.rejected.iter().sum();
         match (r.position_m, r.std_m) {
-            (Some(p), Some(sd)) => println!(
+            (Some(p), Some(sd)) => outln!(
                 "{:3}  {:8.2}  {:8.2}  {:8.1}  {:8}  {:8}  {:10.4}  {:10.4}  {:10.4}  {:.4} {:.4} {:.4}",
                 r.index,
                 r.start_s,
@@ -1214,17 +1214,24 @@ fn print_summary(s: &Summary, mics: &Mics) {
                 sd[0] * 1e3,
                 sd[1] * 1e3,
                 sd[2] * 1e3
-            ),
-            _ => println!(
+            )?,
+            _ => outln!(
                 "{:3}  {:8.2}  {:8.2}  {:8.1}  {:8}  {:8}  {}",
-                r.index, r.start_s, r.end_s, r.window_s, readings, rejected, r.status
-            ),
+                r.index,
+                r.start_s,
+                r.end_s,
+                r.window_s,
+                readings,
+                rejected,
+                r.status
+            )?,
         }
     }
     if s.moving_records_outside > 0 {
-        println!(
+        outln!(
             "{} readings of the moving sender fell outside the stand-stills (moves, settling)",
             s.moving_records_outside
-        );
+        )?;
     }
+    Ok(())
 }

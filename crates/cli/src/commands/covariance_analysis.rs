@@ -103,7 +103,7 @@ pub fn run(args: CovarianceAnalysisArgs) -> Result<()> {
     if json {
         return print_json(&out);
     }
-    print_text(&out);
+    print_text(&out)?;
     Ok(())
 }
 
@@ -149,35 +149,37 @@ fn compute(args: &CovarianceAnalysisArgs) -> Result<Output> {
     Ok(out)
 }
 
-fn print_text(out: &Output) {
+fn print_text(out: &Output) -> Result<()> {
     let s = out.std_mm[0];
-    println!(
+    outln!(
         "{} ({} Hz), q_a = {:.3e} m^2/s^3 (scale {}), noise {} mm",
         out.trajectory,
         out.trajectory_frequency_hz,
         out.qa_m2_per_s3,
         out.qa_scale,
         out.noise_std_mm
-    );
-    println!(
+    )?;
+    outln!(
         "suboptimal filter: estimation error STD {:.4} mm per axis (the filter believes {:.4} mm)",
-        s, out.filter_reported_std_mm
-    );
+        s,
+        out.filter_reported_std_mm
+    )?;
     if let Some(o) = out.optimal_std_mm {
-        println!(
+        outln!(
             "optimal filter:    estimation error STD {:.4} mm per axis",
             o[0]
-        );
+        )?;
     }
     if let Some(f) = &out.fusion {
         let show = |v: Option<f64>| v.map_or("not reached".to_string(), |t| format!("{t:.2} s"));
-        println!(
+        outln!(
             "fusion margin (STD < {} mm): position fix {}, position and velocity fix {}",
             f.threshold_mm,
             show(f.position_only_s),
             show(f.position_and_velocity_s)
-        );
+        )?;
     }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -266,7 +266,7 @@ pub fn run(args: DesignArgs) -> Result<()> {
     }
 
     let ts = params.sample_period_s();
-    println!(
+    outln!(
         "Discrete double-loop RST design (thesis Sec. 3.2.3): Ts = {:.6} s ({} Hz), \
          closed-loop poles critically damped at {} Hz (zc = {:.5}),\nobservers {} rad/s (inner) and {} rad/s (outer).",
         ts,
@@ -275,45 +275,49 @@ pub fn run(args: DesignArgs) -> Result<()> {
         d.zc,
         params.inner_observer_rad_s,
         params.outer_observer_rad_s
-    );
-    println!("\nInner (joint) loop, plant = ZOH + 1/s^2 + one sample of computational delay:");
-    println!("  H(z)  = {:.7}", d.inner_plant);
-    println!(
+    )?;
+    outln!("\nInner (joint) loop, plant = ZOH + 1/s^2 + one sample of computational delay:")?;
+    outln!("  H(z)  = {:.7}", d.inner_plant)?;
+    outln!(
         "  R1b   = S1/R1 = ({}) / ({})",
         poly_str(&d.inner.s),
         poly_str(&d.inner.r)
-    );
-    println!(
+    )?;
+    outln!(
         "  R1f   = T1/R1 = ({}) / ({})",
         poly_str(&d.inner.t),
         poly_str(&d.inner.r)
-    );
-    println!("  Hm(z) = {:.6}", d.hm);
-    println!("\nOuter (Cartesian) loop, plant and model Hm, integrator in R2:");
-    println!(
+    )?;
+    outln!("  Hm(z) = {:.6}", d.hm)?;
+    outln!("\nOuter (Cartesian) loop, plant and model Hm, integrator in R2:")?;
+    outln!(
         "  R2b   = S2/R2 = ({}) / ({})",
         poly_str(&d.outer.s),
         poly_str(&d.outer.r)
-    );
-    println!(
+    )?;
+    outln!(
         "  R2f   = T2/R2 = ({}) / ({})",
         poly_str(&d.outer.t),
         poly_str(&d.outer.r)
-    );
-    println!(
+    )?;
+    outln!(
         "  (the thesis prints R2b and R2f with numerator and denominator multiplied by t0 = {:.5})",
         d.inner_t0()
-    );
-    println!(
+    )?;
+    outln!(
         "\nCompensated forward filter R2f' = R2f Hm^-1 (z+1)^2/(4z): needs {} samples of y_d preview",
         d.compensated_forward_preview()
-    );
-    println!("  R2f'  = {:.6}", d.compensated_forward());
-    println!(
+    )?;
+    outln!("  R2f'  = {:.6}", d.compensated_forward())?;
+    outln!(
         "\nRobustness (U1: f = {}, g = {}, {} dB peak at {} Hz; g(N0) = {}):",
-        u1.f, u1.g, u1.peak_db, u1.peak_hz, args.g_n0
-    );
-    println!(
+        u1.f,
+        u1.g,
+        u1.peak_db,
+        u1.peak_hz,
+        args.g_n0
+    )?;
+    outln!(
         "  true inner loops stable: {}; robust stability (3.13): {}; worst margin {:.2} dB at {:.3} Hz",
         if rep.inner_channels_stable {
             "yes"
@@ -323,17 +327,23 @@ pub fn run(args: DesignArgs) -> Result<()> {
         if rep.robustly_stable() { "yes" } else { "NO" },
         worst.stability_margin_db,
         worst.freq_hz
-    );
-    println!(
+    )?;
+    outln!(
         "  {:>9} {:>9} {:>8} {:>9} {:>10} {:>9} {:>14}",
-        "freq_Hz", "l_m", "|h'|", "bound", "margin_dB", "|l0|_dB", "guaranteed_dB"
-    );
+        "freq_Hz",
+        "l_m",
+        "|h'|",
+        "bound",
+        "margin_dB",
+        "|l0|_dB",
+        "guaranteed_dB"
+    )?;
     for f in TABLE_HZ
         .iter()
         .filter(|&&f| f < params.sample_rate_hz / 2.0)
     {
         let Some(p) = rep.at(*f) else { continue };
-        println!(
+        outln!(
             "  {:>9.3} {:>9.4} {:>8.4} {:>9.3} {:>10.2} {:>9.2} {:>14}",
             p.freq_hz,
             p.lm,
@@ -343,10 +353,10 @@ pub fn run(args: DesignArgs) -> Result<()> {
             20.0 * p.l0.log10(),
             p.guaranteed_reduction_db
                 .map_or("n/a (l_m>=1)".to_string(), |v| format!("{v:.2}"))
-        );
+        )?;
     }
-    println!(
+    outln!(
         "  guaranteed_dB: largest error reduction ps(w) that (3.14) guarantees, 20 log10(|l0| (1-g(N0)) (1-l_m))."
-    );
+    )?;
     Ok(())
 }

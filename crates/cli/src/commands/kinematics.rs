@@ -213,7 +213,7 @@ fn check_limits(robot: &Robot, q: &[f64], strict: bool, what: &str) -> Result<bo
         Ok(()) => Ok(true),
         Err(e) if strict => bail!("{what}: {e}"),
         Err(e) => {
-            eprintln!("warning: {what}: {e}");
+            errln!("warning: {what}: {e}");
             Ok(false)
         }
     }
@@ -270,7 +270,7 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
                     within_limits,
                 })
             } else {
-                println!("position_m: {:.9} {:.9} {:.9}", p.x, p.y, p.z);
+                outln!("position_m: {:.9} {:.9} {:.9}", p.x, p.y, p.z)?;
                 if let Robot::Puma600(puma) = &robot {
                     let qv = nalgebra::Vector3::new(q[0], q[1], q[2]);
                     let d = puma.singularity_distances(&p);
@@ -284,12 +284,12 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
                         puma.configuration(&qv)
                             .map_or("singular".to_string(), |c| c.to_string())
                     };
-                    println!("configuration: {config}");
-                    println!(
+                    outln!("configuration: {config}")?;
+                    outln!(
                         "distance to shoulder singularity: {:.3} mm, to elbow singularity: {:.3} mm",
                         d.shoulder_m * 1e3,
                         d.elbow_m * 1e3
-                    );
+                    )?;
                 }
                 Ok(())
             }
@@ -351,13 +351,13 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
                             }
                         })
                         .collect();
-                    println!("q: {}", text.join(", "));
+                    outln!("q: {}", text.join(", "))?;
                     return Ok(());
                 }
                 let text: Vec<String> = q.iter().map(|v| format!("{v:.12}")).collect();
-                println!("q_rad: {}", text.join(" "));
+                outln!("q_rad: {}", text.join(" "))?;
                 let deg: Vec<String> = q.iter().map(|v| format!("{:.6}", v.to_degrees())).collect();
-                println!("q_deg: {}", deg.join(" "));
+                outln!("q_deg: {}", deg.join(" "))?;
                 Ok(())
             }
         }
@@ -406,19 +406,19 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
                         .iter()
                         .map(|p| if *p { "m/m" } else { "m/rad" })
                         .collect();
-                    println!("jacobian, rows x, y, z; columns in {}:", units.join(", "));
+                    outln!("jacobian, rows x, y, z; columns in {}:", units.join(", "))?;
                 } else {
-                    println!("jacobian (m/rad), rows x, y, z:");
+                    outln!("jacobian (m/rad), rows x, y, z:")?;
                 }
                 for row in rows {
                     let text: Vec<String> = row.iter().map(|v| format!("{v:>14.9}")).collect();
-                    println!("{}", text.join(" "));
+                    outln!("{}", text.join(" "))?;
                 }
                 let sv: Vec<String> = singular_values.iter().map(|v| format!("{v:.6e}")).collect();
-                println!("singular values (m/rad): {}", sv.join(" "));
+                outln!("singular values (m/rad): {}", sv.join(" "))?;
                 match condition_number {
-                    Some(c) => println!("condition number: {c:.4e}"),
-                    None => println!("singular: the tool point cannot move in every direction"),
+                    Some(c) => outln!("condition number: {c:.4e}")?,
+                    None => outln!("singular: the tool point cannot move in every direction")?,
                 }
                 Ok(())
             }

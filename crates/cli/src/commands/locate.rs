@@ -332,7 +332,7 @@ pub fn run(args: LocateArgs) -> Result<()> {
                         });
                     match refit {
                         Some((i, f, t)) => {
-                            eprintln!(
+                            errln!(
                                 "{}: line {line}: outlier dropped: the reading of microphone {} \
                                  (the fix with it: {}); the fix without it is written (chi-square \
                                  {:.3} on {}, p-value {:.1e})",
@@ -351,7 +351,7 @@ pub fn run(args: LocateArgs) -> Result<()> {
                         }
                         None => {
                             status = "inconsistent";
-                            eprintln!(
+                            errln!(
                                 "{}: line {line}: inconsistent fix: {}",
                                 args.tof.display(),
                                 describe(&mics.names, &bad, &check)
@@ -391,7 +391,7 @@ pub fn run(args: LocateArgs) -> Result<()> {
                 row.extend(std::iter::repeat_n(String::new(), 3));
                 row.push(status_of(&e).into());
                 out.write_record(&row)?;
-                eprintln!("{}: line {line}: no fix: {e}", args.tof.display());
+                errln!("{}: line {line}: no fix: {e}", args.tof.display());
                 failed += 1;
                 if matches!(
                     e,
@@ -415,7 +415,7 @@ pub fn run(args: LocateArgs) -> Result<()> {
         );
     }
     if inconsistent > 0 {
-        eprintln!(
+        errln!(
             "warning: {inconsistent} of {ok} fixes are inconsistent with the stated TOF noise \
              (chi-square p-value below {:e}; status `inconsistent`): their covariance is not \
              their uncertainty",
@@ -423,7 +423,7 @@ pub fn run(args: LocateArgs) -> Result<()> {
         );
     }
     if dropped > 0 {
-        eprintln!(
+        errln!(
             "{dropped} of {ok} fixes dropped their likely outlier (--drop-outlier; status \
              `outlier_dropped`, worst_microphone names the dropped reading)"
         );
@@ -433,7 +433,7 @@ pub fn run(args: LocateArgs) -> Result<()> {
         Some(path) => {
             write_atomically(path, &bytes)
                 .with_context(|| format!("writing --out {}", path.display()))?;
-            eprintln!(
+            errln!(
                 "{ok} fixes, {failed} rows without a fix -> {}",
                 path.display()
             );

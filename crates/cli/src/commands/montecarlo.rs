@@ -273,7 +273,7 @@ where
         write_atomically(path, text.as_bytes())?;
     }
     if args.shard.is_some() && args.out.is_none() {
-        eprintln!("note: a shard's result is only useful with --out FILE, to merge later");
+        errln!("note: a shard's result is only useful with --out FILE, to merge later");
     }
     report(&result, args.json, runs.end - runs.start < args.runs)
 }
@@ -380,18 +380,23 @@ fn report(result: &MonteCarloResult, json: bool, partial: bool) -> Result<()> {
             thesis_table_8_4: thesis,
         });
     }
-    println!(
+    outln!(
         "{}: {} of {} runs, base seed {}{}",
         result.scenario,
         result.records.len(),
         result.total_runs,
         result.base_seed,
         if partial { " (one shard)" } else { "" }
-    );
-    println!(
+    )?;
+    outln!(
         "  {:<40} {:>10} {:>10} {:>10} {:>10} {:>23}",
-        "metric", "mean", "std", "min", "max", "95% CI of the mean"
-    );
+        "metric",
+        "mean",
+        "std",
+        "min",
+        "max",
+        "95% CI of the mean"
+    )?;
     // A statistic the runs do not define (0 runs in a shard, 1 run for the spread) is "n/a".
     let cell = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{v:.5}"));
     for m in &metrics {
@@ -399,24 +404,24 @@ fn report(result: &MonteCarloResult, json: bool, partial: bool) -> Result<()> {
             (Some(lo), Some(hi)) => format!("[{lo:.5}, {hi:.5}]"),
             _ => "n/a".into(),
         };
-        println!(
+        outln!(
             "  {:<40} {:>10} {:>10} {:>10} {:>10}   {ci}",
             m.name,
             cell(m.mean),
             cell(m.std),
             cell(m.min),
             cell(m.max)
-        );
+        )?;
     }
     if !thesis.is_empty() {
         let inside = thesis
             .iter()
             .filter(|t| t.inside_min_max == Some(true))
             .count();
-        println!(
+        outln!(
             "  thesis Table 8.4 (one realization each): {inside} of {} values inside the runs' [min, max]",
             thesis.len()
-        );
+        )?;
         for t in &thesis {
             let place = match (t.inside_min_max, t.percentile) {
                 (Some(true), Some(p)) => format!("inside, percentile {p:.1}"),
@@ -424,7 +429,7 @@ fn report(result: &MonteCarloResult, json: bool, partial: bool) -> Result<()> {
                 (Some(false), _) => "below the min".into(),
                 _ => "n/a".into(),
             };
-            println!("  {:<40} {:>10.3}   {place}", t.metric, t.thesis_mm);
+            outln!("  {:<40} {:>10.3}   {place}", t.metric, t.thesis_mm)?;
         }
     }
     Ok(())

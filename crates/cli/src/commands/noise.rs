@@ -175,12 +175,14 @@ fn run_covariance(args: CovarianceArgs) -> Result<()> {
     if args.json {
         return print_json(&out);
     }
-    println!(
+    outln!(
         "P_II(a, b) = {:.10e} m^2 (unit kernel amplitude, {} kernel, D = {} m)",
-        out.covariance, out.kernel, out.correlation_distance_m
-    );
-    println!("P_II(a, a) = {:.10e} m^2, P_II(b, b) = {:.10e} m^2", va, vb);
-    println!("correlation C = {:.6}", out.correlation);
+        out.covariance,
+        out.kernel,
+        out.correlation_distance_m
+    )?;
+    outln!("P_II(a, a) = {:.10e} m^2, P_II(b, b) = {:.10e} m^2", va, vb)?;
+    outln!("correlation C = {:.6}", out.correlation)?;
     Ok(())
 }
 
@@ -268,16 +270,16 @@ fn run_compensation(args: CompensationArgs) -> Result<()> {
     } else {
         format!("gains (references 1..{})", refs.len())
     };
-    println!("microphone  correlation  residual STD ratio  {header}");
+    outln!("microphone  correlation  residual STD ratio  {header}")?;
     for m in &out.microphones {
         let gains: Vec<String> = m.gain.iter().map(|g| format!("{g:.4}")).collect();
-        println!(
+        outln!(
             "{:<10}  {:>11.4}  {:>18.4}  {}",
             m.name,
             m.correlation,
             m.residual_std_ratio,
             gains.join("  ")
-        );
+        )?;
     }
     Ok(())
 }
@@ -619,7 +621,7 @@ fn run_fit(args: FitArgs) -> Result<()> {
     };
     let out = fit_out(&id, &geometry, period, n, detrend);
     for w in &out.warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     if detrend {
         for c in out
@@ -627,7 +629,7 @@ fn run_fit(args: FitArgs) -> Result<()> {
             .iter()
             .filter(|c| c.trend_variance_fraction > 0.05)
         {
-            eprintln!(
+            errln!(
                 "note: channel {}: the line removed (a drift of {:.3} us per hour) carried {:.0} % of its variance (--no-detrend keeps it)",
                 c.column,
                 c.trend_s_per_s * 3600.0 * 1e6,
@@ -638,7 +640,7 @@ fn run_fit(args: FitArgs) -> Result<()> {
     if args.json {
         print_json(&out)?;
     } else {
-        print_fit(&out, &id);
+        print_fit(&out, &id)?;
     }
     if let Some(path) = &args.out {
         if !out.correlated_component {
@@ -655,7 +657,7 @@ fn run_fit(args: FitArgs) -> Result<()> {
         let header = model_header(&out, &args.tof, args.order, detrend);
         write_atomically(path, file.to_toml(&header).as_bytes())?;
         if !args.json {
-            println!("noise model written to {}", path.display());
+            outln!("noise model written to {}", path.display())?;
         }
     }
     Ok(())
@@ -953,25 +955,28 @@ fn spread_text(r: &RootEstimate) -> String {
     text
 }
 
-fn print_fit(out: &FitOut, id: &Identification) {
-    println!(
+fn print_fit(out: &FitOut, id: &Identification) -> Result<()> {
+    outln!(
         "turbulence STD at 1 m: {:.4} us (relative standard error {:.1} %)",
         out.std_at_1m_s * 1e6,
         100.0 * out.std_relative_standard_error
-    );
+    )?;
     match (out.correlation_distance_m, out.correlation_distance_range_m) {
-        (Some(d), Some(r)) => println!(
+        (Some(d), Some(r)) => outln!(
             "correlation distance ({} kernel): {d:.3} m (95 % interval {:.3}..{:.3} m; rms misfit {:.3})",
-            out.kernel, r[0], r[1], out.space_fit_rms
-        ),
-        _ => println!(
+            out.kernel,
+            r[0],
+            r[1],
+            out.space_fit_rms
+        )?,
+        _ => outln!(
             "correlation distance ({} kernel): undetermined (the channels do not constrain it); the STD at 1 m assumes D = {} m",
             out.kernel,
             out.correlation_distance_assumed_m.unwrap_or(f64::NAN)
-        ),
+        )?,
     }
     if let Some(k) = &out.kernel_test {
-        println!(
+        outln!(
             "kernel test: chi-square {:.1} on {} degrees of freedom (p-value {:.2e}){}",
             k.chi_square,
             k.degrees_of_freedom,
@@ -981,33 +986,35 @@ fn print_fit(out: &FitOut, id: &Identification) {
             } else {
                 ": the kernel fits the channels' covariances"
             }
-        );
+        )?;
     }
     if !out.correlated_component {
-        println!(
+        outln!(
             "time model: no correlated component: the recording is indistinguishable from white noise at this sampling (likelihood ratio {:.1} < {WHITENESS_THRESHOLD}); STD {:.4} us is the whole variance",
             out.likelihood_ratio_vs_white,
             out.std_at_1m_s * 1e6
-        );
-        return;
+        )?;
+        return Ok(());
     }
-    println!(
+    outln!(
         "time model (s = 2 pi f; {} Whittle fit over {} Fourier frequencies {:.4}..{:.3} Hz):",
         out.time_fit_method,
         out.fourier_frequencies,
         out.frequency_range_hz[0],
         out.frequency_range_hz[1]
-    );
+    )?;
     for (p, r) in out.poles_hz.iter().zip(&id.time_fit.poles) {
-        println!("  pole {:+.5} {:+.5}j Hz  {}", p[0], p[1], spread_text(r));
+        outln!("  pole {:+.5} {:+.5}j Hz  {}", p[0], p[1], spread_text(r))?;
     }
     for (z, r) in out.zeros_hz.iter().zip(&id.time_fit.zeros) {
-        println!("  zero {:+.5} {:+.5}j Hz  {}", z[0], z[1], spread_text(r));
+        outln!("  zero {:+.5} {:+.5}j Hz  {}", z[0], z[1], spread_text(r))?;
     }
-    println!(
+    outln!(
         "  dominant time constant {:.2} s, spectrum fit rms {:.2} dB (48 bands), {:.0} effective samples",
-        out.dominant_time_constant_s, out.spectrum_fit_rms_db, out.effective_samples
-    );
+        out.dominant_time_constant_s,
+        out.spectrum_fit_rms_db,
+        out.effective_samples
+    )?;
     let white_spread = if out.white_variance_fraction_ln_sd <= IDENTIFIED_LN_SD {
         format!("within x{:.2}", out.white_variance_fraction_ln_sd.exp())
     } else {
@@ -1016,10 +1023,11 @@ fn print_fit(out: &FitOut, id: &Identification) {
             out.white_variance_fraction_ln_sd
         )
     };
-    println!(
+    outln!(
         "  white component (background, reverberation): {:.2} % of the variance ({white_spread})",
         100.0 * out.white_variance_fraction,
-    );
+    )?;
+    Ok(())
 }
 
 /// Runs the subcommand.

@@ -63,25 +63,30 @@ pub fn run(args: PlaceMicsArgs) -> Result<()> {
     if args.json {
         return print_json(&out);
     }
-    println!(
+    outln!(
         "J = trace(P_ss) = {:.6} (unit TOF noise; lower bound 9/N = {:.6})",
         p.cost,
         9.0 / args.count as f64
-    );
+    )?;
     if args.common_mode {
-        println!(
+        outln!(
             "common-mode insensitive: |sum of directions| = {:.1e}",
             p.common_mode_residual()
-        );
+        )?;
     }
-    println!(
+    outln!(
         "{:>4} {:>10} {:>10} {:>10} {:>10} {:>10}",
-        "mic", "x", "y", "z", "phi_deg", "theta_deg"
-    );
+        "mic",
+        "x",
+        "y",
+        "z",
+        "phi_deg",
+        "theta_deg"
+    )?;
     for (i, d) in p.directions.iter().enumerate() {
         let phi = d.y.atan2(d.x).to_degrees();
         let theta = d.z.clamp(-1.0, 1.0).asin().to_degrees();
-        println!(
+        outln!(
             "{:>4} {:>10.6} {:>10.6} {:>10.6} {:>10.3} {:>10.3}",
             format!("M{}", i + 1),
             d.x,
@@ -89,7 +94,7 @@ pub fn run(args: PlaceMicsArgs) -> Result<()> {
             d.z,
             phi,
             theta
-        );
+        )?;
     }
     Ok(())
 }

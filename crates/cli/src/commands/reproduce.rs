@@ -76,17 +76,17 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         })?;
     } else {
         for c in &json.checks {
-            println!(
+            outln!(
                 "{:<9} {:<40} ours {:<14} thesis {:<28} tol {}",
                 c.status.label(),
                 c.id,
                 with_unit(&fmt_sig(c.ours, 5), &c.unit),
                 c.thesis,
                 c.tolerance.describe(&c.unit),
-            );
+            )?;
         }
         for m in &json.missing {
-            println!("missing   {} ({}): {}", m.experiment, m.source, m.reason);
+            outln!("missing   {} ({}): {}", m.experiment, m.source, m.reason)?;
         }
     }
     let count = |label: &str| {
@@ -95,7 +95,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
             .filter(|c| c.status.label() == label)
             .count()
     };
-    eprintln!(
+    errln!(
         "{} checks: {} pass, {} FAIL, {} deviation, {} reported; {} not reproduced; \
          wrote {written} files to {} in {elapsed:.2} s; open {}",
         json.checks.len(),
@@ -110,7 +110,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
     let failures = report.failures();
     if args.check && !failures.is_empty() {
         for c in &failures {
-            eprintln!(
+            errln!(
                 "FAIL {}: ours {} vs thesis {} (tolerance {}; {})",
                 c.id,
                 with_unit(&fmt_sig(c.ours, 5), &c.unit),

@@ -103,12 +103,12 @@ impl From<CovarianceArg> for RealizationCovariance {
 pub fn run(args: SimulateArgs) -> Result<()> {
     if args.list {
         for (name, description) in preset_list() {
-            println!("{name:<32} {description}");
+            outln!("{name:<32} {description}")?;
         }
         for name in open_loop_preset_names() {
-            println!(
+            outln!(
                 "{name:<32} EKF outside the loop (Sec. 8.3.1, Table 8.4); --compensated, --seed N, --realization-covariance"
-            );
+            )?;
         }
         return Ok(());
     }
@@ -168,9 +168,9 @@ pub fn run(args: SimulateArgs) -> Result<()> {
     if args.json {
         print_json(&output.summary)
     } else {
-        print_summary(&output.summary, simulation.scenario());
+        print_summary(&output.summary, simulation.scenario())?;
         if let Some(dir) = &args.out {
-            println!("wrote the run report {}", dir.join("index.html").display());
+            outln!("wrote the run report {}", dir.join("index.html").display())?;
         }
         Ok(())
     }
@@ -217,17 +217,17 @@ fn headline(args: &SimulateArgs) -> Result<()> {
     if args.json {
         print_json(&summaries)?;
     } else {
-        println!(
+        outln!(
             "The complete system, TC1-KP1-NC1 (thesis Sec. 8.4; compare Table 8.4), after the 1 s acceleration phase:"
-        );
-        println!(
+        )?;
+        outln!(
             "  {:<24} {:>26} {:>26} {:>26} {:>26}",
             "(mm, x y z)",
             "tracking error max",
             "tracking error STD",
             "estimation error max",
             "estimation error STD"
-        );
+        )?;
     }
     for (name, s) in HEADLINE.iter().zip(&summaries) {
         let (t, e) = (
@@ -241,13 +241,13 @@ fn headline(args: &SimulateArgs) -> Result<()> {
             } else {
                 "regular"
             };
-            println!(
+            outln!(
                 "  {label:<24} {:>26} {:>26} {:>26} {:>26}",
                 cells(t.max),
                 cells(t.std),
                 cells(e.max),
                 cells(e.std)
-            );
+            )?;
         }
         page.push_str(&format!(
             "<tr><td><a href=\"{name}/index.html\">{name}</a></td>"
@@ -263,10 +263,10 @@ fn headline(args: &SimulateArgs) -> Result<()> {
                    Ch. 9: max about 0.4 mm uncompensated, about 0.15 mm near a reference sender.</p></body></html>\n");
     write_atomically(&out_root.join("index.html"), page.as_bytes())?;
     if !args.json {
-        println!(
+        outln!(
             "  thesis Table 8.4 STD: regular 0.10 0.12 0.13, compensated 0.034 0.038 0.052 (one realization each)"
-        );
-        println!("wrote {}", out_root.join("index.html").display());
+        )?;
+        outln!("wrote {}", out_root.join("index.html").display())?;
     }
     Ok(())
 }
@@ -302,7 +302,7 @@ fn run_open_loop_preset(name: &str, args: &SimulateArgs) -> Result<()> {
     if args.json {
         return print_json(&summary);
     }
-    println!(
+    outln!(
         "{} ({}, seed {}, {:.0} s simulated, q_a = {:.3e} m^2/s^3, noise realization {})",
         summary.scenario,
         if summary.compensated {
@@ -314,21 +314,23 @@ fn run_open_loop_preset(name: &str, args: &SimulateArgs) -> Result<()> {
         summary.duration_s,
         summary.qa_m2_per_s3,
         summary.noise_realization
-    );
+    )?;
     let row = |label: &str, v: [f64; 3]| {
-        println!("  {label:<34} {:>10.4} {:>10.4} {:>10.4}", v[0], v[1], v[2])
+        outln!("  {label:<34} {:>10.4} {:>10.4} {:>10.4}", v[0], v[1], v[2])
     };
-    println!("  {:<34} {:>10} {:>10} {:>10}", "(mm)", "x", "y", "z");
-    row("estimation error max", summary.estimation_error_mm.max);
-    row("estimation error std", summary.estimation_error_mm.std);
+    outln!("  {:<34} {:>10} {:>10} {:>10}", "(mm)", "x", "y", "z")?;
+    row("estimation error max", summary.estimation_error_mm.max)?;
+    row("estimation error std", summary.estimation_error_mm.std)?;
     row(
         "kinematic error T - T_hat rms",
         summary.kinematic_error_mm.rms,
-    );
-    println!(
+    )?;
+    outln!(
         "  gated readings: {}, missing: {}, estimator errors: {}",
-        summary.rejected, summary.missing, summary.estimator_errors
-    );
+        summary.rejected,
+        summary.missing,
+        summary.estimator_errors
+    )?;
     Ok(())
 }
 
@@ -341,11 +343,11 @@ fn write_and_announce_recording(
 ) -> Result<()> {
     write_recording(dir, recording, ctx)?;
     if !json {
-        println!(
+        outln!(
             "wrote the readings to {}; track them with\n  {}",
             dir.display(),
             track_command(dir, recording, ctx)
-        );
+        )?;
     }
     Ok(())
 }
@@ -385,61 +387,63 @@ pub fn load_scenario(path: &Path) -> Result<Scenario> {
     )?)
 }
 
-fn print_summary(s: &Summary, scenario: &Scenario) {
-    println!(
+fn print_summary(s: &Summary, scenario: &Scenario) -> Result<()> {
+    outln!(
         "scenario: {} ({:.1} s simulated, {} controller samples)",
-        s.scenario, s.duration_s, s.controller_samples
-    );
+        s.scenario,
+        s.duration_s,
+        s.controller_samples
+    )?;
     if !scenario.description.is_empty() {
-        println!("  {}", scenario.description);
+        outln!("  {}", scenario.description)?;
     }
     if let Some(r) = s.noise_realization {
-        println!("  noise realization: {r} (channel covariance, Sec. 8.1.3)");
+        outln!("  noise realization: {r} (channel covariance, Sec. 8.1.3)")?;
     }
     let row = |label: &str, v: [f64; 3]| {
-        println!("  {label:<34} {:>10.4} {:>10.4} {:>10.4}", v[0], v[1], v[2])
+        outln!("  {label:<34} {:>10.4} {:>10.4} {:>10.4}", v[0], v[1], v[2])
     };
-    println!("  {:<34} {:>10} {:>10} {:>10}", "(mm)", "x", "y", "z");
-    row("tracking error max", s.tracking_error_mm.max);
-    row("tracking error std", s.tracking_error_mm.std);
-    row("tracking error rms", s.tracking_error_mm.rms);
+    outln!("  {:<34} {:>10} {:>10} {:>10}", "(mm)", "x", "y", "z")?;
+    row("tracking error max", s.tracking_error_mm.max)?;
+    row("tracking error std", s.tracking_error_mm.std)?;
+    row("tracking error rms", s.tracking_error_mm.rms)?;
     row(
         &format!("tracking error max after {:.2} s", s.settle_time_s),
         s.tracking_error_after_settle_mm.max,
-    );
+    )?;
     row(
         &format!("tracking error std after {:.2} s", s.settle_time_s),
         s.tracking_error_after_settle_mm.std,
-    );
-    row("kinematic error T - T_hat rms", s.kinematic_error_mm.rms);
-    row("kinematic error T - T_hat max", s.kinematic_error_mm.max);
+    )?;
+    row("kinematic error T - T_hat rms", s.kinematic_error_mm.rms)?;
+    row("kinematic error T - T_hat max", s.kinematic_error_mm.max)?;
     if scenario.sensor.is_some() {
         row(
             "estimation error std after settle",
             s.estimation_error_after_settle_mm.std,
-        );
+        )?;
         row(
             "estimation error max after settle",
             s.estimation_error_after_settle_mm.max,
-        );
+        )?;
     }
     for f in &s.faults {
-        println!("  fault: {}", f.description);
+        outln!("  fault: {}", f.description)?;
         match fault_window_errors(&f.during) {
-            Some(e) => println!("    during: {e}"),
-            None => println!("    during: no samples during the fault (it starts after the run)"),
+            Some(e) => outln!("    during: {e}")?,
+            None => outln!("    during: no samples during the fault (it starts after the run)")?,
         }
         match fault_window_errors(&f.after) {
-            Some(e) => println!("    the {:.0} s after: {e}", f.after.to_s - f.after.from_s),
+            Some(e) => outln!("    the {:.0} s after: {e}", f.after.to_s - f.after.from_s)?,
             None => {
-                println!("    after: no samples after the fault (the run ends with it or before)")
+                outln!("    after: no samples after the fault (the run ends with it or before)")?
             }
         }
     }
     if let Some(c) = s.fault_counts
         && !s.faults.is_empty()
     {
-        println!(
+        outln!(
             "  readings affected: {} dropped, {} blocked, {} echoes, {} slipped, {} moved back \
              by the slip recovery, {} withheld from the filter (channel excluded), {} reference \
              readings lost",
@@ -450,11 +454,12 @@ fn print_summary(s: &Summary, scenario: &Scenario) {
             c.slips_recovered,
             c.withheld,
             c.reference_lost
-        );
+        )?;
     }
     for w in &s.warnings {
-        println!("  warning: {w}");
+        outln!("  warning: {w}")?;
     }
+    Ok(())
 }
 
 /// The errors of a fault window, `None` when it has no samples (outside the run).

@@ -8,7 +8,7 @@
 //! `ultrapose_estimation::tracking` (the tracker); this module wires them to files.
 
 use std::fs::File;
-use std::io::{BufRead, BufReader, BufWriter, Read, Write};
+use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow, bail};
@@ -406,14 +406,14 @@ impl std::fmt::Display for Secs {
 /// renamed at the end for a regular file or a new path, written straight through for a FIFO
 /// or device, the target of a symbolic link).
 enum Sink {
-    Stdout(BufWriter<std::io::Stdout>, bool),
+    Stdout(crate::output::StdoutWriter, bool),
     File(OutputFile, bool),
 }
 
 impl Sink {
     fn open(out: Option<&str>, flush_each: bool) -> Result<Self> {
         match out {
-            None | Some("-") => Ok(Sink::Stdout(BufWriter::new(std::io::stdout()), flush_each)),
+            None | Some("-") => Ok(Sink::Stdout(crate::output::StdoutWriter::new(), flush_each)),
             Some(p) => Ok(Sink::File(
                 // Every line is a complete estimate: an interrupted live run keeps them.
                 OutputFile::create(Path::new(p))
@@ -671,7 +671,7 @@ pub fn run(args: TrackArgs) -> Result<()> {
     match result {
         Ok(()) => {
             sink.finish()?;
-            eprintln!(
+            errln!(
                 "{}",
                 serde_json::json!({ "summary": serde_json::to_value(&summary)? })
             );
@@ -1055,7 +1055,7 @@ impl<'a> Run<'a> {
                 && self.args.input == "-"
             {
                 for w in self.timing_warnings() {
-                    eprintln!("warning: {w}");
+                    errln!("warning: {w}");
                     self.warned_early = true;
                 }
             }
@@ -1159,7 +1159,7 @@ impl<'a> Run<'a> {
         warnings.extend(self.reference_warnings());
         warnings.extend(self.fault_warnings());
         for w in &warnings {
-            eprintln!("warning: {w}");
+            errln!("warning: {w}");
         }
         self.summary.warnings = warnings;
         Ok(())
@@ -1582,7 +1582,7 @@ impl<'a> Run<'a> {
         if let Some(e) = too_far {
             let count = self.summary.joints_inconsistent.get_or_insert(0);
             if *count == 0 {
-                eprintln!(
+                errln!(
                     "warning: {}: line {line}: the measured position is {:.1} mm from the \
                      nominal position of --joints {} (kinematic error ({:.1}, {:.1}, {:.1}) mm; \
                      a calibration error is millimetres): the joints do not match the \
