@@ -14,6 +14,8 @@
 //!   far ([`OnInterrupt`]); then the signal takes its default action. No temporary file is
 //!   left behind.
 //!
+//! Input files read whole go through [`read_text_file`], which bounds their size.
+//!
 //! [`check_not_an_input`] refuses an output path that is the same file as one of the command's
 //! inputs (before anything is computed or written).
 
@@ -392,6 +394,28 @@ pub fn write_atomically(path: &Path, contents: &[u8]) -> Result<()> {
     let mut out = OutputFile::create(path)?;
     out.write_all(contents)?;
     out.finish()
+}
+
+/// The largest data file read as a whole (a rows CSV of `calibrate-robot solve`, a Monte
+/// Carlo shard), bytes: 64 MiB, some hundred thousand rows or runs.
+pub const MAX_DATA_FILE_BYTES: usize = 64 << 20;
+
+/// Reads the text file `path` whole, refusing one of more than `max_bytes` bytes after
+/// reading one byte past the limit (`ultrapose_input::MAX_FILE_BYTES` for TOML files:
+/// scenarios, robot files, plans), with an error located where the limit is passed. A UTF-8
+/// byte-order mark at the start is dropped (spreadsheets and some editors write one).
+///
+/// # Errors
+/// The file cannot be opened or read, is longer than `max_bytes`, or is not UTF-8; the message
+/// names the path.
+pub fn read_text_file(path: &Path, max_bytes: usize) -> Result<String> {
+    let name = path.display().to_string();
+    let f = File::open(path).with_context(|| format!("reading {name}"))?;
+    let text = ultrapose_input::read_text(f, &name, max_bytes)?;
+    Ok(match text.strip_prefix('\u{feff}') {
+        Some(rest) => rest.to_string(),
+        None => text,
+    })
 }
 
 /// Refuses `output` (given as `output_flag`) when it is the same regular file as one of

@@ -4,97 +4,9 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn run_in(dir: &Path, args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_ultrapose"))
-        .current_dir(dir)
-        .args(args)
-        .output()
-        .expect("run ultrapose")
-}
-
-/// A directory with the inputs of every command form: a simulated recording (`rec/`), a
-/// calibration plan, its rows and recording (`robot-rec/`), and two Monte Carlo shards.
-fn fixtures(tag: &str) -> PathBuf {
-    let d = common::temp_dir(tag);
-    let docs = repo().join("docs/examples");
-    let scenario = repo().join("scenarios/tc1-kp1.toml");
-    let installation = docs.join("user-installation.toml");
-    let setup: Vec<Vec<String>> = vec![
-        vec![
-            "simulate".into(),
-            installation.display().to_string(),
-            "--record".into(),
-            "rec".into(),
-        ],
-        vec![
-            "calibrate-robot",
-            "plan",
-            "--poses",
-            "6",
-            "--dwell",
-            "10",
-            "--out",
-            "plan.toml",
-        ]
-        .into_iter()
-        .map(String::from)
-        .collect(),
-        vec![
-            "calibrate-robot",
-            "simulate",
-            "--plan",
-            "plan.toml",
-            "--errors",
-            "kp1",
-            "--seed",
-            "2",
-            "--out",
-            "rows.csv",
-            "--record",
-            "robot-rec",
-        ]
-        .into_iter()
-        .map(String::from)
-        .collect(),
-        vec![
-            "montecarlo".into(),
-            scenario.display().to_string(),
-            "--runs".into(),
-            "2".into(),
-            "--shard".into(),
-            "1/2".into(),
-            "--out".into(),
-            "s1.json".into(),
-        ],
-        vec![
-            "montecarlo".into(),
-            scenario.display().to_string(),
-            "--runs".into(),
-            "2".into(),
-            "--shard".into(),
-            "2/2".into(),
-            "--out".into(),
-            "s2.json".into(),
-        ],
-    ];
-    for args in &setup {
-        let args: Vec<&str> = args.iter().map(String::as_str).collect();
-        let out = run_in(&d, &args);
-        assert!(
-            out.status.success(),
-            "{args:?}: {}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
-    d
-}
+use common::{args_of, fixtures};
 
 /// Every text-output command form, with `{docs}` and `{scenarios}` standing for the
 /// repository's directories.
@@ -140,17 +52,6 @@ const FORMS: &[&str] = &[
     "track --mics rec/mics.toml --reference rec/ref.toml --input rec/measurements.csv \
      --sample-period-s 0.02",
 ];
-
-fn args_of(form: &str) -> Vec<String> {
-    let docs = repo().join("docs/examples").display().to_string();
-    let scenarios = repo().join("scenarios").display().to_string();
-    form.split_whitespace()
-        .map(|a| {
-            a.replace("{docs}", &docs)
-                .replace("{scenarios}", &scenarios)
-        })
-        .collect()
-}
 
 #[cfg(target_os = "linux")]
 #[test]

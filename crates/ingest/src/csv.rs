@@ -392,13 +392,14 @@ impl<R: BufRead> CsvReader<R> {
             Err(e) => return Err(io(&st, 0, e)),
             Ok(None) => return Err(st.header_error(1, "empty input: no format line".into())),
             Ok(Some((_, Line::Text(t)))) => parse_magic(&st, 1, t)?,
+            Ok(Some((_, Line::TooLong))) => {
+                let max = lines.max_bytes();
+                return Err(st.header_error(1, format!("format line longer than {max} bytes")));
+            }
             Ok(Some(_)) => {
                 return Err(st.header_error(
                     1,
-                    format!(
-                        "format line too long or not UTF-8{}",
-                        encoding_hint(lines.bytes())
-                    ),
+                    format!("format line not UTF-8{}", encoding_hint(lines.bytes())),
                 ));
             }
         };

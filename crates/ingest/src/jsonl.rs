@@ -71,13 +71,14 @@ impl<R: BufRead> JsonLinesReader<R> {
             }
             Ok(None) => return Err(st.header_error(1, "empty input: no header line".into())),
             Ok(Some((_, Line::Text(t)))) => t,
+            Ok(Some((_, Line::TooLong))) => {
+                let max = lines.max_bytes();
+                return Err(st.header_error(1, format!("header line longer than {max} bytes")));
+            }
             Ok(Some(_)) => {
                 return Err(st.header_error(
                     1,
-                    format!(
-                        "header line too long or not UTF-8{}",
-                        encoding_hint(lines.bytes())
-                    ),
+                    format!("header line not UTF-8{}", encoding_hint(lines.bytes())),
                 ));
             }
         };

@@ -6,7 +6,8 @@ use std::io::BufRead;
 pub(crate) enum Line<'a> {
     /// A complete line (without `\n` or `\r\n`).
     Text(&'a str),
-    /// A line longer than the limit (its bytes were discarded up to the newline).
+    /// A line longer than the limit: reported as soon as the limit is passed, without reading
+    /// the rest of the line; the next call discards that rest (see [`LineReader::next_line`]).
     TooLong,
     /// A line that is not UTF-8.
     NotUtf8,
@@ -15,8 +16,17 @@ pub(crate) enum Line<'a> {
 /// The UTF-8 byte-order mark, which spreadsheets and some editors write at the start of a file.
 const BOM: &[u8] = b"\xEF\xBB\xBF";
 
+/// How much longer than its limit a line may be and still be skipped: a line that has no
+/// line end within `SKIP_FACTOR * max_bytes` bytes ends the input with an error instead.
+pub(crate) const SKIP_FACTOR: usize = 64;
+
 /// Reads `\n`-terminated lines from a [`BufRead`] into one reused buffer of at most
 /// `max_bytes` bytes; longer lines are reported (and skipped) without being stored.
+///
+/// Memory and time per line are bounded: a line is reported too long as soon as it passes
+/// `max_bytes` (a reader that refuses it reads no further); a reader that skips it has the
+/// rest discarded at the next call, up to [`SKIP_FACTOR`] times the limit, beyond which the
+/// input is refused as having no line ends (binary data, or a device such as `/dev/zero`).
 ///
 /// A UTF-8 byte-order mark at the start of the input (line 1) is dropped, so every reader
 /// accepts the files that spreadsheets save as "CSV UTF-8"; columns count from after it.
@@ -29,6 +39,8 @@ pub(crate) struct LineReader<R> {
     max_bytes: usize,
     /// The line last returned ended at the end of the input without a `\n`.
     unterminated: bool,
+    /// The line last returned was too long and its rest is not yet read.
+    rest_pending: bool,
 }
 
 impl<R: BufRead> LineReader<R> {
@@ -40,6 +52,7 @@ impl<R: BufRead> LineReader<R> {
             line: 0,
             max_bytes,
             unterminated: false,
+            rest_pending: false,
         }
     }
 
@@ -66,12 +79,57 @@ impl<R: BufRead> LineReader<R> {
         self.unterminated
     }
 
+    /// Discards the rest of a too-long line, up to its `\n`.
+    ///
+    /// # Errors
+    /// No line end within [`SKIP_FACTOR`] times the limit (an `InvalidData` error naming the
+    /// line and both sizes), or a read error.
+    fn discard_rest(&mut self) -> std::io::Result<()> {
+        let cap = self.max_bytes.saturating_mul(SKIP_FACTOR);
+        let mut discarded = self.max_bytes;
+        loop {
+            let avail = match self.inner.fill_buf() {
+                Ok(a) => a,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(e),
+            };
+            if avail.is_empty() {
+                return Ok(());
+            }
+            let (n, found) = match avail.iter().position(|&b| b == b'\n') {
+                Some(i) => (i + 1, true),
+                None => (avail.len(), false),
+            };
+            self.inner.consume(n);
+            if found {
+                return Ok(());
+            }
+            discarded = discarded.saturating_add(n);
+            if discarded > cap {
+                return Err(std::io::Error::new(
+                    std::io::ErrorKind::InvalidData,
+                    format!(
+                        "line {} is longer than {} bytes and has no line end within {cap} \
+                         bytes: binary data, or a device such as /dev/zero, not lines of text",
+                        self.line, self.max_bytes
+                    ),
+                ));
+            }
+        }
+    }
+
     /// The next line, or `None` at the end of the input.
+    ///
+    /// # Errors
+    /// A read error, or the rest of a too-long line returned before has no line end within
+    /// [`SKIP_FACTOR`] times the limit (`InvalidData`).
     pub(crate) fn next_line(&mut self) -> std::io::Result<Option<(u64, Line<'_>)>> {
         self.buf.clear();
         self.start = 0;
         self.unterminated = false;
-        let mut too_long = false;
+        if std::mem::take(&mut self.rest_pending) {
+            self.discard_rest()?;
+        }
         let mut any = false;
         loop {
             let avail = match self.inner.fill_buf() {
@@ -91,14 +149,17 @@ impl<R: BufRead> LineReader<R> {
                 Some(i) => (&avail[..i], Some(i + 1)),
                 None => (avail, None),
             };
-            if !too_long {
-                if self.buf.len() + chunk.len() > self.max_bytes {
-                    too_long = true;
-                    self.buf.clear();
-                } else {
-                    self.buf.extend_from_slice(chunk);
-                }
+            if self.buf.len() + chunk.len() > self.max_bytes {
+                // Reported now, however long the rest is: a reader that refuses the line
+                // reads no further.
+                let take = self.max_bytes - self.buf.len();
+                self.inner.consume(take);
+                self.buf.clear();
+                self.line += 1;
+                self.rest_pending = true;
+                return Ok(Some((self.line, Line::TooLong)));
             }
+            self.buf.extend_from_slice(chunk);
             let n = found.unwrap_or(avail.len());
             self.inner.consume(n);
             if found.is_some() {
@@ -106,9 +167,6 @@ impl<R: BufRead> LineReader<R> {
             }
         }
         self.line += 1;
-        if too_long {
-            return Ok(Some((self.line, Line::TooLong)));
-        }
         if self.buf.last() == Some(&b'\r') {
             self.buf.pop();
         }
@@ -146,7 +204,7 @@ mod tests {
 
     #[test]
     fn long_line_across_small_buffers() {
-        let mut data = vec![b'x'; 10_000];
+        let mut data = vec![b'x'; 6_000];
         data.push(b'\n');
         data.extend_from_slice(b"ok\n");
         let r = std::io::BufReader::with_capacity(7, &data[..]);
@@ -194,6 +252,38 @@ mod tests {
         // A too-long line keeps no bytes.
         let mut r = LineReader::new(&[b'x'; 100][..], 16);
         assert!(matches!(r.next_line().unwrap(), Some((1, Line::TooLong))));
-        assert!(r.bytes().is_empty() && r.unterminated());
+        assert!(r.bytes().is_empty());
+        assert!(r.next_line().unwrap().is_none());
+    }
+
+    /// An endless input without line ends (`/dev/zero`): the first line is reported too long
+    /// after `max_bytes` bytes, and skipping it ends with an error after `SKIP_FACTOR` times
+    /// that, instead of reading for ever.
+    #[test]
+    fn an_endless_line_is_reported_at_the_limit_and_refused_when_skipped() {
+        let mut r = LineReader::new(std::io::BufReader::new(std::io::repeat(0)), 64);
+        assert!(matches!(r.next_line().unwrap(), Some((1, Line::TooLong))));
+        let e = match r.next_line() {
+            Err(e) => e,
+            Ok(_) => panic!("an endless line was skipped"),
+        };
+        assert_eq!(e.kind(), std::io::ErrorKind::InvalidData);
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "line 1 is longer than 64 bytes and has no line end within {} bytes: binary \
+                 data, or a device such as /dev/zero, not lines of text",
+                64 * SKIP_FACTOR
+            )
+        );
+        // A long line that ends within the bound is skipped, and the next line read.
+        let mut data = vec![b'x'; 64 * SKIP_FACTOR - 1];
+        data.extend_from_slice(b"\nok\n");
+        let mut r = LineReader::new(std::io::BufReader::with_capacity(100, &data[..]), 64);
+        assert!(matches!(r.next_line().unwrap(), Some((1, Line::TooLong))));
+        assert!(matches!(
+            r.next_line().unwrap(),
+            Some((2, Line::Text("ok")))
+        ));
     }
 }

@@ -52,6 +52,71 @@ impl fmt::Display for FieldError {
 
 impl std::error::Error for FieldError {}
 
+/// The largest input file read as a whole, bytes (1 MiB): scenarios, robot files, plans and
+/// the setup files MICS.toml, REF.toml, NOISE.toml. A TOML file is some kilobytes; a larger
+/// one is refused by [`read_text`] after reading no more than one byte past the limit.
+pub const MAX_FILE_BYTES: usize = 1 << 20;
+
+/// Reads the whole of `input` (named `source_name` in errors) as UTF-8 text, refusing more than
+/// `max_bytes` bytes ([`MAX_FILE_BYTES`] for a TOML file) without reading further: memory stays
+/// bounded for any file, a 2 GB one or `/dev/zero`.
+///
+/// ```
+/// use ultrapose_input::read_text;
+///
+/// assert_eq!(read_text(&b"a = 1\n"[..], "s.toml", 64).unwrap(), "a = 1\n");
+/// let big = "x = 1\n".repeat(100);
+/// let err = read_text(big.as_bytes(), "s.toml", 64).unwrap_err();
+/// assert_eq!(
+///     err.to_string(),
+///     "s.toml:11:5: (file): longer than 64 bytes; accepted: files of at most 64 bytes"
+/// );
+/// ```
+///
+/// # Errors
+/// Longer than `max_bytes` (located where the limit is passed, field `(file)`), not UTF-8
+/// (located at the first invalid byte, field `(encoding)`), or a read error (field `(file)`).
+pub fn read_text(
+    input: impl std::io::Read,
+    source_name: &str,
+    max_bytes: usize,
+) -> Result<String, FieldError> {
+    use std::io::Read;
+    let mut data = Vec::new();
+    let limit = u64::try_from(max_bytes)
+        .unwrap_or(u64::MAX)
+        .saturating_add(1);
+    if let Err(e) = input.take(limit).read_to_end(&mut data) {
+        return Err(TomlText::new("", source_name).error(
+            None,
+            "(file)",
+            format!("read error: {e}"),
+        ));
+    }
+    let prefix = |data: &[u8]| -> String {
+        match std::str::from_utf8(data) {
+            Ok(t) => t.to_string(),
+            Err(e) => String::from_utf8_lossy(&data[..e.valid_up_to()]).into_owned(),
+        }
+    };
+    if data.len() > max_bytes {
+        let head = prefix(&data[..max_bytes]);
+        return Err(TomlText::new(&head, source_name).error(
+            Some(head.len()..head.len()),
+            "(file)",
+            format!("longer than {max_bytes} bytes; accepted: files of at most {max_bytes} bytes"),
+        ));
+    }
+    String::from_utf8(data).map_err(|e| {
+        let head = prefix(e.as_bytes());
+        TomlText::new(&head, source_name).error(
+            Some(head.len()..head.len()),
+            "(encoding)",
+            "not valid UTF-8 (text files are UTF-8)",
+        )
+    })
+}
+
 /// A bare TOML key (`dwell_s`, `sample-rate`), not punctuation the parser quotes (`]`).
 fn is_key(k: &str) -> bool {
     !k.is_empty()
@@ -207,6 +272,18 @@ mod tests {
         let c = "a = 1\nb = \"é\" # x\n".len();
         assert_eq!(t.line_col(c), (3, 1));
         assert_eq!(t.line_col(10_000), (4, 1));
+    }
+
+    #[test]
+    fn read_text_stops_one_byte_past_the_limit() {
+        // An endless input: refused after max_bytes + 1 bytes, not read for ever.
+        let e = read_text(std::io::repeat(b'#'), "zero", 1000).unwrap_err();
+        assert_eq!((e.line, e.column, e.field.as_str()), (1, 1001, "(file)"));
+        assert!(e.message.contains("at most 1000 bytes"), "{e}");
+        // Exactly at the limit is accepted.
+        assert_eq!(read_text(&[b'a'; 16][..], "s", 16).unwrap().len(), 16);
+        let e = read_text(&b"a = 1\nb = \xff\n"[..], "s", 64).unwrap_err();
+        assert_eq!((e.line, e.column, e.field.as_str()), (2, 5, "(encoding)"));
     }
 
     #[test]

@@ -29,7 +29,10 @@ use ultrapose_sim::robot_calibration::{
 use ultrapose_turbulence::realize::NoiseSet;
 
 use crate::output::{parse_vector, print_json};
-use crate::output_file::{check_not_an_input, write_atomically};
+use crate::output_file::{
+    MAX_DATA_FILE_BYTES, check_not_an_input, read_text_file, write_atomically,
+};
+use ultrapose_input::MAX_FILE_BYTES;
 
 /// Arguments of `ultrapose calibrate-robot`.
 #[derive(Debug, Args)]
@@ -990,8 +993,7 @@ pub(crate) fn read_plan(path: &Path) -> Result<(CalibrationPlan, PlanSensor)> {
 pub(crate) fn read_plan_with_settings(
     path: &Path,
 ) -> Result<(CalibrationPlan, PlanSensor, PlanSettings)> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text = read_text_file(path, MAX_FILE_BYTES).context("reading the plan")?;
     parse_plan(&text, &path.display().to_string())
 }
 
@@ -1228,8 +1230,8 @@ fn solve(a: SolveArgs) -> Result<()> {
     let (nominal, source) = if a.robot == "puma600" {
         (Robot::Puma600(Puma600::nominal()), "puma600".to_string())
     } else {
-        let text = std::fs::read_to_string(&a.robot)
-            .with_context(|| format!("reading robot file {} (or use --robot puma600)", a.robot))?;
+        let text = read_text_file(Path::new(&a.robot), MAX_FILE_BYTES)
+            .context("reading the robot file (or use --robot puma600)")?;
         (
             RobotDescription::from_toml_str(&text, &a.robot)?.nominal,
             a.robot.clone(),
@@ -1274,8 +1276,8 @@ fn solve(a: SolveArgs) -> Result<()> {
         (ModelKind::Dh, Robot::Chain(c)) => boxed(DhCalibrationModel::all(c), a.sensor_frame),
         (ModelKind::Table82, Robot::Chain(_)) => unreachable!("refused above"),
     };
-    let text = std::fs::read_to_string(&a.data)
-        .with_context(|| format!("reading {}", a.data.display()))?;
+    // As the other readers do, a byte-order mark (a spreadsheet's "CSV UTF-8") is dropped.
+    let text = read_text_file(&a.data, MAX_DATA_FILE_BYTES).context("reading --data")?;
     // Positions beyond this are not metres of this arm (mm under an x_m header, say).
     let reach_m = match &source_robot_reach {
         Some(r) => *r,

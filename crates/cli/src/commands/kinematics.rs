@@ -12,6 +12,8 @@ use ultrapose_kinematics::{
 };
 
 use crate::output::{parse_vector, print_json};
+use crate::output_file::read_text_file;
+use ultrapose_input::MAX_FILE_BYTES;
 
 /// Arguments of `ultrapose kinematics`.
 #[derive(Debug, Args)]
@@ -121,12 +123,8 @@ impl RobotArgs {
             }
         } else {
             let path = Path::new(&self.robot);
-            let text = std::fs::read_to_string(path).with_context(|| {
-                format!(
-                    "reading robot file {} (or use --robot puma600)",
-                    path.display()
-                )
-            })?;
+            let text = read_text_file(path, MAX_FILE_BYTES)
+                .context("reading the robot file (or use --robot puma600)")?;
             RobotDescription::from_toml_str(&text, &path.display().to_string())?
         };
         let Some(errors) = &self.errors else {
@@ -137,9 +135,8 @@ impl RobotArgs {
             "kp1" => KinematicErrorParams::kp1(),
             "kp2" => KinematicErrorParams::kp2(),
             file => {
-                let text = std::fs::read_to_string(file).with_context(|| {
-                    format!("reading errors file {file} (or use none, kp1, kp2)")
-                })?;
+                let text = read_text_file(Path::new(file), MAX_FILE_BYTES)
+                    .context("reading the errors file (or use none, kp1, kp2)")?;
                 kinematic_errors_from_toml_str(&text, file)?
             }
         };

@@ -16,7 +16,9 @@ use ultrapose_sim::{
 
 use crate::commands::simulate::{CovarianceArg, load_scenario};
 use crate::output::print_json;
-use crate::output_file::{check_not_an_input, write_atomically};
+use crate::output_file::{
+    MAX_DATA_FILE_BYTES, check_not_an_input, read_text_file, write_atomically,
+};
 
 /// Arguments of `ultrapose montecarlo`.
 #[derive(Debug, Args)]
@@ -299,8 +301,7 @@ fn merge(files: &[PathBuf], out: Option<&PathBuf>, json: bool) -> Result<()> {
     }
     let mut parts = Vec::with_capacity(files.len());
     for f in files {
-        let text =
-            std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;
+        let text = read_text_file(f, MAX_DATA_FILE_BYTES)?;
         let part: MonteCarloResult = serde_json::from_str(&text).with_context(|| {
             format!(
                 "{} is not a Monte Carlo result file ({RESULT_FORMAT})",

@@ -19,7 +19,8 @@ use ultrapose_turbulence::realize::RealizationCovariance;
 use crate::commands::locate::write_atomically;
 use crate::commands::record::{RECORDING_FILES, RecordContext, track_command, write_recording};
 use crate::output::print_json;
-use crate::output_file::check_not_an_input;
+use crate::output_file::{check_not_an_input, read_text_file};
+use ultrapose_input::MAX_FILE_BYTES;
 
 /// The headline experiment `ultrapose simulate` runs without arguments (the README's main
 /// job): the complete system on TC1-KP1-NC1, regular and compensated (thesis Sec. 8.4).
@@ -375,11 +376,11 @@ fn check_outputs_spare_the_scenario(args: &SimulateArgs, scenario: &Path) -> Res
 
 /// Reads and validates a scenario file; files it names are relative to its directory.
 pub fn load_scenario(path: &Path) -> Result<Scenario> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading scenario {}", path.display()))?;
+    let text = read_text_file(path, MAX_FILE_BYTES).context("reading the scenario")?;
     let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
     // Files a scenario refers to are relative to the scenario's directory.
-    let load = |name: &str| std::fs::read_to_string(base.join(name)).map_err(|e| e.to_string());
+    let load =
+        |name: &str| read_text_file(&base.join(name), MAX_FILE_BYTES).map_err(|e| format!("{e:#}"));
     Ok(Scenario::from_toml_str(
         &text,
         &path.display().to_string(),

@@ -38,7 +38,7 @@
 /// The longest `MICS.toml` or `REF.toml` accepted, bytes (1 MiB: some ten thousand
 /// microphones). A TOML file is parsed whole, so this bounds the memory; a caller reading a
 /// file needs at most `MAX_SETUP_FILE_BYTES + 1` bytes of it to get the error.
-pub const MAX_SETUP_FILE_BYTES: usize = 1 << 20;
+pub const MAX_SETUP_FILE_BYTES: usize = ultrapose_input::MAX_FILE_BYTES;
 
 mod cal;
 mod doc;
