@@ -80,7 +80,9 @@
 //!
 //! A one-microphone fault also takes `microphones = [N]`, and `blocked` takes
 //! `microphone = N` for one. Messages count the faults from 0 (`sensor.fault[0]` is the
-//! first), as every file's messages count array entries.
+//! first), as every file's messages count array entries. A fault that would do nothing is
+//! refused where it is written: a key its kind does not take (`delta_c` in a dropout), an
+//! empty `microphones = []`, or a zero `extra_tof_s`, `periods`, `delta_c`, `rate_c_per_s`.
 //!
 //! Without a user layout the ultrasound sensor needs a circle trajectory: its microphones
 //! sit 1 m from the circle centre along +x, +y, +z and the reference sender at the centre
@@ -939,6 +941,46 @@ fn parse_fault(
             "give microphone = N or microphones = [...], not both".to_string(),
         ));
     }
+    // A key of another kind would do nothing here (`delta_c` in a dropout): refused, with the
+    // keys this kind takes.
+    let kind = f.kind.get_ref().as_str();
+    if let Some(accepted) = fault_keys(kind) {
+        let given: [(&str, Option<Range<usize>>); 9] = [
+            ("microphone", f.microphone.as_ref().map(Spanned::span)),
+            ("microphones", f.microphones.as_ref().map(Spanned::span)),
+            ("from_s", f.from_s.as_ref().map(Spanned::span)),
+            ("to_s", f.to_s.as_ref().map(Spanned::span)),
+            ("at_s", f.at_s.as_ref().map(Spanned::span)),
+            ("extra_tof_s", f.extra_tof_s.as_ref().map(Spanned::span)),
+            ("periods", f.periods.as_ref().map(Spanned::span)),
+            ("delta_c", f.delta_c.as_ref().map(Spanned::span)),
+            ("rate_c_per_s", f.rate_c_per_s.as_ref().map(Spanned::span)),
+        ];
+        if let Some((name, at)) = given
+            .into_iter()
+            .find(|(name, at)| at.is_some() && !accepted.contains(name))
+        {
+            return Err(ctx.err(
+                at,
+                &field(name),
+                format!(
+                    "kind = {kind:?} takes no {name} (it would do nothing); accepted: kind, {}",
+                    accepted.join(", ")
+                ),
+            ));
+        }
+    }
+    // A fault that changes nothing is a mistake in the file, not a fault: refused.
+    let nonzero = |v: &Option<S<f64>>, name: &str, value: f64, unit: &str| -> Result<f64> {
+        if value != 0.0 {
+            return Ok(value);
+        }
+        Err(ctx.err(
+            v.as_ref().map(Spanned::span),
+            &field(name),
+            format!("0 {unit} changes nothing; accepted: a value other than 0"),
+        ))
+    };
     // One microphone: `microphone = N`, or `microphones = [N]` as `blocked` takes them.
     let mic = |v: &Option<S<i64>>| -> Result<usize> {
         let one = match (v, &f.microphones) {
@@ -1022,6 +1064,16 @@ fn parse_fault(
                     ),
                 ));
             };
+            if list.get_ref().is_empty() {
+                return Err(ctx.err(
+                    Some(list.span()),
+                    &field("microphones"),
+                    format!(
+                        "an empty list blocks nothing; accepted: a list of microphones, \
+                         1 to {n_mics}"
+                    ),
+                ));
+            }
             let mut mics_mask = 0u64;
             for &m in list.get_ref() {
                 if !(1..=n_mics as i64).contains(&m) {
@@ -1045,7 +1097,12 @@ fn parse_fault(
                 mic: mic(&f.microphone)?,
                 from_s,
                 to_s,
-                extra_tof_s: need(&f.extra_tof_s, "extra_tof_s", 0.0, 0.1, "s")?,
+                extra_tof_s: nonzero(
+                    &f.extra_tof_s,
+                    "extra_tof_s",
+                    need(&f.extra_tof_s, "extra_tof_s", 0.0, 0.1, "s")?,
+                    "s",
+                )?,
             }
         }
         "carrier-slip" => {
@@ -1054,6 +1111,13 @@ fn parse_fault(
                 None => 1,
                 Some(p) => ctx.0.in_range_int(p, &field("periods"), -100, 100)?,
             };
+            if periods == 0 {
+                return Err(ctx.err(
+                    f.periods.as_ref().map(Spanned::span),
+                    &field("periods"),
+                    "0 periods changes nothing; accepted: -100 to 100 periods, not 0",
+                ));
+            }
             Fault::CarrierSlip {
                 mic: mic(&f.microphone)?,
                 from_s,
@@ -1071,14 +1135,24 @@ fn parse_fault(
                 "at_s",
                 need(&f.at_s, "at_s", 0.0, MAX_DURATION_S, "s")?,
             )?,
-            delta_c: need(&f.delta_c, "delta_c", -50.0, 50.0, "K")?,
+            delta_c: nonzero(
+                &f.delta_c,
+                "delta_c",
+                need(&f.delta_c, "delta_c", -50.0, 50.0, "K")?,
+                "K",
+            )?,
         },
         "temperature-drift" => {
             let (from_s, to_s) = interval()?;
             Fault::TemperatureDrift {
                 from_s,
                 to_s,
-                rate_c_per_s: need(&f.rate_c_per_s, "rate_c_per_s", -1.0, 1.0, "K/s")?,
+                rate_c_per_s: nonzero(
+                    &f.rate_c_per_s,
+                    "rate_c_per_s",
+                    need(&f.rate_c_per_s, "rate_c_per_s", -1.0, 1.0, "K/s")?,
+                    "K/s",
+                )?,
             }
         }
         other => {
@@ -1090,6 +1164,21 @@ fn parse_fault(
                 ),
             ));
         }
+    })
+}
+
+/// The keys a fault of `kind` takes besides `kind` (`None` for an unknown kind, refused
+/// where the kind is checked).
+fn fault_keys(kind: &str) -> Option<&'static [&'static str]> {
+    Some(match kind {
+        "dropout" => &["microphone", "microphones", "from_s", "to_s"],
+        "blocked" => &["microphones", "microphone", "from_s", "to_s"],
+        "multipath" => &["microphone", "microphones", "from_s", "to_s", "extra_tof_s"],
+        "carrier-slip" => &["microphone", "microphones", "from_s", "to_s", "periods"],
+        "reference-loss" => &["from_s", "to_s"],
+        "temperature-step" => &["at_s", "delta_c"],
+        "temperature-drift" => &["from_s", "to_s", "rate_c_per_s"],
+        _ => return None,
     })
 }
 
