@@ -175,3 +175,57 @@ fn open_loop_presets_sweep_regular_and_compensated_against_table_8_4() {
     assert!(!out.status.success());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A shard edited after it was written (a value set to 1e308 or -5, which merged into
+/// `std inf` or a negative error before) is refused, naming the file and what is wrong.
+#[test]
+fn an_edited_shard_is_refused_by_merge() {
+    let dir = common::temp_dir("mc-edited");
+    let mut names = Vec::new();
+    for i in 1..=2 {
+        let f = dir.join(format!("s{i}.json"));
+        let shard = format!("{i}/2");
+        let out = ultrapose(&[
+            "montecarlo",
+            "--preset",
+            "tc1-kp1",
+            "--runs",
+            "2",
+            "--shard",
+            &shard,
+            "--out",
+            f.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        names.push(f);
+    }
+    let text = std::fs::read_to_string(&names[1]).unwrap();
+    assert!(text.contains("\"content_hash\":\"fnv1a64:"), "{text}");
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let first = v["records"][0]["values"][0].clone();
+    let first = serde_json::to_string(&first).unwrap();
+    for edit in ["1e308", "-5.0"] {
+        let edited = text.replacen(&format!("[{first},"), &format!("[{edit},"), 1);
+        assert_ne!(edited, text);
+        std::fs::write(&names[1], &edited).unwrap();
+        let out = ultrapose(&[
+            "montecarlo",
+            "merge",
+            names[0].to_str().unwrap(),
+            names[1].to_str().unwrap(),
+        ]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{edit}: {stderr}");
+        assert!(
+            stderr.contains(&format!("{}: content hash", names[1].display()))
+                && stderr.contains("was edited or damaged"),
+            "{edit}: {stderr}"
+        );
+        assert!(!String::from_utf8_lossy(&out.stdout).contains("inf"));
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

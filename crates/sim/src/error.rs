@@ -39,6 +39,15 @@ pub enum SimError {
         /// What is wrong.
         message: String,
     },
+    /// A Monte Carlo result file is not what a sweep wrote: malformed, edited or damaged
+    /// (its content hash differs), or holding a value outside its range.
+    #[error("{source_name}: {message}")]
+    InvalidResultFile {
+        /// File name.
+        source_name: String,
+        /// What is wrong.
+        message: String,
+    },
     /// Monte Carlo result files cannot be merged.
     #[error("cannot merge Monte Carlo results: {message}")]
     Merge {

@@ -117,6 +117,44 @@ pub struct MonteCarloResult {
 /// The format string of result files.
 pub const RESULT_FORMAT: &str = "ultrapose-montecarlo/1";
 
+/// The largest metric value a result file may hold: every metric is an error magnitude in
+/// mm (`tracking_error_mm.std.y`), at least 0, and 1e9 mm (1000 km) is far beyond any run of
+/// an arm; a larger one is a damaged or edited file (and would overflow the statistics:
+/// 1e308 gave a standard deviation of infinity).
+pub const MAX_METRIC_MM: f64 = 1e9;
+
+/// A result file: the result and the content hash of it ([`MonteCarloResult::content_hash`]),
+/// written by the run that made it and checked by [`MonteCarloResult::from_file_json`].
+#[derive(Serialize, Deserialize)]
+struct ResultFile {
+    #[serde(flatten)]
+    result: MonteCarloResult,
+    content_hash: Option<String>,
+}
+
+/// 64-bit FNV-1a, the content hash of result files: it detects edits and damage (a changed
+/// digit, a cut file), not a forger.
+struct Fnv1a(u64);
+
+impl Fnv1a {
+    fn new() -> Self {
+        Self(0xcbf2_9ce4_8422_2325)
+    }
+    fn bytes(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 ^= u64::from(b);
+            self.0 = self.0.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    fn u64(&mut self, v: u64) {
+        self.bytes(&v.to_le_bytes());
+    }
+    fn str(&mut self, s: &str) {
+        self.u64(s.len() as u64);
+        self.bytes(s.as_bytes());
+    }
+}
+
 /// Two-sided 97.5 % quantile of Student's t with `dof` degrees of freedom (Cornish-Fisher
 /// expansion about the normal quantile; better than 1e-3 for dof >= 3, exact limit 1.95996).
 fn t975(dof: u64) -> f64 {
@@ -177,11 +215,146 @@ impl MonteCarloResult {
             .collect()
     }
 
+    /// The content hash of the result: `fnv1a64:` and 16 hex digits of the 64-bit FNV-1a of
+    /// every field (the values by their bits, so any change of a value changes it).
+    pub fn content_hash(&self) -> String {
+        let mut h = Fnv1a::new();
+        h.str(&self.format);
+        h.str(&self.scenario);
+        h.u64(self.base_seed);
+        h.u64(self.total_runs);
+        h.u64(self.metric_names.len() as u64);
+        for n in &self.metric_names {
+            h.str(n);
+        }
+        h.u64(self.records.len() as u64);
+        for r in &self.records {
+            h.u64(r.run);
+            h.u64(r.seed);
+            h.u64(r.values.len() as u64);
+            for v in &r.values {
+                h.u64(v.to_bits());
+            }
+        }
+        format!("fnv1a64:{:016x}", h.0)
+    }
+
+    /// The result file's text: the result as JSON with its [`MonteCarloResult::content_hash`].
+    ///
+    /// # Errors
+    /// Serialization fails (not for a result of finite values).
+    pub fn to_file_json(&self) -> Result<String> {
+        serde_json::to_string(&ResultFile {
+            result: self.clone(),
+            content_hash: Some(self.content_hash()),
+        })
+        .map_err(|e| SimError::InvalidResultFile {
+            source_name: "(result)".into(),
+            message: format!("cannot be written as JSON: {e}"),
+        })
+    }
+
+    /// Reads a result file written by [`MonteCarloResult::to_file_json`], named `source_name`
+    /// in errors, and checks it ([`MonteCarloResult::check`]).
+    ///
+    /// # Errors
+    /// [`SimError::InvalidResultFile`] naming the file: not JSON of the format, no content
+    /// hash, a hash that differs from the content's (the file was edited or damaged), or a
+    /// value out of range.
+    pub fn from_file_json(text: &str, source_name: &str) -> Result<Self> {
+        let bad = |message: String| SimError::InvalidResultFile {
+            source_name: source_name.into(),
+            message,
+        };
+        let file: ResultFile = serde_json::from_str(text).map_err(|e| {
+            bad(format!(
+                "not a Monte Carlo result file ({RESULT_FORMAT}): {e}"
+            ))
+        })?;
+        if file.result.format != RESULT_FORMAT {
+            return Err(bad(format!(
+                "format {:?}; accepted: {RESULT_FORMAT:?}",
+                file.result.format
+            )));
+        }
+        let Some(stored) = file.content_hash else {
+            return Err(bad(
+                "no content_hash: not written by `montecarlo --out` of this version; run the \
+                 shard again"
+                    .into(),
+            ));
+        };
+        let actual = file.result.content_hash();
+        if stored != actual {
+            return Err(bad(format!(
+                "content hash {actual} differs from the stored content_hash {stored}: the file \
+                 was edited or damaged after it was written; run the shard again"
+            )));
+        }
+        file.result.check().map_err(bad)?;
+        Ok(file.result)
+    }
+
+    /// Checks what a result file must hold: every run inside the sweep, with the seed
+    /// [`run_seed`] gives it and one value per metric, each value finite and, for a metric in
+    /// mm, in `[0, MAX_METRIC_MM]`.
+    ///
+    /// # Errors
+    /// What is wrong, naming the run and the metric.
+    pub fn check(&self) -> std::result::Result<(), String> {
+        for r in &self.records {
+            if r.run >= self.total_runs {
+                return Err(format!(
+                    "run {} is outside the sweep's runs 0..{}",
+                    r.run, self.total_runs
+                ));
+            }
+            let seed = run_seed(self.base_seed, r.run);
+            if r.seed != seed {
+                return Err(format!(
+                    "run {} has seed {}, but base seed {} gives it seed {seed}",
+                    r.run, r.seed, self.base_seed
+                ));
+            }
+            if r.values.len() != self.metric_names.len() {
+                return Err(format!(
+                    "run {} has {} values for {} metrics",
+                    r.run,
+                    r.values.len(),
+                    self.metric_names.len()
+                ));
+            }
+            for (v, name) in r.values.iter().zip(&self.metric_names) {
+                let in_mm = name.contains("_mm.") || name.ends_with("_mm");
+                let ok = v.is_finite() && (!in_mm || (0.0..=MAX_METRIC_MM).contains(v));
+                if !ok {
+                    let accepted = if in_mm {
+                        format!("[0, {MAX_METRIC_MM:e}] mm")
+                    } else {
+                        "a finite number".into()
+                    };
+                    // 1e308 as written, not as 309 digits.
+                    let shown = if v.abs() >= 1e9 {
+                        format!("{v:e}")
+                    } else {
+                        format!("{v}")
+                    };
+                    return Err(format!(
+                        "run {}, metric {name}: {shown} is outside the accepted range {accepted}",
+                        r.run
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Combines shard results of one sweep into the result one process would have produced.
     ///
     /// # Errors
     /// [`SimError::Merge`] when the parts belong to different
-    /// sweeps (scenario, seed, runs, metrics), overlap, or leave runs missing.
+    /// sweeps (scenario, seed, runs, metrics), overlap, leave runs missing, or fail
+    /// [`MonteCarloResult::check`].
     pub fn merge(parts: Vec<Self>) -> Result<Self> {
         let bad = |message: String| SimError::Merge { message };
         let Some(first) = parts.first() else {
@@ -198,6 +371,9 @@ impl MonteCarloResult {
                     i + 1,
                     p.format
                 )));
+            }
+            if let Err(message) = p.check() {
+                return Err(bad(format!("part {}: {message}", i + 1)));
             }
             if p.scenario != first.scenario
                 || p.base_seed != first.base_seed
@@ -322,6 +498,78 @@ mod tests {
         assert_eq!(merged, one);
         // Bit-identical statistics.
         assert_eq!(merged.summary(), one.summary());
+    }
+
+    #[test]
+    fn result_files_carry_a_content_hash_that_merge_input_is_checked_against() {
+        let a = sweep(0..20, 1);
+        let text = a.to_file_json().unwrap();
+        assert_eq!(
+            MonteCarloResult::from_file_json(&text, "a.json").unwrap(),
+            a
+        );
+        // Any value changed: the hash differs.
+        let mut edited = a.clone();
+        edited.records[3].values[1] = f64::from_bits(edited.records[3].values[1].to_bits() ^ 1);
+        assert_ne!(edited.content_hash(), a.content_hash());
+        let forged = text.replacen("\"values\":[", "\"values\":[1e308,", 1);
+        let e = MonteCarloResult::from_file_json(&forged, "a.json").unwrap_err();
+        assert!(e.to_string().starts_with("a.json: "), "{e}");
+        // A file without a hash (or of another program) is refused.
+        let bare = serde_json::to_string(&a).unwrap();
+        let e = MonteCarloResult::from_file_json(&bare, "old.json").unwrap_err();
+        assert!(e.to_string().contains("no content_hash"), "{e}");
+    }
+
+    #[test]
+    fn values_out_of_range_are_refused_even_with_a_matching_hash() {
+        let mut r = sweep(0..20, 1);
+        r.metric_names = vec!["error_mm.max.x".into(), "b".into()];
+        for r in &mut r.records {
+            r.values[0] = r.values[0].abs();
+        }
+        assert!(r.check().is_ok());
+        let named = |f: &dyn Fn(&mut MonteCarloResult)| {
+            let mut bad = r.clone();
+            f(&mut bad);
+            // Re-hashed, as someone editing it with the hash in mind would.
+            let text = bad.to_file_json().unwrap();
+            match MonteCarloResult::from_file_json(&text, "s.json") {
+                Err(e) => e.to_string(),
+                Ok(_) => panic!("accepted"),
+            }
+        };
+        let run = r.records[2].run;
+        assert_eq!(
+            named(&|b| b.records[2].values[0] = 1e308),
+            format!(
+                "s.json: run {run}, metric error_mm.max.x: 1e308 is outside the accepted \
+                 range [0, 1e9] mm"
+            )
+        );
+        assert!(
+            named(&|b| b.records[2].values[0] = -5.0)
+                .contains("-5 is outside the accepted range [0, 1e9] mm")
+        );
+        // Not a JSON number at all (written as null), so checked on the value.
+        let mut inf = r.clone();
+        inf.records[2].values[1] = f64::INFINITY;
+        assert!(
+            inf.check()
+                .unwrap_err()
+                .contains("metric b: inf is outside the accepted range a finite number")
+        );
+        assert!(named(&|b| b.records[2].seed += 1).contains("base seed 7 gives it seed"));
+        assert!(
+            named(&|b| b.records[2].values.pop().map(drop).unwrap_or(()))
+                .contains("has 1 values for 2 metrics")
+        );
+        assert!(named(&|b| b.records[2].run = 99).contains("outside the sweep's runs 0..40"));
+        // merge checks parts built in code too.
+        let mut bad = r.clone();
+        bad.records[0].values[0] = -5.0;
+        let e = MonteCarloResult::merge(vec![bad]).unwrap_err().to_string();
+        assert!(e.contains("part 1: run"), "{e}");
     }
 
     #[test]

@@ -4,7 +4,7 @@
 use std::io::IsTerminal;
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::{Args, Subcommand};
 use ultrapose_sim::open_loop::{
     OpenLoopConfig, OpenLoopSummary, open_loop_preset, run_open_loop_with, thesis_table_8_4,
@@ -271,8 +271,7 @@ where
         records,
     };
     if let Some(path) = &args.out {
-        let text = serde_json::to_string(&result).context("serializing the result")?;
-        write_atomically(path, text.as_bytes())?;
+        write_atomically(path, result.to_file_json()?.as_bytes())?;
     }
     if args.shard.is_some() && args.out.is_none() {
         errln!("note: a shard's result is only useful with --out FILE, to merge later");
@@ -302,18 +301,14 @@ fn merge(files: &[PathBuf], out: Option<&PathBuf>, json: bool) -> Result<()> {
     let mut parts = Vec::with_capacity(files.len());
     for f in files {
         let text = read_text_file(f, MAX_DATA_FILE_BYTES)?;
-        let part: MonteCarloResult = serde_json::from_str(&text).with_context(|| {
-            format!(
-                "{} is not a Monte Carlo result file ({RESULT_FORMAT})",
-                f.display()
-            )
-        })?;
-        parts.push(part);
+        parts.push(MonteCarloResult::from_file_json(
+            &text,
+            &f.display().to_string(),
+        )?);
     }
     let merged = MonteCarloResult::merge(parts)?;
     if let Some(path) = out {
-        let text = serde_json::to_string(&merged).context("serializing the result")?;
-        write_atomically(path, text.as_bytes())?;
+        write_atomically(path, merged.to_file_json()?.as_bytes())?;
     }
     report(&merged, json, false)
 }
