@@ -332,6 +332,9 @@ mod interrupts {
                 .name("interrupts".into())
                 .spawn(move || {
                     if let Some(signal) = signals.forever().next() {
+                        for dir in std::mem::take(&mut *super::lock(&super::PENDING_DIRS)) {
+                            let _ = std::fs::remove_dir_all(dir);
+                        }
                         let pending = super::take_pending();
                         // The files stay locked until the process ends: a write of the main
                         // thread waits instead of failing on a settled file.
@@ -395,6 +398,147 @@ pub fn write_atomically(path: &Path, contents: &[u8]) -> Result<()> {
     out.write_all(contents)?;
     out.finish()
 }
+
+/// A directory written as one set (`simulate --out DIR`, `--record DIR`, `reproduce --out
+/// DIR`): the files go into a temporary sibling `.DIR.tmp-PID`, and [`OutputDir::finish`]
+/// puts it in the place of `DIR`, so `DIR` holds the files of one run, the old one's or the
+/// new one's, never a mix. Dropped unfinished (an error on the way, a full disk), the
+/// temporary directory is removed and `DIR` is as it was; stopped by SIGINT, SIGTERM or SIGHUP,
+/// likewise. (A SIGKILL leaves the temporary directory beside an intact `DIR`.)
+///
+/// A file of the old `DIR` that the new run does not write is either a stale file of an
+/// earlier run of the same command, which `owns` recognizes by its name and which goes with
+/// the old set, or someone else's (`DIR/notes.txt`): then `finish` refuses and changes nothing.
+pub struct OutputDir {
+    target: PathBuf,
+    tmp: Option<PathBuf>,
+    owns: fn(&str) -> bool,
+}
+
+impl OutputDir {
+    /// Starts writing the directory `target` (its parent is created if needed).
+    ///
+    /// # Errors
+    /// `target` exists and is not a directory, or the temporary directory cannot be created.
+    pub fn create(target: &Path, owns: fn(&str) -> bool) -> Result<Self> {
+        if let Ok(meta) = std::fs::metadata(target)
+            && !meta.is_dir()
+        {
+            bail!("{} exists and is not a directory", target.display());
+        }
+        let parent = target
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .unwrap_or(Path::new("."));
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display()))?;
+        let name = target
+            .file_name()
+            .with_context(|| format!("{}: not a directory name", target.display()))?
+            .to_string_lossy()
+            .into_owned();
+        interrupts::install();
+        let mut pending = lock(&PENDING_DIRS);
+        let pid = std::process::id();
+        for k in 0..100u32 {
+            let tmp = parent.join(if k == 0 {
+                format!(".{name}.tmp-{pid}")
+            } else {
+                format!(".{name}.tmp-{pid}-{k}")
+            });
+            match std::fs::create_dir(&tmp) {
+                Ok(()) => {
+                    pending.push(tmp.clone());
+                    return Ok(Self {
+                        target: target.to_path_buf(),
+                        tmp: Some(tmp),
+                        owns,
+                    });
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+                Err(e) => return Err(e).with_context(|| format!("creating {}", tmp.display())),
+            }
+        }
+        bail!(
+            "creating a temporary directory for {name} in {}: 100 names already taken",
+            parent.display()
+        )
+    }
+
+    /// Where the files go until [`OutputDir::finish`].
+    pub fn path(&self) -> &Path {
+        self.tmp.as_deref().unwrap_or(&self.target)
+    }
+
+    /// Puts the new directory in the place of the old one (which is removed).
+    ///
+    /// # Errors
+    /// The old directory holds a file the new run does not write and `owns` does not
+    /// recognize (nothing is changed), or a rename fails (the old directory is restored).
+    pub fn finish(mut self) -> Result<()> {
+        let Some(tmp) = self.tmp.clone() else {
+            return Ok(());
+        };
+        let target = self.target.clone();
+        if target.is_dir() {
+            let foreign: Vec<String> = std::fs::read_dir(&target)
+                .with_context(|| format!("reading {}", target.display()))?
+                .filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| !tmp.join(n).exists() && !(self.owns)(n))
+                .collect();
+            if !foreign.is_empty() {
+                bail!(
+                    "{} holds {}, which this command does not write: move {} out or give \
+                     another directory ({} is unchanged)",
+                    target.display(),
+                    foreign.join(", "),
+                    if foreign.len() == 1 { "it" } else { "them" },
+                    target.display()
+                );
+            }
+            let old = tmp.with_file_name(
+                tmp.file_name()
+                    .map(|n| n.to_string_lossy().replacen(".tmp-", ".old-", 1))
+                    .unwrap_or_default(),
+            );
+            std::fs::rename(&target, &old)
+                .with_context(|| format!("moving the old {} aside", target.display()))?;
+            if let Err(e) = std::fs::rename(&tmp, &target) {
+                let _ = std::fs::rename(&old, &target);
+                return Err(e).with_context(|| {
+                    format!("renaming {} to {}", tmp.display(), target.display())
+                });
+            }
+            self.settled(&tmp);
+            std::fs::remove_dir_all(&old)
+                .with_context(|| format!("removing the old set {}", old.display()))?;
+        } else {
+            std::fs::rename(&tmp, &target)
+                .with_context(|| format!("renaming {} to {}", tmp.display(), target.display()))?;
+            self.settled(&tmp);
+        }
+        Ok(())
+    }
+
+    /// `tmp` is in place: nothing to remove any more.
+    fn settled(&mut self, tmp: &Path) {
+        self.tmp = None;
+        lock(&PENDING_DIRS).retain(|p| p != tmp);
+    }
+}
+
+impl Drop for OutputDir {
+    fn drop(&mut self) {
+        if let Some(tmp) = self.tmp.take() {
+            let _ = std::fs::remove_dir_all(&tmp);
+            lock(&PENDING_DIRS).retain(|p| *p != tmp);
+        }
+    }
+}
+
+/// Temporary directories of unfinished [`OutputDir`]s: what the interrupt handler removes.
+static PENDING_DIRS: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 
 /// The largest data file read as a whole (a rows CSV of `calibrate-robot solve`, a Monte
 /// Carlo shard), bytes: 64 MiB, some hundred thousand rows or runs.
@@ -510,6 +654,69 @@ pub(crate) mod tests {
         assert_eq!(leftovers(&d), 0);
         let e = write_atomically(&d, b"x").unwrap_err().to_string();
         assert!(e.contains("is a directory"), "{e}");
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    fn entries(d: &Path) -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    }
+
+    fn csv_or_md(name: &str) -> bool {
+        name.ends_with(".csv") || name.ends_with(".md")
+    }
+
+    /// A directory set is the old run's or the new run's, never a mix; a failure on the way
+    /// leaves the old set and no temporary directory.
+    #[test]
+    fn a_directory_is_replaced_as_one_set() {
+        let d = dir("outdir");
+        let target = d.join("rec");
+        // First run.
+        let out = OutputDir::create(&target, csv_or_md).unwrap();
+        write_atomically(&out.path().join("a.csv"), b"run 1").unwrap();
+        write_atomically(&out.path().join("b.csv"), b"run 1").unwrap();
+        write_atomically(&out.path().join("stale.md"), b"run 1").unwrap();
+        assert!(!target.exists(), "written before finish");
+        out.finish().unwrap();
+        assert_eq!(entries(&target), ["a.csv", "b.csv", "stale.md"]);
+        // A second run that fails half-way (one file written, then an error): the first
+        // run's set is intact and nothing temporary is left.
+        {
+            let out = OutputDir::create(&target, csv_or_md).unwrap();
+            write_atomically(&out.path().join("a.csv"), b"run 2").unwrap();
+            // dropped here, as `?` on an error would
+        }
+        assert_eq!(std::fs::read(target.join("a.csv")).unwrap(), b"run 1");
+        assert_eq!(std::fs::read(target.join("b.csv")).unwrap(), b"run 1");
+        assert_eq!(entries(&d), ["rec"]);
+        // A complete second run replaces the set; its stale file of the same command goes.
+        let out = OutputDir::create(&target, csv_or_md).unwrap();
+        write_atomically(&out.path().join("a.csv"), b"run 2").unwrap();
+        write_atomically(&out.path().join("b.csv"), b"run 2").unwrap();
+        out.finish().unwrap();
+        assert_eq!(entries(&target), ["a.csv", "b.csv"]);
+        assert_eq!(std::fs::read(target.join("a.csv")).unwrap(), b"run 2");
+        assert_eq!(entries(&d), ["rec"]);
+        // Someone else's file in it: refused, nothing changed, nothing left behind.
+        std::fs::write(target.join("notes.txt"), "mine").unwrap();
+        let out = OutputDir::create(&target, csv_or_md).unwrap();
+        write_atomically(&out.path().join("a.csv"), b"run 3").unwrap();
+        let e = out.finish().unwrap_err().to_string();
+        assert!(
+            e.contains("holds notes.txt, which this command does not write"),
+            "{e}"
+        );
+        assert_eq!(std::fs::read(target.join("a.csv")).unwrap(), b"run 2");
+        assert_eq!(entries(&target), ["a.csv", "b.csv", "notes.txt"]);
+        assert_eq!(entries(&d), ["rec"]);
+        // A file where the directory should be.
+        std::fs::write(d.join("file"), "x").unwrap();
+        assert!(OutputDir::create(&d.join("file"), csv_or_md).is_err());
         std::fs::remove_dir_all(&d).unwrap();
     }
 

@@ -30,7 +30,7 @@ use ultrapose_turbulence::realize::NoiseSet;
 
 use crate::output::{parse_vector, print_json};
 use crate::output_file::{
-    MAX_DATA_FILE_BYTES, check_not_an_input, read_text_file, write_atomically,
+    MAX_DATA_FILE_BYTES, OutputDir, check_not_an_input, read_text_file, write_atomically,
 };
 use ultrapose_input::MAX_FILE_BYTES;
 
@@ -1122,7 +1122,9 @@ fn write_plan_recording(
 ) -> Result<()> {
     use ultrapose_ingest::ValueKind;
     use ultrapose_ingest::csv::{write_csv_header, write_csv_record};
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    // One set: the old recording or this one, never a mix.
+    let out = OutputDir::create(dir, |name| PLAN_RECORDING_FILES.contains(&name))
+        .context("the recording directory")?;
     let m = layout.microphones.len();
     let names: Vec<String> = (1..=m).map(|i| format!("M{i}")).collect();
     let at = layout.atmosphere;
@@ -1142,7 +1144,7 @@ fn write_plan_recording(
             p.x, p.y, p.z
         );
     }
-    write_atomically(&dir.join("mics.toml"), mics.as_bytes())?;
+    write_atomically(&out.path().join("mics.toml"), mics.as_bytes())?;
     let have_refs = !layout.references.is_empty();
     if have_refs {
         let mut refs = format!(
@@ -1159,7 +1161,7 @@ fn write_plan_recording(
                 p.z
             );
         }
-        write_atomically(&dir.join("ref.toml"), refs.as_bytes())?;
+        write_atomically(&out.path().join("ref.toml"), refs.as_bytes())?;
     }
     // The readings in emission order.
     let cols: Vec<&str> = names.iter().map(String::as_str).collect();
@@ -1182,20 +1184,20 @@ fn write_plan_recording(
         let name = sender.map_or_else(|| "S".to_string(), |j| format!("R{}", j + 1));
         write_csv_record(&mut run, t, &name, &values, None)?;
     }
-    write_atomically(&dir.join("run.csv"), &run)?;
+    write_atomically(&out.path().join("run.csv"), &run)?;
     let mut joints = String::from("time_s,q1_rad,q2_rad,q3_rad\n");
     for (t, q) in PlanRecording::joint_log(plan, plan.sample_rate_hz) {
         let _ = writeln!(joints, "{t:?},{:?},{:?},{:?}", q[0], q[1], q[2]);
     }
-    write_atomically(&dir.join("joints.csv"), joints.as_bytes())?;
+    write_atomically(&out.path().join("joints.csv"), joints.as_bytes())?;
     let plan_text = PlanFile::new(plan.clone(), recorded, &a.sensor).to_text()?;
-    write_atomically(&dir.join("plan.toml"), plan_text.as_bytes())?;
+    write_atomically(&out.path().join("plan.toml"), plan_text.as_bytes())?;
     let mut truth = String::from("pose,x_m,y_m,z_m\n");
     for (k, p) in meas.iter().enumerate() {
         let t = p.true_position_m;
         let _ = writeln!(truth, "{k},{:?},{:?},{:?}", t.x, t.y, t.z);
     }
-    write_atomically(&dir.join("truth.csv"), truth.as_bytes())?;
+    write_atomically(&out.path().join("truth.csv"), truth.as_bytes())?;
     let d = dir.display();
     let atmosphere = a.sensor.atmosphere().name();
     let reference = if have_refs {
@@ -1222,9 +1224,20 @@ fn write_plan_recording(
         dwell = plan.dwell_s,
         settle = plan.settle_s,
     );
-    write_atomically(&dir.join("README.md"), readme.as_bytes())?;
-    Ok(())
+    write_atomically(&out.path().join("README.md"), readme.as_bytes())?;
+    out.finish()
 }
+
+/// The files of `calibrate-robot simulate --record DIR`.
+const PLAN_RECORDING_FILES: &[&str] = &[
+    "mics.toml",
+    "ref.toml",
+    "run.csv",
+    "joints.csv",
+    "plan.toml",
+    "truth.csv",
+    "README.md",
+];
 
 fn solve(a: SolveArgs) -> Result<()> {
     let (nominal, source) = if a.robot == "puma600" {

@@ -20,6 +20,7 @@ use ultrapose_ingest::csv::{write_csv_header, write_csv_record};
 use ultrapose_sim::SensorRecording;
 
 use crate::commands::locate::write_atomically;
+use crate::output_file::OutputDir;
 
 /// The files a recording writes.
 pub const RECORDING_FILES: &[&str] = &[
@@ -76,32 +77,31 @@ pub fn track_command(dir: &Path, rec: &SensorRecording, ctx: &RecordContext<'_>)
 /// # Errors
 /// The directory cannot be created or a file cannot be written.
 pub fn write_recording(dir: &Path, rec: &SensorRecording, ctx: &RecordContext<'_>) -> Result<()> {
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("creating the recording directory {}", dir.display()))?;
+    // One set: the old recording or this one, never a mix (a stale joints.csv of an earlier
+    // recording with joints goes with the old set).
+    let out = OutputDir::create(dir, |name| RECORDING_FILES.contains(&name))
+        .context("the recording directory")?;
     let names: Vec<String> = (1..=rec.microphones_m().len())
         .map(|i| format!("M{i}"))
         .collect();
-    write_atomically(&dir.join("mics.toml"), mics_toml(rec, &names).as_bytes())?;
-    write_atomically(&dir.join("ref.toml"), ref_toml(rec).as_bytes())?;
     write_atomically(
-        &dir.join("measurements.csv"),
+        &out.path().join("mics.toml"),
+        mics_toml(rec, &names).as_bytes(),
+    )?;
+    write_atomically(&out.path().join("ref.toml"), ref_toml(rec).as_bytes())?;
+    write_atomically(
+        &out.path().join("measurements.csv"),
         &measurements_csv(rec, &names)?,
     )?;
     if ctx.nominal_puma {
-        write_atomically(&dir.join("joints.csv"), joints_csv(rec).as_bytes())?;
-    } else if dir.join("joints.csv").is_file() {
-        // A joints file of an earlier recording in this directory would not match these
-        // readings.
-        std::fs::remove_file(dir.join("joints.csv")).with_context(|| {
-            format!(
-                "removing the earlier recording's {}",
-                dir.join("joints.csv").display()
-            )
-        })?;
+        write_atomically(&out.path().join("joints.csv"), joints_csv(rec).as_bytes())?;
     }
-    write_atomically(&dir.join("truth.csv"), truth_csv(rec).as_bytes())?;
-    write_atomically(&dir.join("README.md"), readme(dir, rec, ctx).as_bytes())?;
-    Ok(())
+    write_atomically(&out.path().join("truth.csv"), truth_csv(rec).as_bytes())?;
+    write_atomically(
+        &out.path().join("README.md"),
+        readme(dir, rec, ctx).as_bytes(),
+    )?;
+    out.finish()
 }
 
 fn mics_toml(rec: &SensorRecording, names: &[String]) -> String {

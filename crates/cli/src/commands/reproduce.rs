@@ -10,7 +10,7 @@ use ultrapose_report::check::fmt_sig;
 use ultrapose_report::{Check, Figure, Missing, build};
 
 use crate::output::print_json;
-use crate::output_file::write_atomically;
+use crate::output_file::{OutputDir, write_atomically};
 
 /// Arguments of `ultrapose reproduce`.
 #[derive(Debug, Args)]
@@ -47,11 +47,14 @@ struct JsonReport<'a> {
 pub fn run(args: ReproduceArgs) -> Result<()> {
     let start = Instant::now();
     let report = build().context("building the reproduction report")?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
+    // One set of one run: the report, its figures and checks.
+    let out = OutputDir::create(&args.out, |name| {
+        [".svg", ".json", ".html"].iter().any(|e| name.ends_with(e))
+    })
+    .context("the report directory")?;
     let mut written = 0usize;
     for figure in report.figures() {
-        write_atomically(&args.out.join(&figure.file_name), figure.svg.as_bytes())?;
+        write_atomically(&out.path().join(&figure.file_name), figure.svg.as_bytes())?;
         written += 1;
     }
     let checks: Vec<&Check> = report.checks().collect();
@@ -64,9 +67,10 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         missing: report.missing().collect(),
     };
     let text = serde_json::to_string_pretty(&json).context("serializing the checks")?;
-    write_atomically(&args.out.join("checks.json"), text.as_bytes())?;
-    write_atomically(&args.out.join("index.html"), report.html.as_bytes())?;
+    write_atomically(&out.path().join("checks.json"), text.as_bytes())?;
+    write_atomically(&out.path().join("index.html"), report.html.as_bytes())?;
     written += 2;
+    out.finish()?;
     let elapsed = start.elapsed().as_secs_f64();
 
     if args.json {

@@ -19,7 +19,7 @@ use ultrapose_turbulence::realize::RealizationCovariance;
 use crate::commands::locate::write_atomically;
 use crate::commands::record::{RECORDING_FILES, RecordContext, track_command, write_recording};
 use crate::output::print_json;
-use crate::output_file::{check_not_an_input, read_text_file};
+use crate::output_file::{OutputDir, check_not_an_input, read_text_file};
 use ultrapose_input::MAX_FILE_BYTES;
 
 /// The headline experiment `ultrapose simulate` runs without arguments (the README's main
@@ -500,8 +500,8 @@ fn timeseries_header(controller: &ControllerSetup) -> String {
 }
 
 fn write_outputs(dir: &Path, scenario: &Scenario, output: &RunOutput) -> Result<()> {
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("creating output directory {}", dir.display()))?;
+    // One set of one run (a report, its figures, series and summary).
+    let out = OutputDir::create(dir, run_output_file).context("the output directory")?;
     let s = &output.series;
     let mut csv = String::with_capacity(s.time_s.len() * 200);
     csv.push_str(&timeseries_header(&scenario.controller));
@@ -523,14 +523,21 @@ fn write_outputs(dir: &Path, scenario: &Scenario, output: &RunOutput) -> Result<
         }
         csv.push('\n');
     }
-    write_atomically(&dir.join("timeseries.csv"), csv.as_bytes())?;
+    write_atomically(&out.path().join("timeseries.csv"), csv.as_bytes())?;
     let summary =
         serde_json::to_string_pretty(&output.summary).context("serializing the summary")?;
-    write_atomically(&dir.join("summary.json"), summary.as_bytes())?;
+    write_atomically(&out.path().join("summary.json"), summary.as_bytes())?;
     let report = ultrapose_report::run::run_report(scenario, &output.summary, &output.series)?;
     for f in &report.figures {
-        write_atomically(&dir.join(&f.file_name), f.svg.as_bytes())?;
+        write_atomically(&out.path().join(&f.file_name), f.svg.as_bytes())?;
     }
-    write_atomically(&dir.join("index.html"), report.html.as_bytes())?;
-    Ok(())
+    write_atomically(&out.path().join("index.html"), report.html.as_bytes())?;
+    out.finish()
+}
+
+/// A file `simulate --out` writes (the figures' names vary with the scenario).
+fn run_output_file(name: &str) -> bool {
+    [".svg", ".csv", ".json", ".html"]
+        .iter()
+        .any(|e| name.ends_with(e))
 }
