@@ -59,6 +59,67 @@ impl StdoutWriter {
     }
 }
 
+/// How often a live session repeats the count of records `--skip-invalid` skipped.
+pub const SKIP_REPORT_INTERVAL: std::time::Duration = std::time::Duration::from_secs(5);
+
+/// The warnings of a session about records `--skip-invalid` skipped, as they happen: the
+/// first skip at once with its line and problem, then the count so far at most once every
+/// `interval` while skips continue (the summary has the totals). A live stream thus shows a
+/// problem when it starts, not when the input closes.
+pub struct SkipWarnings {
+    interval: std::time::Duration,
+    reported: u64,
+    last: Option<std::time::Instant>,
+}
+
+impl SkipWarnings {
+    /// Reports at most once every `interval` after the first.
+    pub fn new(interval: std::time::Duration) -> Self {
+        Self {
+            interval,
+            reported: 0,
+            last: None,
+        }
+    }
+
+    /// The warning for `counts` of `source` now, if one is due (and marks it reported).
+    pub fn due(
+        &mut self,
+        source: &str,
+        counts: &ultrapose_ingest::SkipCounts,
+        now: std::time::Instant,
+    ) -> Option<String> {
+        let total = counts.total();
+        if total == self.reported {
+            return None;
+        }
+        let at = counts
+            .last
+            .map_or(String::new(), |s| format!("line {} ({})", s.line, s.kind));
+        let text = match self.last {
+            None => format!(
+                "{source}: --skip-invalid skipped {at}; further skips are counted here every \
+                 {} s and in the summary",
+                self.interval.as_secs()
+            ),
+            Some(t) if now.duration_since(t) >= self.interval => format!(
+                "{source}: --skip-invalid has skipped {total} records so far (the last: {at})"
+            ),
+            Some(_) => return None,
+        };
+        self.reported = total;
+        self.last = Some(now);
+        Some(text)
+    }
+
+    /// Prints the warning for `counts` of `source` if one is due.
+    pub fn update(&mut self, source: &str, counts: &ultrapose_ingest::SkipCounts) {
+        if let Some(w) = self.due(source, counts, std::time::Instant::now()) {
+            write_stderr(format_args!("warning: {w}\n"));
+        }
+    }
+}
+
 /// `println!` that returns `anyhow::Result<()>` instead of panicking on a failed write.
 macro_rules! outln {
     () => {
@@ -124,4 +185,43 @@ pub fn parse_vector(text: &str, n: usize, what: &str) -> Result<Vec<f64>> {
             Ok(v)
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::SkipWarnings;
+    use std::time::{Duration, Instant};
+    use ultrapose_ingest::{SkipCounts, SkippedAt};
+
+    #[test]
+    fn skips_are_reported_at_the_first_then_rate_limited() {
+        let mut w = SkipWarnings::new(Duration::from_secs(5));
+        let t0 = Instant::now();
+        let mut c = SkipCounts::default();
+        assert_eq!(w.due("<stdin>", &c, t0), None);
+        c.malformed = 1;
+        c.last = Some(SkippedAt {
+            line: 57,
+            kind: "malformed",
+        });
+        assert_eq!(
+            w.due("<stdin>", &c, t0).as_deref(),
+            Some(
+                "<stdin>: --skip-invalid skipped line 57 (malformed); further skips are \
+                 counted here every 5 s and in the summary"
+            )
+        );
+        // Nothing new, or new skips within the interval: quiet.
+        assert_eq!(w.due("<stdin>", &c, t0 + Duration::from_secs(9)), None);
+        c.malformed = 40;
+        assert_eq!(w.due("<stdin>", &c, t0 + Duration::from_secs(1)), None);
+        assert_eq!(
+            w.due("<stdin>", &c, t0 + Duration::from_secs(6)).as_deref(),
+            Some(
+                "<stdin>: --skip-invalid has skipped 40 records so far (the last: line 57 (malformed))"
+            )
+        );
+        c.malformed = 41;
+        assert_eq!(w.due("<stdin>", &c, t0 + Duration::from_secs(7)), None);
+    }
 }

@@ -63,7 +63,7 @@ pub use jsonl::JsonLinesReader;
 pub use prototype::PrototypeReader;
 pub use record::{
     ChannelPlace, InvalidPolicy, Measurement, MeasurementSource, ReaderOptions, SkipCounts,
-    ValueKind,
+    SkippedAt, ValueKind,
 };
 
 use std::io::BufRead;

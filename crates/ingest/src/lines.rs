@@ -101,10 +101,11 @@ impl<R: BufRead> LineReader<R> {
                 None => (avail.len(), false),
             };
             self.inner.consume(n);
-            if found {
+            // The line's bytes, without its `\n`: the same bound whatever the buffer size.
+            discarded = discarded.saturating_add(n - usize::from(found));
+            if discarded <= cap && found {
                 return Ok(());
             }
-            discarded = discarded.saturating_add(n);
             if discarded > cap {
                 return Err(std::io::Error::new(
                     std::io::ErrorKind::InvalidData,

@@ -41,7 +41,17 @@ pub enum InvalidPolicy {
     Skip,
 }
 
-/// Records skipped under [`InvalidPolicy::Skip`], by problem kind.
+/// Where the last record skipped under [`InvalidPolicy::Skip`] was, and why.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SkippedAt {
+    /// Its line, 1-based.
+    pub line: u64,
+    /// The problem kind ([`Problem::kind`]: `not_a_number`, `malformed`, ...).
+    pub kind: &'static str,
+}
+
+/// Records skipped under [`InvalidPolicy::Skip`], by problem kind, and the last one's place
+/// (so that a live session can say at once where the first skip was).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
 pub struct SkipCounts {
     /// Text that is not a number.
@@ -58,6 +68,9 @@ pub struct SkipCounts {
     pub line_too_long: u64,
     /// Lines that are not UTF-8.
     pub not_utf8: u64,
+    /// The last record skipped (`None` before the first).
+    #[serde(skip)]
+    pub last: Option<SkippedAt>,
 }
 
 impl SkipCounts {
@@ -451,6 +464,10 @@ pub(crate) fn handle(
         }),
         InvalidPolicy::Skip => {
             skipped.count(&problem);
+            skipped.last = Some(SkippedAt {
+                line,
+                kind: problem.kind(),
+            });
             Ok(Decoded::Skip)
         }
     }

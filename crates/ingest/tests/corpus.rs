@@ -304,8 +304,9 @@ fn skip_policy_counts_instead_of_failing() {
 
 #[test]
 fn a_huge_line_is_refused_without_being_stored() {
+    // Skipped: a line up to 64 times the 4096-byte limit.
     let mut data = b"# ultrapose-measurements v1 tof_s\ntime_s,sender,M1\n".to_vec();
-    data.extend(std::iter::repeat_n(b'1', 50_000_000));
+    data.extend(std::iter::repeat_n(b'1', 64 * 4096));
     data.extend_from_slice(b"\n0.1,S,1e-3\n");
     let mut r = ultrapose_ingest::CsvReader::new(
         &data[..],
@@ -319,4 +320,33 @@ fn a_huge_line_is_refused_without_being_stored() {
     let m = r.next_measurement().unwrap().unwrap();
     assert_eq!((m.line, m.values[0]), (4, Some(1e-3)));
     assert_eq!(r.skipped().line_too_long, 1);
+    assert_eq!(
+        r.skipped().last,
+        Some(ultrapose_ingest::SkippedAt {
+            line: 3,
+            kind: "line_too_long"
+        })
+    );
+    // Longer, it ends the input: skipping it would read an input without line ends (a
+    // device such as /dev/zero) for ever.
+    let mut data = b"# ultrapose-measurements v1 tof_s\ntime_s,sender,M1\n".to_vec();
+    data.extend(std::iter::repeat_n(b'1', 50_000_000));
+    data.extend_from_slice(b"\n0.1,S,1e-3\n");
+    let mut r = ultrapose_ingest::CsvReader::new(
+        &data[..],
+        "huge.csv",
+        ReaderOptions {
+            policy: InvalidPolicy::Skip,
+            ..ReaderOptions::default()
+        },
+    )
+    .unwrap();
+    let e = r.next_measurement().unwrap_err().to_string();
+    assert!(
+        e.contains("huge.csv")
+            && e.contains(
+                "line 3 is longer than 4096 bytes and has no line end within 262144 bytes"
+            ),
+        "{e}"
+    );
 }

@@ -797,6 +797,7 @@ struct Run<'a> {
     moving_records: u64,
     /// The --sample-period-s warning was printed during the run.
     warned_early: bool,
+    skip_warnings: crate::output::SkipWarnings,
     /// Readings of each reference sender of REF.toml.
     reference_readings: Vec<u64>,
     /// The input is a prototype file (times `k Ts`, from --sample-period-s).
@@ -872,6 +873,7 @@ impl<'a> Run<'a> {
             time_steps_s: Vec::new(),
             moving_records: 0,
             warned_early: false,
+            skip_warnings: crate::output::SkipWarnings::new(crate::output::SKIP_REPORT_INTERVAL),
             reference_readings: vec![0; nr],
             prototype: format == Format::Prototype,
             excluded_before: 0,
@@ -1014,6 +1016,8 @@ impl<'a> Run<'a> {
                 Ok(None) => break,
                 Err(e) => return Err(describe_input_error(e)),
             };
+            self.skip_warnings
+                .update(self.source.source_name(), self.source.skipped());
             sender_name.clear();
             sender_name.push_str(&self.source.senders()[sender]);
             // A reference sender's record: keep its latest reading.
