@@ -154,10 +154,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 
 /// True when an I/O error in `err`'s chain is a closed pipe (`io::ErrorKind::BrokenPipe`).
 fn is_broken_pipe(err: &anyhow::Error) -> bool {
+    let pipe = |e: &std::io::Error| e.kind() == std::io::ErrorKind::BrokenPipe;
     err.chain().any(|cause| {
-        cause
-            .downcast_ref::<std::io::Error>()
-            .is_some_and(|e| e.kind() == std::io::ErrorKind::BrokenPipe)
+        cause.downcast_ref::<std::io::Error>().is_some_and(pipe)
+            // A CSV writer's error holds the I/O error without giving it as its source.
+            || cause
+                .downcast_ref::<csv::Error>()
+                .is_some_and(|e| matches!(e.kind(), csv::ErrorKind::Io(io) if pipe(io)))
     })
 }
 

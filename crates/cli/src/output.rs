@@ -59,6 +59,48 @@ impl StdoutWriter {
     }
 }
 
+/// How many warnings of one kind are shown (then only counted; [`RepeatedWarnings::finish`]
+/// says how many more there were).
+pub const MAX_REPEATED_WARNINGS: u64 = 10;
+
+/// A warning that can repeat for every row of an input (an inconsistent fix, a row without a
+/// fix): the first [`MAX_REPEATED_WARNINGS`] are printed, the rest counted, so a file of a
+/// million bad rows gives a screenful of stderr, not gigabytes.
+pub struct RepeatedWarnings {
+    what: &'static str,
+    max: u64,
+    count: u64,
+}
+
+impl RepeatedWarnings {
+    /// Warnings about `what` (`"inconsistent fixes"`), the first `max` shown.
+    pub fn new(what: &'static str, max: u64) -> Self {
+        Self {
+            what,
+            max,
+            count: 0,
+        }
+    }
+
+    /// Counts one warning and returns whether it is to be shown.
+    pub fn show(&mut self) -> bool {
+        self.count += 1;
+        self.count <= self.max
+    }
+
+    /// The closing line when some were not shown: `N more <what> not shown (...)`.
+    pub fn finish(&self) -> Option<String> {
+        (self.count > self.max).then(|| {
+            format!(
+                "{} more {} not shown (the first {} are above)",
+                self.count - self.max,
+                self.what,
+                self.max
+            )
+        })
+    }
+}
+
 /// How often a live session repeats the count of records `--skip-invalid` skipped.
 pub const SKIP_REPORT_INTERVAL: std::time::Duration = std::time::Duration::from_secs(5);
 

@@ -13,7 +13,8 @@ use ultrapose_acoustics::multilateration::{Fix, NlsOptions, TofModel, locate, nl
 use ultrapose_ingest::setup::TofReader;
 
 use crate::output::parse_vector;
-use crate::output_file::check_not_an_input;
+use crate::output::{MAX_REPEATED_WARNINGS, RepeatedWarnings};
+use crate::output_file::{OutputFile, check_not_an_input};
 
 /// Arguments of `ultrapose locate`.
 #[derive(Debug, clap::Args)]
@@ -264,7 +265,29 @@ pub fn run(args: LocateArgs) -> Result<()> {
         &mics.names,
         &args.mics.display().to_string(),
     )?;
-    let mut out = csv::Writer::from_writer(Vec::new());
+    // Streamed (memory stays bounded for a TOF file of any size); held back until the first
+    // fix, so that an input without any fix writes nothing.
+    let sink = match &args.out {
+        Some(path) => Sink::File(
+            OutputFile::create(path).with_context(|| format!("--out {}", path.display()))?,
+        ),
+        None => Sink::Stdout(std::io::stdout()),
+    };
+    let writing = match &args.out {
+        Some(p) => format!("writing --out {}", p.display()),
+        None => "writing to standard output".to_string(),
+    };
+    let release = std::rc::Rc::new(std::cell::Cell::new(false));
+    let mut out = csv::Writer::from_writer(Deferred {
+        held: Vec::new(),
+        committed: false,
+        release: std::rc::Rc::clone(&release),
+        sink,
+    });
+    let mut inconsistent_warnings =
+        RepeatedWarnings::new("inconsistent fixes", MAX_REPEATED_WARNINGS);
+    let mut dropped_warnings = RepeatedWarnings::new("dropped outliers", MAX_REPEATED_WARNINGS);
+    let mut failed_warnings = RepeatedWarnings::new("rows without a fix", MAX_REPEATED_WARNINGS);
     out.write_record([
         "time_s",
         "x_m",
@@ -281,7 +304,8 @@ pub fn run(args: LocateArgs) -> Result<()> {
         "p_value",
         "worst_microphone",
         "status",
-    ])?;
+    ])
+    .context(writing.clone())?;
     let options = NlsOptions::default();
     let (mut ok, mut failed, mut ambiguous) = (0usize, 0usize, 0usize);
     let mut inconsistent = 0usize;
@@ -332,17 +356,19 @@ pub fn run(args: LocateArgs) -> Result<()> {
                         });
                     match refit {
                         Some((i, f, t)) => {
-                            errln!(
-                                "{}: line {line}: outlier dropped: the reading of microphone {} \
+                            if dropped_warnings.show() {
+                                errln!(
+                                    "{}: line {line}: outlier dropped: the reading of microphone {} \
                                  (the fix with it: {}); the fix without it is written (chi-square \
                                  {:.3} on {}, p-value {:.1e})",
-                                args.tof.display(),
-                                mics.names[i],
-                                describe(&mics.names, &bad, &check),
-                                t.chi_square,
-                                t.degrees_of_freedom,
-                                t.p_value
-                            );
+                                    args.tof.display(),
+                                    mics.names[i],
+                                    describe(&mics.names, &bad, &check),
+                                    t.chi_square,
+                                    t.degrees_of_freedom,
+                                    t.p_value
+                                );
+                            }
                             worst = mics.names[i].clone();
                             status = "outlier_dropped";
                             fix = f;
@@ -351,11 +377,13 @@ pub fn run(args: LocateArgs) -> Result<()> {
                         }
                         None => {
                             status = "inconsistent";
-                            errln!(
-                                "{}: line {line}: inconsistent fix: {}",
-                                args.tof.display(),
-                                describe(&mics.names, &bad, &check)
-                            );
+                            if inconsistent_warnings.show() {
+                                errln!(
+                                    "{}: line {line}: inconsistent fix: {}",
+                                    args.tof.display(),
+                                    describe(&mics.names, &bad, &check)
+                                );
+                            }
                             inconsistent += 1;
                         }
                     }
@@ -380,7 +408,11 @@ pub fn run(args: LocateArgs) -> Result<()> {
                 row.push(test.map_or(String::new(), |t| format!("{:e}", t.p_value)));
                 row.push(worst);
                 row.push(status.into());
-                out.write_record(&row)?;
+                out.write_record(&row).context(writing.clone())?;
+                if ok == 0 {
+                    release.set(true);
+                    out.flush().context(writing.clone())?;
+                }
                 prior = Some(p);
                 ok += 1;
             }
@@ -390,8 +422,10 @@ pub fn run(args: LocateArgs) -> Result<()> {
                 row.push(n.to_string());
                 row.extend(std::iter::repeat_n(String::new(), 3));
                 row.push(status_of(&e).into());
-                out.write_record(&row)?;
-                errln!("{}: line {line}: no fix: {e}", args.tof.display());
+                out.write_record(&row).context(writing.clone())?;
+                if failed_warnings.show() {
+                    errln!("{}: line {line}: no fix: {e}", args.tof.display());
+                }
                 failed += 1;
                 if matches!(
                     e,
@@ -401,6 +435,11 @@ pub fn run(args: LocateArgs) -> Result<()> {
                     ambiguous += 1;
                 }
             }
+        }
+    }
+    for w in [&dropped_warnings, &inconsistent_warnings, &failed_warnings] {
+        if let Some(text) = w.finish() {
+            errln!("{}: {text}", args.tof.display());
         }
     }
     if ok == 0 && failed > 0 {
@@ -428,21 +467,86 @@ pub fn run(args: LocateArgs) -> Result<()> {
              `outlier_dropped`, worst_microphone names the dropped reading)"
         );
     }
-    let bytes = out.into_inner().context("finishing the CSV output")?;
-    match &args.out {
-        Some(path) => {
-            write_atomically(path, &bytes)
-                .with_context(|| format!("writing --out {}", path.display()))?;
-            errln!(
-                "{ok} fixes, {failed} rows without a fix -> {}",
-                path.display()
-            );
+    let mut deferred = out
+        .into_inner()
+        .map_err(|e| anyhow::Error::new(e.into_error()))
+        .context(writing.clone())?;
+    deferred.commit().context(writing.clone())?;
+    match deferred.sink {
+        Sink::File(f) => {
+            f.finish()?;
+            if let Some(path) = &args.out {
+                errln!(
+                    "{ok} fixes, {failed} rows without a fix -> {}",
+                    path.display()
+                );
+            }
         }
-        None => std::io::stdout()
-            .write_all(&bytes)
-            .context("writing to standard output")?,
+        Sink::Stdout(mut o) => o.flush().context(writing)?,
     }
     Ok(())
+}
+
+/// Where the fixes go.
+enum Sink {
+    File(OutputFile),
+    Stdout(std::io::Stdout),
+}
+
+/// The CSV output, held in memory until `release` is set (at the first fix), then written
+/// through to its sink.
+struct Deferred {
+    held: Vec<u8>,
+    committed: bool,
+    release: std::rc::Rc<std::cell::Cell<bool>>,
+    sink: Sink,
+}
+
+impl Deferred {
+    /// Writes what is held and everything after it through.
+    fn commit(&mut self) -> std::io::Result<()> {
+        if !self.committed {
+            self.committed = true;
+            let held = std::mem::take(&mut self.held);
+            self.write_through(&held)?;
+        }
+        Ok(())
+    }
+
+    fn write_through(&mut self, bytes: &[u8]) -> std::io::Result<()> {
+        match &mut self.sink {
+            // The file's error keeps its text (the path); a closed pipe keeps its kind.
+            Sink::File(f) => f
+                .write_all(bytes)
+                .map_err(|e| std::io::Error::other(format!("{e:#}"))),
+            Sink::Stdout(o) => o.write_all(bytes),
+        }
+    }
+}
+
+impl Write for Deferred {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if self.release.get() {
+            self.commit()?;
+        }
+        if self.committed {
+            self.write_through(buf)?;
+        } else {
+            self.held.extend_from_slice(buf);
+        }
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        if self.release.get() {
+            self.commit()?;
+        }
+        match &mut self.sink {
+            Sink::File(_) => Ok(()),
+            Sink::Stdout(o) if self.committed => o.flush(),
+            Sink::Stdout(_) => Ok(()),
+        }
+    }
 }
 
 #[cfg(test)]
