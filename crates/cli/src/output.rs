@@ -1,6 +1,193 @@
-//! Shared helpers for printing results: JSON to stdout, numbers parsed from the command line.
+//! Shared helpers for printing results: text and JSON to stdout, warnings to stderr, numbers
+//! parsed from the command line.
+//!
+//! Text reaches standard output only through [`outln!`] and [`out!`] (never `println!`, which
+//! panics when the write fails): a failed write (`> /dev/full`) is an error that the command
+//! returns, so the program ends with status 1 and says why; a closed pipe (`| head -1`) is
+//! a [`std::io::ErrorKind::BrokenPipe`] in the chain, which `main` ends quietly on.
+//! Standard error goes through [`errln!`], which ignores a failed write: there is nowhere left
+//! to report it, and a warning that cannot be shown is no reason to stop a run.
 
 use anyhow::{Context, Result, bail};
+
+/// Writes `args` to standard output (locked for the call).
+///
+/// # Errors
+/// The write failed ("writing to standard output", with the I/O error as its cause).
+pub fn write_stdout(args: std::fmt::Arguments<'_>) -> Result<()> {
+    use std::io::Write;
+    std::io::stdout()
+        .lock()
+        .write_fmt(args)
+        .context("writing to standard output")
+}
+
+/// Writes `args` to standard error, ignoring a failed write (see the module documentation).
+pub fn write_stderr(args: std::fmt::Arguments<'_>) {
+    use std::io::Write;
+    let _ = std::io::stderr().lock().write_fmt(args);
+}
+
+/// Buffered standard output for a stream of records (`track`'s lines): every failed write is
+/// "writing to standard output" with the I/O error as its cause.
+pub struct StdoutWriter(std::io::BufWriter<std::io::Stdout>);
+
+impl StdoutWriter {
+    /// Standard output, buffered.
+    pub fn new() -> Self {
+        Self(std::io::BufWriter::new(std::io::stdout()))
+    }
+
+    /// Appends `bytes`.
+    ///
+    /// # Errors
+    /// The write failed.
+    pub fn write_all(&mut self, bytes: &[u8]) -> Result<()> {
+        use std::io::Write;
+        self.0
+            .write_all(bytes)
+            .context("writing to standard output")
+    }
+
+    /// Writes what is buffered.
+    ///
+    /// # Errors
+    /// The write failed.
+    pub fn flush(&mut self) -> Result<()> {
+        use std::io::Write;
+        self.0.flush().context("writing to standard output")
+    }
+}
+
+/// How many warnings of one kind are shown (then only counted; [`RepeatedWarnings::finish`]
+/// says how many more there were).
+pub const MAX_REPEATED_WARNINGS: u64 = 10;
+
+/// A warning that can repeat for every row of an input (an inconsistent fix, a row without a
+/// fix): the first [`MAX_REPEATED_WARNINGS`] are printed, the rest counted, so a file of a
+/// million bad rows gives a screenful of stderr, not gigabytes.
+pub struct RepeatedWarnings {
+    what: &'static str,
+    max: u64,
+    count: u64,
+}
+
+impl RepeatedWarnings {
+    /// Warnings about `what` (`"inconsistent fixes"`), the first `max` shown.
+    pub fn new(what: &'static str, max: u64) -> Self {
+        Self {
+            what,
+            max,
+            count: 0,
+        }
+    }
+
+    /// Counts one warning and returns whether it is to be shown.
+    pub fn show(&mut self) -> bool {
+        self.count += 1;
+        self.count <= self.max
+    }
+
+    /// The closing line when some were not shown: `N more <what> not shown (...)`.
+    pub fn finish(&self) -> Option<String> {
+        (self.count > self.max).then(|| {
+            format!(
+                "{} more {} not shown (the first {} are above)",
+                self.count - self.max,
+                self.what,
+                self.max
+            )
+        })
+    }
+}
+
+/// How often a live session repeats the count of records `--skip-invalid` skipped.
+pub const SKIP_REPORT_INTERVAL: std::time::Duration = std::time::Duration::from_secs(5);
+
+/// The warnings of a session about records `--skip-invalid` skipped, as they happen: the
+/// first skip at once with its line and problem, then the count so far at most once every
+/// `interval` while skips continue (the summary has the totals). A live stream thus shows a
+/// problem when it starts, not when the input closes.
+pub struct SkipWarnings {
+    interval: std::time::Duration,
+    reported: u64,
+    last: Option<std::time::Instant>,
+}
+
+impl SkipWarnings {
+    /// Reports at most once every `interval` after the first.
+    pub fn new(interval: std::time::Duration) -> Self {
+        Self {
+            interval,
+            reported: 0,
+            last: None,
+        }
+    }
+
+    /// The warning for `counts` of `source` now, if one is due (and marks it reported).
+    pub fn due(
+        &mut self,
+        source: &str,
+        counts: &ultrapose_ingest::SkipCounts,
+        now: std::time::Instant,
+    ) -> Option<String> {
+        let total = counts.total();
+        if total == self.reported {
+            return None;
+        }
+        let at = counts
+            .last
+            .map_or(String::new(), |s| format!("line {} ({})", s.line, s.kind));
+        let text = match self.last {
+            None => format!(
+                "{source}: --skip-invalid skipped {at}; further skips are counted here every \
+                 {} s and in the summary",
+                self.interval.as_secs()
+            ),
+            Some(t) if now.duration_since(t) >= self.interval => format!(
+                "{source}: --skip-invalid has skipped {total} records so far (the last: {at})"
+            ),
+            Some(_) => return None,
+        };
+        self.reported = total;
+        self.last = Some(now);
+        Some(text)
+    }
+
+    /// Prints the warning for `counts` of `source` if one is due.
+    pub fn update(&mut self, source: &str, counts: &ultrapose_ingest::SkipCounts) {
+        if let Some(w) = self.due(source, counts, std::time::Instant::now()) {
+            write_stderr(format_args!("warning: {w}\n"));
+        }
+    }
+}
+
+/// `println!` that returns `anyhow::Result<()>` instead of panicking on a failed write.
+macro_rules! outln {
+    () => {
+        $crate::output::write_stdout(format_args!("\n"))
+    };
+    ($($arg:tt)*) => {
+        $crate::output::write_stdout(format_args!("{}\n", format_args!($($arg)*)))
+    };
+}
+
+/// `print!` that returns `anyhow::Result<()>` instead of panicking on a failed write.
+macro_rules! out {
+    ($($arg:tt)*) => {
+        $crate::output::write_stdout(format_args!($($arg)*))
+    };
+}
+
+/// `eprintln!` that ignores a failed write instead of panicking.
+macro_rules! errln {
+    () => {
+        $crate::output::write_stderr(format_args!("\n"))
+    };
+    ($($arg:tt)*) => {
+        $crate::output::write_stderr(format_args!("{}\n", format_args!($($arg)*)))
+    };
+}
 
 /// Prints a serializable value as one line of JSON on stdout.
 ///
@@ -40,4 +227,43 @@ pub fn parse_vector(text: &str, n: usize, what: &str) -> Result<Vec<f64>> {
             Ok(v)
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::SkipWarnings;
+    use std::time::{Duration, Instant};
+    use ultrapose_ingest::{SkipCounts, SkippedAt};
+
+    #[test]
+    fn skips_are_reported_at_the_first_then_rate_limited() {
+        let mut w = SkipWarnings::new(Duration::from_secs(5));
+        let t0 = Instant::now();
+        let mut c = SkipCounts::default();
+        assert_eq!(w.due("<stdin>", &c, t0), None);
+        c.malformed = 1;
+        c.last = Some(SkippedAt {
+            line: 57,
+            kind: "malformed",
+        });
+        assert_eq!(
+            w.due("<stdin>", &c, t0).as_deref(),
+            Some(
+                "<stdin>: --skip-invalid skipped line 57 (malformed); further skips are \
+                 counted here every 5 s and in the summary"
+            )
+        );
+        // Nothing new, or new skips within the interval: quiet.
+        assert_eq!(w.due("<stdin>", &c, t0 + Duration::from_secs(9)), None);
+        c.malformed = 40;
+        assert_eq!(w.due("<stdin>", &c, t0 + Duration::from_secs(1)), None);
+        assert_eq!(
+            w.due("<stdin>", &c, t0 + Duration::from_secs(6)).as_deref(),
+            Some(
+                "<stdin>: --skip-invalid has skipped 40 records so far (the last: line 57 (malformed))"
+            )
+        );
+        c.malformed = 41;
+        assert_eq!(w.due("<stdin>", &c, t0 + Duration::from_secs(7)), None);
+    }
 }

@@ -29,7 +29,10 @@ use ultrapose_sim::robot_calibration::{
 use ultrapose_turbulence::realize::NoiseSet;
 
 use crate::output::{parse_vector, print_json};
-use crate::output_file::{check_not_an_input, write_atomically};
+use crate::output_file::{
+    MAX_DATA_FILE_BYTES, OutputDir, check_not_an_input, read_text_file, write_atomically,
+};
+use ultrapose_input::MAX_FILE_BYTES;
 
 /// Arguments of `ultrapose calibrate-robot`.
 #[derive(Debug, Args)]
@@ -193,7 +196,7 @@ impl SensorArgs {
         if let (Some(given), Some(planned)) = (self.atmosphere, plan.atmosphere)
             && given != planned
         {
-            eprintln!(
+            errln!(
                 "warning: {p} was planned for --atmosphere {}; simulating with --atmosphere {} \
                  (the predicted sd of the plan does not apply)",
                 planned.name(),
@@ -213,7 +216,7 @@ impl SensorArgs {
         if let Some(given) = &given_noise
             && *given != planned_noise
         {
-            eprintln!("warning: {p} was planned for {planned_noise}; simulating with {given}");
+            errln!("warning: {p} was planned for {planned_noise}; simulating with {given}");
         }
         let (noise, noise_model) = if given_noise.is_some() {
             (self.noise.clone(), self.noise_model.clone())
@@ -914,30 +917,31 @@ fn plan(a: PlanArgs) -> Result<()> {
                 cheapest: best,
             });
         }
-        println!("poses  dwell_s  total_s  max_length_sd_mm  max_angle_sd_deg");
+        outln!("poses  dwell_s  total_s  max_length_sd_mm  max_angle_sd_deg")?;
         for p in &table {
-            println!(
+            outln!(
                 "{:5}  {:7.0}  {:7.0}  {:16.4}  {:16.5}",
                 p.n_poses,
                 p.dwell_s,
                 p.total_time_s,
                 p.max_length_std_m * 1e3,
                 p.max_angle_std_rad.to_degrees()
-            );
+            )?;
         }
         match best {
-            Some(p) => println!(
+            Some(p) => outln!(
                 "cheapest plan meeting {} mm / {} deg: {} poses x {} s = {} s",
                 a.target_std_length_mm,
                 a.target_std_angle_deg,
                 p.n_poses,
                 p.dwell_s,
                 p.total_time_s
-            ),
-            None => println!(
+            )?,
+            None => outln!(
                 "no tabulated plan meets {} mm / {} deg; use more poses or longer stand-stills",
-                a.target_std_length_mm, a.target_std_angle_deg
-            ),
+                a.target_std_length_mm,
+                a.target_std_angle_deg
+            )?,
         }
         return Ok(());
     }
@@ -960,13 +964,13 @@ fn plan(a: PlanArgs) -> Result<()> {
             predicted_std: std.into(),
         });
     }
-    println!(
+    outln!(
         "{} poses x {} s stand-still ({} s in all)",
         plan.poses.len(),
         plan.dwell_s,
         plan.total_time_s()
-    );
-    println!(
+    )?;
+    outln!(
         "predicted sd: p1..p3 {:.4} {:.4} {:.4} mm, p4..p6 {:.5} {:.5} {:.5} deg",
         std[0] * 1e3,
         std[1] * 1e3,
@@ -974,9 +978,9 @@ fn plan(a: PlanArgs) -> Result<()> {
         std[3].to_degrees(),
         std[4].to_degrees(),
         std[5].to_degrees()
-    );
+    )?;
     if a.out.is_none() {
-        println!("(use --out PLAN.toml to save the poses)");
+        outln!("(use --out PLAN.toml to save the poses)")?;
     }
     Ok(())
 }
@@ -989,8 +993,7 @@ pub(crate) fn read_plan(path: &Path) -> Result<(CalibrationPlan, PlanSensor)> {
 pub(crate) fn read_plan_with_settings(
     path: &Path,
 ) -> Result<(CalibrationPlan, PlanSensor, PlanSettings)> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text = read_text_file(path, MAX_FILE_BYTES).context("reading the plan")?;
     parse_plan(&text, &path.display().to_string())
 }
 
@@ -1076,7 +1079,7 @@ fn simulate(mut a: SimulateArgs) -> Result<()> {
     let truth_p = errors.as_array();
     let assessment = assess(&fit, "the simulated rows", false);
     for w in &assessment.warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     if a.json {
         #[derive(Serialize)]
@@ -1102,8 +1105,8 @@ fn simulate(mut a: SimulateArgs) -> Result<()> {
                 .collect(),
         });
     }
-    print!("{}", human(&fit, Some(&truth_p)));
-    print_status(assessment.status);
+    out!("{}", human(&fit, Some(&truth_p)))?;
+    print_status(assessment.status)?;
     Ok(())
 }
 
@@ -1119,7 +1122,9 @@ fn write_plan_recording(
 ) -> Result<()> {
     use ultrapose_ingest::ValueKind;
     use ultrapose_ingest::csv::{write_csv_header, write_csv_record};
-    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    // One set: the old recording or this one, never a mix.
+    let out = OutputDir::create(dir, |name| PLAN_RECORDING_FILES.contains(&name))
+        .context("the recording directory")?;
     let m = layout.microphones.len();
     let names: Vec<String> = (1..=m).map(|i| format!("M{i}")).collect();
     let at = layout.atmosphere;
@@ -1139,7 +1144,7 @@ fn write_plan_recording(
             p.x, p.y, p.z
         );
     }
-    write_atomically(&dir.join("mics.toml"), mics.as_bytes())?;
+    write_atomically(&out.path().join("mics.toml"), mics.as_bytes())?;
     let have_refs = !layout.references.is_empty();
     if have_refs {
         let mut refs = format!(
@@ -1156,7 +1161,7 @@ fn write_plan_recording(
                 p.z
             );
         }
-        write_atomically(&dir.join("ref.toml"), refs.as_bytes())?;
+        write_atomically(&out.path().join("ref.toml"), refs.as_bytes())?;
     }
     // The readings in emission order.
     let cols: Vec<&str> = names.iter().map(String::as_str).collect();
@@ -1179,20 +1184,20 @@ fn write_plan_recording(
         let name = sender.map_or_else(|| "S".to_string(), |j| format!("R{}", j + 1));
         write_csv_record(&mut run, t, &name, &values, None)?;
     }
-    write_atomically(&dir.join("run.csv"), &run)?;
+    write_atomically(&out.path().join("run.csv"), &run)?;
     let mut joints = String::from("time_s,q1_rad,q2_rad,q3_rad\n");
     for (t, q) in PlanRecording::joint_log(plan, plan.sample_rate_hz) {
         let _ = writeln!(joints, "{t:?},{:?},{:?},{:?}", q[0], q[1], q[2]);
     }
-    write_atomically(&dir.join("joints.csv"), joints.as_bytes())?;
+    write_atomically(&out.path().join("joints.csv"), joints.as_bytes())?;
     let plan_text = PlanFile::new(plan.clone(), recorded, &a.sensor).to_text()?;
-    write_atomically(&dir.join("plan.toml"), plan_text.as_bytes())?;
+    write_atomically(&out.path().join("plan.toml"), plan_text.as_bytes())?;
     let mut truth = String::from("pose,x_m,y_m,z_m\n");
     for (k, p) in meas.iter().enumerate() {
         let t = p.true_position_m;
         let _ = writeln!(truth, "{k},{:?},{:?},{:?}", t.x, t.y, t.z);
     }
-    write_atomically(&dir.join("truth.csv"), truth.as_bytes())?;
+    write_atomically(&out.path().join("truth.csv"), truth.as_bytes())?;
     let d = dir.display();
     let atmosphere = a.sensor.atmosphere().name();
     let reference = if have_refs {
@@ -1219,16 +1224,27 @@ fn write_plan_recording(
         dwell = plan.dwell_s,
         settle = plan.settle_s,
     );
-    write_atomically(&dir.join("README.md"), readme.as_bytes())?;
-    Ok(())
+    write_atomically(&out.path().join("README.md"), readme.as_bytes())?;
+    out.finish()
 }
+
+/// The files of `calibrate-robot simulate --record DIR`.
+const PLAN_RECORDING_FILES: &[&str] = &[
+    "mics.toml",
+    "ref.toml",
+    "run.csv",
+    "joints.csv",
+    "plan.toml",
+    "truth.csv",
+    "README.md",
+];
 
 fn solve(a: SolveArgs) -> Result<()> {
     let (nominal, source) = if a.robot == "puma600" {
         (Robot::Puma600(Puma600::nominal()), "puma600".to_string())
     } else {
-        let text = std::fs::read_to_string(&a.robot)
-            .with_context(|| format!("reading robot file {} (or use --robot puma600)", a.robot))?;
+        let text = read_text_file(Path::new(&a.robot), MAX_FILE_BYTES)
+            .context("reading the robot file (or use --robot puma600)")?;
         (
             RobotDescription::from_toml_str(&text, &a.robot)?.nominal,
             a.robot.clone(),
@@ -1273,8 +1289,8 @@ fn solve(a: SolveArgs) -> Result<()> {
         (ModelKind::Dh, Robot::Chain(c)) => boxed(DhCalibrationModel::all(c), a.sensor_frame),
         (ModelKind::Table82, Robot::Chain(_)) => unreachable!("refused above"),
     };
-    let text = std::fs::read_to_string(&a.data)
-        .with_context(|| format!("reading {}", a.data.display()))?;
+    // As the other readers do, a byte-order mark (a spreadsheet's "CSV UTF-8") is dropped.
+    let text = read_text_file(&a.data, MAX_DATA_FILE_BYTES).context("reading --data")?;
     // Positions beyond this are not metres of this arm (mm under an x_m header, say).
     let reach_m = match &source_robot_reach {
         Some(r) => *r,
@@ -1288,7 +1304,7 @@ fn solve(a: SolveArgs) -> Result<()> {
     let (rows, row_lines, warnings) =
         parse_rows(&text, &a.data.display().to_string(), &kinds, reach_m)?;
     for w in &warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     let options = CalibrationOptions {
         fix_unidentifiable: a.fix_unidentifiable,
@@ -1321,7 +1337,7 @@ fn solve(a: SolveArgs) -> Result<()> {
     let mut warnings = warnings;
     let assessment = assess(&fit, &a.data.display().to_string(), a.scale_by_chi_square);
     for w in &assessment.warnings {
-        eprintln!("warning: {w}");
+        errln!("warning: {w}");
     }
     warnings.extend(assessment.warnings.iter().cloned());
     let status = assessment.status;
@@ -1332,24 +1348,25 @@ fn solve(a: SolveArgs) -> Result<()> {
         out.warnings = warnings;
         return print_json(&out);
     }
-    print!("{}", human(&fit, None));
-    print_status(status);
+    out!("{}", human(&fit, None))?;
+    print_status(status)?;
     Ok(())
 }
 
 /// The status line of the human output (none for `ok`).
-fn print_status(status: &str) {
+fn print_status(status: &str) -> Result<()> {
     match status {
-        "inconsistent" => println!("status: inconsistent (see the warning on standard error)"),
-        "fixed-unidentifiable" => println!(
+        "inconsistent" => outln!("status: inconsistent (see the warning on standard error)")?,
+        "fixed-unidentifiable" => outln!(
             "status: fixed-unidentifiable (the free estimates absorb the fixed parameters; see \
              the warning on standard error)"
-        ),
+        )?,
         "unchecked" => {
-            println!("status: unchecked (0 degrees of freedom; see the warning on standard error)")
+            outln!("status: unchecked (0 degrees of freedom; see the warning on standard error)")?
         }
         _ => {}
     }
+    Ok(())
 }
 
 /// The statistics of a fit, its status and the warnings about it: the same for `simulate`

@@ -12,6 +12,8 @@ use ultrapose_kinematics::{
 };
 
 use crate::output::{parse_vector, print_json};
+use crate::output_file::read_text_file;
+use ultrapose_input::MAX_FILE_BYTES;
 
 /// Arguments of `ultrapose kinematics`.
 #[derive(Debug, Args)]
@@ -121,12 +123,8 @@ impl RobotArgs {
             }
         } else {
             let path = Path::new(&self.robot);
-            let text = std::fs::read_to_string(path).with_context(|| {
-                format!(
-                    "reading robot file {} (or use --robot puma600)",
-                    path.display()
-                )
-            })?;
+            let text = read_text_file(path, MAX_FILE_BYTES)
+                .context("reading the robot file (or use --robot puma600)")?;
             RobotDescription::from_toml_str(&text, &path.display().to_string())?
         };
         let Some(errors) = &self.errors else {
@@ -137,9 +135,8 @@ impl RobotArgs {
             "kp1" => KinematicErrorParams::kp1(),
             "kp2" => KinematicErrorParams::kp2(),
             file => {
-                let text = std::fs::read_to_string(file).with_context(|| {
-                    format!("reading errors file {file} (or use none, kp1, kp2)")
-                })?;
+                let text = read_text_file(Path::new(file), MAX_FILE_BYTES)
+                    .context("reading the errors file (or use none, kp1, kp2)")?;
                 kinematic_errors_from_toml_str(&text, file)?
             }
         };
@@ -213,7 +210,7 @@ fn check_limits(robot: &Robot, q: &[f64], strict: bool, what: &str) -> Result<bo
         Ok(()) => Ok(true),
         Err(e) if strict => bail!("{what}: {e}"),
         Err(e) => {
-            eprintln!("warning: {what}: {e}");
+            errln!("warning: {what}: {e}");
             Ok(false)
         }
     }
@@ -270,7 +267,7 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
                     within_limits,
                 })
             } else {
-                println!("position_m: {:.9} {:.9} {:.9}", p.x, p.y, p.z);
+                outln!("position_m: {:.9} {:.9} {:.9}", p.x, p.y, p.z)?;
                 if let Robot::Puma600(puma) = &robot {
                     let qv = nalgebra::Vector3::new(q[0], q[1], q[2]);
                     let d = puma.singularity_distances(&p);
@@ -284,12 +281,12 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
                         puma.configuration(&qv)
                             .map_or("singular".to_string(), |c| c.to_string())
                     };
-                    println!("configuration: {config}");
-                    println!(
+                    outln!("configuration: {config}")?;
+                    outln!(
                         "distance to shoulder singularity: {:.3} mm, to elbow singularity: {:.3} mm",
                         d.shoulder_m * 1e3,
                         d.elbow_m * 1e3
-                    );
+                    )?;
                 }
                 Ok(())
             }
@@ -351,13 +348,13 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
                             }
                         })
                         .collect();
-                    println!("q: {}", text.join(", "));
+                    outln!("q: {}", text.join(", "))?;
                     return Ok(());
                 }
                 let text: Vec<String> = q.iter().map(|v| format!("{v:.12}")).collect();
-                println!("q_rad: {}", text.join(" "));
+                outln!("q_rad: {}", text.join(" "))?;
                 let deg: Vec<String> = q.iter().map(|v| format!("{:.6}", v.to_degrees())).collect();
-                println!("q_deg: {}", deg.join(" "));
+                outln!("q_deg: {}", deg.join(" "))?;
                 Ok(())
             }
         }
@@ -406,19 +403,19 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
                         .iter()
                         .map(|p| if *p { "m/m" } else { "m/rad" })
                         .collect();
-                    println!("jacobian, rows x, y, z; columns in {}:", units.join(", "));
+                    outln!("jacobian, rows x, y, z; columns in {}:", units.join(", "))?;
                 } else {
-                    println!("jacobian (m/rad), rows x, y, z:");
+                    outln!("jacobian (m/rad), rows x, y, z:")?;
                 }
                 for row in rows {
                     let text: Vec<String> = row.iter().map(|v| format!("{v:>14.9}")).collect();
-                    println!("{}", text.join(" "));
+                    outln!("{}", text.join(" "))?;
                 }
                 let sv: Vec<String> = singular_values.iter().map(|v| format!("{v:.6e}")).collect();
-                println!("singular values (m/rad): {}", sv.join(" "));
+                outln!("singular values (m/rad): {}", sv.join(" "))?;
                 match condition_number {
-                    Some(c) => println!("condition number: {c:.4e}"),
-                    None => println!("singular: the tool point cannot move in every direction"),
+                    Some(c) => outln!("condition number: {c:.4e}")?,
+                    None => outln!("singular: the tool point cannot move in every direction")?,
                 }
                 Ok(())
             }

@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::{Args, Subcommand};
 use ultrapose_sim::open_loop::{
     OpenLoopConfig, OpenLoopSummary, open_loop_preset, run_open_loop_with, thesis_table_8_4,
@@ -15,7 +15,9 @@ use ultrapose_sim::{
 
 use crate::commands::simulate::{CovarianceArg, load_scenario};
 use crate::output::print_json;
-use crate::output_file::{check_not_an_input, write_atomically};
+use crate::output_file::{
+    MAX_DATA_FILE_BYTES, check_not_an_input, read_text_file, write_atomically,
+};
 use crate::progress::Progress;
 
 /// Arguments of `ultrapose montecarlo`.
@@ -272,11 +274,10 @@ where
         records,
     };
     if let Some(path) = &args.out {
-        let text = serde_json::to_string(&result).context("serializing the result")?;
-        write_atomically(path, text.as_bytes())?;
+        write_atomically(path, result.to_file_json()?.as_bytes())?;
     }
     if args.shard.is_some() && args.out.is_none() {
-        eprintln!("note: a shard's result is only useful with --out FILE, to merge later");
+        errln!("note: a shard's result is only useful with --out FILE, to merge later");
     }
     report(&result, args.json, runs.end - runs.start < args.runs)
 }
@@ -289,20 +290,15 @@ fn merge(files: &[PathBuf], out: Option<&PathBuf>, json: bool) -> Result<()> {
     }
     let mut parts = Vec::with_capacity(files.len());
     for f in files {
-        let text =
-            std::fs::read_to_string(f).with_context(|| format!("reading {}", f.display()))?;
-        let part: MonteCarloResult = serde_json::from_str(&text).with_context(|| {
-            format!(
-                "{} is not a Monte Carlo result file ({RESULT_FORMAT})",
-                f.display()
-            )
-        })?;
-        parts.push(part);
+        let text = read_text_file(f, MAX_DATA_FILE_BYTES)?;
+        parts.push(MonteCarloResult::from_file_json(
+            &text,
+            &f.display().to_string(),
+        )?);
     }
     let merged = MonteCarloResult::merge(parts)?;
     if let Some(path) = out {
-        let text = serde_json::to_string(&merged).context("serializing the result")?;
-        write_atomically(path, text.as_bytes())?;
+        write_atomically(path, merged.to_file_json()?.as_bytes())?;
     }
     report(&merged, json, false)
 }
@@ -370,18 +366,23 @@ fn report(result: &MonteCarloResult, json: bool, partial: bool) -> Result<()> {
             thesis_table_8_4: thesis,
         });
     }
-    println!(
+    outln!(
         "{}: {} of {} runs, base seed {}{}",
         result.scenario,
         result.records.len(),
         result.total_runs,
         result.base_seed,
         if partial { " (one shard)" } else { "" }
-    );
-    println!(
+    )?;
+    outln!(
         "  {:<40} {:>10} {:>10} {:>10} {:>10} {:>23}",
-        "metric", "mean", "std", "min", "max", "95% CI of the mean"
-    );
+        "metric",
+        "mean",
+        "std",
+        "min",
+        "max",
+        "95% CI of the mean"
+    )?;
     // A statistic the runs do not define (0 runs in a shard, 1 run for the spread) is "n/a".
     let cell = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{v:.5}"));
     for m in &metrics {
@@ -389,24 +390,24 @@ fn report(result: &MonteCarloResult, json: bool, partial: bool) -> Result<()> {
             (Some(lo), Some(hi)) => format!("[{lo:.5}, {hi:.5}]"),
             _ => "n/a".into(),
         };
-        println!(
+        outln!(
             "  {:<40} {:>10} {:>10} {:>10} {:>10}   {ci}",
             m.name,
             cell(m.mean),
             cell(m.std),
             cell(m.min),
             cell(m.max)
-        );
+        )?;
     }
     if !thesis.is_empty() {
         let inside = thesis
             .iter()
             .filter(|t| t.inside_min_max == Some(true))
             .count();
-        println!(
+        outln!(
             "  thesis Table 8.4 (one realization each): {inside} of {} values inside the runs' [min, max]",
             thesis.len()
-        );
+        )?;
         for t in &thesis {
             let place = match (t.inside_min_max, t.percentile) {
                 (Some(true), Some(p)) => format!("inside, percentile {p:.1}"),
@@ -414,7 +415,7 @@ fn report(result: &MonteCarloResult, json: bool, partial: bool) -> Result<()> {
                 (Some(false), _) => "below the min".into(),
                 _ => "n/a".into(),
             };
-            println!("  {:<40} {:>10.3}   {place}", t.metric, t.thesis_mm);
+            outln!("  {:<40} {:>10.3}   {place}", t.metric, t.thesis_mm)?;
         }
     }
     Ok(())

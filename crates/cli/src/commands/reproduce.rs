@@ -10,7 +10,7 @@ use ultrapose_report::check::fmt_sig;
 use ultrapose_report::{Check, Figure, Missing, SECTIONS, build_with_progress};
 
 use crate::output::print_json;
-use crate::output_file::write_atomically;
+use crate::output_file::{OutputDir, write_atomically};
 use crate::progress::Progress;
 
 /// Arguments of `ultrapose reproduce`.
@@ -61,11 +61,14 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         b.finish();
     }
     let report = report.context("building the reproduction report")?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("creating {}", args.out.display()))?;
+    // One set of one run: the report, its figures and checks.
+    let out = OutputDir::create(&args.out, |name| {
+        [".svg", ".json", ".html"].iter().any(|e| name.ends_with(e))
+    })
+    .context("the report directory")?;
     let mut written = 0usize;
     for figure in report.figures() {
-        write_atomically(&args.out.join(&figure.file_name), figure.svg.as_bytes())?;
+        write_atomically(&out.path().join(&figure.file_name), figure.svg.as_bytes())?;
         written += 1;
     }
     let checks: Vec<&Check> = report.checks().collect();
@@ -78,9 +81,10 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         missing: report.missing().collect(),
     };
     let text = serde_json::to_string_pretty(&json).context("serializing the checks")?;
-    write_atomically(&args.out.join("checks.json"), text.as_bytes())?;
-    write_atomically(&args.out.join("index.html"), report.html.as_bytes())?;
+    write_atomically(&out.path().join("checks.json"), text.as_bytes())?;
+    write_atomically(&out.path().join("index.html"), report.html.as_bytes())?;
     written += 2;
+    out.finish()?;
     let elapsed = start.elapsed().as_secs_f64();
 
     if args.json {
@@ -90,17 +94,17 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
         })?;
     } else {
         for c in &json.checks {
-            println!(
+            outln!(
                 "{:<9} {:<40} ours {:<14} thesis {:<28} tol {}",
                 c.status.label(),
                 c.id,
                 with_unit(&fmt_sig(c.ours, 5), &c.unit),
                 c.thesis,
                 c.tolerance.describe(&c.unit),
-            );
+            )?;
         }
         for m in &json.missing {
-            println!("missing   {} ({}): {}", m.experiment, m.source, m.reason);
+            outln!("missing   {} ({}): {}", m.experiment, m.source, m.reason)?;
         }
     }
     let count = |label: &str| {
@@ -109,7 +113,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
             .filter(|c| c.status.label() == label)
             .count()
     };
-    eprintln!(
+    errln!(
         "{} checks: {} pass, {} FAIL, {} deviation, {} reported; {} not reproduced; \
          wrote {written} files to {} in {elapsed:.2} s; open {}",
         json.checks.len(),
@@ -124,7 +128,7 @@ pub fn run(args: ReproduceArgs) -> Result<()> {
     let failures = report.failures();
     if args.check && !failures.is_empty() {
         for c in &failures {
-            eprintln!(
+            errln!(
                 "FAIL {}: ours {} vs thesis {} (tolerance {}; {})",
                 c.id,
                 with_unit(&fmt_sig(c.ours, 5), &c.unit),

@@ -23,8 +23,9 @@ use ultrapose_turbulence::realize::RealizationCovariance;
 use crate::commands::locate::write_atomically;
 use crate::commands::record::{RECORDING_FILES, RecordContext, track_command, write_recording};
 use crate::output::print_json;
-use crate::output_file::check_not_an_input;
+use crate::output_file::{OutputDir, check_not_an_input, read_text_file};
 use crate::progress::Progress;
+use ultrapose_input::MAX_FILE_BYTES;
 
 /// The headline experiment `ultrapose simulate` runs without arguments (the README's main
 /// job): the complete system on TC1-KP1-NC1, regular and compensated (thesis Sec. 8.4).
@@ -113,12 +114,12 @@ impl From<CovarianceArg> for RealizationCovariance {
 pub fn run(args: SimulateArgs) -> Result<()> {
     if args.list {
         for (name, description) in preset_list() {
-            println!("{name:<32} {description}");
+            outln!("{name:<32} {description}")?;
         }
         for name in open_loop_preset_names() {
-            println!(
+            outln!(
                 "{name:<32} EKF outside the loop (Sec. 8.3.1, Table 8.4); --compensated, --seed N, --realization-covariance"
-            );
+            )?;
         }
         return Ok(());
     }
@@ -187,13 +188,13 @@ pub fn run(args: SimulateArgs) -> Result<()> {
     if args.json {
         print_json(&output.summary)
     } else {
-        print_summary(&output.summary, simulation.scenario());
+        print_summary(&output.summary, simulation.scenario())?;
         if let Some(dir) = &args.out {
-            println!(
+            outln!(
                 "wrote the run report {} and {}",
                 dir.join("index.html").display(),
                 written.describe()
-            );
+            )?;
         }
         Ok(())
     }
@@ -328,28 +329,28 @@ fn headline(args: &SimulateArgs) -> Result<()> {
     if args.json {
         return print_json(&summaries);
     }
-    print_headline(&summaries, thesis.as_ref());
+    print_headline(&summaries, thesis.as_ref())?;
     let runs = HEADLINE.len() as u64;
-    println!(
+    outln!(
         "wrote {} files ({}) to {}",
         written.files,
         size(written.bytes),
         out_root.display()
-    );
-    println!(
+    )?;
+    outln!(
         "  open {}: the landing page, with links to each run's page",
         out_root.join("index.html").display()
-    );
-    println!(
+    )?;
+    outln!(
         "  per run: index.html, 3 plots, summary.json, timeseries.csv ({} rows at {} Hz, {})",
         written.csv_rows as u64 / runs,
         written.csv_rate_hz,
         size(written.csv_bytes / runs)
-    );
+    )?;
     if !args.full_rate {
-        println!(
+        outln!(
             "  --full-rate writes timeseries.csv at every 1 ms plant sub-step (about 26 MB per run)"
-        );
+        )?;
     }
     Ok(())
 }
@@ -394,29 +395,33 @@ const HEADLINE_GLOSSARY: &[(&str, &str)] = &[
 
 /// The headline table, 92 columns: what ran in two lines, then max and STD of the tracking
 /// and the estimation error per axis for each run, the thesis's Table 8.4 under them.
-fn print_headline(summaries: &[&Summary], thesis: Option<&ThesisTable84>) {
-    println!(
+fn print_headline(summaries: &[&Summary], thesis: Option<&ThesisTable84>) -> Result<()> {
+    outln!(
         "TC1-KP1-NC1 (thesis Sec. 8.4): circle TC1, robot error KP1, noise NC1, loop closed through the"
-    );
-    println!(
+    )?;
+    outln!(
         "ultrasound sensor and EKF; regular and with the reference-sender compensation (compensated)."
-    );
+    )?;
     let settle = summaries.first().map_or(1.0, |s| s.settle_time_s);
-    println!("Errors in mm from t = {settle:.0} s on (the acceleration phase excluded):");
-    println!();
-    println!(
+    outln!("Errors in mm from t = {settle:.0} s on (the acceleration phase excluded):")?;
+    outln!()?;
+    outln!(
         "{:<13}{:<40}estimation error y_hat - y_c",
-        "", "tracking error y_d - y_c"
-    );
-    println!(
+        "",
+        "tracking error y_d - y_c"
+    )?;
+    outln!(
         "{:<13}{:<20}{:<20}{:<20}STD",
-        "", "max |e|", "STD", "max |e|"
-    );
+        "",
+        "max |e|",
+        "STD",
+        "max |e|"
+    )?;
     let mut axes = format!("{:<13}", "");
     for _ in 0..4 {
         axes.push_str(&format!("{:>6}{:>6}{:>6}  ", "x", "y", "z"));
     }
-    println!("{}", axes.trim_end());
+    outln!("{}", axes.trim_end())?;
     let cells = |v: Option<[f64; 3]>, digits: usize| match v {
         Some(v) => format!("{:>6.d$}{:>6.d$}{:>6.d$}  ", v[0], v[1], v[2], d = digits),
         None => format!("{:20}", ""),
@@ -427,7 +432,7 @@ fn print_headline(summaries: &[&Summary], thesis: Option<&ThesisTable84>) {
             &s.estimation_error_after_settle_mm,
         );
         let label = headline_label(&s.scenario);
-        println!(
+        outln!(
             "{}",
             format!(
                 "{label:<13}{}{}{}{}",
@@ -437,10 +442,10 @@ fn print_headline(summaries: &[&Summary], thesis: Option<&ThesisTable84>) {
                 cells(Some(e.std), 3)
             )
             .trim_end()
-        );
+        )?;
     }
     if let Some(th) = thesis {
-        println!("thesis Table 8.4 (EKF outside the loop, one noise realization each):");
+        outln!("thesis Table 8.4 (EKF outside the loop, one noise realization each):")?;
         for (label, max, std, digits) in [
             ("regular", th.regular_max_mm, th.regular_std_mm, 2),
             (
@@ -450,7 +455,7 @@ fn print_headline(summaries: &[&Summary], thesis: Option<&ThesisTable84>) {
                 3,
             ),
         ] {
-            println!(
+            outln!(
                 "{}",
                 format!(
                     "{label:<13}{}{}{}{}",
@@ -460,10 +465,10 @@ fn print_headline(summaries: &[&Summary], thesis: Option<&ThesisTable84>) {
                     cells(Some(std), digits)
                 )
                 .trim_end()
-            );
+            )?;
         }
     }
-    println!();
+    outln!()?;
     for (term, meaning) in [
         ("TC1", "circle r = 200 mm at 0.02 Hz (Table 8.1)"),
         (
@@ -479,8 +484,9 @@ fn print_headline(summaries: &[&Summary], thesis: Option<&ThesisTable84>) {
             "a reference sender at the circle centre removes the shared turbulence",
         ),
     ] {
-        println!("  {term:<12} {meaning}");
+        outln!("  {term:<12} {meaning}")?;
     }
+    Ok(())
 }
 
 /// Runs an open-loop `ekf-...` preset of `ultrapose_sim::open_loop` (EKF outside the loop).
@@ -514,7 +520,7 @@ fn run_open_loop_preset(name: &str, args: &SimulateArgs) -> Result<()> {
     if args.json {
         return print_json(&summary);
     }
-    println!(
+    outln!(
         "{} ({}, seed {}, {:.0} s simulated, q_a = {:.3e} m^2/s^3, noise realization {})",
         summary.scenario,
         if summary.compensated {
@@ -526,21 +532,23 @@ fn run_open_loop_preset(name: &str, args: &SimulateArgs) -> Result<()> {
         summary.duration_s,
         summary.qa_m2_per_s3,
         summary.noise_realization
-    );
+    )?;
     let row = |label: &str, v: [f64; 3]| {
-        println!("  {label:<34} {:>10.4} {:>10.4} {:>10.4}", v[0], v[1], v[2])
+        outln!("  {label:<34} {:>10.4} {:>10.4} {:>10.4}", v[0], v[1], v[2])
     };
-    println!("  {:<34} {:>10} {:>10} {:>10}", "(mm)", "x", "y", "z");
-    row("estimation error max", summary.estimation_error_mm.max);
-    row("estimation error std", summary.estimation_error_mm.std);
+    outln!("  {:<34} {:>10} {:>10} {:>10}", "(mm)", "x", "y", "z")?;
+    row("estimation error max", summary.estimation_error_mm.max)?;
+    row("estimation error std", summary.estimation_error_mm.std)?;
     row(
         "kinematic error T - T_hat rms",
         summary.kinematic_error_mm.rms,
-    );
-    println!(
+    )?;
+    outln!(
         "  gated readings: {}, missing: {}, estimator errors: {}",
-        summary.rejected, summary.missing, summary.estimator_errors
-    );
+        summary.rejected,
+        summary.missing,
+        summary.estimator_errors
+    )?;
     Ok(())
 }
 
@@ -553,11 +561,11 @@ fn write_and_announce_recording(
 ) -> Result<()> {
     write_recording(dir, recording, ctx)?;
     if !json {
-        println!(
+        outln!(
             "wrote the readings to {}; track them with\n  {}",
             dir.display(),
             track_command(dir, recording, ctx)
-        );
+        )?;
     }
     Ok(())
 }
@@ -585,11 +593,11 @@ fn check_outputs_spare_the_scenario(args: &SimulateArgs, scenario: &Path) -> Res
 
 /// Reads and validates a scenario file; files it names are relative to its directory.
 pub fn load_scenario(path: &Path) -> Result<Scenario> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("reading scenario {}", path.display()))?;
+    let text = read_text_file(path, MAX_FILE_BYTES).context("reading the scenario")?;
     let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
     // Files a scenario refers to are relative to the scenario's directory.
-    let load = |name: &str| std::fs::read_to_string(base.join(name)).map_err(|e| e.to_string());
+    let load =
+        |name: &str| read_text_file(&base.join(name), MAX_FILE_BYTES).map_err(|e| format!("{e:#}"));
     Ok(Scenario::from_toml_str(
         &text,
         &path.display().to_string(),
@@ -597,61 +605,63 @@ pub fn load_scenario(path: &Path) -> Result<Scenario> {
     )?)
 }
 
-fn print_summary(s: &Summary, scenario: &Scenario) {
-    println!(
+fn print_summary(s: &Summary, scenario: &Scenario) -> Result<()> {
+    outln!(
         "scenario: {} ({:.1} s simulated, {} controller samples)",
-        s.scenario, s.duration_s, s.controller_samples
-    );
+        s.scenario,
+        s.duration_s,
+        s.controller_samples
+    )?;
     if !scenario.description.is_empty() {
-        println!("  {}", scenario.description);
+        outln!("  {}", scenario.description)?;
     }
     if let Some(r) = s.noise_realization {
-        println!("  noise realization: {r} (channel covariance, Sec. 8.1.3)");
+        outln!("  noise realization: {r} (channel covariance, Sec. 8.1.3)")?;
     }
     let row = |label: &str, v: [f64; 3]| {
-        println!("  {label:<34} {:>10.4} {:>10.4} {:>10.4}", v[0], v[1], v[2])
+        outln!("  {label:<34} {:>10.4} {:>10.4} {:>10.4}", v[0], v[1], v[2])
     };
-    println!("  {:<34} {:>10} {:>10} {:>10}", "(mm)", "x", "y", "z");
-    row("tracking error max", s.tracking_error_mm.max);
-    row("tracking error std", s.tracking_error_mm.std);
-    row("tracking error rms", s.tracking_error_mm.rms);
+    outln!("  {:<34} {:>10} {:>10} {:>10}", "(mm)", "x", "y", "z")?;
+    row("tracking error max", s.tracking_error_mm.max)?;
+    row("tracking error std", s.tracking_error_mm.std)?;
+    row("tracking error rms", s.tracking_error_mm.rms)?;
     row(
         &format!("tracking error max after {:.2} s", s.settle_time_s),
         s.tracking_error_after_settle_mm.max,
-    );
+    )?;
     row(
         &format!("tracking error std after {:.2} s", s.settle_time_s),
         s.tracking_error_after_settle_mm.std,
-    );
-    row("kinematic error T - T_hat rms", s.kinematic_error_mm.rms);
-    row("kinematic error T - T_hat max", s.kinematic_error_mm.max);
+    )?;
+    row("kinematic error T - T_hat rms", s.kinematic_error_mm.rms)?;
+    row("kinematic error T - T_hat max", s.kinematic_error_mm.max)?;
     if scenario.sensor.is_some() {
         row(
             "estimation error std after settle",
             s.estimation_error_after_settle_mm.std,
-        );
+        )?;
         row(
             "estimation error max after settle",
             s.estimation_error_after_settle_mm.max,
-        );
+        )?;
     }
     for f in &s.faults {
-        println!("  fault: {}", f.description);
+        outln!("  fault: {}", f.description)?;
         match fault_window_errors(&f.during) {
-            Some(e) => println!("    during: {e}"),
-            None => println!("    during: no samples during the fault (it starts after the run)"),
+            Some(e) => outln!("    during: {e}")?,
+            None => outln!("    during: no samples during the fault (it starts after the run)")?,
         }
         match fault_window_errors(&f.after) {
-            Some(e) => println!("    the {:.0} s after: {e}", f.after.to_s - f.after.from_s),
+            Some(e) => outln!("    the {:.0} s after: {e}", f.after.to_s - f.after.from_s)?,
             None => {
-                println!("    after: no samples after the fault (the run ends with it or before)")
+                outln!("    after: no samples after the fault (the run ends with it or before)")?
             }
         }
     }
     if let Some(c) = s.fault_counts
         && !s.faults.is_empty()
     {
-        println!(
+        outln!(
             "  readings affected: {} dropped, {} blocked, {} echoes, {} slipped, {} moved back \
              by the slip recovery, {} withheld from the filter (channel excluded), {} reference \
              readings lost",
@@ -662,11 +672,12 @@ fn print_summary(s: &Summary, scenario: &Scenario) {
             c.slips_recovered,
             c.withheld,
             c.reference_lost
-        );
+        )?;
     }
     for w in &s.warnings {
-        println!("  warning: {w}");
+        outln!("  warning: {w}")?;
     }
+    Ok(())
 }
 
 /// The errors of a fault window, `None` when it has no samples (outside the run).
@@ -713,6 +724,8 @@ fn write_outputs(
     output: &RunOutput,
     full_rate: bool,
 ) -> Result<Written> {
+    // One set of one run (a report, its figures, series and summary).
+    let out = OutputDir::create(dir, run_output_file).context("the output directory")?;
     std::fs::create_dir_all(dir)
         .with_context(|| format!("creating output directory {}", dir.display()))?;
     let s = &output.series;
@@ -749,10 +762,10 @@ fn write_outputs(
         }
         csv.push('\n');
     }
-    write_atomically(&dir.join("timeseries.csv"), csv.as_bytes())?;
+    write_atomically(&out.path().join("timeseries.csv"), csv.as_bytes())?;
     let summary =
         serde_json::to_string_pretty(&output.summary).context("serializing the summary")?;
-    write_atomically(&dir.join("summary.json"), summary.as_bytes())?;
+    write_atomically(&out.path().join("summary.json"), summary.as_bytes())?;
     let note = if full_rate {
         format!("every plant sub-step, {rate_hz} Hz")
     } else {
@@ -767,10 +780,18 @@ fn write_outputs(
         csv_rate_hz: rate_hz,
     };
     for f in &report.figures {
-        write_atomically(&dir.join(&f.file_name), f.svg.as_bytes())?;
+        write_atomically(&out.path().join(&f.file_name), f.svg.as_bytes())?;
         written.files += 1;
         written.bytes += f.svg.len() as u64;
     }
-    write_atomically(&dir.join("index.html"), report.html.as_bytes())?;
+    write_atomically(&out.path().join("index.html"), report.html.as_bytes())?;
+    out.finish()?;
     Ok(written)
+}
+
+/// A file `simulate --out` writes (the figures' names vary with the scenario).
+fn run_output_file(name: &str) -> bool {
+    [".svg", ".csv", ".json", ".html"]
+        .iter()
+        .any(|e| name.ends_with(e))
 }

@@ -8,7 +8,7 @@
 //! `ultrapose_estimation::tracking` (the tracker); this module wires them to files.
 
 use std::fs::File;
-use std::io::{BufRead, BufReader, BufWriter, Read, Write};
+use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, anyhow, bail};
@@ -418,14 +418,14 @@ impl std::fmt::Display for Secs {
 /// renamed at the end for a regular file or a new path, written straight through for a FIFO
 /// or device, the target of a symbolic link).
 enum Sink {
-    Stdout(BufWriter<std::io::Stdout>, bool),
+    Stdout(crate::output::StdoutWriter, bool),
     File(OutputFile, bool),
 }
 
 impl Sink {
     fn open(out: Option<&str>, flush_each: bool) -> Result<Self> {
         match out {
-            None | Some("-") => Ok(Sink::Stdout(BufWriter::new(std::io::stdout()), flush_each)),
+            None | Some("-") => Ok(Sink::Stdout(crate::output::StdoutWriter::new(), flush_each)),
             Some(p) => Ok(Sink::File(
                 // Every line is a complete estimate: an interrupted live run keeps them.
                 OutputFile::create(Path::new(p))
@@ -683,7 +683,7 @@ pub fn run(args: TrackArgs) -> Result<()> {
     match result {
         Ok(()) => {
             sink.finish()?;
-            eprintln!(
+            errln!(
                 "{}",
                 serde_json::json!({ "summary": serde_json::to_value(&summary)? })
             );
@@ -809,6 +809,7 @@ struct Run<'a> {
     moving_records: u64,
     /// The --sample-period-s warning was printed during the run.
     warned_early: bool,
+    skip_warnings: crate::output::SkipWarnings,
     /// Readings of each reference sender of REF.toml.
     reference_readings: Vec<u64>,
     /// The input is a prototype file (times `k Ts`, from --sample-period-s).
@@ -884,6 +885,7 @@ impl<'a> Run<'a> {
             time_steps_s: Vec::new(),
             moving_records: 0,
             warned_early: false,
+            skip_warnings: crate::output::SkipWarnings::new(crate::output::SKIP_REPORT_INTERVAL),
             reference_readings: vec![0; nr],
             prototype: format == Format::Prototype,
             excluded_before: 0,
@@ -1026,6 +1028,8 @@ impl<'a> Run<'a> {
                 Ok(None) => break,
                 Err(e) => return Err(describe_input_error(e)),
             };
+            self.skip_warnings
+                .update(self.source.source_name(), self.source.skipped());
             sender_name.clear();
             sender_name.push_str(&self.source.senders()[sender]);
             // A reference sender's record: keep its latest reading.
@@ -1067,7 +1071,7 @@ impl<'a> Run<'a> {
                 && self.args.input == "-"
             {
                 for w in self.timing_warnings() {
-                    eprintln!("warning: {w}");
+                    errln!("warning: {w}");
                     self.warned_early = true;
                 }
             }
@@ -1171,7 +1175,7 @@ impl<'a> Run<'a> {
         warnings.extend(self.reference_warnings());
         warnings.extend(self.fault_warnings());
         for w in &warnings {
-            eprintln!("warning: {w}");
+            errln!("warning: {w}");
         }
         self.summary.warnings = warnings;
         Ok(())
@@ -1610,7 +1614,7 @@ impl<'a> Run<'a> {
         if let Some(e) = too_far {
             let count = self.summary.joints_inconsistent.get_or_insert(0);
             if *count == 0 {
-                eprintln!(
+                errln!(
                     "warning: {}: line {line}: the measured position is {:.1} mm from the \
                      nominal position of --joints {} (kinematic error ({:.1}, {:.1}, {:.1}) mm; \
                      a calibration error is millimetres): the joints do not match the \
