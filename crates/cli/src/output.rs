@@ -1,11 +1,11 @@
 //! Shared helpers for printing results: text and JSON to stdout, warnings to stderr, numbers
 //! parsed from the command line.
 //!
-//! Text reaches standard output only through [`outln!`] and [`out!`] (never `println!`, which
+//! Text reaches standard output only through `outln!` and `out!` (never `println!`, which
 //! panics when the write fails): a failed write (`> /dev/full`) is an error that the command
 //! returns, so the program ends with status 1 and says why; a closed pipe (`| head -1`) is
 //! a [`std::io::ErrorKind::BrokenPipe`] in the chain, which `main` ends quietly on.
-//! Standard error goes through [`errln!`], which ignores a failed write: there is nowhere left
+//! Standard error goes through `errln!`, which ignores a failed write: there is nowhere left
 //! to report it, and a warning that cannot be shown is no reason to stop a run.
 
 use anyhow::{Context, Result, bail};
