@@ -169,7 +169,42 @@ impl StateSpace {
             }
             None => interpolated,
         };
+        let num = self.without_terms_above_the_relative_degree(num);
         TransferFunction::new(num, den, self.timebase)
+    }
+
+    /// `num` without its coefficients above degree `n - r`, `r` the relative degree: the
+    /// first Markov parameter `C A^(r-1) B` beyond its rounding bound
+    /// `64 n eps |C| |A|^(r-1) |B|` (absolute values elementwise: the bound of the computed
+    /// product's error). For a monic denominator that parameter is the numerator's leading
+    /// coefficient and the ones before it are zero; both numerator methods leave rounding
+    /// noise in those places (about 1e-13 relative at the largest pole magnitude when the
+    /// poles span decades), which would raise the numerator's degree. With a feedthrough `D`
+    /// the numerator has full degree and is returned as it is, and so is one without any
+    /// Markov parameter beyond rounding.
+    fn without_terms_above_the_relative_degree(&self, num: Poly) -> Poly {
+        let n = self.nstates();
+        if self.d[(0, 0)] != 0.0 || n == 0 {
+            return num;
+        }
+        let abs_a = self.a.abs();
+        let abs_c = self.c.abs();
+        let mut v = self.b.clone();
+        let mut w = self.b.abs();
+        for r in 1..=n {
+            let markov = (&self.c * &v)[(0, 0)];
+            let bound = 64.0 * n as f64 * f64::EPSILON * (&abs_c * &w)[(0, 0)];
+            if markov.abs() > bound {
+                let degree = n - r;
+                if num.degree() <= degree {
+                    return num;
+                }
+                return Poly::from_ascending(&num.ascending()[..=degree]);
+            }
+            v = &self.a * &v;
+            w = &abs_a * &w;
+        }
+        num
     }
 
     /// Largest relative error of `num / den` against `G(x) = C (xI - A)^-1 B + D` (complex
