@@ -271,7 +271,7 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
                 if let Robot::Puma600(puma) = &robot {
                     let qv = nalgebra::Vector3::new(q[0], q[1], q[2]);
                     let d = puma.singularity_distances(&p);
-                    // The tolerance ik refuses at: no configuration closer than 1 um.
+                    // The band ik refuses in (DEFAULT_SINGULARITY_TOLERANCE_M): no configuration closer.
                     let tol = DEFAULT_SINGULARITY_TOLERANCE_M;
                     let config = if d.shoulder_m < tol {
                         "singular (shoulder)".to_string()
