@@ -243,6 +243,8 @@ case "${1:-}" in
     ;;
   *)
     bin=${1:-target/release/ultrapose}
+    # Absolute, since simulate runs in the scratch folder.
+    bin="$(cd "$(dirname "$bin")" && pwd)/$(basename "$bin")"
     "$bin" reproduce --out "$work/report" --check > "$work/reproduce.log"
     (cd "$work" && "$bin" simulate --out "$work/run" > "$work/simulate.log")
     status=0
