@@ -5,7 +5,6 @@
 
 use nalgebra::{Complex, DMatrix};
 use proptest::prelude::*;
-use proptest::test_runner::RngSeed;
 use ultrapose_lti::*;
 
 fn m(rows: usize, cols: usize, v: &[f64]) -> DMatrix<f64> {
@@ -211,11 +210,7 @@ fn spd(n: usize) -> impl Strategy<Value = DMatrix<f64>> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig {
-        rng_seed: RngSeed::Fixed(22),
-        failure_persistence: None,
-        ..ProptestConfig::with_cases(96)
-    })]
+    #![proptest_config(ProptestConfig::with_cases(96))]
 
     /// Invariance to the scale of B, Q and R: `dare(A, sb B, sq Q, sq sb^2 R)` is
     /// `X = sq X0`, `K = K0 / sb` for scale factors over 24 decades, and so is the outcome

@@ -4,7 +4,6 @@
 
 use nalgebra::Complex;
 use proptest::prelude::*;
-use proptest::test_runner::RngSeed;
 use ultrapose_lti::Poly;
 
 /// `||lead prod (x - z_i) - p||_inf / ||p||_inf`: the normwise backward error of the roots.
@@ -55,18 +54,13 @@ fn mixed_clusters_are_backward_stable() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig {
-        rng_seed: RngSeed::Fixed(22),
-        failure_persistence: None,
-        ..ProptestConfig::with_cases(256)
-    })]
+    #![proptest_config(ProptestConfig::with_cases(256))]
 
     /// Any product of clusters `(x - c_k)^(m_k)` (m_k up to 4, centres in [-2, 2] at least
     /// 0.3 apart) and simple roots: backward error within `64 n eps` (O(n eps): the
     /// companion eigenvalues from nalgebra's Schur form reach ~16 n eps on products of
     /// several clusters, measured 2.9e-14 at n = 8; polishing may not add to it), and every
-    /// simple root as accurate as its separation allows (1e-10
-    /// absolute for separations of at least 0.3 and magnitudes up to 2).
+    /// simple root as accurate as its conditioning allows (below).
     #[test]
     fn roots_are_backward_stable_and_simple_ones_accurate(
         centres in proptest::collection::vec((-2.0f64..2.0, 1usize..=4), 1..=5),
@@ -82,10 +76,19 @@ proptest! {
         prop_assert_eq!(r.len(), all.len());
         let e = rebuild_error(&p, &r);
         prop_assert!(e <= 64.0 * all.len() as f64 * f64::EPSILON, "{e:e} for {centres:?}");
+        // A simple root errs by its conditioning (Wilkinson): a backward error of 64 n eps
+        // moves it by kappa(r) = sum |a_k| |r|^k / |p'(r)| times that; clusters of high
+        // multiplicity nearby make |p'(r)| small (seen: 2.8e-10 beside a 4-fold and a 3-fold
+        // cluster 0.3 away).
+        let dp = p.derivative();
         for &(c, m) in &centres {
             if m == 1 {
                 let best = r.iter().map(|z| (z - Complex::new(c, 0.0)).norm()).fold(f64::INFINITY, f64::min);
-                prop_assert!(best < 1e-10, "{best:e} at {c} in {centres:?}");
+                let kappa = p.ascending().iter().enumerate()
+                    .map(|(k, a)| a.abs() * c.abs().powi(k as i32)).sum::<f64>()
+                    / dp.eval(c).abs();
+                let tol = 1e-12 + 64.0 * all.len() as f64 * f64::EPSILON * kappa;
+                prop_assert!(best < tol, "{best:e} at {c} (tolerance {tol:e}) in {centres:?}");
             }
         }
     }

@@ -54,7 +54,12 @@ fn feedthrough_and_higher_relative_degree() {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(256))]
+    // Two thirds of the drawn cases are rejected (too many zeros, poles too close): room
+    // for that at any case count (.ci/explore runs 1024).
+    #![proptest_config(ProptestConfig {
+        max_global_rejects: 100_000,
+        ..ProptestConfig::with_cases(256)
+    })]
 
     /// Stable real poles spanning decades (magnitudes 10^-2 .. 10^3.5, neighbours at least
     /// a factor 2 apart) and zeros of magnitudes 10^-2 .. 10^3.5, all coefficients positive
