@@ -15,8 +15,6 @@
 //! carries 1.2 % of the variance ([`GaussMarkov::modal_variance_shares`]), which bears on
 //! the 2 Hz reference-filter rate of Sec. 7.2.2.
 
-use std::sync::OnceLock;
-
 use nalgebra::{Complex, DMatrix, DVector, RowDVector};
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -28,6 +26,21 @@ use crate::error::{TurbulenceError, positive};
 pub const THESIS_POLES_HZ: [(f64, f64); 3] = [(-0.03, 0.031), (-0.03, -0.031), (-0.73, 0.0)];
 /// Zeros of the thesis's 3rd-order fit, Hz (s = 2π f), Sec. 6.2.1.
 pub const THESIS_ZEROS_HZ: [(f64, f64); 2] = [(-0.081, 0.0), (-1.5, 0.0)];
+
+/// Poles of the 2nd-order approximation of the thesis model (Fig. 6.5's second curve, whose
+/// numbers the thesis does not print), Hz (s = 2π f): the least-squares fit of the log
+/// spectrum of the 3rd-order model ([`THESIS_POLES_HZ`], [`THESIS_ZEROS_HZ`]) on 200
+/// frequencies log-spaced from 1 mHz to 2 Hz (f_i = 1e-3 · 2000^(i/199)), two poles and one
+/// zero, by `identify::fit_spectrum(&freqs, &psd, 2, 1, None)`; the values are its output
+/// printed with `{:?}` (shortest round trip). `tests/time.rs`
+/// (`thesis_second_order_constants_are_the_fit`) runs the fit again and compares.
+pub const THESIS_SECOND_ORDER_POLES_HZ: [(f64, f64); 2] = [
+    (-0.05262273211926726, 0.02752662899397317),
+    (-0.05262273211926726, -0.02752662899397317),
+];
+/// Zero of the 2nd-order approximation of the thesis model, Hz (s = 2π f): the same fit as
+/// [`THESIS_SECOND_ORDER_POLES_HZ`].
+pub const THESIS_SECOND_ORDER_ZEROS_HZ: [(f64, f64); 1] = [(-0.21994325175831894, 0.0)];
 
 /// A continuous-time Gauss-Markov process y = H(s) w, with w white of unit intensity
 /// (two-sided PSD 1 per Hz) and H strictly proper with stable poles, scaled so that the
@@ -155,28 +168,16 @@ impl GaussMarkov {
     }
 
     /// The best 2nd-order approximation (two poles, one zero) of the 3rd-order fit, scaled to
-    /// `std`. The thesis shows this curve in Fig. 6.5 without its numbers; we compute it as
-    /// the least-squares fit of the log spectrum of [`Self::thesis_third_order`] on 200
-    /// log-spaced frequencies from 1 mHz to 2 Hz (see [`crate::identify::fit_spectrum`]);
-    /// the result is cached.
+    /// `std`: poles [`THESIS_SECOND_ORDER_POLES_HZ`], zero [`THESIS_SECOND_ORDER_ZEROS_HZ`].
+    /// The thesis shows this curve in Fig. 6.5 without its numbers; see the constants for how
+    /// they were computed.
     pub fn thesis_second_order(std: f64) -> Result<Self, TurbulenceError> {
-        type Roots = (Vec<Complex<f64>>, Vec<Complex<f64>>);
-        static FIT: OnceLock<Option<Roots>> = OnceLock::new();
-        let fit = FIT.get_or_init(|| {
-            let third = Self::thesis_third_order(1.0).ok()?;
-            let freqs: Vec<f64> = (0..200)
-                .map(|i| 1e-3 * (2000f64).powf(i as f64 / 199.0))
-                .collect();
-            let psd: Vec<f64> = freqs.iter().map(|&f| third.psd_two_sided(f)).collect();
-            let r = crate::identify::fit_spectrum(&freqs, &psd, 2, 1, None).ok()?;
-            Some((r.model.poles_hz.clone(), r.model.zeros_hz.clone()))
-        });
-        match fit {
-            Some((p, z)) => Self::from_poles_zeros_hz(p, z, std),
-            None => Err(TurbulenceError::FitFailed {
-                what: "2nd-order approximation of the thesis model",
-            }),
-        }
+        let c = |(re, im): (f64, f64)| Complex::new(re, im);
+        Self::from_poles_zeros_hz(
+            &THESIS_SECOND_ORDER_POLES_HZ.map(c),
+            &THESIS_SECOND_ORDER_ZEROS_HZ.map(c),
+            std,
+        )
     }
 
     /// The same process with another standard deviation.

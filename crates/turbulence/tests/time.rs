@@ -122,6 +122,46 @@ fn spectrum_fit_recovers_an_exact_model_and_gives_the_2nd_order_preset() {
     assert_eq!(two.order(), 2);
 }
 
+/// The 2nd-order preset's constants are the output of the fit their doc comment names. The
+/// fit is Nelder-Mead, whose vertices depend on the objective's values only through
+/// comparisons: perturbing the data by up to 1e-6 relative left its output bit-identical
+/// (measured), and once comparisons flip (data perturbed by 1e-5 to 1e-4) the roots moved by
+/// 6e-7 to 1.6e-6 relative, the size of the final simplex. 1e-5 relative therefore admits a
+/// platform whose `powf`/`ln`/`exp` round differently and still fails a wrong constant.
+#[test]
+fn thesis_second_order_constants_are_the_fit() {
+    let third = GaussMarkov::thesis_third_order(1.0).unwrap();
+    let freqs: Vec<f64> = (0..200)
+        .map(|i| 1e-3 * 2000f64.powf(i as f64 / 199.0))
+        .collect();
+    let psd: Vec<f64> = freqs.iter().map(|&f| third.psd_two_sided(f)).collect();
+    let fit = fit_spectrum(&freqs, &psd, 2, 1, None).unwrap();
+    let c = |(re, im): (f64, f64)| Complex::new(re, im);
+    let close = |a: &[Complex<f64>], b: &[Complex<f64>]| {
+        a.len() == b.len()
+            && a.iter()
+                .zip(b)
+                .all(|(x, y)| (x - y).norm() <= 1e-5 * y.norm())
+    };
+    let (poles, zeros) = (
+        THESIS_SECOND_ORDER_POLES_HZ.map(c),
+        THESIS_SECOND_ORDER_ZEROS_HZ.map(c),
+    );
+    assert!(
+        close(fit.model.poles_hz(), &poles),
+        "{:?}",
+        fit.model.poles_hz()
+    );
+    assert!(
+        close(fit.model.zeros_hz(), &zeros),
+        "{:?}",
+        fit.model.zeros_hz()
+    );
+    let preset = GaussMarkov::thesis_second_order(1.0).unwrap();
+    assert_eq!(preset.poles_hz(), &poles[..]);
+    assert_eq!(preset.zeros_hz(), &zeros[..]);
+}
+
 #[test]
 fn invalid_models_are_rejected_with_structured_errors() {
     let p = [Complex::new(0.01, 0.0)];
