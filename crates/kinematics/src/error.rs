@@ -2,7 +2,7 @@
 
 use nalgebra::Point3;
 
-use crate::puma::Configuration;
+use crate::configuration::Configuration;
 
 /// Everything that can go wrong in kinematics, with the values needed to say what and where.
 #[non_exhaustive]

@@ -25,6 +25,7 @@
 #![warn(missing_docs)]
 
 pub mod calibration;
+mod configuration;
 pub mod dh;
 pub mod error;
 pub mod limits;
@@ -32,12 +33,12 @@ pub mod puma;
 pub mod robot;
 pub mod robot_file;
 
+pub use configuration::{Arm, Configuration, Elbow};
 pub use dh::{DhChain, DhLink, IkOptions, JointKind, LinkError};
 pub use error::{KinematicsError, Result};
 pub use limits::JointLimits;
 pub use puma::{
-    Arm, Configuration, Elbow, KinematicErrorParams, Puma600, PumaGeometry, SingularityDistances,
-    VelocitySolution,
+    KinematicErrorParams, Puma600, PumaGeometry, SingularityDistances, VelocitySolution,
 };
 pub use robot::{IkBranch, Robot};
 pub use robot_file::{KinematicErrorsTable, RobotDescription, kinematic_errors_from_toml_str};
