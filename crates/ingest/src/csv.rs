@@ -18,8 +18,7 @@ use std::io::BufRead;
 
 use crate::Format;
 use crate::error::{IngestError, Problem, Result, snippet};
-use crate::lines::{Line, LineReader};
-use crate::prototype::LineReaderDebug;
+use crate::lines::{Line, LineReader, LineReaderDebug};
 use crate::record::{
     ChannelPlace, Decoded, Measurement, MeasurementSource, ReaderOptions, SkipCounts, Validator,
     ValueKind, handle,

@@ -18,8 +18,7 @@ use crate::csv::{
     FORMAT_NAME, FORMAT_VERSION, State, encoding_hint, next_record, other_format_hint,
 };
 use crate::error::{IngestError, Problem, Result, json_message, snippet};
-use crate::lines::{Line, LineReader};
-use crate::prototype::LineReaderDebug;
+use crate::lines::{Line, LineReader, LineReaderDebug};
 use crate::record::{
     ChannelPlace, Decoded, Measurement, MeasurementSource, ReaderOptions, SkipCounts, ValueKind,
     handle,

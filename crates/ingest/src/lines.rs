@@ -13,6 +13,14 @@ pub(crate) enum Line<'a> {
     NotUtf8,
 }
 
+/// A [`LineReader`] with a Debug impl that does not print the input.
+pub(crate) struct LineReaderDebug<R>(pub(crate) LineReader<R>);
+impl<R> std::fmt::Debug for LineReaderDebug<R> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("LineReader")
+    }
+}
+
 /// The UTF-8 byte-order mark, which spreadsheets and some editors write at the start of a file.
 const BOM: &[u8] = b"\xEF\xBB\xBF";
 

@@ -16,7 +16,7 @@ use std::io::BufRead;
 use crate::Format;
 use crate::csv::{cut_off, other_format_hint, with_hint};
 use crate::error::{IngestError, Problem, Result};
-use crate::lines::{Line, LineReader};
+use crate::lines::{Line, LineReader, LineReaderDebug};
 use crate::record::{
     Decoded, Measurement, MeasurementSource, ReaderOptions, SkipCounts, Validator, ValueKind,
     handle,
@@ -83,14 +83,6 @@ impl SampleClock {
             return n as f64 / scale;
         }
         self.start_s + k as f64 * self.period_s
-    }
-}
-
-/// [`LineReader`] with a Debug impl that does not print the input.
-pub(crate) struct LineReaderDebug<R>(pub(crate) LineReader<R>);
-impl<R> std::fmt::Debug for LineReaderDebug<R> {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("LineReader")
     }
 }
 
