@@ -173,6 +173,24 @@ pub fn inverse_velocity_tof_gradient(
 mod tests {
     use super::*;
 
+    #[test]
+    fn referring_the_atmosphere_elsewhere_keeps_every_tof() {
+        let a = InverseSpeedModel {
+            reference_m: Point3::new(0.5, 0.149, 0.0),
+            n_r_s_per_m: 1.0 / 342.0,
+            n_grad_s_per_m2: 4.4e-6,
+        };
+        let b = a.at_reference(Point3::new(0.8, 0.5, 0.333));
+        // n_r moves along the gradient: 4.4e-6 s/m^2 * 0.333 m.
+        assert!((b.n_r_s_per_m - (1.0 / 342.0 + 4.4e-6 * 0.333)).abs() < 1e-18);
+        let (s, m) = (Point3::new(0.7, 0.15, -0.1), Point3::new(0.5, 0.149, 1.0));
+        let (ta, tb) = (
+            inverse_velocity_tof(&a, &s, &m),
+            inverse_velocity_tof(&b, &s, &m),
+        );
+        assert!((ta - tb).abs() < 1e-17, "{ta} {tb}");
+    }
+
     /// Simpson quadrature of `int ds / c` along the straight line: an independent check of
     /// (5.6)/(5.7).
     fn quadrature(atm: &LinearAtmosphere, s: &Point3<f64>, m: &Point3<f64>) -> f64 {
