@@ -507,98 +507,32 @@ pub fn nls_fix(
         }
         (nmat, g, cost)
     };
-    let mut s = initial_m;
-    let (mut nmat, mut g, mut cost) = eval(&s);
-    let mut lambda = 1e-6;
-    let mut iterations = 0;
-    let mut last_step = f64::INFINITY;
-    let mut converged = false;
-    while iterations < options.max_iterations {
-        iterations += 1;
-        // Marquardt scaling, floored so that directions the data do not see still get damped.
-        let floor = 1e-12 * nmat.trace().abs() / 3.0;
-        let mut damped = nmat;
-        for k in 0..3 {
-            damped[(k, k)] += lambda * nmat[(k, k)].max(floor);
-        }
-        let Some(chol) = damped.cholesky() else {
-            lambda *= 10.0;
-            if lambda > 1e12 {
-                break;
-            }
-            continue;
-        };
-        let step = chol.solve(&g);
-        let trial = s + step;
-        let (n2, g2, c2) = eval(&trial);
-        if c2 <= cost || step.norm() < options.step_tolerance_m {
-            s = trial;
-            nmat = n2;
-            g = g2;
-            cost = c2;
-            last_step = step.norm();
-            lambda = (lambda / 10.0).max(1e-12);
-            if last_step < options.step_tolerance_m {
-                converged = true;
-                break;
-            }
-        } else {
-            lambda *= 10.0;
-            if lambda > 1e12 {
-                // No descent left: at a minimum to rounding.
-                converged = step.norm() < 1e-6;
-                break;
-            }
-        }
-    }
+    let (nmat, g, cost) = eval(&initial_m);
+    let mut at = Descent {
+        s: initial_m,
+        nmat,
+        g,
+        cost,
+        last_step: f64::INFINITY,
+    };
+    let (mut iterations, mut converged) =
+        damped_descent(&eval, |_, nmat| Some(*nmat), &mut at, options);
     if !converged {
         // Large residuals (gross noise) make Gauss-Newton converge only linearly: go on
         // with Newton steps on the full Hessian of the cost (the Gauss-Newton matrix plus
         // the residual-weighted curvature of the TOFs, by central differences of the
         // gradient), damped as above, which converge quadratically to the minimum.
-        let mut k = 0;
-        let mut mu = 1e-6;
-        while k < options.max_iterations {
-            k += 1;
-            let Some(h) = full_hessian(&eval, &s) else {
-                break;
-            };
-            let floor = 1e-12 * h.trace().abs() / 3.0;
-            let mut damped = h;
-            for j in 0..3 {
-                damped[(j, j)] += mu * h[(j, j)].abs().max(floor);
-            }
-            let Some(chol) = damped.cholesky() else {
-                mu *= 10.0;
-                if mu > 1e12 {
-                    break;
-                }
-                continue;
-            };
-            let step = chol.solve(&g);
-            let trial = s + step;
-            let (n2, g2, c2) = eval(&trial);
-            if c2 <= cost || step.norm() < options.step_tolerance_m {
-                s = trial;
-                nmat = n2;
-                g = g2;
-                cost = c2;
-                last_step = step.norm();
-                mu = (mu / 10.0).max(1e-12);
-                if last_step < options.step_tolerance_m {
-                    converged = true;
-                    break;
-                }
-            } else {
-                mu *= 10.0;
-                if mu > 1e12 {
-                    converged = step.norm() < 1e-6;
-                    break;
-                }
-            }
-        }
+        let (k, c) = damped_descent(&eval, |s, _| full_hessian(&eval, s), &mut at, options);
         iterations += k;
+        converged = c;
     }
+    let Descent {
+        s,
+        nmat,
+        cost,
+        last_step,
+        ..
+    } = at;
     let rcond = rcond3(&nmat);
     if !converged && rcond > 1e-12 {
         return Err(AcousticsError::NoConvergence {
@@ -631,6 +565,82 @@ pub fn nls_fix(
         iterations,
         alternative: None,
     })
+}
+
+/// Where a descent of [`nls_fix`] stands: the position `s` (m), the Gauss-Newton matrix
+/// `nmat = J^T W J` (1/m^2 in TOF-weighted units), the vector `g = J^T W r` and the cost
+/// `sum w r^2` there, and the length of the last step taken (m; infinite before the first).
+struct Descent {
+    s: Point3<f64>,
+    nmat: Matrix3<f64>,
+    g: Vector3<f64>,
+    cost: f64,
+    last_step: f64,
+}
+
+/// Damped Newton-type descent (Levenberg-Marquardt with Marquardt scaling) of the weighted
+/// TOF cost from `at`, which it moves. Each iteration damps the matrix
+/// `M = curvature(s, nmat)` as `M + mu diag(max(|M_kk|, 1e-12 |tr M| / 3))` (the floor damps
+/// directions the data do not see), solves `(damped) step = g` by Cholesky and takes the step
+/// when the cost does not grow or the step is below `options.step_tolerance_m` (then
+/// `mu /= 10`, at least 1e-12), else refuses it (`mu *= 10`). A damped matrix that is not
+/// positive definite raises `mu` too. It stops converged after a step below the tolerance,
+/// or when `mu` passes 1e12 (no descent left: converged if that refused step was below
+/// 1 um), and unconverged after `options.max_iterations` or when `curvature` gives `None`.
+/// Returns (iterations used, converged). No allocation.
+fn damped_descent<E, C>(
+    eval: &E,
+    curvature: C,
+    at: &mut Descent,
+    options: &NlsOptions,
+) -> (usize, bool)
+where
+    E: Fn(&Point3<f64>) -> (Matrix3<f64>, Vector3<f64>, f64),
+    C: Fn(&Point3<f64>, &Matrix3<f64>) -> Option<Matrix3<f64>>,
+{
+    let mut mu = 1e-6;
+    let mut k = 0;
+    while k < options.max_iterations {
+        k += 1;
+        let Some(m) = curvature(&at.s, &at.nmat) else {
+            return (k, false);
+        };
+        let floor = 1e-12 * m.trace().abs() / 3.0;
+        let mut damped = m;
+        for j in 0..3 {
+            damped[(j, j)] += mu * m[(j, j)].abs().max(floor);
+        }
+        let Some(chol) = damped.cholesky() else {
+            mu *= 10.0;
+            if mu > 1e12 {
+                return (k, false);
+            }
+            continue;
+        };
+        let step = chol.solve(&at.g);
+        let trial = at.s + step;
+        let (n2, g2, c2) = eval(&trial);
+        if c2 <= at.cost || step.norm() < options.step_tolerance_m {
+            *at = Descent {
+                s: trial,
+                nmat: n2,
+                g: g2,
+                cost: c2,
+                last_step: step.norm(),
+            };
+            mu = (mu / 10.0).max(1e-12);
+            if at.last_step < options.step_tolerance_m {
+                return (k, true);
+            }
+        } else {
+            mu *= 10.0;
+            if mu > 1e12 {
+                // No descent left: at a minimum to rounding.
+                return (k, step.norm() < 1e-6);
+            }
+        }
+    }
+    (k, false)
 }
 
 /// Hessian of half the weighted cost at `s`: `-(d g / d s)` with `g = J^T W r` the vector
