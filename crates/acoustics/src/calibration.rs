@@ -116,11 +116,158 @@ pub struct GradientEstimate {
 
 /// Calibrates microphone positions from `tofs_s[j][i]`, the TOF (s, `None` if missing) from the
 /// sender at `senders_m[j]` to microphone `i`.
+///
+/// In steps: the inputs are checked ([`check_inputs`]) and so is the geometry of the
+/// calibration positions ([`check_geometry`]); the linear stage solves for every microphone
+/// and the shared unknowns at once ([`linear_stage`]); weighted nonlinear least squares refine
+/// them ([`refine`]), and the inverse of their normal matrix is the covariance
+/// ([`covariance`]).
 pub fn calibrate(
     senders_m: &[Point3<f64>],
     tofs_s: &[Vec<Option<f64>>],
     setup: &CalibrationSetup,
 ) -> Result<Calibration, AcousticsError> {
+    let m = check_inputs(senders_m, tofs_s, setup)?;
+    // Sender geometry: centre for conditioning; must not be coplanar.
+    let centre = crate::multilateration::shape(senders_m.iter()).centroid;
+    let (z_ref, height_spread_m) = check_geometry(senders_m, tofs_s, m, setup)?;
+    let u = Unknowns {
+        m,
+        est_c: setup.sound_speed_m_per_s.is_none(),
+        est_h: setup.hardware_delay_s.is_none(),
+        est_g: setup.estimate_gradient,
+        c_known: setup.sound_speed_m_per_s.unwrap_or(0.0),
+        h_known: setup.hardware_delay_s.unwrap_or(0.0),
+        z_ref,
+    };
+    let n_obs: usize = tofs_s
+        .iter()
+        .map(|r| r.iter().filter(|t| t.is_some_and(f64::is_finite)).count())
+        .sum();
+    let (linear_mics, c0, h0) = linear_stage(senders_m, tofs_s, centre, &u, n_obs)?;
+    let np = u.parameters();
+    if n_obs < np {
+        return Err(AcousticsError::TooFewChannels {
+            what: "calibration readings in all (3 per microphone and one per estimated speed of sound, hardware delay or gradient)",
+            available: n_obs,
+            required: np,
+        });
+    }
+    let w = 1.0 / (setup.tof_sigma_s * setup.tof_sigma_s);
+    let (theta, jtj, cost) = refine(
+        senders_m,
+        tofs_s,
+        &u,
+        Start {
+            mics_m: &linear_mics,
+            sound_speed_m_per_s: c0,
+            hardware_delay_s: h0,
+        },
+        w,
+        setup.max_iterations,
+    )?;
+    let cov = covariance(jtj, u.est_g)?;
+    let (idx_n, idx_h, idx_g) = (u.idx_n(), u.idx_h(), u.idx_g());
+    let (c_known, h_known) = (u.c_known, u.h_known);
+    let mics_m: Vec<Point3<f64>> = (0..m)
+        .map(|i| Point3::new(theta[3 * i], theta[3 * i + 1], theta[3 * i + 2]))
+        .collect();
+    let mic_covariances_m2 = (0..m)
+        .map(|i| cov.fixed_view::<3, 3>(3 * i, 3 * i).into_owned())
+        .collect();
+    let (c, c_std) = match idx_n {
+        Some(k) => (1.0 / theta[k], cov[(k, k)].sqrt() / (theta[k] * theta[k])),
+        None => (c_known, 0.0),
+    };
+    let (hd, hd_std) = match idx_h {
+        Some(k) => (theta[k], cov[(k, k)].sqrt()),
+        None => (h_known, 0.0),
+    };
+    let gradient = idx_g.map(|kg| {
+        let n_r = idx_n.map_or(1.0 / c_known, |k| theta[k]);
+        let reference_m = setup
+            .gradient_reference_m
+            .unwrap_or(Point3::new(centre.x, centre.y, z_ref));
+        GradientEstimate {
+            model: InverseSpeedModel {
+                reference_m,
+                n_r_s_per_m: n_r,
+                n_grad_s_per_m2: theta[kg],
+            },
+            n_r_std_s_per_m: idx_n.map_or(0.0, |k| cov[(k, k)].sqrt()),
+            n_grad_std_s_per_m2: cov[(kg, kg)].sqrt(),
+            height_spread_m,
+        }
+    });
+    Ok(Calibration {
+        mics_m,
+        mic_covariances_m2,
+        sound_speed_m_per_s: c,
+        sound_speed_std_m_per_s: c_std,
+        hardware_delay_s: hd,
+        hardware_delay_std_s: hd_std,
+        linear_mics_m: linear_mics,
+        chi_square: cost,
+        degrees_of_freedom: n_obs.saturating_sub(np),
+        residual_rms_s: (cost / w / n_obs as f64).sqrt(),
+        covariance: cov,
+        gradient,
+    })
+}
+
+/// What a calibration estimates besides the microphone positions, and the values it is given
+/// for the rest: the layout of the refinement's parameter vector
+/// `theta = (M_1..M_m (m), [n = 1/c (s/m)], [HD (s)], [n_grad (s/m^2)])`.
+struct Unknowns {
+    /// Number of microphones.
+    m: usize,
+    /// The speed of sound is estimated (else `c_known`, m/s).
+    est_c: bool,
+    /// The hardware delay is estimated (else `h_known`, s).
+    est_h: bool,
+    /// The vertical gradient of the inverse speed is estimated (else 0).
+    est_g: bool,
+    c_known: f64,
+    h_known: f64,
+    /// Height of the gradient's reference point, m.
+    z_ref: f64,
+}
+
+impl Unknowns {
+    /// Length of `theta`.
+    fn parameters(&self) -> usize {
+        3 * self.m + usize::from(self.est_c) + usize::from(self.est_h) + usize::from(self.est_g)
+    }
+    /// Index of `n` in `theta`.
+    fn idx_n(&self) -> Option<usize> {
+        self.est_c.then_some(3 * self.m)
+    }
+    /// Index of `HD` in `theta`.
+    fn idx_h(&self) -> Option<usize> {
+        self.est_h.then_some(3 * self.m + usize::from(self.est_c))
+    }
+    /// Index of `n_grad` in `theta`.
+    fn idx_g(&self) -> Option<usize> {
+        self.est_g
+            .then_some(3 * self.m + usize::from(self.est_c) + usize::from(self.est_h))
+    }
+}
+
+/// The starting point of the refinement: the linear stage's microphones (m), speed of sound
+/// (m/s) and hardware delay (s).
+struct Start<'a> {
+    mics_m: &'a [Point3<f64>],
+    sound_speed_m_per_s: f64,
+    hardware_delay_s: f64,
+}
+
+/// Checks the setup's values and the shape of `tofs_s` (one row per sender, as many columns
+/// in every row, at least one); returns the number of microphones.
+fn check_inputs(
+    senders_m: &[Point3<f64>],
+    tofs_s: &[Vec<Option<f64>>],
+    setup: &CalibrationSetup,
+) -> Result<usize, AcousticsError> {
     positive("tof_sigma_s", setup.tof_sigma_s)?;
     if let Some(c) = setup.sound_speed_m_per_s {
         positive("sound_speed_m_per_s", c)?;
@@ -152,15 +299,23 @@ pub fn calibrate(
             });
         }
     }
-    let est_c = setup.sound_speed_m_per_s.is_none();
-    let est_h = setup.hardware_delay_s.is_none();
-    let shared = usize::from(est_c) + usize::from(est_h);
-    // Per microphone its 4 own unknowns; the shared ones are counted over all readings below.
+    Ok(m)
+}
+
+/// Checks the geometry of the calibration positions: a gradient reference with finite
+/// coordinates, enough spread in height when the gradient is estimated, and for every
+/// microphone at least 4 positions with a reading that are not coplanar. Returns the height of
+/// the gradient's reference (m; the senders' centroid unless given) and the RMS spread of the
+/// sender heights (m).
+fn check_geometry(
+    senders_m: &[Point3<f64>],
+    tofs_s: &[Vec<Option<f64>>],
+    m: usize,
+    setup: &CalibrationSetup,
+) -> Result<(f64, f64), AcousticsError> {
+    // Per microphone its 4 own unknowns; the shared ones are counted over all readings.
     let required = 4;
-    // Sender geometry: centre for conditioning; must not be coplanar.
-    let sh = crate::multilateration::shape(senders_m.iter());
-    let centre = sh.centroid;
-    let est_g = setup.estimate_gradient;
+    let centre = crate::multilateration::shape(senders_m.iter()).centroid;
     let z_ref = match setup.gradient_reference_m {
         Some(r) => {
             for k in 0..3 {
@@ -175,7 +330,7 @@ pub fn calibrate(
         let mean = senders_m.iter().map(|s| s.z).sum::<f64>() / n;
         (senders_m.iter().map(|s| (s.z - mean).powi(2)).sum::<f64>() / n).sqrt()
     };
-    if est_g && !(height_spread_m >= MIN_GRADIENT_HEIGHT_SPREAD_M) {
+    if setup.estimate_gradient && !(height_spread_m >= MIN_GRADIENT_HEIGHT_SPREAD_M) {
         return Err(AcousticsError::OutOfRange {
             name: "sender heights' RMS spread for the gradient (m)",
             value: height_spread_m,
@@ -205,12 +360,30 @@ pub fn calibrate(
             });
         }
     }
+    Ok((z_ref, height_spread_m))
+}
 
-    // ---- linear stage (joint, shared a = c^2 and b = c^2 HD) ----
-    let n_obs: usize = tofs_s
-        .iter()
-        .map(|r| r.iter().filter(|t| t.is_some_and(f64::is_finite)).count())
-        .sum();
+/// The linear stage (joint, with the shared unknowns `a = c^2` and `b = c^2 HD`):
+/// `|S|^2 = 2 S.M_i + e_i + a t^2 - 2 b t` for every reading, positions relative to the
+/// senders' `centre`, columns scaled, solved by SVD least squares. Returns the microphones (m),
+/// the speed of sound (m/s) and the hardware delay (s), the given values where they are not
+/// estimated.
+fn linear_stage(
+    senders_m: &[Point3<f64>],
+    tofs_s: &[Vec<Option<f64>>],
+    centre: Point3<f64>,
+    u: &Unknowns,
+    n_obs: usize,
+) -> Result<(Vec<Point3<f64>>, f64, f64), AcousticsError> {
+    let Unknowns {
+        m,
+        est_c,
+        est_h,
+        c_known,
+        h_known,
+        ..
+    } = *u;
+    let shared = usize::from(est_c) + usize::from(est_h);
     let n_lin = 4 * m + shared;
     if n_obs < n_lin {
         return Err(AcousticsError::TooFewChannels {
@@ -221,8 +394,6 @@ pub fn calibrate(
     }
     let mut a = DMatrix::<f64>::zeros(n_obs, n_lin);
     let mut y = DVector::<f64>::zeros(n_obs);
-    let c_known = setup.sound_speed_m_per_s.unwrap_or(0.0);
-    let h_known = setup.hardware_delay_s.unwrap_or(0.0);
     let mut row = 0;
     for (s, r) in senders_m.iter().zip(tofs_s) {
         let sc = s - centre;
@@ -319,94 +490,114 @@ pub fn calibrate(
         (false, true) => (c_known, x[4 * m]),
         (false, false) => (c_known, h_known),
     };
+    Ok((linear_mics, c0, h0))
+}
 
-    // ---- nonlinear refinement: theta = (M_1..M_m, [n], [HD]) ----
-    let np = 3 * m + usize::from(est_c) + usize::from(est_h) + usize::from(est_g);
+/// Normal equations of the refinement at `theta` (layout [`Unknowns`]): `J^T W J`, `J^T W r`
+/// and the cost `sum w r^2`, with the TOF model `t = n_mean |M_i - S| + HD` where `n_mean` is
+/// the mean inverse speed along the ray, (7.6) (`n` without a gradient), and `w` the weight
+/// 1/sigma^2 (1/s^2) of every reading.
+fn normal_equations(
+    theta: &DVector<f64>,
+    senders_m: &[Point3<f64>],
+    tofs_s: &[Vec<Option<f64>>],
+    u: &Unknowns,
+    w: f64,
+) -> (DMatrix<f64>, DVector<f64>, f64) {
+    let np = u.parameters();
+    let (idx_n, idx_h, idx_g) = (u.idx_n(), u.idx_h(), u.idx_g());
+    let (c_known, h_known, z_ref) = (u.c_known, u.h_known, u.z_ref);
+    let mut jtj = DMatrix::<f64>::zeros(np, np);
+    let mut jtr = DVector::<f64>::zeros(np);
+    let mut cost = 0.0;
+    let n_inv = idx_n.map_or(1.0 / c_known, |k| theta[k]);
+    let hd = idx_h.map_or(h_known, |k| theta[k]);
+    let n_grad = idx_g.map_or(0.0, |k| theta[k]);
+    let mut g = [0.0f64; 6];
+    let mut gi = [0usize; 6];
+    for (s, r) in senders_m.iter().zip(tofs_s) {
+        for (i, t) in r.iter().enumerate() {
+            let Some(t) = t.filter(|x| x.is_finite()) else {
+                continue;
+            };
+            let mi = Point3::new(theta[3 * i], theta[3 * i + 1], theta[3 * i + 2]);
+            let dv = mi - s;
+            let d = dv.norm();
+            // (7.6): the mean inverse speed along the ray; without gradient n_inv.
+            let half_height = 0.5 * (mi.z + s.z - 2.0 * z_ref);
+            let n_mean = n_inv + half_height * n_grad;
+            let res = t - (n_mean * d + hd);
+            let mut len = 0;
+            for k in 0..3 {
+                g[len] = if d > 0.0 { n_mean * dv[k] / d } else { 0.0 };
+                if k == 2 {
+                    g[len] += 0.5 * d * n_grad;
+                }
+                gi[len] = 3 * i + k;
+                len += 1;
+            }
+            if let Some(k) = idx_n {
+                g[len] = d;
+                gi[len] = k;
+                len += 1;
+            }
+            if let Some(k) = idx_h {
+                g[len] = 1.0;
+                gi[len] = k;
+                len += 1;
+            }
+            if let Some(k) = idx_g {
+                g[len] = half_height * d;
+                gi[len] = k;
+                len += 1;
+            }
+            for a_ in 0..len {
+                jtr[gi[a_]] += g[a_] * res * w;
+                for b_ in 0..len {
+                    jtj[(gi[a_], gi[b_])] += g[a_] * g[b_] * w;
+                }
+            }
+            cost += res * res * w;
+        }
+    }
+    (jtj, jtr, cost)
+}
+
+/// The nonlinear refinement of `theta` (layout [`Unknowns`]) from `start` by
+/// Levenberg-Marquardt on the normal equations ([`normal_equations`]), the diagonal scaled by
+/// `1 + lambda`; a step is measured in metres (positions as they are, `n`, `HD` and `n_grad`
+/// times the starting speed of sound). Returns `theta`, `J^T W J` and the cost at the
+/// solution, or [`AcousticsError::NoConvergence`] after `max_iterations`.
+fn refine(
+    senders_m: &[Point3<f64>],
+    tofs_s: &[Vec<Option<f64>>],
+    u: &Unknowns,
+    start: Start<'_>,
+    w: f64,
+    max_iterations: usize,
+) -> Result<(DVector<f64>, DMatrix<f64>, f64), AcousticsError> {
+    let np = u.parameters();
+    let (idx_n, idx_h, idx_g) = (u.idx_n(), u.idx_h(), u.idx_g());
+    let c0 = start.sound_speed_m_per_s;
     let mut theta = DVector::<f64>::zeros(np);
-    for (i, p) in linear_mics.iter().enumerate() {
+    for (i, p) in start.mics_m.iter().enumerate() {
         for k in 0..3 {
             theta[3 * i + k] = p[k];
         }
-    }
-    let idx_n = est_c.then_some(3 * m);
-    let idx_h = est_h.then_some(3 * m + usize::from(est_c));
-    let idx_g = est_g.then_some(3 * m + usize::from(est_c) + usize::from(est_h));
-    if n_obs < np {
-        return Err(AcousticsError::TooFewChannels {
-            what: "calibration readings in all (3 per microphone and one per estimated speed of sound, hardware delay or gradient)",
-            available: n_obs,
-            required: np,
-        });
     }
     if let Some(k) = idx_n {
         theta[k] = 1.0 / c0;
     }
     if let Some(k) = idx_h {
-        theta[k] = h0;
+        theta[k] = start.hardware_delay_s;
     }
-    let w = 1.0 / (setup.tof_sigma_s * setup.tof_sigma_s);
-    let normal = |theta: &DVector<f64>| {
-        let mut jtj = DMatrix::<f64>::zeros(np, np);
-        let mut jtr = DVector::<f64>::zeros(np);
-        let mut cost = 0.0;
-        let n_inv = idx_n.map_or(1.0 / c_known, |k| theta[k]);
-        let hd = idx_h.map_or(h_known, |k| theta[k]);
-        let n_grad = idx_g.map_or(0.0, |k| theta[k]);
-        let mut g = [0.0f64; 6];
-        let mut gi = [0usize; 6];
-        for (s, r) in senders_m.iter().zip(tofs_s) {
-            for (i, t) in r.iter().enumerate() {
-                let Some(t) = t.filter(|x| x.is_finite()) else {
-                    continue;
-                };
-                let mi = Point3::new(theta[3 * i], theta[3 * i + 1], theta[3 * i + 2]);
-                let dv = mi - s;
-                let d = dv.norm();
-                // (7.6): the mean inverse speed along the ray; without gradient n_inv.
-                let half_height = 0.5 * (mi.z + s.z - 2.0 * z_ref);
-                let n_mean = n_inv + half_height * n_grad;
-                let res = t - (n_mean * d + hd);
-                let mut len = 0;
-                for k in 0..3 {
-                    g[len] = if d > 0.0 { n_mean * dv[k] / d } else { 0.0 };
-                    if k == 2 {
-                        g[len] += 0.5 * d * n_grad;
-                    }
-                    gi[len] = 3 * i + k;
-                    len += 1;
-                }
-                if let Some(k) = idx_n {
-                    g[len] = d;
-                    gi[len] = k;
-                    len += 1;
-                }
-                if let Some(k) = idx_h {
-                    g[len] = 1.0;
-                    gi[len] = k;
-                    len += 1;
-                }
-                if let Some(k) = idx_g {
-                    g[len] = half_height * d;
-                    gi[len] = k;
-                    len += 1;
-                }
-                for a_ in 0..len {
-                    jtr[gi[a_]] += g[a_] * res * w;
-                    for b_ in 0..len {
-                        jtj[(gi[a_], gi[b_])] += g[a_] * g[b_] * w;
-                    }
-                }
-                cost += res * res * w;
-            }
-        }
-        (jtj, jtr, cost)
-    };
+    let normal = |theta: &DVector<f64>| normal_equations(theta, senders_m, tofs_s, u, w);
     let (mut jtj, mut jtr, mut cost) = normal(&theta);
     let mut lambda = 1e-8;
     let mut converged = false;
     let mut last_step = f64::INFINITY;
     let mut iterations = 0;
-    while iterations < setup.max_iterations {
+    while iterations < max_iterations {
         iterations += 1;
         let mut damped = jtj.clone();
         for k in 0..np {
@@ -461,7 +652,15 @@ pub fn calibrate(
             last_step,
         });
     }
-    let cov = jtj.clone().try_inverse().ok_or(AcousticsError::Singular {
+    Ok((theta, jtj, cost))
+}
+
+/// The covariance of the refined parameters: the inverse of `J^T W J`. With the gradient
+/// estimated, a covariance whose diagonal is not positive and finite means the data do not
+/// separate the gradient from the speed of sound and the microphone heights: an error.
+fn covariance(jtj: DMatrix<f64>, est_g: bool) -> Result<DMatrix<f64>, AcousticsError> {
+    let np = jtj.nrows();
+    let cov = jtj.try_inverse().ok_or(AcousticsError::Singular {
         what: if est_g {
             "calibration covariance (the gradient is not separated from the speed of sound and \
              the microphone heights: spread the sender positions in height)"
@@ -481,48 +680,5 @@ pub fn calibrate(
             });
         }
     }
-    let mics_m: Vec<Point3<f64>> = (0..m)
-        .map(|i| Point3::new(theta[3 * i], theta[3 * i + 1], theta[3 * i + 2]))
-        .collect();
-    let mic_covariances_m2 = (0..m)
-        .map(|i| cov.fixed_view::<3, 3>(3 * i, 3 * i).into_owned())
-        .collect();
-    let (c, c_std) = match idx_n {
-        Some(k) => (1.0 / theta[k], cov[(k, k)].sqrt() / (theta[k] * theta[k])),
-        None => (c_known, 0.0),
-    };
-    let (hd, hd_std) = match idx_h {
-        Some(k) => (theta[k], cov[(k, k)].sqrt()),
-        None => (h_known, 0.0),
-    };
-    let gradient = idx_g.map(|kg| {
-        let n_r = idx_n.map_or(1.0 / c_known, |k| theta[k]);
-        let reference_m = setup
-            .gradient_reference_m
-            .unwrap_or(Point3::new(centre.x, centre.y, z_ref));
-        GradientEstimate {
-            model: InverseSpeedModel {
-                reference_m,
-                n_r_s_per_m: n_r,
-                n_grad_s_per_m2: theta[kg],
-            },
-            n_r_std_s_per_m: idx_n.map_or(0.0, |k| cov[(k, k)].sqrt()),
-            n_grad_std_s_per_m2: cov[(kg, kg)].sqrt(),
-            height_spread_m,
-        }
-    });
-    Ok(Calibration {
-        mics_m,
-        mic_covariances_m2,
-        sound_speed_m_per_s: c,
-        sound_speed_std_m_per_s: c_std,
-        hardware_delay_s: hd,
-        hardware_delay_std_s: hd_std,
-        linear_mics_m: linear_mics,
-        chi_square: cost,
-        degrees_of_freedom: n_obs.saturating_sub(np),
-        residual_rms_s: (cost / w / n_obs as f64).sqrt(),
-        covariance: cov,
-        gradient,
-    })
+    Ok(cov)
 }
