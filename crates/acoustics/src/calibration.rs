@@ -117,11 +117,10 @@ pub struct GradientEstimate {
 /// Calibrates microphone positions from `tofs_s[j][i]`, the TOF (s, `None` if missing) from the
 /// sender at `senders_m[j]` to microphone `i`.
 ///
-/// In steps: the inputs are checked ([`check_inputs`]) and so is the geometry of the
-/// calibration positions ([`check_geometry`]); the linear stage solves for every microphone
-/// and the shared unknowns at once ([`linear_stage`]); weighted nonlinear least squares refine
-/// them ([`refine`]), and the inverse of their normal matrix is the covariance
-/// ([`covariance`]).
+/// In steps: the inputs are checked (`check_inputs`) and so is the geometry of the
+/// calibration positions (`check_geometry`); the linear stage solves for every microphone
+/// and the shared unknowns at once (`linear_stage`); weighted nonlinear least squares refine
+/// them (`refine`), and the inverse of their normal matrix is the covariance (`covariance`).
 pub fn calibrate(
     senders_m: &[Point3<f64>],
     tofs_s: &[Vec<Option<f64>>],
