@@ -9,27 +9,8 @@
 //! inaccurate side.
 
 use nalgebra::Point3;
-use serde_json::Value;
 use ultrapose_acoustics::multilateration::{NlsOptions, TofModel, locate};
-
-fn load(name: &str) -> Value {
-    let path = format!("{}/tests/peers/{name}", env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{path}: {e}"))
-}
-
-fn num(v: &Value) -> f64 {
-    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
-}
-
-fn nums(v: &Value) -> Vec<f64> {
-    v.as_array().expect("array").iter().map(num).collect()
-}
-
-fn point(v: &Value) -> Point3<f64> {
-    let p = nums(v);
-    Point3::new(p[0], p[1], p[2])
-}
+use ultrapose_peers_data::{load, num, nums, point};
 
 /// Position tolerance, m. The fix stops once a step is below 1e-12 m
 /// ([`NlsOptions::default`]) and Gauss-Newton contracts linearly at a nonzero residual
@@ -38,7 +19,7 @@ fn point(v: &Value) -> Point3<f64> {
 const POSITION_TOL_M: f64 = 1e-10;
 
 fn run(group: &str, label: &str) {
-    let doc = load("locate.json");
+    let doc = load!("locate.json");
     let (mut n, mut vs_peer, mut vs_ref) = (0, 0.0f64, 0.0f64);
     let mut peer_inaccurate = Vec::new();
     let mut failures = Vec::new();

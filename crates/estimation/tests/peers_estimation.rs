@@ -11,26 +11,8 @@ use nalgebra::{Matrix6, Point3, Vector6};
 use serde_json::Value;
 use ultrapose_acoustics::atmosphere::InverseSpeedModel;
 use ultrapose_estimation::{ChannelNoise, Ekf, EkfConfig, EkfInput};
+use ultrapose_peers_data::{load, num, nums, point};
 use ultrapose_turbulence::space::SpaceKernel;
-
-fn load(name: &str) -> Value {
-    let path = format!("{}/tests/peers/{name}", env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{path}: {e}"))
-}
-
-fn num(v: &Value) -> f64 {
-    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
-}
-
-fn nums(v: &Value) -> Vec<f64> {
-    v.as_array().expect("array").iter().map(num).collect()
-}
-
-fn point(v: &Value) -> Point3<f64> {
-    let p = nums(v);
-    Point3::new(p[0], p[1], p[2])
-}
 
 fn config(sc: &Value, gate_sigma: f64) -> EkfConfig {
     let mics: Vec<Point3<f64>> = sc["microphones"]
@@ -78,7 +60,7 @@ fn relp(p: &Matrix6<f64>, r: &Value) -> f64 {
 /// cancels up to three digits, and 60 samples of six sequential updates accumulate that
 /// rounding (measured against mpmath: about 1e-13 for FilterPy).
 fn check(gate_sigma: f64, label: &str) {
-    let doc = load("ekf.json");
+    let doc = load!("ekf.json");
     let tol = 1e-11;
     let (mut n, mut vs_peer, mut vs_ref) = (0, 0.0f64, 0.0f64);
     let mut peer_inaccurate = Vec::new();

@@ -8,44 +8,13 @@
 //! against the Robotics Toolbox and against mpmath, and the cases where the toolbox is the
 //! inaccurate side.
 
-use nalgebra::{Matrix3, Point3, Vector3};
-use serde_json::Value;
+use nalgebra::Point3;
 use ultrapose_kinematics::Puma600;
+use ultrapose_peers_data::{cases, load, mat3, num, vec3};
 
 const EPS: f64 = f64::EPSILON;
 /// Sum of the link lengths a2 + a3 + d3 + d4, m: the scale of every position rounding.
 const LENGTHS_M: f64 = 0.432 + 0.020 + 0.149 + 0.432;
-
-fn load(name: &str) -> Value {
-    let path = format!("{}/tests/peers/{name}", env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{path}: {e}"))
-}
-
-fn num(v: &Value) -> f64 {
-    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
-}
-
-fn vec3(v: &Value) -> Vector3<f64> {
-    let a = v.as_array().unwrap();
-    Vector3::new(num(&a[0]), num(&a[1]), num(&a[2]))
-}
-
-fn mat3(v: &Value) -> Matrix3<f64> {
-    let r: Vec<Vector3<f64>> = v.as_array().unwrap().iter().map(vec3).collect();
-    Matrix3::from_fn(|i, j| r[i][j])
-}
-
-fn cases<'a>(doc: &'a Value, groups: &[&str]) -> Vec<&'a Value> {
-    let out: Vec<&Value> = doc["cases"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|c| groups.contains(&c["group"].as_str().unwrap()))
-        .collect();
-    assert!(!out.is_empty(), "no case in {groups:?}");
-    out
-}
 
 /// Angle difference wrapped into (-pi, pi].
 fn wrap(a: f64) -> f64 {
@@ -58,7 +27,7 @@ fn wrap(a: f64) -> f64 {
 /// a length with sines and cosines, each rounded once).
 #[test]
 fn puma_forward_and_jacobian_match_robotics_toolbox() {
-    let doc = load("puma.json");
+    let doc = load!("puma.json");
     let robot = Puma600::nominal();
     let tol = 16.0 * EPS * LENGTHS_M;
     let (mut n, mut peer_fk, mut ref_fk, mut peer_j, mut ref_j) =
@@ -111,7 +80,7 @@ fn puma_forward_and_jacobian_match_robotics_toolbox() {
 /// the angles themselves), the wrist position of the solution within 16 eps (a2 + ...) m of
 /// the target; rates `64 eps cond(J)` relative (one 3 x 3 solve).
 fn inverse_check(groups: &[&str], label: &str) {
-    let doc = load("puma.json");
+    let doc = load!("puma.json");
     let robot = Puma600::nominal();
     let (mut n, mut vs_peer, mut vs_ref, mut rate_ref) = (0, 0.0f64, 0.0f64, 0.0f64);
     let mut failures = Vec::new();

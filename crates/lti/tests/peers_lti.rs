@@ -16,43 +16,9 @@
 use nalgebra::{Complex, DMatrix};
 use serde_json::Value;
 use ultrapose_lti::*;
+use ultrapose_peers_data::{cases, load, mat, name, num, nums};
 
 const EPS: f64 = f64::EPSILON;
-
-fn load(name: &str) -> Value {
-    let path = format!("{}/tests/peers/{name}", env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{path}: {e}"))
-}
-
-/// The cases of `doc` whose group is one of `groups`.
-fn cases<'a>(doc: &'a Value, groups: &[&str]) -> Vec<&'a Value> {
-    let all = doc["cases"].as_array().expect("cases");
-    let out: Vec<&Value> = all
-        .iter()
-        .filter(|c| groups.contains(&c["group"].as_str().unwrap()))
-        .collect();
-    assert!(!out.is_empty(), "no case in groups {groups:?}");
-    out
-}
-
-fn num(v: &Value) -> f64 {
-    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
-}
-
-fn nums(v: &Value) -> Vec<f64> {
-    v.as_array().expect("array").iter().map(num).collect()
-}
-
-fn mat(v: &Value) -> DMatrix<f64> {
-    let rows: Vec<Vec<f64>> = v.as_array().expect("rows").iter().map(nums).collect();
-    let (n, m) = (rows.len(), rows.first().map_or(0, Vec::len));
-    DMatrix::from_fn(n, m, |i, j| rows[i][j])
-}
-
-fn name(c: &Value) -> &str {
-    c["name"].as_str().unwrap()
-}
 
 /// `||x - r||_F / ||r||_F` (absolute for a zero reference).
 fn rel(x: &DMatrix<f64>, r: &DMatrix<f64>) -> f64 {
@@ -168,7 +134,7 @@ impl Summary {
 /// factor 64 covers the dimension-dependent constants of the squaring phase (n <= 6).
 #[test]
 fn expm_matches_peers() {
-    let doc = load("expm.json");
+    let doc = load!("expm.json");
     let mut s = Summary::new("expm");
     for c in cases(&doc, &["random", "hard"]) {
         let e = expm(&mat(&c["a"])).unwrap();
@@ -192,7 +158,7 @@ fn expm_matches_peers() {
 /// `[[A, B], [0, 0]] Ts` for ZOH and `cond_2(I - A Ts/2)` for Tustin (the one solve).
 #[test]
 fn c2d_ss_matches_peers() {
-    let doc = load("c2d.json");
+    let doc = load!("c2d.json");
     let mut s = Summary::new("c2d (state space, ZOH and Tustin)");
     for c in cases(&doc, &["random", "thesis", "hard"]) {
         if c["kind"] != "ss" {
@@ -225,7 +191,7 @@ fn c2d_ss_matches_peers() {
 /// reference coefficient by coefficient (each polynomial relative to its largest
 /// coefficient). Tolerance `tol` (see the callers).
 fn c2d_tf_check(groups: &[&str], tol: f64, check: &str) {
-    let doc = load("c2d.json");
+    let doc = load!("c2d.json");
     let mut s = Summary::new(check);
     for c in cases(&doc, groups) {
         if c["kind"] != "tf" {
@@ -280,7 +246,7 @@ fn c2d_tf_matches_peers() {
 /// with at most three roundings each.
 #[test]
 fn tf2ss_matches_peer() {
-    let doc = load("conversions.json");
+    let doc = load!("conversions.json");
     let mut s = Summary::new("tf -> ss");
     for c in cases(&doc, &["random"]) {
         if c["kind"] != "tf2ss" {
@@ -313,7 +279,7 @@ fn tf2ss_matches_peer() {
 
 /// The ss -> tf cases of `conversions.json` in `groups` (see the callers for the tolerance).
 fn ss2tf_check(groups: &[&str], check: &str) {
-    let doc = load("conversions.json");
+    let doc = load!("conversions.json");
     let mut s = Summary::new(check);
     for c in cases(&doc, groups) {
         if c["kind"] != "ss2tf" {
@@ -378,7 +344,7 @@ fn known_defect_ss2tf_poles_spanning_decades() {
 /// the operator's inverse amplifies by at most `cond`.
 #[test]
 fn lyapunov_matches_peers() {
-    let doc = load("lyapunov.json");
+    let doc = load!("lyapunov.json");
     let mut s = Summary::new("Lyapunov (continuous and discrete)");
     for c in cases(&doc, &["random", "unstable", "near_singular"]) {
         let (a, q) = (mat(&c["a"]), mat(&c["q"]));
@@ -408,7 +374,7 @@ fn lyapunov_matches_peers() {
 /// `64 cond eps`, `cond` the first-order condition estimate in the JSON (closed-loop Stein
 /// operator inverse times the size of the data terms, over ||X||).
 fn dare_check(groups: &[&str], check: &str) {
-    let doc = load("dare.json");
+    let doc = load!("dare.json");
     let mut s = Summary::new(check);
     for c in cases(&doc, groups) {
         let (a, b, q, r) = (mat(&c["a"]), mat(&c["b"]), mat(&c["q"]), mat(&c["r"]));
@@ -450,7 +416,7 @@ fn dare_matches_peers() {
 /// refuse them with the error that names the matrix, not panic or return garbage.
 #[test]
 fn dare_refuses_outside_its_domain() {
-    let doc = load("dare.json");
+    let doc = load!("dare.json");
     for c in cases(&doc, &["outside_domain"]) {
         let (a, b, q, r) = (mat(&c["a"]), mat(&c["b"]), mat(&c["q"]), mat(&c["r"]));
         match dare(&a, &b, &q, &r) {
@@ -473,7 +439,7 @@ fn known_defect_dare_q_zero() {
 }
 
 fn kalman_check(groups: &[&str], check: &str) {
-    let doc = load("kalman.json");
+    let doc = load!("kalman.json");
     let mut s = Summary::new(check);
     for c in cases(&doc, groups) {
         let (a, cc, q, r) = (mat(&c["a"]), mat(&c["c"]), mat(&c["q"]), mat(&c["r"]));
@@ -561,7 +527,7 @@ fn backward_error(desc: &[f64], roots: &[Complex<f64>]) -> (f64, f64) {
 /// bound of the f64 expansion used to measure it (numpy's roots meet it on every case: the
 /// summary shows its worst ratio).
 fn roots_check(groups: &[&str], backward: bool, check: &str) {
-    let doc = load("roots.json");
+    let doc = load!("roots.json");
     let mut s = Summary::new(check);
     let mut numpy_worst = 0.0f64;
     for c in cases(&doc, groups) {
@@ -673,7 +639,7 @@ fn known_defect_roots_backward_stability() {
 /// `64 cond eps`, `cond` the Sylvester matrix's condition number (a backward-stable solve).
 #[test]
 fn diophantine_matches_peers() {
-    let doc = load("diophantine.json");
+    let doc = load!("diophantine.json");
     let mut s = Summary::new("Diophantine (Sylvester)");
     for c in cases(&doc, &["random", "thesis", "hard"]) {
         let a = Poly::from_ascending(&nums(&c["a_asc"]));
@@ -716,7 +682,7 @@ fn diophantine_matches_peers() {
 /// Sylvester matrix's condition number (one backward-stable solve, then exact products).
 #[test]
 fn rst_matches_peers() {
-    let doc = load("rst.json");
+    let doc = load!("rst.json");
     let mut s = Summary::new("RST pole placement");
     for c in cases(&doc, &["random", "thesis"]) {
         let plant = TransferFunction::discrete(

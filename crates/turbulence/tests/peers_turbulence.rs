@@ -7,24 +7,9 @@
 //! Each test prints one summary line (see it with `--nocapture`): cases, the largest relative
 //! error against scipy and against mpmath, and the cases where scipy is the inaccurate side.
 
-use nalgebra::Point3;
 use serde_json::Value;
+use ultrapose_peers_data::{load, num, point};
 use ultrapose_turbulence::space::{DEFAULT_REL_TOL, Ray, SpaceKernel, p_ii, p_ii_nested};
-
-fn load(name: &str) -> Value {
-    let path = format!("{}/tests/peers/{name}", env!("CARGO_MANIFEST_DIR"));
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{path}: {e}"))
-}
-
-fn num(v: &Value) -> f64 {
-    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
-}
-
-fn point(v: &Value) -> Point3<f64> {
-    let a = v.as_array().unwrap();
-    Point3::new(num(&a[0]), num(&a[1]), num(&a[2]))
-}
 
 fn ray(v: &Value) -> Ray {
     Ray::new(point(&v["sender_m"]), point(&v["microphone_m"]))
@@ -42,7 +27,7 @@ fn kernel(c: &Value) -> SpaceKernel {
 /// the quadrature (its error estimate is an estimate, hence the factor 2); the referee's own
 /// error estimate is below 1e-13 relative (asserted here).
 fn check(label: &str, rel_tol: f64, evaluate: impl Fn(&SpaceKernel, &Ray, &Ray) -> f64) {
-    let doc = load("p_ii.json");
+    let doc = load!("p_ii.json");
     let tol = 2.0 * rel_tol;
     let (mut n, mut vs_peer, mut vs_ref) = (0, 0.0f64, 0.0f64);
     let mut peer_inaccurate = Vec::new();
