@@ -25,15 +25,9 @@ use ultrapose_turbulence::space::{
     KernelShape, Ray, SpaceKernel, correlation, p_ii_with_tolerance,
 };
 
-use ultrapose_estimation::ChannelNoise;
-use ultrapose_estimation::tracking::InstallationNoise;
 use ultrapose_ingest::setup::{
     NoiseKernel, NoiseModelFile, NoiseModelProvenance, NoiseModelUncertainty,
 };
-use ultrapose_sim::robot_calibration::DwellNoiseModel;
-use ultrapose_turbulence::realize::{RealizationConfig, WhiteNoise};
-use ultrapose_turbulence::space::SpaceModel;
-use ultrapose_turbulence::time::GaussMarkov;
 
 use super::locate::{open_csv, parse_position, read_setup_file};
 use crate::output::{parse_vector, print_json};
@@ -790,72 +784,11 @@ fn model_header(out: &FitOut, tof: &Path, order: usize, detrend: bool) -> Vec<St
     h
 }
 
-/// A `NOISE.toml` read and turned into the models of the library crates.
-pub(crate) struct RoomNoise {
-    /// The file as read.
-    pub(crate) file: NoiseModelFile,
-    /// The spatial kernel.
-    pub(crate) kernel: SpaceKernel,
-    /// Kernel with the amplitude of the file's STD at 1 m.
-    pub(crate) space: SpaceModel,
-    /// The time model, unit STD.
-    pub(crate) time: GaussMarkov,
-    /// The white parts.
-    pub(crate) white: WhiteNoise,
-}
-
-impl RoomNoise {
-    /// The model for `ultrapose_estimation::tracking::InstallationSetup::noise_model`.
-    pub(crate) fn installation(&self) -> Result<InstallationNoise> {
-        Ok(InstallationNoise {
-            channel: ChannelNoise::new(
-                self.kernel,
-                self.file.turbulence_std_at_1m_s,
-                self.file.background_std_s,
-                self.file.reverberation_std_at_1m_s,
-            )?,
-            time_model: self.time.clone(),
-        })
-    }
-
-    /// The model of the dwell averages of `calibrate-robot rows`.
-    pub(crate) fn dwell(&self) -> Result<DwellNoiseModel> {
-        // The coarse period is not used by the dwell covariance.
-        let cfg = RealizationConfig::new(self.space, self.time.clone(), 0.2)?;
-        Ok(DwellNoiseModel::new(cfg, self.white))
-    }
-}
-
-/// Reads and validates `NOISE.toml` (`ultrapose_ingest::setup::parse_noise_model`: every
-/// error names the file, the line and column of the offending value, the field and the
-/// accepted range), and builds its models.
-pub(crate) fn read_noise_model(path: &Path) -> Result<RoomNoise> {
-    let data = read_setup_file(path)?;
-    let name = path.display().to_string();
-    let file = ultrapose_ingest::setup::parse_noise_model(&data, &name)?;
-    let shape = match file.kernel {
-        NoiseKernel::Gaussian => KernelShape::Gaussian,
-        NoiseKernel::Exponential => KernelShape::Exponential,
-    };
-    let kernel = SpaceKernel::new(shape, file.correlation_distance_m)
-        .with_context(|| format!("{name}: correlation_distance_m"))?;
-    let space = SpaceModel::new(kernel, file.turbulence_std_at_1m_s)
-        .with_context(|| format!("{name}: turbulence_std_at_1m_s"))?;
-    let c = |p: &[f64; 2]| nalgebra::Complex::new(p[0], p[1]);
-    let poles: Vec<_> = file.poles_hz.iter().map(c).collect();
-    let zeros: Vec<_> = file.zeros_hz.iter().map(c).collect();
-    let time = GaussMarkov::from_poles_zeros_hz(&poles, &zeros, 1.0).with_context(|| {
-        format!("{name}: poles_hz, zeros_hz: not a usable Gauss-Markov time model")
-    })?;
-    let white = WhiteNoise::new(file.background_std_s, file.reverberation_std_at_1m_s)
-        .with_context(|| format!("{name}: background_std_s, reverberation_std_at_1m_s"))?;
-    Ok(RoomNoise {
-        file,
-        kernel,
-        space,
-        time,
-        white,
-    })
+/// Reads and validates `NOISE.toml` and builds its models
+/// ([`ultrapose_installation::RoomNoise::read`]: every error names the file, the line and
+/// column of the offending value, the field and the accepted range).
+pub(crate) fn read_noise_model(path: &Path) -> Result<ultrapose_installation::RoomNoise> {
+    Ok(ultrapose_installation::RoomNoise::read(path)?)
 }
 
 fn fit_out(

@@ -1,0 +1,200 @@
+//! The one error type of the crate.
+//!
+//! Every error names the file (or the source) and, where there is one, the line, the field
+//! and the accepted range. A cause that is part of the message is not given again as a
+//! [`std::error::Error::source`]; one that is not (an I/O error, a parser's located error)
+//! is, so a front end can print the chain.
+
+use ultrapose_estimation::EstimationError;
+use ultrapose_ingest::IngestError;
+
+/// Why an installation could not be read or a recording not be tracked.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum InstallationError {
+    /// A recording's format cannot be told from its extension.
+    #[error("{path}: cannot tell the format from the extension; give --format prototype|csv|jsonl")]
+    UnknownFormat {
+        /// The file, as given.
+        path: String,
+    },
+    /// A file could not be opened or read.
+    #[error("reading {path}")]
+    Read {
+        /// The file, as given.
+        path: String,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A setup file, a recording or the joints file is malformed: the parser's error (file,
+    /// line, column, field, accepted range), with its own causes.
+    #[error(transparent)]
+    Ingest(#[from] IngestError),
+    /// A recording or the prototype reference file failed to parse: the parser's located
+    /// message alone.
+    #[error("{error}")]
+    Input {
+        /// The parser's error.
+        error: IngestError,
+    },
+    /// A value of `NOISE.toml` (or the models built from it) is not usable.
+    #[error("{file}: {field}")]
+    NoiseModel {
+        /// The file.
+        file: String,
+        /// The field(s) at fault, or what was being built.
+        field: &'static str,
+        /// Why.
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+    /// A tracking option is outside its accepted range.
+    #[error("--{} {value} is outside the accepted range {accepted}{note}", option.replace('_', "-"))]
+    OptionOutOfRange {
+        /// The option's field name in [`crate::tracking::TrackingOptions`].
+        option: &'static str,
+        /// The value given.
+        value: f64,
+        /// The accepted range, with its unit.
+        accepted: String,
+        /// Why the range (empty, or starting with a space).
+        note: &'static str,
+    },
+    /// Compensation was asked for without reference senders.
+    #[error("--compensate needs reference senders (--reference)")]
+    CompensateWithoutReferences,
+    /// The microphones lie on one plane and nothing chooses between the mirror fixes.
+    #[error(
+        "the {microphones} microphones of {mics_file} lie on one plane, so every fix has a \
+         mirror image on the other side of it; give --initial-guess X,Y,Z (a point on the \
+         sender's side), --reference REF.toml or --joints FILE"
+    )]
+    CoplanarMicrophones {
+        /// Number of microphones.
+        microphones: usize,
+        /// The microphones' file.
+        mics_file: String,
+    },
+    /// The tracker refused the installation or the options.
+    #[error("building the tracker: {error}")]
+    Tracker {
+        /// Why.
+        error: TrackerBuildError,
+    },
+    /// The recording has more microphones than a prototype file has receivers.
+    #[error(
+        "{mics_file}: {microphones} microphones but prototype files have {channels} receiver channels"
+    )]
+    TooManyMicrophones {
+        /// The microphones' file.
+        mics_file: String,
+        /// Microphones of the installation.
+        microphones: usize,
+        /// Receiver channels of the prototype format.
+        channels: usize,
+    },
+    /// A channel of the recording is not a microphone of the installation (a source without
+    /// header places; with one, the error is [`InstallationError::Ingest`] at the place).
+    #[error("{source_name}: channel {channel:?} is not a microphone of {mics_file}; {accepted}")]
+    UnknownChannel {
+        /// The recording.
+        source_name: String,
+        /// The channel's name.
+        channel: String,
+        /// The microphones' file.
+        mics_file: String,
+        /// What is accepted.
+        accepted: String,
+    },
+    /// A record repeats the time of the sender's previous record.
+    #[error(
+        "{source_name}: line {line}, column {column}, field {field}: time {time_s} s repeats \
+         the time of the previous record of the same sender (a duplicated record?); accepted: \
+         a later time (--skip-invalid skips such records)"
+    )]
+    RepeatedTime {
+        /// The recording.
+        source_name: String,
+        /// Line, 1-based.
+        line: u64,
+        /// Column, 1-based.
+        column: u64,
+        /// The field.
+        field: String,
+        /// The time, s.
+        time_s: f64,
+    },
+    /// A sample falls on the same filter tick as the previous one (the sample period is
+    /// longer than the data's).
+    #[error(
+        "{source_name}: line {line}, field time_s: time {} s is {} s after the previous sample \
+         of the moving sender ({} s) and falls on the same filter tick{} (tick = round((time_s \
+         - t0) / Ts) with --sample-period-s {sample_period_s} s): each sample must fall on a \
+         later tick; give the data's sample period (--sample-period-s {}) or --skip-invalid to \
+         skip such samples",
+        crate::text::Secs(*time_s),
+        crate::text::round_step(*step_s),
+        crate::text::Secs(*previous_s),
+        tick.map_or(String::new(), |k| format!(" {k}")),
+        crate::text::round_step(*step_s)
+    )]
+    SameTick {
+        /// The recording.
+        source_name: String,
+        /// Line, 1-based.
+        line: u64,
+        /// The sample's time, s.
+        time_s: f64,
+        /// Time since the previous sample, s.
+        step_s: f64,
+        /// The previous sample's time, s.
+        previous_s: f64,
+        /// The tick both fall on.
+        tick: Option<u64>,
+        /// The filter's sample period, s.
+        sample_period_s: f64,
+    },
+    /// A sample, reference reading or temperature reading was refused by the tracker.
+    #[error("{place}: {error}")]
+    Refused {
+        /// Where: the source and line (and field).
+        place: String,
+        /// Why.
+        error: EstimationError,
+    },
+    /// The joints file's header is not accepted.
+    #[error(
+        "{error} (or q<j>_deg for a joint in degrees: time_s,q1_deg,q2_deg,q3_deg; --joints \
+         takes the PUMA 600's first three joints)"
+    )]
+    JointsHeader {
+        /// The reader's error.
+        error: IngestError,
+    },
+    /// A row of the joints file puts the robot outside its workspace.
+    #[error("{file}: line {line}: {error}")]
+    Joints {
+        /// The joints file.
+        file: String,
+        /// Line, 1-based.
+        line: u64,
+        /// Why.
+        error: ultrapose_kinematics::KinematicsError,
+    },
+}
+
+/// Why the tracker could not be built (see [`InstallationError::Tracker`]).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum TrackerBuildError {
+    /// The installation's geometry or settings.
+    #[error("{0}")]
+    Installation(ultrapose_estimation::tracking::InstallationError),
+    /// The filter's settings.
+    #[error("{0}")]
+    Estimation(EstimationError),
+}
+
+/// The result type of the crate.
+pub type Result<T, E = InstallationError> = std::result::Result<T, E>;

@@ -1,0 +1,63 @@
+//! # ultrapose-installation
+//!
+//! The workflows on a real installation of the 3-D ultrasound position sensor of
+//! *Taskspace control with a 3D ultrasound position sensor* ("the thesis"): what a person
+//! with microphones on a wall, a sender on a robot and a recording runs. The `ultrapose`
+//! command line is one front end of this crate; a program is another.
+//!
+//! | module | answers | thesis |
+//! | --- | --- | --- |
+//! | [`description`] | the installation: microphones (`MICS.toml`), reference senders (`REF.toml`), room noise model; the tracker configuration they give | Sec. 7.2, (7.6) |
+//! | [`noise_model`] | the room's noise model (`NOISE.toml`) as the library crates' models | Sec. 6.3, 6.4, (6.13) |
+//! | [`tracking`] | tracking a sender through a recording: counts to TOF, reference readings, joints, channel faults, flags, summary | (7.7)-(7.10), Sec. 7.2.3, 7.2.4 |
+//! | [`warnings`] | what a run tells its user, as values | |
+//! | [`error`] | the one error type, [`InstallationError`] | |
+//!
+//! Units are SI (m, s, rad). The crate writes nothing to a terminal and keeps no global
+//! state: samples, warnings and summaries are values for the caller to show. File formats:
+//! `docs/formats-acoustics.md` and `docs/formats-measurements.md` of the repository.
+//!
+//! ## Example: track my recording
+//!
+//! ```no_run
+//! use std::path::Path;
+//! use ultrapose_installation::{Installation, Measurements, TrackingOptions, TrackingRun};
+//!
+//! # fn main() -> Result<(), ultrapose_installation::InstallationError> {
+//! let installation = Installation::from_files(
+//!     Path::new("MICS.toml"),
+//!     Some(Path::new("REF.toml")),
+//!     None,
+//! )?;
+//! let options = TrackingOptions::default();
+//! let recording = Measurements::open(Path::new("run.csv"), None, &options)?;
+//! for sample in TrackingRun::new(&installation, options, recording)? {
+//!     let sample = sample?;
+//!     if sample.has_position() {
+//!         let p = sample.output.position_m;
+//!         println!("{:.3} s: ({:.4}, {:.4}, {:.4}) m", sample.time_s, p.x, p.y, p.z);
+//!     }
+//! }
+//! # Ok(())
+//! # }
+//! ```
+//!
+//! `examples/track_recording.rs` is the same as a program (run by this crate's tests).
+
+#![warn(missing_docs)]
+
+pub mod description;
+pub mod error;
+pub mod noise_model;
+mod text;
+pub mod tracking;
+pub mod warnings;
+
+pub use description::Installation;
+pub use error::{InstallationError, Result};
+pub use noise_model::RoomNoise;
+pub use tracking::{
+    Joints, Measurements, TrackFlag, TrackFlags, TrackSummary, TrackedSample, TrackingOptions,
+    TrackingRun,
+};
+pub use warnings::TrackWarning;

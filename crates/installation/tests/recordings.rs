@@ -1,0 +1,233 @@
+//! Tracking the simulator's recordings of the user installation
+//! (`docs/examples/user-installation.toml`) through the library, asserted on the samples'
+//! values: the library side of `crates/cli/tests/track_faults_from_start.rs` and
+//! `track_atmosphere.rs` (which run the binary on the same recordings).
+
+mod common;
+
+use common::{Recorded, nees, record};
+use ultrapose_installation::tracking::{TrackFlag, TrackSummary, TrackedSample, TrackingRun};
+use ultrapose_installation::{TrackWarning, TrackingOptions};
+
+/// Tracks `r` with `options` (and its joints): every sample, the summary and all warnings.
+fn track(
+    r: &Recorded,
+    options: TrackingOptions,
+    joints: bool,
+) -> (Vec<TrackedSample>, TrackSummary, Vec<TrackWarning>) {
+    let mut run = TrackingRun::with_extras(
+        &r.installation,
+        options.clone(),
+        r.measurements(&options),
+        None,
+        joints.then(|| r.joints()),
+    )
+    .unwrap();
+    let mut samples = Vec::new();
+    let mut warnings = Vec::new();
+    while let Some(s) = run.next_sample() {
+        samples.push(s.unwrap().clone());
+        warnings.extend(run.take_warnings());
+    }
+    warnings.extend(run.take_warnings());
+    assert_eq!(
+        run.summary().warnings,
+        warnings
+            .iter()
+            .filter(|w| !matches!(w, TrackWarning::JointsInconsistent { .. }))
+            .cloned()
+            .collect::<Vec<_>>(),
+        "the summary's warnings are those given at the end"
+    );
+    (samples, run.summary().clone(), warnings)
+}
+
+/// Error (m) and NEES of a sample with a position against the truth.
+fn error_and_nees(r: &Recorded, s: &TrackedSample) -> (f64, f64) {
+    let truth = r.truth[&s.time_s.to_bits()];
+    let e = s.output.position_m - truth;
+    (e.norm(), nees(e, &s.output.error_covariance_m2))
+}
+
+/// A 370 us echo on microphone 2 from the first sample: any three of four readings agree,
+/// so only the robot's nominal positions (the joints) tell which one lies. With them, M2 is
+/// excluded on every line and the error is the simulated estimator's (bound 0.2 mm RMS, as
+/// the CLI test), each line within NEES 25; without them every line says its start is
+/// inconsistent, and the warning says so.
+#[test]
+fn an_echo_from_the_first_sample_is_excluded_with_the_joints_and_flagged_without() {
+    let r = record(
+        "[[sensor.fault]]\nkind = \"multipath\"\nmicrophone = 2\nfrom_s = 0.0\nto_s = 31.0\n\
+         extra_tof_s = 370e-6\n",
+    );
+    assert!(
+        r.sim_rms_mm < 0.2,
+        "the simulated estimator: {} mm",
+        r.sim_rms_mm
+    );
+    let (with, summary, _) = track(&r, r.options(), true);
+    assert!(with.len() > 1000);
+    let mut sum2 = 0.0;
+    for s in &with {
+        assert!(s.has_position(), "line {}: the first line starts", s.line);
+        let excluded: Vec<&str> = s.microphones_in(s.output.excluded_mask).collect();
+        assert_eq!(excluded, ["M2"], "line {}", s.line);
+        let (e, n) = error_and_nees(&r, s);
+        sum2 += e * e;
+        assert!(n < 25.0, "line {}: NEES {n}", s.line);
+        assert!(s.kinematic_error_m.is_some());
+    }
+    let rms_mm = (sum2 / with.len() as f64).sqrt() * 1e3;
+    assert!(rms_mm < 0.2, "{rms_mm} mm");
+    assert_eq!(summary.excluded_channels, ["M2"]);
+    assert_eq!(summary.joints_inconsistent, Some(0));
+    // Without the joints and their q_a.
+    let options = TrackingOptions {
+        qa_m2_per_s3: TrackingOptions::default().qa_m2_per_s3,
+        ..r.options()
+    };
+    let (without, summary, warnings) = track(&r, options, false);
+    let tracked: Vec<&TrackedSample> = without.iter().filter(|s| s.has_position()).collect();
+    assert!(!tracked.is_empty());
+    assert!(
+        tracked
+            .iter()
+            .all(|s| s.flags.contains(TrackFlag::InconsistentStart))
+    );
+    assert!(summary.inconsistent_start);
+    assert!(summary.noise_scale > 1.0, "{}", summary.noise_scale);
+    assert!(
+        warnings.iter().any(
+            |w| matches!(w, TrackWarning::InconsistentStart { noise_scale, .. }
+                if *noise_scale == summary.noise_scale)
+        ),
+        "{warnings:?}"
+    );
+    assert!(summary.joints_inconsistent.is_none());
+}
+
+const ATMOSPHERE: [TrackFlag; 3] = [
+    TrackFlag::AtmosphereChanged,
+    TrackFlag::AtmosphereUncertain,
+    TrackFlag::AllReadingsRejected,
+];
+
+fn flagged_about_the_air(s: &TrackedSample) -> bool {
+    ATMOSPHERE.iter().any(|f| s.flags.contains(*f))
+}
+
+/// A 20 K step at 15.1 s: one change of the air, found at the reference reading of 15.5 s
+/// with its size (+20 K), every line between the step and that reading flagged
+/// `all_readings_rejected`, and the NEES check (25) on every line (largest 10.3 through the
+/// binary on this recording).
+#[test]
+fn a_20_k_step_is_followed_and_flagged() {
+    let r = record("[[sensor.fault]]\nkind = \"temperature-step\"\nat_s = 15.1\ndelta_c = 20.0\n");
+    let (samples, summary, warnings) = track(&r, r.options(), true);
+    assert_eq!(summary.atmosphere_changes, 1, "{summary:?}");
+    assert!(summary.atmosphere_flagged >= 20);
+    let changes: Vec<(f64, f64)> = warnings
+        .iter()
+        .filter_map(|w| match w {
+            TrackWarning::AtmosphereChanged { time_s, change, .. } => {
+                Some((*time_s, change.temperature_change_k))
+            }
+            _ => None,
+        })
+        .collect();
+    assert_eq!(changes.len(), 1, "{warnings:?}");
+    assert!((changes[0].0 - 15.5).abs() < 0.03, "{changes:?}");
+    assert!((changes[0].1 - 20.0).abs() < 0.5, "{changes:?}");
+    assert!(warnings.iter().any(
+        |w| matches!(w, TrackWarning::AtmosphereFlagged { samples, .. }
+                if *samples == summary.atmosphere_flagged)
+    ));
+    for s in samples
+        .iter()
+        .filter(|s| s.time_s > 15.11 && s.time_s < 15.49)
+    {
+        assert!(
+            s.flags.contains(TrackFlag::AllReadingsRejected),
+            "t {}: {:?}",
+            s.time_s,
+            s.flags
+        );
+    }
+    let changed: Vec<f64> = samples
+        .iter()
+        .filter(|s| s.flags.contains(TrackFlag::AtmosphereChanged))
+        .map(|s| s.time_s)
+        .collect();
+    assert_eq!(changed.len(), 1);
+    let mut checked = 0;
+    for s in samples.iter().filter(|s| s.has_position()) {
+        let (e, n) = error_and_nees(&r, s);
+        assert!(e < 0.5e-3, "t {}: {e} m", s.time_s);
+        if !flagged_about_the_air(s) {
+            assert!(n <= 25.0, "t {}: NEES {n}", s.time_s);
+            checked += 1;
+        }
+    }
+    assert!(checked > 1000, "{checked}");
+}
+
+/// Without faults: no change of the air, no line flagged about it, no warning about it,
+/// the NEES check on every line.
+#[test]
+fn a_recording_without_changes_of_the_air_raises_no_flag() {
+    let r = record("");
+    let (samples, summary, warnings) = track(&r, r.options(), true);
+    assert_eq!(summary.atmosphere_changes, 0);
+    assert_eq!(summary.atmosphere_flagged, 0);
+    assert!(
+        !warnings.iter().any(|w| matches!(
+            w,
+            TrackWarning::AtmosphereChanged { .. } | TrackWarning::AtmosphereFlagged { .. }
+        )),
+        "{warnings:?}"
+    );
+    assert_eq!(summary.samples as usize, samples.len());
+    for s in &samples {
+        assert!(!flagged_about_the_air(s));
+        assert!(s.has_position());
+        let (_, n) = error_and_nees(&r, s);
+        assert!(n <= 25.0, "t {}: NEES {n}", s.time_s);
+        // With the reference sender: the age of its readings once one was due (its period
+        // is 0.5 s), within the stale bound.
+        assert!(
+            s.time_s < 1.0 || s.reference_age_s.is_some(),
+            "t {}",
+            s.time_s
+        );
+        assert!(!s.flags.contains(TrackFlag::ReferenceStale));
+    }
+}
+
+/// The iterator of owned samples gives the same samples as the lending form, and each
+/// serializes to one JSON line with the documented leading fields.
+#[test]
+fn owned_and_lent_samples_agree_and_serialize_as_output_lines() {
+    let r = record("");
+    let options = r.options();
+    let (lent, _, _) = track(&r, options.clone(), false);
+    let owned: Vec<TrackedSample> =
+        TrackingRun::new(&r.installation, options.clone(), r.measurements(&options))
+            .unwrap()
+            .map(Result::unwrap)
+            .collect();
+    assert_eq!(owned, lent);
+    let text = serde_json::to_string(&owned[10]).unwrap();
+    assert!(
+        text.starts_with(&format!(
+            "{{\"line\":{},\"time_s\":{:?},\"sender\":\"S\",\"tick\":",
+            owned[10].line, owned[10].time_s
+        )),
+        "{text}"
+    );
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(v["status"], "tracking");
+    assert_eq!(
+        v["position_m"][0].as_f64().unwrap(),
+        owned[10].output.position_m.x
+    );
+}
