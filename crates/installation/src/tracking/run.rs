@@ -374,7 +374,7 @@ impl<'a> TrackingRun<'a> {
             summary: TrackSummary::default(),
             channel_mic,
             last_moving_time_s: None,
-            time_steps_s: Vec::new(),
+            time_steps_s: Vec::with_capacity(MAX_TIME_STEPS),
             moving_records: 0,
             warned_early: false,
             reference_readings: vec![0; nr],
