@@ -67,6 +67,17 @@ enum Who {
     Reference,
 }
 
+/// The format of a generated recording.
+#[derive(Clone, Copy, PartialEq)]
+enum Fmt {
+    /// CSV of TOFs.
+    Tof,
+    /// CSV of counter readings.
+    Counts,
+    /// The prototype's files (App. E): the moving sender's, and the reference's apart.
+    Prototype,
+}
+
 /// A TOF CSV of `n` samples of the moving sender `S` on the first `m` microphones (and the
 /// reference `R` 6 ms after each, if `reference`); `fault(who, k, i, tof)` may change or
 /// drop reading `i` of sample `k` (TOF with HD, s). Returns the CSV and the truth.
@@ -74,43 +85,80 @@ fn recording(
     m: usize,
     n: usize,
     reference: bool,
-    mut fault: impl FnMut(Who, usize, usize, f64) -> Option<f64>,
+    fault: impl FnMut(Who, usize, usize, f64) -> Option<f64>,
 ) -> (String, Vec<Point3<f64>>) {
+    let (text, _, truth) = recording_as(Fmt::Tof, m, n, reference, fault);
+    (text, truth)
+}
+
+/// [`recording`] in `fmt`: counter readings are `round(tof 10 MHz - 1/2)` modulo 2^16
+/// (+25 us is a carrier slip). Returns the recording, the prototype reference file (empty
+/// for CSV: the reference's records are in the CSV) and the truth.
+fn recording_as(
+    fmt: Fmt,
+    m: usize,
+    n: usize,
+    reference: bool,
+    mut fault: impl FnMut(Who, usize, usize, f64) -> Option<f64>,
+) -> (String, String, Vec<Point3<f64>>) {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let noise = Normal::new(0.0, NOISE_S).unwrap();
     let c = sound_speed_from_temperature(20.0).unwrap();
     let names: Vec<String> = (1..=m).map(|i| format!("M{i}")).collect();
-    let mut text = format!(
-        "# ultrapose-measurements v1 tof_s\ntime_s,sender,{}\n",
-        names.join(",")
-    );
+    let mut text = match fmt {
+        Fmt::Tof => format!(
+            "# ultrapose-measurements v1 tof_s\ntime_s,sender,{}\n",
+            names.join(",")
+        ),
+        Fmt::Counts => format!(
+            "# ultrapose-measurements v1 counts\ntime_s,sender,{}\n",
+            names.join(",")
+        ),
+        Fmt::Prototype => String::new(),
+    };
+    let mut ref_text = String::new();
     let mut truth = Vec::new();
-    let mut row = |who: Who, k: usize, p: Point3<f64>, rng: &mut ChaCha8Rng| -> String {
+    let cell = |v: Option<f64>| -> String {
+        match (v, fmt) {
+            (None, Fmt::Prototype) => "0".into(),
+            (None, _) => String::new(),
+            (Some(v), Fmt::Tof) => format!("{v:e}"),
+            (Some(v), _) => format!("{}", ((v * 1e7 - 0.5).round() as i64).rem_euclid(65536)),
+        }
+    };
+    let mut row = |who: Who, k: usize, p: Point3<f64>, rng: &mut ChaCha8Rng| -> Vec<String> {
         MICS5[..m]
             .iter()
             .enumerate()
             .map(|(i, mic)| {
                 let d = (p - Point3::from(*mic)).norm();
-                fault(who, k, i, d / c + HD_S + noise.sample(rng))
-                    .map_or(String::new(), |v| format!("{v:e}"))
+                cell(fault(who, k, i, d / c + HD_S + noise.sample(rng)))
             })
-            .collect::<Vec<_>>()
-            .join(",")
+            .collect()
+    };
+    let prototype_line = |cells: &[String]| -> String {
+        cells.iter().map(|c| format!("{c:>7}")).collect::<String>() + "\n"
     };
     for k in 0..n {
         let t = TS * k as f64;
         let p = slow(t);
         truth.push(p);
         let cells = row(Who::Moving, k, p, &mut rng);
-        text += &format!("{t:.6},S,{cells}\n");
+        if fmt == Fmt::Prototype {
+            text += &prototype_line(&cells);
+        } else {
+            text += &format!("{t:.6},S,{}\n", cells.join(","));
+        }
         if reference {
             let cells = row(Who::Reference, k, Point3::from(REFERENCE), &mut rng);
-            if !cells.chars().all(|c| c == ',') {
-                text += &format!("{:.6},R,{cells}\n", t + 0.006);
+            if fmt == Fmt::Prototype {
+                ref_text += &prototype_line(&cells);
+            } else if !cells.iter().all(String::is_empty) {
+                text += &format!("{:.6},R,{}\n", t + 0.006, cells.join(","));
             }
         }
     }
-    (text, truth)
+    (text, ref_text, truth)
 }
 
 struct Tracked {
@@ -139,9 +187,31 @@ impl Tracked {
 }
 
 fn track(inst: &Installation, csv: &str, options: TrackingOptions) -> Tracked {
-    let source =
-        Measurements::from_reader(csv.as_bytes(), "run.csv", Format::Csv, &options).unwrap();
-    let mut run = TrackingRun::new(inst, options, source).unwrap();
+    track_as(inst, Format::Csv, csv, None, options)
+}
+
+/// Tracks `text` in `format`, with the prototype reference file `reference` if given.
+fn track_as(
+    inst: &Installation,
+    format: Format,
+    text: &str,
+    reference: Option<&str>,
+    options: TrackingOptions,
+) -> Tracked {
+    let source = Measurements::from_reader(text.as_bytes(), "run", format, &options).unwrap();
+    let reference = reference.map(|r| {
+        let reader = ultrapose_ingest::PrototypeReader::new(
+            r.as_bytes(),
+            "run_ref.dat",
+            "R".to_string(),
+            0.0,
+            options.sample_period_s,
+            options.reader_options(),
+        )
+        .unwrap();
+        Measurements::from_source(Box::new(reader), Format::Prototype)
+    });
+    let mut run = TrackingRun::with_extras(inst, options, source, reference, None).unwrap();
     let mut samples = Vec::new();
     while let Some(s) = run.next_sample() {
         samples.push(s.unwrap().clone());
@@ -325,4 +395,132 @@ fn a_reference_sender_that_stops_is_counted_and_reported() {
     // The samples before have the age of the readings, and it grows after they stop.
     let s = o.samples.last().unwrap();
     assert!(s.reference_age_s.unwrap() > 5.0, "{:?}", s.reference_age_s);
+}
+
+/// A carrier slip (+25 us) on M1's first counter reading is not carried into the run (no
+/// slip "removed" later, the estimate clean); one on the reference's first reading of M2 is
+/// removed against the known position's model, once, in a counts CSV and in a prototype
+/// reference file read in step.
+#[test]
+fn a_slipped_first_reading_does_not_corrupt_the_run() {
+    let slip_m1 =
+        |_: Who, k: usize, i: usize, t: f64| Some(if k == 0 && i == 0 { t + 25e-6 } else { t });
+    let (text, _, truth) = recording_as(Fmt::Prototype, 4, 250, false, slip_m1);
+    let o = track_as(
+        &installation(4, false),
+        Format::Prototype,
+        &text,
+        None,
+        TrackingOptions::default(),
+    );
+    let e = o.max_error(&truth);
+    assert!(e < CLEAN_M, "moving: {e} m");
+    assert_eq!(o.summary.carrier_slips_removed, 0);
+    assert!(o.samples.iter().all(|s| s.carrier_slips().is_some()));
+    let slip_ref = |who: Who, k: usize, i: usize, t: f64| {
+        Some(if who == Who::Reference && k == 0 && i == 1 {
+            t + 25e-6
+        } else {
+            t
+        })
+    };
+    for fmt in [Fmt::Counts, Fmt::Prototype] {
+        let (text, ref_text, truth) = recording_as(fmt, 4, 500, true, slip_ref);
+        let (format, reference) = match fmt {
+            Fmt::Prototype => (Format::Prototype, Some(ref_text.as_str())),
+            _ => (Format::Csv, None),
+        };
+        let o = track_as(
+            &installation(4, true),
+            format,
+            &text,
+            reference,
+            TrackingOptions::default(),
+        );
+        let e = o.max_error(&truth);
+        assert!(e < CLEAN_M, "reference slip: {e} m");
+        assert_eq!(o.summary.carrier_slips_removed, 1);
+        assert_eq!(o.summary.reference_samples, 500);
+        assert!(
+            o.samples
+                .iter()
+                .all(|s| !s.flags.contains(TrackFlag::ReferenceStale))
+        );
+    }
+}
+
+/// A sample period that does not fit the data: 0.05 s on 0.02 s steps skips most samples
+/// as not advancing (with `skip_invalid`), 0.005 s bridges three ticks per sample; each
+/// warning gives the data's median step.
+#[test]
+fn a_sample_period_that_does_not_fit_the_data_is_warned_about() {
+    let (csv, _) = recording(4, 300, false, |_, _, _, t| Some(t));
+    let inst = installation(4, false);
+    let long = track(
+        &inst,
+        &csv,
+        TrackingOptions {
+            sample_period_s: 0.05,
+            skip_invalid: true,
+            ..TrackingOptions::default()
+        },
+    );
+    assert!(long.summary.skipped_not_advancing > 100);
+    assert!(
+        long.warnings().iter().any(|w| matches!(w,
+            TrackWarning::NotAdvancing { median_step_s, skipped, .. }
+            if (median_step_s - TS).abs() < 1e-9 && *skipped == long.summary.skipped_not_advancing)),
+        "{:?}",
+        long.warnings()
+    );
+    let short = track(
+        &inst,
+        &csv,
+        TrackingOptions {
+            sample_period_s: 0.005,
+            ..TrackingOptions::default()
+        },
+    );
+    assert!(
+        short.summary.bridged_ticks >= 3 * 299 - 3,
+        "{}",
+        short.summary.bridged_ticks
+    );
+    assert!(
+        short.warnings().iter().any(|w| matches!(w,
+            TrackWarning::BridgedTicks { median_step_s, .. } if (median_step_s - TS).abs() < 1e-9)),
+        "{:?}",
+        short.warnings()
+    );
+    // Without skip_invalid, a sample on the same tick as the previous one is an error.
+    let source = Measurements::from_reader(
+        csv.as_bytes(),
+        "run.csv",
+        Format::Csv,
+        &TrackingOptions::default(),
+    )
+    .unwrap();
+    let options = TrackingOptions {
+        sample_period_s: 0.05,
+        ..TrackingOptions::default()
+    };
+    let mut run = TrackingRun::new(&inst, options, source).unwrap();
+    let mut error = None;
+    while let Some(s) = run.next_sample() {
+        if let Err(e) = s {
+            error = Some(e);
+            break;
+        }
+    }
+    assert!(
+        matches!(
+            error,
+            Some(ultrapose_installation::InstallationError::SameTick { line: 4, .. })
+        ),
+        "{error:?}"
+    );
+    assert!(
+        run.next_sample().is_none(),
+        "the run has ended at the error"
+    );
 }
