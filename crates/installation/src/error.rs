@@ -76,6 +76,10 @@ pub enum InstallationError {
         /// The microphones' file.
         mics_file: String,
     },
+    /// A prototype reference file was given for an installation without reference senders
+    /// (its readings need the sender's known position).
+    #[error("--reference-input needs --reference (its position)")]
+    ReferenceRecordingWithoutReferences,
     /// The tracker refused the installation or the options.
     #[error("building the tracker: {error}")]
     Tracker {

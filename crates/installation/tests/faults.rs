@@ -524,3 +524,34 @@ fn a_sample_period_that_does_not_fit_the_data_is_warned_about() {
         "the run has ended at the error"
     );
 }
+
+/// A prototype reference file for an installation without reference senders is refused
+/// when the run is built, not at its first sample.
+#[test]
+fn a_reference_file_without_reference_senders_is_refused() {
+    let (text, ref_text, _) = recording_as(Fmt::Prototype, 4, 10, true, |_, _, _, t| Some(t));
+    let options = TrackingOptions::default();
+    let source =
+        Measurements::from_reader(text.as_bytes(), "run", Format::Prototype, &options).unwrap();
+    let reader = ultrapose_ingest::PrototypeReader::new(
+        ref_text.as_bytes(),
+        "run_ref.dat",
+        "R".to_string(),
+        0.0,
+        TS,
+        options.reader_options(),
+    )
+    .unwrap();
+    let reference = Measurements::from_source(Box::new(reader), Format::Prototype);
+    let run = TrackingRun::with_extras(
+        &installation(4, false),
+        options,
+        source,
+        Some(reference),
+        None,
+    );
+    assert!(matches!(
+        run,
+        Err(ultrapose_installation::InstallationError::ReferenceRecordingWithoutReferences)
+    ));
+}

@@ -308,6 +308,7 @@ impl<'a> TrackingRun<'a> {
     /// [`Installation::tracker_config`] (for the same options).
     ///
     /// # Errors
+    /// [`InstallationError::ReferenceRecordingWithoutReferences`];
     /// [`InstallationError::Tracker`]; a channel of the recording that is not a microphone
     /// (see [`channel_microphones`]).
     pub fn from_config(
@@ -318,6 +319,9 @@ impl<'a> TrackingRun<'a> {
         reference_recording: Option<Measurements<'a>>,
         joints: Option<Joints>,
     ) -> Result<Self> {
+        if reference_recording.is_some() && installation.references.is_none() {
+            return Err(InstallationError::ReferenceRecordingWithoutReferences);
+        }
         let Measurements { source, format } = measurements;
         let tracker_error = |error| InstallationError::Tracker { error };
         if source.kind() == ValueKind::Counts {

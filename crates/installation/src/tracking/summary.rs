@@ -87,7 +87,7 @@ pub struct TrackSummary {
 
 impl std::fmt::Display for TrackSummary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let tracked = self.samples - self.initializing;
+        let tracked = self.samples.saturating_sub(self.initializing);
         write!(
             f,
             "{} samples ({tracked} with a position), {} gated and {} missing readings",
@@ -106,5 +106,33 @@ impl std::fmt::Display for TrackSummary {
             write!(f, "; {} warnings", self.warnings.len())?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::TrackSummary;
+
+    #[test]
+    fn the_text_summary_names_the_counts() {
+        let mut s = TrackSummary {
+            samples: 10,
+            initializing: 2,
+            gated_readings: 3,
+            missing_readings: 4,
+            ..TrackSummary::default()
+        };
+        assert_eq!(
+            s.to_string(),
+            "10 samples (8 with a position), 3 gated and 4 missing readings"
+        );
+        s.excluded_channels = vec!["M2".into()];
+        s.mean_nis_per_dof = Some(1.234);
+        s.reference_samples = 5;
+        assert_eq!(
+            s.to_string(),
+            "10 samples (8 with a position), 3 gated and 4 missing readings, excluded: M2, mean \
+             NIS 1.23 per degree of freedom, 5 reference readings"
+        );
     }
 }
