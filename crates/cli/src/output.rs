@@ -64,8 +64,9 @@ impl StdoutWriter {
 pub const MAX_REPEATED_WARNINGS: u64 = 10;
 
 /// A warning that can repeat for every row of an input (an inconsistent fix, a row without a
-/// fix): the first [`MAX_REPEATED_WARNINGS`] are printed, the rest counted, so a file of a
-/// million bad rows gives a screenful of stderr, not gigabytes.
+/// fix, a skipped record, a sample whose joints disagree): the first [`MAX_REPEATED_WARNINGS`]
+/// are printed, the rest counted, so a file of a million bad rows gives a screenful of
+/// stderr, not gigabytes. Every command prints its per-row warnings through this type.
 pub struct RepeatedWarnings {
     what: &'static str,
     max: u64,
@@ -82,10 +83,27 @@ impl RepeatedWarnings {
         }
     }
 
+    /// Warnings about `what`, the first [`MAX_REPEATED_WARNINGS`] shown.
+    pub fn capped(what: &'static str) -> Self {
+        Self::new(what, MAX_REPEATED_WARNINGS)
+    }
+
     /// Counts one warning and returns whether it is to be shown.
     pub fn show(&mut self) -> bool {
         self.count += 1;
         self.count <= self.max
+    }
+
+    /// Counts one warning and prints `warning: <args>` if it is among the first shown.
+    pub fn warn(&mut self, args: std::fmt::Arguments<'_>) {
+        if self.show() {
+            write_stderr(format_args!("warning: {args}\n"));
+        }
+    }
+
+    /// How many were counted (shown or not).
+    pub fn count(&self) -> u64 {
+        self.count
     }
 
     /// The closing line when some were not shown: `N more <what> not shown (...)`.
@@ -99,28 +117,51 @@ impl RepeatedWarnings {
             )
         })
     }
+
+    /// Prints the closing line of [`Self::finish`], prefixed by `source: `, if there is one.
+    pub fn print_finish(&self, source: &str) {
+        if let Some(text) = self.finish() {
+            write_stderr(format_args!("{source}: {text}\n"));
+        }
+    }
+}
+
+/// Prints `warning: <w>` for each of `warnings` (about `what`), the first
+/// [`MAX_REPEATED_WARNINGS`] of them, then the count of the others: the one way a command
+/// prints a list of warnings that can grow with its input.
+pub fn print_warnings<'a>(what: &'static str, warnings: impl IntoIterator<Item = &'a String>) {
+    let mut cap = RepeatedWarnings::capped(what);
+    for w in warnings {
+        cap.warn(format_args!("{w}"));
+    }
+    if let Some(text) = cap.finish() {
+        write_stderr(format_args!("warning: {text}\n"));
+    }
 }
 
 /// How often a live session repeats the count of records `--skip-invalid` skipped.
 pub const SKIP_REPORT_INTERVAL: std::time::Duration = std::time::Duration::from_secs(5);
 
 /// The warnings of a session about records `--skip-invalid` skipped, as they happen: the
-/// first skip at once with its line and problem, then the count so far at most once every
+/// first [`MAX_REPEATED_WARNINGS`] times new skips are seen, at once with the line and problem
+/// of the last of them (through [`RepeatedWarnings`]), then the count so far at most once every
 /// `interval` while skips continue (the summary has the totals). A live stream thus shows a
 /// problem when it starts, not when the input closes.
 pub struct SkipWarnings {
     interval: std::time::Duration,
     reported: u64,
     last: Option<std::time::Instant>,
+    named: RepeatedWarnings,
 }
 
 impl SkipWarnings {
-    /// Reports at most once every `interval` after the first.
+    /// Reports at most once every `interval` after the first [`MAX_REPEATED_WARNINGS`].
     pub fn new(interval: std::time::Duration) -> Self {
         Self {
             interval,
             reported: 0,
             last: None,
+            named: RepeatedWarnings::capped("skipped records"),
         }
     }
 
@@ -138,16 +179,31 @@ impl SkipWarnings {
         let at = counts
             .last
             .map_or(String::new(), |s| format!("line {} ({})", s.line, s.kind));
-        let text = match self.last {
-            None => format!(
-                "{source}: --skip-invalid skipped {at}; further skips are counted here every \
-                 {} s and in the summary",
-                self.interval.as_secs()
-            ),
-            Some(t) if now.duration_since(t) >= self.interval => format!(
-                "{source}: --skip-invalid has skipped {total} records so far (the last: {at})"
-            ),
-            Some(_) => return None,
+        let new = total - self.reported;
+        let text = if self.named.count() < MAX_REPEATED_WARNINGS {
+            self.named.show();
+            // More than one skip since the last look: the last named, the others counted.
+            let others = if new > 1 {
+                format!(" and {} records before it", new - 1)
+            } else {
+                String::new()
+            };
+            if self.named.count() == MAX_REPEATED_WARNINGS {
+                format!(
+                    "{source}: --skip-invalid skipped {at}{others}; further skips are counted \
+                     here every {} s and in the summary",
+                    self.interval.as_secs()
+                )
+            } else {
+                format!("{source}: --skip-invalid skipped {at}{others}")
+            }
+        } else {
+            match self.last {
+                Some(t) if now.duration_since(t) < self.interval => return None,
+                _ => format!(
+                    "{source}: --skip-invalid has skipped {total} records so far (the last: {at})"
+                ),
+            }
         };
         self.reported = total;
         self.last = Some(now);
@@ -231,12 +287,12 @@ pub fn parse_vector(text: &str, n: usize, what: &str) -> Result<Vec<f64>> {
 
 #[cfg(test)]
 mod tests {
-    use super::SkipWarnings;
+    use super::{RepeatedWarnings, SkipWarnings};
     use std::time::{Duration, Instant};
     use ultrapose_ingest::{SkipCounts, SkippedAt};
 
     #[test]
-    fn skips_are_reported_at_the_first_then_rate_limited() {
+    fn skips_are_reported_one_by_one_then_rate_limited() {
         let mut w = SkipWarnings::new(Duration::from_secs(5));
         let t0 = Instant::now();
         let mut c = SkipCounts::default();
@@ -248,22 +304,59 @@ mod tests {
         });
         assert_eq!(
             w.due("<stdin>", &c, t0).as_deref(),
+            Some("<stdin>: --skip-invalid skipped line 57 (malformed)")
+        );
+        // Nothing new: quiet.
+        assert_eq!(w.due("<stdin>", &c, t0 + Duration::from_secs(9)), None);
+        // Eight more at once: the last named, the others counted.
+        c.malformed = 9;
+        c.last = Some(SkippedAt {
+            line: 70,
+            kind: "malformed",
+        });
+        assert_eq!(
+            w.due("<stdin>", &c, t0).as_deref(),
+            Some("<stdin>: --skip-invalid skipped line 70 (malformed) and 7 records before it")
+        );
+        // Up to the tenth warning: each shown, the tenth telling that only counts follow.
+        for k in 3..10 {
+            c.malformed = 10 + k;
+            let text = w.due("<stdin>", &c, t0).unwrap();
+            assert_eq!(text, "<stdin>: --skip-invalid skipped line 70 (malformed)");
+        }
+        c.malformed = 30;
+        assert_eq!(
+            w.due("<stdin>", &c, t0 + Duration::from_secs(1)).as_deref(),
             Some(
-                "<stdin>: --skip-invalid skipped line 57 (malformed); further skips are \
+                "<stdin>: --skip-invalid skipped line 70 (malformed); further skips are \
                  counted here every 5 s and in the summary"
             )
         );
-        // Nothing new, or new skips within the interval: quiet.
-        assert_eq!(w.due("<stdin>", &c, t0 + Duration::from_secs(9)), None);
+        // Then within the interval: quiet; after it, the count.
         c.malformed = 40;
-        assert_eq!(w.due("<stdin>", &c, t0 + Duration::from_secs(1)), None);
+        assert_eq!(w.due("<stdin>", &c, t0 + Duration::from_secs(2)), None);
         assert_eq!(
-            w.due("<stdin>", &c, t0 + Duration::from_secs(6)).as_deref(),
+            w.due("<stdin>", &c, t0 + Duration::from_secs(7)).as_deref(),
             Some(
-                "<stdin>: --skip-invalid has skipped 40 records so far (the last: line 57 (malformed))"
+                "<stdin>: --skip-invalid has skipped 40 records so far (the last: line 70 (malformed))"
             )
         );
         c.malformed = 41;
-        assert_eq!(w.due("<stdin>", &c, t0 + Duration::from_secs(7)), None);
+        assert_eq!(w.due("<stdin>", &c, t0 + Duration::from_secs(8)), None);
+    }
+
+    #[test]
+    fn repeated_warnings_show_the_first_ten_then_count() {
+        let mut w = RepeatedWarnings::capped("rows without a fix");
+        let shown = (0..25).filter(|_| w.show()).count();
+        assert_eq!(shown, 10);
+        assert_eq!(w.count(), 25);
+        assert_eq!(
+            w.finish().as_deref(),
+            Some("15 more rows without a fix not shown (the first 10 are above)")
+        );
+        let mut few = RepeatedWarnings::capped("x");
+        assert!(few.show());
+        assert_eq!(few.finish(), None);
     }
 }

@@ -639,7 +639,14 @@ fn runs_that_track_nothing_or_another_sender_say_so() {
         &d,
         &["--mics", &mics, "--input", "run.csv", "--sender", "S1"],
     );
-    assert!(o.ok && o.lines.is_empty());
+    // Nothing tracked is a failure, with the reason on the error line.
+    assert!(!o.ok && o.lines.is_empty());
+    assert!(
+        o.stderr
+            .contains("error: no sample was tracked: --sender S1 does not appear in run.csv"),
+        "{}",
+        o.stderr
+    );
     assert!(
         o.warned("--sender S1 does not appear in run.csv (senders seen: S, R)"),
         "{:?}",
@@ -652,6 +659,7 @@ fn runs_that_track_nothing_or_another_sender_say_so() {
     )
     .unwrap();
     let o = track(&d, &["--mics", &mics, "--input", "hdr.csv"]);
+    assert!(!o.ok, "{}", o.stderr);
     assert!(
         o.warned("no sample was tracked: hdr.csv has no records"),
         "{:?}",

@@ -433,6 +433,9 @@ pub fn run(a: RowsArgs) -> Result<()> {
 
     let nominal = Puma600::nominal();
     let mut warnings = Vec::new();
+    // One per stand-still (a dropped microphone, no row): as many as the joint log has
+    // stand-stills, so printed through the shared cap.
+    let mut still_warnings: Vec<String> = Vec::new();
     let mut rows = Vec::new();
     let mut reports = Vec::new();
     let plan_match = plan.as_ref().map(|p| match_plan(p, &stills));
@@ -610,7 +613,7 @@ pub fn run(a: RowsArgs) -> Result<()> {
                 report.p_value = test.map(|t| t.p_value);
                 report.dropped_microphone = dropped;
                 if let Some(i) = dropped {
-                    warnings.push(format!(
+                    still_warnings.push(format!(
                         "stand-still {k} ({:.1}-{:.1} s): microphone {} disagreed with the \
                          others (a dead, stuck or echoing receiver?); its average was left out",
                         still.start_s, still.end_s, mics.names[i]
@@ -645,7 +648,7 @@ pub fn run(a: RowsArgs) -> Result<()> {
                 } else {
                     ""
                 };
-                warnings.push(format!(
+                still_warnings.push(format!(
                     "stand-still {k} ({:.1}-{:.1} s): no row: {e}{hint}",
                     still.start_s, still.end_s
                 ));
@@ -799,12 +802,31 @@ pub fn run(a: RowsArgs) -> Result<()> {
         );
     }
     if rows.is_empty() {
-        bail!("no stand-still gave a row: {}", warnings.join("; "));
+        let shown = usize::try_from(crate::output::MAX_REPEATED_WARNINGS).unwrap_or(10);
+        let mut why: Vec<String> = still_warnings
+            .iter()
+            .chain(&warnings)
+            .take(shown)
+            .cloned()
+            .collect();
+        let all = still_warnings.len() + warnings.len();
+        if all > shown {
+            why.push(format!("{} more not shown", all - shown));
+        }
+        bail!(
+            "no stand-still gave a row (of {} in {}): {}",
+            stills.len(),
+            a.joints.display(),
+            why.join("; ")
+        );
     }
     write_atomically(&a.out, rows_text(&rows, &reports).as_bytes())?;
+    crate::output::print_warnings("stand-still warnings", &still_warnings);
     for w in &warnings {
         errln!("warning: {w}");
     }
+    // The summary keeps them all (it is one JSON document, not a screen).
+    let warnings: Vec<String> = still_warnings.into_iter().chain(warnings).collect();
     let summary = Summary {
         rows: rows.len(),
         stand_stills: reports,

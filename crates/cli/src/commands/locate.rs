@@ -438,9 +438,7 @@ pub fn run(args: LocateArgs) -> Result<()> {
         }
     }
     for w in [&dropped_warnings, &inconsistent_warnings, &failed_warnings] {
-        if let Some(text) = w.finish() {
-            errln!("{}: {text}", args.tof.display());
-        }
+        w.print_finish(&args.tof.display().to_string());
     }
     if ok == 0 && failed > 0 {
         let hint = if ambiguous > 0 && prior.is_none() {
@@ -450,6 +448,12 @@ pub fn run(args: LocateArgs) -> Result<()> {
         };
         bail!(
             "{}: none of the {failed} rows could be fixed (reasons above){hint}; nothing written",
+            args.tof.display()
+        );
+    }
+    if ok == 0 {
+        bail!(
+            "{}: no fix: the file has no data rows (only its header); nothing written",
             args.tof.display()
         );
     }

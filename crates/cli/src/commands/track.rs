@@ -681,6 +681,20 @@ pub fn run(args: TrackArgs) -> Result<()> {
     let result = run.go();
     let Run { sink, summary, .. } = run;
     match result {
+        Ok(()) if summary.samples == 0 => {
+            // Nothing tracked: a failure, with the reason, and no empty output file left.
+            sink.abandon();
+            errln!(
+                "{}",
+                serde_json::json!({ "summary": serde_json::to_value(&summary)? })
+            );
+            let why = summary
+                .warnings
+                .iter()
+                .find_map(|w| w.strip_prefix("no sample was tracked: "))
+                .unwrap_or("no record of the moving sender");
+            bail!("no sample was tracked: {why}")
+        }
         Ok(()) => {
             sink.finish()?;
             errln!(
@@ -810,6 +824,8 @@ struct Run<'a> {
     /// The --sample-period-s warning was printed during the run.
     warned_early: bool,
     skip_warnings: crate::output::SkipWarnings,
+    /// The samples whose position is far from the nominal one of --joints (first shown).
+    joints_warnings: crate::output::RepeatedWarnings,
     /// Readings of each reference sender of REF.toml.
     reference_readings: Vec<u64>,
     /// The input is a prototype file (times `k Ts`, from --sample-period-s).
@@ -886,6 +902,9 @@ impl<'a> Run<'a> {
             moving_records: 0,
             warned_early: false,
             skip_warnings: crate::output::SkipWarnings::new(crate::output::SKIP_REPORT_INTERVAL),
+            joints_warnings: crate::output::RepeatedWarnings::capped(
+                "samples far from the nominal position of --joints",
+            ),
             reference_readings: vec![0; nr],
             prototype: format == Format::Prototype,
             excluded_before: 0,
@@ -1165,6 +1184,10 @@ impl<'a> Run<'a> {
             self.nominal = nominal;
             self.emit(line, time_s, &sender_name, &out, kind, temperature_c)?;
         }
+        // Skips after the last record that was read (or of every record) are reported too.
+        self.skip_warnings
+            .update(self.source.source_name(), self.source.skipped());
+        self.joints_warnings.print_finish(self.source.source_name());
         self.summary.skipped = *self.source.skipped();
         self.summary.median_time_step_s = self.median_time_step_s().map(round_step);
         self.summary.noise_scale = self.tracker.noise_scale();
@@ -1210,7 +1233,20 @@ impl<'a> Run<'a> {
         };
         let s = &self.summary;
         if s.samples == 0 {
+            let skipped = self.source.skipped();
+            let refused = skipped.total();
+            let all_refused = refused > 0
+                && s.reference_samples == 0
+                && s.other_sender_samples == 0
+                && s.skipped_not_advancing == 0;
             let why = match (&self.args.sender, self.refs.as_ref()) {
+                _ if all_refused => format!(
+                    "all {refused} records of {name} were refused by --skip-invalid{}",
+                    skipped.last.map_or(String::new(), |f| format!(
+                        " (the last: {name}:{}: {}; the counts by kind are in the summary)",
+                        f.line, f.kind
+                    ))
+                ),
                 _ if seen.is_empty() => format!("{name} has no records"),
                 (Some(want), _) if !seen.iter().any(|x| x == want) => format!(
                     "--sender {want} does not appear in {name} (senders seen: {seen_list}); pass \
@@ -1613,7 +1649,7 @@ impl<'a> Run<'a> {
         let joints_inconsistent = too_far.is_some();
         if let Some(e) = too_far {
             let count = self.summary.joints_inconsistent.get_or_insert(0);
-            if *count == 0 {
+            if self.joints_warnings.show() {
                 errln!(
                     "warning: {}: line {line}: the measured position is {:.1} mm from the \
                      nominal position of --joints {} (kinematic error ({:.1}, {:.1}, {:.1}) mm; \
