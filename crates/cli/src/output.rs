@@ -319,12 +319,12 @@ mod tests {
             Some("<stdin>: --skip-invalid skipped line 70 (malformed) and 7 records before it")
         );
         // Up to the tenth warning: each shown, the tenth telling that only counts follow.
-        for k in 3..10 {
-            c.malformed = 10 + k;
+        for _ in 3..10 {
+            c.malformed += 1;
             let text = w.due("<stdin>", &c, t0).unwrap();
             assert_eq!(text, "<stdin>: --skip-invalid skipped line 70 (malformed)");
         }
-        c.malformed = 30;
+        c.malformed += 1;
         assert_eq!(
             w.due("<stdin>", &c, t0 + Duration::from_secs(1)).as_deref(),
             Some(
