@@ -181,11 +181,12 @@ fn is_broken_pipe_panic(payload: &(dyn std::any::Any + Send)) -> bool {
 /// of a line printed before it (a message that embeds its source) is skipped, so nothing is
 /// said twice.
 fn error_lines(err: &anyhow::Error) -> Vec<String> {
-    let mut printed: Vec<String> = vec![err.to_string()];
+    // An unknown name among listed accepted ones gets the closest of them as a guess.
+    let mut printed: Vec<String> = vec![ultrapose_input::with_suggestion(&err.to_string())];
     for cause in err.chain().skip(1) {
         let text = cause.to_string();
         if !text.is_empty() && !printed.iter().any(|p| p.contains(&text)) {
-            printed.push(text);
+            printed.push(ultrapose_input::with_suggestion(&text));
         }
     }
     printed

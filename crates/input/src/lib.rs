@@ -117,6 +117,131 @@ pub fn read_text(
     })
 }
 
+/// The edit distance between `a` and `b` (optimal string alignment, a restricted
+/// Damerau-Levenshtein distance): the fewest insertions, deletions, substitutions and swaps
+/// of two adjacent characters that turn one into the other, compared without regard to ASCII
+/// case (`kpl` -> `kp1`: 1; `dwell-s` -> `dwell_s`: 1; `tc1kp1` -> `tc1-kp1`: 1).
+pub fn edit_distance(a: &str, b: &str) -> usize {
+    let a: Vec<char> = a.chars().map(|c| c.to_ascii_lowercase()).collect();
+    let b: Vec<char> = b.chars().map(|c| c.to_ascii_lowercase()).collect();
+    // Three rows of the dynamic programme: i - 2, i - 1, i.
+    let mut before: Vec<usize> = vec![0; b.len() + 1];
+    let mut previous: Vec<usize> = (0..=b.len()).collect();
+    let mut current: Vec<usize> = vec![0; b.len() + 1];
+    for i in 1..=a.len() {
+        current[0] = i;
+        for j in 1..=b.len() {
+            let cost = usize::from(a[i - 1] != b[j - 1]);
+            let mut d = (previous[j] + 1)
+                .min(current[j - 1] + 1)
+                .min(previous[j - 1] + cost);
+            if i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1] {
+                d = d.min(before[j - 2] + 1);
+            }
+            current[j] = d;
+        }
+        std::mem::swap(&mut before, &mut previous);
+        std::mem::swap(&mut previous, &mut current);
+    }
+    previous[b.len()]
+}
+
+/// The candidate closest to `name` by [`edit_distance`], if it is close enough to be what
+/// was meant: at most a third of the longer name's characters differ (at least one edit is
+/// allowed), and no other candidate is as close. Ties go to the first candidate.
+///
+/// ```
+/// use ultrapose_input::closest;
+///
+/// let presets = ["tc1-kp1", "tc1-kp2", "ts1-compensated"];
+/// assert_eq!(closest("tc1-kp3", presets), Some("tc1-kp1"));
+/// assert_eq!(closest("ts1-compensatd", presets), Some("ts1-compensated"));
+/// assert_eq!(closest("banana", presets), None);
+/// ```
+pub fn closest<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> Option<&'a str> {
+    let mut best: Option<(usize, &'a str)> = None;
+    for c in candidates {
+        let d = edit_distance(name, c);
+        let allowed = (name.chars().count().max(c.chars().count()) / 3).max(1);
+        if d <= allowed && best.is_none_or(|(bd, _)| d < bd) {
+            best = Some((d, c));
+        }
+    }
+    best.map(|(_, c)| c)
+}
+
+/// `; did you mean "x"?` for the [`closest`] candidate to `name`, or an empty string: to be
+/// appended to an error about an unknown name.
+///
+/// ```
+/// use ultrapose_input::did_you_mean;
+///
+/// assert_eq!(did_you_mean("kpl", ["kp1", "kp2", "none"]), "; did you mean \"kp1\"?");
+/// assert_eq!(did_you_mean("xyz", ["kp1", "kp2", "none"]), "");
+/// ```
+pub fn did_you_mean<'a>(name: &str, candidates: impl IntoIterator<Item = &'a str>) -> String {
+    closest(name, candidates).map_or(String::new(), |c| format!("; did you mean {c:?}?"))
+}
+
+/// `message` with a [`did_you_mean`] hint appended when it is an error about an unknown name
+/// that lists the accepted ones, in either form the readers use: serde's (`` unknown field
+/// `dwel_s`, expected one of `dwell_s`, `poses` ``) or the crates' own (`unknown scheme
+/// "resolved-positon"; accepted: resolved-position, rate-linearized`); unchanged otherwise
+/// (and when it already has a hint). The one place that guesses what a misspelt name meant.
+///
+/// ```
+/// use ultrapose_input::with_suggestion;
+///
+/// assert_eq!(
+///     with_suggestion("s.toml:3:5: kind: unknown kind \"dhh\"; accepted: \"puma600\", \"dh\""),
+///     "s.toml:3:5: kind: unknown kind \"dhh\"; accepted: \"puma600\", \"dh\"; did you mean \"dh\"?"
+/// );
+/// assert_eq!(with_suggestion("3 is out of range"), "3 is out of range");
+/// ```
+pub fn with_suggestion(message: &str) -> String {
+    if message.contains("did you mean") {
+        return message.to_string();
+    }
+    let hint = if let Some(at) = message
+        .find("unknown field `")
+        .or_else(|| message.find("unknown variant `"))
+    {
+        unknown_name(&message[at..]).map(|(name, expected)| did_you_mean(name, expected))
+    } else {
+        accepted_names(message).map(|(name, accepted)| did_you_mean(name, accepted))
+    };
+    format!("{message}{}", hint.unwrap_or_default())
+}
+
+/// The name and the accepted names of `... unknown <what> "<name>"; accepted: a, b or c`.
+fn accepted_names(message: &str) -> Option<(&str, Vec<&str>)> {
+    let at = message.find("unknown ")?;
+    let rest = &message[at..];
+    let (_, quoted) = rest.split_once('"')?;
+    let (name, after) = quoted.split_once('"')?;
+    let (_, list) = after.split_once("accepted: ")?;
+    let list = list.split([';', '(']).next().unwrap_or("");
+    let accepted: Vec<&str> = list
+        .split(',')
+        .flat_map(|p| p.split(" or "))
+        .map(|p| p.trim().trim_matches('"').trim_matches('`'))
+        .filter(|p| !p.is_empty() && is_key(p))
+        .collect();
+    (!accepted.is_empty()).then_some((name, accepted))
+}
+
+/// The names serde lists in an unknown field or variant error (`` unknown field `x`,
+/// expected one of `a`, `b` `` or `` expected `a` or `b` ``): the name found and the expected
+/// ones.
+fn unknown_name(message: &str) -> Option<(&str, Vec<&str>)> {
+    let rest = message
+        .strip_prefix("unknown field `")
+        .or_else(|| message.strip_prefix("unknown variant `"))?;
+    let (name, expected) = rest.split_once('`')?;
+    let expected: Vec<&str> = expected.split('`').skip(1).step_by(2).collect();
+    Some((name, expected))
+}
+
 /// A bare TOML key (`dwell_s`, `sample-rate`), not punctuation the parser quotes (`]`).
 fn is_key(k: &str) -> bool {
     !k.is_empty()
@@ -173,13 +298,16 @@ impl<'a> TomlText<'a> {
 
     /// Deserializes the whole text; syntax errors, unknown and missing fields are located,
     /// and the field is the key the parser names, else the key whose value the error is in
-    /// (a type error: `dwell_s = "40"`), else `(syntax)`.
+    /// (a type error: `dwell_s = "40"`), else `(syntax)`. An unknown field or value names the
+    /// expected one closest to it ([`did_you_mean`]): `` unknown field `dwell`, expected one
+    /// of `dwell_s`, `poses`; did you mean "dwell_s"? ``.
     ///
     /// # Errors
     /// The located parse error.
     pub fn parse<T: serde::de::DeserializeOwned>(&self) -> Result<T, FieldError> {
         toml::from_str(self.text).map_err(|e| {
-            let message = e.message().trim().to_string();
+            // An unknown key or value: the expected name closest to it, if one is close.
+            let message = with_suggestion(e.message().trim());
             // toml/serde name the key in backticks: "unknown field `foo`, expected ...".
             let field = message
                 .split('`')
@@ -308,5 +436,63 @@ mod tests {
         // No key to name.
         let e = TomlText::new("[x\n", "f.toml").parse::<S>().unwrap_err();
         assert_eq!(e.field, "(syntax)");
+    }
+
+    #[test]
+    fn an_unknown_field_or_value_names_the_closest_expected_one() {
+        #[derive(serde::Deserialize, Debug)]
+        #[serde(deny_unknown_fields)]
+        #[allow(dead_code)]
+        struct S {
+            dwell_s: f64,
+            poses: u32,
+            kind: Kind,
+        }
+        #[derive(serde::Deserialize, Debug)]
+        #[serde(rename_all = "kebab-case")]
+        enum Kind {
+            LeftUp,
+            RightUp,
+        }
+        let e = TomlText::new("poses = 3\ndwel_s = 40\n", "p.toml")
+            .parse::<S>()
+            .unwrap_err();
+        assert_eq!(
+            (e.line, e.column, e.field.as_str()),
+            (2, 1, "dwel_s"),
+            "{e}"
+        );
+        assert!(
+            e.to_string().ends_with("; did you mean \"dwell_s\"?"),
+            "{e}"
+        );
+        let e = TomlText::new("kind = \"left-upp\"\n", "p.toml")
+            .parse::<S>()
+            .unwrap_err();
+        assert!(
+            e.to_string().ends_with("; did you mean \"left-up\"?"),
+            "{e}"
+        );
+        // Nothing close: no guess.
+        let e = TomlText::new("colour = 1\n", "p.toml")
+            .parse::<S>()
+            .unwrap_err();
+        assert!(!e.to_string().contains("did you mean"), "{e}");
+    }
+
+    #[test]
+    fn edit_distance_counts_swaps_as_one_edit() {
+        assert_eq!(edit_distance("", ""), 0);
+        assert_eq!(edit_distance("abc", ""), 3);
+        assert_eq!(edit_distance("kp1", "KP1"), 0);
+        assert_eq!(edit_distance("kpl", "kp1"), 1);
+        assert_eq!(edit_distance("tc1-pk1", "tc1-kp1"), 1);
+        assert_eq!(edit_distance("kitten", "sitting"), 3);
+        // Unicode: characters, not bytes.
+        assert_eq!(edit_distance("é", "e"), 1);
+        assert_eq!(closest("dwell-s", ["poses", "dwell_s"]), Some("dwell_s"));
+        // One letter is too far from a one-letter name only when nothing matches at all.
+        assert_eq!(closest("x", ["y"]), Some("y"));
+        assert_eq!(closest("x", ["abc"]), None);
     }
 }

@@ -1002,6 +1002,11 @@ fn parse_errors(text: &str) -> Result<KinematicErrorParams> {
         "kp1" => KinematicErrorParams::kp1(),
         "kp2" => KinematicErrorParams::kp2(),
         "none" => KinematicErrorParams::NONE,
+        other if !other.contains(',') && other.parse::<f64>().is_err() => bail!(
+            "--errors {other:?} is not kp1, kp2, none or six comma-separated numbers p1..p6 \
+             (mm, deg){}",
+            ultrapose_input::did_you_mean(other, ["kp1", "kp2", "none"])
+        ),
         other => {
             let v = parse_vector(other, 6, "--errors (kp1, kp2, none or p1..p6 in mm/deg)")?;
             for (i, x) in v.iter().enumerate() {

@@ -111,6 +111,14 @@ struct RobotArgs {
     errors: Option<String>,
 }
 
+/// `; did you mean "kp1"?` when `text`, which names no file, is close to one of `names`.
+fn name_hint(text: &str, names: &[&str]) -> String {
+    if Path::new(text).exists() {
+        return String::new();
+    }
+    ultrapose_input::did_you_mean(text, names.iter().copied())
+}
+
 impl RobotArgs {
     /// The robot whose kinematics to evaluate: the true one when errors are given.
     fn load(&self) -> Result<Robot> {
@@ -123,8 +131,12 @@ impl RobotArgs {
             }
         } else {
             let path = Path::new(&self.robot);
-            let text = read_text_file(path, MAX_FILE_BYTES)
-                .context("reading the robot file (or use --robot puma600)")?;
+            let text = read_text_file(path, MAX_FILE_BYTES).with_context(|| {
+                format!(
+                    "reading the robot file (or use --robot puma600){}",
+                    name_hint(&self.robot, &["puma600"])
+                )
+            })?;
             RobotDescription::from_toml_str(&text, &path.display().to_string())?
         };
         let Some(errors) = &self.errors else {
@@ -135,8 +147,12 @@ impl RobotArgs {
             "kp1" => KinematicErrorParams::kp1(),
             "kp2" => KinematicErrorParams::kp2(),
             file => {
-                let text = read_text_file(Path::new(file), MAX_FILE_BYTES)
-                    .context("reading the errors file (or use none, kp1, kp2)")?;
+                let text = read_text_file(Path::new(file), MAX_FILE_BYTES).with_context(|| {
+                    format!(
+                        "reading the errors file (or use none, kp1, kp2){}",
+                        name_hint(file, &["none", "kp1", "kp2"])
+                    )
+                })?;
                 kinematic_errors_from_toml_str(&text, file)?
             }
         };

@@ -184,7 +184,8 @@ fn sweep(args: RunArgs) -> Result<()> {
         check_not_an_input("--out", out, &[("SCENARIO", scenario)])?;
     }
     if let Some(name) = args.preset.as_deref().filter(|n| n.starts_with("ekf-")) {
-        let mut config = open_loop_preset(name)?;
+        let mut config = open_loop_preset(name)
+            .map_err(|e| crate::commands::simulate::unknown_preset(name, e))?;
         if let Some(c) = args.realization_covariance {
             config.realization_covariance = c.into();
         }
@@ -192,7 +193,9 @@ fn sweep(args: RunArgs) -> Result<()> {
     }
     let mut scenario: Scenario = match (&args.scenario, &args.preset) {
         (Some(path), _) => load_scenario(path)?,
-        (None, Some(name)) => preset(name)?,
+        (None, Some(name)) => {
+            preset(name).map_err(|e| crate::commands::simulate::unknown_preset(name, e))?
+        }
         (None, None) => bail!("give a scenario file or --preset NAME"),
     };
     if let Some(c) = args.realization_covariance {

@@ -131,7 +131,7 @@ pub fn run(args: SimulateArgs) -> Result<()> {
             check_outputs_spare_the_scenario(&args, path)?;
             load_scenario(path)?
         }
-        (None, Some(name)) => preset(name)?,
+        (None, Some(name)) => preset(name).map_err(|e| unknown_preset(name, e))?,
         (None, None) => return headline(&args),
     };
     if args.compensated {
@@ -490,11 +490,23 @@ fn print_headline(summaries: &[&Summary], thesis: Option<&ThesisTable84>) -> Res
 }
 
 /// Runs an open-loop `ekf-...` preset of `ultrapose_sim::open_loop` (EKF outside the loop).
+/// The error of a preset lookup, with the known preset closest to `name` when the name is
+/// misspelt (closed-loop and open-loop `ekf-...` presets alike).
+pub fn unknown_preset(name: &str, e: impl std::fmt::Display) -> anyhow::Error {
+    let closed = preset_list();
+    let open = open_loop_preset_names();
+    let hint = ultrapose_input::did_you_mean(
+        name,
+        closed.iter().map(|(n, _)| *n).chain(open.iter().copied()),
+    );
+    anyhow::anyhow!("{e}{hint}")
+}
+
 fn run_open_loop_preset(name: &str, args: &SimulateArgs) -> Result<()> {
     if args.out.is_some() {
         bail!("--out is not available for the open-loop ekf-... presets; use --json");
     }
-    let mut config = open_loop_preset(name)?;
+    let mut config = open_loop_preset(name).map_err(|e| unknown_preset(name, e))?;
     config.compensated = args.compensated;
     if let Some(c) = args.realization_covariance {
         config.realization_covariance = c.into();

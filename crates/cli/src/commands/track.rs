@@ -1250,7 +1250,8 @@ impl<'a> Run<'a> {
                 _ if seen.is_empty() => format!("{name} has no records"),
                 (Some(want), _) if !seen.iter().any(|x| x == want) => format!(
                     "--sender {want} does not appear in {name} (senders seen: {seen_list}); pass \
-                     one of them"
+                     one of them{}",
+                    ultrapose_input::did_you_mean(want, seen.iter().map(String::as_str))
                 ),
                 (_, Some(r)) if seen.iter().all(|x| r.names.contains(x)) => format!(
                     "every record of {name} is of a reference sender of {} (senders seen: \
