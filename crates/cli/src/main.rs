@@ -18,7 +18,7 @@ mod progress;
     ultrapose simulate --preset tc1-kp1\n  \
     ultrapose simulate --list\n  \
     ultrapose kinematics fk --robot puma600 --errors kp1 --q 0.1,-0.4,0.2\n  \
-    ultrapose kinematics ik --robot puma600 --position 0.5,0.149,0 --config left-up --json\n\n\
+    ultrapose kinematics ik --robot puma600 --position-m 0.5,0.149,0 --config left-up --json\n\n\
     Run `ultrapose <COMMAND> --help` for the options and examples of each command.")]
 struct Cli {
     #[command(subcommand)]
@@ -206,6 +206,114 @@ fn error_lines(err: &anyhow::Error) -> Vec<String> {
 mod tests {
     use super::{error_lines, is_broken_pipe, is_broken_pipe_panic};
     use anyhow::Context;
+
+    /// The unit suffixes of flags that take a quantity (SI units, and the stated exceptions
+    /// mm, deg, degc in the help texts).
+    const UNIT_SUFFIXES: &[&str] = &[
+        "-s",
+        "-hz",
+        "-m",
+        "-mm",
+        "-deg",
+        "-rad",
+        "-degc",
+        "-c",
+        "-rad-s",
+        "-m2-per-s3",
+        "-m2",
+        "-s2",
+    ];
+
+    /// Flags that take a number without a unit, and why: counts, seeds, indices, ratios and
+    /// gates in standard deviations.
+    const UNITLESS: &[(&str, &str)] = &[
+        ("--seed", "a random seed"),
+        ("--runs", "a count"),
+        ("--threads", "a count"),
+        ("--shard", "an index"),
+        ("--shards", "a count"),
+        ("--poses", "a count"),
+        ("--count", "a count"),
+        ("--starts", "a count"),
+        ("--order", "a model order (count)"),
+        ("--readings-per-average", "a count"),
+        ("--exclude-line", "a line number"),
+        ("--gate-sigma", "a gate in standard deviations"),
+        ("--qa-scale", "a ratio"),
+        ("--g-n0", "a gain ratio, thesis (3.15)"),
+        ("--u1-f", "a dimensionless robustness bound"),
+        ("--u1-g", "a dimensionless robustness bound"),
+    ];
+
+    fn walk(cmd: &clap::Command, path: &str, out: &mut Vec<(String, clap::Command)>) {
+        let path = format!("{path} {}", cmd.get_name());
+        out.push((path.clone(), cmd.clone()));
+        for sub in cmd.get_subcommands().filter(|c| c.get_name() != "help") {
+            walk(sub, &path, out);
+        }
+    }
+
+    fn commands() -> Vec<(String, clap::Command)> {
+        use clap::CommandFactory;
+        let mut cmd = super::Cli::command();
+        cmd.build();
+        let mut out = vec![(String::new(), cmd.clone())];
+        for sub in cmd.get_subcommands().filter(|c| c.get_name() != "help") {
+            walk(sub, "", &mut out);
+        }
+        out
+    }
+
+    #[test]
+    fn every_command_help_has_examples() {
+        let mut missing = Vec::new();
+        for (path, mut cmd) in commands() {
+            if cmd.get_name() == "help" {
+                continue;
+            }
+            let help = cmd.render_long_help().to_string();
+            if !help.contains("Examples:\n  ultrapose") {
+                missing.push(format!("ultrapose{path} --help"));
+            }
+        }
+        assert!(missing.is_empty(), "no Examples section: {missing:#?}");
+    }
+
+    #[test]
+    fn every_numeric_flag_names_its_unit_or_is_a_stated_unitless_one() {
+        use std::any::TypeId;
+        let numeric = [
+            TypeId::of::<f64>(),
+            TypeId::of::<f32>(),
+            TypeId::of::<u64>(),
+            TypeId::of::<u32>(),
+            TypeId::of::<usize>(),
+            TypeId::of::<i64>(),
+            TypeId::of::<i32>(),
+        ];
+        let mut bad = Vec::new();
+        for (path, cmd) in commands() {
+            for arg in cmd.get_arguments() {
+                let Some(long) = arg.get_long() else {
+                    continue;
+                };
+                let id = arg.get_value_parser().type_id();
+                if !numeric.iter().any(|t| id == *t) {
+                    continue;
+                }
+                let flag = format!("--{long}");
+                let unit = UNIT_SUFFIXES.iter().any(|u| flag.ends_with(u));
+                let unitless = UNITLESS.iter().any(|(f, _)| *f == flag);
+                if !unit && !unitless {
+                    bad.push(format!("ultrapose{path} {flag}"));
+                }
+            }
+        }
+        assert!(
+            bad.is_empty(),
+            "numeric flags without a unit suffix: {bad:#?}"
+        );
+    }
 
     #[test]
     fn a_closed_pipe_anywhere_in_the_chain_is_recognized() {

@@ -280,7 +280,7 @@ fn plan_honours_settle_and_move() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("--settle") && err.contains("[0, --dwell = 0.5)"),
+        err.contains("--settle-s") && err.contains("[0, --dwell-s = 0.5)"),
         "{err}"
     );
 }
@@ -772,7 +772,7 @@ fn installation_errors_say_what_is_missing() {
             "--atmosphere",
             "known",
         ],
-        &["--centre X,Y,Z"],
+        &["--centre-m X,Y,Z"],
     );
     fails(
         &["calibrate-robot", "plan", "--reference", &refs],

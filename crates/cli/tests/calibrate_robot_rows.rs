@@ -486,7 +486,7 @@ fn runs_that_cannot_give_rows_say_why() {
     // No stand-still long enough.
     let mut a = args.clone();
     a.extend(["--min-dwell".into(), "60".into()]);
-    fails(&strs(&a), &["no stand-still", "--min-dwell 60"]);
+    fails(&strs(&a), &["no stand-still", "--min-dwell-s 60"]);
     // Readings on another clock.
     let shifted: String = std::fs::read_to_string(&run)
         .unwrap()

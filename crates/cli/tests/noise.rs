@@ -153,7 +153,7 @@ fn compensation_bad_input_fails_with_status_1_naming_the_file_or_field() {
         (base(&["--sender", "0.7,0.149"], mics_s), "--sender"),
         (
             base(&["--sender", "0.7,0.149,2000"], mics_s),
-            "--sender: component 3 = 2000 is outside the accepted range [-50, 50] m (positions are in metres: if this is 2000 mm, write 2)",
+            "--sender-m: component 3 = 2000 is outside the accepted range [-50, 50] m (positions are in metres: if this is 2000 mm, write 2)",
         ),
         // A microphone at the sender: the ray has no length.
         (base(&["--sender", "1.5,0.149,0"], mics_s), "\"M1\""),

@@ -148,7 +148,7 @@ fn an_output_that_is_an_input_is_refused() {
             "tof.csv",
         ],
         "--out",
-        "--tof",
+        "--input",
     );
     check(
         &[
@@ -166,7 +166,7 @@ fn an_output_that_is_an_input_is_refused() {
     check(
         &["calibrate-mics", "--data", "tof.csv", "--out", "tof.csv"],
         "--out",
-        "--data",
+        "--input",
     );
     check(
         &[
@@ -238,7 +238,7 @@ fn an_output_that_is_an_input_is_refused() {
                 "alias.csv",
             ],
             "--out",
-            "--tof",
+            "--input",
         );
         assert_eq!(std::fs::read(d.join("tof.csv")).unwrap(), tof);
     }
@@ -268,7 +268,7 @@ fn locate_without_any_fix_fails_with_a_hint_and_writes_nothing() {
     assert_eq!(o.status.code(), Some(1));
     let e = stderr(&o);
     assert!(
-        e.contains("none of the 2 rows") && e.contains("--prior"),
+        e.contains("none of the 2 rows") && e.contains("--initial-guess-m"),
         "{e}"
     );
     assert!(!d.join("p.csv").exists());

@@ -168,7 +168,7 @@ fn command_line_positions_in_millimetres_are_refused() {
             "--reference",
             "0.5,0.2,0.0",
         ],
-        &[&hint("--sender")],
+        &[&hint("--sender-m")],
     );
     refused(
         &[
@@ -181,7 +181,7 @@ fn command_line_positions_in_millimetres_are_refused() {
             "--reference",
             "600,200,0",
         ],
-        &[&hint("--reference")],
+        &[&hint("--reference-m")],
     );
     refused(
         &[
@@ -193,7 +193,7 @@ fn command_line_positions_in_millimetres_are_refused() {
             "--prior",
             "600,300,100",
         ],
-        &[&hint("--prior")],
+        &[&hint("--initial-guess-m")],
     );
     refused(
         &[
@@ -204,7 +204,7 @@ fn command_line_positions_in_millimetres_are_refused() {
             "--centre",
             "600,149,0",
         ],
-        &[&hint("--centre")],
+        &[&hint("--centre-m")],
     );
     // Metres within the bound still work.
     let out = ultrapose(&[

@@ -504,9 +504,16 @@ fn joints_give_the_kinematic_error_around_the_nominal_robot() {
         );
     }
     let stderr = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(stderr.matches("warning").count(), 1, "{stderr}");
+    // The first ten such samples are named, the others counted.
+    assert_eq!(
+        stderr
+            .matches("from the nominal position of --joints far.csv")
+            .count(),
+        10,
+        "{stderr}"
+    );
     assert!(
-        stderr.contains("from the nominal position of --joints") && stderr.contains("far.csv"),
+        stderr.contains("more samples far from the nominal position of --joints not shown"),
         "{stderr}"
     );
     assert!(

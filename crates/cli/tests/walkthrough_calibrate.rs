@@ -105,7 +105,7 @@ fn calibrated_mics_file_states_the_reading_noise_so_locate_accepts_clean_reading
         text.contains("# tof_std_s = 1e-7 s: the standard deviation of ONE raw TOF reading"),
         "{text}"
     );
-    assert!(text.contains("--tof-std = 2e-8 s"), "{text}");
+    assert!(text.contains("--tof-std-s = 2e-8 s"), "{text}");
     // Readable numbers that read back (exponent notation for the microseconds).
     let hd = toml_value(&text, "hardware_delay_s");
     assert!(hd.contains("e-") && !hd.starts_with("0.00"), "{hd}");

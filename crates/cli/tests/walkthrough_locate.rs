@@ -117,10 +117,12 @@ fn prior_and_initial_guess_name_the_same_flag_in_locate_and_track() {
     ]);
     assert!(a.status.success() && b.status.success());
     assert_eq!(a.stdout, b.stdout);
-    let help = String::from_utf8(ultrapose(&["locate", "--help"]).stdout).unwrap();
-    assert!(help.contains("--initial-guess"), "{help}");
-    let help = String::from_utf8(ultrapose(&["track", "--help"]).stdout).unwrap();
-    assert!(help.contains("--prior"), "{help}");
+    // One name in both helps (the older spellings are hidden aliases).
+    for cmd in ["locate", "track"] {
+        let help = String::from_utf8(ultrapose(&[cmd, "--help"]).stdout).unwrap();
+        assert!(help.contains("--initial-guess-m <X,Y,Z>"), "{help}");
+        assert!(!help.contains("--prior"), "{help}");
+    }
     // track accepts --prior (it fails later, on the missing input file, not on the flag).
     let out = ultrapose(&[
         "track",

@@ -27,18 +27,18 @@ use crate::output_file::{check_not_an_input, write_atomically};
 /// Arguments of `ultrapose calibrate-mics`.
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Examples:\n  \
-    ultrapose calibrate-mics --data cal.csv > mics.toml\n  \
-    ultrapose calibrate-mics --data cal.csv --sound-speed-m-per-s 343.2 --hardware-delay-s 0 --json\n  \
-    ultrapose calibrate-mics --data cal.csv --tof-std-s 2e-8 --readings-per-average 6000 --out mics.toml\n  \
-    ultrapose calibrate-mics --data cal.csv --estimate-gradient --gradient-reference-m 0.5,0.2,0 --out mics.toml\n\n\
+    ultrapose calibrate-mics --input cal.csv > mics.toml\n  \
+    ultrapose calibrate-mics --input cal.csv --sound-speed-m-per-s 343.2 --hardware-delay-s 0 --json\n  \
+    ultrapose calibrate-mics --input cal.csv --tof-std-s 2e-8 --readings-per-average 6000 --out mics.toml\n  \
+    ultrapose calibrate-mics --input cal.csv --estimate-gradient --gradient-reference-m 0.5,0.2,0 --out mics.toml\n\n\
     CAL.csv has columns x_m,y_m,z_m (the known sender position) then one column per microphone\n\
-    (its averaged TOF in seconds, empty if missing). Without --sound-speed/--temperature-c the\n\
-    speed of sound is estimated, without --hardware-delay the hardware delay. Each microphone\n\
+    (its averaged TOF in seconds, empty if missing). Without --sound-speed-m-per-s/--temperature-c the\n\
+    speed of sound is estimated, without --hardware-delay-s the hardware delay. Each microphone\n\
     needs 4 non-coplanar sender positions, and all microphones together one more reading per\n\
     estimated shared unknown (speed of sound, hardware delay): with both estimated, 5 positions\n\
     seen by every one of 2 or more microphones suffice, a single microphone needs 6. The result\n\
     is a MICS.toml that `ultrapose locate` reads. A chi-square that is implausible for its\n\
-    degrees of freedom (p-value below 1e-6: a gross outlier, a wrong --tof-std) is reported on\n\
+    degrees of freedom (p-value below 1e-6: a gross outlier, a wrong --tof-std-s) is reported on\n\
     standard error, in the MICS.toml comments and in the JSON (status `inconsistent`), with the\n\
     row whose removal leaves the most plausible chi-square (highest p-value for its degrees of\n\
     freedom) and its worst microphone; --exclude-line drops such a row.\n\
@@ -47,18 +47,18 @@ use crate::output_file::{check_not_an_input, write_atomically};
     writes MICS.toml's [inverse_speed] table instead of a constant speed; the sender positions\n\
     must span height (RMS spread of their z at least 0.05 m). Without it, when the positions\n\
     span enough height, the gradient is tested and a significant one is warned about.\n\
-    --tof-std is the noise of one averaged TOF of CAL.csv (it weights the fit); the tof_std_s\n\
+    --tof-std-s is the noise of one averaged TOF of CAL.csv (it weights the fit); the tof_std_s\n\
     written into MICS.toml is the noise of ONE raw reading, which locate and track assume:\n\
     --reading-tof-std-s, or estimated with --readings-per-average N, else 1e-7 s.\n\
     Formats: docs/formats-acoustics.md.")]
 pub struct CalibrateMicsArgs {
     /// Calibration data (CSV).
-    #[arg(long, value_name = "CAL.csv")]
+    #[arg(long = "input", alias = "data", value_name = "CAL.csv")]
     data: PathBuf,
     /// Known speed of sound, m/s (else estimated).
     #[arg(
-        long,
-        visible_alias = "sound-speed-m-per-s",
+        long = "sound-speed-m-per-s",
+        alias = "sound-speed",
         value_name = "M_PER_S",
         conflicts_with = "temperature_c"
     )]
@@ -67,13 +67,13 @@ pub struct CalibrateMicsArgs {
     #[arg(long, value_name = "DEGC")]
     temperature_c: Option<f64>,
     /// Known hardware delay, s (else estimated).
-    #[arg(long, visible_alias = "hardware-delay-s", value_name = "S")]
+    #[arg(long = "hardware-delay-s", alias = "hardware-delay", value_name = "S")]
     hardware_delay: Option<f64>,
     /// Standard deviation of one averaged TOF of CAL.csv (a cell of the file), s: weights the
     /// fit and its chi-square. Not what MICS.toml's tof_std_s means (see --reading-tof-std-s).
     #[arg(
-        long,
-        visible_alias = "tof-std-s",
+        long = "tof-std-s",
+        alias = "tof-std",
         value_name = "S",
         default_value_t = 1e-7
     )]
@@ -85,7 +85,7 @@ pub struct CalibrateMicsArgs {
     reading_tof_std_s: Option<f64>,
     /// How many raw readings each TOF of CAL.csv averages: MICS.toml's tof_std_s is then
     /// estimated from the calibration residuals, sqrt(chi-square / degrees of freedom) *
-    /// --tof-std * sqrt(N) (white reading noise assumed).
+    /// --tof-std-s * sqrt(N) (white reading noise assumed).
     #[arg(long, value_name = "N")]
     readings_per_average: Option<u64>,
     /// Write the MICS.toml here (atomically) instead of standard output.
@@ -135,7 +135,7 @@ struct GradientCheck {
     n_grad_std_s_per_m2: f64,
     /// Chi-square of the constant-speed fit minus that of the gradient fit, divided by the
     /// gradient fit's reduced chi-square when that is above 1 (a likelihood-ratio test with
-    /// 1 degree of freedom that does not trust --tof-std).
+    /// 1 degree of freedom that does not trust --tof-std-s).
     chi_square_drop: f64,
     p_value: f64,
     /// p-value below 1e-6: MICS.toml's constant speed leaves out a real gradient.
@@ -186,7 +186,7 @@ struct JsonOut {
     /// Where it comes from: `given` (--reading-tof-std-s), `estimated`
     /// (--readings-per-average) or `default` (1e-7 s).
     tof_std_s_source: &'static str,
-    /// --tof-std: the standard deviation of one averaged TOF of CAL.csv assumed by the fit, s.
+    /// --tof-std-s: the standard deviation of one averaged TOF of CAL.csv assumed by the fit, s.
     calibration_tof_std_s: f64,
     /// With --estimate-gradient: the (7.6) atmosphere (then sound_speed_m_per_s is 1/n_r at
     /// the reference height).
@@ -307,7 +307,7 @@ fn find_worst_row(
 /// The warning about an inconsistent calibration, one paragraph.
 fn describe(path: &str, test: &ChiSquareTest, worst: Option<&WorstRow>) -> String {
     let mut t = format!(
-        "{path}: the calibration is inconsistent with --tof-std: chi-square {:.4e} on {} degrees \
+        "{path}: the calibration is inconsistent with --tof-std-s: chi-square {:.4e} on {} degrees \
          of freedom (reduced {:.3e}, p-value {:.1e} < {P_VALUE_THRESHOLD:e}); the +- values \
          assume the stated TOF noise and understate the uncertainty",
         test.chi_square,
@@ -343,18 +343,18 @@ fn describe(path: &str, test: &ChiSquareTest, worst: Option<&WorstRow>) -> Strin
 /// Runs the subcommand.
 pub fn run(args: CalibrateMicsArgs) -> Result<()> {
     if let Some(out) = &args.out {
-        check_not_an_input("--out", out, &[("--data", &args.data)])?;
+        check_not_an_input("--out", out, &[("--input", &args.data)])?;
     }
     if !(args.tof_std > 0.0 && args.tof_std < 1.0) {
         bail!(
-            "--tof-std = {} is outside the accepted range (0, 1) s",
+            "--tof-std-s = {} is outside the accepted range (0, 1) s",
             args.tof_std
         );
     }
     let sound_speed = match (args.sound_speed, args.temperature_c) {
         (Some(c), _) => {
             if !(c > 0.0 && c < 1e4) {
-                bail!("--sound-speed = {c} is outside the accepted range (0, 10000) m/s");
+                bail!("--sound-speed-m-per-s = {c} is outside the accepted range (0, 10000) m/s");
             }
             Some(c)
         }
@@ -364,7 +364,7 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
     if let Some(h) = args.hardware_delay
         && (!h.is_finite() || h.abs() >= 1.0)
     {
-        bail!("--hardware-delay = {h} is outside the accepted range (-1, 1) s");
+        bail!("--hardware-delay-s = {h} is outside the accepted range (-1, 1) s");
     }
     if let Some(s) = args.reading_tof_std_s
         && !(s > 0.0 && s < 1.0)
@@ -536,55 +536,56 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
         errln!("warning: {w}");
     }
     // MICS.toml's tof_std_s is the noise of one raw reading (what locate and track weight
-    // each reading with), not --tof-std, the noise of one averaged calibration TOF.
-    let (reading_std, reading_std_source, reading_std_note) =
-        match (args.reading_tof_std_s, args.readings_per_average) {
-            (Some(s), _) => (s, "given", "given by --reading-tof-std-s".to_string()),
-            (None, Some(n)) => {
-                if cal.degrees_of_freedom == 0 {
-                    bail!(
-                        "--readings-per-average: {} leaves no degrees of freedom to estimate \
+    // each reading with), not --tof-std-s, the noise of one averaged calibration TOF.
+    let (reading_std, reading_std_source, reading_std_note) = match (
+        args.reading_tof_std_s,
+        args.readings_per_average,
+    ) {
+        (Some(s), _) => (s, "given", "given by --reading-tof-std-s".to_string()),
+        (None, Some(n)) => {
+            if cal.degrees_of_freedom == 0 {
+                bail!(
+                    "--readings-per-average: {} leaves no degrees of freedom to estimate \
                          the reading noise from; give --reading-tof-std-s instead",
-                        path.display()
-                    );
-                }
-                let averaged =
-                    (cal.chi_square / cal.degrees_of_freedom as f64).sqrt() * args.tof_std;
-                let s = averaged * (n as f64).sqrt();
-                if !(s > 0.0 && s < 1.0) {
-                    bail!(
-                        "--readings-per-average {n}: the estimated reading noise {s:e} s is \
+                    path.display()
+                );
+            }
+            let averaged = (cal.chi_square / cal.degrees_of_freedom as f64).sqrt() * args.tof_std;
+            let s = averaged * (n as f64).sqrt();
+            if !(s > 0.0 && s < 1.0) {
+                bail!(
+                    "--readings-per-average {n}: the estimated reading noise {s:e} s is \
                          outside the accepted range (0, 1) s of tof_std_s; give \
                          --reading-tof-std-s instead"
-                    );
-                }
-                let mut note = format!(
-                    "estimated from the calibration residuals: one averaged TOF {averaged:.3e} s \
-                     (sqrt(chi-square / degrees of freedom) * --tof-std) times sqrt({n}) readings \
-                     per average"
                 );
-                if inconsistent.is_some() {
-                    note.push_str(
-                        "; the calibration is inconsistent, so the estimate includes the \
+            }
+            let mut note = format!(
+                "estimated from the calibration residuals: one averaged TOF {averaged:.3e} s \
+                     (sqrt(chi-square / degrees of freedom) * --tof-std-s) times sqrt({n}) readings \
+                     per average"
+            );
+            if inconsistent.is_some() {
+                note.push_str(
+                    "; the calibration is inconsistent, so the estimate includes the \
                          outlier: check it",
-                    );
-                    errln!(
-                        "warning: {}: tof_std_s = {s:.3e} s is estimated from an inconsistent \
+                );
+                errln!(
+                    "warning: {}: tof_std_s = {s:.3e} s is estimated from an inconsistent \
                          calibration (its outlier inflates it); drop the outlier or give \
                          --reading-tof-std-s",
-                        path.display()
-                    );
-                }
-                (s, "estimated", note)
+                    path.display()
+                );
             }
-            (None, None) => (
-                DEFAULT_TOF_STD_S,
-                "default",
-                "MICS.toml's default, not measured (give --reading-tof-std-s, or \
+            (s, "estimated", note)
+        }
+        (None, None) => (
+            DEFAULT_TOF_STD_S,
+            "default",
+            "MICS.toml's default, not measured (give --reading-tof-std-s, or \
                  --readings-per-average to estimate it)"
-                    .to_string(),
-            ),
-        };
+                .to_string(),
+        ),
+    };
     let mut excluded_lines = args.exclude_line.clone();
     excluded_lines.sort_unstable();
     excluded_lines.dedup();
@@ -692,7 +693,7 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
     text.push_str(&format!(
         "# tof_std_s = {} s: the standard deviation of ONE raw TOF reading, as `locate` and\n\
          # `track` use it; {reading_std_note}.\n\
-         # The fit assumed --tof-std = {} s for one averaged TOF of the calibration data.\n",
+         # The fit assumed --tof-std-s = {} s for one averaged TOF of the calibration data.\n",
         toml_number(reading_std),
         toml_number(args.tof_std)
     ));

@@ -37,14 +37,14 @@ use ultrapose_input::MAX_FILE_BYTES;
 /// Arguments of `ultrapose calibrate-robot`.
 #[derive(Debug, Args)]
 #[command(after_help = "Examples:\n  \
-    ultrapose calibrate-robot plan --poses 20 --dwell 40 --out plan.toml\n  \
+    ultrapose calibrate-robot plan --poses 20 --dwell-s 40 --out plan.toml\n  \
     ultrapose calibrate-robot plan --design --target-std-length-mm 0.05 --target-std-angle-deg 0.005\n  \
     ultrapose calibrate-robot simulate --plan plan.toml --errors kp1 --seed 3 --out rows.csv --json\n  \
     ultrapose calibrate-robot plan --mics docs/examples/user-mics.toml --reference docs/examples/user-ref.toml --out plan.toml\n  \
     ultrapose calibrate-robot rows --mics mics.toml --reference ref.toml --input run.csv --joints joints.csv --out rows.csv\n  \
-    ultrapose calibrate-robot solve --data rows.csv --json\n  \
-    ultrapose calibrate-robot solve --data rows.csv --model dh --fix-unidentifiable\n  \
-    ultrapose calibrate-robot solve --robot docs/examples/robot-dh-4link.toml --data dh-rows.csv\n\n\
+    ultrapose calibrate-robot solve --input rows.csv --json\n  \
+    ultrapose calibrate-robot solve --input rows.csv --model dh --fix-unidentifiable\n  \
+    ultrapose calibrate-robot solve --robot docs/examples/robot-dh-4link.toml --input dh-rows.csv\n\n\
     ROWS.csv: header q1_rad,...,qN_rad (or q1_deg,...; q<j>_m, metres, for a prismatic joint j:\n\
     the only unit it accepts, as _rad/_deg are refused for it and _m for a revolute joint),\n\
     x_m,y_m,z_m and the covariance as\n\
@@ -68,10 +68,23 @@ pub struct CalibrateRobotArgs {
 enum CalibrateRobotCommand {
     /// Spread stand-still poses over the sensor's volume (PUMA 600), or tabulate the
     /// accuracy / time trade-off (--design).
+    #[command(after_help = "Examples:\n  \
+        ultrapose calibrate-robot plan --poses 20 --dwell-s 40 --out plan.toml\n  \
+        ultrapose calibrate-robot plan --design --target-std-length-mm 0.05 --target-std-angle-deg 0.005\n  \
+        ultrapose calibrate-robot plan --mics docs/examples/user-mics.toml --reference docs/examples/user-ref.toml --out plan.toml")]
     Plan(PlanArgs),
     /// Execute a plan on a simulated robot with the full sensor model and fit p1..p6.
+    #[command(after_help = "Examples:\n  \
+        ultrapose calibrate-robot simulate --plan plan.toml --errors kp1 --seed 3 --out rows.csv\n  \
+        ultrapose calibrate-robot simulate --plan plan.toml --errors 0.1,0,0,0,0.01,0 --json\n  \
+        ultrapose calibrate-robot simulate --plan plan.toml --errors kp1 --out rows.csv --record robot-rec")]
     Simulate(SimulateArgs),
     /// Estimate kinematic parameters from a CSV of measured rows.
+    #[command(after_help = "Examples:\n  \
+        ultrapose calibrate-robot solve --input rows.csv --json\n  \
+        ultrapose calibrate-robot solve --input rows.csv --model dh --fix-unidentifiable\n  \
+        ultrapose calibrate-robot solve --robot docs/examples/robot-dh-4link.toml --input dh-rows.csv\n\n\
+        ROWS.csv: see `ultrapose calibrate-robot --help`.")]
     Solve(SolveArgs),
     /// Turn a recorded calibration run (readings and joint log) into the rows of `solve`:
     /// find the stand-stills, average each microphone's TOFs, fix the positions.
@@ -106,7 +119,7 @@ struct SensorArgs {
     /// Without --mics: centre of the thesis sensor layout (its reference sender; microphones
     /// 1 m along +x, +y, +z), m, default 0.5,0.149,0. With --mics: the middle of the box the
     /// poses are spread in (+-0.3 m), default the first reference sender of --reference.
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long = "centre-m", alias = "centre", allow_hyphen_values = true)]
     centre: Option<String>,
     /// Your installation's microphones and atmosphere (MICS.toml, as for locate and track)
     /// instead of the thesis layout. Its hardware delay does not enter (the simulation is in
@@ -246,7 +259,7 @@ impl SensorArgs {
             return Ok(None);
         };
         // Within +-50 m, as every position (a larger one is refused as millimetres).
-        Ok(Some(super::locate::parse_position(text, "--centre")?))
+        Ok(Some(super::locate::parse_position(text, "--centre-m")?))
     }
 
     fn sensor(&self) -> Result<Sensor> {
@@ -278,7 +291,7 @@ impl SensorArgs {
             (Some(c), _) => c,
             (None, Some(r)) => *r,
             (None, None) => bail!(
-                "--mics without --reference: give --centre X,Y,Z, the middle of the volume \
+                "--mics without --reference: give --centre-m X,Y,Z, the middle of the volume \
                  (m) to spread the poses in"
             ),
         };
@@ -407,23 +420,23 @@ struct PlanArgs {
     /// Number of poses (1..=1000).
     #[arg(long, default_value_t = 20)]
     poses: usize,
-    /// Stand-still time per pose, 0.1..=3600 s (includes --settle).
-    #[arg(long, default_value_t = 40.0)]
+    /// Stand-still time per pose, 0.1..=3600 s (includes --settle-s).
+    #[arg(long = "dwell-s", alias = "dwell", default_value_t = 40.0)]
     dwell: f64,
-    /// Time discarded at the start of each stand-still, s, in [0, --dwell) (with --design: in
+    /// Time discarded at the start of each stand-still, s, in [0, --dwell-s) (with --design: in
     /// [0, 5) s, below the shortest tabulated stand-still).
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(long = "settle-s", alias = "settle", default_value_t = 2.0)]
     settle: f64,
     /// Time to move between poses, 0..=3600 s.
-    #[arg(long = "move", default_value_t = 5.0)]
+    #[arg(long = "move-s", alias = "move", default_value_t = 5.0)]
     move_s: f64,
-    /// Half-width of the box (about --centre) the wrist positions are spread in, 0.01..=2 m.
-    #[arg(long, default_value_t = DEFAULT_HALF_EXTENT_M)]
+    /// Half-width of the box (about --centre-m) the wrist positions are spread in, 0.01..=2 m.
+    #[arg(long = "half-extent-m", alias = "half-extent", default_value_t = DEFAULT_HALF_EXTENT_M)]
     half_extent: f64,
     #[command(flatten)]
     sensor: SensorArgs,
     /// Tabulate predicted accuracy over 8-40 poses x 5-160 s instead of writing one plan (with
-    /// --settle, --move and the sensor options; --poses, --dwell and --out do not apply).
+    /// --settle-s, --move-s and the sensor options; --poses, --dwell-s and --out do not apply).
     #[arg(long, conflicts_with_all = ["poses", "dwell", "out"])]
     design: bool,
     /// With --design: the largest acceptable sd of p1..p3, mm.
@@ -443,7 +456,7 @@ struct PlanArgs {
 #[derive(Debug, Args)]
 struct SimulateArgs {
     /// The plan (from `plan --out`); without it, a spread plan with the defaults of `plan`.
-    /// The plan file holds its sensor, so --centre, --mics and --reference do not apply.
+    /// The plan file holds its sensor, so --centre-m, --mics and --reference do not apply.
     #[arg(long, value_name = "PLAN.toml", conflicts_with_all = ["centre", "mics", "reference"])]
     plan: Option<PathBuf>,
     /// Kinematic errors of the simulated robot: kp1, kp2 (Table 8.2), none, or six numbers
@@ -480,7 +493,7 @@ enum ModelKind {
 #[derive(Debug, Args)]
 struct SolveArgs {
     /// Measured rows (CSV, see the examples).
-    #[arg(long, value_name = "ROWS.csv")]
+    #[arg(long = "input", alias = "data", value_name = "ROWS.csv")]
     data: PathBuf,
     /// `puma600` or a robot TOML file (its nominal model is calibrated; e.g.
     /// docs/examples/robot-dh-4link.toml, whose joint 3 is prismatic: column q3_m).
@@ -806,15 +819,15 @@ fn spread_plan(a: &PlanArgs, sensor: &Sensor) -> Result<CalibrationPlan> {
             a.poses
         );
     }
-    check_range("--dwell", a.dwell, 0.1, 3600.0, "s")?;
+    check_range("--dwell-s", a.dwell, 0.1, 3600.0, "s")?;
     if !(a.settle.is_finite() && a.settle >= 0.0 && a.settle < a.dwell) {
         bail!(
-            "--settle = {} is outside the accepted range [0, --dwell = {}) s",
+            "--settle-s = {} is outside the accepted range [0, --dwell-s = {}) s",
             a.settle,
             a.dwell
         );
     }
-    check_range("--move", a.move_s, 0.0, 3600.0, "s")?;
+    check_range("--move-s", a.move_s, 0.0, 3600.0, "s")?;
     Ok(CalibrationPlan::spread(
         &Puma600::nominal(),
         &sensor.layout,
@@ -826,7 +839,7 @@ fn spread_plan(a: &PlanArgs, sensor: &Sensor) -> Result<CalibrationPlan> {
 
 /// The pose search's defaults with the box, the timing and the reference rate of the options.
 fn spread_options(a: &PlanArgs, sensor: &Sensor) -> Result<SpreadOptions> {
-    check_range("--half-extent", a.half_extent, 0.01, 2.0, "m")?;
+    check_range("--half-extent-m", a.half_extent, 0.01, 2.0, "m")?;
     let defaults = SpreadOptions::default();
     Ok(SpreadOptions {
         centre_m: Some(sensor.box_centre),
@@ -886,13 +899,13 @@ fn plan(a: PlanArgs) -> Result<()> {
         const DWELLS_S: [f64; 6] = [5.0, 10.0, 20.0, 40.0, 80.0, 160.0];
         if !(a.settle.is_finite() && a.settle >= 0.0 && a.settle < DWELLS_S[0]) {
             bail!(
-                "--settle = {} is outside the accepted range [0, {}) s with --design (below \
+                "--settle-s = {} is outside the accepted range [0, {}) s with --design (below \
                  the shortest tabulated stand-still)",
                 a.settle,
                 DWELLS_S[0]
             );
         }
-        check_range("--move", a.move_s, 0.0, 3600.0, "s")?;
+        check_range("--move-s", a.move_s, 0.0, 3600.0, "s")?;
         let table = design_study(
             &nominal,
             layout,
@@ -1216,9 +1229,9 @@ fn write_plan_recording(
          noise {noise}): {poses} poses x {dwell} s. The readings are made in the averaging \
          windows (after {settle} s of settling); `truth.csv` holds each pose's true position.\n\n\
          ```sh\nultrapose calibrate-robot rows --mics {d}/mics.toml{reference} --input {d}/run.csv \\\n  \
-         --joints {d}/joints.csv --plan {d}/plan.toml --settle {settle} {noise} \\\n  \
+         --joints {d}/joints.csv --plan {d}/plan.toml --settle-s {settle} {noise} \\\n  \
          --atmosphere {atmosphere} --out {d}/rows.csv\n\
-         ultrapose calibrate-robot solve --data {d}/rows.csv\n```\n",
+         ultrapose calibrate-robot solve --input {d}/rows.csv\n```\n",
         seed = a.seed,
         errors = a.errors,
         noise = match &a.sensor.noise_model {
@@ -1295,7 +1308,7 @@ fn solve(a: SolveArgs) -> Result<()> {
         (ModelKind::Table82, Robot::Chain(_)) => unreachable!("refused above"),
     };
     // As the other readers do, a byte-order mark (a spreadsheet's "CSV UTF-8") is dropped.
-    let text = read_text_file(&a.data, MAX_DATA_FILE_BYTES).context("reading --data")?;
+    let text = read_text_file(&a.data, MAX_DATA_FILE_BYTES).context("reading --input")?;
     // Positions beyond this are not metres of this arm (mm under an x_m header, say).
     let reach_m = match &source_robot_reach {
         Some(r) => *r,

@@ -3,7 +3,7 @@
 //! (thesis Sec. 7.3), as `calibrate-robot simulate` makes them from a simulated run:
 //!
 //! 1. the stand-stills are the intervals in which the joints did not move
-//!    ([`ultrapose_sim::stand_still`]); the first `--settle` seconds of each are discarded;
+//!    ([`ultrapose_sim::stand_still`]); the first `--settle-s` seconds of each are discarded;
 //! 2. each channel's readings in a stand-still's window are averaged after a median / MAD gate
 //!    (echoes and wrong detections are left out and counted); counter readings are first
 //!    freed of carrier slips against the window's median;
@@ -64,11 +64,11 @@ use crate::output_file::{check_not_an_input, write_atomically};
 #[command(after_help = "Examples:\n  \
     ultrapose calibrate-robot rows --mics mics.toml --reference ref.toml --input run.csv \\\n      \
       --joints joints.csv --plan plan.toml --out rows.csv\n  \
-    ultrapose calibrate-robot solve --data rows.csv\n\n\
+    ultrapose calibrate-robot solve --input rows.csv\n\n\
     The joint log (CSV time_s,q1_rad,q2_rad,q3_rad, as for `track --joints`, at any rate) and\n\
     the readings share one clock. A stand-still is a run of joint samples within\n\
     --joint-tolerance-deg of its first on every joint, without a gap above 1 s, lasting at\n\
-    least --min-dwell; readings outside the stand-stills' windows are not used. The input's\n\
+    least --min-dwell-s; readings outside the stand-stills' windows are not used. The input's\n\
     temperature_c readings are not used (the atmosphere is MICS.toml's, corrected by the\n\
     reference senders). The covariance of each row is that of the dwell average under the\n\
     --noise model (Table 8.3's NC1 by default), or under the room's fitted model with\n\
@@ -105,11 +105,11 @@ pub struct RowsArgs {
     /// pose, and a pose without a stand-still (or the other way round) is warned about.
     #[arg(long, value_name = "PLAN.toml")]
     plan: Option<PathBuf>,
-    /// Time discarded at the start of each stand-still, s, in [0, --min-dwell).
-    #[arg(long, default_value_t = 2.0)]
+    /// Time discarded at the start of each stand-still, s, in [0, --min-dwell-s).
+    #[arg(long = "settle-s", alias = "settle", default_value_t = 2.0)]
     settle: f64,
-    /// Shortest stand-still used, s (including --settle), up to 3600 s.
-    #[arg(long, default_value_t = 5.0)]
+    /// Shortest stand-still used, s (including --settle-s), up to 3600 s.
+    #[arg(long = "min-dwell-s", alias = "min-dwell", default_value_t = 5.0)]
     min_dwell: f64,
     /// Largest joint motion within a stand-still, deg, in (0, 5].
     #[arg(long, default_value_t = 0.005)]
@@ -343,8 +343,8 @@ pub fn run(a: RowsArgs) -> Result<()> {
             .unwrap_or_default();
         bail!(
             "{}: no stand-still in {} joint samples{span}: no run of samples stays within \
-             --joint-tolerance-deg {} of its first for --min-dwell {} s (a coarser tolerance \
-             or a shorter --min-dwell may find them)",
+             --joint-tolerance-deg {} of its first for --min-dwell-s {} s (a coarser tolerance \
+             or a shorter --min-dwell-s may find them)",
             a.joints.display(),
             joints.len(),
             a.joint_tolerance_deg,
@@ -749,7 +749,7 @@ pub fn run(a: RowsArgs) -> Result<()> {
         warnings.push(format!(
             "the moving sender's readings drift within the windows of stand-stills {} (median of \
              the last third minus the first, above {} us): the sender was not still, so the \
-             readings' clock may be offset from the joint log's, or --settle is too short",
+             readings' clock may be offset from the joint log's, or --settle-s is too short",
             short_list(&by_stand_still(&drifting)),
             DRIFT_WARNING_S * 1e6
         ));
@@ -764,7 +764,7 @@ pub fn run(a: RowsArgs) -> Result<()> {
             "in stand-stills {} the readings outside the gate bunch at one end of the window: \
              the sender was still moving there, so the readings' clock is likely offset from \
              the joint log's (readings at the start: the readings' clock is ahead; at the end: \
-             behind), or the arm settles longer than --settle",
+             behind), or the arm settles longer than --settle-s",
             short_list(&list)
         ));
     }
@@ -904,13 +904,13 @@ fn stand_still_options(a: &RowsArgs) -> Result<StandStillOptions> {
     }
     if !(a.min_dwell.is_finite() && a.min_dwell > 0.0 && a.min_dwell <= 3600.0) {
         bail!(
-            "--min-dwell = {} is outside the accepted range (0, 3600] s",
+            "--min-dwell-s = {} is outside the accepted range (0, 3600] s",
             a.min_dwell
         );
     }
     if !(a.settle.is_finite() && a.settle >= 0.0 && a.settle < a.min_dwell) {
         bail!(
-            "--settle = {} is outside the accepted range [0, --min-dwell = {}) s",
+            "--settle-s = {} is outside the accepted range [0, --min-dwell-s = {}) s",
             a.settle,
             a.min_dwell
         );
@@ -1187,7 +1187,7 @@ fn plan_warnings(poses: usize, matched: &[Option<usize>], warnings: &mut Vec<Str
     if !missing.is_empty() {
         warnings.push(format!(
             "poses {} of --plan have no stand-still in the joint log (0-based; shorter than \
-             --min-dwell, or not reached)",
+             --min-dwell-s, or not reached)",
             missing.join(", ")
         ));
     }

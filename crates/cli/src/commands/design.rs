@@ -14,13 +14,21 @@ use crate::output::print_json;
 #[derive(Debug, Args)]
 #[command(after_help = "Examples:\n  \
     ultrapose design\n  \
-    ultrapose design --sample-rate-hz 100 --bandwidth-hz 3 --json\n  \
+    ultrapose design --sample-period-s 0.01 --bandwidth-hz 3 --json\n  \
     ultrapose design --inner-observer-rad-s 12 --outer-observer-rad-s 30 --g-n0 0.1\n\n\
     Polynomials are printed in descending powers of z with R monic. The defaults reproduce\n\
     thesis Sec. 3.2.3 (R1b = (296.89 z^2 - 278.63 z)/(z^2 - 0.4077 z + 0.0557), ...).")]
 pub struct DesignArgs {
-    /// Controller sample rate, Hz, in [1, 1000].
-    #[arg(long, default_value_t = 50.0, allow_hyphen_values = true)]
+    /// Controller sample period, s, in [0.001, 1] [default: 0.02, the thesis's 50 Hz]. The
+    /// period, as `track --sample-period-s` names the data's (a scenario file's
+    /// `controller.sample_rate_hz` is its inverse).
+    #[arg(long, allow_hyphen_values = true, conflicts_with = "sample_rate_flag")]
+    sample_period_s: Option<f64>,
+    /// The sample rate, Hz, in [1, 1000]: the older spelling of --sample-period-s.
+    #[arg(long = "sample-rate-hz", hide = true, allow_hyphen_values = true)]
+    sample_rate_flag: Option<f64>,
+    /// The sample rate in use, Hz (from either flag; set by [`run`]).
+    #[arg(skip = 50.0)]
     sample_rate_hz: f64,
     /// Natural frequency of the critically damped closed-loop poles, Hz, in (0, Nyquist).
     #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
@@ -133,8 +141,9 @@ fn poly_str(p: &Poly) -> String {
 fn check_flags(args: &DesignArgs) -> Result<()> {
     // (flag, value, low, low inclusive, high, high inclusive, unit)
     let nyquist = args.sample_rate_hz / 2.0;
-    let checks: [(&str, f64, f64, bool, f64, bool, &str); 7] = [
-        (
+    let rate = match args.sample_period_s {
+        Some(p) => ("--sample-period-s", p, 0.001, true, 1.0, true, " s"),
+        None => (
             "--sample-rate-hz",
             args.sample_rate_hz,
             1.0,
@@ -143,6 +152,9 @@ fn check_flags(args: &DesignArgs) -> Result<()> {
             true,
             " Hz",
         ),
+    };
+    let checks: [(&str, f64, f64, bool, f64, bool, &str); 7] = [
+        rate,
         (
             "--bandwidth-hz",
             args.bandwidth_hz,
@@ -201,7 +213,12 @@ fn check_flags(args: &DesignArgs) -> Result<()> {
 }
 
 /// Runs `ultrapose design`.
-pub fn run(args: DesignArgs) -> Result<()> {
+pub fn run(mut args: DesignArgs) -> Result<()> {
+    args.sample_rate_hz = match (args.sample_period_s, args.sample_rate_flag) {
+        (Some(p), _) => 1.0 / p,
+        (None, Some(r)) => r,
+        (None, None) => 50.0,
+    };
     check_flags(&args)?;
     let params = DiscreteDesignParams {
         sample_rate_hz: args.sample_rate_hz,
@@ -210,7 +227,7 @@ pub fn run(args: DesignArgs) -> Result<()> {
         outer_observer_rad_s: args.outer_observer_rad_s,
     };
     let d = design(&params).context(
-        "invalid design parameters (--sample-rate-hz, --bandwidth-hz, --inner-observer-rad-s, --outer-observer-rad-s)",
+        "invalid design parameters (--sample-period-s, --bandwidth-hz, --inner-observer-rad-s, --outer-observer-rad-s)",
     )?;
     let u1 = U1Model {
         f: args.u1_f,

@@ -17,6 +17,11 @@ use ultrapose_input::MAX_FILE_BYTES;
 
 /// Arguments of `ultrapose kinematics`.
 #[derive(Debug, Args)]
+#[command(after_help = "Examples:\n  \
+    ultrapose kinematics fk --robot puma600 --errors kp1 --q 0.1,-0.4,0.2\n  \
+    ultrapose kinematics ik --robot puma600 --position-m 0.5,0.149,0 --config left-up --json\n  \
+    ultrapose kinematics jacobian --robot docs/examples/robot-dh-4link.toml --q 0.3,0.5,0.1,0.2\n\n\
+    Joint vectors (--q, --start) are in the joints' own units: rad, m for a prismatic joint.")]
 pub struct KinematicsArgs {
     #[command(subcommand)]
     command: KinematicsCommand,
@@ -49,9 +54,9 @@ enum KinematicsCommand {
     },
     /// Inverse kinematics: tool position (m) -> joint angles (rad) in a configuration.
     #[command(after_help = "Examples:\n  \
-        ultrapose kinematics ik --robot puma600 --position 0.5,0.149,0 --config left-up\n  \
-        ultrapose kinematics ik --robot puma600 --errors kp2 --position 0.4,0.3,-0.1 --config right-up --json\n  \
-        ultrapose kinematics ik --robot docs/examples/robot-dh-4link.toml --position 0.55,0.3,0.2 --start 0.3,0.5,0.1,0.2\n\n\
+        ultrapose kinematics ik --robot puma600 --position-m 0.5,0.149,0 --config left-up\n  \
+        ultrapose kinematics ik --robot puma600 --errors kp2 --position-m 0.4,0.3,-0.1 --config right-up --json\n  \
+        ultrapose kinematics ik --robot docs/examples/robot-dh-4link.toml --position-m 0.55,0.3,0.2 --start 0.3,0.5,0.1,0.2\n\n\
         An unreachable or singular position exits with status 1 and a one-line reason. A solution\n\
         outside the joint limits is printed with a warning and `within_limits: false`\n\
         (--strict-limits: exit 1).")]
@@ -59,7 +64,7 @@ enum KinematicsCommand {
         #[command(flatten)]
         robot: RobotArgs,
         /// Tool position x,y,z in the base frame, m.
-        #[arg(long, allow_hyphen_values = true)]
+        #[arg(long = "position-m", alias = "position", allow_hyphen_values = true)]
         position: String,
         /// PUMA configuration: left-up, left-down, right-up or right-down (default: left-up
         /// when --start is not given). Not for a DH chain: give --start.
@@ -316,12 +321,12 @@ pub fn run(args: KinematicsArgs) -> Result<()> {
             strict_limits,
         } => {
             let robot = robot.load()?;
-            let p = parse_vector(&position, 3, "--position")?;
+            let p = parse_vector(&position, 3, "--position-m")?;
             let target = Point3::new(p[0], p[1], p[2]);
             for v in &p {
                 if v.is_nan() || v.abs() > MAX_COORDINATE_M {
                     bail!(
-                        "--position: {v:e} is outside the accepted range [-{MAX_COORDINATE_M}, \
+                        "--position-m: {v:e} is outside the accepted range [-{MAX_COORDINATE_M}, \
                          {MAX_COORDINATE_M}] m"
                     );
                 }

@@ -19,10 +19,10 @@ use crate::output_file::{OutputFile, check_not_an_input};
 /// Arguments of `ultrapose locate`.
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Examples:\n  \
-    ultrapose locate --mics mics.toml --tof tof.csv\n  \
-    ultrapose locate --mics mics.toml --tof tof.csv --out positions.csv --prior 0.5,0.149,0\n\n\
+    ultrapose locate --mics mics.toml --input tof.csv\n  \
+    ultrapose locate --mics mics.toml --input tof.csv --out positions.csv --initial-guess-m 0.5,0.149,0\n\n\
     Each row of TOF.csv gives one fix: the linear solution (1.2) for >= 4 non-coplanar\n\
-    microphones (else the two-solution planar case, chosen by the prior: --prior for the first\n\
+    microphones (else the two-solution planar case, chosen by the prior: --initial-guess-m for the first\n\
     fix, then the previous fix), refined by weighted least squares with its covariance (7.4).\n\
     Rows that cannot be fixed are written with empty position cells and a status. A fix whose\n\
     chi-square is implausible for its degrees of freedom (p-value below 1e-6: a gross outlier,\n\
@@ -39,14 +39,18 @@ pub struct LocateArgs {
     #[arg(long, value_name = "MICS.toml")]
     mics: PathBuf,
     /// TOF samples (CSV: a time column then one column per microphone name, seconds).
-    #[arg(long, value_name = "TOF.csv")]
+    #[arg(long = "input", alias = "tof", value_name = "TOF.csv")]
     tof: PathBuf,
     /// Write the fixes here (written atomically); default: standard output.
     #[arg(long, value_name = "POSITIONS.csv")]
     out: Option<PathBuf>,
     /// Prior sender position x,y,z (m) for the first fix: it chooses between the mirror
     /// solutions of coplanar microphones (later rows use the previous fix).
-    #[arg(long, visible_alias = "initial-guess", value_name = "X,Y,Z")]
+    #[arg(
+        long = "initial-guess-m",
+        aliases = ["prior", "initial-guess"],
+        value_name = "X,Y,Z"
+    )]
     prior: Option<String>,
     /// For an inconsistent fix whose likely outlier is identified (5 or more readings; the one
     /// reading whose removal makes the fix consistent, or whose refit's chi-square is 6 below
@@ -248,12 +252,12 @@ pub fn run(args: LocateArgs) -> Result<()> {
         check_not_an_input(
             "--out",
             out,
-            &[("--mics", &args.mics), ("--tof", &args.tof)],
+            &[("--mics", &args.mics), ("--input", &args.tof)],
         )?;
     }
     let mics = read_mics(&args.mics)?;
     let mut prior = match &args.prior {
-        Some(t) => Some(parse_position(t, "--prior")?),
+        Some(t) => Some(parse_position(t, "--initial-guess-m")?),
         None => None,
     };
     // TOF.csv is read by ultrapose_ingest::setup::TofReader: every error names the file, the
@@ -442,7 +446,7 @@ pub fn run(args: LocateArgs) -> Result<()> {
     }
     if ok == 0 && failed > 0 {
         let hint = if ambiguous > 0 && prior.is_none() {
-            "; with 3 microphones (or coplanar ones) give --prior X,Y,Z to choose between the two mirror solutions"
+            "; with 3 microphones (or coplanar ones) give --initial-guess-m X,Y,Z to choose between the two mirror solutions"
         } else {
             ""
         };

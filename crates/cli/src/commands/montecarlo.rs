@@ -44,6 +44,11 @@ pub struct MonteCarloArgs {
 #[derive(Debug, Subcommand)]
 enum MonteCarloCommand {
     /// Combine shard result files (from --shard ... --out) into the result of the whole sweep.
+    #[command(after_help = "Examples:\n  \
+        ultrapose montecarlo merge shard1.json shard2.json shard3.json\n  \
+        ultrapose montecarlo merge shard*.json --out all.json --json\n\n\
+        The shards must come from the same scenario and run count; the merge equals the\n\
+        single-process run bit for bit.")]
     Merge {
         /// Shard result files.
         #[arg(required = true)]

@@ -41,6 +41,10 @@ use crate::output_file::{check_not_an_input, write_atomically};
 
 /// Arguments of `ultrapose noise`.
 #[derive(Debug, clap::Args)]
+#[command(after_help = "Examples:\n  \
+    ultrapose noise covariance --ray-a-m 0.5,0.149,0,1.5,0.149,0 --ray-b-m 0.5,0.149,0,0.5,1.149,0\n  \
+    ultrapose noise compensation --mics docs/examples/user-mics.toml --sender-m 0.6,0.3,0.1 --reference-m 0.5,0.2,0.0\n  \
+    ultrapose noise fit --input docs/examples/noise-recording.csv --geometry docs/examples/noise-geometry.toml --out NOISE.toml")]
 pub struct NoiseArgs {
     #[command(subcommand)]
     command: NoiseCommand,
@@ -82,8 +86,8 @@ fn kernel(shape: Kernel, d: f64) -> Result<SpaceKernel> {
 
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Examples:\n  \
-    ultrapose noise covariance --ray-a 0.7,0.149,0,1.5,0.149,0 --ray-b 0.5,0.149,0,1.5,0.149,0\n  \
-    ultrapose noise covariance --ray-a 0,0,0,1,0,0 --ray-b 0,0,0,0,1,0 --kernel gaussian --correlation-distance-m 0.38 --json\n\n\
+    ultrapose noise covariance --ray-a-m 0.7,0.149,0,1.5,0.149,0 --ray-b-m 0.5,0.149,0,1.5,0.149,0\n  \
+    ultrapose noise covariance --ray-a-m 0,0,0,1,0,0 --ray-b-m 0,0,0,0,1,0 --kernel gaussian --correlation-distance-m 0.38 --json\n\n\
     Prints P_II in m^2 for a kernel of unit amplitude (multiply by c1 in s^2/m^2 for s^2) and\n\
     C = P_II(a,b)/sqrt(P_II(a,a) P_II(b,b)). Accurate to 1e-10 relative for any ray length / D\n\
     (tested from 1e-3 to 1e8), also for rays sharing endpoints, collinear (closed form for the\n\
@@ -93,10 +97,20 @@ fn kernel(shape: Kernel, d: f64) -> Result<SpaceKernel> {
     at D = 0.6 m). Default D = 0.6 m (Table 8.3).")]
 struct CovarianceArgs {
     /// First ray: sender x,y,z then microphone x,y,z, m (each within +-1000 m).
-    #[arg(long, value_name = "SX,SY,SZ,MX,MY,MZ", allow_hyphen_values = true)]
+    #[arg(
+        long = "ray-a-m",
+        alias = "ray-a",
+        value_name = "SX,SY,SZ,MX,MY,MZ",
+        allow_hyphen_values = true
+    )]
     ray_a: String,
     /// Second ray: sender x,y,z then microphone x,y,z, m (each within +-1000 m).
-    #[arg(long, value_name = "SX,SY,SZ,MX,MY,MZ", allow_hyphen_values = true)]
+    #[arg(
+        long = "ray-b-m",
+        alias = "ray-b",
+        value_name = "SX,SY,SZ,MX,MY,MZ",
+        allow_hyphen_values = true
+    )]
     ray_b: String,
     /// Spatial kernel.
     #[arg(long, value_enum, default_value_t = Kernel::Exponential)]
@@ -157,8 +171,8 @@ fn kernel_name(k: Kernel) -> &'static str {
 }
 
 fn run_covariance(args: CovarianceArgs) -> Result<()> {
-    let a = parse_ray(&args.ray_a, "--ray-a")?;
-    let b = parse_ray(&args.ray_b, "--ray-b")?;
+    let a = parse_ray(&args.ray_a, "--ray-a-m")?;
+    let b = parse_ray(&args.ray_b, "--ray-b-m")?;
     let k = kernel(args.kernel, args.correlation_distance_m)?;
     let est = p_ii_with_tolerance(&k, &a, &b, 1e-10);
     let va = p_ii_with_tolerance(&k, &a, &a, 1e-10).value_m2;
@@ -188,8 +202,8 @@ fn run_covariance(args: CovarianceArgs) -> Result<()> {
 
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Examples:\n  \
-    ultrapose noise compensation --sender 0.7,0.149,0 --reference 0.5,0.149,0 --mics mics.toml\n  \
-    ultrapose noise compensation --sender 0.7,0.149,0 --reference 0.5,0.149,0 --reference 0.3,0.149,0 \\\n      \
+    ultrapose noise compensation --sender-m 0.7,0.149,0 --reference-m 0.5,0.149,0 --mics mics.toml\n  \
+    ultrapose noise compensation --sender-m 0.7,0.149,0 --reference-m 0.5,0.149,0 --reference-m 0.3,0.149,0 \\\n      \
     --mics mics.toml --kernel gaussian --correlation-distance-m 0.38 --json\n\n\
     For each microphone i: K = E{eta v^T} E{v v^T}^-1 with v the reference channels' noise,\n\
     C_r the (multiple) correlation and sqrt(1 - C_r^2) the residual STD over the\n\
@@ -197,11 +211,17 @@ fn run_covariance(args: CovarianceArgs) -> Result<()> {
     MICS.toml is the microphone file of `ultrapose locate` (docs/formats-acoustics.md).")]
 struct CompensationArgs {
     /// Moving sender position x,y,z, m (each within +-50 m).
-    #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
+    #[arg(
+        long = "sender-m",
+        alias = "sender",
+        value_name = "X,Y,Z",
+        allow_hyphen_values = true
+    )]
     sender: String,
     /// Reference sender position x,y,z, m, each within +-50 m (repeat for several).
     #[arg(
-        long,
+        long = "reference-m",
+        alias = "reference",
         value_name = "X,Y,Z",
         required = true,
         allow_hyphen_values = true
@@ -235,11 +255,11 @@ struct CompensationOut {
 }
 
 fn run_compensation(args: CompensationArgs) -> Result<()> {
-    let sender = parse_position(&args.sender, "--sender")?;
+    let sender = parse_position(&args.sender, "--sender-m")?;
     let refs = args
         .reference
         .iter()
-        .map(|t| parse_position(t, "--reference"))
+        .map(|t| parse_position(t, "--reference-m"))
         .collect::<Result<Vec<_>>>()?;
     let k = kernel(args.kernel, args.correlation_distance_m)?;
     let mics = crate::commands::locate::read_mics(&args.mics)?;
@@ -249,7 +269,7 @@ fn run_compensation(args: CompensationArgs) -> Result<()> {
     for (name, m) in mics.names.iter().zip(&mics.positions_m) {
         if (m - sender).norm() == 0.0 {
             bail!(
-                "{}: microphone {name:?} coincides with --sender",
+                "{}: microphone {name:?} coincides with --sender-m",
                 args.mics.display()
             );
         }
@@ -286,9 +306,9 @@ fn run_compensation(args: CompensationArgs) -> Result<()> {
 
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Examples:\n  \
-    ultrapose noise fit --tof recording.csv --geometry geometry.toml\n  \
-    ultrapose noise fit --tof recording.csv --geometry geometry.toml --order 2 --json\n  \
-    ultrapose noise fit --tof recording.csv --geometry geometry.toml --out NOISE.toml\n\n\
+    ultrapose noise fit --input recording.csv --geometry geometry.toml\n  \
+    ultrapose noise fit --input recording.csv --geometry geometry.toml --order 2 --json\n  \
+    ultrapose noise fit --input recording.csv --geometry geometry.toml --out NOISE.toml\n\n\
     RECORDING.csv: a header line `time_s,<column>,...`, then one row per sample: the time in s\n\
     (uniformly spaced) and the TOF of each channel in s (constant offsets are removed; no\n\
     missing cells). Lines starting with # are comments.\n\
@@ -326,7 +346,7 @@ fn run_compensation(args: CompensationArgs) -> Result<()> {
     1000 s, the thesis's length, leave the time constant within 20 % for 13 of 16.")]
 struct FitArgs {
     /// Recording (CSV).
-    #[arg(long, value_name = "RECORDING.csv")]
+    #[arg(long = "input", alias = "tof", value_name = "RECORDING.csv")]
     tof: PathBuf,
     /// Geometry of the channels (TOML).
     #[arg(long, value_name = "GEOMETRY.toml")]
@@ -521,7 +541,7 @@ fn run_fit(args: FitArgs) -> Result<()> {
         check_not_an_input(
             "--out",
             out,
-            &[("--tof", &args.tof), ("--geometry", &args.geometry)],
+            &[("--input", &args.tof), ("--geometry", &args.geometry)],
         )?;
     }
     let geometry = read_geometry(&args.geometry)?;

@@ -97,7 +97,11 @@ pub struct TrackArgs {
     /// used even when this is given), else the first reference sender of --reference, else
     /// (microphones that are not coplanar) the microphones' centroid; coplanar microphones
     /// without any of these are refused.
-    #[arg(long, visible_alias = "prior", value_name = "X,Y,Z")]
+    #[arg(
+        long = "initial-guess-m",
+        aliases = ["prior", "initial-guess"],
+        value_name = "X,Y,Z"
+    )]
     initial_guess: Option<String>,
     /// Compensate the moving sender's turbulence with the reference filter's estimates
     /// (Sec. 7.2.4; needs --reference).
@@ -162,7 +166,7 @@ fn build_tracker(
     }
     let initial_guess_m = match &args.initial_guess {
         Some(t) => {
-            let v = parse_vector(t, 3, "--initial-guess")?;
+            let v = parse_vector(t, 3, "--initial-guess-m")?;
             Some(Point3::new(v[0], v[1], v[2]))
         }
         None => None,
@@ -202,7 +206,7 @@ fn build_tracker(
         Ok(tc) => tc,
         Err(InstallationError::CoplanarMicrophones { microphones }) => bail!(
             "the {microphones} microphones of {} lie on one plane, so every fix has a mirror \
-             image on the other side of it; give --initial-guess X,Y,Z (a point on the \
+             image on the other side of it; give --initial-guess-m X,Y,Z (a point on the \
              sender's side), --reference REF.toml or --joints FILE",
             args.mics.display()
         ),
@@ -1415,7 +1419,7 @@ impl<'a> Run<'a> {
                 "{name}: {} lines (from line {line}, time {t} s, to line {}) rest on a fix from \
                  microphones on one plane ({} not used): its mirror image across that plane, \
                  ({:.4}, {:.4}, {:.4}) m for the first, fits the readings as well as \
-                 ({:.4}, {:.4}, {:.4}) m; the prior (--initial-guess, else the first reference \
+                 ({:.4}, {:.4}, {:.4}) m; the prior (--initial-guess-m, else the first reference \
                  sender, else the microphones' centroid) chose; flag mirror_ambiguous, field \
                  mirror_m",
                 s.mirror_ambiguous,
