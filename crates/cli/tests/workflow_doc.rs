@@ -272,7 +272,11 @@ fn the_workflow_runs_as_written() {
         bin.display(),
         std::env::var("PATH").unwrap_or_default()
     );
-    for (k, block) in blocks.iter().enumerate() {
+    // Twice: a user who runs the walkthrough again in the same folder (after a change to
+    // the installation, say) must not be stopped by the files of the first round
+    // (`simulate --record rec` refuses a directory holding a file it does not write).
+    let rounds = blocks.iter().chain(blocks.iter()).enumerate();
+    for (k, block) in rounds {
         assert!(
             !block.contains("cargo "),
             "block {k} builds: keep the test fast\n{block}"
@@ -296,7 +300,7 @@ fn the_workflow_runs_as_written() {
     }
     // Every output the workflow names exists and is not empty.
     for f in [
-        "rec/track.jsonl",
+        "rec-track.jsonl",
         "mics.toml",
         "POSITIONS.csv",
         "NOISE.toml",

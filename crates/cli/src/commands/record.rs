@@ -68,8 +68,20 @@ pub fn track_command(dir: &Path, rec: &SensorRecording, ctx: &RecordContext<'_>)
     if ctx.compensated {
         cmd.push_str(" --compensate");
     }
-    let _ = write!(cmd, " --out {d}/track.jsonl");
+    // Beside the directory, not in it: `simulate --record` replaces the directory as one set
+    // and refuses one that holds a file it does not write, so a track.jsonl inside would stop
+    // the next recording.
+    let _ = write!(cmd, " --out {}", tracked_path(dir).display());
     cmd
+}
+
+/// Where the README's track command writes: `<dir>-track.jsonl` beside the recording
+/// directory (`rec` -> `rec-track.jsonl`).
+pub fn tracked_path(dir: &Path) -> std::path::PathBuf {
+    let name = dir
+        .file_name()
+        .map_or_else(|| "recording".into(), |n| n.to_string_lossy().into_owned());
+    dir.with_file_name(format!("{name}-track.jsonl"))
 }
 
 /// Writes the files of the module docs into `dir` (created if needed).
@@ -248,10 +260,13 @@ fn readme(dir: &Path, rec: &SensorRecording, ctx: &RecordContext<'_>) -> String 
          the reference senders, sample period {ts} s, acoustic delay {td} s, no hardware delay. \
          The simulation's EKF used q_a = {qa:e} m^2/s^3{comp}.\n\n\
          Track them as a real recording:\n\n```sh\n{cmd}\n```\n\n\
-         and compare `track.jsonl`'s `position_m` with `truth.csv` (`x_m`, `y_m`, `z_m` at the same \
+         and compare `{tracked}`'s `position_m` with `truth.csv` (`x_m`, `y_m`, `z_m` at the same \
          `emission_time_s`). `ultrapose track` models every reading as white noise of `tof_std_s`; \
          the simulated turbulence is correlated in time and space (Sec. 6).\n",
         name = ctx.name,
+        tracked = tracked_path(dir)
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
         seed = ctx.seed,
         refs = rec.reference_pulses().len(),
         ts = rec.sample_period_s(),
