@@ -14,7 +14,7 @@ use common::{json, temp_dir, ultrapose};
 /// The STD and the mean per axis (mm) of `track.jsonl`'s positions minus `truth.csv`'s
 /// emission-time positions, for pulses emitted at or after `from_s` (no reading gated unless
 /// `faults`).
-fn track_error_mm(dir: &Path, track: &Path, from_s: f64, faults: bool) -> ([f64; 3], [f64; 3]) {
+fn track_error_mm(dir: &Path, from_s: f64, faults: bool) -> ([f64; 3], [f64; 3]) {
     let truth_text = std::fs::read_to_string(dir.join("truth.csv")).unwrap();
     let mut truth = HashMap::new();
     for line in truth_text.lines().filter(|l| !l.starts_with('#')).skip(1) {
@@ -24,7 +24,7 @@ fn track_error_mm(dir: &Path, track: &Path, from_s: f64, faults: bool) -> ([f64;
         // Times are written in shortest round-trip form: the bits are the key.
         truth.insert(t.to_bits(), [p[0], p[1], p[2]]);
     }
-    let track = std::fs::read_to_string(track).unwrap();
+    let track = std::fs::read_to_string(dir.join("track.jsonl")).unwrap();
     let mut errors: Vec<[f64; 3]> = Vec::new();
     let mut lines = 0;
     for line in track.lines() {
@@ -138,7 +138,7 @@ fn record_and_track(
     let o = ultrapose(&track);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     // The simulation reports from its 2 s warm-up on (ultrapose_sim::open_loop).
-    let (ours, mean) = track_error_mm(&dir, &dir.join("track.jsonl"), 2.0, false);
+    let (ours, mean) = track_error_mm(&dir, 2.0, false);
     let _ = std::fs::remove_dir_all(&dir);
     let bias = [0, 1, 2].map(|a| mean[a] - sim_mean[a]);
     (ours, [sim[0], sim[1], sim[2]], bias)
@@ -330,17 +330,7 @@ fn a_recording_with_faults_is_tracked_through_them() {
     // 3 s at 50 Hz of microphone 3; 0.5 s of echoes on microphone 1.
     assert_eq!(s["summary"]["missing_readings"], 150, "{summary_line}");
     assert_eq!(s["summary"]["gated_readings"], 25, "{summary_line}");
-    // The README's command writes beside the recording directory, not into it (a second
-    // `simulate --record` into the same directory would refuse a file it does not write).
-    let beside = dir.with_file_name(format!(
-        "{}-track.jsonl",
-        dir.file_name().unwrap().to_string_lossy()
-    ));
-    assert!(
-        command.contains(&format!("--out {}", beside.display())),
-        "{command}"
-    );
-    let (track, _) = track_error_mm(&dir, &beside, settle, true);
+    let (track, _) = track_error_mm(&dir, settle, true);
     assert_ratios_within(&track, &sim, 0.2, "faults");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -300,7 +300,7 @@ fn the_workflow_runs_as_written() {
     }
     // Every output the workflow names exists and is not empty.
     for f in [
-        "rec-track.jsonl",
+        "rec/track.jsonl",
         "mics.toml",
         "POSITIONS.csv",
         "NOISE.toml",

@@ -1140,9 +1140,12 @@ fn write_plan_recording(
 ) -> Result<()> {
     use ultrapose_ingest::ValueKind;
     use ultrapose_ingest::csv::{write_csv_header, write_csv_record};
-    // One set: the old recording or this one, never a mix.
-    let out = OutputDir::create(dir, |name| PLAN_RECORDING_FILES.contains(&name))
-        .context("the recording directory")?;
+    // One set: the old recording or this one, never a mix. The old README's rows command
+    // wrote rows.csv into the directory: it came from the old run and goes with it.
+    let out = OutputDir::create(dir, |name| {
+        PLAN_RECORDING_FILES.contains(&name) || name == "rows.csv"
+    })
+    .context("the recording directory")?;
     let m = layout.microphones.len();
     let names: Vec<String> = (1..=m).map(|i| format!("M{i}")).collect();
     let at = layout.atmosphere;

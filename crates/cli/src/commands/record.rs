@@ -22,6 +22,9 @@ use ultrapose_sim::SensorRecording;
 use crate::commands::locate::write_atomically;
 use crate::output_file::OutputDir;
 
+/// The output of the README's track command, written into the recording directory.
+pub const TRACKED_FILE: &str = "track.jsonl";
+
 /// The files a recording writes.
 pub const RECORDING_FILES: &[&str] = &[
     "mics.toml",
@@ -68,20 +71,8 @@ pub fn track_command(dir: &Path, rec: &SensorRecording, ctx: &RecordContext<'_>)
     if ctx.compensated {
         cmd.push_str(" --compensate");
     }
-    // Beside the directory, not in it: `simulate --record` replaces the directory as one set
-    // and refuses one that holds a file it does not write, so a track.jsonl inside would stop
-    // the next recording.
-    let _ = write!(cmd, " --out {}", tracked_path(dir).display());
+    let _ = write!(cmd, " --out {d}/{TRACKED_FILE}");
     cmd
-}
-
-/// Where the README's track command writes: `<dir>-track.jsonl` beside the recording
-/// directory (`rec` -> `rec-track.jsonl`).
-pub fn tracked_path(dir: &Path) -> std::path::PathBuf {
-    let name = dir
-        .file_name()
-        .map_or_else(|| "recording".into(), |n| n.to_string_lossy().into_owned());
-    dir.with_file_name(format!("{name}-track.jsonl"))
 }
 
 /// Writes the files of the module docs into `dir` (created if needed).
@@ -90,9 +81,19 @@ pub fn tracked_path(dir: &Path) -> std::path::PathBuf {
 /// The directory cannot be created or a file cannot be written.
 pub fn write_recording(dir: &Path, rec: &SensorRecording, ctx: &RecordContext<'_>) -> Result<()> {
     // One set: the old recording or this one, never a mix (a stale joints.csv of an earlier
-    // recording with joints goes with the old set).
-    let out = OutputDir::create(dir, |name| RECORDING_FILES.contains(&name))
-        .context("the recording directory")?;
+    // recording with joints goes with the old set). The old README's track command wrote
+    // [`TRACKED_FILE`] into the directory: it tracked the old recording and goes with it, so
+    // that recording again into the same directory (docs/workflow.md run twice) works.
+    let out = OutputDir::create(dir, |name| {
+        RECORDING_FILES.contains(&name) || name == TRACKED_FILE
+    })
+    .context("the recording directory")?;
+    if dir.join(TRACKED_FILE).is_file() {
+        errln!(
+            "note: {} tracked the previous recording: it is replaced with it",
+            dir.join(TRACKED_FILE).display()
+        );
+    }
     let names: Vec<String> = (1..=rec.microphones_m().len())
         .map(|i| format!("M{i}"))
         .collect();
@@ -260,13 +261,10 @@ fn readme(dir: &Path, rec: &SensorRecording, ctx: &RecordContext<'_>) -> String 
          the reference senders, sample period {ts} s, acoustic delay {td} s, no hardware delay. \
          The simulation's EKF used q_a = {qa:e} m^2/s^3{comp}.\n\n\
          Track them as a real recording:\n\n```sh\n{cmd}\n```\n\n\
-         and compare `{tracked}`'s `position_m` with `truth.csv` (`x_m`, `y_m`, `z_m` at the same \
+         and compare `track.jsonl`'s `position_m` with `truth.csv` (`x_m`, `y_m`, `z_m` at the same \
          `emission_time_s`). `ultrapose track` models every reading as white noise of `tof_std_s`; \
          the simulated turbulence is correlated in time and space (Sec. 6).\n",
         name = ctx.name,
-        tracked = tracked_path(dir)
-            .file_name()
-            .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
         seed = ctx.seed,
         refs = rec.reference_pulses().len(),
         ts = rec.sample_period_s(),
