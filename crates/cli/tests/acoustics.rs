@@ -298,7 +298,7 @@ fn calibrate_mics_bad_input_fails_with_status_1_naming_the_file_or_field() {
     assert_eq!(out.status.code(), Some(1));
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
-        stderr.contains("bad-tof.csv") && stderr.contains("line 4") && stderr.contains("M2"),
+        stderr.contains("bad-tof.csv:4:") && stderr.contains(": M2: "),
         "{stderr}"
     );
     assert!(stderr.contains("[0, 1)"), "{stderr}");

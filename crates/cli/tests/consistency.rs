@@ -84,14 +84,14 @@ fn locate_flags_a_gross_outlier_and_names_the_microphone_with_five_readings() {
     assert!(rows[1].ends_with(",,ok"), "{}", rows[1]);
     assert!(rows[2].ends_with(",M3,inconsistent"), "{}", rows[2]);
     assert!(
-        stderr.contains("line 3: inconsistent fix: chi-square")
+        stderr.contains(":3: inconsistent fix: chi-square")
             && stderr.contains("on 2 degrees of freedom")
             && stderr.contains("largest standardized residual: microphone M3")
             && stderr.contains("without microphone M3 the fix is consistent"),
         "{stderr}"
     );
     assert!(stderr.contains("1 of 2 fixes are inconsistent"), "{stderr}");
-    assert!(!stderr.contains("line 2:"), "{stderr}");
+    assert!(!stderr.contains(":2: "), "{stderr}");
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -123,7 +123,7 @@ fn locate_flags_a_gross_outlier_with_four_readings_without_guessing_the_micropho
     let p: f64 = f[12].parse().unwrap();
     assert!(chi > 1e5 && p < 1e-6, "{}", rows[2]);
     assert!(
-        stderr.contains("line 3: inconsistent fix")
+        stderr.contains(":3: inconsistent fix")
             && stderr.contains("on 1 degrees of freedom")
             && stderr.contains("cannot be identified"),
         "{stderr}"

@@ -570,7 +570,7 @@ fn fit_bad_input_fails_with_status_1_naming_the_file_or_field() {
     lines[4] = cells.join(",");
     let bad = dir.join("bad-tof.csv");
     std::fs::write(&bad, lines.join("\n") + "\n").unwrap();
-    check(fit(&bad, geo_s, &[]), &["bad-tof.csv", "line 5", "S1M3"]);
+    check(fit(&bad, geo_s, &[]), &["bad-tof.csv:5:", ": S1M3: "]);
     // Too short: 100 samples.
     let short = dir.join("short.csv");
     std::fs::write(

@@ -375,9 +375,9 @@ fn bad_input_fails_with_its_line_and_leaves_no_output() {
     let o = run(&d, &["--input", "bad.csv", "--out", "out.jsonl"], None);
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("bad.csv: line 7, column"), "{err}");
+    assert!(err.contains("bad.csv:7:"), "{err}");
     assert!(
-        err.contains("field M1") && err.contains("not finite"),
+        err.contains(": M1: ") && err.contains("not finite"),
         "{err}"
     );
     let names: Vec<_> = std::fs::read_dir(&d)
@@ -529,7 +529,7 @@ fn joints_give_the_kinematic_error_around_the_nominal_robot() {
     .unwrap();
     let o = run(&d, &["--input", "run.csv", "--joints", "short.csv"], None);
     assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("short.csv: line 3, column time_s"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("short.csv:3:1: time_s: "));
 }
 
 #[test]

@@ -43,7 +43,7 @@ fn a_header_column_that_is_not_a_microphone_is_located() {
     let (e, mics) = track_error("wt-err-header", "badh.csv", csv, "csv");
     // Line 2, column 21 (the byte where temp_c starts), header column 6.
     let expected = format!(
-        "badh.csv: line 2, column 21, field temp_c: header column 6 \"temp_c\" is not a \
+        "badh.csv:2:21: temp_c: header column 6 \"temp_c\" is not a \
          microphone of {mics}; accepted: the microphone names A, B, C, and temperature_c as \
          the last column for the air temperature"
     );
@@ -53,7 +53,7 @@ fn a_header_column_that_is_not_a_microphone_is_located() {
     let (e, mics) = track_error("wt-err-header-jsonl", "badh.jsonl", jsonl, "jsonl");
     let column = jsonl.find("\"X\"").unwrap() + 1;
     let expected = format!(
-        "badh.jsonl: line 1, column {column}, field X: channels[1] \"X\" is not a microphone \
+        "badh.jsonl:1:{column}: X: channels[1] \"X\" is not a microphone \
          of {mics}; accepted: the microphone names A, B, C\n"
     );
     assert!(e.contains(&expected), "{e}");
@@ -72,7 +72,7 @@ fn a_broken_json_line_says_where_without_the_parsers_inner_position() {
         ),
         "{e}"
     );
-    assert!(!e.contains("at line 1") && !e.contains("field line"), "{e}");
+    assert!(!e.contains("at line 1") && !e.contains(": line: "), "{e}");
 }
 
 #[test]
@@ -81,7 +81,7 @@ fn a_cell_that_is_not_a_number_states_the_accepted_range() {
     let (e, _) = track_error("wt-err-cell", "run.csv", csv, "csv");
     assert!(
         e.contains(
-            "run.csv: line 3, column 10, field B: \"3.1x-3\" is not a TOF in seconds in [0, 0.1) \
+            "run.csv:3:10: B: \"3.1x-3\" is not a TOF in seconds in [0, 0.1) \
              (or empty for missing)"
         ),
         "{e}"

@@ -88,7 +88,7 @@ fn drop_outlier_writes_the_refit_without_the_identified_reading() {
     // Noise-free readings to 12 digits (~1e-12 s, 1e-9 m): the refit is the true position.
     assert!((p - s).norm() < 1e-7, "{p}");
     assert!(
-        stderr.contains("line 3: outlier dropped: the reading of microphone C"),
+        stderr.contains(":3: outlier dropped: the reading of microphone C"),
         "{stderr}"
     );
     assert!(!stderr.contains("inconsistent fix"), "{stderr}");

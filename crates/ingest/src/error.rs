@@ -132,7 +132,9 @@ impl fmt::Display for Problem {
 ///
 /// Every variant about the input names the source (file name or `<stdin>`), and where it
 /// applies the line (1-based), the column (1-based byte offset of the field in the line) and
-/// the field, so a user can find the offending character.
+/// the field, so a user can find the offending character. The text has the one form of every
+/// located error of the toolkit (TOML files too, [`FieldError`]):
+/// `FILE:LINE:COLUMN: FIELD: message (accepted range)`, `FILE:LINE: message` for a whole line.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum IngestError {
@@ -147,9 +149,9 @@ pub enum IngestError {
         #[source]
         error: std::io::Error,
     },
-    /// One field of one record is invalid: `run.csv: line 3, column 22, field M3: ...`; a
-    /// problem of the whole line (field `line`: a wrong field count, broken JSON, a line too
-    /// long) as `FILE:LINE:COLUMN: ...` (`<stdin>:262:44: malformed JSON: ...`).
+    /// One field of one record is invalid: `run.csv:3:22: M3: ...`; a problem of the whole
+    /// line (field `line`: a wrong field count, broken JSON, a line too long) without the
+    /// field (`<stdin>:262:44: malformed JSON: ...`).
     #[error("{}", invalid_text(source_name, *line, *column, field, problem))]
     Invalid {
         /// File name or `<stdin>`.
@@ -166,11 +168,11 @@ pub enum IngestError {
     /// The header (format line, column names) is missing or invalid; never skippable.
     ///
     /// An error about one column of the header (unknown, duplicate or missing column names,
-    /// a wrong format version) names its column and field: `run.csv: line 2, column 18,
-    /// field M1: header column 4 "M1" repeats column 3; accepted: unique channel names`. An
-    /// error about the whole line (an empty input, no header row) has column 0 and no field:
-    /// `run.csv: line 1: empty input: no format line`.
-    #[error("{source_name}: line {line}{}: {message}", header_place(*.column, .field))]
+    /// a wrong format version) names its column and field: `run.csv:2:18: M1: header column
+    /// 4 "M1" repeats column 3; accepted: unique channel names`. An error about the whole line
+    /// (an empty input, no header row) has column 0 and no field: `run.csv:1: empty input: no
+    /// format line`.
+    #[error("{source_name}:{line}{}: {message}", header_place(*.column, .field))]
     Header {
         /// File name or `<stdin>`.
         source_name: String,
@@ -194,10 +196,10 @@ pub enum IngestError {
     /// finite number, m`.
     #[error("{0}")]
     Toml(FieldError),
-    /// A cell of the joints CSV ([`crate::setup::JointsReader`]) is malformed or out of range:
-    /// `joints.csv: line 3, column q2_rad (character 8): "x" is not a number; accepted: a
-    /// finite angle, rad`.
-    #[error("{source_name}: line {line}, column {column_name} (character {column}): {message}")]
+    /// A cell of a setup CSV (joints, TOFs, calibration data; [`crate::setup::JointsReader`])
+    /// is malformed or out of range: `joints.csv:3:8: q2_rad: "x" is not a number; accepted:
+    /// a finite angle, rad` (the column is the character where the cell starts).
+    #[error("{source_name}:{line}:{column}: {column_name}: {message}")]
     Cell {
         /// File name.
         source_name: String,
@@ -259,7 +261,7 @@ fn invalid_text(source: &str, line: u64, column: usize, field: &str, problem: &P
     if field == "line" {
         format!("{source}:{line}:{column}: {problem}")
     } else {
-        format!("{source}: line {line}, column {column}, field {field}: {problem}")
+        format!("{source}:{line}:{column}: {field}: {problem}")
     }
 }
 
@@ -273,12 +275,12 @@ pub(crate) fn json_message(e: &serde_json::Error) -> String {
     }
 }
 
-/// `, column C, field F` of a header error, or nothing when it concerns the whole line.
+/// `:C: F` of a header error, or nothing when it concerns the whole line.
 fn header_place(column: usize, field: &str) -> String {
     if column == 0 {
         String::new()
     } else {
-        format!(", column {column}, field {field}")
+        format!(":{column}: {field}")
     }
 }
 

@@ -176,10 +176,10 @@ fn every_malformed_file_gets_its_error() {
                 assert_eq!((*c, f.as_str()), (column, field), "{name}: {msg}");
                 assert_eq!(err.column(), column, "{name}: {msg}");
                 if column > 0 {
-                    let at = format!("{name}: line {line}, column {column}, field {field}: ");
+                    let at = format!("{name}:{line}:{column}: {field}: ");
                     assert!(msg.starts_with(&at), "{name}: {msg}");
                 } else {
-                    assert!(msg.starts_with(&format!("{name}: line {line}: ")), "{msg}");
+                    assert!(msg.starts_with(&format!("{name}:{line}: ")), "{msg}");
                 }
             }
             (
@@ -209,7 +209,7 @@ fn messages_state_the_accepted_range() {
     let (_, e, _) = read("csv_negative_tof.csv", InvalidPolicy::Reject);
     assert_eq!(
         e.unwrap().to_string(),
-        "csv_negative_tof.csv: line 3, column 22, field M3: -0.0001 is outside the accepted range [0, 0.1) s"
+        "csv_negative_tof.csv:3:22: M3: -0.0001 is outside the accepted range [0, 0.1) s"
     );
     let (_, e, _) = read("proto_count_beyond_16_bits.dat", InvalidPolicy::Reject);
     assert!(e.unwrap().to_string().contains("[0, 65536) ticks"));
@@ -228,27 +228,27 @@ fn header_errors_name_the_column_number_and_name() {
     for (name, message) in [
         (
             "csv_unknown_column.csv",
-            "csv_unknown_column.csv: line 2, column 1, field time: header column 1 is \"time\", an unknown column; expected time_s (the header row is time_s,sender,<channel names>[,temperature_c])",
+            "csv_unknown_column.csv:2:1: time: header column 1 is \"time\", an unknown column; expected time_s (the header row is time_s,sender,<channel names>[,temperature_c])",
         ),
         (
             "csv_duplicate_channel.csv",
-            "csv_duplicate_channel.csv: line 2, column 18, field M1: header column 4 \"M1\" repeats header column 3; accepted: unique channel names",
+            "csv_duplicate_channel.csv:2:18: M1: header column 4 \"M1\" repeats header column 3; accepted: unique channel names",
         ),
         (
             "csv_missing_channel.csv",
-            "csv_missing_channel.csv: line 2, column 14, field channel: missing: header column 3 is not there (no channel columns); accepted: at least one channel name",
+            "csv_missing_channel.csv:2:14: channel: missing: header column 3 is not there (no channel columns); accepted: at least one channel name",
         ),
         (
             "csv_missing_sender.csv",
-            "csv_missing_sender.csv: line 3, column 8, field M1: header column 2 is \"M1\", an unknown column; expected sender (the header row is time_s,sender,<channel names>[,temperature_c])",
+            "csv_missing_sender.csv:3:8: M1: header column 2 is \"M1\", an unknown column; expected sender (the header row is time_s,sender,<channel names>[,temperature_c])",
         ),
         (
             "jsonl_duplicate_channel.jsonl",
-            "jsonl_duplicate_channel.jsonl: line 1, column 88, field M1: channels[2] \"M1\" repeats channels[0]; accepted: unique channel names",
+            "jsonl_duplicate_channel.jsonl:1:88: M1: channels[2] \"M1\" repeats channels[0]; accepted: unique channel names",
         ),
         (
             "csv_version_2.csv",
-            "csv_version_2.csv: line 1, column 26, field version: unsupported format version \"v2\"; this reader knows v1",
+            "csv_version_2.csv:1:26: version: unsupported format version \"v2\"; this reader knows v1",
         ),
     ] {
         let (_, e, _) = read(name, InvalidPolicy::Reject);
@@ -266,7 +266,7 @@ fn header_errors_name_the_column_number_and_name() {
         .unwrap_err();
     assert_eq!(
         e.to_string(),
-        "short.csv: line 2, column 7, field sender: missing: header column 2 sender; the header row is time_s,sender,<channel names>[,temperature_c]"
+        "short.csv:2:7: sender: missing: header column 2 sender; the header row is time_s,sender,<channel names>[,temperature_c]"
     );
     // More channels than accepted: at the first one beyond the limit.
     let options = ReaderOptions {
@@ -277,7 +277,7 @@ fn header_errors_name_the_column_number_and_name() {
     let e = ultrapose_ingest::CsvReader::new(&data[..], "many.csv", options).unwrap_err();
     assert_eq!(
         e.to_string(),
-        "many.csv: line 2, column 19, field C: header column 5 \"C\" is channel 3; accepted: at most 2 channels"
+        "many.csv:2:19: C: header column 5 \"C\" is channel 3; accepted: at most 2 channels"
     );
 }
 

@@ -77,11 +77,11 @@ fn a_byte_order_mark_is_accepted_by_every_reader() {
     // Columns count from after the mark, as an editor shows the line.
     let bad = JSONL.replacen("\"version\":1", "\"version\":2", 1);
     let e = error(Format::JsonLines, &with_bom(&bad));
-    assert!(e.starts_with("in: line 1, column 36, field version"), "{e}");
+    assert!(e.starts_with("in:1:36: version"), "{e}");
     // Only at the start of the input: elsewhere U+FEFF is a character like any other.
     let late = CSV.replacen("0.02,S", "\u{feff}0.02,S", 1);
     let e = error(Format::Csv, late.as_bytes());
-    assert!(e.contains("line 4, column 1, field time_s"), "{e}");
+    assert!(e.contains(":4:1: time_s: "), "{e}");
 }
 
 #[test]
@@ -204,20 +204,18 @@ fn non_finite_cells_are_quoted_as_written() {
         ),
     ] {
         let e = error(Format::Csv, csv_with_m1(cell).as_bytes());
-        assert_eq!(e, format!("in: line 3, column 5, field M1: {message}"));
+        assert_eq!(e, format!("in:3:5: M1: {message}"));
     }
     // The time and the temperature too.
     let e = error(Format::Csv, CSV.replacen("0.02,S", "NaN,S", 1).as_bytes());
     assert!(
-        e.ends_with("field time_s: \"NaN\" is not finite (NaN and infinities are rejected)"),
+        e.ends_with(":1: time_s: \"NaN\" is not finite (NaN and infinities are rejected)"),
         "{e}"
     );
     let t = "# ultrapose-measurements v1 tof_s\ntime_s,sender,M1,temperature_c\n0,S,2.9e-3,+Inf\n";
     let e = error(Format::Csv, t.as_bytes());
     assert!(
-        e.ends_with(
-            "field temperature_c: \"+Inf\" is not finite (NaN and infinities are rejected)"
-        ),
+        e.ends_with(": temperature_c: \"+Inf\" is not finite (NaN and infinities are rejected)"),
         "{e}"
     );
 }
@@ -227,7 +225,7 @@ fn tofs_in_milliseconds_or_microseconds_get_a_hint() {
     let e = error(Format::Csv, csv_with_m1("2.684").as_bytes());
     assert_eq!(
         e,
-        "in: line 3, column 5, field M1: 2.684 is outside the accepted range [0, 0.1) s (TOFs are in seconds: if this is 2.684 ms, write 2.684e-3)"
+        "in:3:5: M1: 2.684 is outside the accepted range [0, 0.1) s (TOFs are in seconds: if this is 2.684 ms, write 2.684e-3)"
     );
     let e = error(Format::Csv, csv_with_m1("2684").as_bytes());
     assert!(

@@ -906,9 +906,7 @@ fn every_malformed_joints_file_gets_its_line_and_column() {
         );
         assert!(message.contains(words), "{name}: {msg}");
         assert!(
-            msg.starts_with(&format!(
-                "{name}: line {line}, column {column_name} (character {column}): "
-            )),
+            msg.starts_with(&format!("{name}:{line}:{column}: {column_name}: ")),
             "{msg}"
         );
     }
@@ -937,7 +935,7 @@ fn every_malformed_table_gets_its_line_and_column() {
         assert!(message.contains(words), "{name}: {msg}");
         assert_eq!(
             msg,
-            format!("{name}: line {line}, column {column_name} (character {column}): {message}")
+            format!("{name}:{line}:{column}: {column_name}: {message}")
         );
         assert_eq!((err.line(), err.column()), (line, column));
     }
@@ -1069,7 +1067,7 @@ fn a_huge_joints_line_is_refused_without_being_stored() {
     let e = r.row_for(0.02, 0.02).unwrap_err().to_string();
     assert_eq!(
         e,
-        "huge.csv: line 3, column time_s (character 1): line longer than 4096 bytes; accepted: rows of 4 numbers"
+        "huge.csv:3:1: time_s: line longer than 4096 bytes; accepted: rows of 4 numbers"
     );
 }
 

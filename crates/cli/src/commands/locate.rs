@@ -362,7 +362,7 @@ pub fn run(args: LocateArgs) -> Result<()> {
                         Some((i, f, t)) => {
                             if dropped_warnings.show() {
                                 errln!(
-                                    "{}: line {line}: outlier dropped: the reading of microphone {} \
+                                    "{}:{line}: outlier dropped: the reading of microphone {} \
                                  (the fix with it: {}); the fix without it is written (chi-square \
                                  {:.3} on {}, p-value {:.1e})",
                                     args.tof.display(),
@@ -383,7 +383,7 @@ pub fn run(args: LocateArgs) -> Result<()> {
                             status = "inconsistent";
                             if inconsistent_warnings.show() {
                                 errln!(
-                                    "{}: line {line}: inconsistent fix: {}",
+                                    "{}:{line}: inconsistent fix: {}",
                                     args.tof.display(),
                                     describe(&mics.names, &bad, &check)
                                 );
@@ -428,7 +428,7 @@ pub fn run(args: LocateArgs) -> Result<()> {
                 row.push(status_of(&e).into());
                 out.write_record(&row).context(writing.clone())?;
                 if failed_warnings.show() {
-                    errln!("{}: line {line}: no fix: {e}", args.tof.display());
+                    errln!("{}:{line}: no fix: {e}", args.tof.display());
                 }
                 failed += 1;
                 if matches!(
@@ -623,20 +623,20 @@ mod tests {
         let e = run_on("bad-cell.csv", "time_s,M1,M2\n0,1e-3,x\n");
         assert!(
             e.ends_with(
-                "bad-cell.csv: line 2, column M2 (character 8): \"x\" is not a number; accepted: a TOF in seconds in [0, 1), or an empty cell for a missing reading"
+                "bad-cell.csv:2:8: M2: \"x\" is not a number; accepted: a TOF in seconds in [0, 1), or an empty cell for a missing reading"
             ),
             "{e}"
         );
         let e = run_on("ms.csv", "time_s,M1\n0,2.9\n");
         assert!(
-            e.contains("line 2, column M1") && e.contains("2.9 ms"),
+            e.contains("ms.csv:2:3: M1: ") && e.contains("2.9 ms"),
             "{e}"
         );
         // An unknown microphone: the message names the TOF file, the line, the column and
         // the microphone file given with --mics (not the format's name).
         let e = run_on("unknown.csv", "time_s,M1,M7\n");
         let expected = format!(
-            "unknown.csv: line 1, column M7 (character 11): header column 3 \"M7\" is not a microphone of {}; accepted: the microphone names M1, M2, M3, M4",
+            "unknown.csv:1:11: M7: header column 3 \"M7\" is not a microphone of {}; accepted: the microphone names M1, M2, M3, M4",
             mics.display()
         );
         assert!(e.ends_with(&expected), "{e}");
@@ -645,7 +645,7 @@ mod tests {
         assert!(e.contains("\"NaN\" is not finite"), "{e}");
         let e = run_on("one-column.csv", "time_s\n");
         assert!(
-            e.contains("one-column.csv: line 1, column after time_s (character 7): missing"),
+            e.contains("one-column.csv:1:7: after time_s: missing"),
             "{e}"
         );
         let e = run(LocateArgs {

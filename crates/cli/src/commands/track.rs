@@ -361,7 +361,7 @@ fn describe_input_error(e: IngestError) -> anyhow::Error {
         && time_s == previous_s
     {
         return anyhow!(
-            "{source_name}: line {line}, column {column}, field {field}: time {time_s} s \
+            "{source_name}:{line}:{column}: {field}: time {time_s} s \
              repeats the time of the previous record of the same sender (a duplicated \
              record?); accepted: a later time (--skip-invalid skips such records)"
         );
@@ -567,7 +567,7 @@ impl Joints {
         }
         self.robot
             .try_forward(&Vector3::from(q))
-            .map_err(|e| anyhow!("{}: line {}: {e}", self.name, row.line))
+            .map_err(|e| anyhow!("{}:{}: {e}", self.name, row.line))
     }
 }
 
@@ -1066,7 +1066,7 @@ impl<'a> Run<'a> {
                 self.reference_readings[j] += 1;
                 self.tracker
                     .push_reference(j, time_s, &self.reference_tof)
-                    .map_err(|e| anyhow!("{}: line {line}: {e}", self.source.source_name()))?;
+                    .map_err(|e| anyhow!("{}:{line}: {e}", self.source.source_name()))?;
                 continue;
             }
             match (&self.args.sender, self.moving) {
@@ -1109,10 +1109,7 @@ impl<'a> Run<'a> {
                 && !self.args.ignore_temperature
             {
                 self.tracker.set_air_temperature(t).map_err(|e| {
-                    anyhow!(
-                        "{}: line {line}, field temperature_c: {e}",
-                        self.source.source_name()
-                    )
+                    anyhow!("{}:{line}: temperature_c: {e}", self.source.source_name())
                 })?;
                 self.summary.temperature_readings_used += 1;
             }
@@ -1166,7 +1163,7 @@ impl<'a> Run<'a> {
                             .tick_of(time_s)
                             .map_or(String::new(), |k| format!(" {k}"));
                         bail!(
-                            "{}: line {line}, field time_s: time {} s is {} s after the \
+                            "{}:{line}: time_s: time {} s is {} s after the \
                              previous sample of the moving sender ({} s) and falls on the \
                              same filter tick{tick} (tick = round((time_s - t0) / Ts) with \
                              --sample-period-s {ts} s): each sample must fall on a later tick; \
@@ -1179,10 +1176,7 @@ impl<'a> Run<'a> {
                             round_step(d)
                         )
                     }
-                    bail!(
-                        "{}: line {line}, field time_s: {e}",
-                        self.source.source_name()
-                    )
+                    bail!("{}:{line}: time_s: {e}", self.source.source_name())
                 }
             };
             self.nominal = nominal;
@@ -1656,7 +1650,7 @@ impl<'a> Run<'a> {
             let count = self.summary.joints_inconsistent.get_or_insert(0);
             if self.joints_warnings.show() {
                 errln!(
-                    "warning: {}: line {line}: the measured position is {:.1} mm from the \
+                    "warning: {}:{line}: the measured position is {:.1} mm from the \
                      nominal position of --joints {} (kinematic error ({:.1}, {:.1}, {:.1}) mm; \
                      a calibration error is millimetres): the joints do not match the \
                      measurements (another run, a time offset, another robot?); such samples \

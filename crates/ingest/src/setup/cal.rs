@@ -438,7 +438,7 @@ mod tests {
             .to_string();
         assert_eq!(
             e,
-            "cal.csv: line 3, column M1 (character 7): TOF 1.5 s is outside the accepted range [0, 1) s (TOFs are in seconds: if this is 1.5 ms, write 1.5e-3)"
+            "cal.csv:3:7: M1: TOF 1.5 s is outside the accepted range [0, 1) s (TOFs are in seconds: if this is 1.5 ms, write 1.5e-3)"
         );
     }
 }

@@ -15,10 +15,10 @@
 //! mics.toml:4:15: microphone[0].position_m[0]: 1500 is outside the accepted range [-50, 50] m (positions are in metres: if this is 1500 mm, write 1.5)
 //! ref.toml:1:12: period_s: 0 is outside the accepted range (0, 5] s
 //! mics.toml:10:1: microphone: 2 [[microphone]] entries; accepted: at least 3
-//! joints.csv: line 3, column q2_rad (character 10): "x" is not a number; accepted: a finite angle, rad
-//! tof.csv: line 3, column M2 (character 12): TOF 2.9718 s is outside the accepted range [0, 1) s (TOFs are in seconds: if this is 2.9718 ms, write 2.9718e-3)
-//! cal.csv: line 1, column M1 (character 19): header column 6 "M1" repeats column 4; accepted: unique microphone names other than x_m, y_m, z_m
-//! rec.csv: line 2, column S1M1 (character 5): empty cell; accepted: a TOF in seconds in (-1, 1) (missing cells are not accepted)
+//! joints.csv:3:10: q2_rad: "x" is not a number; accepted: a finite angle, rad
+//! tof.csv:3:12: M2: TOF 2.9718 s is outside the accepted range [0, 1) s (TOFs are in seconds: if this is 2.9718 ms, write 2.9718e-3)
+//! cal.csv:1:19: M1: header column 6 "M1" repeats column 4; accepted: unique microphone names other than x_m, y_m, z_m
+//! rec.csv:2:5: S1M1: empty cell; accepted: a TOF in seconds in (-1, 1) (missing cells are not accepted)
 //! ```
 //!
 //! TOML errors are [`crate::IngestError::Toml`], located at the offending value (1-based

@@ -483,7 +483,7 @@ mod tests {
         let e = read("time_s,M1\n0,1e-3\n0.02,-1e-3\n").unwrap_err();
         assert_eq!(
             e.to_string(),
-            "tof.csv: line 3, column M1 (character 6): TOF -0.001 s is outside the accepted range [0, 1) s"
+            "tof.csv:3:6: M1: TOF -0.001 s is outside the accepted range [0, 1) s"
         );
         assert_eq!((e.line(), e.column()), (3, 6));
     }
@@ -495,7 +495,7 @@ mod tests {
             .unwrap_err();
         assert_eq!(
             e.to_string(),
-            "tof.csv: line 1, column M9 (character 11): header column 3 \"M9\" is not a microphone of rig/m.toml; accepted: the microphone names M1, M2, M3, M4"
+            "tof.csv:1:11: M9: header column 3 \"M9\" is not a microphone of rig/m.toml; accepted: the microphone names M1, M2, M3, M4"
         );
         // Without a file: the names alone.
         let (_, _, _, m) = place(text);
@@ -538,10 +538,10 @@ mod tests {
         assert_eq!(r.next_row().unwrap().unwrap().line, 2);
         assert_eq!(
             r.next_row().unwrap_err().to_string(),
-            "t: line 3, column time_s (character 1): line longer than 64 bytes; accepted: rows of a time and TOFs"
+            "t:3:1: time_s: line longer than 64 bytes; accepted: rows of a time and TOFs"
         );
         let e = read("time_s,M1\n0,\u{1}\n").unwrap_err().to_string();
-        assert!(e.contains("line 2, column M1 (character 3)"), "{e}");
+        assert!(e.contains(":2:3: M1: "), "{e}");
         let e = TofReader::new(&b"time_s,M1\n\xff\n"[..], "t", &mics())
             .unwrap()
             .next_row()
