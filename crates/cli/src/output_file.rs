@@ -540,6 +540,45 @@ impl Drop for OutputDir {
 /// Temporary directories of unfinished [`OutputDir`]s: what the interrupt handler removes.
 static PENDING_DIRS: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 
+/// A byte count for people: "640 B", "12 kB", "1.4 MB".
+pub fn human_size(bytes: u64) -> String {
+    if bytes < 1000 {
+        format!("{bytes} B")
+    } else if bytes < 1_000_000 {
+        format!("{} kB", bytes.div_ceil(1000))
+    } else {
+        format!("{:.1} MB", bytes as f64 / 1e6)
+    }
+}
+
+/// Says on standard error what a command wrote: `wrote PATH (SIZE)` for a file,
+/// `wrote DIR/ (N files, SIZE)` for a directory (its files, not its subdirectories). Every
+/// command that writes files prints one such line per output it names.
+pub fn report_written(path: &Path) {
+    let text = match std::fs::metadata(path) {
+        Ok(m) if m.is_dir() => {
+            let (files, bytes) = std::fs::read_dir(path)
+                .map(|entries| {
+                    entries
+                        .filter_map(|e| e.ok()?.metadata().ok())
+                        .filter(std::fs::Metadata::is_file)
+                        .fold((0u64, 0u64), |(n, b), m| (n + 1, b + m.len()))
+                })
+                .unwrap_or((0, 0));
+            format!(
+                "wrote {}/ ({files} file{}, {})",
+                path.display().to_string().trim_end_matches('/'),
+                if files == 1 { "" } else { "s" },
+                human_size(bytes)
+            )
+        }
+        Ok(m) => format!("wrote {} ({})", path.display(), human_size(m.len())),
+        // A device or a path gone since: nothing to measure.
+        Err(_) => format!("wrote {}", path.display()),
+    };
+    crate::output::write_stderr(format_args!("{text}\n"));
+}
+
 /// The largest data file read as a whole (a rows CSV of `calibrate-robot solve`, a Monte
 /// Carlo shard), bytes: 64 MiB, some hundred thousand rows or runs.
 pub const MAX_DATA_FILE_BYTES: usize = 64 << 20;

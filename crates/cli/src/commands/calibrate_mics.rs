@@ -719,8 +719,12 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
     }
     text.push_str(&file.to_toml());
     match &args.out {
-        Some(p) => write_atomically(p, text.as_bytes())
-            .with_context(|| format!("writing --out {}", p.display())),
+        Some(p) => {
+            write_atomically(p, text.as_bytes())
+                .with_context(|| format!("writing --out {}", p.display()))?;
+            crate::output_file::report_written(p);
+            Ok(())
+        }
         None => {
             out!("{text}")?;
             Ok(())

@@ -963,6 +963,7 @@ fn plan(a: PlanArgs) -> Result<()> {
     if let Some(path) = &a.out {
         let file = PlanFile::new(plan.clone(), &sensor.recorded, &a.sensor);
         write_atomically(path, file.to_text()?.as_bytes())?;
+        crate::output_file::report_written(path);
     }
     if a.json {
         #[derive(Serialize)]
@@ -1088,10 +1089,12 @@ fn simulate(mut a: SimulateArgs) -> Result<()> {
         simulate_plan_recorded(&truth, &layout, &plan, handling, a.seed, recording.as_mut())?;
     if let (Some(dir), Some(rec)) = (&a.record, &recording) {
         write_plan_recording(dir, &plan, &recorded, &layout, rec, &meas, &a)?;
+        crate::output_file::report_written(dir);
     }
     if let Some(path) = &a.out {
         let rows: Vec<Observation> = meas.iter().map(|m| m.observation()).collect();
         write_atomically(path, rows_csv(&rows, 3).as_bytes())?;
+        crate::output_file::report_written(path);
     }
     let fit = calibrate_puma(&nominal, &meas, &CalibrationOptions::default())?;
     let truth_p = errors.as_array();

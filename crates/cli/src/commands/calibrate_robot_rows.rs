@@ -821,6 +821,7 @@ pub fn run(a: RowsArgs) -> Result<()> {
         );
     }
     write_atomically(&a.out, rows_text(&rows, &reports).as_bytes())?;
+    crate::output_file::report_written(&a.out);
     crate::output::print_warnings("stand-still warnings", &still_warnings);
     for w in &warnings {
         errln!("warning: {w}");

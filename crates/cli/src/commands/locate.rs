@@ -484,10 +484,8 @@ pub fn run(args: LocateArgs) -> Result<()> {
         Sink::File(f) => {
             f.finish()?;
             if let Some(path) = &args.out {
-                errln!(
-                    "{ok} fixes, {failed} rows without a fix -> {}",
-                    path.display()
-                );
+                errln!("{ok} fixes, {failed} rows without a fix");
+                crate::output_file::report_written(path);
             }
         }
         Sink::Stdout(mut o) => o.flush().context(writing)?,

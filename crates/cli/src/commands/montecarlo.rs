@@ -283,6 +283,7 @@ where
     };
     if let Some(path) = &args.out {
         write_atomically(path, result.to_file_json()?.as_bytes())?;
+        crate::output_file::report_written(path);
     }
     if args.shard.is_some() && args.out.is_none() {
         errln!("note: a shard's result is only useful with --out FILE, to merge later");
@@ -307,6 +308,7 @@ fn merge(files: &[PathBuf], out: Option<&PathBuf>, json: bool) -> Result<()> {
     let merged = MonteCarloResult::merge(parts)?;
     if let Some(path) = out {
         write_atomically(path, merged.to_file_json()?.as_bytes())?;
+        crate::output_file::report_written(path);
     }
     report(&merged, json, false)
 }

@@ -676,9 +676,7 @@ fn run_fit(args: FitArgs) -> Result<()> {
         let file = model_file(&out, &id, &geometry, &args.tof, n, period);
         let header = model_header(&out, &args.tof, args.order, detrend);
         write_atomically(path, file.to_toml(&header).as_bytes())?;
-        if !args.json {
-            outln!("noise model written to {}", path.display())?;
-        }
+        crate::output_file::report_written(path);
     }
     Ok(())
 }

@@ -572,6 +572,7 @@ fn write_and_announce_recording(
     json: bool,
 ) -> Result<()> {
     write_recording(dir, recording, ctx)?;
+    crate::output_file::report_written(dir);
     if !json {
         outln!(
             "wrote the readings to {}; track them with\n  {}",

@@ -683,7 +683,12 @@ pub fn run(args: TrackArgs) -> Result<()> {
         format,
     )?;
     let result = run.go();
-    let Run { sink, summary, .. } = run;
+    let Run {
+        sink,
+        summary,
+        args,
+        ..
+    } = run;
     match result {
         Ok(()) if summary.samples == 0 => {
             // Nothing tracked: a failure, with the reason, and no empty output file left.
@@ -705,6 +710,9 @@ pub fn run(args: TrackArgs) -> Result<()> {
                 "{}",
                 serde_json::json!({ "summary": serde_json::to_value(&summary)? })
             );
+            if let Some(p) = args.out.as_deref().filter(|p| *p != "-") {
+                crate::output_file::report_written(Path::new(p));
+            }
             Ok(())
         }
         Err(e) => {
