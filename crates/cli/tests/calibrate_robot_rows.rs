@@ -59,6 +59,8 @@ struct Faults {
     counts_slip_share: Option<f64>,
     /// A TOF offset of microphone `.0`, s, during stand-still `.1`.
     biased: Option<(usize, usize, f64)>,
+    /// The offset of `biased` in every stand-still, not only in stand-still `.1`.
+    biased_in_all: bool,
 }
 
 /// Writes joints.csv and run.csv of the plan's execution (dwell `dwell` s, moves of `move_s`
@@ -129,7 +131,8 @@ fn write_run(
                 tof += 137.3e-6;
             }
             if let Some((mi, ki, off)) = faults.biased
-                && (mi, ki) == (i, k)
+                && mi == i
+                && (ki == k || faults.biased_in_all)
             {
                 tof += off;
             }
@@ -441,6 +444,59 @@ fn a_fifth_microphone_that_disagrees_is_left_out() {
     }
     let warnings = s["warnings"].to_string();
     assert!(warnings.contains("microphone M5 disagreed"), "{warnings}");
+}
+
+#[test]
+fn a_warning_for_every_stand_still_is_shown_for_the_first_ten_then_counted() {
+    let dir = temp_dir("rows-many-warnings");
+    let mut inst = installation();
+    inst.mics.push(Point3::new(1.2, 1.0, 1.2));
+    let mics5 = dir.join("mics5.toml");
+    let text = std::fs::read_to_string(example("user-mics.toml")).unwrap()
+        + "\n[[microphone]]\nname = \"M5\"\nposition_m = [1.2, 1.0, 1.2]\n";
+    std::fs::write(&mics5, text).unwrap();
+    let (_, poses) = plan(&dir, 14, 10.0);
+    // M5 off by 5 us in every stand-still: each drops it, with a warning, but stand-still 3,
+    // where M2 is blocked (4 readings, 1 degree of freedom: no single outlier to name).
+    let faults = Faults {
+        biased: Some((4, 0, 5e-6)),
+        biased_in_all: true,
+        ..Faults::default()
+    };
+    let (joints, run) = write_run(&dir, &poses, 10.0, 4.0, &inst, faults);
+    let out = dir.join("rows.csv");
+    let o = ultrapose(&[
+        "calibrate-robot",
+        "rows",
+        "--mics",
+        mics5.to_str().unwrap(),
+        "--reference",
+        &example("user-ref.toml"),
+        "--input",
+        run.to_str().unwrap(),
+        "--joints",
+        joints.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert_eq!(err.matches("microphone M5 disagreed").count(), 10, "{err}");
+    assert!(
+        err.contains("warning: 3 more stand-still warnings not shown (the first 10 are above)"),
+        "{err}"
+    );
+    // The summary keeps them all.
+    let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        s["warnings"]
+            .to_string()
+            .matches("microphone M5 disagreed")
+            .count(),
+        13,
+        "{s}"
+    );
 }
 
 fn strs(v: &[String]) -> Vec<&str> {
