@@ -153,7 +153,7 @@ fn compensation_bad_input_fails_with_status_1_naming_the_file_or_field() {
         (base(&["--sender", "0.7,0.149"], mics_s), "--sender"),
         (
             base(&["--sender", "0.7,0.149,2000"], mics_s),
-            "--sender: component 3 = 2000 is outside the accepted range [-50, 50] m (positions are in metres: if this is 2000 mm, write 2)",
+            "--sender-m: component 3 = 2000 is outside the accepted range [-50, 50] m (positions are in metres: if this is 2000 mm, write 2)",
         ),
         // A microphone at the sender: the ray has no length.
         (base(&["--sender", "1.5,0.149,0"], mics_s), "\"M1\""),
@@ -570,7 +570,7 @@ fn fit_bad_input_fails_with_status_1_naming_the_file_or_field() {
     lines[4] = cells.join(",");
     let bad = dir.join("bad-tof.csv");
     std::fs::write(&bad, lines.join("\n") + "\n").unwrap();
-    check(fit(&bad, geo_s, &[]), &["bad-tof.csv", "line 5", "S1M3"]);
+    check(fit(&bad, geo_s, &[]), &["bad-tof.csv:5:", ": S1M3: "]);
     // Too short: 100 samples.
     let short = dir.join("short.csv");
     std::fs::write(

@@ -67,7 +67,7 @@ pub enum InstallationError {
     /// The microphones lie on one plane and nothing chooses between the mirror fixes.
     #[error(
         "the {microphones} microphones of {mics_file} lie on one plane, so every fix has a \
-         mirror image on the other side of it; give --initial-guess X,Y,Z (a point on the \
+         mirror image on the other side of it; give --initial-guess-m X,Y,Z (a point on the \
          sender's side), --reference REF.toml or --joints FILE"
     )]
     CoplanarMicrophones {
@@ -113,7 +113,7 @@ pub enum InstallationError {
     },
     /// A record repeats the time of the sender's previous record.
     #[error(
-        "{source_name}: line {line}, column {column}, field {field}: time {time_s} s repeats \
+        "{source_name}:{line}:{column}: {field}: time {time_s} s repeats \
          the time of the previous record of the same sender (a duplicated record?); accepted: \
          a later time (--skip-invalid skips such records)"
     )]
@@ -132,7 +132,7 @@ pub enum InstallationError {
     /// A sample falls on the same filter tick as the previous one (the sample period is
     /// longer than the data's).
     #[error(
-        "{source_name}: line {line}, field time_s: time {} s is {} s after the previous sample \
+        "{source_name}:{line}: time_s: time {} s is {} s after the previous sample \
          of the moving sender ({} s) and falls on the same filter tick{} (tick = round((time_s \
          - t0) / Ts) with --sample-period-s {sample_period_s} s): each sample must fall on a \
          later tick; give the data's sample period (--sample-period-s {}) or --skip-invalid to \
@@ -177,7 +177,7 @@ pub enum InstallationError {
         error: IngestError,
     },
     /// A row of the joints file puts the robot outside its workspace.
-    #[error("{file}: line {line}: {error}")]
+    #[error("{file}:{line}: {error}")]
     Joints {
         /// The joints file.
         file: String,

@@ -8,6 +8,10 @@ use ultrapose_ingest::SkipCounts;
 
 use crate::text::{Secs, round_step};
 
+/// A warning about single samples ([`TrackWarning::JointsInconsistent`]) is given for the
+/// first this many samples; the summary counts them all.
+pub const SAMPLE_WARNINGS_GIVEN: u64 = 10;
+
 /// Why no sample was tracked (see [`TrackWarning::NothingTracked`]).
 #[derive(Debug, Clone, PartialEq)]
 #[non_exhaustive]
@@ -23,6 +27,13 @@ pub enum NothingTracked {
     OnlyReferences,
     /// No record of the moving sender was usable.
     NoneUsable,
+    /// Every record was refused as invalid (and skipped).
+    AllRefused {
+        /// Records refused.
+        refused: u64,
+        /// The last refused record: its line and the problem's kind.
+        last: Option<(u64, &'static str)>,
+    },
 }
 
 /// What happened to an excluded microphone after its exclusion.
@@ -95,7 +106,8 @@ pub enum TrackWarning {
     },
     /// A measured position is far (more than
     /// [`crate::tracking::JOINTS_INCONSISTENT_M`]) from the joints' nominal one: the joints
-    /// do not belong to the measurements (given once, at the first such sample).
+    /// do not belong to the measurements (given for the first [`SAMPLE_WARNINGS_GIVEN`] such
+    /// samples).
     JointsInconsistent {
         /// The recording.
         source: String,
@@ -380,7 +392,7 @@ impl std::fmt::Display for TrackWarning {
                 error_m: e,
             } => write!(
                 f,
-                "{source}: line {line}: the measured position is {:.1} mm from the nominal \
+                "{source}:{line}: the measured position is {:.1} mm from the nominal \
                  position of --joints {joints_file} (kinematic error ({:.1}, {:.1}, {:.1}) mm; \
                  a calibration error is millimetres): the joints do not match the \
                  measurements (another run, a time offset, another robot?); such samples are \
@@ -410,9 +422,17 @@ impl std::fmt::Display for TrackWarning {
                 let seen_list = list_or_none(seen);
                 let why = match reason {
                     NothingTracked::NoRecords => format!("{name} has no records"),
+                    NothingTracked::AllRefused { refused, last } => format!(
+                        "all {refused} records of {name} were refused by --skip-invalid{}",
+                        last.map_or(String::new(), |(line, kind)| format!(
+                            " (the last: {name}:{line}: {kind}; the counts by kind are in the \
+                             summary)"
+                        ))
+                    ),
                     NothingTracked::SenderAbsent { sender: want } => format!(
                         "--sender {want} does not appear in {name} (senders seen: \
-                         {seen_list}); pass one of them"
+                         {seen_list}); pass one of them{}",
+                        ultrapose_input::did_you_mean(want, seen.iter().map(String::as_str))
                     ),
                     NothingTracked::OnlyReferences => format!(
                         "every record of {name} is of a reference sender of \
@@ -547,7 +567,7 @@ impl std::fmt::Display for TrackWarning {
                 "{source}: {lines} lines (from line {line}, time {} s, to line {last_line}) \
                  rest on a fix from microphones on one plane ({} not used): its mirror image \
                  across that plane, ({:.4}, {:.4}, {:.4}) m for the first, fits the readings as \
-                 well as ({:.4}, {:.4}, {:.4}) m; the prior (--initial-guess, else the first \
+                 well as ({:.4}, {:.4}, {:.4}) m; the prior (--initial-guess-m, else the first \
                  reference sender, else the microphones' centroid) chose; flag \
                  mirror_ambiguous, field mirror_m",
                 Secs(*time_s),

@@ -19,10 +19,10 @@ use crate::output_file::{OutputFile, check_not_an_input};
 /// Arguments of `ultrapose locate`.
 #[derive(Debug, clap::Args)]
 #[command(after_help = "Examples:\n  \
-    ultrapose locate --mics mics.toml --tof tof.csv\n  \
-    ultrapose locate --mics mics.toml --tof tof.csv --out positions.csv --prior 0.5,0.149,0\n\n\
+    ultrapose locate --mics mics.toml --input tof.csv\n  \
+    ultrapose locate --mics mics.toml --input tof.csv --out positions.csv --initial-guess-m 0.5,0.149,0\n\n\
     Each row of TOF.csv gives one fix: the linear solution (1.2) for >= 4 non-coplanar\n\
-    microphones (else the two-solution planar case, chosen by the prior: --prior for the first\n\
+    microphones (else the two-solution planar case, chosen by the prior: --initial-guess-m for the first\n\
     fix, then the previous fix), refined by weighted least squares with its covariance (7.4).\n\
     Rows that cannot be fixed are written with empty position cells and a status. A fix whose\n\
     chi-square is implausible for its degrees of freedom (p-value below 1e-6: a gross outlier,\n\
@@ -39,14 +39,18 @@ pub struct LocateArgs {
     #[arg(long, value_name = "MICS.toml")]
     mics: PathBuf,
     /// TOF samples (CSV: a time column then one column per microphone name, seconds).
-    #[arg(long, value_name = "TOF.csv")]
+    #[arg(long = "input", alias = "tof", value_name = "TOF.csv")]
     tof: PathBuf,
     /// Write the fixes here (written atomically); default: standard output.
     #[arg(long, value_name = "POSITIONS.csv")]
     out: Option<PathBuf>,
     /// Prior sender position x,y,z (m) for the first fix: it chooses between the mirror
     /// solutions of coplanar microphones (later rows use the previous fix).
-    #[arg(long, visible_alias = "initial-guess", value_name = "X,Y,Z")]
+    #[arg(
+        long = "initial-guess-m",
+        aliases = ["prior", "initial-guess"],
+        value_name = "X,Y,Z"
+    )]
     prior: Option<String>,
     /// For an inconsistent fix whose likely outlier is identified (5 or more readings; the one
     /// reading whose removal makes the fix consistent, or whose refit's chi-square is 6 below
@@ -248,12 +252,12 @@ pub fn run(args: LocateArgs) -> Result<()> {
         check_not_an_input(
             "--out",
             out,
-            &[("--mics", &args.mics), ("--tof", &args.tof)],
+            &[("--mics", &args.mics), ("--input", &args.tof)],
         )?;
     }
     let mics = read_mics(&args.mics)?;
     let mut prior = match &args.prior {
-        Some(t) => Some(parse_position(t, "--prior")?),
+        Some(t) => Some(parse_position(t, "--initial-guess-m")?),
         None => None,
     };
     // TOF.csv is read by ultrapose_ingest::setup::TofReader: every error names the file, the
@@ -358,7 +362,7 @@ pub fn run(args: LocateArgs) -> Result<()> {
                         Some((i, f, t)) => {
                             if dropped_warnings.show() {
                                 errln!(
-                                    "{}: line {line}: outlier dropped: the reading of microphone {} \
+                                    "{}:{line}: outlier dropped: the reading of microphone {} \
                                  (the fix with it: {}); the fix without it is written (chi-square \
                                  {:.3} on {}, p-value {:.1e})",
                                     args.tof.display(),
@@ -379,7 +383,7 @@ pub fn run(args: LocateArgs) -> Result<()> {
                             status = "inconsistent";
                             if inconsistent_warnings.show() {
                                 errln!(
-                                    "{}: line {line}: inconsistent fix: {}",
+                                    "{}:{line}: inconsistent fix: {}",
                                     args.tof.display(),
                                     describe(&mics.names, &bad, &check)
                                 );
@@ -424,7 +428,7 @@ pub fn run(args: LocateArgs) -> Result<()> {
                 row.push(status_of(&e).into());
                 out.write_record(&row).context(writing.clone())?;
                 if failed_warnings.show() {
-                    errln!("{}: line {line}: no fix: {e}", args.tof.display());
+                    errln!("{}:{line}: no fix: {e}", args.tof.display());
                 }
                 failed += 1;
                 if matches!(
@@ -438,18 +442,22 @@ pub fn run(args: LocateArgs) -> Result<()> {
         }
     }
     for w in [&dropped_warnings, &inconsistent_warnings, &failed_warnings] {
-        if let Some(text) = w.finish() {
-            errln!("{}: {text}", args.tof.display());
-        }
+        w.print_finish(&args.tof.display().to_string());
     }
     if ok == 0 && failed > 0 {
         let hint = if ambiguous > 0 && prior.is_none() {
-            "; with 3 microphones (or coplanar ones) give --prior X,Y,Z to choose between the two mirror solutions"
+            "; with 3 microphones (or coplanar ones) give --initial-guess-m X,Y,Z to choose between the two mirror solutions"
         } else {
             ""
         };
         bail!(
             "{}: none of the {failed} rows could be fixed (reasons above){hint}; nothing written",
+            args.tof.display()
+        );
+    }
+    if ok == 0 {
+        bail!(
+            "{}: no fix: the file has no data rows (only its header); nothing written",
             args.tof.display()
         );
     }
@@ -476,10 +484,8 @@ pub fn run(args: LocateArgs) -> Result<()> {
         Sink::File(f) => {
             f.finish()?;
             if let Some(path) = &args.out {
-                errln!(
-                    "{ok} fixes, {failed} rows without a fix -> {}",
-                    path.display()
-                );
+                errln!("{ok} fixes, {failed} rows without a fix");
+                crate::output_file::report_written(path);
             }
         }
         Sink::Stdout(mut o) => o.flush().context(writing)?,
@@ -615,20 +621,20 @@ mod tests {
         let e = run_on("bad-cell.csv", "time_s,M1,M2\n0,1e-3,x\n");
         assert!(
             e.ends_with(
-                "bad-cell.csv: line 2, column M2 (character 8): \"x\" is not a number; accepted: a TOF in seconds in [0, 1), or an empty cell for a missing reading"
+                "bad-cell.csv:2:8: M2: \"x\" is not a number; accepted: a TOF in seconds in [0, 1), or an empty cell for a missing reading"
             ),
             "{e}"
         );
         let e = run_on("ms.csv", "time_s,M1\n0,2.9\n");
         assert!(
-            e.contains("line 2, column M1") && e.contains("2.9 ms"),
+            e.contains("ms.csv:2:3: M1: ") && e.contains("2.9 ms"),
             "{e}"
         );
         // An unknown microphone: the message names the TOF file, the line, the column and
         // the microphone file given with --mics (not the format's name).
         let e = run_on("unknown.csv", "time_s,M1,M7\n");
         let expected = format!(
-            "unknown.csv: line 1, column M7 (character 11): header column 3 \"M7\" is not a microphone of {}; accepted: the microphone names M1, M2, M3, M4",
+            "unknown.csv:1:11: M7: header column 3 \"M7\" is not a microphone of {}; accepted: the microphone names M1, M2, M3, M4",
             mics.display()
         );
         assert!(e.ends_with(&expected), "{e}");
@@ -637,7 +643,7 @@ mod tests {
         assert!(e.contains("\"NaN\" is not finite"), "{e}");
         let e = run_on("one-column.csv", "time_s\n");
         assert!(
-            e.contains("one-column.csv: line 1, column after time_s (character 7): missing"),
+            e.contains("one-column.csv:1:7: after time_s: missing"),
             "{e}"
         );
         let e = run(LocateArgs {

@@ -44,6 +44,11 @@ pub struct MonteCarloArgs {
 #[derive(Debug, Subcommand)]
 enum MonteCarloCommand {
     /// Combine shard result files (from --shard ... --out) into the result of the whole sweep.
+    #[command(after_help = "Examples:\n  \
+        ultrapose montecarlo merge shard1.json shard2.json shard3.json\n  \
+        ultrapose montecarlo merge shard*.json --out all.json --json\n\n\
+        The shards must come from the same scenario and run count; the merge equals the\n\
+        single-process run bit for bit.")]
     Merge {
         /// Shard result files.
         #[arg(required = true)]
@@ -184,7 +189,8 @@ fn sweep(args: RunArgs) -> Result<()> {
         check_not_an_input("--out", out, &[("SCENARIO", scenario)])?;
     }
     if let Some(name) = args.preset.as_deref().filter(|n| n.starts_with("ekf-")) {
-        let mut config = open_loop_preset(name)?;
+        let mut config = open_loop_preset(name)
+            .map_err(|e| crate::commands::simulate::unknown_preset(name, e))?;
         if let Some(c) = args.realization_covariance {
             config.realization_covariance = c.into();
         }
@@ -192,7 +198,9 @@ fn sweep(args: RunArgs) -> Result<()> {
     }
     let mut scenario: Scenario = match (&args.scenario, &args.preset) {
         (Some(path), _) => load_scenario(path)?,
-        (None, Some(name)) => preset(name)?,
+        (None, Some(name)) => {
+            preset(name).map_err(|e| crate::commands::simulate::unknown_preset(name, e))?
+        }
         (None, None) => bail!("give a scenario file or --preset NAME"),
     };
     if let Some(c) = args.realization_covariance {
@@ -275,6 +283,7 @@ where
     };
     if let Some(path) = &args.out {
         write_atomically(path, result.to_file_json()?.as_bytes())?;
+        crate::output_file::report_written(path);
     }
     if args.shard.is_some() && args.out.is_none() {
         errln!("note: a shard's result is only useful with --out FILE, to merge later");
@@ -299,6 +308,7 @@ fn merge(files: &[PathBuf], out: Option<&PathBuf>, json: bool) -> Result<()> {
     let merged = MonteCarloResult::merge(parts)?;
     if let Some(path) = out {
         write_atomically(path, merged.to_file_json()?.as_bytes())?;
+        crate::output_file::report_written(path);
     }
     report(&merged, json, false)
 }

@@ -22,6 +22,9 @@ use ultrapose_sim::SensorRecording;
 use crate::commands::locate::write_atomically;
 use crate::output_file::OutputDir;
 
+/// The output of the README's track command, written into the recording directory.
+pub const TRACKED_FILE: &str = "track.jsonl";
+
 /// The files a recording writes.
 pub const RECORDING_FILES: &[&str] = &[
     "mics.toml",
@@ -68,7 +71,7 @@ pub fn track_command(dir: &Path, rec: &SensorRecording, ctx: &RecordContext<'_>)
     if ctx.compensated {
         cmd.push_str(" --compensate");
     }
-    let _ = write!(cmd, " --out {d}/track.jsonl");
+    let _ = write!(cmd, " --out {d}/{TRACKED_FILE}");
     cmd
 }
 
@@ -78,9 +81,19 @@ pub fn track_command(dir: &Path, rec: &SensorRecording, ctx: &RecordContext<'_>)
 /// The directory cannot be created or a file cannot be written.
 pub fn write_recording(dir: &Path, rec: &SensorRecording, ctx: &RecordContext<'_>) -> Result<()> {
     // One set: the old recording or this one, never a mix (a stale joints.csv of an earlier
-    // recording with joints goes with the old set).
-    let out = OutputDir::create(dir, |name| RECORDING_FILES.contains(&name))
-        .context("the recording directory")?;
+    // recording with joints goes with the old set). The old README's track command wrote
+    // [`TRACKED_FILE`] into the directory: it tracked the old recording and goes with it, so
+    // that recording again into the same directory (docs/workflow.md run twice) works.
+    let out = OutputDir::create(dir, |name| {
+        RECORDING_FILES.contains(&name) || name == TRACKED_FILE
+    })
+    .context("the recording directory")?;
+    if dir.join(TRACKED_FILE).is_file() {
+        errln!(
+            "note: {} tracked the previous recording: it is replaced with it",
+            dir.join(TRACKED_FILE).display()
+        );
+    }
     let names: Vec<String> = (1..=rec.microphones_m().len())
         .map(|i| format!("M{i}"))
         .collect();

@@ -17,7 +17,7 @@ use nalgebra::Point3;
 use ultrapose_ingest::setup::References;
 use ultrapose_ingest::{Format, MeasurementSource, PrototypeReader};
 use ultrapose_installation::tracking::{Joints, Measurements, TrackingOptions, TrackingRun};
-use ultrapose_installation::{Installation, RoomNoise};
+use ultrapose_installation::{Installation, RoomNoise, TrackWarning};
 
 use super::locate::{Mics, read_mics};
 use crate::output::parse_vector;
@@ -88,7 +88,11 @@ pub struct TrackArgs {
     /// used even when this is given), else the first reference sender of --reference, else
     /// (microphones that are not coplanar) the microphones' centroid; coplanar microphones
     /// without any of these are refused.
-    #[arg(long, visible_alias = "prior", value_name = "X,Y,Z")]
+    #[arg(
+        long = "initial-guess-m",
+        aliases = ["prior", "initial-guess"],
+        value_name = "X,Y,Z"
+    )]
     initial_guess: Option<String>,
     /// Compensate the moving sender's turbulence with the reference filter's estimates
     /// (Sec. 7.2.4; needs --reference).
@@ -224,7 +228,7 @@ fn installation_and_options(args: &TrackArgs) -> Result<(Installation, TrackingO
     };
     installation.check_options(&options)?;
     if let Some(t) = &args.initial_guess {
-        let v = parse_vector(t, 3, "--initial-guess")?;
+        let v = parse_vector(t, 3, "--initial-guess-m")?;
         options.initial_guess_m = Some(Point3::new(v[0], v[1], v[2]));
     }
     if let Some(p) = &args.noise_model {
@@ -304,6 +308,9 @@ pub fn run(args: TrackArgs) -> Result<()> {
     )?;
     let mut sink = Sink::open(args.out.as_deref(), streaming)?;
     let mut skip_warnings = crate::output::SkipWarnings::new(crate::output::SKIP_REPORT_INTERVAL);
+    let mut joints_warnings = crate::output::RepeatedWarnings::capped(
+        "samples far from the nominal position of --joints",
+    );
     let mut line = Vec::with_capacity(512);
     let result = (|| -> Result<()> {
         loop {
@@ -315,25 +322,55 @@ pub fn run(args: TrackArgs) -> Result<()> {
                     true
                 }
                 Some(Err(e)) => {
-                    report(&mut run, &mut skip_warnings);
+                    report(&mut run, &mut skip_warnings, &mut joints_warnings);
                     return Err(e.into());
                 }
                 None => false,
             };
-            report(&mut run, &mut skip_warnings);
+            report(&mut run, &mut skip_warnings, &mut joints_warnings);
             if !written {
                 return Ok(());
             }
             sink.write_line(&line)?;
         }
     })();
+    // The samples far from the joints' nominal position: the library warns about the first
+    // few, the summary counts them all.
+    let far = run.summary().joints_inconsistent.unwrap_or(0);
+    if far > joints_warnings.count() {
+        for _ in joints_warnings.count()..far {
+            joints_warnings.show();
+        }
+        joints_warnings.print_finish(run.source_name());
+    }
     match result {
+        Ok(()) if run.summary().samples == 0 => {
+            // Nothing tracked: a failure, with the reason, and no empty output file left.
+            sink.abandon();
+            errln!(
+                "{}",
+                serde_json::json!({ "summary": serde_json::to_value(run.summary())? })
+            );
+            let why = run
+                .summary()
+                .warnings
+                .iter()
+                .find_map(|w| match w {
+                    TrackWarning::NothingTracked { .. } => Some(w.to_string()),
+                    _ => None,
+                })
+                .unwrap_or_else(|| "no sample was tracked: no record of the moving sender".into());
+            bail!("{why}")
+        }
         Ok(()) => {
             sink.finish()?;
             errln!(
                 "{}",
                 serde_json::json!({ "summary": serde_json::to_value(run.summary())? })
             );
+            if let Some(p) = args.out.as_deref().filter(|p| *p != "-") {
+                crate::output_file::report_written(Path::new(p));
+            }
             Ok(())
         }
         Err(e) => {
@@ -345,9 +382,17 @@ pub fn run(args: TrackArgs) -> Result<()> {
 
 /// Prints the warnings of the run so far: records skipped as invalid (the first at once,
 /// then a count at most every few seconds), then the run's own.
-fn report(run: &mut TrackingRun<'_>, skip_warnings: &mut crate::output::SkipWarnings) {
+fn report(
+    run: &mut TrackingRun<'_>,
+    skip_warnings: &mut crate::output::SkipWarnings,
+    joints_warnings: &mut crate::output::RepeatedWarnings,
+) {
     skip_warnings.update(run.source_name(), run.skipped_so_far());
     for w in run.take_warnings() {
-        errln!("warning: {w}");
+        if matches!(w, TrackWarning::JointsInconsistent { .. }) {
+            joints_warnings.warn(format_args!("{w}"));
+        } else {
+            errln!("warning: {w}");
+        }
     }
 }

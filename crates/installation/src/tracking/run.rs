@@ -597,7 +597,7 @@ impl<'a> TrackingRun<'a> {
                 self.tracker
                     .push_reference(j, time_s, &self.reference_tof)
                     .map_err(|error| InstallationError::Refused {
-                        place: format!("{}: line {line}", self.source.source_name()),
+                        place: format!("{}:{line}", self.source.source_name()),
                         error,
                     })?;
                 continue;
@@ -641,10 +641,7 @@ impl<'a> TrackingRun<'a> {
             {
                 self.tracker.set_air_temperature(t).map_err(|error| {
                     InstallationError::Refused {
-                        place: format!(
-                            "{}: line {line}, field temperature_c",
-                            self.source.source_name()
-                        ),
+                        place: format!("{}:{line}: temperature_c", self.source.source_name()),
                         error,
                     }
                 })?;
@@ -706,7 +703,7 @@ impl<'a> TrackingRun<'a> {
                         });
                     }
                     return Err(InstallationError::Refused {
-                        place: format!("{}: line {line}, field time_s", self.source.source_name()),
+                        place: format!("{}:{line}: time_s", self.source.source_name()),
                         error: e,
                     });
                 }
@@ -753,7 +750,17 @@ impl<'a> TrackingRun<'a> {
         let seen = self.source.senders();
         let s = &self.summary;
         if s.samples == 0 {
+            let skipped = self.source.skipped();
+            let refused = skipped.total();
+            let all_refused = refused > 0
+                && s.reference_samples == 0
+                && s.other_sender_samples == 0
+                && s.skipped_not_advancing == 0;
             let reason = match (&self.options.sender, self.refs.as_ref()) {
+                _ if all_refused => NothingTracked::AllRefused {
+                    refused,
+                    last: skipped.last.map(|at| (at.line, at.kind)),
+                },
                 _ if seen.is_empty() => NothingTracked::NoRecords,
                 (Some(want), _) if !seen.iter().any(|x| x == want) => {
                     NothingTracked::SenderAbsent {
@@ -1060,7 +1067,7 @@ impl<'a> TrackingRun<'a> {
         let joints_inconsistent = too_far.is_some();
         if let Some(e) = too_far {
             let count = self.summary.joints_inconsistent.get_or_insert(0);
-            if *count == 0 {
+            if *count < crate::warnings::SAMPLE_WARNINGS_GIVEN {
                 self.pending.push(TrackWarning::JointsInconsistent {
                     source: self.source.source_name().to_string(),
                     line,
