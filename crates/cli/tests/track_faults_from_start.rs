@@ -9,7 +9,9 @@
 //! Bounds: with `--joints` M2 is excluded from the first line on and the error is the
 //! simulated estimator's (0.08 mm RMS; bound 0.2 mm RMS), each line's error within five
 //! standard deviations of its `covariance_m2` (NEES below 25); without the joints every
-//! line says its start is inconsistent (flag `inconsistent_start`).
+//! line says its start is inconsistent (flag `inconsistent_start`), and its `covariance_m2`
+//! spans the candidate fixes, so the 113 mm error is within five standard deviations too
+//! (before, 1470 of 1476 lines had a NEES of 25 or more).
 
 mod common;
 
@@ -136,8 +138,8 @@ fn an_echo_from_the_first_sample_is_excluded_with_the_joints_and_flagged_without
     assert_eq!(with.with.get("excluded M2"), Some(&with.lines));
     assert!(with.rms_mm < 0.2, "{} mm", with.rms_mm);
     assert_eq!(with.nees25, 0);
-    // Without the joints (and their q_a): which of the four lies is not known, and every
-    // line says so.
+    // Without the joints (and their q_a): which of the four lies is not known, every line
+    // says so, and its covariance covers the error.
     let mut plain: Vec<&str> = Vec::new();
     let mut skip = false;
     for a in &args {
@@ -164,5 +166,6 @@ fn an_echo_from_the_first_sample_is_excluded_with_the_joints_and_flagged_without
         without.with.get("inconsistent_start"),
         Some(&without.tracked)
     );
+    assert_eq!(without.nees25, 0, "{} lines", without.tracked);
     let _ = std::fs::remove_dir_all(&dir);
 }

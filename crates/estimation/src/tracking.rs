@@ -505,7 +505,9 @@ pub struct TrackOutput {
     /// last sample with three is kept. Equal to [`Self::position_covariance_m2`] plus that
     /// part, plus with reference senders, on samples flagged about the air
     /// ([`Self::atmosphere`]), the part of the atmosphere's uncertainty beyond its steady state
-    /// ([`crate::UltrasoundEstimator::atmosphere_position_covariance_m2`]); zero while
+    /// ([`crate::UltrasoundEstimator::atmosphere_position_covariance_m2`]), plus after an
+    /// inconsistent start ([`Self::inconsistent_start`]) the spread of the candidate static
+    /// fixes (all readings, and each left out in turn) about the estimate; zero while
     /// [`TrackStatus::Initializing`].
     pub error_covariance_m2: Matrix3<f64>,
     /// The share of the EKF's measurement variance taken as slow in
@@ -572,7 +574,9 @@ pub struct TrackOutput {
     /// The tracker started (at this fix or earlier) from fixes whose readings disagreed
     /// ([`INCONSISTENT_FIXES_SKIPPED`] in a row with no single reading to blame): the TOF
     /// model does not fit (air temperature, microphone positions); the measurement noise
-    /// is taken [`Tracker::noise_scale`] times larger.
+    /// is taken [`Tracker::noise_scale`] times larger, and [`Self::error_covariance_m2`]
+    /// spans the candidate fixes of the readings (all of them: the model is off; each left
+    /// out in turn: that reading is off), as nothing has told which is right.
     pub inconsistent_start: bool,
     /// The readings of this sample disagree with each other (the chi-square test of their
     /// static fix) while the filter is too uncertain to gate them
@@ -1005,6 +1009,10 @@ pub struct Tracker {
     /// Measurement noise scale (1, or more after an inconsistent start).
     noise_scale: f64,
     inconsistent_start: bool,
+    /// The ambiguity of an inconsistent start ([`Tracker::start_ambiguity_m2`]): the readings
+    /// it is computed from (preallocated) and the last one computed (m^2).
+    ambiguity_work: Vec<Option<f64>>,
+    ambiguity_last: Matrix3<f64>,
     /// Whether the microphones of the installation all lie on one plane.
     coplanar_installation: bool,
     /// The error covariance's slow noise (TrackOutput::error_covariance_m2): the rays'
@@ -1118,6 +1126,8 @@ impl Tracker {
             mirror_plane: None,
             noise_scale: 1.0,
             inconsistent_start: false,
+            ambiguity_work: vec![None; m],
+            ambiguity_last: Matrix3::zeros(),
             coplanar_installation,
             slow_rho: vec![0.0; m * m],
             slow_at: None,
@@ -2137,6 +2147,9 @@ impl Tracker {
                 .est
                 .atmosphere_position_covariance_m2(&out.position_m, used);
         }
+        if self.inconsistent_start {
+            out.error_covariance_m2 += self.start_ambiguity_m2(input.tof_s, out.position_m);
+        }
         out.slow_noise_fraction = f;
         out.degraded_observability = accepted < 3;
         out.unverified = accepted <= 3 && self.excluded.iter().any(|e| *e);
@@ -2265,6 +2278,67 @@ impl Tracker {
         };
         let pe = pf * (1.0 - removed) + self.slow_last;
         Ok(((pe + pe.transpose()) * 0.5, f))
+    }
+
+    /// The ambiguity of an inconsistent start ([`TrackOutput::inconsistent_start`]), m^2,
+    /// added to [`TrackOutput::error_covariance_m2`]: the readings disagree and nothing told
+    /// which one lies, so the truth is near one of the candidate static fixes of the present
+    /// readings (`tof_s`, usable and not excluded, four or more): the fix of all of them (the
+    /// model is off, e.g. the air) or one of the leave-one-out fixes (one reading is off by
+    /// an echo or a carrier slip). With `d_c` each candidate's distance from the estimate `y`
+    /// (m) and `P_c` the largest of their covariances (at the unscaled fix noise
+    /// [`TrackerConfig::fix_tof_std_s`]):
+    ///
+    /// `A = sum_c d_c d_c^T + P_c`,
+    ///
+    /// so that each candidate is within one standard deviation of `A` (`d_c^T A^-1 d_c < 1`).
+    /// The EKF's covariance, with the noise scaled to the disagreement, averages the bias of
+    /// a wrong reading as if it were white noise and covers a candidate only while the
+    /// candidates agree. With fewer than four readings the last `A` is kept; once the
+    /// readings agree the candidates meet at the estimate and `A` shrinks to the fix's
+    /// covariance. Does not allocate.
+    fn start_ambiguity_m2(&mut self, tof_s: &[Option<f64>], y: Point3<f64>) -> Matrix3<f64> {
+        let m = self.n_channels();
+        let mut work = std::mem::take(&mut self.ambiguity_work);
+        let mut scratch = std::mem::take(&mut self.scratch);
+        for i in 0..m {
+            work[i] = usable(tof_s[i]).filter(|_| !self.excluded[i]);
+        }
+        if work.iter().filter(|t| t.is_some()).count() >= 4 {
+            let mut ctx = self.fix_context(Some(y));
+            ctx.sigma_s = self.config.fix_tof_std_s;
+            let mut spread = Matrix3::zeros();
+            let mut widest = Matrix3::zeros();
+            let mut candidates = 0;
+            let mut add = |f: Fix| {
+                let d = f.position_m - y;
+                spread += d * d.transpose();
+                if f.covariance_m2.trace() > widest.trace() {
+                    widest = f.covariance_m2;
+                }
+                candidates += 1;
+            };
+            if let Some(f) = ctx.locate(&work, Some(y)) {
+                add(f);
+            }
+            for i in 0..m {
+                if work[i].is_none() {
+                    continue;
+                }
+                scratch.copy_from_slice(&work);
+                scratch[i] = None;
+                if let Some(f) = ctx.locate(&scratch, Some(y)) {
+                    add(f);
+                }
+            }
+            let a = spread + widest;
+            if candidates > 0 && a.iter().all(|v| v.is_finite()) {
+                self.ambiguity_last = (a + a.transpose()) * 0.5;
+            }
+        }
+        self.ambiguity_work = work;
+        self.scratch = scratch;
+        self.ambiguity_last
     }
 
     /// The slow share of the turbulence part of the EKF's noise: 1 for a model whose

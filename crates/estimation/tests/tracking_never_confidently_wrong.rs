@@ -118,7 +118,11 @@ fn max_error(r: &[(TrackOutput, Point3<f64>)]) -> f64 {
 /// millimetres from the sender) can: M2 is excluded at the first fix, the error stays below
 /// 0.6 mm (four or five channels of 0.2 us give about 0.1 mm per axis) and within its
 /// covariance. Before, the tracker started on all four with the noise scaled up: about
-/// 120 mm off.
+/// 120 mm off. Without the joints it still starts on all four (an inconsistent start,
+/// flagged), about 110 mm off, and its stated covariance spans the candidate fixes: NEES
+/// below 25 in every sample (0.8 at most; 8.8 with the scaled noise alone on this white
+/// noise: the recordings of crates/sim/tests/faults_from_start.rs, with turbulence, are
+/// where the scaled noise alone failed).
 #[test]
 fn the_nominal_position_tells_which_reading_lies_at_the_first_fix() {
     let r = run(300, true, |_, i, t| {
@@ -144,6 +148,18 @@ fn the_nominal_position_tells_which_reading_lies_at_the_first_fix() {
         r.iter()
             .all(|(o, _)| o.status == TrackStatus::Initializing || flagged(o))
     );
+    let tracked: Vec<_> = r
+        .iter()
+        .filter(|(o, _)| o.status != TrackStatus::Initializing)
+        .collect();
+    assert!(tracked.len() > 250, "{}", tracked.len());
+    assert!(tracked.iter().all(|(o, _)| o.inconsistent_start));
+    let worst = tracked.iter().map(|(o, y)| nees(o, y)).fold(0.0, f64::max);
+    println!(
+        "without the joints: max error {} m, worst NEES {worst}",
+        max_error(&r)
+    );
+    assert!(worst < 25.0, "NEES {worst}");
 }
 
 /// An echo of 370 us on M2 while M4 is blocked (from 1 s; the echo from 1.5 s to 5 s, M4

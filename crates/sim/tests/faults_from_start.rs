@@ -60,6 +60,10 @@ struct Tracked {
     /// Samples flagged (see the module docs), and those whose NEES is 25 or more.
     flagged: usize,
     flagged_nees25: usize,
+    /// The worst NEES of a flagged sample, and the largest stated error STD (root of the
+    /// covariance's trace) of a tracked sample, mm.
+    flagged_worst_nees: f64,
+    max_std_mm: f64,
     /// Channels excluded at the first tracked sample and at the end.
     first_excluded_mask: u64,
     excluded_mask: u64,
@@ -106,6 +110,8 @@ fn track(sim: &Simulation, rec: &SensorRecording, joints: bool) -> Tracked {
         worst_nees: 0.0,
         flagged: 0,
         flagged_nees25: 0,
+        flagged_worst_nees: 0.0,
+        max_std_mm: 0.0,
         first_excluded_mask: 0,
         excluded_mask: 0,
     };
@@ -133,9 +139,11 @@ fn track(sim: &Simulation, rec: &SensorRecording, joints: bool) -> Tracked {
         sum2 += e_mm * e_mm;
         t.max_mm = t.max_mm.max(e_mm);
         let n_all = nees(&o, &s.true_position_m);
+        t.max_std_mm = t.max_std_mm.max(o.error_covariance_m2.trace().sqrt() * 1e3);
         if flagged(&o) {
             t.flagged += 1;
             t.flagged_nees25 += usize::from(n_all >= 25.0);
+            t.flagged_worst_nees = t.flagged_worst_nees.max(n_all);
         } else {
             let n = nees(&o, &s.true_position_m);
             t.worst_nees = t.worst_nees.max(n);
@@ -203,7 +211,10 @@ fn without_faults_nothing_is_flagged_and_the_covariance_covers_the_error() {
 /// the first fix on and the error is the simulated estimator's (0.08 mm RMS; bound 0.2 mm
 /// RMS, 0.5 mm at most), its covariance covering it in every sample. Before, `track
 /// --joints` started from the four readings with their noise scaled up: 113 mm RMS.
-/// Without the joints nothing tells: every sample is flagged (an inconsistent start).
+/// Without the joints nothing tells: every sample is flagged (an inconsistent start), and its
+/// stated covariance spans the candidate fixes, so the 113 mm error stays within five
+/// standard deviations (NEES below 25 in every sample; before, 1470 of the 1476 samples
+/// were at 25 or more).
 #[test]
 fn an_echo_from_the_first_sample_is_told_apart_by_the_joints() {
     let (without, with, in_loop) = both("echo M2 370 us", &echo(2, 0.0, 31.0, 370e-6));
@@ -217,7 +228,11 @@ fn an_echo_from_the_first_sample_is_told_apart_by_the_joints() {
         "{with:?}"
     );
     assert_eq!(without.flagged, without.tracked, "{without:?}");
-    assert_eq!(without.overconfident, 0);
+    assert_eq!(
+        (without.overconfident, without.flagged_nees25),
+        (0, 0),
+        "{without:?}"
+    );
 }
 
 /// A slip of two carrier periods (50 us, 17 mm) on M3 for the whole run: with the joints M3
@@ -225,7 +240,10 @@ fn an_echo_from_the_first_sample_is_told_apart_by_the_joints() {
 /// which starts on all four readings, is 20 mm off. A one-period slip (8.6 mm) moves the
 /// wrong three-reading fixes only 8-15 mm from the nominal position, within what a
 /// kinematic error of millimetres allows: ambiguous, so every sample is flagged and the
-/// error stays that of the four readings together (bound 12 mm at most; 9.9 mm).
+/// error stays that of the four readings together (bound 12 mm at most; 9.9 mm). Flagged or
+/// not, every sample's error is within five standard deviations of its stated covariance
+/// (before, 261 and 1470 samples of the two slips without the joints and 1469 of the
+/// one-period slip with them had a NEES of 25 or more).
 #[test]
 fn a_slip_from_the_first_sample_is_excluded_or_flagged() {
     let (without, with, _) = both("slip M3 2 periods", &slip(3, 0.0, 31.0, 2));
@@ -240,12 +258,21 @@ fn a_slip_from_the_first_sample_is_excluded_or_flagged() {
         "{with:?}"
     );
     assert_eq!(
-        (without.flagged, without.overconfident),
-        (without.tracked, 0)
+        (
+            without.flagged,
+            without.overconfident,
+            without.flagged_nees25
+        ),
+        (without.tracked, 0, 0),
+        "{without:?}"
     );
     let (without, with, _) = both("slip M3 1 period", &slip(3, 0.0, 31.0, 1));
     for t in [&without, &with] {
-        assert_eq!((t.flagged, t.overconfident), (t.tracked, 0), "{t:?}");
+        assert_eq!(
+            (t.flagged, t.overconfident, t.flagged_nees25),
+            (t.tracked, 0, 0),
+            "{t:?}"
+        );
         assert!(t.max_mm < 12.0, "{t:?}");
     }
 }
