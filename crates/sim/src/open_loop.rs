@@ -155,6 +155,9 @@ use ultrapose_acoustics::tof::{inverse_velocity_tof, inverse_velocity_tof_gradie
 use ultrapose_estimation::EstimationError;
 use ultrapose_estimation::estimator::{EstimatorConfig, EstimatorInput, UltrasoundEstimator};
 use ultrapose_estimation::model::{QaRule, qa_from_bound, qa_from_rms};
+use ultrapose_estimation::tracking::{
+    TrackOutput, TrackStatus, Tracker, TrackerConfig, TrackerInput,
+};
 use ultrapose_kinematics::{Configuration, KinematicErrorParams, KinematicsError, Puma600};
 use ultrapose_turbulence::TurbulenceError;
 use ultrapose_turbulence::realize::{
@@ -469,6 +472,13 @@ impl SensorLayout {
 #[derive(Debug)]
 pub struct UltrasoundSensor {
     estimator: UltrasoundEstimator,
+    /// The estimators' parameters (for [`UltrasoundSensor::use_tracker`]).
+    estimator_config: EstimatorConfig,
+    /// With [`UltrasoundSensor::use_tracker`]: the tracker of `ultrapose track` in the loop
+    /// instead of `estimator`, its last output and scratch for its predicted TOFs.
+    tracker: Option<Box<Tracker>>,
+    last_track: Option<TrackOutput>,
+    tracker_prediction: Vec<Option<(f64, f64)>>,
     noise: PathNoise,
     white: WhiteNoise,
     white_rngs: Vec<ChaCha20Rng>,
@@ -654,7 +664,11 @@ impl UltrasoundSensor {
             });
         }
         Ok(Self {
-            estimator: UltrasoundEstimator::new(config.estimator)?,
+            estimator: UltrasoundEstimator::new(config.estimator.clone())?,
+            estimator_config: config.estimator,
+            tracker: None,
+            last_track: None,
+            tracker_prediction: vec![None; m],
             noise,
             white,
             white_rngs,
@@ -743,13 +757,48 @@ impl UltrasoundSensor {
         self.fault_counts
     }
 
-    /// The estimators (filter states, covariance, counts).
+    /// The estimators (filter states, covariance, counts): the tracker's with
+    /// [`Self::use_tracker`].
     pub fn estimator(&self) -> &UltrasoundEstimator {
-        &self.estimator
+        self.tracker
+            .as_deref()
+            .map_or(&self.estimator, Tracker::estimator)
     }
-    /// Mutable access to the estimators (e.g. to apply a position fix).
+    /// Mutable access to the estimators (e.g. to apply a position fix). With
+    /// [`Self::use_tracker`] these are not the ones in the loop (the tracker's are).
     pub fn estimator_mut(&mut self) -> &mut UltrasoundEstimator {
         &mut self.estimator
+    }
+
+    /// Puts the tracker of `ultrapose track` ([`Tracker`], with the robot's nominal
+    /// positions) in the loop instead of the bare estimators, from the next sample on (call
+    /// it before the first): its first fix, its channels' fault handling (screening,
+    /// exclusion and readmission of faulty channels, re-fixes) and its slip recovery prior
+    /// ([`Tracker::predicted_tof_with_std_s`]) replace the sensor's channel exclusion and the
+    /// bare EKF, and each sample's flags and error covariance are in
+    /// [`Self::last_track_output`]. The estimators' parameters are the sensor's; the
+    /// tracker's own are [`TrackerConfig::new`]'s, with the EKF's initial velocity STD (the
+    /// state is the kinematic error and its rate, as in the bare EKF).
+    ///
+    /// # Errors
+    /// As [`Tracker::new`].
+    pub fn use_tracker(&mut self) -> OpenLoopResult<()> {
+        let mut config = TrackerConfig::new(self.estimator_config.clone());
+        // The state is the kinematic error, whose rate is the EKF's prior (not a free
+        // sender's: TrackerConfig's default of 0.1 m/s).
+        config.initial_velocity_std_m_per_s =
+            self.estimator_config.ekf.initial_velocity_std_m_per_s;
+        let tracker = Tracker::new(config)?;
+        self.tracker = Some(Box::new(tracker));
+        self.last_track = None;
+        Ok(())
+    }
+
+    /// With [`Self::use_tracker`]: the tracker's output of the last sample (its flags, its
+    /// error covariance [`TrackOutput::error_covariance_m2`]); `None` without a tracker,
+    /// before the first sample and after an estimator error.
+    pub fn last_track_output(&self) -> Option<&TrackOutput> {
+        self.last_track.as_ref()
     }
     /// Samples at which the estimator reported an error.
     pub fn errors(&self) -> u64 {
@@ -1007,6 +1056,65 @@ impl UltrasoundSensor {
     }
 }
 
+impl UltrasoundSensor {
+    /// [`PositionMeasurement::measure`] with the tracker in the loop
+    /// ([`Self::use_tracker`]), after the readings of this sample were generated: slip
+    /// recovery with the tracker's prediction, then the tracker's step; `None` while it has
+    /// no first fix (no estimate yet) and on an error (counted).
+    fn measure_tracked(&mut self, input: &MeasurementInput) -> Option<Point3<f64>> {
+        let tracker = self.tracker.as_deref_mut()?;
+        if self.schedule.slip_recovery_period_s.is_some() && tracker.is_initialized() {
+            tracker.predicted_tof_with_std_s(
+                input.time_s,
+                Some(input.nominal_position),
+                &mut self.tracker_prediction,
+            );
+            for (t, p) in self.tof.iter_mut().zip(&self.tracker_prediction) {
+                if let (Some(z), Some((prior, std))) = (*t, *p) {
+                    *t = Some(
+                        self.schedule
+                            .recover_slip(z, prior, std, &mut self.fault_counts),
+                    );
+                }
+            }
+        }
+        // Readings of channels the tracker has excluded are withheld from its EKF (counted
+        // as the sensor's own exclusion counts them: excluded before this sample).
+        let excluded = self.last_track.map_or(0, |o| o.excluded_mask);
+        for (i, t) in self.tof.iter().enumerate().take(64) {
+            if excluded & (1 << i) != 0 && t.is_some_and(|v| v.is_finite() && v > 0.0) {
+                self.fault_counts.withheld += 1;
+            }
+        }
+        // The reference readings are generated on the estimators' reference ticks, which are
+        // the tracker's (tick 0 at time 0, the same period and phase).
+        let due = self.estimator.reference_due(input.tick);
+        let r = tracker.step(&TrackerInput {
+            time_s: input.time_s,
+            tof_s: &self.tof,
+            reference_tof_s: due.then_some(&self.reference_tof[..]),
+            nominal_m: Some(input.nominal_position),
+        });
+        let y = match r {
+            Ok(out) => {
+                self.atmosphere_log.note(input.time_s, &out.atmosphere);
+                self.last_track = Some(out);
+                (out.status != TrackStatus::Initializing).then_some(out.position_m)
+            }
+            Err(e) => {
+                self.errors += 1;
+                self.last_error = Some(e);
+                self.last_track = None;
+                None
+            }
+        };
+        if let Some(rec) = &mut self.recording {
+            rec.set_last_estimate(y);
+        }
+        y
+    }
+}
+
 impl PositionMeasurement for UltrasoundSensor {
     fn measure(&mut self, input: &MeasurementInput) -> Option<Point3<f64>> {
         self.generate(input);
@@ -1014,6 +1122,9 @@ impl PositionMeasurement for UltrasoundSensor {
         // not what the slip recovery of the simulated estimator made of them.
         if let Some(rec) = &mut self.recording {
             rec.set_last_tof(&self.tof);
+        }
+        if self.tracker.is_some() {
+            return self.measure_tracked(input);
         }
         if self.schedule.slip_recovery_period_s.is_some() {
             self.recover_slips(input);
