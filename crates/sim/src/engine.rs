@@ -179,7 +179,7 @@ pub struct Simulation {
     /// The EKF's `q_a` (m^2/s^3) when the scenario has an ultrasound sensor.
     qa_m2_per_s3: Option<f64>,
     /// Whether the tracker estimates in the loop ([`Simulation::set_tracker_in_loop`]).
-    tracker_in_loop: Option<bool>,
+    tracker_in_loop: bool,
 }
 
 fn observer(params_ts: f64, pole_rad_s: f64, z_power: usize) -> Poly {
@@ -324,7 +324,7 @@ impl Simulation {
             ticks,
             warnings,
             qa_m2_per_s3,
-            tracker_in_loop: None,
+            tracker_in_loop: false,
         })
     }
 
@@ -461,10 +461,7 @@ impl Simulation {
                     .then_some(1.0 / ultrapose_acoustics::hardware::CARRIER_FREQUENCY_HZ),
             })?;
         }
-        // With faults the tracker estimates in the loop (Self::set_tracker_in_loop): the bare
-        // estimators under every fault at once were 7 mm off with a NEES up to 8e4 and no
-        // flag on the user installation (crates/sim/tests/in_loop_tracker.rs).
-        if self.tracker_in_loop.unwrap_or(!setup.faults.is_empty()) {
+        if self.tracker_in_loop {
             sensor.use_tracker()?;
         }
         let mut out = self.run(&mut sensor)?;
@@ -503,15 +500,15 @@ impl Simulation {
         Ok((out, sensor.take_recording()))
     }
 
-    /// Which estimator runs in the loop of the ultrasound sensor: `Some(true)` the tracker of
-    /// `ultrapose track` (its first fix and its channels' fault handling: screening,
-    /// exclusion and readmission, re-fixes; see
-    /// [`crate::open_loop::UltrasoundSensor::use_tracker`]), `Some(false)` the bare
-    /// estimators (with the sensor's own channel exclusion under faults), `None` (the
-    /// default) the tracker when the scenario has faults and the bare estimators otherwise
-    /// (the thesis's experiments, whose numbers stay those of the bare EKF). E.g. to compare
-    /// a faulty run with a fault-free run of the same estimator.
-    pub fn set_tracker_in_loop(&mut self, tracker: Option<bool>) {
+    /// Whether the tracker of `ultrapose track` estimates in the loop of the ultrasound
+    /// sensor (`true`; its first fix and its channels' fault handling: screening, exclusion
+    /// and readmission, re-fixes, with flags and an error covariance per sample, see
+    /// [`crate::open_loop::UltrasoundSensor::use_tracker`]) or the bare estimators (`false`,
+    /// the default: the thesis's experiments, with the sensor's own channel exclusion under
+    /// faults). Under every fault at once on the user installation the bare estimators were
+    /// 7 mm off with a NEES up to 8e4 and no flag; the tracker 0.24 mm, flagged where it could
+    /// not check its readings (crates/sim/tests/in_loop_tracker.rs).
+    pub fn set_tracker_in_loop(&mut self, tracker: bool) {
         self.tracker_in_loop = tracker;
     }
 

@@ -40,12 +40,11 @@ fn installation(faults: &str) -> Scenario {
     .unwrap()
 }
 
-/// Runs the installation with `faults` (seed 11) with the tracker in the loop: the default
-/// with faults, and the fault-free runs compared with them use it too.
 fn run(faults: &str) -> RunOutput {
-    let mut sim = Simulation::new(installation(faults)).unwrap();
-    sim.set_tracker_in_loop(Some(true));
-    sim.run_seeded(11).unwrap()
+    Simulation::new(installation(faults))
+        .unwrap()
+        .run_seeded(11)
+        .unwrap()
 }
 
 fn echo(mic: usize, from_s: f64, to_s: f64, extra_tof_s: f64) -> String {

@@ -1,9 +1,9 @@
 //! Every fault kind at once on the shipped user installation (four microphones), the
-//! simulator's in-loop estimator with the tracker of `ultrapose track` in the loop (the
-//! default of a scenario with faults, `UltrasoundSensor::use_tracker`: its first fix, its
-//! screening, exclusion and readmission of faulty channels, its flags and error covariance)
-//! and, for comparison, the bare estimators with the sensor's own channel exclusion (what
-//! the loop ran before). The sensor is built and driven as `Simulation::run_seeded` does it,
+//! simulator's in-loop estimator with the tracker of `ultrapose track` in the loop
+//! (`Simulation::set_tracker_in_loop(true)`, `UltrasoundSensor::use_tracker`: its first fix,
+//! its screening, exclusion and readmission of faulty channels, its flags and error
+//! covariance) and, for comparison, the bare estimators with the sensor's own channel
+//! exclusion (the default). The sensor is built and driven as `Simulation::run_seeded` does it,
 //! with each sample's flags and error covariance logged.
 //!
 //! The standard: an estimator may lose accuracy under a fault, but it never reports a small
@@ -155,10 +155,9 @@ fn run(faults: &str, tracked: bool) -> Vec<Sample> {
     logged.samples
 }
 
-/// The bare estimators (`Simulation::set_tracker_in_loop(Some(false))`) under all faults:
+/// The bare estimators (the default) under all faults:
 /// 5.1 mm RMS and 7.2 mm at most from 14 s to 18 s, 125 of the 200 samples confidently
-/// wrong (NEES up to 8e4, nothing flagged). The tracker in the loop (the default with
-/// faults): 0.14 mm RMS, 0.24 mm at most (bounds 0.3 and 0.5 mm: five times the fault-free
+/// wrong (NEES up to 8e4, nothing flagged). The tracker in the loop: 0.14 mm RMS, 0.24 mm at most (bounds 0.3 and 0.5 mm: five times the fault-free
 /// 0.04 mm and its 0.1 mm maximum, for the two microphones that remain for 1 s), 175 samples
 /// flagged, no sample confidently wrong; from 18 s on 0.03 mm RMS (the atmosphere stays
 /// flagged uncertain after the reference sender's loss and the change of the air: the
@@ -193,4 +192,25 @@ fn overlapping_faults_in_the_loop_are_flagged_and_bounded() {
         "estimator, all faults 14-18 s: {:?}",
         summary(&bare, 14.0, 18.0)
     );
+}
+
+/// `Simulation::set_tracker_in_loop(true)` runs the tracker in `run_seeded`'s loop: the
+/// fault windows' estimation error under every fault at once is that of the tracker above
+/// (below 0.5 mm), where the default bare estimators are millimetres off.
+#[test]
+fn set_tracker_in_loop_puts_the_tracker_in_run_seeded() {
+    let mut sim = Simulation::new(installation(EVERYTHING)).unwrap();
+    let worst = |o: &ultrapose_sim::engine::RunOutput| {
+        o.summary
+            .faults
+            .iter()
+            .filter_map(|f| f.during.estimation_max_mm)
+            .fold(0.0, f64::max)
+    };
+    let bare = worst(&sim.run_seeded(11).unwrap());
+    sim.set_tracker_in_loop(true);
+    let tracked = worst(&sim.run_seeded(11).unwrap());
+    println!("worst fault-window estimation error: bare {bare:.3} mm, tracker {tracked:.3} mm");
+    assert!(tracked < 0.5, "{tracked} mm");
+    assert!(bare > 1.0, "{bare} mm");
 }

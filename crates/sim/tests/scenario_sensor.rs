@@ -94,11 +94,8 @@ fn faults_in_a_scenario_are_reported_during_and_after() {
          [[sensor.fault]]\nkind = \"multipath\"\nmicrophone = 1\nfrom_s = 35.0\nto_s = 36.0\nextra_tof_s = 1e-3\n\n\
          [[sensor.fault]]\nkind = \"carrier-slip\"\nmicrophone = 3\nfrom_s = 40.0\nto_s = 41.0\n"
     );
-    // With faults the tracker estimates in the loop (`Simulation::set_tracker_in_loop`); the
-    // fault-free run compared with them uses it too.
     let run = |text: &str| {
-        let mut sim = Simulation::new(parse(text).unwrap()).unwrap();
-        sim.set_tracker_in_loop(Some(true));
+        let sim = Simulation::new(parse(text).unwrap()).unwrap();
         sim.run_seeded(0).unwrap()
     };
     let clean = run(&base);
@@ -107,9 +104,10 @@ fn faults_in_a_scenario_are_reported_during_and_after() {
     // 10 s at 50 Hz of microphone 2 (moving and reference readings), 1 s of echoes, 1 s
     // of slips, all recovered from the prior. The 1 ms echo is 40 whole carrier periods, more
     // than a slip (at most 5): it is left to the gate, not moved back. With the thesis's
-    // three microphones the two others cannot check the echo's channel and excluding it
-    // would leave two: the tracker keeps it gated for the whole second (the bare EKF's
-    // re-acquisition once accepted it: 333 mm of error).
+    // three microphones no channel can be excluded (the tracker does so with four or more);
+    // the EKF's re-acquisition after 25 rejections (0.5 s) takes only a reading its re-opened
+    // 10 mm uncertainty explains, so the 343 mm echo stays gated for the whole second (it
+    // was accepted: 333 mm of error).
     assert!(counts.dropped >= 500, "{counts:?}");
     assert_eq!(counts.multipath, 50, "{counts:?}");
     assert_eq!(counts.slipped, 50, "{counts:?}");
