@@ -167,3 +167,53 @@ fn tracker_steps_with_faulty_channels_do_not_allocate() {
     assert!(tr.estimator().reference_states()[0].gated_channels() > 10);
     assert_eq!(after - before, 0, "allocations in 2000 tracker steps");
 }
+
+#[test]
+fn tracker_steps_after_an_inconsistent_start_do_not_allocate() {
+    use ultrapose_acoustics::atmosphere::InverseSpeedModel;
+    use ultrapose_estimation::{InstallationSetup, Tracker, TrackerConfig, TrackerInput};
+    // Four microphones, M2 370 us late from the first sample, no nominal position: the
+    // tracker starts inconsistent (after INCONSISTENT_FIXES_SKIPPED samples) and then adds
+    // the spread of the candidate fixes (all readings, each left out) to every sample's error
+    // covariance.
+    let mics = vec![
+        Point3::new(1.5, 0.149, 0.0),
+        Point3::new(0.5, 1.149, 0.0),
+        Point3::new(0.5, 0.149, 1.0),
+        Point3::new(-0.3, -0.5, 0.6),
+    ];
+    let air = InverseSpeedModel::uniform(343.0);
+    let setup = InstallationSetup::new(mics.clone(), 2e-7, air);
+    let mut tr = Tracker::new(TrackerConfig::for_installation(setup).unwrap()).unwrap();
+    let mut tof = vec![None; 4];
+    let mut inconsistent = 0;
+    let mut run = |from: usize, to: usize, inconsistent: &mut usize| {
+        for k in from..to {
+            let t = 0.02 * k as f64;
+            let y = Point3::new(
+                0.6 + 0.1 * (0.3 * t).cos(),
+                0.3 + 0.1 * (0.3 * t).sin(),
+                0.1,
+            );
+            for (i, m) in mics.iter().enumerate() {
+                let v = inverse_velocity_tof(&air, &y, m);
+                tof[i] = Some(if i == 1 { v + 370e-6 } else { v });
+            }
+            let o = tr
+                .step(&TrackerInput {
+                    time_s: t,
+                    tof_s: &tof,
+                    reference_tof_s: None,
+                    nominal_m: None,
+                })
+                .unwrap();
+            *inconsistent += usize::from(o.inconsistent_start);
+        }
+    };
+    run(0, 100, &mut inconsistent); // the inconsistent start at sample 24
+    let before = ALLOCATIONS.with(Cell::get);
+    run(100, 2100, &mut inconsistent);
+    let after = ALLOCATIONS.with(Cell::get);
+    assert!(inconsistent >= 2000, "{inconsistent}");
+    assert_eq!(after - before, 0, "allocations in 2000 tracker steps");
+}
