@@ -178,6 +178,8 @@ pub struct Simulation {
     warnings: Vec<String>,
     /// The EKF's `q_a` (m^2/s^3) when the scenario has an ultrasound sensor.
     qa_m2_per_s3: Option<f64>,
+    /// Whether the tracker estimates in the loop ([`Simulation::set_tracker_in_loop`]).
+    tracker_in_loop: bool,
 }
 
 fn observer(params_ts: f64, pole_rad_s: f64, z_power: usize) -> Poly {
@@ -322,6 +324,7 @@ impl Simulation {
             ticks,
             warnings,
             qa_m2_per_s3,
+            tracker_in_loop: false,
         })
     }
 
@@ -458,6 +461,9 @@ impl Simulation {
                     .then_some(1.0 / ultrapose_acoustics::hardware::CARRIER_FREQUENCY_HZ),
             })?;
         }
+        if self.tracker_in_loop {
+            sensor.use_tracker()?;
+        }
         let mut out = self.run(&mut sensor)?;
         out.summary.fault_counts = Some(sensor.fault_counts());
         out.summary.faults = crate::faults::fault_reports(
@@ -492,6 +498,18 @@ impl Simulation {
             ));
         }
         Ok((out, sensor.take_recording()))
+    }
+
+    /// Whether the tracker of `ultrapose track` estimates in the loop of the ultrasound
+    /// sensor (`true`; its first fix and its channels' fault handling: screening, exclusion
+    /// and readmission, re-fixes, with flags and an error covariance per sample, see
+    /// [`crate::open_loop::UltrasoundSensor::use_tracker`]) or the bare estimators (`false`,
+    /// the default: the thesis's experiments, with the sensor's own channel exclusion under
+    /// faults). Under every fault at once on the user installation the bare estimators were
+    /// 7 mm off with a NEES up to 8e4 and no flag; the tracker 0.24 mm, flagged where it could
+    /// not check its readings (crates/sim/tests/in_loop_tracker.rs).
+    pub fn set_tracker_in_loop(&mut self, tracker: bool) {
+        self.tracker_in_loop = tracker;
     }
 
     /// The EKF's `q_a` (m^2/s^3) when the scenario has an ultrasound sensor.
