@@ -444,7 +444,8 @@ pub fn eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex<f64>>> {
     ];
     for a in real_attempts {
         if let Some(schur) = nalgebra::linalg::Schur::try_new(a, f64::EPSILON, iterations) {
-            return Ok(schur.complex_eigenvalues().iter().copied().collect());
+            let (_, t) = schur.unpack();
+            return Ok(quasi_triangular_eigenvalues(&t));
         }
     }
     for a in [m, &balanced] {
@@ -458,6 +459,44 @@ pub fn eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex<f64>>> {
         algorithm: "real Schur decomposition (eigenvalues)",
         iterations,
     })
+}
+
+/// Eigenvalues of a real quasi-upper-triangular matrix `t` (a real Schur form): its 1x1
+/// diagonal blocks, and the two eigenvalues of each 2x2 block `[[a, b], [c, d]]`,
+/// `(a + d)/2 +- sqrt(((a - d)/2)^2 + b c)`.
+///
+/// nalgebra's `Schur::complex_eigenvalues` assumes every 2x2 block left by its iteration has
+/// a complex pair and takes the square root of the negated discriminant; the iteration also
+/// leaves blocks with a (slightly) positive discriminant, a pair of close real eigenvalues
+/// (the double roots of `(x + 0.555)^2 (x - 0.458) (x - 1.327)^2`), whose imaginary parts
+/// came out NaN. Here such a block gives its two real eigenvalues; a block with a negative
+/// or zero discriminant gives the same pair as nalgebra, bit for bit.
+fn quasi_triangular_eigenvalues(t: &DMatrix<f64>) -> Vec<Complex<f64>> {
+    let n = t.nrows();
+    let mut out = Vec::with_capacity(n);
+    let mut m = 0;
+    while m < n {
+        if m + 1 == n || t[(m + 1, m)] == 0.0 {
+            out.push(Complex::new(t[(m, m)], 0.0));
+            m += 1;
+            continue;
+        }
+        let (a, b, c, d) = (t[(m, m)], t[(m, m + 1)], t[(m + 1, m)], t[(m + 1, m + 1)]);
+        let val = (a - d) * 0.5;
+        let discr = c * b + val * val;
+        let half_tra = (d + a) * 0.5;
+        if discr > 0.0 {
+            let s = discr.sqrt();
+            out.push(Complex::new(half_tra + s, 0.0));
+            out.push(Complex::new(half_tra - s, 0.0));
+        } else {
+            let s = (-discr).sqrt();
+            out.push(Complex::new(half_tra, s));
+            out.push(Complex::new(half_tra, -s));
+        }
+        m += 2;
+    }
+    out
 }
 
 /// `H M H` with the Householder reflection `H = I - 2 v v^T / (v^T v)` of a fixed,
@@ -554,5 +593,24 @@ mod eigenvalue_tests {
         assert!((eig[0] - Complex::new(-0.9, 0.0)).norm() < 1e-14);
         assert!((eig[1] - Complex::new(0.5, -0.2)).norm() < 1e-14);
         assert!((eig[2] - Complex::new(0.5, 0.2)).norm() < 1e-14);
+    }
+
+    #[test]
+    fn a_2x2_schur_block_with_real_eigenvalues_gives_them_not_nan() {
+        // nalgebra's complex_eigenvalues took sqrt of the negated discriminant (NaN here).
+        let t = DMatrix::from_row_slice(3, 3, &[1.0, 2.0, 5.0, 0.5, 1.0, 7.0, 0.0, 0.0, -3.0]);
+        let e = quasi_triangular_eigenvalues(&t);
+        assert_eq!(
+            e,
+            vec![
+                Complex::new(2.0, 0.0),
+                Complex::new(0.0, 0.0),
+                Complex::new(-3.0, 0.0)
+            ]
+        );
+        // A complex pair as before, bit for bit: 0.5 +- 0.2i.
+        let t = DMatrix::from_row_slice(2, 2, &[0.5, -0.2, 0.2, 0.5]);
+        let e = quasi_triangular_eigenvalues(&t);
+        assert_eq!(e, vec![Complex::new(0.5, 0.2), Complex::new(0.5, -0.2)]);
     }
 }

@@ -53,6 +53,63 @@ fn mixed_clusters_are_backward_stable() {
     assert_eq!(near(Complex::new(0.5, 0.0), 0.03), 8);
 }
 
+/// `(x + 0.555)^2 (x - 0.458) (x - 1.327)^2` (the property's case under seed
+/// 6462455297861347788): nalgebra's Schur iteration leaves the double root at 1.327 as a
+/// 2x2 block with two close real eigenvalues, whose imaginary parts its
+/// `complex_eigenvalues` made NaN; the NaN pair was then dropped (neither real nor upper),
+/// and 3 roots of 5 came back. Now all 5, finite, with the rebuild error of rounding.
+#[test]
+fn double_root_left_as_a_real_2x2_block_is_returned_twice() {
+    let centres = [
+        (-0.5551812615381345, 2),
+        (0.45777936819773646, 1),
+        (1.3266632927832143, 2),
+    ];
+    let all: Vec<f64> = centres
+        .iter()
+        .flat_map(|&(c, m)| std::iter::repeat_n(c, m))
+        .collect();
+    let p = Poly::from_roots(&all).scale(-0.3);
+    let r = p.roots().unwrap();
+    assert_eq!(r.len(), 5, "{r:?}");
+    assert!(
+        r.iter().all(|z| z.re.is_finite() && z.im.is_finite()),
+        "{r:?}"
+    );
+    let e = rebuild_error(&p, &r);
+    assert!(e <= 64.0 * 5.0 * f64::EPSILON, "{e:e}");
+    // Each double root to sqrt(eps)-level (bound 1e-6), the simple one to 1e-12.
+    let near = |c: f64, tol: f64| {
+        r.iter()
+            .filter(|z| (*z - Complex::new(c, 0.0)).norm() < tol)
+            .count()
+    };
+    assert_eq!(near(centres[0].0, 1e-6), 2);
+    assert_eq!(near(centres[1].0, 1e-12), 1);
+    assert_eq!(near(centres[2].0, 1e-6), 2);
+}
+
+/// `-0.3 (x + 0.409)^2 (x - 1.881)^2` (seed 3891387987189440982): the same defect at the
+/// double root 1.881; 2 roots of 4 came back.
+#[test]
+fn two_double_roots_are_four_roots() {
+    let all = [
+        -0.408891847515102,
+        -0.408891847515102,
+        1.8810727859205223,
+        1.8810727859205223,
+    ];
+    let p = Poly::from_roots(&all).scale(-0.3);
+    let r = p.roots().unwrap();
+    assert_eq!(r.len(), 4, "{r:?}");
+    assert!(
+        r.iter().all(|z| z.re.is_finite() && z.im.is_finite()),
+        "{r:?}"
+    );
+    let e = rebuild_error(&p, &r);
+    assert!(e <= 64.0 * 4.0 * f64::EPSILON, "{e:e}");
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
@@ -73,7 +130,9 @@ proptest! {
         let all: Vec<f64> = centres.iter().flat_map(|&(c, m)| std::iter::repeat_n(c, m)).collect();
         let p = Poly::from_roots(&all).scale(lead);
         let r = p.roots().unwrap();
-        prop_assert_eq!(r.len(), all.len());
+        // A degree-n polynomial has n roots, counted with multiplicity, all finite.
+        prop_assert_eq!(r.len(), all.len(), "{:?} for {:?}", r, centres);
+        prop_assert!(r.iter().all(|z| z.re.is_finite() && z.im.is_finite()), "{:?}", r);
         let e = rebuild_error(&p, &r);
         prop_assert!(e <= 64.0 * all.len() as f64 * f64::EPSILON, "{e:e} for {centres:?}");
         // A simple root errs by its conditioning (Wilkinson): a backward error of 64 n eps
