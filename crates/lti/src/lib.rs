@@ -51,6 +51,7 @@ pub mod discretize;
 pub mod error;
 pub mod expm;
 pub mod filter;
+mod hessenberg;
 pub mod lyapunov;
 pub mod poly;
 pub mod riccati;

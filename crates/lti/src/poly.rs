@@ -261,16 +261,22 @@ impl Poly {
     /// largest is about 1; both are exact, and they keep the companion matrix from
     /// overflowing when the coefficients span many decades (`1e-300 x^2 + x + 1` has the
     /// roots `-1` and `-1e300`, which are returned). The roots of the scaled polynomial are
-    /// the eigenvalues of its balanced companion matrix (nalgebra's real Schur form, so
-    /// complex roots come out in exact conjugate pairs), each polished by Newton steps that
+    /// the eigenvalues of its balanced companion matrix, from the Francis double-shift QR
+    /// iteration on that Hessenberg matrix (complex roots come out in exact conjugate pairs;
+    /// nalgebra's real Schur form, which is not backward stable on close eigenvalues, is
+    /// only the fallback if that iteration fails), each polished by Newton steps that
     /// are kept only while they reduce `|p(y)|`, and only for a root whose correction is
     /// small against its distance to the nearest other root (not for the members of a
     /// cluster, which Newton would move independently). Simple roots are then accurate to a
     /// few ulps relative to their condition number; a root of multiplicity `m` is, as for any
     /// floating-point method, only accurate to about `eps^(1/m)`. The result is backward
     /// stable: the polynomial rebuilt from the roots matches `p` to `O(n eps)` relative to
-    /// its largest coefficient, as the eigenvalues of the companion matrix do (when polishing
-    /// would make the rebuilt polynomial worse than that, the eigenvalues are returned).
+    /// its largest coefficient, as the eigenvalues of the companion matrix do (measured up
+    /// to 9 `n eps` on products of up to five 1- to 4-fold clusters; numpy's `roots` up to
+    /// 6 `n eps` on the same). Polishing is kept only while the rebuilt polynomial stays
+    /// within `2 n eps` of `p` or no worse than the eigenvalues' (measured on `p`, not on
+    /// the scaled polynomial); otherwise the eigenvalues are returned. Either way the
+    /// result has exactly `deg p` roots, counted with multiplicity.
     ///
     /// The degree is reduced only by exactly zero leading coefficients (the stored
     /// polynomial is trimmed): a leading coefficient that is tiny against the others is
@@ -335,20 +341,23 @@ impl Poly {
                 m[(i, i - 1)] = 1.0;
             }
             balance(&mut m);
-            let eig = crate::ss::eigenvalues(&m)?;
+            let eig = match crate::hessenberg::hessenberg_eigenvalues(&mut m.clone()) {
+                Some(eig) => eig,
+                None => crate::ss::eigenvalues(&m)?,
+            };
             let d = scaled.derivative();
-            let polished = polish_all(&scaled, &d, &eig);
+            let polished = polish_all(&scaled, &d, &eig, e);
             let raw = assemble_closed(&eig, &eig);
             match (polished, raw) {
                 (Some(polished), Some(raw)) => {
                     // Backward stability guard: when the polished roots rebuild the
-                    // polynomial worse than O(n eps) and worse than the eigenvalues do
-                    // (a simple root polished next to clusters that stay as the
-                    // eigenvalues give them), the eigenvalues are returned.
-                    let e_pol = rebuild_error(&q, &polished);
-                    let e_raw = rebuild_error(&q, &raw);
-                    if e_pol > BACKWARD_ERROR_PER_DEGREE * n as f64 * f64::EPSILON && e_raw < e_pol
-                    {
+                    // polynomial worse than 2 n eps and worse than the eigenvalues do
+                    // (simple roots polished one by one next to clusters that stay as the
+                    // eigenvalues give them: seen at 16 n eps where the eigenvalues had
+                    // 1 n eps), the eigenvalues are returned.
+                    let e_pol = rebuild_error(&q, &polished, e);
+                    let e_raw = rebuild_error(&q, &raw, e);
+                    if e_pol > (BACKWARD_ERROR_PER_DEGREE * n as f64 * f64::EPSILON).max(e_raw) {
                         found.extend(raw);
                     } else {
                         found.extend(polished);
@@ -417,22 +426,38 @@ fn ldexp(mut x: f64, mut k: i64) -> f64 {
 
 /// The backward error (in units of `n eps`, `n` the degree) that polished roots may have
 /// before [`Poly::roots`] prefers the eigenvalues when those rebuild the polynomial better.
-const BACKWARD_ERROR_PER_DEGREE: f64 = 16.0;
+/// Two units: the rebuild's own rounding is `gamma_n` relative to the rebuilt coefficients'
+/// magnitudes, so differences below that are not told apart; 16 let polishing raise the
+/// eigenvalues' 1 `n eps` to 16 `n eps` (and 32 on the unscaled polynomial).
+const BACKWARD_ERROR_PER_DEGREE: f64 = 2.0;
 
 /// Largest Newton correction, relative to the distance to the nearest other root estimate,
 /// that [`Poly::roots`] keeps (below the cluster ratio `1 / (2 pi)` by a factor 16).
 const CLUSTER_STEP_RATIO: f64 = 0.01;
 
-/// Normwise backward error of `roots` as roots of `q` (ascending): `||lead(q) prod (x - z_i)
-/// - q||_inf / ||q||_inf`.
-fn rebuild_error(q: &[f64], roots: &[Complex<f64>]) -> f64 {
+/// Normwise backward error of `roots` (of the scaled variable `y`) as roots of the
+/// polynomial `q` (ascending, in `y`), measured on the caller's polynomial `p(x)`,
+/// `x = 2^e y`, whose coefficients are `c_k = q_k 2^(s - k e)` for a common power of two
+/// `2^s`: `max_k |lead(q) [prod (y - z_i)]_k - q_k| 2^(-k e) / max_k |q_k| 2^(-k e)`, which is
+/// `||lead(p) prod (x - 2^e z_i) - p||_inf / ||p||_inf` without forming `p` (whose
+/// coefficients may span beyond the `f64` range). The weights are taken relative to the
+/// largest weighted coefficient, so they stay finite for any `e` that scaling produced.
+fn rebuild_error(q: &[f64], roots: &[Complex<f64>], e: i64) -> f64 {
     let lead = q[q.len() - 1];
     let back = Poly::from_complex_roots(roots);
-    let qmax = q.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    // log2 of |q_k| 2^(-k e): the reference power k0 is the largest.
+    let (k0, _) = q
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| **v != 0.0)
+        .map(|(k, v)| (k, v.abs().log2() - (k as i64 * e) as f64))
+        .fold((0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a });
+    let weight = |k: usize, v: f64| ldexp(v, (k0 as i64 - k as i64) * e);
+    let qmax = q[k0].abs();
     let err = q
         .iter()
         .enumerate()
-        .map(|(i, v)| (lead * back.coeff(i) - v).abs())
+        .map(|(k, v)| weight(k, (lead * back.coeff(k) - v).abs()))
         .fold(0.0, f64::max);
     err / qmax
 }
@@ -453,7 +478,7 @@ fn rebuild_error(q: &[f64], roots: &[Complex<f64>]) -> f64 {
 /// a neighbour distance of `2 delta sin(pi / m)`, a ratio of at least `1 / (2 pi)`; a simple
 /// root's step is rounding. Returns the roots closed under conjugation (see
 /// [`assemble_closed`]), `None` if the eigenvalues are not.
-fn polish_all(p: &Poly, d: &Poly, eig: &[Complex<f64>]) -> Option<Vec<Complex<f64>>> {
+fn polish_all(p: &Poly, d: &Poly, eig: &[Complex<f64>], e: i64) -> Option<Vec<Complex<f64>>> {
     let n = eig.len();
     let nearest: Vec<f64> = (0..n)
         .map(|i| {
@@ -511,7 +536,7 @@ fn polish_all(p: &Poly, d: &Poly, eig: &[Complex<f64>]) -> Option<Vec<Complex<f6
     // Each cluster's group step is kept only if it lowers the backward error: the mean of
     // a perturbed cluster is close to, but not exactly, the root of p^(m-1).
     let mut best = assemble_closed(eig, &out)?;
-    let mut best_err = rebuild_error(p.ascending(), &best);
+    let mut best_err = rebuild_error(p.ascending(), &best, e);
     for root in 0..n {
         let members: Vec<usize> = (0..n)
             .filter(|&i| in_cluster[i] && find(&label, i) == root)
@@ -550,7 +575,7 @@ fn polish_all(p: &Poly, d: &Poly, eig: &[Complex<f64>]) -> Option<Vec<Complex<f6
             trial[i] = eig[i] + shift;
         }
         let cand = assemble_closed(eig, &trial)?;
-        let err = rebuild_error(p.ascending(), &cand);
+        let err = rebuild_error(p.ascending(), &cand, e);
         if err < best_err {
             out = trial;
             best = cand;
@@ -843,11 +868,11 @@ mod tests {
         let r = p.roots().unwrap();
         assert!(((r[0].re + 1e140) / 1e140).abs() < 1e-14, "{r:?}");
         assert!(((r[1].re - 1e-140) / 1e-140).abs() < 1e-14, "{r:?}");
-        // A ratio of 1e400 overflows the eigenvalue iteration: an error, not NaN.
-        assert_eq!(
-            Poly::from_descending(&[1.0, 1e200, -1.0]).roots(),
-            Err(LtiError::RootsOutOfRange)
-        );
+        // A ratio of 1e400 overflowed nalgebra's Schur iteration (an error); the Hessenberg
+        // QR iteration returns (x + 1e200)(x - 1e-200) to rounding.
+        let r = Poly::from_descending(&[1.0, 1e200, -1.0]).roots().unwrap();
+        assert!(((r[0].re + 1e200) / 1e200).abs() < 1e-14, "{r:?}");
+        assert!(((r[1].re - 1e-200) / 1e-200).abs() < 1e-14, "{r:?}");
         // Non-finite coefficients are an error, not NaN roots.
         for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
             assert_eq!(

@@ -607,9 +607,10 @@ fn roots_check(groups: &[&str], backward: bool, check: &str) {
         let mut why = format!("forward error {ratio:.2} x tolerance");
         if backward {
             let (be, bound) = backward_error(&desc, &found);
-            // 64 n eps: nalgebra's eigenvalue solver on the companion matrix reaches about
-            // 26 n eps on Wilkinson's polynomial of degree 20 (numpy's LAPACK stays within
-            // 16 n eps; the summary shows its worst ratio).
+            // 64 n eps: nalgebra's eigenvalue solver on the companion matrix reached about
+            // 26 n eps on Wilkinson's polynomial of degree 20; the Francis QR iteration that
+            // replaced it reaches 3.1 n eps (0.048 x tolerance) there (numpy's LAPACK stays
+            // within 16 n eps; the summary shows its worst ratio).
             let tol = 64.0 * n as f64 * EPS * bound;
             numpy_worst = numpy_worst.max(num(&c["peer_backward_error"]) / tol);
             why += &format!(

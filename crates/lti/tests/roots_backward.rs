@@ -36,7 +36,7 @@ fn triple_root_is_backward_stable() {
 }
 
 /// `(x - 0.5)^8 (x + 1.5)^2 (x^2 - 0.4 x + 0.53)`: rebuild error was 8e-3; now 1.0e-15
-/// (bound `16 n eps = 4.3e-14`, the guard of `Poly::roots`). Forward: the simple complex
+/// (bound `16 n eps = 4.3e-14`). Forward: the simple complex
 /// pair `0.2 +- 0.7i` to 1e-13, the double root to `sqrt(eps)`-level (bound 1e-6), the
 /// 8-fold root to `eps^(1/8) = 0.011` (bound 0.03).
 #[test]
@@ -110,14 +110,72 @@ fn two_double_roots_are_four_roots() {
     assert!(e <= 64.0 * 4.0 * f64::EPSILON, "{e:e}");
 }
 
+/// Backward error of `lead prod (x - c_k)^(m_k)` in units of `n eps`.
+fn cluster_product_backward_error(centres: &[(f64, usize)], lead: f64) -> (usize, f64) {
+    let all: Vec<f64> = centres
+        .iter()
+        .flat_map(|&(c, m)| std::iter::repeat_n(c, m))
+        .collect();
+    let p = Poly::from_roots(&all).scale(lead);
+    let r = p.roots().unwrap();
+    (
+        r.len(),
+        rebuild_error(&p, &r) / (all.len() as f64 * f64::EPSILON),
+    )
+}
+
+/// Products of 2- to 4-fold clusters (the property's cases under seeds
+/// 11410038204135887582, 7412134261182809455 and 5670461133924109580): nalgebra's Schur
+/// form gave eigenvalues with backward errors of 145, 120 and 26 `n eps` (it zeroes the
+/// subdiagonal of a 2x2 block it splits, small or not), and polishing simple roots next to
+/// clusters added up to 16x more; the rebuilt polynomials were 150, 120 and 68 `n eps` off.
+/// numpy (LAPACK on the same companion matrix) has 1.5, 0.9 and 3.3. Now 9.0, 1.2 and
+/// 1.5 (Francis QR on the Hessenberg companion; polishing kept only where it does not
+/// worsen the backward error), against the property's bound of 32.
+#[test]
+fn products_of_multiple_roots_are_backward_stable() {
+    let cases: [(&[(f64, usize)], f64); 3] = [
+        (&[(1.8798546639757918, 2), (-1.665137360578968, 2)], -0.3),
+        (
+            &[(-0.9822660943757271, 4), (1.284180018684235, 4)],
+            -1.9606805855642446,
+        ),
+        (
+            &[
+                (-1.2575427146036593, 3),
+                (1.914252809057428, 4),
+                (-0.6025675549312198, 2),
+                (1.2077573495147589, 4),
+                (-1.9227568147841978, 4),
+            ],
+            1.8066159448602452,
+        ),
+    ];
+    for (centres, lead) in cases {
+        let (count, e) = cluster_product_backward_error(centres, lead);
+        let n: usize = centres.iter().map(|c| c.1).sum();
+        assert_eq!(count, n);
+        assert!(
+            e <= BACKWARD_BOUND_PER_DEGREE,
+            "{e:.1} n eps for {centres:?}"
+        );
+    }
+}
+
+/// The backward error bound of the property, in units of `n eps`: the eigenvalues of the
+/// balanced companion matrix (the backward-stable answer `Poly::roots` falls back to) were
+/// measured at up to 9.0 `n eps` (8.2 over 120,000 draws of the property's distribution;
+/// numpy's `roots` up to 6 on the worst of them), a normwise bound of Edelman and Murakami
+/// (1995) grows with the coefficients' size; 32 leaves a factor 3.5 over the largest seen.
+const BACKWARD_BOUND_PER_DEGREE: f64 = 32.0;
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
     /// Any product of clusters `(x - c_k)^(m_k)` (m_k up to 4, centres in [-2, 2] at least
-    /// 0.3 apart) and simple roots: backward error within `64 n eps` (O(n eps): the
-    /// companion eigenvalues from nalgebra's Schur form reach ~16 n eps on products of
-    /// several clusters, measured 2.9e-14 at n = 8; polishing may not add to it), and every
-    /// simple root as accurate as its conditioning allows (below).
+    /// 0.3 apart) and simple roots: exactly `n` finite roots, backward error within
+    /// [`BACKWARD_BOUND_PER_DEGREE`] `n eps`, and every simple root as accurate as its
+    /// conditioning allows (below).
     #[test]
     fn roots_are_backward_stable_and_simple_ones_accurate(
         centres in proptest::collection::vec((-2.0f64..2.0, 1usize..=4), 1..=5),
@@ -134,7 +192,10 @@ proptest! {
         prop_assert_eq!(r.len(), all.len(), "{:?} for {:?}", r, centres);
         prop_assert!(r.iter().all(|z| z.re.is_finite() && z.im.is_finite()), "{:?}", r);
         let e = rebuild_error(&p, &r);
-        prop_assert!(e <= 64.0 * all.len() as f64 * f64::EPSILON, "{e:e} for {centres:?}");
+        prop_assert!(
+            e <= BACKWARD_BOUND_PER_DEGREE * all.len() as f64 * f64::EPSILON,
+            "{:.1} n eps for {:?}", e / (all.len() as f64 * f64::EPSILON), centres
+        );
         // A simple root errs by its conditioning (Wilkinson): a backward error of 64 n eps
         // moves it by kappa(r) = sum |a_k| |r|^k / |p'(r)| times that; clusters of high
         // multiplicity nearby make |p'(r)| small (seen: 2.8e-10 beside a 4-fold and a 3-fold
