@@ -69,7 +69,9 @@ pub use lyapunov::{
 };
 pub use nalgebra::Complex;
 pub use poly::Poly;
-pub use riccati::{DareSolution, KalmanSteadyState, dare, dare_residual, kalman_discrete};
+pub use riccati::{
+    DareSolution, KalmanSteadyState, NEWTON_CHANGE_TOL, dare, dare_residual, kalman_discrete,
+};
 pub use rst::{DIOPHANTINE_RESIDUAL_TOL, RstController, RstSpec, rst_place, solve_diophantine};
 pub use ss::{StateSpace, charpoly, eigenvalues};
 pub use tf::{TimeBase, TransferFunction};

@@ -27,7 +27,9 @@ pub struct DareSolution {
     pub closed_loop_poles: Vec<Complex<f64>>,
     /// Achieved relative residual, see [`dare_residual`] (when the solver's first pass
     /// settles the problem, evaluated as that pass does, with an explicit inverse of
-    /// `R + B^T X B`; otherwise by [`dare_residual`] itself).
+    /// `R + B^T X B`; otherwise by [`dare_residual`] itself). At most [`RESIDUAL_TOL`],
+    /// except for a solution that [`dare`] accepted on its Newton correction (a strongly
+    /// non-normal closed loop, whose residual is limited by the rounding of `X`).
     pub relative_residual: f64,
 }
 
@@ -333,9 +335,17 @@ fn solve_by_doubling(
     g: &DMatrix<f64>,
 ) -> std::result::Result<DareSolution, std::result::Result<Failure, LtiError>> {
     let x_sda = sda(a, g, q).map_err(Err)?;
-    match finish(a, b, q, r, x_sda.clone(), dare_residual_explicit_inverse) {
+    match finish(
+        a,
+        b,
+        q,
+        r,
+        x_sda.clone(),
+        dare_residual_explicit_inverse,
+        false,
+    ) {
         Err(Err(LtiError::ResidualTooLarge { .. } | LtiError::ClosedLoopUnstable { .. })) => {
-            finish(a, b, q, r, x_sda, dare_residual)
+            finish(a, b, q, r, x_sda, dare_residual, true)
         }
         done => done,
     }
@@ -385,14 +395,15 @@ fn solve_by_newton(
             iterations: MAX_STEPS,
         }));
     }
-    finish(a, b, q, r, x, dare_residual)
+    finish(a, b, q, r, x, dare_residual, true)
 }
 
 type Residual =
     fn(&DMatrix<f64>, &DMatrix<f64>, &DMatrix<f64>, &DMatrix<f64>, &DMatrix<f64>) -> f64;
 
 /// Newton-Kleinman polishing of `x`, the gain, the closed-loop check and the residual check,
-/// all judged by `residual`.
+/// all judged by `residual`; with `confirm_by_newton`, a residual above the tolerance is
+/// accepted when one more Newton step changes `x` by at most [`NEWTON_CHANGE_TOL`].
 fn finish(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
@@ -400,6 +411,7 @@ fn finish(
     r: &DMatrix<f64>,
     mut x: DMatrix<f64>,
     residual: Residual,
+    confirm_by_newton: bool,
 ) -> std::result::Result<DareSolution, std::result::Result<Failure, LtiError>> {
     // Newton-Kleinman polishing: X+ solves Ac^T X+ Ac - X+ + Q + K^T R K = 0.
     for _ in 0..3 {
@@ -429,7 +441,15 @@ fn finish(
         }));
     }
     let res = residual(a, b, q, r, &x);
-    if res.is_nan() || res > RESIDUAL_TOL {
+    // A residual above the tolerance is accepted only when one more Newton-Kleinman step
+    // confirms `x` to NEWTON_CHANGE_TOL (see `dare`): the residual of a strongly non-normal
+    // closed loop is limited by the rounding of `x` itself.
+    // Only the final judgement (by `dare_residual`) does so: the first pass's explicit
+    // inverse overstates the residual, and its refusal sends the problem to re-polishing.
+    let confirmed = || {
+        confirm_by_newton && newton_change(a, b, q, r, &x).is_some_and(|c| c <= NEWTON_CHANGE_TOL)
+    };
+    if res.is_nan() || (res > RESIDUAL_TOL && !confirmed()) {
         return Err(Err(LtiError::ResidualTooLarge {
             algorithm: "DARE (structured doubling)",
             relative_residual: res,
@@ -444,6 +464,32 @@ fn finish(
     })
 }
 
+/// Largest relative change `||X+ - X||_F / ||X||_F` of one Newton-Kleinman step for which
+/// a solution whose residual exceeds [`RESIDUAL_TOL`] is still accepted (see [`dare`]):
+/// 100 times the largest seen for a correct `X` (8.9e-9, where the 60-digit solution
+/// differed by 8.1e-9), while the solution of the problem with `1.01 Q` shows 1e-2 as a
+/// solution for `Q` (its residual, 1.5e-10, could not tell).
+pub const NEWTON_CHANGE_TOL: f64 = 1e-6;
+
+/// The relative change `||X+ - X||_F / ||X||_F` of one Newton-Kleinman step from `x`
+/// (`X+` solves `Ac^T X+ Ac - X+ + Q + K^T R K = 0`, `K` the gain of `x`, `Ac = A - B K`):
+/// to first order the forward error of `x`. `None` if the gain or the Lyapunov solve fails.
+fn newton_change(
+    a: &DMatrix<f64>,
+    b: &DMatrix<f64>,
+    q: &DMatrix<f64>,
+    r: &DMatrix<f64>,
+    x: &DMatrix<f64>,
+) -> Option<f64> {
+    let k = gain(a, b, r, x).ok()?;
+    let ac = a - b * &k;
+    let rhs = q + k.transpose() * r * &k;
+    let xn = lyap_discrete(&ac.transpose(), &rhs).ok()?;
+    let xn = (&xn + xn.transpose()) * 0.5;
+    let change = (&xn - x).norm() / x.norm().max(f64::MIN_POSITIVE);
+    change.is_finite().then_some(change)
+}
+
 /// Solves the control DARE `X = A^T X A - A^T X B (R + B^T X B)^-1 B^T X A + Q` for its
 /// stabilizing solution.
 ///
@@ -455,8 +501,19 @@ fn finish(
 /// circle that `Q` does not weight (`Q = 0` with an unstable `A`, say) is allowed: the
 /// stabilizing solution then moves it to its mirror image `1 / conj(l)`, as scipy's
 /// `solve_discrete_are` does. The existence tests are invariant to the scale of `B`, `Q`
-/// and `R` (PBH tests on orthonormal bases of their ranges). The result is
-/// residual-checked to [`RESIDUAL_TOL`].
+/// and `R` (PBH tests on orthonormal bases of their ranges).
+///
+/// The result is residual-checked to [`RESIDUAL_TOL`] ([`dare_residual`]), or, where the
+/// residual cannot get there, confirmed by one more Newton-Kleinman step that changes `X`
+/// by at most [`NEWTON_CHANGE_TOL`] relative (to first order `X`'s relative error). A
+/// residual relative to the terms is not scale-free in floating point: at the solution
+/// its derivative is `dX -> Ac^T dX Ac - dX` (`Ac = A - B K`), so with a strongly
+/// non-normal closed loop even the correctly rounded `X` leaves a relative residual of
+/// order `u ||Ac||^2 / ||A||^2`. A nearly uncontrollable unstable mode (`||Ac||_F = 5.3e3`
+/// against `||A||_F = 1.24`) left 1e-11 to 5e-10 depending only on the scale of `Q` and
+/// `R`, and the same problem was solved or refused by the scale; the Newton step judges
+/// it the same way at every scale (changes 4e-10 to 9e-9). [`DareSolution::relative_residual`]
+/// may then exceed [`RESIDUAL_TOL`].
 pub fn dare(
     a: &DMatrix<f64>,
     b: &DMatrix<f64>,
@@ -488,7 +545,7 @@ pub struct KalmanSteadyState {
     pub gain: DMatrix<f64>,
     /// Predictor gain `L = A K` (one-step predictor `x-[k+1] = A x-[k] + L (y - C x-)`).
     pub predictor_gain: DMatrix<f64>,
-    /// Relative residual of the underlying DARE.
+    /// Relative residual of the underlying DARE (see [`DareSolution::relative_residual`]).
     pub relative_residual: f64,
 }
 
@@ -544,6 +601,52 @@ pub fn kalman_discrete(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The Newton correction tells a wrong answer that the residual cannot: on the strongly
+    /// non-normal problem of `dare`'s documentation (`||A - B K||_F = 5.3e3`), the solution
+    /// for `1.01 Q` has a residual of 1.5e-10 as a solution for `Q` (the correct one's is
+    /// 1e-11 to 5e-10 depending on the scale), but a Newton correction of 1e-2.
+    #[test]
+    fn newton_correction_refuses_the_solution_of_a_neighbouring_problem() {
+        let a0 = DMatrix::from_vec(
+            2,
+            2,
+            vec![
+                -0.8774727621772478,
+                0.9129766742079929,
+                0.802227207321647,
+                -0.36781629876355026,
+            ],
+        );
+        let rad = crate::ss::eigenvalues(&a0)
+            .unwrap()
+            .iter()
+            .map(|l| l.norm())
+            .fold(0.0, f64::max);
+        let a = &a0 * (1.2147798223952864 / rad);
+        let b = DMatrix::from_vec(2, 1, vec![0.6377047943253534, 0.9125094757239437]);
+        let q = DMatrix::from_vec(
+            2,
+            2,
+            vec![
+                0.039145040688100256,
+                -0.14301603252687953,
+                -0.14301603252687953,
+                0.7117861384589022,
+            ],
+        );
+        let r = DMatrix::from_element(1, 1, 0.014936969738596217);
+        let right = dare(&a, &b, &q, &r).unwrap();
+        let wrong = dare(&a, &b, &(&q * 1.01), &r).unwrap();
+        let change = |x: &DMatrix<f64>| newton_change(&a, &b, &q, &r, x).unwrap();
+        assert!(
+            change(&right.x) < NEWTON_CHANGE_TOL / 100.0,
+            "{:e}",
+            change(&right.x)
+        );
+        assert!(change(&wrong.x) > 1e-3, "{:e}", change(&wrong.x));
+        assert!(dare_residual(&a, &b, &q, &r, &wrong.x) < 1e-9);
+    }
 
     #[test]
     fn scalar_dare_closed_form() {

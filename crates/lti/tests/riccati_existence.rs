@@ -201,6 +201,78 @@ fn unit_circle_modes_without_weight_are_refused_in_the_callers_terms() {
     }
 }
 
+/// The property's case under seed 10276218299885400031: `A` (spectral radius 1.21, the
+/// unstable mode nearly uncontrollable through `B = [0.638; 0.913]`) takes a large gain,
+/// and the closed loop `A - B K` (poles -0.823 and 0.007) has `||A - B K||_F = 5.3e3`
+/// against `||A||_F = 1.24`. Rounding `X` alone then leaves a relative residual of order
+/// `u ||A - B K||^2 ~ 3e-9`, above `RESIDUAL_TOL`: the old test refused the problem or
+/// not depending on the scale of `Q` and `R` (9.6e-11 against 1e-10 at `Q = 10^-2.09 Q0`,
+/// 2.7e-10 at `10^-1 Q0`, solved at `10^-3 Q0`; the property compares with `Q0` itself,
+/// refused at 1.36e-10). Where the residual cannot reach the
+/// tolerance, `dare` now confirms `X` by one more Newton-Kleinman step (changes 4e-10 to
+/// 9e-9 here, tolerance 1e-6); every scale is solved, with `X` within 2e-8 of the 60-digit
+/// solution (mpmath, 30 Newton-Kleinman steps from ours; measured 8.1e-9 at `Q0`, which is
+/// `u ||A - B K||_F^2 = 3e-9` times 2.7), and the reported residual stays at its rounding
+/// level (below 1e-9; seen up to 4.8e-10).
+#[test]
+fn dare_with_a_strongly_non_normal_closed_loop_is_solved_at_every_scale() {
+    let a0 = DMatrix::from_vec(
+        2,
+        2,
+        vec![
+            -0.8774727621772478,
+            0.9129766742079929,
+            0.802227207321647,
+            -0.36781629876355026,
+        ],
+    );
+    let b = DMatrix::from_vec(2, 1, vec![0.6377047943253534, 0.9125094757239437]);
+    let q = DMatrix::from_vec(
+        2,
+        2,
+        vec![
+            0.039145040688100256,
+            -0.14301603252687953,
+            -0.14301603252687953,
+            0.7117861384589022,
+        ],
+    );
+    let r = DMatrix::from_element(1, 1, 0.014936969738596217);
+    let rad = eigenvalues(&a0)
+        .unwrap()
+        .iter()
+        .map(|l| l.norm())
+        .fold(0.0, f64::max);
+    let a = &a0 * (1.2147798223952864 / rad);
+    let x_ref = m(
+        2,
+        2,
+        &[
+            21340463.7863144,
+            -14916087.6926081,
+            -14916087.6926081,
+            10425719.2172704,
+        ],
+    );
+    for lq in [-6.0, -3.0, -2.0896855601253255, -1.0, 0.0, 1.0, 5.0] {
+        let sq = 10f64.powf(lq);
+        let sol = dare(&a, &b, &(&q * sq), &(&r * sq))
+            .unwrap_or_else(|e| panic!("Q scaled by 10^{lq}: {e}"));
+        assert!(
+            rel(&sol.x, &(&x_ref * sq)) < 2e-8,
+            "10^{lq}: {:e}",
+            rel(&sol.x, &(&x_ref * sq))
+        );
+        assert!(sol.relative_residual < 1e-9, "{:e}", sol.relative_residual);
+        let mut poles: Vec<f64> = sol.closed_loop_poles.iter().map(|p| p.re).collect();
+        poles.sort_by(f64::total_cmp);
+        assert!(
+            (poles[0] + 0.823258).abs() < 1e-6 && poles[1].abs() < 0.01,
+            "{poles:?}"
+        );
+    }
+}
+
 fn matrix(n: usize, m: usize) -> impl Strategy<Value = DMatrix<f64>> {
     proptest::collection::vec(-1.0f64..1.0, n * m).prop_map(move |v| DMatrix::from_vec(n, m, v))
 }
