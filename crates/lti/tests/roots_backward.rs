@@ -170,7 +170,12 @@ fn products_of_multiple_roots_are_backward_stable() {
 const BACKWARD_BOUND_PER_DEGREE: f64 = 32.0;
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(256))]
+    // About 40 % of the draws are rejected (centres closer than 0.3): room for that at any
+    // case count (at 4096 cases the default of 1024 rejects aborted every run).
+    #![proptest_config(ProptestConfig {
+        max_global_rejects: 100_000,
+        ..ProptestConfig::with_cases(256)
+    })]
 
     /// Any product of clusters `(x - c_k)^(m_k)` (m_k up to 4, centres in [-2, 2] at least
     /// 0.3 apart) and simple roots: exactly `n` finite roots, backward error within
