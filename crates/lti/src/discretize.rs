@@ -1,11 +1,12 @@
 //! Continuous-to-discrete conversion: zero-order hold, Tustin, and Van Loan's method for
 //! sampled continuous white noise.
 
-use crate::error::{LtiError, Result};
+use crate::error::{LtiError, Result, check_dims};
 use crate::expm::expm;
 use crate::poly::Poly;
-use crate::ss::{StateSpace, check_dims};
-use crate::tf::{TimeBase, TransferFunction};
+use crate::ss::StateSpace;
+use crate::tf::TransferFunction;
+use crate::timebase::TimeBase;
 use nalgebra::DMatrix;
 
 /// Discretization method.
@@ -136,6 +137,22 @@ pub fn van_loan(
     let qd = &ad * e.view((0, n), (n, n));
     let qd = (&qd + qd.transpose()) * 0.5;
     Ok(DiscreteNoise { ad, qd })
+}
+
+/// The discretization methods of the models (here, not in their modules, so that `ss` and
+/// `tf` do not import this module, which builds on them).
+impl StateSpace {
+    /// Discretizes this (continuous) model, see [`crate::discretize`].
+    pub fn c2d(&self, sample_period_s: f64, method: Method) -> Result<Self> {
+        c2d_ss(self, sample_period_s, method)
+    }
+}
+
+impl TransferFunction {
+    /// Discretizes with the given method; see [`crate::discretize`].
+    pub fn c2d(&self, sample_period_s: f64, method: Method) -> Result<Self> {
+        c2d_tf(self, sample_period_s, method)
+    }
 }
 
 #[cfg(test)]

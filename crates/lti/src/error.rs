@@ -1,6 +1,7 @@
 //! The crate's single error type.
 
-use crate::tf::TimeBase;
+use crate::timebase::TimeBase;
+use nalgebra::DMatrix;
 
 /// Everything that can go wrong in `ultrapose-lti`.
 ///
@@ -229,3 +230,26 @@ pub enum LtiError {
 
 /// Short alias used throughout the crate.
 pub type Result<T> = std::result::Result<T, LtiError>;
+
+/// `Ok` when `m` is `rows x cols` with finite entries, else the error naming `what`
+/// ([`LtiError::DimensionMismatch`], [`LtiError::NonFinite`]).
+pub(crate) fn check_dims(
+    what: &'static str,
+    m: &DMatrix<f64>,
+    rows: usize,
+    cols: usize,
+) -> Result<()> {
+    if m.nrows() != rows || m.ncols() != cols {
+        return Err(LtiError::DimensionMismatch {
+            what,
+            expected_rows: rows,
+            expected_cols: cols,
+            rows: m.nrows(),
+            cols: m.ncols(),
+        });
+    }
+    if m.iter().any(|v| !v.is_finite()) {
+        return Err(LtiError::NonFinite { what });
+    }
+    Ok(())
+}

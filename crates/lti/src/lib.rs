@@ -2,18 +2,22 @@
 //!
 //! What the thesis's control design (Ch. 3) and noise/estimation analysis (Ch. 6-8) need:
 //!
-//! - [`poly::Poly`]: real polynomials, arithmetic, roots (balanced companion matrix + Newton
-//!   polishing), construction from roots;
-//! - [`tf::TransferFunction`] tagged with a [`tf::TimeBase`] (continuous or discrete with
-//!   its sample period; mixing them is an error), series/parallel/feedback, frequency
-//!   response, DC gain, poles and zeros;
-//! - [`ss::StateSpace`] with tf <-> ss conversion;
-//! - [`discretize`]: c2d by zero-order hold ([`expm::expm`], Padé scaling and squaring) and
-//!   Tustin, and [`discretize::van_loan`] for sampled continuous white noise;
-//! - [`lyapunov`]: continuous and discrete Lyapunov equations (complex Bartels-Stewart);
-//! - [`riccati`]: the discrete algebraic Riccati equation and the steady-state Kalman filter;
-//! - [`rst`]: RST pole placement via the Diophantine (Sylvester) equation;
-//! - [`filter::DiscreteFilter`]: direct-form-II-transposed filters with explicit state.
+//! | module | answers | thesis |
+//! | --- | --- | --- |
+//! | [`poly`] | real polynomials: arithmetic, roots (Francis QR on the balanced companion matrix, Newton polishing kept only where it stays backward stable), construction from roots | |
+//! | [`tf`] | [`TransferFunction`] tagged with a [`TimeBase`] (continuous or discrete with its sample period; mixing them is an error): series/parallel/feedback, frequency response, DC gain, poles and zeros | |
+//! | [`ss`] | [`StateSpace`] with tf <-> ss conversion, [`eigenvalues`], [`charpoly`] | |
+//! | [`discretize`] | c2d by zero-order hold ([`expm()`], Padé scaling and squaring) and Tustin; [`van_loan`] for sampled continuous white noise | Sec. 3.2.3 |
+//! | [`lyapunov`] | continuous and discrete Lyapunov equations (complex Bartels-Stewart) | Ch. 6-8 |
+//! | [`riccati`] | the discrete algebraic Riccati equation and the steady-state Kalman filter | Ch. 6-8 |
+//! | [`rst`] | RST pole placement via the Diophantine (Sylvester) equation | Sec. 3.2.3 |
+//! | [`filter`] | [`DiscreteFilter`]: direct-form-II-transposed filters with explicit state | |
+//! | [`error`], [`expm`](mod@expm) | the crate's error enum; the matrix exponential | |
+//!
+//! Private leaves under them: `timebase` (the [`TimeBase`] type), `balance` (Parlett-Reinsch
+//! balancing), `eigen` (eigenvalues of a general matrix in bounded time) and `hessenberg`
+//! (Francis double-shift QR of a Hessenberg matrix, for polynomial roots). The modules'
+//! uses form a tree, never a cycle (`tests/module_graph.rs` checks it).
 //!
 //! Every Lyapunov/Riccati solution is checked by its residual; non-existence (instability,
 //! loss of stabilizability or detectability, singular operators) is a [`LtiError`] variant.
@@ -47,7 +51,9 @@
 //! ```
 #![warn(missing_docs)]
 
+mod balance;
 pub mod discretize;
+mod eigen;
 pub mod error;
 pub mod expm;
 pub mod filter;
@@ -58,6 +64,7 @@ pub mod riccati;
 pub mod rst;
 pub mod ss;
 pub mod tf;
+mod timebase;
 
 pub use discretize::{DiscreteNoise, Method, c2d_ss, c2d_tf, van_loan};
 pub use error::{LtiError, Result};

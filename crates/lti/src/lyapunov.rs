@@ -7,9 +7,8 @@
 //! [`lyap_continuous_residual`] / [`lyap_discrete_residual`]) must be below
 //! [`RESIDUAL_TOL`] or [`LtiError::ResidualTooLarge`] is returned.
 
-use crate::error::{LtiError, Result};
-use crate::ss::check_dims;
-use crate::tf::TimeBase;
+use crate::error::{LtiError, Result, check_dims};
+use crate::timebase::TimeBase;
 use nalgebra::{Complex, DMatrix};
 
 /// Relative residual every Lyapunov and Riccati solution must meet.
@@ -281,7 +280,7 @@ pub fn steady_state_covariance(
     let n = a.nrows();
     check_dims("A", a, n, n)?;
     if n > 0 {
-        let eig = crate::ss::eigenvalues(a)?;
+        let eig = crate::eigen::eigenvalues(a)?;
         let margin = match timebase {
             TimeBase::Continuous => eig.iter().map(|l| l.re).fold(f64::NEG_INFINITY, f64::max),
             TimeBase::Discrete { .. } => eig.iter().map(|l| l.norm()).fold(0.0, f64::max),

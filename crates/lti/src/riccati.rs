@@ -11,9 +11,8 @@
 //! residual. When `Q` leaves a mode outside the unit circle unweighted (doubling cannot
 //! find the stabilizing solution then), Newton-Kleinman runs from a stabilizing gain.
 
-use crate::error::{LtiError, Result};
+use crate::error::{LtiError, Result, check_dims};
 use crate::lyapunov::{RESIDUAL_TOL, lyap_discrete};
-use crate::ss::check_dims;
 use nalgebra::{Complex, DMatrix};
 
 /// Stabilizing solution of the DARE with its feedback gain.
@@ -199,7 +198,7 @@ fn check_existence(
     b: &DMatrix<f64>,
     q: &DMatrix<f64>,
 ) -> std::result::Result<Existence, std::result::Result<Failure, LtiError>> {
-    let eig = crate::ss::eigenvalues(a).map_err(Err)?;
+    let eig = crate::eigen::eigenvalues(a).map_err(Err)?;
     let ub = range_basis(b);
     let uq = range_basis(q);
     let at = a.transpose();
@@ -433,7 +432,7 @@ fn finish(
     }
     let k = gain(a, b, r, &x).map_err(Err)?;
     let ac = a - b * &k;
-    let poles: Vec<Complex<f64>> = crate::ss::eigenvalues(&ac).map_err(Err)?;
+    let poles: Vec<Complex<f64>> = crate::eigen::eigenvalues(&ac).map_err(Err)?;
     let rho = poles.iter().map(|p| p.norm()).fold(0.0, f64::max);
     if rho >= 1.0 {
         return Err(Err(LtiError::ClosedLoopUnstable {
@@ -618,7 +617,7 @@ mod tests {
                 -0.36781629876355026,
             ],
         );
-        let rad = crate::ss::eigenvalues(&a0)
+        let rad = crate::eigen::eigenvalues(&a0)
             .unwrap()
             .iter()
             .map(|l| l.norm())
