@@ -273,6 +273,69 @@ fn dare_with_a_strongly_non_normal_closed_loop_is_solved_at_every_scale() {
     }
 }
 
+/// How closely two solutions of the same (rescaled) problem agree: 1e-8 relative when both
+/// met the residual tolerance (rounding amplified by the conditioning of random problems);
+/// `2 NEWTON_CHANGE_TOL` when either was accepted on its Newton correction instead (a
+/// strongly non-normal closed loop), since each is then within `NEWTON_CHANGE_TOL` of the
+/// solution: the correction of the quadratically convergent Newton iteration is its error,
+/// checked against 50-digit solutions in
+/// `dare_with_an_ill_conditioned_3_state_problem_agrees_to_its_newton_correction`.
+fn agreement(x0: &DareSolution, x1: &DareSolution) -> f64 {
+    if x0.relative_residual > RESIDUAL_TOL || x1.relative_residual > RESIDUAL_TOL {
+        2.0 * NEWTON_CHANGE_TOL
+    } else {
+        1e-8
+    }
+}
+
+/// The scale-invariance property's case under seed 4199315937483852673 (4096 cases): `A`
+/// with spectral radius 1.106, `Q = R = 0.01`, `||X||_F = 6.6e7`, `||A - B K||_F = 2.2e4`.
+/// The residual cannot get below 1.4e-9 to 3.4e-9 (rounding of `X`, see `dare`), so all
+/// scales are accepted on the Newton correction; the solutions differ from the 50-digit
+/// ones (mpmath, 12 Newton steps from ours) by 2.1e-7, 1.4e-7, 5.1e-7 and 2.0e-7 at
+/// `Q, R` scaled by 1, 10^-5.95, 10^-3 and 10^3, exactly their exact-arithmetic Newton
+/// corrections, so the scaled solutions agree to `2 NEWTON_CHANGE_TOL` (measured 7.2e-7),
+/// not to the 1e-8 of well-conditioned problems.
+#[test]
+fn dare_with_an_ill_conditioned_3_state_problem_agrees_to_its_newton_correction() {
+    let a0 = DMatrix::from_vec(
+        3,
+        3,
+        vec![
+            0.8048735597191651,
+            0.76860619827052,
+            -0.20470505920627238,
+            0.8209083217988711,
+            0.02697750845738552,
+            0.8205859759676719,
+            -0.47816783757026227,
+            0.787966468878746,
+            0.2072341278403627,
+        ],
+    );
+    let b = DMatrix::from_vec(
+        3,
+        1,
+        vec![0.42154913333133, -0.5859686010346494, -0.6857420867086033],
+    );
+    let q = DMatrix::<f64>::identity(3, 3) * 0.01;
+    let r = DMatrix::from_element(1, 1, 0.01);
+    let rad = eigenvalues(&a0)
+        .unwrap()
+        .iter()
+        .map(|l| l.norm())
+        .fold(0.0, f64::max);
+    let a = &a0 * (1.10619160702556 / rad);
+    let base = dare(&a, &b, &q, &r).unwrap();
+    for lq in [-5.946521056134578, -3.0, 3.0] {
+        let sq = 10f64.powf(lq);
+        let s = dare(&a, &b, &(&q * sq), &(&r * sq)).unwrap();
+        let e = rel(&s.x, &(&base.x * sq));
+        assert!(e < agreement(&base, &s), "10^{lq}: {e:e}");
+        assert!(s.relative_residual < 1e-8, "{:e}", s.relative_residual);
+    }
+}
+
 fn matrix(n: usize, m: usize) -> impl Strategy<Value = DMatrix<f64>> {
     proptest::collection::vec(-1.0f64..1.0, n * m).prop_map(move |v| DMatrix::from_vec(n, m, v))
 }
@@ -304,8 +367,9 @@ proptest! {
         let scaled = dare(&a, &(&b * sb), &(&q * sq), &(&r * (sq * sb * sb)));
         match (base, scaled) {
             (Ok(x0), Ok(x1)) => {
-                prop_assert!(rel(&x1.x, &(&x0.x * sq)) < 1e-8, "{:e}", rel(&x1.x, &(&x0.x * sq)));
-                prop_assert!(rel(&x1.k, &(&x0.k / sb)) < 1e-8);
+                let tol = agreement(&x0, &x1);
+                prop_assert!(rel(&x1.x, &(&x0.x * sq)) < tol, "{:e}", rel(&x1.x, &(&x0.x * sq)));
+                prop_assert!(rel(&x1.k, &(&x0.k / sb)) < tol);
             }
             (Err(e0), Err(e1)) => prop_assert_eq!(
                 std::mem::discriminant(&e0), std::mem::discriminant(&e1)),
