@@ -64,6 +64,31 @@ pub fn eigenvalues(m: &DMatrix<f64>) -> Result<Vec<Complex<f64>>> {
     })
 }
 
+/// [`eigenvalues`] by Householder reduction to Hessenberg form (nalgebra) of the balanced
+/// matrix and the Francis double-shift QR iteration of [`crate::hessenberg`] (LAPACK's
+/// approach, backward stable), falling back to [`eigenvalues`] if that iteration fails.
+///
+/// Used for the zeros in [`StateSpace::to_tf`](crate::StateSpace::to_tf): nalgebra's Schur
+/// form is not backward stable on close eigenvalues, and zeros 0.019 and 0.028 beside
+/// others up to 33 (poles up to 2.8e3) came back with a numerator 2.9e-6 off relative
+/// (1.4e-6 on another case; the bound of the roundtrip property is 1e-6). Not (yet) used
+/// for every eigenvalue problem: [`eigenvalues`] feeds the simulations, whose reproduced
+/// figures would move in their last digits.
+pub(crate) fn eigenvalues_backward_stable(m: &DMatrix<f64>) -> Result<Vec<Complex<f64>>> {
+    let n = m.nrows();
+    check_dims("M", m, n, n)?;
+    if n == 0 {
+        return Ok(vec![]);
+    }
+    let mut balanced = m.clone();
+    crate::balance::balance(&mut balanced);
+    let mut h = nalgebra::linalg::Hessenberg::new(balanced).unpack_h();
+    match crate::hessenberg::hessenberg_eigenvalues(&mut h) {
+        Some(e) => Ok(e),
+        None => eigenvalues(m),
+    }
+}
+
 /// Eigenvalues of a real quasi-upper-triangular matrix `t` (a real Schur form): its 1x1
 /// diagonal blocks, and the two eigenvalues of each 2x2 block `[[a, b], [c, d]]`,
 /// `(a + d)/2 +- sqrt(((a - d)/2)^2 + b c)`.

@@ -248,7 +248,7 @@ impl StateSpace {
             if az.iter().any(|v| !v.is_finite()) {
                 return None;
             }
-            let zeros = eigenvalues(&az).ok()?;
+            let zeros = crate::eigen::eigenvalues_backward_stable(&az).ok()?;
             return finite(&Poly::from_complex_roots(&zeros).scale(d));
         }
         // Relative degree: first Markov parameter above its rounding bound.
@@ -302,7 +302,7 @@ impl StateSpace {
         if az.iter().any(|v| !v.is_finite()) {
             return None;
         }
-        let zeros = eigenvalues(&az).ok()?;
+        let zeros = crate::eigen::eigenvalues_backward_stable(&az).ok()?;
         finite(&Poly::from_complex_roots(&zeros).scale(g))
     }
 

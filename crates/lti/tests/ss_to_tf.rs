@@ -115,3 +115,33 @@ fn a_constant_numerator_keeps_degree_zero_over_poles_spanning_decades() {
     assert_eq!(back.num().degree(), 0, "{back}");
     assert!((back.num().coeff(0) - 0.1).abs() < 1e-12, "{back}");
 }
+
+/// Cases exploration found (seeds 14700595039387122688 and 2405998239395137012 at 4096
+/// cases): the zeros were the eigenvalues of a deflated matrix from nalgebra's Schur form,
+/// which is not backward stable on close eigenvalues (here the zeros 0.019 and 0.028 beside
+/// 0.11 and 33, under poles up to 2.8e3); the numerator came back 2.9e-6 off relative in its
+/// worst coefficient, above the property's 1e-6. With Householder Hessenberg reduction and
+/// Francis QR for the zeros it is within the property's bound.
+#[test]
+fn close_small_zeros_under_poles_spanning_decades() {
+    let poles = [
+        1.7599439075612593f64,
+        2.0924739651273585,
+        0.5072364832274455,
+        2.5600411590460044,
+        3.4438891993836824,
+    ];
+    let zeros = [
+        -1.5580127516374391f64,
+        -1.7130367299989657,
+        -0.9728397769318115,
+        1.5188183286561117,
+    ];
+    let den = Poly::from_roots(&poles.iter().map(|e| -(10f64.powf(*e))).collect::<Vec<_>>());
+    let num =
+        Poly::from_roots(&zeros.iter().map(|e| -(10f64.powf(*e))).collect::<Vec<_>>()).scale(0.1);
+    let g = TransferFunction::new(num.clone(), den, TimeBase::Continuous).unwrap();
+    let back = StateSpace::from_tf(&g).unwrap().to_tf().unwrap();
+    let e = coeff_rel(back.num(), &num);
+    assert!(e < 1e-6, "{e:e}: {back} vs {g}");
+}
