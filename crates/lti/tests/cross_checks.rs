@@ -4,6 +4,11 @@ use nalgebra::{Complex, DMatrix, DVector};
 use proptest::prelude::*;
 use ultrapose_lti::*;
 
+/// nalgebra's `complex_eigenvalues` iterates without limit: it spun for 18 minutes on a draw
+/// of `dare_residual_and_stability` in `properties.rs` (seed 11655879375429201948, 4096 cases). The crate's
+/// eigenvalues stop in bounded time.
+const BOUNDED: &str = "eigenvalues in bounded time";
+
 fn matrix(n: usize, m: usize, lim: f64) -> impl Strategy<Value = DMatrix<f64>> {
     proptest::collection::vec(-lim..lim, n * m).prop_map(move |v| DMatrix::from_vec(n, m, v))
 }
@@ -55,7 +60,7 @@ proptest! {
     #[test]
     fn lyapunov_matches_kronecker((a, q) in (1usize..5).prop_flat_map(|n| (matrix(n, n, 1.0), matrix(n, n, 1.0)))) {
         let n = a.nrows();
-        let shift = a.complex_eigenvalues().iter().map(|l| l.re).fold(f64::NEG_INFINITY, f64::max) + 0.5;
+        let shift = ultrapose_lti::eigenvalues(&a).expect(BOUNDED).iter().map(|l| l.re).fold(f64::NEG_INFINITY, f64::max) + 0.5;
         let a = a - DMatrix::identity(n, n) * shift;
         let q = &q * q.transpose();
         let x = lyap_continuous(&a, &q).unwrap();
@@ -108,7 +113,7 @@ proptest! {
     ) {
         let n = a.nrows();
         let m = b.ncols();
-        let rho = a.complex_eigenvalues().iter().map(|l| l.norm()).fold(0.0, f64::max);
+        let rho = ultrapose_lti::eigenvalues(&a).expect(BOUNDED).iter().map(|l| l.norm()).fold(0.0, f64::max);
         let a = &a * (0.9 / rho.max(1e-3));
         let q = &q * q.transpose() + DMatrix::identity(n, n) * 0.1;
         let r = DMatrix::identity(m, m);

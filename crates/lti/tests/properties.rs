@@ -5,6 +5,11 @@ use nalgebra::DMatrix;
 use proptest::prelude::*;
 use ultrapose_lti::*;
 
+/// nalgebra's `complex_eigenvalues` iterates without limit: it spun for 18 minutes on a draw
+/// of `dare_residual_and_stability` (seed 11655879375429201948, 4096 cases). The crate's
+/// eigenvalues stop in bounded time.
+const BOUNDED: &str = "eigenvalues in bounded time";
+
 /// Random n x m matrix with entries in [-1, 1].
 fn matrix(n: usize, m: usize) -> impl Strategy<Value = DMatrix<f64>> {
     proptest::collection::vec(-1.0f64..1.0, n * m).prop_map(move |v| DMatrix::from_vec(n, m, v))
@@ -16,14 +21,16 @@ fn spd(n: usize) -> impl Strategy<Value = DMatrix<f64>> {
 }
 
 fn spectral_abscissa(a: &DMatrix<f64>) -> f64 {
-    a.complex_eigenvalues()
+    ultrapose_lti::eigenvalues(a)
+        .expect(BOUNDED)
         .iter()
         .map(|l| l.re)
         .fold(f64::NEG_INFINITY, f64::max)
 }
 
 fn spectral_radius(a: &DMatrix<f64>) -> f64 {
-    a.complex_eigenvalues()
+    ultrapose_lti::eigenvalues(a)
+        .expect(BOUNDED)
         .iter()
         .map(|l| l.norm())
         .fold(0.0, f64::max)
