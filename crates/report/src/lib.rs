@@ -36,6 +36,7 @@ mod error;
 mod experiments;
 mod html;
 pub mod plot;
+mod readings;
 pub mod run;
 
 use serde::Serialize;

@@ -50,7 +50,7 @@ fn the_report_builds_and_every_check_passes() {
             assert!(c.note.is_some(), "{} needs a note", c.id);
         }
     }
-    // The sections the issue asks for are there.
+    // The checks each part of the thesis must have are there.
     for id in [
         "tc1-kp1-kinematic-error-norm-max",
         "tc3-singularity-distance",
@@ -191,6 +191,48 @@ fn the_report_builds_and_every_check_passes() {
             "docs/reproduction.md names `{quoted}`, which is no check id"
         );
     }
+    // What a reader navigates by: the contents name every section and every in-page link
+    // has its target; each reading of docs/reproduction.md names checks of this report, and
+    // each check whose reason or note cites docs/reproduction.md links to a reading; the page
+    // never mentions the project's issue tracker.
+    for (i, s) in report.sections.iter().enumerate() {
+        assert!(
+            html.contains(&format!("<a href=\"#section-{i}\">")),
+            "no contents entry for {}",
+            s.title
+        );
+    }
+    let dangling: Vec<&str> = html
+        .split("href=\"#")
+        .skip(1)
+        .filter_map(|r| r.split('"').next())
+        .filter(|t| !html.contains(&format!("id=\"{t}\"")))
+        .collect();
+    assert!(dangling.is_empty(), "links without a target: {dangling:?}");
+    assert!(
+        !html.contains("names no check of this report"),
+        "a reading names a check that is gone"
+    );
+    for c in report.checks() {
+        let cites = c.tolerance_reason.contains("docs/reproduction.md")
+            || c.note
+                .as_deref()
+                .is_some_and(|n| n.contains("docs/reproduction.md"));
+        let row = html
+            .split(&format!("<tr id=\"check-{}\">", c.id))
+            .nth(1)
+            .and_then(|r| r.split("</tr>").next())
+            .unwrap_or_default();
+        assert!(
+            !cites || row.contains("Reading: <a href=\"#reading-"),
+            "{} cites docs/reproduction.md but links to no reading",
+            c.id
+        );
+    }
+    assert!(
+        !html.to_lowercase().contains("issue"),
+        "the page mentions an issue"
+    );
     // Missing experiments are listed, not faked.
     for m in report.missing() {
         assert!(html.contains(&m.reason.replace('"', "&quot;")));

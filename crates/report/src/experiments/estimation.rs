@@ -263,7 +263,8 @@ pub(crate) fn section() -> Result<Section> {
         caption: "One axis, static sender at the circle centre; the filter's gain follows its \
                   own Riccati recursion from the fix on (Sec. 8.3.3)."
             .into(),
-        svg: render_svg(file, &[panel], 900, 420)?,
+        // 640 px: Figs. 8.11 and 8.12 go side by side on the page.
+        svg: render_svg(file, &[panel], 640, 420)?,
     };
     let (bode, bode_checks) = fig_8_11()?;
     checks.extend(bode_checks);
@@ -379,7 +380,8 @@ fn fig_8_11() -> Result<(Figure, Vec<Check>)> {
                   its resonance f_s). The filter of the RMS rule opens beyond f_s, so it passes \
                   the noise below about 0.03 Hz."
             .into(),
-        svg: render_svg(file, &[panel], 900, 420)?,
+        // 640 px: Figs. 8.11 and 8.12 go side by side on the page.
+        svg: render_svg(file, &[panel], 640, 420)?,
     };
     let checks = vec![
         Check::new(

@@ -313,7 +313,8 @@ pub(crate) fn section() -> Result<Section> {
                       D1 = 0.24 m; small room: D1 = D2 = 0.9 m). The thesis's measured points \
                       are not reproduced (no data)."
                 .into(),
-            svg: render_svg(file, &[panel], 900, 420)?,
+            // 640 px: the large- and small-room figures go side by side on the page.
+            svg: render_svg(file, &[panel], 640, 420)?,
         });
     }
     Ok(Section {
