@@ -5,14 +5,17 @@
 #   - every image loaded,
 #   - every table complete: each row has the header's number of columns and no cell's content
 #     is cut or spills out of its cell,
-#   - no legend box of an SVG plot covers a plotted point or a curve.
+#   - no legend box of an SVG plot covers a plotted point or a curve,
+#   - every in-page link (the contents, references to notes and readings) leads to an element,
+#   - the reproduction report is at most 30,000 px tall.
 # Pages: the reproduction report (`reproduce --out`), the landing page of the main command
 # (`simulate --out`) and one per-run page. Screenshots are never written into the repository.
 #
 # Usage:
 #   .ci/browser-check.sh [BINARY]       check the pages BINARY (default target/release/ultrapose) writes
-#   .ci/browser-check.sh --self-test    show that the check fails on a table wider than the window
-#                                       and on a legend over data, and passes on a clean page
+#   .ci/browser-check.sh --self-test    show that the check fails on a table wider than the window,
+#                                       a legend over data, a link without target and a page over
+#                                       its height bound, and passes on a clean page
 #   .ci/browser-check.sh --pages DIR/page.html ...   check existing pages
 # Needs Debian's chromium and python3 (.ci/run installs them).
 set -euo pipefail
@@ -129,6 +132,10 @@ f.onload = async function () {
     const tr = t.getBoundingClientRect();
     if (tr.right > vw + 1) tables.push(label + ': ' + Math.round(tr.width) + ' px wide in a ' + vw + ' px window');
   }
+  // In-page links (the contents, note and reading references) that lead nowhere.
+  const anchors = Array.from(d.querySelectorAll('a[href^="#"]'));
+  const unresolved = anchors.map(a => a.getAttribute('href').slice(1))
+    .filter(id => !d.getElementById(decodeURIComponent(id)));
   const bad = imgs.filter(i => !(i.complete && i.naturalWidth > 0)).map(i => i.getAttribute('src'));
   let legends = [];
   for (const src of new Set(imgs.map(i => i.getAttribute('src')).filter(s => s && s.endsWith('.svg')))) {
@@ -139,7 +146,7 @@ f.onload = async function () {
   out({ images: imgs.length, bad: bad, tables: d.querySelectorAll('table').length,
         rows: d.querySelectorAll('tr').length, text: d.body.innerText.length,
         height: d.documentElement.scrollHeight, wide: wide.slice(0, 10), table_problems: tables.slice(0, 10),
-        legends: legends.slice(0, 10) });
+        legends: legends.slice(0, 10), links: anchors.length, unresolved: unresolved.slice(0, 10) });
 };
 f.src = decodeURIComponent(location.hash.slice(1));
 </script></body></html>
@@ -153,11 +160,12 @@ HTML
 
 # Checks one page: prints what is wrong, returns 1 when anything is.
 check_page() {
-  local page=$1 min_images=$2 min_rows=$3
+  local page=$1 min_images=$2 min_rows=$3 max_height=${4:-0}
   inspect "$page"
-  python3 - "$work/dom.html" "$page" "$min_images" "$min_rows" <<'PY'
+  python3 - "$work/dom.html" "$page" "$min_images" "$min_rows" "$max_height" <<'PY'
 import html, json, re, sys
 dom, page, min_images, min_rows = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+max_height = int(sys.argv[5])
 m = re.search(r"RESULT (\{.*?\})</div>", open(dom, encoding="utf-8").read(), re.S)
 if not m:
     print(f"browser check FAILED for {page}: it did not finish loading in headless Chromium")
@@ -175,13 +183,18 @@ if r["rows"] < min_rows:
 problems += [f"wider than the window: {w}" for w in r["wide"]]
 problems += [f"table: {t}" for t in r["table_problems"]]
 problems += [f"legend over data: {l}" for l in r["legends"]]
+problems += [f"a link on the page leads nowhere: #{u}" for u in r["unresolved"]]
+if max_height and r["height"] > max_height:
+    problems.append(f"the page is {r['height']} px tall, more than {max_height} px at 1400 x 900")
 if problems:
     print(f"browser check FAILED for {page}:")
     for p in problems:
         print(f"  - {p}")
     sys.exit(1)
+bound = f" (at most {max_height})" if max_height else ""
 print(f"browser check: {page}: {r['images']} images loaded, {r['tables']} tables ({r['rows']} rows) "
-      f"complete, nothing wider than the window, no legend over data; page {r['height']} px tall")
+      f"complete, nothing wider than the window, no legend over data, {r['links']} in-page links "
+      f"all lead to their target; page {r['height']} px tall{bound}")
 PY
 }
 
@@ -214,10 +227,16 @@ SVG
     "$filler" "$rows" "$(printf 'x%.0s' $(seq 1 400))" > "$d/wide-table.html"
   printf '<!DOCTYPE html><html><body>%s<table><tr><th>a</th><th>b</th></tr>%s</table><img src="legend.svg"></body></html>' \
     "$filler" "$rows" > "$d/legend.html"
+  printf '<!DOCTYPE html><html><body><p><a href="#part">a part</a>, <a href="#gone">a renamed part</a></p>%s<table id="part"><tr><th>a</th><th>b</th></tr>%s</table><img src="clean.svg"></body></html>' \
+    "$filler" "$rows" > "$d/broken-link.html"
+  printf '<!DOCTYPE html><html><body>%s<table><tr><th>a</th><th>b</th></tr>%s</table><img src="clean.svg"><div style="height:3000px"></div></body></html>' \
+    "$filler" "$rows" > "$d/too-tall.html"
   local ok=0
-  if check_page "$d/clean.html" 1 5; then echo "self-test: the clean page passes"; else echo "self-test: the clean page should pass" >&2; ok=1; fi
-  for bad in wide-table legend; do
-    if check_page "$d/$bad.html" 1 5; then
+  # The clean page with a link that resolves, under a bound of 2500 px.
+  sed 's|<body>|<body><p><a href="#t">the table</a></p>|; s|<table>|<table id="t">|' "$d/clean.html" > "$d/clean-link.html"
+  if check_page "$d/clean-link.html" 1 5 2500; then echo "self-test: the clean page passes"; else echo "self-test: the clean page should pass" >&2; ok=1; fi
+  for bad in wide-table legend broken-link too-tall; do
+    if check_page "$d/$bad.html" 1 5 2500; then
       echo "self-test: the check did not catch $bad.html" >&2; ok=1
     else
       echo "self-test: $bad.html is caught, as it should be"
@@ -248,11 +267,13 @@ case "${1:-}" in
     "$bin" reproduce --out "$work/report" --check > "$work/reproduce.log"
     (cd "$work" && "$bin" simulate --out "$work/run" > "$work/simulate.log")
     status=0
-    check_page "$work/report/index.html" 10 50 || status=1
+    # The reproduction report is 28,700 px tall at 1400 x 900 (131 checks, 21 figures):
+    # 30,000 px leaves room for a few more checks and catches a layout that falls apart.
+    check_page "$work/report/index.html" 10 50 30000 || status=1
     check_page "$work/run/index.html" 1 4 || status=1
     check_page "$work/run/tc1-kp1-nc1/index.html" 2 4 || status=1
     if self_test > "$work/self-test.log" 2>&1; then
-      echo "browser check: its self-test catches an overflowing table and a legend over data"
+      echo "browser check: its self-test catches an overflowing table, a legend over data, a link without target and a page too tall"
     else
       cat "$work/self-test.log"
       echo "browser check: its self-test failed" >&2
