@@ -1,0 +1,56 @@
+//! Benchmarks of the PUMA 560 (6 joints): one RNEA call (target < 1 us) and one CRBA call
+//! (target < 2 us) on the 2-core CI machine; forward dynamics for reference.
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::DMatrix;
+use ultrapose_dynamics::puma560;
+
+fn dynamics(c: &mut Criterion) {
+    let arm = puma560();
+    let mut ws = arm.workspace();
+    let q = [0.3, -0.5, 0.8, 0.2, -0.4, 0.9];
+    let qd = [0.5, -0.3, 0.8, 1.1, -0.7, 0.4];
+    let qdd = [1.0, 0.5, -0.7, 0.2, 0.9, -1.3];
+    let mut tau = [0.0; 6];
+    let mut m = DMatrix::zeros(6, 6);
+    c.bench_function("puma560/rnea", |b| {
+        b.iter(|| {
+            arm.rnea(
+                &mut ws,
+                black_box(&q),
+                black_box(&qd),
+                black_box(&qdd),
+                &mut tau,
+            )
+            .unwrap();
+            black_box(tau[0])
+        })
+    });
+    c.bench_function("puma560/crba", |b| {
+        b.iter(|| {
+            arm.inertia_matrix(&mut ws, black_box(&q), &mut m).unwrap();
+            black_box(m[(0, 0)])
+        })
+    });
+    c.bench_function("puma560/forward_dynamics", |b| {
+        b.iter(|| {
+            arm.forward_dynamics(
+                &mut ws,
+                black_box(&q),
+                black_box(&qd),
+                black_box(&tau),
+                &mut tau.clone(),
+            )
+            .unwrap();
+        })
+    });
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().measurement_time(std::time::Duration::from_secs(2)).warm_up_time(std::time::Duration::from_millis(500));
+    targets = dynamics
+}
+criterion_main!(benches);

@@ -1,0 +1,94 @@
+//! The joint-space inertia matrix `M(q)` by the composite-rigid-body algorithm
+//! (Featherstone, *Rigid Body Dynamics Algorithms*, 2008, Sec. 6.2, Table 6.2), written with
+//! 3-vectors in the modified-DH link frames.
+
+use nalgebra::{DMatrix, Matrix3, Vector3};
+use ultrapose_kinematics::JointKind;
+
+use crate::chain::{DynamicChain, DynamicsWorkspace};
+use crate::error::{Result, check_len, check_vector};
+
+/// The cross-product matrix `[v]x` (`[v]x u = v x u`).
+#[inline]
+fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
+}
+
+impl DynamicChain {
+    /// The joint-space inertia matrix `M(q)` of thesis (2.2) (kg m^2 between revolute
+    /// joints, kg between prismatic ones, kg m across), written into `out` (n x n,
+    /// symmetric). No allocation.
+    ///
+    /// Composite bodies are accumulated from the tip: mass `m`, first moment `h = m c` and
+    /// rotational inertia `I_O` about the frame origin, moved into the parent frame by
+    /// `h' = R h + m p` and `I_O' = R I_O R^T - [p]x[Rh]x - [Rh]x[p]x - m [p]x[p]x`; the
+    /// momentum of composite `i` moved by joint `i` (revolute: `(I_O z, z x h)`, prismatic:
+    /// `(h x z, m z)`) is carried down the chain and projected on each joint axis.
+    ///
+    /// # Errors
+    /// [`crate::DynamicsError::LengthMismatch`] / [`crate::DynamicsError::NonFinite`] for a
+    /// bad `q` or `out`, or a workspace made for another chain.
+    pub fn inertia_matrix(
+        &self,
+        ws: &mut DynamicsWorkspace,
+        q: &[f64],
+        out: &mut DMatrix<f64>,
+    ) -> Result<()> {
+        let n = self.joint_count();
+        ws.check(self)?;
+        check_vector("q", q, n)?;
+        check_len("out rows", out.nrows(), n)?;
+        check_len("out columns", out.ncols(), n)?;
+        let nl = self.links.len();
+        for (i, (l, inertia)) in self.links.iter().zip(self.inertias()).enumerate() {
+            let qi = l.joint.map_or(0.0, |j| q[j]);
+            let (r, p) = l.transform(qi);
+            ws.rot[i] = r;
+            ws.pos[i] = p;
+            let m = inertia.mass_kg();
+            let c = inertia.com_m();
+            ws.mass[i] = m;
+            ws.first_moment[i] = c * m;
+            // Parallel axes: I_O = I_c - m [c]x[c]x.
+            let sc = skew(&c);
+            ws.rot_inertia[i] = inertia.inertia_kg_m2() - sc * sc * m;
+        }
+        for i in (1..nl).rev() {
+            let (r, p) = (ws.rot[i], ws.pos[i]);
+            let m = ws.mass[i];
+            let rh = r * ws.first_moment[i];
+            let (sp, srh) = (skew(&p), skew(&rh));
+            let moved = r * ws.rot_inertia[i] * r.transpose() - sp * srh - srh * sp - sp * sp * m;
+            ws.mass[i - 1] += m;
+            ws.first_moment[i - 1] += rh + p * m;
+            ws.rot_inertia[i - 1] += moved;
+        }
+        let z = Vector3::z();
+        for i in 0..nl {
+            let Some(a) = self.links[i].joint else {
+                continue;
+            };
+            let (mut nm, mut f) = match self.links[i].kind {
+                JointKind::Prismatic => (ws.first_moment[i].cross(&z), z * ws.mass[i]),
+                _ => (ws.rot_inertia[i] * z, z.cross(&ws.first_moment[i])),
+            };
+            let project = |kind: JointKind, nm: &Vector3<f64>, f: &Vector3<f64>| match kind {
+                JointKind::Prismatic => f.z,
+                _ => nm.z,
+            };
+            out[(a, a)] = project(self.links[i].kind, &nm, &f);
+            for j in (0..i).rev() {
+                // Into frame j: the force rotates, the moment gains p x f.
+                let (r, p) = (ws.rot[j + 1], ws.pos[j + 1]);
+                f = r * f;
+                nm = r * nm + p.cross(&f);
+                if let Some(b) = self.links[j].joint {
+                    let v = project(self.links[j].kind, &nm, &f);
+                    out[(a, b)] = v;
+                    out[(b, a)] = v;
+                }
+            }
+        }
+        Ok(())
+    }
+}
