@@ -15,7 +15,7 @@ from concurrent.futures import ProcessPoolExecutor
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 # Slowest first, so two workers finish together.
-GENERATORS = ["turbulence", "lti", "estimation", "acoustics", "kinematics"]
+GENERATORS = ["turbulence", "lti", "estimation", "acoustics", "kinematics", "dynamics"]
 
 
 def run(name, root):
