@@ -34,6 +34,7 @@ fn dynamics(c: &mut Criterion) {
             black_box(m[(0, 0)])
         })
     });
+    let mut out = [0.0; 6];
     c.bench_function("puma560/forward_dynamics", |b| {
         b.iter(|| {
             arm.forward_dynamics(
@@ -41,9 +42,10 @@ fn dynamics(c: &mut Criterion) {
                 black_box(&q),
                 black_box(&qd),
                 black_box(&tau),
-                &mut tau.clone(),
+                &mut out,
             )
             .unwrap();
+            black_box(out[0])
         })
     });
 }
