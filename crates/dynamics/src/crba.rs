@@ -6,7 +6,7 @@ use nalgebra::{DMatrix, Matrix3, Vector3};
 use ultrapose_kinematics::JointKind;
 
 use crate::chain::{DynamicChain, DynamicsWorkspace};
-use crate::error::{Result, check_len, check_vector};
+use crate::error::{Result, check_len, check_output, check_vector};
 
 /// The cross-product matrix `[v]x` (`[v]x u = v x u`).
 #[inline]
@@ -27,7 +27,8 @@ impl DynamicChain {
     ///
     /// # Errors
     /// [`crate::DynamicsError::LengthMismatch`] / [`crate::DynamicsError::NonFinite`] for a
-    /// bad `q` or `out`, or a workspace made for another chain.
+    /// bad `q` or `out`, or a workspace made for another chain;
+    /// [`crate::DynamicsError::Overflow`] when an entry overflows.
     pub fn inertia_matrix(
         &self,
         ws: &mut DynamicsWorkspace,
@@ -89,6 +90,6 @@ impl DynamicChain {
                 }
             }
         }
-        Ok(())
+        check_output("inertia matrix", out.iter())
     }
 }

@@ -57,6 +57,13 @@ pub enum DynamicsError {
         /// The pivot's value before the square root, kg m^2 (or kg for a prismatic joint).
         value: f64,
     },
+    /// A result overflowed (finite but huge inputs, such as rates of 1e200 rad/s): the
+    /// output would hold infinities or NaN, so none is returned.
+    #[error("{what} is not finite: the inputs are too large for double precision")]
+    Overflow {
+        /// Which output (`tau`, `inertia matrix`, `qdd`).
+        what: &'static str,
+    },
     /// The kinematic chain was refused.
     #[error(transparent)]
     Kinematics(#[from] KinematicsError),
@@ -81,6 +88,18 @@ pub(crate) fn check_vector(what: &'static str, values: &[f64], expected: usize) 
             value: values[index],
         }),
         None => Ok(()),
+    }
+}
+
+/// [`DynamicsError::Overflow`] unless every output value is finite.
+pub(crate) fn check_output<'a>(
+    what: &'static str,
+    values: impl IntoIterator<Item = &'a f64>,
+) -> Result<()> {
+    if values.into_iter().all(|v| v.is_finite()) {
+        Ok(())
+    } else {
+        Err(DynamicsError::Overflow { what })
     }
 }
 

@@ -4,7 +4,7 @@
 use nalgebra::DMatrix;
 
 use crate::chain::{DynamicChain, DynamicsWorkspace};
-use crate::error::{DynamicsError, Result, check_len, check_vector};
+use crate::error::{DynamicsError, Result, check_len, check_output, check_vector};
 
 /// A Cholesky pivot at or below this fraction of the largest diagonal entry of `M` counts
 /// as zero: `M` is then singular to working precision (a massless sub-chain) and the
@@ -19,7 +19,7 @@ impl DynamicChain {
     /// # Errors
     /// [`DynamicsError::SingularInertia`] when `M(q)` is not positive definite to working
     /// precision; [`DynamicsError::LengthMismatch`] / [`DynamicsError::NonFinite`] for a bad
-    /// argument.
+    /// argument; [`DynamicsError::Overflow`] when the result overflows.
     pub fn forward_dynamics(
         &self,
         ws: &mut DynamicsWorkspace,
@@ -58,7 +58,7 @@ impl DynamicChain {
         self.inertia_matrix(ws, q, m)?;
         cholesky_in_place(m)?;
         cholesky_solve(m, rhs, qdd);
-        Ok(())
+        check_output("qdd", qdd.iter())
     }
 }
 

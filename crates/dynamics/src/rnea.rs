@@ -5,7 +5,7 @@ use nalgebra::Vector3;
 use ultrapose_kinematics::JointKind;
 
 use crate::chain::{DynamicChain, DynamicsWorkspace};
-use crate::error::{Result, check_len, check_vector};
+use crate::error::{Result, check_len, check_output, check_vector};
 
 impl DynamicChain {
     /// Rigid-body inverse dynamics: the joint torques (N m; N for a prismatic joint)
@@ -15,7 +15,8 @@ impl DynamicChain {
     ///
     /// # Errors
     /// [`crate::DynamicsError::LengthMismatch`] / [`crate::DynamicsError::NonFinite`] for a
-    /// bad argument, or a workspace made for another chain.
+    /// bad argument, or a workspace made for another chain; [`crate::DynamicsError::Overflow`]
+    /// when the torques overflow.
     pub fn rnea(
         &self,
         ws: &mut DynamicsWorkspace,
@@ -163,6 +164,6 @@ impl DynamicChain {
             }
             (f_next, n_next) = (f, m);
         }
-        Ok(())
+        check_output("tau", tau.iter())
     }
 }

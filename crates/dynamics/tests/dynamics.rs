@@ -335,6 +335,28 @@ fn bad_arguments_are_errors_not_panics() {
     );
 }
 
+/// Finite but huge rates overflow the centrifugal terms: an error, never an infinity or NaN
+/// in the output.
+#[test]
+fn overflowing_inputs_are_errors_not_nan() {
+    let arm = puma560();
+    let mut ws = arm.workspace();
+    let (mut tau, mut qdd) = ([0.0; 6], [0.0; 6]);
+    let qd = [1e200; 6];
+    let e = arm
+        .rnea(&mut ws, &[0.1; 6], &qd, &[0.0; 6], &mut tau)
+        .unwrap_err();
+    assert_eq!(e, DynamicsError::Overflow { what: "tau" });
+    assert!(
+        arm.coriolis_torques(&mut ws, &[0.1; 6], &qd, &mut tau)
+            .is_err()
+    );
+    let e = arm
+        .forward_dynamics(&mut ws, &[0.1; 6], &qd, &[0.0; 6], &mut qdd)
+        .unwrap_err();
+    assert_eq!(e, DynamicsError::Overflow { what: "tau" });
+}
+
 /// A chain whose last link has no mass has a singular `M`: forward dynamics says so instead
 /// of returning noise.
 #[test]
