@@ -6,34 +6,18 @@
 //! Formats: `docs/formats-acoustics.md` (`MICS.toml`, `NOISE.toml`),
 //! `docs/formats-measurements.md` (`REF.toml`).
 
-use std::io::Read;
 use std::path::Path;
 
 use ultrapose_acoustics::atmosphere::InverseSpeedModel;
 use ultrapose_acoustics::multilateration::TofModel;
 use ultrapose_estimation::tracking::{InstallationSetup, TrackerConfig};
-use ultrapose_ingest::setup::{MAX_SETUP_FILE_BYTES, Mics, References};
+use ultrapose_ingest::setup::{Mics, References};
 
 use crate::error::{InstallationError, Result, TrackerBuildError};
 use crate::noise_model::RoomNoise;
-use crate::tracking::TrackingOptions;
+use crate::options::TrackingOptions;
 
-/// The first `MAX_SETUP_FILE_BYTES + 1` bytes of a setup file: enough for the parser to
-/// refuse a larger one with its own message, without reading a huge file into memory.
-///
-/// # Errors
-/// [`InstallationError::Read`] naming the file.
-pub fn read_setup_file(path: &Path) -> Result<Vec<u8>> {
-    let limit = MAX_SETUP_FILE_BYTES as u64 + 1;
-    let mut data = Vec::new();
-    std::fs::File::open(path)
-        .and_then(|f| f.take(limit).read_to_end(&mut data))
-        .map_err(|source| InstallationError::Read {
-            path: path.display().to_string(),
-            source,
-        })?;
-    Ok(data)
-}
+pub use crate::files::read_setup_file;
 
 /// Reads and validates `MICS.toml` (`ultrapose_ingest::setup::parse_mics`: every error names
 /// the file, the line and column of the offending value, the field and the accepted range).

@@ -9,9 +9,11 @@
 //! | --- | --- | --- |
 //! | [`description`] | the installation: microphones (`MICS.toml`), reference senders (`REF.toml`), room noise model; the tracker configuration they give | Sec. 7.2, (7.6) |
 //! | [`noise_model`] | the room's noise model (`NOISE.toml`) as the library crates' models | Sec. 6.3, 6.4, (6.13) |
+//! | [`options`] | the settings of a tracking run and their accepted ranges | (7.10) |
 //! | [`tracking`] | tracking a sender through a recording: counts to TOF, reference readings, joints, channel faults, flags, summary | (7.7)-(7.10), Sec. 7.2.3, 7.2.4 |
 //! | [`warnings`] | what a run tells its user, as values | |
 //! | [`error`] | the one error type, [`InstallationError`] | |
+//! | `files` | reading the setup files with their size limit ([`description::read_setup_file`]) | |
 //!
 //! Units are SI (m, s, rad). The crate writes nothing to a terminal and keeps no global
 //! state: samples, warnings and summaries are values for the caller to show. File formats:
@@ -48,7 +50,9 @@
 
 pub mod description;
 pub mod error;
+mod files;
 pub mod noise_model;
+pub mod options;
 mod text;
 pub mod tracking;
 pub mod warnings;

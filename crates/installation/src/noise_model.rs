@@ -40,7 +40,7 @@ impl RoomNoise {
     /// [`InstallationError::Read`], [`InstallationError::Ingest`] (the file's values),
     /// [`InstallationError::NoiseModel`] (values that parse but give no usable model).
     pub fn read(path: &Path) -> Result<Self> {
-        let data = crate::description::read_setup_file(path)?;
+        let data = crate::files::read_setup_file(path)?;
         Self::parse(&data, &path.display().to_string())
     }
 

@@ -4,6 +4,7 @@
 use std::fmt::Write;
 
 use crate::check::{Status, fmt_sig};
+use crate::escape::esc;
 use crate::readings::{self, Reading};
 use crate::{Check, Section, Table};
 
@@ -28,20 +29,6 @@ figure.side{display:flex;flex-wrap:wrap;gap:.4em 1.2em;align-items:flex-start}fi
 .pair{display:flex;flex-wrap:wrap;gap:.8em;margin:1em 0}.pair figure{margin:0;flex:0 1 auto}figure.in-pair figcaption{max-width:640px}.shared-note{border-left:4px solid #ddd;padding-left:.8em}figcaption{font-size:.88em;color:#444;margin-top:.4em}
 .note{color:#555;font-size:.95em}a{color:#1f5fa8}.missing li{margin:.3em 0}code{font-size:.95em}
 ";
-
-pub(crate) fn esc(s: &str) -> String {
-    let mut out = String::with_capacity(s.len());
-    for c in s.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            _ => out.push(c),
-        }
-    }
-    out
-}
 
 fn status_class(s: Status) -> &'static str {
     match s {

@@ -33,6 +33,7 @@
 
 pub mod check;
 mod error;
+mod escape;
 mod experiments;
 mod html;
 pub mod plot;

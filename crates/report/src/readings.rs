@@ -10,7 +10,7 @@
 
 use std::fmt::Write as _;
 
-use crate::html::esc;
+use crate::escape::esc;
 
 /// `docs/reproduction.md`, as the report was compiled.
 pub(crate) const DOC: &str = include_str!("../../../docs/reproduction.md");

@@ -11,7 +11,7 @@ use ultrapose_sim::{AxisSummary, Scenario, Summary, TimeSeries};
 
 use crate::Figure;
 use crate::error::Result;
-use crate::html::esc;
+use crate::escape::esc;
 use crate::plot::{Panel, Series, decimate, render_svg};
 
 /// A report: the page and its figures (SVG files beside it).
