@@ -8,8 +8,8 @@ use crate::tf::TransferFunction;
 /// transposed.
 ///
 /// Parameters are immutable; the state lives in a separate [`FilterState`] that the caller
-/// owns (the convention of the workspace: `fn step(&self, state, input) -> output`). [`DiscreteFilter::step`]
-/// does not allocate.
+/// owns (the convention of the workspace: `fn step(&self, state, input) -> output`).
+/// [`DiscreteFilter::step`] does not allocate.
 ///
 /// Inputs/outputs: one sample `u[k]` in, `y[k]` out, at the filter's sample period.
 #[derive(Debug, Clone, PartialEq)]
