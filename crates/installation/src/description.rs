@@ -109,7 +109,7 @@ impl Installation {
     }
 
     /// Reads `MICS.toml`, `REF.toml` (optional) and `NOISE.toml` (optional), each at most
-    /// [`MAX_SETUP_FILE_BYTES`].
+    /// [`MAX_SETUP_FILE_BYTES`](ultrapose_ingest::setup::MAX_SETUP_FILE_BYTES).
     ///
     /// # Errors
     /// The first file that cannot be read or is not valid, by name (see [`read_mics`],
