@@ -733,3 +733,40 @@ fn output_lines_carry_the_nis_and_its_degrees_of_freedom() {
     let ratio = nis / dof as f64;
     assert!(ratio > 0.05 && ratio < 2.0, "mean NIS / dof {ratio}");
 }
+
+/// The summary is a line of text on a terminal and the JSON line with `--json` or when
+/// standard error is a file or pipe. The terminal is a pseudo-terminal made by util-linux's
+/// `script` (Debian's bsdutils, an essential package).
+#[test]
+fn the_summary_is_text_on_a_terminal_and_json_otherwise() {
+    let d = dir("summary-text");
+    write_setup(&d);
+    write_csv(&d.join("run.csv"), 200, |_, _, t| Some(t));
+    let track = format!(
+        "{} track --mics mics.toml --reference ref.toml --input run.csv --out out.jsonl",
+        bin()
+    );
+    let on_terminal = |extra: &str| {
+        let o = Command::new("script")
+            .current_dir(&d)
+            .args(["-qec", &format!("{track}{extra}"), "/dev/null"])
+            .stdin(Stdio::null())
+            .output()
+            .expect("script (util-linux) runs");
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stdout));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    let text = on_terminal("");
+    assert!(text.contains("summary: 200 samples ("), "{text}");
+    assert!(!text.contains("{\"summary\""), "{text}");
+    let json = on_terminal(" --json");
+    assert!(json.contains("{\"summary\":"), "{json}");
+    // Not a terminal: the JSON line, with or without --json.
+    for extra in [&[][..], &["--json"][..]] {
+        let mut args = vec!["--reference", "ref.toml", "--input", "run.csv"];
+        args.extend_from_slice(extra);
+        let o = run(&d, &args, None);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        assert_eq!(summary(&o.stderr)["samples"], 200);
+    }
+}

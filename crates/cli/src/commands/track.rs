@@ -34,7 +34,8 @@ use crate::output_file::{OutputFile, check_not_an_input};
     One JSON line per sample of the moving sender: position, velocity, covariance, gated and\n\
     missing channels, flags. Without --joints the sender is tracked with a constant-velocity\n\
     (double-integrator) model around its first fix; with --joints, around the PUMA 600's\n\
-    nominal kinematics as in the thesis. A summary goes to standard error.\n\
+    nominal kinematics as in the thesis. A summary goes to standard error: a line of\n\
+    text on a terminal, one JSON line {\"summary\": ...} otherwise or with --json.\n\
     The TOF noise is MICS.toml's tof_std_s, the STD of one reading whatever the ray's length\n\
     (the reference filters and the compensation take it as turbulence of the thesis's\n\
     shape, 0.6 m kernel and time model, of that STD at 1 m), or, with --noise-model\n\
@@ -113,6 +114,11 @@ pub struct TrackArgs {
     /// TOF STD (the model's total STD of a 1 m ray).
     #[arg(long, value_name = "NOISE.toml")]
     noise_model: Option<PathBuf>,
+    /// Print the run's summary as one JSON line `{"summary": {...}}` on standard error also
+    /// when it is a terminal (there it is otherwise a line of text; when standard error is a
+    /// file or a pipe the summary is always the JSON line).
+    #[arg(long)]
+    json: bool,
 }
 
 /// Reads and validates `REF.toml` (`ultrapose_ingest::setup::parse_references`: every error
@@ -347,10 +353,7 @@ pub fn run(args: TrackArgs) -> Result<()> {
         Ok(()) if run.summary().samples == 0 => {
             // Nothing tracked: a failure, with the reason, and no empty output file left.
             sink.abandon();
-            errln!(
-                "{}",
-                serde_json::json!({ "summary": serde_json::to_value(run.summary())? })
-            );
+            print_summary(run.summary(), args.json)?;
             let why = run
                 .summary()
                 .warnings
@@ -364,10 +367,7 @@ pub fn run(args: TrackArgs) -> Result<()> {
         }
         Ok(()) => {
             sink.finish()?;
-            errln!(
-                "{}",
-                serde_json::json!({ "summary": serde_json::to_value(run.summary())? })
-            );
+            print_summary(run.summary(), args.json)?;
             if let Some(p) = args.out.as_deref().filter(|p| *p != "-") {
                 crate::output_file::report_written(Path::new(p));
             }
@@ -395,4 +395,19 @@ fn report(
             errln!("warning: {w}");
         }
     }
+}
+
+/// The summary on standard error: one JSON line `{"summary": {...}}` for programs (with
+/// `--json`, or when standard error is not a terminal), else a line of text for a person.
+fn print_summary(summary: &ultrapose_installation::TrackSummary, json: bool) -> Result<()> {
+    use std::io::IsTerminal;
+    if json || !std::io::stderr().is_terminal() {
+        errln!(
+            "{}",
+            serde_json::json!({ "summary": serde_json::to_value(summary)? })
+        );
+    } else {
+        errln!("summary: {summary} (--json for all the counts)");
+    }
+    Ok(())
 }
