@@ -649,6 +649,69 @@ fn same_file(_: &std::fs::Metadata, _: &std::fs::Metadata, a: &Path, b: &Path) -
     }
 }
 
+/// Where a command's output lines go (`--out FILE|-`): standard output, or a file
+/// ([`OutputFile`]: a temporary file renamed at the end for a regular file or a new path,
+/// written straight through for a FIFO or device, the target of a symbolic link).
+pub enum LineSink {
+    /// Standard output; whether each line is flushed.
+    Stdout(crate::output::StdoutWriter, bool),
+    /// A file; whether each line is flushed (when it streams).
+    File(OutputFile, bool),
+}
+
+impl LineSink {
+    /// Standard output for `None` or `-`, else the file; `flush_each`: every line is flushed
+    /// (a live stream).
+    pub fn open(out: Option<&str>, flush_each: bool) -> Result<Self> {
+        match out {
+            None | Some("-") => Ok(LineSink::Stdout(
+                crate::output::StdoutWriter::new(),
+                flush_each,
+            )),
+            Some(p) => Ok(LineSink::File(
+                // Every line is a complete estimate: an interrupted live run keeps them.
+                OutputFile::create(Path::new(p))
+                    .with_context(|| format!("--out {p}"))?
+                    .keep_complete_lines_on_interrupt(),
+                flush_each,
+            )),
+        }
+    }
+    /// Writes one line (the newline is added).
+    pub fn write_line(&mut self, text: &[u8]) -> Result<()> {
+        match self {
+            LineSink::Stdout(w, flush) => {
+                w.write_all(text)?;
+                w.write_all(b"\n")?;
+                if *flush {
+                    w.flush()?;
+                }
+            }
+            LineSink::File(f, flush) => {
+                f.write_all(text)?;
+                f.write_all(b"\n")?;
+                // A FIFO fed from a stream is read as it is written.
+                if *flush && f.is_streaming() {
+                    f.flush()?;
+                }
+            }
+        }
+        Ok(())
+    }
+    /// Completes the output (a file is renamed into place).
+    pub fn finish(self) -> Result<()> {
+        match self {
+            LineSink::Stdout(mut w, _) => Ok(w.flush()?),
+            LineSink::File(f, _) => f.finish(),
+        }
+    }
+    /// Drops the output: a temporary file is removed, the target left as it was.
+    /// Drops the output: a temporary file is removed, the target left as it was.
+    pub fn abandon(self) {
+        drop(self);
+    }
+}
+
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;

@@ -21,7 +21,7 @@ use ultrapose_installation::{Installation, RoomNoise, TrackWarning};
 
 use super::locate::{Mics, read_mics};
 use crate::output::parse_vector;
-use crate::output_file::{OutputFile, check_not_an_input};
+use crate::output_file::{LineSink, check_not_an_input};
 
 /// Arguments of `ultrapose track`.
 #[derive(Debug, clap::Args)]
@@ -144,59 +144,6 @@ pub(crate) fn channel_microphones(
     )?)
 }
 
-/// Where the output goes: standard output, or a file ([`OutputFile`]: a temporary file
-/// renamed at the end for a regular file or a new path, written straight through for a FIFO
-/// or device, the target of a symbolic link).
-enum Sink {
-    Stdout(crate::output::StdoutWriter, bool),
-    File(OutputFile, bool),
-}
-
-impl Sink {
-    fn open(out: Option<&str>, flush_each: bool) -> Result<Self> {
-        match out {
-            None | Some("-") => Ok(Sink::Stdout(crate::output::StdoutWriter::new(), flush_each)),
-            Some(p) => Ok(Sink::File(
-                // Every line is a complete estimate: an interrupted live run keeps them.
-                OutputFile::create(Path::new(p))
-                    .with_context(|| format!("--out {p}"))?
-                    .keep_complete_lines_on_interrupt(),
-                flush_each,
-            )),
-        }
-    }
-    fn write_line(&mut self, text: &[u8]) -> Result<()> {
-        match self {
-            Sink::Stdout(w, flush) => {
-                w.write_all(text)?;
-                w.write_all(b"\n")?;
-                if *flush {
-                    w.flush()?;
-                }
-            }
-            Sink::File(f, flush) => {
-                f.write_all(text)?;
-                f.write_all(b"\n")?;
-                // A FIFO fed from a stream is read as it is written.
-                if *flush && f.is_streaming() {
-                    f.flush()?;
-                }
-            }
-        }
-        Ok(())
-    }
-    fn finish(self) -> Result<()> {
-        match self {
-            Sink::Stdout(mut w, _) => Ok(w.flush()?),
-            Sink::File(f, _) => f.finish(),
-        }
-    }
-    /// Drops the output: a temporary file is removed, the target left as it was.
-    fn abandon(self) {
-        drop(self);
-    }
-}
-
 fn format_of(args: &TrackArgs) -> Result<Format> {
     if let Some(f) = &args.format {
         return Format::from_name(f).with_context(|| format!("unknown --format {f}"));
@@ -312,7 +259,7 @@ pub fn run(args: TrackArgs) -> Result<()> {
         reference_recording,
         joints,
     )?;
-    let mut sink = Sink::open(args.out.as_deref(), streaming)?;
+    let mut sink = LineSink::open(args.out.as_deref(), streaming)?;
     let mut skip_warnings = crate::output::SkipWarnings::new(crate::output::SKIP_REPORT_INTERVAL);
     let mut joints_warnings = crate::output::RepeatedWarnings::capped(
         "samples far from the nominal position of --joints",
