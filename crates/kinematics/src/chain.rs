@@ -19,6 +19,14 @@ pub struct IkOptions {
     pub max_iterations: usize,
     /// Initial damping of the damped least squares step, m.
     pub initial_damping_m: f64,
+    /// Further starts tried when the descent from the given start stalls (0: none). Damped
+    /// least squares stalls where the gradient `J^T e` vanishes with `e != 0`: on a singular
+    /// surface (the PUMA's shoulder cylinder and stretched elbow) with the residual along the
+    /// lost direction. Restart `k` of `n` starts from a deterministic point (a Halton
+    /// sequence) in a box around the start whose half-width is `k / n` of each joint's half
+    /// range (`pi` for an unlimited joint), so the nearer starts, and the solution branch of
+    /// the start, come first.
+    pub restarts: usize,
 }
 
 impl Default for IkOptions {
@@ -27,6 +35,7 @@ impl Default for IkOptions {
             tolerance_m: 1e-10,
             max_iterations: 200,
             initial_damping_m: 1e-3,
+            restarts: 8,
         }
     }
 }
@@ -102,13 +111,15 @@ pub(crate) fn frames_into<L: ChainLink>(
 /// Damped least-squares (Levenberg-Marquardt with adaptive damping) inverse kinematics of the
 /// tool position from `q0`, every iterate projected into `limits` (the limiter `L_Q`):
 /// `dq = J^T (J J^T + lambda^2 I)^-1 e`, `e = target - p(q)`; lambda halves after an accepted
-/// step and doubles after a rejected one. `position` and `jacobian` are the chain's tool
-/// position (m) and 3 x n position Jacobian.
+/// step and doubles after a rejected one. When the descent from `q0` stalls, up to
+/// [`IkOptions::restarts`] further starts near `q0` are tried (see there); the first that
+/// converges is returned. `position` and `jacobian` are the chain's tool position (m) and
+/// 3 x n position Jacobian.
 ///
 /// # Errors
-/// [`KinematicsError::NotConverged`] with the iterations and the residual reached;
-/// [`KinematicsError::JointLimit`] when `q0` is outside the limits; input errors of
-/// [`check_joint_vector`] and of `position` / `jacobian`.
+/// [`KinematicsError::NotConverged`] with the iterations of all starts and the smallest
+/// residual reached; [`KinematicsError::JointLimit`] when `q0` is outside the limits; input
+/// errors of [`check_joint_vector`] and of `position` / `jacobian`.
 pub(crate) fn inverse_position(
     target_m: &Point3<f64>,
     q0: &[f64],
@@ -120,12 +131,58 @@ pub(crate) fn inverse_position(
     check_finite("target position", target_m.coords.as_slice())?;
     check_joint_vector(limits.len(), q0)?;
     limits.check(q0)?;
-    let mut q = DVector::from_column_slice(q0);
+    let mut iterations = 0;
+    let mut best_residual = f64::INFINITY;
+    let mut start = DVector::from_column_slice(q0);
+    for restart in 0..=options.restarts {
+        if restart > 0 {
+            restart_point(q0, limits, restart, options.restarts, start.as_mut_slice());
+        }
+        match descend(
+            target_m,
+            start.clone(),
+            limits,
+            options,
+            &position,
+            &jacobian,
+        )? {
+            Descent::Converged(q) => return Ok(q),
+            Descent::Stalled {
+                iterations: used,
+                residual_m,
+            } => {
+                iterations += used;
+                best_residual = best_residual.min(residual_m);
+            }
+        }
+    }
+    Err(KinematicsError::NotConverged {
+        iterations,
+        residual_m: best_residual,
+        tolerance_m: options.tolerance_m,
+    })
+}
+
+/// How one damped least-squares descent ended.
+enum Descent {
+    Converged(DVector<f64>),
+    Stalled { iterations: usize, residual_m: f64 },
+}
+
+/// One damped least-squares descent from `q` (inside `limits`), see [`inverse_position`].
+fn descend(
+    target_m: &Point3<f64>,
+    mut q: DVector<f64>,
+    limits: &JointLimits,
+    options: &IkOptions,
+    position: &impl Fn(&[f64]) -> Result<Point3<f64>>,
+    jacobian: &impl Fn(&[f64]) -> Result<Matrix3xX<f64>>,
+) -> Result<Descent> {
     let mut residual = target_m - position(q.as_slice())?;
     let mut lambda = options.initial_damping_m;
     for iteration in 0..options.max_iterations {
         if residual.norm() <= options.tolerance_m {
-            return Ok(q);
+            return Ok(Descent::Converged(q));
         }
         let jac = jacobian(q.as_slice())?;
         let jjt = &jac * jac.transpose() + Matrix3::identity() * (lambda * lambda);
@@ -144,20 +201,48 @@ pub(crate) fn inverse_position(
         } else {
             lambda *= 2.0;
             if lambda > 1e6 {
-                return Err(KinematicsError::NotConverged {
+                return Ok(Descent::Stalled {
                     iterations: iteration + 1,
                     residual_m: residual.norm(),
-                    tolerance_m: options.tolerance_m,
                 });
             }
         }
     }
     if residual.norm() <= options.tolerance_m {
-        return Ok(q);
+        return Ok(Descent::Converged(q));
     }
-    Err(KinematicsError::NotConverged {
+    Ok(Descent::Stalled {
         iterations: options.max_iterations,
         residual_m: residual.norm(),
-        tolerance_m: options.tolerance_m,
     })
+}
+
+/// Start `k` of `n` restarts: `q0 + (2 u - 1) w` limited to `limits`, with `u` the `k`-th
+/// point of the Halton sequence (bases 2, 3, 5, ...; deterministic, evenly spread) and `w`
+/// `k / n` of each joint's half range (`pi` where a limit is infinite).
+fn restart_point(q0: &[f64], limits: &JointLimits, k: usize, n: usize, out: &mut [f64]) {
+    const PRIMES: [usize; 16] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53];
+    let fraction = k as f64 / n as f64;
+    for (j, value) in out.iter_mut().enumerate() {
+        let span = limits.upper()[j] - limits.lower()[j];
+        let half_range = if span.is_finite() {
+            0.5 * span
+        } else {
+            std::f64::consts::PI
+        };
+        let u = radical_inverse(k, PRIMES[j % PRIMES.len()]);
+        *value = q0[j] + (2.0 * u - 1.0) * fraction * half_range;
+    }
+    limits.limit_in_place(out);
+}
+
+/// The van der Corput radical inverse of `k` in `base`, in [0, 1).
+fn radical_inverse(mut k: usize, base: usize) -> f64 {
+    let (mut value, mut scale) = (0.0, 1.0 / base as f64);
+    while k > 0 {
+        value += (k % base) as f64 * scale;
+        k /= base;
+        scale /= base as f64;
+    }
+    value
 }

@@ -316,11 +316,12 @@ impl DhChain {
     /// iterate inside the joint limits (projection by the limiter `L_Q`).
     ///
     /// Step: `dq = J^T (J J^T + lambda^2 I)^-1 e`, `e = target - p(q)`; lambda halves after an
-    /// accepted step and doubles after a rejected one.
+    /// accepted step and doubles after a rejected one. A descent that stalls (on a singular
+    /// surface) is restarted near `q0` ([`IkOptions::restarts`]).
     ///
     /// # Errors
-    /// [`KinematicsError::NotConverged`] with the iterations and the residual reached (the
-    /// target may be unreachable, or only reachable outside the limits);
+    /// [`KinematicsError::NotConverged`] with the iterations of all starts and the smallest
+    /// residual reached (the target may be unreachable, or only reachable outside the limits);
     /// [`KinematicsError::JointLimit`] when `q0` is outside the limits; input errors as
     /// [`DhChain::frames_into`].
     pub fn inverse_position(

@@ -303,11 +303,13 @@ impl SerialChain {
     /// Numerical inverse kinematics of the tool position by damped least squares
     /// (Levenberg-Marquardt with adaptive damping) from `q0`, every iterate kept inside the
     /// joint limits (projection by the limiter `L_Q`); the same iteration as
-    /// [`DhChain::inverse_position`]: `dq = J^T (J J^T + lambda^2 I)^-1 e`.
+    /// [`DhChain::inverse_position`]: `dq = J^T (J J^T + lambda^2 I)^-1 e`, restarted near
+    /// `q0` when it stalls ([`IkOptions::restarts`]).
     ///
     /// # Errors
-    /// [`KinematicsError::NotConverged`] with the iterations and the residual reached (the
-    /// target is unreachable, or reachable only outside the limits, or from another start);
+    /// [`KinematicsError::NotConverged`] with the iterations of all starts and the smallest
+    /// residual reached (the target is unreachable, or reachable only outside the limits, or
+    /// from none of the starts);
     /// [`KinematicsError::JointLimit`] when `q0` is outside the limits; input errors as
     /// [`SerialChain::frames_into`].
     pub fn inverse_position(

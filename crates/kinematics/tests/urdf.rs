@@ -238,9 +238,10 @@ proptest! {
     }
 
     /// FK(IK(x)) = x within 1e-9 m for targets FK(q) of the PUMA URDF, from a start up to
-    /// 0.2 rad away per joint on the same side of the elbow singularity (the default IK
-    /// tolerance is 1e-10 m): `q3` stays 0.25 rad from `ELBOW_SINGULAR_Q3`; across it see
-    /// `ik_started_across_the_elbow_singularity_reports_not_converged`.
+    /// 0.2 rad away per joint (the default IK tolerance is 1e-10 m). `q3` stays 0.25 rad from
+    /// `ELBOW_SINGULAR_Q3`, so that the start is on the target's side of the elbow; starts near
+    /// the shoulder cylinder stall and need the restarts, see
+    /// `ik_stalled_at_the_shoulder_singularity_converges_by_restarts`.
     #[test]
     fn ik_round_trip_on_reachable_targets(
         q1 in -2.0f64..2.0, q2 in -3.0f64..0.0,
@@ -264,8 +265,9 @@ const ELBOW_SINGULAR_Q3: f64 = FRAC_PI_2 + 0.04626326242435695;
 
 /// The case the property's first run found: a target 0.02 rad from the elbow singularity,
 /// started 0.1 rad across it. Damped least squares cannot cross the singular surface (the
-/// gradient `J^T e` vanishes on it) and stalls there: it must say so, not return the stall as
-/// a solution; started on the target's side it converges.
+/// gradient `J^T e` vanishes on it) and stalls there: without restarts it must say so, not
+/// return the stall as a solution; the default restarts (or a start on the target's side)
+/// converge.
 #[test]
 fn ik_started_across_the_elbow_singularity_reports_not_converged() {
     assert!(((0.02f64 / 0.432).atan() - (ELBOW_SINGULAR_Q3 - FRAC_PI_2)).abs() < 1e-15);
@@ -273,15 +275,87 @@ fn ik_started_across_the_elbow_singularity_reports_not_converged() {
     let q = [0.0, -2.4175931445776215, 1.5973023958538535];
     let target = chain.position(&q).unwrap();
     let across = [0.10011397192657467, q[1], q[2] + 0.09870872826415633];
-    match chain.inverse_position(&target, &across, &IkOptions::default()) {
+    let single_start = IkOptions {
+        restarts: 0,
+        ..IkOptions::default()
+    };
+    match chain.inverse_position(&target, &across, &single_start) {
         Err(KinematicsError::NotConverged { residual_m, .. }) => assert!(residual_m > 1e-6),
         other => panic!("{other:?}"),
     }
+    let restarted = chain
+        .inverse_position(&target, &across, &IkOptions::default())
+        .unwrap();
+    assert!((chain.position(restarted.as_slice()).unwrap() - target).norm() < 1e-9);
+    assert!(chain.limits().contains(restarted.as_slice()));
     let same_side = [0.1, q[1], q[2] - 0.1];
     let sol = chain
-        .inverse_position(&target, &same_side, &IkOptions::default())
+        .inverse_position(&target, &same_side, &single_start)
         .unwrap();
     assert!((chain.position(sol.as_slice()).unwrap() - target).norm() < 1e-9);
+}
+
+/// Cases the random exploration of `ik_round_trip_on_reachable_targets` found (18 of 59
+/// rounds): the start lies near the shoulder singularity, where the wrist centre's in-plane
+/// reach `r = a2 cos q2 + a3 cos(q2 + q3) - d4 sin(q2 + q3)` vanishes (here `r` ~ -0.02 m at
+/// the start) and the joint-1 column is parallel to the in-plane ones. A single descent
+/// stalls mm away (the residual along the lost, radial direction); the restarts converge.
+#[test]
+fn ik_stalled_at_the_shoulder_singularity_converges_by_restarts() {
+    let chain = puma_chain();
+    let cases = [
+        (
+            [0.0, -2.5979573412380628, 1.935723422243897],
+            [-0.19660183329644018, 0.0, -0.18935361827053313],
+        ),
+        (
+            [0.0, -2.440239836147299, 1.8670595892192534],
+            [-0.16390155216883143, 0.0, -0.1829090402566701],
+        ),
+        (
+            [1.4768335906769918, -0.898327280048816, 2.85671773916246],
+            [
+                -0.038886813370274186,
+                0.1966740978688736,
+                0.16002566753985895,
+            ],
+        ),
+        (
+            [
+                -1.8033442465612974,
+                -2.2553442280190357,
+                0.27479755696552727,
+            ],
+            [
+                -0.15664727027864284,
+                -0.1731861286312664,
+                -0.12297267686565178,
+            ],
+        ),
+    ];
+    let single_start = IkOptions {
+        restarts: 0,
+        ..IkOptions::default()
+    };
+    for (q, d) in cases {
+        let target = chain.position(&q).unwrap();
+        let start = [q[0] + d[0], q[1] + d[1], q[2] + d[2]];
+        match chain.inverse_position(&target, &start, &single_start) {
+            Err(KinematicsError::NotConverged { residual_m, .. }) => {
+                assert!(residual_m > 1e-4, "{q:?}: {residual_m}")
+            }
+            other => panic!("{q:?}: a single descent was expected to stall: {other:?}"),
+        }
+        let sol = chain
+            .inverse_position(&target, &start, &IkOptions::default())
+            .unwrap();
+        assert!(chain.limits().contains(sol.as_slice()));
+        let reached = chain.position(sol.as_slice()).unwrap();
+        assert!(
+            (reached - target).norm() < 1e-9,
+            "{q:?}: {reached} vs {target}"
+        );
+    }
 }
 
 proptest! {
