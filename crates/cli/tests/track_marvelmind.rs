@@ -366,6 +366,19 @@ fn a_live_device_that_goes_away_and_comes_back_tracks_as_the_file() {
         rustix::termios::tcsetattr(&slave, rustix::termios::OptionalActions::Now, &t).unwrap();
         (std::fs::File::from(master), slave, path)
     }
+    /// Waits (up to 20 s) until the reader has taken every byte written so far out of the
+    /// terminal's input queue: a hangup discards what is still queued, and on a loaded
+    /// machine the reader may not have run yet.
+    fn wait_until_read(slave: &std::fs::File) {
+        let start = std::time::Instant::now();
+        while rustix::io::ioctl_fionread(slave).unwrap() > 0 {
+            assert!(
+                start.elapsed() < Duration::from_secs(20),
+                "the reader stopped reading"
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
     fn point(link: &Path, target: &Path) {
         let tmp = link.with_extension("new");
         let _ = std::fs::remove_file(&tmp);
@@ -409,7 +422,8 @@ fn a_live_device_that_goes_away_and_comes_back_tracks_as_the_file() {
         ])
         .arg("--input")
         .arg(&link)
-        .args(["--reconnect", "--reconnect-give-up-s", "1.5"])
+        // Ten times the 300 ms outage, for a loaded machine's scheduling delays.
+        .args(["--reconnect", "--reconnect-give-up-s", "3"])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -422,7 +436,8 @@ fn a_live_device_that_goes_away_and_comes_back_tracks_as_the_file() {
     }
     let cut = stream(half..half + 1);
     master.write_all(&cut[cut.len() - 20..]).unwrap();
-    std::thread::sleep(Duration::from_millis(500));
+    wait_until_read(&slave);
+    std::thread::sleep(Duration::from_millis(200));
     drop(master);
     drop(slave);
     std::thread::sleep(Duration::from_millis(300));
@@ -431,7 +446,8 @@ fn a_live_device_that_goes_away_and_comes_back_tracks_as_the_file() {
     let (mut master, slave, path) = pty();
     point(&link, &path);
     master.write_all(&stream(half + 1..SAMPLES)).unwrap();
-    std::thread::sleep(Duration::from_millis(500));
+    wait_until_read(&slave);
+    std::thread::sleep(Duration::from_millis(200));
     drop(master);
     drop(slave);
     let o = child.wait_with_output().unwrap();

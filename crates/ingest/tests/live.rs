@@ -9,7 +9,7 @@ use std::fs::File;
 use std::io::Write;
 use std::os::fd::OwnedFd;
 use std::path::{Path, PathBuf};
-use std::sync::mpsc;
+use std::sync::{Mutex, MutexGuard, mpsc};
 use std::time::Duration;
 
 use rustix::pty::{OpenptFlags, grantpt, openpt, ptsname, unlockpt};
@@ -23,7 +23,7 @@ use ultrapose_ingest::{
 /// and the slave kept open by the test so that the pair lives until the master is closed.
 struct Pty {
     master: File,
-    _slave: File,
+    slave: File,
     path: PathBuf,
 }
 
@@ -45,9 +45,34 @@ fn pty() -> Pty {
     rustix::termios::tcsetattr(&slave, rustix::termios::OptionalActions::Now, &t).unwrap();
     Pty {
         master: File::from(master),
-        _slave: slave,
+        slave,
         path,
     }
+}
+
+impl Pty {
+    /// Waits (up to 20 s) until the reader has taken every byte written so far out of the
+    /// terminal's input queue: a hangup discards what is still queued, and on a loaded
+    /// machine the reader may not have run yet.
+    fn wait_until_read(&self) {
+        let start = std::time::Instant::now();
+        while rustix::io::ioctl_fionread(&self.slave).unwrap() > 0 {
+            assert!(
+                start.elapsed() < Duration::from_secs(20),
+                "the reader stopped reading"
+            );
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
+}
+
+/// One pseudo-terminal test at a time. The kernel reuses a closed pair's number at once, so
+/// while one test's device is gone, a pair opened by a test running beside it can appear
+/// behind the stale path and be read by the wrong reader (seen under load: the CSV reader
+/// timed out in 1 of 15 parallel runs, 0 of 20 serial ones).
+fn one_pty_test_at_a_time() -> MutexGuard<'static, ()> {
+    static LOCK: Mutex<()> = Mutex::new(());
+    LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
 /// Points the link `link` at `target` (replacing it atomically).
@@ -68,7 +93,8 @@ fn temp_dir(name: &str) -> PathBuf {
 fn reconnect() -> Reconnect {
     Reconnect {
         enabled: true,
-        give_up_after: Some(Duration::from_millis(1500)),
+        // Ten times the test's 300 ms outage, for a loaded machine's scheduling delays.
+        give_up_after: Some(Duration::from_millis(3000)),
         initial_backoff: Duration::from_millis(20),
         max_backoff: Duration::from_millis(200),
         max_line_bytes: 256,
@@ -81,6 +107,7 @@ const HEADER: &str =
 
 #[test]
 fn csv_over_a_pty_survives_a_pause_a_reset_and_a_reconnection() {
+    let _serial = one_pty_test_at_a_time();
     let dir = temp_dir("csv");
     let link = dir.join("device");
     let mut a = pty();
@@ -112,6 +139,7 @@ fn csv_over_a_pty_survives_a_pause_a_reset_and_a_reconnection() {
     a.master.write_all(&[b'7'; 5000]).unwrap();
     a.master.write_all(b"\n0.04,S,1.2,2.2\n0.06,S,1.").unwrap();
     assert_eq!(rx.recv_timeout(timeout).unwrap().0, 0.04);
+    a.wait_until_read();
     std::thread::sleep(Duration::from_millis(200));
     drop(a); // the device goes away
     std::thread::sleep(Duration::from_millis(300));
@@ -126,7 +154,7 @@ fn csv_over_a_pty_survives_a_pause_a_reset_and_a_reconnection() {
         (0.08, vec![Some(1.3 / 343.2), Some(2.3 / 343.2)])
     );
     std::thread::sleep(Duration::from_millis(200));
-    drop(b); // gone for good: the reader gives up after 1.5 s
+    drop(b); // gone for good: the reader gives up after 3 s
     let skipped = reader.join().unwrap();
     assert!(rx.try_recv().is_err(), "no more records");
     // The long line was refused; the cut line `0.06,S,1.` was dropped, not read as a record;
@@ -138,6 +166,7 @@ fn csv_over_a_pty_survives_a_pause_a_reset_and_a_reconnection() {
 
 #[test]
 fn a_marvelmind_stream_over_a_pty_resynchronizes_after_a_reset() {
+    let _serial = one_pty_test_at_a_time();
     let dir = temp_dir("mm");
     let link = dir.join("ttyACM0");
     let mut a = pty();
@@ -169,6 +198,7 @@ fn a_marvelmind_stream_over_a_pty_resynchronizes_after_a_reset() {
     assert_eq!(rx.recv_timeout(timeout).unwrap().0, 0.1);
     // Half a datagram, then the reset.
     a.master.write_all(&datagram(2)[..20]).unwrap();
+    a.wait_until_read();
     std::thread::sleep(Duration::from_millis(200));
     drop(a);
     std::thread::sleep(Duration::from_millis(300));
@@ -192,6 +222,7 @@ fn a_marvelmind_stream_over_a_pty_resynchronizes_after_a_reset() {
 
 #[test]
 fn without_reconnection_the_loss_ends_the_stream_and_files_are_refused() {
+    let _serial = one_pty_test_at_a_time();
     let dir = temp_dir("once");
     let file = dir.join("run.csv");
     std::fs::write(&file, HEADER).unwrap();
@@ -218,6 +249,7 @@ fn without_reconnection_the_loss_ends_the_stream_and_files_are_refused() {
             }
         }
     });
+    a.wait_until_read();
     std::thread::sleep(Duration::from_millis(300));
     drop(a);
     let (n, error) = reader.join().unwrap();
@@ -233,6 +265,7 @@ fn without_reconnection_the_loss_ends_the_stream_and_files_are_refused() {
 /// and only the standard rates are accepted.
 #[test]
 fn the_baud_rate_is_set_on_the_device() {
+    let _serial = one_pty_test_at_a_time();
     use ultrapose_ingest::live::{BAUD_RATES, MARVELMIND_DEFAULT_BAUD, check_baud_rate};
     let p = pty();
     for baud in [115_200, MARVELMIND_DEFAULT_BAUD] {
@@ -245,12 +278,12 @@ fn the_baud_rate_is_set_on_the_device() {
             },
         )
         .unwrap();
-        let t = rustix::termios::tcgetattr(&p._slave).unwrap();
+        let t = rustix::termios::tcgetattr(&p.slave).unwrap();
         assert_eq!((t.input_speed(), t.output_speed()), (baud, baud));
     }
     // Without a rate the device keeps its speed.
     let _input = LiveInput::open(&p.path, Framing::Bytes, reconnect()).unwrap();
-    let t = rustix::termios::tcgetattr(&p._slave).unwrap();
+    let t = rustix::termios::tcgetattr(&p.slave).unwrap();
     assert_eq!(t.output_speed(), MARVELMIND_DEFAULT_BAUD);
     assert_eq!(MARVELMIND_DEFAULT_BAUD, 9600);
     for b in BAUD_RATES {
