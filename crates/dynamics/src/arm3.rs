@@ -15,7 +15,8 @@
 //! * the link rotation `R_{i-1,i} = RotX(alpha_{i-1}) RotZ(theta_i)` (Craig (3.6)) applied
 //!   as two plane rotations (`R v`: 4 + 4 products instead of 9; `R I R^T` of a symmetric
 //!   tensor: two plane similarities, 28 products instead of 54);
-//! * the 3 x 3 Cholesky factorization of `M(q)` written out, on the stack.
+//! * `M(q) qdd = rhs` solved by the adjugate of `M(q)`, written out, with Cholesky's pivot
+//!   test (Sylvester's minors).
 //!
 //! The results equal [`DynamicChain`]'s to rounding (`tests/arm3.rs`: 1e-12 relative on
 //! random states). Units: rad, rad/s, rad/s^2, N m, kg m^2.
@@ -42,10 +43,54 @@ pub struct Arm3 {
 }
 
 /// `cos theta_i`, `sin theta_i` of the three joints at one `q`.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 struct Trig {
     c: [f64; 3],
     s: [f64; 3],
+}
+
+/// Largest joint step `|q_i - q0_i|` (rad) over which [`Arm3::angles_near`] moves the sines
+/// and cosines by angle addition; a larger step takes `sin_cos`. Over 1/16 rad the Taylor
+/// polynomials of [`sin_cos_small`] (to `d^9` and `d^10`) err by under `d^11 / 11! < 2e-21`.
+pub const ANGLE_ADDITION_MAX_RAD: f64 = 0.0625;
+
+/// `(sin d, cos d - 1)` for `|d| <=` [`ANGLE_ADDITION_MAX_RAD`], by their Taylor polynomials
+/// to `d^9` and `d^10` (truncation error under 2e-21 there).
+#[inline(always)]
+fn sin_cos_small(d: f64) -> (f64, f64) {
+    let d2 = d * d;
+    let sin = d
+        * (1.0
+            + d2 * (-1.0 / 6.0
+                + d2 * (1.0 / 120.0 + d2 * (-1.0 / 5040.0 + d2 * (1.0 / 362_880.0)))));
+    let cos_m1 = d2
+        * (-0.5
+            + d2 * (1.0 / 24.0
+                + d2 * (-1.0 / 720.0 + d2 * (1.0 / 40_320.0 - d2 * (1.0 / 3_628_800.0)))));
+    (sin, cos_m1)
+}
+
+/// The joint angles `q` of an [`Arm3`] (rad) with the cosines and sines of `theta_i + q_i`
+/// the recursions use: made by [`Arm3::angles`] (`sin_cos`) or, for a nearby `q`, by
+/// [`Arm3::angles_near`] (angle addition), and passed to [`Arm3::rnea_at`] and
+/// [`Arm3::forward_dynamics_at`]. A simulation whose integrator evaluates the dynamics at
+/// several nearby `q` per step (the stages of Runge-Kutta) takes one `sin_cos` per joint per
+/// step this way.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Arm3Angles {
+    q: [f64; 3],
+    t: Trig,
+    /// The joint offsets `theta_i` and `vertical_first` of the arm that made them: another
+    /// arm's dynamics take `sin_cos` of `q` instead of using them.
+    offsets: [f64; 3],
+    vertical_first: bool,
+}
+
+impl Arm3Angles {
+    /// The joint angles, rad.
+    pub fn q(&self) -> [f64; 3] {
+        self.q
+    }
 }
 
 /// `R v` with `R = RotX(alpha) RotZ(theta)`.
@@ -143,6 +188,74 @@ impl Arm3 {
         t
     }
 
+    /// The cosines and sines at `q` (rad), one `sin_cos` per joint whose angle matters.
+    ///
+    /// # Errors
+    /// [`DynamicsError::NonFinite`] for a non-finite `q`.
+    pub fn angles(&self, q: &[f64; 3]) -> Result<Arm3Angles> {
+        check_vector("q", q, 3)?;
+        Ok(Arm3Angles {
+            q: *q,
+            t: self.trig(q),
+            offsets: self.offsets(),
+            vertical_first: self.vertical_first,
+        })
+    }
+
+    /// The cosines and sines at `q` (rad) from those at a nearby `near`: per joint, with
+    /// `d = q_i - near_i`, `sin(x + d) = sin x + (sin x (cos d - 1) + cos x sin d)` and
+    /// `cos(x + d) = cos x + (cos x (cos d - 1) - sin x sin d)`, `sin d` and `cos d - 1` by
+    /// their Taylor polynomials, when `|d| <=` [`ANGLE_ADDITION_MAX_RAD`]; `sin_cos` of
+    /// `theta_i + q_i` otherwise. Equal to [`Arm3::angles`] to a few units in the last place
+    /// (the addition's rounding; `tests/arm3.rs`): no `sin_cos` for the small joint steps of an
+    /// integrator's stages.
+    ///
+    /// # Errors
+    /// [`DynamicsError::NonFinite`] for a non-finite `q`.
+    #[inline(always)]
+    pub fn angles_near(&self, near: &Arm3Angles, q: &[f64; 3]) -> Result<Arm3Angles> {
+        if !all_finite(q) {
+            check_vector("q", q, 3)?;
+        }
+        if !self.made(near) {
+            return self.angles(q);
+        }
+        let mut t = near.t;
+        let first = usize::from(self.vertical_first);
+        for (i, (&qi, &near_qi)) in q.iter().zip(&near.q).enumerate().skip(first) {
+            let d = qi - near_qi;
+            if d.abs() <= ANGLE_ADDITION_MAX_RAD {
+                let (sd, cd_m1) = sin_cos_small(d);
+                let (c, s) = (near.t.c[i], near.t.s[i]);
+                t.s[i] = s + (s * cd_m1 + c * sd);
+                t.c[i] = c + (c * cd_m1 - s * sd);
+            } else {
+                (t.s[i], t.c[i]) = (self.links[i].theta_rad + qi).sin_cos();
+            }
+        }
+        Ok(Arm3Angles { q: *q, t, ..*near })
+    }
+
+    fn offsets(&self) -> [f64; 3] {
+        self.links.map(|l| l.theta_rad)
+    }
+
+    /// True when `angles` were made by an arm with this one's joint offsets and first joint.
+    #[inline(always)]
+    fn made(&self, angles: &Arm3Angles) -> bool {
+        angles.offsets == self.offsets() && angles.vertical_first == self.vertical_first
+    }
+
+    /// The cosines and sines of `angles`, recomputed when another arm made them.
+    #[inline(always)]
+    fn trig_of(&self, angles: &Arm3Angles) -> Trig {
+        if self.made(angles) {
+            angles.t
+        } else {
+            self.trig(&angles.q)
+        }
+    }
+
     /// The RNEA's two passes (as `DynamicChain::rnea`, revolute joints only).
     #[inline(always)]
     fn recursion(&self, t: &Trig, qd: &[f64; 3], qdd: &[f64; 3]) -> [f64; 3] {
@@ -197,50 +310,73 @@ impl Arm3 {
         tau
     }
 
-    /// The CRBA (as `DynamicChain::inertia_matrix`, revolute joints only).
+    /// The CRBA (as `DynamicChain::inertia_matrix`, revolute joints only), written out for
+    /// three links: the composite body of links 2-3 enters only `M_11` (its inertia about
+    /// joint 1's axis), so of its move into frame 1 only the `zz` entry is formed; the
+    /// columns of `M` are the same operations as the general loop's.
     #[inline(always)]
     fn inertia(&self, t: &Trig) -> Matrix3<f64> {
-        let mut mass = [0.0; 3];
-        let mut first = [Vector3::zeros(); 3];
-        let mut rot_inertia = [Matrix3::zeros(); 3];
-        for (i, l) in self.links.iter().enumerate() {
-            mass[i] = l.mass_kg;
-            first[i] = l.first_moment;
-            rot_inertia[i] = l.inertia_origin;
-        }
-        for i in (1..3).rev() {
-            let l = &self.links[i];
-            let (ct, st) = (t.c[i], t.s[i]);
-            let p = origin(l);
-            let m = mass[i];
-            let rh = rot(l, ct, st, &first[i]);
-            let diag = 2.0 * p.dot(&rh) + m * p.norm_squared();
-            let mp = p * m;
-            let mut moved = similarity(l, ct, st, &rot_inertia[i]);
-            for c in 0..3 {
-                for k in 0..3 {
-                    moved[(k, c)] -= rh[k] * p[c] + p[k] * rh[c] + mp[k] * p[c];
-                }
-                moved[(c, c)] += diag;
-            }
-            mass[i - 1] += m;
-            first[i - 1] += rh + mp;
-            rot_inertia[i - 1] += moved;
-        }
-        let z = Vector3::z();
+        let [l0, l1, l2] = &self.links;
+        let (c1, s1, c2, s2) = (t.c[1], t.s[1], t.c[2], t.s[2]);
+        let (p1, p2) = (origin(l1), origin(l2));
+        // Link 3 into frame 2: R I R^T - (rh p^T + p rh^T + m p p^T) + (2 p.rh + m p.p) 1.
+        let m3 = l2.mass_kg;
+        let rh = rot(l2, c2, s2, &l2.first_moment);
+        let diag = 2.0 * p2.dot(&rh) + m3 * p2.norm_squared();
+        let mp = p2 * m3;
+        let sim = similarity(l2, c2, s2, &l2.inertia_origin);
+        let moved = |k: usize, c: usize| {
+            let v = sim[(k, c)] - (rh[k] * p2[c] + p2[k] * rh[c] + mp[k] * p2[c]);
+            if k == c { v + diag } else { v }
+        };
+        let io = &l1.inertia_origin;
+        // The composite of links 2-3 about the origin of frame 2 (symmetric).
+        let (xx, xy, xz) = (
+            io[(0, 0)] + moved(0, 0),
+            io[(0, 1)] + moved(0, 1),
+            io[(0, 2)] + moved(0, 2),
+        );
+        let (yy, yz, zz) = (
+            io[(1, 1)] + moved(1, 1),
+            io[(1, 2)] + moved(1, 2),
+            io[(2, 2)] + moved(2, 2),
+        );
+        let first2 = l1.first_moment + (rh + mp);
+        let m23 = l1.mass_kg + m3;
+        // Links 2-3 into frame 1, the zz entry only (`similarity`'s two plane steps).
+        let rh1 = rot(l1, c1, s1, &first2);
+        let diag1 = 2.0 * p1.dot(&rh1) + m23 * p1.norm_squared();
+        let mp1 = p1 * m23;
+        let (cc, ss, cs) = (c1 * c1, s1 * s1, c1 * s1);
+        let yy_z = ss * xx + 2.0 * cs * xy + cc * yy;
+        let yz_z = s1 * xz + c1 * yz;
+        let (ca, sa) = (l1.cos_alpha, l1.sin_alpha);
+        let (cca, ssa, csa) = (ca * ca, sa * sa, ca * sa);
+        let zz_sim = ssa * yy_z + 2.0 * csa * yz_z + cca * zz;
+        let zz_moved = zz_sim - (rh1.z * p1.z + p1.z * rh1.z + mp1.z * p1.z) + diag1;
         let mut out = Matrix3::zeros();
-        for i in 0..3 {
-            let mut nm = rot_inertia[i] * z;
-            let mut f = z.cross(&first[i]);
-            out[(i, i)] = nm.z;
-            for j in (0..i).rev() {
-                let l = &self.links[j + 1];
-                f = rot(l, t.c[j + 1], t.s[j + 1], &f);
-                nm = rot(l, t.c[j + 1], t.s[j + 1], &nm) + origin(l).cross(&f);
-                out[(i, j)] = nm.z;
-                out[(j, i)] = nm.z;
-            }
-        }
+        out[(0, 0)] = l0.inertia_origin[(2, 2)] + zz_moved;
+        // Column 2: the composite of links 2-3 about joint 2's axis, moved into frame 1.
+        out[(1, 1)] = zz;
+        let f = Vector3::new(-first2.y, first2.x, 0.0);
+        let nm = Vector3::new(xz, yz, zz);
+        let f = rot(l1, c1, s1, &f);
+        let nm = rot(l1, c1, s1, &nm) + p1.cross(&f);
+        out[(1, 0)] = nm.z;
+        out[(0, 1)] = nm.z;
+        // Column 3: link 3 about joint 3's axis, moved into frames 2 and 1.
+        let i3 = &l2.inertia_origin;
+        out[(2, 2)] = i3[(2, 2)];
+        let f = Vector3::new(-l2.first_moment.y, l2.first_moment.x, 0.0);
+        let nm = Vector3::new(i3[(0, 2)], i3[(1, 2)], i3[(2, 2)]);
+        let f = rot(l2, c2, s2, &f);
+        let nm = rot(l2, c2, s2, &nm) + p2.cross(&f);
+        out[(2, 1)] = nm.z;
+        out[(1, 2)] = nm.z;
+        let f = rot(l1, c1, s1, &f);
+        let nm = rot(l1, c1, s1, &nm) + p1.cross(&f);
+        out[(2, 0)] = nm.z;
+        out[(0, 2)] = nm.z;
         out
     }
 
@@ -251,10 +387,21 @@ impl Arm3 {
     /// [`DynamicsError::NonFinite`] for a non-finite argument; [`DynamicsError::Overflow`]
     /// when a torque is not finite.
     pub fn rnea(&self, q: &[f64; 3], qd: &[f64; 3], qdd: &[f64; 3]) -> Result<[f64; 3]> {
-        check_vector("q", q, 3)?;
-        check_vector("qd", qd, 3)?;
-        check_vector("qdd", qdd, 3)?;
-        let tau = self.recursion(&self.trig(q), qd, qdd);
+        let angles = self.angles(q)?;
+        self.rnea_at(&angles, qd, qdd)
+    }
+
+    /// [`Arm3::rnea`] at the joint angles `angles` (made by [`Arm3::angles`] or
+    /// [`Arm3::angles_near`]).
+    ///
+    /// # Errors
+    /// As [`Arm3::rnea`].
+    pub fn rnea_at(&self, angles: &Arm3Angles, qd: &[f64; 3], qdd: &[f64; 3]) -> Result<[f64; 3]> {
+        if !all_finite(qd) || !all_finite(qdd) {
+            check_vector("qd", qd, 3)?;
+            check_vector("qdd", qdd, 3)?;
+        }
+        let tau = self.recursion(&self.trig_of(angles), qd, qdd);
         finite("tau", tau)
     }
 
@@ -291,18 +438,40 @@ impl Arm3 {
         qd: &[f64; 3],
         tau: &[f64; 3],
     ) -> Result<[f64; 3]> {
-        check_vector("q", q, 3)?;
-        check_vector("qd", qd, 3)?;
-        check_vector("tau", tau, 3)?;
-        let t = self.trig(q);
-        let bias = self.recursion(&t, qd, &[0.0; 3]);
+        let angles = self.angles(q)?;
+        self.forward_dynamics_at(&angles, qd, tau)
+    }
+
+    /// [`Arm3::forward_dynamics`] at the joint angles `angles` (made by [`Arm3::angles`] or
+    /// [`Arm3::angles_near`]).
+    ///
+    /// # Errors
+    /// As [`Arm3::forward_dynamics`].
+    pub fn forward_dynamics_at(
+        &self,
+        angles: &Arm3Angles,
+        qd: &[f64; 3],
+        tau: &[f64; 3],
+    ) -> Result<[f64; 3]> {
+        if !all_finite(qd) || !all_finite(tau) {
+            check_vector("qd", qd, 3)?;
+            check_vector("tau", tau, 3)?;
+        }
+        let t = &self.trig_of(angles);
+        let bias = self.recursion(t, qd, &[0.0; 3]);
         let mut rhs = [0.0; 3];
         for i in 0..3 {
             rhs[i] = tau[i] - bias[i] - self.friction[i].torque(qd[i]);
         }
-        let m = self.inertia(&t);
-        finite("qdd", cholesky_solve3(&m, &rhs)?)
+        let m = self.inertia(t);
+        finite("qdd", spd_solve3(&m, &rhs)?)
     }
+}
+
+/// True when every entry is finite (the fast path before [`check_vector`]'s error).
+#[inline(always)]
+fn all_finite(v: &[f64; 3]) -> bool {
+    v[0].is_finite() && v[1].is_finite() && v[2].is_finite()
 }
 
 fn finite(what: &'static str, v: [f64; 3]) -> Result<[f64; 3]> {
@@ -313,33 +482,50 @@ fn finite(what: &'static str, v: [f64; 3]) -> Result<[f64; 3]> {
     }
 }
 
-/// Solves `M x = b` for a symmetric positive definite 3 x 3 `M` by `M = L L^T`, written out.
+/// Solves `M x = b` for a symmetric positive definite 3 x 3 `M` by its adjugate: `x = adj(M)
+/// b / det M`, the six cofactors and the determinant independent products, one division.
+/// The leading principal minors `m00`, `C22 = m00 m11 - m01^2` and `det M` give Cholesky's
+/// pivots `m00`, `C22 / m00`, `det M / C22` (Sylvester), tested as by
+/// [`DynamicChain::forward_dynamics`]. Chosen over the Cholesky factor for its latency (no chain
+/// of square roots and divisions, a fifth of a forward dynamics); its error is that of
+/// Cholesky's for a well-conditioned `M`, `cond(M)` units in the last place (`tests/arm3.rs`
+/// checks the backward error against the general recursions to 1e-12).
 ///
 /// # Errors
 /// [`DynamicsError::SingularInertia`] for a pivot at or below [`PIVOT_REL_TOL`] of the
-/// largest diagonal entry (or NaN).
+/// largest diagonal entry (or NaN), with the pivot's index and value.
 #[inline(always)]
-fn cholesky_solve3(m: &Matrix3<f64>, b: &[f64; 3]) -> Result<[f64; 3]> {
-    let scale = m[(0, 0)].abs().max(m[(1, 1)].abs()).max(m[(2, 2)].abs());
+fn spd_solve3(m: &Matrix3<f64>, b: &[f64; 3]) -> Result<[f64; 3]> {
+    let (a, ab, ac) = (m[(0, 0)], m[(0, 1)], m[(0, 2)]);
+    let (d, e, f) = (m[(1, 1)], m[(1, 2)], m[(2, 2)]);
+    let c00 = d * f - e * e;
+    let c01 = ac * e - ab * f;
+    let c02 = ab * e - ac * d;
+    let c11 = a * f - ac * ac;
+    let c12 = ab * ac - a * e;
+    let c22 = a * d - ab * ab;
+    let det = a * c00 + ab * c01 + ac * c02;
+    let scale = a.abs().max(d.abs()).max(f.abs());
     let tol = PIVOT_REL_TOL * scale;
-    let pivot = |j: usize, s: f64| {
-        if s > tol {
-            Ok(1.0 / s.sqrt())
-        } else {
-            Err(DynamicsError::SingularInertia { pivot: j, value: s })
-        }
-    };
-    let i00 = pivot(0, m[(0, 0)])?;
-    let l10 = m[(1, 0)] * i00;
-    let l20 = m[(2, 0)] * i00;
-    let i11 = pivot(1, m[(1, 1)] - l10 * l10)?;
-    let l21 = (m[(2, 1)] - l20 * l10) * i11;
-    let i22 = pivot(2, m[(2, 2)] - l20 * l20 - l21 * l21)?;
-    let y0 = b[0] * i00;
-    let y1 = (b[1] - l10 * y0) * i11;
-    let y2 = (b[2] - l20 * y0 - l21 * y1) * i22;
-    let x2 = y2 * i22;
-    let x1 = (y1 - l21 * x2) * i11;
-    let x0 = (y0 - l10 * x1 - l20 * x2) * i00;
+    // Cholesky's pivots s_j > tol, multiplied through by the positive minors before them.
+    if !(a > tol) {
+        return Err(DynamicsError::SingularInertia { pivot: 0, value: a });
+    }
+    if !(c22 > tol * a) {
+        return Err(DynamicsError::SingularInertia {
+            pivot: 1,
+            value: c22 / a,
+        });
+    }
+    if !(det > tol * c22) {
+        return Err(DynamicsError::SingularInertia {
+            pivot: 2,
+            value: det / c22,
+        });
+    }
+    let inv = 1.0 / det;
+    let x0 = (c00 * b[0] + c01 * b[1] + c02 * b[2]) * inv;
+    let x1 = (c01 * b[0] + c11 * b[1] + c12 * b[2]) * inv;
+    let x2 = (c02 * b[0] + c12 * b[1] + c22 * b[2]) * inv;
     Ok([x0, x1, x2])
 }

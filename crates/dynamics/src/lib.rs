@@ -48,7 +48,7 @@ mod inertia;
 mod puma560;
 mod rnea;
 
-pub use arm3::Arm3;
+pub use arm3::{ANGLE_ADDITION_MAX_RAD, Arm3, Arm3Angles};
 pub use chain::{DynamicChain, DynamicsWorkspace, JointFriction, STANDARD_GRAVITY_M_PER_S2};
 pub use error::{DynamicsError, Result};
 pub use inertia::LinkInertia;

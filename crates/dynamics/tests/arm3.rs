@@ -6,7 +6,8 @@
 use nalgebra::{DMatrix, Matrix3, Point3, Vector3};
 use proptest::prelude::*;
 use ultrapose_dynamics::{
-    Arm3, DynamicChain, DynamicsError, JointFriction, LinkInertia, puma560, puma560_positioning_arm,
+    ANGLE_ADDITION_MAX_RAD, Arm3, DynamicChain, DynamicsError, JointFriction, LinkInertia, puma560,
+    puma560_positioning_arm,
 };
 use ultrapose_kinematics::{DhChain, DhLink, JointLimits};
 
@@ -138,6 +139,73 @@ proptest! {
         // Gravity off joint 1's axis: theta_1 enters, its sine and cosine are computed.
         check(&skewed().with_gravity(Vector3::new(1.0, -2.0, -9.5)).unwrap(), q, qd, qdd)?;
     }
+}
+
+/// The dynamics at angles moved by angle addition ([`Arm3::angles_near`]) equal those at
+/// `sin_cos` of the same `q` ([`Arm3::angles`]) to rounding: 1e-13 of the largest term (the
+/// addition errs by a few ulps of 1 in a sine or cosine). Steps up to twice the addition's
+/// range: the larger ones take `sin_cos`.
+fn check_near(
+    arm: &DynamicChain,
+    q: [f64; 3],
+    step: [f64; 3],
+    qd: [f64; 3],
+    qdd: [f64; 3],
+) -> Result<(), TestCaseError> {
+    let fast = Arm3::new(arm).unwrap();
+    let near = fast.angles(&q).unwrap();
+    let q2: [f64; 3] = std::array::from_fn(|i| q[i] + step[i]);
+    let moved = fast.angles_near(&near, &q2).unwrap();
+    prop_assert_eq!(moved.q(), q2);
+    let direct = fast.angles(&q2).unwrap();
+    let a = fast.rnea_at(&moved, &qd, &qdd).unwrap();
+    let b = fast.rnea_at(&direct, &qd, &qdd).unwrap();
+    let scale = 1.0 + b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    for i in 0..3 {
+        prop_assert!(
+            (a[i] - b[i]).abs() <= 1e-13 * scale,
+            "rnea {i}: {a:?} vs {b:?}"
+        );
+    }
+    let tau = [1.0, -2.0, 0.5];
+    let a = fast.forward_dynamics_at(&moved, &qd, &tau).unwrap();
+    let b = fast.forward_dynamics_at(&direct, &qd, &tau).unwrap();
+    let scale = 1.0 + b.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    for i in 0..3 {
+        prop_assert!(
+            (a[i] - b[i]).abs() <= 1e-12 * scale,
+            "forward {i}: {a:?} vs {b:?}"
+        );
+    }
+    Ok(())
+}
+
+proptest! {
+    #[test]
+    fn angles_moved_by_angle_addition_give_the_same_dynamics(
+        (q, qd, qdd, wrist) in states(),
+        step in proptest::array::uniform3(-2.0 * ANGLE_ADDITION_MAX_RAD..2.0 * ANGLE_ADDITION_MAX_RAD),
+    ) {
+        let arm = puma560_positioning_arm([std::f64::consts::PI, 0.0, 0.0], wrist).unwrap();
+        check_near(&arm, q, step, qd, qdd)?;
+        check_near(&skewed().with_gravity(Vector3::new(1.0, -2.0, -9.5)).unwrap(), q, step, qd, qdd)?;
+    }
+}
+
+/// Angles made by another arm (other joint offsets) are not reused: that arm's dynamics take
+/// `sin_cos` of their `q`.
+#[test]
+fn angles_of_another_arm_are_recomputed() {
+    let puma = Arm3::new(&puma560_positioning_arm([0.0; 3], [0.0; 3]).unwrap()).unwrap();
+    let other = Arm3::new(&skewed()).unwrap();
+    let (q, qd, qdd) = ([0.3, -0.7, 1.1], [0.5, -1.0, 2.0], [1.0, 2.0, -3.0]);
+    let from_puma = puma.angles(&q).unwrap();
+    assert_eq!(
+        other.rnea_at(&from_puma, &qd, &qdd).unwrap(),
+        other.rnea(&q, &qd, &qdd).unwrap()
+    );
+    let moved = other.angles_near(&from_puma, &[0.31, -0.69, 1.12]).unwrap();
+    assert_eq!(moved, other.angles(&[0.31, -0.69, 1.12]).unwrap());
 }
 
 #[test]

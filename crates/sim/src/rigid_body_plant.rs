@@ -101,7 +101,7 @@
 use nalgebra::{DMatrix, Vector3};
 use ultrapose_control::robustness::U1Model;
 use ultrapose_dynamics::{
-    Arm3, DynamicChain, DynamicsWorkspace, JointFriction, puma560_friction,
+    Arm3, Arm3Angles, DynamicChain, DynamicsWorkspace, JointFriction, puma560_friction,
     puma560_positioning_arm, puma560_rotor_inertia_link_side,
 };
 use ultrapose_kinematics::JointLimits;
@@ -480,13 +480,20 @@ impl RigidBodyPlant {
         }
     }
 
-    /// The computed torque (2.3) for the commanded accelerations `a` at the encoder state,
-    /// before saturation, N m. `None` when the model cannot be evaluated.
-    fn computed_torque(&self, state: &RigidBodyState, a: &Vector3<f64>) -> Option<[f64; 3]> {
-        let theta = to560(&state.x[6..9]);
-        let rate = [state.x[9], state.x[10], state.x[11]];
+    /// The computed torque (2.3) for the commanded accelerations `a` at the encoder state of
+    /// `x`, before saturation, N m; `links` are the angles of the links `q` of `x`, from which
+    /// those of the encoders `theta` are moved by angle addition (the springs' deflection is a
+    /// few mrad). `None` when the model cannot be evaluated.
+    fn computed_torque(
+        &self,
+        x: &[f64; 12],
+        links: &Arm3Angles,
+        a: &Vector3<f64>,
+    ) -> Option<[f64; 3]> {
+        let theta = self.model3.angles_near(links, &to560(&x[6..9])).ok()?;
+        let rate = [x[9], x[10], x[11]];
         // N_hat = c_hat + g_hat; then M_hat a added.
-        let mut tau = self.model3.rnea(&theta, &rate, &[a.x, a.y, a.z]).ok()?;
+        let mut tau = self.model3.rnea_at(&theta, &rate, &[a.x, a.y, a.z]).ok()?;
         for i in 0..3 {
             tau[i] += self.rotor_model[i] * a[i];
         }
@@ -503,9 +510,16 @@ impl RigidBodyPlant {
         (out, out != tau)
     }
 
-    /// The state derivative with the drive torques `tau` held. `None` when the dynamics fail
-    /// (a non-finite state).
-    fn derivative(&self, x: &[f64; 12], tau: &[f64; 3], dx: &mut [f64; 12]) -> Option<()> {
+    /// The state derivative with the drive torques `tau` held; `links` are the angles of the
+    /// links `q` of `x` ([`Arm3::angles`] of `to560(q)`). `None` when the dynamics fail (a
+    /// non-finite state).
+    fn derivative(
+        &self,
+        x: &[f64; 12],
+        links: &Arm3Angles,
+        tau: &[f64; 3],
+        dx: &mut [f64; 12],
+    ) -> Option<()> {
         let mut spring = [0.0; 3];
         for i in 0..3 {
             spring[i] =
@@ -513,7 +527,7 @@ impl RigidBodyPlant {
         }
         let qdd = self
             .arm3
-            .forward_dynamics(&to560(&x[0..3]), &[x[3], x[4], x[5]], &spring)
+            .forward_dynamics_at(links, &[x[3], x[4], x[5]], &spring)
             .ok()?;
         for i in 0..3 {
             let w = x[9 + i];
@@ -532,7 +546,12 @@ impl RigidBodyPlant {
     /// A failure of the dynamics (a state that is no longer finite) leaves NaN in the state,
     /// which the engine reports as a diverged loop.
     pub fn step(&self, state: &mut RigidBodyState, a: &Vector3<f64>) {
-        let mut tau = self.computed_torque(state, a).unwrap_or([f64::NAN; 3]);
+        // The links' angles at the start, shared by the encoders' (computed torque) and the
+        // first RK4 stage; the other stages move them by angle addition.
+        let start = self.arm3.angles(&to560(&state.x[0..3])).ok();
+        let mut tau = start
+            .and_then(|links| self.computed_torque(&state.x, &links, a))
+            .unwrap_or([f64::NAN; 3]);
         let mut saturated = false;
         for (i, t) in tau.iter_mut().enumerate() {
             let (v, s) = self.saturate(i, *t, state.x[9 + i]);
@@ -543,23 +562,28 @@ impl RigidBodyPlant {
         state.torque_nm = tau;
         let h = self.substep_s / self.rk4_steps as f64;
         let x = &mut state.x;
-        for _ in 0..self.rk4_steps {
+        for n in 0..self.rk4_steps {
             let (mut k1, mut k2, mut k3, mut k4) = ([0.0; 12], [0.0; 12], [0.0; 12], [0.0; 12]);
             let mut tmp = [0.0; 12];
             let ok = (|| {
-                self.derivative(x, &tau, &mut k1)?;
+                let base = match (n, start) {
+                    (0, Some(links)) => links,
+                    _ => self.arm3.angles(&to560(&x[0..3])).ok()?,
+                };
+                let near = |y: &[f64; 12]| self.arm3.angles_near(&base, &to560(&y[0..3])).ok();
+                self.derivative(x, &base, &tau, &mut k1)?;
                 for j in 0..12 {
                     tmp[j] = x[j] + 0.5 * h * k1[j];
                 }
-                self.derivative(&tmp, &tau, &mut k2)?;
+                self.derivative(&tmp, &near(&tmp)?, &tau, &mut k2)?;
                 for j in 0..12 {
                     tmp[j] = x[j] + 0.5 * h * k2[j];
                 }
-                self.derivative(&tmp, &tau, &mut k3)?;
+                self.derivative(&tmp, &near(&tmp)?, &tau, &mut k3)?;
                 for j in 0..12 {
                     tmp[j] = x[j] + h * k3[j];
                 }
-                self.derivative(&tmp, &tau, &mut k4)
+                self.derivative(&tmp, &near(&tmp)?, &tau, &mut k4)
             })();
             if ok.is_none() {
                 *x = [f64::NAN; 12];
