@@ -16,6 +16,7 @@ COVERED = {
     "Installation.calibration_rows": [
         "test_robot_calibration::test_calibration_rows_match_the_cli",
         "test_robot_calibration::test_calibration_rows_errors",
+        "test_robot_calibration::test_calibration_rows_of_a_urdf_run_match_the_cli",
     ],
     "Installation": ['test_acoustics::test_locate_matches_the_cli', 'test_calibration::test_calibrate_mics_matches_the_cli'],
     "Installation.from_files": ['test_acoustics::test_locate_matches_the_cli', 'test_tracking::test_tracker_step_follows_the_truth'],

@@ -41,6 +41,9 @@ def test_calibration_rows_errors(robot, tmp_path):
         inst.calibration_rows(run, joints, noise="nc7")
     with pytest.raises(u.UltraposeError, match="unknown atmosphere"):
         inst.calibration_rows(run, joints, atmosphere="hot")
+    # The library's range checks (RowsOptions::validate), as the CLI's.
+    with pytest.raises(u.UltraposeError, match=r"nominal_tolerance_m.*\(0, 1\] m"):
+        inst.calibration_rows(run, joints, nominal_tolerance_m=0.0)
     bad = tmp_path / "joints.csv"
     bad.write_text("time_s,q1_rad,q2_rad,q3_rad\n0,0,x,0\n")
     with pytest.raises(u.UltraposeError, match=r"joints\.csv:2:\d+"):
@@ -78,10 +81,59 @@ def test_calibration_plan_matches_the_cli(robot_cli):
 
 
 def test_calibration_plan_of_a_urdf_arm(repo_root):
-    out = u.calibration_plan(8, 10.0, robot=str(repo_root / "docs/examples/ur5.urdf"), centre_m=[0.3, 0.3, 0.3])
+    ur5 = str(repo_root / "docs/examples/ur5.urdf")
+    out = u.calibration_plan(8, 10.0, robot=ur5, centre_m=[0.3, 0.3, 0.3])
     assert out["poses_rad"].shape == (8, 6)
-    assert out["predicted_std"] is None
     assert out["total_time_s"] == 8 * (10.0 + 5.0)
+    # The predicted sd of each origin parameter the poses identify, None for the others, as
+    # `calibrate-robot plan --robot ur5.urdf --json`.
+    params = out["parameters"]
+    assert len(params) == 42 and params[0]["name"] == "joints[0].x"
+    sd = [p["predicted_std"] for p in params if p["predicted_std"] is not None]
+    assert 6 < len(sd) < 42
+    assert all(0.0 < v < 1e-2 for v in sd)
+    assert {p["kind"] for p in params} == {"length", "angle"}
+
+
+def test_calibration_rows_of_a_urdf_run_match_the_cli(repo_root, tmp_path):
+    """A run of the UR5 recorded by `calibrate-robot simulate --record` (six joint columns,
+    a plan file naming the robot) gives the rows `calibrate-robot rows --robot` gives."""
+    import json
+    import subprocess
+
+    from conftest import cli_binary
+
+    ur5 = str(repo_root / "docs/examples/ur5.urdf")
+    exe = cli_binary()
+    plan = tmp_path / "plan.toml"
+    run = lambda *args: subprocess.run([exe, *args], check=True, capture_output=True, text=True).stdout
+    run("calibrate-robot", "plan", "--robot", ur5, "--centre-m", "0.3,0.3,0.3", "--poses", "12",
+        "--dwell-s", "10", "--out", str(plan))
+    rec = tmp_path / "rec"
+    run("calibrate-robot", "simulate", "--robot", ur5, "--plan", str(plan), "--fix-unidentifiable",
+        "--seed", "2", "--record", str(rec))
+    rows = tmp_path / "rows.csv"
+    ref = json.loads(run(
+        "calibrate-robot", "rows", "--robot", ur5, "--mics", str(rec / "mics.toml"), "--reference",
+        str(rec / "ref.toml"), "--input", str(rec / "run.csv"), "--joints", str(rec / "joints.csv"),
+        "--plan", str(rec / "plan.toml"), "--out", str(rows), "--json"))
+    inst = u.Installation.from_files(str(rec / "mics.toml"), str(rec / "ref.toml"))
+    out = inst.calibration_rows(str(rec / "run.csv"), str(rec / "joints.csv"), plan=str(rec / "plan.toml"), robot=ur5)
+    assert out["joints_rad"].shape == (12, 6) and out["position_m"].shape == (12, 3)
+    stills = [s for s in ref["stand_stills"] if s["status"] == "row"]
+    assert len(stills) == 12
+    np.testing.assert_array_equal(out["joints_rad"], [s["q_rad"] for s in stills])
+    np.testing.assert_array_equal(out["position_m"], [s["position_m"] for s in stills])
+    assert rows.read_text().endswith(out["rows_csv"])
+    # The six-joint log read as the PUMA 600's: refused, naming both joint counts.
+    with pytest.raises(u.UltraposeError, match="6 joint columns but the robot has 3"):
+        inst.calibration_rows(str(rec / "run.csv"), str(rec / "joints.csv"))
+    # The UR5's plan file read for the PUMA 600: refused at its robot line.
+    with pytest.raises(u.UltraposeError, match="not the PUMA 600"):
+        u.simulate_calibration(str(rec / "plan.toml"))
+    # ... and simulated for the UR5 from Python: its six-joint poses.
+    sim = u.simulate_calibration(str(rec / "plan.toml"), "none", robot=ur5, fix_unidentifiable=True)
+    assert sim["joints_rad"].shape == (12, 6)
 
 
 def test_calibration_plan_errors():

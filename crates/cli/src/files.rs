@@ -53,9 +53,28 @@ pub fn read_robot_nominal(spec: &str) -> Result<ultrapose_kinematics::Robot> {
             ultrapose_kinematics::Puma600::nominal(),
         ));
     }
-    let text = crate::output_file::read_text_file(Path::new(spec), ultrapose_input::MAX_FILE_BYTES)
-        .context("reading --robot (or use --robot puma600)")?;
-    Ok(ultrapose_kinematics::RobotDescription::from_text(&text, spec)?.nominal)
+    Ok(ultrapose_kinematics::RobotDescription::from_text(&read_robot_text(spec)?, spec)?.nominal)
+}
+
+/// The robot of `--robot` with its kinematic error parameters, for robot calibration:
+/// `puma600`, or a robot file (a URDF as its joint chain with per-joint origin offsets, a
+/// robot TOML file as its nominal model).
+pub fn read_calibration_robot(
+    spec: &str,
+) -> Result<ultrapose_installation::robot_calibration::CalibrationRobot> {
+    use ultrapose_installation::robot_calibration::CalibrationRobot;
+    if spec == "puma600" {
+        return Ok(CalibrationRobot::Puma600(
+            ultrapose_kinematics::Puma600::nominal(),
+        ));
+    }
+    Ok(CalibrationRobot::from_text(&read_robot_text(spec)?, spec)?)
+}
+
+/// The text of the robot file `spec` (at most `ultrapose_input::MAX_FILE_BYTES`).
+fn read_robot_text(spec: &str) -> Result<String> {
+    crate::output_file::read_text_file(Path::new(spec), ultrapose_input::MAX_FILE_BYTES)
+        .context("reading --robot (or use --robot puma600)")
 }
 
 #[cfg(test)]

@@ -195,6 +195,15 @@ pub enum CalibrationError {
         #[source]
         error: Box<ultrapose_kinematics::KinematicsError>,
     },
+    /// The origin parameter set was asked of a robot that is not a URDF chain.
+    #[error(
+        "the origin parameter set (the joint origins' offsets) applies to a URDF robot only; \
+         use the dh parameter set for {robot}"
+    )]
+    OriginModelForRobot {
+        /// The robot, as given (its file).
+        robot: String,
+    },
 }
 
 impl From<SimError> for CalibrationError {

@@ -1,5 +1,5 @@
 //! Robot calibration rows from a recorded run (thesis Ch. 1, Sec. 7.3):
-//! `ultrapose_installation::robot_calibration::rows_from_recording`, as `ultrapose
+//! `ultrapose_installation::robot_calibration::rows_from_recording_of`, as `ultrapose
 //! calibrate-robot rows`.
 
 use std::path::Path;
@@ -8,8 +8,8 @@ use numpy::PyArray2;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use ultrapose_installation::robot_calibration::{
-    AtmosphereHandling, JointLog, RowsOptions, StandStillOptions, read_plan, rows_csv,
-    rows_from_recording,
+    AtmosphereHandling, JointLog, RowsOptions, StandStillOptions, read_robot_plan, rows_csv,
+    rows_from_recording_of,
 };
 use ultrapose_installation::{Measurements, TrackingOptions};
 use ultrapose_turbulence::realize::NoiseSet;
@@ -36,6 +36,7 @@ pub(crate) fn calibration_rows<'py>(
     path: &str,
     joints: &str,
     plan: Option<&str>,
+    robot: Option<&str>,
     settle_s: f64,
     min_dwell_s: f64,
     joint_tolerance_deg: f64,
@@ -84,6 +85,9 @@ pub(crate) fn calibration_rows<'py>(
         noise,
         sender: sender.clone(),
     };
+    // The library's checks (nominal_tolerance_m, the stand-still options), as the CLI's.
+    options.validate().map_err(to_py_err)?;
+    let robot = calibration_robot(robot)?;
     let reading = TrackingOptions {
         sender,
         sample_period_s: ts,
@@ -92,12 +96,14 @@ pub(crate) fn calibration_rows<'py>(
     let result = py
         .detach(|| -> Result<_, String> {
             let plan = plan
-                .map(|p| read_plan(Path::new(p)).map_err(|e| e.to_string()))
+                .map(|p| read_robot_plan(Path::new(p), &robot).map_err(|e| e.to_string()))
                 .transpose()?;
-            let joints = JointLog::read(Path::new(joints)).map_err(|e| e.to_string())?;
+            let joints =
+                JointLog::read_for(Path::new(joints), &robot).map_err(|e| e.to_string())?;
             let recording =
                 Measurements::open(Path::new(path), None, &reading).map_err(|e| e.to_string())?;
-            rows_from_recording(
+            rows_from_recording_of(
+                &robot,
                 installation,
                 recording,
                 None,
@@ -109,7 +115,7 @@ pub(crate) fn calibration_rows<'py>(
         })
         .map_err(to_py_err)?;
     let n = result.rows.len();
-    let k = result.rows.first().map_or(3, |r| r.joints.len());
+    let k = robot.joint_count();
     let mut q = Vec::with_capacity(n * k);
     let mut p = Vec::with_capacity(n * 3);
     let mut c = Vec::with_capacity(n * 9);
@@ -142,11 +148,11 @@ pub(crate) fn calibration_rows<'py>(
 use numpy::{AllowTypeChange, PyArrayLike1};
 use ultrapose_installation::RoomNoise;
 use ultrapose_installation::robot_calibration::{
-    CalibrationPlan, CalibrationRobot, ModelKind, PlanReport, RobotPlan, SensorLayout,
-    SolveOptions, fit_simulation, simulate_poses, solve_rows,
+    CalibrationPlan, CalibrationRobot, ModelKind, PlanReport, RobotPlan, RobotPlanReport,
+    SensorLayout, SolveOptions, fit_simulation, simulate_poses, solve_rows,
 };
 use ultrapose_kinematics::calibration::{CalibrationOptions, Observation};
-use ultrapose_kinematics::{KinematicErrorParams, Puma600, Robot, RobotDescription};
+use ultrapose_kinematics::{KinematicErrorParams, Puma600};
 use ultrapose_sim::robot_calibration::{RobotSpreadOptions, SpreadOptions};
 
 use crate::arrays::{json_to_py, point};
@@ -201,10 +207,13 @@ fn layout(
 /// "puma600" for the PUMA 600, else a robot file (URDF or robot TOML). `noise`: "nc1" or
 /// "nc2" (Table 8.3); `atmosphere`: "kriging", "inverse-speed" or "known".
 ///
-/// Returns a dict: `plan` (poses in rad, dwell_s, settle_s, move_s, sample_rate_hz,
-/// reference_rate_hz), `total_time_s` (s), `predicted_std` (PUMA 600: p1_m..p3_m in m,
-/// p4_rad..p6_rad in rad; None for another robot) and `poses_rad`, an (n, joints) array.
-/// Runs with the GIL released.
+/// Returns a dict: `plan` (poses in rad, m for a prismatic joint, dwell_s, settle_s,
+/// move_s, sample_rate_hz, reference_rate_hz), `total_time_s` (s), `poses_rad`, an
+/// (n, joints) array, and the predicted accuracy, `(sum J^T C^-1 J)^-1` over the poses: for
+/// the PUMA 600 `predicted_std` (p1_m..p3_m in m, p4_rad..p6_rad in rad); for another robot
+/// `parameters`, one dict per error parameter (`name`, `kind` "length" or "angle",
+/// `predicted_std` in m or rad, None for one the poses cannot identify), as `calibrate-robot
+/// plan --robot FILE --json`. Runs with the GIL released.
 #[pyfunction]
 #[pyo3(signature = (poses = 20, dwell_s = 40.0, *, robot = None, centre_m = None, noise = "nc1", atmosphere = "kriging", settle_s = 2.0, move_s = 5.0, half_extent_m = 0.3))]
 #[allow(clippy::too_many_arguments)]
@@ -254,13 +263,10 @@ fn calibration_plan<'py>(
                     };
                     let plan = RobotPlan::spread(other, &layout, poses, dwell_s, &options)
                         .map_err(|e| e.to_string())?;
-                    let json = serde_json::json!({
-                        "plan": &plan,
-                        "total_time_s": plan.total_time_s(),
-                        "predicted_std": null,
-                    })
-                    .to_string();
-                    (json, plan)
+                    let report = RobotPlanReport::new(other, &layout, plan, handling)
+                        .map_err(|e| e.to_string())?;
+                    let json = serde_json::to_string(&report).map_err(|e| e.to_string())?;
+                    (json, report.plan)
                 }
             };
             let n = plan.poses.len();
@@ -278,16 +284,17 @@ fn calibration_plan<'py>(
 /// records.
 fn plan_of(
     plan: Option<&Bound<'_, PyAny>>,
+    robot: &CalibrationRobot,
 ) -> PyResult<(
     Option<RobotPlan>,
-    Option<ultrapose_installation::robot_calibration::PlanOf>,
+    Option<ultrapose_installation::robot_calibration::PlanOf<RobotPlan>>,
 )> {
     let Some(plan) = plan else {
         return Ok((None, None));
     };
     if let Ok(path) = plan.extract::<String>() {
-        let file = read_plan(Path::new(&path)).map_err(to_py_err)?;
-        return Ok((Some(RobotPlan::from(file.plan.clone())), Some(file)));
+        let file = read_robot_plan(Path::new(&path), robot).map_err(to_py_err)?;
+        return Ok((Some(file.plan.clone()), Some(file)));
     }
     let dict = plan.cast::<PyDict>().map_err(|_| {
         to_py_err("plan must be a plan file's path, a dict of calibration_plan or None")
@@ -381,7 +388,7 @@ fn simulate_calibration<'py>(
         None => error_params(&robot, &pyo3::types::PyString::new(py, "kp1").into_any())
             .or_else(|_| Ok::<_, PyErr>(vec![0.0; robot.model().parameters().len()]))?,
     };
-    let (plan, file) = plan_of(plan)?;
+    let (plan, file) = plan_of(plan, &robot)?;
     let settings = file
         .as_ref()
         .map(|f| f.settings.clone())
@@ -491,14 +498,13 @@ fn solve_calibration<'py>(
         .map_err(to_py_err)?;
     let json = py
         .detach(|| -> Result<String, String> {
-            let nominal = if robot == "puma600" {
-                Robot::Puma600(Puma600::nominal())
-            } else {
-                let text = std::fs::read_to_string(robot)
-                    .map_err(|e| format!("reading the robot file {robot}: {e}"))?;
-                RobotDescription::from_toml_str(&text, robot)
-                    .map_err(|e| e.to_string())?
-                    .nominal
+            let nominal = match robot {
+                "puma600" => CalibrationRobot::Puma600(Puma600::nominal()),
+                file => {
+                    let text = std::fs::read_to_string(file)
+                        .map_err(|e| format!("reading the robot file {file}: {e}"))?;
+                    CalibrationRobot::from_text(&text, file).map_err(|e| e.to_string())?
+                }
             };
             let options = SolveOptions {
                 model,

@@ -287,19 +287,21 @@ impl PyInstallation {
     /// The rows of a robot calibration from a recorded run on this installation, as
     /// `ultrapose calibrate-robot rows` (thesis Ch. 1, Sec. 7.3): `path` the recording of the
     /// sender on the robot (and the reference senders), `joints` the joint log (CSV), `plan`
-    /// the plan file of `calibrate-robot plan` (matches each stand-still to its pose). Finds
-    /// the stand-stills (joints within `joint_tolerance_deg`, deg, for at least
+    /// the plan file of `calibrate-robot plan` (matches each stand-still to its pose), `robot`
+    /// None or `"puma600"` for the PUMA 600, else a robot file (URDF or robot TOML; its joint
+    /// log has one column per joint, `q<j>_m` for a prismatic one). Finds the stand-stills
+    /// (joints within `joint_tolerance_deg`, deg, for at least
     /// `min_dwell_s`, s, the first `settle_s`, s, left out), averages each microphone's TOFs
     /// and fixes the position with its covariance; `noise` (`"nc1"`, `"nc2"`, Table 8.3)
     /// unless the installation has a NOISE.toml; `atmosphere` `"kriging"`,
     /// `"inverse-speed"` (with reference senders) or `"known"`; a fix farther than
     /// `nominal_tolerance_m` (m) from the joints' nominal position gives no row.
     ///
-    /// Returns a dict: `joints_rad` `(k, 3)` rad, `position_m` `(k, 3)` m, `covariance_m2`
-    /// `(k, 3, 3)` m^2 (one row per stand-still that gave one), `rows_csv` (the rows as the
-    /// ROWS.csv of `calibrate-robot solve`), `stand_stills` (how many were found) and
-    /// `warnings` (list of str). Runs with the GIL released.
-    #[pyo3(signature = (path, joints, *, plan = None, settle_s = 2.0, min_dwell_s = 5.0, joint_tolerance_deg = 0.005, noise = "nc1", atmosphere = "kriging", nominal_tolerance_m = 0.05, sender = None, sample_period_s = 0.02))]
+    /// Returns a dict: `joints_rad` `(k, joints)` rad (m for a prismatic joint), `position_m`
+    /// `(k, 3)` m, `covariance_m2` `(k, 3, 3)` m^2 (one row per stand-still that gave one),
+    /// `rows_csv` (the rows as the ROWS.csv of `calibrate-robot solve`), `stand_stills` (how
+    /// many were found) and `warnings` (list of str). Runs with the GIL released.
+    #[pyo3(signature = (path, joints, *, plan = None, robot = None, settle_s = 2.0, min_dwell_s = 5.0, joint_tolerance_deg = 0.005, noise = "nc1", atmosphere = "kriging", nominal_tolerance_m = 0.05, sender = None, sample_period_s = 0.02))]
     #[allow(clippy::too_many_arguments)]
     fn calibration_rows<'py>(
         &self,
@@ -307,6 +309,7 @@ impl PyInstallation {
         path: &str,
         joints: &str,
         plan: Option<&str>,
+        robot: Option<&str>,
         settle_s: f64,
         min_dwell_s: f64,
         joint_tolerance_deg: f64,
@@ -322,6 +325,7 @@ impl PyInstallation {
             path,
             joints,
             plan,
+            robot,
             settle_s,
             min_dwell_s,
             joint_tolerance_deg,

@@ -84,7 +84,7 @@ def calibration_plan(
     move_s: float = ...,
     half_extent_m: float = ...,
 ) -> dict[str, Any]:
-    """A robot calibration plan as calibrate-robot plan --json, plus poses_rad (n, joints); s, m, rad."""
+    """A robot calibration plan as calibrate-robot plan --json (predicted_std, or parameters for a robot file), plus poses_rad (n, joints); s, m, rad."""
 
 def simulate_calibration(
     plan: Union[str, dict[str, Any], None] = ...,
@@ -184,6 +184,7 @@ class Installation:
         joints: str,
         *,
         plan: Optional[str] = ...,
+        robot: Optional[str] = ...,
         settle_s: float = ...,
         min_dwell_s: float = ...,
         joint_tolerance_deg: float = ...,
@@ -193,7 +194,7 @@ class Installation:
         sender: Optional[str] = ...,
         sample_period_s: float = ...,
     ) -> dict[str, Any]:
-        """Robot calibration rows: joints_rad (k, 3), position_m (k, 3), covariance_m2 (k, 3, 3), rows_csv."""
+        """Robot calibration rows: joints_rad (k, joints), position_m (k, 3), covariance_m2 (k, 3, 3), rows_csv."""
     def track_stream(
         self,
         path: Optional[str] = ...,

@@ -30,7 +30,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         simulate_plan_recorded(&truth, &layout, &plan, handling, 1, Some(&mut recording))?;
     let joints: Vec<JointSample> = PlanRecording::joint_log(&plan, plan.sample_rate_hz)
         .into_iter()
-        .map(|(time_s, q_rad)| JointSample { time_s, q_rad })
+        .map(|(time_s, q)| JointSample {
+            time_s,
+            q_rad: q.to_vec(),
+        })
         .collect();
 
     // 1. Stand-stills from the joint log.
@@ -70,13 +73,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             moving: moving.iter_mut().map(average).collect(),
             reference: reference.iter_mut().map(average).collect(),
         };
-        let prior = nominal.forward(&Vector3::from(still.q_rad));
+        let q = [still.q_rad[0], still.q_rad[1], still.q_rad[2]];
+        let prior = nominal.forward(&Vector3::from(q));
         let fix = fix_stand_still(&layout, handling, &averages, &prior)?;
         rows.push(PoseMeasurement {
-            joints: still.q_rad,
+            joints: q,
             position_m: fix.position_m,
             covariance_m2: fix.covariance_m2,
-            true_position_m: truth.forward(&Vector3::from(still.q_rad)),
+            true_position_m: truth.forward(&Vector3::from(q)),
         });
     }
 

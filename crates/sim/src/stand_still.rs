@@ -18,13 +18,15 @@
 
 use crate::{Result, SimError};
 
-/// One sample of the joint log: time, s, and the joint angles, rad.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// One sample of the joint log: time, s, and the joint values, rad (m for a prismatic
+/// joint).
+#[derive(Debug, Clone, PartialEq)]
 pub struct JointSample {
     /// Time, s (the measurements' clock).
     pub time_s: f64,
-    /// Joint angles q1..q3, rad.
-    pub q_rad: [f64; 3],
+    /// Joint values q1..qN, rad (m for a prismatic joint): the PUMA 600's three angles, or
+    /// any robot's joints (every sample of a log has the same number).
+    pub q_rad: Vec<f64>,
 }
 
 /// How stand-stills are found and averaged.
@@ -96,7 +98,7 @@ impl StandStillOptions {
 }
 
 /// One stand-still found in the joint log.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct StandStill {
     /// First and last joint sample of the stand-still, s.
     pub start_s: f64,
@@ -104,8 +106,8 @@ pub struct StandStill {
     pub end_s: f64,
     /// Start of the averaging window (`start_s + settle_s`), s; it ends at `end_s`.
     pub window_start_s: f64,
-    /// Mean joint angles over the window, rad.
-    pub q_rad: [f64; 3],
+    /// Mean joint values over the window, rad (m for a prismatic joint).
+    pub q_rad: Vec<f64>,
     /// Largest deviation of a joint from the stand-still's first sample, rad.
     pub max_deviation_rad: f64,
     /// Joint samples in the window.
@@ -127,18 +129,29 @@ impl StandStill {
 /// The stand-stills of a joint log (module docs), in time order.
 ///
 /// # Errors
-/// Invalid options; a sample with a non-finite value, or times going backwards
-/// ([`SimError::InvalidStandStill`] naming `joints[k]`, 0-based).
+/// Invalid options; a sample with a non-finite value, with another number of joints than
+/// the first, or times going backwards ([`SimError::InvalidStandStill`] naming `joints[k]`,
+/// 0-based).
 pub fn find_stand_stills(
     joints: &[JointSample],
     options: &StandStillOptions,
 ) -> Result<Vec<StandStill>> {
     options.validate()?;
+    let n_joints = joints.first().map_or(0, |s| s.q_rad.len());
     for (k, s) in joints.iter().enumerate() {
         if !(s.time_s.is_finite() && s.q_rad.iter().all(|q| q.is_finite())) {
             return Err(SimError::InvalidStandStill {
                 field: format!("joints[{k}]"),
                 message: "a value is not finite".to_string(),
+            });
+        }
+        if s.q_rad.len() != n_joints {
+            return Err(SimError::InvalidStandStill {
+                field: format!("joints[{k}]"),
+                message: format!(
+                    "{} joint values; the first sample has {n_joints}",
+                    s.q_rad.len()
+                ),
             });
         }
         if k > 0 && s.time_s < joints[k - 1].time_s {
@@ -155,12 +168,12 @@ pub fn find_stand_stills(
     let mut out = Vec::new();
     let mut first = 0;
     while first < joints.len() {
-        let anchor = joints[first].q_rad;
+        let anchor = &joints[first].q_rad;
         let mut last = first;
         let mut deviation: f64 = 0.0;
         while last + 1 < joints.len() {
             let next = &joints[last + 1];
-            let d = (0..3)
+            let d = (0..n_joints)
                 .map(|j| (next.q_rad[j] - anchor[j]).abs())
                 .fold(0.0, f64::max);
             if d > options.tolerance_rad || next.time_s - joints[last].time_s > options.max_gap_s {
@@ -172,12 +185,12 @@ pub fn find_stand_stills(
         let (start_s, end_s) = (joints[first].time_s, joints[last].time_s);
         if end_s - start_s >= options.min_dwell_s {
             let window_start_s = start_s + options.settle_s;
-            let mut sum = [0.0; 3];
+            let mut sum = vec![0.0; n_joints];
             let mut n = 0usize;
             // Deviations from the anchor are summed: equal samples average exactly.
             for s in &joints[first..=last] {
                 if s.time_s >= window_start_s {
-                    (0..3).for_each(|j| sum[j] += s.q_rad[j] - anchor[j]);
+                    (0..n_joints).for_each(|j| sum[j] += s.q_rad[j] - anchor[j]);
                     n += 1;
                 }
             }
@@ -185,7 +198,9 @@ pub fn find_stand_stills(
                 start_s,
                 end_s,
                 window_start_s,
-                q_rad: std::array::from_fn(|j| anchor[j] + sum[j] / n as f64),
+                q_rad: (0..n_joints)
+                    .map(|j| anchor[j] + sum[j] / n as f64)
+                    .collect(),
                 max_deviation_rad: deviation,
                 joint_samples: n,
             });
@@ -297,7 +312,7 @@ mod tests {
             for k in 0..=n {
                 out.push(JointSample {
                     time_s: t0 + k as f64 / rate_hz,
-                    q_rad: q,
+                    q_rad: q.to_vec(),
                 });
             }
         }
@@ -314,7 +329,7 @@ mod tests {
             let f = k as f64 / 250.0;
             joints.push(JointSample {
                 time_s: 10.0 + k as f64 / 50.0,
-                q_rad: std::array::from_fn(|j| a[j] + f * (b[j] - a[j])),
+                q_rad: (0..3).map(|j| a[j] + f * (b[j] - a[j])).collect(),
             });
         }
         joints.extend(log(&[(15.0, 40.0, b)], 50.0));

@@ -20,7 +20,7 @@ fn log(segments: &[(f64, [f64; 3], bool)]) -> Vec<JointSample> {
             }
             out.push(JointSample {
                 time_s: t,
-                q_rad: q,
+                q_rad: q.to_vec(),
             });
             t += 0.1;
         }

@@ -2,7 +2,7 @@
 //! stand-still is, which stand-still's nominal position far fixes are at (a clock offset),
 //! and what an implausible chi-square points to.
 
-use ultrapose_sim::robot_calibration::{AtmosphereHandling, CalibrationPlan};
+use ultrapose_sim::robot_calibration::AtmosphereHandling;
 use ultrapose_sim::stand_still::StandStill;
 
 /// A plan pose matches a stand-still when every joint is within this, rad (0.5 deg).
@@ -87,20 +87,24 @@ pub fn offset_diagnosis(far: &[(usize, String, Option<usize>)], stills: &[StandS
     }
 }
 
-/// For each stand-still, the plan pose within [`PLAN_MATCH_RAD`] on every joint (the
-/// nearest), if any.
-pub fn match_plan(plan: &CalibrationPlan, stills: &[StandStill]) -> Vec<Option<usize>> {
+/// For each stand-still, the plan pose of `poses` (a plan's, e.g. `CalibrationPlan`'s or
+/// `RobotPlan`'s) within [`PLAN_MATCH_RAD`] on every joint (the nearest), if any. A pose of
+/// another joint count than the stand-still matches none.
+pub fn match_plan<Q: AsRef<[f64]>>(poses: &[Q], stills: &[StandStill]) -> Vec<Option<usize>> {
     stills
         .iter()
         .map(|s| {
-            plan.poses
+            poses
                 .iter()
+                .map(AsRef::as_ref)
                 .enumerate()
+                .filter(|(_, q)| q.len() == s.q_rad.len())
                 .map(|(p, q)| {
                     (
                         p,
-                        (0..3)
-                            .map(|j| (q[j] - s.q_rad[j]).abs())
+                        q.iter()
+                            .zip(&s.q_rad)
+                            .map(|(a, b)| (a - b).abs())
                             .fold(0.0, f64::max),
                     )
                 })

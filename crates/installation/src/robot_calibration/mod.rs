@@ -11,8 +11,9 @@
 //!
 //! | file | concern |
 //! | --- | --- |
-//! | `plan` | the plan file: [`PlanFile`], [`parse_plan`], [`read_plan`]; the reference modes' check |
+//! | `plan` | the plan file: [`PlanFile`], [`parse_plan`], [`read_plan`], [`parse_robot_plan`], [`read_robot_plan`]; the reference modes' check |
 //! | `plan_report` | a plan's predicted accuracy and the design trade-off: [`PlanReport`], [`DesignReport`] |
+//! | `robot_plan_report` | a plan of any robot with its identified parameters' predicted accuracy: [`RobotPlanReport`] |
 //! | `sensor` | the installation as the dwell estimator's sensor layout |
 //! | `joint_log` | the robot's joint log ([`JointLog`]) |
 //! | `collect` | sorting readings into the stand-stills' windows; carrier slips, drift |
@@ -40,6 +41,7 @@ mod joint_log;
 mod plan;
 mod plan_report;
 mod report;
+mod robot_plan_report;
 mod rows;
 mod rows_file;
 mod sensor;
@@ -58,14 +60,15 @@ pub use fix::fix_with_drop_one;
 pub use joint_log::JointLog;
 pub use plan::{
     InstallationSensor, MAX_COORDINATE_M, PlanFile, PlanOf, PlanSensor, PlanSettings,
-    check_reference_mode, parse_plan, read_plan,
+    check_reference_mode, parse_plan, parse_robot_plan, read_plan, read_robot_plan,
 };
 pub use plan_report::{DESIGN_DWELLS_S, DESIGN_POSE_COUNTS, DesignReport, PlanReport};
 pub use report::{
     DRIFT_WARNING_S, GATED_SHARE_WARNING, GRADIENT_WARNING_S_PER_M2, ReferenceAtmosphere,
     RowStatus, SPEED_WARNING_M_PER_S, StandStillReport,
 };
-pub use rows::{CalibrationRows, RowsOptions, rows_from_recording};
+pub use robot_plan_report::RobotPlanReport;
+pub use rows::{CalibrationRows, RowsOptions, rows_from_recording, rows_from_recording_of};
 pub use rows_file::{MIN_SIGMA_M, RowsFileWarning, parse_rows, rows_csv};
 pub use sensor::with_room_noise;
 pub use solve::{

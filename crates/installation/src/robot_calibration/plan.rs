@@ -1,18 +1,23 @@
 //! The plan file of a robot calibration (`PLAN.toml`): the stand-still poses and their timing
-//! ([`CalibrationPlan`], thesis Sec. 7.3), the sensor the plan was designed for and the
-//! estimation settings its predicted accuracy assumes. [`PlanFile::to_text`] writes it,
-//! [`parse_plan`] and [`read_plan`] read it back with every error located.
+//! ([`CalibrationPlan`] of the PUMA 600, [`RobotPlan`] of any robot, thesis Sec. 7.3), the
+//! sensor the plan was designed for and the estimation settings its predicted accuracy
+//! assumes. [`PlanFile::to_text`] writes it, [`parse_plan`] and [`read_plan`] (PUMA 600),
+//! [`parse_robot_plan`] and [`read_robot_plan`] (any robot) read it back with every error
+//! located.
 
 use std::path::{Path, PathBuf};
 
 use nalgebra::Point3;
+use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
 use ultrapose_acoustics::atmosphere::InverseSpeedModel;
 use ultrapose_input::{TomlText, short_number};
 use ultrapose_kinematics::Puma600;
 use ultrapose_sim::SimError;
-use ultrapose_sim::robot_calibration::{AtmosphereHandling, CalibrationPlan, SensorLayout};
+use ultrapose_sim::robot_calibration::{
+    AtmosphereHandling, CalibrationPlan, CalibrationRobot, RobotPlan, SensorLayout,
+};
 use ultrapose_turbulence::realize::NoiseSet;
 
 use crate::calibration_error::CalibrationError;
@@ -31,6 +36,8 @@ pub struct PlanSettings {
     pub noise: Option<String>,
     /// The room's noise model file, as given (`noise_model`).
     pub noise_model: Option<PathBuf>,
+    /// The robot file the plan was made for, as given (`robot`; absent: the PUMA 600).
+    pub robot: Option<String>,
 }
 
 /// The sensor a plan was designed for, as the plan file records it.
@@ -93,9 +100,13 @@ impl InstallationSensor {
 }
 
 /// The plan file: the plan and the sensor it was designed for (`sensor_centre_m` for the
-/// thesis layout, or a `[sensor]` table for an installation).
+/// thesis layout, or a `[sensor]` table for an installation); for a robot other than the PUMA
+/// 600, its robot file (`robot`) and poses of its joint count.
 #[derive(Debug, Clone, Serialize)]
 pub struct PlanFile {
+    /// The robot file the plan is for, as given (`None`: the PUMA 600).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robot: Option<String>,
     /// The atmosphere handling the plan's predicted accuracy assumes.
     pub atmosphere: &'static str,
     /// The noise set it assumes, lower case.
@@ -106,19 +117,20 @@ pub struct PlanFile {
     /// Centre of the thesis layout, m.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sensor_centre_m: Option<[f64; 3]>,
-    /// The poses and their timing.
+    /// The poses (rad; m for a prismatic joint) and their timing.
     #[serde(flatten)]
-    pub plan: CalibrationPlan,
+    pub plan: RobotPlan,
     /// An installation's sensor.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sensor: Option<InstallationSensor>,
 }
 
 impl PlanFile {
-    /// The file of `plan` for `sensor`, assuming `atmosphere` and the noise set `noise` (or
-    /// the room's model `noise_model`).
+    /// The file of `plan` (a PUMA 600 [`CalibrationPlan`] or a [`RobotPlan`]) for `sensor`,
+    /// assuming `atmosphere` and the noise set `noise` (or the room's model `noise_model`);
+    /// for the PUMA 600 (set the robot of another plan with [`PlanFile::for_robot`]).
     pub fn new(
-        plan: CalibrationPlan,
+        plan: impl Into<RobotPlan>,
         sensor: &PlanSensor,
         atmosphere: AtmosphereHandling,
         noise: &str,
@@ -129,13 +141,21 @@ impl PlanFile {
             PlanSensor::Installation(s) => (None, Some(s.clone())),
         };
         Self {
+            robot: None,
             atmosphere: atmosphere.name(),
             noise: noise.to_ascii_lowercase(),
             noise_model: noise_model.map(|p| p.display().to_string()),
             sensor_centre_m,
-            plan,
+            plan: plan.into(),
             sensor,
         }
+    }
+
+    /// This file for the robot file `robot` (as given; the plan's poses are its joints).
+    #[must_use]
+    pub fn for_robot(mut self, robot: impl Into<String>) -> Self {
+        self.robot = Some(robot.into());
+        self
     }
 
     /// The file's text: a header comment saying what the fields are, then the TOML.
@@ -144,11 +164,17 @@ impl PlanFile {
     /// A value TOML cannot hold (a non-finite number).
     pub fn to_text(&self) -> std::result::Result<String, toml::ser::Error> {
         let body = toml::to_string(self)?;
+        let poses = match &self.robot {
+            None => "PUMA 600 joint angles [q1, q2, q3], rad".to_string(),
+            Some(_) => format!(
+                "the robot's joint values [q1, ..., q{}], rad (m for a prismatic joint)",
+                self.plan.poses.first().map_or(0, Vec::len)
+            ),
+        };
         Ok(format!(
             "# A robot calibration plan (ultrapose calibrate-robot plan; run it with \
              `calibrate-robot simulate --plan`,\n\
-             # or on the robot, then `calibrate-robot rows --plan`). poses: PUMA 600 joint angles \
-             [q1, q2, q3], rad,\n\
+             # or on the robot, then `calibrate-robot rows --plan`). poses: {poses},\n\
              # one stand-still each; dwell_s includes settle_s; move_s between poses; \
              sample_rate_hz: the sensor's;\n\
              # reference_rate_hz: the reference sender's pulses. atmosphere and noise: what the \
@@ -157,11 +183,12 @@ impl PlanFile {
     }
 }
 
-/// A plan as read: the poses and timing, the sensor and the settings.
+/// A plan as read: the poses and timing (a PUMA 600 [`CalibrationPlan`], or a [`RobotPlan`]
+/// of any robot), the sensor and the settings.
 #[derive(Debug, Clone, PartialEq)]
-pub struct PlanOf {
+pub struct PlanOf<P = CalibrationPlan> {
     /// The poses and their timing.
-    pub plan: CalibrationPlan,
+    pub plan: P,
     /// The sensor it was designed for.
     pub sensor: PlanSensor,
     /// The settings its predicted accuracy assumes.
@@ -171,15 +198,18 @@ pub struct PlanOf {
 type SpannedPoints = Spanned<Vec<Spanned<[f64; 3]>>>;
 
 /// The plan file as read: every value with its location in the text (no `flatten`, which
-/// would lose the spans), for errors that name the line, column and field.
+/// would lose the spans), for errors that name the line, column and field. `P` is a pose:
+/// `[f64; 3]` for the PUMA 600, `Vec<f64>` for any robot.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct PlanFileIn {
+#[serde(bound(deserialize = "P: Deserialize<'de>"))]
+struct PlanFileIn<P> {
+    robot: Option<Spanned<String>>,
     atmosphere: Option<Spanned<String>>,
     noise: Option<Spanned<String>>,
     noise_model: Option<Spanned<String>>,
     sensor_centre_m: Option<Spanned<[f64; 3]>>,
-    poses: SpannedPoints,
+    poses: Spanned<Vec<Spanned<P>>>,
     dwell_s: Spanned<f64>,
     settle_s: Spanned<f64>,
     move_s: Spanned<f64>,
@@ -200,12 +230,30 @@ struct InstallationSensorIn {
     atmosphere_reference_m: Spanned<[f64; 3]>,
 }
 
-/// Reads and checks the plan file at `path` (at most
+/// Reads and checks the PUMA 600 plan file at `path` (at most
 /// [`MAX_FILE_BYTES`](ultrapose_input::MAX_FILE_BYTES)); see [`parse_plan`].
 ///
 /// # Errors
 /// [`InstallationError::Read`]; the errors of [`parse_plan`].
 pub fn read_plan(path: &Path) -> Result<PlanOf> {
+    let name = path.display().to_string();
+    let text = read_plan_text(path)?;
+    parse_plan(&text, &name)
+}
+
+/// Reads and checks the plan file at `path` for `robot` (at most
+/// [`MAX_FILE_BYTES`](ultrapose_input::MAX_FILE_BYTES)); see [`parse_robot_plan`].
+///
+/// # Errors
+/// [`InstallationError::Read`]; the errors of [`parse_robot_plan`].
+pub fn read_robot_plan(path: &Path, robot: &CalibrationRobot) -> Result<PlanOf<RobotPlan>> {
+    let name = path.display().to_string();
+    let text = read_plan_text(path)?;
+    parse_robot_plan(&text, &name, robot)
+}
+
+/// The text of the plan file at `path`, without a byte-order mark.
+fn read_plan_text(path: &Path) -> Result<String> {
     let name = path.display().to_string();
     let f = std::fs::File::open(path).map_err(|source| InstallationError::Read {
         path: name.clone(),
@@ -213,13 +261,15 @@ pub fn read_plan(path: &Path) -> Result<PlanOf> {
     })?;
     let text = ultrapose_input::read_text(f, &name, ultrapose_input::MAX_FILE_BYTES)
         .map_err(CalibrationError::from)?;
-    let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
-    parse_plan(text, &name)
+    Ok(match text.strip_prefix('\u{feff}') {
+        Some(t) => t.to_string(),
+        None => text,
+    })
 }
 
-/// Parses and checks a plan file: the plan's own checks, its poses against the PUMA 600's
-/// joint limits and the sensor's range; every error names `source`, line, column, field and
-/// the accepted range.
+/// Parses and checks a PUMA 600 plan file: the plan's own checks, its poses against the PUMA
+/// 600's joint limits and the sensor's range; every error names `source`, line, column,
+/// field and the accepted range. A plan for another robot (a `robot` key) is refused.
 ///
 /// # Errors
 /// [`CalibrationError::PlanFile`] (located), [`CalibrationError::InvalidPlan`].
@@ -227,12 +277,160 @@ pub fn parse_plan(text: &str, source: &str) -> Result<PlanOf> {
     parse(text, source).map_err(InstallationError::from)
 }
 
-fn parse(text: &str, source: &str) -> std::result::Result<PlanOf, CalibrationError> {
+/// Parses and checks a plan file for `robot`: as [`parse_plan`] for the PUMA 600; for another
+/// robot, poses of its joint count (rad; m for a prismatic joint) within its joint limits
+/// whose tool points are within the sensor's range ([`RobotPlan::check_poses`]). Every error
+/// names `source`, line, column and field. The file's `robot` (its
+/// [`PlanSettings::robot`]) is not compared with `robot`: the caller knows the names.
+///
+/// # Errors
+/// [`CalibrationError::PlanFile`] (located), [`CalibrationError::InvalidPlan`].
+pub fn parse_robot_plan(
+    text: &str,
+    source: &str,
+    robot: &CalibrationRobot,
+) -> Result<PlanOf<RobotPlan>> {
+    if let CalibrationRobot::Puma600(_) = robot {
+        let p = parse_plan(text, source)?;
+        return Ok(PlanOf {
+            plan: RobotPlan::from(p.plan),
+            sensor: p.sensor,
+            settings: p.settings,
+        });
+    }
+    parse_any(text, source, robot).map_err(InstallationError::from)
+}
+
+type Located = std::result::Result<PlanOf, CalibrationError>;
+
+/// A located error of the plan file `toml_text`.
+fn at(
+    toml_text: &TomlText<'_>,
+    span: std::ops::Range<usize>,
+    field: &str,
+    message: &str,
+) -> CalibrationError {
+    CalibrationError::PlanFile(toml_text.error(Some(span), field, message))
+}
+
+/// Only the `robot` key of a plan file.
+#[derive(Deserialize)]
+struct RobotKey {
+    robot: Option<Spanned<String>>,
+}
+
+fn parse(text: &str, source: &str) -> Located {
     let toml_text = TomlText::new(text, source);
-    let at = |span: std::ops::Range<usize>, field: &str, message: &str| {
-        CalibrationError::PlanFile(toml_text.error(Some(span), field, message))
+    // A plan for another robot: its poses are not the PUMA's three joints.
+    if let Ok(RobotKey { robot: Some(r) }) = toml::from_str::<RobotKey>(text) {
+        return Err(at(
+            &toml_text,
+            r.span(),
+            "robot",
+            &format!(
+                "the plan is for the robot {:?} (its poses are that robot's joints), not the \
+                 PUMA 600; use the plan with that robot",
+                r.get_ref()
+            ),
+        ));
+    }
+    let (file, settings, sensor) = parse_file::<[f64; 3]>(&toml_text)?;
+    let plan = CalibrationPlan {
+        poses: file.poses.get_ref().iter().map(|p| *p.get_ref()).collect(),
+        dwell_s: *file.dwell_s.get_ref(),
+        settle_s: *file.settle_s.get_ref(),
+        move_s: *file.move_s.get_ref(),
+        sample_rate_hz: *file.sample_rate_hz.get_ref(),
+        reference_rate_hz: *file.reference_rate_hz.get_ref(),
     };
-    let file: PlanFileIn = toml_text.parse().map_err(|mut e| {
+    // The plan's own checks, and the poses against the PUMA's limits and the sensor's range;
+    // the field each error names locates it.
+    let layout = sensor.layout(NoiseSet::NC1);
+    let checked = plan
+        .validate()
+        .and_then(|()| plan.check_poses(&Puma600::nominal(), &layout));
+    if let Err(e) = checked {
+        return Err(locate(&toml_text, &file, source, e));
+    }
+    Ok(PlanOf {
+        plan,
+        sensor,
+        settings,
+    })
+}
+
+fn parse_any(
+    text: &str,
+    source: &str,
+    robot: &CalibrationRobot,
+) -> std::result::Result<PlanOf<RobotPlan>, CalibrationError> {
+    let toml_text = TomlText::new(text, source);
+    let (file, settings, sensor) = parse_file::<Vec<f64>>(&toml_text)?;
+    let plan = RobotPlan {
+        poses: file
+            .poses
+            .get_ref()
+            .iter()
+            .map(|p| p.get_ref().clone())
+            .collect(),
+        dwell_s: *file.dwell_s.get_ref(),
+        settle_s: *file.settle_s.get_ref(),
+        move_s: *file.move_s.get_ref(),
+        sample_rate_hz: *file.sample_rate_hz.get_ref(),
+        reference_rate_hz: *file.reference_rate_hz.get_ref(),
+    };
+    let layout = sensor.layout(NoiseSet::NC1);
+    let checked = plan
+        .validate()
+        .and_then(|()| plan.check_poses(robot, &layout));
+    if let Err(e) = checked {
+        return Err(locate(&toml_text, &file, source, e));
+    }
+    Ok(PlanOf {
+        plan,
+        sensor,
+        settings,
+    })
+}
+
+/// The plan's check error `e` at the value of `file` its field names.
+fn locate<P>(
+    toml_text: &TomlText<'_>,
+    file: &PlanFileIn<P>,
+    source: &str,
+    e: SimError,
+) -> CalibrationError {
+    let SimError::InvalidCalibrationPlan { field, message } = &e else {
+        return CalibrationError::InvalidPlan {
+            source_name: source.to_string(),
+            error: Box::new(e),
+        };
+    };
+    let pose = field
+        .strip_prefix("poses[")
+        .and_then(|r| r.strip_suffix(']'))
+        .and_then(|k| k.parse::<usize>().ok())
+        .and_then(|k| file.poses.get_ref().get(k));
+    let span = match field.as_str() {
+        _ if pose.is_some() => pose.map(Spanned::span).unwrap_or_default(),
+        "dwell_s" => file.dwell_s.span(),
+        "settle_s" => file.settle_s.span(),
+        "move_s" => file.move_s.span(),
+        "reference_rate_hz" => file.reference_rate_hz.span(),
+        f if f.starts_with("sample_rate_hz") => file.sample_rate_hz.span(),
+        _ => file.poses.span(),
+    };
+    at(toml_text, span, field, message)
+}
+
+/// The plan file's values with their locations, its settings and its sensor (checked).
+fn parse_file<P: DeserializeOwned>(
+    toml_text: &TomlText<'_>,
+) -> std::result::Result<(PlanFileIn<P>, PlanSettings, PlanSensor), CalibrationError> {
+    let at = |span: std::ops::Range<usize>, field: &str, message: &str| {
+        at(toml_text, span, field, message)
+    };
+    let file: PlanFileIn<P> = toml_text.parse().map_err(|mut e| {
         e.message.push_str(" (invalid plan file)");
         CalibrationError::PlanFile(e)
     })?;
@@ -265,6 +463,7 @@ fn parse(text: &str, source: &str) -> std::result::Result<PlanOf, CalibrationErr
         atmosphere,
         noise,
         noise_model,
+        robot: file.robot.as_ref().map(|r| r.get_ref().clone()),
     };
     let point = |p: &Spanned<[f64; 3]>,
                  field: &str|
@@ -360,48 +559,7 @@ fn parse(text: &str, source: &str) -> std::result::Result<PlanOf, CalibrationErr
             ));
         }
     };
-    let plan = CalibrationPlan {
-        poses: file.poses.get_ref().iter().map(|p| *p.get_ref()).collect(),
-        dwell_s: *file.dwell_s.get_ref(),
-        settle_s: *file.settle_s.get_ref(),
-        move_s: *file.move_s.get_ref(),
-        sample_rate_hz: *file.sample_rate_hz.get_ref(),
-        reference_rate_hz: *file.reference_rate_hz.get_ref(),
-    };
-    // The plan's own checks, and the poses against the PUMA's limits and the sensor's range;
-    // the field each error names locates it.
-    let layout = sensor.layout(NoiseSet::NC1);
-    let checked = plan
-        .validate()
-        .and_then(|()| plan.check_poses(&Puma600::nominal(), &layout));
-    if let Err(e) = checked {
-        let SimError::InvalidCalibrationPlan { field, message } = &e else {
-            return Err(CalibrationError::InvalidPlan {
-                source_name: source.to_string(),
-                error: Box::new(e),
-            });
-        };
-        let pose = field
-            .strip_prefix("poses[")
-            .and_then(|r| r.strip_suffix(']'))
-            .and_then(|k| k.parse::<usize>().ok())
-            .and_then(|k| file.poses.get_ref().get(k));
-        let span = match field.as_str() {
-            _ if pose.is_some() => pose.map(Spanned::span).unwrap_or_default(),
-            "dwell_s" => file.dwell_s.span(),
-            "settle_s" => file.settle_s.span(),
-            "move_s" => file.move_s.span(),
-            "reference_rate_hz" => file.reference_rate_hz.span(),
-            f if f.starts_with("sample_rate_hz") => file.sample_rate_hz.span(),
-            _ => file.poses.span(),
-        };
-        return Err(at(span, field, message));
-    }
-    Ok(PlanOf {
-        plan,
-        sensor,
-        settings,
-    })
+    Ok((file, settings, sensor))
 }
 
 /// The reference modes need a reference sender: `has_references` says whether the sensor

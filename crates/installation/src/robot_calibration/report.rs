@@ -62,8 +62,8 @@ pub struct StandStillReport {
     pub end_s: f64,
     /// The averaging window (after the settling time), s.
     pub window_s: f64,
-    /// Its joints, rad.
-    pub q_rad: [f64; 3],
+    /// Its joints, rad (m for a prismatic joint).
+    pub q_rad: Vec<f64>,
     /// The plan pose it matched (0-based), with a plan.
     pub plan_pose: Option<usize>,
     /// Readings averaged per microphone (moving sender).

@@ -20,13 +20,14 @@
 //! gate, about 5 sd of the readings) is corrected like one and averaged in. TOF input has no
 //! such ambiguity.
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::Point3;
 use ultrapose_acoustics::consistency::{ChiSquareTest, P_VALUE_THRESHOLD};
 use ultrapose_ingest::{CountConverter, SkipCounts, ValueKind};
 use ultrapose_kinematics::Puma600;
 use ultrapose_kinematics::calibration::Observation;
 use ultrapose_sim::robot_calibration::{
-    AtmosphereHandling, CalibrationPlan, ChannelAverage, StandStillAverages,
+    AtmosphereHandling, CalibrationPlan, CalibrationRobot, ChannelAverage, RobotPlan,
+    StandStillAverages,
 };
 use ultrapose_sim::stand_still::{
     StandStillOptions, find_stand_stills, outliers_at_an_end, robust_mean,
@@ -148,10 +149,39 @@ pub struct CalibrationRows {
 /// [`CalibrationError::NoReadingInStandStills`], [`CalibrationError::NoRows`].
 pub fn rows_from_recording(
     installation: &Installation,
-    mut recording: Measurements<'_>,
+    recording: Measurements<'_>,
     reference_recording: Option<Measurements<'_>>,
     joints: &JointLog,
     plan: Option<&CalibrationPlan>,
+    options: &RowsOptions,
+) -> Result<CalibrationRows> {
+    let plan = plan.map(|p| RobotPlan::from(p.clone()));
+    rows_from_recording_of(
+        &CalibrationRobot::Puma600(Puma600::nominal()),
+        installation,
+        recording,
+        reference_recording,
+        joints,
+        plan.as_ref(),
+        options,
+    )
+}
+
+/// [`rows_from_recording`] for any robot: the joint log of `robot`'s joints
+/// ([`JointLog::read_for`]), each fix compared with `robot`'s nominal tool position at its
+/// stand-still's joints, and with `plan` (poses of `robot`'s joints) each stand-still matched
+/// to its pose.
+///
+/// # Errors
+/// As [`rows_from_recording`]; a joint log of another joint count than `robot`'s
+/// ([`CalibrationError::Simulation`], naming the robot's kinematics error).
+pub fn rows_from_recording_of(
+    robot: &CalibrationRobot,
+    installation: &Installation,
+    mut recording: Measurements<'_>,
+    reference_recording: Option<Measurements<'_>>,
+    joints: &JointLog,
+    plan: Option<&RobotPlan>,
     options: &RowsOptions,
 ) -> Result<CalibrationRows> {
     options.validate()?;
@@ -247,7 +277,6 @@ pub fn rows_from_recording(
     let kind = collect.kind;
     let (moving_outside, other_senders) = (collect.moving_outside, collect.other_senders);
 
-    let nominal = Puma600::nominal();
     let tolerance_mm = options.tolerance_mm();
     let nominal_tolerance_m = options.nominal_tolerance_m;
     let mut warnings = Vec::new();
@@ -255,7 +284,7 @@ pub fn rows_from_recording(
     let mut still_warnings: Vec<RowsWarning> = Vec::new();
     let mut rows = Vec::new();
     let mut reports = Vec::new();
-    let plan_match = plan.map(|p| match_plan(p, &stills));
+    let plan_match = plan.map(|p| match_plan(&p.poses, &stills));
     // Signs of trouble collected over the stand-stills, warned about once each.
     let (mut drifting, mut gated) = (Vec::<(usize, String)>::new(), Vec::<(usize, String)>::new());
     let mut unchecked = Vec::new();
@@ -269,8 +298,9 @@ pub fn rows_from_recording(
     let mut far: Vec<(usize, String, Option<usize>)> = Vec::new();
     let nominal_positions: Vec<Point3<f64>> = stills
         .iter()
-        .map(|s| nominal.forward(&Vector3::from(s.q_rad)))
-        .collect();
+        .map(|s| robot.position(&s.q_rad))
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|e| CalibrationError::Simulation(Box::new(e)))?;
     let range_tolerance_s = nominal_tolerance_m * layout.atmosphere.n_r_s_per_m;
     for (k, (still, buf)) in stills.iter().zip(&mut buffers).enumerate() {
         let mut largest_drift: Option<(usize, f64)> = None;
@@ -279,7 +309,7 @@ pub fn rows_from_recording(
             start_s: still.start_s,
             end_s: still.end_s,
             window_s: still.window_s(),
-            q_rad: still.q_rad,
+            q_rad: still.q_rad.clone(),
             plan_pose: plan_match.as_ref().and_then(|m| m[k]),
             readings: vec![0; m],
             rejected: vec![0; m],

@@ -6,7 +6,8 @@ use ultrapose_kinematics::calibration::{
     CalibrationModel, CalibrationOptions, DhCalibrationModel, Observation, PumaCalibrationModel,
     SensorFrameModel, calibrate,
 };
-use ultrapose_kinematics::{JointKind, KinematicsError, Robot};
+use ultrapose_kinematics::{DhChain, JointKind, KinematicsError, OriginCalibrationModel};
+use ultrapose_sim::robot_calibration::CalibrationRobot;
 
 use super::assess::assess;
 use super::fit_report::FitReport;
@@ -19,28 +20,38 @@ use crate::error::{InstallationError, Result};
 pub enum ModelKind {
     /// `p1..p6` of thesis Table 8.2 (PUMA 600 only).
     Table82,
-    /// Additive errors of all DH parameters (alpha, a, d, theta) of every link.
+    /// Additive errors of all DH parameters (alpha, a, d, theta) of every link (of a URDF
+    /// robot: of the DH form of its chain, `SerialChain::to_dh_chain`).
     Dh,
+    /// Additive errors of every URDF joint origin's x, y, z (m) and roll, pitch, yaw (rad),
+    /// six per joint, fixed joints included ([`OriginCalibrationModel`]): the parameters a
+    /// simulation of a URDF robot perturbs (URDF robots only). Tool positions identify only
+    /// some of them: fit with `fix_unidentifiable`.
+    Origin,
 }
 
 impl ModelKind {
     /// Every kind, in the order the command line lists them.
-    pub const ALL: [Self; 2] = [Self::Table82, Self::Dh];
+    pub const ALL: [Self; 3] = [Self::Table82, Self::Dh, Self::Origin];
 
-    /// The name of the command line: `table82`, `dh`.
+    /// The name of the command line: `table82`, `dh`, `origin`.
     pub fn name(self) -> &'static str {
         match self {
             Self::Table82 => "table82",
             Self::Dh => "dh",
+            Self::Origin => "origin",
         }
     }
 
     /// The default for `robot`: [`ModelKind::Table82`] for the PUMA 600, [`ModelKind::Dh`]
-    /// for a chain.
-    pub fn default_for(robot: &Robot) -> Self {
+    /// for a DH table, [`ModelKind::Origin`] for a URDF chain (the parameters
+    /// [`CalibrationRobot::with_errors`] perturbs, so that a fit recovers a simulation's
+    /// errors).
+    pub fn default_for(robot: &CalibrationRobot) -> Self {
         match robot {
-            Robot::Puma600(_) => Self::Table82,
-            Robot::Chain(_) => Self::Dh,
+            CalibrationRobot::Puma600(_) => Self::Table82,
+            CalibrationRobot::Dh(_) => Self::Dh,
+            CalibrationRobot::Urdf(_) => Self::Origin,
         }
     }
 }
@@ -59,7 +70,9 @@ impl std::str::FromStr for ModelKind {
         Self::ALL
             .into_iter()
             .find(|k| k.name() == name)
-            .ok_or_else(|| format!("{name:?} is not a parameter set (accepted: table82, dh)"))
+            .ok_or_else(|| {
+                format!("{name:?} is not a parameter set (accepted: table82, dh, origin)")
+            })
     }
 }
 
@@ -86,17 +99,33 @@ const SENSOR_FRAME_SLACK_M: f64 = 10.0;
 /// The farthest a row's position may lie from the base for `robot`, m: 2 m for the PUMA 600,
 /// `max(1.5 sum(|a| + |d|) + 0.5 m, 2 m)` for a chain, +10 m with the sensor frame.
 /// Beyond it a position is not in metres of this arm (millimetres under an `x_m` header).
-pub fn reach_limit_m(robot: &Robot, sensor_frame: bool) -> f64 {
+///
+/// A URDF chain's reach is that of its DH form (`SerialChain::to_dh_chain`), else of the sum
+/// of its joint origins' |xyz| and the tool point's distance.
+pub fn reach_limit_m(robot: &CalibrationRobot, sensor_frame: bool) -> f64 {
+    fn chain_reach(c: &DhChain) -> f64 {
+        let sum: f64 = c
+            .links()
+            .iter()
+            .map(|l| l.a_prev_m.abs() + l.d_m.abs())
+            .sum();
+        (1.5 * sum + 0.5).max(PUMA_REACH_LIMIT_M)
+    }
     let reach = match robot {
-        Robot::Puma600(_) => PUMA_REACH_LIMIT_M,
-        Robot::Chain(c) => {
-            let sum: f64 = c
-                .links()
-                .iter()
-                .map(|l| l.a_prev_m.abs() + l.d_m.abs())
-                .sum();
-            (1.5 * sum + 0.5).max(PUMA_REACH_LIMIT_M)
-        }
+        CalibrationRobot::Puma600(_) => PUMA_REACH_LIMIT_M,
+        CalibrationRobot::Dh(c) => chain_reach(c),
+        CalibrationRobot::Urdf(c) => match c.to_dh_chain() {
+            Ok(dh) => chain_reach(&dh),
+            Err(_) => {
+                let sum: f64 = c
+                    .joints()
+                    .iter()
+                    .map(|j| j.origin_xyz_m().norm())
+                    .sum::<f64>()
+                    + c.tool_point_m().coords.norm();
+                (1.5 * sum + 0.5).max(PUMA_REACH_LIMIT_M)
+            }
+        },
     };
     reach
         + if sensor_frame {
@@ -107,13 +136,19 @@ pub fn reach_limit_m(robot: &Robot, sensor_frame: bool) -> f64 {
 }
 
 /// Each moving joint's kind (the unit of its `ROWS.csv` column).
-pub fn joint_kinds(robot: &Robot) -> Vec<JointKind> {
+pub fn joint_kinds(robot: &CalibrationRobot) -> Vec<JointKind> {
     match robot {
-        Robot::Puma600(_) => vec![JointKind::Revolute; 3],
-        Robot::Chain(c) => c
+        CalibrationRobot::Puma600(_) => vec![JointKind::Revolute; 3],
+        CalibrationRobot::Dh(c) => c
             .links()
             .iter()
             .map(|l| l.kind)
+            .filter(|k| *k != JointKind::Fixed)
+            .collect(),
+        CalibrationRobot::Urdf(c) => c
+            .joints()
+            .iter()
+            .map(|j| j.kind())
             .filter(|k| *k != JointKind::Fixed)
             .collect(),
     }
@@ -123,9 +158,11 @@ pub fn joint_kinds(robot: &Robot) -> Vec<JointKind> {
 /// frame's six parameters when `sensor_frame`.
 ///
 /// # Errors
-/// [`CalibrationError::ModelForRobot`] for [`ModelKind::Table82`] of a chain.
+/// [`CalibrationError::ModelForRobot`] for [`ModelKind::Table82`] of a chain;
+/// [`CalibrationError::OriginModelForRobot`] for [`ModelKind::Origin`] of a robot that is
+/// not a URDF chain.
 pub fn calibration_model(
-    robot: &Robot,
+    robot: &CalibrationRobot,
     robot_name: &str,
     kind: ModelKind,
     sensor_frame: bool,
@@ -141,15 +178,36 @@ pub fn calibration_model(
         }
     }
     Ok(match (kind, robot) {
-        (ModelKind::Table82, Robot::Puma600(p)) => {
+        (ModelKind::Table82, CalibrationRobot::Puma600(p)) => {
             boxed(PumaCalibrationModel::new(p.clone()), sensor_frame)
         }
-        (ModelKind::Dh, Robot::Puma600(p)) => {
+        (ModelKind::Dh, CalibrationRobot::Puma600(p)) => {
             boxed(DhCalibrationModel::all(p.to_dh_chain()), sensor_frame)
         }
-        (ModelKind::Dh, Robot::Chain(c)) => boxed(DhCalibrationModel::all(c.clone()), sensor_frame),
-        (ModelKind::Table82, Robot::Chain(_)) => {
+        (ModelKind::Dh, CalibrationRobot::Dh(c)) => {
+            boxed(DhCalibrationModel::all(c.clone()), sensor_frame)
+        }
+        (ModelKind::Dh, CalibrationRobot::Urdf(c)) => {
+            // Not reached for a valid chain (`SerialChain::to_dh_chain`).
+            let dh = c.to_dh_chain().map_err(|error| CalibrationError::Fit {
+                robot: robot_name.to_string(),
+                file: "the DH form of its chain".to_string(),
+                rows: 0,
+                error: Box::new(error),
+            })?;
+            boxed(DhCalibrationModel::all(dh), sensor_frame)
+        }
+        (ModelKind::Origin, CalibrationRobot::Urdf(c)) => {
+            boxed(OriginCalibrationModel::all(c.clone()), sensor_frame)
+        }
+        (ModelKind::Table82, _) => {
             return Err(CalibrationError::ModelForRobot {
+                robot: robot_name.to_string(),
+            }
+            .into());
+        }
+        (ModelKind::Origin, _) => {
+            return Err(CalibrationError::OriginModelForRobot {
                 robot: robot_name.to_string(),
             }
             .into());
@@ -177,7 +235,12 @@ impl ParsedRows {
     ///
     /// # Errors
     /// The errors of [`parse_rows`], located.
-    pub fn parse(text: &str, source_name: &str, robot: &Robot, sensor_frame: bool) -> Result<Self> {
+    pub fn parse(
+        text: &str,
+        source_name: &str,
+        robot: &CalibrationRobot,
+        sensor_frame: bool,
+    ) -> Result<Self> {
         let kinds = joint_kinds(robot);
         let reach_m = reach_limit_m(robot, sensor_frame);
         let (rows, lines, warnings) = parse_rows(text, source_name, &kinds, reach_m)?;
@@ -199,7 +262,7 @@ impl ParsedRows {
     /// unidentifiable parameters, named).
     pub fn solve(
         &self,
-        robot: &Robot,
+        robot: &CalibrationRobot,
         robot_name: &str,
         options: &SolveOptions,
     ) -> Result<FitReport> {
@@ -256,7 +319,7 @@ impl ParsedRows {
 pub fn solve_rows(
     text: &str,
     source_name: &str,
-    robot: &Robot,
+    robot: &CalibrationRobot,
     robot_name: &str,
     options: &SolveOptions,
 ) -> Result<FitReport> {

@@ -215,6 +215,34 @@ impl RobotPlan {
         self.poses.len() as f64 * (self.dwell_s + self.move_s)
     }
 
+    /// The joint log of the execution at `rate_hz`, as [`PlanRecording::joint_log`] (the
+    /// same samples for a PUMA 600 plan): each pose held for `dwell_s`, then a linear move
+    /// in joint space to the next over `move_s` (time s, joints rad or m), ending at the
+    /// last stand-still's end. Empty for a plan without poses.
+    pub fn joint_log(&self, rate_hz: f64) -> Vec<(f64, Vec<f64>)> {
+        let Some(last) = self.poses.len().checked_sub(1) else {
+            return Vec::new();
+        };
+        let period = self.dwell_s + self.move_s;
+        let end = self.total_time_s() - self.move_s;
+        let n = (end * rate_hz).round() as usize;
+        (0..=n)
+            .map(|k| {
+                let t = (k as f64 / rate_hz).min(end);
+                let pose = ((t / period) as usize).min(last);
+                let tin = t - pose as f64 * period;
+                let q = if tin <= self.dwell_s || pose == last {
+                    self.poses[pose].clone()
+                } else {
+                    let f = (tin - self.dwell_s) / self.move_s;
+                    let (a, b) = (&self.poses[pose], &self.poses[pose + 1]);
+                    a.iter().zip(b).map(|(a, b)| a + f * (b - a)).collect()
+                };
+                (t, q)
+            })
+            .collect()
+    }
+
     /// Checks the timing as [`CalibrationPlan::validate`] does, and every pose finite.
     ///
     /// # Errors

@@ -9,12 +9,14 @@
 //! | `sensor` | the sensor options every subcommand shares (`--mics`, `--noise`, `--atmosphere`, ...) |
 //! | `plan` | `plan` (and the plan file read back) |
 //! | `simulate` | `simulate` |
+//! | `errors` | `simulate --errors`: the simulated robot's kinematic errors |
 //! | `solve` | `solve` |
 //! | `rows` | `rows` |
 
 use anyhow::Result;
 use clap::{Args, Subcommand};
 
+mod errors;
 mod plan;
 mod rows;
 mod sensor;

@@ -1,6 +1,7 @@
 //! `ultrapose calibrate-robot plan`: spread stand-still poses over the sensor's volume
-//! (PUMA 600) with their predicted accuracy, or tabulate the accuracy / time trade-off
-//! (`--design`); and reading a plan file back for `simulate` and `rows`.
+//! (the PUMA 600, or any robot of `--robot FILE`) with their predicted accuracy, or tabulate
+//! the accuracy / time trade-off (`--design`, PUMA 600); and reading a plan file back for
+//! `simulate` and `rows`.
 
 use std::path::{Path, PathBuf};
 
@@ -8,13 +9,14 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use ultrapose_input::{MAX_FILE_BYTES, short_number};
 use ultrapose_installation::robot_calibration::{
-    AtmosphereHandling, CalibrationPlan, DESIGN_DWELLS_S, DesignReport, PlanOf, PlanReport,
-    parse_plan,
+    AtmosphereHandling, CalibrationPlan, CalibrationRobot, DESIGN_DWELLS_S, DesignReport, PlanOf,
+    PlanReport, RobotPlan, RobotPlanReport, parse_robot_plan,
 };
 use ultrapose_kinematics::Puma600;
-use ultrapose_sim::robot_calibration::SpreadOptions;
+use ultrapose_sim::robot_calibration::{RobotSpreadOptions, SpreadOptions};
 
 use super::sensor::{DEFAULT_HALF_EXTENT_M, Sensor, SensorArgs};
+use crate::files::read_calibration_robot;
 use crate::output::print_json;
 use crate::output_file::{read_text_file, write_atomically};
 
@@ -33,6 +35,12 @@ pub(super) struct PlanArgs {
     /// Time to move between poses, 0..=3600 s.
     #[arg(long = "move-s", alias = "move", default_value_t = 5.0)]
     pub(super) move_s: f64,
+    /// The robot: `puma600`, a URDF (e.g. docs/examples/ur5.urdf: its joints' origin offsets
+    /// are the error parameters) or a robot TOML file (its DH parameters). A robot file's
+    /// poses are spread over its joint limits (at most +-180 deg) and kept where the tool
+    /// point lies in the box, away from singularities; the plan file names the robot.
+    #[arg(long, default_value = "puma600")]
+    pub(super) robot: String,
     /// Half-width of the box (about --centre-m) the wrist positions are spread in, 0.01..=2 m.
     #[arg(long = "half-extent-m", alias = "half-extent", default_value_t = DEFAULT_HALF_EXTENT_M)]
     pub(super) half_extent: f64,
@@ -66,7 +74,8 @@ pub(super) fn check_range(name: &str, v: f64, lo: f64, hi: f64, unit: &str) -> R
     Ok(())
 }
 
-pub(super) fn spread_plan(a: &PlanArgs, sensor: &Sensor) -> Result<CalibrationPlan> {
+/// The checks of the plan's size and timing options.
+fn check_plan_args(a: &PlanArgs) -> Result<()> {
     if !(1..=1000).contains(&a.poses) {
         bail!(
             "--poses = {} is outside the accepted range [1, 1000]",
@@ -81,13 +90,40 @@ pub(super) fn spread_plan(a: &PlanArgs, sensor: &Sensor) -> Result<CalibrationPl
             a.dwell
         );
     }
-    check_range("--move-s", a.move_s, 0.0, 3600.0, "s")?;
+    check_range("--move-s", a.move_s, 0.0, 3600.0, "s")
+}
+
+pub(super) fn spread_plan(a: &PlanArgs, sensor: &Sensor) -> Result<CalibrationPlan> {
+    check_plan_args(a)?;
     Ok(CalibrationPlan::spread(
         &Puma600::nominal(),
         &sensor.layout,
         a.poses,
         a.dwell,
         &spread_options(a, sensor)?,
+    )?)
+}
+
+/// A plan for any robot (`RobotPlan::spread` with the box and timing of the options).
+pub(super) fn spread_robot_plan(
+    a: &PlanArgs,
+    robot: &CalibrationRobot,
+    sensor: &Sensor,
+) -> Result<RobotPlan> {
+    if let CalibrationRobot::Puma600(_) = robot {
+        return Ok(RobotPlan::from(spread_plan(a, sensor)?));
+    }
+    check_plan_args(a)?;
+    let options = RobotSpreadOptions {
+        spread: spread_options(a, sensor)?,
+        ..RobotSpreadOptions::default()
+    };
+    Ok(RobotPlan::spread(
+        robot,
+        &sensor.layout,
+        a.poses,
+        a.dwell,
+        &options,
     )?)
 }
 
@@ -111,6 +147,17 @@ pub(super) fn run(a: PlanArgs) -> Result<()> {
     let sensor = a.sensor.sensor()?;
     let layout = &sensor.layout;
     let handling: AtmosphereHandling = a.sensor.atmosphere();
+    let robot = read_calibration_robot(&a.robot)?;
+    if !matches!(robot, CalibrationRobot::Puma600(_)) {
+        if a.design {
+            bail!(
+                "--design tabulates the PUMA 600's p1..p6; for --robot {} plan one --poses and \
+                 --dwell-s at a time",
+                a.robot
+            );
+        }
+        return run_any(&a, &robot, &sensor, handling);
+    }
     let nominal = Puma600::nominal();
     if a.design {
         check_range(
@@ -166,8 +213,39 @@ pub(super) fn run(a: PlanArgs) -> Result<()> {
     Ok(())
 }
 
-/// Reads the plan file at `path` ([`parse_plan`]: every error located).
-pub(super) fn read_plan_file(path: &Path) -> Result<PlanOf> {
+/// `plan --robot FILE`: the plan of any robot with its identified parameters' predicted sd.
+fn run_any(
+    a: &PlanArgs,
+    robot: &CalibrationRobot,
+    sensor: &Sensor,
+    handling: AtmosphereHandling,
+) -> Result<()> {
+    let plan = spread_robot_plan(a, robot, sensor)?;
+    let report = RobotPlanReport::new(robot, &sensor.layout, plan, handling)?;
+    if let Some(path) = &a.out {
+        let file = a
+            .sensor
+            .plan_file(report.plan.clone(), &sensor.recorded)
+            .for_robot(&a.robot);
+        let text = file.to_text().context("serializing the plan")?;
+        write_atomically(path, text.as_bytes())?;
+        crate::output_file::report_written(path);
+    }
+    if a.json {
+        return print_json(&report);
+    }
+    out!("{report}")?;
+    if a.out.is_none() {
+        outln!("(use --out PLAN.toml to save the poses)")?;
+    }
+    Ok(())
+}
+
+/// Reads the plan file at `path` for `robot` ([`parse_robot_plan`]: every error located).
+pub(super) fn read_robot_plan_file(
+    path: &Path,
+    robot: &CalibrationRobot,
+) -> Result<PlanOf<RobotPlan>> {
     let text = read_text_file(path, MAX_FILE_BYTES).context("reading the plan")?;
-    Ok(parse_plan(&text, &path.display().to_string())?)
+    Ok(parse_robot_plan(&text, &path.display().to_string(), robot)?)
 }

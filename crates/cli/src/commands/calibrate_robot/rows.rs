@@ -15,12 +15,12 @@ use ultrapose_ingest::setup::Mics;
 use ultrapose_ingest::{Format, PrototypeReader, SkipCounts};
 use ultrapose_installation::robot_calibration::{
     AtmosphereHandling, CalibrationRows, JointLog, ReferenceAtmosphere, RowsOptions,
-    StandStillOptions, StandStillReport, check_reference_mode, rows_csv, rows_from_recording,
+    StandStillOptions, StandStillReport, check_reference_mode, rows_csv, rows_from_recording_of,
 };
 use ultrapose_installation::{Installation, InstallationError, Measurements, TrackingOptions};
 use ultrapose_turbulence::realize::NoiseSet;
 
-use super::plan::read_plan_file;
+use super::plan::read_robot_plan_file;
 use super::sensor::atmosphere_parser;
 use crate::output::print_json;
 use crate::output_file::{check_not_an_input, write_atomically};
@@ -64,9 +64,14 @@ pub struct RowsArgs {
     /// reference).
     #[arg(long)]
     sender: Option<String>,
-    /// The robot's joint log (CSV time_s,q1_rad,q2_rad,q3_rad).
+    /// The robot's joint log (CSV time_s,q1_rad,q2_rad,q3_rad; for a robot file one column
+    /// per joint, q<j>_m for a prismatic joint).
     #[arg(long, value_name = "JOINTS.csv")]
     joints: PathBuf,
+    /// The robot: `puma600`, a URDF or a robot TOML file (as for `plan --robot`): its joint
+    /// count, the nominal positions the fixes are checked against and the plan's poses.
+    #[arg(long, default_value = "puma600")]
+    robot: String,
     /// The executed plan (from `calibrate-robot plan`): each stand-still is matched to its
     /// pose, and a pose without a stand-still (or the other way round) is warned about.
     #[arg(long, value_name = "PLAN.toml")]
@@ -167,8 +172,13 @@ pub(super) fn run(a: RowsArgs) -> Result<()> {
     })?;
     let installation =
         Installation::from_files(&a.mics, a.reference.as_deref(), a.noise_model.as_deref())?;
-    let plan = a.plan.as_deref().map(read_plan_file).transpose()?;
-    let joints = JointLog::read(&a.joints)?;
+    let robot = crate::files::read_calibration_robot(&a.robot)?;
+    let plan = a
+        .plan
+        .as_deref()
+        .map(|p| read_robot_plan_file(p, &robot))
+        .transpose()?;
+    let joints = JointLog::read_for(&a.joints, &robot)?;
     let format = format_of(&a)?;
     if a.reference_input.is_some() && format != Format::Prototype {
         bail!("--reference-input is for prototype files; csv and jsonl name the sender per record");
@@ -210,7 +220,8 @@ pub(super) fn run(a: RowsArgs) -> Result<()> {
         noise,
         sender: a.sender.clone(),
     };
-    let result = rows_from_recording(
+    let result = rows_from_recording_of(
+        &robot,
         &installation,
         recording,
         reference_recording,
@@ -218,7 +229,7 @@ pub(super) fn run(a: RowsArgs) -> Result<()> {
         plan.as_ref().map(|p| &p.plan),
         &options,
     )?;
-    write_atomically(&a.out, rows_text(&result).as_bytes())?;
+    write_atomically(&a.out, rows_text(&result, robot.joint_count()).as_bytes())?;
     crate::output_file::report_written(&a.out);
     let still_warnings: Vec<String> = result
         .stand_still_warnings
@@ -295,7 +306,7 @@ fn format_of(a: &RowsArgs) -> Result<Format> {
 }
 
 /// ROWS.csv with one comment line per row naming its stand-still.
-fn rows_text(result: &CalibrationRows) -> String {
+fn rows_text(result: &CalibrationRows, joints: usize) -> String {
     let mut out = String::from(
         "# ultrapose calibrate-robot rows from a recorded run: one row per stand-still\n",
     );
@@ -305,7 +316,7 @@ fn rows_text(result: &CalibrationRows) -> String {
             r.index, r.start_s, r.end_s, r.window_s, r.readings, r.rejected
         ));
     }
-    out.push_str(&rows_csv(&result.rows, 3));
+    out.push_str(&rows_csv(&result.rows, joints));
     out
 }
 

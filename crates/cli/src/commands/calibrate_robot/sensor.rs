@@ -8,7 +8,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use nalgebra::Point3;
 use ultrapose_installation::robot_calibration::{
-    AtmosphereHandling, CalibrationPlan, InstallationSensor, PlanFile, PlanSensor, PlanSettings,
+    AtmosphereHandling, InstallationSensor, PlanFile, PlanSensor, PlanSettings, RobotPlan,
     SensorLayout, check_reference_mode,
 };
 use ultrapose_installation::{Installation, RoomNoise};
@@ -196,7 +196,7 @@ impl SensorArgs {
     }
 
     /// The plan file of `plan` for `sensor` with these options' atmosphere and noise.
-    pub(super) fn plan_file(&self, plan: CalibrationPlan, sensor: &PlanSensor) -> PlanFile {
+    pub(super) fn plan_file(&self, plan: impl Into<RobotPlan>, sensor: &PlanSensor) -> PlanFile {
         PlanFile::new(
             plan,
             sensor,

@@ -1,23 +1,27 @@
-//! `ultrapose calibrate-robot simulate`: execute a plan on a simulated robot with the full
-//! sensor model (`ultrapose_sim::robot_calibration`), fit p1..p6 and, with `--record`, write
-//! the run as a real one would be recorded.
+//! `ultrapose calibrate-robot simulate`: execute a plan on a simulated robot (the PUMA 600 or
+//! any robot of `--robot FILE`) with the full sensor model
+//! (`ultrapose_sim::robot_calibration`), fit its error parameters (p1..p6 of the PUMA 600) and,
+//! with `--record`, write the run as a real one would be recorded.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
 use clap::Args;
+use ultrapose_installation::robot_calibration::joint_kinds;
 use ultrapose_installation::robot_calibration::{
-    AtmosphereHandling, CalibrationPlan, CalibrationRobot, PlanOf, PlanRecording, PlanSensor,
-    RobotPlan, RobotPoseMeasurement, SensorLayout, check_reference_mode, fit_simulation, rows_csv,
+    AtmosphereHandling, CalibrationRobot, PlanOf, PlanRecording, PlanSensor, RobotPlan,
+    RobotPoseMeasurement, SensorLayout, check_reference_mode, fit_simulation, rows_csv,
     simulate_poses,
 };
+use ultrapose_kinematics::JointKind;
 use ultrapose_kinematics::calibration::{CalibrationOptions, Observation};
-use ultrapose_kinematics::{KinematicErrorParams, Puma600};
 
-use super::plan::{PlanArgs, read_plan_file, spread_plan};
+use super::errors::robot_errors;
+use super::plan::{PlanArgs, read_robot_plan_file, spread_robot_plan};
 use super::sensor::{DEFAULT_HALF_EXTENT_M, SensorArgs};
-use crate::output::{parse_vector, print_json};
+use crate::files::read_calibration_robot;
+use crate::output::print_json;
 use crate::output_file::{OutputDir, check_not_an_input, write_atomically};
 use crate::progress::Progress;
 
@@ -27,10 +31,21 @@ pub(super) struct SimulateArgs {
     /// The plan file holds its sensor, so --centre-m, --mics and --reference do not apply.
     #[arg(long, value_name = "PLAN.toml", conflicts_with_all = ["centre", "mics", "reference"])]
     plan: Option<PathBuf>,
-    /// Kinematic errors of the simulated robot: kp1, kp2 (Table 8.2), none, or six numbers
-    /// p1..p6 in mm, mm, mm, deg, deg, deg.
-    #[arg(long, default_value = "kp1", allow_hyphen_values = true)]
-    errors: String,
+    /// The robot: `puma600`, a URDF or a robot TOML file (as for `plan --robot`; a plan file
+    /// made for a robot file needs the same --robot).
+    #[arg(long, default_value = "puma600")]
+    robot: String,
+    /// Kinematic errors of the simulated robot. PUMA 600: kp1, kp2 (Table 8.2), none, or six
+    /// numbers p1..p6 in mm, mm, mm, deg, deg, deg. A robot file: none, one number per error
+    /// parameter (in the order `plan --robot FILE --json` lists them), or NAME=VALUE pairs
+    /// (e.g. joints[1].x=0.2,joints[2].yaw=-0.02), lengths in mm and angles in deg, the
+    /// others 0 [default: kp1 for the PUMA 600, none for a robot file].
+    #[arg(long, allow_hyphen_values = true)]
+    errors: Option<String>,
+    /// Fix at 0 the error parameters the poses cannot identify instead of failing (as for
+    /// `solve`; a URDF's six origin offsets per joint are more than tool positions identify).
+    #[arg(long)]
+    fix_unidentifiable: bool,
     /// Seed of all random streams.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -50,38 +65,27 @@ pub(super) struct SimulateArgs {
     json: bool,
 }
 
-fn parse_errors(text: &str) -> Result<KinematicErrorParams> {
-    Ok(match text {
-        "kp1" => KinematicErrorParams::kp1(),
-        "kp2" => KinematicErrorParams::kp2(),
-        "none" => KinematicErrorParams::NONE,
-        other if !other.contains(',') && other.parse::<f64>().is_err() => bail!(
-            "--errors {other:?} is not kp1, kp2, none or six comma-separated numbers p1..p6 \
-             (mm, deg){}",
-            ultrapose_input::did_you_mean(other, ["kp1", "kp2", "none"])
-        ),
-        other => {
-            let v = parse_vector(other, 6, "--errors (kp1, kp2, none or p1..p6 in mm/deg)")?;
-            for (i, x) in v.iter().enumerate() {
-                let (lim, unit) = if i < 3 { (50.0, "mm") } else { (5.0, "deg") };
-                super::plan::check_range(&format!("--errors p{}", i + 1), *x, -lim, lim, unit)?;
-            }
-            KinematicErrorParams::from_table(v[0], v[1], v[2], v[3], v[4], v[5])
-        }
-    })
-}
-
 pub(super) fn run(mut a: SimulateArgs) -> Result<()> {
     if let (Some(out), Some(plan)) = (&a.out, &a.plan) {
         check_not_an_input("--out", out, &[("--plan", plan)])?;
     }
+    let nominal = read_calibration_robot(&a.robot)?;
     let (plan, layout, recorded) = match a.plan.clone() {
         Some(p) => {
             let PlanOf {
                 plan,
                 sensor: recorded,
                 settings,
-            } = read_plan_file(&p)?;
+            } = read_robot_plan_file(&p, &nominal)?;
+            if let Some(planned) = &settings.robot
+                && *planned != a.robot
+            {
+                errln!(
+                    "warning: {} was planned for --robot {planned}; simulating --robot {}",
+                    p.display(),
+                    a.robot
+                );
+            }
             a.sensor = a.sensor.with_plan_settings(&settings, &p);
             let layout = a
                 .sensor
@@ -96,6 +100,7 @@ pub(super) fn run(mut a: SimulateArgs) -> Result<()> {
                 settle: 2.0,
                 move_s: 5.0,
                 half_extent: DEFAULT_HALF_EXTENT_M,
+                robot: a.robot.clone(),
                 sensor: SensorArgs {
                     centre: a.sensor.centre.clone(),
                     mics: a.sensor.mics.clone(),
@@ -111,7 +116,7 @@ pub(super) fn run(mut a: SimulateArgs) -> Result<()> {
                 json: false,
             };
             (
-                spread_plan(&defaults, &sensor)?,
+                spread_robot_plan(&defaults, &nominal, &sensor)?,
                 sensor.layout,
                 sensor.recorded,
             )
@@ -123,10 +128,8 @@ pub(super) fn run(mut a: SimulateArgs) -> Result<()> {
         "the plan's sensor",
         "plan again with --reference REF.toml",
     )?;
-    let errors = parse_errors(&a.errors)?;
-    let nominal = CalibrationRobot::Puma600(Puma600::nominal());
-    let truth_p = errors.as_array();
-    let generic = RobotPlan::from(plan.clone());
+    let truth_p = robot_errors(a.errors.as_deref(), &nominal)?;
+    let generic = plan;
     let handling: AtmosphereHandling = a.sensor.atmosphere();
     let mut recording = a.record.as_ref().map(|_| PlanRecording::default());
     let progress = Progress::spinner("simulating the calibration run");
@@ -144,15 +147,26 @@ pub(super) fn run(mut a: SimulateArgs) -> Result<()> {
     }
     let meas = meas?;
     if let (Some(dir), Some(rec)) = (&a.record, &recording) {
-        write_plan_recording(dir, &plan, &recorded, &layout, rec, &meas, &a)?;
+        let files = RecordedRun {
+            robot: &nominal,
+            plan: &generic,
+            recorded: &recorded,
+            layout: &layout,
+            rec,
+            meas: &meas,
+        };
+        write_plan_recording(dir, &files, &a)?;
         crate::output_file::report_written(dir);
     }
     if let Some(path) = &a.out {
         let rows: Vec<Observation> = meas.iter().map(|m| m.observation()).collect();
-        write_atomically(path, rows_csv(&rows, 3).as_bytes())?;
+        write_atomically(path, rows_csv(&rows, nominal.joint_count()).as_bytes())?;
         crate::output_file::report_written(path);
     }
-    let options = CalibrationOptions::default();
+    let options = CalibrationOptions {
+        fix_unidentifiable: a.fix_unidentifiable,
+        ..CalibrationOptions::default()
+    };
     let report = fit_simulation(&nominal, &truth_p, &meas, &generic, a.seed, &options)?;
     for w in &report.fit.assessment.warnings {
         errln!("warning: {w}");
@@ -164,16 +178,27 @@ pub(super) fn run(mut a: SimulateArgs) -> Result<()> {
     Ok(())
 }
 
+/// What `simulate --record DIR` writes down: the robot, the plan and its sensor, the
+/// readings and the executed poses.
+struct RecordedRun<'a> {
+    robot: &'a CalibrationRobot,
+    plan: &'a RobotPlan,
+    recorded: &'a PlanSensor,
+    layout: &'a SensorLayout,
+    rec: &'a PlanRecording,
+    meas: &'a [RobotPoseMeasurement],
+}
+
 /// Writes the files of `simulate --record DIR` (see the option), each atomically.
-fn write_plan_recording(
-    dir: &Path,
-    plan: &CalibrationPlan,
-    recorded: &PlanSensor,
-    layout: &SensorLayout,
-    rec: &PlanRecording,
-    meas: &[RobotPoseMeasurement],
-    a: &SimulateArgs,
-) -> Result<()> {
+fn write_plan_recording(dir: &Path, run_files: &RecordedRun<'_>, a: &SimulateArgs) -> Result<()> {
+    let RecordedRun {
+        robot,
+        plan,
+        recorded,
+        layout,
+        rec,
+        meas,
+    } = *run_files;
     use ultrapose_ingest::ValueKind;
     use ultrapose_ingest::csv::{write_csv_header, write_csv_record};
     // One set: the old recording or this one, never a mix. The old README's rows command
@@ -242,16 +267,30 @@ fn write_plan_recording(
         write_csv_record(&mut run, t, &name, &values, None)?;
     }
     write_atomically(&out.path().join("run.csv"), &run)?;
-    let mut joints = String::from("time_s,q1_rad,q2_rad,q3_rad\n");
-    for (t, q) in PlanRecording::joint_log(plan, plan.sample_rate_hz) {
-        let _ = writeln!(joints, "{t:?},{:?},{:?},{:?}", q[0], q[1], q[2]);
+    let kinds = joint_kinds(robot);
+    let mut joints = String::from("time_s");
+    for (j, kind) in kinds.iter().enumerate() {
+        let unit = if *kind == JointKind::Prismatic {
+            "m"
+        } else {
+            "rad"
+        };
+        let _ = write!(joints, ",q{}_{unit}", j + 1);
+    }
+    joints.push('\n');
+    for (t, q) in plan.joint_log(plan.sample_rate_hz) {
+        let _ = write!(joints, "{t:?}");
+        for v in &q {
+            let _ = write!(joints, ",{v:?}");
+        }
+        joints.push('\n');
     }
     write_atomically(&out.path().join("joints.csv"), joints.as_bytes())?;
-    let plan_text = a
-        .sensor
-        .plan_file(plan.clone(), recorded)
-        .to_text()
-        .context("serializing the plan")?;
+    let mut plan_file = a.sensor.plan_file(plan.clone(), recorded);
+    if !matches!(robot, CalibrationRobot::Puma600(_)) {
+        plan_file = plan_file.for_robot(&a.robot);
+    }
+    let plan_text = plan_file.to_text().context("serializing the plan")?;
     write_atomically(&out.path().join("plan.toml"), plan_text.as_bytes())?;
     let mut truth = String::from("pose,x_m,y_m,z_m\n");
     for (k, p) in meas.iter().enumerate() {
@@ -266,17 +305,26 @@ fn write_plan_recording(
     } else {
         String::new()
     };
+    // A robot file: `rows` and `solve` need it too.
+    let (robot_arg, fit_arg) = match robot {
+        CalibrationRobot::Puma600(_) => (String::new(), ""),
+        CalibrationRobot::Urdf(_) => (format!(" --robot {}", a.robot), " --fix-unidentifiable"),
+        CalibrationRobot::Dh(_) => (format!(" --robot {}", a.robot), ""),
+    };
     let readme = format!(
         "# A simulated robot calibration run\n\n\
          Written by `ultrapose calibrate-robot simulate --record` (seed {seed}, errors {errors}, \
          noise {noise}): {poses} poses x {dwell} s. The readings are made in the averaging \
          windows (after {settle} s of settling); `truth.csv` holds each pose's true position.\n\n\
-         ```sh\nultrapose calibrate-robot rows --mics {d}/mics.toml{reference} --input {d}/run.csv \\\n  \
+         ```sh\nultrapose calibrate-robot rows{robot_arg} --mics {d}/mics.toml{reference} --input {d}/run.csv \\\n  \
          --joints {d}/joints.csv --plan {d}/plan.toml --settle-s {settle} {noise} \\\n  \
          --atmosphere {atmosphere} --out {d}/rows.csv\n\
-         ultrapose calibrate-robot solve --input {d}/rows.csv\n```\n",
+         ultrapose calibrate-robot solve{robot_arg} --input {d}/rows.csv{fit_arg}\n```\n",
         seed = a.seed,
-        errors = a.errors,
+        errors = a.errors.as_deref().unwrap_or(match robot {
+            CalibrationRobot::Puma600(_) => "kp1",
+            _ => "none",
+        }),
         noise = match &a.sensor.noise_model {
             Some(m) => format!("--noise-model {}", m.display()),
             None => format!("--noise {}", a.sensor.noise_name()),

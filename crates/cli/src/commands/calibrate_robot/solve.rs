@@ -2,16 +2,15 @@
 //! every DH parameter, optionally the sensor frame) from a file of rows
 //! (`ultrapose_installation::robot_calibration::solve_rows`), with the fit's assessment.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
-use ultrapose_input::MAX_FILE_BYTES;
 use ultrapose_installation::robot_calibration::{
     ModelKind, ParsedRows, SolveOptions, calibration_model,
 };
-use ultrapose_kinematics::{Puma600, Robot, RobotDescription};
 
+use crate::files::read_calibration_robot;
 use crate::output::print_json;
 use crate::output_file::{MAX_DATA_FILE_BYTES, read_text_file};
 
@@ -21,6 +20,9 @@ enum Model {
     Table82,
     /// Additive errors of all DH parameters (alpha, a, d, theta) of every link.
     Dh,
+    /// Offsets of every URDF joint origin (x, y, z, roll, pitch, yaw; URDF robots only): what
+    /// `simulate --robot ROBOT.urdf` perturbs. Use with --fix-unidentifiable.
+    Origin,
 }
 
 impl From<Model> for ModelKind {
@@ -28,6 +30,7 @@ impl From<Model> for ModelKind {
         match m {
             Model::Table82 => ModelKind::Table82,
             Model::Dh => ModelKind::Dh,
+            Model::Origin => ModelKind::Origin,
         }
     }
 }
@@ -37,11 +40,13 @@ pub(super) struct SolveArgs {
     /// Measured rows (CSV, see the examples).
     #[arg(long = "input", alias = "data", value_name = "ROWS.csv")]
     data: PathBuf,
-    /// `puma600` or a robot TOML file (its nominal model is calibrated; e.g.
-    /// docs/examples/robot-dh-4link.toml, whose joint 3 is prismatic: column q3_m).
+    /// `puma600`, a robot TOML file (its nominal model is calibrated; e.g.
+    /// docs/examples/robot-dh-4link.toml, whose joint 3 is prismatic: column q3_m) or a URDF
+    /// (e.g. docs/examples/ur5.urdf).
     #[arg(long, default_value = "puma600")]
     robot: String,
-    /// Parameter set (default: table82 for puma600, dh for a robot file).
+    /// Parameter set (default: table82 for puma600, dh for a robot TOML file, origin for a
+    /// URDF).
     #[arg(long, value_enum)]
     model: Option<Model>,
     /// Also estimate the sensor frame relative to the robot base (6 parameters).
@@ -62,13 +67,7 @@ pub(super) struct SolveArgs {
 }
 
 pub(super) fn run(a: SolveArgs) -> Result<()> {
-    let nominal = if a.robot == "puma600" {
-        Robot::Puma600(Puma600::nominal())
-    } else {
-        let text = read_text_file(Path::new(&a.robot), MAX_FILE_BYTES)
-            .context("reading the robot file (or use --robot puma600)")?;
-        RobotDescription::from_toml_str(&text, &a.robot)?.nominal
-    };
+    let nominal = read_calibration_robot(&a.robot)?;
     let options = SolveOptions {
         model: a.model.map(ModelKind::from),
         sensor_frame: a.sensor_frame,
