@@ -52,14 +52,17 @@ COVERED = {
     "calibration_plan": [
         "test_robot_calibration::test_calibration_plan_matches_the_cli",
         "test_robot_calibration::test_calibration_plan_errors",
+        "test_robot_calibration::test_plan_simulate_solve_of_a_urdf_arm_match_the_cli",
     ],
     "simulate_calibration": [
         "test_robot_calibration::test_simulate_calibration_matches_the_cli",
         "test_robot_calibration::test_simulate_calibration_errors",
+        "test_robot_calibration::test_plan_simulate_solve_of_a_urdf_arm_match_the_cli",
     ],
     "solve_calibration": [
         "test_robot_calibration::test_solve_calibration_matches_the_cli",
         "test_robot_calibration::test_solve_calibration_errors",
+        "test_robot_calibration::test_plan_simulate_solve_of_a_urdf_arm_match_the_cli",
     ],
     "calibrate_mics": ['test_calibration::test_calibrate_mics_matches_the_cli', 'test_calibration::test_calibrate_mics_toml_equals_the_cli'],
     "kinematic_errors": ['test_kinematics::test_forward_kp1_matches_cli', 'test_kinematics::test_kinematic_errors_names'],

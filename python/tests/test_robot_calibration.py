@@ -70,7 +70,7 @@ def robot_cli(fixtures_dir):
     return json.loads((fixtures_dir / "robot_calibration.json").read_text())
 
 
-def test_calibration_plan_matches_the_cli(robot_cli):
+def test_calibration_plan_matches_the_cli(robot_cli, robot):
     out = u.calibration_plan(4, 6.0)
     ref = robot_cli["plan_4x6"]
     assert out["poses_rad"].shape == (4, 3) and out["poses_rad"].dtype == np.float64
@@ -78,6 +78,10 @@ def test_calibration_plan_matches_the_cli(robot_cli):
     assert out["plan"] == ref["plan"]
     assert out["total_time_s"] == ref["total_time_s"] == 44.0
     assert out["predicted_std"] == ref["predicted_std"]
+    # The plan file of `calibrate-robot plan --poses 4 --dwell-s 6 --out` (make_fixtures.sh;
+    # robot/plan.toml is its copy in the recorded run).
+    assert out["plan_toml"] == (robot / "plan.toml").read_text()
+    assert "robot =" not in out["plan_toml"]
 
 
 def test_calibration_plan_of_a_urdf_arm(repo_root):
@@ -134,6 +138,67 @@ def test_calibration_rows_of_a_urdf_run_match_the_cli(repo_root, tmp_path):
     # ... and simulated for the UR5 from Python: its six-joint poses.
     sim = u.simulate_calibration(str(rec / "plan.toml"), "none", robot=ur5, fix_unidentifiable=True)
     assert sim["joints_rad"].shape == (12, 6)
+
+
+def test_plan_simulate_solve_of_a_urdf_arm_match_the_cli(repo_root, tmp_path):
+    """plan -> simulate -> solve on the UR5's URDF: calibration_plan, simulate_calibration and
+    solve_calibration give the numbers `calibrate-robot plan|simulate|solve --robot ur5.urdf
+    --json` give on the same inputs, the identified parameters' sd included."""
+    import json
+    import subprocess
+
+    from conftest import cli_binary
+
+    ur5 = str(repo_root / "docs/examples/ur5.urdf")
+    exe = cli_binary()
+    run = lambda *args: json.loads(
+        subprocess.run([exe, *args], check=True, capture_output=True, text=True).stdout
+    )
+    plan = tmp_path / "plan.toml"
+    ref_plan = run("calibrate-robot", "plan", "--robot", ur5, "--centre-m", "0.3,0.3,0.3",
+                   "--poses", "12", "--dwell-s", "20", "--out", str(plan), "--json")
+    out_plan = u.calibration_plan(12, 20.0, robot=ur5, centre_m=[0.3, 0.3, 0.3])
+    assert out_plan["plan"] == ref_plan["plan"]
+    assert out_plan["total_time_s"] == ref_plan["total_time_s"] == 12 * 25.0
+    assert out_plan["parameters"] == ref_plan["parameters"]
+    np.testing.assert_array_equal(out_plan["poses_rad"], ref_plan["plan"]["poses"])
+    # Python writes the plan file the CLI writes (six-joint poses, the robot named) ...
+    assert out_plan["plan_toml"] == plan.read_text()
+    assert f"robot = {json.dumps(ur5)}" in out_plan["plan_toml"]
+    # ... and simulates from its own copy below.
+    py_plan = tmp_path / "py-plan.toml"
+    py_plan.write_text(out_plan["plan_toml"])
+    identified = [p for p in ref_plan["parameters"] if p["predicted_std"] is not None]
+    assert 6 < len(identified) < 42
+    # Errors on two identified parameters (0.3 mm, -0.03 deg), given to the CLI as NAME=VALUE
+    # in mm/deg and to Python as the CLI's true values (m, rad).
+    length = next(p["name"] for p in identified if p["kind"] == "length")
+    angle = next(p["name"] for p in identified if p["kind"] == "angle")
+    rows = tmp_path / "rows.csv"
+    ref_sim = run("calibrate-robot", "simulate", "--robot", ur5, "--plan", str(plan), "--errors",
+                  f"{length}=0.3,{angle}=-0.03", "--fix-unidentifiable", "--seed", "5",
+                  "--out", str(rows), "--json")
+    truth = ref_sim["true_values"]
+    assert len(truth) == 42 and sum(1 for t in truth if t != 0.0) == 2
+    sim = u.simulate_calibration(str(py_plan), truth, robot=ur5, seed=5, fix_unidentifiable=True)
+    # The same library calls as the CLI's: the report equals its JSON value for value.
+    assert sim["report"] == ref_sim
+    assert sim["joints_rad"].shape == (12, 6)
+    est = {p["name"]: p for p in ref_sim["result"]["parameters"]}
+    assert all(est[p["name"]]["estimated"] for p in identified)
+    assert all(est[p["name"]]["std"] > 0.0 for p in identified)
+    # The rows Python returns are the rows the CLI wrote (17 digits).
+    data = lambda text: [l for l in text.splitlines() if not l.startswith("#")]
+    assert data(rows.read_text()) == data(sim["rows_csv"])
+    assert data(sim["rows_csv"])[0].startswith("q1_rad,q2_rad,q3_rad,q4_rad,q5_rad,q6_rad,x_m")
+    ref_solve = run("calibrate-robot", "solve", "--robot", ur5, "--input", str(rows),
+                    "--fix-unidentifiable", "--json")
+    solved = u.solve_calibration(str(rows), robot=ur5, fix_unidentifiable=True)
+    assert solved == ref_solve
+    assert solved["rows"] == 12
+    sds = {p["name"]: p["std"] for p in solved["parameters"] if p["estimated"]}
+    assert set(sds) == {p["name"] for p in identified}
+    assert all(v > 0.0 for v in sds.values())
 
 
 def test_calibration_plan_errors():

@@ -34,16 +34,6 @@ pub enum CalibrationError {
         /// What gives one.
         remedy: String,
     },
-    /// A setting is outside its accepted range.
-    #[error("{setting} = {value} is outside the accepted range {accepted}")]
-    OutOfRange {
-        /// The setting, as the command line names it.
-        setting: &'static str,
-        /// The value given.
-        value: f64,
-        /// The accepted range, with its unit.
-        accepted: String,
-    },
     /// The joint log's times go back.
     #[error(
         "{file}:{line}: time_s {time_s} s is before line {previous_line}'s {previous_s} s; \

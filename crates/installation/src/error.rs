@@ -54,7 +54,8 @@ pub enum InstallationError {
         source: Box<dyn std::error::Error + Send + Sync>,
     },
     /// A field of an option struct (`TrackingOptions`, `MicCalibrationOptions`,
-    /// `FixOptions`, `NoiseFitOptions`) is outside its accepted range: their `validate()`.
+    /// `FixOptions`, `NoiseFitOptions`, `RowsOptions`) is outside its accepted range: their
+    /// `validate()`.
     #[error("{option} = {value} is outside the accepted range {accepted}{note}")]
     OptionOutOfRange {
         /// The field, with its struct (`TrackingOptions::gate_sigma`).

@@ -162,3 +162,45 @@ fn noise_fit_options_name_their_fields() {
         "NoiseFitOptions::order = 0 is outside the accepted range 1..=6"
     );
 }
+
+#[test]
+fn rows_options_name_their_fields() {
+    use ultrapose_installation::robot_calibration::RowsOptions;
+    let o = RowsOptions {
+        nominal_tolerance_m: 0.0,
+        ..RowsOptions::default()
+    };
+    let (field, accepted, text) = out_of_range(o.validate().unwrap_err());
+    assert_eq!(
+        (field, accepted.as_str()),
+        ("RowsOptions::nominal_tolerance_m", "(0, 1] m")
+    );
+    assert_eq!(
+        text,
+        "RowsOptions::nominal_tolerance_m = 0 is outside the accepted range (0, 1] m"
+    );
+    // The stand-still options' ranges, named as fields of this struct.
+    let mut o = RowsOptions::default();
+    o.stand_still.settle_s = 5000.0;
+    let (field, accepted, text) = out_of_range(o.validate().unwrap_err());
+    assert_eq!(
+        (field, accepted.as_str()),
+        ("RowsOptions::stand_still.settle_s", "[0, 3600) s")
+    );
+    assert_eq!(
+        text,
+        "RowsOptions::stand_still.settle_s = 5000 is outside the accepted range [0, 3600) s"
+    );
+    let mut o = RowsOptions::default();
+    o.stand_still.min_dwell_s = 1.0;
+    let (field, accepted, _) = out_of_range(o.validate().unwrap_err());
+    assert_eq!(field, "RowsOptions::stand_still.min_dwell_s");
+    assert_eq!(accepted, "(settle_s = 2, 3600] s");
+    let mut o = RowsOptions::default();
+    o.stand_still.tolerance_rad = f64::NAN;
+    assert_eq!(
+        out_of_range(o.validate().unwrap_err()).0,
+        "RowsOptions::stand_still.tolerance_rad"
+    );
+    assert!(RowsOptions::default().validate().is_ok());
+}

@@ -148,8 +148,8 @@ pub(crate) fn calibration_rows<'py>(
 use numpy::{AllowTypeChange, PyArrayLike1};
 use ultrapose_installation::RoomNoise;
 use ultrapose_installation::robot_calibration::{
-    CalibrationPlan, CalibrationRobot, ModelKind, PlanReport, RobotPlan, RobotPlanReport,
-    SensorLayout, SolveOptions, fit_simulation, simulate_poses, solve_rows,
+    CalibrationPlan, CalibrationRobot, ModelKind, PlanFile, PlanReport, PlanSensor, RobotPlan,
+    RobotPlanReport, SensorLayout, SolveOptions, fit_simulation, simulate_poses, solve_rows,
 };
 use ultrapose_kinematics::calibration::{CalibrationOptions, Observation};
 use ultrapose_kinematics::{KinematicErrorParams, Puma600};
@@ -188,15 +188,21 @@ fn calibration_robot(robot: Option<&str>) -> PyResult<CalibrationRobot> {
     }
 }
 
+/// The thesis layout's centre of `centre_m` (m; None: [`DEFAULT_CENTRE_M`]).
+fn centre_of(
+    centre_m: Option<&PyArrayLike1<'_, f64, AllowTypeChange>>,
+) -> PyResult<nalgebra::Point3<f64>> {
+    match centre_m {
+        Some(c) => point(c, "centre_m"),
+        None => Ok(nalgebra::Point3::from(DEFAULT_CENTRE_M)),
+    }
+}
+
 fn layout(
     centre_m: Option<PyArrayLike1<'_, f64, AllowTypeChange>>,
     noise: NoiseSet,
 ) -> PyResult<SensorLayout> {
-    let c = match &centre_m {
-        Some(c) => point(c, "centre_m")?,
-        None => nalgebra::Point3::from(DEFAULT_CENTRE_M),
-    };
-    Ok(SensorLayout::thesis(c, noise))
+    Ok(SensorLayout::thesis(centre_of(centre_m.as_ref())?, noise))
 }
 
 /// A robot calibration plan (thesis Sec. 7.3), as `ultrapose calibrate-robot plan --json`:
@@ -213,7 +219,9 @@ fn layout(
 /// the PUMA 600 `predicted_std` (p1_m..p3_m in m, p4_rad..p6_rad in rad); for another robot
 /// `parameters`, one dict per error parameter (`name`, `kind` "length" or "angle",
 /// `predicted_std` in m or rad, None for one the poses cannot identify), as `calibrate-robot
-/// plan --robot FILE --json`. Runs with the GIL released.
+/// plan --robot FILE --json`; and `plan_toml`, the text of the plan file `calibrate-robot plan
+/// --out PLAN.toml` writes (naming `robot` for a robot file; `simulate_calibration` and
+/// `Installation.calibration_rows` read it back). Runs with the GIL released.
 #[pyfunction]
 #[pyo3(signature = (poses = 20, dwell_s = 40.0, *, robot = None, centre_m = None, noise = "nc1", atmosphere = "kriging", settle_s = 2.0, move_s = 5.0, half_extent_m = 0.3))]
 #[allow(clippy::too_many_arguments)]
@@ -235,7 +243,9 @@ fn calibration_plan<'py>(
         (0.01..=2.0).contains(&half_extent_m),
         "[0.01, 2] m",
     )?;
+    let robot_name = robot;
     let robot = calibration_robot(robot)?;
+    let centre = centre_of(centre_m.as_ref())?;
     let layout = layout(centre_m, noise_set(noise)?)?;
     let handling = handling(atmosphere)?;
     let spread = SpreadOptions {
@@ -245,7 +255,7 @@ fn calibration_plan<'py>(
         move_s,
         ..SpreadOptions::default()
     };
-    let (json, poses_flat, n, k) = py
+    let (json, toml, poses_flat, n, k) = py
         .detach(|| -> Result<_, String> {
             let (json, plan) = match &robot {
                 CalibrationRobot::Puma600(p) => {
@@ -271,11 +281,20 @@ fn calibration_plan<'py>(
             };
             let n = plan.poses.len();
             let k = plan.poses.first().map_or(0, Vec::len);
-            Ok((json, plan.poses.concat(), n, k))
+            // The plan file `calibrate-robot plan --out` writes for the same options.
+            let sensor = PlanSensor::Thesis([centre.x, centre.y, centre.z]);
+            let mut file = PlanFile::new(plan.clone(), &sensor, handling, noise, None);
+            if let (Some(name), false) = (robot_name, matches!(robot, CalibrationRobot::Puma600(_)))
+            {
+                file = file.for_robot(name);
+            }
+            let toml = file.to_text().map_err(|e| e.to_string())?;
+            Ok((json, toml, plan.poses.concat(), n, k))
         })
         .map_err(to_py_err)?;
     let out: Bound<'py, PyDict> = json_to_py(py, &json)?.cast_into()?;
     out.set_item("poses_rad", array2(py, poses_flat, n, k)?)?;
+    out.set_item("plan_toml", toml)?;
     Ok(out)
 }
 

@@ -84,7 +84,7 @@ def calibration_plan(
     move_s: float = ...,
     half_extent_m: float = ...,
 ) -> dict[str, Any]:
-    """A robot calibration plan as calibrate-robot plan --json (predicted_std, or parameters for a robot file), plus poses_rad (n, joints); s, m, rad."""
+    """A robot calibration plan as calibrate-robot plan --json (predicted_std, or parameters for a robot file), plus poses_rad (n, joints) and plan_toml (the plan file of plan --out); s, m, rad."""
 
 def simulate_calibration(
     plan: Union[str, dict[str, Any], None] = ...,

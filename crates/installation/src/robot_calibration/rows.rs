@@ -86,27 +86,67 @@ impl Default for RowsOptions {
 }
 
 impl RowsOptions {
-    /// Checks every value (see the fields).
+    /// Checks every value (see the fields): `nominal_tolerance_m` in (0, 1] m and the
+    /// stand-still options' ranges ([`StandStillOptions::validate`]). Made by
+    /// [`rows_from_recording`] and [`rows_from_recording_of`] before they read anything.
     ///
     /// # Errors
-    /// [`CalibrationError::OutOfRange`]; the stand-still options' errors.
+    /// [`InstallationError::OptionOutOfRange`] naming the field
+    /// (`RowsOptions::nominal_tolerance_m`, `RowsOptions::stand_still.settle_s`, ...), the
+    /// value and the accepted range.
     pub fn validate(&self) -> Result<()> {
         let t = self.nominal_tolerance_m;
         if !(t.is_finite() && t > 0.0 && t <= 1.0) {
-            return Err(CalibrationError::OutOfRange {
-                setting: "nominal_tolerance_m",
-                value: t,
+            return Err(InstallationError::OptionOutOfRange {
+                option: "RowsOptions::nominal_tolerance_m",
+                value: t.to_string(),
                 accepted: "(0, 1] m".into(),
-            }
-            .into());
+                note: "",
+            });
         }
         self.stand_still
             .validate()
-            .map_err(|error| CalibrationError::StandStills {
-                file: "the stand-still options".into(),
+            .map_err(|error| self.stand_still_error(error))
+    }
+
+    /// The stand-still options' refusal `error` as an error naming this struct's field.
+    fn stand_still_error(&self, error: ultrapose_sim::SimError) -> InstallationError {
+        let s = &self.stand_still;
+        let located = match &error {
+            ultrapose_sim::SimError::InvalidStandStill { field, message } => {
+                let option = match field.as_str() {
+                    "tolerance_rad" => {
+                        Some(("RowsOptions::stand_still.tolerance_rad", s.tolerance_rad))
+                    }
+                    "settle_s" => Some(("RowsOptions::stand_still.settle_s", s.settle_s)),
+                    "min_dwell_s" => Some(("RowsOptions::stand_still.min_dwell_s", s.min_dwell_s)),
+                    "max_gap_s" => Some(("RowsOptions::stand_still.max_gap_s", s.max_gap_s)),
+                    "gate_mad" => Some(("RowsOptions::stand_still.gate_mad", s.gate_mad)),
+                    "gate_floor_s" => {
+                        Some(("RowsOptions::stand_still.gate_floor_s", s.gate_floor_s))
+                    }
+                    _ => None,
+                };
+                let accepted = message
+                    .split_once("accepted range ")
+                    .map(|(_, r)| r.to_string());
+                option.zip(accepted)
+            }
+            _ => None,
+        };
+        match located {
+            Some(((option, value), accepted)) => InstallationError::OptionOutOfRange {
+                option,
+                value: value.to_string(),
+                accepted,
+                note: "",
+            },
+            None => CalibrationError::StandStills {
+                file: "RowsOptions::stand_still".into(),
                 error: Box::new(error),
-            })?;
-        Ok(())
+            }
+            .into(),
+        }
     }
 
     /// The nominal tolerance in mm, as messages give it.
