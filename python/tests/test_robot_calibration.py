@@ -41,6 +41,9 @@ def test_calibration_rows_errors(robot, tmp_path):
         inst.calibration_rows(run, joints, noise="nc7")
     with pytest.raises(u.UltraposeError, match="unknown atmosphere"):
         inst.calibration_rows(run, joints, atmosphere="hot")
+    # The library's range checks (RowsOptions::validate), as the CLI's.
+    with pytest.raises(u.UltraposeError, match=r"nominal_tolerance_m.*\(0, 1\] m"):
+        inst.calibration_rows(run, joints, nominal_tolerance_m=0.0)
     bad = tmp_path / "joints.csv"
     bad.write_text("time_s,q1_rad,q2_rad,q3_rad\n0,0,x,0\n")
     with pytest.raises(u.UltraposeError, match=r"joints\.csv:2:\d+"):
@@ -67,7 +70,7 @@ def robot_cli(fixtures_dir):
     return json.loads((fixtures_dir / "robot_calibration.json").read_text())
 
 
-def test_calibration_plan_matches_the_cli(robot_cli):
+def test_calibration_plan_matches_the_cli(robot_cli, robot):
     out = u.calibration_plan(4, 6.0)
     ref = robot_cli["plan_4x6"]
     assert out["poses_rad"].shape == (4, 3) and out["poses_rad"].dtype == np.float64
@@ -75,13 +78,127 @@ def test_calibration_plan_matches_the_cli(robot_cli):
     assert out["plan"] == ref["plan"]
     assert out["total_time_s"] == ref["total_time_s"] == 44.0
     assert out["predicted_std"] == ref["predicted_std"]
+    # The plan file of `calibrate-robot plan --poses 4 --dwell-s 6 --out` (make_fixtures.sh;
+    # robot/plan.toml is its copy in the recorded run).
+    assert out["plan_toml"] == (robot / "plan.toml").read_text()
+    assert "robot =" not in out["plan_toml"]
 
 
 def test_calibration_plan_of_a_urdf_arm(repo_root):
-    out = u.calibration_plan(8, 10.0, robot=str(repo_root / "docs/examples/ur5.urdf"), centre_m=[0.3, 0.3, 0.3])
+    ur5 = str(repo_root / "docs/examples/ur5.urdf")
+    out = u.calibration_plan(8, 10.0, robot=ur5, centre_m=[0.3, 0.3, 0.3])
     assert out["poses_rad"].shape == (8, 6)
-    assert out["predicted_std"] is None
     assert out["total_time_s"] == 8 * (10.0 + 5.0)
+    # The predicted sd of each origin parameter the poses identify, None for the others, as
+    # `calibrate-robot plan --robot ur5.urdf --json`.
+    params = out["parameters"]
+    assert len(params) == 42 and params[0]["name"] == "joints[0].x"
+    sd = [p["predicted_std"] for p in params if p["predicted_std"] is not None]
+    assert 6 < len(sd) < 42
+    assert all(0.0 < v < 1e-2 for v in sd)
+    assert {p["kind"] for p in params} == {"length", "angle"}
+
+
+def test_calibration_rows_of_a_urdf_run_match_the_cli(repo_root, tmp_path):
+    """A run of the UR5 recorded by `calibrate-robot simulate --record` (six joint columns,
+    a plan file naming the robot) gives the rows `calibrate-robot rows --robot` gives."""
+    import json
+    import subprocess
+
+    from conftest import cli_binary
+
+    ur5 = str(repo_root / "docs/examples/ur5.urdf")
+    exe = cli_binary()
+    plan = tmp_path / "plan.toml"
+    run = lambda *args: subprocess.run([exe, *args], check=True, capture_output=True, text=True).stdout
+    run("calibrate-robot", "plan", "--robot", ur5, "--centre-m", "0.3,0.3,0.3", "--poses", "12",
+        "--dwell-s", "10", "--out", str(plan))
+    rec = tmp_path / "rec"
+    run("calibrate-robot", "simulate", "--robot", ur5, "--plan", str(plan), "--fix-unidentifiable",
+        "--seed", "2", "--record", str(rec))
+    rows = tmp_path / "rows.csv"
+    ref = json.loads(run(
+        "calibrate-robot", "rows", "--robot", ur5, "--mics", str(rec / "mics.toml"), "--reference",
+        str(rec / "ref.toml"), "--input", str(rec / "run.csv"), "--joints", str(rec / "joints.csv"),
+        "--plan", str(rec / "plan.toml"), "--out", str(rows), "--json"))
+    inst = u.Installation.from_files(str(rec / "mics.toml"), str(rec / "ref.toml"))
+    out = inst.calibration_rows(str(rec / "run.csv"), str(rec / "joints.csv"), plan=str(rec / "plan.toml"), robot=ur5)
+    assert out["joints_rad"].shape == (12, 6) and out["position_m"].shape == (12, 3)
+    stills = [s for s in ref["stand_stills"] if s["status"] == "row"]
+    assert len(stills) == 12
+    np.testing.assert_array_equal(out["joints_rad"], [s["q_rad"] for s in stills])
+    np.testing.assert_array_equal(out["position_m"], [s["position_m"] for s in stills])
+    assert rows.read_text().endswith(out["rows_csv"])
+    # The six-joint log read as the PUMA 600's: refused, naming both joint counts.
+    with pytest.raises(u.UltraposeError, match="6 joint columns but the robot has 3"):
+        inst.calibration_rows(str(rec / "run.csv"), str(rec / "joints.csv"))
+    # The UR5's plan file read for the PUMA 600: refused at its robot line.
+    with pytest.raises(u.UltraposeError, match="not the PUMA 600"):
+        u.simulate_calibration(str(rec / "plan.toml"))
+    # ... and simulated for the UR5 from Python: its six-joint poses.
+    sim = u.simulate_calibration(str(rec / "plan.toml"), "none", robot=ur5, fix_unidentifiable=True)
+    assert sim["joints_rad"].shape == (12, 6)
+
+
+def test_plan_simulate_solve_of_a_urdf_arm_match_the_cli(repo_root, tmp_path):
+    """plan -> simulate -> solve on the UR5's URDF: calibration_plan, simulate_calibration and
+    solve_calibration give the numbers `calibrate-robot plan|simulate|solve --robot ur5.urdf
+    --json` give on the same inputs, the identified parameters' sd included."""
+    import json
+    import subprocess
+
+    from conftest import cli_binary
+
+    ur5 = str(repo_root / "docs/examples/ur5.urdf")
+    exe = cli_binary()
+    run = lambda *args: json.loads(
+        subprocess.run([exe, *args], check=True, capture_output=True, text=True).stdout
+    )
+    plan = tmp_path / "plan.toml"
+    ref_plan = run("calibrate-robot", "plan", "--robot", ur5, "--centre-m", "0.3,0.3,0.3",
+                   "--poses", "12", "--dwell-s", "20", "--out", str(plan), "--json")
+    out_plan = u.calibration_plan(12, 20.0, robot=ur5, centre_m=[0.3, 0.3, 0.3])
+    assert out_plan["plan"] == ref_plan["plan"]
+    assert out_plan["total_time_s"] == ref_plan["total_time_s"] == 12 * 25.0
+    assert out_plan["parameters"] == ref_plan["parameters"]
+    np.testing.assert_array_equal(out_plan["poses_rad"], ref_plan["plan"]["poses"])
+    # Python writes the plan file the CLI writes (six-joint poses, the robot named) ...
+    assert out_plan["plan_toml"] == plan.read_text()
+    assert f"robot = {json.dumps(ur5)}" in out_plan["plan_toml"]
+    # ... and simulates from its own copy below.
+    py_plan = tmp_path / "py-plan.toml"
+    py_plan.write_text(out_plan["plan_toml"])
+    identified = [p for p in ref_plan["parameters"] if p["predicted_std"] is not None]
+    assert 6 < len(identified) < 42
+    # Errors on two identified parameters (0.3 mm, -0.03 deg), given to the CLI as NAME=VALUE
+    # in mm/deg and to Python as the CLI's true values (m, rad).
+    length = next(p["name"] for p in identified if p["kind"] == "length")
+    angle = next(p["name"] for p in identified if p["kind"] == "angle")
+    rows = tmp_path / "rows.csv"
+    ref_sim = run("calibrate-robot", "simulate", "--robot", ur5, "--plan", str(plan), "--errors",
+                  f"{length}=0.3,{angle}=-0.03", "--fix-unidentifiable", "--seed", "5",
+                  "--out", str(rows), "--json")
+    truth = ref_sim["true_values"]
+    assert len(truth) == 42 and sum(1 for t in truth if t != 0.0) == 2
+    sim = u.simulate_calibration(str(py_plan), truth, robot=ur5, seed=5, fix_unidentifiable=True)
+    # The same library calls as the CLI's: the report equals its JSON value for value.
+    assert sim["report"] == ref_sim
+    assert sim["joints_rad"].shape == (12, 6)
+    est = {p["name"]: p for p in ref_sim["result"]["parameters"]}
+    assert all(est[p["name"]]["estimated"] for p in identified)
+    assert all(est[p["name"]]["std"] > 0.0 for p in identified)
+    # The rows Python returns are the rows the CLI wrote (17 digits).
+    data = lambda text: [l for l in text.splitlines() if not l.startswith("#")]
+    assert data(rows.read_text()) == data(sim["rows_csv"])
+    assert data(sim["rows_csv"])[0].startswith("q1_rad,q2_rad,q3_rad,q4_rad,q5_rad,q6_rad,x_m")
+    ref_solve = run("calibrate-robot", "solve", "--robot", ur5, "--input", str(rows),
+                    "--fix-unidentifiable", "--json")
+    solved = u.solve_calibration(str(rows), robot=ur5, fix_unidentifiable=True)
+    assert solved == ref_solve
+    assert solved["rows"] == 12
+    sds = {p["name"]: p["std"] for p in solved["parameters"] if p["estimated"]}
+    assert set(sds) == {p["name"] for p in identified}
+    assert all(v > 0.0 for v in sds.values())
 
 
 def test_calibration_plan_errors():

@@ -34,16 +34,6 @@ pub enum CalibrationError {
         /// What gives one.
         remedy: String,
     },
-    /// A setting is outside its accepted range.
-    #[error("{setting} = {value} is outside the accepted range {accepted}")]
-    OutOfRange {
-        /// The setting, as the command line names it.
-        setting: &'static str,
-        /// The value given.
-        value: f64,
-        /// The accepted range, with its unit.
-        accepted: String,
-    },
     /// The joint log's times go back.
     #[error(
         "{file}:{line}: time_s {time_s} s is before line {previous_line}'s {previous_s} s; \
@@ -194,6 +184,15 @@ pub enum CalibrationError {
         /// Why.
         #[source]
         error: Box<ultrapose_kinematics::KinematicsError>,
+    },
+    /// The origin parameter set was asked of a robot that is not a URDF chain.
+    #[error(
+        "the origin parameter set (the joint origins' offsets) applies to a URDF robot only; \
+         use the dh parameter set for {robot}"
+    )]
+    OriginModelForRobot {
+        /// The robot, as given (its file).
+        robot: String,
     },
 }
 

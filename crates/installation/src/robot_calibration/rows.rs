@@ -20,13 +20,14 @@
 //! gate, about 5 sd of the readings) is corrected like one and averaged in. TOF input has no
 //! such ambiguity.
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::Point3;
 use ultrapose_acoustics::consistency::{ChiSquareTest, P_VALUE_THRESHOLD};
 use ultrapose_ingest::{CountConverter, SkipCounts, ValueKind};
 use ultrapose_kinematics::Puma600;
 use ultrapose_kinematics::calibration::Observation;
 use ultrapose_sim::robot_calibration::{
-    AtmosphereHandling, CalibrationPlan, ChannelAverage, StandStillAverages,
+    AtmosphereHandling, CalibrationPlan, CalibrationRobot, ChannelAverage, RobotPlan,
+    StandStillAverages,
 };
 use ultrapose_sim::stand_still::{
     StandStillOptions, find_stand_stills, outliers_at_an_end, robust_mean,
@@ -85,27 +86,67 @@ impl Default for RowsOptions {
 }
 
 impl RowsOptions {
-    /// Checks every value (see the fields).
+    /// Checks every value (see the fields): `nominal_tolerance_m` in (0, 1] m and the
+    /// stand-still options' ranges ([`StandStillOptions::validate`]). Made by
+    /// [`rows_from_recording`] and [`rows_from_recording_of`] before they read anything.
     ///
     /// # Errors
-    /// [`CalibrationError::OutOfRange`]; the stand-still options' errors.
+    /// [`InstallationError::OptionOutOfRange`] naming the field
+    /// (`RowsOptions::nominal_tolerance_m`, `RowsOptions::stand_still.settle_s`, ...), the
+    /// value and the accepted range.
     pub fn validate(&self) -> Result<()> {
         let t = self.nominal_tolerance_m;
         if !(t.is_finite() && t > 0.0 && t <= 1.0) {
-            return Err(CalibrationError::OutOfRange {
-                setting: "nominal_tolerance_m",
-                value: t,
+            return Err(InstallationError::OptionOutOfRange {
+                option: "RowsOptions::nominal_tolerance_m",
+                value: t.to_string(),
                 accepted: "(0, 1] m".into(),
-            }
-            .into());
+                note: "",
+            });
         }
         self.stand_still
             .validate()
-            .map_err(|error| CalibrationError::StandStills {
-                file: "the stand-still options".into(),
+            .map_err(|error| self.stand_still_error(error))
+    }
+
+    /// The stand-still options' refusal `error` as an error naming this struct's field.
+    fn stand_still_error(&self, error: ultrapose_sim::SimError) -> InstallationError {
+        let s = &self.stand_still;
+        let located = match &error {
+            ultrapose_sim::SimError::InvalidStandStill { field, message } => {
+                let option = match field.as_str() {
+                    "tolerance_rad" => {
+                        Some(("RowsOptions::stand_still.tolerance_rad", s.tolerance_rad))
+                    }
+                    "settle_s" => Some(("RowsOptions::stand_still.settle_s", s.settle_s)),
+                    "min_dwell_s" => Some(("RowsOptions::stand_still.min_dwell_s", s.min_dwell_s)),
+                    "max_gap_s" => Some(("RowsOptions::stand_still.max_gap_s", s.max_gap_s)),
+                    "gate_mad" => Some(("RowsOptions::stand_still.gate_mad", s.gate_mad)),
+                    "gate_floor_s" => {
+                        Some(("RowsOptions::stand_still.gate_floor_s", s.gate_floor_s))
+                    }
+                    _ => None,
+                };
+                let accepted = message
+                    .split_once("accepted range ")
+                    .map(|(_, r)| r.to_string());
+                option.zip(accepted)
+            }
+            _ => None,
+        };
+        match located {
+            Some(((option, value), accepted)) => InstallationError::OptionOutOfRange {
+                option,
+                value: value.to_string(),
+                accepted,
+                note: "",
+            },
+            None => CalibrationError::StandStills {
+                file: "RowsOptions::stand_still".into(),
                 error: Box::new(error),
-            })?;
-        Ok(())
+            }
+            .into(),
+        }
     }
 
     /// The nominal tolerance in mm, as messages give it.
@@ -148,10 +189,39 @@ pub struct CalibrationRows {
 /// [`CalibrationError::NoReadingInStandStills`], [`CalibrationError::NoRows`].
 pub fn rows_from_recording(
     installation: &Installation,
-    mut recording: Measurements<'_>,
+    recording: Measurements<'_>,
     reference_recording: Option<Measurements<'_>>,
     joints: &JointLog,
     plan: Option<&CalibrationPlan>,
+    options: &RowsOptions,
+) -> Result<CalibrationRows> {
+    let plan = plan.map(|p| RobotPlan::from(p.clone()));
+    rows_from_recording_of(
+        &CalibrationRobot::Puma600(Puma600::nominal()),
+        installation,
+        recording,
+        reference_recording,
+        joints,
+        plan.as_ref(),
+        options,
+    )
+}
+
+/// [`rows_from_recording`] for any robot: the joint log of `robot`'s joints
+/// ([`JointLog::read_for`]), each fix compared with `robot`'s nominal tool position at its
+/// stand-still's joints, and with `plan` (poses of `robot`'s joints) each stand-still matched
+/// to its pose.
+///
+/// # Errors
+/// As [`rows_from_recording`]; a joint log of another joint count than `robot`'s
+/// ([`CalibrationError::Simulation`], naming the robot's kinematics error).
+pub fn rows_from_recording_of(
+    robot: &CalibrationRobot,
+    installation: &Installation,
+    mut recording: Measurements<'_>,
+    reference_recording: Option<Measurements<'_>>,
+    joints: &JointLog,
+    plan: Option<&RobotPlan>,
     options: &RowsOptions,
 ) -> Result<CalibrationRows> {
     options.validate()?;
@@ -247,7 +317,6 @@ pub fn rows_from_recording(
     let kind = collect.kind;
     let (moving_outside, other_senders) = (collect.moving_outside, collect.other_senders);
 
-    let nominal = Puma600::nominal();
     let tolerance_mm = options.tolerance_mm();
     let nominal_tolerance_m = options.nominal_tolerance_m;
     let mut warnings = Vec::new();
@@ -255,7 +324,7 @@ pub fn rows_from_recording(
     let mut still_warnings: Vec<RowsWarning> = Vec::new();
     let mut rows = Vec::new();
     let mut reports = Vec::new();
-    let plan_match = plan.map(|p| match_plan(p, &stills));
+    let plan_match = plan.map(|p| match_plan(&p.poses, &stills));
     // Signs of trouble collected over the stand-stills, warned about once each.
     let (mut drifting, mut gated) = (Vec::<(usize, String)>::new(), Vec::<(usize, String)>::new());
     let mut unchecked = Vec::new();
@@ -269,8 +338,9 @@ pub fn rows_from_recording(
     let mut far: Vec<(usize, String, Option<usize>)> = Vec::new();
     let nominal_positions: Vec<Point3<f64>> = stills
         .iter()
-        .map(|s| nominal.forward(&Vector3::from(s.q_rad)))
-        .collect();
+        .map(|s| robot.position(&s.q_rad))
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|e| CalibrationError::Simulation(Box::new(e)))?;
     let range_tolerance_s = nominal_tolerance_m * layout.atmosphere.n_r_s_per_m;
     for (k, (still, buf)) in stills.iter().zip(&mut buffers).enumerate() {
         let mut largest_drift: Option<(usize, f64)> = None;
@@ -279,7 +349,7 @@ pub fn rows_from_recording(
             start_s: still.start_s,
             end_s: still.end_s,
             window_s: still.window_s(),
-            q_rad: still.q_rad,
+            q_rad: still.q_rad.clone(),
             plan_pose: plan_match.as_ref().and_then(|m| m[k]),
             readings: vec![0; m],
             rejected: vec![0; m],
