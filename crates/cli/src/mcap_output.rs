@@ -66,6 +66,22 @@ impl McapFile {
     }
 }
 
+/// Writes the log `write` makes into an MCAP file at `path` (see the module documentation)
+/// and says it was written.
+///
+/// # Errors
+/// Opening, writing or completing the file (no file is left then).
+pub fn write_log(
+    path: &Path,
+    write: impl FnOnce(McapFile) -> ultrapose_mcap::Result<McapFile>,
+) -> Result<()> {
+    let file = McapFile::create(path)?;
+    let file = write(file).with_context(|| format!("writing {}", path.display()))?;
+    file.finish()?;
+    crate::output_file::report_written(path);
+    Ok(())
+}
+
 /// The destinations of one run's log: a file, the live view, or both.
 #[derive(Default)]
 pub struct Outputs {

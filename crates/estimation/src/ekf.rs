@@ -150,6 +150,27 @@ pub struct EkfOutput {
     pub nis_r: f64,
 }
 
+/// One reading's innovation at a sample, from the sequential update (7.8): taken against the
+/// state updated by the channels before it, so the NIS of a sample
+/// ([`EkfOutput::nis`]) is the sum of `nu^2 / S` of its accepted readings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Innovation {
+    /// Measured (less the compensation's correction) minus predicted TOF, `nu = z - h(x)`, s.
+    pub nu_s: f64,
+    /// Its predicted variance `S = g^T P g + R`, s^2 (for a reading accepted by
+    /// re-acquisition: with the re-opened position variance, as the update used it).
+    pub variance_s2: f64,
+    /// Whether the reading updated the filter (else the innovation gate rejected it).
+    pub accepted: bool,
+}
+
+impl Innovation {
+    /// The innovation's predicted standard deviation `sqrt(S)`, s.
+    pub fn std_s(&self) -> f64 {
+        self.variance_s2.max(0.0).sqrt()
+    }
+}
+
 /// Running counts of a filter.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct EkfStats {
@@ -239,6 +260,8 @@ pub struct EkfState {
     gate_open: Vec<u32>,
     stats: EkfStats,
     last_nis: f64,
+    /// Per channel: the innovation of the last [`Ekf::step`] (`None`: no usable reading).
+    innovations: Vec<Option<Innovation>>,
     history: History,
 }
 
@@ -258,6 +281,12 @@ impl EkfState {
     /// NIS of the last sample.
     pub fn last_nis(&self) -> f64 {
         self.last_nis
+    }
+    /// Per channel, the innovation of the last [`Ekf::step`]: accepted or gated readings
+    /// (`None`: missing, non-finite or at a degenerate geometry). A position fix's replay
+    /// ([`Ekf::apply_fix`]) leaves it unchanged.
+    pub fn innovations(&self) -> &[Option<Innovation>] {
+        &self.innovations
     }
     /// Consecutive gate rejections per channel (0 after an accepted reading; unchanged by a
     /// missing one): a channel whose reading was present at the last sample and whose count
@@ -397,6 +426,7 @@ impl Ekf {
             gate_open: vec![0; m],
             stats: EkfStats::default(),
             last_nis: 0.0,
+            innovations: vec![None; m],
             history: History {
                 cap,
                 len: 0,
@@ -481,6 +511,7 @@ impl Ekf {
                 .unwrap_or(ChannelCompensation::NONE);
             let reading = input.tof_s[i].filter(|v| v.is_finite());
             let mut used = None;
+            state.innovations[i] = None;
             match reading {
                 None => out.missing += 1,
                 Some(tof) => {
@@ -506,6 +537,11 @@ impl Ekf {
                             {
                                 *rej = rej.saturating_add(1);
                                 out.rejected += 1;
+                                state.innovations[i] = Some(Innovation {
+                                    nu_s: nu,
+                                    variance_s2: s,
+                                    accepted: false,
+                                });
                             } else {
                                 let mut s = s;
                                 if outlier && *open == 0 {
@@ -527,6 +563,11 @@ impl Ekf {
                                 out.accepted += 1;
                                 out.nis += nu * nu / s;
                                 out.nis_r += nu * nu / r;
+                                state.innovations[i] = Some(Innovation {
+                                    nu_s: nu,
+                                    variance_s2: s,
+                                    accepted: true,
+                                });
                                 used = Some(tof);
                             }
                         }

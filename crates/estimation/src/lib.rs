@@ -76,8 +76,8 @@ pub mod reference;
 pub mod tracking;
 
 pub use ekf::{
-    ChannelCompensation, Ekf, EkfConfig, EkfInput, EkfOutput, EkfState, EkfStats, PositionFix,
-    TofChannel, VelocityFix,
+    ChannelCompensation, Ekf, EkfConfig, EkfInput, EkfOutput, EkfState, EkfStats, Innovation,
+    PositionFix, TofChannel, VelocityFix,
 };
 pub use error::{EstimationError, Result};
 pub use estimator::{AtmosphereStatus, EstimatorConfig, EstimatorInput, UltrasoundEstimator};

@@ -484,3 +484,64 @@ fn a_first_sample_with_one_outlier_is_not_trusted() {
         assert!((out.position_m - y).norm() < 0.2, "{out:?}");
     }
 }
+
+#[test]
+fn the_innovations_per_channel_sum_to_the_nis_and_show_the_gated_reading() {
+    // A static sender with exact readings, microphone 2 missing from k = 40 and microphone 1
+    // off by 20 us (gated: the STD is 0.1 us) at k = 60.
+    let mics = four_mics();
+    let mut setup = InstallationSetup::new(mics.clone(), 1e-7, air());
+    setup.qa_m2_per_s3 = 1e-10;
+    let mut tr = Tracker::new(TrackerConfig::for_installation(setup).unwrap()).unwrap();
+    assert!(tr.innovations().iter().all(Option::is_none));
+    let y = Point3::new(0.45, 0.16, 0.02);
+    let bias = 20e-6;
+    let mut checked = 0;
+    for k in 0..80 {
+        let mut tof = tofs(&mics, &y);
+        if k >= 40 {
+            tof[2] = None;
+        }
+        if k == 60 {
+            tof[1] = tof[1].map(|t| t + bias);
+        }
+        let out = tr.step(&input(0.02 * k as f64, &tof)).unwrap();
+        let inn = tr.innovations();
+        assert_eq!(inn.len(), 4);
+        let accepted = inn.iter().flatten().filter(|v| v.accepted).count();
+        assert_eq!(accepted as u32, out.accepted, "{k}");
+        for (i, v) in inn.iter().enumerate() {
+            let gated = out.gated_mask & (1 << i) != 0;
+            let missing = out.missing_mask & (1 << i) != 0;
+            assert_eq!(v.is_none(), missing, "{k} {i}");
+            if let Some(v) = v {
+                assert!(v.nu_s.is_finite() && v.variance_s2 > 0.0, "{k} {i}: {v:?}");
+                assert_eq!(v.accepted, !gated, "{k} {i}");
+                assert_eq!(v.std_s(), v.variance_s2.sqrt());
+            }
+        }
+        if out.nis_dof > 0 {
+            let sum: f64 = inn
+                .iter()
+                .flatten()
+                .filter(|v| v.accepted)
+                .map(|v| v.nu_s * v.nu_s / v.variance_s2)
+                .sum();
+            assert!(
+                (sum - out.nis).abs() <= 1e-12 * out.nis.max(1e-300),
+                "{k}: {sum} {}",
+                out.nis
+            );
+            checked += 1;
+        }
+        if k == 60 {
+            assert_eq!(out.gated_mask, 1 << 1);
+            let v = inn[1].unwrap();
+            assert!(!v.accepted);
+            // The gated reading's innovation is the bias, far outside its predicted STD.
+            assert!((v.nu_s - bias).abs() < 1e-7, "{v:?}");
+            assert!(v.nu_s.abs() > 5.0 * v.std_s());
+        }
+    }
+    assert!(checked > 70);
+}

@@ -118,9 +118,12 @@ pub struct Frame<'a> {
     pub nis: Option<(f64, u32)>,
     /// Each microphone's status (empty: no readings to show).
     pub channels: &'a [ChannelStatus],
-    /// Each microphone's innovation (measured minus predicted TOF, s), where known (empty:
-    /// not known).
+    /// Each microphone's innovation in the EKF's update (7.8), measured minus predicted TOF,
+    /// s, where known (empty: not known).
     pub innovation_s: &'a [Option<f64>],
+    /// Each microphone's predicted innovation STD `sqrt(S_ii)`, s, beside
+    /// [`Self::innovation_s`] (empty: not known).
+    pub innovation_std_s: &'a [Option<f64>],
     /// The true position (simulations).
     pub truth_m: Option<[f64; 3]>,
     /// The desired position (simulations).
@@ -189,6 +192,8 @@ struct ChannelsRow<'a> {
     status: Statuses<'a>,
     #[serde(skip_serializing_if = "<[_]>::is_empty")]
     innovation_s: &'a [Option<f64>],
+    #[serde(skip_serializing_if = "<[_]>::is_empty")]
+    innovation_std_s: &'a [Option<f64>],
 }
 
 #[derive(Serialize)]
@@ -441,7 +446,8 @@ impl<S: Sink> RunLog<S> {
                 time_s: f.time_s,
                 names: Names(&self.scene.microphones[..n]),
                 status: Statuses(&f.channels[..n]),
-                innovation_s: f.innovation_s,
+                innovation_s: &f.innovation_s[..n.min(f.innovation_s.len())],
+                innovation_std_s: &f.innovation_std_s[..n.min(f.innovation_std_s.len())],
             };
             self.buf.clear();
             serde_json::to_writer(&mut self.buf, &row)?;

@@ -12,6 +12,8 @@
 //! | `ellipsoid` | the 3-sigma ellipsoid of a covariance ([`ellipsoid()`]) |
 //! | `frame` | one sample's messages, independent of its source ([`RunLog`], [`Frame`], [`Scene`]) |
 //! | `writer` | where messages go ([`Sink`]; [`McapSink`], an MCAP file with lz4 chunks) |
+//! | `arm` | the arm's joint positions from the forward kinematics ([`ArmPositions`]) |
+//! | `calibration` | a robot calibration run's log ([`rows_log`], [`simulation_calibration_log`]) |
 //! | `track` | a tracking run's log ([`TrackLog`]) from `ultrapose_installation::tracking` |
 //! | `sim` | a simulation's log ([`simulation_log`]) from `ultrapose_sim` results |
 //! | `live` | the live view ([`LiveServer`], Foxglove WebSocket protocol `foxglove.websocket.v1`) |
@@ -48,6 +50,8 @@
 
 #![warn(missing_docs)]
 
+mod arm;
+mod calibration;
 pub mod channels;
 mod ellipsoid;
 mod error;
@@ -60,6 +64,11 @@ mod track;
 mod websocket;
 mod writer;
 
+pub use arm::ArmPositions;
+pub use calibration::{
+    CalibrationPose, calibration_arm, calibration_log, rows_log, rows_poses,
+    simulation_calibration_log,
+};
 pub use channels::{Channel, FRAME};
 pub use ellipsoid::{SIGMAS, ellipsoid};
 pub use error::{McapError, Result};

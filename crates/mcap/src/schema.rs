@@ -203,13 +203,14 @@ pub fn schema_text(name: &str) -> Option<String> {
         }),
         "ultrapose.Channels" => json!({
             "title": "ultrapose.Channels",
-            "description": "Per microphone: status (accepted, gated, excluded, missing), and where known the innovation (measured minus predicted TOF, s)",
+            "description": "Per microphone: status (accepted, gated, excluded, missing), and where known the EKF's innovation (measured minus predicted TOF, s) and its predicted STD sqrt(S) (s); null where the reading did not reach the EKF",
             "type": "object",
             "properties": {
                 "time_s": num(),
                 "names": array_of(json!({"type": "string"})),
                 "status": array_of(json!({"type": "string"})),
-                "innovation_s": array_of(json!({"type": ["number", "null"]}))
+                "innovation_s": array_of(json!({"type": ["number", "null"]})),
+                "innovation_std_s": array_of(json!({"type": ["number", "null"]}))
             }
         }),
         "ultrapose.Atmosphere" => json!({

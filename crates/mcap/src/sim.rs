@@ -2,10 +2,11 @@
 //! desired position, the position fed back, the true arm's joint positions), the desired
 //! path, fault windows and the summary.
 
-use nalgebra::{Isometry3, Point3, Vector3};
-use ultrapose_kinematics::{DhChain, Puma600};
+use nalgebra::Point3;
+use ultrapose_kinematics::Robot;
 use ultrapose_sim::{RunOutput, Scenario, SensorRecording};
 
+use crate::arm::ArmPositions;
 use crate::channels::Channel;
 use crate::error::Result;
 use crate::foxglove::LogLevel;
@@ -53,31 +54,6 @@ fn scene(log: &SimulationLog<'_>) -> Scene {
     }
 }
 
-/// The true arm's joint positions from the base to the tool point at joints `q` (rad), m.
-fn joint_positions(
-    arm: &Puma600,
-    chain: &DhChain,
-    frames: &mut [Isometry3<f64>],
-    q: [f64; 3],
-    out: &mut Vec<[f64; 3]>,
-) {
-    out.clear();
-    out.push([0.0; 3]);
-    if chain.frames_into(&q, frames).is_ok() {
-        for f in frames.iter() {
-            let p = f.translation.vector;
-            if out
-                .last()
-                .is_none_or(|l| (Vector3::from(*l) - p).norm() > 1e-9)
-            {
-                out.push(p.into());
-            }
-        }
-    }
-    let tool = arm.forward(&Vector3::from(q));
-    out.push(tool.coords.into());
-}
-
 /// Writes the log of a simulation into `sink` and returns it: per controller sample the
 /// truth `y_c`, the desired `y_d`, the position fed back (`/estimate/pose`: the EKF's
 /// `y_hat` with an ultrasound sensor), the per-axis errors, the arm; with a recording the
@@ -118,9 +94,8 @@ pub fn simulation_log<S: Sink>(sink: S, log: &SimulationLog<'_>) -> Result<S> {
     let mut next_fault = 0;
     let n_mics = log.recording.map_or(0, |r| r.microphones_m().len());
     let mut statuses = Vec::with_capacity(n_mics);
-    let chain = sc.truth.to_dh_chain();
-    let mut frames = vec![Isometry3::identity(); chain.links().len()];
-    let mut joints = Vec::with_capacity(frames.len() + 2);
+    let mut arm = ArmPositions::new(&Robot::Puma600(sc.truth.clone()));
+    let mut joints = Vec::with_capacity(arm.max_points());
     let samples = log.recording.map_or(&[][..], |r| r.samples());
     let mut k = 0;
     let half_ts = 0.5 / sc.controller.design.sample_rate_hz;
@@ -144,7 +119,7 @@ pub fn simulation_log<S: Sink>(sink: S, log: &SimulationLog<'_>) -> Result<S> {
                 None => ChannelStatus::Missing,
             }));
         }
-        joint_positions(&sc.truth, &chain, &mut frames, s.joints_rad[i], &mut joints);
+        arm.positions_into(&s.joints_rad[i], &mut joints);
         out.frame(&Frame {
             time_s: t,
             status: if has_sensor { "tracking" } else { "" },

@@ -3,9 +3,11 @@
 
 use ultrapose_acoustics::atmosphere::InverseSpeedModel;
 use ultrapose_estimation::tracking::TrackStatus;
-use ultrapose_installation::tracking::{TrackFlag, TrackedSample};
+use ultrapose_installation::tracking::{TrackFlag, TrackedSample, TrackingRun};
 use ultrapose_installation::{Installation, TrackSummary, TrackWarning};
+use ultrapose_kinematics::Robot;
 
+use crate::arm::ArmPositions;
 use crate::error::Result;
 use crate::foxglove::LogLevel;
 use crate::frame::{ChannelStatus, Frame, RunLog, Scene};
@@ -50,7 +52,11 @@ const WINDOW_FLAGS: [TrackFlag; 7] = [
 pub struct TrackLog<S: Sink> {
     log: RunLog<S>,
     statuses: Vec<ChannelStatus>,
+    innovation_s: Vec<Option<f64>>,
+    innovation_std_s: Vec<Option<f64>>,
     n_mics: usize,
+    arm: Option<ArmPositions>,
+    joints_m: Vec<[f64; 3]>,
     open_windows: [Option<f64>; WINDOW_FLAGS.len()],
     last_time_s: f64,
     last_atmosphere: Option<[u64; 3]>,
@@ -64,11 +70,35 @@ impl<S: Sink> TrackLog<S> {
         Self {
             log: RunLog::new(sink, scene, "ultrapose track", source),
             statuses: Vec::with_capacity(n),
+            innovation_s: Vec::with_capacity(n),
+            innovation_std_s: Vec::with_capacity(n),
             n_mics: n,
+            arm: None,
+            joints_m: Vec::new(),
             open_windows: [None; WINDOW_FLAGS.len()],
             last_time_s: 0.0,
             last_atmosphere: None,
         }
+    }
+
+    /// A log of `run` on `installation` into `sink`: its source's name, and with a joints
+    /// file the arm of its robot ([`TrackLog::with_arm`]).
+    pub fn of_run(sink: S, installation: &Installation, run: &TrackingRun<'_>) -> Self {
+        let log = Self::new(sink, installation, run.source_name());
+        match run.joints_robot() {
+            Some(robot) => log.with_arm(robot),
+            None => log,
+        }
+    }
+
+    /// Draws the arm of `robot` on `/scene/robot` at each sample with joint values
+    /// ([`TrackedSample::joints`]): the origins of its forward-kinematics frames from the base
+    /// to the tool point (the nominal kinematics the kinematic error is taken from).
+    pub fn with_arm(mut self, robot: &Robot) -> Self {
+        let arm = ArmPositions::new(robot);
+        self.joints_m = Vec::with_capacity(arm.max_points());
+        self.arm = Some(arm);
+        self
     }
 
     /// The encoder (to add messages of one's own).
@@ -76,7 +106,9 @@ impl<S: Sink> TrackLog<S> {
         &mut self.log
     }
 
-    /// Writes a sample's frame, and a log line where a fault window (a flag of
+    /// Writes a sample's frame (with each channel's innovation and its STD on
+    /// `/plot/channels`, s: [`TrackedSample::innovations`]; with an arm, the arm at the
+    /// sample's joints on `/scene/robot`), and a log line where a fault window (a flag of
     /// [`TrackFlag`] that marks degraded estimates) opens or closes or the tracker
     /// re-initialized, reacquired or saw the air change.
     ///
@@ -89,6 +121,20 @@ impl<S: Sink> TrackLog<S> {
         self.statuses.extend((0..n).map(|i| {
             ChannelStatus::from_masks(i, out.gated_mask, out.missing_mask, out.excluded_mask)
         }));
+        let innovations = s.innovations();
+        let at = |i: usize| innovations.get(i).copied().flatten();
+        self.innovation_s.clear();
+        self.innovation_s
+            .extend((0..n).map(|i| at(i).map(|v| v.nu_s)));
+        self.innovation_std_s.clear();
+        self.innovation_std_s
+            .extend((0..n).map(|i| at(i).map(|v| v.std_s())));
+        self.joints_m.clear();
+        if let Some(arm) = &mut self.arm
+            && !s.joints().is_empty()
+        {
+            arm.positions_into(s.joints(), &mut self.joints_m);
+        }
         let tracking = s.has_position();
         let status = match out.status {
             TrackStatus::Initializing => "initializing",
@@ -104,11 +150,12 @@ impl<S: Sink> TrackLog<S> {
             accepted: out.accepted,
             nis,
             channels: &self.statuses,
-            innovation_s: &[],
+            innovation_s: &self.innovation_s,
+            innovation_std_s: &self.innovation_std_s,
             truth_m: None,
             desired_m: None,
             kinematic_error_m: s.kinematic_error_m.map(Into::into),
-            joints_m: &[],
+            joints_m: &self.joints_m,
         };
         self.log.frame(&frame)?;
         self.last_time_s = s.time_s;

@@ -52,6 +52,7 @@ use ultrapose_acoustics::multilateration::{Fix, TofModel};
 use ultrapose_acoustics::tof::{inverse_velocity_tof, inverse_velocity_tof_gradient};
 use ultrapose_turbulence::space::{Ray, p_ii};
 
+use crate::ekf::Innovation;
 use crate::error::{EstimationError, Result};
 use crate::estimator::{EstimatorInput, UltrasoundEstimator};
 
@@ -195,6 +196,9 @@ pub struct Tracker {
     /// readings of the readmission fix (excluded channels too), kept apart from `work`,
     /// which says which readings updated the filter.
     work: Vec<Option<f64>>,
+    /// Per channel, the innovations of the EKF's update at the last sample
+    /// ([`Tracker::innovations`]).
+    innovations: Vec<Option<Innovation>>,
     scratch: Vec<Option<f64>>,
     readmit_work: Vec<Option<f64>>,
     /// Plane (point, unit normal) of the coplanar microphones of the fix the position rests
@@ -328,6 +332,7 @@ impl Tracker {
             full_steps: 0,
             full_smooth: 0,
             work: vec![None; m],
+            innovations: vec![None; m],
             scratch: vec![None; m],
             readmit_work: vec![None; m],
             mirror_plane: None,
@@ -368,6 +373,17 @@ impl Tracker {
     /// Number of microphones.
     pub fn n_channels(&self) -> usize {
         self.est.n_channels()
+    }
+    /// Per microphone, the innovation of its reading in the EKF's update (7.8) at the last
+    /// sample: `nu` (s) and its predicted variance `S` (s^2), accepted or gated by the
+    /// innovation gate; `None` for a channel whose reading was missing, excluded, screened
+    /// out or withheld before the EKF, and at a sample without a fix. At a first fix and a
+    /// re-fix ([`TrackOutput::reacquired`]) these are the update's against the fix from the
+    /// same readings (biased low, as [`TrackOutput::nis`] says); only while
+    /// [`TrackOutput::nis_dof`] is positive does the sum of `nu^2 / S` over the accepted
+    /// ones equal [`TrackOutput::nis`].
+    pub fn innovations(&self) -> &[Option<Innovation>] {
+        &self.innovations
     }
     /// Sample period `Ts`, s.
     pub fn sample_period_s(&self) -> f64 {
@@ -862,6 +878,7 @@ impl Tracker {
         self.note_repeats(input.tof_s);
         for i in 0..m {
             self.work[i] = usable(input.tof_s[i]).filter(|_| !self.excluded[i]);
+            self.innovations[i] = None;
         }
         let mut out = TrackOutput {
             tick: k,
@@ -949,6 +966,13 @@ impl Tracker {
             reference_tof_s: reference,
             qa_m2_per_s3: None,
         })?;
+        for (a, b) in self
+            .innovations
+            .iter_mut()
+            .zip(self.est.ekf_state().innovations())
+        {
+            *a = *b;
+        }
         if reference.is_some_and(|r| r.iter().any(Option::is_some)) {
             self.last_reference_tick = Some(k);
         }

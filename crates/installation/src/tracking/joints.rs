@@ -23,6 +23,8 @@ pub struct Joints {
     name: String,
     /// The nominal kinematics `T_hat`.
     robot: Robot,
+    /// The joint values of the last row read (rad or m; empty before the first).
+    q: Vec<f64>,
 }
 
 impl std::fmt::Debug for Joints {
@@ -90,16 +92,29 @@ impl Joints {
         let reader =
             JointsReader::with_joints(input, name.clone(), &joints, DEFAULT_MAX_JOINTS_LINE_BYTES)
                 .map_err(|error| InstallationError::JointsHeader { error })?;
+        let q = Vec::with_capacity(joints.len());
         Ok(Self {
             reader,
             name,
             robot,
+            q,
         })
     }
 
     /// The file's name as messages give it.
     pub fn name(&self) -> &str {
         &self.name
+    }
+
+    /// The nominal kinematics the positions are computed with.
+    pub fn robot(&self) -> &Robot {
+        &self.robot
+    }
+
+    /// The joint values of the last row read by [`Joints::next_nominal`], in joint order (rad
+    /// for an angle, m for a length; empty before the first).
+    pub fn last_q(&self) -> &[f64] {
+        &self.q
     }
 
     /// The nominal position for the sample at `time_s` (the next row, whose time must match
@@ -110,6 +125,8 @@ impl Joints {
     /// [`InstallationError::Joints`] (angles the robot model refuses).
     pub fn next_nominal(&mut self, time_s: f64, ts: f64) -> Result<Point3<f64>> {
         let row = self.reader.joints_for(time_s, ts)?;
+        self.q.clear();
+        self.q.extend_from_slice(row.q);
         self.robot
             .position(row.q)
             .map_err(|error| InstallationError::Joints {

@@ -444,6 +444,12 @@ impl<'a> TrackingRun<'a> {
         &self.tracker
     }
 
+    /// With a joints file: the nominal kinematics its rows are read with
+    /// ([`TrackedSample::joints`]).
+    pub fn joints_robot(&self) -> Option<&ultrapose_kinematics::Robot> {
+        self.joints.as_ref().map(|j| j.robot())
+    }
+
     /// The next sample of the moving sender (its buffers reused: no allocation), `None` at
     /// the end of the recording, when the summary is complete. After an error the run has
     /// ended.
@@ -1298,6 +1304,12 @@ impl<'a> TrackingRun<'a> {
                 s.temperature_c = temperature_c;
                 s.carrier_slips.clear();
                 s.carrier_slips.extend_from_slice(&self.slips);
+                s.innovations.clear();
+                s.innovations.extend_from_slice(self.tracker.innovations());
+                s.joints.clear();
+                if let Some(j) = &self.joints {
+                    s.joints.extend_from_slice(j.last_q());
+                }
             }
             None => {
                 self.sample = Some(TrackedSample {
@@ -1310,6 +1322,11 @@ impl<'a> TrackingRun<'a> {
                     reference_age_s: self.reference_age_s,
                     temperature_c,
                     carrier_slips: self.slips.clone(),
+                    innovations: self.tracker.innovations().to_vec(),
+                    joints: self
+                        .joints
+                        .as_ref()
+                        .map_or_else(Vec::new, |j| j.last_q().to_vec()),
                     counts: self.counts,
                     microphones: self.names.clone(),
                 });

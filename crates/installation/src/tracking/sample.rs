@@ -4,6 +4,7 @@
 use std::sync::Arc;
 
 use nalgebra::Vector3;
+use ultrapose_estimation::Innovation;
 use ultrapose_estimation::tracking::{TrackOutput, TrackStatus};
 
 /// A flag of a tracked sample (the output line's `flags`, in this order).
@@ -151,6 +152,10 @@ pub struct TrackedSample {
     pub temperature_c: Option<f64>,
     /// Counter recordings: the carrier slips removed per microphone (empty otherwise).
     pub(crate) carrier_slips: Vec<i64>,
+    /// Per microphone, the EKF's innovation of its reading ([`Self::innovations`]).
+    pub(crate) innovations: Vec<Option<Innovation>>,
+    /// With joints: the row's joint values ([`Self::joints`]).
+    pub(crate) joints: Vec<f64>,
     pub(crate) counts: bool,
     /// The microphones' names (for the masks).
     pub(crate) microphones: Arc<[String]>,
@@ -166,6 +171,25 @@ impl TrackedSample {
     /// Counter recordings: the carrier slips removed per microphone, in microphone order.
     pub fn carrier_slips(&self) -> Option<&[i64]> {
         self.counts.then_some(&self.carrier_slips[..])
+    }
+
+    /// Per microphone (in microphone order), the innovation of its reading in the EKF's
+    /// update (7.8): measured minus predicted TOF `nu` (s) and its predicted variance `S`
+    /// (s^2), for readings accepted or gated by the innovation gate; `None` where the
+    /// reading was missing, excluded, screened out or withheld before the EKF, or there is no
+    /// fix ([`ultrapose_estimation::tracking::Tracker::innovations`]). While
+    /// [`TrackOutput::nis_dof`] is positive the sum of `nu^2 / S` over the accepted readings
+    /// is [`TrackOutput::nis`].
+    pub fn innovations(&self) -> &[Option<Innovation>] {
+        &self.innovations
+    }
+
+    /// With a joints file: the joint values of its row for this sample, in joint order (rad
+    /// for an angle, m for a length), whose nominal forward kinematics
+    /// (the run's `joints_robot`) give the position the kinematic
+    /// error is taken from; empty without one.
+    pub fn joints(&self) -> &[f64] {
+        &self.joints
     }
 
     /// The names of the microphones in `mask` (bit `i`: microphone `i`).

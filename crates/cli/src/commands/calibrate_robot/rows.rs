@@ -105,6 +105,11 @@ pub struct RowsArgs {
     /// Write the rows (CSV for `solve`) here, atomically.
     #[arg(long, value_name = "ROWS.csv")]
     out: PathBuf,
+    /// Also write a log for 3-D viewers here (MCAP, for Foxglove and rerun): the
+    /// stand-stills with the arm at their joints, the fixes with their covariance, the
+    /// warnings and the summary.
+    #[arg(long, value_name = "FILE")]
+    mcap: Option<PathBuf>,
     /// JSON summary on standard output.
     #[arg(long)]
     json: bool,
@@ -143,6 +148,10 @@ pub(super) fn run(a: RowsArgs) -> Result<()> {
         }
     }
     check_not_an_input("--out", &a.out, &inputs)?;
+    if let Some(m) = &a.mcap {
+        inputs.push(("--out", a.out.as_path()));
+        check_not_an_input("--mcap", m, &inputs)?;
+    }
     check_reference_mode(
         a.reference.is_some(),
         a.atmosphere,
@@ -243,6 +252,26 @@ pub(super) fn run(a: RowsArgs) -> Result<()> {
         reference_atmosphere: result.reference_atmosphere.as_ref(),
         warnings,
     };
+    if let Some(path) = &a.mcap {
+        let robot = ultrapose_kinematics::Robot::Puma600(ultrapose_kinematics::Puma600::nominal());
+        let text = format!(
+            "{} rows from {} stand-stills",
+            summary.rows,
+            summary.stand_stills.len()
+        );
+        let source = a.input.display().to_string();
+        crate::mcap_output::write_log(path, |file| {
+            ultrapose_mcap::rows_log(
+                file,
+                &installation,
+                Some(&robot),
+                &result,
+                &source,
+                &summary,
+                &text,
+            )
+        })?;
+    }
     if a.json {
         return print_json(&summary);
     }

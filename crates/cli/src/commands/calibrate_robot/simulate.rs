@@ -45,6 +45,11 @@ pub(super) struct SimulateArgs {
     /// commands).
     #[arg(long, value_name = "DIR")]
     record: Option<PathBuf>,
+    /// Also write a log for 3-D viewers here (MCAP, for Foxglove and rerun): the poses with
+    /// the arm at their joints, the measured fixes with their covariance, the true
+    /// positions and the fit's report.
+    #[arg(long, value_name = "FILE")]
+    mcap: Option<PathBuf>,
     /// JSON output.
     #[arg(long)]
     json: bool,
@@ -74,6 +79,16 @@ fn parse_errors(text: &str) -> Result<KinematicErrorParams> {
 pub(super) fn run(mut a: SimulateArgs) -> Result<()> {
     if let (Some(out), Some(plan)) = (&a.out, &a.plan) {
         check_not_an_input("--out", out, &[("--plan", plan)])?;
+    }
+    if let Some(m) = &a.mcap {
+        let mut inputs: Vec<(&str, &Path)> = Vec::new();
+        if let Some(p) = &a.plan {
+            inputs.push(("--plan", p));
+        }
+        if let Some(o) = &a.out {
+            inputs.push(("--out", o));
+        }
+        check_not_an_input("--mcap", m, &inputs)?;
     }
     let (plan, layout, recorded) = match a.plan.clone() {
         Some(p) => {
@@ -156,6 +171,13 @@ pub(super) fn run(mut a: SimulateArgs) -> Result<()> {
     let report = fit_simulation(&nominal, &truth_p, &meas, &generic, a.seed, &options)?;
     for w in &report.fit.assessment.warnings {
         errln!("warning: {w}");
+    }
+    if let Some(path) = &a.mcap {
+        crate::mcap_output::write_log(path, |file| {
+            ultrapose_mcap::simulation_calibration_log(
+                file, &layout, &nominal, &generic, &meas, &report,
+            )
+        })?;
     }
     if a.json {
         return print_json(&report);

@@ -171,7 +171,7 @@ pub fn run(args: TrackArgs) -> Result<()> {
     )?;
     let mut log = outputs
         .any()
-        .then(|| TrackLog::new(outputs, &installation, run.source_name()));
+        .then(|| TrackLog::of_run(outputs, &installation, &run));
     let mut skip_warnings = crate::output::SkipWarnings::new(crate::output::SKIP_REPORT_INTERVAL);
     let mut joints_warnings = crate::output::RepeatedWarnings::capped(
         "samples far from the nominal position of --joints",
