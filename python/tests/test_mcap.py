@@ -222,6 +222,7 @@ def test_track_with_joints_draws_the_arm_at_the_joints(tmp_path):
     assert len(robot) == len(lines) == 60
     for line, m in list(zip(lines, robot))[::15]:
         e = m["entities"][0]
+        assert e["frame_id"] == "base"
         points = [xyz(p) for p in e["lines"][0]["points"]]
         assert [xyz(s["pose"]["position"]) for s in e["spheres"]] == points
         # From the base through the shoulder, elbow and wrist frames to the wrist centre:

@@ -57,7 +57,10 @@ impl Viewer {
         assert_eq!(advertise["op"], "advertise", "{advertise}");
         for c in advertise["channels"].as_array().unwrap() {
             assert_eq!(c["encoding"], "json", "{c}");
-            assert!(c["schemaName"].as_str().is_some_and(|s| !s.is_empty()), "{c}");
+            assert!(
+                c["schemaName"].as_str().is_some_and(|s| !s.is_empty()),
+                "{c}"
+            );
             v.channels.insert(
                 c["topic"].as_str().unwrap().to_string(),
                 c["id"].as_u64().unwrap(),
@@ -195,7 +198,13 @@ fn a_viewer_follows_a_stream_leaves_mid_stream_and_another_joins_without_changin
     // The first viewer subscribes before any record, then the stream's first third flows.
     let topics = ["/scene/installation", "/estimate/pose"];
     let mut a = Viewer::connect(addr);
-    for t in ["/scene/rays", "/scene/ellipsoid", "/plot/channels", "/log", "/summary"] {
+    for t in [
+        "/scene/rays",
+        "/scene/ellipsoid",
+        "/plot/channels",
+        "/log",
+        "/summary",
+    ] {
         assert!(a.channels.contains_key(t), "{t}: {:?}", a.channels);
     }
     a.subscribe(&topics);

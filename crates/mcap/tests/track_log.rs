@@ -182,6 +182,9 @@ fn the_arm_of_a_joints_run_is_the_robots_forward_kinematics_at_its_joints() {
         assert_eq!(qk, &q(0.02 * k as f64), "{k}");
         let e = &arms[k]["entities"][0];
         assert_eq!(e["id"], "robot");
+        // Drawn in the robot's base frame, the frame of the positions and the installation.
+        assert_eq!(ultrapose_mcap::FRAME, "base");
+        assert_eq!(e["frame_id"], "base", "{k}");
         let points: Vec<[f64; 3]> = e["lines"][0]["points"]
             .as_array()
             .unwrap()
