@@ -185,6 +185,10 @@ fn a_viewer_follows_a_stream_leaves_mid_stream_and_another_joins_without_changin
             }
         }
     });
+    // The run (and with it the live view) starts once the input's format line and column
+    // header have been read: no record yet.
+    assert!(lines[0].starts_with("# ultrapose-measurements") && lines[1].starts_with("time_s,"));
+    feed(&mut stdin, &lines[..2]);
     let mut said = Vec::new();
     let addr: SocketAddr = loop {
         let l = rx.recv_timeout(Duration::from_secs(60)).unwrap();
@@ -209,7 +213,7 @@ fn a_viewer_follows_a_stream_leaves_mid_stream_and_another_joins_without_changin
     }
     a.subscribe(&topics);
     std::thread::sleep(Duration::from_millis(500));
-    feed(&mut stdin, &lines[..100]);
+    feed(&mut stdin, &lines[2..100]);
     let first = estimates(&mut a, 20);
     // Gone without a close frame, while the stream goes on.
     drop(a);
