@@ -51,7 +51,7 @@ struct Trig {
 
 /// Largest joint step `|q_i - q0_i|` (rad) over which [`Arm3::angles_near`] moves the sines
 /// and cosines by angle addition; a larger step takes `sin_cos`. Over 1/16 rad the Taylor
-/// polynomials of [`sin_cos_small`] (to `d^9` and `d^10`) err by under `d^11 / 11! < 2e-21`.
+/// polynomials of `sin_cos_small` (to `d^9` and `d^10`) err by under `d^11 / 11! < 2e-21`.
 pub const ANGLE_ADDITION_MAX_RAD: f64 = 0.0625;
 
 /// `(sin d, cos d - 1)` for `|d| <=` [`ANGLE_ADDITION_MAX_RAD`], by their Taylor polynomials

@@ -110,6 +110,11 @@ pub struct RowsArgs {
     /// Write the rows (CSV for `solve`) here, atomically.
     #[arg(long, value_name = "ROWS.csv")]
     out: PathBuf,
+    /// Also write a log for 3-D viewers here (MCAP, for Foxglove and rerun): the
+    /// stand-stills with the arm at their joints, the fixes with their covariance, the
+    /// warnings and the summary.
+    #[arg(long, value_name = "FILE")]
+    mcap: Option<PathBuf>,
     /// JSON summary on standard output.
     #[arg(long)]
     json: bool,
@@ -148,6 +153,10 @@ pub(super) fn run(a: RowsArgs) -> Result<()> {
         }
     }
     check_not_an_input("--out", &a.out, &inputs)?;
+    if let Some(m) = &a.mcap {
+        inputs.push(("--out", a.out.as_path()));
+        check_not_an_input("--mcap", m, &inputs)?;
+    }
     check_reference_mode(
         a.reference.is_some(),
         a.atmosphere,
@@ -254,6 +263,17 @@ pub(super) fn run(a: RowsArgs) -> Result<()> {
         reference_atmosphere: result.reference_atmosphere.as_ref(),
         warnings,
     };
+    if let Some(path) = &a.mcap {
+        // The arm of --robot, drawn at the joint log's joints.
+        let arm = ultrapose_mcap::calibration_arm(&robot);
+        let (n, stills) = (summary.rows, summary.stand_stills.len());
+        let text = format!("{n} rows from {stills} stand-stills");
+        let source = a.input.display().to_string();
+        crate::mcap_output::write_log(path, |file| {
+            let (inst, sum) = (&installation, &summary);
+            ultrapose_mcap::rows_log(file, inst, arm.as_ref(), &result, &source, sum, &text)
+        })?;
+    }
     if a.json {
         return print_json(&summary);
     }
