@@ -4,39 +4,12 @@
 
 mod common;
 
-use std::path::Path;
-
-use common::{temp_dir, ultrapose};
+use common::{files, run, temp_dir, ultrapose};
 
 const SWEEP: &str = "name = \"t\"\npreset = \"tc1-kp1-nc1\"\nseeds = 3\n\
     metrics = [\"tracking_error_mm.rms.y\"]\n[set]\nduration_s = 1.0\n[[axis]]\n\
     field = \"sensor.turbulence_std_at_1m_s\"\nvalues = [0.2e-6, 0.4e-6]\n[[axis]]\n\
     field = \"sensor.compensated\"\nvalues = [false, true]\n";
-
-fn run(args: &[&str]) -> (String, String) {
-    let out = ultrapose(args);
-    let (o, e) = (
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    );
-    assert!(out.status.success(), "{args:?}: {e}");
-    (o, e)
-}
-
-fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap())
-        .map(|e| {
-            (
-                e.file_name().to_string_lossy().into_owned(),
-                std::fs::read(e.path()).unwrap(),
-            )
-        })
-        .collect();
-    v.sort();
-    v
-}
 
 #[test]
 fn a_rerun_keeps_finished_pieces_and_recomputes_only_the_missing_ones() {

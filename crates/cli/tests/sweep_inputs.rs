@@ -3,59 +3,16 @@
 //! the thread count (the report's bytes do not depend on it), an open-loop preset as the
 //! base; and the skip path of the Slurm test (`.ci/slurm-test`).
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Command;
 
-/// A fresh directory, removed when dropped (also when the test fails).
-struct TempDir(PathBuf);
+mod common;
 
-impl TempDir {
-    fn new(tag: &str) -> Self {
-        let dir = std::env::temp_dir().join(format!("ultrapose-cli-{tag}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        Self(dir)
-    }
-    fn join(&self, name: &str) -> PathBuf {
-        self.0.join(name)
-    }
-}
+use common::{TempDir, files, run_with_env, ultrapose_with_env as ultrapose};
 
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.0);
-    }
-}
-
-fn ultrapose(args: &[&str], env: &[(&str, &str)]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_ultrapose"))
-        .args(args)
-        .envs(env.iter().copied())
-        .output()
-        .expect("run ultrapose")
-}
-
+/// Runs the binary with the environment `env` added, asserts success and returns stderr.
 fn ok(args: &[&str], env: &[(&str, &str)]) -> String {
-    let out = ultrapose(args, env);
-    let e = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert!(out.status.success(), "{args:?}: {e}");
-    e
-}
-
-/// The files of a directory (names and bytes), sorted.
-fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap())
-        .map(|e| {
-            (
-                e.file_name().to_string_lossy().into_owned(),
-                std::fs::read(e.path()).unwrap(),
-            )
-        })
-        .collect();
-    v.sort();
-    v
+    run_with_env(args, env).1
 }
 
 #[test]

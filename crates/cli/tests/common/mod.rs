@@ -15,6 +15,47 @@ pub fn ultrapose(args: &[&str]) -> Output {
         .expect("run ultrapose")
 }
 
+/// Runs the binary with `args` and the environment variables `env` added.
+pub fn ultrapose_with_env(args: &[&str], env: &[(&str, &str)]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_ultrapose"))
+        .args(args)
+        .envs(env.iter().copied())
+        .output()
+        .expect("run ultrapose")
+}
+
+/// Runs the binary, asserts success and returns (stdout, stderr).
+pub fn run(args: &[&str]) -> (String, String) {
+    run_with_env(args, &[])
+}
+
+/// [`run`] with the environment variables `env` added.
+pub fn run_with_env(args: &[&str], env: &[(&str, &str)]) -> (String, String) {
+    let out = ultrapose_with_env(args, env);
+    let (o, e) = (
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    );
+    assert!(out.status.success(), "{args:?}: {e}");
+    (o, e)
+}
+
+/// The files of a directory (names and bytes), sorted by name.
+pub fn files(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap())
+        .map(|e| {
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).unwrap(),
+            )
+        })
+        .collect();
+    v.sort();
+    v
+}
+
 /// Runs the binary, asserts success and parses stdout as JSON.
 pub fn json(args: &[&str]) -> serde_json::Value {
     let out = ultrapose(args);
