@@ -11,16 +11,20 @@ use super::dwell_noise::DwellNoiseModel;
 use crate::error::Result;
 use crate::trajectory::Circle;
 
-/// How the atmosphere is obtained for each dwell (module docs).
+/// How the atmosphere is obtained for each dwell (module docs). Serialized by its
+/// [`AtmosphereHandling::name`]; the names of earlier versions (`reference-kriging`,
+/// `reference-inverse-speed`) are read as well.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
 pub enum AtmosphereHandling {
     /// The calibrated prior atmosphere, no reference sender.
+    #[serde(rename = "known")]
     Known,
     /// `n_r` estimated per dwell from the reference sender.
+    #[serde(rename = "inverse-speed", alias = "reference-inverse-speed")]
     ReferenceInverseSpeed,
     /// Known atmosphere; the reference's turbulence residuals predict the moving sender's.
     #[default]
+    #[serde(rename = "kriging", alias = "reference-kriging")]
     ReferenceKriging,
 }
 
