@@ -31,6 +31,15 @@ pub enum InstallationError {
         #[source]
         source: std::io::Error,
     },
+    /// A file could not be written (nothing half-written is left under its name).
+    #[error("writing {path}")]
+    Write {
+        /// The file.
+        path: String,
+        /// The I/O error.
+        #[source]
+        source: std::io::Error,
+    },
     /// A setup file, a recording or the joints file is malformed: the parser's error (file,
     /// line, column, field, accepted range), with its own causes.
     #[error(transparent)]

@@ -17,6 +17,7 @@
 //! | [`ray_noise`] | the turbulence model on a user's geometry: covariance and correlation of two rays, compensation by reference senders per microphone | (6.10), Sec. 7.2.4 |
 //! | [`tracking`] | tracking a sender through a recording: counts to TOF, reference readings, joints, channel faults, flags, summary | (7.7)-(7.10), Sec. 7.2.3, 7.2.4 |
 //! | [`robot_calibration`] | robot calibration from a recorded run: the plan file, rows from stand-stills with their diagnosis, the fit's assessment | Ch. 1, Sec. 7.3 |
+//! | [`simulated_recording`] | a simulated run's readings as an installation's files (`MICS.toml`, `REF.toml`, measurements, joints, truth), written atomically | |
 //! | [`robot_kinematics`] | a robot's kinematics as a user asks for it: inverse kinematics beyond the joint limits, the Jacobian and its singular values, the PUMA pose's configuration, joints in their units | Ch. 2 |
 //! | [`warnings`] | what a run tells its user, as values | |
 //! | [`error`] | the one error type, [`InstallationError`] | |
@@ -69,6 +70,7 @@ pub mod options;
 pub mod ray_noise;
 pub mod robot_calibration;
 pub mod robot_kinematics;
+pub mod simulated_recording;
 mod text;
 pub mod tracking;
 pub mod warnings;

@@ -6,13 +6,11 @@
 #![allow(dead_code)]
 
 use std::collections::HashMap;
-use std::fmt::Write as _;
 
 use nalgebra::{Matrix3, Point3, Vector3};
 use ultrapose_acoustics::multilateration::TofModel;
-use ultrapose_ingest::ValueKind;
-use ultrapose_ingest::csv::{write_csv_header, write_csv_record};
 use ultrapose_ingest::setup::{Mics, References};
+use ultrapose_installation::simulated_recording::{RecordingFileOptions, recording_files};
 use ultrapose_installation::{Installation, Joints, Measurements, TrackingOptions};
 use ultrapose_sim::{Scenario, SensorRecording, Simulation};
 
@@ -86,18 +84,20 @@ pub fn record(faults: &str) -> Recorded {
         n_r_pseudo_noise: recording.n_r_pseudo_noise(),
     };
     let installation = Installation::new(mics).with_references(references);
-    let csv = measurements_csv(&recording, &names);
-    let mut joints = String::from("time_s,q1_rad,q2_rad,q3_rad\n");
-    let mut truth = HashMap::new();
-    for r in recording.samples().iter().filter(|r| r.moving_pulse) {
-        let q = r.joints_rad;
-        let _ = writeln!(
-            joints,
-            "{:?},{:?},{:?},{:?}",
-            r.emission_time_s, q.x, q.y, q.z
-        );
-        truth.insert(r.emission_time_s.to_bits(), r.true_position_m);
-    }
+    // The files `simulate --record` writes, from the library that writes them.
+    let options = RecordingFileOptions {
+        written_by: "the library's tests",
+        joints: true,
+    };
+    let mut files: HashMap<&str, Vec<u8>> = recording_files(&recording, &options)
+        .unwrap()
+        .into_iter()
+        .collect();
+    let csv = files.remove("measurements.csv").unwrap();
+    let joints = String::from_utf8(files.remove("joints.csv").unwrap()).unwrap();
+    let truth = (recording.samples().iter().filter(|r| r.moving_pulse))
+        .map(|r| (r.emission_time_s.to_bits(), r.true_position_m))
+        .collect();
     Recorded {
         recording,
         installation,
@@ -107,37 +107,6 @@ pub fn record(faults: &str) -> Recorded {
         truth,
         sim_rms_mm,
     }
-}
-
-/// The moving sender's and the references' pulses in emission order, as `simulate --record`
-/// writes them.
-fn measurements_csv(rec: &SensorRecording, names: &[String]) -> Vec<u8> {
-    let cols: Vec<&str> = names.iter().map(String::as_str).collect();
-    let mut out = Vec::new();
-    write_csv_header(&mut out, ValueKind::TofS, &cols, false).unwrap();
-    let samples = rec.samples();
-    let pulses = rec.reference_pulses();
-    let (mut i, mut p) = (0, 0);
-    while i < samples.len() || p < pulses.len() {
-        let moving_first = match (samples.get(i), pulses.get(p)) {
-            (Some(s), Some(r)) => s.emission_time_s <= r.emission_time_s,
-            (Some(_), None) => true,
-            _ => false,
-        };
-        if moving_first {
-            if samples[i].moving_pulse {
-                let t = samples[i].emission_time_s;
-                write_csv_record(&mut out, t, "S", rec.moving_tof_s(i), None).unwrap();
-            }
-            i += 1;
-        } else {
-            let sender = format!("R{}", pulses[p].reference + 1);
-            let t = pulses[p].emission_time_s;
-            write_csv_record(&mut out, t, &sender, rec.reference_tof_s(p), None).unwrap();
-            p += 1;
-        }
-    }
-    out
 }
 
 impl Recorded {
