@@ -2,6 +2,7 @@
 --json` (make_fixtures.sh), shapes, errors, and the GIL being released."""
 
 import pathlib
+import subprocess
 import threading
 import time
 
@@ -9,6 +10,7 @@ import numpy as np
 import pytest
 
 import ultrapose as u
+from conftest import cli_binary
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 
@@ -143,3 +145,44 @@ def test_simulate_compensated_is_refused_for_closed_loop_scenarios():
         u.simulate("tc1-kp1", compensated=True)
     with pytest.raises(u.UltraposeError, match="ekf-tc1-kp1-nc1"):
         u.simulate("ekf-no-such")
+
+
+@pytest.mark.parametrize("preset,seed", [("ekf-tc1-kp1-nc1", None), ("tc1-kp1-nc1", 3)])
+def test_simulate_record_returns_the_readings_the_cli_writes(tmp_path, preset, seed):
+    # The readings equal the rows of the measurements.csv `simulate --record` writes for the
+    # same preset and seed, and the files' texts equal the CLI's (but the line naming who
+    # wrote them).
+    kwargs = {} if seed is None else {"seed": seed}
+    summary, series, rec = u.simulate(preset, record=True, **kwargs)
+    assert len(u.simulate(preset, **kwargs)) == 2
+    out = tmp_path / "rec"
+    args = [cli_binary(), "simulate", "--preset", preset, "--record", str(out)]
+    if seed is not None:
+        args += ["--seed", str(seed)]
+    run = subprocess.run(args, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    for name in ["measurements.csv", "joints.csv", "truth.csv"]:
+        assert rec["files"][name] == (out / name).read_text(), name
+    for name in ["mics.toml", "ref.toml"]:
+        ours, cli = rec["files"][name], (out / name).read_text()
+        assert ours.startswith("# Written by `ultrapose.simulate(record=True)`")
+        assert ours.split("\n", 1)[1] == cli.split("\n", 1)[1], name
+    lines = [l for l in (out / "measurements.csv").read_text().splitlines() if not l.startswith("#")]
+    assert lines[0].split(",") == ["time_s", "sender"] + rec["microphones"]
+    rows = [l.split(",") for l in lines[1:]]
+    n, m = len(rows), len(rec["microphones"])
+    assert rec["time_s"].shape == (n,) and rec["time_s"].dtype == np.float64
+    assert rec["tof_s"].shape == (n, m) and rec["tof_s"].dtype == np.float64
+    # Shortest round-trip text in the file: the same bits.
+    np.testing.assert_array_equal(rec["time_s"], [float(r[0]) for r in rows])
+    assert rec["sender"] == [r[1] for r in rows]
+    tof = np.array([[float(v) if v else np.nan for v in r[2:]] for r in rows])
+    np.testing.assert_array_equal(rec["tof_s"], tof)
+    assert set(rec["sender"]) == {"S", "R1"}
+    assert rec["microphones_m"].shape == (m, 3) and rec["references_m"].shape == (1, 3)
+    assert rec["sample_period_s"] == pytest.approx(0.02)
+
+
+def test_simulate_record_needs_an_ultrasound_sensor():
+    with pytest.raises(u.UltraposeError, match="ultrasound sensor"):
+        u.simulate("tc1-kp1", duration_s=0.5, record=True)

@@ -4,13 +4,17 @@
 use std::path::Path;
 
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyTuple};
 use ultrapose_sim::{
     AxisSummary, MonteCarloResult, RunOutput, Scenario, SensorRecording, Simulation, preset,
     preset_list, run_sweep,
 };
 
 use nalgebra::Point3;
+use ultrapose_installation::simulated_recording::{
+    RecordingFileOptions, microphone_names, recorded_readings, recording_files,
+};
+use ultrapose_kinematics::Puma600;
 use ultrapose_sim::open_loop::{open_loop_preset, open_loop_preset_names, run_open_loop_recorded};
 
 use crate::arrays::{array1, array2, json_to_py};
@@ -174,6 +178,66 @@ fn open_loop_series<'py>(py: Python<'py>, rec: &SensorRecording) -> PyResult<Bou
     Ok(d)
 }
 
+/// Who wrote the files of a recording returned by `simulate(record=True)`.
+const WRITTEN_BY: &str = "`ultrapose.simulate(record=True)`";
+
+/// The readings of a recorded run as `simulate --record` writes them (`measurements.csv`):
+/// `time_s` `(n,)` (emission times, s), `sender` (list of str: `S` the moving sender,
+/// `R1`, ... the references), `tof_s` `(n, m)` (s, NaN: no reading), `microphones` (names
+/// `M1`, ...), `microphones_m` `(m, 3)` and `references_m` `(k, 3)` (m), `sample_period_s`
+/// (s), and `files` (dict: file name to text, the files of `ultrapose simulate --record`
+/// but its README; `joints.csv` with `joints`).
+fn recording_dict<'py>(
+    py: Python<'py>,
+    rec: &SensorRecording,
+    joints: bool,
+) -> PyResult<Bound<'py, PyDict>> {
+    let m = rec.microphones_m().len();
+    let (mut time_s, mut sender, mut tof_s) = (Vec::new(), Vec::new(), Vec::new());
+    for r in recorded_readings(rec) {
+        time_s.push(r.time_s);
+        sender.push(r.sender.to_string());
+        tof_s.extend(r.tof_s.iter().map(|v| v.unwrap_or(f64::NAN)));
+    }
+    let n = time_s.len();
+    let flat = |ps: &[Point3<f64>]| ps.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
+    let d = PyDict::new(py);
+    d.set_item("time_s", array1(py, time_s))?;
+    d.set_item("sender", sender)?;
+    d.set_item("tof_s", array2(py, tof_s, n, m)?)?;
+    d.set_item("microphones", microphone_names(rec))?;
+    d.set_item(
+        "microphones_m",
+        array2(py, flat(rec.microphones_m()), m, 3)?,
+    )?;
+    let k = rec.references_m().len();
+    d.set_item("references_m", array2(py, flat(rec.references_m()), k, 3)?)?;
+    d.set_item("sample_period_s", rec.sample_period_s())?;
+    let options = RecordingFileOptions {
+        written_by: WRITTEN_BY,
+        joints,
+    };
+    let files = PyDict::new(py);
+    for (name, bytes) in recording_files(rec, &options).map_err(to_py_err)? {
+        files.set_item(name, String::from_utf8_lossy(&bytes))?;
+    }
+    d.set_item("files", files)?;
+    Ok(d)
+}
+
+/// `(summary, series)`, with `record` also the recording's dict.
+fn returned<'py>(
+    py: Python<'py>,
+    summary: Bound<'py, PyAny>,
+    series: Bound<'py, PyDict>,
+    recording: Option<Bound<'py, PyDict>>,
+) -> PyResult<Bound<'py, PyTuple>> {
+    match recording {
+        Some(r) => PyTuple::new(py, [summary, series.into_any(), r.into_any()]),
+        None => PyTuple::new(py, [summary, series.into_any()]),
+    }
+}
+
 /// An open-loop `ekf-...` preset (the EKF outside the loop, Sec. 8.3.1, Table 8.4), as
 /// `ultrapose simulate --preset ekf-... --json`.
 fn simulate_open_loop<'py>(
@@ -182,7 +246,8 @@ fn simulate_open_loop<'py>(
     seed: Option<u64>,
     compensated: bool,
     duration_s: Option<f64>,
-) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyDict>)> {
+    record: bool,
+) -> PyResult<Bound<'py, PyTuple>> {
     let mut config = open_loop_preset(name).map_err(to_py_err)?;
     config.compensated = compensated;
     if let Some(s) = seed {
@@ -195,7 +260,14 @@ fn simulate_open_loop<'py>(
         .detach(|| run_open_loop_recorded(&config))
         .map_err(to_py_err)?;
     let summary = serde_json::to_string(&summary).map_err(to_py_err)?;
-    Ok((json_to_py(py, &summary)?, open_loop_series(py, &rec)?))
+    // The open-loop presets move the nominal PUMA 600: their joints are a joints log's.
+    let recording = record.then(|| recording_dict(py, &rec, true)).transpose()?;
+    returned(
+        py,
+        json_to_py(py, &summary)?,
+        open_loop_series(py, &rec)?,
+        recording,
+    )
 }
 
 /// Runs one closed-loop simulation of a preset (`preset="tc1-kp1"`, see `presets()`), a
@@ -213,8 +285,19 @@ fn simulate_open_loop<'py>(
 /// `estimate_m` (the EKF's, NaN where it failed) `(n, 3)` m, `joints_rad` `(n, 3)`;
 /// `compensated=True` compensates with the reference sender (Sec. 7.2.4). `compensated` is
 /// refused for other scenarios (set `[sensor] compensated` in their TOML).
+///
+/// `record=True` returns `(summary, series, recording)`: the sensor readings of the run as
+/// `ultrapose simulate --record DIR` writes them into `DIR/measurements.csv` (the same
+/// values), a dict of `time_s` `(n,)` (emission time of each pulse, s), `sender` (list of
+/// str: `S` the moving sender, `R1`, ... the reference senders), `tof_s` `(n, m)` (the TOF
+/// per microphone, s; NaN: no reading), `microphones` (their names), `microphones_m`
+/// `(m, 3)`, `references_m` `(k, 3)` (m), `sample_period_s` (s), and `files` (the texts of
+/// the files `simulate --record` writes but its README: `mics.toml`, `ref.toml`,
+/// `measurements.csv`, `joints.csv` for the nominal PUMA 600, `truth.csv`). It needs a
+/// scenario with an ultrasound sensor.
 #[pyfunction]
-#[pyo3(signature = (preset = None, *, toml = None, path = None, seed = None, duration_s = None, compensated = false))]
+#[pyo3(signature = (preset = None, *, toml = None, path = None, seed = None, duration_s = None, compensated = false, record = false))]
+#[allow(clippy::too_many_arguments)]
 fn simulate<'py>(
     py: Python<'py>,
     preset: Option<&str>,
@@ -223,11 +306,12 @@ fn simulate<'py>(
     seed: Option<u64>,
     duration_s: Option<f64>,
     compensated: bool,
-) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyDict>)> {
+    record: bool,
+) -> PyResult<Bound<'py, PyTuple>> {
     if let (Some(name), None, None) = (preset, toml, path)
         && name.to_ascii_lowercase().starts_with("ekf-")
     {
-        return simulate_open_loop(py, name, seed, compensated, duration_s);
+        return simulate_open_loop(py, name, seed, compensated, duration_s, record);
     }
     if compensated {
         return Err(to_py_err(
@@ -240,11 +324,34 @@ fn simulate<'py>(
         sc.validate().map_err(to_py_err)?;
     }
     let seed = seed.unwrap_or(sc.seed);
-    let out = py
-        .detach(|| Simulation::new(sc).and_then(|s| s.run_seeded(seed)))
+    // As `simulate --record`: joints.csv only for the nominal PUMA 600 a joints log assumes.
+    let joints = sc.nominal == Puma600::nominal();
+    let (out, rec) = py
+        .detach(|| {
+            let s = Simulation::new(sc)?;
+            if record {
+                s.run_seeded_recorded(seed)
+            } else {
+                s.run_seeded(seed).map(|o| (o, None))
+            }
+        })
         .map_err(to_py_err)?;
+    let recording = match (record, rec) {
+        (false, _) => None,
+        (true, Some(rec)) => Some(recording_dict(py, &rec, joints)?),
+        (true, None) => {
+            return Err(to_py_err(
+                "record=True needs a scenario with an ultrasound sensor ([sensor] kind = \"ultrasound\"), e.g. preset=\"tc1-kp1-nc1\"",
+            ));
+        }
+    };
     let summary = serde_json::to_string(&out.summary).map_err(to_py_err)?;
-    Ok((json_to_py(py, &summary)?, series_dict(py, &out)?))
+    returned(
+        py,
+        json_to_py(py, &summary)?,
+        series_dict(py, &out)?,
+        recording,
+    )
 }
 
 /// The metric groups a closed-loop sweep records (as `ultrapose montecarlo`).

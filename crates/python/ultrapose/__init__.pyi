@@ -229,7 +229,15 @@ def simulate(
     seed: Optional[int] = ...,
     duration_s: Optional[float] = ...,
     compensated: bool = ...,
-) -> Tuple[dict[str, Any], dict[str, F64]]: ...
+    record: bool = ...,
+) -> Union[
+    Tuple[dict[str, Any], dict[str, F64]],
+    Tuple[dict[str, Any], dict[str, F64], dict[str, Any]],
+]:
+    """(summary, series); with record=True also the recording: time_s (n,) s, sender (list
+    of str), tof_s (n, m) s (NaN: no reading), microphones, microphones_m (m, 3) and
+    references_m (k, 3) m, sample_period_s s, and files (the texts `simulate --record`
+    writes, without its README)."""
 def montecarlo(
     preset: Optional[str] = ...,
     *,
