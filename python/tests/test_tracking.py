@@ -37,6 +37,17 @@ def test_track_matches_the_cli(installation, fixtures_dir, cli):
     assert not np.isnan(run["position_m"]).any()
 
 
+def test_a_warning_names_the_option_field_not_a_flag(installation, fixtures_dir):
+    # A sample period shorter than the data's: the warning names the option as the library
+    # knows it (the CLI prints --sample-period-s instead).
+    run = installation.track(str(fixtures_dir / "measurements.csv"), sample_period_s=0.004)
+    w = [w for w in run["warnings"] if "ticks without a sample" in w]
+    assert len(w) == 1, run["warnings"]
+    assert "TrackingOptions::sample_period_s = 0.004 s is shorter" in w[0], w[0]
+    assert "pass TrackingOptions::sample_period_s = 0.02" in w[0], w[0]
+    assert "--" not in w[0], w[0]
+
+
 def test_track_text_equals_track_path(installation, fixtures_dir):
     path = fixtures_dir / "measurements.csv"
     a = installation.track(str(path))

@@ -3,8 +3,10 @@
 //! it prints, with a table of (field text, flag text) pairs.
 
 /// The option fields (and the library phrases around them) that the installation library's
-/// messages name, with the flags of the command line that set them: applied to every error
-/// message the binary prints (`main`). Longer field texts come before their prefixes.
+/// messages, warnings and reports name (and the few phrases of the ingest, sim and study
+/// libraries that stand for a flag), with the flags of the command line that set them:
+/// applied to every error message the binary prints (`main`) and to the library texts a
+/// command prints ([`flagged`]). Longer field texts come before their prefixes.
 pub const INSTALLATION_FLAGS: &[(&str, &str)] = &[
     // TrackingOptions (track, calibrate-robot rows)
     ("TrackingOptions::sample_period_s = ", "--sample-period-s "),
@@ -13,14 +15,43 @@ pub const INSTALLATION_FLAGS: &[(&str, &str)] = &[
     ("TrackingOptions::initial_guess_m = ", "--initial-guess-m "),
     ("TrackingOptions::skip_invalid", "--skip-invalid"),
     (
-        "TrackingOptions::compensate needs reference senders (REF.toml)",
-        "--compensate needs reference senders (--reference)",
-    ),
-    (
         "give TrackingOptions::initial_guess_m (a point on the sender's side), reference \
          senders (REF.toml) or a joints log (Joints)",
         "give --initial-guess-m X,Y,Z (a point on the sender's side), --reference REF.toml or \
          --joints FILE",
+    ),
+    ("TrackingOptions::sender = ", "--sender "),
+    ("TrackingOptions::sender", "--sender"),
+    ("TrackingOptions::initial_guess_m", "--initial-guess-m"),
+    ("TrackingOptions::qa_m2_per_s3", "--qa-m2-per-s3"),
+    ("TrackingOptions::gate_sigma", "--gate-sigma"),
+    (
+        "TrackingOptions::compensate needs reference senders (REF.toml)",
+        "--compensate needs reference senders (--reference)",
+    ),
+    ("TrackingOptions::compensate", "--compensate"),
+    // The tracking run's warnings (TrackWarning) and errors
+    ("position of the joints log ", "position of --joints "),
+    (
+        "a room's model (Installation::with_noise_model)",
+        "a room's model (--noise-model)",
+    ),
+    (
+        "and give reference senders in a REF.toml",
+        "and give reference senders in --reference REF.toml",
+    ),
+    (
+        "a reference sender (REF.toml) estimates",
+        "a reference sender (--reference) estimates",
+    ),
+    ("the reference recording: ", "--reference-input: "),
+    (
+        "never appears in the reference recording ",
+        "never appears in --reference-input ",
+    ),
+    (
+        "appeared in the reference recording ",
+        "appeared in --reference-input ",
     ),
     (
         "a reference recording needs reference senders (REF.toml: their positions)",
@@ -34,10 +65,50 @@ pub const INSTALLATION_FLAGS: &[(&str, &str)] = &[
         "give the recording's format (prototype|csv|jsonl)",
         "give --format prototype|csv|jsonl",
     ),
+    // Simulation and study errors (ultrapose_sim, ultrapose_study)
+    (
+        "; see `ultrapose_sim::preset_list` (known: ",
+        "; run `ultrapose simulate --list` (known: ",
+    ),
+    (
+        "(see `ultrapose_sim::preset_list`)",
+        "(see `ultrapose simulate --list`)",
+    ),
+    ("Shard::parse takes I/N", "--shard takes I/N"),
+    (
+        "not written by MonteCarloResult::to_file_json of this version",
+        "not written by `montecarlo --out` of this version",
+    ),
+    (
+        "a URDF or DH robot works with the kinematics, the robot calibration's solve and a \
+         tracking run's joints log",
+        "a URDF or DH robot works with `ultrapose kinematics`, `calibrate-robot solve` and \
+         `track --joints --robot`",
+    ),
+    // The record readers' hints (ultrapose_ingest::Format)
+    (
+        "read it as Format::JsonLines",
+        "read it with --format jsonl",
+    ),
+    ("read it as Format::Csv", "read it with --format csv"),
+    (
+        "read a measurement CSV file as Format::Csv",
+        "read a measurement CSV file with --format csv",
+    ),
+    (
+        "read it as Format::Prototype",
+        "read it with --format prototype",
+    ),
     // FixOptions (locate)
+    (
+        "give FixOptions::initial_guess_m (a point on the sender's side) to",
+        "give --initial-guess-m X,Y,Z to",
+    ),
     ("FixOptions::initial_guess_m = ", "--initial-guess-m "),
+    ("FixOptions::drop_outlier", "--drop-outlier"),
     // MicCalibrationOptions (calibrate-mics)
     ("MicCalibrationOptions::tof_std_s = ", "--tof-std-s = "),
+    ("MicCalibrationOptions::tof_std_s", "--tof-std-s"),
     (
         "MicCalibrationOptions::sound_speed_m_per_s = ",
         "--sound-speed-m-per-s = ",
@@ -49,6 +120,14 @@ pub const INSTALLATION_FLAGS: &[(&str, &str)] = &[
     (
         "MicCalibrationOptions::gradient_reference_m = ",
         "--gradient-reference-m ",
+    ),
+    (
+        "MicCalibrationOptions::gradient_reference_m",
+        "--gradient-reference-m",
+    ),
+    (
+        "MicCalibrationOptions::exclude_lines += ",
+        "--exclude-line ",
     ),
     ("MicCalibrationOptions::exclude_lines", "--exclude-line"),
     (
@@ -72,6 +151,17 @@ pub const INSTALLATION_FLAGS: &[(&str, &str)] = &[
         "--carrier-period-s = ",
     ),
 ];
+
+/// The text of a library value (a warning, a report) as the command line prints it: with
+/// the field texts of [`INSTALLATION_FLAGS`] replaced by their flags.
+pub fn flagged(value: &impl std::fmt::Display) -> String {
+    with_flags(value.to_string(), INSTALLATION_FLAGS)
+}
+
+/// `--shard I/N`: [`ultrapose_sim::Shard::parse`] with its message naming the flag.
+pub fn parse_shard(text: &str) -> Result<ultrapose_sim::Shard, String> {
+    ultrapose_sim::Shard::parse(text).map_err(|e| with_flags(e, INSTALLATION_FLAGS))
+}
 
 /// `text` with each field text of `table` replaced by its flag text.
 pub fn with_flags(text: String, table: &[(&str, &str)]) -> String {

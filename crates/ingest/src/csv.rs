@@ -276,14 +276,14 @@ fn parse_header_row(st: &mut State, line: u64, text: &str) -> Result<()> {
 }
 
 /// For a first line that looks like another input format than `reading`: which one, as the
-/// hint `"; this looks like JSON lines: read it with --format jsonl"` (`ultrapose track
-/// --format`), else nothing.
+/// hint `"; this looks like JSON lines: read it as Format::JsonLines"` (the [`Format`] to
+/// read it with; a front end names its own option for it), else nothing.
 pub(crate) fn other_format_hint(text: &str, reading: Format) -> &'static str {
     let t = text.trim();
     let (looks_like, hint) = if t.starts_with('{') {
         (
             Format::JsonLines,
-            "; this looks like JSON lines: read it with --format jsonl",
+            "; this looks like JSON lines: read it as Format::JsonLines",
         )
     } else if t
         .strip_prefix('#')
@@ -291,17 +291,17 @@ pub(crate) fn other_format_hint(text: &str, reading: Format) -> &'static str {
     {
         (
             Format::Csv,
-            "; this looks like the format line of a measurement CSV file: read it with --format csv",
+            "; this looks like the format line of a measurement CSV file: read it as Format::Csv",
         )
     } else if t.starts_with(|c: char| c.is_ascii_alphabetic()) && t.contains(',') {
         (
             Format::Csv,
-            "; this looks like a CSV header row: read a measurement CSV file with --format csv",
+            "; this looks like a CSV header row: read a measurement CSV file as Format::Csv",
         )
     } else if is_prototype_line(t) {
         (
             Format::Prototype,
-            "; this looks like a prototype counter file (App. E): read it with --format prototype",
+            "; this looks like a prototype counter file (App. E): read it as Format::Prototype",
         )
     } else {
         return "";

@@ -284,17 +284,17 @@ fn a_file_of_another_format_names_the_format_to_give() {
     let e = error(Format::Prototype, CSV.as_bytes());
     assert_eq!(
         e,
-        "in:1:1: malformed line: expected 4 (or 5) right-aligned unsigned integers of 7 characters each (28 or 35 characters), got 33 characters; this looks like the format line of a measurement CSV file: read it with --format csv"
+        "in:1:1: malformed line: expected 4 (or 5) right-aligned unsigned integers of 7 characters each (28 or 35 characters), got 33 characters; this looks like the format line of a measurement CSV file: read it as Format::Csv"
     );
     let e = error(Format::Prototype, JSONL.as_bytes());
     assert!(
-        e.ends_with("; this looks like JSON lines: read it with --format jsonl"),
+        e.ends_with("; this looks like JSON lines: read it as Format::JsonLines"),
         "{e}"
     );
     let e = error(Format::Prototype, b"time_s,M1,M2,M3,M4\n");
     assert!(
         e.ends_with(
-            "; this looks like a CSV header row: read a measurement CSV file with --format csv"
+            "; this looks like a CSV header row: read a measurement CSV file as Format::Csv"
         ),
         "{e}"
     );
@@ -311,12 +311,12 @@ fn a_file_of_another_format_names_the_format_to_give() {
     let e = error(Format::JsonLines, CSV.as_bytes());
     assert!(
         e.ends_with(
-            "; this looks like the format line of a measurement CSV file: read it with --format csv"
+            "; this looks like the format line of a measurement CSV file: read it as Format::Csv"
         ),
         "{e}"
     );
     let e = error(Format::JsonLines, DAT.as_bytes());
-    assert!(e.ends_with("read it with --format prototype"), "{e}");
+    assert!(e.ends_with("read it as Format::Prototype"), "{e}");
     // The width counts characters, not bytes.
     let e = error(
         Format::Prototype,

@@ -1,6 +1,9 @@
 //! What a tracking run tells its user beside the samples: one [`TrackWarning`] per finding,
-//! whose `Display` is one sentence for a terminal (it names the CLI's options and summary
-//! fields where they help).
+//! whose `Display` is one sentence for a terminal (it names the [`TrackingOptions`] fields
+//! and the summary fields where they help; a front end maps the option fields to its own
+//! names, as the CLI does to its flags).
+//!
+//! [`TrackingOptions`]: crate::TrackingOptions
 
 use nalgebra::{Point3, Vector3};
 use ultrapose_estimation::{AtmosphereChange, AtmosphereWarning};
@@ -370,14 +373,15 @@ impl std::fmt::Display for TrackWarning {
                 let m = round_step(*median);
                 let why = if *median < 0.75 * ts {
                     format!(
-                        "--sample-period-s {ts} s is longer than the data's typical time step \
-                         {m} s (the median of the moving sender's steps); pass \
-                         --sample-period-s {m}"
+                        "TrackingOptions::sample_period_s = {ts} s is longer than the data's \
+                         typical time step {m} s (the median of the moving sender's steps); \
+                         pass TrackingOptions::sample_period_s = {m}"
                     )
                 } else {
                     format!(
                         "the moving sender's time steps are irregular (median {m} s, \
-                         --sample-period-s {ts} s): samples less than half a period apart are \
+                         TrackingOptions::sample_period_s = {ts} s): samples less than half a \
+                         period apart are \
                          dropped"
                     )
                 };
@@ -399,9 +403,9 @@ impl std::fmt::Display for TrackWarning {
                 write!(
                     f,
                     "{source}: the filter predicted {bridged} ticks without a sample (summary \
-                     bridged_ticks) for {samples} samples: --sample-period-s {ts} s is shorter \
-                     than the data's typical time step {m} s (the median of the moving \
-                     sender's steps); pass --sample-period-s {m}"
+                     bridged_ticks) for {samples} samples: TrackingOptions::sample_period_s = \
+                     {ts} s is shorter than the data's typical time step {m} s (the median of \
+                     the moving sender's steps); pass TrackingOptions::sample_period_s = {m}"
                 )
             }
             Self::JointsInconsistent {
@@ -412,7 +416,7 @@ impl std::fmt::Display for TrackWarning {
             } => write!(
                 f,
                 "{source}:{line}: the measured position is {:.1} mm from the nominal \
-                 position of --joints {joints_file} (kinematic error ({:.1}, {:.1}, {:.1}) mm; \
+                 position of the joints log {joints_file} (kinematic error ({:.1}, {:.1}, {:.1}) mm; \
                  a calibration error is millimetres): the joints do not match the \
                  measurements (another run, a time offset, another robot?); such samples are \
                  flagged joints_inconsistent and counted in the summary",
@@ -429,7 +433,7 @@ impl std::fmt::Display for TrackWarning {
                 f,
                 "{mics_file}: the microphones' tof_std_s differ ({lo:.3e} to {hi:.3e} s); track \
                  uses the largest, {hi:.3e} s, for every channel (its covariance is \
-                 conservative for the others); a room's model (--noise-model) describes the \
+                 conservative for the others); a room's model (Installation::with_noise_model) describes the \
                  noise by ray length"
             ),
             Self::NothingTracked {
@@ -442,21 +446,21 @@ impl std::fmt::Display for TrackWarning {
                 let why = match reason {
                     NothingTracked::NoRecords => format!("{name} has no records"),
                     NothingTracked::AllRefused { refused, last } => format!(
-                        "all {refused} records of {name} were refused by --skip-invalid{}",
+                        "all {refused} records of {name} were refused by TrackingOptions::skip_invalid{}",
                         last.map_or(String::new(), |(line, kind)| format!(
                             " (the last: {name}:{line}: {kind}; the counts by kind are in the \
                              summary)"
                         ))
                     ),
                     NothingTracked::SenderAbsent { sender: want } => format!(
-                        "--sender {want} does not appear in {name} (senders seen: \
+                        "TrackingOptions::sender = {want} does not appear in {name} (senders seen: \
                          {seen_list}); pass one of them{}",
                         ultrapose_input::did_you_mean(want, seen.iter().map(String::as_str))
                     ),
                     NothingTracked::OnlyReferences => format!(
                         "every record of {name} is of a reference sender of \
                          {references_file} (senders seen: {seen_list}); the moving sender's \
-                         records are missing, or pass --sender"
+                         records are missing, or pass TrackingOptions::sender"
                     ),
                     NothingTracked::NoneUsable => format!(
                         "{name}: no record of the moving sender was usable (senders seen: \
@@ -474,8 +478,8 @@ impl std::fmt::Display for TrackWarning {
                 f,
                 "{source}: tracked sender {tracked:?}, the first sender of the input that is \
                  not a reference sender; the {ignored} records of {} were ignored (summary \
-                 other_sender_samples): pass --sender NAME to track another, and give \
-                 reference senders in --reference REF.toml",
+                 other_sender_samples): pass TrackingOptions::sender = NAME to track another, and \
+                 give reference senders in a REF.toml",
                 others.join(", ")
             ),
             Self::BulkSkipped {
@@ -506,7 +510,7 @@ impl std::fmt::Display for TrackWarning {
                 };
                 write!(
                     f,
-                    "{source}: --skip-invalid skipped {total} of {records} records ({:.1} %; \
+                    "{source}: TrackingOptions::skip_invalid skipped {total} of {records} records ({:.1} %; \
                      {}; summary skipped){hint}",
                     100.0 * total as f64 / (*records).max(1) as f64,
                     kinds.join(", ")
@@ -586,7 +590,7 @@ impl std::fmt::Display for TrackWarning {
                 "{source}: {lines} lines (from line {line}, time {} s, to line {last_line}) \
                  rest on a fix from microphones on one plane ({} not used): its mirror image \
                  across that plane, ({:.4}, {:.4}, {:.4}) m for the first, fits the readings as \
-                 well as ({:.4}, {:.4}, {:.4}) m; the prior (--initial-guess-m, else the first \
+                 well as ({:.4}, {:.4}, {:.4}) m; the prior (TrackingOptions::initial_guess_m, else the first \
                  reference sender, else the microphones' centroid) chose; flag \
                  mirror_ambiguous, field mirror_m",
                 Secs(*time_s),
@@ -647,7 +651,7 @@ impl std::fmt::Display for TrackWarning {
                  (temperature_c of {mics}, or a temperature_c column) or the microphone \
                  positions are off; the tracker started anyway with the measurement noise \
                  taken {noise_scale:.1} times larger (summary noise_scale); a reference sender \
-                 (--reference) estimates the sound speed"
+                 (REF.toml) estimates the sound speed"
             ),
             Self::InconsistentInnovations {
                 source,
@@ -658,8 +662,8 @@ impl std::fmt::Display for TrackWarning {
                 "{source}: the innovations are persistently inconsistent: mean NIS {nis:.2} \
                  per degree of freedom (1 expected; summary mean_nis_per_dof): the TOF model \
                  does not fit the readings: the air temperature (temperature_c), the \
-                 microphone positions or tof_std_s of {mics} are off, or --qa-m2-per-s3 is too \
-                 small for the motion; a reference sender (--reference) estimates the sound \
+                 microphone positions or tof_std_s of {mics} are off, or TrackingOptions::qa_m2_per_s3 \
+                 is too small for the motion; a reference sender (REF.toml) estimates the sound \
                  speed"
             ),
             Self::ReferenceGated {
@@ -670,7 +674,7 @@ impl std::fmt::Display for TrackWarning {
                 f,
                 "{source}: {readings} reference readings were rejected by the gate (summary \
                  reference_gated_readings): they disagree with the reference sender's known \
-                 position by more than --gate-sigma standard deviations (missed echoes, \
+                 position by more than TrackingOptions::gate_sigma standard deviations (missed echoes, \
                  carrier slips; many: the position in {references_file} or a microphone's is \
                  off)"
             ),
@@ -754,7 +758,7 @@ impl std::fmt::Display for TrackWarning {
                 input,
             } => write!(
                 f,
-                "--compensate had nothing to work with: no reference sender of {file} appeared \
+                "TrackingOptions::compensate had nothing to work with: no reference sender of {file} appeared \
                  in {input}, so the readings were neither compensated nor the atmosphere \
                  updated"
             ),

@@ -115,14 +115,13 @@ fn a_stated_noise_7x_too_large_is_warned_about_with_its_factor() {
     let w = r.warnings[0].to_string();
     assert!(
         w.starts_with(&format!(
-            "cal.csv: --tof-std-s = 1.4e-7 s is about {factor:.1}x too large"
+            "cal.csv: MicCalibrationOptions::tof_std_s = 1.4e-7 s is about {factor:.1}x too large"
         )),
         "{w}"
     );
-    assert!(
-        r.to_string()
-            .contains("# WARNING (--tof-std-s): cal.csv: --tof-std-s")
-    );
+    assert!(r.to_string().contains(
+        "# WARNING (MicCalibrationOptions::tof_std_s): cal.csv: MicCalibrationOptions::tof_std_s"
+    ));
 }
 
 #[test]
@@ -161,7 +160,7 @@ fn a_gross_outlier_is_named_by_its_row_and_not_taken_for_the_noise_level() {
     assert!(
         text.contains("the worst row is line 6 (microphone M2")
             && text.contains("(consistent, p-value")
-            && text.ends_with("to drop it: --exclude-line 6"),
+            && text.ends_with("to drop it: MicCalibrationOptions::exclude_lines += 6"),
         "{text}"
     );
     let options = MicCalibrationOptions {

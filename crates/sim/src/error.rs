@@ -72,7 +72,7 @@ pub enum SimError {
         source: ultrapose_kinematics::KinematicsError,
     },
     /// No preset of that name.
-    #[error("unknown preset {name:?}; run `ultrapose simulate --list` (known: {known})")]
+    #[error("unknown preset {name:?}; see `ultrapose_sim::preset_list` (known: {known})")]
     UnknownPreset {
         /// The name asked for.
         name: String,

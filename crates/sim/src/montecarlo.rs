@@ -40,7 +40,7 @@ impl Shard {
     /// # Errors
     /// A message naming the accepted form.
     pub fn parse(text: &str) -> std::result::Result<Self, String> {
-        let bad = || format!("--shard takes I/N with 1 <= I <= N (e.g. 3/8), got {text:?}");
+        let bad = || format!("Shard::parse takes I/N with 1 <= I <= N (e.g. 3/8), got {text:?}");
         let (i, n) = text.split_once('/').ok_or_else(bad)?;
         let (i, n): (u64, u64) = (
             i.trim().parse().map_err(|_| bad())?,
@@ -279,8 +279,8 @@ impl MonteCarloResult {
         }
         let Some(stored) = file.content_hash else {
             return Err(bad(
-                "no content_hash: not written by `montecarlo --out` of this version; run the \
-                 shard again"
+                "no content_hash: not written by MonteCarloResult::to_file_json of this version; \
+                 run the shard again"
                     .into(),
             ));
         };

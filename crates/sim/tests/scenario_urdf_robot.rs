@@ -34,8 +34,8 @@ fn a_urdf_robot_is_refused_at_its_key_with_what_takes_it() {
         assert!(e.contains("r.toml:3:8: robot.file: "), "{file}: {e}");
         assert!(
             e.contains("models the PUMA 600 positioning arm only")
-                && e.contains("track --joints --robot")
-                && e.contains("calibrate-robot solve"),
+                && e.contains("a tracking run's joints log")
+                && e.contains("the robot calibration's solve"),
             "{file}: {e}"
         );
     }

@@ -330,7 +330,7 @@ impl Sweep {
                         Some(name.span()),
                         "preset",
                         format!(
-                            "unknown preset {:?} (see `ultrapose simulate --list`){hint}",
+                            "unknown preset {:?} (see `ultrapose_sim::preset_list`){hint}",
                             name.get_ref()
                         ),
                     ));

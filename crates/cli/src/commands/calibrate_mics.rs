@@ -11,6 +11,7 @@ use ultrapose_installation::mic_calibration::{
 };
 
 use crate::files::{check_not_an_input, open_csv, report_written, write_atomically};
+use crate::flag_names::flagged;
 use crate::output::print_json;
 
 /// Arguments of `ultrapose calibrate-mics`.
@@ -149,12 +150,12 @@ pub fn run(args: CalibrateMicsArgs) -> Result<()> {
     // file, the line, the column and the character, and the accepted range.
     let report = calibrate_from(open_csv(path)?, &path.display().to_string(), &options)?;
     for w in &report.warnings {
-        errln!("warning: {w}");
+        errln!("warning: {}", flagged(w));
     }
     if args.json {
         return print_json(&report);
     }
-    let text = report.to_string();
+    let text = flagged(&report);
     match &args.out {
         Some(p) => {
             write_atomically(p, text.as_bytes())

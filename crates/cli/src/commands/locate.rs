@@ -12,6 +12,7 @@ use ultrapose_installation::fixes::{FixDiagnosis, FixOptions, StaticFixes, TofRo
 
 use crate::files::{check_not_an_input, open_csv, report_written};
 use crate::files::{parse_position, read_mics};
+use crate::flag_names::flagged;
 /// Re-exported for the robot-calibration and noise commands that still name them here; their
 /// home is [`crate::files`].
 use crate::output::{MAX_REPEATED_WARNINGS, RepeatedWarnings};
@@ -141,7 +142,7 @@ pub fn run(args: LocateArgs) -> Result<()> {
             _ => failed_warnings.show(),
         };
         if shown {
-            errln!("{tof_name}:{}: {}", fix.line, fix.diagnosis);
+            errln!("{tof_name}:{}: {}", fix.line, flagged(&fix.diagnosis));
         }
         let mut row = vec![format!("{}", fix.time_s)];
         match fix.position() {
@@ -190,9 +191,9 @@ pub fn run(args: LocateArgs) -> Result<()> {
     }
     for w in summary.warnings() {
         if w.is_warning() {
-            errln!("warning: {w}");
+            errln!("warning: {}", flagged(&w));
         } else {
-            errln!("{w}");
+            errln!("{}", flagged(&w));
         }
     }
     let mut deferred = out

@@ -82,7 +82,7 @@ struct RunArgs {
     #[arg(long)]
     seed: Option<u64>,
     /// Run only slice I of N of the runs (1-based), e.g. 3/8; write it with --out and merge later.
-    #[arg(long, value_parser = Shard::parse)]
+    #[arg(long, value_parser = crate::flag_names::parse_shard)]
     shard: Option<Shard>,
     /// Write the result file (per-run metrics and the sweep's identity) here.
     #[arg(long)]

@@ -20,7 +20,7 @@ use ultrapose_turbulence::identify::{CARRIER_PERIOD_S, OutlierPolicy};
 use ultrapose_turbulence::space::{KernelShape, Ray, SpaceKernel};
 
 use crate::files::{open_csv, parse_position, read_setup_file};
-use crate::flag_names::{spelled, with_flags};
+use crate::flag_names::{flagged, spelled, with_flags};
 use crate::output::{parse_vector, print_json};
 use crate::output_file::{check_not_an_input, write_atomically};
 
@@ -355,7 +355,7 @@ fn run_fit(args: FitArgs) -> Result<()> {
     drop(spinner);
     let report = fitted.map_err(|e| spelled(e, &FLAGS))?;
     for w in &report.warnings {
-        errln!("warning: {w}");
+        errln!("warning: {}", flagged(w));
     }
     for n in report.notes() {
         errln!("note: {}", with_flags(n.to_string(), &FLAGS));

@@ -63,7 +63,7 @@ struct RunArgs {
     #[arg(long)]
     out: Option<PathBuf>,
     /// Run only slice I of N of the sweep's runs (1-based), e.g. 3/8; merge later.
-    #[arg(long, value_parser = Shard::parse)]
+    #[arg(long, value_parser = crate::flag_names::parse_shard)]
     shard: Option<Shard>,
     /// Worker threads (default: all cores).
     #[arg(long)]

@@ -230,8 +230,8 @@ impl std::fmt::Display for NoFixes {
                 needs_initial_guess,
             } => {
                 let hint = if *needs_initial_guess {
-                    "; with 3 microphones (or coplanar ones) give --initial-guess-m X,Y,Z to \
-                     choose between the two mirror solutions"
+                    "; with 3 microphones (or coplanar ones) give FixOptions::initial_guess_m (a \
+                     point on the sender's side) to choose between the two mirror solutions"
                 } else {
                     ""
                 };
@@ -291,7 +291,7 @@ impl std::fmt::Display for FixWarning {
             ),
             Self::OutliersDropped { dropped, fixes } => write!(
                 f,
-                "{dropped} of {fixes} fixes dropped their likely outlier (--drop-outlier; status \
+                "{dropped} of {fixes} fixes dropped their likely outlier (FixOptions::drop_outlier; status \
                  `outlier_dropped`, worst_microphone names the dropped reading)"
             ),
             Self::Uncertainty(c) => c.fmt(f),

@@ -432,7 +432,7 @@ pub fn calibrate_microphones(
     // MICS.toml's tof_std_s is the noise of one raw reading (what locate and track weight
     // each reading with), not tof_std_s here, the noise of one averaged calibration TOF.
     let (reading, reading_source, note) = match options.reading_noise {
-        ReadingNoise::Given(s) => (s, "given", "given by --reading-tof-std-s".to_string()),
+        ReadingNoise::Given(s) => (s, "given", "given by ReadingNoise::Given".to_string()),
         ReadingNoise::PerAverage(n) => {
             if cal.degrees_of_freedom == 0 {
                 return Err(InstallationError::NoDegreesOfFreedomForReadingNoise {
@@ -450,7 +450,7 @@ pub fn calibrate_microphones(
             }
             let mut note = format!(
                 "estimated from the calibration residuals: one averaged TOF {averaged:.3e} s \
-                 (sqrt(chi-square / degrees of freedom) * --tof-std-s) times sqrt({n}) readings \
+                 (sqrt(chi-square / degrees of freedom) * MicCalibrationOptions::tof_std_s) times sqrt({n}) readings \
                  per average"
             );
             if inconsistent.is_some() {
@@ -468,8 +468,8 @@ pub fn calibrate_microphones(
         ReadingNoise::Default => (
             DEFAULT_TOF_STD_S,
             "default",
-            "MICS.toml's default, not measured (give --reading-tof-std-s, or \
-             --readings-per-average to estimate it)"
+            "MICS.toml's default, not measured (give ReadingNoise::Given, or \
+             ReadingNoise::PerAverage to estimate it)"
                 .to_string(),
         ),
     };

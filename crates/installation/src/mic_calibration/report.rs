@@ -101,7 +101,7 @@ impl MicCalibrationWarning {
         match self {
             Self::Gradient { .. } => Some("gradient"),
             Self::Inconsistent { .. } => Some("status inconsistent"),
-            Self::StatedNoise { .. } => Some("--tof-std-s"),
+            Self::StatedNoise { .. } => Some("MicCalibrationOptions::tof_std_s"),
             _ => None,
         }
     }
@@ -115,9 +115,9 @@ impl std::fmt::Display for MicCalibrationWarning {
                 "{source_name}: the data show a vertical sound-speed gradient that MICS.toml's \
                  constant speed leaves out: n_grad = {:.3e} +- {:.1e} s/m^2 (chi-square {:.1} \
                  lower with it, p-value {:.1e} < {P_VALUE_THRESHOLD:e}); the microphone \
-                 positions are biased by it. Rerun with --estimate-gradient (and \
-                 --gradient-reference-m at the reference sender) to write the [inverse_speed] \
-                 table",
+                 positions are biased by it. Rerun with MicCalibrationOptions::estimate_gradient \
+                 (and MicCalibrationOptions::gradient_reference_m at the reference sender) to \
+                 write the [inverse_speed] table",
                 check.n_grad_s_per_m2,
                 check.n_grad_std_s_per_m2,
                 check.chi_square_drop,
@@ -142,7 +142,8 @@ impl std::fmt::Display for MicCalibrationWarning {
             } => {
                 write!(
                     f,
-                    "{source_name}: the calibration is inconsistent with --tof-std-s: chi-square \
+                    "{source_name}: the calibration is inconsistent with \
+                     MicCalibrationOptions::tof_std_s: chi-square \
                      {:.4e} on {} degrees of freedom (reduced {:.3e}, p-value {:.1e} < \
                      {P_VALUE_THRESHOLD:e}); the +- values assume the stated TOF noise and \
                      understate the uncertainty",
@@ -170,7 +171,7 @@ impl std::fmt::Display for MicCalibrationWarning {
                         write!(
                             f,
                             "; without it the chi-square is {c:.4} on {d} ({verdict}, p-value \
-                             {p:.1e}); to drop it: --exclude-line {}",
+                             {p:.1e}); to drop it: MicCalibrationOptions::exclude_lines += {}",
                             w.line
                         )?;
                     }
@@ -184,7 +185,7 @@ impl std::fmt::Display for MicCalibrationWarning {
                 f,
                 "{source_name}: tof_std_s = {tof_std_s:.3e} s is estimated from an inconsistent \
                  calibration (its outlier inflates it); drop the outlier or give \
-                 --reading-tof-std-s"
+                 ReadingNoise::Given"
             ),
             Self::StatedNoise {
                 source_name,
@@ -209,8 +210,8 @@ impl std::fmt::Display for MicCalibrationWarning {
                 };
                 write!(
                     f,
-                    "{source_name}: --tof-std-s = {} s is about {factor:.1}x too {which} for the \
-                     residuals (reduced chi-square {reduced_chi_square:.3e} on \
+                    "{source_name}: MicCalibrationOptions::tof_std_s = {} s is about {factor:.1}x too \
+                     {which} for the residuals (reduced chi-square {reduced_chi_square:.3e} on \
                      {degrees_of_freedom} degrees of freedom; 1 expected, beyond 1/9 or 9 the \
                      stated noise of an averaged TOF is more than 3x off): {cause}; an averaged \
                      TOF's noise is about {:.2e} s",
@@ -391,7 +392,7 @@ impl std::fmt::Display for MicCalibrationReport {
             f,
             "# tof_std_s = {} s: the standard deviation of ONE raw TOF reading, as `locate` and\n\
              # `track` use it; {}.\n\
-             # The fit assumed --tof-std-s = {} s for one averaged TOF of the calibration data.\n",
+             # The fit assumed MicCalibrationOptions::tof_std_s = {} s for one averaged TOF of the calibration data.\n",
             toml_number(self.tof_std_s),
             self.tof_std_s_note,
             toml_number(self.calibration_tof_std_s)
@@ -406,7 +407,7 @@ impl std::fmt::Display for MicCalibrationReport {
             )?;
         }
         labelled(f, "status inconsistent")?;
-        labelled(f, "--tof-std-s")?;
+        labelled(f, "MicCalibrationOptions::tof_std_s")?;
         for (i, n) in self.names.iter().enumerate() {
             let s = self.position_std_m(i);
             writeln!(

@@ -572,7 +572,7 @@ impl<'a> TrackingRun<'a> {
             self.tracker
                 .push_reference(0, t, &self.reference_tof)
                 .map_err(|error| InstallationError::Refused {
-                    place: "--reference-input".into(),
+                    place: "the reference recording".into(),
                     error,
                 })?;
         }
@@ -1056,7 +1056,7 @@ impl<'a> TrackingRun<'a> {
         };
         let file = &self.references_file;
         let input = match &self.reference_source {
-            Some(r) => format!("--reference-input {}", r.source_name()),
+            Some(r) => format!("the reference recording {}", r.source_name()),
             None => self.source.source_name().to_string(),
         };
         let seen = self.source.senders();

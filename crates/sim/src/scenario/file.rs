@@ -74,7 +74,7 @@ impl Scenario {
                         return Err(ctx.err(
                             Some(file.span()),
                             "robot.file",
-                            "the closed-loop simulation models the PUMA 600 positioning arm only (its closed-form inverse kinematics in four configurations, the joint loop and U1 of its three joints, the rigid-body plant of the PUMA 560), so this takes a kind = \"puma600\" robot file or model = \"puma600\"; a URDF or DH robot works with `ultrapose kinematics`, `calibrate-robot solve` and `track --joints --robot`",
+                            "the closed-loop simulation models the PUMA 600 positioning arm only (its closed-form inverse kinematics in four configurations, the joint loop and U1 of its three joints, the rigid-body plant of the PUMA 560), so this takes a kind = \"puma600\" robot file or model = \"puma600\"; a URDF or DH robot works with the kinematics, the robot calibration's solve and a tracking run's joints log",
                         ));
                     }
                 }

@@ -25,6 +25,7 @@ use ultrapose_installation::{Installation, RoomNoise, TrackWarning};
 use ultrapose_mcap::TrackLog;
 
 use crate::files::{read_mics, read_robot_nominal};
+use crate::flag_names::flagged;
 use crate::mcap_output::Outputs;
 use crate::output::parse_vector;
 use crate::output_file::{LineSink, check_not_an_input};
@@ -293,9 +294,9 @@ fn report(
             let _ = l.warning(&w);
         }
         if matches!(w, TrackWarning::JointsInconsistent { .. }) {
-            joints_warnings.warn(format_args!("{w}"));
+            joints_warnings.warn(format_args!("{}", flagged(&w)));
         } else {
-            errln!("warning: {w}");
+            errln!("warning: {}", flagged(&w));
         }
     }
 }
@@ -305,9 +306,10 @@ fn report(
 fn print_summary(summary: &ultrapose_installation::TrackSummary, json: bool) -> Result<()> {
     use std::io::IsTerminal;
     if json || !std::io::stderr().is_terminal() {
+        // Its warnings are the library's texts: spelled with the flags, as printed above.
         errln!(
             "{}",
-            serde_json::json!({ "summary": serde_json::to_value(summary)? })
+            flagged(&serde_json::json!({ "summary": serde_json::to_value(summary)? }))
         );
     } else {
         errln!("summary: {summary} (--json for all the counts)");
