@@ -47,7 +47,6 @@ const ALLOWED: &[(&str, &str)] = &[
     ("report/src/html.rs", "report pages"),
     ("report/src/experiments/complete_system.rs", "report pages"),
     ("report/src/run.rs", "report pages"),
-    ("report/src/readings.rs", "report pages"),
 ];
 
 /// The string literals of Rust source `text` (their raw text between the quotes), without
