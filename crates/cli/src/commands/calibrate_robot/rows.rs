@@ -65,7 +65,7 @@ pub struct RowsArgs {
     #[arg(long)]
     sender: Option<String>,
     /// The robot's joint log (CSV time_s,q1_rad,q2_rad,q3_rad; for a robot file one column
-    /// per joint, q<j>_m for a prismatic joint).
+    /// per joint, `q<j>_m` for a prismatic joint).
     #[arg(long, value_name = "JOINTS.csv")]
     joints: PathBuf,
     /// The robot: `puma600`, a URDF or a robot TOML file (as for `plan --robot`): its joint

@@ -38,7 +38,7 @@ pub(super) struct SimulateArgs {
     /// Kinematic errors of the simulated robot. PUMA 600: kp1, kp2 (Table 8.2), none, or six
     /// numbers p1..p6 in mm, mm, mm, deg, deg, deg. A robot file: none, one number per error
     /// parameter (in the order `plan --robot FILE --json` lists them), or NAME=VALUE pairs
-    /// (e.g. joints[1].x=0.2,joints[2].yaw=-0.02), lengths in mm and angles in deg, the
+    /// (e.g. `joints[1].x=0.2,joints[2].yaw=-0.02`), lengths in mm and angles in deg, the
     /// others 0 [default: kp1 for the PUMA 600, none for a robot file].
     #[arg(long, allow_hyphen_values = true)]
     errors: Option<String>,
