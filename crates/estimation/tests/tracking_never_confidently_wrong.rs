@@ -8,6 +8,9 @@
 //! Every input is generated here: four microphones as in a room, white TOF noise of 0.2 us
 //! (seeded), faults injected into the readings.
 
+mod common;
+
+use common::{flagged, nees, overconfident};
 use nalgebra::{Point3, Vector3};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -42,17 +45,6 @@ fn slow(t: f64) -> Point3<f64> {
 /// A kinematic error of a few millimetres (the nominal position less the sender's), m.
 fn kinematic_error() -> Vector3<f64> {
     Vector3::new(2e-3, -3e-3, 1.5e-3)
-}
-
-fn nees(o: &TrackOutput, truth: &Point3<f64>) -> f64 {
-    let e = o.position_m - truth;
-    o.error_covariance_m2
-        .try_inverse()
-        .map_or(f64::INFINITY, |pi| (e.transpose() * pi * e)[(0, 0)])
-}
-
-fn flagged(o: &TrackOutput) -> bool {
-    o.inconsistent_readings || o.unverified || o.inconsistent_start || o.degraded_observability
 }
 
 /// Runs `n` samples of the slow path (with nominal positions `kinematic_error()` off when
@@ -103,19 +95,6 @@ fn run_path(
     out
 }
 
-/// Tracked samples whose NEES is 25 or more without a flag: (time s, error m, NEES), the
-/// first five.
-fn overconfident(r: &[(TrackOutput, Point3<f64>)]) -> Vec<(f64, f64, f64)> {
-    r.iter()
-        .enumerate()
-        .filter(|(_, (o, y))| {
-            o.status != TrackStatus::Initializing && !flagged(o) && nees(o, y) >= 25.0
-        })
-        .map(|(k, (o, y))| (TS * k as f64, (o.position_m - y).norm(), nees(o, y)))
-        .take(5)
-        .collect()
-}
-
 fn max_error(r: &[(TrackOutput, Point3<f64>)]) -> f64 {
     r.iter()
         .filter(|(o, _)| o.status != TrackStatus::Initializing)
@@ -153,7 +132,11 @@ fn the_nominal_position_tells_which_reading_lies_at_the_first_fix() {
     let r = run(300, false, |_, i, t| {
         Some(if i == 1 { t + 370e-6 } else { t })
     });
-    assert!(overconfident(&r).is_empty(), "{:?}", overconfident(&r));
+    assert!(
+        overconfident(&r, TS).is_empty(),
+        "{:?}",
+        overconfident(&r, TS)
+    );
     assert!(
         r.iter()
             .all(|(o, _)| o.status == TrackStatus::Initializing || flagged(o))
@@ -195,9 +178,9 @@ fn an_echo_while_others_are_blocked_is_not_trusted() {
             }
         });
         assert!(
-            overconfident(&r).is_empty(),
+            overconfident(&r, TS).is_empty(),
             "joints {joints}: {:?}",
-            overconfident(&r)
+            overconfident(&r, TS)
         );
         let after: Vec<_> = r[225..].to_vec();
         assert!(
