@@ -126,6 +126,9 @@ pub struct UltrasoundEstimator {
     status: AtmosphereStatus,
     /// Bit `i`: channel `i` had a finite reading at the last sample.
     present_mask: u64,
+    /// The last [`Self::present_mask`] with three or more channels (0: none yet): the slow
+    /// errors of [`Self::error_covariance_m2`] are those of its fix while fewer are present.
+    last_fix_mask: u64,
 }
 
 impl UltrasoundEstimator {
@@ -201,6 +204,7 @@ impl UltrasoundEstimator {
             next_tick: 0,
             status: AtmosphereStatus::default(),
             present_mask: 0,
+            last_fix_mask: 0,
         })
     }
 
@@ -376,6 +380,9 @@ impl UltrasoundEstimator {
             .take(64)
             .filter(|(_, v)| v.is_some_and(f64::is_finite))
             .fold(0, |m, (i, _)| m | (1 << i));
+        if self.present_mask.count_ones() >= 3 {
+            self.last_fix_mask = self.present_mask;
+        }
         self.status = AtmosphereStatus {
             change: if self.reference_due(input.tick) {
                 s0.last_change()
@@ -414,7 +421,11 @@ impl UltrasoundEstimator {
     ///   `P_atm` the first reference filter's covariance of them (large after a change of the
     ///   air, [`Self::atmosphere_status`]).
     ///
-    /// With fewer than three readings (no static fix): `P_ekf` alone. Allocates nothing;
+    /// With fewer than three readings (no static fix) the slow errors are those of the
+    /// channels of the last sample with three or more, at the present position (they are
+    /// correlated over seconds and the filter's prediction carries them; before, `P_ekf`
+    /// alone: with two microphones of three the NEES reached 53 on the thesis's layout,
+    /// crates/sim/tests/scenario_sensor.rs). Allocates nothing;
     /// evaluates (6.10) for each pair of rays (meant for analysis, not every sample of a
     /// hard real-time loop).
     pub fn error_covariance_m2(&self) -> Matrix3<f64> {
@@ -427,7 +438,12 @@ impl UltrasoundEstimator {
             return p_ekf;
         };
         let p_atm = self.refs[0].atmosphere_covariance(&self.ref_states[0]);
-        p_ekf + self.slow_position_covariance_m2(&y, self.present_mask, &p_atm, true)
+        let channels = if self.present_mask.count_ones() >= 3 {
+            self.present_mask
+        } else {
+            self.last_fix_mask
+        };
+        p_ekf + self.slow_position_covariance_m2(&y, channels, &p_atm, true)
     }
 
     /// The position error covariance (m^2) that the atmosphere's uncertainty in excess of
