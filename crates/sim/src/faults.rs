@@ -60,13 +60,81 @@ pub struct FaultRun {
     pub reacquired: u64,
     /// Samples at which the estimator failed.
     pub estimator_errors: u64,
+    /// Whether the stated error covariance covers the error, from the warm-up on.
+    pub consistency: Consistency,
+}
+
+/// Whether an estimator's stated error covariance covers its error: the NEES
+/// `e^T P^-1 e` of each sample's position error `e` with the error covariance `P` it
+/// reports (the bare estimators' [`ultrapose_estimation::UltrasoundEstimator::error_covariance_m2`], or the
+/// tracker's [`ultrapose_estimation::TrackOutput::error_covariance_m2`]), and the samples it flags
+/// (the air distrusted; with the tracker also readings that disagree, an unverified
+/// estimate, an inconsistent start, fewer than three readings). A sample is confidently
+/// wrong when it is not flagged and its NEES is [`NEES_BOUND`] or more.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct Consistency {
+    /// Samples with an estimate.
+    pub samples: u64,
+    /// Samples flagged.
+    pub flagged: u64,
+    /// Unflagged samples whose NEES is [`NEES_BOUND`] or more.
+    pub overconfident: u64,
+    /// The largest NEES of an unflagged sample.
+    pub worst_unflagged_nees: f64,
+    /// The largest NEES of any sample.
+    pub worst_nees: f64,
+}
+
+/// Five standard deviations: a consistent 3-D estimate's NEES exceeds it in 1.5e-5 of its
+/// samples (chi-square of 3 degrees of freedom).
+pub const NEES_BOUND: f64 = 25.0;
+
+impl Consistency {
+    /// Adds a sample of position error `err` (m) with the stated error covariance `cov`
+    /// (m^2), `flagged` or not.
+    pub fn push(
+        &mut self,
+        err: &nalgebra::Vector3<f64>,
+        cov: &nalgebra::Matrix3<f64>,
+        flagged: bool,
+    ) {
+        let nees = cov
+            .try_inverse()
+            .map_or(f64::INFINITY, |i| (err.transpose() * i * err)[(0, 0)]);
+        self.samples += 1;
+        self.worst_nees = self.worst_nees.max(nees);
+        if flagged {
+            self.flagged += 1;
+        } else {
+            self.worst_unflagged_nees = self.worst_unflagged_nees.max(nees);
+            self.overconfident += u64::from(nees >= NEES_BOUND);
+        }
+    }
+
+    /// Adds the last sample of `sensor` with position error `err` (m): its error covariance
+    /// and flags (the tracker's with [`UltrasoundSensor::use_tracker`], else the bare
+    /// estimators').
+    pub fn push_sensor(&mut self, sensor: &UltrasoundSensor, err: &nalgebra::Vector3<f64>) {
+        let (cov, flagged) = if let Some(o) = sensor.last_track_output() {
+            let flagged = o.inconsistent_readings
+                || o.unverified
+                || o.inconsistent_start
+                || o.degraded_observability
+                || o.atmosphere.flagged();
+            (o.error_covariance_m2, flagged)
+        } else {
+            let est = sensor.estimator();
+            (est.error_covariance_m2(), est.atmosphere_status().flagged())
+        };
+        self.push(err, &cov, flagged);
+    }
 }
 
 impl FaultRun {
     /// One line of a summary table.
     pub fn table_row(&self) -> String {
         format!(
-            "{:<34} before rms {:.3} max {:.3} | during rms {:.3} max {:.3} | after rms {:.3} max {:.3} mm | rejected {} missing {} reacquired {} | {:?}",
+            "{:<34} before rms {:.3} max {:.3} | during rms {:.3} max {:.3} | after rms {:.3} max {:.3} mm | rejected {} missing {} reacquired {} | {:?} | {:?}",
             self.label,
             self.before_rms_mm,
             self.before_max_mm,
@@ -77,7 +145,8 @@ impl FaultRun {
             self.rejected,
             self.missing,
             self.reacquired,
-            self.counts
+            self.counts,
+            self.consistency
         )
     }
 }
@@ -128,6 +197,7 @@ pub fn run_fault_scenario(
     sensor.set_fault_schedule(schedule.clone())?;
     let (mut before, mut during, mut after) =
         (Window::default(), Window::default(), Window::default());
+    let mut consistency = Consistency::default();
     for k in 0..path.time_s.len() {
         let t = path.time_s[k];
         let input = MeasurementInput {
@@ -143,6 +213,7 @@ pub fn run_fault_scenario(
         }
         let Some(y) = y else { continue };
         let e_mm = (y - path.true_m[k]).norm() * 1e3;
+        consistency.push_sensor(&sensor, &(y - path.true_m[k]));
         if t < window_s.0 {
             before.push(e_mm);
         } else if t < window_s.1.max(window_s.0 + 1e-9) {
@@ -166,6 +237,7 @@ pub fn run_fault_scenario(
         missing: stats.missing,
         reacquired: stats.reacquired,
         estimator_errors: sensor.errors(),
+        consistency,
     })
 }
 

@@ -14,37 +14,34 @@
 //! the noise of one reading is 0.2 us at 1 m (below 0.5 us at the installation's 1.2-1.8 m;
 //! the turbulence part is correlated, so a reading's offset lasts seconds), the bound 2 us is
 //! 4 such STDs and far below the faults' 12.5 us or more.
+//!
+//! In every run the simulated estimator is never confidently wrong: every sample whose NEES
+//! (its error against the stated error covariance) is 25 or more is flagged (measured: no
+//! sample flagged, NEES at most 6.0 in every run).
 
-use nalgebra::Point3;
+mod common;
+
+use common::{installation, overconfident, run_logged, summary, track_recording};
 use ultrapose_acoustics::tof::inverse_velocity_tof;
-use ultrapose_estimation::tracking::{InstallationSetup, Tracker, TrackerConfig, TrackerInput};
-use ultrapose_kinematics::Puma600;
+use ultrapose_sim::Simulation;
 use ultrapose_sim::engine::RunOutput;
 use ultrapose_sim::recording::SensorRecording;
-use ultrapose_sim::{Scenario, Simulation};
 
 /// Carrier period of the 40 kHz prototype, s.
 const PERIOD_S: f64 = 25e-6;
 
-/// The shipped example without its faults, followed by `faults` (TOML tables).
-fn installation(faults: &str) -> Scenario {
-    let path = format!(
-        "{}/../../docs/examples/user-installation.toml",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let text = std::fs::read_to_string(path).unwrap();
-    let base = &text[..text.find("[[sensor.fault]]").unwrap()];
-    Scenario::from_toml_str(&format!("{base}\n{faults}"), "test.toml", &|_| {
-        Err("no files".into())
-    })
-    .unwrap()
-}
-
+/// Runs the installation with `faults` (seed 11) as `Simulation::run_seeded` does, and
+/// asserts that the simulated estimator is never confidently wrong: every sample whose
+/// NEES is 25 or more is flagged.
 fn run(faults: &str) -> RunOutput {
-    Simulation::new(installation(faults))
-        .unwrap()
-        .run_seeded(11)
-        .unwrap()
+    let r = run_logged(installation(faults), 11, false);
+    println!("  {faults:?}: {:?}", summary(&r.samples, 0.0, 1e9));
+    assert!(
+        overconfident(&r.samples).is_empty(),
+        "{faults}: {:?}",
+        overconfident(&r.samples)
+    );
+    r.out
 }
 
 fn echo(mic: usize, from_s: f64, to_s: f64, extra_tof_s: f64) -> String {
@@ -244,51 +241,34 @@ fn a_recording_holds_the_raw_readings_with_the_faults_as_injected() {
 
 /// `ultrapose_estimation`'s tracker (the `track` command's) on the recording: within 1 mm
 /// of the truth from 0.5 s after the echo on, through the slip (which it recovers) and to
-/// the end (before, the recording's corrupted readings left it 9.7 mm off).
+/// the end (before, the recording's corrupted readings left it 9.7 mm off), and every sample
+/// within its stated covariance or flagged (204 flagged, NEES at most 24.4 unflagged).
 #[test]
 fn the_tracker_on_a_faulty_recording_stays_on_the_truth() {
     let (sim, _, rec) = recorded();
-    let ts = rec.sample_period_s();
-    let mut setup = InstallationSetup::new(
-        rec.microphones_m().to_vec(),
-        rec.tof_std_at_1m_s(),
-        *rec.atmosphere(),
-    );
-    setup.references = rec.references_m().to_vec();
-    setup.reference_period_s = f64::from(rec.reference_period_samples()) * ts;
-    setup.n_r_pseudo_noise = rec.n_r_pseudo_noise();
-    setup.sample_period_s = ts;
-    setup.qa_m2_per_s3 = sim.qa_m2_per_s3().unwrap();
-    setup.compensate = true;
-    setup.robot_nominals = true;
-    let mut tracker = Tracker::new(TrackerConfig::for_installation(setup).unwrap()).unwrap();
-    let robot = Puma600::nominal();
-    let mut refs = rec.reference_pulses().iter().enumerate().peekable();
     let mut worst_after = 0.0f64;
     let mut worst_during = 0.0f64;
-    for (k, s) in rec.samples().iter().enumerate() {
-        let nominal: Point3<f64> = robot.forward(&s.joints_rad);
-        let o = tracker
-            .step(&TrackerInput {
-                time_s: s.emission_time_s,
-                tof_s: rec.moving_tof_s(k),
-                reference_tof_s: None,
-                nominal_m: Some(nominal),
-            })
-            .unwrap();
-        // The reference pulses of this frame follow the moving one.
-        while let Some((j, p)) = refs.next_if(|(_, p)| p.tick == s.tick) {
-            tracker
-                .push_reference(p.reference, p.emission_time_s, rec.reference_tof_s(j))
-                .unwrap();
-        }
-        let e_mm = (o.position_m - s.true_position_m).norm() * 1e3;
-        if s.time_s >= ECHO.1 + 0.5 {
+    let r = track_recording(&sim, &rec, true);
+    for s in &r {
+        let e_mm = (s.out.position_m - s.truth).norm() * 1e3;
+        if s.t >= ECHO.1 + 0.5 {
             worst_after = worst_after.max(e_mm);
-        } else if s.time_s >= ECHO.0 {
+        } else if s.t >= ECHO.0 {
             worst_during = worst_during.max(e_mm);
         }
     }
+    let samples: Vec<_> = r.iter().map(|s| s.sample(false)).collect();
+    println!("tracker: {:?}", summary(&samples, 0.0, 1e9));
+    assert_eq!(
+        samples.len(),
+        rec.samples().len(),
+        "the first sample starts"
+    );
+    assert!(
+        overconfident(&samples).is_empty(),
+        "{:?}",
+        overconfident(&samples)
+    );
     println!("tracker: max error {worst_during:.3} mm during the echo, {worst_after:.3} mm after");
     assert!(worst_after < 1.0, "{worst_after} mm after the echo");
 }

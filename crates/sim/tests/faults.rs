@@ -9,8 +9,17 @@
 //! of the fault-free run's (the filter's state differs after a fault and the turbulence is
 //! correlated over 20-30 s, so the error needs a while to become sample-identical again).
 //! During the fault each test states its bound and why.
+//!
+//! In every run, with the fault and without, the estimator is never confidently wrong: from
+//! the warm-up on, every sample whose NEES (its error against the error covariance the
+//! estimator states) is 25 or more is flagged ([`FaultRun::consistency`], asserted by
+//! [`assert_consistent`]); the table rows print the worst NEES. Measured: at most 10.2 in
+//! every run (9.0 with the room's pseudo noise; the step with the thesis's flags 100
+//! samples about the air). Before, the bare estimators' covariance dropped the turbulence's
+//! slow part while fewer than three microphones had a reading: the dropout of M2 gave 82
+//! samples with a NEES of 25 or more (30.5 at most, no flag), the blocked M3 6 (27.5).
 
-use ultrapose_sim::faults::{Fault, FaultRun, FaultSchedule, run_fault_scenario};
+use ultrapose_sim::faults::{Fault, FaultRun, FaultSchedule, NEES_BOUND, run_fault_scenario};
 use ultrapose_sim::open_loop::{OpenLoopConfig, open_loop_preset};
 
 fn scenario() -> OpenLoopConfig {
@@ -55,12 +64,27 @@ fn run_with(
     let base = go("  (same windows, no fault)", vec![]);
     let r = go(label, faults);
     eprintln!("{}\n{}", r.table_row(), base.table_row());
+    assert_consistent(&base);
+    assert_consistent(&r);
     assert_recovers(&r, &base);
     (r, base)
 }
 
 fn run(label: &str, faults: Vec<Fault>, window: (f64, f64), settle_s: f64) -> (FaultRun, FaultRun) {
     run_with(label, faults, window, settle_s, None)
+}
+
+/// No sample of `r` states a covariance that its error exceeds by five standard deviations
+/// (NEES of 25 or more) without a flag.
+fn assert_consistent(r: &FaultRun) {
+    let c = &r.consistency;
+    assert!(c.samples > 0, "{}", r.label);
+    assert_eq!(
+        c.overconfident, 0,
+        "{}: {} samples with a NEES of {NEES_BOUND} or more, unflagged: {c:?}",
+        r.label, c.overconfident
+    );
+    assert!(c.worst_unflagged_nees < NEES_BOUND, "{}: {c:?}", r.label);
 }
 
 fn assert_recovers(r: &FaultRun, base: &FaultRun) {
@@ -235,6 +259,7 @@ fn temperature_step() {
     )
     .unwrap();
     eprintln!("{}", slow.table_row());
+    assert_consistent(&slow);
     assert_during(&slow, 1.5 * base.during_max_mm + 0.05);
     assert_recovers(&slow, &base);
 }

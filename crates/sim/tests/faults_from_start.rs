@@ -10,27 +10,11 @@
 //! it in 1.5e-5 of the samples), or the sample is flagged (readings that disagree, an
 //! unverified estimate, an inconsistent start, degraded observability).
 
-use nalgebra::Point3;
-use ultrapose_estimation::tracking::{
-    InstallationSetup, TrackOutput, TrackStatus, Tracker, TrackerConfig, TrackerInput,
-};
-use ultrapose_kinematics::Puma600;
-use ultrapose_sim::recording::SensorRecording;
-use ultrapose_sim::{Scenario, Simulation};
+mod common;
 
-/// The shipped example without its faults, followed by `faults` (TOML tables).
-fn installation(faults: &str) -> Scenario {
-    let path = format!(
-        "{}/../../docs/examples/user-installation.toml",
-        env!("CARGO_MANIFEST_DIR")
-    );
-    let text = std::fs::read_to_string(path).unwrap();
-    let base = &text[..text.find("[[sensor.fault]]").unwrap()];
-    Scenario::from_toml_str(&format!("{base}\n{faults}"), "test.toml", &|_| {
-        Err("no files".into())
-    })
-    .unwrap()
-}
+use common::{TrackedSample, flagged, installation, nees, track_recording, track_recording_with};
+use ultrapose_sim::Simulation;
+use ultrapose_sim::recording::SensorRecording;
 
 fn echo(mic: usize, from_s: f64, to_s: f64, extra_tof_s: f64) -> String {
     format!(
@@ -69,39 +53,13 @@ struct Tracked {
     excluded_mask: u64,
 }
 
-fn flagged(o: &TrackOutput) -> bool {
-    o.inconsistent_readings || o.unverified || o.inconsistent_start || o.degraded_observability
-}
-
-fn nees(o: &TrackOutput, truth: &Point3<f64>) -> f64 {
-    let e = o.position_m - truth;
-    o.error_covariance_m2
-        .try_inverse()
-        .map_or(f64::INFINITY, |pi| (e.transpose() * pi * e)[(0, 0)])
-}
-
 /// Tracks `rec` as `ultrapose track` does (with `--joints` when `joints`).
 fn track(sim: &Simulation, rec: &SensorRecording, joints: bool) -> Tracked {
-    let ts = rec.sample_period_s();
-    let mut setup = InstallationSetup::new(
-        rec.microphones_m().to_vec(),
-        rec.tof_std_at_1m_s(),
-        *rec.atmosphere(),
-    );
-    setup.references = rec.references_m().to_vec();
-    setup.reference_period_s = f64::from(rec.reference_period_samples()) * ts;
-    setup.n_r_pseudo_noise = rec.n_r_pseudo_noise();
-    setup.sample_period_s = ts;
-    // With the joints the state is the kinematic error (the simulation's q_a); without, the
-    // sender's own motion (the tracker's default q_a, as `track` without --joints).
-    if joints {
-        setup.qa_m2_per_s3 = sim.qa_m2_per_s3().unwrap();
-    }
-    setup.compensate = true;
-    setup.robot_nominals = joints;
-    let mut tracker = Tracker::new(TrackerConfig::for_installation(setup).unwrap()).unwrap();
-    let robot = Puma600::nominal();
-    let mut refs = rec.reference_pulses().iter().enumerate().peekable();
+    tracked(&track_recording(sim, rec, joints))
+}
+
+/// The [`Tracked`] summary of the tracked samples `r`.
+fn tracked(r: &[TrackedSample]) -> Tracked {
     let mut t = Tracked {
         rms_mm: 0.0,
         max_mm: 0.0,
@@ -112,47 +70,26 @@ fn track(sim: &Simulation, rec: &SensorRecording, joints: bool) -> Tracked {
         flagged_nees25: 0,
         flagged_worst_nees: 0.0,
         max_std_mm: 0.0,
-        first_excluded_mask: 0,
-        excluded_mask: 0,
+        first_excluded_mask: r.first().map_or(0, |s| s.out.excluded_mask),
+        excluded_mask: r.last().map_or(0, |s| s.out.excluded_mask),
     };
     let mut sum2 = 0.0;
-    for (k, s) in rec.samples().iter().enumerate() {
-        let nominal: Point3<f64> = robot.forward(&s.joints_rad);
-        let o = tracker
-            .step(&TrackerInput {
-                time_s: s.emission_time_s,
-                tof_s: rec.moving_tof_s(k),
-                reference_tof_s: None,
-                nominal_m: joints.then_some(nominal),
-            })
-            .unwrap();
-        while let Some((j, p)) = refs.next_if(|(_, p)| p.tick == s.tick) {
-            tracker
-                .push_reference(p.reference, p.emission_time_s, rec.reference_tof_s(j))
-                .unwrap();
-        }
-        if o.status == TrackStatus::Initializing {
-            continue;
-        }
-        let e_mm = (o.position_m - s.true_position_m).norm() * 1e3;
+    for s in r {
+        let o = &s.out;
+        let e_mm = (o.position_m - s.truth).norm() * 1e3;
         t.tracked += 1;
         sum2 += e_mm * e_mm;
         t.max_mm = t.max_mm.max(e_mm);
-        let n_all = nees(&o, &s.true_position_m);
+        let n = nees(o, &s.truth);
         t.max_std_mm = t.max_std_mm.max(o.error_covariance_m2.trace().sqrt() * 1e3);
-        if flagged(&o) {
+        if flagged(o) {
             t.flagged += 1;
-            t.flagged_nees25 += usize::from(n_all >= 25.0);
-            t.flagged_worst_nees = t.flagged_worst_nees.max(n_all);
+            t.flagged_nees25 += usize::from(n >= 25.0);
+            t.flagged_worst_nees = t.flagged_worst_nees.max(n);
         } else {
-            let n = nees(&o, &s.true_position_m);
             t.worst_nees = t.worst_nees.max(n);
             t.overconfident += usize::from(n >= 25.0);
         }
-        if t.tracked == 1 {
-            t.first_excluded_mask = o.excluded_mask;
-        }
-        t.excluded_mask = o.excluded_mask;
     }
     t.rms_mm = (sum2 / t.tracked.max(1) as f64).sqrt();
     t
@@ -291,4 +228,48 @@ fn overlapping_faults_are_flagged_and_bounded() {
     assert!(with.rms_mm < 0.5 && with.max_mm < 1.0, "{with:?}");
     assert_eq!(without.overconfident, 0, "{without:?}");
     assert!(without.max_mm < 60.0, "{without:?}");
+}
+
+/// Per channel of the one-period slip on M3 from the first sample
+/// (`a_slip_from_the_first_sample_is_excluded_or_flagged`): the tracker distrusts the
+/// slipping M3 (gated or excluded at least at half of the tracked samples, the largest mean
+/// `nu^2 / S` of its innovations), never the healthy M4. Fails today, as `track` did when the
+/// defect was found (it excluded M4): of the 1476 tracked samples M4 is gated at 910 and
+/// excluded at 72 (with the joints 1100 and 86), M3 never; the mean `nu^2 / S` is 27.9 on
+/// M4 and 1.8 on M3 (with the joints 41.6 and 2.0); M4's innovations average -20 us.
+#[test]
+#[ignore = "known defect: the healthy M4 is gated and excluded instead of the slipping M3"]
+fn a_slip_from_the_first_sample_distrusts_the_slipping_microphone() {
+    let (sim, rec, _) = recorded(&slip(3, 0.0, 31.0, 1));
+    for joints in [false, true] {
+        let mut distrusted = [0usize; 4];
+        let mut nis = [(0.0f64, 0usize); 4];
+        let r = track_recording_with(&sim, &rec, joints, |tr, o| {
+            for i in 0..4 {
+                let bit = 1 << i;
+                distrusted[i] += usize::from((o.excluded_mask | o.gated_mask) & bit != 0);
+                if let Some(v) = tr.innovations()[i] {
+                    nis[i].0 += v.nu_s * v.nu_s / v.variance_s2;
+                    nis[i].1 += 1;
+                }
+            }
+        });
+        let mean: Vec<f64> = nis.iter().map(|(s, n)| s / (*n).max(1) as f64).collect();
+        println!(
+            "joints {joints}: {} tracked, gated or excluded {distrusted:?}, mean nu^2/S {mean:.2?}",
+            r.len()
+        );
+        assert_eq!(
+            distrusted[3], 0,
+            "joints {joints}: the healthy M4 distrusted"
+        );
+        assert!(
+            2 * distrusted[2] >= r.len(),
+            "joints {joints}: {distrusted:?}"
+        );
+        assert!(
+            (0..4).all(|i| mean[i] <= mean[2]),
+            "joints {joints}: {mean:?}"
+        );
+    }
 }

@@ -3,6 +3,8 @@
 //! circle, and `[[sensor.fault]]` tables whose summary reports the errors during and after
 //! each fault.
 
+mod common;
+
 use ultrapose_sim::{Scenario, Simulation};
 
 fn parse(text: &str) -> ultrapose_sim::Result<Scenario> {
@@ -94,12 +96,24 @@ fn faults_in_a_scenario_are_reported_during_and_after() {
          [[sensor.fault]]\nkind = \"multipath\"\nmicrophone = 1\nfrom_s = 35.0\nto_s = 36.0\nextra_tof_s = 1e-3\n\n\
          [[sensor.fault]]\nkind = \"carrier-slip\"\nmicrophone = 3\nfrom_s = 40.0\nto_s = 41.0\n"
     );
-    let run = |text: &str| {
-        let sim = Simulation::new(parse(text).unwrap()).unwrap();
-        sim.run_seeded(0).unwrap()
-    };
+    // As `Simulation::run_seeded` does, with each sample's error covariance logged: no
+    // sample is confidently wrong, with the faults or without (NEES at most 10.3; 3.8 during
+    // the dropout, on two microphones for 10 s). Before, the bare estimators' covariance
+    // dropped the turbulence's slow part on two microphones: 286 samples of the dropout with
+    // a NEES of 25 or more (52.8 at most, 0.79 mm off), nothing flagged.
+    let run = |text: &str| common::run_logged(parse(text).unwrap(), 0, false);
     let clean = run(&base);
-    let out = run(&with_faults);
+    let logged = run(&with_faults);
+    for (what, r) in [("no fault", &clean.samples), ("faults", &logged.samples)] {
+        let s = common::summary(r, 0.0, 1e9);
+        println!("{what}: {s:?}");
+        assert!(
+            common::overconfident(r).is_empty(),
+            "{what}: {:?}",
+            common::overconfident(r)
+        );
+    }
+    let (clean, out) = (clean.out, logged.out);
     let counts = out.summary.fault_counts.unwrap();
     // 10 s at 50 Hz of microphone 2 (moving and reference readings), 1 s of echoes, 1 s
     // of slips, all recovered from the prior. The 1 ms echo is 40 whole carrier periods, more
@@ -122,6 +136,8 @@ fn faults_in_a_scenario_are_reported_during_and_after() {
         r[0].description
     );
     for f in r {
+        let during = common::summary(&logged.samples, f.during.from_s, f.during.to_s);
+        println!("{:<13} during: {during:?}", f.kind);
         println!(
             "{:<13} during: track rms {:.3} max {:.3} mm; after: track rms {:.3} max {:.3} mm",
             f.kind,
