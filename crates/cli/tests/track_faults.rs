@@ -8,6 +8,14 @@
 //! Every input is generated here (microphones as in a room, white TOF noise of 0.2 us,
 //! seeded). `ULTRAPOSE_TRACK_BIN` runs the tests against another build of the binary (e.g.
 //! one from before the fixes, to see them fail).
+//!
+//! In every run with a truth the output never states a small covariance for a wrong answer:
+//! each line's error against its `covariance_m2` has a NEES below 25, or the line carries a
+//! flag that says the tracker distrusts it ([`common::DISTRUST_FLAGS`];
+//! `Tracked::assert_consistent`). Measured: the worst NEES of an unflagged line is 22.7
+//! (reference outliers; 14.3-20.5 elsewhere); runs that start inconsistent (an atmosphere
+//! that is off, a dead receiver of four) are flagged on every line; the mirror start is
+//! checked from the fourth microphone's return on.
 
 mod common;
 
@@ -232,6 +240,40 @@ impl Tracked {
         }
         worst
     }
+    /// Asserts that no line is confidently wrong: every line with a position whose NEES
+    /// against the truth nearest in time is 25 or more carries one of
+    /// [`common::DISTRUST_FLAGS`]; prints the lines, the flagged ones and the worst NEES of an
+    /// unflagged line under `label`.
+    #[track_caller]
+    fn assert_consistent(&self, truth: &[(f64, [f64; 3])], label: &str) {
+        self.assert_consistent_from(truth, label, f64::NEG_INFINITY);
+    }
+    /// As [`Self::assert_consistent`] for the lines at or after `from_s`.
+    #[track_caller]
+    fn assert_consistent_from(&self, truth: &[(f64, [f64; 3])], label: &str, from_s: f64) {
+        let nearest = |t: f64| {
+            truth
+                .iter()
+                .min_by(|a, b| (a.0 - t).abs().total_cmp(&(b.0 - t).abs()))
+                .unwrap()
+                .1
+        };
+        let n: Vec<_> = common::line_nees(&self.lines, nearest)
+            .into_iter()
+            .filter(|s| s.0 >= from_s - 1e-9)
+            .collect();
+        let flagged = n.iter().filter(|s| s.3).count();
+        let worst = n.iter().filter(|s| !s.3).map(|s| s.2).fold(0.0, f64::max);
+        println!(
+            "{label}: {} lines, {flagged} flagged, worst unflagged NEES {worst:.1}",
+            n.len()
+        );
+        let over: Vec<_> = n.iter().filter(|s| !s.3 && s.2 >= 25.0).take(5).collect();
+        assert!(
+            over.is_empty(),
+            "{label}: confidently wrong (t s, error m, NEES): {over:?}"
+        );
+    }
     fn count(&self, status: &str) -> usize {
         self.lines.iter().filter(|l| l["status"] == status).count()
     }
@@ -279,6 +321,7 @@ fn a_channel_stuck_for_seconds_is_excluded_and_reported() {
             Some(if i == 3 && k >= 250 { 6.5535e-3 } else { t })
         });
         let o = track(&d, &["--mics", &mics, "--input", "run.csv"]);
+        o.assert_consistent(&truth, &format!("stuck M4, {m} mics"));
         assert!(o.ok, "{}", o.stderr);
         let e = o.max_error(&truth, 0.0);
         assert!(e < CLEAN_M, "{m} mics: {e} m");
@@ -309,6 +352,7 @@ fn echoes_longer_than_half_a_second_do_not_wreck_the_estimate() {
             })
         });
         let o = track(&d, &["--mics", &mics, "--input", "run.csv"]);
+        o.assert_consistent(&truth, &format!("echo M2 {samples} samples, {m} mics"));
         let e = o.max_error(&truth, 0.0);
         assert!(e < CLEAN_M, "{m} mics, {samples} samples: {e} m");
         // Back in use after the echo.
@@ -341,6 +385,7 @@ fn a_dead_receiver_is_excluded_and_reported() {
             })
         });
         let o = track(&d, &["--mics", &mics, "--input", "run.dat"]);
+        o.assert_consistent(&truth, "a_dead_receiver_is_excluded_and_reported");
         assert!(o.ok, "{}", o.stderr);
         let e = o.max_error(&truth, 0.0);
         assert!(e < CLEAN_M, "{dead}: {e} m");
@@ -374,6 +419,7 @@ fn a_dead_receiver_is_excluded_and_reported() {
         Some(if i == 3 { 6.55355e-3 } else { t })
     });
     let o = track(&d, &["--mics", &mics5, "--input", "c5.csv"]);
+    o.assert_consistent(&truth, "a_dead_receiver_is_excluded_and_reported");
     assert!(
         o.max_error(&truth, 0.0) < CLEAN_M,
         "{}",
@@ -427,6 +473,7 @@ fn counter_data_recovers_after_long_dropouts() {
         (!(500..650).contains(&k)).then_some(t)
     });
     let o = track(&d, &["--mics", &mics, "--input", "allmiss.csv"]);
+    o.assert_consistent(&truth, "counter_data_recovers_after_long_dropouts");
     let e = o.max_error(&truth, 13.5);
     assert!(e < CLEAN_M, "3 s all missing: {e} m");
     assert_eq!(o.summary["carrier_slips_removed"], 0);
@@ -444,6 +491,7 @@ fn counter_data_recovers_after_long_dropouts() {
         .collect();
     std::fs::write(d.join("gap.csv"), kept.join("\n") + "\n").unwrap();
     let o = track(&d, &["--mics", &mics, "--input", "gap.csv"]);
+    o.assert_consistent(&truth, "counter_data_recovers_after_long_dropouts");
     assert_eq!(o.summary["reinitialized"], 1);
     let e = o.max_error(&truth, 20.5);
     assert!(e < CLEAN_M, "10 s gap: {e} m");
@@ -463,6 +511,7 @@ fn a_slipped_first_reading_does_not_corrupt_the_run() {
         Some(if k == 0 && i == 0 { t + 25e-6 } else { t })
     });
     let o = track(&d, &["--mics", &mics, "--input", "slip0.dat"]);
+    o.assert_consistent(&truth, "a_slipped_first_reading_does_not_corrupt_the_run");
     let e = o.max_error(&truth, 0.0);
     assert!(e < CLEAN_M, "moving: {e} m");
     assert_eq!(o.summary["carrier_slips_removed"], 0);
@@ -474,6 +523,7 @@ fn a_slipped_first_reading_does_not_corrupt_the_run() {
         Some(if k == 0 && i == 0 { t + 25e-6 } else { t })
     });
     let o = track(&d, &["--mics", &mics5, "--input", "slip0_5.csv"]);
+    o.assert_consistent(&truth5, "a_slipped_first_reading_does_not_corrupt_the_run");
     assert!(
         o.max_error(&truth5, 0.0) < CLEAN_M,
         "{}",
@@ -505,6 +555,7 @@ fn a_slipped_first_reading_does_not_corrupt_the_run() {
             args.extend(["--format", "csv"]);
         }
         let o = track(&d, &args);
+        o.assert_consistent(&truth, "a_slipped_first_reading_does_not_corrupt_the_run");
         assert!(o.ok, "{}", o.stderr);
         let e = o.max_error(&truth, 0.0);
         assert!(e < CLEAN_M, "reference slip: {e} m");
@@ -534,6 +585,7 @@ fn reference_outliers_are_gated_and_counted() {
             &d,
             &["--mics", &mics, "--reference", &refs, "--input", "run.csv"],
         );
+        o.assert_consistent(&truth, "reference_outliers_are_gated_and_counted");
         let e = o.max_error(&truth, 0.0);
         assert!(e < CLEAN_M, "{name}: {e} m");
         assert!(
@@ -560,6 +612,7 @@ fn a_microphone_beyond_the_counter_range_is_unwrapped() {
     run.fmt = Fmt::Prototype;
     let truth = run.write(&d, "far.dat", |_, _, _, t| Some(t));
     let o = track(&d, &["--mics", &mics, "--input", "far.dat"]);
+    o.assert_consistent(&truth, "a_microphone_beyond_the_counter_range_is_unwrapped");
     assert_eq!(o.lines[0]["status"], "initialized");
     let e = o.max_error(&truth, 0.0);
     assert!(e < CLEAN_M, "{e} m");
@@ -577,6 +630,10 @@ fn a_blocked_fourth_microphone_at_the_start_flags_the_mirror_and_resolves_it() {
         (i != 3 || k >= 250).then_some(t)
     });
     let o = track(&d, &["--mics", &mics, "--input", "run.csv"]);
+    // Until M4 returns (5 s) the lines are on the mirror side (0.4 m off, flagged
+    // `mirror_ambiguous`: their covariance is that of the three readings' fix); from its
+    // return on every line is within its covariance or flagged.
+    o.assert_consistent_from(&truth, "mirror", 5.0);
     // Flagged with the other solution, which is the truth here.
     for (l, (_, y)) in o.lines[..250].iter().zip(&truth) {
         assert!(
@@ -612,6 +669,7 @@ fn an_atmosphere_that_is_off_warns_and_does_not_hop() {
         run.temperature_c = t;
         let truth = run.write(&d, "run.csv", |_, _, _, v| Some(v));
         let o = track(&d, &["--mics", &mics, "--input", "run.csv"]);
+        o.assert_consistent(&truth, &format!("air at {t} degC"));
         let e = o.max_error(&truth, 0.0);
         assert!(e < bound, "{t} degC: {e} m");
         assert_eq!(o.summary["inconsistent_start"], true);
@@ -703,7 +761,7 @@ fn a_reference_sender_that_stops_is_counted_and_reported() {
     let refs = write_ref(&d);
     let mut run = Run::new(&MICS5[..4], 500);
     run.reference = true;
-    run.write(&d, "run.csv", |who, k, _, t| {
+    let truth = run.write(&d, "run.csv", |who, k, _, t| {
         (who == Who::Moving || k < 200).then_some(t)
     });
     let text = std::fs::read_to_string(d.join("run.csv")).unwrap();
@@ -713,6 +771,10 @@ fn a_reference_sender_that_stops_is_counted_and_reported() {
     let o = track(
         &d,
         &["--mics", &mics, "--reference", &refs, "--input", "run.csv"],
+    );
+    o.assert_consistent(
+        &truth,
+        "a_reference_sender_that_stops_is_counted_and_reported",
     );
     let stale = o.summary["reference_stale"].as_u64().unwrap();
     assert_eq!(stale as usize, o.flagged("reference_stale"));
@@ -859,10 +921,11 @@ fn four_microphones_with_one_excluded_are_flagged_unverified() {
     let d = dir("unverified");
     for m in [4, 5] {
         let mics = write_mics(&d, &format!("mics{m}.toml"), &MICS5[..m]);
-        Run::new(&MICS5[..m], 500).write(&d, "run.csv", |_, k, i, t| {
+        let truth = Run::new(&MICS5[..m], 500).write(&d, "run.csv", |_, k, i, t| {
             Some(if i == 3 && k >= 250 { 6.5535e-3 } else { t })
         });
         let o = track(&d, &["--mics", &mics, "--input", "run.csv"]);
+        o.assert_consistent(&truth, &format!("stuck M4 of {m}"));
         assert!(o.ok, "{}", o.stderr);
         let flagged = |l: &serde_json::Value| {
             l["flags"]
@@ -897,7 +960,7 @@ fn a_microphone_gated_often_is_warned_about() {
     // row to exclude it): 25 % of its readings gated, a warning; fault free: none.
     let d = dir("gated-share");
     let mics = write_mics(&d, "mics.toml", &MICS5[..4]);
-    Run::new(&MICS5[..4], 1000).write(&d, "run.csv", |_, k, i, t| {
+    let truth = Run::new(&MICS5[..4], 1000).write(&d, "run.csv", |_, k, i, t| {
         Some(if i == 2 && (250..750).contains(&k) && k % 2 == 0 {
             t + 5e-4
         } else {
@@ -905,6 +968,7 @@ fn a_microphone_gated_often_is_warned_about() {
         })
     });
     let o = track(&d, &["--mics", &mics, "--input", "run.csv"]);
+    o.assert_consistent(&truth, "echo on every other reading of M3");
     assert!(o.ok, "{}", o.stderr);
     assert!(o.summary["gated_readings"].as_u64().unwrap() >= 200);
     assert!(
@@ -912,7 +976,8 @@ fn a_microphone_gated_often_is_warned_about() {
         "{:?}",
         o.warnings()
     );
-    Run::new(&MICS5[..4], 1000).write(&d, "clean.csv", |_, _, _, t| Some(t));
+    let truth = Run::new(&MICS5[..4], 1000).write(&d, "clean.csv", |_, _, _, t| Some(t));
     let o = track(&d, &["--mics", &mics, "--input", "clean.csv"]);
+    o.assert_consistent(&truth, "fault free, 1000 samples");
     assert!(!o.warned("rejected by the gate"), "{:?}", o.warnings());
 }

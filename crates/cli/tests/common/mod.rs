@@ -252,3 +252,55 @@ pub fn fixtures(tag: &str) -> PathBuf {
     }
     d
 }
+
+/// The flags of `track`'s output lines that say the tracker distrusts the line's estimate
+/// (the others: `reacquired`, `reinitialized`, `carrier_slip`, `mirror_ambiguous` and
+/// `reference_stale` report events; a test that takes the mirror flag as distrust says so).
+pub const DISTRUST_FLAGS: [&str; 9] = [
+    "joints_inconsistent",
+    "inconsistent_start",
+    "unverified",
+    "inconsistent_readings",
+    "degraded_observability",
+    "atmosphere_changed",
+    "atmosphere_uncertain",
+    "all_readings_rejected",
+    "model_mismatch",
+];
+
+/// The NEES of `e` (m) under the upper triangle `c` (xx, xy, xz, yy, yz, zz, m^2) of a
+/// covariance, as `track` writes `covariance_m2` (infinite for a singular one).
+pub fn nees_upper(e: [f64; 3], c: &[f64]) -> f64 {
+    let m = nalgebra::Matrix3::new(c[0], c[1], c[2], c[1], c[3], c[4], c[2], c[4], c[5]);
+    let e = nalgebra::Vector3::from(e);
+    m.try_inverse()
+        .map_or(f64::INFINITY, |mi| (e.transpose() * mi * e)[(0, 0)])
+}
+
+/// Whether a `track` output line carries one of [`DISTRUST_FLAGS`].
+pub fn distrusted(line: &serde_json::Value) -> bool {
+    line["flags"]
+        .as_array()
+        .is_some_and(|f| f.iter().any(|f| DISTRUST_FLAGS.iter().any(|d| f == d)))
+}
+
+/// The NEES of each `track` output line with a position and a covariance (not
+/// initializing) against `truth(time_s)` (m): (time s, error m, NEES, distrusted).
+pub fn line_nees(
+    lines: &[serde_json::Value],
+    truth: impl Fn(f64) -> [f64; 3],
+) -> Vec<(f64, f64, f64, bool)> {
+    lines
+        .iter()
+        .filter(|l| l["status"] != "initializing")
+        .filter_map(|l| {
+            let t = l["time_s"].as_f64()?;
+            let p = l.get("position_m")?.as_array()?;
+            let c = floats(l.get("covariance_m2")?);
+            let y = truth(t);
+            let e = [0, 1, 2].map(|a| p[a].as_f64().unwrap() - y[a]);
+            let norm = (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt();
+            Some((t, norm, nees_upper(e, &c), distrusted(l)))
+        })
+        .collect()
+}
