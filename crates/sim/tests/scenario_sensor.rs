@@ -211,6 +211,17 @@ fn a_fault_that_outlasts_the_run_is_reported_up_to_its_end() {
         .unwrap()
         .run_seeded(0)
         .unwrap();
+    // The same run with each sample's covariance: never confidently wrong on the two
+    // microphones left to the end (NEES at most 16.2, 1.27 mm off at most, nothing flagged).
+    let logged = common::run_logged(parse(&text).unwrap(), 0, false);
+    let whole = common::summary(&logged.samples, 0.0, 1e9);
+    println!("dropout to the end: {whole:?}");
+    assert_eq!(logged.out.summary.faults, out.summary.faults);
+    assert!(
+        common::overconfident(&logged.samples).is_empty(),
+        "{:?}",
+        common::overconfident(&logged.samples)
+    );
     let f = &out.summary.faults[0];
     let end = out.summary.duration_s;
     assert_eq!(f.during.from_s, 55.0);
