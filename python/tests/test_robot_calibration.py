@@ -268,7 +268,7 @@ def test_solve_calibration_errors(tmp_path, repo_root):
     bad.write_text("q1_rad,q2_rad,q3_rad,x_m,y_m,z_m,sigma_m\n0,0,0,1,2,3,0.001\n")
     with pytest.raises(u.UltraposeError, match=r"bad\.csv:2: column 6 \(z_m\)"):
         u.solve_calibration(str(bad))
-    with pytest.raises(u.UltraposeError, match="--model table82 applies to --robot puma600 only"):
+    with pytest.raises(u.UltraposeError, match="ModelKind::Table82 applies to the PUMA 600 only"):
         u.solve_calibration(str(bad), robot=str(repo_root / "docs/examples/robot-dh-4link.toml"), model="table82")
     with pytest.raises(u.UltraposeError, match="not a parameter set"):
         u.solve_calibration(str(bad), model="xyz")

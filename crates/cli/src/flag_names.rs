@@ -8,6 +8,53 @@
 /// applied to every error message the binary prints (`main`) and to the library texts a
 /// command prints ([`flagged`]). Longer field texts come before their prefixes.
 pub const INSTALLATION_FLAGS: &[(&str, &str)] = &[
+    // Robot calibration (calibrate-robot plan, simulate, rows, solve): its options, warnings
+    // and reports
+    (
+        "off for AtmosphereHandling::Known, for static fixes and for tracking",
+        "off for --atmosphere known, `locate` and `track`",
+    ),
+    (
+        "microphone calibration with MicCalibrationOptions::estimate_gradient",
+        "`calibrate-mics --estimate-gradient`",
+    ),
+    (
+        "AtmosphereHandling::ReferenceKriging",
+        "--atmosphere kriging",
+    ),
+    (
+        "AtmosphereHandling::ReferenceInverseSpeed",
+        "--atmosphere inverse-speed",
+    ),
+    ("AtmosphereHandling::Known", "--atmosphere known"),
+    (
+        "(Installation::references, from a REF.toml)",
+        "(--reference REF.toml)",
+    ),
+    (
+        "the noise model (Installation::with_noise_model)",
+        "the noise model (--noise-model)",
+    ),
+    (
+        "deg (StandStillOptions::tolerance_rad)",
+        "deg (--joint-tolerance-deg)",
+    ),
+    ("StandStillOptions::min_dwell_s = ", "--min-dwell-s "),
+    ("StandStillOptions::min_dwell_s", "--min-dwell-s"),
+    ("StandStillOptions::settle_s", "--settle-s"),
+    (
+        "mm (RowsOptions::nominal_tolerance_m)",
+        "mm (--nominal-tolerance-mm)",
+    ),
+    ("SolveOptions::scale_by_chi_square", "--scale-by-chi-square"),
+    (
+        "ModelKind::Table82 applies to the PUMA 600 only; use ModelKind::Dh",
+        "--model table82 applies to --robot puma600 only; use --model dh",
+    ),
+    (
+        "(the poses are not saved: write the plan file (PlanFile::to_text) to keep them)",
+        "(use --out PLAN.toml to save the poses)",
+    ),
     // TrackingOptions (track, calibrate-robot rows)
     ("TrackingOptions::sample_period_s = ", "--sample-period-s "),
     ("TrackingOptions::qa_m2_per_s3 = ", "--qa-m2-per-s3 "),

@@ -259,6 +259,21 @@ pub fn print_json<T: serde::Serialize>(value: &T) -> Result<()> {
         .context("writing to standard output")
 }
 
+/// [`print_json`] of a value whose texts are the library's (warnings, statuses, reports):
+/// spelled with the command line's flags ([`crate::flag_names::flagged`]).
+///
+/// # Errors
+/// As [`print_json`].
+pub fn print_json_flagged<T: serde::Serialize>(value: &T) -> Result<()> {
+    use std::io::Write;
+    let value = serde_json::to_value(value).context("serializing the result as JSON")?;
+    let text = crate::flag_names::flagged(&value);
+    let mut out = std::io::stdout().lock();
+    writeln!(out, "{text}")
+        .and_then(|()| out.flush())
+        .context("writing to standard output")
+}
+
 /// Parses a comma-separated list of exactly `n` finite numbers, e.g. `0.5,0.149,0`.
 ///
 /// `what` names the option in error messages (`--q`, `--position`).

@@ -23,11 +23,11 @@ pub enum CalibrationError {
     },
     /// A reference mode of the atmosphere handling without a reference sender.
     #[error(
-        "--atmosphere {name} needs a reference sender and {whose} has none: {remedy}, or \
-         --atmosphere known (a calibrated atmosphere, no reference sender)"
+        "{name} needs a reference sender and {whose} has none: {remedy}, or \
+         AtmosphereHandling::Known (a calibrated atmosphere, no reference sender)"
     )]
     NeedsReference {
-        /// The handling as the command line names it (`kriging (the default)`).
+        /// The handling (`AtmosphereHandling::ReferenceKriging (the default)`).
         name: &'static str,
         /// Whose sensor lacks one.
         whose: String,
@@ -62,8 +62,9 @@ pub enum CalibrationError {
     /// No stand-still in the joint log.
     #[error(
         "{file}: no stand-still in {samples} joint samples{span}: no run of samples stays within \
-         --joint-tolerance-deg {tolerance_deg} of its first for --min-dwell-s {min_dwell_s} s (a \
-         coarser tolerance or a shorter --min-dwell-s may find them)"
+         {tolerance_deg} deg (StandStillOptions::tolerance_rad) of its first for \
+         StandStillOptions::min_dwell_s = {min_dwell_s} s (a coarser tolerance or a shorter \
+         StandStillOptions::min_dwell_s may find them)"
     )]
     NoStandStill {
         /// The joint log.
@@ -101,7 +102,7 @@ pub enum CalibrationError {
     #[error(
         "{far} of {stand_stills} stand-stills are not where their joints put the sender: {list}; \
          {what}{diagnosis}. Check that the readings and the joint log share a clock (no offset \
-         between them), that --joints is this run's joint log, and that MICS.toml's microphones \
+         between them), that the joint log is this run's, and that MICS.toml's microphones \
          are in the robot's base frame; no rows written"
     )]
     Misaligned {
@@ -155,7 +156,7 @@ pub enum CalibrationError {
     #[error(transparent)]
     Simulation(Box<SimError>),
     /// Table 8.2's parameters were asked of a robot other than the PUMA 600.
-    #[error("--model table82 applies to --robot puma600 only; use --model dh for {robot}")]
+    #[error("ModelKind::Table82 applies to the PUMA 600 only; use ModelKind::Dh for {robot}")]
     ModelForRobot {
         /// The robot, as given (its file).
         robot: String,

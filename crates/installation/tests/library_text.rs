@@ -11,33 +11,6 @@ use std::path::{Path, PathBuf};
 /// Files whose string literals may name flags, with why. An entry whose file no longer
 /// names one fails the test, so the list only shrinks.
 const ALLOWED: &[(&str, &str)] = &[
-    // Robot calibration is reworked elsewhere in this release; its texts still name the
-    // flags of `calibrate-robot`.
-    ("installation/src/calibration_error.rs", "robot calibration"),
-    (
-        "installation/src/robot_calibration/assess.rs",
-        "robot calibration",
-    ),
-    (
-        "installation/src/robot_calibration/diagnosis.rs",
-        "robot calibration",
-    ),
-    (
-        "installation/src/robot_calibration/plan.rs",
-        "robot calibration",
-    ),
-    (
-        "installation/src/robot_calibration/plan_report.rs",
-        "robot calibration",
-    ),
-    (
-        "installation/src/robot_calibration/rows.rs",
-        "robot calibration",
-    ),
-    (
-        "installation/src/robot_calibration/warnings.rs",
-        "robot calibration",
-    ),
     // NOISE.toml's header says which commands read the file, as its first line names the
     // command that wrote it; the CLI and the Python binding write the same file.
     ("installation/src/noise_fit.rs", "NOISE.toml's header"),

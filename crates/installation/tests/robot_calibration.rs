@@ -408,8 +408,9 @@ fn the_reference_modes_need_a_reference_sender() {
         "{err}"
     );
     assert!(
-        err.to_string()
-            .starts_with("--atmosphere kriging (the default) needs a reference sender"),
+        err.to_string().starts_with(
+            "AtmosphereHandling::ReferenceKriging (the default) needs a reference sender"
+        ),
         "{err}"
     );
     let known = RowsOptions {

@@ -83,9 +83,11 @@ impl std::fmt::Display for FitWarning {
                  {:.4e} on {} degrees of freedom (reduced {:.3e}, p-value {:.1e} < {P_VALUE_THRESHOLD:e}); \
                  the standard deviations are not the uncertainty. Check the units (x_m,y_m,z_m in \
                  metres, q<j>_rad in radians, q<j>_deg in degrees), the covariances, for gross \
-                 outliers, and, for rows from `calibrate-robot rows`, the sensor: the atmosphere \
-                 (a sound-speed gradient MICS.toml lacks: calibrate-mics --estimate-gradient, or a \
-                 reference sender with --atmosphere kriging) and the noise model (--noise-model)",
+                 outliers, and, for rows from a recorded run, the sensor: the atmosphere (a sound-speed \
+                 gradient MICS.toml lacks: microphone calibration with \
+                 MicCalibrationOptions::estimate_gradient, or a reference sender with \
+                 AtmosphereHandling::ReferenceKriging) and the noise model \
+                 (Installation::with_noise_model)",
                 t.chi_square,
                 t.degrees_of_freedom,
                 t.reduced(),
@@ -102,7 +104,7 @@ impl std::fmt::Display for FitWarning {
                  cannot test it (no chi-square test), and the standard deviations rest on the rows' covariances alone{}; \
                  add rows",
                 if *scale_requested {
-                    "; --scale-by-chi-square cannot apply (the reduced chi-square is undefined): \
+                    "; SolveOptions::scale_by_chi_square cannot apply (the reduced chi-square is undefined): \
                      the covariance is not scaled"
                 } else {
                     ""

@@ -36,9 +36,10 @@ pub(super) fn atmosphere_cause(atmosphere: AtmosphereHandling) -> &'static str {
     match atmosphere {
         AtmosphereHandling::Known => {
             "MICS.toml's atmosphere (a speed of sound that is off, a vertical gradient left \
-             out: --atmosphere known corrects nothing; give the room's reference sender with \
-             --reference and --atmosphere kriging, or calibrate the gradient with \
-             `calibrate-mics --estimate-gradient`)"
+             out: AtmosphereHandling::Known corrects nothing; give the room's reference sender \
+             (Installation::references, from a REF.toml) and \
+             AtmosphereHandling::ReferenceKriging, or calibrate the gradient by microphone \
+             calibration with MicCalibrationOptions::estimate_gradient)"
         }
         AtmosphereHandling::ReferenceKriging | AtmosphereHandling::ReferenceInverseSpeed => {
             "an atmosphere that (7.6) does not describe (the reference sender corrects the \

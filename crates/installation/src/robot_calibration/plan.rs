@@ -172,9 +172,9 @@ impl PlanFile {
             ),
         };
         Ok(format!(
-            "# A robot calibration plan (ultrapose calibrate-robot plan; run it with \
-             `calibrate-robot simulate --plan`,\n\
-             # or on the robot, then `calibrate-robot rows --plan`). poses: {poses},\n\
+            "# A robot calibration plan (ultrapose's robot calibration: simulate it, or run it on \
+             the robot\n\
+             # and turn the recording into rows). poses: {poses},\n\
              # one stand-still each; dwell_s includes settle_s; move_s between poses; \
              sample_rate_hz: the sensor's;\n\
              # reference_rate_hz: the reference sender's pulses. atmosphere and noise: what the \
@@ -555,7 +555,7 @@ fn parse_file<P: DeserializeOwned>(
                 0..0,
                 "sensor_centre_m",
                 "missing; accepted: sensor_centre_m = [x, y, z] (the thesis layout) or a \
-                 [sensor] table (an installation, from plan --mics)",
+                 [sensor] table (an installation's microphones)",
             ));
         }
     };
@@ -575,8 +575,10 @@ pub fn check_reference_mode(
 ) -> Result<()> {
     let name = match atmosphere {
         AtmosphereHandling::Known => return Ok(()),
-        AtmosphereHandling::ReferenceKriging => "kriging (the default)",
-        AtmosphereHandling::ReferenceInverseSpeed => "inverse-speed",
+        AtmosphereHandling::ReferenceKriging => {
+            "AtmosphereHandling::ReferenceKriging (the default)"
+        }
+        AtmosphereHandling::ReferenceInverseSpeed => "AtmosphereHandling::ReferenceInverseSpeed",
     };
     if !has_references {
         return Err(CalibrationError::NeedsReference {

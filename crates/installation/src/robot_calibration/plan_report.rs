@@ -70,7 +70,10 @@ impl fmt::Display for PlanReport {
             std[5].to_degrees()
         )?;
         if !self.saved {
-            writeln!(f, "(use --out PLAN.toml to save the poses)")?;
+            writeln!(
+                f,
+                "(the poses are not saved: write the plan file (PlanFile::to_text) to keep them)"
+            )?;
         }
         Ok(())
     }

@@ -229,7 +229,7 @@ pub fn rows_from_recording_of(
         installation.references.is_some(),
         options.atmosphere,
         "this run",
-        "give its reference senders with --reference REF.toml",
+        "give its reference senders (Installation::references, from a REF.toml)",
     )?;
     let mics = &installation.microphones;
     let refs = installation.references.as_ref();
@@ -428,7 +428,7 @@ pub fn rows_from_recording_of(
             let range_mm = d.abs() / layout.atmosphere.n_r_s_per_m * 1e3;
             report.status = RowStatus::NoRow(format!(
                 "its readings move within the window (microphone {} by {:+.1} us, {range_mm:.0} mm \
-                 of range, above --nominal-tolerance-mm {tolerance_mm}): the window holds \
+                 of range, above the nominal tolerance {tolerance_mm} mm (RowsOptions::nominal_tolerance_m)): the window holds \
                  readings of two places",
                 mics.names[i],
                 d * 1e6,
@@ -462,8 +462,8 @@ pub fn rows_from_recording_of(
                 report.position_m = Some([fix.position_m.x, fix.position_m.y, fix.position_m.z]);
                 report.status = RowStatus::NoRow(format!(
                     "the fix ({:.1}, {:.1}, {:.1}) mm is {:.1} mm from the nominal position of \
-                     its joints ({:.1}, {:.1}, {:.1}) mm, above --nominal-tolerance-mm \
-                     {tolerance_mm}{}",
+                     its joints ({:.1}, {:.1}, {:.1}) mm, above the nominal tolerance \
+                     {tolerance_mm} mm (RowsOptions::nominal_tolerance_m){}",
                     fix.position_m.x * 1e3,
                     fix.position_m.y * 1e3,
                     fix.position_m.z * 1e3,

@@ -160,10 +160,12 @@ impl std::fmt::Display for RowsWarning {
                     "the reference sender's readings put the atmosphere at n_r = {:.6e} s/m \
                      ({:.3} m/s at height {} m), n_grad = {:.3e} s/m^2, but {} says {:.6e} s/m \
                      ({:.3} m/s), n_grad = {:.3e} s/m^2: the rows are corrected for it per \
-                     stand-still (--atmosphere {}), but MICS.toml's atmosphere is off for \
-                     --atmosphere known, `locate` and `track`; put the room's into MICS.toml \
+                     stand-still (AtmosphereHandling::{:?}), but MICS.toml's atmosphere is off for \
+                     AtmosphereHandling::Known, for static fixes and for tracking; put the \
+                     room's into MICS.toml \
                      ([inverse_speed] n_r_s_per_m = {}, n_grad_s_per_m2 = {}, reference_m = \
-                     [{}, {}, {}]), or recalibrate with `calibrate-mics --estimate-gradient` \
+                     [{}, {}, {}]), or recalibrate the microphones by microphone calibration \
+                     with MicCalibrationOptions::estimate_gradient \
                      (microphones calibrated with a constant speed in a room with a gradient are \
                      biased, which the reference sender does not correct)",
                     r.n_r_s_per_m,
@@ -174,7 +176,7 @@ impl std::fmt::Display for RowsWarning {
                     r.mics_toml_n_r_s_per_m,
                     r.mics_toml_sound_speed_m_per_s,
                     r.mics_toml_n_grad_s_per_m2,
-                    atmosphere.name(),
+                    atmosphere,
                     toml_number(r.n_r_s_per_m),
                     toml_number(r.n_grad_s_per_m2),
                     toml_number(p[0]),
@@ -186,7 +188,7 @@ impl std::fmt::Display for RowsWarning {
                 f,
                 "the moving sender's readings drift within the windows of stand-stills {} (median of \
                  the last third minus the first, above {} us): the sender was not still, so the \
-                 readings' clock may be offset from the joint log's, or --settle-s is too short",
+                 readings' clock may be offset from the joint log's, or StandStillOptions::settle_s is too short",
                 short_list(list),
                 DRIFT_WARNING_S * 1e6
             ),
@@ -195,7 +197,7 @@ impl std::fmt::Display for RowsWarning {
                 "in stand-stills {} the readings outside the gate bunch at one end of the window: \
                  the sender was still moving there, so the readings' clock is likely offset from \
                  the joint log's (readings at the start: the readings' clock is ahead; at the end: \
-                 behind), or the arm settles longer than --settle-s",
+                 behind), or the arm settles longer than StandStillOptions::settle_s",
                 short_list(list)
             ),
             Self::Gated { list } => write!(
@@ -213,14 +215,14 @@ impl std::fmt::Display for RowsWarning {
             ),
             Self::UnmatchedStandStills { stand_stills } => write!(
                 f,
-                "stand-stills {} match no pose of --plan (within 0.5 deg on every joint): the \
+                "stand-stills {} match no pose of the plan (within 0.5 deg on every joint): the \
                  robot stopped elsewhere too; their rows are written (they are valid data)",
                 joined(stand_stills)
             ),
             Self::MissingPoses { poses } => write!(
                 f,
-                "poses {} of --plan have no stand-still in the joint log (0-based; shorter than \
-                 --min-dwell-s, or not reached)",
+                "poses {} of the plan have no stand-still in the joint log (0-based; shorter than \
+                 StandStillOptions::min_dwell_s, or not reached)",
                 joined(poses)
             ),
         }
@@ -230,7 +232,8 @@ impl std::fmt::Display for RowsWarning {
 /// What a refusal against the nominal kinematics means, with the tolerance in mm.
 pub(super) fn far_what(tolerance_mm: f64) -> String {
     format!(
-        "the fix is more than --nominal-tolerance-mm {tolerance_mm} mm from the nominal forward \
+        "the fix is more than the nominal tolerance {tolerance_mm} mm \
+         (RowsOptions::nominal_tolerance_m) from the nominal forward \
          kinematics of the stand-still's joints, or its readings move more than that within \
          the window (\"at j's\": at stand-still j's nominal position)"
     )

@@ -17,7 +17,8 @@ use ultrapose_sim::robot_calibration::{RobotSpreadOptions, SpreadOptions};
 
 use super::sensor::{DEFAULT_HALF_EXTENT_M, Sensor, SensorArgs};
 use crate::files::read_calibration_robot;
-use crate::output::print_json;
+use crate::flag_names::flagged;
+use crate::output::print_json_flagged;
 use crate::output_file::{read_text_file, write_atomically};
 
 #[derive(Debug, Args)]
@@ -192,9 +193,9 @@ pub(super) fn run(a: PlanArgs) -> Result<()> {
             a.target_std_angle_deg,
         )?;
         if a.json {
-            return print_json(&report);
+            return print_json_flagged(&report);
         }
-        out!("{report}")?;
+        out!("{}", flagged(&report))?;
         return Ok(());
     }
     let plan = spread_plan(&a, &sensor)?;
@@ -207,9 +208,9 @@ pub(super) fn run(a: PlanArgs) -> Result<()> {
         report.saved = true;
     }
     if a.json {
-        return print_json(&report);
+        return print_json_flagged(&report);
     }
-    out!("{report}")?;
+    out!("{}", flagged(&report))?;
     Ok(())
 }
 
@@ -232,9 +233,9 @@ fn run_any(
         crate::output_file::report_written(path);
     }
     if a.json {
-        return print_json(&report);
+        return print_json_flagged(&report);
     }
-    out!("{report}")?;
+    out!("{}", flagged(&report))?;
     if a.out.is_none() {
         outln!("(use --out PLAN.toml to save the poses)")?;
     }

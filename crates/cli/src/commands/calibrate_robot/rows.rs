@@ -22,7 +22,8 @@ use ultrapose_turbulence::realize::NoiseSet;
 
 use super::plan::read_robot_plan_file;
 use super::sensor::atmosphere_parser;
-use crate::output::print_json;
+use crate::flag_names::flagged;
+use crate::output::print_json_flagged;
 use crate::output_file::{check_not_an_input, write_atomically};
 
 /// Arguments of `ultrapose calibrate-robot rows`.
@@ -240,19 +241,15 @@ pub(super) fn run(a: RowsArgs) -> Result<()> {
     )?;
     write_atomically(&a.out, rows_text(&result, robot.joint_count()).as_bytes())?;
     crate::output_file::report_written(&a.out);
-    let still_warnings: Vec<String> = result
-        .stand_still_warnings
-        .iter()
-        .map(ToString::to_string)
-        .collect();
+    let still_warnings: Vec<String> = result.stand_still_warnings.iter().map(flagged).collect();
     crate::output::print_warnings("stand-still warnings", &still_warnings);
     for w in &result.warnings {
-        errln!("warning: {w}");
+        errln!("warning: {}", flagged(w));
     }
     // The summary keeps them all (it is one JSON document, not a screen).
     let warnings: Vec<String> = still_warnings
         .into_iter()
-        .chain(result.warnings.iter().map(ToString::to_string))
+        .chain(result.warnings.iter().map(flagged))
         .collect();
     let summary = Summary {
         rows: result.rows.len(),
@@ -275,7 +272,7 @@ pub(super) fn run(a: RowsArgs) -> Result<()> {
         })?;
     }
     if a.json {
-        return print_json(&summary);
+        return print_json_flagged(&summary);
     }
     print_summary(&summary, &installation.microphones)?;
     Ok(())
@@ -377,7 +374,7 @@ fn print_summary(s: &Summary<'_>, mics: &Mics) -> Result<()> {
                 r.window_s,
                 readings,
                 rejected,
-                r.status
+                flagged(&r.status)
             )?,
         }
     }

@@ -21,7 +21,8 @@ use super::errors::robot_errors;
 use super::plan::{PlanArgs, read_robot_plan_file, spread_robot_plan};
 use super::sensor::{DEFAULT_HALF_EXTENT_M, SensorArgs};
 use crate::files::read_calibration_robot;
-use crate::output::print_json;
+use crate::flag_names::flagged;
+use crate::output::print_json_flagged;
 use crate::output_file::{OutputDir, check_not_an_input, write_atomically};
 use crate::progress::Progress;
 
@@ -184,7 +185,7 @@ pub(super) fn run(mut a: SimulateArgs) -> Result<()> {
     };
     let report = fit_simulation(&nominal, &truth_p, &meas, &generic, a.seed, &options)?;
     for w in &report.fit.assessment.warnings {
-        errln!("warning: {w}");
+        errln!("warning: {}", flagged(w));
     }
     if let Some(path) = &a.mcap {
         crate::mcap_output::write_log(path, |file| {
@@ -194,9 +195,9 @@ pub(super) fn run(mut a: SimulateArgs) -> Result<()> {
         })?;
     }
     if a.json {
-        return print_json(&report);
+        return print_json_flagged(&report);
     }
-    out!("{report}")?;
+    out!("{}", flagged(&report))?;
     Ok(())
 }
 

@@ -11,7 +11,8 @@ use ultrapose_installation::robot_calibration::{
 };
 
 use crate::files::read_calibration_robot;
-use crate::output::print_json;
+use crate::flag_names::flagged;
+use crate::output::print_json_flagged;
 use crate::output_file::{MAX_DATA_FILE_BYTES, read_text_file};
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -86,15 +87,15 @@ pub(super) fn run(a: SolveArgs) -> Result<()> {
         a.sensor_frame,
     )?;
     for w in &rows.warnings {
-        errln!("warning: {w}");
+        errln!("warning: {}", flagged(w));
     }
     let report = rows.solve(&nominal, &a.robot, &options)?;
     for w in &report.assessment.warnings {
-        errln!("warning: {w}");
+        errln!("warning: {}", flagged(w));
     }
     if a.json {
-        return print_json(&report);
+        return print_json_flagged(&report);
     }
-    out!("{report}")?;
+    out!("{}", flagged(&report))?;
     Ok(())
 }
