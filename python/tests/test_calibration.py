@@ -25,12 +25,28 @@ def test_calibrate_mics_matches_the_cli(cli):
     )
 
 
+# The option fields the comments of a calibrated MICS.toml name, with the CLI's flags for
+# them (crates/cli/src/flag_names.rs; longer field texts first).
+CLI_FLAGS = [
+    ("MicCalibrationOptions::tof_std_s = ", "--tof-std-s = "),
+    ("MicCalibrationOptions::tof_std_s", "--tof-std-s"),
+    ("MicCalibrationOptions::gradient_reference_m", "--gradient-reference-m"),
+    ("MicCalibrationOptions::exclude_lines += ", "--exclude-line "),
+    ("MicCalibrationOptions::estimate_gradient", "--estimate-gradient"),
+]
+
+
 def test_calibrate_mics_toml_equals_the_cli(cli):
     _, mics = u.calibrate_mics(str(CAL), readings_per_average=6000)
     ref = cli["calibrate_mics_toml_per_average_6000"]
     # The comments name the data by the path given (the fixtures' repository may be
-    # elsewhere).
-    assert mics.replace(str(CAL), "CAL") == re.sub(r"\S*docs/examples/cal\.csv", "CAL", ref)
+    # elsewhere), and the options by the library's fields where the CLI names its flags
+    # (the pairs of crates/cli/src/flag_names.rs): otherwise the same file.
+    as_cli = mics
+    for field, flag in CLI_FLAGS:
+        as_cli = as_cli.replace(field, flag)
+    assert "MicCalibrationOptions::" not in as_cli
+    assert as_cli.replace(str(CAL), "CAL") == re.sub(r"\S*docs/examples/cal\.csv", "CAL", ref)
     # text= reads the same data.
     _, from_text = u.calibrate_mics(text=CAL.read_text(), readings_per_average=6000)
     assert from_text.replace("<text>", "CAL") == mics.replace(str(CAL), "CAL")
