@@ -100,10 +100,16 @@ def test_track_log_matches_the_json_lines(tmp_path):
         c = line["covariance_m2"]
         assert trace == pytest.approx(c[0] + c[3] + c[5], rel=1e-9)
         assert [s["pose"]["position"][k] for k in "xyz"] == line["position_m"]
-    # Channel status per sample as the JSON line names them.
+    # Channel status per sample as the JSON line names them; the microphones' names are
+    # written once, in the installation's metadata, in the order of the rows' arrays.
+    scene = next(m for topic, _, m in msgs if topic == "/scene/installation")
+    meta = {kv["key"]: kv["value"] for kv in scene["entities"][0]["metadata"]}
+    names = json.loads(meta["microphones"])
+    assert names == ["M1", "M2", "M3"]
     rows = [m for topic, _, m in msgs if topic == "/plot/channels"]
+    assert all("names" not in row and len(row["status"]) == len(names) for row in rows)
     for line, row in zip(lines, rows):
-        for name, status in zip(row["names"], row["status"]):
+        for name, status in zip(names, row["status"]):
             want = ("excluded" if name in line.get("excluded", []) else
                     "missing" if name in line["missing"] else
                     "gated" if name in line["gated"] else "accepted")
@@ -113,8 +119,8 @@ def test_track_log_matches_the_json_lines(tmp_path):
     nis_checked = 0
     for line, row in zip(lines, rows):
         nu, std = row["innovation_s"], row["innovation_std_s"]
-        assert len(nu) == len(std) == len(row["names"])
-        for name, status, n, s in zip(row["names"], row["status"], nu, std):
+        assert len(nu) == len(std) == len(names)
+        for name, status, n, s in zip(names, row["status"], nu, std):
             assert (n is None) == (s is None)
             if status in ("missing", "excluded"):
                 assert n is None
@@ -126,7 +132,6 @@ def test_track_log_matches_the_json_lines(tmp_path):
             assert nis == pytest.approx(line["nis"], rel=1e-9)
             nis_checked += 1
     assert nis_checked > 200
-    scene = next(m for topic, _, m in msgs if topic == "/scene/installation")
     texts = [t["text"] for t in scene["entities"][0]["texts"]]
     assert texts == ["M1", "M2", "M3", "R1"]
     summary = next(m for topic, _, m in msgs if topic == "/summary")

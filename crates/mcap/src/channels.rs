@@ -2,7 +2,7 @@
 //!
 //! | topic | schema | what |
 //! | --- | --- | --- |
-//! | `/scene/installation` | `foxglove.SceneUpdate` | microphones (blue) and reference senders (yellow) as spheres with their names |
+//! | `/scene/installation` | `foxglove.SceneUpdate` | microphones (blue) and reference senders (yellow) as spheres with their names; the microphones' names in order as the entity's metadata `microphones` (a JSON array) |
 //! | `/scene/rays` | `foxglove.SceneUpdate` | per sample, the rays sender to microphone coloured by the channel's status |
 //! | `/scene/robot` | `foxglove.SceneUpdate` | the arm's joint positions joined by lines: the true arm (simulations), the nominal kinematics at the joints file's values (tracking with joints), the poses (robot calibration) |
 //! | `/scene/ellipsoid` | `foxglove.SceneUpdate` | the 3-sigma ellipsoid of the estimate's error covariance |
@@ -13,7 +13,7 @@
 //! | `/estimate/path` | `foxglove.PosesInFrame` | the calibration rows' positions, once (calibrate-robot) |
 //! | `/plot/estimate` | `ultrapose.Estimate` | position, standard deviations, NIS |
 //! | `/plot/errors` | `ultrapose.Errors` | per-axis errors |
-//! | `/plot/channels` | `ultrapose.Channels` | per-channel status, innovation `nu` (s) and its predicted STD `sqrt(S)` (s) |
+//! | `/plot/channels` | `ultrapose.Channels` | per-channel status, innovation `nu` (s) and its predicted STD `sqrt(S)` (s), in the order of `/scene/installation`'s `microphones` |
 //! | `/plot/atmosphere` | `ultrapose.Atmosphere` | `n_r`, `n_grad`, temperature |
 //! | `/log` | `foxglove.Log` | warnings, fault windows, the summary's text |
 //! | `/summary` | `ultrapose.Summary` | the run's summary as JSON, once at the end |

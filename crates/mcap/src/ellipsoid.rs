@@ -5,7 +5,7 @@
 //! `k sqrt(l_i)` along the columns of `R`: a `SpherePrimitive` with orientation `R` (as a
 //! quaternion) and size (diameters) `2 k sqrt(l_i)`.
 
-use nalgebra::{Matrix3, Rotation3, SymmetricEigen, UnitQuaternion};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
 
 use crate::foxglove::{Color, Pose, Quaternion, SpherePrimitive, Vector3};
 
@@ -26,21 +26,20 @@ pub fn ellipsoid(
         return None;
     }
     let sym = (covariance_m2 + covariance_m2.transpose()) * 0.5;
-    let eig = SymmetricEigen::new(sym);
-    let largest = eig.eigenvalues.iter().fold(0.0_f64, |a, &b| a.max(b.abs()));
-    if eig.eigenvalues.iter().any(|&l| l < -1e-12 * largest) {
+    let (eigenvalues, mut r) = jacobi_eigen(sym);
+    let largest = eigenvalues.iter().fold(0.0_f64, |a, &b| a.max(b.abs()));
+    if eigenvalues.iter().any(|&l| l < -1e-12 * largest) {
         return None;
     }
-    let mut r = eig.eigenvectors;
     if r.determinant() < 0.0 {
         r.column_mut(2).neg_mut();
     }
     let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
     let d = |l: f64| 2.0 * sigmas * l.max(0.0).sqrt();
     let size = Vector3 {
-        x: d(eig.eigenvalues[0]),
-        y: d(eig.eigenvalues[1]),
-        z: d(eig.eigenvalues[2]),
+        x: d(eigenvalues[0]),
+        y: d(eigenvalues[1]),
+        z: d(eigenvalues[2]),
     };
     let quat = Quaternion {
         x: q.i,
@@ -59,6 +58,53 @@ pub fn ellipsoid(
         size,
         color,
     })
+}
+
+/// The eigenvalues and eigenvectors (the columns, orthonormal) of the symmetric `a`, by
+/// cyclic Jacobi rotations until the off-diagonal part is below rounding of the diagonal
+/// (a few sweeps for a 3x3 matrix; faster than the general QR algorithm, and as accurate).
+fn jacobi_eigen(mut a: Matrix3<f64>) -> ([f64; 3], Matrix3<f64>) {
+    let mut v = Matrix3::identity();
+    for _ in 0..50 {
+        let off = a[(0, 1)].powi(2) + a[(0, 2)].powi(2) + a[(1, 2)].powi(2);
+        let diag = a[(0, 0)].powi(2) + a[(1, 1)].powi(2) + a[(2, 2)].powi(2);
+        if off <= 1e-36 * diag || off == 0.0 || !off.is_finite() {
+            break;
+        }
+        for (p, q) in [(0, 1), (0, 2), (1, 2)] {
+            let apq = a[(p, q)];
+            if apq == 0.0 {
+                continue;
+            }
+            // The rotation that zeroes a_pq: t = tan(phi), the smaller root of
+            // t^2 + 2 theta t - 1 = 0.
+            let theta = (a[(q, q)] - a[(p, p)]) / (2.0 * apq);
+            let t = if theta.abs() > 1e150 {
+                0.5 / theta
+            } else {
+                theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt())
+            };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            let r = 3 - p - q; // the third index
+            let (app, aqq) = (a[(p, p)], a[(q, q)]);
+            let (arp, arq) = (a[(r, p)], a[(r, q)]);
+            a[(p, p)] = app - t * apq;
+            a[(q, q)] = aqq + t * apq;
+            a[(p, q)] = 0.0;
+            a[(q, p)] = 0.0;
+            a[(r, p)] = c * arp - s * arq;
+            a[(p, r)] = a[(r, p)];
+            a[(r, q)] = s * arp + c * arq;
+            a[(q, r)] = a[(r, q)];
+            for k in 0..3 {
+                let (vkp, vkq) = (v[(k, p)], v[(k, q)]);
+                v[(k, p)] = c * vkp - s * vkq;
+                v[(k, q)] = s * vkp + c * vkq;
+            }
+        }
+    }
+    ([a[(0, 0)], a[(1, 1)], a[(2, 2)]], v)
 }
 
 #[cfg(test)]
@@ -103,6 +149,41 @@ mod tests {
         let s = ellipsoid([0.0; 3], &p, 3.0, C).unwrap();
         // Relative to the largest variance: rounding of the eigen-solver only.
         assert!((covariance_of(&s, 3.0) - p).norm() < 1e-12 * 2e-6);
+    }
+
+    #[test]
+    fn jacobi_rebuilds_random_and_nearly_degenerate_matrices() {
+        let mut x = 7_u64;
+        let mut u = || {
+            x = x.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+            (x >> 11) as f64 / (1_u64 << 53) as f64 - 0.5
+        };
+        for k in 0..200 {
+            let r = Rotation3::from_euler_angles(6.0 * u(), 6.0 * u(), 6.0 * u()).into_inner();
+            let l = match k % 4 {
+                0 => V3::new(u().abs(), u().abs(), u().abs()) * 1e-6,
+                1 => V3::new(1e-6, 1e-6 * (1.0 + 1e-12), 3e-6),
+                2 => V3::new(2e-6, 2e-6, 2e-6),
+                _ => V3::new(1e-4, 1e-10, 0.0),
+            };
+            let p = r * Matrix3::from_diagonal(&l) * r.transpose();
+            let p = (p + p.transpose()) * 0.5;
+            let (values, v) = jacobi_eigen(p);
+            let back = v * Matrix3::from_diagonal(&V3::from(values)) * v.transpose();
+            assert!(
+                (back - p).norm() <= 1e-14 * p.norm(),
+                "{k}: {}",
+                (back - p).norm()
+            );
+            assert!((v.transpose() * v - Matrix3::identity()).norm() < 1e-14);
+            let mut got = values;
+            let mut want = [l.x, l.y, l.z];
+            got.sort_by(f64::total_cmp);
+            want.sort_by(f64::total_cmp);
+            for (g, w) in got.iter().zip(want) {
+                assert!((g - w).abs() <= 1e-14 * p.norm(), "{k}: {g} vs {w}");
+            }
+        }
     }
 
     #[test]

@@ -9,9 +9,10 @@ use crate::channels::{Channel, FRAME};
 use crate::ellipsoid::{SIGMAS, ellipsoid};
 use crate::error::Result;
 use crate::foxglove::{
-    Color, LINE_LIST, LINE_STRIP, LinePrimitive, Log, LogLevel, Pose, PoseInFrame, PosesInFrame,
-    SceneEntity, SceneUpdate, SpherePrimitive, TextPrimitive, Timestamp, Vector3,
+    Color, KeyValuePair, LINE_LIST, LINE_STRIP, LinePrimitive, Log, LogLevel, Pose, PoseInFrame,
+    PosesInFrame, SceneEntity, SpherePrimitive, TextPrimitive, Timestamp, Vector3,
 };
+use crate::json::{self, Encoder};
 use crate::writer::Sink;
 
 /// The fixed things of a run, m in the base frame.
@@ -98,6 +99,10 @@ const WHITE: Color = rgba(1.0, 1.0, 1.0, 1.0);
 /// status, m (the rays are redrawn at once when one does).
 pub const RAYS_STEP_M: f64 = 0.005;
 
+/// The key of `/scene/installation`'s metadata that lists the microphones' names (a JSON
+/// array of strings), in the order of the per-microphone arrays of `/plot/channels`.
+pub const MICROPHONES_KEY: &str = "microphones";
+
 /// Diameter of a microphone's or reference sender's sphere, m.
 const MARKER_M: f64 = 0.03;
 
@@ -144,21 +149,6 @@ pub fn time_ns(time_s: f64) -> u64 {
 }
 
 #[derive(Serialize)]
-struct EstimateRow<'a> {
-    time_s: f64,
-    status: &'a str,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    position_m: Option<[f64; 3]>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    std_m: Option<[f64; 3]>,
-    accepted: u32,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    nis: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    nis_dof: Option<u32>,
-}
-
-#[derive(Serialize)]
 struct ErrorsRow {
     time_s: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -167,33 +157,6 @@ struct ErrorsRow {
     tracking_error_m: Option<[f64; 3]>,
     #[serde(skip_serializing_if = "Option::is_none")]
     kinematic_error_m: Option<[f64; 3]>,
-}
-
-struct Statuses<'a>(&'a [ChannelStatus]);
-
-impl Serialize for Statuses<'_> {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
-        s.collect_seq(self.0.iter().map(|c| c.name()))
-    }
-}
-
-struct Names<'a>(&'a [(String, [f64; 3])]);
-
-impl Serialize for Names<'_> {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
-        s.collect_seq(self.0.iter().map(|c| &c.0))
-    }
-}
-
-#[derive(Serialize)]
-struct ChannelsRow<'a> {
-    time_s: f64,
-    names: Names<'a>,
-    status: Statuses<'a>,
-    #[serde(skip_serializing_if = "<[_]>::is_empty")]
-    innovation_s: &'a [Option<f64>],
-    #[serde(skip_serializing_if = "<[_]>::is_empty")]
-    innovation_std_s: &'a [Option<f64>],
 }
 
 #[derive(Serialize)]
@@ -217,6 +180,7 @@ pub struct RunLog<S: Sink> {
     last_rays: Option<([f64; 3], Vec<ChannelStatus>)>,
     buf: Vec<u8>,
     entity: Vec<SceneEntity>,
+    json: Encoder,
 }
 
 impl<S: Sink> RunLog<S> {
@@ -233,6 +197,7 @@ impl<S: Sink> RunLog<S> {
             last_rays: None,
             buf: Vec::with_capacity(4096),
             entity: vec![SceneEntity::new(Timestamp::default(), FRAME, "")],
+            json: Encoder::default(),
         }
     }
 
@@ -264,13 +229,7 @@ impl<S: Sink> RunLog<S> {
 
     fn emit_entity(&mut self, channel: Channel, ns: u64) -> Result<()> {
         self.buf.clear();
-        serde_json::to_writer(
-            &mut self.buf,
-            &SceneUpdate {
-                deletions: [],
-                entities: &self.entity,
-            },
-        )?;
+        self.json.scene_update(&mut self.buf, &self.entity);
         self.sink.write(channel, ns, &self.buf)
     }
 
@@ -292,6 +251,11 @@ impl<S: Sink> RunLog<S> {
         let ns = self.stamp(time_s);
         let scene = std::mem::take(&mut self.scene);
         let e = self.entity(ns, "installation");
+        let names: Vec<&str> = scene.microphones.iter().map(|m| m.0.as_str()).collect();
+        e.metadata.push(KeyValuePair {
+            key: MICROPHONES_KEY.to_string(),
+            value: serde_json::to_string(&names)?,
+        });
         for (list, color) in [
             (&scene.microphones, MICROPHONE),
             (&scene.references, REFERENCE),
@@ -313,7 +277,9 @@ impl<S: Sink> RunLog<S> {
             }
         }
         self.scene = scene;
-        self.emit_entity(Channel::Installation, ns)
+        let r = self.emit_entity(Channel::Installation, ns);
+        self.entity[0].metadata.clear();
+        r
     }
 
     /// Writes one sample's messages: rays (when a channel's status changed or the sender
@@ -324,6 +290,7 @@ impl<S: Sink> RunLog<S> {
     /// As the sink's.
     pub fn frame(&mut self, f: &Frame<'_>) -> Result<()> {
         self.start(f.time_s)?;
+        self.json.memo.clear();
         let ns = self.stamp(f.time_s);
         let t = Timestamp::from_ns(ns);
         let sender = f.truth_m.or(f.estimate_m);
@@ -398,7 +365,9 @@ impl<S: Sink> RunLog<S> {
                     frame_id: FRAME,
                     pose: Pose::at(p),
                 };
-                self.emit(channel, ns, &msg)?;
+                self.buf.clear();
+                self.json.pose_in_frame(&mut self.buf, &msg);
+                self.sink.write(channel, ns, &self.buf)?;
             }
         }
         let ell = match (f.estimate_m, &f.covariance_m2) {
@@ -414,16 +383,8 @@ impl<S: Sink> RunLog<S> {
             .covariance_m2
             .filter(|_| f.estimate_m.is_some())
             .map(|c| [0, 1, 2].map(|i| c[(i, i)].max(0.0).sqrt()));
-        let row = EstimateRow {
-            time_s: f.time_s,
-            status: f.status,
-            position_m: f.estimate_m,
-            std_m,
-            accepted: f.accepted,
-            nis: f.nis.map(|n| n.0),
-            nis_dof: f.nis.map(|n| n.1),
-        };
-        self.emit(Channel::PlotEstimate, ns, &row)?;
+        self.estimate_row(f, std_m);
+        self.sink.write(Channel::PlotEstimate, ns, &self.buf)?;
         let sub = |a: Option<[f64; 3]>, b: Option<[f64; 3]>| match (a, b) {
             (Some(a), Some(b)) => Some([a[0] - b[0], a[1] - b[1], a[2] - b[2]]),
             _ => None,
@@ -441,19 +402,81 @@ impl<S: Sink> RunLog<S> {
             self.emit(Channel::PlotErrors, ns, &errors)?;
         }
         if !f.channels.is_empty() {
-            let n = self.scene.microphones.len().min(f.channels.len());
-            let row = ChannelsRow {
-                time_s: f.time_s,
-                names: Names(&self.scene.microphones[..n]),
-                status: Statuses(&f.channels[..n]),
-                innovation_s: &f.innovation_s[..n.min(f.innovation_s.len())],
-                innovation_std_s: &f.innovation_std_s[..n.min(f.innovation_std_s.len())],
-            };
-            self.buf.clear();
-            serde_json::to_writer(&mut self.buf, &row)?;
+            self.channels_row(f);
             self.sink.write(Channel::PlotChannels, ns, &self.buf)?;
         }
         Ok(())
+    }
+
+    /// `/plot/estimate`'s row of `f` into the buffer: `time_s`, `status`, `position_m`,
+    /// `std_m` (m), `accepted`, `nis`, `nis_dof` (the optional ones left out when unknown).
+    fn estimate_row(&mut self, f: &Frame<'_>, std_m: Option<[f64; 3]>) {
+        let (b, m) = (&mut self.buf, &mut self.json.memo);
+        b.clear();
+        b.extend_from_slice(b"{\"time_s\":");
+        m.f64(b, f.time_s);
+        b.extend_from_slice(b",\"status\":");
+        json::string(b, f.status);
+        if let Some(p) = &f.estimate_m {
+            b.extend_from_slice(b",\"position_m\":");
+            m.array3(b, p);
+        }
+        if let Some(s) = &std_m {
+            b.extend_from_slice(b",\"std_m\":");
+            m.array3(b, s);
+        }
+        b.extend_from_slice(b",\"accepted\":");
+        json::u32(b, f.accepted);
+        if let Some((nis, dof)) = f.nis {
+            b.extend_from_slice(b",\"nis\":");
+            json::f64(b, nis);
+            b.extend_from_slice(b",\"nis_dof\":");
+            json::u32(b, dof);
+        }
+        b.push(b'}');
+    }
+
+    /// `/plot/channels`' row of `f` into the buffer: `time_s`, each microphone's `status`
+    /// and, where given, `innovation_s` and `innovation_std_s` (s; `null` where unknown), in
+    /// the order of the microphones (their names are written once, in the metadata
+    /// [`MICROPHONES_KEY`] of `/scene/installation`).
+    fn channels_row(&mut self, f: &Frame<'_>) {
+        let n = self.scene.microphones.len().min(f.channels.len());
+        let (b, m) = (&mut self.buf, &mut self.json.memo);
+        b.clear();
+        b.extend_from_slice(b"{\"time_s\":");
+        m.f64(b, f.time_s);
+        b.extend_from_slice(b",\"status\":[");
+        for (i, c) in f.channels[..n].iter().enumerate() {
+            if i > 0 {
+                b.push(b',');
+            }
+            b.push(b'"');
+            b.extend_from_slice(c.name().as_bytes());
+            b.push(b'"');
+        }
+        b.push(b']');
+        for (key, values) in [
+            (&b",\"innovation_s\":["[..], f.innovation_s),
+            (&b",\"innovation_std_s\":["[..], f.innovation_std_s),
+        ] {
+            let values = &values[..n.min(values.len())];
+            if values.is_empty() {
+                continue;
+            }
+            b.extend_from_slice(key);
+            for (i, v) in values.iter().enumerate() {
+                if i > 0 {
+                    b.push(b',');
+                }
+                match v {
+                    Some(v) => json::f64(b, *v),
+                    None => b.extend_from_slice(b"null"),
+                }
+            }
+            b.push(b']');
+        }
+        b.push(b'}');
     }
 
     /// Writes the reference filter's atmosphere (`/plot/atmosphere`).

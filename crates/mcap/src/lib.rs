@@ -57,7 +57,9 @@ mod ellipsoid;
 mod error;
 pub mod foxglove;
 mod frame;
+mod json;
 mod live;
+mod lz4frame;
 mod schema;
 mod sim;
 mod track;
@@ -72,7 +74,7 @@ pub use calibration::{
 pub use channels::{Channel, FRAME};
 pub use ellipsoid::{SIGMAS, ellipsoid};
 pub use error::{McapError, Result};
-pub use frame::{ChannelStatus, Frame, RAYS_STEP_M, RunLog, Scene, time_ns};
+pub use frame::{ChannelStatus, Frame, MICROPHONES_KEY, RAYS_STEP_M, RunLog, Scene, time_ns};
 pub use live::{LiveServer, LiveStats, QUEUE_FRAMES};
 pub use schema::schema_text;
 pub use sim::{SimulationLog, simulation_log};

@@ -203,11 +203,10 @@ pub fn schema_text(name: &str) -> Option<String> {
         }),
         "ultrapose.Channels" => json!({
             "title": "ultrapose.Channels",
-            "description": "Per microphone: status (accepted, gated, excluded, missing), and where known the EKF's innovation (measured minus predicted TOF, s) and its predicted STD sqrt(S) (s); null where the reading did not reach the EKF",
+            "description": "Per microphone, in the order of the names in the metadata 'microphones' of /scene/installation (written once): status (accepted, gated, excluded, missing), and where known the EKF's innovation (measured minus predicted TOF, s) and its predicted STD sqrt(S) (s); null where the reading did not reach the EKF",
             "type": "object",
             "properties": {
                 "time_s": num(),
-                "names": array_of(json!({"type": "string"})),
                 "status": array_of(json!({"type": "string"})),
                 "innovation_s": array_of(json!({"type": ["number", "null"]})),
                 "innovation_std_s": array_of(json!({"type": ["number", "null"]}))

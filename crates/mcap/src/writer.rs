@@ -15,6 +15,7 @@ use std::io::Write;
 
 use crate::channels::{Channel, MESSAGE_ENCODING, SCHEMA_ENCODING};
 use crate::error::{McapError, Result};
+use crate::lz4frame::compress_frame;
 use crate::schema::schema_text;
 
 /// A destination of encoded messages: an MCAP file ([`McapSink`]), the live view
@@ -274,16 +275,7 @@ impl<W: Write> McapSink<W> {
         };
         let uncompressed_crc = crc32fast::hash(&self.chunk);
         let mut compressed = std::mem::take(&mut self.compressed);
-        compressed.clear();
-        let mut encoder = lz4::EncoderBuilder::new()
-            .block_size(lz4::BlockSize::Max256KB)
-            .block_mode(lz4::BlockMode::Independent)
-            .checksum(lz4::ContentChecksum::NoChecksum)
-            .block_checksum(lz4::liblz4::BlockChecksum::NoBlockChecksum)
-            .build(compressed)?;
-        encoder.write_all(&self.chunk)?;
-        let (compressed, result) = encoder.finish();
-        result?;
+        compress_frame(&self.chunk, &mut compressed)?;
         let mut b = std::mem::take(&mut self.scratch);
         b.clear();
         let at = b.begin_record(op::CHUNK);
