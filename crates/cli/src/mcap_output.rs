@@ -151,10 +151,38 @@ impl Sink for Outputs {
         }
         Ok(())
     }
+
+    /// With a file only, the message is encoded straight into the file's chunk.
+    fn write_encoded(
+        &mut self,
+        channel: Channel,
+        time_ns: u64,
+        buf: &mut Vec<u8>,
+        encode: &mut dyn FnMut(&mut Vec<u8>),
+    ) -> ultrapose_mcap::Result<()> {
+        match (&mut self.file, &mut self.live) {
+            (Some(f), None) => f.sink.write_encoded(channel, time_ns, buf, encode),
+            _ => {
+                buf.clear();
+                encode(buf);
+                self.write(channel, time_ns, buf)
+            }
+        }
+    }
 }
 
 impl Sink for McapFile {
     fn write(&mut self, channel: Channel, time_ns: u64, data: &[u8]) -> ultrapose_mcap::Result<()> {
         self.sink.write(channel, time_ns, data)
+    }
+
+    fn write_encoded(
+        &mut self,
+        channel: Channel,
+        time_ns: u64,
+        buf: &mut Vec<u8>,
+        encode: &mut dyn FnMut(&mut Vec<u8>),
+    ) -> ultrapose_mcap::Result<()> {
+        self.sink.write_encoded(channel, time_ns, buf, encode)
     }
 }

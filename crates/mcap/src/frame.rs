@@ -12,7 +12,7 @@ use crate::foxglove::{
     Color, KeyValuePair, LINE_LIST, LINE_STRIP, LinePrimitive, Log, LogLevel, Pose, PoseInFrame,
     PosesInFrame, SceneEntity, SpherePrimitive, TextPrimitive, Timestamp, Vector3,
 };
-use crate::json::{self, Encoder};
+use crate::json::{Encoder, channels_row, estimate_row};
 use crate::writer::Sink;
 
 /// The fixed things of a run, m in the base frame.
@@ -180,6 +180,7 @@ pub struct RunLog<S: Sink> {
     last_rays: Option<([f64; 3], Vec<ChannelStatus>)>,
     buf: Vec<u8>,
     entity: Vec<SceneEntity>,
+    spare_lines: Vec<LinePrimitive>,
     json: Encoder,
 }
 
@@ -197,6 +198,7 @@ impl<S: Sink> RunLog<S> {
             last_rays: None,
             buf: Vec::with_capacity(4096),
             entity: vec![SceneEntity::new(Timestamp::default(), FRAME, "")],
+            spare_lines: Vec::new(),
             json: Encoder::default(),
         }
     }
@@ -228,9 +230,47 @@ impl<S: Sink> RunLog<S> {
     }
 
     fn emit_entity(&mut self, channel: Channel, ns: u64) -> Result<()> {
-        self.buf.clear();
-        self.json.scene_update(&mut self.buf, &self.entity);
-        self.sink.write(channel, ns, &self.buf)
+        let (json, entity) = (&mut self.json, &self.entity);
+        self.sink
+            .write_encoded(channel, ns, &mut self.buf, &mut |b| {
+                json.scene_update(b, entity);
+            })
+    }
+
+    /// An empty line of `kind` (its lists' memory reused from an earlier message).
+    fn spare_line(
+        &mut self,
+        kind: u8,
+        thickness: f64,
+        scale_invariant: bool,
+        color: Color,
+    ) -> LinePrimitive {
+        let mut line = self.spare_lines.pop().unwrap_or(LinePrimitive {
+            kind,
+            pose: Pose::default(),
+            thickness,
+            scale_invariant,
+            points: Vec::new(),
+            color,
+            colors: Vec::new(),
+            indices: Vec::new(),
+        });
+        line.kind = kind;
+        line.pose = Pose::default();
+        line.thickness = thickness;
+        line.scale_invariant = scale_invariant;
+        line.color = color;
+        line.points.clear();
+        line.colors.clear();
+        line.indices.clear();
+        line
+    }
+
+    /// [`Self::emit_entity`], then keeps the entity's lines for [`Self::spare_line`].
+    fn emit_lines(&mut self, channel: Channel, ns: u64) -> Result<()> {
+        let r = self.emit_entity(channel, ns);
+        self.spare_lines.append(&mut self.entity[0].lines);
+        r
     }
 
     /// Resets the reused entity to `id` at `ns`.
@@ -312,39 +352,23 @@ impl<S: Sink> RunLog<S> {
                 }
                 None => self.last_rays = Some((s, f.channels.to_vec())),
             }
+            let mut line = self.spare_line(LINE_LIST, 2.0, true, WHITE);
             let mics = &self.scene.microphones;
-            let e = reset(&mut self.entity[0], ns, "rays");
-            let mut line = LinePrimitive {
-                kind: LINE_LIST,
-                pose: Pose::default(),
-                thickness: 2.0,
-                scale_invariant: true,
-                points: Vec::with_capacity(2 * mics.len()),
-                color: WHITE,
-                colors: Vec::with_capacity(2 * mics.len()),
-                indices: Vec::new(),
-            };
             for ((_, m), c) in mics.iter().zip(f.channels) {
                 line.points.push(s.into());
                 line.points.push((*m).into());
                 line.colors.push(c.color());
                 line.colors.push(c.color());
             }
-            e.lines.push(line);
-            self.emit_entity(Channel::Rays, ns)?;
+            reset(&mut self.entity[0], ns, "rays").lines.push(line);
+            self.emit_lines(Channel::Rays, ns)?;
         }
         if f.joints_m.len() >= 2 {
+            let mut line = self.spare_line(LINE_STRIP, 0.02, false, ROBOT);
+            line.points
+                .extend(f.joints_m.iter().map(|&p| Vector3::from(p)));
             let e = self.entity(ns, "robot");
-            e.lines.push(LinePrimitive {
-                kind: LINE_STRIP,
-                pose: Pose::default(),
-                thickness: 0.02,
-                scale_invariant: false,
-                points: f.joints_m.iter().map(|&p| p.into()).collect(),
-                color: ROBOT,
-                colors: Vec::new(),
-                indices: Vec::new(),
-            });
+            e.lines.push(line);
             for p in f.joints_m {
                 e.spheres.push(SpherePrimitive {
                     pose: Pose::at(*p),
@@ -352,7 +376,7 @@ impl<S: Sink> RunLog<S> {
                     color: ROBOT,
                 });
             }
-            self.emit_entity(Channel::Robot, ns)?;
+            self.emit_lines(Channel::Robot, ns)?;
         }
         for (channel, p) in [
             (Channel::Estimate, f.estimate_m),
@@ -365,9 +389,11 @@ impl<S: Sink> RunLog<S> {
                     frame_id: FRAME,
                     pose: Pose::at(p),
                 };
-                self.buf.clear();
-                self.json.pose_in_frame(&mut self.buf, &msg);
-                self.sink.write(channel, ns, &self.buf)?;
+                let json = &mut self.json;
+                self.sink
+                    .write_encoded(channel, ns, &mut self.buf, &mut |b| {
+                        json.pose_in_frame(b, &msg);
+                    })?;
             }
         }
         let ell = match (f.estimate_m, &f.covariance_m2) {
@@ -383,8 +409,11 @@ impl<S: Sink> RunLog<S> {
             .covariance_m2
             .filter(|_| f.estimate_m.is_some())
             .map(|c| [0, 1, 2].map(|i| c[(i, i)].max(0.0).sqrt()));
-        self.estimate_row(f, std_m);
-        self.sink.write(Channel::PlotEstimate, ns, &self.buf)?;
+        let memo = &mut self.json.memo;
+        self.sink
+            .write_encoded(Channel::PlotEstimate, ns, &mut self.buf, &mut |b| {
+                estimate_row(b, memo, f, std_m);
+            })?;
         let sub = |a: Option<[f64; 3]>, b: Option<[f64; 3]>| match (a, b) {
             (Some(a), Some(b)) => Some([a[0] - b[0], a[1] - b[1], a[2] - b[2]]),
             _ => None,
@@ -402,81 +431,14 @@ impl<S: Sink> RunLog<S> {
             self.emit(Channel::PlotErrors, ns, &errors)?;
         }
         if !f.channels.is_empty() {
-            self.channels_row(f);
-            self.sink.write(Channel::PlotChannels, ns, &self.buf)?;
+            let n = self.scene.microphones.len().min(f.channels.len());
+            let memo = &mut self.json.memo;
+            self.sink
+                .write_encoded(Channel::PlotChannels, ns, &mut self.buf, &mut |b| {
+                    channels_row(b, memo, f, n);
+                })?;
         }
         Ok(())
-    }
-
-    /// `/plot/estimate`'s row of `f` into the buffer: `time_s`, `status`, `position_m`,
-    /// `std_m` (m), `accepted`, `nis`, `nis_dof` (the optional ones left out when unknown).
-    fn estimate_row(&mut self, f: &Frame<'_>, std_m: Option<[f64; 3]>) {
-        let (b, m) = (&mut self.buf, &mut self.json.memo);
-        b.clear();
-        b.extend_from_slice(b"{\"time_s\":");
-        m.f64(b, f.time_s);
-        b.extend_from_slice(b",\"status\":");
-        json::string(b, f.status);
-        if let Some(p) = &f.estimate_m {
-            b.extend_from_slice(b",\"position_m\":");
-            m.array3(b, p);
-        }
-        if let Some(s) = &std_m {
-            b.extend_from_slice(b",\"std_m\":");
-            m.array3(b, s);
-        }
-        b.extend_from_slice(b",\"accepted\":");
-        json::u32(b, f.accepted);
-        if let Some((nis, dof)) = f.nis {
-            b.extend_from_slice(b",\"nis\":");
-            json::f64(b, nis);
-            b.extend_from_slice(b",\"nis_dof\":");
-            json::u32(b, dof);
-        }
-        b.push(b'}');
-    }
-
-    /// `/plot/channels`' row of `f` into the buffer: `time_s`, each microphone's `status`
-    /// and, where given, `innovation_s` and `innovation_std_s` (s; `null` where unknown), in
-    /// the order of the microphones (their names are written once, in the metadata
-    /// [`MICROPHONES_KEY`] of `/scene/installation`).
-    fn channels_row(&mut self, f: &Frame<'_>) {
-        let n = self.scene.microphones.len().min(f.channels.len());
-        let (b, m) = (&mut self.buf, &mut self.json.memo);
-        b.clear();
-        b.extend_from_slice(b"{\"time_s\":");
-        m.f64(b, f.time_s);
-        b.extend_from_slice(b",\"status\":[");
-        for (i, c) in f.channels[..n].iter().enumerate() {
-            if i > 0 {
-                b.push(b',');
-            }
-            b.push(b'"');
-            b.extend_from_slice(c.name().as_bytes());
-            b.push(b'"');
-        }
-        b.push(b']');
-        for (key, values) in [
-            (&b",\"innovation_s\":["[..], f.innovation_s),
-            (&b",\"innovation_std_s\":["[..], f.innovation_std_s),
-        ] {
-            let values = &values[..n.min(values.len())];
-            if values.is_empty() {
-                continue;
-            }
-            b.extend_from_slice(key);
-            for (i, v) in values.iter().enumerate() {
-                if i > 0 {
-                    b.push(b',');
-                }
-                match v {
-                    Some(v) => json::f64(b, *v),
-                    None => b.extend_from_slice(b"null"),
-                }
-            }
-            b.push(b']');
-        }
-        b.push(b'}');
     }
 
     /// Writes the reference filter's atmosphere (`/plot/atmosphere`).

@@ -13,6 +13,7 @@ use crate::foxglove::{
     Color, LinePrimitive, Pose, PoseInFrame, Quaternion, SceneEntity, SpherePrimitive,
     TextPrimitive, Timestamp, Vector3,
 };
+use crate::frame::Frame;
 
 /// Appends `v` as `serde_json` writes an `f64`.
 pub(crate) fn f64(b: &mut Vec<u8>, v: f64) {
@@ -67,7 +68,10 @@ impl Memo {
     pub(crate) fn f64(&mut self, b: &mut Vec<u8>, v: f64) {
         let bits = v.to_bits();
         if let Some((_, n, text)) = self.entries.iter().find(|e| e.0 == bits) {
-            b.extend_from_slice(&text[..usize::from(*n)]);
+            // A copy of the whole fixed-size text (no call to memcpy), then the length.
+            let end = b.len() + usize::from(*n);
+            b.extend_from_slice(text);
+            b.truncate(end);
             return;
         }
         let start = b.len();
@@ -274,6 +278,72 @@ impl Encoder {
         self.pose(b, &p.pose);
         b.push(b'}');
     }
+}
+
+/// `/plot/estimate`'s row of `f`, appended to `b`: `time_s`, `status`, `position_m`,
+/// `std_m` (m), `accepted`, `nis`, `nis_dof` (the optional ones left out when unknown).
+pub(crate) fn estimate_row(b: &mut Vec<u8>, m: &mut Memo, f: &Frame<'_>, std_m: Option<[f64; 3]>) {
+    b.extend_from_slice(b"{\"time_s\":");
+    m.f64(b, f.time_s);
+    b.extend_from_slice(b",\"status\":");
+    string(b, f.status);
+    if let Some(p) = &f.estimate_m {
+        b.extend_from_slice(b",\"position_m\":");
+        m.array3(b, p);
+    }
+    if let Some(s) = &std_m {
+        b.extend_from_slice(b",\"std_m\":");
+        m.array3(b, s);
+    }
+    b.extend_from_slice(b",\"accepted\":");
+    u32(b, f.accepted);
+    if let Some((nis, dof)) = f.nis {
+        b.extend_from_slice(b",\"nis\":");
+        f64(b, nis);
+        b.extend_from_slice(b",\"nis_dof\":");
+        u32(b, dof);
+    }
+    b.push(b'}');
+}
+
+/// `/plot/channels`' row of `f`, appended to `b`: `time_s`, each microphone's `status`
+/// and, where given, `innovation_s` and `innovation_std_s` (s; `null` where unknown), in
+/// the order of the first `n` microphones (their names are written once, in the metadata
+/// `microphones` of `/scene/installation`).
+pub(crate) fn channels_row(b: &mut Vec<u8>, m: &mut Memo, f: &Frame<'_>, n: usize) {
+    b.extend_from_slice(b"{\"time_s\":");
+    m.f64(b, f.time_s);
+    b.extend_from_slice(b",\"status\":[");
+    for (i, c) in f.channels[..n].iter().enumerate() {
+        if i > 0 {
+            b.push(b',');
+        }
+        b.push(b'"');
+        b.extend_from_slice(c.name().as_bytes());
+        b.push(b'"');
+    }
+    b.push(b']');
+    for (key, values) in [
+        (&b",\"innovation_s\":["[..], f.innovation_s),
+        (&b",\"innovation_std_s\":["[..], f.innovation_std_s),
+    ] {
+        let values = &values[..n.min(values.len())];
+        if values.is_empty() {
+            continue;
+        }
+        b.extend_from_slice(key);
+        for (i, v) in values.iter().enumerate() {
+            if i > 0 {
+                b.push(b',');
+            }
+            match v {
+                Some(v) => f64(b, *v),
+                None => b.extend_from_slice(b"null"),
+            }
+        }
+        b.push(b']');
+    }
+    b.push(b'}');
 }
 
 #[cfg(test)]

@@ -27,6 +27,24 @@ pub trait Sink {
     /// # Errors
     /// As the destination reports them.
     fn write(&mut self, channel: Channel, time_ns: u64, data: &[u8]) -> Result<()>;
+
+    /// Writes one message of `channel` at `time_ns` whose JSON `encode` appends to the
+    /// buffer it is given: by default to `buf` (cleared first), then [`Sink::write`];
+    /// [`McapSink`] has it append straight to the open chunk (no copy).
+    ///
+    /// # Errors
+    /// As [`Sink::write`].
+    fn write_encoded(
+        &mut self,
+        channel: Channel,
+        time_ns: u64,
+        buf: &mut Vec<u8>,
+        encode: &mut dyn FnMut(&mut Vec<u8>),
+    ) -> Result<()> {
+        buf.clear();
+        encode(buf);
+        self.write(channel, time_ns, buf)
+    }
 }
 
 /// Chunk compression of an [`McapSink`] (the chunk record's `compression`): lz4, fast to
@@ -430,8 +448,15 @@ impl<W: Write> McapSink<NoSeek<W>> {
     }
 }
 
-impl<W: Write> Sink for McapSink<W> {
-    fn write(&mut self, channel: Channel, time_ns: u64, data: &[u8]) -> Result<()> {
+impl<W: Write> McapSink<W> {
+    /// Appends a message record of `channel` at `time_ns` to the open chunk, its data
+    /// appended by `data` (the record's length is patched after).
+    fn message(
+        &mut self,
+        channel: Channel,
+        time_ns: u64,
+        data: &mut dyn FnMut(&mut Vec<u8>),
+    ) -> Result<()> {
         if self.chunk.len() as u64 >= CHUNK_BYTES {
             self.finish_chunk()?;
         }
@@ -439,13 +464,13 @@ impl<W: Write> Sink for McapSink<W> {
         self.sequence = self.sequence.wrapping_add(1);
         let b = &mut self.chunk;
         let offset = b.len() as u64;
-        b.u8(op::MESSAGE);
-        b.u64(2 + 4 + 8 + 8 + data.len() as u64);
+        let at = b.begin_record(op::MESSAGE);
         b.u16(channel_id);
         b.u32(self.sequence);
         b.u64(time_ns);
         b.u64(time_ns);
-        b.extend_from_slice(data);
+        data(b);
+        b.end_record(at);
         self.index[channel.index()].push((time_ns, offset));
         let widen = |s: Option<(u64, u64)>| match s {
             Some((a, z)) => Some((a.min(time_ns), z.max(time_ns))),
@@ -458,15 +483,51 @@ impl<W: Write> Sink for McapSink<W> {
     }
 }
 
+impl<W: Write> Sink for McapSink<W> {
+    fn write(&mut self, channel: Channel, time_ns: u64, data: &[u8]) -> Result<()> {
+        self.message(channel, time_ns, &mut |b| b.extend_from_slice(data))
+    }
+
+    fn write_encoded(
+        &mut self,
+        channel: Channel,
+        time_ns: u64,
+        _buf: &mut Vec<u8>,
+        encode: &mut dyn FnMut(&mut Vec<u8>),
+    ) -> Result<()> {
+        self.message(channel, time_ns, encode)
+    }
+}
+
 impl<S: Sink + ?Sized> Sink for &mut S {
     fn write(&mut self, channel: Channel, time_ns: u64, data: &[u8]) -> Result<()> {
         (**self).write(channel, time_ns, data)
+    }
+
+    fn write_encoded(
+        &mut self,
+        channel: Channel,
+        time_ns: u64,
+        buf: &mut Vec<u8>,
+        encode: &mut dyn FnMut(&mut Vec<u8>),
+    ) -> Result<()> {
+        (**self).write_encoded(channel, time_ns, buf, encode)
     }
 }
 
 impl<S: Sink + ?Sized> Sink for Box<S> {
     fn write(&mut self, channel: Channel, time_ns: u64, data: &[u8]) -> Result<()> {
         (**self).write(channel, time_ns, data)
+    }
+
+    fn write_encoded(
+        &mut self,
+        channel: Channel,
+        time_ns: u64,
+        buf: &mut Vec<u8>,
+        encode: &mut dyn FnMut(&mut Vec<u8>),
+    ) -> Result<()> {
+        (**self).write_encoded(channel, time_ns, buf, encode)
     }
 }
 
