@@ -22,17 +22,42 @@ pub fn ellipsoid(
     sigmas: f64,
     color: Color,
 ) -> Option<SpherePrimitive> {
+    ellipsoid_near(centre_m, covariance_m2, sigmas, color, &mut None)
+}
+
+/// [`ellipsoid()`], its eigen-decomposition started from `axes` (the principal axes of an
+/// earlier, nearby covariance: the last sample's), which then become this one's (`None`
+/// when there is no ellipsoid). From nearby axes the Jacobi iteration needs about half the
+/// sweeps, and the axes keep their order from sample to sample.
+pub(crate) fn ellipsoid_near(
+    centre_m: [f64; 3],
+    covariance_m2: &Matrix3<f64>,
+    sigmas: f64,
+    color: Color,
+    axes: &mut Option<Matrix3<f64>>,
+) -> Option<SpherePrimitive> {
+    let start = axes.take();
     if !covariance_m2.iter().all(|v| v.is_finite()) || !sigmas.is_finite() || sigmas <= 0.0 {
         return None;
     }
     let sym = (covariance_m2 + covariance_m2.transpose()) * 0.5;
-    let (eigenvalues, mut r) = jacobi_eigen(sym);
+    let (eigenvalues, mut r) = match start {
+        Some(v0) => {
+            let b = v0.transpose() * sym * v0;
+            let (l, vb) = jacobi_eigen((b + b.transpose()) * 0.5);
+            (l, orthonormal(&(v0 * vb)))
+        }
+        None => jacobi_eigen(sym),
+    };
     let largest = eigenvalues.iter().fold(0.0_f64, |a, &b| a.max(b.abs()));
     if eigenvalues.iter().any(|&l| l < -1e-12 * largest) {
         return None;
     }
     if r.determinant() < 0.0 {
         r.column_mut(2).neg_mut();
+    }
+    if r.iter().all(|v| v.is_finite()) {
+        *axes = Some(r);
     }
     let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(r));
     let d = |l: f64| 2.0 * sigmas * l.max(0.0).sqrt();
@@ -60,6 +85,16 @@ pub fn ellipsoid(
     })
 }
 
+/// `m`'s columns made orthonormal (Gram-Schmidt on the first two, the third their cross
+/// product: a rotation), against the rounding that products of rotations accumulate.
+fn orthonormal(m: &Matrix3<f64>) -> Matrix3<f64> {
+    let c0 = m.column(0).normalize();
+    let c1 = m.column(1) - c0 * c0.dot(&m.column(1));
+    let c1 = c1.normalize();
+    let c2 = c0.cross(&c1);
+    Matrix3::from_columns(&[c0, c1, c2])
+}
+
 /// The eigenvalues and eigenvectors (the columns, orthonormal) of the symmetric `a`, by
 /// cyclic Jacobi rotations until the off-diagonal part is below rounding of the diagonal
 /// (a few sweeps for a 3x3 matrix; faster than the general QR algorithm, and as accurate).
@@ -68,7 +103,7 @@ fn jacobi_eigen(mut a: Matrix3<f64>) -> ([f64; 3], Matrix3<f64>) {
     for _ in 0..50 {
         let off = a[(0, 1)].powi(2) + a[(0, 2)].powi(2) + a[(1, 2)].powi(2);
         let diag = a[(0, 0)].powi(2) + a[(1, 1)].powi(2) + a[(2, 2)].powi(2);
-        if off <= 1e-36 * diag || off == 0.0 || !off.is_finite() {
+        if off <= 1e-32 * diag || off == 0.0 || !off.is_finite() {
             break;
         }
         for (p, q) in [(0, 1), (0, 2), (1, 2)] {
@@ -184,6 +219,32 @@ mod tests {
                 assert!((g - w).abs() <= 1e-14 * p.norm(), "{k}: {g} vs {w}");
             }
         }
+    }
+
+    #[test]
+    fn started_from_the_last_axes_the_ellipsoid_is_the_cold_one() {
+        let mut axes = None;
+        for k in 0..500 {
+            let a = 0.01 * k as f64;
+            let r = Rotation3::from_euler_angles(a, 0.3 - a, 2.0 * a).into_inner();
+            let l = V3::new(2e-6 + 1e-6 * a.sin(), 5e-7, 1e-8 + 1e-9 * k as f64);
+            let p = r * Matrix3::from_diagonal(&l) * r.transpose();
+            let warm = ellipsoid_near([0.0; 3], &p, 3.0, C, &mut axes).unwrap();
+            assert!(axes.is_some());
+            assert!((covariance_of(&warm, 3.0) - p).norm() < 1e-12 * 3e-6, "{k}");
+            let mut a = [warm.size.x, warm.size.y, warm.size.z];
+            let cold = ellipsoid([0.0; 3], &p, 3.0, C).unwrap();
+            let mut b = [cold.size.x, cold.size.y, cold.size.z];
+            a.sort_by(f64::total_cmp);
+            b.sort_by(f64::total_cmp);
+            for (x, y) in a.iter().zip(b) {
+                assert!((x - y).abs() < 1e-12 * 1e-2, "{k}: {x} vs {y}");
+            }
+        }
+        let mut p = Matrix3::identity();
+        p[(1, 1)] = -1.0;
+        assert!(ellipsoid_near([0.0; 3], &p, 3.0, C, &mut axes).is_none());
+        assert!(axes.is_none());
     }
 
     #[test]

@@ -6,7 +6,7 @@ use nalgebra::Matrix3;
 use serde::Serialize;
 
 use crate::channels::{Channel, FRAME};
-use crate::ellipsoid::{SIGMAS, ellipsoid};
+use crate::ellipsoid::{SIGMAS, ellipsoid_near};
 use crate::error::Result;
 use crate::foxglove::{
     Color, KeyValuePair, LINE_LIST, LINE_STRIP, LinePrimitive, Log, LogLevel, Pose, PoseInFrame,
@@ -181,6 +181,8 @@ pub struct RunLog<S: Sink> {
     buf: Vec<u8>,
     entity: Vec<SceneEntity>,
     spare_lines: Vec<LinePrimitive>,
+    /// The last ellipsoid's principal axes (the next one's start).
+    axes: Option<Matrix3<f64>>,
     json: Encoder,
 }
 
@@ -199,6 +201,7 @@ impl<S: Sink> RunLog<S> {
             buf: Vec::with_capacity(4096),
             entity: vec![SceneEntity::new(Timestamp::default(), FRAME, "")],
             spare_lines: Vec::new(),
+            axes: None,
             json: Encoder::default(),
         }
     }
@@ -397,7 +400,7 @@ impl<S: Sink> RunLog<S> {
             }
         }
         let ell = match (f.estimate_m, &f.covariance_m2) {
-            (Some(p), Some(c)) => ellipsoid(p, c, SIGMAS, ELLIPSOID),
+            (Some(p), Some(c)) => ellipsoid_near(p, c, SIGMAS, ELLIPSOID, &mut self.axes),
             _ => None,
         };
         if let Some(s) = ell {
