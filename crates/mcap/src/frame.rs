@@ -12,7 +12,7 @@ use crate::foxglove::{
     Color, KeyValuePair, LINE_LIST, LINE_STRIP, LinePrimitive, Log, LogLevel, Pose, PoseInFrame,
     PosesInFrame, SceneEntity, SpherePrimitive, TextPrimitive, Timestamp, Vector3,
 };
-use crate::json::{Encoder, channels_row, estimate_row};
+use crate::json::{Encoder, EstimateRow, channels_row, estimate_row};
 use crate::writer::Sink;
 
 /// The fixed things of a run, m in the base frame.
@@ -415,7 +415,15 @@ impl<S: Sink> RunLog<S> {
         let memo = &mut self.json.memo;
         self.sink
             .write_encoded(Channel::PlotEstimate, ns, &mut self.buf, &mut |b| {
-                estimate_row(b, memo, f, std_m);
+                let row = EstimateRow {
+                    time_s: f.time_s,
+                    status: f.status,
+                    position_m: f.estimate_m,
+                    std_m,
+                    accepted: f.accepted,
+                    nis: f.nis,
+                };
+                estimate_row(b, memo, &row);
             })?;
         let sub = |a: Option<[f64; 3]>, b: Option<[f64; 3]>| match (a, b) {
             (Some(a), Some(b)) => Some([a[0] - b[0], a[1] - b[1], a[2] - b[2]]),
@@ -438,7 +446,10 @@ impl<S: Sink> RunLog<S> {
             let memo = &mut self.json.memo;
             self.sink
                 .write_encoded(Channel::PlotChannels, ns, &mut self.buf, &mut |b| {
-                    channels_row(b, memo, f, n);
+                    let status = f.channels[..n].iter().map(|c| c.name());
+                    let nu = &f.innovation_s[..n.min(f.innovation_s.len())];
+                    let std = &f.innovation_std_s[..n.min(f.innovation_std_s.len())];
+                    channels_row(b, memo, f.time_s, status, nu, std);
                 })?;
         }
         Ok(())

@@ -13,7 +13,6 @@ use crate::foxglove::{
     Color, LinePrimitive, Pose, PoseInFrame, Quaternion, SceneEntity, SpherePrimitive,
     TextPrimitive, Timestamp, Vector3,
 };
-use crate::frame::Frame;
 
 /// Appends `v` as `serde_json` writes an `f64`.
 pub(crate) fn f64(b: &mut Vec<u8>, v: f64) {
@@ -280,18 +279,34 @@ impl Encoder {
     }
 }
 
-/// `/plot/estimate`'s row of `f`, appended to `b`: `time_s`, `status`, `position_m`,
-/// `std_m` (m), `accepted`, `nis`, `nis_dof` (the optional ones left out when unknown).
-pub(crate) fn estimate_row(b: &mut Vec<u8>, m: &mut Memo, f: &Frame<'_>, std_m: Option<[f64; 3]>) {
+/// The fields of a `/plot/estimate` row.
+pub(crate) struct EstimateRow<'a> {
+    /// Time, s.
+    pub(crate) time_s: f64,
+    /// The estimator's status.
+    pub(crate) status: &'a str,
+    /// The estimate, m.
+    pub(crate) position_m: Option<[f64; 3]>,
+    /// Its standard deviations, m.
+    pub(crate) std_m: Option<[f64; 3]>,
+    /// Readings that updated the filter.
+    pub(crate) accepted: u32,
+    /// NIS and its degrees of freedom.
+    pub(crate) nis: Option<(f64, u32)>,
+}
+
+/// `/plot/estimate`'s row `f`, appended to `b`: `time_s`, `status`, `position_m`, `std_m`
+/// (m), `accepted`, `nis`, `nis_dof` (the optional ones left out when unknown).
+pub(crate) fn estimate_row(b: &mut Vec<u8>, m: &mut Memo, f: &EstimateRow<'_>) {
     b.extend_from_slice(b"{\"time_s\":");
     m.f64(b, f.time_s);
     b.extend_from_slice(b",\"status\":");
     string(b, f.status);
-    if let Some(p) = &f.estimate_m {
+    if let Some(p) = &f.position_m {
         b.extend_from_slice(b",\"position_m\":");
         m.array3(b, p);
     }
-    if let Some(s) = &std_m {
+    if let Some(s) = &f.std_m {
         b.extend_from_slice(b",\"std_m\":");
         m.array3(b, s);
     }
@@ -306,28 +321,33 @@ pub(crate) fn estimate_row(b: &mut Vec<u8>, m: &mut Memo, f: &Frame<'_>, std_m: 
     b.push(b'}');
 }
 
-/// `/plot/channels`' row of `f`, appended to `b`: `time_s`, each microphone's `status`
-/// and, where given, `innovation_s` and `innovation_std_s` (s; `null` where unknown), in
-/// the order of the first `n` microphones (their names are written once, in the metadata
-/// `microphones` of `/scene/installation`).
-pub(crate) fn channels_row(b: &mut Vec<u8>, m: &mut Memo, f: &Frame<'_>, n: usize) {
+/// `/plot/channels`' row at `time_s` (s), appended to `b`: each microphone's status (its
+/// name, plain text: `accepted`, `gated`, ...) and, where given (not empty),
+/// `innovation_s` and `innovation_std_s` (s; `null` where unknown), in the order of the
+/// microphones (their names are written once, in the metadata `microphones` of
+/// `/scene/installation`).
+pub(crate) fn channels_row<'s>(
+    b: &mut Vec<u8>,
+    m: &mut Memo,
+    time_s: f64,
+    status: impl Iterator<Item = &'s str>,
+    innovation_s: &[Option<f64>],
+    innovation_std_s: &[Option<f64>],
+) {
     b.extend_from_slice(b"{\"time_s\":");
-    m.f64(b, f.time_s);
+    m.f64(b, time_s);
     b.extend_from_slice(b",\"status\":[");
-    for (i, c) in f.channels[..n].iter().enumerate() {
+    for (i, name) in status.enumerate() {
         if i > 0 {
             b.push(b',');
         }
-        b.push(b'"');
-        b.extend_from_slice(c.name().as_bytes());
-        b.push(b'"');
+        string(b, name);
     }
     b.push(b']');
     for (key, values) in [
-        (&b",\"innovation_s\":["[..], f.innovation_s),
-        (&b",\"innovation_std_s\":["[..], f.innovation_std_s),
+        (&b",\"innovation_s\":["[..], innovation_s),
+        (&b",\"innovation_std_s\":["[..], innovation_std_s),
     ] {
-        let values = &values[..n.min(values.len())];
         if values.is_empty() {
             continue;
         }

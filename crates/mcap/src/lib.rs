@@ -12,6 +12,8 @@
 //! | `ellipsoid` | the 3-sigma ellipsoid of a covariance ([`ellipsoid()`]) |
 //! | `frame` | one sample's messages, independent of its source ([`RunLog`], [`Frame`], [`Scene`]) |
 //! | `writer` | where messages go ([`Sink`]; [`McapSink`], an MCAP file with lz4 chunks) |
+//! | `json` | the JSON of the messages written at every sample, appended straight to the chunk |
+//! | `lz4frame` | a chunk's records as one lz4 frame |
 //! | `arm` | the arm's joint positions from the forward kinematics ([`ArmPositions`]) |
 //! | `calibration` | a robot calibration run's log ([`rows_log`], [`simulation_calibration_log`]) |
 //! | `track` | a tracking run's log ([`TrackLog`]) from `ultrapose_installation::tracking` |
