@@ -6,12 +6,13 @@ use nalgebra::Matrix3;
 use serde::Serialize;
 
 use crate::channels::{Channel, FRAME};
-use crate::ellipsoid::{SIGMAS, ellipsoid};
+use crate::ellipsoid::{SIGMAS, ellipsoid_near};
 use crate::error::Result;
 use crate::foxglove::{
-    Color, LINE_LIST, LINE_STRIP, LinePrimitive, Log, LogLevel, Pose, PoseInFrame, PosesInFrame,
-    SceneEntity, SceneUpdate, SpherePrimitive, TextPrimitive, Timestamp, Vector3,
+    Color, KeyValuePair, LINE_LIST, LINE_STRIP, LinePrimitive, Log, LogLevel, Pose, PoseInFrame,
+    PosesInFrame, SceneEntity, SpherePrimitive, TextPrimitive, Timestamp, Vector3,
 };
+use crate::json::{Encoder, EstimateRow, channels_row, estimate_row};
 use crate::writer::Sink;
 
 /// The fixed things of a run, m in the base frame.
@@ -98,6 +99,10 @@ const WHITE: Color = rgba(1.0, 1.0, 1.0, 1.0);
 /// status, m (the rays are redrawn at once when one does).
 pub const RAYS_STEP_M: f64 = 0.005;
 
+/// The key of `/scene/installation`'s metadata that lists the microphones' names (a JSON
+/// array of strings), in the order of the per-microphone arrays of `/plot/channels`.
+pub const MICROPHONES_KEY: &str = "microphones";
+
 /// Diameter of a microphone's or reference sender's sphere, m.
 const MARKER_M: f64 = 0.03;
 
@@ -144,21 +149,6 @@ pub fn time_ns(time_s: f64) -> u64 {
 }
 
 #[derive(Serialize)]
-struct EstimateRow<'a> {
-    time_s: f64,
-    status: &'a str,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    position_m: Option<[f64; 3]>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    std_m: Option<[f64; 3]>,
-    accepted: u32,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    nis: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    nis_dof: Option<u32>,
-}
-
-#[derive(Serialize)]
 struct ErrorsRow {
     time_s: f64,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -167,33 +157,6 @@ struct ErrorsRow {
     tracking_error_m: Option<[f64; 3]>,
     #[serde(skip_serializing_if = "Option::is_none")]
     kinematic_error_m: Option<[f64; 3]>,
-}
-
-struct Statuses<'a>(&'a [ChannelStatus]);
-
-impl Serialize for Statuses<'_> {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
-        s.collect_seq(self.0.iter().map(|c| c.name()))
-    }
-}
-
-struct Names<'a>(&'a [(String, [f64; 3])]);
-
-impl Serialize for Names<'_> {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
-        s.collect_seq(self.0.iter().map(|c| &c.0))
-    }
-}
-
-#[derive(Serialize)]
-struct ChannelsRow<'a> {
-    time_s: f64,
-    names: Names<'a>,
-    status: Statuses<'a>,
-    #[serde(skip_serializing_if = "<[_]>::is_empty")]
-    innovation_s: &'a [Option<f64>],
-    #[serde(skip_serializing_if = "<[_]>::is_empty")]
-    innovation_std_s: &'a [Option<f64>],
 }
 
 #[derive(Serialize)]
@@ -217,6 +180,10 @@ pub struct RunLog<S: Sink> {
     last_rays: Option<([f64; 3], Vec<ChannelStatus>)>,
     buf: Vec<u8>,
     entity: Vec<SceneEntity>,
+    spare_lines: Vec<LinePrimitive>,
+    /// The last ellipsoid's principal axes (the next one's start).
+    axes: Option<Matrix3<f64>>,
+    json: Encoder,
 }
 
 impl<S: Sink> RunLog<S> {
@@ -233,6 +200,9 @@ impl<S: Sink> RunLog<S> {
             last_rays: None,
             buf: Vec::with_capacity(4096),
             entity: vec![SceneEntity::new(Timestamp::default(), FRAME, "")],
+            spare_lines: Vec::new(),
+            axes: None,
+            json: Encoder::default(),
         }
     }
 
@@ -263,15 +233,47 @@ impl<S: Sink> RunLog<S> {
     }
 
     fn emit_entity(&mut self, channel: Channel, ns: u64) -> Result<()> {
-        self.buf.clear();
-        serde_json::to_writer(
-            &mut self.buf,
-            &SceneUpdate {
-                deletions: [],
-                entities: &self.entity,
-            },
-        )?;
-        self.sink.write(channel, ns, &self.buf)
+        let (json, entity) = (&mut self.json, &self.entity);
+        self.sink
+            .write_encoded(channel, ns, &mut self.buf, &mut |b| {
+                json.scene_update(b, entity);
+            })
+    }
+
+    /// An empty line of `kind` (its lists' memory reused from an earlier message).
+    fn spare_line(
+        &mut self,
+        kind: u8,
+        thickness: f64,
+        scale_invariant: bool,
+        color: Color,
+    ) -> LinePrimitive {
+        let mut line = self.spare_lines.pop().unwrap_or(LinePrimitive {
+            kind,
+            pose: Pose::default(),
+            thickness,
+            scale_invariant,
+            points: Vec::new(),
+            color,
+            colors: Vec::new(),
+            indices: Vec::new(),
+        });
+        line.kind = kind;
+        line.pose = Pose::default();
+        line.thickness = thickness;
+        line.scale_invariant = scale_invariant;
+        line.color = color;
+        line.points.clear();
+        line.colors.clear();
+        line.indices.clear();
+        line
+    }
+
+    /// [`Self::emit_entity`], then keeps the entity's lines for [`Self::spare_line`].
+    fn emit_lines(&mut self, channel: Channel, ns: u64) -> Result<()> {
+        let r = self.emit_entity(channel, ns);
+        self.spare_lines.append(&mut self.entity[0].lines);
+        r
     }
 
     /// Resets the reused entity to `id` at `ns`.
@@ -292,6 +294,11 @@ impl<S: Sink> RunLog<S> {
         let ns = self.stamp(time_s);
         let scene = std::mem::take(&mut self.scene);
         let e = self.entity(ns, "installation");
+        let names: Vec<&str> = scene.microphones.iter().map(|m| m.0.as_str()).collect();
+        e.metadata.push(KeyValuePair {
+            key: MICROPHONES_KEY.to_string(),
+            value: serde_json::to_string(&names)?,
+        });
         for (list, color) in [
             (&scene.microphones, MICROPHONE),
             (&scene.references, REFERENCE),
@@ -313,7 +320,9 @@ impl<S: Sink> RunLog<S> {
             }
         }
         self.scene = scene;
-        self.emit_entity(Channel::Installation, ns)
+        let r = self.emit_entity(Channel::Installation, ns);
+        self.entity[0].metadata.clear();
+        r
     }
 
     /// Writes one sample's messages: rays (when a channel's status changed or the sender
@@ -324,6 +333,7 @@ impl<S: Sink> RunLog<S> {
     /// As the sink's.
     pub fn frame(&mut self, f: &Frame<'_>) -> Result<()> {
         self.start(f.time_s)?;
+        self.json.memo.clear();
         let ns = self.stamp(f.time_s);
         let t = Timestamp::from_ns(ns);
         let sender = f.truth_m.or(f.estimate_m);
@@ -345,39 +355,23 @@ impl<S: Sink> RunLog<S> {
                 }
                 None => self.last_rays = Some((s, f.channels.to_vec())),
             }
+            let mut line = self.spare_line(LINE_LIST, 2.0, true, WHITE);
             let mics = &self.scene.microphones;
-            let e = reset(&mut self.entity[0], ns, "rays");
-            let mut line = LinePrimitive {
-                kind: LINE_LIST,
-                pose: Pose::default(),
-                thickness: 2.0,
-                scale_invariant: true,
-                points: Vec::with_capacity(2 * mics.len()),
-                color: WHITE,
-                colors: Vec::with_capacity(2 * mics.len()),
-                indices: Vec::new(),
-            };
             for ((_, m), c) in mics.iter().zip(f.channels) {
                 line.points.push(s.into());
                 line.points.push((*m).into());
                 line.colors.push(c.color());
                 line.colors.push(c.color());
             }
-            e.lines.push(line);
-            self.emit_entity(Channel::Rays, ns)?;
+            reset(&mut self.entity[0], ns, "rays").lines.push(line);
+            self.emit_lines(Channel::Rays, ns)?;
         }
         if f.joints_m.len() >= 2 {
+            let mut line = self.spare_line(LINE_STRIP, 0.02, false, ROBOT);
+            line.points
+                .extend(f.joints_m.iter().map(|&p| Vector3::from(p)));
             let e = self.entity(ns, "robot");
-            e.lines.push(LinePrimitive {
-                kind: LINE_STRIP,
-                pose: Pose::default(),
-                thickness: 0.02,
-                scale_invariant: false,
-                points: f.joints_m.iter().map(|&p| p.into()).collect(),
-                color: ROBOT,
-                colors: Vec::new(),
-                indices: Vec::new(),
-            });
+            e.lines.push(line);
             for p in f.joints_m {
                 e.spheres.push(SpherePrimitive {
                     pose: Pose::at(*p),
@@ -385,7 +379,7 @@ impl<S: Sink> RunLog<S> {
                     color: ROBOT,
                 });
             }
-            self.emit_entity(Channel::Robot, ns)?;
+            self.emit_lines(Channel::Robot, ns)?;
         }
         for (channel, p) in [
             (Channel::Estimate, f.estimate_m),
@@ -398,11 +392,15 @@ impl<S: Sink> RunLog<S> {
                     frame_id: FRAME,
                     pose: Pose::at(p),
                 };
-                self.emit(channel, ns, &msg)?;
+                let json = &mut self.json;
+                self.sink
+                    .write_encoded(channel, ns, &mut self.buf, &mut |b| {
+                        json.pose_in_frame(b, &msg);
+                    })?;
             }
         }
         let ell = match (f.estimate_m, &f.covariance_m2) {
-            (Some(p), Some(c)) => ellipsoid(p, c, SIGMAS, ELLIPSOID),
+            (Some(p), Some(c)) => ellipsoid_near(p, c, SIGMAS, ELLIPSOID, &mut self.axes),
             _ => None,
         };
         if let Some(s) = ell {
@@ -414,16 +412,19 @@ impl<S: Sink> RunLog<S> {
             .covariance_m2
             .filter(|_| f.estimate_m.is_some())
             .map(|c| [0, 1, 2].map(|i| c[(i, i)].max(0.0).sqrt()));
-        let row = EstimateRow {
-            time_s: f.time_s,
-            status: f.status,
-            position_m: f.estimate_m,
-            std_m,
-            accepted: f.accepted,
-            nis: f.nis.map(|n| n.0),
-            nis_dof: f.nis.map(|n| n.1),
-        };
-        self.emit(Channel::PlotEstimate, ns, &row)?;
+        let memo = &mut self.json.memo;
+        self.sink
+            .write_encoded(Channel::PlotEstimate, ns, &mut self.buf, &mut |b| {
+                let row = EstimateRow {
+                    time_s: f.time_s,
+                    status: f.status,
+                    position_m: f.estimate_m,
+                    std_m,
+                    accepted: f.accepted,
+                    nis: f.nis,
+                };
+                estimate_row(b, memo, &row);
+            })?;
         let sub = |a: Option<[f64; 3]>, b: Option<[f64; 3]>| match (a, b) {
             (Some(a), Some(b)) => Some([a[0] - b[0], a[1] - b[1], a[2] - b[2]]),
             _ => None,
@@ -442,16 +443,14 @@ impl<S: Sink> RunLog<S> {
         }
         if !f.channels.is_empty() {
             let n = self.scene.microphones.len().min(f.channels.len());
-            let row = ChannelsRow {
-                time_s: f.time_s,
-                names: Names(&self.scene.microphones[..n]),
-                status: Statuses(&f.channels[..n]),
-                innovation_s: &f.innovation_s[..n.min(f.innovation_s.len())],
-                innovation_std_s: &f.innovation_std_s[..n.min(f.innovation_std_s.len())],
-            };
-            self.buf.clear();
-            serde_json::to_writer(&mut self.buf, &row)?;
-            self.sink.write(Channel::PlotChannels, ns, &self.buf)?;
+            let memo = &mut self.json.memo;
+            self.sink
+                .write_encoded(Channel::PlotChannels, ns, &mut self.buf, &mut |b| {
+                    let status = f.channels[..n].iter().map(|c| c.name());
+                    let nu = &f.innovation_s[..n.min(f.innovation_s.len())];
+                    let std = &f.innovation_std_s[..n.min(f.innovation_std_s.len())];
+                    channels_row(b, memo, f.time_s, status, nu, std);
+                })?;
         }
         Ok(())
     }

@@ -12,6 +12,8 @@
 //! | `ellipsoid` | the 3-sigma ellipsoid of a covariance ([`ellipsoid()`]) |
 //! | `frame` | one sample's messages, independent of its source ([`RunLog`], [`Frame`], [`Scene`]) |
 //! | `writer` | where messages go ([`Sink`]; [`McapSink`], an MCAP file with lz4 chunks) |
+//! | `json` | the JSON of the messages written at every sample, appended straight to the chunk |
+//! | `lz4frame` | a chunk's records as one lz4 frame |
 //! | `arm` | the arm's joint positions from the forward kinematics ([`ArmPositions`]) |
 //! | `calibration` | a robot calibration run's log ([`rows_log`], [`simulation_calibration_log`]) |
 //! | `track` | a tracking run's log ([`TrackLog`]) from `ultrapose_installation::tracking` |
@@ -57,7 +59,9 @@ mod ellipsoid;
 mod error;
 pub mod foxglove;
 mod frame;
+mod json;
 mod live;
+mod lz4frame;
 mod schema;
 mod sim;
 mod track;
@@ -72,7 +76,7 @@ pub use calibration::{
 pub use channels::{Channel, FRAME};
 pub use ellipsoid::{SIGMAS, ellipsoid};
 pub use error::{McapError, Result};
-pub use frame::{ChannelStatus, Frame, RAYS_STEP_M, RunLog, Scene, time_ns};
+pub use frame::{ChannelStatus, Frame, MICROPHONES_KEY, RAYS_STEP_M, RunLog, Scene, time_ns};
 pub use live::{LiveServer, LiveStats, QUEUE_FRAMES};
 pub use schema::schema_text;
 pub use sim::{SimulationLog, simulation_log};
