@@ -251,12 +251,8 @@ macro_rules! errln {
 /// Serialization, or writing to standard output (a closed pipe is an
 /// [`std::io::ErrorKind::BrokenPipe`] in the chain, which `main` ends quietly on).
 pub fn print_json<T: serde::Serialize>(value: &T) -> Result<()> {
-    use std::io::Write;
     let text = serde_json::to_string(value).context("serializing the result as JSON")?;
-    let mut out = std::io::stdout().lock();
-    writeln!(out, "{text}")
-        .and_then(|()| out.flush())
-        .context("writing to standard output")
+    print_line(&text)
 }
 
 /// [`print_json`] of a value whose texts are the library's (warnings, statuses, reports):
@@ -265,9 +261,13 @@ pub fn print_json<T: serde::Serialize>(value: &T) -> Result<()> {
 /// # Errors
 /// As [`print_json`].
 pub fn print_json_flagged<T: serde::Serialize>(value: &T) -> Result<()> {
-    use std::io::Write;
     let value = serde_json::to_value(value).context("serializing the result as JSON")?;
-    let text = crate::flag_names::flagged(&value);
+    print_line(&crate::flag_names::flagged(&value))
+}
+
+/// Writes `text` and a newline to standard output and flushes it.
+fn print_line(text: &str) -> Result<()> {
+    use std::io::Write;
     let mut out = std::io::stdout().lock();
     writeln!(out, "{text}")
         .and_then(|()| out.flush())
